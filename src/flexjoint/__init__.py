@@ -1,0 +1,46 @@
+"""flexjoint: vibration-free motion planning and robust tracking control of flexible-joint
+manipulators (Guan et al., PSO + fixed-time NTSMC), with extensions beyond the paper.
+
+Layers (imports point downward): foundation (params, errors, _math) -> models (plant,
+trajectories, control) -> simulation (simulate) -> analysis (vibration, metrics, optimize)
+-> experiments -> presentation (plotting, report, cli).
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from . import errors
+from .errors import (
+    DoubtfulSettingWarning,
+    FlexjointError,
+    InvalidParameterError,
+    InvalidTypeError,
+    SimulationDivergedError,
+    UnknownOptionError,
+)
+from .params import JointParams
+from .plant import dynamics
+from .trajectories import HOTP, Cubic, PolynomialTrajectory, Trajectory, quintic
+from .vibration import cubic_residual, hotp_residual, residual_amplitude_coefficients
+
+__all__ = [
+    "__version__",
+    "errors",
+    "FlexjointError",
+    "InvalidParameterError",
+    "InvalidTypeError",
+    "UnknownOptionError",
+    "SimulationDivergedError",
+    "DoubtfulSettingWarning",
+    "JointParams",
+    "dynamics",
+    "Trajectory",
+    "PolynomialTrajectory",
+    "HOTP",
+    "Cubic",
+    "quintic",
+    "hotp_residual",
+    "cubic_residual",
+    "residual_amplitude_coefficients",
+]

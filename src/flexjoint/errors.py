@@ -1,0 +1,205 @@
+"""Exceptions and boundary validation used by every public entry point.
+
+Every error names the argument, the offending value, the admissible range and
+a fix. All exceptions subclass built-ins (``ValueError``/``TypeError``/
+``RuntimeError``) so callers can catch them generically.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import warnings
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "FlexjointError",
+    "InvalidParameterError",
+    "InvalidTypeError",
+    "UnknownOptionError",
+    "SimulationDivergedError",
+    "DoubtfulSettingWarning",
+    "check_real",
+    "check_positive",
+    "check_in_range",
+    "check_int",
+    "check_bounds",
+    "check_array",
+    "reject_unknown",
+    "warn_doubtful",
+]
+
+
+class FlexjointError(Exception):
+    """Base class of every exception raised deliberately by flexjoint."""
+
+
+class InvalidParameterError(FlexjointError, ValueError):
+    """A value is outside its admissible range (or not finite)."""
+
+
+class InvalidTypeError(FlexjointError, TypeError):
+    """A value has the wrong type."""
+
+
+class UnknownOptionError(FlexjointError, ValueError):
+    """An unknown keyword option or configuration key was given."""
+
+
+class SimulationDivergedError(FlexjointError, RuntimeError):
+    """A simulation produced a non-finite or out-of-bound state or control."""
+
+    def __init__(self, message: str, *, time: float | None = None, quantity: str | None = None):
+        super().__init__(message)
+        self.time = time
+        self.quantity = quantity
+
+
+class DoubtfulSettingWarning(UserWarning):
+    """A legal but doubtful setting (e.g. the paper's own xi = 0.55 outside (0, 1/e))."""
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    return repr(value)
+
+
+def check_real(name: str, value: Any) -> float:
+    """Return ``value`` as a finite float or raise with an actionable message."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        if isinstance(value, np.ndarray) and value.shape == ():
+            value = value.item()
+        else:
+            raise InvalidTypeError(
+                f"{name} must be a real number, got {type(value).__name__} {_fmt(value)}; "
+                f"pass a finite float such as 1.0"
+            )
+    v = float(value)
+    if not math.isfinite(v):
+        raise InvalidParameterError(f"{name} must be finite, got {v!r}; pass a finite number")
+    return v
+
+
+def check_positive(name: str, value: Any, *, unit: str = "") -> float:
+    """Finite and strictly positive."""
+    v = check_real(name, value)
+    if v <= 0.0:
+        u = f" {unit}" if unit else ""
+        raise InvalidParameterError(
+            f"{name} must be > 0{u}, got {v!r}{u}; pass a positive value"
+        )
+    return v
+
+
+def check_in_range(
+    name: str,
+    value: Any,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    lo_open: bool = True,
+    hi_open: bool = True,
+    unit: str = "",
+    hint: str = "",
+) -> float:
+    """Finite and inside the interval given by ``lo``/``hi`` (open by default)."""
+    v = check_real(name, value)
+    bad = False
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        bad = True
+    if hi is not None and (v > hi or (hi_open and v == hi)):
+        bad = True
+    if bad:
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        lo_s = "-inf" if lo is None else repr(lo)
+        hi_s = "inf" if hi is None else repr(hi)
+        u = f" {unit}" if unit else ""
+        fix = hint or f"choose a value in {left}{lo_s}, {hi_s}{right}"
+        raise InvalidParameterError(
+            f"{name} must lie in {left}{lo_s}, {hi_s}{right}{u}, got {v!r}{u}; {fix}"
+        )
+    return v
+
+
+def check_int(name: str, value: Any, *, minimum: int = 1) -> int:
+    """An integer (not bool) >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise InvalidTypeError(
+                f"{name} must be an integer >= {minimum}, got {type(value).__name__} {value!r}"
+            )
+    v = int(value)
+    if v < minimum:
+        raise InvalidParameterError(
+            f"{name} must be an integer >= {minimum}, got {v}; pass at least {minimum}"
+        )
+    return v
+
+
+def check_bounds(name: str, bounds: Any, *, unit: str = "") -> tuple[float, float]:
+    """A pair (LO, HI) of finite floats with LO < HI."""
+    try:
+        lo, hi = bounds
+    except (TypeError, ValueError):
+        raise InvalidParameterError(
+            f"{name} must be a pair (LO, HI), got {bounds!r}; pass two numbers LO < HI"
+        ) from None
+    lo = check_real(f"{name}[0] (LO)", lo)
+    hi = check_real(f"{name}[1] (HI)", hi)
+    if not lo < hi:
+        u = f" {unit}" if unit else ""
+        raise InvalidParameterError(
+            f"{name} must satisfy LO < HI, got LO={lo!r}{u}, HI={hi!r}{u}; swap or widen them"
+        )
+    return lo, hi
+
+
+def check_array(
+    name: str, value: Any, *, ndim: int | None = None, shape_last: int | None = None
+) -> np.ndarray:
+    """A finite float array (optionally of given ndim / trailing size)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidTypeError(
+            f"{name} must be an array of real numbers, got {type(value).__name__}"
+        ) from None
+    if ndim is not None and arr.ndim != ndim:
+        raise InvalidParameterError(
+            f"{name} must have {ndim} dimension(s), got shape {arr.shape}"
+        )
+    if shape_last is not None and (arr.ndim == 0 or arr.shape[-1] != shape_last):
+        raise InvalidParameterError(
+            f"{name} must have a trailing axis of length {shape_last}, got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise InvalidParameterError(
+            f"{name} must be finite, got {arr[tuple(bad)]!r} at index {tuple(int(i) for i in bad)}"
+        )
+    return arr
+
+
+def reject_unknown(given: Mapping[str, Any] | Iterable[str], allowed: Iterable[str],
+                   *, context: str = "options") -> None:
+    """Raise :class:`UnknownOptionError` naming the first unknown key and a close match."""
+    allowed = list(allowed)
+    for key in given:
+        if key not in allowed:
+            close = difflib.get_close_matches(str(key), allowed, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else (
+                f"; allowed: {', '.join(sorted(allowed))}" if allowed else ""
+            )
+            raise UnknownOptionError(f"unknown key {key!r} in {context}{hint}")
+
+
+def warn_doubtful(message: str, *, stacklevel: int = 3) -> None:
+    """Emit a :class:`DoubtfulSettingWarning`."""
+    warnings.warn(message, DoubtfulSettingWarning, stacklevel=stacklevel)
