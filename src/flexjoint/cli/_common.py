@@ -12,7 +12,7 @@ from .._io import json_default
 from ..errors import InvalidParameterError
 
 __all__ = ["deg", "emit_json", "finite_float", "positive_float", "EXIT_OK", "EXIT_FAILURE",
-           "EXIT_USAGE"]
+           "EXIT_USAGE", "add_config_option", "apply_config", "explicit_options"]
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -50,3 +50,97 @@ def emit_json(obj: Any, stream=None) -> None:
 def require(cond: bool, message: str) -> None:
     if not cond:
         raise InvalidParameterError(message)
+
+
+# ---------------------------------------------------------------------------- --config
+#: namespace attribute listing the dests the user set explicitly on the command line
+_EXPLICIT_ATTR = "_explicit_options"
+_RECORDING_CLASSES: dict[type, type] = {}
+
+
+class _RecordingMixin:
+    """Action mixin: remember that this option was given on the command line."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        super().__call__(parser, namespace, values, option_string)
+        given = set(getattr(namespace, _EXPLICIT_ATTR, ()))
+        given.add(self.dest)
+        setattr(namespace, _EXPLICIT_ATTR, given)
+
+
+def _record_explicit(action: argparse.Action) -> None:
+    cls = type(action)
+    if issubclass(cls, (_RecordingMixin, argparse._HelpAction, argparse._VersionAction,
+                        argparse._SubParsersAction)):
+        return
+    if cls not in _RECORDING_CLASSES:
+        _RECORDING_CLASSES[cls] = type(f"_Recording{cls.__name__}", (_RecordingMixin, cls), {})
+    action.__class__ = _RECORDING_CLASSES[cls]
+
+
+def add_config_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--config FILE.toml`` to a subcommand parser.
+
+    Call it **after** adding the command's other options: it also makes the parser
+    record which options the user gave explicitly (see :func:`explicit_options`), so
+    that :func:`apply_config` lets explicit options win over the file.
+    """
+    parser.add_argument(
+        "--config", metavar="FILE.toml", default=None,
+        help="read options from a TOML file (schema: docs/config.md); explicit command-line "
+             "options take precedence")
+    for action in parser._actions:
+        _record_explicit(action)
+    parser.set_defaults(**{_EXPLICIT_ATTR: frozenset()})
+
+
+def explicit_options(args: argparse.Namespace) -> frozenset[str]:
+    """The ``dest`` names set explicitly on the command line (needs :func:`add_config_option`)."""
+    return frozenset(getattr(args, _EXPLICIT_ATTR, ()))
+
+
+def apply_config(args: argparse.Namespace, command: str, mapping: dict) -> dict:
+    """Merge ``--config`` values into ``args`` under the explicit command-line options.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments of a parser prepared with :func:`add_config_option`.
+    command : str
+        Config command name (``flexjoint.config.COMMAND_SECTIONS``).
+    mapping : dict
+        ``{"section.key": dest}`` or ``{"section.key": (dest, to_cli[, from_cli])}`` where
+        ``to_cli`` converts the config value to the option's value and ``from_cli`` back
+        (units are the same on both sides: degrees for ``*_deg`` keys).
+
+    Returns
+    -------
+    dict
+        The resolved configuration (defaults < file < command line), with the values
+        actually in ``args`` for every mapped key; pass it to
+        ``flexjoint.config.save_resolved`` next to the results. Keys with no CLI option
+        keep their file/default value: read them from this dict.
+
+    Precedence per mapped key: explicit option > config file > the option's default.
+    A value is written into ``args`` only when the file sets it and the user did not
+    give the option. Raises the :mod:`flexjoint.errors` exceptions of
+    ``flexjoint.config.load_config`` (exit code 2 in the dispatcher).
+    """
+    from ..config import load_config, resolved_config
+
+    path = getattr(args, "config", None)
+    cfg = load_config(path, command) if path is not None else {}
+    given = explicit_options(args)
+    overrides: dict[str, dict[str, Any]] = {}
+    for dotted, target in mapping.items():
+        section, key = dotted.split(".", 1)
+        dest, to_cli, from_cli = (
+            (target, None, None) if isinstance(target, str) else (tuple(target) + (None,))[:3]
+        )
+        if dest not in given and key in cfg.get(section, {}):
+            value = cfg[section][key]
+            setattr(args, dest, to_cli(value) if to_cli else value)
+        value = getattr(args, dest, None)
+        if value is not None:
+            overrides.setdefault(section, {})[key] = from_cli(value) if from_cli else value
+    return resolved_config(command, cfg, overrides)

@@ -1,0 +1,281 @@
+"""TOML configs: schema validation, precedence, resolved-config round trip, examples."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tomllib
+import warnings
+from pathlib import Path
+
+import pytest
+
+from flexjoint import (
+    DoubtfulSettingWarning,
+    InvalidParameterError,
+    InvalidTypeError,
+    JointParams,
+    UnknownOptionError,
+)
+from flexjoint.cli._common import add_config_option, apply_config, explicit_options
+from flexjoint.config import (
+    COMMAND_SECTIONS,
+    RESOLVED_FILENAME,
+    SCHEMA,
+    config_hash,
+    load_config,
+    parse_config,
+    resolved_config,
+    save_resolved,
+    schema_markdown,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
+
+
+def _write(tmp_path, text, name="c.toml"):
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+# ---------------------------------------------------------------- examples
+def test_examples_cover_every_paper_scenario():
+    names = {p.name for p in EXAMPLES}
+    expected = {"section41-optimize.toml", "montecarlo.toml",
+                "section42-finite-time-eta0-5.toml", "section42-finite-time-eta0-15.toml"}
+    expected |= {f"section42-case{c}-Ts{t}.toml" for c in (1, 2) for t in (1, 2)}
+    assert expected <= names
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
+def test_example_loads_and_round_trips(path, tmp_path):
+    command = tomllib.loads(path.read_text(encoding="utf-8"))["command"]
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        cfg = load_config(path, command)
+    ctrl = cfg.get("controller", {})
+    # the paper's xi = 0.55 is outside (0, 1/e): warned, not rejected
+    doubtful = ctrl.get("kind") == "fixed_time" and not 0 < ctrl["xi"] < 1 / math.e
+    assert any(issubclass(w.category, DoubtfulSettingWarning) for w in rec) == doubtful
+    full = resolved_config(command, cfg)
+    for section, table in cfg.items():
+        for key, value in table.items():
+            assert full[section][key] == value
+    out = save_resolved(tmp_path, full)
+    assert out == tmp_path / RESOLVED_FILENAME
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        again = resolved_config(command, load_config(out, command))
+    assert again == full
+
+
+def test_paper_scenario_values():
+    with pytest.warns(DoubtfulSettingWarning, match="xi"):
+        c = load_config(ROOT / "examples/section42-case2-Ts2.toml", "track")
+    assert (c["trajectory"]["eta0_deg"], c["trajectory"]["etaf_deg"]) == (15.0, 45.0)
+    assert (c["controller"]["Ts"], c["controller"]["Te"]) == (2.0, 0.3)
+    f = load_config(ROOT / "examples/section42-finite-time-eta0-15.toml", "track")
+    assert f["controller"]["kind"] == "finite_time"
+    assert (f["controller"]["q1"], f["controller"]["q2"]) == (70.0, 90.0)
+
+
+def test_plant_defaults_are_the_paper_values():
+    assert {k: f.default for k, f in SCHEMA["plant"].items()} == JointParams.paper().to_dict()
+
+
+def test_docs_contain_generated_schema():
+    text = (ROOT / "docs" / "config.md").read_text(encoding="utf-8")
+    assert schema_markdown() in text
+    for command in COMMAND_SECTIONS:
+        assert f"`{command}`" in text
+
+
+# ---------------------------------------------------------------- rejection
+def test_unknown_key_named_with_suggestion(tmp_path):
+    p = _write(tmp_path, "[controller]\nTss = 2.0\n")
+    with pytest.raises(UnknownOptionError,
+                       match=r"unknown key 'Tss' in \[controller\]; did you mean 'Ts'\?"):
+        load_config(p, "track")
+
+
+def test_unknown_section_named_with_suggestion(tmp_path):
+    p = _write(tmp_path, "[controler]\nTs = 2.0\n")
+    with pytest.raises(UnknownOptionError, match="'controler'.*did you mean 'controller'"):
+        load_config(p, "track")
+
+
+def test_section_not_allowed_for_command(tmp_path):
+    p = _write(tmp_path, "[pso]\nparticles = 10\n")
+    with pytest.raises(UnknownOptionError, match="'pso'"):
+        load_config(p, "track")
+    assert load_config(p, "optimize") == {"pso": {"particles": 10}}
+
+
+@pytest.mark.parametrize(
+    ("text", "exc", "pattern"),
+    [
+        ("[controller]\nTs = 0.2\n", InvalidParameterError, "Ts must be > Te"),
+        ("[controller]\nTe = 1.0\nTs = 1.0\n", InvalidParameterError, "Ts must be > Te"),
+        ("[controller]\nalpha = 1.0\n", InvalidParameterError, r"alpha must lie in \(0.0, 1.0\)"),
+        ("[controller]\nalpha_s = 0.0\n", InvalidParameterError, "alpha_s"),
+        ("[controller]\nxi = -0.1\n", InvalidParameterError, "xi must be > 0"),
+        ("[controller]\nkind = 'fixed'\n", InvalidParameterError, "did you mean 'fixed_time'"),
+        ("[simulation]\ndt = 5.0\n", InvalidParameterError, "dt must be < duration"),
+        ("[simulation]\ndt = 0.0\n", InvalidParameterError, "dt must be > 0"),
+        ("[simulation]\nduration = nan\n", InvalidParameterError, "must be finite"),
+        ("[trajectory]\ntf = -1\n", InvalidParameterError, "tf must be > 0"),
+        ("[trajectory]\ntf = inf\n", InvalidParameterError, "must be finite"),
+        ("[trajectory]\ntf = '3'\n", InvalidTypeError, "tf must be a real number"),
+        ("[trajectory]\neta0_deg = true\n", InvalidTypeError, "eta0_deg"),
+        ("[plant]\nK = 0\n", InvalidParameterError, "K must be > 0"),
+        ("[plant]\nMgl = -1\n", InvalidParameterError, "Mgl must lie in"),
+        ("plant = 3\n", InvalidTypeError, r"\[plant\] must be a table"),
+        ("command = 'optimize'\n", InvalidParameterError, "for command 'optimize', not 'track'"),
+        ("command = 'trak'\n", UnknownOptionError, "did you mean 'track'"),
+        ("seed = 1\n", UnknownOptionError, "unknown key 'seed'"),
+    ],
+)
+def test_bad_values_rejected_track(tmp_path, text, exc, pattern):
+    with pytest.raises(exc, match=pattern):
+        load_config(_write(tmp_path, text), "track")
+
+
+@pytest.mark.parametrize(
+    ("text", "exc", "pattern"),
+    [
+        ("[pso]\ntf_bounds = [5.0, 1.0]\n", InvalidParameterError, "LO < HI"),
+        ("[pso]\neps6_bounds = [1.0, 1.0]\n", InvalidParameterError, "LO < HI"),
+        ("[pso]\ntf_bounds = [-1.0, 1.0]\n", InvalidParameterError, "LO must be >= 0"),
+        ("[pso]\ntf_bounds = 3.0\n", InvalidTypeError, r"list \[LO, HI\]"),
+        ("[pso]\ntf_bounds = [1.0, 2.0, 3.0]\n", InvalidParameterError, "pair"),
+        ("[pso]\nparticles = 0\n", InvalidParameterError, "particles must be an integer >= 1"),
+        ("[pso]\niterations = 10.0\n", InvalidTypeError, "without a decimal point"),
+        ("[pso]\nseed = -1\n", InvalidParameterError, "seed must be an integer >= 0"),
+        ("[pso]\nw_min = 0.9\n", InvalidParameterError, "w_min must be <= w_max"),
+    ],
+)
+def test_bad_values_rejected_optimize(tmp_path, text, exc, pattern):
+    with pytest.raises(exc, match=pattern):
+        load_config(_write(tmp_path, text), "optimize")
+
+
+@pytest.mark.parametrize(
+    ("text", "exc", "pattern"),
+    [
+        ("[montecarlo]\nsamples = 0\n", InvalidParameterError, "samples"),
+        ("[montecarlo]\nspread = 1.0\n", InvalidParameterError, "spread"),
+        ("[montecarlo]\nparameters = []\n", InvalidTypeError, "non-empty list"),
+        ("[montecarlo]\nparameters = ['K', 'J_ll']\n", InvalidParameterError, "'J_l'"),
+        ("[montecarlo]\nparameters = ['K', 'K']\n", InvalidParameterError, "repeat"),
+        ("[montecarlo]\nchunk_size = 0\n", InvalidParameterError, "chunk_size"),
+    ],
+)
+def test_bad_values_rejected_montecarlo(tmp_path, text, exc, pattern):
+    with pytest.raises(exc, match=pattern):
+        load_config(_write(tmp_path, text), "montecarlo")
+
+
+def test_file_problems(tmp_path):
+    with pytest.raises(InvalidParameterError, match="not found"):
+        load_config(tmp_path / "missing.toml", "track")
+    with pytest.raises(InvalidParameterError, match="is a directory"):
+        load_config(tmp_path, "track")
+    with pytest.raises(InvalidParameterError, match="not valid TOML"):
+        load_config(_write(tmp_path, "[plant\nK = 1\n"), "track")
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes(b"# \xff\xfe\n")
+    with pytest.raises(InvalidParameterError, match="config file"):
+        load_config(bad, "track")
+    with pytest.raises(UnknownOptionError, match="did you mean 'track'"):
+        load_config(_write(tmp_path, ""), "trak")
+
+
+def test_xi_outside_open_interval_warns_only_for_fixed_time(tmp_path):
+    with pytest.warns(DoubtfulSettingWarning, match=r"outside \(0, 1/e\)"):
+        load_config(_write(tmp_path, "[controller]\nxi = 0.55\n"), "track")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_config(_write(tmp_path, "[controller]\nxi = 0.3\n"), "track")
+        load_config(_write(tmp_path, "[controller]\nkind='finite_time'\nxi = 0.55\n"), "track")
+
+
+# ---------------------------------------------------------------- resolving / saving
+def test_precedence_defaults_config_overrides():
+    full = resolved_config("track", {"controller": {"Ts": 2.0, "alpha": 0.5}},
+                           {"controller": {"Ts": 3.0, "Te": None}})
+    assert full["controller"]["Ts"] == 3.0  # override wins
+    assert full["controller"]["alpha"] == 0.5  # from config
+    assert full["controller"]["Te"] == SCHEMA["controller"]["Te"].default  # None ignored
+    assert set(full) == {"command", *COMMAND_SECTIONS["track"]}
+    with pytest.raises(UnknownOptionError, match="did you mean 'Ts'"):
+        resolved_config("track", overrides={"controller": {"Tss": 1.0}})
+
+
+def test_resolved_file_is_deterministic_and_timestamp_free(tmp_path):
+    full = resolved_config("montecarlo", {"montecarlo": {"samples": 7}})
+    a = save_resolved(tmp_path / "a", full).read_bytes()
+    b = save_resolved(tmp_path / "b", resolved_config("montecarlo",
+                                                     {"montecarlo": {"samples": 7}})).read_bytes()
+    assert a == b
+    assert config_hash(full).encode() in a
+    text = a.decode()
+    assert "20" + "26" not in text and ":" not in text.split("config_hash")[0].split("\n", 1)[1]
+
+
+def test_config_hash_ignores_key_order_and_sees_values():
+    a = {"x": {"a": 1, "b": 2.0}, "y": [1, 2]}
+    b = {"y": [1, 2], "x": {"b": 2.0, "a": 1}}
+    assert config_hash(a) == config_hash(b)
+    assert config_hash(a) != config_hash({"x": {"a": 1, "b": 2.5}, "y": [1, 2]})
+
+
+def test_parse_config_rejects_non_mapping():
+    with pytest.raises(InvalidTypeError):
+        parse_config([1, 2], "track")
+
+
+# ---------------------------------------------------------------- CLI helpers
+def _parser():
+    p = argparse.ArgumentParser()
+    p.add_argument("--ts", type=float, default=1.0)
+    p.add_argument("--te", type=float, default=0.3)
+    p.add_argument("--eta0", type=float, default=5.0)
+    p.add_argument("--quiet", action="store_true")
+    add_config_option(p)
+    return p
+
+
+MAPPING = {"controller.Ts": "ts", "controller.Te": "te", "trajectory.eta0_deg": "eta0"}
+
+
+def test_apply_config_explicit_options_win(tmp_path):
+    cfgfile = _write(tmp_path, "[controller]\nTs = 2.0\nTe = 0.5\n[trajectory]\neta0_deg=15.0\n")
+    args = _parser().parse_args(["--config", str(cfgfile), "--ts", "3", "--quiet"])
+    assert explicit_options(args) >= {"ts", "quiet", "config"}
+    assert "te" not in explicit_options(args)
+    full = apply_config(args, "track", MAPPING)
+    assert args.ts == 3.0  # explicit beats file
+    assert args.te == 0.5 and args.eta0 == 15.0  # file beats default
+    assert full["controller"]["Ts"] == 3.0 and full["controller"]["Te"] == 0.5
+    assert full["trajectory"]["eta0_deg"] == 15.0
+
+
+def test_apply_config_without_file_and_explicit_default_value(tmp_path):
+    args = _parser().parse_args([])
+    full = apply_config(args, "track", MAPPING)
+    assert (args.ts, args.te) == (1.0, 0.3)
+    assert full["controller"]["Ts"] == 1.0
+    # an explicit option equal to its default still wins over the file
+    cfgfile = _write(tmp_path, "[controller]\nTs = 2.0\n")
+    args = _parser().parse_args(["--config", str(cfgfile), "--ts", "1.0"])
+    apply_config(args, "track", MAPPING)
+    assert args.ts == 1.0
+
+
+def test_apply_config_validates_the_merged_result(tmp_path):
+    cfgfile = _write(tmp_path, "[controller]\nTs = 2.0\nTe = 0.5\n")
+    args = _parser().parse_args(["--config", str(cfgfile), "--ts", "0.4"])
+    with pytest.raises(InvalidParameterError, match="Ts must be > Te"):
+        apply_config(args, "track", MAPPING)
