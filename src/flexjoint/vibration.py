@@ -7,23 +7,54 @@ With the gravity term of eq. 18 the link obeys eq. 17, ``η̈ = ω²(ϑ̃ − η
 and the link at rest at ``η0`` at ``t = 0``, the link oscillates about ``ηf``
 after ``t_f`` with amplitude ``|Δ|·A``, where the *normalised* amplitude is
 
-    A(β) = | ∫₀¹ p'(τ) e^{−iβτ} dτ |,     β = ω t_f.                     (*)
+    A(β) = |F(β)|,   F(β) = ∫₀¹ p'(τ) e^{−iβτ} dτ,     β = ω t_f.          (*)
 
-Proof sketch (Duhamel): ``η − ϑ̃ = −∫₀ᵗ cos ω(t−s) ϑ̃'(s) ds`` and
-``η̇/ω = ∫₀ᵗ sin ω(t−s) ϑ̃'(s) ds``; for ``t ≥ t_f`` both are the real and
-imaginary parts of ``e^{iωt}`` times the fixed complex number (*).
-This replaces the garbled eqs. 39-45 (see docs/paper-errata.md).
+Proof (Duhamel): ``η(t) = ϑ̃(t) − ∫₀ᵗ cos ω(t−s) ϑ̃'(s) ds`` satisfies eq. 17 with
+``η(0) = η0`` and ``η̇(0) = 0``; it gives ``η̇/ω = ∫₀ᵗ sin ω(t−s) ϑ̃'(s) ds``. For
+``t ≥ t_f`` (``ϑ̃' = 0`` there)
 
-The integral of a polynomial times ``e^{−iβτ}`` is computed exactly: by
-repeated integration by parts for ``|β| >= 2`` (finite sum) and by its
-everywhere-convergent power series for ``|β| < 2`` (no cancellation).
+    η(t) − ηf = −Δ·Re(e^{iωt} F),     η̇(t)/ω = Δ·Im(e^{iωt} F),
+
+so the oscillation about ηf has amplitude ``|Δ|·|F|``. This replaces the garbled
+eqs. 39-45 (see docs/paper-errata.md); the paper's eq. 45 is kept *only* as
+:func:`eq45_literal` for the errata table.
+
+The HOTP in closed form
+-----------------------
+With ``u = τ − 1/2`` the HOTP of eq. 47 is ``p = 10τ³ − 15τ⁴ + 6τ⁵ − ε6·τ³(1−τ)³`` and
+``p'(τ) = τ²(1−τ)²·(30 − 3ε6(1 − 2τ))``. The quintic part of ``p'`` is even in ``u``
+and the ε6 part is odd, so ``F = e^{−iβ/2}·(R0(β) − i ε6 S1(β))`` with real
+
+    R0 = 15 j₂(k)/k²,   S1 = (3/2) j₃(k)/k²,   k = β/2
+
+(``j_n`` spherical Bessel functions) and therefore
+
+    A(ε6, t_f)² = R0² + ε6²·S1².                                           (**)
+
+Consequences: for *every* t_f the minimum over ε6 is at ε6 = 0 (the quintic), and the
+global minima A = 0 are exactly the zeros of j₂(ω t_f / 2) (see
+:func:`quintic_zero_times`). (**) is used as an independent check in the tests; the
+implementation evaluates (*) exactly for any polynomial with :func:`poly_exp_integral`
+(finite by-parts sum for ``|β| >= 2``, power series below).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
+from dataclasses import dataclass
 
 import numpy as np
+
+from ._polyexp import poly_exp_integral
+from .errors import (
+    InvalidParameterError,
+    InvalidTypeError,
+    check_in_range,
+    check_positive,
+    warn_doubtful,
+)
+from .params import JointParams
 
 __all__ = [
     "poly_exp_integral",
@@ -31,10 +62,14 @@ __all__ = [
     "residual_amplitude_coefficients",
     "hotp_residual",
     "cubic_residual",
+    "ResidualVibration",
+    "residual_transform_of",
+    "residual_vibration",
+    "residual_response",
+    "simulate_residual",
+    "eq45_literal",
+    "quintic_zero_times",
 ]
-
-_SMALL_BETA = 2.0
-_N_SERIES = 40  # terms of the power series: 2**40/40! ~ 1e-36
 
 
 def _poly_derivative(c: np.ndarray) -> np.ndarray:
@@ -45,55 +80,12 @@ def _poly_derivative(c: np.ndarray) -> np.ndarray:
     return c[..., 1:] * np.arange(1, n, dtype=float)
 
 
-def poly_exp_integral(q, beta):
-    """``∫₀¹ q(τ) e^{−iβτ} dτ`` for a polynomial ``q`` (ascending coefficients, last axis).
-
-    Vectorised: ``q`` has shape ``(..., m+1)``, ``beta`` broadcasts against ``q.shape[:-1]``.
-    Returns a complex array of the broadcast shape. Exact up to rounding.
-    """
-    q = np.asarray(q, dtype=float)
-    beta = np.asarray(beta, dtype=float)
-    shape = np.broadcast_shapes(q.shape[:-1], beta.shape)
-    q = np.broadcast_to(q, shape + q.shape[-1:])
-    beta = np.broadcast_to(beta, shape)
-    out = np.empty(shape, dtype=complex)
-    small = np.abs(beta) < _SMALL_BETA
-    m = q.shape[-1]
-    if np.any(small):
-        # Σ_n q_n Σ_k (−iβ)^k / (k! (n+k+1))
-        b = beta[small]
-        qs = q[small]
-        acc = np.zeros(b.shape, dtype=complex)
-        z = -1j * b
-        zk = np.ones_like(z)
-        for k in range(_N_SERIES):
-            inner = np.zeros(b.shape)
-            for n in range(m):
-                inner = inner + qs[..., n] / (n + k + 1)
-            acc = acc + zk * inner
-            zk = zk * z / (k + 1)
-        out[small] = acc
-    big = ~small
-    if np.any(big):
-        # −Σ_j [q^{(j)}(1) e^{−iβ} − q^{(j)}(0)] / (iβ)^{j+1}
-        b = beta[big]
-        d = q[big]
-        e = np.exp(-1j * b)
-        ib = 1j * b
-        acc = np.zeros(b.shape, dtype=complex)
-        denom = ib.copy()
-        for _ in range(m):
-            acc = acc - (d.sum(axis=-1) * e - d[..., 0]) / denom
-            d = _poly_derivative(d)
-            denom = denom * ib
-        out[big] = acc
-    return out
-
-
 def residual_transform(coefficients, beta):
     """Complex residual ``F(β) = ∫₀¹ p'(τ) e^{−iβτ} dτ`` of a normalised plan ``p``.
 
     ``|F|`` is the normalised residual amplitude; ``F`` is linear in the coefficients.
+    ``coefficients`` has shape ``(..., n+1)`` (ascending), ``beta = ω t_f`` broadcasts
+    against ``coefficients.shape[:-1]``.
     """
     c = np.asarray(coefficients, dtype=float)
     return poly_exp_integral(_poly_derivative(c), beta)
@@ -115,30 +107,398 @@ def residual_amplitude_coefficients(coefficients, omega, t_f):
     return np.abs(residual_transform(coefficients, beta))
 
 
-# HOTP coefficients are affine in ε6: p = p_quintic + ε6 · (τ³·(−1) + 3τ⁴ − 3τ⁵ + τ⁶)
+# HOTP coefficients are affine in ε6: p = p_quintic + ε6 · (−τ³ + 3τ⁴ − 3τ⁵ + τ⁶)
 _Q_QUINTIC = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0, 0.0])
 _Q_EPS6 = np.array([0.0, 0.0, 0.0, -1.0, 3.0, -3.0, 1.0])
+_Q_HOTP_BASIS = np.stack([_Q_QUINTIC, _Q_EPS6])
 
 
 def hotp_residual(eps6, t_f, omega):
     """Normalised residual amplitude of the HOTP (eq. 47) for arrays of (ε6, t_f) (broadcast).
 
-    ``omega`` is ω = √(K/J_l) [rad/s]; ``t_f`` in s. Implements the corrected eq. 45.
+    Implements the corrected eq. 45, i.e. (*) of the module docstring:
+    ``A = |F0(ω t_f) + ε6·F1(ω t_f)|`` where ``F0``, ``F1`` are the transforms of the
+    quintic and of the ε6 basis polynomial ``−τ³(1−τ)³``.
+
+    Parameters
+    ----------
+    eps6 : float or array_like
+        Free HOTP coefficient ε6 [-].
+    t_f : float or array_like
+        Duration [s].
+    omega : float or array_like
+        ω = √(K/J_l) [rad/s].
+
+    Returns
+    -------
+    ndarray
+        ``A`` per unit move, shape ``broadcast(eps6, t_f, omega)``.
     """
     eps6 = np.asarray(eps6, dtype=float)
     beta = np.asarray(omega, dtype=float) * np.asarray(t_f, dtype=float)
-    f0 = residual_transform(_Q_QUINTIC, beta)
-    f1 = residual_transform(_Q_EPS6, beta)
-    return np.abs(f0 + eps6 * f1)
+    f = residual_transform(_Q_HOTP_BASIS, beta[..., None])  # (..., 2), one pass
+    return np.abs(f[..., 0] + eps6 * f[..., 1])
 
 
 def cubic_residual(t_f, omega):
-    """Normalised residual amplitude of the rest-to-rest cubic 3τ² − 2τ³ (vectorised over t_f)."""
+    """Normalised residual amplitude of the rest-to-rest cubic 3τ² − 2τ³ (vectorised over t_f).
+
+    ``omega`` in rad/s, ``t_f`` in s. Equals ``3|j₁(k)|/k`` with ``k = ω t_f / 2``.
+    """
     from .trajectories.polynomial import CUBIC_COEFFICIENTS
 
     beta = np.asarray(omega, dtype=float) * np.asarray(t_f, dtype=float)
     return np.abs(residual_transform(CUBIC_COEFFICIENTS, beta))
 
 
-def _check_math() -> None:  # pragma: no cover - developer sanity aid
-    assert math.isclose(abs(complex(poly_exp_integral([1.0], 0.0))), 1.0)
+# ---------------------------------------------------------------------------------------
+# trajectory-level API
+# ---------------------------------------------------------------------------------------
+
+
+def _omega_of(params_or_omega) -> float:
+    if isinstance(params_or_omega, JointParams):
+        return params_or_omega.omega
+    return check_positive("omega", params_or_omega, unit="rad/s")
+
+
+def _check_trajectory(trajectory) -> None:
+    for attr in ("t_f", "start", "end", "evaluate"):
+        if not hasattr(trajectory, attr):
+            raise InvalidTypeError(
+                f"trajectory must be a flexjoint Trajectory (with t_f, start, end, evaluate), "
+                f"got {type(trajectory).__name__}; build one with e.g. flexjoint.HOTP(eps6, t_f)"
+            )
+
+
+def _move_of(trajectory) -> float:
+    move = float(trajectory.end) - float(trajectory.start)
+    if move == 0.0:
+        raise InvalidParameterError(
+            "the residual per unit move is undefined for a zero move (start == end == "
+            f"{float(trajectory.start)!r} rad); use a trajectory with end != start"
+        )
+    return move
+
+
+def _quadrature_transform(trajectory, omega: float) -> complex:
+    """``(1/Δ)∫₀^{t_f} r'(t) e^{−iωt} dt`` by adaptive oscillatory quadrature (QUADPACK QAWO).
+
+    The interval is split at ``trajectory.breakpoints`` (if the class provides such an
+    iterable of times, e.g. the switching times of a shaped reference).
+    """
+    from scipy.integrate import IntegrationWarning, quad
+
+    move = _move_of(trajectory)
+    tf = float(trajectory.t_f)
+    inner = sorted({float(b) for b in getattr(trajectory, "breakpoints", ()) if 0.0 < b < tf})
+    edges = [0.0, *inner, tf]
+
+    def rate(t):
+        return float(trajectory.evaluate(t, order=1)[1])
+
+    epsabs = 1e-14 * abs(move)
+    re = im = 0.0
+    err = 0.0
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", IntegrationWarning)
+        for a, b in zip(edges[:-1], edges[1:], strict=True):
+            r, er = quad(rate, a, b, weight="cos", wvar=omega, epsabs=epsabs, epsrel=1e-13,
+                         limit=400)
+            s, es = quad(rate, a, b, weight="sin", wvar=omega, epsabs=epsabs, epsrel=1e-13,
+                         limit=400)
+            re += r
+            im -= s
+            err += er + es
+    if any(issubclass(w.category, IntegrationWarning) for w in caught):
+        warn_doubtful(
+            f"numerical quadrature of the residual of {type(trajectory).__name__} reported "
+            f"an accuracy problem (error estimate {err / abs(move):.2e} per unit move); "
+            "give the trajectory a closed-form _residual_transform or breakpoints"
+        )
+    return complex(re, im) / move
+
+
+def residual_transform_of(trajectory, omega) -> complex:
+    """Complex residual ``F = (1/Δ)∫₀^{t_f} r'(t) e^{−iωt} dt`` of any trajectory.
+
+    Protocol: if the trajectory's class defines ``_residual_transform(omega) -> complex``
+    (normalised by the move ``Δ = end − start``) it is used (closed form, e.g.
+    :class:`~flexjoint.PolynomialTrajectory`); otherwise ``r'`` is integrated numerically
+    (QUADPACK oscillatory quadrature, split at ``trajectory.breakpoints`` if present).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        Rest-to-rest reference, held constant after ``t_f``.
+    omega : float
+        Joint frequency ω [rad/s], > 0.
+    """
+    _check_trajectory(trajectory)
+    omega = check_positive("omega", omega, unit="rad/s")
+    method = getattr(type(trajectory), "_residual_transform", None)
+    if method is not None:
+        f = complex(trajectory._residual_transform(omega))
+        if not (math.isfinite(f.real) and math.isfinite(f.imag)):
+            raise InvalidParameterError(
+                f"{type(trajectory).__name__}._residual_transform({omega!r}) returned {f!r}"
+            )
+        return f
+    return _quadrature_transform(trajectory, omega)
+
+
+@dataclass(frozen=True)
+class ResidualVibration:
+    """Residual vibration amplitude of the link about its final position after ``t_f``.
+
+    Attributes
+    ----------
+    normalized : float
+        Amplitude per unit move ``A = |F|`` [-] (what eq. 45 means to compute).
+    rad : float
+        Amplitude for the trajectory's actual move, ``|Δ|·A`` [rad].
+    omega : float
+        ω = √(K/J_l) used [rad/s].
+    t_f : float
+        Duration of the plan [s].
+    move_rad : float
+        ``Δ = ηf − η0`` [rad].
+    method : str
+        ``"closed_form"``, ``"quadrature"`` or ``"simulation"`` (``"simulation_gravity"``
+        for the full nonlinear plant with the eq. 18 motor).
+    """
+
+    normalized: float
+    rad: float
+    omega: float
+    t_f: float
+    move_rad: float
+    method: str
+
+    @property
+    def deg(self) -> float:
+        """Amplitude for the actual move [deg]."""
+        return math.degrees(self.rad)
+
+    def to_dict(self) -> dict:
+        return {
+            "residual_amplitude_normalized": self.normalized,
+            "residual_amplitude_rad": self.rad,
+            "residual_amplitude_deg": self.deg,
+            "omega_rad_s": self.omega,
+            "t_f_s": self.t_f,
+            "move_rad": self.move_rad,
+            "method": self.method,
+        }
+
+
+def residual_vibration(trajectory, params_or_omega) -> ResidualVibration:
+    """Residual vibration of the link after ``trajectory`` (corrected eq. 45).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        Motor plan ϑ̃ (eq. 19); the motor command is eq. 18 so the link obeys eq. 17.
+    params_or_omega : JointParams or float
+        Plant parameters (ω = √(K/J_l)) or ω itself [rad/s].
+
+    Returns
+    -------
+    ResidualVibration
+        ``normalized`` (per unit move), ``rad`` and ``deg`` (for the actual move).
+    """
+    _check_trajectory(trajectory)
+    omega = _omega_of(params_or_omega)
+    move = _move_of(trajectory)
+    closed = getattr(type(trajectory), "_residual_transform", None) is not None
+    a = abs(residual_transform_of(trajectory, omega))
+    return ResidualVibration(
+        normalized=a, rad=abs(move) * a, omega=omega, t_f=float(trajectory.t_f),
+        move_rad=move, method="closed_form" if closed else "quadrature",
+    )
+
+
+def residual_response(trajectory, params_or_omega, t) -> np.ndarray:
+    """Link deviation ``η(t) − ηf`` [rad] for ``t >= t_f`` (closed form, eq. 17 + eq. 18).
+
+    ``η(t) − ηf = −Δ·Re(e^{iωt} F)``; see the module docstring. ``t`` [s] (absolute time,
+    array); every entry must be ``>= t_f`` (during the motion use a simulation).
+    """
+    _check_trajectory(trajectory)
+    omega = _omega_of(params_or_omega)
+    from .errors import check_array
+
+    t = check_array("t", t)
+    tf = float(trajectory.t_f)
+    if t.size and float(t.min()) < tf:
+        raise InvalidParameterError(
+            f"t must be >= t_f = {tf!r} s (residual phase), got min(t) = {float(t.min())!r} s; "
+            "shift the times or simulate the motion phase with simulate_residual"
+        )
+    move = _move_of(trajectory)
+    f = residual_transform_of(trajectory, omega)
+    return -move * np.real(np.exp(1j * omega * t) * f)
+
+
+def simulate_residual(trajectory, params: JointParams, *, gravity: bool = False,
+                      rtol: float = 1e-12, atol: float = 1e-14,
+                      method: str = "DOP853") -> ResidualVibration:
+    """Numerical reference for the residual vibration (scipy ``solve_ivp``).
+
+    Integrates, exactly up to ``t_f``, from the link at rest at ``η0``:
+
+    * ``gravity=False``: eq. 17, ``η̈ = ω²(ϑ̃ − η)``;
+    * ``gravity=True``: the full nonlinear link equation of eq. 2,
+      ``J_l η̈ = K(ϑ − η) − Mgl sin η``, with an ideal motor that follows eq. 18,
+      ``ϑ = ϑ̃ + (Mgl/K) sin η``.
+
+    After ``t_f`` the motor holds ``ϑ̃ = ηf`` (plus the eq. 18 gravity term), so the link
+    obeys ``η̈ = ω²(ηf − η)`` and the amplitude is ``√((η − ηf)² + (η̇/ω)²)`` at ``t_f``.
+    The state is integrated in normalised form ``y = (η − η0)/Δ``.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    params : JointParams
+    gravity : bool
+        Integrate the nonlinear plant with the eq. 18 motor instead of eq. 17.
+    rtol, atol : float
+        ``solve_ivp`` tolerances (``atol`` on the normalised state).
+    method : str
+        ``solve_ivp`` method (``"DOP853"``, ``"Radau"``, ``"RK45"``, ...).
+
+    Returns
+    -------
+    ResidualVibration
+        ``method`` is ``"simulation"`` or ``"simulation_gravity"``.
+    """
+    from scipy.integrate import solve_ivp
+
+    _check_trajectory(trajectory)
+    if not isinstance(params, JointParams):
+        raise InvalidTypeError(
+            f"params must be a JointParams, got {type(params).__name__}; "
+            "use flexjoint.JointParams.paper()"
+        )
+    if not isinstance(gravity, bool):
+        raise InvalidTypeError(f"gravity must be True or False, got {gravity!r}")
+    rtol = check_in_range("rtol", rtol, 0.0, 1.0)
+    atol = check_positive("atol", atol)
+    move = _move_of(trajectory)
+    eta0 = float(trajectory.start)
+    tf = float(trajectory.t_f)
+    w2 = params.omega**2
+
+    if gravity:
+        from .plant import link_acceleration
+
+        k, jl, mgl = params.K, params.J_l, params.Mgl
+
+        def rhs(t, y):
+            r = float(trajectory.evaluate(t, order=0)[0])
+            eta = eta0 + move * y[0]
+            theta = r + mgl / k * math.sin(eta)  # eq. 18, ideal motor
+            return (y[1], link_acceleration(eta, theta, k, jl, mgl) / move)
+    else:
+
+        def rhs(t, y):
+            p = (float(trajectory.evaluate(t, order=0)[0]) - eta0) / move
+            return (y[1], w2 * (p - y[0]))
+
+    sol = solve_ivp(rhs, (0.0, tf), np.array([0.0, 0.0]), method=method, rtol=rtol, atol=atol)
+    if not sol.success:  # pragma: no cover - scipy failure path
+        from .errors import SimulationDivergedError
+
+        raise SimulationDivergedError(f"solve_ivp failed: {sol.message}", time=float(sol.t[-1]))
+    y, yd = sol.y[0, -1], sol.y[1, -1]
+    a = math.hypot(y - 1.0, yd / params.omega)
+    return ResidualVibration(
+        normalized=a, rad=abs(move) * a, omega=params.omega, t_f=tf, move_rad=move,
+        method="simulation_gravity" if gravity else "simulation",
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# the paper's eq. 45, literally (errata only)
+# ---------------------------------------------------------------------------------------
+
+
+def eq45_literal(eps6, t_f, omega):
+    """The paper's eq. 45 exactly as printed, with ε0..ε6 from eq. 47 (errata only).
+
+    **Never use this as an objective**: it is wrong (see docs/paper-errata.md). Reading
+    of the print: with
+
+    * ``a = 2ε2/(t_f²ω²) − 24ε4/(t_f⁴ω⁴)`` and
+      ``b = −ε1/(t_f ω) + 6ε3/(t_f³ω³) − 120ε5/(t_f⁵ω⁵)`` (the C1, C2 of eq. 40),
+    * ``X = Σ₀⁵εᵢ + cos(ωt_f)·a − sin(ωt_f)·b + Σ₀⁵εᵢ − 20ε5/(t_f²ω²) − 12ε4/(t_f²ω²)
+      − 6ε3/(t_f²ω²) + 120ε5/(t_f⁴ω⁴) − 2ε2/(t_f²ω²) + 24ε4/(t_f⁴ω⁴)``,
+    * ``Y = t_f(2ε2/t_f² − 24ε4/(t_f⁴ω²)) − 2ε2/t_f² + t_f²(3ε3/t_f³ − 60ε5/(t_f⁵ω²))
+      + ε1/t_f + 4ε4/t_f + 5ε5/t_f − 6ε3/(ω²t_f²) + 120ε5/(ω⁴t_f⁴)
+      − ω sin(ωt_f)(2ε2/(t_f²ω²) − 24ε4/(t_f⁴ω²)) − ω cos(ωt_f)·b``,
+
+    the print reads ``A² = (X² + Y²)/ω²`` (one fraction bar under both squares). The
+    function returns ``A = √((X² + Y²)/ω²)``. Vectorised over (ε6, t_f, ω).
+    """
+    e6 = np.asarray(eps6, dtype=float)
+    tf = np.asarray(t_f, dtype=float)
+    w = np.asarray(omega, dtype=float)
+    e0 = e1 = e2 = np.zeros_like(e6)
+    e3 = 10.0 - e6
+    e4 = -15.0 + 3.0 * e6
+    e5 = 6.0 - 3.0 * e6
+    s5 = e0 + e1 + e2 + e3 + e4 + e5
+    c, s = np.cos(w * tf), np.sin(w * tf)
+    a = 2 * e2 / (tf**2 * w**2) - 24 * e4 / (tf**4 * w**4)
+    b = -e1 / (tf * w) + 6 * e3 / (tf**3 * w**3) - 120 * e5 / (tf**5 * w**5)
+    x = (s5 + c * a - s * b + s5
+         - 20 * e5 / (tf**2 * w**2) - 12 * e4 / (tf**2 * w**2) - 6 * e3 / (tf**2 * w**2)
+         + 120 * e5 / (tf**4 * w**4) - 2 * e2 / (tf**2 * w**2) + 24 * e4 / (tf**4 * w**4))
+    y = (tf * (2 * e2 / tf**2 - 24 * e4 / (tf**4 * w**2)) - 2 * e2 / tf**2
+         + tf**2 * (3 * e3 / tf**3 - 60 * e5 / (tf**5 * w**2))
+         + e1 / tf + 4 * e4 / tf + 5 * e5 / tf
+         - 6 * e3 / (w**2 * tf**2) + 120 * e5 / (w**4 * tf**4)
+         - w * s * (2 * e2 / (tf**2 * w**2) - 24 * e4 / (tf**4 * w**2))
+         - w * c * b)
+    return np.sqrt((x**2 + y**2) / w**2)
+
+
+# ---------------------------------------------------------------------------------------
+# exact zeros of the quintic residual
+# ---------------------------------------------------------------------------------------
+
+
+def _quintic_real(beta):
+    """Signed real ``R0(β) = e^{iβ/2}·F0(β)`` of the quintic (``|R0| = A(0, t_f)``)."""
+    beta = np.asarray(beta, dtype=float)
+    f = residual_transform(_Q_QUINTIC, beta)
+    return np.real(np.exp(0.5j * beta) * f)
+
+
+def quintic_zero_times(omega, t_max: float) -> np.ndarray:
+    """Durations ``t_f ∈ (0, t_max]`` at which the quintic (ε6 = 0) has zero residual [s].
+
+    By (**) of the module docstring these are the global minima ``A = 0`` of the HOTP
+    residual over (ε6, t_f): ``t_f = 2 j_{2,n} / ω`` with ``j_{2,n}`` the zeros of the
+    spherical Bessel function j₂ (5.7635, 9.0950, 12.3229, ...). Computed by bracketing the
+    sign changes of ``R0`` and refining with Brent's method (to machine precision).
+
+    Parameters
+    ----------
+    omega : float
+        ω [rad/s], > 0.
+    t_max : float
+        Largest duration considered [s], > 0.
+    """
+    from scipy.optimize import brentq
+
+    omega = check_positive("omega", omega, unit="rad/s")
+    t_max = check_positive("t_max", t_max, unit="s")
+    b_max = omega * t_max
+    grid = np.linspace(1e-3, b_max, max(64, int(b_max * 20)))
+    r = _quintic_real(grid)
+    roots = []
+    for i in np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) < 0)[0]:
+        roots.append(brentq(lambda b: float(_quintic_real(b)), grid[i], grid[i + 1],
+                            xtol=1e-15, rtol=4 * np.finfo(float).eps))
+    return np.asarray(roots) / omega

@@ -1,12 +1,14 @@
 """Motor/link reference trajectories."""
 
 from .base import Trajectory
+from .motor import gravity_compensated_motor_angle
 from .polynomial import (
     CUBIC_COEFFICIENTS,
     HOTP,
     Cubic,
     PolynomialTrajectory,
     hotp_coefficients,
+    hotp_monotonic_interval,
     quintic,
 )
 
@@ -18,4 +20,6 @@ __all__ = [
     "quintic",
     "hotp_coefficients",
     "CUBIC_COEFFICIENTS",
+    "hotp_monotonic_interval",
+    "gravity_compensated_motor_angle",
 ]

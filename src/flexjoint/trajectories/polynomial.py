@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._polyexp import poly_exp_integral
 from ..errors import check_array, check_positive, check_real
 from .base import Trajectory
 
@@ -18,6 +19,7 @@ __all__ = [
     "quintic",
     "Cubic",
     "CUBIC_COEFFICIENTS",
+    "hotp_monotonic_interval",
 ]
 
 #: normalised rest-to-rest cubic 3τ² − 2τ³ (C¹ only: p''(0) = 6, p''(1) = −6)
@@ -33,6 +35,29 @@ def hotp_coefficients(eps6):
     e6 = np.asarray(eps6, dtype=float)
     zero = np.zeros_like(e6)
     return np.stack([zero, zero, zero, 10.0 - e6, -15.0 + 3.0 * e6, 6.0 - 3.0 * e6, e6], axis=-1)
+
+
+def hotp_monotonic_interval() -> tuple[float, float]:
+    """Exact closed interval of ε6 for which the HOTP of eq. 47 is monotonic on [0, t_f].
+
+    Returns ``(-10.0, 10.0)``.
+
+    Derivation. With eq. 47 the normalised plan is
+    ``p(τ) = (10 − ε6)τ³ + (−15 + 3ε6)τ⁴ + (6 − 3ε6)τ⁵ + ε6 τ⁶
+    = 10τ³ − 15τ⁴ + 6τ⁵ − ε6·τ³(1 − τ)³``, hence
+
+        p'(τ) = 30τ²(1−τ)² − 3ε6[τ²(1−τ)³ − τ³(1−τ)²]
+              = τ²(1−τ)²·[30 − 3ε6(1 − 2τ)].
+
+    ``τ²(1−τ)² > 0`` on (0, 1), so ``p' >= 0`` on [0, 1] iff the affine factor
+    ``g(τ) = 30 − 3ε6(1 − 2τ)`` is ``>= 0`` on [0, 1]; being affine, iff it is at both
+    ends: ``g(0) = 30 − 3ε6 >= 0`` and ``g(1) = 30 + 3ε6 >= 0``, i.e. ``|ε6| <= 10``.
+    At ``ε6 = ±10`` the plan is still monotonic (``p'`` has a triple zero at one end);
+    for ``ε6 > 10`` it decreases near τ = 0 (``p' ≈ 3(10 − ε6)τ²``), for ``ε6 < −10``
+    near τ = 1 (overshoot). The paper's ``0 <= ε6 <= 1`` (after eq. 57) is sufficient
+    but far from necessary.
+    """
+    return (-10.0, 10.0)
 
 
 class PolynomialTrajectory(Trajectory):
@@ -90,14 +115,32 @@ class PolynomialTrajectory(Trajectory):
         """Move size ``end − start`` [rad]."""
         return self._end - self._start
 
+    def _derivative_coefficients(self, k: int) -> np.ndarray:
+        """Ascending coefficients of ``p^{(k)}`` (cached)."""
+        cache = self.__dict__.setdefault("_deriv_cache", {0: self._c})
+        if k not in cache:
+            cache[k] = np.polynomial.polynomial.polyder(self._c, k) if k < self._c.size \
+                else np.zeros(1)
+        return cache[k]
+
     def _evaluate_impl(self, t, order):
         tau = t / self._tf
-        poly = np.polynomial.Polynomial(self._c)
         out = np.empty((order + 1, *np.shape(t)))
-        out[0] = self._start + self.amplitude * poly(tau)
+        polyval = np.polynomial.polynomial.polyval
+        out[0] = self._start + self.amplitude * polyval(tau, self._c)
         for k in range(1, order + 1):
-            out[k] = self.amplitude * poly.deriv(k)(tau) / self._tf**k
+            out[k] = self.amplitude * polyval(tau, self._derivative_coefficients(k)) \
+                / self._tf**k
         return out
+
+    def _residual_transform(self, omega: float) -> complex:
+        """Closed-form ``(1/Δ)∫₀^{t_f} r'(t) e^{−iωt} dt = ∫₀¹ p'(τ) e^{−iωt_f τ} dτ``.
+
+        The residual-vibration protocol of :func:`flexjoint.vibration.residual_transform_of`
+        (exact, see :mod:`flexjoint._polyexp`). ``omega`` in rad/s.
+        """
+        d = np.polynomial.polynomial.polyder(self._c)
+        return complex(poly_exp_integral(d, float(omega) * self._tf))
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(t_f={self._tf!r}, start={self._start!r}, "
