@@ -10,7 +10,9 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from . import errors
+from . import errors, metrics
+from .control import Controller, FiniteTimeNTSMC, FixedTimeNTSMC
+from .disturbance import Disturbance
 from .errors import (
     DoubtfulSettingWarning,
     FlexjointError,
@@ -19,30 +21,11 @@ from .errors import (
     SimulationDivergedError,
     UnknownOptionError,
 )
-from .optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
 from .params import JointParams
 from .plant import dynamics
-from .trajectories import (
-    HOTP,
-    Cubic,
-    PolynomialTrajectory,
-    Trajectory,
-    gravity_compensated_motor_angle,
-    hotp_monotonic_interval,
-    quintic,
-)
-from .vibration import (
-    ResidualVibration,
-    cubic_residual,
-    eq45_literal,
-    hotp_residual,
-    quintic_zero_times,
-    residual_amplitude_coefficients,
-    residual_response,
-    residual_transform_of,
-    residual_vibration,
-    simulate_residual,
-)
+from .simulate import SimulationResult, simulate
+from .trajectories import HOTP, Cubic, PolynomialTrajectory, Trajectory, quintic
+from .vibration import cubic_residual, hotp_residual, residual_amplitude_coefficients
 
 __all__ = [
     "__version__",
@@ -63,17 +46,11 @@ __all__ = [
     "hotp_residual",
     "cubic_residual",
     "residual_amplitude_coefficients",
-    "HOTPOptimum",
-    "PSOResult",
-    "optimize_hotp",
-    "pso",
-    "gravity_compensated_motor_angle",
-    "hotp_monotonic_interval",
-    "ResidualVibration",
-    "eq45_literal",
-    "quintic_zero_times",
-    "residual_response",
-    "residual_transform_of",
-    "residual_vibration",
-    "simulate_residual",
+    "Controller",
+    "FixedTimeNTSMC",
+    "FiniteTimeNTSMC",
+    "Disturbance",
+    "simulate",
+    "SimulationResult",
+    "metrics",
 ]

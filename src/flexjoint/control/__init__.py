@@ -1,0 +1,15 @@
+"""Tracking controllers for the motor error system (eq. 5)."""
+
+from .base import Controller, ControlOutput, phi, tracking_errors
+from .finite_time import FiniteTimeNTSMC
+from .fixed_time import FixedTimeNTSMC, fe1_coefficients
+
+__all__ = [
+    "Controller",
+    "ControlOutput",
+    "FixedTimeNTSMC",
+    "FiniteTimeNTSMC",
+    "fe1_coefficients",
+    "phi",
+    "tracking_errors",
+]

@@ -1,0 +1,78 @@
+"""Finite-time NTSMC of ref. [44] used as the comparison in section 4.2 (eqs. 59-60).
+
+Integral sliding surface with internal state ``z`` (``z(0) = 0``):
+
+* ``ż = q1 sig(e1)^{α1} + q2 sig(e2)^{α2}``, ``s = e2 + z``;
+* ``u = -φ - q1 sig(e1)^{α1} - q2 sig(e2)^{α2} - κ1 sgn_ω(s) - κ2 s``;
+
+with the smoothed sign ``sgn_ω(s) = 2(1/(1+e^{-ωs}) - 1/2) = tanh(ωs/2)`` (computed as tanh:
+no overflow). With ``d = 0`` this gives ``ṡ = -κ1 sgn_ω(s) - κ2 s``.
+
+Integrator note: ``sig(e2)^{0.3}`` is not Lipschitz at ``e2 = 0``; adaptive solvers take
+very small steps there. Use the fixed-step RK4 backend (default) for this controller;
+the adaptive ``scipy`` backend is the accuracy reference for the fixed-time controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from .._math import sig, smooth_sign
+from ..errors import check_in_range, check_positive
+from ..params import JointParams
+from .base import Controller
+
+__all__ = ["FiniteTimeNTSMC"]
+
+
+@dataclass(frozen=True)
+class FiniteTimeNTSMC(Controller):
+    """Finite-time NTSMC (eq. 59) with the gains of eq. 60 as defaults.
+
+    Parameters
+    ----------
+    q1, q2 : float
+        Surface gains [1/s², 1/s] (> 0).
+    alpha1, alpha2 : float
+        Exponents in (0, 1).
+    kappa1 : float
+        Smoothed-switching gain [rad/s²] (> 0).
+    kappa2 : float
+        Linear reaching gain [1/s] (> 0).
+    omega : float
+        Slope of the smoothed sign [s/rad] (> 0; paper: 30).
+    """
+
+    q1: float = 70.0
+    q2: float = 90.0
+    alpha1: float = 0.2
+    alpha2: float = 0.3
+    kappa1: float = 3.0
+    kappa2: float = 1.0
+    omega: float = 30.0
+
+    n_states: ClassVar[int] = 1
+    name: ClassVar[str] = "finite-time"
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        for n in ("q1", "q2", "kappa1", "kappa2", "omega"):
+            set_(self, n, check_positive(n, getattr(self, n)))
+        for n in ("alpha1", "alpha2"):
+            set_(self, n, check_in_range(n, getattr(self, n), 0.0, 1.0))
+
+    def sliding_surface(self, e1, e2, z):
+        """``s = e2 + z`` with ``z = ∫ (q1 sig(e1)^{α1} + q2 sig(e2)^{α2}) dt`` [rad/s]."""
+        return np.asarray(e2, dtype=float) + np.asarray(z, dtype=float)
+
+    def _evaluate_impl(self, t, x, ref, z, params: JointParams):
+        e1 = ref[0] - x[..., 2]
+        e2 = ref[1] - x[..., 3]
+        ph = params.K / params.J_m * (x[..., 2] - x[..., 0]) + ref[2]
+        w = self.q1 * sig(e1, self.alpha1) + self.q2 * sig(e2, self.alpha2)
+        s = e2 + z[..., 0]
+        u = -ph - w - self.kappa1 * smooth_sign(s, self.omega) - self.kappa2 * s
+        return u, s, w[..., None]

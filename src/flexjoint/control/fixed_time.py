@@ -1,0 +1,188 @@
+"""Fixed-time nonsingular terminal sliding-mode controller (section 3.3, eqs. 49-54).
+
+Readings (evidence in ``docs/paper-errata.md``, section "Tracking control"):
+
+* ``sig(x)^p = |x|^p sign(x)`` (signed power), not the sigmoid printed after eq. 8.
+* Eq. 49's factor ``-π/(2(T_e - T_s)α)`` is *positive* because ``T_s > T_e > 0``; we write it
+  ``c = π/(2(T_s - T_e)α) > 0`` so ``s = e2 + c (f(e1) + sig(e1)^{1+α})``.
+* Eq. 50 as printed is discontinuous at ``|e1| = ξ`` unless ``ξ = α``; the default
+  ``fe1="c1"`` uses the coefficients that match value and slope of ``sig(e1)^{1-α}`` at
+  ``|e1| = ξ`` (they reduce to the printed ones when ``ξ = α``); ``fe1="literal"`` keeps
+  the printed coefficients.
+* Eq. 54 with ``c``: ``u = -φ - c (f'(e1) + (1+α)|e1|^α) e2 - k_s (sig(s)^{1+α_s} +
+  sig(s)^{1-α_s})``, ``k_s = π/(2 T_s α_s)``, giving ``ṡ = -k_s(...)`` when ``d = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from .._math import sig
+from ..errors import InvalidParameterError, check_in_range, check_positive, warn_doubtful
+from ..params import JointParams
+from .base import Controller
+
+__all__ = ["FixedTimeNTSMC", "fe1_coefficients"]
+
+_FE1_FORMS = ("c1", "literal")
+
+
+def fe1_coefficients(alpha: float, xi: float, form: str = "c1") -> tuple[float, float]:
+    """Coefficients ``(a, b)`` of ``f(e1) = a sig(e1)^{2-α} + b e1 ξ^{|e1|}`` on ``|e1| <= ξ``.
+
+    ``form="literal"`` (eq. 50 as printed): ``a = (-1 - ln ξ)/D``, ``b = ξ^{-2α}/D`` with
+    ``D = 1 - α - ξ ln ξ``. ``form="c1"``: the unique ``(a, b)`` making ``f`` and ``f'``
+    continuous at ``|e1| = ξ``: ``a = (-α - ξ ln ξ)/(ξ D)``, ``b = ξ^{-α-ξ}/D``
+    (equal to the literal ones iff ``ξ = α``).
+    """
+    lx = math.log(xi)
+    D = 1.0 - alpha - xi * lx
+    if form == "literal":
+        return (-1.0 - lx) / D, xi ** (-2.0 * alpha) / D
+    if form == "c1":
+        return (-alpha - xi * lx) / (xi * D), xi ** (-alpha - xi) / D
+    raise InvalidParameterError(
+        f"fe1 must be one of {', '.join(map(repr, _FE1_FORMS))}, got {form!r}; "
+        "use 'c1' (continuously differentiable, default) or 'literal' (eq. 50 as printed)"
+    )
+
+
+@dataclass(frozen=True)
+class FixedTimeNTSMC(Controller):
+    """Fixed-time NTSMC of eqs. 49-54 (the paper's proposed controller).
+
+    Parameters
+    ----------
+    alpha : float
+        Surface exponent α, 0 < α < 1 (paper: 0.6).
+    xi : float
+        Switching radius ξ > 0 of the nonsingular function f (eq. 50) [rad] (paper: 0.55).
+        The paper asks for ξ in (0, 1/e) and then uses 0.55: values >= 1/e are accepted
+        with a :class:`~flexjoint.errors.DoubtfulSettingWarning`.
+    T_e : float
+        Fixed-time parameter T_e [s], 0 < T_e < T_s (paper: 0.3).
+    T_s : float
+        Fixed-time parameter T_s [s] (paper: 1 or 2).
+    alpha_s : float
+        Reaching-law exponent α_s, 0 < α_s < 1 (paper: 0.1).
+    fe1 : {"c1", "literal"}
+        Form of f on ``|e1| <= ξ`` (see :func:`fe1_coefficients`).
+    """
+
+    alpha: float = 0.6
+    xi: float = 0.55
+    T_e: float = 0.3
+    T_s: float = 1.0
+    alpha_s: float = 0.1
+    fe1: str = "c1"
+
+    n_states: ClassVar[int] = 0
+    name: ClassVar[str] = "fixed-time"
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "alpha", check_in_range("alpha", self.alpha, 0.0, 1.0))
+        set_(self, "alpha_s", check_in_range("alpha_s", self.alpha_s, 0.0, 1.0))
+        set_(self, "xi", check_positive("xi", self.xi, unit="rad"))
+        set_(self, "T_e", check_positive("T_e", self.T_e, unit="s"))
+        set_(self, "T_s", check_positive("T_s", self.T_s, unit="s"))
+        if not self.T_s > self.T_e:
+            raise InvalidParameterError(
+                f"T_s must be > T_e (Assumption 3: T_s > T_e > 0), got T_s={self.T_s!r} s, "
+                f"T_e={self.T_e!r} s; increase T_s or decrease T_e"
+            )
+        if not isinstance(self.fe1, str) or self.fe1 not in _FE1_FORMS:
+            raise InvalidParameterError(
+                f"fe1 must be one of {', '.join(map(repr, _FE1_FORMS))}, got {self.fe1!r}; "
+                "use 'c1' (continuously differentiable, default) or 'literal' (eq. 50 as printed)"
+            )
+        if self.xi >= 1.0 / math.e:
+            warn_doubtful(
+                f"xi={self.xi!r} is outside (0, 1/e) = (0, 0.3679) required by the paper's proof "
+                "(A.13); the paper itself uses xi=0.55. The controller still works (f is "
+                "increasing for the paper's values) but the proof's sign argument does not apply",
+                stacklevel=4,
+            )
+        a, b = fe1_coefficients(self.alpha, self.xi, self.fe1)
+        set_(self, "_a", a)
+        set_(self, "_b", b)
+
+    # -- derived constants -----------------------------------------------------------------
+    @property
+    def c(self) -> float:
+        """Surface gain ``c = π/(2(T_s - T_e)α) = -π/(2(T_e - T_s)α)`` of eq. 49 [1/s]."""
+        return math.pi / (2.0 * (self.T_s - self.T_e) * self.alpha)
+
+    @property
+    def k_s(self) -> float:
+        """Reaching-law gain ``k_s = π/(2 T_s α_s)`` of eq. 54 [1/s]."""
+        return math.pi / (2.0 * self.T_s * self.alpha_s)
+
+    @property
+    def fe1_coefficients(self) -> tuple[float, float]:
+        """``(a, b)`` used on ``|e1| <= ξ``."""
+        return self._a, self._b  # type: ignore[attr-defined]
+
+    def gains(self):
+        return {"alpha": self.alpha, "xi": self.xi, "T_e": self.T_e, "T_s": self.T_s,
+                "alpha_s": self.alpha_s, "fe1": self.fe1}
+
+    # -- the nonsingular function and the surface ----------------------------------------------
+    def fe1_value(self, e1):
+        """``f(e1)`` of eq. 50 [rad^{1-α}]: odd, ``a sig^{2-α} + b e1 ξ^|e1|`` inside ``ξ``."""
+        e1 = np.asarray(e1, dtype=float)
+        a, b, xi, al = self._a, self._b, self.xi, self.alpha  # type: ignore[attr-defined]
+        ae = np.abs(e1)
+        inside = a * sig(e1, 2.0 - al) + b * e1 * xi**ae
+        outside = sig(e1, 1.0 - al)
+        return np.where(ae <= xi, inside, outside)
+
+    def fe1_derivative(self, e1):
+        """``df/de1`` (eq. 51 divided by e2): finite everywhere, ``b`` at ``e1 = 0``."""
+        e1 = np.asarray(e1, dtype=float)
+        a, b, xi, al = self._a, self._b, self.xi, self.alpha  # type: ignore[attr-defined]
+        ae = np.abs(e1)
+        inside = a * (2.0 - al) * ae ** (1.0 - al) + b * xi**ae * (1.0 + ae * np.log(xi))
+        outside = (1.0 - al) * np.maximum(ae, xi) ** (-al)
+        return np.where(ae <= xi, inside, outside)
+
+    def sliding_surface(self, e1, e2):
+        """``s = e2 + c (f(e1) + sig(e1)^{1+α})`` (eq. 49 with the sign resolved) [rad/s]."""
+        e1 = np.asarray(e1, dtype=float)
+        f = self.fe1_value(e1) + sig(e1, 1.0 + self.alpha)
+        return np.asarray(e2, dtype=float) + self.c * f
+
+    # The field ``fe1`` names the form ("c1"/"literal"), so the function itself is
+    # ``fe1_value`` (alias ``f``); a method called ``fe1`` would shadow the dataclass field.
+    def f(self, e1):
+        """Alias of :meth:`fe1_value`."""
+        return self.fe1_value(e1)
+
+    # -- control law -------------------------------------------------------------------------
+    def _evaluate_impl(self, t, x, ref, z, params: JointParams):
+        e1 = ref[0] - x[..., 2]
+        e2 = ref[1] - x[..., 3]
+        ph = params.K / params.J_m * (x[..., 2] - x[..., 0]) + ref[2]
+        al = self.alpha
+        ae = np.abs(e1)
+        sg = np.sign(e1)
+        c = self.c
+        a, b, xi = self._a, self._b, self.xi  # type: ignore[attr-defined]
+        inside = ae <= xi
+        xi_ae = xi**ae
+        ae_al = ae**al
+        f_in = (a * ae ** (2.0 - al) + b * ae * xi_ae) * sg
+        f_out = ae ** (1.0 - al) * sg
+        f = np.where(inside, f_in, f_out)
+        fp_in = a * (2.0 - al) * ae ** (1.0 - al) + b * xi_ae * (1.0 + ae * np.log(xi))
+        fp_out = (1.0 - al) * np.maximum(ae, xi) ** (-al)
+        fp = np.where(inside, fp_in, fp_out)
+        s = e2 + c * (f + ae * ae_al * sg)
+        as_ = np.abs(s)
+        reach = np.sign(s) * (as_ ** (1.0 + self.alpha_s) + as_ ** (1.0 - self.alpha_s))
+        u = -ph - c * (fp + (1.0 + al) * ae_al) * e2 - self.k_s * reach
+        return u, s, np.zeros((*np.shape(s), 0))

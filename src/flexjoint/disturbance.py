@@ -1,0 +1,176 @@
+"""Parametric motor-side disturbance torque ``d(t)`` (enters eq. 2 as ``d/J_m``).
+
+``d(t) = A_step · H(t - t_step) + Σ_k a_k sin(w_k t + φ_k)`` [N·m], with ``H`` the unit step
+(``H(0) = 1``). All parameters are plain floats / 1-D float arrays so compiled kernels can
+take them as arguments (:meth:`Disturbance.arrays`). The controller never sees ``d``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .errors import (
+    InvalidParameterError,
+    check_array,
+    check_int,
+    check_positive,
+    check_real,
+    reject_unknown,
+)
+
+__all__ = ["Disturbance"]
+
+
+def _as_1d(name: str, value: Any) -> np.ndarray:
+    arr = check_array(name, value)
+    if arr.ndim > 1:
+        raise InvalidParameterError(f"{name} must be a 1-D sequence, got shape {arr.shape}")
+    arr = np.atleast_1d(arr).astype(float)
+    arr.setflags(write=False)
+    return arr
+
+
+def _coerce_rng(rng):
+    if isinstance(rng, np.random.Generator):
+        return rng, None
+    if rng is None or (isinstance(rng, (int, np.integer)) and not isinstance(rng, bool)):
+        seed = None if rng is None else int(rng)
+        if seed is None:
+            seed = int(np.random.SeedSequence().entropy % (2**63))
+        return np.random.default_rng(seed), seed
+    raise InvalidParameterError(
+        f"rng must be a numpy.random.Generator, an int seed or None, got {type(rng).__name__}"
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Disturbance:
+    """Step plus sum of sinusoids on the motor side [N·m].
+
+    Parameters
+    ----------
+    step_amplitude : float
+        Step height [N·m] (0 = no step).
+    step_time : float
+        Step onset [s].
+    sin_amplitudes, sin_frequencies, sin_phases : sequence of float
+        Amplitudes a_k [N·m], angular frequencies w_k [rad/s] (>= 0), phases φ_k [rad];
+        equal lengths (phases default to zeros when omitted).
+    seed : int or None
+        Seed that produced random phases (recorded only; set by :meth:`band_limited`).
+    """
+
+    step_amplitude: float = 0.0
+    step_time: float = 0.0
+    sin_amplitudes: Any = ()
+    sin_frequencies: Any = ()
+    sin_phases: Any = ()
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "step_amplitude", check_real("step_amplitude", self.step_amplitude))
+        set_(self, "step_time", check_real("step_time", self.step_time))
+        a = _as_1d("sin_amplitudes", self.sin_amplitudes)
+        w = _as_1d("sin_frequencies", self.sin_frequencies)
+        p = _as_1d("sin_phases", self.sin_phases)
+        if p.size == 0 and a.size:
+            p = np.zeros_like(a)
+            p.setflags(write=False)
+        if not a.size == w.size == p.size:
+            raise InvalidParameterError(
+                "sin_amplitudes, sin_frequencies and sin_phases must have equal lengths, got "
+                f"{a.size}, {w.size}, {p.size}; pass one amplitude, frequency and phase per "
+                "sinusoid"
+            )
+        if np.any(w < 0):
+            raise InvalidParameterError(
+                f"sin_frequencies must be >= 0 rad/s, got {w.min()!r}; use a phase shift for "
+                "sign changes"
+            )
+        set_(self, "sin_amplitudes", a)
+        set_(self, "sin_frequencies", w)
+        set_(self, "sin_phases", p)
+
+    # -- constructors ---------------------------------------------------------------------------
+    @classmethod
+    def none(cls) -> Disturbance:
+        """No disturbance (d ≡ 0)."""
+        return cls()
+
+    @classmethod
+    def step(cls, amplitude: float, time: float = 0.0) -> Disturbance:
+        """A step of ``amplitude`` N·m at ``time`` s."""
+        return cls(step_amplitude=amplitude, step_time=time)
+
+    @classmethod
+    def band_limited(cls, rms: float, f_lo: float, f_hi: float, n: int = 32,
+                     rng=None) -> Disturbance:
+        """Band-limited noise: ``n`` equal-amplitude sinusoids, frequencies evenly spaced in
+        ``[f_lo, f_hi]`` Hz, seeded random phases; RMS value ``rms`` N·m (time average).
+
+        ``rng`` is a Generator, an int seed or None (a fresh seed, recorded in ``seed``).
+        """
+        rms = check_positive("rms", rms, unit="N·m")
+        f_lo = check_positive("f_lo", f_lo, unit="Hz")
+        f_hi = check_positive("f_hi", f_hi, unit="Hz")
+        if not f_hi >= f_lo:
+            raise InvalidParameterError(
+                f"f_hi must be >= f_lo, got f_lo={f_lo!r} Hz, f_hi={f_hi!r} Hz; swap them"
+            )
+        n = check_int("n", n, minimum=1)
+        gen, seed = _coerce_rng(rng)
+        freqs = 2.0 * math.pi * np.linspace(f_lo, f_hi, n)
+        phases = gen.uniform(0.0, 2.0 * math.pi, n)
+        amp = rms * math.sqrt(2.0 / n) * np.ones(n)
+        return cls(sin_amplitudes=amp, sin_frequencies=freqs, sin_phases=phases, seed=seed)
+
+    # -- evaluation -----------------------------------------------------------------------------
+    @property
+    def is_zero(self) -> bool:
+        return self.step_amplitude == 0.0 and not np.any(self.sin_amplitudes)
+
+    def __call__(self, t) -> np.ndarray:
+        """``d(t)`` [N·m], same shape as ``t``."""
+        t = np.asarray(t, dtype=float)
+        out = np.where(t >= self.step_time, self.step_amplitude, 0.0)
+        if self.sin_amplitudes.size:
+            arg = t[..., None] * self.sin_frequencies + self.sin_phases
+            out = out + np.sin(arg) @ self.sin_amplitudes
+        return out
+
+    def arrays(self) -> tuple[float, float, np.ndarray, np.ndarray, np.ndarray]:
+        """``(step_amplitude, step_time, amplitudes, frequencies, phases)`` for kernels."""
+        return (self.step_amplitude, self.step_time, np.array(self.sin_amplitudes),
+                np.array(self.sin_frequencies), np.array(self.sin_phases))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "step_amplitude_Nm": self.step_amplitude,
+            "step_time_s": self.step_time,
+            "sin_amplitudes_Nm": self.sin_amplitudes.tolist(),
+            "sin_frequencies_rad_per_s": self.sin_frequencies.tolist(),
+            "sin_phases_rad": self.sin_phases.tolist(),
+            "seed": self.seed,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Disturbance:
+        keys = {"step_amplitude_Nm": "step_amplitude", "step_time_s": "step_time",
+                "sin_amplitudes_Nm": "sin_amplitudes",
+                "sin_frequencies_rad_per_s": "sin_frequencies",
+                "sin_phases_rad": "sin_phases", "seed": "seed"}
+        reject_unknown(data, keys, context="[disturbance]")
+        return cls(**{keys[k]: v for k, v in data.items()})
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Disturbance):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(repr(self.to_dict()))

@@ -1,0 +1,172 @@
+"""Tracking-performance metrics of a closed-loop run (section 4.2 and issue 3).
+
+Every function takes plain arrays (time axis first, any trailing batch axes) so it also
+works on batched :class:`~flexjoint.simulate.SimulationResult` arrays. Times in s, angles in
+rad. "Never happened" is reported as ``None`` (scalar input) or ``nan`` inside arrays for
+batched input, so JSON output stays finite; :func:`tracking_metrics` always returns ``None``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .errors import InvalidParameterError, check_array, check_positive, check_real
+
+__all__ = [
+    "first_time_below",
+    "convergence_time",
+    "reaching_time",
+    "peak_abs",
+    "residual_vibration",
+    "chattering_index",
+    "iae",
+    "tracking_metrics",
+]
+
+
+def _check_series(t, y, name):
+    t = check_array("t", t, ndim=1)
+    y = np.asarray(y, dtype=float)
+    if y.ndim == 0 or y.shape[0] != t.size:
+        raise InvalidParameterError(
+            f"{name} must have the time axis first with {t.size} samples, got shape {y.shape}"
+        )
+    if t.size >= 2 and np.any(np.diff(t) <= 0):
+        raise InvalidParameterError("t must be strictly increasing")
+    return t, y
+
+
+def _scalarise(v):
+    """0-d -> float or None (nan -> None); arrays stay arrays (nan = never)."""
+    v = np.asarray(v, dtype=float)
+    if v.ndim == 0:
+        return None if math.isnan(float(v)) else float(v)
+    return v
+
+
+def first_time_below(t, y, tol):
+    """First sample time after which ``|y|`` stays ``< tol`` until the end of the record.
+
+    Returns ``t[k]`` for the smallest ``k`` with ``|y[j]| < tol`` for all ``j >= k``;
+    ``None`` (``nan`` per batch element) if ``|y[-1]| >= tol`` (never settled within the
+    record). The resolution is the sample spacing.
+    """
+    t, y = _check_series(t, y, "y")
+    tol = check_positive("tol", tol)
+    above = np.abs(y) >= tol                      # (N, *batch)
+    n = t.size
+    # index of the last sample above tol (-1 if none)
+    rev = above[::-1]
+    any_above = rev.any(axis=0)
+    last = np.where(any_above, n - 1 - np.argmax(rev, axis=0), -1)
+    k = last + 1
+    out = np.where(k < n, t[np.minimum(k, n - 1)], np.nan)
+    return _scalarise(out)
+
+
+def convergence_time(t, e1, tol: float = 1e-3):
+    """Convergence time of the tracking error: first time after which ``|e1| < tol`` [s]
+    (default tol 1e-3 rad). ``None`` if it never settles within the record."""
+    return first_time_below(t, e1, tol)
+
+
+def reaching_time(t, s, tol: float = 1e-3):
+    """Reaching time of the sliding variable: first time after which ``|s| < tol`` [s]."""
+    return first_time_below(t, s, tol)
+
+
+def peak_abs(y, *, t=None, t_min: float | None = None):
+    """``max |y|`` over the record (optionally only for ``t >= t_min``)."""
+    y = np.asarray(y, dtype=float)
+    if t_min is not None:
+        t, y = _check_series(t, y, "y")
+        y = y[t >= check_real("t_min", t_min)]
+        if y.shape[0] == 0:
+            raise InvalidParameterError(f"t_min={t_min!r} s is after the end of the record")
+    return _scalarise(np.max(np.abs(y), axis=0))
+
+
+def residual_vibration(t, E, t_f: float) -> tuple[Any, Any]:
+    """Mean and oscillation amplitude of ``E = η - ϑ`` (eq. 4) for ``t >= t_f``.
+
+    The mean is the static deflection (Mgl/K) sin η plus any bias; the amplitude is half
+    the peak-to-peak value ``(max E - min E)/2`` [rad] over ``t >= t_f``.
+    """
+    t, E = _check_series(t, E, "E")
+    t_f = check_real("t_f", t_f)
+    m = t >= t_f
+    if not np.any(m):
+        raise InvalidParameterError(
+            f"t_f={t_f!r} s is after the end of the record ({float(t[-1])!r} s); simulate longer"
+        )
+    seg = E[m]
+    return _scalarise(seg.mean(axis=0)), _scalarise(0.5 * (seg.max(axis=0) - seg.min(axis=0)))
+
+
+def chattering_index(u):
+    """Total variation ``Σ |u[k+1] - u[k]|`` of the control input (same units as u).
+
+    Depends on the sample spacing for a chattering signal: compare runs at equal dt.
+    """
+    u = np.asarray(u, dtype=float)
+    return _scalarise(np.sum(np.abs(np.diff(u, axis=0)), axis=0))
+
+
+def iae(t, e1):
+    """Integral of absolute error ``∫ |e1| dt`` [rad·s] (trapezoidal rule)."""
+    t, e1 = _check_series(t, e1, "e1")
+    a = np.abs(e1)
+    dt = np.diff(t).reshape((-1,) + (1,) * (a.ndim - 1))
+    return _scalarise(np.sum(0.5 * (a[1:] + a[:-1]) * dt, axis=0))
+
+
+def tracking_metrics(result, t_f: float | None = None, *, tol: float = 1e-3,
+                     s_tol: float | None = None) -> dict[str, Any]:
+    """The issue-3 metrics of one (unbatched) :class:`~flexjoint.simulate.SimulationResult`.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    t_f : float, optional
+        Start of the residual-vibration window [s]; defaults to the reference's ``t_f``.
+    tol : float
+        Tolerance of ``|e1|`` for the convergence time [rad].
+    s_tol : float, optional
+        Tolerance of ``|s|`` for the reaching time [rad/s]; defaults to ``tol``.
+
+    Returns
+    -------
+    dict
+        ``convergence_time_s``, ``reaching_time_s`` (``None`` = never), ``peak_control_input``
+        [rad/s²], ``peak_motor_torque_Nm``, ``residual_vibration_mean_rad``,
+        ``residual_vibration_amplitude_rad``, ``chattering_index`` [rad/s²], ``iae``
+        [rad·s], ``tol_rad``, ``s_tol``, ``t_f_s``.
+    """
+    if result.batch_shape:
+        raise InvalidParameterError(
+            "tracking_metrics takes one run; index a batched result first (result[i])"
+        )
+    if t_f is None:
+        ref = result.metadata.get("reference", {})
+        t_f = ref.get("t_f_s") if isinstance(ref, dict) else None
+        if t_f is None:
+            raise InvalidParameterError("t_f is required when the reference has no t_f")
+    tol = check_positive("tol", tol, unit="rad")
+    s_tol = tol if s_tol is None else check_positive("s_tol", s_tol)
+    mean, amp = residual_vibration(result.t, result.E, t_f)
+    return {
+        "convergence_time_s": convergence_time(result.t, result.e1, tol),
+        "reaching_time_s": reaching_time(result.t, result.s, s_tol),
+        "peak_control_input": peak_abs(result.u),
+        "peak_motor_torque_Nm": peak_abs(result.tau),
+        "residual_vibration_mean_rad": mean,
+        "residual_vibration_amplitude_rad": amp,
+        "chattering_index": chattering_index(result.u),
+        "iae": iae(result.t, result.e1),
+        "tol_rad": tol,
+        "s_tol": s_tol,
+        "t_f_s": float(t_f),
+    }

@@ -1,0 +1,643 @@
+"""The simulation driver: plant (eq. 2) + controller (+ its internal states) + reference.
+
+One entry point, :func:`simulate`, with pluggable integration *backends*:
+
+``"rk4"``
+    Fixed-step classical Runge-Kutta written in numpy (the readable reference; default).
+    Vectorised over a batch axis. Suits both controllers; it is the right choice for the
+    finite-time NTSMC, whose ``sig(e2)^{0.3}`` is not Lipschitz at ``e2 = 0``.
+``"scipy"``
+    :func:`scipy.integrate.solve_ivp` (``scipy_method``, default ``"DOP853"``) with
+    ``rtol``/``atol``: the accuracy reference for the fixed-time NTSMC. Adaptive step
+    control crawls on the finite-time law (non-Lipschitz) and on a sliding surface
+    reached in finite time; use it for verification, not production.
+
+Backend hook
+------------
+A backend is a function ``backend(problem: SimulationProblem) -> (t, y, info)`` returning the
+saved times ``t`` (N,), the saved combined states ``y`` (N, *batch, 4 + n_states) (plant state
+then controller states) and a dict of integrator statistics. Register more (e.g. compiled
+kernels) with :func:`register_backend`; they must save at ``problem.save_times()`` and
+reproduce ``"rk4"`` on the same grid. Everything else (u, s, errors, metadata) is
+reconstructed here from the saved states, so every backend yields identical result objects.
+
+Batching
+--------
+``x0`` of shape (B, 4), a sequence of B references and/or a sequence of B controllers of
+one type run as one batch of B simulations (shared time grid and disturbance).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._io import atomic_write_bytes, atomic_write_json, json_default
+from .control.base import Controller, stack_controllers
+from .disturbance import Disturbance
+from .errors import (
+    InvalidParameterError,
+    SimulationDivergedError,
+    check_array,
+    check_bounds,
+    check_int,
+    check_positive,
+    reject_unknown,
+)
+from .params import JointParams
+from .trajectories.base import Trajectory
+
+__all__ = [
+    "simulate",
+    "SimulationResult",
+    "SimulationProblem",
+    "register_backend",
+    "available_backends",
+    "INITIAL_CONDITIONS",
+]
+
+#: readings of the initial condition (``x0`` given as a string)
+INITIAL_CONDITIONS = {
+    "rest_at_zero": "plant at rest at 0 rad (x0 = 0), so e1(0) = reference(0) "
+                    "(the paper's 'initial value of the trajectory' read as the initial "
+                    "tracking error)",
+    "on_reference": "motor at rest on the reference start (e1(0) = 0), link at its static "
+                    "equilibrium for that motor angle",
+}
+
+_STATE_NAMES = ("eta", "eta_dot", "theta", "theta_dot")
+
+_Backend = Callable[["SimulationProblem"], tuple[np.ndarray, np.ndarray, dict]]
+_BACKENDS: dict[str, _Backend] = {}
+
+
+def register_backend(name: str, backend: _Backend, *, overwrite: bool = False) -> None:
+    """Register an integration backend under ``name`` (see the module docstring)."""
+    if not isinstance(name, str) or not name:
+        raise InvalidParameterError(f"backend name must be a non-empty string, got {name!r}")
+    if name in _BACKENDS and not overwrite:
+        raise InvalidParameterError(
+            f"backend {name!r} is already registered; pass overwrite=True to replace it"
+        )
+    _BACKENDS[name] = backend
+
+
+def available_backends() -> tuple[str, ...]:
+    """Names accepted by ``simulate(method=...)``."""
+    return tuple(_BACKENDS)
+
+
+# ---------------------------------------------------------------------------------------------
+# reference handling
+# ---------------------------------------------------------------------------------------------
+class _Reference:
+    """Motor reference (ϑ̃, ϑ̃', ϑ̃'') for one trajectory or a batch of them."""
+
+    def __init__(self, trajectories: tuple[Trajectory, ...], batched: bool,
+                 gravity_compensation: bool, params: JointParams):
+        self.trajectories = trajectories
+        self.batched = batched
+        self.gravity_compensation = gravity_compensation
+        self.g = params.Mgl / params.K
+
+    def __call__(self, t) -> np.ndarray:
+        """Shape ``(3, *np.shape(t), *batch)``."""
+        t = np.asarray(t, dtype=float)
+        rs = [tr.evaluate(t, order=2) for tr in self.trajectories]
+        r = np.stack(rs, axis=-1) if self.batched else rs[0]
+        if self.gravity_compensation:
+            # track ϑ̃ = r + (Mgl/K) sin r (eq. 18) and its derivatives
+            g = self.g
+            p, v, a = r
+            cs = np.cos(p)
+            sn = np.sin(p)
+            r = np.stack([p + g * sn, v * (1.0 + g * cs), a * (1.0 + g * cs) - g * sn * v * v])
+        return r
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationProblem:
+    """Everything a backend needs (validated). Times in s, angles in rad.
+
+    Attributes
+    ----------
+    params : JointParams
+    controller : Controller
+        The (possibly stacked, see :func:`flexjoint.control.base.stack_controllers`)
+        controller; ``controllers`` holds the per-batch originals.
+    reference : callable
+        ``reference(t) -> (3, *shape(t), *batch)`` motor reference ϑ̃, ϑ̃', ϑ̃''.
+    disturbance : Disturbance
+        ``d(t)`` [N·m], shared by the batch.
+    t0, t1, dt : float
+        Time span and the fixed step (``dt = (t1 - t0)/n_steps`` exactly).
+    n_steps, save_every : int
+    y0 : ndarray, shape (*batch, 4 + n_states)
+        Initial plant state then controller states.
+    """
+
+    params: JointParams
+    controller: Controller
+    controllers: tuple[Controller, ...]
+    reference: Callable[[Any], np.ndarray]
+    trajectories: tuple[Trajectory, ...]
+    disturbance: Disturbance
+    gravity_compensation: bool
+    t0: float
+    t1: float
+    dt: float
+    n_steps: int
+    save_every: int
+    y0: np.ndarray
+    batch_shape: tuple[int, ...]
+    rtol: float
+    atol: float
+    max_abs_state: float
+    options: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_states(self) -> int:
+        return self.controller.n_states
+
+    def save_indices(self) -> np.ndarray:
+        """Step indices saved: 0, save_every, ..., and always the last step."""
+        idx = np.arange(0, self.n_steps + 1, self.save_every)
+        if idx[-1] != self.n_steps:
+            idx = np.append(idx, self.n_steps)
+        return idx
+
+    def save_times(self) -> np.ndarray:
+        return self.t0 + self.save_indices() * self.dt
+
+    def rhs(self, t, y, ref, d) -> np.ndarray:
+        """``dy/dt`` for combined state ``y`` (*batch, 4 + n), reference ``ref`` (3, *batch)."""
+        p = self.params
+        x = y[..., :4]
+        z = y[..., 4:]
+        u, _s, zd = self.controller._evaluate_impl(t, x, ref, z, p)
+        tau = -p.J_m * u
+        out = np.empty(y.shape)
+        eta = x[..., 0]
+        th = x[..., 2]
+        spring = p.K * (th - eta)
+        out[..., 0] = x[..., 1]
+        out[..., 1] = (spring - p.Mgl * np.sin(eta)) / p.J_l
+        out[..., 2] = x[..., 3]
+        out[..., 3] = (tau + d - spring) / p.J_m
+        if self.n_states:
+            out[..., 4:] = zd
+        return out
+
+    def diverged(self, t: float, y: np.ndarray) -> SimulationDivergedError:
+        """Build the error for the first offending entry of ``y`` at time ``t``."""
+        bad = ~(np.abs(y) <= self.max_abs_state)
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        comp = idx[-1]
+        name = _STATE_NAMES[comp] if comp < 4 else f"controller state z[{comp - 4}]"
+        where = f" (batch element {idx[:-1]})" if idx[:-1] else ""
+        val = y[idx]
+        kind = "non-finite" if not np.isfinite(val) else f"|{name}| > max_abs_state"
+        return SimulationDivergedError(
+            f"simulation diverged at t={t:.6g} s: {kind} {name}={val!r}{where}; "
+            f"reduce dt (now {self.dt:g} s), use method='scipy' to cross-check, or choose "
+            "gentler gains",
+            time=float(t), quantity=name,
+        )
+
+
+def _rk4_backend(problem: SimulationProblem):
+    """Classical RK4 on the fixed grid; the reference and d are precomputed at half steps."""
+    n, dt = problem.n_steps, problem.dt
+    half = problem.t0 + 0.5 * dt * np.arange(2 * n + 1)
+    R = problem.reference(half)                       # (3, 2n+1, *batch)
+    D = np.asarray(problem.disturbance(half)) if not problem.disturbance.is_zero else None
+    keep = problem.save_indices()
+    out = np.empty((keep.size, *problem.y0.shape))
+    y = problem.y0.copy()
+    out[0] = y
+    j = 1
+    lim = problem.max_abs_state
+    rhs = problem.rhs
+    t0 = problem.t0
+    for k in range(n):
+        t = t0 + k * dt
+        i = 2 * k
+        if D is None:
+            d0 = d1 = d2 = 0.0
+        else:
+            d0, d1, d2 = D[i], D[i + 1], D[i + 2]
+        r1 = R[:, i + 1]
+        k1 = rhs(t, y, R[:, i], d0)
+        k2 = rhs(t + 0.5 * dt, y + (0.5 * dt) * k1, r1, d1)
+        k3 = rhs(t + 0.5 * dt, y + (0.5 * dt) * k2, r1, d1)
+        k4 = rhs(t + dt, y + dt * k3, R[:, i + 2], d2)
+        y = y + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        if not np.abs(y).max() <= lim:
+            raise problem.diverged(t + dt, y)
+        if j < keep.size and keep[j] == k + 1:
+            out[j] = y
+            j += 1
+    return problem.save_times(), out, {"n_steps": n, "n_rhs_evaluations": 4 * n}
+
+
+def _scipy_backend(problem: SimulationProblem):
+    """Adaptive :func:`scipy.integrate.solve_ivp` over the flattened batch."""
+    from scipy.integrate import solve_ivp
+
+    shape = problem.y0.shape
+    method = problem.options.get("scipy_method", "DOP853")
+    t_eval = problem.save_times()
+    lim = problem.max_abs_state
+    dist = problem.disturbance
+
+    def fun(t, yflat):
+        y = yflat.reshape(shape)
+        if not np.abs(y).max() <= lim:
+            raise problem.diverged(t, y)
+        d = 0.0 if dist.is_zero else float(dist(t))
+        return problem.rhs(t, y, problem.reference(t), d).ravel()
+
+    sol = solve_ivp(fun, (problem.t0, problem.t1), problem.y0.ravel(), method=method,
+                    t_eval=t_eval, rtol=problem.rtol, atol=problem.atol)
+    if not sol.success:
+        raise SimulationDivergedError(
+            f"scipy solve_ivp ({method}) failed at t={sol.t[-1] if sol.t.size else problem.t0:g}"
+            f" s: {sol.message}; use method='rk4' or loosen rtol/atol",
+            time=float(sol.t[-1]) if sol.t.size else problem.t0, quantity="integrator",
+        )
+    y = sol.y.T.reshape((t_eval.size, *shape))
+    return t_eval, y, {"scipy_method": method, "nfev": int(sol.nfev),
+                       "n_accepted_steps": int(sol.t.size)}
+
+
+register_backend("rk4", _rk4_backend)
+register_backend("scipy", _scipy_backend)
+
+
+# ---------------------------------------------------------------------------------------------
+# result
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Time histories of one (batched) closed-loop simulation.
+
+    Arrays have the time axis first and then the batch shape (``()`` for a single run).
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Times [s].
+    x : ndarray (N, *batch, 4)
+        Plant state (η, η̇, ϑ, ϑ̇) [rad, rad/s].
+    z : ndarray (N, *batch, n_states)
+        Controller internal states.
+    u : ndarray (N, *batch)
+        Control input u = -τ_m/J_m [rad/s²].
+    tau : ndarray (N, *batch)
+        Motor torque τ_m [N·m].
+    s : ndarray (N, *batch)
+        Sliding variable [rad/s].
+    e1, e2 : ndarray (N, *batch)
+        Motor tracking error ϑ̃ - ϑ [rad] (eq. 3) and its rate [rad/s].
+    E : ndarray (N, *batch)
+        Residual vibration η - ϑ [rad] (eq. 4).
+    reference : ndarray (3, N, *batch)
+        Tracked motor reference ϑ̃, ϑ̃', ϑ̃'' [rad, rad/s, rad/s²].
+    disturbance : ndarray (N,)
+        d(t) [N·m].
+    metadata : dict
+        Parameters, gains, integrator, dt, tolerances, initial-condition reading, ...
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+    tau: np.ndarray
+    s: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    E: np.ndarray
+    reference: np.ndarray
+    disturbance: np.ndarray
+    metadata: dict[str, Any]
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return self.u.shape[1:]
+
+    @property
+    def motor_angle(self) -> np.ndarray:
+        """ϑ(t) [rad], shape (N, *batch)."""
+        return self.x[..., 2]
+
+    @property
+    def link_angle(self) -> np.ndarray:
+        """η(t) [rad], shape (N, *batch)."""
+        return self.x[..., 0]
+
+    _ARRAYS = ("t", "x", "z", "u", "tau", "s", "e1", "e2", "E", "reference", "disturbance")
+
+    def __getitem__(self, index: int) -> SimulationResult:
+        """One member of a batched result (``result[i]``)."""
+        if not self.batch_shape:
+            raise InvalidParameterError("result is not batched; index only batched results")
+        b = self.batch_shape[0]
+        if not isinstance(index, (int, np.integer)) or not -b <= index < b:
+            raise InvalidParameterError(f"batch index must be an int in [-{b}, {b}), got {index!r}")
+        md = dict(self.metadata)
+        ctrl = md.get("controller")
+        if isinstance(ctrl, list):
+            md["controller"] = ctrl[index]
+        ref = md.get("reference")
+        if isinstance(ref, list):
+            md["reference"] = ref[index]
+        md["batch_index"] = int(index)
+        return SimulationResult(
+            t=self.t, x=self.x[:, index], z=self.z[:, index], u=self.u[:, index],
+            tau=self.tau[:, index], s=self.s[:, index], e1=self.e1[:, index],
+            e2=self.e2[:, index], E=self.E[:, index], reference=self.reference[:, :, index],
+            disturbance=self.disturbance, metadata=md,
+        )
+
+    def to_dict(self, *, arrays: bool = True) -> dict[str, Any]:
+        """JSON-friendly dict (``arrays=False`` keeps only the metadata)."""
+        d: dict[str, Any] = {"metadata": self.metadata}
+        if arrays:
+            d.update({
+                "t_s": self.t.tolist(), "x": self.x.tolist(), "z": self.z.tolist(),
+                "u_rad_per_s2": self.u.tolist(), "tau_Nm": self.tau.tolist(),
+                "s_rad_per_s": self.s.tolist(), "e1_rad": self.e1.tolist(),
+                "e2_rad_per_s": self.e2.tolist(), "E_rad": self.E.tolist(),
+                "reference": self.reference.tolist(), "disturbance_Nm": self.disturbance.tolist(),
+            })
+        return d
+
+    def save(self, path) -> Path:
+        """Write ``.npz`` (arrays + metadata JSON) or ``.json`` (:meth:`to_dict`), atomically."""
+        path = Path(path)
+        if path.suffix == ".json":
+            return atomic_write_json(path, self.to_dict())
+        if path.suffix == ".npz":
+            buf = io.BytesIO()
+            np.savez_compressed(buf, **{k: getattr(self, k) for k in self._ARRAYS},
+                                metadata=np.array(json.dumps(self.metadata, default=json_default)))
+            return atomic_write_bytes(path, buf.getvalue())
+        raise InvalidParameterError(
+            f"path must end in .npz or .json, got {str(path)!r}; choose one of these formats"
+        )
+
+    @classmethod
+    def load(cls, path) -> SimulationResult:
+        """Read a result written by :meth:`save` (``.npz`` only)."""
+        with np.load(Path(path), allow_pickle=False) as f:
+            data = {k: f[k] for k in cls._ARRAYS}
+            md = json.loads(str(f["metadata"]))
+        return cls(**data, metadata=md)
+
+
+# ---------------------------------------------------------------------------------------------
+# driver
+# ---------------------------------------------------------------------------------------------
+_OPTIONS = ("scipy_method",)
+
+
+def _static_link_angle(theta, params: JointParams):
+    """η with K(ϑ - η) = Mgl sin η (link at rest for motor angle ϑ), by Newton's method."""
+    eta = np.array(theta, dtype=float)
+    g = params.Mgl / params.K
+    for _ in range(50):
+        f = eta + g * np.sin(eta) - theta
+        eta = eta - f / (1.0 + g * np.cos(eta))
+    return eta
+
+
+def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x0=None,
+             dt: float = 1e-4, method: str = "rk4", disturbance: Disturbance | None = None,
+             gravity_compensation: bool = False, rtol: float = 1e-10, atol: float = 1e-12,
+             save_every: int = 1, max_abs_state: float = 1e6, **options) -> SimulationResult:
+    """Simulate the closed loop plant (eq. 2) + controller tracking a motor reference.
+
+    Parameters
+    ----------
+    params : JointParams
+        Plant parameters (also the controller's nominal model in φ).
+    controller : Controller or sequence of Controller
+        A sequence (one type) makes a batch.
+    reference : Trajectory or sequence of Trajectory
+        Motor reference ϑ̃(t) (eq. 58 for the paper). A sequence makes a batch.
+    t_span : (float, float)
+        Start and end time [s].
+    x0 : None, str or array_like (4,) or (B, 4)
+        Initial plant state. ``None`` or ``"rest_at_zero"``: at rest at 0 rad (the paper's
+        §4.2 reading: e1(0) = ϑ̃(0)); ``"on_reference"``: motor at rest on ϑ̃(0) (e1(0) = 0).
+        Controller states start at ``controller.initial_state`` (zeros).
+    dt : float
+        Fixed step [s] of ``"rk4"`` (adjusted down so that it divides the span; the value
+        used is in ``metadata["dt_s"]``); also the output spacing of ``"scipy"``.
+    method : str
+        Backend name: ``"rk4"`` (default), ``"scipy"``, or a registered one.
+    disturbance : Disturbance, optional
+        Motor-side disturbance torque d(t) [N·m] (unknown to the controller).
+    gravity_compensation : bool
+        Track ϑ̃ + (Mgl/K) sin ϑ̃ (eq. 18) instead of ϑ̃ (default False = the paper's §4.2).
+    rtol, atol : float
+        Tolerances of the adaptive backend.
+    save_every : int
+        Keep every ``save_every``-th step (the last one is always kept).
+    max_abs_state : float
+        Abort with :class:`~flexjoint.errors.SimulationDivergedError` once any state
+        exceeds this magnitude (or is not finite).
+    **options
+        ``scipy_method`` (default "DOP853"). Unknown options are rejected by name.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    reject_unknown(options, _OPTIONS, context="simulate() options")
+    if not isinstance(params, JointParams):
+        raise InvalidParameterError(
+            f"params must be a JointParams, got {type(params).__name__}; use JointParams.paper()"
+        )
+    # controllers
+    if isinstance(controller, Controller):
+        ctrls: tuple[Controller, ...] = (controller,)
+        ctrl_batched = False
+    elif isinstance(controller, Sequence) and all(isinstance(c, Controller) for c in controller):
+        ctrls = tuple(controller)
+        ctrl_batched = True
+    else:
+        raise InvalidParameterError(
+            f"controller must be a Controller or a sequence of them, got "
+            f"{type(controller).__name__}; use FixedTimeNTSMC() or FiniteTimeNTSMC()"
+        )
+    stacked = stack_controllers(ctrls)
+    # references
+    if isinstance(reference, Trajectory):
+        trajs: tuple[Trajectory, ...] = (reference,)
+        ref_batched = False
+    elif isinstance(reference, Sequence) and reference and all(
+            isinstance(r, Trajectory) for r in reference):
+        trajs = tuple(reference)
+        ref_batched = True
+    else:
+        raise InvalidParameterError(
+            f"reference must be a Trajectory or a sequence of them, got "
+            f"{type(reference).__name__}; use e.g. HOTP(4.2146e-3, 2.928, start, end)"
+        )
+    t0, t1 = check_bounds("t_span", t_span, unit="s")
+    dt = check_positive("dt", dt, unit="s")
+    if dt > t1 - t0:
+        raise InvalidParameterError(
+            f"dt must be <= the span t_span[1] - t_span[0] = {t1 - t0!r} s, got {dt!r} s"
+        )
+    n_steps = int(math.ceil((t1 - t0) / dt - 1e-9))
+    dt_eff = (t1 - t0) / n_steps
+    save_every = check_int("save_every", save_every, minimum=1)
+    rtol = check_positive("rtol", rtol)
+    atol = check_positive("atol", atol)
+    max_abs_state = check_positive("max_abs_state", max_abs_state)
+    if not isinstance(method, str) or method not in _BACKENDS:
+        raise InvalidParameterError(
+            f"method must be one of {', '.join(map(repr, _BACKENDS))}, got {method!r}"
+        )
+    if disturbance is None:
+        disturbance = Disturbance.none()
+    elif not isinstance(disturbance, Disturbance):
+        raise InvalidParameterError(
+            f"disturbance must be a Disturbance or None, got {type(disturbance).__name__}"
+        )
+    if not isinstance(gravity_compensation, (bool, np.bool_)):
+        raise InvalidParameterError(
+            f"gravity_compensation must be True or False, got {gravity_compensation!r}"
+        )
+    scipy_method = options.get("scipy_method", "DOP853")
+    if not isinstance(scipy_method, str):
+        raise InvalidParameterError(f"scipy_method must be a string, got {scipy_method!r}")
+
+    ref_obj = _Reference(trajs, ref_batched, bool(gravity_compensation), params)
+    # batch shape
+    sizes = []
+    if ctrl_batched:
+        sizes.append(len(ctrls))
+    if ref_batched:
+        sizes.append(len(trajs))
+    if isinstance(x0, str) or x0 is None:
+        reading = "rest_at_zero" if x0 is None else x0
+        if reading not in INITIAL_CONDITIONS:
+            raise InvalidParameterError(
+                f"x0 must be an array (4,) or (B, 4), None or one of "
+                f"{', '.join(map(repr, INITIAL_CONDITIONS))}, got {x0!r}"
+            )
+        x0_arr = None
+    else:
+        reading = "explicit"
+        x0_arr = check_array("x0", x0, shape_last=4)
+        if x0_arr.ndim > 2:
+            raise InvalidParameterError(f"x0 must have shape (4,) or (B, 4), got {x0_arr.shape}")
+        if x0_arr.ndim == 2:
+            sizes.append(x0_arr.shape[0])
+    B = max(sizes) if sizes else None
+    for n in sizes:
+        if n not in (1, B):
+            raise InvalidParameterError(
+                f"batch sizes disagree: controllers {len(ctrls) if ctrl_batched else '-'}, "
+                f"references {len(trajs) if ref_batched else '-'}, x0 rows "
+                f"{x0_arr.shape[0] if x0_arr is not None and x0_arr.ndim == 2 else '-'}; "
+                "give sequences of equal length (or length 1)"
+            )
+    batch: tuple[int, ...] = () if B is None else (B,)
+    if B is not None:
+        if ref_batched and len(trajs) == 1 and B > 1:
+            trajs = trajs * B
+            ref_obj = _Reference(trajs, True, bool(gravity_compensation), params)
+        if ctrl_batched and len(ctrls) == 1 and B > 1:
+            ctrls = ctrls * B
+            stacked = stack_controllers(ctrls)
+    r0 = ref_obj(np.float64(t0))                        # (3, *refbatch)
+    if x0_arr is None:
+        xx = np.zeros((*batch, 4))
+        if reading == "on_reference":
+            th0 = np.broadcast_to(r0[0], batch)
+            xx[..., 2] = th0
+            xx[..., 0] = _static_link_angle(th0, params)
+    else:
+        xx = np.broadcast_to(x0_arr, (*batch, 4)).astype(float).copy()
+    z0 = stacked.initial_state(xx, r0)
+    y0 = np.concatenate([xx, np.broadcast_to(z0, (*batch, stacked.n_states))], axis=-1)
+
+    problem = SimulationProblem(
+        params=params, controller=stacked, controllers=ctrls, reference=ref_obj,
+        trajectories=trajs, disturbance=disturbance,
+        gravity_compensation=bool(gravity_compensation), t0=t0, t1=t1, dt=dt_eff,
+        n_steps=n_steps, save_every=save_every, y0=y0, batch_shape=batch, rtol=rtol,
+        atol=atol, max_abs_state=max_abs_state, options={"scipy_method": scipy_method},
+    )
+    t, y, info = _BACKENDS[method](problem)
+    return _build_result(problem, method, t, y, info, reading)
+
+
+def _build_result(problem: SimulationProblem, method, t, y, info, reading) -> SimulationResult:
+    p = problem.params
+    x = y[..., :4]
+    z = y[..., 4:]
+    ref = problem.reference(t)                          # (3, N, *batch)
+    ref = np.broadcast_to(ref, (3, t.size, *problem.batch_shape))
+    u, s, _ = problem.controller._evaluate_impl(t, x, ref, z, p)
+    u = np.broadcast_to(u, (t.size, *problem.batch_shape)).copy()
+    s = np.broadcast_to(s, (t.size, *problem.batch_shape)).copy()
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(s))):
+        k = int(np.argwhere(~(np.isfinite(u) & np.isfinite(s)))[0][0])
+        raise SimulationDivergedError(
+            f"control input or sliding variable not finite at t={t[k]:.6g} s; reduce dt or "
+            "choose other gains", time=float(t[k]), quantity="u")
+    e1 = ref[0] - x[..., 2]
+    e2 = ref[1] - x[..., 3]
+    d = problem.disturbance(t)
+    ctrl_md = [c.to_dict() for c in problem.controllers]
+    ref_md = [_describe_trajectory(tr) for tr in problem.trajectories]
+    batched_c = len(ctrl_md) > 1
+    md = {
+        "params": p.to_dict(),
+        "controller": ctrl_md if batched_c else ctrl_md[0],
+        "reference": ref_md if len(ref_md) > 1 else ref_md[0],
+        "gravity_compensation": problem.gravity_compensation,
+        "tracked_reference": ("theta_ref + (Mgl/K) sin(theta_ref) (eq. 18)"
+                              if problem.gravity_compensation else "theta_ref (eq. 3, §4.2)"),
+        "initial_condition": reading,
+        "initial_condition_reading": INITIAL_CONDITIONS.get(reading, "explicit x0 given"),
+        "x0": problem.y0[..., :4].tolist(),
+        "integrator": method,
+        "dt_s": problem.dt,
+        "n_steps": problem.n_steps,
+        "save_every": problem.save_every,
+        "t_span_s": [problem.t0, problem.t1],
+        "rtol": problem.rtol,
+        "atol": problem.atol,
+        "max_abs_state": problem.max_abs_state,
+        "disturbance": problem.disturbance.to_dict(),
+        "batch_shape": list(problem.batch_shape),
+        "integrator_stats": info,
+    }
+    if method == "scipy":
+        md["scipy_method"] = problem.options["scipy_method"]
+    return SimulationResult(t=np.asarray(t, float), x=x.copy(), z=z.copy(), u=u,
+                            tau=-p.J_m * u, s=s, e1=e1, e2=e2, E=x[..., 0] - x[..., 2],
+                            reference=np.array(ref), disturbance=np.asarray(d, float),
+                            metadata=md)
+
+
+def _describe_trajectory(tr: Trajectory) -> dict[str, Any]:
+    d: dict[str, Any] = {"type": type(tr).__name__, "repr": repr(tr), "t_f_s": tr.t_f,
+                         "start_rad": tr.start, "end_rad": tr.end}
+    if hasattr(tr, "eps6"):
+        d["eps6"] = float(tr.eps6)
+    return d
