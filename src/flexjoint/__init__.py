@@ -21,11 +21,31 @@ from .errors import (
     SimulationDivergedError,
     UnknownOptionError,
 )
+from .optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
 from .params import JointParams
 from .plant import dynamics
 from .simulate import SimulationResult, simulate
-from .trajectories import HOTP, Cubic, PolynomialTrajectory, Trajectory, quintic
-from .vibration import cubic_residual, hotp_residual, residual_amplitude_coefficients
+from .trajectories import (
+    HOTP,
+    Cubic,
+    PolynomialTrajectory,
+    Trajectory,
+    gravity_compensated_motor_angle,
+    hotp_monotonic_interval,
+    quintic,
+)
+from .vibration import (
+    ResidualVibration,
+    cubic_residual,
+    eq45_literal,
+    hotp_residual,
+    quintic_zero_times,
+    residual_amplitude_coefficients,
+    residual_response,
+    residual_transform_of,
+    residual_vibration,
+    simulate_residual,
+)
 
 __all__ = [
     "__version__",
@@ -53,4 +73,17 @@ __all__ = [
     "simulate",
     "SimulationResult",
     "metrics",
+    "HOTPOptimum",
+    "PSOResult",
+    "optimize_hotp",
+    "pso",
+    "gravity_compensated_motor_angle",
+    "hotp_monotonic_interval",
+    "ResidualVibration",
+    "eq45_literal",
+    "quintic_zero_times",
+    "residual_response",
+    "residual_transform_of",
+    "residual_vibration",
+    "simulate_residual",
 ]
