@@ -1,0 +1,157 @@
+"""``flexjoint vibration`` and ``flexjoint optimize``: residual vibration and its PSO optimum.
+
+Thin layer over :mod:`flexjoint.vibration` and :mod:`flexjoint.optimize` (paper §3.1-3.2,
+§4.1). Angles on the command line are in degrees; the library works in radians.
+"""
+
+from __future__ import annotations
+
+from ..errors import InvalidParameterError, check_bounds, check_positive
+from ..params import JointParams
+from ._common import EXIT_OK, deg, emit_json, finite_float
+
+__all__ = ["register"]
+
+_TRAJECTORIES = ("hotp", "quintic", "cubic")
+
+
+def _trajectory_name(text: str) -> str:
+    # validated in the handler (not via argparse choices) so that the message names the
+    # value and the admissible set in the library's style
+    return text.strip().lower()
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "vibration",
+        help="residual vibration of a rest-to-rest motor plan (closed form, eq. 45 corrected)",
+        description=(
+            "Residual vibration amplitude of the link after a rest-to-rest motor plan "
+            "(motor command of eq. 18, link eq. 17, paper parameters of section 4.1). "
+            "Angles in degrees."),
+    )
+    p.add_argument("--trajectory", type=_trajectory_name, default="hotp",
+                   metavar="{hotp,quintic,cubic}", help="motor plan (default: hotp)")
+    p.add_argument("--tf", type=finite_float, required=True, metavar="S",
+                   help="plan duration t_f in s (> 0)")
+    p.add_argument("--eps6", type=finite_float, default=None, metavar="X",
+                   help="HOTP coefficient ε6 (hotp only; default 0.0039761, the paper's value)")
+    p.add_argument("--eta0", type=finite_float, default=0.0, metavar="DEG",
+                   help="initial link angle in degrees (default 0)")
+    p.add_argument("--etaf", type=finite_float, default=10.0, metavar="DEG",
+                   help="final link angle in degrees (default 10)")
+    p.add_argument("--simulate", action="store_true",
+                   help="also integrate eq. 17 numerically (scipy solve_ivp, DOP853)")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(handler=_vibration)
+
+    o = subparsers.add_parser(
+        "optimize",
+        help="PSO of the HOTP residual vibration over (eps6, t_f)",
+        description=(
+            "Global-best PSO (inertia 0.8 -> 0.4, c1 = c2 = 2) of the corrected eq. 45 over "
+            "(ε6, t_f), paper parameters of section 4.1."),
+    )
+    o.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="random seed (default 0; recorded in the output)")
+    o.add_argument("--particles", type=int, default=50, metavar="N",
+                   help="swarm size (default 50)")
+    o.add_argument("--iterations", type=int, default=100, metavar="K",
+                   help="PSO iterations (default 100)")
+    o.add_argument("--eps6-bounds", type=finite_float, nargs=2, default=(0.0, 1.0),
+                   metavar=("LO", "HI"), help="search interval of ε6 (default 0 1)")
+    o.add_argument("--tf-bounds", type=finite_float, nargs=2, default=None,
+                   metavar=("LO", "HI"), help="search interval of t_f in s (default 0.01 5)")
+    o.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    o.set_defaults(handler=_optimize)
+
+
+def _build_trajectory(args):
+    from ..trajectories import HOTP, Cubic, quintic
+
+    name = args.trajectory
+    if name not in _TRAJECTORIES:
+        raise InvalidParameterError(
+            f"--trajectory must be one of {', '.join(_TRAJECTORIES)}, got {name!r}"
+        )
+    tf = check_positive("--tf", args.tf, unit="s")
+    eta0, etaf = deg(args.eta0), deg(args.etaf)
+    if eta0 == etaf:
+        raise InvalidParameterError(
+            f"--eta0 and --etaf must differ (the residual per unit move is undefined), got "
+            f"both {args.eta0!r} deg; choose a non-zero move"
+        )
+    if name == "hotp":
+        eps6 = 0.0039761 if args.eps6 is None else args.eps6
+        return HOTP(eps6, tf, eta0, etaf), eps6
+    if args.eps6 is not None:
+        raise InvalidParameterError(
+            f"--eps6 applies only to --trajectory hotp, got --trajectory {name} --eps6 "
+            f"{args.eps6!r}; drop --eps6 (quintic means eps6 = 0)"
+        )
+    if name == "quintic":
+        return quintic(tf, eta0, etaf), 0.0
+    return Cubic(tf, eta0, etaf), None
+
+
+def _vibration(args) -> int:
+    from ..vibration import residual_vibration, simulate_residual
+
+    params = JointParams.paper()
+    traj, eps6 = _build_trajectory(args)
+    res = residual_vibration(traj, params)
+    out = {
+        "trajectory": args.trajectory,
+        "eps6": eps6,
+        "tf_s": traj.t_f,
+        "eta0_deg": args.eta0,
+        "etaf_deg": args.etaf,
+        "omega_rad_s": params.omega,
+        "residual_amplitude_normalized": res.normalized,
+        "residual_amplitude_rad": res.rad,
+        "residual_amplitude_deg": res.deg,
+    }
+    if args.simulate:
+        sim = simulate_residual(traj, params)
+        out["simulated_residual_amplitude_normalized"] = sim.normalized
+        out["simulated_residual_amplitude_rad"] = sim.rad
+    if args.json:
+        emit_json(out)
+    else:
+        label = args.trajectory + (f" (eps6 = {eps6:g})" if args.trajectory == "hotp" else "")
+        print(f"trajectory      : {label}, t_f = {traj.t_f:g} s, "
+              f"{args.eta0:g} deg -> {args.etaf:g} deg")
+        print(f"residual (norm.): {res.normalized:.6e} per unit move")
+        print(f"residual        : {res.rad:.6e} rad = {res.deg:.6e} deg")
+        if args.simulate:
+            print(f"simulated       : {out['simulated_residual_amplitude_normalized']:.6e} "
+                  "per unit move (solve_ivp DOP853, rtol 1e-12)")
+    return EXIT_OK
+
+
+def _optimize(args) -> int:
+    from ..optimize import TF_MIN_S, optimize_hotp
+
+    eps6_bounds = check_bounds("--eps6-bounds", args.eps6_bounds)
+    tf_bounds = (TF_MIN_S, 5.0) if args.tf_bounds is None else check_bounds(
+        "--tf-bounds", args.tf_bounds, unit="s")
+    if tf_bounds[0] <= 0.0:
+        raise InvalidParameterError(
+            f"--tf-bounds LO must be > 0 s, got {tf_bounds[0]!r} s; e.g. --tf-bounds "
+            f"{TF_MIN_S} 5"
+        )
+    if args.seed < 0:
+        raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}")
+    opt = optimize_hotp(JointParams.paper(), eps6_bounds=eps6_bounds, tf_bounds=tf_bounds,
+                        n_particles=args.particles, iterations=args.iterations, rng=args.seed)
+    out = opt.to_dict()
+    if args.json:
+        emit_json(out)
+    else:
+        print(f"optimum   : eps6 = {opt.eps6:.10g}, t_f = {opt.t_f:.10g} s")
+        print(f"residual  : {opt.residual_normalized:.3e} per unit move")
+        print(f"PSO       : {opt.pso.n_particles} particles, {opt.pso.iterations} iterations, "
+              f"{opt.pso.n_evaluations} evaluations, seed {opt.pso.seed}")
+        print("paper     : eps6 = 0.0039761, t_f = 2.928 s (see docs/paper-errata.md)")
+    return EXIT_OK
+
