@@ -345,7 +345,13 @@ def _link_response(traj, params: JointParams, t) -> tuple[np.ndarray, np.ndarray
 # --------------------------------------------------------------------------- tracking
 def _simulate_batch(cfg: ReproductionConfig, params: JointParams, refs, controller: str,
                     T_s) -> dict[str, np.ndarray]:
-    """Fixed-step RK4 of plant (eq. 2) + controller for a batch of references.
+    """Plant (eq. 2, RK4) under a sampled controller (zero-order hold, period ``dt_s``).
+
+    The control law is evaluated once per step and held, as in a fixed-step Simulink
+    model with a discrete controller: evaluating the non-Lipschitz laws (fractional
+    powers of e1, e2, s) inside the RK4 stages creates spurious fixed points of the
+    RK4 map (stationary states with ė ≠ 0), which sampling avoids. The finite-time
+    integral state is advanced with the same held value (forward Euler).
 
     ``refs``: list of Trajectory; ``T_s``: array of the fixed-time parameter per run
     (ignored for ``controller == "finite"``). Plant starts at rest at η = ϑ = 0, so the
@@ -354,8 +360,7 @@ def _simulate_batch(cfg: ReproductionConfig, params: JointParams, refs, controll
     dt = cfg.dt_s
     n_t = int(round(cfg.t_end_s / dt)) + 1
     t = np.arange(n_t) * dt
-    th = np.arange(2 * n_t - 1) * (dt / 2)  # half-step grid for RK4 stages
-    R = np.stack([r.evaluate(th, order=2) for r in refs])  # (n, 3, 2n_t-1)
+    R = np.stack([r.evaluate(t, order=2) for r in refs])  # (n, 3, n_t)
     n = len(refs)
     T_s = np.broadcast_to(np.asarray(T_s, dtype=float), (n,))
     K, J_m = params.K, params.J_m
@@ -381,29 +386,27 @@ def _simulate_batch(cfg: ReproductionConfig, params: JointParams, refs, controll
             zdot = w
         return u, s, e1, e2, zdot
 
-    def f(x, r):
-        u, _, _, _, zdot = control(x, r)
-        tau = -J_m * u
-        dx = np.empty_like(x)
-        dx[:, :4] = dynamics(0.0, x[:, :4], tau, params)
-        dx[:, 4] = zdot
-        return dx
+    def f(x, tau):
+        return dynamics(0.0, x, tau, params)
 
     X = np.zeros((n, 5))
     out = {k: np.empty((n, n_t)) for k in ("eta", "theta", "u", "s", "e1", "e2")}
     for i in range(n_t):
-        r0 = R[:, :, 2 * i]
-        u, s, e1, e2, _ = control(X, r0)
+        r0 = R[:, :, i]
+        u, s, e1, e2, zdot = control(X, r0)
         out["eta"][:, i], out["theta"][:, i] = X[:, 0], X[:, 2]
         out["u"][:, i], out["s"][:, i], out["e1"][:, i], out["e2"][:, i] = u, s, e1, e2
         if i == n_t - 1:
             break
-        rm, r1 = R[:, :, 2 * i + 1], R[:, :, 2 * i + 2]
-        k1 = f(X, r0)
-        k2 = f(X + 0.5 * dt * k1, rm)
-        k3 = f(X + 0.5 * dt * k2, rm)
-        k4 = f(X + dt * k3, r1)
-        X = X + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        # sampled controller (zero-order hold over the step), RK4 for the smooth plant
+        tau = -J_m * u
+        xp = X[:, :4]
+        k1 = f(xp, tau)
+        k2 = f(xp + 0.5 * dt * k1, tau)
+        k3 = f(xp + 0.5 * dt * k2, tau)
+        k4 = f(xp + dt * k3, tau)
+        X = np.concatenate([xp + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4),
+                            (X[:, 4] + dt * zdot)[:, None]], axis=1)
         if not np.all(np.isfinite(X)):
             from ..errors import SimulationDivergedError
 
@@ -411,7 +414,7 @@ def _simulate_batch(cfg: ReproductionConfig, params: JointParams, refs, controll
                 f"{controller}-time NTSMC simulation diverged at t = {t[i + 1]:.4f} s",
                 time=float(t[i + 1]), quantity="state")
     out["t"] = t
-    out["reference"] = R[:, 0, ::2]
+    out["reference"] = R[:, 0, :]
     out["E"] = out["eta"] - out["theta"]
     out["tau"] = -J_m * out["u"]
     return out

@@ -1,0 +1,217 @@
+"""``flexjoint reproduce``: every simulation figure of the paper, its data and a report.
+
+Writes into ``--out`` (default ``./flexjoint-reproduction``): one figure per paper figure
+(Figs. 3-12) and the fixed-time property figure in ``--format`` (png, svg or pdf), the
+CSV data behind each, ``summary.json`` (every number the report quotes) and a
+self-contained ``report.html`` (figures embedded, opens offline). Progress goes to
+stderr on a terminal unless ``--quiet``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write_bytes, atomic_write_json, atomic_write_text, json_default
+from ..errors import InvalidParameterError
+from ._common import EXIT_OK, emit_json, positive_float
+
+__all__ = ["register", "write_reproduction"]
+
+_FORMATS = ("png", "svg", "pdf")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "reproduce",
+        help="regenerate every simulation figure of the paper with a claims-vs-measured report",
+        description=(
+            "Regenerate the paper's simulation figures (Figs. 3-12) and the fixed-time "
+            "property figure, the CSV data behind them, summary.json and a self-contained "
+            "report.html with the claims table (paper value, flexjoint value, verdict)."),
+    )
+    p.add_argument("--out", default="flexjoint-reproduction", metavar="DIR",
+                   help="output folder (default ./flexjoint-reproduction; created if missing)")
+    p.add_argument("--format", default="png", metavar="{png,svg,pdf}", dest="fmt",
+                   type=lambda s: s.strip().lower(),
+                   help="figure file format (default png; the report always embeds PNG)")
+    p.add_argument("--quick", action="store_true",
+                   help="coarser time step, shorter sweeps (for tests and smoke runs)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--seed", type=int, default=2024, metavar="N",
+                   help="seed of the PSO run (default 2024; recorded in the report)")
+    p.add_argument("--link-length", type=positive_float, default=None, metavar="M",
+                   dest="link_length",
+                   help="link length in metres: converts the paper's millimetre claims "
+                        "(tip displacement = L × link angle)")
+    p.add_argument("--no-beyond", action="store_true",
+                   help="skip the 'beyond the paper' section")
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON index of the written files and the verdict counts")
+    p.set_defaults(handler=_reproduce)
+
+
+class _Progress:
+    """One self-overwriting stderr line, only on a terminal."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.t0 = time.perf_counter()
+
+    def __call__(self, stage: str, fraction: float) -> None:
+        if self.enabled:
+            el = time.perf_counter() - self.t0
+            sys.stderr.write(f"\r\x1b[2K[{fraction:4.0%}] {el:5.1f} s  {stage}")
+            sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\r\x1b[2K")
+            sys.stderr.flush()
+
+
+def _csv_bytes(cols: dict[str, np.ndarray]) -> bytes:
+    names = list(cols)
+    arrs = [np.asarray(cols[n], dtype=float).ravel() for n in names]
+    n = {a.size for a in arrs}
+    if len(n) != 1:
+        raise InvalidParameterError(f"CSV columns differ in length: {sorted(n)}")
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(names)
+    for row in zip(*arrs, strict=True):
+        w.writerow(["" if not math.isfinite(v) else f"{v:.10g}" for v in row])
+    return buf.getvalue().encode("utf-8")
+
+
+def _check_finite(obj, path: str = "summary") -> None:
+    """Every number of the summary must be finite (None marks 'not reached')."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            _check_finite(v, f"{path}.{k}")
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            _check_finite(v, f"{path}[{i}]")
+    elif isinstance(obj, float) and not math.isfinite(obj):
+        raise ValueError(f"non-finite number at {path}: {obj!r}")
+
+
+def _beyond(quick: bool):
+    """Optional 'beyond the paper' summary from flexjoint.experiments.beyond, if present."""
+    try:
+        from ..experiments.beyond import beyond_summary
+    except ImportError:
+        return None
+    res = beyond_summary(quick=quick)
+    d = res.to_dict() if hasattr(res, "to_dict") else res
+    return json.loads(json.dumps(d, default=json_default))
+
+
+def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False,
+                       seed: int = 2024, link_length_m: float | None = None,
+                       beyond: bool = True, progress=None) -> dict:
+    """Run the reproduction and write every file into ``out``; return the file index.
+
+    Returns ``{"out": str, "files": [...], "verdicts": {...}, "run_time_s": float}``.
+    """
+    from .. import plotting, report
+    from ..experiments.reproduction import ReproductionConfig, run_reproduction
+
+    if fmt not in _FORMATS:
+        raise InvalidParameterError(
+            f"--format must be one of {', '.join(_FORMATS)}, got {fmt!r}; pick png, svg or pdf")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise InvalidParameterError(f"--seed must be an integer >= 0, got {seed!r}")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InvalidParameterError(
+            f"--out {str(out)!r} exists and is not a folder; pass a folder path")
+    t_start = time.perf_counter()
+    note = progress or (lambda stage, frac: None)
+    cfg = ReproductionConfig(quick=quick, seed=seed, link_length_m=link_length_m)
+    data = run_reproduction(cfg, progress=lambda s, f: note(s, 0.75 * f))
+    files: dict[str, list[str]] = {}
+    images: dict[str, bytes] = {}
+    written: list[str] = []
+    keys = list(data.figures)
+    for i, key in enumerate(keys):
+        fd = data.figures[key]
+        note(f"figure {key}", 0.75 + 0.2 * i / len(keys))
+        fig = plotting.make_figure(fd)
+        png = plotting.figure_bytes(fig, "png")
+        images[key] = png
+        blob = png if fmt == "png" else plotting.figure_bytes(fig, fmt)
+        names = [f"{key}.{fmt}"]
+        atomic_write_bytes(out / names[0], blob)
+        for table, cols in fd.tables.items():
+            name = f"{key}.csv" if table == "" else f"{key}_{table}.csv"
+            atomic_write_bytes(out / name, _csv_bytes(cols))
+            names.append(name)
+        files[key] = names
+        written.extend(names)
+    beyond_data = None
+    if beyond:
+        note("beyond the paper", 0.96)
+        beyond_data = _beyond(quick)
+    vers = report.versions()
+    run_time = time.perf_counter() - t_start
+    summary = data.to_dict()
+    summary["versions"] = vers
+    summary["run_time_s"] = run_time
+    summary["files"] = files
+    if beyond_data is not None:
+        summary["beyond"] = beyond_data
+    summary = json.loads(json.dumps(summary, default=json_default))
+    _check_finite(summary)
+    atomic_write_json(out / "summary.json", summary)
+    written.append("summary.json")
+    flat_beyond = _flatten(beyond_data) if beyond_data else None
+    page = report.render_report(data, images, files=files, run_time_s=run_time,
+                                versions_info=vers, beyond=flat_beyond)
+    atomic_write_text(out / "report.html", page)
+    written.append("report.html")
+    verdicts: dict[str, int] = {}
+    for c in data.claims:
+        verdicts[c.verdict] = verdicts.get(c.verdict, 0) + 1
+    return {"out": str(out), "files": written, "verdicts": verdicts,
+            "run_time_s": time.perf_counter() - t_start}
+
+
+def _flatten(d, prefix: str = "") -> dict:
+    """Nested dict -> {"a.b": value}; long lists are summarised."""
+    flat: dict = {}
+    for k, v in d.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            flat.update(_flatten(v, name + "."))
+        elif isinstance(v, list) and len(v) > 8:
+            flat[name] = f"[{len(v)} values]"
+        else:
+            flat[name] = v
+    return flat
+
+
+def _reproduce(args) -> int:
+    prog = _Progress(not args.quiet)
+    try:
+        index = write_reproduction(args.out, fmt=args.fmt, quick=args.quick, seed=args.seed,
+                                   link_length_m=args.link_length, beyond=not args.no_beyond,
+                                   progress=prog)
+    finally:
+        prog.done()
+    if args.json:
+        emit_json(index)
+    elif not args.quiet:
+        v = index["verdicts"]
+        print(f"flexjoint reproduce: {len(index['files'])} files in {index['out']} "
+              f"({index['run_time_s']:.1f} s); claims: "
+              + ", ".join(f"{n} {k}" for k, n in sorted(v.items())))
+        print(f"report: {Path(index['out']) / 'report.html'}")
+    return EXIT_OK
