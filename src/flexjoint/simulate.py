@@ -274,7 +274,7 @@ def _scipy_backend(problem: SimulationProblem):
         )
     y = sol.y.T.reshape((t_eval.size, *shape))
     return t_eval, y, {"scipy_method": method, "nfev": int(sol.nfev),
-                       "n_accepted_steps": int(sol.t.size)}
+                       "n_output_points": int(sol.t.size)}
 
 
 register_backend("rk4", _rk4_backend)
@@ -462,7 +462,11 @@ def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x
     -------
     SimulationResult
     """
-    reject_unknown(options, _OPTIONS, context="simulate() options")
+    if options:
+        known = (*_OPTIONS, "t_span", "x0", "dt", "method", "disturbance", "gravity_compensation",
+                 "rtol", "atol", "save_every", "max_abs_state")
+        bad = {k: v for k, v in options.items() if k not in _OPTIONS}
+        reject_unknown(bad, known, context="simulate() options")
     if not isinstance(params, JointParams):
         raise InvalidParameterError(
             f"params must be a JointParams, got {type(params).__name__}; use JointParams.paper()"
@@ -589,7 +593,8 @@ def _build_result(problem: SimulationProblem, method, t, y, info, reading) -> Si
     p = problem.params
     x = y[..., :4]
     z = y[..., 4:]
-    ref = problem.reference(t)                          # (3, N, *batch)
+    ref = problem.reference(t)                          # (3, N) or (3, N, *batch)
+    ref = ref.reshape(ref.shape + (1,) * (2 + len(problem.batch_shape) - ref.ndim))
     ref = np.broadcast_to(ref, (3, t.size, *problem.batch_shape))
     u, s, _ = problem.controller._evaluate_impl(t, x, ref, z, p)
     u = np.broadcast_to(u, (t.size, *problem.batch_shape)).copy()
