@@ -1,0 +1,124 @@
+"""CLI: ``flexjoint vibration`` and ``flexjoint optimize`` (in-process, one subprocess)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from flexjoint import HOTP, Cubic, JointParams, quintic, residual_vibration, simulate_residual
+from flexjoint.cli import main
+
+P = JointParams.paper()
+
+
+def run(capsys, *argv):
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse-level errors exit from parse_args
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def run_json(capsys, *argv):
+    code, out, err = run(capsys, *argv, "--json")
+    assert code == 0, err
+    return json.loads(out)
+
+
+def test_vibration_default_is_case3_hotp(capsys):
+    d = run_json(capsys, "vibration", "--tf", "2.928")
+    ref = residual_vibration(HOTP(0.0039761, 2.928, 0.0, math.radians(10)), P)
+    assert d["residual_amplitude_normalized"] == pytest.approx(ref.normalized, abs=1e-15)
+    assert d["residual_amplitude_rad"] == pytest.approx(ref.rad, abs=1e-15)
+    assert d["residual_amplitude_deg"] == pytest.approx(ref.deg, abs=1e-13)
+    assert d["eta0_deg"] == 0.0 and d["etaf_deg"] == 10.0
+    assert "simulated_residual_amplitude_normalized" not in d
+
+
+@pytest.mark.parametrize("name, traj", [
+    ("hotp", HOTP(0.7, 1.9, math.radians(5), math.radians(45))),
+    ("quintic", quintic(1.9, math.radians(5), math.radians(45))),
+    ("cubic", Cubic(1.9, math.radians(5), math.radians(45))),
+])
+def test_vibration_trajectories_and_simulate(capsys, name, traj):
+    args = ["vibration", "--trajectory", name, "--tf", "1.9", "--eta0", "5", "--etaf", "45",
+            "--simulate"]
+    if name == "hotp":
+        args += ["--eps6", "0.7"]
+    d = run_json(capsys, *args)
+    ref = residual_vibration(traj, P)
+    assert d["residual_amplitude_normalized"] == pytest.approx(ref.normalized, abs=1e-15)
+    assert d["residual_amplitude_deg"] == pytest.approx(40 * ref.normalized, abs=1e-12)
+    assert d["simulated_residual_amplitude_normalized"] == pytest.approx(
+        simulate_residual(traj, P).normalized, abs=1e-15)
+    assert abs(d["simulated_residual_amplitude_normalized"] - ref.normalized) < 1e-9
+
+
+def test_vibration_text_output(capsys):
+    code, out, err = run(capsys, "vibration", "--trajectory", "cubic", "--tf", "3")
+    assert code == 0 and err == ""
+    assert "per unit move" in out and "rad" in out
+
+
+def test_optimize_json(capsys):
+    d = run_json(capsys, "optimize", "--seed", "3", "--iterations", "40", "--particles", "20")
+    assert set(d) >= {"eps6", "tf_s", "residual_amplitude_normalized", "iterations",
+                      "evaluations", "seed", "history"}
+    assert d["seed"] == 3 and d["iterations"] == 40 and d["evaluations"] == 20 * 41
+    assert len(d["history"]) == 41 and d["history"][-1] == d["residual_amplitude_normalized"]
+    assert 0.0 <= d["eps6"] <= 1.0 and 0.0 < d["tf_s"] <= 5.0
+    # same seed -> same answer
+    assert run_json(capsys, "optimize", "--seed", "3", "--iterations", "40", "--particles",
+                    "20") == d
+
+
+def test_optimize_bounds_and_text(capsys):
+    d = run_json(capsys, "optimize", "--eps6-bounds", "-2", "2", "--tf-bounds", "1", "2",
+                 "--iterations", "30")
+    assert -2 <= d["eps6"] <= 2 and 1 <= d["tf_s"] <= 2
+    code, out, _ = run(capsys, "optimize", "--iterations", "5")
+    assert code == 0 and "optimum" in out
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["vibration", "--tf", "0"], "--tf must be > 0"),
+    (["vibration", "--tf", "-1"], "--tf must be > 0"),
+    (["vibration", "--tf", "nan"], "finite"),
+    (["vibration", "--tf", "3", "--eta0", "inf"], "finite"),
+    (["vibration", "--tf", "3", "--trajectory", "septic"], "hotp, quintic, cubic"),
+    (["vibration", "--tf", "3", "--trajectory", "cubic", "--eps6", "1"], "only to"),
+    (["vibration", "--tf", "3", "--eta0", "10", "--etaf", "10"], "must differ"),
+    (["vibration"], "--tf"),
+    (["optimize", "--tf-bounds", "5", "1"], "LO < HI"),
+    (["optimize", "--eps6-bounds", "1", "0"], "LO < HI"),
+    (["optimize", "--tf-bounds", "0", "5"], "LO must be > 0"),
+    (["optimize", "--tf-bounds", "nan", "5"], "finite"),
+    (["optimize", "--particles", "0"], "n_particles"),
+    (["optimize", "--iterations", "-4"], "iterations"),
+    (["optimize", "--seed", "-1"], "seed"),
+])
+def test_bad_input_exit_2_one_line(capsys, argv, needle):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert needle in lines[0]
+    assert "Traceback" not in err
+
+
+def test_subprocess_entry_point():
+    r = subprocess.run([sys.executable, "-m", "flexjoint", "vibration", "--tf", "0"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    r = subprocess.run([sys.executable, "-m", "flexjoint", "vibration", "--trajectory",
+                        "quintic", "--tf", "2.976237531482475", "--json"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["residual_amplitude_normalized"] < 1e-12
