@@ -67,28 +67,34 @@ def plot_fe1(fd) -> Figure:
 
 
 def plot_fe1_derivative(fd) -> Figure:
-    """Fig. 4: ∂f_e1/∂e1 (ḟ_e1 = (∂f_e1/∂e1)·e2, eq. 51)."""
+    """Fig. 4: ∂f_e1/∂e1 (ḟ_e1 = (∂f_e1/∂e1)·e2, eq. 51), corrected and as printed."""
     c = _cols(fd)
     fig = Figure(figsize=(6, 4), layout="constrained")
     ax = fig.add_subplot()
-    ax.plot(c["e1_rad"], c["dfe1_de1"])
+    ax.plot(c["e1_rad"], c["dfe1_de1_corrected"], label="C¹-corrected")
+    if "dfe1_de1_literal_eq51" in c:
+        ax.plot(c["e1_rad"], c["dfe1_de1_literal_eq51"], "--", label="eq. 50/51 as printed")
     ax.set_xlabel("e1 [rad]")
     ax.set_ylabel("∂f_e1/∂e1 [rad^(−α)]")
     ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
     return _finish(fig, f"{fd.paper_ref}: {fd.title}")
 
 
 def plot_plans(fd) -> Figure:
-    """Figs. 5-7: angle, velocity and acceleration of planned trajectories (3 panels)."""
+    """Figs. 5-7: angle, velocity and acceleration of planned trajectories (3 panels).
+
+    Columns ``t_s_<label>`` give each curve's own time grid; ``angle_deg_<label>``,
+    ``velocity_deg_s_<label>``, ``acceleration_deg_s2_<label>`` its samples.
+    """
     c = _cols(fd)
-    t = c["t_s"]
     fig = Figure(figsize=(12, 3.8), layout="constrained")
     axes = fig.subplots(1, 3)
     specs = (("angle_deg_", "angle [deg]"), ("velocity_deg_s_", "velocity [deg/s]"),
              ("acceleration_deg_s2_", "acceleration [deg/s²]"))
     for ax, (prefix, ylabel), letter in zip(axes, specs, "abc", strict=True):
         for label, col in _series(c, prefix):
-            ax.plot(t, col, label=label)
+            ax.plot(c["t_s_" + label], col, label=label.replace("_", " "))
         ax.set_xlabel("t [s]")
         ax.set_ylabel(ylabel)
         ax.set_title(f"({letter})", fontsize=9)
@@ -99,21 +105,21 @@ def plot_plans(fd) -> Figure:
 
 def plot_pso_residual(fd) -> Figure:
     """Fig. 8: (a) PSO convergence, (b) Table 2 residuals, (c) HOTP vs cubic residual."""
-    fig = Figure(figsize=(12, 3.8), layout="constrained")
+    fig = Figure(figsize=(13, 4), layout="constrained")
     axes = fig.subplots(1, 3)
     p = fd.tables["pso"]
     axes[0].semilogy(p["iteration"], np.maximum(p["best_normalised_amplitude"], 1e-16), "o-",
                      ms=3)
     axes[0].set_xlabel("PSO iteration")
-    axes[0].set_ylabel("best normalised residual amplitude A [–]")
+    axes[0].set_ylabel("best residual amplitude per unit move A [–]")
     axes[0].set_title(f"(a) optimum ε6 = {fd.meta['eps6_opt']:.4g}, "
                       f"t_f = {fd.meta['t_f_opt_s']:.4f} s", fontsize=9)
     for ax, table, letter in ((axes[1], "table2", "b"), (axes[2], "hotp_vs_cubic", "c")):
         c = fd.tables[table]
-        for label, col in _series(c, "residual_deg_"):
-            ax.plot(c["t_s"], col, label=label, lw=1)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("residual η − ϑ̃ [deg]")
+        for label, col in _series(c, "deviation_deg_"):
+            ax.plot(c["t_after_tf_s"], col, label=label.replace("_", " "), lw=1)
+        ax.set_xlabel("t − t_f [s]")
+        ax.set_ylabel("residual vibration η − ηf [deg]")
         ax.set_title(f"({letter})", fontsize=9)
         ax.legend(fontsize=6)
     for ax in axes:

@@ -7,34 +7,43 @@ report quotes, and the claims table (paper value beside the flexjoint value, wit
 verdict). The presentation layer (:mod:`flexjoint.plotting`, :mod:`flexjoint.report`,
 ``flexjoint.cli.reproduce``) turns the returned :class:`ReproductionData` into files.
 
-Data sources
-------------
-Where a sibling module of the package provides a piece (section-4.1 experiments, PSO,
-controllers, simulator) it is used when importable; otherwise a self-contained
-implementation built on the public foundation (:class:`~flexjoint.JointParams`,
-:class:`~flexjoint.HOTP`, :func:`~flexjoint.hotp_residual`, :func:`~flexjoint.dynamics`)
-is used. ``ReproductionData.sources`` records which one produced each piece.
+It is built on the public library only: :func:`flexjoint.experiments.section41.run_section41`
+(Figs. 5-8: trajectories, Table 2, PSO optimum, residual series),
+:class:`~flexjoint.FixedTimeNTSMC` / :class:`~flexjoint.FiniteTimeNTSMC` and
+:func:`~flexjoint.simulate` (Figs. 9-12 and the sweep), :mod:`flexjoint.metrics`.
+``ReproductionData.sources`` records which function produced each piece.
 
 Conventions: SI units and radians throughout; degrees appear only in column names
-ending in ``_deg``. Every random number comes from ``numpy.random.default_rng(seed)``.
+ending in ``_deg``. The only randomness is the PSO, seeded by ``config.seed``.
 """
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .._math import sig, smooth_sign
-from ..errors import check_int, check_positive, check_real
+from .. import metrics
+from ..control import FiniteTimeNTSMC, FixedTimeNTSMC
+from ..errors import (
+    DoubtfulSettingWarning,
+    InvalidParameterError,
+    InvalidTypeError,
+    check_in_range,
+    check_int,
+    check_positive,
+    check_real,
+)
 from ..params import JointParams
-from ..plant import dynamics
-from ..trajectories import HOTP, Cubic
+from ..simulate import simulate
+from ..trajectories import HOTP, hotp_monotonic_interval
 from ..vibration import cubic_residual, hotp_residual
+from .section41 import EQ58_EPS6, PAPER_OPTIMUM, run_section41
 
 __all__ = [
     "ReproductionConfig",
@@ -42,18 +51,14 @@ __all__ = [
     "Claim",
     "ReproductionData",
     "run_reproduction",
+    "fixed_time_bound",
     "FIGURE_KEYS",
-    "fe1",
-    "fe1_derivative",
-    "fe1_literal",
-    "settling_time",
+    "SCENARIOS",
 ]
 
 #: paper values quoted in the claims table (section 4)
-PAPER_OPT_TF_S = 2.928
-PAPER_OPT_EPS6 = 0.0039761
-PAPER_EQ58_EPS6 = 4.2146e-3
-TABLE2 = ((0.56, 1.0), (1.87, 0.05), (2.928, 0.0039761), (3.67, 0.01))  # (t_f [s], ε6)
+PAPER_OPT_EPS6, PAPER_OPT_TF_S = PAPER_OPTIMUM
+PAPER_EQ58_EPS6 = EQ58_EPS6
 
 #: order of the figures in the report, with the number of panels each must have
 FIGURE_KEYS: dict[str, int] = {
@@ -82,76 +87,84 @@ SCENARIOS: dict[str, tuple[float, float]] = {
 # --------------------------------------------------------------------------- config
 @dataclass(frozen=True)
 class ReproductionConfig:
-    """Settings of one reproduction run (SI units).
+    """Settings of one reproduction run (SI units; 0 means "the default for the mode").
 
     Parameters
     ----------
     quick : bool
-        Coarser time step, shorter horizon, fewer sweep points and PSO iterations
-        (for tests); the same files and panels are produced.
+        Coarser time step, fewer sweep points and PSO iterations (for tests); the same
+        files and panels are produced.
     seed : int
-        Seed of the PSO generator (recorded in the report).
+        Seed of the PSO generator (recorded in the report), >= 0.
     link_length_m : float or None
         Link length L [m] used to convert link angles to tip displacements in mm
-        (``mm = 1000 · L · rad``, small-angle arc length). ``None``: the paper's mm
-        figures cannot be checked and are reported as such.
+        (``mm = 1000 · L · rad``, arc length). ``None``: the paper's millimetre figures
+        cannot be checked and are reported as such.
+    dt_s : float
+        Fixed step of the RK4 tracking simulations [s] (default 5e-4; quick 2e-3).
+    t_end_s : float
+        Horizon of the tracking simulations [s] (default 6; quick 5).
+    n_sweep : int
+        Number of initial errors in the fixed-time property sweep (default 16; quick 4).
+    sweep_max_deg : float
+        Largest initial error of the sweep [deg] (the sweep spans 1° to this).
+    pso_particles, pso_iterations : int
+        PSO swarm size (paper: 50) and iterations (default 60; quick 15).
+    tol_e1_rad, tol_s : float
+        Tolerances defining "converged" for e1 [rad] and s [rad/s] (the paper gives none).
+    eta_f_deg : float
+        Target angle of the tracking runs [deg] (paper: 45).
+    alpha, xi, T_e_s, alpha_s : float
+        Fixed-time NTSMC gains of section 4.2 (0.6, 0.55, 0.3 s, 0.1).
     """
 
     quick: bool = False
     seed: int = 2024
     link_length_m: float | None = None
-    dt_s: float = field(default=0.0)
-    t_end_s: float = field(default=0.0)
-    n_sweep: int = field(default=0)
+    dt_s: float = 0.0
+    t_end_s: float = 0.0
+    n_sweep: int = 0
+    sweep_max_deg: float = 60.0
     pso_particles: int = 50
-    pso_iterations: int = field(default=0)
+    pso_iterations: int = 0
     tol_e1_rad: float = 1e-3
     tol_s: float = 1e-3
     eta_f_deg: float = 45.0
-    # fixed-time NTSMC gains of section 4.2 (alpha, xi, T_e, alpha_s)
     alpha: float = 0.6
     xi: float = 0.55
     T_e_s: float = 0.3
     alpha_s: float = 0.1
-    # finite-time NTSMC gains of eq. 60
-    q1: float = 70.0
-    q2: float = 90.0
-    alpha1: float = 0.2
-    alpha2: float = 0.3
-    kappa1: float = 3.0
-    kappa2: float = 1.0
-    sign_omega: float = 30.0
 
     def __post_init__(self) -> None:
-        q = bool(self.quick)
-        object.__setattr__(self, "quick", q)
-        object.__setattr__(self, "seed", check_int("seed", self.seed, minimum=0))
+        set_ = object.__setattr__
+        if not isinstance(self.quick, (bool, np.bool_)):
+            raise InvalidTypeError(f"quick must be True or False, got {self.quick!r}")
+        set_(self, "quick", bool(self.quick))
+        set_(self, "seed", check_int("seed", self.seed, minimum=0))
         if self.link_length_m is not None:
-            object.__setattr__(self, "link_length_m",
-                               check_positive("link_length_m", self.link_length_m, unit="m"))
+            set_(self, "link_length_m",
+                 check_positive("link_length_m", self.link_length_m, unit="m"))
+        q = self.quick
         defaults = {"dt_s": 2e-3 if q else 5e-4, "t_end_s": 5.0 if q else 6.0,
                     "n_sweep": 4 if q else 16, "pso_iterations": 15 if q else 60}
         for name, default in defaults.items():
             if not getattr(self, name):
-                object.__setattr__(self, name, default)
-        object.__setattr__(self, "dt_s", check_positive("dt_s", self.dt_s, unit="s"))
-        object.__setattr__(self, "t_end_s", check_positive("t_end_s", self.t_end_s, unit="s"))
-        object.__setattr__(self, "n_sweep", check_int("n_sweep", self.n_sweep, minimum=2))
-        object.__setattr__(self, "pso_particles",
-                           check_int("pso_particles", self.pso_particles, minimum=2))
-        object.__setattr__(self, "pso_iterations",
-                           check_int("pso_iterations", self.pso_iterations, minimum=2))
-        for name in ("tol_e1_rad", "tol_s", "T_e_s", "q1", "q2", "kappa1", "kappa2",
-                     "sign_omega"):
-            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
-        for name in ("alpha", "alpha_s", "alpha1", "alpha2"):
-            v = check_real(name, getattr(self, name))
-            if not 0.0 < v < 1.0:
-                from ..errors import InvalidParameterError
-
-                raise InvalidParameterError(f"{name} must lie in (0, 1), got {v!r}")
-        object.__setattr__(self, "xi", check_positive("xi", self.xi))
-        object.__setattr__(self, "eta_f_deg", check_real("eta_f_deg", self.eta_f_deg))
+                set_(self, name, default)
+        set_(self, "dt_s", check_in_range("dt_s", self.dt_s, 0.0, 0.01, hi_open=False,
+                                          unit="s", hint="use a step of at most 0.01 s"))
+        set_(self, "t_end_s", check_in_range("t_end_s", self.t_end_s, 3.0, 60.0,
+                                             lo_open=False, hi_open=False, unit="s"))
+        set_(self, "n_sweep", check_int("n_sweep", self.n_sweep, minimum=2))
+        set_(self, "sweep_max_deg", check_in_range("sweep_max_deg", self.sweep_max_deg,
+                                                   1.0, 90.0, hi_open=False, unit="deg"))
+        set_(self, "pso_particles", check_int("pso_particles", self.pso_particles, minimum=2))
+        set_(self, "pso_iterations", check_int("pso_iterations", self.pso_iterations,
+                                               minimum=1))
+        for name in ("tol_e1_rad", "tol_s", "T_e_s", "xi"):
+            set_(self, name, check_positive(name, getattr(self, name)))
+        for name in ("alpha", "alpha_s"):
+            set_(self, name, check_in_range(name, getattr(self, name), 0.0, 1.0))
+        set_(self, "eta_f_deg", check_real("eta_f_deg", self.eta_f_deg))
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -163,7 +176,8 @@ class FigureData:
     """The data behind one figure: named tables of equal-length columns.
 
     ``tables`` maps a table name to ``{column: 1-D array}``; each table becomes one CSV
-    file (``<key>.csv`` for a single table, ``<key>_<name>.csv`` otherwise).
+    file (``<key>.csv`` for the table named ``""``, ``<key>_<name>.csv`` otherwise).
+    Column names carry their unit (``t_s``, ``..._deg``, ``..._rad_s``).
     """
 
     key: str
@@ -175,14 +189,18 @@ class FigureData:
 
 @dataclass(frozen=True)
 class Claim:
-    """One quantitative statement of the paper beside what flexjoint measures."""
+    """One quantitative statement of the paper beside what flexjoint measures.
+
+    ``verdict`` is ``"reproduced"``, ``"differs"`` or ``"cannot be checked"``; ``detail``
+    says by how much and why.
+    """
 
     id: str
     where: str
     claim: str
     paper: str
     flexjoint: str
-    verdict: str  # "reproduced" | "differs" | "cannot be checked"
+    verdict: str
     detail: str = ""
 
     def to_dict(self) -> dict[str, str]:
@@ -191,7 +209,21 @@ class Claim:
 
 @dataclass(frozen=True)
 class ReproductionData:
-    """Everything :func:`run_reproduction` computed (no I/O performed)."""
+    """Everything :func:`run_reproduction` computed (no I/O performed).
+
+    Attributes
+    ----------
+    config : ReproductionConfig
+    params : JointParams
+    figures : dict key -> FigureData, in :data:`FIGURE_KEYS` order
+    summary : dict
+        Every number the report quotes (JSON-ready; ``None`` = "not reached").
+    claims : list of Claim
+    sources : dict
+        Which library function produced each piece.
+    timings_s : dict
+        Wall time per stage [s].
+    """
 
     config: ReproductionConfig
     params: JointParams
@@ -212,229 +244,70 @@ class ReproductionData:
         }
 
 
-# --------------------------------------------------------------------------- f_e1
-def _fe1_coefficients(alpha: float, xi: float) -> tuple[float, float]:
-    """Coefficients (a, b) of the inner branch ``a·sig(e)^(2−α) + b·e·ξ^|e|`` of eq. 50.
-
-    Chosen so that f_e1 and its derivative are continuous at ``|e| = ξ`` for any
-    ``α, ξ``: ``b = ξ^(−α−ξ)/D``, ``a = (−α/ξ − ln ξ)/D``, ``D = 1 − α − ξ ln ξ``.
-    For ``ξ = α`` they reduce to the paper's printed ``(−1 − ln ξ)/D`` and ``ξ^(−2α)/D``.
-    """
-    d = 1.0 - alpha - xi * math.log(xi)
-    return (-alpha / xi - math.log(xi)) / d, xi ** (-alpha - xi) / d
-
-
-def fe1(e1, alpha: float, xi: float):
-    """Switching function f_e1 of eq. 50 (C¹ corrected coefficients), vectorised.
-
-    ``sig(e1)^(1−α)`` for ``|e1| > ξ``; ``a·sig(e1)^(2−α) + b·e1·ξ^|e1|`` inside.
-    """
-    a, b = _fe1_coefficients(alpha, xi)
-    e = np.asarray(e1, dtype=float)
-    ae = np.abs(e)
-    inner = a * sig(e, 2.0 - alpha) + b * e * xi**ae
-    outer = sig(e, 1.0 - alpha)
-    return np.where(ae <= xi, inner, outer)
-
-
-def fe1_derivative(e1, e2, alpha: float, xi: float):
-    """Time derivative of :func:`fe1` along ``ė1 = e2`` (eq. 51, corrected), vectorised."""
-    a, b = _fe1_coefficients(alpha, xi)
-    e = np.asarray(e1, dtype=float)
-    ae = np.abs(e)
-    inner = a * (2.0 - alpha) * ae ** (1.0 - alpha) + b * xi**ae * (1.0 + ae * math.log(xi))
-    safe = np.where(ae > xi, ae, 1.0)
-    outer = (1.0 - alpha) * safe ** (-alpha)
-    return np.where(ae <= xi, inner, outer) * np.asarray(e2, dtype=float)
-
-
-def fe1_literal(e1, alpha: float, xi: float):
-    """Eq. 50 exactly as printed (coefficients ``(−1−ln ξ)/D`` and ``ξ^(−2α)/D``).
-
-    Continuous at ``|e1| = ξ`` only when ``ξ = α``; shown beside :func:`fe1` in Fig. 3.
-    """
-    d = 1.0 - alpha - xi * math.log(xi)
-    a, b = (-1.0 - math.log(xi)) / d, xi ** (-2.0 * alpha) / d
-    e = np.asarray(e1, dtype=float)
-    ae = np.abs(e)
-    return np.where(ae <= xi, a * sig(e, 2.0 - alpha) + b * e * xi**ae, sig(e, 1.0 - alpha))
-
-
 # --------------------------------------------------------------------------- helpers
-def settling_time(t, y, tol: float) -> float | None:
-    """First time after which ``|y| <= tol`` for good; ``None`` if not settled by ``t[-1]``.
-
-    ``y`` may have a leading batch axis (time last); returns a list then.
-    """
-    t = np.asarray(t, dtype=float)
-    y = np.asarray(y, dtype=float)
-    if y.ndim > 1:
-        return [settling_time(t, row, tol) for row in y]
-    outside = np.nonzero(np.abs(y) > tol)[0]
-    if outside.size == 0:
-        return float(t[0])
-    last = int(outside[-1])
-    if last >= t.size - 1:
-        return None
-    return float(t[last + 1])
-
-
 def _amplitude(y) -> float:
     """Half peak-to-peak of a signal [same unit]."""
     y = np.asarray(y, dtype=float)
     return 0.5 * float(np.max(y) - np.min(y))
 
 
-def _pso(objective, bounds, *, n_particles, n_iterations, rng):
-    """Vectorised global-best PSO with the paper's schedule (w 0.8 -> 0.4, c1 = c2 = 2).
+def _fixed_time(cfg: ReproductionConfig, T_s: float, fe1: str = "c1",
+                caught: list[str] | None = None) -> FixedTimeNTSMC:
+    """The section-4.2 fixed-time controller; its DoubtfulSettingWarning (ξ = 0.55 is
+    outside the paper's own (0, 1/e)) is recorded in ``caught`` instead of raised."""
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always", DoubtfulSettingWarning)
+        ctrl = FixedTimeNTSMC(alpha=cfg.alpha, xi=cfg.xi, T_e=cfg.T_e_s, T_s=T_s,
+                              alpha_s=cfg.alpha_s, fe1=fe1)
+    if caught is not None:
+        for w in rec:
+            msg = str(w.message)
+            if msg not in caught:
+                caught.append(msg)
+    return ctrl
 
-    Velocity update of eq. 57 as intended: ``v ← w v + c1 r1 (p_i − x) + c2 r2 (g − x)``;
-    positions are clipped to the bounds (velocity zeroed on the clipped components).
-    Returns (best position, best cost, best cost per iteration incl. the initial swarm,
-    global-best position per iteration).
+
+def fixed_time_bound(controller: FixedTimeNTSMC, tol: float) -> float:
+    """Upper bound [s] on the time after which ``|e1| <= tol`` under eq. 54 (d = 0).
+
+    Derivation (with ``c = π/(2(T_s−T_e)α)``, ``k_s = π/(2T_sα_s)``):
+
+    1. Reaching: ``ṡ = −k_s(sig(s)^{1+α_s} + sig(s)^{1−α_s})`` is Lemma 6 with μ = α_s,
+       so ``s = 0`` for ``t ≥ T_s`` whatever ``s(0)``.
+    2. Sliding, ``|e1| > ξ``: ``ė1 = −c(sig(e1)^{1−α} + sig(e1)^{1+α})`` is Lemma 6 with
+       ``T = T_s − T_e``: ``|e1| ≤ ξ`` at most ``T_s − T_e`` later.
+    3. Sliding, ``|e1| ≤ ξ``: ``ė1 = −c·g(e1)``, ``g = f_e1 + sig^{1+α}``, with
+       ``g(e)/e ≥ λ = min_{0<e≤ξ} g(e)/e > 0``: ``|e1| ≤ ξ·e^{−cλ(t−t₂)}``.
+
+    Total ``T_s + (T_s − T_e) + ln(ξ/tol)/(cλ)``, independent of e1(0). (With e2(0) = 0,
+    |e1| does not grow during reaching, so phase 1 cannot push e1 further out.) The
+    paper's Theorem 7 claims ``|e1| ≤ ξ`` already at ``T_s``; phase 2 is what that misses.
     """
-    lo = np.array([b[0] for b in bounds])
-    hi = np.array([b[1] for b in bounds])
-    x = lo + (hi - lo) * rng.random((n_particles, lo.size))
-    v = (hi - lo) * (rng.random((n_particles, lo.size)) - 0.5) * 0.2
-    cost = objective(x)
-    pbest, pcost = x.copy(), cost.copy()
-    g = int(np.argmin(pcost))
-    history = [float(pcost[g])]
-    positions = [pbest[g].copy()]
-    for k in range(n_iterations):
-        w = 0.8 - (0.8 - 0.4) * k / max(n_iterations - 1, 1)
-        r1 = rng.random(x.shape)
-        r2 = rng.random(x.shape)
-        v = w * v + 2.0 * r1 * (pbest - x) + 2.0 * r2 * (pbest[g] - x)
-        vmax = hi - lo
-        v = np.clip(v, -vmax, vmax)
-        x = x + v
-        clipped = (x < lo) | (x > hi)
-        x = np.clip(x, lo, hi)
-        v = np.where(clipped, 0.0, v)
-        cost = objective(x)
-        better = cost < pcost
-        pbest[better] = x[better]
-        pcost[better] = cost[better]
-        g = int(np.argmin(pcost))
-        history.append(float(pcost[g]))
-        positions.append(pbest[g].copy())
-    return pbest[g].copy(), float(pcost[g]), np.array(history), np.array(positions)
+    xi = controller.xi
+    e = np.linspace(xi * 1e-9, xi, 20001)
+    lam = float(np.min((controller.fe1_value(e) + e ** (1.0 + controller.alpha)) / e))
+    if not lam > 0.0:
+        raise InvalidParameterError(
+            f"f_e1 + sig(e1)^(1+α) is not positive on (0, ξ] for alpha={controller.alpha!r}, "
+            f"xi={xi!r} (min ratio {lam!r}); no exponential phase, choose other gains")
+    phase3 = max(math.log(xi / tol), 0.0) / (controller.c * lam)
+    return controller.T_s + (controller.T_s - controller.T_e) + phase3
 
 
-def _link_response(traj, params: JointParams, t) -> tuple[np.ndarray, np.ndarray]:
-    """Link angle η(t) and residual ``η − ϑ̃`` for a motor plan ϑ̃ (eq. 17), solve_ivp.
-
-    The motor follows eq. 18 exactly (ϑ = ϑ̃ + (Mgl/K) sin η), so the link obeys
-    ``η̈ = ω²(ϑ̃ − η)``; link at rest at ϑ̃(0). Independent of the closed form.
-    """
-    from scipy.integrate import solve_ivp
-
-    w2 = params.omega**2
-
-    def rhs(tt, y):
-        return [y[1], w2 * (float(traj(tt)) - y[0])]
-
-    sol = solve_ivp(rhs, (float(t[0]), float(t[-1])), [traj.start, 0.0], t_eval=t,
-                    method="DOP853", rtol=1e-10, atol=1e-12, max_step=traj.t_f / 50)
-    eta = sol.y[0]
-    return eta, eta - traj(t)
-
-
-# --------------------------------------------------------------------------- tracking
-def _simulate_batch(cfg: ReproductionConfig, params: JointParams, refs, controller: str,
-                    T_s) -> dict[str, np.ndarray]:
-    """Plant (eq. 2, RK4) under a sampled controller (zero-order hold, period ``dt_s``).
-
-    The control law is evaluated once per step and held, as in a fixed-step Simulink
-    model with a discrete controller: evaluating the non-Lipschitz laws (fractional
-    powers of e1, e2, s) inside the RK4 stages creates spurious fixed points of the
-    RK4 map (stationary states with ė ≠ 0), which sampling avoids. The finite-time
-    integral state is advanced with the same held value (forward Euler).
-
-    ``refs``: list of Trajectory; ``T_s``: array of the fixed-time parameter per run
-    (ignored for ``controller == "finite"``). Plant starts at rest at η = ϑ = 0, so the
-    initial tracking error is e1(0) = ϑ̃(0) = η0. Returns arrays of shape (n, n_t).
-    """
-    dt = cfg.dt_s
-    n_t = int(round(cfg.t_end_s / dt)) + 1
-    t = np.arange(n_t) * dt
-    R = np.stack([r.evaluate(t, order=2) for r in refs])  # (n, 3, n_t)
-    n = len(refs)
-    T_s = np.broadcast_to(np.asarray(T_s, dtype=float), (n,))
-    K, J_m = params.K, params.J_m
-    al, xi, al_s = cfg.alpha, cfg.xi, cfg.alpha_s
-    c_slide = math.pi / (2.0 * (T_s - cfg.T_e_s) * al)  # = −π/(2(T_e−T_s)α) > 0
-    k_reach = math.pi / (2.0 * T_s * al_s)
-
-    def control(x, r):
-        eta, theta, theta_d, z = x[:, 0], x[:, 2], x[:, 3], x[:, 4]
-        e1 = r[:, 0] - theta
-        e2 = r[:, 1] - theta_d
-        phi = K / J_m * (theta - eta) + r[:, 2]
-        if controller == "fixed":
-            g = fe1(e1, al, xi) + sig(e1, 1.0 + al)
-            gd = fe1_derivative(e1, e2, al, xi) + (1.0 + al) * np.abs(e1) ** al * e2
-            s = e2 + c_slide * g
-            u = -phi - c_slide * gd - k_reach * (sig(s, 1.0 + al_s) + sig(s, 1.0 - al_s))
-            zdot = np.zeros_like(e1)
-        else:
-            w = cfg.q1 * sig(e1, cfg.alpha1) + cfg.q2 * sig(e2, cfg.alpha2)
-            s = e2 + z
-            u = -phi - w - cfg.kappa1 * smooth_sign(s, cfg.sign_omega) - cfg.kappa2 * s
-            zdot = w
-        return u, s, e1, e2, zdot
-
-    def f(x, tau):
-        return dynamics(0.0, x, tau, params)
-
-    X = np.zeros((n, 5))
-    out = {k: np.empty((n, n_t)) for k in ("eta", "theta", "u", "s", "e1", "e2")}
-    for i in range(n_t):
-        r0 = R[:, :, i]
-        u, s, e1, e2, zdot = control(X, r0)
-        out["eta"][:, i], out["theta"][:, i] = X[:, 0], X[:, 2]
-        out["u"][:, i], out["s"][:, i], out["e1"][:, i], out["e2"][:, i] = u, s, e1, e2
-        if i == n_t - 1:
-            break
-        # sampled controller (zero-order hold over the step), RK4 for the smooth plant
-        tau = -J_m * u
-        xp = X[:, :4]
-        k1 = f(xp, tau)
-        k2 = f(xp + 0.5 * dt * k1, tau)
-        k3 = f(xp + 0.5 * dt * k2, tau)
-        k4 = f(xp + dt * k3, tau)
-        X = np.concatenate([xp + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4),
-                            (X[:, 4] + dt * zdot)[:, None]], axis=1)
-        if not np.all(np.isfinite(X)):
-            from ..errors import SimulationDivergedError
-
-            raise SimulationDivergedError(
-                f"{controller}-time NTSMC simulation diverged at t = {t[i + 1]:.4f} s",
-                time=float(t[i + 1]), quantity="state")
-    out["t"] = t
-    out["reference"] = R[:, 0, :]
-    out["E"] = out["eta"] - out["theta"]
-    out["tau"] = -J_m * out["u"]
-    return out
-
-
-def _fixed_time_bound(cfg: ReproductionConfig, T_s: float) -> float:
-    """Derived upper bound [s] on the time for |e1| to stay below ``tol_e1_rad``.
-
-    Phase 1 (reaching, eq. 54 / Lemma 6 with μ = α_s): s = 0 for t ≥ T_s, any s(0).
-    Phase 2 (sliding, |e1| > ξ): ė1 = −c(sig^(1−α) + sig^(1+α)), c = π/(2(T_s−T_e)α),
-    which is Lemma 6 with T = T_s − T_e: |e1| ≤ ξ after at most T_s − T_e more.
-    Phase 3 (|e1| ≤ ξ): ė1 = −c·g(e1) with g(e)/e ≥ λ_min > 0, so
-    |e1| ≤ ξ·exp(−c λ_min (t − t₂)). Total: T_s + (T_s − T_e) + ln(ξ/tol)/(c λ_min).
-    Independent of e1(0) (during reaching |e1| never exceeds |e1(0)| when e2(0) = 0).
-    """
-    al, xi = cfg.alpha, cfg.xi
-    e = np.linspace(1e-9, xi, 20001)
-    lam = float(np.min((fe1(e, al, xi) + e ** (1.0 + al)) / e))
-    c = math.pi / (2.0 * (T_s - cfg.T_e_s) * al)
-    return T_s + (T_s - cfg.T_e_s) + math.log(xi / cfg.tol_e1_rad) / (c * lam)
+def _curves_table(curves) -> dict[str, np.ndarray]:
+    """Section-4.1 TrajectoryCurves (same t grid length) -> one table in degrees."""
+    n = max(c.t.size for c in curves)
+    cols: dict[str, np.ndarray] = {}
+    for c in curves:
+        lab = (c.label.replace(" ", "").replace("=", "_").replace("(", "").replace(")", "")
+               .replace("[10]", "").replace(",", "_"))
+        if c.t.size != n:
+            raise InvalidParameterError("section-4.1 curves must share their sample count")
+        cols[f"t_s_{lab}"] = c.t
+        cols[f"angle_deg_{lab}"] = np.degrees(c.position)
+        cols[f"velocity_deg_s_{lab}"] = np.degrees(c.velocity)
+        cols[f"acceleration_deg_s2_{lab}"] = np.degrees(c.acceleration)
+    return cols
 
 
 # --------------------------------------------------------------------------- main
@@ -457,264 +330,237 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     -------
     ReproductionData
     """
-    cfg = config or ReproductionConfig()
+    cfg = ReproductionConfig() if config is None else config
     if not isinstance(cfg, ReproductionConfig):
-        from ..errors import InvalidTypeError
-
         raise InvalidTypeError(f"config must be a ReproductionConfig, got {type(cfg).__name__}")
-    p = params or JointParams.paper()
+    p = JointParams.paper() if params is None else params
+    if not isinstance(p, JointParams):
+        raise InvalidTypeError(f"params must be a JointParams, got {type(p).__name__}")
+    if progress is not None and not callable(progress):
+        raise InvalidTypeError("progress must be a callable(stage, fraction) or None")
     note = progress or (lambda stage, frac: None)
     timings: dict[str, float] = {}
     sources: dict[str, str] = {}
     figs: dict[str, FigureData] = {}
     summ: dict[str, Any] = {}
+    doubtful: list[str] = []
     w = p.omega
 
     # ---------------------------------------------------------------- Figs. 3-4
     t0 = time.perf_counter()
     note("Figs. 3-4: nonlinear function f_e1", 0.0)
+    c1 = _fixed_time(cfg, 1.0, "c1", doubtful)
+    lit = _fixed_time(cfg, 1.0, "literal", doubtful)
+    xi = cfg.xi
     e1 = np.linspace(-1.0, 1.0, 801)
-    al, xi = cfg.alpha, cfg.xi
     figs["fig03_fe1"] = FigureData(
         "fig03_fe1", "Nonlinear function f_e1 (eq. 50)", "Figure 3",
-        {"": {"e1_rad": e1, "fe1_corrected": fe1(e1, al, xi),
-              "fe1_literal_eq50": fe1_literal(e1, al, xi)}},
-        {"alpha": al, "xi": xi})
+        {"": {"e1_rad": e1, "fe1_corrected": c1.fe1_value(e1),
+              "fe1_literal_eq50": lit.fe1_value(e1)}},
+        {"alpha": cfg.alpha, "xi": xi})
     figs["fig04_fe1_derivative"] = FigureData(
-        "fig04_fe1_derivative", "Derivative of f_e1 with respect to e1 (eq. 51)", "Figure 4",
-        {"": {"e1_rad": e1, "dfe1_de1": fe1_derivative(e1, 1.0, al, xi)}},
-        {"alpha": al, "xi": xi})
-    jump_literal = float(abs(fe1_literal(xi * (1 + 1e-12), al, xi)
-                             - fe1_literal(xi, al, xi)))
-    jump_corr = float(abs(fe1(xi * (1 + 1e-12), al, xi) - fe1(xi, al, xi)))
-    summ["fe1"] = {"alpha": al, "xi": xi, "jump_at_xi_literal": jump_literal,
-                   "jump_at_xi_corrected": jump_corr,
-                   "derivative_at_0_per_rad": float(fe1_derivative(0.0, 1.0, al, xi))}
-    sources["fig03_fe1"] = sources["fig04_fe1_derivative"] = "flexjoint.experiments.reproduction"
+        "fig04_fe1_derivative", "Derivative df_e1/de1 (eq. 51 divided by e2)", "Figure 4",
+        {"": {"e1_rad": e1, "dfe1_de1_corrected": c1.fe1_derivative(e1),
+              "dfe1_de1_literal_eq51": lit.fe1_derivative(e1)}},
+        {"alpha": cfg.alpha, "xi": xi})
+    above = np.nextafter(xi, 2.0)
+    summ["fe1"] = {
+        "alpha": cfg.alpha, "xi_rad": xi,
+        "jump_at_xi_literal": float(abs(lit.fe1_value(above) - lit.fe1_value(xi))),
+        "jump_at_xi_corrected": float(abs(c1.fe1_value(above) - c1.fe1_value(xi))),
+        "slope_jump_at_xi_corrected": float(abs(c1.fe1_derivative(above)
+                                                - c1.fe1_derivative(xi))),
+        "slope_at_0_corrected": float(c1.fe1_derivative(0.0)),
+        "slope_at_0_literal": float(lit.fe1_derivative(0.0)),
+    }
+    sources["fig03_fe1"] = sources["fig04_fe1_derivative"] = (
+        "flexjoint.FixedTimeNTSMC.fe1_value / fe1_derivative (fe1='c1' and 'literal')")
     timings["figs_3_4"] = time.perf_counter() - t0
 
-    # ---------------------------------------------------------------- Figs. 5-7
+    # ---------------------------------------------------------------- Figs. 5-8 (§4.1)
     t0 = time.perf_counter()
-    note("Figs. 5-7: HOTP cases 1-3", 0.05)
-    eps_ideal = 1.0  # eq. 56
-    n_pts = 301 if cfg.quick else 601
-
-    def plan_table(trajs, labels, t):
-        cols = {"t_s": t}
-        for tr, lab in zip(trajs, labels, strict=True):
-            y = tr.evaluate(t, order=2)
-            cols[f"angle_deg_{lab}"] = np.degrees(y[0])
-            cols[f"velocity_deg_s_{lab}"] = np.degrees(y[1])
-            cols[f"acceleration_deg_s2_{lab}"] = np.degrees(y[2])
-        return cols
-
-    tfs = (3.0, 3.5, 4.0, 4.5, 5.0)
-    t5 = np.linspace(0.0, 5.5, n_pts)
-    figs["fig05_hotp_case1"] = FigureData(
-        "fig05_hotp_case1", "Case 1: HOTP for planning times t_f = 3-5 s (η0 = 10°, ηf = 45°)",
-        "Figure 5",
-        {"": plan_table([HOTP(eps_ideal, tf, math.radians(10), math.radians(45)) for tf in tfs],
-                        [f"tf{tf:g}s" for tf in tfs], t5)},
-        {"eps6": eps_ideal, "t_f_s": list(tfs)})
-    eta0s = (0.0, 2.5, 5.0, 7.5, 10.0)
-    t6 = np.linspace(0.0, 3.5, n_pts)
-    figs["fig06_hotp_case2"] = FigureData(
-        "fig06_hotp_case2", "Case 2: HOTP for initial angles η0 = 0-10° (ηf = 45°, t_f = 3 s)",
-        "Figure 6",
-        {"": plan_table([HOTP(eps_ideal, 3.0, math.radians(a), math.radians(45)) for a in eta0s],
-                        [f"eta0_{a:g}deg" for a in eta0s], t6)},
-        {"eps6": eps_ideal, "eta0_deg": list(eta0s)})
-    h3 = HOTP(eps_ideal, 3.0, 0.0, math.radians(10))
-    c3 = Cubic(3.0, 0.0, math.radians(10))
-    t7 = np.linspace(0.0, 3.5, n_pts)
-    figs["fig07_hotp_vs_cubic"] = FigureData(
-        "fig07_hotp_vs_cubic", "Case 3: HOTP vs cubic spline (η0 = 0°, ηf = 10°, t_f = 3 s)",
-        "Figure 7", {"": plan_table([h3, c3], ["hotp", "cubic"], t7)}, {"eps6": eps_ideal})
-    # acceleration jumps at the ends (the continuity claim of section 4.1)
-    acc = {name: tr.evaluate(np.array([0.0, 3.0]), order=2)[2]
-           for name, tr in (("hotp", h3), ("cubic", c3))}
+    note("Figs. 5-8: HOTP cases, Table 2, PSO", 0.05)
+    s41 = run_section41(p, rng=cfg.seed, n_particles=cfg.pso_particles,
+                        iterations=cfg.pso_iterations, n_points=201 if cfg.quick else 401,
+                        series_duration=8.0, series_points=401 if cfg.quick else 1601)
+    src41 = "flexjoint.experiments.section41.run_section41"
+    for key, curves, title, ref in (
+            ("fig05_hotp_case1", s41.case1,
+             "Case 1: HOTP (ε6 = 1) for t_f = 3-5 s, η0 = 10°, ηf = 45°", "Figure 5"),
+            ("fig06_hotp_case2", s41.case2,
+             "Case 2: HOTP (ε6 = 1) for η0 = 0-10°, ηf = 45°, t_f = 3 s", "Figure 6"),
+            ("fig07_hotp_vs_cubic", s41.case3,
+             "Case 3: HOTP (ε6 = 1) vs cubic spline, η0 = 0°, ηf = 10°, t_f = 3 s",
+             "Figure 7")):
+        figs[key] = FigureData(key, title, ref, {"": _curves_table(curves)},
+                               {"labels": [c.label for c in curves]})
+        sources[key] = src41
+    hotp3, cubic3 = s41.case3
     summ["case3"] = {
-        "hotp_acceleration_jump_at_start_rad_s2": float(abs(acc["hotp"][0])),
-        "hotp_acceleration_jump_at_end_rad_s2": float(abs(acc["hotp"][1])),
-        "cubic_acceleration_jump_at_start_rad_s2": float(abs(acc["cubic"][0])),
-        "cubic_acceleration_jump_at_end_rad_s2": float(abs(acc["cubic"][1])),
+        "hotp_acceleration_at_start_rad_s2": float(abs(hotp3.acceleration[0])),
+        "hotp_acceleration_at_end_rad_s2": float(abs(hotp3.acceleration[-1])),
+        "cubic_acceleration_at_start_rad_s2": float(abs(cubic3.acceleration[0])),
+        "cubic_acceleration_at_end_rad_s2": float(abs(cubic3.acceleration[-1])),
     }
-    # monotonicity of the HOTP for ε6: p'(τ) = 3τ²(1−τ)²(10 + ε6(2τ − 1))
-    tau = np.linspace(0.0, 1.0, 2001)
-    eps_grid = np.linspace(-12.0, 12.0, 2401)
-    mono = []
-    for e6 in eps_grid:
-        dp = HOTP(float(e6), 1.0).evaluate(tau, order=1)[1]
-        mono.append(bool(np.all(dp >= -1e-12)))
-    mono = np.array(mono)
-    summ["monotone_eps6_range"] = {"min": float(eps_grid[mono].min()),
-                                   "max": float(eps_grid[mono].max())}
-    for k in ("fig05_hotp_case1", "fig06_hotp_case2", "fig07_hotp_vs_cubic"):
-        sources[k] = "flexjoint.trajectories (HOTP, Cubic)"
-    timings["figs_5_7"] = time.perf_counter() - t0
+    lo, hi = hotp_monotonic_interval()
+    summ["monotone_eps6_interval"] = {"min": lo, "max": hi}
+    # independent check of the interval: sample p'(τ) of the HOTP on a grid
+    tau = np.linspace(0.0, 1.0, 401)
+    summ["monotone_eps6_sampled"] = {
+        str(e6): bool(np.all(HOTP(e6, 1.0).evaluate(tau, order=1)[1] >= -1e-12))
+        for e6 in (-10.5, -10.0, 0.0, 1.0, 10.0, 10.5)}
 
-    # ---------------------------------------------------------------- Fig. 8
-    t0 = time.perf_counter()
-    note("Fig. 8: PSO and residual vibration", 0.1)
-    rng = np.random.default_rng(cfg.seed)
-    bounds = ((0.0, 1.0), (0.05, 5.0))  # ε6, t_f [s] (section 4.1: 0 ≤ ε6 ≤ 1, 0 < t_f < 5)
-
-    def objective(xs):
-        return hotp_residual(xs[:, 0], xs[:, 1], w)
-
-    best, best_cost, hist, gpos = _pso(objective, bounds, n_particles=cfg.pso_particles,
-                                 n_iterations=cfg.pso_iterations, rng=rng)
-    sources["pso"] = "flexjoint.experiments.reproduction._pso (closed-form objective)"
-    eps_opt, tf_opt = float(best[0]), float(best[1])
-    # iterations after which the global best stays within (0.01, 0.01 s) of its final value
-    far = np.nonzero((np.abs(gpos[:, 0] - gpos[-1, 0]) > 0.01)
-                     | (np.abs(gpos[:, 1] - gpos[-1, 1]) > 0.01))[0]
+    opt = s41.optimum
+    ph = opt.pso.best_position_history
+    far = np.nonzero((np.abs(ph[:, 0] - ph[-1, 0]) > 0.01)
+                     | (np.abs(ph[:, 1] - ph[-1, 1]) > 0.01))[0]
     it_conv = int(far[-1] + 1) if far.size else 0
-    move = (math.radians(5.0), math.radians(cfg.eta_f_deg))  # the move of section 4.2
-    dmove = move[1] - move[0]
-    t_res = np.linspace(0.0, 8.0, 801 if cfg.quick else 1601)
-    tab2 = {"t_s": t_res}
-    t2_rows = []
-    for tf, e6 in TABLE2:
-        _, res = _link_response(HOTP(e6, tf, *move), p, t_res)
-        tab2[f"residual_deg_tf{tf:g}_eps{e6:g}"] = np.degrees(res)
-        closed = float(hotp_residual(e6, tf, w)) * dmove
-        sim = _amplitude(res[t_res > tf])
-        t2_rows.append({"t_f_s": tf, "eps6": e6, "amplitude_closed_form_rad": closed,
-                        "amplitude_simulated_rad": sim})
-    hotp_opt = HOTP(eps_opt, tf_opt, *move)
-    _, res_opt = _link_response(hotp_opt, p, t_res)
-    tab2[f"residual_deg_pso_tf{tf_opt:.4f}_eps{eps_opt:.3g}"] = np.degrees(res_opt)
-    _, res_hp = _link_response(HOTP(PAPER_OPT_EPS6, PAPER_OPT_TF_S, *move), p, t_res)
-    _, res_cu = _link_response(Cubic(PAPER_OPT_TF_S, *move), p, t_res)
-    tabc = {"t_s": t_res, "residual_deg_hotp_paper_optimum": np.degrees(res_hp),
-            "residual_deg_cubic": np.degrees(res_cu)}
+    move = s41.table2[0].case3_rad / s41.table2[0].closed_form
+    series = {sr.label: sr for sr in s41.residual_series}
+    tab_b = {"t_after_tf_s": s41.residual_series[0].t_after}
+    tab_c = {"t_after_tf_s": s41.residual_series[0].t_after}
+    for sr in s41.residual_series:
+        col = "deviation_deg_" + (sr.label.replace(" ", "_").replace(",", "")
+                                  .replace("=", "").replace("__", "_"))
+        if sr.kind == "cubic" or sr.label.startswith("HOTP"):
+            tab_c[col] = np.degrees(sr.deviation)
+        if sr.label.startswith("Table 2") or sr.label.startswith("HOTP optimum"):
+            tab_b[col] = np.degrees(sr.deviation)
     figs["fig08_pso_residual"] = FigureData(
-        "fig08_pso_residual", "PSO optimisation and residual vibration (η0 = 5°, ηf = 45°)",
+        "fig08_pso_residual",
+        f"PSO and residual link vibration η − ηf after t_f (move 0° → 10°, seed {cfg.seed})",
         "Figure 8",
-        {"pso": {"iteration": np.arange(hist.size, dtype=float),
-                 "best_normalised_amplitude": hist, "best_eps6": gpos[:, 0],
-                 "best_t_f_s": gpos[:, 1]},
-         "table2": tab2, "hotp_vs_cubic": tabc},
-        {"eps6_opt": eps_opt, "t_f_opt_s": tf_opt})
-    a_paper = float(hotp_residual(PAPER_OPT_EPS6, PAPER_OPT_TF_S, w))
+        {"pso": {"iteration": np.arange(opt.history.size, dtype=float),
+                 "best_normalised_amplitude": opt.history, "best_eps6": ph[:, 0],
+                 "best_t_f_s": ph[:, 1]},
+         "table2": tab_b, "hotp_vs_cubic": tab_c},
+        {"eps6_opt": opt.eps6, "t_f_opt_s": opt.t_f})
+    sources["fig08_pso_residual"] = src41 + " (optimize_hotp, residual_response)"
+    a_paper = s41.paper_optimum_residual
     a_cubic = float(cubic_residual(PAPER_OPT_TF_S, w))
-    # the nearest zero of A along ε6 = paper value (the true local optimum near the paper's)
     tf_scan = np.linspace(2.5, 3.5, 20001)
     tf_local = float(tf_scan[np.argmin(hotp_residual(PAPER_OPT_EPS6, tf_scan, w))])
     summ["pso"] = {
         "seed": cfg.seed, "n_particles": cfg.pso_particles, "n_iterations": cfg.pso_iterations,
-        "eps6_opt": eps_opt, "t_f_opt_s": tf_opt, "normalised_amplitude_opt": best_cost,
-        "amplitude_opt_rad": best_cost * dmove,
+        "eps6_opt": opt.eps6, "t_f_opt_s": opt.t_f,
+        "normalised_amplitude_opt": opt.residual_normalized,
+        "amplitude_opt_rad": opt.residual_normalized * move,
         "iterations_to_converge": it_conv,
+        "iterations_to_1e-3": s41.iterations_to(1e-3),
+        "global_minima_t_f_s_at_eps6_0": s41.quintic_zero_times.tolist(),
         "normalised_amplitude_at_paper_optimum": a_paper,
-        "amplitude_at_paper_optimum_rad": a_paper * dmove,
-        "normalised_amplitude_at_eq58_eps6": float(hotp_residual(PAPER_EQ58_EPS6,
-                                                                 PAPER_OPT_TF_S, w)),
+        "amplitude_at_paper_optimum_rad": a_paper * move,
+        "normalised_amplitude_at_eq58_eps6": s41.eq58_residual,
         "t_f_local_optimum_at_paper_eps6_s": tf_local,
         "normalised_amplitude_at_local_optimum": float(hotp_residual(PAPER_OPT_EPS6,
                                                                      tf_local, w)),
-        "move_rad": dmove,
+        "move_rad": move,
     }
-    summ["table2"] = t2_rows
+    summ["table2"] = [r.to_dict() for r in s41.table2]
     summ["hotp_vs_cubic"] = {
-        "t_f_s": PAPER_OPT_TF_S, "hotp_amplitude_rad": a_paper * dmove,
-        "cubic_amplitude_rad": a_cubic * dmove, "ratio_cubic_over_hotp": a_cubic / a_paper,
-        "hotp_amplitude_simulated_rad": _amplitude(res_hp[t_res > PAPER_OPT_TF_S]),
-        "cubic_amplitude_simulated_rad": _amplitude(res_cu[t_res > PAPER_OPT_TF_S]),
+        "t_f_s": PAPER_OPT_TF_S, "move_rad": move,
+        "hotp_amplitude_rad": a_paper * move, "cubic_amplitude_rad": a_cubic * move,
+        "ratio_cubic_over_hotp": a_cubic / a_paper,
+        "series_amplitudes_rad": {k: v.amplitude_rad for k, v in series.items()},
     }
-    sources["fig08_pso_residual"] = ("closed form flexjoint.vibration.hotp_residual; "
-                                     "time series scipy solve_ivp of eq. 17")
-    timings["fig_8"] = time.perf_counter() - t0
+    timings["figs_5_8"] = time.perf_counter() - t0
 
-    # ---------------------------------------------------------------- Figs. 9-12
+    # ---------------------------------------------------------------- Figs. 9-12 (§4.2)
     t0 = time.perf_counter()
-    note("Figs. 9-12: fixed-time vs finite-time NTSMC", 0.2)
+    note("Figs. 9-12: fixed-time vs finite-time NTSMC", 0.15)
     keys = list(SCENARIOS)
-    refs = [HOTP(PAPER_EQ58_EPS6, PAPER_OPT_TF_S, math.radians(SCENARIOS[k][0]),
-                 math.radians(cfg.eta_f_deg)) for k in keys]
-    ts_arr = np.array([SCENARIOS[k][1] for k in keys])
-    fx = _simulate_batch(cfg, p, refs, "fixed", ts_arr)
-    note("Figs. 9-12: finite-time runs", 0.4)
-    fn = _simulate_batch(cfg, p, refs, "finite", ts_arr)
-    sources["tracking"] = "flexjoint.experiments.reproduction._simulate_batch (RK4)"
-    t = fx["t"]
+    etaf = math.radians(cfg.eta_f_deg)
+    refs = [HOTP(PAPER_EQ58_EPS6, PAPER_OPT_TF_S, math.radians(SCENARIOS[k][0]), etaf)
+            for k in keys]
+    span = (0.0, cfg.t_end_s)
+    fixed_ctrls = [_fixed_time(cfg, SCENARIOS[k][1], "c1", doubtful) for k in keys]
+    fx = simulate(p, fixed_ctrls, refs, t_span=span, dt=cfg.dt_s)
+    note("Figs. 9-12: finite-time runs", 0.35)
+    fn = simulate(p, FiniteTimeNTSMC(), refs, t_span=span, dt=cfg.dt_s)
+    sources["tracking"] = ("flexjoint.simulate (rk4) with FixedTimeNTSMC / FiniteTimeNTSMC "
+                           "(eq. 60 gains), plant at rest at 0 rad (e1(0) = η0)")
+    t = fx.t
     summ["tracking"] = {}
+    after = t >= PAPER_OPT_TF_S
+    first = t <= 0.1
     for i, k in enumerate(keys):
         eta0, T_s = SCENARIOS[k]
-        cols = {"t_s": t, "reference_deg": np.degrees(fx["reference"][i])}
+        cols = {"t_s": t, "reference_deg": np.degrees(fx.reference[0, :, i])}
         for lab, r in (("fixed", fx), ("finite", fn)):
-            cols[f"theta_deg_{lab}"] = np.degrees(r["theta"][i])
-            cols[f"E_deg_{lab}"] = np.degrees(r["E"][i])
-            cols[f"e1_deg_{lab}"] = np.degrees(r["e1"][i])
-            cols[f"e2_deg_s_{lab}"] = np.degrees(r["e2"][i])
-            cols[f"u_rad_s2_{lab}"] = r["u"][i]
-            cols[f"tau_Nm_{lab}"] = r["tau"][i]
-            cols[f"s_rad_s_{lab}"] = r["s"][i]
+            cols[f"theta_deg_{lab}"] = np.degrees(r.x[:, i, 2])
+            cols[f"E_deg_{lab}"] = np.degrees(r.E[:, i])
+            cols[f"e1_deg_{lab}"] = np.degrees(r.e1[:, i])
+            cols[f"e2_deg_s_{lab}"] = np.degrees(r.e2[:, i])
+            cols[f"u_rad_s2_{lab}"] = r.u[:, i]
+            cols[f"tau_Nm_{lab}"] = r.tau[:, i]
+            cols[f"s_rad_s_{lab}"] = r.s[:, i]
         figs[k] = FigureData(
             k, f"Tracking: η0 = {eta0:g}°, ηf = {cfg.eta_f_deg:g}°, T_s = {T_s:g} s",
             f"Figure {9 + i}", {"": cols}, {"eta0_deg": eta0, "T_s_s": T_s})
-        after = t >= PAPER_OPT_TF_S
+        sources[k] = sources["tracking"]
         row: dict[str, Any] = {"eta0_deg": eta0, "T_s_s": T_s}
         for lab, r in (("fixed", fx), ("finite", fn)):
             row[lab] = {
-                "e1_settling_time_s": settling_time(t, r["e1"][i], cfg.tol_e1_rad),
-                "e2_settling_time_s": settling_time(t, r["e2"][i], 10 * cfg.tol_e1_rad),
-                "s_settling_time_s": settling_time(t, r["s"][i], cfg.tol_s),
-                "e1_within_xi_time_s": settling_time(t, r["e1"][i], cfg.xi),
-                "peak_abs_u_rad_s2": float(np.max(np.abs(r["u"][i]))),
-                "peak_abs_tau_Nm": float(np.max(np.abs(r["tau"][i]))),
-                "peak_abs_tau_first_0p1s_Nm": float(np.max(np.abs(r["tau"][i][t <= 0.1]))),
-                "residual_amplitude_E_after_tf_rad": _amplitude(r["E"][i][after]),
-                "max_abs_e1_after_1s_rad": float(np.max(np.abs(r["e1"][i][t >= 1.0]))),
+                "e1_convergence_time_s": metrics.convergence_time(t, r.e1[:, i],
+                                                                  cfg.tol_e1_rad),
+                "e2_convergence_time_s": metrics.first_time_below(t, r.e2[:, i],
+                                                                  10 * cfg.tol_e1_rad),
+                "s_reaching_time_s": metrics.reaching_time(t, r.s[:, i], cfg.tol_s),
+                "e1_within_xi_time_s": metrics.first_time_below(t, r.e1[:, i], cfg.xi),
+                "peak_abs_u_rad_s2": float(np.max(np.abs(r.u[:, i]))),
+                "peak_abs_tau_Nm": float(np.max(np.abs(r.tau[:, i]))),
+                "peak_abs_tau_first_0p1s_Nm": float(np.max(np.abs(r.tau[first, i]))),
+                "residual_amplitude_E_after_tf_rad": _amplitude(r.E[after, i]),
+                "final_abs_e1_rad": float(abs(r.e1[-1, i])),
+                "final_abs_e2_rad_s": float(abs(r.e2[-1, i])),
             }
         summ["tracking"][k] = row
-    for k in keys:
-        sources[k] = sources["tracking"]
+    summ["tracking_dt_s"] = float(fx.metadata["dt_s"])
     timings["figs_9_12"] = time.perf_counter() - t0
 
     # ---------------------------------------------------------------- fixed-time property
     t0 = time.perf_counter()
-    note("Fixed-time property: e1(0) sweep", 0.6)
-    eta0_sweep = np.linspace(1.0, 60.0, cfg.n_sweep)
-    refs_s = [HOTP(PAPER_EQ58_EPS6, PAPER_OPT_TF_S, math.radians(a),
-                   math.radians(cfg.eta_f_deg)) for a in eta0_sweep]
+    note("Fixed-time property: e1(0) sweep", 0.55)
+    eta0_sweep = np.linspace(1.0, cfg.sweep_max_deg, cfg.n_sweep)
+    refs_s = [HOTP(PAPER_EQ58_EPS6, PAPER_OPT_TF_S, math.radians(a), etaf) for a in eta0_sweep]
     T_s_sweep = 1.0
-    sw_fx = _simulate_batch(cfg, p, refs_s, "fixed", T_s_sweep)
+    ctrl_sw = _fixed_time(cfg, T_s_sweep, "c1", doubtful)
+    sw_fx = simulate(p, ctrl_sw, refs_s, t_span=span, dt=cfg.dt_s)
     note("Fixed-time property: finite-time sweep", 0.8)
-    sw_fn = _simulate_batch(cfg, p, refs_s, "finite", T_s_sweep)
-    tt = sw_fx["t"]
-    conv_fx = settling_time(tt, sw_fx["e1"], cfg.tol_e1_rad)
-    conv_fn = settling_time(tt, sw_fn["e1"], cfg.tol_e1_rad)
-    bound = _fixed_time_bound(cfg, T_s_sweep)
-    nan = float("nan")
+    sw_fn = simulate(p, FiniteTimeNTSMC(), refs_s, t_span=span, dt=cfg.dt_s)
+    conv_fx = metrics.convergence_time(sw_fx.t, sw_fx.e1, cfg.tol_e1_rad)
+    conv_fn = metrics.convergence_time(sw_fn.t, sw_fn.e1, cfg.tol_e1_rad)
+    bound = fixed_time_bound(ctrl_sw, cfg.tol_e1_rad)
     figs["fixed_time_property"] = FigureData(
         "fixed_time_property",
-        f"Convergence time of |e1| ≤ {cfg.tol_e1_rad:g} rad vs initial error (T_s = 1 s)",
-        "new (Theorem 7, Lemma 6)",
-        {"": {"e1_0_deg": eta0_sweep,
-              "t_conv_fixed_s": np.array([nan if v is None else v for v in conv_fx]),
-              "t_conv_finite_s": np.array([nan if v is None else v for v in conv_fn]),
+        f"time to |e1| < {cfg.tol_e1_rad:g} rad vs initial error (T_s = {T_s_sweep:g} s)",
+        "new figure (Lemma 6, Theorem 7)",
+        {"": {"e1_0_deg": eta0_sweep, "t_conv_fixed_s": np.asarray(conv_fx, dtype=float),
+              "t_conv_finite_s": np.asarray(conv_fn, dtype=float),
               "bound_fixed_s": np.full(eta0_sweep.shape, bound)}},
         {"T_s_s": T_s_sweep, "tol_e1_rad": cfg.tol_e1_rad, "horizon_s": cfg.t_end_s})
+    sources["fixed_time_property"] = (sources["tracking"] + "; bound: "
+                                      "flexjoint.experiments.reproduction.fixed_time_bound")
 
-    def _spread(v):
-        vals = [x for x in v if x is not None]
-        return (max(vals) - min(vals)) if vals else None
+    def _opt(v):
+        return [None if not math.isfinite(x) else float(x) for x in np.asarray(v, float)]
 
+    cf, cn = _opt(conv_fx), _opt(conv_fn)
+    okf = [x for x in cf if x is not None]
+    okn = [x for x in cn if x is not None]
     summ["fixed_time_property"] = {
         "T_s_s": T_s_sweep, "tol_e1_rad": cfg.tol_e1_rad, "bound_s": bound,
-        "e1_0_deg": eta0_sweep.tolist(), "t_conv_fixed_s": conv_fx, "t_conv_finite_s": conv_fn,
-        "max_t_conv_fixed_s": max([v for v in conv_fx if v is not None], default=None),
-        "spread_fixed_s": _spread(conv_fx), "spread_finite_s": _spread(conv_fn),
-        "n_not_converged_finite": sum(v is None for v in conv_fn),
-        "n_not_converged_fixed": sum(v is None for v in conv_fx),
-        "fixed_within_bound": all(v is not None and v <= bound for v in conv_fx),
+        "e1_0_deg": eta0_sweep.tolist(), "t_conv_fixed_s": cf, "t_conv_finite_s": cn,
+        "max_t_conv_fixed_s": max(okf) if okf else None,
+        "spread_fixed_s": (max(okf) - min(okf)) if okf else None,
+        "spread_finite_s": (max(okn) - min(okn)) if okn else None,
+        "n_not_converged_fixed": cf.count(None), "n_not_converged_finite": cn.count(None),
+        "fixed_within_bound": bool(okf) and len(okf) == len(cf) and max(okf) <= bound,
     }
-    sources["fixed_time_property"] = sources["tracking"]
     timings["fixed_time_sweep"] = time.perf_counter() - t0
 
     note("claims table", 0.98)
+    summ["doubtful_settings"] = doubtful
     claims = _claims(cfg, summ)
     timings["total"] = float(sum(timings.values()))
     return ReproductionData(cfg, p, figs, summ, claims, sources, timings)
@@ -758,7 +604,7 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                    f" at the PSO optimum (ε6 = {pso['eps6_opt']:.4g}, t_f = "
                    f"{pso['t_f_opt_s']:.4f} s)", v,
                    d + " Note: section 4.1 says 0.02 mm for the same result (factor 10)."))
-    t11 = f11["fixed"]["e1_settling_time_s"]
+    t11 = f11["fixed"]["e1_convergence_time_s"]
     c.append(Claim("A2", "Abstract", "With a large initial value the FJM tracks the optimal "
                    "trajectory within 0 to 1 s", "≤ 1 s",
                    f"e1 within {cfg.tol_e1_rad:g} rad after {_fmt_s(t11)} (η0 = 15°, T_s = 1 s)",
@@ -778,15 +624,15 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                    "Fixed time means bounded by a constant, not constant: the fixed-time "
                    "times still vary with e1(0) but stay below the bound."))
     c3 = s["case3"]
-    ok = (c3["hotp_acceleration_jump_at_start_rad_s2"] < 1e-9
-          and c3["cubic_acceleration_jump_at_start_rad_s2"] > 1e-3)
+    ok = (c3["hotp_acceleration_at_start_rad_s2"] < 1e-9
+          and c3["cubic_acceleration_at_start_rad_s2"] > 1e-3)
     c.append(Claim("S1", "§4.1 Fig. 7", "The HOTP acceleration is continuous; the cubic "
                    "spline's acceleration jumps", "qualitative",
                    f"acceleration step at t = 0: HOTP "
-                   f"{c3['hotp_acceleration_jump_at_start_rad_s2']:.2g} rad/s², cubic "
-                   f"{c3['cubic_acceleration_jump_at_start_rad_s2']:.3g} rad/s² (= 6Δ/t_f²)",
+                   f"{c3['hotp_acceleration_at_start_rad_s2']:.2g} rad/s², cubic "
+                   f"{c3['cubic_acceleration_at_start_rad_s2']:.3g} rad/s² (= 6Δ/t_f²)",
                    "reproduced" if ok else "differs"))
-    mr = s["monotone_eps6_range"]
+    mr = s["monotone_eps6_interval"]
     c.append(Claim("S2", "§4.1", "0 ≤ ε6 ≤ 1 keeps the motor trajectory monotonically "
                    "increasing", "0 ≤ ε6 ≤ 1",
                    f"monotone exactly for {mr['min']:.3g} ≤ ε6 ≤ {mr['max']:.3g} "
@@ -814,40 +660,43 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                    "Depends on the seed and on the stopping tolerance, which the paper does "
                    "not give."))
     t2 = s["table2"]
-    amps = [r["amplitude_closed_form_rad"] for r in t2]
+    amps = [r["residual_amplitude_normalized"] for r in t2]
     best_idx = int(np.argmin(amps))
     c.append(Claim("S5", "§4.1 Fig. 8(b)", "Among the Table 2 parameters, (t_f, ε6) = "
                    "(2.928, 0.0039761) gives the smallest residual vibration",
                    "(2.928, 0.0039761) best",
-                   "amplitudes " + ", ".join(f"({r['t_f_s']:g}, {r['eps6']:g}): "
-                                             f"{r['amplitude_closed_form_rad']:.3g} rad"
-                                             for r in t2),
+                   "normalised amplitude A: " + ", ".join(
+                       f"({r['t_f_s']:g} s, {r['eps6']:g}): "
+                       f"{r['residual_amplitude_normalized']:.3g}" for r in t2),
                    "reproduced" if best_idx == 2 else "differs",
-                   "Closed form (corrected eq. 45); the time-domain simulation agrees "
-                   "(summary.json table2)."))
+                   "Corrected closed form of eq. 45; the time-domain simulations (linear eq. 17 "
+                   "and the nonlinear plant) agree to 1e-9 (summary.json table2). The literal "
+                   "eq. 45 gives " + ", ".join(f"{r['eq45_literal_normalized']:.3g}" for r in t2)
+                   + " (not an amplitude: > 1 for a unit move)."))
     ratio = hc["ratio_cubic_over_hotp"]
     c.append(Claim("S6", "§4.1 Fig. 8(c)", "Residual vibration: cubic spline about 1.8 mm, "
                    "HOTP only 0.02 mm", "1.8 mm vs 0.02 mm (ratio 90)",
                    f"cubic {hc['cubic_amplitude_rad']:.3g} rad vs HOTP "
-                   f"{hc['hotp_amplitude_rad']:.3g} rad (ratio {ratio:.3g}) at t_f = 2.928 s",
+                   f"{hc['hotp_amplitude_rad']:.3g} rad (ratio {ratio:.3g}) at t_f = 2.928 s, "
+                   f"move {math.degrees(hc['move_rad']):.3g}°",
                    "differs" if abs(ratio - 90) > 0.25 * 90 else "reproduced",
                    f"The ratio does not depend on the link length; flexjoint's is {ratio:.3g}"
                    " vs the paper's 90. " + _mm_verdict(cfg, hc["cubic_amplitude_rad"], 1.8)[1]))
-    t9 = f9["fixed"]["e1_settling_time_s"]
+    t9 = f9["fixed"]["e1_convergence_time_s"]
     c.append(Claim("T1", "§4.2 Fig. 9(a)", "η0 = 5°, T_s = 1 s: the fixed-time NTSMC tracks "
                    "the optimal trajectory at 0.5 s", "0.5 s",
                    f"{_fmt_s(t9)} (|e1| ≤ {cfg.tol_e1_rad:g} rad)",
                    "reproduced" if t9 is not None and abs(t9 - 0.5) <= 0.2 else "differs",
                    "Tolerance-dependent: the paper does not state one (±0.2 s accepted)."))
-    e2t = f9["fixed"]["e2_settling_time_s"]
+    e2t = f9["fixed"]["e2_convergence_time_s"]
     ok = t9 is not None and t9 <= 1.0 and e2t is not None and e2t <= 1.0
     c.append(Claim("T2", "§4.2 Fig. 9(c, d)", "η0 = 5°, T_s = 1 s: e1 and e2 converge to 0 "
                    "within 1 s", "≤ 1 s", f"e1 {_fmt_s(t9)}, e2 {_fmt_s(e2t)}",
                    "reproduced" if ok else "differs"))
-    st = f9["fixed"]["s_settling_time_s"]
+    st = f9["fixed"]["s_reaching_time_s"]
     c.append(Claim("T3", "§4.2 Fig. 9(f)", "The sliding surface converges to 0 within 0.3 s",
                    "≤ 0.3 s", f"|s| ≤ {cfg.tol_s:g} after {_fmt_s(st)} (T_s = 1 s); "
-                   f"{_fmt_s(f10['fixed']['s_settling_time_s'])} at T_s = 2 s",
+                   f"{_fmt_s(f10['fixed']['s_reaching_time_s'])} at T_s = 2 s",
                    "reproduced" if st is not None and st <= 0.3 else "differs",
                    "The reaching law of eq. 54 only guarantees s = 0 by T_s (Lemma 6)."))
     ra = f9["fixed"]["residual_amplitude_E_after_tf_rad"]
@@ -855,27 +704,27 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
     c.append(Claim("T4", "§4.2 Fig. 9(b)", "η0 = 5°: residual vibration amplitude 0.5 mm",
                    "0.5 mm", _mm(cfg, ra) + " (half peak-to-peak of E = η − ϑ after t_f)",
                    v, d))
-    t10 = f10["fixed"]["e1_settling_time_s"]
+    t10 = f10["fixed"]["e1_convergence_time_s"]
     c.append(Claim("T5", "§4.2 Fig. 10(a)", "η0 = 5°, T_s = 2 s: tracks the optimal trajectory "
                    "at 1.2 s", "1.2 s", _fmt_s(t10),
                    "reproduced" if t10 is not None and abs(t10 - 1.2) <= 0.2 else "differs"))
     ok = t10 is not None and t10 <= 2.0
     c.append(Claim("T6", "§4.2 Fig. 10(c, d)", "η0 = 5°, T_s = 2 s: e1, e2 converge within "
                    "2 s", "≤ 2 s", f"e1 {_fmt_s(t10)}, e2 "
-                   f"{_fmt_s(f10['fixed']['e2_settling_time_s'])}",
+                   f"{_fmt_s(f10['fixed']['e2_convergence_time_s'])}",
                    "reproduced" if ok else "differs"))
-    ok = all(r["fixed"]["e1_settling_time_s"] is not None
-             and r["fixed"]["e1_settling_time_s"] <= r["T_s_s"] for r in (f11, f12))
+    ok = all(r["fixed"]["e1_convergence_time_s"] is not None
+             and r["fixed"]["e1_convergence_time_s"] <= r["T_s_s"] for r in (f11, f12))
     c.append(Claim("T7", "§4.2 Figs. 11-12", "η0 = 15°: the fixed-time NTSMC still converges "
                    "within the fixed time T_s", "≤ T_s",
-                   f"T_s = 1 s: {_fmt_s(f11['fixed']['e1_settling_time_s'])}; T_s = 2 s: "
-                   f"{_fmt_s(f12['fixed']['e1_settling_time_s'])}",
+                   f"T_s = 1 s: {_fmt_s(f11['fixed']['e1_convergence_time_s'])}; T_s = 2 s: "
+                   f"{_fmt_s(f12['fixed']['e1_convergence_time_s'])}",
                    "reproduced" if ok else "differs"))
-    fn11 = f11["finite"]["e1_settling_time_s"]
+    fn11 = f11["finite"]["e1_convergence_time_s"]
     c.append(Claim("T8", "§4.2 Figs. 11-12", "η0 = 15°: the finite-time NTSMC converges only "
                    "within 4 s", "≈ 4 s",
                    f"{_fmt_s(fn11)} (η0 = 5°: "
-                   f"{_fmt_s(f9['finite']['e1_settling_time_s'])})",
+                   f"{_fmt_s(f9['finite']['e1_convergence_time_s'])})",
                    "reproduced" if fn11 is not None and abs(fn11 - 4.0) <= 1.0 else "differs",
                    "Finite-time gains of eq. 60, smoothed sign ω = 30, integral state 0 at "
                    "t = 0."))
@@ -899,7 +748,9 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                    "reproduced" if ok else "differs",
                    f"Trivially: with ξ = {cfg.xi:g} rad ({math.degrees(cfg.xi):.1f}°) the "
                    "initial errors 5° and 15° already lie inside the band; ξ = 0.55 also "
-                   "violates the paper's own ξ ∈ (0, 1/e)."))
+                   "violates the paper's own ξ ∈ (0, 1/e) (flexjoint warns: "
+                   f"{len(s['doubtful_settings'])} doubtful-setting warning(s) recorded). The "
+                   "derived bound (fixed_time_bound) adds the sliding phase T_s − T_e."))
     c.append(Claim("C1", "§5 Conclusion", "The method reduces the vibration between joint and "
                    "motor trajectory and improves the control precision", "qualitative",
                    "covered by S5, S6, T1-T10; no quantitative statement in the conclusion",
