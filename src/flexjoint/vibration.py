@@ -423,7 +423,7 @@ def simulate_residual(trajectory, params: JointParams, *, gravity: bool = False,
 # ---------------------------------------------------------------------------------------
 
 
-def eq45_literal(eps6, t_f, omega):
+def eq45_literal(eps6, t_f, omega, *, reading: str = "printed"):
     """The paper's eq. 45 exactly as printed, with ε0..ε6 from eq. 47 (errata only).
 
     **Never use this as an objective**: it is wrong (see docs/paper-errata.md). Reading
@@ -438,8 +438,14 @@ def eq45_literal(eps6, t_f, omega):
       − ω sin(ωt_f)(2ε2/(t_f²ω²) − 24ε4/(t_f⁴ω²)) − ω cos(ωt_f)·b``,
 
     the print reads ``A² = (X² + Y²)/ω²`` (one fraction bar under both squares). The
-    function returns ``A = √((X² + Y²)/ω²)``. Vectorised over (ε6, t_f, ω).
+    function returns ``A = √((X² + Y²)/ω²)`` (``reading="printed"``) or, with
+    ``reading="first_line"``, the charitable ``A = √(X² + Y²/ω²)`` suggested by the first
+    line of eq. 45 (``A² = (η_tf − 1)² + (η̇_tf/ω)²``). Vectorised over (ε6, t_f, ω).
     """
+    if reading not in ("printed", "first_line"):
+        raise InvalidParameterError(
+            f"reading must be 'printed' or 'first_line', got {reading!r}"
+        )
     e6 = np.asarray(eps6, dtype=float)
     tf = np.asarray(t_f, dtype=float)
     w = np.asarray(omega, dtype=float)
@@ -460,6 +466,8 @@ def eq45_literal(eps6, t_f, omega):
          - 6 * e3 / (w**2 * tf**2) + 120 * e5 / (w**4 * tf**4)
          - w * s * (2 * e2 / (tf**2 * w**2) - 24 * e4 / (tf**4 * w**2))
          - w * c * b)
+    if reading == "first_line":
+        return np.sqrt(x**2 + (y / w) ** 2)
     return np.sqrt((x**2 + y**2) / w**2)
 
 

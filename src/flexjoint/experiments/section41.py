@@ -142,6 +142,7 @@ class Table2Row:
     eps6: float
     closed_form: float
     eq45_literal: float
+    eq45_first_line: float
     simulated: float
     simulated_gravity: float
     case3_rad: float  # closed form for the Case 3 move (0° -> 10°) [rad]
@@ -151,6 +152,7 @@ class Table2Row:
             "t_f_s": self.t_f, "eps6": self.eps6,
             "residual_amplitude_normalized": self.closed_form,
             "eq45_literal_normalized": self.eq45_literal,
+            "eq45_first_line_normalized": self.eq45_first_line,
             "simulated_residual_amplitude_normalized": self.simulated,
             "simulated_gravity_residual_amplitude_normalized": self.simulated_gravity,
             "case3_residual_amplitude_rad": self.case3_rad,
@@ -171,6 +173,7 @@ def table2(params=None, *, points=TABLE2_POINTS, move=CASE3_MOVE) -> list[Table2
         rows.append(Table2Row(
             t_f=float(tf), eps6=float(e6), closed_form=cf.normalized,
             eq45_literal=float(eq45_literal(e6, tf, p.omega)),
+            eq45_first_line=float(eq45_literal(e6, tf, p.omega, reading="first_line")),
             simulated=simulate_residual(traj, p).normalized,
             simulated_gravity=simulate_residual(traj, p, gravity=True).normalized,
             case3_rad=cf.rad,
