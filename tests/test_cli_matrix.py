@@ -1,0 +1,247 @@
+"""A matrix of bad command-line inputs: exit code 2, one line on stderr naming the problem.
+
+Runs in-process through :func:`flexjoint.cli.main` (capsys). A row is skipped only when
+its command or one of its options does not exist in :func:`flexjoint.cli.build_parser`
+(a command not built yet in this checkout); the last test lists what ran.
+Internal failures must give exit code 1 (traceback only with ``--debug``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+
+import pytest
+
+import flexjoint.cli as cli
+from flexjoint.errors import SimulationDivergedError
+
+# (id, argv, exit code, regex the single stderr line must match)
+# Placeholders: {missing} a non-existent file, {dir} a directory, {badtoml} a TOML syntax
+# error, {cfg:SECTION.KEY=VALUE} a config file with that one entry.
+ROWS: list[tuple[str, list[str], int, str]] = [
+    # ---- dispatcher
+    ("no-command", [], 2, r"usage"),
+    ("unknown-command", ["frobnicate"], 2, r"invalid choice: 'frobnicate'"),
+    # ---- vibration
+    ("vib-tf-zero", ["vibration", "--tf", "0"], 2, r"--tf must be > 0 s, got 0\.0"),
+    ("vib-tf-negative", ["vibration", "--tf", "-1"], 2, r"--tf must be > 0 s, got -1\.0"),
+    ("vib-tf-nan", ["vibration", "--tf", "nan"], 2, r"--tf.*finite.*'nan'"),
+    ("vib-tf-inf", ["vibration", "--tf", "inf"], 2, r"--tf.*finite.*'inf'"),
+    ("vib-tf-text", ["vibration", "--tf", "abc"], 2, r"--tf.*number.*'abc'"),
+    ("vib-tf-missing", ["vibration"], 2, r"--tf"),
+    ("vib-unknown-trajectory", ["vibration", "--tf", "3", "--trajectory", "spline9"], 2,
+     r"--trajectory must be one of .*hotp.*'spline9'"),
+    ("vib-zero-move", ["vibration", "--tf", "3", "--eta0", "10", "--etaf", "10"], 2,
+     r"--eta0 and --etaf must differ"),
+    ("vib-eps6-nan", ["vibration", "--tf", "3", "--eps6", "nan"], 2, r"--eps6.*finite"),
+    ("vib-eps6-cubic", ["vibration", "--tf", "3", "--trajectory", "cubic", "--eps6", "0.1"], 2,
+     r"--eps6 applies only to --trajectory hotp"),
+    ("vib-eta0-nan", ["vibration", "--tf", "3", "--eta0", "nan"], 2, r"--eta0.*finite"),
+    ("vib-unknown-option", ["vibration", "--tf", "3", "--tff", "3"], 2,
+     r"unrecognized arguments: --tff"),
+    ("vib-config-missing", ["vibration", "--tf", "3", "--config", "{missing}"], 2,
+     r"config file .*missing\.toml.* not found"),
+    ("vib-config-dir", ["vibration", "--tf", "3", "--config", "{dir}"], 2, r"is a directory"),
+    ("vib-config-syntax", ["vibration", "--tf", "3", "--config", "{badtoml}"], 2,
+     r"not valid TOML"),
+    ("vib-config-unknown-key", ["vibration", "--config", "{cfg:trajectory.tff=3.0}"], 2,
+     r"unknown key 'tff' in \[trajectory\]; did you mean 'tf'\?"),
+    ("vib-config-tf-negative", ["vibration", "--config", "{cfg:trajectory.tf=-3.0}"], 2,
+     r"\[trajectory\] tf must be > 0"),
+    ("vib-config-wrong-section", ["vibration", "--tf", "3", "--config",
+                                  "{cfg:controller.Ts=1.0}"], 2, r"unknown key 'controller'"),
+    # ---- optimize
+    ("opt-eps6-bounds-reversed", ["optimize", "--eps6-bounds", "1", "0"], 2,
+     r"--eps6-bounds must satisfy LO < HI, got LO=1\.0, HI=0\.0"),
+    ("opt-eps6-bounds-empty", ["optimize", "--eps6-bounds", "0", "0"], 2, r"LO < HI"),
+    ("opt-tf-bounds-reversed", ["optimize", "--tf-bounds", "5", "1"], 2,
+     r"--tf-bounds must satisfy LO < HI"),
+    ("opt-tf-bounds-zero", ["optimize", "--tf-bounds", "0", "5"], 2,
+     r"--tf-bounds LO must be > 0"),
+    ("opt-tf-bounds-nan", ["optimize", "--tf-bounds", "nan", "5"], 2, r"--tf-bounds.*finite"),
+    ("opt-tf-bounds-one-value", ["optimize", "--tf-bounds", "5"], 2,
+     r"--tf-bounds.*expected 2 arguments"),
+    ("opt-particles-zero", ["optimize", "--particles", "0"], 2,
+     r"particles must be an integer >= 1, got 0"),
+    ("opt-particles-float", ["optimize", "--particles", "2.5"], 2, r"--particles.*'2\.5'"),
+    ("opt-iterations-zero", ["optimize", "--iterations", "0"], 2,
+     r"iterations must be an integer >= 1"),
+    ("opt-iterations-negative", ["optimize", "--iterations", "-3"], 2, r"iterations"),
+    ("opt-seed-negative", ["optimize", "--seed", "-1"], 2, r"--seed must be >= 0"),
+    ("opt-config-unknown-key", ["optimize", "--config", "{cfg:pso.particle=10}"], 2,
+     r"unknown key 'particle' in \[pso\]; did you mean 'particles'\?"),
+    ("opt-config-bounds-reversed", ["optimize", "--config", "{cfg:pso.tf_bounds=[5.0, 1.0]}"],
+     2, r"tf_bounds must satisfy LO < HI"),
+    ("opt-config-float-count", ["optimize", "--config", "{cfg:pso.iterations=10.5}"], 2,
+     r"iterations must be an integer"),
+    ("opt-config-missing", ["optimize", "--config", "{missing}"], 2, r"not found"),
+    # ---- track (fixed-time / finite-time tracking)
+    ("track-ts-le-te", ["track", "--Ts", "0.2", "--Te", "0.3"], 2, r"T_?s must be > T_?e"),
+    ("track-ts-eq-te", ["track", "--Ts", "0.3", "--Te", "0.3"], 2, r"T_?s must be > T_?e"),
+    ("track-dt-zero", ["track", "--dt", "0"], 2, r"dt"),
+    ("track-dt-nan", ["track", "--dt", "nan"], 2, r"dt.*finite"),
+    ("track-dt-too-big", ["track", "--dt", "100", "--duration", "1"], 2, r"dt"),
+    ("track-duration-negative", ["track", "--duration", "-1"], 2, r"duration"),
+    ("track-alpha-one", ["track", "--alpha", "1"], 2, r"alpha"),
+    ("track-alpha-s-zero", ["track", "--alpha-s", "0"], 2, r"alpha_?s"),
+    ("track-tf-zero", ["track", "--tf", "0"], 2, r"t_?f"),
+    ("track-config-unknown-key", ["track", "--config", "{cfg:controller.Tss=2.0}"], 2,
+     r"unknown key 'Tss' in \[controller\]; did you mean 'Ts'\?"),
+    ("track-config-ts-le-te", ["track", "--config", "{cfg:controller.Ts=0.1}"], 2,
+     r"Ts must be > Te"),
+    ("track-config-missing", ["track", "--config", "{missing}"], 2, r"not found"),
+    ("track-config-wrong-command", ["track", "--config", "{cfg:command=\"optimize\"}"], 2,
+     r"configuration for command 'optimize', not 'track'"),
+    # ---- compare / montecarlo
+    ("compare-tf-zero", ["compare", "--tf", "0"], 2, r"t_?f"),
+    ("compare-config-missing", ["compare", "--config", "{missing}"], 2, r"not found"),
+    ("mc-samples-zero", ["montecarlo", "--samples", "0"], 2, r"samples"),
+    ("mc-samples-negative", ["montecarlo", "--samples", "-5"], 2, r"samples"),
+    ("mc-samples-float", ["montecarlo", "--samples", "2.5"], 2, r"samples"),
+    ("mc-seed-negative", ["montecarlo", "--seed", "-1"], 2, r"seed"),
+    ("mc-config-unknown-key", ["montecarlo", "--config", "{cfg:montecarlo.sample=10}"], 2,
+     r"unknown key 'sample' in \[montecarlo\]; did you mean 'samples'\?"),
+    ("mc-config-missing", ["montecarlo", "--config", "{missing}"], 2, r"not found"),
+    # ---- reproduce
+    ("repro-format", ["reproduce", "--format", "gif"], 2, r"--format must be one of .*'gif'"),
+    ("repro-seed-negative", ["reproduce", "--seed", "-1"], 2, r"--seed must be"),
+    ("repro-link-length-zero", ["reproduce", "--link-length", "0"], 2,
+     r"--link-length.*> 0"),
+    ("repro-link-length-nan", ["reproduce", "--link-length", "nan"], 2,
+     r"--link-length.*finite"),
+    ("repro-out-is-file", ["reproduce", "--out", "{file}", "--quick", "--quiet"], 2,
+     r"--out .* not a folder"),
+    ("repro-config-missing", ["reproduce", "--config", "{missing}"], 2, r"not found"),
+]
+
+RAN: list[str] = []
+SKIPPED: list[str] = []
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
+def _missing(argv: list[str]) -> str | None:
+    """Why this row cannot run in this checkout (None if it can)."""
+    if not argv:
+        return None
+    subs = _subparsers(cli.build_parser())
+    if argv[0] not in subs:
+        return None if argv[0] == "frobnicate" else f"command {argv[0]!r} not built"
+    known = {s for a in subs[argv[0]]._actions for s in a.option_strings}
+    for tok in argv[1:]:
+        if tok.startswith("--"):
+            opt = tok.split("=", 1)[0]
+            if opt not in known and not re.fullmatch(r"--tff", opt):
+                return f"option {opt} of {argv[0]!r} not built"
+    return None
+
+
+def _materialise(argv: list[str], tmp_path) -> list[str]:
+    out = []
+    for tok in argv:
+        if tok == "{missing}":
+            tok = str(tmp_path / "missing.toml")
+        elif tok == "{dir}":
+            tok = str(tmp_path)
+        elif tok == "{file}":
+            f = tmp_path / "a-file"
+            f.write_text("x")
+            tok = str(f)
+        elif tok == "{badtoml}":
+            f = tmp_path / "bad.toml"
+            f.write_text("[trajectory\ntf = 3\n")
+            tok = str(f)
+        elif tok.startswith("{cfg:"):
+            entry = tok[5:-1]
+            key, value = entry.split("=", 1)
+            if "." in key:
+                section, k = key.split(".", 1)
+                text = f"[{section}]\n{k} = {value}\n"
+            else:
+                text = f"{key} = {value}\n"
+            f = tmp_path / f"cfg-{len(out)}.toml"
+            f.write_text(text)
+            tok = str(f)
+        out.append(tok)
+    return out
+
+
+@pytest.mark.parametrize(("row_id", "argv", "code", "pattern"), ROWS, ids=[r[0] for r in ROWS])
+def test_bad_input(row_id, argv, code, pattern, tmp_path, capsys):
+    why = _missing(argv)
+    if why:
+        SKIPPED.append(f"{row_id}: {why}")
+        pytest.skip(why)
+    try:
+        rc = cli.main(_materialise(argv, tmp_path))
+    except SystemExit as exc:  # argparse errors exit through parser.exit
+        rc = exc.code
+    out, err = capsys.readouterr()
+    assert rc == code, f"exit {rc}, stderr: {err!r}"
+    assert "Traceback" not in err
+    assert out == ""
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    if argv:  # a bare 'flexjoint' prints the help (several lines) by design
+        assert len(lines) == 1, f"expected one stderr line, got {lines!r}"
+    assert re.search(pattern, err), f"{pattern!r} not in {err!r}"
+    RAN.append(f"{row_id}: exit {rc}")
+
+
+# ---------------------------------------------------------------- internal failures -> 1
+def _boom(*args, **kwargs):
+    raise RuntimeError("boom")
+
+
+def _diverged(*args, **kwargs):
+    raise SimulationDivergedError("state non-finite at t = 0.5 s", time=0.5, quantity="x")
+
+
+@pytest.mark.parametrize("debug", [False, True])
+def test_internal_error_exit_1(monkeypatch, capsys, debug):
+    import flexjoint.vibration as vib
+
+    monkeypatch.setattr(vib, "residual_vibration", _boom)
+    argv = (["--debug"] if debug else []) + ["vibration", "--tf", "3"]
+    assert cli.main(argv) == 1
+    out, err = capsys.readouterr()
+    assert "internal error: RuntimeError: boom" in err
+    assert ("Traceback" in err) == debug
+    if not debug:
+        assert "--debug" in err and len(err.strip().splitlines()) == 1
+
+
+def test_loud_numerical_failure_exit_1(monkeypatch, capsys):
+    import flexjoint.vibration as vib
+
+    monkeypatch.setattr(vib, "residual_vibration", _diverged)
+    assert cli.main(["vibration", "--tf", "3"]) == 1
+    err = capsys.readouterr().err
+    assert "failed: state non-finite at t = 0.5 s" in err and "Traceback" not in err
+
+
+def test_keyboard_interrupt_exit_130(monkeypatch, capsys):
+    import flexjoint.vibration as vib
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(vib, "residual_vibration", interrupted)
+    assert cli.main(["vibration", "--tf", "3"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+
+
+def test_zz_matrix_summary():
+    """Report which rows ran (``pytest -s`` shows it)."""
+    print(f"\nCLI matrix: {len(RAN)} rows ran, {len(SKIPPED)} skipped")
+    for r in RAN:
+        print("  ran ", r)
+    for s in SKIPPED:
+        print("  skip", s)
+    if RAN or SKIPPED:
+        assert len(RAN) >= 20
