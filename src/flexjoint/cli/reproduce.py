@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write_bytes, atomic_write_json, atomic_write_text, json_default
-from ..errors import InvalidParameterError
-from ._common import EXIT_OK, emit_json, positive_float
+from ..errors import InvalidParameterError, check_positive
+from ._common import EXIT_OK, emit_json, finite_float
 
 __all__ = ["register", "write_reproduction"]
 
@@ -47,7 +47,7 @@ def register(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--seed", type=int, default=2024, metavar="N",
                    help="seed of the PSO run (default 2024; recorded in the report)")
-    p.add_argument("--link-length", type=positive_float, default=None, metavar="M",
+    p.add_argument("--link-length", type=finite_float, default=None, metavar="M",
                    dest="link_length",
                    help="link length in metres: converts the paper's millimetre claims "
                         "(tip displacement = L × link angle)")
@@ -129,6 +129,8 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
             f"--format must be one of {', '.join(_FORMATS)}, got {fmt!r}; pick png, svg or pdf")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise InvalidParameterError(f"--seed must be an integer >= 0, got {seed!r}")
+    if link_length_m is not None:
+        link_length_m = check_positive("--link-length", link_length_m, unit="m")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(

@@ -1,0 +1,255 @@
+"""Tests of ``flexjoint reproduce`` (issue 4): files, finiteness, offline HTML, panels, claims."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+import warnings
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from flexjoint import FixedTimeNTSMC
+from flexjoint.cli import main
+from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
+from flexjoint.experiments import reproduction as rp
+from flexjoint.plotting import FIGURE_FUNCTIONS, figure_bytes, make_figure
+from flexjoint.report import errata_markdown, markdown_to_html
+
+VERDICTS = {"reproduced", "differs", "cannot be checked"}
+
+
+@pytest.fixture(scope="module")
+def data():
+    """One quick reproduction, in-process (the numbers behind the files)."""
+    return rp.run_reproduction(rp.ReproductionConfig(quick=True))
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    """The quick reproduction written through the CLI entry point."""
+    d = tmp_path_factory.mktemp("repro")
+    rc = main(["reproduce", "--quick", "--quiet", "--out", str(d)])
+    assert rc == 0
+    return d
+
+
+def _expected_files(data) -> set[str]:
+    names = {"summary.json", "report.html"}
+    for key, fd in data.figures.items():
+        names.add(f"{key}.png")
+        for table in fd.tables:
+            names.add(f"{key}.csv" if table == "" else f"{key}_{table}.csv")
+    return names
+
+
+def test_every_listed_file_is_written(out, data):
+    expected = _expected_files(data)
+    present = {p.name for p in out.iterdir()}
+    assert expected <= present, sorted(expected - present)
+    # one figure per paper figure 3-12 plus the fixed-time property figure
+    assert set(data.figures) == set(rp.FIGURE_KEYS)
+    for n in (3, 4, 5, 6, 7, 8, 9, 10, 11, 12):
+        assert any(k.startswith(f"fig{n:02d}_") for k in data.figures), n
+    for name in expected:
+        assert (out / name).stat().st_size > 0, name
+
+
+def _walk_numbers(obj, path="summary"):
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield from _walk_numbers(v, f"{path}.{k}")
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            yield from _walk_numbers(v, f"{path}[{i}]")
+    elif isinstance(obj, (int, float)) and not isinstance(obj, bool):
+        yield path, obj
+
+
+def test_summary_numbers_are_all_finite(out):
+    summary = json.loads((out / "summary.json").read_text())
+    numbers = list(_walk_numbers(summary))
+    assert len(numbers) > 100
+    bad = [(p, v) for p, v in numbers if not math.isfinite(v)]
+    assert not bad, bad[:5]
+    for key in ("config", "summary", "claims", "versions", "run_time_s", "files", "sources"):
+        assert key in summary
+    assert summary["config"]["seed"] == 2024
+
+
+def test_report_is_self_contained(out, data):
+    page = (out / "report.html").read_text(encoding="utf-8")
+    attrs = re.findall(r"""(?:src|href)\s*=\s*["']([^"']*)["']""", page, flags=re.I)
+    assert attrs, "expected embedded images"
+    external = [a for a in attrs if re.match(r"\s*(https?:)?//", a, flags=re.I)]
+    assert not external, external
+    assert all(a.startswith("data:image/png;base64,") for a in attrs), attrs[:3]
+    assert len(attrs) == len(data.figures)
+    assert "<script" not in page.lower() and "<link" not in page.lower()
+    # claims table with every claim and verdict, and the errata below it
+    for c in data.claims:
+        assert f"<td>{c.id}</td>" in page
+    assert page.index("Claims: paper vs flexjoint") < page.index("Paper errata")
+    first_heading = next(line for line in errata_markdown().splitlines()
+                         if line.startswith("#"))
+    assert first_heading.lstrip("# ").split(":")[0] in page
+    for word in ("Configuration", "seed", "numpy", "total wall time"):
+        assert word in page
+
+
+@pytest.mark.parametrize("key", list(rp.FIGURE_KEYS))
+def test_figure_panel_count(data, key):
+    fig = make_figure(data.figures[key])
+    assert len(fig.axes) == rp.FIGURE_KEYS[key]
+    for ax in fig.axes:
+        assert ax.get_xlabel() and ax.get_ylabel(), key
+        assert "[" in ax.get_ylabel(), f"{key}: y label without unit"
+        assert ax.lines, key
+
+
+def test_tracking_panels_are_the_papers(data):
+    fig = make_figure(data.figures["fig11_track_eta15_ts1"])
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    for word in ("motor angle", "E = η − ϑ", "e1", "e2", "control input", "sliding"):
+        assert any(word in lab for lab in labels), word
+    assert all("deg" in lab for lab in labels[:4])  # angles in degrees
+    # reference and both controllers in the motor-angle panel
+    assert len(fig.axes[0].lines) == 3
+
+
+def test_csv_matches_summary(out, data):
+    with open(out / "fig09_track_eta5_ts1.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    head, body = rows[0], np.array(rows[1:], dtype=float)
+    col = dict(zip(head, body.T, strict=True))
+    tol = data.config.tol_e1_rad
+    above = np.abs(np.radians(col["e1_deg_fixed"])) >= tol
+    t_conv = col["t_s"][np.nonzero(above)[0][-1] + 1]
+    got = data.summary["tracking"]["fig09_track_eta5_ts1"]["fixed"]["e1_convergence_time_s"]
+    assert t_conv == pytest.approx(got, abs=1e-9)
+    # motor angle + e1 = reference (eq. 3), read back from the CSV in degrees
+    np.testing.assert_allclose(col["theta_deg_fixed"] + col["e1_deg_fixed"],
+                               col["reference_deg"], atol=1e-6)
+
+
+def test_claims_table_is_complete(data):
+    ids = [c.id for c in data.claims]
+    assert len(ids) == len(set(ids))
+    assert {c.verdict for c in data.claims} <= VERDICTS
+    for c in data.claims:
+        assert c.claim and c.paper and c.flexjoint
+        if c.verdict != "reproduced":
+            assert c.detail, f"{c.id}: a verdict other than 'reproduced' needs a reason"
+    where = " ".join(c.where for c in data.claims)
+    for section in ("Abstract", "§4.1", "§4.2", "Conclusion"):
+        assert section in where
+
+
+def test_millimetre_claims_need_a_link_length(data):
+    """Without L the mm claims cannot be checked; with L they are converted (L × angle)."""
+    mm_ids = ("A1", "T4", "T9")
+    no_len = {c.id: c for c in data.claims}
+    assert all(no_len[i].verdict == "cannot be checked" for i in mm_ids)
+    L = 0.5
+    cfg = rp.ReproductionConfig(quick=True, link_length_m=L)
+    with_len = {c.id: c for c in rp._claims(cfg, data.summary)}
+    for i in mm_ids:
+        assert with_len[i].verdict in {"reproduced", "differs"}
+    rad = data.summary["tracking"]["fig09_track_eta5_ts1"]["fixed"][
+        "residual_amplitude_E_after_tf_rad"]
+    assert f"{rad * L * 1000:.3g} mm" in with_len["T4"].flexjoint
+
+
+def test_fixed_time_bound_holds_for_the_sliding_phase():
+    """Independent check of the derived bound: integrate the sliding dynamics
+    ė1 = −c(f_e1 + sig(e1)^{1+α}) (s = 0) with solve_ivp from a large e1(0)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        ctrl = FixedTimeNTSMC(alpha=0.6, xi=0.55, T_e=0.3, T_s=1.0, alpha_s=0.1)
+    tol = 1e-3
+    bound = rp.fixed_time_bound(ctrl, tol)
+    sliding_budget = bound - ctrl.T_s   # phases 2 + 3 start once s = 0
+
+    def rhs(t, y):
+        e = y[0]
+        return [-ctrl.c * (float(ctrl.fe1_value(e)) + abs(e) ** 1.6 * np.sign(e))]
+
+    def hit(t, y):
+        return abs(y[0]) - tol
+
+    hit.terminal = True
+    for e0 in (0.05, 0.5, 3.0, 100.0, 1e4):
+        sol = solve_ivp(rhs, (0.0, 50.0), [e0], events=hit, rtol=1e-10, atol=1e-13,
+                        method="LSODA")
+        t_hit = sol.t_events[0][0]
+        assert t_hit <= sliding_budget + 1e-9, (e0, t_hit, sliding_budget)
+    # independence of e1(0): the outer phase alone stays below T_s − T_e even for huge e1(0)
+    sol = solve_ivp(rhs, (0.0, 50.0), [1e8], events=lambda t, y: abs(y[0]) - ctrl.xi,
+                    rtol=1e-10, atol=1e-13, method="LSODA")
+    assert sol.t_events[0][0] <= ctrl.T_s - ctrl.T_e
+
+
+def test_sweep_respects_bound_and_finite_time_depends_on_e1_0(data):
+    ft = data.summary["fixed_time_property"]
+    assert ft["fixed_within_bound"]
+    assert all(v is not None and v <= ft["bound_s"] for v in ft["t_conv_fixed_s"])
+    finite = [math.inf if v is None else v for v in ft["t_conv_finite_s"]]
+    assert finite[-1] > finite[0]  # finite-time convergence slows with e1(0)
+
+
+def test_quiet_and_non_tty_produce_no_progress(tmp_path, capsys):
+    rc = main(["reproduce", "--quick", "--out", str(tmp_path / "o"), "--no-beyond", "--json"])
+    assert rc == 0
+    cap = capsys.readouterr()
+    assert cap.err == ""  # stderr is not a terminal under pytest
+    index = json.loads(cap.out)
+    assert "report.html" in index["files"] and sum(index["verdicts"].values()) > 10
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--format", "gif"], "--format"),
+    (["--link-length", "-1"], "link-length"),
+    (["--seed", "-3"], "--seed"),
+])
+def test_bad_options_exit_2_with_one_line(tmp_path, capsys, argv, needle):
+    rc = main(["reproduce", "--quick", "--quiet", "--out", str(tmp_path / "o"), *argv])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert needle in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_out_must_be_a_folder(tmp_path, capsys):
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    rc = main(["reproduce", "--quick", "--quiet", "--out", str(f)])
+    assert rc == 2 and "not a folder" in capsys.readouterr().err
+
+
+def test_figure_formats(data):
+    fig = make_figure(data.figures["fig03_fe1"])
+    assert figure_bytes(fig, "png").startswith(b"\x89PNG")
+    assert b"<svg" in figure_bytes(fig, "svg")
+    assert figure_bytes(fig, "pdf").startswith(b"%PDF")
+    with pytest.raises(InvalidParameterError, match="format must be one of"):
+        figure_bytes(fig, "gif")
+    assert set(FIGURE_FUNCTIONS) == set(rp.FIGURE_KEYS)
+
+
+def test_markdown_subset_escapes_and_drops_links():
+    page = markdown_to_html("# T\n\nSee [the site](https://example.org) <b>x</b> and `a<b`.\n"
+                            "- item *one*\n- item **two**\n")
+    assert "href" not in page and "<b>" not in page and "&lt;b&gt;" in page
+    assert "<code>a&lt;b</code>" in page and "<li>item <em>one</em></li>" in page
+    assert page.startswith("<h2>T</h2>")
+
+
+def test_config_validation():
+    with pytest.raises(InvalidParameterError, match="link_length_m"):
+        rp.ReproductionConfig(link_length_m=0.0)
+    with pytest.raises(InvalidParameterError, match="dt_s"):
+        rp.ReproductionConfig(dt_s=0.5)
+    cfg = rp.ReproductionConfig(quick=True)
+    assert cfg.dt_s == 2e-3 and cfg.n_sweep == 4
