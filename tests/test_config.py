@@ -147,7 +147,8 @@ def test_bad_values_rejected_track(tmp_path, text, exc, pattern):
     [
         ("[pso]\ntf_bounds = [5.0, 1.0]\n", InvalidParameterError, "LO < HI"),
         ("[pso]\neps6_bounds = [1.0, 1.0]\n", InvalidParameterError, "LO < HI"),
-        ("[pso]\ntf_bounds = [-1.0, 1.0]\n", InvalidParameterError, "LO must be >= 0"),
+        ("[pso]\ntf_bounds = [-1.0, 1.0]\n", InvalidParameterError, "LO must be > 0"),
+        ("[pso]\ntf_bounds = [0.0, 1.0]\n", InvalidParameterError, "LO must be > 0"),
         ("[pso]\ntf_bounds = 3.0\n", InvalidTypeError, r"list \[LO, HI\]"),
         ("[pso]\ntf_bounds = [1.0, 2.0, 3.0]\n", InvalidParameterError, "pair"),
         ("[pso]\nparticles = 0\n", InvalidParameterError, "particles must be an integer >= 1"),
@@ -166,9 +167,12 @@ def test_bad_values_rejected_optimize(tmp_path, text, exc, pattern):
     [
         ("[montecarlo]\nsamples = 0\n", InvalidParameterError, "samples"),
         ("[montecarlo]\nspread = 1.0\n", InvalidParameterError, "spread"),
-        ("[montecarlo]\nparameters = []\n", InvalidTypeError, "non-empty list"),
-        ("[montecarlo]\nparameters = ['K', 'J_ll']\n", InvalidParameterError, "'J_l'"),
-        ("[montecarlo]\nparameters = ['K', 'K']\n", InvalidParameterError, "repeat"),
+        ("[montecarlo]\nperturb = []\n", InvalidTypeError, "non-empty list"),
+        ("[montecarlo]\nperturb = ['K', 'J_ll']\n", InvalidParameterError, "'J_l'"),
+        ("[montecarlo]\nperturb = ['K', 'K']\n", InvalidParameterError, "repeat"),
+        ("[montecarlo]\nsin_band = [2.0, 1.0]\n", InvalidParameterError, "LO < HI"),
+        ("[montecarlo]\nnoise_band = [0.0, 1.0]\n", InvalidParameterError, "LO must be > 0"),
+        ("[montecarlo]\nx0 = 'rest_at_zer'\n", InvalidParameterError, "did you mean 'rest_at_zero'"),
         ("[montecarlo]\nchunk_size = 0\n", InvalidParameterError, "chunk_size"),
     ],
 )
@@ -222,6 +226,11 @@ def test_resolved_file_is_deterministic_and_timestamp_free(tmp_path):
     assert config_hash(full).encode() in a
     text = a.decode()
     assert "20" + "26" not in text and ":" not in text.split("config_hash")[0].split("\n", 1)[1]
+
+
+def test_equal_band_edges_allowed():
+    cfg = parse_config({"montecarlo": {"sin_band": [1.0, 1.0]}}, "montecarlo")
+    assert cfg["montecarlo"]["sin_band"] == [1.0, 1.0]
 
 
 def test_config_hash_ignores_key_order_and_sees_values():

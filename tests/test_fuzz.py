@@ -74,6 +74,15 @@ def assert_rejects(fn, *args, **kwargs):
 
 
 # ---------------------------------------------------------------- strategies
+def _not_a_number(text: str) -> bool:
+    """Numeric strings such as '0' are coerced by numpy (check_array) and accepted."""
+    try:
+        float(text)
+    except ValueError:
+        return True
+    return False
+
+
 def reals(lo, hi):
     return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
 
@@ -157,7 +166,7 @@ def test_trajectory_invalid(data):
         t = data.draw(st.one_of(
             st.lists(reals(-10, 10), min_size=1, max_size=4).map(lambda v: v + [math.nan]),
             st.lists(reals(-10, 10), min_size=0, max_size=4).map(lambda v: v + [math.inf]),
-            st.text(min_size=1, max_size=3), st.just([[1.0], [1.0, 2.0]])))
+            st.text(min_size=1, max_size=3).filter(_not_a_number), st.just([[1.0], [1.0, 2.0]])))
         assert_rejects(fj.HOTP(**good).evaluate, t)
     else:
         order = data.draw(st.one_of(st.integers(-100, -1), st.integers(9, 100),

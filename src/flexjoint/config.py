@@ -126,16 +126,22 @@ def _choice(choices: tuple[str, ...]) -> Callable[[str, Any], str]:
     return check
 
 
-def _bounds(lo_min: float | None = None, unit: str = "") -> Callable[[str, Any], list[float]]:
+def _bounds(lo_above: float | None = None, unit: str = "",
+            allow_equal: bool = False) -> Callable[[str, Any], list[float]]:
+    """A ``[LO, HI]`` list, LO < HI (or LO <= HI), optionally LO > ``lo_above``."""
+
     def check(name: str, v: Any) -> list[float]:
         if not isinstance(v, (list, tuple)):
             raise InvalidTypeError(
                 f"{name} must be a list [LO, HI] of two numbers, got {type(v).__name__} {v!r}"
             )
-        lo, hi = check_bounds(name, v, unit=unit)
-        if lo_min is not None and lo < lo_min:
+        if allow_equal and len(v) == 2 and v[0] == v[1]:
+            lo = hi = check_real(f"{name}[0] (LO)", v[0])
+        else:
+            lo, hi = check_bounds(name, v, unit=unit)
+        if lo_above is not None and not lo > lo_above:
             raise InvalidParameterError(
-                f"{name} LO must be >= {lo_min!r}{' ' + unit if unit else ''}, got {lo!r}; "
+                f"{name} LO must be > {lo_above!r}{' ' + unit if unit else ''}, got {lo!r}; "
                 f"raise the lower bound"
             )
         return [lo, hi]
@@ -220,10 +226,11 @@ SCHEMA: dict[str, dict[str, ConfigField]] = {
     },
     "pso": {
         "particles": F(50, _int(1), "swarm size N (section 4.1)"),
-        "iterations": F(30, _int(1), "number of PSO iterations"),
+        "iterations": F(100, _int(1), "number of PSO iterations"),
         "seed": F(0, _int(0), "seed of the swarm's random generator (recorded in results)"),
         "eps6_bounds": F([0.0, 1.0], _bounds(), "search interval of ε6 (section 4.1: [0, 1])"),
-        "tf_bounds": F([0.5, 5.0], _bounds(0.0, "s"), "search interval of t_f, LO >= 0", "s"),
+        "tf_bounds": F([0.01, 5.0], _bounds(0.0, "s"),
+                       "search interval of t_f, 0 < LO < HI (section 4.1: 0 < t_f < 5)", "s"),
         "w_max": F(0.8, _positive(), "initial inertia weight ω_max"),
         "w_min": F(0.4, _positive(), "final inertia weight ω_min <= ω_max"),
         "c1": F(2.0, _nonneg(), "cognitive acceleration constant c1"),
@@ -231,14 +238,26 @@ SCHEMA: dict[str, dict[str, ConfigField]] = {
     },
     "montecarlo": {
         "samples": F(1000, _int(1), "number of Monte Carlo samples"),
-        "seed": F(0, _int(0), "seed (each chunk's generator derives from (seed, chunk index))"),
-        "spread": F(0.1, lambda n, v: check_in_range(n, v, 0.0, 1.0, lo_open=False),
-                    "relative parameter spread, 0 <= spread < 1 (0.1 = ±10 %)"),
+        "seed": F(0, _int(0), "root seed (each chunk's generator derives from (seed, chunk))"),
+        "spread": F(0.2, lambda n, v: check_in_range(n, v, 0.0, 1.0, lo_open=False),
+                    "relative parameter spread, 0 <= spread < 1 (0.2 = ±20 %)"),
         "distribution": F("uniform", _choice(("uniform", "normal")),
-                          "uniform on ±spread, or normal with σ = spread"),
-        "parameters": F(["K", "J_l"], _str_list(PARAMETER_NAMES),
-                        "plant parameters to perturb: " + ", ".join(PARAMETER_NAMES)),
-        "chunk_size": F(100, _int(1), "samples per resumable chunk file"),
+                          "uniform on ±spread, or normal with σ = spread/2 (truncated)"),
+        "perturb": F(list(PARAMETER_NAMES), _str_list(PARAMETER_NAMES),
+                     "plant parameters to perturb, from " + ", ".join(PARAMETER_NAMES)),
+        "step_amplitude": F(1.0, _nonneg("N·m"), "max |step| of the disturbance", "N·m"),
+        "sin_amplitude": F(0.5, _nonneg("N·m"), "sinusoidal disturbance amplitude", "N·m"),
+        "sin_band": F([0.2, 2.0], _bounds(0.0, "Hz", allow_equal=True),
+                      "frequency band of the sinusoid, 0 < LO <= HI", "Hz"),
+        "noise_rms": F(0.2, _nonneg("N·m"), "RMS of the band-limited noise", "N·m"),
+        "noise_band": F([1.0, 20.0], _bounds(0.0, "Hz", allow_equal=True),
+                        "band of the noise, 0 < LO <= HI", "Hz"),
+        "noise_components": F(16, _int(1), "sinusoids making up the noise"),
+        "tol": F(1e-3, _positive("rad"), "convergence tolerance on |e1|", "rad"),
+        "x0": F("on_reference", _choice(("on_reference", "rest_at_zero")),
+                "initial state: motor at rest on the reference, or plant at rest at 0 rad"),
+        "chunk_size": F(250, _int(1), "samples per resumable chunk file (part of the run's "
+                        "identity)"),
     },
 }
 del F
