@@ -308,3 +308,19 @@ def test_eq45_literal_is_vectorised_and_not_the_residual():
     assert np.all(np.abs(lit - hotp_residual(e6, tf, W)) > 0.1)
     # and it does not tend to the correct long-t_f limit 0: the doubled ε-sum gives 2(1−ε6)
     np.testing.assert_allclose(eq45_literal(0.0, 1e4, W), 2.0 / W, rtol=1e-3)
+
+
+def test_poly_exp_basis_matches_generic_integral():
+    from flexjoint._polyexp import PolyExpBasis
+
+    rng = np.random.default_rng(11)
+    q = rng.normal(size=(3, 6))
+    beta = np.concatenate([rng.uniform(-3, 3, 40), [0.0, 2.0, -2.0, 1.9999999], rng.uniform(
+        2, 300, 40)]).reshape(4, 21)
+    got = PolyExpBasis(q)(beta)
+    assert got.shape == (4, 21, 3)
+    ref = np.stack([poly_exp_integral(q[r], beta) for r in range(3)], axis=-1)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13)
+    for sub in (beta[np.abs(beta) < 2], beta[np.abs(beta) >= 2]):  # single-regime paths
+        np.testing.assert_allclose(PolyExpBasis(q)(sub), np.stack(
+            [poly_exp_integral(q[r], sub) for r in range(3)], axis=-1), rtol=0, atol=1e-13)

@@ -25,7 +25,7 @@ from functools import lru_cache
 
 import numpy as np
 
-__all__ = ["poly_exp_integral"]
+__all__ = ["poly_exp_integral", "PolyExpBasis"]
 
 _SMALL_BETA = 2.0
 _N_SERIES = 40  # terms of the power series: 2**40/40! ~ 1e-36
@@ -101,3 +101,53 @@ def poly_exp_integral(q, beta):
         np.cumprod(inv, axis=1, out=inv)  # 1/(iβ)^{j+1}
         out[big] = -np.einsum("ij,ij->i", v1 * e[:, None] - v0, inv)
     return out
+
+
+class PolyExpBasis:
+    """Fast ``∫₀¹ q_r(τ) e^{−iβτ} dτ`` for a *fixed* set of polynomials ``q_r`` (rows).
+
+    Same exact representations as :func:`poly_exp_integral`, with everything that does not
+    depend on ``β`` precomputed, so that one call for many ``β`` is a few small matrix
+    products (used for the swarm objective of the HOTP).
+
+    Parameters
+    ----------
+    basis : array_like, shape (r, m)
+        Ascending coefficients of the ``r`` polynomials.
+    """
+
+    def __init__(self, basis):
+        q = np.atleast_2d(np.asarray(basis, dtype=float))
+        m = q.shape[-1]
+        p1, p0 = _derivative_matrices(m)
+        self._series = np.ascontiguousarray((q @ _series_matrix(m)).T)  # (K, r)
+        self._v1 = np.ascontiguousarray((q @ p1).T)  # (m, r)
+        self._v0 = np.ascontiguousarray((q @ p0).T)
+        self._m = m
+        self.n_basis = q.shape[0]
+
+    def __call__(self, beta) -> np.ndarray:
+        """Complex array of shape ``(*np.shape(beta), r)``."""
+        beta = np.asarray(beta, dtype=float)
+        shape = beta.shape
+        b = beta.ravel()
+        small = np.abs(b) < _SMALL_BETA
+        any_small = bool(small.any())
+        all_small = any_small and bool(small.all())
+        out = None
+        if not all_small:
+            # by-parts sum; small entries are evaluated at a harmless β and replaced below
+            bb = np.where(small, _SMALL_BETA, b) if any_small else b
+            inv = np.empty((bb.size, self._m), dtype=complex)
+            inv[:] = (1.0 / (1j * bb))[:, None]
+            np.cumprod(inv, axis=1, out=inv)
+            out = inv @ self._v0 - np.exp(-1j * bb)[:, None] * (inv @ self._v1)
+        if any_small:
+            bs = np.where(small, b, 0.0) if not all_small else b
+            zk = np.empty((bs.size, _N_SERIES), dtype=complex)
+            zk[:, 0] = 1.0
+            zk[:, 1:] = (-1j * bs)[:, None]
+            np.cumprod(zk, axis=1, out=zk)
+            series = zk @ self._series
+            out = series if out is None else np.where(small[:, None], series, out)
+        return out.reshape(shape + (self.n_basis,))

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._polyexp import poly_exp_integral
+from ._polyexp import PolyExpBasis, poly_exp_integral
 from .errors import (
     InvalidParameterError,
     InvalidTypeError,
@@ -111,6 +111,7 @@ def residual_amplitude_coefficients(coefficients, omega, t_f):
 _Q_QUINTIC = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0, 0.0])
 _Q_EPS6 = np.array([0.0, 0.0, 0.0, -1.0, 3.0, -3.0, 1.0])
 _Q_HOTP_BASIS = np.stack([_Q_QUINTIC, _Q_EPS6])
+_HOTP_TRANSFORM = PolyExpBasis(_poly_derivative(_Q_HOTP_BASIS))  # F0, F1 for many β at once
 
 
 def hotp_residual(eps6, t_f, omega):
@@ -136,7 +137,7 @@ def hotp_residual(eps6, t_f, omega):
     """
     eps6 = np.asarray(eps6, dtype=float)
     beta = np.asarray(omega, dtype=float) * np.asarray(t_f, dtype=float)
-    f = residual_transform(_Q_HOTP_BASIS, beta[..., None])  # (..., 2), one pass
+    f = _HOTP_TRANSFORM(beta)  # (..., 2): F0, F1
     return np.abs(f[..., 0] + eps6 * f[..., 1])
 
 

@@ -185,6 +185,7 @@ def pso(
     lo, hi = b[:, 0], b[:, 1]
     span = hi - lo
     vmax = vfrac * span
+    neg_vmax = -vmax
 
     def evaluate(x: np.ndarray) -> np.ndarray:
         f = np.asarray(objective(x), dtype=float)
@@ -232,11 +233,13 @@ def pso(
         tmp *= r[1]
         tmp *= c2
         v += tmp
-        np.clip(v, -vmax, vmax, out=v)
+        np.minimum(v, vmax, out=v)  # velocity clamp (min/max: cheaper than np.clip)
+        np.maximum(v, neg_vmax, out=v)
         x += v
         out_of_box = (x < lo) | (x > hi)
-        if out_of_box.any():
-            np.clip(x, lo, hi, out=x)
+        if out_of_box.any():  # absorbing walls: clip, zero that velocity component
+            np.minimum(x, hi, out=x)
+            np.maximum(x, lo, out=x)
             v[out_of_box] = 0.0
         f = evaluate(x)
         better = f < pcost
