@@ -498,7 +498,12 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
             k, f"Tracking: η0 = {eta0:g}°, ηf = {cfg.eta_f_deg:g}°, T_s = {T_s:g} s",
             f"Figure {9 + i}", {"": cols}, {"eta0_deg": eta0, "T_s_s": T_s})
         sources[k] = sources["tracking"]
-        row: dict[str, Any] = {"eta0_deg": eta0, "T_s_s": T_s}
+        row: dict[str, Any] = {
+            "eta0_deg": eta0, "T_s_s": T_s,
+            # residual of the plan itself (motor exactly on ϑ̃ from rest at η0, eq. 17)
+            "planned_residual_amplitude_rad": float(
+                hotp_residual(PAPER_EQ58_EPS6, PAPER_OPT_TF_S, w)) * abs(etaf - math.radians(eta0)),
+        }
         for lab, r in (("fixed", fx), ("finite", fn)):
             row[lab] = {
                 "e1_convergence_time_s": metrics.convergence_time(t, r.e1[:, i],
@@ -607,7 +612,7 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
     t11 = f11["fixed"]["e1_convergence_time_s"]
     c.append(Claim("A2", "Abstract", "With a large initial value the FJM tracks the optimal "
                    "trajectory within 0 to 1 s", "≤ 1 s",
-                   f"e1 within {cfg.tol_e1_rad:g} rad after {_fmt_s(t11)} (η0 = 15°, T_s = 1 s)",
+                   f"|e1| < {cfg.tol_e1_rad:g} rad after {_fmt_s(t11)} (η0 = 15°, T_s = 1 s)",
                    "reproduced" if t11 is not None and t11 <= 1.0 else "differs",
                    "Convergence time = last exit of |e1| from the tolerance band."))
     sp_fx, sp_fn = ft["spread_fixed_s"], ft["spread_finite_s"]
@@ -685,7 +690,7 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
     t9 = f9["fixed"]["e1_convergence_time_s"]
     c.append(Claim("T1", "§4.2 Fig. 9(a)", "η0 = 5°, T_s = 1 s: the fixed-time NTSMC tracks "
                    "the optimal trajectory at 0.5 s", "0.5 s",
-                   f"{_fmt_s(t9)} (|e1| ≤ {cfg.tol_e1_rad:g} rad)",
+                   f"{_fmt_s(t9)} (|e1| < {cfg.tol_e1_rad:g} rad)",
                    "reproduced" if t9 is not None and abs(t9 - 0.5) <= 0.2 else "differs",
                    "Tolerance-dependent: the paper does not state one (±0.2 s accepted)."))
     e2t = f9["fixed"]["e2_convergence_time_s"]
@@ -695,7 +700,7 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                    "reproduced" if ok else "differs"))
     st = f9["fixed"]["s_reaching_time_s"]
     c.append(Claim("T3", "§4.2 Fig. 9(f)", "The sliding surface converges to 0 within 0.3 s",
-                   "≤ 0.3 s", f"|s| ≤ {cfg.tol_s:g} after {_fmt_s(st)} (T_s = 1 s); "
+                   "≤ 0.3 s", f"|s| < {cfg.tol_s:g} rad/s after {_fmt_s(st)} (T_s = 1 s); "
                    f"{_fmt_s(f10['fixed']['s_reaching_time_s'])} at T_s = 2 s",
                    "reproduced" if st is not None and st <= 0.3 else "differs",
                    "The reaching law of eq. 54 only guarantees s = 0 by T_s (Lemma 6)."))
@@ -704,6 +709,17 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
     c.append(Claim("T4", "§4.2 Fig. 9(b)", "η0 = 5°: residual vibration amplitude 0.5 mm",
                    "0.5 mm", _mm(cfg, ra) + " (half peak-to-peak of E = η − ϑ after t_f)",
                    v, d))
+    plan_r = f9["planned_residual_amplitude_rad"]
+    ok = abs(ra - plan_r) <= 0.5 * plan_r
+    c.append(Claim("T12", "§4.2 Fig. 9(b)", "The residual vibration of the FJM remains "
+                   "consistent with the optimal trajectory's vibration", "consistent",
+                   f"tracking (η0 = 5°, T_s = 1 s): {ra:.3g} rad (fixed-time), "
+                   f"{f9['finite']['residual_amplitude_E_after_tf_rad']:.3g} rad (finite-time) "
+                   f"vs the plan's own residual {plan_r:.3g} rad",
+                   "reproduced" if ok else "differs",
+                   f"{ra / plan_r:.3g}× the plan's residual: the plant starts at rest at 0 "
+                   "(e1(0) = η0), and the fast catch-up of the motor excites the undamped "
+                   "link; the vibration-optimal plan only helps once the motor is on it."))
     t10 = f10["fixed"]["e1_convergence_time_s"]
     c.append(Claim("T5", "§4.2 Fig. 10(a)", "η0 = 5°, T_s = 2 s: tracks the optimal trajectory "
                    "at 1.2 s", "1.2 s", _fmt_s(t10),
@@ -735,12 +751,16 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                    d + f" Ratio to the η0 = 5° case: flexjoint {ra15 / ra:.3g}, paper 0.1."))
     pk = [(r["fixed"]["peak_abs_tau_first_0p1s_Nm"], r["finite"]["peak_abs_tau_first_0p1s_Nm"])
           for r in (f9, f10, f11, f12)]
-    ok = all(a < b for a, b in pk)
+    n_ok = sum(a < b for a, b in pk)
+    ok = n_ok == len(pk)
     c.append(Claim("T10", "§1 contribution (3)", "The fixed-time NTSMC has smaller initial "
                    "control peaks than the finite-time NTSMC", "qualitative",
-                   "peak |τ| in the first 0.1 s, fixed vs finite [N·m]: " +
-                   "; ".join(f"{a:.3g} vs {b:.3g}" for a, b in pk),
-                   "reproduced" if ok else "differs", "Figs. 9-12 order."))
+                   f"smaller in {n_ok} of {len(pk)} scenarios; peak |τ| in the first 0.1 s, "
+                   "fixed vs finite [N·m]: " + "; ".join(f"{a:.3g} vs {b:.3g}" for a, b in pk),
+                   "reproduced" if ok else "differs",
+                   "Scenarios in the order of Figs. 9-12 (η0 = 5°/5°/15°/15°, T_s = 1/2/1/2 s). "
+                   "The fixed-time reaching gain π/(2 T_s α_s) grows as T_s shrinks, so the "
+                   "peak is larger than the finite-time one at η0 = 15°, T_s = 1 s."))
     ok = all(r["fixed"]["e1_within_xi_time_s"] is not None
              and r["fixed"]["e1_within_xi_time_s"] <= r["T_s_s"] for r in (f9, f10, f11, f12))
     c.append(Claim("T11", "§3.3 Theorem 7", "|e1| ≤ ξ for t ≥ T_s", "≤ T_s",

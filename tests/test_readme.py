@@ -1,0 +1,89 @@
+"""The README a newcomer reads must stay true: commands, example, CLI reference, links."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import re
+from pathlib import Path
+
+import pytest
+
+from flexjoint.cli import build_parser
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+INSTALL_AND_REPRODUCE = "python -m pip install -e . && flexjoint reproduce"
+INSTALL_AND_TEST = 'python -m pip install -e ".[test]" && python -m pytest -q'
+
+
+def _code_blocks(lang: str) -> list[str]:
+    return re.findall(rf"```{lang}\n(.*?)```", README, flags=re.S)
+
+
+def test_fresh_clone_commands_are_verbatim():
+    bash = [b.strip() for b in _code_blocks("bash")]
+    assert INSTALL_AND_REPRODUCE in bash
+    assert INSTALL_AND_TEST in bash
+
+
+def test_ci_runs_the_readme_test_command_verbatim():
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    commands = [line.strip() for line in ci if line.strip() and not line.startswith("#")]
+    assert commands[-1] == INSTALL_AND_TEST
+
+
+def test_library_example_runs():
+    blocks = _code_blocks("python")
+    assert blocks, "README needs a python example"
+    code = blocks[0]
+    assert 8 <= len(code.strip().splitlines()) <= 20
+    for step in ("optimize_hotp", "HOTP", "simulate", "metrics"):  # plan, optimise, track
+        assert step in code
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        exec(compile(code, "README.md", "exec"), {"__name__": "readme_example"})
+    out = buf.getvalue()
+    m = re.search(r"e1 < 1e-3 rad after ([0-9.]+) s", out)
+    assert m, out
+    assert 0.0 < float(m.group(1)) < 6.0  # converged within the simulated horizon
+
+
+def _registered_commands() -> list[str]:
+    parser = build_parser()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return list(action.choices)
+    return []
+
+
+def test_cli_reference_lists_every_registered_command():
+    commands = _registered_commands()
+    assert "reproduce" in commands
+    ref = README[README.index("## Command-line reference"):]
+    for name in commands:
+        assert f"`flexjoint {name}" in ref, f"README CLI reference misses {name!r}"
+
+
+@pytest.mark.parametrize("flag", ["--out", "--format", "--quick", "--quiet", "--seed",
+                                  "--link-length", "--no-beyond", "--json"])
+def test_reproduce_options_are_documented_and_exist(flag):
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    options = {o for a in sub.choices["reproduce"]._actions for o in a.option_strings}
+    assert flag in options
+    assert flag in README
+
+
+def test_local_links_and_image_exist():
+    targets = re.findall(r"\]\(([^)#\s]+)\)", README)
+    assert "docs/img/fig11_tracking.png" in targets
+    assert (ROOT / "docs" / "img" / "fig11_tracking.png").read_bytes().startswith(b"\x89PNG")
+    for doc in ("docs/paper-errata.md", "docs/performance.md", "docs/beyond.md",
+                "docs/config.md"):
+        assert doc in targets
+    # the errata link resolves to the package data file that report.html embeds
+    assert (ROOT / "docs" / "paper-errata.md").resolve() == (
+        ROOT / "src" / "flexjoint" / "data" / "paper-errata.md").resolve()
+    assert "## Performance" in README
