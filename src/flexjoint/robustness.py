@@ -273,7 +273,7 @@ class WorstCasePlan:
                 "history": np.asarray(getattr(self.pso, "history", [])).tolist()}
 
 
-def worst_case_plan(t_f: float, band, *, degree: int = 9, bound: float = 30.0,
+def worst_case_plan(t_f: float, band, *, degree: int = 9,
                     n_omega: int = 61, n_particles: int = 50, iterations: int = 200,
                     rng=None) -> WorstCasePlan:
     """PSO over the free coefficients of the degree-``degree`` family (see
@@ -287,8 +287,6 @@ def worst_case_plan(t_f: float, band, *, degree: int = 9, bound: float = 30.0,
         Frequency band [rad/s], e.g. ω₀·(0.9, 1.1).
     degree : int
         Family degree (6 = the paper's HOTP with ``c_0 = −ε6``), 6..12.
-    bound : float
-        Search box ``|c_j| <= bound``.
     n_omega : int
         Frequencies sampled in the band.
     rng : Generator, int or None
@@ -301,21 +299,30 @@ def worst_case_plan(t_f: float, band, *, degree: int = 9, bound: float = 30.0,
     t_f = check_positive("t_f", t_f, unit="s")
     lo, hi = check_bounds("band", band, unit="rad/s")
     check_positive("band[0]", lo, unit="rad/s")
-    bound = check_positive("bound", bound)
     n_omega = check_int("n_omega", n_omega, minimum=2)
     degree = check_int("degree", degree, minimum=6)
     part, null = family_basis(degree)
     w = np.linspace(lo, hi, n_omega)
     f0 = np.array([_transforms(part, wi * t_f)[0] for wi in w])  # (m,)
     fn = np.array([_transforms(null, wi * t_f)[0] for wi in w])  # (m, k)
+    # The monomial null basis is badly conditioned (huge cancelling coefficients), so the
+    # swarm searches in the orthonormal coordinates y of the linear map c -> (Re F, Im F):
+    # A = U S Vᵀ, c = V S⁻¹ y, (Re F, Im F) = b0 + U y; the box is |y_i| <= 1.5 |b0|.
+    A = np.vstack([fn.real, fn.imag])
+    b0 = np.concatenate([f0.real, f0.imag])
+    U, S, Vt = np.linalg.svd(A, full_matrices=False)
+    keep = S > 1e-12 * S[0]
+    U, S, Vt = U[:, keep], S[keep], Vt[keep]
+    m = w.size
 
-    def objective(x):
-        return np.max(np.abs(f0[None, :] + x @ fn.T), axis=1)
+    def objective(y):
+        v = b0[None, :] + y @ U.T
+        return np.max(np.hypot(v[:, :m], v[:, m:]), axis=1)
 
-    k = null.shape[0]
-    res = pso(objective, [(-bound, bound)] * k, n_particles=n_particles,
+    radius = 1.5 * float(np.linalg.norm(b0)) + 1e-300
+    res = pso(objective, [(-radius, radius)] * S.size, n_particles=n_particles,
               iterations=iterations, rng=rng)
-    c = np.asarray(res.best_position)
+    c = Vt.T @ (np.asarray(res.best_position) / S)
     return WorstCasePlan(coefficients=part + c @ null, worst_residual=float(res.best_cost),
                          band=(lo, hi), t_f=t_f, degree=degree, pso=res)
 
@@ -390,21 +397,20 @@ def minimum_duration(planner: str | Callable[[float], Trajectory], params: Joint
         def cost_one(e6, tf):
             tr = HOTP(e6, tf, eta0, etaf)
             r = float(np.abs(plan_transform(tr, w)))
-            if r > tol:
-                return tf + 100.0 + 100.0 * r, r, np.nan
             tq = peak_ideal_torque(tr, params, n=401)
-            if tq > limit:
-                return tf + 100.0 + (tq - limit) / limit, r, tq
+            viol = max(0.0, r / max(tol, 1e-300) - 1.0) + max(0.0, tq / limit - 1.0)
+            if viol > 0.0:
+                return hi + 1.0 + tf + viol, r, tq
             return tf, r, tq
 
         def objective(x):
             return np.array([cost_one(e6, tf)[0] for e6, tf in x])
 
-        res = pso(objective, [(0.0, 1.0), (lo, hi)], n_particles=30, iterations=iterations,
+        res = pso(objective, [(0.0, 1.0), (lo, hi)], n_particles=50, iterations=iterations,
                   rng=rng)
         e6, tf = (float(v) for v in res.best_position)
         c, r, _ = cost_one(e6, tf)
-        if c >= 100.0:
+        if c > hi:
             return MinimumDuration("hotp", float("nan"), float("nan"), r, {"eps6": e6},
                                    res.seed)
         tq = peak_ideal_torque(HOTP(e6, tf, eta0, etaf), params)
@@ -420,7 +426,7 @@ def minimum_duration(planner: str | Callable[[float], Trajectory], params: Joint
         tq = peak_ideal_torque(tr, params, n=801)
         return (r <= tol and tq <= limit), r, tq
 
-    grid = np.linspace(lo, hi, 80)
+    grid = np.linspace(lo, hi, 300)
     prev = None
     for tf in grid:
         ok, _, _ = feasible(tf)

@@ -1,0 +1,182 @@
+"""Monte Carlo study, experiments/beyond.py and the compare/montecarlo CLI (issue 6)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from flexjoint import JointParams
+from flexjoint.cli import main
+from flexjoint.errors import InvalidParameterError, InvalidTypeError, UnknownOptionError
+from flexjoint.montecarlo import (
+    MonteCarloConfig,
+    default_controllers,
+    default_reference,
+    run_montecarlo,
+    sample_disturbance,
+    sample_inputs,
+    simulate_perturbed,
+)
+from flexjoint.runs import chunk_seed_sequence
+
+P = JointParams.paper()
+SMALL = {"n_samples": 6, "chunk_size": 3, "dt": 2e-3, "t_end": 4.0}
+
+
+def test_seeded_reproducibility_in_memory_on_disk_and_resume(tmp_path):
+    cfg = MonteCarloConfig(**SMALL)
+    ctrl = {"finite-time": default_controllers()["finite-time"]}
+    a = run_montecarlo(cfg, seed=7, controllers=ctrl)
+    b = run_montecarlo(cfg, seed=7, controllers=ctrl)
+    c = run_montecarlo(cfg, seed=8, controllers=ctrl)
+    d = run_montecarlo(cfg, seed=7, controllers=ctrl, out_dir=tmp_path / "run")
+    e = run_montecarlo(cfg, seed=7, controllers=ctrl, out_dir=tmp_path / "run", resume=True)
+    assert e.run["chunks_reused"] == [0, 1] and e.run["chunks_computed"] == []
+    for key, v in a.samples.items():
+        np.testing.assert_array_equal(v, b.samples[key])
+        np.testing.assert_array_equal(v, d.samples[key])
+        np.testing.assert_array_equal(v, e.samples[key])
+    assert not np.array_equal(a.samples["K"], c.samples["K"])
+    assert a.seed == 7 and a.to_dict()["seed"] == 7
+    json.dumps(a.to_dict(samples=True), allow_nan=True)
+
+
+def test_nominal_plant_matches_shared_simulator():
+    """Zero spread: controller model = plant, so the vectorised Monte Carlo integrator must
+    reproduce flexjoint.simulate (RK4, same step, same disturbance) to rounding."""
+    from flexjoint import metrics
+    from flexjoint.simulate import simulate
+
+    cfg = MonteCarloConfig(spread=0.0, **SMALL)
+    ref = default_reference()
+    rng = np.random.default_rng(chunk_seed_sequence(3, 0))
+    inputs = sample_inputs(cfg, P, rng, 2)
+    for name, ctrl in default_controllers().items():
+        mine = simulate_perturbed(ctrl, P, ref, cfg, inputs)
+        for i in range(2):
+            r = simulate(P, ctrl, ref, t_span=(0.0, cfg.t_end), dt=cfg.dt, x0="on_reference",
+                         disturbance=sample_disturbance(cfg, inputs, i))
+            E = r.x[:, 0] - r.x[:, 2]
+            assert mine["residual_rad"][i] == pytest.approx(
+                metrics.residual_vibration(r.t, E, ref.t_f)[1], abs=1e-10), name
+            assert mine["peak_torque_Nm"][i] == pytest.approx(np.max(np.abs(r.tau)),
+                                                              abs=1e-8), name
+            assert mine["max_error_rad"][i] == pytest.approx(np.max(np.abs(r.e1)),
+                                                             abs=1e-10), name
+
+
+def test_parameter_sampling_ranges():
+    rng = np.random.default_rng(0)
+    cfg = MonteCarloConfig(spread=0.2, perturb=("K", "J_l"))
+    s = sample_inputs(cfg, P, rng, 2000)
+    assert np.all(np.abs(s["K"] / P.K - 1) <= 0.2) and np.all(s["J_m"] == P.J_m)
+    assert np.std(s["J_l"] / P.J_l) == pytest.approx(0.2 / math.sqrt(3), rel=0.1)
+    cfg_n = MonteCarloConfig(spread=0.2, distribution="normal")
+    s = sample_inputs(cfg_n, P, rng, 4000)
+    f = s["Mgl"] / P.Mgl - 1
+    assert np.all(np.abs(f) <= 0.3 + 1e-12)
+    assert np.std(f) == pytest.approx(0.1, rel=0.1)
+    assert np.all(np.abs(s["step_amplitude_Nm"]) <= cfg.step_amplitude)
+
+
+def test_model_error_changes_the_residual():
+    cfg = MonteCarloConfig(spread=0.2, **SMALL)
+    res = run_montecarlo(cfg, seed=1, controllers={"fixed-time":
+                                                   default_controllers()["fixed-time"]})
+    r = res.metric("fixed-time", "residual_rad")
+    assert np.all(np.isfinite(r)) and np.ptp(r) > 1e-3
+    summ = res.summary()["fixed-time"]["residual_rad"]
+    assert summ["p5"] <= summ["p50"] <= summ["p95"] <= summ["max"]
+    h = res.histograms(bins=5)["fixed-time"]["residual_rad"]
+    assert sum(h["counts"]) == cfg.n_samples and len(h["edges"]) == 6
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc, text",
+    [
+        ({"spread": 1.0}, InvalidParameterError, "spread"),
+        ({"distribution": "cauchy"}, InvalidParameterError, "distribution"),
+        ({"perturb": ("K", "Jl")}, UnknownOptionError, "J_l"),
+        ({"n_samples": 0}, InvalidParameterError, "n_samples"),
+        ({"dt": 0.5}, InvalidParameterError, "dt"),
+        ({"noise_rms": -1.0}, InvalidParameterError, "noise_rms"),
+        ({"x0": "zero"}, InvalidParameterError, "x0"),
+    ],
+)
+def test_bad_config(kwargs, exc, text):
+    with pytest.raises(exc, match=text):
+        MonteCarloConfig(**kwargs)
+
+
+def test_bad_run_arguments():
+    with pytest.raises(InvalidParameterError, match="t_end"):
+        run_montecarlo(MonteCarloConfig(t_end=2.0, n_samples=1))
+    with pytest.raises(InvalidTypeError, match="config"):
+        run_montecarlo({"n_samples": 3})
+    with pytest.raises(InvalidParameterError, match="seed"):
+        run_montecarlo(MonteCarloConfig(**SMALL), seed=-1)
+
+
+# ------------------------------------------------------------------ experiments + CLI
+def test_beyond_summary_quick_is_json_ready():
+    from flexjoint.experiments.beyond import PLANNER_NAMES, beyond_summary
+
+    out = beyond_summary(quick=True)
+    text = json.dumps(out, allow_nan=False)
+    assert "montecarlo" in out and len(text) > 1000
+    names = [r["planner"] for r in out["table"]]
+    assert names == list(PLANNER_NAMES)
+    rows = {r["planner"]: r for r in out["table"]}
+    for n in ("flatness", "zvd-quintic", "robust-9", "zero-residual-7", "zv-step"):
+        assert rows[n]["residual_nominal_normalised"] <= 1e-10
+    assert rows["ei-step"]["residual_nominal_normalised"] == pytest.approx(0.05, abs=1e-12)
+    assert rows["hotp-best"]["eps6"] <= 1e-6
+    assert rows["zvd-step"]["peak_torque_Nm"] is None  # unbounded ideal torque
+    # the min-max plan beats the robust one on its band, and the robust one the quintic
+    assert (rows["minimax-9"]["residual_band10_max_normalised"]
+            < rows["robust-9"]["residual_band10_max_normalised"]
+            < rows["quintic"]["residual_band10_max_normalised"])
+
+
+def test_cli_compare_json_and_files(tmp_path, capsys):
+    assert main(["compare", "--tf", "3", "--json", "--out", str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["t_f_s"] == 3.0 and len(out["table"]) >= 10
+    for f in ("comparison.json", "table.csv", "sensitivity.png", "torque.png"):
+        assert (tmp_path / f).stat().st_size > 100
+    eq = {r["planner"]: r for r in out["equal_torque"]["rows"]}
+    # PSO over (ε6, t_f) and the 1-D quintic scan agree (ε6 is powerless, see families)
+    assert eq["hotp"]["t_f_s"] == pytest.approx(eq["quintic"]["t_f_s"], abs=0.02)
+
+
+@pytest.mark.parametrize(
+    "argv, text",
+    [
+        (["compare", "--tf", "-1"], "--tf"),
+        (["compare", "--eta0", "5", "--etaf", "5"], "differ"),
+        (["montecarlo", "--resume"], "--out"),
+        (["montecarlo", "--samples", "0"], "samples"),
+        (["montecarlo", "--spread", "1.5"], "spread"),
+    ],
+)
+def test_cli_bad_input_exit_2(argv, text, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert text in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_montecarlo_json(tmp_path, capsys):
+    argv = ["montecarlo", "--samples", "4", "--chunk-size", "2", "--dt", "0.002", "--seed",
+            "5", "--controller", "fixed-time", "--json", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["seed"] == 5 and out["controllers"] == ["fixed-time"]
+    assert out["summary"]["fixed-time"]["residual_rad"]["n_valid"] == 4
+    assert (tmp_path / "summary.json").exists() and (tmp_path / "histograms.png").exists()
+    assert main(argv + ["--resume"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["summary"] == out["summary"]
+    assert again["run"]["chunks_reused"] == [0, 1]
