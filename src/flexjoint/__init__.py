@@ -21,9 +21,11 @@ from .errors import (
     SimulationDivergedError,
     UnknownOptionError,
 )
+from .montecarlo import MonteCarloConfig, MonteCarloResult, run_montecarlo
 from .optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
 from .params import JointParams
 from .plant import dynamics
+from .robustness import ideal_torque, peak_ideal_torque, plan_transform, sensitivity_curve
 from .simulate import SimulationResult, simulate
 from .trajectories import (
     HOTP,
@@ -33,6 +35,16 @@ from .trajectories import (
     gravity_compensated_motor_angle,
     hotp_monotonic_interval,
     quintic,
+)
+from .trajectories.families import FamilyPlan, zero_residual_plan
+from .trajectories.flatness import FlatnessTrajectory
+from .trajectories.shaping import (
+    ShapedTrajectory,
+    Shaper,
+    Step,
+    ei_shaper,
+    zv_shaper,
+    zvd_shaper,
 )
 from .vibration import (
     ResidualVibration,
@@ -86,4 +98,20 @@ __all__ = [
     "residual_transform_of",
     "residual_vibration",
     "simulate_residual",
+    "FlatnessTrajectory",
+    "Shaper",
+    "ShapedTrajectory",
+    "Step",
+    "zv_shaper",
+    "zvd_shaper",
+    "ei_shaper",
+    "FamilyPlan",
+    "zero_residual_plan",
+    "plan_transform",
+    "sensitivity_curve",
+    "ideal_torque",
+    "peak_ideal_torque",
+    "MonteCarloConfig",
+    "MonteCarloResult",
+    "run_montecarlo",
 ]
