@@ -324,3 +324,21 @@ def test_poly_exp_basis_matches_generic_integral():
     for sub in (beta[np.abs(beta) < 2], beta[np.abs(beta) >= 2]):  # single-regime paths
         np.testing.assert_allclose(PolyExpBasis(q)(sub), np.stack(
             [poly_exp_integral(q[r], sub) for r in range(3)], axis=-1), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("call, exc, match", [
+    (lambda: hotp_residual(0.1, 0.0, W), InvalidParameterError, "t_f must be > 0"),
+    (lambda: hotp_residual(0.1, [1.0, -2.0], W), InvalidParameterError, "t_f must be > 0"),
+    (lambda: hotp_residual(float("nan"), 1.0, W), InvalidParameterError, "eps6 must be finite"),
+    (lambda: hotp_residual(0.1, 1.0, float("inf")), InvalidParameterError, "omega"),
+    (lambda: hotp_residual(0.1, 1e200, 1e200), InvalidParameterError, "overflows"),
+    (lambda: cubic_residual([], W), InvalidParameterError, "empty"),
+    (lambda: cubic_residual(True, W), InvalidTypeError, "t_f"),
+    (lambda: cubic_residual(1.0, -W), InvalidParameterError, "omega must be > 0"),
+    (lambda: __import__("flexjoint").residual_amplitude_coefficients([0, float("nan"), 1], W,
+                                                                     1.0),
+     InvalidParameterError, "coefficients"),
+])
+def test_vectorised_functions_validate(call, exc, match):
+    with np.errstate(all="raise"), pytest.raises(exc, match=match):
+        call()

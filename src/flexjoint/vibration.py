@@ -50,6 +50,7 @@ from ._polyexp import PolyExpBasis, poly_exp_integral
 from .errors import (
     InvalidParameterError,
     InvalidTypeError,
+    check_array,
     check_in_range,
     check_positive,
     warn_doubtful,
@@ -80,6 +81,39 @@ def _poly_derivative(c: np.ndarray) -> np.ndarray:
     return c[..., 1:] * np.arange(1, n, dtype=float)
 
 
+def _reject_bool(name: str, value) -> None:
+    if isinstance(value, (bool, np.bool_)) or (
+            isinstance(value, (list, tuple, np.ndarray)) and np.asarray(value).dtype == bool):
+        raise InvalidTypeError(f"{name} must be a real number or array, got {value!r}")
+
+
+def _positive_array(name: str, value, unit: str) -> np.ndarray:
+    """Finite, strictly positive float array (validation of the vectorised entry points)."""
+    _reject_bool(name, value)
+    arr = check_array(name, value)
+    if arr.size == 0:
+        raise InvalidParameterError(f"{name} must not be empty, got {value!r}; pass a value")
+    if not np.all(arr > 0.0):
+        bad = arr[~(arr > 0.0)].ravel()[0]
+        raise InvalidParameterError(
+            f"{name} must be > 0 {unit} (every element), got {float(bad)!r} {unit}; "
+            "pass positive values"
+        )
+    return arr
+
+
+def _beta(omega: np.ndarray, t_f: np.ndarray) -> np.ndarray:
+    """``ω·t_f`` for validated positive arrays; raise if the product overflows."""
+    with np.errstate(over="ignore"):
+        beta = omega * t_f
+    if not np.all(np.isfinite(beta)):
+        raise InvalidParameterError(
+            "omega·t_f overflows to infinity (omega in rad/s, t_f in s); pass physically "
+            "meaningful values (e.g. omega < 1e6 rad/s, t_f < 1e6 s)"
+        )
+    return beta
+
+
 def residual_transform(coefficients, beta):
     """Complex residual ``F(β) = ∫₀¹ p'(τ) e^{−iβτ} dτ`` of a normalised plan ``p``.
 
@@ -102,9 +136,18 @@ def residual_amplitude_coefficients(coefficients, omega, t_f):
         Joint frequency ω = √(K/J_l) [rad/s].
     t_f : float or array_like
         Plan duration [s].
+
+    Raises
+    ------
+    InvalidParameterError
+        Non-finite coefficients, or ``omega``/``t_f`` not finite and > 0.
     """
-    beta = np.asarray(omega, dtype=float) * np.asarray(t_f, dtype=float)
-    return np.abs(residual_transform(coefficients, beta))
+    c = check_array("coefficients", coefficients)
+    if c.ndim == 0:
+        raise InvalidParameterError("coefficients must have a trailing coefficient axis, got "
+                                    "a scalar; pass e.g. [0, 0, 3, -2]")
+    beta = _beta(_positive_array("omega", omega, "rad/s"), _positive_array("t_f", t_f, "s"))
+    return np.abs(residual_transform(c, beta))
 
 
 # HOTP coefficients are affine in ε6: p = p_quintic + ε6 · (−τ³ + 3τ⁴ − 3τ⁵ + τ⁶)
@@ -134,21 +177,35 @@ def hotp_residual(eps6, t_f, omega):
     -------
     ndarray
         ``A`` per unit move, shape ``broadcast(eps6, t_f, omega)``.
+
+    Raises
+    ------
+    InvalidParameterError
+        Non-finite ``eps6``, or ``t_f``/``omega`` not finite and > 0.
     """
-    eps6 = np.asarray(eps6, dtype=float)
-    beta = np.asarray(omega, dtype=float) * np.asarray(t_f, dtype=float)
-    f = _HOTP_TRANSFORM(beta)  # (..., 2): F0, F1
+    _reject_bool("eps6", eps6)
+    eps6 = check_array("eps6", eps6)
+    t_f = _positive_array("t_f", t_f, "s")
+    omega = _positive_array("omega", omega, "rad/s")
+    _beta(omega, t_f)
+    return _hotp_residual_unchecked(eps6, t_f, omega)
+
+
+def _hotp_residual_unchecked(eps6, t_f, omega):
+    """:func:`hotp_residual` without validation (swarm objective inside validated bounds)."""
+    f = _HOTP_TRANSFORM(np.multiply(omega, t_f))  # (..., 2): F0, F1
     return np.abs(f[..., 0] + eps6 * f[..., 1])
 
 
 def cubic_residual(t_f, omega):
     """Normalised residual amplitude of the rest-to-rest cubic 3τ² − 2τ³ (vectorised over t_f).
 
-    ``omega`` in rad/s, ``t_f`` in s. Equals ``3|j₁(k)|/k`` with ``k = ω t_f / 2``.
+    ``omega`` in rad/s, ``t_f`` in s (finite, > 0). Equals ``3|j₁(k)|/k`` with
+    ``k = ω t_f / 2``.
     """
     from .trajectories.polynomial import CUBIC_COEFFICIENTS
 
-    beta = np.asarray(omega, dtype=float) * np.asarray(t_f, dtype=float)
+    beta = _beta(_positive_array("omega", omega, "rad/s"), _positive_array("t_f", t_f, "s"))
     return np.abs(residual_transform(CUBIC_COEFFICIENTS, beta))
 
 
@@ -327,8 +384,6 @@ def residual_response(trajectory, params_or_omega, t) -> np.ndarray:
     """
     _check_trajectory(trajectory)
     omega = _omega_of(params_or_omega)
-    from .errors import check_array
-
     t = check_array("t", t)
     tf = float(trajectory.t_f)
     if t.size and float(t.min()) < tf:

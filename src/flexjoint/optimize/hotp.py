@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import InvalidTypeError, check_bounds
 from ..params import JointParams
-from ..vibration import hotp_residual
+from ..vibration import _hotp_residual_unchecked
 from .pso import PSOResult, pso
 
 __all__ = ["TF_MIN_S", "HOTPOptimum", "optimize_hotp", "hotp_objective"]
@@ -23,7 +23,8 @@ def hotp_objective(params: JointParams):
     omega = params.omega
 
     def objective(x: np.ndarray) -> np.ndarray:
-        return hotp_residual(x[:, 0], x[:, 1], omega)
+        # positions stay inside validated bounds (t_f >= LO > 0), so skip re-validation
+        return _hotp_residual_unchecked(x[:, 0], x[:, 1], omega)
 
     return objective
 
