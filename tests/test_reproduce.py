@@ -200,15 +200,6 @@ def test_sweep_respects_bound_and_finite_time_depends_on_e1_0(data):
     assert finite[-1] > finite[0]  # finite-time convergence slows with e1(0)
 
 
-def test_quiet_and_non_tty_produce_no_progress(tmp_path, capsys):
-    rc = main(["reproduce", "--quick", "--out", str(tmp_path / "o"), "--no-beyond", "--json"])
-    assert rc == 0
-    cap = capsys.readouterr()
-    assert cap.err == ""  # stderr is not a terminal under pytest
-    index = json.loads(cap.out)
-    assert "report.html" in index["files"] and sum(index["verdicts"].values()) > 10
-
-
 @pytest.mark.parametrize("argv, needle", [
     (["--format", "gif"], "--format"),
     (["--link-length", "-1"], "link-length"),
@@ -253,3 +244,44 @@ def test_config_validation():
         rp.ReproductionConfig(dt_s=0.5)
     cfg = rp.ReproductionConfig(quick=True)
     assert cfg.dt_s == 2e-3 and cfg.n_sweep == 4
+
+
+def test_markdown_pipe_tables():
+    page = markdown_to_html("x\n\n| a | b |\n|---|---|\n| 1 | `2` |\n| 3 | 4 |\n")
+    assert "<table><tr><th>a</th><th>b</th></tr>" in page
+    assert page.count("<tr>") == 3 and "<td><code>2</code></td>" in page
+
+
+def test_errata_tables_render_as_tables():
+    md = errata_markdown()
+    n_tables = sum(1 for a, b in zip(md.splitlines(), md.splitlines()[1:], strict=False)
+                   if a.lstrip().startswith("|") and set(b.strip()) <= set("|-: ") and "---" in b)
+    assert markdown_to_html(md).count("<table>") == n_tables
+
+
+def test_beyond_failure_reported_not_fatal_no_progress_off_tty(tmp_path, monkeypatch, capsys):
+    import flexjoint.experiments.beyond as beyond
+
+    def boom(**kwargs):
+        raise RuntimeError("synthetic failure")
+
+    monkeypatch.setattr(beyond, "beyond_summary", boom)
+    d = tmp_path / "o"
+    rc = main(["reproduce", "--quick", "--out", str(d), "--json"])
+    cap = capsys.readouterr()
+    assert rc == 0
+    # stderr is not a terminal under pytest: no progress line, only the one note
+    assert "synthetic failure" in cap.err and cap.err.count("\n") == 1
+    index = json.loads(cap.out)
+    assert "report.html" in index["files"] and sum(index["verdicts"].values()) > 10
+    assert "synthetic failure" in json.loads((d / "summary.json").read_text())["beyond"]["error"]
+    assert "Not available" in (d / "report.html").read_text(encoding="utf-8")
+
+
+def test_written_files_are_readable_like_plain_files(out):
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    for name in ("report.html", "summary.json", "fig09_track_eta5_ts1.csv"):
+        assert (out / name).stat().st_mode & 0o777 == 0o666 & ~mask, name

@@ -57,8 +57,21 @@ def _inline(text: str) -> str:
     return "".join(out)
 
 
+def _table_cells(line: str) -> list[str]:
+    line = line.strip()
+    if line.startswith("|"):
+        line = line[1:]
+    if line.endswith("|") and not line.endswith("\\|"):
+        line = line[:-1]
+    return [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line)]
+
+
+_TABLE_SEP = re.compile(r"^\s*\|?\s*:?-{3,}:?\s*(\|\s*:?-{3,}:?\s*)*\|?\s*$")
+
+
 def markdown_to_html(md: str, *, heading_offset: int = 1) -> str:
-    """Convert a Markdown subset to HTML (no links, no raw HTML passes through)."""
+    """Convert a Markdown subset to HTML: headings, paragraphs, lists, fenced code, pipe
+    tables, inline code/bold/italic. Links become plain text; raw HTML is escaped."""
     lines = md.splitlines()
     out: list[str] = []
     para: list[str] = []
@@ -77,7 +90,10 @@ def markdown_to_html(md: str, *, heading_offset: int = 1) -> str:
             out.append(f"</{list_tag}>")
             list_tag = None
 
-    for line in lines:
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        i += 1
         if line.strip().startswith("```"):
             if in_code:
                 out.append("<pre><code>" + html.escape("\n".join(code)) + "</code></pre>")
@@ -90,6 +106,21 @@ def markdown_to_html(md: str, *, heading_offset: int = 1) -> str:
             continue
         if in_code:
             code.append(line)
+            continue
+        if (line.lstrip().startswith("|") and i < len(lines)
+                and _TABLE_SEP.match(lines[i])):
+            flush_para()
+            close_list()
+            head = _table_cells(line)
+            rows = []
+            i += 1
+            while i < len(lines) and lines[i].lstrip().startswith("|"):
+                rows.append(_table_cells(lines[i]))
+                i += 1
+            out.append("<table><tr>" + "".join(f"<th>{_inline(c)}</th>" for c in head)
+                       + "</tr>" + "".join("<tr>" + "".join(f"<td>{_inline(c)}</td>"
+                                                            for c in r) + "</tr>"
+                                           for r in rows) + "</table>")
             continue
         m = re.match(r"^(#{1,6})\s+(.*)$", line)
         if m:
@@ -156,6 +187,34 @@ def _table(rows: list[tuple[str, Any]]) -> str:
     return f"<table>{body}</table>"
 
 
+def _cell(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list) and len(v) > 8:
+        return f"[{len(v)} values]"
+    return str(v)
+
+
+def _render_beyond(d: Mapping[str, Any], level: int = 3) -> str:
+    """Generic rendering of the JSON-ready 'beyond the paper' summary: scalars as a
+    key/value table, lists of records as tables, nested mappings as subsections."""
+    scalars = [(k, v) for k, v in d.items() if not isinstance(v, (dict, list))
+               or (isinstance(v, list) and not (v and isinstance(v[0], dict)))]
+    parts = [_table([(k, _cell(v)) for k, v in scalars])] if scalars else []
+    for k, v in d.items():
+        if isinstance(v, list) and v and isinstance(v[0], dict):
+            cols = list(dict.fromkeys(c for row in v for c in row))
+            head = "".join(f"<th>{html.escape(str(c))}</th>" for c in cols)
+            body = "".join("<tr>" + "".join(f"<td>{html.escape(_cell(row.get(c, '')))}</td>"
+                                            for c in cols) + "</tr>" for row in v)
+            parts.append(f"<h{level}>{html.escape(str(k))}</h{level}>"
+                         f"<table><tr>{head}</tr>{body}</table>")
+        elif isinstance(v, dict):
+            parts.append(f"<h{level}>{html.escape(str(k))}</h{level}>"
+                         + _render_beyond(v, min(level + 1, 6)))
+    return "\n".join(parts)
+
+
 def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list[str]],
                   run_time_s: float, versions_info: Mapping[str, str] | None = None,
                   beyond: Mapping[str, Any] | None = None) -> str:
@@ -174,7 +233,8 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
     versions_info : mapping, optional
         Output of :func:`versions` (computed if omitted).
     beyond : mapping, optional
-        Optional "beyond the paper" summary (key -> value) shown as a table.
+        Optional JSON-ready "beyond the paper" summary (rendered generically); a mapping
+        with an ``"error"`` key is shown as "not available".
     """
     cfg = data.config
     vers = dict(versions_info or versions())
@@ -217,7 +277,14 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
             f"Files: {html.escape(listed)}</figcaption></figure>")
     if beyond:
         parts.append("<h2 id='beyond'>Beyond the paper</h2>")
-        parts.append(_table([(k, v) for k, v in beyond.items()]))
+        if "error" in beyond:
+            parts.append(f"<p><strong>Not available:</strong> {html.escape(str(beyond['error']))}"
+                         "</p>")
+        else:
+            parts.append("<p>Extensions of flexjoint (flexjoint.experiments.beyond."
+                         "beyond_summary); see docs/beyond.md and <code>flexjoint compare"
+                         "</code> / <code>flexjoint montecarlo</code>.</p>")
+            parts.append(_render_beyond(beyond))
     parts.append("<h2 id='errata'>Paper errata (docs/paper-errata.md)</h2>")
     parts.append(markdown_to_html(errata_markdown(), heading_offset=2))
     parts.append("<h2 id='config'>Configuration</h2>")

@@ -13,6 +13,7 @@ import csv
 import io
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -77,6 +78,14 @@ class _Progress:
             sys.stderr.flush()
 
 
+def _umask_mode() -> int:
+    """Permission bits a plain ``open()`` would give a new file (0o666 minus the umask);
+    the atomic writer's temporary files are created 0o600."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _csv_bytes(cols: dict[str, np.ndarray]) -> bytes:
     names = list(cols)
     arrs = [np.asarray(cols[n], dtype=float).ravel() for n in names]
@@ -103,13 +112,20 @@ def _check_finite(obj, path: str = "summary") -> None:
         raise ValueError(f"non-finite number at {path}: {obj!r}")
 
 
-def _beyond(quick: bool):
-    """Optional 'beyond the paper' summary from flexjoint.experiments.beyond, if present."""
+def _beyond(quick: bool, seed: int):
+    """The 'beyond the paper' summary of flexjoint.experiments.beyond, JSON-ready.
+
+    An extension must not take the paper's reproduction down with it: a failure is
+    returned as ``{"error": ...}`` and shown as such in the report and summary.json.
+    """
     try:
         from ..experiments.beyond import beyond_summary
-    except ImportError:
-        return None
-    res = beyond_summary(quick=quick)
+    except ImportError as exc:
+        return {"error": f"flexjoint.experiments.beyond is not available ({exc})"}
+    try:
+        res = beyond_summary(quick=quick, seed=seed)
+    except Exception as exc:  # noqa: BLE001 - reported, not hidden
+        return {"error": f"beyond_summary failed: {type(exc).__name__}: {exc}"}
     d = res.to_dict() if hasattr(res, "to_dict") else res
     return json.loads(json.dumps(d, default=json_default))
 
@@ -161,7 +177,7 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     beyond_data = None
     if beyond:
         note("beyond the paper", 0.96)
-        beyond_data = _beyond(quick)
+        beyond_data = _beyond(quick, seed)
     vers = report.versions()
     run_time = time.perf_counter() - t_start
     summary = data.to_dict()
@@ -174,30 +190,21 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     _check_finite(summary)
     atomic_write_json(out / "summary.json", summary)
     written.append("summary.json")
-    flat_beyond = _flatten(beyond_data) if beyond_data else None
     page = report.render_report(data, images, files=files, run_time_s=run_time,
-                                versions_info=vers, beyond=flat_beyond)
+                                versions_info=vers, beyond=beyond_data)
     atomic_write_text(out / "report.html", page)
     written.append("report.html")
+    mode = _umask_mode()
+    for name in written:
+        os.chmod(out / name, mode)
     verdicts: dict[str, int] = {}
     for c in data.claims:
         verdicts[c.verdict] = verdicts.get(c.verdict, 0) + 1
-    return {"out": str(out), "files": written, "verdicts": verdicts,
-            "run_time_s": time.perf_counter() - t_start}
-
-
-def _flatten(d, prefix: str = "") -> dict:
-    """Nested dict -> {"a.b": value}; long lists are summarised."""
-    flat: dict = {}
-    for k, v in d.items():
-        name = f"{prefix}{k}"
-        if isinstance(v, dict):
-            flat.update(_flatten(v, name + "."))
-        elif isinstance(v, list) and len(v) > 8:
-            flat[name] = f"[{len(v)} values]"
-        else:
-            flat[name] = v
-    return flat
+    index = {"out": str(out), "files": written, "verdicts": verdicts,
+             "run_time_s": time.perf_counter() - t_start}
+    if beyond_data is not None and "error" in beyond_data:
+        index["beyond_error"] = beyond_data["error"]
+    return index
 
 
 def _reproduce(args) -> int:
@@ -216,4 +223,7 @@ def _reproduce(args) -> int:
               f"({index['run_time_s']:.1f} s); claims: "
               + ", ".join(f"{n} {k}" for k, n in sorted(v.items())))
         print(f"report: {Path(index['out']) / 'report.html'}")
+    if "beyond_error" in index and not args.quiet:
+        print(f"flexjoint reproduce: note: 'beyond the paper' section skipped: "
+              f"{index['beyond_error']}", file=sys.stderr)
     return EXIT_OK
