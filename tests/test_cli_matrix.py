@@ -19,7 +19,7 @@ from flexjoint.errors import SimulationDivergedError
 # (id, argv, exit code, regex the single stderr line must match)
 # Placeholders: {missing} a non-existent file, {dir} a directory, {badtoml} a TOML syntax
 # error, {cfg:SECTION.KEY=VALUE} a config file with that one entry.
-ROWS: list[tuple[str, list[str], int, str]] = [
+ROWS: list = [
     # ---- dispatcher
     ("no-command", [], 2, r"usage"),
     ("unknown-command", ["frobnicate"], 2, r"invalid choice: 'frobnicate'"),
@@ -83,9 +83,24 @@ ROWS: list[tuple[str, list[str], int, str]] = [
     ("track-dt-nan", ["track", "--dt", "nan"], 2, r"dt.*finite"),
     ("track-dt-too-big", ["track", "--dt", "100", "--duration", "1"], 2, r"dt"),
     ("track-duration-negative", ["track", "--duration", "-1"], 2, r"duration"),
-    ("track-alpha-one", ["track", "--alpha", "1"], 2, r"alpha"),
-    ("track-alpha-s-zero", ["track", "--alpha-s", "0"], 2, r"alpha_?s"),
-    ("track-tf-zero", ["track", "--tf", "0"], 2, r"t_?f"),
+    ("track-tf-zero", ["track", "--tf", "0"], 2, r"t_?f must be > 0"),
+    ("track-eta0-nan", ["track", "--eta0", "nan"], 2, r"--eta0.*finite"),
+    ("track-duration-le-tf", ["track", "--duration", "2"], 2, r"--duration must exceed --tf"),
+    ("track-unknown-controller", ["track", "--controller", "sliding"], 2,
+     r"kind must be one of .*fixed_time.*'sliding'"),
+    ("track-unknown-method", ["track", "--method", "euler"], 2, r"--method must be one of"),
+    ("track-config-alpha-one", ["track", "--config", "{cfg:controller.alpha=1.0}"], 2,
+     r"\[controller\] alpha must lie in \(0\.0, 1\.0\)"),
+    ("track-config-alpha-s-zero", ["track", "--config", "{cfg:controller.alpha_s=0.0}"], 2,
+     r"alpha_s must lie in"),
+    ("track-config-xi-negative", ["track", "--config", "{cfg:controller.xi=-0.5}"], 2,
+     r"xi must be > 0"),
+    ("track-config-dt-nan", ["track", "--config", "{cfg:simulation.dt=nan}"], 2,
+     r"dt must be finite"),
+    ("track-config-method", ["track", "--config", "{cfg:simulation.method=\"euler\"}"], 2,
+     r"method 'euler' is not available for track"),
+    ("track-config-syntax", ["track", "--config", "{badtoml}"], 2, r"not valid TOML"),
+    ("track-config-K-zero", ["track", "--config", "{cfg:plant.K=0.0}"], 2, r"K must be > 0"),
     ("track-config-unknown-key", ["track", "--config", "{cfg:controller.Tss=2.0}"], 2,
      r"unknown key 'Tss' in \[controller\]; did you mean 'Ts'\?"),
     ("track-config-ts-le-te", ["track", "--config", "{cfg:controller.Ts=0.1}"], 2,
@@ -94,7 +109,14 @@ ROWS: list[tuple[str, list[str], int, str]] = [
     ("track-config-wrong-command", ["track", "--config", "{cfg:command=\"optimize\"}"], 2,
      r"configuration for command 'optimize', not 'track'"),
     # ---- compare / montecarlo
-    ("compare-tf-zero", ["compare", "--tf", "0"], 2, r"t_?f"),
+    ("compare-tf-zero", ["compare", "--tf", "0"], 2, r"--tf must be > 0"),
+    ("compare-tf-nan", ["compare", "--tf", "nan"], 2, r"--tf.*finite"),
+    ("compare-seed-negative", ["compare", "--seed", "-1"], 2, r"--seed must be >= 0"),
+    ("compare-format", ["compare", "--format", "gif"], 2, r"invalid choice: 'gif'"),
+    pytest.param("compare-out-is-file", ["compare", "--out", "{file}"], 2,
+                 r"--out .*not a (folder|directory)",
+                 marks=pytest.mark.xfail(strict=True, reason="cli/compare.py (H4): --out FILE "
+                                         "gives exit 1 FileExistsError")),
     ("compare-config-missing", ["compare", "--config", "{missing}"], 2, r"not found"),
     ("mc-samples-zero", ["montecarlo", "--samples", "0"], 2, r"samples"),
     ("mc-samples-negative", ["montecarlo", "--samples", "-5"], 2, r"samples"),
@@ -103,6 +125,18 @@ ROWS: list[tuple[str, list[str], int, str]] = [
     ("mc-config-unknown-key", ["montecarlo", "--config", "{cfg:montecarlo.sample=10}"], 2,
      r"unknown key 'sample' in \[montecarlo\]; did you mean 'samples'\?"),
     ("mc-config-missing", ["montecarlo", "--config", "{missing}"], 2, r"not found"),
+    ("mc-resume-without-out", ["montecarlo", "--resume"], 2, r"--resume needs --out"),
+    ("mc-spread-one", ["montecarlo", "--spread", "1"], 2, r"spread must lie in \[0\.0, 1\.0\)"),
+    ("mc-dt-too-big", ["montecarlo", "--dt", "0.1"], 2, r"dt must lie in"),
+    ("mc-chunk-size-zero", ["montecarlo", "--chunk-size", "0"], 2, r"chunk_size"),
+    ("mc-unknown-distribution", ["montecarlo", "--distribution", "cauchy"], 2,
+     r"invalid choice: 'cauchy'"),
+    ("mc-out-under-file", ["montecarlo", "--samples", "2", "--out", "{file}"], 2,
+     r"(not a (directory|folder)|cannot be created)"),
+    ("mc-config-perturb", ["montecarlo", "--config", "{cfg:montecarlo.perturb=[\"K\", \"Jl\"]}"],
+     2, r"did you mean 'J_l'"),
+    ("mc-config-wrong-command", ["montecarlo", "--config", "{cfg:command=\"track\"}"], 2,
+     r"configuration for command 'track', not 'montecarlo'"),
     # ---- reproduce
     ("repro-format", ["reproduce", "--format", "gif"], 2, r"--format must be one of .*'gif'"),
     ("repro-seed-negative", ["reproduce", "--seed", "-1"], 2, r"--seed must be"),
@@ -172,7 +206,12 @@ def _materialise(argv: list[str], tmp_path) -> list[str]:
     return out
 
 
-@pytest.mark.parametrize(("row_id", "argv", "code", "pattern"), ROWS, ids=[r[0] for r in ROWS])
+def _row_id(row) -> str:
+    return row.values[0] if hasattr(row, "values") else row[0]
+
+
+@pytest.mark.parametrize(("row_id", "argv", "code", "pattern"), ROWS,
+                         ids=[_row_id(r) for r in ROWS])
 def test_bad_input(row_id, argv, code, pattern, tmp_path, capsys):
     why = _missing(argv)
     if why:

@@ -17,7 +17,12 @@ from flexjoint import (
     JointParams,
     UnknownOptionError,
 )
-from flexjoint.cli._common import add_config_option, apply_config, explicit_options
+from flexjoint.cli._common import (
+    add_config_option,
+    apply_config,
+    ensure_out_dir,
+    explicit_options,
+)
 from flexjoint.config import (
     COMMAND_SECTIONS,
     RESOLVED_FILENAME,
@@ -172,7 +177,8 @@ def test_bad_values_rejected_optimize(tmp_path, text, exc, pattern):
         ("[montecarlo]\nperturb = ['K', 'K']\n", InvalidParameterError, "repeat"),
         ("[montecarlo]\nsin_band = [2.0, 1.0]\n", InvalidParameterError, "LO < HI"),
         ("[montecarlo]\nnoise_band = [0.0, 1.0]\n", InvalidParameterError, "LO must be > 0"),
-        ("[montecarlo]\nx0 = 'rest_at_zer'\n", InvalidParameterError, "did you mean 'rest_at_zero'"),
+        ("[montecarlo]\nx0 = 'rest_at_zer'\n", InvalidParameterError,
+         "did you mean 'rest_at_zero'"),
         ("[montecarlo]\nchunk_size = 0\n", InvalidParameterError, "chunk_size"),
     ],
 )
@@ -288,3 +294,13 @@ def test_apply_config_validates_the_merged_result(tmp_path):
     args = _parser().parse_args(["--config", str(cfgfile), "--ts", "0.4"])
     with pytest.raises(InvalidParameterError, match="Ts must be > Te"):
         apply_config(args, "track", MAPPING)
+
+
+def test_ensure_out_dir(tmp_path):
+    assert ensure_out_dir(tmp_path / "a" / "b").is_dir()
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(InvalidParameterError, match="--out .* exists and is not a folder"):
+        ensure_out_dir(f)
+    with pytest.raises(InvalidParameterError, match="--save-dir .* cannot be created"):
+        ensure_out_dir(f / "sub", option="--save-dir")

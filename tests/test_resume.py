@@ -232,3 +232,5 @@ def test_load_chunks_errors(tmp_path):
     f.write_text("x")
     with pytest.raises(InvalidParameterError, match="not a directory"):
         run_chunked(_study, 2, chunk_size=1, out_dir=f, seed=0)
+    with pytest.raises(InvalidParameterError, match="cannot be created"):
+        run_chunked(_study, 2, chunk_size=1, out_dir=f / "chunks", seed=0)

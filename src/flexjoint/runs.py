@@ -301,6 +301,13 @@ def run_chunked(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(f"out_dir {str(out)!r} exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a parent is a file, permission denied, read-only file system
+        raise InvalidParameterError(
+            f"out_dir {str(out)!r} cannot be created ({exc.strerror or exc}); choose a "
+            f"writable directory path"
+        ) from None
     manifest_path = out / MANIFEST_NAME
     if manifest_path.exists():
         old = read_manifest(out)

@@ -12,7 +12,8 @@ from .._io import json_default
 from ..errors import InvalidParameterError
 
 __all__ = ["deg", "emit_json", "finite_float", "positive_float", "EXIT_OK", "EXIT_FAILURE",
-           "EXIT_USAGE", "add_config_option", "apply_config", "explicit_options"]
+           "EXIT_USAGE", "add_config_option", "apply_config", "explicit_options",
+           "ensure_out_dir"]
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -144,3 +145,26 @@ def apply_config(args: argparse.Namespace, command: str, mapping: dict) -> dict:
         if value is not None:
             overrides.setdefault(section, {})[key] = from_cli(value) if from_cli else value
     return resolved_config(command, cfg, overrides)
+
+
+def ensure_out_dir(path, option: str = "--out"):
+    """Create the output folder ``path`` (with parents) or raise a one-line input error.
+
+    A path that is an existing file, lies under a file, or cannot be created
+    (permissions, read-only file system) is the user's input problem: it raises
+    :class:`~flexjoint.errors.InvalidParameterError` (exit code 2), never a raw ``OSError``.
+    Returns the folder as a :class:`pathlib.Path`.
+    """
+    from pathlib import Path
+
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InvalidParameterError(
+            f"{option} {str(out)!r} exists and is not a folder; pass a folder path")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidParameterError(
+            f"{option} {str(out)!r} cannot be created ({exc.strerror or exc}); pass a "
+            "writable folder path") from None
+    return out
