@@ -23,7 +23,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import flexjoint as fj
@@ -222,14 +222,17 @@ def test_residual_vibration_invalid(data):
                        fj.JointParams.paper())
 
 
-@pytest.mark.xfail(strict=True, reason="array-level residual functions in vibration.py "
-                   "(H1) do not validate their inputs yet: NaN in -> NaN out")
-@settings(INVALID, phases=[Phase.explicit, Phase.generate])
+@INVALID
 @given(st.data())
 def test_residual_functions_invalid(data):
     COUNTS["hotp_residual/cubic_residual/residual_amplitude_coefficients"] += 1
     fn = data.draw(st.sampled_from(["hotp", "cubic", "coef"]))
-    bad = data.draw(st.one_of(non_positive(), st.lists(NON_FINITE, min_size=1, max_size=3)))
+    bad = data.draw(st.one_of(
+        st.just(0.0), reals(-1e12, -1e-300), NON_FINITE, st.none(), st.booleans(),
+        st.text(max_size=4).filter(_not_a_number), st.just([]),
+        st.complex_numbers(allow_nan=False, allow_infinity=False, min_magnitude=1e-3),
+        st.lists(reals(1e-3, 1e3), max_size=3).flatmap(
+            lambda v: st.sampled_from([math.nan, math.inf, -1.0, 0.0]).map(lambda b: v + [b]))))
     which = data.draw(st.sampled_from(["t_f", "omega"]))
     args = {"t_f": 3.0, "omega": math.sqrt(15.0)} | {which: bad}
     if fn == "hotp":
@@ -492,6 +495,6 @@ def test_zz_every_entry_point_took_at_least_1000_inputs():
     if len(COUNTS) < 5:
         pytest.skip("fuzz tests were deselected")
     for name, n in COUNTS.items():
-        if "diverged" in name or name.startswith("hotp_residual/"):
-            continue  # subsets / xfail-limited entry points are reported, not floored
+        if "diverged" in name:
+            continue  # a subset of the simulate inputs, reported not floored
         assert n >= FLOOR, f"{name} took only {n} fuzzed inputs"
