@@ -6,6 +6,10 @@ One entry point, :func:`simulate`, with pluggable integration *backends*:
     Fixed-step classical Runge-Kutta written in numpy (the readable reference; default).
     Vectorised over a batch axis. Suits both controllers; it is the right choice for the
     finite-time NTSMC, whose ``sig(e2)^{0.3}`` is not Lipschitz at ``e2 = 0``.
+``"rk4-zoh"``
+    Sampled (digital) controller: the law is evaluated once per step and held while RK4
+    integrates the plant. Use it to see what a sampled implementation does with the
+    non-Lipschitz laws (bounded chattering instead of RK4's stage-cancelling fixed points).
 ``"scipy"``
     :func:`scipy.integrate.solve_ivp` (``scipy_method``, default ``"DOP853"``) with
     ``rtol``/``atol``: the accuracy reference for the fixed-time NTSMC. Adaptive step
@@ -247,6 +251,54 @@ def _rk4_backend(problem: SimulationProblem):
     return problem.save_times(), out, {"n_steps": n, "n_rhs_evaluations": 4 * n}
 
 
+def _rk4_zoh_backend(problem: SimulationProblem):
+    """Digital controller: the law is evaluated once per step at ``t_k`` and held (zero-order
+    hold) while RK4 integrates the plant; controller states advance by ``dt · ż(t_k)``.
+
+    Models a sampled implementation (sampling period ``dt``). Unlike ``"rk4"``, it has no
+    spurious fixed points of the RK4 map for the non-Lipschitz laws (a state with e ≠ 0 that
+    the four stage evaluations cancel out); instead the discrete loop chatters, as a real
+    sampled sliding-mode controller does. First order in ``dt`` for the tracking error.
+    """
+    n, dt = problem.n_steps, problem.dt
+    t_grid = problem.t0 + dt * np.arange(n + 1)
+    R = problem.reference(t_grid)                     # (3, n+1, *batch)
+    D = np.asarray(problem.disturbance(t_grid)) if not problem.disturbance.is_zero else None
+    keep = problem.save_indices()
+    out = np.empty((keep.size, *problem.y0.shape))
+    y = problem.y0.copy()
+    out[0] = y
+    j = 1
+    p = problem.params
+    ctrl = problem.controller
+    lim = problem.max_abs_state
+
+    def plant(x, tau, d):
+        eta = x[..., 0]
+        spring = p.K * (x[..., 2] - eta)
+        return np.stack([x[..., 1], (spring - p.Mgl * np.sin(eta)) / p.J_l, x[..., 3],
+                         (tau + d - spring) / p.J_m], axis=-1)
+
+    for k in range(n):
+        t = problem.t0 + k * dt
+        x = y[..., :4]
+        u, _s, zd = ctrl._evaluate_impl(t, x, R[:, k], y[..., 4:], p)
+        tau = -p.J_m * u
+        d = 0.0 if D is None else D[k]    # disturbance sampled like the control (held)
+        k1 = plant(x, tau, d)
+        k2 = plant(x + 0.5 * dt * k1, tau, d)
+        k3 = plant(x + 0.5 * dt * k2, tau, d)
+        k4 = plant(x + dt * k3, tau, d)
+        y = np.concatenate([x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4),
+                            y[..., 4:] + dt * np.broadcast_to(zd, y[..., 4:].shape)], axis=-1)
+        if not np.abs(y).max() <= lim:
+            raise problem.diverged(t + dt, y)
+        if j < keep.size and keep[j] == k + 1:
+            out[j] = y
+            j += 1
+    return problem.save_times(), out, {"n_steps": n, "control": "zero-order hold, period dt"}
+
+
 def _scipy_backend(problem: SimulationProblem):
     """Adaptive :func:`scipy.integrate.solve_ivp` over the flattened batch."""
     from scipy.integrate import solve_ivp
@@ -278,6 +330,7 @@ def _scipy_backend(problem: SimulationProblem):
 
 
 register_backend("rk4", _rk4_backend)
+register_backend("rk4-zoh", _rk4_zoh_backend)
 register_backend("scipy", _scipy_backend)
 
 

@@ -162,6 +162,44 @@ class FixedTimeNTSMC(Controller):
         """Alias of :meth:`fe1_value`."""
         return self.fe1_value(e1)
 
+    # -- the derived time bounds ----------------------------------------------------------------
+    def time_bounds(self, tol: float = 1e-3) -> dict[str, float]:
+        """Upper bounds [s] implied by Lemma 6 for the nominal loop (d = 0), any initial state.
+
+        * ``reaching_s``: s = 0 after at most ``(2T_s/π) arctan(|s(0)|^{α_s}) < T_s`` (eq. 54
+          makes ṡ the Lemma-6 system with T = T_s, μ = α_s); the supremum ``T_s``.
+        * ``sliding_outside_s``: on s = 0 with |e1| > ξ, ė1 = -c(sig^{1-α} + sig^{1+α}) is
+          Lemma 6 with T = T_s - T_e, μ = α, so |e1| reaches ξ within
+          ``(2(T_s - T_e)/π)(π/2 - arctan(ξ^α))`` (< T_s - T_e) whatever |e1| was.
+        * ``inside_s``: on s = 0 from |e1| = ξ to ``tol``: exactly
+          ``∫_tol^ξ de / (c (f(e) + e^{1+α}))`` (only exponential near 0: e1 → 0
+          asymptotically, as Theorem 7 says).
+        * ``region_bound_s = reaching + sliding_outside``: bound for |e1| <= ξ (Theorem 7
+          claims ``T_s``); ``convergence_bound_s = region_bound_s + inside_s``: bound for
+          |e1| < tol. Both are independent of the initial error (fixed time), neither is T_s.
+        """
+        from scipy.integrate import quad
+
+        tol = check_positive("tol", tol, unit="rad")
+        al, xi, c = self.alpha, self.xi, self.c
+        outside = 2.0 * (self.T_s - self.T_e) / math.pi * (math.pi / 2 - math.atan(xi**al))
+        if tol >= xi:
+            inside = 0.0
+        else:
+            val, _err = quad(lambda e: 1.0 / (c * (float(self.fe1_value(e)) + e ** (1.0 + al))),
+                             tol, xi, limit=200)
+            inside = float(val)
+        return {
+            "reaching_s": float(self.T_s),
+            "sliding_outside_s": outside,
+            "inside_s": inside,
+            "region_bound_s": float(self.T_s) + outside,
+            "convergence_bound_s": float(self.T_s) + outside + inside,
+            "paper_claim_s": float(self.T_s),
+            "crude_region_bound_s": 2.0 * float(self.T_s) - float(self.T_e),
+            "tol_rad": tol,
+        }
+
     # -- control law -------------------------------------------------------------------------
     def _evaluate_impl(self, t, x, ref, z, params: JointParams):
         e1 = ref[0] - x[..., 2]
