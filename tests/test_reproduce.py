@@ -170,8 +170,8 @@ def test_fixed_time_bound_holds_for_the_sliding_phase():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         ctrl = FixedTimeNTSMC(alpha=0.6, xi=0.55, T_e=0.3, T_s=1.0, alpha_s=0.1)
     tol = 1e-3
-    bound = rp.fixed_time_bound(ctrl, tol)
-    sliding_budget = bound - ctrl.T_s   # phases 2 + 3 start once s = 0
+    bounds = rp.fixed_time_bound(ctrl, tol)
+    sliding_budget = bounds["convergence_bound_s"] - ctrl.T_s   # phases 2 + 3 after s = 0
 
     def rhs(t, y):
         e = y[0]
@@ -189,7 +189,13 @@ def test_fixed_time_bound_holds_for_the_sliding_phase():
     # independence of e1(0): the outer phase alone stays below T_s − T_e even for huge e1(0)
     sol = solve_ivp(rhs, (0.0, 50.0), [1e8], events=lambda t, y: abs(y[0]) - ctrl.xi,
                     rtol=1e-10, atol=1e-13, method="LSODA")
-    assert sol.t_events[0][0] <= ctrl.T_s - ctrl.T_e
+    assert sol.t_events[0][0] <= bounds["sliding_outside_s"]
+    if hasattr(ctrl, "time_bounds"):  # the controller's own (tighter) bounds must hold too
+        own = ctrl.time_bounds(tol)
+        assert own["convergence_bound_s"] <= bounds["convergence_bound_s"] + 1e-12
+        sol = solve_ivp(rhs, (0.0, 50.0), [1e8], events=hit, rtol=1e-10, atol=1e-13,
+                        method="LSODA")
+        assert sol.t_events[0][0] <= own["convergence_bound_s"] - own["reaching_s"]
 
 
 def test_sweep_respects_bound_and_finite_time_depends_on_e1_0(data):

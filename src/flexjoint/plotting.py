@@ -166,7 +166,14 @@ def plot_fixed_time_property(fd) -> Figure:
         if np.any(~ok):
             ax.plot(x[~ok], np.full((~ok).sum(), horizon), marker, mfc="none",
                     color=line.get_color(), label=f"{label}: not converged by {horizon:g} s")
-    ax.plot(x, c["bound_fixed_s"], "k--", lw=1, label="derived fixed-time bound")
+    if "t_within_xi_fixed_s" in c:
+        ax.plot(x, c["t_within_xi_fixed_s"], "^:", ms=4, color="0.4",
+                label=f"fixed-time: time to |e1| ≤ ξ = {fd.meta.get('xi_rad', float('nan')):g} rad")
+    ax.plot(x, c["bound_fixed_s"], "k--", lw=1, label="derived bound, |e1| < tol")
+    if "region_bound_fixed_s" in c:
+        ax.plot(x, c["region_bound_fixed_s"], "k-.", lw=1, label="derived bound, |e1| ≤ ξ")
+    ax.axhline(fd.meta["T_s_s"], color="tab:red", lw=0.8, ls=":",
+               label="T_s (Theorem 7's claim for |e1| ≤ ξ)")
     ax.set_xlabel("initial tracking error e1(0) [deg]")
     ax.set_ylabel(f"time to |e1| ≤ {fd.meta['tol_e1_rad']:g} rad [s]")
     ax.grid(True, alpha=0.3)

@@ -267,21 +267,23 @@ def _fixed_time(cfg: ReproductionConfig, T_s: float, fe1: str = "c1",
     return ctrl
 
 
-def fixed_time_bound(controller: FixedTimeNTSMC, tol: float) -> float:
-    """Upper bound [s] on the time after which ``|e1| <= tol`` under eq. 54 (d = 0).
+def fixed_time_bound(controller: FixedTimeNTSMC, tol: float) -> dict[str, float]:
+    """Upper bounds [s] of the fixed-time NTSMC (eq. 54, d = 0), any initial state.
 
-    Derivation (with ``c = π/(2(T_s−T_e)α)``, ``k_s = π/(2T_sα_s)``):
+    Used when the controller has no ``time_bounds`` method; same keys. With
+    ``c = π/(2(T_s−T_e)α)`` and ``k_s = π/(2T_sα_s)``:
 
-    1. Reaching: ``ṡ = −k_s(sig(s)^{1+α_s} + sig(s)^{1−α_s})`` is Lemma 6 with μ = α_s,
-       so ``s = 0`` for ``t ≥ T_s`` whatever ``s(0)``.
-    2. Sliding, ``|e1| > ξ``: ``ė1 = −c(sig(e1)^{1−α} + sig(e1)^{1+α})`` is Lemma 6 with
-       ``T = T_s − T_e``: ``|e1| ≤ ξ`` at most ``T_s − T_e`` later.
-    3. Sliding, ``|e1| ≤ ξ``: ``ė1 = −c·g(e1)``, ``g = f_e1 + sig^{1+α}``, with
-       ``g(e)/e ≥ λ = min_{0<e≤ξ} g(e)/e > 0``: ``|e1| ≤ ξ·e^{−cλ(t−t₂)}``.
+    1. ``reaching_s``: ``ṡ = −k_s(sig(s)^{1+α_s} + sig(s)^{1−α_s})`` is Lemma 6 with
+       μ = α_s, so ``s = 0`` for ``t ≥ T_s`` whatever ``s(0)``.
+    2. ``sliding_outside_s``: on s = 0 with ``|e1| > ξ``,
+       ``ė1 = −c(sig(e1)^{1−α} + sig(e1)^{1+α})`` is Lemma 6 with ``T = T_s − T_e``:
+       ``|e1| ≤ ξ`` at most ``T_s − T_e`` later.
+    3. ``inside_s``: on s = 0 with ``|e1| ≤ ξ``, ``ė1 = −c·g(e1)`` with
+       ``g = f_e1 + sig^{1+α}`` and ``g(e)/e ≥ λ = min_{0<e≤ξ} g(e)/e > 0``, so
+       ``|e1| ≤ ξ·e^{−cλ(t−t₂)}``: at most ``ln(ξ/tol)/(cλ)``.
 
-    Total ``T_s + (T_s − T_e) + ln(ξ/tol)/(cλ)``, independent of e1(0). (With e2(0) = 0,
-    |e1| does not grow during reaching, so phase 1 cannot push e1 further out.) The
-    paper's Theorem 7 claims ``|e1| ≤ ξ`` already at ``T_s``; phase 2 is what that misses.
+    ``region_bound_s`` = 1 + 2 (Theorem 7 claims ``T_s``: phase 2 is what that misses),
+    ``convergence_bound_s`` = 1 + 2 + 3; both independent of e1(0).
     """
     xi = controller.xi
     e = np.linspace(xi * 1e-9, xi, 20001)
@@ -290,8 +292,13 @@ def fixed_time_bound(controller: FixedTimeNTSMC, tol: float) -> float:
         raise InvalidParameterError(
             f"f_e1 + sig(e1)^(1+α) is not positive on (0, ξ] for alpha={controller.alpha!r}, "
             f"xi={xi!r} (min ratio {lam!r}); no exponential phase, choose other gains")
-    phase3 = max(math.log(xi / tol), 0.0) / (controller.c * lam)
-    return controller.T_s + (controller.T_s - controller.T_e) + phase3
+    tol = check_positive("tol", tol, unit="rad")
+    inside = max(math.log(xi / tol), 0.0) / (controller.c * lam)
+    outside = controller.T_s - controller.T_e
+    return {"reaching_s": float(controller.T_s), "sliding_outside_s": outside,
+            "inside_s": inside, "region_bound_s": controller.T_s + outside,
+            "convergence_bound_s": controller.T_s + outside + inside,
+            "paper_claim_s": float(controller.T_s), "tol_rad": tol}
 
 
 def _curves_table(curves) -> dict[str, np.ndarray]:
@@ -526,37 +533,55 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     # ---------------------------------------------------------------- fixed-time property
     t0 = time.perf_counter()
     note("Fixed-time property: e1(0) sweep", 0.55)
-    eta0_sweep = np.linspace(1.0, cfg.sweep_max_deg, cfg.n_sweep)
-    refs_s = [HOTP(PAPER_EQ58_EPS6, PAPER_OPT_TF_S, math.radians(a), etaf) for a in eta0_sweep]
+    e1_0_deg = np.linspace(1.0, cfg.sweep_max_deg, cfg.n_sweep)
+    ref_sw = HOTP(PAPER_EQ58_EPS6, PAPER_OPT_TF_S, math.radians(5.0), etaf)
+    th0 = ref_sw.start - np.radians(e1_0_deg)
+    x0 = np.stack([th0, np.zeros_like(th0), th0, np.zeros_like(th0)], axis=1)
     T_s_sweep = 1.0
     ctrl_sw = _fixed_time(cfg, T_s_sweep, "c1", doubtful)
-    sw_fx = simulate(p, ctrl_sw, refs_s, t_span=span, dt=cfg.dt_s)
+    sw_fx = simulate(p, ctrl_sw, ref_sw, t_span=span, dt=cfg.dt_s, x0=x0)
     note("Fixed-time property: finite-time sweep", 0.8)
-    sw_fn = simulate(p, FiniteTimeNTSMC(), refs_s, t_span=span, dt=cfg.dt_s)
-    conv_fx = metrics.convergence_time(sw_fx.t, sw_fx.e1, cfg.tol_e1_rad)
-    conv_fn = metrics.convergence_time(sw_fn.t, sw_fn.e1, cfg.tol_e1_rad)
-    bound = fixed_time_bound(ctrl_sw, cfg.tol_e1_rad)
+    sw_fn = simulate(p, FiniteTimeNTSMC(), ref_sw, t_span=span, dt=cfg.dt_s, x0=x0)
+    conv_fx = np.asarray(metrics.convergence_time(sw_fx.t, sw_fx.e1, cfg.tol_e1_rad), float)
+    conv_fn = np.asarray(metrics.convergence_time(sw_fn.t, sw_fn.e1, cfg.tol_e1_rad), float)
+    region_fx = np.asarray(metrics.first_time_below(sw_fx.t, sw_fx.e1, cfg.xi), float)
+    if hasattr(ctrl_sw, "time_bounds"):
+        bounds = dict(ctrl_sw.time_bounds(cfg.tol_e1_rad))
+        bound_src = "flexjoint.FixedTimeNTSMC.time_bounds"
+    else:
+        bounds = fixed_time_bound(ctrl_sw, cfg.tol_e1_rad)
+        bound_src = "flexjoint.experiments.reproduction.fixed_time_bound"
+    bound = float(bounds["convergence_bound_s"])
     figs["fixed_time_property"] = FigureData(
         "fixed_time_property",
         f"time to |e1| < {cfg.tol_e1_rad:g} rad vs initial error (T_s = {T_s_sweep:g} s)",
         "new figure (Lemma 6, Theorem 7)",
-        {"": {"e1_0_deg": eta0_sweep, "t_conv_fixed_s": np.asarray(conv_fx, dtype=float),
-              "t_conv_finite_s": np.asarray(conv_fn, dtype=float),
-              "bound_fixed_s": np.full(eta0_sweep.shape, bound)}},
-        {"T_s_s": T_s_sweep, "tol_e1_rad": cfg.tol_e1_rad, "horizon_s": cfg.t_end_s})
-    sources["fixed_time_property"] = (sources["tracking"] + "; bound: "
-                                      "flexjoint.experiments.reproduction.fixed_time_bound")
+        {"": {"e1_0_deg": e1_0_deg, "t_conv_fixed_s": conv_fx, "t_conv_finite_s": conv_fn,
+              "t_within_xi_fixed_s": region_fx,
+              "bound_fixed_s": np.full(e1_0_deg.shape, bound),
+              "region_bound_fixed_s": np.full(e1_0_deg.shape,
+                                              float(bounds["region_bound_s"]))}},
+        {"T_s_s": T_s_sweep, "tol_e1_rad": cfg.tol_e1_rad, "horizon_s": cfg.t_end_s,
+         "xi_rad": cfg.xi})
+    sources["fixed_time_property"] = (
+        "flexjoint.simulate (rk4), reference eq. 58 from 5° to 45°, plant at rest with "
+        f"η = ϑ = ϑ̃(0) − e1(0); bound: {bound_src}")
 
     def _opt(v):
         return [None if not math.isfinite(x) else float(x) for x in np.asarray(v, float)]
 
-    cf, cn = _opt(conv_fx), _opt(conv_fn)
+    cf, cn, cr = _opt(conv_fx), _opt(conv_fn), _opt(region_fx)
     okf = [x for x in cf if x is not None]
     okn = [x for x in cn if x is not None]
+    okr = [x for x in cr if x is not None]
     summ["fixed_time_property"] = {
-        "T_s_s": T_s_sweep, "tol_e1_rad": cfg.tol_e1_rad, "bound_s": bound,
-        "e1_0_deg": eta0_sweep.tolist(), "t_conv_fixed_s": cf, "t_conv_finite_s": cn,
+        "T_s_s": T_s_sweep, "tol_e1_rad": cfg.tol_e1_rad, "xi_rad": cfg.xi,
+        "bounds": {k: float(v) for k, v in bounds.items()}, "bound_s": bound,
+        "bound_source": bound_src,
+        "e1_0_deg": e1_0_deg.tolist(), "t_conv_fixed_s": cf, "t_conv_finite_s": cn,
+        "t_within_xi_fixed_s": cr,
         "max_t_conv_fixed_s": max(okf) if okf else None,
+        "max_t_within_xi_fixed_s": max(okr) if okr else None,
         "spread_fixed_s": (max(okf) - min(okf)) if okf else None,
         "spread_finite_s": (max(okn) - min(okn)) if okn else None,
         "n_not_converged_fixed": cf.count(None), "n_not_converged_finite": cn.count(None),
@@ -620,9 +645,10 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                                 or sp_fx < sp_fn)
     c.append(Claim("A3", "Abstract / §4.2", "The convergence of the fixed-time NTSMC does not "
                    "depend on the initial value (finite-time NTSMC does)", "qualitative",
-                   f"over e1(0) = 1-60°: fixed-time convergence times spread "
+                   f"over e1(0) = 1-{cfg.sweep_max_deg:g}°: fixed-time convergence times spread "
                    f"{_fmt_s(sp_fx)}, max {_fmt_s(ft['max_t_conv_fixed_s'])} (derived bound "
-                   f"{ft['bound_s']:.3f} s); finite-time spread {_fmt_s(sp_fn)}, "
+                   f"{ft['bound_s']:.3f} s, {ft['bound_source'].rsplit('.', 1)[-1]}); "
+                   f"finite-time spread {_fmt_s(sp_fn)}, "
                    f"{ft['n_not_converged_finite']} of {len(ft['e1_0_deg'])} not converged "
                    f"within {cfg.t_end_s:g} s",
                    "reproduced" if ok and ft["fixed_within_bound"] else "differs",
@@ -761,16 +787,22 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                    "Scenarios in the order of Figs. 9-12 (η0 = 5°/5°/15°/15°, T_s = 1/2/1/2 s). "
                    "The fixed-time reaching gain π/(2 T_s α_s) grows as T_s shrinks, so the "
                    "peak is larger than the finite-time one at η0 = 15°, T_s = 1 s."))
-    ok = all(r["fixed"]["e1_within_xi_time_s"] is not None
-             and r["fixed"]["e1_within_xi_time_s"] <= r["T_s_s"] for r in (f9, f10, f11, f12))
-    c.append(Claim("T11", "§3.3 Theorem 7", "|e1| ≤ ξ for t ≥ T_s", "≤ T_s",
-                   "holds in all four scenarios" if ok else "violated in a scenario",
-                   "reproduced" if ok else "differs",
-                   f"Trivially: with ξ = {cfg.xi:g} rad ({math.degrees(cfg.xi):.1f}°) the "
-                   "initial errors 5° and 15° already lie inside the band; ξ = 0.55 also "
-                   "violates the paper's own ξ ∈ (0, 1/e) (flexjoint warns: "
-                   f"{len(s['doubtful_settings'])} doubtful-setting warning(s) recorded). The "
-                   "derived bound (fixed_time_bound) adds the sliding phase T_s − T_e."))
+    ok4 = all(r["fixed"]["e1_within_xi_time_s"] is not None
+              and r["fixed"]["e1_within_xi_time_s"] <= r["T_s_s"] for r in (f9, f10, f11, f12))
+    big = [(e, t) for e, t in zip(ft["e1_0_deg"], ft["t_within_xi_fixed_s"], strict=True)
+           if math.radians(e) > cfg.xi]
+    ok_big = all(t is not None and t <= ft["T_s_s"] for _, t in big)
+    worst = max((t for _, t in big if t is not None), default=None)
+    c.append(Claim("T11", "§3.3 Theorem 7", "|e1| ≤ ξ for t ≥ T_s (fixed time)", "≤ T_s",
+                   ("holds in the four scenarios (trivially: e1(0) = 5°, 15° < ξ = "
+                    f"{math.degrees(cfg.xi):.1f}°); sweep with e1(0) > ξ: max time to |e1| ≤ ξ "
+                    f"{_fmt_s(worst)} at T_s = {ft['T_s_s']:g} s; derived bound "
+                    f"{ft['bounds']['region_bound_s']:.3f} s"),
+                   "reproduced" if ok4 and ok_big else "differs",
+                   "The proof's reaching and sliding phases are sequential: the provable bound "
+                   "is T_s + (sliding time outside ξ), not T_s. ξ = 0.55 also violates the "
+                   "paper's own ξ ∈ (0, 1/e) (flexjoint warns: "
+                   f"{len(s['doubtful_settings'])} doubtful-setting warning(s) recorded)."))
     c.append(Claim("C1", "§5 Conclusion", "The method reduces the vibration between joint and "
                    "motor trajectory and improves the control precision", "qualitative",
                    "covered by S5, S6, T1-T10; no quantitative statement in the conclusion",
