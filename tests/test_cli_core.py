@@ -98,7 +98,7 @@ def test_optimize_bounds_and_text(capsys):
     (["optimize", "--eps6-bounds", "1", "0"], "LO < HI"),
     (["optimize", "--tf-bounds", "0", "5"], "LO must be > 0"),
     (["optimize", "--tf-bounds", "nan", "5"], "finite"),
-    (["optimize", "--particles", "0"], "n_particles"),
+    (["optimize", "--particles", "0"], "--particles must be an integer >= 1"),
     (["optimize", "--iterations", "-4"], "iterations"),
     (["optimize", "--seed", "-1"], "seed"),
 ])
@@ -122,3 +122,26 @@ def test_subprocess_entry_point():
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["residual_amplitude_normalized"] < 1e-12
+
+
+def test_config_file_sets_options_and_cli_wins(capsys, tmp_path):
+    cfg = tmp_path / "v.toml"
+    cfg.write_text('[trajectory]\nkind = "quintic"\ntf = 2.976237531482475\n'
+                   '[plant]\nK = 120.0\nJ_m = 10.0\nJ_l = 8.0\nMgl = 10.0\n')
+    d = run_json(capsys, "vibration", "--config", str(cfg))
+    assert d["trajectory"] == "quintic" and d["tf_s"] == 2.976237531482475
+    assert d["residual_amplitude_normalized"] < 1e-12  # first exact zero of the quintic
+    d = run_json(capsys, "vibration", "--config", str(cfg), "--tf", "3")  # explicit wins
+    assert d["tf_s"] == 3.0
+    # a stiffer plant from the file changes omega
+    cfg.write_text('[trajectory]\ntf = 3.0\n[plant]\nK = 480.0\nJ_m = 10.0\nJ_l = 8.0\n'
+                   'Mgl = 10.0\n')
+    d = run_json(capsys, "vibration", "--config", str(cfg))
+    assert d["omega_rad_s"] == pytest.approx(math.sqrt(60.0), abs=1e-15)
+    opt = tmp_path / "o.toml"
+    opt.write_text("[pso]\nparticles = 10\niterations = 7\nseed = 4\n")
+    d = run_json(capsys, "optimize", "--config", str(opt))
+    assert d["seed"] == 4 and d["iterations"] == 7 and d["evaluations"] == 80
+    opt.write_text('[trajectory]\nkind = "cubic"\n')
+    code, _, err = run(capsys, "optimize", "--config", str(opt))
+    assert code == 2 and "HOTP only" in err

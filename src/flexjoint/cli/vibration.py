@@ -8,7 +8,15 @@ from __future__ import annotations
 
 from ..errors import InvalidParameterError, check_bounds, check_positive
 from ..params import JointParams
-from ._common import EXIT_OK, deg, emit_json, finite_float
+from ._common import (
+    EXIT_OK,
+    add_config_option,
+    apply_config,
+    deg,
+    emit_json,
+    explicit_options,
+    finite_float,
+)
 
 __all__ = ["register"]
 
@@ -32,8 +40,9 @@ def register(subparsers) -> None:
     )
     p.add_argument("--trajectory", type=_trajectory_name, default="hotp",
                    metavar="{hotp,quintic,cubic}", help="motor plan (default: hotp)")
-    p.add_argument("--tf", type=finite_float, required=True, metavar="S",
-                   help="plan duration t_f in s (> 0)")
+    p.add_argument("--tf", type=finite_float, default=None, metavar="S",
+                   help="plan duration t_f in s (> 0); required unless the --config file "
+                        "sets [trajectory] tf")
     p.add_argument("--eps6", type=finite_float, default=None, metavar="X",
                    help="HOTP coefficient ε6 (hotp only; default 0.0039761, the paper's value)")
     p.add_argument("--eta0", type=finite_float, default=0.0, metavar="DEG",
@@ -43,6 +52,7 @@ def register(subparsers) -> None:
     p.add_argument("--simulate", action="store_true",
                    help="also integrate eq. 17 numerically (scipy solve_ivp, DOP853)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_config_option(p)
     p.set_defaults(handler=_vibration)
 
     o = subparsers.add_parser(
@@ -63,13 +73,41 @@ def register(subparsers) -> None:
     o.add_argument("--tf-bounds", type=finite_float, nargs=2, default=None,
                    metavar=("LO", "HI"), help="search interval of t_f in s (default 0.01 5)")
     o.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_config_option(o)
     o.set_defaults(handler=_optimize)
+
+
+#: config key -> CLI dest (docs/config.md); explicit options win over the file
+_VIBRATION_CONFIG = {
+    "trajectory.kind": "trajectory",
+    "trajectory.eps6": "eps6",
+    "trajectory.tf": "tf",
+    "trajectory.eta0_deg": "eta0",
+    "trajectory.etaf_deg": "etaf",
+}
+_OPTIMIZE_CONFIG = {
+    "pso.particles": "particles",
+    "pso.iterations": "iterations",
+    "pso.seed": "seed",
+    "pso.eps6_bounds": ("eps6_bounds", tuple, list),
+    "pso.tf_bounds": ("tf_bounds", tuple, list),
+}
+
+
+def _plant(cfg: dict) -> JointParams:
+    plant = cfg.get("plant", {})
+    return JointParams(**plant) if plant else JointParams.paper()
 
 
 def _build_trajectory(args):
     from ..trajectories import HOTP, Cubic, quintic
 
     name = args.trajectory
+    if args.tf is None:
+        raise InvalidParameterError(
+            "--tf is required (plan duration in s, > 0), e.g. --tf 2.928; or set [trajectory] "
+            "tf in the --config file"
+        )
     if name not in _TRAJECTORIES:
         raise InvalidParameterError(
             f"--trajectory must be one of {', '.join(_TRAJECTORIES)}, got {name!r}"
@@ -84,7 +122,7 @@ def _build_trajectory(args):
     if name == "hotp":
         eps6 = 0.0039761 if args.eps6 is None else args.eps6
         return HOTP(eps6, tf, eta0, etaf), eps6
-    if args.eps6 is not None:
+    if args.eps6 is not None and "eps6" in explicit_options(args):
         raise InvalidParameterError(
             f"--eps6 applies only to --trajectory hotp, got --trajectory {name} --eps6 "
             f"{args.eps6!r}; drop --eps6 (quintic means eps6 = 0)"
@@ -94,10 +132,21 @@ def _build_trajectory(args):
     return Cubic(tf, eta0, etaf), None
 
 
+def _check_vibration_options(args) -> None:
+    if args.trajectory not in _TRAJECTORIES:
+        raise InvalidParameterError(
+            f"--trajectory must be one of {', '.join(_TRAJECTORIES)}, got {args.trajectory!r}"
+        )
+    if args.tf is not None:
+        check_positive("--tf", args.tf, unit="s")
+
+
 def _vibration(args) -> int:
     from ..vibration import residual_vibration, simulate_residual
 
-    params = JointParams.paper()
+    _check_vibration_options(args)  # command-line values first: messages name the option
+    cfg = apply_config(args, "vibration", _VIBRATION_CONFIG)
+    params = _plant(cfg)
     traj, eps6 = _build_trajectory(args)
     res = residual_vibration(traj, params)
     out = {
@@ -129,8 +178,9 @@ def _vibration(args) -> int:
     return EXIT_OK
 
 
-def _optimize(args) -> int:
-    from ..optimize import TF_MIN_S, optimize_hotp
+def _check_optimize_options(args):
+    from ..errors import check_int
+    from ..optimize import TF_MIN_S
 
     eps6_bounds = check_bounds("--eps6-bounds", args.eps6_bounds)
     tf_bounds = (TF_MIN_S, 5.0) if args.tf_bounds is None else check_bounds(
@@ -141,9 +191,29 @@ def _optimize(args) -> int:
             f"{TF_MIN_S} 5"
         )
     if args.seed < 0:
-        raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}")
-    opt = optimize_hotp(JointParams.paper(), eps6_bounds=eps6_bounds, tf_bounds=tf_bounds,
-                        n_particles=args.particles, iterations=args.iterations, rng=args.seed)
+        raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}; pass e.g. 0")
+    check_int("--particles", args.particles, minimum=1)
+    check_int("--iterations", args.iterations, minimum=1)
+    return eps6_bounds, tf_bounds
+
+
+def _optimize(args) -> int:
+    from ..optimize import optimize_hotp
+
+    _check_optimize_options(args)  # command-line values first: messages name the option
+    cfg = apply_config(args, "optimize", _OPTIMIZE_CONFIG)
+    kind = cfg.get("trajectory", {}).get("kind", "hotp")
+    if kind != "hotp":
+        raise InvalidParameterError(
+            f"optimize works on the HOTP only, got [trajectory] kind = {kind!r}; set "
+            "kind = \"hotp\" (the quintic is eps6 = 0, inside the default bounds)"
+        )
+    pso_cfg = cfg.get("pso", {})
+    eps6_bounds, tf_bounds = _check_optimize_options(args)
+    opt = optimize_hotp(_plant(cfg), eps6_bounds=eps6_bounds, tf_bounds=tf_bounds,
+                        n_particles=args.particles, iterations=args.iterations, rng=args.seed,
+                        w_start=pso_cfg.get("w_max", 0.8), w_end=pso_cfg.get("w_min", 0.4),
+                        c1=pso_cfg.get("c1", 2.0), c2=pso_cfg.get("c2", 2.0))
     out = opt.to_dict()
     if args.json:
         emit_json(out)
