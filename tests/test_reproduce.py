@@ -291,3 +291,12 @@ def test_written_files_are_readable_like_plain_files(out):
     os.umask(mask)
     for name in ("report.html", "summary.json", "fig09_track_eta5_ts1.csv"):
         assert (out / name).stat().st_mode & 0o777 == 0o666 & ~mask, name
+
+
+def test_claims_do_not_depend_on_the_integrator(data):
+    """Continuous-control RK4 and sampled control (rk4-zoh) agree on the convergence times
+    the claims quote to within a few time steps."""
+    ic = data.summary["integrator_check"]
+    assert ic["max_abs_difference_s"] is not None
+    assert ic["max_abs_difference_s"] <= 5 * data.config.dt_s
+    assert len(ic["fixed"]["rk4_s"]) == len(rp.SCENARIOS)

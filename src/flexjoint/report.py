@@ -291,7 +291,16 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
     parts.append(_table([(k, v) for k, v in cfg.to_dict().items()]
                         + [(f"plant {k}", v) for k, v in data.params.to_dict().items()]))
     parts.append("<h2 id='provenance'>Seed, versions, sources and run time</h2>")
-    parts.append(_table([("seed", cfg.seed)] + list(vers.items())
+    ic = data.summary.get("integrator_check", {})
+    checks = []
+    if ic:
+        diff = ic.get("max_abs_difference_s")
+        checks.append(("integrator cross-check: max |Δ convergence time|, rk4 vs sampled "
+                       "control (rk4-zoh), Figs. 9-12",
+                       "a run converged with one integrator only" if diff is None
+                       else f"{diff:.4f} s"))
+    checks.append(("tracking time step", f"{data.summary.get('tracking_dt_s', cfg.dt_s):g} s"))
+    parts.append(_table([("seed", cfg.seed)] + checks + list(vers.items())
                         + [(f"source: {k}", v) for k, v in data.sources.items()]
                         + [(f"time: {k}", f"{v:.2f} s") for k, v in data.timings_s.items()]
                         + [("total wall time", f"{run_time_s:.2f} s")]))

@@ -528,6 +528,27 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
             }
         summ["tracking"][k] = row
     summ["tracking_dt_s"] = float(fx.metadata["dt_s"])
+    # integrator cross-check: the same runs with the control sampled and held over each
+    # step (rk4-zoh), so that no number of the claims table is an RK4-stage artefact of the
+    # non-Lipschitz control laws
+    note("Figs. 9-12: sampled-control cross-check", 0.45)
+    check: dict[str, Any] = {}
+    worst = 0.0
+    for lab, ctrl, base in (("fixed", fixed_ctrls, fx), ("finite", FiniteTimeNTSMC(), fn)):
+        alt = simulate(p, ctrl, refs, t_span=span, dt=cfg.dt_s, method="rk4-zoh")
+        a = np.asarray(metrics.convergence_time(t, base.e1, cfg.tol_e1_rad), float)
+        b = np.asarray(metrics.convergence_time(alt.t, alt.e1, cfg.tol_e1_rad), float)
+        check[lab] = {"rk4_s": [None if not math.isfinite(v) else float(v) for v in a],
+                      "rk4_zoh_s": [None if not math.isfinite(v) else float(v) for v in b]}
+        both = np.isfinite(a) & np.isfinite(b)
+        if np.any(np.isfinite(a) != np.isfinite(b)):
+            worst = math.inf
+        elif np.any(both):
+            worst = max(worst, float(np.max(np.abs(a[both] - b[both]))))
+    check["scenarios"] = keys
+    check["max_abs_difference_s"] = None if not math.isfinite(worst) else worst
+    summ["integrator_check"] = check
+    sources["integrator_check"] = "flexjoint.simulate method='rk4-zoh' vs 'rk4'"
     timings["figs_9_12"] = time.perf_counter() - t0
 
     # ---------------------------------------------------------------- fixed-time property
@@ -769,7 +790,8 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                    f"{_fmt_s(f9['finite']['e1_convergence_time_s'])})",
                    "reproduced" if fn11 is not None and abs(fn11 - 4.0) <= 1.0 else "differs",
                    "Finite-time gains of eq. 60, smoothed sign ω = 30, integral state 0 at "
-                   "t = 0."))
+                   "t = 0. Sampled-control cross-check (rk4-zoh): "
+                   f"{_fmt_s(s['integrator_check']['finite']['rk4_zoh_s'][2])}."))
     ra15 = f11["fixed"]["residual_amplitude_E_after_tf_rad"]
     v, d = _mm_verdict(cfg, ra15, 0.05)
     c.append(Claim("T9", "§4.2", "η0 = 15°: the vibration amplitude decreases to 0.05 mm",
