@@ -234,3 +234,52 @@ def test_load_chunks_errors(tmp_path):
         run_chunked(_study, 2, chunk_size=1, out_dir=f, seed=0)
     with pytest.raises(InvalidParameterError, match="cannot be created"):
         run_chunked(_study, 2, chunk_size=1, out_dir=f / "chunks", seed=0)
+
+
+# ---------------------------------------------------------------- the real CLI
+def test_montecarlo_cli_killed_and_resumed(tmp_path, capsys):
+    """``flexjoint montecarlo --out DIR`` killed mid-way, then ``--resume``: same result."""
+    import flexjoint.cli as cli
+
+    args = ["montecarlo", "--samples", "24", "--chunk-size", "3", "--dt", "0.005",
+            "--controller", "fixed-time", "--seed", "11", "--quiet"]
+    killed, clean = tmp_path / "killed", tmp_path / "clean"
+    proc = subprocess.Popen([sys.executable, "-m", "flexjoint", *args, "--out", str(killed)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    first = killed / "chunks" / "chunk-000000.npz"
+    deadline = time.monotonic() + 120.0
+    try:
+        while not first.exists():
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "first chunk never appeared"
+            time.sleep(0.002)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stderr.close()
+    n_done = len(list((killed / "chunks").glob("chunk-*.npz")))
+    if n_done == 8:  # pragma: no cover - machine too fast to interrupt; still check resume
+        pytest.skip("the run finished before it could be killed")
+    assert 1 <= n_done < 8
+    assert not (killed / "summary.json").exists()
+
+    assert cli.main([*args, "--out", str(killed), "--resume"]) == 0
+    assert cli.main([*args, "--out", str(clean)]) == 0
+    capsys.readouterr()
+    a = json.loads((killed / "summary.json").read_text())
+    b = json.loads((clean / "summary.json").read_text())
+    run_a, run_b = a.pop("run"), b.pop("run")  # bookkeeping: which chunks were reused
+    assert run_a["chunks_reused"] == list(range(n_done)) and run_b["chunks_reused"] == []
+    for key in ("config_hash", "n_samples", "seed", "columns"):
+        assert run_a[key] == run_b[key], key
+    assert a == b  # every number bit-identical (floats round-trip exactly through JSON)
+    for p in sorted((clean / "chunks").glob("chunk-*.npz")):
+        assert (killed / "chunks" / p.name).read_bytes() == p.read_bytes(), p.name
+    # resuming with another seed is refused with a one-line input error (exit 2)
+    bad = [a if a != "11" else "12" for a in args]
+    assert cli.main([*bad, "--out", str(killed), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "configuration differs" in err and "seed" in err and "Traceback" not in err
