@@ -296,7 +296,13 @@ def residual_transform_of(trajectory, omega) -> complex:
     omega = check_positive("omega", omega, unit="rad/s")
     method = getattr(type(trajectory), "_residual_transform", None)
     if method is not None:
-        f = complex(trajectory._residual_transform(omega))
+        arr = np.asarray(trajectory._residual_transform(omega), dtype=complex)
+        if arr.size != 1:
+            raise InvalidParameterError(
+                f"{type(trajectory).__name__}._residual_transform({omega!r}) must return one "
+                f"complex number, got shape {arr.shape}"
+            )
+        f = complex(arr.reshape(()))
         if not (math.isfinite(f.real) and math.isfinite(f.imag)):
             raise InvalidParameterError(
                 f"{type(trajectory).__name__}._residual_transform({omega!r}) returned {f!r}"
