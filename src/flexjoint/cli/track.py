@@ -125,6 +125,14 @@ def _check_choices(args) -> None:
             f"{args.initial_condition!r}")
     if args.fe1 not in ("c1", "literal"):
         raise InvalidParameterError(f"--fe1 must be one of c1, literal, got {args.fe1!r}")
+    for name in ("tf", "duration", "dt", "tol", "Ts", "Te"):
+        v = getattr(args, name)
+        if not v > 0:
+            raise InvalidParameterError(f"--{name} must be > 0, got {v!r}; pass a positive value")
+    if args.controller == "fixed-time" and not args.Ts > args.Te:
+        raise InvalidParameterError(
+            f"--Ts must be > --Te (Assumption 3: T_s > T_e > 0), got Ts={args.Ts!r} s, "
+            f"Te={args.Te!r} s; increase --Ts or decrease --Te")
 
 
 def _build(args, cfg):
@@ -133,10 +141,6 @@ def _build(args, cfg):
     from ..trajectories import HOTP
 
     _check_choices(args)
-    for name in ("tf", "duration", "dt", "tol"):
-        v = getattr(args, name)
-        if not v > 0:
-            raise InvalidParameterError(f"--{name} must be > 0, got {v!r}")
     if not args.duration > args.tf:
         raise InvalidParameterError(
             f"--duration must exceed --tf (the residual vibration is measured after t_f), got "
