@@ -325,3 +325,22 @@ def test_hotp_pso_agrees_with_decomposition():
     assert res.best_position[0] <= 1e-6
     assert res.best_cost == pytest.approx(float(hotp_residual(0.0, tf, W)), abs=1e-15)
     _ = HOTP  # the paper's planner class is what hotp_residual describes
+
+
+def test_flatness_closed_loop_shared_simulator():
+    """Closed loop (the paper's fixed-time NTSMC tracking ϑ_d, shared RK4 simulator): the
+    link follows η_d and stops without residual; the quintic of the same duration does not."""
+    from flexjoint import metrics
+    from flexjoint.montecarlo import default_controllers
+    from flexjoint.simulate import simulate
+
+    ctrl = default_controllers()["fixed-time"]
+    out = {}
+    for name, tr in (("flat", FlatnessTrajectory(2.0, ETA0, ETAF, params=P)),
+                     ("quintic", quintic(2.0, ETA0, ETAF))):
+        r = simulate(P, ctrl, tr, t_span=(0.0, 4.0), dt=1e-3, x0="on_reference")
+        out[name] = metrics.residual_vibration(r.t, r.x[:, 0] - r.x[:, 2], 2.0)[1]
+        if name == "flat":
+            np.testing.assert_allclose(r.x[:, 0], tr.link(r.t), rtol=0, atol=1e-8)
+    assert out["flat"] <= 1e-9
+    assert out["quintic"] > 1e-3

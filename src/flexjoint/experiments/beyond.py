@@ -289,7 +289,7 @@ def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0) -> di
 
     ``quick``: comparison table, sensitivity curves (61 points), HOTP limits and a 20-sample
     Monte Carlo (dt 2 ms) in about a second; otherwise also peak torque vs t_f, the
-    equal-torque durations and a 200-sample Monte Carlo (~10 s). The closing study uses
+    equal-torque durations and a 120-sample Monte Carlo (~10 s). The closing study uses
     ``flexjoint montecarlo`` with 1,000 samples.
     """
     from ..montecarlo import MonteCarloConfig, run_montecarlo
@@ -303,9 +303,9 @@ def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0) -> di
     }
     if not quick:
         out["torque_vs_duration"] = torque_vs_duration(params)
-        out["equal_torque"] = equal_torque_durations(params, rng=seed)
+        out["equal_torque"] = equal_torque_durations(params, rng=seed, iterations=40)
     cfg = (MonteCarloConfig(n_samples=20, dt=2e-3, chunk_size=20) if quick
-           else MonteCarloConfig(n_samples=200, dt=1e-3, chunk_size=200))
+           else MonteCarloConfig(n_samples=120, dt=1e-3, chunk_size=120))
     mc = run_montecarlo(cfg, params=params, seed=seed)
     out["montecarlo"] = {"config": cfg.to_dict(), "seed": seed, "summary": mc.summary(),
                          "reference": mc.reference}
