@@ -157,3 +157,57 @@ def test_cli_optimize_different_seeds_differ(capsys):
         assert cli.main(base + [seed]) == 0
         res.append(json.loads(capsys.readouterr().out))
     assert res[0] != res[1]
+
+
+# ---------------------------------------------------------------- figures and reports
+_SVG_IDS = pytest.mark.xfail(reason="matplotlib SVG element ids are random unless "
+                             "rcParams['svg.hashsalt'] is fixed (open finding)", strict=False)
+_DATES = pytest.mark.xfail(reason="savefig without metadata writes the creation date "
+                           "(open finding)", strict=False)
+
+
+def _figure():
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot([0.0, 1.0, 2.0], [0.0, 1.0, 0.5], label="x")
+    ax.legend()
+    ax.set_xlabel("time t [s]")
+    return fig
+
+
+@pytest.mark.parametrize("fmt", ["png", pytest.param("svg", marks=_SVG_IDS), "pdf"])
+def test_report_figures_bit_identical(fmt):
+    """No creation date (svg/pdf metadata) and no random element ids (svg.hashsalt)."""
+    import matplotlib.pyplot as plt
+
+    from flexjoint.plotting import figure_bytes
+
+    blobs = []
+    for _ in range(2):
+        fig = _figure()
+        blobs.append(figure_bytes(fig, fmt))
+        plt.close(fig)
+    assert blobs[0] == blobs[1]
+
+
+@pytest.mark.parametrize("fmt", [pytest.param("svg", marks=_SVG_IDS),
+                                 pytest.param("pdf", marks=_DATES), "png"])
+def test_beyond_figures_bit_identical(fmt, tmp_path):
+    from flexjoint.plotting_beyond import save_figure
+
+    for name in ("a", "b"):
+        save_figure(_figure(), tmp_path / f"{name}.{fmt}")
+    assert (tmp_path / f"a.{fmt}").read_bytes() == (tmp_path / f"b.{fmt}").read_bytes()
+
+
+@pytest.mark.parametrize("fmt", [pytest.param("svg", marks=_SVG_IDS),
+                                 pytest.param("pdf", marks=_DATES)])
+def test_track_plot_bit_identical(fmt, tmp_path, capsys):
+    argv = ["track", "--duration", "3.0", "--dt", "2e-3", "--json"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)
+        for name in ("a", "b"):
+            assert cli.main(argv + ["--plot", str(tmp_path / f"{name}.{fmt}")]) == 0
+    capsys.readouterr()
+    assert (tmp_path / f"a.{fmt}").read_bytes() == (tmp_path / f"b.{fmt}").read_bytes()
