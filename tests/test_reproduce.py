@@ -300,3 +300,37 @@ def test_claims_do_not_depend_on_the_integrator(data):
     assert ic["max_abs_difference_s"] is not None
     assert ic["max_abs_difference_s"] <= 5 * data.config.dt_s
     assert len(ic["fixed"]["rk4_s"]) == len(rp.SCENARIOS)
+
+
+def test_config_file_sets_plant_and_pso_and_cli_wins(tmp_path, capsys):
+    cfg = tmp_path / "repro.toml"
+    cfg.write_text('command = "reproduce"\n[plant]\nK = 130.0\n[pso]\nseed = 7\n'
+                   "iterations = 5\n[controller]\nxi = 0.3\n")
+    d = tmp_path / "o"
+    rc = main(["reproduce", "--quick", "--quiet", "--no-beyond", "--seed", "9",
+               "--config", str(cfg), "--out", str(d)])
+    assert rc == 0, capsys.readouterr().err
+    summary = json.loads((d / "summary.json").read_text())
+    assert summary["params"]["K"] == 130.0
+    assert summary["config"]["seed"] == 9          # explicit option beats the file
+    assert summary["config"]["pso_iterations"] == 5
+    assert summary["config"]["xi"] == 0.3
+    assert summary["summary"]["doubtful_settings"] == []   # ξ = 0.3 < 1/e: no warning
+    assert summary["config_file"] == str(cfg)
+    assert len(summary["summary"]["pso"]["global_minima_t_f_s_at_eps6_0"]) >= 1
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("[controller]\nTs = 2.0\n", "[controller] Ts cannot be set"),
+    ("[trajectory]\ntf = 3.0\n", "[trajectory] tf cannot be set"),
+    ('[simulation]\nmethod = "rk45"\n', "[simulation] method cannot be set"),
+    ("[controller]\nTss = 2.0\n", "did you mean 'Ts'"),
+])
+def test_config_keys_reproduce_cannot_honour_are_rejected(tmp_path, capsys, text, needle):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)
+    rc = main(["reproduce", "--quick", "--quiet", "--config", str(cfg),
+               "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and needle in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()

@@ -22,7 +22,7 @@ import numpy as np
 
 from .._io import atomic_write_bytes, atomic_write_json, atomic_write_text, json_default
 from ..errors import InvalidParameterError, check_positive
-from ._common import EXIT_OK, emit_json, finite_float
+from ._common import EXIT_OK, add_config_option, emit_json, explicit_options, finite_float
 
 __all__ = ["register", "write_reproduction"]
 
@@ -56,7 +56,62 @@ def register(subparsers) -> None:
                    help="skip the 'beyond the paper' section")
     p.add_argument("--json", action="store_true",
                    help="print a JSON index of the written files and the verdict counts")
+    add_config_option(p)
     p.set_defaults(handler=_reproduce)
+
+
+#: config-file key -> ReproductionConfig field ([plant] goes to JointParams)
+_CONFIG_FIELDS = {
+    ("pso", "seed"): "seed", ("pso", "particles"): "pso_particles",
+    ("pso", "iterations"): "pso_iterations",
+    ("controller", "alpha"): "alpha", ("controller", "xi"): "xi", ("controller", "Te"): "T_e_s",
+    ("controller", "alpha_s"): "alpha_s", ("controller", "q1"): "q1", ("controller", "q2"): "q2",
+    ("controller", "alpha1"): "alpha1", ("controller", "alpha2"): "alpha2",
+    ("controller", "kappa1"): "kappa1", ("controller", "kappa2"): "kappa2",
+    ("controller", "omega_sgn"): "omega_sgn",
+    ("simulation", "dt"): "dt_s", ("simulation", "duration"): "t_end_s",
+}
+#: keys the reproduction cannot honour: the paper fixes them (or no option exists)
+_FIXED_BY_PAPER = {
+    "trajectory": "the paper fixes the plans of every figure (eqs. 56, 58, Table 2)",
+    ("controller", "kind"): "reproduce always compares both controllers",
+    ("controller", "Ts"): "the paper's scenarios use T_s = 1 s and 2 s (Figs. 9-12)",
+    ("pso", "eps6_bounds"): "the paper's search box 0 <= ε6 <= 1, 0 < t_f <= 5 s is used",
+    ("pso", "tf_bounds"): "the paper's search box 0 <= ε6 <= 1, 0 < t_f <= 5 s is used",
+    ("pso", "w_max"): "the paper's PSO schedule (w 0.8 -> 0.4, c1 = c2 = 2) is used",
+    ("pso", "w_min"): "the paper's PSO schedule (w 0.8 -> 0.4, c1 = c2 = 2) is used",
+    ("pso", "c1"): "the paper's PSO schedule (w 0.8 -> 0.4, c1 = c2 = 2) is used",
+    ("pso", "c2"): "the paper's PSO schedule (w 0.8 -> 0.4, c1 = c2 = 2) is used",
+}
+
+
+def _read_config(args) -> tuple[dict, dict | None, dict]:
+    """(ReproductionConfig overrides, [plant] values or None, the file's values)."""
+    from ..config import load_config
+
+    if getattr(args, "config", None) is None:
+        return {}, None, {}
+    cfg = load_config(args.config, "reproduce")
+    overrides: dict = {}
+    plant = None
+    for section, table in cfg.items():
+        for key, value in table.items():
+            why = _FIXED_BY_PAPER.get(section) or _FIXED_BY_PAPER.get((section, key))
+            if section == "simulation" and key == "method":
+                if value == "rk4":
+                    continue
+                why = "reproduce integrates with rk4 (cross-checked with sampled control)"
+            if why:
+                raise InvalidParameterError(
+                    f"[{section}] {key} cannot be set for 'reproduce': {why}; remove it from "
+                    f"{args.config!r} (use 'flexjoint track' or 'flexjoint optimize' to vary it)")
+            if section == "plant":
+                plant = {**(plant or {}), key: value}
+                continue
+            overrides[_CONFIG_FIELDS[(section, key)]] = value
+    if "seed" in explicit_options(args):
+        overrides.pop("seed", None)
+    return overrides, plant, cfg
 
 
 class _Progress:
@@ -132,9 +187,12 @@ def _beyond(quick: bool, seed: int):
 
 def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False,
                        seed: int = 2024, link_length_m: float | None = None,
-                       beyond: bool = True, progress=None) -> dict:
+                       beyond: bool = True, progress=None, overrides: dict | None = None,
+                       plant: dict | None = None, config_file: str | None = None) -> dict:
     """Run the reproduction and write every file into ``out``; return the file index.
 
+    ``overrides`` are further :class:`ReproductionConfig` fields, ``plant`` changes to
+    :meth:`JointParams.paper` (both from ``--config``; ``config_file`` is recorded).
     Returns ``{"out": str, "files": [...], "verdicts": {...}, "run_time_s": float}``.
     """
     from .. import plotting, report
@@ -153,8 +211,12 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
             f"--out {str(out)!r} exists and is not a folder; pass a folder path")
     t_start = time.perf_counter()
     note = progress or (lambda stage, frac: None)
-    cfg = ReproductionConfig(quick=quick, seed=seed, link_length_m=link_length_m)
-    data = run_reproduction(cfg, progress=lambda s, f: note(s, 0.75 * f))
+    from ..params import JointParams
+
+    opts = {"seed": seed, **(overrides or {})}
+    cfg = ReproductionConfig(quick=quick, link_length_m=link_length_m, **opts)
+    params = JointParams.paper().replace(**plant) if plant else JointParams.paper()
+    data = run_reproduction(cfg, params=params, progress=lambda s, f: note(s, 0.75 * f))
     files: dict[str, list[str]] = {}
     images: dict[str, bytes] = {}
     written: list[str] = []
@@ -177,13 +239,14 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     beyond_data = None
     if beyond:
         note("beyond the paper", 0.96)
-        beyond_data = _beyond(quick, seed)
+        beyond_data = _beyond(quick, cfg.seed)
     vers = report.versions()
     run_time = time.perf_counter() - t_start
     summary = data.to_dict()
     summary["versions"] = vers
     summary["run_time_s"] = run_time
     summary["files"] = files
+    summary["config_file"] = config_file
     if beyond_data is not None:
         summary["beyond"] = beyond_data
     summary = json.loads(json.dumps(summary, default=json_default))
@@ -208,11 +271,13 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
 
 
 def _reproduce(args) -> int:
+    overrides, plant, _ = _read_config(args)
     prog = _Progress(not args.quiet)
     try:
         index = write_reproduction(args.out, fmt=args.fmt, quick=args.quick, seed=args.seed,
                                    link_length_m=args.link_length, beyond=not args.no_beyond,
-                                   progress=prog)
+                                   progress=prog, overrides=overrides, plant=plant,
+                                   config_file=args.config)
     finally:
         prog.done()
     if args.json:

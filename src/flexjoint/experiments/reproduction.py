@@ -134,6 +134,13 @@ class ReproductionConfig:
     xi: float = 0.55
     T_e_s: float = 0.3
     alpha_s: float = 0.1
+    q1: float = 70.0
+    q2: float = 90.0
+    alpha1: float = 0.2
+    alpha2: float = 0.3
+    kappa1: float = 3.0
+    kappa2: float = 1.0
+    omega_sgn: float = 30.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -160,14 +167,24 @@ class ReproductionConfig:
         set_(self, "pso_particles", check_int("pso_particles", self.pso_particles, minimum=2))
         set_(self, "pso_iterations", check_int("pso_iterations", self.pso_iterations,
                                                minimum=1))
-        for name in ("tol_e1_rad", "tol_s", "T_e_s", "xi"):
+        for name in ("tol_e1_rad", "tol_s", "T_e_s", "xi", "q1", "q2", "kappa1", "kappa2",
+                     "omega_sgn"):
             set_(self, name, check_positive(name, getattr(self, name)))
-        for name in ("alpha", "alpha_s"):
+        if not self.T_e_s < 1.0:
+            raise InvalidParameterError(
+                f"T_e_s must be < 1 s (the paper's scenarios use T_s = 1 s and 2 s and "
+                f"Assumption 3 needs T_s > T_e), got {self.T_e_s!r} s")
+        for name in ("alpha", "alpha_s", "alpha1", "alpha2"):
             set_(self, name, check_in_range(name, getattr(self, name), 0.0, 1.0))
         set_(self, "eta_f_deg", check_real("eta_f_deg", self.eta_f_deg))
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+    def finite_time(self) -> FiniteTimeNTSMC:
+        """The finite-time NTSMC of eqs. 59-60 with these gains."""
+        return FiniteTimeNTSMC(q1=self.q1, q2=self.q2, alpha1=self.alpha1, alpha2=self.alpha2,
+                               kappa1=self.kappa1, kappa2=self.kappa2, omega=self.omega_sgn)
 
 
 # --------------------------------------------------------------------------- results
@@ -483,7 +500,7 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     fixed_ctrls = [_fixed_time(cfg, SCENARIOS[k][1], "c1", doubtful) for k in keys]
     fx = simulate(p, fixed_ctrls, refs, t_span=span, dt=cfg.dt_s)
     note("Figs. 9-12: finite-time runs", 0.35)
-    fn = simulate(p, FiniteTimeNTSMC(), refs, t_span=span, dt=cfg.dt_s)
+    fn = simulate(p, cfg.finite_time(), refs, t_span=span, dt=cfg.dt_s)
     sources["tracking"] = ("flexjoint.simulate (rk4) with FixedTimeNTSMC / FiniteTimeNTSMC "
                            "(eq. 60 gains), plant at rest at 0 rad (e1(0) = η0)")
     t = fx.t
@@ -534,7 +551,7 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     note("Figs. 9-12: sampled-control cross-check", 0.45)
     check: dict[str, Any] = {}
     worst = 0.0
-    for lab, ctrl, base in (("fixed", fixed_ctrls, fx), ("finite", FiniteTimeNTSMC(), fn)):
+    for lab, ctrl, base in (("fixed", fixed_ctrls, fx), ("finite", cfg.finite_time(), fn)):
         alt = simulate(p, ctrl, refs, t_span=span, dt=cfg.dt_s, method="rk4-zoh")
         a = np.asarray(metrics.convergence_time(t, base.e1, cfg.tol_e1_rad), float)
         b = np.asarray(metrics.convergence_time(alt.t, alt.e1, cfg.tol_e1_rad), float)
@@ -562,7 +579,7 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     ctrl_sw = _fixed_time(cfg, T_s_sweep, "c1", doubtful)
     sw_fx = simulate(p, ctrl_sw, ref_sw, t_span=span, dt=cfg.dt_s, x0=x0)
     note("Fixed-time property: finite-time sweep", 0.8)
-    sw_fn = simulate(p, FiniteTimeNTSMC(), ref_sw, t_span=span, dt=cfg.dt_s, x0=x0)
+    sw_fn = simulate(p, cfg.finite_time(), ref_sw, t_span=span, dt=cfg.dt_s, x0=x0)
     conv_fx = np.asarray(metrics.convergence_time(sw_fx.t, sw_fx.e1, cfg.tol_e1_rad), float)
     conv_fn = np.asarray(metrics.convergence_time(sw_fn.t, sw_fn.e1, cfg.tol_e1_rad), float)
     region_fx = np.asarray(metrics.first_time_below(sw_fx.t, sw_fx.e1, cfg.xi), float)
