@@ -344,3 +344,15 @@ def test_flatness_closed_loop_shared_simulator():
             np.testing.assert_allclose(r.x[:, 0], tr.link(r.t), rtol=0, atol=1e-8)
     assert out["flat"] <= 1e-9
     assert out["quintic"] > 1e-3
+
+
+def test_flatness_through_core_residual_api_is_link_amplitude():
+    # H1's residual_vibration scales the transform by the motor move; the flatness plan's
+    # protocol transform is rescaled so that the product is the link amplitude of eq. 17
+    from flexjoint import residual_vibration
+
+    tr = FlatnessTrajectory(3.0, ETA0, ETAF, params=P)
+    perturbed = P.replace(K=132.0)
+    rad = residual_vibration(tr, perturbed).rad
+    assert rad == pytest.approx(_simulated_residual(tr, perturbed.omega) * DELTA, abs=1e-10)
+    assert rad > 1e-3

@@ -97,8 +97,8 @@ class FlatnessTrajectory(Trajectory):
     :class:`PolynomialTrajectory`), :attr:`compensated` the gravity-compensated motor plan
     ``ϑ̃_d = ϑ_d − (Mgl/K) sin η_d = η_d + (J_l/K) η̈_d`` (the input of the paper's linear
     link model eq. 17, again a polynomial) and :meth:`feedforward_torque` the exact
-    ``τ_ff``. :meth:`_residual_transform` is the residual transform of ``ϑ̃_d`` (normalised
-    by ``etaf − eta0``): in eq. 17 with frequency ω it equals
+    ``τ_ff``. The residual transform of ``ϑ̃_d`` (per unit link move, see
+    :func:`flexjoint.robustness.plan_transform`): in eq. 17 with frequency ω it equals
     ``(1 − ω²/ω₀²) G(ω)`` where ``G`` is the transform of ``η_d`` and ``ω₀`` the nominal
     frequency, so it vanishes at ω = ω₀ (exactly) and only there.
     """
@@ -171,11 +171,21 @@ class FlatnessTrajectory(Trajectory):
         return self.params.J_m * th[2] + self.params.K * (th[0] - eta)
 
     def _residual_transform(self, omega) -> np.ndarray:
-        """Complex residual of ``ϑ̃_d`` in eq. 17 at frequency ``omega`` [rad/s] (normalised)."""
+        """Complex residual of ``ϑ̃_d`` in eq. 17 at ``omega`` [rad/s], per unit *motor* move.
+
+        The residual-transform protocol of :func:`flexjoint.vibration.residual_transform_of`
+        normalises by the trajectory's ``end − start`` (here the motor move, which includes
+        the gravity term), so the transform of ``ϑ̃_d`` (per unit link move) is rescaled by
+        ``(etaf − eta0)/(end − start)``: ``|end − start|·|F|`` is then the link amplitude.
+        """
         from ..vibration import residual_transform
 
-        return residual_transform(self.compensated.coefficients,
-                                  np.asarray(omega, dtype=float) * self._tf)
+        f = residual_transform(self.compensated.coefficients,
+                               np.asarray(omega, dtype=float) * self._tf)
+        motor_move = self._end - self._start
+        if motor_move == 0.0:  # only when etaf == eta0 (η + (Mgl/K) sin η is increasing)
+            return f
+        return f * ((self._etaf - self._eta0) / motor_move)
 
     def __repr__(self) -> str:
         return (f"FlatnessTrajectory(t_f={self._tf!r}, eta0={self._eta0!r}, "
