@@ -232,6 +232,10 @@ def test_figure_formats(data):
     assert figure_bytes(fig, "pdf").startswith(b"%PDF")
     with pytest.raises(InvalidParameterError, match="format must be one of"):
         figure_bytes(fig, "gif")
+    for fmt in ("png", "svg", "pdf"):  # deterministic bytes for identical figures
+        one, two = (figure_bytes(make_figure(data.figures["fig03_fe1"]), fmt)
+                    for _ in range(2))
+        assert one == two, fmt
     assert set(FIGURE_FUNCTIONS) == set(rp.FIGURE_KEYS)
 
 

@@ -208,12 +208,18 @@ def make_figure(fd) -> Figure:
 
 
 def figure_bytes(fig: Figure, fmt: str = "png", *, dpi: int = 110) -> bytes:
-    """Render ``fig`` to bytes in ``fmt`` (png, svg or pdf) without touching the disk."""
+    """Render ``fig`` to bytes in ``fmt`` (png, svg or pdf) without touching the disk.
+
+    Identical figures give identical bytes (no creation date, fixed SVG id salt)."""
     if fmt not in _FORMATS:
         raise InvalidParameterError(
             f"format must be one of {', '.join(_FORMATS)}, got {fmt!r}; pick png, svg or pdf"
         )
+    import matplotlib
+
     buf = io.BytesIO()
+    # byte-identical output for identical figures: no dates, fixed SVG id salt
     meta = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
-    fig.savefig(buf, format=fmt, dpi=dpi, metadata=meta[fmt])
+    with matplotlib.rc_context({"svg.hashsalt": "flexjoint"}):
+        fig.savefig(buf, format=fmt, dpi=dpi, metadata=meta[fmt])
     return buf.getvalue()
