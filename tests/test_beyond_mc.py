@@ -127,6 +127,9 @@ def test_beyond_summary_quick_is_json_ready():
     out = beyond_summary(quick=True)
     text = json.dumps(out, allow_nan=False)
     assert "montecarlo" in out and len(text) > 1000
+    assert {r["controller"] for r in out["montecarlo"]["summary"]} == {"fixed-time",
+                                                                        "finite-time"}
+    assert len(out["sensitivity_normalised"]) == len(out["table"])
     names = [r["planner"] for r in out["table"]]
     assert names == list(PLANNER_NAMES)
     rows = {r["planner"]: r for r in out["table"]}

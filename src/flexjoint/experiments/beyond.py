@@ -11,6 +11,7 @@ command). No I/O: the CLI and the report format these dicts.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import Any
@@ -132,7 +133,14 @@ def make_planner(name: str, t_f: float, params: JointParams, eta0: float, etaf: 
 
 def make_planners(t_f: float, params: JointParams, eta0: float, etaf: float, *,
                   names=PLANNER_NAMES, rng: int = 0) -> dict[str, Trajectory]:
-    """All planners (those that exist at this t_f) by name."""
+    """All planners (those that exist at this t_f) by name (cached: PSO-based planners are
+    designed once per set of arguments)."""
+    return dict(_planners_cached(float(t_f), params, float(eta0), float(etaf), tuple(names),
+                                 int(rng)))
+
+
+@functools.lru_cache(maxsize=16)
+def _planners_cached(t_f, params, eta0, etaf, names, rng):
     out = {}
     for n in names:
         try:
@@ -287,7 +295,7 @@ def hotp_limits(params: JointParams | None = None, *, t_f: float = 3.0) -> dict[
 def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0) -> dict[str, Any]:
     """Everything the report's "Beyond the paper" section shows, as JSON-ready data.
 
-    ``quick``: comparison table, sensitivity curves (61 points), HOTP limits and a 20-sample
+    ``quick``: comparison table, sensitivity table (13 errors), HOTP limits and a 20-sample
     Monte Carlo (dt 2 ms) in about a second; otherwise also peak torque vs t_f, the
     equal-torque durations and a 120-sample Monte Carlo (~10 s). The closing study uses
     ``flexjoint montecarlo`` with 1,000 samples.
@@ -295,18 +303,37 @@ def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0) -> di
     from ..montecarlo import MonteCarloConfig, run_montecarlo
 
     params = JointParams.paper()
+    sens = sensitivity_data(t_f, params, n=13, rng=seed)
+    errs = sens["frequency_error"]
+    sens_rows = [{"planner": name, **{f"{100 * e:+.0f}%": v for e, v in zip(errs, curve,
+                                                                            strict=True)}}
+                 for name, curve in sens["residual_normalised"].items()]
     out: dict[str, Any] = {
         "move_deg": list(DEFAULT_MOVE_DEG), "t_f_s": t_f, "params": params.to_dict(),
         "table": comparison_table(t_f, params, rng=seed),
-        "sensitivity": sensitivity_data(t_f, params, n=61 if quick else 121, rng=seed),
+        "sensitivity_normalised": sens_rows,
         "hotp_limits": hotp_limits(params, t_f=t_f),
     }
     if not quick:
-        out["torque_vs_duration"] = torque_vs_duration(params)
+        tv = torque_vs_duration(params)
+        out["peak_torque_vs_duration_Nm"] = [
+            {"t_f_s": tf, **{n: v[i] for n, v in tv["peak_torque_Nm"].items()}}
+            for i, tf in enumerate(tv["t_f_s"])]
         out["equal_torque"] = equal_torque_durations(params, rng=seed, iterations=40)
     cfg = (MonteCarloConfig(n_samples=20, dt=2e-3, chunk_size=20) if quick
            else MonteCarloConfig(n_samples=120, dt=1e-3, chunk_size=120))
     mc = run_montecarlo(cfg, params=params, seed=seed)
-    out["montecarlo"] = {"config": cfg.to_dict(), "seed": seed, "summary": mc.summary(),
-                         "reference": mc.reference}
+    rows = []
+    for ctrl, metrics in mc.summary().items():
+        for mname, stats in metrics.items():
+            if mname == "diverged":
+                continue
+            rows.append({"controller": ctrl, "metric": mname,
+                         **{k: stats.get(k) for k in ("p5", "p50", "p95", "max", "n_valid")}})
+    out["montecarlo"] = {"n_samples": cfg.n_samples, "seed": seed, "spread": cfg.spread,
+                         "distribution": cfg.distribution, "dt_s": cfg.dt, "x0": cfg.x0,
+                         "reference": mc.reference["repr"],
+                         "diverged": {c: m["diverged"]["count"]
+                                      for c, m in mc.summary().items()},
+                         "summary": rows}
     return out
