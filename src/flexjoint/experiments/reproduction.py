@@ -666,12 +666,16 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
     f9, f10 = tr["fig09_track_eta5_ts1"], tr["fig10_track_eta5_ts2"]
     f11, f12 = tr["fig11_track_eta15_ts1"], tr["fig12_track_eta15_ts2"]
 
-    v, d = _mm_verdict(cfg, pso["amplitude_opt_rad"], 0.002)
+    a_pp = pso["amplitude_at_paper_optimum_rad"]
+    v, d = _mm_verdict(cfg, a_pp, 0.002)
     c.append(Claim("A1", "Abstract", "HOTP + PSO suppress the vibration amplitude to around "
-                   "0.002 mm", "0.002 mm", _mm(cfg, pso["amplitude_opt_rad"]) +
-                   f" at the PSO optimum (ε6 = {pso['eps6_opt']:.4g}, t_f = "
-                   f"{pso['t_f_opt_s']:.4f} s)", v,
-                   d + " Note: section 4.1 says 0.02 mm for the same result (factor 10)."))
+                   "0.002 mm", "0.002 mm",
+                   "at the paper's optimum (2.928 s, 0.0039761): " + _mm(cfg, a_pp)
+                   + f"; at flexjoint's PSO optimum (ε6 = {pso['eps6_opt']:.4g}, t_f = "
+                   f"{pso['t_f_opt_s']:.4f} s): {pso['amplitude_opt_rad']:.2g} rad (an exact "
+                   "zero of the residual, up to rounding)", v,
+                   d + f" Move {math.degrees(pso['move_rad']):.3g}° (Case 3; the paper does not "
+                   "say which move). Section 4.1 says 0.02 mm for the same optimum (factor 10)."))
     t11 = f11["fixed"]["e1_convergence_time_s"]
     c.append(Claim("A2", "Abstract", "With a large initial value the FJM tracks the optimal "
                    "trajectory within 0 to 1 s", "≤ 1 s",
