@@ -190,14 +190,16 @@ class SweepResult:
 
 
 def run_sweep(*, params: JointParams | None = None, e1_0_rad=None, n: int = 12,
-              e1_range=(0.01, 2.0), T_s: float = 1.0, duration: float = 8.0,
-              dt: float = 1e-4, save_every: int = 10, method: str = "rk4",
+              e1_range=(0.01, 2.0), T_s: float = 1.0, duration: float = 10.0,
+              dt: float = 1e-3, save_every: int = 1, method: str = "rk4",
               tol: float = 1e-3, fe1: str = "c1", reference_eta0_deg: float = 5.0,
               etaf_deg: float = 45.0) -> SweepResult:
     """Sweep the initial tracking error e1(0) for both controllers (fixed-time at ``T_s``).
 
     The reference is the eq.-58 HOTP from ``reference_eta0_deg`` to ``etaf_deg``; the plant
     starts at rest with η(0) = ϑ(0) = ϑ̃(0) - e1(0) (relaxed spring), so only e1(0) varies.
+    Default step 1 ms over 10 s (the convergence times agree with dt = 1e-4 s to the 1 ms
+    output resolution; see the errata).
     """
     params = JointParams.paper() if params is None else params
     if e1_0_rad is None:
