@@ -20,6 +20,7 @@ ending in ``_deg``. The only randomness is the PSO, seeded by ``config.seed``.
 from __future__ import annotations
 
 import math
+import re
 import time
 import warnings
 from collections.abc import Callable
@@ -43,7 +44,7 @@ from ..params import JointParams
 from ..simulate import simulate
 from ..trajectories import HOTP, hotp_monotonic_interval
 from ..vibration import cubic_residual, hotp_residual
-from .section41 import EQ58_EPS6, PAPER_OPTIMUM, run_section41
+from .section41 import EQ58_EPS6, PAPER_OPTIMUM, residual_time_series, run_section41
 
 __all__ = [
     "ReproductionConfig",
@@ -323,8 +324,7 @@ def _curves_table(curves) -> dict[str, np.ndarray]:
     n = max(c.t.size for c in curves)
     cols: dict[str, np.ndarray] = {}
     for c in curves:
-        lab = (c.label.replace(" ", "").replace("=", "_").replace("(", "").replace(")", "")
-               .replace("[10]", "").replace(",", "_"))
+        lab = re.sub(r"[^0-9A-Za-z.]+", "_", c.label.replace("[10]", "")).strip("_")
         if c.t.size != n:
             raise InvalidParameterError("section-4.1 curves must share their sample count")
         cols[f"t_s_{lab}"] = c.t
@@ -440,13 +440,19 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
                      | (np.abs(ph[:, 1] - ph[-1, 1]) > 0.01))[0]
     it_conv = int(far[-1] + 1) if far.size else 0
     move = s41.table2[0].case3_rad / s41.table2[0].closed_form
-    series = {sr.label: sr for sr in s41.residual_series}
+    # Fig. 8(c) compares the HOTP and the cubic at the same duration (the paper's 2.928 s)
+    series_c = residual_time_series(p, optimum=(opt.eps6, opt.t_f), duration=8.0,
+                                    n_points=401 if cfg.quick else 1601,
+                                    cubic_t_f=PAPER_OPT_TF_S)
+    all_series = list(s41.residual_series) + [sr for sr in series_c if sr.kind == "cubic"]
+    series = {sr.label: sr for sr in all_series}
     tab_b = {"t_after_tf_s": s41.residual_series[0].t_after}
     tab_c = {"t_after_tf_s": s41.residual_series[0].t_after}
-    for sr in s41.residual_series:
-        col = "deviation_deg_" + (sr.label.replace(" ", "_").replace(",", "")
-                                  .replace("=", "").replace("__", "_"))
-        if sr.kind == "cubic" or sr.label.startswith("HOTP"):
+    for sr in all_series:
+        col = "deviation_deg_" + re.sub(r"[^0-9A-Za-z.]+", "_",
+                                        sr.label.replace("[10]", "")).strip("_")
+        if (sr.kind == "cubic" and abs(sr.t_f - PAPER_OPT_TF_S) < 1e-12) or \
+                sr.label.startswith("HOTP"):
             tab_c[col] = np.degrees(sr.deviation)
         if sr.label.startswith("Table 2") or sr.label.startswith("HOTP optimum"):
             tab_b[col] = np.degrees(sr.deviation)
