@@ -446,6 +446,117 @@ def test_simulate_invalid(data):
     assert_rejects(fj.simulate, p, c, r, **kw)
 
 
+# ---------------------------------------------------------------- metrics, disturbance
+SERIES = st.integers(2, 12).flatmap(lambda n: st.tuples(
+    st.lists(reals(1e-3, 1.0), min_size=n, max_size=n).map(lambda d: np.cumsum(d)),
+    st.lists(reals(-1e3, 1e3), min_size=n, max_size=n).map(np.array)))
+
+
+@VALID
+@given(SERIES, reals(1e-6, 10.0), reals(0.0, 1.0))
+def test_metrics_valid(series, tol, frac):
+    COUNTS["metrics"] += 1
+    t, y = series
+    t_f = float(t[0] + frac * (t[-1] - t[0]))
+    with numerics():
+        conv = fj.metrics.convergence_time(t, y, tol)
+        mean, amp = fj.metrics.residual_vibration(t, y, t_f)
+        peak = fj.metrics.peak_abs(y)
+        chat = fj.metrics.chattering_index(y)
+        err = fj.metrics.iae(t, y)
+    # None means "never settled": consistent with the last sample
+    assert (conv is None) == (abs(y[-1]) >= tol)
+    if conv is not None:
+        assert np.all(np.abs(y[t >= conv]) < tol)
+    assert_finite(mean, amp, peak, chat, err)
+    assert peak == np.max(np.abs(y)) and amp >= 0 and err >= 0 and chat >= 0
+
+
+@INVALID
+@given(st.data())
+def test_metrics_invalid(data):
+    COUNTS["metrics"] += 1
+    t = np.linspace(0.0, 1.0, 11)
+    y = np.zeros(11)
+    case = data.draw(st.sampled_from(["t_order", "t_nan", "shape", "tol", "t_f"]))
+    if case == "t_order":
+        i = data.draw(st.integers(1, 10))
+        t = t.copy()
+        t[i] = t[i - 1] - data.draw(reals(0.0, 1.0))
+        assert_rejects(fj.metrics.convergence_time, t, y)
+    elif case == "t_nan":
+        t = t.copy()
+        t[data.draw(st.integers(0, 10))] = data.draw(NON_FINITE)
+        assert_rejects(fj.metrics.iae, t, y)
+    elif case == "shape":
+        n = data.draw(st.integers(0, 30).filter(lambda k: k != 11))
+        assert_rejects(fj.metrics.residual_vibration, t, np.zeros(n), 0.5)
+    elif case == "tol":
+        assert_rejects(fj.metrics.convergence_time, t, y, data.draw(non_positive()))
+    else:
+        bad = data.draw(st.one_of(reals(1.0000001, 1e6), NOT_A_FINITE_REAL))
+        assert_rejects(fj.metrics.residual_vibration, t, y, bad)
+
+
+@pytest.mark.xfail(strict=True, reason="open finding: flexjoint.metrics does not check the "
+                   "series values: NaN in a series becomes None ('never') or NaN silently")
+@settings(max_examples=50, deadline=None)
+@given(st.sampled_from(["convergence_time", "residual_vibration", "peak_abs",
+                        "chattering_index", "iae"]), st.integers(0, 10), NON_FINITE)
+def test_metrics_reject_non_finite_series(name, i, bad):
+    t = np.linspace(0.0, 1.0, 11)
+    y = np.zeros(11)
+    y[i] = bad
+    fn = getattr(fj.metrics, name)
+    args = {"convergence_time": (t, y), "residual_vibration": (t, y, 0.0), "peak_abs": (y,),
+            "chattering_index": (y,), "iae": (t, y)}[name]
+    assert_rejects(fn, *args)
+
+
+@VALID
+@given(reals(-1e3, 1e3), reals(-10.0, 10.0),
+       st.lists(st.tuples(reals(-1e2, 1e2), reals(0.0, 1e3), reals(-10.0, 10.0)), max_size=5),
+       st.lists(reals(-100.0, 100.0), min_size=1, max_size=8))
+def test_disturbance_valid(step, t_step, sines, times):
+    COUNTS["Disturbance"] += 1
+    d = fj.Disturbance(step_amplitude=step, step_time=t_step,
+                       sin_amplitudes=[a for a, _, _ in sines],
+                       sin_frequencies=[w for _, w, _ in sines],
+                       sin_phases=[p for _, _, p in sines])
+    with numerics():
+        v = d(np.array(times))
+    assert_finite(v)
+    assert np.all(np.abs(v) <= abs(step) + sum(abs(a) for a, _, _ in sines) + 1e-9)
+
+
+@INVALID
+@given(st.data())
+def test_disturbance_invalid(data):
+    COUNTS["Disturbance"] += 1
+    case = data.draw(st.sampled_from(["step", "freq", "lengths", "band", "rms"]))
+    if case == "step":
+        key = data.draw(st.sampled_from(["step_amplitude", "step_time"]))
+        assert_rejects(fj.Disturbance, **{key: data.draw(NOT_A_FINITE_REAL)})
+    elif case == "freq":
+        assert_rejects(fj.Disturbance, sin_amplitudes=[1.0],
+                       sin_frequencies=[data.draw(st.one_of(reals(-1e6, -1e-9), NON_FINITE))])
+    elif case == "lengths":
+        n = data.draw(st.integers(0, 4))
+        assert_rejects(fj.Disturbance, sin_amplitudes=[1.0] * n,
+                       sin_frequencies=[1.0] * (n + 1))
+    elif case == "band":
+        lo = data.draw(reals(0.1, 10.0))
+        assert_rejects(fj.Disturbance.band_limited, 1.0, lo, lo * 0.5)
+    else:
+        assert_rejects(fj.Disturbance.band_limited, data.draw(non_positive()), 1.0, 2.0)
+
+
+@pytest.mark.xfail(strict=True, reason="open finding: Disturbance.band_limited(rng=-1) leaks "
+                   "numpy's ValueError 'expected non-negative integer' (disturbance._coerce_rng)")
+def test_disturbance_negative_seed_rejected():
+    assert_rejects(fj.Disturbance.band_limited, 1.0, 1.0, 2.0, rng=-1)
+
+
 # ---------------------------------------------------------------- config
 CONFIG_VALUE = st.one_of(st.floats(), st.integers(-10**6, 10**6), st.text(max_size=6),
                          st.booleans(), st.lists(st.floats(), max_size=3))
