@@ -16,6 +16,8 @@ import pytest
 import flexjoint.cli as cli
 from flexjoint.errors import SimulationDivergedError
 
+_TS_GT_TE = r"(--)?T_?s must be > (--)?T_?e"
+
 # (id, argv, exit code, regex the single stderr line must match)
 # Placeholders: {missing} a non-existent file, {dir} a directory, {badtoml} a TOML syntax
 # error, {cfg:SECTION.KEY=VALUE} a config file with that one entry.
@@ -77,8 +79,8 @@ ROWS: list = [
      r"iterations must be an integer"),
     ("opt-config-missing", ["optimize", "--config", "{missing}"], 2, r"not found"),
     # ---- track (fixed-time / finite-time tracking)
-    ("track-ts-le-te", ["track", "--Ts", "0.2", "--Te", "0.3"], 2, r"(--)?T_?s must be > (--)?T_?e"),
-    ("track-ts-eq-te", ["track", "--Ts", "0.3", "--Te", "0.3"], 2, r"(--)?T_?s must be > (--)?T_?e"),
+    ("track-ts-le-te", ["track", "--Ts", "0.2", "--Te", "0.3"], 2, _TS_GT_TE),
+    ("track-ts-eq-te", ["track", "--Ts", "0.3", "--Te", "0.3"], 2, _TS_GT_TE),
     ("track-dt-zero", ["track", "--dt", "0"], 2, r"dt"),
     ("track-dt-nan", ["track", "--dt", "nan"], 2, r"dt.*finite"),
     ("track-dt-too-big", ["track", "--dt", "100", "--duration", "1"], 2, r"dt"),
