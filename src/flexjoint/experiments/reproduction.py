@@ -541,6 +541,8 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
                 "e2_convergence_time_s": metrics.first_time_below(t, r.e2[:, i],
                                                                   10 * cfg.tol_e1_rad),
                 "s_reaching_time_s": metrics.reaching_time(t, r.s[:, i], cfg.tol_s),
+                "s_reaching_time_coarse_s": metrics.reaching_time(t, r.s[:, i],
+                                                                  10 * cfg.tol_s),
                 "e1_within_xi_time_s": metrics.first_time_below(t, r.e1[:, i], cfg.xi),
                 "peak_abs_u_rad_s2": float(np.max(np.abs(r.u[:, i]))),
                 "peak_abs_tau_Nm": float(np.max(np.abs(r.tau[:, i]))),
@@ -770,14 +772,26 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
     e2t = f9["fixed"]["e2_convergence_time_s"]
     ok = t9 is not None and t9 <= 1.0 and e2t is not None and e2t <= 1.0
     c.append(Claim("T2", "§4.2 Fig. 9(c, d)", "η0 = 5°, T_s = 1 s: e1 and e2 converge to 0 "
-                   "within 1 s", "≤ 1 s", f"e1 {_fmt_s(t9)}, e2 {_fmt_s(e2t)}",
+                   "within 1 s", "≤ 1 s",
+                   f"e1 {_fmt_s(t9)}, e2 {_fmt_s(e2t)} (|e2| < {10 * cfg.tol_e1_rad:g} rad/s)",
                    "reproduced" if ok else "differs"))
     st = f9["fixed"]["s_reaching_time_s"]
-    c.append(Claim("T3", "§4.2 Fig. 9(f)", "The sliding surface converges to 0 within 0.3 s",
-                   "≤ 0.3 s", f"|s| < {cfg.tol_s:g} rad/s after {_fmt_s(st)} (T_s = 1 s); "
-                   f"{_fmt_s(f10['fixed']['s_reaching_time_s'])} at T_s = 2 s",
+    c.append(Claim("T3", "§4.2 Fig. 9(f)", "η0 = 5°, T_s = 1 s: the sliding surface converges "
+                   "to 0 within 0.3 s", "≤ 0.3 s",
+                   f"|s| < {cfg.tol_s:g} rad/s after {_fmt_s(st)}",
                    "reproduced" if st is not None and st <= 0.3 else "differs",
                    "The reaching law of eq. 54 only guarantees s = 0 by T_s (Lemma 6)."))
+    st2 = f10["fixed"]["s_reaching_time_s"]
+    st2c = f10["fixed"]["s_reaching_time_coarse_s"]
+    c.append(Claim("T3b", "§4.2 Fig. 10(f)", "η0 = 5°, T_s = 2 s: the sliding surface converges "
+                   "to 0 at T_e = 0.3 s", "0.3 s",
+                   f"|s| < {cfg.tol_s:g} rad/s after {_fmt_s(st2)} "
+                   f"(|s| < {10 * cfg.tol_s:g} rad/s after {_fmt_s(st2c)})",
+                   "reproduced" if st2 is not None and st2 <= 0.3 else "differs",
+                   "T_e does not enter the reaching law of eq. 54 (gain π/(2T_sα_s)); the "
+                   "reaching time grows with T_s (longer at T_s = 2 s than at 1 s), and nothing "
+                   "in the design ties it to T_e; by how much it differs depends on the "
+                   "tolerance, which the paper does not state."))
     ra = f9["fixed"]["residual_amplitude_E_after_tf_rad"]
     v, d = _mm_verdict(cfg, ra, 0.5)
     c.append(Claim("T4", "§4.2 Fig. 9(b)", "η0 = 5°: residual vibration amplitude 0.5 mm",
