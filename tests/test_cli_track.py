@@ -119,3 +119,12 @@ def test_sampled_controller_backend_from_cli(capsys):
     assert zoh["inputs"]["method"] == "rk4-zoh"
     assert np.isfinite(zoh["convergence_time_s"])
     assert abs(zoh["convergence_time_s"] - rk4["convergence_time_s"]) <= 0.01
+
+
+@pytest.mark.parametrize("fmt", ["svg", "pdf"])
+def test_plot_bytes_are_deterministic(capsys, tmp_path, fmt):
+    files = [tmp_path / f"a.{fmt}", tmp_path / f"b.{fmt}"]
+    for f in files:
+        code, _, err = _run(capsys, "--duration", "3.0", "--dt", "2e-3", "--plot", str(f))
+        assert code == 0, err
+    assert files[0].read_bytes() == files[1].read_bytes()

@@ -277,6 +277,9 @@ def _plot(res, args):
     fig.suptitle(f"{args.controller} NTSMC: η0 = {args.eta0:g}°, ηf = {args.etaf:g}°{ts}")
     fig.tight_layout()
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=120)
+    # deterministic bytes: fixed SVG ids, no creation dates
+    meta = {"png": None, "svg": {"Date": None}, "pdf": {"CreationDate": None}}[fmt]
+    with matplotlib.rc_context({"svg.hashsalt": "flexjoint-track"}):
+        fig.savefig(buf, format=fmt, dpi=120, metadata=meta)
     plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())
