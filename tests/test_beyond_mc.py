@@ -171,6 +171,24 @@ def test_cli_bad_input_exit_2(argv, text, capsys):
     assert text in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
+def test_cli_out_is_a_file_exit_2(tmp_path, capsys):
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    for cmd in ("compare", "montecarlo"):
+        assert main([cmd, "--out", str(f)]) == 2
+        assert "not a directory" in capsys.readouterr().err
+
+
+def test_cli_config_file_sets_plant_and_duration(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[plant]\nK = 150.0\n[trajectory]\ntf = 2.5\n")
+    assert main(["compare", "--config", str(cfg), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["t_f_s"] == 2.5 and out["params"]["K"] == 150.0
+    rows = {r["planner"]: r for r in out["table"]}
+    assert rows["flatness"]["residual_nominal_normalised"] <= 1e-10  # designed for K = 150
+
+
 def test_cli_montecarlo_json(tmp_path, capsys):
     argv = ["montecarlo", "--samples", "4", "--chunk-size", "2", "--dt", "0.002", "--seed",
             "5", "--controller", "fixed-time", "--json", "--out", str(tmp_path)]

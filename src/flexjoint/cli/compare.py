@@ -46,6 +46,7 @@ def register(subparsers) -> None:
     c.add_argument("--format", default="png", choices=("png", "svg", "pdf"),
                    help="figure format with --out (default png)")
     c.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_config_option(c)
     c.set_defaults(handler=_compare)
 
     m = subparsers.add_parser(
@@ -90,8 +91,26 @@ def register(subparsers) -> None:
 
 
 # ------------------------------------------------------------------------------ compare
+def _prepare_out(out: Path | None) -> None:
+    """Create the output folder or raise a one-line usage error."""
+    if out is None:
+        return
+    if out.exists() and not out.is_dir():
+        raise InvalidParameterError(f"--out {str(out)!r} is not a directory; pass a folder path")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidParameterError(
+            f"--out {str(out)!r} cannot be created ({exc.strerror}); pass a writable folder"
+        ) from None
+
+
 def _fmt(v, spec=".3e"):
     return format("-", ">" + spec.split(".")[0]) if v is None else format(v, spec)
+
+
+_COMPARE_CONFIG = {"trajectory.tf": "tf", "trajectory.eta0_deg": "eta0",
+                   "trajectory.etaf_deg": "etaf"}
 
 
 def _compare(args) -> int:
@@ -105,16 +124,22 @@ def _compare(args) -> int:
     )
     from ..params import JointParams
 
-    if not args.tf > 0:
-        raise InvalidParameterError(f"--tf must be > 0 s, got {args.tf!r} s")
-    if args.eta0 == args.etaf:
-        raise InvalidParameterError(
-            f"--eta0 and --etaf must differ (got {args.eta0!r} deg for both); residuals are "
-            "per unit move"
-        )
-    if args.seed < 0:
-        raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}")
-    p = JointParams.paper()
+    def check():
+        if not args.tf > 0:
+            raise InvalidParameterError(f"--tf must be > 0 s, got {args.tf!r} s")
+        if args.eta0 == args.etaf:
+            raise InvalidParameterError(
+                f"--eta0 and --etaf must differ (got {args.eta0!r} deg for both); residuals "
+                "are per unit move"
+            )
+        if args.seed < 0:
+            raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}")
+
+    check()  # explicit options first, named as on the command line
+    resolved = apply_config(args, "compare", _COMPARE_CONFIG)
+    check()
+    _prepare_out(args.out)
+    p = JointParams(**resolved["plant"])
     eta0, etaf = deg(args.eta0), deg(args.etaf)
     table = comparison_table(args.tf, p, eta0=eta0, etaf=etaf, rng=args.seed)
     sens = sensitivity_data(args.tf, p, eta0=eta0, etaf=etaf, rng=args.seed)
@@ -127,7 +152,6 @@ def _compare(args) -> int:
     if args.out is not None:
         from ..plotting_beyond import save_figure, sensitivity_figure, torque_figure
 
-        args.out.mkdir(parents=True, exist_ok=True)
         atomic_write_json(args.out / "comparison.json", out)
         cols = ["planner", "duration_s", "residual_nominal_rad", "residual_minus10_rad",
                 "residual_plus10_rad", "residual_band10_max_normalised", "peak_torque_Nm"]
@@ -202,14 +226,22 @@ def _montecarlo(args) -> int:
     from .._io import atomic_write_json
     from ..montecarlo import MonteCarloConfig, default_controllers, run_montecarlo
 
+    def check():
+        if args.samples < 1:
+            raise InvalidParameterError(f"--samples must be >= 1, got {args.samples}")
+        if args.seed < 0:
+            raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}")
+
+    check()
     resolved = apply_config(args, "montecarlo", _MC_CONFIG)
     mc = resolved.get("montecarlo", {})
-    if args.samples < 1:
-        raise InvalidParameterError(f"--samples must be >= 1, got {args.samples}")
-    if args.seed < 0:
-        raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}")
+    check()
     if args.resume and args.out is None:
         raise InvalidParameterError("--resume needs --out DIR (the directory of the run)")
+    _prepare_out(args.out)
+    from ..params import JointParams
+
+    params = JointParams(**resolved["plant"])
     cfg = MonteCarloConfig(
         n_samples=args.samples, spread=args.spread, distribution=args.distribution,
         perturb=tuple(mc.get("perturb", ("K", "J_m", "J_l", "Mgl"))),
@@ -223,7 +255,7 @@ def _montecarlo(args) -> int:
     if args.controller != "both":
         ctrls = {args.controller: ctrls[args.controller]}
     prog = _Progress(not (args.quiet or args.json))
-    res = run_montecarlo(cfg, controllers=ctrls, seed=args.seed,
+    res = run_montecarlo(cfg, params=params, controllers=ctrls, seed=args.seed,
                          out_dir=None if args.out is None else args.out / "chunks",
                          resume=args.resume, progress=prog)
     out = res.to_dict()
