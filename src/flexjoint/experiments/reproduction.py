@@ -663,9 +663,11 @@ def _mm_verdict(cfg: ReproductionConfig, rad: float, paper_mm: float, *, rtol: f
                 "--link-length M to convert.")
     mm = rad * cfg.link_length_m * 1000
     ok = abs(mm - paper_mm) <= rtol * paper_mm
+    ratio = mm / paper_mm
+    how = f"{ratio - 1:+.0%}" if 0.5 <= ratio <= 2 else f"{ratio:.3g}× the paper's value"
     return ("reproduced" if ok else "differs",
             f"{mm:.3g} mm vs {paper_mm:g} mm at the given L = {cfg.link_length_m:g} m "
-            f"({(mm - paper_mm) / paper_mm:+.0%}).")
+            f"({how}).")
 
 
 def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
