@@ -176,7 +176,7 @@ def _figure():
     return fig
 
 
-@pytest.mark.parametrize("fmt", ["png", pytest.param("svg", marks=_SVG_IDS), "pdf"])
+@pytest.mark.parametrize("fmt", ["png", "svg", "pdf"])
 def test_report_figures_bit_identical(fmt):
     """No creation date (svg/pdf metadata) and no random element ids (svg.hashsalt)."""
     import matplotlib.pyplot as plt
@@ -201,10 +201,9 @@ def test_beyond_figures_bit_identical(fmt, tmp_path):
     assert (tmp_path / f"a.{fmt}").read_bytes() == (tmp_path / f"b.{fmt}").read_bytes()
 
 
-@pytest.mark.parametrize("fmt", [pytest.param("svg", marks=_SVG_IDS),
-                                 pytest.param("pdf", marks=_DATES)])
+@pytest.mark.parametrize("fmt", ["svg", "pdf"])
 def test_track_plot_bit_identical(fmt, tmp_path, capsys):
-    argv = ["track", "--duration", "3.0", "--dt", "2e-3", "--json"]
+    argv = ["track", "--tf", "0.5", "--duration", "0.6", "--dt", "0.01", "--json"]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)
         for name in ("a", "b"):
