@@ -81,3 +81,14 @@ def test_tracking_metrics_of_a_run_is_json_and_consistent():
     with pytest.raises(InvalidParameterError, match="index a batched result"):
         M.tracking_metrics(simulate(JointParams.paper(), FiniteTimeNTSMC(), [ref, ref],
                                     t_span=(0.0, 0.1), dt=1e-3))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_series_are_rejected_not_reported_as_never(bad):
+    t = np.linspace(0.0, 1.0, 11)
+    y = np.zeros(11)
+    y[4] = bad
+    for call in (lambda: M.convergence_time(t, y), lambda: M.residual_vibration(t, y, 0.0),
+                 lambda: M.peak_abs(y), lambda: M.chattering_index(y), lambda: M.iae(t, y)):
+        with pytest.raises(InvalidParameterError, match=r"must be finite.*index \(4,\)"):
+            call()

@@ -287,3 +287,8 @@ def test_save_and_load_roundtrip(tmp_path):
     assert data["metadata"]["integrator"] == "rk4" and len(data["t_s"]) == r.t.size
     with pytest.raises(InvalidParameterError, match=r"\.npz or \.json"):
         r.save(tmp_path / "run.txt")
+
+
+def test_band_limited_rejects_negative_seed():
+    with pytest.raises(InvalidParameterError, match="rng seed must be >= 0, got -1"):
+        Disturbance.band_limited(1.0, 1.0, 2.0, rng=-1)

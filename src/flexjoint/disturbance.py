@@ -39,6 +39,10 @@ def _coerce_rng(rng):
         return rng, None
     if rng is None or (isinstance(rng, (int, np.integer)) and not isinstance(rng, bool)):
         seed = None if rng is None else int(rng)
+        if seed is not None and seed < 0:
+            raise InvalidParameterError(
+                f"rng seed must be >= 0, got {seed}; pass a non-negative int, a "
+                "numpy.random.Generator or None")
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % (2**63))
         return np.random.default_rng(seed), seed

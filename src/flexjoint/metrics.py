@@ -4,6 +4,8 @@ Every function takes plain arrays (time axis first, any trailing batch axes) so 
 works on batched :class:`~flexjoint.simulate.SimulationResult` arrays. Times in s, angles in
 rad. "Never happened" is reported as ``None`` (scalar input) or ``nan`` inside arrays for
 batched input, so JSON output stays finite; :func:`tracking_metrics` always returns ``None``.
+Input series must be finite (NaN/inf raise :class:`~flexjoint.errors.InvalidParameterError`
+naming the index; they never turn into a silent "never").
 """
 
 from __future__ import annotations
@@ -27,10 +29,19 @@ __all__ = [
 ]
 
 
+def _check_values(y, name):
+    """A finite float array with at least one sample (NaN/inf are rejected, not 'never')."""
+    y = check_array(name, y)
+    if y.ndim == 0 or y.shape[0] == 0:
+        raise InvalidParameterError(
+            f"{name} must be a series with the time axis first, got shape {y.shape}")
+    return y
+
+
 def _check_series(t, y, name):
     t = check_array("t", t, ndim=1)
-    y = np.asarray(y, dtype=float)
-    if y.ndim == 0 or y.shape[0] != t.size:
+    y = _check_values(y, name)
+    if y.shape[0] != t.size:
         raise InvalidParameterError(
             f"{name} must have the time axis first with {t.size} samples, got shape {y.shape}"
         )
@@ -80,7 +91,7 @@ def reaching_time(t, s, tol: float = 1e-3):
 
 def peak_abs(y, *, t=None, t_min: float | None = None):
     """``max |y|`` over the record (optionally only for ``t >= t_min``)."""
-    y = np.asarray(y, dtype=float)
+    y = _check_values(y, "y")
     if t_min is not None:
         t, y = _check_series(t, y, "y")
         y = y[t >= check_real("t_min", t_min)]
@@ -111,7 +122,7 @@ def chattering_index(u):
 
     Depends on the sample spacing for a chattering signal: compare runs at equal dt.
     """
-    u = np.asarray(u, dtype=float)
+    u = _check_values(u, "u")
     return _scalarise(np.sum(np.abs(np.diff(u, axis=0)), axis=0))
 
 
