@@ -103,6 +103,9 @@ ROWS: list = [
      r"method 'euler' is not available for track"),
     ("track-config-syntax", ["track", "--config", "{badtoml}"], 2, r"not valid TOML"),
     ("track-config-K-zero", ["track", "--config", "{cfg:plant.K=0.0}"], 2, r"K must be > 0"),
+    # a legal but unstable step: a loud numerical failure (exit 1), naming time, quantity, fix
+    ("track-diverges", ["track", "--dt", "0.2", "--duration", "4", "--tf", "3"], 1,
+     r"failed: simulation diverged at t=[0-9.]+ s: \|\w+\| > max_abs_state.*reduce dt"),
     ("track-config-unknown-key", ["track", "--config", "{cfg:controller.Tss=2.0}"], 2,
      r"unknown key 'Tss' in \[controller\]; did you mean 'Ts'\?"),
     ("track-config-ts-le-te", ["track", "--config", "{cfg:controller.Ts=0.1}"], 2,

@@ -399,7 +399,8 @@ def test_simulate_valid(ctrl, eps6, t_f, start, end, span, steps):
             res = fj.simulate(fj.JointParams.paper(), ctrl, ref, t_span=(0.0, span),
                               dt=span / steps)
         except SimulationDivergedError as exc:  # documented loud failure, with time + quantity
-            assert exc.time is not None and exc.quantity
+            assert exc.time is not None and 0.0 <= exc.time <= span + 1e-9 and exc.quantity
+            assert exc.quantity in str(exc) and "dt" in str(exc)  # names quantity and a fix
             COUNTS["simulate (diverged, reported)"] += 1
             return
     assert_finite(res.t, res.x, res.u, res.s, res.e1, res.e2, res.E, res.tau)
