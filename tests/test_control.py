@@ -116,10 +116,10 @@ def test_closed_loop_s_follows_reaching_law_and_stays_at_zero(ctrl):
                     rtol=1e-11, atol=1e-13, method="LSODA")
     assert ref.success
     np.testing.assert_allclose(res.s, ref.y[0], rtol=0, atol=1e-6 + 1e-6 * abs(s0))
-    # once |s| is tiny it stays tiny
-    k = np.argmax(np.abs(res.s) < 1e-6) if np.any(np.abs(res.s) < 1e-6) else None
-    if k is not None and k > 0:
-        assert np.max(np.abs(res.s[k:])) < 1e-5
+    # once |s| is tiny it stays tiny (fixed-time: reached at ~0.2 s; finite-time: s(0) = 0)
+    k = int(np.argmax(np.abs(res.s) < 1e-6))
+    assert np.abs(res.s[k]) < 1e-6 and res.t[k] < 0.6
+    assert np.max(np.abs(res.s[k:])) < 1e-5
 
 
 def test_s_returns_to_zero_after_it_is_reached(ctrl):
