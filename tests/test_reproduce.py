@@ -38,7 +38,7 @@ def out(tmp_path_factory):
 
 
 def _expected_files(data) -> set[str]:
-    names = {"summary.json", "report.html"}
+    names = {"summary.json", "report.html", "claims.csv"}
     for key, fd in data.figures.items():
         names.add(f"{key}.png")
         for table in fd.tables:
@@ -338,3 +338,35 @@ def test_config_keys_reproduce_cannot_honour_are_rejected(tmp_path, capsys, text
     err = capsys.readouterr().err
     assert rc == 2 and needle in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_claims_csv_is_the_claims_table(out, data):
+    with open(out / "claims.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["id"] for r in rows] == [c.id for c in data.claims]
+    assert [r["verdict"] for r in rows] == [c.verdict for c in data.claims]
+
+
+def test_quoted_numbers_match_independent_closed_forms(out, data):
+    s = data.summary
+    # Fig. 7: the cubic 3τ² − 2τ³ starts with acceleration 6Δ/t_f² (Δ = 10°, t_f = 3 s)
+    assert s["case3"]["cubic_acceleration_at_start_rad_s2"] == pytest.approx(
+        6 * math.radians(10.0) / 9.0, abs=1e-12)
+    assert s["case3"]["hotp_acceleration_at_start_rad_s2"] == pytest.approx(0.0, abs=1e-12)
+    # Table 2: closed form vs two independent time-domain simulations
+    for row in s["table2"]:
+        for key in ("simulated_residual_amplitude_normalized",
+                    "simulated_gravity_residual_amplitude_normalized"):
+            assert row[key] == pytest.approx(row["residual_amplitude_normalized"], abs=1e-8)
+    # Fig. 8(c) CSV: the sampled residual of the paper's optimum matches the closed form
+    with open(out / "fig08_pso_residual_hotp_vs_cubic.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    col = dict(zip(rows[0], np.array(rows[1:], dtype=float).T, strict=True))
+    y = np.radians(col["deviation_deg_HOTP_paper_optimum"])
+    amp = s["hotp_vs_cubic"]["hotp_amplitude_rad"]
+    assert 0.5 * (y.max() - y.min()) == pytest.approx(amp, abs=2e-3 * amp)
+    # monotonic HOTP exactly for |ε6| <= 10 (sampled check agrees with the interval)
+    assert s["monotone_eps6_interval"] == {"min": -10.0, "max": 10.0}
+    sampled = s["monotone_eps6_sampled"]
+    assert sampled["10.0"] and sampled["-10.0"] and not sampled["10.5"]
+    assert not sampled["-10.5"]

@@ -2,9 +2,9 @@
 
 Writes into ``--out`` (default ``./flexjoint-reproduction``): one figure per paper figure
 (Figs. 3-12) and the fixed-time property figure in ``--format`` (png, svg or pdf), the
-CSV data behind each, ``summary.json`` (every number the report quotes) and a
-self-contained ``report.html`` (figures embedded, opens offline). Progress goes to
-stderr on a terminal unless ``--quiet``.
+CSV data behind each, ``claims.csv`` (the claims table), ``summary.json`` (every number
+the report quotes) and a self-contained ``report.html`` (figures embedded, opens
+offline). Progress goes to stderr on a terminal unless ``--quiet``.
 """
 
 from __future__ import annotations
@@ -236,6 +236,13 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
             names.append(name)
         files[key] = names
         written.extend(names)
+    claims_csv = io.StringIO()
+    w = csv.writer(claims_csv, lineterminator="\n")
+    w.writerow(["id", "where", "claim", "paper", "flexjoint", "verdict", "detail"])
+    for c in data.claims:
+        w.writerow([c.id, c.where, c.claim, c.paper, c.flexjoint, c.verdict, c.detail])
+    atomic_write_text(out / "claims.csv", claims_csv.getvalue())
+    written.append("claims.csv")
     beyond_data = None
     if beyond:
         note("beyond the paper", 0.96)
