@@ -304,3 +304,45 @@ def test_ensure_out_dir(tmp_path):
         ensure_out_dir(f)
     with pytest.raises(InvalidParameterError, match="--save-dir .* cannot be created"):
         ensure_out_dir(f / "sub", option="--save-dir")
+
+
+# ---------------------------------------------------------------- examples through the CLI
+def _run_cli(argv, capsys):
+    import json
+
+    import flexjoint.cli as cli
+
+    rc = cli.main(argv)
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    return json.loads(out), err
+
+
+def test_track_example_through_cli_explicit_option_wins(capsys):
+    path = str(ROOT / "examples/section42-case2-Ts2.toml")
+    out, err = _run_cli(["track", "--config", path, "--json", "--dt", "2e-3"], capsys)
+    inp = out["inputs"]
+    assert (inp["eta0_deg"], inp["etaf_deg"], inp["gains"]["T_s"]) == (15.0, 45.0, 2.0)
+    assert inp["dt_s"] == 2e-3  # explicit --dt beats the file's 1e-3
+    # the paper's xi = 0.55 is reported as one warning line, not a traceback or a failure
+    assert err.count("\n") == 1 and "warning: [controller] xi = 0.55" in err
+    out2, _ = _run_cli(["track", "--config", path, "--json", "--dt", "2e-3", "--Ts", "1"],
+                       capsys)
+    assert out2["inputs"]["gains"]["T_s"] == 1.0
+
+
+def test_finite_time_example_through_cli(capsys):
+    path = str(ROOT / "examples/section42-finite-time-eta0-15.toml")
+    out, err = _run_cli(["track", "--config", path, "--json", "--dt", "2e-3"], capsys)
+    assert out["inputs"]["controller"] == "finite-time" and out["inputs"]["eta0_deg"] == 15.0
+    assert out["inputs"]["gains"]["q1"] == 70.0 and err == ""
+
+
+def test_montecarlo_example_through_cli(capsys):
+    path = str(ROOT / "examples/montecarlo.toml")
+    out, _ = _run_cli(["montecarlo", "--config", path, "--samples", "2", "--chunk-size", "1",
+                       "--dt", "0.01", "--controller", "fixed-time", "--json", "--quiet"],
+                      capsys)
+    cfg = out["config"]
+    assert cfg["perturb"] == ["K", "J_l"] and cfg["spread"] == 0.1  # from the file
+    assert cfg["n_samples"] == 2 and cfg["chunk_size"] == 1  # explicit options

@@ -100,6 +100,24 @@ def explicit_options(args: argparse.Namespace) -> frozenset[str]:
     return frozenset(getattr(args, _EXPLICIT_ATTR, ()))
 
 
+def _load_reporting_doubts(path, command: str) -> dict:
+    """``load_config`` with each DoubtfulSettingWarning shown as one stderr line."""
+    import warnings
+
+    from ..config import load_config
+    from ..errors import DoubtfulSettingWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cfg = load_config(path, command)
+    for w in caught:
+        if issubclass(w.category, DoubtfulSettingWarning):
+            print(f"flexjoint {command}: warning: {w.message}", file=sys.stderr)
+        else:  # pragma: no cover - re-emit anything else under the caller's filters
+            warnings.warn(w.message, w.category, stacklevel=3)
+    return cfg
+
+
 def apply_config(args: argparse.Namespace, command: str, mapping: dict) -> dict:
     """Merge ``--config`` values into ``args`` under the explicit command-line options.
 
@@ -127,10 +145,10 @@ def apply_config(args: argparse.Namespace, command: str, mapping: dict) -> dict:
     give the option. Raises the :mod:`flexjoint.errors` exceptions of
     ``flexjoint.config.load_config`` (exit code 2 in the dispatcher).
     """
-    from ..config import load_config, resolved_config
+    from ..config import resolved_config
 
     path = getattr(args, "config", None)
-    cfg = load_config(path, command) if path is not None else {}
+    cfg = _load_reporting_doubts(path, command) if path is not None else {}
     given = explicit_options(args)
     overrides: dict[str, dict[str, Any]] = {}
     for dotted, target in mapping.items():
