@@ -92,9 +92,13 @@ def plot_plans(fd) -> Figure:
     axes = fig.subplots(1, 3)
     specs = (("angle_deg_", "angle [deg]"), ("velocity_deg_s_", "velocity [deg/s]"),
              ("acceleration_deg_s2_", "acceleration [deg/s²]"))
+    names = fd.meta.get("labels")
     for ax, (prefix, ylabel), letter in zip(axes, specs, "abc", strict=True):
-        for label, col in _series(c, prefix):
-            ax.plot(c["t_s_" + label], col, label=label.replace("_", " "))
+        series = _series(c, prefix)
+        shown = names if names and len(names) == len(series) else [
+            lab.replace("_", " ") for lab, _ in series]
+        for (label, col), text in zip(series, shown, strict=True):
+            ax.plot(c["t_s_" + label], col, label=text)
         ax.set_xlabel("t [s]")
         ax.set_ylabel(ylabel)
         ax.set_title(f"({letter})", fontsize=9)
