@@ -68,6 +68,33 @@ def test_nominal_plant_matches_shared_simulator():
                                                              abs=1e-10), name
 
 
+def test_eq18_command_makes_closed_loop_match_closed_form():
+    """With the eq. 18 command (measured η) the nominal closed loop realises eq. 17: the
+    oscillation of E = η − ϑ = η − ϑ̃_f − (Mgl/K) sin η after the plan has amplitude
+    (1 − (Mgl/K) cos ηf)·|Δ|·|F(ω₀)| (closed form), for polynomial and flatness plans."""
+    from flexjoint.robustness import plan_transform
+    from flexjoint.trajectories import quintic
+    from flexjoint.trajectories.flatness import FlatnessTrajectory
+
+    eta0, etaf = math.radians(10.0), math.radians(45.0)
+    cfg = MonteCarloConfig(n_samples=1, spread=0.0, step_amplitude=0.0, sin_amplitude=0.0,
+                           noise_rms=0.0, t_end=7.0, command="eq18")
+    inputs = sample_inputs(cfg, P, np.random.default_rng(0), 1)
+    ctrl = default_controllers()["fixed-time"]
+    g = P.Mgl / P.K
+    for tr in (quintic(3.0, eta0, etaf), FlatnessTrajectory(3.0, eta0, etaf, params=P)):
+        r = simulate_perturbed(ctrl, P, tr, cfg, inputs)
+        expect = (1 - g * math.cos(etaf)) * (etaf - eta0) * float(abs(plan_transform(tr, P.omega)))
+        assert r["residual_rad"][0] == pytest.approx(expect, abs=1e-6)
+        assert r["max_error_rad"][0] <= 1e-8
+    # the paper's "plan" command leaves the gravity term: a larger residual for the quintic
+    plain = simulate_perturbed(ctrl, P, quintic(3.0, eta0, etaf),
+                               MonteCarloConfig(n_samples=1, spread=0.0, step_amplitude=0.0,
+                                                sin_amplitude=0.0, noise_rms=0.0, t_end=7.0),
+                               inputs)
+    assert plain["residual_rad"][0] > 2 * expect
+
+
 def test_parameter_sampling_ranges():
     rng = np.random.default_rng(0)
     cfg = MonteCarloConfig(spread=0.2, perturb=("K", "J_l"))
@@ -104,6 +131,7 @@ def test_model_error_changes_the_residual():
         ({"dt": 0.5}, InvalidParameterError, "dt"),
         ({"noise_rms": -1.0}, InvalidParameterError, "noise_rms"),
         ({"x0": "zero"}, InvalidParameterError, "x0"),
+        ({"command": "eq17"}, InvalidParameterError, "command"),
     ],
 )
 def test_bad_config(kwargs, exc, text):
@@ -163,6 +191,8 @@ def test_cli_compare_json_and_files(tmp_path, capsys):
         (["montecarlo", "--resume"], "--out"),
         (["montecarlo", "--samples", "0"], "samples"),
         (["montecarlo", "--spread", "1.5"], "spread"),
+        (["montecarlo", "--planner", "bangbang"], "--planner"),
+        (["montecarlo", "--tf", "3"], "--tf"),
     ],
 )
 def test_cli_bad_input_exit_2(argv, text, capsys):
@@ -191,10 +221,12 @@ def test_cli_config_file_sets_plant_and_duration(tmp_path, capsys):
 
 def test_cli_montecarlo_json(tmp_path, capsys):
     argv = ["montecarlo", "--samples", "4", "--chunk-size", "2", "--dt", "0.002", "--seed",
-            "5", "--controller", "fixed-time", "--json", "--out", str(tmp_path)]
+            "5", "--controller", "fixed-time", "--json", "--out", str(tmp_path),
+            "--planner", "robust-9", "--tf", "3", "--command", "eq18"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["seed"] == 5 and out["controllers"] == ["fixed-time"]
+    assert out["config"]["command"] == "eq18" and out["reference"]["t_f_s"] == 3.0
     assert out["summary"]["fixed-time"]["residual_rad"]["n_valid"] == 4
     assert (tmp_path / "summary.json").exists() and (tmp_path / "histograms.png").exists()
     assert main(argv + ["--resume"]) == 0

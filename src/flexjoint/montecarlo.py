@@ -118,6 +118,11 @@ class MonteCarloConfig:
         Convergence tolerance on |e1| [rad].
     chunk_size : int
         Samples per chunk (part of the run's identity, see :mod:`flexjoint.runs`).
+    command : {"plan", "eq18"}
+        What the motor tracks: the plan itself (``"plan"``, the paper's §4.2; a flatness plan
+        then carries its own gravity term) or the eq. 18 command ``ϑ̃ + (Mgl/K) sin η`` with
+        the measured link angle (``"eq18"``; derivatives from the measured η̇ and the
+        nominal-model η̈), which makes eq. 17 exact in the nominal plant for every planner.
     x0 : {"rest_at_zero", "on_reference"}
         Initial state: plant at rest at 0 rad (the paper's §4.2 reading, e1(0) = ϑ̃(0)) or
         motor at rest on ϑ̃(0) with the link at the perturbed static equilibrium.
@@ -138,6 +143,7 @@ class MonteCarloConfig:
     tol: float = 1e-3
     chunk_size: int = 250
     x0: str = "on_reference"
+    command: str = "plan"
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -168,6 +174,10 @@ class MonteCarloConfig:
                                         hint="pass a step such as 1e-3 s"))
         set_(self, "tol", check_positive("tol", self.tol, unit="rad"))
         set_(self, "chunk_size", check_int("chunk_size", self.chunk_size))
+        if self.command not in ("plan", "eq18"):
+            raise InvalidParameterError(
+                f"command must be 'plan' or 'eq18', got {self.command!r}"
+            )
         if self.x0 not in ("rest_at_zero", "on_reference"):
             raise InvalidParameterError(
                 f"x0 must be 'rest_at_zero' or 'on_reference', got {self.x0!r}"
@@ -252,7 +262,13 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
     n = int(math.ceil(config.t_end / config.dt - 1e-9))
     dt = config.t_end / n
     half = 0.5 * dt * np.arange(2 * n + 1)
+    eq18 = config.command == "eq18"
+    if eq18:
+        from .robustness import compensated_plan
+
+        reference = compensated_plan(reference)
     R = reference.evaluate(half, 2)                       # (3, 2n+1)
+    g_nom = nominal.Mgl / nominal.K
     m = config.noise_components
     w_n = _noise_frequencies(config)
     a_n = config.noise_rms * math.sqrt(2.0 / m)
@@ -274,9 +290,19 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
     nz = controller.n_states
     jm_nom = nominal.J_m
 
+    def command(x, ref):
+        """Motor reference (3, B): the plan, or the eq. 18 command with the measured η."""
+        if not eq18:
+            return ref
+        eta, etad = x[:, 0], x[:, 1]
+        sn, cs = np.sin(eta), np.cos(eta)
+        etadd = (nominal.K * (x[:, 2] - eta) - nominal.Mgl * sn) / nominal.J_l
+        return np.stack([ref[0] + g_nom * sn, ref[1] + g_nom * cs * etad,
+                         ref[2] + g_nom * (cs * etadd - sn * etad * etad)])
+
     def rhs(t, y, ref, d):
         x = y[:, :4]
-        u, _s, zd = controller._evaluate_impl(t, x, ref, y[:, 4:], nominal)
+        u, _s, zd = controller._evaluate_impl(t, x, command(x, ref), y[:, 4:], nominal)
         tau = -jm_nom * u
         spring = K * (x[:, 2] - x[:, 0])
         out = np.empty_like(y)
@@ -290,8 +316,9 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
 
     y = np.zeros((B, 4 + nz))
     if config.x0 == "on_reference":
-        y[:, 2] = R[0, 0]
-        y[:, 0] = _static_link(R[0, 0], K, Mgl)
+        th0 = R[0, 0] + (g_nom * math.sin(R[0, 0]) if eq18 else 0.0)
+        y[:, 2] = th0
+        y[:, 0] = _static_link(th0, K, Mgl)
     e1 = np.empty((n + 1, B))
     E = np.empty((n + 1, B))
     tau_hist = np.empty((n + 1, B))
@@ -300,7 +327,7 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
         for k in range(n + 1):
             t = k * dt
             i = 2 * k
-            e1[k] = R[0, i] - y[:, 2]
+            e1[k] = command(y[:, :4], R[:, i])[0] - y[:, 2]
             E[k] = y[:, 0] - y[:, 2]
             k1, tau = rhs(t, y, R[:, i], D[i])
             tau_hist[k] = tau

@@ -78,6 +78,18 @@ def register(subparsers) -> None:
                    help="RK4 step in s (default 1e-3)")
     m.add_argument("--x0", default="on_reference", choices=("on_reference", "rest_at_zero"),
                    help="initial state (default on_reference; rest_at_zero = paper §4.2)")
+    m.add_argument("--planner", default="paper", metavar="NAME",
+                   help="motor plan tracked: 'paper' (eq. 58: HOTP ε6 = 4.2146e-3, t_f = 2.928 "
+                        "s) or a planner of 'flexjoint compare' (e.g. flatness, robust-9)")
+    m.add_argument("--tf", type=finite_float, default=None, metavar="S",
+                   help="plan duration in s for --planner other than 'paper' (default 3)")
+    m.add_argument("--eta0", type=finite_float, default=5.0, metavar="DEG",
+                   help="initial angle in degrees (default 5, section 4.2)")
+    m.add_argument("--etaf", type=finite_float, default=45.0, metavar="DEG",
+                   help="final angle in degrees (default 45)")
+    m.add_argument("--command", dest="motor_command", default="plan", choices=("plan", "eq18"),
+                   help="track the plan itself (default, paper §4.2) or the eq. 18 command "
+                        "ϑ̃ + (Mgl/K) sin η with the measured link angle")
     m.add_argument("--chunk-size", type=int, default=250, metavar="N",
                    help="samples per chunk file (default 250)")
     m.add_argument("--out", type=Path, default=None, metavar="DIR",
@@ -222,6 +234,29 @@ _MC_CONFIG = {
 }
 
 
+def _mc_reference(args, params):
+    from ..experiments.beyond import PLANNER_NAMES, make_planner
+    from ..trajectories.polynomial import HOTP
+
+    if args.eta0 == args.etaf:
+        raise InvalidParameterError(
+            f"--eta0 and --etaf must differ (got {args.eta0!r} deg for both)")
+    eta0, etaf = deg(args.eta0), deg(args.etaf)
+    if args.planner == "paper":
+        if args.tf is not None:
+            raise InvalidParameterError(
+                "--tf applies to --planner other than 'paper' (eq. 58 fixes t_f = 2.928 s)")
+        return HOTP(4.2146e-3, 2.928, eta0, etaf)
+    if args.planner not in PLANNER_NAMES:
+        raise InvalidParameterError(
+            f"--planner must be 'paper' or one of {', '.join(PLANNER_NAMES)}, "
+            f"got {args.planner!r}")
+    tf = 3.0 if args.tf is None else args.tf
+    if not tf > 0:
+        raise InvalidParameterError(f"--tf must be > 0 s, got {tf!r} s")
+    return make_planner(args.planner, tf, params, eta0, etaf, rng=args.seed)
+
+
 def _montecarlo(args) -> int:
     from .._io import atomic_write_json
     from ..montecarlo import MonteCarloConfig, default_controllers, run_montecarlo
@@ -250,12 +285,15 @@ def _montecarlo(args) -> int:
         noise_band=tuple(mc.get("noise_band", (1.0, 20.0))),
         noise_components=int(mc.get("noise_components", 16)), dt=args.dt,
         tol=float(mc.get("tol", 1e-3)), chunk_size=args.chunk_size, x0=args.x0,
+        command=args.motor_command,
     )
+    reference = _mc_reference(args, params)
     ctrls = default_controllers()
     if args.controller != "both":
         ctrls = {args.controller: ctrls[args.controller]}
     prog = _Progress(not (args.quiet or args.json))
-    res = run_montecarlo(cfg, params=params, controllers=ctrls, seed=args.seed,
+    res = run_montecarlo(cfg, params=params, reference=reference, controllers=ctrls,
+                         seed=args.seed,
                          out_dir=None if args.out is None else args.out / "chunks",
                          resume=args.resume, progress=prog)
     out = res.to_dict()
@@ -274,7 +312,8 @@ def _montecarlo(args) -> int:
     print(f"Monte Carlo: {cfg.n_samples} samples, seed {res.seed}, "
           f"{', '.join(cfg.perturb)} ±{100 * cfg.spread:g} % ({cfg.distribution}), "
           f"disturbance step ≤ {cfg.step_amplitude:g} N·m, sine {cfg.sin_amplitude:g} N·m, "
-          f"noise {cfg.noise_rms:g} N·m rms; dt {cfg.dt:g} s, x0 {cfg.x0}")
+          f"noise {cfg.noise_rms:g} N·m rms; dt {cfg.dt:g} s, x0 {cfg.x0}, "
+          f"command {cfg.command}; reference {res.reference['repr']}")
     units = {"residual_rad": ("residual [mrad]", 1e3), "convergence_time_s":
              ("conv. time [s]", 1.0), "peak_torque_Nm": ("peak τ [N·m]", 1.0),
              "max_error_rad": ("max |e1| [mrad]", 1e3)}
