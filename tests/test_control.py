@@ -173,6 +173,22 @@ def test_fixed_time_rejects_bad_gains(kw, match):
         _fixed(**kw)
 
 
+def test_fixed_time_rejects_settings_that_break_eq50():
+    # 1 - α - ξ ln ξ <= 0: eq. 50 divides by it
+    with pytest.raises(InvalidParameterError, match=r"1 - alpha - xi\*ln\(xi\) = .* <= 0"):
+        _fixed(alpha=0.5, xi=3.0)
+    # printed coefficients with α = 0.02, ξ = 1.591: f + sig^{1+α} changes sign inside ξ, an
+    # equilibrium of the sliding dynamics away from 0 (independent check of that claim below)
+    alpha, xi = 0.02, 1.591
+    D = 1 - alpha - xi * math.log(xi)
+    a, b = (-1 - math.log(xi)) / D, xi ** (-2 * alpha) / D
+    e = np.linspace(1e-3, xi, 5000)
+    assert np.min(a * e ** (2 - alpha) + b * e * xi**e + e ** (1 + alpha)) < 0
+    with pytest.raises(InvalidParameterError, match="spurious equilibrium"):
+        _fixed(alpha=alpha, xi=xi, fe1="literal")
+    _fixed(alpha=alpha, xi=xi, fe1="c1")      # the C¹ form is fine there
+
+
 def test_fixed_time_rejects_non_numbers():
     with pytest.raises(InvalidTypeError, match="T_s must be a real number"):
         _fixed(T_s="1")

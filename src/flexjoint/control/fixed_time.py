@@ -107,9 +107,27 @@ class FixedTimeNTSMC(Controller):
                 "increasing for the paper's values) but the proof's sign argument does not apply",
                 stacklevel=4,
             )
+        D = 1.0 - self.alpha - self.xi * math.log(self.xi)
+        if not D > 0.0:
+            raise InvalidParameterError(
+                f"alpha={self.alpha!r} and xi={self.xi!r} give 1 - alpha - xi*ln(xi) = {D!r} <= 0, "
+                "which eq. 50 divides by; choose a smaller xi (the paper asks for xi in (0, 1/e))"
+            )
         a, b = fe1_coefficients(self.alpha, self.xi, self.fe1)
         set_(self, "_a", a)
         set_(self, "_b", b)
+        # on s = 0, e1' = -c g(e1) with g = f + sig^{1+α}: e1 -> 0 needs g(e) > 0 for e > 0
+        # (f odd). Outside ξ, g = e^{1-α} + e^{1+α} > 0; check the polynomial-exponential part.
+        e = np.linspace(self.xi / 2000.0, self.xi, 2000)
+        g = a * e ** (2.0 - self.alpha) + b * e * self.xi**e + e ** (1.0 + self.alpha)
+        if not np.all(g > 0.0):
+            k = int(np.argmin(g))
+            raise InvalidParameterError(
+                f"alpha={self.alpha!r}, xi={self.xi!r}, fe1={self.fe1!r}: f(e1) + "
+                f"sig(e1)^(1+alpha) = {float(g[k]):.4g} <= 0 at e1 = {float(e[k]):.4g} rad, so "
+                "the sliding surface has a spurious equilibrium and e1 would not converge; "
+                "choose a smaller xi"
+            )
 
     # -- derived constants -----------------------------------------------------------------
     @property
