@@ -19,6 +19,7 @@ from flexjoint.trajectories.families import zero_residual_plan
 from flexjoint.trajectories.flatness import FlatnessTrajectory
 from flexjoint.trajectories.shaping import ShapedTrajectory, ei_shaper, zv_shaper, zvd_shaper
 from test_fuzz import (  # helpers shared with the core fuzz file (tests/ is on sys.path)
+    NON_FINITE,
     NOT_A_FINITE_REAL,
     PLANT,
     WRONG_TYPE,
@@ -162,6 +163,67 @@ def test_zero_residual_plan_invalid(data):
         bad = data.draw(st.one_of(st.text(max_size=8).filter(
             lambda s: s not in ("min_acceleration", "min_norm")), st.none(), st.integers()))
         assert_rejects(zero_residual_plan, 3.0, math.sqrt(15.0), objective=bad)
+
+
+# ---------------------------------------------------------------- Monte Carlo configuration
+MC_VALID = st.fixed_dictionaries({
+    "n_samples": st.integers(1, 10**6), "spread": reals(0.0, 0.99),
+    "distribution": st.sampled_from(["uniform", "normal"]),
+    "perturb": st.sets(st.sampled_from(["K", "J_m", "J_l", "Mgl"])).map(tuple),
+    "step_amplitude": reals(0.0, 10.0), "sin_amplitude": reals(0.0, 10.0),
+    "noise_rms": reals(0.0, 10.0), "noise_components": st.integers(1, 8),
+    "dt": reals(1e-5, 0.01), "chunk_size": st.integers(1, 1000),
+    "x0": st.sampled_from(["rest_at_zero", "on_reference"])})
+
+
+@FAST
+@given(MC_VALID, st.integers(1, 6), st.integers(0, 2**32))
+def test_montecarlo_config_and_sampling_valid(kw, size, seed):
+    from flexjoint.montecarlo import MonteCarloConfig, sample_inputs
+
+    COUNTS["MonteCarloConfig/sample_inputs"] += 1
+    cfg = MonteCarloConfig(**kw)
+    nominal = fj.JointParams.paper()
+    with numerics():
+        a = sample_inputs(cfg, nominal, np.random.default_rng(seed), size)
+        b = sample_inputs(cfg, nominal, np.random.default_rng(seed), size)
+    for name, arr in a.items():
+        assert_finite(arr)
+        assert arr.shape[0] == size and arr.tobytes() == b[name].tobytes()  # seeded
+    s = cfg.spread
+    for name in ("K", "J_m", "J_l", "Mgl"):
+        nom = getattr(nominal, name)
+        if name not in cfg.perturb or s == 0:
+            assert np.all(a[name] == nom)
+        else:  # within the documented support (uniform ±s, normal truncated at ±1.5 s)
+            width = s if cfg.distribution == "uniform" else 1.5 * s
+            assert np.all(np.abs(a[name] / nom - 1.0) <= width * (1 + 1e-12))
+
+
+@FAST
+@given(st.data())
+def test_montecarlo_config_invalid(data):
+    from flexjoint.montecarlo import MonteCarloConfig
+
+    COUNTS["MonteCarloConfig/sample_inputs"] += 1
+    name = data.draw(st.sampled_from(["n_samples", "spread", "distribution", "perturb",
+                                      "step_amplitude", "noise_rms", "dt", "chunk_size",
+                                      "x0", "sin_band", "noise_components"]))
+    bad = {
+        "n_samples": st.one_of(st.integers(-10**6, 0), st.text(max_size=2)),
+        "spread": st.one_of(reals(1.0, 1e6), reals(-1e6, -1e-9), NON_FINITE),
+        "distribution": st.text(max_size=8).filter(lambda v: v not in ("uniform", "normal")),
+        "perturb": st.just(("K", "Jl")),
+        "step_amplitude": st.one_of(reals(-1e6, -1e-9), NOT_A_FINITE_REAL),
+        "noise_rms": st.one_of(reals(-1e6, -1e-9), NON_FINITE),
+        "dt": st.one_of(reals(0.0100001, 1e3), non_positive()),
+        "chunk_size": st.integers(-100, 0),
+        "x0": st.text(max_size=6),
+        "sin_band": st.one_of(st.just((2.0, 1.0)), st.just((0.0, 1.0)),
+                              st.just((math.nan, 1.0))),
+        "noise_components": st.integers(-10, 0),
+    }[name]
+    assert_rejects(MonteCarloConfig, **{name: data.draw(bad)})
 
 
 def test_zz_counts():
