@@ -231,7 +231,7 @@ def test_literal_coefficients_are_the_printed_ones():
     assert a == pytest.approx(ap, abs=1e-15) and b == pytest.approx(bp, abs=1e-15)
 
 
-@pytest.mark.parametrize(("alpha", "xi"), [(0.6, 0.55), (0.6, 0.3), (0.3, 0.2), (0.9, 1.2)])
+@pytest.mark.parametrize(("alpha", "xi"), [(0.6, 0.55), (0.6, 0.3), (0.3, 0.2), (0.5, 1.2)])
 def test_c1_form_is_continuous_and_c1_at_xi(alpha, xi):
     c = _fixed(alpha=alpha, xi=xi)
     h = 1e-9
