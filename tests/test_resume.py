@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from flexjoint import InvalidParameterError, InvalidTypeError
 from flexjoint.runs import (
@@ -283,3 +285,38 @@ def test_montecarlo_cli_killed_and_resumed(tmp_path, capsys):
     assert cli.main([*bad, "--out", str(killed), "--resume"]) == 2
     err = capsys.readouterr().err
     assert "configuration differs" in err and "seed" in err and "Traceback" not in err
+
+
+# ---------------------------------------------------------------- property: any interruption
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(1, 20), st.integers(1, 6), st.integers(0, 2**31), st.data())
+def test_any_interruption_point_resumes_identically(n, chunk, seed, data):
+    """Interrupt after any chunk, lose any subset of finished chunks: same final table."""
+    import tempfile
+
+    n_chunks = -(-n // chunk)
+    stop_after = data.draw(st.integers(0, n_chunks))
+    lost = data.draw(st.sets(st.integers(0, max(0, stop_after - 1)), max_size=3))
+
+    class Stop(Exception):
+        pass
+
+    def interrupted(c):
+        if c.index >= stop_after:
+            raise Stop
+        return _study(c)
+
+    with tempfile.TemporaryDirectory() as d:
+        ref = run_chunked(_study, n, chunk_size=chunk, out_dir=Path(d) / "ref", seed=seed)
+        run = Path(d) / "run"
+        try:
+            run_chunked(interrupted, n, chunk_size=chunk, out_dir=run, seed=seed)
+        except Stop:
+            pass
+        for i in lost:
+            (run / f"chunk-{i:06d}.npz").unlink(missing_ok=True)
+        res = run_chunked(_study, n, chunk_size=chunk, out_dir=run, seed=seed, resume=True)
+        assert sorted(res.computed + res.reused) == list(range(n_chunks))
+        for k in ref.data:
+            assert res.data[k].tobytes() == ref.data[k].tobytes()
+        assert load_chunks(run)["x"].tobytes() == ref.data["x"].tobytes()
