@@ -298,12 +298,13 @@ def test_written_files_are_readable_like_plain_files(out):
 
 
 def test_claims_do_not_depend_on_the_integrator(data):
-    """Continuous-control RK4 and sampled control (rk4-zoh) agree on the convergence times
-    the claims quote to within a few time steps."""
+    """Sampled control (rk4-zoh) and continuous control in the RK4 stages (rk4) agree on the
+    convergence times the claims quote to within a few time steps."""
     ic = data.summary["integrator_check"]
+    assert {ic["primary"], ic["other"]} == {"rk4", "rk4-zoh"}
     assert ic["max_abs_difference_s"] is not None
     assert ic["max_abs_difference_s"] <= 5 * data.config.dt_s
-    assert len(ic["fixed"]["rk4_s"]) == len(rp.SCENARIOS)
+    assert len(ic["fixed"]["primary_s"]) == len(rp.SCENARIOS)
 
 
 def test_config_file_sets_plant_and_pso_and_cli_wins(tmp_path, capsys):

@@ -273,7 +273,8 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
         parts.append(
             f"<figure id='{html.escape(key)}'><img alt='{html.escape(fd.title)}' "
             f"src='data:image/png;base64,{b64}'><figcaption>{html.escape(fd.paper_ref)}: "
-            f"{html.escape(fd.title)}. Source: {html.escape(data.sources.get(key, ''))}. "
+            f"{html.escape(fd.title)}. {html.escape(str(fd.meta.get('note', '')))} "
+            f"Source: {html.escape(data.sources.get(key, ''))}. "
             f"Files: {html.escape(listed)}</figcaption></figure>")
     if beyond:
         parts.append("<h2 id='beyond'>Beyond the paper</h2>")
@@ -295,8 +296,8 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
     checks = []
     if ic:
         diff = ic.get("max_abs_difference_s")
-        checks.append(("integrator cross-check: max |Δ convergence time|, rk4 vs sampled "
-                       "control (rk4-zoh), Figs. 9-12",
+        checks.append((f"integrator cross-check (Figs. 9-12): max |Δ convergence time|, "
+                       f"{ic.get('primary')} vs {ic.get('other')}",
                        "a run converged with one integrator only" if diff is None
                        else f"{diff:.4f} s"))
     checks.append(("tracking time step", f"{data.summary.get('tracking_dt_s', cfg.dt_s):g} s"))

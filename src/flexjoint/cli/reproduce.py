@@ -98,9 +98,11 @@ def _read_config(args) -> tuple[dict, dict | None, dict]:
         for key, value in table.items():
             why = _FIXED_BY_PAPER.get(section) or _FIXED_BY_PAPER.get((section, key))
             if section == "simulation" and key == "method":
-                if value == "rk4":
+                if value == "rk4":  # continuous control in the RK4 stages as the primary run
+                    overrides["method"] = "rk4"
                     continue
-                why = "reproduce integrates with rk4 (cross-checked with sampled control)"
+                why = ("reproduce integrates with rk4-zoh (sampled control) or rk4, each "
+                       "cross-checked with the other")
             if why:
                 raise InvalidParameterError(
                     f"[{section}] {key} cannot be set for 'reproduce': {why}; remove it from "

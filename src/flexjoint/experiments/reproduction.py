@@ -76,6 +76,9 @@ FIGURE_KEYS: dict[str, int] = {
     "fixed_time_property": 1,
 }
 
+#: tracking integrators (flexjoint.simulate backends); the first is the default
+_METHODS = ("rk4-zoh", "rk4")
+
 #: the four tracking scenarios of section 4.2: figure key -> (η0 [deg], T_s [s])
 SCENARIOS: dict[str, tuple[float, float]] = {
     "fig09_track_eta5_ts1": (5.0, 1.0),
@@ -103,6 +106,11 @@ class ReproductionConfig:
         cannot be checked and are reported as such.
     dt_s : float
         Fixed step of the RK4 tracking simulations [s] (default 5e-4; quick 2e-3).
+    method : {"rk4-zoh", "rk4"}
+        Integrator of the tracking runs (:func:`flexjoint.simulate` backend).
+        ``"rk4-zoh"`` (default): the control is sampled every ``dt_s`` and held (a 2 kHz
+        digital controller); ``"rk4"``: the control law is evaluated inside the RK4
+        stages. Each run is cross-checked with the other one (``integrator_check``).
     t_end_s : float
         Horizon of the tracking simulations [s] (default 6; quick 5).
     n_sweep : int
@@ -123,6 +131,7 @@ class ReproductionConfig:
     seed: int = 2024
     link_length_m: float | None = None
     dt_s: float = 0.0
+    method: str = "rk4-zoh"
     t_end_s: float = 0.0
     n_sweep: int = 0
     sweep_max_deg: float = 60.0
@@ -160,6 +169,9 @@ class ReproductionConfig:
                 set_(self, name, default)
         set_(self, "dt_s", check_in_range("dt_s", self.dt_s, 0.0, 0.01, hi_open=False,
                                           unit="s", hint="use a step of at most 0.01 s"))
+        if self.method not in _METHODS:
+            raise InvalidParameterError(
+                f"method must be one of {', '.join(map(repr, _METHODS))}, got {self.method!r}")
         set_(self, "t_end_s", check_in_range("t_end_s", self.t_end_s, 3.0, 60.0,
                                              lo_open=False, hi_open=False, unit="s"))
         set_(self, "n_sweep", check_int("n_sweep", self.n_sweep, minimum=2))
@@ -504,11 +516,12 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
             for k in keys]
     span = (0.0, cfg.t_end_s)
     fixed_ctrls = [_fixed_time(cfg, SCENARIOS[k][1], "c1", doubtful) for k in keys]
-    fx = simulate(p, fixed_ctrls, refs, t_span=span, dt=cfg.dt_s)
+    fx = simulate(p, fixed_ctrls, refs, t_span=span, dt=cfg.dt_s, method=cfg.method)
     note("Figs. 9-12: finite-time runs", 0.35)
-    fn = simulate(p, cfg.finite_time(), refs, t_span=span, dt=cfg.dt_s)
-    sources["tracking"] = ("flexjoint.simulate (rk4) with FixedTimeNTSMC / FiniteTimeNTSMC "
-                           "(eq. 60 gains), plant at rest at 0 rad (e1(0) = η0)")
+    fn = simulate(p, cfg.finite_time(), refs, t_span=span, dt=cfg.dt_s, method=cfg.method)
+    sources["tracking"] = (f"flexjoint.simulate ({cfg.method}, dt = {cfg.dt_s:g} s) with "
+                           "FixedTimeNTSMC / FiniteTimeNTSMC (eq. 60 gains), plant at rest at "
+                           "0 rad (e1(0) = η0)")
     t = fx.t
     summ["tracking"] = {}
     after = t >= PAPER_OPT_TF_S
@@ -526,7 +539,13 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
             cols[f"s_rad_s_{lab}"] = r.s[:, i]
         figs[k] = FigureData(
             k, f"Tracking: η0 = {eta0:g}°, ηf = {cfg.eta_f_deg:g}°, T_s = {T_s:g} s",
-            f"Figure {9 + i}", {"": cols}, {"eta0_deg": eta0, "T_s_s": T_s})
+            f"Figure {9 + i}", {"": cols},
+            {"eta0_deg": eta0, "T_s_s": T_s,
+             "note": (f"Integrator {cfg.method}, dt = {cfg.dt_s:g} s. Once e1 ≈ 0 the "
+                      "finite-time law (fractional powers sig(e1)^0.2, sig(e2)^0.3, infinite "
+                      "gain at 0) chatters or sticks at an offset in u depending on the "
+                      "integrator (see integrator_check in summary.json); the convergence "
+                      "times do not depend on it.")})
         sources[k] = sources["tracking"]
         row: dict[str, Any] = {
             "eta0_deg": eta0, "T_s_s": T_s,
@@ -553,27 +572,29 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
             }
         summ["tracking"][k] = row
     summ["tracking_dt_s"] = float(fx.metadata["dt_s"])
-    # integrator cross-check: the same runs with the control sampled and held over each
-    # step (rk4-zoh), so that no number of the claims table is an RK4-stage artefact of the
-    # non-Lipschitz control laws
-    note("Figs. 9-12: sampled-control cross-check", 0.45)
-    check: dict[str, Any] = {}
+    # integrator cross-check: the same runs with the other backend (control held over each
+    # step vs evaluated inside the RK4 stages), so that no number of the claims table is an
+    # artefact of integrating the non-Lipschitz control laws
+    other = next(m for m in _METHODS if m != cfg.method)
+    note("Figs. 9-12: integrator cross-check", 0.45)
+    check: dict[str, Any] = {"primary": cfg.method, "other": other, "scenarios": keys}
     worst = 0.0
     for lab, ctrl, base in (("fixed", fixed_ctrls, fx), ("finite", cfg.finite_time(), fn)):
-        alt = simulate(p, ctrl, refs, t_span=span, dt=cfg.dt_s, method="rk4-zoh")
+        alt = simulate(p, ctrl, refs, t_span=span, dt=cfg.dt_s, method=other)
         a = np.asarray(metrics.convergence_time(t, base.e1, cfg.tol_e1_rad), float)
         b = np.asarray(metrics.convergence_time(alt.t, alt.e1, cfg.tol_e1_rad), float)
-        check[lab] = {"rk4_s": [None if not math.isfinite(v) else float(v) for v in a],
-                      "rk4_zoh_s": [None if not math.isfinite(v) else float(v) for v in b]}
+        check[lab] = {"primary_s": [None if not math.isfinite(v) else float(v) for v in a],
+                      "other_s": [None if not math.isfinite(v) else float(v) for v in b],
+                      "final_abs_u_primary_rad_s2": np.abs(base.u[-1]).tolist(),
+                      "final_abs_u_other_rad_s2": np.abs(alt.u[-1]).tolist()}
         both = np.isfinite(a) & np.isfinite(b)
         if np.any(np.isfinite(a) != np.isfinite(b)):
             worst = math.inf
         elif np.any(both):
             worst = max(worst, float(np.max(np.abs(a[both] - b[both]))))
-    check["scenarios"] = keys
     check["max_abs_difference_s"] = None if not math.isfinite(worst) else worst
     summ["integrator_check"] = check
-    sources["integrator_check"] = "flexjoint.simulate method='rk4-zoh' vs 'rk4'"
+    sources["integrator_check"] = f"flexjoint.simulate method={other!r} vs {cfg.method!r}"
     timings["figs_9_12"] = time.perf_counter() - t0
 
     # ---------------------------------------------------------------- fixed-time property
@@ -585,9 +606,10 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     x0 = np.stack([th0, np.zeros_like(th0), th0, np.zeros_like(th0)], axis=1)
     T_s_sweep = 1.0
     ctrl_sw = _fixed_time(cfg, T_s_sweep, "c1", doubtful)
-    sw_fx = simulate(p, ctrl_sw, ref_sw, t_span=span, dt=cfg.dt_s, x0=x0)
+    sw_fx = simulate(p, ctrl_sw, ref_sw, t_span=span, dt=cfg.dt_s, x0=x0, method=cfg.method)
     note("Fixed-time property: finite-time sweep", 0.8)
-    sw_fn = simulate(p, cfg.finite_time(), ref_sw, t_span=span, dt=cfg.dt_s, x0=x0)
+    sw_fn = simulate(p, cfg.finite_time(), ref_sw, t_span=span, dt=cfg.dt_s, x0=x0,
+                     method=cfg.method)
     conv_fx = np.asarray(metrics.convergence_time(sw_fx.t, sw_fx.e1, cfg.tol_e1_rad), float)
     conv_fn = np.asarray(metrics.convergence_time(sw_fn.t, sw_fn.e1, cfg.tol_e1_rad), float)
     region_fx = np.asarray(metrics.first_time_below(sw_fx.t, sw_fx.e1, cfg.xi), float)
@@ -610,7 +632,7 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
         {"T_s_s": T_s_sweep, "tol_e1_rad": cfg.tol_e1_rad, "horizon_s": cfg.t_end_s,
          "xi_rad": cfg.xi})
     sources["fixed_time_property"] = (
-        "flexjoint.simulate (rk4), reference eq. 58 from 5° to 45°, plant at rest with "
+        f"flexjoint.simulate ({cfg.method}), reference eq. 58 from 5° to 45°, plant at rest with "
         f"η = ϑ = ϑ̃(0) − e1(0); bound: {bound_src}")
 
     def _opt(v):
@@ -801,7 +823,7 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                    v, d))
     plan_r = f9["planned_residual_amplitude_rad"]
     ok = abs(ra - plan_r) <= 0.5 * plan_r
-    c.append(Claim("T12", "§4.2 Fig. 9(b)", "The residual vibration of the FJM remains "
+    c.append(Claim("T4b", "§4.2 Fig. 9(b)", "The residual vibration of the FJM remains "
                    "consistent with the optimal trajectory's vibration", "consistent",
                    f"tracking (η0 = 5°, T_s = 1 s): {ra:.3g} rad (fixed-time), "
                    f"{f9['finite']['residual_amplitude_E_after_tf_rad']:.3g} rad (finite-time) "
@@ -833,8 +855,8 @@ def _claims(cfg: ReproductionConfig, s: dict[str, Any]) -> list[Claim]:
                    f"{_fmt_s(f9['finite']['e1_convergence_time_s'])})",
                    "reproduced" if fn11 is not None and abs(fn11 - 4.0) <= 1.0 else "differs",
                    "Finite-time gains of eq. 60, smoothed sign ω = 30, integral state 0 at "
-                   "t = 0. Sampled-control cross-check (rk4-zoh): "
-                   f"{_fmt_s(s['integrator_check']['finite']['rk4_zoh_s'][2])}."))
+                   f"t = 0. Cross-check with {s['integrator_check']['other']}: "
+                   f"{_fmt_s(s['integrator_check']['finite']['other_s'][2])}."))
     ra15 = f11["fixed"]["residual_amplitude_E_after_tf_rad"]
     v, d = _mm_verdict(cfg, ra15, 0.05)
     c.append(Claim("T9", "§4.2", "η0 = 15°: the vibration amplitude decreases to 0.05 mm",
