@@ -67,7 +67,7 @@ def test_cli_reference_lists_every_registered_command():
 
 
 @pytest.mark.parametrize("flag", ["--out", "--format", "--quick", "--quiet", "--seed",
-                                  "--link-length", "--no-beyond", "--json"])
+                                  "--link-length", "--no-beyond", "--json", "--config"])
 def test_reproduce_options_are_documented_and_exist(flag):
     parser = build_parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
