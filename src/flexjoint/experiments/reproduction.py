@@ -630,7 +630,13 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
               "region_bound_fixed_s": np.full(e1_0_deg.shape,
                                               float(bounds["region_bound_s"]))}},
         {"T_s_s": T_s_sweep, "tol_e1_rad": cfg.tol_e1_rad, "horizon_s": cfg.t_end_s,
-         "xi_rad": cfg.xi})
+         "xi_rad": cfg.xi,
+         "note": (f"Derived bounds ({bound_src}): reaching s = 0 within T_s = "
+                  f"{bounds['reaching_s']:.3g} s (Lemma 6 with μ = α_s), then |e1| ≤ ξ within "
+                  f"{bounds['sliding_outside_s']:.3g} s more (Lemma 6 with T = T_s − T_e), then "
+                  f"|e1| < tol within {bounds['inside_s']:.3g} s more: "
+                  f"{bounds['region_bound_s']:.3g} s and {bound:.3g} s in total, whatever "
+                  "e1(0). The finite-time NTSMC has no such bound.")})
     sources["fixed_time_property"] = (
         f"flexjoint.simulate ({cfg.method}), reference eq. 58 from 5° to 45°, plant at rest with "
         f"η = ϑ = ϑ̃(0) − e1(0); bound: {bound_src}")
