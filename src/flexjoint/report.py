@@ -188,6 +188,8 @@ def _table(rows: list[tuple[str, Any]]) -> str:
 
 
 def _cell(v: Any) -> str:
+    if v is None:
+        return "–"
     if isinstance(v, float):
         return f"{v:.4g}"
     if isinstance(v, list) and len(v) > 8:
