@@ -244,6 +244,89 @@ def test_residual_functions_invalid(data):
                        args["omega"], args["t_f"])
 
 
+# ---------------------------------------------------------------- HOTP optimisation, eq. 45
+@VALID
+@given(st.tuples(reals(-10.0, 9.0), reals(1e-3, 1.0)), st.tuples(reals(0.01, 4.0),
+       reals(1e-2, 2.0)), st.integers(1, 6), st.integers(1, 4), st.integers(0, 2**32))
+def test_optimize_hotp_valid(e6, tf, n, iters, seed):
+    COUNTS["optimize_hotp"] += 1
+    eps6_bounds = (e6[0], e6[0] + e6[1])
+    tf_bounds = (tf[0], tf[0] + tf[1])
+    p = fj.JointParams.paper()
+    with numerics():
+        opt = fj.optimize_hotp(p, eps6_bounds=eps6_bounds, tf_bounds=tf_bounds, n_particles=n,
+                               iterations=iters, rng=seed)
+    assert_finite(opt.eps6, opt.t_f, opt.residual_normalized)
+    assert eps6_bounds[0] <= opt.eps6 <= eps6_bounds[1]
+    assert tf_bounds[0] <= opt.t_f <= tf_bounds[1]
+    # the reported residual is the closed form at the reported optimum
+    assert opt.residual_normalized == pytest.approx(
+        float(fj.hotp_residual(opt.eps6, opt.t_f, p.omega)), abs=1e-12)
+
+
+@INVALID
+@given(st.data())
+def test_optimize_hotp_invalid(data):
+    COUNTS["optimize_hotp"] += 1
+    p = fj.JointParams.paper()
+    case = data.draw(st.sampled_from(["params", "eps6_bounds", "tf_bounds", "tf_zero",
+                                      "n_particles", "iterations", "rng"]))
+    kw = {"n_particles": 3, "iterations": 2, "rng": 0}
+    if case == "params":
+        assert_rejects(fj.optimize_hotp, data.draw(st.one_of(st.integers(), st.text())), **kw)
+        return
+    if case in ("eps6_bounds", "tf_bounds"):
+        lo = data.draw(reals(0.1, 5.0))
+        kw[case] = data.draw(st.one_of(st.just((lo, lo)), st.just((lo + 1.0, lo)),
+                                       st.just((math.nan, lo)), st.just((lo,)), st.none()))
+    elif case == "tf_zero":
+        kw["tf_bounds"] = (data.draw(st.one_of(st.just(0.0), reals(-10.0, -1e-9))), 5.0)
+    elif case in ("n_particles", "iterations"):
+        kw[case] = data.draw(st.one_of(st.integers(-100, 0), st.text(max_size=2)))
+    else:
+        kw["rng"] = data.draw(st.one_of(st.integers(-10**6, -1), st.text(min_size=1)))
+    assert_rejects(fj.optimize_hotp, p, **kw)
+
+
+@pytest.mark.xfail(strict=True, reason="open finding: optimize_hotp forwards unknown keywords "
+                   "to pso(): raw TypeError instead of UnknownOptionError with a suggestion")
+@pytest.mark.parametrize("name", ["particles", "iteration", "seed"])
+def test_optimize_hotp_unknown_option_named(name):
+    err = assert_rejects(fj.optimize_hotp, fj.JointParams.paper(), iterations=1, **{name: 1})
+    assert isinstance(err, UnknownOptionError) and "did you mean" in str(err)
+
+
+@VALID
+@given(reals(-10.0, 10.0), reals(1e-2, 50.0), reals(1e-2, 50.0),
+       st.sampled_from(["printed", "first_line"]))
+def test_eq45_literal_and_quintic_zeros_valid(eps6, t_f, omega, reading):
+    COUNTS["eq45_literal/quintic_zero_times"] += 1
+    with numerics():
+        a = fj.eq45_literal(eps6, t_f, omega, reading=reading)
+        z = fj.quintic_zero_times(omega, t_f)
+    assert_finite(a, z)
+    assert np.all(z > 0) and np.all(z <= t_f) and np.all(np.diff(z) > 0)
+    if z.size:  # exact zeros of the corrected residual of the quintic
+        assert np.all(fj.hotp_residual(0.0, z, omega) <= 1e-9)
+
+
+@pytest.mark.xfail(strict=True, reason="open finding: vibration.eq45_literal (errata helper) "
+                   "does not validate t_f/omega: 0 -> RuntimeWarning/NaN, 'x' -> numpy error")
+@settings(max_examples=30, deadline=None)
+@given(st.one_of(st.just(0.0), reals(-10.0, -1e-3), NON_FINITE, st.just("x"), st.none()))
+def test_eq45_literal_invalid(bad):
+    assert_rejects(fj.eq45_literal, 0.1, bad, math.sqrt(15.0))
+
+
+@INVALID
+@given(st.data())
+def test_quintic_zero_times_invalid(data):
+    COUNTS["eq45_literal/quintic_zero_times"] += 1
+    which = data.draw(st.sampled_from(["omega", "t_max"]))
+    args = {"omega": math.sqrt(15.0), "t_max": 10.0} | {which: data.draw(non_positive())}
+    assert_rejects(fj.quintic_zero_times, args["omega"], args["t_max"])
+
+
 # ---------------------------------------------------------------- plant dynamics
 @settings(max_examples=N_VALID + N_INVALID, deadline=None)
 @given(PLANT, st.lists(reals(-10.0, 10.0), min_size=4, max_size=4), reals(-1e3, 1e3),
@@ -499,8 +582,6 @@ def test_metrics_invalid(data):
         assert_rejects(fj.metrics.residual_vibration, t, y, bad)
 
 
-@pytest.mark.xfail(strict=True, reason="open finding: flexjoint.metrics does not check the "
-                   "series values: NaN in a series becomes None ('never') or NaN silently")
 @settings(max_examples=50, deadline=None)
 @given(st.sampled_from(["convergence_time", "residual_vibration", "peak_abs",
                         "chattering_index", "iae"]), st.integers(0, 10), NON_FINITE)
@@ -552,8 +633,6 @@ def test_disturbance_invalid(data):
         assert_rejects(fj.Disturbance.band_limited, data.draw(non_positive()), 1.0, 2.0)
 
 
-@pytest.mark.xfail(strict=True, reason="open finding: Disturbance.band_limited(rng=-1) leaks "
-                   "numpy's ValueError 'expected non-negative integer' (disturbance._coerce_rng)")
 def test_disturbance_negative_seed_rejected():
     assert_rejects(fj.Disturbance.band_limited, 1.0, 1.0, 2.0, rng=-1)
 
