@@ -1,0 +1,640 @@
+"""Compiled (numba) closed-loop kernels: plant + reference + controller + integrator.
+
+This module is the *fast path* of the simulator. It integrates the closed loop of the
+single-link flexible-joint manipulator (eq. 2) driven by a rest-to-rest polynomial
+motor plan (eqs. 19/47/58) and either
+
+* the fixed-time NTSMC of eqs. 49-54 (with the C¹ constants of ``f(e1)``), or
+* the finite-time NTSMC of eqs. 59-60 (integral sliding variable, smoothed sign),
+
+with
+
+* fixed-step classical RK4 (``rk4``): the right choice for the finite-time loop, whose
+  right-hand side is non-Lipschitz at ``e2 = 0`` (``sig(e2)^0.3``), and
+* adaptive Dormand-Prince 5(4) with error control and Shampine's 4th-order dense output
+  (``dopri``): the right choice for the fixed-time loop, which is not stiff. The solver
+  steps exactly onto the break points of the right-hand side (the jerk jump of the plan at
+  ``t = t_f`` and the time of a disturbance step) and restarts there.
+
+Everything is scalar code on a 5-component state ``y = (η, η̇, ϑ, ϑ̇, z)``; ``z`` is the
+integral state of the finite-time controller (unused, derivative 0, for the fixed-time one).
+The inner functions allocate nothing per step. A batch driver runs many independent runs in
+parallel (``numba.prange``); each run executes the very same scalar code as a single run, so
+a batch run is bit-for-bit the run done alone.
+
+Packed arguments (built by the ``pack_*`` helpers below, validated there)
+-------------------------------------------------------------------------
+plant : float64[6]
+    ``(K, J_m, J_l, Mgl, K̂, Ĵ_m)`` [N·m/rad, kg·m², kg·m², N·m, N·m/rad, kg·m²]: the true
+    plant, then the controller's model used in ``φ = (K̂/Ĵ_m)(ϑ − η) + ϑ̃''`` and
+    ``τ = −Ĵ_m u`` (equal to the plant's values unless model mismatch is studied).
+refc : float64[3, m]
+    Ascending coefficients in ``τ = t/t_f`` of the normalised plan ``p(τ)``, ``p'(τ)`` and
+    ``p''(τ)``, zero padded; ``ϑ̃ = start + Δ p``, ``ϑ̃' = Δ p'/t_f``, ``ϑ̃'' = Δ p''/t_f²``.
+refs : float64[5]
+    ``(t_f, start, end, g, Δ)`` [s, rad, rad, 1, rad] with ``Δ = end − start``; the plan is
+    held at ``start`` for ``t < 0``
+    and at ``end`` for ``t > t_f`` (all derivatives 0 there); ``g = Mgl/K`` switches on the
+    gravity-compensated reference of eq. 18 (``g = 0``: track the plan itself, §4.2).
+gains : float64[8]
+    ``gains[0]`` is the controller kind (0 fixed-time, 1 finite-time). Fixed-time:
+    ``(0, α, ξ, a, b, c, α_s, k_s)`` with ``c = π/(2(T_s − T_e)α)``, ``k_s = π/(2 T_s α_s)``.
+    Finite-time: ``(1, q1, q2, α1, α2, κ1, κ2, ω)``.
+dist : float64[2 + 3n]
+    ``(step amplitude [N·m], step time [s], A_1 [N·m], ω_1 [rad/s], φ_1 [rad], ...)``:
+    ``d(t) = A_step·[t >= t_step] + Σ A_k sin(ω_k t + φ_k)`` (motor-side torque, eq. 2).
+
+Status codes returned by the integrators: see ``STATUS_MESSAGES``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+__all__ = [
+    "N_STATE",
+    "KIND_FIXED_TIME",
+    "KIND_FINITE_TIME",
+    "STATUS_OK",
+    "STATUS_NONFINITE",
+    "STATUS_OUT_OF_BOUND",
+    "STATUS_MAX_STEPS",
+    "STATUS_STEP_UNDERFLOW",
+    "STATUS_MESSAGES",
+    "QUANTITY_NAMES",
+    "sig",
+    "smooth_sign",
+    "fixed_time_f",
+    "fixed_time_law",
+    "finite_time_law",
+    "reference_eval",
+    "disturbance_eval",
+    "closed_loop_rhs",
+    "rk4_integrate",
+    "dopri5_integrate",
+    "rk4_batch",
+    "dopri5_batch",
+]
+
+N_STATE = 5
+KIND_FIXED_TIME = 0
+KIND_FINITE_TIME = 1
+
+STATUS_OK = 0
+STATUS_NONFINITE = 1
+STATUS_OUT_OF_BOUND = 2
+STATUS_MAX_STEPS = 3
+STATUS_STEP_UNDERFLOW = 4
+
+STATUS_MESSAGES = {
+    STATUS_OK: "ok",
+    STATUS_NONFINITE: "a state or the control torque became non-finite",
+    STATUS_OUT_OF_BOUND: "a state exceeded the divergence bound",
+    STATUS_MAX_STEPS: "the adaptive solver exceeded max_steps",
+    STATUS_STEP_UNDERFLOW: "the adaptive step size underflowed (stiff or discontinuous loop)",
+}
+
+#: index of the offending quantity reported by a failed run
+QUANTITY_NAMES = ("eta", "eta_dot", "theta", "theta_dot", "z", "tau", "step size")
+
+
+# ---------------------------------------------------------------------------------------
+# scalar building blocks (single source of truth for the compiled path)
+# ---------------------------------------------------------------------------------------
+@njit(cache=True, inline="always")
+def sig(x, p):
+    """Signed power ``|x|**p * sign(x)`` (same formula as :func:`flexjoint._math.sig`)."""
+    if x > 0.0:
+        return x**p
+    if x < 0.0:
+        return -((-x) ** p)
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def smooth_sign(s, omega):
+    """Smoothed sign of eq. 59, ``tanh(ω s / 2)`` (same as :func:`flexjoint._math.smooth_sign`)."""
+    return math.tanh(0.5 * omega * s)
+
+
+@njit(cache=True)
+def fixed_time_f(e1, alpha, xi, a, b):
+    """``f(e1)`` of eq. 50 and its derivative ``df/de1`` (eq. 51 without the factor e2).
+
+    Inside ``|e1| <= ξ``: ``f = a sig(e1)^{2−α} + b e1 ξ^{|e1|}``; outside ``sig(e1)^{1−α}``.
+    Returns ``(f, df/de1)``.
+    """
+    ae = abs(e1)
+    if ae <= xi:
+        xp = xi**ae
+        f = a * sig(e1, 2.0 - alpha) + b * e1 * xp
+        fp = a * (2.0 - alpha) * ae ** (1.0 - alpha) + b * xp * (1.0 + ae * math.log(xi))
+    else:
+        f = sig(e1, 1.0 - alpha)
+        fp = (1.0 - alpha) * ae ** (-alpha)
+    return f, fp
+
+
+@njit(cache=True)
+def fixed_time_law(e1, e2, phi, alpha, xi, a, b, c, alpha_s, k_s):
+    """Fixed-time NTSMC: sliding variable (eq. 49) and control ``u`` (eq. 54).
+
+    ``s = e2 + c (f(e1) + sig(e1)^{1+α})`` with ``c = π/(2(T_s − T_e)α)`` (sign-corrected:
+    the paper writes ``T_e − T_s``), ``u = −φ − c (f'(e1) e2 + (1+α)|e1|^α e2)
+    − k_s (sig(s)^{1+α_s} + sig(s)^{1−α_s})``. Returns ``(u, s)``; ``τ = −J_m u``.
+
+    The fractional powers share one logarithm per argument (``|e1|^p = exp(p ln|e1|)``):
+    2 logarithms and 5 exponentials per call instead of 7 ``pow`` calls. The result equals
+    :func:`fixed_time_f`-based evaluation to rounding (tested against the numpy reference).
+    """
+    ae = abs(e1)
+    if ae > 0.0:
+        le = math.log(ae)
+        p_al = math.exp(alpha * le)             # |e1|^α
+        p_1mal = math.exp((1.0 - alpha) * le)   # |e1|^{1-α}
+        sg = 1.0 if e1 > 0.0 else -1.0
+    else:
+        p_al = 0.0
+        p_1mal = 0.0
+        sg = 0.0
+    if ae <= xi:
+        lxi = math.log(xi)
+        xp = math.exp(ae * lxi)                 # ξ^{|e1|}
+        f = sg * (a * ae * p_1mal + b * ae * xp)
+        fp = a * (2.0 - alpha) * p_1mal + b * xp * (1.0 + ae * lxi)
+    else:
+        f = sg * p_1mal
+        fp = (1.0 - alpha) * p_1mal / ae        # (1-α)|e1|^{-α}
+    s = e2 + c * (f + sg * ae * p_al)
+    as_ = abs(s)
+    if as_ > 0.0:
+        ls = math.log(as_)
+        reach = (1.0 if s > 0.0 else -1.0) * (as_ * math.exp(alpha_s * ls)
+                                              + math.exp((1.0 - alpha_s) * ls))
+    else:
+        reach = 0.0
+    u = -phi - c * (fp + (1.0 + alpha) * p_al) * e2 - k_s * reach
+    return u, s
+
+
+@njit(cache=True)
+def finite_time_law(e1, e2, z, phi, q1, q2, a1, a2, k1, k2, omega):
+    """Finite-time NTSMC of eq. 59: returns ``(u, s, dz/dt)``.
+
+    ``z' = q1 sig(e1)^{α1} + q2 sig(e2)^{α2}``, ``s = e2 + z``,
+    ``u = −φ − z' − κ1 tanh(ω s/2) − κ2 s``.
+    """
+    zd = q1 * sig(e1, a1) + q2 * sig(e2, a2)
+    s = e2 + z
+    u = -phi - zd - k1 * smooth_sign(s, omega) - k2 * s
+    return u, s, zd
+
+
+@njit(cache=True)
+def _horner(c, row, x):
+    acc = 0.0
+    for k in range(c.shape[1] - 1, -1, -1):
+        acc = acc * x + c[row, k]
+    return acc
+
+
+@njit(cache=True)
+def reference_eval(t, refc, refs):
+    """Tracked motor reference ``(ϑ̃, ϑ̃', ϑ̃'')`` at ``t`` [rad, rad/s, rad/s²].
+
+    The plan ``r(t)`` is held at ``start`` for ``t < 0`` and at ``end`` for ``t > t_f``. If
+    ``g = refs[3] != 0`` the tracked reference is ``r + g sin r`` (eq. 18 gravity
+    compensation, ``g = Mgl/K``) with derivatives ``ṙ(1 + g cos r)`` and
+    ``r̈(1 + g cos r) − g ṙ² sin r``.
+    """
+    t_f = refs[0]
+    if t < 0.0:
+        r = refs[1]
+        rd = 0.0
+        rdd = 0.0
+    elif t > t_f:
+        r = refs[2]
+        rd = 0.0
+        rdd = 0.0
+    else:
+        # same operations, in the same order, as PolynomialTrajectory._evaluate_impl (numpy's
+        # polyval is Horner): e1 must agree bit for bit, because sig(e1)^0.2 of the
+        # finite-time law magnifies a 1-ulp difference of e1 near 0 into ~1e-3.
+        tau = t / t_f
+        amp = refs[4]
+        r = refs[1] + amp * _horner(refc, 0, tau)
+        rd = amp * _horner(refc, 1, tau) / t_f
+        rdd = amp * _horner(refc, 2, tau) / (t_f**2)
+    g = refs[3]
+    if g != 0.0:
+        sn = math.sin(r)
+        cs = math.cos(r)
+        return r + g * sn, rd * (1.0 + g * cs), rdd * (1.0 + g * cs) - g * sn * rd * rd
+    return r, rd, rdd
+
+
+@njit(cache=True)
+def disturbance_eval(t, dist, step_on):
+    """Motor-side disturbance torque [N·m]; the step is applied iff ``step_on``."""
+    d = dist[0] if step_on else 0.0
+    n = (dist.shape[0] - 2) // 3
+    for k in range(n):
+        amp = dist[2 + 3 * k]
+        if amp != 0.0:
+            d += amp * math.sin(dist[3 + 3 * k] * t + dist[4 + 3 * k])
+    return d
+
+
+@njit(cache=True)
+def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
+    """Closed-loop right-hand side; writes ``dy`` and returns ``(τ, s, e1, e2)``.
+
+    Plant eq. 2, errors eq. 3 and 5 (``e1 = ϑ̃ − ϑ``, ``e2 = ϑ̃' − ϑ̇``,
+    ``φ = (K̂/Ĵ_m)(ϑ − η) + ϑ̃''``), control ``τ = −Ĵ_m u`` (hats: controller's model).
+    """
+    K = plant[0]
+    J_m = plant[1]
+    J_l = plant[2]
+    Mgl = plant[3]
+    r, rd, rdd = reference_eval(t, refc, refs)
+    x1 = y[0]
+    x3 = y[2]
+    e1 = r - x3
+    e2 = rd - y[3]
+    spring = K * (x3 - x1)
+    phi = plant[4] / plant[5] * (x3 - x1) + rdd     # the controller's (nominal) model
+    if gains[0] == 0.0:
+        u, s = fixed_time_law(e1, e2, phi, gains[1], gains[2], gains[3], gains[4], gains[5],
+                              gains[6], gains[7])
+        zd = 0.0
+    else:
+        u, s, zd = finite_time_law(e1, e2, y[4], phi, gains[1], gains[2], gains[3], gains[4],
+                                   gains[5], gains[6], gains[7])
+    tau = -plant[5] * u
+    d = disturbance_eval(t, dist, step_on)
+    dy[0] = y[1]
+    dy[1] = (spring - Mgl * math.sin(x1)) / J_l
+    dy[2] = y[3]
+    dy[3] = (tau + d - spring) / J_m
+    dy[4] = zd
+    return tau, s, e1, e2
+
+
+@njit(cache=True)
+def _check_state(y, tau, bound):
+    """Return (status, quantity index) for a state / torque."""
+    for i in range(N_STATE):
+        v = y[i]
+        if not math.isfinite(v):
+            return STATUS_NONFINITE, i
+        if abs(v) > bound:
+            return STATUS_OUT_OF_BOUND, i
+    if not math.isfinite(tau):
+        return STATUS_NONFINITE, 5
+    return STATUS_OK, -1
+
+
+# ---------------------------------------------------------------------------------------
+# fixed-step RK4
+# ---------------------------------------------------------------------------------------
+@njit(cache=True)
+def rk4_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps, keep,
+                  bound, out_y, out_aux):
+    """Classical RK4 with constant step ``dt`` from ``t0`` for ``n_steps`` steps.
+
+    The control law is evaluated at every stage (continuous-time closed loop), exactly as the
+    numpy reference backend ``"rk4"`` of :func:`flexjoint.simulate` does: stage times are
+    ``t0 + (dt/2)·i`` (``i = 2k, 2k+1, 2k+2``). The grid points ``k`` listed in ``keep``
+    (ascending step indices) are written to ``out_y[j, :]`` (state) and
+    ``out_aux[j, :] = (τ, s, e1, e2)``. The disturbance step is on at a stage time ``t`` iff
+    ``t >= step_time``. After every step the state is checked (finite, ``|y| <= bound``).
+
+    Returns ``(status, t_fail, quantity, n_rhs)``.
+    """
+    n = N_STATE
+    y = np.empty(n)
+    yt = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    for i in range(n):
+        y[i] = y0[i]
+    n_rhs = 0
+    j = 0
+    n_keep = keep.shape[0]
+    hdt = 0.5 * dt
+    for k in range(n_steps + 1):
+        t = t0 + hdt * (2 * k)
+        tau, s, e1, e2 = closed_loop_rhs(t, y, k1, plant, refc, refs, gains, dist,
+                                         t >= step_time)
+        n_rhs += 1
+        st, q = _check_state(y, tau, bound)
+        if st != STATUS_OK:
+            return st, t, q, n_rhs
+        if j < n_keep and keep[j] == k:
+            for i in range(n):
+                out_y[j, i] = y[i]
+            out_aux[j, 0] = tau
+            out_aux[j, 1] = s
+            out_aux[j, 2] = e1
+            out_aux[j, 3] = e2
+            j += 1
+        if k == n_steps:
+            break
+        th = t0 + hdt * (2 * k + 1)
+        for i in range(n):
+            yt[i] = y[i] + hdt * k1[i]
+        closed_loop_rhs(th, yt, k2, plant, refc, refs, gains, dist, th >= step_time)
+        for i in range(n):
+            yt[i] = y[i] + hdt * k2[i]
+        closed_loop_rhs(th, yt, k3, plant, refc, refs, gains, dist, th >= step_time)
+        t1 = t0 + hdt * (2 * k + 2)
+        for i in range(n):
+            yt[i] = y[i] + dt * k3[i]
+        closed_loop_rhs(t1, yt, k4, plant, refc, refs, gains, dist, t1 >= step_time)
+        n_rhs += 3
+        for i in range(n):
+            y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    return STATUS_OK, t0 + n_steps * dt, -1, n_rhs
+
+
+# ---------------------------------------------------------------------------------------
+# adaptive Dormand-Prince 5(4) with dense output
+# ---------------------------------------------------------------------------------------
+_DP_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
+_DP_A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0],
+    [1 / 5, 0.0, 0.0, 0.0, 0.0],
+    [3 / 40, 9 / 40, 0.0, 0.0, 0.0],
+    [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
+])
+_DP_B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+_DP_E = np.array([-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
+# Shampine's quartic dense output (as in scipy's RK45)
+_DP_P = np.array([
+    [1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
+    [0.0, 0.0, 0.0, 0.0],
+    [0.0, 131558114200 / 32700410799, -68118460800 / 10900136933,
+     87487479700 / 32700410799],
+    [0.0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
+    [0.0, 127303824393 / 49829197408, -318862633887 / 49829197408,
+     701980252875 / 199316789632],
+    [0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
+    [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
+])
+_SAFETY = 0.9
+_MIN_FACTOR = 0.2
+_MAX_FACTOR = 10.0
+
+
+@njit(cache=True)
+def _rms_scaled(v, y, y_new, rtol, atol):
+    acc = 0.0
+    for i in range(N_STATE):
+        sc = atol + rtol * max(abs(y[i]), abs(y_new[i]))
+        r = v[i] / sc
+        acc += r * r
+    return math.sqrt(acc / N_STATE)
+
+
+@njit(cache=True)
+def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
+                     rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux):
+    """Adaptive Dormand-Prince 5(4) from ``t0`` to ``t1`` with output at ``t_eval``.
+
+    Parameters (besides the packed model, see the module docstring)
+    ---------------------------------------------------------------
+    step_time : float
+        Time of the disturbance step [s]; it must be one of ``breaks`` if inside (t0, t1).
+    t_eval : float64[n_out]
+        Ascending output times in ``[t0, t1]``; dense output (4th order, Shampine) between
+        steps, the exact step value on step ends.
+    breaks : float64[n_b]
+        Ascending times strictly inside ``(t0, t1)`` where the right-hand side is not smooth
+        (``t_f``, ``step_time``): the solver steps exactly onto them and restarts (fresh first
+        stage, disturbance step switched according to the new segment).
+    rtol, atol : float
+        Relative and absolute tolerances of the mixed RMS error norm (as scipy).
+    h0 : float
+        First step [s]; ``<= 0`` selects it automatically (Hairer's heuristic).
+    max_step : float
+        Largest step [s].
+    max_steps : int
+        Largest number of attempted steps.
+
+    Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
+    """
+    n = N_STATE
+    y = np.empty(n)
+    y_new = np.empty(n)
+    yt = np.empty(n)
+    f = np.empty(n)
+    kk = np.empty((7, n))
+    err = np.empty(n)
+    q = np.empty((n, 4))
+    for i in range(n):
+        y[i] = y0[i]
+    n_out = t_eval.shape[0]
+    n_b = breaks.shape[0]
+    n_rhs = 0
+    n_acc = 0
+    n_rej = 0
+    t = t0
+    seg = 0
+    seg_end = breaks[0] if n_b > 0 else t1
+    step_on = t0 >= step_time
+    tau, s, e1, e2 = closed_loop_rhs(t, y, f, plant, refc, refs, gains, dist, step_on)
+    n_rhs += 1
+    st, qi = _check_state(y, tau, bound)
+    if st != STATUS_OK:
+        return st, t, qi, n_rhs, n_acc, n_rej
+    j = 0
+    while j < n_out and t_eval[j] <= t0:
+        for i in range(n):
+            out_y[j, i] = y[i]
+        out_aux[j, 0] = tau
+        out_aux[j, 1] = s
+        out_aux[j, 2] = e1
+        out_aux[j, 3] = e2
+        j += 1
+    # initial step (Hairer, Nørsett & Wanner II.4; as scipy's select_initial_step)
+    if h0 > 0.0:
+        h_abs = h0
+    else:
+        d0 = 0.0
+        d1 = 0.0
+        for i in range(n):
+            sc = atol + abs(y[i]) * rtol
+            d0 += (y[i] / sc) ** 2
+            d1 += (f[i] / sc) ** 2
+        d0 = math.sqrt(d0 / n)
+        d1 = math.sqrt(d1 / n)
+        if d0 < 1e-5 or d1 < 1e-5:
+            ha = 1e-6
+        else:
+            ha = 0.01 * d0 / d1
+        ha = min(ha, seg_end - t0)
+        for i in range(n):
+            yt[i] = y[i] + ha * f[i]
+        closed_loop_rhs(t0 + ha, yt, err, plant, refc, refs, gains, dist, step_on)
+        n_rhs += 1
+        d2 = 0.0
+        for i in range(n):
+            sc = atol + abs(y[i]) * rtol
+            d2 += ((err[i] - f[i]) / sc) ** 2
+        d2 = math.sqrt(d2 / n) / ha
+        if d1 <= 1e-15 and d2 <= 1e-15:
+            hb = max(1e-6, ha * 1e-3)
+        else:
+            hb = (0.01 / max(d1, d2)) ** (1.0 / 5.0)
+        h_abs = min(100.0 * ha, hb)
+    h_abs = min(h_abs, max_step)
+    n_steps = 0
+    while t < t1:
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+        rejected = False
+        while True:
+            n_steps += 1
+            if n_steps > max_steps:
+                return STATUS_MAX_STEPS, t, 6, n_rhs, n_acc, n_rej
+            if h_abs < min_step:
+                return STATUS_STEP_UNDERFLOW, t, 6, n_rhs, n_acc, n_rej
+            t_new = t + h_abs
+            if t_new >= seg_end:
+                t_new = seg_end
+            h = t_new - t
+            for i in range(n):
+                kk[0, i] = f[i]
+            for stg in range(1, 6):
+                for i in range(n):
+                    acc = 0.0
+                    for m in range(stg):
+                        acc += _DP_A[stg, m] * kk[m, i]
+                    yt[i] = y[i] + h * acc
+                ts = t_new if stg == 5 else t + _DP_C[stg] * h
+                closed_loop_rhs(ts, yt, kk[stg], plant, refc, refs, gains, dist, step_on)
+            for i in range(n):
+                acc = 0.0
+                for m in range(6):
+                    acc += _DP_B[m] * kk[m, i]
+                y_new[i] = y[i] + h * acc
+            tau, s, e1, e2 = closed_loop_rhs(t_new, y_new, kk[6], plant, refc, refs, gains,
+                                             dist, step_on)
+            n_rhs += 6
+            for i in range(n):
+                acc = 0.0
+                for m in range(7):
+                    acc += _DP_E[m] * kk[m, i]
+                err[i] = h * acc
+            err_norm = _rms_scaled(err, y, y_new, rtol, atol)
+            if not math.isfinite(err_norm):
+                err_norm = 1e10  # treat as a failed step: shrink
+            if err_norm < 1.0:
+                if err_norm == 0.0:
+                    factor = _MAX_FACTOR
+                else:
+                    factor = min(_MAX_FACTOR, _SAFETY * err_norm ** (-0.2))
+                if rejected:
+                    factor = min(1.0, factor)
+                h_abs = min(h_abs * factor, max_step)
+                break
+            h_abs *= max(_MIN_FACTOR, _SAFETY * err_norm ** (-0.2))
+            rejected = True
+            n_rej += 1
+        n_acc += 1
+        st, qi = _check_state(y_new, tau, bound)
+        if st != STATUS_OK:
+            return st, t_new, qi, n_rhs, n_acc, n_rej
+        # dense output for t_eval in (t, t_new]
+        if j < n_out and t_eval[j] <= t_new:
+            for i in range(n):
+                for c4 in range(4):
+                    acc = 0.0
+                    for m in range(7):
+                        acc += kk[m, i] * _DP_P[m, c4]
+                    q[i, c4] = acc
+            while j < n_out and t_eval[j] <= t_new:
+                te = t_eval[j]
+                if te == t_new:
+                    for i in range(n):
+                        out_y[j, i] = y_new[i]
+                    out_aux[j, 0] = tau
+                    out_aux[j, 1] = s
+                    out_aux[j, 2] = e1
+                    out_aux[j, 3] = e2
+                else:
+                    x = (te - t) / h
+                    for i in range(n):
+                        xp = x
+                        acc = 0.0
+                        for c4 in range(4):
+                            acc += q[i, c4] * xp
+                            xp *= x
+                        yt[i] = y[i] + h * acc
+                        out_y[j, i] = yt[i]
+                    ta, sa, e1a, e2a = closed_loop_rhs(te, yt, err, plant, refc, refs, gains,
+                                                       dist, step_on)
+                    out_aux[j, 0] = ta
+                    out_aux[j, 1] = sa
+                    out_aux[j, 2] = e1a
+                    out_aux[j, 3] = e2a
+                j += 1
+        t = t_new
+        for i in range(n):
+            y[i] = y_new[i]
+            f[i] = kk[6, i]
+        if t >= seg_end and t < t1:
+            seg += 1
+            seg_end = breaks[seg] if seg < n_b else t1
+            step_on = t >= step_time
+            closed_loop_rhs(t, y, f, plant, refc, refs, gains, dist, step_on)
+            n_rhs += 1
+    return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
+
+
+# ---------------------------------------------------------------------------------------
+# batch drivers (one scalar run per prange iteration: identical to the run done alone)
+# ---------------------------------------------------------------------------------------
+@njit(cache=True, parallel=True)
+def rk4_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, dt, n_steps, keep,
+              bound, out_y, out_aux, status, t_fail, quantity, n_rhs):
+    """Run :func:`rk4_integrate` for every row of the per-run arrays (parallel)."""
+    for r in prange(plants.shape[0]):
+        st, tf_, qq, nr = rk4_integrate(plants[r], refcs[r], refss[r], gainss[r], dists[r],
+                                        step_times[r], y0s[r], t0, dt, n_steps, keep, bound,
+                                        out_y[r], out_aux[r])
+        status[r] = st
+        t_fail[r] = tf_
+        quantity[r] = qq
+        n_rhs[r] = nr
+
+
+@njit(cache=True, parallel=True)
+def dopri5_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, t1, t_eval, breakss,
+                 n_breaks, rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux, status,
+                 t_fail, quantity, n_rhs):
+    """Run :func:`dopri5_integrate` for every row of the per-run arrays (parallel).
+
+    ``breakss[r, :n_breaks[r]]`` are the break points of run ``r``.
+    """
+    for r in prange(plants.shape[0]):
+        st, tf_, qq, nr, na, nj = dopri5_integrate(
+            plants[r], refcs[r], refss[r], gainss[r], dists[r], step_times[r], y0s[r], t0, t1,
+            t_eval, breakss[r, : n_breaks[r]], rtol, atol, h0, max_step, max_steps, bound,
+            out_y[r], out_aux[r])
+        status[r] = st
+        t_fail[r] = tf_
+        quantity[r] = qq
+        n_rhs[r] = nr
+
+
+def max_threads() -> int:
+    """Number of threads numba may use (``NUMBA_NUM_THREADS``)."""
+    return int(numba.config.NUMBA_NUM_THREADS)

@@ -1,0 +1,774 @@
+"""Many closed-loop runs at once on compiled kernels (numba), in parallel over runs.
+
+Public API
+----------
+:func:`simulate_batch`
+    ``B`` independent closed-loop runs (plant parameters, controller, reference, initial
+    error and disturbance may differ per run) on the compiled kernels of
+    :mod:`flexjoint._kernels`, spread over threads (``numba.prange`` over runs). Each run
+    executes exactly the scalar code of a single run, so run ``i`` of a batch equals the same
+    run done alone (tested to <= 1e-10; in practice bit for bit).
+:func:`sample_parameters`
+    Seeded sampling of perturbed plants (K, J_l, J_m, Mgl each uniformly within
+    ``±spread`` of nominal) and initial tracking errors ``e1(0)`` (uniform in a range),
+    returning a :class:`ParameterSample` to pass to :func:`simulate_batch`.
+:class:`BatchResult`
+    Time-first arrays ``(N, B)`` like :class:`flexjoint.simulate.SimulationResult`, so every
+    function of :mod:`flexjoint.metrics` applies to the whole batch at once;
+    ``result[i]`` is run ``i`` as a ``SimulationResult``.
+
+It also registers two backends of :func:`flexjoint.simulate`:
+
+``method="rk4-compiled"``
+    The same fixed-step RK4 as ``"rk4"`` (same grid, same stage times, control law evaluated
+    at every stage), compiled: equal to ``"rk4"`` to rounding (<= 1e-10 tested).
+``method="dopri-compiled"``
+    Adaptive Dormand-Prince 5(4) with ``rtol``/``atol`` (mixed RMS norm, as scipy), dense
+    output on the ``dt`` grid, exact steps onto ``t_f`` and onto a disturbance step. The fast
+    choice for the fixed-time NTSMC (accuracy reference: ``"scipy"``); do not use it for the
+    finite-time NTSMC (non-Lipschitz: the step size collapses; use ``"rk4-compiled"``).
+
+Both support :class:`~flexjoint.trajectories.PolynomialTrajectory` references (HOTP, quintic,
+cubic) and the two NTSMC controllers of :mod:`flexjoint.control`; other references or
+controllers raise :class:`~flexjoint.errors.InvalidParameterError` naming the numpy backend
+to use instead.
+
+Example (the Monte Carlo of issue 5)::
+
+    from flexjoint import FixedTimeNTSMC, HOTP, JointParams
+    from flexjoint.batch import sample_parameters, simulate_batch
+    sample = sample_parameters(1000, spread=0.2, e1_0_range=(0.0, np.radians(15)), rng=1)
+    ref = HOTP(4.2146e-3, 2.928, np.radians(15), np.radians(45))
+    res = simulate_batch(sample, FixedTimeNTSMC(), ref, e1_0=sample.e1_0)
+    res.e1.shape   # (N, 1000);  flexjoint.metrics.residual_vibration(res.t, res.E, 2.928)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .control.base import Controller
+from .control.finite_time import FiniteTimeNTSMC
+from .control.fixed_time import FixedTimeNTSMC
+from .disturbance import Disturbance
+from .errors import (
+    InvalidParameterError,
+    SimulationDivergedError,
+    check_array,
+    check_bounds,
+    check_in_range,
+    check_int,
+    check_positive,
+)
+from .params import JointParams
+from .trajectories.base import Trajectory
+from .trajectories.polynomial import PolynomialTrajectory
+
+__all__ = [
+    "simulate_batch",
+    "BatchResult",
+    "sample_parameters",
+    "ParameterSample",
+    "COMPILED_METHODS",
+    "pack_plant",
+    "pack_reference",
+    "pack_controller",
+    "pack_disturbance",
+    "break_points",
+]
+
+#: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulate` backends)
+COMPILED_METHODS = ("dopri-compiled", "rk4-compiled")
+
+_STATE_NAMES = ("eta", "eta_dot", "theta", "theta_dot", "controller state z", "tau_m",
+                "step size")
+
+
+# ---------------------------------------------------------------------------------------------
+# packing the model objects into the kernels' flat arrays
+# ---------------------------------------------------------------------------------------------
+def pack_plant(params: JointParams, model: JointParams | None = None) -> np.ndarray:
+    """``(K, J_m, J_l, Mgl, K̂, Ĵ_m)``: the plant, then the controller's model (default: same)."""
+    if not isinstance(params, JointParams):
+        raise InvalidParameterError(
+            f"params must be a JointParams, got {type(params).__name__}; use JointParams.paper()"
+        )
+    m = params if model is None else model
+    if not isinstance(m, JointParams):
+        raise InvalidParameterError(
+            f"controller_params must be a JointParams or None, got {type(m).__name__}"
+        )
+    return np.array([params.K, params.J_m, params.J_l, params.Mgl, m.K, m.J_m], dtype=float)
+
+
+def pack_reference(traj: Trajectory, *, width: int = 0, gravity_g: float = 0.0
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """``(refc (3, m), refs (5,))`` of a polynomial plan (see :mod:`flexjoint._kernels`).
+
+    ``gravity_g = Mgl/K`` switches on the eq.-18 compensated reference (0: track the plan).
+    """
+    if not isinstance(traj, PolynomialTrajectory):
+        raise InvalidParameterError(
+            f"the compiled backends support PolynomialTrajectory references (HOTP, quintic, "
+            f"Cubic), got {type(traj).__name__}; use method='rk4' (numpy) for this reference"
+        )
+    c = traj.coefficients
+    n = c.size
+    m = max(n, int(width))
+    # derivative coefficients exactly as numpy.polynomial.polynomial.polyder forms them
+    d1 = np.polynomial.polynomial.polyder(c, 1) if n > 1 else np.zeros(1)
+    d2 = np.polynomial.polynomial.polyder(c, 2) if n > 2 else np.zeros(1)
+    refc = np.zeros((3, m))
+    refc[0, :n] = c
+    refc[1, : d1.size] = d1
+    refc[2, : d2.size] = d2
+    refs = np.array([traj.t_f, traj.start, traj.end, float(gravity_g), traj.amplitude])
+    return refc, refs
+
+
+def pack_controller(ctrl: Controller) -> np.ndarray:
+    """The 8 kernel gains of a fixed-time or finite-time NTSMC (``gains[0]`` = kind)."""
+    if isinstance(ctrl, FixedTimeNTSMC):
+        a, b = ctrl.fe1_coefficients
+        return np.array([0.0, ctrl.alpha, ctrl.xi, a, b, ctrl.c, ctrl.alpha_s, ctrl.k_s])
+    if isinstance(ctrl, FiniteTimeNTSMC):
+        return np.array([1.0, ctrl.q1, ctrl.q2, ctrl.alpha1, ctrl.alpha2, ctrl.kappa1,
+                         ctrl.kappa2, ctrl.omega])
+    raise InvalidParameterError(
+        f"the compiled backends support FixedTimeNTSMC and FiniteTimeNTSMC, got "
+        f"{type(ctrl).__name__}; use method='rk4' (numpy) for this controller"
+    )
+
+
+def pack_disturbance(dist: Disturbance | None, *, width: int = 0) -> tuple[np.ndarray, float]:
+    """``(dist array, step_time)``; ``step_time = inf`` when there is no step."""
+    if dist is None:
+        dist = Disturbance.none()
+    if not isinstance(dist, Disturbance):
+        raise InvalidParameterError(
+            f"disturbance must be a Disturbance or None, got {type(dist).__name__}"
+        )
+    a, w, p = dist.sin_amplitudes, dist.sin_frequencies, dist.sin_phases
+    n = max(a.size, int(width))
+    arr = np.zeros(2 + 3 * n)
+    arr[0] = dist.step_amplitude
+    arr[1] = dist.step_time
+    arr[2: 2 + 3 * a.size: 3] = a
+    arr[3: 3 + 3 * a.size: 3] = w
+    arr[4: 4 + 3 * a.size: 3] = p
+    step_time = dist.step_time if dist.step_amplitude != 0.0 else math.inf
+    return arr, float(step_time)
+
+
+def break_points(t0: float, t1: float, trajectory: Trajectory, step_time: float) -> np.ndarray:
+    """Times in ``(t0, t1)`` where the closed-loop right-hand side is not smooth.
+
+    The start ``t = 0`` and end ``t_f`` of the plan (jerk jumps) and a disturbance step.
+    """
+    cand = {0.0, float(trajectory.t_f), float(step_time)}
+    return np.array(sorted(c for c in cand if t0 < c < t1), dtype=float)
+
+
+# ---------------------------------------------------------------------------------------------
+# running the kernels
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class _Packed:
+    plants: np.ndarray      # (B, 6)
+    refcs: np.ndarray       # (B, 3, m)
+    refss: np.ndarray       # (B, 5)
+    gains: np.ndarray       # (B, 8)
+    dists: np.ndarray       # (B, 2+3n)
+    step_times: np.ndarray  # (B,)
+    breaks: np.ndarray      # (B, nb)
+    n_breaks: np.ndarray    # (B,) int64
+    y0: np.ndarray          # (B, 5)
+
+
+def _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Packed:
+    B = y0.shape[0]
+    width = max(t.coefficients.size for t in trajs)
+    nsin = max(d.sin_amplitudes.size for d in dists)
+    P = np.empty((B, 6))
+    RC = np.empty((B, 3, width))
+    RS = np.empty((B, 5))
+    G = np.empty((B, 8))
+    D = np.empty((B, 2 + 3 * nsin))
+    ST = np.empty(B)
+    brks = []
+    for i in range(B):
+        p = plants[i if len(plants) > 1 else 0]
+        m = models[i if len(models) > 1 else 0]
+        tr = trajs[i if len(trajs) > 1 else 0]
+        P[i] = pack_plant(p, m)
+        RC[i], RS[i] = pack_reference(tr, width=width,
+                                      gravity_g=(m.Mgl / m.K) if gravity else 0.0)
+        G[i] = pack_controller(ctrls[i if len(ctrls) > 1 else 0])
+        D[i], ST[i] = pack_disturbance(dists[i if len(dists) > 1 else 0], width=nsin)
+        brks.append(break_points(t0, t1, tr, ST[i]))
+    nb = max(1, max(b.size for b in brks))
+    BR = np.zeros((B, nb))
+    NB = np.zeros(B, dtype=np.int64)
+    for i, b in enumerate(brks):
+        BR[i, : b.size] = b
+        NB[i] = b.size
+    Y = np.zeros((B, 5))
+    Y[:, : y0.shape[1]] = y0
+    return _Packed(P, RC, RS, G, D, ST, BR, NB, Y)
+
+
+def _run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_steps: int,
+                keep: np.ndarray | None, t_eval: np.ndarray, rtol: float, atol: float,
+                max_abs_state: float, max_steps: int, n_threads: int | None):
+    """Run every packed run; returns ``(y (B,N,5), aux (B,N,4), status, t_fail, qty, n_rhs)``."""
+    from . import _kernels as K
+
+    B = pk.y0.shape[0]
+    N = t_eval.size
+    out_y = np.full((B, N, 5), np.nan)
+    out_aux = np.full((B, N, 4), np.nan)
+    status = np.zeros(B, dtype=np.int64)
+    t_fail = np.zeros(B)
+    qty = np.full(B, -1, dtype=np.int64)
+    n_rhs = np.zeros(B, dtype=np.int64)
+    if B == 1:
+        # the single-run path calls the scalar integrator directly (no thread pool)
+        if method == "rk4-compiled":
+            r = K.rk4_integrate(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0],
+                                pk.dists[0], pk.step_times[0], pk.y0[0], t0, dt, n_steps, keep,
+                                max_abs_state, out_y[0], out_aux[0])
+        else:
+            r = K.dopri5_integrate(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0],
+                                   pk.dists[0], pk.step_times[0], pk.y0[0], t0, t1, t_eval,
+                                   pk.breaks[0, : pk.n_breaks[0]], rtol, atol, 0.0, math.inf,
+                                   max_steps, max_abs_state, out_y[0], out_aux[0])
+        status[0], t_fail[0], qty[0], n_rhs[0] = r[0], r[1], r[2], r[3]
+        return out_y, out_aux, status, t_fail, qty, n_rhs
+    import numba
+
+    old = numba.get_num_threads()
+    if n_threads is not None:
+        numba.set_num_threads(min(int(n_threads), K.max_threads()))
+    try:
+        if method == "rk4-compiled":
+            K.rk4_batch(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0,
+                        t0, dt, n_steps, keep, max_abs_state, out_y, out_aux, status, t_fail,
+                        qty, n_rhs)
+        else:
+            K.dopri5_batch(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times,
+                           pk.y0, t0, t1, t_eval, pk.breaks, pk.n_breaks, rtol, atol, 0.0,
+                           math.inf, max_steps, max_abs_state, out_y, out_aux, status, t_fail,
+                           qty, n_rhs)
+    finally:
+        numba.set_num_threads(old)
+    return out_y, out_aux, status, t_fail, qty, n_rhs
+
+
+def _failure_error(method, status, t_fail, qty, index, dt, rtol) -> SimulationDivergedError:
+    from ._kernels import STATUS_MAX_STEPS, STATUS_MESSAGES, STATUS_STEP_UNDERFLOW
+
+    st = int(status)
+    name = _STATE_NAMES[int(qty)] if 0 <= int(qty) < len(_STATE_NAMES) else "state"
+    where = "" if index is None else f" (batch run {index})"
+    if st in (STATUS_MAX_STEPS, STATUS_STEP_UNDERFLOW):
+        fix = ("the loop is non-Lipschitz or discontinuous here: use method='rk4-compiled' "
+               f"(fixed step) or loosen rtol (now {rtol:g})")
+    else:
+        fix = (f"reduce dt (now {dt:g} s) or the tolerances, cross-check with method='scipy', "
+               "or choose gentler gains")
+    return SimulationDivergedError(
+        f"{method} simulation failed at t={float(t_fail):.6g} s{where}: "
+        f"{STATUS_MESSAGES.get(st, 'failure')} ({name}); {fix}",
+        time=float(t_fail), quantity=name,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# simulate() backends
+# ---------------------------------------------------------------------------------------------
+def _backend(method: str):
+    def backend(problem):
+        B = int(np.prod(problem.batch_shape)) if problem.batch_shape else 1
+        nz = problem.n_states
+        y0 = problem.y0.reshape(B, 4 + nz)
+        dists = (problem.disturbance,)
+        pk = _pack_runs((problem.params,), (problem.params,), problem.trajectories,
+                        problem.controllers, dists, y0, problem.t0, problem.t1,
+                        problem.gravity_compensation)
+        keep = problem.save_indices().astype(np.int64)
+        t_eval = problem.save_times()
+        out_y, _aux, status, t_fail, qty, n_rhs = _run_packed(
+            pk, method=method, t0=problem.t0, t1=problem.t1, dt=problem.dt,
+            n_steps=problem.n_steps, keep=keep, t_eval=t_eval, rtol=problem.rtol,
+            atol=problem.atol, max_abs_state=problem.max_abs_state,
+            max_steps=int(problem.options.get("max_steps", 1_000_000)), n_threads=None)
+        bad = np.flatnonzero(status != 0)
+        if bad.size:
+            i = int(bad[0])
+            raise _failure_error(method, status[i], t_fail[i], qty[i],
+                                 i if problem.batch_shape else None, problem.dt, problem.rtol)
+        y = np.moveaxis(out_y[:, :, : 4 + nz], 0, 1)          # (N, B, 4+nz)
+        y = y.reshape((t_eval.size, *problem.batch_shape, 4 + nz))
+        info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum())}
+        if method == "rk4-compiled":
+            info["n_steps"] = int(problem.n_steps)
+        return t_eval, y, info
+
+    backend.__name__ = f"_{method.replace('-', '_')}_backend"
+    backend.__doc__ = f"simulate() backend {method!r} (compiled, see flexjoint.batch)."
+    return backend
+
+
+def _register() -> None:
+    # ``flexjoint.simulate`` is shadowed by the function of that name in the package namespace
+    from .simulate import available_backends, register_backend
+
+    for m in COMPILED_METHODS:
+        if m not in available_backends():
+            register_backend(m, _backend(m))
+
+
+_register()
+
+
+# ---------------------------------------------------------------------------------------------
+# parameter sampling
+# ---------------------------------------------------------------------------------------------
+def _coerce_rng(rng) -> tuple[np.random.Generator, int | None]:
+    if isinstance(rng, np.random.Generator):
+        return rng, None
+    if rng is None or (isinstance(rng, (int, np.integer)) and not isinstance(rng, bool)):
+        seed = int(np.random.SeedSequence().entropy % (2**63)) if rng is None else int(rng)
+        if seed < 0:
+            raise InvalidParameterError(f"rng seed must be >= 0, got {seed}")
+        return np.random.default_rng(seed), seed
+    raise InvalidParameterError(
+        f"rng must be a numpy.random.Generator, an int seed or None, got {type(rng).__name__}"
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class ParameterSample:
+    """Perturbed plants and initial tracking errors drawn by :func:`sample_parameters`.
+
+    Attributes
+    ----------
+    params : tuple of JointParams
+        One plant per run.
+    e1_0 : ndarray (B,)
+        Initial motor tracking error ``e1(0)`` [rad].
+    nominal : JointParams
+    spread : float
+        Relative half-width of the uniform perturbation of K, J_l, J_m, Mgl.
+    e1_0_range_rad : (float, float)
+    seed : int or None
+        The seed used (None when a Generator was passed: record its seed yourself).
+    """
+
+    params: tuple[JointParams, ...]
+    e1_0: np.ndarray
+    nominal: JointParams
+    spread: float
+    e1_0_range_rad: tuple[float, float]
+    seed: int | None
+
+    def __len__(self) -> int:
+        return len(self.params)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """``{"K", "J_m", "J_l", "Mgl", "e1_0_rad"}`` as arrays (B,)."""
+        out = {n: np.array([getattr(p, n) for p in self.params]) for n in
+               ("K", "J_m", "J_l", "Mgl")}
+        out["e1_0_rad"] = self.e1_0.copy()
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        a = self.arrays()
+        return {"n": len(self), "nominal": self.nominal.to_dict(), "spread": self.spread,
+                "e1_0_range_rad": list(self.e1_0_range_rad), "seed": self.seed,
+                **{k: v.tolist() for k, v in a.items()}}
+
+
+_DEG15 = math.radians(15.0)
+
+
+def sample_parameters(n: int, *, nominal: JointParams | None = None, spread: float = 0.2,
+                      e1_0_range=(0.0, _DEG15), rng=None) -> ParameterSample:
+    """Draw ``n`` perturbed plants and initial errors (uniform, independent).
+
+    Each of K, J_l, J_m, Mgl is ``nominal × U(1 − spread, 1 + spread)``; ``e1(0)`` is
+    ``U(e1_0_range)`` [rad]. Draw order (fixed, part of the reproducibility contract): one
+    ``(n, 4)`` uniform block for (K, J_m, J_l, Mgl), then ``n`` values of ``e1(0)``.
+
+    Parameters
+    ----------
+    n : int
+        Number of runs (>= 1).
+    nominal : JointParams, optional
+        Nominal plant (default :meth:`JointParams.paper`).
+    spread : float
+        Relative half-width in [0, 1) (default 0.2 = ±20 %).
+    e1_0_range : (float, float)
+        Range of the initial tracking error [rad] (default 0 to 15° in rad); LO <= HI.
+    rng : numpy.random.Generator, int or None
+        Source of randomness; an int seed (or a fresh one for None) is recorded in the
+        result.
+    """
+    n = check_int("n", n, minimum=1)
+    nominal = JointParams.paper() if nominal is None else nominal
+    if not isinstance(nominal, JointParams):
+        raise InvalidParameterError(
+            f"nominal must be a JointParams, got {type(nominal).__name__}"
+        )
+    spread = check_in_range("spread", spread, 0.0, 1.0, lo_open=False,
+                            hint="pass a relative half-width such as 0.2 for ±20 %")
+    try:
+        lo, hi = e1_0_range
+    except (TypeError, ValueError):
+        raise InvalidParameterError(
+            f"e1_0_range must be a pair (LO, HI) in rad, got {e1_0_range!r}"
+        ) from None
+    if float(lo) == float(hi):
+        lo = hi = float(lo)
+    else:
+        lo, hi = check_bounds("e1_0_range", (lo, hi), unit="rad")
+    gen, seed = _coerce_rng(rng)
+    u = gen.uniform(1.0 - spread, 1.0 + spread, size=(n, 4))
+    e1 = gen.uniform(lo, hi, size=n) if hi > lo else np.full(n, lo)
+    nom = np.array([nominal.K, nominal.J_m, nominal.J_l, nominal.Mgl])
+    vals = u * nom
+    params = tuple(JointParams(K=float(r[0]), J_m=float(r[1]), J_l=float(r[2]), Mgl=float(r[3]))
+                   for r in vals)
+    e1.setflags(write=False)
+    return ParameterSample(params=params, e1_0=e1, nominal=nominal, spread=spread,
+                           e1_0_range_rad=(lo, hi), seed=seed)
+
+
+# ---------------------------------------------------------------------------------------------
+# the batch driver
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    """Time histories of ``B`` runs; arrays are time-first ``(N, B, ...)`` (as SimulationResult).
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Output times [s].
+    x : ndarray (N, B, 4)
+        Plant states (η, η̇, ϑ, ϑ̇) [rad, rad/s].
+    z : ndarray (N, B, n_states)
+        Controller internal states.
+    u, tau : ndarray (N, B)
+        Control input ``u = −τ_m/Ĵ_m`` [rad/s²] and motor torque τ_m [N·m].
+    s : ndarray (N, B)
+        Sliding variable [rad/s].
+    e1, e2 : ndarray (N, B)
+        Tracking error ϑ̃ − ϑ [rad] and its rate [rad/s].
+    E : ndarray (N, B)
+        Residual vibration η − ϑ [rad] (eq. 4).
+    status : ndarray (B,) int
+        0 = ok, else a :data:`flexjoint._kernels.STATUS_MESSAGES` code (arrays are NaN from
+        the failure on, only with ``on_failure="flag"``).
+    n_rhs : ndarray (B,) int
+        Right-hand-side evaluations per run.
+    metadata : dict
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+    tau: np.ndarray
+    s: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    E: np.ndarray
+    status: np.ndarray
+    n_rhs: np.ndarray
+    metadata: dict[str, Any] = field(default_factory=dict)
+    _inputs: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def __len__(self) -> int:
+        return int(self.status.size)
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Boolean mask of successful runs (B,)."""
+        return self.status == 0
+
+    def __getitem__(self, index: int):
+        """Run ``index`` as a :class:`flexjoint.simulate.SimulationResult`."""
+        from .simulate import SimulationResult
+
+        B = len(self)
+        if not isinstance(index, (int, np.integer)) or not -B <= index < B:
+            raise InvalidParameterError(f"batch index must be an int in [-{B}, {B}), got {index!r}")
+        i = int(index) % B
+        inp = self._inputs
+
+        def pick(seq):
+            return seq[i] if len(seq) > 1 else seq[0]
+
+        params = pick(inp["plants"])
+        model = pick(inp["models"])
+        tr = pick(inp["trajectories"])
+        ctrl = pick(inp["controllers"])
+        dist = pick(inp["disturbances"])
+        ref = tr.evaluate(self.t, order=2)
+        if inp["gravity_compensation"]:
+            g = model.Mgl / model.K
+            p, v, a = ref
+            ref = np.stack([p + g * np.sin(p), v * (1 + g * np.cos(p)),
+                            a * (1 + g * np.cos(p)) - g * np.sin(p) * v * v])
+        md = dict(self.metadata)
+        md.update({"params": params.to_dict(), "controller_params": model.to_dict(),
+                   "controller": ctrl.to_dict(), "batch_index": i,
+                   "disturbance": dist.to_dict()})
+        md.pop("runs", None)
+        return SimulationResult(
+            t=self.t, x=self.x[:, i].copy(), z=self.z[:, i].copy(), u=self.u[:, i].copy(),
+            tau=self.tau[:, i].copy(), s=self.s[:, i].copy(), e1=self.e1[:, i].copy(),
+            e2=self.e2[:, i].copy(), E=self.E[:, i].copy(), reference=ref,
+            disturbance=np.asarray(dist(self.t), float), metadata=md)
+
+    def to_dict(self, *, arrays: bool = False) -> dict[str, Any]:
+        """JSON-friendly dict (metadata and status; ``arrays=True`` adds the histories)."""
+        d: dict[str, Any] = {"metadata": self.metadata, "status": self.status.tolist(),
+                             "n_rhs": self.n_rhs.tolist()}
+        if arrays:
+            d.update({"t_s": self.t.tolist(), "x": self.x.tolist(), "z": self.z.tolist(),
+                      "u_rad_per_s2": self.u.tolist(), "tau_Nm": self.tau.tolist(),
+                      "s_rad_per_s": self.s.tolist(), "e1_rad": self.e1.tolist(),
+                      "e2_rad_per_s": self.e2.tolist(), "E_rad": self.E.tolist()})
+        return d
+
+
+def _as_tuple(name: str, value, cls, hint: str) -> tuple:
+    if isinstance(value, cls):
+        return (value,)
+    if isinstance(value, Sequence) and not isinstance(value, str) and len(value) > 0 and all(
+            isinstance(v, cls) for v in value):
+        return tuple(value)
+    raise InvalidParameterError(
+        f"{name} must be a {cls.__name__} or a non-empty sequence of them, got "
+        f"{type(value).__name__}; {hint}"
+    )
+
+
+def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=(0.0, 5.0),
+                   method: str = "dopri-compiled", dt: float = 1e-3, t_eval=None,
+                   save_every: int = 1, rtol: float = 1e-10, atol: float = 1e-12,
+                   disturbance=None, controller_params=None,
+                   gravity_compensation: bool = False, max_abs_state: float = 1e6,
+                   max_steps: int = 1_000_000, n_threads: int | None = None,
+                   on_failure: str = "raise") -> BatchResult:
+    """Run ``B`` closed-loop simulations on the compiled kernels, in parallel over runs.
+
+    Every per-run argument may be one object (shared) or a sequence of ``B`` objects; ``B``
+    is the common length (length-1 sequences broadcast).
+
+    Parameters
+    ----------
+    params : JointParams, sequence of JointParams, or ParameterSample
+        True plant of each run. A :class:`ParameterSample` also supplies ``e1_0`` unless
+        ``e1_0``/``x0`` is given.
+    controller : FixedTimeNTSMC / FiniteTimeNTSMC or a sequence of them
+    reference : PolynomialTrajectory or a sequence of them
+        Motor plan ϑ̃ (HOTP of eq. 58 for the paper).
+    e1_0 : array_like (B,), optional
+        Initial tracking error [rad]: plant at rest with ``η = ϑ = ϑ̃(t0) − e1_0``
+        (``e1_0 = ϑ̃(0)`` is the paper's "at rest at 0 rad"). Mutually exclusive with ``x0``.
+    x0 : array_like (4,) or (B, 4), optional
+        Explicit initial plant state; default (neither given): at rest at 0 rad.
+    t_span : (float, float)
+        Start and end time [s].
+    method : {"dopri-compiled", "rk4-compiled"}
+        Adaptive Dormand-Prince 5(4) (fixed-time NTSMC) or fixed-step RK4 with step ``dt``
+        (finite-time NTSMC, or any loop with a non-Lipschitz law).
+    dt : float
+        RK4 step [s] (adjusted down to divide the span, as :func:`flexjoint.simulate`), and
+        the output spacing of ``"dopri-compiled"`` when ``t_eval`` is not given.
+    t_eval : array_like, optional
+        Output times (``"dopri-compiled"`` only), ascending within ``t_span``.
+    save_every : int
+        Keep every ``save_every``-th RK4 step (the last one always).
+    rtol, atol : float
+        Tolerances of ``"dopri-compiled"`` (mixed RMS norm).
+    disturbance : Disturbance or sequence of Disturbance, optional
+        Motor-side torque d(t) [N·m], unknown to the controller.
+    controller_params : JointParams or sequence, optional
+        The controller's model (``φ``, ``τ = −Ĵ_m u``); default: each run's own plant.
+        Pass the nominal plant for a robustness (model-mismatch) study.
+    gravity_compensation : bool
+        Track ``ϑ̃ + (Mgl/K) sin ϑ̃`` (eq. 18, with the controller model's Mgl/K).
+    max_abs_state : float
+        Divergence bound on every state [rad, rad/s].
+    max_steps : int
+        Attempted-step budget of the adaptive solver per run.
+    n_threads : int, optional
+        Threads for the batch (default: numba's, i.e. all cores).
+    on_failure : {"raise", "flag"}
+        Raise :class:`~flexjoint.errors.SimulationDivergedError` for the first failed run, or
+        keep going and report failures in ``result.status`` (NaN arrays from the failure on).
+
+    Returns
+    -------
+    BatchResult
+    """
+    if method not in COMPILED_METHODS:
+        raise InvalidParameterError(
+            f"method must be one of {', '.join(map(repr, COMPILED_METHODS))}, got {method!r}"
+        )
+    if on_failure not in ("raise", "flag"):
+        raise InvalidParameterError(
+            f"on_failure must be 'raise' or 'flag', got {on_failure!r}"
+        )
+    sample = None
+    if isinstance(params, ParameterSample):
+        sample = params
+        plants = params.params
+        if e1_0 is None and x0 is None:
+            e1_0 = params.e1_0
+    else:
+        plants = _as_tuple("params", params, JointParams, "use JointParams.paper()")
+    ctrls = _as_tuple("controller", controller, Controller, "use FixedTimeNTSMC()")
+    for c in ctrls:
+        pack_controller(c)                  # rejects unsupported controllers by name
+    trajs = _as_tuple("reference", reference, Trajectory,
+                      "use e.g. HOTP(4.2146e-3, 2.928, start, end)")
+    for tr in trajs:
+        pack_reference(tr)
+    dists = ((Disturbance.none(),) if disturbance is None else
+             _as_tuple("disturbance", disturbance, Disturbance, "use Disturbance.step(1.0)"))
+    models = plants if controller_params is None else _as_tuple(
+        "controller_params", controller_params, JointParams, "use JointParams.paper()")
+    t0, t1 = check_bounds("t_span", t_span, unit="s")
+    dt = check_positive("dt", dt, unit="s")
+    if dt > t1 - t0:
+        raise InvalidParameterError(
+            f"dt must be <= the span t_span[1] - t_span[0] = {t1 - t0!r} s, got {dt!r} s"
+        )
+    save_every = check_int("save_every", save_every, minimum=1)
+    rtol = check_positive("rtol", rtol)
+    atol = check_positive("atol", atol)
+    max_abs_state = check_positive("max_abs_state", max_abs_state)
+    max_steps = check_int("max_steps", max_steps, minimum=1)
+    if n_threads is not None:
+        n_threads = check_int("n_threads", n_threads, minimum=1)
+    if not isinstance(gravity_compensation, (bool, np.bool_)):
+        raise InvalidParameterError(
+            f"gravity_compensation must be True or False, got {gravity_compensation!r}"
+        )
+    if e1_0 is not None and x0 is not None:
+        raise InvalidParameterError(
+            "give either e1_0 (initial tracking error, plant at rest) or x0 (explicit state), "
+            "not both"
+        )
+    sizes = [len(s) for s in (plants, ctrls, trajs, dists, models)]
+    e1_arr = None
+    x0_arr = None
+    if e1_0 is not None:
+        e1_arr = np.atleast_1d(check_array("e1_0", e1_0))
+        if e1_arr.ndim != 1:
+            raise InvalidParameterError(f"e1_0 must be 1-D (B,), got shape {e1_arr.shape}")
+        sizes.append(e1_arr.size)
+    if x0 is not None:
+        x0_arr = check_array("x0", x0, shape_last=4)
+        if x0_arr.ndim > 2:
+            raise InvalidParameterError(f"x0 must have shape (4,) or (B, 4), got {x0_arr.shape}")
+        if x0_arr.ndim == 2:
+            sizes.append(x0_arr.shape[0])
+    B = max(sizes)
+    for nm, n_ in zip(("params", "controller", "reference", "disturbance",
+                       "controller_params", "e1_0/x0", "e1_0/x0"), sizes, strict=False):
+        if n_ not in (1, B):
+            raise InvalidParameterError(
+                f"batch sizes disagree: {nm} has {n_} entries but the batch has {B}; give "
+                "sequences of equal length (or length 1)"
+            )
+    # initial states
+    nz = ctrls[0].n_states
+    if any(c.n_states != nz for c in ctrls):
+        raise InvalidParameterError(
+            "all controllers of one batch must have the same number of internal states; "
+            "batch fixed-time and finite-time runs separately"
+        )
+    y0 = np.zeros((B, 4 + nz))
+    if e1_arr is not None:
+        r0 = np.array([tr.evaluate(np.array([t0]), order=0)[0, 0] for tr in trajs])
+        if gravity_compensation:
+            g = np.array([m.Mgl / m.K for m in models])
+            r0 = r0 + g * np.sin(r0)
+        th = np.broadcast_to(r0, (B,)) - np.broadcast_to(e1_arr, (B,))
+        y0[:, 0] = th
+        y0[:, 2] = th
+    elif x0_arr is not None:
+        y0[:, :4] = np.broadcast_to(x0_arr, (B, 4))
+    # time grid
+    n_steps = int(math.ceil((t1 - t0) / dt - 1e-9))
+    dt_eff = (t1 - t0) / n_steps
+    keep = None
+    if method == "rk4-compiled":
+        if t_eval is not None:
+            raise InvalidParameterError(
+                "t_eval is only for method='dopri-compiled'; rk4-compiled saves every "
+                "save_every-th step of dt"
+            )
+        keep = np.arange(0, n_steps + 1, save_every, dtype=np.int64)
+        if keep[-1] != n_steps:
+            keep = np.append(keep, n_steps)
+        te = t0 + keep * dt_eff
+    elif t_eval is None:
+        keep_idx = np.arange(0, n_steps + 1, save_every)
+        if keep_idx[-1] != n_steps:
+            keep_idx = np.append(keep_idx, n_steps)
+        te = t0 + keep_idx * dt_eff
+    else:
+        te = check_array("t_eval", t_eval, ndim=1)
+        if te.size == 0 or np.any(np.diff(te) <= 0) or te[0] < t0 or te[-1] > t1:
+            raise InvalidParameterError(
+                f"t_eval must be non-empty, strictly increasing and inside t_span "
+                f"[{t0!r}, {t1!r}] s"
+            )
+    pk = _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, bool(gravity_compensation))
+    out_y, aux, status, t_fail, qty, n_rhs = _run_packed(
+        pk, method=method, t0=t0, t1=t1, dt=dt_eff, n_steps=n_steps, keep=keep, t_eval=te,
+        rtol=rtol, atol=atol, max_abs_state=max_abs_state, max_steps=max_steps,
+        n_threads=n_threads)
+    bad = np.flatnonzero(status != 0)
+    if bad.size and on_failure == "raise":
+        i = int(bad[0])
+        raise _failure_error(method, status[i], t_fail[i], qty[i], i, dt_eff, rtol)
+    for i in bad:                              # NaN from the failure on
+        late = te >= t_fail[i]
+        out_y[i, late] = np.nan
+        aux[i, late] = np.nan
+    x = np.moveaxis(out_y[:, :, :4], 0, 1)
+    z = np.moveaxis(out_y[:, :, 4: 4 + nz], 0, 1)
+    tau = aux[:, :, 0].T
+    jm_hat = pk.plants[:, 5]
+    md: dict[str, Any] = {
+        "integrator": method, "n_runs": B, "t_span_s": [t0, t1], "rtol": rtol, "atol": atol,
+        "dt_s": dt_eff, "save_every": save_every, "max_abs_state": max_abs_state,
+        "gravity_compensation": bool(gravity_compensation),
+        "controller_model": "own plant" if controller_params is None else "given",
+        "initial_condition": ("e1_0" if e1_arr is not None else
+                              "explicit" if x0_arr is not None else "rest_at_zero"),
+        "n_failed": int(bad.size),
+    }
+    if sample is not None:
+        md["sample"] = {"seed": sample.seed, "spread": sample.spread,
+                        "e1_0_range_rad": list(sample.e1_0_range_rad),
+                        "nominal": sample.nominal.to_dict()}
+    inputs = {"plants": plants, "models": models, "trajectories": trajs, "controllers": ctrls,
+              "disturbances": dists, "gravity_compensation": bool(gravity_compensation)}
+    return BatchResult(
+        t=np.asarray(te, float), x=x, z=z, u=-tau / jm_hat, tau=tau, s=aux[:, :, 1].T,
+        e1=aux[:, :, 2].T, e2=aux[:, :, 3].T, E=x[..., 0] - x[..., 2], status=status,
+        n_rhs=n_rhs, metadata=md, _inputs=inputs)

@@ -1,0 +1,152 @@
+"""Batch runner (flexjoint.batch): batch run i == the same run alone; seeded sampling."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from flexjoint import metrics
+from flexjoint.batch import BatchResult, sample_parameters, simulate_batch
+from flexjoint.control.finite_time import FiniteTimeNTSMC
+from flexjoint.control.fixed_time import FixedTimeNTSMC
+from flexjoint.disturbance import Disturbance
+from flexjoint.errors import InvalidParameterError
+from flexjoint.params import JointParams
+from flexjoint.plant import dynamics
+from flexjoint.simulate import simulate
+from flexjoint.trajectories import HOTP
+
+P = JointParams.paper()
+REF = HOTP(4.2146e-3, 2.928, math.radians(15.0), math.radians(45.0))
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    FIXED = FixedTimeNTSMC()
+
+
+def test_sampling_is_seeded_and_in_range():
+    a = sample_parameters(200, rng=7)
+    b = sample_parameters(200, rng=7)
+    c = sample_parameters(200, rng=8)
+    for k in ("K", "J_m", "J_l", "Mgl", "e1_0_rad"):
+        np.testing.assert_array_equal(a.arrays()[k], b.arrays()[k])
+        assert not np.array_equal(a.arrays()[k], c.arrays()[k])
+    assert a.seed == 7 and a.to_dict()["seed"] == 7
+    arr = a.arrays()
+    for k in ("K", "J_m", "J_l", "Mgl"):
+        rel = arr[k] / getattr(P, k)
+        assert rel.min() >= 0.8 and rel.max() <= 1.2
+        assert rel.max() - rel.min() > 0.3          # really spread over ±20 %
+    assert arr["e1_0_rad"].min() >= 0.0 and arr["e1_0_rad"].max() <= math.radians(15.0)
+    # a Generator is used as given (seed not known -> None); a fresh seed is recorded
+    g = sample_parameters(3, rng=np.random.default_rng(7))
+    np.testing.assert_array_equal(g.arrays()["K"], sample_parameters(3, rng=7).arrays()["K"])
+    assert g.seed is None
+    assert isinstance(sample_parameters(2).seed, int)
+
+
+def test_sampling_validation():
+    with pytest.raises(InvalidParameterError, match="spread"):
+        sample_parameters(3, spread=1.5, rng=0)
+    with pytest.raises(InvalidParameterError, match="e1_0_range"):
+        sample_parameters(3, e1_0_range=(1.0, 0.0), rng=0)
+    with pytest.raises(InvalidParameterError, match="rng"):
+        sample_parameters(3, rng="seed")
+
+
+def test_dopri_batch_run_equals_single_run():
+    sample = sample_parameters(6, rng=3)
+    res = simulate_batch(sample, FIXED, REF, dt=1e-2, n_threads=2)
+    assert isinstance(res, BatchResult) and res.e1.shape == (res.t.size, 6)
+    assert np.all(res.ok)
+    for i in range(6):
+        one = simulate_batch(sample.params[i], FIXED, REF, e1_0=[sample.e1_0[i]], dt=1e-2)
+        for name in ("x", "e1", "e2", "s", "tau", "E"):
+            np.testing.assert_allclose(getattr(res, name)[:, i], getattr(one, name)[:, 0],
+                                       rtol=0, atol=1e-10)
+
+
+def test_batch_single_equals_simulate_backend_and_scipy():
+    """e1_0 = plan start means 'at rest at 0 rad' = simulate's default x0."""
+    res = simulate_batch(P, FIXED, REF, e1_0=[REF.start], dt=1e-2)
+    sim = simulate(P, FIXED, REF, dt=1e-2, method="dopri-compiled")
+    np.testing.assert_allclose(res.x[:, 0], sim.x, rtol=0, atol=1e-12)
+    tight = simulate(P, FIXED, REF, dt=1e-2, method="scipy", rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(res.e1[:, 0], tight.e1, rtol=0, atol=1e-8)
+    # result[i] is a SimulationResult usable with the metrics
+    one = res[0]
+    np.testing.assert_allclose(one.e1, tight.e1, rtol=0, atol=1e-8)
+    m = metrics.tracking_metrics(one, REF.t_f)
+    assert m is not None
+
+
+def test_rk4_batch_finite_time_equals_single_and_numpy():
+    sample = sample_parameters(4, rng=11)
+    ctrl = FiniteTimeNTSMC()
+    res = simulate_batch(sample, ctrl, REF, method="rk4-compiled", dt=2e-3, save_every=5,
+                         t_span=(0.0, 3.0))
+    assert res.z.shape == (res.t.size, 4, 1)
+    for i in range(4):
+        one = simulate_batch(sample.params[i], ctrl, REF, e1_0=[sample.e1_0[i]],
+                             method="rk4-compiled", dt=2e-3, save_every=5, t_span=(0.0, 3.0))
+        np.testing.assert_allclose(res.x[:, i], one.x[:, 0], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(res.z[:, i], one.z[:, 0], rtol=0, atol=1e-10)
+    # and run 0 equals the numpy RK4 backend started from the same state
+    x0 = res.x[0, 0]
+    ref_np = simulate(sample.params[0], ctrl, REF, method="rk4", dt=2e-3, save_every=5,
+                      t_span=(0.0, 3.0), x0=x0)
+    np.testing.assert_allclose(res.x[:, 0], ref_np.x, rtol=0, atol=1e-10)
+
+
+def test_model_mismatch_and_disturbance_against_scipy():
+    """Controller on the nominal model, plant perturbed, per-run disturbances: compare with
+    solve_ivp on an RHS built from the numpy controller and plant.dynamics."""
+    from scipy.integrate import solve_ivp
+
+    plants = [JointParams(K=100.0, J_m=11.5, J_l=7.0, Mgl=11.0),
+              JointParams(K=140.0, J_m=9.0, J_l=9.0, Mgl=8.5)]
+    dists = [Disturbance.step(2.0, 1.3), Disturbance(sin_amplitudes=[1.0],
+                                                     sin_frequencies=[6.0])]
+    t_eval = np.linspace(0.0, 4.0, 81)
+    res = simulate_batch(plants, FIXED, REF, controller_params=P, disturbance=dists,
+                         t_span=(0.0, 4.0), t_eval=t_eval, rtol=1e-11, atol=1e-13)
+    for i, (pl, d) in enumerate(zip(plants, dists, strict=True)):
+        def rhs(t, x, pl=pl, d=d):
+            r = REF.evaluate(np.array(t), order=2)
+            u = float(FIXED.evaluate(t, x, r, None, P).u)
+            return dynamics(t, x, -P.J_m * u, pl, float(d(t)))
+
+        segs = [(0.0, 1.3), (1.3, REF.t_f), (REF.t_f, 4.0)]
+        x = np.zeros(4)
+        ys = []
+        for a, b in segs:
+            te = t_eval[(t_eval >= a) & (t_eval < b)] if b < 4.0 else t_eval[t_eval >= a]
+            sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=1e-12, atol=1e-14,
+                            t_eval=te, dense_output=True)
+            ys.append(sol.y.T)
+            x = sol.sol(b)
+        ref_x = np.concatenate(ys)
+        np.testing.assert_allclose(res.x[:, i], ref_x, rtol=0, atol=2e-8)
+
+
+def test_flag_mode_keeps_going_and_marks_failures():
+    res = simulate_batch([P, P.replace(K=60.0)], FIXED, REF, dt=1e-2, max_abs_state=0.8,
+                         on_failure="flag")
+    assert res.metadata["n_failed"] >= 1
+    bad = ~res.ok
+    assert np.isnan(res.e1[-1, bad]).all()
+
+
+def test_batch_validation():
+    with pytest.raises(InvalidParameterError, match="batch sizes disagree"):
+        simulate_batch([P, P, P], FIXED, [REF, REF], dt=1e-2)
+    with pytest.raises(InvalidParameterError, match="either e1_0"):
+        simulate_batch(P, FIXED, REF, e1_0=[0.1], x0=np.zeros(4), dt=1e-2)
+    with pytest.raises(InvalidParameterError, match="method"):
+        simulate_batch(P, FIXED, REF, method="euler")
+    with pytest.raises(InvalidParameterError, match="t_eval"):
+        simulate_batch(P, FIXED, REF, t_eval=[1.0, 0.5])
+    with pytest.raises(InvalidParameterError, match="same number of internal states"):
+        simulate_batch(P, [FIXED, FiniteTimeNTSMC()], REF, method="rk4-compiled", dt=1e-2)

@@ -1,0 +1,190 @@
+"""Compiled kernels (flexjoint._kernels) against the readable numpy reference and scipy.
+
+Correctness only (never timing): the compiled right-hand side equals the numpy controller +
+plant, the compiled RK4 equals the numpy RK4 backend on the same grid, the adaptive
+compiled solver matches a tight scipy reference, and failures raise the documented error.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from flexjoint import _kernels as K
+from flexjoint.batch import pack_controller, pack_disturbance, pack_plant, pack_reference
+from flexjoint.control.finite_time import FiniteTimeNTSMC
+from flexjoint.control.fixed_time import FixedTimeNTSMC
+from flexjoint.disturbance import Disturbance
+from flexjoint.errors import InvalidParameterError, SimulationDivergedError
+from flexjoint.params import JointParams
+from flexjoint.plant import dynamics
+from flexjoint.simulate import simulate
+from flexjoint.trajectories import HOTP, Cubic
+
+P = JointParams.paper()
+REF = HOTP(4.2146e-3, 2.928, math.radians(15.0), math.radians(45.0))
+
+
+def _fixed(**kw):
+    with warnings.catch_warnings():       # the paper's xi = 0.55 is outside (0, 1/e)
+        warnings.simplefilter("ignore")
+        return FixedTimeNTSMC(**kw)
+
+
+CONTROLLERS = {"fixed": _fixed(), "fixed_literal": _fixed(fe1="literal", T_s=2.0),
+               "finite": FiniteTimeNTSMC()}
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+@pytest.mark.parametrize("gravity", [False, True])
+def test_rhs_matches_numpy_controller_and_plant(name, gravity):
+    """closed_loop_rhs == Controller.evaluate + plant.dynamics at random states, with a
+    disturbance and a controller model different from the plant."""
+    ctrl = CONTROLLERS[name]
+    plant = JointParams(K=100.0, J_m=11.0, J_l=7.0, Mgl=12.0)
+    model = P
+    dist = Disturbance(step_amplitude=2.0, step_time=1.0, sin_amplitudes=[0.5, 0.3],
+                       sin_frequencies=[3.0, 7.0], sin_phases=[0.1, 1.0])
+    darr, st = pack_disturbance(dist)
+    g = model.Mgl / model.K if gravity else 0.0
+    refc, refs = pack_reference(REF, gravity_g=g)
+    gains = pack_controller(ctrl)
+    pk = pack_plant(plant, model)
+    rng = np.random.default_rng(5)
+    dy = np.empty(5)
+    worst = 0.0
+    for _ in range(300):
+        t = rng.uniform(-0.5, 5.0)
+        y = np.concatenate([rng.normal(0.0, 0.6, 4), rng.normal(0.0, 0.3, 1)])
+        if rng.random() < 0.1:
+            y[2] = REF(np.array(min(max(t, 0.0), REF.t_f)))  # e1 = 0 exactly (if no gravity)
+        tau, s, e1, e2 = K.closed_loop_rhs(t, y, dy, pk, refc, refs, gains, darr, t >= st)
+        r = REF.evaluate(np.array(t), order=2)
+        if gravity:
+            pr, v, a = r
+            r = np.array([pr + g * np.sin(pr), v * (1 + g * np.cos(pr)),
+                          a * (1 + g * np.cos(pr)) - g * np.sin(pr) * v * v])
+        out = ctrl.evaluate(t, y[:4], r, y[4:4 + ctrl.n_states], model)
+        tau_ref = -model.J_m * float(out.u)
+        d = float(dist(t))
+        dx = dynamics(t, y[:4], tau_ref, plant, d)
+        scale = 1.0 + abs(tau_ref)
+        worst = max(worst, abs(tau - tau_ref) / scale)
+        assert tau == pytest.approx(tau_ref, abs=1e-11 * scale)
+        assert s == pytest.approx(float(out.s), abs=1e-12 * (1 + abs(s)))
+        assert e1 == pytest.approx(r[0] - y[2], abs=1e-15)
+        assert e2 == pytest.approx(r[1] - y[3], abs=1e-15)
+        np.testing.assert_allclose(dy[:4], dx, rtol=0, atol=1e-11 * (1 + np.abs(dx).max()))
+        if ctrl.n_states:
+            assert dy[4] == pytest.approx(float(out.z_dot[0]), abs=1e-11 * (1 + abs(dy[4])))
+        else:
+            assert dy[4] == 0.0
+    assert worst < 1e-11
+
+
+def test_rk4_compiled_equals_numpy_rk4_fixed_time():
+    """Same grid, same stage times: the whole run agrees to <= 1e-10."""
+    ctrl = CONTROLLERS["fixed"]
+    dist = Disturbance(step_amplitude=1.5, step_time=1.2, sin_amplitudes=[0.4],
+                       sin_frequencies=[5.0])
+    a = simulate(P, ctrl, REF, dt=1e-3, method="rk4", disturbance=dist,
+                 gravity_compensation=True)
+    b = simulate(P, ctrl, REF, dt=1e-3, method="rk4-compiled", disturbance=dist,
+                 gravity_compensation=True)
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b.e1, a.e1, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b.s, a.s, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.tau, a.tau, rtol=0, atol=1e-8)
+
+
+def test_rk4_compiled_equals_numpy_rk4_finite_time():
+    """Finite-time loop, whole run, <= 1e-10 (in practice bit for bit).
+
+    This needs the reference evaluated with the very operations of the numpy trajectory:
+    after ~4 s the discrete loop (non-Lipschitz sig(e1)^0.2, sig(e2)^0.3 near 0) magnifies a
+    1e-15 perturbation of the initial state to ~1e-8 (dt = 1e-3) or ~1e-6 (dt = 1e-4).
+    """
+    ctrl = CONTROLLERS["finite"]
+    for dt in (1e-3, 2e-4):
+        a = simulate(P, ctrl, REF, dt=dt, method="rk4", save_every=10)
+        b = simulate(P, ctrl, REF, dt=dt, method="rk4-compiled", save_every=10)
+        np.testing.assert_allclose(b.e1, a.e1, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(b.z, a.z, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-8)
+
+
+def test_rk4_compiled_fourth_order():
+    """Halving dt divides the error (vs a fine run) by ~16 on the smooth fixed-time loop
+    (before s reaches 0 in finite time, where |s|^0.9 is not smooth)."""
+    ctrl = _fixed(T_s=2.0)
+    span = (0.0, 0.4)
+    fine = simulate(P, ctrl, REF, t_span=span, dt=1e-4, method="rk4-compiled")
+    errs = []
+    for dt in (1e-2, 5e-3):
+        r = simulate(P, ctrl, REF, t_span=span, dt=dt, method="rk4-compiled")
+        errs.append(abs(r.x[-1, 0] - fine.x[-1, 0]))
+    order = math.log2(errs[0] / errs[1])
+    assert 3.3 < order < 4.7, (errs, order)
+
+
+@pytest.mark.parametrize("dist", [None, Disturbance(step_amplitude=3.0, step_time=1.5,
+                                                    sin_amplitudes=[0.5],
+                                                    sin_frequencies=[4.0])])
+def test_dopri_compiled_matches_tight_scipy(dist):
+    """Adaptive compiled solver (rtol 1e-10) vs scipy DOP853 at rtol 1e-12: e1 <= 1e-8 rad.
+
+    With a disturbance step the solver must step exactly onto t = 1.5 s (break point)."""
+    ctrl = CONTROLLERS["fixed"]
+    kw = dict(t_span=(0.0, 5.0), dt=1e-2, disturbance=dist)
+    ref = simulate(P, ctrl, REF, method="scipy", rtol=1e-12, atol=1e-14, **kw)
+    got = simulate(P, ctrl, REF, method="dopri-compiled", rtol=1e-10, atol=1e-12, **kw)
+    np.testing.assert_allclose(got.e1, ref.e1, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(got.x, ref.x, rtol=0, atol=1e-8)
+    # the error shrinks with the tolerance (the solver really controls it)
+    loose = simulate(P, ctrl, REF, method="dopri-compiled", rtol=1e-6, atol=1e-8, **kw)
+    assert np.abs(loose.e1 - ref.e1).max() > 10 * np.abs(got.e1 - ref.e1).max()
+
+
+def test_dopri_dense_output_between_steps_matches_step_values():
+    """Output on a fine grid (dense output) equals the solution of a coarse grid run."""
+    ctrl = CONTROLLERS["fixed"]
+    a = simulate(P, ctrl, REF, dt=1e-3, method="dopri-compiled")
+    b = simulate(P, ctrl, REF, dt=1e-1, method="dopri-compiled")
+    np.testing.assert_allclose(a.x[::100], b.x, rtol=0, atol=1e-9)
+
+
+def test_divergence_is_reported_with_time_and_quantity():
+    ctrl = CONTROLLERS["fixed"]
+    for method in ("rk4-compiled", "dopri-compiled"):
+        with pytest.raises(SimulationDivergedError, match="exceeded the divergence bound") as ei:
+            simulate(P, ctrl, REF, dt=1e-3, method=method, max_abs_state=0.5)
+        assert ei.value.quantity in ("eta", "theta", "theta_dot", "eta_dot")
+        assert 0.0 < ei.value.time < 5.0
+        assert "reduce dt" in str(ei.value)
+
+
+def test_step_budget_failure_names_the_fix():
+    from flexjoint.batch import simulate_batch
+
+    with pytest.raises(SimulationDivergedError, match="rk4-compiled"):
+        simulate_batch(P, CONTROLLERS["finite"], REF, method="dopri-compiled", max_steps=50)
+
+
+def test_unsupported_inputs_name_the_numpy_backend():
+    from flexjoint.control.base import Controller
+
+    class Dummy(Controller):
+        def _evaluate_impl(self, t, x, ref, z, params):
+            return 0.0 * x[..., 0], 0.0 * x[..., 0], np.zeros((*x.shape[:-1], 0))
+
+    with pytest.raises(InvalidParameterError, match="method='rk4'"):
+        simulate(P, Dummy(), REF, dt=1e-2, method="rk4-compiled")
+    with pytest.raises(InvalidParameterError, match="PolynomialTrajectory"):
+        pack_reference(object())  # type: ignore[arg-type]
+    # the cubic (a polynomial) is supported
+    simulate(P, CONTROLLERS["fixed"], Cubic(3.0, 0.0, 0.5), dt=1e-2, method="dopri-compiled")
