@@ -11,6 +11,7 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from . import errors, metrics
+from .batch import BatchResult, ParameterSample, sample_parameters, simulate_batch
 from .control import Controller, FiniteTimeNTSMC, FixedTimeNTSMC
 from .disturbance import Disturbance
 from .errors import (
@@ -114,4 +115,8 @@ __all__ = [
     "MonteCarloConfig",
     "MonteCarloResult",
     "run_montecarlo",
+    "simulate_batch",
+    "sample_parameters",
+    "BatchResult",
+    "ParameterSample",
 ]
