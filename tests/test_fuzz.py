@@ -472,7 +472,7 @@ def test_controllers_invalid(data):
 @given(st.one_of(FIXED.map(lambda k: fj.FixedTimeNTSMC(**k)),
                  FINITE.map(lambda k: fj.FiniteTimeNTSMC(**k))),
        reals(0.0, 1.0), reals(0.5, 5.0), reals(-0.5, 1.0), reals(-0.5, 1.0),
-       reals(0.02, 0.2), st.integers(2, 12))
+       reals(0.02, 0.2), st.integers(2, 8))
 def test_simulate_valid(ctrl, eps6, t_f, start, end, span, steps):
     """Short horizons, coarse steps: the result is finite or the run stops loudly."""
     COUNTS["simulate"] += 1

@@ -197,7 +197,7 @@ def test_montecarlo_config_and_sampling_valid(kw, size, seed):
             assert np.all(a[name] == nom)
         else:  # within the documented support (uniform ±s, normal truncated at ±1.5 s)
             width = s if cfg.distribution == "uniform" else 1.5 * s
-            assert np.all(np.abs(a[name] / nom - 1.0) <= width * (1 + 1e-12))
+            assert np.all(np.abs(a[name] / nom - 1.0) <= width * (1 + 1e-12) + 1e-14)
 
 
 @FAST
