@@ -371,3 +371,18 @@ def test_quoted_numbers_match_independent_closed_forms(out, data):
     sampled = s["monotone_eps6_sampled"]
     assert sampled["10.0"] and sampled["-10.0"] and not sampled["10.5"]
     assert not sampled["-10.5"]
+
+
+def test_run_reproduction_validates_its_arguments():
+    from flexjoint.errors import InvalidTypeError
+
+    with pytest.raises(InvalidTypeError, match="config must be a ReproductionConfig"):
+        rp.run_reproduction({"quick": True})
+    with pytest.raises(InvalidTypeError, match="params must be a JointParams"):
+        rp.run_reproduction(rp.ReproductionConfig(quick=True), params=120.0)
+    with pytest.raises(InvalidTypeError, match="progress must be a callable"):
+        rp.run_reproduction(rp.ReproductionConfig(quick=True), progress="yes")
+    with pytest.raises(InvalidParameterError, match="method must be one of"):
+        rp.ReproductionConfig(method="euler")
+    with pytest.raises(InvalidTypeError, match="quick must be True or False"):
+        rp.ReproductionConfig(quick="no")
