@@ -320,3 +320,13 @@ def test_any_interruption_point_resumes_identically(n, chunk, seed, data):
         for k in ref.data:
             assert res.data[k].tobytes() == ref.data[k].tobytes()
         assert load_chunks(run)["x"].tobytes() == ref.data["x"].tobytes()
+
+
+@pytest.mark.xfail(strict=True, reason="open finding: flexjoint._io.atomic_write_bytes keeps "
+                   "mkstemp's 0600 mode: result files are unreadable for group/others")
+def test_written_files_get_ordinary_permissions(tmp_path):
+    mask = os.umask(0)
+    os.umask(mask)
+    run_chunked(_study, 2, chunk_size=1, out_dir=tmp_path, seed=0)
+    for p in [tmp_path / MANIFEST_NAME, *tmp_path.glob("chunk-*.npz")]:
+        assert p.stat().st_mode & 0o777 == 0o666 & ~mask, p.name
