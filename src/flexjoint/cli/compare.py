@@ -218,9 +218,9 @@ class _Progress:
         frac = done / total if total else 1.0
         n = int(30 * frac)
         el = time.monotonic() - self.t0
-        eta = el / frac - el if frac > 0 else float("nan")
+        left = f"~{el / frac - el:5.1f} s left" if frac > 0 else "starting"
         sys.stderr.write(f"\r  [{'#' * n}{'.' * (30 - n)}] {done}/{total} samples "
-                         f"{el:5.1f} s elapsed, ~{eta:5.1f} s left ")
+                         f"{el:5.1f} s elapsed, {left} ")
         if done >= total:
             sys.stderr.write("\n")
         sys.stderr.flush()

@@ -88,7 +88,7 @@ def _deriv(c: np.ndarray) -> np.ndarray:
 
 def _transforms(coeffs: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarray]:
     """F(β) and dF/dβ for each row of ascending coefficients."""
-    from ..vibration import poly_exp_integral
+    from .._polyexp import poly_exp_integral
 
     d = _deriv(coeffs)
     f = poly_exp_integral(d, beta)
@@ -237,12 +237,10 @@ def hotp_decomposition(beta) -> tuple[np.ndarray, np.ndarray]:
     (``−N_0``). The imaginary remainders are zero by symmetry (to rounding), which is what
     makes ε6 powerless at a fixed t_f: ``|F|² = R_q² + ε6² R_6²``.
     """
-    from ..vibration import residual_transform
-
     beta = np.asarray(beta, dtype=float)
     rot = np.exp(0.5j * beta)
-    fq = residual_transform(np.array([0, 0, 0, 10.0, -15.0, 6.0]), beta) * rot
-    f6 = residual_transform(np.array([0, 0, 0, -1.0, 3.0, -3.0, 1.0]), beta) * rot
+    fq = _transforms(np.array([0, 0, 0, 10.0, -15.0, 6.0]), beta)[0] * rot
+    f6 = _transforms(np.array([0, 0, 0, -1.0, 3.0, -3.0, 1.0]), beta)[0] * rot
     return fq.real, (1j * f6).real
 
 

@@ -178,10 +178,11 @@ class FlatnessTrajectory(Trajectory):
         the gravity term), so the transform of ``ϑ̃_d`` (per unit link move) is rescaled by
         ``(etaf − eta0)/(end − start)``: ``|end − start|·|F|`` is then the link amplitude.
         """
-        from ..vibration import residual_transform
+        from .._polyexp import poly_exp_integral
 
-        f = residual_transform(self.compensated.coefficients,
-                               np.asarray(omega, dtype=float) * self._tf)
+        c = self.compensated.coefficients
+        f = poly_exp_integral(c[1:] * np.arange(1, c.size),
+                              np.asarray(omega, dtype=float) * self._tf)
         motor_move = self._end - self._start
         if motor_move == 0.0:  # only when etaf == eta0 (η + (Mgl/K) sin η is increasing)
             return f

@@ -233,9 +233,11 @@ def base_transform(base: Trajectory, omega) -> np.ndarray:
     if hasattr(base, "_residual_transform"):
         return np.asarray(base._residual_transform(omega))
     if isinstance(base, PolynomialTrajectory):
-        from ..vibration import residual_transform
+        from .._polyexp import poly_exp_integral
 
-        return residual_transform(base.coefficients, np.asarray(omega, dtype=float) * base.t_f)
+        c = base.coefficients
+        return poly_exp_integral(c[1:] * np.arange(1, c.size),
+                                 np.asarray(omega, dtype=float) * base.t_f)
     raise InvalidTypeError(
         f"no exact residual transform for {type(base).__name__}; shape a Step, a "
         "PolynomialTrajectory or a trajectory defining _residual_transform(omega)"
