@@ -346,3 +346,35 @@ def test_montecarlo_example_through_cli(capsys):
     cfg = out["config"]
     assert cfg["perturb"] == ["K", "J_l"] and cfg["spread"] == 0.1  # from the file
     assert cfg["n_samples"] == 2 and cfg["chunk_size"] == 1  # explicit options
+
+
+# ---------------------------------------------------------------- resolved config next to results
+_NOT_SAVED = pytest.mark.xfail(strict=True, reason="open: the command does not yet write "
+                               "resolved_config.toml next to its results")
+
+
+@_NOT_SAVED
+def test_track_saves_resolved_config_next_to_results(tmp_path, capsys):
+    import flexjoint.cli as cli
+
+    path = str(ROOT / "examples/section42-finite-time-eta0-15.toml")
+    save = tmp_path / "run" / "history.npz"
+    assert cli.main(["track", "--config", path, "--dt", "2e-3", "--save", str(save),
+                     "--json"]) == 0
+    capsys.readouterr()
+    resolved = load_config(save.parent / RESOLVED_FILENAME, "track")
+    assert resolved["controller"]["kind"] == "finite_time"
+    assert resolved["trajectory"]["eta0_deg"] == 15.0 and resolved["simulation"]["dt"] == 2e-3
+
+
+@_NOT_SAVED
+def test_montecarlo_saves_resolved_config_next_to_results(tmp_path, capsys):
+    import flexjoint.cli as cli
+
+    out = tmp_path / "mc"
+    assert cli.main(["montecarlo", "--samples", "2", "--chunk-size", "1", "--dt", "0.01",
+                     "--controller", "fixed-time", "--seed", "5", "--out", str(out),
+                     "--quiet", "--json"]) == 0
+    capsys.readouterr()
+    resolved = load_config(out / RESOLVED_FILENAME, "montecarlo")
+    assert resolved["montecarlo"]["samples"] == 2 and resolved["montecarlo"]["seed"] == 5
