@@ -41,7 +41,7 @@ from ..errors import (
     check_real,
 )
 from ..params import JointParams
-from ..simulate import simulate
+from ..simulate import available_backends, simulate
 from ..trajectories import HOTP, hotp_monotonic_interval
 from ..vibration import cubic_residual, hotp_residual
 from .section41 import EQ58_EPS6, PAPER_OPTIMUM, residual_time_series, run_section41
@@ -576,6 +576,8 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     # step vs evaluated inside the RK4 stages), so that no number of the claims table is an
     # artefact of integrating the non-Lipschitz control laws
     other = next(m for m in _METHODS if m != cfg.method)
+    if other == "rk4" and "rk4-compiled" in available_backends():
+        other = "rk4-compiled"  # the same RK4 compiled (H3 kernels: equal to rounding)
     note("Figs. 9-12: integrator cross-check", 0.45)
     check: dict[str, Any] = {"primary": cfg.method, "other": other, "scenarios": keys}
     worst = 0.0
