@@ -11,7 +11,8 @@ from typing import Any
 __all__ = ["sensitivity_figure", "torque_figure", "montecarlo_figure", "save_figure"]
 
 _STYLES = {
-    "hotp-paper": ("C0", "-"), "hotp-best": ("C0", ":"), "quintic": ("C1", "-"),
+    "hotp-paper": ("C0", "-"), "hotp-best": ("C0", ":"), "hotp-eps6-paper": ("C0", "-"),
+    "quintic": ("C1", "-"),
     "cubic": ("C2", "-"), "flatness": ("C3", "-"), "zv-step": ("C4", "--"),
     "zvd-step": ("C5", "--"), "ei-step": ("C6", "--"), "zv-quintic": ("C4", "-"),
     "zvd-quintic": ("C5", "-"), "ei-quintic": ("C6", "-"), "zvd-cubic": ("C5", "-."),

@@ -206,14 +206,17 @@ def sensitivity_data(t_f: float = 3.0, params: JointParams | None = None, *,
             "omega_rad_s": params.omega}
 
 
-_TORQUE_PLANNERS = ("quintic", "cubic", "flatness", "zvd-quintic", "zero-residual-7",
-                    "robust-9")
+_TORQUE_PLANNERS = ("hotp-eps6-paper", "quintic", "cubic", "flatness", "zvd-quintic",
+                    "zero-residual-7", "robust-9")
 
 
 def torque_vs_duration(params: JointParams | None = None, *, t_f=None,
                        eta0: float | None = None, etaf: float | None = None,
                        names=_TORQUE_PLANNERS) -> dict[str, Any]:
-    """Peak ideal torque [N·m] vs duration for several planners (None where undefined)."""
+    """Peak ideal torque [N·m] vs duration for several planners (None where undefined).
+
+    ``"hotp-eps6-paper"`` is the HOTP with the paper's ε6 = 0.0039761 at each duration.
+    """
     params = JointParams.paper() if params is None else params
     eta0 = math.radians(DEFAULT_MOVE_DEG[0]) if eta0 is None else eta0
     etaf = math.radians(DEFAULT_MOVE_DEG[1]) if etaf is None else etaf
@@ -223,7 +226,10 @@ def torque_vs_duration(params: JointParams | None = None, *, t_f=None,
         vals: list[float | None] = []
         for tf in grid:
             try:
-                tr = make_planner(name, float(tf), params, eta0, etaf)
+                if name == "hotp-eps6-paper":  # the paper's ε6 at every duration
+                    tr = HOTP(PAPER_OPTIMUM[0], float(tf), eta0, etaf)
+                else:
+                    tr = make_planner(name, float(tf), params, eta0, etaf)
             except InvalidParameterError:
                 vals.append(None)
                 continue
