@@ -301,7 +301,7 @@ def test_claims_do_not_depend_on_the_integrator(data):
     """Sampled control (rk4-zoh) and continuous control in the RK4 stages (rk4) agree on the
     convergence times the claims quote to within a few time steps."""
     ic = data.summary["integrator_check"]
-    assert {ic["primary"], ic["other"]} == {"rk4", "rk4-zoh"}
+    assert ic["primary"] == "rk4-zoh" and ic["other"] in {"rk4", "rk4-compiled"}
     assert ic["max_abs_difference_s"] is not None
     assert ic["max_abs_difference_s"] <= 5 * data.config.dt_s
     assert len(ic["fixed"]["primary_s"]) == len(rp.SCENARIOS)
