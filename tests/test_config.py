@@ -378,3 +378,10 @@ def test_montecarlo_saves_resolved_config_next_to_results(tmp_path, capsys):
     capsys.readouterr()
     resolved = load_config(out / RESOLVED_FILENAME, "montecarlo")
     assert resolved["montecarlo"]["samples"] == 2 and resolved["montecarlo"]["seed"] == 5
+
+
+def test_apply_config_rejects_a_broken_mapping():
+    args = _parser().parse_args([])
+    for bad in ({"controller.Tss": "ts"}, {"pso.seed": "ts"}, {"controller.Ts": "nope"}):
+        with pytest.raises(RuntimeError, match="apply_config mapping"):
+            apply_config(args, "track", bad)

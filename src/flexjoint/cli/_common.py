@@ -151,6 +151,15 @@ def apply_config(args: argparse.Namespace, command: str, mapping: dict) -> dict:
     cfg = _load_reporting_doubts(path, command) if path is not None else {}
     given = explicit_options(args)
     overrides: dict[str, dict[str, Any]] = {}
+    from ..config import COMMAND_SECTIONS, SCHEMA
+
+    for dotted, target in mapping.items():
+        section, _, key = dotted.partition(".")
+        dest = target if isinstance(target, str) else target[0]
+        if section not in COMMAND_SECTIONS[command] or key not in SCHEMA[section] or not hasattr(
+                args, dest):  # a programming error in the command module: exit code 1
+            raise RuntimeError(f"apply_config mapping {dotted!r} -> {dest!r} does not match the "
+                               f"'{command}' schema or the parser's options")
     for dotted, target in mapping.items():
         section, key = dotted.split(".", 1)
         dest, to_cli, from_cli = (
