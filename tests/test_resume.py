@@ -330,3 +330,18 @@ def test_written_files_get_ordinary_permissions(tmp_path):
     run_chunked(_study, 2, chunk_size=1, out_dir=tmp_path, seed=0)
     for p in [tmp_path / MANIFEST_NAME, *tmp_path.glob("chunk-*.npz")]:
         assert p.stat().st_mode & 0o777 == 0o666 & ~mask, p.name
+
+
+def test_montecarlo_cli_never_overwrites_a_run(tmp_path, capsys):
+    import flexjoint.cli as cli
+
+    args = ["montecarlo", "--samples", "2", "--chunk-size", "1", "--dt", "0.01",
+            "--controller", "fixed-time", "--quiet", "--out", str(tmp_path / "mc")]
+    assert cli.main(args) == 0
+    before = {p.name: p.read_bytes() for p in (tmp_path / "mc" / "chunks").iterdir()}
+    capsys.readouterr()
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err
+    assert "already holds a run" in err and "--resume" in err and len(err.splitlines()) == 1
+    after = {p.name: p.read_bytes() for p in (tmp_path / "mc" / "chunks").iterdir()}
+    assert before == after
