@@ -356,3 +356,31 @@ def test_flatness_through_core_residual_api_is_link_amplitude():
     rad = residual_vibration(tr, perturbed).rad
     assert rad == pytest.approx(_simulated_residual(tr, perturbed.omega) * DELTA, abs=1e-10)
     assert rad > 1e-3
+
+
+def test_worst_case_plan_beats_robust_plan_on_its_band():
+    from flexjoint.robustness import worst_case_plan
+
+    band = (0.9 * W, 1.1 * W)
+    res = worst_case_plan(3.0, band, iterations=60, rng=3)
+    w = np.linspace(*band, 401)
+    worst = np.abs(plan_transform(res.trajectory(), w)).max()
+    assert worst == pytest.approx(res.worst_residual, rel=1e-2)  # 61-point design grid
+    robust = zero_residual_plan(3.0, W, robust=True).trajectory()
+    assert worst < 0.8 * np.abs(plan_transform(robust, w)).max()
+    assert res.to_dict()["seed"] == 3
+
+
+def test_minimum_duration_is_on_the_torque_limit():
+    from flexjoint.robustness import minimum_duration
+
+    limit = 12.0
+
+    def flat(tf):
+        return FlatnessTrajectory(tf, ETA0, ETAF, params=P)
+
+    r = minimum_duration(flat, P, eta0=ETA0, etaf=ETAF, torque_limit=limit, tol=1e-6)
+    assert r.peak_torque <= limit
+    assert peak_ideal_torque(flat(r.t_f * (1 - 1e-3)), P) > limit  # a bit faster: too much
+    with pytest.raises(InvalidParameterError, match="planner"):
+        minimum_duration("bang", P, eta0=ETA0, etaf=ETAF, torque_limit=limit)
