@@ -166,6 +166,8 @@ def test_beyond_summary_quick_is_json_ready():
     assert rows["ei-step"]["residual_nominal_normalised"] == pytest.approx(0.05, abs=1e-12)
     assert rows["hotp-best"]["eps6"] <= 1e-6
     assert rows["zvd-step"]["peak_torque_Nm"] is None  # unbounded ideal torque
+    assert rows["zvd-quintic"]["shaper_duration_s"] == pytest.approx(2 * math.pi / P.omega)
+    assert rows["zvd-quintic"]["duration_s"] == pytest.approx(3.0)
     # the min-max plan beats the robust one on its band, and the robust one the quintic
     assert (rows["minimax-9"]["residual_band10_max_normalised"]
             < rows["robust-9"]["residual_band10_max_normalised"]

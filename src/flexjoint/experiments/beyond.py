@@ -187,6 +187,9 @@ def comparison_table(t_f: float = 3.0, params: JointParams | None = None, *,
         }
         if isinstance(tr, HOTP):
             row["eps6"] = tr.eps6
+        if isinstance(tr, ShapedTrajectory):
+            row["shaper_duration_s"] = tr.shaper.duration
+            row["base_duration_s"] = tr.base.t_f
         rows.append(row)
     return rows
 
