@@ -219,6 +219,8 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     cfg = ReproductionConfig(quick=quick, link_length_m=link_length_m, **opts)
     params = JointParams.paper().replace(**plant) if plant else JointParams.paper()
     data = run_reproduction(cfg, params=params, progress=lambda s, f: note(s, 0.75 * f))
+    stages = {"compute_s": time.perf_counter() - t_start}
+    t_fig = time.perf_counter()
     files: dict[str, list[str]] = {}
     images: dict[str, bytes] = {}
     written: list[str] = []
@@ -238,6 +240,7 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
             names.append(name)
         files[key] = names
         written.extend(names)
+    stages["figures_and_csv_s"] = time.perf_counter() - t_fig
     claims_csv = io.StringIO()
     w = csv.writer(claims_csv, lineterminator="\n")
     w.writerow(["id", "where", "claim", "paper", "flexjoint", "verdict", "detail"])
@@ -248,12 +251,15 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     beyond_data = None
     if beyond:
         note("beyond the paper", 0.96)
+        t_b = time.perf_counter()
         beyond_data = _beyond(quick, cfg.seed)
+        stages["beyond_s"] = time.perf_counter() - t_b
     vers = report.versions()
     run_time = time.perf_counter() - t_start
     summary = data.to_dict()
     summary["versions"] = vers
     summary["run_time_s"] = run_time
+    summary["stage_times_s"] = stages
     summary["files"] = files
     summary["config_file"] = config_file
     if beyond_data is not None:
