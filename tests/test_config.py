@@ -385,3 +385,9 @@ def test_apply_config_rejects_a_broken_mapping():
     for bad in ({"controller.Tss": "ts"}, {"pso.seed": "ts"}, {"controller.Ts": "nope"}):
         with pytest.raises(RuntimeError, match="apply_config mapping"):
             apply_config(args, "track", bad)
+
+
+def test_apply_config_names_the_cli_option_in_errors():
+    args = _parser().parse_args(["--ts", "-1"])
+    with pytest.raises(InvalidParameterError, match=r"^--ts must be > 0 s, got -1\.0"):
+        apply_config(args, "track", MAPPING)

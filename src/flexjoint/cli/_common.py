@@ -57,6 +57,8 @@ def require(cond: bool, message: str) -> None:
 #: namespace attribute listing the dests the user set explicitly on the command line
 _EXPLICIT_ATTR = "_explicit_options"
 _RECORDING_CLASSES: dict[type, type] = {}
+#: namespace attribute mapping dest -> option string (for error messages)
+_NAMES_ATTR = "_option_names"
 
 
 class _RecordingMixin:
@@ -90,9 +92,12 @@ def add_config_option(parser: argparse.ArgumentParser) -> None:
         "--config", metavar="FILE.toml", default=None,
         help="read options from a TOML file (schema: docs/config.md); explicit command-line "
              "options take precedence")
+    names = {}
     for action in parser._actions:
         _record_explicit(action)
-    parser.set_defaults(**{_EXPLICIT_ATTR: frozenset()})
+        if action.option_strings:
+            names[action.dest] = max(action.option_strings, key=len)
+    parser.set_defaults(**{_EXPLICIT_ATTR: frozenset(), _NAMES_ATTR: names})
 
 
 def explicit_options(args: argparse.Namespace) -> frozenset[str]:
@@ -150,6 +155,7 @@ def apply_config(args: argparse.Namespace, command: str, mapping: dict) -> dict:
     path = getattr(args, "config", None)
     cfg = _load_reporting_doubts(path, command) if path is not None else {}
     given = explicit_options(args)
+    names = getattr(args, _NAMES_ATTR, {})
     overrides: dict[str, dict[str, Any]] = {}
     from ..config import COMMAND_SECTIONS, SCHEMA
 
@@ -170,7 +176,10 @@ def apply_config(args: argparse.Namespace, command: str, mapping: dict) -> dict:
             setattr(args, dest, to_cli(value) if to_cli else value)
         value = getattr(args, dest, None)
         if value is not None:
-            overrides.setdefault(section, {})[key] = from_cli(value) if from_cli else value
+            value = from_cli(value) if from_cli else value
+            if dest in given:  # an explicit option: name it as the user typed it
+                SCHEMA[section][key].check(names.get(dest, f"[{section}] {key}"), value)
+            overrides.setdefault(section, {})[key] = value
     return resolved_config(command, cfg, overrides)
 
 
