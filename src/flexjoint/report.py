@@ -219,7 +219,8 @@ def _render_beyond(d: Mapping[str, Any], level: int = 3) -> str:
 
 def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list[str]],
                   run_time_s: float, versions_info: Mapping[str, str] | None = None,
-                  beyond: Mapping[str, Any] | None = None) -> str:
+                  beyond: Mapping[str, Any] | None = None,
+                  stage_times_s: Mapping[str, float] | None = None) -> str:
     """The HTML page of a reproduction run.
 
     Parameters
@@ -234,6 +235,8 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
         Wall time of the whole run [s].
     versions_info : mapping, optional
         Output of :func:`versions` (computed if omitted).
+    stage_times_s : mapping, optional
+        Wall time per stage of the command (compute, figures, beyond) [s].
     beyond : mapping, optional
         Optional JSON-ready "beyond the paper" summary (rendered generically); a mapping
         with an ``"error"`` key is shown as "not available".
@@ -306,6 +309,8 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
     parts.append(_table([("seed", cfg.seed)] + checks + list(vers.items())
                         + [(f"source: {k}", v) for k, v in data.sources.items()]
                         + [(f"time: {k}", f"{v:.2f} s") for k, v in data.timings_s.items()]
+                        + [(f"stage: {k}", f"{v:.2f} s")
+                           for k, v in (stage_times_s or {}).items()]
                         + [("total wall time", f"{run_time_s:.2f} s")]))
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"

@@ -269,7 +269,8 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     atomic_write_json(out / "summary.json", summary)
     written.append("summary.json")
     page = report.render_report(data, images, files=files, run_time_s=run_time,
-                                versions_info=vers, beyond=beyond_data)
+                                versions_info=vers, beyond=beyond_data,
+                                stage_times_s=stages)
     atomic_write_text(out / "report.html", page)
     written.append("report.html")
     mode = _umask_mode()
