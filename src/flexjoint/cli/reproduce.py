@@ -22,7 +22,14 @@ import numpy as np
 
 from .._io import atomic_write_bytes, atomic_write_json, atomic_write_text, json_default
 from ..errors import InvalidParameterError, check_positive
-from ._common import EXIT_OK, add_config_option, emit_json, explicit_options, finite_float
+from ._common import (
+    EXIT_OK,
+    add_config_option,
+    emit_json,
+    ensure_out_dir,
+    explicit_options,
+    finite_float,
+)
 
 __all__ = ["register", "write_reproduction"]
 
@@ -207,10 +214,7 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
         raise InvalidParameterError(f"--seed must be an integer >= 0, got {seed!r}")
     if link_length_m is not None:
         link_length_m = check_positive("--link-length", link_length_m, unit="m")
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InvalidParameterError(
-            f"--out {str(out)!r} exists and is not a folder; pass a folder path")
+    out = ensure_out_dir(out, "--out")  # exit 2 for a file, an unwritable or bad path
     t_start = time.perf_counter()
     note = progress or (lambda stage, frac: None)
     from ..params import JointParams
