@@ -16,6 +16,8 @@ import pytest
 import flexjoint.cli as cli
 from flexjoint.errors import SimulationDivergedError
 
+_OSERROR = pytest.mark.xfail(strict=True, reason="open finding: an unwritable output path "
+                             "raises OSError -> exit 1 'internal error' instead of exit 2")
 _TS_GT_TE = r"(--)?T_?s must be > (--)?T_?e"
 
 # (id, argv, exit code, regex the single stderr line must match)
@@ -103,6 +105,15 @@ ROWS: list = [
      r"method 'euler' is not available for track"),
     ("track-config-syntax", ["track", "--config", "{badtoml}"], 2, r"not valid TOML"),
     ("track-config-K-zero", ["track", "--config", "{cfg:plant.K=0.0}"], 2, r"K must be > 0"),
+    pytest.param("track-plot-unwritable", ["track", "--tf", "0.5", "--duration", "0.6", "--dt",
+                                           "0.01", "--plot", "/proc/flexjoint-x.png"], 2,
+                 r"(cannot|[Pp]ermission|No such file)", marks=_OSERROR),
+    pytest.param("track-save-under-file", ["track", "--tf", "0.5", "--duration", "0.6", "--dt",
+                                           "0.01", "--save", "{file}/x.npz"], 2,
+                 r"(cannot|exists|[Nn]ot a directory)", marks=_OSERROR),
+    pytest.param("track-plot-is-dir", ["track", "--tf", "0.5", "--duration", "0.6", "--dt",
+                                       "0.01", "--plot", "{pngdir}"], 2,
+                 r"(cannot|[Ii]s a directory)", marks=_OSERROR),
     # a legal but unstable step: a loud numerical failure (exit 1), naming time, quantity, fix
     ("track-diverges", ["track", "--dt", "0.2", "--duration", "4", "--tf", "3"], 1,
      r"failed: simulation diverged at t=[0-9.]+ s: \|\w+\| > max_abs_state.*reduce dt"),
@@ -151,6 +162,8 @@ ROWS: list = [
     ("repro-out-is-file", ["reproduce", "--out", "{file}", "--quick", "--quiet"], 2,
      r"--out .* not a folder"),
     ("repro-config-missing", ["reproduce", "--config", "{missing}"], 2, r"not found"),
+    ("repro-out-unwritable", ["reproduce", "--out", "/proc/flexjoint-out", "--quick", "--quiet"],
+     2, r"--out .*cannot be created"),
 ]
 
 RAN: list[str] = []
@@ -187,10 +200,13 @@ def _materialise(argv: list[str], tmp_path) -> list[str]:
             tok = str(tmp_path / "missing.toml")
         elif tok == "{dir}":
             tok = str(tmp_path)
-        elif tok == "{file}":
+        elif tok == "{pngdir}":  # a directory whose name looks like a figure file
+            (tmp_path / "adir.png").mkdir()
+            tok = str(tmp_path / "adir.png")
+        elif tok.startswith("{file}"):
             f = tmp_path / "a-file"
             f.write_text("x")
-            tok = str(f)
+            tok = str(f) + tok[len("{file}"):]
         elif tok == "{badtoml}":
             f = tmp_path / "bad.toml"
             f.write_text("[trajectory\ntf = 3\n")
