@@ -412,21 +412,20 @@ class MonteCarloResult:
         return out
 
     def histograms(self, bins: int = 30) -> dict[str, dict[str, dict[str, list[float]]]]:
-        """Histogram data ``{controller: {metric: {edges, counts}}}`` (shared edges)."""
+        """Histogram data ``{controller: {metric: {edges, counts}}}`` (``bins`` equal bins
+        over each controller's own range of finite values; empty metrics are omitted)."""
         bins = check_int("bins", bins)
         out: dict[str, dict[str, dict[str, list[float]]]] = {c: {} for c in self.controllers}
-        for mname in METRICS:
-            allv = np.concatenate([self.metric(c, mname) for c in self.controllers])
-            allv = allv[np.isfinite(allv)]
-            if allv.size == 0:
-                continue
-            lo, hi = float(allv.min()), float(allv.max())
-            if hi <= lo:
-                hi = lo + max(abs(lo), 1.0) * 1e-9
-            edges = np.linspace(lo, hi, bins + 1)
-            for c in self.controllers:
+        for c in self.controllers:
+            for mname in METRICS:
                 v = self.metric(c, mname)
-                counts, _ = np.histogram(v[np.isfinite(v)], bins=edges)
+                v = v[np.isfinite(v)]
+                if v.size == 0:
+                    continue
+                lo, hi = float(v.min()), float(v.max())
+                if hi <= lo:
+                    hi = lo + max(abs(lo), 1.0) * 1e-9
+                counts, edges = np.histogram(v, bins=bins, range=(lo, hi))
                 out[c][mname] = {"edges": edges.tolist(), "counts": counts.tolist()}
         return out
 

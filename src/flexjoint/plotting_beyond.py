@@ -76,24 +76,23 @@ _LABELS = {"residual_rad": "residual vibration [rad]",
 
 def montecarlo_figure(histograms: dict[str, dict[str, dict[str, list[float]]]], *,
                       title: str = ""):
-    """One histogram panel per metric, controllers overlaid."""
+    """Histograms: one row per controller, one panel per metric (own bins)."""
     import numpy as np
 
     plt = _plt()
     metrics = sorted({m for c in histograms.values() for m in c}, key=list(_LABELS).index)
-    n = max(1, len(metrics))
-    fig, axes = plt.subplots(1, n, figsize=(4 * n, 3.5), constrained_layout=True,
-                             squeeze=False)
-    for ax, m in zip(axes[0], metrics, strict=False):
-        for i, (ctrl, hs) in enumerate(histograms.items()):
-            if m not in hs:
-                continue
-            edges = np.asarray(hs[m]["edges"])
-            counts = np.asarray(hs[m]["counts"])
-            ax.stairs(counts, edges, color=f"C{i}", label=ctrl, fill=False, linewidth=1.5)
-        ax.set_xlabel(_LABELS.get(m, m))
-        ax.set_ylabel("samples")
-        ax.legend(fontsize=8)
+    ncol = max(1, len(metrics))
+    nrow = max(1, len(histograms))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 2.8 * nrow),
+                             constrained_layout=True, squeeze=False)
+    for i, (ctrl, hs) in enumerate(histograms.items()):
+        for ax, m in zip(axes[i], metrics, strict=False):
+            if m in hs:
+                edges = np.asarray(hs[m]["edges"])
+                counts = np.asarray(hs[m]["counts"])
+                ax.stairs(counts, edges, color=f"C{i}", fill=True, alpha=0.6)
+            ax.set_xlabel(_LABELS.get(m, m))
+            ax.set_ylabel(f"{ctrl}: samples")
     if title:
         fig.suptitle(title)
     return fig
