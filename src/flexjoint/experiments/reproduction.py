@@ -13,6 +13,14 @@ It is built on the public library only: :func:`flexjoint.experiments.section41.r
 :func:`~flexjoint.simulate` (Figs. 9-12 and the sweep), :mod:`flexjoint.metrics`.
 ``ReproductionData.sources`` records which function produced each piece.
 
+Simulation choices (recorded in the summary): Figs. 9-12 start the plant at rest at 0 rad,
+so the initial tracking error is e1(0) = η0 (the paper's "initial value of the
+trajectory"); the fixed-time property sweep keeps the reference (5° → 45°) and varies only
+e1(0). The tracking runs use the sampled-control RK4 (``rk4-zoh``: a 2 kHz digital
+controller at the default step) and are cross-checked with the RK4 that evaluates the
+control law inside its stages; the convergence times agree to a few steps.
+"Converged" means ``|e1| < tol_e1_rad`` from then on (the paper states no tolerance).
+
 Conventions: SI units and radians throughout; degrees appear only in column names
 ending in ``_deg``. The only randomness is the PSO, seeded by ``config.seed``.
 """
