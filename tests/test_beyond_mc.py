@@ -235,3 +235,34 @@ def test_cli_montecarlo_json(tmp_path, capsys):
     again = json.loads(capsys.readouterr().out)
     assert again["summary"] == out["summary"]
     assert again["run"]["chunks_reused"] == [0, 1]
+
+
+def test_perturbed_plants_match_compiled_batch_runner():
+    """Model mismatch (perturbed plants, nominal controller model): the vectorised Monte Carlo
+    integrator agrees with the independent compiled runner flexjoint.batch.simulate_batch
+    (controller_params = nominal, RK4, same step and disturbances)."""
+    from flexjoint.batch import simulate_batch
+    from flexjoint.montecarlo import _static_link
+
+    cfg = MonteCarloConfig(spread=0.2, **SMALL)
+    ref = default_reference()
+    inputs = sample_inputs(cfg, P, np.random.default_rng(11), 3)
+    plants = [JointParams(**{k: float(inputs[k][i]) for k in ("K", "J_m", "J_l", "Mgl")})
+              for i in range(3)]
+    x0 = np.zeros((3, 4))
+    x0[:, 2] = ref.start
+    x0[:, 0] = _static_link(ref.start, inputs["K"], inputs["Mgl"])
+    for ctrl in default_controllers().values():
+        mine = simulate_perturbed(ctrl, P, ref, cfg, inputs)
+        b = simulate_batch(plants, ctrl, ref, x0=x0, t_span=(0.0, cfg.t_end),
+                           method="rk4-compiled", dt=cfg.dt, controller_params=P,
+                           disturbance=[sample_disturbance(cfg, inputs, i) for i in range(3)])
+        np.testing.assert_allclose(mine["peak_torque_Nm"], np.max(np.abs(b.tau), axis=0),
+                                   rtol=0, atol=1e-9)
+        np.testing.assert_allclose(mine["max_error_rad"], np.max(np.abs(b.e1), axis=0),
+                                   rtol=0, atol=1e-12)
+        from flexjoint import metrics
+
+        np.testing.assert_allclose(mine["residual_rad"],
+                                   metrics.residual_vibration(b.t, b.E, ref.t_f)[1],
+                                   rtol=0, atol=1e-12)
