@@ -7,8 +7,11 @@ sinusoids on a frequency band with random phases). The controllers keep the *nom
 model in ``φ = (K/J_m)(ϑ − η) + ϑ̃''`` and ``τ = −J_m u`` (they do not know the error):
 this is what makes the study a robustness test. The control laws are those of
 :mod:`flexjoint.control` (``_evaluate_impl``, one source of truth); the batch of perturbed
-plants is integrated by fixed-step RK4 vectorised over the samples (the shared simulator
-and compiled kernels use one parameter set for both plant and controller model).
+plants is integrated by fixed-step RK4 vectorised over the samples
+(:func:`flexjoint.simulate` uses one parameter set for plant and controller model; the
+compiled :func:`flexjoint.batch.simulate_batch` has a separate model for polynomial plans
+and agrees with this integrator to rounding, see the tests; this path also runs flatness and
+shaped plans and the eq. 18 command).
 
 Metrics per sample (:mod:`flexjoint.metrics`): residual vibration = oscillation amplitude
 of ``E = η − ϑ`` after ``t_f`` (half peak-to-peak, eq. 4), convergence time of
