@@ -43,6 +43,12 @@ def _series(cols: dict, prefix: str):
     return [(name[len(prefix):], col) for name, col in cols.items() if name.startswith(prefix)]
 
 
+def _degree_axis(ax) -> None:
+    """Secondary top axis in degrees for an axis in radians (f_e1 is defined in rad)."""
+    sec = ax.secondary_xaxis("top", functions=(np.degrees, np.radians))
+    sec.set_xlabel("e1 [deg]", fontsize=8)
+
+
 def _finish(fig: Figure, title: str) -> Figure:
     fig.suptitle(title, fontsize=10)
     return fig
@@ -60,6 +66,7 @@ def plot_fe1(fd) -> Figure:
         for x in (-xi, xi):
             ax.axvline(x, color="0.6", lw=0.8, ls=":")
     ax.set_xlabel("e1 [rad]")
+    _degree_axis(ax)
     ax.set_ylabel("f_e1 [rad^(1−α)]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
@@ -75,6 +82,7 @@ def plot_fe1_derivative(fd) -> Figure:
     if "dfe1_de1_literal_eq51" in c:
         ax.plot(c["e1_rad"], c["dfe1_de1_literal_eq51"], "--", label="eq. 50/51 as printed")
     ax.set_xlabel("e1 [rad]")
+    _degree_axis(ax)
     ax.set_ylabel("∂f_e1/∂e1 [rad^(−α)]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
