@@ -386,3 +386,12 @@ def test_run_reproduction_validates_its_arguments():
         rp.ReproductionConfig(method="euler")
     with pytest.raises(InvalidTypeError, match="quick must be True or False"):
         rp.ReproductionConfig(quick="no")
+
+
+def test_non_finite_beyond_data_is_reported_not_written(monkeypatch):
+    import flexjoint.experiments.beyond as beyond
+    from flexjoint.cli import reproduce as cli_rep
+
+    monkeypatch.setattr(beyond, "beyond_summary", lambda **kw: {"x": [1.0, float("nan")]})
+    got = cli_rep._beyond(True, 0)
+    assert "non-finite number at beyond.x[1]" in got["error"]

@@ -191,7 +191,12 @@ def _beyond(quick: bool, seed: int):
     except Exception as exc:  # noqa: BLE001 - reported, not hidden
         return {"error": f"beyond_summary failed: {type(exc).__name__}: {exc}"}
     d = res.to_dict() if hasattr(res, "to_dict") else res
-    return json.loads(json.dumps(d, default=json_default))
+    try:
+        d = json.loads(json.dumps(d, default=json_default))
+        _check_finite(d, "beyond")
+    except (TypeError, ValueError) as exc:
+        return {"error": f"beyond_summary returned unusable data: {exc}"}
+    return d
 
 
 def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False,
