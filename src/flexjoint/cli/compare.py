@@ -162,9 +162,11 @@ def _compare(args) -> int:
            "torque_vs_duration": torque, "equal_torque": equal,
            "hotp_limits": hotp_limits(p, t_f=args.tf)}
     if args.out is not None:
+        from ..config import save_resolved
         from ..plotting_beyond import save_figure, sensitivity_figure, torque_figure
 
         atomic_write_json(args.out / "comparison.json", out)
+        save_resolved(args.out, resolved)
         cols = ["planner", "duration_s", "residual_nominal_rad", "residual_minus10_rad",
                 "residual_plus10_rad", "residual_band10_max_normalised", "peak_torque_Nm"]
         lines = [",".join(cols)] + [",".join("" if r[k] is None else str(r[k]) for k in cols)
@@ -231,6 +233,7 @@ _MC_CONFIG = {
     "montecarlo.distribution": "distribution", "montecarlo.step_amplitude": "step",
     "montecarlo.sin_amplitude": "sin", "montecarlo.noise_rms": "noise",
     "montecarlo.x0": "x0", "montecarlo.chunk_size": "chunk_size", "simulation.dt": "dt",
+    "trajectory.eta0_deg": "eta0", "trajectory.etaf_deg": "etaf",
 }
 
 
@@ -298,9 +301,11 @@ def _montecarlo(args) -> int:
                          resume=args.resume, progress=prog)
     out = res.to_dict()
     if args.out is not None:
+        from ..config import save_resolved
         from ..plotting_beyond import montecarlo_figure, save_figure
 
         atomic_write_json(args.out / "summary.json", out)
+        save_resolved(args.out, resolved)
         save_figure(montecarlo_figure(out["histograms"],
                                       title=f"Monte Carlo, {cfg.n_samples} samples, seed "
                                             f"{res.seed}, ±{100 * cfg.spread:g} % "
