@@ -147,22 +147,21 @@ def fixed_time_law(e1, e2, phi, alpha, xi, a, b, c, alpha_s, k_s):
     the paper writes ``T_e − T_s``), ``u = −φ − c (f'(e1) e2 + (1+α)|e1|^α e2)
     − k_s (sig(s)^{1+α_s} + sig(s)^{1−α_s})``. Returns ``(u, s)``; ``τ = −J_m u``.
 
-    The fractional powers share one logarithm per argument (``|e1|^p = exp(p ln|e1|)``):
-    2 logarithms and 5 exponentials per call instead of 7 ``pow`` calls. The result equals
-    :func:`fixed_time_f`-based evaluation to rounding (tested against the numpy reference).
+    The fractional powers are built from one power per argument (``|e1|^{1−α} = |e1|/|e1|^α``,
+    ``|s|^{1±α_s} = |s|·|s|^{±α_s}``): 2 logarithms and 3 exponentials per call instead of 7
+    ``pow`` calls. The result equals the numpy reference to rounding (tested).
     """
     ae = abs(e1)
     if ae > 0.0:
-        le = math.log(ae)
-        p_al = math.exp(alpha * le)             # |e1|^α
-        p_1mal = math.exp((1.0 - alpha) * le)   # |e1|^{1-α}
+        p_al = math.exp(alpha * math.log(ae))   # |e1|^α
+        p_1mal = ae / p_al                      # |e1|^{1-α}
         sg = 1.0 if e1 > 0.0 else -1.0
     else:
         p_al = 0.0
         p_1mal = 0.0
         sg = 0.0
     if ae <= xi:
-        lxi = math.log(xi)
+        lxi = math.log(xi)                      # loop invariant: hoisted by LLVM
         xp = math.exp(ae * lxi)                 # ξ^{|e1|}
         f = sg * (a * ae * p_1mal + b * ae * xp)
         fp = a * (2.0 - alpha) * p_1mal + b * xp * (1.0 + ae * lxi)
@@ -172,9 +171,8 @@ def fixed_time_law(e1, e2, phi, alpha, xi, a, b, c, alpha_s, k_s):
     s = e2 + c * (f + sg * ae * p_al)
     as_ = abs(s)
     if as_ > 0.0:
-        ls = math.log(as_)
-        reach = (1.0 if s > 0.0 else -1.0) * (as_ * math.exp(alpha_s * ls)
-                                              + math.exp((1.0 - alpha_s) * ls))
+        ps = math.exp(alpha_s * math.log(as_))  # |s|^{α_s}
+        reach = (1.0 if s > 0.0 else -1.0) * (as_ * ps + as_ / ps)
     else:
         reach = 0.0
     u = -phi - c * (fp + (1.0 + alpha) * p_al) * e2 - k_s * reach

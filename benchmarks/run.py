@@ -1,0 +1,511 @@
+"""flexjoint performance benchmark: flexjoint vs its peers, side by side, in one process.
+
+Usage::
+
+    python benchmarks/run.py [--json out.json] [--cases a,b,...] [--repeats N] [--quick]
+
+Cases (issue 5): ``single_fixed_time``, ``single_finite_time``, ``batch_1000``,
+``pso_closed_form``, ``reproduce``. Every case reports ``flexjoint_s`` (median of warm
+repeats, JIT compile/cache-load time reported separately), ``<peer>_s``, ``ratio_<peer>``
+(peer time / flexjoint time) and ``max_abs_error_rad`` (flexjoint's e1 vs a tight reference).
+Peers: scipy ``solve_ivp`` LSODA with a plain-Python (``math``) right-hand side, python-control
+``nlsys`` + ``input_output_response`` (same solver settings), a Python loop over solve_ivp,
+``pyswarms.single.GlobalBestPSO`` (linear inertia 0.8 -> 0.4 via its ``lin_variation``
+options handler) and a PSO whose fitness simulates each particle's link response
+(the paper's Simulink-in-the-loop approach). Peers need the ``bench`` extra.
+
+Timings depend on the load of the machine: run it on an idle machine for final numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+
+import numpy as np
+
+warnings.simplefilter("ignore")  # the paper's xi = 0.55 triggers a DoubtfulSettingWarning
+
+import flexjoint  # noqa: E402
+from flexjoint import FiniteTimeNTSMC, FixedTimeNTSMC, JointParams  # noqa: E402
+from flexjoint.batch import sample_parameters, simulate_batch  # noqa: E402
+from flexjoint.trajectories import HOTP  # noqa: E402
+
+# ------------------------------------------------------------------------ the scenario
+P = JointParams.paper()
+ETA0, ETAF = math.radians(15.0), math.radians(45.0)
+EPS6, TF = 4.2146e-3, 2.928
+T_END = 5.0
+REF = HOTP(EPS6, TF, ETA0, ETAF)
+T_EVAL = np.linspace(0.0, T_END, 501)
+FIXED = FixedTimeNTSMC(alpha=0.6, xi=0.55, T_e=0.3, T_s=1.0, alpha_s=0.1)
+FINITE = FiniteTimeNTSMC()
+PEER_RTOL, PEER_ATOL = 1e-8, 1e-12
+# flexjoint's own tolerances: chosen so that e1 is within 1e-8 rad of the tight reference
+FJ_RTOL, FJ_ATOL = 1e-9, 1e-11
+FINITE_DT = 1e-4          # RK4 step giving e1 within 1e-6 rad of the tight reference
+
+
+def timeit(fn, repeats: int, *, warm: int = 1) -> float:
+    """Median wall time of ``repeats`` calls after ``warm`` untimed calls [s]."""
+    for _ in range(warm):
+        fn()
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts)
+
+
+# ------------------------------------------------------------------------ plain-Python peers
+def make_rhs(kind: str, p: JointParams = P, ref: HOTP = REF):
+    """Plain-Python (math module) closed-loop RHS, the fair fast-Python peer implementation."""
+    K, J_m, J_l, Mgl = p.K, p.J_m, p.J_l, p.Mgl
+    c = list(ref.coefficients)
+    d1 = [k * c[k] for k in range(1, len(c))]
+    d2 = [k * d1[k] for k in range(1, len(d1))]
+    t_f, s0, s1 = ref.t_f, ref.start, ref.end
+    amp = s1 - s0
+
+    def horner(cs, x):
+        acc = 0.0
+        for v in reversed(cs):
+            acc = acc * x + v
+        return acc
+
+    def reference(t):
+        if t < 0.0:
+            return s0, 0.0, 0.0
+        if t > t_f:
+            return s1, 0.0, 0.0
+        x = t / t_f
+        return s0 + amp * horner(c, x), amp * horner(d1, x) / t_f, amp * horner(d2, x) / t_f**2
+
+    def sig(x, q):
+        return math.copysign(abs(x) ** q, x) if x != 0.0 else 0.0
+
+    if kind == "fixed":
+        al, xi, al_s = FIXED.alpha, FIXED.xi, FIXED.alpha_s
+        a, b = FIXED.fe1_coefficients
+        cc, ks, lxi = FIXED.c, FIXED.k_s, math.log(FIXED.xi)
+
+        def rhs(t, y):
+            x1, x2, x3, x4 = y
+            r, rd, rdd = reference(t)
+            e1 = r - x3
+            e2 = rd - x4
+            sp = K * (x3 - x1)
+            phi = K / J_m * (x3 - x1) + rdd
+            ae = abs(e1)
+            if ae <= xi:
+                xp = xi**ae
+                f = a * sig(e1, 2 - al) + b * e1 * xp
+                fp = a * (2 - al) * ae ** (1 - al) + b * xp * (1 + ae * lxi)
+            else:
+                f = sig(e1, 1 - al)
+                fp = (1 - al) * ae ** (-al)
+            s = e2 + cc * (f + sig(e1, 1 + al))
+            u = (-phi - cc * (fp + (1 + al) * ae**al) * e2
+                 - ks * (sig(s, 1 + al_s) + sig(s, 1 - al_s)))
+            tau = -J_m * u
+            return [x2, (sp - Mgl * math.sin(x1)) / J_l, x4, (tau - sp) / J_m]
+    else:
+        q1, q2, a1, a2 = FINITE.q1, FINITE.q2, FINITE.alpha1, FINITE.alpha2
+        k1, k2, om = FINITE.kappa1, FINITE.kappa2, FINITE.omega
+
+        def rhs(t, y):
+            x1, x2, x3, x4, z = y
+            r, rd, rdd = reference(t)
+            e1 = r - x3
+            e2 = rd - x4
+            sp = K * (x3 - x1)
+            phi = K / J_m * (x3 - x1) + rdd
+            zd = q1 * sig(e1, a1) + q2 * sig(e2, a2)
+            s = e2 + z
+            u = -phi - zd - k1 * math.tanh(0.5 * om * s) - k2 * s
+            tau = -J_m * u
+            return [x2, (sp - Mgl * math.sin(x1)) / J_l, x4, (tau - sp) / J_m, zd]
+
+    return rhs, reference
+
+
+def e1_of(reference, t, theta):
+    return np.array([reference(tt)[0] for tt in t]) - theta
+
+
+def scipy_run(kind, method, rtol, atol, *, p=P, x0=None, t_eval=T_EVAL, split=False):
+    from scipy.integrate import solve_ivp
+
+    rhs, reference = make_rhs(kind, p)
+    n = 4 if kind == "fixed" else 5
+    y0 = np.zeros(n) if x0 is None else np.asarray(x0, float)
+    if not split:
+        sol = solve_ivp(rhs, (0.0, T_END), y0, method=method, rtol=rtol, atol=atol,
+                        t_eval=t_eval)
+        return e1_of(reference, sol.t, sol.y[2]), sol
+    # tight reference: integrate exactly up to the jerk jump at t_f, then restart
+    a = solve_ivp(rhs, (0.0, TF), y0, method=method, rtol=rtol, atol=atol, dense_output=True)
+    b = solve_ivp(rhs, (TF, T_END), a.y[:, -1], method=method, rtol=rtol, atol=atol,
+                  dense_output=True)
+    y = np.where(t_eval <= TF, a.sol(np.minimum(t_eval, TF)), b.sol(np.maximum(t_eval, TF)))
+    return e1_of(reference, t_eval, y[2]), None
+
+
+def fj_fixed():
+    return simulate_batch(P, FIXED, REF, t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL)
+
+
+# ------------------------------------------------------------------------ cases
+def case_single_fixed_time(repeats: int) -> dict:
+    t = time.perf_counter()
+    fj_fixed()
+    first = time.perf_counter() - t
+    fj_s = timeit(fj_fixed, repeats * 5)
+    res = fj_fixed()
+    e1_ref, _ = scipy_run("fixed", "DOP853", 1e-12, 1e-14, split=True)
+    err = float(np.abs(res.e1[:, 0] - e1_ref).max())
+    lsoda_s = timeit(lambda: scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL), repeats)
+    e1_ls, sol = scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL)
+    out = {"flexjoint_s": fj_s, "flexjoint_first_call_s": first,
+           "flexjoint_n_rhs": int(res.n_rhs[0]), "flexjoint_rtol": FJ_RTOL,
+           "flexjoint_atol": FJ_ATOL, "scipy_lsoda_s": lsoda_s,
+           "ratio_scipy_lsoda": lsoda_s / fj_s, "scipy_lsoda_nfev": int(sol.nfev),
+           "scipy_lsoda_max_abs_error_rad": float(np.abs(e1_ls - e1_ref).max()),
+           "max_abs_error_rad": err,
+           "reference": "solve_ivp DOP853 rtol=1e-12 atol=1e-14, restarted at t_f"}
+    try:
+        import control as ct
+
+        rhs, reference = make_rhs("fixed")
+
+        def upd(t, x, u, params):
+            return rhs(t, x)
+
+        sysn = ct.nlsys(upd, None, inputs=0, outputs=4, states=4, name="fjm")
+
+        def pc():
+            return ct.input_output_response(
+                sysn, T_EVAL, 0, X0=np.zeros(4), solve_ivp_method="LSODA",
+                solve_ivp_kwargs={"rtol": PEER_RTOL, "atol": PEER_ATOL})
+
+        pc_s = timeit(pc, repeats)
+        r = pc()
+        out.update({"python_control_s": pc_s, "ratio_python_control": pc_s / fj_s,
+                    "python_control_max_abs_error_rad": float(
+                        np.abs(e1_of(reference, T_EVAL, r.states[2]) - e1_ref).max())})
+    except ImportError:
+        out["python_control_note"] = "python-control not installed (pip install .[bench])"
+    return out
+
+
+def case_single_finite_time(repeats: int) -> dict:
+    def fj():
+        return simulate_batch(P, FINITE, REF, method="rk4-compiled", dt=FINITE_DT,
+                              save_every=int(round(0.01 / FINITE_DT)))
+
+    t = time.perf_counter()
+    fj()
+    first = time.perf_counter() - t
+    fj_s = timeit(fj, repeats * 3)
+    res = fj()
+    tight = simulate_batch(P, FINITE, REF, method="rk4-compiled", dt=1e-5, save_every=1000)
+    e1_ref = tight.e1[:, 0]
+    err = float(np.abs(res.e1[:, 0] - e1_ref).max())
+    # LSODA at matched accuracy: rtol = 1e-7 is the loosest setting meeting 1e-6 rad
+    # (rtol = 1e-6 is *slower*: > 60 s, the step control chatters on sig(e2)^0.3)
+    t = time.perf_counter()
+    e1_ls, sol = scipy_run("finite", "LSODA", 1e-7, 1e-11)
+    lsoda_s = time.perf_counter() - t
+    return {"flexjoint_s": fj_s, "flexjoint_first_call_s": first, "flexjoint_dt_s": FINITE_DT,
+            "scipy_lsoda_s": lsoda_s, "ratio_scipy_lsoda": lsoda_s / fj_s,
+            "scipy_lsoda_rtol": 1e-7, "scipy_lsoda_atol": 1e-11,
+            "scipy_lsoda_nfev": int(sol.nfev),
+            "scipy_lsoda_max_abs_error_rad": float(np.abs(e1_ls - e1_ref).max()),
+            "max_abs_error_rad": err,
+            "reference": "RK4 dt=1e-5 (compiled); LSODA rtol 1e-7 agrees with it to the "
+                         "scipy_lsoda_max_abs_error_rad shown",
+            "scipy_lsoda_repeats": 1}
+
+
+def case_batch_1000(repeats: int, n_loop: int) -> dict:
+    sample = sample_parameters(1000, spread=0.2, e1_0_range=(0.0, math.radians(15.0)), rng=2024)
+
+    def fj():
+        return simulate_batch(sample, FIXED, REF, t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL,
+                              n_threads=2)
+
+    t = time.perf_counter()
+    fj()
+    first = time.perf_counter() - t
+    fj_s = timeit(fj, max(1, repeats))
+    res = fj()
+    # identity: every run equals the same run done alone (checked on all 1000)
+    worst_identity = 0.0
+    for i in range(1000):
+        one = simulate_batch(sample.params[i], FIXED, REF, e1_0=[sample.e1_0[i]],
+                             t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL)
+        worst_identity = max(worst_identity, float(np.abs(one.x[:, 0] - res.x[:, i]).max()))
+    # loop over solve_ivp LSODA (plain-Python RHS) on the first n_loop runs, extrapolated
+    worst_err = 0.0
+    t = time.perf_counter()
+    for i in range(n_loop):
+        th0 = REF.start - sample.e1_0[i]
+        e1_ls, _ = scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL, p=sample.params[i],
+                             x0=[th0, 0.0, th0, 0.0])
+    loop_s = (time.perf_counter() - t) * 1000 / n_loop
+    for i in range(0, n_loop, max(1, n_loop // 5)):
+        th0 = REF.start - sample.e1_0[i]
+        # accuracy of the batch vs a tight reference (same run)
+        e1_ref, _ = scipy_run("fixed", "DOP853", 1e-12, 1e-14, p=sample.params[i],
+                              x0=[th0, 0.0, th0, 0.0], split=True)
+        worst_err = max(worst_err, float(np.abs(res.e1[:, i] - e1_ref).max()))
+    return {"flexjoint_s": fj_s, "flexjoint_first_call_s": first, "n_threads": 2,
+            "loop_scipy_s": loop_s, "ratio_loop_scipy": loop_s / fj_s,
+            "loop_scipy_note": f"timed on {n_loop} runs, scaled to 1000",
+            "max_abs_batch_minus_single_rad": worst_identity,
+            "max_abs_error_rad": worst_err,
+            "max_abs_error_note": "batch e1 vs DOP853 rtol 1e-12 on a subset of runs",
+            "n_failed": int((res.status != 0).sum()), "seed": 2024}
+
+
+def _sim_fitness_objective(omega: float):
+    """Fitness by simulation: link response of eq. 17 to each particle's plan, per particle."""
+    from scipy.integrate import solve_ivp
+
+    def one(eps6, t_f):
+        c = [0.0, 0.0, 0.0, 10 - eps6, -15 + 3 * eps6, 6 - 3 * eps6, eps6]
+        w2 = omega * omega
+
+        def rhs(t, y):
+            x = t / t_f
+            acc = 0.0
+            for v in reversed(c):
+                acc = acc * x + v
+            return [y[1], w2 * (acc - y[0])]
+
+        sol = solve_ivp(rhs, (0.0, t_f), [0.0, 0.0], method="RK45", rtol=1e-10, atol=1e-12)
+        y, yd = sol.y[0, -1], sol.y[1, -1]
+        return math.hypot(y - 1.0, yd / omega)
+
+    def objective(x):
+        return np.array([one(float(e), float(t)) for e, t in x])
+
+    return objective
+
+
+def case_pso_closed_form(repeats: int, with_sim: bool) -> dict:
+    from flexjoint.optimize import optimize_hotp
+    from flexjoint.optimize.hotp import TF_MIN_S, hotp_objective
+    from flexjoint.optimize.pso import pso
+
+    def fj():
+        return optimize_hotp(P, n_particles=50, iterations=100, rng=7)
+
+    fj_s = timeit(fj, repeats * 10, warm=3)
+    best = fj()
+    out = {"flexjoint_s": fj_s, "flexjoint_eps6": best.eps6, "flexjoint_tf_s": best.t_f,
+           "flexjoint_residual": best.residual_normalized, "seed": 7}
+    try:
+        import logging
+
+        import pyswarms as ps
+
+        logging.getLogger("pyswarms").setLevel(logging.ERROR)
+        obj = hotp_objective(P)
+        lo = np.array([0.0, TF_MIN_S])
+        hi = np.array([1.0, 5.0])
+
+        def py():
+            np.random.seed(7)  # noqa: NPY002 (pyswarms draws from the global RNG)
+            opt = ps.single.GlobalBestPSO(
+                n_particles=50, dimensions=2, options={"c1": 2.0, "c2": 2.0, "w": 0.8},
+                bounds=(lo, hi), oh_strategy={"w": "lin_variation"}, bh_strategy="nearest",
+                velocity_clamp=None)
+            return opt.optimize(obj, iters=100, verbose=False)
+
+        py_s = timeit(py, repeats * 3, warm=1)
+        cost, pos = py()
+        out.update({"pyswarms_s": py_s, "ratio_pyswarms": py_s / fj_s,
+                    "pyswarms_eps6": float(pos[0]), "pyswarms_tf_s": float(pos[1]),
+                    "pyswarms_residual": float(cost),
+                    "pyswarms_setup": "GlobalBestPSO, 50 particles, 100 iterations, c1=c2=2, "
+                                      "w 0.8->0.4 (lin_variation), bounds clipped (nearest), "
+                                      "no velocity clamp"})
+    except ImportError:
+        out["pyswarms_note"] = "pyswarms not installed (pip install .[bench])"
+    if with_sim:
+        objective = _sim_fitness_objective(P.omega)
+        t = time.perf_counter()
+        r = pso(objective, [(0.0, 1.0), (TF_MIN_S, 5.0)], n_particles=50, iterations=100,
+                rng=7)
+        sim_s = time.perf_counter() - t
+        out.update({"simulated_fitness_s": sim_s, "ratio_simulated_fitness": sim_s / fj_s,
+                    "simulated_fitness_eps6": float(r.best_position[0]),
+                    "simulated_fitness_tf_s": float(r.best_position[1]),
+                    "tf_difference_s": abs(float(r.best_position[1]) - best.t_f),
+                    "simulated_fitness_setup": "same PSO (flexjoint.optimize.pso, seed 7); "
+                    "fitness = solve_ivp RK45 (rtol 1e-10) of eq. 17 per particle"})
+    out["max_abs_error_rad"] = None
+    return out
+
+
+def case_reproduce() -> dict:
+    with tempfile.TemporaryDirectory() as d:
+        cmd = [sys.executable, "-m", "flexjoint", "reproduce", "--out", d, "--quiet"]
+        t = time.perf_counter()
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        el = time.perf_counter() - t
+    out = {"flexjoint_s": el, "command": " ".join(cmd[1:]), "exit_code": p.returncode,
+           "max_abs_error_rad": None}
+    if p.returncode != 0:
+        out["stderr_tail"] = p.stderr[-500:]
+    return out
+
+
+def jit_compile_time() -> dict:
+    """Cold numba compile time (fresh cache directory, separate process) [s]."""
+    code = ("import time,warnings;warnings.simplefilter('ignore');t=time.perf_counter();"
+            "import sys;sys.argv=['x'];import runpy;"
+            "from flexjoint.batch import simulate_batch, sample_parameters;"
+            "from flexjoint import FixedTimeNTSMC, FiniteTimeNTSMC, JointParams, HOTP;"
+            "import math;P=JointParams.paper();R=HOTP(4.2146e-3,2.928,math.radians(15),"
+            "math.radians(45));t0=time.perf_counter();"
+            "simulate_batch(P,FixedTimeNTSMC(),R,dt=0.1);t1=time.perf_counter();"
+            "simulate_batch(P,FiniteTimeNTSMC(),R,method='rk4-compiled',dt=0.1);"
+            "t2=time.perf_counter();s=sample_parameters(4,rng=1);"
+            "simulate_batch(s,FixedTimeNTSMC(),R,dt=0.1);t3=time.perf_counter();"
+            "print(t1-t0,t2-t1,t3-t2)")
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env=env)
+    try:
+        a, b, c = (float(v) for v in p.stdout.split())
+    except ValueError:
+        return {"error": p.stderr[-300:]}
+    return {"dopri_single_s": a, "rk4_single_s": b, "dopri_batch_parallel_s": c}
+
+
+def machine_info() -> dict:
+    cpu = "unknown"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    import numba
+    import scipy
+
+    info = {"cpu": cpu, "nproc": os.cpu_count(), "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__, "numba": numba.__version__,
+            "flexjoint": flexjoint.__version__, "platform": platform.platform()}
+    for mod in ("control", "pyswarms"):
+        try:
+            info[mod] = __import__(mod).__version__
+        except ImportError:
+            info[mod] = None
+    try:
+        info["loadavg"] = os.getloadavg()
+    except OSError:
+        pass
+    return info
+
+
+TARGETS = {
+    "single_fixed_time": [("ratio_scipy_lsoda", ">=", 8), ("ratio_python_control", ">=", 25),
+                          ("max_abs_error_rad", "<=", 1e-8)],
+    "single_finite_time": [("ratio_scipy_lsoda", ">=", 50), ("max_abs_error_rad", "<=", 1e-6)],
+    "batch_1000": [("flexjoint_s", "<=", 2.0), ("ratio_loop_scipy", ">=", 4),
+                   ("max_abs_batch_minus_single_rad", "<=", 1e-10)],
+    "pso_closed_form": [("flexjoint_s", "<=", 0.010), ("ratio_pyswarms", ">=", 1.5),
+                        ("ratio_simulated_fitness", ">=", 1000), ("tf_difference_s", "<=", 1e-4)],
+    "reproduce": [("flexjoint_s", "<=", 60.0)],
+}
+
+
+def verdicts(name: str, r: dict) -> list[str]:
+    out = []
+    for key, op, lim in TARGETS.get(name, []):
+        v = r.get(key)
+        if v is None:
+            out.append(f"{key}: n/a")
+            continue
+        ok = v >= lim if op == ">=" else v <= lim
+        out.append(f"{key} {v:.3g} {op} {lim:g}: {'met' if ok else 'MISSED'}")
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    ap.add_argument("--cases", default="single_fixed_time,single_finite_time,batch_1000,"
+                    "pso_closed_form,reproduce")
+    ap.add_argument("--repeats", type=int, default=5, help="timed repeats of slow peers")
+    ap.add_argument("--quick", action="store_true",
+                    help="fewer repeats, loop_scipy on 20 runs, no simulated-fitness PSO")
+    args = ap.parse_args(argv)
+    cases = [c.strip() for c in args.cases.split(",") if c.strip()]
+    unknown = set(cases) - set(TARGETS)
+    if unknown:
+        ap.error(f"unknown case(s) {sorted(unknown)}; choose from {sorted(TARGETS)}")
+    rep = 1 if args.quick else max(1, args.repeats)
+    results: dict = {}
+    runners = {
+        "single_fixed_time": lambda: case_single_fixed_time(rep),
+        "single_finite_time": lambda: case_single_finite_time(rep),
+        "batch_1000": lambda: case_batch_1000(rep, 20 if args.quick else 100),
+        "pso_closed_form": lambda: case_pso_closed_form(rep, not args.quick),
+        "reproduce": case_reproduce,
+    }
+    for c in cases:
+        print(f"running {c} ...", file=sys.stderr, flush=True)
+        results[c] = runners[c]()
+    results["_jit_compile_s"] = jit_compile_time()
+    results["_machine"] = machine_info()
+    # table
+    print(f"{'case':<20} {'flexjoint [s]':>14} {'peer':<18} {'peer [s]':>10} {'ratio':>9} "
+          f"{'max|err| [rad]':>15}")
+    for c in cases:
+        r = results[c]
+        peers = [k[:-2] for k in r if k.endswith("_s") and k != "flexjoint_s"
+                 and f"ratio_{k[:-2]}" in r]
+        err = r.get("max_abs_error_rad")
+        err_s = f"{err:.2e}" if isinstance(err, float) else "-"
+        first = True
+        for pname in peers or [None]:
+            left = f"{c:<20} {r['flexjoint_s']:>14.4g}" if first else f"{'':<20} {'':>14}"
+            if pname:
+                mid = f"{pname:<18} {r[pname + '_s']:>10.4g} {r['ratio_' + pname]:>8.1f}x"
+            else:
+                mid = f"{'-':<18} {'-':>10} {'-':>9}"
+            print(left, mid, f"{err_s if first else '':>15}")
+            first = False
+        for v in verdicts(c, r):
+            print(f"{'':<22}{v}")
+    jc = results["_jit_compile_s"]
+    print("JIT compile (cold cache, separate process) [s]: "
+          + ", ".join(f"{k}={v:.2f}" for k, v in jc.items() if isinstance(v, float)))
+    m = results["_machine"]
+    print(f"machine: {m['cpu']}, {m['nproc']} cores, load {m.get('loadavg')}; "
+          f"python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}, numba {m['numba']}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2, sort_keys=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
