@@ -178,7 +178,8 @@ def test_cli_compare_json_and_files(tmp_path, capsys):
     assert main(["compare", "--tf", "3", "--json", "--out", str(tmp_path)]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["t_f_s"] == 3.0 and len(out["table"]) >= 10
-    for f in ("comparison.json", "table.csv", "sensitivity.png", "torque.png"):
+    for f in ("comparison.json", "table.csv", "sensitivity.png", "torque.png",
+              "resolved_config.toml"):
         assert (tmp_path / f).stat().st_size > 100
     eq = {r["planner"]: r for r in out["equal_torque"]["rows"]}
     # PSO over (ε6, t_f) and the 1-D quintic scan agree (ε6 is powerless, see families)
@@ -231,6 +232,8 @@ def test_cli_montecarlo_json(tmp_path, capsys):
     assert out["config"]["command"] == "eq18" and out["reference"]["t_f_s"] == 3.0
     assert out["summary"]["fixed-time"]["residual_rad"]["n_valid"] == 4
     assert (tmp_path / "summary.json").exists() and (tmp_path / "histograms.png").exists()
+    text = (tmp_path / "resolved_config.toml").read_text()
+    assert "samples = 4" in text and "seed = 5" in text
     assert main(argv + ["--resume"]) == 0
     again = json.loads(capsys.readouterr().out)
     assert again["summary"] == out["summary"]
