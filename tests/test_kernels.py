@@ -144,7 +144,9 @@ def test_dopri_compiled_matches_tight_scipy(dist):
     ref = simulate(P, ctrl, REF, method="scipy", rtol=1e-12, atol=1e-14, **kw)
     got = simulate(P, ctrl, REF, method="dopri-compiled", rtol=1e-10, atol=1e-12, **kw)
     np.testing.assert_allclose(got.e1, ref.e1, rtol=0, atol=1e-8)
-    np.testing.assert_allclose(got.x, ref.x, rtol=0, atol=1e-8)
+    # angles and rates (the scipy reference does not stop at the disturbance step, so its
+    # own rate error there is ~1e-8)
+    np.testing.assert_allclose(got.x, ref.x, rtol=0, atol=3e-8)
     # the error shrinks with the tolerance (the solver really controls it)
     loose = simulate(P, ctrl, REF, method="dopri-compiled", rtol=1e-6, atol=1e-8, **kw)
     assert np.abs(loose.e1 - ref.e1).max() > 10 * np.abs(got.e1 - ref.e1).max()
