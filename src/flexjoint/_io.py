@@ -11,14 +11,26 @@ from typing import Any
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "json_default"]
 
 
+def _default_file_mode() -> int:
+    """Permission bits a plain ``open()`` gives a new file: 0o666 minus the umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` so that readers never see a truncated file."""
+    """Write ``data`` to ``path`` so that readers never see a truncated file.
+
+    The temporary file gets the permissions a plain ``open()`` would give
+    (``mkstemp`` alone would leave it 0o600).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+            os.fchmod(fh.fileno(), _default_file_mode())
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)

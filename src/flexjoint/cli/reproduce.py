@@ -13,7 +13,6 @@ import csv
 import io
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -140,14 +139,6 @@ class _Progress:
         if self.enabled:
             sys.stderr.write("\r\x1b[2K")
             sys.stderr.flush()
-
-
-def _umask_mode() -> int:
-    """Permission bits a plain ``open()`` would give a new file (0o666 minus the umask);
-    the atomic writer's temporary files are created 0o600."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
 
 
 def _csv_bytes(cols: dict[str, np.ndarray]) -> bytes:
@@ -282,9 +273,6 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
                                 stage_times_s=stages)
     atomic_write_text(out / "report.html", page)
     written.append("report.html")
-    mode = _umask_mode()
-    for name in written:
-        os.chmod(out / name, mode)
     verdicts: dict[str, int] = {}
     for c in data.claims:
         verdicts[c.verdict] = verdicts.get(c.verdict, 0) + 1
