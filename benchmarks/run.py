@@ -314,7 +314,19 @@ def case_pso_closed_form(repeats: int, with_sim: bool) -> dict:
     fj_s = timeit(fj, repeats * 10, warm=3)
     best = fj()
     out = {"flexjoint_s": fj_s, "flexjoint_eps6": best.eps6, "flexjoint_tf_s": best.t_f,
-           "flexjoint_residual": best.residual_normalized, "seed": 7}
+           "flexjoint_residual": best.residual_normalized, "seed": 7,
+           "flexjoint_api": "flexjoint.optimize.optimize_hotp (numpy PSO, closed-form eq. 45)"}
+    # the compiled PSO kernel (flexjoint._kernels.pso_hotp_compiled): same swarm path
+    from flexjoint import _kernels
+
+    def fjc():
+        return _kernels.pso_hotp_compiled(np.random.default_rng(7), P.omega,
+                                          tf_bounds=(TF_MIN_S, 5.0))
+
+    fjc_s = timeit(fjc, repeats * 20, warm=3)
+    bc = fjc()
+    out.update({"flexjoint_compiled_s": fjc_s, "flexjoint_compiled_tf_s": bc["t_f"],
+                "flexjoint_compiled_eps6": bc["eps6"]})
     try:
         import logging
 
@@ -336,6 +348,7 @@ def case_pso_closed_form(repeats: int, with_sim: bool) -> dict:
         py_s = timeit(py, repeats * 3, warm=1)
         cost, pos = py()
         out.update({"pyswarms_s": py_s, "ratio_pyswarms": py_s / fj_s,
+                    "ratio_pyswarms_compiled": py_s / fjc_s,
                     "pyswarms_eps6": float(pos[0]), "pyswarms_tf_s": float(pos[1]),
                     "pyswarms_residual": float(cost),
                     "pyswarms_setup": "GlobalBestPSO, 50 particles, 100 iterations, c1=c2=2, "
@@ -350,6 +363,7 @@ def case_pso_closed_form(repeats: int, with_sim: bool) -> dict:
                 rng=7)
         sim_s = time.perf_counter() - t
         out.update({"simulated_fitness_s": sim_s, "ratio_simulated_fitness": sim_s / fj_s,
+                    "ratio_simulated_fitness_compiled": sim_s / fjc_s,
                     "simulated_fitness_eps6": float(r.best_position[0]),
                     "simulated_fitness_tf_s": float(r.best_position[1]),
                     "tf_difference_s": abs(float(r.best_position[1]) - best.t_f),
@@ -493,6 +507,10 @@ def main(argv=None) -> int:
                 mid = f"{'-':<18} {'-':>10} {'-':>9}"
             print(left, mid, f"{err_s if first else '':>15}")
             first = False
+        if "flexjoint_compiled_s" in r:
+            extra = ", ".join(f"{k[6:-9]} {r[k]:.1f}x" for k in r
+                              if k.startswith("ratio_") and k.endswith("_compiled"))
+            print(f"{'  (compiled kernel)':<20} {r['flexjoint_compiled_s']:>14.4g} {extra}")
         for v in verdicts(c, r):
             print(f"{'':<22}{v}")
     jc = results["_jit_compile_s"]

@@ -190,3 +190,34 @@ def test_unsupported_inputs_name_the_numpy_backend():
         pack_reference(object())  # type: ignore[arg-type]
     # the cubic (a polynomial) is supported
     simulate(P, CONTROLLERS["fixed"], Cubic(3.0, 0.0, 0.5), dt=1e-2, method="dopri-compiled")
+
+
+def test_compiled_hotp_residual_equals_closed_form():
+    from flexjoint.vibration import hotp_residual
+
+    v0, v1, ser = K.hotp_residual_tables()
+    rng = np.random.default_rng(0)
+    eps6 = rng.uniform(-2.0, 2.0, 3000)
+    t_f = np.concatenate([rng.uniform(0.01, 0.6, 1000), rng.uniform(0.6, 8.0, 2000)])
+    got = np.array([K.hotp_residual_scalar(e, P.omega * t, v0, v1, ser)
+                    for e, t in zip(eps6, t_f, strict=True)])
+    np.testing.assert_allclose(got, hotp_residual(eps6, t_f, P.omega), rtol=0, atol=1e-13)
+    # an exact zero of the quintic residual (independent closed form: t_f = 2 j_{2,n}/ω)
+    from flexjoint.vibration import quintic_zero_times
+
+    tz = quintic_zero_times(P.omega, 5.0)[0]
+    assert K.hotp_residual_scalar(0.0, P.omega * tz, v0, v1, ser) < 1e-9
+
+
+@pytest.mark.parametrize("seed", [7, 11])
+def test_compiled_pso_follows_the_numpy_pso_step_for_step(seed):
+    """Same random stream, same update order: the same swarm path as optimize_hotp."""
+    from flexjoint.optimize import optimize_hotp
+
+    ref = optimize_hotp(P, n_particles=30, iterations=60, rng=seed)
+    got = K.pso_hotp_compiled(np.random.default_rng(seed), P.omega, n_particles=30,
+                              iterations=60)
+    np.testing.assert_allclose(got["best_position_history"], ref.pso.best_position_history,
+                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got["history"], ref.history, rtol=0, atol=1e-13)
+    assert got["t_f"] == pytest.approx(ref.t_f, abs=1e-12)
