@@ -50,8 +50,9 @@ T_EVAL = np.linspace(0.0, T_END, 501)
 FIXED = FixedTimeNTSMC(alpha=0.6, xi=0.55, T_e=0.3, T_s=1.0, alpha_s=0.1)
 FINITE = FiniteTimeNTSMC()
 PEER_RTOL, PEER_ATOL = 1e-8, 1e-12
-# flexjoint's own tolerances: chosen so that e1 is within 1e-8 rad of the tight reference
-FJ_RTOL, FJ_ATOL = 1e-9, 1e-11
+# flexjoint's own solver and tolerances: e1 within 1e-8 rad of the tight reference with a
+# wide margin (measured 3e-10; dopri-compiled needs rtol 1e-9 for 1.5e-9 and is ~20 % slower)
+FJ_METHOD, FJ_RTOL, FJ_ATOL = "dop853-compiled", 3e-9, 3e-11
 FINITE_DT = 1e-4          # RK4 step giving e1 within 1e-6 rad of the tight reference
 
 
@@ -162,7 +163,8 @@ def scipy_run(kind, method, rtol, atol, *, p=P, x0=None, t_eval=T_EVAL, split=Fa
 
 
 def fj_fixed():
-    return simulate_batch(P, FIXED, REF, t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL)
+    return simulate_batch(P, FIXED, REF, t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL,
+                          method=FJ_METHOD)
 
 
 # ------------------------------------------------------------------------ cases
@@ -177,7 +179,8 @@ def case_single_fixed_time(repeats: int) -> dict:
     lsoda_s = timeit(lambda: scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL), repeats)
     e1_ls, sol = scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL)
     out = {"flexjoint_s": fj_s, "flexjoint_first_call_s": first,
-           "flexjoint_n_rhs": int(res.n_rhs[0]), "flexjoint_rtol": FJ_RTOL,
+           "flexjoint_n_rhs": int(res.n_rhs[0]), "flexjoint_method": FJ_METHOD,
+           "flexjoint_rtol": FJ_RTOL,
            "flexjoint_atol": FJ_ATOL, "scipy_lsoda_s": lsoda_s,
            "ratio_scipy_lsoda": lsoda_s / fj_s, "scipy_lsoda_nfev": int(sol.nfev),
            "scipy_lsoda_max_abs_error_rad": float(np.abs(e1_ls - e1_ref).max()),
@@ -242,7 +245,7 @@ def case_batch_1000(repeats: int, n_loop: int) -> dict:
 
     def fj():
         return simulate_batch(sample, FIXED, REF, t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL,
-                              n_threads=2)
+                              n_threads=2, method=FJ_METHOD)
 
     t = time.perf_counter()
     fj()
@@ -253,7 +256,7 @@ def case_batch_1000(repeats: int, n_loop: int) -> dict:
     worst_identity = 0.0
     for i in range(1000):
         one = simulate_batch(sample.params[i], FIXED, REF, e1_0=[sample.e1_0[i]],
-                             t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL)
+                             t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL, method=FJ_METHOD)
         worst_identity = max(worst_identity, float(np.abs(one.x[:, 0] - res.x[:, i]).max()))
     # loop over solve_ivp LSODA (plain-Python RHS) on the first n_loop runs, extrapolated
     worst_err = 0.0
@@ -270,6 +273,7 @@ def case_batch_1000(repeats: int, n_loop: int) -> dict:
                               x0=[th0, 0.0, th0, 0.0], split=True)
         worst_err = max(worst_err, float(np.abs(res.e1[:, i] - e1_ref).max()))
     return {"flexjoint_s": fj_s, "flexjoint_first_call_s": first, "n_threads": 2,
+            "flexjoint_method": FJ_METHOD, "flexjoint_rtol": FJ_RTOL,
             "loop_scipy_s": loop_s, "ratio_loop_scipy": loop_s / fj_s,
             "loop_scipy_note": f"timed on {n_loop} runs, scaled to 1000",
             "max_abs_batch_minus_single_rad": worst_identity,
@@ -394,10 +398,12 @@ def jit_compile_time() -> dict:
             "from flexjoint import FixedTimeNTSMC, FiniteTimeNTSMC, JointParams, HOTP;"
             "import math;P=JointParams.paper();R=HOTP(4.2146e-3,2.928,math.radians(15),"
             "math.radians(45));t0=time.perf_counter();"
-            "simulate_batch(P,FixedTimeNTSMC(),R,dt=0.1);t1=time.perf_counter();"
+            "simulate_batch(P,FixedTimeNTSMC(),R,dt=0.1,method='dop853-compiled');"
+            "t1=time.perf_counter();"
             "simulate_batch(P,FiniteTimeNTSMC(),R,method='rk4-compiled',dt=0.1);"
             "t2=time.perf_counter();s=sample_parameters(4,rng=1);"
-            "simulate_batch(s,FixedTimeNTSMC(),R,dt=0.1);t3=time.perf_counter();"
+            "simulate_batch(s,FixedTimeNTSMC(),R,dt=0.1,method='dop853-compiled');"
+            "t3=time.perf_counter();"
             "print(t1-t0,t2-t1,t3-t2)")
     with tempfile.TemporaryDirectory() as d:
         env = dict(os.environ, NUMBA_CACHE_DIR=d)
@@ -407,7 +413,7 @@ def jit_compile_time() -> dict:
         a, b, c = (float(v) for v in p.stdout.split())
     except ValueError:
         return {"error": p.stderr[-300:]}
-    return {"dopri_single_s": a, "rk4_single_s": b, "dopri_batch_parallel_s": c}
+    return {"dop853_single_s": a, "rk4_single_s": b, "dop853_batch_parallel_s": c}
 
 
 def machine_info() -> dict:

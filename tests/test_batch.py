@@ -56,13 +56,15 @@ def test_sampling_validation():
         sample_parameters(3, rng="seed")
 
 
-def test_dopri_batch_run_equals_single_run():
+@pytest.mark.parametrize("method", ["dopri-compiled", "dop853-compiled"])
+def test_dopri_batch_run_equals_single_run(method):
     sample = sample_parameters(6, rng=3)
-    res = simulate_batch(sample, FIXED, REF, dt=1e-2, n_threads=2)
+    res = simulate_batch(sample, FIXED, REF, dt=1e-2, n_threads=2, method=method)
     assert isinstance(res, BatchResult) and res.e1.shape == (res.t.size, 6)
     assert np.all(res.ok)
     for i in range(6):
-        one = simulate_batch(sample.params[i], FIXED, REF, e1_0=[sample.e1_0[i]], dt=1e-2)
+        one = simulate_batch(sample.params[i], FIXED, REF, e1_0=[sample.e1_0[i]], dt=1e-2,
+                             method=method)
         for name in ("x", "e1", "e2", "s", "tau", "E"):
             np.testing.assert_allclose(getattr(res, name)[:, i], getattr(one, name)[:, 0],
                                        rtol=0, atol=1e-10)

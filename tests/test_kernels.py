@@ -132,37 +132,39 @@ def test_rk4_compiled_fourth_order():
     assert 3.3 < order < 4.7, (errs, order)
 
 
+@pytest.mark.parametrize("method", ["dopri-compiled", "dop853-compiled"])
 @pytest.mark.parametrize("dist", [None, Disturbance(step_amplitude=3.0, step_time=1.5,
                                                     sin_amplitudes=[0.5],
                                                     sin_frequencies=[4.0])])
-def test_dopri_compiled_matches_tight_scipy(dist):
+def test_dopri_compiled_matches_tight_scipy(dist, method):
     """Adaptive compiled solver (rtol 1e-10) vs scipy DOP853 at rtol 1e-12: e1 <= 1e-8 rad.
 
     With a disturbance step the solver must step exactly onto t = 1.5 s (break point)."""
     ctrl = CONTROLLERS["fixed"]
     kw = dict(t_span=(0.0, 5.0), dt=1e-2, disturbance=dist)
     ref = simulate(P, ctrl, REF, method="scipy", rtol=1e-12, atol=1e-14, **kw)
-    got = simulate(P, ctrl, REF, method="dopri-compiled", rtol=1e-10, atol=1e-12, **kw)
+    got = simulate(P, ctrl, REF, method=method, rtol=1e-10, atol=1e-12, **kw)
     np.testing.assert_allclose(got.e1, ref.e1, rtol=0, atol=1e-8)
     # angles and rates (the scipy reference does not stop at the disturbance step, so its
     # own rate error there is ~1e-8)
     np.testing.assert_allclose(got.x, ref.x, rtol=0, atol=3e-8)
     # the error shrinks with the tolerance (the solver really controls it)
-    loose = simulate(P, ctrl, REF, method="dopri-compiled", rtol=1e-6, atol=1e-8, **kw)
+    loose = simulate(P, ctrl, REF, method=method, rtol=1e-6, atol=1e-8, **kw)
     assert np.abs(loose.e1 - ref.e1).max() > 10 * np.abs(got.e1 - ref.e1).max()
 
 
-def test_dopri_dense_output_between_steps_matches_step_values():
+@pytest.mark.parametrize("method", ["dopri-compiled", "dop853-compiled"])
+def test_dopri_dense_output_between_steps_matches_step_values(method):
     """Output on a fine grid (dense output) equals the solution of a coarse grid run."""
     ctrl = CONTROLLERS["fixed"]
-    a = simulate(P, ctrl, REF, dt=1e-3, method="dopri-compiled")
-    b = simulate(P, ctrl, REF, dt=1e-1, method="dopri-compiled")
+    a = simulate(P, ctrl, REF, dt=1e-3, method=method)
+    b = simulate(P, ctrl, REF, dt=1e-1, method=method)
     np.testing.assert_allclose(a.x[::100], b.x, rtol=0, atol=1e-9)
 
 
 def test_divergence_is_reported_with_time_and_quantity():
     ctrl = CONTROLLERS["fixed"]
-    for method in ("rk4-compiled", "dopri-compiled"):
+    for method in ("rk4-compiled", "dopri-compiled", "dop853-compiled"):
         with pytest.raises(SimulationDivergedError, match="exceeded the divergence bound") as ei:
             simulate(P, ctrl, REF, dt=1e-3, method=method, max_abs_state=0.5)
         assert ei.value.quantity in ("eta", "theta", "theta_dot", "eta_dot")

@@ -36,10 +36,10 @@ refs : float64[5]
     held at ``start`` for ``t < 0``
     and at ``end`` for ``t > t_f`` (all derivatives 0 there); ``g = Mgl/K`` switches on the
     gravity-compensated reference of eq. 18 (``g = 0``: track the plan itself, §4.2).
-gains : float64[8]
+gains : float64[9]
     ``gains[0]`` is the controller kind (0 fixed-time, 1 finite-time). Fixed-time:
-    ``(0, α, ξ, a, b, c, α_s, k_s)`` with ``c = π/(2(T_s − T_e)α)``, ``k_s = π/(2 T_s α_s)``.
-    Finite-time: ``(1, q1, q2, α1, α2, κ1, κ2, ω)``.
+    ``(0, α, ξ, a, b, c, α_s, k_s, ln ξ)`` with ``c = π/(2(T_s − T_e)α)``,
+    ``k_s = π/(2 T_s α_s)``. Finite-time: ``(1, q1, q2, α1, α2, κ1, κ2, ω, 0)``.
 dist : float64[2 + 3n]
     ``(step amplitude [N·m], step time [s], A_1 [N·m], ω_1 [rad/s], φ_1 [rad], ...)``:
     ``d(t) = A_step·[t >= t_step] + Σ A_k sin(ω_k t + φ_k)`` (motor-side torque, eq. 2).
@@ -78,6 +78,8 @@ __all__ = [
     "dopri5_integrate",
     "rk4_batch",
     "dopri5_batch",
+    "dop853_integrate",
+    "dop853_batch",
 ]
 
 N_STATE = 5
@@ -140,12 +142,13 @@ def fixed_time_f(e1, alpha, xi, a, b):
 
 
 @njit(cache=True)
-def fixed_time_law(e1, e2, phi, alpha, xi, a, b, c, alpha_s, k_s):
+def fixed_time_law(e1, e2, phi, alpha, xi, a, b, c, alpha_s, k_s, lxi):
     """Fixed-time NTSMC: sliding variable (eq. 49) and control ``u`` (eq. 54).
 
     ``s = e2 + c (f(e1) + sig(e1)^{1+α})`` with ``c = π/(2(T_s − T_e)α)`` (sign-corrected:
     the paper writes ``T_e − T_s``), ``u = −φ − c (f'(e1) e2 + (1+α)|e1|^α e2)
-    − k_s (sig(s)^{1+α_s} + sig(s)^{1−α_s})``. Returns ``(u, s)``; ``τ = −J_m u``.
+    − k_s (sig(s)^{1+α_s} + sig(s)^{1−α_s})``, ``lxi = ln ξ``. Returns ``(u, s)``;
+    ``τ = −J_m u``.
 
     The fractional powers are built from one power per argument (``|e1|^{1−α} = |e1|/|e1|^α``,
     ``|s|^{1±α_s} = |s|·|s|^{±α_s}``): 2 logarithms and 3 exponentials per call instead of 7
@@ -161,7 +164,6 @@ def fixed_time_law(e1, e2, phi, alpha, xi, a, b, c, alpha_s, k_s):
         p_1mal = 0.0
         sg = 0.0
     if ae <= xi:
-        lxi = math.log(xi)                      # loop invariant: hoisted by LLVM
         xp = math.exp(ae * lxi)                 # ξ^{|e1|}
         f = sg * (a * ae * p_1mal + b * ae * xp)
         fp = a * (2.0 - alpha) * p_1mal + b * xp * (1.0 + ae * lxi)
@@ -267,7 +269,7 @@ def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
     phi = plant[4] / plant[5] * (x3 - x1) + rdd     # the controller's (nominal) model
     if gains[0] == 0.0:
         u, s = fixed_time_law(e1, e2, phi, gains[1], gains[2], gains[3], gains[4], gains[5],
-                              gains[6], gains[7])
+                              gains[6], gains[7], gains[8])
         zd = 0.0
     else:
         u, s, zd = finite_time_law(e1, e2, y[4], phi, gains[1], gains[2], gains[3], gains[4],
@@ -597,6 +599,240 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
 
 
+from scipy.integrate._ivp import dop853_coefficients as _d853  # noqa: E402
+
+# DOP853 tableau (Hairer's coefficients, as shipped with scipy)
+_D8_A = np.ascontiguousarray(_d853.A, dtype=float)      # (16, 16), rows 13-15: dense output
+_D8_B = np.ascontiguousarray(_d853.B, dtype=float)      # (12,)
+_D8_C = np.ascontiguousarray(_d853.C, dtype=float)      # (16,)
+_D8_E3 = np.ascontiguousarray(_d853.E3, dtype=float)    # (13,)
+_D8_E5 = np.ascontiguousarray(_d853.E5, dtype=float)    # (13,)
+_D8_D = np.ascontiguousarray(_d853.D, dtype=float)      # (4, 16)
+
+
+@njit(cache=True)
+def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
+                     rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux):
+    """Adaptive Dormand-Prince 8(5,3) (DOP853, Hairer's code as in scipy) with output at ``t_eval``.
+
+    Same arguments, break-point handling and return value as :func:`dopri5_integrate`;
+    error norm as scipy's DOP853 (5th- and 3rd-order estimates combined), 7th-order dense
+    output (3 extra stages, only for steps that contain output times).
+
+    Parameters (besides the packed model, see the module docstring)
+    ---------------------------------------------------------------
+    step_time : float
+        Time of the disturbance step [s]; it must be one of ``breaks`` if inside (t0, t1).
+    t_eval : float64[n_out]
+        Ascending output times in ``[t0, t1]``.
+    breaks : float64[n_b]
+        Ascending times strictly inside ``(t0, t1)`` where the right-hand side is not smooth
+        (``t_f``, ``step_time``): the solver steps exactly onto them and restarts (fresh first
+        stage, disturbance step switched according to the new segment).
+    rtol, atol : float
+        Relative and absolute tolerances of the mixed RMS error norm (as scipy).
+    h0 : float
+        First step [s]; ``<= 0`` selects it automatically (Hairer's heuristic).
+    max_step : float
+        Largest step [s].
+    max_steps : int
+        Largest number of attempted steps.
+
+    Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
+    """
+    n = N_STATE
+    y = np.empty(n)
+    y_new = np.empty(n)
+    yt = np.empty(n)
+    f = np.empty(n)
+    kk = np.empty((16, n))
+    err = np.empty(n)
+    q = np.empty((7, n))
+    for i in range(n):
+        y[i] = y0[i]
+    n_out = t_eval.shape[0]
+    n_b = breaks.shape[0]
+    n_rhs = 0
+    n_acc = 0
+    n_rej = 0
+    t = t0
+    seg = 0
+    seg_end = breaks[0] if n_b > 0 else t1
+    step_on = t0 >= step_time
+    tau, s, e1, e2 = closed_loop_rhs(t, y, f, plant, refc, refs, gains, dist, step_on)
+    n_rhs += 1
+    st, qi = _check_state(y, tau, bound)
+    if st != STATUS_OK:
+        return st, t, qi, n_rhs, n_acc, n_rej
+    j = 0
+    while j < n_out and t_eval[j] <= t0:
+        for i in range(n):
+            out_y[j, i] = y[i]
+        out_aux[j, 0] = tau
+        out_aux[j, 1] = s
+        out_aux[j, 2] = e1
+        out_aux[j, 3] = e2
+        j += 1
+    # initial step (Hairer, Nørsett & Wanner II.4; as scipy's select_initial_step)
+    if h0 > 0.0:
+        h_abs = h0
+    else:
+        d0 = 0.0
+        d1 = 0.0
+        for i in range(n):
+            sc = atol + abs(y[i]) * rtol
+            d0 += (y[i] / sc) ** 2
+            d1 += (f[i] / sc) ** 2
+        d0 = math.sqrt(d0 / n)
+        d1 = math.sqrt(d1 / n)
+        if d0 < 1e-5 or d1 < 1e-5:
+            ha = 1e-6
+        else:
+            ha = 0.01 * d0 / d1
+        ha = min(ha, seg_end - t0)
+        for i in range(n):
+            yt[i] = y[i] + ha * f[i]
+        closed_loop_rhs(t0 + ha, yt, err, plant, refc, refs, gains, dist, step_on)
+        n_rhs += 1
+        d2 = 0.0
+        for i in range(n):
+            sc = atol + abs(y[i]) * rtol
+            d2 += ((err[i] - f[i]) / sc) ** 2
+        d2 = math.sqrt(d2 / n) / ha
+        if d1 <= 1e-15 and d2 <= 1e-15:
+            hb = max(1e-6, ha * 1e-3)
+        else:
+            hb = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+        h_abs = min(100.0 * ha, hb)
+    h_abs = min(h_abs, max_step)
+    n_steps = 0
+    while t < t1:
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+        rejected = False
+        while True:
+            n_steps += 1
+            if n_steps > max_steps:
+                return STATUS_MAX_STEPS, t, 6, n_rhs, n_acc, n_rej
+            if h_abs < min_step:
+                return STATUS_STEP_UNDERFLOW, t, 6, n_rhs, n_acc, n_rej
+            t_new = t + h_abs
+            if t_new >= seg_end:
+                t_new = seg_end
+            h = t_new - t
+            for i in range(n):
+                kk[0, i] = f[i]
+            for stg in range(1, 12):
+                for i in range(n):
+                    acc = 0.0
+                    for m in range(stg):
+                        acc += _D8_A[stg, m] * kk[m, i]
+                    yt[i] = y[i] + h * acc
+                ts = t + _D8_C[stg] * h
+                closed_loop_rhs(ts, yt, kk[stg], plant, refc, refs, gains, dist, step_on)
+            for i in range(n):
+                acc = 0.0
+                for m in range(12):
+                    acc += _D8_B[m] * kk[m, i]
+                y_new[i] = y[i] + h * acc
+            tau, s, e1, e2 = closed_loop_rhs(t_new, y_new, kk[12], plant, refc, refs, gains,
+                                             dist, step_on)
+            n_rhs += 12
+            e5n = 0.0
+            e3n = 0.0
+            for i in range(n):
+                a5 = 0.0
+                a3 = 0.0
+                for m in range(13):
+                    a5 += _D8_E5[m] * kk[m, i]
+                    a3 += _D8_E3[m] * kk[m, i]
+                sc = atol + rtol * max(abs(y[i]), abs(y_new[i]))
+                e5n += (a5 / sc) ** 2
+                e3n += (a3 / sc) ** 2
+            if e5n == 0.0 and e3n == 0.0:
+                err_norm = 0.0
+            else:
+                err_norm = abs(h) * e5n / math.sqrt((e5n + 0.01 * e3n) * n)
+            if not math.isfinite(err_norm):
+                err_norm = 1e10  # treat as a failed step: shrink
+            if err_norm < 1.0:
+                if err_norm == 0.0:
+                    factor = _MAX_FACTOR
+                else:
+                    factor = min(_MAX_FACTOR, _SAFETY * err_norm ** (-0.125))
+                if rejected:
+                    factor = min(1.0, factor)
+                h_abs = min(h_abs * factor, max_step)
+                break
+            h_abs *= max(_MIN_FACTOR, _SAFETY * err_norm ** (-0.125))
+            rejected = True
+            n_rej += 1
+        n_acc += 1
+        st, qi = _check_state(y_new, tau, bound)
+        if st != STATUS_OK:
+            return st, t_new, qi, n_rhs, n_acc, n_rej
+        # dense output for t_eval in (t, t_new]
+        if j < n_out and t_eval[j] <= t_new:
+            # the three extra stages of the 7th-order dense output (as scipy's DOP853)
+            for stg in range(13, 16):
+                for i in range(n):
+                    acc = 0.0
+                    for m in range(stg):
+                        acc += _D8_A[stg, m] * kk[m, i]
+                    yt[i] = y[i] + h * acc
+                closed_loop_rhs(t + _D8_C[stg] * h, yt, kk[stg], plant, refc, refs, gains,
+                                dist, step_on)
+            n_rhs += 3
+            for i in range(n):
+                dy_ = y_new[i] - y[i]
+                q[0, i] = dy_
+                q[1, i] = h * kk[0, i] - dy_
+                q[2, i] = 2.0 * dy_ - h * (kk[12, i] + kk[0, i])
+                for r4 in range(4):
+                    acc = 0.0
+                    for m in range(16):
+                        acc += _D8_D[r4, m] * kk[m, i]
+                    q[3 + r4, i] = h * acc
+            while j < n_out and t_eval[j] <= t_new:
+                te = t_eval[j]
+                if te == t_new:
+                    for i in range(n):
+                        out_y[j, i] = y_new[i]
+                    out_aux[j, 0] = tau
+                    out_aux[j, 1] = s
+                    out_aux[j, 2] = e1
+                    out_aux[j, 3] = e2
+                else:
+                    x = (te - t) / h
+                    for i in range(n):
+                        acc = 0.0
+                        for r7 in range(6, -1, -1):
+                            acc += q[r7, i]
+                            if (6 - r7) % 2 == 0:
+                                acc *= x
+                            else:
+                                acc *= 1.0 - x
+                        yt[i] = y[i] + acc
+                        out_y[j, i] = yt[i]
+                    ta, sa, e1a, e2a = closed_loop_rhs(te, yt, err, plant, refc, refs, gains,
+                                                       dist, step_on)
+                    out_aux[j, 0] = ta
+                    out_aux[j, 1] = sa
+                    out_aux[j, 2] = e1a
+                    out_aux[j, 3] = e2a
+                j += 1
+        t = t_new
+        for i in range(n):
+            y[i] = y_new[i]
+            f[i] = kk[12, i]
+        if t >= seg_end and t < t1:
+            seg += 1
+            seg_end = breaks[seg] if seg < n_b else t1
+            step_on = t >= step_time
+            closed_loop_rhs(t, y, f, plant, refc, refs, gains, dist, step_on)
+            n_rhs += 1
+    return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
+
+
 # ---------------------------------------------------------------------------------------
 # batch drivers (one scalar run per prange iteration: identical to the run done alone)
 # ---------------------------------------------------------------------------------------
@@ -624,6 +860,22 @@ def dopri5_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, t1, t
     """
     for r in prange(plants.shape[0]):
         st, tf_, qq, nr, na, nj = dopri5_integrate(
+            plants[r], refcs[r], refss[r], gainss[r], dists[r], step_times[r], y0s[r], t0, t1,
+            t_eval, breakss[r, : n_breaks[r]], rtol, atol, h0, max_step, max_steps, bound,
+            out_y[r], out_aux[r])
+        status[r] = st
+        t_fail[r] = tf_
+        quantity[r] = qq
+        n_rhs[r] = nr
+
+
+@njit(cache=True, parallel=True)
+def dop853_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, t1, t_eval, breakss,
+                 n_breaks, rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux, status,
+                 t_fail, quantity, n_rhs):
+    """Run :func:`dop853_integrate` for every row of the per-run arrays (parallel)."""
+    for r in prange(plants.shape[0]):
+        st, tf_, qq, nr, na, nj = dop853_integrate(
             plants[r], refcs[r], refss[r], gainss[r], dists[r], step_times[r], y0s[r], t0, t1,
             t_eval, breakss[r, : n_breaks[r]], rtol, atol, h0, max_step, max_steps, bound,
             out_y[r], out_aux[r])

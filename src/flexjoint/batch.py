@@ -27,6 +27,12 @@ It also registers two backends of :func:`flexjoint.simulate`:
     output on the ``dt`` grid, exact steps onto ``t_f`` and onto a disturbance step. The fast
     choice for the fixed-time NTSMC (accuracy reference: ``"scipy"``); do not use it for the
     finite-time NTSMC (non-Lipschitz: the step size collapses; use ``"rk4-compiled"``).
+``method="dop853-compiled"``
+    Adaptive Dormand-Prince 8(5,3) (Hairer's DOP853, as scipy), 7th-order dense output, same
+    break-point handling. About 2× fewer right-hand-side evaluations than ``"dopri-compiled"``
+    at tight tolerances (rtol <= 3e-9); at loose ones its error estimate is unreliable on
+    this non-smooth loop (e1 error 4e-8 at rtol 2e-8 but 6e-10 at rtol 1e-8), so prefer
+    ``"dopri-compiled"`` there.
 
 Both support :class:`~flexjoint.trajectories.PolynomialTrajectory` references (HOTP, quintic,
 cubic) and the two NTSMC controllers of :mod:`flexjoint.control`; other references or
@@ -83,8 +89,9 @@ __all__ = [
 ]
 
 #: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulate` backends)
-COMPILED_METHODS = ("dopri-compiled", "rk4-compiled")
+COMPILED_METHODS = ("dopri-compiled", "dop853-compiled", "rk4-compiled")
 
+_NO_DISTURBANCE = Disturbance.none()
 _STATE_NAMES = ("eta", "eta_dot", "theta", "theta_dot", "controller state z", "tau_m",
                 "step size")
 
@@ -121,8 +128,9 @@ def pack_reference(traj: Trajectory, *, width: int = 0, gravity_g: float = 0.0
     n = c.size
     m = max(n, int(width))
     # derivative coefficients exactly as numpy.polynomial.polynomial.polyder forms them
-    d1 = np.polynomial.polynomial.polyder(c, 1) if n > 1 else np.zeros(1)
-    d2 = np.polynomial.polynomial.polyder(c, 2) if n > 2 else np.zeros(1)
+    # (``der[j-1] = j * c[j]``, the same rounded products)
+    d1 = c[1:] * np.arange(1, n) if n > 1 else np.zeros(1)
+    d2 = d1[1:] * np.arange(1, n - 1) if n > 2 else np.zeros(1)
     refc = np.zeros((3, m))
     refc[0, :n] = c
     refc[1, : d1.size] = d1
@@ -132,13 +140,14 @@ def pack_reference(traj: Trajectory, *, width: int = 0, gravity_g: float = 0.0
 
 
 def pack_controller(ctrl: Controller) -> np.ndarray:
-    """The 8 kernel gains of a fixed-time or finite-time NTSMC (``gains[0]`` = kind)."""
+    """The 9 kernel gains of a fixed-time or finite-time NTSMC (``gains[0]`` = kind)."""
     if isinstance(ctrl, FixedTimeNTSMC):
         a, b = ctrl.fe1_coefficients
-        return np.array([0.0, ctrl.alpha, ctrl.xi, a, b, ctrl.c, ctrl.alpha_s, ctrl.k_s])
+        return np.array([0.0, ctrl.alpha, ctrl.xi, a, b, ctrl.c, ctrl.alpha_s, ctrl.k_s,
+                         math.log(ctrl.xi)])
     if isinstance(ctrl, FiniteTimeNTSMC):
         return np.array([1.0, ctrl.q1, ctrl.q2, ctrl.alpha1, ctrl.alpha2, ctrl.kappa1,
-                         ctrl.kappa2, ctrl.omega])
+                         ctrl.kappa2, ctrl.omega, 0.0])
     raise InvalidParameterError(
         f"the compiled backends support FixedTimeNTSMC and FiniteTimeNTSMC, got "
         f"{type(ctrl).__name__}; use method='rk4' (numpy) for this controller"
@@ -182,7 +191,7 @@ class _Packed:
     plants: np.ndarray      # (B, 6)
     refcs: np.ndarray       # (B, 3, m)
     refss: np.ndarray       # (B, 5)
-    gains: np.ndarray       # (B, 8)
+    gains: np.ndarray       # (B, 9)
     dists: np.ndarray       # (B, 2+3n)
     step_times: np.ndarray  # (B,)
     breaks: np.ndarray      # (B, nb)
@@ -197,7 +206,7 @@ def _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Pac
     P = np.empty((B, 6))
     RC = np.empty((B, 3, width))
     RS = np.empty((B, 5))
-    G = np.empty((B, 8))
+    G = np.empty((B, 9))
     D = np.empty((B, 2 + 3 * nsin))
     ST = np.empty(B)
     brks = []
@@ -243,10 +252,11 @@ def _run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_
                                 pk.dists[0], pk.step_times[0], pk.y0[0], t0, dt, n_steps, keep,
                                 max_abs_state, out_y[0], out_aux[0])
         else:
-            r = K.dopri5_integrate(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0],
-                                   pk.dists[0], pk.step_times[0], pk.y0[0], t0, t1, t_eval,
-                                   pk.breaks[0, : pk.n_breaks[0]], rtol, atol, 0.0, math.inf,
-                                   max_steps, max_abs_state, out_y[0], out_aux[0])
+            integ = K.dop853_integrate if method == "dop853-compiled" else K.dopri5_integrate
+            r = integ(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
+                      pk.step_times[0], pk.y0[0], t0, t1, t_eval,
+                      pk.breaks[0, : pk.n_breaks[0]], rtol, atol, 0.0, math.inf, max_steps,
+                      max_abs_state, out_y[0], out_aux[0])
         status[0], t_fail[0], qty[0], n_rhs[0] = r[0], r[1], r[2], r[3]
         return out_y, out_aux, status, t_fail, qty, n_rhs
     import numba
@@ -260,10 +270,10 @@ def _run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_
                         t0, dt, n_steps, keep, max_abs_state, out_y, out_aux, status, t_fail,
                         qty, n_rhs)
         else:
-            K.dopri5_batch(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times,
-                           pk.y0, t0, t1, t_eval, pk.breaks, pk.n_breaks, rtol, atol, 0.0,
-                           math.inf, max_steps, max_abs_state, out_y, out_aux, status, t_fail,
-                           qty, n_rhs)
+            batch = K.dop853_batch if method == "dop853-compiled" else K.dopri5_batch
+            batch(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0,
+                  t0, t1, t_eval, pk.breaks, pk.n_breaks, rtol, atol, 0.0, math.inf,
+                  max_steps, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
     finally:
         numba.set_num_threads(old)
     return out_y, out_aux, status, t_fail, qty, n_rhs
@@ -588,18 +598,18 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
         Explicit initial plant state; default (neither given): at rest at 0 rad.
     t_span : (float, float)
         Start and end time [s].
-    method : {"dopri-compiled", "rk4-compiled"}
-        Adaptive Dormand-Prince 5(4) (fixed-time NTSMC) or fixed-step RK4 with step ``dt``
-        (finite-time NTSMC, or any loop with a non-Lipschitz law).
+    method : {"dopri-compiled", "dop853-compiled", "rk4-compiled"}
+        Adaptive Dormand-Prince 5(4) or 8(5,3) (fixed-time NTSMC), or fixed-step RK4 with
+        step ``dt`` (finite-time NTSMC, or any loop with a non-Lipschitz law).
     dt : float
         RK4 step [s] (adjusted down to divide the span, as :func:`flexjoint.simulate`), and
-        the output spacing of ``"dopri-compiled"`` when ``t_eval`` is not given.
+        the output spacing of the adaptive methods when ``t_eval`` is not given.
     t_eval : array_like, optional
-        Output times (``"dopri-compiled"`` only), ascending within ``t_span``.
+        Output times (adaptive methods only), ascending within ``t_span``.
     save_every : int
         Keep every ``save_every``-th RK4 step (the last one always).
     rtol, atol : float
-        Tolerances of ``"dopri-compiled"`` (mixed RMS norm).
+        Tolerances of the adaptive methods (mixed RMS norm, as scipy).
     disturbance : Disturbance or sequence of Disturbance, optional
         Motor-side torque d(t) [N·m], unknown to the controller.
     controller_params : JointParams or sequence, optional
@@ -643,8 +653,9 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
     trajs = _as_tuple("reference", reference, Trajectory,
                       "use e.g. HOTP(4.2146e-3, 2.928, start, end)")
     for tr in trajs:
-        pack_reference(tr)
-    dists = ((Disturbance.none(),) if disturbance is None else
+        if not isinstance(tr, PolynomialTrajectory):
+            pack_reference(tr)              # raises, naming the numpy backend
+    dists = ((_NO_DISTURBANCE,) if disturbance is None else
              _as_tuple("disturbance", disturbance, Disturbance, "use Disturbance.step(1.0)"))
     models = plants if controller_params is None else _as_tuple(
         "controller_params", controller_params, JointParams, "use JointParams.paper()")
@@ -717,7 +728,7 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
     if method == "rk4-compiled":
         if t_eval is not None:
             raise InvalidParameterError(
-                "t_eval is only for method='dopri-compiled'; rk4-compiled saves every "
+                "t_eval is only for the adaptive methods; rk4-compiled saves every "
                 "save_every-th step of dt"
             )
         keep = np.arange(0, n_steps + 1, save_every, dtype=np.int64)
@@ -749,8 +760,8 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
         late = te >= t_fail[i]
         out_y[i, late] = np.nan
         aux[i, late] = np.nan
-    x = np.moveaxis(out_y[:, :, :4], 0, 1)
-    z = np.moveaxis(out_y[:, :, 4: 4 + nz], 0, 1)
+    x = out_y[:, :, :4].transpose(1, 0, 2)
+    z = out_y[:, :, 4: 4 + nz].transpose(1, 0, 2)
     tau = aux[:, :, 0].T
     jm_hat = pk.plants[:, 5]
     md: dict[str, Any] = {
