@@ -111,6 +111,28 @@ def test_unknown_section_named_with_suggestion(tmp_path):
         load_config(p, "track")
 
 
+@pytest.mark.parametrize(("command", "text", "pattern"), [
+    ("track", "[trajectory]\nkind = 'cubic'\n",
+     "'kind' in \\[trajectory\\] is not used by 'track'"),
+    ("montecarlo", "[controller]\nTs = 2.0\n", "'controller'"),
+    ("montecarlo", "[simulation]\nduration = 8.0\n", "'duration' .* not used by 'montecarlo'"),
+    ("compare", "[simulation]\ndt = 1e-3\n", "'simulation'"),
+    ("optimize", "[trajectory]\ntf = 3.0\n", "'tf' in \\[trajectory\\] is not used"),
+])
+def test_keys_a_command_would_ignore_are_rejected(tmp_path, command, text, pattern):
+    with pytest.raises(UnknownOptionError, match=pattern):
+        load_config(_write(tmp_path, text), command)
+
+
+def test_resolved_config_holds_only_the_keys_the_command_uses():
+    from flexjoint.config import command_keys
+
+    full = resolved_config("montecarlo")
+    assert "controller" not in full and list(full["simulation"]) == ["dt"]
+    assert list(full["trajectory"]) == list(command_keys("montecarlo", "trajectory"))
+    assert "kind" not in resolved_config("track")["trajectory"]
+
+
 def test_section_not_allowed_for_command(tmp_path):
     p = _write(tmp_path, "[pso]\nparticles = 10\n")
     with pytest.raises(UnknownOptionError, match="'pso'"):
@@ -367,7 +389,6 @@ def test_track_saves_resolved_config_next_to_results(tmp_path, capsys):
     assert resolved["trajectory"]["eta0_deg"] == 15.0 and resolved["simulation"]["dt"] == 2e-3
 
 
-@_NOT_SAVED
 def test_montecarlo_saves_resolved_config_next_to_results(tmp_path, capsys):
     import flexjoint.cli as cli
 

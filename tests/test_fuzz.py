@@ -646,11 +646,11 @@ CONFIG_VALUE = st.one_of(st.floats(), st.integers(-10**6, 10**6), st.text(max_si
 @given(st.sampled_from(["track", "optimize", "montecarlo"]), st.data())
 def test_config_valid(command, data):
     COUNTS["parse_config"] += 1
-    from flexjoint.config import COMMAND_SECTIONS, SCHEMA, resolved_config
+    from flexjoint.config import COMMAND_SECTIONS, SCHEMA, command_keys, resolved_config
 
     cfg = {}
     for section in data.draw(st.sets(st.sampled_from(COMMAND_SECTIONS[command]))):
-        keys = data.draw(st.sets(st.sampled_from(sorted(SCHEMA[section]))))
+        keys = data.draw(st.sets(st.sampled_from(command_keys(command, section))))
         cfg[section] = {k: SCHEMA[section][k].default for k in keys}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)

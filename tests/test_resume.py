@@ -322,8 +322,6 @@ def test_any_interruption_point_resumes_identically(n, chunk, seed, data):
         assert load_chunks(run)["x"].tobytes() == ref.data["x"].tobytes()
 
 
-@pytest.mark.xfail(strict=True, reason="open finding: flexjoint._io.atomic_write_bytes keeps "
-                   "mkstemp's 0600 mode: result files are unreadable for group/others")
 def test_written_files_get_ordinary_permissions(tmp_path):
     mask = os.umask(0)
     os.umask(mask)

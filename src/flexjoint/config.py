@@ -42,6 +42,7 @@ from ._io import atomic_write_text
 from .errors import (
     InvalidParameterError,
     InvalidTypeError,
+    UnknownOptionError,
     check_bounds,
     check_in_range,
     check_int,
@@ -54,6 +55,8 @@ from .errors import (
 __all__ = [
     "SCHEMA",
     "COMMAND_SECTIONS",
+    "COMMAND_KEYS",
+    "command_keys",
     "RESOLVED_FILENAME",
     "ConfigField",
     "load_config",
@@ -267,10 +270,28 @@ COMMAND_SECTIONS: dict[str, tuple[str, ...]] = {
     "vibration": ("plant", "trajectory"),
     "optimize": ("plant", "trajectory", "pso"),
     "track": ("plant", "trajectory", "controller", "simulation"),
-    "compare": ("plant", "trajectory", "controller", "simulation"),
-    "montecarlo": ("plant", "trajectory", "controller", "simulation", "montecarlo"),
+    "compare": ("plant", "trajectory"),
+    "montecarlo": ("plant", "trajectory", "simulation", "montecarlo"),
     "reproduce": ("plant", "trajectory", "controller", "simulation", "pso"),
 }
+
+
+#: command -> section -> the keys that command actually honours (sections not listed here
+#: accept every key of the schema). A key a command would silently ignore is rejected:
+#: ``[trajectory] kind`` for ``track`` (always the HOTP of eq. 58), ``[controller]`` for
+#: ``montecarlo`` (the paper's two controllers), ...
+COMMAND_KEYS: dict[str, dict[str, tuple[str, ...]]] = {
+    "optimize": {"trajectory": ("kind",)},
+    "track": {"trajectory": ("eps6", "tf", "eta0_deg", "etaf_deg")},
+    "compare": {"trajectory": ("tf", "eta0_deg", "etaf_deg")},
+    "montecarlo": {"trajectory": ("eta0_deg", "etaf_deg"), "simulation": ("dt",)},
+}
+
+
+def command_keys(command: str, section: str) -> tuple[str, ...]:
+    """The keys of ``[section]`` that ``command`` accepts (in schema order)."""
+    keys = COMMAND_KEYS.get(command, {}).get(section)
+    return tuple(SCHEMA[section]) if keys is None else keys
 
 
 def _check_command(command: str) -> str:
@@ -314,6 +335,14 @@ def parse_config(
             )
         fields = SCHEMA[section]
         reject_unknown(table, fields, context=f"[{section}]")
+        allowed_keys = command_keys(command, section)
+        for key in table:
+            if key not in allowed_keys:
+                raise UnknownOptionError(
+                    f"key {key!r} in [{section}] is not used by '{command}' (its value would be "
+                    f"ignored); remove it. [{section}] keys of '{command}': "
+                    f"{', '.join(allowed_keys)}"
+                )
         out[section] = {
             key: fields[key].check(f"[{section}] {key}", value) for key, value in table.items()
         }
@@ -442,7 +471,8 @@ def resolved_config(
     _check_command(command)
     out: dict[str, Any] = {"command": command}
     for section in COMMAND_SECTIONS[command]:
-        out[section] = {k: copy.deepcopy(f.default) for k, f in SCHEMA[section].items()}
+        out[section] = {k: copy.deepcopy(SCHEMA[section][k].default)
+                        for k in command_keys(command, section)}
     given = parse_config(dict(cfg or {}), command, source="config", warn=False)
     clean_over = {
         s: {k: v for k, v in (t or {}).items() if v is not None}
@@ -516,6 +546,12 @@ def schema_markdown() -> str:
         lines += [f"### [{section}]", "", f"Used by: {cmds}.", "",
                   "| key | default | unit | meaning |", "|---|---|---|---|"]
         for key, f in fields.items():
-            lines.append(f"| `{key}` | `{_toml_value(f.default)}` | {f.unit or '-'} | {f.doc} |")
+            users = [c for c, secs in COMMAND_SECTIONS.items()
+                     if section in secs and key in command_keys(c, section)]
+            note = "" if len(users) == len([c for c, secs in COMMAND_SECTIONS.items()
+                                            if section in secs]) else (
+                " (only " + ", ".join(f"`{c}`" for c in users) + ")")
+            lines.append(f"| `{key}` | `{_toml_value(f.default)}` | {f.unit or '-'} | "
+                         f"{f.doc}{note} |")
         lines.append("")
     return "\n".join(lines)

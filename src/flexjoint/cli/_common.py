@@ -157,13 +157,13 @@ def apply_config(args: argparse.Namespace, command: str, mapping: dict) -> dict:
     given = explicit_options(args)
     names = getattr(args, _NAMES_ATTR, {})
     overrides: dict[str, dict[str, Any]] = {}
-    from ..config import COMMAND_SECTIONS, SCHEMA
+    from ..config import COMMAND_SECTIONS, SCHEMA, command_keys
 
     for dotted, target in mapping.items():
         section, _, key = dotted.partition(".")
         dest = target if isinstance(target, str) else target[0]
-        if section not in COMMAND_SECTIONS[command] or key not in SCHEMA[section] or not hasattr(
-                args, dest):  # a programming error in the command module: exit code 1
+        if (section not in COMMAND_SECTIONS[command] or key not in command_keys(command, section)
+                or not hasattr(args, dest)):  # a programming error in the command module: exit 1
             raise RuntimeError(f"apply_config mapping {dotted!r} -> {dest!r} does not match the "
                                f"'{command}' schema or the parser's options")
     for dotted, target in mapping.items():
