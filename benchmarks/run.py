@@ -471,6 +471,9 @@ def verdicts(name: str, r: dict) -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    ap.add_argument("--markdown", metavar="FILE", help="write the table as Markdown")
+    ap.add_argument("--from-json", metavar="FILE",
+                    help="do not run: print the table of a previous --json output")
     ap.add_argument("--cases", default="single_fixed_time,single_finite_time,batch_1000,"
                     "pso_closed_form,reproduce")
     ap.add_argument("--repeats", type=int, default=5, help="timed repeats of slow peers")
@@ -481,6 +484,16 @@ def main(argv=None) -> int:
     unknown = set(cases) - set(TARGETS)
     if unknown:
         ap.error(f"unknown case(s) {sorted(unknown)}; choose from {sorted(TARGETS)}")
+    if args.from_json:
+        with open(args.from_json) as f:
+            results = json.load(f)
+        text = markdown_table(results, [c for c in cases if c in results])
+        if args.markdown:
+            with open(args.markdown, "w") as f:
+                f.write(text)
+        else:
+            print(text, end="")
+        return 0
     rep = 1 if args.quick else max(1, args.repeats)
     results: dict = {}
     runners = {
@@ -528,7 +541,50 @@ def main(argv=None) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2, sort_keys=True)
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(markdown_table(results, cases))
     return 0
+
+
+def markdown_table(results: dict, cases: list[str]) -> str:
+    """The results as a Markdown table (for README / docs/performance.md)."""
+    lines = ["| case | flexjoint [s] | peer | peer [s] | speed-up | max abs e1 error [rad] |",
+             "|---|---|---|---|---|---|"]
+    for c in cases:
+        r = results[c]
+        peers = [k[:-2] for k in r if k.endswith("_s") and k != "flexjoint_s"
+                 and f"ratio_{k[:-2]}" in r]
+        err = r.get("max_abs_error_rad")
+        err_s = f"{err:.1e}" if isinstance(err, float) else "–"
+        for j, pn in enumerate(peers or [None]):
+            head = f"| {c} | {r['flexjoint_s']:.4g} |" if j == 0 else "| | |"
+            mid = (f" {pn} | {r[pn + '_s']:.4g} | {r['ratio_' + pn]:.1f}× |" if pn
+                   else " – | – | – |")
+            lines.append(f"{head}{mid} {err_s if j == 0 else ''} |")
+        if "flexjoint_compiled_s" in r:
+            extra = ", ".join(f"{r[k]:.1f}× vs {k[6:-9]}" for k in r
+                              if k.startswith("ratio_") and k.endswith("_compiled"))
+            lines.append(f"| {c} (compiled PSO kernel) | {r['flexjoint_compiled_s']:.4g} | "
+                         f"| | {extra} | |")
+    m = results.get("_machine", {})
+    jc = results.get("_jit_compile_s", {})
+    lines.append("")
+    lines.append("Targets of issue 5:")
+    lines.append("")
+    for c in cases:
+        lines.append(f"- `{c}`: " + "; ".join(verdicts(c, results[c])))
+    load = m.get("loadavg")
+    load = ", ".join(f"{v:.2f}" for v in load) if load else "n/a"
+    lines.append("")
+    lines.append(f"Machine: {m.get('cpu')}, {m.get('nproc')} cores (load average "
+                 f"{load}), Python {m.get('python')}, numpy {m.get('numpy')}, "
+                 f"scipy {m.get('scipy')}, numba {m.get('numba')}, python-control "
+                 f"{m.get('control')}, pyswarms {m.get('pyswarms')}. Medians of warm repeats; "
+                 "cold JIT compile (fresh cache, once per machine): "
+                 + ", ".join(f"{k} {v:.1f} s" for k, v in jc.items() if isinstance(v, float))
+                 + ".")
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":
