@@ -152,3 +152,24 @@ def test_batch_validation():
         simulate_batch(P, FIXED, REF, t_eval=[1.0, 0.5])
     with pytest.raises(InvalidParameterError, match="same number of internal states"):
         simulate_batch(P, [FIXED, FiniteTimeNTSMC()], REF, method="rk4-compiled", dt=1e-2)
+
+
+def test_gravity_compensation_and_explicit_x0_match_numpy_simulate():
+    x0 = np.array([0.05, 0.0, 0.1, 0.2])
+    kw = dict(t_span=(0.0, 3.0), dt=2e-3, x0=x0, gravity_compensation=True)
+    for ctrl in (FIXED, FiniteTimeNTSMC()):
+        ref_np = simulate(P, ctrl, REF, method="rk4", **kw)
+        res = simulate_batch(P, ctrl, REF, method="rk4-compiled", **kw)
+        np.testing.assert_allclose(res.x[:, 0], ref_np.x, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(res.e1[:, 0], ref_np.e1, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(res.tau[:, 0], ref_np.tau, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(res.s[:, 0], ref_np.s, rtol=0, atol=1e-9)
+
+
+def test_span_starting_before_the_plan_steps_onto_t0_and_tf():
+    """t_span = (-0.5, 4): the plan starts at t = 0 (a break point) and ends at t_f."""
+    kw = dict(t_span=(-0.5, 4.0), dt=1e-2, x0=np.zeros(4))
+    tight = simulate(P, FIXED, REF, method="scipy", rtol=1e-12, atol=1e-14, **kw)
+    res = simulate_batch(P, FIXED, REF, rtol=1e-10, atol=1e-12, **kw)
+    np.testing.assert_allclose(res.t, tight.t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res.e1[:, 0], tight.e1, rtol=0, atol=1e-8)
