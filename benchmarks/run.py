@@ -51,8 +51,9 @@ FIXED = FixedTimeNTSMC(alpha=0.6, xi=0.55, T_e=0.3, T_s=1.0, alpha_s=0.1)
 FINITE = FiniteTimeNTSMC()
 PEER_RTOL, PEER_ATOL = 1e-8, 1e-12
 # flexjoint's own solver and tolerances: e1 within 1e-8 rad of the tight reference with a
-# wide margin (measured 3e-10; dopri-compiled needs rtol 1e-9 for 1.5e-9 and is ~20 % slower)
-FJ_METHOD, FJ_RTOL, FJ_ATOL = "dop853-compiled", 3e-9, 3e-11
+# wide margin (measured <= 1e-9 on 20 sampled plants; dopri-compiled needs rtol 1e-9 for
+# 1.5e-9 and ~1.4x more right-hand-side evaluations)
+FJ_METHOD, FJ_RTOL, FJ_ATOL = "dop853-compiled", 5e-9, 5e-11
 FINITE_DT = 1e-4          # RK4 step giving e1 within 1e-6 rad of the tight reference
 
 
@@ -266,7 +267,7 @@ def case_batch_1000(repeats: int, n_loop: int) -> dict:
         e1_ls, _ = scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL, p=sample.params[i],
                              x0=[th0, 0.0, th0, 0.0])
     loop_s = (time.perf_counter() - t) * 1000 / n_loop
-    for i in range(0, n_loop, max(1, n_loop // 5)):
+    for i in range(0, 1000, 50):
         th0 = REF.start - sample.e1_0[i]
         # accuracy of the batch vs a tight reference (same run)
         e1_ref, _ = scipy_run("fixed", "DOP853", 1e-12, 1e-14, p=sample.params[i],
@@ -278,7 +279,8 @@ def case_batch_1000(repeats: int, n_loop: int) -> dict:
             "loop_scipy_note": f"timed on {n_loop} runs, scaled to 1000",
             "max_abs_batch_minus_single_rad": worst_identity,
             "max_abs_error_rad": worst_err,
-            "max_abs_error_note": "batch e1 vs DOP853 rtol 1e-12 on a subset of runs",
+            "max_abs_error_note": "batch e1 vs solve_ivp DOP853 rtol 1e-12 (restarted at t_f)"
+                                  " on every 50th run (20 runs)",
             "n_failed": int((res.status != 0).sum()), "seed": 2024}
 
 

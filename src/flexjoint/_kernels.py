@@ -616,8 +616,10 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     """Adaptive Dormand-Prince 8(5,3) (DOP853, Hairer's code as in scipy) with output at ``t_eval``.
 
     Same arguments, break-point handling and return value as :func:`dopri5_integrate`;
-    error norm as scipy's DOP853 (5th- and 3rd-order estimates combined), 7th-order dense
-    output (3 extra stages, only for steps that contain output times).
+    error norm as scipy's DOP853 (5th- and 3rd-order estimates combined), PI step-size
+    control (Hairer's, beta = 0.04: without it the error of this non-smooth loop is not
+    monotone in rtol), 7th-order dense output (3 extra stages, only for steps that contain
+    output times).
 
     Parameters (besides the packed model, see the module docstring)
     ---------------------------------------------------------------
@@ -705,6 +707,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             hb = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
         h_abs = min(100.0 * ha, hb)
     h_abs = min(h_abs, max_step)
+    err_old = 1e-4
     n_steps = 0
     while t < t1:
         min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
@@ -758,10 +761,12 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                 if err_norm == 0.0:
                     factor = _MAX_FACTOR
                 else:
-                    factor = min(_MAX_FACTOR, _SAFETY * err_norm ** (-0.125))
+                    # PI step control (Hairer's DOP853 with beta = 0.04)
+                    factor = min(_MAX_FACTOR, _SAFETY * err_norm ** (-0.117) * err_old**0.04)
                 if rejected:
                     factor = min(1.0, factor)
                 h_abs = min(h_abs * factor, max_step)
+                err_old = max(err_norm, 1e-4)
                 break
             h_abs *= max(_MIN_FACTOR, _SAFETY * err_norm ** (-0.125))
             rejected = True

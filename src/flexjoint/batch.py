@@ -28,11 +28,11 @@ It also registers two backends of :func:`flexjoint.simulate`:
     choice for the fixed-time NTSMC (accuracy reference: ``"scipy"``); do not use it for the
     finite-time NTSMC (non-Lipschitz: the step size collapses; use ``"rk4-compiled"``).
 ``method="dop853-compiled"``
-    Adaptive Dormand-Prince 8(5,3) (Hairer's DOP853, as scipy), 7th-order dense output, same
-    break-point handling. About 2× fewer right-hand-side evaluations than ``"dopri-compiled"``
-    at tight tolerances (rtol <= 3e-9); at loose ones its error estimate is unreliable on
-    this non-smooth loop (e1 error 4e-8 at rtol 2e-8 but 6e-10 at rtol 1e-8), so prefer
-    ``"dopri-compiled"`` there.
+    Adaptive Dormand-Prince 8(5,3) (Hairer's DOP853 coefficients and error norm, as scipy) with
+    PI step-size control, 7th-order dense output, same break-point handling. ~1.4× fewer
+    right-hand-side evaluations than ``"dopri-compiled"`` for ``e1`` within 1e-9 rad
+    (rtol 5e-9). Its error estimate is less reliable than DOPRI5's on this non-smooth loop:
+    keep rtol <= 5e-9 (at 1e-8, one of 20 sampled plants had an ``e1`` error of 1.2e-8).
 
 Both support :class:`~flexjoint.trajectories.PolynomialTrajectory` references (HOTP, quintic,
 cubic) and the two NTSMC controllers of :mod:`flexjoint.control`; other references or
