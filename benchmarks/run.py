@@ -14,6 +14,11 @@ Peers: scipy ``solve_ivp`` LSODA with a plain-Python (``math``) right-hand side,
 options handler) and a PSO whose fitness simulates each particle's link response
 (the paper's Simulink-in-the-loop approach). Peers need the ``bench`` extra.
 
+The JSON holds one object per case plus two underscore-prefixed entries: ``_machine``
+(CPU, core count, load average, versions) and ``_jit_compile_s`` (cold numba compile times
+measured in a separate process with an empty cache). ``--markdown FILE`` writes the table
+with the target verdicts; ``--from-json FILE`` re-prints the table of an earlier run.
+
 Timings depend on the load of the machine: run it on an idle machine for final numbers.
 """
 
