@@ -173,3 +173,14 @@ def test_span_starting_before_the_plan_steps_onto_t0_and_tf():
     res = simulate_batch(P, FIXED, REF, rtol=1e-10, atol=1e-12, **kw)
     np.testing.assert_allclose(res.t, tight.t, rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.e1[:, 0], tight.e1, rtol=0, atol=1e-8)
+
+
+def test_mixed_references_in_one_batch_equal_single_runs():
+    from flexjoint.trajectories import Cubic, quintic
+
+    refs = [REF, Cubic(3.0, 0.0, 0.5), quintic(2.0, 0.1, 0.3)]
+    res = simulate_batch(P, FIXED, refs, dt=1e-2, method="dop853-compiled")
+    for i, r in enumerate(refs):
+        one = simulate(P, FIXED, r, dt=1e-2, method="dop853-compiled")
+        np.testing.assert_allclose(res.x[:, i], one.x, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(res.e1[:, i], one.e1, rtol=0, atol=1e-10)
