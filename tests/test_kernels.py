@@ -223,3 +223,17 @@ def test_compiled_pso_follows_the_numpy_pso_step_for_step(seed):
                                rtol=0, atol=1e-12)
     np.testing.assert_allclose(got["history"], ref.history, rtol=0, atol=1e-13)
     assert got["t_f"] == pytest.approx(ref.t_f, abs=1e-12)
+
+
+@pytest.mark.parametrize("method", ["rk4-compiled", "dop853-compiled"])
+def test_simulate_backend_batched_controllers_equal_single(method):
+    """simulate() with a sequence of controllers runs the parallel kernel; each member equals
+    its own run and the numpy result layout (N, B, ...) is kept."""
+    ctrls = [_fixed(T_s=1.0), _fixed(T_s=2.0, alpha=0.7)]
+    x0 = np.array([[0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.05, 0.0]])
+    res = simulate(P, ctrls, REF, dt=1e-2, method=method, x0=x0)
+    assert res.x.shape == (res.t.size, 2, 4)
+    for i, c in enumerate(ctrls):
+        one = simulate(P, c, REF, dt=1e-2, method=method, x0=x0[i])
+        np.testing.assert_allclose(res[i].x, one.x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(res[i].u, one.u, rtol=0, atol=1e-9)
