@@ -242,3 +242,21 @@ def test_simulate_backend_batched_controllers_equal_single(method):
         one = simulate(P, c, REF, dt=1e-2, method=method, x0=x0[i])
         np.testing.assert_allclose(res[i].x, one.x, rtol=0, atol=1e-12)
         np.testing.assert_allclose(res[i].u, one.u, rtol=0, atol=1e-9)
+
+
+def test_rk4_zoh_compiled_equals_numpy_rk4_zoh():
+    """Sampled controller (zero-order hold): fixed-time loop over the whole run, finite-time
+    loop up to 3.5 s (its discrete chattering after ~4 s magnifies rounding differences)."""
+    dist = Disturbance(step_amplitude=1.5, step_time=1.2, sin_amplitudes=[0.4],
+                       sin_frequencies=[5.0])
+    for name, t_ok in (("fixed", 5.0), ("finite", 3.5)):
+        ctrl = CONTROLLERS[name]
+        a = simulate(P, ctrl, REF, dt=1e-3, method="rk4-zoh", disturbance=dist)
+        b = simulate(P, ctrl, REF, dt=1e-3, method="rk4-zoh-compiled", disturbance=dist)
+        ok = a.t <= t_ok
+        np.testing.assert_allclose(b.x[ok], a.x[ok], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(b.z[ok], a.z[ok], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(b.u[ok], a.u[ok], rtol=0, atol=1e-8)
+        # and the hold really differs from the continuous-time loop
+        c = simulate(P, ctrl, REF, dt=1e-3, method="rk4-compiled", disturbance=dist)
+        assert np.abs(c.x[ok] - b.x[ok]).max() > 1e-9

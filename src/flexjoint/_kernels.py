@@ -77,6 +77,8 @@ __all__ = [
     "rk4_integrate",
     "dopri5_integrate",
     "rk4_batch",
+    "rk4_zoh_integrate",
+    "rk4_zoh_batch",
     "dopri5_batch",
     "dop853_integrate",
     "dop853_batch",
@@ -360,6 +362,75 @@ def rk4_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps
         n_rhs += 3
         for i in range(n):
             y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    return STATUS_OK, t0 + n_steps * dt, -1, n_rhs
+
+
+@njit(cache=True)
+def _plant_rhs(y, tau, d, plant, out):
+    """Plant of eq. 2 only (held torque ``tau`` and disturbance ``d``), as ``"rk4-zoh"``."""
+    eta = y[0]
+    spring = plant[0] * (y[2] - eta)
+    out[0] = y[1]
+    out[1] = (spring - plant[3] * math.sin(eta)) / plant[2]
+    out[2] = y[3]
+    out[3] = (tau + d - spring) / plant[1]
+
+
+@njit(cache=True)
+def rk4_zoh_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps, keep,
+                      bound, out_y, out_aux):
+    """Sampled (digital) controller, as the numpy backend ``"rk4-zoh"`` of ``simulate``.
+
+    At each grid time ``t_k = t0 + k·dt`` the law is evaluated once and ``τ`` (and the
+    disturbance ``d(t_k)``) are held while RK4 integrates the plant over the step; the
+    controller state advances by ``dt·ż(t_k)``. Same arguments and return value as
+    :func:`rk4_integrate`.
+    """
+    n = N_STATE
+    y = np.empty(n)
+    yt = np.empty(n)
+    k0 = np.empty(n)
+    k1 = np.empty(4)
+    k2 = np.empty(4)
+    k3 = np.empty(4)
+    k4 = np.empty(4)
+    for i in range(n):
+        y[i] = y0[i]
+    n_rhs = 0
+    j = 0
+    n_keep = keep.shape[0]
+    for k in range(n_steps + 1):
+        t = t0 + dt * k
+        tau, s, e1, e2 = closed_loop_rhs(t, y, k0, plant, refc, refs, gains, dist,
+                                         t >= step_time)
+        n_rhs += 1
+        st, q = _check_state(y, tau, bound)
+        if st != STATUS_OK:
+            return st, t, q, n_rhs
+        if j < n_keep and keep[j] == k:
+            for i in range(n):
+                out_y[j, i] = y[i]
+            out_aux[j, 0] = tau
+            out_aux[j, 1] = s
+            out_aux[j, 2] = e1
+            out_aux[j, 3] = e2
+            j += 1
+        if k == n_steps:
+            break
+        d = disturbance_eval(t, dist, t >= step_time)
+        _plant_rhs(y, tau, d, plant, k1)
+        for i in range(4):
+            yt[i] = y[i] + 0.5 * dt * k1[i]
+        _plant_rhs(yt, tau, d, plant, k2)
+        for i in range(4):
+            yt[i] = y[i] + 0.5 * dt * k2[i]
+        _plant_rhs(yt, tau, d, plant, k3)
+        for i in range(4):
+            yt[i] = y[i] + dt * k3[i]
+        _plant_rhs(yt, tau, d, plant, k4)
+        for i in range(4):
+            y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+        y[4] = y[4] + dt * k0[4]
     return STATUS_OK, t0 + n_steps * dt, -1, n_rhs
 
 
@@ -849,6 +920,20 @@ def rk4_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, dt, n_st
         st, tf_, qq, nr = rk4_integrate(plants[r], refcs[r], refss[r], gainss[r], dists[r],
                                         step_times[r], y0s[r], t0, dt, n_steps, keep, bound,
                                         out_y[r], out_aux[r])
+        status[r] = st
+        t_fail[r] = tf_
+        quantity[r] = qq
+        n_rhs[r] = nr
+
+
+@njit(cache=True, parallel=True)
+def rk4_zoh_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, dt, n_steps, keep,
+                  bound, out_y, out_aux, status, t_fail, quantity, n_rhs):
+    """Run :func:`rk4_zoh_integrate` for every row of the per-run arrays (parallel)."""
+    for r in prange(plants.shape[0]):
+        st, tf_, qq, nr = rk4_zoh_integrate(plants[r], refcs[r], refss[r], gainss[r],
+                                            dists[r], step_times[r], y0s[r], t0, dt, n_steps,
+                                            keep, bound, out_y[r], out_aux[r])
         status[r] = st
         t_fail[r] = tf_
         quantity[r] = qq

@@ -22,6 +22,9 @@ It also registers two backends of :func:`flexjoint.simulate`:
 ``method="rk4-compiled"``
     The same fixed-step RK4 as ``"rk4"`` (same grid, same stage times, control law evaluated
     at every stage), compiled: equal to ``"rk4"`` to rounding (<= 1e-10 tested).
+``method="rk4-zoh-compiled"``
+    The sampled (digital) controller of ``"rk4-zoh"`` (law evaluated once per step and held,
+    RK4 on the plant), compiled: equal to ``"rk4-zoh"`` (tested).
 ``method="dopri-compiled"``
     Adaptive Dormand-Prince 5(4) with ``rtol``/``atol`` (mixed RMS norm, as scipy), dense
     output on the ``dt`` grid, exact steps onto ``t_f`` and onto a disturbance step. The fast
@@ -89,7 +92,8 @@ __all__ = [
 ]
 
 #: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulate` backends)
-COMPILED_METHODS = ("dopri-compiled", "dop853-compiled", "rk4-compiled")
+COMPILED_METHODS = ("dopri-compiled", "dop853-compiled", "rk4-compiled", "rk4-zoh-compiled")
+_FIXED_STEP = ("rk4-compiled", "rk4-zoh-compiled")
 
 _NO_DISTURBANCE = Disturbance.none()
 _STATE_NAMES = ("eta", "eta_dot", "theta", "theta_dot", "controller state z", "tau_m",
@@ -247,10 +251,11 @@ def _run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_
     n_rhs = np.zeros(B, dtype=np.int64)
     if B == 1:
         # the single-run path calls the scalar integrator directly (no thread pool)
-        if method == "rk4-compiled":
-            r = K.rk4_integrate(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0],
-                                pk.dists[0], pk.step_times[0], pk.y0[0], t0, dt, n_steps, keep,
-                                max_abs_state, out_y[0], out_aux[0])
+        if method in _FIXED_STEP:
+            integ = K.rk4_integrate if method == "rk4-compiled" else K.rk4_zoh_integrate
+            r = integ(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
+                      pk.step_times[0], pk.y0[0], t0, dt, n_steps, keep, max_abs_state,
+                      out_y[0], out_aux[0])
         else:
             integ = K.dop853_integrate if method == "dop853-compiled" else K.dopri5_integrate
             r = integ(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
@@ -265,10 +270,10 @@ def _run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_
     if n_threads is not None:
         numba.set_num_threads(min(int(n_threads), K.max_threads()))
     try:
-        if method == "rk4-compiled":
-            K.rk4_batch(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0,
-                        t0, dt, n_steps, keep, max_abs_state, out_y, out_aux, status, t_fail,
-                        qty, n_rhs)
+        if method in _FIXED_STEP:
+            fixed = K.rk4_batch if method == "rk4-compiled" else K.rk4_zoh_batch
+            fixed(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0, t0,
+                  dt, n_steps, keep, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
         else:
             batch = K.dop853_batch if method == "dop853-compiled" else K.dopri5_batch
             batch(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0,
@@ -325,8 +330,10 @@ def _backend(method: str):
         y = np.moveaxis(out_y[:, :, : 4 + nz], 0, 1)          # (N, B, 4+nz)
         y = y.reshape((t_eval.size, *problem.batch_shape, 4 + nz))
         info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum())}
-        if method == "rk4-compiled":
+        if method in _FIXED_STEP:
             info["n_steps"] = int(problem.n_steps)
+        if method == "rk4-zoh-compiled":
+            info["control"] = "zero-order hold, period dt"
         return t_eval, y, info
 
     backend.__name__ = f"_{method.replace('-', '_')}_backend"
@@ -598,9 +605,10 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
         Explicit initial plant state; default (neither given): at rest at 0 rad.
     t_span : (float, float)
         Start and end time [s].
-    method : {"dopri-compiled", "dop853-compiled", "rk4-compiled"}
-        Adaptive Dormand-Prince 5(4) or 8(5,3) (fixed-time NTSMC), or fixed-step RK4 with
-        step ``dt`` (finite-time NTSMC, or any loop with a non-Lipschitz law).
+    method : {"dopri-compiled", "dop853-compiled", "rk4-compiled", "rk4-zoh-compiled"}
+        Adaptive Dormand-Prince 5(4) or 8(5,3) (fixed-time NTSMC), fixed-step RK4 with
+        step ``dt`` (finite-time NTSMC, or any loop with a non-Lipschitz law), or RK4 with a
+        sampled controller held over each step (zero-order hold, period ``dt``).
     dt : float
         RK4 step [s] (adjusted down to divide the span, as :func:`flexjoint.simulate`), and
         the output spacing of the adaptive methods when ``t_eval`` is not given.
@@ -725,10 +733,10 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
     n_steps = int(math.ceil((t1 - t0) / dt - 1e-9))
     dt_eff = (t1 - t0) / n_steps
     keep = None
-    if method == "rk4-compiled":
+    if method in _FIXED_STEP:
         if t_eval is not None:
             raise InvalidParameterError(
-                "t_eval is only for the adaptive methods; rk4-compiled saves every "
+                "t_eval is only for the adaptive methods; the fixed-step ones save every "
                 "save_every-th step of dt"
             )
         keep = np.arange(0, n_steps + 1, save_every, dtype=np.int64)
