@@ -638,6 +638,11 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
     Returns
     -------
     BatchResult
+
+    Notes
+    -----
+    Memory: the outputs take ``B × N × 9 × 8`` bytes (``N`` output times), e.g. 36 MB for
+    1000 runs on 501 times; split larger studies into chunks (:mod:`flexjoint.runs`).
     """
     if method not in COMPILED_METHODS:
         raise InvalidParameterError(
