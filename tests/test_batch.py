@@ -54,6 +54,11 @@ def test_sampling_validation():
         sample_parameters(3, e1_0_range=(1.0, 0.0), rng=0)
     with pytest.raises(InvalidParameterError, match="rng"):
         sample_parameters(3, rng="seed")
+    from flexjoint.errors import InvalidTypeError
+
+    for bad in ("ab", ("x", "x")):                     # text: a documented error, not float()'s
+        with pytest.raises(InvalidTypeError, match="e1_0_range"):
+            sample_parameters(3, e1_0_range=bad, rng=0)
 
 
 @pytest.mark.parametrize("method", ["dopri-compiled", "dop853-compiled"])

@@ -73,6 +73,7 @@ from .errors import (
     check_in_range,
     check_int,
     check_positive,
+    check_real,
 )
 from .params import JointParams
 from .trajectories.base import Trajectory
@@ -450,8 +451,10 @@ def sample_parameters(n: int, *, nominal: JointParams | None = None, spread: flo
         raise InvalidParameterError(
             f"e1_0_range must be a pair (LO, HI) in rad, got {e1_0_range!r}"
         ) from None
-    if float(lo) == float(hi):
-        lo = hi = float(lo)
+    lo = check_real("e1_0_range[0] (LO)", lo)
+    hi = check_real("e1_0_range[1] (HI)", hi)
+    if lo == hi:
+        pass
     else:
         lo, hi = check_bounds("e1_0_range", (lo, hi), unit="rad")
     gen, seed = _coerce_rng(rng)
