@@ -75,10 +75,7 @@ def test_sample_parameters_invalid(data):
             lambda v: v is not None)))
 
 
-@pytest.mark.xfail(strict=True, reason="open finding: sample_parameters(e1_0_range='ab') "
-                   "leaks float()'s ValueError (batch.py compares float(lo) == float(hi) before "
-                   "validating)")
-@pytest.mark.parametrize("bad", ["ab", ("x", "x")])
+@pytest.mark.parametrize("bad", ["ab", ("x", "x"), (math.nan, math.nan)])
 def test_sample_parameters_text_range_rejected(bad):
     assert_rejects(fj.sample_parameters, 3, e1_0_range=bad)
 
