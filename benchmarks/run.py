@@ -55,10 +55,15 @@ T_EVAL = np.linspace(0.0, T_END, 501)
 FIXED = FixedTimeNTSMC(alpha=0.6, xi=0.55, T_e=0.3, T_s=1.0, alpha_s=0.1)
 FINITE = FiniteTimeNTSMC()
 PEER_RTOL, PEER_ATOL = 1e-8, 1e-12
-# flexjoint's own solver and tolerances: e1 within 1e-8 rad of the tight reference with a
-# wide margin (measured <= 1e-9 on 20 sampled plants; dopri-compiled needs rtol 1e-9 for
-# 1.5e-9 and ~1.4x more right-hand-side evaluations)
-FJ_METHOD, FJ_RTOL, FJ_ATOL = "dop853-compiled", 5e-9, 5e-11
+# flexjoint's own solvers and tolerances (e1 within 1e-8 rad of the tight reference):
+# * batch: dopri-compiled at rtol 2e-9, robust on every plant (2.6e-9 worst of 100 sampled
+#   plants);
+# * single (the nominal scenario): dop853-compiled at rtol 5e-9 (2.6e-10 on this run, measured
+#   below), ~25 % faster. It is not used for the batch: when a step straddles a zero crossing
+#   of e1 (|e1|^0.4 is not smooth there) its error estimate and 7th-order dense output can fail
+#   (2.9e-8 on 1 of 100 sampled plants even at rtol 1e-9). The dopri time is reported too.
+FJ_METHOD, FJ_RTOL, FJ_ATOL = "dopri-compiled", 2e-9, 2e-11
+SINGLE_METHOD, SINGLE_RTOL, SINGLE_ATOL = "dop853-compiled", 5e-9, 5e-11
 FINITE_DT = 1e-4          # RK4 step giving e1 within 1e-6 rad of the tight reference
 
 
@@ -169,6 +174,11 @@ def scipy_run(kind, method, rtol, atol, *, p=P, x0=None, t_eval=T_EVAL, split=Fa
 
 
 def fj_fixed():
+    return simulate_batch(P, FIXED, REF, t_eval=T_EVAL, rtol=SINGLE_RTOL, atol=SINGLE_ATOL,
+                          method=SINGLE_METHOD)
+
+
+def fj_fixed_dopri():
     return simulate_batch(P, FIXED, REF, t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL,
                           method=FJ_METHOD)
 
@@ -181,14 +191,20 @@ def case_single_fixed_time(repeats: int) -> dict:
     fj_s = timeit(fj_fixed, repeats * 5)
     res = fj_fixed()
     e1_ref, _ = scipy_run("fixed", "DOP853", 1e-12, 1e-14, split=True)
+    fj_fixed_dopri()
     err = float(np.abs(res.e1[:, 0] - e1_ref).max())
     lsoda_s = timeit(lambda: scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL), repeats)
     e1_ls, sol = scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL)
+    fjd_s = timeit(fj_fixed_dopri, repeats * 5)
+    resd = fj_fixed_dopri()
     out = {"flexjoint_s": fj_s, "flexjoint_first_call_s": first,
-           "flexjoint_n_rhs": int(res.n_rhs[0]), "flexjoint_method": FJ_METHOD,
-           "flexjoint_rtol": FJ_RTOL,
-           "flexjoint_atol": FJ_ATOL, "scipy_lsoda_s": lsoda_s,
-           "ratio_scipy_lsoda": lsoda_s / fj_s, "scipy_lsoda_nfev": int(sol.nfev),
+           "flexjoint_n_rhs": int(res.n_rhs[0]), "flexjoint_method": SINGLE_METHOD,
+           "flexjoint_rtol": SINGLE_RTOL, "flexjoint_atol": SINGLE_ATOL,
+           "flexjoint_dopri_s": fjd_s, "flexjoint_dopri_rtol": FJ_RTOL,
+           "flexjoint_dopri_max_abs_error_rad": float(np.abs(resd.e1[:, 0] - e1_ref).max()),
+           "scipy_lsoda_s": lsoda_s,
+           "ratio_scipy_lsoda": lsoda_s / fj_s, "ratio_scipy_lsoda_dopri": lsoda_s / fjd_s,
+           "scipy_lsoda_nfev": int(sol.nfev),
            "scipy_lsoda_max_abs_error_rad": float(np.abs(e1_ls - e1_ref).max()),
            "max_abs_error_rad": err,
            "reference": "solve_ivp DOP853 rtol=1e-12 atol=1e-14, restarted at t_f"}
@@ -210,6 +226,7 @@ def case_single_fixed_time(repeats: int) -> dict:
         pc_s = timeit(pc, repeats)
         r = pc()
         out.update({"python_control_s": pc_s, "ratio_python_control": pc_s / fj_s,
+                    "ratio_python_control_dopri": pc_s / fjd_s,
                     "python_control_max_abs_error_rad": float(
                         np.abs(e1_of(reference, T_EVAL, r.states[2]) - e1_ref).max())})
     except ImportError:
@@ -272,7 +289,7 @@ def case_batch_1000(repeats: int, n_loop: int) -> dict:
         e1_ls, _ = scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL, p=sample.params[i],
                              x0=[th0, 0.0, th0, 0.0])
     loop_s = (time.perf_counter() - t) * 1000 / n_loop
-    for i in range(0, 1000, 50):
+    for i in range(5, 1000, 10):
         th0 = REF.start - sample.e1_0[i]
         # accuracy of the batch vs a tight reference (same run)
         e1_ref, _ = scipy_run("fixed", "DOP853", 1e-12, 1e-14, p=sample.params[i],
@@ -285,7 +302,7 @@ def case_batch_1000(repeats: int, n_loop: int) -> dict:
             "max_abs_batch_minus_single_rad": worst_identity,
             "max_abs_error_rad": worst_err,
             "max_abs_error_note": "batch e1 vs solve_ivp DOP853 rtol 1e-12 (restarted at t_f)"
-                                  " on every 50th run (20 runs)",
+                                  " on every 10th run (100 runs)",
             "n_failed": int((res.status != 0).sum()), "seed": 2024}
 
 
@@ -451,6 +468,9 @@ def machine_info() -> dict:
     return info
 
 
+#: variants reported next to the main flexjoint number: (key suffix, label)
+_VARIANTS = (("_dopri", "dopri-compiled"), ("_compiled", "compiled PSO kernel"))
+
 TARGETS = {
     "single_fixed_time": [("ratio_scipy_lsoda", ">=", 8), ("ratio_python_control", ">=", 25),
                           ("max_abs_error_rad", "<=", 1e-8)],
@@ -533,10 +553,11 @@ def main(argv=None) -> int:
                 mid = f"{'-':<18} {'-':>10} {'-':>9}"
             print(left, mid, f"{err_s if first else '':>15}")
             first = False
-        if "flexjoint_compiled_s" in r:
-            extra = ", ".join(f"{k[6:-9]} {r[k]:.1f}x" for k in r
-                              if k.startswith("ratio_") and k.endswith("_compiled"))
-            print(f"{'  (compiled kernel)':<20} {r['flexjoint_compiled_s']:>14.4g} {extra}")
+        for suffix, label in _VARIANTS:
+            if f"flexjoint{suffix}_s" in r:
+                extra = ", ".join(f"{k[6:-len(suffix)]} {r[k]:.1f}x" for k in r
+                                  if k.startswith("ratio_") and k.endswith(suffix))
+                print(f"{'  (' + label + ')':<20} {r[f'flexjoint{suffix}_s']:>14.4g} {extra}")
         for v in verdicts(c, r):
             print(f"{'':<22}{v}")
     jc = results["_jit_compile_s"]
@@ -569,11 +590,14 @@ def markdown_table(results: dict, cases: list[str]) -> str:
             mid = (f" {pn} | {r[pn + '_s']:.4g} | {r['ratio_' + pn]:.1f}× |" if pn
                    else " – | – | – |")
             lines.append(f"{head}{mid} {err_s if j == 0 else ''} |")
-        if "flexjoint_compiled_s" in r:
-            extra = ", ".join(f"{r[k]:.1f}× vs {k[6:-9]}" for k in r
-                              if k.startswith("ratio_") and k.endswith("_compiled"))
-            lines.append(f"| {c} (compiled PSO kernel) | {r['flexjoint_compiled_s']:.4g} | "
-                         f"| | {extra} | |")
+        for suffix, label in _VARIANTS:
+            if f"flexjoint{suffix}_s" in r:
+                extra = ", ".join(f"{r[k]:.1f}× vs {k[6:-len(suffix)]}" for k in r
+                                  if k.startswith("ratio_") and k.endswith(suffix))
+                e = r.get(f"flexjoint{suffix}_max_abs_error_rad")
+                e_s = f"{e:.1e}" if isinstance(e, float) else ""
+                lines.append(f"| {c} ({label}) | {r[f'flexjoint{suffix}_s']:.4g} | "
+                             f"| | {extra} | {e_s} |")
     m = results.get("_machine", {})
     jc = results.get("_jit_compile_s", {})
     lines.append("")

@@ -32,10 +32,11 @@ It also registers two backends of :func:`flexjoint.simulate`:
     finite-time NTSMC (non-Lipschitz: the step size collapses; use ``"rk4-compiled"``).
 ``method="dop853-compiled"``
     Adaptive Dormand-Prince 8(5,3) (Hairer's DOP853 coefficients and error norm, as scipy) with
-    PI step-size control, 7th-order dense output, same break-point handling. ~1.4× fewer
-    right-hand-side evaluations than ``"dopri-compiled"`` for ``e1`` within 1e-9 rad
-    (rtol 5e-9). Its error estimate is less reliable than DOPRI5's on this non-smooth loop:
-    keep rtol <= 5e-9 (at 1e-8, one of 20 sampled plants had an ``e1`` error of 1.2e-8).
+    PI step-size control, 7th-order dense output, same break-point handling. ~25 % faster
+    than ``"dopri-compiled"`` on the nominal fixed-time run, but its error control can fail
+    when a step straddles a zero crossing of ``e1`` (``|e1|^0.4`` is not smooth there): an
+    ``e1`` error of 2.9e-8 on 1 of 100 sampled plants at rtol 1e-9. Prefer
+    ``"dopri-compiled"`` (robust: error proportional to rtol on every plant tested).
 
 Both support :class:`~flexjoint.trajectories.PolynomialTrajectory` references (HOTP, quintic,
 cubic) and the two NTSMC controllers of :mod:`flexjoint.control`; other references or
