@@ -60,7 +60,7 @@ PEER_RTOL, PEER_ATOL = 1e-8, 1e-12
 #   plants);
 # * single (the nominal scenario): dop853-compiled at rtol 5e-9 (2.6e-10 on this run, measured
 #   below), ~25 % faster. It is not used for the batch: when a step straddles a zero crossing
-#   of e1 (|e1|^0.4 is not smooth there) its error estimate and 7th-order dense output can fail
+#   of s (sig(s)^0.9 is not Lipschitz there) its error estimate and dense output can fail
 #   (2.9e-8 on 1 of 100 sampled plants even at rtol 1e-9). The dopri time is reported too.
 FJ_METHOD, FJ_RTOL, FJ_ATOL = "dopri-compiled", 2e-9, 2e-11
 SINGLE_METHOD, SINGLE_RTOL, SINGLE_ATOL = "dop853-compiled", 5e-9, 5e-11

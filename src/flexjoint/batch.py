@@ -34,8 +34,8 @@ It also registers two backends of :func:`flexjoint.simulate`:
     Adaptive Dormand-Prince 8(5,3) (Hairer's DOP853 coefficients and error norm, as scipy) with
     PI step-size control, 7th-order dense output, same break-point handling. ~25 % faster
     than ``"dopri-compiled"`` on the nominal fixed-time run, but its error control can fail
-    when a step straddles a zero crossing of ``e1`` (``|e1|^0.4`` is not smooth there): an
-    ``e1`` error of 2.9e-8 on 1 of 100 sampled plants at rtol 1e-9. Prefer
+    when a step straddles a zero crossing of the sliding variable (``sig(s)^0.9`` is not
+    Lipschitz there): an ``e1`` error of 2.9e-8 on 1 of 100 sampled plants at rtol 1e-9. Prefer
     ``"dopri-compiled"`` (robust: error proportional to rtol on every plant tested).
 
 Both support :class:`~flexjoint.trajectories.PolynomialTrajectory` references (HOTP, quintic,
