@@ -424,20 +424,23 @@ def jit_compile_time() -> dict:
             "math.radians(45));t0=time.perf_counter();"
             "simulate_batch(P,FixedTimeNTSMC(),R,dt=0.1,method='dop853-compiled');"
             "t1=time.perf_counter();"
+            "simulate_batch(P,FixedTimeNTSMC(),R,dt=0.1,method='dopri-compiled');"
+            "t1b=time.perf_counter();"
             "simulate_batch(P,FiniteTimeNTSMC(),R,method='rk4-compiled',dt=0.1);"
             "t2=time.perf_counter();s=sample_parameters(4,rng=1);"
-            "simulate_batch(s,FixedTimeNTSMC(),R,dt=0.1,method='dop853-compiled');"
+            "simulate_batch(s,FixedTimeNTSMC(),R,dt=0.1,method='dopri-compiled');"
             "t3=time.perf_counter();"
-            "print(t1-t0,t2-t1,t3-t2)")
+            "print(t1-t0,t1b-t1,t2-t1b,t3-t2)")
     with tempfile.TemporaryDirectory() as d:
         env = dict(os.environ, NUMBA_CACHE_DIR=d)
         p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            env=env)
     try:
-        a, b, c = (float(v) for v in p.stdout.split())
+        a, b, c, e = (float(v) for v in p.stdout.split())
     except ValueError:
         return {"error": p.stderr[-300:]}
-    return {"dop853_single_s": a, "rk4_single_s": b, "dop853_batch_parallel_s": c}
+    return {"dop853_single_s": a, "dopri_single_s": b, "rk4_single_s": c,
+            "dopri_batch_parallel_s": e}
 
 
 def machine_info() -> dict:
