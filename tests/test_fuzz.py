@@ -288,8 +288,6 @@ def test_optimize_hotp_invalid(data):
     assert_rejects(fj.optimize_hotp, p, **kw)
 
 
-@pytest.mark.xfail(strict=True, reason="open finding: optimize_hotp forwards unknown keywords "
-                   "to pso(): raw TypeError instead of UnknownOptionError with a suggestion")
 @pytest.mark.parametrize("name", ["particles", "iteration", "seed"])
 def test_optimize_hotp_unknown_option_named(name):
     err = assert_rejects(fj.optimize_hotp, fj.JointParams.paper(), iterations=1, **{name: 1})

@@ -221,13 +221,71 @@ def test_compiled_pso_follows_the_numpy_pso_step_for_step(seed):
     """Same random stream, same update order: the same swarm path as optimize_hotp."""
     from flexjoint.optimize import optimize_hotp
 
-    ref = optimize_hotp(P, n_particles=30, iterations=60, rng=seed)
+    ref = optimize_hotp(P, n_particles=30, iterations=60, rng=seed, backend="numpy")
     got = K.pso_hotp_compiled(np.random.default_rng(seed), P.omega, n_particles=30,
                               iterations=60)
     np.testing.assert_allclose(got["best_position_history"], ref.pso.best_position_history,
                                rtol=0, atol=1e-12)
     np.testing.assert_allclose(got["history"], ref.history, rtol=0, atol=1e-13)
     assert got["t_f"] == pytest.approx(ref.t_f, abs=1e-12)
+
+
+@pytest.mark.parametrize(("seed", "kw"), [
+    (3, {}),                                               # the paper's settings (50 x 100)
+    (5, {"eps6_bounds": (0.2, 1.0), "tf_bounds": (1.0, 2.0), "iterations": 40}),
+    (9, {"n_particles": 7, "iterations": 25, "w_start": 0.9, "w_end": 0.3, "c1": 1.5,
+         "c2": 2.5, "v_max_fraction": 0.5}),
+])
+def test_optimize_hotp_default_backend_equals_numpy_path(seed, kw):
+    """optimize_hotp runs the compiled kernel by default: same optimum, history, record."""
+    from flexjoint.optimize import optimize_hotp
+
+    ref = optimize_hotp(P, rng=seed, backend="numpy", **kw)
+    got = optimize_hotp(P, rng=seed, **kw)
+    np.testing.assert_allclose(got.pso.best_position_history, ref.pso.best_position_history,
+                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got.history, ref.history, rtol=0, atol=1e-13)
+    assert abs(got.t_f - ref.t_f) <= 1e-12 and abs(got.eps6 - ref.eps6) <= 1e-12
+    a, b = got.to_dict(), ref.to_dict()
+    assert a.keys() == b.keys() and a["seed"] == b["seed"] == seed
+    assert a["evaluations"] == b["evaluations"]
+    assert got.pso.options == ref.pso.options
+    np.testing.assert_array_equal(got.pso.bounds, ref.pso.bounds)
+    # independent check of the reported cost: the closed-form residual at the optimum
+    from flexjoint.vibration import hotp_residual
+
+    assert abs(got.residual_normalized - float(hotp_residual(got.eps6, got.t_f, P.omega))) \
+        <= 1e-13
+
+
+def test_optimize_hotp_compiled_generator_and_record_positions():
+    """A Generator is consumed as by the numpy path; record_positions uses the numpy path."""
+    from flexjoint.optimize import optimize_hotp
+
+    g1, g2 = np.random.default_rng(4), np.random.default_rng(4)
+    a = optimize_hotp(P, n_particles=10, iterations=12, rng=g1)
+    b = optimize_hotp(P, n_particles=10, iterations=12, rng=g2, backend="numpy")
+    assert a.pso.seed is None and abs(a.t_f - b.t_f) <= 1e-12
+    assert g1.random() == g2.random()          # both generators advanced by the same draws
+    c = optimize_hotp(P, n_particles=10, iterations=12, rng=4, record_positions=True)
+    assert c.pso.positions.shape == (13, 10, 2)
+    assert abs(c.t_f - optimize_hotp(P, n_particles=10, iterations=12, rng=4).t_f) <= 1e-12
+
+
+@pytest.mark.parametrize(("kw", "match"), [
+    ({"backend": "numba"}, "backend must be one of"),
+    ({"seed": 1}, "did you mean 'rng'"),
+    ({"n_particle": 5}, "did you mean 'n_particles'"),
+    ({"record_positions": "yes"}, "record_positions must be True or False"),
+    ({"iterations": 0}, "iterations"),
+    ({"c1": -1.0}, "c1"),
+])
+def test_optimize_hotp_rejects_bad_options(kw, match):
+    from flexjoint.errors import FlexjointError
+    from flexjoint.optimize import optimize_hotp
+
+    with pytest.raises(FlexjointError, match=match):
+        optimize_hotp(P, iterations=kw.pop("iterations", 2), **kw)
 
 
 @pytest.mark.parametrize("method", ["rk4-compiled", "dop853-compiled"])

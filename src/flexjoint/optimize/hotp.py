@@ -2,20 +2,78 @@
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidTypeError, check_bounds
+from ..errors import (
+    InvalidParameterError,
+    InvalidTypeError,
+    UnknownOptionError,
+    check_bounds,
+    check_in_range,
+    check_int,
+    check_positive,
+)
 from ..params import JointParams
 from ..vibration import _hotp_residual_unchecked
-from .pso import PSOResult, pso
+from .pso import PSOResult, pso, resolve_rng
 
 __all__ = ["TF_MIN_S", "HOTPOptimum", "optimize_hotp", "hotp_objective"]
 
 #: default positive lower bound of t_f [s]: the paper's bound 0 < t_f <= 5 is open at 0;
 #: the residual tends to 1 (per unit move) as t_f -> 0, so this bound is never active.
 TF_MIN_S = 0.01
+
+
+_BACKENDS = ("compiled", "numpy")
+_PSO_OPTIONS = ("w_start", "w_end", "c1", "c2", "v_max_fraction")
+_ALLOWED = ("params", "eps6_bounds", "tf_bounds", "n_particles", "iterations", "rng",
+            "record_positions", "backend", *_PSO_OPTIONS)
+#: common misnomers -> the keyword meant (difflib finds no close match for these)
+_ALIASES = {"seed": "rng", "random_state": "rng", "generator": "rng", "n_iter": "iterations",
+            "n_iterations": "iterations", "iters": "iterations", "swarm_size": "n_particles",
+            "particles": "n_particles", "w": "w_start", "inertia": "w_start"}
+
+
+def _check_pso_options(options: dict) -> None:
+    """Reject an unknown keyword of :func:`optimize_hotp` with a suggestion."""
+    for key in options:
+        if key in _PSO_OPTIONS:
+            continue
+        close = _ALIASES.get(str(key)) or next(
+            iter(difflib.get_close_matches(str(key), _ALLOWED, n=1)), None)
+        hint = (f"did you mean {close!r}?" if close
+                else f"allowed: {', '.join(sorted(_ALLOWED))}")
+        raise UnknownOptionError(f"unknown keyword {key!r} of optimize_hotp; {hint}")
+
+
+def _pso_compiled(omega, eps6_bounds, tf_bounds, *, n_particles, iterations, rng,
+                  w_start=0.8, w_end=0.4, c1=2.0, c2=2.0, v_max_fraction=0.2) -> PSOResult:
+    """:func:`flexjoint._kernels.pso_hotp_compiled` with the validation and result of ``pso``."""
+    from .. import _kernels  # numba kernels (simulation layer, imported lazily: JIT cache)
+
+    n = check_int("n_particles", n_particles, minimum=1)
+    iters = check_int("iterations", iterations, minimum=1)
+    w_start = check_in_range("w_start", w_start, 0.0, None, lo_open=False)
+    w_end = check_in_range("w_end", w_end, 0.0, None, lo_open=False)
+    c1 = check_in_range("c1", c1, 0.0, None, lo_open=False)
+    c2 = check_in_range("c2", c2, 0.0, None, lo_open=False)
+    vfrac = check_in_range("v_max_fraction", v_max_fraction, 0.0, 1.0, hi_open=False)
+    check_positive("v_max_fraction", vfrac)
+    gen, seed = resolve_rng(rng)
+    out = _kernels.pso_hotp_compiled(gen, omega, eps6_bounds=eps6_bounds, tf_bounds=tf_bounds,
+                                     n_particles=n, iterations=iters, w_start=w_start,
+                                     w_end=w_end, c1=c1, c2=c2, v_max_fraction=vfrac)
+    return PSOResult(
+        best_position=np.array([out["eps6"], out["t_f"]]), best_cost=out["residual_normalized"],
+        history=out["history"], best_position_history=out["best_position_history"],
+        n_evaluations=out["n_evaluations"], seed=seed, iterations=iters, n_particles=n,
+        bounds=np.array([eps6_bounds, tf_bounds], dtype=float), positions=None,
+        options={"w_start": w_start, "w_end": w_end, "c1": c1, "c2": c2,
+                 "v_max_fraction": vfrac, "boundary": "clip+zero-velocity"},
+    )
 
 
 def hotp_objective(params: JointParams):
@@ -76,6 +134,7 @@ def optimize_hotp(
     iterations: int = 100,
     rng=None,
     record_positions: bool = False,
+    backend: str = "compiled",
     **pso_options,
 ) -> HOTPOptimum:
     """Minimise the HOTP residual vibration (corrected eq. 45) over (ε6, t_f) by PSO.
@@ -89,7 +148,16 @@ def optimize_hotp(
     tf_bounds : (float, float)
         Search interval of t_f [s], LO > 0 (paper: 0 < t_f <= 5; default LO = TF_MIN_S).
     n_particles, iterations, rng, record_positions, **pso_options
-        Passed to :func:`flexjoint.optimize.pso.pso` (w 0.8 -> 0.4, c1 = c2 = 2 by default).
+        As for :func:`flexjoint.optimize.pso.pso` (w 0.8 -> 0.4, c1 = c2 = 2 by default);
+        ``pso_options`` may be ``w_start``, ``w_end``, ``c1``, ``c2``, ``v_max_fraction``.
+        Any other keyword raises :class:`~flexjoint.errors.UnknownOptionError`.
+    backend : {"compiled", "numpy"}
+        ``"compiled"`` (default) runs the swarm in the numba kernel
+        :func:`flexjoint._kernels.pso_hotp_compiled` (~10x faster); ``"numpy"`` runs
+        :func:`flexjoint.optimize.pso.pso` on :func:`hotp_objective`. Both draw the same random
+        stream in the same order and apply the same updates, so they follow the same swarm
+        path and return the same optimum (tested to 1e-12). ``record_positions=True`` needs
+        the numpy path and uses it whatever ``backend`` says (same result).
 
     Notes
     -----
@@ -107,13 +175,29 @@ def optimize_hotp(
     e_lo, e_hi = check_bounds("eps6_bounds", eps6_bounds)
     t_lo, t_hi = check_bounds("tf_bounds", tf_bounds, unit="s")
     if t_lo <= 0.0:
-        from ..errors import InvalidParameterError
-
         raise InvalidParameterError(
             f"tf_bounds LO must be > 0 s, got {t_lo!r} s; the duration must be positive "
             f"(e.g. LO = {TF_MIN_S})"
         )
-    res = pso(hotp_objective(params), [(e_lo, e_hi), (t_lo, t_hi)], n_particles=n_particles,
-              iterations=iterations, rng=rng, record_positions=record_positions, **pso_options)
+    _check_pso_options(pso_options)
+    if backend not in _BACKENDS:
+        close = difflib.get_close_matches(str(backend), _BACKENDS, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise InvalidParameterError(
+            f"backend must be one of {', '.join(map(repr, _BACKENDS))}, got {backend!r}; "
+            f"{hint}(\"compiled\" is the default)"
+        )
+    if not isinstance(record_positions, (bool, np.bool_)):
+        raise InvalidTypeError(
+            f"record_positions must be True or False, got {type(record_positions).__name__} "
+            f"{record_positions!r}"
+        )
+    if backend == "numpy" or record_positions:
+        res = pso(hotp_objective(params), [(e_lo, e_hi), (t_lo, t_hi)],
+                  n_particles=n_particles, iterations=iterations, rng=rng,
+                  record_positions=bool(record_positions), **pso_options)
+    else:
+        res = _pso_compiled(params.omega, (e_lo, e_hi), (t_lo, t_hi), n_particles=n_particles,
+                            iterations=iterations, rng=rng, **pso_options)
     eps6, tf = (float(v) for v in res.best_position)
     return HOTPOptimum(eps6=eps6, t_f=tf, residual_normalized=float(res.best_cost), pso=res)
