@@ -18,7 +18,9 @@ so the initial tracking error is e1(0) = η0 (the paper's "initial value of the
 trajectory"); the fixed-time property sweep keeps the reference (5° → 45°) and varies only
 e1(0). The tracking runs use the sampled-control RK4 (``rk4-zoh``: a 2 kHz digital
 controller at the default step) and are cross-checked with the RK4 that evaluates the
-control law inside its stages; the convergence times agree to a few steps.
+control law inside its stages; the convergence times agree to a few steps. Both run on the
+compiled kernels (``"rk4-zoh-compiled"``, ``"rk4-compiled"``; ``compiled=False`` selects the
+numpy backends): same integrator, equal to the numpy backend run by run (tested to 1e-9).
 "Converged" means ``|e1| < tol_e1_rad`` from then on (the paper states no tolerance).
 
 Conventions: SI units and radians throughout; degrees appear only in column names
@@ -86,6 +88,17 @@ FIGURE_KEYS: dict[str, int] = {
 
 #: tracking integrators (flexjoint.simulate backends); the first is the default
 _METHODS = ("rk4-zoh", "rk4")
+#: compiled kernels running the same integrator (flexjoint._kernels; equal to the numpy
+#: backend to rounding on these runs, tested in tests/test_kernels.py)
+_COMPILED = {"rk4-zoh": "rk4-zoh-compiled", "rk4": "rk4-compiled"}
+
+
+def _backend(method: str, compiled: bool) -> str:
+    """The :func:`flexjoint.simulate` backend that runs ``method`` (compiled when available)."""
+    fast = _COMPILED.get(method)
+    if compiled and fast is not None and fast in available_backends():
+        return fast
+    return method
 
 #: the four tracking scenarios of section 4.2: figure key -> (η0 [deg], T_s [s])
 SCENARIOS: dict[str, tuple[float, float]] = {
@@ -357,7 +370,8 @@ def _curves_table(curves) -> dict[str, np.ndarray]:
 # --------------------------------------------------------------------------- main
 def run_reproduction(config: ReproductionConfig | None = None, *,
                      params: JointParams | None = None,
-                     progress: Callable[[str, float], None] | None = None) -> ReproductionData:
+                     progress: Callable[[str, float], None] | None = None,
+                     compiled: bool = True) -> ReproductionData:
     """Compute every figure's data, the summary numbers and the claims table.
 
     Parameters
@@ -369,6 +383,11 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     progress : callable(stage: str, fraction: float), optional
         Called as each stage starts (fraction of the work done, 0..1). Numerics never
         print: the CLI turns this into a progress line on a terminal.
+    compiled : bool
+        Run the tracking simulations on the compiled kernels (``"rk4-zoh-compiled"``,
+        ``"rk4-compiled"``; default) instead of the numpy backends ``config.method`` names.
+        Same integrator, same numbers to rounding (the summary agrees to ~1e-12), ~50x
+        faster; ``False`` runs the readable numpy reference.
 
     Returns
     -------
@@ -382,6 +401,9 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
         raise InvalidTypeError(f"params must be a JointParams, got {type(p).__name__}")
     if progress is not None and not callable(progress):
         raise InvalidTypeError("progress must be a callable(stage, fraction) or None")
+    if not isinstance(compiled, (bool, np.bool_)):
+        raise InvalidTypeError(f"compiled must be True or False, got {compiled!r}")
+    backend = _backend(cfg.method, bool(compiled))
     note = progress or (lambda stage, frac: None)
     timings: dict[str, float] = {}
     sources: dict[str, str] = {}
@@ -524,10 +546,10 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
             for k in keys]
     span = (0.0, cfg.t_end_s)
     fixed_ctrls = [_fixed_time(cfg, SCENARIOS[k][1], "c1", doubtful) for k in keys]
-    fx = simulate(p, fixed_ctrls, refs, t_span=span, dt=cfg.dt_s, method=cfg.method)
+    fx = simulate(p, fixed_ctrls, refs, t_span=span, dt=cfg.dt_s, method=backend)
     note("Figs. 9-12: finite-time runs", 0.35)
-    fn = simulate(p, cfg.finite_time(), refs, t_span=span, dt=cfg.dt_s, method=cfg.method)
-    sources["tracking"] = (f"flexjoint.simulate ({cfg.method}, dt = {cfg.dt_s:g} s) with "
+    fn = simulate(p, cfg.finite_time(), refs, t_span=span, dt=cfg.dt_s, method=backend)
+    sources["tracking"] = (f"flexjoint.simulate ({backend}, dt = {cfg.dt_s:g} s) with "
                            "FixedTimeNTSMC / FiniteTimeNTSMC (eq. 60 gains), plant at rest at "
                            "0 rad (e1(0) = η0)")
     t = fx.t
@@ -583,11 +605,10 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     # integrator cross-check: the same runs with the other backend (control held over each
     # step vs evaluated inside the RK4 stages), so that no number of the claims table is an
     # artefact of integrating the non-Lipschitz control laws
-    other = next(m for m in _METHODS if m != cfg.method)
-    if other == "rk4" and "rk4-compiled" in available_backends():
-        other = "rk4-compiled"  # the same RK4 compiled (H3 kernels: equal to rounding)
+    other = _backend(next(m for m in _METHODS if m != cfg.method), True)
     note("Figs. 9-12: integrator cross-check", 0.45)
-    check: dict[str, Any] = {"primary": cfg.method, "other": other, "scenarios": keys}
+    check: dict[str, Any] = {"primary": cfg.method, "primary_backend": backend,
+                             "other": other, "scenarios": keys}
     worst = 0.0
     for lab, ctrl, base in (("fixed", fixed_ctrls, fx), ("finite", cfg.finite_time(), fn)):
         alt = simulate(p, ctrl, refs, t_span=span, dt=cfg.dt_s, method=other)
@@ -604,7 +625,8 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
             worst = max(worst, float(np.max(np.abs(a[both] - b[both]))))
     check["max_abs_difference_s"] = None if not math.isfinite(worst) else worst
     summ["integrator_check"] = check
-    sources["integrator_check"] = f"flexjoint.simulate method={other!r} vs {cfg.method!r}"
+    sources["integrator_check"] = (f"flexjoint.simulate method={other!r} vs "
+                                   f"{backend!r}")
     timings["figs_9_12"] = time.perf_counter() - t0
 
     # ---------------------------------------------------------------- fixed-time property
@@ -616,10 +638,10 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     x0 = np.stack([th0, np.zeros_like(th0), th0, np.zeros_like(th0)], axis=1)
     T_s_sweep = 1.0
     ctrl_sw = _fixed_time(cfg, T_s_sweep, "c1", doubtful)
-    sw_fx = simulate(p, ctrl_sw, ref_sw, t_span=span, dt=cfg.dt_s, x0=x0, method=cfg.method)
+    sw_fx = simulate(p, ctrl_sw, ref_sw, t_span=span, dt=cfg.dt_s, x0=x0, method=backend)
     note("Fixed-time property: finite-time sweep", 0.8)
     sw_fn = simulate(p, cfg.finite_time(), ref_sw, t_span=span, dt=cfg.dt_s, x0=x0,
-                     method=cfg.method)
+                     method=backend)
     conv_fx = np.asarray(metrics.convergence_time(sw_fx.t, sw_fx.e1, cfg.tol_e1_rad), float)
     conv_fn = np.asarray(metrics.convergence_time(sw_fn.t, sw_fn.e1, cfg.tol_e1_rad), float)
     region_fx = np.asarray(metrics.first_time_below(sw_fx.t, sw_fx.e1, cfg.xi), float)
@@ -648,7 +670,8 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
                   f"{bounds['region_bound_s']:.3g} s and {bound:.3g} s in total, whatever "
                   "e1(0). The finite-time NTSMC has no such bound.")})
     sources["fixed_time_property"] = (
-        f"flexjoint.simulate ({cfg.method}), reference eq. 58 from 5° to 45°, plant at rest with "
+        f"flexjoint.simulate ({backend}), reference eq. 58 from 5° to 45°, plant "
+        "at rest with "
         f"η = ϑ = ϑ̃(0) − e1(0); bound: {bound_src}")
 
     def _opt(v):
