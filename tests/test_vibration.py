@@ -82,7 +82,10 @@ def _mp_transform(coeffs, beta):
         b = mpmath.mpf(float(beta))
 
         def f(t):
-            return mpmath.polyval(q[::-1], t) * mpmath.expj(-b * t)
+            acc = mpmath.mpf(0)
+            for c in reversed(q):  # Horner, ascending coefficients (no mpmath.polyval:
+                acc = acc * t + c  # its coefficient order changed between releases)
+            return acc * mpmath.expj(-b * t)
 
         v = mpmath.quad(f, mpmath.linspace(0, 1, 9))
         return complex(v)
