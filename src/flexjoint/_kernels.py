@@ -125,7 +125,7 @@ def smooth_sign(s, omega):
     return math.tanh(0.5 * omega * s)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fixed_time_f(e1, alpha, xi, a, b):
     """``f(e1)`` of eq. 50 and its derivative ``df/de1`` (eq. 51 without the factor e2).
 
@@ -143,7 +143,7 @@ def fixed_time_f(e1, alpha, xi, a, b):
     return f, fp
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fixed_time_law(e1, e2, phi, alpha, xi, a, b, c, alpha_s, k_s, lxi):
     """Fixed-time NTSMC: sliding variable (eq. 49) and control ``u`` (eq. 54).
 
@@ -183,7 +183,7 @@ def fixed_time_law(e1, e2, phi, alpha, xi, a, b, c, alpha_s, k_s, lxi):
     return u, s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def finite_time_law(e1, e2, z, phi, q1, q2, a1, a2, k1, k2, omega):
     """Finite-time NTSMC of eq. 59: returns ``(u, s, dz/dt)``.
 
@@ -196,7 +196,7 @@ def finite_time_law(e1, e2, z, phi, q1, q2, a1, a2, k1, k2, omega):
     return u, s, zd
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _horner(c, row, x):
     acc = 0.0
     for k in range(c.shape[1] - 1, -1, -1):
@@ -204,7 +204,7 @@ def _horner(c, row, x):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reference_eval(t, refc, refs):
     """Tracked motor reference ``(ϑ̃, ϑ̃', ϑ̃'')`` at ``t`` [rad, rad/s, rad/s²].
 
@@ -239,7 +239,7 @@ def reference_eval(t, refc, refs):
     return r, rd, rdd
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def disturbance_eval(t, dist, step_on):
     """Motor-side disturbance torque [N·m]; the step is applied iff ``step_on``."""
     d = dist[0] if step_on else 0.0
@@ -251,7 +251,7 @@ def disturbance_eval(t, dist, step_on):
     return d
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
     """Closed-loop right-hand side; writes ``dy`` and returns ``(τ, s, e1, e2)``.
 
@@ -681,6 +681,26 @@ _D8_E5 = np.ascontiguousarray(_d853.E5, dtype=float)    # (13,)
 _D8_D = np.ascontiguousarray(_d853.D, dtype=float)      # (4, 16)
 
 
+@njit(cache=True, inline="always")
+def _stage_sum(A, stg, kk, y, h, out):
+    """Stage argument ``out = y + h Σ_{m<stg} A[stg, m] kk[m]``, summed in increasing ``m``.
+
+    The same operations in the same order as the plain double loop, except that zero
+    coefficients are skipped (adding ``0·k`` changes no finite sum): DOP853's tableau is
+    ~30 % zeros. The component loop is innermost (contiguous rows of ``kk``).
+    """
+    n = out.shape[0]
+    for i in range(n):
+        out[i] = 0.0
+    for m in range(stg):
+        a = A[stg, m]
+        if a != 0.0:
+            for i in range(n):
+                out[i] += a * kk[m, i]
+    for i in range(n):
+        out[i] = y[i] + h * out[i]
+
+
 @njit(cache=True)
 def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
                      rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux):
@@ -796,17 +816,15 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             for i in range(n):
                 kk[0, i] = f[i]
             for stg in range(1, 12):
-                for i in range(n):
-                    acc = 0.0
-                    for m in range(stg):
-                        acc += _D8_A[stg, m] * kk[m, i]
-                    yt[i] = y[i] + h * acc
+                _stage_sum(_D8_A, stg, kk, y, h, yt)
                 ts = t + _D8_C[stg] * h
                 closed_loop_rhs(ts, yt, kk[stg], plant, refc, refs, gains, dist, step_on)
             for i in range(n):
                 acc = 0.0
                 for m in range(12):
-                    acc += _D8_B[m] * kk[m, i]
+                    b = _D8_B[m]
+                    if b != 0.0:            # 4 of the 12 weights are 0
+                        acc += b * kk[m, i]
                 y_new[i] = y[i] + h * acc
             tau, s, e1, e2 = closed_loop_rhs(t_new, y_new, kk[12], plant, refc, refs, gains,
                                              dist, step_on)
@@ -817,8 +835,9 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                 a5 = 0.0
                 a3 = 0.0
                 for m in range(13):
-                    a5 += _D8_E5[m] * kk[m, i]
-                    a3 += _D8_E3[m] * kk[m, i]
+                    if _D8_E5[m] != 0.0 or _D8_E3[m] != 0.0:   # 5 of 13 are 0 in both
+                        a5 += _D8_E5[m] * kk[m, i]
+                        a3 += _D8_E3[m] * kk[m, i]
                 sc = atol + rtol * max(abs(y[i]), abs(y_new[i]))
                 e5n += (a5 / sc) ** 2
                 e3n += (a3 / sc) ** 2
@@ -850,11 +869,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
         if j < n_out and t_eval[j] <= t_new:
             # the three extra stages of the 7th-order dense output (as scipy's DOP853)
             for stg in range(13, 16):
-                for i in range(n):
-                    acc = 0.0
-                    for m in range(stg):
-                        acc += _D8_A[stg, m] * kk[m, i]
-                    yt[i] = y[i] + h * acc
+                _stage_sum(_D8_A, stg, kk, y, h, yt)
                 closed_loop_rhs(t + _D8_C[stg] * h, yt, kk[stg], plant, refc, refs, gains,
                                 dist, step_on)
             n_rhs += 3
