@@ -245,7 +245,7 @@ def test_perturbed_plants_match_compiled_batch_runner():
     integrator agrees with the independent compiled runner flexjoint.batch.simulate_batch
     (controller_params = nominal, RK4, same step and disturbances)."""
     from flexjoint.batch import simulate_batch
-    from flexjoint.montecarlo import _static_link
+    from flexjoint.simulate import static_link_angle
 
     cfg = MonteCarloConfig(spread=0.2, **SMALL)
     ref = default_reference()
@@ -254,7 +254,7 @@ def test_perturbed_plants_match_compiled_batch_runner():
               for i in range(3)]
     x0 = np.zeros((3, 4))
     x0[:, 2] = ref.start
-    x0[:, 0] = _static_link(ref.start, inputs["K"], inputs["Mgl"])
+    x0[:, 0] = static_link_angle(ref.start, plants)
     for ctrl in default_controllers().values():
         mine = simulate_perturbed(ctrl, P, ref, cfg, inputs)
         b = simulate_batch(plants, ctrl, ref, x0=x0, t_span=(0.0, cfg.t_end),

@@ -137,7 +137,9 @@ def test_result_fields_and_metadata():
     assert r.e1[0] == pytest.approx(15 * D2R, abs=1e-15)   # rest at 0, reference at η0
     md = r.metadata
     assert md["initial_condition"] == "rest_at_zero" and "e1(0)" in md["initial_condition_reading"]
-    assert md["integrator"] == "rk4" and md["dt_s"] == pytest.approx(1e-3)
+    # default method "auto": the compiled RK4 for this supported problem (recorded)
+    assert md["integrator"] == "rk4-compiled" and md["method_requested"] == "auto"
+    assert md["dt_s"] == pytest.approx(1e-3)
     assert md["controller"]["type"] == "finite-time" and md["controller"]["q1"] == 70.0
     assert md["params"] == P.to_dict() and md["gravity_compensation"] is False
     json.dumps(r.to_dict(), allow_nan=False)
@@ -215,10 +217,15 @@ def test_band_limited_disturbance_rms_and_seed():
 def test_divergence_is_reported_with_time_and_fix():
     c = FiniteTimeNTSMC(kappa2=1e5)
     with pytest.raises(SimulationDivergedError, match=r"diverged at t=.* s: .*reduce dt") as ei:
-        simulate(P, c, _ref(), t_span=(0.0, 1.0), dt=1e-2)
+        simulate(P, c, _ref(), t_span=(0.0, 1.0), dt=1e-2, method="rk4")
     assert ei.value.time is not None and 0 < ei.value.time <= 1.0
     with pytest.raises(SimulationDivergedError, match="max_abs_state"):
-        simulate(P, _fixed(), _ref(), t_span=(0.0, 0.1), dt=1e-3, max_abs_state=0.1)
+        simulate(P, _fixed(), _ref(), t_span=(0.0, 0.1), dt=1e-3, max_abs_state=0.1,
+                 method="rk4")
+    # the default ("auto" -> compiled RK4) reports the same failure time and a fix
+    with pytest.raises(SimulationDivergedError, match=r"failed at t=.* s: .*reduce dt") as e2:
+        simulate(P, c, _ref(), t_span=(0.0, 1.0), dt=1e-2)
+    assert e2.value.time == pytest.approx(ei.value.time, abs=1e-12)
 
 
 @pytest.mark.parametrize(("kw", "exc", "match"), [
@@ -266,7 +273,7 @@ def test_backend_registry_hook():
     try:
         assert "test-wrapped" in available_backends()
         a = simulate(P, _fixed(), _ref(), t_span=(0.0, 0.05), dt=1e-3, method="test-wrapped")
-        b = simulate(P, _fixed(), _ref(), t_span=(0.0, 0.05), dt=1e-3)
+        b = simulate(P, _fixed(), _ref(), t_span=(0.0, 0.05), dt=1e-3, method="rk4")
         np.testing.assert_array_equal(a.x, b.x)
         assert calls == [50]
         with pytest.raises(InvalidParameterError, match="already registered"):
@@ -284,7 +291,8 @@ def test_save_and_load_roundtrip(tmp_path):
     assert back.metadata["controller"] == r.metadata["controller"]
     pj = r.save(tmp_path / "run.json")
     data = json.loads(pj.read_text())
-    assert data["metadata"]["integrator"] == "rk4" and len(data["t_s"]) == r.t.size
+    assert data["metadata"]["integrator"] == r.metadata["integrator"]
+    assert len(data["t_s"]) == r.t.size
     with pytest.raises(InvalidParameterError, match=r"\.npz or \.json"):
         r.save(tmp_path / "run.txt")
 

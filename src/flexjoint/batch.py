@@ -91,6 +91,7 @@ __all__ = [
     "pack_controller",
     "pack_disturbance",
     "break_points",
+    "compiled_supports",
 ]
 
 #: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulate` backends)
@@ -308,15 +309,33 @@ def _failure_error(method, status, t_fail, qty, index, dt, rtol) -> SimulationDi
 # ---------------------------------------------------------------------------------------------
 # simulate() backends
 # ---------------------------------------------------------------------------------------------
+def compiled_supports(problem) -> bool:
+    """Whether the compiled kernels run ``problem`` (a :class:`flexjoint.SimulationProblem`)
+    exactly as the numpy backends would: polynomial references and the two NTSMC controllers
+    (exact classes, no overriding subclasses), no state-dependent eq. 18 command."""
+    if problem.gravity_compensation == "measured":
+        return False
+    if any(type(c) not in (FixedTimeNTSMC, FiniteTimeNTSMC) for c in problem.controllers):
+        return False
+    return all(isinstance(tr, PolynomialTrajectory)
+               and type(tr).evaluate is PolynomialTrajectory.evaluate
+               for tr in problem.trajectories)
+
+
 def _backend(method: str):
     def backend(problem):
+        if problem.gravity_compensation == "measured":
+            raise InvalidParameterError(
+                f"{method} does not implement gravity_compensation='measured' (eq. 18 with "
+                "the measured link angle); use method='rk4' (numpy)"
+            )
         B = int(np.prod(problem.batch_shape)) if problem.batch_shape else 1
         nz = problem.n_states
         y0 = problem.y0.reshape(B, 4 + nz)
-        dists = (problem.disturbance,)
-        pk = _pack_runs((problem.params,), (problem.params,), problem.trajectories,
-                        problem.controllers, dists, y0, problem.t0, problem.t1,
-                        problem.gravity_compensation)
+        # true plant(s) vs the controller's model, per-run disturbances (one or B each)
+        pk = _pack_runs(problem.plants, (problem.params,), problem.trajectories,
+                        problem.controllers, problem.disturbances, y0, problem.t0, problem.t1,
+                        bool(problem.gravity_compensation))
         keep = problem.save_indices().astype(np.int64)
         t_eval = problem.save_times()
         out_y, _aux, status, t_fail, qty, n_rhs = _run_packed(
@@ -325,13 +344,21 @@ def _backend(method: str):
             atol=problem.atol, max_abs_state=problem.max_abs_state,
             max_steps=int(problem.options.get("max_steps", 1_000_000)), n_threads=None)
         bad = np.flatnonzero(status != 0)
-        if bad.size:
+        if bad.size and problem.on_failure != "flag":
             i = int(bad[0])
             raise _failure_error(method, status[i], t_fail[i], qty[i],
                                  i if problem.batch_shape else None, problem.dt, problem.rtol)
         y = np.moveaxis(out_y[:, :, : 4 + nz], 0, 1)          # (N, B, 4+nz)
         y = y.reshape((t_eval.size, *problem.batch_shape, 4 + nz))
         info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum())}
+        if problem.on_failure == "flag":
+            # first saved index that is missing (NaN from the failure on), as a step index
+            fs = np.full(B, problem.n_steps + 1, dtype=np.int64)
+            keep_steps = problem.save_indices()
+            for i in bad:
+                late = np.flatnonzero(np.isnan(out_y[i, :, 0]))
+                fs[i] = keep_steps[late[0]] if late.size else problem.n_steps
+            info["failed_step"] = fs.reshape(problem.batch_shape)
         if method in _FIXED_STEP:
             info["n_steps"] = int(problem.n_steps)
         if method == "rk4-zoh-compiled":

@@ -5,13 +5,12 @@ normal) and draws a motor-side disturbance ``d(t)`` (a step of random sign, size
 a sinusoid of random frequency and phase, and band-limited noise: equal-amplitude
 sinusoids on a frequency band with random phases). The controllers keep the *nominal*
 model in ``φ = (K/J_m)(ϑ − η) + ϑ̃''`` and ``τ = −J_m u`` (they do not know the error):
-this is what makes the study a robustness test. The control laws are those of
-:mod:`flexjoint.control` (``_evaluate_impl``, one source of truth); the batch of perturbed
-plants is integrated by fixed-step RK4 vectorised over the samples
-(:func:`flexjoint.simulate` uses one parameter set for plant and controller model; the
-compiled :func:`flexjoint.batch.simulate_batch` has a separate model for polynomial plans
-and agrees with this integrator to rounding, see the tests; this path also runs flatness and
-shaped plans and the eq. 18 command).
+this is what makes the study a robustness test. There is no integrator here: each chunk of
+samples is one batched :func:`flexjoint.simulate` call (``plant=`` the perturbed plants,
+``params=`` the nominal model, one disturbance per sample, ``on_failure="flag"``), which
+runs the compiled RK4 for polynomial plans and the numpy RK4 (same scheme, equal to
+rounding) for flatness/shaped plans and the eq. 18 command
+(``gravity_compensation="measured"``).
 
 Metrics per sample (:mod:`flexjoint.metrics`): residual vibration = oscillation amplitude
 of ``E = η − ϑ`` after ``t_f`` (half peak-to-peak, eq. 4), convergence time of
@@ -55,6 +54,7 @@ __all__ = [
     "sample_inputs",
     "sample_disturbance",
     "simulate_perturbed",
+    "perturbed_plants",
     "default_controllers",
     "default_reference",
     "PERTURBABLE",
@@ -239,122 +239,58 @@ def sample_disturbance(config: MonteCarloConfig, inputs: dict[str, np.ndarray],
                        sin_frequencies=freqs, sin_phases=phases)
 
 
-def _static_link(theta, K, Mgl):
-    """Link angle at rest for motor angle ``theta``: K(ϑ − η) = Mgl sin η (Newton)."""
-    eta = np.array(theta, dtype=float)
-    for _ in range(50):
-        g = K * (theta - eta) - Mgl * np.sin(eta)
-        eta = eta - g / (-K - Mgl * np.cos(eta))
-    return eta
-
-
 # ----------------------------------------------------------------------- integration
+def perturbed_plants(nominal: JointParams, inputs: dict[str, np.ndarray]
+                     ) -> tuple[JointParams, ...]:
+    """The true plant of every sample (``inputs[name][i]`` for K, J_m, J_l, Mgl)."""
+    vals = {n: np.asarray(inputs[n], dtype=float).reshape(-1) for n in PERTURBABLE}
+    size = vals["K"].size
+    return tuple(nominal.replace(**{n: float(vals[n][i]) for n in PERTURBABLE})
+                 for i in range(size))
+
+
 def simulate_perturbed(controller: Controller, nominal: JointParams, reference: Trajectory,
-                       config: MonteCarloConfig, inputs: dict[str, np.ndarray]
-                       ) -> dict[str, np.ndarray]:
+                       config: MonteCarloConfig, inputs: dict[str, np.ndarray], *,
+                       method: str = "auto") -> dict[str, np.ndarray]:
     """Closed loop for a batch of perturbed plants (RK4, step ``config.dt``).
 
-    ``controller`` uses ``nominal`` in its law; plant ``i`` has ``inputs[name][i]``.
+    ``controller`` uses ``nominal`` in its law; plant ``i`` has ``inputs[name][i]`` and the
+    disturbance :func:`sample_disturbance` ``(config, inputs, i)``. This is one batched
+    :func:`flexjoint.simulate` call (``plant=`` the perturbed plants, ``params=nominal``,
+    per-run disturbances, ``on_failure="flag"``): ``method="auto"`` runs the compiled RK4
+    for polynomial plans with ``command="plan"`` and the numpy RK4 otherwise (flatness and
+    shaped plans, the eq. 18 command), the same fixed-step scheme either way.
+
     Returns per-sample metrics: ``residual_rad``, ``convergence_time_s`` (nan = never),
-    ``peak_torque_Nm`` and ``diverged`` (bool; its metrics are nan).
+    ``peak_torque_Nm``, ``max_error_rad`` and ``diverged`` (bool; its metrics are nan).
     """
     from . import metrics
+    from .robustness import compensated_plan
+    from .simulate import simulate
 
-    K, J_m, J_l, Mgl = (np.asarray(inputs[n], dtype=float) for n in PERTURBABLE)
-    B = K.size
-    n = int(math.ceil(config.t_end / config.dt - 1e-9))
-    dt = config.t_end / n
-    half = 0.5 * dt * np.arange(2 * n + 1)
+    plants = perturbed_plants(nominal, inputs)
+    B = len(plants)
     eq18 = config.command == "eq18"
-    if eq18:
-        from .robustness import compensated_plan
-
-        reference = compensated_plan(reference)
-    R = reference.evaluate(half, 2)                       # (3, 2n+1)
-    g_nom = nominal.Mgl / nominal.K
-    m = config.noise_components
-    w_n = _noise_frequencies(config)
-    a_n = config.noise_rms * math.sqrt(2.0 / m)
-    a_s = inputs["step_amplitude_Nm"]
-    t_s = inputs["step_time_s"]
-    w_s = inputs["sin_frequency_rad_s"]
-    ph_s = inputs["sin_phase_rad"]
-    ph_n = inputs["noise_phases_rad"]
-
-    # d(t) of every sample on the RK4 half-step grid, (2n+1, B), built in blocks
-    D = np.empty((2 * n + 1, B))
-    for j in range(0, 2 * n + 1, 2000):
-        tt = half[j : j + 2000, None]
-        d = np.where(tt >= t_s, a_s, 0.0) + config.sin_amplitude * np.sin(w_s * tt + ph_s)
-        if a_n:
-            d = d + a_n * np.sin(tt[..., None] * w_n + ph_n).sum(axis=-1)
-        D[j : j + 2000] = d
-
-    nz = controller.n_states
-    jm_nom = nominal.J_m
-
-    def command(x, ref):
-        """Motor reference (3, B): the plan, or the eq. 18 command with the measured η."""
-        if not eq18:
-            return ref
-        eta, etad = x[:, 0], x[:, 1]
-        sn, cs = np.sin(eta), np.cos(eta)
-        etadd = (nominal.K * (x[:, 2] - eta) - nominal.Mgl * sn) / nominal.J_l
-        return np.stack([ref[0] + g_nom * sn, ref[1] + g_nom * cs * etad,
-                         ref[2] + g_nom * (cs * etadd - sn * etad * etad)])
-
-    def rhs(t, y, ref, d):
-        x = y[:, :4]
-        u, _s, zd = controller._evaluate_impl(t, x, command(x, ref), y[:, 4:], nominal)
-        tau = -jm_nom * u
-        spring = K * (x[:, 2] - x[:, 0])
-        out = np.empty_like(y)
-        out[:, 0] = x[:, 1]
-        out[:, 1] = (spring - Mgl * np.sin(x[:, 0])) / J_l
-        out[:, 2] = x[:, 3]
-        out[:, 3] = (tau + d - spring) / J_m
-        if nz:
-            out[:, 4:] = zd
-        return out, tau
-
-    y = np.zeros((B, 4 + nz))
-    if config.x0 == "on_reference":
-        th0 = R[0, 0] + (g_nom * math.sin(R[0, 0]) if eq18 else 0.0)
-        y[:, 2] = th0
-        y[:, 0] = _static_link(th0, K, Mgl)
-    e1 = np.empty((n + 1, B))
-    E = np.empty((n + 1, B))
-    tau_hist = np.empty((n + 1, B))
-    alive = np.ones(B, dtype=bool)
-    with np.errstate(all="ignore"):
-        for k in range(n + 1):
-            t = k * dt
-            i = 2 * k
-            e1[k] = command(y[:, :4], R[:, i])[0] - y[:, 2]
-            E[k] = y[:, 0] - y[:, 2]
-            k1, tau = rhs(t, y, R[:, i], D[i])
-            tau_hist[k] = tau
-            if k == n:
-                break
-            k2, _ = rhs(t + 0.5 * dt, y + 0.5 * dt * k1, R[:, i + 1], D[i + 1])
-            k3, _ = rhs(t + 0.5 * dt, y + 0.5 * dt * k2, R[:, i + 1], D[i + 1])
-            k4, _ = rhs(t + dt, y + dt * k3, R[:, i + 2], D[i + 2])
-            y_new = y + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-            bad = ~np.all(np.abs(y_new) <= 1e6, axis=1)
-            if np.any(bad):
-                alive &= ~bad
-                y_new[bad] = 0.0
-            y = y_new
-    t = dt * np.arange(n + 1)
-    resid = np.asarray(metrics.residual_vibration(t, E, reference.t_f)[1], dtype=float)
-    conv = np.asarray(metrics.convergence_time(t, e1, config.tol), dtype=float)
-    peak = np.max(np.abs(tau_hist), axis=0)
+    plan = compensated_plan(reference) if eq18 else reference
+    res = simulate(nominal, controller, plan, plant=plants,
+                   disturbance=[sample_disturbance(config, inputs, i) for i in range(B)],
+                   t_span=(0.0, config.t_end), dt=config.dt, x0=config.x0,
+                   gravity_compensation="measured" if eq18 else False, on_failure="flag",
+                   method=method)
+    failed = res.failed
+    # failed runs are NaN from the failure on: blank them before the metrics (set nan below)
+    E = np.where(failed, 0.0, res.E)
+    e1 = np.where(failed, 0.0, res.e1)
+    tau = np.where(failed, 0.0, res.tau)
+    resid = np.asarray(metrics.residual_vibration(res.t, E, plan.t_f)[1], dtype=float)
+    conv = np.asarray(metrics.convergence_time(res.t, e1, config.tol), dtype=float)
+    peak = np.max(np.abs(tau), axis=0)
     emax = np.max(np.abs(e1), axis=0)
     for arr in (resid, conv, peak, emax):
-        arr[~alive] = np.nan
+        arr[failed] = np.nan
     return {"residual_rad": resid.reshape(B), "convergence_time_s": conv.reshape(B),
             "peak_torque_Nm": peak.reshape(B), "max_error_rad": emax.reshape(B),
-            "diverged": ~alive}
+            "diverged": failed.reshape(B)}
 
 
 # ---------------------------------------------------------------------------- driver

@@ -2,8 +2,13 @@
 
 One entry point, :func:`simulate`, with pluggable integration *backends*:
 
+``"auto"`` (default)
+    ``"rk4-compiled"`` (the same RK4 as ``"rk4"``, compiled by :mod:`flexjoint.batch`; equal
+    to it to rounding, tested) when the problem is supported by the compiled kernels
+    (polynomial references, the two NTSMC controllers, no ``gravity_compensation="measured"``),
+    else ``"rk4"``. The backend actually used is ``metadata["integrator"]``.
 ``"rk4"``
-    Fixed-step classical Runge-Kutta written in numpy (the readable reference; default).
+    Fixed-step classical Runge-Kutta written in numpy (the readable reference).
     Vectorised over a batch axis. Suits both controllers; it is the right choice for the
     finite-time NTSMC, whose ``sig(e2)^{0.3}`` is not Lipschitz at ``e2 = 0``.
 ``"rk4-zoh"``
@@ -25,10 +30,23 @@ kernels) with :func:`register_backend`; they must save at ``problem.save_times()
 reproduce ``"rk4"`` on the same grid. Everything else (u, s, errors, metadata) is
 reconstructed here from the saved states, so every backend yields identical result objects.
 
+Which integrator for which controller: the fixed-time NTSMC (Lipschitz away from ``s = 0``)
+integrates well with an adaptive method (``"dopri-compiled"``, or ``"scipy"`` as the accuracy
+reference); the finite-time NTSMC (``sig(e2)^{0.3}``, not Lipschitz at ``e2 = 0``) needs a
+fixed step (``"auto"``/``"rk4-compiled"``/``"rk4"``; ``"rk4-zoh"`` for a sampled controller):
+adaptive step control crawls on it.
+
 Batching
 --------
-``x0`` of shape (B, 4), a sequence of B references and/or a sequence of B controllers of
-one type run as one batch of B simulations (shared time grid and disturbance).
+``x0`` of shape (B, 4), a sequence of B references, a sequence of B controllers of one type,
+a sequence of B true plants (``plant=``) and/or a sequence of B disturbances run as one batch
+of B simulations on a shared time grid.
+
+Plant versus model
+------------------
+``params`` is the controller's model (``φ``, ``τ = −Ĵ_m u``, the gravity term of eq. 18);
+``plant`` (default: ``params``) is the true plant integrated. A mismatch is a robustness
+test (:mod:`flexjoint.montecarlo` is built on this). Both are recorded in the metadata.
 """
 
 from __future__ import annotations
@@ -37,6 +55,7 @@ import io
 import json
 import math
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext as _nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,6 +75,7 @@ from .errors import (
     reject_unknown,
 )
 from .params import JointParams
+from .plant import link_acceleration, motor_acceleration
 from .trajectories.base import Trajectory
 
 __all__ = [
@@ -65,7 +85,18 @@ __all__ = [
     "register_backend",
     "available_backends",
     "INITIAL_CONDITIONS",
+    "GRAVITY_COMPENSATION",
+    "static_link_angle",
+    "eq18_command",
 ]
+
+#: readings of ``gravity_compensation`` (the motor command of eq. 18)
+GRAVITY_COMPENSATION = {
+    False: "theta_ref (eq. 3, §4.2): the motor tracks the plan itself",
+    True: "theta_ref + (Mgl/K) sin(theta_ref) (eq. 18 feed-forward: eta replaced by the plan)",
+    "measured": "theta_ref + (Mgl/K) sin(eta) (eq. 18 with the measured link angle; "
+                "derivatives from the measured eta_dot and the model's eta_ddot)",
+}
 
 #: readings of the initial condition (``x0`` given as a string)
 INITIAL_CONDITIONS = {
@@ -126,6 +157,47 @@ class _Reference:
         return r
 
 
+def eq18_command(x, ref, model: JointParams) -> np.ndarray:
+    """Motor command of eq. 18 with the measured link angle: ``ϑ̃ + (Mgl/K) sin η``.
+
+    Implements eq. 18 (``ϑ = ϑ̃ + (Mgl/K) sin η``) as a motor reference: with it the link of
+    the nominal plant obeys eq. 17 exactly for every plan ``ϑ̃``. The derivatives use the
+    measured ``η̇`` and the model's ``η̈ = (K(ϑ − η) − Mgl sin η)/J_l``.
+
+    Parameters
+    ----------
+    x : ndarray (..., 4)
+        Plant state (η, η̇, ϑ, ϑ̇) [rad, rad/s].
+    ref : ndarray (3, ...)
+        Plan ϑ̃, ϑ̃', ϑ̃'' [rad, rad/s, rad/s²] (same trailing shape as ``x[..., 0]``).
+    model : JointParams
+        The controller's model (K, J_l, Mgl).
+
+    Returns
+    -------
+    ndarray (3, ...)
+        The command and its first two time derivatives.
+    """
+    g = model.Mgl / model.K
+    eta, etad = x[..., 0], x[..., 1]
+    sn, cs = np.sin(eta), np.cos(eta)
+    etadd = link_acceleration(eta, x[..., 2], model.K, model.J_l, model.Mgl)
+    return np.stack([ref[0] + g * sn, ref[1] + g * cs * etad,
+                     ref[2] + g * (cs * etadd - sn * etad * etad)])
+
+
+def _gravity_mode(value) -> bool | str:
+    """Validate ``gravity_compensation`` (False, True or "measured")."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, str) and value == "measured":
+        return "measured"
+    raise InvalidParameterError(
+        f"gravity_compensation must be False, True (eq. 18 feed-forward with the plan) or "
+        f"'measured' (eq. 18 with the measured link angle), got {value!r}"
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class SimulationProblem:
     """Everything a backend needs (validated). Times in s, angles in rad.
@@ -133,13 +205,24 @@ class SimulationProblem:
     Attributes
     ----------
     params : JointParams
+        The controller's model.
+    plants : tuple of JointParams
+        The true plant(s) integrated: one (shared) or one per batch member.
     controller : Controller
         The (possibly stacked, see :func:`flexjoint.control.base.stack_controllers`)
         controller; ``controllers`` holds the per-batch originals.
     reference : callable
         ``reference(t) -> (3, *shape(t), *batch)`` motor reference ϑ̃, ϑ̃', ϑ̃''.
     disturbance : Disturbance
-        ``d(t)`` [N·m], shared by the batch.
+        ``d(t)`` [N·m] (the first of ``disturbances``).
+    disturbances : tuple of Disturbance
+        One (shared by the batch) or one per batch member; see :meth:`disturbance_values`.
+    gravity_compensation : bool or "measured"
+        See :data:`GRAVITY_COMPENSATION`; with ``"measured"`` the motor command depends on
+        the state (:meth:`command`).
+    on_failure : {"raise", "flag"}
+        What a backend does when a batch member diverges: raise, or flag it (its saved
+        states are NaN from the failure on; ``info["failed_step"]``) and go on.
     t0, t1, dt : float
         Time span and the fixed step (``dt = (t1 - t0)/n_steps`` exactly).
     n_steps, save_every : int
@@ -165,10 +248,56 @@ class SimulationProblem:
     atol: float
     max_abs_state: float
     options: dict[str, Any] = field(default_factory=dict)
+    plants: tuple[JointParams, ...] = ()
+    disturbances: tuple[Disturbance, ...] = ()
+    on_failure: str = "raise"
+
+    def __post_init__(self) -> None:
+        if not self.plants:
+            object.__setattr__(self, "plants", (self.params,))
+        if not self.disturbances:
+            object.__setattr__(self, "disturbances", (self.disturbance,))
+        pl = self.plants
+        arrs = tuple(getattr(pl[0], n) if len(pl) == 1 else np.array([getattr(q, n) for q in pl])
+                     for n in ("K", "J_m", "J_l", "Mgl"))
+        object.__setattr__(self, "_plant_arrays", arrs)
 
     @property
     def n_states(self) -> int:
         return self.controller.n_states
+
+    @property
+    def plant_arrays(self) -> tuple:
+        """True-plant ``(K, J_m, J_l, Mgl)``: floats, or (B,) arrays for per-run plants."""
+        return self._plant_arrays  # type: ignore[attr-defined]
+
+    @property
+    def disturbance_is_zero(self) -> bool:
+        return all(d.is_zero for d in self.disturbances)
+
+    def disturbance_values(self, t) -> np.ndarray:
+        """``d(t)`` [N·m]: shape ``t.shape`` (shared) or ``(*t.shape, B)`` (per run)."""
+        if len(self.disturbances) == 1:
+            return np.asarray(self.disturbances[0](t), dtype=float)
+        return np.stack([np.asarray(d(t), dtype=float) for d in self.disturbances], axis=-1)
+
+    def command(self, x, ref) -> np.ndarray:
+        """Motor reference the controller tracks, from the plan reference ``ref`` (3, ...)."""
+        if self.gravity_compensation == "measured":
+            return eq18_command(x, ref, self.params)
+        return ref
+
+    def plant_rhs(self, x, tau, d) -> np.ndarray:
+        """``dx/dt`` of the true plant (eq. 2) for state ``x`` (..., 4) and torque ``tau``."""
+        K, J_m, J_l, Mgl = self.plant_arrays
+        eta = x[..., 0]
+        th = x[..., 2]
+        out = np.empty(np.broadcast_shapes(x.shape, np.shape(tau) + (4,)))
+        out[..., 0] = x[..., 1]
+        out[..., 1] = link_acceleration(eta, th, K, J_l, Mgl)
+        out[..., 2] = x[..., 3]
+        out[..., 3] = motor_acceleration(eta, th, tau, d, K, J_m)
+        return out
 
     def save_indices(self) -> np.ndarray:
         """Step indices saved: 0, save_every, ..., and always the last step."""
@@ -185,16 +314,10 @@ class SimulationProblem:
         p = self.params
         x = y[..., :4]
         z = y[..., 4:]
-        u, _s, zd = self.controller._evaluate_impl(t, x, ref, z, p)
+        u, _s, zd = self.controller._evaluate_impl(t, x, self.command(x, ref), z, p)
         tau = -p.J_m * u
         out = np.empty(y.shape)
-        eta = x[..., 0]
-        th = x[..., 2]
-        spring = p.K * (th - eta)
-        out[..., 0] = x[..., 1]
-        out[..., 1] = (spring - p.Mgl * np.sin(eta)) / p.J_l
-        out[..., 2] = x[..., 3]
-        out[..., 3] = (tau + d - spring) / p.J_m
+        out[..., :4] = self.plant_rhs(x, tau, d)
         if self.n_states:
             out[..., 4:] = zd
         return out
@@ -216,39 +339,74 @@ class SimulationProblem:
         )
 
 
+class _FailureGuard:
+    """Divergence handling of the fixed-step numpy backends (``problem.on_failure``).
+
+    ``"raise"``: the first state beyond ``max_abs_state`` (or not finite) raises. ``"flag"``:
+    that batch member is marked failed at this step, its state is reset to 0 so that it
+    cannot poison the others (vectorised arithmetic), and its saved states are set to NaN
+    from the failure on by :meth:`finish`.
+    """
+
+    def __init__(self, problem: SimulationProblem):
+        self.problem = problem
+        self.flag = problem.on_failure == "flag"
+        self.failed_step = np.full(problem.batch_shape, problem.n_steps + 1, dtype=np.int64)
+
+    def check(self, step: int, t: float, y: np.ndarray) -> None:
+        lim = self.problem.max_abs_state
+        if np.abs(y).max() <= lim:
+            return
+        if not self.flag:
+            raise self.problem.diverged(t, y)
+        bad = ~np.all(np.abs(y) <= lim, axis=-1)
+        new = bad & (self.failed_step > self.problem.n_steps)
+        self.failed_step = np.where(new, step, self.failed_step)
+        y[bad] = 0.0
+
+    def finish(self, out: np.ndarray, info: dict) -> dict:
+        if self.flag:
+            keep = self.problem.save_indices()
+            late = keep.reshape((-1,) + (1,) * self.failed_step.ndim) >= self.failed_step
+            out[late] = np.nan
+            info["failed_step"] = self.failed_step
+        return info
+
+
 def _rk4_backend(problem: SimulationProblem):
     """Classical RK4 on the fixed grid; the reference and d are precomputed at half steps."""
     n, dt = problem.n_steps, problem.dt
     half = problem.t0 + 0.5 * dt * np.arange(2 * n + 1)
     R = problem.reference(half)                       # (3, 2n+1, *batch)
-    D = np.asarray(problem.disturbance(half)) if not problem.disturbance.is_zero else None
+    D = None if problem.disturbance_is_zero else problem.disturbance_values(half)
     keep = problem.save_indices()
     out = np.empty((keep.size, *problem.y0.shape))
     y = problem.y0.copy()
     out[0] = y
     j = 1
-    lim = problem.max_abs_state
+    guard = _FailureGuard(problem)
     rhs = problem.rhs
     t0 = problem.t0
-    for k in range(n):
-        t = t0 + k * dt
-        i = 2 * k
-        if D is None:
-            d0 = d1 = d2 = 0.0
-        else:
-            d0, d1, d2 = D[i], D[i + 1], D[i + 2]
-        r1 = R[:, i + 1]
-        k1 = rhs(t, y, R[:, i], d0)
-        k2 = rhs(t + 0.5 * dt, y + (0.5 * dt) * k1, r1, d1)
-        k3 = rhs(t + 0.5 * dt, y + (0.5 * dt) * k2, r1, d1)
-        k4 = rhs(t + dt, y + dt * k3, R[:, i + 2], d2)
-        y = y + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        if not np.abs(y).max() <= lim:
-            raise problem.diverged(t + dt, y)
-        if j < keep.size and keep[j] == k + 1:
-            out[j] = y
-            j += 1
-    return problem.save_times(), out, {"n_steps": n, "n_rhs_evaluations": 4 * n}
+    with np.errstate(all="ignore") if guard.flag else _nullcontext():
+        for k in range(n):
+            t = t0 + k * dt
+            i = 2 * k
+            if D is None:
+                d0 = d1 = d2 = 0.0
+            else:
+                d0, d1, d2 = D[i], D[i + 1], D[i + 2]
+            r1 = R[:, i + 1]
+            k1 = rhs(t, y, R[:, i], d0)
+            k2 = rhs(t + 0.5 * dt, y + (0.5 * dt) * k1, r1, d1)
+            k3 = rhs(t + 0.5 * dt, y + (0.5 * dt) * k2, r1, d1)
+            k4 = rhs(t + dt, y + dt * k3, R[:, i + 2], d2)
+            y = y + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+            guard.check(k + 1, t + dt, y)
+            if j < keep.size and keep[j] == k + 1:
+                out[j] = y
+                j += 1
+    return problem.save_times(), out, guard.finish(out, {"n_steps": n,
+                                                         "n_rhs_evaluations": 4 * n})
 
 
 def _rk4_zoh_backend(problem: SimulationProblem):
@@ -263,7 +421,7 @@ def _rk4_zoh_backend(problem: SimulationProblem):
     n, dt = problem.n_steps, problem.dt
     t_grid = problem.t0 + dt * np.arange(n + 1)
     R = problem.reference(t_grid)                     # (3, n+1, *batch)
-    D = np.asarray(problem.disturbance(t_grid)) if not problem.disturbance.is_zero else None
+    D = None if problem.disturbance_is_zero else problem.disturbance_values(t_grid)
     keep = problem.save_indices()
     out = np.empty((keep.size, *problem.y0.shape))
     y = problem.y0.copy()
@@ -271,32 +429,29 @@ def _rk4_zoh_backend(problem: SimulationProblem):
     j = 1
     p = problem.params
     ctrl = problem.controller
-    lim = problem.max_abs_state
+    guard = _FailureGuard(problem)
+    plant = problem.plant_rhs
 
-    def plant(x, tau, d):
-        eta = x[..., 0]
-        spring = p.K * (x[..., 2] - eta)
-        return np.stack([x[..., 1], (spring - p.Mgl * np.sin(eta)) / p.J_l, x[..., 3],
-                         (tau + d - spring) / p.J_m], axis=-1)
-
-    for k in range(n):
-        t = problem.t0 + k * dt
-        x = y[..., :4]
-        u, _s, zd = ctrl._evaluate_impl(t, x, R[:, k], y[..., 4:], p)
-        tau = -p.J_m * u
-        d = 0.0 if D is None else D[k]    # disturbance sampled like the control (held)
-        k1 = plant(x, tau, d)
-        k2 = plant(x + 0.5 * dt * k1, tau, d)
-        k3 = plant(x + 0.5 * dt * k2, tau, d)
-        k4 = plant(x + dt * k3, tau, d)
-        y = np.concatenate([x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4),
-                            y[..., 4:] + dt * np.broadcast_to(zd, y[..., 4:].shape)], axis=-1)
-        if not np.abs(y).max() <= lim:
-            raise problem.diverged(t + dt, y)
-        if j < keep.size and keep[j] == k + 1:
-            out[j] = y
-            j += 1
-    return problem.save_times(), out, {"n_steps": n, "control": "zero-order hold, period dt"}
+    with np.errstate(all="ignore") if guard.flag else _nullcontext():
+        for k in range(n):
+            t = problem.t0 + k * dt
+            x = y[..., :4]
+            u, _s, zd = ctrl._evaluate_impl(t, x, problem.command(x, R[:, k]), y[..., 4:], p)
+            tau = -p.J_m * u
+            d = 0.0 if D is None else D[k]    # disturbance sampled like the control (held)
+            k1 = plant(x, tau, d)
+            k2 = plant(x + 0.5 * dt * k1, tau, d)
+            k3 = plant(x + 0.5 * dt * k2, tau, d)
+            k4 = plant(x + dt * k3, tau, d)
+            y = np.concatenate([x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4),
+                                y[..., 4:] + dt * np.broadcast_to(zd, y[..., 4:].shape)],
+                               axis=-1)
+            guard.check(k + 1, t + dt, y)
+            if j < keep.size and keep[j] == k + 1:
+                out[j] = y
+                j += 1
+    return problem.save_times(), out, guard.finish(
+        out, {"n_steps": n, "control": "zero-order hold, period dt"})
 
 
 def _scipy_backend(problem: SimulationProblem):
@@ -307,13 +462,18 @@ def _scipy_backend(problem: SimulationProblem):
     method = problem.options.get("scipy_method", "DOP853")
     t_eval = problem.save_times()
     lim = problem.max_abs_state
-    dist = problem.disturbance
+    if problem.on_failure != "raise":
+        raise InvalidParameterError(
+            "on_failure='flag' needs a fixed-step backend (one failed run would stop the "
+            "adaptive solver of the whole batch); use method='rk4' or 'rk4-compiled'"
+        )
+    zero = problem.disturbance_is_zero
 
     def fun(t, yflat):
         y = yflat.reshape(shape)
         if not np.abs(y).max() <= lim:
             raise problem.diverged(t, y)
-        d = 0.0 if dist.is_zero else float(dist(t))
+        d = 0.0 if zero else problem.disturbance_values(t)
         return problem.rhs(t, y, problem.reference(t), d).ravel()
 
     sol = solve_ivp(fun, (problem.t0, problem.t1), problem.y0.ravel(), method=method,
@@ -363,8 +523,8 @@ class SimulationResult:
         Residual vibration η - ϑ [rad] (eq. 4).
     reference : ndarray (3, N, *batch)
         Tracked motor reference ϑ̃, ϑ̃', ϑ̃'' [rad, rad/s, rad/s²].
-    disturbance : ndarray (N,)
-        d(t) [N·m].
+    disturbance : ndarray (N,) or (N, B)
+        d(t) [N·m] (one column per run for per-run disturbances).
     metadata : dict
         Parameters, gains, integrator, dt, tolerances, initial-condition reading, ...
     """
@@ -396,6 +556,13 @@ class SimulationResult:
         """η(t) [rad], shape (N, *batch)."""
         return self.x[..., 0]
 
+    @property
+    def failed(self) -> np.ndarray:
+        """Batch members that diverged (``on_failure="flag"``; their arrays are NaN from the
+        failure on), shape ``batch_shape``."""
+        return np.asarray(self.metadata.get("failed", False), dtype=bool).reshape(
+            self.batch_shape)
+
     _ARRAYS = ("t", "x", "z", "u", "tau", "s", "e1", "e2", "E", "reference", "disturbance")
 
     def __getitem__(self, index: int) -> SimulationResult:
@@ -409,15 +576,18 @@ class SimulationResult:
         ctrl = md.get("controller")
         if isinstance(ctrl, list):
             md["controller"] = ctrl[index]
-        ref = md.get("reference")
-        if isinstance(ref, list):
-            md["reference"] = ref[index]
+        for key in ("reference", "plant", "disturbance"):
+            if isinstance(md.get(key), list):
+                md[key] = md[key][index]
+        if isinstance(md.get("failed"), list):
+            md["failed"] = md["failed"][index]
         md["batch_index"] = int(index)
         return SimulationResult(
             t=self.t, x=self.x[:, index], z=self.z[:, index], u=self.u[:, index],
             tau=self.tau[:, index], s=self.s[:, index], e1=self.e1[:, index],
             e2=self.e2[:, index], E=self.E[:, index], reference=self.reference[:, :, index],
-            disturbance=self.disturbance, metadata=md,
+            disturbance=(self.disturbance[:, index] if self.disturbance.ndim > 1
+                         else self.disturbance), metadata=md,
         )
 
     def to_dict(self, *, arrays: bool = True) -> dict[str, Any]:
@@ -462,26 +632,67 @@ class SimulationResult:
 _OPTIONS = ("scipy_method",)
 
 
-def _static_link_angle(theta, params: JointParams):
-    """η with K(ϑ - η) = Mgl sin η (link at rest for motor angle ϑ), by Newton's method."""
-    eta = np.array(theta, dtype=float)
-    g = params.Mgl / params.K
+def static_link_angle(theta, params: JointParams | Sequence[JointParams]):
+    """Link angle at rest for motor angle ϑ: η with ``K(ϑ − η) = Mgl sin η`` (Newton).
+
+    Parameters
+    ----------
+    theta : array_like
+        Motor angle(s) [rad].
+    params : JointParams or sequence of JointParams
+        One plant, or one per element of ``theta`` (last axis).
+
+    Returns
+    -------
+    ndarray
+        η [rad], the shape of ``theta`` broadcast with the plants.
+    """
+    if isinstance(params, JointParams):
+        g = params.Mgl / params.K
+    else:
+        g = np.array([q.Mgl / q.K for q in params])
+    theta = np.asarray(theta, dtype=float)
+    eta = np.array(np.broadcast_to(theta, np.broadcast_shapes(theta.shape, np.shape(g))))
     for _ in range(50):
         f = eta + g * np.sin(eta) - theta
         eta = eta - f / (1.0 + g * np.cos(eta))
     return eta
 
 
+def _auto_method(problem: SimulationProblem) -> str:
+    """``"rk4-compiled"`` when the compiled kernels support ``problem``, else ``"rk4"``."""
+    try:
+        from .batch import compiled_supports
+    except ImportError:                     # numba missing: the numpy reference
+        return "rk4"
+    return "rk4-compiled" if compiled_supports(problem) else "rk4"
+
+
+def _as_batch(name: str, value, cls, hint: str) -> tuple[tuple, bool]:
+    """``(items, batched)`` for one object or a non-empty sequence of them."""
+    if isinstance(value, cls):
+        return (value,), False
+    if isinstance(value, Sequence) and not isinstance(value, str) and len(value) > 0 and all(
+            isinstance(v, cls) for v in value):
+        return tuple(value), True
+    raise InvalidParameterError(
+        f"{name} must be a {cls.__name__} or a non-empty sequence of them, got "
+        f"{type(value).__name__}; {hint}"
+    )
+
+
 def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x0=None,
-             dt: float = 1e-4, method: str = "rk4", disturbance: Disturbance | None = None,
-             gravity_compensation: bool = False, rtol: float = 1e-10, atol: float = 1e-12,
-             save_every: int = 1, max_abs_state: float = 1e6, **options) -> SimulationResult:
+             dt: float = 1e-4, method: str = "auto", disturbance=None, plant=None,
+             gravity_compensation: bool | str = False, rtol: float = 1e-10,
+             atol: float = 1e-12, save_every: int = 1, max_abs_state: float = 1e6,
+             on_failure: str = "raise", **options) -> SimulationResult:
     """Simulate the closed loop plant (eq. 2) + controller tracking a motor reference.
 
     Parameters
     ----------
     params : JointParams
-        Plant parameters (also the controller's nominal model in φ).
+        The controller's model (φ, ``τ = −Ĵ_m u``, eq. 18 gravity term); also the plant
+        unless ``plant`` is given.
     controller : Controller or sequence of Controller
         A sequence (one type) makes a batch.
     reference : Trajectory or sequence of Trajectory
@@ -496,11 +707,24 @@ def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x
         Fixed step [s] of ``"rk4"`` (adjusted down so that it divides the span; the value
         used is in ``metadata["dt_s"]``); also the output spacing of ``"scipy"``.
     method : str
-        Backend name: ``"rk4"`` (default), ``"scipy"``, or a registered one.
-    disturbance : Disturbance, optional
-        Motor-side disturbance torque d(t) [N·m] (unknown to the controller).
-    gravity_compensation : bool
-        Track ϑ̃ + (Mgl/K) sin ϑ̃ (eq. 18) instead of ϑ̃ (default False = the paper's §4.2).
+        Backend name: ``"auto"`` (default: ``"rk4-compiled"`` when supported, else
+        ``"rk4"``; both the same fixed-step RK4), ``"rk4"``, ``"rk4-zoh"``, ``"scipy"``, or a
+        registered one (``"rk4-compiled"``, ``"rk4-zoh-compiled"``, ``"dopri-compiled"``,
+        ``"dop853-compiled"`` from :mod:`flexjoint.batch`). Fixed-time NTSMC: an adaptive
+        method (``"dopri-compiled"``; ``"scipy"`` as the reference) is accurate and fast.
+        Finite-time NTSMC (non-Lipschitz ``sig(e2)^{0.3}``): use a fixed step (``"auto"``).
+        The backend used is ``metadata["integrator"]``.
+    disturbance : Disturbance or sequence of Disturbance, optional
+        Motor-side disturbance torque d(t) [N·m] (unknown to the controller); a sequence
+        gives one per batch member.
+    plant : JointParams or sequence of JointParams, optional
+        The true plant (default: ``params``); a sequence gives one per batch member. The
+        controller keeps ``params`` as its model (robustness / model-mismatch studies).
+    gravity_compensation : False, True or "measured"
+        What the motor tracks (:data:`GRAVITY_COMPENSATION`): the plan ϑ̃ (False, the
+        paper's §4.2), ϑ̃ + (Mgl/K) sin ϑ̃ (True: eq. 18 with the link replaced by the plan,
+        a feed-forward), or ϑ̃ + (Mgl/K) sin η with the measured η ("measured": eq. 18
+        itself, eq. 17 exact in the nominal plant; numpy backends only). Mgl/K of the model.
     rtol, atol : float
         Tolerances of the adaptive backend.
     save_every : int
@@ -508,6 +732,9 @@ def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x
     max_abs_state : float
         Abort with :class:`~flexjoint.errors.SimulationDivergedError` once any state
         exceeds this magnitude (or is not finite).
+    on_failure : {"raise", "flag"}
+        ``"flag"`` (fixed-step backends): a diverging batch member does not abort the batch;
+        its arrays are NaN from the failure on and ``result.failed`` marks it.
     **options
         ``scipy_method`` (default "DOP853"). Unknown options are rejected by name.
 
@@ -516,8 +743,9 @@ def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x
     SimulationResult
     """
     if options:
-        known = (*_OPTIONS, "t_span", "x0", "dt", "method", "disturbance", "gravity_compensation",
-                 "rtol", "atol", "save_every", "max_abs_state")
+        known = (*_OPTIONS, "t_span", "x0", "dt", "method", "disturbance", "plant",
+                 "gravity_compensation", "rtol", "atol", "save_every", "max_abs_state",
+                 "on_failure")
         bad = {k: v for k, v in options.items() if k not in _OPTIONS}
         reject_unknown(bad, known, context="simulate() options")
     if not isinstance(params, JointParams):
@@ -562,31 +790,41 @@ def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x
     rtol = check_positive("rtol", rtol)
     atol = check_positive("atol", atol)
     max_abs_state = check_positive("max_abs_state", max_abs_state)
-    if not isinstance(method, str) or method not in _BACKENDS:
+    if not isinstance(method, str) or (method != "auto" and method not in _BACKENDS):
         raise InvalidParameterError(
-            f"method must be one of {', '.join(map(repr, _BACKENDS))}, got {method!r}"
+            f"method must be one of 'auto', {', '.join(map(repr, _BACKENDS))}, got "
+            f"{method!r}"
         )
     if disturbance is None:
-        disturbance = Disturbance.none()
-    elif not isinstance(disturbance, Disturbance):
-        raise InvalidParameterError(
-            f"disturbance must be a Disturbance or None, got {type(disturbance).__name__}"
-        )
-    if not isinstance(gravity_compensation, (bool, np.bool_)):
-        raise InvalidParameterError(
-            f"gravity_compensation must be True or False, got {gravity_compensation!r}"
-        )
+        dists: tuple[Disturbance, ...] = (Disturbance.none(),)
+        dist_batched = False
+    else:
+        dists, dist_batched = _as_batch("disturbance", disturbance, Disturbance,
+                                        "use e.g. Disturbance.step(1.0) or None")
+    if plant is None:
+        plants: tuple[JointParams, ...] = (params,)
+        plant_batched = False
+    else:
+        plants, plant_batched = _as_batch("plant", plant, JointParams,
+                                          "use e.g. JointParams.paper().replace(K=...)")
+    gravity_compensation = _gravity_mode(gravity_compensation)
+    if on_failure not in ("raise", "flag"):
+        raise InvalidParameterError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
     scipy_method = options.get("scipy_method", "DOP853")
     if not isinstance(scipy_method, str):
         raise InvalidParameterError(f"scipy_method must be a string, got {scipy_method!r}")
 
-    ref_obj = _Reference(trajs, ref_batched, bool(gravity_compensation), params)
+    ref_obj = _Reference(trajs, ref_batched, gravity_compensation is True, params)
     # batch shape
     sizes = []
     if ctrl_batched:
         sizes.append(len(ctrls))
     if ref_batched:
         sizes.append(len(trajs))
+    if plant_batched:
+        sizes.append(len(plants))
+    if dist_batched:
+        sizes.append(len(dists))
     if isinstance(x0, str) or x0 is None:
         reading = "rest_at_zero" if x0 is None else x0
         if reading not in INITIAL_CONDITIONS:
@@ -607,7 +845,9 @@ def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x
         if n not in (1, B):
             raise InvalidParameterError(
                 f"batch sizes disagree: controllers {len(ctrls) if ctrl_batched else '-'}, "
-                f"references {len(trajs) if ref_batched else '-'}, x0 rows "
+                f"references {len(trajs) if ref_batched else '-'}, plants "
+                f"{len(plants) if plant_batched else '-'}, disturbances "
+                f"{len(dists) if dist_batched else '-'}, x0 rows "
                 f"{x0_arr.shape[0] if x0_arr is not None and x0_arr.ndim == 2 else '-'}; "
                 "give sequences of equal length (or length 1)"
             )
@@ -615,17 +855,23 @@ def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x
     if B is not None:
         if ref_batched and len(trajs) == 1 and B > 1:
             trajs = trajs * B
-            ref_obj = _Reference(trajs, True, bool(gravity_compensation), params)
+            ref_obj = _Reference(trajs, True, gravity_compensation is True, params)
         if ctrl_batched and len(ctrls) == 1 and B > 1:
             ctrls = ctrls * B
             stacked = stack_controllers(ctrls)
+        if plant_batched and len(plants) == 1 and B > 1:
+            plants = plants * B
+        if dist_batched and len(dists) == 1 and B > 1:
+            dists = dists * B
     r0 = ref_obj(np.float64(t0))                        # (3, *refbatch)
     if x0_arr is None:
         xx = np.zeros((*batch, 4))
         if reading == "on_reference":
             th0 = np.broadcast_to(r0[0], batch)
+            if gravity_compensation == "measured":      # the command with η ≈ ϑ̃(0)
+                th0 = th0 + params.Mgl / params.K * np.sin(th0)
             xx[..., 2] = th0
-            xx[..., 0] = _static_link_angle(th0, params)
+            xx[..., 0] = static_link_angle(th0, plants if plant_batched else plants[0])
     else:
         xx = np.broadcast_to(x0_arr, (*batch, 4)).astype(float).copy()
     z0 = stacked.initial_state(xx, r0)
@@ -633,47 +879,62 @@ def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x
 
     problem = SimulationProblem(
         params=params, controller=stacked, controllers=ctrls, reference=ref_obj,
-        trajectories=trajs, disturbance=disturbance,
-        gravity_compensation=bool(gravity_compensation), t0=t0, t1=t1, dt=dt_eff,
-        n_steps=n_steps, save_every=save_every, y0=y0, batch_shape=batch, rtol=rtol,
-        atol=atol, max_abs_state=max_abs_state, options={"scipy_method": scipy_method},
+        trajectories=trajs, disturbance=dists[0], gravity_compensation=gravity_compensation,
+        t0=t0, t1=t1, dt=dt_eff, n_steps=n_steps, save_every=save_every, y0=y0,
+        batch_shape=batch, rtol=rtol, atol=atol, max_abs_state=max_abs_state,
+        options={"scipy_method": scipy_method}, plants=plants, disturbances=dists,
+        on_failure=on_failure,
     )
-    t, y, info = _BACKENDS[method](problem)
-    return _build_result(problem, method, t, y, info, reading)
+    used = _auto_method(problem) if method == "auto" else method
+    t, y, info = _BACKENDS[used](problem)
+    return _build_result(problem, used, t, y, info, reading, requested=method)
 
 
-def _build_result(problem: SimulationProblem, method, t, y, info, reading) -> SimulationResult:
+def _build_result(problem: SimulationProblem, method, t, y, info, reading, *,
+                  requested: str | None = None) -> SimulationResult:
     p = problem.params
+    info = dict(info)
+    failed_step = info.pop("failed_step", None)
+    failed = (np.zeros(problem.batch_shape, dtype=bool) if failed_step is None
+              else np.asarray(failed_step) <= problem.n_steps)
     x = y[..., :4]
     z = y[..., 4:]
     ref = problem.reference(t)                          # (3, N) or (3, N, *batch)
     ref = ref.reshape(ref.shape + (1,) * (2 + len(problem.batch_shape) - ref.ndim))
     ref = np.broadcast_to(ref, (3, t.size, *problem.batch_shape))
-    u, s, _ = problem.controller._evaluate_impl(t, x, ref, z, p)
+    with np.errstate(all="ignore") if np.any(failed) else _nullcontext():
+        ref = np.broadcast_to(problem.command(x, ref), ref.shape)
+        u, s, _ = problem.controller._evaluate_impl(t, x, ref, z, p)
     u = np.broadcast_to(u, (t.size, *problem.batch_shape)).copy()
     s = np.broadcast_to(s, (t.size, *problem.batch_shape)).copy()
-    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(s))):
-        k = int(np.argwhere(~(np.isfinite(u) & np.isfinite(s)))[0][0])
+    ok = np.isfinite(u) & np.isfinite(s) | failed
+    if not np.all(ok):
+        k = int(np.argwhere(~ok)[0][0])
         raise SimulationDivergedError(
             f"control input or sliding variable not finite at t={t[k]:.6g} s; reduce dt or "
             "choose other gains", time=float(t[k]), quantity="u")
     e1 = ref[0] - x[..., 2]
     e2 = ref[1] - x[..., 3]
-    d = problem.disturbance(t)
+    d = problem.disturbance_values(t)
     ctrl_md = [c.to_dict() for c in problem.controllers]
+    plant_md = [q.to_dict() for q in problem.plants]
+    dist_md = [q.to_dict() for q in problem.disturbances]
     ref_md = [_describe_trajectory(tr) for tr in problem.trajectories]
     batched_c = len(ctrl_md) > 1
     md = {
         "params": p.to_dict(),
+        "controller_params": p.to_dict(),
+        "plant": plant_md if len(plant_md) > 1 else plant_md[0],
+        "plant_is_model": all(q == p for q in problem.plants),
         "controller": ctrl_md if batched_c else ctrl_md[0],
         "reference": ref_md if len(ref_md) > 1 else ref_md[0],
         "gravity_compensation": problem.gravity_compensation,
-        "tracked_reference": ("theta_ref + (Mgl/K) sin(theta_ref) (eq. 18)"
-                              if problem.gravity_compensation else "theta_ref (eq. 3, §4.2)"),
+        "tracked_reference": GRAVITY_COMPENSATION[problem.gravity_compensation],
         "initial_condition": reading,
         "initial_condition_reading": INITIAL_CONDITIONS.get(reading, "explicit x0 given"),
         "x0": problem.y0[..., :4].tolist(),
         "integrator": method,
+        "method_requested": method if requested is None else requested,
         "dt_s": problem.dt,
         "n_steps": problem.n_steps,
         "save_every": problem.save_every,
@@ -681,9 +942,11 @@ def _build_result(problem: SimulationProblem, method, t, y, info, reading) -> Si
         "rtol": problem.rtol,
         "atol": problem.atol,
         "max_abs_state": problem.max_abs_state,
-        "disturbance": problem.disturbance.to_dict(),
+        "disturbance": dist_md if len(dist_md) > 1 else dist_md[0],
         "batch_shape": list(problem.batch_shape),
         "integrator_stats": info,
+        "on_failure": problem.on_failure,
+        "failed": failed.tolist(),
     }
     if method == "scipy":
         md["scipy_method"] = problem.options["scipy_method"]
