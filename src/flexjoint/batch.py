@@ -56,7 +56,6 @@ Example (the Monte Carlo of issue 5)::
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -65,7 +64,7 @@ import numpy as np
 from .control.base import Controller
 from .control.finite_time import FiniteTimeNTSMC
 from .control.fixed_time import FixedTimeNTSMC
-from .disturbance import Disturbance
+from .disturbance import Disturbance, _coerce_rng
 from .errors import (
     InvalidParameterError,
     SimulationDivergedError,
@@ -77,6 +76,7 @@ from .errors import (
     check_real,
 )
 from .params import JointParams
+from .simulate import _as_batch, eq18_feedforward
 from .trajectories.base import Trajectory
 from .trajectories.polynomial import PolynomialTrajectory
 
@@ -385,17 +385,6 @@ _register()
 # ---------------------------------------------------------------------------------------------
 # parameter sampling
 # ---------------------------------------------------------------------------------------------
-def _coerce_rng(rng) -> tuple[np.random.Generator, int | None]:
-    if isinstance(rng, np.random.Generator):
-        return rng, None
-    if rng is None or (isinstance(rng, (int, np.integer)) and not isinstance(rng, bool)):
-        seed = int(np.random.SeedSequence().entropy % (2**63)) if rng is None else int(rng)
-        if seed < 0:
-            raise InvalidParameterError(f"rng seed must be >= 0, got {seed}")
-        return np.random.default_rng(seed), seed
-    raise InvalidParameterError(
-        f"rng must be a numpy.random.Generator, an int seed or None, got {type(rng).__name__}"
-    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -570,10 +559,7 @@ class BatchResult:
         dist = pick(inp["disturbances"])
         ref = tr.evaluate(self.t, order=2)
         if inp["gravity_compensation"]:
-            g = model.Mgl / model.K
-            p, v, a = ref
-            ref = np.stack([p + g * np.sin(p), v * (1 + g * np.cos(p)),
-                            a * (1 + g * np.cos(p)) - g * np.sin(p) * v * v])
+            ref = eq18_feedforward(ref, model.Mgl / model.K)
         md = dict(self.metadata)
         md.update({"params": params.to_dict(), "controller_params": model.to_dict(),
                    "controller": ctrl.to_dict(), "batch_index": i,
@@ -598,15 +584,8 @@ class BatchResult:
 
 
 def _as_tuple(name: str, value, cls, hint: str) -> tuple:
-    if isinstance(value, cls):
-        return (value,)
-    if isinstance(value, Sequence) and not isinstance(value, str) and len(value) > 0 and all(
-            isinstance(v, cls) for v in value):
-        return tuple(value)
-    raise InvalidParameterError(
-        f"{name} must be a {cls.__name__} or a non-empty sequence of them, got "
-        f"{type(value).__name__}; {hint}"
-    )
+    """One object or a non-empty sequence of them, as a tuple (simulate's validator)."""
+    return _as_batch(name, value, cls, hint)[0]
 
 
 def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=(0.0, 5.0),

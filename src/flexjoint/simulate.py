@@ -88,6 +88,7 @@ __all__ = [
     "GRAVITY_COMPENSATION",
     "static_link_angle",
     "eq18_command",
+    "eq18_feedforward",
 ]
 
 #: readings of ``gravity_compensation`` (the motor command of eq. 18)
@@ -148,13 +149,17 @@ class _Reference:
         rs = [tr.evaluate(t, order=2) for tr in self.trajectories]
         r = np.stack(rs, axis=-1) if self.batched else rs[0]
         if self.gravity_compensation:
-            # track ϑ̃ = r + (Mgl/K) sin r (eq. 18) and its derivatives
-            g = self.g
-            p, v, a = r
-            cs = np.cos(p)
-            sn = np.sin(p)
-            r = np.stack([p + g * sn, v * (1.0 + g * cs), a * (1.0 + g * cs) - g * sn * v * v])
+            r = eq18_feedforward(r, self.g)
         return r
+
+
+def eq18_feedforward(ref, g: float) -> np.ndarray:
+    """``ϑ̃ + g sin ϑ̃`` and its two time derivatives (``g = Mgl/K``): eq. 18 with the link
+    angle replaced by the plan (``gravity_compensation=True``), for ``ref`` (3, ...)."""
+    p, v, a = ref
+    cs = np.cos(p)
+    sn = np.sin(p)
+    return np.stack([p + g * sn, v * (1.0 + g * cs), a * (1.0 + g * cs) - g * sn * v * v])
 
 
 def eq18_command(x, ref, model: JointParams) -> np.ndarray:
@@ -669,7 +674,8 @@ def _auto_method(problem: SimulationProblem) -> str:
 
 
 def _as_batch(name: str, value, cls, hint: str) -> tuple[tuple, bool]:
-    """``(items, batched)`` for one object or a non-empty sequence of them."""
+    """``(items, batched)`` for one object or a non-empty sequence of them (also the
+    validator of :func:`flexjoint.batch.simulate_batch`)."""
     if isinstance(value, cls):
         return (value,), False
     if isinstance(value, Sequence) and not isinstance(value, str) and len(value) > 0 and all(
