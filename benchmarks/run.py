@@ -336,25 +336,25 @@ def case_pso_closed_form(repeats: int, with_sim: bool) -> dict:
     from flexjoint.optimize.hotp import TF_MIN_S, hotp_objective
     from flexjoint.optimize.pso import pso
 
-    def fj():
+    def fj():  # default backend: the compiled PSO kernel (flexjoint._kernels.pso_hotp)
         return optimize_hotp(P, n_particles=50, iterations=100, rng=7)
 
-    fj_s = timeit(fj, repeats * 10, warm=3)
+    fj_s = timeit(fj, repeats * 20, warm=3)
     best = fj()
     out = {"flexjoint_s": fj_s, "flexjoint_eps6": best.eps6, "flexjoint_tf_s": best.t_f,
            "flexjoint_residual": best.residual_normalized, "seed": 7,
-           "flexjoint_api": "flexjoint.optimize.optimize_hotp (numpy PSO, closed-form eq. 45)"}
-    # the compiled PSO kernel (flexjoint._kernels.pso_hotp_compiled): same swarm path
-    from flexjoint import _kernels
+           "flexjoint_api": "flexjoint.optimize.optimize_hotp (default backend 'compiled': "
+                            "numba PSO kernel, closed-form eq. 45)"}
 
-    def fjc():
-        return _kernels.pso_hotp_compiled(np.random.default_rng(7), P.omega,
-                                          tf_bounds=(TF_MIN_S, 5.0))
+    # the numpy PSO (flexjoint.optimize.pso): the same swarm path, selectable
+    def fjn():
+        return optimize_hotp(P, n_particles=50, iterations=100, rng=7, backend="numpy")
 
-    fjc_s = timeit(fjc, repeats * 20, warm=3)
-    bc = fjc()
-    out.update({"flexjoint_compiled_s": fjc_s, "flexjoint_compiled_tf_s": bc["t_f"],
-                "flexjoint_compiled_eps6": bc["eps6"]})
+    fjn_s = timeit(fjn, repeats * 10, warm=3)
+    bn = fjn()
+    out.update({"flexjoint_numpy_s": fjn_s, "flexjoint_numpy_tf_s": bn.t_f,
+                "flexjoint_numpy_eps6": bn.eps6,
+                "compiled_minus_numpy_tf_s": abs(best.t_f - bn.t_f)})
     try:
         import logging
 
@@ -376,7 +376,7 @@ def case_pso_closed_form(repeats: int, with_sim: bool) -> dict:
         py_s = timeit(py, repeats * 3, warm=1)
         cost, pos = py()
         out.update({"pyswarms_s": py_s, "ratio_pyswarms": py_s / fj_s,
-                    "ratio_pyswarms_compiled": py_s / fjc_s,
+                    "ratio_pyswarms_numpy": py_s / fjn_s,
                     "pyswarms_eps6": float(pos[0]), "pyswarms_tf_s": float(pos[1]),
                     "pyswarms_residual": float(cost),
                     "pyswarms_setup": "GlobalBestPSO, 50 particles, 100 iterations, c1=c2=2, "
@@ -391,7 +391,7 @@ def case_pso_closed_form(repeats: int, with_sim: bool) -> dict:
                 rng=7)
         sim_s = time.perf_counter() - t
         out.update({"simulated_fitness_s": sim_s, "ratio_simulated_fitness": sim_s / fj_s,
-                    "ratio_simulated_fitness_compiled": sim_s / fjc_s,
+                    "ratio_simulated_fitness_numpy": sim_s / fjn_s,
                     "simulated_fitness_eps6": float(r.best_position[0]),
                     "simulated_fitness_tf_s": float(r.best_position[1]),
                     "tf_difference_s": abs(float(r.best_position[1]) - best.t_f),
@@ -472,7 +472,8 @@ def machine_info() -> dict:
 
 
 #: variants reported next to the main flexjoint number: (key suffix, label)
-_VARIANTS = (("_dopri", "dopri-compiled"), ("_compiled", "compiled PSO kernel"))
+_VARIANTS = (("_dopri", "dopri-compiled"), ("_numpy", "numpy PSO, backend='numpy'"),
+             ("_compiled", "compiled PSO kernel"))
 
 TARGETS = {
     "single_fixed_time": [("ratio_scipy_lsoda", ">=", 8), ("ratio_python_control", ">=", 25),

@@ -287,6 +287,17 @@ def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
 
 
 @njit(cache=True)
+def _rhs_call(t, y, dy, plant, refc, refs, gains, dist, step_on):
+    """:func:`closed_loop_rhs` as an ordinary (not inlined) call.
+
+    ``closed_loop_rhs`` is inlined (numba IR) into the integrators' hot stage loops; the
+    infrequent call sites (start, restarts, outputs, the last stage) call this one copy
+    instead, which keeps the compile time near that of the plain calls.
+    """
+    return closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on)
+
+
+@njit(cache=True)
 def _check_state(y, tau, bound):
     """Return (status, quantity index) for a state / torque."""
     for i in range(N_STATE):
@@ -332,7 +343,7 @@ def rk4_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps
     hdt = 0.5 * dt
     for k in range(n_steps + 1):
         t = t0 + hdt * (2 * k)
-        tau, s, e1, e2 = closed_loop_rhs(t, y, k1, plant, refc, refs, gains, dist,
+        tau, s, e1, e2 = _rhs_call(t, y, k1, plant, refc, refs, gains, dist,
                                          t >= step_time)
         n_rhs += 1
         st, q = _check_state(y, tau, bound)
@@ -351,14 +362,14 @@ def rk4_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps
         th = t0 + hdt * (2 * k + 1)
         for i in range(n):
             yt[i] = y[i] + hdt * k1[i]
-        closed_loop_rhs(th, yt, k2, plant, refc, refs, gains, dist, th >= step_time)
+        _rhs_call(th, yt, k2, plant, refc, refs, gains, dist, th >= step_time)
         for i in range(n):
             yt[i] = y[i] + hdt * k2[i]
-        closed_loop_rhs(th, yt, k3, plant, refc, refs, gains, dist, th >= step_time)
+        _rhs_call(th, yt, k3, plant, refc, refs, gains, dist, th >= step_time)
         t1 = t0 + hdt * (2 * k + 2)
         for i in range(n):
             yt[i] = y[i] + dt * k3[i]
-        closed_loop_rhs(t1, yt, k4, plant, refc, refs, gains, dist, t1 >= step_time)
+        _rhs_call(t1, yt, k4, plant, refc, refs, gains, dist, t1 >= step_time)
         n_rhs += 3
         for i in range(n):
             y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -401,7 +412,7 @@ def rk4_zoh_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_s
     n_keep = keep.shape[0]
     for k in range(n_steps + 1):
         t = t0 + dt * k
-        tau, s, e1, e2 = closed_loop_rhs(t, y, k0, plant, refc, refs, gains, dist,
+        tau, s, e1, e2 = _rhs_call(t, y, k0, plant, refc, refs, gains, dist,
                                          t >= step_time)
         n_rhs += 1
         st, q = _check_state(y, tau, bound)
@@ -521,7 +532,7 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     seg = 0
     seg_end = breaks[0] if n_b > 0 else t1
     step_on = t0 >= step_time
-    tau, s, e1, e2 = closed_loop_rhs(t, y, f, plant, refc, refs, gains, dist, step_on)
+    tau, s, e1, e2 = _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
     n_rhs += 1
     st, qi = _check_state(y, tau, bound)
     if st != STATUS_OK:
@@ -554,7 +565,7 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
         ha = min(ha, seg_end - t0)
         for i in range(n):
             yt[i] = y[i] + ha * f[i]
-        closed_loop_rhs(t0 + ha, yt, err, plant, refc, refs, gains, dist, step_on)
+        _rhs_call(t0 + ha, yt, err, plant, refc, refs, gains, dist, step_on)
         n_rhs += 1
         d2 = 0.0
         for i in range(n):
@@ -596,7 +607,7 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                 for m in range(6):
                     acc += _DP_B[m] * kk[m, i]
                 y_new[i] = y[i] + h * acc
-            tau, s, e1, e2 = closed_loop_rhs(t_new, y_new, kk[6], plant, refc, refs, gains,
+            tau, s, e1, e2 = _rhs_call(t_new, y_new, kk[6], plant, refc, refs, gains,
                                              dist, step_on)
             n_rhs += 6
             for i in range(n):
@@ -650,7 +661,7 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                             xp *= x
                         yt[i] = y[i] + h * acc
                         out_y[j, i] = yt[i]
-                    ta, sa, e1a, e2a = closed_loop_rhs(te, yt, err, plant, refc, refs, gains,
+                    ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
                                                        dist, step_on)
                     out_aux[j, 0] = ta
                     out_aux[j, 1] = sa
@@ -665,7 +676,7 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             seg += 1
             seg_end = breaks[seg] if seg < n_b else t1
             step_on = t >= step_time
-            closed_loop_rhs(t, y, f, plant, refc, refs, gains, dist, step_on)
+            _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
 
@@ -752,7 +763,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     seg = 0
     seg_end = breaks[0] if n_b > 0 else t1
     step_on = t0 >= step_time
-    tau, s, e1, e2 = closed_loop_rhs(t, y, f, plant, refc, refs, gains, dist, step_on)
+    tau, s, e1, e2 = _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
     n_rhs += 1
     st, qi = _check_state(y, tau, bound)
     if st != STATUS_OK:
@@ -785,7 +796,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
         ha = min(ha, seg_end - t0)
         for i in range(n):
             yt[i] = y[i] + ha * f[i]
-        closed_loop_rhs(t0 + ha, yt, err, plant, refc, refs, gains, dist, step_on)
+        _rhs_call(t0 + ha, yt, err, plant, refc, refs, gains, dist, step_on)
         n_rhs += 1
         d2 = 0.0
         for i in range(n):
@@ -826,7 +837,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                     if b != 0.0:            # 4 of the 12 weights are 0
                         acc += b * kk[m, i]
                 y_new[i] = y[i] + h * acc
-            tau, s, e1, e2 = closed_loop_rhs(t_new, y_new, kk[12], plant, refc, refs, gains,
+            tau, s, e1, e2 = _rhs_call(t_new, y_new, kk[12], plant, refc, refs, gains,
                                              dist, step_on)
             n_rhs += 12
             e5n = 0.0
@@ -904,7 +915,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                                 acc *= 1.0 - x
                         yt[i] = y[i] + acc
                         out_y[j, i] = yt[i]
-                    ta, sa, e1a, e2a = closed_loop_rhs(te, yt, err, plant, refc, refs, gains,
+                    ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
                                                        dist, step_on)
                     out_aux[j, 0] = ta
                     out_aux[j, 1] = sa
@@ -919,7 +930,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             seg += 1
             seg_end = breaks[seg] if seg < n_b else t1
             step_on = t >= step_time
-            closed_loop_rhs(t, y, f, plant, refc, refs, gains, dist, step_on)
+            _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
 
