@@ -190,3 +190,18 @@ def test_auto_falls_back_to_numpy_for_unsupported_references():
     tr = FlatnessTrajectory(3.0, 10 * D2R, 45 * D2R, params=P)
     r = simulate(P, _fixed(), tr, t_span=(0.0, 0.2), dt=1e-3)
     assert r.metadata["integrator"] == "rk4" and r.metadata["method_requested"] == "auto"
+
+
+def test_adaptive_compiled_backend_passes_plant_and_disturbances_through():
+    """method="dopri-compiled" through simulate() == simulate_batch(controller_params=P)."""
+    ctrl = _fixed()
+    r = simulate(P, ctrl, REF, plant=PLANTS, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-2,
+                 method="dopri-compiled", rtol=1e-9, atol=1e-11)
+    b = simulate_batch(list(PLANTS), ctrl, REF, t_span=(0.0, 3.5), dt=1e-2,
+                       method="dopri-compiled", controller_params=P, disturbance=list(DISTS),
+                       rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(r.x, b.x, rtol=0, atol=1e-12)
+    # and it is the mismatched loop: close to the fixed-step run of the same problem
+    f = simulate(P, ctrl, REF, plant=PLANTS, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-3,
+                 save_every=10)
+    np.testing.assert_allclose(r.x[..., [0, 2]], f.x[..., [0, 2]], rtol=0, atol=1e-6)
