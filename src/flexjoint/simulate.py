@@ -378,18 +378,24 @@ class _FailureGuard:
         return info
 
 
-def _rk4_backend(problem: SimulationProblem):
-    """Classical RK4 on the fixed grid; the reference and d are precomputed at half steps."""
-    n, dt = problem.n_steps, problem.dt
-    half = problem.t0 + 0.5 * dt * np.arange(2 * n + 1)
-    R = problem.reference(half)                       # (3, 2n+1, *batch)
-    D = None if problem.disturbance_is_zero else problem.disturbance_values(half)
+def _fixed_step_setup(problem: SimulationProblem, times: np.ndarray):
+    """Reference ``R`` (3, len(times), *batch) and ``d`` (None if zero) on ``times``, the saved
+    step indices, the output buffer (first row = y0), the state and the failure guard."""
+    R = problem.reference(times)
+    D = None if problem.disturbance_is_zero else problem.disturbance_values(times)
     keep = problem.save_indices()
     out = np.empty((keep.size, *problem.y0.shape))
     y = problem.y0.copy()
     out[0] = y
+    return R, D, keep, out, y, _FailureGuard(problem)
+
+
+def _rk4_backend(problem: SimulationProblem):
+    """Classical RK4 on the fixed grid; the reference and d are precomputed at half steps."""
+    n, dt = problem.n_steps, problem.dt
+    half = problem.t0 + 0.5 * dt * np.arange(2 * n + 1)
+    R, D, keep, out, y, guard = _fixed_step_setup(problem, half)   # R: (3, 2n+1, *batch)
     j = 1
-    guard = _FailureGuard(problem)
     rhs = problem.rhs
     t0 = problem.t0
     with np.errstate(all="ignore") if guard.flag else _nullcontext():
@@ -425,16 +431,10 @@ def _rk4_zoh_backend(problem: SimulationProblem):
     """
     n, dt = problem.n_steps, problem.dt
     t_grid = problem.t0 + dt * np.arange(n + 1)
-    R = problem.reference(t_grid)                     # (3, n+1, *batch)
-    D = None if problem.disturbance_is_zero else problem.disturbance_values(t_grid)
-    keep = problem.save_indices()
-    out = np.empty((keep.size, *problem.y0.shape))
-    y = problem.y0.copy()
-    out[0] = y
+    R, D, keep, out, y, guard = _fixed_step_setup(problem, t_grid)  # R: (3, n+1, *batch)
     j = 1
     p = problem.params
     ctrl = problem.controller
-    guard = _FailureGuard(problem)
     plant = problem.plant_rhs
 
     with np.errstate(all="ignore") if guard.flag else _nullcontext():
