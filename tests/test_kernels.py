@@ -279,6 +279,8 @@ def test_optimize_hotp_compiled_generator_and_record_positions():
     ({"record_positions": "yes"}, "record_positions must be True or False"),
     ({"iterations": 0}, "iterations"),
     ({"c1": -1.0}, "c1"),
+    ({"eps6_bounds": (-1e308, 1e308)}, "not finite"),      # span overflows: inf/NaN, loud
+    ({"tf_bounds": (0.01, 1e308)}, "not finite"),          # residual NaN at huge ω t_f
 ])
 def test_optimize_hotp_rejects_bad_options(kw, match):
     from flexjoint.errors import FlexjointError

@@ -1075,8 +1075,13 @@ def hotp_residual_scalar(eps6, beta, v0, v1, ser):
 
 @njit(cache=True)
 def _hotp_swarm_cost(x, omega, v0, v1, ser, out):
+    """Residual of every particle into ``out``; returns the number of NaN values."""
+    n_nan = 0
     for i in range(x.shape[0]):
         out[i] = hotp_residual_scalar(x[i, 0], omega * x[i, 1], v0, v1, ser)
+        if out[i] != out[i]:
+            n_nan += 1
+    return n_nan
 
 
 @njit(cache=True)
@@ -1088,7 +1093,9 @@ def pso_hotp(gen, lo, hi, n, weights, c1, c2, v_max_fraction, omega, v0, v1, ser
     drawn from ``gen``, same update order: ``v = w v + c1 r1 (p − x) + c2 r2 (g − x)``,
     velocity clamp ``±v_max_fraction·span``, absorbing walls that zero the velocity), with
     the objective evaluated in the loop. ``weights`` holds the inertia of each iteration.
-    Fills ``history`` (iters+1,) and ``ghist`` (iters+1, 2); returns ``(gbest, gcost)``.
+    Fills ``history`` (iters+1,) and ``ghist`` (iters+1, 2); returns ``(gbest, gcost,
+    n_nan)``, ``n_nan`` = number of NaN residuals met (the caller must reject the run if > 0:
+    the numpy PSO raises at the first one).
     """
     d = 2
     iters = weights.shape[0]
@@ -1097,7 +1104,7 @@ def pso_hotp(gen, lo, hi, n, weights, c1, c2, v_max_fraction, omega, v0, v1, ser
     x = lo + span * gen.random((n, d))
     v = vmax * (2.0 * gen.random((n, d)) - 1.0)
     f = np.empty(n)
-    _hotp_swarm_cost(x, omega, v0, v1, ser, f)
+    n_nan = _hotp_swarm_cost(x, omega, v0, v1, ser, f)
     pbest = x.copy()
     pcost = f.copy()
     g = int(np.argmin(pcost))
@@ -1122,7 +1129,7 @@ def pso_hotp(gen, lo, hi, n, weights, c1, c2, v_max_fraction, omega, v0, v1, ser
                     vv = 0.0
                 x[i, j] = xx
                 v[i, j] = vv
-        _hotp_swarm_cost(x, omega, v0, v1, ser, f)
+        n_nan += _hotp_swarm_cost(x, omega, v0, v1, ser, f)
         improved = False
         for i in range(n):
             if f[i] < pcost[i]:
@@ -1139,7 +1146,7 @@ def pso_hotp(gen, lo, hi, n, weights, c1, c2, v_max_fraction, omega, v0, v1, ser
         history[k + 1] = gcost
         ghist[k + 1, 0] = gbest[0]
         ghist[k + 1, 1] = gbest[1]
-    return gbest, gcost
+    return gbest, gcost, n_nan
 
 
 _HOTP_TABLES: tuple | None = None
@@ -1154,7 +1161,7 @@ def pso_hotp_compiled(gen: np.random.Generator, omega: float, *, eps6_bounds=(0.
     ``omega`` = √(K/J_l) [rad/s]; ``tf_bounds`` [s] with LO > 0. Inertia linear from
     ``w_start`` to ``w_end`` over the iterations (``numpy.linspace``, as ``pso``). Returns
     ``{"eps6", "t_f", "residual_normalized", "history", "best_position_history",
-    "n_evaluations"}``.
+    "n_evaluations", "n_nan"}``.
     """
     global _HOTP_TABLES
     if _HOTP_TABLES is None:
@@ -1166,9 +1173,9 @@ def pso_hotp_compiled(gen: np.random.Generator, omega: float, *, eps6_bounds=(0.
     weights = np.linspace(w_start, w_end, iters) if iters > 1 else np.array([float(w_start)])
     history = np.empty(iters + 1)
     ghist = np.empty((iters + 1, 2))
-    gbest, gcost = pso_hotp(gen, lo, hi, int(n_particles), weights, float(c1), float(c2),
+    gbest, gcost, n_nan = pso_hotp(gen, lo, hi, int(n_particles), weights, float(c1), float(c2),
                             float(v_max_fraction), float(omega), v0, v1, ser, history, ghist)
     return {"eps6": float(gbest[0]), "t_f": float(gbest[1]),
             "residual_normalized": float(gcost), "history": history,
             "best_position_history": ghist,
-            "n_evaluations": int(n_particles) * (iters + 1)}
+            "n_evaluations": int(n_particles) * (iters + 1), "n_nan": int(n_nan)}

@@ -66,6 +66,13 @@ def _pso_compiled(omega, eps6_bounds, tf_bounds, *, n_particles, iterations, rng
     out = _kernels.pso_hotp_compiled(gen, omega, eps6_bounds=eps6_bounds, tf_bounds=tf_bounds,
                                      n_particles=n, iterations=iters, w_start=w_start,
                                      w_end=w_end, c1=c1, c2=c2, v_max_fraction=vfrac)
+    if out["n_nan"] or not (np.isfinite(out["history"]).all()
+                            and np.isfinite(out["best_position_history"]).all()):
+        raise InvalidParameterError(
+            f"the residual is not finite inside eps6_bounds={tuple(eps6_bounds)!r}, "
+            f"tf_bounds={tuple(tf_bounds)!r} s (NaN/inf positions or costs: the box is too "
+            "wide for float64); narrow the bounds, e.g. eps6_bounds=(0, 1), tf_bounds=(0.01, 5)"
+        )
     return PSOResult(
         best_position=np.array([out["eps6"], out["t_f"]]), best_cost=out["residual_normalized"],
         history=out["history"], best_position_history=out["best_position_history"],
