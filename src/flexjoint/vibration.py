@@ -508,9 +508,11 @@ def eq45_literal(eps6, t_f, omega, *, reading: str = "printed"):
         raise InvalidParameterError(
             f"reading must be 'printed' or 'first_line', got {reading!r}"
         )
-    e6 = np.asarray(eps6, dtype=float)
-    tf = np.asarray(t_f, dtype=float)
-    w = np.asarray(omega, dtype=float)
+    _reject_bool("eps6", eps6)
+    e6 = check_array("eps6", eps6)
+    tf = _positive_array("t_f", t_f, "s")
+    w = _positive_array("omega", omega, "rad/s")
+    _beta(w, tf)
     e0 = e1 = e2 = np.zeros_like(e6)
     e3 = 10.0 - e6
     e4 = -15.0 + 3.0 * e6
