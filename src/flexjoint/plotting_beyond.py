@@ -107,7 +107,12 @@ def save_figure(fig, path) -> None:
 
     path = Path(path)
     buf = io.BytesIO()
-    fig.savefig(buf, format=path.suffix.lstrip(".") or "png", dpi=120)
+    fmt = path.suffix.lstrip(".") or "png"
+    meta = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
+    import matplotlib
+
+    with matplotlib.rc_context({"svg.hashsalt": "flexjoint-beyond"}):  # deterministic ids
+        fig.savefig(buf, format=fmt, dpi=120, metadata=meta.get(fmt))
     atomic_write_bytes(path, buf.getvalue())
     import matplotlib.pyplot as plt
 
