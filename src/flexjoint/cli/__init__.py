@@ -66,6 +66,20 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"flexjoint {args.command}: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:
+        if exc.filename is None:  # not about a path the user gave: an internal failure
+            print(f"flexjoint {args.command}: internal error: {type(exc).__name__}: {exc} "
+                  "(re-run with --debug for a traceback)", file=sys.stderr)
+            if args.debug:
+                traceback.print_exc()
+            return EXIT_FAILURE
+        target = exc.filename2 if isinstance(exc, IsADirectoryError) and exc.filename2 else (
+            exc.filename)
+        print(f"flexjoint {args.command}: error: cannot write or read {str(target)!r}: "
+              f"{exc.strerror or exc}; check the path and its permissions", file=sys.stderr)
+        if args.debug:
+            traceback.print_exc()
+        return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - last-resort boundary
         print(f"flexjoint {args.command}: internal error: {type(exc).__name__}: {exc} "
               "(re-run with --debug for a traceback)", file=sys.stderr)
