@@ -203,6 +203,13 @@ def _track(args) -> int:
         out["saved"] = str(res.save(args.save))
     if args.plot:
         out["plot"] = str(_plot(res, args))
+    if args.save or args.plot:  # the resolved configuration next to every result
+        from pathlib import Path
+
+        from ..config import save_resolved
+
+        for folder in dict.fromkeys(Path(f).parent for f in (args.save, args.plot) if f):
+            save_resolved(folder, cfg)
     if args.json:
         emit_json(out)
     else:
