@@ -16,8 +16,6 @@ import pytest
 import flexjoint.cli as cli
 from flexjoint.errors import SimulationDivergedError
 
-_OSERROR = pytest.mark.xfail(strict=True, reason="open finding: an unwritable output path "
-                             "raises OSError -> exit 1 'internal error' instead of exit 2")
 _TS_GT_TE = r"(--)?T_?s must be > (--)?T_?e"
 
 # (id, argv, exit code, regex the single stderr line must match)
@@ -105,15 +103,15 @@ ROWS: list = [
      r"method 'euler' is not available for track"),
     ("track-config-syntax", ["track", "--config", "{badtoml}"], 2, r"not valid TOML"),
     ("track-config-K-zero", ["track", "--config", "{cfg:plant.K=0.0}"], 2, r"K must be > 0"),
-    pytest.param("track-plot-unwritable", ["track", "--tf", "0.5", "--duration", "0.6", "--dt",
+    ("track-plot-unwritable", ["track", "--tf", "0.5", "--duration", "0.6", "--dt",
                                            "0.01", "--plot", "/proc/flexjoint-x.png"], 2,
-                 r"(cannot|[Pp]ermission|No such file)", marks=_OSERROR),
-    pytest.param("track-save-under-file", ["track", "--tf", "0.5", "--duration", "0.6", "--dt",
+                 r"cannot write or read '/proc/flexjoint-x\.png': .*check the path"),
+    ("track-save-under-file", ["track", "--tf", "0.5", "--duration", "0.6", "--dt",
                                            "0.01", "--save", "{file}/x.npz"], 2,
-                 r"(cannot|exists|[Nn]ot a directory)", marks=_OSERROR),
-    pytest.param("track-plot-is-dir", ["track", "--tf", "0.5", "--duration", "0.6", "--dt",
+                 r"cannot write or read .*a-file'?: .*(exists|[Nn]ot a directory)"),
+    ("track-plot-is-dir", ["track", "--tf", "0.5", "--duration", "0.6", "--dt",
                                        "0.01", "--plot", "{pngdir}"], 2,
-                 r"(cannot|[Ii]s a directory)", marks=_OSERROR),
+                 r"cannot write or read .*adir\.png': [Ii]s a directory"),
     # a legal but unstable step: a loud numerical failure (exit 1), naming time, quantity, fix
     ("track-diverges", ["track", "--dt", "0.2", "--duration", "4", "--tf", "3"], 1,
      r"failed: simulation diverged at t=[0-9.]+ s: \|\w+\| > max_abs_state.*reduce dt"),
@@ -304,3 +302,21 @@ def test_zz_matrix_summary():
         print("  skip", s)
     if RAN or SKIPPED:
         assert len(RAN) >= 20
+
+
+@pytest.mark.parametrize(("exc", "code", "text"), [
+    (PermissionError(13, "Permission denied", "/x/out.png"), 2,
+     "error: cannot write or read '/x/out.png': Permission denied"),
+    (OSError(28, "No space left on device"), 1, "internal error: OSError"),
+])
+def test_os_errors(monkeypatch, capsys, exc, code, text):
+    """A file-system error on a named path is the user's (exit 2); without a path, 1."""
+    import flexjoint.vibration as vib
+
+    def fail(*a, **k):
+        raise exc
+
+    monkeypatch.setattr(vib, "residual_vibration", fail)
+    assert cli.main(["vibration", "--tf", "3"]) == code
+    err = capsys.readouterr().err
+    assert text in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -371,11 +371,6 @@ def test_montecarlo_example_through_cli(capsys):
 
 
 # ---------------------------------------------------------------- resolved config next to results
-_NOT_SAVED = pytest.mark.xfail(strict=True, reason="open: the command does not yet write "
-                               "resolved_config.toml next to its results")
-
-
-@_NOT_SAVED
 def test_track_saves_resolved_config_next_to_results(tmp_path, capsys):
     import flexjoint.cli as cli
 

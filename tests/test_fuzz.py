@@ -308,8 +308,6 @@ def test_eq45_literal_and_quintic_zeros_valid(eps6, t_f, omega, reading):
         assert np.all(fj.hotp_residual(0.0, z, omega) <= 1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="open finding: vibration.eq45_literal (errata helper) "
-                   "does not validate t_f/omega: 0 -> RuntimeWarning/NaN, 'x' -> numpy error")
 @settings(max_examples=30, deadline=None)
 @given(st.one_of(st.just(0.0), reals(-10.0, -1e-3), NON_FINITE, st.just("x"), st.none()))
 def test_eq45_literal_invalid(bad):

@@ -160,12 +160,6 @@ def test_cli_optimize_different_seeds_differ(capsys):
 
 
 # ---------------------------------------------------------------- figures and reports
-_SVG_IDS = pytest.mark.xfail(reason="matplotlib SVG element ids are random unless "
-                             "rcParams['svg.hashsalt'] is fixed (open finding)", strict=False)
-_DATES = pytest.mark.xfail(reason="savefig without metadata writes the creation date "
-                           "(open finding)", strict=False)
-
-
 def _figure():
     import matplotlib.pyplot as plt
 
@@ -191,8 +185,7 @@ def test_report_figures_bit_identical(fmt):
     assert blobs[0] == blobs[1]
 
 
-@pytest.mark.parametrize("fmt", [pytest.param("svg", marks=_SVG_IDS),
-                                 pytest.param("pdf", marks=_DATES), "png"])
+@pytest.mark.parametrize("fmt", ["svg", "pdf", "png"])
 def test_beyond_figures_bit_identical(fmt, tmp_path):
     from flexjoint.plotting_beyond import save_figure
 
