@@ -203,3 +203,15 @@ def test_track_plot_bit_identical(fmt, tmp_path, capsys):
             assert cli.main(argv + ["--plot", str(tmp_path / f"{name}.{fmt}")]) == 0
     capsys.readouterr()
     assert (tmp_path / f"a.{fmt}").read_bytes() == (tmp_path / f"b.{fmt}").read_bytes()
+
+
+@pytest.mark.parametrize("suffix", ["npz", "json"])
+def test_saved_time_histories_bit_identical(suffix, tmp_path, capsys):
+    argv = ["track", "--tf", "0.5", "--duration", "0.6", "--dt", "0.01", "--json"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)
+        for name in ("a", "b"):
+            assert cli.main(argv + ["--save", str(tmp_path / name / f"run.{suffix}")]) == 0
+    capsys.readouterr()
+    for f in (f"run.{suffix}", "resolved_config.toml"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
