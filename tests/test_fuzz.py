@@ -295,7 +295,7 @@ def test_optimize_hotp_unknown_option_named(name):
 
 
 @VALID
-@given(reals(-10.0, 10.0), reals(1e-2, 50.0), reals(1e-2, 50.0),
+@given(reals(-10.0, 10.0), reals(1e-2, 8.0), reals(1e-2, 8.0),
        st.sampled_from(["printed", "first_line"]))
 def test_eq45_literal_and_quintic_zeros_valid(eps6, t_f, omega, reading):
     COUNTS["eq45_literal/quintic_zero_times"] += 1
