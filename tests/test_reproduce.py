@@ -38,7 +38,7 @@ def out(tmp_path_factory):
 
 
 def _expected_files(data) -> set[str]:
-    names = {"summary.json", "report.html", "claims.csv"}
+    names = {"summary.json", "timings.json", "report.html", "claims.csv"}
     for key, fd in data.figures.items():
         names.add(f"{key}.png")
         for table in fd.tables:
@@ -75,9 +75,13 @@ def test_summary_numbers_are_all_finite(out):
     assert len(numbers) > 100
     bad = [(p, v) for p, v in numbers if not math.isfinite(v)]
     assert not bad, bad[:5]
-    for key in ("config", "summary", "claims", "versions", "run_time_s", "files", "sources"):
+    for key in ("config", "summary", "claims", "versions", "files", "sources"):
         assert key in summary
     assert summary["config"]["seed"] == 2024
+    # wall-clock times are kept out of the compared data (they go to timings.json)
+    assert not {"run_time_s", "stage_times_s", "timings_s"} & set(summary)
+    timings = json.loads((out / "timings.json").read_text())
+    assert timings["run_time_s"] > 0 and timings["stage_times_s"]
 
 
 def test_report_is_self_contained(out, data):
@@ -395,3 +399,16 @@ def test_non_finite_beyond_data_is_reported_not_written(monkeypatch):
     monkeypatch.setattr(beyond, "beyond_summary", lambda **kw: {"x": [1.0, float("nan")]})
     got = cli_rep._beyond(True, 0)
     assert "non-finite number at beyond.x[1]" in got["error"]
+
+
+def test_same_seed_gives_bit_identical_data_files(out, tmp_path):
+    """Issue 7 determinism: a second run with the same inputs and seed writes byte-identical
+    data (summary.json, every CSV and figure); only timings.json and the run-time lines of
+    report.html carry wall-clock times."""
+    rc = main(["reproduce", "--quick", "--quiet", "--out", str(tmp_path)])
+    assert rc == 0
+    names = sorted(p.name for p in out.iterdir() if p.name not in {"timings.json",
+                                                                   "report.html"})
+    assert "summary.json" in names and len(names) > 10
+    differ = [n for n in names if (out / n).read_bytes() != (tmp_path / n).read_bytes()]
+    assert not differ, differ

@@ -257,9 +257,13 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     vers = report.versions()
     run_time = time.perf_counter() - t_start
     summary = data.to_dict()
+    # wall-clock times live in timings.json, so that summary.json (like every CSV and
+    # figure) is bit-identical for the same inputs and seed
+    timings = {"run_time_s": run_time, "stage_times_s": stages,
+               "computation_times_s": summary.pop("timings_s", {})}
+    atomic_write_json(out / "timings.json", timings)
+    written.append("timings.json")
     summary["versions"] = vers
-    summary["run_time_s"] = run_time
-    summary["stage_times_s"] = stages
     summary["files"] = files
     summary["config_file"] = config_file
     if beyond_data is not None:
