@@ -24,7 +24,8 @@ from ._common import (
 __all__ = ["register"]
 
 _CONTROLLERS = ("fixed-time", "finite-time")
-_METHODS = ("rk4", "rk4-zoh", "scipy")
+_METHODS = ("auto", "rk4", "rk4-zoh", "scipy", "rk4-compiled", "rk4-zoh-compiled",
+            "dopri-compiled")
 _INITIAL = ("rest_at_zero", "on_reference")
 
 
@@ -69,9 +70,12 @@ def register(subparsers) -> None:
     p.add_argument("--tol", type=finite_float, default=1e-3, metavar="RAD",
                    help="|e1| (and |s|) tolerance in rad for convergence/reaching times "
                         "(default 1e-3)")
-    p.add_argument("--method", type=_lower, default="rk4", metavar="{rk4,rk4-zoh,scipy}",
-                   help="integrator: rk4 (default), rk4-zoh (control sampled and held each "
-                        "step: a digital controller), scipy (adaptive DOP853 reference)")
+    p.add_argument("--method", type=_lower, default="auto", metavar="{" + ",".join(_METHODS) + "}",
+                   help="integrator: auto (default: compiled RK4 when supported, else numpy "
+                        "RK4; identical results), rk4 (numpy), rk4-zoh (control sampled and "
+                        "held each step: a digital controller), scipy (adaptive DOP853 "
+                        "reference), rk4-compiled, rk4-zoh-compiled, dopri-compiled (adaptive; "
+                        "fixed-time controller only)")
     p.add_argument("--initial-condition", type=_lower, default="rest_at_zero",
                    metavar="{rest_at_zero,on_reference}",
                    help="rest_at_zero: plant at rest at 0 rad, e1(0) = eta0 (the paper's "
@@ -174,8 +178,9 @@ def _track(args) -> int:
 
     _check_choices(args)                 # command-line spelling first, then the config file
     cfg = apply_config(args, "track", _CONFIG_MAP)
-    if "method" not in explicit_options(args):   # config names: rk4 / rk45 (no rk4-zoh there)
-        args.method = _method_from_config(cfg.get("simulation", {}).get("method", "rk4"))
+    if "method" not in explicit_options(args) and "method" in cfg.get("simulation", {}):
+        # config names: rk4 / rk45 (no rk4-zoh there)
+        args.method = _method_from_config(cfg["simulation"]["method"])
     params, ctrl, ref = _build(args, cfg)
     save_every = max(1, int(round(1e-3 / args.dt)))     # 1 ms output resolution
     res = simulate(params, ctrl, ref, t_span=(0.0, args.duration), dt=args.dt,
