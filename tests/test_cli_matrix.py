@@ -114,8 +114,15 @@ ROWS: list = [
                  r"cannot write or read .*adir\.png': [Ii]s a directory"),
     # a legal but unstable step: a loud numerical failure (exit 1), naming time, quantity, fix
     ("track-diverges", ["track", "--dt", "0.2", "--duration", "4", "--tf", "3"], 1,
-     r"failed: simulation diverged at t=[0-9.]+ s: \|\w+\| > max_abs_state.*reduce dt"),
-    ("track-config-unknown-key", ["track", "--config", "{cfg:controller.Tss=2.0}"], 2,
+     # numpy and compiled backends word it differently; both name the time, the quantity
+     # and the fix
+     r"failed: .*(diverged|failed) at t=[0-9.]+ s: .*(max_abs_state|divergence bound).*"
+     r"reduce dt"),
+    # argparse quirk: '--opt=--' became an empty list (found by test_fuzz_cli)
+    ("optimize-seed-dashdash", ["optimize", "--seed=--"], 2,
+     r"argument --seed: expected one value, got '--'"),
+    ("track-tf-dashdash", ["track", "--tf=--"], 2, r"argument --tf: expected one value"),
+ ["track", "--config", "{cfg:controller.Tss=2.0}"], 2,
      r"unknown key 'Tss' in \[controller\]; did you mean 'Ts'\?"),
     ("track-config-ts-le-te", ["track", "--config", "{cfg:controller.Ts=0.1}"], 2,
      r"Ts must be > Te"),

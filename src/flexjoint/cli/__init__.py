@@ -25,6 +25,17 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
+    def parse_known_args(self, args=None, namespace=None):
+        ns, extras = super().parse_known_args(args, namespace)
+        # argparse turns '--opt=--' into an empty list for a single-valued option instead of
+        # rejecting it; catch that here so no handler ever sees a list where a number belongs
+        for action in self._actions:
+            if (action.option_strings and action.nargs is None and action.type is not None
+                    and isinstance(getattr(ns, action.dest, None), list)):
+                self.error(f"argument {'/'.join(action.option_strings)}: expected one value, "
+                           "got '--'")
+        return ns, extras
+
 
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__

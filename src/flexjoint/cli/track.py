@@ -95,8 +95,8 @@ def register(subparsers) -> None:
 def _method_from_config(value: str) -> str:
     if value == "rk45":
         return "scipy"
-    if value == "rk4":
-        return "rk4"
+    if value == "rk4":  # fixed-step RK4: compiled when supported (identical to numpy rk4)
+        return "auto"
     raise InvalidParameterError(
         f"simulation.method {value!r} is not available for track; use 'rk4' (fixed step) or "
         "'rk45' (adaptive scipy reference)")
