@@ -122,7 +122,7 @@ ROWS: list = [
     ("optimize-seed-dashdash", ["optimize", "--seed=--"], 2,
      r"argument --seed: expected one value, got '--'"),
     ("track-tf-dashdash", ["track", "--tf=--"], 2, r"argument --tf: expected one value"),
- ["track", "--config", "{cfg:controller.Tss=2.0}"], 2,
+    ("track-config-unknown-key", ["track", "--config", "{cfg:controller.Tss=2.0}"], 2,
      r"unknown key 'Tss' in \[controller\]; did you mean 'Ts'\?"),
     ("track-config-ts-le-te", ["track", "--config", "{cfg:controller.Ts=0.1}"], 2,
      r"Ts must be > Te"),
