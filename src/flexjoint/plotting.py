@@ -115,6 +115,13 @@ def plot_plans(fd) -> Figure:
     return _finish(fig, f"{fd.paper_ref}: {fd.title}")
 
 
+def _legend_label(column: str) -> str:
+    """CSV column suffix -> legend text ('Table_2_t_f_0.56_s_eps6_1' -> 'Table 2 t_f = 0.56 s
+    ε6 = 1')."""
+    text = column.replace("_", " ")
+    return text.replace("t f ", "t_f = ").replace("eps6 ", "ε6 = ")
+
+
 def plot_pso_residual(fd) -> Figure:
     """Fig. 8: (a) PSO convergence, (b) Table 2 residuals, (c) HOTP vs cubic residual."""
     fig = Figure(figsize=(13, 4), layout="constrained")
@@ -129,7 +136,7 @@ def plot_pso_residual(fd) -> Figure:
     for ax, table, letter in ((axes[1], "table2", "b"), (axes[2], "hotp_vs_cubic", "c")):
         c = fd.tables[table]
         for label, col in _series(c, "deviation_deg_"):
-            ax.plot(c["t_after_tf_s"], col, label=label.replace("_", " "), lw=1)
+            ax.plot(c["t_after_tf_s"], col, label=_legend_label(label), lw=1)
         ax.set_xlabel("t − t_f [s]")
         ax.set_ylabel("residual vibration η − ηf [deg]")
         ax.set_title(f"({letter})", fontsize=9)
