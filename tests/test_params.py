@@ -29,3 +29,21 @@ def test_negative_gravity_rejected_and_zero_allowed():
 def test_unknown_key_suggests_close_match():
     with pytest.raises(UnknownOptionError, match="did you mean 'J_l'"):
         JointParams.from_dict({"K": 1, "J_m": 1, "J_ll": 1, "Mgl": 0})
+
+
+@pytest.mark.parametrize(
+    ("factory", "bad", "suggestion"),
+    [
+        ("JointParams", {"K": 1, "J_m": 1, "J_l": 1, "Mgll": 0}, "Mgl"),
+        ("FixedTimeNTSMC", {"alpa": 0.5}, "alpha"),
+        ("FiniteTimeNTSMC", {"kapa1": 3.0}, "kappa1"),
+        ("Disturbance", {"step_amp": 1.0}, "step_amplitude"),
+    ],
+)
+def test_unknown_constructor_keyword_is_named_with_a_suggestion(factory, bad, suggestion):
+    import flexjoint as fj
+
+    with pytest.raises(fj.UnknownKeywordError, match=f"did you mean '{suggestion}'") as info:
+        getattr(fj, factory)(**bad)
+    # still a TypeError, as Python's own unknown-keyword error is
+    assert isinstance(info.value, TypeError)

@@ -20,6 +20,7 @@ from .errors import (
     InvalidParameterError,
     InvalidTypeError,
     SimulationDivergedError,
+    UnknownKeywordError,
     UnknownOptionError,
 )
 from .montecarlo import MonteCarloConfig, MonteCarloResult, run_montecarlo
@@ -67,6 +68,7 @@ __all__ = [
     "InvalidParameterError",
     "InvalidTypeError",
     "UnknownOptionError",
+    "UnknownKeywordError",
     "SimulationDivergedError",
     "DoubtfulSettingWarning",
     "JointParams",

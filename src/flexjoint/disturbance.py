@@ -20,6 +20,7 @@ from .errors import (
     check_positive,
     check_real,
     reject_unknown,
+    suggest_keywords,
 )
 
 __all__ = ["Disturbance"]
@@ -51,6 +52,7 @@ def _coerce_rng(rng):
     )
 
 
+@suggest_keywords
 @dataclass(frozen=True, eq=False)
 class Disturbance:
     """Step plus sum of sinusoids on the motor side [N·m].

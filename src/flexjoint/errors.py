@@ -8,6 +8,8 @@ a fix. All exceptions subclass built-ins (``ValueError``/``TypeError``/
 from __future__ import annotations
 
 import difflib
+import functools
+import inspect
 import math
 import warnings
 from collections.abc import Iterable, Mapping
@@ -20,6 +22,7 @@ __all__ = [
     "InvalidParameterError",
     "InvalidTypeError",
     "UnknownOptionError",
+    "UnknownKeywordError",
     "SimulationDivergedError",
     "DoubtfulSettingWarning",
     "check_real",
@@ -30,6 +33,7 @@ __all__ = [
     "check_array",
     "reject_unknown",
     "warn_doubtful",
+    "suggest_keywords",
 ]
 
 
@@ -47,6 +51,11 @@ class InvalidTypeError(FlexjointError, TypeError):
 
 class UnknownOptionError(FlexjointError, ValueError):
     """An unknown keyword option or configuration key was given."""
+
+
+class UnknownKeywordError(UnknownOptionError, TypeError):
+    """An unknown keyword argument was passed to a constructor (also a ``TypeError``,
+    which is what Python raises for it natively)."""
 
 
 class SimulationDivergedError(FlexjointError, RuntimeError):
@@ -188,7 +197,7 @@ def check_array(
 
 
 def reject_unknown(given: Mapping[str, Any] | Iterable[str], allowed: Iterable[str],
-                   *, context: str = "options") -> None:
+                   *, context: str = "options", _error: type = UnknownOptionError) -> None:
     """Raise :class:`UnknownOptionError` naming the first unknown key and a close match."""
     allowed = list(allowed)
     for key in given:
@@ -197,9 +206,32 @@ def reject_unknown(given: Mapping[str, Any] | Iterable[str], allowed: Iterable[s
             hint = f"; did you mean {close[0]!r}?" if close else (
                 f"; allowed: {', '.join(sorted(allowed))}" if allowed else ""
             )
-            raise UnknownOptionError(f"unknown key {key!r} in {context}{hint}")
+            raise _error(f"unknown key {key!r} in {context}{hint}")
 
 
 def warn_doubtful(message: str, *, stacklevel: int = 3) -> None:
     """Emit a :class:`DoubtfulSettingWarning`."""
     warnings.warn(message, DoubtfulSettingWarning, stacklevel=stacklevel)
+
+
+def suggest_keywords(cls):
+    """Class decorator: unknown keyword arguments to ``cls(...)`` raise
+    :class:`UnknownKeywordError` naming the key and the closest valid one
+    ("unknown key 'alpa' in FixedTimeNTSMC(); did you mean 'alpha'?") instead of Python's
+    bare ``TypeError``. Apply it outside ``@dataclass``.
+    """
+    init = cls.__init__
+    params = inspect.signature(init).parameters
+    names = [n for n, p in params.items()
+             if n != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return cls  # accepts arbitrary keywords: nothing to check
+
+    @functools.wraps(init)
+    def __init__(self, *args, **kwargs):
+        if kwargs:
+            reject_unknown(kwargs, names, context=f"{cls.__name__}()", _error=UnknownKeywordError)
+        init(self, *args, **kwargs)
+
+    cls.__init__ = __init__
+    return cls

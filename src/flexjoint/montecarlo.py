@@ -43,6 +43,7 @@ from .errors import (
     check_positive,
     check_real,
     reject_unknown,
+    suggest_keywords,
 )
 from .params import JointParams
 from .trajectories.base import Trajectory
@@ -93,6 +94,7 @@ def default_reference() -> Trajectory:
     return HOTP(4.2146e-3, 2.928, math.radians(5.0), math.radians(45.0))
 
 
+@suggest_keywords
 @dataclass(frozen=True)
 class MonteCarloConfig:
     """Configuration of a Monte Carlo study (SI units; validated).

@@ -6,11 +6,12 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
-from .errors import check_positive, check_real, reject_unknown
+from .errors import check_positive, check_real, reject_unknown, suggest_keywords
 
 __all__ = ["JointParams"]
 
 
+@suggest_keywords
 @dataclass(frozen=True)
 class JointParams:
     """Single-link flexible-joint parameters (SI units).

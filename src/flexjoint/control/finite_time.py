@@ -21,13 +21,14 @@ from typing import ClassVar
 import numpy as np
 
 from .._math import sig, smooth_sign
-from ..errors import check_in_range, check_positive
+from ..errors import check_in_range, check_positive, suggest_keywords
 from ..params import JointParams
 from .base import Controller
 
 __all__ = ["FiniteTimeNTSMC"]
 
 
+@suggest_keywords
 @dataclass(frozen=True)
 class FiniteTimeNTSMC(Controller):
     """Finite-time NTSMC (eq. 59) with the gains of eq. 60 as defaults.

@@ -22,7 +22,13 @@ from typing import ClassVar
 import numpy as np
 
 from .._math import sig
-from ..errors import InvalidParameterError, check_in_range, check_positive, warn_doubtful
+from ..errors import (
+    InvalidParameterError,
+    check_in_range,
+    check_positive,
+    suggest_keywords,
+    warn_doubtful,
+)
 from ..params import JointParams
 from .base import Controller
 
@@ -51,6 +57,7 @@ def fe1_coefficients(alpha: float, xi: float, form: str = "c1") -> tuple[float, 
     )
 
 
+@suggest_keywords
 @dataclass(frozen=True)
 class FixedTimeNTSMC(Controller):
     """Fixed-time NTSMC of eqs. 49-54 (the paper's proposed controller).

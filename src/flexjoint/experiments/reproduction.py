@@ -49,6 +49,7 @@ from ..errors import (
     check_int,
     check_positive,
     check_real,
+    suggest_keywords,
 )
 from ..params import JointParams
 from ..simulate import available_backends, simulate
@@ -110,6 +111,7 @@ SCENARIOS: dict[str, tuple[float, float]] = {
 
 
 # --------------------------------------------------------------------------- config
+@suggest_keywords
 @dataclass(frozen=True)
 class ReproductionConfig:
     """Settings of one reproduction run (SI units; 0 means "the default for the mode").
