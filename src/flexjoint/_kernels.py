@@ -492,6 +492,91 @@ def _rms_scaled(v, y, y_new, rtol, atol):
 
 
 @njit(cache=True)
+def _adaptive_start(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
+                    bound, y, f, out_y, out_aux):
+    """Common start of the adaptive solvers (one right-hand-side call).
+
+    Copies ``y0`` into ``y``, evaluates ``f = rhs(t0, y)``, checks the state and stores it
+    at the output times ``<= t0``. Returns ``(status, quantity, j, seg_end, step_on)``
+    with ``j`` the first output index still to fill.
+    """
+    for i in range(N_STATE):
+        y[i] = y0[i]
+    seg_end = breaks[0] if breaks.shape[0] > 0 else t1
+    step_on = t0 >= step_time
+    tau, s, e1, e2 = _rhs_call(t0, y, f, plant, refc, refs, gains, dist, step_on)
+    st, qi = _check_state(y, tau, bound)
+    if st != STATUS_OK:
+        return st, qi, 0, seg_end, step_on
+    j = 0
+    while j < t_eval.shape[0] and t_eval[j] <= t0:
+        for i in range(N_STATE):
+            out_y[j, i] = y[i]
+        out_aux[j, 0] = tau
+        out_aux[j, 1] = s
+        out_aux[j, 2] = e1
+        out_aux[j, 3] = e2
+        j += 1
+    return st, qi, j, seg_end, step_on
+
+
+@njit(cache=True)
+def _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end, rtol, atol,
+                  h0, max_step, order, yt, scratch):
+    """First step size (Hairer, Nørsett & Wanner II.4; as scipy's select_initial_step).
+
+    ``h0 > 0`` is taken as given; ``order`` is the error estimator's order (5 for DOPRI5,
+    8 for DOP853). ``yt`` and ``scratch`` are work arrays. Returns ``(h_abs, n_rhs)``.
+    """
+    n = N_STATE
+    n_rhs = 0
+    if h0 > 0.0:
+        h_abs = h0
+    else:
+        d0 = 0.0
+        d1 = 0.0
+        for i in range(n):
+            sc = atol + abs(y[i]) * rtol
+            d0 += (y[i] / sc) ** 2
+            d1 += (f[i] / sc) ** 2
+        d0 = math.sqrt(d0 / n)
+        d1 = math.sqrt(d1 / n)
+        if d0 < 1e-5 or d1 < 1e-5:
+            ha = 1e-6
+        else:
+            ha = 0.01 * d0 / d1
+        ha = min(ha, seg_end - t0)
+        for i in range(n):
+            yt[i] = y[i] + ha * f[i]
+        _rhs_call(t0 + ha, yt, scratch, plant, refc, refs, gains, dist, step_on)
+        n_rhs += 1
+        d2 = 0.0
+        for i in range(n):
+            sc = atol + abs(y[i]) * rtol
+            d2 += ((scratch[i] - f[i]) / sc) ** 2
+        d2 = math.sqrt(d2 / n) / ha
+        if d1 <= 1e-15 and d2 <= 1e-15:
+            hb = max(1e-6, ha * 1e-3)
+        else:
+            hb = (0.01 / max(d1, d2)) ** (1.0 / order)
+        h_abs = min(100.0 * ha, hb)
+    return min(h_abs, max_step), n_rhs
+
+
+@njit(cache=True)
+def _next_segment(plant, refc, refs, gains, dist, step_time, t, t1, breaks, seg, y, f):
+    """Restart at break point ``t``: next segment, disturbance switch, fresh ``f = rhs(t, y)``.
+
+    Returns ``(seg, seg_end, step_on)`` (one right-hand-side call).
+    """
+    seg += 1
+    seg_end = breaks[seg] if seg < breaks.shape[0] else t1
+    step_on = t >= step_time
+    _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
+    return seg, seg_end, step_on
+
+
+@njit(cache=True)
 def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
                      rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux):
     """Adaptive Dormand-Prince 5(4) from ``t0`` to ``t1`` with output at ``t_eval``.
@@ -526,63 +611,20 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     kk = np.empty((7, n))
     err = np.empty(n)
     q = np.empty((n, 4))
-    for i in range(n):
-        y[i] = y0[i]
     n_out = t_eval.shape[0]
-    n_b = breaks.shape[0]
-    n_rhs = 0
     n_acc = 0
     n_rej = 0
     t = t0
     seg = 0
-    seg_end = breaks[0] if n_b > 0 else t1
-    step_on = t0 >= step_time
-    tau, s, e1, e2 = _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
-    n_rhs += 1
-    st, qi = _check_state(y, tau, bound)
+    st, qi, j, seg_end, step_on = _adaptive_start(plant, refc, refs, gains, dist, step_time,
+                                                  y0, t0, t1, t_eval, breaks, bound, y, f,
+                                                  out_y, out_aux)
+    n_rhs = 1
     if st != STATUS_OK:
         return st, t, qi, n_rhs, n_acc, n_rej
-    j = 0
-    while j < n_out and t_eval[j] <= t0:
-        for i in range(n):
-            out_y[j, i] = y[i]
-        out_aux[j, 0] = tau
-        out_aux[j, 1] = s
-        out_aux[j, 2] = e1
-        out_aux[j, 3] = e2
-        j += 1
-    # initial step (Hairer, Nørsett & Wanner II.4; as scipy's select_initial_step)
-    if h0 > 0.0:
-        h_abs = h0
-    else:
-        d0 = 0.0
-        d1 = 0.0
-        for i in range(n):
-            sc = atol + abs(y[i]) * rtol
-            d0 += (y[i] / sc) ** 2
-            d1 += (f[i] / sc) ** 2
-        d0 = math.sqrt(d0 / n)
-        d1 = math.sqrt(d1 / n)
-        if d0 < 1e-5 or d1 < 1e-5:
-            ha = 1e-6
-        else:
-            ha = 0.01 * d0 / d1
-        ha = min(ha, seg_end - t0)
-        for i in range(n):
-            yt[i] = y[i] + ha * f[i]
-        _rhs_call(t0 + ha, yt, err, plant, refc, refs, gains, dist, step_on)
-        n_rhs += 1
-        d2 = 0.0
-        for i in range(n):
-            sc = atol + abs(y[i]) * rtol
-            d2 += ((err[i] - f[i]) / sc) ** 2
-        d2 = math.sqrt(d2 / n) / ha
-        if d1 <= 1e-15 and d2 <= 1e-15:
-            hb = max(1e-6, ha * 1e-3)
-        else:
-            hb = (0.01 / max(d1, d2)) ** (1.0 / 5.0)
-        h_abs = min(100.0 * ha, hb)
-    h_abs = min(h_abs, max_step)
+    h_abs, n_init = _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end,
+                                  rtol, atol, h0, max_step, 5.0, yt, err)
+    n_rhs += n_init
     n_steps = 0
     while t < t1:
         min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
@@ -678,10 +720,8 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             y[i] = y_new[i]
             f[i] = kk[6, i]
         if t >= seg_end and t < t1:
-            seg += 1
-            seg_end = breaks[seg] if seg < n_b else t1
-            step_on = t >= step_time
-            _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
+            seg, seg_end, step_on = _next_segment(plant, refc, refs, gains, dist, step_time,
+                                                  t, t1, breaks, seg, y, f)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
 
@@ -757,63 +797,20 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     kk = np.empty((16, n))
     err = np.empty(n)
     q = np.empty((7, n))
-    for i in range(n):
-        y[i] = y0[i]
     n_out = t_eval.shape[0]
-    n_b = breaks.shape[0]
-    n_rhs = 0
     n_acc = 0
     n_rej = 0
     t = t0
     seg = 0
-    seg_end = breaks[0] if n_b > 0 else t1
-    step_on = t0 >= step_time
-    tau, s, e1, e2 = _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
-    n_rhs += 1
-    st, qi = _check_state(y, tau, bound)
+    st, qi, j, seg_end, step_on = _adaptive_start(plant, refc, refs, gains, dist, step_time,
+                                                  y0, t0, t1, t_eval, breaks, bound, y, f,
+                                                  out_y, out_aux)
+    n_rhs = 1
     if st != STATUS_OK:
         return st, t, qi, n_rhs, n_acc, n_rej
-    j = 0
-    while j < n_out and t_eval[j] <= t0:
-        for i in range(n):
-            out_y[j, i] = y[i]
-        out_aux[j, 0] = tau
-        out_aux[j, 1] = s
-        out_aux[j, 2] = e1
-        out_aux[j, 3] = e2
-        j += 1
-    # initial step (Hairer, Nørsett & Wanner II.4; as scipy's select_initial_step)
-    if h0 > 0.0:
-        h_abs = h0
-    else:
-        d0 = 0.0
-        d1 = 0.0
-        for i in range(n):
-            sc = atol + abs(y[i]) * rtol
-            d0 += (y[i] / sc) ** 2
-            d1 += (f[i] / sc) ** 2
-        d0 = math.sqrt(d0 / n)
-        d1 = math.sqrt(d1 / n)
-        if d0 < 1e-5 or d1 < 1e-5:
-            ha = 1e-6
-        else:
-            ha = 0.01 * d0 / d1
-        ha = min(ha, seg_end - t0)
-        for i in range(n):
-            yt[i] = y[i] + ha * f[i]
-        _rhs_call(t0 + ha, yt, err, plant, refc, refs, gains, dist, step_on)
-        n_rhs += 1
-        d2 = 0.0
-        for i in range(n):
-            sc = atol + abs(y[i]) * rtol
-            d2 += ((err[i] - f[i]) / sc) ** 2
-        d2 = math.sqrt(d2 / n) / ha
-        if d1 <= 1e-15 and d2 <= 1e-15:
-            hb = max(1e-6, ha * 1e-3)
-        else:
-            hb = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
-        h_abs = min(100.0 * ha, hb)
-    h_abs = min(h_abs, max_step)
+    h_abs, n_init = _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end,
+                                  rtol, atol, h0, max_step, 8.0, yt, err)
+    n_rhs += n_init
     err_old = 1e-4
     n_steps = 0
     while t < t1:
@@ -932,10 +929,8 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             y[i] = y_new[i]
             f[i] = kk[12, i]
         if t >= seg_end and t < t1:
-            seg += 1
-            seg_end = breaks[seg] if seg < n_b else t1
-            step_on = t >= step_time
-            _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
+            seg, seg_end, step_on = _next_segment(plant, refc, refs, gains, dist, step_time,
+                                                  t, t1, breaks, seg, y, f)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
 
