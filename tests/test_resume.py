@@ -59,6 +59,23 @@ def _run(script: Path, out_dir: Path, mode: str, delay: float) -> dict:
     return json.loads(proc.stdout)
 
 
+
+def _kill_when_exists(proc, path, *, timeout_s, poll_s):
+    """SIGKILL ``proc`` as soon as ``path`` (its first finished chunk) exists."""
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not path.exists():
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "first chunk never appeared"
+            time.sleep(poll_s)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stderr.close()
+
 def test_killed_run_resumes_to_bit_identical_table(tmp_path):
     script = tmp_path / "study.py"
     script.write_text(SCRIPT, encoding="utf-8")
@@ -67,20 +84,7 @@ def test_killed_run_resumes_to_bit_identical_table(tmp_path):
 
     proc = subprocess.Popen([sys.executable, str(script), str(killed), "fresh", "0.4"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    first = killed / "chunk-000000.npz"
-    deadline = time.monotonic() + 90.0
-    try:
-        while not first.exists():
-            assert proc.poll() is None, proc.stderr.read().decode()
-            assert time.monotonic() < deadline, "first chunk never appeared"
-            time.sleep(0.01)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stderr.close()
+    _kill_when_exists(proc, killed / "chunk-000000.npz", timeout_s=90.0, poll_s=0.01)
     assert proc.returncode == -signal.SIGKILL
     on_disk = sorted(killed.glob("chunk-*.npz"))
     assert 1 <= len(on_disk) < n_chunks, "the run was not interrupted mid-way"
@@ -248,20 +252,8 @@ def test_montecarlo_cli_killed_and_resumed(tmp_path, capsys):
     killed, clean = tmp_path / "killed", tmp_path / "clean"
     proc = subprocess.Popen([sys.executable, "-m", "flexjoint", *args, "--out", str(killed)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    first = killed / "chunks" / "chunk-000000.npz"
-    deadline = time.monotonic() + 120.0
-    try:
-        while not first.exists():
-            assert proc.poll() is None, proc.stderr.read().decode()
-            assert time.monotonic() < deadline, "first chunk never appeared"
-            time.sleep(0.002)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stderr.close()
+    _kill_when_exists(proc, killed / "chunks" / "chunk-000000.npz", timeout_s=120.0,
+                      poll_s=0.002)
     n_done = len(list((killed / "chunks").glob("chunk-*.npz")))
     if n_done == 8:  # pragma: no cover - machine too fast to interrupt; still check resume
         pytest.skip("the run finished before it could be killed")
