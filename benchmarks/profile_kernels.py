@@ -22,8 +22,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 warnings.simplefilter("ignore")
 
 import run as B  # noqa: E402  (the benchmark's scenario)
-from flexjoint import _kernels as K  # noqa: E402
-from flexjoint import batch as fb  # noqa: E402
+from flexjoint._compiled import closed_loop as K  # noqa: E402
+from flexjoint.simulation import batch as fb  # noqa: E402
 
 
 def _times(fn, n: int) -> tuple[float, float]:

@@ -42,7 +42,7 @@ warnings.simplefilter("ignore")  # the paper's xi = 0.55 triggers a DoubtfulSett
 
 import flexjoint  # noqa: E402
 from flexjoint import FiniteTimeNTSMC, FixedTimeNTSMC, JointParams  # noqa: E402
-from flexjoint.batch import sample_parameters, simulate_batch  # noqa: E402
+from flexjoint.simulation.batch import sample_parameters, simulate_batch  # noqa: E402
 from flexjoint.trajectories import HOTP  # noqa: E402
 
 # ------------------------------------------------------------------------ the scenario
@@ -336,7 +336,7 @@ def case_pso_closed_form(repeats: int, with_sim: bool) -> dict:
     from flexjoint.optimize.hotp import TF_MIN_S, hotp_objective
     from flexjoint.optimize.pso import pso
 
-    def fj():  # default backend: the compiled PSO kernel (flexjoint._kernels.pso_hotp)
+    def fj():  # default backend: the compiled PSO kernel (flexjoint._compiled.closed_loop.pso_hotp)
         return optimize_hotp(P, n_particles=50, iterations=100, rng=7)
 
     fj_s = timeit(fj, repeats * 20, warm=3)
@@ -418,7 +418,7 @@ def jit_compile_time() -> dict:
     """Cold numba compile time (fresh cache directory, separate process) [s]."""
     code = ("import time,warnings;warnings.simplefilter('ignore');t=time.perf_counter();"
             "import sys;sys.argv=['x'];import runpy;"
-            "from flexjoint.batch import simulate_batch, sample_parameters;"
+            "from flexjoint.simulation.batch import simulate_batch, sample_parameters;"
             "from flexjoint import FixedTimeNTSMC, FiniteTimeNTSMC, JointParams, HOTP;"
             "import math;P=JointParams.paper();R=HOTP(4.2146e-3,2.928,math.radians(15),"
             "math.radians(45));t0=time.perf_counter();"

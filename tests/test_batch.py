@@ -1,4 +1,4 @@
-"""Batch runner (flexjoint.batch): batch run i == the same run alone; seeded sampling."""
+"""Batch runner (flexjoint.simulation.batch): batch run i == the same run alone; seeded sampling."""
 
 from __future__ import annotations
 
@@ -8,15 +8,15 @@ import warnings
 import numpy as np
 import pytest
 
-from flexjoint import metrics
-from flexjoint.batch import BatchResult, sample_parameters, simulate_batch
+from flexjoint.analysis import metrics
 from flexjoint.control.finite_time import FiniteTimeNTSMC
 from flexjoint.control.fixed_time import FixedTimeNTSMC
-from flexjoint.disturbance import Disturbance
 from flexjoint.errors import InvalidParameterError
-from flexjoint.params import JointParams
-from flexjoint.plant import dynamics
-from flexjoint.simulate import simulate
+from flexjoint.models.disturbance import Disturbance
+from flexjoint.models.params import JointParams
+from flexjoint.models.plant import dynamics
+from flexjoint.simulation.batch import BatchResult, sample_parameters, simulate_batch
+from flexjoint.simulation.driver import simulate
 from flexjoint.trajectories import HOTP
 
 P = JointParams.paper()

@@ -13,9 +13,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from flexjoint import JointParams
-from flexjoint.errors import InvalidParameterError, InvalidTypeError
-from flexjoint.plant import dynamics
-from flexjoint.robustness import (
+from flexjoint.analysis.robustness import (
     compensated_plan,
     ideal_torque,
     link_response,
@@ -23,6 +21,9 @@ from flexjoint.robustness import (
     plan_transform,
     sensitivity_curve,
 )
+from flexjoint.analysis.vibration import hotp_residual, residual_transform
+from flexjoint.errors import InvalidParameterError, InvalidTypeError
+from flexjoint.models.plant import dynamics
 from flexjoint.trajectories import HOTP, Cubic, quintic
 from flexjoint.trajectories.families import (
     family_basis,
@@ -39,7 +40,6 @@ from flexjoint.trajectories.shaping import (
     zv_shaper,
     zvd_shaper,
 )
-from flexjoint.vibration import hotp_residual, residual_transform
 
 P = JointParams.paper()
 W = P.omega
@@ -330,9 +330,9 @@ def test_hotp_pso_agrees_with_decomposition():
 def test_flatness_closed_loop_shared_simulator():
     """Closed loop (the paper's fixed-time NTSMC tracking ϑ_d, shared RK4 simulator): the
     link follows η_d and stops without residual; the quintic of the same duration does not."""
-    from flexjoint import metrics
-    from flexjoint.montecarlo import default_controllers
-    from flexjoint.simulate import simulate
+    from flexjoint.analysis import metrics
+    from flexjoint.simulation.driver import simulate
+    from flexjoint.studies.montecarlo import default_controllers
 
     ctrl = default_controllers()["fixed-time"]
     out = {}
@@ -359,7 +359,7 @@ def test_flatness_through_core_residual_api_is_link_amplitude():
 
 
 def test_worst_case_plan_beats_robust_plan_on_its_band():
-    from flexjoint.robustness import worst_case_plan
+    from flexjoint.analysis.robustness import worst_case_plan
 
     band = (0.9 * W, 1.1 * W)
     res = worst_case_plan(3.0, band, iterations=60, rng=3)
@@ -372,7 +372,7 @@ def test_worst_case_plan_beats_robust_plan_on_its_band():
 
 
 def test_minimum_duration_is_on_the_torque_limit():
-    from flexjoint.robustness import minimum_duration
+    from flexjoint.analysis.robustness import minimum_duration
 
     limit = 12.0
 

@@ -11,7 +11,7 @@ import pytest
 from flexjoint import JointParams
 from flexjoint.cli import main
 from flexjoint.errors import InvalidParameterError, InvalidTypeError, UnknownOptionError
-from flexjoint.montecarlo import (
+from flexjoint.studies.montecarlo import (
     MonteCarloConfig,
     default_controllers,
     default_reference,
@@ -20,7 +20,7 @@ from flexjoint.montecarlo import (
     sample_inputs,
     simulate_perturbed,
 )
-from flexjoint.runs import chunk_seed_sequence
+from flexjoint.studies.runner import chunk_seed_sequence
 
 P = JointParams.paper()
 SMALL = {"n_samples": 6, "chunk_size": 3, "dt": 2e-3, "t_end": 4.0}
@@ -46,9 +46,9 @@ def test_seeded_reproducibility_in_memory_on_disk_and_resume(tmp_path):
 
 def test_nominal_plant_matches_shared_simulator():
     """Zero spread: controller model = plant, so the vectorised Monte Carlo integrator must
-    reproduce flexjoint.simulate (RK4, same step, same disturbance) to rounding."""
-    from flexjoint import metrics
-    from flexjoint.simulate import simulate
+    reproduce flexjoint.simulation.driver (RK4, same step, same disturbance) to rounding."""
+    from flexjoint.analysis import metrics
+    from flexjoint.simulation.driver import simulate
 
     cfg = MonteCarloConfig(spread=0.0, **SMALL)
     ref = default_reference()
@@ -72,7 +72,7 @@ def test_eq18_command_makes_closed_loop_match_closed_form():
     """With the eq. 18 command (measured η) the nominal closed loop realises eq. 17: the
     oscillation of E = η − ϑ = η − ϑ̃_f − (Mgl/K) sin η after the plan has amplitude
     (1 − (Mgl/K) cos ηf)·|Δ|·|F(ω₀)| (closed form), for polynomial and flatness plans."""
-    from flexjoint.robustness import plan_transform
+    from flexjoint.analysis.robustness import plan_transform
     from flexjoint.trajectories import quintic
     from flexjoint.trajectories.flatness import FlatnessTrajectory
 
@@ -242,10 +242,10 @@ def test_cli_montecarlo_json(tmp_path, capsys):
 
 def test_perturbed_plants_match_compiled_batch_runner():
     """Model mismatch (perturbed plants, nominal controller model): the vectorised Monte Carlo
-    integrator agrees with the independent compiled runner flexjoint.batch.simulate_batch
+    integrator agrees with the independent compiled runner flexjoint.simulation.batch.simulate_batch
     (controller_params = nominal, RK4, same step and disturbances)."""
-    from flexjoint.batch import simulate_batch
-    from flexjoint.simulate import static_link_angle
+    from flexjoint.simulation.batch import simulate_batch
+    from flexjoint.simulation.driver import static_link_angle
 
     cfg = MonteCarloConfig(spread=0.2, **SMALL)
     ref = default_reference()
@@ -264,7 +264,7 @@ def test_perturbed_plants_match_compiled_batch_runner():
                                    rtol=0, atol=1e-9)
         np.testing.assert_allclose(mine["max_error_rad"], np.max(np.abs(b.e1), axis=0),
                                    rtol=0, atol=1e-12)
-        from flexjoint import metrics
+        from flexjoint.analysis import metrics
 
         np.testing.assert_allclose(mine["residual_rad"],
                                    metrics.residual_vibration(b.t, b.E, ref.t_f)[1],

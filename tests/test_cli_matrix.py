@@ -268,7 +268,7 @@ def _diverged(*args, **kwargs):
 
 @pytest.mark.parametrize("debug", [False, True])
 def test_internal_error_exit_1(monkeypatch, capsys, debug):
-    import flexjoint.vibration as vib
+    import flexjoint.analysis.vibration as vib
 
     monkeypatch.setattr(vib, "residual_vibration", _boom)
     argv = (["--debug"] if debug else []) + ["vibration", "--tf", "3"]
@@ -281,7 +281,7 @@ def test_internal_error_exit_1(monkeypatch, capsys, debug):
 
 
 def test_loud_numerical_failure_exit_1(monkeypatch, capsys):
-    import flexjoint.vibration as vib
+    import flexjoint.analysis.vibration as vib
 
     monkeypatch.setattr(vib, "residual_vibration", _diverged)
     assert cli.main(["vibration", "--tf", "3"]) == 1
@@ -290,7 +290,7 @@ def test_loud_numerical_failure_exit_1(monkeypatch, capsys):
 
 
 def test_keyboard_interrupt_exit_130(monkeypatch, capsys):
-    import flexjoint.vibration as vib
+    import flexjoint.analysis.vibration as vib
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
@@ -318,7 +318,7 @@ def test_zz_matrix_summary():
 ])
 def test_os_errors(monkeypatch, capsys, exc, code, text):
     """A file-system error on a named path is the user's (exit 2); without a path, 1."""
-    import flexjoint.vibration as vib
+    import flexjoint.analysis.vibration as vib
 
     def fail(*a, **k):
         raise exc

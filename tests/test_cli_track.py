@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from flexjoint import HOTP, FiniteTimeNTSMC, JointParams, SimulationResult, simulate
-from flexjoint import metrics as M
+from flexjoint.analysis import metrics as M
 from flexjoint.cli import main
 
 FAST = ["--duration", "3.5", "--dt", "1e-3"]

@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from flexjoint import JointParams, simulate
-from flexjoint import metrics as M
+from flexjoint.analysis import metrics as M
 from flexjoint.experiments.section42 import (
     paper_fixed_time,
     paper_reference,

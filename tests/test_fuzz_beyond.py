@@ -179,7 +179,7 @@ MC_VALID = st.fixed_dictionaries({
 @FAST
 @given(MC_VALID, st.integers(1, 6), st.integers(0, 2**32))
 def test_montecarlo_config_and_sampling_valid(kw, size, seed):
-    from flexjoint.montecarlo import MonteCarloConfig, sample_inputs
+    from flexjoint.studies.montecarlo import MonteCarloConfig, sample_inputs
 
     COUNTS["MonteCarloConfig/sample_inputs"] += 1
     cfg = MonteCarloConfig(**kw)
@@ -203,7 +203,7 @@ def test_montecarlo_config_and_sampling_valid(kw, size, seed):
 @FAST
 @given(st.data())
 def test_montecarlo_config_invalid(data):
-    from flexjoint.montecarlo import MonteCarloConfig
+    from flexjoint.studies.montecarlo import MonteCarloConfig
 
     COUNTS["MonteCarloConfig/sample_inputs"] += 1
     name = data.draw(st.sampled_from(["n_samples", "spread", "distribution", "perturb",

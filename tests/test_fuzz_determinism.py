@@ -175,7 +175,7 @@ def test_report_figures_bit_identical(fmt):
     """No creation date (svg/pdf metadata) and no random element ids (svg.hashsalt)."""
     import matplotlib.pyplot as plt
 
-    from flexjoint.plotting import figure_bytes
+    from flexjoint.presentation.plotting.paper import figure_bytes
 
     blobs = []
     for _ in range(2):
@@ -187,7 +187,7 @@ def test_report_figures_bit_identical(fmt):
 
 @pytest.mark.parametrize("fmt", ["svg", "pdf", "png"])
 def test_beyond_figures_bit_identical(fmt, tmp_path):
-    from flexjoint.plotting_beyond import save_figure
+    from flexjoint.presentation.plotting.beyond import save_figure
 
     for name in ("a", "b"):
         save_figure(_figure(), tmp_path / f"{name}.{fmt}")

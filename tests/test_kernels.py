@@ -1,4 +1,4 @@
-"""Compiled kernels (flexjoint._kernels) against the readable numpy reference and scipy.
+"""Compiled kernels (flexjoint._compiled.closed_loop) against the readable numpy reference and scipy.
 
 Correctness only (never timing): the compiled right-hand side equals the numpy controller +
 plant, the compiled RK4 equals the numpy RK4 backend on the same grid, the adaptive
@@ -13,15 +13,15 @@ import warnings
 import numpy as np
 import pytest
 
-from flexjoint import _kernels as K
-from flexjoint.batch import pack_controller, pack_disturbance, pack_plant, pack_reference
+from flexjoint._compiled import closed_loop as K
 from flexjoint.control.finite_time import FiniteTimeNTSMC
 from flexjoint.control.fixed_time import FixedTimeNTSMC
-from flexjoint.disturbance import Disturbance
 from flexjoint.errors import InvalidParameterError, SimulationDivergedError
-from flexjoint.params import JointParams
-from flexjoint.plant import dynamics
-from flexjoint.simulate import simulate
+from flexjoint.models.disturbance import Disturbance
+from flexjoint.models.params import JointParams
+from flexjoint.models.plant import dynamics
+from flexjoint.simulation.batch import pack_controller, pack_disturbance, pack_plant, pack_reference
+from flexjoint.simulation.driver import simulate
 from flexjoint.trajectories import HOTP, Cubic
 
 P = JointParams.paper()
@@ -178,7 +178,7 @@ def test_divergence_is_reported_with_time_and_quantity():
 
 
 def test_step_budget_failure_names_the_fix():
-    from flexjoint.batch import simulate_batch
+    from flexjoint.simulation.batch import simulate_batch
 
     with pytest.raises(SimulationDivergedError, match="rk4-compiled"):
         simulate_batch(P, CONTROLLERS["finite"], REF, method="dopri-compiled", max_steps=50)
@@ -200,7 +200,7 @@ def test_unsupported_inputs_name_the_numpy_backend():
 
 
 def test_compiled_hotp_residual_equals_closed_form():
-    from flexjoint.vibration import hotp_residual
+    from flexjoint.analysis.vibration import hotp_residual
 
     v0, v1, ser = K.hotp_residual_tables()
     rng = np.random.default_rng(0)
@@ -210,7 +210,7 @@ def test_compiled_hotp_residual_equals_closed_form():
                     for e, t in zip(eps6, t_f, strict=True)])
     np.testing.assert_allclose(got, hotp_residual(eps6, t_f, P.omega), rtol=0, atol=1e-13)
     # an exact zero of the quintic residual (independent closed form: t_f = 2 j_{2,n}/ω)
-    from flexjoint.vibration import quintic_zero_times
+    from flexjoint.analysis.vibration import quintic_zero_times
 
     tz = quintic_zero_times(P.omega, 5.0)[0]
     assert K.hotp_residual_scalar(0.0, P.omega * tz, v0, v1, ser) < 1e-9
@@ -252,7 +252,7 @@ def test_optimize_hotp_default_backend_equals_numpy_path(seed, kw):
     assert got.pso.options == ref.pso.options
     np.testing.assert_array_equal(got.pso.bounds, ref.pso.bounds)
     # independent check of the reported cost: the closed-form residual at the optimum
-    from flexjoint.vibration import hotp_residual
+    from flexjoint.analysis.vibration import hotp_residual
 
     assert abs(got.residual_normalized - float(hotp_residual(got.eps6, got.t_f, P.omega))) \
         <= 1e-13

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from flexjoint import HOTP, FiniteTimeNTSMC, InvalidParameterError, JointParams, simulate
-from flexjoint import metrics as M
+from flexjoint.analysis import metrics as M
 
 
 def test_first_time_below_on_exponential():

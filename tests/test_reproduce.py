@@ -16,8 +16,8 @@ from flexjoint import FixedTimeNTSMC
 from flexjoint.cli import main
 from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
 from flexjoint.experiments import reproduction as rp
-from flexjoint.plotting import FIGURE_FUNCTIONS, figure_bytes, make_figure
-from flexjoint.report import errata_markdown, markdown_to_html
+from flexjoint.presentation.plotting.paper import FIGURE_FUNCTIONS, figure_bytes, make_figure
+from flexjoint.presentation.report import errata_markdown, markdown_to_html
 
 VERDICTS = {"reproduced", "differs", "cannot be checked"}
 

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from flexjoint import InvalidParameterError, InvalidTypeError
-from flexjoint.runs import (
+from flexjoint.studies.runner import (
     MANIFEST_NAME,
     IncompleteRunError,
     RunMismatchError,
@@ -33,7 +33,7 @@ SCRIPT = textwrap.dedent(
     import json, sys, time
     import numpy as np
     from flexjoint import hotp_residual
-    from flexjoint.runs import run_chunked
+    from flexjoint.studies.runner import run_chunked
 
     out_dir, resume, delay = sys.argv[1], sys.argv[2] == "resume", float(sys.argv[3])
 

@@ -26,7 +26,7 @@ from flexjoint import (
     simulate,
 )
 from flexjoint.control import Controller
-from flexjoint.simulate import available_backends, register_backend
+from flexjoint.simulation.driver import available_backends, register_backend
 
 P = JointParams.paper()
 D2R = math.pi / 180
@@ -261,7 +261,7 @@ def test_invalid_models_are_rejected():
 
 
 def test_backend_registry_hook():
-    from flexjoint.simulate import _BACKENDS
+    from flexjoint.simulation.driver import _BACKENDS
 
     calls = []
 

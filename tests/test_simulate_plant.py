@@ -20,8 +20,8 @@ from flexjoint import (
     JointParams,
     simulate,
 )
-from flexjoint.batch import simulate_batch
-from flexjoint.plant import dynamics
+from flexjoint.models.plant import dynamics
+from flexjoint.simulation.batch import simulate_batch
 from flexjoint.trajectories.flatness import FlatnessTrajectory
 
 P = JointParams.paper()

@@ -21,7 +21,7 @@ from flexjoint import (
     hotp_monotonic_interval,
     quintic,
 )
-from flexjoint.plant import link_acceleration
+from flexjoint.models.plant import link_acceleration
 from flexjoint.trajectories import hotp_coefficients
 
 finite = dict(allow_nan=False, allow_infinity=False)

@@ -29,8 +29,8 @@ from flexjoint import (
     residual_vibration,
     simulate_residual,
 )
+from flexjoint.analysis.vibration import poly_exp_integral, residual_transform
 from flexjoint.trajectories import CUBIC_COEFFICIENTS, hotp_coefficients
-from flexjoint.vibration import poly_exp_integral, residual_transform
 
 P = JointParams.paper()
 W = P.omega
@@ -252,7 +252,7 @@ def test_simulate_residual_full_nonlinear_plant_with_gravity():
     assert sim.method == "simulation_gravity"
     assert abs(sim.normalized - residual_vibration(traj, p).normalized) <= 1e-9
     # negative control: an uncompensated motor (ϑ = ϑ̃) leaves a large static + dynamic error
-    from flexjoint.plant import link_acceleration
+    from flexjoint.models.plant import link_acceleration
 
     def rhs(t, y):
         return [y[1], link_acceleration(y[0], float(traj(t)), p.K, p.J_l, p.Mgl)]

@@ -8,47 +8,16 @@ trajectories, control) -> simulation (simulate) -> analysis (vibration, metrics,
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
-from . import errors, metrics
-from .batch import BatchResult, ParameterSample, sample_parameters, simulate_batch
-from .control import Controller, FiniteTimeNTSMC, FixedTimeNTSMC
-from .disturbance import Disturbance
-from .errors import (
-    DoubtfulSettingWarning,
-    FlexjointError,
-    InvalidParameterError,
-    InvalidTypeError,
-    SimulationDivergedError,
-    UnknownKeywordError,
-    UnknownOptionError,
+from flexjoint import errors
+from flexjoint._version import __version__
+from flexjoint.analysis import metrics
+from flexjoint.analysis.robustness import (
+    ideal_torque,
+    peak_ideal_torque,
+    plan_transform,
+    sensitivity_curve,
 )
-from .montecarlo import MonteCarloConfig, MonteCarloResult, run_montecarlo
-from .optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
-from .params import JointParams
-from .plant import dynamics
-from .robustness import ideal_torque, peak_ideal_torque, plan_transform, sensitivity_curve
-from .simulate import SimulationResult, simulate
-from .trajectories import (
-    HOTP,
-    Cubic,
-    PolynomialTrajectory,
-    Trajectory,
-    gravity_compensated_motor_angle,
-    hotp_monotonic_interval,
-    quintic,
-)
-from .trajectories.families import FamilyPlan, zero_residual_plan
-from .trajectories.flatness import FlatnessTrajectory
-from .trajectories.shaping import (
-    ShapedTrajectory,
-    Shaper,
-    Step,
-    ei_shaper,
-    zv_shaper,
-    zvd_shaper,
-)
-from .vibration import (
+from flexjoint.analysis.vibration import (
     ResidualVibration,
     cubic_residual,
     eq45_literal,
@@ -59,6 +28,47 @@ from .vibration import (
     residual_transform_of,
     residual_vibration,
     simulate_residual,
+)
+from flexjoint.control import Controller, FiniteTimeNTSMC, FixedTimeNTSMC
+from flexjoint.errors import (
+    DoubtfulSettingWarning,
+    FlexjointError,
+    InvalidParameterError,
+    InvalidTypeError,
+    SimulationDivergedError,
+    UnknownKeywordError,
+    UnknownOptionError,
+)
+from flexjoint.models.disturbance import Disturbance
+from flexjoint.models.params import JointParams
+from flexjoint.models.plant import dynamics
+from flexjoint.optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
+from flexjoint.simulation.batch import (
+    BatchResult,
+    ParameterSample,
+    sample_parameters,
+    simulate_batch,
+)
+from flexjoint.simulation.driver import SimulationResult, simulate
+from flexjoint.studies.montecarlo import MonteCarloConfig, MonteCarloResult, run_montecarlo
+from flexjoint.trajectories import (
+    HOTP,
+    Cubic,
+    PolynomialTrajectory,
+    Trajectory,
+    gravity_compensated_motor_angle,
+    hotp_monotonic_interval,
+    quintic,
+)
+from flexjoint.trajectories.families import FamilyPlan, zero_residual_plan
+from flexjoint.trajectories.flatness import FlatnessTrajectory
+from flexjoint.trajectories.shaping import (
+    ShapedTrajectory,
+    Shaper,
+    Step,
+    ei_shaper,
+    zv_shaper,
+    zvd_shaper,
 )
 
 __all__ = [

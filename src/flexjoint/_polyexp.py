@@ -1,7 +1,7 @@
 """Exact ``∫₀¹ q(τ) e^{−iβτ} dτ`` for polynomials ``q`` (foundation layer).
 
 Used by the trajectory models (``PolynomialTrajectory._residual_transform``) and by the
-residual-vibration analysis (:mod:`flexjoint.vibration`, which re-exports
+residual-vibration analysis (:mod:`flexjoint.analysis.vibration`, which re-exports
 :func:`poly_exp_integral`). Lives in the foundation layer so that models need not import
 the analysis layer.
 

@@ -38,8 +38,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ._io import atomic_write_text
-from .errors import (
+from flexjoint._io import atomic_write_text
+from flexjoint.errors import (
     InvalidParameterError,
     InvalidTypeError,
     UnknownOptionError,
@@ -530,7 +530,7 @@ def save_resolved(out_dir: str | os.PathLike, cfg: Mapping[str, Any]) -> Path:
     The file starts with a comment naming the flexjoint version and the config hash,
     holds no timestamp, and can be passed back with ``--config``.
     """
-    from . import __version__
+    from flexjoint._version import __version__
 
     header = (f"flexjoint {__version__} resolved configuration (defaults < config file < "
               f"command line)\nconfig_hash = {config_hash(cfg)}")

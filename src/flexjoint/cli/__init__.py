@@ -12,8 +12,8 @@ import importlib
 import sys
 import traceback
 
-from ..errors import FlexjointError
-from ._common import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
+from flexjoint.cli._common import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
+from flexjoint.errors import FlexjointError
 
 __all__ = ["main", "build_parser"]
 
@@ -38,7 +38,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .. import __version__
+    from flexjoint._version import __version__
 
     parser = _Parser(prog="flexjoint", description=(
         "Vibration-free motion planning and robust tracking control of flexible-joint "

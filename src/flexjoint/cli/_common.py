@@ -8,8 +8,8 @@ import math
 import sys
 from typing import Any
 
-from .._io import json_default
-from ..errors import InvalidParameterError
+from flexjoint._io import json_default
+from flexjoint.errors import InvalidParameterError
 
 __all__ = ["deg", "emit_json", "finite_float", "positive_float", "EXIT_OK", "EXIT_FAILURE",
            "EXIT_USAGE", "add_config_option", "apply_config", "explicit_options",
@@ -109,8 +109,8 @@ def _load_reporting_doubts(path, command: str) -> dict:
     """``load_config`` with each DoubtfulSettingWarning shown as one stderr line."""
     import warnings
 
-    from ..config import load_config
-    from ..errors import DoubtfulSettingWarning
+    from flexjoint.config import load_config
+    from flexjoint.errors import DoubtfulSettingWarning
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -150,14 +150,14 @@ def apply_config(args: argparse.Namespace, command: str, mapping: dict) -> dict:
     give the option. Raises the :mod:`flexjoint.errors` exceptions of
     ``flexjoint.config.load_config`` (exit code 2 in the dispatcher).
     """
-    from ..config import resolved_config
+    from flexjoint.config import resolved_config
 
     path = getattr(args, "config", None)
     cfg = _load_reporting_doubts(path, command) if path is not None else {}
     given = explicit_options(args)
     names = getattr(args, _NAMES_ATTR, {})
     overrides: dict[str, dict[str, Any]] = {}
-    from ..config import COMMAND_SECTIONS, SCHEMA, command_keys
+    from flexjoint.config import COMMAND_SECTIONS, SCHEMA, command_keys
 
     for dotted, target in mapping.items():
         section, _, key = dotted.partition(".")

@@ -18,8 +18,15 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import InvalidParameterError
-from ._common import EXIT_OK, add_config_option, apply_config, deg, emit_json, finite_float
+from flexjoint.cli._common import (
+    EXIT_OK,
+    add_config_option,
+    apply_config,
+    deg,
+    emit_json,
+    finite_float,
+)
+from flexjoint.errors import InvalidParameterError
 
 __all__ = ["register"]
 
@@ -126,15 +133,15 @@ _COMPARE_CONFIG = {"trajectory.tf": "tf", "trajectory.eta0_deg": "eta0",
 
 
 def _compare(args) -> int:
-    from .._io import atomic_write_json, atomic_write_text
-    from ..experiments.beyond import (
+    from flexjoint._io import atomic_write_json, atomic_write_text
+    from flexjoint.experiments.beyond import (
         comparison_table,
         equal_torque_durations,
         hotp_limits,
         sensitivity_data,
         torque_vs_duration,
     )
-    from ..params import JointParams
+    from flexjoint.models.params import JointParams
 
     def check():
         if not args.tf > 0:
@@ -162,8 +169,12 @@ def _compare(args) -> int:
            "torque_vs_duration": torque, "equal_torque": equal,
            "hotp_limits": hotp_limits(p, t_f=args.tf)}
     if args.out is not None:
-        from ..config import save_resolved
-        from ..plotting_beyond import save_figure, sensitivity_figure, torque_figure
+        from flexjoint.config import save_resolved
+        from flexjoint.presentation.plotting.beyond import (
+            save_figure,
+            sensitivity_figure,
+            torque_figure,
+        )
 
         atomic_write_json(args.out / "comparison.json", out)
         save_resolved(args.out, resolved)
@@ -238,8 +249,8 @@ _MC_CONFIG = {
 
 
 def _mc_reference(args, params):
-    from ..experiments.beyond import PLANNER_NAMES, make_planner
-    from ..trajectories.polynomial import HOTP
+    from flexjoint.experiments.beyond import PLANNER_NAMES, make_planner
+    from flexjoint.trajectories.polynomial import HOTP
 
     if args.eta0 == args.etaf:
         raise InvalidParameterError(
@@ -261,8 +272,8 @@ def _mc_reference(args, params):
 
 
 def _montecarlo(args) -> int:
-    from .._io import atomic_write_json
-    from ..montecarlo import MonteCarloConfig, default_controllers, run_montecarlo
+    from flexjoint._io import atomic_write_json
+    from flexjoint.studies.montecarlo import MonteCarloConfig, default_controllers, run_montecarlo
 
     def check():
         if args.samples < 1:
@@ -277,7 +288,7 @@ def _montecarlo(args) -> int:
     if args.resume and args.out is None:
         raise InvalidParameterError("--resume needs --out DIR (the directory of the run)")
     _prepare_out(args.out)
-    from ..params import JointParams
+    from flexjoint.models.params import JointParams
 
     params = JointParams(**resolved["plant"])
     cfg = MonteCarloConfig(
@@ -301,8 +312,8 @@ def _montecarlo(args) -> int:
                          resume=args.resume, progress=prog)
     out = res.to_dict()
     if args.out is not None:
-        from ..config import save_resolved
-        from ..plotting_beyond import montecarlo_figure, save_figure
+        from flexjoint.config import save_resolved
+        from flexjoint.presentation.plotting.beyond import montecarlo_figure, save_figure
 
         atomic_write_json(args.out / "summary.json", out)
         save_resolved(args.out, resolved)

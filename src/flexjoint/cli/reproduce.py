@@ -19,9 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write_bytes, atomic_write_json, atomic_write_text, json_default
-from ..errors import InvalidParameterError, check_positive
-from ._common import (
+from flexjoint._io import atomic_write_bytes, atomic_write_json, atomic_write_text, json_default
+from flexjoint.cli._common import (
     EXIT_OK,
     add_config_option,
     emit_json,
@@ -29,6 +28,7 @@ from ._common import (
     explicit_options,
     finite_float,
 )
+from flexjoint.errors import InvalidParameterError, check_positive
 
 __all__ = ["register", "write_reproduction"]
 
@@ -93,7 +93,7 @@ _FIXED_BY_PAPER = {
 
 def _read_config(args) -> tuple[dict, dict | None, dict]:
     """(ReproductionConfig overrides, [plant] values or None, the file's values)."""
-    from ..config import load_config
+    from flexjoint.config import load_config
 
     if getattr(args, "config", None) is None:
         return {}, None, {}
@@ -174,7 +174,7 @@ def _beyond(quick: bool, seed: int):
     returned as ``{"error": ...}`` and shown as such in the report and summary.json.
     """
     try:
-        from ..experiments.beyond import beyond_summary
+        from flexjoint.experiments.beyond import beyond_summary
     except ImportError as exc:
         return {"error": f"flexjoint.experiments.beyond is not available ({exc})"}
     try:
@@ -200,8 +200,9 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     :meth:`JointParams.paper` (both from ``--config``; ``config_file`` is recorded).
     Returns ``{"out": str, "files": [...], "verdicts": {...}, "run_time_s": float}``.
     """
-    from .. import plotting, report
-    from ..experiments.reproduction import ReproductionConfig, run_reproduction
+    from flexjoint.experiments.reproduction import ReproductionConfig, run_reproduction
+    from flexjoint.presentation import report
+    from flexjoint.presentation.plotting import paper as plotting
 
     if fmt not in _FORMATS:
         raise InvalidParameterError(
@@ -213,7 +214,7 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     out = ensure_out_dir(out, "--out")  # exit 2 for a file, an unwritable or bad path
     t_start = time.perf_counter()
     note = progress or (lambda stage, frac: None)
-    from ..params import JointParams
+    from flexjoint.models.params import JointParams
 
     opts = {"seed": seed, **(overrides or {})}
     cfg = ReproductionConfig(quick=quick, link_length_m=link_length_m, **opts)

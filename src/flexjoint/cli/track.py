@@ -1,6 +1,6 @@
 """``flexjoint track``: the closed-loop tracking simulation of section 4.2.
 
-Thin layer over :func:`flexjoint.simulate` and :mod:`flexjoint.metrics`. Angles on the
+Thin layer over :func:`flexjoint.simulation.driver` and :mod:`flexjoint.analysis.metrics`. Angles on the
 command line in degrees; results in SI units with the unit in every JSON key.
 """
 
@@ -10,8 +10,7 @@ import math
 import sys
 import warnings
 
-from ..errors import DoubtfulSettingWarning, InvalidParameterError
-from ._common import (
+from flexjoint.cli._common import (
     EXIT_OK,
     add_config_option,
     apply_config,
@@ -20,6 +19,7 @@ from ._common import (
     explicit_options,
     finite_float,
 )
+from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
 
 __all__ = ["register"]
 
@@ -140,9 +140,9 @@ def _check_choices(args) -> None:
 
 
 def _build(args, cfg):
-    from ..control import FiniteTimeNTSMC, FixedTimeNTSMC
-    from ..params import JointParams
-    from ..trajectories import HOTP
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.models.params import JointParams
+    from flexjoint.trajectories import HOTP
 
     _check_choices(args)
     if not args.duration > args.tf:
@@ -173,8 +173,8 @@ def _build(args, cfg):
 
 
 def _track(args) -> int:
-    from .. import metrics
-    from ..simulate import simulate
+    from flexjoint.analysis import metrics
+    from flexjoint.simulation.driver import simulate
 
     _check_choices(args)                 # command-line spelling first, then the config file
     cfg = apply_config(args, "track", _CONFIG_MAP)
@@ -211,7 +211,7 @@ def _track(args) -> int:
     if args.save or args.plot:  # the resolved configuration next to every result
         from pathlib import Path
 
-        from ..config import save_resolved
+        from flexjoint.config import save_resolved
 
         for folder in dict.fromkeys(Path(f).parent for f in (args.save, args.plot) if f):
             save_resolved(folder, cfg)
@@ -258,7 +258,7 @@ def _plot(res, args):
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from .._io import atomic_write_bytes
+    from flexjoint._io import atomic_write_bytes
 
     path = Path(args.plot)
     fmt = path.suffix.lower().lstrip(".")

@@ -1,14 +1,12 @@
 """``flexjoint vibration`` and ``flexjoint optimize``: residual vibration and its PSO optimum.
 
-Thin layer over :mod:`flexjoint.vibration` and :mod:`flexjoint.optimize` (paper §3.1-3.2,
+Thin layer over :mod:`flexjoint.analysis.vibration` and :mod:`flexjoint.optimize` (paper §3.1-3.2,
 §4.1). Angles on the command line are in degrees; the library works in radians.
 """
 
 from __future__ import annotations
 
-from ..errors import InvalidParameterError, check_bounds, check_positive
-from ..params import JointParams
-from ._common import (
+from flexjoint.cli._common import (
     EXIT_OK,
     add_config_option,
     apply_config,
@@ -17,6 +15,8 @@ from ._common import (
     explicit_options,
     finite_float,
 )
+from flexjoint.errors import InvalidParameterError, check_bounds, check_positive
+from flexjoint.models.params import JointParams
 
 __all__ = ["register"]
 
@@ -100,7 +100,7 @@ def _plant(cfg: dict) -> JointParams:
 
 
 def _build_trajectory(args):
-    from ..trajectories import HOTP, Cubic, quintic
+    from flexjoint.trajectories import HOTP, Cubic, quintic
 
     name = args.trajectory
     if args.tf is None:
@@ -142,7 +142,7 @@ def _check_vibration_options(args) -> None:
 
 
 def _vibration(args) -> int:
-    from ..vibration import residual_vibration, simulate_residual
+    from flexjoint.analysis.vibration import residual_vibration, simulate_residual
 
     _check_vibration_options(args)  # command-line values first: messages name the option
     cfg = apply_config(args, "vibration", _VIBRATION_CONFIG)
@@ -179,8 +179,8 @@ def _vibration(args) -> int:
 
 
 def _check_optimize_options(args):
-    from ..errors import check_int
-    from ..optimize import TF_MIN_S
+    from flexjoint.errors import check_int
+    from flexjoint.optimize import TF_MIN_S
 
     eps6_bounds = check_bounds("--eps6-bounds", args.eps6_bounds)
     tf_bounds = (TF_MIN_S, 5.0) if args.tf_bounds is None else check_bounds(
@@ -198,7 +198,7 @@ def _check_optimize_options(args):
 
 
 def _optimize(args) -> int:
-    from ..optimize import optimize_hotp
+    from flexjoint.optimize import optimize_hotp
 
     _check_optimize_options(args)  # command-line values first: messages name the option
     cfg = apply_config(args, "optimize", _OPTIMIZE_CONFIG)

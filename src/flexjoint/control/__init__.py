@@ -1,8 +1,8 @@
 """Tracking controllers for the motor error system (eq. 5)."""
 
-from .base import Controller, ControlOutput, phi, tracking_errors
-from .finite_time import FiniteTimeNTSMC
-from .fixed_time import FixedTimeNTSMC, fe1_coefficients
+from flexjoint.control.base import Controller, ControlOutput, phi, tracking_errors
+from flexjoint.control.finite_time import FiniteTimeNTSMC
+from flexjoint.control.fixed_time import FixedTimeNTSMC, fe1_coefficients
 
 __all__ = [
     "Controller",

@@ -22,8 +22,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import InvalidParameterError, check_array, reject_unknown
-from ..params import JointParams
+from flexjoint.errors import InvalidParameterError, check_array, reject_unknown
+from flexjoint.models.params import JointParams
 
 __all__ = ["Controller", "ControlOutput", "tracking_errors", "phi", "stack_controllers"]
 
@@ -160,7 +160,7 @@ def stack_controllers(controllers) -> Controller:
 
     Every numeric attribute (gains and derived constants) becomes an array of shape ``(B,)``
     that broadcasts against the batch axis of ``x``/``ref``; string attributes (e.g. the
-    ``fe1`` form) must agree. Used by :func:`flexjoint.simulate` for a sequence of
+    ``fe1`` form) must agree. Used by :func:`flexjoint.simulation.driver` for a sequence of
     controllers; the result bypasses validation (each member was validated) and is private.
     """
     controllers = tuple(controllers)

@@ -20,10 +20,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from .._math import sig, smooth_sign
-from ..errors import check_in_range, check_positive, suggest_keywords
-from ..params import JointParams
-from .base import Controller
+from flexjoint._math import sig, smooth_sign
+from flexjoint.control.base import Controller
+from flexjoint.errors import check_in_range, check_positive, suggest_keywords
+from flexjoint.models.params import JointParams
 
 __all__ = ["FiniteTimeNTSMC"]
 

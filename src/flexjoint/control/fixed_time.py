@@ -21,16 +21,16 @@ from typing import ClassVar
 
 import numpy as np
 
-from .._math import sig
-from ..errors import (
+from flexjoint._math import sig
+from flexjoint.control.base import Controller
+from flexjoint.errors import (
     InvalidParameterError,
     check_in_range,
     check_positive,
     suggest_keywords,
     warn_doubtful,
 )
-from ..params import JointParams
-from .base import Controller
+from flexjoint.models.params import JointParams
 
 __all__ = ["FixedTimeNTSMC", "fe1_coefficients"]
 

@@ -5,7 +5,7 @@ optimum, and the best ε6 at the comparison duration), quintic, cubic, flatness-
 ZV/ZVD/EI-shaped (step, and quintic/cubic shortened so that the shaped plan lasts the same
 t_f), zero-residual and robust polynomial families and a PSO min-max plan for a ±10 %
 frequency band. Residuals are exact (closed forms, eq. 17 model); peak torque is the exact
-ideal torque of :func:`flexjoint.robustness.ideal_torque` (nominal nonlinear plant, eq. 18
+ideal torque of :func:`flexjoint.analysis.robustness.ideal_torque` (nominal nonlinear plant, eq. 18
 command). No I/O: the CLI and the report format these dicts.
 """
 
@@ -18,20 +18,24 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidParameterError, InvalidTypeError, check_positive, check_real
-from ..params import JointParams
-from ..robustness import (
+from flexjoint.analysis.robustness import (
     minimum_duration,
     peak_ideal_torque,
     plan_transform,
     sensitivity_curve,
     worst_case_plan,
 )
-from ..trajectories.base import Trajectory
-from ..trajectories.families import hotp_decomposition, quintic_zero_durations, zero_residual_plan
-from ..trajectories.flatness import FlatnessTrajectory
-from ..trajectories.polynomial import HOTP, Cubic, quintic
-from ..trajectories.shaping import ShapedTrajectory, Step, make_shaper
+from flexjoint.errors import InvalidParameterError, InvalidTypeError, check_positive, check_real
+from flexjoint.models.params import JointParams
+from flexjoint.trajectories.base import Trajectory
+from flexjoint.trajectories.families import (
+    hotp_decomposition,
+    quintic_zero_durations,
+    zero_residual_plan,
+)
+from flexjoint.trajectories.flatness import FlatnessTrajectory
+from flexjoint.trajectories.polynomial import HOTP, Cubic, quintic
+from flexjoint.trajectories.shaping import ShapedTrajectory, Step, make_shaper
 
 __all__ = [
     "DEFAULT_MOVE_DEG",
@@ -94,8 +98,8 @@ def make_planner(name: str, t_f: float, params: JointParams, eta0: float, etaf: 
     if name == "hotp-paper":
         return HOTP(PAPER_OPTIMUM[0], PAPER_OPTIMUM[1], eta0, etaf)
     if name == "hotp-best":
-        from ..optimize.pso import pso
-        from ..vibration import hotp_residual
+        from flexjoint.analysis.vibration import hotp_residual
+        from flexjoint.optimize.pso import pso
 
         res = pso(lambda x: hotp_residual(x[:, 0], t_f, w), [(0.0, 1.0)],
                   iterations=pso_iterations, rng=rng)
@@ -284,7 +288,7 @@ def hotp_limits(params: JointParams | None = None, *, t_f: float = 3.0) -> dict[
     params = JointParams.paper() if params is None else params
     w = params.omega
     beta = w * np.linspace(0.2, 6.0, 400)
-    from ..vibration import residual_transform
+    from flexjoint.analysis.vibration import residual_transform
 
     rot = np.exp(0.5j * beta)
     fq = residual_transform(np.array([0, 0, 0, 10.0, -15.0, 6.0]), beta) * rot
@@ -309,7 +313,7 @@ def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0) -> di
     equal-torque durations and a 120-sample Monte Carlo (~10 s). The closing study uses
     ``flexjoint montecarlo`` with 1,000 samples.
     """
-    from ..montecarlo import MonteCarloConfig, run_montecarlo
+    from flexjoint.studies.montecarlo import MonteCarloConfig, run_montecarlo
 
     params = JointParams.paper()
     sens = sensitivity_data(t_f, params, n=13, rng=seed)

@@ -20,17 +20,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InvalidTypeError, check_int, check_positive
-from ..optimize import HOTPOptimum, optimize_hotp
-from ..params import JointParams
-from ..trajectories import HOTP, Cubic
-from ..vibration import (
+from flexjoint.analysis.vibration import (
     eq45_literal,
     quintic_zero_times,
     residual_response,
     residual_vibration,
     simulate_residual,
 )
+from flexjoint.errors import InvalidTypeError, check_int, check_positive
+from flexjoint.models.params import JointParams
+from flexjoint.optimize import HOTPOptimum, optimize_hotp
+from flexjoint.trajectories import HOTP, Cubic
 
 __all__ = [
     "EPS6_FIGS_5_7",

@@ -20,12 +20,17 @@ from typing import Any
 
 import numpy as np
 
-from .. import metrics as M
-from ..control import FiniteTimeNTSMC, FixedTimeNTSMC
-from ..errors import DoubtfulSettingWarning, InvalidParameterError, check_int, check_positive
-from ..params import JointParams
-from ..simulate import SimulationResult, simulate
-from ..trajectories import HOTP
+from flexjoint.analysis import metrics as M
+from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+from flexjoint.errors import (
+    DoubtfulSettingWarning,
+    InvalidParameterError,
+    check_int,
+    check_positive,
+)
+from flexjoint.models.params import JointParams
+from flexjoint.simulation.driver import SimulationResult, simulate
+from flexjoint.trajectories import HOTP
 
 __all__ = [
     "PAPER_EPS6",

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import (
+from flexjoint.analysis.vibration import _hotp_residual_unchecked
+from flexjoint.errors import (
     InvalidParameterError,
     InvalidTypeError,
     UnknownOptionError,
@@ -16,9 +17,8 @@ from ..errors import (
     check_int,
     check_positive,
 )
-from ..params import JointParams
-from ..vibration import _hotp_residual_unchecked
-from .pso import PSOResult, pso, resolve_rng
+from flexjoint.models.params import JointParams
+from flexjoint.optimize.pso import PSOResult, pso, resolve_rng
 
 __all__ = ["TF_MIN_S", "HOTPOptimum", "optimize_hotp", "hotp_objective"]
 
@@ -51,8 +51,10 @@ def _check_pso_options(options: dict) -> None:
 
 def _pso_compiled(omega, eps6_bounds, tf_bounds, *, n_particles, iterations, rng,
                   w_start=0.8, w_end=0.4, c1=2.0, c2=2.0, v_max_fraction=0.2) -> PSOResult:
-    """:func:`flexjoint._kernels.pso_hotp_compiled` with the validation and result of ``pso``."""
-    from .. import _kernels  # numba kernels (simulation layer, imported lazily: JIT cache)
+    """:func:`flexjoint._compiled.closed_loop.pso_hotp_compiled` with the validation and result of ``pso``."""
+    from flexjoint._compiled import (
+        closed_loop as _kernels,  # numba kernels (simulation layer, imported lazily: JIT cache)
+    )
 
     n = check_int("n_particles", n_particles, minimum=1)
     iters = check_int("iterations", iterations, minimum=1)
@@ -160,7 +162,7 @@ def optimize_hotp(
         Any other keyword raises :class:`~flexjoint.errors.UnknownOptionError`.
     backend : {"compiled", "numpy"}
         ``"compiled"`` (default) runs the swarm in the numba kernel
-        :func:`flexjoint._kernels.pso_hotp_compiled` (~10x faster); ``"numpy"`` runs
+        :func:`flexjoint._compiled.closed_loop.pso_hotp_compiled` (~10x faster); ``"numpy"`` runs
         :func:`flexjoint.optimize.pso.pso` on :func:`hotp_objective`. Both draw the same random
         stream in the same order and apply the same updates, so they follow the same swarm
         path and return the same optimum (tested to 1e-12). ``record_positions=True`` needs
@@ -169,7 +171,7 @@ def optimize_hotp(
     Notes
     -----
     The objective has exact zeros (global minima) at ε6 = 0 and t_f = 2 j_{2,n}/ω
-    (:func:`flexjoint.vibration.quintic_zero_times`): for the paper's plant
+    (:func:`flexjoint.analysis.vibration.quintic_zero_times`): for the paper's plant
     t_f = 2.9762 s and 4.6966 s inside (0, 5]. Which one PSO reports depends on the seed.
     """
     if params is None:

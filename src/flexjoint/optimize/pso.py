@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import (
+from flexjoint.errors import (
     InvalidParameterError,
     InvalidTypeError,
     check_bounds,

@@ -1,8 +1,8 @@
 """Motor/link reference trajectories."""
 
-from .base import Trajectory
-from .motor import gravity_compensated_motor_angle
-from .polynomial import (
+from flexjoint.trajectories.base import Trajectory
+from flexjoint.trajectories.motor import gravity_compensated_motor_angle
+from flexjoint.trajectories.polynomial import (
     CUBIC_COEFFICIENTS,
     HOTP,
     Cubic,

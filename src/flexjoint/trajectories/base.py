@@ -6,7 +6,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from ..errors import check_array, check_int
+from flexjoint.errors import check_array, check_int
 
 __all__ = ["Trajectory"]
 
@@ -59,7 +59,7 @@ class Trajectory(ABC):
         """
         order = check_int("order", order, minimum=0)
         if order > self.max_order:
-            from ..errors import InvalidParameterError
+            from flexjoint.errors import InvalidParameterError
 
             raise InvalidParameterError(
                 f"order must be <= {self.max_order} for {type(self).__name__}, got {order}"

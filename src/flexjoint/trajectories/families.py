@@ -8,7 +8,7 @@ affine space of dimension ``k = n − 5``:
     N_j(τ) = τ^{3+j} (1 − τ)³           (vanish with p', p'' at both ends).
 
 The HOTP of eq. 47 is ``n = 6`` with ``c_0 = −ε6``. The residual transform
-``F(β) = ∫₀¹ p'(τ) e^{−iβτ} dτ`` (``β = ω t_f``, :mod:`flexjoint.vibration`) is *affine*
+``F(β) = ∫₀¹ p'(τ) e^{−iβτ} dτ`` (``β = ω t_f``, :mod:`flexjoint.analysis.vibration`) is *affine*
 in ``c``: ``F = F_q(β) + Σ c_j F_j(β)``. At fixed ``t_f``:
 
 * zero residual ``F = 0`` is 2 real linear equations (Re, Im) -> needs ``k ≥ 2`` (n ≥ 7);
@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidParameterError, check_int, check_positive
-from .polynomial import PolynomialTrajectory
+from flexjoint.errors import InvalidParameterError, check_int, check_positive
+from flexjoint.trajectories.polynomial import PolynomialTrajectory
 
 __all__ = [
     "MAX_FAMILY_DEGREE",
@@ -88,7 +88,7 @@ def _deriv(c: np.ndarray) -> np.ndarray:
 
 def _transforms(coeffs: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarray]:
     """F(β) and dF/dβ for each row of ascending coefficients."""
-    from .._polyexp import poly_exp_integral
+    from flexjoint._polyexp import poly_exp_integral
 
     d = _deriv(coeffs)
     f = poly_exp_integral(d, beta)

@@ -9,7 +9,7 @@ follow algebraically from η and its derivatives,
 So one plans the *link* motion ``η_d`` and obtains the motor reference ``ϑ_d`` and the
 exact feed-forward torque ``τ_ff``; driving the nominal plant with ``τ_ff`` from rest makes
 the link follow ``η_d`` exactly and leaves it at rest at ``η_f``: no residual vibration for
-any duration ``t_f`` (the price is torque, see :mod:`flexjoint.robustness`).
+any duration ``t_f`` (the price is torque, see :mod:`flexjoint.analysis.robustness`).
 
 How smooth must ``η_d`` be?  ``ϑ_d`` contains ``η̈_d``; ``ϑ̈_d`` (the controller's
 reference acceleration, and the ``J_m ϑ̈`` term of ``τ_ff``) contains ``η_d⁽⁴⁾``. For the
@@ -26,10 +26,10 @@ import math
 
 import numpy as np
 
-from ..errors import check_positive, check_real
-from ..params import JointParams
-from .base import Trajectory
-from .polynomial import PolynomialTrajectory
+from flexjoint.errors import check_positive, check_real
+from flexjoint.models.params import JointParams
+from flexjoint.trajectories.base import Trajectory
+from flexjoint.trajectories.polynomial import PolynomialTrajectory
 
 __all__ = ["FLAT_LINK_COEFFICIENTS", "FlatnessTrajectory"]
 
@@ -98,7 +98,7 @@ class FlatnessTrajectory(Trajectory):
     ``ϑ̃_d = ϑ_d − (Mgl/K) sin η_d = η_d + (J_l/K) η̈_d`` (the input of the paper's linear
     link model eq. 17, again a polynomial) and :meth:`feedforward_torque` the exact
     ``τ_ff``. The residual transform of ``ϑ̃_d`` (per unit link move, see
-    :func:`flexjoint.robustness.plan_transform`): in eq. 17 with frequency ω it equals
+    :func:`flexjoint.analysis.robustness.plan_transform`): in eq. 17 with frequency ω it equals
     ``(1 − ω²/ω₀²) G(ω)`` where ``G`` is the transform of ``η_d`` and ``ω₀`` the nominal
     frequency, so it vanishes at ω = ω₀ (exactly) and only there.
     """
@@ -108,7 +108,7 @@ class FlatnessTrajectory(Trajectory):
     def __init__(self, t_f: float, eta0: float = 0.0, etaf: float = 1.0, *,
                  params: JointParams):
         if not isinstance(params, JointParams):
-            from ..errors import InvalidTypeError
+            from flexjoint.errors import InvalidTypeError
 
             raise InvalidTypeError(
                 f"params must be a JointParams, got {type(params).__name__}; "
@@ -173,12 +173,12 @@ class FlatnessTrajectory(Trajectory):
     def _residual_transform(self, omega) -> np.ndarray:
         """Complex residual of ``ϑ̃_d`` in eq. 17 at ``omega`` [rad/s], per unit *motor* move.
 
-        The residual-transform protocol of :func:`flexjoint.vibration.residual_transform_of`
+        The residual-transform protocol of :func:`flexjoint.analysis.vibration.residual_transform_of`
         normalises by the trajectory's ``end − start`` (here the motor move, which includes
         the gravity term), so the transform of ``ϑ̃_d`` (per unit link move) is rescaled by
         ``(etaf − eta0)/(end − start)``: ``|end − start|·|F|`` is then the link amplitude.
         """
-        from .._polyexp import poly_exp_integral
+        from flexjoint._polyexp import poly_exp_integral
 
         c = self.compensated.coefficients
         f = poly_exp_integral(c[1:] * np.arange(1, c.size),

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InvalidTypeError, check_array
-from ..params import JointParams
+from flexjoint.errors import InvalidTypeError, check_array
+from flexjoint.models.params import JointParams
 
 __all__ = ["gravity_compensated_motor_angle"]
 

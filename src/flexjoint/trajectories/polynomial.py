@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._polyexp import poly_exp_integral
-from ..errors import check_array, check_positive, check_real
-from .base import Trajectory
+from flexjoint._polyexp import poly_exp_integral
+from flexjoint.errors import check_array, check_positive, check_real
+from flexjoint.trajectories.base import Trajectory
 
 __all__ = [
     "PolynomialTrajectory",
@@ -76,12 +76,12 @@ class PolynomialTrajectory(Trajectory):
     def __init__(self, coefficients, t_f: float, start: float = 0.0, end: float = 1.0):
         c = check_array("coefficients", coefficients, ndim=1)
         if c.size < 2:
-            from ..errors import InvalidParameterError
+            from flexjoint.errors import InvalidParameterError
 
             raise InvalidParameterError("coefficients must have at least 2 entries (degree >= 1)")
         tol = 1e-9 * max(1.0, float(np.abs(c).sum()))
         if abs(c[0]) > tol or abs(c.sum() - 1.0) > tol:
-            from ..errors import InvalidParameterError
+            from flexjoint.errors import InvalidParameterError
 
             raise InvalidParameterError(
                 f"normalised coefficients must give p(0)=0 and p(1)=1, got p(0)={c[0]!r}, "
@@ -136,7 +136,7 @@ class PolynomialTrajectory(Trajectory):
     def _residual_transform(self, omega: float) -> complex:
         """Closed-form ``(1/Δ)∫₀^{t_f} r'(t) e^{−iωt} dt = ∫₀¹ p'(τ) e^{−iωt_f τ} dτ``.
 
-        The residual-vibration protocol of :func:`flexjoint.vibration.residual_transform_of`
+        The residual-vibration protocol of :func:`flexjoint.analysis.vibration.residual_transform_of`
         (exact, see :mod:`flexjoint._polyexp`). ``omega`` in rad/s.
         """
         d = np.polynomial.polynomial.polyder(self._c)

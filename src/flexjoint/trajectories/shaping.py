@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidParameterError, InvalidTypeError, check_in_range, check_positive
-from .base import Trajectory
-from .polynomial import PolynomialTrajectory
+from flexjoint.errors import InvalidParameterError, InvalidTypeError, check_in_range, check_positive
+from flexjoint.trajectories.base import Trajectory
+from flexjoint.trajectories.polynomial import PolynomialTrajectory
 
 __all__ = ["Shaper", "zv_shaper", "zvd_shaper", "ei_shaper", "make_shaper", "Step",
            "ShapedTrajectory", "SHAPER_NAMES"]
@@ -199,7 +199,7 @@ class Step(Trajectory):
     max_order = 6
 
     def __init__(self, start: float = 0.0, end: float = 1.0):
-        from ..errors import check_real
+        from flexjoint.errors import check_real
 
         self._start = check_real("start", start)
         self._end = check_real("end", end)
@@ -233,7 +233,7 @@ def base_transform(base: Trajectory, omega) -> np.ndarray:
     if hasattr(base, "_residual_transform"):
         return np.asarray(base._residual_transform(omega))
     if isinstance(base, PolynomialTrajectory):
-        from .._polyexp import poly_exp_integral
+        from flexjoint._polyexp import poly_exp_integral
 
         c = base.coefficients
         return poly_exp_integral(c[1:] * np.arange(1, c.size),

@@ -5,7 +5,7 @@ Public API
 :func:`simulate_batch`
     ``B`` independent closed-loop runs (plant parameters, controller, reference, initial
     error and disturbance may differ per run) on the compiled kernels of
-    :mod:`flexjoint._kernels`, spread over threads (``numba.prange`` over runs). Each run
+    :mod:`flexjoint._compiled.closed_loop`, spread over threads (``numba.prange`` over runs). Each run
     executes exactly the scalar code of a single run, so run ``i`` of a batch equals the same
     run done alone (tested to <= 1e-10; in practice bit for bit).
 :func:`sample_parameters`
@@ -13,11 +13,11 @@ Public API
     ``±spread`` of nominal) and initial tracking errors ``e1(0)`` (uniform in a range),
     returning a :class:`ParameterSample` to pass to :func:`simulate_batch`.
 :class:`BatchResult`
-    Time-first arrays ``(N, B)`` like :class:`flexjoint.simulate.SimulationResult`, so every
-    function of :mod:`flexjoint.metrics` applies to the whole batch at once;
+    Time-first arrays ``(N, B)`` like :class:`flexjoint.simulation.driver.SimulationResult`, so every
+    function of :mod:`flexjoint.analysis.metrics` applies to the whole batch at once;
     ``result[i]`` is run ``i`` as a ``SimulationResult``.
 
-It also registers two backends of :func:`flexjoint.simulate`:
+It also registers two backends of :func:`flexjoint.simulation.driver`:
 
 ``method="rk4-compiled"``
     The same fixed-step RK4 as ``"rk4"`` (same grid, same stage times, control law evaluated
@@ -46,11 +46,11 @@ to use instead.
 Example (the Monte Carlo of issue 5)::
 
     from flexjoint import FixedTimeNTSMC, HOTP, JointParams
-    from flexjoint.batch import sample_parameters, simulate_batch
+    from flexjoint.simulation.batch import sample_parameters, simulate_batch
     sample = sample_parameters(1000, spread=0.2, e1_0_range=(0.0, np.radians(15)), rng=1)
     ref = HOTP(4.2146e-3, 2.928, np.radians(15), np.radians(45))
     res = simulate_batch(sample, FixedTimeNTSMC(), ref, e1_0=sample.e1_0)
-    res.e1.shape   # (N, 1000);  flexjoint.metrics.residual_vibration(res.t, res.E, 2.928)
+    res.e1.shape   # (N, 1000);  flexjoint.analysis.metrics.residual_vibration(res.t, res.E, 2.928)
 """
 
 from __future__ import annotations
@@ -61,11 +61,10 @@ from typing import Any
 
 import numpy as np
 
-from .control.base import Controller
-from .control.finite_time import FiniteTimeNTSMC
-from .control.fixed_time import FixedTimeNTSMC
-from .disturbance import Disturbance, _coerce_rng
-from .errors import (
+from flexjoint.control.base import Controller
+from flexjoint.control.finite_time import FiniteTimeNTSMC
+from flexjoint.control.fixed_time import FixedTimeNTSMC
+from flexjoint.errors import (
     InvalidParameterError,
     SimulationDivergedError,
     check_array,
@@ -75,10 +74,11 @@ from .errors import (
     check_positive,
     check_real,
 )
-from .params import JointParams
-from .simulate import _as_batch, eq18_feedforward
-from .trajectories.base import Trajectory
-from .trajectories.polynomial import PolynomialTrajectory
+from flexjoint.models.disturbance import Disturbance, _coerce_rng
+from flexjoint.models.params import JointParams
+from flexjoint.simulation.driver import _as_batch, eq18_feedforward
+from flexjoint.trajectories.base import Trajectory
+from flexjoint.trajectories.polynomial import PolynomialTrajectory
 
 __all__ = [
     "simulate_batch",
@@ -94,7 +94,7 @@ __all__ = [
     "compiled_supports",
 ]
 
-#: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulate` backends)
+#: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulation.driver` backends)
 COMPILED_METHODS = ("dopri-compiled", "dop853-compiled", "rk4-compiled", "rk4-zoh-compiled")
 _FIXED_STEP = ("rk4-compiled", "rk4-zoh-compiled")
 
@@ -122,7 +122,7 @@ def pack_plant(params: JointParams, model: JointParams | None = None) -> np.ndar
 
 def pack_reference(traj: Trajectory, *, width: int = 0, gravity_g: float = 0.0
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """``(refc (3, m), refs (5,))`` of a polynomial plan (see :mod:`flexjoint._kernels`).
+    """``(refc (3, m), refs (5,))`` of a polynomial plan (see :mod:`flexjoint._compiled.closed_loop`).
 
     ``gravity_g = Mgl/K`` switches on the eq.-18 compensated reference (0: track the plan).
     """
@@ -242,7 +242,7 @@ def _run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_
                 keep: np.ndarray | None, t_eval: np.ndarray, rtol: float, atol: float,
                 max_abs_state: float, max_steps: int, n_threads: int | None):
     """Run every packed run; returns ``(y (B,N,5), aux (B,N,4), status, t_fail, qty, n_rhs)``."""
-    from . import _kernels as K
+    from flexjoint._compiled import closed_loop as K
 
     B = pk.y0.shape[0]
     N = t_eval.size
@@ -288,7 +288,11 @@ def _run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_
 
 
 def _failure_error(method, status, t_fail, qty, index, dt, rtol) -> SimulationDivergedError:
-    from ._kernels import STATUS_MAX_STEPS, STATUS_MESSAGES, STATUS_STEP_UNDERFLOW
+    from flexjoint._compiled.closed_loop import (
+        STATUS_MAX_STEPS,
+        STATUS_MESSAGES,
+        STATUS_STEP_UNDERFLOW,
+    )
 
     st = int(status)
     name = _STATE_NAMES[int(qty)] if 0 <= int(qty) < len(_STATE_NAMES) else "state"
@@ -366,13 +370,13 @@ def _backend(method: str):
         return t_eval, y, info
 
     backend.__name__ = f"_{method.replace('-', '_')}_backend"
-    backend.__doc__ = f"simulate() backend {method!r} (compiled, see flexjoint.batch)."
+    backend.__doc__ = f"simulate() backend {method!r} (compiled, see flexjoint.simulation.batch)."
     return backend
 
 
 def _register() -> None:
-    # ``flexjoint.simulate`` is shadowed by the function of that name in the package namespace
-    from .simulate import available_backends, register_backend
+    # ``flexjoint.simulation.driver`` is shadowed by the function of that name in the package namespace
+    from flexjoint.simulation.driver import available_backends, register_backend
 
     for m in COMPILED_METHODS:
         if m not in available_backends():
@@ -510,7 +514,7 @@ class BatchResult:
     E : ndarray (N, B)
         Residual vibration η − ϑ [rad] (eq. 4).
     status : ndarray (B,) int
-        0 = ok, else a :data:`flexjoint._kernels.STATUS_MESSAGES` code (arrays are NaN from
+        0 = ok, else a :data:`flexjoint._compiled.closed_loop.STATUS_MESSAGES` code (arrays are NaN from
         the failure on, only with ``on_failure="flag"``).
     n_rhs : ndarray (B,) int
         Right-hand-side evaluations per run.
@@ -540,8 +544,8 @@ class BatchResult:
         return self.status == 0
 
     def __getitem__(self, index: int):
-        """Run ``index`` as a :class:`flexjoint.simulate.SimulationResult`."""
-        from .simulate import SimulationResult
+        """Run ``index`` as a :class:`flexjoint.simulation.driver.SimulationResult`."""
+        from flexjoint.simulation.driver import SimulationResult
 
         B = len(self)
         if not isinstance(index, (int, np.integer)) or not -B <= index < B:
@@ -620,7 +624,7 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
         step ``dt`` (finite-time NTSMC, or any loop with a non-Lipschitz law), or RK4 with a
         sampled controller held over each step (zero-order hold, period ``dt``).
     dt : float
-        RK4 step [s] (adjusted down to divide the span, as :func:`flexjoint.simulate`), and
+        RK4 step [s] (adjusted down to divide the span, as :func:`flexjoint.simulation.driver`), and
         the output spacing of the adaptive methods when ``t_eval`` is not given.
     t_eval : array_like, optional
         Output times (adaptive methods only), ascending within ``t_span``.
@@ -652,7 +656,7 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
     Notes
     -----
     Memory: the outputs take ``B × N × 9 × 8`` bytes (``N`` output times), e.g. 36 MB for
-    1000 runs on 501 times; split larger studies into chunks (:mod:`flexjoint.runs`).
+    1000 runs on 501 times; split larger studies into chunks (:mod:`flexjoint.studies.runner`).
     """
     if method not in COMPILED_METHODS:
         raise InvalidParameterError(

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import (
+from flexjoint.errors import (
     InvalidParameterError,
     check_array,
     check_int,

@@ -6,18 +6,18 @@ a sinusoid of random frequency and phase, and band-limited noise: equal-amplitud
 sinusoids on a frequency band with random phases). The controllers keep the *nominal*
 model in ``φ = (K/J_m)(ϑ − η) + ϑ̃''`` and ``τ = −J_m u`` (they do not know the error):
 this is what makes the study a robustness test. There is no integrator here: each chunk of
-samples is one batched :func:`flexjoint.simulate` call (``plant=`` the perturbed plants,
+samples is one batched :func:`flexjoint.simulation.driver` call (``plant=`` the perturbed plants,
 ``params=`` the nominal model, one disturbance per sample, ``on_failure="flag"``), which
 runs the compiled RK4 for polynomial plans and the numpy RK4 (same scheme, equal to
 rounding) for flatness/shaped plans and the eq. 18 command
 (``gravity_compensation="measured"``).
 
-Metrics per sample (:mod:`flexjoint.metrics`): residual vibration = oscillation amplitude
+Metrics per sample (:mod:`flexjoint.analysis.metrics`): residual vibration = oscillation amplitude
 of ``E = η − ϑ`` after ``t_f`` (half peak-to-peak, eq. 4), convergence time of
 ``|e1| < tol`` (``nan`` if the error does not settle before the end), peak ``|τ_m|``.
 
 Randomness comes only from the seed: samples are generated chunk by chunk by
-:func:`flexjoint.runs.run_chunked` (one generator per chunk derived from ``(seed, chunk)``),
+:func:`flexjoint.studies.runner.run_chunked` (one generator per chunk derived from ``(seed, chunk)``),
 so a run is reproducible, resumable (``out_dir`` + ``resume``) and independent of how it
 was interrupted.
 """
@@ -32,9 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from .control.base import Controller
-from .disturbance import Disturbance
-from .errors import (
+from flexjoint.control.base import Controller
+from flexjoint.errors import (
     DoubtfulSettingWarning,
     InvalidParameterError,
     InvalidTypeError,
@@ -45,8 +44,9 @@ from .errors import (
     reject_unknown,
     suggest_keywords,
 )
-from .params import JointParams
-from .trajectories.base import Trajectory
+from flexjoint.models.disturbance import Disturbance
+from flexjoint.models.params import JointParams
+from flexjoint.trajectories.base import Trajectory
 
 __all__ = [
     "MonteCarloConfig",
@@ -79,7 +79,7 @@ def default_controllers() -> dict[str, Controller]:
     The paper's ξ = 0.55 is outside the (0, 1/e) of its own proof; the
     :class:`DoubtfulSettingWarning` this raises is silenced here on purpose (documented).
     """
-    from .control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
@@ -89,7 +89,7 @@ def default_controllers() -> dict[str, Controller]:
 
 def default_reference() -> Trajectory:
     """The paper's tracked plan (eq. 58): HOTP ε6 = 4.2146e-3, t_f = 2.928 s, 5° -> 45°."""
-    from .trajectories.polynomial import HOTP
+    from flexjoint.trajectories.polynomial import HOTP
 
     return HOTP(4.2146e-3, 2.928, math.radians(5.0), math.radians(45.0))
 
@@ -122,7 +122,7 @@ class MonteCarloConfig:
     tol : float
         Convergence tolerance on |e1| [rad].
     chunk_size : int
-        Samples per chunk (part of the run's identity, see :mod:`flexjoint.runs`).
+        Samples per chunk (part of the run's identity, see :mod:`flexjoint.studies.runner`).
     command : {"plan", "eq18"}
         What the motor tracks: the plan itself (``"plan"``, the paper's §4.2; a flatness plan
         then carries its own gravity term) or the eq. 18 command ``ϑ̃ + (Mgl/K) sin η`` with
@@ -231,7 +231,7 @@ def _noise_frequencies(config: MonteCarloConfig) -> np.ndarray:
 
 def sample_disturbance(config: MonteCarloConfig, inputs: dict[str, np.ndarray],
                        i: int) -> Disturbance:
-    """The :class:`~flexjoint.disturbance.Disturbance` of sample ``i`` (for re-simulation)."""
+    """The :class:`~flexjoint.models.disturbance.Disturbance` of sample ``i`` (for re-simulation)."""
     m = config.noise_components
     amps = [config.sin_amplitude] + [config.noise_rms * math.sqrt(2.0 / m)] * m
     freqs = [float(inputs["sin_frequency_rad_s"][i])] + _noise_frequencies(config).tolist()
@@ -258,7 +258,7 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
 
     ``controller`` uses ``nominal`` in its law; plant ``i`` has ``inputs[name][i]`` and the
     disturbance :func:`sample_disturbance` ``(config, inputs, i)``. This is one batched
-    :func:`flexjoint.simulate` call (``plant=`` the perturbed plants, ``params=nominal``,
+    :func:`flexjoint.simulation.driver` call (``plant=`` the perturbed plants, ``params=nominal``,
     per-run disturbances, ``on_failure="flag"``): ``method="auto"`` runs the compiled RK4
     for polynomial plans with ``command="plan"`` and the numpy RK4 otherwise (flatness and
     shaped plans, the eq. 18 command), the same fixed-step scheme either way.
@@ -266,9 +266,9 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
     Returns per-sample metrics: ``residual_rad``, ``convergence_time_s`` (nan = never),
     ``peak_torque_Nm``, ``max_error_rad`` and ``diverged`` (bool; its metrics are nan).
     """
-    from . import metrics
-    from .robustness import compensated_plan
-    from .simulate import simulate
+    from flexjoint.analysis import metrics
+    from flexjoint.analysis.robustness import compensated_plan
+    from flexjoint.simulation.driver import simulate
 
     plants = perturbed_plants(nominal, inputs)
     B = len(plants)
@@ -313,7 +313,7 @@ class MonteCarloResult:
     reference : dict
         Description of the tracked plan.
     run : dict or None
-        :class:`flexjoint.runs.ChunkedRunResult` summary when written to a directory.
+        :class:`flexjoint.studies.runner.ChunkedRunResult` summary when written to a directory.
     """
 
     config: MonteCarloConfig
@@ -402,7 +402,7 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
     seed : int
         Root seed (>= 0). The same seed gives bit-identical samples and metrics.
     out_dir : path, optional
-        Write finished chunks there (:func:`flexjoint.runs.run_chunked`); with ``resume``
+        Write finished chunks there (:func:`flexjoint.studies.runner.run_chunked`); with ``resume``
         continue an interrupted run. Without it, chunks are computed in memory.
     progress : callable, optional
         ``progress(done, total)`` in samples (the CLI passes a progress bar).
@@ -441,7 +441,7 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
     meta = {"config": config.to_dict(), "params": params.to_dict(), "reference": ref_desc,
             "controllers": {k: c.to_dict() for k, c in controllers.items()}}
     if out_dir is not None:
-        from .runs import run_chunked
+        from flexjoint.studies.runner import run_chunked
 
         run = run_chunked(one_chunk, config.n_samples, chunk_size=config.chunk_size,
                           out_dir=out_dir, seed=seed, resume=resume, progress=progress,
@@ -449,7 +449,7 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
         data = run.data
         run_info = run.to_dict()
     else:
-        from .runs import Chunk, chunk_seed_sequence
+        from flexjoint.studies.runner import Chunk, chunk_seed_sequence
 
         parts = []
         total = config.n_samples

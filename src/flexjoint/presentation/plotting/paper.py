@@ -17,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 from matplotlib.figure import Figure
 
-from .errors import InvalidParameterError
+from flexjoint.errors import InvalidParameterError
 
 __all__ = [
     "FIGURE_FUNCTIONS",

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import JointParams
+from flexjoint.models.params import JointParams
 
 __all__ = ["dynamics", "link_acceleration", "motor_acceleration", "equilibrium_motor_angle"]
 

@@ -13,9 +13,9 @@ configuration is refused (:class:`RunMismatchError`) instead of mixing two studi
 
 Usage (this is what ``flexjoint montecarlo --resume`` is meant to build on)::
 
-    from flexjoint.runs import run_chunked
+    from flexjoint.studies.runner import run_chunked
 
-    def one_chunk(chunk):                       # chunk: flexjoint.runs.Chunk
+    def one_chunk(chunk):                       # chunk: flexjoint.studies.runner.Chunk
         k = 120.0 * (1 + 0.1 * chunk.rng.uniform(-1, 1, chunk.size))
         return {"K_Nm_per_rad": k, "amplitude_rad": some_vectorised_study(k)}
 
@@ -54,9 +54,9 @@ from typing import Any
 
 import numpy as np
 
-from ._io import atomic_write_bytes, atomic_write_json
-from .config import config_hash
-from .errors import (
+from flexjoint._io import atomic_write_bytes, atomic_write_json
+from flexjoint.config import config_hash
+from flexjoint.errors import (
     InvalidParameterError,
     InvalidTypeError,
     check_int,

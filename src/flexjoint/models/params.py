@@ -6,7 +6,7 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
-from .errors import check_positive, check_real, reject_unknown, suggest_keywords
+from flexjoint.errors import check_positive, check_real, reject_unknown, suggest_keywords
 
 __all__ = ["JointParams"]
 
@@ -40,7 +40,7 @@ class JointParams:
             )
         mgl = check_real("JointParams.Mgl", self.Mgl)
         if mgl < 0.0:
-            from .errors import InvalidParameterError
+            from flexjoint.errors import InvalidParameterError
 
             raise InvalidParameterError(
                 f"JointParams.Mgl must be >= 0 N·m, got {mgl!r} N·m; pass the gravity torque "

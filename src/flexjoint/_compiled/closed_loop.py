@@ -325,7 +325,7 @@ def rk4_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps
     """Classical RK4 with constant step ``dt`` from ``t0`` for ``n_steps`` steps.
 
     The control law is evaluated at every stage (continuous-time closed loop), exactly as the
-    numpy reference backend ``"rk4"`` of :func:`flexjoint.simulate` does: stage times are
+    numpy reference backend ``"rk4"`` of :func:`flexjoint.simulation.driver` does: stage times are
     ``t0 + (dt/2)·i`` (``i = 2k, 2k+1, 2k+2``). The grid points ``k`` listed in ``keep``
     (ascending step indices) are written to ``out_y[j, :]`` (state) and
     ``out_aux[j, :] = (τ, s, e1, e2)``. The disturbance step is on at a stage time ``t`` iff
@@ -1046,7 +1046,7 @@ def hotp_residual_scalar(eps6, beta, v0, v1, ser):
 
     Exact: by-parts sum ``Σ_j (q^{(j)}(0) − q^{(j)}(1) e^{−iβ}) / (iβ)^{j+1}`` for ``β >= 2``,
     the everywhere-convergent power series (40 terms) for ``β < 2``; the same representations
-    as :func:`flexjoint.vibration.hotp_residual` (equal to rounding, tested).
+    as :func:`flexjoint.analysis.vibration.hotp_residual` (equal to rounding, tested).
     """
     f0 = 0.0 + 0.0j
     f1 = 0.0 + 0.0j

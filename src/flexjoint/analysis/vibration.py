@@ -46,8 +46,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._polyexp import PolyExpBasis, poly_exp_integral
-from .errors import (
+from flexjoint._polyexp import PolyExpBasis, poly_exp_integral
+from flexjoint.errors import (
     InvalidParameterError,
     InvalidTypeError,
     check_array,
@@ -55,7 +55,7 @@ from .errors import (
     check_positive,
     warn_doubtful,
 )
-from .params import JointParams
+from flexjoint.models.params import JointParams
 
 __all__ = [
     "poly_exp_integral",
@@ -203,7 +203,7 @@ def cubic_residual(t_f, omega):
     ``omega`` in rad/s, ``t_f`` in s (finite, > 0). Equals ``3|j₁(k)|/k`` with
     ``k = ω t_f / 2``.
     """
-    from .trajectories.polynomial import CUBIC_COEFFICIENTS
+    from flexjoint.trajectories.polynomial import CUBIC_COEFFICIENTS
 
     beta = _beta(_positive_array("omega", omega, "rad/s"), _positive_array("t_f", t_f, "s"))
     return np.abs(residual_transform(CUBIC_COEFFICIENTS, beta))
@@ -452,7 +452,7 @@ def simulate_residual(trajectory, params: JointParams, *, gravity: bool = False,
     w2 = params.omega**2
 
     if gravity:
-        from .plant import link_acceleration
+        from flexjoint.models.plant import link_acceleration
 
         k, jl, mgl = params.K, params.J_l, params.Mgl
 
@@ -469,7 +469,7 @@ def simulate_residual(trajectory, params: JointParams, *, gravity: bool = False,
 
     sol = solve_ivp(rhs, (0.0, tf), np.array([0.0, 0.0]), method=method, rtol=rtol, atol=atol)
     if not sol.success:  # pragma: no cover - scipy failure path
-        from .errors import SimulationDivergedError
+        from flexjoint.errors import SimulationDivergedError
 
         raise SimulationDivergedError(f"solve_ivp failed: {sol.message}", time=float(sol.t[-1]))
     y, yd = sol.y[0, -1], sol.y[1, -1]

@@ -1,7 +1,7 @@
 """Figures of the "beyond the paper" studies (presentation layer; matplotlib imported lazily).
 
 Each function takes the plain dicts of :mod:`flexjoint.experiments.beyond` /
-:meth:`flexjoint.montecarlo.MonteCarloResult.histograms` and returns a matplotlib Figure.
+:meth:`flexjoint.studies.montecarlo.MonteCarloResult.histograms` and returns a matplotlib Figure.
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def save_figure(fig, path) -> None:
     import io
     from pathlib import Path
 
-    from ._io import atomic_write_bytes
+    from flexjoint._io import atomic_write_bytes
 
     path = Path(path)
     buf = io.BytesIO()

@@ -3,7 +3,7 @@
 One entry point, :func:`simulate`, with pluggable integration *backends*:
 
 ``"auto"`` (default)
-    ``"rk4-compiled"`` (the same RK4 as ``"rk4"``, compiled by :mod:`flexjoint.batch`; equal
+    ``"rk4-compiled"`` (the same RK4 as ``"rk4"``, compiled by :mod:`flexjoint.simulation.batch`; equal
     to it to rounding, tested) when the problem is supported by the compiled kernels
     (polynomial references, the two NTSMC controllers, no ``gravity_compensation="measured"``),
     else ``"rk4"``. The backend actually used is ``metadata["integrator"]``.
@@ -46,7 +46,7 @@ Plant versus model
 ------------------
 ``params`` is the controller's model (``φ``, ``τ = −Ĵ_m u``, the gravity term of eq. 18);
 ``plant`` (default: ``params``) is the true plant integrated. A mismatch is a robustness
-test (:mod:`flexjoint.montecarlo` is built on this). Both are recorded in the metadata.
+test (:mod:`flexjoint.studies.montecarlo` is built on this). Both are recorded in the metadata.
 """
 
 from __future__ import annotations
@@ -62,10 +62,9 @@ from typing import Any
 
 import numpy as np
 
-from ._io import atomic_write_bytes, atomic_write_json, json_default
-from .control.base import Controller, stack_controllers
-from .disturbance import Disturbance
-from .errors import (
+from flexjoint._io import atomic_write_bytes, atomic_write_json, json_default
+from flexjoint.control.base import Controller, stack_controllers
+from flexjoint.errors import (
     InvalidParameterError,
     SimulationDivergedError,
     check_array,
@@ -74,9 +73,10 @@ from .errors import (
     check_positive,
     reject_unknown,
 )
-from .params import JointParams
-from .plant import link_acceleration, motor_acceleration
-from .trajectories.base import Trajectory
+from flexjoint.models.disturbance import Disturbance
+from flexjoint.models.params import JointParams
+from flexjoint.models.plant import link_acceleration, motor_acceleration
+from flexjoint.trajectories.base import Trajectory
 
 __all__ = [
     "simulate",
@@ -667,7 +667,7 @@ def static_link_angle(theta, params: JointParams | Sequence[JointParams]):
 def _auto_method(problem: SimulationProblem) -> str:
     """``"rk4-compiled"`` when the compiled kernels support ``problem``, else ``"rk4"``."""
     try:
-        from .batch import compiled_supports
+        from flexjoint.simulation.batch import compiled_supports
     except ImportError:                     # numba missing: the numpy reference
         return "rk4"
     return "rk4-compiled" if compiled_supports(problem) else "rk4"
@@ -675,7 +675,7 @@ def _auto_method(problem: SimulationProblem) -> str:
 
 def _as_batch(name: str, value, cls, hint: str) -> tuple[tuple, bool]:
     """``(items, batched)`` for one object or a non-empty sequence of them (also the
-    validator of :func:`flexjoint.batch.simulate_batch`)."""
+    validator of :func:`flexjoint.simulation.batch.simulate_batch`)."""
     if isinstance(value, cls):
         return (value,), False
     if isinstance(value, Sequence) and not isinstance(value, str) and len(value) > 0 and all(
@@ -716,7 +716,7 @@ def simulate(params: JointParams, controller, reference, *, t_span=(0.0, 5.0), x
         Backend name: ``"auto"`` (default: ``"rk4-compiled"`` when supported, else
         ``"rk4"``; both the same fixed-step RK4), ``"rk4"``, ``"rk4-zoh"``, ``"scipy"``, or a
         registered one (``"rk4-compiled"``, ``"rk4-zoh-compiled"``, ``"dopri-compiled"``,
-        ``"dop853-compiled"`` from :mod:`flexjoint.batch`). Fixed-time NTSMC: an adaptive
+        ``"dop853-compiled"`` from :mod:`flexjoint.simulation.batch`). Fixed-time NTSMC: an adaptive
         method (``"dopri-compiled"``; ``"scipy"`` as the reference) is accurate and fast.
         Finite-time NTSMC (non-Lipschitz ``sig(e2)^{0.3}``): use a fixed step (``"auto"``).
         The backend used is ``metadata["integrator"]``.

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import (
+from flexjoint.errors import (
     InvalidParameterError,
     InvalidTypeError,
     check_array,
@@ -36,11 +36,11 @@ from .errors import (
     check_positive,
     check_real,
 )
-from .params import JointParams
-from .trajectories.base import Trajectory
-from .trajectories.flatness import FlatnessTrajectory
-from .trajectories.polynomial import PolynomialTrajectory
-from .trajectories.shaping import ShapedTrajectory, Step, base_transform
+from flexjoint.models.params import JointParams
+from flexjoint.trajectories.base import Trajectory
+from flexjoint.trajectories.flatness import FlatnessTrajectory
+from flexjoint.trajectories.polynomial import PolynomialTrajectory
+from flexjoint.trajectories.shaping import ShapedTrajectory, Step, base_transform
 
 __all__ = [
     "plan_transform",
@@ -73,7 +73,7 @@ def plan_transform(plan: Trajectory, omega) -> np.ndarray:
     omega = check_array("omega", omega)
     plan = compensated_plan(plan)
     if isinstance(plan, PolynomialTrajectory):
-        from .vibration import residual_transform
+        from flexjoint.analysis.vibration import residual_transform
 
         return residual_transform(plan.coefficients, omega * plan.t_f)
     if isinstance(plan, ShapedTrajectory):
@@ -292,9 +292,9 @@ def worst_case_plan(t_f: float, band, *, degree: int = 9,
     rng : Generator, int or None
         Seed for the PSO (recorded).
     """
-    from .errors import check_int
-    from .optimize.pso import pso
-    from .trajectories.families import _transforms, family_basis
+    from flexjoint.errors import check_int
+    from flexjoint.optimize.pso import pso
+    from flexjoint.trajectories.families import _transforms, family_basis
 
     t_f = check_positive("t_f", t_f, unit="s")
     lo, hi = check_bounds("band", band, unit="rad/s")
@@ -391,8 +391,8 @@ def minimum_duration(planner: str | Callable[[float], Trajectory], params: Joint
     w = params.omega
 
     if planner == "hotp":
-        from .optimize.pso import pso
-        from .trajectories.polynomial import HOTP
+        from flexjoint.optimize.pso import pso
+        from flexjoint.trajectories.polynomial import HOTP
 
         def cost_one(e6, tf):
             tr = HOTP(e6, tf, eta0, etaf)

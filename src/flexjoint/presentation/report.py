@@ -159,7 +159,7 @@ def versions() -> dict[str, str]:
     """Versions of Python, flexjoint and the numerical stack, and the platform."""
     from importlib.metadata import PackageNotFoundError, version
 
-    from . import __version__
+    from flexjoint._version import __version__
 
     out = {"flexjoint": __version__, "python": platform.python_version(),
            "platform": platform.platform()}

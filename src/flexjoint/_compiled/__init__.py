@@ -1,0 +1,1 @@
+"""numba kernels: closed-loop integrators and the compiled PSO (private)."""

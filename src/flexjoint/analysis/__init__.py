@@ -1,0 +1,1 @@
+"""Analysis: residual vibration, metrics, robustness (pure numerics, no I/O)."""

@@ -1,0 +1,1 @@
+"""Models: physical parameters, the plant (eq. 1-2) and disturbances (pure numerics)."""

@@ -1,0 +1,1 @@
+"""Presentation: figures and the HTML report (files, degrees, captions)."""

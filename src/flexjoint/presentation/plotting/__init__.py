@@ -1,0 +1,1 @@
+"""Figures (matplotlib): the paper figures and the beyond-the-paper figures."""

@@ -1,0 +1,1 @@
+"""Simulation: the one driver, its problem/result types and its integration backends."""

@@ -1,0 +1,1 @@
+"""Studies: parameter sampling, the chunked runner and Monte Carlo."""
