@@ -31,6 +31,7 @@ from flexjoint.analysis.vibration import (
 )
 from flexjoint.control import Controller, FiniteTimeNTSMC, FixedTimeNTSMC
 from flexjoint.errors import (
+    DeprecatedOptionWarning,
     DoubtfulSettingWarning,
     FlexjointError,
     InvalidParameterError,
@@ -80,6 +81,7 @@ __all__ = [
     "UnknownOptionError",
     "UnknownKeywordError",
     "SimulationDivergedError",
+    "DeprecatedOptionWarning",
     "DoubtfulSettingWarning",
     "JointParams",
     "dynamics",

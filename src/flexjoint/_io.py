@@ -37,11 +37,13 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError) and exc.filename is None:  # e.g. ENOSPC: name the file
+            raise type(exc)(exc.errno, exc.strerror, str(path)) from None
         raise
     return path
 

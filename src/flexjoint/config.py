@@ -63,8 +63,14 @@ __all__ = [
     "parse_config",
     "validate_config",
     "resolved_config",
+    "check_applicable",
+    "default_value",
+    "CONDITIONAL_KEYS",
+    "CONTROLLER_GAINS",
+    "COMMAND_DEFAULTS",
     "save_resolved",
     "config_hash",
+    "config_diff",
     "to_toml",
     "schema_markdown",
 ]
@@ -97,16 +103,35 @@ def _open_unit(name: str, v: Any) -> float:
     return check_in_range(name, v, 0.0, 1.0)
 
 
-def _int(minimum: int) -> Callable[[str, Any], int]:
+def _int(minimum: int, maximum: int | None = None) -> Callable[[str, Any], int]:
     def check(name: str, v: Any) -> int:
         if isinstance(v, float):  # TOML distinguishes 50 and 50.0: accept only integers
             raise InvalidTypeError(
                 f"{name} must be an integer >= {minimum}, got float {v!r}; write it without "
                 "a decimal point"
             )
-        return check_int(name, v, minimum=minimum)
+        out = check_int(name, v, minimum=minimum)
+        if maximum is not None and out > maximum:
+            digits = len(str(out)) if out < 10**100 else "more than 100"
+            shown = out if out < 10**30 else f"an integer of {digits} digits"
+            raise InvalidParameterError(
+                f"{name} must be an integer <= {maximum}, got {shown}; pass a smaller value"
+            )
+        return out
 
     return check
+
+
+def _name(name: str, v: Any) -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise InvalidTypeError(f"{name} must be a non-empty string, got {v!r}")
+    return v
+
+
+def _bool(name: str, v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise InvalidTypeError(f"{name} must be true or false, got {type(v).__name__} {v!r}")
+    return v
 
 
 def _choice(choices: tuple[str, ...]) -> Callable[[str, Any], str]:
@@ -170,97 +195,194 @@ def _str_list(choices: tuple[str, ...]) -> Callable[[str, Any], list[str]]:
 
 @dataclass(frozen=True)
 class ConfigField:
-    """One key of a config section: its default, validator and documentation."""
+    """One key of a config section: its default, validator, documentation and CLI option.
+
+    ``flag`` is the command-line spelling of the same setting (``--Jm`` for ``[plant]
+    J_m``); one name, one value spelling and one default in every command and in TOML.
+    """
 
     default: Any
     check: Callable[[str, Any], Any]
     doc: str
     unit: str = ""
+    flag: str | None = None
+
+
+def _limited(lo: float, hi: float, unit: str = "", *, lo_open: bool = False,
+             why: str = "") -> Callable[[str, Any], float]:
+    """A finite number in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``): the range in which the
+    computations stay meaningful in double precision (documented in docs/config.md)."""
+
+    def check(name: str, v: Any) -> float:
+        hint = f"choose a value in {'(' if lo_open else '['}{lo!r}, {hi!r}]" + (
+            f" ({why})" if why else "")
+        return check_in_range(name, v, lo, hi, lo_open=lo_open, hi_open=False, unit=unit,
+                              hint=hint)
+
+    return check
 
 
 #: trajectory kinds understood by the commands (extended as trajectory families land)
 TRAJECTORY_KINDS = ("hotp", "quintic", "cubic")
-#: controller kinds: the paper's fixed-time NTSMC (eq. 54) and the finite-time NTSMC (eq. 59)
-CONTROLLER_KINDS = ("fixed_time", "finite_time")
-#: fixed-step integrators (the default) and the adaptive scipy reference
-SIMULATION_METHODS = ("rk4", "euler", "rk45")
+#: controller kinds: the paper's fixed-time NTSMC (eq. 54) and the finite-time NTSMC (eq. 59);
+#: the same spelling as ``--controller``
+CONTROLLER_KINDS = ("fixed-time", "finite-time")
+#: every integrator backend of :func:`flexjoint.simulate`, the same names as ``--method``
+SIMULATION_METHODS = ("auto", "rk4", "rk4-zoh", "scipy", "rk4-compiled", "rk4-zoh-compiled",
+                      "dopri-compiled", "dop853-compiled")
+#: initial-condition readings of section 4.2 (``--x0``)
+X0_READINGS = ("rest_at_zero", "on_reference")
 PARAMETER_NAMES = ("K", "J_m", "J_l", "Mgl")
+#: controller keys that apply to each controller kind (the others are rejected)
+CONTROLLER_GAINS: dict[str, tuple[str, ...]] = {
+    "fixed-time": ("alpha", "xi", "Te", "Ts", "alpha_s", "fe1"),
+    "finite-time": ("q1", "q2", "alpha1", "alpha2", "kappa1", "kappa2", "omega_sgn"),
+}
+#: deprecated spellings still read (one release): (section, key) -> {old value: new value}
+DEPRECATED_VALUES: dict[tuple[str, str], dict[str, str]] = {
+    ("controller", "kind"): {"fixed_time": "fixed-time", "finite_time": "finite-time"},
+    ("simulation", "method"): {"rk45": "scipy"},
+}
+#: deprecated keys still read (one release): (section, old key) -> (section, new key)
+DEPRECATED_KEYS: dict[tuple[str, str], tuple[str, str]] = {
+    ("montecarlo", "x0"): ("simulation", "x0"),
+    ("montecarlo", "tol"): ("simulation", "tol"),
+}
+
+_TF_WHY = "outside it the plan's derivatives or ω·t_f leave the meaningful double range"
+_GAIN = 1e6  # largest controller gain accepted (|u| stays far inside the double range)
 
 F = ConfigField
 #: section -> key -> field. Defaults are the paper's values (sections 4.1 and 4.2).
 SCHEMA: dict[str, dict[str, ConfigField]] = {
     "plant": {
-        "K": F(120.0, _positive("N·m/rad"), "joint stiffness (Table 1)", "N·m/rad"),
-        "J_m": F(10.0, _positive("kg·m²"), "motor rotor inertia", "kg·m²"),
-        "J_l": F(8.0, _positive("kg·m²"), "link inertia", "kg·m²"),
-        "Mgl": F(10.0, _nonneg("N·m"), "gravity torque amplitude M·g·l (0 disables gravity)",
-                 "N·m"),
+        "K": F(120.0, _limited(1e-6, 1e9, "N·m/rad", lo_open=True), "joint stiffness (Table 1)",
+               "N·m/rad", "--K"),
+        "J_m": F(10.0, _limited(1e-6, 1e6, "kg·m²", lo_open=True), "motor rotor inertia",
+                 "kg·m²", "--Jm"),
+        "J_l": F(8.0, _limited(1e-6, 1e6, "kg·m²", lo_open=True), "link inertia", "kg·m²",
+                 "--Jl"),
+        "Mgl": F(10.0, _limited(0.0, 1e6, "N·m"),
+                 "gravity torque amplitude M·g·l (0 disables gravity)", "N·m", "--Mgl"),
     },
     "trajectory": {
         "kind": F("hotp", _choice(TRAJECTORY_KINDS), "motor plan: " + ", ".join(
-            TRAJECTORY_KINDS)),
-        "eps6": F(4.2146e-3, _real, "free HOTP coefficient ε6 (eq. 47; eq. 58 value)"),
-        "tf": F(2.928, _positive("s"), "plan duration t_f (section 4.1 optimum)", "s"),
-        "eta0_deg": F(5.0, _real, "initial angle η0", "deg"),
-        "etaf_deg": F(45.0, _real, "target angle ηf", "deg"),
+            TRAJECTORY_KINDS) + " (eps6 applies to hotp only)", flag="--trajectory"),
+        "eps6": F(4.2146e-3, _limited(-1e3, 1e3, why="|ε6| <= 10 keeps the plan monotonic"),
+                  "free HOTP coefficient ε6 (eq. 47); default: the value of eq. 58, the plan "
+                  "the paper tracks (its PSO table prints 0.0039761 for the same t_f)",
+                  flag="--eps6"),
+        "tf": F(2.928, _limited(1e-3, 1e4, "s", why=_TF_WHY),
+                "plan duration t_f (section 4.1 optimum, eq. 58)", "s", "--tf"),
+        "eta0_deg": F(5.0, _limited(-3600.0, 3600.0, "deg"), "initial angle η0 (section 4.2 "
+                      "Case 1)", "deg", "--eta0"),
+        "etaf_deg": F(45.0, _limited(-3600.0, 3600.0, "deg"), "target angle ηf", "deg",
+                      "--etaf"),
     },
     "controller": {
-        "kind": F("fixed_time", _choice(CONTROLLER_KINDS),
-                  "fixed_time (eq. 54) or finite_time (eq. 59)"),
-        "alpha": F(0.6, _open_unit, "fixed-time exponent α, 0 < α < 1 (eq. 49)"),
-        "xi": F(0.55, _positive(), "switching width ξ of eq. 50 (> 0; doubtful outside "
-                "(0, 1/e))"),
-        "Te": F(0.3, _positive("s"), "fixed-time parameter T_e, 0 < T_e < T_s", "s"),
-        "Ts": F(1.0, _positive("s"), "fixed-time bound T_s > T_e", "s"),
-        "alpha_s": F(0.1, _open_unit, "reaching-law exponent α_s, 0 < α_s < 1 (eq. 54)"),
-        "q1": F(70.0, _positive(), "finite-time gain q1 (eq. 60)"),
-        "q2": F(90.0, _positive(), "finite-time gain q2 (eq. 60)"),
-        "alpha1": F(0.2, _open_unit, "finite-time exponent α1, 0 < α1 < 1 (eq. 60)"),
-        "alpha2": F(0.3, _open_unit, "finite-time exponent α2, 0 < α2 < 1 (eq. 60)"),
-        "kappa1": F(3.0, _nonneg(), "finite-time switching gain κ1 (eq. 60)"),
-        "kappa2": F(1.0, _nonneg(), "finite-time linear gain κ2 (eq. 60)"),
-        "omega_sgn": F(30.0, _positive(), "slope ω of the smoothed sign of eq. 59"),
+        "kind": F("fixed-time", _choice(CONTROLLER_KINDS),
+                  "fixed-time (eq. 54) or finite-time (eq. 59)", flag="--controller"),
+        "alpha": F(0.6, _open_unit, "fixed-time exponent α, 0 < α < 1 (eq. 49)",
+                   flag="--alpha"),
+        "xi": F(0.55, _limited(1e-6, 1e3, lo_open=False),
+                "switching width ξ of eq. 50 (doubtful outside (0, 1/e))", flag="--xi"),
+        "Te": F(0.3, _limited(1e-3, 1e4, "s"), "fixed-time parameter T_e, 0 < T_e < T_s", "s",
+                "--Te"),
+        "Ts": F(1.0, _limited(1e-3, 1e4, "s"), "fixed-time bound T_s > T_e", "s", "--Ts"),
+        "alpha_s": F(0.1, _open_unit, "reaching-law exponent α_s, 0 < α_s < 1 (eq. 54)",
+                     flag="--alpha-s"),
+        "fe1": F("c1", _choice(("c1", "literal")),
+                 "form of f(e1) in eq. 50: c1 (continuously differentiable) or literal (as "
+                 "printed, discontinuous at |e1| = ξ)", flag="--fe1"),
+        "q1": F(70.0, _limited(0.0, _GAIN, lo_open=True), "finite-time gain q1 (eq. 60)",
+                flag="--q1"),
+        "q2": F(90.0, _limited(0.0, _GAIN, lo_open=True), "finite-time gain q2 (eq. 60)",
+                flag="--q2"),
+        "alpha1": F(0.2, _open_unit, "finite-time exponent α1, 0 < α1 < 1 (eq. 60)",
+                    flag="--alpha1"),
+        "alpha2": F(0.3, _open_unit, "finite-time exponent α2, 0 < α2 < 1 (eq. 60)",
+                    flag="--alpha2"),
+        "kappa1": F(3.0, _limited(0.0, _GAIN), "finite-time switching gain κ1 (eq. 60)",
+                    flag="--kappa1"),
+        "kappa2": F(1.0, _limited(0.0, _GAIN), "finite-time linear gain κ2 (eq. 60)",
+                    flag="--kappa2"),
+        "omega_sgn": F(30.0, _limited(0.0, _GAIN, lo_open=True),
+                       "slope ω of the smoothed sign of eq. 59", flag="--omega-sgn"),
     },
     "simulation": {
-        "dt": F(1e-3, _positive("s"), "fixed integration step, 0 < dt < duration", "s"),
-        "duration": F(5.0, _positive("s"), "simulated time span", "s"),
-        "method": F("rk4", _choice(SIMULATION_METHODS),
-                    "integrator: " + ", ".join(SIMULATION_METHODS)),
+        "dt": F(5e-4, _limited(0.0, 0.1, "s", lo_open=True),
+                "fixed integration step (the report's 5e-4 s), 0 < dt < duration", "s", "--dt"),
+        "duration": F(6.0, _positive("s"), "simulated time span (the report's 6 s)", "s",
+                      "--duration"),
+        "method": F("rk4-zoh-compiled", _choice(SIMULATION_METHODS),
+                    "integrator backend of flexjoint.simulate: " + ", ".join(SIMULATION_METHODS)
+                    + " (default: the report's sampled-control RK4)", flag="--method"),
+        "x0": F("rest_at_zero", _choice(X0_READINGS),
+                "initial state: rest_at_zero (plant at rest at 0 rad, e1(0) = η0: the "
+                "paper's section 4.2 reading) or on_reference (e1(0) = 0)", flag="--x0"),
+        "tol": F(1e-3, _limited(0.0, 1.0, "rad", lo_open=True),
+                 "|e1| (and |s|) tolerance of the convergence/reaching times", "rad", "--tol"),
+        "gravity_compensation": F(False, _bool, "track ϑ̃ + (Mgl/K) sin ϑ̃ (eq. 18 "
+                                  "feed-forward) instead of ϑ̃", flag="--gravity-compensation"),
     },
     "pso": {
-        "particles": F(50, _int(1), "swarm size N (section 4.1)"),
-        "iterations": F(100, _int(1), "number of PSO iterations"),
-        "seed": F(0, _int(0), "seed of the swarm's random generator (recorded in results)"),
-        "eps6_bounds": F([0.0, 1.0], _bounds(), "search interval of ε6 (section 4.1: [0, 1])"),
+        "particles": F(50, _int(1, 10**15), "swarm size N (section 4.1)", flag="--particles"),
+        "iterations": F(100, _int(1, 10**15), "number of PSO iterations", flag="--iterations"),
+        "seed": F(0, _int(0, 2**63 - 1), "seed of the swarm's random generator (recorded in "
+                  "results)", flag="--seed"),
+        "eps6_bounds": F([0.0, 1.0], _bounds(), "search interval of ε6 (section 4.1: [0, 1])",
+                         flag="--eps6-bounds"),
         "tf_bounds": F([0.01, 5.0], _bounds(0.0, "s"),
-                       "search interval of t_f, 0 < LO < HI (section 4.1: 0 < t_f < 5)", "s"),
-        "w_max": F(0.8, _positive(), "initial inertia weight ω_max"),
-        "w_min": F(0.4, _positive(), "final inertia weight ω_min <= ω_max"),
-        "c1": F(2.0, _nonneg(), "cognitive acceleration constant c1"),
-        "c2": F(2.0, _nonneg(), "social acceleration constant c2"),
+                       "search interval of t_f, 0 < LO < HI (section 4.1: 0 < t_f < 5)", "s",
+                       "--tf-bounds"),
+        "w_max": F(0.8, _positive(), "initial inertia weight ω_max", flag="--w-max"),
+        "w_min": F(0.4, _positive(), "final inertia weight ω_min <= ω_max", flag="--w-min"),
+        "c1": F(2.0, _nonneg(), "cognitive acceleration constant c1", flag="--c1"),
+        "c2": F(2.0, _nonneg(), "social acceleration constant c2", flag="--c2"),
     },
     "montecarlo": {
-        "samples": F(1000, _int(1), "number of Monte Carlo samples"),
-        "seed": F(0, _int(0), "root seed (each chunk's generator derives from (seed, chunk))"),
+        "samples": F(1000, _int(1, 10**9), "number of Monte Carlo samples", flag="--samples"),
+        "seed": F(0, _int(0, 2**63 - 1), "root seed (each chunk's generator derives from "
+                  "(seed, chunk))", flag="--seed"),
         "spread": F(0.2, lambda n, v: check_in_range(n, v, 0.0, 1.0, lo_open=False),
-                    "relative parameter spread, 0 <= spread < 1 (0.2 = ±20 %)"),
+                    "relative parameter spread, 0 <= spread < 1 (0.2 = ±20 %)",
+                    flag="--spread"),
         "distribution": F("uniform", _choice(("uniform", "normal")),
-                          "uniform on ±spread, or normal with σ = spread/2 (truncated)"),
+                          "uniform on ±spread, or normal with σ = spread/2 (truncated)",
+                          flag="--distribution"),
         "perturb": F(list(PARAMETER_NAMES), _str_list(PARAMETER_NAMES),
                      "plant parameters to perturb, from " + ", ".join(PARAMETER_NAMES)),
-        "step_amplitude": F(1.0, _nonneg("N·m"), "max |step| of the disturbance", "N·m"),
-        "sin_amplitude": F(0.5, _nonneg("N·m"), "sinusoidal disturbance amplitude", "N·m"),
+        "step_amplitude": F(1.0, _nonneg("N·m"), "max |step| of the disturbance", "N·m",
+                            "--step"),
+        "sin_amplitude": F(0.5, _nonneg("N·m"), "sinusoidal disturbance amplitude", "N·m",
+                           "--sin"),
         "sin_band": F([0.2, 2.0], _bounds(0.0, "Hz", allow_equal=True),
                       "frequency band of the sinusoid, 0 < LO <= HI", "Hz"),
-        "noise_rms": F(0.2, _nonneg("N·m"), "RMS of the band-limited noise", "N·m"),
+        "noise_rms": F(0.2, _nonneg("N·m"), "RMS of the band-limited noise", "N·m", "--noise"),
         "noise_band": F([1.0, 20.0], _bounds(0.0, "Hz", allow_equal=True),
                         "band of the noise, 0 < LO <= HI", "Hz"),
-        "noise_components": F(16, _int(1), "sinusoids making up the noise"),
-        "tol": F(1e-3, _positive("rad"), "convergence tolerance on |e1|", "rad"),
-        "x0": F("on_reference", _choice(("on_reference", "rest_at_zero")),
-                "initial state: motor at rest on the reference, or plant at rest at 0 rad"),
-        "chunk_size": F(250, _int(1), "samples per resumable chunk file (part of the run's "
-                        "identity)"),
+        "noise_components": F(16, _int(1, 10**4), "sinusoids making up the noise"),
+        "chunk_size": F(250, _int(1, 10**9), "samples per resumable chunk file (part of the "
+                        "run's identity)", flag="--chunk-size"),
+        "controller": F("both", _choice(("fixed-time", "finite-time", "both")),
+                        "controller(s) to run", flag="--controller"),
+        "planner": F("paper", _name, "motor plan: 'paper' (eq. 58) or a planner of "
+                     "'flexjoint compare'", flag="--planner"),
+        "plan_tf": F(None, _limited(1e-3, 1e4, "s", why=_TF_WHY), "plan duration for a planner "
+                     "other than 'paper' (absent: 3 s)", "s", "--tf"),
+        "command": F("plan", _choice(("plan", "eq18")), "track the plan (paper §4.2) or the "
+                     "eq. 18 command with the measured link angle", flag="--command"),
+    },
+    "output": {
+        "format": F("png", _choice(("png", "svg", "pdf")), "figure file format", flag="--format"),
+    },
+    "reproduce": {
+        "quick": F(False, _bool, "coarser time step, shorter sweeps (tests, smoke runs)",
+                   flag="--quick"),
+        "beyond": F(True, _bool, "include the 'beyond the paper' section (--no-beyond: false)",
+                    flag="--no-beyond"),
+        "link_length_m": F(None, _positive("m"), "link length converting the paper's "
+                           "millimetre claims (absent: not given)", "m", "--link-length"),
     },
 }
 del F
@@ -270,9 +392,9 @@ COMMAND_SECTIONS: dict[str, tuple[str, ...]] = {
     "vibration": ("plant", "trajectory"),
     "optimize": ("plant", "trajectory", "pso"),
     "track": ("plant", "trajectory", "controller", "simulation"),
-    "compare": ("plant", "trajectory"),
+    "compare": ("plant", "trajectory", "pso", "output"),
     "montecarlo": ("plant", "trajectory", "simulation", "montecarlo"),
-    "reproduce": ("plant", "trajectory", "controller", "simulation", "pso"),
+    "reproduce": ("plant", "controller", "simulation", "pso", "output", "reproduce"),
 }
 
 
@@ -281,11 +403,30 @@ COMMAND_SECTIONS: dict[str, tuple[str, ...]] = {
 #: ``[trajectory] kind`` for ``track`` (always the HOTP of eq. 58), ``[controller]`` for
 #: ``montecarlo`` (the paper's two controllers), ...
 COMMAND_KEYS: dict[str, dict[str, tuple[str, ...]]] = {
+    "vibration": {"trajectory": ("kind", "eps6", "tf", "eta0_deg", "etaf_deg")},
     "optimize": {"trajectory": ("kind",)},
     "track": {"trajectory": ("eps6", "tf", "eta0_deg", "etaf_deg")},
-    "compare": {"trajectory": ("tf", "eta0_deg", "etaf_deg")},
-    "montecarlo": {"trajectory": ("eta0_deg", "etaf_deg"), "simulation": ("dt",)},
+    "compare": {"trajectory": ("tf", "eta0_deg", "etaf_deg"), "pso": ("seed",)},
+    "montecarlo": {"trajectory": ("eta0_deg", "etaf_deg"), "simulation": ("dt", "x0", "tol")},
+    "reproduce": {"controller": ("alpha", "xi", "Te", "alpha_s", "q1", "q2", "alpha1",
+                                 "alpha2", "kappa1", "kappa2", "omega_sgn"),
+                  "simulation": ("dt", "duration", "method"),
+                  "pso": ("particles", "iterations", "seed")},
 }
+
+#: command -> (section, key) -> a default that differs from the schema's, with the reason
+#: (listed in docs/config.md; everything else has one default in every command)
+COMMAND_DEFAULTS: dict[str, dict[tuple[str, str], tuple[Any, str]]] = {
+    "montecarlo": {("simulation", "dt"): (1e-3, "1,000 closed loops per run: twice the "
+                                                 "report's step keeps a run to minutes")},
+    "reproduce": {("pso", "seed"): (2024, "the seed of the published report")},
+}
+
+
+def default_value(command: str, section: str, key: str) -> Any:
+    """The default of ``[section] key`` for ``command`` (:data:`COMMAND_DEFAULTS` first)."""
+    special = COMMAND_DEFAULTS.get(command, {}).get((section, key))
+    return copy.deepcopy(special[0] if special else SCHEMA[section][key].default)
 
 
 def command_keys(command: str, section: str) -> tuple[str, ...]:
@@ -300,14 +441,71 @@ def _check_command(command: str) -> str:
     return command
 
 
+#: keys that apply only when another key has one of some values: (section, key) ->
+#: ((section, selector key), admissible selector values). A set key that does not apply is
+#: rejected (never silently dropped): ``[trajectory] eps6`` with ``kind = "cubic"``,
+#: ``[controller] Ts`` (``--Ts``) with the finite-time controller.
+CONDITIONAL_KEYS: dict[tuple[str, str], tuple[tuple[str, str], tuple[str, ...]]] = {
+    ("trajectory", "eps6"): (("trajectory", "kind"), ("hotp",)),
+    **{("controller", k): (("controller", "kind"), (kind,))
+       for kind, keys in CONTROLLER_GAINS.items() for k in keys},
+}
+
+
+def _applies(command: str, cfg: Mapping[str, Mapping[str, Any]], section: str,
+             key: str) -> bool:
+    cond = CONDITIONAL_KEYS.get((section, key))
+    if cond is None:
+        return True
+    (s2, k2), values = cond
+    if k2 not in command_keys(command, s2) or s2 not in COMMAND_SECTIONS[command]:
+        return True  # the selector is fixed for this command (e.g. track: always the HOTP)
+    sel = cfg.get(s2, {}).get(k2, default_value(command, s2, k2))
+    return sel in values
+
+
 # ---------------------------------------------------------------------------- loading
+def _deprecated(message: str) -> None:
+    import warnings
+
+    from flexjoint.errors import DeprecatedOptionWarning
+
+    warnings.warn(message, DeprecatedOptionWarning, stacklevel=4)
+
+
+def _upgrade(data: dict, source: str) -> dict:
+    """Rename deprecated keys and values (:data:`DEPRECATED_KEYS`, :data:`DEPRECATED_VALUES`)
+    with a :class:`~flexjoint.errors.DeprecatedOptionWarning` each."""
+    out = {s: (dict(t) if isinstance(t, Mapping) else t) for s, t in data.items()}
+    for (sec, old), (new_sec, new) in DEPRECATED_KEYS.items():
+        table = out.get(sec)
+        if isinstance(table, dict) and old in table:
+            target = out.setdefault(new_sec, {})
+            if isinstance(target, dict):
+                if new in target:
+                    raise InvalidParameterError(
+                        f"{source} sets both [{sec}] {old} (deprecated) and [{new_sec}] {new}; "
+                        f"keep only [{new_sec}] {new}")
+                target[new] = table.pop(old)
+                _deprecated(f"{source}: [{sec}] {old} is deprecated, write [{new_sec}] {new}")
+    for (sec, key), renames in DEPRECATED_VALUES.items():
+        table = out.get(sec)
+        if isinstance(table, dict) and isinstance(table.get(key), str) and table[key] in renames:
+            old = table[key]
+            table[key] = renames[old]
+            _deprecated(f"{source}: [{sec}] {key} = {old!r} is deprecated, write "
+                        f"{renames[old]!r} (the command-line spelling)")
+    return out
+
+
 def parse_config(
     data: Mapping[str, Any], command: str, *, source: str = "config", warn: bool = True
 ) -> dict:
     """Validate an already-parsed mapping (same rules as :func:`load_config`).
 
     Returns ``{section: {key: value}}`` with only the keys present in ``data``,
-    normalised (floats as ``float``, bounds as ``[lo, hi]`` lists).
+    normalised (floats as ``float``, bounds as ``[lo, hi]`` lists, deprecated spellings
+    replaced by the current ones).
     """
     _check_command(command)
     if not isinstance(data, Mapping):
@@ -326,13 +524,18 @@ def parse_config(
             )
     allowed = COMMAND_SECTIONS[command]
     reject_unknown(data, allowed, context=f"top level of {source} (sections of '{command}')")
-    out: dict[str, dict[str, Any]] = {}
     for section, table in data.items():
         if not isinstance(table, Mapping):
             raise InvalidTypeError(
                 f"{source}: [{section}] must be a table of keys, got {type(table).__name__} "
                 f"{table!r}; write it as a [{section}] header followed by key = value lines"
             )
+    data = _upgrade(data, source) if warn else _upgrade_quiet(data, source)
+    out: dict[str, dict[str, Any]] = {}
+    for section, table in data.items():
+        if section not in allowed:
+            reject_unknown([section], allowed,
+                           context=f"top level of {source} (sections of '{command}')")
         fields = SCHEMA[section]
         reject_unknown(table, fields, context=f"[{section}]")
         allowed_keys = command_keys(command, section)
@@ -346,8 +549,42 @@ def parse_config(
         out[section] = {
             key: fields[key].check(f"[{section}] {key}", value) for key, value in table.items()
         }
+    check_applicable(command, out, source=source)
     validate_config(out, warn=warn)
     return out
+
+
+def _upgrade_quiet(data: dict, source: str) -> dict:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return _upgrade(data, source)
+
+
+def check_applicable(command: str, cfg: Mapping[str, Mapping[str, Any]], *,
+                     source: str = "config", names: Mapping[tuple[str, str], str] | None = None,
+                     merged: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+    """Reject a set key that does not apply (:data:`CONDITIONAL_KEYS`).
+
+    ``cfg`` holds the keys that were set; ``merged`` (default ``cfg``) decides the selectors
+    (e.g. the controller kind after merging file and command line); ``names`` maps
+    ``(section, key)`` to how the user wrote it (``--Ts``).
+    """
+    merged = cfg if merged is None else merged
+    names = names or {}
+    for section, table in cfg.items():
+        for key in table:
+            if table[key] is None or _applies(command, merged, section, key):
+                continue
+            (s2, k2), values = CONDITIONAL_KEYS[(section, key)]
+            sel = merged.get(s2, {}).get(k2, default_value(command, s2, k2))
+            what = names.get((section, key), f"[{section}] {key} in {source}")
+            sel_name = names.get((s2, k2), f"[{s2}] {k2}")
+            raise InvalidParameterError(
+                f"{what} does not apply to {sel_name} {sel} (only to "
+                f"{' or '.join(values)}); remove it or change {sel_name}"
+            )
 
 
 def load_config(path: str | os.PathLike, command: str) -> dict:
@@ -377,6 +614,8 @@ def load_config(path: str | os.PathLike, command: str) -> dict:
     """
     _check_command(command)
     p = Path(path)
+    if str(path) == "":
+        raise InvalidParameterError("--config needs a file name, got ''; pass a .toml file")
     if not p.is_file():
         what = "is a directory" if p.is_dir() else "not found"
         raise InvalidParameterError(
@@ -387,9 +626,14 @@ def load_config(path: str | os.PathLike, command: str) -> dict:
         with p.open("rb") as fh:
             data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
-        raise InvalidParameterError(f"config file {str(p)!r} is not valid TOML: {exc}") from None
+        msg = str(exc).replace("\n", " ").splitlines()[0]
+        raise InvalidParameterError(f"config file {str(p)!r} is not valid TOML: {msg}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InvalidParameterError(f"config file {str(p)!r} cannot be read: {exc}") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise InvalidParameterError(
+            f"config file {str(p)!r} holds a value Python cannot read: "
+            f"{str(exc).splitlines()[0]}; use a number of sensible size") from None
     return parse_config(data, command, source=f"config file {str(p)!r}")
 
 
@@ -398,41 +642,52 @@ def _value(cfg: Mapping, section: str, key: str) -> Any:
     return sec[key] if key in sec else SCHEMA[section][key].default
 
 
-def validate_config(cfg: Mapping[str, Mapping[str, Any]], *, warn: bool = True) -> None:
-    """Cross-field checks on a (partial) config; missing values take their defaults.
+def _origin(names: Mapping[tuple[str, str], str] | None, section: str, key: str) -> str:
+    return (names or {}).get((section, key), f"[{section}] {key}")
 
-    ``T_s > T_e``, ``dt < duration``, ``w_min <= w_max``; warns
+
+def validate_config(cfg: Mapping[str, Mapping[str, Any]], *, warn: bool = True,
+                    names: Mapping[tuple[str, str], str] | None = None) -> None:
+    """Cross-field checks on a (partial or merged) config; missing values take defaults.
+
+    ``T_s > T_e`` (fixed-time controller), ``dt < duration``, ``w_min <= w_max``; warns
     (:class:`~flexjoint.errors.DoubtfulSettingWarning`) for a ``ξ`` set outside
     ``(0, 1/e)`` — the paper's own ξ = 0.55 — and for a zero-length move ``η0 = ηf``.
+    ``names`` maps ``(section, key)`` to the spelling the user gave (``--Te``).
     """
-    if "controller" in cfg:
+    if "controller" in cfg and _value(cfg, "controller", "kind") == "fixed-time":
         te, ts = _value(cfg, "controller", "Te"), _value(cfg, "controller", "Ts")
         if not ts > te:
+            n_ts, n_te = _origin(names, "controller", "Ts"), _origin(names, "controller", "Te")
             raise InvalidParameterError(
-                f"[controller] Ts must be > Te (Assumption 3: T_s > T_e > 0), got Ts={ts!r} s, "
-                f"Te={te!r} s; increase Ts or decrease Te"
+                f"{n_ts} must be > {n_te} (Assumption 3: T_s > T_e > 0), got Ts={ts!r} s, "
+                f"Te={te!r} s; increase {n_ts} or decrease {n_te}"
             )
         xi = _value(cfg, "controller", "xi")
-        kind = _value(cfg, "controller", "kind")
         xi_given = "xi" in cfg["controller"]
-        if warn and xi_given and kind == "fixed_time" and not 0.0 < xi < 1.0 / math.e:
+        if warn and xi_given and not 0.0 < xi < 1.0 / math.e:
             warn_doubtful(
                 f"[controller] xi = {xi!r} lies outside (0, 1/e) = (0, 0.3679) required after "
                 "eq. 51 (the paper itself uses 0.55); results are computed but not covered "
                 "by the paper's proof"
             )
     if "simulation" in cfg:
-        dt, dur = _value(cfg, "simulation", "dt"), _value(cfg, "simulation", "duration")
-        if not dt < dur:
+        sim = cfg["simulation"]
+        dt = sim.get("dt", SCHEMA["simulation"]["dt"].default)
+        dur = sim.get("duration", SCHEMA["simulation"]["duration"].default)
+        if ("dt" in sim or "duration" in sim) and not dt < dur:
+            n_dt, n_du = (_origin(names, "simulation", "dt"),
+                          _origin(names, "simulation", "duration"))
             raise InvalidParameterError(
-                f"[simulation] dt must be < duration, got dt={dt!r} s, duration={dur!r} s; "
-                "use a smaller step (e.g. 1e-3 s) or a longer duration"
+                f"{n_dt} must be < {n_du}, got dt={dt!r} s, duration={dur!r} s; "
+                "use a smaller step (e.g. 5e-4 s) or a longer duration"
             )
     if "pso" in cfg:
         wmin, wmax = _value(cfg, "pso", "w_min"), _value(cfg, "pso", "w_max")
         if wmin > wmax:
             raise InvalidParameterError(
-                f"[pso] w_min must be <= w_max, got w_min={wmin!r}, w_max={wmax!r}; swap them"
+                f"{_origin(names, 'pso', 'w_min')} must be <= {_origin(names, 'pso', 'w_max')}"
+                f", got w_min={wmin!r}, w_max={wmax!r}; swap them"
             )
     if warn and "trajectory" in cfg and (
         "eta0_deg" in cfg["trajectory"] or "etaf_deg" in cfg["trajectory"]
@@ -446,6 +701,9 @@ def resolved_config(
     command: str,
     cfg: Mapping[str, Mapping[str, Any]] | None = None,
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    *,
+    names: Mapping[tuple[str, str], str] | None = None,
+    source: str = "config",
 ) -> dict:
     """The complete configuration of a run: defaults < ``cfg`` < ``overrides``.
 
@@ -458,32 +716,83 @@ def resolved_config(
     overrides : mapping, optional
         ``{section: {key: value}}`` set explicitly on the command line; validated
         like file values. ``None`` values are ignored (option not given).
+    names : mapping, optional
+        ``(section, key) -> spelling`` of the explicit options (``--Te``), used in errors.
+    source : str
+        How to name ``cfg`` in errors (``"config file 'x.toml'"``).
 
-    Doubtful-setting warnings are left to :func:`load_config` and the library
-    constructors (no duplicates).
+    The merged result is validated (after merging: ``[controller] Ts = 2.0`` in the file
+    and ``--Te 1.5`` are consistent); a key that was set but does not apply to the merged
+    selection (``--Ts`` with the finite-time controller) is rejected. Doubtful-setting
+    warnings are left to :func:`load_config` and the library constructors.
 
     Returns
     -------
     dict
         ``{"command": command, section: {key: value, ...}, ...}`` with every key of
-        every section of the command, ready for :func:`save_resolved`.
+        every section of the command that applies to the run (keys whose value is
+        ``None``, "not given", are left out), ready for :func:`save_resolved`.
     """
     _check_command(command)
-    out: dict[str, Any] = {"command": command}
-    for section in COMMAND_SECTIONS[command]:
-        out[section] = {k: copy.deepcopy(SCHEMA[section][k].default)
-                        for k in command_keys(command, section)}
-    given = parse_config(dict(cfg or {}), command, source="config", warn=False)
+    given = parse_config(dict(cfg or {}), command, source=source, warn=False)
     clean_over = {
         s: {k: v for k, v in (t or {}).items() if v is not None}
         for s, t in (overrides or {}).items()
     }
-    over = parse_config(clean_over, command, source="command-line options", warn=False)
+    clean_over = {s: t for s, t in clean_over.items() if t}
+    over = {}
+    for section, table in clean_over.items():  # validate each value under the user's name
+        reject_unknown([section], COMMAND_SECTIONS[command],
+                       context=f"sections of '{command}'")
+        over[section] = {k: SCHEMA[section][k].check(_origin(names, section, k), v)
+                         for k, v in table.items()}
+    merged: dict[str, dict[str, Any]] = {}
     for layer in (given, over):
         for section, table in layer.items():
-            out[section].update(table)
-    validate_config({k: v for k, v in out.items() if k != "command"}, warn=False)
+            merged.setdefault(section, {}).update(table)
+    set_names = {**{(s, k): f"[{s}] {k} in {source}" for s, t in given.items() for k in t},
+                 **{(s, k): _origin(names, s, k) for s, t in over.items() for k in t}}
+    check_applicable(command, merged, source=source, names=set_names)
+    out: dict[str, Any] = {"command": command}
+    for section in COMMAND_SECTIONS[command]:
+        table = {}
+        for k in command_keys(command, section):
+            v = merged.get(section, {}).get(k, default_value(command, section, k))
+            if v is not None and _applies(command, merged, section, k):
+                table[k] = v
+        out[section] = table
+    validate_config({k: v for k, v in out.items() if k != "command"}, warn=False,
+                    names=set_names)
     return out
+
+
+def config_diff(old: Mapping[str, Any], new: Mapping[str, Any], *, limit: int = 8) -> str:
+    """The fields in which two (nested) configurations differ, by dotted path:
+    ``"montecarlo.seed: 0 -> 1, plant.K: 120.0 -> 130.0"`` (at most ``limit`` fields, then
+    ``"... and N more"``), never two whole dumps."""
+    diffs: list[str] = []
+
+    def walk(a: Any, b: Any, path: str) -> None:
+        if isinstance(a, Mapping) and isinstance(b, Mapping):
+            for k in sorted(set(a) | set(b), key=str):
+                sub = f"{path}.{k}" if path else str(k)
+                if k not in a:
+                    diffs.append(f"{sub}: (absent) -> {_short(b[k])}")
+                elif k not in b:
+                    diffs.append(f"{sub}: {_short(a[k])} -> (absent)")
+                else:
+                    walk(a[k], b[k], sub)
+        elif a != b:
+            diffs.append(f"{path or '(value)'}: {_short(a)} -> {_short(b)}")
+
+    walk(old, new, "")
+    more = f" ... and {len(diffs) - limit} more" if len(diffs) > limit else ""
+    return ", ".join(diffs[:limit]) + more
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def config_hash(cfg: Mapping[str, Any]) -> str:
@@ -520,7 +829,8 @@ def to_toml(cfg: Mapping[str, Any], *, header: str = "") -> str:
         lines.append("")
         lines.append(f"[{section}]")
         for k, v in table.items():
-            lines.append(f"{k} = {_toml_value(v)}")
+            if v is not None:  # "not given" (TOML has no null)
+                lines.append(f"{k} = {_toml_value(v)}")
     return "\n".join(lines).lstrip("\n") + "\n"
 
 

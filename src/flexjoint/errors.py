@@ -25,6 +25,8 @@ __all__ = [
     "UnknownKeywordError",
     "SimulationDivergedError",
     "DoubtfulSettingWarning",
+    "DeprecatedOptionWarning",
+    "check_finite_result",
     "check_real",
     "check_positive",
     "check_in_range",
@@ -71,6 +73,11 @@ class DoubtfulSettingWarning(UserWarning):
     """A legal but doubtful setting (e.g. the paper's own xi = 0.55 outside (0, 1/e))."""
 
 
+class DeprecatedOptionWarning(FutureWarning):
+    """A deprecated spelling of an option, key or value that is still accepted for one
+    release (``--initial-condition``, ``kind = "fixed_time"``); the message names the new one."""
+
+
 def _fmt(value: Any) -> str:
     if isinstance(value, float):
         return repr(value)
@@ -87,10 +94,28 @@ def check_real(name: str, value: Any) -> float:
                 f"{name} must be a real number, got {type(value).__name__} {_fmt(value)}; "
                 f"pass a finite float such as 1.0"
             )
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond the double range (10**400)
+        digits = len(str(abs(int(value)))) if abs(int(value)) < 10**5000 else "> 5000"
+        raise InvalidParameterError(
+            f"{name} must be a finite number, got an integer of {digits} digits (beyond the "
+            f"double range, about 1.8e308); pass a number of sensible size") from None
     if not math.isfinite(v):
         raise InvalidParameterError(f"{name} must be finite, got {v!r}; pass a finite number")
     return v
+
+
+def check_finite_result(name: str, value: Any, *, hint: str = "") -> Any:
+    """Return ``value`` if every number in it is finite, else raise
+    :class:`InvalidParameterError` naming ``name`` (no silent NaN/inf from valid-looking
+    input: a non-finite result means the inputs left the double range)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind in "fc" and not np.all(np.isfinite(arr)):
+        raise InvalidParameterError(
+            f"{name} is not finite ({'nan' if np.isnan(arr).any() else 'inf'}): the inputs "
+            f"leave the double-precision range{'; ' + hint if hint else ''}")
+    return value
 
 
 def check_positive(name: str, value: Any, *, unit: str = "") -> float:

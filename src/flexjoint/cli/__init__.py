@@ -58,42 +58,91 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _flush_notes(command: str, args, caught) -> None:
+    """Deprecation notes and warnings of a finished run, one stderr line each (never after
+    an exit-2 error: a usage error is exactly one line)."""
+    from flexjoint.cli._common import NOTES_ATTR
+
+    seen = set()
+    for note in getattr(args, NOTES_ATTR, ()) or ():
+        print(f"flexjoint {command}: note: {note}", file=sys.stderr)
+    for w in caught:
+        text = _one_line(w.message)
+        if text in seen:
+            continue
+        seen.add(text)
+        kind = "note" if issubclass(w.category, (DeprecationWarning, FutureWarning)) else \
+            "warning"
+        print(f"flexjoint {command}: {kind}: {text}", file=sys.stderr)
+
+
+def _no_space(exc: OSError) -> bool:
+    import errno
+
+    return getattr(exc, "errno", None) in (errno.ENOSPC, getattr(errno, "EDQUOT", -1))
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "handler", None):
         parser.print_help(sys.stderr)
         return EXIT_USAGE
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        code = _dispatch(args)
+    if code != EXIT_USAGE:
+        _flush_notes(args.command, args, caught)
+    return code
+
+
+def _dispatch(args) -> int:
     try:
         return int(args.handler(args) or EXIT_OK)
     except FlexjointError as exc:
         if isinstance(exc, (ValueError, TypeError)):
-            print(f"flexjoint {args.command}: error: {exc}", file=sys.stderr)
+            print(f"flexjoint {args.command}: error: {_one_line(exc)}", file=sys.stderr)
             return EXIT_USAGE
-        print(f"flexjoint {args.command}: failed: {exc}", file=sys.stderr)
+        print(f"flexjoint {args.command}: failed: {_one_line(exc)}", file=sys.stderr)
         if args.debug:
             traceback.print_exc()
         return EXIT_FAILURE
     except KeyboardInterrupt:
         print(f"flexjoint {args.command}: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        print(f"flexjoint {args.command}: error: out of memory; reduce the run's size "
+              "(--duration, --samples, --particles) or lower --max-memory so that the "
+              "estimate refuses it up front", file=sys.stderr)
+        return EXIT_USAGE
     except OSError as exc:
+        target = exc.filename2 if isinstance(exc, IsADirectoryError) and exc.filename2 else (
+            exc.filename)
+        if _no_space(exc):
+            where = f"writing {str(target)!r}" if target is not None else "writing the results"
+            print(f"flexjoint {args.command}: error: no space left on device while {where}; "
+                  "free disk space or choose another output folder", file=sys.stderr)
+            return EXIT_USAGE
         if exc.filename is None:  # not about a path the user gave: an internal failure
-            print(f"flexjoint {args.command}: internal error: {type(exc).__name__}: {exc} "
-                  "(re-run with --debug for a traceback)", file=sys.stderr)
+            print(f"flexjoint {args.command}: internal error: {type(exc).__name__}: "
+                  f"{_one_line(exc)} (re-run with --debug for a traceback)", file=sys.stderr)
             if args.debug:
                 traceback.print_exc()
             return EXIT_FAILURE
-        target = exc.filename2 if isinstance(exc, IsADirectoryError) and exc.filename2 else (
-            exc.filename)
         print(f"flexjoint {args.command}: error: cannot write or read {str(target)!r}: "
               f"{exc.strerror or exc}; check the path and its permissions", file=sys.stderr)
         if args.debug:
             traceback.print_exc()
         return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - last-resort boundary
-        print(f"flexjoint {args.command}: internal error: {type(exc).__name__}: {exc} "
-              "(re-run with --debug for a traceback)", file=sys.stderr)
+        print(f"flexjoint {args.command}: internal error: {type(exc).__name__}: "
+              f"{_one_line(exc)} (re-run with --debug for a traceback)", file=sys.stderr)
         if args.debug:
             traceback.print_exc()
         return EXIT_FAILURE

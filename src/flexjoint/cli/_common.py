@@ -13,7 +13,8 @@ from flexjoint.errors import InvalidParameterError
 
 __all__ = ["deg", "emit_json", "finite_float", "positive_float", "EXIT_OK", "EXIT_FAILURE",
            "EXIT_USAGE", "add_config_option", "apply_config", "explicit_options",
-           "ensure_out_dir"]
+           "ensure_out_dir", "add_options", "add_budget_options", "check_budget",
+           "DEPRECATED_FLAGS"]
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -95,7 +96,7 @@ def add_config_option(parser: argparse.ArgumentParser) -> None:
     names = {}
     for action in parser._actions:
         _record_explicit(action)
-        if action.option_strings:
+        if action.option_strings and not isinstance(action, _DeprecatedAlias):
             names[action.dest] = max(action.option_strings, key=len)
     parser.set_defaults(**{_EXPLICIT_ATTR: frozenset(), _NAMES_ATTR: names})
 
@@ -105,82 +106,256 @@ def explicit_options(args: argparse.Namespace) -> frozenset[str]:
     return frozenset(getattr(args, _EXPLICIT_ATTR, ()))
 
 
-def _load_reporting_doubts(path, command: str) -> dict:
-    """``load_config`` with each DoubtfulSettingWarning shown as one stderr line."""
-    import warnings
-
-    from flexjoint.config import load_config
-    from flexjoint.errors import DoubtfulSettingWarning
-
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        cfg = load_config(path, command)
-    for w in caught:
-        if issubclass(w.category, DoubtfulSettingWarning):
-            print(f"flexjoint {command}: warning: {w.message}", file=sys.stderr)
-        else:  # pragma: no cover - re-emit anything else under the caller's filters
-            warnings.warn(w.message, w.category, stacklevel=3)
-    return cfg
+# ---------------------------------------------------------------------------- vocabulary
+#: namespace attribute: dest -> (section, key) of the options added by :func:`add_options`
+_KEYS_ATTR = "_option_keys"
+#: namespace attribute: deprecation notes of the options the user spelled the old way
+NOTES_ATTR = "_notes"
 
 
-def apply_config(args: argparse.Namespace, command: str, mapping: dict) -> dict:
-    """Merge ``--config`` values into ``args`` under the explicit command-line options.
+def _int_text(text: str) -> int:
+    """argparse type: an integer (short message for long or malformed text)."""
+    shown = text if len(text) <= 40 else f"{text[:20]}...({len(text)} characters)"
+    try:
+        return int(text.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {shown!r}") from None
+
+
+def _word(text: str) -> str:
+    return text.strip().lower()
+
+
+def _float_text(text: str) -> float:
+    if len(text) > 400:
+        raise argparse.ArgumentTypeError(
+            f"expected a number, got {len(text)} characters; pass a number of sensible size")
+    return finite_float(text)
+
+
+class _DeprecatedAlias(argparse.Action):
+    """An old spelling of an option: stores like the new one and leaves a note (printed
+    after a successful run only, never on an exit-2 error)."""
+
+    def __init__(self, *args, new_flag: str, base: argparse.Action, **kwargs):
+        self.new_flag = new_flag
+        self.base = base
+        super().__init__(*args, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        self.base(parser, namespace, values, self.new_flag)
+        notes = list(getattr(namespace, NOTES_ATTR, ()))
+        notes.append(f"{option_string} is deprecated and will be removed in the next release; "
+                     f"use {self.new_flag}")
+        setattr(namespace, NOTES_ATTR, notes)
+
+
+#: old option spellings kept for one release: new flag -> old flags
+DEPRECATED_FLAGS: dict[str, tuple[str, ...]] = {"--x0": ("--initial-condition",)}
+
+
+def _field_kind(field) -> str:
+    d = field.default
+    if isinstance(d, bool) or field.check.__name__ == "_bool":
+        return "bool"
+    if isinstance(d, int):
+        return "int"
+    if isinstance(d, str):
+        return "choice"
+    if isinstance(d, list):
+        return "bounds" if d and isinstance(d[0], float) else "list"
+    return "float"
+
+
+def add_options(parser: argparse.ArgumentParser, command: str, keys, *,
+                helps: dict[str, str] | None = None) -> None:
+    """Add the command-line options of config keys ``keys`` (``"section.key"`` or
+    ``("section.key", dest)``): the schema's flag, default and documentation.
+
+    The argparse default is ``None`` ("not given"): :func:`apply_config` fills it from the
+    ``--config`` file or the default of ``command`` (:func:`flexjoint.config.default_value`)
+    and validates the merged values, so that every command shares one spelling, one value
+    spelling and one default per concept.
+    """
+    from flexjoint.config import SCHEMA, default_value
+
+    helps = helps or {}
+    table = dict(parser.get_default(_KEYS_ATTR) or {})
+    for item in keys:
+        dotted, dest = (item, None) if isinstance(item, str) else item
+        section, key = dotted.split(".")
+        field = SCHEMA[section][key]
+        flag = field.flag
+        kind = _field_kind(field)
+        default = default_value(command, section, key)
+        unit = f" [{field.unit}]" if field.unit else ""
+        shown = {True: "on", False: "off", None: "not given"}.get(default, default) \
+            if kind == "bool" or default is None else default
+        text = helps.get(dotted, field.doc)
+        text = f"{text}{unit} (default {shown}; TOML [{section}] {key})".replace("%", "%%")
+        if kind == "bool":
+            negative = flag.startswith("--no-")
+            dest = dest or key
+            action = parser.add_argument(flag, dest=dest, action="store_const",
+                                         const=not negative, default=None, help=text)
+        else:
+            dest = dest or flag.lstrip("-").replace("-", "_")
+            typ = {"int": _int_text, "choice": _word, "float": _float_text,
+                   "bounds": _float_text}.get(kind, str)
+            extra = {"nargs": 2} if kind == "bounds" else {}
+            metavar = ("{" + ",".join(_choices_of(field)) + "}") if kind == "choice" and \
+                _choices_of(field) else ({"int": "N", "bounds": None}.get(kind) or (
+                    field.unit.replace("·", "").replace("²", "2").upper() or "X"))
+            if kind == "bounds":
+                metavar = ("LO", "HI")
+            action = parser.add_argument(flag, dest=dest, type=typ, default=None,
+                                         metavar=metavar, help=text, **extra)
+        for old in DEPRECATED_FLAGS.get(flag, ()):
+            parser.add_argument(old, dest=dest, action=_DeprecatedAlias, new_flag=flag,
+                                base=action, type=action.type, metavar=action.metavar,
+                                nargs=action.nargs, default=None,
+                                help=f"deprecated spelling of {flag}")
+        table[dest] = (section, key)
+    parser.set_defaults(**{_KEYS_ATTR: table, NOTES_ATTR: ()})
+
+
+def _choices_of(field) -> tuple[str, ...]:
+    cells = getattr(field.check, "__closure__", None) or ()
+    for c in cells:
+        v = c.cell_contents
+        if isinstance(v, tuple) and v and all(isinstance(x, str) for x in v):
+            return v
+    return ()
+
+
+def apply_config(args: argparse.Namespace, command: str, mapping: dict | None = None) -> dict:
+    """Merge defaults < ``--config`` file < explicit command-line options, validate the merged
+    result, write it back into ``args`` and return the resolved configuration.
 
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed arguments of a parser prepared with :func:`add_config_option`.
+        Parsed arguments of a parser prepared with :func:`add_options` and
+        :func:`add_config_option`.
     command : str
         Config command name (``flexjoint.config.COMMAND_SECTIONS``).
-    mapping : dict
-        ``{"section.key": dest}`` or ``{"section.key": (dest, to_cli[, from_cli])}`` where
-        ``to_cli`` converts the config value to the option's value and ``from_cli`` back
-        (units are the same on both sides: degrees for ``*_deg`` keys).
+    mapping : dict, optional
+        Extra ``{"section.key": dest}`` or ``{"section.key": (dest, to_cli[, from_cli])}``
+        for options not added by :func:`add_options` (older command modules).
 
     Returns
     -------
     dict
-        The resolved configuration (defaults < file < command line), with the values
-        actually in ``args`` for every mapped key; pass it to
-        ``flexjoint.config.save_resolved`` next to the results. Keys with no CLI option
-        keep their file/default value: read them from this dict.
+        The resolved configuration, ``flexjoint.config.resolved_config`` (pass it to
+        ``flexjoint.config.save_resolved`` next to the results). Every mapped ``dest`` of
+        ``args`` holds its resolved value afterwards.
 
-    Precedence per mapped key: explicit option > config file > the option's default.
-    A value is written into ``args`` only when the file sets it and the user did not
-    give the option. Raises the :mod:`flexjoint.errors` exceptions of
-    ``flexjoint.config.load_config`` (exit code 2 in the dispatcher).
+    One precedence rule per key: explicit option > config file > the command's default;
+    validation happens after merging (``[controller] Ts = 2.0`` in the file and ``--Te 1.5``
+    on the command line are consistent). An explicit option or file key that does not
+    apply to the merged selection (``--Ts`` with ``--controller finite-time``) is an error.
+    Raises the :mod:`flexjoint.errors` exceptions (exit code 2 in the dispatcher).
     """
-    from flexjoint.config import resolved_config
+    from flexjoint.config import COMMAND_SECTIONS, command_keys, resolved_config
 
     path = getattr(args, "config", None)
-    cfg = _load_reporting_doubts(path, command) if path is not None else {}
+    cfg = load_config_quiet(path, command) if path is not None else {}
+    source = f"config file {str(path)!r}" if path is not None else "config"
     given = explicit_options(args)
     names = getattr(args, _NAMES_ATTR, {})
-    overrides: dict[str, dict[str, Any]] = {}
-    from flexjoint.config import COMMAND_SECTIONS, SCHEMA, command_keys
-
-    for dotted, target in mapping.items():
+    entries: dict[str, tuple] = {}
+    for dest, (section, key) in (getattr(args, _KEYS_ATTR, None) or {}).items():
+        entries[f"{section}.{key}"] = (dest, None, None)
+    for dotted, target in (mapping or {}).items():
+        entries[dotted] = ((target, None, None) if isinstance(target, str)
+                           else (tuple(target) + (None, None))[:3])
+    for dotted, (dest, _, _) in entries.items():
         section, _, key = dotted.partition(".")
-        dest = target if isinstance(target, str) else target[0]
         if (section not in COMMAND_SECTIONS[command] or key not in command_keys(command, section)
                 or not hasattr(args, dest)):  # a programming error in the command module: exit 1
             raise RuntimeError(f"apply_config mapping {dotted!r} -> {dest!r} does not match the "
                                f"'{command}' schema or the parser's options")
-    for dotted, target in mapping.items():
+    overrides: dict[str, dict[str, Any]] = {}
+    spelled: dict[tuple[str, str], str] = {}
+    keyed = getattr(args, _KEYS_ATTR, None) or {}
+    for dotted, (dest, to_cli, from_cli) in entries.items():
         section, key = dotted.split(".", 1)
-        dest, to_cli, from_cli = (
-            (target, None, None) if isinstance(target, str) else (tuple(target) + (None,))[:3]
-        )
-        if dest not in given and key in cfg.get(section, {}):
-            value = cfg[section][key]
-            setattr(args, dest, to_cli(value) if to_cli else value)
         value = getattr(args, dest, None)
-        if value is not None:
-            value = from_cli(value) if from_cli else value
-            if dest in given:  # an explicit option: name it as the user typed it
-                SCHEMA[section][key].check(names.get(dest, f"[{section}] {key}"), value)
-            overrides.setdefault(section, {})[key] = value
-    return resolved_config(command, cfg, overrides)
+        explicit = dest in given or (dest in keyed and value is not None)
+        if explicit and value is not None:
+            value = list(value) if isinstance(value, tuple) else value
+            overrides.setdefault(section, {})[key] = from_cli(value) if from_cli else value
+            spelled[(section, key)] = names.get(dest, f"[{section}] {key}")
+    resolved = resolved_config(command, cfg, overrides, names=spelled, source=source)
+    for dotted, (dest, to_cli, _) in entries.items():
+        section, key = dotted.split(".", 1)
+        if key in resolved.get(section, {}):
+            value = resolved[section][key]
+            if isinstance(value, list) and isinstance(getattr(args, dest, None), tuple):
+                value = tuple(value)
+            setattr(args, dest, to_cli(value) if to_cli else value)
+        elif dest in keyed:
+            setattr(args, dest, None)
+    return resolved
+
+
+def load_config_quiet(path, command: str) -> dict:
+    """``flexjoint.config.load_config`` (warnings go to the caller's ``warnings`` filters:
+    the dispatcher prints them after a successful run, never on an exit-2 error)."""
+    from flexjoint.config import load_config
+
+    return load_config(path, command)
+
+
+# ---------------------------------------------------------------------------- budgets
+#: default limits of one run (``--max-steps``, ``--max-memory``; docs/config.md)
+DEFAULT_MAX_STEPS = 20_000_000
+DEFAULT_MAX_MEMORY_MB = 2048.0
+
+
+def _mem_text(text: str) -> float:
+    v = finite_float(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a size in MB > 0, got {text!r}")
+    return v
+
+
+def add_budget_options(parser: argparse.ArgumentParser, what: str = "integration steps") -> None:
+    """``--max-steps N`` and ``--max-memory MB``: a run whose estimate exceeds either is
+    refused before it starts (exit 2, with the estimate and the option to change)."""
+    parser.add_argument("--max-steps", type=_int_text, default=DEFAULT_MAX_STEPS, metavar="N",
+                        help=f"refuse runs of more than N {what} (default "
+                             f"{DEFAULT_MAX_STEPS:.0e}; not part of the result)")
+    parser.add_argument("--max-memory", type=_mem_text, default=DEFAULT_MAX_MEMORY_MB,
+                        metavar="MB", help="refuse runs estimated to need more than MB "
+                        f"megabytes (default {DEFAULT_MAX_MEMORY_MB:g}; not part of the result)")
+
+
+def check_budget(args, *, steps: float, memory_bytes: float, seconds: float,
+                 fix: str, unit: str = "integration steps") -> None:
+    """Refuse (exit 2) a run whose estimated ``steps`` or memory exceeds ``--max-steps`` /
+    ``--max-memory``; the message gives the estimate, the limit and what to change."""
+    max_steps = getattr(args, "max_steps", DEFAULT_MAX_STEPS)
+    max_mb = getattr(args, "max_memory", DEFAULT_MAX_MEMORY_MB)
+    require(max_steps >= 1, f"--max-steps must be >= 1, got {max_steps}")
+
+    def fmt_time(s):
+        if not math.isfinite(s):
+            return "forever"
+        for lim, div, u in ((120, 1, "s"), (7200, 60, "min"), (172800, 3600, "h")):
+            if s < lim:
+                return f"{s / div:.3g} {u}"
+        return f"{s / 86400:.3g} days"
+
+    est = f"~{steps:.3g} {unit}, ~{memory_bytes / 1e6:.3g} MB, ~{fmt_time(seconds)}"
+    if not steps <= max_steps:
+        raise InvalidParameterError(
+            f"the run is too long: {est} (limit --max-steps {max_steps}); {fix}, or raise "
+            "--max-steps")
+    if not memory_bytes / 1e6 <= max_mb:
+        raise InvalidParameterError(
+            f"the run needs too much memory: {est} (limit --max-memory {max_mb:g} MB); {fix}, "
+            "or raise --max-memory")
 
 
 def ensure_out_dir(path, option: str = "--out"):
@@ -193,6 +368,10 @@ def ensure_out_dir(path, option: str = "--out"):
     """
     from pathlib import Path
 
+    if str(path).strip() == "":
+        raise InvalidParameterError(
+            f"{option} needs a folder name, got {str(path)!r}; pass e.g. {option} results "
+            "(use '.' for the current folder)")
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(

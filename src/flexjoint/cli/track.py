@@ -12,25 +12,36 @@ import warnings
 
 from flexjoint.cli._common import (
     EXIT_OK,
+    add_budget_options,
     add_config_option,
+    add_options,
     apply_config,
+    check_budget,
     deg,
     emit_json,
-    explicit_options,
-    finite_float,
 )
 from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
 
-__all__ = ["register"]
+__all__ = ["register", "TRACK_OPTIONS", "estimate_track"]
 
-_CONTROLLERS = ("fixed-time", "finite-time")
-_METHODS = ("auto", "rk4", "rk4-zoh", "scipy", "rk4-compiled", "rk4-zoh-compiled",
-            "dopri-compiled")
-_INITIAL = ("rest_at_zero", "on_reference")
-
-
-def _lower(text: str) -> str:
-    return text.strip().lower()
+#: the config keys ``track`` exposes as options (flags from flexjoint.config.SCHEMA)
+TRACK_OPTIONS = (
+    "plant.K", "plant.J_m", "plant.J_l", "plant.Mgl",
+    "trajectory.eps6", "trajectory.tf", "trajectory.eta0_deg", "trajectory.etaf_deg",
+    "controller.kind", "controller.alpha", "controller.xi", "controller.Te", "controller.Ts",
+    "controller.alpha_s", "controller.fe1", "controller.q1", "controller.q2",
+    "controller.alpha1", "controller.alpha2", "controller.kappa1", "controller.kappa2",
+    "controller.omega_sgn",
+    "simulation.dt", "simulation.duration", "simulation.method", "simulation.x0",
+    "simulation.tol", "simulation.gravity_compensation",
+)
+#: measured throughput used by the up-front estimate (steps per second, one run, this
+#: project's 2-core CI machine; only the order of magnitude matters)
+_STEP_RATE = {"compiled": 2e6, "numpy": 3e4, "adaptive": 1e4}
+#: bytes kept per saved output sample (time, state, reference, u, s, e1, e2, E and copies)
+_BYTES_PER_SAMPLE = 800
+#: RK4's stability limit on the imaginary axis, |λ dt| <= 2√2
+_RK4_LIMIT = 2.0 * math.sqrt(2.0)
 
 
 def register(subparsers) -> None:
@@ -41,151 +52,83 @@ def register(subparsers) -> None:
             "Simulate the flexible joint (eq. 2) with the fixed-time NTSMC (eqs. 49-54) or the "
             "finite-time NTSMC (eqs. 59-60) tracking the HOTP motor plan (eq. 58) and report "
             "convergence, reaching time, peak control, residual vibration, chattering and IAE. "
-            "Initial condition (default): plant at rest at 0 rad, so e1(0) = eta0. Angles in "
-            "degrees. The fixed-step RK4 integrator suits both controllers; 'scipy' (adaptive "
-            "DOP853) is an accuracy reference for the fixed-time controller only (it crawls "
-            "on the non-Lipschitz finite-time law)."),
+            "Defaults are the report's: plant at rest at 0 rad (e1(0) = eta0), sampled-control "
+            "RK4 (rk4-zoh-compiled) at dt = 5e-4 s over 6 s. Angles in degrees. Options of "
+            "the other controller (--Ts with finite-time, --q1 with fixed-time) are errors."),
     )
-    p.add_argument("--controller", type=_lower, default="fixed-time",
-                   metavar="{fixed-time,finite-time}", help="control law (default fixed-time)")
-    p.add_argument("--eta0", type=finite_float, default=5.0, metavar="DEG",
-                   help="reference start angle in degrees (default 5)")
-    p.add_argument("--etaf", type=finite_float, default=45.0, metavar="DEG",
-                   help="reference end angle in degrees (default 45)")
-    p.add_argument("--Ts", type=finite_float, default=1.0, metavar="S",
-                   help="fixed-time parameter T_s in s (> T_e; default 1)")
-    p.add_argument("--Te", type=finite_float, default=0.3, metavar="S",
-                   help="fixed-time parameter T_e in s (0 < T_e < T_s; default 0.3)")
-    p.add_argument("--fe1", type=_lower, default="c1", metavar="{c1,literal}",
-                   help="form of f(e1) in eq. 50: c1 (continuously differentiable, default) "
-                        "or literal (as printed, discontinuous at |e1| = xi)")
-    p.add_argument("--tf", type=finite_float, default=2.928, metavar="S",
-                   help="plan duration t_f in s (default 2.928, eq. 58)")
-    p.add_argument("--eps6", type=finite_float, default=4.2146e-3, metavar="X",
-                   help="HOTP coefficient eps6 (default 4.2146e-3, eq. 58)")
-    p.add_argument("--duration", type=finite_float, default=5.0, metavar="S",
-                   help="simulated time in s (> t_f; default 5)")
-    p.add_argument("--dt", type=finite_float, default=1e-4, metavar="S",
-                   help="RK4 step in s (default 1e-4)")
-    p.add_argument("--tol", type=finite_float, default=1e-3, metavar="RAD",
-                   help="|e1| (and |s|) tolerance in rad for convergence/reaching times "
-                        "(default 1e-3)")
-    p.add_argument("--method", type=_lower, default="auto", metavar="{" + ",".join(_METHODS) + "}",
-                   help="integrator: auto (default: compiled RK4 when supported, else numpy "
-                        "RK4; identical results), rk4 (numpy), rk4-zoh (control sampled and "
-                        "held each step: a digital controller), scipy (adaptive DOP853 "
-                        "reference), rk4-compiled, rk4-zoh-compiled, dopri-compiled (adaptive; "
-                        "fixed-time controller only)")
-    p.add_argument("--initial-condition", type=_lower, default="rest_at_zero",
-                   metavar="{rest_at_zero,on_reference}",
-                   help="rest_at_zero: plant at rest at 0 rad, e1(0) = eta0 (the paper's "
-                        "section 4.2 reading, default); on_reference: e1(0) = 0")
-    p.add_argument("--gravity-compensation", action="store_true",
-                   help="track theta_ref + (Mgl/K) sin(theta_ref) (eq. 18) instead of theta_ref")
+    add_options(p, "track", TRACK_OPTIONS)
     p.add_argument("--plot", metavar="FILE", default=None,
                    help="write the six panels of Figs. 9-12 (motor angle with reference, E, e1, "
                         "e2, u, s) to FILE (.png, .svg or .pdf)")
     p.add_argument("--save", metavar="FILE", default=None,
-                   help="write the full time histories to FILE (.npz or .json)")
+                   help="write the full time histories to FILE (.npz or .json); "
+                        "resolved_config.toml is written beside --save/--plot files")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_budget_options(p)
     add_config_option(p)
     p.set_defaults(handler=_track)
 
 
-def _method_from_config(value: str) -> str:
-    if value == "rk45":
-        return "scipy"
-    if value == "rk4":  # fixed-step RK4: compiled when supported (identical to numpy rk4)
-        return "auto"
-    raise InvalidParameterError(
-        f"simulation.method {value!r} is not available for track; use 'rk4' (fixed step) or "
-        "'rk45' (adaptive scipy reference)")
+def estimate_track(method: str, dt: float, duration: float) -> tuple[float, float, float]:
+    """``(steps, bytes, seconds)`` of one ``track`` run, before it starts."""
+    steps = duration / dt if dt > 0 else math.inf
+    save_every = max(1, int(round(1e-3 / dt))) if math.isfinite(1e-3 / dt) else 1
+    samples = steps / save_every + 1
+    kind = ("adaptive" if method in ("scipy", "dopri-compiled", "dop853-compiled") else
+            "compiled" if method.endswith("compiled") or method == "auto" else "numpy")
+    return steps, samples * _BYTES_PER_SAMPLE + 50e6, steps / _STEP_RATE[kind]
 
 
-_CONFIG_MAP = {
-    "trajectory.eps6": "eps6",
-    "trajectory.tf": "tf",
-    "trajectory.eta0_deg": "eta0",
-    "trajectory.etaf_deg": "etaf",
-    "controller.kind": ("controller", lambda v: v.replace("_", "-"),
-                        lambda v: v.replace("-", "_")),
-    "controller.Ts": "Ts",
-    "controller.Te": "Te",
-    "simulation.dt": "dt",
-    "simulation.duration": "duration",
-}
-
-
-def _check_choices(args) -> None:
-    if args.controller not in _CONTROLLERS:
-        raise InvalidParameterError(
-            f"--controller must be one of {', '.join(_CONTROLLERS)}, got {args.controller!r}")
-    if args.method not in _METHODS:
-        raise InvalidParameterError(
-            f"--method must be one of {', '.join(_METHODS)}, got {args.method!r}")
-    if args.initial_condition not in _INITIAL:
-        raise InvalidParameterError(
-            f"--initial-condition must be one of {', '.join(_INITIAL)}, got "
-            f"{args.initial_condition!r}")
-    if args.fe1 not in ("c1", "literal"):
-        raise InvalidParameterError(f"--fe1 must be one of c1, literal, got {args.fe1!r}")
-    for name in ("tf", "duration", "dt", "tol", "Ts", "Te"):
-        v = getattr(args, name)
-        if not v > 0:
-            raise InvalidParameterError(f"--{name} must be > 0, got {v!r}; pass a positive value")
-    if args.controller == "fixed-time" and not args.Ts > args.Te:
-        raise InvalidParameterError(
-            f"--Ts must be > --Te (Assumption 3: T_s > T_e > 0), got Ts={args.Ts!r} s, "
-            f"Te={args.Te!r} s; increase --Ts or decrease --Te")
-
-
-def _build(args, cfg):
-    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
-    from flexjoint.models.params import JointParams
-    from flexjoint.trajectories import HOTP
-
-    _check_choices(args)
+def _check(args, params) -> None:
+    """Cross-option checks on the merged values (exit 2, naming the options)."""
     if not args.duration > args.tf:
         raise InvalidParameterError(
             f"--duration must exceed --tf (the residual vibration is measured after t_f), got "
             f"duration={args.duration!r} s, tf={args.tf!r} s; increase --duration")
-    if not args.dt < args.duration:
-        raise InvalidParameterError(
-            f"--dt must be < --duration, got dt={args.dt!r} s, duration={args.duration!r} s")
-    plant = cfg.get("plant", {})
-    params = JointParams(**plant) if plant else JointParams.paper()
-    c = cfg.get("controller", {})
+    steps, mem, sec = estimate_track(args.method, args.dt, args.duration)
+    check_budget(args, steps=steps, memory_bytes=mem, seconds=sec,
+                 fix="increase --dt or shorten --duration")
+    if args.method not in ("scipy", "dopri-compiled", "dop853-compiled"):
+        w = math.sqrt(params.K / params.J_m + params.K / params.J_l)  # fastest plant mode
+        if args.dt * w > _RK4_LIMIT:
+            raise InvalidParameterError(
+                f"--dt {args.dt!r} s is beyond the fixed-step RK4 stability limit "
+                f"2√2/ω_max = {_RK4_LIMIT / w:.3g} s of this plant (ω_max = {w:.4g} rad/s from "
+                f"--K, --Jm, --Jl); use --dt <= {_RK4_LIMIT / w / 4:.3g} s")
+
+
+def _build(args):
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.models.params import JointParams
+    from flexjoint.trajectories import HOTP
+
+    params = JointParams(K=args.K, J_m=args.Jm, J_l=args.Jl, Mgl=args.Mgl)
     if args.controller == "fixed-time":
         with warnings.catch_warnings():
             # the paper's own xi = 0.55 lies outside (0, 1/e): reported in the errata
-            if math.isclose(c.get("xi", 0.55), 0.55):
+            if math.isclose(args.xi, 0.55):
                 warnings.simplefilter("ignore", DoubtfulSettingWarning)
-            ctrl = FixedTimeNTSMC(alpha=c.get("alpha", 0.6), xi=c.get("xi", 0.55),
-                                  T_e=args.Te, T_s=args.Ts, alpha_s=c.get("alpha_s", 0.1),
-                                  fe1=args.fe1)
+            ctrl = FixedTimeNTSMC(alpha=args.alpha, xi=args.xi, T_e=args.Te, T_s=args.Ts,
+                                  alpha_s=args.alpha_s, fe1=args.fe1)
     else:
-        ctrl = FiniteTimeNTSMC(q1=c.get("q1", 70.0), q2=c.get("q2", 90.0),
-                               alpha1=c.get("alpha1", 0.2), alpha2=c.get("alpha2", 0.3),
-                               kappa1=c.get("kappa1", 3.0), kappa2=c.get("kappa2", 1.0),
-                               omega=c.get("omega_sgn", 30.0))
+        ctrl = FiniteTimeNTSMC(q1=args.q1, q2=args.q2, alpha1=args.alpha1, alpha2=args.alpha2,
+                               kappa1=args.kappa1, kappa2=args.kappa2, omega=args.omega_sgn)
     ref = HOTP(args.eps6, args.tf, deg(args.eta0), deg(args.etaf))
     return params, ctrl, ref
 
 
 def _track(args) -> int:
     from flexjoint.analysis import metrics
+    from flexjoint.errors import check_finite_result
     from flexjoint.simulation.driver import simulate
 
-    _check_choices(args)                 # command-line spelling first, then the config file
-    cfg = apply_config(args, "track", _CONFIG_MAP)
-    if "method" not in explicit_options(args) and "method" in cfg.get("simulation", {}):
-        # config names: rk4 / rk45 (no rk4-zoh there)
-        args.method = _method_from_config(cfg["simulation"]["method"])
-    params, ctrl, ref = _build(args, cfg)
+    cfg = apply_config(args, "track")  # defaults < --config < explicit options, validated
+    params, ctrl, ref = _build(args)
+    _check(args, params)
     save_every = max(1, int(round(1e-3 / args.dt)))     # 1 ms output resolution
     res = simulate(params, ctrl, ref, t_span=(0.0, args.duration), dt=args.dt,
-                   method=args.method, x0=args.initial_condition,
-                   gravity_compensation=args.gravity_compensation, save_every=save_every)
+                   method=args.method, x0=args.x0,
+                   gravity_compensation=bool(args.gravity_compensation), save_every=save_every)
     m = metrics.tracking_metrics(res, args.tf, tol=args.tol)
     out = {
         **{k: m[k] for k in ("convergence_time_s", "reaching_time_s", "peak_control_input",
@@ -195,15 +138,19 @@ def _track(args) -> int:
             "controller": args.controller, "gains": ctrl.to_dict(),
             "eta0_deg": args.eta0, "etaf_deg": args.etaf, "tf_s": args.tf, "eps6": args.eps6,
             "duration_s": args.duration, "dt_s": res.metadata["dt_s"], "tol_rad": args.tol,
-            "method": args.method, "initial_condition": args.initial_condition,
-            "initial_condition_reading": res.metadata["initial_condition_reading"],
-            "gravity_compensation": args.gravity_compensation, "params": params.to_dict(),
+            "method": args.method, "integrator": res.metadata.get("integrator", args.method),
+            "x0": args.x0, "initial_condition_reading": res.metadata["initial_condition_reading"],
+            "gravity_compensation": bool(args.gravity_compensation),
+            "params": params.to_dict(),
             "output_resolution_s": res.metadata["dt_s"] * save_every,
         },
         "units": {"peak_control_input": "rad/s^2 (u = -tau_m/J_m)",
                   "chattering_index": "rad/s^2 (total variation of u at the output resolution)",
                   "iae": "rad*s"},
     }
+    for k, v in out.items():
+        if isinstance(v, float):
+            check_finite_result(k, v, hint="check the plant, gains and step")
     if args.save:
         out["saved"] = str(res.save(args.save))
     if args.plot:
@@ -233,7 +180,7 @@ def _print_human(out, stream) -> None:
     stream.write(
         f"flexjoint track: {i['controller']} NTSMC, eta0 = {i['eta0_deg']:g} deg -> "
         f"etaf = {i['etaf_deg']:g} deg, t_f = {i['tf_s']:g} s, {i['duration_s']:g} s, "
-        f"{i['method']} dt = {i['dt_s']:g} s\n"
+        f"{i['integrator']} dt = {i['dt_s']:g} s\n"
         f"  initial condition: {i['initial_condition_reading']}\n"
         f"  convergence time (|e1| < {i['tol_rad']:g} rad): "
         f"{_fmt(out['convergence_time_s'], ' s')}\n"

@@ -8,25 +8,29 @@ from __future__ import annotations
 
 from flexjoint.cli._common import (
     EXIT_OK,
+    add_budget_options,
     add_config_option,
+    add_options,
     apply_config,
+    check_budget,
     deg,
     emit_json,
-    explicit_options,
-    finite_float,
 )
-from flexjoint.errors import InvalidParameterError, check_bounds, check_positive
+from flexjoint.errors import InvalidParameterError, check_bounds
 from flexjoint.models.params import JointParams
 
 __all__ = ["register"]
 
-_TRAJECTORIES = ("hotp", "quintic", "cubic")
-
-
-def _trajectory_name(text: str) -> str:
-    # validated in the handler (not via argparse choices) so that the message names the
-    # value and the admissible set in the library's style
-    return text.strip().lower()
+_PLANT = ("plant.K", "plant.J_m", "plant.J_l", "plant.Mgl")
+VIBRATION_OPTIONS = (*_PLANT, "trajectory.kind", "trajectory.eps6", "trajectory.tf",
+                     "trajectory.eta0_deg", "trajectory.etaf_deg")
+OPTIMIZE_OPTIONS = (*_PLANT, "pso.particles", "pso.iterations", "pso.seed",
+                    "pso.eps6_bounds", "pso.tf_bounds", "pso.w_max", "pso.w_min", "pso.c1",
+                    "pso.c2")
+#: solve_ivp DOP853 steps per oscillation period at rtol 1e-12 (measured order of magnitude)
+_STEPS_PER_PERIOD = 100
+_IVP_RATE = 2e4           # solve_ivp steps per second
+_PSO_RATE = 2e6           # compiled residual evaluations per second
 
 
 def register(subparsers) -> None:
@@ -36,22 +40,13 @@ def register(subparsers) -> None:
         description=(
             "Residual vibration amplitude of the link after a rest-to-rest motor plan "
             "(motor command of eq. 18, link eq. 17, paper parameters of section 4.1). "
-            "Angles in degrees."),
+            "Angles in degrees. Defaults: the HOTP of eq. 58, 5° -> 45°."),
     )
-    p.add_argument("--trajectory", type=_trajectory_name, default="hotp",
-                   metavar="{hotp,quintic,cubic}", help="motor plan (default: hotp)")
-    p.add_argument("--tf", type=finite_float, default=None, metavar="S",
-                   help="plan duration t_f in s (> 0); required unless the --config file "
-                        "sets [trajectory] tf")
-    p.add_argument("--eps6", type=finite_float, default=None, metavar="X",
-                   help="HOTP coefficient ε6 (hotp only; default 0.0039761, the paper's value)")
-    p.add_argument("--eta0", type=finite_float, default=0.0, metavar="DEG",
-                   help="initial link angle in degrees (default 0)")
-    p.add_argument("--etaf", type=finite_float, default=10.0, metavar="DEG",
-                   help="final link angle in degrees (default 10)")
+    add_options(p, "vibration", VIBRATION_OPTIONS)
     p.add_argument("--simulate", action="store_true",
                    help="also integrate eq. 17 numerically (scipy solve_ivp, DOP853)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_budget_options(p, "solver steps (--simulate)")
     add_config_option(p)
     p.set_defaults(handler=_vibration)
 
@@ -62,92 +57,50 @@ def register(subparsers) -> None:
             "Global-best PSO (inertia 0.8 -> 0.4, c1 = c2 = 2) of the corrected eq. 45 over "
             "(ε6, t_f), paper parameters of section 4.1."),
     )
-    o.add_argument("--seed", type=int, default=0, metavar="N",
-                   help="random seed (default 0; recorded in the output)")
-    o.add_argument("--particles", type=int, default=50, metavar="N",
-                   help="swarm size (default 50)")
-    o.add_argument("--iterations", type=int, default=100, metavar="K",
-                   help="PSO iterations (default 100)")
-    o.add_argument("--eps6-bounds", type=finite_float, nargs=2, default=(0.0, 1.0),
-                   metavar=("LO", "HI"), help="search interval of ε6 (default 0 1)")
-    o.add_argument("--tf-bounds", type=finite_float, nargs=2, default=None,
-                   metavar=("LO", "HI"), help="search interval of t_f in s (default 0.01 5)")
+    add_options(o, "optimize", OPTIMIZE_OPTIONS)
     o.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_budget_options(o, "residual evaluations (particles x (iterations + 1))")
     add_config_option(o)
     o.set_defaults(handler=_optimize)
 
 
-#: config key -> CLI dest (docs/config.md); explicit options win over the file
-_VIBRATION_CONFIG = {
-    "trajectory.kind": "trajectory",
-    "trajectory.eps6": "eps6",
-    "trajectory.tf": "tf",
-    "trajectory.eta0_deg": "eta0",
-    "trajectory.etaf_deg": "etaf",
-}
-_OPTIMIZE_CONFIG = {
-    "pso.particles": "particles",
-    "pso.iterations": "iterations",
-    "pso.seed": "seed",
-    "pso.eps6_bounds": ("eps6_bounds", tuple, list),
-    "pso.tf_bounds": ("tf_bounds", tuple, list),
-}
-
-
-def _plant(cfg: dict) -> JointParams:
-    plant = cfg.get("plant", {})
-    return JointParams(**plant) if plant else JointParams.paper()
+def _plant(args) -> JointParams:
+    return JointParams(K=args.K, J_m=args.Jm, J_l=args.Jl, Mgl=args.Mgl)
 
 
 def _build_trajectory(args):
     from flexjoint.trajectories import HOTP, Cubic, quintic
 
-    name = args.trajectory
-    if args.tf is None:
-        raise InvalidParameterError(
-            "--tf is required (plan duration in s, > 0), e.g. --tf 2.928; or set [trajectory] "
-            "tf in the --config file"
-        )
-    if name not in _TRAJECTORIES:
-        raise InvalidParameterError(
-            f"--trajectory must be one of {', '.join(_TRAJECTORIES)}, got {name!r}"
-        )
-    tf = check_positive("--tf", args.tf, unit="s")
+    tf = args.tf
     eta0, etaf = deg(args.eta0), deg(args.etaf)
     if eta0 == etaf:
         raise InvalidParameterError(
             f"--eta0 and --etaf must differ (the residual per unit move is undefined), got "
             f"both {args.eta0!r} deg; choose a non-zero move"
         )
-    if name == "hotp":
-        eps6 = 0.0039761 if args.eps6 is None else args.eps6
-        return HOTP(eps6, tf, eta0, etaf), eps6
-    if args.eps6 is not None and "eps6" in explicit_options(args):
-        raise InvalidParameterError(
-            f"--eps6 applies only to --trajectory hotp, got --trajectory {name} --eps6 "
-            f"{args.eps6!r}; drop --eps6 (quintic means eps6 = 0)"
-        )
-    if name == "quintic":
+    if args.trajectory == "hotp":
+        return HOTP(args.eps6, tf, eta0, etaf), args.eps6
+    if args.trajectory == "quintic":
         return quintic(tf, eta0, etaf), 0.0
     return Cubic(tf, eta0, etaf), None
 
 
-def _check_vibration_options(args) -> None:
-    if args.trajectory not in _TRAJECTORIES:
-        raise InvalidParameterError(
-            f"--trajectory must be one of {', '.join(_TRAJECTORIES)}, got {args.trajectory!r}"
-        )
-    if args.tf is not None:
-        check_positive("--tf", args.tf, unit="s")
-
-
 def _vibration(args) -> int:
-    from flexjoint.analysis.vibration import residual_vibration, simulate_residual
+    import math
 
-    _check_vibration_options(args)  # command-line values first: messages name the option
-    cfg = apply_config(args, "vibration", _VIBRATION_CONFIG)
-    params = _plant(cfg)
+    from flexjoint.analysis.vibration import residual_vibration, simulate_residual
+    from flexjoint.errors import check_finite_result
+
+    apply_config(args, "vibration")  # defaults < --config < explicit options, validated
+    params = _plant(args)
     traj, eps6 = _build_trajectory(args)
+    if args.simulate:
+        periods = params.omega * traj.t_f / (2 * math.pi)
+        steps = _STEPS_PER_PERIOD * (periods + 2)
+        check_budget(args, steps=steps, memory_bytes=steps * 200 + 50e6,
+                     seconds=steps / _IVP_RATE, unit="solver steps",
+                     fix=f"the plan spans {periods:.3g} oscillation periods: shorten --tf or "
+                         "drop --simulate (the closed form is exact)")
     res = residual_vibration(traj, params)
     out = {
         "trajectory": args.trajectory,
@@ -164,6 +117,9 @@ def _vibration(args) -> int:
         sim = simulate_residual(traj, params)
         out["simulated_residual_amplitude_normalized"] = sim.normalized
         out["simulated_residual_amplitude_rad"] = sim.rad
+    for k, v in out.items():
+        if isinstance(v, float):
+            check_finite_result(k, v, hint="use a smaller --eps6, --tf or move")
     if args.json:
         emit_json(out)
     else:
@@ -178,42 +134,30 @@ def _vibration(args) -> int:
     return EXIT_OK
 
 
-def _check_optimize_options(args):
-    from flexjoint.errors import check_int
-    from flexjoint.optimize import TF_MIN_S
-
-    eps6_bounds = check_bounds("--eps6-bounds", args.eps6_bounds)
-    tf_bounds = (TF_MIN_S, 5.0) if args.tf_bounds is None else check_bounds(
-        "--tf-bounds", args.tf_bounds, unit="s")
-    if tf_bounds[0] <= 0.0:
-        raise InvalidParameterError(
-            f"--tf-bounds LO must be > 0 s, got {tf_bounds[0]!r} s; e.g. --tf-bounds "
-            f"{TF_MIN_S} 5"
-        )
-    if args.seed < 0:
-        raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}; pass e.g. 0")
-    check_int("--particles", args.particles, minimum=1)
-    check_int("--iterations", args.iterations, minimum=1)
-    return eps6_bounds, tf_bounds
-
-
 def _optimize(args) -> int:
-    from flexjoint.optimize import optimize_hotp
+    from flexjoint.optimize import TF_MIN_S, optimize_hotp
 
-    _check_optimize_options(args)  # command-line values first: messages name the option
-    cfg = apply_config(args, "optimize", _OPTIMIZE_CONFIG)
+    cfg = apply_config(args, "optimize")
     kind = cfg.get("trajectory", {}).get("kind", "hotp")
     if kind != "hotp":
         raise InvalidParameterError(
             f"optimize works on the HOTP only, got [trajectory] kind = {kind!r}; set "
             "kind = \"hotp\" (the quintic is eps6 = 0, inside the default bounds)"
         )
-    pso_cfg = cfg.get("pso", {})
-    eps6_bounds, tf_bounds = _check_optimize_options(args)
-    opt = optimize_hotp(_plant(cfg), eps6_bounds=eps6_bounds, tf_bounds=tf_bounds,
+    eps6_bounds = check_bounds("--eps6-bounds", args.eps6_bounds)
+    tf_bounds = check_bounds("--tf-bounds", args.tf_bounds, unit="s")
+    if tf_bounds[0] <= 0.0:
+        raise InvalidParameterError(
+            f"--tf-bounds LO must be > 0 s, got {tf_bounds[0]!r} s; e.g. --tf-bounds "
+            f"{TF_MIN_S} 5"
+        )
+    evals = args.particles * (args.iterations + 1)
+    check_budget(args, steps=evals, memory_bytes=args.particles * 400 + 50e6,
+                 seconds=evals / _PSO_RATE, unit="residual evaluations",
+                 fix="use fewer --particles or --iterations")
+    opt = optimize_hotp(_plant(args), eps6_bounds=eps6_bounds, tf_bounds=tf_bounds,
                         n_particles=args.particles, iterations=args.iterations, rng=args.seed,
-                        w_start=pso_cfg.get("w_max", 0.8), w_end=pso_cfg.get("w_min", 0.4),
-                        c1=pso_cfg.get("c1", 2.0), c2=pso_cfg.get("c2", 2.0))
+                        w_start=args.w_max, w_end=args.w_min, c1=args.c1, c2=args.c2)
     out = opt.to_dict()
     if args.json:
         emit_json(out)
@@ -222,6 +166,7 @@ def _optimize(args) -> int:
         print(f"residual  : {opt.residual_normalized:.3e} per unit move")
         print(f"PSO       : {opt.pso.n_particles} particles, {opt.pso.iterations} iterations, "
               f"{opt.pso.n_evaluations} evaluations, seed {opt.pso.seed}")
-        print("paper     : eps6 = 0.0039761, t_f = 2.928 s (see docs/paper-errata.md)")
+        print("paper     : eps6 = 0.0039761, t_f = 2.928 s (PSO, section 4.1; eq. 58 tracks "
+              "eps6 = 4.2146e-3; see docs/paper-errata.md)")
     return EXIT_OK
 

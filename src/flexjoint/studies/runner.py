@@ -230,8 +230,10 @@ def _identity(n_samples: int, chunk_size: int, seed: int, meta: Any) -> dict[str
 
 
 def _diff(old: Mapping[str, Any], new: Mapping[str, Any]) -> str:
-    keys = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
-    return ", ".join(f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in keys)
+    """The differing fields only, by dotted path (``meta.config.spread: 0.2 -> 0.1``)."""
+    from flexjoint.config import config_diff
+
+    return config_diff(old, new)
 
 
 def run_chunked(
