@@ -419,7 +419,8 @@ COMMAND_KEYS: dict[str, dict[str, tuple[str, ...]]] = {
 COMMAND_DEFAULTS: dict[str, dict[tuple[str, str], tuple[Any, str]]] = {
     "montecarlo": {("simulation", "dt"): (1e-3, "1,000 closed loops per run: twice the "
                                                  "report's step keeps a run to minutes")},
-    "reproduce": {("pso", "seed"): (2024, "the seed of the published report")},
+    "reproduce": {("pso", "seed"): (2024, "the seed of the published report"),
+                  ("pso", "iterations"): (60, "the report's PSO run (--quick: 15)")},
 }
 
 
@@ -665,7 +666,8 @@ def validate_config(cfg: Mapping[str, Mapping[str, Any]], *, warn: bool = True,
             )
         xi = _value(cfg, "controller", "xi")
         xi_given = "xi" in cfg["controller"]
-        if warn and xi_given and not 0.0 < xi < 1.0 / math.e:
+        # the paper's own 0.55 (documented in the errata) is not repeated on every replay
+        if warn and xi_given and not 0.0 < xi < 1.0 / math.e and xi != 0.55:
             warn_doubtful(
                 f"[controller] xi = {xi!r} lies outside (0, 1/e) = (0, 0.3679) required after "
                 "eq. 51 (the paper itself uses 0.55); results are computed but not covered "

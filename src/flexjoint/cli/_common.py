@@ -14,7 +14,7 @@ from flexjoint.errors import InvalidParameterError
 __all__ = ["deg", "emit_json", "finite_float", "positive_float", "EXIT_OK", "EXIT_FAILURE",
            "EXIT_USAGE", "add_config_option", "apply_config", "explicit_options",
            "ensure_out_dir", "add_options", "add_budget_options", "check_budget",
-           "DEPRECATED_FLAGS"]
+           "DEPRECATED_FLAGS", "out_path"]
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -35,6 +35,17 @@ def finite_float(text: str) -> float:
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return v
+
+
+def out_path(text: str):
+    """argparse type: a non-empty path (``--out ""`` would silently mean the current folder)."""
+    from pathlib import Path
+
+    if not text.strip():
+        raise argparse.ArgumentTypeError(
+            f"expected a folder name, got {text!r}; pass e.g. 'results' ('.' for the current "
+            "folder)")
+    return Path(text)
 
 
 def positive_float(text: str) -> float:
@@ -109,6 +120,16 @@ def explicit_options(args: argparse.Namespace) -> frozenset[str]:
 # ---------------------------------------------------------------------------- vocabulary
 #: namespace attribute: dest -> (section, key) of the options added by :func:`add_options`
 _KEYS_ATTR = "_option_keys"
+#: namespace attribute: the (section, key) pairs set by the config file or an explicit option
+_SET_ATTR = "_set_keys"
+
+
+def set_keys(args: argparse.Namespace) -> frozenset:
+    """``(section, key)`` pairs the run's config file or command line set (after
+    :func:`apply_config`); the others took the command's default."""
+    return frozenset(getattr(args, _SET_ATTR, ()))
+
+
 #: namespace attribute: deprecation notes of the options the user spelled the old way
 NOTES_ATTR = "_notes"
 
@@ -287,6 +308,8 @@ def apply_config(args: argparse.Namespace, command: str, mapping: dict | None = 
             overrides.setdefault(section, {})[key] = from_cli(value) if from_cli else value
             spelled[(section, key)] = names.get(dest, f"[{section}] {key}")
     resolved = resolved_config(command, cfg, overrides, names=spelled, source=source)
+    setattr(args, _SET_ATTR, frozenset((s, k) for s, t in overrides.items() for k in t)
+            | frozenset((s, k) for s, t in cfg.items() for k in t))
     for dotted, (dest, to_cli, _) in entries.items():
         section, key = dotted.split(".", 1)
         if key in resolved.get(section, {}):

@@ -21,14 +21,26 @@ from pathlib import Path
 from flexjoint.cli._common import (
     EXIT_OK,
     add_config_option,
+    add_options,
     apply_config,
     deg,
     emit_json,
-    finite_float,
+    out_path,
 )
 from flexjoint.errors import InvalidParameterError
 
 __all__ = ["register"]
+
+_PLANT = ("plant.K", "plant.J_m", "plant.J_l", "plant.Mgl")
+COMPARE_OPTIONS = (*_PLANT, "trajectory.tf", "trajectory.eta0_deg", "trajectory.etaf_deg",
+                   "pso.seed", "output.format")
+MONTECARLO_OPTIONS = (
+    *_PLANT, "montecarlo.samples", "montecarlo.seed", "montecarlo.controller",
+    "montecarlo.spread", "montecarlo.distribution", "montecarlo.step_amplitude",
+    "montecarlo.sin_amplitude", "montecarlo.noise_rms", "simulation.dt", "simulation.x0",
+    "simulation.tol", "montecarlo.planner", "montecarlo.plan_tf", "trajectory.eta0_deg",
+    "trajectory.etaf_deg", ("montecarlo.command", "motor_command"), "montecarlo.chunk_size",
+)
 
 
 def register(subparsers) -> None:
@@ -40,18 +52,10 @@ def register(subparsers) -> None:
             "input shaping, zero-residual and robust polynomial families, PSO min-max) on "
             "the same move of the paper's plant. Angles in degrees."),
     )
-    c.add_argument("--tf", type=finite_float, default=3.0, metavar="S",
-                   help="comparison duration t_f in s (default 3)")
-    c.add_argument("--eta0", type=finite_float, default=10.0, metavar="DEG",
-                   help="initial angle in degrees (default 10)")
-    c.add_argument("--etaf", type=finite_float, default=45.0, metavar="DEG",
-                   help="final angle in degrees (default 45)")
-    c.add_argument("--seed", type=int, default=0, metavar="N",
-                   help="seed of the PSO-based planners (default 0)")
-    c.add_argument("--out", type=Path, default=None, metavar="DIR",
+    add_options(c, "compare", COMPARE_OPTIONS,
+                helps={"pso.seed": "seed of the PSO-based planners"})
+    c.add_argument("--out", type=out_path, default=None, metavar="DIR",
                    help="write comparison.json, table.csv and figures (PNG) to DIR")
-    c.add_argument("--format", default="png", choices=("png", "svg", "pdf"),
-                   help="figure format with --out (default png)")
     c.add_argument("--json", action="store_true", help="print machine-readable JSON")
     add_config_option(c)
     c.set_defaults(handler=_compare)
@@ -65,41 +69,12 @@ def register(subparsers) -> None:
             "perturbed and random step/sinusoid/band-limited disturbances. Seeded; with "
             "--out DIR the finished chunks are kept and --resume continues a run."),
     )
-    m.add_argument("--samples", type=int, default=1000, metavar="N",
-                   help="number of samples (default 1000)")
-    m.add_argument("--seed", type=int, default=0, metavar="N", help="root seed (default 0)")
-    m.add_argument("--controller", default="both",
-                   choices=("fixed-time", "finite-time", "both"),
-                   help="controller(s) to run (default both)")
-    m.add_argument("--spread", type=finite_float, default=0.2, metavar="X",
-                   help="relative parameter spread, 0 <= X < 1 (default 0.2 = ±20 %%)")
-    m.add_argument("--distribution", default="uniform", choices=("uniform", "normal"),
-                   help="parameter distribution (default uniform)")
-    m.add_argument("--step", type=finite_float, default=1.0, metavar="NM",
-                   help="max |step| disturbance in N·m (default 1)")
-    m.add_argument("--sin", type=finite_float, default=0.5, metavar="NM",
-                   help="sinusoidal disturbance amplitude in N·m (default 0.5)")
-    m.add_argument("--noise", type=finite_float, default=0.2, metavar="NM",
-                   help="band-limited noise RMS in N·m (default 0.2)")
-    m.add_argument("--dt", type=finite_float, default=1e-3, metavar="S",
-                   help="RK4 step in s (default 1e-3)")
-    m.add_argument("--x0", default="on_reference", choices=("on_reference", "rest_at_zero"),
-                   help="initial state (default on_reference; rest_at_zero = paper §4.2)")
-    m.add_argument("--planner", default="paper", metavar="NAME",
-                   help="motor plan tracked: 'paper' (eq. 58: HOTP ε6 = 4.2146e-3, t_f = 2.928 "
-                        "s) or a planner of 'flexjoint compare' (e.g. flatness, robust-9)")
-    m.add_argument("--tf", type=finite_float, default=None, metavar="S",
-                   help="plan duration in s for --planner other than 'paper' (default 3)")
-    m.add_argument("--eta0", type=finite_float, default=5.0, metavar="DEG",
-                   help="initial angle in degrees (default 5, section 4.2)")
-    m.add_argument("--etaf", type=finite_float, default=45.0, metavar="DEG",
-                   help="final angle in degrees (default 45)")
-    m.add_argument("--command", dest="motor_command", default="plan", choices=("plan", "eq18"),
-                   help="track the plan itself (default, paper §4.2) or the eq. 18 command "
-                        "ϑ̃ + (Mgl/K) sin η with the measured link angle")
-    m.add_argument("--chunk-size", type=int, default=250, metavar="N",
-                   help="samples per chunk file (default 250)")
-    m.add_argument("--out", type=Path, default=None, metavar="DIR",
+    add_options(m, "montecarlo", MONTECARLO_OPTIONS, helps={
+        "montecarlo.planner": "motor plan tracked: 'paper' (eq. 58: HOTP ε6 = 4.2146e-3, "
+                              "t_f = 2.928 s) or a planner of 'flexjoint compare' (e.g. "
+                              "flatness, robust-9)",
+        "montecarlo.plan_tf": "plan duration for --planner other than 'paper' (absent: 3 s)"})
+    m.add_argument("--out", type=out_path, default=None, metavar="DIR",
                    help="keep chunks, summary.json and histograms in DIR")
     m.add_argument("--resume", action="store_true",
                    help="continue an interrupted run in --out DIR (same result)")
@@ -128,8 +103,6 @@ def _fmt(v, spec=".3e"):
     return format("-", ">" + spec.split(".")[0]) if v is None else format(v, spec)
 
 
-_COMPARE_CONFIG = {"trajectory.tf": "tf", "trajectory.eta0_deg": "eta0",
-                   "trajectory.etaf_deg": "etaf"}
 
 
 def _compare(args) -> int:
@@ -154,8 +127,7 @@ def _compare(args) -> int:
         if args.seed < 0:
             raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}")
 
-    check()  # explicit options first, named as on the command line
-    resolved = apply_config(args, "compare", _COMPARE_CONFIG)
+    resolved = apply_config(args, "compare")  # defaults < --config < options, validated
     check()
     _prepare_out(args.out)
     p = JointParams(**resolved["plant"])
@@ -239,15 +211,6 @@ class _Progress:
         sys.stderr.flush()
 
 
-_MC_CONFIG = {
-    "montecarlo.samples": "samples", "montecarlo.seed": "seed", "montecarlo.spread": "spread",
-    "montecarlo.distribution": "distribution", "montecarlo.step_amplitude": "step",
-    "montecarlo.sin_amplitude": "sin", "montecarlo.noise_rms": "noise",
-    "montecarlo.x0": "x0", "montecarlo.chunk_size": "chunk_size", "simulation.dt": "dt",
-    "trajectory.eta0_deg": "eta0", "trajectory.etaf_deg": "etaf",
-}
-
-
 def _mc_reference(args, params):
     from flexjoint.experiments.beyond import PLANNER_NAMES, make_planner
     from flexjoint.trajectories.polynomial import HOTP
@@ -281,8 +244,7 @@ def _montecarlo(args) -> int:
         if args.seed < 0:
             raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}")
 
-    check()
-    resolved = apply_config(args, "montecarlo", _MC_CONFIG)
+    resolved = apply_config(args, "montecarlo")  # defaults < --config < options, validated
     mc = resolved.get("montecarlo", {})
     check()
     if args.resume and args.out is None:
@@ -298,7 +260,7 @@ def _montecarlo(args) -> int:
         sin_band=tuple(mc.get("sin_band", (0.2, 2.0))), noise_rms=args.noise,
         noise_band=tuple(mc.get("noise_band", (1.0, 20.0))),
         noise_components=int(mc.get("noise_components", 16)), dt=args.dt,
-        tol=float(mc.get("tol", 1e-3)), chunk_size=args.chunk_size, x0=args.x0,
+        tol=args.tol, chunk_size=args.chunk_size, x0=args.x0,
         command=args.motor_command,
     )
     reference = _mc_reference(args, params)

@@ -23,10 +23,10 @@ from flexjoint._io import atomic_write_bytes, atomic_write_json, atomic_write_te
 from flexjoint.cli._common import (
     EXIT_OK,
     add_config_option,
+    add_options,
+    apply_config,
     emit_json,
     ensure_out_dir,
-    explicit_options,
-    finite_float,
 )
 from flexjoint.errors import InvalidParameterError, check_positive
 
@@ -35,38 +35,21 @@ __all__ = ["register", "write_reproduction"]
 _FORMATS = ("png", "svg", "pdf")
 
 
-def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "reproduce",
-        help="regenerate every simulation figure of the paper with a claims-vs-measured report",
-        description=(
-            "Regenerate the paper's simulation figures (Figs. 3-12) and the fixed-time "
-            "property figure, the CSV data behind them, summary.json and a self-contained "
-            "report.html with the claims table (paper value, flexjoint value, verdict)."),
-    )
-    p.add_argument("--out", default="flexjoint-reproduction", metavar="DIR",
-                   help="output folder (default ./flexjoint-reproduction; created if missing)")
-    p.add_argument("--format", default="png", metavar="{png,svg,pdf}", dest="fmt",
-                   type=lambda s: s.strip().lower(),
-                   help="figure file format (default png; the report always embeds PNG)")
-    p.add_argument("--quick", action="store_true",
-                   help="coarser time step, shorter sweeps (for tests and smoke runs)")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.add_argument("--seed", type=int, default=2024, metavar="N",
-                   help="seed of the PSO run (default 2024; recorded in the report)")
-    p.add_argument("--link-length", type=finite_float, default=None, metavar="M",
-                   dest="link_length",
-                   help="link length in metres: converts the paper's millimetre claims "
-                        "(tip displacement = L × link angle)")
-    p.add_argument("--no-beyond", action="store_true",
-                   help="skip the 'beyond the paper' section")
-    p.add_argument("--json", action="store_true",
-                   help="print a JSON index of the written files and the verdict counts")
-    add_config_option(p)
-    p.set_defaults(handler=_reproduce)
-
-
-#: config-file key -> ReproductionConfig field ([plant] goes to JointParams)
+#: the config keys ``reproduce`` exposes as options (flags from flexjoint.config.SCHEMA)
+REPRODUCE_OPTIONS = (
+    "plant.K", "plant.J_m", "plant.J_l", "plant.Mgl",
+    "controller.alpha", "controller.xi", "controller.Te", "controller.alpha_s",
+    "controller.q1", "controller.q2", "controller.alpha1", "controller.alpha2",
+    "controller.kappa1", "controller.kappa2", "controller.omega_sgn",
+    "simulation.dt", "simulation.duration", "simulation.method",
+    "pso.particles", "pso.iterations", "pso.seed",
+    "output.format", "reproduce.quick", "reproduce.beyond",
+    ("reproduce.link_length_m", "link_length"),
+)
+#: reproduce's integrators: --method -> (ReproductionConfig.method, compiled kernels)
+_METHODS = {"rk4-zoh-compiled": ("rk4-zoh", True), "rk4-compiled": ("rk4", True),
+            "rk4-zoh": ("rk4-zoh", False), "rk4": ("rk4", False)}
+#: config key -> ReproductionConfig field ([plant] goes to JointParams)
 _CONFIG_FIELDS = {
     ("pso", "seed"): "seed", ("pso", "particles"): "pso_particles",
     ("pso", "iterations"): "pso_iterations",
@@ -77,49 +60,65 @@ _CONFIG_FIELDS = {
     ("controller", "omega_sgn"): "omega_sgn",
     ("simulation", "dt"): "dt_s", ("simulation", "duration"): "t_end_s",
 }
-#: keys the reproduction cannot honour: the paper fixes them (or no option exists)
-_FIXED_BY_PAPER = {
-    "trajectory": "the paper fixes the plans of every figure (eqs. 56, 58, Table 2)",
-    ("controller", "kind"): "reproduce always compares both controllers",
-    ("controller", "Ts"): "the paper's scenarios use T_s = 1 s and 2 s (Figs. 9-12)",
-    ("pso", "eps6_bounds"): "the paper's search box 0 <= ε6 <= 1, 0 < t_f <= 5 s is used",
-    ("pso", "tf_bounds"): "the paper's search box 0 <= ε6 <= 1, 0 < t_f <= 5 s is used",
-    ("pso", "w_max"): "the paper's PSO schedule (w 0.8 -> 0.4, c1 = c2 = 2) is used",
-    ("pso", "w_min"): "the paper's PSO schedule (w 0.8 -> 0.4, c1 = c2 = 2) is used",
-    ("pso", "c1"): "the paper's PSO schedule (w 0.8 -> 0.4, c1 = c2 = 2) is used",
-    ("pso", "c2"): "the paper's PSO schedule (w 0.8 -> 0.4, c1 = c2 = 2) is used",
-}
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "reproduce",
+        help="regenerate every simulation figure of the paper with a claims-vs-measured report",
+        description=(
+            "Regenerate the paper's simulation figures (Figs. 3-12) and the fixed-time "
+            "property figure, the CSV data behind them, summary.json, resolved_config.toml "
+            "and a self-contained report.html with the claims table (paper value, flexjoint "
+            "value, verdict). The plans of the figures are the paper's (eqs. 56, 58, Table 2); "
+            "T_s is 1 s and 2 s as in Figs. 9-12."),
+    )
+    p.add_argument("--out", default="flexjoint-reproduction", metavar="DIR",
+                   help="output folder (default ./flexjoint-reproduction; created if missing)")
+    add_options(p, "reproduce", REPRODUCE_OPTIONS, helps={
+        "output.format": "figure file format (the report always embeds PNG)",
+        "pso.seed": "seed of the PSO run (recorded in the report)",
+        "pso.iterations": "PSO iterations (absent: 60, --quick 15)",
+        "simulation.dt": "step of the tracking simulations (absent: 5e-4 s, --quick 2e-3 s)",
+        "simulation.duration": "horizon of the tracking simulations, 3-60 s (absent: 6 s, "
+                               "--quick 5 s)",
+        "simulation.method": "integrator of the tracking runs: rk4-zoh-compiled, "
+                             "rk4-compiled, rk4-zoh or rk4 (each cross-checked with the other "
+                             "of rk4-zoh/rk4)",
+    })
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--json", action="store_true",
+                   help="print a JSON index of the written files and the verdict counts")
+    add_config_option(p)
+    p.set_defaults(handler=_reproduce)
 
 
 def _read_config(args) -> tuple[dict, dict | None, dict]:
-    """(ReproductionConfig overrides, [plant] values or None, the file's values)."""
-    from flexjoint.config import load_config
+    """(ReproductionConfig overrides, [plant] values or None, the resolved configuration).
 
-    if getattr(args, "config", None) is None:
-        return {}, None, {}
-    cfg = load_config(args.config, "reproduce")
+    Only values set in ``--config`` or on the command line override the reproduction's
+    own mode defaults (``--quick`` changes dt, horizon and PSO iterations).
+    """
+    from flexjoint.cli._common import set_keys
+
+    resolved = apply_config(args, "reproduce")
+    chosen = set_keys(args)
     overrides: dict = {}
     plant = None
-    for section, table in cfg.items():
-        for key, value in table.items():
-            why = _FIXED_BY_PAPER.get(section) or _FIXED_BY_PAPER.get((section, key))
-            if section == "simulation" and key == "method":
-                if value == "rk4":  # continuous control in the RK4 stages as the primary run
-                    overrides["method"] = "rk4"
-                    continue
-                why = ("reproduce integrates with rk4-zoh (sampled control) or rk4, each "
-                       "cross-checked with the other")
-            if why:
-                raise InvalidParameterError(
-                    f"[{section}] {key} cannot be set for 'reproduce': {why}; remove it from "
-                    f"{args.config!r} (use 'flexjoint track' or 'flexjoint optimize' to vary it)")
-            if section == "plant":
-                plant = {**(plant or {}), key: value}
-                continue
+    if args.method not in _METHODS:
+        raise InvalidParameterError(
+            f"--method {args.method!r} cannot run the reproduction; use one of "
+            f"{', '.join(_METHODS)} (the report cross-checks rk4-zoh against rk4)")
+    method, compiled = _METHODS[args.method]
+    overrides["method"] = method
+    for (section, key) in chosen:
+        value = resolved[section].get(key)
+        if section == "plant":
+            plant = {**(plant or {}), key: value}
+        elif (section, key) in _CONFIG_FIELDS:
             overrides[_CONFIG_FIELDS[(section, key)]] = value
-    if "seed" in explicit_options(args):
-        overrides.pop("seed", None)
-    return overrides, plant, cfg
+    overrides["seed"] = args.seed
+    return overrides, plant, {"resolved": resolved, "compiled": compiled}
 
 
 class _Progress:
@@ -193,11 +192,16 @@ def _beyond(quick: bool, seed: int):
 def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False,
                        seed: int = 2024, link_length_m: float | None = None,
                        beyond: bool = True, progress=None, overrides: dict | None = None,
-                       plant: dict | None = None, config_file: str | None = None) -> dict:
+                       plant: dict | None = None, config_file: str | None = None,
+                       compiled: bool = True, resolved: dict | None = None) -> dict:
     """Run the reproduction and write every file into ``out``; return the file index.
 
     ``overrides`` are further :class:`ReproductionConfig` fields, ``plant`` changes to
-    :meth:`JointParams.paper` (both from ``--config``; ``config_file`` is recorded).
+    :meth:`JointParams.paper` (both from ``--config``; ``config_file`` is recorded);
+    ``compiled`` selects the compiled kernels. ``resolved`` (the CLI's resolved
+    configuration) is completed with the values the run actually used and written as
+    ``resolved_config.toml``: ``flexjoint reproduce --config DIR/resolved_config.toml``
+    replays the run.
     Returns ``{"out": str, "files": [...], "verdicts": {...}, "run_time_s": float}``.
     """
     from flexjoint.experiments.reproduction import ReproductionConfig, run_reproduction
@@ -219,7 +223,8 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     opts = {"seed": seed, **(overrides or {})}
     cfg = ReproductionConfig(quick=quick, link_length_m=link_length_m, **opts)
     params = JointParams.paper().replace(**plant) if plant else JointParams.paper()
-    data = run_reproduction(cfg, params=params, progress=lambda s, f: note(s, 0.75 * f))
+    data = run_reproduction(cfg, params=params, progress=lambda s, f: note(s, 0.75 * f),
+                            compiled=compiled)
     stages = {"compute_s": time.perf_counter() - t_start}
     t_fig = time.perf_counter()
     files: dict[str, list[str]] = {}
@@ -278,6 +283,11 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
                                 stage_times_s=stages)
     atomic_write_text(out / "report.html", page)
     written.append("report.html")
+    if resolved is not None:
+        from flexjoint.config import RESOLVED_FILENAME, save_resolved
+
+        save_resolved(out, _used_config(resolved, cfg, params, fmt, beyond, compiled))
+        written.append(RESOLVED_FILENAME)
     verdicts: dict[str, int] = {}
     for c in data.claims:
         verdicts[c.verdict] = verdicts.get(c.verdict, 0) + 1
@@ -288,14 +298,32 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     return index
 
 
+def _used_config(resolved: dict, cfg, params, fmt: str, beyond: bool, compiled: bool) -> dict:
+    """The resolved configuration with the values the run used (mode defaults filled in)."""
+    import copy
+
+    out = copy.deepcopy(resolved)
+    out["plant"] = params.to_dict()
+    for (section, key), field in _CONFIG_FIELDS.items():
+        if key in out.get(section, {}):
+            out[section][key] = getattr(cfg, field)
+    inverse = {v: k for k, v in _METHODS.items()}
+    out["simulation"]["method"] = inverse[(cfg.method, compiled)]
+    out["output"]["format"] = fmt
+    out["reproduce"] = {"quick": cfg.quick, "beyond": beyond,
+                        "link_length_m": cfg.link_length_m}
+    return out
+
+
 def _reproduce(args) -> int:
-    overrides, plant, _ = _read_config(args)
+    overrides, plant, extra = _read_config(args)
     prog = _Progress(not args.quiet)
     try:
-        index = write_reproduction(args.out, fmt=args.fmt, quick=args.quick, seed=args.seed,
-                                   link_length_m=args.link_length, beyond=not args.no_beyond,
-                                   progress=prog, overrides=overrides, plant=plant,
-                                   config_file=args.config)
+        index = write_reproduction(args.out, fmt=args.format, quick=bool(args.quick),
+                                   seed=args.seed, link_length_m=args.link_length,
+                                   beyond=bool(args.beyond), progress=prog,
+                                   overrides=overrides, plant=plant, config_file=args.config,
+                                   compiled=extra["compiled"], resolved=extra["resolved"])
     finally:
         prog.done()
     if args.json:
