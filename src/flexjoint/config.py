@@ -214,8 +214,7 @@ def _limited(lo: float, hi: float, unit: str = "", *, lo_open: bool = False,
     computations stay meaningful in double precision (documented in docs/config.md)."""
 
     def check(name: str, v: Any) -> float:
-        hint = f"choose a value in {'(' if lo_open else '['}{lo!r}, {hi!r}]" + (
-            f" ({why})" if why else "")
+        hint = f"pass a value in that range ({why})" if why else "pass a value in that range"
         return check_in_range(name, v, lo, hi, lo_open=lo_open, hi_open=False, unit=unit,
                               hint=hint)
 
@@ -581,7 +580,9 @@ def check_applicable(command: str, cfg: Mapping[str, Mapping[str, Any]], *,
             (s2, k2), values = CONDITIONAL_KEYS[(section, key)]
             sel = merged.get(s2, {}).get(k2, default_value(command, s2, k2))
             what = names.get((section, key), f"[{section}] {key} in {source}")
-            sel_name = names.get((s2, k2), f"[{s2}] {k2}")
+            flag = SCHEMA[s2][k2].flag
+            sel_name = names.get((s2, k2)) or (
+                flag if what.startswith("--") and flag else f"[{s2}] {k2}")
             raise InvalidParameterError(
                 f"{what} does not apply to {sel_name} {sel} (only to "
                 f"{' or '.join(values)}); remove it or change {sel_name}"
@@ -851,19 +852,49 @@ def save_resolved(out_dir: str | os.PathLike, cfg: Mapping[str, Any]) -> Path:
 
 # ---------------------------------------------------------------------------- docs
 def schema_markdown() -> str:
-    """The schema as Markdown tables (the body of ``docs/config.md``)."""
-    lines = []
+    """The schema as Markdown (the generated part of ``docs/config.md``): the sections each
+    command accepts, then one table per section with key, command-line option, default,
+    unit and meaning (admissible range included)."""
+    lines = ["| command | sections |", "|---|---|"]
+    for command, sections in COMMAND_SECTIONS.items():
+        lines.append(f"| `{command}` | " + ", ".join(f"[{s}]" for s in sections) + " |")
+    lines += ["", "Defaults that differ for one command (everything else has one default "
+              "everywhere):", ""]
+    for command, table in COMMAND_DEFAULTS.items():
+        for (section, key), (value, why) in table.items():
+            lines.append(f"- `{command}`: `[{section}] {key} = {_toml_value(value)}` ({why})")
+    lines += ["", "Keys that apply only to some selections (set otherwise: an error, never "
+              "silently dropped):", ""]
+    by_sel: dict[tuple[tuple[str, str], tuple[str, ...]], list[str]] = {}
+    for (section, key), (sel, values) in CONDITIONAL_KEYS.items():
+        by_sel.setdefault((sel, values), []).append(f"`{key}`")
+    for ((s2, k2), values), keys in by_sel.items():
+        lines.append(f"- [{s2}] {k2} = " + " or ".join(f'"{v}"' for v in values) + ": "
+                     + ", ".join(keys))
+    lines.append("")
     for section, fields in SCHEMA.items():
         cmds = ", ".join(f"`{c}`" for c, s in COMMAND_SECTIONS.items() if section in s)
         lines += [f"### [{section}]", "", f"Used by: {cmds}.", "",
-                  "| key | default | unit | meaning |", "|---|---|---|---|"]
+                  "| key | option | default | unit | meaning |", "|---|---|---|---|---|"]
         for key, f in fields.items():
             users = [c for c, secs in COMMAND_SECTIONS.items()
                      if section in secs and key in command_keys(c, section)]
             note = "" if len(users) == len([c for c, secs in COMMAND_SECTIONS.items()
                                             if section in secs]) else (
                 " (only " + ", ".join(f"`{c}`" for c in users) + ")")
-            lines.append(f"| `{key}` | `{_toml_value(f.default)}` | {f.unit or '-'} | "
-                         f"{f.doc}{note} |")
+            default = "(absent)" if f.default is None else f"`{_toml_value(f.default)}`"
+            flag = f"`{f.flag}`" if f.flag else "TOML only"
+            lines.append(f"| `{key}` | {flag} | {default} | {f.unit or '-'} | "
+                         f"{f.doc.replace('|', chr(92) + '|')}{_range_text(f)}{note} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def _range_text(f: ConfigField) -> str:
+    """The admissible range of a :func:`_limited` field, for the docs."""
+    cells = {n: c.cell_contents for n, c in zip(f.check.__code__.co_freevars,
+                                                 f.check.__closure__ or (), strict=False)}
+    if {"lo", "hi", "lo_open"} <= set(cells):
+        left = "(" if cells["lo_open"] else "["
+        return f"; range {left}{cells['lo']:g}, {cells['hi']:g}]"
+    return ""

@@ -47,6 +47,17 @@ class JointParams:
                 "M·g·l as a non-negative number (0 disables gravity)"
             )
         object.__setattr__(self, "Mgl", mgl)
+        # derived quantities of eqs. 2/17 must stay in the double range (no silent inf/0)
+        for label, value, low in (("K/J_l (ω² of eq. 17)", self.K / self.J_l, 1e-150),
+                                  ("K/J_m", self.K / self.J_m, 1e-150),
+                                  ("Mgl/K", mgl / self.K, 0.0), ("Mgl/J_l", mgl / self.J_l, 0.0)):
+            if not math.isfinite(value) or not (low < value < 1e150 or value == low == 0.0):
+                from flexjoint.errors import InvalidParameterError
+
+                raise InvalidParameterError(
+                    f"JointParams: {label} = {value!r} from K={self.K!r}, J_m={self.J_m!r}, "
+                    f"J_l={self.J_l!r}, Mgl={mgl!r} leaves the meaningful double range "
+                    "(1e-150 for K/J, up to 1e150); choose physically consistent parameters")
 
     @classmethod
     def paper(cls) -> JointParams:
@@ -63,7 +74,21 @@ class JointParams:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> JointParams:
+        """Build from ``{"K": ..., "J_m": ..., "J_l": ..., "Mgl": ...}`` (all four keys)."""
+        from collections.abc import Mapping
+
+        from flexjoint.errors import InvalidParameterError, InvalidTypeError
+
+        if not isinstance(data, Mapping):
+            raise InvalidTypeError(
+                f"JointParams.from_dict needs a mapping with keys K, J_m, J_l, Mgl, got "
+                f"{type(data).__name__}; pass e.g. JointParams.paper().to_dict()")
         reject_unknown(data, [f.name for f in fields(cls)], context="[plant]")
+        missing = [f.name for f in fields(cls) if f.name not in data]
+        if missing:
+            raise InvalidParameterError(
+                f"JointParams.from_dict: missing key(s) {', '.join(missing)}; give all of K, "
+                "J_m, J_l, Mgl")
         return cls(**data)
 
     def replace(self, **changes: float) -> JointParams:

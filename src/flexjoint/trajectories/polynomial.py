@@ -60,6 +60,48 @@ def hotp_monotonic_interval() -> tuple[float, float]:
     return (-10.0, 10.0)
 
 
+#: largest magnitude a plan value or derivative may reach (keeps products in the double range)
+_MAX_MAGNITUDE = 1e150
+
+
+def _check_scale(name: str, c: np.ndarray, t_f: float, start: float, end: float,
+                 max_order: int) -> None:
+    """Reject plans whose values or derivatives up to ``max_order`` would overflow or lose
+    all precision (``HOTP(0, 1e-300)``: t_f**k underflows; ``HOTP(0, 3, 1e308, -1e308)``:
+    the move overflows). Bound: ``|r^(k)| <= |Δ| Σ|c_j| deg^k / t_f^k`` on [0, t_f]."""
+    import math
+
+    from flexjoint.errors import InvalidParameterError
+
+    move = end - start  # may overflow to inf
+    if not math.isfinite(move) or max(abs(start), abs(end)) > _MAX_MAGNITUDE:
+        raise InvalidParameterError(
+            f"{name}: start={start!r}, end={end!r} rad are beyond the meaningful range "
+            f"(|angle| <= {_MAX_MAGNITUDE:g} rad, finite move end - start); use angles in rad "
+            "of sensible size")
+    if move == 0.0:
+        return
+    deg = max(1, c.size - 1)
+    log_base = math.log10(abs(move)) + math.log10(float(np.abs(c).sum()))
+    worst_k, worst = 0, log_base
+    for k in range(0, min(max_order, deg) + 1):
+        lg = log_base + k * (math.log10(deg) - math.log10(t_f))
+        if lg > worst:
+            worst_k, worst = k, lg
+    if worst > math.log10(_MAX_MAGNITUDE):
+        # shortest t_f keeping every derivative below the limit
+        need = max(
+            (10 ** ((log_base + k * math.log10(deg) - math.log10(_MAX_MAGNITUDE)) / k)
+             for k in range(1, min(max_order, deg) + 1)), default=0.0)
+        hint = ("reduce the coefficients (e.g. eps6) or the move"
+                if log_base > math.log10(_MAX_MAGNITUDE) or not need > t_f
+                else f"use t_f >= {need:.3g} s")
+        raise InvalidParameterError(
+            f"{name}(t_f={t_f!r} s, move={move!r} rad): its derivative of order {worst_k} "
+            f"would reach ~1e{worst:.0f}, beyond the meaningful double range "
+            f"(<= {_MAX_MAGNITUDE:g}); {hint}")
+
+
 class PolynomialTrajectory(Trajectory):
     """``r(t) = start + (end − start) p(t/t_f)`` for a normalised polynomial ``p``.
 
@@ -92,6 +134,7 @@ class PolynomialTrajectory(Trajectory):
         self._start = check_real("start", start)
         self._end = check_real("end", end)
         self.max_order = c.size + 1
+        _check_scale(type(self).__name__, c, self._tf, self._start, self._end, self.max_order)
 
     @property
     def coefficients(self) -> np.ndarray:
