@@ -30,14 +30,20 @@ def run_json(capsys, *argv):
     return json.loads(out)
 
 
-def test_vibration_default_is_case3_hotp(capsys):
-    d = run_json(capsys, "vibration", "--tf", "2.928")
-    ref = residual_vibration(HOTP(0.0039761, 2.928, 0.0, math.radians(10)), P)
+def test_vibration_default_is_the_eq58_plan(capsys):
+    """Defaults shared with track/montecarlo: eq. 58's HOTP (ε6 = 4.2146e-3, t_f = 2.928 s),
+    5° -> 45° (section 4.2 Case 1)."""
+    d = run_json(capsys, "vibration")
+    ref = residual_vibration(HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45)), P)
     assert d["residual_amplitude_normalized"] == pytest.approx(ref.normalized, abs=1e-15)
     assert d["residual_amplitude_rad"] == pytest.approx(ref.rad, abs=1e-15)
     assert d["residual_amplitude_deg"] == pytest.approx(ref.deg, abs=1e-13)
-    assert d["eta0_deg"] == 0.0 and d["etaf_deg"] == 10.0
+    assert d["eta0_deg"] == 5.0 and d["etaf_deg"] == 45.0 and d["eps6"] == 4.2146e-3
     assert "simulated_residual_amplitude_normalized" not in d
+    # the PSO table's value, explicitly
+    d = run_json(capsys, "vibration", "--eps6", "0.0039761", "--eta0", "0", "--etaf", "10")
+    ref = residual_vibration(HOTP(0.0039761, 2.928, 0.0, math.radians(10)), P)
+    assert d["residual_amplitude_normalized"] == pytest.approx(ref.normalized, abs=1e-15)
 
 
 @pytest.mark.parametrize("name, traj", [
@@ -86,14 +92,14 @@ def test_optimize_bounds_and_text(capsys):
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["vibration", "--tf", "0"], "--tf must be > 0"),
-    (["vibration", "--tf", "-1"], "--tf must be > 0"),
+    (["vibration", "--tf", "0"], "--tf must lie in [0.001, 10000.0] s, got 0.0"),
+    (["vibration", "--tf", "-1"], "--tf must lie in [0.001, 10000.0] s, got -1.0"),
     (["vibration", "--tf", "nan"], "finite"),
     (["vibration", "--tf", "3", "--eta0", "inf"], "finite"),
-    (["vibration", "--tf", "3", "--trajectory", "septic"], "hotp, quintic, cubic"),
+    (["vibration", "--tf", "3", "--trajectory", "septic"], "'hotp', 'quintic', 'cubic'"),
     (["vibration", "--tf", "3", "--trajectory", "cubic", "--eps6", "1"], "only to"),
     (["vibration", "--tf", "3", "--eta0", "10", "--etaf", "10"], "must differ"),
-    (["vibration"], "--tf"),
+    (["vibration", "--tf", "1e-200"], "--tf must lie in"),
     (["optimize", "--tf-bounds", "5", "1"], "LO < HI"),
     (["optimize", "--eps6-bounds", "1", "0"], "LO < HI"),
     (["optimize", "--tf-bounds", "0", "5"], "LO must be > 0"),

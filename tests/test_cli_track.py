@@ -36,11 +36,13 @@ def test_json_keys_and_agreement_with_library(capsys):
         assert k in data
     inp = data["inputs"]
     assert inp["eta0_deg"] == 15.0 and inp["controller"] == "finite-time"
-    assert inp["initial_condition"] == "rest_at_zero"
+    assert inp["x0"] == "rest_at_zero"
     assert "e1(0)" in inp["initial_condition_reading"]
     assert inp["gains"]["q1"] == 70.0
     ref = HOTP(4.2146e-3, 2.928, math.radians(15), math.radians(45))
-    res = simulate(JointParams.paper(), FiniteTimeNTSMC(), ref, t_span=(0.0, 3.5), dt=1e-3)
+    res = simulate(JointParams.paper(), FiniteTimeNTSMC(), ref, t_span=(0.0, 3.5), dt=1e-3,
+                   method=inp["integrator"])
+    assert inp["integrator"] == "rk4-zoh-compiled"  # the report's default
     m = M.tracking_metrics(res, 2.928)
     for k in KEYS:
         assert data[k] == pytest.approx(m[k], abs=1e-12), k
@@ -59,17 +61,17 @@ def test_fixed_time_options_and_human_output(capsys):
 
 
 @pytest.mark.parametrize(("argv", "match"), [
-    (["--Ts", "0.2"], r"--Ts must be > --Te .*got Ts=0.2 s, Te=0.3 s"),
-    (["--Ts", "1", "--Te", "0"], "--Te must be > 0"),
-    (["--Te", "-1"], "--Te must be > 0"),
+    (["--Ts", "0.2"], r"--Ts must be > \[controller\] Te .*got Ts=0.2 s, Te=0.3 s"),
+    (["--Ts", "1", "--Te", "0"], r"--Te must lie in \[0.001"),
+    (["--Te", "-1"], "--Te must lie in"),
     (["--Ts", "2", "--Te", "2"], r"--Ts must be > --Te"),
-    (["--controller", "pid"], "--controller must be one of fixed-time, finite-time"),
+    (["--controller", "pid"], "--controller must be one of 'fixed-time', 'finite-time'"),
     (["--method", "euler"], "--method must be one of"),
     (["--fe1", "printed"], "--fe1 must be one of"),
-    (["--dt", "0"], "--dt must be > 0"),
+    (["--dt", "0"], r"--dt must lie in \(0.0, 0.1\]"),
     (["--duration", "2"], "--duration must exceed --tf"),
-    (["--tol", "-1"], "--tol must be > 0"),
-    (["--tf", "0"], "--tf must be > 0"),
+    (["--tol", "-1"], "--tol must lie in"),
+    (["--tf", "0"], "--tf must lie in"),
     (["--eta0", "nan"], "expected a finite number"),
     (["--plot", "out.gif"], r"\.png, \.svg or \.pdf"),
 ])
@@ -100,7 +102,7 @@ def test_plot_and_save_files(capsys, tmp_path):
 def test_config_file_sets_defaults_and_cli_wins(capsys, tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('command = "track"\n[trajectory]\neta0_deg = 15.0\n[controller]\n'
-                   'kind = "finite_time"\nq1 = 50.0\n[simulation]\ndt = 1e-3\nduration = 3.5\n')
+                   'kind = "finite-time"\nq1 = 50.0\n[simulation]\ndt = 1e-3\nduration = 3.5\n')
     code, out, err = _run(capsys, "--config", str(cfg), "--json")
     assert code == 0, err
     d = json.loads(out)["inputs"]
@@ -114,7 +116,7 @@ def test_sampled_controller_backend_from_cli(capsys):
     code, out, err = _run(capsys, "--eta0", "5", *FAST, "--method", "rk4-zoh", "--json")
     assert code == 0, err
     zoh = json.loads(out)
-    code, out, _ = _run(capsys, "--eta0", "5", *FAST, "--json")
+    code, out, _ = _run(capsys, "--eta0", "5", *FAST, "--method", "rk4", "--json")
     rk4 = json.loads(out)
     assert zoh["inputs"]["method"] == "rk4-zoh"
     assert np.isfinite(zoh["convergence_time_s"])

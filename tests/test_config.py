@@ -62,7 +62,8 @@ def test_example_loads_and_round_trips(path, tmp_path):
         cfg = load_config(path, command)
     ctrl = cfg.get("controller", {})
     # the paper's xi = 0.55 is outside (0, 1/e): warned, not rejected
-    doubtful = ctrl.get("kind") == "fixed_time" and not 0 < ctrl["xi"] < 1 / math.e
+    doubtful = (ctrl.get("kind") == "fixed-time" and not 0 < ctrl["xi"] < 1 / math.e
+                and ctrl["xi"] != 0.55)  # the paper's own 0.55 is documented, not repeated
     assert any(issubclass(w.category, DoubtfulSettingWarning) for w in rec) == doubtful
     full = resolved_config(command, cfg)
     for section, table in cfg.items():
@@ -77,12 +78,11 @@ def test_example_loads_and_round_trips(path, tmp_path):
 
 
 def test_paper_scenario_values():
-    with pytest.warns(DoubtfulSettingWarning, match="xi"):
-        c = load_config(ROOT / "examples/section42-case2-Ts2.toml", "track")
+    c = load_config(ROOT / "examples/section42-case2-Ts2.toml", "track")
     assert (c["trajectory"]["eta0_deg"], c["trajectory"]["etaf_deg"]) == (15.0, 45.0)
     assert (c["controller"]["Ts"], c["controller"]["Te"]) == (2.0, 0.3)
     f = load_config(ROOT / "examples/section42-finite-time-eta0-15.toml", "track")
-    assert f["controller"]["kind"] == "finite_time"
+    assert f["controller"]["kind"] == "finite-time"
     assert (f["controller"]["q1"], f["controller"]["q2"]) == (70.0, 90.0)
 
 
@@ -128,7 +128,9 @@ def test_resolved_config_holds_only_the_keys_the_command_uses():
     from flexjoint.config import command_keys
 
     full = resolved_config("montecarlo")
-    assert "controller" not in full and list(full["simulation"]) == ["dt"]
+    assert "controller" not in full and list(full["simulation"]) == ["dt", "x0", "tol"]
+    assert full["simulation"]["x0"] == "rest_at_zero"  # one default in every command
+    assert full["simulation"]["dt"] == 1e-3  # documented exception (COMMAND_DEFAULTS)
     assert list(full["trajectory"]) == list(command_keys("montecarlo", "trajectory"))
     assert "kind" not in resolved_config("track")["trajectory"]
 
@@ -143,20 +145,24 @@ def test_section_not_allowed_for_command(tmp_path):
 @pytest.mark.parametrize(
     ("text", "exc", "pattern"),
     [
-        ("[controller]\nTs = 0.2\n", InvalidParameterError, "Ts must be > Te"),
+        ("[controller]\nTs = 0.2\n", InvalidParameterError, r"\[controller\] Ts must be > Te"),
         ("[controller]\nTe = 1.0\nTs = 1.0\n", InvalidParameterError, "Ts must be > Te"),
+        ("[controller]\nkind = 'finite-time'\nTs = 1.0\n", InvalidParameterError,
+         r"\[controller\] Ts in config .* does not apply to \[controller\] kind finite-time"),
         ("[controller]\nalpha = 1.0\n", InvalidParameterError, r"alpha must lie in \(0.0, 1.0\)"),
         ("[controller]\nalpha_s = 0.0\n", InvalidParameterError, "alpha_s"),
-        ("[controller]\nxi = -0.1\n", InvalidParameterError, "xi must be > 0"),
-        ("[controller]\nkind = 'fixed'\n", InvalidParameterError, "did you mean 'fixed_time'"),
-        ("[simulation]\ndt = 5.0\n", InvalidParameterError, "dt must be < duration"),
-        ("[simulation]\ndt = 0.0\n", InvalidParameterError, "dt must be > 0"),
+        ("[controller]\nxi = -0.1\n", InvalidParameterError, r"xi must lie in \[1e-06"),
+        ("[controller]\nkind = 'fixed'\n", InvalidParameterError, "did you mean 'fixed-time'"),
+        ("[simulation]\ndt = 0.09\nduration = 0.05\n", InvalidParameterError,
+         r"\[simulation\] dt must be < duration"),
+        ("[simulation]\ndt = 0.0\n", InvalidParameterError, r"dt must lie in \(0.0, 0.1\]"),
+        ("[simulation]\nmethod = 'euler'\n", InvalidParameterError, "method must be one of"),
         ("[simulation]\nduration = nan\n", InvalidParameterError, "must be finite"),
-        ("[trajectory]\ntf = -1\n", InvalidParameterError, "tf must be > 0"),
+        ("[trajectory]\ntf = -1\n", InvalidParameterError, r"tf must lie in \[0.001"),
         ("[trajectory]\ntf = inf\n", InvalidParameterError, "must be finite"),
         ("[trajectory]\ntf = '3'\n", InvalidTypeError, "tf must be a real number"),
         ("[trajectory]\neta0_deg = true\n", InvalidTypeError, "eta0_deg"),
-        ("[plant]\nK = 0\n", InvalidParameterError, "K must be > 0"),
+        ("[plant]\nK = 0\n", InvalidParameterError, r"K must lie in \(1e-06"),
         ("[plant]\nMgl = -1\n", InvalidParameterError, "Mgl must lie in"),
         ("plant = 3\n", InvalidTypeError, r"\[plant\] must be a table"),
         ("command = 'optimize'\n", InvalidParameterError, "for command 'optimize', not 'track'"),
@@ -181,7 +187,7 @@ def test_bad_values_rejected_track(tmp_path, text, exc, pattern):
         ("[pso]\nparticles = 0\n", InvalidParameterError, "particles must be an integer >= 1"),
         ("[pso]\niterations = 10.0\n", InvalidTypeError, "without a decimal point"),
         ("[pso]\nseed = -1\n", InvalidParameterError, "seed must be an integer >= 0"),
-        ("[pso]\nw_min = 0.9\n", InvalidParameterError, "w_min must be <= w_max"),
+        ("[pso]\nw_min = 0.9\n", InvalidParameterError, r"\[pso\] w_min must be <= w_max"),
     ],
 )
 def test_bad_values_rejected_optimize(tmp_path, text, exc, pattern):
@@ -199,7 +205,7 @@ def test_bad_values_rejected_optimize(tmp_path, text, exc, pattern):
         ("[montecarlo]\nperturb = ['K', 'K']\n", InvalidParameterError, "repeat"),
         ("[montecarlo]\nsin_band = [2.0, 1.0]\n", InvalidParameterError, "LO < HI"),
         ("[montecarlo]\nnoise_band = [0.0, 1.0]\n", InvalidParameterError, "LO must be > 0"),
-        ("[montecarlo]\nx0 = 'rest_at_zer'\n", InvalidParameterError,
+        ("[simulation]\nx0 = 'rest_at_zer'\n", InvalidParameterError,
          "did you mean 'rest_at_zero'"),
         ("[montecarlo]\nchunk_size = 0\n", InvalidParameterError, "chunk_size"),
     ],
@@ -226,17 +232,35 @@ def test_file_problems(tmp_path):
 
 def test_xi_outside_open_interval_warns_only_for_fixed_time(tmp_path):
     with pytest.warns(DoubtfulSettingWarning, match=r"outside \(0, 1/e\)"):
-        load_config(_write(tmp_path, "[controller]\nxi = 0.55\n"), "track")
+        load_config(_write(tmp_path, "[controller]\nxi = 0.5\n"), "track")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         load_config(_write(tmp_path, "[controller]\nxi = 0.3\n"), "track")
-        load_config(_write(tmp_path, "[controller]\nkind='finite_time'\nxi = 0.55\n"), "track")
+        # the paper's own 0.55 (in every resolved file) is documented, not warned each replay
+        load_config(_write(tmp_path, "[controller]\nxi = 0.55\n"), "track")
+    # xi does not apply to the finite-time controller: an error, not a silent drop
+    with pytest.raises(InvalidParameterError, match="does not apply"):
+        load_config(_write(tmp_path, "[controller]\nkind='finite-time'\nxi = 0.55\n"), "track")
+
+
+def test_deprecated_spellings_are_upgraded_with_a_warning(tmp_path):
+    from flexjoint import DeprecatedOptionWarning
+
+    with pytest.warns(DeprecatedOptionWarning, match="'fixed_time' is deprecated"):
+        c = load_config(_write(tmp_path, "[controller]\nkind = 'fixed_time'\n"), "track")
+    assert c["controller"]["kind"] == "fixed-time"
+    with pytest.warns(DeprecatedOptionWarning, match=r"\[montecarlo\] x0 is deprecated"):
+        c = load_config(_write(tmp_path, "[montecarlo]\nx0 = 'on_reference'\n"), "montecarlo")
+    assert c == {"montecarlo": {}, "simulation": {"x0": "on_reference"}}
 
 
 # ---------------------------------------------------------------- resolving / saving
 def test_precedence_defaults_config_overrides():
     full = resolved_config("track", {"controller": {"Ts": 2.0, "alpha": 0.5}},
                            {"controller": {"Ts": 3.0, "Te": None}})
+    # validated after merging: the file's Ts with an explicit Te
+    assert resolved_config("track", {"controller": {"Ts": 2.0}},
+                           {"controller": {"Te": 1.5}})["controller"]["Te"] == 1.5
     assert full["controller"]["Ts"] == 3.0  # override wins
     assert full["controller"]["alpha"] == 0.5  # from config
     assert full["controller"]["Te"] == SCHEMA["controller"]["Te"].default  # None ignored
@@ -314,7 +338,7 @@ def test_apply_config_without_file_and_explicit_default_value(tmp_path):
 def test_apply_config_validates_the_merged_result(tmp_path):
     cfgfile = _write(tmp_path, "[controller]\nTs = 2.0\nTe = 0.5\n")
     args = _parser().parse_args(["--config", str(cfgfile), "--ts", "0.4"])
-    with pytest.raises(InvalidParameterError, match="Ts must be > Te"):
+    with pytest.raises(InvalidParameterError, match=r"--ts must be > \[controller\] Te in"):
         apply_config(args, "track", MAPPING)
 
 
@@ -345,9 +369,9 @@ def test_track_example_through_cli_explicit_option_wins(capsys):
     out, err = _run_cli(["track", "--config", path, "--json", "--dt", "2e-3"], capsys)
     inp = out["inputs"]
     assert (inp["eta0_deg"], inp["etaf_deg"], inp["gains"]["T_s"]) == (15.0, 45.0, 2.0)
-    assert inp["dt_s"] == 2e-3  # explicit --dt beats the file's 1e-3
-    # the paper's xi = 0.55 is reported as one warning line, not a traceback or a failure
-    assert err.count("\n") == 1 and "warning: [controller] xi = 0.55" in err
+    assert inp["dt_s"] == 2e-3  # explicit --dt beats the file's 5e-4
+    # the paper's xi = 0.55 is documented in the errata, not repeated on every run
+    assert err == ""
     out2, _ = _run_cli(["track", "--config", path, "--json", "--dt", "2e-3", "--Ts", "1"],
                        capsys)
     assert out2["inputs"]["gains"]["T_s"] == 1.0
@@ -380,7 +404,8 @@ def test_track_saves_resolved_config_next_to_results(tmp_path, capsys):
                      "--json"]) == 0
     capsys.readouterr()
     resolved = load_config(save.parent / RESOLVED_FILENAME, "track")
-    assert resolved["controller"]["kind"] == "finite_time"
+    assert resolved["controller"]["kind"] == "finite-time"
+    assert "Ts" not in resolved["controller"]  # only the keys that apply
     assert resolved["trajectory"]["eta0_deg"] == 15.0 and resolved["simulation"]["dt"] == 2e-3
 
 
@@ -405,5 +430,5 @@ def test_apply_config_rejects_a_broken_mapping():
 
 def test_apply_config_names_the_cli_option_in_errors():
     args = _parser().parse_args(["--ts", "-1"])
-    with pytest.raises(InvalidParameterError, match=r"^--ts must be > 0 s, got -1\.0"):
+    with pytest.raises(InvalidParameterError, match=r"^--ts must lie in \[0.001, 10000.0\] s, got -1\.0"):
         apply_config(args, "track", MAPPING)

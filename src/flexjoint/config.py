@@ -648,6 +648,15 @@ def _origin(names: Mapping[tuple[str, str], str] | None, section: str, key: str)
     return (names or {}).get((section, key), f"[{section}] {key}")
 
 
+def _pair(names, section: str, a: str, b: str) -> tuple[str, str]:
+    """How to name two keys of one section in a cross-field error: ``[controller] Ts`` /
+    ``Te`` when the user named neither, else each as the user wrote it."""
+    names = names or {}
+    if (section, a) not in names and (section, b) not in names:
+        return f"[{section}] {a}", b
+    return _origin(names, section, a), _origin(names, section, b)
+
+
 def validate_config(cfg: Mapping[str, Mapping[str, Any]], *, warn: bool = True,
                     names: Mapping[tuple[str, str], str] | None = None) -> None:
     """Cross-field checks on a (partial or merged) config; missing values take defaults.
@@ -660,7 +669,7 @@ def validate_config(cfg: Mapping[str, Mapping[str, Any]], *, warn: bool = True,
     if "controller" in cfg and _value(cfg, "controller", "kind") == "fixed-time":
         te, ts = _value(cfg, "controller", "Te"), _value(cfg, "controller", "Ts")
         if not ts > te:
-            n_ts, n_te = _origin(names, "controller", "Ts"), _origin(names, "controller", "Te")
+            n_ts, n_te = _pair(names, "controller", "Ts", "Te")
             raise InvalidParameterError(
                 f"{n_ts} must be > {n_te} (Assumption 3: T_s > T_e > 0), got Ts={ts!r} s, "
                 f"Te={te!r} s; increase {n_ts} or decrease {n_te}"
@@ -679,8 +688,7 @@ def validate_config(cfg: Mapping[str, Mapping[str, Any]], *, warn: bool = True,
         dt = sim.get("dt", SCHEMA["simulation"]["dt"].default)
         dur = sim.get("duration", SCHEMA["simulation"]["duration"].default)
         if ("dt" in sim or "duration" in sim) and not dt < dur:
-            n_dt, n_du = (_origin(names, "simulation", "dt"),
-                          _origin(names, "simulation", "duration"))
+            n_dt, n_du = _pair(names, "simulation", "dt", "duration")
             raise InvalidParameterError(
                 f"{n_dt} must be < {n_du}, got dt={dt!r} s, duration={dur!r} s; "
                 "use a smaller step (e.g. 5e-4 s) or a longer duration"
@@ -688,9 +696,9 @@ def validate_config(cfg: Mapping[str, Mapping[str, Any]], *, warn: bool = True,
     if "pso" in cfg:
         wmin, wmax = _value(cfg, "pso", "w_min"), _value(cfg, "pso", "w_max")
         if wmin > wmax:
+            n_lo, n_hi = _pair(names, "pso", "w_min", "w_max")
             raise InvalidParameterError(
-                f"{_origin(names, 'pso', 'w_min')} must be <= {_origin(names, 'pso', 'w_max')}"
-                f", got w_min={wmin!r}, w_max={wmax!r}; swap them"
+                f"{n_lo} must be <= {n_hi}, got w_min={wmin!r}, w_max={wmax!r}; swap them"
             )
     if warn and "trajectory" in cfg and (
         "eta0_deg" in cfg["trajectory"] or "etaf_deg" in cfg["trajectory"]
@@ -747,6 +755,7 @@ def resolved_config(
     for section, table in clean_over.items():  # validate each value under the user's name
         reject_unknown([section], COMMAND_SECTIONS[command],
                        context=f"sections of '{command}'")
+        reject_unknown(table, command_keys(command, section), context=f"[{section}]")
         over[section] = {k: SCHEMA[section][k].check(_origin(names, section, k), v)
                          for k, v in table.items()}
     merged: dict[str, dict[str, Any]] = {}
