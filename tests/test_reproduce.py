@@ -330,9 +330,11 @@ def test_config_file_sets_plant_and_pso_and_cli_wins(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("text, needle", [
-    ("[controller]\nTs = 2.0\n", "[controller] Ts cannot be set"),
-    ("[trajectory]\ntf = 3.0\n", "[trajectory] tf cannot be set"),
-    ('[simulation]\nmethod = "rk45"\n', "[simulation] method cannot be set"),
+    ("[controller]\nTs = 2.0\n", "'Ts' in [controller] is not used by 'reproduce' (the "
+                                 "paper's scenarios use T_s = 1 s and 2 s"),
+    ("[trajectory]\ntf = 3.0\n", "[trajectory] cannot be set for 'reproduce'"),
+    ('[simulation]\nmethod = "rk45"\n', "[simulation] method in the config file 'scipy' "
+                                        "cannot run the reproduction"),
     ("[controller]\nTss = 2.0\n", "did you mean 'Ts'"),
 ])
 def test_config_keys_reproduce_cannot_honour_are_rejected(tmp_path, capsys, text, needle):
@@ -412,3 +414,30 @@ def test_same_seed_gives_bit_identical_data_files(out, tmp_path):
     assert "summary.json" in names and len(names) > 10
     differ = [n for n in names if (out / n).read_bytes() != (tmp_path / n).read_bytes()]
     assert not differ, differ
+
+
+@pytest.mark.slow
+def test_reproduce_replays_from_its_resolved_config(out, tmp_path):
+    """reproduce writes resolved_config.toml with the values it used (mode defaults filled
+    in); `--config` of that file alone regenerates every figure, CSV and the claims table
+    byte for byte (summary.json differs only in the recorded config_file)."""
+    import json
+    import tomllib
+
+    cfg = tomllib.loads((out / "resolved_config.toml").read_text(encoding="utf-8"))
+    assert cfg["command"] == "reproduce"
+    assert cfg["reproduce"] == {"quick": True, "beyond": True}
+    assert cfg["simulation"] == {"dt": 2e-3, "duration": 5.0, "method": "rk4-zoh-compiled"}
+    assert cfg["pso"] == {"particles": 50, "iterations": 15, "seed": 2024}
+    again = tmp_path / "again"
+    assert main(["reproduce", "--quiet", "--config", str(out / "resolved_config.toml"),
+                 "--out", str(again)]) == 0
+    timing = {"timings.json", "report.html", "summary.json"}  # wall-clock times inside
+    for f in sorted(p.name for p in out.iterdir()):
+        if f not in timing:
+            assert (out / f).read_bytes() == (again / f).read_bytes(), f
+    a = json.loads((out / "summary.json").read_text())
+    b = json.loads((again / "summary.json").read_text())
+    assert b.pop("config_file") == str(out / "resolved_config.toml")
+    a.pop("config_file")
+    assert a == b

@@ -423,6 +423,24 @@ COMMAND_DEFAULTS: dict[str, dict[tuple[str, str], tuple[Any, str]]] = {
 }
 
 
+#: why a command does not accept a section or key (added to the rejection message)
+COMMAND_WHY: dict[str, dict[Any, str]] = {
+    "reproduce": {
+        "trajectory": "the paper fixes the plans of every figure (eqs. 56, 58, Table 2)",
+        ("controller", "kind"): "reproduce always compares both controllers",
+        ("controller", "Ts"): "the paper's scenarios use T_s = 1 s and 2 s (Figs. 9-12)",
+        ("controller", "fe1"): "the figures show both forms of f(e1) (Figs. 3-4)",
+        "pso": "the paper's search box and PSO schedule (w 0.8 -> 0.4, c1 = c2 = 2) are used",
+    },
+}
+
+
+def _why(command: str, section: str, key: str | None = None) -> str:
+    table = COMMAND_WHY.get(command, {})
+    why = table.get((section, key)) or table.get(section)
+    return f" ({why})" if why else ""
+
+
 def default_value(command: str, section: str, key: str) -> Any:
     """The default of ``[section] key`` for ``command`` (:data:`COMMAND_DEFAULTS` first)."""
     special = COMMAND_DEFAULTS.get(command, {}).get((section, key))
@@ -523,6 +541,11 @@ def parse_config(
                 f"run 'flexjoint {declared} --config ...' or change its 'command' key"
             )
     allowed = COMMAND_SECTIONS[command]
+    for section in data:
+        if section in SCHEMA and section not in allowed and _why(command, section):
+            raise UnknownOptionError(
+                f"[{section}] cannot be set for '{command}' in {source}{_why(command, section)}"
+                f"; remove it")
     reject_unknown(data, allowed, context=f"top level of {source} (sections of '{command}')")
     for section, table in data.items():
         if not isinstance(table, Mapping):
@@ -541,10 +564,10 @@ def parse_config(
         allowed_keys = command_keys(command, section)
         for key in table:
             if key not in allowed_keys:
+                why = _why(command, section, key) or " (its value would be ignored)"
                 raise UnknownOptionError(
-                    f"key {key!r} in [{section}] is not used by '{command}' (its value would be "
-                    f"ignored); remove it. [{section}] keys of '{command}': "
-                    f"{', '.join(allowed_keys)}"
+                    f"key {key!r} in [{section}] is not used by '{command}'{why}; remove it. "
+                    f"[{section}] keys of '{command}': {', '.join(allowed_keys)}"
                 )
         out[section] = {
             key: fields[key].check(f"[{section}] {key}", value) for key, value in table.items()

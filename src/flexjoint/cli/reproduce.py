@@ -106,8 +106,10 @@ def _read_config(args) -> tuple[dict, dict | None, dict]:
     overrides: dict = {}
     plant = None
     if args.method not in _METHODS:
+        name = ("--method" if "method" in getattr(args, "_explicit_options", ())
+                else "[simulation] method in the config file")
         raise InvalidParameterError(
-            f"--method {args.method!r} cannot run the reproduction; use one of "
+            f"{name} {args.method!r} cannot run the reproduction; use one of "
             f"{', '.join(_METHODS)} (the report cross-checks rk4-zoh against rk4)")
     method, compiled = _METHODS[args.method]
     overrides["method"] = method
