@@ -87,3 +87,26 @@ def test_local_links_and_image_exist():
     assert (ROOT / "docs" / "paper-errata.md").resolve() == (
         ROOT / "src" / "flexjoint" / "data" / "paper-errata.md").resolve()
     assert "## Performance" in README
+
+
+def test_cli_reference_names_every_option_of_every_command():
+    """The README's CLI reference uses the current option names: every option of every
+    command appears in it (deprecated aliases excepted)."""
+    import argparse
+
+    import flexjoint.cli as cli
+    from flexjoint.cli._common import _DeprecatedAlias
+
+    ref = README[README.index("## Command-line reference"):README.index("## Performance")]
+    parser = cli.build_parser()
+    subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    missing = []
+    for name, sub in subs.choices.items():
+        for action in sub._actions:
+            if isinstance(action, (_DeprecatedAlias, argparse._HelpAction)):
+                continue
+            for flag in action.option_strings:
+                if not re.search(re.escape(flag) + r"(?![\w-])", ref):
+                    missing.append(f"{name} {flag}")
+    assert missing == []
+    assert "--initial-condition" in ref  # named as the deprecated spelling it is
