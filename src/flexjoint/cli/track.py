@@ -72,8 +72,7 @@ def register(subparsers) -> None:
 def estimate_track(method: str, dt: float, duration: float) -> tuple[float, float, float]:
     """``(steps, bytes, seconds)`` of one ``track`` run, before it starts."""
     steps = duration / dt if dt > 0 else math.inf
-    save_every = max(1, int(round(1e-3 / dt))) if math.isfinite(1e-3 / dt) else 1
-    samples = steps / save_every + 1
+    samples = steps + 1  # every step is kept (the report's resolution)
     kind = ("adaptive" if method in ("scipy", "dopri-compiled", "dop853-compiled") else
             "compiled" if method.endswith("compiled") or method == "auto" else "numpy")
     return steps, samples * _BYTES_PER_SAMPLE + 50e6, steps / _STEP_RATE[kind]
@@ -125,7 +124,9 @@ def _track(args) -> int:
     cfg = apply_config(args, "track")  # defaults < --config < explicit options, validated
     params, ctrl, ref = _build(args)
     _check(args, params)
-    save_every = max(1, int(round(1e-3 / args.dt)))     # 1 ms output resolution
+    # every step is kept: the metrics (chattering index = total variation of u) are those of
+    # the report's runs of the same scenario (experiments.reproduction, save_every = 1)
+    save_every = 1
     res = simulate(params, ctrl, ref, t_span=(0.0, args.duration), dt=args.dt,
                    method=args.method, x0=args.x0,
                    gravity_compensation=bool(args.gravity_compensation), save_every=save_every)
@@ -145,7 +146,7 @@ def _track(args) -> int:
             "output_resolution_s": res.metadata["dt_s"] * save_every,
         },
         "units": {"peak_control_input": "rad/s^2 (u = -tau_m/J_m)",
-                  "chattering_index": "rad/s^2 (total variation of u at the output resolution)",
+                  "chattering_index": "rad/s^2 (total variation of u, every step dt)",
                   "iae": "rad*s"},
     }
     for k, v in out.items():
