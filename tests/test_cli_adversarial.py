@@ -101,7 +101,7 @@ ROWS: list = [
     ("vibration-quintic-eps6", ["vibration", "--trajectory", "quintic", "--eps6", "0.1"], 2,
      r"--eps6 does not apply to --trajectory quintic"),
     ("reproduce-trajectory-section", ["reproduce", "--config", "{cfg:[trajectory]\ntf = 3.0}"],
-     2, r"unknown key 'trajectory'"),
+     2, r"\[trajectory\] cannot be set for 'reproduce' .*the paper fixes the plans"),
     ("reproduce-Ts", ["reproduce", "--config", "{cfg:[controller]\nTs = 2.0}"], 2,
      r"'Ts' in \[controller\] is not used by 'reproduce'"),
     ("reproduce-method-adaptive", ["reproduce", "--method", "scipy", "--out", "{tmp}/r"], 2,
