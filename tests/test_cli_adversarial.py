@@ -104,6 +104,9 @@ ROWS: list = [
      2, r"\[trajectory\] cannot be set for 'reproduce' .*the paper fixes the plans"),
     ("reproduce-Ts", ["reproduce", "--config", "{cfg:[controller]\nTs = 2.0}"], 2,
      r"'Ts' in \[controller\] is not used by 'reproduce'"),
+    ("reproduce-stiff-plant", ["reproduce", "--config", "{cfg:[plant]\nK = 1e9}", "--out",
+                               "{tmp}/r"], 2,
+     r"the default step 0\.0005 s is beyond the fixed-step RK4 stability limit .*pass --dt <="),
     ("reproduce-method-adaptive", ["reproduce", "--method", "scipy", "--out", "{tmp}/r"], 2,
      r"--method 'scipy' cannot run the reproduction"),
     # ---- one precedence rule, validated after merging
@@ -475,6 +478,40 @@ def test_resolved_config_holds_every_result_option(tmp_path, capsys):
     assert again["inputs"] == first["inputs"]
 
 
+def test_montecarlo_replays_from_resolved_config(tmp_path, capsys):
+    """Monte Carlo's resolved_config.toml holds planner, plan duration, controller
+    selection and motor command (issue 14: they were dropped); the replay gives the same
+    summary (out_dir, the folder itself, aside)."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    _ok(capsys, ["montecarlo", "--samples", "4", "--chunk-size", "2", "--dt", "0.005",
+                 "--seed", "3", "--planner", "flatness", "--tf", "2.5", "--controller",
+                 "finite-time", "--command", "eq18", "--x0", "on_reference", "--out", str(a),
+                 "--quiet", "--json"])
+    cfg = tomllib.loads((a / "resolved_config.toml").read_text())
+    assert {k: cfg["montecarlo"][k] for k in ("planner", "plan_tf", "controller", "command")} \
+        == {"planner": "flatness", "plan_tf": 2.5, "controller": "finite-time",
+            "command": "eq18"}
+    _ok(capsys, ["montecarlo", "--config", str(a / "resolved_config.toml"), "--out", str(b),
+                 "--quiet", "--json"])
+    ja = (a / "summary.json").read_text().replace(str(a), "DIR")
+    jb = (b / "summary.json").read_text().replace(str(b), "DIR")
+    assert ja == jb
+    assert (a / "resolved_config.toml").read_bytes() == (b / "resolved_config.toml").read_bytes()
+
+
+@pytest.mark.slow
+def test_compare_replays_byte_for_byte(tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    _ok(capsys, ["compare", "--tf", "2.5", "--eta0", "0", "--etaf", "30", "--K", "100",
+                 "--seed", "2", "--format", "svg", "--out", str(a), "--json"])
+    _ok(capsys, ["compare", "--config", str(a / "resolved_config.toml"), "--out", str(b),
+                 "--json"])
+    names = sorted(p.name for p in a.iterdir())
+    assert names == sorted(p.name for p in b.iterdir()) and "sensitivity.svg" in names
+    for n in names:
+        assert (a / n).read_bytes() == (b / n).read_bytes(), n
+
+
 def test_every_command_key_has_a_flag_or_is_documented_as_file_only():
     """Every key a command accepts in TOML is also a command-line option of that command,
     except the list-valued Monte Carlo details (documented as TOML-only)."""
@@ -494,8 +531,50 @@ def test_every_command_key_has_a_flag_or_is_documented_as_file_only():
                 assert (section, key) in offered, (name, section, key)
 
 
+HOSTILE = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.sampled_from(["5e-324", "1e308", "-1e308", "1e-200", "0", "-0", "1e400", BIG_INT[:400],
+                     "nan", "", "abc", "1e9", "--", "0.3", "2", "7", "0.05"]),
+)
+TRACK_FLAGS = ["--dt", "--duration", "--tf", "--eps6", "--eta0", "--etaf", "--Ts", "--Te",
+               "--xi", "--alpha", "--alpha-s", "--q1", "--kappa1", "--K", "--Jm", "--Jl",
+               "--Mgl", "--tol", "--omega-sgn"]
+FUZZED: list[int] = []
+
+
+@settings(max_examples=60, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.dictionaries(st.sampled_from(TRACK_FLAGS), HOSTILE, min_size=1, max_size=4),
+       st.sampled_from(["fixed-time", "finite-time"]))
+def test_track_argv_fuzz_exit_0_or_2_one_line(opts, controller):
+    """Hostile option values never reach a traceback or an internal error: exit 0 (finite
+    JSON), 2 (one line), or 1 only as a loud numerical failure of a legal run."""
+    import contextlib
+    import io
+
+    argv = ["track", "--json", "--max-steps", "200000", f"--controller={controller}"]
+    argv += [f"{k}={v}" for k, v in opts.items()]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = _run(argv)
+    text = err.getvalue()
+    assert "Traceback" not in text and "internal error" not in text, (argv, text)
+    if rc == 2:
+        assert len([ln for ln in text.splitlines() if ln.strip()]) == 1, (argv, text)
+        assert out.getvalue() == ""
+    elif rc == 1:
+        assert re.search(r"failed: .*(diverged|failed) at t=", text), (argv, text)
+    else:
+        assert rc == 0, (argv, rc, text)
+        data = json.loads(out.getvalue())
+        assert all(v is None or math.isfinite(v) for k, v in data.items()
+                   if isinstance(v, float)), argv
+    FUZZED.append(rc)
+
+
 def test_zz_counts():
     print(f"\nadversarial matrix: {len(ROWS)} CLI rows, {len(LIBRARY)} library rows; "
-          f"replayed {len(REPLAYED)} random track option sets byte for byte")
+          f"replayed {len(REPLAYED)} random track option sets byte for byte; fuzzed "
+          f"{len(FUZZED)} hostile track argv (exit codes {sorted(set(FUZZED))})")
     assert len(ROWS) >= 40
     assert np.isfinite(len(ROWS))

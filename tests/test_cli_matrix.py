@@ -26,7 +26,8 @@ ROWS: list = [
     ("no-command", [], 2, r"usage"),
     ("unknown-command", ["frobnicate"], 2, r"invalid choice: 'frobnicate'"),
     # ---- vibration
-    ("vib-tf-zero", ["vibration", "--tf", "0"], 2, r"--tf must lie in \[0\.001, 10000\.0\] s, got 0\.0"),
+    ("vib-tf-zero", ["vibration", "--tf", "0"], 2,
+     r"--tf must lie in \[0\.001, 10000\.0\] s, got 0\.0"),
     ("vib-tf-negative", ["vibration", "--tf", "-1"], 2, r"--tf must lie in .* got -1\.0"),
     ("vib-tf-nan", ["vibration", "--tf", "nan"], 2, r"--tf.*finite.*'nan'"),
     ("vib-tf-inf", ["vibration", "--tf", "inf"], 2, r"--tf.*finite.*'inf'"),
@@ -101,7 +102,8 @@ ROWS: list = [
     ("track-config-method", ["track", "--config", "{cfg:simulation.method=\"euler\"}"], 2,
      r"\[simulation\] method must be one of .*'rk4-zoh'.*got 'euler'"),
     ("track-config-syntax", ["track", "--config", "{badtoml}"], 2, r"not valid TOML"),
-    ("track-config-K-zero", ["track", "--config", "{cfg:plant.K=0.0}"], 2, r"\[plant\] K must lie in \(1e-06"),
+    ("track-config-K-zero", ["track", "--config", "{cfg:plant.K=0.0}"], 2,
+     r"\[plant\] K must lie in \(1e-06"),
     ("track-plot-unwritable", ["track", "--tf", "0.5", "--duration", "0.6", "--dt",
                                            "0.01", "--plot", "/proc/flexjoint-x.png"], 2,
                  r"cannot write or read '/proc/flexjoint-x\.png': .*check the path"),
@@ -112,7 +114,8 @@ ROWS: list = [
                                        "0.01", "--plot", "{pngdir}"], 2,
                  r"cannot write or read .*adir\.png': [Ii]s a directory"),
     # a legal but unstable step: a loud numerical failure (exit 1), naming time, quantity, fix
-    ("track-diverges", ["track", "--dt", "0.1", "--duration", "4", "--tf", "3", "--method", "rk4"], 1,
+    ("track-diverges", ["track", "--dt", "0.1", "--duration", "4", "--tf", "3", "--method",
+                        "rk4"], 1,
      # numpy and compiled backends word it differently; both name the time, the quantity
      # and the fix
      r"failed: .*(diverged|failed) at t=[0-9.]+ s: .*(max_abs_state|divergence bound).*"
@@ -132,7 +135,8 @@ ROWS: list = [
     ("compare-tf-zero", ["compare", "--tf", "0"], 2, r"--tf must lie in"),
     ("compare-tf-nan", ["compare", "--tf", "nan"], 2, r"--tf.*finite"),
     ("compare-seed-negative", ["compare", "--seed", "-1"], 2, r"--seed must be an integer >= 0"),
-    ("compare-format", ["compare", "--format", "gif"], 2, r"--format must be one of 'png', 'svg', 'pdf', got 'gif'"),
+    ("compare-format", ["compare", "--format", "gif"], 2,
+     r"--format must be one of 'png', 'svg', 'pdf', got 'gif'"),
     ("compare-out-is-file", ["compare", "--out", "{file}"], 2,
      r"--out .*not a (folder|directory)"),
     ("compare-config-missing", ["compare", "--config", "{missing}"], 2, r"not found"),

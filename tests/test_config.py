@@ -430,5 +430,6 @@ def test_apply_config_rejects_a_broken_mapping():
 
 def test_apply_config_names_the_cli_option_in_errors():
     args = _parser().parse_args(["--ts", "-1"])
-    with pytest.raises(InvalidParameterError, match=r"^--ts must lie in \[0.001, 10000.0\] s, got -1\.0"):
+    with pytest.raises(InvalidParameterError,
+                       match=r"^--ts must lie in \[0.001, 10000.0\] s, got -1\.0"):
         apply_config(args, "track", MAPPING)

@@ -898,7 +898,7 @@ def schema_markdown() -> str:
     lines += ["", "Keys that apply only to some selections (set otherwise: an error, never "
               "silently dropped):", ""]
     by_sel: dict[tuple[tuple[str, str], tuple[str, ...]], list[str]] = {}
-    for (section, key), (sel, values) in CONDITIONAL_KEYS.items():
+    for (_section, key), (sel, values) in CONDITIONAL_KEYS.items():
         by_sel.setdefault((sel, values), []).append(f"`{key}`")
     for ((s2, k2), values), keys in by_sel.items():
         lines.append(f"- [{s2}] {k2} = " + " or ".join(f'"{v}"' for v in values) + ": "

@@ -299,7 +299,7 @@ def apply_config(args: argparse.Namespace, command: str, mapping: dict | None = 
     overrides: dict[str, dict[str, Any]] = {}
     spelled: dict[tuple[str, str], str] = {}
     keyed = getattr(args, _KEYS_ATTR, None) or {}
-    for dotted, (dest, to_cli, from_cli) in entries.items():
+    for dotted, (dest, _to_cli, from_cli) in entries.items():
         section, key = dotted.split(".", 1)
         value = getattr(args, dest, None)
         explicit = dest in given or (dest in keyed and value is not None)

@@ -120,7 +120,23 @@ def _read_config(args) -> tuple[dict, dict | None, dict]:
         elif (section, key) in _CONFIG_FIELDS:
             overrides[_CONFIG_FIELDS[(section, key)]] = value
     overrides["seed"] = args.seed
+    _check_stability(resolved["plant"], overrides.get("dt_s") or (2e-3 if args.quick else 5e-4),
+                     "dt_s" in overrides)
     return overrides, plant, {"resolved": resolved, "compiled": compiled}
+
+
+def _check_stability(plant: dict, dt: float, explicit: bool) -> None:
+    """Refuse up front a plant too stiff for the fixed RK4 step (it would diverge or, with a
+    tiny step, never finish): ``dt * ω_max <= 2√2``, ``ω_max² = K (1/J_m + 1/J_l)``."""
+    w = math.sqrt(plant["K"] * (1.0 / plant["J_m"] + 1.0 / plant["J_l"]))
+    limit = 2.0 * math.sqrt(2.0) / w
+    if dt > limit:
+        src = "--dt" if explicit else "the default step"
+        raise InvalidParameterError(
+            f"{src} {dt:g} s is beyond the fixed-step RK4 stability limit {limit:.3g} s of "
+            f"this plant (ω_max = {w:.4g} rad/s from K, J_m, J_l); pass --dt <= "
+            f"{limit / 4:.3g} s (the run then takes ~{dt / (limit / 4):.3g}x longer) or a "
+            "softer plant")
 
 
 class _Progress:

@@ -1,6 +1,7 @@
 """``flexjoint track``: the closed-loop tracking simulation of section 4.2.
 
-Thin layer over :func:`flexjoint.simulation.driver` and :mod:`flexjoint.analysis.metrics`. Angles on the
+Thin layer over :func:`flexjoint.simulation.driver` and :mod:`flexjoint.analysis.metrics`.
+Angles on the
 command line in degrees; results in SI units with the unit in every JSON key.
 """
 
