@@ -314,8 +314,8 @@ SCHEMA: dict[str, dict[str, ConfigField]] = {
         "duration": F(6.0, _positive("s"), "simulated time span (the report's 6 s)", "s",
                       "--duration"),
         "method": F("rk4-zoh-compiled", _choice(SIMULATION_METHODS),
-                    "integrator backend of flexjoint.simulate: " + ", ".join(SIMULATION_METHODS)
-                    + " (default: the report's sampled-control RK4)", flag="--method"),
+                    "integrator backend of flexjoint.simulate (the default is the report's "
+                    "sampled-control RK4): " + ", ".join(SIMULATION_METHODS), flag="--method"),
         "x0": F("rest_at_zero", _choice(X0_READINGS),
                 "initial state: rest_at_zero (plant at rest at 0 rad, e1(0) = η0: the "
                 "paper's section 4.2 reading) or on_reference (e1(0) = 0)", flag="--x0"),
