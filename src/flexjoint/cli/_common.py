@@ -171,8 +171,10 @@ class _DeprecatedAlias(argparse.Action):
         setattr(namespace, NOTES_ATTR, notes)
 
 
-#: old option spellings kept for one release: new flag -> old flags
-DEPRECATED_FLAGS: dict[str, tuple[str, ...]] = {"--x0": ("--initial-condition",)}
+#: old option spellings kept for one release: (command, new flag) -> old flags
+DEPRECATED_FLAGS: dict[tuple[str, str], tuple[str, ...]] = {
+    ("track", "--x0"): ("--initial-condition",),
+}
 
 
 def _field_kind(field) -> str:
@@ -231,11 +233,12 @@ def add_options(parser: argparse.ArgumentParser, command: str, keys, *,
                 metavar = ("LO", "HI")
             action = parser.add_argument(flag, dest=dest, type=typ, default=None,
                                          metavar=metavar, help=text, **extra)
-        for old in DEPRECATED_FLAGS.get(flag, ()):
+        for old in DEPRECATED_FLAGS.get((command, flag), ()):
             parser.add_argument(old, dest=dest, action=_DeprecatedAlias, new_flag=flag,
                                 base=action, type=action.type, metavar=action.metavar,
                                 nargs=action.nargs, default=None,
-                                help=f"deprecated spelling of {flag}")
+                                help=f"deprecated spelling of {flag} (removed in the next "
+                                     "release)")
         table[dest] = (section, key)
     parser.set_defaults(**{_KEYS_ATTR: table, NOTES_ATTR: ()})
 
