@@ -648,6 +648,12 @@ def test_config_valid(command, data):
     for section in data.draw(st.sets(st.sampled_from(COMMAND_SECTIONS[command]))):
         keys = data.draw(st.sets(st.sampled_from(command_keys(command, section))))
         cfg[section] = {k: SCHEMA[section][k].default for k in keys}
+    # keys of the other controller kind (or eps6 of a non-HOTP plan) are rejected, not
+    # dropped: keep only those that apply to the drawn selection
+    from flexjoint.config import _applies
+
+    cfg = {s: {k: v for k, v in t.items() if _applies(command, cfg, s, k)}
+           for s, t in cfg.items()}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         out = parse_config(cfg, command)
