@@ -647,7 +647,8 @@ def test_config_valid(command, data):
     cfg = {}
     for section in data.draw(st.sets(st.sampled_from(COMMAND_SECTIONS[command]))):
         keys = data.draw(st.sets(st.sampled_from(command_keys(command, section))))
-        cfg[section] = {k: SCHEMA[section][k].default for k in keys}
+        cfg[section] = {k: SCHEMA[section][k].default for k in keys
+                        if SCHEMA[section][k].default is not None}  # None: "not given"
     # keys of the other controller kind (or eps6 of a non-HOTP plan) are rejected, not
     # dropped: keep only those that apply to the drawn selection
     from flexjoint.config import _applies
