@@ -427,7 +427,7 @@ def _track_options(draw):
 REPLAYED: list[int] = []
 
 
-@settings(max_examples=10, deadline=None, derandomize=True,
+@settings(max_examples=16, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(_track_options())
 def test_track_replays_byte_for_byte_from_resolved_config(tmp_path_factory, argv):
