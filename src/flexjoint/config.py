@@ -645,7 +645,7 @@ def load_config(path: str | os.PathLike, command: str) -> dict:
         what = "is a directory" if p.is_dir() else "not found"
         raise InvalidParameterError(
             f"config file {str(p)!r} {what}; pass an existing .toml file "
-            f"(see examples/ and docs/config.md)"
+            f"('flexjoint {command} --help' names each option's TOML key; docs/config.md)"
         )
     try:
         with p.open("rb") as fh:

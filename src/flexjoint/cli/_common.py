@@ -102,8 +102,8 @@ def add_config_option(parser: argparse.ArgumentParser) -> None:
     """
     parser.add_argument(
         "--config", metavar="FILE.toml", default=None,
-        help="read options from a TOML file (schema: docs/config.md); explicit command-line "
-             "options take precedence")
+        help="read options from a TOML file (each option above names its TOML key; schema: "
+             "docs/config.md); precedence: explicit option > file > default")
     names = {}
     for action in parser._actions:
         _record_explicit(action)
