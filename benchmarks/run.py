@@ -4,10 +4,12 @@ Usage::
 
     python benchmarks/run.py [--json out.json] [--cases a,b,...] [--repeats N] [--quick]
 
-Cases (issue 5): ``single_fixed_time``, ``single_finite_time``, ``batch_1000``,
-``pso_closed_form``, ``reproduce``. Every case reports ``flexjoint_s`` (median of warm
-repeats, JIT compile/cache-load time reported separately), ``<peer>_s``, ``ratio_<peer>``
-(peer time / flexjoint time) and ``max_abs_error_rad`` (flexjoint's e1 vs a tight reference).
+Cases: ``default_fixed_time`` (the plain ``simulate(...)`` call, 5 rounds, ratio min/median/
+max; issue 13), ``track_cli`` (``flexjoint track`` defaults), ``single_fixed_time`` (tuned),
+``single_finite_time``, ``batch_1000``, ``pso_closed_form``, ``reproduce``. Every case reports
+``flexjoint_s`` (median of warm repeats, JIT compile/cache-load time reported separately),
+``<peer>_s``, ``ratio_<peer>`` (peer time / flexjoint time) and ``max_abs_error_rad``
+(flexjoint's e1 vs a tight reference).
 Peers: scipy ``solve_ivp`` LSODA with a plain-Python (``math``) right-hand side, python-control
 ``nlsys`` + ``input_output_response`` (same solver settings), a Python loop over solve_ivp,
 ``pyswarms.single.GlobalBestPSO`` (linear inertia 0.8 -> 0.4 via its ``lin_variation``
@@ -232,6 +234,70 @@ def case_single_fixed_time(repeats: int) -> dict:
     except ImportError:
         out["python_control_note"] = "python-control not installed (pip install .[bench])"
     return out
+
+
+def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
+    """What a user gets: ``flexjoint.simulate(P, FixedTimeNTSMC(), plan, (0, 5))`` with no
+    solver argument (issue 13), against LSODA and python-control, in ``rounds`` repeated
+    rounds (each: median of the flexjoint calls, median of the peer calls); the ratio's
+    min / median / max over the rounds are reported."""
+    def fj():
+        return flexjoint.simulate(P, FIXED, REF, (0.0, T_END))
+
+    t = time.perf_counter()
+    res = fj()
+    first = time.perf_counter() - t
+    grid = np.linspace(0.0, T_END, 501)
+    idx = np.searchsorted(res.t, grid)
+    assert np.allclose(res.t[idx], grid, rtol=0, atol=1e-12)
+    e1_ref, _ = scipy_run("fixed", "DOP853", 1e-12, 1e-14, split=True, t_eval=grid)
+    err = float(np.abs(res.e1[idx] - e1_ref).max())
+    pc = None
+    try:
+        import control as ct
+
+        rhs, _reference = make_rhs("fixed")
+        sysn = ct.nlsys(lambda t, x, u, params: rhs(t, x), None, inputs=0, outputs=4,
+                        states=4, name="fjm")
+
+        def pc():
+            return ct.input_output_response(
+                sysn, T_EVAL, 0, X0=np.zeros(4), solve_ivp_method="LSODA",
+                solve_ivp_kwargs={"rtol": PEER_RTOL, "atol": PEER_ATOL})
+    except ImportError:
+        pass
+    fj_times, r_ls, r_pc = [], [], []
+    for _ in range(rounds):
+        f = timeit(fj, repeats * 10)
+        ls = timeit(lambda: scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL), repeats)
+        fj_times.append(f)
+        r_ls.append(ls / f)
+        if pc is not None:
+            r_pc.append(timeit(pc, repeats) / f)
+    out = {"flexjoint_s": statistics.median(fj_times), "flexjoint_first_call_s": first,
+           "flexjoint_solver": res.metadata["integrator"], "flexjoint_rtol": res.metadata["rtol"],
+           "flexjoint_output_points": int(res.t.size), "rounds": rounds,
+           "ratio_scipy_lsoda_min": min(r_ls), "ratio_scipy_lsoda_median":
+               statistics.median(r_ls), "ratio_scipy_lsoda_max": max(r_ls),
+           "max_abs_error_rad": err,
+           "call": "flexjoint.simulate(P, FixedTimeNTSMC(), HOTP(...), (0, 5)) (defaults)"}
+    if r_pc:
+        out.update({"ratio_python_control_min": min(r_pc),
+                    "ratio_python_control_median": statistics.median(r_pc),
+                    "ratio_python_control_max": max(r_pc)})
+    return out
+
+
+def case_track_cli() -> dict:
+    """``flexjoint track`` with its defaults, wall time of a fresh process (warm JIT cache)."""
+    cmd = [sys.executable, "-m", "flexjoint", "track", "--json"]
+    subprocess.run(cmd, check=True, capture_output=True)        # warm the cache
+    ts = []
+    for _ in range(3):
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        ts.append(time.perf_counter() - t)
+    return {"flexjoint_s": statistics.median(ts), "command": " ".join(cmd[2:])}
 
 
 def case_single_finite_time(repeats: int) -> dict:
@@ -476,6 +542,10 @@ _VARIANTS = (("_dopri", "dopri-compiled"), ("_numpy", "numpy PSO, backend='numpy
              ("_compiled", "compiled PSO kernel"))
 
 TARGETS = {
+    "default_fixed_time": [("ratio_scipy_lsoda_min", ">=", 10),
+                           ("ratio_python_control_min", ">=", 30),
+                           ("max_abs_error_rad", "<=", 1e-8)],
+    "track_cli": [],
     "single_fixed_time": [("ratio_scipy_lsoda", ">=", 8), ("ratio_python_control", ">=", 25),
                           ("max_abs_error_rad", "<=", 1e-8)],
     "single_finite_time": [("ratio_scipy_lsoda", ">=", 50), ("max_abs_error_rad", "<=", 1e-6)],
@@ -505,8 +575,8 @@ def main(argv=None) -> int:
     ap.add_argument("--markdown", metavar="FILE", help="write the table as Markdown")
     ap.add_argument("--from-json", metavar="FILE",
                     help="do not run: print the table of a previous --json output")
-    ap.add_argument("--cases", default="single_fixed_time,single_finite_time,batch_1000,"
-                    "pso_closed_form,reproduce")
+    ap.add_argument("--cases", default="default_fixed_time,track_cli,single_fixed_time,"
+                    "single_finite_time,batch_1000,pso_closed_form,reproduce")
     ap.add_argument("--repeats", type=int, default=5, help="timed repeats of slow peers")
     ap.add_argument("--quick", action="store_true",
                     help="fewer repeats, loop_scipy on 20 runs, no simulated-fitness PSO")
@@ -528,6 +598,8 @@ def main(argv=None) -> int:
     rep = 1 if args.quick else max(1, args.repeats)
     results: dict = {}
     runners = {
+        "default_fixed_time": lambda: case_default_fixed_time(rep),
+        "track_cli": case_track_cli,
         "single_fixed_time": lambda: case_single_fixed_time(rep),
         "single_finite_time": lambda: case_single_finite_time(rep),
         "batch_1000": lambda: case_batch_1000(rep, 20 if args.quick else 100),

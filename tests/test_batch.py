@@ -15,8 +15,8 @@ from flexjoint.errors import InvalidParameterError
 from flexjoint.models.disturbance import Disturbance
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
+from flexjoint.simulation import simulate
 from flexjoint.simulation.batch import BatchResult, sample_parameters, simulate_batch
-from flexjoint.simulation.driver import simulate
 from flexjoint.trajectories import HOTP
 
 P = JointParams.paper()
@@ -117,12 +117,12 @@ def test_model_mismatch_and_disturbance_against_scipy():
     dists = [Disturbance.step(2.0, 1.3), Disturbance(sin_amplitudes=[1.0],
                                                      sin_frequencies=[6.0])]
     t_eval = np.linspace(0.0, 4.0, 81)
-    res = simulate_batch(plants, FIXED, REF, controller_params=P, disturbance=dists,
+    res = simulate_batch(plants, FIXED, REF, model=P, disturbance=dists,
                          t_span=(0.0, 4.0), t_eval=t_eval, rtol=1e-11, atol=1e-13)
     for i, (pl, d) in enumerate(zip(plants, dists, strict=True)):
         def rhs(t, x, pl=pl, d=d):
             r = REF.evaluate(np.array(t), order=2)
-            u = float(FIXED.evaluate(t, x, r, None, P).u)
+            u = float(FIXED.evaluate_state(t, x, r, None, model=P).u)
             return dynamics(t, x, -P.J_m * u, pl, float(d(t)))
 
         segs = [(0.0, 1.3), (1.3, REF.t_f), (REF.t_f, 4.0)]
@@ -161,7 +161,7 @@ def test_batch_validation():
 
 def test_gravity_compensation_and_explicit_x0_match_numpy_simulate():
     x0 = np.array([0.05, 0.0, 0.1, 0.2])
-    kw = dict(t_span=(0.0, 3.0), dt=2e-3, x0=x0, gravity_compensation=True)
+    kw = dict(t_span=(0.0, 3.0), dt=2e-3, x0=x0, feedforward="static")
     for ctrl in (FIXED, FiniteTimeNTSMC()):
         ref_np = simulate(P, ctrl, REF, method="rk4", **kw)
         res = simulate_batch(P, ctrl, REF, method="rk4-compiled", **kw)

@@ -331,14 +331,14 @@ def test_flatness_closed_loop_shared_simulator():
     """Closed loop (the paper's fixed-time NTSMC tracking ϑ_d, shared RK4 simulator): the
     link follows η_d and stops without residual; the quintic of the same duration does not."""
     from flexjoint.analysis import metrics
-    from flexjoint.simulation.driver import simulate
+    from flexjoint.simulation import simulate
     from flexjoint.studies.montecarlo import default_controllers
 
     ctrl = default_controllers()["fixed-time"]
     out = {}
     for name, tr in (("flat", FlatnessTrajectory(2.0, ETA0, ETAF, params=P)),
                      ("quintic", quintic(2.0, ETA0, ETAF))):
-        r = simulate(P, ctrl, tr, t_span=(0.0, 4.0), dt=1e-3, x0="on_reference")
+        r = simulate(P, ctrl, tr, t_span=(0.0, 4.0), dt=1e-3, initial_condition="on_reference")
         out[name] = metrics.residual_vibration(r.t, r.x[:, 0] - r.x[:, 2], 2.0)[1]
         if name == "flat":
             np.testing.assert_allclose(r.x[:, 0], tr.link(r.t), rtol=0, atol=1e-8)

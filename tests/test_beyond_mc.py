@@ -48,7 +48,7 @@ def test_nominal_plant_matches_shared_simulator():
     """Zero spread: controller model = plant, so the vectorised Monte Carlo integrator must
     reproduce flexjoint.simulation.driver (RK4, same step, same disturbance) to rounding."""
     from flexjoint.analysis import metrics
-    from flexjoint.simulation.driver import simulate
+    from flexjoint.simulation import simulate
 
     cfg = MonteCarloConfig(spread=0.0, **SMALL)
     ref = default_reference()
@@ -57,7 +57,8 @@ def test_nominal_plant_matches_shared_simulator():
     for name, ctrl in default_controllers().items():
         mine = simulate_perturbed(ctrl, P, ref, cfg, inputs)
         for i in range(2):
-            r = simulate(P, ctrl, ref, t_span=(0.0, cfg.t_end), dt=cfg.dt, x0="on_reference",
+            r = simulate(P, ctrl, ref, t_span=(0.0, cfg.t_end), dt=cfg.dt,
+                         initial_condition="on_reference", solver="auto-fixed",
                          disturbance=sample_disturbance(cfg, inputs, i))
             E = r.x[:, 0] - r.x[:, 2]
             assert mine["residual_rad"][i] == pytest.approx(
@@ -244,8 +245,8 @@ def test_perturbed_plants_match_compiled_batch_runner():
     """Model mismatch (perturbed plants, nominal controller model): the vectorised Monte Carlo
     integrator agrees with the independent compiled runner flexjoint.simulation.batch.simulate_batch
     (controller_params = nominal, RK4, same step and disturbances)."""
+    from flexjoint.simulation import static_link_angle
     from flexjoint.simulation.batch import simulate_batch
-    from flexjoint.simulation.driver import static_link_angle
 
     cfg = MonteCarloConfig(spread=0.2, **SMALL)
     ref = default_reference()
@@ -258,7 +259,7 @@ def test_perturbed_plants_match_compiled_batch_runner():
     for ctrl in default_controllers().values():
         mine = simulate_perturbed(ctrl, P, ref, cfg, inputs)
         b = simulate_batch(plants, ctrl, ref, x0=x0, t_span=(0.0, cfg.t_end),
-                           method="rk4-compiled", dt=cfg.dt, controller_params=P,
+                           method="rk4-compiled", dt=cfg.dt, model=P,
                            disturbance=[sample_disturbance(cfg, inputs, i) for i in range(3)])
         np.testing.assert_allclose(mine["peak_torque_Nm"], np.max(np.abs(b.tau), axis=0),
                                    rtol=0, atol=1e-9)

@@ -113,7 +113,8 @@ ROWS: list = [
                                        "0.01", "--plot", "{pngdir}"], 2,
                  r"cannot write or read .*adir\.png': [Ii]s a directory"),
     # a legal but unstable step: a loud numerical failure (exit 1), naming time, quantity, fix
-    ("track-diverges", ["track", "--dt", "0.2", "--duration", "4", "--tf", "3"], 1,
+    ("track-diverges",
+     ["track", "--dt", "0.2", "--duration", "4", "--tf", "3", "--method", "rk4"], 1,
      # numpy and compiled backends word it differently; both name the time, the quantity
      # and the fix
      r"failed: .*(diverged|failed) at t=[0-9.]+ s: .*(max_abs_state|divergence bound).*"

@@ -60,7 +60,7 @@ def ctrl(request):
 
 def test_is_controller_with_declared_states(ctrl):
     assert isinstance(ctrl, Controller)
-    out = ctrl.evaluate(0.0, np.zeros(4), np.array([0.1, 0.0, 0.0]), params=P)
+    out = ctrl.evaluate_state(0.0, np.zeros(4), np.array([0.1, 0.0, 0.0]), model=P)
     assert out.z_dot.shape == (ctrl.n_states,)
     assert np.shape(out.u) == ()
 
@@ -70,9 +70,9 @@ def test_batched_evaluation_equals_elementwise(ctrl):
     x = rng.normal(scale=0.5, size=(7, 4))
     ref = rng.normal(scale=0.5, size=(3, 7))
     z = rng.normal(scale=0.2, size=(7, ctrl.n_states))
-    out = ctrl.evaluate(0.0, x, ref, z, params=P)
+    out = ctrl.evaluate_state(0.0, x, ref, z, model=P)
     for i in range(7):
-        one = ctrl.evaluate(0.0, x[i], ref[:, i], z[i], params=P)
+        one = ctrl.evaluate_state(0.0, x[i], ref[:, i], z[i], model=P)
         np.testing.assert_allclose(out.u[i], one.u, rtol=0, atol=1e-12)
         np.testing.assert_allclose(out.s[i], one.s, rtol=0, atol=1e-12)
 
@@ -86,7 +86,7 @@ def test_control_cancels_phi_and_gives_designed_reaching_law(ctrl):
         x = rng.normal(scale=0.4, size=4)
         ref = rng.normal(scale=0.4, size=3)
         z = rng.normal(scale=0.3, size=ctrl.n_states)
-        out = ctrl.evaluate(0.0, x, ref, z, params=P)
+        out = ctrl.evaluate_state(0.0, x, ref, z, model=P)
         e2 = ref[1] - x[3]
         phi = P.K / P.J_m * (x[2] - x[0]) + ref[2]
         e2dot = out.u + phi
@@ -97,12 +97,12 @@ def test_control_cancels_phi_and_gives_designed_reaching_law(ctrl):
         xs[2] -= h * e2          # e1 -> e1 + h e2
         xs[3] -= h * e2dot       # e2 -> e2 + h ė2
         zs = z + h * out.z_dot
-        s_plus = ctrl.evaluate(0.0, xs, ref, zs, params=P).s
+        s_plus = ctrl.evaluate_state(0.0, xs, ref, zs, model=P).s
         xm = x.copy()
         xm[2] += h * e2
         xm[3] += h * e2dot
         zm = z - h * out.z_dot
-        s_minus = ctrl.evaluate(0.0, xm, ref, zm, params=P).s
+        s_minus = ctrl.evaluate_state(0.0, xm, ref, zm, model=P).s
         sdot = (s_plus - s_minus) / (2 * h)
         np.testing.assert_allclose(sdot, law(float(out.s)), rtol=1e-5, atol=1e-6)
 
@@ -124,7 +124,7 @@ def test_closed_loop_s_follows_reaching_law_and_stays_at_zero(ctrl):
 
 def test_s_returns_to_zero_after_it_is_reached(ctrl):
     """Fixed-time: s reaches 0 in finite time; finite-time: s(0) = 0 and it stays there."""
-    res = simulate(P, ctrl, REF15, t_span=(0.0, 3.0), dt=1e-4, save_every=20)
+    res = simulate(P, ctrl, REF15, t_span=(0.0, 3.0), dt=1e-4, save_every=20, solver="rk4")
     tail = res.t >= 1.2
     assert np.max(np.abs(res.s[tail])) < 1e-8
 
@@ -141,16 +141,16 @@ def test_gains_roundtrip(ctrl):
 
 
 def test_evaluate_validates_inputs(ctrl):
-    with pytest.raises(InvalidParameterError, match="params must be a JointParams"):
-        ctrl.evaluate(0.0, np.zeros(4), np.zeros(3), params=None)
+    with pytest.raises(InvalidParameterError, match="model must be a JointParams"):
+        ctrl.evaluate_state(0.0, np.zeros(4), np.zeros(3), model=None)
     with pytest.raises(InvalidParameterError, match="ref must have shape"):
-        ctrl.evaluate(0.0, np.zeros(4), np.zeros(2), params=P)
+        ctrl.evaluate_state(0.0, np.zeros(4), np.zeros(2), model=P)
     with pytest.raises(InvalidParameterError, match="trailing axis of length 4"):
-        ctrl.evaluate(0.0, np.zeros(3), np.zeros(3), params=P)
+        ctrl.evaluate_state(0.0, np.zeros(3), np.zeros(3), model=P)
     with pytest.raises(InvalidParameterError, match="finite"):
-        ctrl.evaluate(0.0, np.array([np.nan, 0, 0, 0]), np.zeros(3), params=P)
+        ctrl.evaluate_state(0.0, np.array([np.nan, 0, 0, 0]), np.zeros(3), model=P)
     with pytest.raises(InvalidParameterError, match="z must have shape"):
-        ctrl.evaluate(0.0, np.zeros(4), np.zeros(3), np.zeros(5), params=P)
+        ctrl.evaluate_state(0.0, np.zeros(4), np.zeros(3), np.zeros(5), model=P)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -290,7 +290,7 @@ def test_fe1_needs_no_warning_at_zero_error():
     with np.errstate(all="raise"):
         assert float(c.fe1_value(0.0)) == 0.0
         assert np.isfinite(c.fe1_derivative(np.array([0.0, 1.0, -2.0]))).all()
-        out = c.evaluate(0.0, np.zeros(4), np.zeros(3), params=P)
+        out = c.evaluate_state(0.0, np.zeros(4), np.zeros(3), model=P)
     assert float(out.u) == 0.0 and float(out.s) == 0.0
 
 

@@ -419,7 +419,8 @@ def test_controllers_valid(spec, x, ref, z, plant):
     ctrl = fj.FixedTimeNTSMC(**kw) if kind == "fixed" else fj.FiniteTimeNTSMC(**kw)
     zz = None if ctrl.n_states == 0 else np.full(ctrl.n_states, z)
     with numerics():
-        out = ctrl.evaluate(0.0, np.array(x), np.array(ref), zz, params=fj.JointParams(**plant))
+        out = ctrl.evaluate_state(0.0, np.array(x), np.array(ref), zz,
+                                  model=fj.JointParams(**plant))
     assert_finite(out.u, out.s, out.z_dot)
 
 
@@ -460,7 +461,7 @@ def test_controllers_invalid(data):
             x, ref = np.zeros((3, 4)), np.zeros((3, 2))
         else:
             p = data.draw(WRONG_TYPE)
-        assert_rejects(ctrl.evaluate, 0.0, x, ref, None, params=p)
+        assert_rejects(ctrl.evaluate_state, 0.0, x, ref, None, model=p)
 
 
 # ---------------------------------------------------------------- simulate
@@ -495,8 +496,8 @@ def test_simulate_invalid(data):
     case = data.draw(st.sampled_from(["dt", "dt_big", "t_span", "method", "option", "x0",
                                       "params", "controller", "reference", "max_abs_state",
                                       "save_every"]))
-    if case == "dt":
-        kw["dt"] = data.draw(non_positive())
+    if case == "dt":                    # None is the documented default ("auto"), not invalid
+        kw["dt"] = data.draw(non_positive().filter(lambda v: v is not None))
     elif case == "dt_big":
         kw["dt"] = data.draw(reals(0.1000001, 1e6))
     elif case == "t_span":
@@ -505,7 +506,7 @@ def test_simulate_invalid(data):
             lambda w: (a + w, a)), st.just((0.0, math.nan)), st.just((0.0,)), st.just("ab")))
     elif case == "method":
         kw["method"] = data.draw(st.one_of(st.text(max_size=6).filter(
-            lambda m: m not in ("rk4", "scipy")), st.none(), st.integers()))
+            lambda m: m not in ("rk4", "scipy", "auto")), st.integers()))
     elif case == "option":
         name = data.draw(st.sampled_from(["dtt", "metod", "tspan", "seed", "x_0"]))
         kw[name] = 1.0
@@ -520,7 +521,7 @@ def test_simulate_invalid(data):
     elif case == "reference":
         r = data.draw(st.one_of(WRONG_TYPE, st.just([])))
     elif case == "max_abs_state":
-        kw["max_abs_state"] = data.draw(non_positive())
+        kw["max_abs_state"] = data.draw(non_positive().filter(lambda v: v is not None))
     else:
         kw["save_every"] = data.draw(st.one_of(st.integers(-100, 0), st.text(max_size=2)))
     assert_rejects(fj.simulate, p, c, r, **kw)
@@ -537,7 +538,9 @@ SERIES = st.integers(2, 12).flatmap(lambda n: st.tuples(
 def test_metrics_valid(series, tol, frac):
     COUNTS["metrics"] += 1
     t, y = series
-    t_f = float(t[0] + frac * (t[-1] - t[0]))
+    # t[0] + 1.0·(t[-1] − t[0]) can round one ulp past t[-1]: clip (the metric rightly
+    # rejects a t_f after the last sample)
+    t_f = min(float(t[0] + frac * (t[-1] - t[0])), float(t[-1]))
     with numerics():
         conv = fj.metrics.convergence_time(t, y, tol)
         mean, amp = fj.metrics.residual_vibration(t, y, t_f)

@@ -1,4 +1,4 @@
-"""Compiled kernels (flexjoint._compiled.closed_loop) against the readable numpy reference and scipy.
+"""Compiled kernels (flexjoint._compiled) against the readable numpy reference and scipy.
 
 Correctness only (never timing): the compiled right-hand side equals the numpy controller +
 plant, the compiled RK4 equals the numpy RK4 backend on the same grid, the adaptive
@@ -14,14 +14,20 @@ import numpy as np
 import pytest
 
 from flexjoint._compiled import closed_loop as K
+from flexjoint._compiled import pso as KP
 from flexjoint.control.finite_time import FiniteTimeNTSMC
 from flexjoint.control.fixed_time import FixedTimeNTSMC
 from flexjoint.errors import InvalidParameterError, SimulationDivergedError
 from flexjoint.models.disturbance import Disturbance
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
-from flexjoint.simulation.batch import pack_controller, pack_disturbance, pack_plant, pack_reference
-from flexjoint.simulation.driver import simulate
+from flexjoint.simulation import simulate
+from flexjoint.simulation.backends.compiled import (
+    pack_controller,
+    pack_disturbance,
+    pack_plant,
+    pack_reference,
+)
 from flexjoint.trajectories import HOTP, Cubic
 
 P = JointParams.paper()
@@ -67,7 +73,7 @@ def test_rhs_matches_numpy_controller_and_plant(name, gravity):
             pr, v, a = r
             r = np.array([pr + g * np.sin(pr), v * (1 + g * np.cos(pr)),
                           a * (1 + g * np.cos(pr)) - g * np.sin(pr) * v * v])
-        out = ctrl.evaluate(t, y[:4], r, y[4:4 + ctrl.n_states], model)
+        out = ctrl.evaluate_state(t, y[:4], r, y[4:4 + ctrl.n_states], model=model)
         tau_ref = -model.J_m * float(out.u)
         d = float(dist(t))
         dx = dynamics(t, y[:4], tau_ref, plant, d)
@@ -91,9 +97,9 @@ def test_rk4_compiled_equals_numpy_rk4_fixed_time():
     dist = Disturbance(step_amplitude=1.5, step_time=1.2, sin_amplitudes=[0.4],
                        sin_frequencies=[5.0])
     a = simulate(P, ctrl, REF, dt=1e-3, method="rk4", disturbance=dist,
-                 gravity_compensation=True)
+                 feedforward="static")
     b = simulate(P, ctrl, REF, dt=1e-3, method="rk4-compiled", disturbance=dist,
-                 gravity_compensation=True)
+                 feedforward="static")
     np.testing.assert_array_equal(a.t, b.t)
     np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-10)
     np.testing.assert_allclose(b.e1, a.e1, rtol=0, atol=1e-10)
@@ -188,10 +194,10 @@ def test_unsupported_inputs_name_the_numpy_backend():
     from flexjoint.control.base import Controller
 
     class Dummy(Controller):
-        def _evaluate_impl(self, t, x, ref, z, params):
-            return 0.0 * x[..., 0], 0.0 * x[..., 0], np.zeros((*x.shape[:-1], 0))
+        def _law(self, t, e1, e2, phi, z):
+            return 0.0 * e1, np.zeros((*np.shape(e1), 0)), {"s": 0.0 * e1}
 
-    with pytest.raises(InvalidParameterError, match="method='rk4'"):
+    with pytest.raises(InvalidParameterError, match="solver='rk4'"):
         simulate(P, Dummy(), REF, dt=1e-2, method="rk4-compiled")
     with pytest.raises(InvalidParameterError, match="PolynomialTrajectory"):
         pack_reference(object())  # type: ignore[arg-type]
@@ -202,18 +208,18 @@ def test_unsupported_inputs_name_the_numpy_backend():
 def test_compiled_hotp_residual_equals_closed_form():
     from flexjoint.analysis.vibration import hotp_residual
 
-    v0, v1, ser = K.hotp_residual_tables()
+    v0, v1, ser = KP.hotp_residual_tables()
     rng = np.random.default_rng(0)
     eps6 = rng.uniform(-2.0, 2.0, 3000)
     t_f = np.concatenate([rng.uniform(0.01, 0.6, 1000), rng.uniform(0.6, 8.0, 2000)])
-    got = np.array([K.hotp_residual_scalar(e, P.omega * t, v0, v1, ser)
+    got = np.array([KP.hotp_residual_scalar(e, P.omega * t, v0, v1, ser)
                     for e, t in zip(eps6, t_f, strict=True)])
     np.testing.assert_allclose(got, hotp_residual(eps6, t_f, P.omega), rtol=0, atol=1e-13)
     # an exact zero of the quintic residual (independent closed form: t_f = 2 j_{2,n}/ω)
     from flexjoint.analysis.vibration import quintic_zero_times
 
     tz = quintic_zero_times(P.omega, 5.0)[0]
-    assert K.hotp_residual_scalar(0.0, P.omega * tz, v0, v1, ser) < 1e-9
+    assert KP.hotp_residual_scalar(0.0, P.omega * tz, v0, v1, ser) < 1e-9
 
 
 @pytest.mark.parametrize("seed", [7, 11])
@@ -222,7 +228,7 @@ def test_compiled_pso_follows_the_numpy_pso_step_for_step(seed):
     from flexjoint.optimize import optimize_hotp
 
     ref = optimize_hotp(P, n_particles=30, iterations=60, rng=seed, backend="numpy")
-    got = K.pso_hotp_compiled(np.random.default_rng(seed), P.omega, n_particles=30,
+    got = KP.pso_hotp_compiled(np.random.default_rng(seed), P.omega, n_particles=30,
                               iterations=60)
     np.testing.assert_allclose(got["best_position_history"], ref.pso.best_position_history,
                                rtol=0, atol=1e-12)
@@ -320,3 +326,52 @@ def test_rk4_zoh_compiled_equals_numpy_rk4_zoh():
         # and the hold really differs from the continuous-time loop
         c = simulate(P, ctrl, REF, dt=1e-3, method="rk4-compiled", disturbance=dist)
         assert np.abs(c.x[ok] - b.x[ok]).max() > 1e-9
+
+
+def test_vendored_dop853_tableau_equals_scipys_bit_for_bit():
+    """The kernels' DOP853 coefficients (vendored) are SciPy's, bit for bit."""
+    from scipy.integrate._ivp import dop853_coefficients as scipy_d853
+
+    from flexjoint._compiled import dop853_tableau as ours
+
+    for name in ("A", "B", "C", "D", "E3", "E5"):
+        np.testing.assert_array_equal(getattr(ours, name), getattr(scipy_d853, name))
+    assert (ours.N_STAGES, ours.N_STAGES_EXTENDED, ours.INTERPOLATOR_POWER) == (
+        scipy_d853.N_STAGES, scipy_d853.N_STAGES_EXTENDED, scipy_d853.INTERPOLATOR_POWER)
+
+
+def test_dop853_error_norm_equals_scipys_on_random_stages():
+    """The kernel's DOP853 error norm is scipy's ``DOP853._estimate_error_norm`` (called on the
+    same stages, same scale) to rounding: a changed weight (e.g. 0.01 -> 0.1) fails here."""
+    from types import SimpleNamespace
+
+    from scipy.integrate._ivp.rk import DOP853
+
+    rng = np.random.default_rng(5)
+    fake = SimpleNamespace(E5=DOP853.E5, E3=DOP853.E3)
+    for _ in range(50):
+        n = 5
+        kk = rng.normal(size=(16, n)) * 10.0 ** rng.uniform(-3, 3, size=(16, 1))
+        y = rng.normal(size=n)
+        y_new = y + 1e-3 * rng.normal(size=n)
+        h = 10.0 ** rng.uniform(-5, -1)
+        rtol, atol = 10.0 ** rng.uniform(-12, -4), 10.0 ** rng.uniform(-14, -6)
+        scale = atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol
+        want = DOP853._estimate_error_norm(fake, kk[:13], h, scale)
+        got = K.dop853_error_norm(kk, y, y_new, h, rtol, atol)
+        assert got == pytest.approx(want, rel=1e-12)
+
+
+def test_dopri5_error_norm_equals_scipys_rms_norm():
+    """The kernel's RK45 error norm is scipy's RMS norm of the scaled error."""
+    from scipy.integrate._ivp.common import norm
+
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        err = rng.normal(size=5) * 1e-6
+        y = rng.normal(size=5)
+        y_new = y + 1e-3 * rng.normal(size=5)
+        rtol, atol = 1e-9, 1e-11
+        scale = atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol
+        assert K._rms_scaled(err, y, y_new, rtol, atol) == pytest.approx(
+            norm(err / scale), rel=1e-13)

@@ -36,19 +36,31 @@ def test_reproduce_uses_the_compiled_backend(quick_runs):
 
 
 def test_reproduce_tracking_columns_equal_numpy_single_runs(quick_runs):
+    """The report's batched compiled runs equal single runs: the compiled kernel alone bit for
+    bit (<= 1e-9), and the numpy rk4-zoh to rounding before the finite-time loop chatters.
+
+    After convergence the sampled finite-time loop chatters and amplifies 1-ulp differences
+    (numpy's vectorised ``pow`` vs the kernels' libm ``pow``) to a few 1e-3 deg (the chattering
+    is chaotic; its envelope is ~0.03 deg); there the numpy run is compared at 1e-2 deg."""
     cfg, data = quick_runs
     etaf = math.radians(cfg.eta_f_deg)
-    kw = {"t_span": (0.0, cfg.t_end_s), "dt": cfg.dt_s, "method": "rk4-zoh"}
+    kw = {"t_span": (0.0, cfg.t_end_s), "dt": cfg.dt_s}
     for key, (eta0, T_s) in rp.SCENARIOS.items():
         ref = HOTP(rp.PAPER_EQ58_EPS6, rp.PAPER_OPT_TF_S, math.radians(eta0), etaf)
         cols = data.figures[key].tables[""]
         for lab, ctrl in (("fixed", rp._fixed_time(cfg, T_s, "c1", [])),
                           ("finite", cfg.finite_time())):
-            r = simulate(P, ctrl, ref, **kw)
-            np.testing.assert_allclose(cols[f"e1_deg_{lab}"], np.degrees(r.e1), rtol=0,
+            c = simulate(P, ctrl, ref, solver="rk4-zoh-compiled", **kw)
+            np.testing.assert_allclose(cols[f"e1_deg_{lab}"], np.degrees(c.e1), rtol=0,
                                        atol=1e-9)
-            np.testing.assert_allclose(cols[f"tau_Nm_{lab}"], r.tau, rtol=0, atol=1e-9)
-            np.testing.assert_allclose(cols[f"s_rad_s_{lab}"], r.s, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(cols[f"tau_Nm_{lab}"], c.tau, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(cols[f"s_rad_s_{lab}"], c.s, rtol=0, atol=1e-9)
+            r = simulate(P, ctrl, ref, solver="rk4-zoh", **kw)
+            early = r.t < (2.0 if lab == "finite" else cfg.t_end_s + 1)
+            np.testing.assert_allclose(cols[f"e1_deg_{lab}"][early], np.degrees(r.e1[early]),
+                                       rtol=0, atol=1e-9)
+            np.testing.assert_allclose(cols[f"e1_deg_{lab}"], np.degrees(r.e1), rtol=0,
+                                       atol=1e-2)
 
 
 def test_reproduce_numpy_path_selectable_and_summary_equal(quick_runs):

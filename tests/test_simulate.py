@@ -26,7 +26,7 @@ from flexjoint import (
     simulate,
 )
 from flexjoint.control import Controller
-from flexjoint.simulation.driver import available_backends, register_backend
+from flexjoint.simulation import available_backends, register_backend
 
 P = JointParams.paper()
 D2R = math.pi / 180
@@ -50,11 +50,9 @@ class _PD(Controller):
     kd: float = 10.0
     name: ClassVar[str] = "pd-test"
 
-    def _evaluate_impl(self, t, x, ref, z, params):
-        e1 = ref[0] - x[..., 2]
-        e2 = ref[1] - x[..., 3]
-        ph = params.K / params.J_m * (x[..., 2] - x[..., 0]) + ref[2]
-        return -ph - self.kp * e1 - self.kd * e2, e2 + e1, np.zeros((*np.shape(e1), 0))
+    def _law(self, t, e1, e2, phi, z):
+        return (-phi - self.kp * e1 - self.kd * e2, np.zeros((*np.shape(e1), 0)),
+                {"s": e2 + e1})
 
 
 def _independent_reference_solution(ctrl, ref, t_eval, x0):
@@ -64,7 +62,7 @@ def _independent_reference_solution(ctrl, ref, t_eval, x0):
     def rhs(t, y):
         x = y[:4]
         r = ref.evaluate(np.array(t), order=2)
-        out = ctrl.evaluate(t, x, r, y[4:], params=P)
+        out = ctrl.evaluate_state(t, x, r, y[4:], model=P)
         tau = -Jm * float(out.u)
         return [x[1], (K * (x[2] - x[0]) - Mgl * math.sin(x[0])) / Jl, x[3],
                 (tau - K * (x[2] - x[0])) / Jm, *np.atleast_1d(out.z_dot)]
@@ -79,7 +77,7 @@ def _independent_reference_solution(ctrl, ref, t_eval, x0):
 def test_rk4_matches_scipy_on_fixed_time_loop():
     """RK4 (dt = 1e-4) vs DOP853 (rtol 1e-10): e1(t) agrees to 1e-9 rad over 0-1.5 s."""
     c = _fixed(T_s=1.0)
-    a = simulate(P, c, _ref(), t_span=(0.0, 1.5), dt=1e-4, save_every=50)
+    a = simulate(P, c, _ref(), t_span=(0.0, 1.5), dt=1e-4, save_every=50, method="rk4")
     b = simulate(P, c, _ref(), t_span=(0.0, 1.5), dt=1e-4, save_every=50, method="scipy")
     np.testing.assert_array_equal(a.t, b.t)
     np.testing.assert_allclose(a.e1, b.e1, rtol=0, atol=1e-9)
@@ -141,7 +139,7 @@ def test_result_fields_and_metadata():
     assert md["integrator"] == "rk4-compiled" and md["method_requested"] == "auto"
     assert md["dt_s"] == pytest.approx(1e-3)
     assert md["controller"]["type"] == "finite-time" and md["controller"]["q1"] == 70.0
-    assert md["params"] == P.to_dict() and md["gravity_compensation"] is False
+    assert md["params"] == P.to_dict() and md["feedforward"] == "none"
     json.dumps(r.to_dict(), allow_nan=False)
 
 
@@ -153,7 +151,8 @@ def test_dt_is_adjusted_to_divide_the_span():
 
 
 def test_on_reference_initial_condition():
-    r = simulate(P, _fixed(), _ref(15.0), t_span=(0.0, 0.01), dt=1e-3, x0="on_reference")
+    r = simulate(P, _fixed(), _ref(15.0), t_span=(0.0, 0.01), dt=1e-3,
+                 initial_condition="on_reference")
     assert r.e1[0] == 0.0
     eta, th = r.x[0, 0], r.x[0, 2]
     assert P.K * (th - eta) == pytest.approx(P.Mgl * math.sin(eta), abs=1e-12)
@@ -161,7 +160,7 @@ def test_on_reference_initial_condition():
 
 def test_gravity_compensated_reference():
     ref = _ref(15.0)
-    r = simulate(P, _fixed(), ref, t_span=(0.0, 3.0), dt=1e-3, gravity_compensation=True,
+    r = simulate(P, _fixed(), ref, t_span=(0.0, 3.0), dt=1e-3, feedforward="static",
                  save_every=10)
     base = ref.evaluate(r.t, order=0)[0]
     g = P.Mgl / P.K
@@ -175,8 +174,8 @@ def test_gravity_compensated_reference():
     np.testing.assert_allclose(r.reference[2][away], fd2[away], rtol=0, atol=1e-3)
     assert "eq. 18" in r.metadata["tracked_reference"]
     # starting on the reference, the link ends oscillating about 45° (not 45° - (Mgl/K)sin 45°)
-    r2 = simulate(P, _fixed(), ref, t_span=(0.0, 5.0), dt=1e-3, gravity_compensation=True,
-                  x0="on_reference", save_every=10)
+    r2 = simulate(P, _fixed(), ref, t_span=(0.0, 5.0), dt=1e-3, feedforward="static",
+                  initial_condition="on_reference", save_every=10)
     tail = r2.t > 3.0
     assert np.mean(r2.x[tail, 0]) == pytest.approx(45 * D2R, abs=5e-3)
 
@@ -188,7 +187,8 @@ def test_disturbance_enters_the_motor_equation(step, atol):
     d = Disturbance(step_amplitude=step, step_time=0.2, sin_amplitudes=[2.0],
                     sin_frequencies=[7.0], sin_phases=[0.3])
     c = _fixed(T_s=1.0)
-    a = simulate(P, c, _ref(), t_span=(0.0, 0.6), dt=1e-4, save_every=100, disturbance=d)
+    a = simulate(P, c, _ref(), t_span=(0.0, 0.6), dt=1e-4, save_every=100, disturbance=d,
+                 solver="rk4")
     b = simulate(P, c, _ref(), t_span=(0.0, 0.6), dt=1e-4, save_every=100, disturbance=d,
                  method="scipy", rtol=1e-11, atol=1e-12)
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=atol)
@@ -234,12 +234,12 @@ def test_divergence_is_reported_with_time_and_fix():
     ({"dt": 0.0}, InvalidParameterError, "dt must be > 0"),
     ({"dt": 10.0}, InvalidParameterError, "dt must be <= the span"),
     ({"t_span": (1.0, 0.0)}, InvalidParameterError, "LO < HI"),
-    ({"method": "euler"}, InvalidParameterError, "method must be one of"),
+    ({"method": "euler"}, InvalidParameterError, "solver must be one of"),
     ({"x0": np.zeros(3)}, InvalidParameterError, "trailing axis of length 4"),
     ({"x0": "somewhere"}, InvalidParameterError, "x0 must be"),
     ({"save_every": 0}, InvalidParameterError, "save_every must be an integer >= 1"),
     ({"disturbance": 3.0}, InvalidParameterError, "disturbance must be a Disturbance"),
-    ({"gravity_compensation": "yes"}, InvalidParameterError, "gravity_compensation"),
+    ({"feedforward": "yes"}, InvalidParameterError, "feedforward"),
 ])
 def test_invalid_options_are_rejected_by_name(kw, exc, match):
     kw = {"t_span": (0.0, 0.01), "dt": 1e-3, **kw}
@@ -256,18 +256,18 @@ def test_invalid_models_are_rejected():
         simulate(P, [FiniteTimeNTSMC(), _fixed()], _ref(), t_span=(0, 0.01), dt=1e-3)
     with pytest.raises(InvalidParameterError, match="batch sizes disagree"):
         simulate(P, [_fixed(), _fixed()], [_ref(), _ref(), _ref()], t_span=(0, 0.01), dt=1e-3)
-    with pytest.raises(InvalidParameterError, match="params must be a JointParams"):
+    with pytest.raises(InvalidParameterError, match="plant must be a JointParams"):
         simulate({"K": 1}, FiniteTimeNTSMC(), _ref(), t_span=(0, 0.01), dt=1e-3)
 
 
 def test_backend_registry_hook():
-    from flexjoint.simulation.driver import _BACKENDS
+    from flexjoint.simulation import get_backend, unregister_backend
 
     calls = []
 
     def wrapped(problem):
         calls.append(problem.n_steps)
-        return _BACKENDS["rk4"](problem)
+        return get_backend("rk4")(problem)
 
     register_backend("test-wrapped", wrapped, overwrite=True)
     try:
@@ -279,7 +279,7 @@ def test_backend_registry_hook():
         with pytest.raises(InvalidParameterError, match="already registered"):
             register_backend("test-wrapped", wrapped)
     finally:
-        _BACKENDS.pop("test-wrapped", None)
+        unregister_backend("test-wrapped")
 
 
 def test_save_and_load_roundtrip(tmp_path):

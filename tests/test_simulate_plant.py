@@ -50,7 +50,7 @@ def _mismatched_scipy(ctrl, model, plant, dist, t_eval, x0):
     def rhs(t, y):
         x, z = y[:4], y[4:]
         ref = REF.evaluate(np.array(t), order=2)
-        out = ctrl.evaluate(t, x, ref, z if nz else None, params=model)
+        out = ctrl.evaluate_state(t, x, ref, z if nz else None, model=model)
         tau = -model.J_m * float(out.u)
         return np.concatenate([dynamics(t, x, tau, plant, d=float(dist(t))), out.z_dot])
 
@@ -61,22 +61,22 @@ def _mismatched_scipy(ctrl, model, plant, dist, t_eval, x0):
     return sol.y.T
 
 
-@pytest.mark.parametrize("method", ["rk4", "auto"])
+@pytest.mark.parametrize("method", ["rk4", "rk4-compiled"])
 @pytest.mark.parametrize("make_ctrl", [_fixed, FiniteTimeNTSMC])
 def test_mismatched_batch_equals_compiled_batch_runner(make_ctrl, method):
     """simulate(params=nominal, plant=perturbed, per-run d) == simulate_batch with
-    controller_params=nominal (an independent packing of the same RK4) to <= 1e-10."""
+    model=nominal (an independent packing of the same RK4) to <= 1e-10."""
     ctrl = make_ctrl()
-    r = simulate(P, ctrl, REF, plant=PLANTS, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-3,
+    r = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-3,
                  method=method)
     b = simulate_batch(list(PLANTS), ctrl, REF, t_span=(0.0, 3.5), dt=1e-3,
-                       method="rk4-compiled", controller_params=P, disturbance=list(DISTS))
+                       method="rk4-compiled", model=P, disturbance=list(DISTS))
     assert r.x.shape == b.x.shape == (r.t.size, 3, 4)
     np.testing.assert_allclose(r.x, b.x, rtol=0, atol=1e-10)
     np.testing.assert_allclose(r.tau, b.tau, rtol=0, atol=1e-8)   # |τ| ~ 1e2 N·m
     np.testing.assert_allclose(r.e1, b.e1, rtol=0, atol=1e-10)
     md = r.metadata
-    assert md["integrator"] == ("rk4" if method == "rk4" else "rk4-compiled")
+    assert md["integrator"] == method
     assert md["method_requested"] == method
     assert md["params"] == P.to_dict() and md["plant_is_model"] is False
     assert md["plant"] == [q.to_dict() for q in PLANTS]
@@ -94,9 +94,10 @@ def test_mismatched_loop_matches_independent_scipy_solution():
     are 2e-7 rad / 2e-5 rad/s and halving dt must shrink the error."""
     ctrl = _fixed()
     t_eval = np.linspace(0.0, 3.5, 3501)
-    r = simulate(P, ctrl, REF, plant=PLANTS, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-3)
-    fine = simulate(P, ctrl, REF, plant=PLANTS[0], disturbance=DISTS[0], t_span=(0.0, 3.5),
-                    dt=5e-4, save_every=2)
+    r = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-3,
+                 solver="rk4-compiled")
+    fine = simulate(PLANTS[0], ctrl, REF, model=P, disturbance=DISTS[0], t_span=(0.0, 3.5),
+                    dt=5e-4, save_every=2, solver="rk4-compiled")
     for i in (0, 2):
         ref_y = _mismatched_scipy(ctrl, P, PLANTS[i], DISTS[i], t_eval, np.zeros(4))
         err = np.abs(r.x[:, i] - ref_y[:, :4]).max(axis=0)
@@ -105,18 +106,19 @@ def test_mismatched_loop_matches_independent_scipy_solution():
             err_fine = np.abs(fine.x - ref_y[:, :4]).max(axis=0)
             assert np.all(err_fine < 0.7 * err), (err_fine, err)
     # the mismatch matters: the nominal-plant run is far from the perturbed one
-    nominal = simulate(P, ctrl, REF, disturbance=DISTS[0], t_span=(0.0, 3.5), dt=1e-3)
+    nominal = simulate(P, ctrl, REF, disturbance=DISTS[0], t_span=(0.0, 3.5), dt=1e-3,
+                       solver="rk4-compiled")
     assert np.max(np.abs(nominal.E - r.E[:, 0])) > 1e-3
 
 
 @pytest.mark.parametrize("method", ["rk4", "rk4-zoh", "auto"])
 def test_per_run_disturbance_batch_equals_single_runs(method):
     ctrl = FiniteTimeNTSMC()
-    r = simulate(P, ctrl, REF, plant=PLANTS, disturbance=DISTS, t_span=(0.0, 1.0), dt=1e-3,
-                 method=method, x0="on_reference")
+    r = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 1.0), dt=1e-3,
+                 method=method, initial_condition="on_reference")
     for i in range(3):
-        s = simulate(P, ctrl, REF, plant=PLANTS[i], disturbance=DISTS[i], t_span=(0.0, 1.0),
-                     dt=1e-3, method=method, x0="on_reference")
+        s = simulate(PLANTS[i], ctrl, REF, model=P, disturbance=DISTS[i], t_span=(0.0, 1.0),
+                     dt=1e-3, method=method, initial_condition="on_reference")
         np.testing.assert_allclose(r.x[:, i], s.x, rtol=0, atol=1e-12)
         np.testing.assert_allclose(r.u[:, i], s.u, rtol=0, atol=1e-10)
         # on_reference: link at rest at the TRUE plant's static equilibrium
@@ -128,30 +130,30 @@ def test_per_run_disturbance_batch_equals_single_runs(method):
 def test_plant_defaults_to_params():
     ctrl = _fixed()
     a = simulate(P, ctrl, REF, t_span=(0.0, 0.5), dt=1e-3, method="rk4")
-    b = simulate(P, ctrl, REF, t_span=(0.0, 0.5), dt=1e-3, method="rk4", plant=P)
+    b = simulate(P, ctrl, REF, t_span=(0.0, 0.5), dt=1e-3, method="rk4", model=P)
     np.testing.assert_array_equal(a.x, b.x)
     assert a.metadata["plant_is_model"] is True and a.metadata["plant"] == P.to_dict()
 
 
 def test_measured_eq18_command_realises_eq17_and_is_numpy_only():
-    """gravity_compensation="measured" (eq. 18 with the measured η) tracks
+    """feedforward="measured" (eq. 18 with the measured η) tracks
     ϑ̃ + (Mgl/K) sin η: e1 is measured against that command; the compiled backends reject
     it and "auto" falls back to the numpy RK4."""
     ctrl = _fixed()
     tr = FlatnessTrajectory(3.0, 10 * D2R, 45 * D2R, params=P).compensated
-    r = simulate(P, ctrl, tr, t_span=(0.0, 3.5), dt=1e-3, x0="on_reference",
-                 gravity_compensation="measured")
-    assert r.metadata["integrator"] == "rk4" and r.metadata["gravity_compensation"] == "measured"
+    r = simulate(P, ctrl, tr, t_span=(0.0, 3.5), dt=1e-3, initial_condition="on_reference",
+                 feedforward="measured")
+    assert r.metadata["integrator"] == "rk4" and r.metadata["feedforward"] == "measured"
     g = P.Mgl / P.K
     plan = tr.evaluate(r.t, order=0)[0]
     np.testing.assert_allclose(r.reference[0], plan + g * np.sin(r.x[:, 0]), rtol=0, atol=1e-15)
     np.testing.assert_allclose(r.e1, r.reference[0] - r.x[:, 2], rtol=0, atol=0)
     assert np.max(np.abs(r.e1)) < 1e-6           # tracks the state-dependent command
     with pytest.raises(InvalidParameterError, match="measured"):
-        simulate(P, ctrl, REF, t_span=(0.0, 0.1), dt=1e-3, gravity_compensation="measured",
+        simulate(P, ctrl, REF, t_span=(0.0, 0.1), dt=1e-3, feedforward="measured",
                  method="rk4-compiled")
-    with pytest.raises(InvalidParameterError, match="gravity_compensation"):
-        simulate(P, ctrl, REF, t_span=(0.0, 0.1), dt=1e-3, gravity_compensation="link")
+    with pytest.raises(InvalidParameterError, match="feedforward"):
+        simulate(P, ctrl, REF, t_span=(0.0, 0.1), dt=1e-3, feedforward="link")
 
 
 @pytest.mark.parametrize("method", ["rk4", "rk4-compiled"])
@@ -159,18 +161,18 @@ def test_flagged_failure_keeps_the_other_runs(method):
     """A run that diverges is flagged (NaN from the failure on); the others are unchanged."""
     ctrl = _fixed()
     plants = (P, P.replace(J_m=0.05 * P.J_m, K=1.6 * P.K), P.replace(K=0.9 * P.K))
-    r = simulate(P, ctrl, REF, plant=plants, t_span=(0.0, 1.0), dt=1e-2, method=method,
+    r = simulate(plants, ctrl, REF, model=P, t_span=(0.0, 1.0), dt=1e-2, method=method,
                  on_failure="flag")
     assert r.failed.tolist() == [False, True, False] and r.metadata["failed"][1] is True
     assert np.isnan(r.x[-1, 1]).all() and np.isfinite(r.x[0, 1]).all()
     for i in (0, 2):
-        s = simulate(P, ctrl, REF, plant=plants[i], t_span=(0.0, 1.0), dt=1e-2, method=method)
+        s = simulate(plants[i], ctrl, REF, model=P, t_span=(0.0, 1.0), dt=1e-2, method=method)
         np.testing.assert_allclose(r.x[:, i], s.x, rtol=0, atol=1e-12)
         assert not s.failed
     with pytest.raises(Exception, match="diverged|failed"):
-        simulate(P, ctrl, REF, plant=plants, t_span=(0.0, 1.0), dt=1e-2, method=method)
+        simulate(plants, ctrl, REF, model=P, t_span=(0.0, 1.0), dt=1e-2, method=method)
     with pytest.raises(InvalidParameterError, match="fixed-step"):
-        simulate(P, ctrl, REF, plant=plants, t_span=(0.0, 0.1), dt=1e-2, method="scipy",
+        simulate(plants, ctrl, REF, model=P, t_span=(0.0, 0.1), dt=1e-2, method="scipy",
                  on_failure="flag")
 
 
@@ -182,8 +184,32 @@ def test_flagged_failure_keeps_the_other_runs(method):
     ({"on_failure": "ignore"}, "on_failure"),
 ])
 def test_bad_plant_and_disturbance_arguments(kw, match):
+    kw = dict(kw)
+    plant = kw.pop("plant", P)
     with pytest.raises(InvalidParameterError, match=match):
-        simulate(P, _fixed(), REF, t_span=(0.0, 0.1), dt=1e-3, **kw)
+        simulate(plant, _fixed(), REF, t_span=(0.0, 0.1), dt=1e-3, model=P, **kw)
+
+
+@pytest.mark.parametrize(("make_ctrl", "expected"), [(_fixed, "dopri-compiled"),
+                                                     (FiniteTimeNTSMC, "rk4-compiled")])
+def test_auto_picks_adaptive_for_fixed_time_and_fixed_step_for_finite_time(make_ctrl,
+                                                                           expected):
+    r = simulate(P, make_ctrl(), REF, t_span=(0.0, 0.5))
+    assert r.metadata["integrator"] == expected and r.metadata["method_requested"] == "auto"
+    if expected == "dopri-compiled":        # the adaptive defaults: 1 ms output grid, rtol 5e-9
+        assert r.metadata["dt_s"] == 1e-3 and r.metadata["rtol"] == 5e-9
+    else:
+        assert r.metadata["dt_s"] == 1e-4
+
+
+def test_old_plant_keyword_is_deprecated_and_means_the_true_plant():
+    with pytest.warns(DeprecationWarning, match="model="):
+        old = simulate(P, _fixed(), REF, plant=PLANTS[1], t_span=(0.0, 0.3), dt=1e-3,
+                       solver="rk4-compiled")
+    new = simulate(PLANTS[1], _fixed(), REF, model=P, t_span=(0.0, 0.3), dt=1e-3,
+                   solver="rk4-compiled")
+    np.testing.assert_array_equal(old.x, new.x)
+    assert old.metadata["plant"] == PLANTS[1].to_dict() and old.metadata["model"] == P.to_dict()
 
 
 def test_auto_falls_back_to_numpy_for_unsupported_references():
@@ -193,15 +219,15 @@ def test_auto_falls_back_to_numpy_for_unsupported_references():
 
 
 def test_adaptive_compiled_backend_passes_plant_and_disturbances_through():
-    """method="dopri-compiled" through simulate() == simulate_batch(controller_params=P)."""
+    """method="dopri-compiled" through simulate() == simulate_batch(model=P)."""
     ctrl = _fixed()
-    r = simulate(P, ctrl, REF, plant=PLANTS, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-2,
+    r = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-2,
                  method="dopri-compiled", rtol=1e-9, atol=1e-11)
     b = simulate_batch(list(PLANTS), ctrl, REF, t_span=(0.0, 3.5), dt=1e-2,
-                       method="dopri-compiled", controller_params=P, disturbance=list(DISTS),
+                       method="dopri-compiled", model=P, disturbance=list(DISTS),
                        rtol=1e-9, atol=1e-11)
     np.testing.assert_allclose(r.x, b.x, rtol=0, atol=1e-12)
     # and it is the mismatched loop: close to the fixed-step run of the same problem
-    f = simulate(P, ctrl, REF, plant=PLANTS, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-3,
+    f = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-3,
                  save_every=10)
     np.testing.assert_allclose(r.x[..., [0, 2]], f.x[..., [0, 2]], rtol=0, atol=1e-6)

@@ -1,7 +1,7 @@
 """Tracking-performance metrics of a closed-loop run (section 4.2 and issue 3).
 
 Every function takes plain arrays (time axis first, any trailing batch axes) so it also
-works on batched :class:`~flexjoint.simulation.driver.SimulationResult` arrays. Times in s, angles in
+works on batched :class:`~flexjoint.SimulationResult` arrays. Times in s, angles in
 rad. "Never happened" is reported as ``None`` (scalar input) or ``nan`` inside arrays for
 batched input, so JSON output stays finite; :func:`tracking_metrics` always returns ``None``.
 Input series must be finite (NaN/inf raise :class:`~flexjoint.errors.InvalidParameterError`
@@ -136,7 +136,7 @@ def iae(t, e1):
 
 def tracking_metrics(result, t_f: float | None = None, *, tol: float = 1e-3,
                      s_tol: float | None = None) -> dict[str, Any]:
-    """The issue-3 metrics of one (unbatched) :class:`~flexjoint.simulation.driver.SimulationResult`.
+    """The issue-3 metrics of one (unbatched) :class:`~flexjoint.SimulationResult`.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """``flexjoint track``: the closed-loop tracking simulation of section 4.2.
 
-Thin layer over :func:`flexjoint.simulation.driver` and :mod:`flexjoint.analysis.metrics`. Angles on the
+Thin layer over :func:`flexjoint.simulate` and :mod:`flexjoint.analysis.metrics`. Angles on the
 command line in degrees; results in SI units with the unit in every JSON key.
 """
 
@@ -174,7 +174,7 @@ def _build(args, cfg):
 
 def _track(args) -> int:
     from flexjoint.analysis import metrics
-    from flexjoint.simulation.driver import simulate
+    from flexjoint.simulation import simulate
 
     _check_choices(args)                 # command-line spelling first, then the config file
     cfg = apply_config(args, "track", _CONFIG_MAP)
@@ -184,8 +184,9 @@ def _track(args) -> int:
     params, ctrl, ref = _build(args, cfg)
     save_every = max(1, int(round(1e-3 / args.dt)))     # 1 ms output resolution
     res = simulate(params, ctrl, ref, t_span=(0.0, args.duration), dt=args.dt,
-                   method=args.method, x0=args.initial_condition,
-                   gravity_compensation=args.gravity_compensation, save_every=save_every)
+                   method=args.method, initial_condition=args.initial_condition,
+                   feedforward="static" if args.gravity_compensation else "none",
+                   save_every=save_every)
     m = metrics.tracking_metrics(res, args.tf, tol=args.tol)
     out = {
         **{k: m[k] for k in ("convergence_time_s", "reaching_time_s", "peak_control_input",

@@ -1,137 +1,179 @@
-"""The Controller seam: maps (t, plant state, reference, controller state) to the input ``u``.
+"""The Controller seam: maps the error system ``(e1, e2, φ)`` of every joint to the input ``u``.
 
-Error coordinates of eqs. 3-5 (shared by every controller):
-
-* ``e1 = r - ϑ`` (motor tracking error, eq. 3), ``e2 = ė1 = ṙ - ϑ̇``;
-* ``u = -τ_m / J_m`` (so ``τ_m = -J_m u``);
-* ``φ = (K/J_m)(ϑ - η) + r̈`` (eq. 5, with ``r - e1 = ϑ``);
-* ``ė2 = u + φ - d/J_m`` (the motor-side disturbance ``d`` is unknown to the controller).
-
-Here ``r`` is the motor reference ϑ̃ with derivatives ``ref = (r, ṙ, r̈)``.
+Error coordinates of eqs. 3-5 (:mod:`flexjoint.control.error_system`, shared by every
+controller and every joint): ``e1 = r − θ``, ``e2 = ṙ − θ̇``, ``φ = r̈ + B⁻¹K(θ − q) (+ ...)``,
+``ė2 = u + φ − B⁻¹d``, ``τ = −B u`` (single joint: ``B = J_m``).
 
 Subclasses are frozen dataclasses whose fields are the gains (validated in
-``__post_init__``) and implement :meth:`Controller._evaluate_impl`; the public
-:meth:`Controller.evaluate` validates shapes and does the bookkeeping (template method).
+``__post_init__``) and implement the private :meth:`Controller._law`; the public
+:meth:`Controller.evaluate` validates and does the bookkeeping, :meth:`Controller.law` is the
+unvalidated hot path the simulation backends call (template method, as scipy's
+``OdeSolver.step`` / ``_step_impl``). Laws act elementwise on arrays ``(..., n)``: one law per
+joint, the same gains on every joint.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any, ClassVar
 
 import numpy as np
 
+from flexjoint.control.error_system import error_system
 from flexjoint.errors import InvalidParameterError, check_array, reject_unknown
-from flexjoint.models.params import JointParams
 
 __all__ = ["Controller", "ControlOutput", "tracking_errors", "phi", "stack_controllers"]
 
 
 @dataclass(frozen=True)
 class ControlOutput:
-    """Result of one controller evaluation (arrays over the batch shape).
+    """Result of one controller evaluation.
 
     Attributes
     ----------
-    u : ndarray, shape batch
-        Control input ``u = -τ_m/J_m`` [rad/s²].
-    s : ndarray, shape batch
-        Sliding variable [rad/s].
-    z_dot : ndarray, shape (*batch, n_states)
-        Time derivative of the controller's internal states (empty trailing axis if none).
+    u : ndarray
+        Control input ``u = −B⁻¹ τ`` [rad/s²] (shape of ``e1``).
+    z_dot : ndarray (..., n_states)
+        Time derivative of the controller's internal states (trailing axis: states of one
+        joint; empty if none).
+    signals : dict of str -> ndarray
+        Controller-specific signals (``"s"``: the sliding variable [rad/s]).
     """
 
     u: np.ndarray
-    s: np.ndarray
     z_dot: np.ndarray
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def s(self) -> np.ndarray:
+        """The sliding variable ``signals["s"]`` [rad/s]."""
+        return self.signals["s"]
 
 
 def tracking_errors(x, ref):
-    """``(e1, e2) = (r - ϑ, ṙ - ϑ̇)`` (eq. 3 and its derivative); ``x`` (...,4), ``ref`` (3,...)."""
+    """Single joint: ``(e1, e2) = (r − ϑ, ṙ − ϑ̇)`` (eq. 3); ``x`` (..., 4), ``ref`` (3, ...)."""
     return ref[0] - x[..., 2], ref[1] - x[..., 3]
 
 
-def phi(x, ref, params: JointParams):
-    """``φ = (K/J_m)(ϑ - η) + r̈`` of eq. 5 [rad/s²] (``ϑ = r - e1``, ``η = x1``)."""
+def phi(x, ref, params):
+    """Single joint: ``φ = (K/J_m)(ϑ − η) + r̈`` of eq. 5 [rad/s²]."""
     return params.K / params.J_m * (x[..., 2] - x[..., 0]) + ref[2]
 
 
 class Controller(ABC):
-    """Base class of tracking controllers for the error system (5).
+    """Base class of tracking controllers for the error system (5), one law per joint.
 
     Class attributes
     ----------------
     n_states : int
-        Number of internal controller states integrated by the simulator
-        (0 for the fixed-time NTSMC, 1 for the integral surface of the finite-time NTSMC).
+        Internal controller states per joint integrated by the simulator (0 for the
+        fixed-time NTSMC, 1 for the integral surface of the finite-time NTSMC).
     name : str
         Short identifier used in metadata and on the command line.
     """
 
     n_states: ClassVar[int] = 0
     name: ClassVar[str] = "controller"
+    #: whether ``solver="auto"`` should prefer an adaptive integrator (Lipschitz laws)
+    prefers_adaptive: ClassVar[bool] = False
+    #: names of the arrays in :attr:`ControlOutput.signals`
+    signal_names: ClassVar[tuple[str, ...]] = ("s",)
 
     # -- public API -------------------------------------------------------------------------
-    def evaluate(self, t, x, ref, z=None, params: JointParams | None = None) -> ControlOutput:
-        """Control input, sliding variable and internal-state derivative.
+    def evaluate(self, t, e1, e2, phi, z=None) -> ControlOutput:
+        """Control input, internal-state derivative and signals for the error system.
 
         Parameters
         ----------
-        t : float or ndarray
-            Time [s] (the laws here are time invariant given ``ref``).
-        x : array_like, shape (*batch, 4)
-            Plant state (η, η̇, ϑ, ϑ̇) [rad, rad/s].
-        ref : array_like, shape (3, *batch) (broadcastable)
-            Motor reference and its first two derivatives (ϑ̃, ϑ̃', ϑ̃'') [rad, rad/s, rad/s²].
-        z : array_like, shape (*batch, n_states), optional
-            Internal controller states; zeros if omitted.
-        params : JointParams
-            Plant parameters the controller uses in φ (the nominal model).
+        t : float
+            Time [s].
+        e1, e2, phi : array_like (..., n), broadcastable
+            Tracking error [rad], its rate [rad/s] and φ [rad/s²] (:func:`error_system`).
+        z : array_like (..., n_states), optional
+            Internal states (per element of ``e1``); zeros if omitted.
 
         Returns
         -------
         ControlOutput
         """
-        if not isinstance(params, JointParams):
+        e1 = check_array("e1", e1)
+        e2 = check_array("e2", e2)
+        phi = check_array("phi", phi)
+        try:
+            shape = np.broadcast_shapes(e1.shape, e2.shape, phi.shape)
+        except ValueError:
             raise InvalidParameterError(
-                f"params must be a JointParams, got {type(params).__name__}; "
-                "pass e.g. JointParams.paper()"
-            )
-        x = check_array("x", x, shape_last=4)
+                f"e1 {e1.shape}, e2 {e2.shape} and phi {phi.shape} do not broadcast") from None
+        if z is None:
+            z = np.zeros((*shape, self.n_states))
+        else:
+            z = check_array("z", z)
+            if z.shape != (*shape, self.n_states):
+                raise InvalidParameterError(
+                    f"z must have shape {(*shape, self.n_states)} for {type(self).__name__}, "
+                    f"got {z.shape}")
+        u, z_dot, sig = self.law(t, e1, e2, phi, z)
+        return ControlOutput(
+            u=np.broadcast_to(u, shape).copy(),
+            z_dot=np.broadcast_to(z_dot, (*shape, self.n_states)).copy(),
+            signals={k: np.broadcast_to(v, shape).copy() for k, v in sig.items()},
+        )
+
+    def evaluate_state(self, t, x, ref, z=None, *, model) -> ControlOutput:
+        """Evaluate from the plant state: error system of ``model``, then :meth:`evaluate`.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        x : array_like (..., 4n)
+            Plant state (q, q̇, θ, θ̇) [rad, rad/s].
+        ref : array_like (3, ..., n)
+            Motor reference and two derivatives; for a single joint also ``(3, ...)``
+            (no joint axis), and then the outputs have no joint axis either (``u`` of shape
+            ``x.shape[:-1]``, ``z_dot`` ``(..., n_states)``).
+        z : array_like, optional
+            Internal states (``(..., n, n_states)``; single joint ``(..., n_states)``).
+        model : JointParams or Plant
+            The controller's model.
+        """
+        from flexjoint.models.plant import as_plant
+
+        m = as_plant(model, name="model")
+        n = m.n_joints
+        x = check_array("x", x, shape_last=4 * n)
         ref = check_array("ref", ref)
         if ref.ndim == 0 or ref.shape[0] != 3:
             raise InvalidParameterError(
-                f"ref must have shape (3, ...) = (ϑ̃, ϑ̃', ϑ̃''), got shape {ref.shape}"
-            )
-        batch = x.shape[:-1]
+                f"ref must have shape (3, ...) = (r, ṙ, r̈), got shape {ref.shape}")
+        squeeze = n == 1 and (ref.ndim == 1 or ref.shape[-1] != 1 or ref.ndim - 1 < x.ndim)
+        if squeeze:
+            ref = ref[..., None]
+            if z is not None:
+                z = np.asarray(z, dtype=float)[..., None, :]
         try:
-            np.broadcast_shapes(ref.shape[1:], batch)
+            np.broadcast_shapes(ref.shape[1:], (*x.shape[:-1], n))
         except ValueError:
             raise InvalidParameterError(
-                f"ref shape {ref.shape} does not broadcast with x shape {x.shape}"
-            ) from None
-        if z is None:
-            z = np.zeros((*batch, self.n_states))
-        else:
-            z = check_array("z", z)
-            if z.shape != (*batch, self.n_states):
-                raise InvalidParameterError(
-                    f"z must have shape {(*batch, self.n_states)} for {type(self).__name__}, "
-                    f"got {z.shape}"
-                )
-        u, s, z_dot = self._evaluate_impl(t, x, ref, z, params)
-        shape = np.broadcast_shapes(batch, ref.shape[1:])
-        return ControlOutput(
-            u=np.broadcast_to(u, shape).copy(),
-            s=np.broadcast_to(s, shape).copy(),
-            z_dot=np.broadcast_to(z_dot, (*shape, self.n_states)).copy(),
-        )
+                f"ref shape {ref.shape} does not broadcast with x shape {x.shape}") from None
+        e1, e2, ph = error_system(m, x, ref)
+        out = self.evaluate(t, e1, e2, ph, z)
+        if squeeze:
+            return ControlOutput(u=out.u[..., 0], z_dot=out.z_dot[..., 0, :],
+                                 signals={k: v[..., 0] for k, v in out.signals.items()})
+        return out
 
-    def initial_state(self, x0, ref0) -> np.ndarray:
-        """Initial internal states ``z(0)`` (shape (*batch, n_states)); zeros by default."""
-        x0 = np.asarray(x0, dtype=float)
-        return np.zeros((*x0.shape[:-1], self.n_states))
+    def law(self, t, e1, e2, phi, z):
+        """Hot path of the simulation backends (no validation): ``(u, z_dot, signals)``.
+
+        ``e1, e2, phi`` (..., n); ``z`` (..., n, n_states).
+        """
+        return self._law(t, e1, e2, phi, z)
+
+    def initial_state(self, e1_0) -> np.ndarray:
+        """Initial internal states ``z(0)`` (shape ``(*e1_0.shape, n_states)``); zeros."""
+        return np.zeros((*np.shape(e1_0), self.n_states))
 
     def gains(self) -> dict[str, Any]:
         """The controller's parameters as a plain dict (field name -> value)."""
@@ -151,17 +193,17 @@ class Controller(ABC):
 
     # -- implementation hook ----------------------------------------------------------------
     @abstractmethod
-    def _evaluate_impl(self, t, x, ref, z, params: JointParams):
-        """Return ``(u, s, z_dot)`` for validated arrays (no validation here: hot path)."""
+    def _law(self, t, e1, e2, phi, z):
+        """Return ``(u, z_dot, signals)`` for arrays ``(..., n)`` (no validation: hot path)."""
 
 
 def stack_controllers(controllers) -> Controller:
     """One controller object evaluating a batch of same-type controllers at once.
 
-    Every numeric attribute (gains and derived constants) becomes an array of shape ``(B,)``
-    that broadcasts against the batch axis of ``x``/``ref``; string attributes (e.g. the
-    ``fe1`` form) must agree. Used by :func:`flexjoint.simulation.driver` for a sequence of
-    controllers; the result bypasses validation (each member was validated) and is private.
+    Every numeric attribute (gains and derived constants) becomes an array of shape ``(B, 1)``
+    that broadcasts against error arrays ``(B, n)``; string attributes (e.g. the ``fe1`` form)
+    must agree. Used by the simulation driver for a sequence of controllers; the result
+    bypasses validation (each member was validated) and is private.
     """
     controllers = tuple(controllers)
     if not controllers:
@@ -186,5 +228,5 @@ def stack_controllers(controllers) -> Controller:
                 )
             object.__setattr__(obj, key, val)
         else:
-            object.__setattr__(obj, key, np.array(vals, dtype=float))
+            object.__setattr__(obj, key, np.array(vals, dtype=float)[:, None])
     return obj

@@ -23,7 +23,6 @@ import numpy as np
 from flexjoint._math import sig, smooth_sign
 from flexjoint.control.base import Controller
 from flexjoint.errors import check_in_range, check_positive, suggest_keywords
-from flexjoint.models.params import JointParams
 
 __all__ = ["FiniteTimeNTSMC"]
 
@@ -69,11 +68,9 @@ class FiniteTimeNTSMC(Controller):
         """``s = e2 + z`` with ``z = ∫ (q1 sig(e1)^{α1} + q2 sig(e2)^{α2}) dt`` [rad/s]."""
         return np.asarray(e2, dtype=float) + np.asarray(z, dtype=float)
 
-    def _evaluate_impl(self, t, x, ref, z, params: JointParams):
-        e1 = ref[0] - x[..., 2]
-        e2 = ref[1] - x[..., 3]
-        ph = params.K / params.J_m * (x[..., 2] - x[..., 0]) + ref[2]
+    def _law(self, t, e1, e2, phi, z):
+        """Eq. 59: ``u = −φ − w − κ1 sgn_ω(s) − κ2 s`` with ``w = ż``, ``s = e2 + z``."""
         w = self.q1 * sig(e1, self.alpha1) + self.q2 * sig(e2, self.alpha2)
         s = e2 + z[..., 0]
-        u = -ph - w - self.kappa1 * smooth_sign(s, self.omega) - self.kappa2 * s
-        return u, s, w[..., None]
+        u = -phi - w - self.kappa1 * smooth_sign(s, self.omega) - self.kappa2 * s
+        return u, w[..., None], {"s": s}

@@ -30,7 +30,6 @@ from flexjoint.errors import (
     suggest_keywords,
     warn_doubtful,
 )
-from flexjoint.models.params import JointParams
 
 __all__ = ["FixedTimeNTSMC", "fe1_coefficients"]
 
@@ -89,6 +88,8 @@ class FixedTimeNTSMC(Controller):
 
     n_states: ClassVar[int] = 0
     name: ClassVar[str] = "fixed-time"
+    #: Lipschitz away from s = 0: adaptive integrators are accurate and fast (solver="auto")
+    prefers_adaptive: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -226,10 +227,8 @@ class FixedTimeNTSMC(Controller):
         }
 
     # -- control law -------------------------------------------------------------------------
-    def _evaluate_impl(self, t, x, ref, z, params: JointParams):
-        e1 = ref[0] - x[..., 2]
-        e2 = ref[1] - x[..., 3]
-        ph = params.K / params.J_m * (x[..., 2] - x[..., 0]) + ref[2]
+    def _law(self, t, e1, e2, phi, z):
+        """Eq. 54 (with ``c`` of eq. 49): ``u = −φ − c(f'(e1) + (1+α)|e1|^α) e2 − k_s(...)``."""
         al = self.alpha
         ae = np.abs(e1)
         sg = np.sign(e1)
@@ -247,5 +246,5 @@ class FixedTimeNTSMC(Controller):
         s = e2 + c * (f + ae * ae_al * sg)
         as_ = np.abs(s)
         reach = np.sign(s) * (as_ ** (1.0 + self.alpha_s) + as_ ** (1.0 - self.alpha_s))
-        u = -ph - c * (fp + (1.0 + al) * ae_al) * e2 - self.k_s * reach
-        return u, s, np.zeros((*np.shape(s), 0))
+        u = -phi - c * (fp + (1.0 + al) * ae_al) * e2 - self.k_s * reach
+        return u, np.zeros((*np.shape(s), 0)), {"s": s}

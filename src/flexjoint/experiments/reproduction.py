@@ -4,13 +4,14 @@
 of Guan et al. (Figs. 3-12), the fixed-time property sweep (convergence time versus
 initial error for both controllers, with the derived bound), the scalar results the
 report quotes, and the claims table (paper value beside the flexjoint value, with a
-verdict). The presentation layer (:mod:`flexjoint.presentation.plotting.paper`, :mod:`flexjoint.presentation.report`,
+verdict). The presentation layer (:mod:`flexjoint.presentation.plotting.paper`,
+:mod:`flexjoint.presentation.report`,
 ``flexjoint.cli.reproduce``) turns the returned :class:`ReproductionData` into files.
 
 It is built on the public library only: :func:`flexjoint.experiments.section41.run_section41`
 (Figs. 5-8: trajectories, Table 2, PSO optimum, residual series),
 :class:`~flexjoint.FixedTimeNTSMC` / :class:`~flexjoint.FiniteTimeNTSMC` and
-:func:`~flexjoint.simulation.driver` (Figs. 9-12 and the sweep), :mod:`flexjoint.analysis.metrics`.
+:func:`~flexjoint.simulate` (Figs. 9-12 and the sweep), :mod:`flexjoint.analysis.metrics`.
 ``ReproductionData.sources`` records which function produced each piece.
 
 Simulation choices (recorded in the summary): Figs. 9-12 start the plant at rest at 0 rad,
@@ -59,7 +60,7 @@ from flexjoint.experiments.section41 import (
     run_section41,
 )
 from flexjoint.models.params import JointParams
-from flexjoint.simulation.driver import available_backends, simulate
+from flexjoint.simulation import available_backends, simulate
 from flexjoint.trajectories import HOTP, hotp_monotonic_interval
 
 __all__ = [
@@ -92,7 +93,7 @@ FIGURE_KEYS: dict[str, int] = {
     "fixed_time_property": 1,
 }
 
-#: tracking integrators (flexjoint.simulation.driver backends); the first is the default
+#: tracking integrators (flexjoint.simulate backends); the first is the default
 _METHODS = ("rk4-zoh", "rk4")
 #: compiled kernels running the same integrator (flexjoint._compiled.closed_loop; equal to the numpy
 #: backend to rounding on these runs, tested in tests/test_kernels.py)
@@ -100,7 +101,7 @@ _COMPILED = {"rk4-zoh": "rk4-zoh-compiled", "rk4": "rk4-compiled"}
 
 
 def _backend(method: str, compiled: bool) -> str:
-    """The :func:`flexjoint.simulation.driver` backend that runs ``method`` (compiled when available)."""
+    """The :func:`flexjoint.simulate` backend that runs ``method`` (compiled when available)."""
     fast = _COMPILED.get(method)
     if compiled and fast is not None and fast in available_backends():
         return fast
@@ -135,7 +136,7 @@ class ReproductionConfig:
     dt_s : float
         Fixed step of the RK4 tracking simulations [s] (default 5e-4; quick 2e-3).
     method : {"rk4-zoh", "rk4"}
-        Integrator of the tracking runs (:func:`flexjoint.simulation.driver` backend).
+        Integrator of the tracking runs (:func:`flexjoint.simulate` backend).
         ``"rk4-zoh"`` (default): the control is sampled every ``dt_s`` and held (a 2 kHz
         digital controller); ``"rk4"``: the control law is evaluated inside the RK4
         stages. Each run is cross-checked with the other one (``integrator_check``).
@@ -556,7 +557,7 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
     fx = simulate(p, fixed_ctrls, refs, t_span=span, dt=cfg.dt_s, method=backend)
     note("Figs. 9-12: finite-time runs", 0.35)
     fn = simulate(p, cfg.finite_time(), refs, t_span=span, dt=cfg.dt_s, method=backend)
-    sources["tracking"] = (f"flexjoint.simulation.driver ({backend}, dt = {cfg.dt_s:g} s) with "
+    sources["tracking"] = (f"flexjoint.simulate ({backend}, dt = {cfg.dt_s:g} s) with "
                            "FixedTimeNTSMC / FiniteTimeNTSMC (eq. 60 gains), plant at rest at "
                            "0 rad (e1(0) = η0)")
     t = fx.t
@@ -632,7 +633,7 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
             worst = max(worst, float(np.max(np.abs(a[both] - b[both]))))
     check["max_abs_difference_s"] = None if not math.isfinite(worst) else worst
     summ["integrator_check"] = check
-    sources["integrator_check"] = (f"flexjoint.simulation.driver method={other!r} vs "
+    sources["integrator_check"] = (f"flexjoint.simulate method={other!r} vs "
                                    f"{backend!r}")
     timings["figs_9_12"] = time.perf_counter() - t0
 
@@ -677,7 +678,7 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
                   f"{bounds['region_bound_s']:.3g} s and {bound:.3g} s in total, whatever "
                   "e1(0). The finite-time NTSMC has no such bound.")})
     sources["fixed_time_property"] = (
-        f"flexjoint.simulation.driver ({backend}), reference eq. 58 from 5° to 45°, plant "
+        f"flexjoint.simulate ({backend}), reference eq. 58 from 5° to 45°, plant "
         "at rest with "
         f"η = ϑ = ϑ̃(0) − e1(0); bound: {bound_src}")
 

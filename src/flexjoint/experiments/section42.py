@@ -29,7 +29,7 @@ from flexjoint.errors import (
     check_positive,
 )
 from flexjoint.models.params import JointParams
-from flexjoint.simulation.driver import SimulationResult, simulate
+from flexjoint.simulation import SimulationResult, simulate
 from flexjoint.trajectories import HOTP
 
 __all__ = [
@@ -137,7 +137,7 @@ def run_scenarios(*, params: JointParams | None = None, eta0_deg=(5.0, 15.0),
     fin = FiniteTimeNTSMC() if finite_time is None else finite_time
     refs = {e: paper_reference(e, etaf_deg, eps6=eps6, t_f=t_f) for e in eta0s}
     opts = dict(t_span=(0.0, duration), dt=dt, save_every=save_every, method=method,
-                gravity_compensation=gravity_compensation)
+                feedforward="static" if gravity_compensation else "none")
     runs: list[ScenarioRun] = []
     xi = paper_fixed_time(1.0).xi if not tss else paper_fixed_time(max(tss), fe1=fe1).xi
     if tss:

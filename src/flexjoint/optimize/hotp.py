@@ -11,7 +11,7 @@ from flexjoint.analysis.vibration import _hotp_residual_unchecked
 from flexjoint.errors import (
     InvalidParameterError,
     InvalidTypeError,
-    UnknownOptionError,
+    UnknownKeywordError,
     check_bounds,
     check_in_range,
     check_int,
@@ -46,15 +46,14 @@ def _check_pso_options(options: dict) -> None:
             iter(difflib.get_close_matches(str(key), _ALLOWED, n=1)), None)
         hint = (f"did you mean {close!r}?" if close
                 else f"allowed: {', '.join(sorted(_ALLOWED))}")
-        raise UnknownOptionError(f"unknown keyword {key!r} of optimize_hotp; {hint}")
+        raise UnknownKeywordError(f"unknown keyword {key!r} of optimize_hotp; {hint}")
 
 
 def _pso_compiled(omega, eps6_bounds, tf_bounds, *, n_particles, iterations, rng,
                   w_start=0.8, w_end=0.4, c1=2.0, c2=2.0, v_max_fraction=0.2) -> PSOResult:
-    """:func:`flexjoint._compiled.closed_loop.pso_hotp_compiled` with the validation and result of ``pso``."""
-    from flexjoint._compiled import (
-        closed_loop as _kernels,  # numba kernels (simulation layer, imported lazily: JIT cache)
-    )
+    """:func:`flexjoint._compiled.pso.pso_hotp_compiled` with the validation and result of
+    ``pso``."""
+    from flexjoint._compiled import pso as _kernels  # numba kernel, imported lazily (JIT cache)
 
     n = check_int("n_particles", n_particles, minimum=1)
     iters = check_int("iterations", iterations, minimum=1)
@@ -162,7 +161,7 @@ def optimize_hotp(
         Any other keyword raises :class:`~flexjoint.errors.UnknownOptionError`.
     backend : {"compiled", "numpy"}
         ``"compiled"`` (default) runs the swarm in the numba kernel
-        :func:`flexjoint._compiled.closed_loop.pso_hotp_compiled` (~10x faster); ``"numpy"`` runs
+        :func:`flexjoint._compiled.pso.pso_hotp_compiled` (~10x faster); ``"numpy"`` runs
         :func:`flexjoint.optimize.pso.pso` on :func:`hotp_objective`. Both draw the same random
         stream in the same order and apply the same updates, so they follow the same swarm
         path and return the same optimum (tested to 1e-12). ``record_positions=True`` needs

@@ -5,7 +5,8 @@ Public API
 :func:`simulate_batch`
     ``B`` independent closed-loop runs (plant parameters, controller, reference, initial
     error and disturbance may differ per run) on the compiled kernels of
-    :mod:`flexjoint._compiled.closed_loop`, spread over threads (``numba.prange`` over runs). Each run
+    :mod:`flexjoint._compiled.closed_loop`, spread over threads (``numba.prange`` over runs).
+    Each run
     executes exactly the scalar code of a single run, so run ``i`` of a batch equals the same
     run done alone (tested to <= 1e-10; in practice bit for bit).
 :func:`sample_parameters`
@@ -13,7 +14,7 @@ Public API
     ``±spread`` of nominal) and initial tracking errors ``e1(0)`` (uniform in a range),
     returning a :class:`ParameterSample` to pass to :func:`simulate_batch`.
 :class:`BatchResult`
-    Time-first arrays ``(N, B)`` like :class:`flexjoint.simulation.driver.SimulationResult`, so every
+    Time-first arrays ``(N, B)`` like :class:`flexjoint.SimulationResult`, so every
     function of :mod:`flexjoint.analysis.metrics` applies to the whole batch at once;
     ``result[i]`` is run ``i`` as a ``SimulationResult``.
 
@@ -62,11 +63,8 @@ from typing import Any
 import numpy as np
 
 from flexjoint.control.base import Controller
-from flexjoint.control.finite_time import FiniteTimeNTSMC
-from flexjoint.control.fixed_time import FixedTimeNTSMC
 from flexjoint.errors import (
     InvalidParameterError,
-    SimulationDivergedError,
     check_array,
     check_bounds,
     check_in_range,
@@ -76,315 +74,22 @@ from flexjoint.errors import (
 )
 from flexjoint.models.disturbance import Disturbance, _coerce_rng
 from flexjoint.models.params import JointParams
-from flexjoint.simulation.driver import _as_batch, eq18_feedforward
+from flexjoint.models.plant import FlexibleJoint
+from flexjoint.simulation.backends.compiled import (
+    _FIXED_STEP,
+    _NO_DISTURBANCE,
+    COMPILED_METHODS,
+    failure_error,
+    pack_controller,
+    pack_reference,
+    pack_runs,
+    run_packed,
+)
+from flexjoint.simulation.problem import _as_batch
 from flexjoint.trajectories.base import Trajectory
 from flexjoint.trajectories.polynomial import PolynomialTrajectory
 
-__all__ = [
-    "simulate_batch",
-    "BatchResult",
-    "sample_parameters",
-    "ParameterSample",
-    "COMPILED_METHODS",
-    "pack_plant",
-    "pack_reference",
-    "pack_controller",
-    "pack_disturbance",
-    "break_points",
-    "compiled_supports",
-]
-
-#: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulation.driver` backends)
-COMPILED_METHODS = ("dopri-compiled", "dop853-compiled", "rk4-compiled", "rk4-zoh-compiled")
-_FIXED_STEP = ("rk4-compiled", "rk4-zoh-compiled")
-
-_NO_DISTURBANCE = Disturbance.none()
-_STATE_NAMES = ("eta", "eta_dot", "theta", "theta_dot", "controller state z", "tau_m",
-                "step size")
-
-
-# ---------------------------------------------------------------------------------------------
-# packing the model objects into the kernels' flat arrays
-# ---------------------------------------------------------------------------------------------
-def pack_plant(params: JointParams, model: JointParams | None = None) -> np.ndarray:
-    """``(K, J_m, J_l, Mgl, K̂, Ĵ_m)``: the plant, then the controller's model (default: same)."""
-    if not isinstance(params, JointParams):
-        raise InvalidParameterError(
-            f"params must be a JointParams, got {type(params).__name__}; use JointParams.paper()"
-        )
-    m = params if model is None else model
-    if not isinstance(m, JointParams):
-        raise InvalidParameterError(
-            f"controller_params must be a JointParams or None, got {type(m).__name__}"
-        )
-    return np.array([params.K, params.J_m, params.J_l, params.Mgl, m.K, m.J_m], dtype=float)
-
-
-def pack_reference(traj: Trajectory, *, width: int = 0, gravity_g: float = 0.0
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """``(refc (3, m), refs (5,))`` of a polynomial plan (see :mod:`flexjoint._compiled.closed_loop`).
-
-    ``gravity_g = Mgl/K`` switches on the eq.-18 compensated reference (0: track the plan).
-    """
-    if not isinstance(traj, PolynomialTrajectory):
-        raise InvalidParameterError(
-            f"the compiled backends support PolynomialTrajectory references (HOTP, quintic, "
-            f"Cubic), got {type(traj).__name__}; use method='rk4' (numpy) for this reference"
-        )
-    c = traj.coefficients
-    n = c.size
-    m = max(n, int(width))
-    # derivative coefficients exactly as numpy.polynomial.polynomial.polyder forms them
-    # (``der[j-1] = j * c[j]``, the same rounded products)
-    d1 = c[1:] * np.arange(1, n) if n > 1 else np.zeros(1)
-    d2 = d1[1:] * np.arange(1, n - 1) if n > 2 else np.zeros(1)
-    refc = np.zeros((3, m))
-    refc[0, :n] = c
-    refc[1, : d1.size] = d1
-    refc[2, : d2.size] = d2
-    refs = np.array([traj.t_f, traj.start, traj.end, float(gravity_g), traj.amplitude])
-    return refc, refs
-
-
-def pack_controller(ctrl: Controller) -> np.ndarray:
-    """The 9 kernel gains of a fixed-time or finite-time NTSMC (``gains[0]`` = kind)."""
-    if isinstance(ctrl, FixedTimeNTSMC):
-        a, b = ctrl.fe1_coefficients
-        return np.array([0.0, ctrl.alpha, ctrl.xi, a, b, ctrl.c, ctrl.alpha_s, ctrl.k_s,
-                         math.log(ctrl.xi)])
-    if isinstance(ctrl, FiniteTimeNTSMC):
-        return np.array([1.0, ctrl.q1, ctrl.q2, ctrl.alpha1, ctrl.alpha2, ctrl.kappa1,
-                         ctrl.kappa2, ctrl.omega, 0.0])
-    raise InvalidParameterError(
-        f"the compiled backends support FixedTimeNTSMC and FiniteTimeNTSMC, got "
-        f"{type(ctrl).__name__}; use method='rk4' (numpy) for this controller"
-    )
-
-
-def pack_disturbance(dist: Disturbance | None, *, width: int = 0) -> tuple[np.ndarray, float]:
-    """``(dist array, step_time)``; ``step_time = inf`` when there is no step."""
-    if dist is None:
-        dist = Disturbance.none()
-    if not isinstance(dist, Disturbance):
-        raise InvalidParameterError(
-            f"disturbance must be a Disturbance or None, got {type(dist).__name__}"
-        )
-    a, w, p = dist.sin_amplitudes, dist.sin_frequencies, dist.sin_phases
-    n = max(a.size, int(width))
-    arr = np.zeros(2 + 3 * n)
-    arr[0] = dist.step_amplitude
-    arr[1] = dist.step_time
-    arr[2: 2 + 3 * a.size: 3] = a
-    arr[3: 3 + 3 * a.size: 3] = w
-    arr[4: 4 + 3 * a.size: 3] = p
-    step_time = dist.step_time if dist.step_amplitude != 0.0 else math.inf
-    return arr, float(step_time)
-
-
-def break_points(t0: float, t1: float, trajectory: Trajectory, step_time: float) -> np.ndarray:
-    """Times in ``(t0, t1)`` where the closed-loop right-hand side is not smooth.
-
-    The start ``t = 0`` and end ``t_f`` of the plan (jerk jumps) and a disturbance step.
-    """
-    cand = {0.0, float(trajectory.t_f), float(step_time)}
-    return np.array(sorted(c for c in cand if t0 < c < t1), dtype=float)
-
-
-# ---------------------------------------------------------------------------------------------
-# running the kernels
-# ---------------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class _Packed:
-    plants: np.ndarray      # (B, 6)
-    refcs: np.ndarray       # (B, 3, m)
-    refss: np.ndarray       # (B, 5)
-    gains: np.ndarray       # (B, 9)
-    dists: np.ndarray       # (B, 2+3n)
-    step_times: np.ndarray  # (B,)
-    breaks: np.ndarray      # (B, nb)
-    n_breaks: np.ndarray    # (B,) int64
-    y0: np.ndarray          # (B, 5)
-
-
-def _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Packed:
-    B = y0.shape[0]
-    width = max(t.coefficients.size for t in trajs)
-    nsin = max(d.sin_amplitudes.size for d in dists)
-    P = np.empty((B, 6))
-    RC = np.empty((B, 3, width))
-    RS = np.empty((B, 5))
-    G = np.empty((B, 9))
-    D = np.empty((B, 2 + 3 * nsin))
-    ST = np.empty(B)
-    brks = []
-    for i in range(B):
-        p = plants[i if len(plants) > 1 else 0]
-        m = models[i if len(models) > 1 else 0]
-        tr = trajs[i if len(trajs) > 1 else 0]
-        P[i] = pack_plant(p, m)
-        RC[i], RS[i] = pack_reference(tr, width=width,
-                                      gravity_g=(m.Mgl / m.K) if gravity else 0.0)
-        G[i] = pack_controller(ctrls[i if len(ctrls) > 1 else 0])
-        D[i], ST[i] = pack_disturbance(dists[i if len(dists) > 1 else 0], width=nsin)
-        brks.append(break_points(t0, t1, tr, ST[i]))
-    nb = max(1, max(b.size for b in brks))
-    BR = np.zeros((B, nb))
-    NB = np.zeros(B, dtype=np.int64)
-    for i, b in enumerate(brks):
-        BR[i, : b.size] = b
-        NB[i] = b.size
-    Y = np.zeros((B, 5))
-    Y[:, : y0.shape[1]] = y0
-    return _Packed(P, RC, RS, G, D, ST, BR, NB, Y)
-
-
-def _run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_steps: int,
-                keep: np.ndarray | None, t_eval: np.ndarray, rtol: float, atol: float,
-                max_abs_state: float, max_steps: int, n_threads: int | None):
-    """Run every packed run; returns ``(y (B,N,5), aux (B,N,4), status, t_fail, qty, n_rhs)``."""
-    from flexjoint._compiled import closed_loop as K
-
-    B = pk.y0.shape[0]
-    N = t_eval.size
-    out_y = np.full((B, N, 5), np.nan)
-    out_aux = np.full((B, N, 4), np.nan)
-    status = np.zeros(B, dtype=np.int64)
-    t_fail = np.zeros(B)
-    qty = np.full(B, -1, dtype=np.int64)
-    n_rhs = np.zeros(B, dtype=np.int64)
-    if B == 1:
-        # the single-run path calls the scalar integrator directly (no thread pool)
-        if method in _FIXED_STEP:
-            integ = K.rk4_integrate if method == "rk4-compiled" else K.rk4_zoh_integrate
-            r = integ(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
-                      pk.step_times[0], pk.y0[0], t0, dt, n_steps, keep, max_abs_state,
-                      out_y[0], out_aux[0])
-        else:
-            integ = K.dop853_integrate if method == "dop853-compiled" else K.dopri5_integrate
-            r = integ(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
-                      pk.step_times[0], pk.y0[0], t0, t1, t_eval,
-                      pk.breaks[0, : pk.n_breaks[0]], rtol, atol, 0.0, math.inf, max_steps,
-                      max_abs_state, out_y[0], out_aux[0])
-        status[0], t_fail[0], qty[0], n_rhs[0] = r[0], r[1], r[2], r[3]
-        return out_y, out_aux, status, t_fail, qty, n_rhs
-    import numba
-
-    old = numba.get_num_threads()
-    if n_threads is not None:
-        numba.set_num_threads(min(int(n_threads), K.max_threads()))
-    try:
-        if method in _FIXED_STEP:
-            fixed = K.rk4_batch if method == "rk4-compiled" else K.rk4_zoh_batch
-            fixed(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0, t0,
-                  dt, n_steps, keep, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
-        else:
-            batch = K.dop853_batch if method == "dop853-compiled" else K.dopri5_batch
-            batch(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0,
-                  t0, t1, t_eval, pk.breaks, pk.n_breaks, rtol, atol, 0.0, math.inf,
-                  max_steps, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
-    finally:
-        numba.set_num_threads(old)
-    return out_y, out_aux, status, t_fail, qty, n_rhs
-
-
-def _failure_error(method, status, t_fail, qty, index, dt, rtol) -> SimulationDivergedError:
-    from flexjoint._compiled.closed_loop import (
-        STATUS_MAX_STEPS,
-        STATUS_MESSAGES,
-        STATUS_STEP_UNDERFLOW,
-    )
-
-    st = int(status)
-    name = _STATE_NAMES[int(qty)] if 0 <= int(qty) < len(_STATE_NAMES) else "state"
-    where = "" if index is None else f" (batch run {index})"
-    if st in (STATUS_MAX_STEPS, STATUS_STEP_UNDERFLOW):
-        fix = ("the loop is non-Lipschitz or discontinuous here: use method='rk4-compiled' "
-               f"(fixed step) or loosen rtol (now {rtol:g})")
-    else:
-        fix = (f"reduce dt (now {dt:g} s) or the tolerances, cross-check with method='scipy', "
-               "or choose gentler gains")
-    return SimulationDivergedError(
-        f"{method} simulation failed at t={float(t_fail):.6g} s{where}: "
-        f"{STATUS_MESSAGES.get(st, 'failure')} ({name}); {fix}",
-        time=float(t_fail), quantity=name,
-    )
-
-
-# ---------------------------------------------------------------------------------------------
-# simulate() backends
-# ---------------------------------------------------------------------------------------------
-def compiled_supports(problem) -> bool:
-    """Whether the compiled kernels run ``problem`` (a :class:`flexjoint.SimulationProblem`)
-    exactly as the numpy backends would: polynomial references and the two NTSMC controllers
-    (exact classes, no overriding subclasses), no state-dependent eq. 18 command."""
-    if problem.gravity_compensation == "measured":
-        return False
-    if any(type(c) not in (FixedTimeNTSMC, FiniteTimeNTSMC) for c in problem.controllers):
-        return False
-    return all(isinstance(tr, PolynomialTrajectory)
-               and type(tr).evaluate is PolynomialTrajectory.evaluate
-               for tr in problem.trajectories)
-
-
-def _backend(method: str):
-    def backend(problem):
-        if problem.gravity_compensation == "measured":
-            raise InvalidParameterError(
-                f"{method} does not implement gravity_compensation='measured' (eq. 18 with "
-                "the measured link angle); use method='rk4' (numpy)"
-            )
-        B = int(np.prod(problem.batch_shape)) if problem.batch_shape else 1
-        nz = problem.n_states
-        y0 = problem.y0.reshape(B, 4 + nz)
-        # true plant(s) vs the controller's model, per-run disturbances (one or B each)
-        pk = _pack_runs(problem.plants, (problem.params,), problem.trajectories,
-                        problem.controllers, problem.disturbances, y0, problem.t0, problem.t1,
-                        bool(problem.gravity_compensation))
-        keep = problem.save_indices().astype(np.int64)
-        t_eval = problem.save_times()
-        out_y, _aux, status, t_fail, qty, n_rhs = _run_packed(
-            pk, method=method, t0=problem.t0, t1=problem.t1, dt=problem.dt,
-            n_steps=problem.n_steps, keep=keep, t_eval=t_eval, rtol=problem.rtol,
-            atol=problem.atol, max_abs_state=problem.max_abs_state,
-            max_steps=int(problem.options.get("max_steps", 1_000_000)), n_threads=None)
-        bad = np.flatnonzero(status != 0)
-        if bad.size and problem.on_failure != "flag":
-            i = int(bad[0])
-            raise _failure_error(method, status[i], t_fail[i], qty[i],
-                                 i if problem.batch_shape else None, problem.dt, problem.rtol)
-        y = np.moveaxis(out_y[:, :, : 4 + nz], 0, 1)          # (N, B, 4+nz)
-        y = y.reshape((t_eval.size, *problem.batch_shape, 4 + nz))
-        info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum())}
-        if problem.on_failure == "flag":
-            # first saved index that is missing (NaN from the failure on), as a step index
-            fs = np.full(B, problem.n_steps + 1, dtype=np.int64)
-            keep_steps = problem.save_indices()
-            for i in bad:
-                late = np.flatnonzero(np.isnan(out_y[i, :, 0]))
-                fs[i] = keep_steps[late[0]] if late.size else problem.n_steps
-            info["failed_step"] = fs.reshape(problem.batch_shape)
-        if method in _FIXED_STEP:
-            info["n_steps"] = int(problem.n_steps)
-        if method == "rk4-zoh-compiled":
-            info["control"] = "zero-order hold, period dt"
-        return t_eval, y, info
-
-    backend.__name__ = f"_{method.replace('-', '_')}_backend"
-    backend.__doc__ = f"simulate() backend {method!r} (compiled, see flexjoint.simulation.batch)."
-    return backend
-
-
-def _register() -> None:
-    # ``flexjoint.simulation.driver`` is shadowed by the function of that name in the package namespace
-    from flexjoint.simulation.driver import available_backends, register_backend
-
-    for m in COMPILED_METHODS:
-        if m not in available_backends():
-            register_backend(m, _backend(m))
-
-
-_register()
-
+__all__ = ["simulate_batch", "BatchResult", "sample_parameters", "ParameterSample"]
 
 # ---------------------------------------------------------------------------------------------
 # parameter sampling
@@ -514,7 +219,7 @@ class BatchResult:
     E : ndarray (N, B)
         Residual vibration η − ϑ [rad] (eq. 4).
     status : ndarray (B,) int
-        0 = ok, else a :data:`flexjoint._compiled.closed_loop.STATUS_MESSAGES` code (arrays are NaN from
+        0 = ok, else a :data:`flexjoint.simulation.Status` code (arrays are NaN from
         the failure on, only with ``on_failure="flag"``).
     n_rhs : ndarray (B,) int
         Right-hand-side evaluations per run.
@@ -545,7 +250,7 @@ class BatchResult:
 
     def __getitem__(self, index: int):
         """Run ``index`` as a :class:`flexjoint.simulation.driver.SimulationResult`."""
-        from flexjoint.simulation.driver import SimulationResult
+        from flexjoint.simulation.result import SimulationResult
 
         B = len(self)
         if not isinstance(index, (int, np.integer)) or not -B <= index < B:
@@ -563,7 +268,7 @@ class BatchResult:
         dist = pick(inp["disturbances"])
         ref = tr.evaluate(self.t, order=2)
         if inp["gravity_compensation"]:
-            ref = eq18_feedforward(ref, model.Mgl / model.K)
+            ref = FlexibleJoint(model).static_motor_reference(ref)
         md = dict(self.metadata)
         md.update({"params": params.to_dict(), "controller_params": model.to_dict(),
                    "controller": ctrl.to_dict(), "batch_index": i,
@@ -595,8 +300,9 @@ def _as_tuple(name: str, value, cls, hint: str) -> tuple:
 def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=(0.0, 5.0),
                    method: str = "dopri-compiled", dt: float = 1e-3, t_eval=None,
                    save_every: int = 1, rtol: float = 1e-10, atol: float = 1e-12,
-                   disturbance=None, controller_params=None,
-                   gravity_compensation: bool = False, max_abs_state: float = 1e6,
+                   disturbance=None, model=None, feedforward: str = "none",
+                   controller_params=None, gravity_compensation: bool | None = None,
+                   max_abs_state: float = 1e6,
                    max_steps: int = 1_000_000, n_threads: int | None = None,
                    on_failure: str = "raise") -> BatchResult:
     """Run ``B`` closed-loop simulations on the compiled kernels, in parallel over runs.
@@ -634,6 +340,12 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
         Tolerances of the adaptive methods (mixed RMS norm, as scipy).
     disturbance : Disturbance or sequence of Disturbance, optional
         Motor-side torque d(t) [N·m], unknown to the controller.
+    model : JointParams or sequence, optional
+        The controller's model (as in :func:`flexjoint.simulate`); ``controller_params`` is
+        its old name (deprecated).
+    feedforward : {"none", "static"}
+        ``"static"``: track the eq. 18 command of the plan (``gravity_compensation=True``,
+        the old spelling, deprecated).
     controller_params : JointParams or sequence, optional
         The controller's model (``φ``, ``τ = −Ĵ_m u``); default: each run's own plant.
         Pass the nominal plant for a robustness (model-mismatch) study.
@@ -658,6 +370,27 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
     Memory: the outputs take ``B × N × 9 × 8`` bytes (``N`` output times), e.g. 36 MB for
     1000 runs on 501 times; split larger studies into chunks (:mod:`flexjoint.studies.runner`).
     """
+    import warnings
+
+    if controller_params is not None:
+        warnings.warn("simulate_batch(controller_params=...) is deprecated; use model=",
+                      DeprecationWarning, stacklevel=2)
+        if model is not None:
+            raise InvalidParameterError("give model= only (controller_params= is its old name)")
+        model = controller_params
+    controller_params = model
+    if gravity_compensation is not None:
+        warnings.warn("simulate_batch(gravity_compensation=...) is deprecated; use "
+                      "feedforward='static' | 'none'", DeprecationWarning, stacklevel=2)
+        feedforward = "static" if gravity_compensation is True else feedforward
+        if not isinstance(gravity_compensation, (bool, np.bool_)):
+            raise InvalidParameterError(
+                f"gravity_compensation must be True or False, got {gravity_compensation!r}")
+    if feedforward not in ("none", "static"):
+        raise InvalidParameterError(
+            f"feedforward must be 'none' or 'static' for the compiled batch, got "
+            f"{feedforward!r}; feedforward='measured' needs simulate(..., solver='rk4')")
+    gravity_compensation = feedforward == "static"
     if method not in COMPILED_METHODS:
         raise InvalidParameterError(
             f"method must be one of {', '.join(map(repr, COMPILED_METHODS))}, got {method!r}"
@@ -699,10 +432,6 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
     max_steps = check_int("max_steps", max_steps, minimum=1)
     if n_threads is not None:
         n_threads = check_int("n_threads", n_threads, minimum=1)
-    if not isinstance(gravity_compensation, (bool, np.bool_)):
-        raise InvalidParameterError(
-            f"gravity_compensation must be True or False, got {gravity_compensation!r}"
-        )
     if e1_0 is not None and x0 is not None:
         raise InvalidParameterError(
             "give either e1_0 (initial tracking error, plant at rest) or x0 (explicit state), "
@@ -741,8 +470,7 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
     if e1_arr is not None:
         r0 = np.array([tr.evaluate(np.array([t0]), order=0)[0, 0] for tr in trajs])
         if gravity_compensation:
-            g = np.array([m.Mgl / m.K for m in models])
-            r0 = r0 + g * np.sin(r0)
+            r0 = FlexibleJoint(list(models)).static_motor_angle(r0.reshape(-1, 1))[:, 0]
         th = np.broadcast_to(r0, (B,)) - np.broadcast_to(e1_arr, (B,))
         y0[:, 0] = th
         y0[:, 2] = th
@@ -774,15 +502,15 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
                 f"t_eval must be non-empty, strictly increasing and inside t_span "
                 f"[{t0!r}, {t1!r}] s"
             )
-    pk = _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, bool(gravity_compensation))
-    out_y, aux, status, t_fail, qty, n_rhs = _run_packed(
+    pk = pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, bool(gravity_compensation))
+    out_y, aux, status, t_fail, qty, n_rhs = run_packed(
         pk, method=method, t0=t0, t1=t1, dt=dt_eff, n_steps=n_steps, keep=keep, t_eval=te,
         rtol=rtol, atol=atol, max_abs_state=max_abs_state, max_steps=max_steps,
         n_threads=n_threads)
     bad = np.flatnonzero(status != 0)
     if bad.size and on_failure == "raise":
         i = int(bad[0])
-        raise _failure_error(method, status[i], t_fail[i], qty[i], i, dt_eff, rtol)
+        raise failure_error(method, status[i], t_fail[i], qty[i], i, dt_eff, rtol)
     for i in bad:                              # NaN from the failure on
         late = te >= t_fail[i]
         out_y[i, late] = np.nan

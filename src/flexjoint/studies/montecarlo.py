@@ -6,18 +6,19 @@ a sinusoid of random frequency and phase, and band-limited noise: equal-amplitud
 sinusoids on a frequency band with random phases). The controllers keep the *nominal*
 model in ``φ = (K/J_m)(ϑ − η) + ϑ̃''`` and ``τ = −J_m u`` (they do not know the error):
 this is what makes the study a robustness test. There is no integrator here: each chunk of
-samples is one batched :func:`flexjoint.simulation.driver` call (``plant=`` the perturbed plants,
+samples is one batched :func:`flexjoint.simulate` call (``plant=`` the perturbed plants,
 ``params=`` the nominal model, one disturbance per sample, ``on_failure="flag"``), which
 runs the compiled RK4 for polynomial plans and the numpy RK4 (same scheme, equal to
 rounding) for flatness/shaped plans and the eq. 18 command
-(``gravity_compensation="measured"``).
+(``feedforward="measured"``).
 
 Metrics per sample (:mod:`flexjoint.analysis.metrics`): residual vibration = oscillation amplitude
 of ``E = η − ϑ`` after ``t_f`` (half peak-to-peak, eq. 4), convergence time of
 ``|e1| < tol`` (``nan`` if the error does not settle before the end), peak ``|τ_m|``.
 
 Randomness comes only from the seed: samples are generated chunk by chunk by
-:func:`flexjoint.studies.runner.run_chunked` (one generator per chunk derived from ``(seed, chunk)``),
+:func:`flexjoint.studies.runner.run_chunked` (one generator per chunk derived from
+``(seed, chunk)``),
 so a run is reproducible, resumable (``out_dir`` + ``resume``) and independent of how it
 was interrupted.
 """
@@ -231,7 +232,7 @@ def _noise_frequencies(config: MonteCarloConfig) -> np.ndarray:
 
 def sample_disturbance(config: MonteCarloConfig, inputs: dict[str, np.ndarray],
                        i: int) -> Disturbance:
-    """The :class:`~flexjoint.models.disturbance.Disturbance` of sample ``i`` (for re-simulation)."""
+    """The :class:`~flexjoint.Disturbance` of sample ``i`` (for re-simulation)."""
     m = config.noise_components
     amps = [config.sin_amplitude] + [config.noise_rms * math.sqrt(2.0 / m)] * m
     freqs = [float(inputs["sin_frequency_rad_s"][i])] + _noise_frequencies(config).tolist()
@@ -253,13 +254,13 @@ def perturbed_plants(nominal: JointParams, inputs: dict[str, np.ndarray]
 
 def simulate_perturbed(controller: Controller, nominal: JointParams, reference: Trajectory,
                        config: MonteCarloConfig, inputs: dict[str, np.ndarray], *,
-                       method: str = "auto") -> dict[str, np.ndarray]:
+                       method: str = "auto-fixed") -> dict[str, np.ndarray]:
     """Closed loop for a batch of perturbed plants (RK4, step ``config.dt``).
 
     ``controller`` uses ``nominal`` in its law; plant ``i`` has ``inputs[name][i]`` and the
     disturbance :func:`sample_disturbance` ``(config, inputs, i)``. This is one batched
-    :func:`flexjoint.simulation.driver` call (``plant=`` the perturbed plants, ``params=nominal``,
-    per-run disturbances, ``on_failure="flag"``): ``method="auto"`` runs the compiled RK4
+    :func:`flexjoint.simulate` call (``plant=`` the perturbed plants, ``params=nominal``,
+    per-run disturbances, ``on_failure="flag"``): ``method="auto-fixed"`` runs the compiled RK4
     for polynomial plans with ``command="plan"`` and the numpy RK4 otherwise (flatness and
     shaped plans, the eq. 18 command), the same fixed-step scheme either way.
 
@@ -268,16 +269,16 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
     """
     from flexjoint.analysis import metrics
     from flexjoint.analysis.robustness import compensated_plan
-    from flexjoint.simulation.driver import simulate
+    from flexjoint.simulation import simulate
 
     plants = perturbed_plants(nominal, inputs)
     B = len(plants)
     eq18 = config.command == "eq18"
     plan = compensated_plan(reference) if eq18 else reference
-    res = simulate(nominal, controller, plan, plant=plants,
+    res = simulate(plants, controller, plan, model=nominal,
                    disturbance=[sample_disturbance(config, inputs, i) for i in range(B)],
-                   t_span=(0.0, config.t_end), dt=config.dt, x0=config.x0,
-                   gravity_compensation="measured" if eq18 else False, on_failure="flag",
+                   t_span=(0.0, config.t_end), dt=config.dt, initial_condition=config.x0,
+                   feedforward="measured" if eq18 else "none", on_failure="flag",
                    method=method)
     failed = res.failed
     # failed runs are NaN from the failure on: blank them before the metrics (set nan below)

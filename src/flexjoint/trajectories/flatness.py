@@ -173,7 +173,8 @@ class FlatnessTrajectory(Trajectory):
     def _residual_transform(self, omega) -> np.ndarray:
         """Complex residual of ``ϑ̃_d`` in eq. 17 at ``omega`` [rad/s], per unit *motor* move.
 
-        The residual-transform protocol of :func:`flexjoint.analysis.vibration.residual_transform_of`
+        The residual-transform protocol of
+        :func:`flexjoint.analysis.vibration.residual_transform_of`
         normalises by the trajectory's ``end − start`` (here the motor move, which includes
         the gravity term), so the transform of ``ϑ̃_d`` (per unit link move) is rescaled by
         ``(etaf − eta0)/(end − start)``: ``|end − start|·|F|`` is then the link amplitude.

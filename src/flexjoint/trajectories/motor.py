@@ -39,4 +39,7 @@ def gravity_compensated_motor_angle(theta_tilde, eta, params: JointParams) -> np
         )
     theta_tilde = check_array("theta_tilde", theta_tilde)
     eta = check_array("eta", eta)
-    return theta_tilde + params.Mgl / params.K * np.sin(eta)
+    from flexjoint.models.plant import FlexibleJoint
+
+    # eq. 18 in its one place (the plant): the static joint deflection K⁻¹ g(η), plus the plan
+    return theta_tilde + FlexibleJoint(params).static_deflection(eta)

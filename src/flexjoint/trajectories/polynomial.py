@@ -136,7 +136,8 @@ class PolynomialTrajectory(Trajectory):
     def _residual_transform(self, omega: float) -> complex:
         """Closed-form ``(1/Δ)∫₀^{t_f} r'(t) e^{−iωt} dt = ∫₀¹ p'(τ) e^{−iωt_f τ} dτ``.
 
-        The residual-vibration protocol of :func:`flexjoint.analysis.vibration.residual_transform_of`
+        The residual-vibration protocol of
+        :func:`flexjoint.analysis.vibration.residual_transform_of`
         (exact, see :mod:`flexjoint._polyexp`). ``omega`` in rad/s.
         """
         d = np.polynomial.polynomial.polyder(self._c)

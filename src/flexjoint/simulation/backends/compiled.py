@@ -1,0 +1,364 @@
+"""Compiled single-joint backends (numba kernels of :mod:`flexjoint._compiled.closed_loop`).
+
+``"rk4-compiled"``
+    The same fixed-step RK4 as ``"rk4"`` (same grid, same stage times, control law evaluated
+    at every stage), compiled: equal to ``"rk4"`` to rounding (<= 1e-10 tested).
+``"rk4-zoh-compiled"``
+    The sampled (digital) controller of ``"rk4-zoh"``, compiled (tested equal).
+``"dopri-compiled"``
+    Adaptive Dormand-Prince 5(4) with ``rtol``/``atol`` (mixed RMS norm, as scipy), dense
+    output on the ``dt`` grid, exact steps onto ``t_f`` and onto a disturbance step. The fast
+    choice for the fixed-time NTSMC (``solver="auto"`` picks it); not for the finite-time
+    NTSMC (non-Lipschitz: the step size collapses; use ``"rk4-compiled"``).
+``"dop853-compiled"``
+    Adaptive Dormand-Prince 8(5,3) (Hairer's coefficients and error norm, as scipy) with PI
+    step-size control and 7th-order dense output. Faster on the nominal fixed-time run, but
+    its error control can fail when a step straddles a zero crossing of the sliding variable
+    (``sig(s)^0.9`` is not Lipschitz there). Prefer ``"dopri-compiled"``.
+
+They run :class:`~flexjoint.trajectories.PolynomialTrajectory` references (HOTP, quintic,
+cubic), the two NTSMC controllers, single-joint plants (one or one per run) and the
+``"none"``/``"static"`` feed-forward; :meth:`CompiledBackend.supports` says why not otherwise.
+Each run of a batch executes exactly the scalar code of a single run (``numba.prange``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexjoint.control.base import Controller
+from flexjoint.control.finite_time import FiniteTimeNTSMC
+from flexjoint.control.fixed_time import FixedTimeNTSMC
+from flexjoint.errors import InvalidParameterError, SimulationDivergedError
+from flexjoint.models.disturbance import Disturbance
+from flexjoint.models.params import JointParams
+from flexjoint.models.plant import FlexibleJoint
+from flexjoint.simulation.registry import Backend, register_backend
+from flexjoint.simulation.result import Status  # noqa: F401
+from flexjoint.trajectories.base import Trajectory
+from flexjoint.trajectories.polynomial import PolynomialTrajectory
+
+__all__ = [
+    "COMPILED_METHODS",
+    "CompiledBackend",
+    "pack_plant",
+    "pack_reference",
+    "pack_controller",
+    "pack_disturbance",
+    "break_points",
+    "compiled_supports",
+    "run_packed",
+    "pack_runs",
+    "failure_error",
+]
+
+#: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulate` backends)
+COMPILED_METHODS = ("dopri-compiled", "dop853-compiled", "rk4-compiled", "rk4-zoh-compiled")
+_FIXED_STEP = ("rk4-compiled", "rk4-zoh-compiled")
+
+_NO_DISTURBANCE = Disturbance.none()
+_STATE_NAMES = ("eta", "eta_dot", "theta", "theta_dot", "controller state z", "tau_m",
+                "step size")
+
+
+# ---------------------------------------------------------------------------------------------
+# packing the model objects into the kernels' flat arrays
+# ---------------------------------------------------------------------------------------------
+def pack_plant(params: JointParams, model: JointParams | None = None) -> np.ndarray:
+    """``(K, J_m, J_l, Mgl, K̂, Ĵ_m)``: the plant, then the controller's model (default: same)."""
+    if not isinstance(params, JointParams):
+        raise InvalidParameterError(
+            f"params must be a JointParams, got {type(params).__name__}; use JointParams.paper()"
+        )
+    m = params if model is None else model
+    if not isinstance(m, JointParams):
+        raise InvalidParameterError(
+            f"controller_params must be a JointParams or None, got {type(m).__name__}"
+        )
+    return np.array([params.K, params.J_m, params.J_l, params.Mgl, m.K, m.J_m], dtype=float)
+
+
+def pack_reference(traj: Trajectory, *, width: int = 0, gravity_g: float = 0.0
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """``(refc (3, m), refs (5,))`` of a polynomial plan (:mod:`flexjoint._compiled.closed_loop`).
+
+    ``gravity_g = Mgl/K`` switches on the eq.-18 compensated reference (0: track the plan).
+    """
+    if not isinstance(traj, PolynomialTrajectory):
+        raise InvalidParameterError(
+            f"the compiled backends support PolynomialTrajectory references (HOTP, quintic, "
+            f"Cubic), got {type(traj).__name__}; use method='rk4' (numpy) for this reference"
+        )
+    c = traj.coefficients
+    n = c.size
+    m = max(n, int(width))
+    # derivative coefficients exactly as numpy.polynomial.polynomial.polyder forms them
+    # (``der[j-1] = j * c[j]``, the same rounded products)
+    d1 = c[1:] * np.arange(1, n) if n > 1 else np.zeros(1)
+    d2 = d1[1:] * np.arange(1, n - 1) if n > 2 else np.zeros(1)
+    refc = np.zeros((3, m))
+    refc[0, :n] = c
+    refc[1, : d1.size] = d1
+    refc[2, : d2.size] = d2
+    refs = np.array([traj.t_f, traj.start, traj.end, float(gravity_g), traj.amplitude])
+    return refc, refs
+
+
+def pack_controller(ctrl: Controller) -> np.ndarray:
+    """The 9 kernel gains of a fixed-time or finite-time NTSMC (``gains[0]`` = kind)."""
+    if isinstance(ctrl, FixedTimeNTSMC):
+        a, b = ctrl.fe1_coefficients
+        return np.array([0.0, ctrl.alpha, ctrl.xi, a, b, ctrl.c, ctrl.alpha_s, ctrl.k_s,
+                         math.log(ctrl.xi)])
+    if isinstance(ctrl, FiniteTimeNTSMC):
+        return np.array([1.0, ctrl.q1, ctrl.q2, ctrl.alpha1, ctrl.alpha2, ctrl.kappa1,
+                         ctrl.kappa2, ctrl.omega, 0.0])
+    raise InvalidParameterError(
+        f"the compiled backends support FixedTimeNTSMC and FiniteTimeNTSMC, got "
+        f"{type(ctrl).__name__}; use method='rk4' (numpy) for this controller"
+    )
+
+
+def pack_disturbance(dist: Disturbance | None, *, width: int = 0) -> tuple[np.ndarray, float]:
+    """``(dist array, step_time)``; ``step_time = inf`` when there is no step."""
+    if dist is None:
+        dist = Disturbance.none()
+    if not isinstance(dist, Disturbance):
+        raise InvalidParameterError(
+            f"disturbance must be a Disturbance or None, got {type(dist).__name__}"
+        )
+    a, w, p = dist.sin_amplitudes, dist.sin_frequencies, dist.sin_phases
+    n = max(a.size, int(width))
+    arr = np.zeros(2 + 3 * n)
+    arr[0] = dist.step_amplitude
+    arr[1] = dist.step_time
+    arr[2: 2 + 3 * a.size: 3] = a
+    arr[3: 3 + 3 * a.size: 3] = w
+    arr[4: 4 + 3 * a.size: 3] = p
+    step_time = dist.step_time if dist.step_amplitude != 0.0 else math.inf
+    return arr, float(step_time)
+
+
+def break_points(t0: float, t1: float, trajectory: Trajectory, step_time: float) -> np.ndarray:
+    """Times in ``(t0, t1)`` where the closed-loop right-hand side is not smooth.
+
+    The start ``t = 0`` and end ``t_f`` of the plan (jerk jumps) and a disturbance step.
+    """
+    cand = {0.0, float(trajectory.t_f), float(step_time)}
+    return np.array(sorted(c for c in cand if t0 < c < t1), dtype=float)
+
+
+# ---------------------------------------------------------------------------------------------
+# running the kernels
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class _Packed:
+    plants: np.ndarray      # (B, 6)
+    refcs: np.ndarray       # (B, 3, m)
+    refss: np.ndarray       # (B, 5)
+    gains: np.ndarray       # (B, 9)
+    dists: np.ndarray       # (B, 2+3n)
+    step_times: np.ndarray  # (B,)
+    breaks: np.ndarray      # (B, nb)
+    n_breaks: np.ndarray    # (B,) int64
+    y0: np.ndarray          # (B, 5)
+
+
+def pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Packed:
+    B = y0.shape[0]
+    width = max(t.coefficients.size for t in trajs)
+    nsin = max(d.sin_amplitudes.size for d in dists)
+    P = np.empty((B, 6))
+    RC = np.empty((B, 3, width))
+    RS = np.empty((B, 5))
+    G = np.empty((B, 9))
+    D = np.empty((B, 2 + 3 * nsin))
+    ST = np.empty(B)
+    brks = []
+    for i in range(B):
+        p = plants[i if len(plants) > 1 else 0]
+        m = models[i if len(models) > 1 else 0]
+        tr = trajs[i if len(trajs) > 1 else 0]
+        P[i] = pack_plant(p, m)
+        RC[i], RS[i] = pack_reference(tr, width=width,
+                                      gravity_g=(m.Mgl / m.K) if gravity else 0.0)
+        G[i] = pack_controller(ctrls[i if len(ctrls) > 1 else 0])
+        D[i], ST[i] = pack_disturbance(dists[i if len(dists) > 1 else 0], width=nsin)
+        brks.append(break_points(t0, t1, tr, ST[i]))
+    nb = max(1, max(b.size for b in brks))
+    BR = np.zeros((B, nb))
+    NB = np.zeros(B, dtype=np.int64)
+    for i, b in enumerate(brks):
+        BR[i, : b.size] = b
+        NB[i] = b.size
+    Y = np.zeros((B, 5))
+    Y[:, : y0.shape[1]] = y0
+    return _Packed(P, RC, RS, G, D, ST, BR, NB, Y)
+
+
+def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_steps: int,
+                keep: np.ndarray | None, t_eval: np.ndarray, rtol: float, atol: float,
+                max_abs_state: float, max_steps: int, n_threads: int | None):
+    """Run every packed run; returns ``(y (B,N,5), aux (B,N,4), status, t_fail, qty, n_rhs)``."""
+    from flexjoint._compiled import closed_loop as K
+
+    B = pk.y0.shape[0]
+    N = t_eval.size
+    out_y = np.full((B, N, 5), np.nan)
+    out_aux = np.full((B, N, 4), np.nan)
+    status = np.zeros(B, dtype=np.int64)
+    t_fail = np.zeros(B)
+    qty = np.full(B, -1, dtype=np.int64)
+    n_rhs = np.zeros(B, dtype=np.int64)
+    if B == 1:
+        # the single-run path calls the scalar integrator directly (no thread pool)
+        if method in _FIXED_STEP:
+            integ = K.rk4_integrate if method == "rk4-compiled" else K.rk4_zoh_integrate
+            r = integ(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
+                      pk.step_times[0], pk.y0[0], t0, dt, n_steps, keep, max_abs_state,
+                      out_y[0], out_aux[0])
+        else:
+            integ = K.dop853_integrate if method == "dop853-compiled" else K.dopri5_integrate
+            r = integ(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
+                      pk.step_times[0], pk.y0[0], t0, t1, t_eval,
+                      pk.breaks[0, : pk.n_breaks[0]], rtol, atol, 0.0, math.inf, max_steps,
+                      max_abs_state, out_y[0], out_aux[0])
+        status[0], t_fail[0], qty[0], n_rhs[0] = r[0], r[1], r[2], r[3]
+        return out_y, out_aux, status, t_fail, qty, n_rhs
+    import numba
+
+    old = numba.get_num_threads()
+    if n_threads is not None:
+        numba.set_num_threads(min(int(n_threads), K.max_threads()))
+    try:
+        if method in _FIXED_STEP:
+            fixed = K.rk4_batch if method == "rk4-compiled" else K.rk4_zoh_batch
+            fixed(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0, t0,
+                  dt, n_steps, keep, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
+        else:
+            batch = K.dop853_batch if method == "dop853-compiled" else K.dopri5_batch
+            batch(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0,
+                  t0, t1, t_eval, pk.breaks, pk.n_breaks, rtol, atol, 0.0, math.inf,
+                  max_steps, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
+    finally:
+        numba.set_num_threads(old)
+    return out_y, out_aux, status, t_fail, qty, n_rhs
+
+
+def failure_error(method, status, t_fail, qty, index, dt, rtol) -> SimulationDivergedError:
+    from flexjoint._compiled.closed_loop import (
+        STATUS_MAX_STEPS,
+        STATUS_MESSAGES,
+        STATUS_STEP_UNDERFLOW,
+    )
+
+    st = int(status)
+    name = _STATE_NAMES[int(qty)] if 0 <= int(qty) < len(_STATE_NAMES) else "state"
+    where = "" if index is None else f" (batch run {index})"
+    if st in (STATUS_MAX_STEPS, STATUS_STEP_UNDERFLOW):
+        fix = ("the loop is non-Lipschitz or discontinuous here: use method='rk4-compiled' "
+               f"(fixed step) or loosen rtol (now {rtol:g})")
+    else:
+        fix = (f"reduce dt (now {dt:g} s) or the tolerances, cross-check with method='scipy', "
+               "or choose gentler gains")
+    return SimulationDivergedError(
+        f"{method} simulation failed at t={float(t_fail):.6g} s{where}: "
+        f"{STATUS_MESSAGES.get(st, 'failure')} ({name}); {fix}",
+        time=float(t_fail), quantity=name,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# simulate() backends
+# ---------------------------------------------------------------------------------------------
+def _unsupported(problem) -> str | None:
+    """None when the compiled kernels run ``problem`` exactly as the numpy backends would."""
+    if not isinstance(problem.plant, FlexibleJoint) or not isinstance(problem.model,
+                                                                       FlexibleJoint):
+        return "the compiled kernels simulate the single joint (JointParams plants) only"
+    if problem.feedforward == "measured":
+        return ("feedforward='measured' (eq. 18 with the measured link angle) is not "
+                "compiled; use solver='rk4' (numpy)")
+    if any(type(c) not in (FixedTimeNTSMC, FiniteTimeNTSMC) for c in problem.controllers):
+        return ("the compiled kernels implement FixedTimeNTSMC and FiniteTimeNTSMC only; use "
+                "solver='rk4' (numpy) for this controller")
+    if not all(isinstance(tr, PolynomialTrajectory)
+               and type(tr).evaluate is PolynomialTrajectory.evaluate
+               for tr in problem.trajectories):
+        return ("the compiled kernels take PolynomialTrajectory references (HOTP, quintic, "
+                "Cubic); use solver='rk4' (numpy) for this reference")
+    return None
+
+
+def compiled_supports(problem) -> bool:
+    """Whether the compiled kernels run ``problem`` (a :class:`SimulationProblem`)."""
+    return _unsupported(problem) is None
+
+
+class CompiledBackend(Backend):
+    """One of :data:`COMPILED_METHODS` as a :func:`flexjoint.simulate` backend."""
+
+    def __init__(self, method: str):
+        self.name = method
+        self.fixed_step = method in _FIXED_STEP
+        self.__doc__ = f"simulate() backend {method!r} (compiled single-joint kernels)."
+
+    def supports(self, problem) -> str | None:
+        return _unsupported(problem)
+
+    def __call__(self, problem):
+        method = self.name
+        B = int(np.prod(problem.batch_shape)) if problem.batch_shape else 1
+        nz = problem.n_states
+        y0 = problem.y0.reshape(B, 4 + nz)
+        # true plant(s) vs the controller's model, per-run disturbances (one or B each)
+        pk = pack_runs(problem.plants, (problem.params,), problem.trajectories,
+                       problem.controllers, problem.disturbances, y0, problem.t0, problem.t1,
+                       problem.feedforward == "static")
+        keep = problem.save_indices().astype(np.int64)
+        t_eval = problem.save_times()
+        opts = problem.options
+        out_y, aux, status, t_fail, qty, n_rhs = run_packed(
+            pk, method=method, t0=problem.t0, t1=problem.t1, dt=problem.dt,
+            n_steps=problem.n_steps, keep=keep, t_eval=t_eval, rtol=opts.rtol,
+            atol=opts.atol, max_abs_state=opts.max_abs_state, max_steps=opts.max_steps,
+            n_threads=opts.n_threads)
+        bad = np.flatnonzero(status != 0)
+        if bad.size and problem.on_failure != "flag":
+            i = int(bad[0])
+            raise failure_error(method, status[i], t_fail[i], qty[i],
+                                i if problem.batch_shape else None, problem.dt, opts.rtol)
+        y = np.moveaxis(out_y[:, :, : 4 + nz], 0, 1)          # (N, B, 4+nz)
+        y = y.reshape((t_eval.size, *problem.batch_shape, 4 + nz))
+        info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum()),
+                "status": status.reshape(problem.batch_shape) if problem.batch_shape
+                else int(status[0])}
+        if bad.size:
+            i = int(bad[0])
+            info["message"] = str(failure_error(method, status[i], t_fail[i], qty[i],
+                                                i if problem.batch_shape else None,
+                                                problem.dt, opts.rtol))
+        if not self.fixed_step:
+            # the kernel's (τ, s) at the output times: no numpy re-evaluation needed
+            a = np.moveaxis(aux, 0, 1).reshape((t_eval.size, *problem.batch_shape, 4))
+            info["signals"] = {"tau": a[..., 0:1], "s": a[..., 1:2]}
+        if problem.on_failure == "flag":
+            # first saved index that is missing (NaN from the failure on), as a step index
+            fs = np.full(B, problem.n_steps + 1, dtype=np.int64)
+            keep_steps = problem.save_indices()
+            for i in bad:
+                late = np.flatnonzero(np.isnan(out_y[i, :, 0]))
+                fs[i] = keep_steps[late[0]] if late.size else problem.n_steps
+            info["failed_step"] = fs.reshape(problem.batch_shape)
+        if self.fixed_step:
+            info["n_steps"] = int(problem.n_steps)
+        if method == "rk4-zoh-compiled":
+            info["control"] = "zero-order hold, period dt"
+        return t_eval, y, info
+
+
+for _m in COMPILED_METHODS:
+    register_backend(CompiledBackend(_m))

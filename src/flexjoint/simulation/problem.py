@@ -1,0 +1,547 @@
+"""The validated simulation problem: what every backend receives.
+
+:func:`build_problem` is the one argument check of :func:`flexjoint.simulate` (and of the
+deprecated :func:`flexjoint.simulate_batch`); a :class:`SimulationProblem` holds the true
+plant, the controller's model, the (stacked) controller, the motor reference, the
+disturbances, the time grid, the initial state and the solver options.
+
+Layout: state ``y = (x, z)`` with the plant state ``x`` (..., 4n) = (q, q̇, θ, θ̇) and the
+controller states ``z`` (..., n·n_states) (joint-major); per-joint arrays ``(..., n)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from flexjoint.control.base import Controller, stack_controllers
+from flexjoint.control.error_system import error_system
+from flexjoint.errors import (
+    InvalidParameterError,
+    SimulationDivergedError,
+    check_array,
+    check_bounds,
+    check_int,
+    check_positive,
+    reject_unknown,
+)
+from flexjoint.models.disturbance import Disturbance
+from flexjoint.models.params import JointParams
+from flexjoint.models.plant import FlexibleJoint, Plant, as_plant
+from flexjoint.trajectories.base import Trajectory
+
+__all__ = [
+    "SimulationProblem",
+    "SolverOptions",
+    "build_problem",
+    "FEEDFORWARD",
+    "INITIAL_CONDITIONS",
+    "static_link_angle",
+]
+
+#: what the motor tracks (``feedforward=``)
+FEEDFORWARD = {
+    "none": "theta_ref = the plan (eq. 3, §4.2): the motor tracks the plan itself",
+    "static": "theta_ref = static_motor_angle(plan) = plan + K^-1 g(plan) (eq. 18 feed-forward: "
+              "the link replaced by the plan)",
+    "measured": "theta_ref = plan + K^-1 g(q) with the measured link angle q (eq. 18 itself; "
+                "derivatives from the measured q_dot and the model's q_ddot; single joint)",
+}
+
+#: readings of the initial condition (``initial_condition=``)
+INITIAL_CONDITIONS = {
+    "rest_at_zero": "plant at rest at 0 rad (x0 = 0), so e1(0) = reference(0) "
+                    "(the paper's 'initial value of the trajectory' read as the initial "
+                    "tracking error)",
+    "on_reference": "motor at rest on the reference start (e1(0) = 0), link at its static "
+                    "equilibrium for that motor angle",
+}
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Options of the integration backends (one documented mapping; unknown keys rejected).
+
+    Attributes
+    ----------
+    dt : float
+        Fixed step [s] of the fixed-step backends; output spacing of the adaptive ones.
+    rtol, atol : float
+        Tolerances of the adaptive backends.
+    max_steps : int
+        Step budget of the adaptive compiled backends (status ``max_steps`` beyond it).
+    n_threads : int or None
+        Threads of the compiled batch kernels (None: numba's default).
+    scipy_method : str
+        Method of the ``"scipy"`` backend (:func:`scipy.integrate.solve_ivp`).
+    max_abs_state : float
+        Divergence bound on every state.
+    save_every : int
+        Keep every ``save_every``-th step of the grid (the last one always).
+    """
+
+    dt: float = 1e-4
+    rtol: float = 1e-10
+    atol: float = 1e-12
+    max_steps: int = 1_000_000
+    n_threads: int | None = None
+    scipy_method: str = "DOP853"
+    max_abs_state: float = 1e6
+    save_every: int = 1
+
+    KEYS = ("dt", "rtol", "atol", "max_steps", "n_threads", "scipy_method", "max_abs_state",
+            "save_every")
+
+    @classmethod
+    def from_mapping(cls, options: Mapping[str, Any] | None, **given) -> SolverOptions:
+        data = dict(options or {})
+        reject_unknown(data, cls.KEYS, context="simulate() options")
+        for k, v in given.items():
+            if v is not None:
+                if k in data:
+                    raise InvalidParameterError(
+                        f"{k} given twice (as a keyword and in options=); pass it once")
+                data[k] = v
+        o = cls(**data)
+        object.__setattr__(o, "dt", check_positive("dt", o.dt, unit="s"))
+        object.__setattr__(o, "rtol", check_positive("rtol", o.rtol))
+        object.__setattr__(o, "atol", check_positive("atol", o.atol))
+        object.__setattr__(o, "max_abs_state", check_positive("max_abs_state",
+                                                              o.max_abs_state))
+        object.__setattr__(o, "max_steps", check_int("max_steps", o.max_steps, minimum=1))
+        object.__setattr__(o, "save_every", check_int("save_every", o.save_every, minimum=1))
+        if o.n_threads is not None:
+            object.__setattr__(o, "n_threads", check_int("n_threads", o.n_threads, minimum=1))
+        if not isinstance(o.scipy_method, str):
+            raise InvalidParameterError(
+                f"scipy_method must be a string, got {o.scipy_method!r}; use e.g. 'DOP853'")
+        from scipy.integrate._ivp.ivp import METHODS  # noqa: PLC0415 - the names only
+
+        if o.scipy_method not in METHODS:
+            raise InvalidParameterError(
+                f"scipy_method must be one of {', '.join(map(repr, METHODS))}, got "
+                f"{o.scipy_method!r}")
+        return o
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.KEYS}
+
+
+class _Reference:
+    """Motor reference ``(r, ṙ, r̈)`` of shape ``(3, *np.shape(t), *batch, n)``."""
+
+    def __init__(self, trajectories: tuple[Trajectory, ...], batched: bool, static: bool,
+                 model: Plant, n: int):
+        self.trajectories = trajectories
+        self.batched = batched
+        self.static = static
+        self.model = model
+        self.n = n
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        rs = [tr.evaluate(t, order=2) for tr in self.trajectories]
+        if self.batched:
+            r = np.stack(rs, axis=-1)
+        else:
+            r = rs[0]
+        if self.n == 1:
+            r = r[..., None]
+        if self.static:
+            r = self.model.static_motor_reference(r)
+        return r
+
+
+def static_link_angle(theta, params: JointParams | Sequence[JointParams]):
+    """Link angle at rest for motor angle ϑ: η with ``K(ϑ − η) = Mgl sin η`` (Newton).
+
+    Parameters
+    ----------
+    theta : array_like
+        Motor angle(s) [rad].
+    params : JointParams or sequence of JointParams
+        One plant, or one per element of ``theta`` (last axis).
+    """
+    plant = FlexibleJoint(params)
+    theta = np.asarray(theta, dtype=float)
+    if plant.batched:
+        return plant.static_link_angle(theta[..., None])[..., 0]
+    return plant.static_link_angle(theta)
+
+
+def _generic_static_link_angle(plant: Plant, theta: np.ndarray) -> np.ndarray:
+    """q with ``static_motor_angle(q) = θ`` (Newton, finite-difference Jacobian)."""
+    if hasattr(plant, "static_link_angle"):
+        return plant.static_link_angle(theta)
+    q = np.array(theta, dtype=float)
+    n = q.shape[-1]
+    for _ in range(30):
+        f = plant.static_motor_angle(q) - theta
+        if np.max(np.abs(f)) < 1e-14:
+            break
+        J = np.empty((*q.shape, n))
+        h = 1e-7
+        for j in range(n):
+            dq = np.zeros(n)
+            dq[j] = h
+            J[..., :, j] = (plant.static_motor_angle(q + dq) - plant.static_motor_angle(q - dq)
+                            ) / (2 * h)
+        q = q - np.linalg.solve(J, f[..., None])[..., 0]
+    return q
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationProblem:
+    """Everything a backend needs (validated). Times in s, angles in rad.
+
+    Attributes
+    ----------
+    plant : Plant
+        The true plant integrated (a batched :class:`FlexibleJoint` for per-run plants).
+    model : Plant
+        The controller's model (φ, ``τ = −B u``, eq. 18).
+    controller : Controller
+        The (possibly stacked) controller; ``controllers`` holds the per-batch originals.
+    reference : callable
+        ``reference(t) -> (3, *shape(t), *batch, n)`` motor reference.
+    trajectories : tuple of Trajectory
+        The plans (one, or one per batch member).
+    feedforward : {"none", "static", "measured"}
+        See :data:`FEEDFORWARD`.
+    disturbances : tuple of Disturbance
+        One (shared) or one per batch member; applied on every joint.
+    t0, t1, dt : float
+        Time span and the fixed step (``dt = (t1 - t0)/n_steps`` exactly).
+    n_steps : int
+    y0 : ndarray (*batch, 4n + n·n_states)
+    batch_shape : tuple of int
+    options : SolverOptions
+    on_failure : {"raise", "flag"}
+    """
+
+    plant: Plant
+    model: Plant
+    controller: Controller
+    controllers: tuple[Controller, ...]
+    reference: Callable[[Any], np.ndarray]
+    trajectories: tuple[Trajectory, ...]
+    feedforward: str
+    disturbances: tuple[Disturbance, ...]
+    t0: float
+    t1: float
+    dt: float
+    n_steps: int
+    y0: np.ndarray
+    batch_shape: tuple[int, ...]
+    options: SolverOptions
+    on_failure: str = "raise"
+    initial_condition: str = "rest_at_zero"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    # -- sizes -------------------------------------------------------------------------------
+    @property
+    def n_joints(self) -> int:
+        return self.plant.n_joints
+
+    @property
+    def n_states(self) -> int:
+        """Controller states per joint."""
+        return self.controller.n_states
+
+    @property
+    def save_every(self) -> int:
+        return self.options.save_every
+
+    @property
+    def rtol(self) -> float:
+        return self.options.rtol
+
+    @property
+    def atol(self) -> float:
+        return self.options.atol
+
+    @property
+    def max_abs_state(self) -> float:
+        return self.options.max_abs_state
+
+    # -- single-joint views (compiled single-link backends) -----------------------------------
+    @property
+    def params(self) -> JointParams | None:
+        """The model's :class:`JointParams` (single joint), else None."""
+        m = self.model
+        return m.params[0] if isinstance(m, FlexibleJoint) and not m.batched else None
+
+    @property
+    def plants(self) -> tuple[JointParams, ...]:
+        """True single-joint plants (one, or one per batch member); empty for other plants."""
+        return self.plant.params if isinstance(self.plant, FlexibleJoint) else ()
+
+    @property
+    def disturbance(self) -> Disturbance:
+        return self.disturbances[0]
+
+    @property
+    def disturbance_is_zero(self) -> bool:
+        return all(d.is_zero for d in self.disturbances)
+
+    def disturbance_values(self, t) -> np.ndarray:
+        """``d(t)`` [N·m]: shape ``t.shape`` (shared) or ``(*t.shape, B)`` (per run)."""
+        if len(self.disturbances) == 1:
+            return np.asarray(self.disturbances[0](t), dtype=float)
+        return np.stack([np.asarray(d(t), dtype=float) for d in self.disturbances], axis=-1)
+
+    def joint_disturbance(self, t) -> np.ndarray:
+        """``d(t)`` broadcast over joints: ``(*t.shape, [B,] 1)`` (0-d arrays for t scalar)."""
+        return self.disturbance_values(t)[..., None]
+
+    # -- the closed loop -----------------------------------------------------------------------
+    def command(self, x, ref) -> np.ndarray:
+        """Motor reference the controller tracks, from the plan reference ``ref`` (3, ..., n)."""
+        if self.feedforward == "measured":
+            return self.model.measured_motor_command(x, ref)
+        return ref
+
+    def split(self, y):
+        """``(x (..., 4n), z (..., n, n_states))`` views of a combined state."""
+        n = self.n_joints
+        return y[..., :4 * n], y[..., 4 * n:].reshape((*y.shape[:-1], n, self.n_states))
+
+    def control(self, t, x, z, ref):
+        """``(u, tau, z_dot, signals)`` of the controller at state ``(x, z)``."""
+        e1, e2, ph = error_system(self.model, x, self.command(x, ref))
+        u, zd, sig = self.controller.law(t, e1, e2, ph, z)
+        _K, B = self.model.motor_model()
+        return u, -B * u, zd, sig
+
+    def plant_rhs(self, x, tau, d) -> np.ndarray:
+        """``dx/dt`` of the true plant for state ``x`` (..., 4n), torque ``tau`` (..., n)."""
+        return self.plant.dynamics(0.0, x, tau, d)
+
+    def rhs(self, t, y, ref, d) -> np.ndarray:
+        """``dy/dt`` for combined state ``y`` (*batch, 4n + n·n_states), ``ref`` (3, *batch, n),
+        joint disturbance ``d`` (broadcastable to (*batch, n))."""
+        x, z = self.split(y)
+        _u, tau, zd, _sig = self.control(t, x, z, ref)
+        dx = self.plant_rhs(x, tau, d)
+        if not self.n_states:
+            return dx
+        zd = np.broadcast_to(zd, (*dx.shape[:-1], *z.shape[-2:]))
+        return np.concatenate([dx, zd.reshape((*dx.shape[:-1], -1))], axis=-1)
+
+    # -- grid ------------------------------------------------------------------------------------
+    def save_indices(self) -> np.ndarray:
+        """Step indices saved: 0, save_every, ..., and always the last step."""
+        idx = np.arange(0, self.n_steps + 1, self.save_every)
+        if idx[-1] != self.n_steps:
+            idx = np.append(idx, self.n_steps)
+        return idx
+
+    def save_times(self) -> np.ndarray:
+        return self.t0 + self.save_indices() * self.dt
+
+    def state_name(self, comp: int) -> str:
+        n = self.n_joints
+        names = ("eta", "eta_dot", "theta", "theta_dot") if n == 1 else (
+            "q", "q_dot", "theta", "theta_dot")
+        if comp < 4 * n:
+            block, j = divmod(comp, n)
+            return names[block] if n == 1 else f"{names[block]}[{j}]"
+        return f"controller state z[{comp - 4 * n}]"
+
+    def diverged(self, t: float, y: np.ndarray) -> SimulationDivergedError:
+        """Build the error for the first offending entry of ``y`` at time ``t``."""
+        bad = ~(np.abs(y) <= self.max_abs_state)
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        name = self.state_name(idx[-1])
+        where = f" (batch element {idx[:-1]})" if idx[:-1] else ""
+        val = y[idx]
+        kind = "non-finite" if not np.isfinite(val) else f"|{name}| > max_abs_state"
+        return SimulationDivergedError(
+            f"simulation diverged at t={t:.6g} s: {kind} {name}={val!r}{where}; "
+            f"reduce dt (now {self.dt:g} s), use method='scipy' to cross-check, or choose "
+            "gentler gains",
+            time=float(t), quantity=name,
+        )
+
+
+# ---------------------------------------------------------------------------------------------
+# validation
+# ---------------------------------------------------------------------------------------------
+def _as_batch(name: str, value, cls, hint: str) -> tuple[tuple, bool]:
+    """``(items, batched)`` for one object or a non-empty sequence of them."""
+    if isinstance(value, cls):
+        return (value,), False
+    if isinstance(value, Sequence) and not isinstance(value, str) and len(value) > 0 and all(
+            isinstance(v, cls) for v in value):
+        return tuple(value), True
+    raise InvalidParameterError(
+        f"{name} must be a {cls.__name__} or a non-empty sequence of them, got "
+        f"{type(value).__name__}; {hint}"
+    )
+
+
+def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
+                  initial_condition: str | None = None, feedforward: str = "none",
+                  disturbance=None, options: SolverOptions,
+                  on_failure: str = "raise") -> SimulationProblem:
+    """Validate the arguments of :func:`flexjoint.simulate` into a :class:`SimulationProblem`."""
+    # plants: true plant (maybe a batch of JointParams) and the controller's model
+    plant_batched = (not isinstance(plant, JointParams) and isinstance(plant, Sequence)
+                     and not isinstance(plant, str))
+    true = as_plant(plant, name="plant")
+    if plant_batched and len(true) == 1:            # a 1-sequence: a batch of one
+        true = FlexibleJoint(true.params)
+    if model is None:
+        mdl = FlexibleJoint(true.params[0]) if isinstance(true, FlexibleJoint) else true
+        if isinstance(true, FlexibleJoint) and true.batched:
+            # the controller's model of a batch of plants defaults to the first one only if
+            # they are all equal; otherwise the model must be given
+            if any(p != true.params[0] for p in true.params):
+                raise InvalidParameterError(
+                    "plant is a sequence of different JointParams: pass the controller's "
+                    "model explicitly (model=JointParams.paper(), the nominal plant)")
+    else:
+        mdl = as_plant(model, name="model")
+        if isinstance(mdl, FlexibleJoint) and mdl.batched:
+            raise InvalidParameterError("model must be one plant (the controller's model), "
+                                        f"got a sequence of {len(mdl)}")
+    n = true.n_joints
+    if mdl.n_joints != n:
+        raise InvalidParameterError(
+            f"model has {mdl.n_joints} joints but the plant has {n}; give a model of the "
+            "same arm")
+    # controllers
+    if isinstance(controller, Controller):
+        ctrls: tuple[Controller, ...] = (controller,)
+        ctrl_batched = False
+    elif isinstance(controller, Sequence) and controller and all(
+            isinstance(c, Controller) for c in controller):
+        ctrls = tuple(controller)
+        ctrl_batched = True
+    else:
+        raise InvalidParameterError(
+            f"controller must be a Controller or a sequence of them, got "
+            f"{type(controller).__name__}; use FixedTimeNTSMC() or FiniteTimeNTSMC()"
+        )
+    # references
+    if isinstance(reference, Trajectory):
+        trajs: tuple[Trajectory, ...] = (reference,)
+        ref_batched = False
+    elif isinstance(reference, Sequence) and reference and all(
+            isinstance(r, Trajectory) for r in reference):
+        trajs = tuple(reference)
+        ref_batched = True
+    elif n > 1 and hasattr(reference, "evaluate") and hasattr(reference, "t_f"):
+        trajs = (reference,)                        # a joint-space plan: (3, *t, n)
+        ref_batched = False
+    else:
+        raise InvalidParameterError(
+            f"reference must be a Trajectory or a sequence of them, got "
+            f"{type(reference).__name__}; use e.g. HOTP(4.2146e-3, 2.928, start, end)"
+        )
+    if n > 1 and ref_batched:
+        raise InvalidParameterError(
+            "a sequence of references is a batch of single-joint runs; for an arm pass one "
+            "joint-space plan (evaluate(t, order) -> (order+1, *t.shape, n))")
+    t0, t1 = check_bounds("t_span", t_span, unit="s")
+    dt = options.dt
+    if dt > t1 - t0:
+        raise InvalidParameterError(
+            f"dt must be <= the span t_span[1] - t_span[0] = {t1 - t0!r} s, got {dt!r} s"
+        )
+    n_steps = int(math.ceil((t1 - t0) / dt - 1e-9))
+    dt_eff = (t1 - t0) / n_steps
+    if disturbance is None:
+        dists: tuple[Disturbance, ...] = (Disturbance.none(),)
+        dist_batched = False
+    else:
+        dists, dist_batched = _as_batch("disturbance", disturbance, Disturbance,
+                                        "use e.g. Disturbance.step(1.0) or None")
+    if feedforward not in FEEDFORWARD:
+        raise InvalidParameterError(
+            f"feedforward must be one of {', '.join(map(repr, FEEDFORWARD))}, got "
+            f"{feedforward!r}")
+    if feedforward == "measured" and not hasattr(mdl, "measured_motor_command"):
+        raise InvalidParameterError(
+            f"feedforward='measured' is implemented for the single joint only; use "
+            f"'static' or 'none' for {type(mdl).__name__}")
+    if feedforward == "static" and not hasattr(mdl, "static_motor_reference"):
+        raise InvalidParameterError(
+            f"feedforward='static' needs {type(mdl).__name__}.static_motor_reference")
+    if on_failure not in ("raise", "flag"):
+        raise InvalidParameterError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
+    # batch shape
+    sizes = []
+    if ctrl_batched:
+        sizes.append(len(ctrls))
+    if ref_batched:
+        sizes.append(len(trajs))
+    if plant_batched:
+        sizes.append(len(true))
+    if dist_batched:
+        sizes.append(len(dists))
+    if x0 is not None and initial_condition is not None:
+        raise InvalidParameterError(
+            "give either x0 (an explicit state) or initial_condition (a reading), not both")
+    if x0 is None:
+        reading = initial_condition or "rest_at_zero"
+        if reading not in INITIAL_CONDITIONS:
+            raise InvalidParameterError(
+                f"initial_condition must be one of {', '.join(map(repr, INITIAL_CONDITIONS))}"
+                f", got {reading!r}")
+        x0_arr = None
+    else:
+        reading = "explicit"
+        x0_arr = check_array("x0", x0, shape_last=4 * n)
+        if x0_arr.ndim > 2:
+            raise InvalidParameterError(
+                f"x0 must have shape ({4 * n},) or (B, {4 * n}), got {x0_arr.shape}")
+        if x0_arr.ndim == 2:
+            sizes.append(x0_arr.shape[0])
+    B = max(sizes) if sizes else None
+    for k in sizes:
+        if k not in (1, B):
+            raise InvalidParameterError(
+                f"batch sizes disagree: controllers {len(ctrls) if ctrl_batched else '-'}, "
+                f"references {len(trajs) if ref_batched else '-'}, plants "
+                f"{len(true) if plant_batched else '-'}, disturbances "
+                f"{len(dists) if dist_batched else '-'}, x0 rows "
+                f"{x0_arr.shape[0] if x0_arr is not None and x0_arr.ndim == 2 else '-'}; "
+                "give sequences of equal length (or length 1)"
+            )
+    batch: tuple[int, ...] = () if B is None else (B,)
+    if B is not None:
+        if ref_batched and len(trajs) == 1 and B > 1:
+            trajs = trajs * B
+        if ctrl_batched and len(ctrls) == 1 and B > 1:
+            ctrls = ctrls * B
+        if plant_batched and len(true) == 1 and B > 1:
+            true = FlexibleJoint(true.params * B)
+        if dist_batched and len(dists) == 1 and B > 1:
+            dists = dists * B
+    stacked = stack_controllers(ctrls)
+    ref_obj = _Reference(trajs, ref_batched, feedforward == "static", mdl, n)
+    r0 = ref_obj(np.float64(t0))                        # (3, *refbatch, n)
+    if x0_arr is None:
+        xx = np.zeros((*batch, 4 * n))
+        if reading == "on_reference":
+            th0 = np.array(np.broadcast_to(r0[0], (*batch, n)))
+            if feedforward == "measured":                # the command with q ≈ θ_ref(0)
+                th0 = mdl.static_motor_angle(th0)
+            xx[..., 2 * n:3 * n] = th0
+            xx[..., 0:n] = _generic_static_link_angle(true, th0)
+    else:
+        xx = np.broadcast_to(x0_arr, (*batch, 4 * n)).astype(float).copy()
+    e1_0 = np.broadcast_to(r0[0], (*batch, n)) - xx[..., 2 * n:3 * n]
+    z0 = stacked.initial_state(e1_0).reshape((*batch, n * stacked.n_states))
+    y0 = np.concatenate([xx, z0], axis=-1)
+    return SimulationProblem(
+        plant=true, model=mdl, controller=stacked, controllers=ctrls, reference=ref_obj,
+        trajectories=trajs, feedforward=feedforward, disturbances=dists, t0=t0, t1=t1,
+        dt=dt_eff, n_steps=n_steps, y0=y0, batch_shape=batch, options=options,
+        on_failure=on_failure, initial_condition=reading,
+    )

@@ -1,0 +1,226 @@
+"""The one result type of :func:`flexjoint.simulate`, filled by every backend.
+
+Arrays have the time axis first, then the batch shape (``()`` for a single run), then — for
+per-joint quantities of an n-joint plant — the joint axis ``n``. For the single joint
+(``n = 1``) the joint axis is dropped (the paper's scalar views ``e1``, ``E``, ``s``, ...);
+:meth:`SimulationResult.per_joint` always returns ``(N, *batch, n)``.
+
+``success``/``status``/``message`` follow diffrax's ``RESULTS`` and scipy's ``OdeResult``:
+every backend reports a :class:`Status` per batch member and a message; with
+``on_failure="raise"`` (the default) a failure raises instead.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass, field
+from enum import IntEnum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flexjoint._io import atomic_write_bytes, atomic_write_json, json_default
+from flexjoint.errors import InvalidParameterError
+
+__all__ = ["SimulationResult", "Status", "STATUS_MESSAGES"]
+
+
+class Status(IntEnum):
+    """Outcome of one run (the compiled kernels use the same codes)."""
+
+    SUCCESS = 0
+    NONFINITE = 1
+    OUT_OF_BOUND = 2
+    MAX_STEPS = 3
+    STEP_UNDERFLOW = 4
+    SOLVER_FAILED = 5
+
+
+STATUS_MESSAGES = {
+    Status.SUCCESS: "the integration reached the end of t_span",
+    Status.NONFINITE: "a state, the control or the torque became non-finite",
+    Status.OUT_OF_BOUND: "a state exceeded max_abs_state (the loop diverged)",
+    Status.MAX_STEPS: "the adaptive step budget (max_steps) was exhausted",
+    Status.STEP_UNDERFLOW: "the adaptive step size underflowed",
+    Status.SOLVER_FAILED: "the solver reported a failure",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Time histories of one (batched) closed-loop simulation.
+
+    Arrays have the time axis first and then the batch shape (``()`` for a single run).
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Times [s].
+    x : ndarray (N, *batch, 4)
+        Plant state (η, η̇, ϑ, ϑ̇) [rad, rad/s].
+    z : ndarray (N, *batch, n_states)
+        Controller internal states.
+    u : ndarray (N, *batch)
+        Control input u = -τ_m/J_m [rad/s²].
+    tau : ndarray (N, *batch)
+        Motor torque τ_m [N·m].
+    s : ndarray (N, *batch)
+        Sliding variable [rad/s].
+    e1, e2 : ndarray (N, *batch)
+        Motor tracking error ϑ̃ - ϑ [rad] (eq. 3) and its rate [rad/s].
+    E : ndarray (N, *batch)
+        Residual vibration η - ϑ [rad] (eq. 4).
+    reference : ndarray (3, N, *batch)
+        Tracked motor reference ϑ̃, ϑ̃', ϑ̃'' [rad, rad/s, rad/s²].
+    disturbance : ndarray (N,) or (N, B)
+        d(t) [N·m] (one column per run for per-run disturbances).
+    metadata : dict
+        Parameters, gains, integrator, dt, tolerances, initial-condition reading, ...
+    status : ndarray of int, shape batch
+        :class:`Status` of every run (0 = success).
+    message : str
+        What happened (the first failure's message, or success).
+    signals : dict of str -> ndarray
+        Controller-specific signals (``"s"`` is also :attr:`s`).
+    n_joints : int
+        Joints of the plant.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+    tau: np.ndarray
+    s: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    E: np.ndarray
+    reference: np.ndarray
+    disturbance: np.ndarray
+    metadata: dict[str, Any]
+    status: np.ndarray = field(default_factory=lambda: np.array(0))
+    message: str = STATUS_MESSAGES[Status.SUCCESS]
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    n_joints: int = 1
+
+    @property
+    def success(self) -> bool:
+        """True when every run reached the end of ``t_span``."""
+        return bool(np.all(np.asarray(self.status) == Status.SUCCESS))
+
+    _PER_JOINT = ("u", "tau", "s", "e1", "e2", "E")
+
+    def per_joint(self, name: str) -> np.ndarray:
+        """Per-joint array ``name`` (one of u, tau, s, e1, e2, E) as ``(N, *batch, n)``."""
+        if name not in self._PER_JOINT:
+            raise InvalidParameterError(
+                f"per_joint() takes one of {', '.join(self._PER_JOINT)}, got {name!r}")
+        a = getattr(self, name)
+        return a[..., None] if self.n_joints == 1 else a
+
+    @property
+    def link_angles(self) -> np.ndarray:
+        """q(t) [rad], ``(N, *batch, n)``."""
+        return self.x[..., : self.n_joints]
+
+    @property
+    def motor_angles(self) -> np.ndarray:
+        """θ(t) [rad], ``(N, *batch, n)``."""
+        n = self.n_joints
+        return self.x[..., 2 * n: 3 * n]
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return self.u.shape[1:] if self.n_joints == 1 else self.u.shape[1:-1]
+
+    @property
+    def motor_angle(self) -> np.ndarray:
+        """ϑ(t) [rad], shape (N, *batch) (single joint; else ``(N, *batch, n)``)."""
+        return self.x[..., 2] if self.n_joints == 1 else self.motor_angles
+
+    @property
+    def link_angle(self) -> np.ndarray:
+        """η(t) [rad], shape (N, *batch) (single joint; else ``(N, *batch, n)``)."""
+        return self.x[..., 0] if self.n_joints == 1 else self.link_angles
+
+    @property
+    def failed(self) -> np.ndarray:
+        """Batch members that diverged (``on_failure="flag"``; their arrays are NaN from the
+        failure on), shape ``batch_shape``."""
+        return np.asarray(self.metadata.get("failed", False), dtype=bool).reshape(
+            self.batch_shape)
+
+    _ARRAYS = ("t", "x", "z", "u", "tau", "s", "e1", "e2", "E", "reference", "disturbance")
+
+    def __getitem__(self, index: int) -> SimulationResult:
+        """One member of a batched result (``result[i]``)."""
+        if not self.batch_shape:
+            raise InvalidParameterError("result is not batched; index only batched results")
+        b = self.batch_shape[0]
+        if not isinstance(index, (int, np.integer)) or not -b <= index < b:
+            raise InvalidParameterError(f"batch index must be an int in [-{b}, {b}), got {index!r}")
+        md = dict(self.metadata)
+        ctrl = md.get("controller")
+        if isinstance(ctrl, list):
+            md["controller"] = ctrl[index]
+        for key in ("reference", "plant", "disturbance"):
+            if isinstance(md.get(key), list):
+                md[key] = md[key][index]
+        if isinstance(md.get("failed"), list):
+            md["failed"] = md["failed"][index]
+        md["batch_index"] = int(index)
+        return SimulationResult(
+            t=self.t, x=self.x[:, index], z=self.z[:, index], u=self.u[:, index],
+            tau=self.tau[:, index], s=self.s[:, index], e1=self.e1[:, index],
+            e2=self.e2[:, index], E=self.E[:, index], reference=self.reference[:, :, index],
+            disturbance=(self.disturbance[:, index] if self.disturbance.ndim > 1
+                         else self.disturbance), metadata=md,
+            status=np.asarray(self.status)[index] if np.ndim(self.status) else self.status,
+            message=self.message, n_joints=self.n_joints,
+            signals={k: v[:, index] for k, v in self.signals.items()},
+        )
+
+    def to_dict(self, *, arrays: bool = True) -> dict[str, Any]:
+        """JSON-friendly dict (``arrays=False`` keeps only the metadata)."""
+        d: dict[str, Any] = {"metadata": self.metadata, "success": self.success,
+                             "status": np.asarray(self.status).tolist(),
+                             "message": self.message}
+        if arrays:
+            d.update({
+                "t_s": self.t.tolist(), "x": self.x.tolist(), "z": self.z.tolist(),
+                "u_rad_per_s2": self.u.tolist(), "tau_Nm": self.tau.tolist(),
+                "s_rad_per_s": self.s.tolist(), "e1_rad": self.e1.tolist(),
+                "e2_rad_per_s": self.e2.tolist(), "E_rad": self.E.tolist(),
+                "reference": self.reference.tolist(), "disturbance_Nm": self.disturbance.tolist(),
+            })
+        return d
+
+    def save(self, path) -> Path:
+        """Write ``.npz`` (arrays + metadata JSON) or ``.json`` (:meth:`to_dict`), atomically."""
+        path = Path(path)
+        if path.suffix == ".json":
+            return atomic_write_json(path, self.to_dict())
+        if path.suffix == ".npz":
+            buf = io.BytesIO()
+            np.savez_compressed(buf, **{k: getattr(self, k) for k in self._ARRAYS},
+                                metadata=np.array(json.dumps(self.metadata, default=json_default)),
+                                status=np.asarray(self.status), message=np.array(self.message),
+                                n_joints=np.array(self.n_joints))
+            return atomic_write_bytes(path, buf.getvalue())
+        raise InvalidParameterError(
+            f"path must end in .npz or .json, got {str(path)!r}; choose one of these formats"
+        )
+
+    @classmethod
+    def load(cls, path) -> SimulationResult:
+        """Read a result written by :meth:`save` (``.npz`` only)."""
+        with np.load(Path(path), allow_pickle=False) as f:
+            data = {k: f[k] for k in cls._ARRAYS}
+            md = json.loads(str(f["metadata"]))
+            extra = {}
+            if "status" in f.files:
+                extra = {"status": f["status"], "message": str(f["message"]),
+                         "n_joints": int(f["n_joints"])}
+        return cls(**data, metadata=md, **extra)
