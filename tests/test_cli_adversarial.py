@@ -348,7 +348,7 @@ def test_one_flag_one_default_per_config_key_in_every_command():
 
 def test_every_backend_name_is_accepted_in_cli_and_toml():
     from flexjoint.config import SIMULATION_METHODS
-    from flexjoint.simulation.driver import available_backends
+    from flexjoint.simulation import available_backends
 
     assert set(SIMULATION_METHODS) == {"auto", *available_backends()}
     for m in SIMULATION_METHODS:

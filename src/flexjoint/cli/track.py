@@ -1,7 +1,6 @@
 """``flexjoint track``: the closed-loop tracking simulation of section 4.2.
 
-Thin layer over :func:`flexjoint.simulation.driver` and :mod:`flexjoint.analysis.metrics`.
-Angles on the
+Thin layer over :func:`flexjoint.simulate` and :mod:`flexjoint.analysis.metrics`. Angles on the
 command line in degrees; results in SI units with the unit in every JSON key.
 """
 
@@ -120,7 +119,7 @@ def _build(args):
 def _track(args) -> int:
     from flexjoint.analysis import metrics
     from flexjoint.errors import check_finite_result
-    from flexjoint.simulation.driver import simulate
+    from flexjoint.simulation import simulate
 
     cfg = apply_config(args, "track")  # defaults < --config < explicit options, validated
     params, ctrl, ref = _build(args)
@@ -129,8 +128,9 @@ def _track(args) -> int:
     # the report's runs of the same scenario (experiments.reproduction, save_every = 1)
     save_every = 1
     res = simulate(params, ctrl, ref, t_span=(0.0, args.duration), dt=args.dt,
-                   method=args.method, x0=args.x0,
-                   gravity_compensation=bool(args.gravity_compensation), save_every=save_every)
+                   solver=args.method, initial_condition=args.x0,
+                   feedforward="static" if args.gravity_compensation else "none",
+                   save_every=save_every)
     m = metrics.tracking_metrics(res, args.tf, tol=args.tol)
     out = {
         **{k: m[k] for k in ("convergence_time_s", "reaching_time_s", "peak_control_input",
