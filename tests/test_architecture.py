@@ -54,7 +54,8 @@ CLASS_CASES = {
 }
 _EXCEPTIONS_AND_BASES = {"FlexjointError", "InvalidParameterError", "InvalidTypeError",
                          "UnknownOptionError", "UnknownKeywordError", "SimulationDivergedError",
-                         "DoubtfulSettingWarning", "Trajectory", "Controller"}
+                         "DoubtfulSettingWarning", "DeprecatedOptionWarning", "Trajectory",
+                         "Controller"}
 
 
 def _kwargs_callables():
