@@ -67,6 +67,8 @@ from flexjoint.trajectories.shaping import (
     Shaper,
     Step,
     ei_shaper,
+    si_shaper,
+    two_hump_ei_shaper,
     zv_shaper,
     zvd_shaper,
 )
@@ -118,6 +120,8 @@ __all__ = [
     "zv_shaper",
     "zvd_shaper",
     "ei_shaper",
+    "two_hump_ei_shaper",
+    "si_shaper",
     "FamilyPlan",
     "zero_residual_plan",
     "plan_transform",

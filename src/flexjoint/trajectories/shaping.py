@@ -1,4 +1,4 @@
-"""Input shaping of motor references: ZV, ZVD and EI shapers (beyond the paper).
+"""Input shaping of motor references: ZV, ZVD, EI, two-hump EI and SI shapers (beyond the paper).
 
 A shaper is a train of impulses ``Σ A_i δ(t − t_i)`` (``Σ A_i = 1``, ``t_1 = 0``);
 convolving a reference with it gives ``r_s(t) = Σ A_i r(t − t_i)``, which lasts
@@ -20,12 +20,20 @@ With ``K = exp(−ζπ/√(1−ζ²))`` and the damped half period ``T/2 = π/(�
 * ZVD: A = [1, 2K, K²]/(1+K)²,      t = [0, T/2, T]
 * EI (ζ = 0): A = [(1+V), 2(1−V), (1+V)]/4, t = [0, T/2, T]; the residual at the design
   frequency is exactly ``V`` (the tolerance) with zero slope there, and it vanishes at two
-  frequencies around it. For ζ > 0 the EI impulses are obtained by solving these
-  conditions numerically (Newton/fsolve from the undamped solution).
+  frequencies around it.
+* two-hump EI (ζ = 0, Singhose, Porter, Tuttle & Singer 1997): 4 impulses at 0, T/2, T, 3T/2,
+  V = 0 at the design frequency, two humps of height ``V`` and zeros outside them.
+* SI (specified insensitivity): the shortest train of positive impulses with ``V <= Vtol``
+  over a whole frequency band, by linear programming on a time grid.
+
+For ζ > 0 the EI and two-hump EI conditions are solved numerically, once for ω = 1 (the
+design depends on ω only through ω·t), by Newton's method from the undamped closed form with
+continuation in ζ; ZV and ZVD keep their closed forms.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -35,10 +43,10 @@ from flexjoint.errors import InvalidParameterError, InvalidTypeError, check_in_r
 from flexjoint.trajectories.base import Trajectory
 from flexjoint.trajectories.polynomial import PolynomialTrajectory
 
-__all__ = ["Shaper", "zv_shaper", "zvd_shaper", "ei_shaper", "make_shaper", "Step",
-           "ShapedTrajectory", "SHAPER_NAMES"]
+__all__ = ["Shaper", "zv_shaper", "zvd_shaper", "ei_shaper", "two_hump_ei_shaper", "si_shaper",
+           "make_shaper", "Step", "ShapedTrajectory", "SHAPER_NAMES"]
 
-SHAPER_NAMES = ("zv", "zvd", "ei")
+SHAPER_NAMES = ("zv", "zvd", "ei", "ei2", "si")
 
 
 @dataclass(frozen=True)
@@ -48,7 +56,8 @@ class Shaper:
     Attributes
     ----------
     name : str
-        ``"zv"``, ``"zvd"`` or ``"ei"``.
+        ``"zv"``, ``"zvd"``, ``"ei"``, ``"ei2"`` (two-hump EI) or ``"si"``
+        (specified insensitivity).
     amplitudes : tuple of float
         Impulse amplitudes ``A_i`` (sum 1).
     times : tuple of float
@@ -58,7 +67,9 @@ class Shaper:
     zeta : float
         Design damping ratio (0 for the paper's undamped joint).
     vtol : float or None
-        EI residual tolerance (fraction), ``None`` for ZV/ZVD.
+        EI/SI residual tolerance (fraction), ``None`` for ZV/ZVD.
+    band : tuple of float or None
+        ``(omega_lo, omega_hi)`` [rad/s] of an SI shaper, ``None`` otherwise.
     """
 
     name: str
@@ -67,6 +78,7 @@ class Shaper:
     omega: float
     zeta: float = 0.0
     vtol: float | None = None
+    band: tuple[float, float] | None = None
 
     @property
     def duration(self) -> float:
@@ -97,7 +109,8 @@ class Shaper:
     def to_dict(self) -> dict:
         return {"name": self.name, "amplitudes": list(self.amplitudes),
                 "times_s": list(self.times), "omega_rad_s": self.omega, "zeta": self.zeta,
-                "vtol": self.vtol, "duration_s": self.duration}
+                "vtol": self.vtol, "duration_s": self.duration,
+                **({} if self.band is None else {"band_rad_s": list(self.band)})}
 
 
 def _vib(a, t, omega, zeta):
@@ -130,60 +143,364 @@ def zvd_shaper(omega: float, zeta: float = 0.0) -> Shaper:
                   omega, zeta)
 
 
+# ---------------------------------------------------------------- damped EI / two-hump EI
+# The designs are dimensionless: V depends on ω only through ω·t_i, so they are solved once at
+# ω = 1 (times in units of 1/ω) and scaled. Root finding starts from the undamped closed form and
+# follows the solution in ζ (continuation, adaptive step), which keeps Newton inside its basin.
+_CONTINUATION_STEP = 0.02
+_RESIDUAL_TOL = 1e-11
+
+
+def _s(zeta: float) -> complex:
+    return complex(zeta, math.sqrt(1.0 - zeta * zeta))
+
+
+def _zero_eq(a, t, w, s, zeta):
+    """Re/Im of the normalised residual vector at frequency ``w`` (V(w) = 0)."""
+    z = (a * np.exp(s * w * t)).sum() * math.exp(-zeta * w * t[-1])
+    return [z.real, z.imag]
+
+
+def _hump_eq(a, t, w, s, zeta, vtol):
+    """``V(w)² − vtol²`` and ``dV²/dw`` (a hump of height ``vtol`` at ``w``)."""
+    e = np.exp(s * w * t)
+    z = (a * e).sum()
+    dz = (a * s * t * e).sum()
+    env = math.exp(-2.0 * zeta * w * t[-1])
+    z2 = z.real**2 + z.imag**2
+    return [env * z2 - vtol**2,
+            env * (-2.0 * zeta * t[-1] * z2 + 2.0 * (z.conjugate() * dz).real)]
+
+
+def _ei_unpack(x):
+    return np.array([x[0], 1.0 - x[0] - x[1], x[1]]), np.array([0.0, x[2], x[3]])
+
+
+def _ei_equations(x, zeta, vtol):
+    # unknowns: A1, A3, t2, t3, ω_lo, ω_hi (ω = 1). EI: hump V = vtol, V' = 0 at ω = 1 and
+    # V = 0 at two frequencies bracketing it (Singhose et al. 1996).
+    a, t = _ei_unpack(x)
+    s = _s(zeta)
+    return np.array(_hump_eq(a, t, 1.0, s, zeta, vtol) + _zero_eq(a, t, x[4], s, zeta)
+                    + _zero_eq(a, t, x[5], s, zeta))
+
+
+def _ei_start(vtol):
+    r = math.acos(-(1 - vtol) / (1 + vtol)) / math.pi  # undamped zeros at ω(1 ± (1 − r))
+    return np.array([(1 + vtol) / 4, (1 + vtol) / 4, math.pi, 2 * math.pi, r, 2.0 - r])
+
+
+def _ei2_unpack(x):
+    return (np.array([x[0], x[1], x[2], 1.0 - x[0] - x[1] - x[2]]),
+            np.array([0.0, x[3], x[4], x[5]]))
+
+
+def _ei2_equations(x, zeta, vtol):
+    # unknowns: A1, A2, A3, t2, t3, t4, hump frequencies ω_h1, ω_h2, outer zeros ω_z1, ω_z2.
+    # Two-hump EI: V = 0 at ω = 1, humps V = vtol (V' = 0) either side, zeros outside them.
+    a, t = _ei2_unpack(x)
+    s = _s(zeta)
+    return np.array(_zero_eq(a, t, 1.0, s, zeta) + _hump_eq(a, t, x[6], s, zeta, vtol)
+                    + _hump_eq(a, t, x[7], s, zeta, vtol) + _zero_eq(a, t, x[8], s, zeta)
+                    + _zero_eq(a, t, x[9], s, zeta))
+
+
+def _ei2_start(vtol):
+    # Singhose, Porter, Tuttle & Singer (1997): undamped two-hump EI, times 0, T/2, T, 3T/2.
+    v = vtol
+    big_x = (v * v * (math.sqrt(1.0 - v * v) + 1.0)) ** (1.0 / 3.0)
+    a1 = (3 * big_x**2 + 2 * big_x + 3 * v * v) / (16 * big_x)
+    a2 = 0.5 - a1
+    # |S| ∝ |2A1 cos 3θ + 2A2 cos θ|, θ = πω/2: humps and outer zeros in closed form
+    th_h = math.asin(math.sqrt((3.0 + a2 / (3.0 * a1)) / 4.0))
+    th_z = math.acos(math.sqrt((3.0 - a2 / a1) / 4.0))
+    wh, wz = 2 * th_h / math.pi, 2 * th_z / math.pi
+    return np.array([a1, a2, a2, math.pi, 2 * math.pi, 3 * math.pi, wh, 2 - wh, wz, 2 - wz])
+
+
+_DESIGNS = {"ei": (_ei_equations, _ei_start, _ei_unpack),
+            "ei2": (_ei2_equations, _ei2_start, _ei2_unpack)}
+
+
+def _admissible(a, t):
+    return bool(np.all(a > 0) and np.all(np.diff(t) > 0))
+
+
+@functools.lru_cache(maxsize=512)
+def _design_normalised(kind: str, zeta: float, vtol: float):
+    """Impulses (amplitudes, times at ω = 1) of the ``kind`` shaper, or a reason string."""
+    from scipy.optimize import root
+
+    eqs, start, unpack = _DESIGNS[kind]
+    x = start(vtol)
+    z, step = 0.0, _CONTINUATION_STEP
+    while z < zeta:
+        z_next = min(zeta, z + step)
+        with np.errstate(over="ignore", invalid="ignore"):
+            sol = root(eqs, x, args=(z_next, vtol), method="hybr", options={"xtol": 1e-14})
+            err = float(np.max(np.abs(sol.fun))) if np.all(np.isfinite(sol.fun)) else np.inf
+        if err <= _RESIDUAL_TOL and _admissible(*unpack(sol.x)):
+            x, z = sol.x, z_next
+            step = min(_CONTINUATION_STEP, 2.0 * step)
+        else:
+            step /= 2.0
+            if step < 1e-4:
+                return f"the design branch ends near zeta = {z:.4g}"
+    a, t = unpack(x)
+    return tuple(float(v) for v in a / a.sum()), tuple(float(v) for v in t)
+
+
+def _designed(kind, label, omega, zeta, vtol):
+    out = _design_normalised(kind, zeta, vtol)
+    if isinstance(out, str):
+        raise InvalidParameterError(
+            f"could not design a damped {label} shaper for zeta={zeta!r}, vtol={vtol!r} "
+            f"({out}); designs are guaranteed for {_GUARANTEE[kind]}; use a smaller vtol, "
+            "si_shaper for a frequency band, or the ZVD shaper"
+        )
+    a, t = out
+    return Shaper(kind, a, tuple(ti / omega for ti in t), omega, zeta, vtol)
+
+
+_GUARANTEE = {"ei": "0 <= zeta <= 0.4 with vtol <= 0.2",
+              "ei2": "0 <= zeta <= 0.4 with vtol <= 0.05 (zeta <= 0.2 with vtol <= 0.2)"}
+
+
 def ei_shaper(omega: float, zeta: float = 0.0, *, vtol: float = 0.05) -> Shaper:
     """Extra-insensitive shaper (3 impulses) with residual ``vtol`` at ``omega``.
 
-    Exact closed form for ζ = 0; for ζ > 0 solved numerically from the EI conditions
-    (V(ω) = vtol, dV/dω(ω) = 0, V = 0 at two frequencies bracketing ω).
+    Parameters
+    ----------
+    omega : float
+        Design (undamped natural) frequency [rad/s].
+    zeta : float, optional
+        Design damping ratio, ``0 <= zeta < 1``.
+    vtol : float, optional
+        Residual tolerance (fraction) at ``omega``, ``0 < vtol < 1``.
+
+    Returns
+    -------
+    Shaper
+        Impulses with ``V(omega, zeta) = vtol``, ``dV/dω = 0`` there (a hump) and
+        ``V = 0`` at two frequencies bracketing ``omega``.
+
+    Raises
+    ------
+    InvalidParameterError
+        On bad input, or if the design branch ends (it does not for
+        ``zeta <= 0.4``, ``vtol <= 0.2``).
+
+    Notes
+    -----
+    Exact closed form for ζ = 0. For ζ > 0 the conditions are solved at ω = 1 by Newton's
+    method, starting from the closed form and continuing in ζ (steps ≤ 0.02), then scaled
+    by ``1/omega``: the design does not depend on the frequency.
     """
     omega, zeta, _k, half = _check(omega, zeta)
     vtol = check_in_range("vtol", vtol, 0.0, 1.0, hint="pass a tolerance such as 0.05 (5 %)")
-    a0 = np.array([(1 + vtol) / 4, (1 - vtol) / 2, (1 + vtol) / 4])
-    t0 = np.array([0.0, half, 2 * half])
     if zeta == 0.0:
-        return Shaper("ei", tuple(float(v) for v in a0), tuple(float(v) for v in t0), omega,
-                      0.0, vtol)
-    from scipy.optimize import fsolve
+        a0 = ((1 + vtol) / 4, (1 - vtol) / 2, (1 + vtol) / 4)
+        return Shaper("ei", a0, (0.0, half, 2 * half), omega, 0.0, vtol)
+    return _designed("ei", "EI", omega, zeta, vtol)
 
-    r = math.acos(-(1 - vtol) / (1 + vtol)) / math.pi  # undamped zeros at ω(1 ± (1 − r))
 
-    def unpack(x):
-        a = np.array([x[0], 1.0 - x[0] - x[1], x[1]])
-        t = np.array([0.0, x[2] * half, x[3] * half])
-        return a, t
+def two_hump_ei_shaper(omega: float, zeta: float = 0.0, *, vtol: float = 0.05) -> Shaper:
+    """Two-hump extra-insensitive shaper (4 impulses, 1.5 damped periods for ζ = 0).
 
-    def eqs(x):
-        a, t = unpack(x)
-        res = []
-        for w in (x[4] * omega, x[5] * omega):
-            wd = w * math.sqrt(1 - zeta**2)
-            z = (a * np.exp((zeta * w + 1j * wd) * t)).sum()
-            res += [z.real, z.imag]
-        h = 1e-6 * omega
-        v0 = _vib(a, t, np.array(omega), zeta)
-        dv = (_vib(a, t, np.array(omega + h), zeta) - _vib(a, t, np.array(omega - h), zeta))
-        return [v0 - vtol, dv / (2 * h) * omega] + res
+    Parameters
+    ----------
+    omega : float
+        Design (undamped natural) frequency [rad/s].
+    zeta : float, optional
+        Design damping ratio, ``0 <= zeta < 1``.
+    vtol : float, optional
+        Height of the two humps (fraction), ``0 < vtol < 1``.
 
-    x0 = [a0[0], a0[2], 1.0, 2.0, r, 2.0 - r]
-    x, _info, ier, msg = fsolve(eqs, x0, full_output=True, xtol=1e-13)
-    a, t = unpack(x)
-    if ier != 1 or np.max(np.abs(eqs(x))) > 1e-9 or np.any(a <= 0) or np.any(np.diff(t) <= 0):
+    Returns
+    -------
+    Shaper
+        Impulses with ``V = 0`` at ``omega``, two humps ``V = vtol`` (zero slope) either
+        side and ``V = 0`` at two frequencies outside the humps: ``V <= vtol`` over a band
+        about twice as wide as the EI shaper's.
+
+    Raises
+    ------
+    InvalidParameterError
+        On bad input, or if the design branch ends (it does not for ``zeta <= 0.4`` with
+        ``vtol <= 0.05``, nor for ``zeta <= 0.2`` with ``vtol <= 0.2``; beyond, the upper
+        zero of V moves to infinity: use :func:`si_shaper`).
+
+    Notes
+    -----
+    ζ = 0: closed form of Singhose, Porter, Tuttle and Singer, "Vibration reduction using
+    multi-hump input shapers", J. Dyn. Sys. Meas. Control 119 (1997). ζ > 0: Newton's
+    method with continuation in ζ from that solution, as in :func:`ei_shaper`.
+    """
+    omega, zeta, _k, _half = _check(omega, zeta)
+    vtol = check_in_range("vtol", vtol, 0.0, 1.0, hint="pass a tolerance such as 0.05 (5 %)")
+    if zeta == 0.0:
+        x = _ei2_start(vtol)
+        a, t = _ei2_unpack(x)
+        return Shaper("ei2", tuple(float(v) for v in a), tuple(float(v) / omega for v in t),
+                      omega, 0.0, vtol)
+    return _designed("ei2", "two-hump EI", omega, zeta, vtol)
+
+
+# ---------------------------------------------------------------- specified insensitivity
+_SI_TIME_STEPS = 8       # grid steps per half damped period at the band's top frequency
+_SI_ANGLES = 16          # polygon sides approximating |z| <= c (inner margin cos(π/16))
+_SI_MAX_RATIO = 20.0     # largest ω_hi/ω_lo accepted
+
+
+def _si_lp(n, dt, w, zeta, c):
+    """Min over A >= 0, ΣA = 1 of max_{ω∈w, k} Re(e^{-iφ_k} V-vector); None if LP fails."""
+    from scipy.optimize import linprog
+
+    t = np.arange(n + 1) * dt
+    s = _s(zeta)
+    m = (np.exp(np.outer(w, t) * s) * np.exp(-zeta * w * t[-1])[:, None])  # (nw, n+1)
+    phi = np.arange(_SI_ANGLES) * (2 * math.pi / _SI_ANGLES)
+    rows = (m[:, None, :] * np.exp(-1j * phi)[None, :, None]).real.reshape(-1, n + 1)
+    # variables (A_0..A_n, u): minimise u subject to rows·A − u <= 0
+    a_ub = np.hstack([rows, -np.ones((rows.shape[0], 1))])
+    a_eq = np.hstack([np.ones((1, n + 1)), np.zeros((1, 1))])
+    cost = np.zeros(n + 2)
+    cost[-1] = 1.0
+    res = linprog(cost, A_ub=a_ub, b_ub=np.zeros(rows.shape[0]), A_eq=a_eq, b_eq=[1.0],
+                  bounds=[(0, None)] * (n + 1) + [(None, None)], method="highs")
+    if res.status != 0:
+        return None
+    return res.x[:-1], t, float(res.x[-1]) <= c
+
+
+def si_shaper(band, zeta: float = 0.0, *, vtol: float = 0.05) -> Shaper:
+    """Specified-insensitivity shaper: ``V(ω, ζ) <= vtol`` for every ω in ``band``.
+
+    Parameters
+    ----------
+    band : tuple of float
+        ``(omega_lo, omega_hi)`` [rad/s], ``0 < omega_lo < omega_hi <= 20 omega_lo``.
+    zeta : float, optional
+        Damping ratio of the plant, ``0 <= zeta < 1``.
+    vtol : float, optional
+        Largest residual ratio allowed in the band (fraction), ``0 < vtol < 1``.
+
+    Returns
+    -------
+    Shaper
+        Positive impulses on a time grid, with the shortest duration (to one grid step,
+        1/8 of the half damped period at ``omega_hi``) for which a solution exists;
+        ``omega`` is the band centre and ``band`` the band.
+
+    Raises
+    ------
+    InvalidParameterError
+        On a bad band, damping ratio or tolerance.
+
+    Notes
+    -----
+    For impulse times on a grid the constraint ``|Σ A_i e^{(ζω + iω_d) t_i}| e^{−ζωt_n} <=
+    vtol`` is convex in the amplitudes; with the modulus bounded by 16 half-planes
+    (a polygon inside the circle) it is a linear programme (scipy's HiGHS), solved for
+    increasing durations (doubling, then bisection). The frequencies of the band where V is
+    largest are added until ``V <= vtol`` holds on a fine grid (cutting planes). See
+    W. Singhose, W. Seering and N. Singer, "Input shaping for vibration reduction with
+    specified insensitivity to modeling errors", Japan-USA Symp. on Flexible Automation
+    (1996).
+    """
+    try:
+        lo, hi = band
+    except (TypeError, ValueError):
         raise InvalidParameterError(
-            f"could not design a damped EI shaper for zeta={zeta!r}, vtol={vtol!r} ({msg}); "
-            "use a smaller damping ratio or the ZVD shaper"
+            f"band must be a pair (omega_lo, omega_hi) in rad/s, got {band!r}"
+        ) from None
+    lo = check_positive("band[0] (omega_lo)", lo, unit="rad/s")
+    hi = check_positive("band[1] (omega_hi)", hi, unit="rad/s")
+    if not lo < hi <= _SI_MAX_RATIO * lo:
+        raise InvalidParameterError(
+            f"band must satisfy omega_lo < omega_hi <= {_SI_MAX_RATIO:g}*omega_lo, got "
+            f"({lo!r}, {hi!r}) rad/s; pass an increasing band at most {_SI_MAX_RATIO:g}x wide"
         )
-    return Shaper("ei", tuple(float(v) for v in a), tuple(float(v) for v in t), omega, zeta,
-                  vtol)
+    omega = 0.5 * (lo + hi)
+    omega, zeta, _k, _half = _check(omega, zeta)
+    vtol = check_in_range("vtol", vtol, 0.0, 1.0, hint="pass a tolerance such as 0.05 (5 %)")
+    a, t = _si_design(lo / omega, hi / omega, zeta, vtol)
+    return Shaper("si", a, tuple(ti / omega for ti in t), omega, zeta, vtol, band=(lo, hi))
 
 
-def make_shaper(name: str, omega: float, zeta: float = 0.0, *, vtol: float = 0.05) -> Shaper:
-    """Shaper by name (``"zv"``, ``"zvd"``, ``"ei"``)."""
+@functools.lru_cache(maxsize=128)
+def _si_design(lo, hi, zeta, vtol):
+    c = vtol * math.cos(math.pi / _SI_ANGLES) * (1.0 - 1e-9)
+    dt = math.pi / (hi * math.sqrt(1.0 - zeta * zeta)) / _SI_TIME_STEPS
+    w = np.linspace(lo, hi, 41)
+    fine = np.linspace(lo, hi, 4001)
+
+    def feasible(n):
+        out = _si_lp(n, dt, w, zeta, c)
+        return out if out is not None and out[2] else None
+
+    for _ in range(50):  # cutting planes: add the worst frequency until V <= vtol everywhere
+        n_ok = _SI_TIME_STEPS  # a ZV-length shaper at omega_hi
+        while feasible(n_ok) is None:
+            n_ok *= 2
+            if n_ok > 64 * _SI_TIME_STEPS * _SI_MAX_RATIO:  # pragma: no cover - guard
+                raise InvalidParameterError(
+                    f"could not design an SI shaper for band ({lo}, {hi})*omega, "
+                    f"zeta={zeta!r}, vtol={vtol!r}; widen vtol or narrow the band")
+        n_bad = n_ok // 2 if n_ok > _SI_TIME_STEPS else 0
+        while n_ok - n_bad > 1:
+            mid = (n_ok + n_bad) // 2
+            if feasible(mid) is None:
+                n_bad = mid
+            else:
+                n_ok = mid
+        a, t, _ = feasible(n_ok)
+        keep = a > 1e-12 * a.max()
+        a, t = a[keep] / a[keep].sum(), t[keep]
+        t = t - t[0]
+        v = _vib(a, t, fine, zeta)
+        if v.max() <= vtol:
+            return tuple(float(x) for x in a), tuple(float(x) for x in t)
+        w = np.sort(np.append(w, fine[np.argmax(v)]))
+    raise InvalidParameterError(  # pragma: no cover - guard
+        f"could not design an SI shaper for zeta={zeta!r}, vtol={vtol!r}; widen vtol")
+
+
+def make_shaper(name: str, omega: float, zeta: float = 0.0, *, vtol: float = 0.05,
+                band=None) -> Shaper:
+    """Shaper by name.
+
+    Parameters
+    ----------
+    name : {"zv", "zvd", "ei", "ei2", "si"}
+        ZV, ZVD, EI, two-hump EI or specified-insensitivity shaper.
+    omega : float
+        Design frequency [rad/s] (ignored by ``"si"`` when ``band`` is given).
+    zeta : float, optional
+        Design damping ratio.
+    vtol : float, optional
+        Tolerance of the EI, two-hump EI and SI shapers (fraction).
+    band : tuple of float, optional
+        ``(omega_lo, omega_hi)`` [rad/s] of the SI shaper; default ``omega·(0.8, 1.2)``.
+
+    Returns
+    -------
+    Shaper
+        The designed shaper.
+    """
     if name == "zv":
         return zv_shaper(omega, zeta)
     if name == "zvd":
         return zvd_shaper(omega, zeta)
     if name == "ei":
         return ei_shaper(omega, zeta, vtol=vtol)
+    if name == "ei2":
+        return two_hump_ei_shaper(omega, zeta, vtol=vtol)
+    if name == "si":
+        if band is None:
+            omega = check_positive("omega", omega, unit="rad/s")
+            band = (0.8 * omega, 1.2 * omega)
+        return si_shaper(band, zeta, vtol=vtol)
     raise InvalidParameterError(
         f"shaper must be one of {', '.join(SHAPER_NAMES)}, got {name!r}"
     )
