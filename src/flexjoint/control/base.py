@@ -60,8 +60,8 @@ def phi(x, ref, params: JointParams):
 class Controller(ABC):
     """Base class of tracking controllers for the error system (5).
 
-    Class attributes
-    ----------------
+    Attributes
+    ----------
     n_states : int
         Number of internal controller states integrated by the simulator
         (0 for the fixed-time NTSMC, 1 for the integral surface of the finite-time NTSMC).
@@ -80,11 +80,11 @@ class Controller(ABC):
         ----------
         t : float or ndarray
             Time [s] (the laws here are time invariant given ``ref``).
-        x : array_like, shape (*batch, 4)
+        x : array_like, shape ``(*batch, 4)``
             Plant state (η, η̇, ϑ, ϑ̇) [rad, rad/s].
-        ref : array_like, shape (3, *batch) (broadcastable)
+        ref : array_like, shape ``(3, *batch)`` (broadcastable)
             Motor reference and its first two derivatives (ϑ̃, ϑ̃', ϑ̃'') [rad, rad/s, rad/s²].
-        z : array_like, shape (*batch, n_states), optional
+        z : array_like, shape ``(*batch, n_states)``, optional
             Internal controller states; zeros if omitted.
         params : JointParams
             Plant parameters the controller uses in φ (the nominal model).
@@ -129,7 +129,7 @@ class Controller(ABC):
         )
 
     def initial_state(self, x0, ref0) -> np.ndarray:
-        """Initial internal states ``z(0)`` (shape (*batch, n_states)); zeros by default."""
+        """Initial internal states ``z(0)`` (shape ``(*batch, n_states)``); zeros by default."""
         x0 = np.asarray(x0, dtype=float)
         return np.zeros((*x0.shape[:-1], self.n_states))
 

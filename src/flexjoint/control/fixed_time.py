@@ -193,15 +193,15 @@ class FixedTimeNTSMC(Controller):
 
         * ``reaching_s``: s = 0 after at most ``(2T_s/π) arctan(|s(0)|^{α_s}) < T_s`` (eq. 54
           makes ṡ the Lemma-6 system with T = T_s, μ = α_s); the supremum ``T_s``.
-        * ``sliding_outside_s``: on s = 0 with |e1| > ξ, ė1 = -c(sig^{1-α} + sig^{1+α}) is
-          Lemma 6 with T = T_s - T_e, μ = α, so |e1| reaches ξ within
-          ``(2(T_s - T_e)/π)(π/2 - arctan(ξ^α))`` (< T_s - T_e) whatever |e1| was.
-        * ``inside_s``: on s = 0 from |e1| = ξ to ``tol``: exactly
+        * ``sliding_outside_s``: on s = 0 with ``|e1| > ξ``, ė1 = -c(sig^{1-α} + sig^{1+α}) is
+          Lemma 6 with T = T_s - T_e, μ = α, so ``|e1|`` reaches ξ within
+          ``(2(T_s - T_e)/π)(π/2 - arctan(ξ^α))`` (< T_s - T_e) whatever ``|e1|`` was.
+        * ``inside_s``: on s = 0 from ``|e1| = ξ`` to ``tol``: exactly
           ``∫_tol^ξ de / (c (f(e) + e^{1+α}))`` (only exponential near 0: e1 → 0
           asymptotically, as Theorem 7 says).
-        * ``region_bound_s = reaching + sliding_outside``: bound for |e1| <= ξ (Theorem 7
+        * ``region_bound_s = reaching + sliding_outside``: bound for ``|e1| <= ξ`` (Theorem 7
           claims ``T_s``); ``convergence_bound_s = region_bound_s + inside_s``: bound for
-          |e1| < tol. Both are independent of the initial error (fixed time), neither is T_s.
+          ``|e1| < tol``. Both are independent of the initial error (fixed time), neither is T_s.
         """
         from scipy.integrate import quad
 

@@ -153,7 +153,7 @@ def optimize_hotp(
     params : JointParams, optional
         Plant (only ω = √(K/J_l) matters); default :meth:`JointParams.paper`.
     eps6_bounds : (float, float)
-        Search interval of ε6 (paper: 0 <= ε6 <= 1; the HOTP is monotonic for |ε6| <= 10).
+        Search interval of ε6 (paper: 0 <= ε6 <= 1; the HOTP is monotonic for ``|ε6| <= 10``).
     tf_bounds : (float, float)
         Search interval of t_f [s], LO > 0 (paper: 0 < t_f <= 5; default LO = TF_MIN_S).
     n_particles, iterations, rng, record_positions, **pso_options

@@ -512,21 +512,21 @@ class SimulationResult:
     ----------
     t : ndarray (N,)
         Times [s].
-    x : ndarray (N, *batch, 4)
+    x : ndarray ``(N, *batch, 4)``
         Plant state (η, η̇, ϑ, ϑ̇) [rad, rad/s].
-    z : ndarray (N, *batch, n_states)
+    z : ndarray ``(N, *batch, n_states)``
         Controller internal states.
-    u : ndarray (N, *batch)
+    u : ndarray ``(N, *batch)``
         Control input u = -τ_m/J_m [rad/s²].
-    tau : ndarray (N, *batch)
+    tau : ndarray ``(N, *batch)``
         Motor torque τ_m [N·m].
-    s : ndarray (N, *batch)
+    s : ndarray ``(N, *batch)``
         Sliding variable [rad/s].
-    e1, e2 : ndarray (N, *batch)
+    e1, e2 : ndarray ``(N, *batch)``
         Motor tracking error ϑ̃ - ϑ [rad] (eq. 3) and its rate [rad/s].
-    E : ndarray (N, *batch)
+    E : ndarray ``(N, *batch)``
         Residual vibration η - ϑ [rad] (eq. 4).
-    reference : ndarray (3, N, *batch)
+    reference : ndarray ``(3, N, *batch)``
         Tracked motor reference ϑ̃, ϑ̃', ϑ̃'' [rad, rad/s, rad/s²].
     disturbance : ndarray (N,) or (N, B)
         d(t) [N·m] (one column per run for per-run disturbances).
@@ -553,12 +553,12 @@ class SimulationResult:
 
     @property
     def motor_angle(self) -> np.ndarray:
-        """ϑ(t) [rad], shape (N, *batch)."""
+        """ϑ(t) [rad], shape ``(N, *batch)``."""
         return self.x[..., 2]
 
     @property
     def link_angle(self) -> np.ndarray:
-        """η(t) [rad], shape (N, *batch)."""
+        """η(t) [rad], shape ``(N, *batch)``."""
         return self.x[..., 0]
 
     @property

@@ -111,7 +111,7 @@ class MonteCarloConfig:
     perturb : tuple of str
         Which of K, J_m, J_l, Mgl are perturbed.
     step_amplitude : float
-        Maximum |step| of the disturbance [N·m] (actual size U(−a, a), onset U(0, t_end)).
+        Maximum ``|step|`` of the disturbance [N·m] (actual size U(−a, a), onset U(0, t_end)).
     sin_amplitude : float
         Sinusoid amplitude [N·m], frequency U(sin_band) Hz, random phase.
     noise_rms : float
@@ -120,7 +120,7 @@ class MonteCarloConfig:
     t_end, dt : float
         Simulated span and RK4 step [s].
     tol : float
-        Convergence tolerance on |e1| [rad].
+        Convergence tolerance on ``|e1|`` [rad].
     chunk_size : int
         Samples per chunk (part of the run's identity, see :mod:`flexjoint.studies.runner`).
     command : {"plan", "eq18"}

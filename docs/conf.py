@@ -1,0 +1,180 @@
+"""Sphinx configuration of the flexjoint documentation site.
+
+Build with ``python -m sphinx -W -b html docs docs/_build/html`` (warnings are errors).
+The API reference is generated at build time from ``flexjoint.__all__`` (one page per public
+name, see :func:`write_api_pages`), so names added to the package appear without editing
+this directory; the gallery runs ``examples/gallery/plot_*.py`` (sphinx-gallery).
+"""
+
+from __future__ import annotations
+
+import inspect
+import os
+import sys
+import types
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+if (ROOT / "src" / "flexjoint").is_dir() and "flexjoint" not in sys.modules:
+    # a source checkout: document this tree (an installed flexjoint is used otherwise)
+    sys.path.insert(0, str(ROOT / "src"))
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import flexjoint  # noqa: E402
+
+project = "flexjoint"
+author = "flexjoint developers"
+copyright = "flexjoint developers"  # noqa: A001
+release = flexjoint.__version__
+version = ".".join(release.split(".")[:2])
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+    "sphinx.ext.viewcode",
+    "numpydoc",
+    "myst_parser",
+    "sphinx_gallery.gen_gallery",
+]
+
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+root_doc = "index"
+exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "**/*.ipynb_checkpoints",
+                    "auto_examples/*.py", "auto_examples/*.ipynb", "auto_examples/*.zip"]
+templates_path: list[str] = []
+
+# -- autodoc / numpydoc ---------------------------------------------------------------------
+autodoc_default_options = {"member-order": "bysource"}
+autodoc_typehints = "none"  # numpydoc's "Parameters" sections carry the types
+autosummary_generate = False  # pages are written by write_api_pages below
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+numpydoc_xref_param_type = False
+
+# -- MyST (the Markdown pages of docs/) -------------------------------------------------------
+myst_enable_extensions = ["dollarmath", "deflist", "colon_fence"]
+myst_heading_anchors = 3
+# Markdown links to files outside the site (source files, the README, examples/*.toml) are
+# repository links, not pages of this site.
+suppress_warnings = ["myst.xref_missing"]
+
+# -- HTML -------------------------------------------------------------------------------------
+html_theme = "pydata_sphinx_theme"
+html_title = f"flexjoint {release}"
+html_theme_options = {
+    "navigation_depth": 2,
+    "show_toc_level": 2,
+    "navbar_align": "left",
+    "secondary_sidebar_items": ["page-toc"],
+    "footer_start": ["copyright"],
+    "footer_end": ["sphinx-version"],
+}
+html_static_path: list[str] = []
+html_show_sourcelink = False
+
+# -- sphinx-gallery ---------------------------------------------------------------------------
+sphinx_gallery_conf = {
+    "examples_dirs": str(ROOT / "examples" / "gallery"),
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r"/plot_",
+    "within_subsection_order": "FileNameSortKey",
+    "download_all_examples": False,
+    "abort_on_example_error": True,
+    "only_warn_on_example_error": False,
+    "remove_config_comments": True,
+    "show_memory": False,
+    "image_scrapers": ("matplotlib",),
+    "matplotlib_animations": False,
+    "reset_modules": ("matplotlib",),
+    "min_reported_time": 1,
+    "write_computation_times": False,
+}
+
+
+# -- API reference generated from flexjoint.__all__ -------------------------------------------
+SECTION_TITLES = {
+    "errors": "Errors and warnings",
+    "models": "Plant model",
+    "trajectories": "Trajectories and input shaping",
+    "control": "Controllers",
+    "simulation": "Simulation",
+    "analysis": "Analysis: residual vibration, robustness, metrics",
+    "optimize": "Optimisation",
+    "studies": "Studies",
+    "experiments": "Experiments",
+    "presentation": "Presentation",
+}
+
+
+def _section(name: str, obj) -> str:
+    if isinstance(obj, types.ModuleType):
+        mod = obj.__name__
+    else:
+        mod = getattr(obj, "__module__", None) or "flexjoint"
+    parts = mod.split(".")
+    if len(parts) < 2 or parts[0] != "flexjoint":
+        return "Package"
+    sub = parts[1].lstrip("_")
+    if sub in ("version",):
+        return "Package"
+    return SECTION_TITLES.get(sub, sub.replace("_", " ").capitalize())
+
+
+def _page(name: str, obj) -> str:
+    full = f"flexjoint.{name}"
+    title = f"{full}\n{'=' * len(full)}\n\n"
+    if isinstance(obj, types.ModuleType):
+        return (title + f".. automodule:: {obj.__name__}\n   :members:\n\n"
+                f"   Also importable as ``{full}``.\n")
+    if inspect.isclass(obj):
+        return (title + f".. currentmodule:: flexjoint\n\n.. autoclass:: {name}\n"
+                "   :members:\n   :show-inheritance:\n")
+    if callable(obj):
+        return title + f".. currentmodule:: flexjoint\n\n.. autofunction:: {name}\n"
+    return (title + f".. currentmodule:: flexjoint\n\n.. py:data:: {name}\n"
+            f"   :value: {obj!r}\n\n   {type(obj).__name__} constant of the package.\n")
+
+
+def write_api_pages(out: Path = HERE / "api") -> list[str]:
+    """Write ``api/index.rst`` and one ``api/generated/flexjoint.<name>.rst`` per public name.
+
+    Returns the names, in ``flexjoint.__all__`` order. Files are rewritten only when their
+    text changes (incremental builds stay incremental).
+    """
+    names = list(flexjoint.__all__)
+    gen = out / "generated"
+    gen.mkdir(parents=True, exist_ok=True)
+    wanted = set()
+    sections: dict[str, list[str]] = {}
+    for name in names:
+        obj = getattr(flexjoint, name)
+        sections.setdefault(_section(name, obj), []).append(name)
+        path = gen / f"flexjoint.{name}.rst"
+        wanted.add(path.name)
+        _write(path, _page(name, obj))
+    for stale in gen.glob("*.rst"):
+        if stale.name not in wanted:
+            stale.unlink()
+    lines = ["API reference", "=============", "",
+             "Every public name of :mod:`flexjoint` (``flexjoint.__all__``), grouped by the",
+             "subpackage that defines it. Import them from the package root:",
+             "``import flexjoint as fj; fj.simulate(...)``.", "",
+             ".. currentmodule:: flexjoint", ""]
+    order = ["Package"] + [t for t in SECTION_TITLES.values()]
+    for title in sorted(sections, key=lambda t: (order.index(t) if t in order else 99, t)):
+        lines += [title, "-" * len(title), "", ".. autosummary::", ""]
+        lines += [f"   {n}" for n in sections[title]] + [""]
+    lines += [".. toctree::", "   :hidden:", ""]
+    lines += [f"   generated/flexjoint.{n}" for n in names] + [""]
+    _write(out / "index.rst", "\n".join(lines))
+    return names
+
+
+def _write(path: Path, text: str) -> None:
+    if not path.exists() or path.read_text(encoding="utf-8") != text:
+        path.write_text(text, encoding="utf-8")
+
+
+write_api_pages()
