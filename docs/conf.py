@@ -67,6 +67,7 @@ html_theme_options = {
     "navigation_depth": 2,
     "show_toc_level": 2,
     "navbar_align": "left",
+    "header_links_before_dropdown": 6,
     "secondary_sidebar_items": ["page-toc"],
     "footer_start": ["copyright"],
     "footer_end": ["sphinx-version"],
@@ -90,6 +91,7 @@ sphinx_gallery_conf = {
     "reset_modules": ("matplotlib",),
     "min_reported_time": 1,
     "write_computation_times": False,
+    "capture_repr": (),
 }
 
 
@@ -122,12 +124,19 @@ def _section(name: str, obj) -> str:
     return SECTION_TITLES.get(sub, sub.replace("_", " ").capitalize())
 
 
+def _is_data(obj) -> bool:
+    return not (isinstance(obj, types.ModuleType) or inspect.isclass(obj) or callable(obj))
+
+
 def _page(name: str, obj) -> str:
     full = f"flexjoint.{name}"
     title = f"{full}\n{'=' * len(full)}\n\n"
     if isinstance(obj, types.ModuleType):
-        return (title + f".. automodule:: {obj.__name__}\n   :members:\n\n"
-                f"   Also importable as ``{full}``.\n")
+        alias = ""
+        if obj.__name__ != full:  # re-exported module: make flexjoint.<name> a target too
+            alias = (f".. py:module:: {full}\n\n``{full}`` is the module "
+                     f":mod:`{obj.__name__}`.\n\n")
+        return title + alias + f".. automodule:: {obj.__name__}\n   :members:\n"
     if inspect.isclass(obj):
         return (title + f".. currentmodule:: flexjoint\n\n.. autoclass:: {name}\n"
                 "   :members:\n   :show-inheritance:\n")
@@ -162,12 +171,20 @@ def write_api_pages(out: Path = HERE / "api") -> list[str]:
              "subpackage that defines it. Import them from the package root:",
              "``import flexjoint as fj; fj.simulate(...)``.", "",
              ".. currentmodule:: flexjoint", ""]
-    order = ["Package"] + [t for t in SECTION_TITLES.values()]
+    order = ["Package"] + list(SECTION_TITLES.values())
+    toc = []
     for title in sorted(sections, key=lambda t: (order.index(t) if t in order else 99, t)):
-        lines += [title, "-" * len(title), "", ".. autosummary::", ""]
-        lines += [f"   {n}" for n in sections[title]] + [""]
+        members = sections[title]
+        data = [n for n in members if _is_data(getattr(flexjoint, n))]
+        documented = [n for n in members if n not in data]
+        lines += [title, "-" * len(title), ""]
+        if documented:
+            lines += [".. autosummary::", ""] + [f"   {n}" for n in documented] + [""]
+        for n in data:
+            lines += [f"* :data:`{n}` = ``{getattr(flexjoint, n)!r}``", ""]
+        toc += members
     lines += [".. toctree::", "   :hidden:", ""]
-    lines += [f"   generated/flexjoint.{n}" for n in names] + [""]
+    lines += [f"   generated/flexjoint.{n}" for n in toc] + [""]
     _write(out / "index.rst", "\n".join(lines))
     return names
 

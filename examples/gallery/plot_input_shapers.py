@@ -38,7 +38,7 @@ for name, sh in shapers.items():
 # the vibration left by the shaped step relative to an unshaped step. Longer shapers buy a
 # wider band of low vibration; the SI shaper holds V ≤ 5 % over the whole band it was given.
 ratio = np.linspace(0.4, 1.8, 701)
-fig, ax = plt.subplots(figsize=(7, 3.8), layout="constrained")
+fig, ax = plt.subplots(figsize=(8, 3.8), layout="constrained")
 styles = ["-", "--", "-", "-.", "-"]
 for (name, sh), ls in zip(shapers.items(), styles, strict=True):
     ax.plot(ratio, 100 * sh.percentage_vibration(ratio * omega, zeta), ls, label=name)
@@ -46,14 +46,17 @@ ax.axhline(5, color="0.5", lw=0.8, ls=":")
 ax.axvspan(0.6, 1.4, color="0.9", zorder=0)
 ax.set(xlabel="actual / design frequency [-]", ylabel="residual vibration V [%]",
        ylim=(0, 40))
-ax.legend(loc="upper center", fontsize=9, ncol=2)
+fig.legend(loc="outside right upper", fontsize=9)
 
 # %%
 # Impulse trains
 # --------------
 # The impulses sum to 1 and are all positive, so a shaped reference never overshoots its
-# target; with damping the amplitudes decrease along the train.
-fig, axes = plt.subplots(1, len(shapers), figsize=(9, 2.4), sharey=True, layout="constrained")
+# target; with damping the last impulses are smaller than the first ones (the vibration they
+# cancel has decayed). Robustness costs time: from half a damped period (ZV) to about one and
+# a half (two-hump EI).
+fig, axes = plt.subplots(1, len(shapers), figsize=(9, 2.4), sharex=True, sharey=True,
+                         layout="constrained")
 for ax, (name, sh) in zip(axes, shapers.items(), strict=True):
     ax.stem(sh.times, sh.amplitudes, basefmt=" ")
     ax.set_title(name, fontsize=9)

@@ -1,0 +1,78 @@
+"""The documentation site builds with warnings as errors, with an API page per public name.
+
+Runs ``python -m sphinx -W -b html`` on a copy of ``docs/`` and ``examples/gallery/`` in a
+temporary directory (the gallery writes generated sources next to ``conf.py``, so the
+checkout stays untouched), executing the gallery examples.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+import flexjoint
+
+ROOT = Path(__file__).resolve().parents[1]
+for _mod in ("sphinx", "numpydoc", "myst_parser", "sphinx_gallery", "pydata_sphinx_theme"):
+    pytest.importorskip(_mod, reason='the docs extra is needed: pip install -e ".[docs]"')
+
+GENERATED = ("_build", "api", "auto_examples", "sg_execution_times.rst", "__pycache__")
+
+
+@pytest.fixture(scope="module")
+def built_site(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("docs-build")
+    shutil.copytree(ROOT / "docs", tmp / "docs", ignore=shutil.ignore_patterns(*GENERATED))
+    shutil.copytree(ROOT / "examples" / "gallery", tmp / "examples" / "gallery",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    out = tmp / "html"
+    env = dict(os.environ, MPLBACKEND="Agg",
+               PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+         str(tmp / "docs"), str(out)],
+        capture_output=True, text=True, env=env, timeout=900,
+    )
+    assert proc.returncode == 0, f"sphinx failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-8000:]}"
+    assert "WARNING" not in proc.stderr and "ERROR" not in proc.stderr, proc.stderr[-8000:]
+    return out
+
+
+@pytest.mark.slow
+def test_every_public_name_has_an_api_page(built_site):
+    index = (built_site / "api" / "index.html").read_text(encoding="utf-8")
+    for name in flexjoint.__all__:
+        page = built_site / "api" / "generated" / f"flexjoint.{name}.html"
+        assert page.is_file(), f"no API page for flexjoint.{name}"
+        html = page.read_text(encoding="utf-8")
+        obj = getattr(flexjoint, name)
+        anchor = (f"module-{obj.__name__}" if isinstance(obj, types.ModuleType)
+                  else f"flexjoint.{name}")
+        assert f'id="{anchor}"' in html, f"flexjoint.{name}: no object description on its page"
+        assert f"generated/flexjoint.{name}.html" in index, f"{name} missing from api/index"
+    # documented, not empty: numpydoc rendered a parameter list for a function and a class
+    for name in ("simulate", "ei_shaper", "JointParams"):
+        html = (built_site / "api" / "generated" / f"flexjoint.{name}.html").read_text("utf-8")
+        assert "Parameters" in html or "Attributes" in html, name
+
+
+@pytest.mark.slow
+def test_markdown_pages_and_gallery_are_built(built_site):
+    for page in ("index", "beyond", "paper-errata", "performance", "config"):
+        assert (built_site / f"{page}.html").is_file(), page
+    examples = sorted(p.stem for p in (ROOT / "examples" / "gallery").glob("plot_*.py"))
+    assert len(examples) >= 3
+    for ex in examples:
+        html = (built_site / "auto_examples" / f"{ex}.html").read_text(encoding="utf-8")
+        figures = re.findall(rf'src="[^"]*sphx_glr_{ex}_\d+\.png"', html)
+        assert figures, f"{ex}: no figure was produced when the example ran"
+        for src in figures:
+            rel = src.split('"')[1]
+            assert (built_site / "auto_examples" / rel).is_file(), rel
