@@ -66,7 +66,10 @@ def test_every_public_name_has_an_api_page(built_site):
 @pytest.mark.slow
 def test_markdown_pages_and_gallery_are_built(built_site):
     for page in ("index", "beyond", "paper-errata", "performance", "config"):
-        assert (built_site / f"{page}.html").is_file(), page
+        html = (built_site / f"{page}.html").read_text(encoding="utf-8")
+        # a Markdown table that did not parse (e.g. a bare | inside a cell) becomes a paragraph
+        broken = re.findall(r"<p>\|[^<]{0,80}", html)
+        assert not broken, f"{page}: unparsed Markdown table: {broken[:2]}"
     examples = sorted(p.stem for p in (ROOT / "examples" / "gallery").glob("plot_*.py"))
     assert len(examples) >= 3
     for ex in examples:

@@ -538,6 +538,11 @@ def save_resolved(out_dir: str | os.PathLike, cfg: Mapping[str, Any]) -> Path:
 
 
 # ---------------------------------------------------------------------------- docs
+def _md_cell(text: str) -> str:
+    """``text`` safe inside a Markdown table cell (a bare ``|`` would split the cell)."""
+    return text.replace("|", "\\|")
+
+
 def schema_markdown() -> str:
     """The schema as Markdown tables (the body of ``docs/config.md``)."""
     lines = []
@@ -552,6 +557,6 @@ def schema_markdown() -> str:
                                             if section in secs]) else (
                 " (only " + ", ".join(f"`{c}`" for c in users) + ")")
             lines.append(f"| `{key}` | `{_toml_value(f.default)}` | {f.unit or '-'} | "
-                         f"{f.doc}{note} |")
+                         f"{_md_cell(f.doc)}{note} |")
         lines.append("")
     return "\n".join(lines)
