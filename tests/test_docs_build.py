@@ -68,7 +68,7 @@ def test_markdown_pages_and_gallery_are_built(built_site):
     for page in ("index", "beyond", "paper-errata", "performance", "config"):
         html = (built_site / f"{page}.html").read_text(encoding="utf-8")
         # a Markdown table that did not parse (e.g. a bare | inside a cell) becomes a paragraph
-        broken = re.findall(r"<p>\|[^<]{0,80}", html)
+        broken = re.findall(r"\|\s*(?:-{3,}|—|–)\s*\|", html)
         assert not broken, f"{page}: unparsed Markdown table: {broken[:2]}"
     examples = sorted(p.stem for p in (ROOT / "examples" / "gallery").glob("plot_*.py"))
     assert len(examples) >= 3
