@@ -72,7 +72,8 @@ html_theme_options = {
     "footer_start": ["copyright"],
     "footer_end": ["sphinx-version"],
 }
-html_static_path: list[str] = []
+html_static_path = ["_static"]
+html_css_files = ["flexjoint.css"]
 html_show_sourcelink = False
 
 # -- sphinx-gallery ---------------------------------------------------------------------------
