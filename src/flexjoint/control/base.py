@@ -64,8 +64,8 @@ def phi(x, ref, params):
 class Controller(ABC):
     """Base class of tracking controllers for the error system (5), one law per joint.
 
-    Class attributes
-    ----------------
+    Attributes
+    ----------
     n_states : int
         Internal controller states per joint integrated by the simulator (0 for the
         fixed-time NTSMC, 1 for the integral surface of the finite-time NTSMC).

@@ -217,7 +217,7 @@ class SimulationProblem:
     t0, t1, dt : float
         Time span and the fixed step (``dt = (t1 - t0)/n_steps`` exactly).
     n_steps : int
-    y0 : ndarray (*batch, 4n + n·n_states)
+    y0 : ndarray ``(*batch, 4n + n·n_states)``
     batch_shape : tuple of int
     options : SolverOptions
     on_failure : {"raise", "flag"}
@@ -322,8 +322,8 @@ class SimulationProblem:
         return self.plant.dynamics(0.0, x, tau, d)
 
     def rhs(self, t, y, ref, d) -> np.ndarray:
-        """``dy/dt`` for combined state ``y`` (*batch, 4n + n·n_states), ``ref`` (3, *batch, n),
-        joint disturbance ``d`` (broadcastable to (*batch, n))."""
+        """``dy/dt`` for combined state ``y`` ``(*batch, 4n + n·n_states)``, ``ref``
+        ``(3, *batch, n)``, joint disturbance ``d`` (broadcastable to ``(*batch, n)``)."""
         x, z = self.split(y)
         _u, tau, zd, _sig = self.control(t, x, z, ref)
         dx = self.plant_rhs(x, tau, d)

@@ -75,7 +75,7 @@ def rk4(problem):
     """Classical RK4 on the fixed grid; the reference and d are precomputed at half steps."""
     n, dt = problem.n_steps, problem.dt
     half = problem.t0 + 0.5 * dt * np.arange(2 * n + 1)
-    R, D, keep, out, y, guard = _setup(problem, half)   # R: (3, 2n+1, *batch, nj)
+    R, D, keep, out, y, guard = _setup(problem, half)   # R: ``(3, 2n+1, *batch, nj)``
     j = 1
     rhs = problem.rhs
     t0 = problem.t0
@@ -105,7 +105,7 @@ def rk4_zoh(problem):
     """Digital controller: law evaluated once per step at ``t_k`` and held; RK4 on the plant."""
     n, dt = problem.n_steps, problem.dt
     t_grid = problem.t0 + dt * np.arange(n + 1)
-    R, D, keep, out, y, guard = _setup(problem, t_grid)  # R: (3, n+1, *batch, nj)
+    R, D, keep, out, y, guard = _setup(problem, t_grid)  # R: ``(3, n+1, *batch, nj)``
     j = 1
     plant = problem.plant_rhs
     nx = 4 * problem.n_joints
