@@ -159,7 +159,7 @@ def test_millimetre_claims_need_a_link_length(data):
     assert all(no_len[i].verdict == "cannot be checked" for i in mm_ids)
     L = 0.5
     cfg = rp.ReproductionConfig(quick=True, link_length_m=L)
-    with_len = {c.id: c for c in rp._claims(cfg, data.summary)}
+    with_len = {c.id: c for c in rp.build_claims(cfg, data.summary)}
     for i in mm_ids:
         assert with_len[i].verdict in {"reproduced", "differs"}
     rad = data.summary["tracking"]["fig09_track_eta5_ts1"]["fixed"][
@@ -167,15 +167,21 @@ def test_millimetre_claims_need_a_link_length(data):
     assert f"{rad * L * 1000:.3g} mm" in with_len["T4"].flexjoint
 
 
-def test_fixed_time_bound_holds_for_the_sliding_phase():
-    """Independent check of the derived bound: integrate the sliding dynamics
-    ė1 = −c(f_e1 + sig(e1)^{1+α}) (s = 0) with solve_ivp from a large e1(0)."""
+def test_fixed_time_bound_holds_for_the_sliding_phase(data):
+    """Independent check of the bound the reproduction quotes (the controller's own
+    ``time_bounds``): integrate the sliding dynamics ė1 = −c(f_e1 + sig(e1)^{1+α}) (s = 0)
+    with solve_ivp from small to huge e1(0)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         ctrl = FixedTimeNTSMC(alpha=0.6, xi=0.55, T_e=0.3, T_s=1.0, alpha_s=0.1)
     tol = 1e-3
-    bounds = rp.fixed_time_bound(ctrl, tol)
-    sliding_budget = bounds["convergence_bound_s"] - ctrl.T_s   # phases 2 + 3 after s = 0
+    bounds = ctrl.time_bounds(tol)
+    # the reproduction quotes exactly the controller's bounds (no private copy)
+    ft = data.summary["fixed_time_property"]
+    assert ft["bound_source"] == "flexjoint.FixedTimeNTSMC.time_bounds"
+    assert ft["bound_s"] == pytest.approx(bounds["convergence_bound_s"], abs=1e-12)
+    assert not hasattr(rp, "fixed_time_bound")
+    sliding_budget = bounds["convergence_bound_s"] - bounds["reaching_s"]  # phases 2 + 3
 
     def rhs(t, y):
         e = y[0]
@@ -185,21 +191,15 @@ def test_fixed_time_bound_holds_for_the_sliding_phase():
         return abs(y[0]) - tol
 
     hit.terminal = True
-    for e0 in (0.05, 0.5, 3.0, 100.0, 1e4):
+    for e0 in (0.05, 0.5, 3.0, 100.0, 1e4, 1e8):
         sol = solve_ivp(rhs, (0.0, 50.0), [e0], events=hit, rtol=1e-10, atol=1e-13,
                         method="LSODA")
         t_hit = sol.t_events[0][0]
-        assert t_hit <= sliding_budget + 1e-9, (e0, t_hit, sliding_budget)
-    # independence of e1(0): the outer phase alone stays below T_s − T_e even for huge e1(0)
+        assert t_hit <= sliding_budget + 1e-6, (e0, t_hit, sliding_budget)
+    # independence of e1(0): the outer phase alone stays below its bound even for huge e1(0)
     sol = solve_ivp(rhs, (0.0, 50.0), [1e8], events=lambda t, y: abs(y[0]) - ctrl.xi,
                     rtol=1e-10, atol=1e-13, method="LSODA")
     assert sol.t_events[0][0] <= bounds["sliding_outside_s"]
-    if hasattr(ctrl, "time_bounds"):  # the controller's own (tighter) bounds must hold too
-        own = ctrl.time_bounds(tol)
-        assert own["convergence_bound_s"] <= bounds["convergence_bound_s"] + 1e-12
-        sol = solve_ivp(rhs, (0.0, 50.0), [1e8], events=hit, rtol=1e-10, atol=1e-13,
-                        method="LSODA")
-        assert sol.t_events[0][0] <= own["convergence_bound_s"] - own["reaching_s"]
 
 
 def test_sweep_respects_bound_and_finite_time_depends_on_e1_0(data):

@@ -42,7 +42,7 @@ def test_reproduce_tracking_columns_equal_numpy_single_runs(quick_runs):
     for key, (eta0, T_s) in rp.SCENARIOS.items():
         ref = HOTP(rp.PAPER_EQ58_EPS6, rp.PAPER_OPT_TF_S, math.radians(eta0), etaf)
         cols = data.figures[key].tables[""]
-        for lab, ctrl in (("fixed", rp._fixed_time(cfg, T_s, "c1", [])),
+        for lab, ctrl in (("fixed", cfg.fixed_time(T_s, "c1", [])),
                           ("finite", cfg.finite_time())):
             r = simulate(P, ctrl, ref, **kw)
             np.testing.assert_allclose(cols[f"e1_deg_{lab}"], np.degrees(r.e1), rtol=0,
