@@ -348,5 +348,5 @@ def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0) -> di
                          "reference": mc.reference["repr"],
                          "diverged": {c: m["diverged"]["count"]
                                       for c, m in mc.summary().items()},
-                         "summary": rows}
+                         "summary": rows, "histograms": mc.histograms()}
     return out

@@ -1,160 +1,185 @@
 """Self-contained HTML report of a reproduction run (claims table, figures, errata).
 
-Presentation layer. :func:`render_report` builds one HTML page with every figure embedded
-as a base64 ``data:`` URI, no script, no stylesheet link and no external URL in any
-``src``/``href`` attribute, so it opens offline. The errata section is the package data
-file ``flexjoint/data/paper-errata.md`` (read with :mod:`importlib.resources`), rendered by
-a small Markdown subset converter (headings, lists, code, emphasis; links shown as text).
+Presentation layer, built on maintained libraries:
+
+* the page is the Jinja2 template ``flexjoint/presentation/templates/report.html.j2``
+  (package data; autoescaping on, so every string from the data is escaped);
+* the errata (``flexjoint/data/paper-errata.md``) are rendered by markdown-it-py
+  (CommonMark + tables) with mdit-py-plugins' dollar math; ``$...$`` / ``$$...$$``
+  formulas become MathML (latex2mathml), and ``x^{...}`` in plain text a superscript;
+* every figure is embedded as a base64 ``data:`` URI; no script, no stylesheet link and no
+  external URL, so the page opens offline. Links of the Markdown become their text (the
+  target in parentheses), only in-page anchors stay links.
+
+The page does not scroll sideways at 1024 px: wide tables scroll inside their own box,
+images shrink to the column (``tests/test_report_browser.py`` checks it in Chromium).
 """
 
 from __future__ import annotations
 
 import base64
+import functools
 import html
 import importlib.resources
+import io
+import math
 import platform
 import re
 from collections.abc import Mapping
 from typing import Any
 
 __all__ = ["render_report", "errata_markdown", "markdown_to_html", "versions",
-           "claims_markdown"]
+           "claims_markdown", "figure_caption", "beyond_studies"]
 
 _VERDICT_CLASS = {"reproduced": "ok", "differs": "diff", "cannot be checked": "na"}
 
 _CSS = """
-body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;max-width:1200px;
-margin:2em auto;padding:0 1em;color:#222;line-height:1.45}
-h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
-table{border-collapse:collapse;width:100%;font-size:.9em}
-th,td{border:1px solid #ccc;padding:.35em .5em;vertical-align:top;text-align:left}
-th{background:#f3f3f3}tr.ok td.v{background:#e3f6e3}tr.diff td.v{background:#fde8cf}
-tr.na td.v{background:#eee}td.v{font-weight:600;white-space:nowrap}
-figure{margin:1.5em 0}figure img{max-width:100%;border:1px solid #ddd}
-figcaption{font-size:.9em;color:#555}code,pre{background:#f6f6f6;font-size:.9em}
-pre{padding:.6em;overflow-x:auto}.small{font-size:.85em;color:#555}
+*{box-sizing:border-box}
+body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;max-width:980px;
+margin:1.5em auto;padding:0 1em;color:#222;line-height:1.5;overflow-wrap:break-word}
+h1{font-size:1.55em;line-height:1.25}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;
+margin-top:2.2em}h3{margin-top:1.6em}
+.lead{font-size:1.05em}strong.ok{color:#1d6b1d}strong.diff{color:#9a5200}strong.na{color:#555}
+nav.toc{background:#f7f7f9;border:1px solid #ddd;padding:.3em 1em .6em;margin:1em 0}
+nav.toc h2{border:0;margin:.4em 0;font-size:1.1em}nav.toc ol{margin:.2em 0;padding-left:1.4em}
+nav.toc li{margin:.1em 0}
+.scroll{max-width:100%;overflow-x:auto;margin:.8em 0}
+table{border-collapse:collapse;font-size:.88em}
+th,td{border:1px solid #ccc;padding:.3em .45em;vertical-align:top;text-align:left}
+th{background:#f3f3f3}
+table.claims{width:100%;table-layout:fixed;min-width:900px}
+table.claims col.c-id{width:3.2em}table.claims col.c-claim{width:22%}
+table.claims col.c-paper{width:9%}table.claims col.c-fj{width:27%}
+table.claims col.c-v{width:7.5em}table.claims col.c-notes{width:auto}
+table.claims td{overflow-wrap:anywhere}
+tr.ok td.v{background:#e3f6e3}tr.diff td.v{background:#fde8cf}tr.na td.v{background:#eee}
+td.v{font-weight:600}.where{color:#666;font-size:.92em}
+table.data td,table.data th{white-space:nowrap}
+table.kv td{overflow-wrap:anywhere}
+figure{margin:1.5em 0}figure img{max-width:100%;height:auto;border:1px solid #ddd}
+figcaption{font-size:.93em;color:#333;max-width:52em}figcaption .prov{display:block;
+color:#777;font-size:.9em;margin-top:.3em;overflow-wrap:anywhere}
+code,pre{background:#f6f6f6;font-size:.9em}pre{padding:.6em;overflow-x:auto}
+.small{font-size:.85em;color:#555}
+math[display="block"]{margin:.6em 0;overflow-x:auto;max-width:100%}
+.mathblock{overflow-x:auto;max-width:100%}
 """
 
 
+# --------------------------------------------------------------------------- Markdown
 def errata_markdown() -> str:
     """The errata file shipped with the package (``flexjoint/data/paper-errata.md``)."""
     return (importlib.resources.files("flexjoint") / "data" / "paper-errata.md").read_text(
         encoding="utf-8")
 
 
-def _inline(text: str) -> str:
-    """Escape and apply inline Markdown: `code`, **bold**, *italic*, [text](url) -> text."""
-    out = []
-    for i, part in enumerate(re.split(r"(`[^`]*`)", text)):
-        if i % 2:
-            out.append(f"<code>{html.escape(part[1:-1])}</code>")
-            continue
-        part = re.sub(r"\[([^\]]+)\]\(([^)]+)\)", r"\1 (\2)", part)
-        part = html.escape(part)
-        part = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", part)
-        part = re.sub(r"(?<![\w*])\*([^*\s][^*]*)\*(?!\w)", r"<em>\1</em>", part)
-        out.append(part)
+def _mathml(latex: str, display: str) -> str:
+    """LaTeX -> MathML (self-contained); the escaped source if latex2mathml rejects it."""
+    from latex2mathml.converter import convert
+
+    try:
+        return convert(latex, display=display)
+    except Exception:  # noqa: BLE001 - show the formula as text rather than fail the report
+        return f"<code>{html.escape(latex)}</code>"
+
+
+_SUP = re.compile(r"\^\{([^{}]*)\}")
+
+
+def _text_html(text: str) -> str:
+    """Escape plain text; ``x^{...}`` becomes a superscript."""
+    out, pos = [], 0
+    for m in _SUP.finditer(text):
+        out.append(html.escape(text[pos:m.start()], quote=False))
+        out.append(f"<sup>{html.escape(m.group(1), quote=False)}</sup>")
+        pos = m.end()
+    out.append(html.escape(text[pos:], quote=False))
     return "".join(out)
 
 
-def _table_cells(line: str) -> list[str]:
-    line = line.strip()
-    if line.startswith("|"):
-        line = line[1:]
-    if line.endswith("|") and not line.endswith("\\|"):
-        line = line[:-1]
-    return [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line)]
+def _slug(text: str, used: set[str]) -> str:
+    base = re.sub(r"[^0-9a-z]+", "-", text.lower()).strip("-")[:48] or "section"
+    slug, k = base, 2
+    while slug in used:
+        slug, k = f"{base}-{k}", k + 1
+    used.add(slug)
+    return slug
 
 
-_TABLE_SEP = re.compile(r"^\s*\|?\s*:?-{3,}:?\s*(\|\s*:?-{3,}:?\s*)*\|?\s*$")
+@functools.lru_cache(maxsize=1)
+def _parser():
+    from markdown_it import MarkdownIt
+    from mdit_py_plugins.dollarmath import dollarmath_plugin
+
+    md = MarkdownIt("commonmark", {"html": False}).enable("table")
+    md.use(dollarmath_plugin, allow_space=True, allow_digits=True, double_inline=True)
+
+    def math_inline(self, tokens, idx, options, env):
+        return _mathml(tokens[idx].content, "inline")
+
+    def math_block(self, tokens, idx, options, env):
+        return f'<div class="mathblock">{_mathml(tokens[idx].content.strip(), "block")}</div>\n'
+
+    def text(self, tokens, idx, options, env):
+        return _text_html(tokens[idx].content)
+
+    def link_open(self, tokens, idx, options, env):
+        href = tokens[idx].attrGet("href") or ""
+        if href.startswith("#"):
+            return f'<a href="{html.escape(href)}">'
+        env.setdefault("_links", []).append(href)
+        return '<span class="link">'
+
+    def link_close(self, tokens, idx, options, env):
+        links = env.get("_links")
+        if links:
+            href = links.pop()
+            return f'</span> <span class="url">({html.escape(href)})</span>'
+        return "</a>"
+
+    def heading_open(self, tokens, idx, options, env):
+        tok = tokens[idx]
+        level = min(int(tok.tag[1]) + env.get("offset", 0), 6)
+        title = tokens[idx + 1].content if idx + 1 < len(tokens) else ""
+        slug = _slug(title, env.setdefault("_ids", set()))
+        env.setdefault("headings", []).append((level, slug, title))
+        return f'<h{level} id="{slug}">'
+
+    def heading_close(self, tokens, idx, options, env):
+        level = min(int(tokens[idx].tag[1]) + env.get("offset", 0), 6)
+        return f"</h{level}>\n"
+
+    def table_open(self, tokens, idx, options, env):
+        return '<div class="scroll"><table>\n'
+
+    def table_close(self, tokens, idx, options, env):
+        return "</table></div>\n"
+
+    for name, fn in (("math_inline", math_inline), ("math_block", math_block),
+                     ("math_inline_double", math_block), ("text", text),
+                     ("link_open", link_open), ("link_close", link_close),
+                     ("heading_open", heading_open), ("heading_close", heading_close),
+                     ("table_open", table_open), ("table_close", table_close)):
+        md.add_render_rule(name, fn)
+    return md
 
 
-def markdown_to_html(md: str, *, heading_offset: int = 1) -> str:
-    """Convert a Markdown subset to HTML: headings, paragraphs, lists, fenced code, pipe
-    tables, inline code/bold/italic. Links become plain text; raw HTML is escaped."""
-    lines = md.splitlines()
-    out: list[str] = []
-    para: list[str] = []
-    list_tag: str | None = None
-    in_code = False
-    code: list[str] = []
+def markdown_to_html(md: str, *, heading_offset: int = 1, headings: list | None = None) -> str:
+    """Render Markdown (CommonMark + pipe tables + ``$`` math) to HTML with markdown-it-py.
 
-    def flush_para():
-        if para:
-            out.append("<p>" + _inline(" ".join(para)) + "</p>")
-            para.clear()
-
-    def close_list():
-        nonlocal list_tag
-        if list_tag:
-            out.append(f"</{list_tag}>")
-            list_tag = None
-
-    i = 0
-    while i < len(lines):
-        line = lines[i]
-        i += 1
-        if line.strip().startswith("```"):
-            if in_code:
-                out.append("<pre><code>" + html.escape("\n".join(code)) + "</code></pre>")
-                code.clear()
-                in_code = False
-            else:
-                flush_para()
-                close_list()
-                in_code = True
-            continue
-        if in_code:
-            code.append(line)
-            continue
-        if (line.lstrip().startswith("|") and i < len(lines)
-                and _TABLE_SEP.match(lines[i])):
-            flush_para()
-            close_list()
-            head = _table_cells(line)
-            rows = []
-            i += 1
-            while i < len(lines) and lines[i].lstrip().startswith("|"):
-                rows.append(_table_cells(lines[i]))
-                i += 1
-            out.append("<table><tr>" + "".join(f"<th>{_inline(c)}</th>" for c in head)
-                       + "</tr>" + "".join("<tr>" + "".join(f"<td>{_inline(c)}</td>"
-                                                            for c in r) + "</tr>"
-                                           for r in rows) + "</table>")
-            continue
-        m = re.match(r"^(#{1,6})\s+(.*)$", line)
-        if m:
-            flush_para()
-            close_list()
-            level = min(len(m.group(1)) + heading_offset, 6)
-            out.append(f"<h{level}>{_inline(m.group(2))}</h{level}>")
-            continue
-        m = re.match(r"^\s*([-*]|\d+\.)\s+(.*)$", line)
-        if m:
-            flush_para()
-            tag = "ol" if m.group(1)[0].isdigit() else "ul"
-            if list_tag != tag:
-                close_list()
-                out.append(f"<{tag}>")
-                list_tag = tag
-            out.append(f"<li>{_inline(m.group(2))}</li>")
-            continue
-        if not line.strip():
-            flush_para()
-            close_list()
-            continue
-        if list_tag and line.startswith("  "):
-            out[-1] = out[-1][:-5] + " " + _inline(line.strip()) + "</li>"
-            continue
-        close_list()
-        para.append(line.strip())
-    if in_code:
-        out.append("<pre><code>" + html.escape("\n".join(code)) + "</code></pre>")
-    flush_para()
-    close_list()
-    return "\n".join(out)
+    Raw HTML is escaped; headings are shifted down by ``heading_offset`` levels and get
+    ids (appended to ``headings`` as ``(level, id, title)`` if a list is given); external
+    links become their text with the target in parentheses; ``$...$`` and ``$$...$$``
+    formulas become MathML.
+    """
+    env: dict[str, Any] = {"offset": int(heading_offset)}
+    out = _parser().render(md, env)
+    if headings is not None:
+        headings.extend(env.get("headings", []))
+    return out
 
 
+# --------------------------------------------------------------------------- helpers
 def versions() -> dict[str, str]:
     """Versions of Python, flexjoint and the numerical stack, and the platform."""
     from importlib.metadata import PackageNotFoundError, version
@@ -163,7 +188,8 @@ def versions() -> dict[str, str]:
 
     out = {"flexjoint": __version__, "python": platform.python_version(),
            "platform": platform.platform()}
-    for pkg in ("numpy", "scipy", "matplotlib", "numba"):
+    for pkg in ("numpy", "scipy", "matplotlib", "numba", "jinja2", "markdown-it-py",
+                "latex2mathml"):
         try:
             out[pkg] = version(pkg)
         except PackageNotFoundError:
@@ -181,40 +207,285 @@ def claims_markdown(claims) -> str:
     return "\n".join(rows)
 
 
-def _table(rows: list[tuple[str, Any]]) -> str:
-    body = "".join(f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(str(v))}</td></tr>"
-                   for k, v in rows)
-    return f"<table>{body}</table>"
-
-
-def _cell(v: Any) -> str:
+def _g(v: Any, fmt: str = ".4g", none: str = "–") -> str:
     if v is None:
-        return "–"
+        return none
     if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, list) and len(v) > 8:
-        return f"[{len(v)} values]"
+        return format(v, fmt)
     return str(v)
 
 
-def _render_beyond(d: Mapping[str, Any], level: int = 3) -> str:
-    """Generic rendering of the JSON-ready 'beyond the paper' summary: scalars as a
-    key/value table, lists of records as tables, nested mappings as subsections."""
-    scalars = [(k, v) for k, v in d.items() if not isinstance(v, (dict, list))
-               or (isinstance(v, list) and not (v and isinstance(v[0], dict)))]
-    parts = [_table([(k, _cell(v)) for k, v in scalars])] if scalars else []
-    for k, v in d.items():
-        if isinstance(v, list) and v and isinstance(v[0], dict):
-            cols = list(dict.fromkeys(c for row in v for c in row))
-            head = "".join(f"<th>{html.escape(str(c))}</th>" for c in cols)
-            body = "".join("<tr>" + "".join(f"<td>{html.escape(_cell(row.get(c, '')))}</td>"
-                                            for c in cols) + "</tr>" for row in v)
-            parts.append(f"<h{level}>{html.escape(str(k))}</h{level}>"
-                         f"<table><tr>{head}</tr>{body}</table>")
-        elif isinstance(v, dict):
-            parts.append(f"<h{level}>{html.escape(str(k))}</h{level}>"
-                         + _render_beyond(v, min(level + 1, 6)))
-    return "\n".join(parts)
+def _s(v) -> str:
+    return "not within the run" if v is None else f"{v:.3f} s"
+
+
+# --------------------------------------------------------------------------- captions
+def figure_caption(key: str, summary: Mapping[str, Any]) -> str:
+    """What to look for in one paper figure, with the numbers of this run."""
+    s = summary
+    if key == "fig03_fe1":
+        fe = s.get("fe1", {})
+        return (f"At ±ξ = ±{_g(fe.get('xi_rad'), '.3g')} rad the printed eq. 50 (dashed) jumps "
+                f"by {_g(fe.get('jump_at_xi_literal'), '.3g')}; the C¹-corrected f_e1 that "
+                "flexjoint uses is continuous with a continuous slope (errata T4).")
+    if key == "fig04_fe1_derivative":
+        fe = s.get("fe1", {})
+        return ("The printed derivative jumps at ±ξ; the corrected one is continuous. At e1 = 0 "
+                f"the slope is {_g(fe.get('slope_at_0_corrected'), '.3g')} (corrected), so the "
+                "sliding dynamics near zero are exponential, not finite-time (errata T5).")
+    if key == "fig05_hotp_case1":
+        return ("A longer duration t_f gives lower, wider velocity and acceleration peaks; every "
+                "curve leaves and reaches rest with zero acceleration (no step at t = 0 or t_f).")
+    if key == "fig06_hotp_case2":
+        return ("The start angle η0 only scales the motion to 45°: same shapes, peaks "
+                "proportional to the distance travelled.")
+    if key == "fig07_hotp_vs_cubic":
+        c3 = s.get("case3", {})
+        jump = c3.get("cubic_acceleration_at_start_rad_s2")
+        deg = "–" if jump is None else f"{math.degrees(jump):.3g} deg/s²"
+        return ("Panel (c): the cubic spline's acceleration jumps from 0 to " + deg + " at "
+                "t = 0 (and back at t_f): infinite jerk, which excites the flexible joint. The "
+                "HOTP's acceleration starts and ends at 0 (claim S1).")
+    if key == "fig08_pso_residual":
+        p, hc = s.get("pso", {}), s.get("hotp_vs_cubic", {})
+        return (f"(a) The swarm's best residual falls to an exact zero at ε6 = "
+                f"{_g(p.get('eps6_opt'))}, t_f = {_g(p.get('t_f_opt_s'), '.4f')} s, not at the "
+                "paper's (0.0039761, 2.928 s) (claim S3). (b) Of the Table 2 parameters the "
+                "paper's point rings least (note the symlog scale). (c) At the same 2.928 s the "
+                f"cubic rings {_g(hc.get('ratio_cubic_over_hotp'), '.3g')}× more than the "
+                "paper's HOTP (paper: 90×, claim S6); the black dashed line is this run's "
+                "optimum, ≈ 0.")
+    if key in s.get("tracking", {}):
+        r = s["tracking"][key]
+        fx, fn = r["fixed"], r["finite"]
+        return (f"(c) |e1| < 1e-3 rad from {_s(fx['e1_convergence_time_s'])} with the "
+                f"fixed-time controller (T_s = {r['T_s_s']:g} s) and from "
+                f"{_s(fn['e1_convergence_time_s'])} with the finite-time one. (b) The catch-up "
+                "from e1(0) = η0 makes the undamped link ring; the ringing never decays "
+                f"(amplitude {fx['residual_amplitude_E_after_tf_rad']:.3g} rad fixed-time, "
+                f"{fn['residual_amplitude_E_after_tf_rad']:.3g} rad finite-time, vs "
+                f"{r['planned_residual_amplitude_rad']:.3g} rad for the plan itself). (d, e) "
+                "Once e1 ≈ 0 the finite-time control chatters (orange band: min-max per bin; "
+                "inset: the raw signal); the fixed-time control does not. (e) Peak torque "
+                f"{fx['peak_abs_tau_Nm']:.3g} N·m (fixed) vs {fn['peak_abs_tau_Nm']:.3g} N·m "
+                "(finite). (f) The fixed-time s reaches 0 well before T_s.")
+    if key == "fixed_time_property":
+        ft = s.get("fixed_time_property", {})
+        b = ft.get("bounds", {})
+        return (f"The fixed-time times stay below both proven bounds "
+                f"({_g(b.get('region_bound_s'), '.3f')} s for |e1| ≤ ξ, "
+                f"{_g(b.get('convergence_bound_s'), '.3f')} s for |e1| < 1e-3 rad) and even "
+                f"below T_s for every e1(0) up to {_g(max(ft.get('e1_0_deg') or [0]), 'g')}°; "
+                "the finite-time times grow with e1(0) "
+                f"({ft.get('n_not_converged_finite', 0)} runs not converged within the "
+                "horizon, open squares). Fixed time means bounded, not constant (claim A3).")
+    return ""
+
+
+# --------------------------------------------------------------------------- beyond
+def _png(fig) -> bytes:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _b64(png: bytes) -> str:
+    return base64.b64encode(png).decode("ascii")
+
+
+#: metric name -> (label, unit, scale) in the Monte Carlo table
+_MC_METRICS = {"residual_rad": ("residual vibration", "rad", 1.0),
+               "peak_torque_Nm": ("peak |τ_m|", "N·m", 1.0),
+               "max_error_rad": ("max |e1|", "rad", 1.0),
+               "convergence_time_s": ("convergence time", "s", 1.0)}
+
+
+def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """One section per study of the "beyond the paper" summary: title, a few sentences of
+    interpretation computed from the numbers, a compact table and figures."""
+    from flexjoint.presentation.plotting import beyond as bplot
+
+    studies: list[dict[str, Any]] = []
+    t_f = beyond.get("t_f_s", 3.0)
+    move = beyond.get("move_deg", [10.0, 45.0])
+    p = beyond.get("params", {})
+    omega = math.sqrt(p["K"] / p["J_l"]) if "K" in p and "J_l" in p else float("nan")
+
+    rows = beyond.get("table") or []
+    if rows:
+        smooth = [r for r in rows if r.get("peak_torque_Nm") is not None]
+        best_band = min(smooth or rows, key=lambda r: r["residual_band10_max_normalised"])
+        paper = next((r for r in rows if r["planner"] == "hotp-paper"), None)
+        quintic = next((r for r in rows if r["planner"] == "quintic"), None)
+        ranked = sorted(smooth, key=lambda r: r["residual_band10_max_normalised"])
+        paras = [f"Every planner of the package moves the paper's plant from {move[0]:g}° to "
+                 f"{move[1]:g}° in t_f = {t_f:g} s (shaped steps take only the shaper's "
+                 "duration). Residuals are per unit move, from the closed form; the band "
+                 "column is the worst residual for a natural frequency 10 % off its nominal "
+                 f"ω₀ = {omega:.4g} rad/s, the usual robustness measure."]
+        txt = (f"Most robust smooth plan: {best_band['planner']} (worst "
+               f"{best_band['residual_band10_max_normalised']:.2g} in the ±10 % band")
+        if quintic is not None:
+            txt += f", vs {quintic['residual_band10_max_normalised']:.2g} for the quintic"
+        txt += ")."
+        if paper is not None and smooth:
+            rank = ranked.index(paper) + 1 if paper in ranked else None
+            txt += (f" The paper's HOTP optimum (its own t_f = {paper['duration_s']:g} s) has "
+                    f"nominal residual {paper['residual_nominal_normalised']:.2g}"
+                    + (f" and ranks {rank} of {len(ranked)} smooth plans for robustness."
+                       if rank else "."))
+        paras.append(txt)
+        head = ["planner", "what it is", "t_f [s]", "residual at ω₀", "worst in ω₀ ± 10 %",
+                "peak torque [N·m]"]
+        body = [[r["planner"], r["description"], f"{r['duration_s']:.3f}",
+                 f"{r['residual_nominal_normalised']:.2g}",
+                 f"{r['residual_band10_max_normalised']:.2g}",
+                 _g(r.get("peak_torque_Nm"), ".4g", "unbounded (step)")] for r in rows]
+        studies.append({"id": "beyond-planners", "title": f"Planners compared at t_f = {t_f:g} s",
+                        "paragraphs": paras, "table": {"head": head, "rows": body},
+                        "figures": []})
+
+    sens = beyond.get("sensitivity_normalised") or []
+    if sens:
+        keys = sorted((k for k in sens[0] if k.endswith("%")), key=lambda k: float(k[:-1]))
+        data = {"frequency_error": [float(k[:-1]) / 100 for k in keys],
+                "residual_normalised": {r["planner"]: [r[k] for k in keys] for r in sens},
+                "t_f_s": t_f, "omega_rad_s": omega}
+        fig = {"alt": "residual vs frequency error, small multiples by planner family",
+               "b64": _b64(_png(bplot.sensitivity_figure(data))),
+               "caption": ("A plan that cancels the residual at ω₀ has a notch at 0 %; its width "
+                           "is its robustness. First-order zeros (quintic, ZV, zero-residual-7) "
+                           "are narrow notches; second-order zeros (ZVD, robust-9) and the "
+                           "min-max plan are flat over ±10 %. The grey curve (quintic) is the "
+                           f"same in every panel. Computed at {len(keys)} frequency errors; "
+                           "flexjoint compare draws it at 121.")}
+        studies.append({"id": "beyond-sensitivity", "title": "Sensitivity to the natural frequency",
+                        "paragraphs": ["How the residual vibration grows when the real joint "
+                                       "frequency differs from the one the plan was designed "
+                                       "for (stiffness or inertia error)."],
+                        "table": None, "figures": [fig]})
+
+    hl = beyond.get("hotp_limits")
+    if hl:
+        zeros = hl.get("quintic_zero_durations_s", [])
+        paras = [("The HOTP's single parameter cannot help: in the closed form "
+                  "A² = R_q² + ε6²·R₆² (errata) the ε6 term only adds, so the best ε6 at any t_f is "
+                  f"{hl['best_eps6_at_t_f']:g} (the quintic), and the residual is zero only at "
+                  "the quintic's own zero durations t_f = "
+                  + ", ".join(f"{z:.4f} s" for z in zeros) + " (for ω₀)."),
+                 (f"At t_f = {hl['t_f_s']:g} s the quintic's residual is "
+                  f"{hl['residual_quintic_at_t_f']:.3g} per unit move; every unit of ε6² adds "
+                  f"{hl['residual_slope_per_eps6_sq_at_t_f']:.3g} to A². The decomposition is "
+                  f"exact to {max(hl['max_abs_imag_quintic_rotated'], hl['max_abs_real_eps6_rotated']):.1g} "
+                  "(the two parts are perpendicular in the complex plane).")]
+        studies.append({"id": "beyond-hotp", "title": "What the HOTP's ε6 can do",
+                        "paragraphs": paras, "table": None, "figures": []})
+
+    tv = beyond.get("peak_torque_vs_duration_Nm")
+    if tv:
+        names = [k for k in tv[0] if k != "t_f_s"]
+        data = {"t_f_s": [r["t_f_s"] for r in tv],
+                "peak_torque_Nm": {n: [r.get(n) for r in tv] for n in names}}
+        fig = {"alt": "peak ideal motor torque vs duration",
+               "b64": _b64(_png(bplot.torque_figure(data))),
+               "caption": ("Peak torque falls roughly as 1/t_f² for every plan; at equal duration "
+                           "the zero-residual and robust plans need more torque than the "
+                           "quintic at short t_f (they bend the motion harder), the shaped "
+                           "quintic less.")}
+        studies.append({"id": "beyond-torque", "title": "Peak motor torque versus duration",
+                        "paragraphs": ["Ideal motor torque (nominal nonlinear plant, eq. 18 "
+                                       "command) needed by each plan, for durations 1-5 s."],
+                        "table": None, "figures": [fig]})
+
+    et = beyond.get("equal_torque")
+    if et:
+        rows_e = sorted(et["rows"], key=lambda r: r["t_f_s"] if r["t_f_s"] is not None
+                        else math.inf)
+        fastest, slowest = rows_e[0], rows_e[-1]
+        paras = [(f"Shortest duration of each plan whose residual is at most "
+                  f"{et['tol_normalised']:g} per unit move and whose peak torque stays within "
+                  f"{et['torque_limit_Nm']:.4g} N·m (the quintic's at 3 s). Fastest: "
+                  f"{fastest['planner']} ({_g(fastest['t_f_s'], '.3f')} s); slowest: "
+                  f"{slowest['planner']} ({_g(slowest['t_f_s'], '.3f')} s).")]
+        head = ["planner", "shortest t_f [s]", "peak torque [N·m]", "residual per unit move"]
+        body = [[r["planner"], _g(r["t_f_s"], ".3f"), _g(r["peak_torque_Nm"], ".4g"),
+                 _g(r["residual_normalised"], ".2g")] for r in rows_e]
+        studies.append({"id": "beyond-equal-torque", "title": "Same torque budget: who is fastest",
+                        "paragraphs": paras, "table": {"head": head, "rows": body},
+                        "figures": []})
+
+    mc = beyond.get("montecarlo")
+    if mc:
+        summ = mc.get("summary", [])
+        const = sorted({r["metric"] for r in summ
+                        if r.get("p5") is not None and r.get("p5") == r.get("max")})
+        ref = str(mc.get("reference", ""))
+        m = re.match(r"HOTP\(eps6=([-\d.e]+), t_f=([-\d.e]+), start=([-\d.e]+), "
+                     r"end=([-\d.e]+)\)", ref)
+        if m:
+            e6, tf, a0, a1 = (float(x) for x in m.groups())
+            ref = (f"the HOTP ε6 = {e6:g}, t_f = {tf:g} s from {math.degrees(a0):.4g}° to "
+                   f"{math.degrees(a1):.4g}° (eq. 58)")
+        paras = [(f"{mc['n_samples']} closed-loop runs per controller with K, J_m, J_l, Mgl "
+                  f"drawn {mc['distribution']} within ±{100 * mc['spread']:g} % (seed "
+                  f"{mc['seed']}, dt = {mc['dt_s']:g} s), tracking {ref}.")]
+        div = mc.get("diverged", {})
+        if div:
+            paras.append("Diverged runs: " + ", ".join(f"{c} {n}" for c, n in div.items())
+                         + ".")
+        if "convergence_time_s" in const:
+            paras.append(f"The runs start on the reference (x0 = {mc['x0']}), so e1 never "
+                         "leaves the tolerance band and the convergence time is 0 for every "
+                         "sample: it is not a robustness measure here and is left out of the "
+                         "table; max |e1| measures the tracking quality instead.")
+        by = {}
+        for r in summ:
+            by.setdefault(r["controller"], {})[r["metric"]] = r
+        if {"fixed-time", "finite-time"} <= set(by):
+            a = by["fixed-time"].get("peak_torque_Nm", {}).get("p50")
+            b = by["finite-time"].get("peak_torque_Nm", {}).get("p50")
+            ea = by["fixed-time"].get("max_error_rad", {}).get("p50")
+            eb = by["finite-time"].get("max_error_rad", {}).get("p50")
+            if None not in (a, b, ea, eb):
+                paras.append(f"Median peak torque {a:.3g} N·m (fixed-time) vs {b:.3g} N·m "
+                             f"(finite-time, its chattering); median max |e1| {ea:.2g} vs "
+                             f"{eb:.2g} rad. The residual vibration is set by the plan and the "
+                             "plant, not the controller: the two distributions coincide.")
+        head = ["controller", "metric", "p5", "median", "p95", "max", "samples"]
+        body = [[r["controller"], f"{_MC_METRICS.get(r['metric'], (r['metric'],))[0]} "
+                 f"[{_MC_METRICS.get(r['metric'], ('', '?'))[1]}]",
+                 _g(r.get("p5"), ".3g"), _g(r.get("p50"), ".3g"), _g(r.get("p95"), ".3g"),
+                 _g(r.get("max"), ".3g"), _g(r.get("n_valid"))]
+                for r in summ if r["metric"] not in const]
+        figs = []
+        if mc.get("histograms"):
+            notes = {"convergence_time_s": "(runs start on\nthe reference)"}
+            figs.append({"alt": "Monte Carlo histograms",
+                         "b64": _b64(_png(bplot.montecarlo_figure(mc["histograms"],
+                                                                  notes=notes))),
+                         "caption": ("One row per controller, one panel per metric (own "
+                                     "bins). Compare the peak-torque panels: the finite-time "
+                                     "controller's chattering costs an order of magnitude "
+                                     "more torque. A panel whose samples are all equal shows "
+                                     "one bar and the value.")})
+        studies.append({"id": "beyond-montecarlo", "title": "Monte Carlo robustness",
+                        "paragraphs": paras, "table": {"head": head, "rows": body},
+                        "figures": figs})
+    return studies
+
+
+# --------------------------------------------------------------------------- page
+@functools.lru_cache(maxsize=1)
+def _environment():
+    import jinja2
+
+    return jinja2.Environment(
+        loader=jinja2.PackageLoader("flexjoint.presentation", "templates"),
+        autoescape=jinja2.select_autoescape(["html", "j2"], default_for_string=True),
+        undefined=jinja2.StrictUndefined, trim_blocks=False, lstrip_blocks=False)
 
 
 def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list[str]],
@@ -235,68 +506,51 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
         Wall time of the whole run [s].
     versions_info : mapping, optional
         Output of :func:`versions` (computed if omitted).
+    beyond : mapping, optional
+        JSON-ready "beyond the paper" summary (one section per study, with figures); a
+        mapping with an ``"error"`` key is shown as "not available".
     stage_times_s : mapping, optional
         Wall time per stage of the command (compute, figures, beyond) [s].
-    beyond : mapping, optional
-        Optional JSON-ready "beyond the paper" summary (rendered generically); a mapping
-        with an ``"error"`` key is shown as "not available".
     """
     cfg = data.config
     vers = dict(versions_info or versions())
-    n_ok = sum(c.verdict == "reproduced" for c in data.claims)
-    n_diff = sum(c.verdict == "differs" for c in data.claims)
-    n_na = sum(c.verdict == "cannot be checked" for c in data.claims)
-    parts = [
-        "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-        "<title>flexjoint reproduction report</title>", f"<style>{_CSS}</style></head><body>",
-        "<h1>flexjoint reproduction of Guan et al. (PSO-optimised HOTP + fixed-time NTSMC)</h1>",
-        f"<p>{len(data.claims)} quantitative claims: <strong>{n_ok} reproduced</strong>, "
-        f"<strong>{n_diff} differ</strong>, <strong>{n_na} cannot be checked</strong>. "
-        f"Run time {run_time_s:.1f} s{' (quick mode: coarse grids)' if cfg.quick else ''}, "
-        f"seed {cfg.seed}.</p>",
-        "<h2 id='claims'>Claims: paper vs flexjoint</h2>",
-        "<table><tr><th>id</th><th>where</th><th>claim</th><th>paper</th><th>flexjoint</th>"
-        "<th>verdict</th><th>why / notes</th></tr>",
-    ]
-    for c in data.claims:
-        cls = _VERDICT_CLASS.get(c.verdict, "na")
-        parts.append(
-            f"<tr class='{cls}'><td>{html.escape(c.id)}</td><td>{html.escape(c.where)}</td>"
-            f"<td>{html.escape(c.claim)}</td><td>{html.escape(c.paper)}</td>"
-            f"<td>{html.escape(c.flexjoint)}</td><td class='v'>{html.escape(c.verdict)}</td>"
-            f"<td>{html.escape(c.detail)}</td></tr>")
-    parts.append("</table>")
-    parts.append(
-        "<p class='small'>Millimetre values of the paper are link-tip displacements, but the "
-        "paper gives no link length. flexjoint measures link angles; re-run with "
-        "<code>flexjoint reproduce --link-length M</code> to convert them (arc length "
-        "L·angle).</p>")
-    parts.append("<h2 id='figures'>Figures</h2>")
+    counts = {v: sum(c.verdict == v for c in data.claims) for v in _VERDICT_CLASS}
+    figures = []
     for key, fd in data.figures.items():
-        b64 = base64.b64encode(images[key]).decode("ascii")
-        listed = ", ".join(files.get(key, []))
-        parts.append(
-            f"<figure id='{html.escape(key)}'><img alt='{html.escape(fd.title)}' "
-            f"src='data:image/png;base64,{b64}'><figcaption>{html.escape(fd.paper_ref)}: "
-            f"{html.escape(fd.title)}. {html.escape(str(fd.meta.get('note', '')))} "
-            f"Source: {html.escape(data.sources.get(key, ''))}. "
-            f"Files: {html.escape(listed)}</figcaption></figure>")
-    if beyond:
-        parts.append("<h2 id='beyond'>Beyond the paper</h2>")
+        figures.append({
+            "key": key, "heading": f"{fd.paper_ref}: {fd.title}", "alt": fd.title,
+            "b64": _b64(images[key]), "caption": figure_caption(key, data.summary)
+            or str(fd.meta.get("note", "")),
+            "source": data.sources.get(key, ""), "files": ", ".join(files.get(key, []))})
+    toc = [{"id": "claims", "title": "Claims: paper vs flexjoint", "children": []},
+           {"id": "figures", "title": "Figures of the paper, regenerated",
+            "children": [{"id": f["key"], "title": f["heading"]} for f in figures]}]
+    beyond_ctx = None
+    if beyond is not None and len(beyond):
         if "error" in beyond:
-            parts.append(f"<p><strong>Not available:</strong> {html.escape(str(beyond['error']))}"
-                         "</p>")
+            beyond_ctx = {"error": str(beyond["error"]), "intro": "", "studies": []}
         else:
-            parts.append("<p>Extensions of flexjoint (flexjoint.experiments.beyond."
-                         "beyond_summary); see docs/beyond.md and <code>flexjoint compare"
-                         "</code> / <code>flexjoint montecarlo</code>.</p>")
-            parts.append(_render_beyond(beyond))
-    parts.append("<h2 id='errata'>Paper errata (docs/paper-errata.md)</h2>")
-    parts.append(markdown_to_html(errata_markdown(), heading_offset=2))
-    parts.append("<h2 id='config'>Configuration</h2>")
-    parts.append(_table([(k, v) for k, v in cfg.to_dict().items()]
-                        + [(f"plant {k}", v) for k, v in data.params.to_dict().items()]))
-    parts.append("<h2 id='provenance'>Seed, versions, sources and run time</h2>")
+            studies = beyond_studies(beyond)
+            beyond_ctx = {"error": None, "studies": studies,
+                          "intro": ("Extensions of flexjoint on the paper's plant "
+                                    "(flexjoint.experiments.beyond.beyond_summary; "
+                                    "docs/beyond.md has the full study, flexjoint compare and "
+                                    "flexjoint montecarlo run it at full size).")}
+            toc.append({"id": "beyond", "title": "Beyond the paper",
+                        "children": [{"id": s["id"], "title": s["title"]} for s in studies]})
+    headings: list = []
+    md = errata_markdown()
+    title = next((ln for ln in md.splitlines() if ln.startswith("# ")), "")
+    if title:  # the section heading replaces the file's own title
+        md = md.replace(title, "", 1)
+    errata_html = markdown_to_html(md, heading_offset=1, headings=headings)
+    toc.append({"id": "errata", "title": "Paper errata",
+                "children": [{"id": i, "title": t} for lvl, i, t in headings if lvl == 3]})
+    toc += [{"id": "config", "title": "Configuration", "children": []},
+            {"id": "provenance", "title": "Seed, versions, sources and run time",
+             "children": []}]
+    config_rows = ([(k, v) for k, v in cfg.to_dict().items()]
+                   + [(f"plant {k}", v) for k, v in data.params.to_dict().items()])
     ic = data.summary.get("integrator_check", {})
     checks = []
     if ic:
@@ -306,11 +560,15 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
                        "a run converged with one integrator only" if diff is None
                        else f"{diff:.4f} s"))
     checks.append(("tracking time step", f"{data.summary.get('tracking_dt_s', cfg.dt_s):g} s"))
-    parts.append(_table([("seed", cfg.seed)] + checks + list(vers.items())
-                        + [(f"source: {k}", v) for k, v in data.sources.items()]
-                        + [(f"time: {k}", f"{v:.2f} s") for k, v in data.timings_s.items()]
-                        + [(f"stage: {k}", f"{v:.2f} s")
-                           for k, v in (stage_times_s or {}).items()]
-                        + [("total wall time", f"{run_time_s:.2f} s")]))
-    parts.append("</body></html>")
-    return "\n".join(parts) + "\n"
+    provenance_rows = ([("seed", cfg.seed)] + checks + list(vers.items())
+                       + [(f"source: {k}", v) for k, v in data.sources.items()]
+                       + [(f"time: {k}", f"{v:.2f} s") for k, v in data.timings_s.items()]
+                       + [(f"stage: {k}", f"{v:.2f} s")
+                          for k, v in (stage_times_s or {}).items()]
+                       + [("total wall time", f"{run_time_s:.2f} s")])
+    page = _environment().get_template("report.html.j2").render(
+        css=_CSS, claims=data.claims, counts=counts, verdict_class=_VERDICT_CLASS,
+        run_time_s=run_time_s, quick=cfg.quick, seed=cfg.seed, toc=toc, figures=figures,
+        beyond=beyond_ctx, errata_html=errata_html, config_rows=config_rows,
+        provenance_rows=provenance_rows)
+    return page.rstrip("\n") + "\n"
