@@ -90,8 +90,14 @@ def test_report_is_self_contained(out, data):
     assert attrs, "expected embedded images"
     external = [a for a in attrs if re.match(r"\s*(https?:)?//", a, flags=re.I)]
     assert not external, external
-    assert all(a.startswith("data:image/png;base64,") for a in attrs), attrs[:3]
-    assert len(attrs) == len(data.figures)
+    # only embedded images and in-page anchors (the table of contents)
+    images = [a for a in attrs if a.startswith("data:image/png;base64,")]
+    anchors = [a for a in attrs if a.startswith("#")]
+    assert len(images) + len(anchors) == len(attrs), [
+        a for a in attrs if a not in images and a not in anchors][:3]
+    assert len(images) >= len(data.figures)
+    ids = set(re.findall(r"""\bid\s*=\s*["']([^"']+)["']""", page))
+    assert {a[1:] for a in anchors} <= ids  # every TOC link resolves
     assert "<script" not in page.lower() and "<link" not in page.lower()
     # claims table with every claim and verdict, and the errata below it
     for c in data.claims:
@@ -121,7 +127,9 @@ def test_tracking_panels_are_the_papers(data):
         assert any(word in lab for lab in labels), word
     assert all("deg" in lab for lab in labels[:4])  # angles in degrees
     # reference and both controllers in the motor-angle panel
-    assert len(fig.axes[0].lines) == 3
+    labels = [ln.get_label() for ln in fig.axes[0].lines]
+    for word in ("reference", "fixed-time", "finite-time"):
+        assert sum(word in lab for lab in labels) == 1, (word, labels)
 
 
 def test_csv_matches_summary(out, data):
@@ -243,12 +251,21 @@ def test_figure_formats(data):
     assert set(FIGURE_FUNCTIONS) == set(rp.FIGURE_KEYS)
 
 
-def test_markdown_subset_escapes_and_drops_links():
-    page = markdown_to_html("# T\n\nSee [the site](https://example.org) <b>x</b> and `a<b`.\n"
+def test_markdown_escapes_html_and_keeps_links_as_text():
+    page = markdown_to_html("# T\n\nSee [the site](https://example.org) <b>x</b> and `a<b`.\n\n"
                             "- item *one*\n- item **two**\n")
     assert "href" not in page and "<b>" not in page and "&lt;b&gt;" in page
-    assert "<code>a&lt;b</code>" in page and "<li>item <em>one</em></li>" in page
-    assert page.startswith("<h2>T</h2>")
+    assert "the site" in page and "(https://example.org)" in page
+    assert "<code>a&lt;b</code>" in page and "<em>one</em>" in page
+    assert "<strong>two</strong>" in page and "**" not in page
+    assert re.match(r"<h2 id=\"t\">T</h2>", page)
+
+
+def test_markdown_math_becomes_mathml():
+    page = markdown_to_html("Inline $c = \\pi/(2(T_s - T_e)\\alpha)$ and\n\n$$\nA^2 = x\n$$\n"
+                            "and V^{(2−μ)/2} in text.")
+    assert page.count("<math") == 2 and "$" not in page
+    assert "V<sup>(2−μ)/2</sup>" in page
 
 
 def test_config_validation():
@@ -262,8 +279,9 @@ def test_config_validation():
 
 def test_markdown_pipe_tables():
     page = markdown_to_html("x\n\n| a | b |\n|---|---|\n| 1 | `2` |\n| 3 | 4 |\n")
-    assert "<table><tr><th>a</th><th>b</th></tr>" in page
-    assert page.count("<tr>") == 3 and "<td><code>2</code></td>" in page
+    assert page.count("<table>") == 1 and page.count("<tr>") == 3
+    assert "<th>a</th>" in page and "<td><code>2</code></td>" in page
+    assert '<div class="scroll"><table>' in page  # wide tables scroll in their own box
 
 
 def test_errata_tables_render_as_tables():

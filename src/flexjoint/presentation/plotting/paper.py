@@ -413,7 +413,7 @@ def plot_tracking(fd) -> Figure:
     t = np.asarray(c["t_s"])
     meta = fd.meta
     fig = Figure(figsize=(FIGURE_WIDTH_IN, 10.5), layout="constrained")
-    axes = fig.subplots(3, 2, sharex=True).ravel()
+    axes = fig.subplots(3, 2).ravel()
     a, b, c1, d, e, f = axes
     col = {k: np.asarray(v) for k, v in c.items()}
     a.plot(t, col["reference_deg"], color="k", lw=0.9, ls=":", zorder=5,
@@ -491,7 +491,7 @@ def plot_tracking(fd) -> Figure:
              "and ds/dt = −κ1·tanh(15 s) − κ2·s\nkeeps it there", sf, width=0.7, height=0.36)
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    for ax in (e, f):
+    for ax in axes:
         ax.set_xlabel("t [s]")
     _legend_top(fig, ncol=3)
     return _finish(fig, f"{fd.paper_ref}: {fd.title}")
