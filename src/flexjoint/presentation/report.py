@@ -371,15 +371,17 @@ def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
     hl = beyond.get("hotp_limits")
     if hl:
         zeros = hl.get("quintic_zero_durations_s", [])
+        exact = max(hl["max_abs_imag_quintic_rotated"], hl["max_abs_real_eps6_rotated"])
         paras = [("The HOTP's single parameter cannot help: in the closed form "
-                  "A² = R_q² + ε6²·R₆² (errata) the ε6 term only adds, so the best ε6 at any t_f is "
+                  "A² = R_q² + ε6²·R₆² (errata) the ε6 term only adds, so the best ε6 at "
+                  "any t_f is "
                   f"{hl['best_eps6_at_t_f']:g} (the quintic), and the residual is zero only at "
                   "the quintic's own zero durations t_f = "
                   + ", ".join(f"{z:.4f} s" for z in zeros) + " (for ω₀)."),
                  (f"At t_f = {hl['t_f_s']:g} s the quintic's residual is "
                   f"{hl['residual_quintic_at_t_f']:.3g} per unit move; every unit of ε6² adds "
                   f"{hl['residual_slope_per_eps6_sq_at_t_f']:.3g} to A². The decomposition is "
-                  f"exact to {max(hl['max_abs_imag_quintic_rotated'], hl['max_abs_real_eps6_rotated']):.1g} "
+                  f"exact to {exact:.1g} "
                   "(the two parts are perpendicular in the complex plane).")]
         studies.append({"id": "beyond-hotp", "title": "What the HOTP's ε6 can do",
                         "paragraphs": paras, "table": None, "figures": []})
