@@ -214,17 +214,21 @@ def test_backend_conformance(backend, case):
     assert run.metadata["integrator"] == backend
 
 
-@pytest.mark.parametrize("backend", ["rk4", "rk4-compiled", "dopri-compiled"])
+@pytest.mark.parametrize("backend", ["rk4", "rk4-zoh", "rk4-compiled", "rk4-zoh-compiled",
+                                     "dopri-compiled", "dop853-compiled"])
 def test_backend_failure_is_reported_not_raised_with_flag(backend):
-    """on_failure='flag': a diverging member is reported in status/message, not raised."""
+    """on_failure='flag': a diverging member is reported in status/message, not raised, and
+    the healthy member is untouched (equal to its run alone)."""
     plants = [P, P.replace(K=1e-6, J_m=1e-9)]
     r = simulate(plants, [_fixed(), _fixed()], REF, (0.0, 0.5), model=P, dt=1e-3,
-                 on_failure="flag", solver=backend, max_abs_state=1e3) \
-        if backend != "dopri-compiled" else None
-    if r is None:
-        pytest.skip("adaptive backends stop the whole batch on failure")
+                 on_failure="flag", solver=backend, max_abs_state=1e3)
     assert not r.success and r.status[0] == 0 and r.status[1] != 0
     assert "failed" in r.message
+    alone = simulate(P, _fixed(), REF, (0.0, 0.5), dt=1e-3, solver=backend)
+    np.testing.assert_allclose(r.x[:, 0], alone.x, rtol=0, atol=1e-12)
+    with pytest.raises(fj.SimulationDivergedError):
+        simulate(plants, [_fixed(), _fixed()], REF, (0.0, 0.5), model=P, dt=1e-3,
+                 solver=backend, max_abs_state=1e3)
 
 
 # ---------------------------------------------------------------------------------------------
