@@ -68,6 +68,8 @@ from flexjoint.trajectories.shaping import (
     Shaper,
     Step,
     ei_shaper,
+    si_shaper,
+    two_hump_ei_shaper,
     zv_shaper,
     zvd_shaper,
 )
@@ -120,6 +122,8 @@ __all__ = [
     "zv_shaper",
     "zvd_shaper",
     "ei_shaper",
+    "two_hump_ei_shaper",
+    "si_shaper",
     "FamilyPlan",
     "zero_residual_plan",
     "plan_transform",

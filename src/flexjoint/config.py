@@ -883,6 +883,11 @@ def save_resolved(out_dir: str | os.PathLike, cfg: Mapping[str, Any]) -> Path:
 
 
 # ---------------------------------------------------------------------------- docs
+def _md_cell(text: str) -> str:
+    """``text`` safe inside a Markdown table cell (a bare ``|`` would split the cell)."""
+    return text.replace("|", "\\|")
+
+
 def schema_markdown() -> str:
     """The schema as Markdown (the generated part of ``docs/config.md``): the sections each
     command accepts, then one table per section with key, command-line option, default,
@@ -917,7 +922,7 @@ def schema_markdown() -> str:
             default = "(absent)" if f.default is None else f"`{_toml_value(f.default)}`"
             flag = f"`{f.flag}`" if f.flag else "TOML only"
             lines.append(f"| `{key}` | {flag} | {default} | {f.unit or '-'} | "
-                         f"{f.doc.replace('|', chr(92) + '|')}{_range_text(f)}{note} |")
+                         f"{_md_cell(f.doc)}{_range_text(f)}{note} |")
         lines.append("")
     return "\n".join(lines)
 

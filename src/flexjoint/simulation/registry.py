@@ -2,10 +2,10 @@
 
 A backend is an object with ``name``, ``supports(problem) -> str | None`` (None when it runs
 the problem, else the reason it does not) and ``__call__(problem) -> (t, y, info)``:
-saved times ``t`` (N,), saved combined states ``y`` (N, *batch, 4n + n·n_states) and a dict
+saved times ``t`` (N,), saved combined states ``y`` ``(N, *batch, 4n + n·n_states)`` and a dict
 ``info`` of statistics. ``info`` may carry ``"status"`` (int array over the batch,
 :class:`flexjoint.simulation.result.Status`), ``"message"``, ``"signals"`` (arrays
-(N, *batch, n) of ``"u"`` and the controller signals computed in the kernel, so the driver
+``(N, *batch, n)`` of ``"u"`` and the controller signals computed in the kernel, so the driver
 need not recompute them) and ``"failed_step"``. Every backend must save at
 ``problem.save_times()`` (fixed-step) or on the same grid (adaptive, dense output).
 
