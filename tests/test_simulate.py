@@ -300,3 +300,17 @@ def test_save_and_load_roundtrip(tmp_path):
 def test_band_limited_rejects_negative_seed():
     with pytest.raises(InvalidParameterError, match="rng seed must be >= 0, got -1"):
         Disturbance.band_limited(1.0, 1.0, 2.0, rng=-1)
+
+
+def test_time_span_beyond_float_resolution_is_refused():
+    """t_span far from 0 with a step below ~1000 ulp of t: refused, naming the fix."""
+    with pytest.raises(InvalidParameterError, match="shift the span"):
+        simulate(P, FiniteTimeNTSMC(), _ref(), t_span=(1e17, 1e17 + 100.0))
+    # the same span near 0 runs
+    r = simulate(P, FiniteTimeNTSMC(), _ref(), t_span=(0.0, 0.01), dt=1e-3)
+    assert r.success
+
+
+def test_tiny_xi_is_refused_with_the_reason():
+    with pytest.raises(InvalidParameterError, match="xi=5e-324 rad is too small"):
+        _fixed(xi=5e-324)

@@ -121,7 +121,14 @@ class FixedTimeNTSMC(Controller):
                 f"alpha={self.alpha!r} and xi={self.xi!r} give 1 - alpha - xi*ln(xi) = {D!r} <= 0, "
                 "which eq. 50 divides by; choose a smaller xi (the paper asks for xi in (0, 1/e))"
             )
-        a, b = fe1_coefficients(self.alpha, self.xi, self.fe1)
+        try:
+            a, b = fe1_coefficients(self.alpha, self.xi, self.fe1)
+        except (ZeroDivisionError, OverflowError):
+            a = b = math.inf
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise InvalidParameterError(
+                f"xi={self.xi!r} rad is too small: the coefficients of f(e1) (eq. 50, ∝ 1/ξ and "
+                f"ξ^(−α−ξ)) overflow; choose xi >= 1e-6 rad (the paper uses 0.55)")
         set_(self, "_a", a)
         set_(self, "_b", b)
         # on s = 0, e1' = -c g(e1) with g = f + sig^{1+α}: e1 -> 0 needs g(e) > 0 for e > 0

@@ -455,6 +455,12 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
         )
     n_steps = int(math.ceil((t1 - t0) / dt - 1e-9))
     dt_eff = (t1 - t0) / n_steps
+    resolution = float(np.spacing(max(abs(t0), abs(t1))))
+    if dt_eff < 1e3 * resolution:
+        raise InvalidParameterError(
+            f"t_span={t_span!r} s with dt={dt_eff!r} s: the step is below 1000 ulp of the time "
+            f"({resolution:.3g} s at t = {max(abs(t0), abs(t1)):.3g} s), so times would round; "
+            "shift the span to start near 0 (the plant is time invariant) or increase dt")
     if disturbance is None:
         dists: tuple[Disturbance, ...] = (Disturbance.none(),)
         dist_batched = False
