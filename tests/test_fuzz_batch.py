@@ -111,7 +111,8 @@ def test_simulate_batch_invalid(data):
     if case == "method":
         kw["method"] = data.draw(st.one_of(st.text(max_size=8), st.none(), st.integers()))
     elif case == "on_failure":
-        kw["on_failure"] = data.draw(st.text(max_size=5))
+        kw["on_failure"] = data.draw(st.text(max_size=5).filter(
+            lambda v: v not in ("raise", "flag")))      # "flag" is 4 characters: valid
     elif case == "dt":
         kw["dt"] = data.draw(non_positive())
     elif case == "t_span":
