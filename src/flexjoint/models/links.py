@@ -1,0 +1,650 @@
+"""Rigid link dynamics of an n-joint arm behind one interface (:class:`LinkDynamics`).
+
+The link side of Spong's reduced elastic-joint model is the rigid-body equation
+
+    M(q) q̈ + c(q, q̇) + g(q) = τ_l ,
+
+with the joint-space mass matrix ``M`` [kg·m²], the Coriolis/centrifugal vector ``c``
+(quadratic in q̇) [N·m] and the gravity vector ``g`` [N·m]. Three implementations:
+
+* :class:`Planar2Links` -- two revolute joints in a vertical plane, closed-form ``M, c, g``
+  (no extra dependency; the compiled fast path in :mod:`flexjoint._compiled.arm` uses the
+  same formulas);
+* :class:`SingleLink` -- one link with ``M = J_l``, ``g = Mgl sin q``: the link of the paper's
+  single flexible joint (eq. 2), used for the n = 1 identity;
+* :class:`URDFLinks` -- any serial URDF through pinocchio (``crba``/``rnea``/``aba`` and the
+  RNEA derivatives), optional extra ``pip install "flexjoint[arm]"``.
+
+Arrays: joint vectors ``(..., n)``, matrices ``(..., n, n)``, SI units, radians.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from flexjoint.errors import (
+    FlexjointError,
+    InvalidParameterError,
+    check_positive,
+    check_real,
+    suggest_keywords,
+)
+
+__all__ = [
+    "LinkDynamics",
+    "Planar2Links",
+    "SingleLink",
+    "URDFLinks",
+    "MissingDependencyError",
+    "require_pinocchio",
+    "jet_mul",
+    "jet_sin_cos",
+]
+
+#: standard gravity used by every built-in model [m/s²]
+G0 = 9.81
+
+
+class MissingDependencyError(FlexjointError, ImportError):
+    """An optional dependency is not installed (the message names the install command)."""
+
+
+def require_pinocchio():
+    """Import pinocchio or raise :class:`MissingDependencyError` with the install command."""
+    try:
+        import pinocchio
+    except ImportError as exc:  # pragma: no cover - pinocchio is installed in CI
+        raise MissingDependencyError(
+            "URDF arms need pinocchio, which is not installed; install it with "
+            "pip install \"flexjoint[arm]\"") from exc
+    return pinocchio
+
+
+@runtime_checkable
+class LinkDynamics(Protocol):
+    """Rigid link dynamics ``M(q) q̈ + c(q, q̇) + g(q) = τ`` of an n-joint arm.
+
+    Every method broadcasts over leading batch axes: ``q``, ``qd``, ``tau`` are
+    ``(..., n)``; matrices are ``(..., n, n)``.
+    """
+
+    n_joints: int
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """``M(q)`` [kg·m²], shape ``(..., n, n)``, symmetric positive definite."""
+        ...
+
+    def bias(self, q, qd) -> np.ndarray:
+        """Coriolis/centrifugal torques ``c(q, q̇)`` [N·m] (no gravity), ``(..., n)``."""
+        ...
+
+    def gravity(self, q) -> np.ndarray:
+        """Gravity torques ``g(q)`` [N·m], ``(..., n)``."""
+        ...
+
+    def acceleration(self, q, qd, tau) -> np.ndarray:
+        """Forward dynamics ``q̈ = M⁻¹(τ − c − g)`` [rad/s²], ``(..., n)``."""
+        ...
+
+    def gravity_jacobian(self, q) -> np.ndarray:
+        """``∂g/∂q`` [N·m/rad], ``(..., n, n)`` (symmetric: the Hessian of the potential)."""
+        ...
+
+    def inverse_dynamics_derivatives(self, qs) -> np.ndarray:
+        """``τ = M q̈ + c + g`` and its first two time derivatives along a path.
+
+        ``qs`` has shape ``(5, ..., n)``: ``q, q̇, q̈, q⃛, q⁗``. Returns ``(3, ..., n)``:
+        ``τ, τ̇, τ̈`` [N·m, N·m/s, N·m/s²].
+        """
+        ...
+
+
+def _as_joint_array(name: str, value, n: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0 or arr.shape[-1] != n:
+        raise InvalidParameterError(
+            f"{name} must have a trailing axis of length {n} (one value per joint), got shape "
+            f"{arr.shape}")
+    return arr
+
+
+# -------------------------------------------------------------------- truncated Taylor jets
+def jet_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Product of two truncated Taylor series (normalised coefficients along axis 0)."""
+    n = min(a.shape[0], b.shape[0])
+    out = np.zeros((n, *np.broadcast_shapes(a.shape[1:], b.shape[1:])))
+    for k in range(n):
+        for j in range(k + 1):
+            out[k] += a[j] * b[k - j]
+    return out
+
+
+def jet_sin_cos(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Taylor series of ``sin a(t)`` and ``cos a(t)`` from that of ``a`` (normalised coefficients).
+
+    Recurrence (from ``s' = c a'``, ``c' = −s a'``): ``k s_k = Σ_{j=1..k} j a_j c_{k−j}``,
+    ``k c_k = −Σ j a_j s_{k−j}``.
+    """
+    n = a.shape[0]
+    s = np.zeros_like(a)
+    c = np.zeros_like(a)
+    s[0] = np.sin(a[0])
+    c[0] = np.cos(a[0])
+    for k in range(1, n):
+        acc_s = np.zeros_like(a[0])
+        acc_c = np.zeros_like(a[0])
+        for j in range(1, k + 1):
+            acc_s = acc_s + j * a[j] * c[k - j]
+            acc_c = acc_c - j * a[j] * s[k - j]
+        s[k] = acc_s / k
+        c[k] = acc_c / k
+    return s, c
+
+
+_FACT = np.array([math.factorial(k) for k in range(8)], dtype=float)
+
+
+def _to_jets(qs: np.ndarray, order: int):
+    """From derivatives ``qs`` (≥ order+3 rows) the normalised jets of q, q̇, q̈ (order+1 terms)."""
+    m = order + 1
+    f = _FACT[:m].reshape((m,) + (1,) * (qs.ndim - 1))
+    jq = qs[0:m] / f
+    jv = qs[1:m + 1] / f
+    ja = qs[2:m + 2] / f
+    return jq, jv, ja
+
+
+def _from_jet(j: np.ndarray) -> np.ndarray:
+    m = j.shape[0]
+    return j * _FACT[:m].reshape((m,) + (1,) * (j.ndim - 1))
+
+
+def _check_qs(qs, n: int) -> np.ndarray:
+    qs = np.asarray(qs, dtype=float)
+    if qs.ndim < 2 or qs.shape[0] < 5 or qs.shape[-1] != n:
+        raise InvalidParameterError(
+            f"qs must have shape (5, ..., {n}) = (q, q', q'', q''', q'''') per joint, got shape "
+            f"{qs.shape}")
+    return qs
+
+
+class _ClosedFormMixin:
+    """Shared helpers of the closed-form (numpy) link models."""
+
+    n_joints: int
+
+    def acceleration(self, q, qd, tau):
+        q = _as_joint_array("q", q, self.n_joints)
+        qd = _as_joint_array("qd", qd, self.n_joints)
+        tau = _as_joint_array("tau", tau, self.n_joints)
+        rhs = tau - self.bias(q, qd) - self.gravity(q)
+        M = self.mass_matrix(q)
+        M, rhs = np.broadcast_arrays(M, rhs[..., None])
+        return np.linalg.solve(M, rhs)[..., 0]
+
+    def inverse_dynamics(self, q, qd, qdd):
+        """``τ = M(q) q̈ + c(q, q̇) + g(q)`` [N·m] (RNEA), ``(..., n)``."""
+        q = _as_joint_array("q", q, self.n_joints)
+        M = self.mass_matrix(q)
+        return (np.einsum("...ij,...j->...i", M, qdd) + self.bias(q, qd) + self.gravity(q))
+
+
+# --------------------------------------------------------------------------------- planar2
+@suggest_keywords
+@dataclass(frozen=True)
+class Planar2Links(_ClosedFormMixin):
+    """Two revolute joints in a vertical plane, closed-form dynamics (issue 11's ``planar2``).
+
+    Gravity ``g0`` along −y; ``q1`` is measured from the +x axis, ``q2`` relative to link 1;
+    both links are uniform slender rods with the centre of mass at mid-length
+    (``lc_i = l_i/2``) and inertia ``m_i l_i²/12`` about it. Defaults: masses
+    ``(2.0, 1.0)`` kg, lengths ``(0.5, 0.4)`` m, ``g0 = 9.81`` m/s².
+
+    With ``h = m2 l1 lc2``::
+
+        M11 = I1 + m1 lc1² + I2 + m2 (l1² + lc2² + 2 l1 lc2 cos q2)
+        M12 = I2 + m2 (lc2² + l1 lc2 cos q2),   M22 = I2 + m2 lc2²
+        c1 = −h sin q2 (2 q̇1 q̇2 + q̇2²),          c2 = h sin q2 q̇1²
+        g1 = (m1 lc1 + m2 l1) g0 cos q1 + m2 lc2 g0 cos(q1 + q2),  g2 = m2 lc2 g0 cos(q1 + q2)
+
+    Parameters
+    ----------
+    m1, m2 : float
+        Link masses [kg], > 0.
+    l1, l2 : float
+        Link lengths [m], > 0.
+    g0 : float
+        Gravitational acceleration [m/s²], >= 0.
+    """
+
+    m1: float = 2.0
+    m2: float = 1.0
+    l1: float = 0.5
+    l2: float = 0.4
+    g0: float = G0
+
+    n_joints = 2
+
+    def __post_init__(self) -> None:
+        for name, unit in (("m1", "kg"), ("m2", "kg"), ("l1", "m"), ("l2", "m")):
+            object.__setattr__(self, name, check_positive(f"Planar2Links.{name}",
+                                                          getattr(self, name), unit=unit))
+        g0 = check_real("Planar2Links.g0", self.g0)
+        if g0 < 0.0:
+            raise InvalidParameterError(f"Planar2Links.g0 must be >= 0 m/s², got {g0!r}")
+        object.__setattr__(self, "g0", g0)
+
+    # derived constants -------------------------------------------------------------------
+    @property
+    def constants(self) -> dict[str, float]:
+        """``a1 = I1 + m1 lc1² + I2 + m2(l1² + lc2²)``, ``a2 = I2 + m2 lc2²``, ``h = m2 l1 lc2``,
+        ``b1 = (m1 lc1 + m2 l1) g0``, ``b2 = m2 lc2 g0``."""
+        lc1, lc2 = self.l1 / 2.0, self.l2 / 2.0
+        i1, i2 = self.m1 * self.l1**2 / 12.0, self.m2 * self.l2**2 / 12.0
+        a2 = i2 + self.m2 * lc2**2
+        return {
+            "a1": i1 + self.m1 * lc1**2 + a2 + self.m2 * self.l1**2,
+            "a2": a2,
+            "h": self.m2 * self.l1 * lc2,
+            "b1": (self.m1 * lc1 + self.m2 * self.l1) * self.g0,
+            "b2": self.m2 * lc2 * self.g0,
+        }
+
+    def packed(self) -> np.ndarray:
+        """``(a1, a2, h, b1, b2)`` for the compiled kernels."""
+        c = self.constants
+        return np.array([c["a1"], c["a2"], c["h"], c["b1"], c["b2"]])
+
+    def mass_matrix(self, q):
+        q = _as_joint_array("q", q, 2)
+        k = self.constants
+        c2 = np.cos(q[..., 1])
+        M = np.empty(q.shape[:-1] + (2, 2))
+        M[..., 0, 0] = k["a1"] + 2.0 * k["h"] * c2
+        M[..., 0, 1] = M[..., 1, 0] = k["a2"] + k["h"] * c2
+        M[..., 1, 1] = k["a2"]
+        return M
+
+    def bias(self, q, qd):
+        q = _as_joint_array("q", q, 2)
+        qd = _as_joint_array("qd", qd, 2)
+        hs = self.constants["h"] * np.sin(q[..., 1])
+        out = np.empty(np.broadcast_shapes(q.shape, qd.shape))
+        out[..., 0] = -hs * (2.0 * qd[..., 0] * qd[..., 1] + qd[..., 1] ** 2)
+        out[..., 1] = hs * qd[..., 0] ** 2
+        return out
+
+    def gravity(self, q):
+        q = _as_joint_array("q", q, 2)
+        k = self.constants
+        c12 = np.cos(q[..., 0] + q[..., 1])
+        out = np.empty(q.shape)
+        out[..., 0] = k["b1"] * np.cos(q[..., 0]) + k["b2"] * c12
+        out[..., 1] = k["b2"] * c12
+        return out
+
+    def gravity_jacobian(self, q):
+        q = _as_joint_array("q", q, 2)
+        k = self.constants
+        s12 = np.sin(q[..., 0] + q[..., 1])
+        G = np.empty(q.shape[:-1] + (2, 2))
+        G[..., 0, 0] = -k["b1"] * np.sin(q[..., 0]) - k["b2"] * s12
+        G[..., 0, 1] = G[..., 1, 0] = G[..., 1, 1] = -k["b2"] * s12
+        return G
+
+    def inverse_dynamics_derivatives(self, qs):
+        """Closed form by truncated Taylor-series (jet) arithmetic of the formulas above."""
+        qs = _check_qs(qs, 2)
+        k = self.constants
+        jq, jv, ja = _to_jets(qs, 2)
+        s2, c2 = jet_sin_cos(jq[..., 1])
+        _, c1 = jet_sin_cos(jq[..., 0])
+        _, c12 = jet_sin_cos(jq[..., 0] + jq[..., 1])
+        m11 = k["a1"] + 2.0 * k["h"] * c2
+        m11[1:] -= k["a1"]  # the constant only enters the 0th coefficient
+        m12 = k["h"] * c2
+        m12[0] += k["a2"]
+        a1, a2 = ja[..., 0], ja[..., 1]
+        v1, v2 = jv[..., 0], jv[..., 1]
+        hs = k["h"] * s2
+        tau1 = (jet_mul(m11, a1) + jet_mul(m12, a2)
+                - jet_mul(hs, 2.0 * jet_mul(v1, v2) + jet_mul(v2, v2))
+                + k["b1"] * c1 + k["b2"] * c12)
+        tau2 = (jet_mul(m12, a1) + k["a2"] * a2 + jet_mul(hs, jet_mul(v1, v1)) + k["b2"] * c12)
+        return _from_jet(np.stack([tau1, tau2], axis=-1))
+
+    def to_urdf(self, name: str = "planar2") -> str:
+        """A URDF text of the same arm (joints about −y in the x-z plane, gravity along −z).
+
+        Rotating about ``(0, −1, 0)`` takes +x to ``(cos q, 0, sin q)``: the vertical plane of
+        the closed form with y renamed z, so pinocchio/MuJoCo's default gravity (−z) applies.
+        """
+        return planar2_urdf(self.m1, self.m2, self.l1, self.l2, name=name)
+
+
+def planar2_urdf(m1: float, m2: float, l1: float, l2: float, *, name: str = "planar2") -> str:
+    """URDF text of :class:`Planar2Links` with the given numbers (see :meth:`Planar2Links.to_urdf`)."""
+
+    def link(i, m, length):
+        ixx = m * length**2 / 12.0
+        return (f'  <link name="link{i}">\n'
+                f'    <inertial>\n      <origin xyz="{length / 2!r} 0 0" rpy="0 0 0"/>\n'
+                f'      <mass value="{m!r}"/>\n'
+                f'      <inertia ixx="1e-9" ixy="0" ixz="0" iyy="{ixx!r}" iyz="0" '
+                f'izz="{ixx + 1e-9!r}"/>\n'
+                f'    </inertial>\n  </link>\n')
+
+    return (
+        f'<?xml version="1.0"?>\n<robot name="{name}">\n'
+        '  <link name="base"/>\n'
+        + link(1, m1, l1) + link(2, m2, l2)
+        + '  <joint name="joint1" type="revolute">\n    <parent link="base"/>\n'
+          '    <child link="link1"/>\n    <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+          '    <axis xyz="0 -1 0"/>\n'
+          '    <limit lower="-6.2832" upper="6.2832" effort="100" velocity="10"/>\n'
+          '  </joint>\n'
+        + f'  <joint name="joint2" type="revolute">\n    <parent link="link1"/>\n'
+          f'    <child link="link2"/>\n    <origin xyz="{l1!r} 0 0" rpy="0 0 0"/>\n'
+          '    <axis xyz="0 -1 0"/>\n'
+          '    <limit lower="-6.2832" upper="6.2832" effort="100" velocity="10"/>\n'
+          '  </joint>\n</robot>\n')
+
+
+# ----------------------------------------------------------------------------- single link
+@suggest_keywords
+@dataclass(frozen=True)
+class SingleLink(_ClosedFormMixin):
+    """One link: ``M = J_l``, ``c = 0``, ``g = Mgl sin q`` (the link of eq. 2).
+
+    Parameters
+    ----------
+    J_l : float
+        Link inertia [kg·m²], > 0.
+    Mgl : float
+        Gravity torque amplitude [N·m], >= 0.
+    """
+
+    J_l: float = 8.0
+    Mgl: float = 10.0
+
+    n_joints = 1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "J_l", check_positive("SingleLink.J_l", self.J_l,
+                                                       unit="kg·m²"))
+        mgl = check_real("SingleLink.Mgl", self.Mgl)
+        if mgl < 0.0:
+            raise InvalidParameterError(f"SingleLink.Mgl must be >= 0 N·m, got {mgl!r}")
+        object.__setattr__(self, "Mgl", mgl)
+
+    @classmethod
+    def from_params(cls, params) -> SingleLink:
+        """The link of a :class:`~flexjoint.models.params.JointParams`."""
+        return cls(J_l=params.J_l, Mgl=params.Mgl)
+
+    def mass_matrix(self, q):
+        q = _as_joint_array("q", q, 1)
+        return np.full(q.shape[:-1] + (1, 1), self.J_l)
+
+    def bias(self, q, qd):
+        q = _as_joint_array("q", q, 1)
+        qd = _as_joint_array("qd", qd, 1)
+        return np.zeros(np.broadcast_shapes(q.shape, qd.shape))
+
+    def gravity(self, q):
+        q = _as_joint_array("q", q, 1)
+        return self.Mgl * np.sin(q)
+
+    def gravity_jacobian(self, q):
+        q = _as_joint_array("q", q, 1)
+        return (self.Mgl * np.cos(q))[..., None]
+
+    def inverse_dynamics_derivatives(self, qs):
+        qs = _check_qs(qs, 1)
+        jq, _jv, ja = _to_jets(qs, 2)
+        s, _c = jet_sin_cos(jq)
+        return _from_jet(self.J_l * ja + self.Mgl * s)
+
+
+# ------------------------------------------------------------------------------------ URDF
+_SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic")
+
+
+def _urdf_error(path, message: str) -> InvalidParameterError:
+    return InvalidParameterError(f"URDF {str(path)!r}: {message}")
+
+
+def load_urdf_text(path) -> tuple[str, list[str]]:
+    """Read and check a URDF; return ``(text, actuated joint names)`` ready for pinocchio/MuJoCo.
+
+    The text has ``<visual>``/``<collision>`` removed (kinematics and inertials only, so mesh
+    files are never needed) and ``continuous`` joints turned into ``revolute`` joints with
+    wide limits (one angle coordinate each, as the Spong model needs). Errors name the file
+    and the element.
+    """
+    p = Path(path)
+    try:
+        raw = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise _urdf_error(p, "file not found; pass an existing .urdf file") from None
+    except OSError as exc:
+        raise _urdf_error(p, f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        root = ET.fromstring(raw)
+    except ET.ParseError as exc:
+        line, col = exc.position
+        raise _urdf_error(p, f"is not well-formed XML at line {line}, column {col} ({exc}); "
+                             "fix the element there") from None
+    if root.tag != "robot":
+        raise _urdf_error(p, f"root element is <{root.tag}>, expected <robot>")
+    links = {}
+    for el in root.iter("link"):
+        name = el.get("name")
+        if not name:
+            raise _urdf_error(p, "a <link> element has no name attribute")
+        links[name] = el
+        for tag in ("visual", "collision"):
+            for child in list(el.findall(tag)):
+                el.remove(child)
+        inertial = el.find("inertial")
+        if inertial is not None:
+            mass = inertial.find("mass")
+            try:
+                m = float(mass.get("value")) if mass is not None else float("nan")
+            except (TypeError, ValueError):
+                m = float("nan")
+            if not (m >= 0.0 and math.isfinite(m)):
+                raise _urdf_error(p, f"<link name={name!r}>: <inertial> needs <mass value=...> "
+                                     ">= 0 kg")
+            inertia = inertial.find("inertia")
+            if inertia is None:
+                raise _urdf_error(p, f"<link name={name!r}>: <inertial> has no <inertia>")
+            for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+                try:
+                    float(inertia.get(key, "0"))
+                except ValueError:
+                    raise _urdf_error(p, f"<link name={name!r}>: <inertia {key}="
+                                         f"{inertia.get(key)!r}> is not a number") from None
+    if not links:
+        raise _urdf_error(p, "has no <link> element")
+    actuated = []
+    for el in root.findall("joint"):
+        name = el.get("name")
+        jtype = el.get("type")
+        if not name:
+            raise _urdf_error(p, "a <joint> element has no name attribute")
+        for tag in ("parent", "child"):
+            sub = el.find(tag)
+            if sub is None or sub.get("link") not in links:
+                got = None if sub is None else sub.get("link")
+                raise _urdf_error(p, f"<joint name={name!r}>: <{tag} link={got!r}> does not "
+                                     "name a <link> of the file")
+        if jtype == "fixed":
+            continue
+        if jtype not in _SUPPORTED_JOINTS:
+            raise _urdf_error(p, f"<joint name={name!r} type={jtype!r}>: only revolute, "
+                                 "continuous, prismatic and fixed joints are supported")
+        if jtype == "continuous":
+            el.set("type", "revolute")
+            lim = el.find("limit")
+            if lim is None:
+                lim = ET.SubElement(el, "limit")
+            lim.set("lower", "-1e3")
+            lim.set("upper", "1e3")
+            lim.set("effort", lim.get("effort", "1e6"))
+            lim.set("velocity", lim.get("velocity", "1e6"))
+        actuated.append(name)
+    if not actuated:
+        raise _urdf_error(p, "has no revolute/continuous/prismatic <joint>: nothing to actuate")
+    return ET.tostring(root, encoding="unicode"), actuated
+
+
+class URDFLinks:
+    """Link dynamics of any serial URDF through pinocchio (optional extra ``[arm]``).
+
+    Parameters
+    ----------
+    path : str or Path
+        URDF file (kinematics and inertials are used; meshes are ignored).
+    gravity : float
+        Gravitational acceleration along −z [m/s²] (default 9.81).
+
+    Notes
+    -----
+    The pinocchio ``Model`` and one ``Data`` are built once; a pickled ``URDFLinks`` carries
+    only its path and options and rebuilds them (one ``Data`` per worker process). Batched
+    inputs are evaluated point by point.
+    """
+
+    def __init__(self, path, *, gravity: float = G0):
+        self.path = str(Path(path))
+        self.gravity_value = check_real("gravity", gravity)
+        self._build()
+
+    def _build(self) -> None:
+        pin = require_pinocchio()
+        text, names = load_urdf_text(self.path)
+        try:
+            model = pin.buildModelFromXML(text)
+        except (RuntimeError, ValueError) as exc:
+            raise _urdf_error(self.path, f"pinocchio could not build it: {exc}") from None
+        if model.nq != model.nv:
+            raise _urdf_error(self.path, f"nq = {model.nq} != nv = {model.nv}; only 1-DoF joints "
+                                         "are supported")
+        model.gravity.linear = np.array([0.0, 0.0, -self.gravity_value])
+        self._pin = pin
+        self.model = model
+        self.data = model.createData()
+        self.n_joints = int(model.nv)
+        self.joint_names = [model.names[i] for i in range(1, model.njoints)]
+        self.lower_limits = np.array(model.lowerPositionLimit, dtype=float)
+        self.upper_limits = np.array(model.upperPositionLimit, dtype=float)
+
+    def __getstate__(self):
+        return {"path": self.path, "gravity_value": self.gravity_value}
+
+    def __setstate__(self, state):
+        self.path = state["path"]
+        self.gravity_value = state["gravity_value"]
+        self._build()
+
+    def __repr__(self) -> str:
+        return f"URDFLinks({self.path!r}, gravity={self.gravity_value!r})"
+
+    # batch helper ---------------------------------------------------------------------------
+    def _map(self, fn, out_tail, *arrays):
+        n = self.n_joints
+        arrs = [_as_joint_array(name, a, n) for name, a in arrays]
+        batch = np.broadcast_shapes(*(a.shape[:-1] for a in arrs))
+        arrs = [np.broadcast_to(a, batch + (n,)).reshape(-1, n) for a in arrs]
+        out = np.empty((arrs[0].shape[0],) + out_tail)
+        for k in range(out.shape[0]):
+            out[k] = fn(*(np.ascontiguousarray(a[k]) for a in arrs))
+        return out.reshape(batch + out_tail)
+
+    def _mass(self, q):
+        M = self._pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def mass_matrix(self, q):
+        n = self.n_joints
+        return self._map(self._mass, (n, n), ("q", q))
+
+    def bias(self, q, qd):
+        n = self.n_joints
+        pin, model, data = self._pin, self.model, self.data
+
+        def f(qq, vv):
+            return pin.nle(model, data, qq, vv) - pin.computeGeneralizedGravity(model, data, qq)
+
+        return self._map(f, (n,), ("q", q), ("qd", qd))
+
+    def gravity(self, q):
+        pin, model, data = self._pin, self.model, self.data
+        return self._map(lambda qq: pin.computeGeneralizedGravity(model, data, qq),
+                         (self.n_joints,), ("q", q))
+
+    def inverse_dynamics(self, q, qd, qdd):
+        pin, model, data = self._pin, self.model, self.data
+        return self._map(lambda a, b, c: pin.rnea(model, data, a, b, c), (self.n_joints,),
+                         ("q", q), ("qd", qd), ("qdd", qdd))
+
+    def acceleration(self, q, qd, tau):
+        pin, model, data = self._pin, self.model, self.data
+        return self._map(lambda a, b, c: pin.aba(model, data, a, b, c), (self.n_joints,),
+                         ("q", q), ("qd", qd), ("tau", tau))
+
+    def gravity_jacobian(self, q):
+        n = self.n_joints
+        pin, model, data = self._pin, self.model, self.data
+
+        def f(qq):
+            G = np.array(pin.computeGeneralizedGravityDerivatives(model, data, qq))
+            return 0.5 * (G + G.T)
+
+        return self._map(f, (n, n), ("q", q))
+
+    def _tau_dot(self, q, v, a, qd, vd, ad):
+        """``J_q q̇ + J_v q̈ + M q⃛`` with pinocchio's RNEA derivatives at ``(q, v, a)``."""
+        dq, dv, M = self._pin.computeRNEADerivatives(self.model, self.data, q, v, a)
+        M = np.triu(M) + np.triu(M, 1).T
+        return np.asarray(dq) @ qd + np.asarray(dv) @ vd + M @ ad
+
+    #: step of the directional finite difference in :meth:`inverse_dynamics_derivatives` [s]
+    fd_step = 1e-3
+
+    def inverse_dynamics_derivatives(self, qs):
+        """``τ`` by RNEA, ``τ̇`` exactly from pinocchio's first-order RNEA derivatives, ``τ̈``.
+
+        ``τ̈ = d/ds[J_q(p(s)) q̇ + J_v(p(s)) q̈ + M(p(s)) q⃛] + J_q q̈ + J_v q⃛ + M q⁗`` where
+        ``p(s) = (q + s q̇, q̇ + s q̈, q̈ + s q⃛)`` and the directional derivative is a
+        4th-order central difference (Richardson, steps ``h`` and ``2h``, ``h = fd_step``):
+        truncation ~h⁴, rounding ~1e-16/h relative; the relative error of ``τ̈`` is ~1e-10
+        (measured against the planar2 closed form on its URDF in the tests).
+        """
+        qs = _check_qs(qs, self.n_joints)
+        n = self.n_joints
+        batch = qs.shape[1:-1]
+        flat = qs.reshape(qs.shape[0], -1, n)
+        out = np.empty((3, flat.shape[1], n))
+        pin, model, data = self._pin, self.model, self.data
+        h = self.fd_step
+        for k in range(flat.shape[1]):
+            q, v, a, j, s = (np.ascontiguousarray(flat[i, k]) for i in range(5))
+            out[0, k] = pin.rnea(model, data, q, v, a)
+            out[1, k] = self._tau_dot(q, v, a, v, a, j)
+
+            def F(e, q=q, v=v, a=a, j=j):
+                return self._tau_dot(q + e * v, v + e * a, a + e * j, v, a, j)
+
+            d1 = (F(h) - F(-h)) / (2.0 * h)
+            d2 = (F(2.0 * h) - F(-2.0 * h)) / (4.0 * h)
+            dF = (4.0 * d1 - d2) / 3.0
+            out[2, k] = dF + self._tau_dot(q, v, a, a, j, s)
+        return out.reshape((3,) + batch + (n,))
