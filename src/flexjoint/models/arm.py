@@ -1,0 +1,357 @@
+"""The n-joint elastic-joint arm (Spong's reduced model) as a plant of the ``Plant`` protocol.
+
+    M(q) q̈ + c(q, q̇) + g(q) + D_l q̇ = K (θ − q) + D (θ̇ − q̇)
+    B θ̈ + K (θ − q) + D (θ̇ − q̇) + F_m θ̇ = sat(τ) + d
+
+with diagonal joint stiffness ``K`` [N·m/rad], joint damping ``D`` [N·m·s/rad], motor
+inertia ``B`` reflected through the gear ratio [kg·m²], link damping ``D_l`` and motor viscous
+friction ``F_m`` [N·m·s/rad], and per-joint torque limits (``sat`` clips to ``±torque_limit``;
+none by default). State ``x = (q, q̇, θ, θ̇)`` in blocks of n: ``x[..., 0:n] = q``,
+``x[..., n:2n] = q̇``, ``x[..., 2n:3n] = θ``, ``x[..., 3n:4n] = θ̇``; for n = 1 this is the
+single joint's (η, η̇, ϑ, ϑ̇) of eq. 2 (identity tested to 1e-12).
+
+Motor-side error system (per joint, as eq. 5): with ``τ = −B u``, ``e1 = θ_ref − θ``,
+``e2 = θ̇_ref − θ̇``: ``ė2 = u + φ − B⁻¹d`` where ``φ = θ̈_ref + motor_drift(x)`` and
+``motor_drift(x) = B⁻¹[K(θ − q) + D(θ̇ − q̇) + F_m θ̇]``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from flexjoint.errors import InvalidParameterError, UnknownOptionError, reject_unknown
+from flexjoint.models.links import LinkDynamics, Planar2Links, SingleLink, URDFLinks
+
+__all__ = ["Plant", "ElasticJointArm", "BUILTIN_ROBOTS", "robot_data_dir", "PER_JOINT_OPTIONS"]
+
+#: names accepted by :meth:`ElasticJointArm.from_robot`
+BUILTIN_ROBOTS = ("planar2", "ur5", "panda")
+
+#: per-joint options (TOML keys and ``from_robot`` overrides)
+PER_JOINT_OPTIONS = ("K", "B", "D", "D_l", "F_m", "torque_limit", "gear_ratio", "motor_inertia")
+
+_UNITS = {"K": "N·m/rad", "B": "kg·m²", "D": "N·m·s/rad", "D_l": "N·m·s/rad",
+          "F_m": "N·m·s/rad", "torque_limit": "N·m", "gear_ratio": "", "motor_inertia": "kg·m²"}
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """What the n-joint driver needs from a plant (the single joint implements it too)."""
+
+    n_joints: int
+
+    def dynamics(self, t, x, tau, d=0.0) -> np.ndarray: ...
+
+    def gravity(self, q) -> np.ndarray: ...
+
+    def static_motor_angle(self, q) -> np.ndarray: ...
+
+    def motor_model(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def motor_drift(self, x) -> np.ndarray: ...
+
+
+def robot_data_dir() -> Path:
+    """Folder of the shipped robot files (URDFs and ``robots.toml``)."""
+    return Path(__file__).resolve().parent.parent / "data" / "robots"
+
+
+def _per_joint(name: str, value, n: int, *, positive: bool = False, allow_inf: bool = False,
+               context: str = "") -> np.ndarray:
+    """One value per joint (a single value is broadcast); errors name the option and the count."""
+    where = f" {context}" if context else ""
+    unit = _UNITS.get(name, "")
+    if isinstance(value, str):
+        value = [value]
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(
+            f"{name}{where} must be numbers (one per joint, {n} joints), got {value!r}") from None
+    if arr.size == 1 and n != 1:
+        arr = np.full(n, arr[0])
+    if arr.size != n:
+        raise InvalidParameterError(
+            f"{name}{where} has {arr.size} values, expected {n} (one per joint) or 1 (same for "
+            f"every joint); pass {n} values")
+    for i, v in enumerate(arr):
+        if math.isnan(v) or (math.isinf(v) and not allow_inf):
+            raise InvalidParameterError(f"{name}[{i}]{where} must be finite, got {v!r}")
+        if positive and not v > 0.0:
+            raise InvalidParameterError(
+                f"{name}[{i}]{where} must be > 0 {unit}, got {v!r}; pass a positive value")
+        if not positive and v < 0.0:
+            raise InvalidParameterError(f"{name}[{i}]{where} must be >= 0 {unit}, got {v!r}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class ElasticJointArm:
+    """n-joint elastic-joint arm (Spong's reduced model) over a :class:`LinkDynamics`.
+
+    Parameters
+    ----------
+    links : LinkDynamics
+        Rigid link dynamics (``Planar2Links``, ``URDFLinks``, ``SingleLink``...).
+    K : array_like, shape (n,)
+        Joint stiffness [N·m/rad], > 0.
+    B : array_like, shape (n,)
+        Motor inertia reflected to the link side [kg·m²], > 0.
+    D : array_like, shape (n,), optional
+        Joint damping [N·m·s/rad], >= 0 (default 0).
+    D_l : array_like, shape (n,), optional
+        Link viscous damping [N·m·s/rad], >= 0 (default 0).
+    F_m : array_like, shape (n,), optional
+        Motor viscous friction [N·m·s/rad], >= 0 (default 0).
+    torque_limit : array_like, shape (n,), optional
+        Motor torque limits [N·m], > 0; ``inf`` (default) = no saturation.
+    gear_ratio : array_like, shape (n,), optional
+        Transmission ratios (metadata, reported by ``describe``).
+    name : str
+        Label used in results.
+    """
+
+    links: LinkDynamics
+    K: Any
+    B: Any
+    D: Any = 0.0
+    D_l: Any = 0.0
+    F_m: Any = 0.0
+    torque_limit: Any = math.inf
+    gear_ratio: Any = None
+    name: str = "arm"
+    n_joints: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.links, LinkDynamics):
+            raise InvalidParameterError(
+                f"links must implement LinkDynamics (mass_matrix, bias, gravity, acceleration, "
+                f"...), got {type(self.links).__name__}; use Planar2Links() or URDFLinks(path)")
+        n = int(self.links.n_joints)
+        set_ = object.__setattr__
+        set_(self, "n_joints", n)
+        set_(self, "K", _per_joint("K", self.K, n, positive=True))
+        set_(self, "B", _per_joint("B", self.B, n, positive=True))
+        for key in ("D", "D_l", "F_m"):
+            set_(self, key, _per_joint(key, getattr(self, key), n))
+        set_(self, "torque_limit", _per_joint("torque_limit", self.torque_limit, n,
+                                              positive=True, allow_inf=True))
+        if self.gear_ratio is not None:
+            set_(self, "gear_ratio", _per_joint("gear_ratio", self.gear_ratio, n, positive=True))
+
+    # -- state helpers ---------------------------------------------------------------------
+    def split(self, x):
+        """``(q, q̇, θ, θ̇)`` views of a state ``(..., 4n)``."""
+        x = np.asarray(x, dtype=float)
+        n = self.n_joints
+        if x.ndim == 0 or x.shape[-1] != 4 * n:
+            raise InvalidParameterError(
+                f"state x must have a trailing axis of length 4n = {4 * n} (q, q', theta, "
+                f"theta' for {n} joints), got shape {x.shape}")
+        return x[..., :n], x[..., n:2 * n], x[..., 2 * n:3 * n], x[..., 3 * n:]
+
+    def rest_state(self, q) -> np.ndarray:
+        """State at rest at link angles ``q`` with the motors at :meth:`static_motor_angle`."""
+        q = np.asarray(q, dtype=float)
+        z = np.zeros_like(q)
+        return np.concatenate([q, z, self.static_motor_angle(q), z], axis=-1)
+
+    # -- the Plant protocol -------------------------------------------------------------------
+    def clip_torque(self, tau) -> np.ndarray:
+        """``sat(τ)``: ``τ`` clipped to ``±torque_limit`` [N·m]."""
+        tau = np.asarray(tau, dtype=float)
+        lim = self.torque_limit
+        if np.all(np.isinf(lim)):
+            return tau
+        return np.clip(tau, -lim, lim)
+
+    def saturated(self, tau) -> np.ndarray:
+        """Boolean mask ``(..., n)``: ``True`` where ``|τ|`` exceeds the joint's torque limit."""
+        return np.abs(np.asarray(tau, dtype=float)) > self.torque_limit
+
+    def link_torque(self, x) -> np.ndarray:
+        """Torque the springs and dampers apply to the links ``K(θ−q) + D(θ̇−q̇) − D_l q̇``."""
+        q, qd, th, thd = self.split(x)
+        return self.K * (th - q) + self.D * (thd - qd) - self.D_l * qd
+
+    def dynamics(self, t, x, tau, d=0.0) -> np.ndarray:
+        """``dx/dt`` of the elastic-joint arm (torque saturation applied here).
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (unused: time invariant).
+        x : array_like, shape (..., 4n)
+            State ``(q, q̇, θ, θ̇)`` [rad, rad/s].
+        tau : array_like, shape (..., n)
+            Commanded motor torques [N·m] (clipped to ``±torque_limit``).
+        d : array_like, shape (..., n), optional
+            Motor-side disturbance torques [N·m].
+
+        Returns
+        -------
+        ndarray, shape (..., 4n)
+        """
+        q, qd, th, thd = self.split(x)
+        n = self.n_joints
+        tau = self.clip_torque(np.broadcast_to(np.asarray(tau, dtype=float),
+                                               np.broadcast_shapes(np.shape(tau), (n,))))
+        spring = self.K * (th - q) + self.D * (thd - qd)
+        qdd = self.links.acceleration(q, qd, spring - self.D_l * qd)
+        thdd = (tau + d - spring - self.F_m * thd) / self.B
+        shape = np.broadcast_shapes(np.shape(x)[:-1], np.shape(qdd)[:-1], np.shape(thdd)[:-1])
+        out = np.empty(shape + (4 * n,))
+        out[..., :n] = qd
+        out[..., n:2 * n] = qdd
+        out[..., 2 * n:3 * n] = thd
+        out[..., 3 * n:] = thdd
+        return out
+
+    def gravity(self, q) -> np.ndarray:
+        """Gravity torques ``g(q)`` [N·m], ``(..., n)``."""
+        return self.links.gravity(q)
+
+    def static_motor_angle(self, q) -> np.ndarray:
+        """Motor angles holding the links at rest at ``q``: ``θ = q + K⁻¹ g(q)`` (eq. 18) [rad]."""
+        q = np.asarray(q, dtype=float)
+        return q + self.links.gravity(q) / self.K
+
+    def motor_model(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(K, B)`` diagonals, each ``(n,)`` [N·m/rad, kg·m²]."""
+        return self.K.copy(), self.B.copy()
+
+    def motor_drift(self, x) -> np.ndarray:
+        """``B⁻¹[K(θ−q) + D(θ̇−q̇) + F_m θ̇]`` [rad/s²] (``θ̈ = B⁻¹(τ + d) − drift``)."""
+        q, qd, th, thd = self.split(x)
+        return (self.K * (th - q) + self.D * (thd - qd) + self.F_m * thd) / self.B
+
+    # -- construction ---------------------------------------------------------------------------
+    def replace(self, **changes) -> ElasticJointArm:
+        """A copy with some fields changed (unknown names rejected)."""
+        allowed = ("links", "K", "B", "D", "D_l", "F_m", "torque_limit", "gear_ratio", "name")
+        reject_unknown(changes, allowed, context="ElasticJointArm.replace")
+        kw = {k: getattr(self, k) for k in allowed}
+        kw.update(changes)
+        return ElasticJointArm(**kw)
+
+    def describe(self) -> dict[str, Any]:
+        """Plain-data summary (JSON friendly)."""
+        out = {"name": self.name, "joints": self.n_joints, "links": repr(self.links)}
+        for key in ("K", "B", "D", "D_l", "F_m", "torque_limit"):
+            out[key] = [float(v) for v in getattr(self, key)]
+        out["gear_ratio"] = None if self.gear_ratio is None else [float(v)
+                                                                   for v in self.gear_ratio]
+        return out
+
+    @classmethod
+    def single_joint(cls, params) -> ElasticJointArm:
+        """The arm with one link equal to the single flexible joint of ``JointParams``."""
+        return cls(SingleLink.from_params(params), K=[params.K], B=[params.J_m],
+                   name="single-joint")
+
+    @classmethod
+    def from_robot(cls, robot: str | Path, **overrides) -> ElasticJointArm:
+        """A built-in robot (``"planar2"``, ``"ur5"``, ``"panda"``), a ``.urdf`` or a ``.toml``.
+
+        ``overrides`` are per-joint options (:data:`PER_JOINT_OPTIONS`): one value per joint or
+        a single value for all. A URDF without a TOML needs ``K`` and ``B`` (or ``gear_ratio``
+        and ``motor_inertia``). ``links=`` replaces the link model of a built-in robot.
+        """
+        links = overrides.pop("links", None)
+        name = str(robot)
+        low = name.lower()
+        if low in BUILTIN_ROBOTS:
+            table = _builtin_table()[low]
+            if low == "planar2":
+                links = links or Planar2Links()
+            else:
+                links = links or URDFLinks(robot_data_dir() / table["urdf"])
+            values = {k: v for k, v in table.items() if k in PER_JOINT_OPTIONS}
+            return cls._assemble(links, values, overrides, name=low)
+        path = Path(name)
+        if path.suffix.lower() == ".toml":
+            return cls.from_toml(path, **overrides)
+        if path.suffix.lower() == ".urdf":
+            return cls._assemble(links or URDFLinks(path), {}, overrides, name=path.stem)
+        raise InvalidParameterError(
+            f"unknown robot {name!r}; use one of the built-ins {', '.join(BUILTIN_ROBOTS)}, "
+            "a path to a .urdf file, or a .toml file of per-joint parameters")
+
+    @classmethod
+    def from_toml(cls, path: str | Path, **overrides) -> ElasticJointArm:
+        """Read an arm from TOML: ``robot = "ur5"`` or ``urdf = "file.urdf"`` plus per-joint keys.
+
+        A relative ``urdf`` path is taken relative to the TOML file. Unknown keys are rejected
+        by name; ``overrides`` win over the file.
+        """
+        p = Path(path)
+        try:
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InvalidParameterError(f"arm file {str(p)!r} not found") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InvalidParameterError(f"arm file {str(p)!r} is not valid TOML: {exc}") from None
+        reject_unknown(data, ("robot", "urdf", "name", *PER_JOINT_OPTIONS),
+                       context=f"arm file {str(p)!r}")
+        if ("robot" in data) == ("urdf" in data):
+            raise InvalidParameterError(
+                f"arm file {str(p)!r} must set exactly one of robot = \"planar2|ur5|panda\" or "
+                "urdf = \"path.urdf\"")
+        values = {k: v for k, v in data.items() if k in PER_JOINT_OPTIONS}
+        values.update(overrides)
+        name = data.get("name")
+        if "robot" in data:
+            arm = cls.from_robot(str(data["robot"]), **values)
+        else:
+            urdf = Path(str(data["urdf"]))
+            if not urdf.is_absolute():
+                urdf = p.parent / urdf
+            arm = cls._assemble(URDFLinks(urdf), {}, values, name=urdf.stem)
+        return arm.replace(name=str(name)) if name else arm
+
+    @classmethod
+    def _assemble(cls, links, defaults: dict, overrides: dict, *, name: str) -> ElasticJointArm:
+        try:
+            reject_unknown(overrides, PER_JOINT_OPTIONS, context=f"options of robot {name!r}")
+        except UnknownOptionError:
+            raise
+        n = int(links.n_joints)
+        values = dict(defaults)
+        values.update({k: v for k, v in overrides.items() if v is not None})
+        if "B" in overrides and overrides["B"] is not None:
+            values.pop("motor_inertia", None)
+        elif "motor_inertia" in overrides or "gear_ratio" in overrides:
+            values.pop("B", None)
+        kw: dict[str, Any] = {}
+        for key in ("K", "D", "D_l", "F_m", "torque_limit", "gear_ratio"):
+            if key in values:
+                kw[key] = _per_joint(key, values[key], n, positive=key in ("K", "gear_ratio",
+                                                                            "torque_limit"),
+                                     allow_inf=key == "torque_limit",
+                                     context=f"for robot {name!r}")
+        if "B" in values:
+            kw["B"] = _per_joint("B", values["B"], n, positive=True,
+                                 context=f"for robot {name!r}")
+        elif "motor_inertia" in values:
+            jm = _per_joint("motor_inertia", values["motor_inertia"], n, positive=True,
+                            context=f"for robot {name!r}")
+            ratio = kw.get("gear_ratio", np.ones(n))
+            kw["B"] = ratio**2 * jm
+        missing = [k for k in ("K", "B") if k not in kw]
+        if missing:
+            raise InvalidParameterError(
+                f"robot {name!r} needs per-joint {' and '.join(missing)} ({n} joints): pass "
+                "K=... and B=... (or gear_ratio=... and motor_inertia=...), e.g. --stiffness/"
+                "--motor-inertia on the command line or a TOML file (docs/arms.md)")
+        return cls(links, name=name, **kw)
+
+
+def _builtin_table() -> dict[str, dict[str, Any]]:
+    with open(robot_data_dir() / "robots.toml", "rb") as fh:
+        return tomllib.load(fh)
