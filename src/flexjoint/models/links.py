@@ -319,6 +319,16 @@ class Planar2Links(_ClosedFormMixin):
         tau2 = (jet_mul(m12, a1) + k["a2"] * a2 + jet_mul(hs, jet_mul(v1, v1)) + k["b2"] * c12)
         return _from_jet(np.stack([tau1, tau2], axis=-1))
 
+    def gravity_derivatives(self, qs):
+        """``g(q(t))`` and its first two time derivatives from ``qs = (q, q̇, q̈)`` (closed form)."""
+        qs = np.asarray(qs, dtype=float)
+        k = self.constants
+        f = _FACT[:3].reshape((3,) + (1,) * (qs.ndim - 1))
+        jq = qs[:3] / f
+        _, c1 = jet_sin_cos(jq[..., 0])
+        _, c12 = jet_sin_cos(jq[..., 0] + jq[..., 1])
+        return _from_jet(np.stack([k["b1"] * c1 + k["b2"] * c12, k["b2"] * c12], axis=-1))
+
     def to_urdf(self, name: str = "planar2") -> str:
         """A URDF text of the same arm (joints about −y in the x-z plane, gravity along −z).
 
@@ -404,6 +414,13 @@ class SingleLink(_ClosedFormMixin):
     def gravity_jacobian(self, q):
         q = _as_joint_array("q", q, 1)
         return (self.Mgl * np.cos(q))[..., None]
+
+    def gravity_derivatives(self, qs):
+        """``g(q(t))`` and its first two time derivatives from ``qs = (q, q̇, q̈)`` (closed form)."""
+        qs = np.asarray(qs, dtype=float)
+        f = _FACT[:3].reshape((3,) + (1,) * (qs.ndim - 1))
+        s, _c = jet_sin_cos(qs[:3] / f)
+        return _from_jet(self.Mgl * s)
 
     def inverse_dynamics_derivatives(self, qs):
         qs = _check_qs(qs, 1)
@@ -615,6 +632,29 @@ class URDFLinks:
         dq, dv, M = self._pin.computeRNEADerivatives(self.model, self.data, q, v, a)
         M = np.triu(M) + np.triu(M, 1).T
         return np.asarray(dq) @ qd + np.asarray(dv) @ vd + M @ ad
+
+    def gravity_derivatives(self, qs):
+        """``g``, ``ġ = G q̇`` (exact), ``g̈ = G q̈ + d/ds[G(q + s q̇)] q̇`` (4th-order difference)."""
+        qs = np.asarray(qs, dtype=float)
+        n = self.n_joints
+        batch = qs.shape[1:-1]
+        flat = qs.reshape(qs.shape[0], -1, n)
+        out = np.empty((3, flat.shape[1], n))
+        pin, model, data = self._pin, self.model, self.data
+        h = self.fd_step
+
+        def G(qq):
+            return np.asarray(pin.computeGeneralizedGravityDerivatives(model, data, qq))
+
+        for k in range(flat.shape[1]):
+            q, v, a = (np.ascontiguousarray(flat[i, k]) for i in range(3))
+            out[0, k] = pin.computeGeneralizedGravity(model, data, q)
+            G0_ = G(q)
+            out[1, k] = G0_ @ v
+            d1 = (G(q + h * v) - G(q - h * v)) @ v / (2.0 * h)
+            d2 = (G(q + 2.0 * h * v) - G(q - 2.0 * h * v)) @ v / (4.0 * h)
+            out[2, k] = G0_ @ a + (4.0 * d1 - d2) / 3.0
+        return out.reshape((3,) + batch + (n,))
 
     #: step of the directional finite difference in :meth:`inverse_dynamics_derivatives` [s]
     fd_step = 1e-3
