@@ -366,3 +366,50 @@ def test_urdf_needs_stiffness_and_toml(tmp_path):
     toml.write_text('robot = "planar2"\nK = [1.0, 2.0, 3.0]\n')
     with pytest.raises(InvalidParameterError, match="expected 2"):
         ElasticJointArm.from_toml(toml)
+
+
+# ------------------------------------------------------------------- compiled planar2 path
+@pytest.mark.parametrize("mode", ["exact", "static"])
+def test_compiled_planar2_kernel_matches_scipy_numpy(planar2, mode):
+    """Kernel (numba DOP853) vs scipy DOP853 on the numpy plant + the single-link law per joint."""
+    from flexjoint._compiled.arm import run_planar2
+
+    plan = joint_plan("flat9", np.radians([0.0, 0.0]), np.radians([60.0, -30.0]), 0.8)
+    ctrls = [fj.FixedTimeNTSMC(xi=0.3, T_s=1.0), fj.FixedTimeNTSMC(xi=0.3, T_s=0.8, T_e=0.2)]
+    ref = ArmMotorReference(planar2, plan, mode)
+    x0 = planar2.rest_state(np.radians([3.0, -2.0]))
+    t_end = 1.0
+    r = run_planar2(planar2, plan, ctrls, mode=mode, t_end=t_end, x0=x0, rtol=1e-12,
+                    atol=1e-12, t_eval=np.linspace(0, t_end, 51))
+    assert r["status"] == 0
+    unit = fj.JointParams(K=1e-300, J_m=1.0, J_l=1.0, Mgl=0.0)  # φ is passed in via ref[2]
+
+    def rhs(t, x):
+        th = ref.evaluate(np.array(t), 2)
+        phi = th[2] + planar2.motor_drift(x)
+        u = np.empty(2)
+        for j in range(2):
+            xs = np.array([0.0, 0.0, x[4 + j], x[6 + j]])
+            out = ctrls[j].evaluate(t, xs, np.array([th[0, j], th[1, j], phi[j]]), params=unit)
+            u[j] = out.u
+        return planar2.dynamics(t, x, -planar2.B * u)
+
+    sol = solve_ivp(rhs, (0, t_end), x0, method="DOP853", rtol=1e-12, atol=1e-12,
+                    t_eval=r["t"])
+    assert np.abs(sol.y.T - r["y"][:, :8]).max() <= 1e-8
+    # and the motor error converged
+    assert np.abs(r["aux"][-1, 4:6]).max() <= 1e-6
+
+
+def test_compiled_planar2_rk4_and_saturation(planar2):
+    from flexjoint._compiled.arm import run_planar2
+
+    plan = joint_plan("flat9", [0.0, 0.0], [1.0, -0.5], 0.8)
+    arm = planar2.replace(torque_limit=[3.0, 1.0])
+    a = run_planar2(arm, plan, fj.FixedTimeNTSMC(xi=0.3), mode="exact", t_end=1.0,
+                    method="rk4", dt=1e-4, t_eval=np.linspace(0, 1, 11))
+    b = run_planar2(arm, plan, fj.FixedTimeNTSMC(xi=0.3), mode="exact", t_end=1.0,
+                    rtol=1e-11, atol=1e-11, t_eval=np.linspace(0, 1, 11))
+    assert a["status"] == b["status"] == 0
+    assert np.abs(a["y"] - b["y"]).max() <= 1e-5  # RK4 on a clipped (non-smooth) loop
+    assert np.abs(a["aux"][:, :2]).max() > 1.0  # commanded torque exceeds the limit ...
