@@ -1,0 +1,98 @@
+"""``flexjoint arm info`` (issue 11): JSON keys, numbers, and one-line input errors."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from flexjoint.cli import main
+
+pytest.importorskip("pinocchio")
+
+
+def _run(capsys, *argv):
+    try:
+        rc = main(list(argv))
+    except SystemExit as exc:  # argparse errors
+        rc = exc.code
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_arm_info_planar2_json(capsys):
+    rc, out, err = _run(capsys, "arm", "info", "--robot", "planar2", "--q", "30", "-45", "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    for key in ("robot", "joints", "mass_matrix", "gravity_torque_Nm", "static_motor_angles_deg",
+                "mode_frequencies_hz"):
+        assert key in data
+    assert data["robot"] == "planar2" and data["joints"] == 2
+    from flexjoint.analysis.modes import held_motor_modes
+    from flexjoint.models.arm import ElasticJointArm
+
+    arm = ElasticJointArm.from_robot("planar2")
+    q = np.radians([30.0, -45.0])
+    assert np.allclose(data["mass_matrix"], arm.links.mass_matrix(q), atol=1e-15, rtol=0)
+    assert np.allclose(data["gravity_torque_Nm"], arm.gravity(q), atol=1e-13, rtol=0)
+    assert np.allclose(np.radians(data["static_motor_angles_deg"]),
+                       q + arm.gravity(q) / arm.K, atol=1e-13, rtol=0)
+    f = data["mode_frequencies_hz"]
+    assert f == sorted(f)
+    assert np.allclose(f, held_motor_modes(arm, q).frequencies_hz, rtol=1e-14)
+
+
+@pytest.mark.parametrize("robot,n", [("ur5", 6), ("panda", 7)])
+def test_arm_info_urdf_robots(capsys, robot, n):
+    rc, out, err = _run(capsys, "arm", "info", "--robot", robot, "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    assert data["joints"] == n and len(data["mode_frequencies_hz"]) == n
+    assert all(v is None or v > 0 for v in data["mode_frequencies_hz"])
+
+
+def test_arm_info_text(capsys):
+    rc, out, _ = _run(capsys, "arm", "info", "--q", "30", "-45")
+    assert rc == 0
+    assert "held-motor mode frequencies [Hz]" in out and "[deg]" in out
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--robot", "kuka"], "planar2, ur5, panda"),
+    (["--robot", "ur5", "--q", "1", "2"], "--q has 2 values, expected 6"),
+    (["--robot", "ur5", "--stiffness", "1", "2"], "--stiffness for robot 'ur5' has 2 values, "
+                                                  "expected 6"),
+    (["--robot", "planar2", "--q", "nan", "0"], "expected a finite number"),
+])
+def test_arm_info_bad_input_exits_2_one_line(capsys, argv, needle):
+    rc, out, err = _run(capsys, "arm", "info", *argv)
+    assert rc == 2
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_arm_info_bad_urdf_names_file_and_element(capsys, tmp_path):
+    bad = tmp_path / "broken.urdf"
+    bad.write_text("<robot name='r'><link name='a'/><joint name='j1' type='revolute'>"
+                   "<parent link='a'/><child link='nowhere'/></joint></robot>")
+    rc, _, err = _run(capsys, "arm", "info", "--robot", str(bad))
+    assert rc == 2
+    assert "broken.urdf" in err and "joint name='j1'" in err and "nowhere" in err
+
+
+def test_arm_info_urdf_with_options(capsys, tmp_path):
+    from flexjoint.models.links import Planar2Links
+
+    urdf = tmp_path / "p2.urdf"
+    urdf.write_text(Planar2Links().to_urdf())
+    rc, _, err = _run(capsys, "arm", "info", "--robot", str(urdf))
+    assert rc == 2 and "needs per-joint K and B" in err
+    rc, out, err = _run(capsys, "arm", "info", "--robot", str(urdf), "--stiffness", "200", "100",
+                        "--motor-inertia", "0.05", "0.02", "--q", "30", "-45", "--json")
+    assert rc == 0, err
+    ref = _run(capsys, "arm", "info", "--q", "30", "-45", "--json")[1]
+    got, want = json.loads(out), json.loads(ref)
+    assert np.allclose(got["mode_frequencies_hz"], want["mode_frequencies_hz"], rtol=1e-12)
+    assert math.isclose(got["gravity_torque_Nm"][0], want["gravity_torque_Nm"][0], rel_tol=1e-12)
