@@ -19,8 +19,9 @@ reference. Tight reference: scipy DOP853 rtol = atol = 1e-13 on the numpy plant
 ``max_abs_error_rad`` is flexjoint's max |e1 − e1_ref| over the output grid (and the peers'
 errors are reported too: MuJoCo's held torque makes its error O(dt)).
 
-``arm_ur5``: same set-up on the 6-joint UR5 URDF (3-joint move, the wrist held), 2 s
-simulated: ``flexjoint_s`` = ``ElasticJointArm`` (pinocchio ``aba`` inside) + scipy DOP853
+``arm_ur5``: same set-up on the 6-joint UR5 URDF (3-joint move, the wrist held), 1 s
+simulated (``--ur5-duration``), static (eq. 18) motor reference, rtol = atol = 1e-8 against a
+1e-11 reference: ``flexjoint_s`` = ``ElasticJointArm`` (pinocchio ``aba`` inside) + scipy DOP853
 (there is no compiled URDF path yet, so this is the numpy plant), ``diy_s`` = the same
 computation written by hand (pinocchio ``aba`` + Spong equations inline).
 """
@@ -33,6 +34,8 @@ import math
 import statistics
 import time
 import warnings
+
+import sys
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -70,6 +73,10 @@ def _numpy_rhs(arm, ref, ctrl):
     return rhs
 
 
+def _log(msg: str) -> None:
+    print(f"[arm bench] {msg}", file=sys.stderr, flush=True)
+
+
 def _median_time(fn, repeats):
     times = []
     out = None
@@ -105,6 +112,7 @@ def bench_planar2(duration: float, repeats: int) -> dict:
                       rtol=1e-13, atol=1e-13, t_eval=t_out)
     ref_s = time.perf_counter() - t0
     e1_ref = e1_of(t_out, tight.y.T)
+    _log(f"planar2 tight reference: {ref_s:.1f} s ({tight.nfev} evaluations)")
 
     t0 = time.perf_counter()
     run_planar2(arm, plan, ctrl, mode="exact", t_end=duration, x0=x0, t_eval=t_out)
@@ -113,6 +121,7 @@ def bench_planar2(duration: float, repeats: int) -> dict:
                                                x0=x0, t_eval=t_out, rtol=1e-10, atol=1e-10),
                            repeats)
     fj_err = float(np.abs(r["aux"][:, 4:6] - e1_ref).max())
+    _log(f"planar2 flexjoint: {fj_s:.4f} s, error {fj_err:.2e} rad (compile {compile_s:.1f} s)")
 
     # MuJoCo with the controller in Python every step
     mj = build_mujoco_model(arm, timestep=1e-4)
@@ -139,6 +148,7 @@ def bench_planar2(duration: float, repeats: int) -> dict:
 
     mj_s, ym = _median_time(run_mujoco, 1)
     mj_err = float(np.abs(e1_of(t_out, ym) - e1_ref).max())
+    _log(f"planar2 mujoco: {mj_s:.2f} s, error {mj_err:.2e} rad")
 
     # DIY: pinocchio aba + scipy
     model = pin.buildModelFromUrdf(str(robot_data_dir() / "planar2.urdf"))
@@ -158,6 +168,7 @@ def bench_planar2(duration: float, repeats: int) -> dict:
     diy_s, sol = _median_time(lambda: solve_ivp(diy_rhs, (0, duration), x0, method="DOP853",
                                                 rtol=1e-10, atol=1e-10, t_eval=t_out), 1)
     diy_err = float(np.abs(e1_of(t_out, sol.y.T) - e1_ref).max())
+    _log(f"planar2 diy: {diy_s:.2f} s, error {diy_err:.2e} rad")
     return {
         "flexjoint_s": fj_s, "mujoco_s": mj_s, "diy_s": diy_s,
         "ratio_mujoco": mj_s / fj_s, "ratio_diy": diy_s / fj_s,
@@ -181,11 +192,12 @@ def bench_ur5(duration: float) -> dict:
     ref = ArmMotorReference(arm, plan, "static")
     x0 = arm.rest_state(start + np.radians(1.0))
     t_out = np.linspace(0.0, duration, 201)
-    tol = dict(method="DOP853", rtol=1e-9, atol=1e-9, t_eval=t_out)
+    tol = dict(method="DOP853", rtol=1e-8, atol=1e-8, t_eval=t_out)
     t0 = time.perf_counter()
     tight = solve_ivp(_numpy_rhs(arm, ref, ctrl), (0, duration), x0, method="DOP853",
-                      rtol=1e-12, atol=1e-12, t_eval=t_out)
+                      rtol=1e-11, atol=1e-11, t_eval=t_out)
     ref_s = time.perf_counter() - t0
+    _log(f"ur5 tight reference: {ref_s:.1f} s ({tight.nfev} evaluations)")
     fj_s, sol = _median_time(lambda: solve_ivp(_numpy_rhs(arm, ref, ctrl), (0, duration), x0,
                                                **tol), 1)
     model = pin.buildModelFromUrdf(str(robot_data_dir() / "ur5.urdf"))
@@ -215,10 +227,11 @@ def main(argv=None) -> int:
     p.add_argument("--duration", type=float, default=5.0)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--skip-ur5", action="store_true")
+    p.add_argument("--ur5-duration", type=float, default=1.0)
     args = p.parse_args(argv)
     out = {"arm_planar2": bench_planar2(args.duration, args.repeats)}
     if not args.skip_ur5:
-        out["arm_ur5"] = bench_ur5(2.0)
+        out["arm_ur5"] = bench_ur5(args.ur5_duration)
     for case, res in out.items():
         print(f"{case}:")
         for key, val in res.items():

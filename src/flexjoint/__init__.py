@@ -11,6 +11,7 @@ from __future__ import annotations
 from flexjoint import errors
 from flexjoint._version import __version__
 from flexjoint.analysis import metrics
+from flexjoint.analysis.modes import HeldMotorModes, held_motor_modes
 from flexjoint.analysis.robustness import (
     ideal_torque,
     peak_ideal_torque,
@@ -39,7 +40,9 @@ from flexjoint.errors import (
     UnknownKeywordError,
     UnknownOptionError,
 )
+from flexjoint.models.arm import ElasticJointArm, Plant
 from flexjoint.models.disturbance import Disturbance
+from flexjoint.models.links import LinkDynamics, Planar2Links, SingleLink, URDFLinks
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
 from flexjoint.optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
@@ -60,8 +63,10 @@ from flexjoint.trajectories import (
     hotp_monotonic_interval,
     quintic,
 )
+from flexjoint.trajectories.arm_feedforward import ArmMotorReference
 from flexjoint.trajectories.families import FamilyPlan, zero_residual_plan
 from flexjoint.trajectories.flatness import FlatnessTrajectory
+from flexjoint.trajectories.joint_space import JointSpacePlan, joint_plan
 from flexjoint.trajectories.shaping import (
     ShapedTrajectory,
     Shaper,
@@ -131,4 +136,16 @@ __all__ = [
     "sample_parameters",
     "BatchResult",
     "ParameterSample",
+    # multi-link elastic-joint arms (issue 11)
+    "Plant",
+    "LinkDynamics",
+    "Planar2Links",
+    "SingleLink",
+    "URDFLinks",
+    "ElasticJointArm",
+    "HeldMotorModes",
+    "held_motor_modes",
+    "JointSpacePlan",
+    "joint_plan",
+    "ArmMotorReference",
 ]

@@ -124,13 +124,18 @@ def _jsincos(x0, x1, x2):
 
 
 @njit(cache=True, inline="always")
-def _motor_reference(t, refc, refs, mode, model, p1, p2, ref):
-    """``ref[j, 0..2] = θ_ref, θ̇_ref, θ̈_ref`` of joint j (work arrays ``p1``, ``p2``)."""
+def _motor_reference(t, refc, refs, mode, model, work):
+    """``work[10 + 3j + k]`` = ``θ_ref, θ̇_ref, θ̈_ref`` (k = 0, 1, 2) of joint j.
+
+    ``work`` (16) also holds the two plans (``work[0:5]``, ``work[5:10]``): no allocation.
+    """
+    p1 = work[0:5]
+    p2 = work[5:10]
     _plan(t, refc, refs, 0, p1)
     _plan(t, refc, refs, 1, p2)
     for k in range(3):
-        ref[0, k] = p1[k]
-        ref[1, k] = p2[k]
+        work[10 + k] = p1[k]
+        work[13 + k] = p2[k]
     if mode == 0:
         return
     a1c, a2c, h, b1, b2 = model[0], model[1], model[2], model[3], model[4]
@@ -179,31 +184,28 @@ def _motor_reference(t, refc, refs, mode, model, p1, p2, ref):
         t2_0 += dl2 * v2_0
         t2_1 += dl2 * v2_1
         t2_2 += dl2 * v2_2
-    ref[0, 0] += t1_0 / K1
-    ref[0, 1] += t1_1 / K1
-    ref[0, 2] += 2.0 * t1_2 / K1
-    ref[1, 0] += t2_0 / K2
-    ref[1, 1] += t2_1 / K2
-    ref[1, 2] += 2.0 * t2_2 / K2
+    work[10] += t1_0 / K1
+    work[11] += t1_1 / K1
+    work[12] += 2.0 * t1_2 / K1
+    work[13] += t2_0 / K2
+    work[14] += t2_1 / K2
+    work[15] += 2.0 * t2_2 / K2
 
 
 @njit(cache=True)
-def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux):
-    """Closed-loop right-hand side; writes ``dy`` (10) and ``aux`` (8)."""
-    p1 = np.empty(5)
-    p2 = np.empty(5)
-    ref = np.empty((2, 3))
-    _motor_reference(t, refc, refs, mode, model, p1, p2, ref)
+def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work):
+    """Closed-loop right-hand side; writes ``dy`` (10) and ``aux`` (8); ``work``: float64[16]."""
+    _motor_reference(t, refc, refs, mode, model, work)
     tau0 = 0.0
     tau1 = 0.0
     for j in range(2):
         th = y[4 + j]
         thd = y[6 + j]
-        e1 = ref[j, 0] - th
-        e2 = ref[j, 1] - thd
+        e1 = work[10 + 3 * j] - th
+        e2 = work[11 + 3 * j] - thd
         drift = (model[5 + j] * (th - y[j]) + model[9 + j] * (thd - y[2 + j])
                  + model[13 + j] * thd) / model[7 + j]
-        phi = ref[j, 2] + drift
+        phi = work[12 + 3 * j] + drift
         if gains[j, 0] == 0.0:
             u, s = fixed_time_law(e1, e2, phi, gains[j, 1], gains[j, 2], gains[j, 3],
                                   gains[j, 4], gains[j, 5], gains[j, 6], gains[j, 7],
@@ -286,11 +288,12 @@ def arm_rk4(plant, model, refc, refs, mode, gains, y0, t0, dt, n_steps, keep, bo
     k4 = np.empty(n)
     aux = np.empty(N_ARM_AUX)
     scratch = np.empty(N_ARM_AUX)
+    work = np.empty(16)
     j = 0
     n_rhs = 0
     for k in range(n_steps + 1):
         t = t0 + k * dt
-        arm_rhs(t, y, k1, plant, model, refc, refs, mode, gains, aux)
+        arm_rhs(t, y, k1, plant, model, refc, refs, mode, gains, aux, work)
         n_rhs += 1
         st, qi = _check(y, aux, bound)
         if st != STATUS_OK:
@@ -304,13 +307,13 @@ def arm_rk4(plant, model, refc, refs, mode, gains, y0, t0, dt, n_steps, keep, bo
         th = t + 0.5 * dt
         for i in range(n):
             yt[i] = y[i] + 0.5 * dt * k1[i]
-        arm_rhs(th, yt, k2, plant, model, refc, refs, mode, gains, scratch)
+        arm_rhs(th, yt, k2, plant, model, refc, refs, mode, gains, scratch, work)
         for i in range(n):
             yt[i] = y[i] + 0.5 * dt * k2[i]
-        arm_rhs(th, yt, k3, plant, model, refc, refs, mode, gains, scratch)
+        arm_rhs(th, yt, k3, plant, model, refc, refs, mode, gains, scratch, work)
         for i in range(n):
             yt[i] = y[i] + dt * k3[i]
-        arm_rhs(t + dt, yt, k4, plant, model, refc, refs, mode, gains, scratch)
+        arm_rhs(t + dt, yt, k4, plant, model, refc, refs, mode, gains, scratch, work)
         n_rhs += 3
         for i in range(n):
             y[i] += dt / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -335,8 +338,9 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
     q = np.empty((7, n))
     aux = np.empty(N_ARM_AUX)
     scratch = np.empty(N_ARM_AUX)
+    work = np.empty(16)
     n_out = t_eval.shape[0]
-    arm_rhs(t0, y, f, plant, model, refc, refs, mode, gains, aux)
+    arm_rhs(t0, y, f, plant, model, refc, refs, mode, gains, aux, work)
     n_rhs = 1
     n_acc = 0
     n_rej = 0
@@ -363,7 +367,7 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
     ha = min(ha, seg_end - t0)
     for i in range(n):
         yt[i] = y[i] + ha * f[i]
-    arm_rhs(t0 + ha, yt, kk[1], plant, model, refc, refs, mode, gains, scratch)
+    arm_rhs(t0 + ha, yt, kk[1], plant, model, refc, refs, mode, gains, scratch, work)
     n_rhs += 1
     d2 = 0.0
     for i in range(n):
@@ -400,13 +404,13 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
                         acc += _D8_A[stg, m] * kk[m, i]
                     yt[i] = y[i] + h * acc
                 arm_rhs(t + _D8_C[stg] * h, yt, kk[stg], plant, model, refc, refs, mode, gains,
-                        scratch)
+                        scratch, work)
             for i in range(n):
                 acc = 0.0
                 for m in range(12):
                     acc += _D8_B[m] * kk[m, i]
                 y_new[i] = y[i] + h * acc
-            arm_rhs(t_new, y_new, kk[12], plant, model, refc, refs, mode, gains, aux)
+            arm_rhs(t_new, y_new, kk[12], plant, model, refc, refs, mode, gains, aux, work)
             n_rhs += 12
             e5n = 0.0
             e3n = 0.0
@@ -450,7 +454,7 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
                         acc += _D8_A[stg, m] * kk[m, i]
                     yt[i] = y[i] + h * acc
                 arm_rhs(t + _D8_C[stg] * h, yt, kk[stg], plant, model, refc, refs, mode, gains,
-                        scratch)
+                        scratch, work)
             n_rhs += 3
             for i in range(n):
                 dy_ = y_new[i] - y[i]
@@ -479,7 +483,7 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
                                 acc *= 1.0 - x
                         yt[i] = y[i] + acc
                         out_y[j, i] = yt[i]
-                    arm_rhs(te, yt, kk[13], plant, model, refc, refs, mode, gains, scratch)
+                    arm_rhs(te, yt, kk[13], plant, model, refc, refs, mode, gains, scratch, work)
                     out_aux[j, :] = scratch
                 j += 1
         t = t_new
@@ -489,7 +493,7 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
         if t >= seg_end and t < t1:
             seg += 1
             seg_end = breaks[seg] if seg < breaks.shape[0] else t1
-            arm_rhs(t, y, f, plant, model, refc, refs, mode, gains, scratch)
+            arm_rhs(t, y, f, plant, model, refc, refs, mode, gains, scratch, work)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
 

@@ -60,7 +60,7 @@ class HeldMotorModes:
 
 
 def held_motor_modes(arm, q) -> HeldMotorModes:
-    """Held-motor link modes of ``arm`` (an :class:`~flexjoint.models.arm.ElasticJointArm`) at ``q``.
+    """Held-motor link modes of ``arm`` (an ``ElasticJointArm``) at the pose ``q``.
 
     Parameters
     ----------

@@ -339,7 +339,7 @@ class Planar2Links(_ClosedFormMixin):
 
 
 def planar2_urdf(m1: float, m2: float, l1: float, l2: float, *, name: str = "planar2") -> str:
-    """URDF text of :class:`Planar2Links` with the given numbers (see :meth:`Planar2Links.to_urdf`)."""
+    """URDF text of :class:`Planar2Links` with these numbers (see :meth:`Planar2Links.to_urdf`)."""
 
     def link(i, m, length):
         ixx = m * length**2 / 12.0

@@ -124,7 +124,7 @@ class ArmMotorReference:
         return a.B * th[2] + a.K * (th[0] - q) + a.F_m * th[1]
 
     def initial_state(self) -> np.ndarray:
-        """Arm state on the reference at ``t = 0``: links at rest at ``q_d(0)``, motors at ``θ_d(0)``."""
+        """State on the reference at t = 0: links at rest at ``q_d(0)``, motors at ``θ_d(0)``."""
         th = self.evaluate(np.zeros(()), 1)
         q = self.plan.evaluate(np.zeros(()), 1)
         return np.concatenate([q[0], q[1], th[0], th[1]])
