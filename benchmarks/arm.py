@@ -17,7 +17,9 @@ reference. Tight reference: scipy DOP853 rtol = atol = 1e-13 on the numpy plant
   (rtol = atol = 1e-10) with the numpy law called in the right-hand side.
 
 ``max_abs_error_rad`` is flexjoint's max |e1 − e1_ref| over the output grid (and the peers'
-errors are reported too: MuJoCo's held torque makes its error O(dt)).
+errors are reported too: MuJoCo's held torque makes its error O(dt)). The motor error of the
+NTSMC loop is nearly independent of the link states (φ cancels the spring torque), so the
+``*link_max_abs_error_rad`` keys (max |q − q_ref|) are the more telling accuracy figures.
 
 ``arm_ur5``: same set-up on the 6-joint UR5 URDF (3-joint move, the wrist held), 1 s
 simulated (``--ur5-duration``), static (eq. 18) motor reference, rtol = atol = 1e-8 against a
@@ -32,10 +34,9 @@ import argparse
 import json
 import math
 import statistics
+import sys
 import time
 import warnings
-
-import sys
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -121,6 +122,7 @@ def bench_planar2(duration: float, repeats: int) -> dict:
                                                x0=x0, t_eval=t_out, rtol=1e-10, atol=1e-10),
                            repeats)
     fj_err = float(np.abs(r["aux"][:, 4:6] - e1_ref).max())
+    fj_link_err = float(np.abs(r["y"][:, :2] - tight.y.T[:, :2]).max())
     _log(f"planar2 flexjoint: {fj_s:.4f} s, error {fj_err:.2e} rad (compile {compile_s:.1f} s)")
 
     # MuJoCo with the controller in Python every step
@@ -174,6 +176,9 @@ def bench_planar2(duration: float, repeats: int) -> dict:
         "ratio_mujoco": mj_s / fj_s, "ratio_diy": diy_s / fj_s,
         "max_abs_error_rad": fj_err, "mujoco_max_abs_error_rad": mj_err,
         "diy_max_abs_error_rad": diy_err, "compile_s": compile_s, "reference_s": ref_s,
+        "link_max_abs_error_rad": fj_link_err,
+        "mujoco_link_max_abs_error_rad": float(np.abs(ym[:, :2] - tight.y.T[:, :2]).max()),
+        "diy_link_max_abs_error_rad": float(np.abs(sol.y.T[:, :2] - tight.y.T[:, :2]).max()),
         "duration_s": duration, "flexjoint_n_rhs": r["n_rhs"],
     }
 
@@ -217,6 +222,8 @@ def bench_ur5(duration: float) -> dict:
     return {"flexjoint_s": fj_s, "diy_s": diy_s, "ratio_diy": diy_s / fj_s,
             "max_abs_error_rad": err,
             "diy_max_abs_error_rad": float(np.abs(sol2.y - tight.y)[2 * n:3 * n].max()),
+            "link_max_abs_error_rad": float(np.abs(sol.y - tight.y)[:n].max()),
+            "diy_link_max_abs_error_rad": float(np.abs(sol2.y - tight.y)[:n].max()),
             "reference_s": ref_s, "duration_s": duration,
             "note": "no compiled URDF path yet: flexjoint_s is the numpy plant + scipy"}
 
