@@ -23,9 +23,9 @@ NTSMC loop is nearly independent of the link states (φ cancels the spring torqu
 
 ``arm_ur5``: same set-up on the 6-joint UR5 URDF (3-joint move, the wrist held), 1 s
 simulated (``--ur5-duration``), static (eq. 18) motor reference, rtol = atol = 1e-8 against a
-1e-11 reference: ``flexjoint_s`` = ``ElasticJointArm`` (pinocchio ``aba`` inside) + scipy DOP853
-(there is no compiled URDF path yet, so this is the numpy plant), ``diy_s`` = the same
-computation written by hand (pinocchio ``aba`` + Spong equations inline).
+1e-11 scipy reference on the numpy plant: ``flexjoint_s`` = the compiled URDF-chain kernel
+(:func:`flexjoint._compiled.arm.run_arm`, numba RNEA/CRBA of the same pinocchio model),
+``diy_s`` = pinocchio ``aba`` + the Spong equations + scipy DOP853 written by hand.
 """
 
 from __future__ import annotations
@@ -203,8 +203,17 @@ def bench_ur5(duration: float) -> dict:
                       rtol=1e-11, atol=1e-11, t_eval=t_out)
     ref_s = time.perf_counter() - t0
     _log(f"ur5 tight reference: {ref_s:.1f} s ({tight.nfev} evaluations)")
-    fj_s, sol = _median_time(lambda: solve_ivp(_numpy_rhs(arm, ref, ctrl), (0, duration), x0,
-                                               **tol), 1)
+    from flexjoint._compiled.arm import run_arm
+
+    def run_fj():
+        return run_arm(arm, plan, ctrl, mode="static", t_end=duration, x0=x0, t_eval=t_out,
+                       rtol=1e-8, atol=1e-8)
+
+    t0 = time.perf_counter()
+    run_fj()
+    compile_s = time.perf_counter() - t0
+    fj_s, r = _median_time(run_fj, 3)
+    _log(f"ur5 flexjoint: {fj_s:.3f} s (compile {compile_s:.1f} s)")
     model = pin.buildModelFromUrdf(str(robot_data_dir() / "ur5.urdf"))
     data = model.createData()
     K, B = arm.K, arm.B
@@ -218,14 +227,14 @@ def bench_ur5(duration: float) -> dict:
         return np.concatenate([v, qdd, thd, (-B * u - spring) / B])
 
     diy_s, sol2 = _median_time(lambda: solve_ivp(diy_rhs, (0, duration), x0, **tol), 1)
-    err = float(np.abs(sol.y - tight.y)[2 * n:3 * n].max())
+    _log(f"ur5 diy: {diy_s:.2f} s")
+    y = r["y"][:, :4 * n].T
     return {"flexjoint_s": fj_s, "diy_s": diy_s, "ratio_diy": diy_s / fj_s,
-            "max_abs_error_rad": err,
+            "max_abs_error_rad": float(np.abs(y - tight.y)[2 * n:3 * n].max()),
             "diy_max_abs_error_rad": float(np.abs(sol2.y - tight.y)[2 * n:3 * n].max()),
-            "link_max_abs_error_rad": float(np.abs(sol.y - tight.y)[:n].max()),
+            "link_max_abs_error_rad": float(np.abs(y - tight.y)[:n].max()),
             "diy_link_max_abs_error_rad": float(np.abs(sol2.y - tight.y)[:n].max()),
-            "reference_s": ref_s, "duration_s": duration,
-            "note": "no compiled URDF path yet: flexjoint_s is the numpy plant + scipy"}
+            "compile_s": compile_s, "reference_s": ref_s, "duration_s": duration}
 
 
 def main(argv=None) -> int:
@@ -234,9 +243,11 @@ def main(argv=None) -> int:
     p.add_argument("--duration", type=float, default=5.0)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--skip-ur5", action="store_true")
+    p.add_argument("--skip-planar2", action="store_true")
     p.add_argument("--ur5-duration", type=float, default=1.0)
     args = p.parse_args(argv)
-    out = {"arm_planar2": bench_planar2(args.duration, args.repeats)}
+    out = {} if args.skip_planar2 else {"arm_planar2": bench_planar2(args.duration,
+                                                                     args.repeats)}
     if not args.skip_ur5:
         out["arm_ur5"] = bench_ur5(args.ur5_duration)
     for case, res in out.items():

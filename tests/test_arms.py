@@ -413,3 +413,96 @@ def test_compiled_planar2_rk4_and_saturation(planar2):
     assert a["status"] == b["status"] == 0
     assert np.abs(a["y"] - b["y"]).max() <= 1e-5  # RK4 on a clipped (non-smooth) loop
     assert np.abs(a["aux"][:, :2]).max() > 1.0  # commanded torque exceeds the limit ...
+
+
+# --------------------------------------------------------------- compiled URDF chain path
+@pytest.mark.parametrize("robot", ["planar2", "ur5", "panda"])
+def test_compiled_chain_dynamics_matches_pinocchio(robot):
+    from flexjoint._compiled.chain import chain_crba, chain_forward, chain_rnea, pack_chain
+
+    links = URDFLinks(robot_data_dir() / f"{robot}.urdf")
+    n = links.n_joints
+    chain = pack_chain(links)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q, v, a = rng.normal(size=(3, n)) * 1.5
+        tau = np.empty(n)
+        chain_rnea(chain, q, v, a, True, tau)
+        M = np.empty((n, n))
+        chain_crba(chain, q, M)
+        qdd = np.empty(n)
+        chain_forward(chain, q, v, a, qdd)
+        assert np.abs(tau - links.inverse_dynamics(q, v, a)).max() <= 1e-12 * max(
+            1.0, np.abs(tau).max())
+        assert np.abs(M - links.mass_matrix(q)).max() <= 1e-13
+        assert np.abs(qdd - links.acceleration(q, v, a)).max() <= 1e-9 * max(
+            1.0, np.abs(qdd).max())
+
+
+@pytest.mark.parametrize("mode", ["static", "exact"])
+def test_compiled_chain_closed_loop_rhs_matches_numpy(mode):
+    """The URDF kernel's right-hand side against the numpy plant + reference + law, UR5."""
+    from flexjoint._compiled.arm import (
+        MODE_CODES,
+        chain_rhs,
+        pack_gains,
+        pack_joint_parameters,
+        pack_plan,
+    )
+    from flexjoint._compiled.chain import pack_chain
+
+    arm = ElasticJointArm.from_robot("ur5", torque_limit=40.0)
+    n = arm.n_joints
+    start = np.radians([0.0, -90.0, 90.0, 0.0, 0.0, 0.0])
+    plan = joint_plan("flat9", start, start + np.radians([30, -20, 20, 10, 0, 0]), 1.0)
+    ctrl = fj.FixedTimeNTSMC(xi=0.3)
+    ref = ArmMotorReference(arm, plan, mode)
+    p = pack_joint_parameters(arm)
+    refc, refs = pack_plan(plan)
+    gains = np.stack([pack_gains(ctrl)] * n)
+    chain = pack_chain(arm.links)
+    unit = fj.JointParams(K=1e-300, J_m=1.0, J_l=1.0, Mgl=0.0)
+    rng = np.random.default_rng(8)
+    for t in (0.1, 0.45, 0.8):
+        x = ref.initial_state() + rng.normal(size=4 * n) * 0.01
+        y = np.concatenate([x, np.zeros(n)])
+        dy = np.empty(5 * n)
+        aux = np.empty(4 * n)
+        chain_rhs(t, y, dy, p, p, chain, refc, refs, MODE_CODES[mode], gains, aux)
+        th = ref.evaluate(np.array(t), 2)
+        phi = th[2] + arm.motor_drift(x)
+        u = np.array([ctrl.evaluate(t, np.array([0, 0, x[2 * n + j], x[3 * n + j]]),
+                                    np.array([th[0, j], th[1, j], phi[j]]), params=unit).u
+                      for j in range(n)])
+        assert np.abs(aux[:n] - (-arm.B * u)).max() <= 1e-6 * np.abs(aux[:n]).max()
+        want = arm.dynamics(t, x, -arm.B * u)
+        assert np.abs(dy[:4 * n] - want).max() <= 1e-6 * np.abs(want).max()
+        # the kernel's reference (5-point stencils in time) against pinocchio's derivatives
+        assert np.abs(aux[2 * n:3 * n] - (th[0] - x[2 * n:3 * n])).max() <= 1e-12
+
+
+def test_compiled_ur5_short_run_matches_scipy():
+    from flexjoint._compiled.arm import run_arm
+
+    arm = ElasticJointArm.from_robot("ur5")
+    start = np.radians([0.0, -90.0, 90.0, 0.0, 0.0, 0.0])
+    plan = joint_plan("flat9", start, start + np.radians([30, -20, 20, 0, 0, 0]), 1.0)
+    ctrl = fj.FixedTimeNTSMC(xi=0.3)
+    x0 = arm.rest_state(start + np.radians(1.0))
+    t_out = np.linspace(0, 0.05, 6)
+    r = run_arm(arm, plan, ctrl, mode="none", t_end=0.05, x0=x0, t_eval=t_out)
+    assert r["status"] == 0
+    ref = ArmMotorReference(arm, plan, "none")
+    unit = fj.JointParams(K=1e-300, J_m=1.0, J_l=1.0, Mgl=0.0)
+    n = 6
+
+    def rhs(t, x):
+        th = ref.evaluate(np.array(t), 2)
+        phi = th[2] + arm.motor_drift(x)
+        u = np.array([ctrl.evaluate(t, np.array([0, 0, x[2 * n + j], x[3 * n + j]]),
+                                    np.array([th[0, j], th[1, j], phi[j]]), params=unit).u
+                      for j in range(n)])
+        return arm.dynamics(t, x, -arm.B * u)
+
+    sol = solve_ivp(rhs, (0, 0.05), x0, method="DOP853", rtol=1e-10, atol=1e-10, t_eval=t_out)
+    assert np.abs(sol.y.T - r["y"][:, :4 * n])[:, np.r_[0:n, 2 * n:3 * n]].max() <= 1e-9

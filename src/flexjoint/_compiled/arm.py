@@ -41,6 +41,7 @@ import math
 import numpy as np
 from numba import njit
 
+from flexjoint._compiled.chain import chain_forward, chain_rnea
 from flexjoint._compiled.closed_loop import (
     _D8_A,
     _D8_B,
@@ -60,8 +61,9 @@ from flexjoint._compiled.closed_loop import (
     fixed_time_law,
 )
 
-__all__ = ["N_ARM_STATE", "N_ARM_AUX", "arm_rhs", "arm_rk4", "arm_dop853", "pack_planar2",
-           "MODE_CODES"]
+__all__ = ["N_ARM_STATE", "N_ARM_AUX", "arm_rhs", "chain_rhs", "arm_rk4", "arm_dop853",
+           "pack_planar2", "pack_plan", "pack_gains", "pack_joint_parameters", "run_arm",
+           "run_planar2", "MODE_CODES"]
 
 N_ARM_STATE = 10
 N_ARM_AUX = 8
@@ -258,42 +260,152 @@ def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work):
     dy[6] = (tau0 - sp1 - plant[13] * y[6]) / plant[7]
     dy[7] = (tau1 - sp2 - plant[14] * y[7]) / plant[8]
 
+#: finite-difference step in time of the URDF motor reference (see :func:`chain_rhs`) [s]
+CHAIN_FD_STEP = 2e-3
+
+
+@njit(cache=True)
+def _chain_reference(t, refc, refs, mode, model, chain, n, ref):
+    """``ref[j, 0..2] = θ_ref, θ̇_ref, θ̈_ref`` of a URDF chain.
+
+    ``θ_ref = q_d + K̂⁻¹ f(t)`` with ``f = g(q_d)`` (static) or ``rnea(q_d, q̇_d, q̈_d) + D̂_l q̇_d``
+    (exact); ``ḟ`` and ``f̈`` by the 5-point central stencils in time (step
+    ``CHAIN_FD_STEP``, truncation O(h⁴), rounding ~ε|f|/h²).
+    """
+    p = np.empty(5)
+    qd = np.empty((5, n))
+    vd = np.empty((5, n))
+    ad = np.empty((5, n))
+    for j in range(n):
+        _plan(t, refc, refs, j, p)
+        ref[j, 0] = p[0]
+        ref[j, 1] = p[1]
+        ref[j, 2] = p[2]
+    if mode == 0:
+        return
+    h = CHAIN_FD_STEP
+    fk = np.empty((5, n))
+    zero = np.zeros(n)
+    for kk in range(5):
+        tk = t + (kk - 2) * h
+        for j in range(n):
+            _plan(tk, refc, refs, j, p)
+            qd[kk, j] = p[0]
+            vd[kk, j] = p[1]
+            ad[kk, j] = p[2]
+        if mode == 1:
+            chain_rnea(chain, qd[kk], zero, zero, True, fk[kk])
+        else:
+            chain_rnea(chain, qd[kk], vd[kk], ad[kk], True, fk[kk])
+            for j in range(n):
+                fk[kk, j] += model[3 * n + j] * vd[kk, j]
+    for j in range(n):
+        f0 = fk[2, j]
+        f1 = (fk[0, j] - 8.0 * fk[1, j] + 8.0 * fk[3, j] - fk[4, j]) / (12.0 * h)
+        f2 = (-fk[0, j] + 16.0 * fk[1, j] - 30.0 * f0 + 16.0 * fk[3, j] - fk[4, j]) / (
+            12.0 * h * h)
+        K = model[j]
+        ref[j, 0] += f0 / K
+        ref[j, 1] += f1 / K
+        ref[j, 2] += f2 / K
+
+
+@njit(cache=True)
+def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
+    """Closed loop of an n-joint URDF arm: ``y`` (5n) = (q, q̇, θ, θ̇, z), ``aux`` (4n) =
+    (τ, s, e1, e2); ``plant``/``model`` (6n) = (K, B, D, D_l, F_m, limit)."""
+    n = int(chain[0])
+    ref = np.empty((n, 3))
+    _chain_reference(t, refc, refs, mode, model, chain, n, ref)
+    tau = np.empty(n)
+    spring = np.empty(n)
+    for j in range(n):
+        th = y[2 * n + j]
+        thd = y[3 * n + j]
+        e1 = ref[j, 0] - th
+        e2 = ref[j, 1] - thd
+        drift = (model[j] * (th - y[j]) + model[2 * n + j] * (thd - y[n + j])
+                 + model[4 * n + j] * thd) / model[n + j]
+        phi = ref[j, 2] + drift
+        if gains[j, 0] == 0.0:
+            u, s = fixed_time_law(e1, e2, phi, gains[j, 1], gains[j, 2], gains[j, 3],
+                                  gains[j, 4], gains[j, 5], gains[j, 6], gains[j, 7],
+                                  gains[j, 8])
+            zd = 0.0
+        else:
+            u, s, zd = finite_time_law(e1, e2, y[4 * n + j], phi, gains[j, 1], gains[j, 2],
+                                       gains[j, 3], gains[j, 4], gains[j, 5], gains[j, 6],
+                                       gains[j, 7])
+        tq = -model[n + j] * u
+        dy[4 * n + j] = zd
+        aux[j] = tq
+        aux[n + j] = s
+        aux[2 * n + j] = e1
+        aux[3 * n + j] = e2
+        lim = plant[5 * n + j]
+        if tq > lim:
+            tq = lim
+        elif tq < -lim:
+            tq = -lim
+        tau[j] = tq
+        spring[j] = plant[j] * (y[2 * n + j] - y[j]) + plant[2 * n + j] * (
+            y[3 * n + j] - y[n + j])
+    tl = np.empty(n)
+    for j in range(n):
+        tl[j] = spring[j] - plant[3 * n + j] * y[n + j]
+    qdd = np.empty(n)
+    chain_forward(chain, y[0:n], y[n:2 * n], tl, qdd)
+    for j in range(n):
+        dy[j] = y[n + j]
+        dy[n + j] = qdd[j]
+        dy[2 * n + j] = y[3 * n + j]
+        dy[3 * n + j] = (tau[j] - spring[j] - plant[4 * n + j] * y[3 * n + j]) / plant[n + j]
+
+
+@njit(cache=True, inline="always")
+def _rhs(kind, t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, work):
+    if kind == 0:
+        arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work)
+    else:
+        chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux)
+
 
 @njit(cache=True)
 def _check(y, aux, bound):
-    for i in range(N_ARM_STATE):
+    ny = y.shape[0]
+    for i in range(ny):
         if not math.isfinite(y[i]):
             return STATUS_NONFINITE, i
         if abs(y[i]) > bound:
             return STATUS_OUT_OF_BOUND, i
-    for i in range(2):
+    for i in range(ny // 5):
         if not math.isfinite(aux[i]):
-            return STATUS_NONFINITE, N_ARM_STATE + i
+            return STATUS_NONFINITE, ny + i
     return STATUS_OK, -1
 
 
 @njit(cache=True)
-def arm_rk4(plant, model, refc, refs, mode, gains, y0, t0, dt, n_steps, keep, bound, out_y,
-            out_aux):
+def arm_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, dt, n_steps, keep,
+            bound, out_y, out_aux):
     """Classical RK4 with step ``dt``; grid points ``keep`` (ascending) are written out.
 
     Returns ``(status, t_fail, quantity, n_rhs)``.
     """
-    n = N_ARM_STATE
+    n = y0.shape[0]
     y = y0.copy()
     yt = np.empty(n)
     k1 = np.empty(n)
     k2 = np.empty(n)
     k3 = np.empty(n)
     k4 = np.empty(n)
-    aux = np.empty(N_ARM_AUX)
-    scratch = np.empty(N_ARM_AUX)
+    aux = np.empty(out_aux.shape[1])
+    scratch = np.empty(out_aux.shape[1])
     work = np.empty(16)
     j = 0
     n_rhs = 0
     for k in range(n_steps + 1):
         t = t0 + k * dt
-        arm_rhs(t, y, k1, plant, model, refc, refs, mode, gains, aux, work)
+        _rhs(kind, t, y, k1, plant, model, chain, refc, refs, mode, gains, aux, work)
         n_rhs += 1
         st, qi = _check(y, aux, bound)
         if st != STATUS_OK:
@@ -307,13 +419,13 @@ def arm_rk4(plant, model, refc, refs, mode, gains, y0, t0, dt, n_steps, keep, bo
         th = t + 0.5 * dt
         for i in range(n):
             yt[i] = y[i] + 0.5 * dt * k1[i]
-        arm_rhs(th, yt, k2, plant, model, refc, refs, mode, gains, scratch, work)
+        _rhs(kind, th, yt, k2, plant, model, chain, refc, refs, mode, gains, scratch, work)
         for i in range(n):
             yt[i] = y[i] + 0.5 * dt * k2[i]
-        arm_rhs(th, yt, k3, plant, model, refc, refs, mode, gains, scratch, work)
+        _rhs(kind, th, yt, k3, plant, model, chain, refc, refs, mode, gains, scratch, work)
         for i in range(n):
             yt[i] = y[i] + dt * k3[i]
-        arm_rhs(t + dt, yt, k4, plant, model, refc, refs, mode, gains, scratch, work)
+        _rhs(kind, t + dt, yt, k4, plant, model, chain, refc, refs, mode, gains, scratch, work)
         n_rhs += 3
         for i in range(n):
             y[i] += dt / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -321,26 +433,26 @@ def arm_rk4(plant, model, refc, refs, mode, gains, y0, t0, dt, n_steps, keep, bo
 
 
 @njit(cache=True)
-def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks, rtol, atol,
-               max_step, max_steps, bound, out_y, out_aux):
+def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks,
+               rtol, atol, max_step, max_steps, bound, out_y, out_aux):
     """Adaptive DOP853 (as :func:`flexjoint._compiled.closed_loop.dop853_integrate`) on the arm.
 
     Steps exactly onto ``breaks`` (ascending times inside ``(t0, t1)``, e.g. each joint's
     ``t_f``) and restarts there; 7th-order dense output at ``t_eval``.
     Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
-    n = N_ARM_STATE
+    n = y0.shape[0]
     y = y0.copy()
     y_new = np.empty(n)
     yt = np.empty(n)
     f = np.empty(n)
     kk = np.empty((16, n))
     q = np.empty((7, n))
-    aux = np.empty(N_ARM_AUX)
-    scratch = np.empty(N_ARM_AUX)
+    aux = np.empty(out_aux.shape[1])
+    scratch = np.empty(out_aux.shape[1])
     work = np.empty(16)
     n_out = t_eval.shape[0]
-    arm_rhs(t0, y, f, plant, model, refc, refs, mode, gains, aux, work)
+    _rhs(kind, t0, y, f, plant, model, chain, refc, refs, mode, gains, aux, work)
     n_rhs = 1
     n_acc = 0
     n_rej = 0
@@ -367,7 +479,7 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
     ha = min(ha, seg_end - t0)
     for i in range(n):
         yt[i] = y[i] + ha * f[i]
-    arm_rhs(t0 + ha, yt, kk[1], plant, model, refc, refs, mode, gains, scratch, work)
+    _rhs(kind, t0 + ha, yt, kk[1], plant, model, chain, refc, refs, mode, gains, scratch, work)
     n_rhs += 1
     d2 = 0.0
     for i in range(n):
@@ -403,14 +515,15 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
                     for m in range(stg):
                         acc += _D8_A[stg, m] * kk[m, i]
                     yt[i] = y[i] + h * acc
-                arm_rhs(t + _D8_C[stg] * h, yt, kk[stg], plant, model, refc, refs, mode, gains,
-                        scratch, work)
+                _rhs(kind, t + _D8_C[stg] * h, yt, kk[stg], plant, model, chain, refc, refs,
+                     mode, gains, scratch, work)
             for i in range(n):
                 acc = 0.0
                 for m in range(12):
                     acc += _D8_B[m] * kk[m, i]
                 y_new[i] = y[i] + h * acc
-            arm_rhs(t_new, y_new, kk[12], plant, model, refc, refs, mode, gains, aux, work)
+            _rhs(kind, t_new, y_new, kk[12], plant, model, chain, refc, refs, mode, gains, aux,
+                 work)
             n_rhs += 12
             e5n = 0.0
             e3n = 0.0
@@ -453,8 +566,8 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
                     for m in range(stg):
                         acc += _D8_A[stg, m] * kk[m, i]
                     yt[i] = y[i] + h * acc
-                arm_rhs(t + _D8_C[stg] * h, yt, kk[stg], plant, model, refc, refs, mode, gains,
-                        scratch, work)
+                _rhs(kind, t + _D8_C[stg] * h, yt, kk[stg], plant, model, chain, refc, refs,
+                     mode, gains, scratch, work)
             n_rhs += 3
             for i in range(n):
                 dy_ = y_new[i] - y[i]
@@ -483,7 +596,8 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
                                 acc *= 1.0 - x
                         yt[i] = y[i] + acc
                         out_y[j, i] = yt[i]
-                    arm_rhs(te, yt, kk[13], plant, model, refc, refs, mode, gains, scratch, work)
+                    _rhs(kind, te, yt, kk[13], plant, model, chain, refc, refs, mode, gains,
+                         scratch, work)
                     out_aux[j, :] = scratch
                 j += 1
         t = t_new
@@ -493,7 +607,7 @@ def arm_dop853(plant, model, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks
         if t >= seg_end and t < t1:
             seg += 1
             seg_end = breaks[seg] if seg < breaks.shape[0] else t1
-            arm_rhs(t, y, f, plant, model, refc, refs, mode, gains, scratch, work)
+            _rhs(kind, t, y, f, plant, model, chain, refc, refs, mode, gains, scratch, work)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
 
@@ -520,18 +634,18 @@ def pack_gains(controller) -> np.ndarray:
 
 
 def pack_plan(plan) -> tuple[np.ndarray, np.ndarray]:
-    """``(refc (2, 5, m), refs (2, 4))`` of a two-joint plan of polynomial trajectories."""
+    """``(refc (n, 5, m), refs (n, 4))`` of a plan of polynomial trajectories."""
     from flexjoint.errors import InvalidParameterError
     from flexjoint.trajectories.polynomial import PolynomialTrajectory
 
     trajs = plan.trajectories
-    if len(trajs) != 2 or not all(isinstance(tr, PolynomialTrajectory) for tr in trajs):
+    if not all(isinstance(tr, PolynomialTrajectory) for tr in trajs):
         raise InvalidParameterError(
-            "the compiled arm kernel needs a 2-joint plan of polynomial trajectories "
+            "the compiled arm kernels need a plan of polynomial trajectories "
             "(flat9, quintic, hotp, cubic)")
     m = max(tr.coefficients.size for tr in trajs)
-    refc = np.zeros((2, 5, m))
-    refs = np.zeros((2, 4))
+    refc = np.zeros((len(trajs), 5, m))
+    refs = np.zeros((len(trajs), 4))
     for j, tr in enumerate(trajs):
         c = tr.coefficients
         for k in range(5):
@@ -541,83 +655,121 @@ def pack_plan(plan) -> tuple[np.ndarray, np.ndarray]:
     return refc, refs
 
 
-def run_planar2(arm, plan, controllers, *, mode: str = "exact", t_end: float, model=None,
-                method: str = "dop853", t_eval=None, x0=None, dt: float = 1e-4,
-                rtol: float = 1e-10, atol: float = 1e-10, max_step: float = math.inf,
-                max_steps: int = 10_000_000, bound: float = 1e6) -> dict:
-    """Closed loop of the planar2 arm with per-joint NTSMC, compiled (standalone entry point).
+def pack_joint_parameters(arm) -> np.ndarray:
+    """``(K, B, D, D_l, F_m, torque_limit)`` (6n) of any arm, for the URDF-chain kernel."""
+    return np.concatenate([arm.K, arm.B, arm.D, arm.D_l, arm.F_m, arm.torque_limit]).astype(float)
+
+
+def run_arm(arm, plan, controllers, *, mode: str = "exact", t_end: float, model=None,
+            method: str = "dop853", t_eval=None, x0=None, dt: float = 1e-4,
+            rtol: float = 1e-10, atol: float = 1e-10, max_step: float = math.inf,
+            max_steps: int = 10_000_000, bound: float = 1e6) -> dict:
+    """Closed loop of an elastic-joint arm with per-joint NTSMC, compiled (standalone entry).
+
+    ``Planar2Links`` use the closed-form kernel (exact motor reference by jets);
+    ``URDFLinks`` the compiled serial-chain dynamics of :mod:`flexjoint._compiled.chain`
+    (motor reference derivatives by 5-point stencils in time, ``CHAIN_FD_STEP``).
 
     Parameters
     ----------
     arm : ElasticJointArm
-        True plant (``Planar2Links``).
+        True plant.
     plan : JointSpacePlan
-        Two polynomial link plans.
-    controllers : Controller or sequence of 2
-        Fixed-time or finite-time NTSMC (one for both joints, or one per joint).
+        Polynomial link plans, one per joint.
+    controllers : Controller or sequence of n
+        Fixed-time or finite-time NTSMC (one for all joints, or one per joint).
     mode : {"exact", "static", "none"}
         Motor reference (see the module docstring).
     t_end : float
         Final time [s] (start 0).
     model : ElasticJointArm, optional
-        The controller's model (default: ``arm``).
+        The controller's model (default: ``arm``; for URDF arms only its per-joint
+        parameters may differ, the links are the plant's).
     method : {"dop853", "rk4"}
         Adaptive DOP853 (``rtol``, ``atol``, ``max_step``) or fixed-step RK4 (``dt``).
     t_eval : array_like, optional
         Output times (default: 1001 points; RK4: rounded to the grid).
-    x0 : array_like, shape (8,) or (10,), optional
+    x0 : array_like, shape (4n,) or (5n,), optional
         Initial state (default: at rest on the reference at t = 0).
 
     Returns
     -------
-    dict with ``t``, ``y`` (m, 10), ``aux`` (m, 8), ``status``, ``message``, ``n_rhs``.
+    dict with ``t``, ``y`` (m, 5n) = (q, q̇, θ, θ̇, z), ``aux`` (m, 4n) = (τ before
+    saturation, s, e1, e2), ``status``, ``message``, ``n_rhs``.
     """
+    from flexjoint._compiled.chain import pack_chain
     from flexjoint._compiled.closed_loop import STATUS_MESSAGES
     from flexjoint.errors import InvalidParameterError
+    from flexjoint.models.links import Planar2Links, URDFLinks
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
 
     if mode not in MODE_CODES:
         raise InvalidParameterError(f"mode must be one of {', '.join(MODE_CODES)}, got {mode!r}")
     model = arm if model is None else model
-    plant_p = pack_planar2(arm)
-    model_p = pack_planar2(model)
-    if isinstance(controllers, (list, tuple)):
-        ctrls = list(controllers)
+    n = arm.n_joints
+    if plan.n_joints != n or model.n_joints != n:
+        raise InvalidParameterError(
+            f"plan ({plan.n_joints}), model ({model.n_joints}) and arm ({n}) joint counts differ")
+    if isinstance(arm.links, Planar2Links):
+        kind = 0
+        plant_p, model_p = pack_planar2(arm), pack_planar2(model)
+        chain = np.zeros(1)
+        if mode == "exact" and np.any(model.D != 0.0):
+            raise InvalidParameterError("the exact reference needs joint damping D = 0")
+    elif isinstance(arm.links, URDFLinks):
+        kind = 1
+        plant_p, model_p = pack_joint_parameters(arm), pack_joint_parameters(model)
+        chain = pack_chain(arm.links)
     else:
-        ctrls = [controllers, controllers]
-    if len(ctrls) != 2:
-        raise InvalidParameterError(f"give 1 or 2 controllers for planar2, got {len(ctrls)}")
+        raise InvalidParameterError(
+            f"no compiled kernel for links of type {type(arm.links).__name__}")
+    ctrls = list(controllers) if isinstance(controllers, (list, tuple)) else [controllers] * n
+    if len(ctrls) != n:
+        raise InvalidParameterError(f"give 1 or {n} controllers, got {len(ctrls)}")
     gains = np.stack([pack_gains(c) for c in ctrls])
     refc, refs = pack_plan(plan)
     if x0 is None:
-        x0 = ArmMotorReference(model, plan, mode if mode != "exact" else "exact").initial_state()
+        x0 = ArmMotorReference(model, plan, "static" if mode == "none" else mode).initial_state()
+        if mode == "none":
+            x0[2 * n:] = x0[:2 * n]
     x0 = np.asarray(x0, dtype=float)
-    y0 = np.zeros(N_ARM_STATE)
+    ny = 5 * n
+    y0 = np.zeros(ny)
     y0[:x0.size] = x0
     if t_eval is None:
         t_eval = np.linspace(0.0, t_end, 1001)
     t_eval = np.asarray(t_eval, dtype=float)
-    m = t_eval.size
-    out_y = np.zeros((m, N_ARM_STATE))
-    out_aux = np.zeros((m, N_ARM_AUX))
     code = MODE_CODES[mode]
     if method == "dop853":
+        out_y = np.zeros((t_eval.size, ny))
+        out_aux = np.zeros((t_eval.size, 4 * n))
         breaks = np.unique([tr.t_f for tr in plan.trajectories if 0.0 < tr.t_f < t_end])
         st, t_fail, qi, n_rhs, n_acc, n_rej = arm_dop853(
-            plant_p, model_p, refc, refs, code, gains, y0, 0.0, float(t_end), t_eval,
-            breaks.astype(float), float(rtol), float(atol), float(max_step), int(max_steps),
-            float(bound), out_y, out_aux)
+            kind, plant_p, model_p, chain, refc, refs, code, gains, y0, 0.0, float(t_end),
+            t_eval, breaks.astype(float), float(rtol), float(atol), float(max_step),
+            int(max_steps), float(bound), out_y, out_aux)
         t_out = t_eval
     elif method == "rk4":
         n_steps = int(round(t_end / dt))
         keep = np.unique(np.clip(np.rint(t_eval / dt).astype(np.int64), 0, n_steps))
-        out_y = np.zeros((keep.size, N_ARM_STATE))
-        out_aux = np.zeros((keep.size, N_ARM_AUX))
-        st, t_fail, qi, n_rhs = arm_rk4(plant_p, model_p, refc, refs, code, gains, y0, 0.0,
-                                        float(dt), n_steps, keep, float(bound), out_y, out_aux)
+        out_y = np.zeros((keep.size, ny))
+        out_aux = np.zeros((keep.size, 4 * n))
+        st, t_fail, qi, n_rhs = arm_rk4(kind, plant_p, model_p, chain, refc, refs, code, gains,
+                                        y0, 0.0, float(dt), n_steps, keep, float(bound), out_y,
+                                        out_aux)
         t_out = keep * dt
     else:
         raise InvalidParameterError(f"method must be 'dop853' or 'rk4', got {method!r}")
     return {"t": t_out, "y": out_y, "aux": out_aux, "status": int(st),
             "message": STATUS_MESSAGES.get(int(st), "unknown"), "t_fail": float(t_fail),
             "n_rhs": int(n_rhs)}
+
+
+def run_planar2(arm, plan, controllers, **kwargs) -> dict:
+    """:func:`run_arm` for a planar2 arm (kept for callers of the first version)."""
+    from flexjoint.errors import InvalidParameterError
+    from flexjoint.models.links import Planar2Links
+
+    if not isinstance(arm.links, Planar2Links):
+        raise InvalidParameterError("run_planar2 needs Planar2Links; use run_arm")
+    return run_arm(arm, plan, controllers, **kwargs)
