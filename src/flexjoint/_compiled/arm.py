@@ -1,4 +1,9 @@
-"""Compiled (numba) fast path of the planar two-link elastic-joint arm in closed loop.
+"""Compiled (numba) closed loop of elastic-joint arms: planar2 (closed form) and URDF chains.
+
+Two plants share the integrators (``kind``): ``0`` the planar two-link arm below, ``1`` any
+serial URDF arm through :mod:`flexjoint._compiled.chain` (:func:`chain_rhs`: state ``5n``,
+``plant``/``model`` = ``(K, B, D, D_l, F_m, limit)``, motor-reference derivatives by 5-point
+stencils in time). Entry point: :func:`run_arm`.
 
 Plant: :class:`flexjoint.models.arm.ElasticJointArm` over
 :class:`flexjoint.models.links.Planar2Links` (same closed-form ``M, c, g``), with joint
