@@ -31,9 +31,9 @@ class ArmStudyConfig:
     duration: float = 4.0
     plan: str = "flat9"
     #: offset of the initial link angles from the plan start (plant at rest there) [deg]
-    x0_offset_deg: tuple[float, float] = (3.0, -3.0)
+    x0_offset_deg: tuple[float, float] = (0.0, 0.0)
     #: the limited case clips every joint to this fraction of the unlimited run's peak torque
-    limit_fraction: float = 0.6
+    limit_fraction: float = 0.8
     n_out: int = 801
 
 

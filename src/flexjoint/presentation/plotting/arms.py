@@ -33,7 +33,6 @@ def arm_tracking_figure(study: dict[str, Any], *, reference: str = "exact",
     plt = _plt()
     fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True, constrained_layout=True)
     plan = study["plan"]
-    suffix = " / limited" if limited else ""
     for j in range(2):
         axes[0, j].plot(plan["t"], np.degrees(plan["q"][:, j]), "k--", lw=1, label="plan q_d")
     for case in study["cases"]:
@@ -61,5 +60,5 @@ def arm_tracking_figure(study: dict[str, Any], *, reference: str = "exact",
     cfg = study["config"]
     fig.suptitle(f"planar2, {cfg['plan']} plan {tuple(cfg['start_deg'])}° → "
                  f"{tuple(cfg['goal_deg'])}° in {cfg['t_f']:g} s, {reference} motor reference"
-                 + (" (torque limited)" if limited else "") + suffix.replace(" / limited", ""))
+                 + (" (torque limited)" if limited else ""))
     return fig
