@@ -46,13 +46,13 @@ from flexjoint.models.links import LinkDynamics, Planar2Links, SingleLink, URDFL
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
 from flexjoint.optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
+from flexjoint.simulation import SimulationResult, simulate
 from flexjoint.simulation.batch import (
     BatchResult,
     ParameterSample,
     sample_parameters,
     simulate_batch,
 )
-from flexjoint.simulation.driver import SimulationResult, simulate
 from flexjoint.studies.montecarlo import MonteCarloConfig, MonteCarloResult, run_montecarlo
 from flexjoint.trajectories import (
     HOTP,
@@ -72,6 +72,8 @@ from flexjoint.trajectories.shaping import (
     Shaper,
     Step,
     ei_shaper,
+    si_shaper,
+    two_hump_ei_shaper,
     zv_shaper,
     zvd_shaper,
 )
@@ -123,6 +125,8 @@ __all__ = [
     "zv_shaper",
     "zvd_shaper",
     "ei_shaper",
+    "two_hump_ei_shaper",
+    "si_shaper",
     "FamilyPlan",
     "zero_residual_plan",
     "plan_transform",

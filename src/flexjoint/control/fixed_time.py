@@ -30,7 +30,6 @@ from flexjoint.errors import (
     suggest_keywords,
     warn_doubtful,
 )
-from flexjoint.models.params import JointParams
 
 __all__ = ["FixedTimeNTSMC", "fe1_coefficients"]
 
@@ -89,6 +88,8 @@ class FixedTimeNTSMC(Controller):
 
     n_states: ClassVar[int] = 0
     name: ClassVar[str] = "fixed-time"
+    #: Lipschitz away from s = 0: adaptive integrators are accurate and fast (solver="auto")
+    prefers_adaptive: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -193,15 +194,15 @@ class FixedTimeNTSMC(Controller):
 
         * ``reaching_s``: s = 0 after at most ``(2T_s/π) arctan(|s(0)|^{α_s}) < T_s`` (eq. 54
           makes ṡ the Lemma-6 system with T = T_s, μ = α_s); the supremum ``T_s``.
-        * ``sliding_outside_s``: on s = 0 with |e1| > ξ, ė1 = -c(sig^{1-α} + sig^{1+α}) is
-          Lemma 6 with T = T_s - T_e, μ = α, so |e1| reaches ξ within
-          ``(2(T_s - T_e)/π)(π/2 - arctan(ξ^α))`` (< T_s - T_e) whatever |e1| was.
-        * ``inside_s``: on s = 0 from |e1| = ξ to ``tol``: exactly
+        * ``sliding_outside_s``: on s = 0 with ``|e1| > ξ``, ė1 = -c(sig^{1-α} + sig^{1+α}) is
+          Lemma 6 with T = T_s - T_e, μ = α, so ``|e1|`` reaches ξ within
+          ``(2(T_s - T_e)/π)(π/2 - arctan(ξ^α))`` (< T_s - T_e) whatever ``|e1|`` was.
+        * ``inside_s``: on s = 0 from ``|e1| = ξ`` to ``tol``: exactly
           ``∫_tol^ξ de / (c (f(e) + e^{1+α}))`` (only exponential near 0: e1 → 0
           asymptotically, as Theorem 7 says).
-        * ``region_bound_s = reaching + sliding_outside``: bound for |e1| <= ξ (Theorem 7
+        * ``region_bound_s = reaching + sliding_outside``: bound for ``|e1| <= ξ`` (Theorem 7
           claims ``T_s``); ``convergence_bound_s = region_bound_s + inside_s``: bound for
-          |e1| < tol. Both are independent of the initial error (fixed time), neither is T_s.
+          ``|e1| < tol``. Both are independent of the initial error (fixed time), neither is T_s.
         """
         from scipy.integrate import quad
 
@@ -226,10 +227,8 @@ class FixedTimeNTSMC(Controller):
         }
 
     # -- control law -------------------------------------------------------------------------
-    def _evaluate_impl(self, t, x, ref, z, params: JointParams):
-        e1 = ref[0] - x[..., 2]
-        e2 = ref[1] - x[..., 3]
-        ph = params.K / params.J_m * (x[..., 2] - x[..., 0]) + ref[2]
+    def _law(self, t, e1, e2, phi, z):
+        """Eq. 54 (with ``c`` of eq. 49): ``u = −φ − c(f'(e1) + (1+α)|e1|^α) e2 − k_s(...)``."""
         al = self.alpha
         ae = np.abs(e1)
         sg = np.sign(e1)
@@ -247,5 +246,5 @@ class FixedTimeNTSMC(Controller):
         s = e2 + c * (f + ae * ae_al * sg)
         as_ = np.abs(s)
         reach = np.sign(s) * (as_ ** (1.0 + self.alpha_s) + as_ ** (1.0 - self.alpha_s))
-        u = -ph - c * (fp + (1.0 + al) * ae_al) * e2 - self.k_s * reach
-        return u, s, np.zeros((*np.shape(s), 0))
+        u = -phi - c * (fp + (1.0 + al) * ae_al) * e2 - self.k_s * reach
+        return u, np.zeros((*np.shape(s), 0)), {"s": s}
