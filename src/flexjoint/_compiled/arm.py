@@ -33,8 +33,8 @@ mode : int
     0 ``none``, 1 ``static``, 2 ``exact``.
 gains : float64[2, 9]
     Per joint, as ``closed_loop``: ``(0, α, ξ, a, b, c, α_s, k_s, ln ξ)`` (fixed-time) or
-    ``(1, q1, q2, α1, α2, κ1, κ2, ω, 0)`` (finite-time), ``(2, k_p, k_d, 0, ...)`` (PD on
-    the motor angle + ``K̂(θ_ref − q_d)``: Tomei's PD + gravity with the static reference).
+    ``(1, q1, q2, α1, α2, κ1, κ2, ω, 0)`` (finite-time), ``(2, k_p, k_d, g_j, B̂_j, 0...)``
+    (PD + gravity at the goal, Tomei 1991: ``u = −(g_j + k_p e1 + k_d e2)/B̂_j``).
 
 Outputs: ``out_y (m, 10)`` and ``out_aux (m, 8)`` = ``(τ1, τ2, s1, s2, e1_1, e1_2, e2_1, e2_2)``
 (``τ`` before saturation; compare with the limits to see clipping).
@@ -223,11 +223,8 @@ def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work):
             u, s, zd = finite_time_law(e1, e2, y[8 + j], phi, gains[j, 1], gains[j, 2],
                                        gains[j, 3], gains[j, 4], gains[j, 5], gains[j, 6],
                                        gains[j, 7])
-        else:
-            # PD on the motor angle + the reference's spring torque K̂(θ_ref − q_d): with the
-            # static reference this is g(q_d), Tomei's (1991) PD + gravity compensation
-            u = -(model[5 + j] * (work[10 + 3 * j] - work[5 * j]) + gains[j, 1] * e1
-                  + gains[j, 2] * e2) / model[7 + j]
+        else:  # PD + gravity at the goal (Tomei 1991): τ = g_j + k_p e1 + k_d e2
+            u = -(gains[j, 3] + gains[j, 1] * e1 + gains[j, 2] * e2) / gains[j, 4]
             s = 0.0
             zd = 0.0
         tau = -model[7 + j] * u
@@ -330,11 +327,6 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
     n = int(chain[0])
     ref = np.empty((n, 3))
     _chain_reference(t, refc, refs, mode, model, chain, n, ref)
-    qref = np.empty(n)
-    p = np.empty(5)
-    for j in range(n):
-        _plan(t, refc, refs, j, p)
-        qref[j] = p[0]
     tau = np.empty(n)
     spring = np.empty(n)
     for j in range(n):
@@ -354,9 +346,8 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
             u, s, zd = finite_time_law(e1, e2, y[4 * n + j], phi, gains[j, 1], gains[j, 2],
                                        gains[j, 3], gains[j, 4], gains[j, 5], gains[j, 6],
                                        gains[j, 7])
-        else:  # PD + spring torque of the reference (Tomei 1991 with the static reference)
-            u = -(model[j] * (ref[j, 0] - qref[j]) + gains[j, 1] * e1 + gains[j, 2] * e2) \
-                / model[n + j]
+        else:  # PD + gravity at the goal (Tomei 1991): τ = g_j + k_p e1 + k_d e2
+            u = -(gains[j, 3] + gains[j, 1] * e1 + gains[j, 2] * e2) / gains[j, 4]
             s = 0.0
             zd = 0.0
         tq = -model[n + j] * u
@@ -638,19 +629,23 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
 # ---------------------------------------------------------------------------------------
 # Python-side packing and a standalone entry point
 # ---------------------------------------------------------------------------------------
-def pack_gains(controller) -> np.ndarray:
-    """The 9 kernel gains of one controller (``gains[0]`` = kind).
+def pack_gains(controller, joint: int = 0) -> np.ndarray:
+    """The 9 kernel gains of one controller for joint ``joint`` (``gains[0]`` = kind).
 
-    Fixed-time NTSMC (kind 0), finite-time NTSMC (kind 1), or a PD on the motor angle plus
-    the reference's spring torque (kind 2): any object with ``kp`` and ``kd`` attributes
-    [N·m/rad, N·m·s/rad] and ``name == "pd-gravity"``.
+    Fixed-time NTSMC (kind 0), finite-time NTSMC (kind 1), or
+    :class:`~flexjoint.control.pd_gravity.PDGravity` (kind 2: ``(2, k_p, k_d, g_j, B_j)``).
     """
     from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.control.pd_gravity import PDGravity
     from flexjoint.errors import InvalidParameterError
 
-    if getattr(controller, "name", None) == "pd-gravity":
-        return np.array([2.0, float(controller.kp), float(controller.kd), 0.0, 0.0, 0.0, 0.0,
-                         0.0, 0.0])
+    if isinstance(controller, PDGravity):
+        b = controller.motor_inertia
+        b = b[joint] if b.size > joint else b[-1]
+        gg = controller.gravity
+        g = gg[joint] if gg.size > joint else gg[-1]
+        return np.array([2.0, controller.kp, controller.kd, float(g), float(b), 0.0, 0.0, 0.0,
+                         0.0])
     if isinstance(controller, FixedTimeNTSMC):
         a, b = controller.fe1_coefficients
         return np.array([0.0, controller.alpha, controller.xi, a, b, controller.c,
@@ -660,7 +655,7 @@ def pack_gains(controller) -> np.ndarray:
                          controller.alpha2, controller.kappa1, controller.kappa2,
                          controller.omega, 0.0])
     raise InvalidParameterError(
-        f"the compiled arm kernel supports FixedTimeNTSMC and FiniteTimeNTSMC, got "
+        f"the compiled arm kernels support FixedTimeNTSMC, FiniteTimeNTSMC and PDGravity, got "
         f"{type(controller).__name__}")
 
 
@@ -757,7 +752,7 @@ def run_arm(arm, plan, controllers, *, mode: str = "exact", t_end: float, model=
     ctrls = list(controllers) if isinstance(controllers, (list, tuple)) else [controllers] * n
     if len(ctrls) != n:
         raise InvalidParameterError(f"give 1 or {n} controllers, got {len(ctrls)}")
-    gains = np.stack([pack_gains(c) for c in ctrls])
+    gains = np.stack([pack_gains(c, j) for j, c in enumerate(ctrls)])
     refc, refs = pack_plan(plan)
     if x0 is None:
         x0 = ArmMotorReference(model, plan, "static" if mode == "none" else mode).initial_state()

@@ -91,7 +91,7 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         controllers = {"fixed-time": FixedTimeNTSMC(), "finite-time": FiniteTimeNTSMC(),
-                       "pd-gravity": PDGravity()}
+                       "pd-gravity": PDGravity.for_arm(arm, goal)}
     runs: dict[tuple[str, str, str], dict] = {}
     cases = []
     series = {}

@@ -21,12 +21,13 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
 from flexjoint.errors import InvalidParameterError, UnknownOptionError, reject_unknown
 from flexjoint.models.links import LinkDynamics, Planar2Links, SingleLink, URDFLinks
+from flexjoint.models.plant import Plant
 
 __all__ = ["Plant", "ElasticJointArm", "BUILTIN_ROBOTS", "robot_data_dir", "PER_JOINT_OPTIONS"]
 
@@ -38,23 +39,6 @@ PER_JOINT_OPTIONS = ("K", "B", "D", "D_l", "F_m", "torque_limit", "gear_ratio", 
 
 _UNITS = {"K": "N·m/rad", "B": "kg·m²", "D": "N·m·s/rad", "D_l": "N·m·s/rad",
           "F_m": "N·m·s/rad", "torque_limit": "N·m", "gear_ratio": "", "motor_inertia": "kg·m²"}
-
-
-@runtime_checkable
-class Plant(Protocol):
-    """What the n-joint driver needs from a plant (the single joint implements it too)."""
-
-    n_joints: int
-
-    def dynamics(self, t, x, tau, d=0.0) -> np.ndarray: ...
-
-    def gravity(self, q) -> np.ndarray: ...
-
-    def static_motor_angle(self, q) -> np.ndarray: ...
-
-    def motor_model(self) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def motor_drift(self, x) -> np.ndarray: ...
 
 
 def robot_data_dir() -> Path:
@@ -221,6 +205,15 @@ class ElasticJointArm:
         """Motor angles holding the links at rest at ``q``: ``θ = q + K⁻¹ g(q)`` (eq. 18) [rad]."""
         q = np.asarray(q, dtype=float)
         return q + self.links.gravity(q) / self.K
+
+    def static_motor_reference(self, ref) -> np.ndarray:
+        """Eq. 18 along a plan: ``θ = q + K⁻¹ g(q)`` and its two time derivatives.
+
+        ``ref`` ``(3, ..., n)`` = plan ``(q, q̇, q̈)``; returns ``(3, ..., n)``
+        (``feedforward="static"`` of :func:`flexjoint.simulate`).
+        """
+        ref = np.asarray(ref, dtype=float)
+        return ref[:3] + self.links.gravity_derivatives(ref[:3]) / self.K
 
     def motor_model(self) -> tuple[np.ndarray, np.ndarray]:
         """``(K, B)`` diagonals, each ``(n,)`` [N·m/rad, kg·m²]."""

@@ -4,7 +4,9 @@
   (sampled controller), any plant with the :class:`~flexjoint.models.plant.Plant` protocol;
 * :mod:`.scipy_ivp` — ``"scipy"`` (:func:`scipy.integrate.solve_ivp`, the accuracy reference);
 * :mod:`.compiled` — the numba kernels of the single joint (``"rk4-compiled"``,
-  ``"rk4-zoh-compiled"``, ``"dopri-compiled"``, ``"dop853-compiled"``).
+  ``"rk4-zoh-compiled"``, ``"dopri-compiled"``, ``"dop853-compiled"``);
+* :mod:`.arm` — the numba kernels of the elastic-joint arm (``"arm-compiled"``,
+  ``"arm-compiled-rk4"``: planar2 closed form and URDF serial chains).
 """
 
-from flexjoint.simulation.backends import compiled, numpy_fixed, scipy_ivp  # noqa: F401
+from flexjoint.simulation.backends import arm, compiled, numpy_fixed, scipy_ivp  # noqa: F401

@@ -1,0 +1,172 @@
+"""Compiled elastic-joint arm backends of :func:`flexjoint.simulate` (issue 11).
+
+``"arm-compiled"``
+    Adaptive DOP853 (rtol/atol of the options, dense output on the ``dt`` grid, exact steps
+    onto each joint's ``t_f``) of :func:`flexjoint._compiled.arm.arm_dop853`.
+``"arm-compiled-rk4"``
+    Fixed-step RK4 on the problem's grid (:func:`flexjoint._compiled.arm.arm_rk4`): for the
+    finite-time NTSMC (non-Lipschitz).
+
+They run an :class:`~flexjoint.models.arm.ElasticJointArm` over
+:class:`~flexjoint.models.links.Planar2Links` (closed form) or
+:class:`~flexjoint.models.links.URDFLinks` (compiled serial chain), one run (no batch), no
+disturbance, one controller (fixed-time NTSMC, finite-time NTSMC or PD + gravity) shared by
+the joints, and a joint-space plan of polynomial trajectories with ``feedforward="none"`` or
+``"static"``, or an :class:`~flexjoint.trajectories.arm_feedforward.ArmMotorReference` (exact,
+static or none) with ``feedforward="none"``. :meth:`ArmBackend.supports` says why not otherwise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flexjoint.errors import SimulationDivergedError
+from flexjoint.simulation.registry import Backend, register_backend
+
+__all__ = ["ArmBackend"]
+
+_NAMES = ("q", "q_dot", "theta", "theta_dot", "z")
+
+
+def _plan_and_mode(problem):
+    """``(JointSpacePlan, mode)`` or ``(None, reason)``."""
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint.trajectories.joint_space import JointSpacePlan
+    from flexjoint.trajectories.polynomial import PolynomialTrajectory
+
+    if len(problem.trajectories) != 1:
+        return None, "a batch of references"
+    ref = problem.trajectories[0]
+    if isinstance(ref, ArmMotorReference):
+        if problem.feedforward != "none":
+            return None, ("an ArmMotorReference is already a motor reference: use "
+                          "feedforward='none'")
+        if ref.arm is not problem.model:
+            return None, "the ArmMotorReference was built on another model than model="
+        plan, mode = ref.plan, ref.mode
+    elif isinstance(ref, JointSpacePlan):
+        if problem.feedforward not in ("none", "static"):
+            return None, f"feedforward={problem.feedforward!r}"
+        plan, mode = ref, problem.feedforward
+    else:
+        return None, f"reference of type {type(ref).__name__}"
+    if not all(isinstance(tr, PolynomialTrajectory) for tr in plan.trajectories):
+        return None, "non-polynomial joint trajectories"
+    return plan, mode
+
+
+class ArmBackend(Backend):
+    """Compiled closed loop of an elastic-joint arm (see the module docstring)."""
+
+    def __init__(self, name: str, fixed_step: bool):
+        self.name = name
+        self.fixed_step = fixed_step
+
+    def supports(self, problem) -> str | None:
+        from flexjoint.control.finite_time import FiniteTimeNTSMC
+        from flexjoint.control.fixed_time import FixedTimeNTSMC
+        from flexjoint.control.pd_gravity import PDGravity
+        from flexjoint.models.arm import ElasticJointArm
+        from flexjoint.models.links import Planar2Links, URDFLinks
+
+        plant, model = problem.plant, problem.model
+        if not isinstance(plant, ElasticJointArm) or not isinstance(model, ElasticJointArm):
+            return "plant and model must be ElasticJointArm"
+        if isinstance(plant.links, Planar2Links):
+            if not isinstance(model.links, Planar2Links):
+                return "the model's links must be Planar2Links too"
+        elif isinstance(plant.links, URDFLinks):
+            if not (isinstance(model.links, URDFLinks) and model.links.path == plant.links.path):
+                return "the model must use the same URDF as the plant"
+        else:
+            return f"links of type {type(plant.links).__name__}"
+        if problem.batch_shape:
+            return "batched runs"
+        if not problem.disturbance_is_zero:
+            return "disturbances"
+        if len(problem.controllers) != 1 or not isinstance(
+                problem.controllers[0], (FixedTimeNTSMC, FiniteTimeNTSMC, PDGravity)):
+            return "controllers other than one FixedTimeNTSMC, FiniteTimeNTSMC or PDGravity"
+        plan, why = _plan_and_mode(problem)
+        if plan is None:
+            return why
+        if why == "exact" and np.any(model.D != 0.0):
+            return "the exact reference needs D = 0"
+        return None
+
+    def __call__(self, problem):
+        from flexjoint._compiled.arm import (
+            MODE_CODES,
+            arm_dop853,
+            arm_rk4,
+            pack_gains,
+            pack_joint_parameters,
+            pack_plan,
+            pack_planar2,
+        )
+        from flexjoint._compiled.chain import pack_chain
+        from flexjoint.models.links import Planar2Links
+
+        plant, model = problem.plant, problem.model
+        n = plant.n_joints
+        plan, mode = _plan_and_mode(problem)
+        if isinstance(plant.links, Planar2Links):
+            kind = 0
+            pp, mp, chain = pack_planar2(plant), pack_planar2(model), np.zeros(1)
+        else:
+            kind = 1
+            pp, mp = pack_joint_parameters(plant), pack_joint_parameters(model)
+            chain = pack_chain(plant.links)
+        ctrl = problem.controllers[0]
+        gains = np.stack([pack_gains(ctrl, j) for j in range(n)])
+        refc, refs = pack_plan(plan)
+        nz = problem.n_states
+        y0 = np.zeros(5 * n)
+        y0[:4 * n] = problem.y0[:4 * n]
+        if nz:
+            y0[4 * n:] = problem.y0[4 * n:4 * n + n]
+        t_eval = problem.save_times()
+        opts = problem.options
+        out_y = np.zeros((t_eval.size, 5 * n))
+        out_aux = np.zeros((t_eval.size, 4 * n))
+        code = MODE_CODES[mode]
+        if self.fixed_step:
+            keep = problem.save_indices().astype(np.int64)
+            st, t_fail, qi, n_rhs = arm_rk4(kind, pp, mp, chain, refc, refs, code, gains, y0,
+                                            problem.t0, problem.dt, problem.n_steps, keep,
+                                            opts.max_abs_state, out_y, out_aux)
+        else:
+            breaks = np.unique([tr.t_f for tr in plan.trajectories
+                                if problem.t0 < tr.t_f < problem.t1]).astype(float)
+            st, t_fail, qi, n_rhs, _a, _r = arm_dop853(
+                kind, pp, mp, chain, refc, refs, code, gains, y0, problem.t0, problem.t1,
+                t_eval, breaks, opts.rtol, opts.atol, np.inf, opts.max_steps,
+                opts.max_abs_state, out_y, out_aux)
+        info = {"backend": self.name, "n_rhs_evaluations": int(n_rhs), "status": int(st),
+                "reference_mode": mode}
+        if st != 0:
+            from flexjoint._compiled.closed_loop import STATUS_MESSAGES
+
+            qi = int(qi)
+            name = (f"{_NAMES[qi // n]}[{qi % n}]" if 0 <= qi < 5 * n else
+                    f"tau[{qi - 5 * n}]" if qi < 6 * n else "step size")
+            msg = (f"{self.name} simulation failed at t={float(t_fail):.6g} s: "
+                   f"{STATUS_MESSAGES.get(int(st), 'failure')} ({name}); reduce dt or the "
+                   "tolerances, cross-check with solver='scipy', or choose gentler gains")
+            if problem.on_failure != "flag":
+                raise SimulationDivergedError(msg, time=float(t_fail), quantity=name)
+            info["message"] = msg
+            late = np.flatnonzero(t_eval > t_fail)
+            info["failed_step"] = (problem.save_indices()[late[0]] if late.size
+                                   else problem.n_steps)
+            out_y[late] = np.nan
+            out_aux[late] = np.nan
+        y = out_y[:, :4 * n + n * nz]
+        info["signals"] = {"tau": out_aux[:, :n], "s": out_aux[:, n:2 * n]}
+        if self.fixed_step:
+            info["n_steps"] = int(problem.n_steps)
+        return t_eval, y, info
+
+
+register_backend(ArmBackend("arm-compiled", fixed_step=False))
+register_backend(ArmBackend("arm-compiled-rk4", fixed_step=True))
