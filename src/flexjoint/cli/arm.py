@@ -2,8 +2,14 @@
 
 ``flexjoint arm info --robot {planar2,ur5,panda,PATH.urdf,PATH.toml} [--q DEG ...] [--json]``
 prints the mass matrix, the gravity torques, the static motor angles that hold the links at
-``q`` and the held-motor link mode frequencies at ``q``. Angles on the command line and in the
-``*_deg`` keys are in degrees; everything else SI.
+``q`` and the held-motor link mode frequencies at ``q``.
+
+``flexjoint arm track --robot R --start DEG... --goal DEG... [...]`` simulates the closed loop
+through :func:`flexjoint.simulate` (the compiled arm backends when they apply) and reports
+convergence, residual vibration, peak torques and saturation; ``--check-mujoco`` replays the
+applied torque history open loop in the independent MuJoCo model.
+
+Angles on the command line and in the ``*_deg`` keys are in degrees; everything else SI.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ def register(subparsers) -> None:
                       help="link angles in degrees, one per joint (default: all 0)")
     info.add_argument("--json", action="store_true", help="print machine-readable JSON")
     info.set_defaults(handler=_info)
+    _register_track(sub)
     p.set_defaults(handler=_no_subcommand, _arm_parser=p)
 
 
@@ -135,4 +142,288 @@ def _info_impl(args) -> int:
     if not modes.stable:
         print("warning: K + dg/dq is not positive definite at this pose: the links are not "
               "held in a stable equilibrium by the motors", file=sys.stderr)
+    return EXIT_OK
+
+
+# ------------------------------------------------------------------------------ arm track
+_PLANS = ("flat9", "quintic", "hotp", "cubic")
+_FEEDFORWARD = ("exact", "static", "none")
+_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity")
+_X0 = ("on_reference", "rest_at_zero")
+_TRACK_KEYS = ("robot", "start_deg", "goal_deg", "tf", "plan", "feedforward", "controller",
+               "torque_limit", "damping", "duration", "x0")
+
+
+def _choice(options):
+    def conv(text: str) -> str:
+        v = text.strip().lower()
+        if v not in options:
+            import argparse
+
+            raise argparse.ArgumentTypeError(
+                f"invalid choice {text!r} (choose from {', '.join(options)})")
+        return v
+    return conv
+
+
+def _register_track(sub) -> None:
+    t = sub.add_parser(
+        "track", help="closed-loop tracking of a joint-space move (per-joint NTSMC or PD + "
+                      "gravity) with metrics",
+        description="Simulate the elastic-joint arm tracking a rest-to-rest joint-space plan "
+                    "from --start to --goal (degrees) with the per-joint fixed-time or "
+                    "finite-time NTSMC on the motor side, or PD + gravity compensation "
+                    "(Tomei 1991). --feedforward selects the motor reference: exact "
+                    "(flatness: q_d + K^-1(M q_d'' + c + g)), static (eq. 18: q_d + K^-1 "
+                    "g(q_d)) or none (q_d). Torque limits saturate the plant and are reported.")
+    _robot_options(t)
+    t.add_argument("--start", nargs="+", type=finite_float, default=None, metavar="DEG",
+                   help="start link angles in degrees, one per joint (default: all 0)")
+    t.add_argument("--goal", nargs="+", type=finite_float, default=None, metavar="DEG",
+                   help="goal link angles in degrees, one per joint (required)")
+    t.add_argument("--tf", type=positive_float, default=None, metavar="S",
+                   help="plan duration in s (default 1.5)")
+    t.add_argument("--plan", type=_choice(_PLANS), default=None, metavar="{" + ",".join(_PLANS)
+                   + "}", help="plan family per joint (default flat9: zero derivatives 1-4 at "
+                               "both ends, as the exact feed-forward needs)")
+    t.add_argument("--feedforward", type=_choice(_FEEDFORWARD), default=None,
+                   metavar="{exact,static,none}", help="motor reference (default exact)")
+    t.add_argument("--controller", type=_choice(_CONTROLLERS), default=None,
+                   metavar="{fixed-time,finite-time,pd-gravity}",
+                   help="control law per joint (default fixed-time)")
+    t.add_argument("--torque-limit", nargs="+", type=positive_float, default=None,
+                   metavar="NM", help="motor torque limit per joint in N m (one value: all "
+                                      "joints; default: the robot's, planar2 none)")
+    t.add_argument("--damping", nargs="+", type=finite_float, default=None, metavar="NMS",
+                   help="joint (spring) damping D per joint in N m s/rad (default 0; the "
+                        "exact feed-forward needs 0)")
+    t.add_argument("--duration", type=positive_float, default=None, metavar="S",
+                   help="simulated time in s (default tf + 1.5)")
+    t.add_argument("--x0", type=_choice(_X0), default=None, metavar="{on_reference,"
+                   "rest_at_zero}", help="on_reference (default): at rest on the reference at "
+                                         "t = 0; rest_at_zero: every angle 0")
+    t.add_argument("--check-mujoco", action="store_true",
+                   help="replay the applied torque history open loop in the MuJoCo model of "
+                        "the arm and report the largest angle difference")
+    t.add_argument("--plot", metavar="FILE", default=None,
+                   help="write joint angles, link deflections and torques to FILE "
+                        "(.png/.svg/.pdf)")
+    t.add_argument("--save", metavar="FILE", default=None,
+                   help="write the time histories to FILE (.npz or .json)")
+    t.add_argument("--config", metavar="FILE.toml", default=None,
+                   help="read options from a TOML file (keys: " + ", ".join(_TRACK_KEYS)
+                        + "; per-joint arm parameters in an [arm] table as in docs/arms.md); "
+                          "explicit options win")
+    t.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    t.set_defaults(handler=_track)
+
+
+def _apply_track_config(args) -> None:
+    import tomllib
+    from pathlib import Path
+
+    from flexjoint.errors import reject_unknown
+
+    if args.config is None:
+        args.arm_table = None
+        return
+    path = Path(args.config)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InvalidParameterError(f"--config {str(path)!r} not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidParameterError(f"--config {str(path)!r} is not valid TOML: {exc}") from None
+    reject_unknown(data, (*_TRACK_KEYS, "arm"), context=f"--config {str(path)!r}")
+    dest = {"start_deg": "start", "goal_deg": "goal", "torque_limit": "torque_limit"}
+    for key, value in data.items():
+        if key == "arm":
+            continue
+        attr = dest.get(key, key)
+        if getattr(args, attr, None) is None or (attr == "robot" and args.robot == "planar2"):
+            if key in ("start_deg", "goal_deg", "torque_limit", "damping") and not isinstance(
+                    value, list):
+                value = [value]
+            setattr(args, attr, value)
+    arm = data.get("arm")
+    if arm is not None and not isinstance(arm, dict):
+        raise InvalidParameterError(f"--config {str(path)!r}: [arm] must be a table")
+    args.arm_table = arm
+
+
+def _joint_values(option: str, values, n: int, robot: str) -> np.ndarray:
+    arr = np.asarray(values, dtype=float).reshape(-1)
+    if arr.size == 1 and n > 1 and option in ("--torque-limit", "--damping"):
+        arr = np.full(n, arr[0])
+    if arr.size != n:
+        raise InvalidParameterError(
+            f"{option} has {arr.size} values, expected {n} (one per joint of {robot})")
+    return arr
+
+
+def _track(args) -> int:
+    from flexjoint.models.links import MissingDependencyError
+
+    try:
+        return _track_impl(args)
+    except MissingDependencyError as exc:
+        return _missing_dependency(exc)
+
+
+def _track_impl(args) -> int:
+    import time
+    import warnings
+
+    import flexjoint as fj
+    from flexjoint.control.pd_gravity import PDGravity
+    from flexjoint.errors import DoubtfulSettingWarning
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    t_start = time.perf_counter()
+    _apply_track_config(args)
+    arm = _load_arm(args)
+    if args.arm_table:
+        from flexjoint.errors import reject_unknown
+        from flexjoint.models.arm import PER_JOINT_OPTIONS
+
+        reject_unknown(args.arm_table, PER_JOINT_OPTIONS, context="--config [arm]")
+        table = {k: v for k, v in args.arm_table.items()}
+        arm = type(arm)._assemble(arm.links, {k: getattr(arm, k) for k in
+                                              ("K", "B", "D", "D_l", "F_m", "torque_limit")},
+                                  table, name=arm.name)
+    n = arm.n_joints
+    if args.goal is None:
+        raise InvalidParameterError(f"--goal is required: give {n} angles in degrees (one per "
+                                    f"joint of {arm.name})")
+    goal = np.radians(_joint_values("--goal", args.goal, n, arm.name))
+    start = (np.zeros(n) if args.start is None
+             else np.radians(_joint_values("--start", args.start, n, arm.name)))
+    changes = {}
+    if args.torque_limit is not None:
+        changes["torque_limit"] = _joint_values("--torque-limit", args.torque_limit, n, arm.name)
+    if args.damping is not None:
+        d = _joint_values("--damping", args.damping, n, arm.name)
+        if np.any(d < 0):
+            raise InvalidParameterError(f"--damping must be >= 0 N m s/rad, got {d.tolist()}")
+        changes["D"] = d
+    plant = arm.replace(**changes) if changes else arm
+    model = plant.replace(torque_limit=np.inf)      # the controller's model: no saturation
+    tf = 1.5 if args.tf is None else float(args.tf)
+    duration = tf + 1.5 if args.duration is None else float(args.duration)
+    if duration <= tf:
+        raise InvalidParameterError(
+            f"--duration must be > --tf (the residual vibration is measured after t_f), got "
+            f"{duration!r} s <= {tf!r} s")
+    family = args.plan or "flat9"
+    ff = args.feedforward or "exact"
+    plan = joint_plan(family, start, goal, tf)
+    if ff == "exact":
+        if np.any(model.D != 0):
+            raise InvalidParameterError(
+                "--feedforward exact needs --damping 0 (with joint damping the deflection "
+                "follows a filter); use --feedforward static")
+        reference, sim_ff = ArmMotorReference(model, plan, "exact"), "none"
+    else:
+        reference, sim_ff = plan, ff
+    kind = args.controller or "fixed-time"
+    if kind == "fixed-time":
+        ctrl = fj.FixedTimeNTSMC(xi=0.35)
+    elif kind == "finite-time":
+        ctrl = fj.FiniteTimeNTSMC()
+    else:
+        ctrl = PDGravity.for_arm(model, goal)
+    dt = 1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3
+    x0_reading = args.x0 or "on_reference"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        res = fj.simulate(plant, ctrl, reference, t_span=(0.0, duration), model=model,
+                          initial_condition=x0_reading, feedforward=sim_ff, dt=dt,
+                          rtol=1e-9, atol=1e-9)
+    t = res.t
+    x = res.x
+    q = x[:, :n]
+    tau_req = res.per_joint("tau")
+    tau = plant.clip_torque(tau_req)
+    saturated = bool(np.any(plant.saturated(tau_req)))
+    from flexjoint.analysis.metrics import convergence_time
+
+    e1 = res.per_joint("e1")
+    conv = []
+    for j in range(n):
+        c = convergence_time(t, e1[:, j], 1e-3)
+        conv.append(None if c is None or not np.isfinite(c) else float(c))
+    after = t >= tf
+    dev = q[after] - goal
+    resid = float(np.max(0.5 * (dev.max(axis=0) - dev.min(axis=0))))
+    out = {
+        "robot": arm.name,
+        "joints": n,
+        "controller": kind,
+        "feedforward": ff,
+        "plan": family,
+        "tf_s": tf,
+        "duration_s": duration,
+        "convergence_time_s": conv,
+        "residual_vibration_rad": resid,
+        "peak_motor_torque_Nm": [float(v) for v in np.abs(tau).max(axis=0)],
+        "saturated": saturated,
+        "solver": res.metadata.get("integrator"),
+        "success": bool(res.success),
+    }
+    if args.check_mujoco:
+        from flexjoint.models.mujoco_model import build_mujoco_model, replay_torque
+
+        mj = build_mujoco_model(plant, timestep=float(t[1] - t[0]))
+
+        def torque(tt):
+            return np.array([np.interp(tt, t, tau[:, j]) for j in range(n)])
+
+        _tm, xm = replay_torque(mj, x[0], torque, float(t[-1]), t_out=t,
+                                torque_limit=plant.torque_limit)
+        cols = np.r_[0:n, 2 * n:3 * n]
+        diff = np.abs(xm[:, cols] - x[:, cols]).max(axis=1)
+        out["mujoco_max_abs_diff_rad"] = float(diff.max())
+        out["mujoco_max_abs_diff_until_tf_rad"] = float(diff[t <= tf].max())
+        # the same torque replayed open loop on flexjoint's own plant: an arm held against
+        # gravity by a fixed torque history is unstable, so any replay drifts from the
+        # closed-loop record; this is the size of that drift (MuJoCo cannot do better)
+        from scipy.integrate import solve_ivp
+
+        sol = solve_ivp(lambda tt, xx: plant.dynamics(tt, xx, torque(tt)), (t[0], t[-1]), x[0],
+                        method="DOP853", rtol=1e-10, atol=1e-10, t_eval=t, max_step=1e-2)
+        own = np.abs(sol.y.T[:, cols] - x[:, cols]).max(axis=1) if sol.success else diff * np.nan
+        out["open_loop_replay_max_abs_diff_rad"] = float(np.max(own))
+        out["mujoco_vs_open_loop_replay_max_abs_diff_rad"] = float(
+            np.abs(xm[:, cols] - sol.y.T[:, cols]).max()) if sol.success else None
+    if args.plot:
+        from flexjoint.presentation.plotting.arms import arm_result_figure
+        from flexjoint.presentation.plotting.beyond import save_figure
+
+        fig = arm_result_figure(t, q, plan.evaluate(t, 0)[0], x[:, 2 * n:3 * n] - q, tau,
+                                title=f"{arm.name}: {kind}, {ff} feed-forward, {family} plan "
+                                      f"in {tf:g} s")
+        save_figure(fig, args.plot)
+        out["plot"] = str(args.plot)
+    if args.save:
+        res.save(args.save)
+        out["save"] = str(args.save)
+    out["wall_s"] = time.perf_counter() - t_start
+    if args.json:
+        emit_json(out)
+        return EXIT_OK
+    print(f"robot: {arm.name} ({n} joints), {kind}, {ff} feed-forward, {family} plan, "
+          f"t_f = {tf:g} s, {duration:g} s simulated ({out['solver']})")
+    print("convergence time |e1| < 1e-3 rad [s]: "
+          + ", ".join("never" if c is None else f"{c:.4g}" for c in conv))
+    print(f"residual vibration after t_f [rad]:  {resid:.4g}")
+    print("peak motor torque [N m]:              "
+          + ", ".join(f"{v:.4g}" for v in out["peak_motor_torque_Nm"])
+          + ("  (saturated)" if saturated else ""))
+    if "mujoco_max_abs_diff_rad" in out:
+        print(f"MuJoCo open-loop replay, max |angle difference| [rad]: "
+              f"{out['mujoco_max_abs_diff_rad']:.3g} (until t_f: "
+              f"{out['mujoco_max_abs_diff_until_tf_rad']:.3g}; flexjoint's own open-loop replay "
+              f"drifts by {out['open_loop_replay_max_abs_diff_rad']:.3g})")
+    print(f"wall time [s]: {out['wall_s']:.2f}")
     return EXIT_OK

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["arm_tracking_figure"]
+__all__ = ["arm_tracking_figure", "arm_result_figure"]
 
 _COLORS = {"fixed-time": "C0", "finite-time": "C1", "pd-gravity": "C2"}
 
@@ -61,4 +61,33 @@ def arm_tracking_figure(study: dict[str, Any], *, reference: str = "exact",
     fig.suptitle(f"planar2, {cfg['plan']} plan {tuple(cfg['start_deg'])}° → "
                  f"{tuple(cfg['goal_deg'])}° in {cfg['t_f']:g} s, {reference} motor reference"
                  + (" (torque limited)" if limited else ""))
+    return fig
+
+
+def arm_result_figure(t, q, q_plan, deflection, tau, *, title: str = ""):
+    """3 × n panels of one arm run: link angle with the plan, deflection θ − q, torque.
+
+    Arrays ``(N, n)`` [rad, rad, rad, N·m]; angles plotted in degrees.
+    """
+    import numpy as np
+
+    plt = _plt()
+    n = q.shape[1]
+    fig, axes = plt.subplots(3, n, figsize=(3.2 * n + 1, 7.5), sharex=True, squeeze=False,
+                             constrained_layout=True)
+    for j in range(n):
+        axes[0, j].plot(t, np.degrees(q_plan[:, j]), "k--", lw=1, label="plan q_d")
+        axes[0, j].plot(t, np.degrees(q[:, j]), "C0", label="q")
+        axes[1, j].plot(t, np.degrees(deflection[:, j]), "C1")
+        axes[2, j].plot(t, tau[:, j], "C2")
+        axes[0, j].set_title(f"joint {j + 1}")
+        axes[0, j].set_ylabel("link angle [deg]")
+        axes[1, j].set_ylabel("deflection θ − q [deg]")
+        axes[2, j].set_ylabel("motor torque [N·m]")
+        axes[2, j].set_xlabel("time [s]")
+        for ax in axes[:, j]:
+            ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
     return fig
