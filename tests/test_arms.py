@@ -506,3 +506,66 @@ def test_compiled_ur5_short_run_matches_scipy():
 
     sol = solve_ivp(rhs, (0, 0.05), x0, method="DOP853", rtol=1e-10, atol=1e-10, t_eval=t_out)
     assert np.abs(sol.y.T - r["y"][:, :4 * n])[:, np.r_[0:n, 2 * n:3 * n]].max() <= 1e-9
+
+
+# ------------------------------------------------------------- the driver and the backends
+def test_simulate_arm_compiled_backend_matches_scipy(planar2):
+    """fj.simulate on the arm: compiled backend vs the scipy backend (numpy plant)."""
+    plan = joint_plan("flat9", np.radians([0.0, 0.0]), np.radians([60.0, -30.0]), 0.6)
+    ctrl = fj.FixedTimeNTSMC(xi=0.3)
+    x0 = planar2.rest_state(np.radians([2.0, -2.0]))
+    for ref, ff in ((plan, "static"), (ArmMotorReference(planar2, plan, "exact"), "none")):
+        kw = dict(t_span=(0.0, 0.8), x0=x0, feedforward=ff, dt=1e-3, rtol=1e-11, atol=1e-11)
+        a = fj.simulate(planar2, ctrl, ref, solver="arm-compiled", **kw)
+        b = fj.simulate(planar2, ctrl, ref, solver="scipy", **kw)
+        assert a.success and b.success
+        assert a.metadata["integrator"] == "arm-compiled"
+        assert np.abs(a.x - b.x).max() <= 1e-8
+        assert np.abs(a.tau - b.tau).max() <= 1e-6 * np.abs(b.tau).max()
+    # solver="auto" picks the compiled arm backend for the fixed-time law
+    r = fj.simulate(planar2, ctrl, plan, t_span=(0.0, 0.2), initial_condition="on_reference",
+                    feedforward="static", dt=1e-3)
+    assert r.metadata["integrator"] == "arm-compiled"
+
+
+def test_simulate_arm_finite_time_and_pd_gravity_rk4(planar2):
+    from flexjoint.control.pd_gravity import PDGravity
+
+    plan = joint_plan("flat9", [0.0, 0.0], [0.6, -0.3], 0.5)
+    x0 = planar2.rest_state(np.array([0.02, -0.02]))
+    for ctrl in (fj.FiniteTimeNTSMC(), PDGravity.for_arm(planar2, plan.end)):
+        kw = dict(t_span=(0.0, 0.3), x0=x0, feedforward="static", dt=2e-4)
+        a = fj.simulate(planar2, ctrl, plan, solver="arm-compiled-rk4", **kw)
+        b = fj.simulate(planar2, ctrl, plan, solver="rk4", **kw)
+        assert np.abs(a.x - b.x).max() <= 1e-9
+        if a.z.size:
+            assert np.abs(a.z - b.z).max() <= 1e-9
+
+
+def test_pd_gravity_regulates_to_the_goal(planar2):
+    """Tomei's PD + gravity: from rest elsewhere to rest at the goal (motor damping only)."""
+    from flexjoint.control.pd_gravity import PDGravity
+
+    goal = np.radians([45.0, -20.0])
+    plan = joint_plan("flat9", goal, goal, 1.0)
+    ctrl = PDGravity.for_arm(planar2, goal, kp=50.0, kd=3.0)
+    r = fj.simulate(planar2, ctrl, plan, t_span=(0.0, 8.0), x0=planar2.rest_state(goal + 0.1),
+                    feedforward="static", dt=2e-3, solver="arm-compiled")
+    assert np.abs(r.x[-1, :2] - goal).max() <= 1e-3
+    assert np.abs(r.x[-1, 4:6] - planar2.static_motor_angle(goal)).max() <= 1e-3
+    with pytest.raises(InvalidParameterError, match="kp"):
+        PDGravity(kp=-1.0)
+
+
+def test_arm_backend_refuses_what_it_does_not_run(planar2):
+    from flexjoint.simulation import get_backend
+    from flexjoint.simulation.problem import SolverOptions, build_problem
+
+    plan = joint_plan("flat9", [0.0, 0.0], [0.6, -0.3], 0.5)
+    ctrl = fj.FixedTimeNTSMC(xi=0.3)
+    prob = build_problem(planar2, ctrl, plan, (0.0, 0.1), feedforward="none",
+                         disturbance=fj.Disturbance.step(0.1), options=SolverOptions(dt=1e-3))
+    assert "disturbance" in get_backend("arm-compiled").supports(prob)
+    prob = build_problem(fj.JointParams.paper(), ctrl, fj.quintic(1.0), (0.0, 0.1),
+                         options=SolverOptions(dt=1e-3))
+    assert "ElasticJointArm" in get_backend("arm-compiled").supports(prob)

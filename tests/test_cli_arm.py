@@ -96,3 +96,76 @@ def test_arm_info_urdf_with_options(capsys, tmp_path):
     got, want = json.loads(out), json.loads(ref)
     assert np.allclose(got["mode_frequencies_hz"], want["mode_frequencies_hz"], rtol=1e-12)
     assert math.isclose(got["gravity_torque_Nm"][0], want["gravity_torque_Nm"][0], rel_tol=1e-12)
+
+
+# ------------------------------------------------------------------------------ arm track
+def test_arm_track_planar2_json_keys_and_numbers(capsys, tmp_path):
+    plot = tmp_path / "track.png"
+    save = tmp_path / "track.npz"
+    rc, out, err = _run(capsys, "arm", "track", "--robot", "planar2", "--start", "0", "0",
+                        "--goal", "40", "-20", "--tf", "1.0", "--duration", "1.5",
+                        "--plot", str(plot), "--save", str(save), "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    for key in ("robot", "joints", "convergence_time_s", "residual_vibration_rad",
+                "peak_motor_torque_Nm", "saturated", "wall_s"):
+        assert key in data
+    assert data["joints"] == 2 and len(data["convergence_time_s"]) == 2
+    assert data["residual_vibration_rad"] <= 1e-8   # exact feed-forward from the reference
+    assert data["saturated"] is False
+    assert data["solver"] == "arm-compiled"
+    assert plot.read_bytes().startswith(b"\x89PNG") and save.exists()
+
+
+def test_arm_track_static_leaves_vibration_and_limits_saturate(capsys):
+    base = ["arm", "track", "--goal", "40", "-20", "--tf", "1.0", "--duration", "1.6",
+            "--json"]
+    rc, out, _ = _run(capsys, *base, "--feedforward", "static")
+    assert rc == 0
+    static = json.loads(out)
+    assert static["residual_vibration_rad"] > 1e-5
+    rc, out, _ = _run(capsys, *base, "--torque-limit", "8", "2")
+    assert rc == 0
+    lim = json.loads(out)
+    assert lim["saturated"] is True
+    assert lim["peak_motor_torque_Nm"][0] <= 8.0 + 1e-12
+
+
+def test_arm_track_pd_gravity_and_mujoco_check(capsys):
+    pytest.importorskip("mujoco")
+    rc, out, err = _run(capsys, "arm", "track", "--goal", "20", "-10", "--tf", "0.5",
+                        "--duration", "0.8", "--controller", "pd-gravity", "--check-mujoco",
+                        "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    assert data["mujoco_max_abs_diff_until_tf_rad"] <= 1e-5
+    assert data["mujoco_vs_open_loop_replay_max_abs_diff_rad"] <= 1e-5
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--goal", "1"], "--goal has 1 values, expected 2"),
+    (["--robot", "ur5", "--goal", "1", "2"], "--goal has 2 values, expected 6"),
+    (["--goal", "1", "2", "--torque-limit", "1", "2", "3"], "--torque-limit has 3 values"),
+    (["--goal", "1", "2", "--damping", "0.1", "0.1"], "needs --damping 0"),
+    (["--goal", "1", "2", "--tf", "2", "--duration", "1"], "--duration must be > --tf"),
+    (["--goal", "1", "2", "--controller", "lqr"], "invalid choice"),
+    ([], "--goal is required"),
+    (["--robot", "kuka", "--goal", "1"], "planar2, ur5, panda"),
+])
+def test_arm_track_bad_input(capsys, argv, needle):
+    rc, _, err = _run(capsys, "arm", "track", *argv)
+    assert rc == 2
+    assert needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_arm_track_config_file(capsys, tmp_path):
+    cfg = tmp_path / "track.toml"
+    cfg.write_text('goal_deg = [30.0, -10.0]\ntf = 0.8\nduration = 1.2\nfeedforward = "static"\n'
+                   '[arm]\nK = [300.0, 150.0]\n')
+    rc, out, err = _run(capsys, "arm", "track", "--config", str(cfg), "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    assert data["feedforward"] == "static" and data["tf_s"] == 0.8
+    cfg.write_text('goal_deg = [30.0, -10.0]\ngoall = 3\n')
+    rc, _, err = _run(capsys, "arm", "track", "--config", str(cfg))
+    assert rc == 2 and "goall" in err

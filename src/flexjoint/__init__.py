@@ -40,9 +40,9 @@ from flexjoint.errors import (
     UnknownKeywordError,
     UnknownOptionError,
 )
-from flexjoint.models.arm import ElasticJointArm, Plant
+from flexjoint.models.arm import ElasticJointArm
 from flexjoint.models.disturbance import Disturbance
-from flexjoint.models.links import LinkDynamics, Planar2Links, SingleLink, URDFLinks
+from flexjoint.models.links import Planar2Links, SingleLink, URDFLinks
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
 from flexjoint.optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
@@ -141,8 +141,6 @@ __all__ = [
     "BatchResult",
     "ParameterSample",
     # multi-link elastic-joint arms (issue 11)
-    "Plant",
-    "LinkDynamics",
     "Planar2Links",
     "SingleLink",
     "URDFLinks",

@@ -25,7 +25,12 @@ from typing import Any
 
 import numpy as np
 
-from flexjoint.errors import InvalidParameterError, UnknownOptionError, reject_unknown
+from flexjoint.errors import (
+    InvalidParameterError,
+    UnknownOptionError,
+    reject_unknown,
+    suggest_keywords,
+)
 from flexjoint.models.links import LinkDynamics, Planar2Links, SingleLink, URDFLinks
 from flexjoint.models.plant import Plant
 
@@ -75,6 +80,7 @@ def _per_joint(name: str, value, n: int, *, positive: bool = False, allow_inf: b
     return arr
 
 
+@suggest_keywords
 @dataclass(frozen=True, eq=False)
 class ElasticJointArm:
     """n-joint elastic-joint arm (Spong's reduced model) over a :class:`LinkDynamics`.
