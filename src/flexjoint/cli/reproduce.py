@@ -167,6 +167,16 @@ def _check_finite(obj, path: str = "summary") -> None:
         raise ValueError(f"non-finite number at {path}: {obj!r}")
 
 
+def _arms(quick: bool):
+    """The multi-link arm study (flexjoint.experiments.arms), JSON-ready or ``{"error": ...}``."""
+    try:
+        from flexjoint.experiments.arms import arms_summary
+
+        return arms_summary(quick=quick)
+    except Exception as exc:  # noqa: BLE001 - reported, not hidden
+        return {"error": f"arms_summary failed: {type(exc).__name__}: {exc}"}
+
+
 def _beyond(quick: bool, seed: int):
     """The 'beyond the paper' summary of flexjoint.experiments.beyond, JSON-ready.
 
@@ -182,6 +192,8 @@ def _beyond(quick: bool, seed: int):
     except Exception as exc:  # noqa: BLE001 - reported, not hidden
         return {"error": f"beyond_summary failed: {type(exc).__name__}: {exc}"}
     d = res.to_dict() if hasattr(res, "to_dict") else res
+    d = dict(d)
+    d["arms"] = _arms(quick)
     try:
         d = json.loads(json.dumps(d, default=json_default))
         _check_finite(d, "beyond")

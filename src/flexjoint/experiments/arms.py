@@ -1,8 +1,8 @@
 """The multi-link arm study of the report (issue 11): planar2, controllers × references × limits.
 
-Data only (no I/O): :func:`arm_study` runs the planar2 arm on the compiled kernel
-(:func:`flexjoint._compiled.arm.run_arm`) for the fixed-time and finite-time NTSMC per joint
-and the PD + gravity baseline (Tomei 1991), the exact (flatness) and static (eq. 18) motor
+Data only (no I/O): :func:`arm_study` runs the planar2 arm through :func:`flexjoint.simulate`
+(the compiled ``arm-compiled``/``arm-compiled-rk4`` backends) for the fixed-time and
+finite-time NTSMC per joint and the PD + gravity baseline (Tomei 1991), the exact (flatness)
 references, with and without a torque limit,
 and returns metrics and time histories (joint angles, link deflections θ − q, torques).
 """
@@ -18,7 +18,7 @@ import numpy as np
 
 from flexjoint.errors import DoubtfulSettingWarning
 
-__all__ = ["ArmStudyConfig", "arm_study", "arm_track_metrics"]
+__all__ = ["ArmStudyConfig", "arm_study", "arm_track_metrics", "arms_summary"]
 
 
 @dataclass(frozen=True)
@@ -74,10 +74,11 @@ def arm_track_metrics(t, y, aux, n: int, goal, t_f: float, *, tol: float = 1e-3,
 
 def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
     """Run the planar2 cases; returns ``{"config", "cases": [...], "series": {...}}``."""
-    from flexjoint._compiled.arm import run_arm
+    import flexjoint as fj
     from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
     from flexjoint.control.pd_gravity import PDGravity
     from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import joint_plan
 
     cfg = config or ArmStudyConfig()
@@ -92,7 +93,6 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         controllers = {"fixed-time": FixedTimeNTSMC(), "finite-time": FiniteTimeNTSMC(),
                        "pd-gravity": PDGravity.for_arm(arm, goal)}
-    runs: dict[tuple[str, str, str], dict] = {}
     cases = []
     series = {}
     qd = plan.evaluate(t_out, 0)[0]
@@ -106,13 +106,21 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
                 else:
                     lim = None
                     plant = arm
-                # the finite-time law is non-Lipschitz at e2 = 0: fixed-step RK4 (as the
-                # single-joint kernels); the fixed-time loop: adaptive DOP853
-                kw = (dict(method="rk4", dt=1e-4) if ctrl_name == "finite-time"
-                      else dict(method="dop853", rtol=1e-9, atol=1e-9))
-                r = run_arm(plant, plan, ctrl, mode=mode, t_end=cfg.duration, x0=x0,
-                            t_eval=t_out, model=arm, **kw)
-                tt, y, aux = r["t"], r["y"], r["aux"]
+                # fj.simulate picks the compiled arm backends: adaptive DOP853 for the
+                # Lipschitz laws, fixed-step RK4 for the finite-time NTSMC (non-Lipschitz)
+                ref = (ArmMotorReference(arm, plan, "exact") if mode == "exact" else plan)
+                dt = 1e-4 if ctrl_name == "finite-time" else 1e-3
+                res = fj.simulate(plant, ctrl, ref, t_span=(0.0, cfg.duration), model=arm,
+                                  x0=x0, feedforward="none" if mode == "exact" else mode,
+                                  dt=dt, rtol=1e-9, atol=1e-9,
+                                  options={"save_every": max(1, round(cfg.duration / dt
+                                                                      / (cfg.n_out - 1)))})
+                tt = res.t
+                y = np.concatenate([res.x, res.z], axis=-1) if res.z.size else res.x
+                tau_req = res.per_joint("tau")
+                aux = np.concatenate([tau_req, res.per_joint("s"), res.per_joint("e1"),
+                                      res.per_joint("e2")], axis=-1)
+                r = {"message": res.message, "integrator": res.metadata.get("integrator")}
                 m = arm_track_metrics(tt, y, aux, n, goal, cfg.t_f, torque_limit=lim)
                 m["max_link_tracking_error_rad"] = float(np.abs(y[:, :n] - plan.evaluate(
                     tt, 0)[0]).max())
@@ -121,10 +129,31 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
                 label = f"{ctrl_name} / {mode}" + (" / limited" if limited else "")
                 cases.append({"name": label, "controller": ctrl_name, "reference": mode,
                               "torque_limit_Nm": None if lim is None else [float(v) for v in lim],
-                              "status": r["message"], **m})
+                              "status": r["message"], "solver": r["integrator"], **m})
                 tau = aux[:, :n] if lim is None else np.clip(aux[:, :n], -lim, lim)
                 series[label] = {"t": tt, "q": y[:, :n], "deflection": y[:, 2 * n:3 * n]
                                  - y[:, :n], "tau": tau, "e1": aux[:, 2 * n:3 * n]}
-                runs[(ctrl_name, mode, str(limited))] = r
     return {"config": asdict(cfg), "cases": cases, "series": series,
             "plan": {"t": t_out, "q": qd}}
+
+
+def arms_summary(quick: bool = True) -> dict[str, Any]:
+    """JSON-ready summary of :func:`arm_study` for the report (series subsampled).
+
+    ``cases``: the metrics table; ``series``: for the unlimited runs, ``t`` and per joint the
+    link angle, deflection and torque on at most 201 points; ``plan``: the plan on the same
+    grid. ``quick`` shortens the run (3 s instead of 4 s, coarser output).
+    """
+    cfg = ArmStudyConfig(duration=3.0, n_out=301) if quick else ArmStudyConfig()
+    st = arm_study(cfg)
+    step = max(1, (cfg.n_out - 1) // 200)
+    series = {}
+    for name, s in st["series"].items():
+        if name.endswith("limited"):
+            continue
+        series[name] = {"t": s["t"][::step].tolist(), "q": s["q"][::step].tolist(),
+                        "deflection": s["deflection"][::step].tolist(),
+                        "tau": s["tau"][::step].tolist()}
+    return {"config": st["config"], "cases": st["cases"], "series": series,
+            "plan": {"t": st["plan"]["t"][::step].tolist(),
+                     "q": st["plan"]["q"][::step].tolist()}}

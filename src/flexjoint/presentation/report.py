@@ -476,7 +476,61 @@ def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
         studies.append({"id": "beyond-montecarlo", "title": "Monte Carlo robustness",
                         "paragraphs": paras, "table": {"head": head, "rows": body},
                         "figures": figs})
+    arms = beyond.get("arms")
+    if arms:
+        studies.append(_arms_study(arms))
     return studies
+
+
+def _arms_study(arms: Mapping[str, Any]) -> dict[str, Any]:
+    """The "Multi-link arms" section (data of :func:`flexjoint.experiments.arms.arms_summary`)."""
+    if "error" in arms:
+        return {"id": "beyond-arms", "title": "Multi-link arms (planar2)",
+                "paragraphs": [f"Not available: {arms['error']}"], "table": None,
+                "figures": []}
+    import numpy as np
+
+    from flexjoint.presentation.plotting import arms as aplot
+
+    cfg = arms["config"]
+    head = ["controller", "motor reference", "torque limit [N·m]", "convergence |e1| < 1e-3 [s]",
+            "residual after t_f [rad]", "peak |τ| [N·m]", "saturated"]
+    body = []
+    for c in arms["cases"]:
+        lim = c["torque_limit_Nm"]
+        body.append([c["controller"], c["reference"],
+                     "none" if lim is None else ", ".join(f"{v:.3g}" for v in lim),
+                     ", ".join("never" if v is None else f"{v:.3g}"
+                               for v in c["convergence_time_s"]),
+                     f"{c['residual_vibration_rad']:.2g}",
+                     ", ".join(f"{v:.3g}" for v in c["peak_motor_torque_Nm"]),
+                     "yes" if c["saturated"] else "no"])
+    series = {k: {kk: np.asarray(vv) for kk, vv in v.items()} for k, v in arms["series"].items()}
+    study = {"config": cfg, "cases": [c for c in arms["cases"]], "series": series,
+             "plan": {k: np.asarray(v) for k, v in arms["plan"].items()}}
+    figs = []
+    for ref in ("exact", "static"):
+        figs.append({"alt": f"planar2 joint angles, deflections and torques, {ref} reference",
+                     "b64": _b64(_png(aplot.arm_tracking_figure(study, reference=ref))),
+                     "caption": (f"{ref} motor reference: the link angles follow the plan "
+                                 "(dashed); the deflection θ − q is the spring's share of the "
+                                 "motion, the torque panel what the motors deliver.")})
+    paras = [
+        f"The two-link planar arm of issue 11 (rods 2/1 kg, 0.5/0.4 m, K = 200/100 N·m/rad, "
+        f"B = 0.05/0.02 kg·m²) moves {tuple(cfg['start_deg'])}° → {tuple(cfg['goal_deg'])}° "
+        f"along a degree-9 ({cfg['plan']}) plan in {cfg['t_f']:g} s, starting at rest on the "
+        "reference, under three per-joint motor-side laws: the fixed-time and finite-time "
+        "NTSMC (the paper's, per joint with φ = θ̈_ref + B⁻¹K(θ − q)) and the PD + gravity "
+        "baseline (Tomei 1991). The exact motor reference (flatness: θ_d = q_d + "
+        "K⁻¹(M q̈_d + c + g)) leaves no residual vibration on the nominal arm; the paper's "
+        "static reading (eq. 18) leaves the dynamic deflection to ring (the joints have no "
+        "damping). The limited rows clip every motor to "
+        f"{cfg['limit_fraction']:.0%} of the unlimited run's peak torque: the motors lose the "
+        "reference and the links swing. Computed by flexjoint.experiments.arms through "
+        "flexjoint.simulate (compiled arm backends); docs/arms.md has the model and the "
+        "cross-checks (pinocchio, MuJoCo)."]
+    return {"id": "beyond-arms", "title": "Multi-link arms (planar2)", "paragraphs": paras,
+            "table": {"head": head, "rows": body}, "figures": figs}
 
 
 # --------------------------------------------------------------------------- page
