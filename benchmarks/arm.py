@@ -46,19 +46,10 @@ from flexjoint.models.arm import ElasticJointArm, robot_data_dir
 from flexjoint.trajectories.arm_feedforward import ArmMotorReference
 from flexjoint.trajectories.joint_space import joint_plan
 
-_UNIT = None
-
 
 def _law(ctrl, e1, e2, phi):
-    """The single-link fixed-time law applied elementwise: u for errors and φ per joint."""
-    global _UNIT
-    if _UNIT is None:
-        _UNIT = fj.JointParams(K=1e-300, J_m=1.0, J_l=1.0, Mgl=0.0)
-    x = np.zeros(e1.shape + (4,))
-    x[..., 2] = -e1
-    x[..., 3] = -e2
-    ref = np.stack([np.zeros_like(e1), np.zeros_like(e1), phi])
-    return ctrl._evaluate_impl(0.0, x, ref, None, _UNIT)[0]
+    """The controller's law applied elementwise: u for the errors and φ of each joint."""
+    return ctrl.law(0.0, e1, e2, phi, np.zeros((*np.shape(e1), 0)))[0]
 
 
 def _numpy_rhs(arm, ref, ctrl):

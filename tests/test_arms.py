@@ -382,16 +382,13 @@ def test_compiled_planar2_kernel_matches_scipy_numpy(planar2, mode):
     r = run_planar2(planar2, plan, ctrls, mode=mode, t_end=t_end, x0=x0, rtol=1e-12,
                     atol=1e-12, t_eval=np.linspace(0, t_end, 51))
     assert r["status"] == 0
-    unit = fj.JointParams(K=1e-300, J_m=1.0, J_l=1.0, Mgl=0.0)  # φ is passed in via ref[2]
 
     def rhs(t, x):
         th = ref.evaluate(np.array(t), 2)
         phi = th[2] + planar2.motor_drift(x)
-        u = np.empty(2)
-        for j in range(2):
-            xs = np.array([0.0, 0.0, x[4 + j], x[6 + j]])
-            out = ctrls[j].evaluate(t, xs, np.array([th[0, j], th[1, j], phi[j]]), params=unit)
-            u[j] = out.u
+        # the single-link law of each joint, on that joint's (e1, e2, φ)
+        u = np.array([ctrls[j].evaluate(t, th[0, j] - x[4 + j], th[1, j] - x[6 + j],
+                                        phi[j]).u for j in range(2)])
         return planar2.dynamics(t, x, -planar2.B * u)
 
     sol = solve_ivp(rhs, (0, t_end), x0, method="DOP853", rtol=1e-12, atol=1e-12,
@@ -461,7 +458,6 @@ def test_compiled_chain_closed_loop_rhs_matches_numpy(mode):
     refc, refs = pack_plan(plan)
     gains = np.stack([pack_gains(ctrl)] * n)
     chain = pack_chain(arm.links)
-    unit = fj.JointParams(K=1e-300, J_m=1.0, J_l=1.0, Mgl=0.0)
     rng = np.random.default_rng(8)
     for t in (0.1, 0.45, 0.8):
         x = ref.initial_state() + rng.normal(size=4 * n) * 0.01
@@ -471,9 +467,7 @@ def test_compiled_chain_closed_loop_rhs_matches_numpy(mode):
         chain_rhs(t, y, dy, p, p, chain, refc, refs, MODE_CODES[mode], gains, aux)
         th = ref.evaluate(np.array(t), 2)
         phi = th[2] + arm.motor_drift(x)
-        u = np.array([ctrl.evaluate(t, np.array([0, 0, x[2 * n + j], x[3 * n + j]]),
-                                    np.array([th[0, j], th[1, j], phi[j]]), params=unit).u
-                      for j in range(n)])
+        u = ctrl.evaluate(t, th[0] - x[2 * n:3 * n], th[1] - x[3 * n:], phi).u
         assert np.abs(aux[:n] - (-arm.B * u)).max() <= 1e-6 * np.abs(aux[:n]).max()
         want = arm.dynamics(t, x, -arm.B * u)
         assert np.abs(dy[:4 * n] - want).max() <= 1e-6 * np.abs(want).max()
@@ -493,15 +487,12 @@ def test_compiled_ur5_short_run_matches_scipy():
     r = run_arm(arm, plan, ctrl, mode="none", t_end=0.05, x0=x0, t_eval=t_out)
     assert r["status"] == 0
     ref = ArmMotorReference(arm, plan, "none")
-    unit = fj.JointParams(K=1e-300, J_m=1.0, J_l=1.0, Mgl=0.0)
     n = 6
 
     def rhs(t, x):
         th = ref.evaluate(np.array(t), 2)
         phi = th[2] + arm.motor_drift(x)
-        u = np.array([ctrl.evaluate(t, np.array([0, 0, x[2 * n + j], x[3 * n + j]]),
-                                    np.array([th[0, j], th[1, j], phi[j]]), params=unit).u
-                      for j in range(n)])
+        u = ctrl.evaluate(t, th[0] - x[2 * n:3 * n], th[1] - x[3 * n:], phi).u
         return arm.dynamics(t, x, -arm.B * u)
 
     sol = solve_ivp(rhs, (0, 0.05), x0, method="DOP853", rtol=1e-10, atol=1e-10, t_eval=t_out)

@@ -63,6 +63,7 @@ from flexjoint._compiled.closed_loop import (
     STATUS_OK,
     STATUS_OUT_OF_BOUND,
     STATUS_STEP_UNDERFLOW,
+    _stage_sum,
     finite_time_law,
     fixed_time_law,
 )
@@ -200,6 +201,20 @@ def _motor_reference(t, refc, refs, mode, model, work):
     work[15] += 2.0 * t2_2 / K2
 
 
+@njit(cache=True, inline="always")
+def _joint_law(gains, j, e1, e2, z, phi):
+    """``(u, s, ż)`` of joint ``j``: fixed-time (kind 0), finite-time (1) or PD + gravity (2)."""
+    if gains[j, 0] == 0.0:
+        u, s = fixed_time_law(e1, e2, phi, gains[j, 1], gains[j, 2], gains[j, 3], gains[j, 4],
+                              gains[j, 5], gains[j, 6], gains[j, 7], gains[j, 8])
+        return u, s, 0.0
+    if gains[j, 0] == 1.0:
+        return finite_time_law(e1, e2, z, phi, gains[j, 1], gains[j, 2], gains[j, 3],
+                               gains[j, 4], gains[j, 5], gains[j, 6], gains[j, 7])
+    # PD + gravity at the goal (Tomei 1991): τ = g_j + k_p e1 + k_d e2, u = −τ/B̂_j
+    return -(gains[j, 3] + gains[j, 1] * e1 + gains[j, 2] * e2) / gains[j, 4], 0.0, 0.0
+
+
 @njit(cache=True)
 def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work):
     """Closed-loop right-hand side; writes ``dy`` (10) and ``aux`` (8); ``work``: float64[16]."""
@@ -214,19 +229,7 @@ def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work):
         drift = (model[5 + j] * (th - y[j]) + model[9 + j] * (thd - y[2 + j])
                  + model[13 + j] * thd) / model[7 + j]
         phi = work[12 + 3 * j] + drift
-        if gains[j, 0] == 0.0:
-            u, s = fixed_time_law(e1, e2, phi, gains[j, 1], gains[j, 2], gains[j, 3],
-                                  gains[j, 4], gains[j, 5], gains[j, 6], gains[j, 7],
-                                  gains[j, 8])
-            zd = 0.0
-        elif gains[j, 0] == 1.0:
-            u, s, zd = finite_time_law(e1, e2, y[8 + j], phi, gains[j, 1], gains[j, 2],
-                                       gains[j, 3], gains[j, 4], gains[j, 5], gains[j, 6],
-                                       gains[j, 7])
-        else:  # PD + gravity at the goal (Tomei 1991): τ = g_j + k_p e1 + k_d e2
-            u = -(gains[j, 3] + gains[j, 1] * e1 + gains[j, 2] * e2) / gains[j, 4]
-            s = 0.0
-            zd = 0.0
+        u, s, zd = _joint_law(gains, j, e1, e2, y[8 + j], phi)
         tau = -model[7 + j] * u
         dy[8 + j] = zd
         aux[j] = tau
@@ -337,19 +340,7 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
         drift = (model[j] * (th - y[j]) + model[2 * n + j] * (thd - y[n + j])
                  + model[4 * n + j] * thd) / model[n + j]
         phi = ref[j, 2] + drift
-        if gains[j, 0] == 0.0:
-            u, s = fixed_time_law(e1, e2, phi, gains[j, 1], gains[j, 2], gains[j, 3],
-                                  gains[j, 4], gains[j, 5], gains[j, 6], gains[j, 7],
-                                  gains[j, 8])
-            zd = 0.0
-        elif gains[j, 0] == 1.0:
-            u, s, zd = finite_time_law(e1, e2, y[4 * n + j], phi, gains[j, 1], gains[j, 2],
-                                       gains[j, 3], gains[j, 4], gains[j, 5], gains[j, 6],
-                                       gains[j, 7])
-        else:  # PD + gravity at the goal (Tomei 1991): τ = g_j + k_p e1 + k_d e2
-            u = -(gains[j, 3] + gains[j, 1] * e1 + gains[j, 2] * e2) / gains[j, 4]
-            s = 0.0
-            zd = 0.0
+        u, s, zd = _joint_law(gains, j, e1, e2, y[4 * n + j], phi)
         tq = -model[n + j] * u
         dy[4 * n + j] = zd
         aux[j] = tq
@@ -524,11 +515,7 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
             for i in range(n):
                 kk[0, i] = f[i]
             for stg in range(1, 12):
-                for i in range(n):
-                    acc = 0.0
-                    for m in range(stg):
-                        acc += _D8_A[stg, m] * kk[m, i]
-                    yt[i] = y[i] + h * acc
+                _stage_sum(_D8_A, stg, kk, y, h, yt)
                 _rhs(kind, t + _D8_C[stg] * h, yt, kk[stg], plant, model, chain, refc, refs,
                      mode, gains, scratch, work)
             for i in range(n):
@@ -575,11 +562,7 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
             return st, t_new, qi, n_rhs, n_acc, n_rej
         if j < n_out and t_eval[j] <= t_new:
             for stg in range(13, 16):
-                for i in range(n):
-                    acc = 0.0
-                    for m in range(stg):
-                        acc += _D8_A[stg, m] * kk[m, i]
-                    yt[i] = y[i] + h * acc
+                _stage_sum(_D8_A, stg, kk, y, h, yt)
                 _rhs(kind, t + _D8_C[stg] * h, yt, kk[stg], plant, model, chain, refc, refs,
                      mode, gains, scratch, work)
             n_rhs += 3
