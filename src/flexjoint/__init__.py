@@ -32,6 +32,7 @@ from flexjoint.analysis.vibration import (
 )
 from flexjoint.control import Controller, FiniteTimeNTSMC, FixedTimeNTSMC
 from flexjoint.errors import (
+    DeprecatedOptionWarning,
     DoubtfulSettingWarning,
     FlexjointError,
     InvalidParameterError,
@@ -87,6 +88,7 @@ __all__ = [
     "UnknownOptionError",
     "UnknownKeywordError",
     "SimulationDivergedError",
+    "DeprecatedOptionWarning",
     "DoubtfulSettingWarning",
     "JointParams",
     "dynamics",
