@@ -44,6 +44,17 @@ _VISIBLE_WHEN = {
 }
 
 
+_BOX = ("<div class='fj-msg' style='background:{bg};color:{fg};border:1px solid {bd};"
+        "border-radius:4px;padding:4px 8px;font-size:12px;white-space:normal'>{text}</div>")
+
+
+def _box(text: str, kind: str = "error") -> str:
+    """A message box; the text sits in ``.fj-msg`` (what the browser test reads)."""
+    bg, fg, bd = (("#f8d7da", "#721c24", "#f5c6cb") if kind == "error"
+                  else ("#fff3cd", "#856404", "#ffeeba"))
+    return _BOX.format(bg=bg, fg=fg, bd=bd, text=text)
+
+
 def _fmt(v: float | None, unit: str = "", digits: int = 6) -> str:
     if v is None:
         return "never"
@@ -70,16 +81,16 @@ class SingleJointApp:
     def __init__(self, settings: dict[str, Any] | None = None, *, sync_url: bool = True):
         init, init_errors = M.coerce(settings or {})
         self.widgets: dict[str, pn.widgets.Widget] = {}
-        self.error_panes: dict[str, pn.pane.Alert] = {}
+        self.error_panes: dict[str, pn.pane.HTML] = {}
         for name, spec in M.FIELDS.items():
             self.widgets[name] = self._widget(spec, init[name])
-            self.error_panes[name] = pn.pane.Alert(
-                "", alert_type="danger", visible=False, margin=(0, 5, 5, 5),
-                css_classes=[f"fj-error-{name}", "fj-field-error"], sizing_mode="stretch_width")
-        self.global_error = pn.pane.Alert("", alert_type="danger", visible=False,
-                                          css_classes=["fj-error-global"])
-        self.warnings = pn.pane.Alert("", alert_type="warning", visible=False,
-                                      css_classes=["fj-warnings"])
+            self.error_panes[name] = pn.pane.HTML(
+                "", visible=False, margin=(0, 5, 5, 5), width=260,
+                css_classes=[f"fj-error-{name}", "fj-field-error"])
+        self.global_error = pn.pane.HTML("", visible=False, css_classes=["fj-error-global"],
+                                         sizing_mode="stretch_width")
+        self.warnings = pn.pane.HTML("", visible=False, css_classes=["fj-warnings"],
+                                     sizing_mode="stretch_width")
         self.verdict = pn.pane.HTML("", css_classes=["fj-verdict"], min_width=420)
         self.status = pn.pane.HTML("", css_classes=["fj-status"],
                                    styles={"color": "#555", "font-size": "12px"})
@@ -125,8 +136,18 @@ class SingleJointApp:
         return pn.widgets.FloatInput(value=value, format="0[.]0000000", **common)
 
     def settings(self) -> dict[str, Any]:
-        """The current widget values as a settings mapping."""
-        return {name: w.value for name, w in self.widgets.items()}
+        """The current widget values as a settings mapping.
+
+        Numbers are rounded to 12 significant digits (a slider step of 0.05 gives 1.2, not
+        1.2000000000000002); the simulation, the verdict and the export all use this mapping.
+        """
+        out = {}
+        for name, w in self.widgets.items():
+            v = w.value
+            if isinstance(v, float) and math.isfinite(v):
+                v = float(f"{v:.12g}")
+            out[name] = v
+        return out
 
     def set(self, **values) -> None:
         """Set widgets programmatically (as a user would) and update once."""
@@ -230,14 +251,14 @@ class SingleJointApp:
     def _show_errors(self, errors: dict[str, str]) -> None:
         for name, pane in self.error_panes.items():
             msg = errors.get(name)
-            pane.object = html.escape(msg) if msg else ""
+            pane.object = _box(html.escape(msg)) if msg else ""
             pane.visible = bool(msg)
         g = errors.get("_")
         shown = [n for n in errors if n in self.error_panes]
         if shown and not g:
             g = ("invalid input in " + ", ".join(M.FIELDS[n].label for n in shown)
                  + " (see the message at the field); the plots show the last valid settings")
-        self.global_error.object = html.escape(g) if g else ""
+        self.global_error.object = _box(html.escape(g)) if g else ""
         self.global_error.visible = bool(g)
 
     def _update_visibility(self, s: dict[str, Any]) -> None:
@@ -267,7 +288,8 @@ class SingleJointApp:
         hidden = {n for n, w in self.widgets.items() if not w.visible}
         self._show_errors({k: v for k, v in out.errors.items() if k not in hidden}
                           if set(out.errors) - hidden else out.errors)
-        self.warnings.object = "<br>".join(html.escape(w) for w in out.warnings)
+        self.warnings.object = _box("<br>".join(html.escape(w) for w in out.warnings),
+                                    "warning") if out.warnings else ""
         self.warnings.visible = bool(out.warnings)
         if out.ok:
             with pn.io.hold():

@@ -1,0 +1,90 @@
+"""``flexjoint app``: serve the interactive Panel app (:mod:`flexjoint.app`) on localhost."""
+
+from __future__ import annotations
+
+import socket
+import sys
+
+from flexjoint.cli._common import EXIT_OK, EXIT_USAGE
+from flexjoint.errors import InvalidParameterError
+
+__all__ = ["register"]
+
+
+def _port(text: str) -> int:
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer port, got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(
+            f"port must be in 0..65535 (0 = pick a free one), got {v}")
+    return v
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "app",
+        help="interactive browser app: tune plan, controller, plant and disturbance",
+        description=(
+            "Serve the interactive flexjoint app (Panel/HoloViz) and open it in the browser: "
+            "choose the plan (HOTP, quintic, cubic, flatness, ZV/ZVD/EI shaped), the "
+            "controller and its gains, the plant (± mismatch), a disturbance and the initial "
+            "condition, and see the joint respond with the same numbers as 'flexjoint track'. "
+            "Listens on 127.0.0.1 by default; stop with Ctrl-C. Needs "
+            "'pip install \"flexjoint[app]\"'."),
+    )
+    p.add_argument("--port", type=_port, default=5006, metavar="P",
+                   help="TCP port (default 5006; 0 = a free port)")
+    p.add_argument("--host", default="127.0.0.1", metavar="HOST",
+                   help="address to listen on (default 127.0.0.1, this machine only)")
+    p.add_argument("--no-browser", action="store_true",
+                   help="do not open a browser window (print the URL only)")
+    p.set_defaults(handler=_app)
+
+
+def _free_port(host: str) -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def _check_bind(host: str, port: int) -> None:
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as exc:
+        raise InvalidParameterError(
+            f"--host {host!r} is not an address of this machine ({exc.strerror}); use "
+            "127.0.0.1") from None
+    family, _, _, _, addr = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(addr)
+        except OSError as exc:
+            raise InvalidParameterError(
+                f"cannot listen on {host}:{port} ({exc.strerror}); pass another --port "
+                "(0 picks a free one) or --host 127.0.0.1") from None
+
+
+def _app(args) -> int:
+    from flexjoint.app import MissingDependencyError, serve
+
+    try:
+        import panel  # noqa: F401
+    except ImportError:
+        print('flexjoint app: error: the app needs Panel, which is not installed; install it '
+              'with: pip install "flexjoint[app]"', file=sys.stderr)
+        return EXIT_USAGE
+    port = args.port or _free_port(args.host)
+    _check_bind(args.host, port)
+    shown = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
+    print(f"flexjoint app: serving on http://{shown}:{port}/ (Ctrl-C to stop)", flush=True)
+    try:
+        serve(port=port, host=args.host, show=not args.no_browser)
+    except MissingDependencyError as exc:
+        print(f"flexjoint app: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    return EXIT_OK
