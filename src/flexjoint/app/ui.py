@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import html
 import io
+import json
 import math
 import time
 from typing import Any
@@ -217,7 +218,7 @@ class SingleJointApp:
         self._landscape_key = None
         figs.append(fl)
         grid = gridplot([figs[0:2], figs[2:4], figs[4:6]], toolbar_location="right")
-        self.plots = pn.pane.Bokeh(grid, css_classes=["fj-plots"])
+        self.plots = pn.Column(pn.pane.Bokeh(grid), css_classes=["fj-plots"])
 
     def _draw(self, out: M.Outcome) -> None:
         res, s = out.result, out.settings
@@ -330,8 +331,10 @@ class SingleJointApp:
         ]
         body = "".join(f"<tr><td style='padding-right:12px'>{html.escape(k)}</td>"
                        f"<td style='font-weight:600'>{v}</td></tr>" for k, v in rows)
+        settings = html.escape(json.dumps(out.settings, sort_keys=True), quote=True)
         self.verdict.object = (
-            "<div style='font-size:13px'><b>Verdict</b> (flexjoint.metrics.tracking_metrics, "
+            f"<div class='fj-verdict-box' data-settings=\"{settings}\" "
+            "style='font-size:13px'><b>Verdict</b> (flexjoint.metrics.tracking_metrics, "
             "as <code>flexjoint track</code>)"
             f"<table>{body}</table></div>")
 
