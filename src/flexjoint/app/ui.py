@@ -103,10 +103,10 @@ class SingleJointApp:
         self._build_plots()
         self.save_toml = pn.widgets.FileDownload(
             callback=self._toml_bytes, filename="flexjoint-app.toml", label="Save as TOML",
-            button_type="primary", css_classes=["fj-save-toml"], width=200, embed=False)
+            css_classes=["fj-save-toml"], width=200, embed=False)
         self.save_png = pn.widgets.FileDownload(
             callback=self._png_bytes, filename="flexjoint-app.png", label="Save figure (PNG)",
-            button_type="default", css_classes=["fj-save-png"], width=200, embed=False)
+            css_classes=["fj-save-png"], width=200, embed=False)
         for w in self.widgets.values():
             w.param.watch(self._on_change, self._event_param(w))
         if sync_url:
@@ -123,8 +123,10 @@ class SingleJointApp:
     @staticmethod
     def _widget(spec: M.FieldSpec, value):
         label = f"{spec.label} [{spec.unit}]" if spec.unit else spec.label
-        common = dict(name=label, css_classes=[f"fj-{spec.name}"], width=260,
-                      margin=(2, 5, 0, 5))
+        # Panel >= 1.9 calls it 'label' ('name' is deprecated there)
+        key = "label" if "label" in pn.widgets.Select.param else "name"
+        common = dict(css_classes=[f"fj-{spec.name}"], width=260,
+                      margin=(2, 5, 0, 5), **{key: label})
         if spec.kind == "choice":
             return pn.widgets.Select(options=list(spec.choices), value=value, **common)
         if spec.kind == "bool":
@@ -151,13 +153,14 @@ class SingleJointApp:
         return out
 
     def set(self, **values) -> None:
-        """Set widgets programmatically (as a user would) and update once."""
-        with pn.io.hold():
+        """Set widgets programmatically and update once."""
+        self._muted = True
+        try:
             for name, v in values.items():
-                w = self.widgets[name]
-                w.value = v
-                if isinstance(w, pn.widgets.EditableFloatSlider):
-                    w.value_throttled = v
+                self.widgets[name].value = v
+        finally:
+            self._muted = False
+        self.update()
 
     def _sync_url(self) -> None:
         loc = getattr(pn.state, "location", None)
@@ -246,8 +249,11 @@ class SingleJointApp:
         self.pt_src.data = dict(x=[eps] if on_map else [], y=[s["tf"]] if on_map else [])
 
     # --------------------------------------------------------------- updates
+    _muted = False
+
     def _on_change(self, *events) -> None:
-        self.update()
+        if not self._muted:
+            self.update()
 
     def _show_errors(self, errors: dict[str, str]) -> None:
         for name, pane in self.error_panes.items():

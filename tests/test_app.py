@@ -1,0 +1,199 @@
+"""The app's model layer without a browser: settings -> numbers, errors, TOML export, URL."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import sys
+import tomllib
+import warnings
+
+import pytest
+
+import flexjoint as fj
+from flexjoint.app import model as M
+from flexjoint.cli import main
+from flexjoint.errors import DoubtfulSettingWarning
+
+
+def _paper_ctrl(**kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        return fj.FixedTimeNTSMC(**{"alpha": 0.6, "xi": 0.55, "T_e": 0.3, "T_s": 1.0,
+                                    "alpha_s": 0.1, **kw})
+
+
+def _cli_json(argv):
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        code = main(argv)
+    assert code == 0
+    return json.loads(buf.getvalue())
+
+
+def test_defaults_equal_a_direct_library_run():
+    out = M.evaluate({})
+    assert out.ok and not out.warnings
+    ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45))
+    res = fj.simulate(fj.JointParams.paper(), _paper_ctrl(), ref, t_span=(0, 5), dt=1e-3)
+    lib = fj.metrics.tracking_metrics(res, 2.928, tol=1e-3)
+    assert out.metrics == lib
+    assert out.result.metadata["integrator"] == "rk4-compiled"
+    assert out.plan_residual_rad == pytest.approx(
+        fj.hotp_residual(4.2146e-3, 2.928, fj.JointParams.paper().omega) * math.radians(40),
+        rel=1e-12)
+
+
+def test_mismatch_and_disturbance_reach_the_true_plant():
+    s = {"dK_pct": 20.0, "dJ_l_pct": -10.0, "disturbance": "sinusoid", "d_amp": 2.0,
+         "d_freq": 0.5, "controller": "finite_time", "initial": "on_reference"}
+    out = M.evaluate(s)
+    assert out.ok, out.errors
+    model = fj.JointParams.paper()
+    true = model.replace(K=120.0 * 1.2, J_l=8.0 * 0.9)
+    assert out.plant == true and out.model == model
+    ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45))
+    dist = fj.Disturbance(sin_amplitudes=[2.0], sin_frequencies=[math.pi])
+    res = fj.simulate(model, fj.FiniteTimeNTSMC(), ref, t_span=(0, 5), dt=1e-3,
+                      plant=true, disturbance=dist, x0="on_reference")
+    assert out.metrics == fj.metrics.tracking_metrics(res, 2.928)
+    # the mismatch matters (the test can fail)
+    assert out.metrics != M.evaluate({**s, "dK_pct": 0.0, "dJ_l_pct": 0.0}).metrics
+
+
+@pytest.mark.parametrize("plan", ["quintic", "cubic", "flatness", "shaped"])
+def test_every_plan_runs(plan):
+    out = M.evaluate({"plan": plan, "shaper": "zvd", "duration": 6.0})
+    assert out.ok, out.errors
+    assert out.reference.t_f >= 2.928
+    assert out.metrics["t_f_s"] == out.reference.t_f
+
+
+@pytest.mark.parametrize("settings, field, build", [
+    ({"K": -5.0}, "K", lambda: fj.JointParams(K=-5.0, J_m=10.0, J_l=8.0, Mgl=10.0)),
+    ({"tf": 0.0}, "tf", lambda: fj.HOTP(4.2146e-3, 0.0, 0.1, 0.8)),
+    ({"Ts": 0.2}, "Ts", lambda: _paper_ctrl(T_s=0.2)),
+    ({"alpha": 1.5}, "alpha", lambda: _paper_ctrl(alpha=1.5)),
+    ({"controller": "finite_time", "alpha2": 0.0}, "alpha2",
+     lambda: fj.FiniteTimeNTSMC(alpha2=0.0)),
+])
+def test_bad_input_carries_the_library_message_on_its_field(settings, field, build):
+    with pytest.raises(fj.InvalidParameterError) as info:
+        build()
+    out = M.evaluate(settings)
+    assert not out.ok and out.result is None
+    assert out.errors == {field: str(info.value)}
+
+
+def test_bad_input_that_is_not_a_constructor_argument():
+    out = M.evaluate({"dK_pct": -100.0})
+    assert set(out.errors) == {"dK_pct"} and "JointParams.K must be > 0" in out.errors["dK_pct"]
+    assert "duration must exceed" in M.evaluate({"duration": 2.0}).errors["duration"]
+    assert M.evaluate({"eps6": "abc"}).errors == {"eps6": "eps6 must be a number, got 'abc'"}
+    assert "finite" in M.evaluate({"tf": float("nan")}).errors["tf"]
+    assert set(M.evaluate({"plan": "spline"}).errors) == {"plan"}
+
+
+def test_doubtful_xi_is_a_warning_not_an_error():
+    out = M.evaluate({"xi": 0.9})
+    assert out.ok and len(out.warnings) == 1 and "xi" in out.warnings[0]
+
+
+@pytest.mark.parametrize("settings", [
+    {"Ts": 2.0, "eps6": 0.01, "K": 100.0, "dt": 5e-4},
+    {"plan": "quintic", "controller": "finite_time", "q1": 60.0, "duration": 4.0},
+    {"initial": "on_reference", "fe1": "literal", "tol": 2e-3,
+     "gravity_compensation": True},
+])
+def test_toml_export_replays_with_track(settings, tmp_path):
+    text = M.track_toml(settings)
+    assert "NOT an exact replay" not in text
+    cfg = tomllib.loads(text)
+    assert cfg["command"] == "track"
+    path = tmp_path / "app.toml"
+    path.write_text(text, encoding="utf-8")
+    _, extra, missing = M.track_config(settings)
+    assert not missing
+    cli = _cli_json(["track", "--config", str(path), "--json", *extra])
+    out = M.evaluate(settings)
+    for key in ("convergence_time_s", "reaching_time_s", "peak_motor_torque_Nm",
+                "residual_vibration_amplitude_rad", "residual_vibration_mean_rad", "iae"):
+        assert cli[key] == out.metrics[key], key
+    replay = next(line for line in text.splitlines() if line.startswith("# replay:"))
+    assert replay.endswith(" ".join(["app.toml".replace("app", "flexjoint-app"), *extra]))
+
+
+def test_export_names_what_track_cannot_replay():
+    _, _, missing = M.track_config({"plan": "cubic", "dK_pct": 10.0,
+                                    "disturbance": "step"})
+    assert len(missing) == 3
+    assert "NOT an exact replay" in M.track_toml({"plan": "flatness"})
+    with pytest.raises(fj.InvalidParameterError):
+        M.track_config({"K": "x"})
+
+
+def test_url_query_round_trip():
+    s = {"Ts": 2.0, "plan": "shaped", "shaper": "ei", "gravity_compensation": True}
+    q = M.to_query(s)
+    assert q == {"Ts": "2.0", "plan": "shaped", "shaper": "ei",
+                 "gravity_compensation": "true"}
+    back, errors = M.from_query({**{k: [v] for k, v in q.items()}, "bogus": ["1"]})
+    assert back == M.coerce(s)[0]
+    assert set(errors) == {"_"} and "bogus" in errors["_"]
+
+
+def test_landscape_is_the_closed_form():
+    e, t, a = M.landscape(3.0, 0.5, eps6_range=(0.0, 1.0), tf_range=(1.0, 4.0), n=11)
+    assert a.shape == (11, 11)
+    assert a[3, 7] == pytest.approx(fj.hotp_residual(e[7], t[3], 3.0) * 0.5, rel=1e-14)
+
+
+# ------------------------------------------------------------------ Panel object, no server
+def test_create_returns_a_panel_object_that_updates():
+    pn = pytest.importorskip("panel")
+    import flexjoint.app
+
+    root = flexjoint.app.create(sync_url=False)
+    assert isinstance(root, pn.viewable.Viewable)
+    app = root._flexjoint_app
+    first = app.last_good.metrics
+    app.set(Ts=2.0)
+    assert app.last_good.settings["Ts"] == 2.0
+    assert app.last_good.metrics["convergence_time_s"] != first["convergence_time_s"]
+    good = app.last_good
+    app.set(K=-1.0)
+    assert app.last_good is good  # the last valid result stays
+    assert app.error_panes["K"].visible and "JointParams.K must be &gt; 0" in (
+        app.error_panes["K"].object)
+    assert app._png_bytes().getvalue().startswith(b"\x89PNG")
+    assert b"[controller]" in app._toml_bytes().getvalue()
+
+
+def test_cli_app_without_panel_exits_2(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "panel", None)  # import panel -> ImportError
+    assert main(["app", "--no-browser", "--port", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'pip install "flexjoint[app]"' in err[0]
+
+
+def test_create_without_panel_names_the_extra(monkeypatch):
+    import flexjoint.app
+
+    monkeypatch.setitem(sys.modules, "panel", None)
+    with pytest.raises(flexjoint.app.MissingDependencyError, match=r"flexjoint\[app\]"):
+        flexjoint.app.create()
+
+
+@pytest.mark.parametrize("argv", [["--port", "70000"], ["--port", "x"],
+                                  ["--host", "no-such-host.invalid"]])
+def test_cli_app_bad_options_exit_2(argv, capsys):
+    try:
+        code = main(["app", "--no-browser", *argv])
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "error" in err[0]
