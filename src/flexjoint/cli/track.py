@@ -85,6 +85,10 @@ def register(subparsers) -> None:
     p.add_argument("--plot", metavar="FILE", default=None,
                    help="write the six panels of Figs. 9-12 (motor angle with reference, E, e1, "
                         "e2, u, s) to FILE (.png, .svg or .pdf)")
+    p.add_argument("--animate", metavar="FILE.gif|FILE.mp4", default=None,
+                   help="write an animation of the joint (stick figure, deflection E "
+                        "exaggerated x5, trace of E) to FILE: .gif (Pillow) or .mp4 (needs "
+                        "'pip install imageio-ffmpeg')")
     p.add_argument("--save", metavar="FILE", default=None,
                    help="write the full time histories to FILE (.npz or .json)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
@@ -177,6 +181,10 @@ def _track(args) -> int:
     from flexjoint.simulation.driver import simulate
 
     _check_choices(args)                 # command-line spelling first, then the config file
+    if args.animate:
+        from flexjoint.presentation.animation import check_target
+
+        check_target(args.animate)
     cfg = apply_config(args, "track", _CONFIG_MAP)
     if "method" not in explicit_options(args) and "method" in cfg.get("simulation", {}):
         # config names: rk4 / rk45 (no rk4-zoh there)
@@ -208,6 +216,12 @@ def _track(args) -> int:
         out["saved"] = str(res.save(args.save))
     if args.plot:
         out["plot"] = str(_plot(res, args))
+    if args.animate:
+        from flexjoint.presentation.animation import animate_joint
+
+        out["animation"] = str(animate_joint(
+            res, args.animate, exaggerate=5.0,
+            title=f"{args.controller} NTSMC, η0 = {args.eta0:g}° → ηf = {args.etaf:g}°"))
     if args.save or args.plot:  # the resolved configuration next to every result
         from pathlib import Path
 
@@ -244,7 +258,7 @@ def _print_human(out, stream) -> None:
         f"amplitude {_fmt(out['residual_vibration_amplitude_rad'], ' rad')}\n"
         f"  chattering index: {_fmt(out['chattering_index'])}   IAE: {_fmt(out['iae'], ' rad*s')}\n"
     )
-    for key in ("plot", "saved"):
+    for key in ("plot", "saved", "animation"):
         if key in out:
             stream.write(f"  wrote {out[key]}\n")
 
