@@ -280,6 +280,10 @@ class SingleJointApp:
             self.widgets[name].visible = vis
             if not vis:
                 self.error_panes[name].visible = False
+        cards = getattr(self, "cards", {})
+        for g in ("fixed_time", "finite_time"):
+            if g in cards:
+                cards[g].visible = g == ctrl
 
     def update(self) -> M.Outcome:
         """Re-simulate from the widgets and refresh verdict, plots and export note."""
@@ -306,10 +310,14 @@ class SingleJointApp:
             self._update_export_note(out.settings)
         self.last_latency_s = time.perf_counter() - t0
         if out.ok:
-            self.status.object = (
+            integrator = out.result.metadata["integrator"]
+            hint = "" if integrator.endswith("compiled") else (
+                "; the compiled kernels take polynomial plans only, so this plan runs on "
+                "the numpy RK4: a 10× larger dt is 10× faster")
+            self.status.object = html.escape(
                 f"updated in {1e3 * self.last_latency_s:.0f} ms (simulation "
-                f"{1e3 * out.timings_s['simulate']:.0f} ms on "
-                f"{out.result.metadata['integrator']}, dt = {out.result.metadata['dt_s']:g} s)")
+                f"{1e3 * out.timings_s['simulate']:.0f} ms on {integrator}, "
+                f"dt = {out.result.metadata['dt_s']:g} s{hint})")
         else:
             self.status.object = "not updated: fix the highlighted input"
         return out
@@ -376,9 +384,11 @@ class SingleJointApp:
         for name, spec in M.FIELDS.items():
             groups.setdefault(spec.group, []).extend(
                 [self.widgets[name], self.error_panes[name]])
-        cards = [pn.Card(*items, title=M.GROUPS[g], collapsed=g in ("disturbance",),
-                         width=290, margin=(3, 3), css_classes=[f"fj-card-{g}"])
-                 for g, items in groups.items()]
+        self.cards = {g: pn.Card(*items, title=M.GROUPS[g], collapsed=False, width=290,
+                                 margin=(3, 3), css_classes=[f"fj-card-{g}"])
+                      for g, items in groups.items()}
+        self._update_visibility(self.last_outcome.settings if self.last_outcome else {})
+        cards = list(self.cards.values())
         sidebar = pn.Column(*cards, width=300, scroll=True, height=880)
         head = pn.Row(self.verdict, pn.Column(self.save_toml, self.save_png, self.export_note))
         main = pn.Column(self.global_error, self.warnings, head, self.status, self.plots)
