@@ -88,12 +88,15 @@ def browser():
         b.close()
 
 
-@pytest.fixture()
-def page(browser):
+@pytest.fixture(scope="module")
+def page(browser, server):
+    """One page for the module (a page load is a whole server session: seconds on 2 busy
+    cores); each test reads the state it starts from instead of assuming defaults."""
     ctx = browser.new_context(viewport={"width": 1400, "height": 1000}, accept_downloads=True)
     pg = ctx.new_page()
     errors = []
     pg.on("pageerror", lambda e: errors.append(str(e)))
+    _load(pg, server)
     yield pg
     ctx.close()
     assert not errors, errors
@@ -160,21 +163,20 @@ def _expect_equal(shown, lib):
     assert shown["torque"] == lib["peak_motor_torque_Nm"]
 
 
-def test_slider_updates_numbers_and_plot(server, page):
-    _load(page, server)
+def test_slider_updates_numbers_and_plot(page):
     first = _shown(page)
     _expect_equal(first, _library())
     before = _plot_png(page)
     assert _not_blank(before) > 0.05
 
     handle = page.locator(".fj-Ts .noUi-handle").first
-    handle.focus()
-    for _ in range(4):  # step 0.05 s: T_s 1.0 -> 1.2 s
+    for target in (1.05, 1.1):  # one keyboard step (0.05 s) at a time, as a user would
+        handle.focus()
         page.keyboard.press("ArrowRight")
-    shown = _wait_for(page, lambda s: s["settings"]["Ts"] == 1.2, "T_s = 1.2 s in the verdict")
-    assert parse_qs(urlparse(page.url).query)["Ts"] == ["1.2000000000000002"] or math.isclose(
-        float(parse_qs(urlparse(page.url).query)["Ts"][0]), 1.2)
-    lib = _library(Ts=1.2)
+        shown = _wait_for(page, lambda s, ts=target: s["settings"]["Ts"] == ts,
+                          f"T_s = {target} s in the verdict")
+    assert math.isclose(float(parse_qs(urlparse(page.url).query)["Ts"][0]), 1.1)  # URL state
+    lib = _library(Ts=1.1)
     _expect_equal(shown, lib)
     assert shown["convergence"] != first["convergence"]  # the change shows
     page.wait_for_timeout(400)
@@ -183,9 +185,9 @@ def test_slider_updates_numbers_and_plot(server, page):
     assert _not_blank(after) > 0.05
 
 
-def test_invalid_value_shows_library_message_and_keeps_plot(server, page):
-    _load(page, server)
+def test_invalid_value_shows_library_message_and_keeps_plot(page):
     before = _shown(page)
+    Ts = before["settings"]["Ts"]
     box = page.locator(".fj-K input").first
     box.fill("-5")
     box.press("Enter")
@@ -201,11 +203,12 @@ def test_invalid_value_shows_library_message_and_keeps_plot(server, page):
     box.fill("100")
     box.press("Enter")
     shown = _wait_for(page, lambda s: s["settings"]["K"] == 100.0, "K = 100 in the verdict")
-    _expect_equal(shown, _library(K=100.0))
+    _expect_equal(shown, _library(K=100.0, Ts=Ts))
     assert not page.locator(".fj-error-K .fj-msg").count()
 
 
 def test_export_toml_replays_with_the_cli(server, page, tmp_path):
+    page.goto("about:blank")
     _load(page, server + "?Ts=2.0&eps6=0.01")  # the URL query sets the view
     shown = _wait_for(page, lambda s: s["settings"]["Ts"] == 2.0, "T_s = 2 from the URL")
     assert shown["settings"]["eps6"] == 0.01
