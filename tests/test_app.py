@@ -198,3 +198,23 @@ def test_cli_app_bad_options_exit_2(argv, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "error" in err[0]
+
+
+def test_url_query_is_applied_validated_and_written_back(monkeypatch):
+    pn = pytest.importorskip("panel")
+    from panel.io.location import Location
+
+    from flexjoint.app.ui import SingleJointApp
+
+    loc = Location(search="?Ts=2.0&plan=bogus&K=abc")
+    monkeypatch.setattr(pn.state, "_location", loc)
+    app = SingleJointApp()
+    assert app.last_good.settings["Ts"] == 2.0  # applied
+    assert app.last_good.settings["plan"] == "hotp" and app.last_good.settings["K"] == 120.0
+    for name in ("plan", "K"):  # not applied, and said so at the field
+        assert app.error_panes[name].visible
+        assert f"URL setting {name}=" in app.error_panes[name].object
+    app.set(Ts=1.5, eta0_deg=10.0)
+    assert loc.search == "?eta0_deg=10.0&Ts=1.5"
+    app.set(Ts=1.0, eta0_deg=5.0)  # back to the defaults: an empty query
+    assert loc.search == ""

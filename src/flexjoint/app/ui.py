@@ -109,11 +109,12 @@ class SingleJointApp:
             css_classes=["fj-save-png"], width=200, embed=False)
         for w in self.widgets.values():
             w.param.watch(self._on_change, self._event_param(w))
-        if sync_url:
-            self._sync_url()
+        url_errors = self._sync_url() if sync_url else {}
         self.update()
-        if init_errors:
-            self._show_errors(init_errors)
+        notices = {**init_errors, **url_errors}
+        if notices:
+            self._show_errors({**(self.last_outcome.errors if self.last_outcome else {}),
+                               **notices})
 
     # --------------------------------------------------------------- widgets
     @staticmethod
@@ -135,8 +136,8 @@ class SingleJointApp:
             lo, hi = spec.lo, spec.hi
             return pn.widgets.EditableFloatSlider(
                 start=min(lo, value), end=max(hi, value), step=spec.step, value=value,
-                format="0[.]000000", **common)
-        return pn.widgets.FloatInput(value=value, format="0[.]0000000", **common)
+                format="0.[0000000]", **common)
+        return pn.widgets.FloatInput(value=value, format="0.[0000000]", **common)
 
     def settings(self) -> dict[str, Any]:
         """The current widget values as a settings mapping.
@@ -162,15 +163,39 @@ class SingleJointApp:
             self._muted = False
         self.update()
 
-    def _sync_url(self) -> None:
+    def _sync_url(self) -> dict[str, str]:
+        """Apply the URL query (validated like any input); later updates write it back.
+
+        Returns the messages for query entries that could not be applied (shown at their
+        fields instead of being dropped silently)."""
         loc = getattr(pn.state, "location", None)
         if loc is None:
+            return {}
+        self._location = loc
+        query = dict(getattr(loc, "query_params", {}) or {})
+        settings, errors = M.from_query(query)
+        self._muted = True
+        try:
+            for name in query:
+                if name in M.FIELDS and name not in errors:
+                    self.widgets[name].value = settings[name]
+        finally:
+            self._muted = False
+        return {k: (f"URL setting {k}={query[k]!r} ignored: {v}" if k in query else v)
+                for k, v in errors.items()}
+
+    _location = None
+
+    def _write_url(self, settings: dict[str, Any]) -> None:
+        """The URL query := the settings that differ from the defaults (a shareable link)."""
+        if self._location is None:
             return
-        for name, w in self.widgets.items():
-            try:
-                loc.sync(w, {"value": name})
-            except Exception:  # noqa: BLE001 - no URL sync outside a server session
-                return
+        from urllib.parse import urlencode
+
+        q = urlencode(M.to_query(settings))
+        search = f"?{q}" if q else ""
+        if self._location.search != search:
+            self._location.search = search
 
     # --------------------------------------------------------------- plots
     def _build_plots(self) -> None:
@@ -308,6 +333,7 @@ class SingleJointApp:
                 self.last_good = out
                 self._show_verdict(out)
             self._update_export_note(out.settings)
+            self._write_url(out.settings)
         self.last_latency_s = time.perf_counter() - t0
         if out.ok:
             integrator = out.result.metadata["integrator"]
