@@ -38,8 +38,7 @@ def test_defaults_equal_a_direct_library_run():
     out = M.evaluate({})
     assert out.ok and not out.warnings
     ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45))
-    res = fj.simulate(fj.JointParams.paper(), _paper_ctrl(), ref, t_span=(0, 5), dt=1e-4,
-                      save_every=10)
+    res = fj.simulate(fj.JointParams.paper(), _paper_ctrl(), ref, t_span=(0, 5), dt=1e-3)
     lib = fj.metrics.tracking_metrics(res, 2.928, tol=1e-3)
     assert out.metrics == lib
     assert out.result.metadata["integrator"] == "rk4-compiled"
@@ -58,7 +57,7 @@ def test_mismatch_and_disturbance_reach_the_true_plant():
     assert out.plant == true and out.model == model
     ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45))
     dist = fj.Disturbance(sin_amplitudes=[2.0], sin_frequencies=[math.pi])
-    res = fj.simulate(model, fj.FiniteTimeNTSMC(), ref, t_span=(0, 5), dt=1e-4, save_every=10,
+    res = fj.simulate(model, fj.FiniteTimeNTSMC(), ref, t_span=(0, 5), dt=1e-3,
                       plant=true, disturbance=dist, x0="on_reference")
     assert out.metrics == fj.metrics.tracking_metrics(res, 2.928)
     # the mismatch matters (the test can fail)
@@ -67,7 +66,7 @@ def test_mismatch_and_disturbance_reach_the_true_plant():
 
 @pytest.mark.parametrize("plan", ["quintic", "cubic", "flatness", "shaped"])
 def test_every_plan_runs(plan):
-    out = M.evaluate({"plan": plan, "shaper": "zvd", "duration": 6.0, "dt": 1e-3})
+    out = M.evaluate({"plan": plan, "shaper": "zvd", "duration": 6.0})
     assert out.ok, out.errors
     assert out.reference.t_f >= 2.928
     assert out.metrics["t_f_s"] == out.reference.t_f

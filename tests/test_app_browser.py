@@ -102,7 +102,7 @@ def page(browser, server):
     assert not errors, errors
 
 
-def _library(Ts=1.0, eps6=4.2146e-3, tf=2.928, K=120.0, dt=1e-4, duration=5.0):
+def _library(Ts=1.0, eps6=4.2146e-3, tf=2.928, K=120.0, dt=1e-3, duration=5.0):
     """The numbers of ``flexjoint track`` for these settings, straight from the library."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)  # the paper's xi = 0.55

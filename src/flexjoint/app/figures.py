@@ -68,8 +68,8 @@ class Dashboard:
                                 label="current (ε6, t_f)")
         la.set_xlabel("ε6 [-]")
         la.set_ylabel("t_f [s]")
-        la.set_title("(f) HOTP residual amplitude, closed form [deg, log10]", fontsize=10,
-                     loc="left")
+        la.set_title("(f) HOTP residual amplitude, true plant, closed form [deg, log10]",
+                     fontsize=10, loc="left")
         self._landscape_key = None
         self.suptitle = self.fig.suptitle("", fontsize=11)
 

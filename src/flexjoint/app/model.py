@@ -128,8 +128,9 @@ FIELDS: dict[str, FieldSpec] = {f.name: f for f in (
        choices=("rest_at_zero", "on_reference")),
     _F("gravity_compensation", False, "eq. 18 gravity feed-forward", "simulation", "bool"),
     _F("duration", 5.0, "duration", "simulation", unit="s"),
-    _F("dt", 1e-4, "dt (RK4 step)", "simulation", unit="s",
-       doc="fixed RK4 step (default 1e-4 s, as flexjoint track)"),
+    _F("dt", 1e-3, "dt (RK4 step)", "simulation", unit="s",
+       doc="fixed RK4 step (default 1e-3 s, the config files' default; flexjoint track's "
+           "command-line default is 1e-4 s: the fixed-time results agree to ~1e-9 rad)"),
     _F("tol", 1e-3, "tolerance |e1|", "simulation", unit="rad"),
 )}
 del _F

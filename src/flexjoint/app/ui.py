@@ -232,7 +232,7 @@ class SingleJointApp:
         self.pt_src = ColumnDataSource(dict(x=[], y=[]))
         self.mapper = LinearColorMapper(palette=Viridis256, low=-4, high=1)
         fl = figure(width=w, height=h, tools=tools, x_range=(-1.0, 1.0), y_range=(0.5, 5.0),
-                    title="(f) HOTP residual amplitude (closed form), log10 [deg]")
+                    title="(f) HOTP residual amplitude, true plant, closed form, log10 [deg]")
         fl.image(image="image", x="x", y="y", dw="dw", dh="dh", source=self.img_src,
                  color_mapper=self.mapper)
         fl.scatter("x", "y", source=self.pt_src, size=12, fill_color=None, line_color="red",
@@ -339,7 +339,7 @@ class SingleJointApp:
             integrator = out.result.metadata["integrator"]
             hint = "" if integrator.endswith("compiled") else (
                 "; the compiled kernels take polynomial plans only, so this plan runs on "
-                "the numpy RK4: a 10× larger dt is 10× faster")
+                "the slower numpy RK4, whose cost is proportional to duration/dt")
             self.status.object = html.escape(
                 f"updated in {1e3 * self.last_latency_s:.0f} ms (simulation "
                 f"{1e3 * out.timings_s['simulate']:.0f} ms on {integrator}, "
