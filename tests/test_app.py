@@ -95,6 +95,9 @@ def test_bad_input_that_is_not_a_constructor_argument():
     assert M.evaluate({"eps6": "abc"}).errors == {"eps6": "eps6 must be a number, got 'abc'"}
     assert "finite" in M.evaluate({"tf": float("nan")}).errors["tf"]
     assert set(M.evaluate({"plan": "spline"}).errors) == {"plan"}
+    assert "exceeds the app's limit" in M.evaluate({"duration": 2000.0}).errors["duration"]
+    diverged = M.evaluate({"dt": 0.5})  # the driver's own divergence message, not a field's
+    assert set(diverged.errors) == {"_"} and "diverge" in diverged.errors["_"]
 
 
 def test_doubtful_xi_is_a_warning_not_an_error():

@@ -280,6 +280,10 @@ class Outcome:
         return not self.errors and self.metrics is not None
 
 
+#: most RK4 steps one update may take (about a second of compiled simulation)
+MAX_STEPS = 1e6
+
+
 def output_save_every(dt: float) -> int:
     """Samples kept per step: 1 ms output resolution, as ``flexjoint track`` does."""
     return max(1, int(round(1e-3 / dt)))
@@ -351,6 +355,12 @@ def _build(s: dict[str, Any]):
     if not s["dt"] < s["duration"]:
         raise _FieldError("dt", f"dt must be < duration, got dt={s['dt']!r} s, "
                                 f"duration={s['duration']!r} s")
+    steps = s["duration"] / s["dt"]
+    if steps > MAX_STEPS:
+        raise _FieldError("duration", (
+            f"duration/dt = {steps:.3g} RK4 steps exceeds the app's limit of {MAX_STEPS:.0e} "
+            "(it re-simulates on every change); shorten duration or increase dt, or run the "
+            "long case with flexjoint track"))
     return model, plant, ctrl, ref, dist
 
 
