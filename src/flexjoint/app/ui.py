@@ -250,10 +250,11 @@ class SingleJointApp:
 
     def _draw(self, out: M.Outcome) -> None:
         res, s = out.result, out.settings
-        self.src.data = dict(
+        f32 = np.float32  # display only (half the bytes to the browser); numbers use float64
+        self.src.data = {k: np.asarray(v, dtype=f32) for k, v in dict(
             t=res.t, ref=res.reference[0] * _R2D, motor=res.motor_angle * _R2D,
             link=res.link_angle * _R2D, E=res.E * _R2D, e1=res.e1 * _R2D, tau=res.tau,
-            s=res.s)
+            s=res.s).items()}
         for sp in self.tf_spans:
             sp.location = float(out.reference.t_f)
         omega = out.plant.omega
@@ -393,8 +394,11 @@ class SingleJointApp:
 
     # --------------------------------------------------------------- export
     def _toml_bytes(self) -> io.BytesIO:
-        s = self.last_good.settings if self.last_good else M.defaults()
-        return io.BytesIO(M.track_toml(s).encode("utf-8"))
+        if self.last_good is None:  # nothing valid yet: say so instead of exporting defaults
+            errs = "; ".join((self.last_outcome.errors if self.last_outcome else {}).values())
+            return io.BytesIO(("# flexjoint app: nothing to export, the settings are invalid: "
+                               f"{errs}\n").encode())
+        return io.BytesIO(M.track_toml(self.last_good.settings).encode("utf-8"))
 
     def _png_bytes(self) -> io.BytesIO:
         from flexjoint.app.figures import Dashboard
