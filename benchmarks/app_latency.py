@@ -8,7 +8,7 @@ Two measurements (target: <= 300 ms per change on this machine, issue 16):
 
 ``server``
     In-process, per plan and controller: :meth:`SingleJointApp.set` (validation, library
-    objects, ``fj.simulate`` with ``method="auto"``, ``tracking_metrics``, Bokeh data
+    objects, ``fj.simulate`` with ``solver="auto"``, ``tracking_metrics``, Bokeh data
     sources, verdict HTML) for a change of T_s (fixed-time) or q1 (finite-time), median and
     max of N warm repeats.
 ``browser``

@@ -41,7 +41,7 @@ def test_defaults_equal_a_direct_library_run():
     res = fj.simulate(fj.JointParams.paper(), _paper_ctrl(), ref, t_span=(0, 5), dt=1e-3)
     lib = fj.metrics.tracking_metrics(res, 2.928, tol=1e-3)
     assert out.metrics == lib
-    assert out.result.metadata["integrator"] == "rk4-compiled"
+    assert out.result.metadata["integrator"].endswith("-compiled")  # the fast path
     assert out.plan_residual_rad == pytest.approx(
         fj.hotp_residual(4.2146e-3, 2.928, fj.JointParams.paper().omega) * math.radians(40),
         rel=1e-12)
@@ -57,8 +57,8 @@ def test_mismatch_and_disturbance_reach_the_true_plant():
     assert out.plant == true and out.model == model
     ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45))
     dist = fj.Disturbance(sin_amplitudes=[2.0], sin_frequencies=[math.pi])
-    res = fj.simulate(model, fj.FiniteTimeNTSMC(), ref, t_span=(0, 5), dt=1e-3,
-                      plant=true, disturbance=dist, x0="on_reference")
+    res = fj.simulate(true, fj.FiniteTimeNTSMC(), ref, t_span=(0, 5), dt=1e-3, model=model,
+                      disturbance=dist, initial_condition="on_reference")
     assert out.metrics == fj.metrics.tracking_metrics(res, 2.928)
     # the mismatch matters (the test can fail)
     assert out.metrics != M.evaluate({**s, "dK_pct": 0.0, "dJ_l_pct": 0.0}).metrics
@@ -96,7 +96,7 @@ def test_bad_input_that_is_not_a_constructor_argument():
     assert "finite" in M.evaluate({"tf": float("nan")}).errors["tf"]
     assert set(M.evaluate({"plan": "spline"}).errors) == {"plan"}
     assert "exceeds the app's limit" in M.evaluate({"duration": 2000.0}).errors["duration"]
-    diverged = M.evaluate({"dt": 0.5})  # the driver's own divergence message, not a field's
+    diverged = M.evaluate({"alpha_s": 1e-6})  # the driver's own message, not a field's
     assert set(diverged.errors) == {"_"} and "diverge" in diverged.errors["_"]
 
 

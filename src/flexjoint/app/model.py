@@ -2,8 +2,8 @@
 
 No Panel here: everything the browser shows is computed by :func:`evaluate` from a plain
 settings mapping (field name -> value), with the same library calls as ``flexjoint
-track`` (:func:`flexjoint.simulate` with ``method="auto"``, the compiled RK4 when the plan
-is polynomial, and :func:`flexjoint.metrics.tracking_metrics` with the same output
+track`` (:func:`flexjoint.simulate` with ``solver="auto"``, the compiled kernels when the
+plan is polynomial, and :func:`flexjoint.metrics.tracking_metrics` with the same output
 resolution), so the numbers in the app, the CLI and the library agree exactly.
 
 Units at this edge follow the CLI: angles in degrees (``*_deg`` fields), frequencies of the
@@ -16,7 +16,6 @@ UI can keep showing the last valid plot.
 
 from __future__ import annotations
 
-import inspect
 import math
 import re
 import time
@@ -128,9 +127,9 @@ FIELDS: dict[str, FieldSpec] = {f.name: f for f in (
        choices=("rest_at_zero", "on_reference")),
     _F("gravity_compensation", False, "eq. 18 gravity feed-forward", "simulation", "bool"),
     _F("duration", 5.0, "duration", "simulation", unit="s"),
-    _F("dt", 1e-3, "dt (RK4 step)", "simulation", unit="s",
-       doc="fixed RK4 step (default 1e-3 s, the config files' default; flexjoint track's "
-           "command-line default is 1e-4 s: the fixed-time results agree to ~1e-9 rad)"),
+    _F("dt", 1e-3, "dt (step / output spacing)", "simulation", unit="s",
+       doc="RK4 step, or output spacing of the adaptive solver (default 1e-3 s, the config "
+           "files' default; flexjoint track's command-line default is 1e-4 s)"),
     _F("tol", 1e-3, "tolerance |e1|", "simulation", unit="rad"),
 )}
 del _F
@@ -280,7 +279,7 @@ class Outcome:
         return not self.errors and self.metrics is not None
 
 
-#: most RK4 steps one update may take (about a second of compiled simulation)
+#: most time steps (duration/dt) one update may take (about a second of compiled simulation)
 MAX_STEPS = 1e6
 
 
@@ -358,28 +357,32 @@ def _build(s: dict[str, Any]):
     steps = s["duration"] / s["dt"]
     if steps > MAX_STEPS:
         raise _FieldError("duration", (
-            f"duration/dt = {steps:.3g} RK4 steps exceeds the app's limit of {MAX_STEPS:.0e} "
+            f"duration/dt = {steps:.3g} time steps exceeds the app's limit of {MAX_STEPS:.0e} "
             "(it re-simulates on every change); shorten duration or increase dt, or run the "
             "long case with flexjoint track"))
     return model, plant, ctrl, ref, dist
 
 
 def _simulate(model, plant, ctrl, ref, dist, s):
-    """:func:`flexjoint.simulate` as ``flexjoint track`` calls it (+ mismatch/disturbance)."""
+    """:func:`flexjoint.simulate` as ``flexjoint track`` calls it (+ mismatch/disturbance).
+
+    ``solver="auto"`` (track's default ``--method auto``): the compiled kernels when the
+    plan is polynomial (adaptive Dormand-Prince for the fixed-time law, RK4 for the
+    finite-time law), the numpy RK4 otherwise; ``dt`` is the RK4 step or the adaptive
+    solver's output spacing.
+    """
     import flexjoint as fj
 
     kwargs: dict[str, Any] = dict(
-        t_span=(0.0, s["duration"]), dt=s["dt"], method="auto", x0=s["initial"],
-        gravity_compensation=s["gravity_compensation"], save_every=output_save_every(s["dt"]))
+        t_span=(0.0, s["duration"]), dt=s["dt"], solver="auto",
+        initial_condition=s["initial"],
+        feedforward="static" if s["gravity_compensation"] else "none",
+        save_every=output_save_every(s["dt"]))
     if dist is not None:
         kwargs["disturbance"] = dist
-    if plant is model:
-        return fj.simulate(model, ctrl, ref, **kwargs)
-    # the driver is moving from simulate(model, ..., plant=true) to simulate(true, ...,
-    # model=model) (issue 10): use whichever this version has
-    if "model" in inspect.signature(fj.simulate).parameters:
-        return fj.simulate(plant, ctrl, ref, model=model, **kwargs)
-    return fj.simulate(model, ctrl, ref, plant=plant, **kwargs)
+    if plant is not model:
+        kwargs["model"] = model  # simulate(true plant, ..., model=what the controller believes)
+    return fj.simulate(plant, ctrl, ref, **kwargs)
 
 
 def evaluate(settings: Mapping[str, Any]) -> Outcome:
