@@ -232,7 +232,7 @@ class SingleJointApp:
         self.pt_src = ColumnDataSource(dict(x=[], y=[]))
         self.mapper = LinearColorMapper(palette=Viridis256, low=-4, high=1)
         fl = figure(width=w, height=h, tools=tools, x_range=(-1.0, 1.0), y_range=(0.5, 5.0),
-                    title="(f) HOTP residual amplitude, true plant, closed form, log10 [deg]")
+                    title="(f) HOTP residual, true plant (closed form), log10 deg")
         fl.image(image="image", x="x", y="y", dw="dw", dh="dh", source=self.img_src,
                  color_mapper=self.mapper)
         fl.scatter("x", "y", source=self.pt_src, size=12, fill_color=None, line_color="red",
@@ -277,9 +277,32 @@ class SingleJointApp:
     # --------------------------------------------------------------- updates
     _muted = False
 
+    #: plans the compiled kernels cannot run (numpy RK4: seconds per change)
+    _SLOW_PLANS = ("flatness", "shaped")
+    _pending = False
+
     def _on_change(self, *events) -> None:
-        if not self._muted:
+        if self._muted:
+            return
+        doc = getattr(pn.state, "curdoc", None)
+        if (self.widgets["plan"].value in self._SLOW_PLANS and doc is not None
+                and getattr(doc, "session_context", None) is not None):
+            # show that it is computing first: the patch goes out before the next tick runs
+            if not self._pending:
+                self._pending = True
+                self.plots.loading = True
+                self.status.object = html.escape(
+                    "computing… (this plan runs on the numpy RK4: seconds per change)")
+                doc.add_next_tick_callback(self._deferred_update)
+            return
+        self.update()
+
+    def _deferred_update(self) -> None:
+        self._pending = False
+        try:
             self.update()
+        finally:
+            self.plots.loading = False
 
     def _show_errors(self, errors: dict[str, str]) -> None:
         for name, pane in self.error_panes.items():
