@@ -129,6 +129,14 @@ def test_toml_export_replays_with_track(settings, tmp_path):
     assert replay.endswith(" ".join(["app.toml".replace("app", "flexjoint-app"), *extra]))
 
 
+def test_export_ignores_the_inactive_law():
+    # finite-time run with fixed-time fields that would be invalid (T_s < T_e): still exports
+    cfg, _, missing = M.track_config({"controller": "finite_time", "Ts": 0.1, "q1": 50.0})
+    assert not missing
+    assert cfg["controller"]["kind"] == "finite_time" and cfg["controller"]["q1"] == 50.0
+    assert cfg["controller"]["Ts"] == 1.0  # the default, not the unused 0.1
+
+
 def test_export_names_what_track_cannot_replay():
     _, _, missing = M.track_config({"plan": "cubic", "dK_pct": 10.0,
                                     "disturbance": "step"})
@@ -220,3 +228,34 @@ def test_url_query_is_applied_validated_and_written_back(monkeypatch):
     assert loc.search == "?eta0_deg=10.0&Ts=1.5"
     app.set(Ts=1.0, eta0_deg=5.0)  # back to the defaults: an empty query
     assert loc.search == ""
+
+
+# ------------------------------------------------------------------ never a traceback
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=64),
+    st.sampled_from([0.0, -1.0, 1e-300, 1e300, "", "abc", "1e3", None, True]),
+    st.integers(-10**6, 10**6))
+_FAST_FIELDS = [n for n, f in M.FIELDS.items() if f.kind == "float" and n not in
+                ("duration", "dt")]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.dictionaries(st.sampled_from(_FAST_FIELDS), _VALUES, max_size=4),
+       st.sampled_from(["hotp", "quintic", "cubic"]),
+       st.sampled_from(["fixed_time", "finite_time"]),
+       st.sampled_from(["none", "step", "sinusoid"]))
+def test_evaluate_never_raises(values, plan, controller, disturbance):
+    s = {**values, "plan": plan, "controller": controller, "disturbance": disturbance,
+         "duration": 3.5}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no stray warnings either (doubts are collected)
+        out = M.evaluate(s)
+    if out.ok:
+        assert all(math.isfinite(out.metrics[k]) for k in (
+            "residual_vibration_amplitude_rad", "peak_motor_torque_Nm"))
+    else:
+        assert out.errors and all(isinstance(m, str) and m for m in out.errors.values())
+        assert set(out.errors) <= set(M.FIELDS) | {"_"}

@@ -512,9 +512,11 @@ def track_config(settings: Mapping[str, Any]) -> tuple[dict, list[str], list[str
         "plant": {k: s[k] for k in ("K", "J_m", "J_l", "Mgl")},
         "trajectory": {"eps6": 0.0 if s["plan"] == "quintic" else s["eps6"], "tf": s["tf"],
                        "eta0_deg": s["eta0_deg"], "etaf_deg": s["etaf_deg"]},
+        # the active law's gains only (the other law's fields are not validated by a run;
+        # the config gets their defaults)
         "controller": {"kind": s["controller"], **{k: s[k] for k in (
-            "alpha", "xi", "Te", "Ts", "alpha_s", "q1", "q2", "alpha1", "alpha2", "kappa1",
-            "kappa2", "omega_sgn")}},
+            ("alpha", "xi", "Te", "Ts", "alpha_s") if s["controller"] == "fixed_time" else
+            ("q1", "q2", "alpha1", "alpha2", "kappa1", "kappa2", "omega_sgn"))}},
         "simulation": {"dt": s["dt"], "duration": s["duration"], "method": "rk4"},
     }
     cfg = resolved_config("track", None, over)

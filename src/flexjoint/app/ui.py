@@ -421,7 +421,11 @@ class SingleJointApp:
             errs = "; ".join((self.last_outcome.errors if self.last_outcome else {}).values())
             return io.BytesIO(("# flexjoint app: nothing to export, the settings are invalid: "
                                f"{errs}\n").encode())
-        return io.BytesIO(M.track_toml(self.last_good.settings).encode("utf-8"))
+        try:
+            text = M.track_toml(self.last_good.settings)
+        except Exception as exc:  # noqa: BLE001 - a download never shows a traceback
+            text = f"# flexjoint app: export failed: {type(exc).__name__}: {exc}\n"
+        return io.BytesIO(text.encode("utf-8"))
 
     def _png_bytes(self) -> io.BytesIO:
         from flexjoint.app.figures import Dashboard
