@@ -79,6 +79,12 @@ ROWS: list = [
      r"iterations must be an integer"),
     ("opt-config-missing", ["optimize", "--config", "{missing}"], 2, r"not found"),
     # ---- track (fixed-time / finite-time tracking)
+    ("track-animate-suffix", ["track", "--animate", "run.avi"], 2, r"\.gif or \.mp4"),
+    # ---- app (never starts a server: each row fails before listening)
+    ("app-port-range", ["app", "--port", "70000"], 2, r"port must be in 0\.\.65535"),
+    ("app-port-text", ["app", "--port", "x"], 2, r"--port.*integer port"),
+    ("app-host-unknown", ["app", "--host", "no-such-host.invalid", "--no-browser"], 2,
+     r"--host 'no-such-host\.invalid' is not an address"),
     ("track-ts-le-te", ["track", "--Ts", "0.2", "--Te", "0.3"], 2, _TS_GT_TE),
     ("track-ts-eq-te", ["track", "--Ts", "0.3", "--Te", "0.3"], 2, _TS_GT_TE),
     ("track-dt-zero", ["track", "--dt", "0"], 2, r"dt"),
