@@ -43,14 +43,10 @@ from flexjoint.models.disturbance import Disturbance
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
 from flexjoint.optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
-from flexjoint.simulation.batch import (
-    BatchResult,
-    ParameterSample,
-    sample_parameters,
-    simulate_batch,
-)
+from flexjoint.simulation.batch import BatchResult, ParameterSample, simulate_batch
 from flexjoint.simulation.driver import SimulationResult, simulate
 from flexjoint.studies.montecarlo import MonteCarloConfig, MonteCarloResult, run_montecarlo
+from flexjoint.studies.sampling import sample_parameters
 from flexjoint.trajectories import (
     HOTP,
     Cubic,

@@ -11,7 +11,8 @@ Public API
 :func:`sample_parameters`
     Seeded sampling of perturbed plants (K, J_l, J_m, Mgl each uniformly within
     ``±spread`` of nominal) and initial tracking errors ``e1(0)`` (uniform in a range),
-    returning a :class:`ParameterSample` to pass to :func:`simulate_batch`.
+    returning a :class:`ParameterSample` to pass to :func:`simulate_batch`. Defined in
+    :mod:`flexjoint.studies.sampling` (the one sampler of the studies), re-exported here.
 :class:`BatchResult`
     Time-first arrays ``(N, B)`` like :class:`flexjoint.simulation.driver.SimulationResult`, so every
     function of :mod:`flexjoint.analysis.metrics` applies to the whole batch at once;
@@ -69,12 +70,10 @@ from flexjoint.errors import (
     SimulationDivergedError,
     check_array,
     check_bounds,
-    check_in_range,
     check_int,
     check_positive,
-    check_real,
 )
-from flexjoint.models.disturbance import Disturbance, _coerce_rng
+from flexjoint.models.disturbance import Disturbance
 from flexjoint.models.params import JointParams
 from flexjoint.simulation.driver import _as_batch, eq18_feedforward
 from flexjoint.trajectories.base import Trajectory
@@ -83,7 +82,6 @@ from flexjoint.trajectories.polynomial import PolynomialTrajectory
 __all__ = [
     "simulate_batch",
     "BatchResult",
-    "sample_parameters",
     "ParameterSample",
     "COMPILED_METHODS",
     "pack_plant",
@@ -433,61 +431,14 @@ class ParameterSample:
                 **{k: v.tolist() for k, v in a.items()}}
 
 
-_DEG15 = math.radians(15.0)
+def __getattr__(name: str):
+    # the sampler lives in flexjoint.studies.sampling (the one parameter sampler); this keeps
+    # ``flexjoint.simulation.batch.sample_parameters`` working without an import-time cycle
+    if name == "sample_parameters":
+        from flexjoint.studies.sampling import sample_parameters
 
-
-def sample_parameters(n: int, *, nominal: JointParams | None = None, spread: float = 0.2,
-                      e1_0_range=(0.0, _DEG15), rng=None) -> ParameterSample:
-    """Draw ``n`` perturbed plants and initial errors (uniform, independent).
-
-    Each of K, J_l, J_m, Mgl is ``nominal × U(1 − spread, 1 + spread)``; ``e1(0)`` is
-    ``U(e1_0_range)`` [rad]. Draw order (fixed, part of the reproducibility contract): one
-    ``(n, 4)`` uniform block for (K, J_m, J_l, Mgl), then ``n`` values of ``e1(0)``.
-
-    Parameters
-    ----------
-    n : int
-        Number of runs (>= 1).
-    nominal : JointParams, optional
-        Nominal plant (default :meth:`JointParams.paper`).
-    spread : float
-        Relative half-width in [0, 1) (default 0.2 = ±20 %).
-    e1_0_range : (float, float)
-        Range of the initial tracking error [rad] (default 0 to 15° in rad); LO <= HI.
-    rng : numpy.random.Generator, int or None
-        Source of randomness; an int seed (or a fresh one for None) is recorded in the
-        result.
-    """
-    n = check_int("n", n, minimum=1)
-    nominal = JointParams.paper() if nominal is None else nominal
-    if not isinstance(nominal, JointParams):
-        raise InvalidParameterError(
-            f"nominal must be a JointParams, got {type(nominal).__name__}"
-        )
-    spread = check_in_range("spread", spread, 0.0, 1.0, lo_open=False,
-                            hint="pass a relative half-width such as 0.2 for ±20 %")
-    try:
-        lo, hi = e1_0_range
-    except (TypeError, ValueError):
-        raise InvalidParameterError(
-            f"e1_0_range must be a pair (LO, HI) in rad, got {e1_0_range!r}"
-        ) from None
-    lo = check_real("e1_0_range[0] (LO)", lo)
-    hi = check_real("e1_0_range[1] (HI)", hi)
-    if lo == hi:
-        pass
-    else:
-        lo, hi = check_bounds("e1_0_range", (lo, hi), unit="rad")
-    gen, seed = _coerce_rng(rng)
-    u = gen.uniform(1.0 - spread, 1.0 + spread, size=(n, 4))
-    e1 = gen.uniform(lo, hi, size=n) if hi > lo else np.full(n, lo)
-    nom = np.array([nominal.K, nominal.J_m, nominal.J_l, nominal.Mgl])
-    vals = u * nom
-    params = tuple(JointParams(K=float(r[0]), J_m=float(r[1]), J_l=float(r[2]), Mgl=float(r[3]))
-                   for r in vals)
-    e1.setflags(write=False)
-    return ParameterSample(params=params, e1_0=e1, nominal=nominal, spread=spread,
-                           e1_0_range_rad=(lo, hi), seed=seed)
+        return sample_parameters
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ---------------------------------------------------------------------------------------------
