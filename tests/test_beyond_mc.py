@@ -34,7 +34,8 @@ def test_seeded_reproducibility_in_memory_on_disk_and_resume(tmp_path):
     c = run_montecarlo(cfg, seed=8, controllers=ctrl)
     d = run_montecarlo(cfg, seed=7, controllers=ctrl, out_dir=tmp_path / "run")
     e = run_montecarlo(cfg, seed=7, controllers=ctrl, out_dir=tmp_path / "run", resume=True)
-    assert e.run["chunks_reused"] == [0, 1] and e.run["chunks_computed"] == []
+    assert e.chunks == {"reused": [0, 1], "computed": []}
+    assert e.to_dict() == d.to_dict()  # no bookkeeping in the summary (issue 14)
     for key, v in a.samples.items():
         np.testing.assert_array_equal(v, b.samples[key])
         np.testing.assert_array_equal(v, d.samples[key])

@@ -212,12 +212,7 @@ class FolderClaim:
     def release(self) -> None:
         """Give the folder up (the lock file stays; its lock is what counts)."""
         if self._fd is not None:
-            import fcntl
-
-            with contextlib.suppress(OSError):
-                os.ftruncate(self._fd, 0)
-                fcntl.flock(self._fd, fcntl.LOCK_UN)
-            os.close(self._fd)
+            _unlock(self._fd)
             self._fd = None
 
     def __enter__(self) -> FolderClaim:
@@ -257,6 +252,16 @@ def _lock(folder: Path, command: str, option: str) -> int:
     os.ftruncate(fd, 0)
     os.pwrite(fd, json.dumps(info, sort_keys=True).encode("utf-8"), 0)
     return fd
+
+
+def _unlock(fd: int) -> None:
+    """Clear the owner record and release the lock."""
+    import fcntl
+
+    with contextlib.suppress(OSError):
+        os.ftruncate(fd, 0)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+    os.close(fd)
 
 
 def _create_exclusive(path: Path, obj: Any) -> bool:
@@ -378,10 +383,7 @@ def claim_folder(folder: str | os.PathLike, *, command: str, identity: Mapping[s
                 "folder")
         return FolderClaim(folder, old, True, removed, fd)
     except BaseException:
-        import fcntl
-
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        os.close(fd)
+        _unlock(fd)
         raise
 
 
@@ -450,7 +452,7 @@ def staged_folder(folder: str | os.PathLike, *, command: str, identity: Mapping[
             shutil.rmtree(staging, ignore_errors=True)
             raise
         finally:
-            os.close(guard)
+            _unlock(guard)
         return
     with claim:
         yield claim

@@ -18,7 +18,7 @@ from flexjoint.errors import FlexjointError
 __all__ = ["main", "build_parser"]
 
 #: subcommand modules, in help order
-_COMMAND_MODULES = ("reproduce", "vibration", "track", "compare")
+_COMMAND_MODULES = ("reproduce", "vibration", "track", "compare", "montecarlo", "sweep")
 
 
 class _Parser(argparse.ArgumentParser):

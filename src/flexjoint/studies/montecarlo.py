@@ -5,21 +5,25 @@ normal) and draws a motor-side disturbance ``d(t)`` (a step of random sign, size
 a sinusoid of random frequency and phase, and band-limited noise: equal-amplitude
 sinusoids on a frequency band with random phases). The controllers keep the *nominal*
 model in ``φ = (K/J_m)(ϑ − η) + ϑ̃''`` and ``τ = −J_m u`` (they do not know the error):
-this is what makes the study a robustness test. There is no integrator here: each chunk of
-samples is one batched :func:`flexjoint.simulation.driver` call (``plant=`` the perturbed plants,
-``params=`` the nominal model, one disturbance per sample, ``on_failure="flag"``), which
-runs the compiled RK4 for polynomial plans and the numpy RK4 (same scheme, equal to
-rounding) for flatness/shaped plans and the eq. 18 command
-(``gravity_compensation="measured"``).
+this is what makes the study a robustness test. There is no integrator here: for polynomial
+plans (HOTP, quintic, cubic) with ``command="plan"`` and the two NTSMC controllers, each
+chunk is packed into flat arrays (vectorised: plants, disturbances, initial states) and run
+by the compiled batch kernels of :mod:`flexjoint.simulation.batch` (fixed-step RK4, the
+same scheme and the same numbers as ``simulate(..., method="rk4-compiled")``); the metrics
+are reduced from the kernel's output buffers before the next chunk, so memory is bounded
+by the chunk size and no per-run Python object is built. Other plans (flatness, shaped)
+and the eq. 18 command (``gravity_compensation="measured"``) take one batched
+:func:`flexjoint.simulate` call per chunk (the numpy RK4, equal to rounding).
 
 Metrics per sample (:mod:`flexjoint.analysis.metrics`): residual vibration = oscillation amplitude
 of ``E = η − ϑ`` after ``t_f`` (half peak-to-peak, eq. 4), convergence time of
 ``|e1| < tol`` (``nan`` if the error does not settle before the end), peak ``|τ_m|``.
 
-Randomness comes only from the seed: samples are generated chunk by chunk by
-:func:`flexjoint.studies.runner.run_chunked` (one generator per chunk derived from ``(seed, chunk)``),
-so a run is reproducible, resumable (``out_dir`` + ``resume``) and independent of how it
-was interrupted.
+Randomness comes only from the seed: samples are drawn chunk by chunk through
+:func:`flexjoint.studies.sampling.draw` by :func:`flexjoint.studies.runner.run_chunked` (one
+generator per chunk derived from ``(seed, chunk)``), so a run is reproducible, resumable
+(``out_dir`` + ``resume``) and bit-identical whatever the executor (local, process pool,
+Dask) and however it was interrupted.
 """
 
 from __future__ import annotations
@@ -55,6 +59,10 @@ __all__ = [
     "sample_inputs",
     "sample_disturbance",
     "simulate_perturbed",
+    "simulate_chunk_compiled",
+    "compiled_supported",
+    "packed_disturbances",
+    "MonteCarloTask",
     "perturbed_plants",
     "default_controllers",
     "default_reference",
@@ -204,24 +212,33 @@ class MonteCarloConfig:
 # ------------------------------------------------------------------------- sampling
 def sample_inputs(config: MonteCarloConfig, nominal: JointParams, rng: np.random.Generator,
                   size: int) -> dict[str, np.ndarray]:
-    """Draw ``size`` samples: plant parameters and disturbance parameters (arrays)."""
-    out: dict[str, np.ndarray] = {}
+    """Draw ``size`` samples: plant parameters and disturbance parameters (arrays).
+
+    One :func:`flexjoint.studies.sampling.draw` block for the perturbed parameters (in the
+    order K, J_m, J_l, Mgl) and the four disturbance scalars, then the noise phases
+    ``(size, noise_components)``. Unperturbed parameters are nominal (no draw).
+    """
+    from flexjoint.studies.sampling import Uniform, draw, relative
+
     s = config.spread
+    factor = relative(s, config.distribution) if s > 0 else None
+    specs: dict = {}
+    if factor is not None:
+        specs.update({name: factor for name in PERTURBABLE if name in config.perturb})
+    specs["step_amplitude_Nm"] = Uniform(-config.step_amplitude, config.step_amplitude)
+    specs["step_time_s"] = Uniform(0.0, config.t_end)
+    specs["sin_frequency_Hz"] = Uniform(*config.sin_band)
+    specs["sin_phase_rad"] = Uniform(0.0, 2 * math.pi)
+    d = draw(specs, rng, size)
+    out: dict[str, np.ndarray] = {}
     for name in PERTURBABLE:
         nom = getattr(nominal, name)
-        if name in config.perturb and s > 0:
-            if config.distribution == "uniform":
-                f = rng.uniform(1.0 - s, 1.0 + s, size)
-            else:
-                f = 1.0 + np.clip(rng.normal(0.0, s / 2, size), -1.5 * s, 1.5 * s)
-        else:
-            f = np.ones(size)
-        out[name] = nom * f
-    out["step_amplitude_Nm"] = config.step_amplitude * rng.uniform(-1.0, 1.0, size)
-    out["step_time_s"] = rng.uniform(0.0, config.t_end, size)
-    out["sin_frequency_rad_s"] = 2 * math.pi * rng.uniform(*config.sin_band, size)
-    out["sin_phase_rad"] = rng.uniform(0.0, 2 * math.pi, size)
-    out["noise_phases_rad"] = rng.uniform(0.0, 2 * math.pi, (size, config.noise_components))
+        out[name] = nom * d[name] if name in d else np.full(size, float(nom))
+    out["step_amplitude_Nm"] = d["step_amplitude_Nm"]
+    out["step_time_s"] = d["step_time_s"]
+    out["sin_frequency_rad_s"] = 2 * math.pi * d["sin_frequency_Hz"]
+    out["sin_phase_rad"] = d["sin_phase_rad"]
+    out["noise_phases_rad"] = 2 * math.pi * rng.random((size, config.noise_components))
     return out
 
 
@@ -295,6 +312,151 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
             "diverged": failed.reshape(B)}
 
 
+def compiled_supported(controller: Controller, reference: Trajectory,
+                       config: MonteCarloConfig) -> bool:
+    """Whether a chunk of this study runs on the compiled batch kernels."""
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.trajectories.polynomial import PolynomialTrajectory
+
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return False
+    return (config.command == "plan" and type(controller) in (FixedTimeNTSMC, FiniteTimeNTSMC)
+            and isinstance(reference, PolynomialTrajectory)
+            and type(reference).evaluate is PolynomialTrajectory.evaluate)
+
+
+def _static_link_angle(theta: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """η with ``η + g sin η = ϑ`` (Newton, the same iteration as the driver's)."""
+    eta = np.array(np.broadcast_to(theta, np.broadcast_shapes(np.shape(theta), np.shape(g))))
+    for _ in range(50):
+        f = eta + g * np.sin(eta) - theta
+        eta = eta - f / (1.0 + g * np.cos(eta))
+    return eta
+
+
+def packed_disturbances(config: MonteCarloConfig, inputs: dict[str, np.ndarray]
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The kernels' disturbance rows ``(B, 2 + 3 (1 + m))`` and step times ``(B,)``, built
+    vectorised (identical to :func:`~flexjoint.simulation.batch.pack_disturbance` of
+    :func:`sample_disturbance` for every sample)."""
+    step = np.asarray(inputs["step_amplitude_Nm"], dtype=float)
+    B = step.size
+    m = config.noise_components
+    D = np.empty((B, 2 + 3 * (1 + m)))
+    D[:, 0] = step
+    D[:, 1] = inputs["step_time_s"]
+    D[:, 2] = config.sin_amplitude
+    D[:, 3] = inputs["sin_frequency_rad_s"]
+    D[:, 4] = inputs["sin_phase_rad"]
+    D[:, 5::3] = config.noise_rms * math.sqrt(2.0 / m)
+    D[:, 6::3] = _noise_frequencies(config)
+    D[:, 7::3] = inputs["noise_phases_rad"]
+    step_times = np.where(step != 0.0, D[:, 1], math.inf)
+    return D, step_times
+
+
+def simulate_chunk_compiled(controller: Controller, nominal: JointParams,
+                            reference: Trajectory, config: MonteCarloConfig,
+                            inputs: dict[str, np.ndarray], *, n_threads: int | None = None
+                            ) -> dict[str, np.ndarray]:
+    """:func:`simulate_perturbed` on the compiled batch kernel, without Python objects per run.
+
+    Same numbers as the :func:`flexjoint.simulate` path (``method="rk4-compiled"``, tested
+    bit for bit): the chunk is packed into the kernel's flat arrays, run by
+    ``rk4_batch`` (parallel over runs) and reduced to the per-sample metrics from the
+    output buffers. Memory: ``B × N × 9 × 8`` bytes (``N = t_end/dt + 1`` saved steps).
+    """
+    import numba
+
+    from flexjoint._compiled import closed_loop as kernels
+    from flexjoint.analysis import metrics
+    from flexjoint.simulation.batch import pack_controller, pack_reference
+
+    K = np.asarray(inputs["K"], dtype=float)
+    B = K.size
+    plants = np.empty((B, 6))
+    for j, name in enumerate(PERTURBABLE):
+        plants[:, j] = inputs[name]
+    plants[:, 4] = nominal.K
+    plants[:, 5] = nominal.J_m
+    refc, refs = pack_reference(reference)
+    refcs = np.ascontiguousarray(np.broadcast_to(refc, (B, *refc.shape)))
+    refss = np.ascontiguousarray(np.broadcast_to(refs, (B, refs.size)))
+    gains = np.ascontiguousarray(np.broadcast_to(pack_controller(controller), (B, 9)))
+    dists, step_times = packed_disturbances(config, inputs)
+    t0, t1 = 0.0, float(config.t_end)
+    y0 = np.zeros((B, 5))
+    if config.x0 == "on_reference":
+        th0 = reference.evaluate(np.asarray(t0, dtype=float), order=2)[0]
+        y0[:, 2] = th0
+        y0[:, 0] = _static_link_angle(np.broadcast_to(th0, (B,)), plants[:, 3] / plants[:, 0])
+    n_steps = int(math.ceil((t1 - t0) / config.dt - 1e-9))
+    dt = (t1 - t0) / n_steps
+    keep = np.arange(0, n_steps + 1, dtype=np.int64)
+    t = t0 + keep * dt
+    N = keep.size
+    out_y = np.empty((B, N, 5))
+    out_aux = np.empty((B, N, 4))
+    status = np.zeros(B, dtype=np.int64)
+    t_fail = np.zeros(B)
+    qty = np.full(B, -1, dtype=np.int64)
+    n_rhs = np.zeros(B, dtype=np.int64)
+    old = numba.get_num_threads()
+    if n_threads is not None:
+        numba.set_num_threads(max(1, min(int(n_threads), kernels.max_threads())))
+    try:
+        kernels.rk4_batch(plants, refcs, refss, gains, dists, step_times, y0, t0, dt, n_steps,
+                          keep, 1e6, out_y, out_aux, status, t_fail, qty, n_rhs)
+    finally:
+        numba.set_num_threads(old)
+    failed = status != 0
+    if failed.any():                          # rows after a failure were never written
+        out_y[failed] = 0.0
+        out_aux[failed] = 0.0
+    E = (out_y[:, :, 0] - out_y[:, :, 2]).T            # (N, B) views: time first
+    e1 = out_aux[:, :, 2].T
+    resid = np.asarray(metrics.residual_vibration(t, E, reference.t_f)[1], dtype=float)
+    conv = np.asarray(metrics.convergence_time(t, e1, config.tol), dtype=float)
+    peak = np.max(np.abs(out_aux[:, :, 0]), axis=1)
+    emax = np.max(np.abs(out_aux[:, :, 2]), axis=1)
+    for arr in (resid, conv, peak, emax):
+        arr[failed] = np.nan
+    return {"residual_rad": resid.reshape(B), "convergence_time_s": conv.reshape(B),
+            "peak_torque_Nm": peak.reshape(B), "max_error_rad": emax.reshape(B),
+            "diverged": failed.reshape(B)}
+
+
+@dataclass(frozen=True)
+class MonteCarloTask:
+    """One chunk of a Monte Carlo study (picklable: runs on process and Dask workers).
+
+    ``task(chunk)`` draws the chunk's inputs from ``chunk.rng`` and returns the inputs and
+    ``<controller>__<metric>`` columns.
+    """
+
+    config: MonteCarloConfig
+    params: JointParams
+    reference: Trajectory
+    controllers: tuple[tuple[str, Controller], ...]
+    n_threads: int | None = None
+
+    def __call__(self, chunk) -> dict[str, np.ndarray]:
+        inputs = sample_inputs(self.config, self.params, chunk.rng, chunk.size)
+        out = dict(inputs)
+        for name, ctrl in self.controllers:
+            if compiled_supported(ctrl, self.reference, self.config):
+                res = simulate_chunk_compiled(ctrl, self.params, self.reference, self.config,
+                                              inputs, n_threads=self.n_threads)
+            else:
+                res = simulate_perturbed(ctrl, self.params, self.reference, self.config,
+                                         inputs)
+            for k, v in res.items():
+                out[_col(name, k)] = v
+        return out
+
+
 # ---------------------------------------------------------------------------- driver
 @dataclass(frozen=True)
 class MonteCarloResult:
@@ -313,7 +475,11 @@ class MonteCarloResult:
     reference : dict
         Description of the tracked plan.
     run : dict or None
-        :class:`flexjoint.studies.runner.ChunkedRunResult` summary when written to a directory.
+        The run's shape and identity hash (:meth:`ChunkedRunResult.to_dict` without
+        bookkeeping, so a resumed study's summary equals an uninterrupted one's).
+    chunks : dict
+        ``{"computed": [...], "reused": [...]}``: which chunks this call computed and which
+        it loaded (bookkeeping; not in :meth:`to_dict`).
     """
 
     config: MonteCarloConfig
@@ -322,6 +488,7 @@ class MonteCarloResult:
     samples: dict[str, np.ndarray] = field(repr=False)
     reference: dict = field(default_factory=dict)
     run: dict | None = None
+    chunks: dict = field(default_factory=dict, compare=False)
 
     def metric(self, controller: str, name: str) -> np.ndarray:
         """Per-sample values of ``name`` (one of METRICS) for ``controller``."""
@@ -382,11 +549,32 @@ class MonteCarloResult:
         return d
 
 
+def montecarlo_meta(config: MonteCarloConfig, params: JointParams, reference: Trajectory,
+                    controllers: dict[str, Controller]) -> dict[str, Any]:
+    """Everything that determines a study's numbers (hashed into its identity)."""
+    return {"config": config.to_dict(), "params": params.to_dict(),
+            "reference": reference_description(reference),
+            "controllers": {k: c.to_dict() for k, c in controllers.items()},
+            "sampler": "flexjoint.studies.sampling.draw/1"}
+
+
+def reference_description(reference: Trajectory) -> dict[str, Any]:
+    return {"type": type(reference).__name__, "t_f_s": reference.t_f,
+            "start_rad": reference.start, "end_rad": reference.end, "repr": repr(reference)}
+
+
+def metric_columns(controllers) -> list[str]:
+    """The per-sample metric columns of a study (what the summary needs)."""
+    return [_col(c, m) for c in controllers for m in (*METRICS, "diverged")]
+
+
 def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParams | None = None,
                    reference: Trajectory | None = None,
                    controllers: dict[str, Controller] | None = None, seed: int = 0,
                    out_dir=None, resume: bool = False,
-                   progress: Callable[[int, int], None] | None = None) -> MonteCarloResult:
+                   progress: Callable[[int, int], None] | None = None,
+                   executor=None, store=None, keep_inputs: bool = True,
+                   n_threads: int | None = None) -> MonteCarloResult:
     """Run the Monte Carlo study.
 
     Parameters
@@ -400,13 +588,30 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
     controllers : dict name -> Controller, optional
         Default: both controllers of the paper (:func:`default_controllers`).
     seed : int
-        Root seed (>= 0). The same seed gives bit-identical samples and metrics.
+        Root seed (>= 0). The same seed gives bit-identical samples and metrics, whatever
+        the executor.
     out_dir : path, optional
-        Write finished chunks there (:func:`flexjoint.studies.runner.run_chunked`); with ``resume``
-        continue an interrupted run. Without it, chunks are computed in memory.
+        Claim this folder and keep the finished chunks there
+        (:func:`flexjoint.studies.runner.run_chunked`); with ``resume`` continue an
+        interrupted run. Without it (and without ``store``), nothing is written.
     progress : callable, optional
-        ``progress(done, total)`` in samples (the CLI passes a progress bar).
+        ``progress(done, total)`` in samples (the CLI passes a tqdm bar).
+    executor : concurrent.futures.Executor, optional
+        Where the chunks run (default: this process); e.g. a Dask client's
+        ``get_executor()`` (:mod:`flexjoint.studies.executors`).
+    store : flexjoint.studies.store.ChunkStore, optional
+        An opened store (the CLI's owned folder) instead of ``out_dir``; its identity must
+        be :func:`flexjoint.studies.runner.run_identity` of this study.
+    keep_inputs : bool
+        Keep the sampled inputs in ``result.samples`` (default). False keeps only the
+        metric columns (8 bytes per metric, controller and sample; the inputs stay in the
+        chunk files): what bounds a large study's memory.
+    n_threads : int, optional
+        Threads of the compiled kernel per chunk (default: numba's, all cores). Does not
+        change the numbers.
     """
+    from flexjoint.studies.runner import run_chunked
+
     config = MonteCarloConfig() if config is None else config
     if not isinstance(config, MonteCarloConfig):
         raise InvalidTypeError(f"config must be a MonteCarloConfig, got {type(config).__name__}")
@@ -425,43 +630,17 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
     if not controllers or not all(isinstance(c, Controller) for c in controllers.values()):
         raise InvalidTypeError("controllers must be a non-empty dict of name -> Controller")
     seed = check_int("seed", seed, minimum=0)
+    if not isinstance(keep_inputs, bool):
+        raise InvalidTypeError(f"keep_inputs must be True or False, got {keep_inputs!r}")
     names = tuple(controllers)
-
-    def one_chunk(chunk) -> dict[str, np.ndarray]:
-        inputs = sample_inputs(config, params, chunk.rng, chunk.size)
-        out = dict(inputs)
-        for name, ctrl in controllers.items():
-            res = simulate_perturbed(ctrl, params, reference, config, inputs)
-            for k, v in res.items():
-                out[_col(name, k)] = v
-        return out
-
-    ref_desc = {"type": type(reference).__name__, "t_f_s": reference.t_f,
-                "start_rad": reference.start, "end_rad": reference.end, "repr": repr(reference)}
-    meta = {"config": config.to_dict(), "params": params.to_dict(), "reference": ref_desc,
-            "controllers": {k: c.to_dict() for k, c in controllers.items()}}
-    if out_dir is not None:
-        from flexjoint.studies.runner import run_chunked
-
-        run = run_chunked(one_chunk, config.n_samples, chunk_size=config.chunk_size,
-                          out_dir=out_dir, seed=seed, resume=resume, progress=progress,
-                          meta=meta)
-        data = run.data
-        run_info = run.to_dict()
-    else:
-        from flexjoint.studies.runner import Chunk, chunk_seed_sequence
-
-        parts = []
-        total = config.n_samples
-        if progress is not None:
-            progress(0, total)
-        for idx, start in enumerate(range(0, total, config.chunk_size)):
-            stop = min(total, start + config.chunk_size)
-            ss = chunk_seed_sequence(seed, idx)
-            parts.append(one_chunk(Chunk(idx, start, stop, ss, np.random.default_rng(ss))))
-            if progress is not None:
-                progress(stop, total)
-        data = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-        run_info = None
-    return MonteCarloResult(config=config, seed=seed, controllers=names, samples=data,
-                            reference=ref_desc, run=run_info)
+    task = MonteCarloTask(config, params, reference, tuple(controllers.items()), n_threads)
+    meta = montecarlo_meta(config, params, reference, controllers)
+    run = run_chunked(task, config.n_samples, chunk_size=config.chunk_size, seed=seed,
+                      out_dir=out_dir, store=store, resume=resume, progress=progress,
+                      meta=meta, executor=executor, command="montecarlo",
+                      keep=None if keep_inputs else metric_columns(names))
+    return MonteCarloResult(config=config, seed=seed, controllers=names, samples=run.data,
+                            reference=reference_description(reference),
+                            run=run.to_dict(bookkeeping=False),
+                            chunks={"computed": list(run.computed),
+                                    "reused": list(run.reused)})

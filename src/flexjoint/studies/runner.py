@@ -389,7 +389,7 @@ def run_chunked(
         seed = int(np.random.SeedSequence().entropy)
     try:
         return _run(fn, n_samples, chunk_size, seed, store, executor, progress, on_chunk,
-                    keep_set, max_in_flight)
+                    keep_set, max_in_flight, meta)
     finally:
         if own_store:
             store.close()
@@ -401,7 +401,7 @@ def run_identity(n_samples: int, chunk_size: int, seed: int, meta: Any) -> dict[
 
 
 def _run(fn, n_samples, chunk_size, seed, store, executor, progress, on_chunk, keep_set,
-         max_in_flight) -> ChunkedRunResult:
+         max_in_flight, meta) -> ChunkedRunResult:
     n_chunks = -(-n_samples // chunk_size)
 
     def bounds(i: int) -> tuple[int, int]:
@@ -498,15 +498,16 @@ def _run(fn, n_samples, chunk_size, seed, store, executor, progress, on_chunk, k
         data=data, n_samples=n_samples, chunk_size=chunk_size, n_chunks=n_chunks,
         seed=int(seed), computed=tuple(sorted(computed)), reused=reused,
         config_hash=store.study_hash if store is not None else _hash(
-            _identity(n_samples, chunk_size, seed, None)),
+            _identity(n_samples, chunk_size, seed, meta)),
         out_dir=None if store is None else store.claim.path, columns=all_columns,
     )
 
 
 def _hash(identity: Mapping[str, Any]) -> str:
-    from flexjoint._io import identity_hash
+    """The study hash of ``identity`` (as :func:`flexjoint._io.claim_folder` computes it)."""
+    from flexjoint._io import _canonical, identity_hash
 
-    return identity_hash(json.loads(json.dumps(identity, sort_keys=True)))
+    return identity_hash(_canonical(dict(identity)))
 
 
 def load_chunks(out_dir: str | os.PathLike, *, subdir: str = "") -> dict[str, np.ndarray]:
