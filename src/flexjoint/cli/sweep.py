@@ -1,0 +1,216 @@
+"""``flexjoint sweep``: a grid or random design over any option of ``track``.
+
+Example::
+
+    flexjoint sweep --grid controller.Ts=0.5:2:16 --grid plant.K=80:160:9 \\
+        --random plant.J_l=uniform:6:10 --samples 4 --out runs/sweep
+
+Options are named ``section.key`` as in the config file (``plant.K``, ``trajectory.tf``,
+``controller.kind``, ``controller.Ts``, ``simulation.dt``, ...; ``flexjoint sweep
+--list-options`` prints them with their defaults, ``track``'s). ``--grid KEY=LO:HI:N`` (N
+evenly spaced values) or ``KEY=a,b,c``; ``--random KEY=uniform:LO:HI`` (also
+``normal:MEAN:SD[:K]``, ``loguniform:LO:HI``) drawn ``--samples`` times per grid point;
+``--set KEY=VALUE`` fixes a value; ``--config FILE`` reads a ``track`` config file.
+
+With ``--out DIR`` (an owned folder, resumable with ``--resume``): ``runs.parquet`` (one row
+per run: swept values and ``track``'s metrics; ``pandas.read_parquet``), ``summary.json``,
+``sweep_<metric>.png``, ``manifest.json`` and ``chunks/``. Runs share the Monte Carlo's
+runner: seeded by ``(seed, chunk)``, ``--executor dask`` gives the same numbers.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from flexjoint.cli._common import EXIT_OK, emit_json
+from flexjoint.cli.montecarlo import add_executor_options, add_resource_options, resource_limits
+from flexjoint.errors import InvalidParameterError
+
+__all__ = ["register"]
+
+_FIGURE_METRICS = ("residual_vibration_amplitude_rad", "convergence_time_s")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep",
+        help="grid/random sweep over any option of 'track'; one row per run to Parquet",
+        description=(
+            "Run 'track' over a grid and/or random design of its options (section.key as in "
+            "the config file), e.g. --grid controller.Ts=0.5:2:16 --grid plant.K=80:160:9 "
+            "--random plant.J_l=uniform:6:10 --samples 4. Writes runs.parquet, summary.json "
+            "and figures to --out DIR; seeded, resumable, local or Dask."),
+    )
+    p.add_argument("--grid", action="append", default=[], metavar="KEY=LO:HI:N",
+                   help="grid axis: N values from LO to HI, or KEY=a,b,c (repeatable)")
+    p.add_argument("--random", action="append", default=[], metavar="KEY=DIST",
+                   help="random axis: uniform:LO:HI, normal:MEAN:SD[:K] or loguniform:LO:HI "
+                        "(repeatable)")
+    p.add_argument("--samples", type=int, default=None, metavar="N",
+                   help="random draws per grid point (default 100 with --random, else 1)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="fix an option for every run (repeatable)")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="a 'track' TOML config file: the base values of the sweep")
+    p.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="root seed of the random axes (default 0)")
+    p.add_argument("--chunk-size", type=int, default=100, metavar="N",
+                   help="runs per chunk (one task; default 100)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="write runs.parquet, summary.json and figures to DIR (owned folder)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted sweep in --out DIR (same result)")
+    p.add_argument("--list-options", action="store_true",
+                   help="print the options a sweep can set, with their defaults, and exit")
+    add_executor_options(p)
+    add_resource_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.set_defaults(handler=_sweep)
+
+
+def _config_base(path) -> dict:
+    """Base values from a ``track`` config file (only the keys it sets)."""
+    from flexjoint.cli._common import _load_reporting_doubts
+
+    cfg = _load_reporting_doubts(path, "track")
+    base = {}
+    for section, values in cfg.items():
+        for key, value in values.items():
+            if section == "controller" and key == "kind":
+                value = str(value).replace("_", "-")
+            if section == "simulation" and key == "method":
+                value = {"rk4": "auto", "rk45": "scipy"}.get(value, value)
+            base[f"{section}.{key}"] = value
+    return base
+
+
+def _estimate(design, chunk_size, info):
+    from flexjoint.studies.budget import estimate_study
+
+    dts = [v for k, v in design.grid if k == "simulation.dt"]
+    durs = [v for k, v in design.grid if k == "simulation.duration"]
+    dt = min(dts[0]) if dts else design.base.get("simulation.dt", 1e-4)
+    dur = max(durs[0]) if durs else design.base.get("simulation.duration", 5.0)
+    save_every = max(1, int(round(1e-3 / dt)))
+    n_saved = int(dur / dt / save_every) + 2
+    est = estimate_study(n_samples=design.n_runs, runs_per_sample=1, t_span_s=dur, dt_s=dt,
+                         chunk_size=chunk_size, n_saved=3 * n_saved,
+                         kept_columns=len(design.swept) + 10,
+                         input_columns=len(design.swept) + 10, workers=info.workers,
+                         in_process=info.kind == "local")
+    method = design.base.get("simulation.method", "auto")
+    if method in ("rk4", "rk4-zoh", "scipy") or any(
+            k == "simulation.method" and set(v) & {"rk4", "rk4-zoh", "scipy"}
+            for k, v in design.grid):
+        from dataclasses import replace
+
+        est = replace(est, time_s=30.0 * est.time_s)
+    return est
+
+
+def _sweep(args) -> int:
+    from flexjoint._io import atomic_write_json, claim_folder
+    from flexjoint.studies.budget import check_budget
+    from flexjoint.studies.executors import open_executor
+    from flexjoint.studies.runner import run_chunked, run_identity, tqdm_progress
+    from flexjoint.studies.store import ChunkStore
+    from flexjoint.studies.sweep import (
+        SWEEP_OPTIONS,
+        SweepTask,
+        column_name,
+        decode_column,
+        design_from_strings,
+        sweep_summary,
+    )
+
+    if args.list_options:
+        rows = {k: {"default": o.default, "unit": o.unit, **(
+            {"choices": list(o.choices)} if o.choices else {})}
+            for k, o in SWEEP_OPTIONS.items()}
+        if args.json:
+            emit_json(rows)
+        else:
+            for k, r in rows.items():
+                extra = f" (one of {', '.join(r['choices'])})" if "choices" in r else ""
+                unit = f" {r['unit']}" if r["unit"] else ""
+                print(f"{k:34s} default {r['default']!r}{unit}{extra}")
+        return EXIT_OK
+    if args.seed < 0:
+        raise InvalidParameterError(f"--seed must be >= 0, got {args.seed}")
+    if args.chunk_size < 1:
+        raise InvalidParameterError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    if args.resume and args.out is None:
+        raise InvalidParameterError("--resume needs --out DIR (the folder of the sweep)")
+    max_memory, max_steps = resource_limits(args)
+    base = _config_base(args.config) if args.config is not None else {}
+    design = design_from_strings(args.grid, args.random, args.set, args.samples, base=base)
+    quiet = args.quiet or args.json
+    meta = {"design": design.to_dict()}
+    with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler) as info:
+        est = _estimate(design, args.chunk_size, info)
+        check_budget(est, max_memory=max_memory, max_steps=max_steps,
+                     memory_options="--chunk-size",
+                     steps_options="the grid sizes, --samples or simulation.dt")
+        if not quiet:
+            print(f"flexjoint sweep: estimate: {est.describe()}", file=sys.stderr)
+        store = None
+        if args.out is not None:
+            claim = claim_folder(args.out, command="sweep", seed=args.seed, resume=args.resume,
+                                 identity=run_identity(design.n_runs, args.chunk_size,
+                                                       args.seed, meta))
+            store = ChunkStore(claim, "chunks", own_claim=True)
+        try:
+            run = run_chunked(SweepTask(design), design.n_runs, chunk_size=args.chunk_size,
+                              seed=args.seed, store=store, executor=info.executor,
+                              progress=tqdm_progress(design.n_runs, desc="sweep",
+                                                     unit="run", enabled=not quiet),
+                              meta=meta)
+            table = run.data
+            summary = {"design": design.to_dict(), "seed": args.seed,
+                       "run": run.to_dict(bookkeeping=False),
+                       **sweep_summary(design, table)}
+            if store is not None:
+                _write_outputs(args.out, design, table, summary, column_name, decode_column)
+                atomic_write_json(args.out / "summary.json", summary)
+        finally:
+            if store is not None:
+                store.close()
+    if args.json:
+        emit_json(summary)
+        return EXIT_OK
+    print(f"Sweep: {design.n_runs} runs ({design.n_grid} grid points × {design.samples}), "
+          f"swept {', '.join(design.swept)}; diverged: {summary['diverged']}")
+    for k, row in summary["metrics"].items():
+        if row["n_valid"]:
+            print(f"  {k:34s} min {row['min']:.4g}  median {row['p50']:.4g}  max "
+                  f"{row['max']:.4g}  (valid {row['n_valid']})")
+    if "best_residual_run" in summary:
+        b = summary["best_residual_run"]
+        print("  smallest residual: " + ", ".join(f"{k}={b[k]!r}" for k in design.swept))
+    if args.out is not None:
+        print(f"wrote {args.out / 'runs.parquet'}, summary.json and figures")
+    return EXIT_OK
+
+
+def _write_outputs(out, design, table, summary, column_name, decode_column) -> None:
+    from flexjoint.presentation.plotting.beyond import save_figure
+    from flexjoint.presentation.plotting.studies import sweep_figure
+    from flexjoint.studies.store import write_parquet
+    from flexjoint.studies.sweep import METRIC_COLUMNS, SWEEP_OPTIONS
+
+    cols = {"run": table["run"]}
+    for k in design.swept:
+        cols[k] = decode_column(k, table[column_name(k)])
+    for k in METRIC_COLUMNS:
+        cols[k] = table[k]
+    write_parquet(out / "runs.parquet", cols,
+                  metadata={"flexjoint.study_hash": summary["run"]["config_hash"],
+                            "flexjoint.seed": summary["seed"]})
+    units = {k: o.unit for k, o in SWEEP_OPTIONS.items()}
+    for metric in _FIGURE_METRICS:
+        fig = sweep_figure(cols, metric, grid=design.grid, random=[k for k, _ in design.random],
+                           samples=design.samples, columns={k: k for k in design.swept},
+                           units=units, title=f"sweep: {design.n_runs} runs")
+        save_figure(fig, out / f"sweep_{metric}.png")

@@ -1,0 +1,103 @@
+"""Figures of parameter sweeps (presentation layer; matplotlib imported lazily).
+
+:func:`sweep_figure` draws one metric of a sweep table against the swept options: a
+heat map over the first two grid axes (mean over the other axes and replicates), a line
+(mean with min-max band) for one grid axis, or a scatter against the first random axis.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = ["sweep_figure"]
+
+_LABELS = {
+    "residual_vibration_amplitude_rad": ("residual vibration amplitude [mrad]", 1e3),
+    "convergence_time_s": ("convergence time [s]", 1.0),
+    "reaching_time_s": ("reaching time [s]", 1.0),
+    "peak_motor_torque_Nm": ("peak motor torque [N·m]", 1.0),
+    "peak_control_input": ("peak control input [rad/s²]", 1.0),
+    "iae": ("IAE [rad·s]", 1.0),
+    "chattering_index": ("chattering index [rad/s²]", 1.0),
+    "residual_vibration_mean_rad": ("residual vibration mean [mrad]", 1e3),
+}
+
+
+def _axis_label(key: str, units: Mapping[str, str]) -> str:
+    u = units.get(key, "")
+    return f"{key} [{u}]" if u else key
+
+
+def sweep_figure(table: Mapping[str, np.ndarray], metric: str, *,
+                 grid: Sequence[tuple[str, Sequence[Any]]], random: Sequence[str],
+                 samples: int, columns: Mapping[str, str], units: Mapping[str, str],
+                 title: str = ""):
+    """Figure of ``metric`` over the sweep (see the module docstring).
+
+    ``table`` holds the run columns (``columns[key]`` is the column of option ``key``),
+    in run order (grid point ``i // samples``).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    label, scale = _LABELS.get(metric, (metric, 1.0))
+    v = scale * np.asarray(table[metric], dtype=float)
+    fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
+    numeric = [(k, vals) for k, vals in grid
+               if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in vals)]
+    if len(numeric) >= 2:
+        (kx, vx), (ky, vy) = numeric[0], numeric[1]
+        shape = [len(vals) for _, vals in grid]
+        per_point = v.reshape(-1, samples)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean = np.nanmean(per_point, axis=1)
+        arr = mean.reshape(shape)
+        ix = [k for k, _ in grid].index(kx)
+        iy = [k for k, _ in grid].index(ky)
+        other = tuple(i for i in range(len(shape)) if i not in (ix, iy))
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)      # all-NaN slices
+            img = np.nanmean(arr, axis=other) if other else arr
+        if ix > iy:
+            img = img.T
+        mesh = ax.pcolormesh(np.asarray(vx, float), np.asarray(vy, float), img.T,
+                             shading="nearest", cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label=label)
+        ax.set_xlabel(_axis_label(kx, units))
+        ax.set_ylabel(_axis_label(ky, units))
+    elif len(numeric) == 1:
+        kx, vx = numeric[0]
+        x = np.asarray(table[columns[kx]], dtype=float)
+        xs = np.asarray(vx, dtype=float)
+        groups = [v[x == xv] for xv in xs]
+        with np.errstate(all="ignore"):
+            mean = np.array([np.nanmean(g) if np.isfinite(g).any() else np.nan for g in groups])
+            lo = np.array([np.nanmin(g) if np.isfinite(g).any() else np.nan for g in groups])
+            hi = np.array([np.nanmax(g) if np.isfinite(g).any() else np.nan for g in groups])
+        ax.plot(xs, mean, "o-", label="mean")
+        if samples > 1:
+            ax.fill_between(xs, lo, hi, alpha=0.25, label="min–max over replicates")
+            ax.legend()
+        ax.set_xlabel(_axis_label(kx, units))
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    else:
+        key = random[0] if random else grid[0][0]
+        x = np.asarray(table[columns[key]])
+        if x.dtype.kind not in "fiub":
+            cats = sorted(set(x.tolist()))
+            x = np.array([cats.index(c) for c in x.tolist()], float)
+            ax.set_xticks(range(len(cats)), cats)
+        ax.plot(x, v, ".", alpha=0.6)
+        ax.set_xlabel(_axis_label(key, units))
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    ax.set_title(title)
+    return fig

@@ -1,0 +1,539 @@
+"""Parameter sweeps of the ``track`` simulation: grid and random designs, one row per run.
+
+A design is a base setting of every ``track`` option (:data:`SWEEP_OPTIONS`, named
+``section.key`` like the config file: ``plant.K``, ``controller.Ts``, ``simulation.dt``,
+...), grid axes (``controller.Ts=0.5:2:16``: 16 values from 0.5 to 2; or a list
+``controller.kind=fixed-time,finite-time``) whose cartesian product is taken (the last axis
+varies fastest), and random axes (``plant.J_l=uniform:6:10``, see
+:func:`flexjoint.studies.sampling.parse_distribution`) drawn ``samples`` times at every
+grid point. Run ``i`` is grid point ``i // samples``, replicate ``i % samples``.
+
+Runs are computed chunk by chunk by :func:`flexjoint.studies.runner.run_chunked` (so a
+sweep is seeded, resumable and runs on any executor, like the Monte Carlo); inside a chunk
+the runs that share controller kind, step, duration, method, initial condition and
+gravity compensation go to one :func:`flexjoint.simulate_batch` call (compiled RK4, the
+same numbers as ``flexjoint track``), and each run is reduced to the metrics of
+``track`` (:func:`flexjoint.analysis.metrics.tracking_metrics`). Methods without a batch
+kernel (``rk4``, ``rk4-zoh``, ``scipy``) run :func:`flexjoint.simulate` per run.
+
+Random values are drawn from the chunk's generator (seed, chunk) through
+:func:`flexjoint.studies.sampling.draw`, one block for the rows of the chunk.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from flexjoint.errors import (
+    DoubtfulSettingWarning,
+    InvalidParameterError,
+    check_int,
+    reject_unknown,
+)
+from flexjoint.studies.sampling import Distribution, LogUniform, Normal, Uniform, parse_distribution
+
+__all__ = [
+    "SWEEP_OPTIONS",
+    "METRIC_COLUMNS",
+    "SweepDesign",
+    "SweepTask",
+    "parse_grid",
+    "parse_random",
+    "parse_setting",
+    "design_from_strings",
+    "run_sweep",
+    "sweep_summary",
+]
+
+
+@dataclass(frozen=True)
+class _Opt:
+    default: Any
+    kind: str                      # "pos", "real", "unit" (0, 1), "nonneg", "choice", "bool"
+    choices: tuple[str, ...] = ()
+    unit: str = ""
+
+
+#: every option of ``track`` a sweep can set (defaults: ``flexjoint track``'s)
+SWEEP_OPTIONS: dict[str, _Opt] = {
+    "plant.K": _Opt(120.0, "pos", unit="N·m/rad"),
+    "plant.J_m": _Opt(10.0, "pos", unit="kg·m²"),
+    "plant.J_l": _Opt(8.0, "pos", unit="kg·m²"),
+    "plant.Mgl": _Opt(10.0, "nonneg", unit="N·m"),
+    "trajectory.eps6": _Opt(4.2146e-3, "real"),
+    "trajectory.tf": _Opt(2.928, "pos", unit="s"),
+    "trajectory.eta0_deg": _Opt(5.0, "real", unit="deg"),
+    "trajectory.etaf_deg": _Opt(45.0, "real", unit="deg"),
+    "controller.kind": _Opt("fixed-time", "choice", ("fixed-time", "finite-time")),
+    "controller.alpha": _Opt(0.6, "unit"),
+    "controller.xi": _Opt(0.55, "pos"),
+    "controller.Te": _Opt(0.3, "pos", unit="s"),
+    "controller.Ts": _Opt(1.0, "pos", unit="s"),
+    "controller.alpha_s": _Opt(0.1, "unit"),
+    "controller.fe1": _Opt("c1", "choice", ("c1", "literal")),
+    "controller.q1": _Opt(70.0, "pos"),
+    "controller.q2": _Opt(90.0, "pos"),
+    "controller.alpha1": _Opt(0.2, "unit"),
+    "controller.alpha2": _Opt(0.3, "unit"),
+    "controller.kappa1": _Opt(3.0, "nonneg"),
+    "controller.kappa2": _Opt(1.0, "nonneg"),
+    "controller.omega_sgn": _Opt(30.0, "pos"),
+    "simulation.dt": _Opt(1e-4, "pos", unit="s"),
+    "simulation.duration": _Opt(5.0, "pos", unit="s"),
+    "simulation.tol": _Opt(1e-3, "pos", unit="rad"),
+    "simulation.method": _Opt("auto", "choice", ("auto", "rk4", "rk4-zoh", "scipy",
+                                                 "rk4-compiled", "rk4-zoh-compiled",
+                                                 "dopri-compiled")),
+    "simulation.initial_condition": _Opt("rest_at_zero", "choice",
+                                         ("rest_at_zero", "on_reference")),
+    "simulation.gravity_compensation": _Opt(False, "bool"),
+}
+_ALIASES = {"controller.T_s": "controller.Ts", "controller.T_e": "controller.Te",
+            "simulation.x0": "simulation.initial_condition",
+            "controller.omega": "controller.omega_sgn"}
+_BATCH_METHODS = {"auto": "rk4-compiled", "rk4-compiled": "rk4-compiled",
+                  "rk4-zoh-compiled": "rk4-zoh-compiled", "dopri-compiled": "dopri-compiled"}
+
+#: per-run result columns (``track``'s metrics, SI units)
+METRIC_COLUMNS = ("convergence_time_s", "reaching_time_s", "peak_control_input",
+                  "peak_motor_torque_Nm", "residual_vibration_mean_rad",
+                  "residual_vibration_amplitude_rad", "chattering_index", "iae", "diverged")
+
+
+def _key(name: str) -> str:
+    name = name.strip()
+    name = _ALIASES.get(name, name)
+    if name not in SWEEP_OPTIONS:
+        reject_unknown([name], SWEEP_OPTIONS, context="sweep options (section.key)")
+    return name
+
+
+def _check_value(key: str, value: Any) -> Any:
+    opt = SWEEP_OPTIONS[key]
+    if opt.kind == "choice":
+        v = str(value).strip().lower().replace("_", "-") if key == "controller.kind" else \
+            str(value).strip().lower()
+        if v not in opt.choices:
+            raise InvalidParameterError(
+                f"{key} must be one of {', '.join(opt.choices)}, got {value!r}")
+        return v
+    if opt.kind == "bool":
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        v = str(value).strip().lower()
+        if v in ("true", "1", "yes", "on"):
+            return True
+        if v in ("false", "0", "no", "off"):
+            return False
+        raise InvalidParameterError(f"{key} must be true or false, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{key} must be a number, got {value!r}") from None
+    unit = f" {opt.unit}" if opt.unit else ""
+    if not math.isfinite(v):
+        raise InvalidParameterError(f"{key} must be finite, got {value!r}")
+    if opt.kind == "pos" and not v > 0:
+        raise InvalidParameterError(f"{key} must be > 0{unit}, got {v!r}")
+    if opt.kind == "nonneg" and not v >= 0:
+        raise InvalidParameterError(f"{key} must be >= 0{unit}, got {v!r}")
+    if opt.kind == "unit" and not 0 < v < 1:
+        raise InvalidParameterError(f"{key} must lie in (0, 1), got {v!r}")
+    return v
+
+
+def _split(text: str, what: str) -> tuple[str, str]:
+    if not isinstance(text, str) or "=" not in text:
+        raise InvalidParameterError(
+            f"{what} must look like section.key=VALUES (e.g. controller.Ts=0.5:2:16), got "
+            f"{text!r}")
+    key, _, val = text.partition("=")
+    return _key(key), val.strip()
+
+
+def parse_grid(text: str) -> tuple[str, list[Any]]:
+    """``"controller.Ts=0.5:2:16"`` -> ``("controller.Ts", [16 values])``; also ``a,b,c``."""
+    key, val = _split(text, "--grid")
+    opt = SWEEP_OPTIONS[key]
+    parts = val.split(":")
+    if len(parts) == 3 and opt.kind not in ("choice", "bool"):
+        lo, hi = (_check_value(key, p) for p in parts[:2])
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise InvalidParameterError(
+                f"--grid {text!r}: the number of points N in LO:HI:N must be an integer, got "
+                f"{parts[2]!r}") from None
+        if not 1 <= n <= 100_000:
+            raise InvalidParameterError(f"--grid {text!r}: N must be in [1, 100000], got {n}")
+        values = np.linspace(lo, hi, n).tolist() if n > 1 else [lo]
+        return key, [_check_value(key, v) for v in values]
+    if len(parts) != 1 or not val:
+        raise InvalidParameterError(
+            f"--grid {text!r}: give LO:HI:N (N evenly spaced values) or a list v1,v2,...")
+    values = [_check_value(key, v) for v in val.split(",")]
+    if len(set(map(repr, values))) != len(values):
+        raise InvalidParameterError(f"--grid {text!r} repeats a value")
+    return key, values
+
+
+def parse_random(text: str) -> tuple[str, Distribution]:
+    """``"plant.J_l=uniform:6:10"`` -> ``("plant.J_l", Uniform(6, 10))`` (numeric options)."""
+    key, val = _split(text, "--random")
+    if SWEEP_OPTIONS[key].kind in ("choice", "bool"):
+        raise InvalidParameterError(
+            f"--random {key}: only numeric options can be drawn; use --grid {key}=a,b")
+    dist = parse_distribution(val)
+    for end in _support(dist):
+        try:
+            _check_value(key, end)
+        except InvalidParameterError as exc:
+            raise InvalidParameterError(
+                f"--random {text!r} can draw values outside the valid range ({exc})") from None
+    return key, dist
+
+
+def parse_setting(text: str) -> tuple[str, Any]:
+    """``"simulation.dt=1e-3"`` -> ``("simulation.dt", 0.001)`` (a fixed base value)."""
+    key, val = _split(text, "--set")
+    return key, _check_value(key, val)
+
+
+def _support(dist: Distribution) -> tuple[float, float]:
+    if isinstance(dist, (Uniform, LogUniform)):
+        return dist.lo, dist.hi
+    if isinstance(dist, Normal):
+        return dist.mean - dist.truncate * dist.sd, dist.mean + dist.truncate * dist.sd
+    raise InvalidParameterError(f"unsupported distribution {dist!r}")  # pragma: no cover
+
+
+@dataclass(frozen=True)
+class SweepDesign:
+    """A validated sweep: base values, grid axes, random axes and replicates.
+
+    Attributes
+    ----------
+    base : dict
+        Value of every option of :data:`SWEEP_OPTIONS` not swept.
+    grid : tuple of (key, tuple of values)
+    random : tuple of (key, Distribution)
+    samples : int
+        Random draws per grid point (1 without random axes).
+    """
+
+    base: dict
+    grid: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+    random: tuple[tuple[str, Distribution], ...] = ()
+    samples: int = 1
+
+    def __post_init__(self) -> None:
+        keys = [k for k, _ in self.grid] + [k for k, _ in self.random]
+        dup = {k for k in keys if keys.count(k) > 1}
+        if dup:
+            raise InvalidParameterError(f"{', '.join(sorted(dup))} is swept more than once")
+        check_int("samples", self.samples, minimum=1)
+        if self.samples > 1 and not self.random:
+            raise InvalidParameterError(
+                "--samples N > 1 needs a --random axis (a grid point is deterministic)")
+        self._check_pairs()
+
+    @property
+    def n_grid(self) -> int:
+        return math.prod(len(v) for _, v in self.grid) if self.grid else 1
+
+    @property
+    def n_runs(self) -> int:
+        return self.n_grid * self.samples
+
+    @property
+    def swept(self) -> list[str]:
+        return [k for k, _ in self.grid] + [k for k, _ in self.random]
+
+    def _range(self, key: str) -> tuple[Any, Any]:
+        for k, v in self.grid:
+            if k == key:
+                return min(v), max(v)
+        for k, d in self.random:
+            if k == key:
+                return _support(d)
+        return self.base[key], self.base[key]
+
+    def _check_pairs(self) -> None:
+        """Relations between options that every run must satisfy (checked on the ranges)."""
+        if "fixed-time" in self._range("controller.kind"):
+            ts_lo, _ = self._range("controller.Ts")
+            _, te_hi = self._range("controller.Te")
+            if not ts_lo > te_hi:
+                raise InvalidParameterError(
+                    f"every run needs controller.Ts > controller.Te (Assumption 3), but the "
+                    f"sweep reaches Ts={ts_lo!r} s with Te={te_hi!r} s; narrow the ranges")
+        d_lo, _ = self._range("simulation.duration")
+        _, tf_hi = self._range("trajectory.tf")
+        if not d_lo > tf_hi:
+            raise InvalidParameterError(
+                f"every run needs simulation.duration > trajectory.tf (residual vibration is "
+                f"measured after t_f), but the sweep reaches duration={d_lo!r} s with "
+                f"tf={tf_hi!r} s")
+        _, dt_hi = self._range("simulation.dt")
+        if not dt_hi < d_lo:
+            raise InvalidParameterError(
+                f"simulation.dt must be < simulation.duration, got dt up to {dt_hi!r} s and "
+                f"duration from {d_lo!r} s")
+        e0 = self._range("trajectory.eta0_deg")
+        ef = self._range("trajectory.etaf_deg")
+        if e0[0] == e0[1] == ef[0] == ef[1]:
+            raise InvalidParameterError("trajectory.eta0_deg and etaf_deg must differ")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"base": dict(self.base), "grid": [[k, list(v)] for k, v in self.grid],
+                "random": [[k, d.spec()] for k, d in self.random], "samples": self.samples,
+                "n_runs": self.n_runs}
+
+    def rows(self, start: int, stop: int, rng: np.random.Generator | None) -> dict[str, list]:
+        """Option values of runs ``start..stop-1`` (``{key: list}``; random from ``rng``)."""
+        n = stop - start
+        out: dict[str, list] = {k: [v] * n for k, v in self.base.items()}
+        if self.grid:
+            shape = [len(v) for _, v in self.grid]
+            g = (np.arange(start, stop) // self.samples)
+            idx = np.unravel_index(g, shape)
+            for (k, values), ii in zip(self.grid, idx, strict=True):
+                out[k] = [values[int(j)] for j in ii]
+        if self.random:
+            from flexjoint.studies.sampling import draw
+
+            if rng is None:
+                raise InvalidParameterError("a random design needs a generator")
+            d = draw(dict(self.random), rng, n)
+            for k, _ in self.random:
+                out[k] = d[k].tolist()
+        return out
+
+
+def design_from_strings(grid: Sequence[str] = (), random: Sequence[str] = (),
+                        settings: Sequence[str] = (), samples: int | None = None,
+                        base: Mapping[str, Any] | None = None) -> SweepDesign:
+    """Build a :class:`SweepDesign` from CLI strings (``--grid``, ``--random``, ``--set``)."""
+    values = {k: o.default for k, o in SWEEP_OPTIONS.items()}
+    for k, v in (base or {}).items():
+        values[_key(k)] = _check_value(_key(k), v)
+    for s in settings:
+        k, v = parse_setting(s)
+        values[k] = v
+    g = tuple((k, tuple(v)) for k, v in map(parse_grid, grid))
+    r = tuple(parse_random(s) for s in random)
+    if not g and not r:
+        raise InvalidParameterError(
+            "nothing to sweep: give at least one --grid section.key=LO:HI:N or --random "
+            "section.key=uniform:LO:HI")
+    n = (1 if not r else 100) if samples is None else check_int("--samples", samples)
+    swept = {k for k, _ in g} | {k for k, _ in r}
+    return SweepDesign(base={k: v for k, v in values.items() if k not in swept}, grid=g,
+                       random=r, samples=n)
+
+
+# ------------------------------------------------------------------------------ running
+def _build_run(row: Mapping[str, Any]):
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.models.params import JointParams
+    from flexjoint.trajectories import HOTP
+
+    params = JointParams(K=row["plant.K"], J_m=row["plant.J_m"], J_l=row["plant.J_l"],
+                         Mgl=row["plant.Mgl"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)   # the paper's xi = 0.55
+        if row["controller.kind"] == "fixed-time":
+            ctrl = FixedTimeNTSMC(alpha=row["controller.alpha"], xi=row["controller.xi"],
+                                  T_e=row["controller.Te"], T_s=row["controller.Ts"],
+                                  alpha_s=row["controller.alpha_s"], fe1=row["controller.fe1"])
+        else:
+            ctrl = FiniteTimeNTSMC(q1=row["controller.q1"], q2=row["controller.q2"],
+                                   alpha1=row["controller.alpha1"],
+                                   alpha2=row["controller.alpha2"],
+                                   kappa1=row["controller.kappa1"],
+                                   kappa2=row["controller.kappa2"],
+                                   omega=row["controller.omega_sgn"])
+    ref = HOTP(row["trajectory.eps6"], row["trajectory.tf"],
+               math.radians(row["trajectory.eta0_deg"]), math.radians(row["trajectory.etaf_deg"]))
+    return params, ctrl, ref
+
+
+def _metrics(t, e1, s, u, tau, E, t_f: np.ndarray, tol: np.ndarray) -> dict[str, np.ndarray]:
+    """``track``'s metrics for time-first arrays ``(N, B)`` (per-run ``t_f``, ``tol``)."""
+    from flexjoint.analysis import metrics as M
+
+    B = e1.shape[1]
+    out = {k: np.empty(B) for k in METRIC_COLUMNS[:-1]}
+    for j in range(B):          # per run (t_f/tol differ); each call is vectorised in time
+        mean, amp = M.residual_vibration(t, E[:, j], float(t_f[j]))
+        out["residual_vibration_mean_rad"][j] = mean
+        out["residual_vibration_amplitude_rad"][j] = amp
+        for name, y in (("convergence_time_s", e1), ("reaching_time_s", s)):
+            v = M.first_time_below(t, y[:, j], float(tol[j]))
+            out[name][j] = np.nan if v is None else v
+    out["peak_control_input"] = np.max(np.abs(u), axis=0)
+    out["peak_motor_torque_Nm"] = np.max(np.abs(tau), axis=0)
+    out["chattering_index"] = np.sum(np.abs(np.diff(u, axis=0)), axis=0)
+    a = np.abs(e1)
+    dt = np.diff(t)[:, None]
+    out["iae"] = np.sum(0.5 * (a[1:] + a[:-1]) * dt, axis=0)
+    return out
+
+
+def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """Simulate runs that share kind, dt, duration, method, x0, gravity compensation."""
+    from flexjoint.simulation.batch import simulate_batch
+    from flexjoint.simulation.driver import simulate, static_link_angle
+
+    r0 = rows[0]
+    dt, duration = r0["simulation.dt"], r0["simulation.duration"]
+    method = r0["simulation.method"]
+    gc = bool(r0["simulation.gravity_compensation"])
+    save_every = max(1, int(round(1e-3 / dt)))      # track's 1 ms output resolution
+    built = [_build_run(r) for r in rows]
+    B = len(rows)
+    t_f = np.array([r["trajectory.tf"] for r in rows])
+    tol = np.array([r["simulation.tol"] for r in rows])
+    if method in _BATCH_METHODS:
+        plants = [b[0] for b in built]
+        ctrls = [b[1] for b in built]
+        refs = [b[2] for b in built]
+        x0 = np.zeros((B, 4))
+        if r0["simulation.initial_condition"] == "on_reference":
+            for j, (p, _c, ref) in enumerate(built):
+                th = ref.evaluate(np.float64(0.0), order=2)
+                th0 = th[0] + (p.Mgl / p.K * math.sin(th[0]) if gc else 0.0)
+                x0[j, 2] = th0
+                x0[j, 0] = static_link_angle(th0, p)
+        res = simulate_batch(plants, ctrls, refs, x0=x0, t_span=(0.0, duration), dt=dt,
+                             method=_BATCH_METHODS[method], save_every=save_every,
+                             gravity_compensation=gc, on_failure="flag")
+        failed = res.status != 0
+        arrays = [np.where(failed, 0.0, a) for a in (res.e1, res.s, res.u, res.tau, res.E)]
+        m = _metrics(res.t, *arrays, t_f, tol)
+    else:
+        cols: dict[str, list] = {k: [] for k in METRIC_COLUMNS}
+        failed = np.zeros(B, dtype=bool)
+        from flexjoint.analysis.metrics import tracking_metrics
+        from flexjoint.errors import SimulationDivergedError
+
+        for j, (p, c, ref) in enumerate(built):
+            try:
+                r = simulate(p, c, ref, t_span=(0.0, duration), dt=dt, method=method,
+                             x0=r0["simulation.initial_condition"], gravity_compensation=gc,
+                             save_every=save_every)
+                tm = tracking_metrics(r, float(t_f[j]), tol=float(tol[j]))
+            except SimulationDivergedError:
+                failed[j] = True
+                tm = {}
+            for k in METRIC_COLUMNS[:-1]:
+                v = tm.get(k)
+                cols[k].append(np.nan if v is None else float(v))
+        m = {k: np.asarray(v, dtype=float) for k, v in cols.items() if k != "diverged"}
+    for v in m.values():
+        v[failed] = np.nan
+    m["diverged"] = failed
+    return m
+
+
+def _encode(key: str, values: list) -> np.ndarray:
+    opt = SWEEP_OPTIONS[key]
+    if opt.kind == "choice":
+        return np.array([opt.choices.index(v) for v in values], dtype=np.int64)
+    if opt.kind == "bool":
+        return np.array(values, dtype=bool)
+    return np.asarray(values, dtype=float)
+
+
+def decode_column(key: str, values: np.ndarray) -> np.ndarray:
+    """Chunk column -> values (choice options are stored as their index)."""
+    opt = SWEEP_OPTIONS[key]
+    if opt.kind == "choice":
+        return np.array(opt.choices, dtype=object)[np.asarray(values, dtype=np.int64)]
+    return values
+
+
+def column_name(key: str) -> str:
+    """Identifier used in chunk files for an option: ``plant.K`` -> ``plant__K``."""
+    return key.replace(".", "__")
+
+
+@dataclass(frozen=True)
+class SweepTask:
+    """One chunk of a sweep (picklable): option values of its rows, then the metrics."""
+
+    design: SweepDesign
+
+    def __call__(self, chunk) -> dict[str, np.ndarray]:
+        d = self.design
+        values = d.rows(chunk.start, chunk.stop, chunk.rng if d.random else None)
+        n = chunk.size
+        rows = [{k: values[k][i] for k in values} for i in range(n)]
+        groups: dict[tuple, list[int]] = {}
+        for i, r in enumerate(rows):
+            key = (r["controller.kind"], r["simulation.dt"], r["simulation.duration"],
+                   r["simulation.method"], r["simulation.initial_condition"],
+                   r["simulation.gravity_compensation"])
+            groups.setdefault(key, []).append(i)
+        out: dict[str, np.ndarray] = {"run": np.arange(chunk.start, chunk.stop)}
+        for k in d.swept:
+            out[column_name(k)] = _encode(k, values[k])
+        res = {k: (np.zeros(n, dtype=bool) if k == "diverged" else np.full(n, np.nan))
+               for k in METRIC_COLUMNS}
+        for idx in groups.values():
+            m = _run_group([rows[i] for i in idx])
+            for k, v in m.items():
+                res[k][idx] = v
+        out.update(res)
+        return out
+
+
+def sweep_summary(design: SweepDesign, table: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """Per-metric statistics over all runs and the best run of the residual amplitude."""
+    out: dict[str, Any] = {"n_runs": design.n_runs,
+                           "diverged": int(np.sum(table["diverged"])), "metrics": {}}
+    for k in METRIC_COLUMNS[:-1]:
+        v = np.asarray(table[k], dtype=float)
+        ok = v[np.isfinite(v)]
+        row: dict[str, Any] = {"n_valid": int(ok.size)}
+        if ok.size:
+            row.update(mean=float(ok.mean()), std=float(ok.std()), min=float(ok.min()),
+                       p50=float(np.percentile(ok, 50)), max=float(ok.max()))
+        out["metrics"][k] = row
+    amp = np.asarray(table["residual_vibration_amplitude_rad"], dtype=float)
+    if np.isfinite(amp).any():
+        i = int(np.nanargmin(amp))
+        out["best_residual_run"] = {
+            "run": i, **{k: _jsonable(decode_column(k, table[column_name(k)][i: i + 1])[0])
+                         for k in design.swept},
+            "residual_vibration_amplitude_rad": float(amp[i])}
+    return out
+
+
+def _jsonable(v):
+    return v.item() if hasattr(v, "item") else v
+
+
+def run_sweep(design: SweepDesign, *, seed: int = 0, store=None, out_dir=None,
+              resume: bool = False, executor=None, progress=None, chunk_size: int = 100):
+    """Run a sweep (see the module docstring); returns the runner's ChunkedRunResult."""
+    from flexjoint.studies.runner import run_chunked
+
+    if not isinstance(design, SweepDesign):
+        raise InvalidParameterError(f"design must be a SweepDesign, got {type(design).__name__}")
+    return run_chunked(SweepTask(design), design.n_runs, chunk_size=chunk_size, seed=seed,
+                       store=store, out_dir=out_dir, resume=resume, executor=executor,
+                       progress=progress, meta={"design": design.to_dict()},
+                       command="sweep")
+
+
+def grid_points(design: SweepDesign) -> list[tuple]:
+    """Every grid point (cartesian product, last axis fastest)."""
+    return list(itertools.product(*[v for _, v in design.grid]))
