@@ -200,9 +200,6 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     :meth:`JointParams.paper` (both from ``--config``; ``config_file`` is recorded).
     Returns ``{"out": str, "files": [...], "verdicts": {...}, "run_time_s": float}``.
     """
-    from flexjoint.experiments.reproduction import ReproductionConfig, run_reproduction
-    from flexjoint.presentation import report
-    from flexjoint.presentation.plotting import paper as plotting
 
     if fmt not in _FORMATS:
         raise InvalidParameterError(
@@ -212,6 +209,35 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     if link_length_m is not None:
         link_length_m = check_positive("--link-length", link_length_m, unit="m")
     out = ensure_out_dir(out, "--out")  # exit 2 for a file, an unwritable or bad path
+    from flexjoint._io import staged_folder
+
+    # the folder holds one reproduction: another seed/setting is written into a fresh
+    # staging folder and swapped in at the end (never a mix), another command's is refused
+    identity = _canonical_identity(fmt=fmt, quick=quick, seed=seed, link_length_m=link_length_m,
+                                   beyond=beyond, overrides=overrides, plant=plant,
+                                   config_file=config_file)
+    with staged_folder(out, command="reproduce", identity=identity, seed=seed) as claim:
+        index = _write_reproduction(claim.path, fmt=fmt, quick=quick, seed=seed,
+                                    link_length_m=link_length_m, beyond=beyond,
+                                    progress=progress, overrides=overrides, plant=plant,
+                                    config_file=config_file)
+    index["out"] = str(out)
+    return index
+
+
+def _canonical_identity(**options) -> dict:
+    from flexjoint._version import __version__
+
+    return json.loads(json.dumps({**options, "version": __version__}, sort_keys=True,
+                                 default=json_default))
+
+
+def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, progress,
+                        overrides, plant, config_file) -> dict:
+    from flexjoint.experiments.reproduction import ReproductionConfig, run_reproduction
+    from flexjoint.presentation import report
+    from flexjoint.presentation.plotting import paper as plotting
+
     t_start = time.perf_counter()
     note = progress or (lambda stage, frac: None)
     from flexjoint.models.params import JointParams
