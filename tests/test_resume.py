@@ -265,11 +265,11 @@ def test_montecarlo_cli_killed_and_resumed(tmp_path, capsys):
     capsys.readouterr()
     a = json.loads((killed / "summary.json").read_text())
     b = json.loads((clean / "summary.json").read_text())
-    run_a, run_b = a.pop("run"), b.pop("run")  # bookkeeping: which chunks were reused
-    assert run_a["chunks_reused"] == list(range(n_done)) and run_b["chunks_reused"] == []
-    for key in ("config_hash", "n_samples", "seed", "columns"):
-        assert run_a[key] == run_b[key], key
-    assert a == b  # every number bit-identical (floats round-trip exactly through JSON)
+    # issue 14: no bookkeeping in summary.json, so a resumed run's equals an uninterrupted
+    # run's byte for byte (every number bit-identical: floats round-trip through JSON)
+    assert a == b
+    assert (killed / "summary.json").read_bytes() == (clean / "summary.json").read_bytes()
+    assert not list(killed.rglob(".*.tmp"))
     for p in sorted((clean / "chunks").glob("chunk-*.npz")):
         assert (killed / "chunks" / p.name).read_bytes() == p.read_bytes(), p.name
     # resuming with another seed is refused with a one-line input error (exit 2)

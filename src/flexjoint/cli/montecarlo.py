@@ -223,7 +223,7 @@ def _montecarlo(args) -> int:
     with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler) as info:
         est = montecarlo_estimate(cfg, ctrls, reference, info)
         check_budget(est, max_memory=max_memory, max_steps=max_steps,
-                     memory_options="--chunk-size (or --samples, --dt)",
+                     memory_options="--chunk-size or --samples",
                      steps_options="--samples or --dt")
         if not quiet:
             print(f"flexjoint montecarlo: estimate: {est.describe()}", file=sys.stderr)

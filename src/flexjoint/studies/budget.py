@@ -195,11 +195,15 @@ def check_budget(estimate: StudyEstimate, *, max_memory: int | None = None,
         max_memory = machine_memory() // 2 or None
     if max_steps is None:
         max_steps = DEFAULT_MAX_STEPS
+    over, fixes = [], []
     if max_memory is not None and estimate.memory_bytes > max_memory:
-        raise BudgetExceededError(
-            f"refusing to start: estimated {estimate.describe()} exceeds --max-memory "
-            f"{format_bytes(max_memory)}; lower {memory_options} or raise --max-memory")
+        over.append(f"--max-memory {format_bytes(max_memory)}")
+        fixes.append(memory_options)
     if estimate.total_steps > max_steps:
+        over.append(f"--max-steps {max_steps:.3g}")
+        fixes.append(steps_options)
+    if over:
         raise BudgetExceededError(
-            f"refusing to start: estimated {estimate.describe()} exceeds --max-steps "
-            f"{max_steps:.3g}; lower {steps_options} or raise --max-steps")
+            f"refusing to start: estimated {estimate.describe()} exceeds {' and '.join(over)}; "
+            f"lower {' or '.join(fixes)}, or raise "
+            f"{' and '.join(o.split()[0] for o in over)}")
