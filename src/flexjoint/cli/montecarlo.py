@@ -225,8 +225,6 @@ def _montecarlo(args) -> int:
         check_budget(est, max_memory=max_memory, max_steps=max_steps,
                      memory_options="--chunk-size or --samples",
                      steps_options="--samples or --dt")
-        if not quiet:
-            print(f"flexjoint montecarlo: estimate: {est.describe()}", file=sys.stderr)
         store = None
         if args.out is not None:
             meta = montecarlo_meta(cfg, params, reference, ctrls)
@@ -235,6 +233,8 @@ def _montecarlo(args) -> int:
                                  identity=run_identity(cfg.n_samples, cfg.chunk_size,
                                                        args.seed, meta))
             store = ChunkStore(claim, "chunks", own_claim=True)
+        if not quiet:  # after every refusal (an exit-2 error is one line)
+            print(f"flexjoint montecarlo: estimate: {est.describe()}", file=sys.stderr)
         try:
             prog = tqdm_progress(cfg.n_samples, desc="montecarlo", enabled=not quiet)
             res = run_montecarlo(cfg, params=params, reference=reference, controllers=ctrls,

@@ -153,14 +153,14 @@ def _sweep(args) -> int:
         check_budget(est, max_memory=max_memory, max_steps=max_steps,
                      memory_options="--chunk-size",
                      steps_options="the grid sizes, --samples or simulation.dt")
-        if not quiet:
-            print(f"flexjoint sweep: estimate: {est.describe()}", file=sys.stderr)
         store = None
         if args.out is not None:
             claim = claim_folder(args.out, command="sweep", seed=args.seed, resume=args.resume,
                                  identity=run_identity(design.n_runs, args.chunk_size,
                                                        args.seed, meta))
             store = ChunkStore(claim, "chunks", own_claim=True)
+        if not quiet:  # after every refusal (an exit-2 error is one line)
+            print(f"flexjoint sweep: estimate: {est.describe()}", file=sys.stderr)
         try:
             run = run_chunked(SweepTask(design), design.n_runs, chunk_size=args.chunk_size,
                               seed=args.seed, store=store, executor=info.executor,
