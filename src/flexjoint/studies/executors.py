@@ -95,7 +95,7 @@ def open_executor(kind: str = "local", *, workers: int | None = None,
     dd = _import_dask()
     if scheduler is not None:
         try:
-            client = dd.Client(scheduler, timeout="10s")
+            client = dd.Client(scheduler)  # timeout: distributed.comm.timeouts.connect
         except (OSError, TimeoutError) as exc:
             raise InvalidParameterError(
                 f"--scheduler {scheduler!r}: cannot connect ({exc}); check the address "
@@ -108,7 +108,7 @@ def open_executor(kind: str = "local", *, workers: int | None = None,
         return
     n = workers or os.cpu_count() or 1
     cluster = dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                              dashboard_address=None, silence_logs=40)
+                              dashboard_address=":0", silence_logs=40)
     try:
         client = dd.Client(cluster)
         try:
