@@ -1,0 +1,243 @@
+"""Benchmarks of the studies (issue 13 items 2-5): Monte Carlo wall time and memory, Dask.
+
+Usage::
+
+    python benchmarks/studies.py [--large N] [--dask-samples N] [--diy-subset N]
+                                 [--json FILE]
+
+Cases (JSON keys as in issue 13):
+
+``montecarlo_1000``   {flexjoint_s}
+    ``flexjoint montecarlo --samples 1000`` (both controllers, defaults) in a fresh process
+    with a warm JIT cache (one untimed warm-up run first). Target <= 2 s.
+``montecarlo_100000`` {flexjoint_s, peak_memory_mb, samples}
+    The same with ``--samples N`` (``--large``, default 100,000) in a fresh process; peak
+    memory = the process's maximum resident set size. Targets <= 120 s, <= 1 GB.
+``dask_100000``       {flexjoint_s, ratio_local, workers, samples, local_s}
+    ``--executor dask --workers 2`` on ``--dask-samples`` samples (default = ``--large``)
+    against ``--executor local`` on the same samples; ``ratio_local`` = dask / local wall
+    (target <= 1.15). Also a 1 -> 2 worker scaling row.
+``study_diy_10000``   {ratio_diy, diy_s_estimated, flexjoint_s, subset}
+    The do-it-yourself study: ``multiprocessing.Pool(2)`` over ``scipy.integrate.solve_ivp``
+    (LSODA rtol 1e-8, plain-Python right-hand side of ``benchmarks/run.py`` plus the same
+    17-sinusoid + step disturbance) for the fixed-time controller, timed on
+    ``--diy-subset`` samples and scaled linearly to 10,000; flexjoint = ``flexjoint
+    montecarlo --controller fixed-time --samples N`` (``--diy-fj-samples``, default 10,000,
+    scaled linearly to 10,000 when smaller). Target >= 50. The finite-time controller is
+    left out of the DIY: with the disturbance, one ``solve_ivp`` run of it (RK45, max_step
+    1 ms) did not finish in 9.5 min on this machine (the law is not Lipschitz).
+
+Timings depend on the machine's load: the JSON records ``os.getloadavg()`` before each case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_CHILD = """
+import resource, sys, time
+t0 = time.perf_counter()
+from flexjoint.cli import main
+rc = main(sys.argv[1:])
+wall = time.perf_counter() - t0
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+print(f"@@BENCH {rc} {wall} {peak}", file=sys.stderr)
+"""
+
+
+def run_cli(argv: list[str]) -> dict:
+    """``flexjoint ARGV`` in a fresh process: wall (outside and in-process), peak RSS."""
+    env = dict(os.environ)
+    env.setdefault("MPLBACKEND", "Agg")
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", _CHILD, *argv], capture_output=True,
+                          text=True, env=env, check=False)
+    outside = time.perf_counter() - t
+    line = [x for x in proc.stderr.splitlines() if x.startswith("@@BENCH")]
+    if proc.returncode != 0 or not line:
+        raise RuntimeError(f"flexjoint {' '.join(argv)} failed: {proc.stderr[-2000:]}")
+    _, rc, wall, peak = line[-1].split()
+    if rc != "0":
+        raise RuntimeError(f"flexjoint {' '.join(argv)} exited {rc}: {proc.stderr[-2000:]}")
+    return {"wall_s": outside, "in_process_s": float(wall), "peak_memory_mb": float(peak),
+            "stdout": proc.stdout}
+
+
+def load() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+MC = ["montecarlo", "--quiet", "--json"]
+
+
+def case_montecarlo_1000() -> dict:
+    run_cli([*MC, "--samples", "1000"])                      # warm the JIT cache
+    r = run_cli([*MC, "--samples", "1000"])
+    return {"flexjoint_s": r["wall_s"], "in_process_s": r["in_process_s"],
+            "peak_memory_mb": r["peak_memory_mb"], "target_s": 2.0}
+
+
+def case_montecarlo_large(n: int) -> dict:
+    r = run_cli([*MC, "--samples", str(n)])
+    return {"flexjoint_s": r["wall_s"], "peak_memory_mb": r["peak_memory_mb"], "samples": n,
+            "target_s": 120.0, "target_memory_mb": 1024.0}
+
+
+def case_dask(n: int, local_s: float | None) -> dict:
+    rows = []
+    for workers in (1, 2):
+        r = run_cli([*MC, "--samples", str(n), "--executor", "dask", "--workers", str(workers)])
+        rows.append({"workers": workers, "flexjoint_s": r["wall_s"]})
+    if local_s is None:
+        local_s = run_cli([*MC, "--samples", str(n)])["wall_s"]
+    two = rows[-1]["flexjoint_s"]
+    return {"flexjoint_s": two, "ratio_local": two / local_s, "local_s": local_s,
+            "samples": n, "workers": 2, "scaling": rows, "target_ratio": 1.15}
+
+
+# ------------------------------------------------------------------------ the DIY peer
+def _diy_sample(args):
+    """One Monte Carlo sample the do-it-yourself way: solve_ivp per controller."""
+    import math as m
+
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import run as peers  # the plain-Python closed-loop RHS of benchmarks/run.py
+    from flexjoint import JointParams
+
+    (K, J_m, J_l, Mgl, step, t_step, w_sin, ph_sin, phases, amps, freqs, t_end, tol,
+     t_f, x0) = args
+    p = JointParams(K=K, J_m=J_m, J_l=J_l, Mgl=Mgl)
+    out = []
+    for kind, rtol, atol in (("fixed", 1e-8, 1e-12),):
+        base, reference = peers.make_rhs(kind, p, peers_ref())
+
+        def rhs(t, y, base=base):
+            dy = base(t, y)
+            d = step if t >= t_step else 0.0
+            d += amps[0] * m.sin(w_sin * t + ph_sin)
+            for a, w, ph in zip(amps[1:], freqs, phases, strict=True):
+                d += a * m.sin(w * t + ph)
+            dy[3] += d / J_m
+            return dy
+
+        y0 = list(x0) + ([0.0] if kind == "finite" else [])
+        t_eval = np.linspace(0.0, t_end, int(round(t_end / 1e-3)) + 1)
+        sol = solve_ivp(rhs, (0.0, t_end), y0, method="LSODA", rtol=rtol, atol=atol,
+                        t_eval=t_eval)
+        e1 = np.array([reference(t)[0] for t in sol.t]) - sol.y[2]
+        E = sol.y[0] - sol.y[2]
+        after = sol.t >= t_f
+        above = np.flatnonzero(np.abs(e1) >= tol)
+        conv = sol.t[above[-1] + 1] if above.size and above[-1] + 1 < sol.t.size else 0.0
+        out.append((0.5 * (E[after].max() - E[after].min()), conv, float(np.abs(e1).max())))
+    return out
+
+
+def peers_ref():
+    from flexjoint.studies.montecarlo import default_reference
+
+    return default_reference()
+
+
+def case_diy(subset: int, fj_samples: int) -> dict:
+    import numpy as np
+
+    from flexjoint import JointParams
+    from flexjoint.simulation.driver import static_link_angle
+    from flexjoint.studies.montecarlo import (
+        MonteCarloConfig,
+        _noise_frequencies,
+        default_reference,
+        sample_inputs,
+    )
+
+    cfg = MonteCarloConfig(n_samples=subset)
+    p = JointParams.paper()
+    x = sample_inputs(cfg, p, np.random.default_rng(0), subset)
+    m = cfg.noise_components
+    amps = [cfg.sin_amplitude] + [cfg.noise_rms * math.sqrt(2.0 / m)] * m
+    ref = default_reference()
+    th0 = float(ref.evaluate(np.float64(0.0), order=0)[0])
+    jobs = []
+    for i in range(subset):
+        q = JointParams(K=float(x["K"][i]), J_m=float(x["J_m"][i]), J_l=float(x["J_l"][i]),
+                        Mgl=float(x["Mgl"][i]))
+        eta0 = float(static_link_angle(th0, q))
+        jobs.append((q.K, q.J_m, q.J_l, q.Mgl, float(x["step_amplitude_Nm"][i]),
+                     float(x["step_time_s"][i]), float(x["sin_frequency_rad_s"][i]),
+                     float(x["sin_phase_rad"][i]), x["noise_phases_rad"][i].tolist(), amps,
+                     _noise_frequencies(cfg).tolist(), cfg.t_end, cfg.tol, ref.t_f,
+                     (eta0, 0.0, th0, 0.0)))
+    ctx = multiprocessing.get_context("spawn")
+    t = time.perf_counter()
+    with ctx.Pool(2) as pool:
+        pool.map(_diy_sample, jobs, chunksize=1)
+    diy_subset_s = time.perf_counter() - t
+    diy_10000 = diy_subset_s * 10_000 / subset
+    fj = run_cli([*MC, "--controller", "fixed-time", "--samples", str(fj_samples)])["wall_s"]
+    fj_10000 = fj * 10_000 / fj_samples
+    return {"ratio_diy": diy_10000 / fj_10000, "diy_s_estimated": diy_10000,
+            "diy_subset_s": diy_subset_s, "subset": subset, "flexjoint_s": fj_10000,
+            "flexjoint_measured_s": fj, "flexjoint_samples": fj_samples,
+            "note": f"fixed-time controller; DIY timed on {subset} samples (Pool(2), LSODA) "
+                    f"and flexjoint on {fj_samples} samples, both scaled linearly to 10,000",
+            "target_ratio": 50.0}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--large", type=int, default=100_000, help="samples of the large case")
+    ap.add_argument("--dask-samples", type=int, default=None,
+                    help="samples of the Dask case (default: --large)")
+    ap.add_argument("--diy-subset", type=int, default=20, help="samples timed for the DIY")
+    ap.add_argument("--diy-fj-samples", type=int, default=10_000,
+                    help="samples of the flexjoint side of the DIY comparison")
+    ap.add_argument("--skip", action="append", default=[],
+                    choices=("1000", "large", "dask", "diy"), help="skip a case")
+    ap.add_argument("--json", default=None, metavar="FILE", help="write the results here")
+    args = ap.parse_args(argv)
+    res: dict = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                             "platform": platform.platform()}}
+
+    def record(key, fn):
+        before = load()
+        t = time.perf_counter()
+        res[key] = fn()
+        res[key]["load_before"] = before
+        res[key]["case_wall_s"] = time.perf_counter() - t
+        print(f"{key}: " + json.dumps({k: v for k, v in res[key].items() if k != "scaling"}),
+              flush=True)
+
+    if "1000" not in args.skip:
+        record("montecarlo_1000", case_montecarlo_1000)
+    local_large = None
+    if "large" not in args.skip:
+        record("montecarlo_100000", lambda: case_montecarlo_large(args.large))
+        local_large = res["montecarlo_100000"]["flexjoint_s"]
+    n_dask = args.dask_samples or args.large
+    if "dask" not in args.skip:
+        record("dask_100000", lambda: case_dask(
+            n_dask, local_large if n_dask == args.large else None))
+    if "diy" not in args.skip:
+        record("study_diy_10000", lambda: case_diy(args.diy_subset, args.diy_fj_samples))
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
