@@ -237,8 +237,7 @@ def test_cli_montecarlo_json(tmp_path, capsys):
     assert "samples = 4" in text and "seed = 5" in text
     assert main(argv + ["--resume"]) == 0
     again = json.loads(capsys.readouterr().out)
-    assert again["summary"] == out["summary"]
-    assert again["run"]["chunks_reused"] == [0, 1]
+    assert again == out                      # a resume reports the same result (issue 14)
 
 
 def test_perturbed_plants_match_compiled_batch_runner():

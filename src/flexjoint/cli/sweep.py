@@ -144,6 +144,14 @@ def _sweep(args) -> int:
     if args.resume and args.out is None:
         raise InvalidParameterError("--resume needs --out DIR (the folder of the sweep)")
     max_memory, max_steps = resource_limits(args)
+    if args.out is not None:
+        try:   # before any work: the table needs pyarrow
+            import pyarrow  # noqa: F401
+        except ImportError:  # pragma: no cover - exercised without the extra
+            from flexjoint.errors import FlexjointError
+
+            raise FlexjointError('writing runs.parquet needs pyarrow: pip install '
+                                 '"flexjoint[studies]"') from None
     base = _config_base(args.config) if args.config is not None else {}
     design = design_from_strings(args.grid, args.random, args.set, args.samples, base=base)
     quiet = args.quiet or args.json
