@@ -157,7 +157,7 @@ def case_diy(subset: int, fj_samples: int) -> dict:
     import numpy as np
 
     from flexjoint import JointParams
-    from flexjoint.simulation.driver import static_link_angle
+    from flexjoint.simulation.problem import static_link_angle
     from flexjoint.studies.montecarlo import (
         MonteCarloConfig,
         _noise_frequencies,

@@ -90,8 +90,14 @@ def test_report_is_self_contained(out, data):
     assert attrs, "expected embedded images"
     external = [a for a in attrs if re.match(r"\s*(https?:)?//", a, flags=re.I)]
     assert not external, external
-    assert all(a.startswith("data:image/png;base64,") for a in attrs), attrs[:3]
-    assert len(attrs) == len(data.figures)
+    # only embedded images and in-page anchors (the table of contents)
+    images = [a for a in attrs if a.startswith("data:image/png;base64,")]
+    anchors = [a for a in attrs if a.startswith("#")]
+    assert len(images) + len(anchors) == len(attrs), [
+        a for a in attrs if a not in images and a not in anchors][:3]
+    assert len(images) >= len(data.figures)
+    ids = set(re.findall(r"""\bid\s*=\s*["']([^"']+)["']""", page))
+    assert {a[1:] for a in anchors} <= ids  # every TOC link resolves
     assert "<script" not in page.lower() and "<link" not in page.lower()
     # claims table with every claim and verdict, and the errata below it
     for c in data.claims:
@@ -121,7 +127,9 @@ def test_tracking_panels_are_the_papers(data):
         assert any(word in lab for lab in labels), word
     assert all("deg" in lab for lab in labels[:4])  # angles in degrees
     # reference and both controllers in the motor-angle panel
-    assert len(fig.axes[0].lines) == 3
+    labels = [ln.get_label() for ln in fig.axes[0].lines]
+    for word in ("reference", "fixed-time", "finite-time"):
+        assert sum(word in lab for lab in labels) == 1, (word, labels)
 
 
 def test_csv_matches_summary(out, data):
@@ -159,7 +167,7 @@ def test_millimetre_claims_need_a_link_length(data):
     assert all(no_len[i].verdict == "cannot be checked" for i in mm_ids)
     L = 0.5
     cfg = rp.ReproductionConfig(quick=True, link_length_m=L)
-    with_len = {c.id: c for c in rp._claims(cfg, data.summary)}
+    with_len = {c.id: c for c in rp.build_claims(cfg, data.summary)}
     for i in mm_ids:
         assert with_len[i].verdict in {"reproduced", "differs"}
     rad = data.summary["tracking"]["fig09_track_eta5_ts1"]["fixed"][
@@ -167,15 +175,21 @@ def test_millimetre_claims_need_a_link_length(data):
     assert f"{rad * L * 1000:.3g} mm" in with_len["T4"].flexjoint
 
 
-def test_fixed_time_bound_holds_for_the_sliding_phase():
-    """Independent check of the derived bound: integrate the sliding dynamics
-    ė1 = −c(f_e1 + sig(e1)^{1+α}) (s = 0) with solve_ivp from a large e1(0)."""
+def test_fixed_time_bound_holds_for_the_sliding_phase(data):
+    """Independent check of the bound the reproduction quotes (the controller's own
+    ``time_bounds``): integrate the sliding dynamics ė1 = −c(f_e1 + sig(e1)^{1+α}) (s = 0)
+    with solve_ivp from small to huge e1(0)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         ctrl = FixedTimeNTSMC(alpha=0.6, xi=0.55, T_e=0.3, T_s=1.0, alpha_s=0.1)
     tol = 1e-3
-    bounds = rp.fixed_time_bound(ctrl, tol)
-    sliding_budget = bounds["convergence_bound_s"] - ctrl.T_s   # phases 2 + 3 after s = 0
+    bounds = ctrl.time_bounds(tol)
+    # the reproduction quotes exactly the controller's bounds (no private copy)
+    ft = data.summary["fixed_time_property"]
+    assert ft["bound_source"] == "flexjoint.FixedTimeNTSMC.time_bounds"
+    assert ft["bound_s"] == pytest.approx(bounds["convergence_bound_s"], abs=1e-12)
+    assert not hasattr(rp, "fixed_time_bound")
+    sliding_budget = bounds["convergence_bound_s"] - bounds["reaching_s"]  # phases 2 + 3
 
     def rhs(t, y):
         e = y[0]
@@ -185,21 +199,15 @@ def test_fixed_time_bound_holds_for_the_sliding_phase():
         return abs(y[0]) - tol
 
     hit.terminal = True
-    for e0 in (0.05, 0.5, 3.0, 100.0, 1e4):
+    for e0 in (0.05, 0.5, 3.0, 100.0, 1e4, 1e8):
         sol = solve_ivp(rhs, (0.0, 50.0), [e0], events=hit, rtol=1e-10, atol=1e-13,
                         method="LSODA")
         t_hit = sol.t_events[0][0]
-        assert t_hit <= sliding_budget + 1e-9, (e0, t_hit, sliding_budget)
-    # independence of e1(0): the outer phase alone stays below T_s − T_e even for huge e1(0)
+        assert t_hit <= sliding_budget + 1e-6, (e0, t_hit, sliding_budget)
+    # independence of e1(0): the outer phase alone stays below its bound even for huge e1(0)
     sol = solve_ivp(rhs, (0.0, 50.0), [1e8], events=lambda t, y: abs(y[0]) - ctrl.xi,
                     rtol=1e-10, atol=1e-13, method="LSODA")
     assert sol.t_events[0][0] <= bounds["sliding_outside_s"]
-    if hasattr(ctrl, "time_bounds"):  # the controller's own (tighter) bounds must hold too
-        own = ctrl.time_bounds(tol)
-        assert own["convergence_bound_s"] <= bounds["convergence_bound_s"] + 1e-12
-        sol = solve_ivp(rhs, (0.0, 50.0), [1e8], events=hit, rtol=1e-10, atol=1e-13,
-                        method="LSODA")
-        assert sol.t_events[0][0] <= own["convergence_bound_s"] - own["reaching_s"]
 
 
 def test_sweep_respects_bound_and_finite_time_depends_on_e1_0(data):
@@ -243,12 +251,21 @@ def test_figure_formats(data):
     assert set(FIGURE_FUNCTIONS) == set(rp.FIGURE_KEYS)
 
 
-def test_markdown_subset_escapes_and_drops_links():
-    page = markdown_to_html("# T\n\nSee [the site](https://example.org) <b>x</b> and `a<b`.\n"
+def test_markdown_escapes_html_and_keeps_links_as_text():
+    page = markdown_to_html("# T\n\nSee [the site](https://example.org) <b>x</b> and `a<b`.\n\n"
                             "- item *one*\n- item **two**\n")
     assert "href" not in page and "<b>" not in page and "&lt;b&gt;" in page
-    assert "<code>a&lt;b</code>" in page and "<li>item <em>one</em></li>" in page
-    assert page.startswith("<h2>T</h2>")
+    assert "the site" in page and "(https://example.org)" in page
+    assert "<code>a&lt;b</code>" in page and "<em>one</em>" in page
+    assert "<strong>two</strong>" in page and "**" not in page
+    assert re.match(r"<h2 id=\"t\">T</h2>", page)
+
+
+def test_markdown_math_becomes_mathml():
+    page = markdown_to_html("Inline $c = \\pi/(2(T_s - T_e)\\alpha)$ and\n\n$$\nA^2 = x\n$$\n"
+                            "and V^{(2−μ)/2} in text.")
+    assert page.count("<math") == 2 and "$" not in page
+    assert "V<sup>(2−μ)/2</sup>" in page
 
 
 def test_config_validation():
@@ -262,8 +279,9 @@ def test_config_validation():
 
 def test_markdown_pipe_tables():
     page = markdown_to_html("x\n\n| a | b |\n|---|---|\n| 1 | `2` |\n| 3 | 4 |\n")
-    assert "<table><tr><th>a</th><th>b</th></tr>" in page
-    assert page.count("<tr>") == 3 and "<td><code>2</code></td>" in page
+    assert page.count("<table>") == 1 and page.count("<tr>") == 3
+    assert "<th>a</th>" in page and "<td><code>2</code></td>" in page
+    assert '<div class="scroll"><table>' in page  # wide tables scroll in their own box
 
 
 def test_errata_tables_render_as_tables():

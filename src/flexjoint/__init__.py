@@ -43,8 +43,8 @@ from flexjoint.models.disturbance import Disturbance
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
 from flexjoint.optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
+from flexjoint.simulation import SimulationResult, simulate
 from flexjoint.simulation.batch import BatchResult, ParameterSample, simulate_batch
-from flexjoint.simulation.driver import SimulationResult, simulate
 from flexjoint.studies.montecarlo import MonteCarloConfig, MonteCarloResult, run_montecarlo
 from flexjoint.studies.sampling import sample_parameters
 from flexjoint.trajectories import (
@@ -63,6 +63,8 @@ from flexjoint.trajectories.shaping import (
     Shaper,
     Step,
     ei_shaper,
+    si_shaper,
+    two_hump_ei_shaper,
     zv_shaper,
     zvd_shaper,
 )
@@ -114,6 +116,8 @@ __all__ = [
     "zv_shaper",
     "zvd_shaper",
     "ei_shaper",
+    "two_hump_ei_shaper",
+    "si_shaper",
     "FamilyPlan",
     "zero_residual_plan",
     "plan_transform",

@@ -12,7 +12,7 @@ by the compiled batch kernels of :mod:`flexjoint.simulation.batch` (fixed-step R
 same scheme and the same numbers as ``simulate(..., method="rk4-compiled")``); the metrics
 are reduced from the kernel's output buffers before the next chunk, so memory is bounded
 by the chunk size and no per-run Python object is built. Other plans (flatness, shaped)
-and the eq. 18 command (``gravity_compensation="measured"``) take one batched
+and the eq. 18 command (``feedforward="measured"``) take one batched
 :func:`flexjoint.simulate` call per chunk (the numpy RK4, equal to rounding).
 
 Metrics per sample (:mod:`flexjoint.analysis.metrics`): residual vibration = oscillation amplitude
@@ -119,7 +119,7 @@ class MonteCarloConfig:
     perturb : tuple of str
         Which of K, J_m, J_l, Mgl are perturbed.
     step_amplitude : float
-        Maximum |step| of the disturbance [N·m] (actual size U(−a, a), onset U(0, t_end)).
+        Maximum ``|step|`` of the disturbance [N·m] (actual size U(−a, a), onset U(0, t_end)).
     sin_amplitude : float
         Sinusoid amplitude [N·m], frequency U(sin_band) Hz, random phase.
     noise_rms : float
@@ -128,7 +128,7 @@ class MonteCarloConfig:
     t_end, dt : float
         Simulated span and RK4 step [s].
     tol : float
-        Convergence tolerance on |e1| [rad].
+        Convergence tolerance on ``|e1|`` [rad].
     chunk_size : int
         Samples per chunk (part of the run's identity, see :mod:`flexjoint.studies.runner`).
     command : {"plan", "eq18"}
@@ -248,7 +248,7 @@ def _noise_frequencies(config: MonteCarloConfig) -> np.ndarray:
 
 def sample_disturbance(config: MonteCarloConfig, inputs: dict[str, np.ndarray],
                        i: int) -> Disturbance:
-    """The :class:`~flexjoint.models.disturbance.Disturbance` of sample ``i`` (for re-simulation)."""
+    """The :class:`~flexjoint.Disturbance` of sample ``i`` (for re-simulation)."""
     m = config.noise_components
     amps = [config.sin_amplitude] + [config.noise_rms * math.sqrt(2.0 / m)] * m
     freqs = [float(inputs["sin_frequency_rad_s"][i])] + _noise_frequencies(config).tolist()
@@ -270,13 +270,13 @@ def perturbed_plants(nominal: JointParams, inputs: dict[str, np.ndarray]
 
 def simulate_perturbed(controller: Controller, nominal: JointParams, reference: Trajectory,
                        config: MonteCarloConfig, inputs: dict[str, np.ndarray], *,
-                       method: str = "auto") -> dict[str, np.ndarray]:
+                       method: str = "auto-fixed") -> dict[str, np.ndarray]:
     """Closed loop for a batch of perturbed plants (RK4, step ``config.dt``).
 
     ``controller`` uses ``nominal`` in its law; plant ``i`` has ``inputs[name][i]`` and the
     disturbance :func:`sample_disturbance` ``(config, inputs, i)``. This is one batched
-    :func:`flexjoint.simulation.driver` call (``plant=`` the perturbed plants, ``params=nominal``,
-    per-run disturbances, ``on_failure="flag"``): ``method="auto"`` runs the compiled RK4
+    :func:`flexjoint.simulate` call (``plant=`` the perturbed plants, ``params=nominal``,
+    per-run disturbances, ``on_failure="flag"``): ``method="auto-fixed"`` runs the compiled RK4
     for polynomial plans with ``command="plan"`` and the numpy RK4 otherwise (flatness and
     shaped plans, the eq. 18 command), the same fixed-step scheme either way.
 
@@ -285,16 +285,16 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
     """
     from flexjoint.analysis import metrics
     from flexjoint.analysis.robustness import compensated_plan
-    from flexjoint.simulation.driver import simulate
+    from flexjoint.simulation import simulate
 
     plants = perturbed_plants(nominal, inputs)
     B = len(plants)
     eq18 = config.command == "eq18"
     plan = compensated_plan(reference) if eq18 else reference
-    res = simulate(nominal, controller, plan, plant=plants,
+    res = simulate(plants, controller, plan, model=nominal,
                    disturbance=[sample_disturbance(config, inputs, i) for i in range(B)],
-                   t_span=(0.0, config.t_end), dt=config.dt, x0=config.x0,
-                   gravity_compensation="measured" if eq18 else False, on_failure="flag",
+                   t_span=(0.0, config.t_end), dt=config.dt, initial_condition=config.x0,
+                   feedforward="measured" if eq18 else "none", on_failure="flag",
                    method=method)
     failed = res.failed
     # failed runs are NaN from the failure on: blank them before the metrics (set nan below)
@@ -339,7 +339,7 @@ def _static_link_angle(theta: np.ndarray, g: np.ndarray) -> np.ndarray:
 def packed_disturbances(config: MonteCarloConfig, inputs: dict[str, np.ndarray]
                         ) -> tuple[np.ndarray, np.ndarray]:
     """The kernels' disturbance rows ``(B, 2 + 3 (1 + m))`` and step times ``(B,)``, built
-    vectorised (identical to :func:`~flexjoint.simulation.batch.pack_disturbance` of
+    vectorised (identical to :func:`~flexjoint.simulation.backends.compiled.pack_disturbance` of
     :func:`sample_disturbance` for every sample)."""
     step = np.asarray(inputs["step_amplitude_Nm"], dtype=float)
     B = step.size
@@ -372,7 +372,7 @@ def simulate_chunk_compiled(controller: Controller, nominal: JointParams,
 
     from flexjoint._compiled import closed_loop as kernels
     from flexjoint.analysis import metrics
-    from flexjoint.simulation.batch import pack_controller, pack_reference
+    from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
 
     K = np.asarray(inputs["K"], dtype=float)
     B = K.size

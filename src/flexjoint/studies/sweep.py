@@ -11,9 +11,10 @@ grid point. Run ``i`` is grid point ``i // samples``, replicate ``i % samples``.
 Runs are computed chunk by chunk by :func:`flexjoint.studies.runner.run_chunked` (so a
 sweep is seeded, resumable and runs on any executor, like the Monte Carlo); inside a chunk
 the runs that share controller kind, step, duration, method, initial condition and
-gravity compensation go to one :func:`flexjoint.simulate_batch` call (compiled RK4, the
-same numbers as ``flexjoint track``), and each run is reduced to the metrics of
-``track`` (:func:`flexjoint.analysis.metrics.tracking_metrics`). Methods without a batch
+gravity compensation go to one :func:`flexjoint.simulate_batch` call (for ``auto``: the
+adaptive compiled Dormand-Prince of ``simulate``'s default for the fixed-time law, compiled
+RK4 for the finite-time law; the same numbers as ``flexjoint track``), and each run is
+reduced to the metrics of ``track`` (:func:`flexjoint.analysis.metrics.tracking_metrics`). Methods without a batch
 kernel (``rk4``, ``rk4-zoh``, ``scipy``) run :func:`flexjoint.simulate` per run.
 
 Random values are drawn from the chunk's generator (seed, chunk) through
@@ -98,7 +99,7 @@ SWEEP_OPTIONS: dict[str, _Opt] = {
 _ALIASES = {"controller.T_s": "controller.Ts", "controller.T_e": "controller.Te",
             "simulation.x0": "simulation.initial_condition",
             "controller.omega": "controller.omega_sgn"}
-_BATCH_METHODS = {"auto": "rk4-compiled", "rk4-compiled": "rk4-compiled",
+_BATCH_METHODS = {"auto": "auto", "rk4-compiled": "rk4-compiled",
                   "rk4-zoh-compiled": "rk4-zoh-compiled", "dopri-compiled": "dopri-compiled"}
 
 #: per-run result columns (``track``'s metrics, SI units)
@@ -389,8 +390,9 @@ def _metrics(t, e1, s, u, tau, E, t_f: np.ndarray, tol: np.ndarray) -> dict[str,
 
 def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     """Simulate runs that share kind, dt, duration, method, x0, gravity compensation."""
+    from flexjoint.simulation import simulate
     from flexjoint.simulation.batch import simulate_batch
-    from flexjoint.simulation.driver import simulate, static_link_angle
+    from flexjoint.simulation.problem import static_link_angle
 
     r0 = rows[0]
     dt, duration = r0["simulation.dt"], r0["simulation.duration"]
@@ -412,11 +414,26 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
                 th0 = th[0] + (p.Mgl / p.K * math.sin(th[0]) if gc else 0.0)
                 x0[j, 2] = th0
                 x0[j, 0] = static_link_angle(th0, p)
-        res = simulate_batch(plants, ctrls, refs, x0=x0, t_span=(0.0, duration), dt=dt,
-                             method=_BATCH_METHODS[method], save_every=save_every,
-                             gravity_compensation=gc, on_failure="flag")
+        solver = _BATCH_METHODS[method]
+        if solver == "auto":        # simulate()'s choice: adaptive for the fixed-time law
+            solver = "dopri-compiled" if r0["controller.kind"] == "fixed-time" else \
+                "rk4-compiled"
+        kw = dict(x0=x0, t_span=(0.0, duration), dt=dt, save_every=save_every,
+                  feedforward="static" if gc else "none", on_failure="flag")
+        res = simulate_batch(plants, ctrls, refs, method=solver, **kw)
+        arrays = [a.copy() for a in (res.e1, res.s, res.u, res.tau, res.E)]
         failed = res.status != 0
-        arrays = [np.where(failed, 0.0, a) for a in (res.e1, res.s, res.u, res.tau, res.E)]
+        if method == "auto" and solver == "dopri-compiled" and failed.any():
+            # as simulate(solver="auto"): a collapsed adaptive step falls back to fixed steps
+            idx = np.flatnonzero(failed)
+            again = simulate_batch([plants[i] for i in idx], [ctrls[i] for i in idx],
+                                   [refs[i] for i in idx], method="rk4-compiled",
+                                   **{**kw, "x0": x0[idx]})
+            for a, b in zip(arrays, (again.e1, again.s, again.u, again.tau, again.E),
+                            strict=True):
+                a[:, idx] = b
+            failed[idx] = again.status != 0
+        arrays = [np.where(failed, 0.0, a) for a in arrays]
         m = _metrics(res.t, *arrays, t_f, tol)
     else:
         cols: dict[str, list] = {k: [] for k in METRIC_COLUMNS}
@@ -427,8 +444,8 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
         for j, (p, c, ref) in enumerate(built):
             try:
                 r = simulate(p, c, ref, t_span=(0.0, duration), dt=dt, method=method,
-                             x0=r0["simulation.initial_condition"], gravity_compensation=gc,
-                             save_every=save_every)
+                             initial_condition=r0["simulation.initial_condition"],
+                             feedforward="static" if gc else "none", save_every=save_every)
                 tm = tracking_metrics(r, float(t_f[j]), tol=float(tol[j]))
             except SimulationDivergedError:
                 failed[j] = True
