@@ -14,8 +14,9 @@ the runs that share controller kind, step, duration, method, initial condition a
 gravity compensation go to one :func:`flexjoint.simulate_batch` call (for ``auto``: the
 adaptive compiled Dormand-Prince of ``simulate``'s default for the fixed-time law, compiled
 RK4 for the finite-time law; the same numbers as ``flexjoint track``), and each run is
-reduced to the metrics of ``track`` (:func:`flexjoint.analysis.metrics.tracking_metrics`). Methods without a batch
-kernel (``rk4``, ``rk4-zoh``, ``scipy``) run :func:`flexjoint.simulate` per run.
+reduced to the metrics of ``track`` (:func:`flexjoint.analysis.metrics.tracking_metrics`).
+Methods without a batch kernel (``rk4``, ``rk4-zoh``, ``scipy``) run
+:func:`flexjoint.simulate` per run.
 
 Random values are drawn from the chunk's generator (seed, chunk) through
 :func:`flexjoint.studies.sampling.draw`, one block for the rows of the chunk.
@@ -420,6 +421,10 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
                 "rk4-compiled"
         kw = dict(x0=x0, t_span=(0.0, duration), dt=dt, save_every=save_every,
                   feedforward="static" if gc else "none", on_failure="flag")
+        if method == "auto" and solver == "dopri-compiled":
+            from flexjoint.simulation.driver import _AUTO_ADAPTIVE_TOL
+
+            kw["rtol"], kw["atol"] = _AUTO_ADAPTIVE_TOL      # simulate(solver="auto")'s
         res = simulate_batch(plants, ctrls, refs, method=solver, **kw)
         arrays = [a.copy() for a in (res.e1, res.s, res.u, res.tau, res.E)]
         failed = res.status != 0
@@ -428,7 +433,7 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
             idx = np.flatnonzero(failed)
             again = simulate_batch([plants[i] for i in idx], [ctrls[i] for i in idx],
                                    [refs[i] for i in idx], method="rk4-compiled",
-                                   **{**kw, "x0": x0[idx]})
+                                   **{**kw, "x0": x0[idx], "rtol": 1e-10, "atol": 1e-12})
             for a, b in zip(arrays, (again.e1, again.s, again.u, again.tau, again.E),
                             strict=True):
                 a[:, idx] = b
