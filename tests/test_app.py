@@ -133,8 +133,9 @@ def test_export_ignores_the_inactive_law():
     # finite-time run with fixed-time fields that would be invalid (T_s < T_e): still exports
     cfg, _, missing = M.track_config({"controller": "finite_time", "Ts": 0.1, "q1": 50.0})
     assert not missing
-    assert cfg["controller"]["kind"] == "finite_time" and cfg["controller"]["q1"] == 50.0
-    assert cfg["controller"]["Ts"] == 1.0  # the default, not the unused 0.1
+    assert cfg["controller"]["kind"] == "finite-time" and cfg["controller"]["q1"] == 50.0
+    # the unused fixed-time T_s is not exported (or only as its default), never the 0.1
+    assert cfg["controller"].get("Ts", 1.0) == 1.0
 
 
 def test_export_names_what_track_cannot_replay():

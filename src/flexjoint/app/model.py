@@ -284,8 +284,9 @@ MAX_STEPS = 1e6
 
 
 def output_save_every(dt: float) -> int:
-    """Samples kept per step: 1 ms output resolution, as ``flexjoint track`` does."""
-    return max(1, int(round(1e-3 / dt)))
+    """Samples kept per step: every step, as ``flexjoint track`` does (its metrics, e.g. the
+    chattering index, are those of the full grid)."""
+    return 1
 
 
 def _build(s: dict[str, Any]):
@@ -476,7 +477,7 @@ def landscape(omega: float, move_rad: float, *, eps6_range=(-1.0, 1.0), tf_range
 
 
 # ------------------------------------------------------------------------------ export
-_CLI_FLAGS = {"initial": ("rest_at_zero", "--initial-condition"), "fe1": ("c1", "--fe1"),
+_CLI_FLAGS = {"initial": ("rest_at_zero", "--x0"), "fe1": ("c1", "--fe1"),
               "tol": (1e-3, "--tol")}
 
 
@@ -514,10 +515,10 @@ def track_config(settings: Mapping[str, Any]) -> tuple[dict, list[str], list[str
                        "eta0_deg": s["eta0_deg"], "etaf_deg": s["etaf_deg"]},
         # the active law's gains only (the other law's fields are not validated by a run;
         # the config gets their defaults)
-        "controller": {"kind": s["controller"], **{k: s[k] for k in (
+        "controller": {"kind": s["controller"].replace("_", "-"), **{k: s[k] for k in (
             ("alpha", "xi", "Te", "Ts", "alpha_s") if s["controller"] == "fixed_time" else
             ("q1", "q2", "alpha1", "alpha2", "kappa1", "kappa2", "omega_sgn"))}},
-        "simulation": {"dt": s["dt"], "duration": s["duration"], "method": "rk4"},
+        "simulation": {"dt": s["dt"], "duration": s["duration"], "method": "auto"},
     }
     cfg = resolved_config("track", None, over)
     extra = []
