@@ -450,10 +450,15 @@ def test_reproduce_replays_from_its_resolved_config(out, tmp_path):
     again = tmp_path / "again"
     assert main(["reproduce", "--quiet", "--config", str(out / "resolved_config.toml"),
                  "--out", str(again)]) == 0
-    timing = {"timings.json", "report.html", "summary.json"}  # wall-clock times inside
+    # wall-clock times inside; the folder manifest records its own identity (config_file)
+    timing = {"timings.json", "report.html", "summary.json", "manifest.json"}
     for f in sorted(p.name for p in out.iterdir()):
         if f not in timing:
             assert (out / f).read_bytes() == (again / f).read_bytes(), f
+    ma = json.loads((out / "manifest.json").read_text())
+    mb = json.loads((again / "manifest.json").read_text())
+    # the replay spells every option out (its identity lists them), same command and seed
+    assert (ma["command"], ma["seed"]) == (mb["command"], mb["seed"]) == ("reproduce", 2024)
     a = json.loads((out / "summary.json").read_text())
     b = json.loads((again / "summary.json").read_text())
     assert b.pop("config_file") == str(out / "resolved_config.toml")
