@@ -228,7 +228,7 @@ TRAJECTORY_KINDS = ("hotp", "quintic", "cubic")
 CONTROLLER_KINDS = ("fixed-time", "finite-time")
 #: every integrator backend of :func:`flexjoint.simulate`, the same names as ``--method``
 SIMULATION_METHODS = ("auto", "rk4", "rk4-zoh", "scipy", "rk4-compiled", "rk4-zoh-compiled",
-                      "dopri-compiled", "dop853-compiled")
+                      "dopri-compiled", "dop853-compiled", "arm-compiled", "arm-compiled-rk4")
 #: initial-condition readings of section 4.2 (``--x0``)
 X0_READINGS = ("rest_at_zero", "on_reference")
 PARAMETER_NAMES = ("K", "J_m", "J_l", "Mgl")
