@@ -48,13 +48,9 @@ from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
 from flexjoint.optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
 from flexjoint.simulation import SimulationResult, simulate
-from flexjoint.simulation.batch import (
-    BatchResult,
-    ParameterSample,
-    sample_parameters,
-    simulate_batch,
-)
+from flexjoint.simulation.batch import BatchResult, ParameterSample, simulate_batch
 from flexjoint.studies.montecarlo import MonteCarloConfig, MonteCarloResult, run_montecarlo
+from flexjoint.studies.sampling import sample_parameters
 from flexjoint.trajectories import (
     HOTP,
     Cubic,

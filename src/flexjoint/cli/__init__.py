@@ -18,7 +18,8 @@ from flexjoint.errors import FlexjointError
 __all__ = ["main", "build_parser"]
 
 #: subcommand modules, in help order
-_COMMAND_MODULES = ("reproduce", "vibration", "track", "compare", "arm")
+_COMMAND_MODULES = ("reproduce", "vibration", "track", "compare", "montecarlo", "sweep", "arm",
+                    "app")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -60,6 +60,10 @@ def register(subparsers) -> None:
     p.add_argument("--plot", metavar="FILE", default=None,
                    help="write the six panels of Figs. 9-12 (motor angle with reference, E, e1, "
                         "e2, u, s) to FILE (.png, .svg or .pdf)")
+    p.add_argument("--animate", metavar="FILE.gif|FILE.mp4", default=None,
+                   help="write an animation of the joint (stick figure, deflection E "
+                        "exaggerated x5, trace of E) to FILE: .gif (Pillow) or .mp4 (needs "
+                        "'pip install imageio-ffmpeg')")
     p.add_argument("--save", metavar="FILE", default=None,
                    help="write the full time histories to FILE (.npz or .json); "
                         "resolved_config.toml is written beside --save/--plot files")
@@ -121,6 +125,10 @@ def _track(args) -> int:
     from flexjoint.errors import check_finite_result
     from flexjoint.simulation import simulate
 
+    if getattr(args, "animate", None):
+        from flexjoint.presentation.animation import check_target
+
+        check_target(args.animate)
     cfg = apply_config(args, "track")  # defaults < --config < explicit options, validated
     params, ctrl, ref = _build(args)
     _check(args, params)
@@ -157,6 +165,12 @@ def _track(args) -> int:
         out["saved"] = str(res.save(args.save))
     if args.plot:
         out["plot"] = str(_plot(res, args))
+    if args.animate:
+        from flexjoint.presentation.animation import animate_joint
+
+        out["animation"] = str(animate_joint(
+            res, args.animate, exaggerate=5.0,
+            title=f"{args.controller} NTSMC, η0 = {args.eta0:g}° → ηf = {args.etaf:g}°"))
     if args.save or args.plot:  # the resolved configuration next to every result
         from pathlib import Path
 
@@ -193,7 +207,7 @@ def _print_human(out, stream) -> None:
         f"amplitude {_fmt(out['residual_vibration_amplitude_rad'], ' rad')}\n"
         f"  chattering index: {_fmt(out['chattering_index'])}   IAE: {_fmt(out['iae'], ' rad*s')}\n"
     )
-    for key in ("plot", "saved"):
+    for key in ("plot", "saved", "animation"):
         if key in out:
             stream.write(f"  wrote {out[key]}\n")
 
