@@ -10,6 +10,7 @@ import sys
 import tomllib
 import warnings
 
+import numpy as np
 import pytest
 
 import flexjoint as fj
@@ -259,3 +260,47 @@ def test_evaluate_never_raises(values, plan, controller, disturbance):
     else:
         assert out.errors and all(isinstance(m, str) and m for m in out.errors.values())
         assert set(out.errors) <= set(M.FIELDS) | {"_"}
+
+
+# ------------------------------------------------------------------ the arm tab (planar2)
+def test_arm_numbers_equal_arm_track(capsys):
+    from flexjoint.app.arm_model import evaluate_arm
+
+    out = evaluate_arm({"goal1_deg": 45.0, "controller": "pd-gravity",
+                        "feedforward": "static"})
+    assert out.ok, out.errors
+    assert main(["arm", "track", "--robot", "planar2", "--goal", "45", "-30", "--controller",
+                 "pd-gravity", "--feedforward", "static", "--json"]) == 0
+    cli = json.loads(capsys.readouterr().out)
+    for key in ("convergence_time_s", "residual_vibration_rad", "peak_motor_torque_Nm",
+                "solver"):
+        assert out.numbers[key] == cli[key], key
+    assert out.modes_hz.shape == (25, 2) and np.all(out.modes_hz[:, 0] < out.modes_hz[:, 1])
+
+
+def test_arm_kinematics_and_exaggeration():
+    from flexjoint.app.arm_model import drawn_angles, forward_kinematics
+
+    p = forward_kinematics([0.0, 0.0], 0.5, 0.4)
+    assert np.allclose(p, [[0, 0], [0.5, 0], [0.9, 0]])
+    p = forward_kinematics([math.pi / 2, -math.pi / 2], 0.5, 0.4)
+    assert np.allclose(p, [[0, 0], [0, 0.5], [0.4, 0.5]])
+    assert np.allclose(drawn_angles([0.1, 0.2], [0.0, 0.3], 10.0), [1.0, -0.7])
+
+
+def test_arm_tab_builds_on_first_open_and_reports_bad_input():
+    pytest.importorskip("panel")
+    import flexjoint.app
+
+    root = flexjoint.app.create(sync_url=False)
+    assert root._flexjoint_arm is None
+    root._flexjoint_tabs.active = 1
+    arm = root._flexjoint_arm
+    first = arm.out.numbers
+    arm.widgets["goal1_deg"].value = 45.0
+    assert arm.out.numbers["peak_motor_torque_Nm"] != first["peak_motor_torque_Nm"]
+    good = arm.out
+    arm.widgets["tf"].value = -1.0
+    assert arm.error.visible and "t_f" in arm.error.object and arm.out is good
+    arm.player.value = 10
+    assert len(arm.stick.data["x"]) == 3

@@ -463,7 +463,22 @@ def create(settings: dict[str, Any] | None = None, *, sync_url: bool = True):
         "with the fixed-time or finite-time NTSMC and see the residual vibration. Angles in "
         "degrees; every number is computed by the flexjoint library.",
         styles={"font-size": "13px"})
-    tabs = pn.Tabs(("Single joint", app.panel()), dynamic=False)
+    placeholder = pn.pane.HTML(
+        "The arm tab builds when opened (the first use on a machine compiles the arm "
+        "kernels once, ~30 s; they are cached on disk).", css_classes=["fj-arm-placeholder"])
+    tabs = pn.Tabs(("Single joint", app.panel()), ("Arm (planar2)", placeholder),
+                   dynamic=False, css_classes=["fj-tabs"])
     root = pn.Column(intro, tabs, css_classes=["fj-app"])
     root._flexjoint_app = app  # the model behind the page (benchmarks, tests)
+    root._flexjoint_arm = None
+
+    def _open_arm(event) -> None:  # build the arm tab on first use
+        if event.new == 1 and root._flexjoint_arm is None:
+            from flexjoint.app.arm_ui import ArmApp
+
+            root._flexjoint_arm = ArmApp()
+            tabs[1] = ("Arm (planar2)", root._flexjoint_arm.panel())
+
+    tabs.param.watch(_open_arm, "active")
+    root._flexjoint_tabs = tabs
     return root
