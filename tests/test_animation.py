@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import json
 import math
 import sys
 import warnings
@@ -81,3 +82,20 @@ def test_track_animate(tmp_path, capsys, monkeypatch):
     assert len(err) == 1 and "pip install imageio-ffmpeg" in err[0]
     assert not (tmp_path / "t.mp4").exists()
     assert main(["track", "--animate", str(tmp_path / "t.avi")]) == 2
+
+
+def test_arm_track_animate(tmp_path, capsys):
+    from PIL import Image
+
+    gif = tmp_path / "arm.gif"
+    assert main(["arm", "track", "--goal", "30", "-20", "--tf", "0.5", "--duration", "1.0",
+                 "--animate", str(gif), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["animation"] == str(gif)
+    with Image.open(gif) as im:
+        assert im.n_frames == 21  # 20 frames per second of simulated time, 0..1 s
+    assert main(["arm", "track", "--goal", "30", "-20", "--animate", str(tmp_path / "a.avi")]
+                ) == 2
+    assert main(["arm", "track", "--robot", "ur5", "--goal", "0", "0", "0", "0", "0", "10",
+                 "--animate", str(tmp_path / "u.gif")]) == 2
+    assert "planar two-link" in capsys.readouterr().err

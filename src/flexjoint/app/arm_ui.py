@@ -132,6 +132,11 @@ class ArmApp:
         self._frames = np.unique(np.searchsorted(
             out.t, np.arange(out.t[0], out.t[-1] + 1e-12, _FRAME_DT)).clip(0, out.t.size - 1))
         self.player.end = max(1, len(self._frames) - 1)
+        if self.out is out and not getattr(self, "_shown_once", False):
+            # first view: the frame in the middle of the move (the arm visibly on its way)
+            self._shown_once = True
+            mid = int(np.searchsorted(out.t[self._frames], 0.5 * out.settings["tf"]))
+            self.player.value = min(mid, self.player.end)
         self._draw_frame()
         n = out.numbers
         conv = ", ".join("never" if c is None else f"{c:.4g} s" for c in

@@ -210,6 +210,10 @@ def _register_track(sub) -> None:
                         "(.png/.svg/.pdf)")
     t.add_argument("--save", metavar="FILE", default=None,
                    help="write the time histories to FILE (.npz or .json)")
+    t.add_argument("--animate", metavar="FILE.gif|FILE.mp4", default=None,
+                   help="write a stick-figure animation (planar two-link arms; deflection "
+                        "exaggerated x5) to FILE: .gif (Pillow) or .mp4 (needs 'pip install "
+                        "imageio-ffmpeg')")
     t.add_argument("--config", metavar="FILE.toml", default=None,
                    help="read options from a TOML file (keys: " + ", ".join(_TRACK_KEYS)
                         + "; per-joint arm parameters in an [arm] table as in docs/arms.md); "
@@ -281,8 +285,15 @@ def _track_impl(args) -> int:
     from flexjoint.trajectories.joint_space import joint_plan
 
     t_start = time.perf_counter()
+    if getattr(args, "animate", None):
+        from flexjoint.presentation.animation import check_target
+
+        check_target(args.animate)
     _apply_track_config(args)
     arm = _load_arm(args)
+    if getattr(args, "animate", None) and not hasattr(arm.links, "l2"):
+        raise InvalidParameterError(
+            f"--animate draws planar two-link arms (planar2); {arm.name} is not one")
     if args.arm_table:
         from flexjoint.errors import reject_unknown
         from flexjoint.models.arm import PER_JOINT_OPTIONS
@@ -408,6 +419,12 @@ def _track_impl(args) -> int:
     if args.save:
         res.save(args.save)
         out["save"] = str(args.save)
+    if getattr(args, "animate", None):
+        from flexjoint.presentation.animation import animate_arm
+
+        out["animation"] = str(animate_arm(
+            t, q, x[:, 2 * n:3 * n], plan.evaluate(t, 0)[0], (arm.links.l1, arm.links.l2),
+            args.animate, title=f"{arm.name}: {kind}, {ff} feed-forward"))
     out["wall_s"] = time.perf_counter() - t_start
     if args.json:
         emit_json(out)

@@ -20,7 +20,8 @@ import numpy as np
 
 from flexjoint.errors import InvalidParameterError, check_positive
 
-__all__ = ["FORMATS", "check_target", "joint_frames", "animate_joint", "write_frames"]
+__all__ = ["FORMATS", "check_target", "joint_frames", "animate_joint", "arm_frames",
+           "animate_arm", "write_frames"]
 
 #: file suffix -> what writes it
 FORMATS = {".gif": "Pillow", ".mp4": "imageio-ffmpeg"}
@@ -191,3 +192,85 @@ def animate_joint(result, path: str | os.PathLike, *, fps: float = 20.0,
     check_target(path)
     return write_frames(joint_frames(result, fps=fps, exaggerate=exaggerate, size=size,
                                      title=title), path, fps=fps)
+
+
+def arm_frames(t, q, theta, q_ref, lengths, *, fps: float = 20.0, exaggerate: float = 5.0,
+               size: tuple[int, int] = (640, 320), title: str = ""):
+    """Yield RGB frames of a planar two-link arm (stick figure + deflection traces).
+
+    Parameters
+    ----------
+    t : array_like (N,)
+        Times [s].
+    q, theta, q_ref : array_like (N, 2)
+        Link angles, motor angles (link side) and the planned link angles [rad]
+        (``q1`` from +x, ``q2`` relative to link 1; gravity along −y).
+    lengths : (float, float)
+        Link lengths [m].
+    fps, exaggerate, size, title
+        As :func:`joint_frames` (the drawn links are at ``θ + k (q − θ)``).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    t = np.asarray(t, dtype=float)
+    q, theta, q_ref = (np.asarray(a, dtype=float) for a in (q, theta, q_ref))
+    if q.ndim != 2 or q.shape[1] != 2:
+        raise InvalidParameterError(f"arm_frames draws planar two-link arms; q has shape "
+                                    f"{q.shape}, expected (N, 2)")
+    fps = check_positive("fps", fps, unit="1/s")
+    exaggerate = check_positive("exaggerate", exaggerate)
+    l1, l2 = (check_positive("link length", v, unit="m") for v in lengths)
+    times = np.arange(t[0], t[-1] + 0.5 / fps, 1.0 / fps)
+    idx = np.minimum(np.searchsorted(t, times), t.size - 1)
+
+    def fk(a):
+        e = (l1 * math.cos(a[0]), l1 * math.sin(a[0]))
+        return [0.0, e[0], e[0] + l2 * math.cos(a[0] + a[1])], [
+            0.0, e[1], e[1] + l2 * math.sin(a[0] + a[1])]
+
+    dpi = 80
+    fig = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.02, 0.05, 0.42, 0.85))
+    r = 1.1 * (l1 + l2)
+    ax.set_xlim(-r, r)
+    ax.set_ylim(-r, r)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    (ghost,) = ax.plot([], [], "k--", lw=1.2, label="plan q_d")
+    (arm,) = ax.plot([], [], "-o", color="#ff7f0e", lw=4, ms=7,
+                     label="links" + (f" (deflection × {exaggerate:g})" if exaggerate != 1
+                                      else ""))
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    clock = ax.text(-0.95 * r, -0.95 * r, "", fontsize=9, va="bottom")
+    tr = fig.add_axes((0.55, 0.17, 0.42, 0.68))
+    d = (q - theta) * _R2D
+    tr.plot(t, d[:, 0], lw=1.2, label="joint 1")
+    tr.plot(t, d[:, 1], lw=1.2, label="joint 2")
+    tr.legend(fontsize=7)
+    tr.set_xlim(t[0], t[-1])
+    tr.set_xlabel("time t [s]", fontsize=9)
+    tr.set_ylabel("deflection q − θ [deg]", fontsize=9)
+    tr.tick_params(labelsize=8)
+    tr.grid(True, alpha=0.3)
+    cursor = tr.axvline(t[0], color="black", lw=1)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    for k in idx:
+        ghost.set_data(*fk(q_ref[k]))
+        arm.set_data(*fk(theta[k] + exaggerate * (q[k] - theta[k])))
+        clock.set_text(f"t = {t[k]:.2f} s")
+        cursor.set_xdata([t[k], t[k]])
+        canvas.draw()
+        yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def animate_arm(t, q, theta, q_ref, lengths, path: str | os.PathLike, *, fps: float = 20.0,
+                exaggerate: float = 5.0, size: tuple[int, int] = (640, 320),
+                title: str = "") -> Path:
+    """Animate a planar two-link arm run to ``path`` (.gif or .mp4); see :func:`arm_frames`."""
+    check_target(path)
+    return write_frames(arm_frames(t, q, theta, q_ref, lengths, fps=fps, exaggerate=exaggerate,
+                                   size=size, title=title), path, fps=fps)
