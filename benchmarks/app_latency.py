@@ -75,6 +75,19 @@ def bench_server(repeats: int) -> dict:
             out[f"{plan}/{ctrl}"] = {**_stats(times), "simulate_median_ms":
                                      1e3 * statistics.median(sims),
                                      "integrator": app.last_good.result.metadata["integrator"]}
+    # the Arm tab (planar2, as flexjoint arm track): one change of the goal
+    from flexjoint.app.arm_ui import ArmApp
+
+    for ctrl in ("fixed-time", "finite-time", "pd-gravity"):
+        arm = ArmApp({"controller": ctrl})
+        times = []
+        for i in range(repeats + 1):
+            t0 = time.perf_counter()
+            arm.widgets["goal1_deg"].value = (50.0, 60.0)[i % 2]
+            if i:
+                times.append(time.perf_counter() - t0)
+        out[f"arm/{ctrl}"] = {**_stats(times), "simulate_median_ms": float("nan"),
+                              "integrator": arm.out.numbers["solver"]}
     return out
 
 
