@@ -129,6 +129,13 @@ class FlexibleJoint:
         x = np.asarray(x, dtype=float)
         tau = np.asarray(tau, dtype=float)
         d = np.asarray(d, dtype=float)
+        if x.ndim == 1 and tau.size == 1 and d.size == 1 and not self.batched:
+            # one run: scalar arithmetic (numpy scalars, ~20x cheaper than 1-element arrays)
+            eta, etad, theta, thetad = x
+            tau_s, d_s = tau.reshape(-1)[0], d.reshape(-1)[0]
+            return np.array([etad, link_acceleration(eta, theta, self.K, self.J_l, self.Mgl),
+                             thetad, motor_acceleration(eta, theta, tau_s, d_s, self.K,
+                                                        self.J_m)])
         eta, theta = x[..., 0:1], x[..., 2:3]
         a_link = link_acceleration(eta, theta, self.K, self.J_l, self.Mgl)
         a_motor = motor_acceleration(eta, theta, tau, d, self.K, self.J_m)
@@ -184,8 +191,14 @@ class FlexibleJoint:
 
     def motor_model(self) -> tuple[np.ndarray, np.ndarray]:
         """``(K, J_m)`` as arrays ``(1,)`` (or ``(B, 1)`` for a batch of plants)."""
-        return np.atleast_1d(np.asarray(self.K, float)), np.atleast_1d(
-            np.asarray(self.J_m, float))
+        mm = self.__dict__.get("_motor_model")
+        if mm is None:
+            mm = (np.atleast_1d(np.asarray(self.K, float)),
+                  np.atleast_1d(np.asarray(self.J_m, float)))
+            for a in mm:
+                a.setflags(write=False)
+            self._motor_model = mm
+        return mm
 
     def motor_drift(self, x) -> np.ndarray:
         """``(K/J_m)(ϑ − η)`` [rad/s²] (the plant part of φ in eq. 5), shape (..., 1)."""

@@ -313,8 +313,16 @@ class SimulationProblem:
     def control(self, t, x, z, ref):
         """``(u, tau, z_dot, signals)`` of the controller at state ``(x, z)``."""
         e1, e2, ph = error_system(self.model, x, self.command(x, ref))
-        u, zd, sig = self.controller.law(t, e1, e2, ph, z)
         _K, B = self.model.motor_model()
+        if x.ndim == 1 and e1.shape == (1,) and B.shape == (1,):
+            # one run of one joint: the law on numpy scalars (~20x cheaper than 1-element
+            # arrays, and the same scalar libm arithmetic as the compiled kernels)
+            u, zd, sig = self.controller.law(t, e1[0], e2[0], ph[0], z[0])
+            u = np.array([u])
+            zd = np.reshape(zd, (1, -1))
+            sig = {k: np.array([v]) for k, v in sig.items()}
+            return u, -B * u, zd, sig
+        u, zd, sig = self.controller.law(t, e1, e2, ph, z)
         return u, -B * u, zd, sig
 
     def plant_rhs(self, x, tau, d) -> np.ndarray:
