@@ -249,7 +249,8 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     # staging folder and swapped in at the end (never a mix), another command's is refused
     identity = _canonical_identity(fmt=fmt, quick=quick, seed=seed, link_length_m=link_length_m,
                                    beyond=beyond, overrides=overrides, plant=plant,
-                                   config_file=config_file, compiled=compiled)
+                                   compiled=compiled)   # not the config file's path: a
+    # replay from resolved_config.toml is the same study (same manifest)
     with staged_folder(out, command="reproduce", identity=identity, seed=seed) as claim:
         index = _write_reproduction(claim.path, fmt=fmt, quick=quick, seed=seed,
                                     link_length_m=link_length_m, beyond=beyond,
