@@ -203,10 +203,14 @@ def test_sweep_defaults_are_track_defaults():
 
 @pytest.mark.parametrize("kind", ["fixed-time", "finite-time"])
 def test_sweep_rows_equal_track_runs(kind, capsys):
-    """A sweep row is the run 'flexjoint track' makes with the same options."""
-    argv = ["sweep", "--grid", "controller.Ts=1.5,2", "--set", f"controller.kind={kind}",
-            "--set", "simulation.dt=1e-3", "--set", "simulation.initial_condition=on_reference",
-            "--set", "plant.K=100", "--json", "--quiet"]
+    """A sweep row is the run 'flexjoint track' makes with the same options (a gain of the
+    chosen law varied: T_s for the fixed-time, q1 for the finite-time NTSMC)."""
+    key, flag, values = (("controller.Ts", "--Ts", (1.5, 2.0)) if kind == "fixed-time" else
+                         ("controller.q1", "--q1", (60.0, 70.0)))
+    argv = ["sweep", "--grid", f"{key}={values[0]:g},{values[1]:g}", "--set",
+            f"controller.kind={kind}", "--set", "simulation.dt=1e-3", "--set",
+            "simulation.initial_condition=on_reference", "--set", "plant.K=100", "--json",
+            "--quiet"]
     assert cli.main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["n_runs"] == 2 and out["diverged"] == 0
@@ -215,10 +219,9 @@ def test_sweep_rows_equal_track_runs(kind, capsys):
 
     d = design_from_strings(argv[2:3], [], argv[4:11:2])
     table = run_chunked(SweepTask(d), d.n_runs, chunk_size=10, seed=0).data
-    for j, ts in enumerate((1.5, 2.0)):
-        tr = ["track", "--controller", kind, "--Ts", str(ts), "--dt", "1e-3",
-              "--initial-condition", "on_reference", "--config", "-", "--json"]
-        tr = [a for a in tr if a not in ("--config", "-")]
+    for j, v in enumerate(values):
+        tr = ["track", "--controller", kind, flag, repr(v), "--dt", "1e-3",
+              "--x0", "on_reference", "--json"]
         import tempfile
         from pathlib import Path
 

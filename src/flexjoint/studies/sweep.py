@@ -63,6 +63,13 @@ class _Opt:
     unit: str = ""
 
 
+def _track_default(key: str):
+    """``flexjoint track``'s default of ``[simulation] key`` (the one option schema)."""
+    from flexjoint.config import default_value
+
+    return default_value("track", "simulation", key)
+
+
 #: every option of ``track`` a sweep can set (defaults: ``flexjoint track``'s)
 SWEEP_OPTIONS: dict[str, _Opt] = {
     "plant.K": _Opt(120.0, "pos", unit="N·m/rad"),
@@ -87,10 +94,10 @@ SWEEP_OPTIONS: dict[str, _Opt] = {
     "controller.kappa1": _Opt(3.0, "nonneg"),
     "controller.kappa2": _Opt(1.0, "nonneg"),
     "controller.omega_sgn": _Opt(30.0, "pos"),
-    "simulation.dt": _Opt(1e-4, "pos", unit="s"),
-    "simulation.duration": _Opt(5.0, "pos", unit="s"),
+    "simulation.dt": _Opt(_track_default("dt"), "pos", unit="s"),
+    "simulation.duration": _Opt(_track_default("duration"), "pos", unit="s"),
     "simulation.tol": _Opt(1e-3, "pos", unit="rad"),
-    "simulation.method": _Opt("auto", "choice", ("auto", "rk4", "rk4-zoh", "scipy",
+    "simulation.method": _Opt(_track_default("method"), "choice", ("auto", "rk4", "rk4-zoh", "scipy",
                                                  "rk4-compiled", "rk4-zoh-compiled",
                                                  "dopri-compiled")),
     "simulation.initial_condition": _Opt("rest_at_zero", "choice",
@@ -399,7 +406,7 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     dt, duration = r0["simulation.dt"], r0["simulation.duration"]
     method = r0["simulation.method"]
     gc = bool(r0["simulation.gravity_compensation"])
-    save_every = max(1, int(round(1e-3 / dt)))      # track's 1 ms output resolution
+    save_every = 1          # track keeps every step (its metrics are those of the full grid)
     built = [_build_run(r) for r in rows]
     B = len(rows)
     t_f = np.array([r["trajectory.tf"] for r in rows])
