@@ -271,3 +271,22 @@ def test_staged_folder_refuses_unknown_content(tmp_path):
         with staged_folder(tmp_path, command="reproduce", identity={"seed": 1}):
             pass
     assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_track_and_compare_do_not_overwrite_a_study_folders_config(tmp_path, capsys):
+    """Issue 14 case 3: ``track --plot DIR/x.png`` into a Monte Carlo folder is exit 2 and
+    the study's resolved_config.toml is untouched."""
+    from flexjoint.cli import main
+
+    mc = tmp_path / "mc"
+    assert main(["montecarlo", "--samples", "4", "--chunk-size", "2", "--controller",
+                 "fixed-time", "--out", str(mc), "--quiet", "--json"]) == 0
+    before = (mc / "resolved_config.toml").read_bytes()
+    capsys.readouterr()
+    code = main(["track", "--duration", "3.5", "--plot", str(mc / "x.png")])
+    err = capsys.readouterr().err
+    assert code == 2 and "belongs to 'flexjoint montecarlo'" in err and err.count("\n") == 1
+    assert (mc / "resolved_config.toml").read_bytes() == before
+    assert not (mc / "x.png").exists()                  # refused before the run
+    assert main(["compare", "--out", str(mc), "--json"]) == 2
+    assert (mc / "resolved_config.toml").read_bytes() == before

@@ -875,8 +875,11 @@ def save_resolved(out_dir: str | os.PathLike, cfg: Mapping[str, Any]) -> Path:
     The file starts with a comment naming the flexjoint version and the config hash,
     holds no timestamp, and can be passed back with ``--config``.
     """
+    from flexjoint._io import refuse_foreign_folder
     from flexjoint._version import __version__
 
+    if isinstance(cfg.get("command"), str):     # never over another command's owned folder
+        refuse_foreign_folder(out_dir, cfg["command"], option="the output folder")
     header = (f"flexjoint {__version__} resolved configuration (defaults < config file < "
               f"command line)\nconfig_hash = {config_hash(cfg)}")
     return atomic_write_text(Path(out_dir) / RESOLVED_FILENAME, to_toml(cfg, header=header))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import sys
 import warnings
+from pathlib import Path
 
 from flexjoint.cli._common import (
     EXIT_OK,
@@ -130,6 +131,12 @@ def _track(args) -> int:
 
         check_target(args.animate)
     cfg = apply_config(args, "track")  # defaults < --config < explicit options, validated
+    from flexjoint._io import refuse_foreign_folder
+
+    for opt, f in (("--save", args.save), ("--plot", args.plot),
+                   ("--animate", getattr(args, "animate", None))):
+        if f:                            # before the run: never into another command's folder
+            refuse_foreign_folder(Path(f).parent, "track", option=opt)
     params, ctrl, ref = _build(args)
     _check(args, params)
     # every step is kept: the metrics (chattering index = total variation of u) are those of
@@ -172,8 +179,6 @@ def _track(args) -> int:
             res, args.animate, exaggerate=5.0,
             title=f"{args.controller} NTSMC, η0 = {args.eta0:g}° → ηf = {args.etaf:g}°"))
     if args.save or args.plot:  # the resolved configuration next to every result
-        from pathlib import Path
-
         from flexjoint.config import save_resolved
 
         for folder in dict.fromkeys(Path(f).parent for f in (args.save, args.plot) if f):
