@@ -140,22 +140,26 @@ def _check_stability(plant: dict, dt: float, explicit: bool) -> None:
 
 
 class _Progress:
-    """One self-overwriting stderr line, only on a terminal."""
+    """A tqdm bar on stderr (terminal only) for ``progress(stage, fraction)`` callbacks."""
 
     def __init__(self, enabled: bool):
         self.enabled = enabled and sys.stderr.isatty()
-        self.t0 = time.perf_counter()
+        self.bar = None
+        if self.enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=100, desc="reproduce", unit="%", file=sys.stderr,
+                            dynamic_ncols=True, leave=False,
+                            bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed} {postfix}")
 
     def __call__(self, stage: str, fraction: float) -> None:
-        if self.enabled:
-            el = time.perf_counter() - self.t0
-            sys.stderr.write(f"\r\x1b[2K[{fraction:4.0%}] {el:5.1f} s  {stage}")
-            sys.stderr.flush()
+        if self.bar is not None:
+            self.bar.update(max(0.0, 100.0 * fraction - self.bar.n))
+            self.bar.set_postfix_str(stage, refresh=True)
 
     def done(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\r\x1b[2K")
-            sys.stderr.flush()
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _csv_bytes(cols: dict[str, np.ndarray]) -> bytes:
