@@ -878,7 +878,7 @@ def save_resolved(out_dir: str | os.PathLike, cfg: Mapping[str, Any]) -> Path:
     from flexjoint._io import refuse_foreign_folder
     from flexjoint._version import __version__
 
-    if isinstance(cfg.get("command"), str):     # never over another command's owned folder
+    if isinstance(cfg.get("command"), str) and Path(out_dir).is_dir():  # not a foreign folder
         refuse_foreign_folder(out_dir, cfg["command"], option="the output folder")
     header = (f"flexjoint {__version__} resolved configuration (defaults < config file < "
               f"command line)\nconfig_hash = {config_hash(cfg)}")

@@ -57,7 +57,8 @@ def _prepare_out(out: Path | None) -> None:
         return
     from flexjoint._io import refuse_foreign_folder
 
-    refuse_foreign_folder(out, "compare")    # never into another command's owned folder
+    if out.is_dir():
+        refuse_foreign_folder(out, "compare")    # never into another command's owned folder
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(f"--out {str(out)!r} is not a directory; pass a folder path")
     try:

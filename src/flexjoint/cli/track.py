@@ -135,7 +135,7 @@ def _track(args) -> int:
 
     for opt, f in (("--save", args.save), ("--plot", args.plot),
                    ("--animate", getattr(args, "animate", None))):
-        if f:                            # before the run: never into another command's folder
+        if f and Path(f).parent.is_dir():  # before the run: never into another command's folder
             refuse_foreign_folder(Path(f).parent, "track", option=opt)
     params, ctrl, ref = _build(args)
     _check(args, params)
