@@ -398,6 +398,7 @@ def _metrics(t, e1, s, u, tau, E, t_f: np.ndarray, tol: np.ndarray) -> dict[str,
 
 def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     """Simulate runs that share kind, dt, duration, method, x0, gravity compensation."""
+    from flexjoint.models.plant import FlexibleJoint
     from flexjoint.simulation import simulate
     from flexjoint.simulation.batch import simulate_batch
     from flexjoint.simulation.problem import static_link_angle
@@ -419,7 +420,8 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
         if r0["simulation.initial_condition"] == "on_reference":
             for j, (p, _c, ref) in enumerate(built):
                 th = ref.evaluate(np.float64(0.0), order=2)
-                th0 = th[0] + (p.Mgl / p.K * math.sin(th[0]) if gc else 0.0)
+                # eq. 18 in its one place (the plant), as simulate(feedforward="static")
+                th0 = float(FlexibleJoint(p).static_motor_angle(th[0])) if gc else th[0]
                 x0[j, 2] = th0
                 x0[j, 0] = static_link_angle(th0, p)
         solver = _BATCH_METHODS[method]
