@@ -87,6 +87,7 @@ __all__ = [
     "dopri5_batch",
     "dop853_integrate",
     "dop853_batch",
+    "aux_eval",
 ]
 
 N_STATE = 5
@@ -509,13 +510,15 @@ def _adaptive_start(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eva
     if st != STATUS_OK:
         return st, qi, 0, seg_end, step_on
     j = 0
+    want_aux = out_aux.shape[0] > 0
     while j < t_eval.shape[0] and t_eval[j] <= t0:
         for i in range(N_STATE):
             out_y[j, i] = y[i]
-        out_aux[j, 0] = tau
-        out_aux[j, 1] = s
-        out_aux[j, 2] = e1
-        out_aux[j, 3] = e2
+        if want_aux:
+            out_aux[j, 0] = tau
+            out_aux[j, 1] = s
+            out_aux[j, 2] = e1
+            out_aux[j, 3] = e2
         j += 1
     return st, qi, j, seg_end, step_on
 
@@ -600,6 +603,10 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
         Largest step [s].
     max_steps : int
         Largest number of attempted steps.
+    out_y, out_aux : float64[n_out, 5], float64[n_out, 4] or float64[0, 4]
+        Outputs: the state and ``(τ, s, e1, e2)`` at ``t_eval``. An ``out_aux`` with no rows
+        skips the law evaluation at the output times (one right-hand side per output time
+        otherwise); :func:`aux_eval` computes the same values afterwards, bit for bit.
 
     Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
@@ -612,6 +619,7 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     err = np.empty(n)
     q = np.empty((n, 4))
     n_out = t_eval.shape[0]
+    want_aux = out_aux.shape[0] > 0     # (0, 4): no aux outputs (aux_eval computes them)
     n_acc = 0
     n_rej = 0
     t = t0
@@ -694,10 +702,11 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                 if te == t_new:
                     for i in range(n):
                         out_y[j, i] = y_new[i]
-                    out_aux[j, 0] = tau
-                    out_aux[j, 1] = s
-                    out_aux[j, 2] = e1
-                    out_aux[j, 3] = e2
+                    if want_aux:
+                        out_aux[j, 0] = tau
+                        out_aux[j, 1] = s
+                        out_aux[j, 2] = e1
+                        out_aux[j, 3] = e2
                 else:
                     x = (te - t) / h
                     for i in range(n):
@@ -708,12 +717,13 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                             xp *= x
                         yt[i] = y[i] + h * acc
                         out_y[j, i] = yt[i]
-                    ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
-                                                       dist, step_on)
-                    out_aux[j, 0] = ta
-                    out_aux[j, 1] = sa
-                    out_aux[j, 2] = e1a
-                    out_aux[j, 3] = e2a
+                    if want_aux:
+                        ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
+                                                     dist, step_on)
+                        out_aux[j, 0] = ta
+                        out_aux[j, 1] = sa
+                        out_aux[j, 2] = e1a
+                        out_aux[j, 3] = e2a
                 j += 1
         t = t_new
         for i in range(n):
@@ -787,7 +797,8 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                      rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux):
     """Adaptive Dormand-Prince 8(5,3) (DOP853, Hairer's code as in scipy) with output at ``t_eval``.
 
-    Same arguments, break-point handling and return value as :func:`dopri5_integrate`;
+    Same arguments (``out_aux`` with no rows: no aux outputs), break-point handling and
+    return value as :func:`dopri5_integrate`;
     error norm as scipy's DOP853 (5th- and 3rd-order estimates combined), PI step-size
     control (Hairer's, beta = 0.04: without it the error of this non-smooth loop is not
     monotone in rtol), 7th-order dense output (3 extra stages, only for steps that contain
@@ -823,6 +834,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     err = np.empty(n)
     q = np.empty((7, n))
     n_out = t_eval.shape[0]
+    want_aux = out_aux.shape[0] > 0     # (0, 4): no aux outputs (aux_eval computes them)
     n_acc = 0
     n_rej = 0
     t = t0
@@ -911,10 +923,11 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                 if te == t_new:
                     for i in range(n):
                         out_y[j, i] = y_new[i]
-                    out_aux[j, 0] = tau
-                    out_aux[j, 1] = s
-                    out_aux[j, 2] = e1
-                    out_aux[j, 3] = e2
+                    if want_aux:
+                        out_aux[j, 0] = tau
+                        out_aux[j, 1] = s
+                        out_aux[j, 2] = e1
+                        out_aux[j, 3] = e2
                 else:
                     x = (te - t) / h
                     for i in range(n):
@@ -927,12 +940,13 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                                 acc *= 1.0 - x
                         yt[i] = y[i] + acc
                         out_y[j, i] = yt[i]
-                    ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
-                                                       dist, step_on)
-                    out_aux[j, 0] = ta
-                    out_aux[j, 1] = sa
-                    out_aux[j, 2] = e1a
-                    out_aux[j, 3] = e2a
+                    if want_aux:
+                        ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
+                                                     dist, step_on)
+                        out_aux[j, 0] = ta
+                        out_aux[j, 1] = sa
+                        out_aux[j, 2] = e1a
+                        out_aux[j, 3] = e2a
                 j += 1
         t = t_new
         for i in range(n):
@@ -943,6 +957,36 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                                                   t, t1, breaks, seg, y, f)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
+
+
+@njit(cache=True)
+def aux_eval(t_eval, ys, plant, refc, refs, gains, dist, out_aux):
+    """``out_aux[j] = (τ, s, e1, e2)`` of the closed loop at ``(t_eval[j], ys[j])``.
+
+    The law of :func:`closed_loop_rhs` (the same compiled code as the integrators' output
+    evaluation, so the values are bit for bit those an integrator writes to a full
+    ``out_aux``): the adaptive solvers skip that evaluation when given an empty
+    ``out_aux`` and the driver calls this on first access of ``u``/``tau``/``s``. The
+    disturbance does not enter ``(τ, s, e1, e2)``. Rows with a non-finite state give NaN.
+    """
+    dy = np.empty(N_STATE)
+    y = np.empty(N_STATE)
+    for j in range(t_eval.shape[0]):
+        ok = True
+        for i in range(N_STATE):
+            y[i] = ys[j, i]
+            if not math.isfinite(y[i]):
+                ok = False
+        if not ok:
+            for c in range(4):
+                out_aux[j, c] = np.nan
+            continue
+        tau, s, e1, e2 = closed_loop_rhs(t_eval[j], y, dy, plant, refc, refs, gains, dist,
+                                         False)
+        out_aux[j, 0] = tau
+        out_aux[j, 1] = s
+        out_aux[j, 2] = e1
+        out_aux[j, 3] = e2
 
 
 # ---------------------------------------------------------------------------------------

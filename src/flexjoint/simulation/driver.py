@@ -249,11 +249,20 @@ def _as_status(info, batch_shape) -> np.ndarray:
 
 def build_result(problem: SimulationProblem, method: str, t, y, info, *,
                  requested: str | None = None) -> SimulationResult:
-    """The :class:`SimulationResult` of a backend's ``(t, y, info)``."""
+    """The :class:`SimulationResult` of a backend's ``(t, y, info)``.
+
+    The derived histories (u, τ, s, errors, reference, disturbance) are computed from the
+    saved states here, or lazily on first access when the backend says it can compute
+    ``(τ, s)`` itself on demand (``info["aux_lazy"]``, a callable returning the kernel's
+    ``(N, *batch, 4)`` aux array; the single-run compiled adaptive path). Both give the
+    same values; a non-finite ``u``/``s`` raises :class:`~flexjoint.errors.
+    SimulationDivergedError` when they are computed.
+    """
     info = dict(info)
     n = problem.n_joints
     failed_step = info.pop("failed_step", None)
     signals = info.pop("signals", None)
+    aux_lazy = info.pop("aux_lazy", None)
     status = _as_status(info, problem.batch_shape)
     info.pop("status", None)
     message = info.pop("message", None)
@@ -262,8 +271,32 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
     if failed_step is not None:
         status = np.where(failed & (status == 0), int(Status.OUT_OF_BOUND), status)
     nx = 4 * n
+    t = np.asarray(t, float)
     x = y[..., :nx]
     z = y[..., nx:]
+    if message is None:
+        bad = np.flatnonzero(status.ravel() != 0)
+        message = (STATUS_MESSAGES[Status.SUCCESS] if not bad.size else
+                   f"{bad.size} of {status.size} runs failed: "
+                   f"{STATUS_MESSAGES.get(Status(int(status.ravel()[bad[0]])), 'failure')}")
+    md = _metadata(problem, method, requested, info, failed)
+
+    def derived() -> dict[str, Any]:
+        sig_in = signals
+        if aux_lazy is not None:
+            a = aux_lazy()
+            sig_in = {"tau": a[..., 0:1], "s": a[..., 1:2]}
+        return _derived(problem, t, x, z, sig_in, failed)
+
+    lazy = aux_lazy is not None
+    return SimulationResult(t=t, x=x.copy(), z=z.copy(), metadata=md, status=status,
+                            message=message, n_joints=n,
+                            lazy=derived, **({} if lazy else derived()))
+
+
+def _derived(problem: SimulationProblem, t, x, z, signals, failed) -> dict[str, Any]:
+    """u, τ, s, e1, e2, E, reference, disturbance and signals of the saved states."""
+    n = problem.n_joints
     ref = problem.reference(t)                          # (3, N, *refbatch, n)
     shape = (3, t.size, *problem.batch_shape, n)
     ref = ref.reshape(ref.shape[:2] + (1,) * (len(shape) - ref.ndim) + ref.shape[2:])
@@ -293,20 +326,12 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
     e2 = cmd[1] - x[..., 3 * n:4 * n]
     E = x[..., 0:n] - x[..., 2 * n:3 * n]
     d = problem.disturbance_values(t)
-    if message is None:
-        bad = np.flatnonzero(status.ravel() != 0)
-        message = (STATUS_MESSAGES[Status.SUCCESS] if not bad.size else
-                   f"{bad.size} of {status.size} runs failed: "
-                   f"{STATUS_MESSAGES.get(Status(int(status.ravel()[bad[0]])), 'failure')}")
-    md = _metadata(problem, method, requested, info, failed)
     if n == 1:                                          # the single-joint views
         u, tau, s, e1, e2, E = (a[..., 0] for a in (u, tau, s, e1, e2, E))
         sig = {k: v[..., 0] for k, v in sig.items()}
         cmd = cmd[..., 0]
-    return SimulationResult(t=np.asarray(t, float), x=x.copy(), z=z.copy(), u=u, tau=tau,
-                            s=s, e1=e1, e2=e2, E=E, reference=np.array(cmd),
-                            disturbance=np.asarray(d, float), metadata=md, status=status,
-                            message=message, signals=sig, n_joints=n)
+    return {"u": u, "tau": tau, "s": s, "e1": e1, "e2": e2, "E": E,
+            "reference": np.array(cmd), "disturbance": np.asarray(d, float), "signals": sig}
 
 
 def _metadata(problem: SimulationProblem, method, requested, info, failed) -> dict[str, Any]:

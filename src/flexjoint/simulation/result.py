@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import io
 import json
-from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
 from typing import Any
@@ -48,11 +47,18 @@ STATUS_MESSAGES = {
 }
 
 
-@dataclass(frozen=True, eq=False)
+_LAZY = ("u", "tau", "s", "e1", "e2", "E", "reference", "disturbance", "signals")
+
+
 class SimulationResult:
     """Time histories of one (batched) closed-loop simulation.
 
     Arrays have the time axis first and then the batch shape (``()`` for a single run).
+    Immutable (attributes cannot be rebound). The derived histories (``u``, ``tau``, ``s``,
+    ``e1``, ``e2``, ``E``, ``reference``, ``disturbance``, ``signals``) may be computed
+    lazily from the saved states on first access (the single-run compiled adaptive path does
+    so, bit for bit the values the kernel would have written); the values do not depend on
+    when they are computed.
 
     Attributes
     ----------
@@ -88,22 +94,78 @@ class SimulationResult:
         Joints of the plant.
     """
 
-    t: np.ndarray
-    x: np.ndarray
-    z: np.ndarray
-    u: np.ndarray
-    tau: np.ndarray
-    s: np.ndarray
-    e1: np.ndarray
-    e2: np.ndarray
-    E: np.ndarray
-    reference: np.ndarray
-    disturbance: np.ndarray
-    metadata: dict[str, Any]
-    status: np.ndarray = field(default_factory=lambda: np.array(0))
-    message: str = STATUS_MESSAGES[Status.SUCCESS]
-    signals: dict[str, np.ndarray] = field(default_factory=dict)
-    n_joints: int = 1
+    def __init__(self, t, x, z, u=None, tau=None, s=None, e1=None, e2=None, E=None,
+                 reference=None, disturbance=None, metadata=None, status=None,
+                 message: str = STATUS_MESSAGES[Status.SUCCESS], signals=None,
+                 n_joints: int = 1, *, lazy=None):
+        """``lazy``: a callable returning the derived arrays (names of ``_LAZY``) that are
+        not given; called once, on first access of one of them."""
+        if metadata is None:
+            raise InvalidParameterError("SimulationResult needs metadata (a dict)")
+        given = {"u": u, "tau": tau, "s": s, "e1": e1, "e2": e2, "E": E,
+                 "reference": reference, "disturbance": disturbance, "signals": signals}
+        missing = [k for k, v in given.items() if v is None and k != "signals"]
+        if missing and lazy is None:
+            raise InvalidParameterError(
+                f"SimulationResult needs {', '.join(missing)} (or a lazy= callable)")
+        data = {k: v for k, v in given.items() if v is not None}
+        if lazy is None and "signals" not in data:
+            data["signals"] = {}
+        d = self.__dict__
+        d["t"] = t
+        d["x"] = x
+        d["z"] = z
+        d["metadata"] = metadata
+        d["status"] = np.array(0) if status is None else status
+        d["message"] = message
+        d["n_joints"] = n_joints
+        d["_data"] = data
+        d["_lazy"] = lazy
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"SimulationResult is immutable: cannot assign {name!r}")
+
+    def __delattr__(self, name):
+        raise AttributeError(f"SimulationResult is immutable: cannot delete {name!r}")
+
+    def _derived(self, name: str):
+        data = self.__dict__["_data"]
+        if name not in data:
+            lazy = self.__dict__["_lazy"]
+            values = lazy()
+            for k, v in values.items():
+                data.setdefault(k, v)
+            data.setdefault("signals", {})
+            self.__dict__["_lazy"] = None
+        return data[name]
+
+    @property
+    def is_materialized(self) -> bool:
+        """True once the derived histories (u, tau, s, ...) are computed."""
+        return self.__dict__["_lazy"] is None
+
+    def __getstate__(self):
+        for k in _LAZY:
+            self._derived(k)
+        return dict(self.__dict__)
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+
+    def __repr__(self) -> str:
+        return (f"SimulationResult(t: {self.t.size} points [{self.t[0]:g}, {self.t[-1]:g}] s, "
+                f"batch_shape={self.batch_shape}, n_joints={self.n_joints}, "
+                f"integrator={self.metadata.get('integrator')!r}, message={self.message!r})")
+
+    u = property(lambda self: self._derived('u'), doc="See the class docstring.")
+    tau = property(lambda self: self._derived('tau'), doc="See the class docstring.")
+    s = property(lambda self: self._derived('s'), doc="See the class docstring.")
+    e1 = property(lambda self: self._derived('e1'), doc="See the class docstring.")
+    e2 = property(lambda self: self._derived('e2'), doc="See the class docstring.")
+    E = property(lambda self: self._derived('E'), doc="See the class docstring.")
+    reference = property(lambda self: self._derived('reference'), doc="See the class docstring.")
+    disturbance = property(lambda self: self._derived('disturbance'), doc="See the class docstring.")
+    signals = property(lambda self: self._derived('signals'), doc="See the class docstring.")
 
     @property
     def success(self) -> bool:
@@ -133,7 +195,7 @@ class SimulationResult:
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
-        return self.u.shape[1:] if self.n_joints == 1 else self.u.shape[1:-1]
+        return tuple(self.x.shape[1:-1])
 
     @property
     def motor_angle(self) -> np.ndarray:

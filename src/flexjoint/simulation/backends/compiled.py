@@ -53,6 +53,7 @@ __all__ = [
     "run_packed",
     "pack_runs",
     "failure_error",
+    "aux_of",
 ]
 
 #: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulate` backends)
@@ -201,14 +202,20 @@ def pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Pack
 
 def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_steps: int,
                 keep: np.ndarray | None, t_eval: np.ndarray, rtol: float, atol: float,
-                max_abs_state: float, max_steps: int, n_threads: int | None):
-    """Run every packed run; returns ``(y (B,N,5), aux (B,N,4), status, t_fail, qty, n_rhs)``."""
+                max_abs_state: float, max_steps: int, n_threads: int | None,
+                aux: bool = True):
+    """Run every packed run; returns ``(y (B,N,5), aux (B,N,4), status, t_fail, qty, n_rhs)``.
+
+    ``aux=False`` (a single adaptive run only): the kernel skips the law evaluation at the
+    output times and ``aux`` has no rows (:func:`aux_of` computes it later, bit for bit).
+    """
     from flexjoint._compiled import closed_loop as K
 
     B = pk.y0.shape[0]
     N = t_eval.size
     out_y = np.full((B, N, 5), np.nan)
-    out_aux = np.full((B, N, 4), np.nan)
+    skip_aux = not aux and B == 1 and method not in _FIXED_STEP
+    out_aux = np.empty((B, 0, 4)) if skip_aux else np.full((B, N, 4), np.nan)
     status = np.zeros(B, dtype=np.int64)
     t_fail = np.zeros(B)
     qty = np.full(B, -1, dtype=np.int64)
@@ -246,6 +253,17 @@ def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_s
     finally:
         numba.set_num_threads(old)
     return out_y, out_aux, status, t_fail, qty, n_rhs
+
+
+def aux_of(pk: _Packed, t_eval: np.ndarray, out_y: np.ndarray) -> np.ndarray:
+    """``(τ, s, e1, e2)`` ``(N, 4)`` of the single packed run at its saved states ``out_y``
+    ``(N, 5)`` (NaN rows where the state is not finite), as the kernel's ``out_aux``."""
+    from flexjoint._compiled import closed_loop as K
+
+    a = np.empty((t_eval.size, 4))
+    K.aux_eval(t_eval, out_y, pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0],
+               pk.dists[0], a)
+    return a
 
 
 def failure_error(method, status, t_fail, qty, index, dt, rtol) -> SimulationDivergedError:
@@ -321,11 +339,13 @@ class CompiledBackend(Backend):
         keep = problem.save_indices().astype(np.int64)
         t_eval = problem.save_times()
         opts = problem.options
+        # one adaptive run: (τ, s) at the output times computed on first access of the result
+        lazy = B == 1 and not self.fixed_step
         out_y, aux, status, t_fail, qty, n_rhs = run_packed(
             pk, method=method, t0=problem.t0, t1=problem.t1, dt=problem.dt,
             n_steps=problem.n_steps, keep=keep, t_eval=t_eval, rtol=opts.rtol,
             atol=opts.atol, max_abs_state=opts.max_abs_state, max_steps=opts.max_steps,
-            n_threads=opts.n_threads)
+            n_threads=opts.n_threads, aux=not lazy)
         bad = np.flatnonzero(status != 0)
         if bad.size and problem.on_failure != "flag":
             i = int(bad[0])
@@ -341,7 +361,11 @@ class CompiledBackend(Backend):
             info["message"] = str(failure_error(method, status[i], t_fail[i], qty[i],
                                                 i if problem.batch_shape else None,
                                                 problem.dt, opts.rtol))
-        if not self.fixed_step:
+        if lazy:
+            ys = out_y[0]
+            shape = (t_eval.size, *problem.batch_shape, 4)
+            info["aux_lazy"] = lambda: aux_of(pk, t_eval, ys).reshape(shape)
+        elif not self.fixed_step:
             # the kernel's (τ, s) at the output times: no numpy re-evaluation needed
             a = np.moveaxis(aux, 0, 1).reshape((t_eval.size, *problem.batch_shape, 4))
             info["signals"] = {"tau": a[..., 0:1], "s": a[..., 1:2]}
