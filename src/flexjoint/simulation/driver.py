@@ -216,8 +216,8 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         if "max_steps" not in given:
             changes["max_steps"] = _AUTO_MAX_STEPS
         base = opts
-        adaptive = _with_options(problem, SolverOptions.from_mapping(
-            {**opts.to_dict(), **changes}))
+        # the changes are the validated defaults above: no re-validation needed
+        adaptive = _with_options(problem, dataclasses.replace(opts, **changes))
         try:
             t, y, info = backend(adaptive)
         except SimulationDivergedError as exc:
@@ -263,6 +263,7 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
     failed_step = info.pop("failed_step", None)
     signals = info.pop("signals", None)
     aux_lazy = info.pop("aux_lazy", None)
+    owned = info.pop("y_owned", False)      # y is the backend's fresh array: no copy needed
     status = _as_status(info, problem.batch_shape)
     info.pop("status", None)
     message = info.pop("message", None)
@@ -289,7 +290,9 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
         return _derived(problem, t, x, z, sig_in, failed)
 
     lazy = aux_lazy is not None
-    return SimulationResult(t=t, x=x.copy(), z=z.copy(), metadata=md, status=status,
+    if not (owned and z.shape[-1] == 0 and x.base is y and x.flags.c_contiguous):
+        x = x.copy()
+    return SimulationResult(t=t, x=x, z=z.copy(), metadata=md, status=status,
                             message=message, n_joints=n,
                             lazy=derived, **({} if lazy else derived()))
 
@@ -334,16 +337,34 @@ def _derived(problem: SimulationProblem, t, x, z, signals, failed) -> dict[str, 
             "reference": np.array(cmd), "disturbance": np.asarray(d, float), "signals": sig}
 
 
+#: ``to_dict()`` of recently used immutable model objects (JointParams, controllers):
+#: id -> (object, dict); handed out as shallow copies (their values are numbers and strings)
+_DICT_CACHE: dict[int, tuple[Any, dict]] = {}
+
+
+def _as_dict(obj) -> dict[str, Any]:
+    """``obj.to_dict()``, cached for frozen objects whose dict holds only scalars."""
+    hit = _DICT_CACHE.get(id(obj))
+    if hit is not None and hit[0] is obj:
+        return dict(hit[1])
+    d = obj.to_dict()
+    if all(isinstance(v, (int, float, str, bool, type(None))) for v in d.values()):
+        if len(_DICT_CACHE) >= 256:
+            _DICT_CACHE.clear()
+        _DICT_CACHE[id(obj)] = (obj, dict(d))
+    return d
+
+
 def _metadata(problem: SimulationProblem, method, requested, info, failed) -> dict[str, Any]:
     single = isinstance(problem.model, FlexibleJoint)
-    ctrl_md = [c.to_dict() for c in problem.controllers]
+    ctrl_md = [_as_dict(c) for c in problem.controllers]
     dist_md = [q.to_dict() for q in problem.disturbances]
     ref_md = [_describe_trajectory(tr) for tr in problem.trajectories]
     if single:
         p = problem.params
-        plant_md = [q.to_dict() for q in problem.plants]
+        plant_md = [_as_dict(q) for q in problem.plants]
         plant_entry = plant_md if len(plant_md) > 1 else plant_md[0]
-        model_md = p.to_dict()
+        model_md = _as_dict(p)
         plant_is_model = all(q == p for q in problem.plants)
     else:
         plant_entry = (problem.plant.to_dict() if hasattr(problem.plant, "to_dict")

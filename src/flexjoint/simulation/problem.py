@@ -379,6 +379,29 @@ class SimulationProblem:
 # ---------------------------------------------------------------------------------------------
 # validation
 # ---------------------------------------------------------------------------------------------
+#: the shared "no disturbance" (immutable: read-only arrays, frozen dataclass)
+_NO_DISTURBANCE = Disturbance.none()
+
+#: r(t0) of recently used single plans (id -> (trajectory, t0, value)); the plans are
+#: immutable, the entry keeps the object alive so its id is not reused
+_START_CACHE: dict[int, tuple[Trajectory, float, np.ndarray]] = {}
+
+
+def _reference_at_start(ref: _Reference, t0: float) -> np.ndarray:
+    """``ref(t0)``, cached for one plan tracked as such (the hot path of a single run)."""
+    if ref.batched or ref.static or len(ref.trajectories) != 1:
+        return ref(np.float64(t0))
+    tr = ref.trajectories[0]
+    hit = _START_CACHE.get(id(tr))
+    if hit is not None and hit[0] is tr and hit[1] == t0:
+        return hit[2].copy()
+    r0 = ref(np.float64(t0))
+    if len(_START_CACHE) >= 64:
+        _START_CACHE.clear()
+    _START_CACHE[id(tr)] = (tr, t0, r0.copy())
+    return r0
+
+
 def _as_batch(name: str, value, cls, hint: str) -> tuple[tuple, bool]:
     """``(items, batched)`` for one object or a non-empty sequence of them."""
     if isinstance(value, cls):
@@ -470,7 +493,7 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
             f"({resolution:.3g} s at t = {max(abs(t0), abs(t1)):.3g} s), so times would round; "
             "shift the span to start near 0 (the plant is time invariant) or increase dt")
     if disturbance is None:
-        dists: tuple[Disturbance, ...] = (Disturbance.none(),)
+        dists: tuple[Disturbance, ...] = (_NO_DISTURBANCE,)
         dist_batched = False
     else:
         dists, dist_batched = _as_batch("disturbance", disturbance, Disturbance,
@@ -539,7 +562,7 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
             dists = dists * B
     stacked = stack_controllers(ctrls)
     ref_obj = _Reference(trajs, ref_batched, feedforward == "static", mdl, n)
-    r0 = ref_obj(np.float64(t0))                        # (3, *refbatch, n)
+    r0 = _reference_at_start(ref_obj, t0)               # (3, *refbatch, n)
     if x0_arr is None:
         xx = np.zeros((*batch, 4 * n))
         if reading == "on_reference":

@@ -168,7 +168,36 @@ class _Packed:
     y0: np.ndarray          # (B, 5)
 
 
+#: packed single runs by the identity of their (immutable) model objects: plant, model,
+#: plan, controller, disturbance, span, feed-forward -> (the objects, the packed arrays).
+#: The entry holds the objects, so their ids are not reused while cached. The kernels only
+#: read the packed arrays.
+_PACK_CACHE: dict[tuple, tuple[tuple, _Packed]] = {}
+_PACK_CACHE_SIZE = 64
+
+
 def pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Packed:
+    """The kernels' arrays of ``B = y0.shape[0]`` runs (sequences of one or ``B`` each)."""
+    B = y0.shape[0]
+    if B == 1 and len(plants) == len(models) == len(trajs) == len(ctrls) == len(dists) == 1:
+        objs = (plants[0], models[0], trajs[0], ctrls[0], dists[0])
+        key = (*map(id, objs), float(t0), float(t1), bool(gravity))
+        hit = _PACK_CACHE.get(key)
+        if hit is None or any(a is not b for a, b in zip(hit[0], objs)):
+            pk = _pack_runs(plants, models, trajs, ctrls, dists, np.zeros((1, 5)), t0, t1,
+                            gravity)
+            if len(_PACK_CACHE) >= _PACK_CACHE_SIZE:
+                _PACK_CACHE.clear()
+            _PACK_CACHE[key] = hit = (objs, pk)
+        pk = hit[1]
+        Y = np.zeros((1, 5))
+        Y[:, : y0.shape[1]] = y0
+        return _Packed(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times,
+                       pk.breaks, pk.n_breaks, Y)
+    return _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity)
+
+
+def _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Packed:
     B = y0.shape[0]
     width = max(t.coefficients.size for t in trajs)
     nsin = max(d.sin_amplitudes.size for d in dists)
@@ -336,8 +365,9 @@ class CompiledBackend(Backend):
         pk = pack_runs(problem.plants, (problem.params,), problem.trajectories,
                        problem.controllers, problem.disturbances, y0, problem.t0, problem.t1,
                        problem.feedforward == "static")
-        keep = problem.save_indices().astype(np.int64)
-        t_eval = problem.save_times()
+        keep_steps = problem.save_indices()
+        keep = keep_steps.astype(np.int64)
+        t_eval = problem.t0 + keep_steps * problem.dt       # = problem.save_times()
         opts = problem.options
         # one adaptive run: (τ, s) at the output times computed on first access of the result
         lazy = B == 1 and not self.fixed_step
@@ -351,9 +381,12 @@ class CompiledBackend(Backend):
             i = int(bad[0])
             raise failure_error(method, status[i], t_fail[i], qty[i],
                                 i if problem.batch_shape else None, problem.dt, opts.rtol)
-        y = np.moveaxis(out_y[:, :, : 4 + nz], 0, 1)          # (N, B, 4+nz)
-        y = y.reshape((t_eval.size, *problem.batch_shape, 4 + nz))
-        info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum()),
+        if B == 1 and not problem.batch_shape:
+            y = np.ascontiguousarray(out_y[0, :, : 4 + nz])   # (N, 4+nz), owned
+        else:
+            y = np.moveaxis(out_y[:, :, : 4 + nz], 0, 1)      # (N, B, 4+nz)
+            y = y.reshape((t_eval.size, *problem.batch_shape, 4 + nz))
+        info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum()), "y_owned": True,
                 "status": status.reshape(problem.batch_shape) if problem.batch_shape
                 else int(status[0])}
         if bad.size:
@@ -372,7 +405,6 @@ class CompiledBackend(Backend):
         if problem.on_failure == "flag":
             # first saved index that is missing (NaN from the failure on), as a step index
             fs = np.full(B, problem.n_steps + 1, dtype=np.int64)
-            keep_steps = problem.save_indices()
             for i in bad:
                 late = np.flatnonzero(np.isnan(out_y[i, :, 0]))
                 fs[i] = keep_steps[late[0]] if late.size else problem.n_steps
