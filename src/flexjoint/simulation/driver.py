@@ -282,23 +282,39 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
                    f"{STATUS_MESSAGES.get(Status(int(status.ravel()[bad[0]])), 'failure')}")
     md = _metadata(problem, method, requested, info, failed)
 
-    def derived() -> dict[str, Any]:
-        sig_in = signals
-        if aux_lazy is not None:
-            a = aux_lazy()
-            sig_in = {"tau": a[..., 0:1], "s": a[..., 1:2]}
-        return _derived(problem, t, x, z, sig_in, failed)
+    if aux_lazy is None:                # eager: everything now (a failure raises here)
+        ref_part = _reference_part(problem, t, x, failed)
+        law_part = _law_part(problem, t, x, z, ref_part.pop("_cmd"), signals, failed)
+        derived = {**ref_part, **law_part}
+        lazy = None
+    else:
+        derived = {}
+        cache: dict[str, Any] = {}
 
-    lazy = aux_lazy is not None
+        def lazy(name: str) -> dict[str, Any]:
+            """The group of ``name``: the errors/reference/disturbance (numpy, from the
+            plan) or the law's u/τ/s (the kernel's aux, computed on demand)."""
+            if name in _LAW_GROUP:
+                a = aux_lazy()
+                return _law_part(problem, t, x, z, None,
+                                 {"tau": a[..., 0:1], "s": a[..., 1:2]}, failed)
+            if "ref" not in cache:
+                cache["ref"] = _reference_part(problem, t, x, failed)
+                cache["ref"].pop("_cmd")
+            return cache["ref"]
+
     if not (owned and z.shape[-1] == 0 and x.base is y and x.flags.c_contiguous):
         x = x.copy()
     return SimulationResult(t=t, x=x, z=z.copy(), metadata=md, status=status,
-                            message=message, n_joints=n,
-                            lazy=derived, **({} if lazy else derived()))
+                            message=message, n_joints=n, lazy=lazy, **derived)
 
 
-def _derived(problem: SimulationProblem, t, x, z, signals, failed) -> dict[str, Any]:
-    """u, τ, s, e1, e2, E, reference, disturbance and signals of the saved states."""
+#: the derived histories that need the control law (the rest needs the plan only)
+_LAW_GROUP = ("u", "tau", "s", "signals")
+
+
+def _reference_part(problem: SimulationProblem, t, x, failed) -> dict[str, Any]:
+    """e1, e2, E, reference, disturbance (and the command ``_cmd`` (3, N, *batch, n))."""
     n = problem.n_joints
     ref = problem.reference(t)                          # (3, N, *refbatch, n)
     shape = (3, t.size, *problem.batch_shape, n)
@@ -306,6 +322,25 @@ def _derived(problem: SimulationProblem, t, x, z, signals, failed) -> dict[str, 
     ref = np.broadcast_to(ref, shape)
     with np.errstate(all="ignore") if np.any(failed) else nullcontext():
         cmd = np.broadcast_to(problem.command(x, ref), shape)
+        e1 = cmd[0] - x[..., 2 * n:3 * n]
+        e2 = cmd[1] - x[..., 3 * n:4 * n]
+    E = x[..., 0:n] - x[..., 2 * n:3 * n]
+    d = problem.disturbance_values(t)
+    full = cmd
+    if n == 1:                                          # the single-joint views
+        e1, e2, E = (a[..., 0] for a in (e1, e2, E))
+        cmd = cmd[..., 0]
+    return {"e1": e1, "e2": e2, "E": E, "reference": np.array(cmd),
+            "disturbance": np.asarray(d, float), "_cmd": full}
+
+
+def _law_part(problem: SimulationProblem, t, x, z, cmd, signals, failed) -> dict[str, Any]:
+    """u, τ, s and the controller's signals: from the backend's ``signals`` (τ, s), or the
+    numpy law at the saved states tracking ``cmd``. Raises
+    :class:`~flexjoint.errors.SimulationDivergedError` if u or s is not finite (outside the
+    flagged failed runs)."""
+    n = problem.n_joints
+    with np.errstate(all="ignore") if np.any(failed) else nullcontext():
         if signals is None:
             zz = z.reshape((*z.shape[:-1], n, problem.n_states))
             u, tau, _zd, sig = problem.control(t, x, zz, cmd)
@@ -325,16 +360,10 @@ def _derived(problem: SimulationProblem, t, x, z, signals, failed) -> dict[str, 
         raise SimulationDivergedError(
             f"control input or sliding variable not finite at t={t[k]:.6g} s; reduce dt or "
             "choose other gains", time=float(t[k]), quantity="u")
-    e1 = cmd[0] - x[..., 2 * n:3 * n]
-    e2 = cmd[1] - x[..., 3 * n:4 * n]
-    E = x[..., 0:n] - x[..., 2 * n:3 * n]
-    d = problem.disturbance_values(t)
     if n == 1:                                          # the single-joint views
-        u, tau, s, e1, e2, E = (a[..., 0] for a in (u, tau, s, e1, e2, E))
+        u, tau, s = (a[..., 0] for a in (u, tau, s))
         sig = {k: v[..., 0] for k, v in sig.items()}
-        cmd = cmd[..., 0]
-    return {"u": u, "tau": tau, "s": s, "e1": e1, "e2": e2, "E": E,
-            "reference": np.array(cmd), "disturbance": np.asarray(d, float), "signals": sig}
+    return {"u": u, "tau": tau, "s": s, "signals": sig}
 
 
 #: ``to_dict()`` of recently used immutable model objects (JointParams, controllers):

@@ -98,8 +98,9 @@ class SimulationResult:
                  reference=None, disturbance=None, metadata=None, status=None,
                  message: str = STATUS_MESSAGES[Status.SUCCESS], signals=None,
                  n_joints: int = 1, *, lazy=None):
-        """``lazy``: a callable returning the derived arrays (names of ``_LAZY``) that are
-        not given; called once, on first access of one of them."""
+        """``lazy``: a callable ``lazy(name) -> dict`` returning (at least) the derived
+        array ``name`` of ``_LAZY`` that was not given, called on its first access; results
+        are kept, so each group is computed once."""
         if metadata is None:
             raise InvalidParameterError("SimulationResult needs metadata (a dict)")
         given = {"u": u, "tau": tau, "s": s, "e1": e1, "e2": e2, "E": E,
@@ -131,17 +132,16 @@ class SimulationResult:
     def _derived(self, name: str):
         data = self.__dict__["_data"]
         if name not in data:
-            lazy = self.__dict__["_lazy"]
-            values = lazy()
+            values = self.__dict__["_lazy"](name)   # the group of `name` (one or all)
             for k, v in values.items():
                 data.setdefault(k, v)
-            data.setdefault("signals", {})
-            self.__dict__["_lazy"] = None
+            if all(k in data for k in _LAZY):
+                self.__dict__["_lazy"] = None
         return data[name]
 
     @property
     def is_materialized(self) -> bool:
-        """True once the derived histories (u, tau, s, ...) are computed."""
+        """True once every derived history (u, tau, s, e1, ...) is computed."""
         return self.__dict__["_lazy"] is None
 
     def __getstate__(self):
