@@ -91,8 +91,9 @@ def test_default_call_is_accurate_against_tight_dop853(default_run):
     the jerk jump t_f), on every saved point; the recorded choice is the adaptive kernel."""
     r = default_run
     md = r.metadata
-    assert md["integrator"] == "dopri-compiled" and md["method_requested"] == "auto"
-    assert md["rtol"] == 5e-9 and md["atol"] == 5e-11 and md["dt_s"] == pytest.approx(1e-3)
+    assert md["integrator"] == "dop853-compiled" and md["method_requested"] == "auto"
+    assert md["rtol"] == 5e-8 and md["atol"] == 5e-10 and md["dt_s"] == pytest.approx(1e-3)
+    assert md["error_norm"] == "rms5" and md["solver_options"]["error_norm"] == "rms5"
     assert r.t.size == 5001 and r.t[-1] == 5.0
     rhs, reference = _plain_rhs(P, REF, CTRL)
     grid = r.t[::5]
@@ -121,10 +122,10 @@ def test_lazy_aux_equals_the_kernels_eager_aux_bit_for_bit():
                    0.0, 5.0, False)
     oy = np.full((r.t.size, 5), np.nan)
     oa = np.full((r.t.size, 4), np.nan)
-    st = K.dopri5_integrate(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
+    st = K.dop853_integrate(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
                             pk.step_times[0], pk.y0[0], 0.0, 5.0, r.t,
-                            pk.breaks[0, : pk.n_breaks[0]], 5e-9, 5e-11, 0.0, math.inf,
-                            50_000, 1e6, oy, oa)
+                            pk.breaks[0, : pk.n_breaks[0]], 5e-8, 5e-10, 0.0, math.inf,
+                            50_000, 1e6, oy, oa, K.DOP853_NORM_RMS5)
     assert st[0] == 0
     np.testing.assert_array_equal(r.x, oy[:, :4])    # same states (aux or not)
     np.testing.assert_array_equal(r.tau, oa[:, 0])
@@ -177,8 +178,8 @@ def test_result_is_immutable_picklable_and_roundtrips(tmp_path):
     loaded = SimulationResult.load(tmp_path / "r.npz")
     for k in ("t", "x", "u", "tau", "s", "e1", "e2", "E", "reference", "disturbance"):
         np.testing.assert_array_equal(getattr(loaded, k), getattr(r, k), err_msg=k)
-    assert loaded.metadata["integrator"] == "dopri-compiled"
-    assert "SimulationResult(" in repr(r) and "dopri-compiled" in repr(r)
+    assert loaded.metadata["integrator"] == "dop853-compiled"
+    assert "SimulationResult(" in repr(r) and "dop853-compiled" in repr(r)
 
 
 def test_missing_arrays_without_lazy_are_refused():
@@ -219,7 +220,38 @@ def test_flagged_failure_keeps_nan_rows_in_the_lazy_arrays():
     """A run stopped by the step budget (on_failure='flag'): the states are NaN from the
     failure on and so are the lazily computed u/tau/s (no error raised for them)."""
     r = simulate(P, CTRL, REF, (0.0, 5.0), on_failure="flag", options={"max_steps": 100})
-    assert not r.success and r.metadata["integrator"] in ("dopri-compiled", "rk4-compiled")
-    if r.metadata["integrator"] == "dopri-compiled":
-        bad = np.isnan(r.x[:, 0])
-        assert bad.any() and np.isnan(r.u[bad]).all() and np.isfinite(r.u[~bad]).all()
+    assert not r.success and r.metadata["integrator"] == "dop853-compiled"
+    bad = np.isnan(r.x[:, 0])
+    assert bad.any() and np.isnan(r.u[bad]).all() and np.isfinite(r.u[~bad]).all()
+
+
+def test_auto_is_the_rms5_dop853_and_reproducible_by_name():
+    """The auto choice is an ordinary named call: the same arrays with solver="dop853-compiled"
+    and the recorded options; the "hairer" norm (scipy's) stays the explicit default."""
+    a = simulate(P, CTRL, REF, (0.0, 5.0))
+    md = a.metadata
+    b = simulate(P, CTRL, REF, (0.0, 5.0), solver=md["integrator"], rtol=md["rtol"],
+                 atol=md["atol"], dt=md["dt_s"],
+                 options={"error_norm": md["error_norm"],
+                          "max_steps": md["solver_options"]["max_steps"]})
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.u, b.u)
+    c = simulate(P, CTRL, REF, (0.0, 5.0), solver="dop853-compiled", rtol=5e-8, atol=5e-10,
+                 dt=1e-3)
+    assert c.metadata["error_norm"] == "hairer"
+    assert c.metadata["integrator_stats"]["n_rhs_evaluations"] != \
+        md["integrator_stats"]["n_rhs_evaluations"]
+    with pytest.raises(ValueError, match="error_norm must be one of"):
+        simulate(P, CTRL, REF, (0.0, 1.0), options={"error_norm": "max"})
+
+
+def test_rms5_batch_equals_the_runs_done_alone():
+    """A batch on the auto path runs the rms5 batch kernel: each member equals its run."""
+    refs = [REF, HOTP(4.2146e-3, 2.0, math.radians(5.0), math.radians(40.0))]
+    batch = simulate(P, CTRL, refs, (0.0, 3.0))
+    assert batch.metadata["integrator"] == "dop853-compiled"
+    assert batch.metadata["error_norm"] == "rms5"
+    for i, ref in enumerate(refs):
+        one = simulate(P, CTRL, ref, (0.0, 3.0))
+        np.testing.assert_array_equal(batch.x[:, i], one.x)
+        np.testing.assert_array_equal(batch.tau[:, i], one.tau)

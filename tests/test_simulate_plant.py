@@ -190,14 +190,16 @@ def test_bad_plant_and_disturbance_arguments(kw, match):
         simulate(plant, _fixed(), REF, t_span=(0.0, 0.1), dt=1e-3, model=P, **kw)
 
 
-@pytest.mark.parametrize(("make_ctrl", "expected"), [(_fixed, "dopri-compiled"),
+@pytest.mark.parametrize(("make_ctrl", "expected"), [(_fixed, "dop853-compiled"),
                                                      (FiniteTimeNTSMC, "rk4-compiled")])
 def test_auto_picks_adaptive_for_fixed_time_and_fixed_step_for_finite_time(make_ctrl,
                                                                            expected):
     r = simulate(P, make_ctrl(), REF, t_span=(0.0, 0.5))
     assert r.metadata["integrator"] == expected and r.metadata["method_requested"] == "auto"
-    if expected == "dopri-compiled":        # the adaptive defaults: 1 ms output grid, rtol 5e-9
-        assert r.metadata["dt_s"] == 1e-3 and r.metadata["rtol"] == 5e-9
+    if expected == "dop853-compiled":       # the adaptive defaults: 1 ms grid, rtol 5e-8, rms5
+        assert r.metadata["dt_s"] == 1e-3 and r.metadata["rtol"] == 5e-8
+        assert r.metadata["error_norm"] == "rms5"
+        assert r.metadata["solver_options"]["error_norm"] == "rms5"
     else:
         assert r.metadata["dt_s"] == 1e-4
 

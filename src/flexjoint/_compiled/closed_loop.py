@@ -88,6 +88,10 @@ __all__ = [
     "dop853_integrate",
     "dop853_batch",
     "aux_eval",
+    "dop853_rms5_norm",
+    "dop853_rms5_batch",
+    "DOP853_NORM_HAIRER",
+    "DOP853_NORM_RMS5",
 ]
 
 N_STATE = 5
@@ -792,9 +796,39 @@ def dop853_error_norm(kk, y, y_new, h, rtol, atol):
     return abs(h) * e5n / math.sqrt((e5n + 0.01 * e3n) * n)
 
 
+@njit(cache=True, inline="always")
+def dop853_rms5_norm(kk, y, y_new, h, rtol, atol):
+    """Mixed RMS norm of DOP853's embedded 5th-order error estimate alone.
+
+    ``|h| √(Σ (e5_i / sc_i)² / n)`` with ``e5 = Σ E5[m] k_m`` and ``sc = atol + rtol
+    max(|y|, |y_new|)``: the norm of DOPRI5 applied to the 8(5) pair. Unlike Hairer's
+    combined estimate (:func:`dop853_error_norm`), which divides by the 3rd-order estimate
+    and can under-estimate a step across a zero crossing of the sliding variable (where
+    ``sig(s)^{1-α_s}`` is not Lipschitz), it does not rely on the two estimates being
+    consistent: on the fixed-time loop it keeps e1 within ~1e-9 rad where the combined
+    one gives 1e-7 on some plants (``benchmarks/run.py``, docs/performance.md).
+    """
+    n = y.shape[0]
+    e5n = 0.0
+    for i in range(n):
+        a5 = 0.0
+        for m in range(13):
+            if _D8_E5[m] != 0.0:
+                a5 += _D8_E5[m] * kk[m, i]
+        sc = atol + rtol * max(abs(y[i]), abs(y_new[i]))
+        e5n += (a5 / sc) ** 2
+    return abs(h) * math.sqrt(e5n / n)
+
+
+#: ``error_norm`` codes of :func:`dop853_integrate`
+DOP853_NORM_HAIRER = 0
+DOP853_NORM_RMS5 = 1
+
+
 @njit(cache=True)
 def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
-                     rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux):
+                     rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux,
+                     error_norm=DOP853_NORM_HAIRER):
     """Adaptive Dormand-Prince 8(5,3) (DOP853, Hairer's code as in scipy) with output at ``t_eval``.
 
     Same arguments (``out_aux`` with no rows: no aux outputs), break-point handling and
@@ -822,6 +856,10 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
         Largest step [s].
     max_steps : int
         Largest number of attempted steps.
+    error_norm : int
+        ``DOP853_NORM_HAIRER`` (0, default): Hairer's combined 5th/3rd-order estimate, as
+        scipy's DOP853; ``DOP853_NORM_RMS5`` (1): :func:`dop853_rms5_norm` (what
+        ``simulate(solver="auto")`` uses for the fixed-time law).
 
     Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
@@ -879,7 +917,10 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             tau, s, e1, e2 = _rhs_call(t_new, y_new, kk[12], plant, refc, refs, gains,
                                              dist, step_on)
             n_rhs += 12
-            err_norm = dop853_error_norm(kk, y, y_new, h, rtol, atol)
+            if error_norm == DOP853_NORM_RMS5:
+                err_norm = dop853_rms5_norm(kk, y, y_new, h, rtol, atol)
+            else:
+                err_norm = dop853_error_norm(kk, y, y_new, h, rtol, atol)
             if not math.isfinite(err_norm):
                 err_norm = 1e10  # treat as a failed step: shrink
             if err_norm < 1.0:
@@ -1049,6 +1090,22 @@ def dop853_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, t1, t
             plants[r], refcs[r], refss[r], gainss[r], dists[r], step_times[r], y0s[r], t0, t1,
             t_eval, breakss[r, : n_breaks[r]], rtol, atol, h0, max_step, max_steps, bound,
             out_y[r], out_aux[r])
+        status[r] = st
+        t_fail[r] = tf_
+        quantity[r] = qq
+        n_rhs[r] = nr
+
+
+@njit(cache=True, parallel=True)
+def dop853_rms5_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, t1, t_eval,
+                      breakss, n_breaks, rtol, atol, h0, max_step, max_steps, bound, out_y,
+                      out_aux, status, t_fail, quantity, n_rhs):
+    """:func:`dop853_batch` with the ``DOP853_NORM_RMS5`` error norm (parallel)."""
+    for r in prange(plants.shape[0]):
+        st, tf_, qq, nr, na, nj = dop853_integrate(
+            plants[r], refcs[r], refss[r], gainss[r], dists[r], step_times[r], y0s[r], t0, t1,
+            t_eval, breakss[r, : n_breaks[r]], rtol, atol, h0, max_step, max_steps, bound,
+            out_y[r], out_aux[r], DOP853_NORM_RMS5)
         status[r] = st
         t_fail[r] = tf_
         quantity[r] = qq

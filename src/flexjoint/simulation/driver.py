@@ -11,10 +11,12 @@ Backends (``solver=``; :func:`available_backends`)
 ``"auto"`` (default)
     Asks the registered backends whether they ``supports()`` the problem, in the order of
     :data:`~flexjoint.simulation.registry.AUTO_ORDER`: an adaptive compiled integrator
-    (``"dopri-compiled"``) for laws that are Lipschitz away from the surface (fixed-time
-    NTSMC), a compiled fixed step (``"rk4-compiled"``) for non-Lipschitz laws (finite-time
-    NTSMC), the numpy ``"rk4"`` for anything else. The backend used is
-    ``metadata["integrator"]``.
+    (``"dop853-compiled"`` with ``error_norm="rms5"``, rtol 5e-8, atol 5e-10, output every
+    1 ms) for laws that are Lipschitz away from the surface (fixed-time NTSMC), a compiled
+    fixed step (``"rk4-compiled"``) for non-Lipschitz laws (finite-time NTSMC), the numpy
+    ``"rk4"`` for anything else. The backend used is ``metadata["integrator"]``, its
+    options ``metadata["solver_options"]``. A single adaptive compiled run evaluates the
+    law at the output times only when ``u``/``tau``/``s`` are first read (same values).
 ``"auto-fixed"``
     The same choice restricted to fixed-step backends (``"rk4-compiled"`` when it supports
     the problem, else ``"rk4"``): what studies use to keep one scheme for every controller.
@@ -66,8 +68,15 @@ __all__ = ["simulate", "GRAVITY_COMPENSATION"]
 #: the deprecated ``gravity_compensation=`` values and the ``feedforward=`` they mean
 GRAVITY_COMPENSATION = {False: "none", True: "static", "measured": "measured"}
 
-#: defaults of the adaptive backends when ``solver="auto"`` picks one (``rtol``, ``atol``)
+#: defaults of the adaptive backends when ``solver="auto"`` picks one (``rtol``, ``atol``);
+#: ``"dopri-compiled"`` at these keeps e1 within 5e-9 rad of a tight reference on the paper's
+#: loop (up to 2.2e-8 on other plans, docs/performance.md)
 _AUTO_ADAPTIVE_TOL = (5e-9, 5e-11)
+#: what ``solver="auto"`` runs for the fixed-time law: ``"dop853-compiled"`` with the
+#: RMS norm of its 5th-order estimate at these tolerances (e1 within 1.3e-9 rad of a tight
+#: reference on 60 random plants x plans, 2.4e-9 on 41 plants of the paper's plan; 25 %
+#: fewer right-hand sides than dopri at 5e-9, docs/performance.md)
+_AUTO_DOP853 = {"rtol": 5e-8, "atol": 5e-10, "error_norm": "rms5"}
 #: step budget of an adaptive backend chosen by "auto" before it falls back to a fixed step
 _AUTO_MAX_STEPS = 50_000
 
@@ -123,9 +132,10 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         value used is ``metadata["dt_s"]``) and output spacing of the adaptive ones.
         Default 1e-4 s (fixed step) / 1e-3 s (adaptive, chosen by ``"auto"``).
     rtol, atol : float, optional
-        Tolerances of the adaptive backends (default 1e-10 / 1e-12; 5e-9 / 5e-11 when
-        ``"auto"`` picks an adaptive backend: e1 within 5e-9 rad of a tight reference on
-        the paper's loop, see ``benchmarks/run.py``).
+        Tolerances of the adaptive backends (default 1e-10 / 1e-12; 5e-8 / 5e-10 with the
+        ``"rms5"`` error norm when ``"auto"`` picks ``"dop853-compiled"``: e1 within ~3e-9
+        rad of a tight reference on the paper's loop and on random plants and plans, see
+        docs/performance.md; 5e-9 / 5e-11 for another adaptive backend).
     save_every : int, optional
         Keep every ``save_every``-th step (the last one is always kept). Default 1.
     max_abs_state : float, optional
@@ -209,10 +219,11 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         changes = {}
         if "dt" not in given:
             changes["dt"] = min(1e-3, problem.t1 - problem.t0)
-        if "rtol" not in given:
-            changes["rtol"] = _AUTO_ADAPTIVE_TOL[0]
-        if "atol" not in given:
-            changes["atol"] = _AUTO_ADAPTIVE_TOL[1]
+        auto = (_AUTO_DOP853 if backend.name == "dop853-compiled" else
+                dict(zip(("rtol", "atol"), _AUTO_ADAPTIVE_TOL)))
+        for k, v in auto.items():
+            if k not in given:
+                changes[k] = v
         if "max_steps" not in given:
             changes["max_steps"] = _AUTO_MAX_STEPS
         base = opts
@@ -434,6 +445,8 @@ def _metadata(problem: SimulationProblem, method, requested, info, failed) -> di
     }
     if method == "scipy":
         md["scipy_method"] = problem.options.scipy_method
+    if method == "dop853-compiled":
+        md["error_norm"] = problem.options.error_norm
     return md
 
 

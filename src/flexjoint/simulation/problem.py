@@ -82,6 +82,11 @@ class SolverOptions:
         Divergence bound on every state.
     save_every : int
         Keep every ``save_every``-th step of the grid (the last one always).
+    error_norm : {"hairer", "rms5"}
+        Error estimate of ``"dop853-compiled"`` (ignored by the other backends):
+        ``"hairer"`` (default) Hairer's combined 5th/3rd-order estimate, as scipy's DOP853;
+        ``"rms5"`` the mixed RMS norm of the embedded 5th-order estimate alone (robust at a
+        zero crossing of the sliding variable; what ``solver="auto"`` uses).
     """
 
     dt: float = 1e-4
@@ -92,9 +97,11 @@ class SolverOptions:
     scipy_method: str = "DOP853"
     max_abs_state: float = 1e6
     save_every: int = 1
+    error_norm: str = "hairer"
 
     KEYS = ("dt", "rtol", "atol", "max_steps", "n_threads", "scipy_method", "max_abs_state",
-            "save_every")
+            "save_every", "error_norm")
+    ERROR_NORMS = ("hairer", "rms5")
 
     @classmethod
     def from_mapping(cls, options: Mapping[str, Any] | None, **given) -> SolverOptions:
@@ -119,6 +126,10 @@ class SolverOptions:
         if not isinstance(o.scipy_method, str):
             raise InvalidParameterError(
                 f"scipy_method must be a string, got {o.scipy_method!r}; use e.g. 'DOP853'")
+        if o.error_norm not in cls.ERROR_NORMS:
+            raise InvalidParameterError(
+                f"error_norm must be one of {', '.join(map(repr, cls.ERROR_NORMS))}, got "
+                f"{o.error_norm!r}")
         from scipy.integrate._ivp.ivp import METHODS  # noqa: PLC0415 - the names only
 
         if o.scipy_method not in METHODS:

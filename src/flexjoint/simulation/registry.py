@@ -62,7 +62,7 @@ _BACKENDS: dict[str, Backend] = {}
 #: the order in which ``solver="auto"`` tries backends, per controller kind:
 #: ``"adaptive"`` for Lipschitz laws (fixed-time NTSMC), ``"fixed"`` for non-Lipschitz ones
 AUTO_ORDER = {
-    "adaptive": ("dopri-compiled", "arm-compiled", "rk4-compiled", "rk4"),
+    "adaptive": ("dop853-compiled", "arm-compiled", "rk4-compiled", "rk4"),
     "fixed": ("rk4-compiled", "arm-compiled-rk4", "rk4"),
 }
 

@@ -232,11 +232,13 @@ def _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Pac
 def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_steps: int,
                 keep: np.ndarray | None, t_eval: np.ndarray, rtol: float, atol: float,
                 max_abs_state: float, max_steps: int, n_threads: int | None,
-                aux: bool = True):
+                aux: bool = True, error_norm: str = "hairer"):
     """Run every packed run; returns ``(y (B,N,5), aux (B,N,4), status, t_fail, qty, n_rhs)``.
 
     ``aux=False`` (a single adaptive run only): the kernel skips the law evaluation at the
     output times and ``aux`` has no rows (:func:`aux_of` computes it later, bit for bit).
+    ``error_norm`` (``"hairer"`` or ``"rms5"``) selects the error estimate of
+    ``"dop853-compiled"`` (:func:`flexjoint._compiled.closed_loop.dop853_integrate`).
     """
     from flexjoint._compiled import closed_loop as K
 
@@ -257,11 +259,15 @@ def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_s
                       pk.step_times[0], pk.y0[0], t0, dt, n_steps, keep, max_abs_state,
                       out_y[0], out_aux[0])
         else:
-            integ = K.dop853_integrate if method == "dop853-compiled" else K.dopri5_integrate
-            r = integ(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
-                      pk.step_times[0], pk.y0[0], t0, t1, t_eval,
-                      pk.breaks[0, : pk.n_breaks[0]], rtol, atol, 0.0, math.inf, max_steps,
-                      max_abs_state, out_y[0], out_aux[0])
+            args = (pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
+                    pk.step_times[0], pk.y0[0], t0, t1, t_eval,
+                    pk.breaks[0, : pk.n_breaks[0]], rtol, atol, 0.0, math.inf, max_steps,
+                    max_abs_state, out_y[0], out_aux[0])
+            if method == "dop853-compiled":
+                r = K.dop853_integrate(*args, K.DOP853_NORM_RMS5 if error_norm == "rms5"
+                                       else K.DOP853_NORM_HAIRER)
+            else:
+                r = K.dopri5_integrate(*args)
         status[0], t_fail[0], qty[0], n_rhs[0] = r[0], r[1], r[2], r[3]
         return out_y, out_aux, status, t_fail, qty, n_rhs
     import numba
@@ -275,7 +281,8 @@ def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_s
             fixed(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0, t0,
                   dt, n_steps, keep, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
         else:
-            batch = K.dop853_batch if method == "dop853-compiled" else K.dopri5_batch
+            batch = (K.dopri5_batch if method != "dop853-compiled" else
+                     K.dop853_rms5_batch if error_norm == "rms5" else K.dop853_batch)
             batch(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0,
                   t0, t1, t_eval, pk.breaks, pk.n_breaks, rtol, atol, 0.0, math.inf,
                   max_steps, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
@@ -375,7 +382,7 @@ class CompiledBackend(Backend):
             pk, method=method, t0=problem.t0, t1=problem.t1, dt=problem.dt,
             n_steps=problem.n_steps, keep=keep, t_eval=t_eval, rtol=opts.rtol,
             atol=opts.atol, max_abs_state=opts.max_abs_state, max_steps=opts.max_steps,
-            n_threads=opts.n_threads, aux=not lazy)
+            n_threads=opts.n_threads, aux=not lazy, error_norm=opts.error_norm)
         bad = np.flatnonzero(status != 0)
         if bad.size and problem.on_failure != "flag":
             i = int(bad[0])
