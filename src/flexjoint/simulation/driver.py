@@ -220,7 +220,7 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         if "dt" not in given:
             changes["dt"] = min(1e-3, problem.t1 - problem.t0)
         auto = (_AUTO_DOP853 if backend.name == "dop853-compiled" else
-                dict(zip(("rtol", "atol"), _AUTO_ADAPTIVE_TOL)))
+                dict(zip(("rtol", "atol"), _AUTO_ADAPTIVE_TOL, strict=True)))
         for k, v in auto.items():
             if k not in given:
                 changes[k] = v

@@ -157,15 +157,51 @@ class SimulationResult:
                 f"batch_shape={self.batch_shape}, n_joints={self.n_joints}, "
                 f"integrator={self.metadata.get('integrator')!r}, message={self.message!r})")
 
-    u = property(lambda self: self._derived('u'), doc="See the class docstring.")
-    tau = property(lambda self: self._derived('tau'), doc="See the class docstring.")
-    s = property(lambda self: self._derived('s'), doc="See the class docstring.")
-    e1 = property(lambda self: self._derived('e1'), doc="See the class docstring.")
-    e2 = property(lambda self: self._derived('e2'), doc="See the class docstring.")
-    E = property(lambda self: self._derived('E'), doc="See the class docstring.")
-    reference = property(lambda self: self._derived('reference'), doc="See the class docstring.")
-    disturbance = property(lambda self: self._derived('disturbance'), doc="See the class docstring.")
-    signals = property(lambda self: self._derived('signals'), doc="See the class docstring.")
+    @property
+    def u(self) -> np.ndarray:
+        """Control input u = -τ_m/J_m [rad/s²], ``(N, *batch)``."""
+        return self._derived('u')
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Motor torque τ_m [N·m], ``(N, *batch)``."""
+        return self._derived('tau')
+
+    @property
+    def s(self) -> np.ndarray:
+        """Sliding variable [rad/s], ``(N, *batch)``."""
+        return self._derived('s')
+
+    @property
+    def e1(self) -> np.ndarray:
+        """Motor tracking error ϑ̃ - ϑ [rad] (eq. 3), ``(N, *batch)``."""
+        return self._derived('e1')
+
+    @property
+    def e2(self) -> np.ndarray:
+        """Its rate ϑ̃' - ϑ̇ [rad/s], ``(N, *batch)``."""
+        return self._derived('e2')
+
+    @property
+    def E(self) -> np.ndarray:
+        """Residual vibration η - ϑ [rad] (eq. 4), ``(N, *batch)``."""
+        return self._derived('E')
+
+    @property
+    def reference(self) -> np.ndarray:
+        """Tracked motor reference ϑ̃, ϑ̃', ϑ̃'' [rad, rad/s, rad/s²], ``(3, N, *batch)``."""
+        return self._derived('reference')
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """d(t) [N·m], (N,) or (N, B)."""
+        return self._derived('disturbance')
+
+    @property
+    def signals(self) -> dict[str, np.ndarray]:
+        """Controller-specific signals (``"s"`` is also :attr:`s`)."""
+        return self._derived('signals')
+
 
     @property
     def success(self) -> bool:

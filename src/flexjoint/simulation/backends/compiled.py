@@ -183,7 +183,7 @@ def pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Pack
         objs = (plants[0], models[0], trajs[0], ctrls[0], dists[0])
         key = (*map(id, objs), float(t0), float(t1), bool(gravity))
         hit = _PACK_CACHE.get(key)
-        if hit is None or any(a is not b for a, b in zip(hit[0], objs)):
+        if hit is None or any(a is not b for a, b in zip(hit[0], objs, strict=True)):
             pk = _pack_runs(plants, models, trajs, ctrls, dists, np.zeros((1, 5)), t0, t1,
                             gravity)
             if len(_PACK_CACHE) >= _PACK_CACHE_SIZE:
