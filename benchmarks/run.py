@@ -236,22 +236,41 @@ def case_single_fixed_time(repeats: int) -> dict:
     return out
 
 
+#: the tuned single call beside the default one: the default's integrator, saved on the
+#: peers' 501-point grid (10 ms) instead of the default 1 ms grid
+TUNED_KW = {"solver": "dop853-compiled", "rtol": 5e-8, "atol": 5e-10, "dt": 0.01,
+            "options": {"error_norm": "rms5"}}
+
+
 def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
     """What a user gets: ``flexjoint.simulate(P, FixedTimeNTSMC(), plan, (0, 5))`` with no
     solver argument (issue 13), against LSODA and python-control, in ``rounds`` repeated
     rounds (each: median of the flexjoint calls, median of the peer calls); the ratio's
-    min / median / max over the rounds are reported."""
+    min / median / max over the rounds are reported. Beside it: the same call with the
+    derived histories read (``u`` and ``e1``, computed lazily on first access), and the
+    tuned call :data:`TUNED_KW` (the peers' output grid)."""
     def fj():
         return flexjoint.simulate(P, FIXED, REF, (0.0, T_END))
+
+    def fj_read():
+        r = fj()
+        return r.u, r.e1
+
+    def fj_tuned():
+        return flexjoint.simulate(P, FIXED, REF, (0.0, T_END), **TUNED_KW)
 
     t = time.perf_counter()
     res = fj()
     first = time.perf_counter() - t
+    tuned = fj_tuned()
     grid = np.linspace(0.0, T_END, 501)
     idx = np.searchsorted(res.t, grid)
     assert np.allclose(res.t[idx], grid, rtol=0, atol=1e-12)
+    assert np.allclose(tuned.t, grid, rtol=0, atol=1e-12)
     e1_ref, _ = scipy_run("fixed", "DOP853", 1e-12, 1e-14, split=True, t_eval=grid)
     err = float(np.abs(res.e1[idx] - e1_ref).max())
+    err_tuned = float(np.abs(tuned.e1 - e1_ref).max())
+    e1_ls, sol_ls = scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL)
     pc = None
     try:
         import control as ct
@@ -266,25 +285,55 @@ def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
                 solve_ivp_kwargs={"rtol": PEER_RTOL, "atol": PEER_ATOL})
     except ImportError:
         pass
-    fj_times, r_ls, r_pc = [], [], []
+    fj_times, rd_times, tu_times, ls_times, pc_times = [], [], [], [], []
+    r_ls, r_pc, r_ls_tu, r_pc_tu = [], [], [], []
     for _ in range(rounds):
         f = timeit(fj, repeats * 10)
+        fr = timeit(fj_read, repeats * 10)
+        ft = timeit(fj_tuned, repeats * 10)
         ls = timeit(lambda: scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL), repeats)
         fj_times.append(f)
+        rd_times.append(fr)
+        tu_times.append(ft)
+        ls_times.append(ls)
         r_ls.append(ls / f)
+        r_ls_tu.append(ls / ft)
         if pc is not None:
-            r_pc.append(timeit(pc, repeats) / f)
-    out = {"flexjoint_s": statistics.median(fj_times), "flexjoint_first_call_s": first,
+            p_s = timeit(pc, repeats)
+            pc_times.append(p_s)
+            r_pc.append(p_s / f)
+            r_pc_tu.append(p_s / ft)
+    med = statistics.median
+    out = {"flexjoint_s": med(fj_times), "flexjoint_first_call_s": first,
+           "flexjoint_s_per_round": fj_times,
            "flexjoint_solver": res.metadata["integrator"], "flexjoint_rtol": res.metadata["rtol"],
+           "flexjoint_atol": res.metadata["atol"],
+           "flexjoint_error_norm": res.metadata.get("error_norm"),
+           "flexjoint_n_rhs": res.metadata["integrator_stats"]["n_rhs_evaluations"],
            "flexjoint_output_points": int(res.t.size), "rounds": rounds,
-           "ratio_scipy_lsoda_min": min(r_ls), "ratio_scipy_lsoda_median":
-               statistics.median(r_ls), "ratio_scipy_lsoda_max": max(r_ls),
+           "flexjoint_with_u_e1_read_s": med(rd_times),
+           "scipy_lsoda_s": med(ls_times), "scipy_lsoda_nfev": int(sol_ls.nfev),
+           "scipy_lsoda_max_abs_error_rad": float(np.abs(e1_ls - e1_ref).max()),
+           "ratio_scipy_lsoda": med(r_ls),
+           "ratio_scipy_lsoda_min": min(r_ls), "ratio_scipy_lsoda_median": med(r_ls),
+           "ratio_scipy_lsoda_max": max(r_ls),
+           "ratio_scipy_lsoda_with_u_e1_read": med(ls_times) / med(rd_times),
            "max_abs_error_rad": err,
+           "flexjoint_tuned_s": med(tu_times), "flexjoint_tuned_call": repr(TUNED_KW),
+           "flexjoint_tuned_max_abs_error_rad": err_tuned,
+           "ratio_scipy_lsoda_min_tuned": min(r_ls_tu),
+           "ratio_scipy_lsoda_median_tuned": med(r_ls_tu),
+           "ratio_scipy_lsoda_max_tuned": max(r_ls_tu),
            "call": "flexjoint.simulate(P, FixedTimeNTSMC(), HOTP(...), (0, 5)) (defaults)"}
     if r_pc:
-        out.update({"ratio_python_control_min": min(r_pc),
-                    "ratio_python_control_median": statistics.median(r_pc),
-                    "ratio_python_control_max": max(r_pc)})
+        out.update({"python_control_s": med(pc_times), "ratio_python_control": med(r_pc),
+                    "ratio_python_control_min": min(r_pc),
+                    "ratio_python_control_median": med(r_pc),
+                    "ratio_python_control_max": max(r_pc),
+                    "ratio_python_control_with_u_e1_read": med(pc_times) / med(rd_times),
+                    "ratio_python_control_min_tuned": min(r_pc_tu),
+                    "ratio_python_control_median_tuned": med(r_pc_tu),
+                    "ratio_python_control_max_tuned": max(r_pc_tu)})
     return out
 
 
@@ -538,7 +587,8 @@ def machine_info() -> dict:
 
 
 #: variants reported next to the main flexjoint number: (key suffix, label)
-_VARIANTS = (("_dopri", "dopri-compiled"), ("_numpy", "numpy PSO, backend='numpy'"),
+_VARIANTS = (("_tuned", "tuned call"), ("_with_u_e1_read", "default, u and e1 read"),
+             ("_dopri", "dopri-compiled"), ("_numpy", "numpy PSO, backend='numpy'"),
              ("_compiled", "compiled PSO kernel"))
 
 TARGETS = {
