@@ -6,7 +6,10 @@ saved times ``t`` (N,), saved combined states ``y`` ``(N, *batch, 4n + n·n_stat
 ``info`` of statistics. ``info`` may carry ``"status"`` (int array over the batch,
 :class:`flexjoint.simulation.result.Status`), ``"message"``, ``"signals"`` (arrays
 ``(N, *batch, n)`` of ``"u"`` and the controller signals computed in the kernel, so the driver
-need not recompute them) and ``"failed_step"``. Every backend must save at
+need not recompute them), ``"aux_lazy"`` (a callable returning the kernel's ``(τ, s, e1, e2)``
+``(N, *batch, 4)`` at the saved states, called when ``u``/``tau``/``s`` are first read),
+``"y_owned"`` (``y`` is a fresh array the result may keep without a copy) and
+``"failed_step"``. Every backend must save at
 ``problem.save_times()`` (fixed-step) or on the same grid (adaptive, dense output).
 
 ``solver="auto"`` asks the registered backends, in :data:`AUTO_ORDER`, whether they
