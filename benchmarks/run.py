@@ -5,7 +5,8 @@ Usage::
     python benchmarks/run.py [--json out.json] [--cases a,b,...] [--repeats N] [--quick]
 
 Cases: ``default_fixed_time`` (the plain ``simulate(...)`` call, 5 rounds, ratio min/median/
-max; issue 13), ``track_cli`` (``flexjoint track`` defaults), ``single_fixed_time`` (tuned),
+max; beside it the call with ``u``/``e1`` read and the tuned call ``TUNED_KW``; issue 13),
+``track_cli`` (``flexjoint track`` defaults), ``single_fixed_time`` (tuned),
 ``single_finite_time``, ``batch_1000``, ``pso_closed_form``, ``reproduce``. Every case reports
 ``flexjoint_s`` (median of warm repeats, JIT compile/cache-load time reported separately),
 ``<peer>_s``, ``ratio_<peer>`` (peer time / flexjoint time) and ``max_abs_error_rad``
