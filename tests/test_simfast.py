@@ -255,3 +255,42 @@ def test_rms5_batch_equals_the_runs_done_alone():
         one = simulate(P, CTRL, ref, (0.0, 3.0))
         np.testing.assert_array_equal(batch.x[:, i], one.x)
         np.testing.assert_array_equal(batch.tau[:, i], one.tau)
+
+
+@pytest.mark.parametrize("solver", ["auto", "dopri-compiled", "dop853-compiled"])
+def test_last_output_row_when_n_dt_rounds_past_the_end(solver):
+    """t0 + n·dt can round one ulp past t1 (here 3·(span/3) > span): the adaptive solvers stop
+    at t1 and once left that last row unwritten (NaN -> a false 'u not finite' error). The
+    last row must be the state at t1 (compared with scipy's DOP853, tight)."""
+    import flexjoint as fj
+
+    span = 0.12427849509334198
+    assert 3 * (span / 3) > span           # the rounding this test is about
+    p = fj.JointParams.paper()
+    ctrl = fj.FixedTimeNTSMC(alpha=0.5, xi=0.25, T_e=1.0, T_s=2.0, alpha_s=0.5)
+    ref = fj.HOTP(0.0, 1.0, 0.1, 0.3)
+    res = fj.simulate(p, ctrl, ref, t_span=(0.0, span), dt=span / 3, solver=solver)
+    assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.u))
+    tight = fj.simulate(p, ctrl, ref, t_span=(0.0, span), solver="scipy", rtol=1e-12,
+                        atol=1e-14)
+    assert abs(res.t[-1] - span) <= 1e-15
+    np.testing.assert_allclose(res.x[-1], tight.x[-1], rtol=0, atol=1e-7)
+
+
+
+def test_arm_last_output_row_when_n_dt_rounds_past_the_end():
+    import flexjoint as fj
+    from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    arm = ElasticJointArm.from_robot("planar2")
+    plan = joint_plan("quintic", [0.0, 0.0], [0.2, -0.1], 1.0)
+    span = 0.12427849509334198
+    res = fj.simulate(arm, fj.FixedTimeNTSMC(alpha=0.5, xi=0.25, T_e=1.0, T_s=2.0, alpha_s=0.5), plan, t_span=(0.0, span), dt=span / 3,
+                      feedforward="static", x0=arm.rest_state([0.0, 0.0]))
+    assert res.metadata["integrator"].startswith("arm-compiled")
+    assert np.all(np.isfinite(res.x)) and np.abs(res.x[-1]).max() > 0.0
+    rk4 = fj.simulate(arm, fj.FixedTimeNTSMC(alpha=0.5, xi=0.25, T_e=1.0, T_s=2.0, alpha_s=0.5), plan, t_span=(0.0, span), dt=1e-4,
+                      feedforward="static", x0=arm.rest_state([0.0, 0.0]),
+                      solver="arm-compiled-rk4")
+    np.testing.assert_allclose(res.x[-1], rk4.x[-1], rtol=0, atol=1e-7)

@@ -136,6 +136,8 @@ class ArmBackend(Backend):
                                             problem.t0, problem.dt, problem.n_steps, keep,
                                             opts.max_abs_state, out_y, out_aux)
         else:
+            # t0 + n·dt may round 1 ulp past t1, where the adaptive solver stops
+            t_eval = np.minimum(t_eval, problem.t1)
             breaks = np.unique([tr.t_f for tr in plan.trajectories
                                 if problem.t0 < tr.t_f < problem.t1]).astype(float)
             st, t_fail, qi, n_rhs, _a, _r = arm_dop853(

@@ -375,6 +375,8 @@ class CompiledBackend(Backend):
         keep_steps = problem.save_indices()
         keep = keep_steps.astype(np.int64)
         t_eval = problem.t0 + keep_steps * problem.dt       # = problem.save_times()
+        if not self.fixed_step:     # t0 + n·dt may round 1 ulp past t1: the adaptive solvers
+            t_eval = np.minimum(t_eval, problem.t1)   # stop at t1 and would skip that row
         opts = problem.options
         # one adaptive run: (τ, s) at the output times computed on first access of the result
         lazy = B == 1 and not self.fixed_step
