@@ -34,7 +34,8 @@ from flexjoint.errors import (
 from flexjoint.models.links import LinkDynamics, Planar2Links, SingleLink, URDFLinks
 from flexjoint.models.plant import Plant
 
-__all__ = ["Plant", "ElasticJointArm", "BUILTIN_ROBOTS", "robot_data_dir", "PER_JOINT_OPTIONS"]
+__all__ = ["Plant", "ElasticJointArm", "BUILTIN_ROBOTS", "robot_data_dir", "PER_JOINT_OPTIONS",
+           "perturbed_arm"]
 
 #: names accepted by :meth:`ElasticJointArm.from_robot`
 BUILTIN_ROBOTS = ("planar2", "ur5", "panda")
@@ -239,6 +240,11 @@ class ElasticJointArm:
         kw.update(changes)
         return ElasticJointArm(**kw)
 
+    def perturbed(self, *, stiffness_scale: float = 1.0,
+                  payload_scale: float = 1.0) -> ElasticJointArm:
+        """A copy with every joint stiffness and/or the payload scaled (:func:`perturbed_arm`)."""
+        return perturbed_arm(self, stiffness_scale=stiffness_scale, payload_scale=payload_scale)
+
     def describe(self) -> dict[str, Any]:
         """Plain-data summary (JSON friendly)."""
         out = {"name": self.name, "joints": self.n_joints, "links": repr(self.links)}
@@ -349,6 +355,45 @@ class ElasticJointArm:
                 "K=... and B=... (or gear_ratio=... and motor_inertia=...), e.g. --stiffness/"
                 "--motor-inertia on the command line or a TOML file (docs/arms.md)")
         return cls(links, name=name, **kw)
+
+
+def perturbed_arm(arm: ElasticJointArm, *, stiffness_scale: float = 1.0,
+                  payload_scale: float = 1.0) -> ElasticJointArm:
+    """The arm with its joint stiffness and/or its payload scaled (robustness checks).
+
+    Parameters
+    ----------
+    arm : ElasticJointArm
+        The nominal arm.
+    stiffness_scale : float
+        Factor on every joint stiffness ``K`` [-], > 0 (0.8 / 1.2 = the ±20 % band).
+    payload_scale : float
+        Factor on the last link's mass and inertia [-], > 0 (1.5 = +50 %): the link model's
+        ``with_payload_scale`` (closed form for ``Planar2Links``/``SingleLink``, the last
+        pinocchio body for ``URDFLinks``).
+
+    Returns
+    -------
+    ElasticJointArm
+        A new arm named ``"<name>[K×s, payload×p]"`` (the input is unchanged; with both
+        scales 1 the arm itself is returned).
+    """
+    from flexjoint.errors import check_positive
+
+    ks = check_positive("stiffness_scale", stiffness_scale)
+    ps = check_positive("payload_scale", payload_scale)
+    if ks == 1.0 and ps == 1.0:
+        return arm
+    links = arm.links
+    if ps != 1.0:
+        scale = getattr(links, "with_payload_scale", None)
+        if scale is None:
+            raise InvalidParameterError(
+                f"links of type {type(links).__name__} cannot scale a payload (no "
+                "with_payload_scale method); use Planar2Links, SingleLink or URDFLinks")
+        links = scale(ps)
+    tags = [t for t, v in ((f"K×{ks:g}", ks), (f"payload×{ps:g}", ps)) if v != 1.0]
+    return arm.replace(links=links, K=arm.K * ks, name=f"{arm.name}[{', '.join(tags)}]")
 
 
 def _builtin_table() -> dict[str, dict[str, Any]]:

@@ -329,6 +329,17 @@ class Planar2Links(_ClosedFormMixin):
         _, c12 = jet_sin_cos(jq[..., 0] + jq[..., 1])
         return _from_jet(np.stack([k["b1"] * c1 + k["b2"] * c12, k["b2"] * c12], axis=-1))
 
+    def with_payload_scale(self, scale: float) -> Planar2Links:
+        """The same arm with the last link's mass (and so its inertia ``m2 l2²/12``) scaled.
+
+        Parameters
+        ----------
+        scale : float
+            Factor on ``m2`` [-], > 0 (1.5 = +50 % payload).
+        """
+        s = check_positive("payload scale", scale)
+        return Planar2Links(m1=self.m1, m2=self.m2 * s, l1=self.l1, l2=self.l2, g0=self.g0)
+
     def to_urdf(self, name: str = "planar2") -> str:
         """A URDF text of the same arm (joints about −y in the x-z plane, gravity along −z).
 
@@ -397,6 +408,11 @@ class SingleLink(_ClosedFormMixin):
     def from_params(cls, params) -> SingleLink:
         """The link of a :class:`~flexjoint.models.params.JointParams`."""
         return cls(J_l=params.J_l, Mgl=params.Mgl)
+
+    def with_payload_scale(self, scale: float) -> SingleLink:
+        """The link with its mass scaled: ``J_l`` and ``Mgl`` times ``scale`` (> 0)."""
+        s = check_positive("payload scale", scale)
+        return SingleLink(J_l=self.J_l * s, Mgl=self.Mgl * s)
 
     def mass_matrix(self, q):
         q = _as_joint_array("q", q, 1)
@@ -539,9 +555,10 @@ class URDFLinks:
     inputs are evaluated point by point.
     """
 
-    def __init__(self, path, *, gravity: float = G0):
+    def __init__(self, path, *, gravity: float = G0, payload_scale: float = 1.0):
         self.path = str(Path(path))
         self.gravity_value = check_real("gravity", gravity)
+        self.payload_scale = check_positive("payload_scale", payload_scale)
         self._build()
 
     def _build(self) -> None:
@@ -555,6 +572,14 @@ class URDFLinks:
             raise _urdf_error(self.path, f"nq = {model.nq} != nv = {model.nv}; only 1-DoF joints "
                                          "are supported")
         model.gravity.linear = np.array([0.0, 0.0, -self.gravity_value])
+        if self.payload_scale != 1.0:
+            # the last body (with every fixed child merged into it by pinocchio): mass and
+            # rotational inertia about its centre of mass scaled, centre of mass unchanged
+            last = model.njoints - 1
+            inert = model.inertias[last]
+            model.inertias[last] = pin.Inertia(inert.mass * self.payload_scale,
+                                               np.array(inert.lever),
+                                               np.array(inert.inertia) * self.payload_scale)
         self._pin = pin
         self.model = model
         self.data = model.createData()
@@ -564,15 +589,29 @@ class URDFLinks:
         self.upper_limits = np.array(model.upperPositionLimit, dtype=float)
 
     def __getstate__(self):
-        return {"path": self.path, "gravity_value": self.gravity_value}
+        return {"path": self.path, "gravity_value": self.gravity_value,
+                "payload_scale": self.payload_scale}
 
     def __setstate__(self, state):
         self.path = state["path"]
         self.gravity_value = state["gravity_value"]
+        self.payload_scale = state.get("payload_scale", 1.0)
         self._build()
 
     def __repr__(self) -> str:
-        return f"URDFLinks({self.path!r}, gravity={self.gravity_value!r})"
+        extra = "" if self.payload_scale == 1.0 else f", payload_scale={self.payload_scale!r}"
+        return f"URDFLinks({self.path!r}, gravity={self.gravity_value!r}{extra})"
+
+    def with_payload_scale(self, scale: float) -> URDFLinks:
+        """The same URDF with the last body's mass and inertia scaled by ``scale`` (> 0).
+
+        The last body is the child of the last actuated joint with every link fixed to it
+        (pinocchio merges them); its centre of mass is kept. Scales compound
+        (``self.payload_scale * scale``).
+        """
+        s = check_positive("payload scale", scale)
+        return URDFLinks(self.path, gravity=self.gravity_value,
+                         payload_scale=self.payload_scale * s)
 
     # batch helper ---------------------------------------------------------------------------
     def _map(self, fn, out_tail, *arrays):

@@ -1,0 +1,970 @@
+"""Modes and residual vibration of elastic-joint arms along a plan (issue 12, items 1-2).
+
+Modes
+-----
+:func:`modes_along_path` -- the held-motor link modes (:func:`~flexjoint.analysis.modes.
+held_motor_modes`: ``(K + ∂g/∂q) φ = ω² M(q) φ``) at the poses ``q_d(t)`` of a link plan.
+
+:func:`closed_loop_modes` -- the closed loop (plant + one law per joint + its internal states)
+linearised about the rest equilibrium at ``q`` by a central-difference Jacobian of the
+closed-loop right-hand side; eigenvalues ``λ`` give frequencies ``|Im λ|/2π`` and damping
+ratios ``−Re λ/|λ|``. Laws with fractional powers of the errors (the fixed-time NTSMC's
+``|s|^{1−α_s}`` reaching term, the finite-time NTSMC's ``sig(e)^α`` surface) have no
+linearisation at zero error (their slope grows like ``h^{α−1}`` as the step ``h`` shrinks):
+the result then says so (``linearizable=False`` and a message) instead of returning numbers
+(with exact motor tracking the links then see the *held-motor* modes).
+
+Residual vibration of an arm plan
+---------------------------------
+Definition (:func:`simulated_residual`): simulate the nonlinear closed loop through
+:func:`flexjoint.simulate` (compiled arm backends when they support the case) from rest,
+then over the window ``[duration_s, duration_s + settle]`` take, per joint, the amplitude of
+``q_i − goal_i``, i.e. half its peak-to-peak (a static offset, e.g. of a perturbed plant
+tracking the nominal static reference, is reported apart as ``offset_rad``); the residual is
+the largest over the joints.
+
+Modal estimate (:func:`modal_residual`): the motors follow the motor reference ``θ_d(t)``
+exactly (the motion model of :mod:`flexjoint.optimize.arm_problem`), the link equation is
+linearised about the goal pose ``q_f``: ``M δq̈ + (K + G) δq = K δθ_d`` with
+``δq = q − q_f``, ``G = ∂g/∂q(q_f)``. In held-motor modal coordinates ``δq = Φ η``
+(``Φᵀ M Φ = I``) each mode is ``η̈_k + ω_k² η_k = φ_kᵀ K δθ_d`` and, exactly as for the
+single joint (:mod:`flexjoint.analysis.vibration`, Duhamel), after the motion ends
+
+    η_k(t) = −Re(e^{iω_k t} C_k),    C_k = ω_k⁻² φ_kᵀ K ∫₀^T θ̇_d(s) e^{−iω_k s} ds,
+
+so ``δq_i(t) = Σ_k Φ_ik η_k(t)``; the estimate is half the peak-to-peak of that signal over
+the same window as the simulation (``method="window"``) or the bound
+``Σ_k |Φ_ik| |C_k|`` (``method="bound"``, what optimisers minimise). The motor-rate
+transforms are closed form for per-joint polynomial / step / shaped trajectories
+(:func:`~flexjoint.analysis.vibration.residual_transform_of`); for the static reference
+``θ_d = q_d + K⁻¹ g(q_d)`` (eq. 18) and the exact (flatness) reference they use the same
+linearisation at the goal (``(I + K⁻¹G) F_q`` and ``(I + K⁻¹G + iωK⁻¹D_l − ω²K⁻¹M) F_q``:
+for the latter the modal estimate is zero, as the exact reference is); any other reference is
+integrated numerically (Gauss-Legendre panels). For one joint the estimate is the closed form
+``|Δ| |F(ω t_f)|`` of :func:`~flexjoint.analysis.vibration.residual_vibration`.
+Damping (``D``, ``D_l``) is ignored by the estimate (conservative; the built-in arms have
+none).
+
+Angles in radians, times in seconds, frequencies in Hz (``ω`` in rad/s).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from flexjoint.analysis.modes import held_motor_modes
+from flexjoint.analysis.vibration import residual_transform_of
+from flexjoint.errors import (
+    DoubtfulSettingWarning,
+    InvalidParameterError,
+    check_array,
+    check_int,
+    check_positive,
+)
+from flexjoint.models.arm import perturbed_arm
+
+__all__ = [
+    "PathModes",
+    "modes_along_path",
+    "ClosedLoopModes",
+    "closed_loop_modes",
+    "ArmResidual",
+    "simulated_residual",
+    "modal_residual",
+    "perturbed_arm",
+    "motor_rate_transform",
+    "make_arm_controller",
+    "RESIDUAL_METHODS",
+    "MODAL_MODELS",
+]
+
+#: ``method=`` of :func:`modal_residual`
+RESIDUAL_METHODS = ("window", "bound")
+
+
+# ------------------------------------------------------------------------------------ helpers
+def _check_arm(arm, name: str = "arm"):
+    for attr in ("links", "K", "n_joints", "static_motor_angle"):
+        if not hasattr(arm, attr):
+            raise InvalidParameterError(
+                f"{name} must be an ElasticJointArm (ElasticJointArm.from_robot('planar2')), "
+                f"got {type(arm).__name__}")
+    return arm
+
+
+def _pose(arm, q, name: str = "q") -> np.ndarray:
+    q = check_array(name, q, ndim=1)
+    if q.shape != (arm.n_joints,):
+        raise InvalidParameterError(
+            f"{name} must have {arm.n_joints} values (one per joint of {arm.name}), got "
+            f"{q.size}")
+    return q
+
+
+def _plan_parts(plan):
+    """``(link_plan, motor_reference, feedforward, duration_s)`` of an ArmPlan."""
+    for attr in ("link_plan", "motor_reference"):
+        if not hasattr(plan, attr):
+            raise InvalidParameterError(
+                f"plan must be an ArmPlan (flexjoint.optimize.arm_problem), got "
+                f"{type(plan).__name__}")
+    ff = getattr(plan, "feedforward", "none")
+    dur = float(getattr(plan, "duration_s", float("nan")))
+    if not math.isfinite(dur):
+        dur = float(getattr(plan.motor_reference, "t_f", plan.link_plan.t_f))
+    return plan.link_plan, plan.motor_reference, ff, dur
+
+
+# ----------------------------------------------------------------------------- path modes
+@dataclass(frozen=True)
+class PathModes:
+    """Held-motor modes at the poses of a plan.
+
+    Attributes
+    ----------
+    t : ndarray, shape (m,)
+        Times [s].
+    q : ndarray, shape (m, n)
+        Plan poses ``q_d(t)`` [rad].
+    frequencies_hz : ndarray, shape (m, n)
+        Ascending mode frequencies at each pose [Hz] (NaN where unstable).
+    shapes : ndarray, shape (m, n, n)
+        ``shapes[j, :, k]``: mode ``k`` at pose ``j`` (M-orthonormal).
+    stable : ndarray of bool, shape (m,)
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    frequencies_hz: np.ndarray
+    shapes: np.ndarray
+    stable: np.ndarray
+
+    @property
+    def variation(self) -> np.ndarray:
+        """Per mode ``(max − min)/min`` of the frequency along the path [-]."""
+        f = self.frequencies_hz
+        return (np.nanmax(f, axis=0) - np.nanmin(f, axis=0)) / np.nanmin(f, axis=0)
+
+    def to_dict(self) -> dict:
+        return {"t_s": self.t.tolist(), "q_rad": self.q.tolist(),
+                "frequencies_hz": [[None if not np.isfinite(v) else float(v) for v in row]
+                                   for row in self.frequencies_hz],
+                "stable": [bool(v) for v in self.stable]}
+
+
+def modes_along_path(arm, link_plan, t=None, *, n: int = 50) -> PathModes:
+    """Held-motor modes of ``arm`` at ``q_d(t)`` along a link plan.
+
+    Parameters
+    ----------
+    arm : ElasticJointArm
+    link_plan : JointSpacePlan or object with ``evaluate(t, order)`` and ``t_f``
+        The link plan ``q_d(t)``.
+    t : array_like, optional
+        Times [s] (default: ``n`` points over ``[0, t_f]``).
+    n : int
+        Number of times when ``t`` is not given (>= 2).
+
+    Returns
+    -------
+    PathModes
+    """
+    _check_arm(arm)
+    if t is None:
+        n = check_int("n", n, minimum=2)
+        t = np.linspace(0.0, float(link_plan.t_f), n)
+    else:
+        t = check_array("t", t, ndim=1)
+    q = np.asarray(link_plan.evaluate(t, 0)[0], dtype=float).reshape(t.size, arm.n_joints)
+    modes = [held_motor_modes(arm, qi) for qi in q]
+    return PathModes(t=t.copy(), q=q, frequencies_hz=np.array([m.frequencies_hz for m in modes]),
+                     shapes=np.array([m.shapes for m in modes]),
+                     stable=np.array([m.stable for m in modes]))
+
+
+# ----------------------------------------------------------------------- closed-loop modes
+def make_arm_controller(name, model, goal):
+    """A controller by name (:data:`~flexjoint.optimize.arm_problem.CONTROLLERS`) for ``model``.
+
+    ``"fixed-time"`` and ``"finite-time"``: the NTSMC laws with their default gains (the
+    doubtful-setting warning of the paper's gains is silenced); ``"pd-gravity"``:
+    :meth:`PDGravity.for_arm` regulating to ``goal``. A Controller instance is returned as is;
+    ``"open-loop"`` has no controller (``None``).
+    """
+    from flexjoint.control.base import Controller
+
+    if isinstance(name, Controller):
+        return name
+    if name == "open-loop":
+        return None
+    from flexjoint.control.finite_time import FiniteTimeNTSMC
+    from flexjoint.control.fixed_time import FixedTimeNTSMC
+    from flexjoint.control.pd_gravity import PDGravity
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        if name == "fixed-time":
+            return FixedTimeNTSMC()
+        if name == "finite-time":
+            return FiniteTimeNTSMC()
+        if name == "pd-gravity":
+            return PDGravity.for_arm(model, goal)
+    raise InvalidParameterError(
+        f"controller must be a Controller or one of fixed-time, finite-time, pd-gravity, "
+        f"open-loop, got {name!r}")
+
+
+@dataclass(frozen=True)
+class ClosedLoopModes:
+    """Linearised closed loop about a rest pose.
+
+    Attributes
+    ----------
+    q : ndarray (n,)
+        Rest pose [rad].
+    controller : str
+        The controller's name.
+    linearizable : bool
+        ``False`` when the law has no linearisation at zero error (fractional powers): then
+        ``eigenvalues``, ``frequencies_hz`` and ``damping_ratios`` are ``None``.
+    message : str
+        Why not, or a short summary.
+    eigenvalues : ndarray (4n + n·n_states,) complex or None
+        Eigenvalues of the Jacobian [1/s], sorted by ``|λ|``.
+    frequencies_hz : ndarray or None
+        ``|Im λ| / 2π`` of the oscillatory eigenvalues (one per complex pair, ``Im λ > 0``)
+        [Hz], ascending.
+    damping_ratios : ndarray or None
+        ``−Re λ / |λ|`` of those pairs [-].
+    jacobian : ndarray or None
+        The closed-loop Jacobian (state order ``q, q̇, θ, θ̇, z``).
+    held_motor_hz : ndarray (n,)
+        The held-motor frequencies at ``q`` [Hz] (what the links see with ideal motor
+        tracking), always given.
+    """
+
+    q: np.ndarray
+    controller: str
+    linearizable: bool
+    message: str
+    eigenvalues: np.ndarray | None
+    frequencies_hz: np.ndarray | None
+    damping_ratios: np.ndarray | None
+    jacobian: np.ndarray | None
+    held_motor_hz: np.ndarray
+
+    @property
+    def stable(self) -> bool | None:
+        """All eigenvalues in the open left half plane (None if not linearisable)."""
+        if self.eigenvalues is None:
+            return None
+        return bool(np.all(self.eigenvalues.real < 0.0))
+
+    def to_dict(self) -> dict:
+        def lst(a):
+            return None if a is None else [float(v) for v in a]
+
+        return {"q_rad": lst(self.q), "controller": self.controller,
+                "linearizable": self.linearizable, "message": self.message,
+                "frequencies_hz": lst(self.frequencies_hz),
+                "damping_ratios": lst(self.damping_ratios),
+                "eigenvalues": None if self.eigenvalues is None else
+                [[float(v.real), float(v.imag)] for v in self.eigenvalues],
+                "stable": self.stable, "held_motor_hz": lst(self.held_motor_hz)}
+
+
+def _closed_loop_rhs(plant, model, controller, q):
+    """``f(y)`` of the closed loop at rest reference ``θ_s(q)``; ``y = (x, z)``."""
+    from flexjoint.control.error_system import error_system
+
+    n = plant.n_joints
+    ns = int(controller.n_states)
+    theta_s = model.static_motor_angle(q)
+    ref = np.stack([theta_s, np.zeros(n), np.zeros(n)])
+    _K, B = model.motor_model()
+
+    def f(y):
+        x = y[:4 * n]
+        z = y[4 * n:].reshape(n, ns)
+        e1, e2, ph = error_system(model, x, ref)
+        u, z_dot, _sig = controller.law(0.0, e1, e2, ph, z)
+        tau = -B * np.asarray(u, dtype=float)
+        dx = plant.dynamics(0.0, x, tau)
+        return np.concatenate([dx, np.asarray(z_dot, dtype=float).reshape(-1)])
+
+    q_rest = q if plant is model else _link_equilibrium(plant, theta_s, q)
+    z = np.zeros(n)
+    y0 = np.concatenate([q_rest, z, theta_s, z, np.zeros(n * ns)])
+    return f, y0
+
+
+def _jacobian(f, y0, h):
+    m = y0.size
+    J = np.empty((m, m))
+    for j in range(m):
+        e = np.zeros(m)
+        e[j] = h * max(1.0, abs(y0[j]))
+        J[:, j] = (f(y0 + e) - f(y0 - e)) / (2.0 * e[j])
+    return J
+
+
+def closed_loop_modes(arm, q, controller="pd-gravity", *, model=None, step: float = 1e-6,
+                      rtol_linear: float = 1e-4) -> ClosedLoopModes:
+    """Linearise the closed loop about the rest equilibrium at ``q``.
+
+    Parameters
+    ----------
+    arm : ElasticJointArm
+        The plant.
+    q : array_like (n,)
+        Rest link pose [rad]; the reference is the static motor angle ``q + K⁻¹ g(q)``
+        (constant), the plant starts at :meth:`~ElasticJointArm.rest_state`.
+    controller : Controller or str
+        A law (one per joint) or a name of :func:`make_arm_controller` (``"pd-gravity"``
+        regulates to ``q``). ``"open-loop"`` is rejected (no loop to linearise).
+    model : ElasticJointArm, optional
+        What the controller believes (default: ``arm``).
+    step : float
+        Relative central-difference step of the Jacobian [-].
+    rtol_linear : float
+        The Jacobian is taken at ``step`` and ``step/100``; if they differ by more than
+        this (relative, Frobenius norm) the law is declared not linearisable.
+
+    Returns
+    -------
+    ClosedLoopModes
+
+    Raises
+    ------
+    InvalidParameterError
+        ``q`` is not an equilibrium of the closed loop (e.g. a PD + gravity law built for
+        another pose).
+    """
+    _check_arm(arm)
+    model = arm if model is None else _check_arm(model, "model")
+    q = _pose(arm, q)
+    step = check_positive("step", step)
+    if isinstance(controller, str) and controller == "open-loop":
+        raise InvalidParameterError(
+            "controller 'open-loop' has no feedback loop to linearise; use fixed-time, "
+            "finite-time, pd-gravity or a Controller")
+    ctrl = make_arm_controller(controller, model, q)
+    f, y0 = _closed_loop_rhs(arm, model, ctrl, q)
+    held = held_motor_modes(arm, q).frequencies_hz
+    f0 = f(y0)
+    scale = max(1.0, float(np.max(np.abs(arm.K / arm.B))))
+    if np.max(np.abs(f0)) > 1e-8 * scale:
+        raise InvalidParameterError(
+            f"q = {np.degrees(q).round(6).tolist()} deg is not a rest equilibrium of the closed "
+            f"loop with {ctrl.name} (|f| = {np.max(np.abs(f0)):.3g}); build the controller for "
+            "this pose (PDGravity.for_arm(model, q)) or pass the controller's name")
+    J1 = _jacobian(f, y0, step)
+    J2 = _jacobian(f, y0, step / 100.0)
+    change = float(np.linalg.norm(J1 - J2) / max(np.linalg.norm(J2), 1e-300))
+    if not np.all(np.isfinite(J2)) or change > rtol_linear:
+        msg = (f"the {ctrl.name} law has no linearisation at zero error: its finite-difference "
+               f"Jacobian changes by {change:.3g} (relative) when the step shrinks 100x "
+               "(fractional powers of the errors, slope ~ h^(alpha-1)); no linear modes. With "
+               "exact motor tracking the links oscillate at the held-motor frequencies "
+               f"{[round(float(v), 4) for v in held]} Hz")
+        return ClosedLoopModes(q=q, controller=ctrl.name, linearizable=False, message=msg,
+                               eigenvalues=None, frequencies_hz=None, damping_ratios=None,
+                               jacobian=None, held_motor_hz=held)
+    lam = np.linalg.eigvals(J2)
+    lam = lam[np.argsort(np.abs(lam))]
+    osc = lam[lam.imag > 1e-9 * np.maximum(1.0, np.abs(lam))]
+    osc = osc[np.argsort(osc.imag)]
+    freqs = osc.imag / (2.0 * np.pi)
+    zeta = -osc.real / np.abs(osc)
+    stable = bool(np.all(lam.real < 0.0))
+    msg = (f"{ctrl.name}: {freqs.size} oscillatory pairs, "
+           f"{'stable' if stable else 'NOT stable'} (max Re λ = {lam.real.max():.3g} 1/s)")
+    return ClosedLoopModes(q=q, controller=ctrl.name, linearizable=True, message=msg,
+                           eigenvalues=lam, frequencies_hz=freqs, damping_ratios=zeta,
+                           jacobian=J2, held_motor_hz=held)
+
+
+# ------------------------------------------------------------------------ residual vibration
+@dataclass
+class ArmResidual:
+    """Residual vibration of an arm plan (simulated or modal estimate).
+
+    Attributes
+    ----------
+    residual_rad : float
+        Largest per-joint amplitude [rad].
+    per_joint_rad : ndarray (n,)
+        Amplitude of ``q_i − goal_i`` over the window (half peak-to-peak) [rad].
+    method : str
+        ``"simulation"``, ``"modal-window"`` or ``"modal-bound"``.
+    window_s : (float, float)
+        ``[duration_s, duration_s + settle]`` [s].
+    offset_rad : ndarray (n,) or None
+        Centre of the oscillation minus the goal (simulation only) [rad].
+    frequencies_hz : ndarray or None
+        Held-motor frequencies at the pose of the estimate (modal only) [Hz].
+    modal_amplitudes_rad : ndarray or None
+        ``|C_k|``: amplitude of each modal coordinate (modal only) [rad·√(kg·m²)].
+    success : bool
+    message : str
+    info : dict
+        Extra data (controller, backend, peak torque, pose, time series...).
+    """
+
+    residual_rad: float
+    per_joint_rad: np.ndarray
+    method: str
+    window_s: tuple[float, float]
+    offset_rad: np.ndarray | None = None
+    frequencies_hz: np.ndarray | None = None
+    modal_amplitudes_rad: np.ndarray | None = None
+    success: bool = True
+    message: str = ""
+    info: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        def lst(a):
+            return None if a is None else [float(v) for v in np.ravel(a)]
+
+        keep = {k: v for k, v in self.info.items()
+                if isinstance(v, (int, float, str, bool, type(None), list))}
+        return {"residual_rad": float(self.residual_rad), "per_joint_rad": lst(self.per_joint_rad),
+                "method": self.method, "window_s": list(self.window_s),
+                "offset_rad": lst(self.offset_rad), "frequencies_hz": lst(self.frequencies_hz),
+                "modal_amplitudes_rad": lst(self.modal_amplitudes_rad),
+                "success": self.success, "message": self.message, "info": keep}
+
+
+def _half_p2p(dev):
+    return 0.5 * (dev.max(axis=0) - dev.min(axis=0))
+
+
+def _link_equilibrium(arm, theta, q_guess):
+    """Links at rest for motors held at ``theta``: solve ``K(θ − q) = g(q)`` (Newton)."""
+    q = np.array(q_guess, dtype=float)
+    K = np.diag(arm.K)
+    for _ in range(50):
+        r = arm.K * (theta - q) - arm.links.gravity(q)
+        Jr = -K - arm.links.gravity_jacobian(q)
+        dq = np.linalg.solve(Jr, -r)
+        q = q + dq
+        if np.max(np.abs(dq)) < 1e-14:
+            break
+    return q
+
+
+def _motor_command(model, motor_reference, feedforward, t, order):
+    """What the motor tracks (``θ_d`` and derivatives) including the driver's static term."""
+    th = np.asarray(motor_reference.evaluate(t, order), dtype=float)
+    if feedforward == "static":
+        extra = model.links.gravity_derivatives(np.asarray(motor_reference.evaluate(t, 2)))
+        th = th + extra[:order + 1] / model.K
+    elif feedforward != "none":
+        raise InvalidParameterError(
+            f"plan.feedforward must be 'none' or 'static' for an arm plan, got {feedforward!r}")
+    return th
+
+
+def _open_loop(plant, model, link_plan, motor_reference, feedforward, x0, t_out, rtol, atol):
+    """Replay the nominal feed-forward torque of the reference without feedback (DOP853)."""
+    from scipy.integrate import solve_ivp
+
+    def tau_ff(t):
+        if hasattr(motor_reference, "torque") and feedforward == "none":
+            return np.asarray(motor_reference.torque(np.asarray(t)), dtype=float)
+        th = _motor_command(model, motor_reference, feedforward, np.asarray(t), 2)
+        qd = np.asarray(link_plan.evaluate(np.asarray(t), 0)[0], dtype=float)
+        return model.B * th[2] + model.K * (th[0] - qd) + model.F_m * th[1]
+
+    def rhs(t, x):
+        return plant.dynamics(t, x, tau_ff(t))
+
+    sol = solve_ivp(rhs, (float(t_out[0]), float(t_out[-1])), x0, method="DOP853",
+                    t_eval=t_out, rtol=rtol, atol=atol)
+    if not sol.success:
+        raise InvalidParameterError(f"open-loop replay failed: {sol.message}")
+    tau = np.array([tau_ff(ti) for ti in t_out])
+    return sol.y.T, tau, "scipy-DOP853 (open loop)"
+
+
+def _ideal_motor(plant, model, mref, ff, x0, t_out, rtol, atol):
+    """Links driven by motors that follow ``θ_d`` exactly (the modal estimate's motion model)."""
+    from scipy.integrate import solve_ivp
+
+    n = plant.n_joints
+
+    def rhs(t, y):
+        th = _motor_command(model, mref, ff, np.asarray(t), 1)
+        q, qd = y[:n], y[n:]
+        spring = plant.K * (th[0] - q) + plant.D * (th[1] - qd) - plant.D_l * qd
+        return np.concatenate([qd, plant.links.acceleration(q, qd, spring)])
+
+    sol = solve_ivp(rhs, (float(t_out[0]), float(t_out[-1])), x0[:2 * n], method="DOP853",
+                    t_eval=t_out, rtol=rtol, atol=atol)
+    if not sol.success:
+        raise InvalidParameterError(f"ideal-motor simulation failed: {sol.message}")
+    th = _motor_command(model, mref, ff, t_out, 2)
+    y = sol.y.T
+    x = np.concatenate([y, th[0], th[1]], axis=-1)
+    spring = plant.K * (th[0] - y[:, :n]) + plant.D * (th[1] - y[:, n:])
+    tau = plant.B * th[2] + spring + plant.F_m * th[1]
+    return x, tau, "scipy-DOP853 (ideal motor)"
+
+
+def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=None,
+                       settle: float | None = None, dt: float | None = None,
+                       rtol: float = 1e-9, atol: float = 1e-11, solver: str = "auto",
+                       keep_series: bool = False) -> ArmResidual:
+    """Residual vibration of ``plan`` by nonlinear simulation (the definition).
+
+    Parameters
+    ----------
+    move_or_arm : ArmMove or ElasticJointArm
+        The move (nominal arm, goal, settle time, controller) or just the nominal arm.
+    plan : ArmPlan
+        The plan (its ``motor_reference`` is what the controller tracks, with
+        ``plan.feedforward`` passed to :func:`flexjoint.simulate`).
+    controller : Controller or str, optional
+        Default: the move's controller (``"fixed-time"`` with an arm). ``"open-loop"``
+        replays the nominal feed-forward torque without feedback (scipy DOP853);
+        ``"ideal-motor"`` imposes ``θ = θ_d`` exactly and integrates the nonlinear links
+        (the motion model of the modal estimate, whatever the plant's mismatch; the torque
+        reported is what the motors would need).
+    arm : ElasticJointArm, optional
+        The true plant (default: the nominal arm), e.g. :func:`perturbed_arm`.
+    goal : array_like (n,), optional
+        Link goal [rad] (default: the move's goal, or the link plan's end).
+    settle : float, optional
+        Length of the measurement window after ``plan.duration_s`` [s] (default: the move's
+        ``settle``, 1.5 s with an arm).
+    dt : float, optional
+        Output spacing (and fixed step of the RK4 backends) [s]; default 1e-4 s for the
+        finite-time NTSMC (fixed step), 1e-3 s otherwise.
+    rtol, atol : float
+        Tolerances of the adaptive backends.
+    solver : str
+        ``solver=`` of :func:`flexjoint.simulate`.
+    keep_series : bool
+        Keep ``t``, ``q`` and ``tau`` in ``info``.
+
+    Returns
+    -------
+    ArmResidual
+        ``info`` has ``controller``, ``backend``, ``peak_motor_torque_Nm`` (per joint) and
+        ``saturated``.
+    """
+    import flexjoint as fj
+
+    if hasattr(move_or_arm, "goal") and hasattr(move_or_arm, "arm"):
+        move = move_or_arm
+        nominal = move.arm
+        goal = move.goal if goal is None else goal
+        settle = move.settle if settle is None else settle
+        controller = move.controller if controller is None else controller
+    else:
+        nominal = _check_arm(move_or_arm, "move_or_arm")
+        controller = "fixed-time" if controller is None else controller
+        settle = 1.5 if settle is None else settle
+    link_plan, mref, ff, dur = _plan_parts(plan)
+    model = getattr(mref, "arm", None)
+    if model is None or not hasattr(model, "links"):
+        model = nominal
+    plant = model if arm is None else _check_arm(arm)
+    goal = _pose(model, np.asarray(link_plan.end, dtype=float) if goal is None else goal,
+                 "goal")
+    settle = check_positive("settle", settle, unit="s")
+    ideal = isinstance(controller, str) and controller == "ideal-motor"
+    ctrl = None if ideal else make_arm_controller(controller, model, goal)
+    if dt is None:
+        dt = 1e-4 if getattr(ctrl, "name", "") == "finite-time" else 1e-3
+    t1 = dur + settle
+    th0 = _motor_command(model, mref, ff, np.zeros(()), 1)
+    q_start = np.asarray(link_plan.evaluate(np.zeros(()), 0)[0], dtype=float)
+    q0 = _link_equilibrium(plant, th0[0], q_start)
+    x0 = np.concatenate([q0, np.zeros(plant.n_joints), th0[0], np.zeros(plant.n_joints)])
+    if ctrl is None:
+        t_out = np.linspace(0.0, t1, int(round(t1 / dt)) + 1)
+        if ideal:
+            x, tau, backend = _ideal_motor(plant, model, mref, ff, x0, t_out, rtol, atol)
+        else:
+            x, tau, backend = _open_loop(plant, model, link_plan, mref, ff, x0, t_out, rtol,
+                                         atol)
+        t = t_out
+        message = "ok"
+    else:
+        save = 10 if dt < 1e-3 else 1
+        res = fj.simulate(plant, ctrl, mref, t_span=(0.0, t1), model=model, x0=x0,
+                          feedforward=ff, dt=dt, rtol=rtol, atol=atol, solver=solver,
+                          save_every=save)
+        t, x = res.t, res.x
+        tau = res.per_joint("tau")
+        backend = res.metadata.get("integrator")
+        message = res.message
+    n = plant.n_joints
+    win = t >= dur - 1e-12
+    dev = x[win, :n] - goal
+    amp = _half_p2p(dev)
+    offset = 0.5 * (dev.max(axis=0) + dev.min(axis=0))
+    lim = plant.torque_limit
+    info: dict[str, Any] = {
+        "controller": (("ideal-motor" if ideal else "open-loop") if ctrl is None
+                       else ctrl.name), "backend": backend,
+        "peak_motor_torque_Nm": [float(v) for v in np.abs(tau).max(axis=0)],
+        "saturated": bool(np.any(np.abs(tau) > lim)), "plant": plant.name,
+        "max_abs_deviation_rad": [float(v) for v in np.abs(dev).max(axis=0)]}
+    if keep_series:
+        info.update(t=t, q=x[:, :n], tau=tau)
+    return ArmResidual(residual_rad=float(amp.max()), per_joint_rad=amp, method="simulation",
+                       window_s=(dur, t1), offset_rad=offset, success=True, message=message,
+                       info=info)
+
+
+# ---------------------------------------------------------------------- modal estimate
+def _gauss_panels(edges, per_panel=8):
+    x, w = np.polynomial.legendre.leggauss(per_panel)
+    a, b = np.asarray(edges[:-1]), np.asarray(edges[1:])
+    mid, half = 0.5 * (a + b), 0.5 * (b - a)
+    t = (mid[:, None] + half[:, None] * x[None, :]).ravel()
+    wt = (half[:, None] * w[None, :]).ravel()
+    return t, wt
+
+
+def _trajectories(ref):
+    trajs = getattr(ref, "trajectories", None)
+    if trajs is None:
+        return None
+    if all(hasattr(tr, "t_f") and hasattr(tr, "start") and hasattr(tr, "end") for tr in trajs):
+        return tuple(trajs)
+    return None
+
+
+def _link_transform(trajs, omegas):
+    """``F_q[k, j] = ∫ q̇_j e^{−iω_k t} dt`` [rad] of per-joint trajectories (closed form)."""
+    out = np.zeros((omegas.size, len(trajs)), dtype=complex)
+    for j, tr in enumerate(trajs):
+        move = float(tr.end) - float(tr.start)
+        if move == 0.0:
+            continue
+        for k, w in enumerate(omegas):
+            out[k, j] = move * residual_transform_of(tr, float(w))
+    return out
+
+
+def _quadrature_transform(model, ref, feedforward, omegas, t_end):
+    """``∫₀^T θ̇_d e^{−iωt} dt`` by Gauss-Legendre panels (any reference)."""
+    fmax = float(np.max(omegas)) / (2.0 * np.pi)
+    n_pan = int(min(20000, max(200, math.ceil(t_end * max(fmax, 1.0) * 4))))
+    pts = {0.0, float(t_end)}
+    for attr in ("breakpoints",):
+        for b in getattr(ref, attr, ()) or ():
+            if 0.0 < float(b) < t_end:
+                pts.add(float(b))
+    for tr in _trajectories(ref) or ():
+        if 0.0 < float(tr.t_f) < t_end:
+            pts.add(float(tr.t_f))
+    knots = sorted(pts)
+    edges = np.unique(np.concatenate([np.linspace(a, b, max(2, int(n_pan * (b - a) / t_end) + 1))
+                                      for a, b in zip(knots[:-1], knots[1:], strict=True)]))
+    t, w = _gauss_panels(edges)
+    rate = _motor_command(model, ref, feedforward, t, 1)[1]          # (m, n)
+    phase = np.exp(-1j * omegas[:, None] * t[None, :]) * w[None, :]  # (k, m)
+    return phase @ rate
+
+
+def motor_rate_transform(model, motor_reference, feedforward, omegas, *, pose=None,
+                         t_end=None) -> np.ndarray:
+    """``∫₀^T θ̇_d(t) e^{−iω_k t} dt`` per mode frequency and joint, shape ``(k, n)`` [rad].
+
+    Closed form for per-joint trajectories (``feedforward="none"``), the linearisation at
+    ``pose`` (default: the plan's end) for ``feedforward="static"`` and for
+    :class:`~flexjoint.trajectories.arm_feedforward.ArmMotorReference` (module docstring);
+    Gauss-Legendre quadrature otherwise.
+    """
+    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+
+    mode = None
+    ref = motor_reference
+    if isinstance(ref, ArmMotorReference):
+        mode, base = ref.mode, ref.plan
+        if feedforward != "none":
+            raise InvalidParameterError(
+                "an ArmMotorReference is already a motor reference: use feedforward='none'")
+        model = ref.arm
+    else:
+        mode, base = feedforward, ref
+    trajs = _trajectories(base)
+    if trajs is None or mode not in ("none", "static", "exact"):
+        if t_end is None:
+            t_end = float(ref.t_f)
+        return _quadrature_transform(model, ref, feedforward, omegas, float(t_end))
+    Fq = _link_transform(trajs, omegas)
+    if mode == "none":
+        return Fq
+    q_f = np.array([float(tr.end) for tr in trajs]) if pose is None else np.asarray(pose)
+    G = np.asarray(model.links.gravity_jacobian(q_f), dtype=float)
+    Kinv = 1.0 / model.K
+    eye = np.eye(model.n_joints)
+    base_m = eye + Kinv[:, None] * G
+    if mode == "static":
+        return Fq @ base_m.T
+    M = np.asarray(model.links.mass_matrix(q_f), dtype=float)
+    out = np.empty_like(Fq)
+    for k, w in enumerate(omegas):
+        A = base_m + 1j * w * np.diag(Kinv * model.D_l) - w**2 * (Kinv[:, None] * M)
+        out[k] = A @ Fq[k]
+    return out
+
+
+# Filon-type quadrature: on each panel the integrand is replaced by its degree-7 interpolant at
+# the 8 Gauss-Legendre nodes and integrated against e^{−iωt} exactly (poly_exp_integral), so
+# the accuracy does not depend on ω (high modes need no finer grid).
+_GL_NODES = 0.5 * (np.polynomial.legendre.leggauss(8)[0] + 1.0)          # on [0, 1]
+_LAGRANGE = np.linalg.inv(np.vander(_GL_NODES, 8, increasing=True)).T   # rows: L_r coeffs
+_LAGRANGE_T = None
+
+
+def _lagrange_basis():
+    global _LAGRANGE_T
+    if _LAGRANGE_T is None:
+        from flexjoint._polyexp import PolyExpBasis
+
+        _LAGRANGE_T = PolyExpBasis(_LAGRANGE)
+    return _LAGRANGE_T
+
+
+def _filon_panels(knots, panels_per_segment):
+    """Panel starts and widths ``(a, h)`` on each segment between ``knots``."""
+    a_all, h_all = [], []
+    for a, b in zip(knots[:-1], knots[1:], strict=True):
+        if b - a <= 1e-12:
+            continue
+        e = np.linspace(a, b, panels_per_segment + 1)
+        a_all.append(e[:-1])
+        h_all.append(np.diff(e))
+    return np.concatenate(a_all), np.concatenate(h_all)
+
+
+def _filon_transform(values, a, h, omegas):
+    """``∫ v(t) e^{−iω_k t} dt`` from ``values`` (panels, 8, n) at the GL nodes -> (k, n)."""
+    basis = _lagrange_basis()
+    beta = omegas[:, None] * h[None, :]                      # (k, P)
+    L = basis(beta)                                           # (k, P, 8)
+    phase = h[None, :] * np.exp(-1j * omegas[:, None] * a[None, :])
+    return np.einsum("kp,kpr,prn->kn", phase, L, values)
+
+
+def _rigid_rate(links, qs):
+    """``τ̇_l = d/dt (M(q) q̈ + c(q, q̇) + g(q))`` along a path ``qs`` (5, m, n)."""
+    tau_dot = getattr(links, "_tau_dot", None)
+    if tau_dot is not None:                 # URDF: exact first derivative, no second one
+        out = np.empty(qs.shape[1:])
+        for k in range(qs.shape[1]):
+            q, v, acc, j = (np.ascontiguousarray(qs[i, k]) for i in range(4))
+            out[k] = tau_dot(q, v, acc, v, acc, j)
+        return out
+    return links.inverse_dynamics_derivatives(qs)[1]
+
+
+def _segment_knots(t_end, *sources):
+    knots = {0.0, float(t_end)}
+
+    def add(b):
+        if 0.0 < float(b) < t_end:
+            knots.add(float(b))
+
+    for src in sources:
+        for b in getattr(src, "breakpoints", ()) or ():
+            add(b)
+        for tr in _trajectories(src) or ():
+            add(tr.t_f)
+            for b in getattr(tr, "breakpoints", ()) or ():
+                add(b)
+    return sorted(knots)
+
+
+def _modes_batch(arm, q):
+    """Held-motor ``ω`` (m, n) [rad/s] and M-orthonormal shapes (m, n, n) at poses ``q``."""
+    M = np.asarray(arm.links.mass_matrix(q), dtype=float)
+    G = np.asarray(arm.links.gravity_jacobian(q), dtype=float)
+    S = np.diag(arm.K) + 0.5 * (G + np.swapaxes(G, -1, -2))
+    L = np.linalg.cholesky(0.5 * (M + np.swapaxes(M, -1, -2)))
+    Li = np.linalg.inv(L)
+    A = Li @ S @ np.swapaxes(Li, -1, -2)
+    w2, V = np.linalg.eigh(0.5 * (A + np.swapaxes(A, -1, -2)))
+    Phi = np.swapaxes(Li, -1, -2) @ V
+    if np.any(w2 <= 0.0):
+        bad = int(np.flatnonzero(np.any(w2 <= 0.0, axis=-1))[0])
+        raise InvalidParameterError(
+            f"the pose {np.degrees(q[bad]).round(6).tolist()} deg on the plan is statically "
+            "unstable with the motors held (K + dg/dq not positive definite)")
+    return np.sqrt(w2), Phi
+
+
+# ∫₀^{τ_r} L_s(τ) dτ for the Lagrange basis of the 8 Gauss nodes (cumulative phase in a panel)
+_LAGRANGE_CUM = np.array([[np.polyval(np.polyint(c[::-1]), tau) for c in _LAGRANGE]
+                          for tau in _GL_NODES])
+_GL_WEIGHTS = 0.5 * np.polynomial.legendre.leggauss(8)[1]
+
+
+def _modal_phasors(arm, model, link_plan, mref, ff, t_end, q_f, *, adiabatic: bool,
+                   panels_per_segment: int = 40):
+    """``(ω_f, Φ_f, C, Θ_T)``: goal modes, modal residual phasors and the end phase.
+
+    After ``t_end`` the modal coordinates are ``η_k(t) = −Re(e^{i(Θ_T,k + ω_f,k (t − t_end))}
+    C_k)``. ``C_k = ∫ ṗ_k √(ω_k/ω_f,k) e^{−iΘ_k} dt`` with ``ṗ_k = −φ_kᵀ ḟ / ω_k²``,
+    ``Θ_k = ∫ ω_k`` (adiabatic: modes along the plan) or ``ω_f,k t`` (frozen at ``q_f``).
+    """
+    knots = _segment_knots(t_end, link_plan, mref)
+    a, h = _filon_panels(knots, panels_per_segment)
+    P = a.size
+    t = (a[:, None] + h[:, None] * _GL_NODES[None, :]).ravel()
+    n = arm.n_joints
+    qs = np.asarray(link_plan.evaluate(t, 4), dtype=float)            # (5, m, n)
+    th = _motor_command(model, mref, ff, t, 2)                          # (3, m, n)
+    fdot = (_rigid_rate(arm.links, qs) + arm.D_l * qs[2] - arm.K * (th[1] - qs[1])
+            - arm.D * (th[2] - qs[2]))                                  # (m, n)
+    w_f, Phi_f = _modes_batch(arm, q_f[None, :])
+    w_f, Phi_f = w_f[0], Phi_f[0]
+    if adiabatic:
+        W, PH = _modes_batch(arm, qs[0])                                # (m, k), (m, n, k)
+        # continuity of the shapes along the plan, anchored at the goal's signs
+        ref_shape = Phi_f
+        for j in range(t.size - 1, -1, -1):
+            sgn = np.sign(np.einsum("nk,nk->k", PH[j], ref_shape))
+            sgn[sgn == 0.0] = 1.0
+            PH[j] *= sgn
+            ref_shape = PH[j]
+    else:
+        W = np.broadcast_to(w_f, (t.size, n))
+        PH = np.broadcast_to(Phi_f, (t.size, n, n))
+    pdot = -np.einsum("mnk,mn->mk", PH, fdot) / W**2 * np.sqrt(W / w_f)   # (m, k)
+    Wp = W.reshape(P, 8, n)
+    dtheta = h[:, None] * np.einsum("r,prk->pk", _GL_WEIGHTS, Wp)        # phase gained per panel
+    theta_a = np.concatenate([np.zeros((1, n)), np.cumsum(dtheta, axis=0)[:-1]])
+    wbar = dtheta / h[:, None]                                           # (P, k)
+    theta_nodes = theta_a[:, None, :] + h[:, None, None] * np.einsum("rs,psk->prk",
+                                                                     _LAGRANGE_CUM, Wp)
+    slow = pdot.reshape(P, 8, n) * np.exp(
+        -1j * (theta_nodes - theta_a[:, None, :]
+               - wbar[:, None, :] * (h[:, None, None] * _GL_NODES[None, :, None])))
+    basis = _lagrange_basis()
+    Lr = basis(wbar * h[:, None])                                        # (P, k, 8)
+    C = np.einsum("pk,pkr,prk->k", h[:, None] * np.exp(-1j * theta_a), Lr, slow)
+    theta_T = theta_a[-1] + dtheta[-1]
+    return w_f, Phi_f, C, theta_T
+
+
+def _window_grid(t0, settle, f_max):
+    n = int(min(200_000, max(2000, math.ceil(settle * f_max * 40))))
+    return np.linspace(t0, t0 + settle, n)
+
+
+#: ``modes=`` of :func:`modal_residual`
+MODAL_MODELS = ("adiabatic", "frozen", "linear")
+
+
+def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
+                   modes: str = "adiabatic", settle: float = 1.5,
+                   panels_per_segment: int = 40) -> ArmResidual:
+    """Fast modal estimate of the residual vibration of ``plan`` on ``arm``.
+
+    Parameters
+    ----------
+    arm : ElasticJointArm
+        The (true) arm whose held-motor modes carry the vibration.
+    plan : ArmPlan
+        The plan; its motor reference (with ``plan.feedforward``) is what the motors follow.
+    pose : array_like (n,), optional
+        Pose of the residual modes [rad] (default: the plan's goal).
+    model : ElasticJointArm, optional
+        The model the motor reference was computed with (default: the reference's ``arm``
+        if it has one, else ``arm``): the static term ``K⁻¹ g`` of ``feedforward="static"``.
+    method : {"window", "bound"}
+        ``"window"``: half the peak-to-peak of the superposed modal response over
+        ``[duration_s, duration_s + settle]`` (comparable with :func:`simulated_residual`);
+        ``"bound"``: ``Σ_k |Φ_ik||C_k|`` (an upper bound, independent of the window).
+    modes : {"adiabatic", "frozen", "linear"}
+        The motion model of the deviation ``e = q − q_d`` from the plan,
+        ``M(q_d) ë + (K + G(q_d)) e = −f``, ``f = τ_l(q_d, q̇_d, q̈_d) − K(θ_d − q_d)``:
+
+        * ``"adiabatic"`` (default): the exact forcing rate ``ḟ`` drives the held-motor modes
+          *along the plan* (``ω_k(t)``, ``φ_k(t)``), with the WKB phase ``Θ_k = ∫ ω_k dt``
+          and amplitude factor ``√(ω_k/ω_f)``; the residual modes are those at ``pose``.
+          Within 1.5 % of the simulation on planar2 up to 60° per joint.
+        * ``"frozen"``: the same forcing with the modes frozen at ``pose``. The phase error
+          ``∫(ω_k(t) − ω_f) dt`` makes it off by up to ~50 % on well-tuned plans (where the
+          residual is a fine cancellation).
+        * ``"linear"``: everything linearised at ``pose`` (closed form for polynomial plans,
+          ``C_k = ω_k⁻² φ_kᵀ K ∫ θ̇_d e^{−iω_k t} dt``); as inaccurate as ``"frozen"``.
+
+        ``"adiabatic"``/``"frozen"`` need the link plan's derivatives up to order 4.
+    settle : float
+        Window length [s] for ``"window"``.
+    panels_per_segment : int
+        Filon panels (8 Gauss nodes each) per smooth segment of the plan.
+
+    Returns
+    -------
+    ArmResidual
+        ``info``: ``modal_phasors`` (complex ``C_k``), ``pose``, ``modes``.
+    """
+    _check_arm(arm)
+    if method not in RESIDUAL_METHODS:
+        raise InvalidParameterError(
+            f"method must be one of {', '.join(RESIDUAL_METHODS)}, got {method!r}")
+    if modes not in MODAL_MODELS:
+        raise InvalidParameterError(
+            f"modes must be one of {', '.join(MODAL_MODELS)}, got {modes!r}")
+    link_plan, mref, ff, dur = _plan_parts(plan)
+    if model is None:
+        model = getattr(mref, "arm", None)
+        if model is None or not hasattr(model, "links"):
+            model = arm
+    q_f = _pose(arm, np.asarray(link_plan.end, dtype=float) if pose is None else pose, "pose")
+    held = held_motor_modes(arm, q_f)
+    if not held.stable:
+        raise InvalidParameterError(
+            f"the pose {np.degrees(q_f).round(6).tolist()} deg is statically unstable with the "
+            "motors held (K + dg/dq not positive definite); no residual vibration modes")
+    t_end = max(dur, float(link_plan.t_f))
+    if modes != "linear" and getattr(link_plan, "max_order", 4) < 4:
+        raise InvalidParameterError(
+            f"modes={modes!r} needs the link plan's derivatives up to order 4, the plan gives "
+            f"{link_plan.max_order}; use modes='linear' or a smoother plan")
+    if modes == "linear":
+        w = np.sqrt(held.omega_squared)
+        Phi = held.shapes
+        F = motor_rate_transform(model, mref, ff, w, pose=q_f, t_end=t_end)   # (k, n)
+        C = np.einsum("jk,j,kj->k", Phi, arm.K, F) / w**2
+        theta_T = w * t_end
+    else:
+        w, Phi, C, theta_T = _modal_phasors(arm, model, link_plan, mref, ff, t_end, q_f,
+                                            adiabatic=modes == "adiabatic",
+                                            panels_per_segment=panels_per_segment)
+    contrib = np.abs(Phi) * np.abs(C)[None, :]                          # (joint i, mode k)
+    if method == "bound":
+        amp = contrib.sum(axis=1)
+        window = (dur, float("inf"))
+        label = "modal-bound"
+    else:
+        settle = check_positive("settle", settle, unit="s")
+        big = contrib.max(axis=0) >= 1e-6 * max(contrib.max(), 1e-300)
+        fmax = float(np.max(w[big])) / (2 * np.pi) if np.any(big) else 1.0
+        t = _window_grid(dur, settle, fmax)
+        sig = -np.real(np.exp(1j * (theta_T[None, :] + (t[:, None] - t_end) * w[None, :]))
+                       * C[None, :])                                    # (m, k)
+        dq = sig @ Phi.T                                                 # (m, n)
+        amp = _half_p2p(dq)
+        window = (dur, dur + settle)
+        label = "modal-window"
+    return ArmResidual(residual_rad=float(amp.max()), per_joint_rad=amp, method=label,
+                       window_s=window, frequencies_hz=w / (2.0 * np.pi),
+                       modal_amplitudes_rad=np.abs(C), success=True, message="ok",
+                       info={"pose": q_f.tolist(), "modal_phasors": C, "modes": modes,
+                             "model": model.name, "arm": arm.name})
