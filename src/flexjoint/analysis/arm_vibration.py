@@ -516,10 +516,44 @@ def _ideal_motor(plant, model, mref, ff, x0, t_out, rtol, atol):
     return x, tau, "scipy-DOP853 (ideal motor)"
 
 
+def _tracking_model(plant, model):
+    """An arm whose motor drift is the plant's and whose references are the model's, or None.
+
+    With the plant's stiffness a uniform multiple ``s`` of the model's (``B``, ``F_m`` equal),
+    the model with ``K, D, D_l`` and every link mass scaled by ``s`` has the plant's motor
+    drift ``B⁻¹[K(θ−q) + D(θ̇−q̇) + F_m θ̇]`` and the model's ``K⁻¹ τ_l`` and ``K⁻¹ g``: a
+    fixed-time NTSMC on it tracks the model's motor reference exactly on the plant (the
+    ideal-motor motion model at compiled speed). Closed-form links only.
+    """
+    from flexjoint.models.links import Planar2Links, SingleLink
+
+    if not np.allclose(plant.B, model.B, rtol=1e-14) or not np.allclose(plant.F_m, model.F_m,
+                                                                          rtol=1e-14):
+        return None
+    ratio = plant.K / model.K
+    s = float(ratio[0])
+    if not np.allclose(ratio, s, rtol=1e-14, atol=0.0):
+        return None
+    if not np.allclose(plant.D, s * model.D, rtol=1e-14, atol=1e-300):
+        return None
+    links = model.links
+    if s == 1.0:
+        scaled = links
+    elif isinstance(links, Planar2Links):
+        scaled = Planar2Links(m1=links.m1 * s, m2=links.m2 * s, l1=links.l1, l2=links.l2,
+                              g0=links.g0)
+    elif isinstance(links, SingleLink):
+        scaled = SingleLink(J_l=links.J_l * s, Mgl=links.Mgl * s)
+    else:
+        return None
+    return model.replace(links=scaled, K=plant.K, D=plant.D, D_l=model.D_l * s,
+                         name=f"{model.name}[tracking]")
+
+
 def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=None,
                        settle: float | None = None, dt: float | None = None,
                        rtol: float = 1e-9, atol: float = 1e-11, solver: str = "auto",
-                       keep_series: bool = False) -> ArmResidual:
+                       keep_series: bool = False, fit_modes: bool = False) -> ArmResidual:
     """Residual vibration of ``plan`` by nonlinear simulation (the definition).
 
     Parameters
@@ -551,6 +585,11 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         ``solver=`` of :func:`flexjoint.simulate`.
     keep_series : bool
         Keep ``t``, ``q`` and ``tau`` in ``info``.
+    fit_modes : bool
+        Fit ``q_i − goal_i ≈ c_i + Σ_k Re(A_ik e^{iω_k t})`` over the window with the
+        plant's held-motor frequencies at the goal (linear least squares) and keep the
+        complex ``A`` (joint × mode) as ``info["contributions"]`` (the simulated counterpart
+        of the modal estimate's contributions).
 
     Returns
     -------
@@ -587,6 +626,20 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
     q_start = np.asarray(link_plan.evaluate(np.zeros(()), 0)[0], dtype=float)
     q0 = _link_equilibrium(plant, th0[0], q_start)
     x0 = np.concatenate([q0, np.zeros(plant.n_joints), th0[0], np.zeros(plant.n_joints)])
+    track = _tracking_model(plant, model) if ideal and ff in ("none", "static") else None
+    if track is not None:
+        from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+
+        if isinstance(mref, ArmMotorReference):
+            ref2 = ArmMotorReference(track, mref.plan, mref.mode)
+        elif track.links is model.links:
+            ref2 = mref
+        else:
+            ref2 = None      # a reference computed on the model that cannot be re-derived
+        if ref2 is not None:
+            ctrl = make_arm_controller("fixed-time", track, goal)
+            model = track
+            mref = ref2
     if ctrl is None:
         t_out = np.linspace(0.0, t1, int(round(t1 / dt)) + 1)
         if ideal:
@@ -604,6 +657,8 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         t, x = res.t, res.x
         tau = res.per_joint("tau")
         backend = res.metadata.get("integrator")
+        if ideal:
+            backend = f"{backend} (ideal motor: fixed-time NTSMC with the plant's motor drift)"
         message = res.message
     n = plant.n_joints
     win = t >= dur - 1e-12
@@ -612,13 +667,21 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
     offset = 0.5 * (dev.max(axis=0) + dev.min(axis=0))
     lim = plant.torque_limit
     info: dict[str, Any] = {
-        "controller": (("ideal-motor" if ideal else "open-loop") if ctrl is None
+        "controller": ("ideal-motor" if ideal else "open-loop" if ctrl is None
                        else ctrl.name), "backend": backend,
         "peak_motor_torque_Nm": [float(v) for v in np.abs(tau).max(axis=0)],
         "saturated": bool(np.any(np.abs(tau) > lim)), "plant": plant.name,
         "max_abs_deviation_rad": [float(v) for v in np.abs(dev).max(axis=0)]}
     if keep_series:
         info.update(t=t, q=x[:, :n], tau=tau)
+    if fit_modes:
+        w = np.sqrt(np.maximum(held_motor_modes(plant, goal).omega_squared, 0.0))
+        tw = t[win]
+        basis = np.concatenate([np.ones((tw.size, 1)), np.cos(np.outer(tw, w)),
+                                -np.sin(np.outer(tw, w))], axis=1)
+        coef, *_ = np.linalg.lstsq(basis, dev, rcond=None)
+        k = w.size
+        info["contributions"] = (coef[1:k + 1] + 1j * coef[k + 1:]).T
     return ArmResidual(residual_rad=float(amp.max()), per_joint_rad=amp, method="simulation",
                        window_s=(dur, t1), offset_rad=offset, success=True, message=message,
                        info=info)
@@ -912,7 +975,8 @@ def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
     Returns
     -------
     ArmResidual
-        ``info``: ``modal_phasors`` (complex ``C_k``), ``pose``, ``modes``.
+        ``info``: ``modal_phasors`` (complex ``C_k``), ``contributions`` (complex
+        ``Φ_ik C_k``, joint × mode), ``pose``, ``modes``.
     """
     _check_arm(arm)
     if method not in RESIDUAL_METHODS:
@@ -967,4 +1031,5 @@ def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
                        window_s=window, frequencies_hz=w / (2.0 * np.pi),
                        modal_amplitudes_rad=np.abs(C), success=True, message="ok",
                        info={"pose": q_f.tolist(), "modal_phasors": C, "modes": modes,
+                             "contributions": Phi * C[None, :],
                              "model": model.name, "arm": arm.name})

@@ -41,17 +41,36 @@ from flexjoint.trajectories.polynomial import HOTP, PolynomialTrajectory
 __all__ = ["plan_hotp_pso", "plan_robust_minmax", "robust_family_coefficients",
            "band_scenarios"]
 
-_QUINTIC = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0, 0.0, 0.0])
-_BUMP = np.array([0.0, 0.0, 0.0, 1.0, -3.0, 3.0, -1.0, 0.0])              # τ³(1−τ)³
-_BUMP_ODD = np.array([0.0, 0.0, 0.0, -1.0, 5.0, -9.0, 7.0, -2.0])         # τ³(1−τ)³(2τ−1)
+_QUINTIC = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])
+_BUMP = np.array([0.0, 0.0, 0.0, 1.0, -3.0, 3.0, -1.0])                   # τ³(1−τ)³
 
 
-def robust_family_coefficients(eps_a: float, eps_b: float) -> np.ndarray:
-    """Ascending coefficients of ``p = quintic − τ³(1−τ)³ (ε_a + ε_b (2τ − 1))`` (degree 7).
+def _bump_term(m: int) -> np.ndarray:
+    """Ascending coefficients of ``τ³(1−τ)³ P_m(2τ − 1)`` (``P_m``: Legendre polynomial)."""
+    from numpy.polynomial import legendre, polynomial
 
-    ``ε_b = 0`` is the HOTP of eq. 47 with ``ε6 = ε_a``.
+    leg = legendre.leg2poly(np.eye(m + 1)[m])            # P_m(u), ascending in u
+    # substitute u = 2τ − 1
+    pm = np.zeros(1)
+    for k, c in enumerate(leg):
+        pm = polynomial.polyadd(pm, c * polynomial.polypow([-1.0, 2.0], k))
+    return polynomial.polymul(_BUMP, pm)
+
+
+def robust_family_coefficients(eps) -> np.ndarray:
+    """Ascending coefficients of ``p = quintic − τ³(1−τ)³ Σ_m ε_m P_m(2τ − 1)``.
+
+    ``eps`` : sequence of float, the coefficients ``ε_0, ε_1, ...`` of the Legendre
+    polynomials ``P_m`` (``[ε6]`` alone is the HOTP of eq. 47). Rest to rest: ``p(0) = 0``,
+    ``p(1) = 1``, first and second derivatives zero at both ends for any ``ε``.
     """
-    return _QUINTIC - float(eps_a) * _BUMP - float(eps_b) * _BUMP_ODD
+    eps = np.atleast_1d(np.asarray(eps, dtype=float))
+    out = np.zeros(7 + eps.size)
+    out[:6] += _QUINTIC
+    for m, e in enumerate(eps):
+        t = _bump_term(m)
+        out[:t.size] -= e * t
+    return out
 
 
 def band_scenarios(move: ArmMove, *, n_stiffness: int = 5) -> list[tuple[str, float, float]]:
@@ -123,6 +142,85 @@ def _verify(move: ArmMove, plan: ArmPlan, scenarios, *, controller=None) -> dict
     return out
 
 
+def _polish(cost, vector, x0, bounds, max_nfev):
+    """Local least-squares refinement of the swarm's best on the modal phasors.
+
+    ``vector(x)`` is the real vector of the modal contributions ``Φ_ik C_k`` (all scenarios);
+    the refined point is kept only if it lowers ``cost``. Returns ``(x, cost, info)``.
+    """
+    from scipy.optimize import least_squares
+
+    b = np.asarray(bounds, dtype=float)
+    c0 = float(cost(x0))
+    try:
+        sol = least_squares(vector, np.clip(x0, b[:, 0], b[:, 1]), bounds=(b[:, 0], b[:, 1]),
+                            x_scale=b[:, 1] - b[:, 0], max_nfev=max_nfev, xtol=1e-12,
+                            ftol=1e-12, gtol=1e-12)
+    except (ValueError, np.linalg.LinAlgError) as exc:  # pragma: no cover - defensive
+        return x0, c0, {"used": False, "message": str(exc)}
+    c1 = float(cost(sol.x))
+    used = c1 < c0
+    return (sol.x if used else x0), min(c0, c1), {
+        "used": bool(used), "cost_before": c0, "cost_after": c1, "nfev": int(sol.nfev),
+        "message": str(sol.message)}
+
+
+def _refine_by_simulation(move, build, name, x0, bounds, scenarios, max_nfev):
+    """Bounded least squares on the *simulated* modal contributions (ideal motor tracking).
+
+    Each evaluation simulates every scenario (true arm perturbed, reference on the nominal
+    model) and fits the window's oscillation to the goal modes
+    (:func:`simulated_residual` with ``fit_modes=True``). Kept only if the worst simulated
+    residual falls. Returns ``(x, worst_simulated, info)``.
+    """
+    from scipy.optimize import least_squares
+
+    arms = [perturbed_arm(move.arm, stiffness_scale=ks, payload_scale=ps)
+            for _, ks, ps in scenarios]
+    cache = {}
+
+    def run(x):
+        key = tuple(np.round(np.asarray(x, dtype=float), 15))
+        if key not in cache:
+            plan = _static_plan(move, build(x), name, {})
+            rows = [simulated_residual(move, plan, arm=a, controller="ideal-motor",
+                                       rtol=1e-10, atol=1e-12, fit_modes=True)
+                    for a in arms]
+            vec = np.concatenate([np.concatenate([r.info["contributions"].real.ravel(),
+                                                  r.info["contributions"].imag.ravel()])
+                                  for r in rows])
+            cache[key] = (vec, max(r.residual_rad for r in rows))
+        return cache[key]
+
+    b = np.asarray(bounds, dtype=float)
+    x0 = np.clip(np.asarray(x0, dtype=float), b[:, 0], b[:, 1])
+    w0 = run(x0)[1]
+    sol = least_squares(lambda x: run(x)[0], x0, bounds=(b[:, 0], b[:, 1]),
+                        x_scale=b[:, 1] - b[:, 0], diff_step=1e-5, max_nfev=max_nfev,
+                        xtol=1e-10, ftol=1e-10, gtol=1e-12)
+    w1 = run(sol.x)[1]
+    used = w1 < w0
+    return (sol.x if used else x0), min(w0, w1), {
+        "used": bool(used), "worst_simulated_before_rad": float(w0),
+        "worst_simulated_after_rad": float(w1), "nfev": int(sol.nfev),
+        "n_simulations": len(cache) * len(arms), "message": str(sol.message),
+        "scenarios": [sc[0] for sc in scenarios]}
+
+
+def _auto_refine(move, refine):
+    if refine == "auto":
+        from flexjoint.models.links import Planar2Links, SingleLink
+
+        return isinstance(move.arm.links, (Planar2Links, SingleLink))
+    return bool(refine)
+
+
+def _contributions(arm, plan, model, modes, settle):
+    est = modal_residual(arm, plan, model=model, method="bound", modes=modes, settle=settle)
+    c = np.asarray(est.info["contributions"]).ravel()
+    return np.concatenate([c.real, c.imag])
+
+
 def _torque_ok(move: ArmMove, checks: dict) -> tuple[bool, str]:
     if move.torque_limit is None:
         return True, ""
@@ -141,7 +239,8 @@ def _torque_ok(move: ArmMove, checks: dict) -> tuple[bool, str]:
 def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=None,
                   eps6_bounds=(-10.0, 10.0), n_particles: int = 24, iterations: int = 40,
                   ftol: float = 0.05, verify: bool = True, modes: str = "adiabatic",
-                  controller=None) -> ArmPlan:
+                  controller=None, polish: bool = True, polish_nfev: int = 200,
+                  refine="auto", refine_nfev: int = 15) -> ArmPlan:
     """Per-joint HOTP (ε6, t_f) optimised by PSO on the modal residual estimate.
 
     Parameters
@@ -168,6 +267,18 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
         ``modes=`` of :func:`~flexjoint.analysis.arm_vibration.modal_residual`.
     controller : Controller or str, optional
         Controller of the simulated check (default: the move's).
+    polish : bool
+        Refine the swarm's best by bounded least squares on the modal contributions
+        ``Φ_ik C_k`` (kept only if it lowers the modal bound; ``info["polish"]``).
+    polish_nfev : int
+        Evaluation budget of the refinement.
+    refine : bool or "auto"
+        Then refine by least squares on the *simulated* modal contributions (ideal motor
+        tracking, ``refine_nfev`` evaluations, ``(d + 1)`` simulations each for the
+        Jacobian); removes the modal estimate's own error (~1 % of the quintic's residual)
+        near the optimum. ``"auto"``: for closed-form links only (URDF simulations are slow).
+    refine_nfev : int
+        Evaluation budget of that refinement.
 
     Returns
     -------
@@ -181,12 +292,23 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     n = move.n_joints
     lo, hi = _tf_bounds(move, tf_bounds)
     e_lo, e_hi = (float(v) for v in eps6_bounds)
-    n_tf = 1 if shared_tf else n
-    bounds = [(e_lo, e_hi)] * n + [(lo, hi)] * n_tf
+    moving = [j for j in range(n) if move.goal[j] != move.start[j]]
+    if not moving:
+        raise InvalidParameterError("the move has start == goal on every joint: nothing to plan")
+    nm = len(moving)
+    n_tf = 1 if shared_tf else nm
+    bounds = [(e_lo, e_hi)] * nm + [(lo, hi)] * n_tf
+
+    def split(x):
+        eps = np.zeros(n)
+        eps[moving] = x[:nm]
+        tfs = np.full(n, hi)
+        tfs[moving] = x[nm] if shared_tf else x[nm:]
+        return eps, tfs
 
     def build(x):
-        tfs = np.full(n, x[n]) if shared_tf else x[n:]
-        return [HOTP(float(x[j]), float(tfs[j]), float(move.start[j]), float(move.goal[j]))
+        eps, tfs = split(x)
+        return [HOTP(float(eps[j]), float(tfs[j]), float(move.start[j]), float(move.goal[j]))
                 for j in range(n)]
 
     def cost(x):
@@ -198,13 +320,25 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
         return np.array([cost(x) for x in X])
 
     res = pso(objective, bounds, n_particles=n_particles, iterations=iterations, rng=seed)
-    x = res.best_position
     ok, change = _converged(res.history, ftol)
-    tfs = np.full(n, x[n]) if shared_tf else x[n:]
+    x, best, pol = res.best_position, float(res.best_cost), {"used": False}
+    if polish:
+        def vector(xx):
+            return _contributions(move.arm, _static_plan(move, build(xx), "hotp-pso", {}),
+                                  move.arm, modes, move.settle)
+
+        x, best, pol = _polish(cost, vector, x, bounds, polish_nfev)
+        ok = ok or pol["used"]   # a polished optimum is a converged local one
+    ref_info = {"used": False}
+    if _auto_refine(move, refine):
+        x, _w, ref_info = _refine_by_simulation(move, build, "hotp-pso", x, bounds,
+                                                [("nominal", 1.0, 1.0)], refine_nfev)
+    eps, tfs = split(x)
     info: dict[str, Any] = {
-        "eps6": [float(v) for v in x[:n]], "t_f": [float(v) for v in tfs],
+        "eps6": [float(v) for v in eps], "t_f": [float(v) for v in tfs],
         "shared_tf": bool(shared_tf), "seed": res.seed, "modes": modes,
-        "modal_bound_rad": float(res.best_cost),
+        "modal_bound_rad": best, "swarm_bound_rad": float(res.best_cost), "polish": pol,
+        "refine": ref_info,
         "pso": {"history": res.history.tolist(), "n_evaluations": res.n_evaluations,
                 "n_particles": n_particles, "iterations": iterations,
                 "bounds": res.bounds.tolist(), "final_relative_change": change}}
@@ -232,24 +366,29 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
 
 
 def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=None,
-                       eps_bounds=(-10.0, 10.0), n_particles: int = 30, iterations: int = 50,
-                       ftol: float = 0.05, n_stiffness: int = 5, verify: bool = True,
-                       modes: str = "adiabatic", controller=None) -> ArmPlan:
+                       eps_bounds=(-30.0, 30.0), n_particles: int = 16, iterations: int = 12,
+                       ftol: float = 0.05, n_stiffness: int = 3, verify: bool = True,
+                       modes: str = "adiabatic", controller=None, polish: bool = True,
+                       polish_nfev: int = 60, n_terms: int = 4, refine="auto",
+                       refine_nfev: int = 15) -> ArmPlan:
     """Min over plans of the max modal residual over the move's robustness band (PSO).
 
-    Per joint ``p = quintic − τ³(1−τ)³ (ε_a + ε_b (2τ − 1))`` over ``t_f`` (per joint or
-    shared); the cost of a plan is the largest modal bound over :func:`band_scenarios`
+    Per joint ``p = quintic − τ³(1−τ)³ Σ_{m<n_terms} ε_m P_m(2τ − 1)``
+    (:func:`robust_family_coefficients`) and ``t_f`` (per joint or shared); the cost of a
+    plan is the largest modal bound over :func:`band_scenarios`
     (the true arm perturbed, the motor reference computed on the nominal model). The final
     verdict is by simulation on the band's corners (``stiffness_band`` low/high, nominal,
     payload): ``info["checks"]``.
 
-    Parameters are those of :func:`plan_hotp_pso`, plus ``eps_bounds`` (range of ``ε_a`` and
-    ``ε_b``) and ``n_stiffness`` (stiffness samples of the band in the cost).
+    Parameters are those of :func:`plan_hotp_pso` (``refine`` uses every band scenario),
+    plus ``eps_bounds`` (range of every
+    ``ε_m``), ``n_terms`` (Legendre terms per joint) and ``n_stiffness`` (stiffness samples
+    of the band in the cost).
 
     Returns
     -------
     ArmPlan
-        ``name="robust-minmax"``; ``info``: ``eps_a``, ``eps_b``, ``t_f``,
+        ``name="robust-minmax"``; ``info``: ``eps`` (per joint, ``n_terms`` each), ``t_f``,
         ``worst_modal_bound_rad``, ``checks`` (per scenario: simulated and modal residual).
     """
     if not isinstance(move, ArmMove):
@@ -259,13 +398,26 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     lo, hi = _tf_bounds(move, tf_bounds)
     e_lo, e_hi = (float(v) for v in eps_bounds)
     n_tf = 1 if shared_tf else n
-    bounds = [(e_lo, e_hi)] * (2 * n) + [(lo, hi)] * n_tf
+    m = check_int("n_terms", n_terms, minimum=1)
+    moving = [j for j in range(n) if move.goal[j] != move.start[j]]
+    if not moving:
+        raise InvalidParameterError("the move has start == goal on every joint: nothing to plan")
+    ne = m * len(moving)
+    n_tf = 1 if shared_tf else len(moving)
+    bounds = [(e_lo, e_hi)] * ne + [(lo, hi)] * n_tf
     scen = band_scenarios(move, n_stiffness=n_stiffness)
     arms = [perturbed_arm(move.arm, stiffness_scale=ks, payload_scale=ps) for _, ks, ps in scen]
 
+    def split(x):
+        eps = np.zeros((n, m))
+        eps[moving] = np.asarray(x[:ne]).reshape(len(moving), m)
+        tfs = np.full(n, hi)
+        tfs[moving] = x[ne] if shared_tf else np.asarray(x[ne:])
+        return eps, tfs
+
     def build(x):
-        tfs = np.full(n, x[2 * n]) if shared_tf else x[2 * n:]
-        return [PolynomialTrajectory(robust_family_coefficients(x[j], x[n + j]), float(tfs[j]),
+        eps, tfs = split(x)
+        return [PolynomialTrajectory(robust_family_coefficients(eps[j]), float(tfs[j]),
                                      float(move.start[j]), float(move.goal[j]))
                 for j in range(n)]
 
@@ -278,14 +430,27 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
         return np.array([cost(x) for x in X])
 
     res = pso(objective, bounds, n_particles=n_particles, iterations=iterations, rng=seed)
-    x = res.best_position
     ok, change = _converged(res.history, ftol)
-    tfs = np.full(n, x[2 * n]) if shared_tf else x[2 * n:]
+    x, best, pol = res.best_position, float(res.best_cost), {"used": False}
+    if polish:
+        def vector(xx):
+            plan = _static_plan(move, build(xx), "robust-minmax", {})
+            return np.concatenate([_contributions(a, plan, move.arm, modes, move.settle)
+                                   for a in arms])
+
+        x, best, pol = _polish(cost, vector, x, bounds, polish_nfev)
+        ok = ok or pol["used"]
+    ref_info = {"used": False}
+    if _auto_refine(move, refine):
+        x, _w, ref_info = _refine_by_simulation(move, build, "robust-minmax", x, bounds, scen,
+                                                refine_nfev)
+    eps, tfs = split(x)
     info: dict[str, Any] = {
-        "eps_a": [float(v) for v in x[:n]], "eps_b": [float(v) for v in x[n:2 * n]],
-        "t_f": [float(v) for v in tfs], "shared_tf": bool(shared_tf), "seed": res.seed,
+        "eps": eps.tolist(), "n_terms": m, "t_f": [float(v) for v in tfs],
+        "shared_tf": bool(shared_tf), "seed": res.seed,
         "modes": modes, "scenarios": [s[0] for s in scen],
-        "worst_modal_bound_rad": float(res.best_cost),
+        "worst_modal_bound_rad": best, "swarm_bound_rad": float(res.best_cost),
+        "polish": pol, "refine": ref_info,
         "pso": {"history": res.history.tolist(), "n_evaluations": res.n_evaluations,
                 "n_particles": n_particles, "iterations": iterations,
                 "bounds": res.bounds.tolist(), "final_relative_change": change}}
@@ -311,7 +476,7 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
             ok = False
     plan.success = bool(ok)
     plan.message = "; ".join(messages) if messages else (
-        f"converged: worst modal bound over the band {res.best_cost:.3g} rad"
+        f"converged: worst modal bound over the band {best:.3g} rad"
         + (f", worst simulated {info['worst_simulated_residual_rad']:.3g} rad"
            if verify else ""))
     return plan
