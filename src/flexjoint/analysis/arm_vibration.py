@@ -651,7 +651,9 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         message = "ok"
     else:
         save = 10 if dt < 1e-3 else 1
-        res = fj.simulate(plant, ctrl, mref, t_span=(0.0, t1), model=model, x0=x0,
+        # two steps past the window: the compiled adaptive backend can leave its very last
+        # output sample unfilled when n·dt rounds past t1 (seen with t1 = 2.3 s, dt = 1 ms)
+        res = fj.simulate(plant, ctrl, mref, t_span=(0.0, t1 + 2.0 * dt), model=model, x0=x0,
                           feedforward=ff, dt=dt, rtol=rtol, atol=atol, solver=solver,
                           save_every=save)
         t, x = res.t, res.x
@@ -661,6 +663,8 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
             backend = f"{backend} (ideal motor: fixed-time NTSMC with the plant's motor drift)"
         message = res.message
     n = plant.n_joints
+    keep = t <= t1 + 1e-9
+    t, x, tau = t[keep], x[keep], tau[keep]
     win = t >= dur - 1e-12
     dev = x[win, :n] - goal
     amp = _half_p2p(dev)
@@ -975,8 +979,9 @@ def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
     Returns
     -------
     ArmResidual
-        ``info``: ``modal_phasors`` (complex ``C_k``), ``contributions`` (complex
-        ``Φ_ik C_k``, joint × mode), ``pose``, ``modes``.
+        ``info``: ``modal_phasors`` (complex ``C_k``), ``contributions`` (complex ``A_ik``
+        with ``q_i − goal_i = Re Σ_k A_ik e^{iω_k t}`` after the move, joint × mode: the
+        convention of ``simulated_residual(..., fit_modes=True)``), ``pose``, ``modes``.
     """
     _check_arm(arm)
     if method not in RESIDUAL_METHODS:
@@ -1031,5 +1036,6 @@ def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
                        window_s=window, frequencies_hz=w / (2.0 * np.pi),
                        modal_amplitudes_rad=np.abs(C), success=True, message="ok",
                        info={"pose": q_f.tolist(), "modal_phasors": C, "modes": modes,
-                             "contributions": Phi * C[None, :],
+                             "contributions": -Phi * (C * np.exp(1j * (theta_T - w * t_end)))[
+                                 None, :],
                              "model": model.name, "arm": arm.name})

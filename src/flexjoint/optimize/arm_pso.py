@@ -13,9 +13,11 @@ Both planners optimise per-joint polynomial link plans with the existing particl
   band of the move (stiffness ``stiffness_band``, payload ``payload_scale``), with a richer
   per-joint family ``p = quintic − τ³(1−τ)³ (ε_a + ε_b (2τ − 1))`` (``ε_b = 0``: the HOTP).
 
-A run whose swarm is still improving at the end (relative change of the best cost over the
-last quarter of the iterations above ``ftol``) returns ``success=False`` with a message that
-says so, as does a plan that violates the move's torque limit in the simulated check.
+A run whose swarm has not converged (the best cost still fell by more than ``ftol`` over the
+last quarter of the iterations, or the final swarm still spans more than 10 % of the box in
+some dimension) and whose local least-squares polish did not converge either returns
+``success=False`` with a message that says so, as does a plan that violates the move's torque
+limit in the simulated check.
 Randomness only through ``seed`` (recorded in ``info``).
 """
 
@@ -87,11 +89,17 @@ def band_scenarios(move: ArmMove, *, n_stiffness: int = 5) -> list[tuple[str, fl
     return out
 
 
-def _converged(history: np.ndarray, ftol: float) -> tuple[bool, float]:
+def _converged(res, ftol: float, xtol: float = 0.1) -> tuple[bool, float, float]:
+    """Swarm convergence: the best cost fell by <= ``ftol`` (relative) over the last quarter
+    of the iterations and the final swarm spans <= ``xtol`` of the box in every dimension."""
+    history = res.history
     k = max(1, len(history) // 4)
     old, new = float(history[-1 - k]), float(history[-1])
     change = (old - new) / max(abs(old), 1e-300)
-    return change <= ftol, change
+    final = res.positions[-1]
+    span = res.bounds[:, 1] - res.bounds[:, 0]
+    spread = float(np.max((final.max(axis=0) - final.min(axis=0)) / span))
+    return (change <= ftol and spread <= xtol), change, spread
 
 
 def _check_swarm(n_particles, iterations, ftol):
@@ -161,8 +169,8 @@ def _polish(cost, vector, x0, bounds, max_nfev):
     c1 = float(cost(sol.x))
     used = c1 < c0
     return (sol.x if used else x0), min(c0, c1), {
-        "used": bool(used), "cost_before": c0, "cost_after": c1, "nfev": int(sol.nfev),
-        "message": str(sol.message)}
+        "used": bool(used), "converged": bool(used and sol.status > 0), "cost_before": c0,
+        "cost_after": c1, "nfev": int(sol.nfev), "message": str(sol.message)}
 
 
 def _refine_by_simulation(move, build, name, x0, bounds, scenarios, max_nfev):
@@ -302,8 +310,9 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     def split(x):
         eps = np.zeros(n)
         eps[moving] = x[:nm]
-        tfs = np.full(n, hi)
+        tfs = np.empty(n)
         tfs[moving] = x[nm] if shared_tf else x[nm:]
+        tfs[[j for j in range(n) if j not in moving]] = np.max(tfs[moving])
         return eps, tfs
 
     def build(x):
@@ -319,8 +328,9 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     def objective(X):
         return np.array([cost(x) for x in X])
 
-    res = pso(objective, bounds, n_particles=n_particles, iterations=iterations, rng=seed)
-    ok, change = _converged(res.history, ftol)
+    res = pso(objective, bounds, n_particles=n_particles, iterations=iterations, rng=seed,
+              record_positions=True)
+    ok, change, spread = _converged(res, ftol)
     x, best, pol = res.best_position, float(res.best_cost), {"used": False}
     if polish:
         def vector(xx):
@@ -328,7 +338,7 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
                                   move.arm, modes, move.settle)
 
         x, best, pol = _polish(cost, vector, x, bounds, polish_nfev)
-        ok = ok or pol["used"]   # a polished optimum is a converged local one
+        ok = ok or pol["converged"]   # a converged local refinement of the swarm's best
     ref_info = {"used": False}
     if _auto_refine(move, refine):
         x, _w, ref_info = _refine_by_simulation(move, build, "hotp-pso", x, bounds,
@@ -341,15 +351,17 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
         "refine": ref_info,
         "pso": {"history": res.history.tolist(), "n_evaluations": res.n_evaluations,
                 "n_particles": n_particles, "iterations": iterations,
-                "bounds": res.bounds.tolist(), "final_relative_change": change}}
+                "bounds": res.bounds.tolist(), "final_relative_change": change,
+                "final_spread": spread}}
     plan = _static_plan(move, build(x), "hotp-pso", info)
     info["modal_residual_rad"] = modal_residual(move.arm, plan, modes=modes,
                                                 settle=move.settle).residual_rad
     messages = []
     if not ok:
-        messages.append(f"PSO did not converge: the best modal residual still fell by "
-                        f"{change:.1%} over the last quarter of {iterations} iterations; "
-                        "raise iterations or n_particles")
+        messages.append(f"PSO did not converge: over the last quarter of {iterations} "
+                        f"iterations the best modal residual fell by {change:.1%} and the swarm "
+                        f"still spans {spread:.0%} of the box (and no converged polish); raise "
+                        "iterations or n_particles")
     if verify:
         checks = _verify(move, plan, [("nominal", 1.0, 1.0)], controller=controller)
         info["simulated_residual_rad"] = checks["nominal"]["simulated_rad"]
@@ -411,8 +423,9 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     def split(x):
         eps = np.zeros((n, m))
         eps[moving] = np.asarray(x[:ne]).reshape(len(moving), m)
-        tfs = np.full(n, hi)
+        tfs = np.empty(n)
         tfs[moving] = x[ne] if shared_tf else np.asarray(x[ne:])
+        tfs[[j for j in range(n) if j not in moving]] = np.max(tfs[moving])
         return eps, tfs
 
     def build(x):
@@ -429,8 +442,9 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     def objective(X):
         return np.array([cost(x) for x in X])
 
-    res = pso(objective, bounds, n_particles=n_particles, iterations=iterations, rng=seed)
-    ok, change = _converged(res.history, ftol)
+    res = pso(objective, bounds, n_particles=n_particles, iterations=iterations, rng=seed,
+              record_positions=True)
+    ok, change, spread = _converged(res, ftol)
     x, best, pol = res.best_position, float(res.best_cost), {"used": False}
     if polish:
         def vector(xx):
@@ -439,7 +453,7 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
                                    for a in arms])
 
         x, best, pol = _polish(cost, vector, x, bounds, polish_nfev)
-        ok = ok or pol["used"]
+        ok = ok or pol["converged"]
     ref_info = {"used": False}
     if _auto_refine(move, refine):
         x, _w, ref_info = _refine_by_simulation(move, build, "robust-minmax", x, bounds, scen,
@@ -453,12 +467,14 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
         "polish": pol, "refine": ref_info,
         "pso": {"history": res.history.tolist(), "n_evaluations": res.n_evaluations,
                 "n_particles": n_particles, "iterations": iterations,
-                "bounds": res.bounds.tolist(), "final_relative_change": change}}
+                "bounds": res.bounds.tolist(), "final_relative_change": change,
+                "final_spread": spread}}
     plan = _static_plan(move, build(x), "robust-minmax", info)
     messages = []
     if not ok:
-        messages.append(f"PSO did not converge: the worst-case modal residual still fell by "
-                        f"{change:.1%} over the last quarter of {iterations} iterations; "
+        messages.append(f"PSO did not converge: over the last quarter of {iterations} "
+                        f"iterations the worst-case modal residual fell by {change:.1%} and the "
+                        f"swarm still spans {spread:.0%} of the box (and no converged polish); "
                         "raise iterations or n_particles")
     if verify:
         lo_s, hi_s = move.stiffness_band

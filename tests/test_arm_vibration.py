@@ -1,0 +1,270 @@
+"""Modes and residual vibration of arm plans, payload scaling, PSO arm planners (issue 12).
+
+Independent references: the single-joint closed forms (``sqrt((K + Mgl cos q)/J_l)``,
+:func:`flexjoint.analysis.vibration.residual_vibration`), the hand-written linearisation of a
+PD loop, pinocchio on a URDF with the payload written into the file, scipy integration of the
+ideal-motor model, and the nonlinear compiled simulation for the modal estimate.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import flexjoint as fj
+from flexjoint.analysis.arm_vibration import (
+    closed_loop_modes,
+    modal_residual,
+    modes_along_path,
+    perturbed_arm,
+    simulated_residual,
+)
+from flexjoint.analysis.vibration import residual_vibration
+from flexjoint.control.pd_gravity import PDGravity
+from flexjoint.errors import InvalidParameterError
+from flexjoint.models.arm import ElasticJointArm, robot_data_dir
+from flexjoint.models.links import Planar2Links, SingleLink, URDFLinks, planar2_urdf
+from flexjoint.optimize.arm_problem import ArmMove, ArmPlan
+from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+from flexjoint.trajectories.joint_space import joint_plan
+from flexjoint.trajectories.polynomial import HOTP
+
+pytest.importorskip("pinocchio")
+
+
+@pytest.fixture(scope="module")
+def planar2():
+    return ElasticJointArm.from_robot("planar2")
+
+
+def _static(arm, lp, name="plan"):
+    return ArmPlan(name=name, link_plan=lp, motor_reference=ArmMotorReference(arm, lp, "static"),
+                   duration_s=lp.t_f)
+
+
+# ------------------------------------------------------------------------------------ modes
+def test_single_joint_modes_along_path_closed_form():
+    p = fj.JointParams.paper()
+    arm = ElasticJointArm.single_joint(p)
+    lp = joint_plan("quintic", [0.1], [1.4], 2.0)
+    pm = modes_along_path(arm, lp, n=17)
+    expected = np.sqrt((p.K + p.Mgl * np.cos(pm.q[:, 0])) / p.J_l) / (2 * np.pi)
+    np.testing.assert_allclose(pm.frequencies_hz[:, 0], expected, rtol=1e-13)
+    np.testing.assert_allclose(pm.shapes[:, 0, 0], 1.0 / math.sqrt(p.J_l), rtol=1e-13)
+    assert pm.stable.all() and pm.t[0] == 0.0 and pm.t[-1] == 2.0
+    json.dumps(pm.to_dict())
+
+
+def test_planar2_modes_along_path_vary_and_match_pointwise(planar2):
+    lp = joint_plan("quintic", [0.0, 0.0], np.radians([60.0, -30.0]), 1.5)
+    pm = modes_along_path(planar2, lp, t=[0.0, 0.75, 1.5])
+    for j in range(3):
+        ref = fj.analysis.modes.held_motor_modes(planar2, pm.q[j])
+        np.testing.assert_allclose(pm.frequencies_hz[j], ref.frequencies_hz, rtol=1e-13)
+    assert pm.variation[1] > 0.1          # the second mode drops by > 10 % over the move
+
+
+def test_closed_loop_pd_single_joint_against_hand_linearisation():
+    p = fj.JointParams.paper()
+    arm = ElasticJointArm.single_joint(p)
+    q = 0.7
+    kp, kd = 300.0, 40.0
+    ctrl = PDGravity.for_arm(arm, [q], kp=kp, kd=kd)
+    res = closed_loop_modes(arm, [q], ctrl)
+    assert res.linearizable and res.stable
+    K, B, J, c = p.K, p.J_m, p.J_l, p.Mgl * math.cos(q)
+    A = np.array([[0.0, 1.0, 0.0, 0.0],
+                  [-(K + c) / J, 0.0, K / J, 0.0],
+                  [0.0, 0.0, 0.0, 1.0],
+                  [K / B, 0.0, -(K + kp) / B, -kd / B]])
+    np.testing.assert_allclose(res.jacobian, A, rtol=1e-7, atol=1e-7)
+    lam = np.linalg.eigvals(A)
+    lam = lam[lam.imag > 0]
+    lam = lam[np.argsort(lam.imag)]
+    np.testing.assert_allclose(res.frequencies_hz, lam.imag / (2 * np.pi), rtol=1e-7)
+    np.testing.assert_allclose(res.damping_ratios, -lam.real / np.abs(lam), rtol=1e-6)
+    json.dumps(res.to_dict())
+
+
+@pytest.mark.parametrize("name", ["fixed-time", "finite-time"])
+def test_closed_loop_fractional_laws_are_not_linearisable(planar2, name):
+    res = closed_loop_modes(planar2, np.radians([60.0, -30.0]), name)
+    assert not res.linearizable
+    assert res.frequencies_hz is None and res.eigenvalues is None and res.stable is None
+    assert "no linearisation" in res.message
+    np.testing.assert_allclose(res.held_motor_hz,
+                               fj.analysis.modes.held_motor_modes(
+                                   planar2, np.radians([60.0, -30.0])).frequencies_hz)
+
+
+def test_closed_loop_rejects_a_pose_that_is_not_an_equilibrium(planar2):
+    ctrl = PDGravity.for_arm(planar2, [0.0, 0.0])
+    with pytest.raises(InvalidParameterError, match="not a rest equilibrium"):
+        closed_loop_modes(planar2, [0.5, 0.2], ctrl)
+    with pytest.raises(InvalidParameterError, match="open-loop"):
+        closed_loop_modes(planar2, [0.5, 0.2], "open-loop")
+
+
+# ------------------------------------------------------------------------ residual vibration
+@pytest.mark.parametrize("modes", ["adiabatic", "frozen", "linear"])
+def test_modal_estimate_of_one_joint_is_the_closed_form(modes):
+    p = fj.JointParams(K=120.0, J_m=10.0, J_l=8.0, Mgl=0.0)
+    arm = ElasticJointArm.single_joint(p)
+    tr = HOTP(0.37, 2.4, 0.2, 1.1)
+    lp = fj.trajectories.joint_space.JointSpacePlan([tr])
+    plan = _static(arm, lp)
+    expected = residual_vibration(tr, p)
+    bound = modal_residual(arm, plan, method="bound", modes=modes)
+    assert bound.residual_rad == pytest.approx(expected.rad, rel=1e-9)
+    window = modal_residual(arm, plan, modes=modes)
+    assert window.residual_rad == pytest.approx(expected.rad, rel=1e-5)
+
+
+@pytest.mark.parametrize("deg", [5.0, 30.0])
+def test_modal_estimate_matches_simulation_on_planar2(planar2, deg):
+    goal = np.radians([deg, -deg / 2])
+    for fam in ("quintic", "hotp"):
+        plan = _static(planar2, joint_plan(fam, [0.0, 0.0], goal, 1.5, eps6=0.5))
+        sim = simulated_residual(planar2, plan, rtol=1e-11, atol=1e-13)
+        est = modal_residual(planar2, plan)
+        # measured: within 0.4 % up to 30° (docs/arm-vibration.md); tolerance 2 %
+        assert est.residual_rad == pytest.approx(sim.residual_rad, rel=0.02)
+        np.testing.assert_allclose(est.per_joint_rad, sim.per_joint_rad, rtol=0.03)
+    # the goal-frozen estimate misses the phase accumulated along the path
+    frozen = modal_residual(planar2, plan, modes="frozen")
+    assert abs(frozen.residual_rad / sim.residual_rad - 1.0) > 0.05
+
+
+def test_simulated_fit_recovers_the_modal_contributions(planar2):
+    plan = _static(planar2, joint_plan("quintic", [0.0, 0.0], np.radians([2.0, -1.0]), 0.8))
+    sim = simulated_residual(planar2, plan, rtol=1e-11, atol=1e-13, fit_modes=True)
+    est = modal_residual(planar2, plan)
+    A = sim.info["contributions"]
+    B = est.info["contributions"]
+    # same complex amplitudes per joint and mode (phase convention e^{iωt}, absolute time)
+    np.testing.assert_allclose(np.abs(A), np.abs(B), rtol=0.01, atol=1e-3 * np.abs(B).max())
+    big = np.abs(B) > 0.1 * np.abs(B).max()
+    np.testing.assert_allclose(np.angle(A[big] / B[big]), 0.0, atol=0.02)
+
+
+def test_ideal_motor_compiled_equals_scipy_on_a_stiffness_change(planar2):
+    from flexjoint.analysis import arm_vibration as av
+
+    plan = _static(planar2, joint_plan("quintic", [0.0, 0.0], np.radians([20.0, -10.0]), 1.0))
+    soft = perturbed_arm(planar2, stiffness_scale=0.8)
+    fast = simulated_residual(planar2, plan, arm=soft, controller="ideal-motor", settle=0.5,
+                              rtol=1e-11, atol=1e-13)
+    assert "ideal motor" in fast.info["backend"] and "arm-compiled" in fast.info["backend"]
+    t = np.linspace(0.0, 1.5, 1501)
+    q0 = av._link_equilibrium(soft, planar2.static_motor_angle(np.zeros(2)), np.zeros(2))
+    x0 = np.concatenate([q0, np.zeros(2)])
+    x, _tau, _ = av._ideal_motor(soft, planar2, plan.motor_reference, "none", x0, t, 1e-11,
+                                 1e-13)
+    dev = x[1000:, :2] - np.radians([20.0, -10.0])
+    ref = 0.5 * (dev.max(axis=0) - dev.min(axis=0))
+    np.testing.assert_allclose(fast.per_joint_rad, ref, rtol=1e-6)
+    json.dumps(fast.to_dict())
+
+
+def test_residual_input_errors(planar2):
+    plan = _static(planar2, joint_plan("quintic", [0.0, 0.0], [0.3, 0.1], 1.0))
+    with pytest.raises(InvalidParameterError, match="method"):
+        modal_residual(planar2, plan, method="peak")
+    with pytest.raises(InvalidParameterError, match="modes"):
+        modal_residual(planar2, plan, modes="exact")
+    with pytest.raises(InvalidParameterError, match="ArmPlan"):
+        simulated_residual(planar2, object())
+    with pytest.raises(InvalidParameterError, match="controller"):
+        simulated_residual(planar2, plan, controller="bang-bang")
+    with pytest.raises(InvalidParameterError, match="pose"):
+        modal_residual(planar2, plan, pose=[0.0])
+
+
+# ---------------------------------------------------------------------------- perturbations
+def test_perturbed_arm_scales_stiffness_and_payload(planar2):
+    assert perturbed_arm(planar2) is planar2
+    p = perturbed_arm(planar2, stiffness_scale=0.8, payload_scale=1.5)
+    np.testing.assert_allclose(p.K, 0.8 * planar2.K)
+    assert p.links.m2 == pytest.approx(1.5) and p.links.m1 == planar2.links.m1
+    assert "K×0.8" in p.name and "payload×1.5" in p.name
+    np.testing.assert_allclose(planar2.K, [200.0, 100.0])      # unchanged
+    with pytest.raises(InvalidParameterError, match="stiffness_scale"):
+        perturbed_arm(planar2, stiffness_scale=0.0)
+    sl = SingleLink(J_l=8.0, Mgl=10.0).with_payload_scale(2.0)
+    assert (sl.J_l, sl.Mgl) == (16.0, 20.0)
+
+
+def test_payload_scaling_against_pinocchio_on_the_written_urdf(tmp_path):
+    scaled = Planar2Links().with_payload_scale(1.5)
+    path = tmp_path / "heavy.urdf"
+    path.write_text(planar2_urdf(2.0, 1.5, 0.5, 0.4), encoding="utf-8")
+    written = URDFLinks(path)                                # payload written into the file
+    scaled_pin = URDFLinks(robot_data_dir() / "planar2.urdf").with_payload_scale(1.5)
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-2.0, 2.0, (4, 2)):
+        # the URDF's 1e-9 placeholder inertias are scaled too: tolerance 1e-8
+        np.testing.assert_allclose(scaled_pin.mass_matrix(q), written.mass_matrix(q),
+                                   rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(scaled_pin.mass_matrix(q), scaled.mass_matrix(q),
+                                   rtol=1e-7, atol=1e-8)
+        np.testing.assert_allclose(scaled_pin.gravity(q), scaled.gravity(q), rtol=1e-12,
+                                   atol=1e-12)
+    assert scaled_pin.payload_scale == 1.5 and "payload_scale=1.5" in repr(scaled_pin)
+    import pickle
+
+    again = pickle.loads(pickle.dumps(scaled_pin))
+    np.testing.assert_allclose(again.mass_matrix([0.3, 0.2]), scaled_pin.mass_matrix([0.3, 0.2]))
+
+
+def test_ur5_payload_scales_the_last_body_only():
+    ur5 = ElasticJointArm.from_robot("ur5")
+    heavy = perturbed_arm(ur5, payload_scale=1.5)
+    m0, m1 = ur5.links.model.inertias, heavy.links.model.inertias
+    last = ur5.links.model.njoints - 1
+    assert m1[last].mass == pytest.approx(1.5 * m0[last].mass)
+    np.testing.assert_allclose(np.array(m1[last].inertia), 1.5 * np.array(m0[last].inertia))
+    np.testing.assert_allclose(np.array(m1[last].lever), np.array(m0[last].lever))
+    for i in range(1, last):
+        assert m1[i].mass == m0[i].mass
+
+
+# ---------------------------------------------------------------------------------- planners
+def test_hotp_pso_beats_the_quintic_by_simulation(planar2):
+    from flexjoint.optimize.arm_pso import plan_hotp_pso
+
+    move = ArmMove(planar2, [0.0, 0.0], np.radians([60.0, -30.0]), t_f=1.5)
+    quintic = _static(planar2, joint_plan("quintic", move.start, move.goal, 1.5))
+    q_res = simulated_residual(move, quintic).residual_rad
+    plan = plan_hotp_pso(move, seed=0, n_particles=8, iterations=6, refine=False)
+    assert plan.name == "hotp-pso" and plan.info["seed"] == 0
+    assert plan.duration_s <= 1.5 + 1e-12
+    sim = plan.info["simulated_residual_rad"]
+    assert sim == pytest.approx(simulated_residual(move, plan).residual_rad, rel=1e-6)
+    assert sim < q_res / 20.0, (sim, q_res)
+    assert "modal_residual_rad" in plan.info and plan.info["pso"]["n_evaluations"] == 8 * 7
+
+
+def test_pso_planner_reports_non_convergence(planar2):
+    from flexjoint.optimize.arm_pso import plan_hotp_pso
+
+    move = ArmMove(planar2, [0.0, 0.0], np.radians([60.0, -30.0]), t_f=1.5)
+    plan = plan_hotp_pso(move, seed=1, n_particles=4, iterations=4, ftol=1e-12, polish=False,
+                         refine=False, verify=False)
+    assert not plan.success and "did not converge" in plan.message
+
+
+def test_robust_family_and_band():
+    from flexjoint.optimize.arm_pso import band_scenarios, robust_family_coefficients
+    from flexjoint.trajectories.polynomial import hotp_coefficients
+
+    np.testing.assert_allclose(robust_family_coefficients([0.7])[:7], hotp_coefficients(0.7))
+    c = robust_family_coefficients([1.0, -2.0, 3.0, 0.5])
+    tr = fj.PolynomialTrajectory(c, 1.0, 0.0, 1.0)
+    ends = tr.evaluate(np.array([0.0, 1.0]), 2)
+    np.testing.assert_allclose(ends, [[0.0, 1.0], [0.0, 0.0], [0.0, 0.0]], atol=1e-12)
+    move = ArmMove(ElasticJointArm.from_robot("planar2"), [0.0, 0.0], [0.5, 0.1])
+    labels = [s[0] for s in band_scenarios(move, n_stiffness=3)]
+    assert labels == ["stiffness x0.8", "stiffness x1", "stiffness x1.2", "payload x1.5"]
