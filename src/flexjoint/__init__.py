@@ -11,6 +11,15 @@ from __future__ import annotations
 from flexjoint import errors
 from flexjoint._version import __version__
 from flexjoint.analysis import metrics
+from flexjoint.analysis.arm_vibration import (
+    ArmResidual,
+    ClosedLoopModes,
+    PathModes,
+    closed_loop_modes,
+    modal_residual,
+    modes_along_path,
+    simulated_residual,
+)
 from flexjoint.analysis.modes import HeldMotorModes, held_motor_modes
 from flexjoint.analysis.robustness import (
     ideal_torque,
@@ -41,12 +50,13 @@ from flexjoint.errors import (
     UnknownKeywordError,
     UnknownOptionError,
 )
-from flexjoint.models.arm import ElasticJointArm
+from flexjoint.models.arm import ElasticJointArm, perturbed_arm
 from flexjoint.models.disturbance import Disturbance
 from flexjoint.models.links import Planar2Links, SingleLink, URDFLinks
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
 from flexjoint.optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
+from flexjoint.optimize.arm_pso import plan_hotp_pso, plan_robust_minmax
 from flexjoint.simulation import SimulationResult, simulate
 from flexjoint.simulation.batch import BatchResult, ParameterSample, simulate_batch
 from flexjoint.studies.montecarlo import MonteCarloConfig, MonteCarloResult, run_montecarlo
@@ -148,4 +158,15 @@ __all__ = [
     "JointSpacePlan",
     "joint_plan",
     "ArmMotorReference",
+    # arm modes, residual vibration and PSO arm planners (issue 12)
+    "PathModes",
+    "modes_along_path",
+    "ClosedLoopModes",
+    "closed_loop_modes",
+    "ArmResidual",
+    "simulated_residual",
+    "modal_residual",
+    "perturbed_arm",
+    "plan_hotp_pso",
+    "plan_robust_minmax",
 ]
