@@ -268,3 +268,19 @@ def test_robust_family_and_band():
     move = ArmMove(ElasticJointArm.from_robot("planar2"), [0.0, 0.0], [0.5, 0.1])
     labels = [s[0] for s in band_scenarios(move, n_stiffness=3)]
     assert labels == ["stiffness x0.8", "stiffness x1", "stiffness x1.2", "payload x1.5"]
+
+
+# ------------------------------------------------------------------------- study + figures
+def test_path_modes_study_and_figures(tmp_path):
+    from flexjoint.experiments.arm_modes import modal_accuracy_sweep, path_modes_study
+    from flexjoint.presentation.plotting.arm_modes import modal_accuracy_figure, path_modes_figure
+
+    st = path_modes_study(n=21)
+    assert st["frequencies_hz"].shape == (21, 2)
+    assert st["variation"][1] == pytest.approx(0.13, abs=0.01)
+    path_modes_figure(st).savefig(tmp_path / "modes.png")
+    sw = modal_accuracy_sweep(moves_deg=(2.0, 20.0), families=("quintic",))
+    for row in sw["rows"]:
+        assert row["adiabatic_rad"] == pytest.approx(row["simulated_rad"], rel=0.02)
+    modal_accuracy_figure(sw).savefig(tmp_path / "accuracy.png")
+    assert (tmp_path / "accuracy.png").stat().st_size > 10_000
