@@ -130,7 +130,7 @@ def test_modal_estimate_matches_simulation_on_planar2(planar2, deg):
         plan = _static(planar2, joint_plan(fam, [0.0, 0.0], goal, 1.5, eps6=0.5))
         sim = simulated_residual(planar2, plan, rtol=1e-11, atol=1e-13)
         est = modal_residual(planar2, plan)
-        # measured: within 0.4 % up to 30° (docs/arm-vibration.md); tolerance 2 %
+        # measured: within 0.4 % up to 30° (docs/arm-modes.md); tolerance 2 %
         assert est.residual_rad == pytest.approx(sim.residual_rad, rel=0.02)
         np.testing.assert_allclose(est.per_joint_rad, sim.per_joint_rad, rtol=0.03)
     # the goal-frozen estimate misses the phase accumulated along the path

@@ -4,7 +4,7 @@
   :func:`flexjoint.presentation.plotting.arm_modes.path_modes_figure`);
 * :func:`modal_accuracy_sweep` -- the modal estimate (adiabatic, frozen, linear) against the
   nonlinear simulation as the move grows (planar2 from (0°, 0°), per-joint moves 1°..60°,
-  quintic and HOTP), the numbers behind docs/arm-vibration.md.
+  quintic and HOTP), the numbers behind docs/arm-modes.md.
 """
 
 from __future__ import annotations
