@@ -516,6 +516,14 @@ def _ideal_motor(plant, model, mref, ff, x0, t_out, rtol, atol):
     return x, tau, "scipy-DOP853 (ideal motor)"
 
 
+def _urdf_links_differ(plant, model) -> bool:
+    """Both URDF links but not the same inertias (e.g. a payload-scaled plant)."""
+    a, b = plant.links, model.links
+    if a is b or not (hasattr(a, "payload_scale") and hasattr(b, "payload_scale")):
+        return False
+    return a.payload_scale != b.payload_scale or a.path != b.path
+
+
 def _tracking_model(plant, model):
     """An arm whose motor drift is the plant's and whose references are the model's, or None.
 
@@ -650,7 +658,13 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         t = t_out
         message = "ok"
     else:
-        save = 10 if dt < 1e-3 else 1
+        step = dt
+        if solver == "auto" and _urdf_links_differ(plant, model):
+            # the compiled URDF backend builds the model's motor reference from the *plant's*
+            # chain: with a payload-scaled plant that would be the true payload's reference
+            solver, step = "rk4", min(dt, 2e-4)
+            dt = step
+        save = max(1, int(round(1e-3 / step))) if step < 1e-3 else 1
         # two steps past the window: the compiled adaptive backend can leave its very last
         # output sample unfilled when n·dt rounds past t1 (seen with t1 = 2.3 s, dt = 1 ms)
         res = fj.simulate(plant, ctrl, mref, t_span=(0.0, t1 + 2.0 * dt), model=model, x0=x0,
