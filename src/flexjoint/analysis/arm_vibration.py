@@ -634,7 +634,9 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
     q_start = np.asarray(link_plan.evaluate(np.zeros(()), 0)[0], dtype=float)
     q0 = _link_equilibrium(plant, th0[0], q_start)
     x0 = np.concatenate([q0, np.zeros(plant.n_joints), th0[0], np.zeros(plant.n_joints)])
-    track = _tracking_model(plant, model) if ideal and ff in ("none", "static") else None
+    track = (_tracking_model(plant, model)
+             if ideal and ff in ("none", "static") and not _urdf_links_differ(plant, model)
+             else None)
     if track is not None:
         from flexjoint.trajectories.arm_feedforward import ArmMotorReference
 
