@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import io
 import json
-from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
 from typing import Any
@@ -48,11 +47,18 @@ STATUS_MESSAGES = {
 }
 
 
-@dataclass(frozen=True, eq=False)
+_LAZY = ("u", "tau", "s", "e1", "e2", "E", "reference", "disturbance", "signals")
+
+
 class SimulationResult:
     """Time histories of one (batched) closed-loop simulation.
 
     Arrays have the time axis first and then the batch shape (``()`` for a single run).
+    Immutable (attributes cannot be rebound). The derived histories (``u``, ``tau``, ``s``,
+    ``e1``, ``e2``, ``E``, ``reference``, ``disturbance``, ``signals``) may be computed
+    lazily from the saved states on first access (the single-run compiled adaptive path does
+    so, bit for bit the values the kernel would have written); the values do not depend on
+    when they are computed.
 
     Attributes
     ----------
@@ -88,22 +94,114 @@ class SimulationResult:
         Joints of the plant.
     """
 
-    t: np.ndarray
-    x: np.ndarray
-    z: np.ndarray
-    u: np.ndarray
-    tau: np.ndarray
-    s: np.ndarray
-    e1: np.ndarray
-    e2: np.ndarray
-    E: np.ndarray
-    reference: np.ndarray
-    disturbance: np.ndarray
-    metadata: dict[str, Any]
-    status: np.ndarray = field(default_factory=lambda: np.array(0))
-    message: str = STATUS_MESSAGES[Status.SUCCESS]
-    signals: dict[str, np.ndarray] = field(default_factory=dict)
-    n_joints: int = 1
+    def __init__(self, t, x, z, u=None, tau=None, s=None, e1=None, e2=None, E=None,
+                 reference=None, disturbance=None, metadata=None, status=None,
+                 message: str = STATUS_MESSAGES[Status.SUCCESS], signals=None,
+                 n_joints: int = 1, *, lazy=None):
+        """``lazy``: a callable ``lazy(name) -> dict`` returning (at least) the derived
+        array ``name`` of ``_LAZY`` that was not given, called on its first access; results
+        are kept, so each group is computed once."""
+        if metadata is None:
+            raise InvalidParameterError("SimulationResult needs metadata (a dict)")
+        given = {"u": u, "tau": tau, "s": s, "e1": e1, "e2": e2, "E": E,
+                 "reference": reference, "disturbance": disturbance, "signals": signals}
+        missing = [k for k, v in given.items() if v is None and k != "signals"]
+        if missing and lazy is None:
+            raise InvalidParameterError(
+                f"SimulationResult needs {', '.join(missing)} (or a lazy= callable)")
+        data = {k: v for k, v in given.items() if v is not None}
+        if lazy is None and "signals" not in data:
+            data["signals"] = {}
+        d = self.__dict__
+        d["t"] = t
+        d["x"] = x
+        d["z"] = z
+        d["metadata"] = metadata
+        d["status"] = np.array(0) if status is None else status
+        d["message"] = message
+        d["n_joints"] = n_joints
+        d["_data"] = data
+        d["_lazy"] = lazy
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"SimulationResult is immutable: cannot assign {name!r}")
+
+    def __delattr__(self, name):
+        raise AttributeError(f"SimulationResult is immutable: cannot delete {name!r}")
+
+    def _derived(self, name: str):
+        data = self.__dict__["_data"]
+        if name not in data:
+            values = self.__dict__["_lazy"](name)   # the group of `name` (one or all)
+            for k, v in values.items():
+                data.setdefault(k, v)
+            if all(k in data for k in _LAZY):
+                self.__dict__["_lazy"] = None
+        return data[name]
+
+    @property
+    def is_materialized(self) -> bool:
+        """True once every derived history (u, tau, s, e1, ...) is computed."""
+        return self.__dict__["_lazy"] is None
+
+    def __getstate__(self):
+        for k in _LAZY:
+            self._derived(k)
+        return dict(self.__dict__)
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+
+    def __repr__(self) -> str:
+        return (f"SimulationResult(t: {self.t.size} points [{self.t[0]:g}, {self.t[-1]:g}] s, "
+                f"batch_shape={self.batch_shape}, n_joints={self.n_joints}, "
+                f"integrator={self.metadata.get('integrator')!r}, message={self.message!r})")
+
+    @property
+    def u(self) -> np.ndarray:
+        """Control input u = -τ_m/J_m [rad/s²], ``(N, *batch)``."""
+        return self._derived('u')
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Motor torque τ_m [N·m], ``(N, *batch)``."""
+        return self._derived('tau')
+
+    @property
+    def s(self) -> np.ndarray:
+        """Sliding variable [rad/s], ``(N, *batch)``."""
+        return self._derived('s')
+
+    @property
+    def e1(self) -> np.ndarray:
+        """Motor tracking error ϑ̃ - ϑ [rad] (eq. 3), ``(N, *batch)``."""
+        return self._derived('e1')
+
+    @property
+    def e2(self) -> np.ndarray:
+        """Its rate ϑ̃' - ϑ̇ [rad/s], ``(N, *batch)``."""
+        return self._derived('e2')
+
+    @property
+    def E(self) -> np.ndarray:
+        """Residual vibration η - ϑ [rad] (eq. 4), ``(N, *batch)``."""
+        return self._derived('E')
+
+    @property
+    def reference(self) -> np.ndarray:
+        """Tracked motor reference ϑ̃, ϑ̃', ϑ̃'' [rad, rad/s, rad/s²], ``(3, N, *batch)``."""
+        return self._derived('reference')
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """d(t) [N·m], (N,) or (N, B)."""
+        return self._derived('disturbance')
+
+    @property
+    def signals(self) -> dict[str, np.ndarray]:
+        """Controller-specific signals (``"s"`` is also :attr:`s`)."""
+        return self._derived('signals')
+
 
     @property
     def success(self) -> bool:
@@ -133,7 +231,7 @@ class SimulationResult:
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
-        return self.u.shape[1:] if self.n_joints == 1 else self.u.shape[1:-1]
+        return tuple(self.x.shape[1:-1])
 
     @property
     def motor_angle(self) -> np.ndarray:
