@@ -284,3 +284,26 @@ def test_path_modes_study_and_figures(tmp_path):
         assert row["adiabatic_rad"] == pytest.approx(row["simulated_rad"], rel=0.02)
     modal_accuracy_figure(sw).savefig(tmp_path / "accuracy.png")
     assert (tmp_path / "accuracy.png").stat().st_size > 10_000
+
+
+def test_compiled_urdf_backend_refuses_a_payload_scaled_plant():
+    """The compiled chain kernel packs ONE chain (the plant's) for the plant and the model's
+    reference; with a payload-scaled plant it must decline (the driver then takes the numpy
+    path); with the same links it accepts."""
+    pytest.importorskip("pinocchio")
+    from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.simulation.problem import SolverOptions, build_problem
+    from flexjoint.simulation.registry import get_backend
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    arm = ElasticJointArm.from_robot("ur5")
+    heavy = arm.perturbed(payload_scale=1.5)
+    q0 = np.radians([0.0, -90.0, 90.0, -90.0, -90.0, 0.0])
+    plan = joint_plan("quintic", q0, q0 + np.radians([5.0, 0, 0, 0, 0, 0]), 0.05)
+    kw = dict(t_span=(0.0, 0.02), model=arm, x0=heavy.rest_state(q0), feedforward="static",
+              options=SolverOptions(dt=1e-4))
+    problem = build_problem(heavy, fj.FixedTimeNTSMC(xi=0.3), plan, **kw)
+    why = get_backend("arm-compiled").supports(problem)
+    assert why is not None and "payload" in why
+    same = build_problem(arm, fj.FixedTimeNTSMC(xi=0.3), plan, **{**kw, "x0": arm.rest_state(q0)})
+    assert get_backend("arm-compiled").supports(same) is None

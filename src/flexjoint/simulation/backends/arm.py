@@ -78,6 +78,10 @@ class ArmBackend(Backend):
         elif isinstance(plant.links, URDFLinks):
             if not (isinstance(model.links, URDFLinks) and model.links.path == plant.links.path):
                 return "the model must use the same URDF as the plant"
+            if getattr(model.links, "payload_scale", 1.0) != getattr(plant.links,
+                                                                     "payload_scale", 1.0):
+                # one packed chain serves the plant and the model's reference in the kernel
+                return "a URDF model whose payload differs from the plant's"
         else:
             return f"links of type {type(plant.links).__name__}"
         if problem.batch_shape:
