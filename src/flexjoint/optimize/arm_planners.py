@@ -19,14 +19,17 @@ Every planner is ``f(move: ArmMove, **options) -> ArmPlan`` (see
   the modes along the path (after Thomsen, Kjær-Rasmussen, Jørgensen & Fahrenholtz, "Smooth
   online time-varying input shaping with fractional delay FIR filtering", Control Eng.
   Practice 2019, applied to Universal Robots arms): ``r_s(t) = Σ_j A_j r(t − τ_j(t))`` with
-  ``τ_j(t) = Σ_k i_{jk} h_k(t)``, ``h_k(t) = π / (ω_k(q_b(t)) √(1 − ζ_k²))`` the damped half
-  period of mode ``k`` at the pose ``q_b(t)`` of the *unshaped* quintic at the same time
-  (clamped to its ends), ``i_{jk} ∈ {0, 1, 2}`` the ZVD impulse index of mode ``k`` in the
-  convolved train and ``A_j`` the goal-pose amplitudes (constant; exactly constant for
-  ``D = 0``). ``h_k`` is a clamped cubic spline through 60 poses along the quintic, so
-  ``r_s`` has continuous first and second derivatives; after the quintic ends the delays are
-  the goal-pose ones (the plan ends like ``zvd-multimode``). Modes are followed by their rank
-  (no crossing along the path is assumed).
+  ``τ_j(t) = Σ_k i_{jk} h_k(t)``, ``h_k(t) = π / (ω_k(q_p(t)) √(1 − ζ_k²))`` the damped half
+  period of held-motor mode ``k`` at the scheduling pose ``q_p(t)``, ``i_{jk} ∈ {0, 1, 2}`` the
+  ZVD impulse index of mode ``k`` in the convolved train and ``A_j`` the goal-pose amplitudes
+  (constant; exactly constant for ``D = 0``). The scheduling pose (``schedule="shaped"``,
+  default) is the goal-pose-shaped plan at time ``t`` -- close to where the arm actually is,
+  as Thomsen et al. schedule on the robot's current configuration; ``schedule="base"`` uses the
+  unshaped quintic (measured worse: planar2, 20° move, 2.5e-5 vs 1.6e-6 rad). ``h_k`` is a
+  clamped cubic spline through 60 poses, so ``r_s`` has continuous first and second
+  derivatives (``ṙ_s = Σ A_j ṙ(t − τ_j)(1 − τ̇_j)``, ``r̈_s`` likewise); after the scheduling
+  plan ends the delays are the goal-pose ones (the plan ends like ``zvd-multimode``). Modes are
+  followed by their rank  (no crossing along the path is assumed).
 * ``flatness`` -- the degree-9 ``flat9`` plan with the exact feed-forward motor reference
   (:class:`~flexjoint.trajectories.arm_feedforward.ArmMotorReference` ``"exact"``): zero
   residual on the nominal model (needs ``D = 0``).
@@ -296,15 +299,15 @@ class TimeVaryingShapedPlan:
                 f"t_f={self._tf!r})")
 
 
-def _half_period_schedule(arm, base, zeta, n_poses: int):
-    """Clamped cubic splines of the per-mode damped half periods along ``base`` (vs time)."""
+def _half_period_schedule(arm, pose_plan, zeta, n_poses: int):
+    """Clamped cubic splines of the per-mode damped half periods along ``pose_plan`` (vs t)."""
     from scipy.interpolate import CubicSpline
 
     from flexjoint.analysis.modes import held_motor_modes
 
-    tb = float(base.t_f)
+    tb = float(pose_plan.t_f)
     tg = np.linspace(0.0, tb, n_poses)
-    q = base.evaluate(tg, 0)[0]
+    q = pose_plan.evaluate(tg, 0)[0]
     w2 = np.array([held_motor_modes(arm, qi).omega_squared for qi in q])
     if np.any(w2 <= 0.0):
         bad = int(np.argmax(np.any(w2 <= 0.0, axis=1)))
@@ -329,7 +332,7 @@ def _half_period_schedule(arm, base, zeta, n_poses: int):
 
 
 def plan_time_varying_shaping(move: ArmMove, *, fit_duration: bool = True,
-                              n_poses: int = 60) -> ArmPlan:
+                              n_poses: int = 60, schedule: str = "shaped") -> ArmPlan:
     """Multi-mode ZVD shaping with delays scheduled on the modes along the path.
 
     See the module docstring for exactly what is implemented. ``fit_duration`` as in
@@ -349,10 +352,23 @@ def plan_time_varying_shaping(move: ArmMove, *, fit_duration: bool = True,
     end_delay = float(sum(s.duration for s in per_mode))
     base_tf, ok, msg = _shaped_base_duration(move, end_delay, fit_duration, label)
     base = joint_plan("quintic", move.start, move.goal, base_tf)
-    h, tg, half = _half_period_schedule(move.arm, base, zeta, n_poses)
+    if schedule == "shaped":
+        from flexjoint.trajectories.joint_space import JointSpacePlan
+        from flexjoint.trajectories.shaping import ShapedTrajectory
+
+        goal_train = _convolve(per_mode, "zvd")
+        pose_plan = JointSpacePlan([ShapedTrajectory(tr, goal_train)
+                                    for tr in base.trajectories])
+    elif schedule == "base":
+        pose_plan = base
+    else:
+        raise InvalidParameterError(
+            f"schedule must be 'shaped' or 'base', got {schedule!r}")
+    h, tg, half = _half_period_schedule(move.arm, pose_plan, zeta, n_poses)
     plan = TimeVaryingShapedPlan(base, h, amps / amps.sum(), idx, end_delay)
     freqs = 1.0 / (2.0 * half * np.sqrt(1.0 - zeta**2))
     info = {"base_t_f_s": float(base_tf), "shaper_duration_s": end_delay, "impulses": len(amps),
+            "schedule": schedule,
             "schedule_t_s": tg.tolist(), "schedule_frequencies_hz": freqs.tolist(),
             "mode_damping": zeta.tolist()}
     if ok:

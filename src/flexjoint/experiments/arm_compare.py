@@ -1,0 +1,279 @@
+"""Every arm planner on one move (issue 12): residual vibration nominal and off-nominal,
+closed loop and open loop, peak torques, durations, sensitivity curves, MuJoCo cross-check.
+
+Data only (no I/O). :func:`compare_planners` runs each planner of
+:data:`flexjoint.optimize.arm_planners.PLANNERS` on an :class:`ArmMove` and judges its plan by
+simulation (:func:`flexjoint.analysis.arm_vibration.simulated_residual`):
+
+* closed loop with the move's controller (or ``controller=``), on the nominal arm, with the
+  joint stiffness scaled by the band's ends (default −20 % / +20 %) and with the payload
+  (last link's mass and inertia) scaled by ``move.payload_scale`` (default +50 %)
+  (:func:`flexjoint.analysis.arm_vibration.perturbed_arm`);
+* open loop: the nominal feed-forward torque of the plan's motor reference replayed without
+  feedback, on the same four plants;
+* the sensitivity curve: closed-loop residual vs stiffness scale (default 0.7 .. 1.3);
+* the MuJoCo cross-check of the best plan (smallest nominal closed-loop residual): its
+  open-loop feed-forward torque replayed in the independent MuJoCo model
+  (:mod:`flexjoint.models.mujoco_model`), residual measured there over the same window.
+
+A simulation that diverges (or a planner that raises on bad settings) is recorded, with the
+reason, as ``None`` in the tables, never as a number.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from flexjoint.errors import InvalidParameterError, SimulationDivergedError
+
+__all__ = ["CASES", "compare_planners", "best_plan_name", "mujoco_replay", "DEFAULT_PLANNERS",
+           "comparison_rows"]
+
+#: the residual cases of the table: name -> (stiffness scale or None, payload scale or None)
+CASES = ("nominal", "stiffness_minus20", "stiffness_plus20", "payload_plus50")
+
+#: planners of ``flexjoint arm compare`` (all of them)
+DEFAULT_PLANNERS = ("quintic", "hotp-pso", "zvd-multimode", "ei-multimode",
+                    "time-varying-shaping", "flatness", "robust-minmax")
+
+
+def _case_arms(move) -> dict[str, Any]:
+    from flexjoint.analysis.arm_vibration import perturbed_arm
+
+    lo, hi = move.stiffness_band
+    return {"nominal": move.arm,
+            "stiffness_minus20": perturbed_arm(move.arm, stiffness_scale=lo),
+            "stiffness_plus20": perturbed_arm(move.arm, stiffness_scale=hi),
+            "payload_plus50": perturbed_arm(move.arm, payload_scale=move.payload_scale)}
+
+
+def _residual(move, plan, arm, controller, **kw) -> tuple[float | None, Any, str]:
+    """``(residual or None, ArmResidual or None, note)``."""
+    from flexjoint.analysis.arm_vibration import simulated_residual
+
+    try:
+        r = simulated_residual(move, plan, controller=controller, arm=arm, **kw)
+    except (SimulationDivergedError, InvalidParameterError) as exc:
+        return None, None, f"{type(exc).__name__}: {exc}"
+    val = float(r.residual_rad)
+    if not math.isfinite(val):
+        return None, r, "the simulation returned a non-finite residual"
+    return val, r, ""
+
+
+def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None = None,
+                     open_loop: bool = True, sensitivity_scales=None, seed: int = 0,
+                     planner_options: dict | None = None, mujoco: bool = True,
+                     progress=None) -> dict[str, Any]:
+    """Run ``planners`` on ``move`` and judge every plan by simulation.
+
+    Parameters
+    ----------
+    move : ArmMove
+        The move (nominal arm, start, goal, t_f, controller, band, payload scale).
+    planners : sequence of str
+        Names in :data:`~flexjoint.optimize.arm_planners.PLANNERS`.
+    controller : str, optional
+        Closed-loop controller (default ``move.controller``).
+    open_loop : bool
+        Also replay each plan's feed-forward torque without feedback.
+    sensitivity_scales : array_like, optional
+        Stiffness scales of the sensitivity curve (default 0.7..1.3 in 0.05 steps; ``()``:
+        none).
+    seed : int
+        Seed of the PSO planners (recorded).
+    planner_options : dict, optional
+        ``{planner name: {keyword: value}}`` passed to the planners.
+    mujoco : bool
+        Cross-check the best plan in MuJoCo (skipped with a note when mujoco is missing).
+    progress : callable, optional
+        ``progress(text)`` called as each planner starts.
+
+    Returns
+    -------
+    dict
+        ``{"move", "controller", "seed", "planners": [row, ...], "sensitivity", "best",
+        "mujoco"}``; each row has ``name``, ``success``, ``message``, ``duration_s``,
+        ``residual_rad`` (the four :data:`CASES`, closed loop), ``open_loop_residual_rad``,
+        ``peak_motor_torque_Nm`` (closed loop, nominal), ``open_loop_peak_motor_torque_Nm``,
+        ``notes`` and ``wall_s``.
+    """
+    from flexjoint.optimize.arm_planners import SEEDED, get_planner
+
+    ctrl = move.controller if controller is None else controller
+    scales = (np.round(np.arange(0.7, 1.3001, 0.05), 10) if sensitivity_scales is None
+              else np.asarray(sensitivity_scales, dtype=float).ravel())
+    opts = planner_options or {}
+    for name in planners:
+        get_planner(name)
+    arms = _case_arms(move)
+    rows: list[dict[str, Any]] = []
+    plans: dict[str, Any] = {}
+    curves: dict[str, list] = {}
+    for name in planners:
+        if progress is not None:
+            progress(name)
+        t0 = time.perf_counter()
+        kw = dict(opts.get(name, {}))
+        if name in SEEDED:
+            kw.setdefault("seed", seed)
+        notes: list[str] = []
+        try:
+            plan = get_planner(name)(move, **kw)
+        except InvalidParameterError as exc:
+            rows.append({"name": name, "success": False, "message": str(exc),
+                         "duration_s": None, "residual_rad": dict.fromkeys(CASES),
+                         "open_loop_residual_rad": dict.fromkeys(CASES),
+                         "peak_motor_torque_Nm": None, "open_loop_peak_motor_torque_Nm": None,
+                         "notes": [str(exc)], "wall_s": time.perf_counter() - t0})
+            continue
+        plans[name] = plan
+        closed: dict[str, float | None] = {}
+        opened: dict[str, float | None] = {}
+        peak = peak_ol = None
+        for case, arm in arms.items():
+            val, r, note = _residual(move, plan, arm, ctrl)
+            closed[case] = val
+            if note:
+                notes.append(f"closed loop, {case}: {note}")
+            if case == "nominal" and r is not None:
+                peak = r.info.get("peak_motor_torque_Nm")
+            if open_loop:
+                val, r, note = _residual(move, plan, arm, "open-loop")
+                opened[case] = val
+                if note:
+                    notes.append(f"open loop, {case}: {note}")
+                if case == "nominal" and r is not None:
+                    peak_ol = r.info.get("peak_motor_torque_Nm")
+        known = {1.0: closed["nominal"], move.stiffness_band[0]: closed["stiffness_minus20"],
+                 move.stiffness_band[1]: closed["stiffness_plus20"]}
+        curve = []
+        for s in scales:
+            hit = next((v for k, v in known.items() if abs(k - s) < 1e-9), "miss")
+            if hit == "miss":
+                from flexjoint.analysis.arm_vibration import perturbed_arm
+
+                hit, _r, _note = _residual(move, plan, perturbed_arm(
+                    move.arm, stiffness_scale=float(s)), ctrl)
+            curve.append(hit)
+        curves[name] = curve
+        rows.append({"name": name, "success": bool(plan.success), "message": plan.message,
+                     "duration_s": float(plan.duration_s), "residual_rad": closed,
+                     "open_loop_residual_rad": opened if open_loop else None,
+                     "peak_motor_torque_Nm": peak, "open_loop_peak_motor_torque_Nm": peak_ol,
+                     "notes": notes, "wall_s": time.perf_counter() - t0,
+                     "info": _plain(plan.info)})
+    best = best_plan_name(rows)
+    out: dict[str, Any] = {
+        "move": {"robot": move.arm.name, "start_deg": np.degrees(move.start).tolist(),
+                 "goal_deg": np.degrees(move.goal).tolist(), "t_f_s": move.t_f,
+                 "settle_s": move.settle, "stiffness_band": list(move.stiffness_band),
+                 "payload_scale": move.payload_scale,
+                 "torque_limit_Nm": None if move.torque_limit is None
+                 else [float(v) for v in move.torque_limit]},
+        "controller": ctrl, "seed": int(seed), "planners": rows,
+        "sensitivity": {"stiffness_scale": scales.tolist(), "residual_rad": curves},
+        "best": best, "mujoco": None}
+    if mujoco and best is not None:
+        out["mujoco"] = mujoco_replay(move, plans[best])
+    return out
+
+
+def _plain(info: dict) -> dict:
+    """The JSON-friendly part of a plan's ``info``."""
+    keep = {}
+    for k, v in info.items():
+        if isinstance(v, (bool, int, float, str, type(None))):
+            keep[k] = v
+        elif isinstance(v, (list, tuple)) and len(v) <= 64:
+            try:
+                keep[k] = np.asarray(v, dtype=float).tolist()
+            except (TypeError, ValueError):
+                continue
+        elif isinstance(v, dict) and k == "shaper":
+            keep[k] = {kk: vv for kk, vv in v.items() if kk in ("name", "duration_s")}
+        elif isinstance(v, np.ndarray) and v.size <= 64:
+            keep[k] = v.tolist()
+    return keep
+
+
+def best_plan_name(rows) -> str | None:
+    """The successful plan with the smallest nominal closed-loop residual (``None``: none)."""
+    ok = [r for r in rows if r["success"] and r["residual_rad"]["nominal"] is not None]
+    if not ok:
+        return None
+    return min(ok, key=lambda r: r["residual_rad"]["nominal"])["name"]
+
+
+def mujoco_replay(move, plan, *, timestep: float = 2e-4) -> dict[str, Any]:
+    """Replay ``plan``'s nominal feed-forward torque in MuJoCo and in flexjoint (open loop).
+
+    The torque is ``τ_ff(t) = B θ̈_d + K(θ_d − q_d) + F_m θ̇_d`` of the plan's motor reference
+    (:meth:`ArmMotorReference.torque`), from rest on the reference at ``t = 0``; the residual
+    is the largest half peak-to-peak of ``q_i − goal_i`` over ``[duration_s, duration_s +
+    settle]`` in both models.
+
+    Returns
+    -------
+    dict
+        ``residual_rad`` (MuJoCo), ``flexjoint_open_loop_residual_rad``,
+        ``max_abs_diff_rad`` (largest link-angle difference between the two replays) and
+        the settings; ``{"error": ...}`` when mujoco is not installed.
+    """
+    from flexjoint.analysis.arm_vibration import simulated_residual
+    from flexjoint.models.links import MissingDependencyError
+
+    try:
+        from flexjoint.models.mujoco_model import build_mujoco_model, replay_torque
+
+        mj = build_mujoco_model(move.arm, timestep=timestep)
+    except MissingDependencyError as exc:
+        return {"plan": plan.name, "error": str(exc)}
+    ref = plan.motor_reference
+    if not hasattr(ref, "torque"):
+        return {"plan": plan.name, "error": f"the {plan.name} plan has no feed-forward torque"}
+    n = move.n_joints
+    dur = float(plan.duration_s)
+    t1 = dur + move.settle
+    t_out = np.arange(0.0, t1 + 0.5e-3, 1e-3)
+    th0 = ref.evaluate(np.zeros(()), 1)
+    x0 = np.concatenate([np.asarray(plan.link_plan.evaluate(np.zeros(()), 0)[0]), np.zeros(n),
+                         th0[0], th0[1]])
+    t, xm = replay_torque(mj, x0, lambda tt: ref.torque(np.asarray(tt)), t1, t_out=t_out)
+    win = t >= dur - 1e-12
+    dev = xm[win, :n] - move.goal
+    amp = 0.5 * (dev.max(axis=0) - dev.min(axis=0))
+    own = simulated_residual(move, plan, controller="open-loop", keep_series=True)
+    q_own = np.asarray(own.info["q"])
+    t_own = np.asarray(own.info["t"])
+    q_m = np.stack([np.interp(t_own, t, xm[:, j]) for j in range(n)], axis=-1)
+    return {"plan": plan.name, "timestep_s": timestep, "residual_rad": float(amp.max()),
+            "per_joint_rad": amp.tolist(),
+            "flexjoint_open_loop_residual_rad": float(own.residual_rad),
+            "max_abs_diff_rad": float(np.abs(q_m - q_own).max())}
+
+
+def comparison_rows(result: dict[str, Any], *, open_loop: bool = False) -> list[list[str]]:
+    """Table rows (strings) of a :func:`compare_planners` result."""
+    def g(v):
+        return "diverged" if v is None else f"{v:.2g}"
+
+    key = "open_loop_residual_rad" if open_loop else "residual_rad"
+    rows = []
+    for r in result["planners"]:
+        res = r.get(key) or dict.fromkeys(CASES)
+        pk = r["open_loop_peak_motor_torque_Nm" if open_loop else "peak_motor_torque_Nm"]
+        rows.append([r["name"] + ("" if r["success"] else " (failed)"),
+                     "-" if r["duration_s"] is None else f"{r['duration_s']:.3g}",
+                     *(g(res.get(c)) for c in CASES),
+                     "-" if pk is None else ", ".join(f"{v:.3g}" for v in pk)])
+    return rows
+
+
+def _replace_tf(move, t_f):  # pragma: no cover - helper for interactive use
+    return dataclasses.replace(move, t_f=t_f)
