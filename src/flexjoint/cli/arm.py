@@ -4,6 +4,13 @@
 prints the mass matrix, the gravity torques, the static motor angles that hold the links at
 ``q`` and the held-motor link mode frequencies at ``q``.
 
+``flexjoint arm compare --robot R --start DEG... --goal DEG... [--tf S] [--torque-limit NM...]
+[--controller C] [--out DIR] [--json]`` runs every vibration-free planner of issue 12 on one move
+(:func:`flexjoint.experiments.arm_compare.compare_planners`): residual vibration nominal, at
+−20 %/+20 % stiffness and +50 % payload, closed and open loop, peak torques, durations, the
+sensitivity curve and the MuJoCo replay of the best plan; ``--min-duration`` adds the shortest
+duration per planner under the torque limits.
+
 ``flexjoint arm track --robot R --start DEG... --goal DEG... [...]`` simulates the closed loop
 through :func:`flexjoint.simulate` (the compiled arm backends when they apply) and reports
 convergence, residual vibration, peak torques and saturation; ``--check-mujoco`` replays the
@@ -44,6 +51,7 @@ def register(subparsers) -> None:
     info.add_argument("--json", action="store_true", help="print machine-readable JSON")
     info.set_defaults(handler=_info)
     _register_track(sub)
+    _register_compare(sub)
     p.set_defaults(handler=_no_subcommand, _arm_parser=p)
 
 
@@ -444,3 +452,280 @@ def _track_impl(args) -> int:
               f"drifts by {out['open_loop_replay_max_abs_diff_rad']:.3g})")
     print(f"wall time [s]: {out['wall_s']:.2f}")
     return EXIT_OK
+
+
+# ---------------------------------------------------------------------------- arm compare
+_COMPARE_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity")
+_COMPARE_KEYS = ("robot", "start_deg", "goal_deg", "tf", "controller", "torque_limit",
+                 "planners", "seed", "settle", "stiffness_band", "payload_scale")
+
+
+def _register_compare(sub) -> None:
+    from flexjoint.experiments.arm_compare import DEFAULT_PLANNERS
+
+    c = sub.add_parser(
+        "compare", help="every vibration-free planner on one move: residual vibration nominal "
+                        "and off-nominal, torques, durations (issue 12)",
+        description="Plan one rest-to-rest move of an elastic-joint arm with every planner ("
+                    + ", ".join(DEFAULT_PLANNERS) + ") and judge each plan by simulation: "
+                    "residual vibration after the plan [rad] on the nominal arm, with the "
+                    "joint stiffness -20 %/+20 % and the payload +50 %, in closed loop with "
+                    "--controller and open loop (the nominal feed-forward torque replayed); "
+                    "peak motor torque per joint; duration. Writes the sensitivity curve "
+                    "(residual vs stiffness scale) and the MuJoCo replay of the best plan with "
+                    "--out. Angles in degrees.")
+    _robot_options(c)
+    c.add_argument("--start", nargs="+", type=finite_float, default=None, metavar="DEG",
+                   help="start link angles in degrees, one per joint (default: all 0)")
+    c.add_argument("--goal", nargs="+", type=finite_float, default=None, metavar="DEG",
+                   help="goal link angles in degrees, one per joint (required)")
+    c.add_argument("--tf", type=positive_float, default=None, metavar="S",
+                   help="duration of the move in s (default 1.5; the shaped plans fit inside "
+                        "it)")
+    c.add_argument("--torque-limit", nargs="+", type=positive_float, default=None,
+                   metavar="NM", help="motor torque limit per joint in N m (one value: all "
+                                      "joints), the constraint of --min-duration (default: 90 "
+                                      "%% of the quintic's peak torque at tf = 1.5 s)")
+    c.add_argument("--controller", type=_choice(_COMPARE_CONTROLLERS), default=None,
+                   metavar="{" + ",".join(_COMPARE_CONTROLLERS) + "}",
+                   help="closed-loop control law per joint (default fixed-time)")
+    c.add_argument("--planners", nargs="+", default=None, metavar="NAME",
+                   help="planners to run (default all: " + ", ".join(DEFAULT_PLANNERS) + ")")
+    c.add_argument("--settle", type=positive_float, default=None, metavar="S",
+                   help="residual measurement window after the plan in s (default 1.5)")
+    c.add_argument("--stiffness-band", nargs=2, type=positive_float, default=None,
+                   metavar=("LOW", "HIGH"), help="relative stiffness scales of the robustness "
+                                                 "cases (default 0.8 1.2)")
+    c.add_argument("--payload-scale", type=positive_float, default=None, metavar="X",
+                   help="payload mass scale of the payload case (default 1.5)")
+    c.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="seed of the PSO planners (default 0)")
+    c.add_argument("--min-duration", action="store_true",
+                   help="also find the shortest duration per planner with residual <= 1e-3 "
+                        "rad under the torque limits (bisection on tf, verdict by simulation)")
+    c.add_argument("--no-open-loop", action="store_true",
+                   help="skip the open-loop replays (faster)")
+    c.add_argument("--no-mujoco", action="store_true",
+                   help="skip the MuJoCo replay of the best plan")
+    c.add_argument("--out", type=out_path_type(), default=None, metavar="DIR",
+                   help="write compare.json and sensitivity.png into DIR (an owned folder)")
+    c.add_argument("--config", metavar="FILE.toml", default=None,
+                   help="read options from a TOML file (keys: " + ", ".join(_COMPARE_KEYS)
+                        + "; per-joint arm parameters in an [arm] table); explicit options win")
+    c.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    c.set_defaults(handler=_compare)
+
+
+def out_path_type():
+    from flexjoint.cli._common import out_path
+
+    return out_path
+
+
+def _apply_compare_config(args) -> None:
+    import tomllib
+    from pathlib import Path
+
+    from flexjoint.errors import reject_unknown
+
+    args.arm_table = None
+    if args.config is None:
+        return
+    path = Path(args.config)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InvalidParameterError(f"--config {str(path)!r} not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidParameterError(f"--config {str(path)!r} is not valid TOML: {exc}") from None
+    reject_unknown(data, (*_COMPARE_KEYS, "arm"), context=f"--config {str(path)!r}")
+    dest = {"start_deg": "start", "goal_deg": "goal"}
+    for key, value in data.items():
+        if key == "arm":
+            continue
+        attr = dest.get(key, key)
+        if getattr(args, attr, None) is None or (attr == "robot" and args.robot == "planar2"):
+            if key in ("start_deg", "goal_deg", "torque_limit", "planners") and not isinstance(
+                    value, list):
+                value = [value]
+            setattr(args, attr, value)
+    arm = data.get("arm")
+    if arm is not None and not isinstance(arm, dict):
+        raise InvalidParameterError(f"--config {str(path)!r}: [arm] must be a table")
+    args.arm_table = arm
+
+
+def _compare(args) -> int:
+    from flexjoint.models.links import MissingDependencyError
+
+    try:
+        return _compare_impl(args)
+    except MissingDependencyError as exc:
+        return _missing_dependency(exc)
+
+
+def _compare_impl(args) -> int:
+    import dataclasses
+    import time
+
+    from flexjoint.experiments.arm_compare import CASES, comparison_rows, compare_planners
+    from flexjoint.optimize.arm_planners import PLANNERS, minimum_duration
+    from flexjoint.optimize.arm_problem import ArmMove
+
+    t_start = time.perf_counter()
+    _apply_compare_config(args)
+    arm = _load_arm(args)
+    if args.arm_table:
+        from flexjoint.errors import reject_unknown
+        from flexjoint.models.arm import PER_JOINT_OPTIONS
+
+        reject_unknown(args.arm_table, PER_JOINT_OPTIONS, context="--config [arm]")
+        arm = type(arm)._assemble(arm.links, {k: getattr(arm, k) for k in
+                                              ("K", "B", "D", "D_l", "F_m", "torque_limit")},
+                                  dict(args.arm_table), name=arm.name)
+    n = arm.n_joints
+    if args.goal is None:
+        raise InvalidParameterError(f"--goal is required: give {n} angles in degrees (one per "
+                                    f"joint of {arm.name})")
+    goal = np.radians(_joint_values("--goal", args.goal, n, arm.name))
+    start = (np.zeros(n) if args.start is None
+             else np.radians(_joint_values("--start", args.start, n, arm.name)))
+    limit = (None if args.torque_limit is None
+             else _joint_values("--torque-limit", args.torque_limit, n, arm.name))
+    planners = tuple(args.planners) if args.planners else None
+    if planners:
+        bad = [p for p in planners if p not in PLANNERS]
+        if bad:
+            raise InvalidParameterError(
+                f"--planners: unknown planner {bad[0]!r}; use some of {', '.join(PLANNERS)}")
+    seed = 0 if args.seed is None else int(args.seed)
+    if seed < 0:
+        raise InvalidParameterError(f"--seed must be >= 0, got {seed}")
+    model = arm.replace(torque_limit=np.inf)   # limits are a planning constraint, not a clip
+    try:
+        move = ArmMove(model, start, goal, t_f=1.5 if args.tf is None else float(args.tf),
+                       torque_limit=limit, controller=args.controller or "fixed-time",
+                       settle=1.5 if args.settle is None else float(args.settle),
+                       **({} if args.stiffness_band is None else
+                          {"stiffness_band": tuple(args.stiffness_band)}),
+                       **({} if args.payload_scale is None else
+                          {"payload_scale": float(args.payload_scale)}))
+    except InvalidParameterError as exc:
+        raise InvalidParameterError(_cli_names(str(exc))) from None
+    _check_feasible(move)
+    claim = None
+    if args.out is not None:
+        from flexjoint._io import claim_folder
+
+        identity = {"robot": arm.name, "arm": arm.describe(),
+                    "start_rad": start.tolist(), "goal_rad": goal.tolist(), "t_f": move.t_f,
+                    "torque_limit": None if limit is None else limit.tolist(),
+                    "controller": move.controller, "settle": move.settle,
+                    "planners": list(planners or ()), "seed": seed,
+                    "min_duration": bool(args.min_duration),
+                    "open_loop": not args.no_open_loop, "mujoco": not args.no_mujoco}
+        claim = claim_folder(args.out, command="arm compare", identity=identity, seed=seed,
+                             allow_same=True)
+    try:
+        kw = {} if planners is None else {"planners": planners}
+        result = compare_planners(move, seed=seed, open_loop=not args.no_open_loop,
+                                  mujoco=not args.no_mujoco, **kw)
+        if args.min_duration:
+            mins = {}
+            for row in result["planners"]:
+                name = row["name"]
+                opts = {"seed": seed} if name in ("hotp-pso", "robust-minmax") else {}
+                mins[name] = minimum_duration(name, dataclasses.replace(move),
+                                              torque_limit=limit,
+                                              planner_options=opts).to_dict()
+            result["minimum_duration"] = mins
+            if mins and not any(m["success"] for m in mins.values()):
+                first = next(iter(mins.values()))
+                raise InvalidParameterError(
+                    "--min-duration is infeasible for every planner: " + first["message"])
+        result["wall_s"] = time.perf_counter() - t_start
+        if claim is not None:
+            from flexjoint._io import atomic_write_json
+            from flexjoint.presentation.plotting.arm_plans import sensitivity_figure
+            from flexjoint.presentation.plotting.beyond import save_figure
+
+            atomic_write_json(args.out / "compare.json", result)
+            save_figure(sensitivity_figure(result), args.out / "sensitivity.png")
+            result["out"] = str(args.out)
+    finally:
+        if claim is not None:
+            claim.release()
+    if args.json:
+        emit_json(result)
+        return EXIT_OK
+    mv = result["move"]
+    print(f"robot: {arm.name}, {tuple(mv['start_deg'])} -> {tuple(np.round(mv['goal_deg'], 6))}"
+          f" deg, t_f = {move.t_f:g} s, controller {result['controller']}")
+    head = ["planner", "duration [s]", *CASES, "peak |tau| [N m]"]
+    rows = comparison_rows(result)
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+    print("residual vibration [rad], closed loop:")
+    print("  " + "  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)))
+    for r in rows:
+        print("  " + "  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)))
+    if not args.no_open_loop:
+        print("open loop (feed-forward torque replayed):")
+        for r in comparison_rows(result, open_loop=True):
+            print("  " + "  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)))
+    for row in result["planners"]:
+        if not row["success"]:
+            print(f"note: {row['name']}: {row['message']}")
+    mj = result.get("mujoco")
+    if mj:
+        if "error" in mj:
+            print(f"MuJoCo replay: {mj['error']}")
+        else:
+            print(f"MuJoCo replay of the best plan ({mj['plan']}): residual "
+                  f"{mj['residual_rad']:.3g} rad (flexjoint open loop "
+                  f"{mj['flexjoint_open_loop_residual_rad']:.3g} rad, max angle difference "
+                  f"{mj['max_abs_diff_rad']:.3g} rad)")
+    for name, m in (result.get("minimum_duration") or {}).items():
+        print(f"minimum duration {name}: "
+              + (f"{m['duration_s']:.4g} s" if m["success"] else "infeasible") + f" ({m['message']})")
+    if "out" in result:
+        print(f"wrote {args.out / 'compare.json'} and sensitivity.png")
+    return EXIT_OK
+
+
+def _check_feasible(move) -> None:
+    """Refuse (exit 2) a move no plan can satisfy: holding torque over the limit, a robustness
+    case whose arm cannot hold the start or goal pose with the motors held."""
+    from flexjoint.analysis.arm_vibration import perturbed_arm
+    from flexjoint.analysis.modes import held_motor_modes
+
+    arm = move.arm
+    if move.torque_limit is not None:
+        for name, q in (("start", move.start), ("goal", move.goal)):
+            g = np.abs(arm.gravity(q))
+            over = np.flatnonzero(g > move.torque_limit)
+            if over.size:
+                j = int(over[0])
+                raise InvalidParameterError(
+                    f"--torque-limit is infeasible: joint {j + 1} needs {g[j]:.4g} N m just to "
+                    f"hold the {name} pose against gravity, above its limit "
+                    f"{move.torque_limit[j]:.4g} N m; raise the limit")
+    cases = {f"--stiffness-band low end {move.stiffness_band[0]:g}":
+             perturbed_arm(arm, stiffness_scale=move.stiffness_band[0]),
+             f"--payload-scale {move.payload_scale:g}":
+             perturbed_arm(arm, payload_scale=move.payload_scale)}
+    for what, a in cases.items():
+        for name, q in (("start", move.start), ("goal", move.goal)):
+            if not held_motor_modes(a, q).stable:
+                raise InvalidParameterError(
+                    f"{what} is infeasible: with it the {name} pose is not a stable "
+                    "equilibrium with the motors held (K + dg/dq is not positive definite); "
+                    "narrow the band")
+
+
+def _cli_names(msg: str) -> str:
+    """ArmMove's messages with the CLI's option names."""
+    for key, opt in (("start[", "--start["), ("goal[", "--goal["), ("t_f ", "--tf "),
+                     ("torque_limit", "--torque-limit"), ("settle", "--settle")):
+        if msg.startswith(key):
+            return opt + msg[len(key):]
+    return msg

@@ -29,7 +29,7 @@ Every planner is ``f(move: ArmMove, **options) -> ArmPlan`` (see
   clamped cubic spline through 60 poses, so ``r_s`` has continuous first and second
   derivatives (``ṙ_s = Σ A_j ṙ(t − τ_j)(1 − τ̇_j)``, ``r̈_s`` likewise); after the scheduling
   plan ends the delays are the goal-pose ones (the plan ends like ``zvd-multimode``). Modes are
-  followed by their rank  (no crossing along the path is assumed).
+  followed by their rank (no crossing along the path is assumed).
 * ``flatness`` -- the degree-9 ``flat9`` plan with the exact feed-forward motor reference
   (:class:`~flexjoint.trajectories.arm_feedforward.ArmMotorReference` ``"exact"``): zero
   residual on the nominal model (needs ``D = 0``).
