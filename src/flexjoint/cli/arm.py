@@ -568,7 +568,7 @@ def _compare_impl(args) -> int:
     import dataclasses
     import time
 
-    from flexjoint.experiments.arm_compare import CASES, comparison_rows, compare_planners
+    from flexjoint.experiments.arm_compare import CASES, compare_planners, comparison_rows
     from flexjoint.optimize.arm_planners import PLANNERS, minimum_duration
     from flexjoint.optimize.arm_problem import ArmMove
 
@@ -685,8 +685,8 @@ def _compare_impl(args) -> int:
                   f"{mj['flexjoint_open_loop_residual_rad']:.3g} rad, max angle difference "
                   f"{mj['max_abs_diff_rad']:.3g} rad)")
     for name, m in (result.get("minimum_duration") or {}).items():
-        print(f"minimum duration {name}: "
-              + (f"{m['duration_s']:.4g} s" if m["success"] else "infeasible") + f" ({m['message']})")
+        shown = f"{m['duration_s']:.4g} s" if m["success"] else "infeasible"
+        print(f"minimum duration {name}: {shown} ({m['message']})")
     if "out" in result:
         print(f"wrote {args.out / 'compare.json'} and sensitivity.png")
     return EXIT_OK

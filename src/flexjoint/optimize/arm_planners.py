@@ -94,6 +94,34 @@ def goal_modes(arm, q) -> tuple[np.ndarray, np.ndarray]:
     return omega, zeta
 
 
+#: a mode is shaped when the unshaped quintic of the move's duration leaves at least this
+#: fraction of a step's residual at its frequency (``|F_quintic(ω_k)|``); the others are
+#: already negligible (UR5: the wrist modes above ~100 Hz) and would only multiply impulses
+SKIP_BELOW = 1e-6
+
+
+def shaped_modes(arm, q, t_f: float, *, skip_below: float = SKIP_BELOW):
+    """``(omega, zeta, skipped_hz)``: the held-motor modes at ``q`` worth shaping.
+
+    Mode ``k`` is kept when ``|F_quintic(ω_k)| >= skip_below`` (the exact residual transform of
+    the quintic over ``t_f``); the lowest mode is always kept.
+    """
+    omega, zeta = goal_modes(arm, q)
+    keep = _mode_mask(omega, t_f, skip_below)
+    return omega[keep], zeta[keep], (omega[~keep] / (2 * math.pi)).tolist()
+
+
+def _mode_mask(omega, t_f, skip_below):
+    from flexjoint.trajectories.polynomial import HOTP
+    from flexjoint.trajectories.shaping import base_transform
+
+    base = HOTP(0.0, float(t_f), 0.0, 1.0)
+    mag = np.array([abs(complex(base_transform(base, float(w)))) for w in omega])
+    keep = mag >= skip_below
+    keep[0] = True
+    return keep
+
+
 def _convolve(shapers, name: str):
     """The impulse train of the product of ``shapers`` (times merged within 1e-12 s)."""
     from flexjoint.trajectories.shaping import Shaper
@@ -119,11 +147,14 @@ def _convolve(shapers, name: str):
                   first.vtol)
 
 
-def multimode_shaper(arm, q, kind: str = "zvd", *, vtol: float = 0.05):
+def multimode_shaper(arm, q, kind: str = "zvd", *, vtol: float = 0.05, t_f=None,
+                     skip_below: float = SKIP_BELOW):
     """One shaper cancelling every held-motor mode of ``arm`` at pose ``q``.
 
     The convolution (product of transforms) of one ``kind`` shaper (``"zv"``, ``"zvd"``,
     ``"ei"``) per mode; its transform vanishes (EI: is ``vtol``) at every mode frequency.
+    With ``t_f`` given, only the modes of :func:`shaped_modes` (those a quintic over ``t_f``
+    does not already suppress below ``skip_below``) are shaped.
 
     Returns
     -------
@@ -138,7 +169,10 @@ def multimode_shaper(arm, q, kind: str = "zvd", *, vtol: float = 0.05):
     if kind not in makers:
         raise InvalidParameterError(
             f"multi-mode shaper kind must be one of {', '.join(makers)}, got {kind!r}")
-    omega, zeta = goal_modes(arm, q)
+    if t_f is None:
+        omega, zeta = goal_modes(arm, q)
+    else:
+        omega, zeta, _skipped = shaped_modes(arm, q, t_f, skip_below=skip_below)
     per_mode = [makers[kind](float(w), float(z)) for w, z in zip(omega, zeta, strict=True)]
     return _convolve(per_mode, kind), per_mode
 
@@ -175,7 +209,8 @@ def _shaped_base_duration(move: ArmMove, shaper_duration: float, fit: bool, name
 
 
 def plan_multimode_shaped(move: ArmMove, *, kind: str = "zvd", fit_duration: bool = True,
-                          vtol: float = 0.05, name: str | None = None) -> ArmPlan:
+                          vtol: float = 0.05, name: str | None = None,
+                          skip_below: float = SKIP_BELOW) -> ArmPlan:
     """The quintic convolved with one ``kind`` shaper per held-motor mode of the goal pose.
 
     Parameters
@@ -189,20 +224,26 @@ def plan_multimode_shaped(move: ArmMove, *, kind: str = "zvd", fit_duration: boo
         ``move.t_f + shaper duration``.
     vtol : float
         EI tolerance (``kind="ei"``).
+    skip_below : float
+        Modes the quintic over ``move.t_f`` already suppresses below this residual fraction
+        are not shaped (:func:`shaped_modes`; listed in ``info["skipped_modes_hz"]``).
     """
     from flexjoint.trajectories.joint_space import JointSpacePlan
     from flexjoint.trajectories.polynomial import HOTP
     from flexjoint.trajectories.shaping import ShapedTrajectory
 
     label = name or f"{kind}-multimode"
-    shaper, per_mode = multimode_shaper(move.arm, move.goal, kind, vtol=vtol)
+    shaper, per_mode = multimode_shaper(move.arm, move.goal, kind, vtol=vtol, t_f=move.t_f,
+                                        skip_below=skip_below)
+    skipped = shaped_modes(move.arm, move.goal, move.t_f, skip_below=skip_below)[2]
     base_tf, ok, msg = _shaped_base_duration(move, shaper.duration, fit_duration, label)
     plan = JointSpacePlan([ShapedTrajectory(HOTP(0.0, base_tf, float(a), float(b)), shaper)
                            for a, b in zip(move.start, move.goal, strict=True)])
     info = {"shaper": shaper.to_dict(), "mode_frequencies_hz":
             [s.omega / (2 * math.pi) for s in per_mode],
             "mode_damping": [s.zeta for s in per_mode], "base_t_f_s": float(base_tf),
-            "shaper_duration_s": shaper.duration, "impulses": len(shaper.times)}
+            "shaper_duration_s": shaper.duration, "impulses": len(shaper.times),
+            "skipped_modes_hz": skipped}
     if ok:
         msg = (f"quintic over {base_tf:.4g} s convolved with {len(per_mode)} {kind.upper()} "
                f"shapers ({len(shaper.times)} impulses, {shaper.duration:.4g} s) of the goal "
@@ -299,7 +340,7 @@ class TimeVaryingShapedPlan:
                 f"t_f={self._tf!r})")
 
 
-def _half_period_schedule(arm, pose_plan, zeta, n_poses: int):
+def _half_period_schedule(arm, pose_plan, zeta, n_poses: int, keep):
     """Clamped cubic splines of the per-mode damped half periods along ``pose_plan`` (vs t)."""
     from scipy.interpolate import CubicSpline
 
@@ -315,7 +356,7 @@ def _half_period_schedule(arm, pose_plan, zeta, n_poses: int):
             f"the path passes through {np.degrees(q[bad]).round(3).tolist()} deg, which is not "
             "a stable equilibrium with the motors held: time-varying shaping needs every pose "
             "of the path to have real modes; use zvd-multimode or flatness")
-    half = math.pi / (np.sqrt(w2) * np.sqrt(1.0 - np.asarray(zeta) ** 2))
+    half = math.pi / (np.sqrt(w2[:, keep]) * np.sqrt(1.0 - np.asarray(zeta) ** 2))
     spl = CubicSpline(tg, half, axis=0, bc_type="clamped")
     d1, d2 = spl.derivative(1), spl.derivative(2)
     h_end = half[-1]
@@ -332,7 +373,8 @@ def _half_period_schedule(arm, pose_plan, zeta, n_poses: int):
 
 
 def plan_time_varying_shaping(move: ArmMove, *, fit_duration: bool = True,
-                              n_poses: int = 60, schedule: str = "shaped") -> ArmPlan:
+                              n_poses: int = 60, schedule: str = "shaped",
+                              skip_below: float = SKIP_BELOW) -> ArmPlan:
     """Multi-mode ZVD shaping with delays scheduled on the modes along the path.
 
     See the module docstring for exactly what is implemented. ``fit_duration`` as in
@@ -342,7 +384,8 @@ def plan_time_varying_shaping(move: ArmMove, *, fit_duration: bool = True,
     from flexjoint.trajectories.shaping import zvd_shaper
 
     label = "time-varying-shaping"
-    omega, zeta = goal_modes(move.arm, move.goal)
+    omega, zeta, skipped = shaped_modes(move.arm, move.goal, move.t_f, skip_below=skip_below)
+    keep = _mode_mask(goal_modes(move.arm, move.goal)[0], move.t_f, skip_below)
     per_mode = [zvd_shaper(float(w), float(z)) for w, z in zip(omega, zeta, strict=True)]
     m = len(per_mode)
     combos = list(itertools.product(range(3), repeat=m))
@@ -364,11 +407,11 @@ def plan_time_varying_shaping(move: ArmMove, *, fit_duration: bool = True,
     else:
         raise InvalidParameterError(
             f"schedule must be 'shaped' or 'base', got {schedule!r}")
-    h, tg, half = _half_period_schedule(move.arm, pose_plan, zeta, n_poses)
+    h, tg, half = _half_period_schedule(move.arm, pose_plan, zeta, n_poses, keep)
     plan = TimeVaryingShapedPlan(base, h, amps / amps.sum(), idx, end_delay)
     freqs = 1.0 / (2.0 * half * np.sqrt(1.0 - zeta**2))
     info = {"base_t_f_s": float(base_tf), "shaper_duration_s": end_delay, "impulses": len(amps),
-            "schedule": schedule,
+            "schedule": schedule, "skipped_modes_hz": skipped,
             "schedule_t_s": tg.tolist(), "schedule_frequencies_hz": freqs.tolist(),
             "mode_damping": zeta.tolist()}
     if ok:
@@ -442,7 +485,6 @@ def get_planner(name: str):
 def _simulate_verdict(move: ArmMove, plan: ArmPlan, **sim_kw):
     """``(residual [rad], peak torque per joint [N·m])`` of ``plan`` by simulation."""
     from flexjoint.analysis.arm_vibration import simulated_residual
-
     from flexjoint.errors import SimulationDivergedError
 
     try:
