@@ -617,7 +617,9 @@ def _compare_impl(args) -> int:
     if args.out is not None:
         from flexjoint._io import claim_folder
 
-        identity = {"robot": arm.name, "arm": arm.describe(),
+        desc = {k: ([None if isinstance(x, float) and not math.isfinite(x) else x for x in v]
+                    if isinstance(v, list) else v) for k, v in arm.describe().items()}
+        identity = {"robot": arm.name, "arm": desc,
                     "start_rad": start.tolist(), "goal_rad": goal.tolist(), "t_f": move.t_f,
                     "torque_limit": None if limit is None else limit.tolist(),
                     "controller": move.controller, "settle": move.settle,

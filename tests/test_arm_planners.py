@@ -1,0 +1,207 @@
+"""Arm planners of issue 12 (optimize/arm_planners.py), the comparison and ``flexjoint arm
+compare``: each check compares against an independent reference (simulation, closed form,
+finite differences, the shaper's transform) and can fail."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from flexjoint.analysis.arm_vibration import simulated_residual
+from flexjoint.analysis.modes import held_motor_modes
+from flexjoint.cli import main
+from flexjoint.models.arm import ElasticJointArm
+from flexjoint.models.links import Planar2Links
+from flexjoint.optimize.arm_planners import (
+    PLANNERS,
+    TimeVaryingShapedPlan,
+    minimum_duration,
+    multimode_shaper,
+    plan_flatness,
+    plan_quintic,
+    plan_time_varying_shaping,
+    plan_zvd_multimode,
+)
+from flexjoint.optimize.arm_problem import ArmMove
+
+ARM = ElasticJointArm.from_robot("planar2")
+MOVE = ArmMove(ARM, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5)
+
+
+def test_registry_lists_every_planner_of_the_issue():
+    for name in ("quintic", "hotp-pso", "zvd-multimode", "time-varying-shaping", "flatness",
+                 "robust-minmax"):
+        assert callable(PLANNERS[name])
+
+
+def test_flatness_leaves_no_residual_on_the_nominal_arm():
+    plan = plan_flatness(MOVE)
+    assert plan.success and plan.duration_s == MOVE.t_f
+    r = simulated_residual(MOVE, plan)
+    assert r.residual_rad < 1e-6
+    # the quintic of the same duration does leave one (the check can fail)
+    assert simulated_residual(MOVE, plan_quintic(MOVE)).residual_rad > 1e-4
+
+
+def test_flatness_with_joint_damping_says_it_fell_back():
+    move = dataclasses.replace(MOVE, arm=ARM.replace(D=[0.5, 0.5]))
+    plan = plan_flatness(move)
+    assert not plan.success and "D = 0" in plan.message
+    assert plan.motor_reference.mode == "static"
+
+
+def test_multimode_shaper_cancels_every_goal_mode():
+    shaper, per_mode = multimode_shaper(ARM, MOVE.goal, "zvd")
+    m = held_motor_modes(ARM, MOVE.goal)
+    w = 2 * np.pi * m.frequencies_hz
+    assert len(per_mode) == 2 and len(shaper.times) == 9
+    assert math.isclose(sum(shaper.amplitudes), 1.0, rel_tol=0, abs_tol=1e-14)
+    assert np.all(np.abs(shaper.transform(w)) < 1e-12)
+    # ZVD: zero slope too (robust), and not zero away from the modes
+    h = 1e-4 * w
+    slope = (np.abs(shaper.transform(w + h)) - np.abs(shaper.transform(w - h))) / (2 * h)
+    assert np.all(np.abs(slope) < 1e-6)
+    assert abs(shaper.transform(1.5 * w[0])) > 0.1
+    # duration = one period of each mode
+    assert math.isclose(shaper.duration, float(np.sum(1.0 / m.frequencies_hz)), rel_tol=1e-12)
+
+
+@pytest.mark.parametrize("planner", [plan_zvd_multimode, plan_time_varying_shaping])
+def test_shaped_plan_reaches_the_goal_at_rest(planner):
+    plan = planner(MOVE)
+    assert plan.success, plan.message
+    assert math.isclose(plan.duration_s, MOVE.t_f, rel_tol=1e-12)   # fitted into t_f
+    t = np.array([plan.duration_s, plan.duration_s + 0.3])
+    q = plan.link_plan.evaluate(t, 2)
+    assert np.allclose(q[0], MOVE.goal, atol=1e-13, rtol=0)
+    assert np.allclose(q[1:], 0.0, atol=1e-12)
+    th = plan.motor_reference.evaluate(t, 2)
+    assert np.allclose(th[0], ARM.static_motor_angle(MOVE.goal), atol=1e-12, rtol=0)
+    q0 = plan.link_plan.evaluate(np.array([0.0]), 1)
+    assert np.allclose(q0[0], MOVE.start, atol=1e-14) and np.allclose(q0[1], 0.0, atol=1e-12)
+    # by simulation: the links end at the goal (offset and amplitude small)
+    r = simulated_residual(MOVE, plan)
+    assert np.all(np.abs(r.offset_rad) < 1e-3)
+
+
+def test_zvd_multimode_beats_the_quintic_by_simulation():
+    rq = simulated_residual(MOVE, plan_quintic(MOVE)).residual_rad
+    rz = simulated_residual(MOVE, plan_zvd_multimode(MOVE)).residual_rad
+    assert rz < 0.5 * rq, (rz, rq)       # measured 1.24e-4 vs 4.50e-4 rad
+
+
+def test_time_varying_plan_derivatives_match_finite_differences():
+    plan = plan_time_varying_shaping(MOVE).link_plan
+    assert isinstance(plan, TimeVaryingShapedPlan)
+    t = np.linspace(0.05, plan.t_f - 0.05, 37)
+    h = 1e-5
+    r = plan.evaluate(t, 2)
+    rp, rm = plan.evaluate(t + h, 0)[0], plan.evaluate(t - h, 0)[0]
+    assert np.allclose(r[1], (rp - rm) / (2 * h), atol=1e-7, rtol=0)
+    vp, vm = plan.evaluate(t + h, 1)[1], plan.evaluate(t - h, 1)[1]
+    assert np.allclose(r[2], (vp - vm) / (2 * h), atol=1e-5, rtol=0)
+
+
+def test_time_varying_shaping_equals_fixed_shaping_when_the_modes_do_not_change():
+    # no gravity and only joint 1 moving: M depends on q2 alone, so the modes are constant
+    arm = ElasticJointArm(Planar2Links(g0=0.0), K=[200.0, 100.0], B=[0.05, 0.02])
+    move = ArmMove(arm, np.zeros(2), np.array([0.8, 0.0]))
+    a = plan_zvd_multimode(move).link_plan
+    b = plan_time_varying_shaping(move).link_plan
+    t = np.linspace(-0.1, move.t_f + 0.1, 301)
+    assert np.allclose(a.evaluate(t, 2), b.evaluate(t, 2), atol=1e-11, rtol=0)
+
+
+def test_minimum_duration_respects_the_torque_limit():
+    lim = np.array([16.0, 3.0])
+    res = minimum_duration("quintic", MOVE, torque_limit=lim, n_grid=10, rel_tol=0.02)
+    assert res.success, res.message
+    # re-simulate the returned duration independently of the search's bookkeeping
+    mv = dataclasses.replace(MOVE, t_f=res.t_f_s)
+    r = simulated_residual(mv, plan_quintic(mv))
+    peak = np.asarray(r.info["peak_motor_torque_Nm"])
+    assert np.all(peak <= lim * (1 + 1e-9)), peak
+    assert r.residual_rad <= 1e-3
+    # and it is (nearly) the shortest: 5 % shorter violates a constraint
+    mv = dataclasses.replace(MOVE, t_f=0.95 * res.t_f_s)
+    r = simulated_residual(mv, plan_quintic(mv))
+    short_peak = np.asarray(r.info["peak_motor_torque_Nm"])
+    assert np.any(short_peak > lim) or r.residual_rad > 1e-3
+
+
+def test_minimum_duration_infeasible_says_which_constraint():
+    res = minimum_duration("flatness", MOVE, torque_limit=[1.0, 1.0], n_grid=4)
+    assert not res.success and math.isnan(res.duration_s)
+    assert "peak torque" in res.message and "joint 1" in res.message
+
+
+# ------------------------------------------------------------------------------------- CLI
+def _run(capsys, *argv):
+    try:
+        rc = main(list(argv))
+    except SystemExit as exc:
+        rc = exc.code
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_cli_arm_compare_json_keys(capsys, tmp_path):
+    rc, out, err = _run(capsys, "arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
+                        "--planners", "quintic", "flatness", "--no-open-loop", "--no-mujoco",
+                        "--out", str(tmp_path / "cmp"), "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    names = [p["name"] for p in data["planners"]]
+    assert names == ["quintic", "flatness"]
+    for p in data["planners"]:
+        assert {"name", "duration_s", "residual_rad", "peak_motor_torque_Nm"} <= set(p)
+        assert set(p["residual_rad"]) == {"nominal", "stiffness_minus20", "stiffness_plus20",
+                                          "payload_plus50"}
+        assert len(p["peak_motor_torque_Nm"]) == 2
+    flat = data["planners"][1]
+    assert flat["residual_rad"]["nominal"] < 1e-6 < data["planners"][0]["residual_rad"][
+        "nominal"]
+    assert (tmp_path / "cmp" / "compare.json").is_file()
+    assert (tmp_path / "cmp" / "sensitivity.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (("--robot", "ur5", "--goal", "0", "0", "200", "0", "0", "0"), "joint 3"),
+    (("--goal", "60", "-30", "--torque-limit", "1"), "torque-limit"),
+    (("--goal", "60", "-30", "--stiffness-band", "0.01", "1.2"), "stiffness-band"),
+    (("--goal", "60", "-30", "--stiffness-band", "1.1", "1.2"), "stiffness_band"),
+    (("--goal", "60", "-30", "--planners", "nope"), "unknown planner"),
+    (("--goal", "60",), "--goal has 1 values"),
+])
+def test_cli_arm_compare_bad_input_exits_2_with_one_line(capsys, argv, needle):
+    rc, out, err = _run(capsys, "arm", "compare", *argv, "--json")
+    assert rc == 2, (out, err)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0], err
+    assert "Traceback" not in err
+
+
+def test_cli_arm_compare_goal_limit_message_names_the_limit(capsys):
+    rc, _out, err = _run(capsys, "arm", "compare", "--robot", "ur5", "--goal", "0", "0", "200",
+                         "0", "0", "0")
+    assert rc == 2
+    assert "[-180, 180] deg" in err and "--goal[2]" in err
+
+
+@pytest.mark.slow
+def test_ur5_compare_smoke():
+    from flexjoint.experiments.arm_compare import compare_planners
+
+    arm = ElasticJointArm.from_robot("ur5")
+    move = ArmMove(arm, np.radians([0, -90, 90, -90, -90, 0]),
+                   np.radians([10, -80, 80, -90, -90, 0]), t_f=1.5, settle=0.5)
+    res = compare_planners(move, planners=("quintic", "flatness"), open_loop=False,
+                           sensitivity_scales=(), mujoco=False)
+    rows = {r["name"]: r for r in res["planners"]}
+    assert rows["flatness"]["residual_rad"]["nominal"] < 1e-6
+    assert rows["quintic"]["residual_rad"]["nominal"] > rows["flatness"]["residual_rad"][
+        "nominal"]
