@@ -198,6 +198,16 @@ def _arms(quick: bool):
         return {"error": f"arms_summary failed: {type(exc).__name__}: {exc}"}
 
 
+def _arm_vibration(quick: bool):
+    """Vibration-free arm motion (flexjoint.experiments.arm_compare) or ``{"error": ...}``."""
+    try:
+        from flexjoint.experiments.arm_compare import arm_vibration_summary
+
+        return arm_vibration_summary(quick=quick)
+    except Exception as exc:  # noqa: BLE001 - reported, not hidden
+        return {"error": f"arm_vibration_summary failed: {type(exc).__name__}: {exc}"}
+
+
 def _beyond(quick: bool, seed: int):
     """The 'beyond the paper' summary of flexjoint.experiments.beyond, JSON-ready.
 
@@ -215,6 +225,7 @@ def _beyond(quick: bool, seed: int):
     d = res.to_dict() if hasattr(res, "to_dict") else res
     d = dict(d)
     d["arms"] = _arms(quick)
+    d["arm_vibration"] = _arm_vibration(quick)
     try:
         d = json.loads(json.dumps(d, default=json_default))
         _check_finite(d, "beyond")

@@ -22,7 +22,6 @@ reason, as ``None`` in the tables, never as a number.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from typing import Any
@@ -32,7 +31,12 @@ import numpy as np
 from flexjoint.errors import InvalidParameterError, SimulationDivergedError
 
 __all__ = ["CASES", "compare_planners", "best_plan_name", "mujoco_replay", "DEFAULT_PLANNERS",
-           "comparison_rows"]
+           "comparison_rows", "arm_vibration_summary", "RECORDED_FILES", "recorded_comparison"]
+
+#: comparisons recorded with ``flexjoint arm compare`` and shipped with the package (the full
+#: runs take minutes: the shaped plans run on the numpy integrator); the report shows them
+#: next to a live re-run of the fast planners
+RECORDED_FILES = {"planar2": "arm_compare_planar2.json", "ur5": "arm_compare_ur5.json"}
 
 #: the residual cases of the table: name -> (stiffness scale or None, payload scale or None)
 CASES = ("nominal", "stiffness_minus20", "stiffness_plus20", "payload_plus50")
@@ -178,10 +182,16 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
                  else [float(v) for v in move.torque_limit]},
         "controller": ctrl, "seed": int(seed), "planners": rows,
         "sensitivity": {"stiffness_scale": scales.tolist(), "residual_rad": curves},
-        "best": best, "mujoco": None}
+        "best": best, "mujoco": None, "version": _version()}
     if mujoco and best is not None:
         out["mujoco"] = mujoco_replay(move, plans[best])
     return out
+
+
+def _version() -> str:
+    from flexjoint._version import __version__
+
+    return __version__
 
 
 def _plain(info: dict) -> dict:
@@ -275,5 +285,36 @@ def comparison_rows(result: dict[str, Any], *, open_loop: bool = False) -> list[
     return rows
 
 
-def _replace_tf(move, t_f):  # pragma: no cover - helper for interactive use
-    return dataclasses.replace(move, t_f=t_f)
+def recorded_comparison(robot: str) -> dict[str, Any] | None:
+    """The shipped ``flexjoint arm compare`` result of ``robot`` (``None`` if none shipped)."""
+    import json
+    from pathlib import Path
+
+    name = RECORDED_FILES.get(robot)
+    if name is None:
+        return None
+    path = Path(__file__).resolve().parent.parent / "data" / name
+    if not path.is_file():
+        return None
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def arm_vibration_summary(quick: bool = True) -> dict[str, Any]:
+    """The report's "Vibration-free arm motion" data: recorded tables plus a live check.
+
+    ``live``: the quintic and the flatness planner (compiled backends, about a second) on the
+    planar2 move (0°, 0°) → (60°, −30°) in 1.5 s, closed loop (fixed-time), the four cases and
+    a short sensitivity curve; ``recorded``: the shipped full comparisons (every planner, open
+    loop, MuJoCo replay, minimum durations) per robot, ``None`` where none is shipped.
+    """
+    from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.optimize.arm_problem import ArmMove
+
+    arm = ElasticJointArm.from_robot("planar2")
+    move = ArmMove(arm, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5)
+    scales = (0.9, 1.0, 1.05, 1.1, 1.2) if quick else None
+    live = compare_planners(move, planners=("quintic", "flatness"), open_loop=False,
+                            sensitivity_scales=scales, mujoco=False)
+    for row in live["planners"]:
+        row.pop("info", None)
+    return {"live": live, "recorded": {r: recorded_comparison(r) for r in RECORDED_FILES}}

@@ -479,11 +479,87 @@ def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
     arms = beyond.get("arms")
     if arms:
         studies.append(_arms_study(arms))
+    vib = beyond.get("arm_vibration")
+    if vib:
+        studies.append(_arm_vibration_study(vib))
     return studies
 
 
+def _arm_vibration_study(vib: Mapping[str, Any]) -> dict[str, Any]:
+    """The "Vibration-free arm motion" section (:func:arm_compare.arm_vibration_summary)."""
+    title = "Vibration-free arm motion"
+    if "error" in vib:
+        return {"id": "beyond-arm-vibration", "title": title,
+                "paragraphs": [f"Not available: {vib['error']}"], "table": None,
+                "figures": []}
+    from flexjoint.experiments.arm_compare import CASES, comparison_rows
+    from flexjoint.presentation.plotting import arm_plans
+
+    live = vib["live"]
+    rec = (vib.get("recorded") or {}).get("planar2")
+    shown = rec or live
+    head = ["planner", "duration [s]", "nominal [rad]", "K −20 % [rad]", "K +20 % [rad]",
+            "payload +50 % [rad]", "peak |τ| [N·m]"]
+    assert len(head) == 3 + len(CASES)
+    body = comparison_rows(shown)
+    mv = shown["move"]
+    paras = [
+        f"Every planner of flexjoint arm compare on planar2, ({mv['start_deg'][0]:g}°, "
+        f"{mv['start_deg'][1]:g}°) → ({mv['goal_deg'][0]:g}°, {mv['goal_deg'][1]:g}°) in "
+        f"{mv['t_f_s']:g} s (the shaped plans fit inside it), judged by nonlinear simulation: "
+        f"the residual vibration (half peak-to-peak of q − goal over the {mv['settle_s']:g} s "
+        f"after the plan) in closed loop ({shown['controller']} NTSMC per joint) on the "
+        "nominal arm, with the true joint stiffness −20 %/+20 % and the payload +50 % (the "
+        "planner and the controller keep the nominal model). docs/arm-vibration.md describes "
+        "each planner and when it fails. 'diverged': the closed loop went unstable (the "
+        "fixed-time NTSMC does for a stiffness ≥ 5 % below the model's)."]
+    if rec is None:
+        paras.append("No recorded full comparison is shipped; the table shows the live run "
+                     "of the fast planners only.")
+    else:
+        paras.append(
+            "The table was recorded with flexjoint arm compare --robot planar2 --goal 60 -30 "
+            f"(flexjoint {rec.get('version', '?')}; every planner takes minutes because the "
+            "shaped plans run on the numpy integrator). Live re-run now (compiled backends): "
+            + "; ".join(f"{r['name']} nominal {r['residual_rad']['nominal']:.3g} rad"
+                        for r in live["planners"]) + " (recorded: "
+            + "; ".join(f"{r['name']} {r['residual_rad']['nominal']:.3g} rad"
+                        for r in rec["planners"] if r["name"] in ("quintic", "flatness"))
+            + ").")
+        mj = rec.get("mujoco")
+        if mj and "error" not in mj:
+            paras.append(
+                f"MuJoCo cross-check of the best plan ({mj['plan']}): its feed-forward torque "
+                f"replayed open loop in the independent MuJoCo model leaves "
+                f"{mj['residual_rad']:.3g} rad (flexjoint's own open-loop replay "
+                f"{mj['flexjoint_open_loop_residual_rad']:.3g} rad; largest angle difference "
+                f"between the two {mj['max_abs_diff_rad']:.3g} rad: the open-loop arm is not "
+                "held against gravity, so small integration differences grow).")
+        mins = rec.get("minimum_duration")
+        if mins:
+            paras.append("Minimum duration with residual ≤ 1e-3 rad under the torque limit "
+                         "(90 % of the quintic's peak at 1.5 s): " + "; ".join(
+                             f"{k} {v['duration_s']:.3g} s" if v["success"] else
+                             f"{k} infeasible" for k, v in mins.items()) + ".")
+    figs = [{"alt": "residual vs stiffness scale per planner",
+             "b64": _b64(_png(arm_plans.sensitivity_figure(shown))),
+             "caption": "Residual vibration vs the true joint stiffness (scale of the model's), "
+                        "closed loop; the shaded band is ±20 %. Hollow markers: diverged."},
+            {"alt": "residual per planner and case",
+             "b64": _b64(_png(arm_plans.residual_bars_figure(shown))),
+             "caption": "The table as bars (log scale); dotted: the 1e-3 rad target."}]
+    if rec is not None and any(r.get("open_loop_residual_rad") for r in rec["planners"]):
+        figs.append({"alt": "open-loop residual per planner and case",
+                     "b64": _b64(_png(arm_plans.residual_bars_figure(rec, open_loop=True))),
+                     "caption": "Open loop (the nominal feed-forward torque replayed without "
+                                "feedback): only the exact plan on the exact model comes to "
+                                "rest; the others drift because nothing holds the arm."})
+    return {"id": "beyond-arm-vibration", "title": title, "paragraphs": paras,
+            "table": {"head": head, "rows": body}, "figures": figs}
+
+
 def _arms_study(arms: Mapping[str, Any]) -> dict[str, Any]:
-    """The "Multi-link arms" section (data of :func:`flexjoint.experiments.arms.arms_summary`)."""
+    """The "Multi-link arms" section (data of :func:flexjoint.experiments.arms.arms_summary)."""
     if "error" in arms:
         return {"id": "beyond-arms", "title": "Multi-link arms (planar2)",
                 "paragraphs": [f"Not available: {arms['error']}"], "table": None,

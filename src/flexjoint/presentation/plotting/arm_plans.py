@@ -51,10 +51,12 @@ def sensitivity_figure(result: dict[str, Any], *, title: str | None = None):
     ax.set_xlabel("joint stiffness scale K_true / K_model [1] (shaded: the robustness band)")
     ax.set_ylabel("residual vibration [rad]")
     mv = result["move"]
-    ax.set_title(title or (f"{mv['robot']}: {tuple(np.round(mv['start_deg'], 3))}° → "
-                           f"{tuple(np.round(mv['goal_deg'], 3))}°, t_f = {mv['t_f_s']:g} s, "
-                           f"{result['controller']} (hollow at 1 rad: diverged)"),
-                 fontsize=10)
+    def deg(v):
+        return "(" + ", ".join(f"{float(x):g}" for x in v) + ")°"
+
+    ax.set_title(title or (f"{mv['robot']}: {deg(mv['start_deg'])} → {deg(mv['goal_deg'])}, "
+                           f"t_f = {mv['t_f_s']:g} s, closed loop ({result['controller']})\n"
+                           "hollow markers at 1 rad: the simulation diverged"), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, ncol=2, loc="lower right")
     return fig
