@@ -205,3 +205,19 @@ def test_ur5_compare_smoke():
     assert rows["flatness"]["residual_rad"]["nominal"] < 1e-6
     assert rows["quintic"]["residual_rad"]["nominal"] > rows["flatness"]["residual_rad"][
         "nominal"]
+
+
+def test_report_section_vibration_free_arm_motion():
+    from flexjoint.experiments.arm_compare import arm_vibration_summary
+    from flexjoint.presentation.report import _arm_vibration_study
+
+    data = arm_vibration_summary(quick=True)
+    live = {r["name"]: r for r in data["live"]["planners"]}
+    assert live["flatness"]["residual_rad"]["nominal"] < 1e-6
+    st = _arm_vibration_study(json.loads(json.dumps(data)))
+    assert st["title"] == "Vibration-free arm motion"
+    names = [row[0] for row in st["table"]["rows"]]
+    assert "quintic" in names and "flatness" in names
+    assert all(len(row) == len(st["table"]["head"]) for row in st["table"]["rows"])
+    assert len(st["figures"]) >= 2 and all(len(f["b64"]) > 1000 for f in st["figures"])
+    assert _arm_vibration_study({"error": "boom"})["paragraphs"] == ["Not available: boom"]

@@ -312,7 +312,7 @@ def arm_vibration_summary(quick: bool = True) -> dict[str, Any]:
 
     arm = ElasticJointArm.from_robot("planar2")
     move = ArmMove(arm, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5)
-    scales = (0.9, 1.0, 1.05, 1.1, 1.2) if quick else None
+    scales = (0.8, 1.0, 1.2) if quick else None   # the cases already run: no extra runs
     live = compare_planners(move, planners=("quintic", "flatness"), open_loop=False,
                             sensitivity_scales=scales, mujoco=False)
     for row in live["planners"]:
