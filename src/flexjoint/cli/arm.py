@@ -500,6 +500,9 @@ def _register_compare(sub) -> None:
                    help="payload mass scale of the payload case (default 1.5)")
     c.add_argument("--seed", type=int, default=None, metavar="N",
                    help="seed of the PSO planners (default 0)")
+    c.add_argument("--dt", type=positive_float, default=None, metavar="S",
+                   help="output spacing and fixed step of the simulations in s (default 1e-3, "
+                        "finite-time 1e-4; UR5's shaped plans need 1e-4)")
     c.add_argument("--min-duration", action="store_true",
                    help="also find the shortest duration per planner with residual <= 1e-3 "
                         "rad under the torque limits (bisection on tf, verdict by simulation)")
@@ -625,11 +628,14 @@ def _compare_impl(args) -> int:
                     "controller": move.controller, "settle": move.settle,
                     "planners": list(planners or ()), "seed": seed,
                     "min_duration": bool(args.min_duration),
-                    "open_loop": not args.no_open_loop, "mujoco": not args.no_mujoco}
+                    "open_loop": not args.no_open_loop, "mujoco": not args.no_mujoco,
+                    "dt": args.dt}
         claim = claim_folder(args.out, command="arm compare", identity=identity, seed=seed,
                              allow_same=True)
     try:
         kw = {} if planners is None else {"planners": planners}
+        if args.dt is not None:
+            kw["sim_options"] = {"dt": float(args.dt)}
         result = compare_planners(move, seed=seed, open_loop=not args.no_open_loop,
                                   mujoco=not args.no_mujoco, **kw)
         if args.min_duration:
@@ -637,9 +643,9 @@ def _compare_impl(args) -> int:
             for row in result["planners"]:
                 name = row["name"]
                 opts = {"seed": seed} if name in ("hotp-pso", "robust-minmax") else {}
-                mins[name] = minimum_duration(name, dataclasses.replace(move),
-                                              torque_limit=limit,
-                                              planner_options=opts).to_dict()
+                mins[name] = minimum_duration(
+                    name, dataclasses.replace(move), torque_limit=limit, planner_options=opts,
+                    **({} if args.dt is None else {"dt": float(args.dt)})).to_dict()
             result["minimum_duration"] = mins
             if mins and not any(m["success"] for m in mins.values()):
                 first = next(iter(mins.values()))

@@ -73,7 +73,7 @@ def _residual(move, plan, arm, controller, **kw) -> tuple[float | None, Any, str
 def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None = None,
                      open_loop: bool = True, sensitivity_scales=None, seed: int = 0,
                      planner_options: dict | None = None, mujoco: bool = True,
-                     progress=None) -> dict[str, Any]:
+                     progress=None, sim_options: dict | None = None) -> dict[str, Any]:
     """Run ``planners`` on ``move`` and judge every plan by simulation.
 
     Parameters
@@ -97,6 +97,9 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         Cross-check the best plan in MuJoCo (skipped with a note when mujoco is missing).
     progress : callable, optional
         ``progress(text)`` called as each planner starts.
+    sim_options : dict, optional
+        Extra keywords of every ``simulated_residual`` call (e.g. ``dt=1e-4`` for arms whose
+        fastest mode the numpy RK4 does not resolve at 1 ms: UR5's 865 Hz wrist mode).
 
     Returns
     -------
@@ -110,6 +113,7 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
     from flexjoint.optimize.arm_planners import SEEDED, get_planner
 
     ctrl = move.controller if controller is None else controller
+    so = dict(sim_options or {})
     scales = (np.round(np.arange(0.7, 1.3001, 0.05), 10) if sensitivity_scales is None
               else np.asarray(sensitivity_scales, dtype=float).ravel())
     opts = planner_options or {}
@@ -141,14 +145,14 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         opened: dict[str, float | None] = {}
         peak = peak_ol = None
         for case, arm in arms.items():
-            val, r, note = _residual(move, plan, arm, ctrl)
+            val, r, note = _residual(move, plan, arm, ctrl, **so)
             closed[case] = val
             if note:
                 notes.append(f"closed loop, {case}: {note}")
             if case == "nominal" and r is not None:
                 peak = r.info.get("peak_motor_torque_Nm")
             if open_loop:
-                val, r, note = _residual(move, plan, arm, "open-loop")
+                val, r, note = _residual(move, plan, arm, "open-loop", **so)
                 opened[case] = val
                 if note:
                     notes.append(f"open loop, {case}: {note}")
@@ -163,7 +167,7 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
                 from flexjoint.analysis.arm_vibration import perturbed_arm
 
                 hit, _r, _note = _residual(move, plan, perturbed_arm(
-                    move.arm, stiffness_scale=float(s)), ctrl)
+                    move.arm, stiffness_scale=float(s)), ctrl, **so)
             curve.append(hit)
         curves[name] = curve
         rows.append({"name": name, "success": bool(plan.success), "message": plan.message,
@@ -184,7 +188,7 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         "sensitivity": {"stiffness_scale": scales.tolist(), "residual_rad": curves},
         "best": best, "mujoco": None, "version": _version()}
     if mujoco and best is not None:
-        out["mujoco"] = mujoco_replay(move, plans[best])
+        out["mujoco"] = mujoco_replay(move, plans[best], sim_options=so)
     return out
 
 
@@ -220,7 +224,8 @@ def best_plan_name(rows) -> str | None:
     return min(ok, key=lambda r: r["residual_rad"]["nominal"])["name"]
 
 
-def mujoco_replay(move, plan, *, timestep: float = 2e-4) -> dict[str, Any]:
+def mujoco_replay(move, plan, *, timestep: float = 2e-4,
+                  sim_options: dict | None = None) -> dict[str, Any]:
     """Replay ``plan``'s nominal feed-forward torque in MuJoCo and in flexjoint (open loop).
 
     The torque is ``τ_ff(t) = B θ̈_d + K(θ_d − q_d) + F_m θ̇_d`` of the plan's motor reference
@@ -258,7 +263,8 @@ def mujoco_replay(move, plan, *, timestep: float = 2e-4) -> dict[str, Any]:
     win = t >= dur - 1e-12
     dev = xm[win, :n] - move.goal
     amp = 0.5 * (dev.max(axis=0) - dev.min(axis=0))
-    own = simulated_residual(move, plan, controller="open-loop", keep_series=True)
+    own = simulated_residual(move, plan, controller="open-loop", keep_series=True,
+                             **dict(sim_options or {}))
     q_own = np.asarray(own.info["q"])
     t_own = np.asarray(own.info["t"])
     q_m = np.stack([np.interp(t_own, t, xm[:, j]) for j in range(n)], axis=-1)
