@@ -500,6 +500,9 @@ def _register_compare(sub) -> None:
                    help="payload mass scale of the payload case (default 1.5)")
     c.add_argument("--seed", type=int, default=None, metavar="N",
                    help="seed of the PSO planners (default 0)")
+    c.add_argument("--sensitivity", nargs="+", type=positive_float, default=None,
+                   metavar="SCALE", help="stiffness scales of the sensitivity curve (default "
+                                         "0.7 to 1.3 in steps of 0.05)")
     c.add_argument("--dt", type=positive_float, default=None, metavar="S",
                    help="output spacing and fixed step of the simulations in s (default 1e-3, "
                         "finite-time 1e-4; UR5's shaped plans need 1e-4)")
@@ -629,13 +632,15 @@ def _compare_impl(args) -> int:
                     "planners": list(planners or ()), "seed": seed,
                     "min_duration": bool(args.min_duration),
                     "open_loop": not args.no_open_loop, "mujoco": not args.no_mujoco,
-                    "dt": args.dt}
+                    "dt": args.dt, "sensitivity": args.sensitivity}
         claim = claim_folder(args.out, command="arm compare", identity=identity, seed=seed,
                              allow_same=True)
     try:
         kw = {} if planners is None else {"planners": planners}
         if args.dt is not None:
             kw["sim_options"] = {"dt": float(args.dt)}
+        if args.sensitivity is not None:
+            kw["sensitivity_scales"] = sorted(args.sensitivity)
         result = compare_planners(move, seed=seed, open_loop=not args.no_open_loop,
                                   mujoco=not args.no_mujoco, **kw)
         if args.min_duration:
