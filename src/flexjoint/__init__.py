@@ -56,6 +56,16 @@ from flexjoint.models.links import Planar2Links, SingleLink, URDFLinks
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
 from flexjoint.optimize import HOTPOptimum, PSOResult, optimize_hotp, pso
+from flexjoint.optimize.arm_planners import (
+    PLANNERS,
+    MinimumDuration,
+    minimum_duration,
+    plan_flatness,
+    plan_quintic,
+    plan_time_varying_shaping,
+    plan_zvd_multimode,
+)
+from flexjoint.optimize.arm_problem import ArmMove, ArmPlan
 from flexjoint.optimize.arm_pso import plan_hotp_pso, plan_robust_minmax
 from flexjoint.simulation import SimulationResult, simulate
 from flexjoint.simulation.batch import BatchResult, ParameterSample, simulate_batch
@@ -169,4 +179,14 @@ __all__ = [
     "perturbed_arm",
     "plan_hotp_pso",
     "plan_robust_minmax",
+    # vibration-free arm planners (issue 12)
+    "ArmMove",
+    "ArmPlan",
+    "PLANNERS",
+    "plan_quintic",
+    "plan_zvd_multimode",
+    "plan_time_varying_shaping",
+    "plan_flatness",
+    "minimum_duration",
+    "MinimumDuration",
 ]

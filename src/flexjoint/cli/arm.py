@@ -650,7 +650,7 @@ def _compare_impl(args) -> int:
                 opts = {"seed": seed} if name in ("hotp-pso", "robust-minmax") else {}
                 mins[name] = minimum_duration(
                     name, dataclasses.replace(move), torque_limit=limit, planner_options=opts,
-                    **({} if args.dt is None else {"dt": float(args.dt)})).to_dict()
+                    sim_options=None if args.dt is None else {"dt": float(args.dt)}).to_dict()
             result["minimum_duration"] = mins
             if mins and not any(m["success"] for m in mins.values()):
                 first = next(iter(mins.values()))

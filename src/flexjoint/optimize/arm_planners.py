@@ -252,14 +252,18 @@ def plan_multimode_shaped(move: ArmMove, *, kind: str = "zvd", fit_duration: boo
                    msg, info)
 
 
-def plan_zvd_multimode(move: ArmMove, **kw) -> ArmPlan:
+def plan_zvd_multimode(move: ArmMove, *, fit_duration: bool = True,
+                       skip_below: float = SKIP_BELOW) -> ArmPlan:
     """:func:`plan_multimode_shaped` with ZVD shapers (the ``zvd-multimode`` planner)."""
-    return plan_multimode_shaped(move, kind="zvd", **kw)
+    return plan_multimode_shaped(move, kind="zvd", fit_duration=fit_duration,
+                                 skip_below=skip_below)
 
 
-def plan_ei_multimode(move: ArmMove, **kw) -> ArmPlan:
+def plan_ei_multimode(move: ArmMove, *, fit_duration: bool = True, vtol: float = 0.05,
+                      skip_below: float = SKIP_BELOW) -> ArmPlan:
     """:func:`plan_multimode_shaped` with EI shapers (``vtol`` 5 %; the ``ei-multimode``)."""
-    return plan_multimode_shaped(move, kind="ei", **kw)
+    return plan_multimode_shaped(move, kind="ei", fit_duration=fit_duration, vtol=vtol,
+                                 skip_below=skip_below)
 
 
 class TimeVaryingShapedPlan:
@@ -482,7 +486,7 @@ def get_planner(name: str):
 
 
 # ---------------------------------------------------------------------------- minimum duration
-def _simulate_verdict(move: ArmMove, plan: ArmPlan, **sim_kw):
+def _simulate_verdict(move: ArmMove, plan: ArmPlan, sim_kw):
     """``(residual [rad], peak torque per joint [N·m])`` of ``plan`` by simulation."""
     from flexjoint.analysis.arm_vibration import simulated_residual
     from flexjoint.errors import SimulationDivergedError
@@ -495,14 +499,14 @@ def _simulate_verdict(move: ArmMove, plan: ArmPlan, **sim_kw):
 
 
 def default_torque_limit(move: ArmMove, *, fraction: float = 0.9, t_f: float = 1.5,
-                         **sim_kw) -> np.ndarray:
+                         sim_options: dict | None = None) -> np.ndarray:
     """``fraction`` × the simulated peak motor torque per joint of the quintic over ``t_f``.
 
     The issue's default limit: 90 % of the quintic's peak torque at ``t_f = 1.5 s`` (closed
     loop with ``move.controller``, nominal model) [N·m].
     """
     q = plan_quintic(dataclasses.replace(move, t_f=t_f, torque_limit=None))
-    _res, peak = _simulate_verdict(dataclasses.replace(move, t_f=t_f), q, **sim_kw)
+    _res, peak = _simulate_verdict(dataclasses.replace(move, t_f=t_f), q, sim_options or {})
     return fraction * peak
 
 
@@ -550,7 +554,7 @@ class MinimumDuration:
 def minimum_duration(planner, move: ArmMove, *, residual_max: float = 1e-3, torque_limit=None,
                      t_min: float | None = None, t_max: float | None = None,
                      n_grid: int = 16, rel_tol: float = 0.01, planner_options=None,
-                     **sim_kw) -> MinimumDuration:
+                     sim_options: dict | None = None) -> MinimumDuration:
     """Shortest duration of ``planner`` with residual ≤ ``residual_max`` under torque limits.
 
     The verdict of every candidate is by simulation (``simulated_residual`` with
@@ -579,8 +583,8 @@ def minimum_duration(planner, move: ArmMove, *, residual_max: float = 1e-3, torq
         Relative bracket width at which the bisection stops.
     planner_options : dict, optional
         Extra keywords for the planner (e.g. ``seed``).
-    **sim_kw
-        Passed to ``simulated_residual``.
+    sim_options : dict, optional
+        Keywords of ``simulated_residual`` (e.g. ``dt``).
 
     Returns
     -------
@@ -594,8 +598,9 @@ def minimum_duration(planner, move: ArmMove, *, residual_max: float = 1e-3, torq
     n = move.n_joints
     if torque_limit is None:
         torque_limit = move.torque_limit
+    sim_kw = dict(sim_options or {})
     if torque_limit is None:
-        lim = default_torque_limit(move, **sim_kw)
+        lim = default_torque_limit(move, sim_options=sim_kw)
     else:
         lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (n,)).copy()
         if not np.all(lim > 0.0):
@@ -614,7 +619,7 @@ def minimum_duration(planner, move: ArmMove, *, residual_max: float = 1e-3, torq
             return cache[tf]
         mv = dataclasses.replace(move, t_f=float(tf), torque_limit=lim)
         plan = fn(mv, **opts)
-        res, peak = _simulate_verdict(mv, plan, **sim_kw)
+        res, peak = _simulate_verdict(mv, plan, sim_kw)
         violates = []
         if not plan.success:
             violates.append(f"planner: {plan.message}")
