@@ -672,8 +672,11 @@ def _compare_impl(args) -> int:
         emit_json(result)
         return EXIT_OK
     mv = result["move"]
-    print(f"robot: {arm.name}, {tuple(mv['start_deg'])} -> {tuple(np.round(mv['goal_deg'], 6))}"
-          f" deg, t_f = {move.t_f:g} s, controller {result['controller']}")
+    def degs(v):
+        return "(" + ", ".join(f"{float(x):g}" for x in v) + ")"
+
+    print(f"robot: {arm.name}, {degs(mv['start_deg'])} -> {degs(mv['goal_deg'])} deg, "
+          f"t_f = {move.t_f:g} s, controller {result['controller']}")
     head = ["planner", "duration [s]", *CASES, "peak |tau| [N m]"]
     rows = comparison_rows(result)
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
