@@ -263,7 +263,7 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
         Search range of each ``t_f`` [s] (default ``(0.6 t_f, t_f)``: never longer than the
         move's duration).
     eps6_bounds : (float, float)
-        Search range of each ε6 [-] (|ε6| <= 10 keeps every HOTP monotone).
+        Search range of each ε6 [-] (``|ε6| <= 10`` keeps every HOTP monotone).
     n_particles, iterations : int
         Swarm size and iterations.
     ftol : float
