@@ -87,6 +87,11 @@ __all__ = [
     "dopri5_batch",
     "dop853_integrate",
     "dop853_batch",
+    "aux_eval",
+    "dop853_rms5_norm",
+    "dop853_rms5_batch",
+    "DOP853_NORM_HAIRER",
+    "DOP853_NORM_RMS5",
 ]
 
 N_STATE = 5
@@ -509,13 +514,15 @@ def _adaptive_start(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eva
     if st != STATUS_OK:
         return st, qi, 0, seg_end, step_on
     j = 0
+    want_aux = out_aux.shape[0] > 0
     while j < t_eval.shape[0] and t_eval[j] <= t0:
         for i in range(N_STATE):
             out_y[j, i] = y[i]
-        out_aux[j, 0] = tau
-        out_aux[j, 1] = s
-        out_aux[j, 2] = e1
-        out_aux[j, 3] = e2
+        if want_aux:
+            out_aux[j, 0] = tau
+            out_aux[j, 1] = s
+            out_aux[j, 2] = e1
+            out_aux[j, 3] = e2
         j += 1
     return st, qi, j, seg_end, step_on
 
@@ -600,6 +607,10 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
         Largest step [s].
     max_steps : int
         Largest number of attempted steps.
+    out_y, out_aux : float64[n_out, 5], float64[n_out, 4] or float64[0, 4]
+        Outputs: the state and ``(τ, s, e1, e2)`` at ``t_eval``. An ``out_aux`` with no rows
+        skips the law evaluation at the output times (one right-hand side per output time
+        otherwise); :func:`aux_eval` computes the same values afterwards, bit for bit.
 
     Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
@@ -612,6 +623,7 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     err = np.empty(n)
     q = np.empty((n, 4))
     n_out = t_eval.shape[0]
+    want_aux = out_aux.shape[0] > 0     # (0, 4): no aux outputs (aux_eval computes them)
     n_acc = 0
     n_rej = 0
     t = t0
@@ -694,10 +706,11 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                 if te == t_new:
                     for i in range(n):
                         out_y[j, i] = y_new[i]
-                    out_aux[j, 0] = tau
-                    out_aux[j, 1] = s
-                    out_aux[j, 2] = e1
-                    out_aux[j, 3] = e2
+                    if want_aux:
+                        out_aux[j, 0] = tau
+                        out_aux[j, 1] = s
+                        out_aux[j, 2] = e1
+                        out_aux[j, 3] = e2
                 else:
                     x = (te - t) / h
                     for i in range(n):
@@ -708,12 +721,13 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                             xp *= x
                         yt[i] = y[i] + h * acc
                         out_y[j, i] = yt[i]
-                    ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
-                                                       dist, step_on)
-                    out_aux[j, 0] = ta
-                    out_aux[j, 1] = sa
-                    out_aux[j, 2] = e1a
-                    out_aux[j, 3] = e2a
+                    if want_aux:
+                        ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
+                                                     dist, step_on)
+                        out_aux[j, 0] = ta
+                        out_aux[j, 1] = sa
+                        out_aux[j, 2] = e1a
+                        out_aux[j, 3] = e2a
                 j += 1
         t = t_new
         for i in range(n):
@@ -782,12 +796,43 @@ def dop853_error_norm(kk, y, y_new, h, rtol, atol):
     return abs(h) * e5n / math.sqrt((e5n + 0.01 * e3n) * n)
 
 
+@njit(cache=True, inline="always")
+def dop853_rms5_norm(kk, y, y_new, h, rtol, atol):
+    """Mixed RMS norm of DOP853's embedded 5th-order error estimate alone.
+
+    ``|h| √(Σ (e5_i / sc_i)² / n)`` with ``e5 = Σ E5[m] k_m`` and ``sc = atol + rtol
+    max(|y|, |y_new|)``: the norm of DOPRI5 applied to the 8(5) pair. Unlike Hairer's
+    combined estimate (:func:`dop853_error_norm`), which divides by the 3rd-order estimate
+    and can under-estimate a step across a zero crossing of the sliding variable (where
+    ``sig(s)^{1-α_s}`` is not Lipschitz), it does not rely on the two estimates being
+    consistent: on the fixed-time loop it keeps e1 within ~1e-9 rad where the combined
+    one gives 1e-7 on some plants (``benchmarks/run.py``, docs/performance.md).
+    """
+    n = y.shape[0]
+    e5n = 0.0
+    for i in range(n):
+        a5 = 0.0
+        for m in range(13):
+            if _D8_E5[m] != 0.0:
+                a5 += _D8_E5[m] * kk[m, i]
+        sc = atol + rtol * max(abs(y[i]), abs(y_new[i]))
+        e5n += (a5 / sc) ** 2
+    return abs(h) * math.sqrt(e5n / n)
+
+
+#: ``error_norm`` codes of :func:`dop853_integrate`
+DOP853_NORM_HAIRER = 0
+DOP853_NORM_RMS5 = 1
+
+
 @njit(cache=True)
 def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
-                     rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux):
+                     rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux,
+                     error_norm=DOP853_NORM_HAIRER):
     """Adaptive Dormand-Prince 8(5,3) (DOP853, Hairer's code as in scipy) with output at ``t_eval``.
 
-    Same arguments, break-point handling and return value as :func:`dopri5_integrate`;
+    Same arguments (``out_aux`` with no rows: no aux outputs), break-point handling and
+    return value as :func:`dopri5_integrate`;
     error norm as scipy's DOP853 (5th- and 3rd-order estimates combined), PI step-size
     control (Hairer's, beta = 0.04: without it the error of this non-smooth loop is not
     monotone in rtol), 7th-order dense output (3 extra stages, only for steps that contain
@@ -811,6 +856,10 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
         Largest step [s].
     max_steps : int
         Largest number of attempted steps.
+    error_norm : int
+        ``DOP853_NORM_HAIRER`` (0, default): Hairer's combined 5th/3rd-order estimate, as
+        scipy's DOP853; ``DOP853_NORM_RMS5`` (1): :func:`dop853_rms5_norm` (what
+        ``simulate(solver="auto")`` uses for the fixed-time law).
 
     Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
@@ -823,6 +872,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     err = np.empty(n)
     q = np.empty((7, n))
     n_out = t_eval.shape[0]
+    want_aux = out_aux.shape[0] > 0     # (0, 4): no aux outputs (aux_eval computes them)
     n_acc = 0
     n_rej = 0
     t = t0
@@ -867,7 +917,10 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             tau, s, e1, e2 = _rhs_call(t_new, y_new, kk[12], plant, refc, refs, gains,
                                              dist, step_on)
             n_rhs += 12
-            err_norm = dop853_error_norm(kk, y, y_new, h, rtol, atol)
+            if error_norm == DOP853_NORM_RMS5:
+                err_norm = dop853_rms5_norm(kk, y, y_new, h, rtol, atol)
+            else:
+                err_norm = dop853_error_norm(kk, y, y_new, h, rtol, atol)
             if not math.isfinite(err_norm):
                 err_norm = 1e10  # treat as a failed step: shrink
             if err_norm < 1.0:
@@ -911,10 +964,11 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                 if te == t_new:
                     for i in range(n):
                         out_y[j, i] = y_new[i]
-                    out_aux[j, 0] = tau
-                    out_aux[j, 1] = s
-                    out_aux[j, 2] = e1
-                    out_aux[j, 3] = e2
+                    if want_aux:
+                        out_aux[j, 0] = tau
+                        out_aux[j, 1] = s
+                        out_aux[j, 2] = e1
+                        out_aux[j, 3] = e2
                 else:
                     x = (te - t) / h
                     for i in range(n):
@@ -927,12 +981,13 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                                 acc *= 1.0 - x
                         yt[i] = y[i] + acc
                         out_y[j, i] = yt[i]
-                    ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
-                                                       dist, step_on)
-                    out_aux[j, 0] = ta
-                    out_aux[j, 1] = sa
-                    out_aux[j, 2] = e1a
-                    out_aux[j, 3] = e2a
+                    if want_aux:
+                        ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
+                                                     dist, step_on)
+                        out_aux[j, 0] = ta
+                        out_aux[j, 1] = sa
+                        out_aux[j, 2] = e1a
+                        out_aux[j, 3] = e2a
                 j += 1
         t = t_new
         for i in range(n):
@@ -943,6 +998,36 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                                                   t, t1, breaks, seg, y, f)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
+
+
+@njit(cache=True)
+def aux_eval(t_eval, ys, plant, refc, refs, gains, dist, out_aux):
+    """``out_aux[j] = (τ, s, e1, e2)`` of the closed loop at ``(t_eval[j], ys[j])``.
+
+    The law of :func:`closed_loop_rhs` (the same compiled code as the integrators' output
+    evaluation, so the values are bit for bit those an integrator writes to a full
+    ``out_aux``): the adaptive solvers skip that evaluation when given an empty
+    ``out_aux`` and the driver calls this on first access of ``u``/``tau``/``s``. The
+    disturbance does not enter ``(τ, s, e1, e2)``. Rows with a non-finite state give NaN.
+    """
+    dy = np.empty(N_STATE)
+    y = np.empty(N_STATE)
+    for j in range(t_eval.shape[0]):
+        ok = True
+        for i in range(N_STATE):
+            y[i] = ys[j, i]
+            if not math.isfinite(y[i]):
+                ok = False
+        if not ok:
+            for c in range(4):
+                out_aux[j, c] = np.nan
+            continue
+        tau, s, e1, e2 = closed_loop_rhs(t_eval[j], y, dy, plant, refc, refs, gains, dist,
+                                         False)
+        out_aux[j, 0] = tau
+        out_aux[j, 1] = s
+        out_aux[j, 2] = e1
+        out_aux[j, 3] = e2
 
 
 # ---------------------------------------------------------------------------------------
@@ -1005,6 +1090,22 @@ def dop853_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, t1, t
             plants[r], refcs[r], refss[r], gainss[r], dists[r], step_times[r], y0s[r], t0, t1,
             t_eval, breakss[r, : n_breaks[r]], rtol, atol, h0, max_step, max_steps, bound,
             out_y[r], out_aux[r])
+        status[r] = st
+        t_fail[r] = tf_
+        quantity[r] = qq
+        n_rhs[r] = nr
+
+
+@njit(cache=True, parallel=True)
+def dop853_rms5_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, t1, t_eval,
+                      breakss, n_breaks, rtol, atol, h0, max_step, max_steps, bound, out_y,
+                      out_aux, status, t_fail, quantity, n_rhs):
+    """:func:`dop853_batch` with the ``DOP853_NORM_RMS5`` error norm (parallel)."""
+    for r in prange(plants.shape[0]):
+        st, tf_, qq, nr, na, nj = dop853_integrate(
+            plants[r], refcs[r], refss[r], gainss[r], dists[r], step_times[r], y0s[r], t0, t1,
+            t_eval, breakss[r, : n_breaks[r]], rtol, atol, h0, max_step, max_steps, bound,
+            out_y[r], out_aux[r], DOP853_NORM_RMS5)
         status[r] = st
         t_fail[r] = tf_
         quantity[r] = qq

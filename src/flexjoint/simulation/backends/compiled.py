@@ -53,6 +53,7 @@ __all__ = [
     "run_packed",
     "pack_runs",
     "failure_error",
+    "aux_of",
 ]
 
 #: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulate` backends)
@@ -167,7 +168,36 @@ class _Packed:
     y0: np.ndarray          # (B, 5)
 
 
+#: packed single runs by the identity of their (immutable) model objects: plant, model,
+#: plan, controller, disturbance, span, feed-forward -> (the objects, the packed arrays).
+#: The entry holds the objects, so their ids are not reused while cached. The kernels only
+#: read the packed arrays.
+_PACK_CACHE: dict[tuple, tuple[tuple, _Packed]] = {}
+_PACK_CACHE_SIZE = 64
+
+
 def pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Packed:
+    """The kernels' arrays of ``B = y0.shape[0]`` runs (sequences of one or ``B`` each)."""
+    B = y0.shape[0]
+    if B == 1 and len(plants) == len(models) == len(trajs) == len(ctrls) == len(dists) == 1:
+        objs = (plants[0], models[0], trajs[0], ctrls[0], dists[0])
+        key = (*map(id, objs), float(t0), float(t1), bool(gravity))
+        hit = _PACK_CACHE.get(key)
+        if hit is None or any(a is not b for a, b in zip(hit[0], objs, strict=True)):
+            pk = _pack_runs(plants, models, trajs, ctrls, dists, np.zeros((1, 5)), t0, t1,
+                            gravity)
+            if len(_PACK_CACHE) >= _PACK_CACHE_SIZE:
+                _PACK_CACHE.clear()
+            _PACK_CACHE[key] = hit = (objs, pk)
+        pk = hit[1]
+        Y = np.zeros((1, 5))
+        Y[:, : y0.shape[1]] = y0
+        return _Packed(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times,
+                       pk.breaks, pk.n_breaks, Y)
+    return _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity)
+
+
+def _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Packed:
     B = y0.shape[0]
     width = max(t.coefficients.size for t in trajs)
     nsin = max(d.sin_amplitudes.size for d in dists)
@@ -201,14 +231,22 @@ def pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Pack
 
 def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_steps: int,
                 keep: np.ndarray | None, t_eval: np.ndarray, rtol: float, atol: float,
-                max_abs_state: float, max_steps: int, n_threads: int | None):
-    """Run every packed run; returns ``(y (B,N,5), aux (B,N,4), status, t_fail, qty, n_rhs)``."""
+                max_abs_state: float, max_steps: int, n_threads: int | None,
+                aux: bool = True, error_norm: str = "hairer"):
+    """Run every packed run; returns ``(y (B,N,5), aux (B,N,4), status, t_fail, qty, n_rhs)``.
+
+    ``aux=False`` (a single adaptive run only): the kernel skips the law evaluation at the
+    output times and ``aux`` has no rows (:func:`aux_of` computes it later, bit for bit).
+    ``error_norm`` (``"hairer"`` or ``"rms5"``) selects the error estimate of
+    ``"dop853-compiled"`` (:func:`flexjoint._compiled.closed_loop.dop853_integrate`).
+    """
     from flexjoint._compiled import closed_loop as K
 
     B = pk.y0.shape[0]
     N = t_eval.size
     out_y = np.full((B, N, 5), np.nan)
-    out_aux = np.full((B, N, 4), np.nan)
+    skip_aux = not aux and B == 1 and method not in _FIXED_STEP
+    out_aux = np.empty((B, 0, 4)) if skip_aux else np.full((B, N, 4), np.nan)
     status = np.zeros(B, dtype=np.int64)
     t_fail = np.zeros(B)
     qty = np.full(B, -1, dtype=np.int64)
@@ -221,11 +259,15 @@ def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_s
                       pk.step_times[0], pk.y0[0], t0, dt, n_steps, keep, max_abs_state,
                       out_y[0], out_aux[0])
         else:
-            integ = K.dop853_integrate if method == "dop853-compiled" else K.dopri5_integrate
-            r = integ(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
-                      pk.step_times[0], pk.y0[0], t0, t1, t_eval,
-                      pk.breaks[0, : pk.n_breaks[0]], rtol, atol, 0.0, math.inf, max_steps,
-                      max_abs_state, out_y[0], out_aux[0])
+            args = (pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
+                    pk.step_times[0], pk.y0[0], t0, t1, t_eval,
+                    pk.breaks[0, : pk.n_breaks[0]], rtol, atol, 0.0, math.inf, max_steps,
+                    max_abs_state, out_y[0], out_aux[0])
+            if method == "dop853-compiled":
+                r = K.dop853_integrate(*args, K.DOP853_NORM_RMS5 if error_norm == "rms5"
+                                       else K.DOP853_NORM_HAIRER)
+            else:
+                r = K.dopri5_integrate(*args)
         status[0], t_fail[0], qty[0], n_rhs[0] = r[0], r[1], r[2], r[3]
         return out_y, out_aux, status, t_fail, qty, n_rhs
     import numba
@@ -239,13 +281,25 @@ def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_s
             fixed(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0, t0,
                   dt, n_steps, keep, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
         else:
-            batch = K.dop853_batch if method == "dop853-compiled" else K.dopri5_batch
+            batch = (K.dopri5_batch if method != "dop853-compiled" else
+                     K.dop853_rms5_batch if error_norm == "rms5" else K.dop853_batch)
             batch(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0,
                   t0, t1, t_eval, pk.breaks, pk.n_breaks, rtol, atol, 0.0, math.inf,
                   max_steps, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
     finally:
         numba.set_num_threads(old)
     return out_y, out_aux, status, t_fail, qty, n_rhs
+
+
+def aux_of(pk: _Packed, t_eval: np.ndarray, out_y: np.ndarray) -> np.ndarray:
+    """``(τ, s, e1, e2)`` ``(N, 4)`` of the single packed run at its saved states ``out_y``
+    ``(N, 5)`` (NaN rows where the state is not finite), as the kernel's ``out_aux``."""
+    from flexjoint._compiled import closed_loop as K
+
+    a = np.empty((t_eval.size, 4))
+    K.aux_eval(t_eval, out_y, pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0],
+               pk.dists[0], a)
+    return a
 
 
 def failure_error(method, status, t_fail, qty, index, dt, rtol) -> SimulationDivergedError:
@@ -318,22 +372,28 @@ class CompiledBackend(Backend):
         pk = pack_runs(problem.plants, (problem.params,), problem.trajectories,
                        problem.controllers, problem.disturbances, y0, problem.t0, problem.t1,
                        problem.feedforward == "static")
-        keep = problem.save_indices().astype(np.int64)
-        t_eval = problem.save_times()
+        keep_steps = problem.save_indices()
+        keep = keep_steps.astype(np.int64)
+        t_eval = problem.t0 + keep_steps * problem.dt       # = problem.save_times()
         opts = problem.options
+        # one adaptive run: (τ, s) at the output times computed on first access of the result
+        lazy = B == 1 and not self.fixed_step
         out_y, aux, status, t_fail, qty, n_rhs = run_packed(
             pk, method=method, t0=problem.t0, t1=problem.t1, dt=problem.dt,
             n_steps=problem.n_steps, keep=keep, t_eval=t_eval, rtol=opts.rtol,
             atol=opts.atol, max_abs_state=opts.max_abs_state, max_steps=opts.max_steps,
-            n_threads=opts.n_threads)
+            n_threads=opts.n_threads, aux=not lazy, error_norm=opts.error_norm)
         bad = np.flatnonzero(status != 0)
         if bad.size and problem.on_failure != "flag":
             i = int(bad[0])
             raise failure_error(method, status[i], t_fail[i], qty[i],
                                 i if problem.batch_shape else None, problem.dt, opts.rtol)
-        y = np.moveaxis(out_y[:, :, : 4 + nz], 0, 1)          # (N, B, 4+nz)
-        y = y.reshape((t_eval.size, *problem.batch_shape, 4 + nz))
-        info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum()),
+        if B == 1 and not problem.batch_shape:
+            y = np.ascontiguousarray(out_y[0, :, : 4 + nz])   # (N, 4+nz), owned
+        else:
+            y = np.moveaxis(out_y[:, :, : 4 + nz], 0, 1)      # (N, B, 4+nz)
+            y = y.reshape((t_eval.size, *problem.batch_shape, 4 + nz))
+        info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum()), "y_owned": True,
                 "status": status.reshape(problem.batch_shape) if problem.batch_shape
                 else int(status[0])}
         if bad.size:
@@ -341,14 +401,17 @@ class CompiledBackend(Backend):
             info["message"] = str(failure_error(method, status[i], t_fail[i], qty[i],
                                                 i if problem.batch_shape else None,
                                                 problem.dt, opts.rtol))
-        if not self.fixed_step:
+        if lazy:
+            ys = out_y[0]
+            shape = (t_eval.size, *problem.batch_shape, 4)
+            info["aux_lazy"] = lambda: aux_of(pk, t_eval, ys).reshape(shape)
+        elif not self.fixed_step:
             # the kernel's (τ, s) at the output times: no numpy re-evaluation needed
             a = np.moveaxis(aux, 0, 1).reshape((t_eval.size, *problem.batch_shape, 4))
             info["signals"] = {"tau": a[..., 0:1], "s": a[..., 1:2]}
         if problem.on_failure == "flag":
             # first saved index that is missing (NaN from the failure on), as a step index
             fs = np.full(B, problem.n_steps + 1, dtype=np.int64)
-            keep_steps = problem.save_indices()
             for i in bad:
                 late = np.flatnonzero(np.isnan(out_y[i, :, 0]))
                 fs[i] = keep_steps[late[0]] if late.size else problem.n_steps
