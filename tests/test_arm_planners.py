@@ -221,3 +221,20 @@ def test_report_section_vibration_free_arm_motion():
     assert all(len(row) == len(st["table"]["head"]) for row in st["table"]["rows"])
     assert len(st["figures"]) >= 2 and all(len(f["b64"]) > 1000 for f in st["figures"])
     assert _arm_vibration_study({"error": "boom"})["paragraphs"] == ["Not available: boom"]
+
+
+def test_robust_minmax_says_so_when_a_band_check_diverges():
+    """The fixed-time NTSMC diverges on planar2 when the arm is 20 % softer than its model;
+    the robust planner's closed-loop verdict must then be success=False naming the scenario
+    (it once reported 'converged ... worst simulated inf rad')."""
+    from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.optimize.arm_problem import ArmMove
+    from flexjoint.optimize.arm_pso import plan_robust_minmax
+
+    arm = ElasticJointArm.from_robot("planar2")
+    move = ArmMove(arm, [0.0, 0.0], np.radians([60.0, -30.0]))
+    plan = plan_robust_minmax(move, seed=0, n_particles=4, iterations=4, polish=False,
+                              refine=False)
+    assert not plan.success
+    assert "diverged on stiffness x0.8" in plan.message
+    assert not np.isfinite(plan.info["worst_simulated_residual_rad"])

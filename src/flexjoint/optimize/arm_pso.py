@@ -150,6 +150,16 @@ def _verify(move: ArmMove, plan: ArmPlan, scenarios, *, controller=None) -> dict
     return out
 
 
+def _diverged_checks(checks: dict[str, Any]) -> str | None:
+    """A message naming the scenarios whose closed-loop check diverged, or ``None``."""
+    bad = [label for label, row in checks.items() if not math.isfinite(row["simulated_rad"])]
+    if not bad:
+        return None
+    first = checks[bad[0]].get("simulated_message", "")
+    return (f"the closed-loop check diverged on {', '.join(bad)} ({first}); the plan is not "
+            "verified there -- the controller, not the plan, fails (see docs/arm-vibration.md)")
+
+
 def _polish(cost, vector, x0, bounds, max_nfev):
     """Local least-squares refinement of the swarm's best on the modal phasors.
 
@@ -370,6 +380,10 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
         if not tok:
             messages.append(why)
             ok = False
+        div = _diverged_checks(checks)
+        if div:
+            messages.append(div)
+            ok = False
     plan.success = bool(ok)
     plan.message = "; ".join(messages) if messages else (
         f"converged: modal residual {info['modal_residual_rad']:.3g} rad"
@@ -489,6 +503,10 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
         tok, why = _torque_ok(move, checks)
         if not tok:
             messages.append(why)
+            ok = False
+        div = _diverged_checks(checks)
+        if div:
+            messages.append(div)
             ok = False
     plan.success = bool(ok)
     plan.message = "; ".join(messages) if messages else (
