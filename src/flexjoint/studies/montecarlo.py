@@ -60,6 +60,8 @@ __all__ = [
     "sample_disturbance",
     "simulate_perturbed",
     "simulate_chunk_compiled",
+    "simulate_chunk_study",
+    "study_integrator",
     "compiled_supported",
     "packed_disturbances",
     "MonteCarloTask",
@@ -74,6 +76,10 @@ PERTURBABLE = ("K", "J_m", "J_l", "Mgl")
 CONTROLLER_NAMES = ("fixed-time", "finite-time")
 METRICS = ("residual_rad", "convergence_time_s", "peak_torque_Nm", "max_error_rad")
 PERCENTILES = (5, 25, 50, 75, 95, 99)
+INTEGRATORS = ("auto", "rk4")
+#: tolerances and step budget of the adaptive study integrator: those of
+#: ``simulate(solver="auto")`` when it picks an adaptive backend (tested equal)
+AUTO_RTOL, AUTO_ATOL, AUTO_MAX_STEPS = 5e-9, 5e-11, 50_000
 
 
 def _col(controller: str, metric: str) -> str:
@@ -131,6 +137,15 @@ class MonteCarloConfig:
         Convergence tolerance on ``|e1|`` [rad].
     chunk_size : int
         Samples per chunk (part of the run's identity, see :mod:`flexjoint.studies.runner`).
+    integrator : {"auto", "rk4"}
+        How the compiled chunks integrate (polynomial plans, ``command="plan"``; the other
+        cases always take the numpy RK4 at ``dt``). ``"auto"`` (default): what
+        ``simulate(solver="auto")`` picks for each law, i.e. adaptive Dormand-Prince 5(4)
+        (rtol 5e-9, atol 5e-11, as ``solver="auto"``) with the metrics on the dense output
+        every ``dt`` for the fixed-time law, and classical RK4 at ``dt`` with the law at
+        every stage (``solver="rk4-compiled"``) for the finite-time law. ``"rk4"``: RK4 at
+        ``dt`` for both laws (the scheme of flexjoint 0.x studies before issue 13).
+        See :func:`study_integrator`.
     command : {"plan", "eq18"}
         What the motor tracks: the plan itself (``"plan"``, the paper's §4.2; a flatness plan
         then carries its own gravity term) or the eq. 18 command ``ϑ̃ + (Mgl/K) sin η`` with
@@ -157,6 +172,7 @@ class MonteCarloConfig:
     chunk_size: int = 250
     x0: str = "on_reference"
     command: str = "plan"
+    integrator: str = "auto"
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -194,6 +210,11 @@ class MonteCarloConfig:
         if self.x0 not in ("rest_at_zero", "on_reference"):
             raise InvalidParameterError(
                 f"x0 must be 'rest_at_zero' or 'on_reference', got {self.x0!r}"
+            )
+        if self.integrator not in INTEGRATORS:
+            raise InvalidParameterError(
+                f"integrator must be one of {', '.join(map(repr, INTEGRATORS))}, got "
+                f"{self.integrator!r} ('auto': what simulate(solver='auto') picks per law)"
             )
 
     def to_dict(self) -> dict[str, Any]:
@@ -428,6 +449,127 @@ def simulate_chunk_compiled(controller: Controller, nominal: JointParams,
             "diverged": failed.reshape(B)}
 
 
+def study_integrator(controller: Controller, config: MonteCarloConfig) -> dict[str, Any]:
+    """How a compiled chunk integrates ``controller`` (recorded in the study's summary).
+
+    ``config.integrator="auto"``: the choice of ``simulate(solver="auto")`` for the law
+    (``controller.prefers_adaptive``: the fixed-time law is Lipschitz, the finite-time law
+    is not) -- adaptive ``"dopri-compiled"`` with the metrics on its dense output every
+    ``config.dt``, or fixed-step ``"rk4-compiled"`` at ``config.dt``; ``"rk4"``: the fixed
+    step for every law.
+    """
+    adaptive = config.integrator == "auto" and bool(getattr(controller, "prefers_adaptive",
+                                                            False))
+    if adaptive:
+        return {"solver": "dopri-compiled", "rtol": AUTO_RTOL, "atol": AUTO_ATOL,
+                "max_steps": AUTO_MAX_STEPS, "metric_grid_s": config.dt,
+                "fallback": f"rk4-compiled at dt {config.dt:g} s if the step collapses",
+                "disturbance": "comb (equally spaced noise frequencies)"}
+    return {"solver": "rk4-compiled", "dt_s": config.dt, "metric_grid_s": config.dt,
+            "disturbance": "comb (equally spaced noise frequencies)"}
+
+
+def _study_pack(nominal: JointParams, reference: Trajectory, config: MonteCarloConfig,
+                inputs: dict[str, np.ndarray]):
+    """The study kernels' arrays of one chunk (vectorised)."""
+    from flexjoint._compiled.study_kernels import pack_comb
+
+    K = np.asarray(inputs["K"], dtype=float)
+    B = K.size
+    plants = np.empty((B, 6))
+    for j, name in enumerate(PERTURBABLE):
+        plants[:, j] = inputs[name]
+    plants[:, 4] = nominal.K
+    plants[:, 5] = nominal.J_m
+    step = np.asarray(inputs["step_amplitude_Nm"], dtype=float)
+    m = config.noise_components
+    dists = pack_comb(step, inputs["step_time_s"], config.sin_amplitude,
+                      inputs["sin_frequency_rad_s"], inputs["sin_phase_rad"],
+                      config.noise_rms * math.sqrt(2.0 / m) if m else 0.0,
+                      _noise_frequencies(config), inputs["noise_phases_rad"])
+    step_times = np.where(step != 0.0, np.asarray(inputs["step_time_s"], dtype=float),
+                          math.inf)
+    y0 = np.zeros((B, 5))
+    if config.x0 == "on_reference":
+        th0 = reference.evaluate(np.asarray(0.0, dtype=float), order=2)[0]
+        y0[:, 2] = th0
+        y0[:, 0] = _static_link_angle(np.broadcast_to(th0, (B,)), plants[:, 3] / plants[:, 0])
+    return plants, dists, step_times, y0
+
+
+def simulate_chunk_study(controller: Controller, nominal: JointParams, reference: Trajectory,
+                         config: MonteCarloConfig, inputs: dict[str, np.ndarray], *,
+                         n_threads: int | None = None) -> dict[str, np.ndarray]:
+    """One chunk on the study kernels (:mod:`flexjoint._compiled.study_kernels`).
+
+    The integrator is :func:`study_integrator`; the metrics are reduced inside the kernel
+    (memory ``O(chunk)``, no per-step buffer). Equal to the metrics of
+    ``simulate(plant_i, controller, reference, model=nominal, disturbance=sample_i,
+    dt=config.dt)`` with ``solver="auto"`` (``config.integrator="auto"``) to the rounding
+    of the disturbance evaluation (tested), and for the RK4 laws to
+    :func:`simulate_chunk_compiled` likewise.
+    """
+    import numba
+
+    from flexjoint._compiled import closed_loop as kernels
+    from flexjoint._compiled import study_kernels as sk
+    from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
+
+    plants, dists, step_times, y0 = _study_pack(nominal, reference, config, inputs)
+    B = plants.shape[0]
+    refc, refs = pack_reference(reference)
+    gains = pack_controller(controller)
+    t0, t1 = 0.0, float(config.t_end)
+    n_grid = int(math.ceil((t1 - t0) / config.dt - 1e-9))
+    dt = (t1 - t0) / n_grid
+    out_m = np.empty((B, sk.N_METRICS))
+    status = np.zeros(B, dtype=np.int64)
+    t_fail = np.zeros(B)
+    n_rhs = np.zeros(B, dtype=np.int64)
+    bound = 1e6
+    how = study_integrator(controller, config)
+    old = numba.get_num_threads()
+    if n_threads is not None:
+        numba.set_num_threads(max(1, min(int(n_threads), kernels.max_threads())))
+    try:
+        if how["solver"] == "dopri-compiled":
+            t_f = float(reference.t_f)
+            cand = np.stack([np.full(B, t_f), step_times], axis=1)
+            inside = (cand > t0) & (cand < t1)
+            cand = np.where(inside, cand, np.inf)
+            cand.sort(axis=1)
+            same = cand[:, 1] == cand[:, 0]           # step exactly at t_f: one break
+            cand[same, 1] = np.inf
+            n_breaks = np.isfinite(cand).sum(axis=1).astype(np.int64)
+            breaks = np.ascontiguousarray(np.where(np.isfinite(cand), cand, 0.0))
+            sk.study_dopri5_batch(plants, refc, refs, gains, dists, step_times, y0, t0, t1,
+                                  dt, n_grid, breaks, n_breaks, AUTO_RTOL, AUTO_ATOL,
+                                  AUTO_MAX_STEPS, t_f, config.tol, bound, out_m, status,
+                                  t_fail, n_rhs)
+            collapsed = np.flatnonzero((status == kernels.STATUS_STEP_UNDERFLOW)
+                                       | (status == kernels.STATUS_MAX_STEPS))
+            if collapsed.size:   # as simulate(solver="auto"): the fixed step instead
+                idx = collapsed
+                sub_m = np.empty((idx.size, sk.N_METRICS))
+                sub_st = np.zeros(idx.size, dtype=np.int64)
+                sk.study_rk4_batch(plants[idx], refc, refs, gains, dists[idx], step_times[idx],
+                                   y0[idx], t0, dt, n_grid, t_f, config.tol, bound, sub_m,
+                                   sub_st, np.zeros(idx.size), np.zeros(idx.size, np.int64))
+                out_m[idx] = sub_m
+                status[idx] = sub_st
+        else:
+            sk.study_rk4_batch(plants, refc, refs, gains, dists, step_times, y0, t0, dt,
+                               n_grid, float(reference.t_f), config.tol, bound, out_m, status,
+                               t_fail, n_rhs)
+    finally:
+        numba.set_num_threads(old)
+    failed = status != 0
+    out_m[failed] = np.nan
+    return {"residual_rad": out_m[:, 0].copy(), "convergence_time_s": out_m[:, 1].copy(),
+            "peak_torque_Nm": out_m[:, 2].copy(), "max_error_rad": out_m[:, 3].copy(),
+            "diverged": failed}
+
+
 @dataclass(frozen=True)
 class MonteCarloTask:
     """One chunk of a Monte Carlo study (picklable: runs on process and Dask workers).
@@ -447,8 +589,8 @@ class MonteCarloTask:
         out = dict(inputs)
         for name, ctrl in self.controllers:
             if compiled_supported(ctrl, self.reference, self.config):
-                res = simulate_chunk_compiled(ctrl, self.params, self.reference, self.config,
-                                              inputs, n_threads=self.n_threads)
+                res = simulate_chunk_study(ctrl, self.params, self.reference, self.config,
+                                           inputs, n_threads=self.n_threads)
             else:
                 res = simulate_perturbed(ctrl, self.params, self.reference, self.config,
                                          inputs)

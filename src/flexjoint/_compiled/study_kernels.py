@@ -1,0 +1,574 @@
+"""Compiled batch kernels of the studies: closed loop + metrics reduced while integrating.
+
+The kernels of :mod:`flexjoint._compiled.closed_loop` write every saved step of every run
+into ``(B, N, 9)`` buffers that the caller then reduces to metrics. A Monte Carlo study needs
+only four numbers per run, so the kernels here reduce them *on the fly* (nothing but
+``(B, 4)`` metrics leaves the kernel) and evaluate the disturbance more cheaply. They do not
+replace the kernels of ``closed_loop.py`` (``flexjoint reproduce`` and ``simulate`` keep
+theirs, unchanged); they integrate the same closed loop (the law, plan and plant functions
+are the ones of ``closed_loop.py``, imported, not copied) with the same schemes:
+
+* :func:`study_rk4_batch`: classical RK4 at a fixed step with the law at every stage, the
+  scheme of ``simulate(..., solver="rk4-compiled")`` (what ``solver="auto"`` picks for the
+  finite-time law). The reference and the disturbance are evaluated once per *distinct*
+  stage time (RK4 has two new stage times per step: ``t + h/2`` and ``t + h``; ``t`` is the
+  previous step's end), i.e. twice instead of four times per step.
+* :func:`study_dopri5_batch`: adaptive Dormand-Prince 5(4) with Shampine's dense output
+  on a uniform metric grid, restarted at the break points (``t_f``, the disturbance step):
+  the scheme of ``simulate(..., solver="dopri-compiled")`` (what ``solver="auto"`` picks
+  for the fixed-time law). At the grid points between steps only the state is
+  interpolated and the law evaluated (for ``τ``; the disturbance does not enter it).
+
+The disturbance (:func:`comb_disturbance`)
+------------------------------------------
+A study's band-limited noise is ``m`` equal-amplitude sinusoids on *equally spaced*
+frequencies ``ω_k = ω_0 + k Δω``. Their sum is evaluated as
+``A Im(e^{iω_0 t} Σ_k P_k w^k)`` with ``P_k = e^{iφ_k}`` and ``w = e^{iΔω t}`` (Horner in the
+complex ``w``): 4 ``sin``/``cos`` and ``m`` complex multiply-adds per time instead of ``m``
+``sin`` calls. The same number in exact arithmetic; in floating point the difference to the
+direct sum is below ``1e-13`` N·m for the default 16 components over 6 s (tested; the direct
+sum's own argument rounding ``|ω t| · 2^-53`` is of the same order).
+
+Packed study disturbance row ``(9 + 2m,)``::
+
+    (A_step, t_step, A_sin, ω_sin, φ_sin, A_noise, ω_0, Δω, m, cos φ_0..φ_{m-1},
+     sin φ_0..φ_{m-1})
+
+The metrics (per run, ``out_m[r] = (residual, convergence time, peak |τ|, max |e1|)``) are
+those of :mod:`flexjoint.analysis.metrics` on the grid ``t_j = t0 + j·dt_out``
+(``j = 0..n_out``): residual = ``(max E − min E)/2`` over ``t_j >= t_f`` with ``E = η − ϑ``;
+convergence time = ``t_{k+1}`` for the last ``k`` with ``|e1(t_k)| >= tol`` (``t_0`` if none,
+``nan`` if ``k`` is the last point); peak ``|τ|`` and ``max |e1|`` over the grid. A failed
+run (status ≠ 0) has ``nan`` metrics.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from flexjoint._compiled.closed_loop import (
+    _DP_A,
+    _DP_B,
+    _DP_C,
+    _DP_E,
+    _DP_P,
+    _MAX_FACTOR,
+    _MIN_FACTOR,
+    _SAFETY,
+    N_STATE,
+    STATUS_MAX_STEPS,
+    STATUS_OK,
+    STATUS_STEP_UNDERFLOW,
+    _check_state,
+    _rms_scaled,
+    finite_time_law,
+    fixed_time_law,
+    reference_eval,
+)
+
+__all__ = [
+    "comb_disturbance",
+    "pack_comb",
+    "study_rk4",
+    "study_dopri5",
+    "study_rk4_batch",
+    "study_dopri5_batch",
+    "N_METRICS",
+]
+
+N_METRICS = 4
+_COMB_HEAD = 9
+
+
+def pack_comb(step_amplitude, step_time, sin_amplitude, sin_frequency, sin_phase,
+              noise_amplitude, noise_frequencies, noise_phases) -> np.ndarray:
+    """Study disturbance rows ``(B, 9 + 2m)`` (see the module docstring), vectorised.
+
+    ``noise_frequencies`` (m,) [rad/s] must be equally spaced (relative 1e-12), as
+    ``linspace`` makes them; the others are per run (B,) or scalars, ``noise_phases`` (B, m).
+    """
+    step = np.asarray(step_amplitude, dtype=float).reshape(-1)
+    B = step.size
+    w = np.asarray(noise_frequencies, dtype=float).reshape(-1)
+    m = w.size
+    ph = np.asarray(noise_phases, dtype=float).reshape(B, m)
+    dw = (w[-1] - w[0]) / (m - 1) if m > 1 else 0.0
+    if m > 2 and not np.allclose(np.diff(w), dw, rtol=1e-12, atol=0.0):
+        raise ValueError("noise frequencies must be equally spaced for the comb evaluation")
+    D = np.empty((B, _COMB_HEAD + 2 * m))
+    D[:, 0] = step
+    D[:, 1] = step_time
+    D[:, 2] = sin_amplitude
+    D[:, 3] = sin_frequency
+    D[:, 4] = sin_phase
+    D[:, 5] = noise_amplitude
+    D[:, 6] = w[0] if m else 0.0
+    D[:, 7] = dw
+    D[:, 8] = m
+    D[:, _COMB_HEAD:_COMB_HEAD + m] = np.cos(ph)
+    D[:, _COMB_HEAD + m:] = np.sin(ph)
+    return D
+
+
+@njit(cache=True, inline="always")
+def comb_disturbance(t, dist, step_on):
+    """Motor-side disturbance [N·m] of a packed study row at ``t`` (step on iff ``step_on``).
+
+    ``Σ_k P_k w^k`` is summed as two interleaved Horner chains in ``w²`` (even and odd
+    ``k``), which halves the dependency chain of the loop.
+    """
+    d = dist[0] if step_on else 0.0
+    a = dist[2]
+    if a != 0.0:
+        d += a * math.sin(dist[3] * t + dist[4])
+    an = dist[5]
+    m = int(dist[8])
+    if an != 0.0 and m > 0:
+        x = dist[7] * t
+        wr = math.cos(x)
+        wi = math.sin(x)
+        w2r = wr * wr - wi * wi
+        w2i = 2.0 * wr * wi
+        c = _COMB_HEAD
+        # even chain: k = 2j (j = 0..(m-1)//2), odd chain: k = 2j + 1
+        ke = m - 1 if (m - 1) % 2 == 0 else m - 2
+        er = dist[c + ke]
+        ei = dist[c + m + ke]
+        ko = m - 1 if (m - 1) % 2 == 1 else m - 2
+        if ko >= 1:
+            orr = dist[c + ko]
+            oi = dist[c + m + ko]
+        else:
+            orr = 0.0
+            oi = 0.0
+        k = ke - 2
+        while k >= 0:
+            nr = er * w2r - ei * w2i + dist[c + k]
+            ei = er * w2i + ei * w2r + dist[c + m + k]
+            er = nr
+            k -= 2
+        k = ko - 2
+        while k >= 1:
+            nr = orr * w2r - oi * w2i + dist[c + k]
+            oi = orr * w2i + oi * w2r + dist[c + m + k]
+            orr = nr
+            k -= 2
+        sr = er + (orr * wr - oi * wi)
+        si = ei + (orr * wi + oi * wr)
+        x0 = dist[6] * t
+        d += an * (math.cos(x0) * si + math.sin(x0) * sr)
+    return d
+
+
+#: half-steps between two direct evaluations of the rotated phasors (:func:`_phasor_step`)
+ANCHOR = 256
+
+
+@njit(cache=True)
+def _phasor_setup(dist, hdt, amp, om, ph, rr, ri):
+    """Components ``(A_k, ω_k, φ_k)`` of a study row (sinusoid first, then the noise) and
+    the rotation ``e^{iω_k hdt}`` of one half-step. Returns the number of components."""
+    n = 0
+    if dist[2] != 0.0:
+        amp[0] = dist[2]
+        om[0] = dist[3]
+        ph[0] = dist[4]
+        n = 1
+    m = int(dist[8])
+    if dist[5] != 0.0:
+        for k in range(m):
+            amp[n] = dist[5]
+            om[n] = dist[6] + k * dist[7]
+            # φ_k from its (cos, sin): the packed row keeps both
+            ph[n] = math.atan2(dist[_COMB_HEAD + m + k], dist[_COMB_HEAD + k])
+            n += 1
+    for k in range(n):
+        rr[k] = math.cos(om[k] * hdt)
+        ri[k] = math.sin(om[k] * hdt)
+    return n
+
+
+@njit(cache=True, inline="always")
+def _phasor_step(i, t, n, amp, om, ph, zr, zi, rr, ri):
+    """Sum of the sinusoids at half-step ``i`` (time ``t``): a direct evaluation every
+    :data:`ANCHOR` half-steps, else the previous phasors rotated by one half-step."""
+    acc = 0.0
+    if i % ANCHOR == 0:
+        for k in range(n):
+            x = om[k] * t + ph[k]
+            zr[k] = math.cos(x)
+            zi[k] = math.sin(x)
+            acc += amp[k] * zi[k]
+    else:
+        for k in range(n):
+            a = zr[k]
+            b = zi[k]
+            zr[k] = a * rr[k] - b * ri[k]
+            zi[k] = a * ri[k] + b * rr[k]
+            acc += amp[k] * zi[k]
+    return acc
+
+
+@njit(cache=True, inline="always")
+def _law(y, plant, gains, r, rd, rdd):
+    """The controller at state ``y`` with the reference values given: ``(τ, s, e1, e2, ż)``."""
+    x1 = y[0]
+    x3 = y[2]
+    e1 = r - x3
+    e2 = rd - y[3]
+    phi = plant[4] / plant[5] * (x3 - x1) + rdd
+    if gains[0] == 0.0:
+        u, s = fixed_time_law(e1, e2, phi, gains[1], gains[2], gains[3], gains[4], gains[5],
+                              gains[6], gains[7], gains[8])
+        zd = 0.0
+    else:
+        u, s, zd = finite_time_law(e1, e2, y[4], phi, gains[1], gains[2], gains[3], gains[4],
+                                   gains[5], gains[6], gains[7])
+    return -plant[5] * u, s, e1, e2, zd
+
+
+@njit(cache=True, inline="always")
+def _rhs(y, dy, plant, gains, r, rd, rdd, d):
+    """Closed-loop right-hand side (as :func:`closed_loop.closed_loop_rhs`, with the
+    reference ``(r, ṙ, r̈)`` and the disturbance ``d`` given); returns ``(τ, e1)``."""
+    tau, s, e1, e2, zd = _law(y, plant, gains, r, rd, rdd)
+    x1 = y[0]
+    spring = plant[0] * (y[2] - x1)
+    dy[0] = y[1]
+    dy[1] = (spring - plant[3] * math.sin(x1)) / plant[2]
+    dy[2] = y[3]
+    dy[3] = (tau + d - spring) / plant[1]
+    dy[4] = zd
+    return tau, e1
+
+
+@njit(cache=True, inline="always")
+def _reduce(acc, t, E, tau, e1, j, t_f, tol):
+    """Fold grid point ``j`` into ``acc = (E_max, E_min, peak |τ|, max |e1|, last j above)``."""
+    if t >= t_f:
+        if E > acc[0]:
+            acc[0] = E
+        if E < acc[1]:
+            acc[1] = E
+    a = abs(tau)
+    if a > acc[2]:
+        acc[2] = a
+    ae = abs(e1)
+    if ae > acc[3]:
+        acc[3] = ae
+    if ae >= tol:
+        acc[4] = j
+
+
+@njit(cache=True)
+def _finish(acc, status, t0, dt_out, n_out, out_m):
+    if status != STATUS_OK:
+        for i in range(N_METRICS):
+            out_m[i] = np.nan
+        return
+    out_m[0] = 0.5 * (acc[0] - acc[1]) if acc[0] >= acc[1] else np.nan
+    k = int(acc[4]) + 1
+    out_m[1] = t0 + k * dt_out if k <= n_out else np.nan
+    out_m[2] = acc[2]
+    out_m[3] = acc[3]
+
+
+@njit(cache=True)
+def _acc_init(acc):
+    acc[0] = -np.inf
+    acc[1] = np.inf
+    acc[2] = 0.0
+    acc[3] = 0.0
+    acc[4] = -1.0
+
+
+@njit(cache=True)
+def study_rk4(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps, t_f, tol,
+              bound, out_m):
+    """Classical RK4 (law at every stage) for ``n_steps`` steps of ``dt``; metrics on the
+    step grid into ``out_m``. Returns ``(status, t_fail, quantity, n_rhs)`` as
+    :func:`closed_loop.rk4_integrate` (same stage times, same divergence check)."""
+    n = N_STATE
+    y = np.empty(n)
+    yt = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    acc = np.empty(5)
+    _acc_init(acc)
+    for i in range(n):
+        y[i] = y0[i]
+    hdt = 0.5 * dt
+    nmax = 1 + int(dist[8])
+    amp = np.empty(nmax)
+    om = np.empty(nmax)
+    ph = np.empty(nmax)
+    rr = np.empty(nmax)
+    ri = np.empty(nmax)
+    zr = np.empty(nmax)
+    zi = np.empty(nmax)
+    nc = _phasor_setup(dist, hdt, amp, om, ph, rr, ri)
+    step = dist[0]
+    t = t0
+    r, rd, rdd = reference_eval(t, refc, refs)
+    d = _phasor_step(0, t, nc, amp, om, ph, zr, zi, rr, ri) + (step if t >= step_time
+                                                              else 0.0)
+    n_rhs = 0
+    status = STATUS_OK
+    t_end = t0 + n_steps * dt
+    q = -1
+    for k in range(n_steps + 1):
+        t = t0 + hdt * (2 * k)
+        tau, e1 = _rhs(y, k1, plant, gains, r, rd, rdd, d)
+        n_rhs += 1
+        st, q = _check_state(y, tau, bound)
+        if st != STATUS_OK:
+            status = st
+            t_end = t
+            break
+        _reduce(acc, t0 + k * dt, y[0] - y[2], tau, e1, k, t_f, tol)
+        if k == n_steps:
+            break
+        th = t0 + hdt * (2 * k + 1)
+        rh, rdh, rddh = reference_eval(th, refc, refs)
+        dh = _phasor_step(2 * k + 1, th, nc, amp, om, ph, zr, zi, rr, ri) + (
+            step if th >= step_time else 0.0)
+        for i in range(n):
+            yt[i] = y[i] + hdt * k1[i]
+        _rhs(yt, k2, plant, gains, rh, rdh, rddh, dh)
+        for i in range(n):
+            yt[i] = y[i] + hdt * k2[i]
+        _rhs(yt, k3, plant, gains, rh, rdh, rddh, dh)
+        t1 = t0 + hdt * (2 * k + 2)
+        r, rd, rdd = reference_eval(t1, refc, refs)
+        d = _phasor_step(2 * k + 2, t1, nc, amp, om, ph, zr, zi, rr, ri) + (
+            step if t1 >= step_time else 0.0)
+        for i in range(n):
+            yt[i] = y[i] + dt * k3[i]
+        _rhs(yt, k4, plant, gains, r, rd, rdd, d)
+        n_rhs += 3
+        for i in range(n):
+            y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    _finish(acc, status, t0, dt, n_steps, out_m)
+    return status, t_end, q, n_rhs
+
+
+@njit(cache=True, inline="always")
+def _stage(t, y, dy, plant, refc, refs, gains, dist, step_on):
+    r, rd, rdd = reference_eval(t, refc, refs)
+    d = comb_disturbance(t, dist, step_on)
+    return _rhs(y, dy, plant, gains, r, rd, rdd, d)
+
+
+@njit(cache=True)
+def _stage_call(t, y, dy, plant, refc, refs, gains, dist, step_on):
+    return _stage(t, y, dy, plant, refc, refs, gains, dist, step_on)
+
+
+@njit(cache=True)
+def _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end, rtol, atol,
+                  yt, scratch):
+    """First step size, as :func:`closed_loop._initial_step` (Hairer's heuristic, order 5,
+    no given ``h0``, no ``max_step``) on this module's right-hand side. ``(h_abs, n_rhs)``."""
+    n = N_STATE
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol + abs(y[i]) * rtol
+        d0 += (y[i] / sc) ** 2
+        d1 += (f[i] / sc) ** 2
+    d0 = math.sqrt(d0 / n)
+    d1 = math.sqrt(d1 / n)
+    if d0 < 1e-5 or d1 < 1e-5:
+        ha = 1e-6
+    else:
+        ha = 0.01 * d0 / d1
+    ha = min(ha, seg_end - t0)
+    for i in range(n):
+        yt[i] = y[i] + ha * f[i]
+    _stage_call(t0 + ha, yt, scratch, plant, refc, refs, gains, dist, step_on)
+    d2 = 0.0
+    for i in range(n):
+        sc = atol + abs(y[i]) * rtol
+        d2 += ((scratch[i] - f[i]) / sc) ** 2
+    d2 = math.sqrt(d2 / n) / ha
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        hb = max(1e-6, ha * 1e-3)
+    else:
+        hb = (0.01 / max(d1, d2)) ** (1.0 / 5.0)
+    return min(100.0 * ha, hb), 1
+
+
+@njit(cache=True, inline="always")
+def _grid(j, t0, dt_out, n_out, t1):
+    """Metric grid time ``j`` (the last one is ``t1`` exactly)."""
+    return t1 if j == n_out else t0 + j * dt_out
+
+
+@njit(cache=True)
+def study_dopri5(plant, refc, refs, gains, dist, step_time, y0, t0, t1, dt_out, n_out,
+                 breaks, rtol, atol, max_steps, t_f, tol, bound, out_m):
+    """Adaptive Dormand-Prince 5(4) from ``t0`` to ``t1`` (as
+    :func:`closed_loop.dopri5_integrate`: same step control, initial step, break-point
+    restarts, dense output), metrics on the grid ``t0 + j·dt_out`` (``j = 0..n_out``) into
+    ``out_m``. Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``."""
+    n = N_STATE
+    y = np.empty(n)
+    y_new = np.empty(n)
+    yt = np.empty(n)
+    f = np.empty(n)
+    kk = np.empty((7, n))
+    err = np.empty(n)
+    q = np.empty((n, 4))
+    acc = np.empty(5)
+    _acc_init(acc)
+    n_acc = 0
+    n_rej = 0
+    t = t0
+    seg = 0
+    for i in range(n):
+        y[i] = y0[i]
+    seg_end = breaks[0] if breaks.shape[0] > 0 else t1
+    step_on = t0 >= step_time
+    tau, e1 = _stage_call(t0, y, f, plant, refc, refs, gains, dist, step_on)
+    n_rhs = 1
+    st, qi = _check_state(y, tau, bound)
+    if st != STATUS_OK:
+        _finish(acc, st, t0, dt_out, n_out, out_m)
+        return st, t, qi, n_rhs, n_acc, n_rej
+    _reduce(acc, t0, y[0] - y[2], tau, e1, 0, t_f, tol)
+    j = 1
+    h_abs, n_init = _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end,
+                                  rtol, atol, yt, err)
+    n_rhs += n_init
+    n_steps = 0
+    while t < t1:
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+        rejected = False
+        while True:
+            n_steps += 1
+            if n_steps > max_steps:
+                _finish(acc, STATUS_MAX_STEPS, t0, dt_out, n_out, out_m)
+                return STATUS_MAX_STEPS, t, 6, n_rhs, n_acc, n_rej
+            if h_abs < min_step:
+                _finish(acc, STATUS_STEP_UNDERFLOW, t0, dt_out, n_out, out_m)
+                return STATUS_STEP_UNDERFLOW, t, 6, n_rhs, n_acc, n_rej
+            t_new = t + h_abs
+            if t_new >= seg_end:
+                t_new = seg_end
+            h = t_new - t
+            for i in range(n):
+                kk[0, i] = f[i]
+            for stg in range(1, 6):
+                for i in range(n):
+                    a = 0.0
+                    for m in range(stg):
+                        a += _DP_A[stg, m] * kk[m, i]
+                    yt[i] = y[i] + h * a
+                ts = t_new if stg == 5 else t + _DP_C[stg] * h
+                _stage(ts, yt, kk[stg], plant, refc, refs, gains, dist, step_on)
+            for i in range(n):
+                a = 0.0
+                for m in range(6):
+                    a += _DP_B[m] * kk[m, i]
+                y_new[i] = y[i] + h * a
+            tau, e1 = _stage_call(t_new, y_new, kk[6], plant, refc, refs, gains, dist,
+                                  step_on)
+            n_rhs += 6
+            for i in range(n):
+                a = 0.0
+                for m in range(7):
+                    a += _DP_E[m] * kk[m, i]
+                err[i] = h * a
+            err_norm = _rms_scaled(err, y, y_new, rtol, atol)
+            if not math.isfinite(err_norm):
+                err_norm = 1e10
+            if err_norm < 1.0:
+                if err_norm == 0.0:
+                    factor = _MAX_FACTOR
+                else:
+                    factor = min(_MAX_FACTOR, _SAFETY * err_norm ** (-0.2))
+                if rejected:
+                    factor = min(1.0, factor)
+                h_abs = h_abs * factor
+                break
+            h_abs *= max(_MIN_FACTOR, _SAFETY * err_norm ** (-0.2))
+            rejected = True
+            n_rej += 1
+        n_acc += 1
+        st, qi = _check_state(y_new, tau, bound)
+        if st != STATUS_OK:
+            _finish(acc, st, t0, dt_out, n_out, out_m)
+            return st, t_new, qi, n_rhs, n_acc, n_rej
+        # grid points in (t, t_new]
+        if j <= n_out and _grid(j, t0, dt_out, n_out, t1) <= t_new:
+            for i in range(n):
+                for c4 in range(4):
+                    a = 0.0
+                    for m in range(7):
+                        a += kk[m, i] * _DP_P[m, c4]
+                    q[i, c4] = a
+            while j <= n_out and _grid(j, t0, dt_out, n_out, t1) <= t_new:
+                te = _grid(j, t0, dt_out, n_out, t1)
+                if te == t_new:
+                    _reduce(acc, te, y_new[0] - y_new[2], tau, e1, j, t_f, tol)
+                else:
+                    x = (te - t) / h
+                    for i in range(n):
+                        xp = x
+                        a = 0.0
+                        for c4 in range(4):
+                            a += q[i, c4] * xp
+                            xp *= x
+                        yt[i] = y[i] + h * a
+                    r, rd, rdd = reference_eval(te, refc, refs)
+                    ta, sa, e1a, e2a, zda = _law(yt, plant, gains, r, rd, rdd)
+                    _reduce(acc, te, yt[0] - yt[2], ta, e1a, j, t_f, tol)
+                j += 1
+        t = t_new
+        for i in range(n):
+            y[i] = y_new[i]
+            f[i] = kk[6, i]
+        if t >= seg_end and t < t1:
+            seg += 1
+            seg_end = breaks[seg] if seg < breaks.shape[0] else t1
+            step_on = t >= step_time
+            _stage_call(t, y, f, plant, refc, refs, gains, dist, step_on)
+            n_rhs += 1
+    _finish(acc, STATUS_OK, t0, dt_out, n_out, out_m)
+    if j <= n_out:               # grid points never reached (cannot happen: t ends at t1)
+        for i in range(N_METRICS):
+            out_m[i] = np.nan
+    return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
+
+
+@njit(cache=True, parallel=True)
+def study_rk4_batch(plants, refc, refs, gains, dists, step_times, y0s, t0, dt, n_steps, t_f,
+                    tol, bound, out_m, status, t_fail, n_rhs):
+    """:func:`study_rk4` for every run (row) in parallel; ``refc``, ``refs``, ``gains``
+    are shared by all runs."""
+    for r in prange(plants.shape[0]):
+        st, tf_, qq, nr = study_rk4(plants[r], refc, refs, gains, dists[r], step_times[r],
+                                    y0s[r], t0, dt, n_steps, t_f, tol, bound, out_m[r])
+        status[r] = st
+        t_fail[r] = tf_
+        n_rhs[r] = nr
+
+
+@njit(cache=True, parallel=True)
+def study_dopri5_batch(plants, refc, refs, gains, dists, step_times, y0s, t0, t1, dt_out,
+                       n_out, breakss, n_breaks, rtol, atol, max_steps, t_f, tol, bound, out_m,
+                       status, t_fail, n_rhs):
+    """:func:`study_dopri5` for every run in parallel (``breakss[r, :n_breaks[r]]``)."""
+    for r in prange(plants.shape[0]):
+        st, tf_, qq, nr, na, nj = study_dopri5(
+            plants[r], refc, refs, gains, dists[r], step_times[r], y0s[r], t0, t1, dt_out,
+            n_out, breakss[r, : n_breaks[r]], rtol, atol, max_steps, t_f, tol, bound,
+            out_m[r])
+        status[r] = st
+        t_fail[r] = tf_
+        n_rhs[r] = nr
