@@ -622,6 +622,9 @@ class MonteCarloResult:
     chunks : dict
         ``{"computed": [...], "reused": [...]}``: which chunks this call computed and which
         it loaded (bookkeeping; not in :meth:`to_dict`).
+    integrators : dict
+        ``{controller: how it was integrated}`` (:func:`integrators_of`; also in the
+        study identity, so a resume with other settings is refused).
     """
 
     config: MonteCarloConfig
@@ -631,6 +634,7 @@ class MonteCarloResult:
     reference: dict = field(default_factory=dict)
     run: dict | None = None
     chunks: dict = field(default_factory=dict, compare=False)
+    integrators: dict = field(default_factory=dict)
 
     def metric(self, controller: str, name: str) -> np.ndarray:
         """Per-sample values of ``name`` (one of METRICS) for ``controller``."""
@@ -683,7 +687,8 @@ class MonteCarloResult:
         d: dict[str, Any] = {"config": self.config.to_dict(), "seed": self.seed,
                              "controllers": list(self.controllers),
                              "reference": self.reference, "summary": self.summary(),
-                             "histograms": self.histograms(), "run": self.run}
+                             "histograms": self.histograms(), "run": self.run,
+                             "integrators": self.integrators}
         if samples:
             d["samples"] = {k: np.where(np.isfinite(v), v, np.nan).tolist()
                             if v.dtype.kind == "f" else v.tolist()
@@ -697,7 +702,21 @@ def montecarlo_meta(config: MonteCarloConfig, params: JointParams, reference: Tr
     return {"config": config.to_dict(), "params": params.to_dict(),
             "reference": reference_description(reference),
             "controllers": {k: c.to_dict() for k, c in controllers.items()},
+            "integrators": integrators_of(config, reference, controllers),
             "sampler": "flexjoint.studies.sampling.draw/1"}
+
+
+def integrators_of(config: MonteCarloConfig, reference: Trajectory,
+                   controllers: dict[str, Controller]) -> dict[str, dict[str, Any]]:
+    """How each controller's runs are integrated: :func:`study_integrator` on the compiled
+    path, else the numpy RK4 at ``config.dt`` (flatness/shaped plans, the eq. 18 command)."""
+    out = {}
+    for name, ctrl in controllers.items():
+        if compiled_supported(ctrl, reference, config):
+            out[name] = study_integrator(ctrl, config)
+        else:
+            out[name] = {"solver": "rk4", "dt_s": config.dt, "metric_grid_s": config.dt}
+    return out
 
 
 def reference_description(reference: Trajectory) -> dict[str, Any]:
@@ -785,4 +804,5 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
                             reference=reference_description(reference),
                             run=run.to_dict(bookkeeping=False),
                             chunks={"computed": list(run.computed),
-                                    "reused": list(run.reused)})
+                                    "reused": list(run.reused)},
+                            integrators=meta["integrators"])
