@@ -2,21 +2,30 @@
 
 Usage::
 
-    python benchmarks/studies.py [--large N] [--dask-samples N] [--diy-subset N]
-                                 [--json FILE]
+    python benchmarks/studies.py [--sizes 1000,10000,100000] [--sweep-sizes 1000,10000]
+                                 [--dask-samples N] [--diy-subset N] [--json FILE]
 
-Cases (JSON keys as in issue 13):
+Prints the table of issue 13 (Monte Carlo and sweep wall/peak memory per size, the DIY ratio
+at 10^4, Dask 1 and 2 workers vs local, the killed-worker test) and writes these JSON keys
+(``benchmarks/run.py --cases montecarlo_1000,...`` runs the same functions):
 
 ``montecarlo_1000``   {flexjoint_s}
     ``flexjoint montecarlo --samples 1000`` (both controllers, defaults) in a fresh process
     with a warm JIT cache (one untimed warm-up run first). Target <= 2 s.
-``montecarlo_100000`` {flexjoint_s, peak_memory_mb, samples}
-    The same with ``--samples N`` (``--large``, default 100,000) in a fresh process; peak
-    memory = the process's maximum resident set size. Targets <= 120 s, <= 1 GB.
-``dask_100000``       {flexjoint_s, ratio_local, workers, samples, local_s}
-    ``--executor dask --workers 2`` on ``--dask-samples`` samples (default = ``--large``)
-    against ``--executor local`` on the same samples; ``ratio_local`` = dask / local wall
-    (target <= 1.15). Also a 1 -> 2 worker scaling row.
+``montecarlo_<N>``   {flexjoint_s, peak_memory_mb, samples}
+    The same with ``--samples N`` for every N of ``--sizes`` in a fresh process; peak
+    memory = the process's maximum resident set size. Targets (10^5) <= 120 s, <= 1 GB.
+``sweep_<N>``        {flexjoint_s, peak_memory_mb, runs}
+    ``flexjoint sweep --random plant.K=uniform:80:160 --samples N`` (track's defaults: the
+    fixed-time law, rk4-zoh-compiled at 5e-4 s, 5 s) for every N of ``--sweep-sizes``.
+``dask_100000``       {flexjoint_s, ratio_local, workers, samples, local_s, scaling}
+    ``--executor dask --workers 2`` on ``--dask-samples`` samples (default: the largest
+    size) against ``--executor local`` on the same samples; ``ratio_local`` = dask / local
+    wall (target <= 1.15); ``scaling``: the 1 -> 2 worker rows (and local).
+``dask_killed_worker`` {passed, wall_s}
+    ``tests/test_dask.py::test_killed_worker_study_completes_identically`` (a real
+    LocalCluster of 2 worker processes, one SIGKILLed mid-run; the study completes with
+    bit-identical numbers).
 ``study_diy_10000``   {ratio_diy, diy_s_estimated, flexjoint_s, subset}
     The do-it-yourself study: ``multiprocessing.Pool(2)`` over ``scipy.integrate.solve_ivp``
     (LSODA rtol 1e-8, plain-Python right-hand side of ``benchmarks/run.py`` plus the same
@@ -90,20 +99,41 @@ def case_montecarlo_1000() -> dict:
 
 def case_montecarlo_large(n: int) -> dict:
     r = run_cli([*MC, "--samples", str(n)])
-    return {"flexjoint_s": r["wall_s"], "peak_memory_mb": r["peak_memory_mb"], "samples": n,
-            "target_s": 120.0, "target_memory_mb": 1024.0}
+    out = {"flexjoint_s": r["wall_s"], "peak_memory_mb": r["peak_memory_mb"], "samples": n}
+    if n >= 100_000:
+        out.update(target_s=120.0, target_memory_mb=1024.0)
+    return out
 
 
-def case_dask(n: int, local_s: float | None) -> dict:
+def case_sweep(n: int) -> dict:
+    r = run_cli(["sweep", "--random", "plant.K=uniform:80:160", "--samples", str(n),
+                 "--quiet", "--json"])
+    return {"flexjoint_s": r["wall_s"], "peak_memory_mb": r["peak_memory_mb"], "runs": n}
+
+
+def case_dask(n: int, local_s: float | None, workers_list=(1, 2)) -> dict:
     rows = []
-    for workers in (1, 2):
+    for workers in workers_list:
         r = run_cli([*MC, "--samples", str(n), "--executor", "dask", "--workers", str(workers)])
-        rows.append({"workers": workers, "flexjoint_s": r["wall_s"]})
+        rows.append({"workers": workers, "flexjoint_s": r["wall_s"],
+                     "peak_memory_mb_client": r["peak_memory_mb"]})
     if local_s is None:
         local_s = run_cli([*MC, "--samples", str(n)])["wall_s"]
     two = rows[-1]["flexjoint_s"]
+    for row in rows:
+        row["ratio_local"] = row["flexjoint_s"] / local_s
     return {"flexjoint_s": two, "ratio_local": two / local_s, "local_s": local_s,
-            "samples": n, "workers": 2, "scaling": rows, "target_ratio": 1.15}
+            "samples": n, "workers": workers_list[-1], "scaling": rows, "target_ratio": 1.15}
+
+
+def case_killed_worker() -> dict:
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           str(ROOT / "tests" / "test_dask.py"), "-k",
+                           "killed_worker_study_completes_identically"],
+                          capture_output=True, text=True, cwd=ROOT, check=False)
+    return {"passed": proc.returncode == 0, "wall_s": time.perf_counter() - t,
+            "summary": (proc.stdout.strip().splitlines() or [""])[-1]}
 
 
 # ------------------------------------------------------------------------ the DIY peer
@@ -198,18 +228,48 @@ def case_diy(subset: int, fj_samples: int) -> dict:
             "target_ratio": 50.0}
 
 
+def table(res: dict) -> str:
+    """The issue's table (markdown) from the results."""
+    rows = ["| case | wall [s] | peak memory [MB] | note |", "|---|---|---|---|"]
+    for key, r in res.items():
+        if key == "machine" or not isinstance(r, dict):
+            continue
+        if key.startswith(("montecarlo_", "sweep_")):
+            rows.append(f"| {key} | {r['flexjoint_s']:.2f} | {r.get('peak_memory_mb', 0):.0f} "
+                        f"| load {r.get('load_before')} |")
+        elif key == "study_diy_10000":
+            rows.append(f"| DIY Pool(2)+LSODA vs flexjoint, 10^4 (fixed-time) | "
+                        f"{r['flexjoint_s']:.2f} vs {r['diy_s_estimated']:.0f} | | "
+                        f"ratio {r['ratio_diy']:.1f}x (target 50x) |")
+        elif key.startswith("dask_") and "scaling" in r:
+            for row in r["scaling"]:
+                rows.append(f"| dask {row['workers']} worker(s), {r['samples']} samples | "
+                            f"{row['flexjoint_s']:.2f} | {row['peak_memory_mb_client']:.0f} "
+                            f"(client) | {row['ratio_local']:.2f}x local ({r['local_s']:.2f} s)"
+                            f" |")
+        elif key == "dask_killed_worker":
+            rows.append(f"| dask, a worker killed mid-run | {r['wall_s']:.1f} | | "
+                        f"{'identical result (test passed)' if r['passed'] else 'FAILED'} |")
+    return "\n".join(rows)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--large", type=int, default=100_000, help="samples of the large case")
+    ap.add_argument("--sizes", default="1000,10000,100000",
+                    help="Monte Carlo sample counts (1000 is timed after a warm-up run)")
+    ap.add_argument("--sweep-sizes", default="1000,10000", help="sweep run counts")
     ap.add_argument("--dask-samples", type=int, default=None,
-                    help="samples of the Dask case (default: --large)")
+                    help="samples of the Dask case (default: the largest of --sizes)")
     ap.add_argument("--diy-subset", type=int, default=20, help="samples timed for the DIY")
     ap.add_argument("--diy-fj-samples", type=int, default=10_000,
                     help="samples of the flexjoint side of the DIY comparison")
     ap.add_argument("--skip", action="append", default=[],
-                    choices=("1000", "large", "dask", "diy"), help="skip a case")
+                    choices=("montecarlo", "sweep", "dask", "killed", "diy"),
+                    help="skip a case")
     ap.add_argument("--json", default=None, metavar="FILE", help="write the results here")
     args = ap.parse_args(argv)
+    sizes = [int(x) for x in args.sizes.split(",") if x.strip()]
+    sweep_sizes = [int(x) for x in args.sweep_sizes.split(",") if x.strip()]
     res: dict = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
                              "platform": platform.platform()}}
 
@@ -218,24 +278,31 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         res[key] = fn()
         res[key]["load_before"] = before
+        res[key]["load_after"] = load()
         res[key]["case_wall_s"] = time.perf_counter() - t
         print(f"{key}: " + json.dumps({k: v for k, v in res[key].items() if k != "scaling"}),
               flush=True)
+        if args.json:
+            Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
 
-    if "1000" not in args.skip:
-        record("montecarlo_1000", case_montecarlo_1000)
-    local_large = None
-    if "large" not in args.skip:
-        record("montecarlo_100000", lambda: case_montecarlo_large(args.large))
-        local_large = res["montecarlo_100000"]["flexjoint_s"]
-    n_dask = args.dask_samples or args.large
+    local = {}
+    if "montecarlo" not in args.skip:
+        for n in sizes:
+            fn = case_montecarlo_1000 if n == 1000 else (lambda n=n: case_montecarlo_large(n))
+            record(f"montecarlo_{n}", fn)
+            local[n] = res[f"montecarlo_{n}"]["flexjoint_s"]
+    if "sweep" not in args.skip:
+        for n in sweep_sizes:
+            record(f"sweep_{n}", lambda n=n: case_sweep(n))
+    n_dask = args.dask_samples or max(sizes)
     if "dask" not in args.skip:
-        record("dask_100000", lambda: case_dask(
-            n_dask, local_large if n_dask == args.large else None))
+        key = "dask_100000" if n_dask == 100_000 else f"dask_{n_dask}"
+        record(key, lambda: case_dask(n_dask, local.get(n_dask)))
+    if "killed" not in args.skip:
+        record("dask_killed_worker", case_killed_worker)
     if "diy" not in args.skip:
         record("study_diy_10000", lambda: case_diy(args.diy_subset, args.diy_fj_samples))
-    if args.json:
-        Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
+    print(table(res))
     return 0
 
 

@@ -189,3 +189,19 @@ def test_integrator_is_validated_recorded_and_part_of_the_identity(tmp_path):
     other = dataclasses.replace(cfg, integrator="rk4")
     with pytest.raises(Exception, match="(?i)differ|identity|other|different"):
         mc.run_montecarlo(other, seed=1, out_dir=tmp_path / "run", resume=True)
+
+
+def test_estimate_of_the_study_kernels_does_not_grow_with_steps():
+    """No per-step buffer on the study kernels: a 1e-7 s grid costs steps, not memory."""
+    from types import SimpleNamespace
+
+    from flexjoint.cli.montecarlo import montecarlo_estimate
+
+    info = SimpleNamespace(workers=1, kind="local")
+    ctrls = mc.default_controllers()
+    coarse = montecarlo_estimate(mc.MonteCarloConfig(n_samples=3), ctrls,
+                                 mc.default_reference(), info)
+    fine = montecarlo_estimate(mc.MonteCarloConfig(n_samples=3, dt=1e-7), ctrls,
+                               mc.default_reference(), info)
+    assert fine.memory_bytes == coarse.memory_bytes < 2**30
+    assert fine.total_steps == 10_000 * coarse.total_steps

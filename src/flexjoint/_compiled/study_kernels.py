@@ -572,3 +572,4 @@ def study_dopri5_batch(plants, refc, refs, gains, dists, step_times, y0s, t0, t1
         status[r] = st
         t_fail[r] = tf_
         n_rhs[r] = nr
+

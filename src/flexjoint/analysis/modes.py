@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from flexjoint.errors import InvalidParameterError
 
@@ -83,6 +82,8 @@ def held_motor_modes(arm, q) -> HeldMotorModes:
     M = np.asarray(arm.links.mass_matrix(q), dtype=float)
     G = np.asarray(arm.links.gravity_jacobian(q), dtype=float)
     stiff = np.diag(arm.K) + 0.5 * (G + G.T)
+    import scipy.linalg  # lazy: ~0.2 s of every CLI start otherwise (issue 13)
+
     w2, vec = scipy.linalg.eigh(stiff, 0.5 * (M + M.T))
     order = np.argsort(w2)
     w2 = w2[order]

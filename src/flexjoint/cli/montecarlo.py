@@ -131,19 +131,21 @@ def _mc_reference(args, params):
 
 def montecarlo_estimate(cfg, ctrls, reference, info):
     """The budget estimate of a Monte Carlo study (see :mod:`flexjoint.studies.budget`)."""
-    from flexjoint.studies.budget import estimate_study
+    from dataclasses import replace
+
+    from flexjoint.studies.budget import STUDY_STEP_S, estimate_study
     from flexjoint.studies.montecarlo import compiled_supported
 
     n_c = len(ctrls)
+    compiled = all(compiled_supported(c, reference, cfg) for c in ctrls.values())
     est = estimate_study(
         n_samples=cfg.n_samples, runs_per_sample=n_c, t_span_s=cfg.t_end, dt_s=cfg.dt,
         chunk_size=cfg.chunk_size, n_sines=1 + cfg.noise_components, kept_columns=5 * n_c,
         input_columns=8 + cfg.noise_components + 5 * n_c, workers=info.workers,
-        in_process=info.kind == "local")
-    if not all(compiled_supported(c, reference, cfg) for c in ctrls.values()):
+        in_process=info.kind == "local", n_saved=0 if compiled else None,
+        step_cost_s=STUDY_STEP_S if compiled else None)
+    if not compiled:
         # numpy RK4 path: ~30x slower per step, ~3 full-length arrays per run and state
-        from dataclasses import replace
-
         est = replace(est, time_s=est.time_s * 30.0, memory_bytes=4 * est.memory_bytes)
     return est
 

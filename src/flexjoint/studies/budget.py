@@ -32,6 +32,7 @@ __all__ = [
     "format_bytes",
     "DEFAULT_MAX_STEPS",
     "PROCESS_BASE_BYTES",
+    "STUDY_STEP_S",
 ]
 
 #: default ``--max-steps``: about an hour of the compiled kernel on 2 cores
@@ -42,6 +43,9 @@ PROCESS_BASE_BYTES = 250 * 2**20
 #: one sine per disturbance component (measured on the compiled kernel: ~1.3 µs per step
 #: with the Monte Carlo's 17 sinusoids on this project's 2-core machine)
 _STEP_FIXED_S = 4 * 60e-9
+#: one core's time per metric-grid step and run of the study kernels (Monte Carlo defaults,
+#: either integrator: ~3.2-3.6 ms per 6,000-step run on this project's machine, quiet)
+STUDY_STEP_S = 0.6e-6
 _STEP_PER_SINE_S = 4 * 16e-9
 
 
@@ -137,7 +141,8 @@ class StudyEstimate:
 def estimate_study(*, n_samples: int, runs_per_sample: int, t_span_s: float, dt_s: float,
                    chunk_size: int, n_saved: int | None = None, n_sines: int = 0,
                    kept_columns: int = 0, input_columns: int = 0, workers: int = 1,
-                   in_process: bool = True, cores: int | None = None) -> StudyEstimate:
+                   in_process: bool = True, cores: int | None = None,
+                   step_cost_s: float | None = None) -> StudyEstimate:
     """Estimate a chunked study of fixed-step closed-loop runs.
 
     Parameters
@@ -162,6 +167,10 @@ def estimate_study(*, n_samples: int, runs_per_sample: int, t_span_s: float, dt_
         The chunks run in the client process (no separate workers).
     cores : int, optional
         Cores available (default ``os.cpu_count()``).
+    step_cost_s : float, optional
+        One core's time per step and run [s] (default: the full-buffer RK4 kernel's model,
+        a fixed part plus one sine per component; :data:`STUDY_STEP_S` for the study
+        kernels of :mod:`flexjoint._compiled.study_kernels`).
     """
     steps = max(1, int(math.ceil(t_span_s / dt_s - 1e-9)))
     saved = steps + 1 if n_saved is None else int(n_saved)
@@ -175,7 +184,8 @@ def estimate_study(*, n_samples: int, runs_per_sample: int, t_span_s: float, dt_
     else:
         mem = (PROCESS_BASE_BYTES + kept + 2 * workers * int(chunk_size) * int(input_columns) * 8
                + workers * (PROCESS_BASE_BYTES + chunk_bytes))
-    per_step = _STEP_FIXED_S + _STEP_PER_SINE_S * int(n_sines)
+    per_step = (_STEP_FIXED_S + _STEP_PER_SINE_S * int(n_sines) if step_cost_s is None
+                else float(step_cost_s))
     used = min(cores, max(1, workers)) if not in_process else cores
     time_s = total * per_step / used
     return StudyEstimate(n_runs=runs, steps_per_run=steps, total_steps=total,
