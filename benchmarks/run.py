@@ -6,7 +6,9 @@ Usage::
 
 Cases: ``default_fixed_time`` (the plain ``simulate(...)`` call, 5 rounds, ratio min/median/
 max; issue 13), ``track_cli`` (``flexjoint track`` defaults), ``single_fixed_time`` (tuned),
-``single_finite_time``, ``batch_1000``, ``pso_closed_form``, ``reproduce``. Every case reports
+``single_finite_time``, ``batch_1000``, ``pso_closed_form``, ``reproduce``; the study cases of
+issue 13 (``montecarlo_1000``, ``montecarlo_100000``, ``dask_100000``, ``study_diy_10000``,
+not in the default list: minutes each) call ``benchmarks/studies.py``. Every case reports
 ``flexjoint_s`` (median of warm repeats, JIT compile/cache-load time reported separately),
 ``<peer>_s``, ``ratio_<peer>`` (peer time / flexjoint time) and ``max_abs_error_rad``
 (flexjoint's e1 vs a tight reference).
@@ -554,6 +556,11 @@ TARGETS = {
     "pso_closed_form": [("flexjoint_s", "<=", 0.010), ("ratio_pyswarms", ">=", 1.5),
                         ("ratio_simulated_fitness", ">=", 1000), ("tf_difference_s", "<=", 1e-4)],
     "reproduce": [("flexjoint_s", "<=", 60.0)],
+    # studies (issue 13): measured by benchmarks/studies.py, fresh processes
+    "montecarlo_1000": [("flexjoint_s", "<=", 2.0)],
+    "montecarlo_100000": [("flexjoint_s", "<=", 120.0), ("peak_memory_mb", "<=", 1024.0)],
+    "dask_100000": [("ratio_local", "<=", 1.15)],
+    "study_diy_10000": [("ratio_diy", ">=", 50.0)],
 }
 
 
@@ -567,6 +574,27 @@ def verdicts(name: str, r: dict) -> list[str]:
         ok = v >= lim if op == ">=" else v <= lim
         out.append(f"{key} {v:.3g} {op} {lim:g}: {'met' if ok else 'MISSED'}")
     return out
+
+
+def _study_runners() -> dict:
+    """The issue-13 study cases, run by ``benchmarks/studies.py`` (fresh processes)."""
+
+    def studies():
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        import studies as st
+
+        return st
+
+    def dask_100000():
+        st = studies()
+        return st.case_dask(100_000, None)
+
+    return {
+        "montecarlo_1000": lambda: studies().case_montecarlo_1000(),
+        "montecarlo_100000": lambda: studies().case_montecarlo_large(100_000),
+        "dask_100000": dask_100000,
+        "study_diy_10000": lambda: studies().case_diy(20, 10_000),
+    }
 
 
 def main(argv=None) -> int:
@@ -605,6 +633,7 @@ def main(argv=None) -> int:
         "batch_1000": lambda: case_batch_1000(rep, 20 if args.quick else 100),
         "pso_closed_form": lambda: case_pso_closed_form(rep, not args.quick),
         "reproduce": case_reproduce,
+        **_study_runners(),
     }
     for c in cases:
         print(f"running {c} ...", file=sys.stderr, flush=True)
