@@ -22,6 +22,7 @@ at 10^4, Dask 1 and 2 workers vs local, the killed-worker test) and writes these
     ``--executor dask --workers 2`` on ``--dask-samples`` samples (default: the largest
     size) against ``--executor local`` on the same samples; ``ratio_local`` = dask / local
     wall (target <= 1.15); ``scaling``: the 1 -> 2 worker rows (and local).
+``dask_scaling_<N>``  the same rows (1 and 2 workers, local) at ``--scaling-samples``.
 ``dask_killed_worker`` {passed, wall_s}
     ``tests/test_dask.py::test_killed_worker_study_completes_identically`` (a real
     LocalCluster of 2 worker processes, one SIGKILLed mid-run; the study completes with
@@ -259,7 +260,10 @@ def main(argv=None) -> int:
                     help="Monte Carlo sample counts (1000 is timed after a warm-up run)")
     ap.add_argument("--sweep-sizes", default="1000,10000", help="sweep run counts")
     ap.add_argument("--dask-samples", type=int, default=None,
-                    help="samples of the Dask case (default: the largest of --sizes)")
+                    help="samples of the Dask 2-worker vs local case (default: the largest "
+                         "of --sizes)")
+    ap.add_argument("--scaling-samples", type=int, default=None,
+                    help="samples of the 1 -> 2 worker table (default: --dask-samples)")
     ap.add_argument("--diy-subset", type=int, default=20, help="samples timed for the DIY")
     ap.add_argument("--diy-fj-samples", type=int, default=10_000,
                     help="samples of the flexjoint side of the DIY comparison")
@@ -295,9 +299,13 @@ def main(argv=None) -> int:
         for n in sweep_sizes:
             record(f"sweep_{n}", lambda n=n: case_sweep(n))
     n_dask = args.dask_samples or max(sizes)
+    n_scale = args.scaling_samples or n_dask
     if "dask" not in args.skip:
+        if n_scale != n_dask:
+            record(f"dask_scaling_{n_scale}", lambda: case_dask(n_scale, local.get(n_scale)))
         key = "dask_100000" if n_dask == 100_000 else f"dask_{n_dask}"
-        record(key, lambda: case_dask(n_dask, local.get(n_dask)))
+        record(key, lambda: case_dask(n_dask, local.get(n_dask),
+                                      (1, 2) if n_scale == n_dask else (2,)))
     if "killed" not in args.skip:
         record("dask_killed_worker", case_killed_worker)
     if "diy" not in args.skip:

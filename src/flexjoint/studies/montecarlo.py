@@ -5,15 +5,17 @@ normal) and draws a motor-side disturbance ``d(t)`` (a step of random sign, size
 a sinusoid of random frequency and phase, and band-limited noise: equal-amplitude
 sinusoids on a frequency band with random phases). The controllers keep the *nominal*
 model in ``φ = (K/J_m)(ϑ − η) + ϑ̃''`` and ``τ = −J_m u`` (they do not know the error):
-this is what makes the study a robustness test. There is no integrator here: for polynomial
-plans (HOTP, quintic, cubic) with ``command="plan"`` and the two NTSMC controllers, each
-chunk is packed into flat arrays (vectorised: plants, disturbances, initial states) and run
-by the compiled batch kernels of :mod:`flexjoint.simulation.batch` (fixed-step RK4, the
-same scheme and the same numbers as ``simulate(..., method="rk4-compiled")``); the metrics
-are reduced from the kernel's output buffers before the next chunk, so memory is bounded
-by the chunk size and no per-run Python object is built. Other plans (flatness, shaped)
-and the eq. 18 command (``feedforward="measured"``) take one batched
-:func:`flexjoint.simulate` call per chunk (the numpy RK4, equal to rounding).
+this is what makes the study a robustness test. For polynomial plans (HOTP, quintic, cubic)
+with ``command="plan"`` and the two NTSMC controllers, each chunk is packed into flat arrays
+(vectorised: plants, disturbances, initial states) and run by the study kernels of
+:mod:`flexjoint._compiled.study_kernels`, which reduce the metrics while integrating (memory
+``O(chunk)``, no per-step buffer, no per-run Python object) with the integrator that
+``simulate(solver="auto")`` picks for the law (:func:`study_integrator`, recorded in the
+summary as ``integrators``): adaptive Dormand-Prince 5(4) (rtol 5e-9) with the metrics on its
+dense output every ``dt`` for the fixed-time law, classical RK4 at ``dt`` for the finite-time
+law (``integrator="rk4"``: RK4 for both, the scheme before issue 13). Other plans (flatness,
+shaped) and the eq. 18 command (``feedforward="measured"``) take one batched
+:func:`flexjoint.simulate` call per chunk (the numpy RK4 at ``dt``).
 
 Metrics per sample (:mod:`flexjoint.analysis.metrics`): residual vibration = oscillation amplitude
 of ``E = η − ϑ`` after ``t_f`` (half peak-to-peak, eq. 4), convergence time of
