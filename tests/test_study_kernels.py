@@ -133,15 +133,17 @@ def test_auto_study_equals_simulate_auto(name, x0):
         np.testing.assert_allclose(got, m, rtol=1e-6, atol=1e-12)
 
 
-def test_fixed_time_study_against_a_tight_fixed_step_reference():
+@pytest.mark.parametrize("x0", ["on_reference", "rest_at_zero"])
+def test_fixed_time_study_against_a_tight_fixed_step_reference(x0):
     """Accuracy of the default fixed-time study integrator: DOPRI5 rtol 5e-9 with dense output
     vs RK4 at dt = 1e-4 on the same 1 ms metric grid: within 2e-5 relative (measured on 8
-    samples: residual 3.7e-6, peak torque 1e-7, max |e1| 2.4e-7)."""
-    inputs = _inputs()
+    samples: residual 3.7e-6 / 7.7e-8 (rest_at_zero), peak torque 1e-7, max |e1| 2.4e-7)."""
+    cfg = dataclasses.replace(CFG, x0=x0)
+    inputs = _inputs(cfg)
     ctrl = mc.default_controllers()["fixed-time"]
-    study = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), CFG, inputs)
+    study = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), cfg, inputs)
     for i in range(3):
-        _, m = _simulate_metrics(ctrl, CFG, inputs, i, solver="rk4-compiled", dt=1e-4,
+        _, m = _simulate_metrics(ctrl, cfg, inputs, i, solver="rk4-compiled", dt=1e-4,
                                  save_every=10)
         got = np.array([study[k][i] for k in KEYS])
         np.testing.assert_allclose(got, m, rtol=2e-5, atol=1e-12)
@@ -205,3 +207,19 @@ def test_estimate_of_the_study_kernels_does_not_grow_with_steps():
                                mc.default_reference(), info)
     assert fine.memory_bytes == coarse.memory_bytes < 2**30
     assert fine.total_steps == 10_000 * coarse.total_steps
+
+
+def test_rk4_integrator_is_the_pre_issue_13_path_bit_for_bit():
+    """integrator="rk4" (what reproduce's Monte Carlo uses): the full-buffer kernel, so the
+    report's numbers do not move."""
+    from flexjoint.studies.runner import chunk_seed_sequence
+
+    cfg = mc.MonteCarloConfig(n_samples=4, chunk_size=4, dt=2e-3, t_end=4.0,
+                              integrator="rk4")
+    res = mc.run_montecarlo(cfg, seed=5)
+    inputs = mc.sample_inputs(cfg, P, np.random.default_rng(chunk_seed_sequence(5, 0)), 4)
+    for name, ctrl in mc.default_controllers().items():
+        ref = mc.simulate_chunk_compiled(ctrl, P, mc.default_reference(), cfg, inputs)
+        for k in KEYS:
+            assert res.metric(name, k).tobytes() == ref[k].tobytes(), (name, k)
+    assert res.integrators["fixed-time"]["kernel"].startswith("closed_loop.rk4_batch")

@@ -237,6 +237,12 @@ def _montecarlo(args) -> int:
           f"disturbance step ≤ {cfg.step_amplitude:g} N·m, sine {cfg.sin_amplitude:g} N·m, "
           f"noise {cfg.noise_rms:g} N·m rms; dt {cfg.dt:g} s, x0 {cfg.x0}, "
           f"command {cfg.command}; reference {res.reference['repr']}")
+    how = []
+    for ctrl, it in res.integrators.items():
+        extra = (f"rtol {it['rtol']:g}, metrics every {it['metric_grid_s']:g} s"
+                 if "rtol" in it else f"dt {it.get('dt_s', cfg.dt):g} s")
+        how.append(f"{ctrl} {it['solver']} ({extra})")
+    print("integrators: " + "; ".join(how))
     units = {"residual_rad": ("residual [mrad]", 1e3), "convergence_time_s":
              ("conv. time [s]", 1.0), "peak_torque_Nm": ("peak τ [N·m]", 1.0),
              "max_error_rad": ("max |e1| [mrad]", 1e3)}

@@ -333,8 +333,10 @@ def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0) -> di
             {"t_f_s": tf, **{n: v[i] for n, v in tv["peak_torque_Nm"].items()}}
             for i, tf in enumerate(tv["t_f_s"])]
         out["equal_torque"] = equal_torque_durations(params, rng=seed, iterations=40)
-    cfg = (MonteCarloConfig(n_samples=20, dt=2e-3, chunk_size=20) if quick
-           else MonteCarloConfig(n_samples=120, dt=1e-3, chunk_size=120))
+    # integrator "rk4": the report's Monte Carlo keeps its published numbers (the scheme of
+    # the studies before issue 13; `flexjoint montecarlo` defaults to simulate's auto choice)
+    cfg = (MonteCarloConfig(n_samples=20, dt=2e-3, chunk_size=20, integrator="rk4") if quick
+           else MonteCarloConfig(n_samples=120, dt=1e-3, chunk_size=120, integrator="rk4"))
     mc = run_montecarlo(cfg, params=params, seed=seed)
     rows = []
     for ctrl, metrics in mc.summary().items():

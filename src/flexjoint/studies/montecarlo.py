@@ -145,8 +145,10 @@ class MonteCarloConfig:
         ``simulate(solver="auto")`` picks for each law, i.e. adaptive Dormand-Prince 5(4)
         (rtol 5e-9, atol 5e-11, as ``solver="auto"``) with the metrics on the dense output
         every ``dt`` for the fixed-time law, and classical RK4 at ``dt`` with the law at
-        every stage (``solver="rk4-compiled"``) for the finite-time law. ``"rk4"``: RK4 at
-        ``dt`` for both laws (the scheme of flexjoint 0.x studies before issue 13).
+        every stage (``solver="rk4-compiled"``) for the finite-time law, both on the study
+        kernels (metrics reduced in the kernel). ``"rk4"``: RK4 at ``dt`` for both laws on
+        the full-buffer kernel with direct sines, bit-identical to the studies before issue
+        13 (what ``flexjoint reproduce`` uses, so its report does not move).
         See :func:`study_integrator`.
     command : {"plan", "eq18"}
         What the motor tracks: the plan itself (``"plan"``, the paper's §4.2; a flatness plan
@@ -466,9 +468,14 @@ def study_integrator(controller: Controller, config: MonteCarloConfig) -> dict[s
         return {"solver": "dopri-compiled", "rtol": AUTO_RTOL, "atol": AUTO_ATOL,
                 "max_steps": AUTO_MAX_STEPS, "metric_grid_s": config.dt,
                 "fallback": f"rk4-compiled at dt {config.dt:g} s if the step collapses",
-                "disturbance": "comb (equally spaced noise frequencies)"}
+                "kernel": "study_kernels.study_dopri5_batch (metrics in the kernel, comb "
+                          "disturbance)"}
+    if config.integrator == "rk4":
+        return {"solver": "rk4-compiled", "dt_s": config.dt, "metric_grid_s": config.dt,
+                "kernel": "closed_loop.rk4_batch (full buffers, direct sines)"}
     return {"solver": "rk4-compiled", "dt_s": config.dt, "metric_grid_s": config.dt,
-            "disturbance": "comb (equally spaced noise frequencies)"}
+            "kernel": "study_kernels.study_rk4_batch (metrics in the kernel, rotated "
+                      "phasors)"}
 
 
 def _study_pack(nominal: JointParams, reference: Trajectory, config: MonteCarloConfig,
@@ -591,8 +598,10 @@ class MonteCarloTask:
         out = dict(inputs)
         for name, ctrl in self.controllers:
             if compiled_supported(ctrl, self.reference, self.config):
-                res = simulate_chunk_study(ctrl, self.params, self.reference, self.config,
-                                           inputs, n_threads=self.n_threads)
+                chunk = (simulate_chunk_compiled if self.config.integrator == "rk4"
+                         else simulate_chunk_study)
+                res = chunk(ctrl, self.params, self.reference, self.config, inputs,
+                            n_threads=self.n_threads)
             else:
                 res = simulate_perturbed(ctrl, self.params, self.reference, self.config,
                                          inputs)
