@@ -264,6 +264,9 @@ def main(argv=None) -> int:
                          "of --sizes)")
     ap.add_argument("--scaling-samples", type=int, default=None,
                     help="samples of the 1 -> 2 worker table (default: --dask-samples)")
+    ap.add_argument("--local-s", type=float, default=None,
+                    help="wall time of the local run of --dask-samples measured earlier "
+                         "(with --skip montecarlo)")
     ap.add_argument("--diy-subset", type=int, default=20, help="samples timed for the DIY")
     ap.add_argument("--diy-fj-samples", type=int, default=10_000,
                     help="samples of the flexjoint side of the DIY comparison")
@@ -299,6 +302,8 @@ def main(argv=None) -> int:
         for n in sweep_sizes:
             record(f"sweep_{n}", lambda n=n: case_sweep(n))
     n_dask = args.dask_samples or max(sizes)
+    if args.local_s is not None:
+        local[n_dask] = args.local_s
     n_scale = args.scaling_samples or n_dask
     if "dask" not in args.skip:
         if n_scale != n_dask:
