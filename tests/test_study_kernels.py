@@ -117,18 +117,22 @@ def _simulate_metrics(ctrl, cfg, inputs, i, **kw):
 @pytest.mark.parametrize("x0", ["on_reference", "rest_at_zero"])
 @pytest.mark.parametrize("name", ["fixed-time", "finite-time"])
 def test_auto_study_equals_simulate_auto(name, x0):
-    """The default study integrator is simulate(solver="auto", dt=cfg.dt): dopri-compiled for
-    the fixed-time law, rk4-compiled for the finite-time law; metrics equal to 1e-6 relative
-    (the disturbance's rounding can move an adaptive step; measured <= 9e-8)."""
+    """The default study integrators are simulate's: dopri-compiled (rtol 5e-9, atol 5e-11,
+    output every dt) for the fixed-time law, rk4-compiled at dt (simulate's auto choice) for
+    the finite-time law; metrics equal to 1e-6 relative (the disturbance's rounding can move
+    an adaptive step; measured <= 9e-8)."""
     cfg = dataclasses.replace(CFG, x0=x0)
     inputs = _inputs(cfg)
     ctrl = mc.default_controllers()[name]
     study = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), cfg, inputs)
     assert mc.study_integrator(ctrl, cfg)["solver"] == (
         "dopri-compiled" if name == "fixed-time" else "rk4-compiled")
+    how = mc.study_integrator(ctrl, cfg)
+    kw = ({"solver": "dopri-compiled", "rtol": mc.AUTO_RTOL, "atol": mc.AUTO_ATOL}
+          if name == "fixed-time" else {})
     for i in range(3):
-        r, m = _simulate_metrics(ctrl, cfg, inputs, i, dt=cfg.dt)
-        assert r.metadata["integrator"] == mc.study_integrator(ctrl, cfg)["solver"]
+        r, m = _simulate_metrics(ctrl, cfg, inputs, i, dt=cfg.dt, **kw)
+        assert r.metadata["integrator"] == how["solver"]
         got = np.array([study[k][i] for k in KEYS])
         np.testing.assert_allclose(got, m, rtol=1e-6, atol=1e-12)
 
@@ -149,9 +153,10 @@ def test_fixed_time_study_against_a_tight_fixed_step_reference(x0):
         np.testing.assert_allclose(got, m, rtol=2e-5, atol=1e-12)
 
 
-def test_adaptive_tolerances_are_simulate_auto_defaults():
+def test_adaptive_tolerances_are_simulate_auto_defaults_for_dopri():
     from flexjoint.simulation import driver
 
+    # simulate(solver="auto") uses these when it picks dopri-compiled
     assert (mc.AUTO_RTOL, mc.AUTO_ATOL) == driver._AUTO_ADAPTIVE_TOL
     assert mc.AUTO_MAX_STEPS == driver._AUTO_MAX_STEPS
 

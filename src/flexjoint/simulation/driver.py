@@ -11,10 +11,12 @@ Backends (``solver=``; :func:`available_backends`)
 ``"auto"`` (default)
     Asks the registered backends whether they ``supports()`` the problem, in the order of
     :data:`~flexjoint.simulation.registry.AUTO_ORDER`: an adaptive compiled integrator
-    (``"dopri-compiled"``) for laws that are Lipschitz away from the surface (fixed-time
-    NTSMC), a compiled fixed step (``"rk4-compiled"``) for non-Lipschitz laws (finite-time
-    NTSMC), the numpy ``"rk4"`` for anything else. The backend used is
-    ``metadata["integrator"]``.
+    (``"dop853-compiled"`` with ``error_norm="rms5"``, rtol 5e-8, atol 5e-10, output every
+    1 ms) for laws that are Lipschitz away from the surface (fixed-time NTSMC), a compiled
+    fixed step (``"rk4-compiled"``) for non-Lipschitz laws (finite-time NTSMC), the numpy
+    ``"rk4"`` for anything else. The backend used is ``metadata["integrator"]``, its
+    options ``metadata["solver_options"]``. A single adaptive compiled run evaluates the
+    law at the output times only when ``u``/``tau``/``s`` are first read (same values).
 ``"auto-fixed"``
     The same choice restricted to fixed-step backends (``"rk4-compiled"`` when it supports
     the problem, else ``"rk4"``): what studies use to keep one scheme for every controller.
@@ -66,8 +68,15 @@ __all__ = ["simulate", "GRAVITY_COMPENSATION"]
 #: the deprecated ``gravity_compensation=`` values and the ``feedforward=`` they mean
 GRAVITY_COMPENSATION = {False: "none", True: "static", "measured": "measured"}
 
-#: defaults of the adaptive backends when ``solver="auto"`` picks one (``rtol``, ``atol``)
+#: defaults of the adaptive backends when ``solver="auto"`` picks one (``rtol``, ``atol``);
+#: ``"dopri-compiled"`` at these keeps e1 within 5e-9 rad of a tight reference on the paper's
+#: loop (up to 2.2e-8 on other plans, docs/performance.md)
 _AUTO_ADAPTIVE_TOL = (5e-9, 5e-11)
+#: what ``solver="auto"`` runs for the fixed-time law: ``"dop853-compiled"`` with the
+#: RMS norm of its 5th-order estimate at these tolerances (e1 within 1.3e-9 rad of a tight
+#: reference on 60 random plants x plans, 2.4e-9 on 41 plants of the paper's plan; 25 %
+#: fewer right-hand sides than dopri at 5e-9, docs/performance.md)
+_AUTO_DOP853 = {"rtol": 5e-8, "atol": 5e-10, "error_norm": "rms5"}
 #: step budget of an adaptive backend chosen by "auto" before it falls back to a fixed step
 _AUTO_MAX_STEPS = 50_000
 
@@ -123,9 +132,10 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         value used is ``metadata["dt_s"]``) and output spacing of the adaptive ones.
         Default 1e-4 s (fixed step) / 1e-3 s (adaptive, chosen by ``"auto"``).
     rtol, atol : float, optional
-        Tolerances of the adaptive backends (default 1e-10 / 1e-12; 5e-9 / 5e-11 when
-        ``"auto"`` picks an adaptive backend: e1 within 5e-9 rad of a tight reference on
-        the paper's loop, see ``benchmarks/run.py``).
+        Tolerances of the adaptive backends (default 1e-10 / 1e-12; 5e-8 / 5e-10 with the
+        ``"rms5"`` error norm when ``"auto"`` picks ``"dop853-compiled"``: e1 within ~3e-9
+        rad of a tight reference on the paper's loop and on random plants and plans, see
+        docs/performance.md; 5e-9 / 5e-11 for another adaptive backend).
     save_every : int, optional
         Keep every ``save_every``-th step (the last one is always kept). Default 1.
     max_abs_state : float, optional
@@ -209,15 +219,16 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         changes = {}
         if "dt" not in given:
             changes["dt"] = min(1e-3, problem.t1 - problem.t0)
-        if "rtol" not in given:
-            changes["rtol"] = _AUTO_ADAPTIVE_TOL[0]
-        if "atol" not in given:
-            changes["atol"] = _AUTO_ADAPTIVE_TOL[1]
+        auto = (_AUTO_DOP853 if backend.name == "dop853-compiled" else
+                dict(zip(("rtol", "atol"), _AUTO_ADAPTIVE_TOL, strict=True)))
+        for k, v in auto.items():
+            if k not in given:
+                changes[k] = v
         if "max_steps" not in given:
             changes["max_steps"] = _AUTO_MAX_STEPS
         base = opts
-        adaptive = _with_options(problem, SolverOptions.from_mapping(
-            {**opts.to_dict(), **changes}))
+        # the changes are the validated defaults above: no re-validation needed
+        adaptive = _with_options(problem, dataclasses.replace(opts, **changes))
         try:
             t, y, info = backend(adaptive)
         except SimulationDivergedError as exc:
@@ -249,11 +260,21 @@ def _as_status(info, batch_shape) -> np.ndarray:
 
 def build_result(problem: SimulationProblem, method: str, t, y, info, *,
                  requested: str | None = None) -> SimulationResult:
-    """The :class:`SimulationResult` of a backend's ``(t, y, info)``."""
+    """The :class:`SimulationResult` of a backend's ``(t, y, info)``.
+
+    The derived histories (u, τ, s, errors, reference, disturbance) are computed from the
+    saved states here, or lazily on first access when the backend says it can compute
+    ``(τ, s)`` itself on demand (``info["aux_lazy"]``, a callable returning the kernel's
+    ``(N, *batch, 4)`` aux array; the single-run compiled adaptive path). Both give the
+    same values; a non-finite ``u``/``s`` raises :class:`~flexjoint.errors.
+    SimulationDivergedError` when they are computed.
+    """
     info = dict(info)
     n = problem.n_joints
     failed_step = info.pop("failed_step", None)
     signals = info.pop("signals", None)
+    aux_lazy = info.pop("aux_lazy", None)
+    owned = info.pop("y_owned", False)      # y is the backend's fresh array: no copy needed
     status = _as_status(info, problem.batch_shape)
     info.pop("status", None)
     message = info.pop("message", None)
@@ -262,14 +283,75 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
     if failed_step is not None:
         status = np.where(failed & (status == 0), int(Status.OUT_OF_BOUND), status)
     nx = 4 * n
+    t = np.asarray(t, float)
     x = y[..., :nx]
     z = y[..., nx:]
+    if message is None:
+        bad = np.flatnonzero(status.ravel() != 0)
+        message = (STATUS_MESSAGES[Status.SUCCESS] if not bad.size else
+                   f"{bad.size} of {status.size} runs failed: "
+                   f"{STATUS_MESSAGES.get(Status(int(status.ravel()[bad[0]])), 'failure')}")
+    md = _metadata(problem, method, requested, info, failed)
+
+    if aux_lazy is None:                # eager: everything now (a failure raises here)
+        ref_part = _reference_part(problem, t, x, failed)
+        law_part = _law_part(problem, t, x, z, ref_part.pop("_cmd"), signals, failed)
+        derived = {**ref_part, **law_part}
+        lazy = None
+    else:
+        derived = {}
+        cache: dict[str, Any] = {}
+
+        def lazy(name: str) -> dict[str, Any]:
+            """The group of ``name``: the errors/reference/disturbance (numpy, from the
+            plan) or the law's u/τ/s (the kernel's aux, computed on demand)."""
+            if name in _LAW_GROUP:
+                a = aux_lazy()
+                return _law_part(problem, t, x, z, None,
+                                 {"tau": a[..., 0:1], "s": a[..., 1:2]}, failed)
+            if "ref" not in cache:
+                cache["ref"] = _reference_part(problem, t, x, failed)
+                cache["ref"].pop("_cmd")
+            return cache["ref"]
+
+    if not (owned and z.shape[-1] == 0 and x.base is y and x.flags.c_contiguous):
+        x = x.copy()
+    return SimulationResult(t=t, x=x, z=z.copy(), metadata=md, status=status,
+                            message=message, n_joints=n, lazy=lazy, **derived)
+
+
+#: the derived histories that need the control law (the rest needs the plan only)
+_LAW_GROUP = ("u", "tau", "s", "signals")
+
+
+def _reference_part(problem: SimulationProblem, t, x, failed) -> dict[str, Any]:
+    """e1, e2, E, reference, disturbance (and the command ``_cmd`` (3, N, *batch, n))."""
+    n = problem.n_joints
     ref = problem.reference(t)                          # (3, N, *refbatch, n)
     shape = (3, t.size, *problem.batch_shape, n)
     ref = ref.reshape(ref.shape[:2] + (1,) * (len(shape) - ref.ndim) + ref.shape[2:])
     ref = np.broadcast_to(ref, shape)
     with np.errstate(all="ignore") if np.any(failed) else nullcontext():
         cmd = np.broadcast_to(problem.command(x, ref), shape)
+        e1 = cmd[0] - x[..., 2 * n:3 * n]
+        e2 = cmd[1] - x[..., 3 * n:4 * n]
+    E = x[..., 0:n] - x[..., 2 * n:3 * n]
+    d = problem.disturbance_values(t)
+    full = cmd
+    if n == 1:                                          # the single-joint views
+        e1, e2, E = (a[..., 0] for a in (e1, e2, E))
+        cmd = cmd[..., 0]
+    return {"e1": e1, "e2": e2, "E": E, "reference": np.array(cmd),
+            "disturbance": np.asarray(d, float), "_cmd": full}
+
+
+def _law_part(problem: SimulationProblem, t, x, z, cmd, signals, failed) -> dict[str, Any]:
+    """u, τ, s and the controller's signals: from the backend's ``signals`` (τ, s), or the
+    numpy law at the saved states tracking ``cmd``. Raises
+    :class:`~flexjoint.errors.SimulationDivergedError` if u or s is not finite (outside the
+    flagged failed runs)."""
+    n = problem.n_joints
+    with np.errstate(all="ignore") if np.any(failed) else nullcontext():
         if signals is None:
             zz = z.reshape((*z.shape[:-1], n, problem.n_states))
             u, tau, _zd, sig = problem.control(t, x, zz, cmd)
@@ -289,36 +371,40 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
         raise SimulationDivergedError(
             f"control input or sliding variable not finite at t={t[k]:.6g} s; reduce dt or "
             "choose other gains", time=float(t[k]), quantity="u")
-    e1 = cmd[0] - x[..., 2 * n:3 * n]
-    e2 = cmd[1] - x[..., 3 * n:4 * n]
-    E = x[..., 0:n] - x[..., 2 * n:3 * n]
-    d = problem.disturbance_values(t)
-    if message is None:
-        bad = np.flatnonzero(status.ravel() != 0)
-        message = (STATUS_MESSAGES[Status.SUCCESS] if not bad.size else
-                   f"{bad.size} of {status.size} runs failed: "
-                   f"{STATUS_MESSAGES.get(Status(int(status.ravel()[bad[0]])), 'failure')}")
-    md = _metadata(problem, method, requested, info, failed)
     if n == 1:                                          # the single-joint views
-        u, tau, s, e1, e2, E = (a[..., 0] for a in (u, tau, s, e1, e2, E))
+        u, tau, s = (a[..., 0] for a in (u, tau, s))
         sig = {k: v[..., 0] for k, v in sig.items()}
-        cmd = cmd[..., 0]
-    return SimulationResult(t=np.asarray(t, float), x=x.copy(), z=z.copy(), u=u, tau=tau,
-                            s=s, e1=e1, e2=e2, E=E, reference=np.array(cmd),
-                            disturbance=np.asarray(d, float), metadata=md, status=status,
-                            message=message, signals=sig, n_joints=n)
+    return {"u": u, "tau": tau, "s": s, "signals": sig}
+
+
+#: ``to_dict()`` of recently used immutable model objects (JointParams, controllers):
+#: id -> (object, dict); handed out as shallow copies (their values are numbers and strings)
+_DICT_CACHE: dict[int, tuple[Any, dict]] = {}
+
+
+def _as_dict(obj) -> dict[str, Any]:
+    """``obj.to_dict()``, cached for frozen objects whose dict holds only scalars."""
+    hit = _DICT_CACHE.get(id(obj))
+    if hit is not None and hit[0] is obj:
+        return dict(hit[1])
+    d = obj.to_dict()
+    if all(isinstance(v, (int, float, str, bool, type(None))) for v in d.values()):
+        if len(_DICT_CACHE) >= 256:
+            _DICT_CACHE.clear()
+        _DICT_CACHE[id(obj)] = (obj, dict(d))
+    return d
 
 
 def _metadata(problem: SimulationProblem, method, requested, info, failed) -> dict[str, Any]:
     single = isinstance(problem.model, FlexibleJoint)
-    ctrl_md = [c.to_dict() for c in problem.controllers]
+    ctrl_md = [_as_dict(c) for c in problem.controllers]
     dist_md = [q.to_dict() for q in problem.disturbances]
     ref_md = [_describe_trajectory(tr) for tr in problem.trajectories]
     if single:
         p = problem.params
-        plant_md = [q.to_dict() for q in problem.plants]
+        plant_md = [_as_dict(q) for q in problem.plants]
         plant_entry = plant_md if len(plant_md) > 1 else plant_md[0]
-        model_md = p.to_dict()
+        model_md = _as_dict(p)
         plant_is_model = all(q == p for q in problem.plants)
     else:
         plant_entry = (problem.plant.to_dict() if hasattr(problem.plant, "to_dict")
@@ -359,6 +445,8 @@ def _metadata(problem: SimulationProblem, method, requested, info, failed) -> di
     }
     if method == "scipy":
         md["scipy_method"] = problem.options.scipy_method
+    if method == "dop853-compiled":
+        md["error_norm"] = problem.options.error_norm
     return md
 
 

@@ -80,7 +80,9 @@ METRICS = ("residual_rad", "convergence_time_s", "peak_torque_Nm", "max_error_ra
 PERCENTILES = (5, 25, 50, 75, 95, 99)
 INTEGRATORS = ("auto", "rk4")
 #: tolerances and step budget of the adaptive study integrator: those of
-#: ``simulate(solver="auto")`` when it picks an adaptive backend (tested equal)
+#: ``simulate(solver="auto")`` when it picks ``dopri-compiled`` (tested equal; since the
+#: simfast change ``auto`` prefers ``dop853-compiled`` with the rms5 norm, rtol 5e-8, for
+#: which no study kernel exists yet)
 AUTO_RTOL, AUTO_ATOL, AUTO_MAX_STEPS = 5e-9, 5e-11, 50_000
 
 
