@@ -131,19 +131,21 @@ def _mc_reference(args, params):
 
 def montecarlo_estimate(cfg, ctrls, reference, info):
     """The budget estimate of a Monte Carlo study (see :mod:`flexjoint.studies.budget`)."""
-    from flexjoint.studies.budget import estimate_study
+    from dataclasses import replace
+
+    from flexjoint.studies.budget import STUDY_STEP_S, estimate_study
     from flexjoint.studies.montecarlo import compiled_supported
 
     n_c = len(ctrls)
+    compiled = all(compiled_supported(c, reference, cfg) for c in ctrls.values())
     est = estimate_study(
         n_samples=cfg.n_samples, runs_per_sample=n_c, t_span_s=cfg.t_end, dt_s=cfg.dt,
         chunk_size=cfg.chunk_size, n_sines=1 + cfg.noise_components, kept_columns=5 * n_c,
         input_columns=8 + cfg.noise_components + 5 * n_c, workers=info.workers,
-        in_process=info.kind == "local")
-    if not all(compiled_supported(c, reference, cfg) for c in ctrls.values()):
+        in_process=info.kind == "local", n_saved=0 if compiled else None,
+        step_cost_s=STUDY_STEP_S if compiled else None)
+    if not compiled:
         # numpy RK4 path: ~30x slower per step, ~3 full-length arrays per run and state
-        from dataclasses import replace
-
         est = replace(est, time_s=est.time_s * 30.0, memory_bytes=4 * est.memory_bytes)
     return est
 
@@ -235,6 +237,12 @@ def _montecarlo(args) -> int:
           f"disturbance step ≤ {cfg.step_amplitude:g} N·m, sine {cfg.sin_amplitude:g} N·m, "
           f"noise {cfg.noise_rms:g} N·m rms; dt {cfg.dt:g} s, x0 {cfg.x0}, "
           f"command {cfg.command}; reference {res.reference['repr']}")
+    how = []
+    for ctrl, it in res.integrators.items():
+        extra = (f"rtol {it['rtol']:g}, metrics every {it['metric_grid_s']:g} s"
+                 if "rtol" in it else f"dt {it.get('dt_s', cfg.dt):g} s")
+        how.append(f"{ctrl} {it['solver']} ({extra})")
+    print("integrators: " + "; ".join(how))
     units = {"residual_rad": ("residual [mrad]", 1e3), "convergence_time_s":
              ("conv. time [s]", 1.0), "peak_torque_Nm": ("peak τ [N·m]", 1.0),
              "max_error_rad": ("max |e1| [mrad]", 1e3)}
