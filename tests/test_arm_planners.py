@@ -238,3 +238,14 @@ def test_robust_minmax_says_so_when_a_band_check_diverges():
     assert not plan.success
     assert "diverged on stiffness x0.8" in plan.message
     assert not np.isfinite(plan.info["worst_simulated_residual_rad"])
+
+
+def test_recorded_comparisons_are_strict_json():
+    """The shipped comparison feeds the report, whose validator refuses non-finite numbers
+    (an 'inf' once dropped the whole 'beyond the paper' section)."""
+    from flexjoint.experiments.arm_compare import RECORDED_FILES, recorded_comparison
+
+    for robot in RECORDED_FILES:
+        data = recorded_comparison(robot)
+        if data is not None:
+            json.dumps(data, allow_nan=False)

@@ -189,7 +189,19 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         "best": best, "mujoco": None, "version": _version()}
     if mujoco and best is not None:
         out["mujoco"] = mujoco_replay(move, plans[best], sim_options=so)
-    return out
+    return _finite_or_none(out)
+
+
+def _finite_or_none(obj):
+    """``obj`` with every non-finite float replaced by ``None`` (strict JSON; a diverged
+    check is already explained by its message)."""
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def _version() -> str:
@@ -302,7 +314,7 @@ def recorded_comparison(robot: str) -> dict[str, Any] | None:
     path = Path(__file__).resolve().parent.parent / "data" / name
     if not path.is_file():
         return None
-    return json.loads(path.read_text(encoding="utf-8"))
+    return _finite_or_none(json.loads(path.read_text(encoding="utf-8")))
 
 
 def arm_vibration_summary(quick: bool = True) -> dict[str, Any]:
