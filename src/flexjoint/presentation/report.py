@@ -518,9 +518,12 @@ def _arm_vibration_study(vib: Mapping[str, Any]) -> dict[str, Any]:
                      "of the fast planners only.")
     else:
         paras.append(
-            "The table was recorded with flexjoint arm compare --robot planar2 --goal 60 -30 "
-            f"(flexjoint {rec.get('version', '?')}; every planner takes minutes because the "
-            "shaped plans run on the numpy integrator). Live re-run now (compiled backends): "
+            "The table was recorded with "
+            + str(rec.get("recorded_with", "flexjoint arm compare --robot planar2 --goal 60 -30"))
+            + (f" (flexjoint {rec['version']})" if rec.get("version") else "")
+            + f" in {rec.get('wall_s', float('nan')):.0f} s: every planner takes minutes "
+            "because the shaped plans run on the numpy integrator. Live re-run now (compiled "
+            "backends): "
             + "; ".join(f"{r['name']} nominal {r['residual_rad']['nominal']:.3g} rad"
                         for r in live["planners"]) + " (recorded: "
             + "; ".join(f"{r['name']} {r['residual_rad']['nominal']:.3g} rad"

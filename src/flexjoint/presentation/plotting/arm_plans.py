@@ -88,6 +88,7 @@ def residual_bars_figure(result: dict[str, Any], *, open_loop: bool = False):
     ax.axhline(1e-3, color="0.5", ls=":", lw=1)
     ax.set_title(("open loop" if open_loop else f"closed loop ({result['controller']})")
                  + " (hatched: diverged)", fontsize=10)
-    ax.legend(fontsize=8)
+    # outside the axes: the bars reach both the top and the bottom of the log scale
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.grid(True, axis="y", which="both", alpha=0.3)
     return fig
