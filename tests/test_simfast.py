@@ -280,17 +280,19 @@ def test_last_output_row_when_n_dt_rounds_past_the_end(solver):
 
 def test_arm_last_output_row_when_n_dt_rounds_past_the_end():
     import flexjoint as fj
+
+    GAINS = fj.FixedTimeNTSMC(alpha=0.5, xi=0.25, T_e=1.0, T_s=2.0, alpha_s=0.5)
     from flexjoint.models.arm import ElasticJointArm
     from flexjoint.trajectories.joint_space import joint_plan
 
     arm = ElasticJointArm.from_robot("planar2")
     plan = joint_plan("quintic", [0.0, 0.0], [0.2, -0.1], 1.0)
     span = 0.12427849509334198
-    res = fj.simulate(arm, fj.FixedTimeNTSMC(alpha=0.5, xi=0.25, T_e=1.0, T_s=2.0, alpha_s=0.5), plan, t_span=(0.0, span), dt=span / 3,
+    res = fj.simulate(arm, GAINS, plan, t_span=(0.0, span), dt=span / 3,
                       feedforward="static", x0=arm.rest_state([0.0, 0.0]))
     assert res.metadata["integrator"].startswith("arm-compiled")
     assert np.all(np.isfinite(res.x)) and np.abs(res.x[-1]).max() > 0.0
-    rk4 = fj.simulate(arm, fj.FixedTimeNTSMC(alpha=0.5, xi=0.25, T_e=1.0, T_s=2.0, alpha_s=0.5), plan, t_span=(0.0, span), dt=1e-4,
+    rk4 = fj.simulate(arm, GAINS, plan, t_span=(0.0, span), dt=1e-4,
                       feedforward="static", x0=arm.rest_state([0.0, 0.0]),
                       solver="arm-compiled-rk4")
     np.testing.assert_allclose(res.x[-1], rk4.x[-1], rtol=0, atol=1e-7)

@@ -230,14 +230,17 @@ def _register_track(sub) -> None:
     t.set_defaults(handler=_track)
 
 
-def _apply_track_config(args) -> None:
+def _apply_arm_config(args, keys, list_keys) -> None:
+    """Fill the options not given on the command line from ``--config FILE.toml`` (flag >
+    file > default) and keep its ``[arm]`` table in ``args.arm_table``; ``keys`` are the
+    file's allowed keys, ``list_keys`` those that take one value per joint/planner."""
     import tomllib
     from pathlib import Path
 
     from flexjoint.errors import reject_unknown
 
+    args.arm_table = None
     if args.config is None:
-        args.arm_table = None
         return
     path = Path(args.config)
     try:
@@ -246,21 +249,24 @@ def _apply_track_config(args) -> None:
         raise InvalidParameterError(f"--config {str(path)!r} not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise InvalidParameterError(f"--config {str(path)!r} is not valid TOML: {exc}") from None
-    reject_unknown(data, (*_TRACK_KEYS, "arm"), context=f"--config {str(path)!r}")
-    dest = {"start_deg": "start", "goal_deg": "goal", "torque_limit": "torque_limit"}
+    reject_unknown(data, (*keys, "arm"), context=f"--config {str(path)!r}")
+    dest = {"start_deg": "start", "goal_deg": "goal"}
     for key, value in data.items():
         if key == "arm":
             continue
         attr = dest.get(key, key)
         if getattr(args, attr, None) is None or (attr == "robot" and args.robot == "planar2"):
-            if key in ("start_deg", "goal_deg", "torque_limit", "damping") and not isinstance(
-                    value, list):
+            if key in list_keys and not isinstance(value, list):
                 value = [value]
             setattr(args, attr, value)
     arm = data.get("arm")
     if arm is not None and not isinstance(arm, dict):
         raise InvalidParameterError(f"--config {str(path)!r}: [arm] must be a table")
     args.arm_table = arm
+
+
+def _apply_track_config(args) -> None:
+    _apply_arm_config(args, _TRACK_KEYS, ("start_deg", "goal_deg", "torque_limit", "damping"))
 
 
 def _joint_values(option: str, values, n: int, robot: str) -> np.ndarray:
@@ -529,36 +535,8 @@ def out_path_type():
 
 
 def _apply_compare_config(args) -> None:
-    import tomllib
-    from pathlib import Path
-
-    from flexjoint.errors import reject_unknown
-
-    args.arm_table = None
-    if args.config is None:
-        return
-    path = Path(args.config)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InvalidParameterError(f"--config {str(path)!r} not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidParameterError(f"--config {str(path)!r} is not valid TOML: {exc}") from None
-    reject_unknown(data, (*_COMPARE_KEYS, "arm"), context=f"--config {str(path)!r}")
-    dest = {"start_deg": "start", "goal_deg": "goal"}
-    for key, value in data.items():
-        if key == "arm":
-            continue
-        attr = dest.get(key, key)
-        if getattr(args, attr, None) is None or (attr == "robot" and args.robot == "planar2"):
-            if key in ("start_deg", "goal_deg", "torque_limit", "planners") and not isinstance(
-                    value, list):
-                value = [value]
-            setattr(args, attr, value)
-    arm = data.get("arm")
-    if arm is not None and not isinstance(arm, dict):
-        raise InvalidParameterError(f"--config {str(path)!r}: [arm] must be a table")
-    args.arm_table = arm
+    _apply_arm_config(args, _COMPARE_KEYS, ("start_deg", "goal_deg", "torque_limit",
+                                            "planners"))
 
 
 def _compare(args) -> int:

@@ -150,6 +150,21 @@ def _verify(move: ArmMove, plan: ArmPlan, scenarios, *, controller=None) -> dict
     return out
 
 
+def _checks_pass(move: ArmMove, checks: dict[str, Any], messages: list[str]) -> bool:
+    """The simulated verdict: torque limits kept and no diverged scenario (else the reasons
+    are appended to ``messages``)."""
+    ok = True
+    tok, why = _torque_ok(move, checks)
+    if not tok:
+        messages.append(why)
+        ok = False
+    div = _diverged_checks(checks)
+    if div:
+        messages.append(div)
+        ok = False
+    return ok
+
+
 def _diverged_checks(checks: dict[str, Any]) -> str | None:
     """A message naming the scenarios whose closed-loop check diverged, or ``None``."""
     bad = [label for label, row in checks.items() if not math.isfinite(row["simulated_rad"])]
@@ -376,14 +391,7 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
         checks = _verify(move, plan, [("nominal", 1.0, 1.0)], controller=controller)
         info["simulated_residual_rad"] = checks["nominal"]["simulated_rad"]
         info["checks"] = checks
-        tok, why = _torque_ok(move, checks)
-        if not tok:
-            messages.append(why)
-            ok = False
-        div = _diverged_checks(checks)
-        if div:
-            messages.append(div)
-            ok = False
+        ok = _checks_pass(move, checks, messages) and ok
     plan.success = bool(ok)
     plan.message = "; ".join(messages) if messages else (
         f"converged: modal residual {info['modal_residual_rad']:.3g} rad"
@@ -500,14 +508,7 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
         info["checks"] = checks
         info["simulated_residual_rad"] = checks["nominal"]["simulated_rad"]
         info["worst_simulated_residual_rad"] = max(c["simulated_rad"] for c in checks.values())
-        tok, why = _torque_ok(move, checks)
-        if not tok:
-            messages.append(why)
-            ok = False
-        div = _diverged_checks(checks)
-        if div:
-            messages.append(div)
-            ok = False
+        ok = _checks_pass(move, checks, messages) and ok
     plan.success = bool(ok)
     plan.message = "; ".join(messages) if messages else (
         f"converged: worst modal bound over the band {best:.3g} rad"
