@@ -335,4 +335,6 @@ def arm_vibration_summary(quick: bool = True) -> dict[str, Any]:
                             sensitivity_scales=scales, mujoco=False)
     for row in live["planners"]:
         row.pop("info", None)
+        row.pop("wall_s", None)     # wall-clock: summary.json must be bit-identical per seed
+    live.pop("wall_s", None)
     return {"live": live, "recorded": {r: recorded_comparison(r) for r in RECORDED_FILES}}
