@@ -552,7 +552,12 @@ def _compare_impl(args) -> int:
     import dataclasses
     import time
 
-    from flexjoint.experiments.arm_compare import CASES, compare_planners, comparison_rows
+    from flexjoint.experiments.arm_compare import (
+        CASES,
+        compare_planners,
+        comparison_rows,
+        finite_or_none,
+    )
     from flexjoint.optimize.arm_planners import PLANNERS, minimum_duration
     from flexjoint.optimize.arm_problem import ArmMove
 
@@ -635,6 +640,7 @@ def _compare_impl(args) -> int:
                 raise InvalidParameterError(
                     "--min-duration is infeasible for every planner: " + first["message"])
         result["wall_s"] = time.perf_counter() - t_start
+        result = finite_or_none(result)     # strict JSON: a diverged/infeasible value is null
         if claim is not None:
             from flexjoint._io import atomic_write_json
             from flexjoint.presentation.plotting.arm_plans import sensitivity_figure

@@ -31,7 +31,8 @@ import numpy as np
 from flexjoint.errors import InvalidParameterError, SimulationDivergedError
 
 __all__ = ["CASES", "compare_planners", "best_plan_name", "mujoco_replay", "DEFAULT_PLANNERS",
-           "comparison_rows", "arm_vibration_summary", "RECORDED_FILES", "recorded_comparison"]
+           "comparison_rows", "arm_vibration_summary", "RECORDED_FILES", "recorded_comparison",
+           "finite_or_none"]
 
 #: comparisons recorded with ``flexjoint arm compare`` and shipped with the package (the full
 #: runs take minutes: the shaped plans run on the numpy integrator); the report shows them
@@ -189,16 +190,16 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         "best": best, "mujoco": None, "version": _version()}
     if mujoco and best is not None:
         out["mujoco"] = mujoco_replay(move, plans[best], sim_options=so)
-    return _finite_or_none(out)
+    return finite_or_none(out)
 
 
-def _finite_or_none(obj):
+def finite_or_none(obj):
     """``obj`` with every non-finite float replaced by ``None`` (strict JSON; a diverged
     check is already explained by its message)."""
     if isinstance(obj, dict):
-        return {k: _finite_or_none(v) for k, v in obj.items()}
+        return {k: finite_or_none(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_finite_or_none(v) for v in obj]
+        return [finite_or_none(v) for v in obj]
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
@@ -314,7 +315,7 @@ def recorded_comparison(robot: str) -> dict[str, Any] | None:
     path = Path(__file__).resolve().parent.parent / "data" / name
     if not path.is_file():
         return None
-    return _finite_or_none(json.loads(path.read_text(encoding="utf-8")))
+    return finite_or_none(json.loads(path.read_text(encoding="utf-8")))
 
 
 def arm_vibration_summary(quick: bool = True) -> dict[str, Any]:
