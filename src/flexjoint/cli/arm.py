@@ -49,7 +49,7 @@ def register(subparsers) -> None:
     info.add_argument("--q", nargs="+", type=finite_float, default=None, metavar="DEG",
                       help="link angles in degrees, one per joint (default: all 0)")
     info.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    info.set_defaults(handler=_info)
+    info.set_defaults(handler=_guarded(_info_impl))
     _register_track(sub)
     _register_compare(sub)
     p.set_defaults(handler=_no_subcommand, _arm_parser=p)
@@ -95,13 +95,18 @@ def _missing_dependency(exc) -> int:
     return EXIT_USAGE
 
 
-def _info(args) -> int:
-    from flexjoint.models.links import MissingDependencyError
+def _guarded(impl):
+    """``impl(args)`` with a missing optional dependency (pin, mujoco) reported as exit 2."""
+    def handler(args) -> int:
+        from flexjoint.models.links import MissingDependencyError
 
-    try:
-        return _info_impl(args)
-    except MissingDependencyError as exc:
-        return _missing_dependency(exc)
+        try:
+            return impl(args)
+        except MissingDependencyError as exc:
+            return _missing_dependency(exc)
+
+    handler.__name__ = impl.__name__.removesuffix("_impl")
+    return handler
 
 
 def _info_impl(args) -> int:
@@ -227,7 +232,7 @@ def _register_track(sub) -> None:
                         + "; per-joint arm parameters in an [arm] table as in docs/arms.md); "
                           "explicit options win")
     t.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    t.set_defaults(handler=_track)
+    t.set_defaults(handler=_guarded(_track_impl))
 
 
 def _apply_arm_config(args, keys, list_keys) -> None:
@@ -277,15 +282,6 @@ def _joint_values(option: str, values, n: int, robot: str) -> np.ndarray:
         raise InvalidParameterError(
             f"{option} has {arr.size} values, expected {n} (one per joint of {robot})")
     return arr
-
-
-def _track(args) -> int:
-    from flexjoint.models.links import MissingDependencyError
-
-    try:
-        return _track_impl(args)
-    except MissingDependencyError as exc:
-        return _missing_dependency(exc)
 
 
 def _track_impl(args) -> int:
@@ -525,7 +521,7 @@ def _register_compare(sub) -> None:
                    help="read options from a TOML file (keys: " + ", ".join(_COMPARE_KEYS)
                         + "; per-joint arm parameters in an [arm] table); explicit options win")
     c.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    c.set_defaults(handler=_compare)
+    c.set_defaults(handler=_guarded(_compare_impl))
 
 
 def out_path_type():
@@ -537,15 +533,6 @@ def out_path_type():
 def _apply_compare_config(args) -> None:
     _apply_arm_config(args, _COMPARE_KEYS, ("start_deg", "goal_deg", "torque_limit",
                                             "planners"))
-
-
-def _compare(args) -> int:
-    from flexjoint.models.links import MissingDependencyError
-
-    try:
-        return _compare_impl(args)
-    except MissingDependencyError as exc:
-        return _missing_dependency(exc)
 
 
 def _compare_impl(args) -> int:

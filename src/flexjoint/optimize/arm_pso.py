@@ -150,6 +150,24 @@ def _verify(move: ArmMove, plan: ArmPlan, scenarios, *, controller=None) -> dict
     return out
 
 
+def _swarm_and_polish(cost, vector, bounds, *, n_particles, iterations, seed, ftol,
+                      polish_nfev):
+    """PSO of ``cost`` over ``bounds``, then (``vector`` given) the least-squares polish of
+    the swarm's best. Returns ``(res, ok, change, spread, x, best, polish_info)``; ``ok``: the
+    swarm converged or the polish (a converged local refinement of its best) did."""
+    def objective(X):
+        return np.array([cost(x) for x in X])
+
+    res = pso(objective, bounds, n_particles=n_particles, iterations=iterations, rng=seed,
+              record_positions=True)
+    ok, change, spread = _converged(res, ftol)
+    x, best, pol = res.best_position, float(res.best_cost), {"used": False}
+    if vector is not None:
+        x, best, pol = _polish(cost, vector, x, bounds, polish_nfev)
+        ok = ok or pol["converged"]
+    return res, ok, change, spread, x, best, pol
+
+
 def _checks_pass(move: ArmMove, checks: dict[str, Any], messages: list[str]) -> bool:
     """The simulated verdict: torque limits kept and no diverged scenario (else the reasons
     are appended to ``messages``)."""
@@ -350,20 +368,13 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
         return modal_residual(move.arm, plan, method="bound", modes=modes,
                               settle=move.settle).residual_rad
 
-    def objective(X):
-        return np.array([cost(x) for x in X])
+    def vector(xx):
+        return _contributions(move.arm, _static_plan(move, build(xx), "hotp-pso", {}),
+                              move.arm, modes, move.settle)
 
-    res = pso(objective, bounds, n_particles=n_particles, iterations=iterations, rng=seed,
-              record_positions=True)
-    ok, change, spread = _converged(res, ftol)
-    x, best, pol = res.best_position, float(res.best_cost), {"used": False}
-    if polish:
-        def vector(xx):
-            return _contributions(move.arm, _static_plan(move, build(xx), "hotp-pso", {}),
-                                  move.arm, modes, move.settle)
-
-        x, best, pol = _polish(cost, vector, x, bounds, polish_nfev)
-        ok = ok or pol["converged"]   # a converged local refinement of the swarm's best
+    res, ok, change, spread, x, best, pol = _swarm_and_polish(
+        cost, vector if polish else None, bounds, n_particles=n_particles,
+        iterations=iterations, seed=seed, ftol=ftol, polish_nfev=polish_nfev)
     ref_info = {"used": False}
     if _auto_refine(move, refine):
         x, _w, ref_info = _refine_by_simulation(move, build, "hotp-pso", x, bounds,
@@ -461,21 +472,14 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
         return max(modal_residual(a, plan, model=move.arm, method="bound", modes=modes,
                                   settle=move.settle).residual_rad for a in arms)
 
-    def objective(X):
-        return np.array([cost(x) for x in X])
+    def vector(xx):
+        plan = _static_plan(move, build(xx), "robust-minmax", {})
+        return np.concatenate([_contributions(a, plan, move.arm, modes, move.settle)
+                               for a in arms])
 
-    res = pso(objective, bounds, n_particles=n_particles, iterations=iterations, rng=seed,
-              record_positions=True)
-    ok, change, spread = _converged(res, ftol)
-    x, best, pol = res.best_position, float(res.best_cost), {"used": False}
-    if polish:
-        def vector(xx):
-            plan = _static_plan(move, build(xx), "robust-minmax", {})
-            return np.concatenate([_contributions(a, plan, move.arm, modes, move.settle)
-                                   for a in arms])
-
-        x, best, pol = _polish(cost, vector, x, bounds, polish_nfev)
-        ok = ok or pol["converged"]
+    res, ok, change, spread, x, best, pol = _swarm_and_polish(
+        cost, vector if polish else None, bounds, n_particles=n_particles,
+        iterations=iterations, seed=seed, ftol=ftol, polish_nfev=polish_nfev)
     ref_info = {"used": False}
     if _auto_refine(move, refine):
         x, _w, ref_info = _refine_by_simulation(move, build, "robust-minmax", x, bounds, scen,
