@@ -117,24 +117,45 @@ def _simulate_metrics(ctrl, cfg, inputs, i, **kw):
 @pytest.mark.parametrize("x0", ["on_reference", "rest_at_zero"])
 @pytest.mark.parametrize("name", ["fixed-time", "finite-time"])
 def test_auto_study_equals_simulate_auto(name, x0):
-    """The default study integrators are simulate's: dopri-compiled (rtol 5e-9, atol 5e-11,
-    output every dt) for the fixed-time law, rk4-compiled at dt (simulate's auto choice) for
-    the finite-time law; metrics equal to 1e-6 relative (the disturbance's rounding can move
-    an adaptive step; measured <= 9e-8)."""
+    """The default study integrators are simulate(solver="auto")'s, called with no solver
+    option: dop853-compiled (rms5 norm, rtol 5e-8, atol 5e-10, output every dt; the study
+    kernel runs closed_loop.dop853_integrate itself) for the fixed-time law, rk4-compiled at
+    dt for the finite-time law. The only difference is the disturbance's evaluation (comb vs
+    direct sines, ~1e-14 N·m), which can flip an accepted/rejected step and so moves the
+    adaptive metrics at the integrator's own tolerance: equal to 1e-6 relative (measured
+    <= 7.6e-8; without noise they are bit-identical, next test); the RK4 ones likewise
+    (rotated phasors vs direct sines; measured <= 1.8e-8)."""
     cfg = dataclasses.replace(CFG, x0=x0)
     inputs = _inputs(cfg)
     ctrl = mc.default_controllers()[name]
     study = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), cfg, inputs)
-    assert mc.study_integrator(ctrl, cfg)["solver"] == (
-        "dopri-compiled" if name == "fixed-time" else "rk4-compiled")
     how = mc.study_integrator(ctrl, cfg)
-    kw = ({"solver": "dopri-compiled", "rtol": mc.AUTO_RTOL, "atol": mc.AUTO_ATOL}
-          if name == "fixed-time" else {})
-    for i in range(3):
-        r, m = _simulate_metrics(ctrl, cfg, inputs, i, dt=cfg.dt, **kw)
+    assert how["solver"] == ("dop853-compiled" if name == "fixed-time" else "rk4-compiled")
+    worst = 0.0
+    for i in range(4):
+        r, m = _simulate_metrics(ctrl, cfg, inputs, i, dt=cfg.dt)
         assert r.metadata["integrator"] == how["solver"]
+        if name == "fixed-time":
+            assert r.metadata["error_norm"] == how["error_norm"] == "rms5"
         got = np.array([study[k][i] for k in KEYS])
-        np.testing.assert_allclose(got, m, rtol=1e-6, atol=1e-12)
+        np.testing.assert_allclose(got, m, rtol=1e-6,
+                                   atol=1e-13)
+        worst = max(worst, float(np.max(np.abs(got - m) / np.maximum(np.abs(m), 1e-300))))
+    print(f"{name} {x0}: worst relative difference {worst:.2g}")
+
+
+def test_fixed_time_study_kernel_is_simulate_auto_bit_for_bit_without_noise():
+    """With direct-sine-equal disturbances (no band-limited noise: the comb adds nothing but
+    the sinusoid's own sin) the study kernel and simulate run the same floating-point
+    operations: the metrics are bit-identical."""
+    cfg = dataclasses.replace(CFG, noise_rms=0.0)
+    inputs = _inputs(cfg)
+    ctrl = mc.default_controllers()["fixed-time"]
+    study = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), cfg, inputs)
+    for i in range(3):
+        _, m = _simulate_metrics(ctrl, cfg, inputs, i, dt=cfg.dt)
+        got = np.array([study[k][i] for k in KEYS])
+        assert got.tobytes() == m.tobytes(), (i, got - m)
 
 
 @pytest.mark.parametrize("x0", ["on_reference", "rest_at_zero"])
@@ -153,11 +174,12 @@ def test_fixed_time_study_against_a_tight_fixed_step_reference(x0):
         np.testing.assert_allclose(got, m, rtol=2e-5, atol=1e-12)
 
 
-def test_adaptive_tolerances_are_simulate_auto_defaults_for_dopri():
+def test_adaptive_tolerances_are_simulate_auto_defaults():
     from flexjoint.simulation import driver
 
-    # simulate(solver="auto") uses these when it picks dopri-compiled
-    assert (mc.AUTO_RTOL, mc.AUTO_ATOL) == driver._AUTO_ADAPTIVE_TOL
+    # simulate(solver="auto") uses these when it picks dop853-compiled
+    assert driver._AUTO_DOP853 == {"rtol": mc.AUTO_RTOL, "atol": mc.AUTO_ATOL,
+                                   "error_norm": mc.AUTO_ERROR_NORM}
     assert mc.AUTO_MAX_STEPS == driver._AUTO_MAX_STEPS
 
 
@@ -191,7 +213,7 @@ def test_integrator_is_validated_recorded_and_part_of_the_identity(tmp_path):
     d = res.to_dict()
     assert d["integrators"] == {"fixed-time": mc.study_integrator(ctrls["fixed-time"], cfg),
                                 "finite-time": mc.study_integrator(ctrls["finite-time"], cfg)}
-    assert d["integrators"]["fixed-time"]["solver"] == "dopri-compiled"
+    assert d["integrators"]["fixed-time"]["solver"] == "dop853-compiled"
     assert d["config"]["integrator"] == "auto"
     other = dataclasses.replace(cfg, integrator="rk4")
     with pytest.raises(Exception, match="(?i)differ|identity|other|different"):

@@ -78,6 +78,9 @@ __all__ = [
     "finite_time_law",
     "reference_eval",
     "disturbance_eval",
+    "comb_disturbance",
+    "DIST_DIRECT",
+    "DIST_COMB",
     "closed_loop_rhs",
     "rk4_integrate",
     "dopri5_integrate",
@@ -261,12 +264,82 @@ def disturbance_eval(t, dist, step_on):
     return d
 
 
+#: disturbance row formats (``dkind`` of the adaptive integrators)
+DIST_DIRECT = 0     #: ``(2 + 3n,)`` rows of :func:`disturbance_eval` (direct sines)
+DIST_COMB = 1       #: ``(9 + 2m,)`` study rows of :func:`comb_disturbance`
+_COMB_HEAD = 9
+
+
 @njit(cache=True, inline="always")
-def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
+def comb_disturbance(t, dist, step_on):
+    """Motor-side disturbance [N·m] of a packed study row at ``t`` (step on iff ``step_on``).
+
+    Row ``(A_step, t_step, A_sin, ω_sin, φ_sin, A_noise, ω_0, Δω, m, cos φ_0..φ_{m-1},
+    sin φ_0..φ_{m-1})`` (built by :func:`flexjoint._compiled.study_kernels.pack_comb`): a
+    step, one sinusoid and ``m`` equal-amplitude sinusoids on equally spaced frequencies
+    ``ω_k = ω_0 + k Δω``, whose sum is ``A Im(e^{iω_0 t} Σ_k P_k w^k)`` with
+    ``P_k = e^{iφ_k}`` and ``w = e^{iΔω t}``. ``Σ_k P_k w^k`` is summed as two interleaved
+    Horner chains in ``w²`` (even and odd ``k``), which halves the dependency chain of the
+    loop. Equal to the direct sum to ~1e-13 N·m over 6 s (tested).
+    """
+    d = dist[0] if step_on else 0.0
+    a = dist[2]
+    if a != 0.0:
+        d += a * math.sin(dist[3] * t + dist[4])
+    an = dist[5]
+    m = int(dist[8])
+    if an != 0.0 and m > 0:
+        x = dist[7] * t
+        wr = math.cos(x)
+        wi = math.sin(x)
+        w2r = wr * wr - wi * wi
+        w2i = 2.0 * wr * wi
+        c = _COMB_HEAD
+        # even chain: k = 2j (j = 0..(m-1)//2), odd chain: k = 2j + 1
+        ke = m - 1 if (m - 1) % 2 == 0 else m - 2
+        er = dist[c + ke]
+        ei = dist[c + m + ke]
+        ko = m - 1 if (m - 1) % 2 == 1 else m - 2
+        if ko >= 1:
+            orr = dist[c + ko]
+            oi = dist[c + m + ko]
+        else:
+            orr = 0.0
+            oi = 0.0
+        k = ke - 2
+        while k >= 0:
+            nr = er * w2r - ei * w2i + dist[c + k]
+            ei = er * w2i + ei * w2r + dist[c + m + k]
+            er = nr
+            k -= 2
+        k = ko - 2
+        while k >= 1:
+            nr = orr * w2r - oi * w2i + dist[c + k]
+            oi = orr * w2i + oi * w2r + dist[c + m + k]
+            orr = nr
+            k -= 2
+        sr = er + (orr * wr - oi * wi)
+        si = ei + (orr * wi + oi * wr)
+        x0 = dist[6] * t
+        d += an * (math.cos(x0) * si + math.sin(x0) * sr)
+    return d
+
+
+@njit(cache=True, inline="always")
+def disturbance_any(t, dist, step_on, dkind):
+    """:func:`disturbance_eval` (``dkind = DIST_DIRECT``) or :func:`comb_disturbance`."""
+    if dkind == DIST_COMB:
+        return comb_disturbance(t, dist, step_on)
+    return disturbance_eval(t, dist, step_on)
+
+
+@njit(cache=True, inline="always")
+def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on, dkind=DIST_DIRECT):
     """Closed-loop right-hand side; writes ``dy`` and returns ``(τ, s, e1, e2)``.
 
     Plant eq. 2, errors eq. 3 and 5 (``e1 = ϑ̃ − ϑ``, ``e2 = ϑ̃' − ϑ̇``,
     ``φ = (K̂/Ĵ_m)(ϑ − η) + ϑ̃''``), control ``τ = −Ĵ_m u`` (hats: controller's model).
+    ``dkind`` is the format of ``dist`` (:data:`DIST_DIRECT` or :data:`DIST_COMB`).
     """
     K = plant[0]
     J_m = plant[1]
@@ -287,7 +360,7 @@ def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
         u, s, zd = finite_time_law(e1, e2, y[4], phi, gains[1], gains[2], gains[3], gains[4],
                                    gains[5], gains[6], gains[7])
     tau = -plant[5] * u
-    d = disturbance_eval(t, dist, step_on)
+    d = disturbance_any(t, dist, step_on, dkind)
     dy[0] = y[1]
     dy[1] = (spring - Mgl * math.sin(x1)) / J_l
     dy[2] = y[3]
@@ -297,14 +370,14 @@ def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
 
 
 @njit(cache=True)
-def _rhs_call(t, y, dy, plant, refc, refs, gains, dist, step_on):
+def _rhs_call(t, y, dy, plant, refc, refs, gains, dist, step_on, dkind=DIST_DIRECT):
     """:func:`closed_loop_rhs` as an ordinary (not inlined) call.
 
     ``closed_loop_rhs`` is inlined (numba IR) into the integrators' hot stage loops; the
     infrequent call sites (start, restarts, outputs, the last stage) call this one copy
     instead, which keeps the compile time near that of the plain calls.
     """
-    return closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on)
+    return closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on, dkind)
 
 
 @njit(cache=True)
@@ -498,7 +571,7 @@ def _rms_scaled(v, y, y_new, rtol, atol):
 
 @njit(cache=True)
 def _adaptive_start(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
-                    bound, y, f, out_y, out_aux):
+                    bound, y, f, out_y, out_aux, dkind=DIST_DIRECT):
     """Common start of the adaptive solvers (one right-hand-side call).
 
     Copies ``y0`` into ``y``, evaluates ``f = rhs(t0, y)``, checks the state and stores it
@@ -509,7 +582,7 @@ def _adaptive_start(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eva
         y[i] = y0[i]
     seg_end = breaks[0] if breaks.shape[0] > 0 else t1
     step_on = t0 >= step_time
-    tau, s, e1, e2 = _rhs_call(t0, y, f, plant, refc, refs, gains, dist, step_on)
+    tau, s, e1, e2 = _rhs_call(t0, y, f, plant, refc, refs, gains, dist, step_on, dkind)
     st, qi = _check_state(y, tau, bound)
     if st != STATUS_OK:
         return st, qi, 0, seg_end, step_on
@@ -529,7 +602,7 @@ def _adaptive_start(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eva
 
 @njit(cache=True)
 def _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end, rtol, atol,
-                  h0, max_step, order, yt, scratch):
+                  h0, max_step, order, yt, scratch, dkind=DIST_DIRECT):
     """First step size (Hairer, Nørsett & Wanner II.4; as scipy's select_initial_step).
 
     ``h0 > 0`` is taken as given; ``order`` is the error estimator's order (5 for DOPRI5,
@@ -555,7 +628,7 @@ def _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end, rt
         ha = min(ha, seg_end - t0)
         for i in range(n):
             yt[i] = y[i] + ha * f[i]
-        _rhs_call(t0 + ha, yt, scratch, plant, refc, refs, gains, dist, step_on)
+        _rhs_call(t0 + ha, yt, scratch, plant, refc, refs, gains, dist, step_on, dkind)
         n_rhs += 1
         d2 = 0.0
         for i in range(n):
@@ -571,7 +644,8 @@ def _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end, rt
 
 
 @njit(cache=True)
-def _next_segment(plant, refc, refs, gains, dist, step_time, t, t1, breaks, seg, y, f):
+def _next_segment(plant, refc, refs, gains, dist, step_time, t, t1, breaks, seg, y, f,
+                  dkind=DIST_DIRECT):
     """Restart at break point ``t``: next segment, disturbance switch, fresh ``f = rhs(t, y)``.
 
     Returns ``(seg, seg_end, step_on)`` (one right-hand-side call).
@@ -579,7 +653,7 @@ def _next_segment(plant, refc, refs, gains, dist, step_time, t, t1, breaks, seg,
     seg += 1
     seg_end = breaks[seg] if seg < breaks.shape[0] else t1
     step_on = t >= step_time
-    _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
+    _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on, dkind)
     return seg, seg_end, step_on
 
 
@@ -828,7 +902,7 @@ DOP853_NORM_RMS5 = 1
 @njit(cache=True)
 def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
                      rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux,
-                     error_norm=DOP853_NORM_HAIRER):
+                     error_norm=DOP853_NORM_HAIRER, dkind=DIST_DIRECT):
     """Adaptive Dormand-Prince 8(5,3) (DOP853, Hairer's code as in scipy) with output at ``t_eval``.
 
     Same arguments (``out_aux`` with no rows: no aux outputs), break-point handling and
@@ -860,6 +934,10 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
         ``DOP853_NORM_HAIRER`` (0, default): Hairer's combined 5th/3rd-order estimate, as
         scipy's DOP853; ``DOP853_NORM_RMS5`` (1): :func:`dop853_rms5_norm` (what
         ``simulate(solver="auto")`` uses for the fixed-time law).
+    dkind : int
+        Format of ``dist``: ``DIST_DIRECT`` (0, default; :func:`disturbance_eval`) or
+        ``DIST_COMB`` (1; :func:`comb_disturbance`, the studies' rows): the study kernel
+        :func:`flexjoint._compiled.study_kernels.study_dop853` runs this very integrator.
 
     Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
@@ -879,12 +957,12 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     seg = 0
     st, qi, j, seg_end, step_on = _adaptive_start(plant, refc, refs, gains, dist, step_time,
                                                   y0, t0, t1, t_eval, breaks, bound, y, f,
-                                                  out_y, out_aux)
+                                                  out_y, out_aux, dkind)
     n_rhs = 1
     if st != STATUS_OK:
         return st, t, qi, n_rhs, n_acc, n_rej
     h_abs, n_init = _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end,
-                                  rtol, atol, h0, max_step, 8.0, yt, err)
+                                  rtol, atol, h0, max_step, 8.0, yt, err, dkind)
     n_rhs += n_init
     err_old = 1e-4
     n_steps = 0
@@ -906,7 +984,8 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             for stg in range(1, 12):
                 _stage_sum(_D8_A, stg, kk, y, h, yt)
                 ts = t + _D8_C[stg] * h
-                closed_loop_rhs(ts, yt, kk[stg], plant, refc, refs, gains, dist, step_on)
+                closed_loop_rhs(ts, yt, kk[stg], plant, refc, refs, gains, dist, step_on,
+                                dkind)
             for i in range(n):
                 acc = 0.0
                 for m in range(12):
@@ -915,7 +994,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                         acc += b * kk[m, i]
                 y_new[i] = y[i] + h * acc
             tau, s, e1, e2 = _rhs_call(t_new, y_new, kk[12], plant, refc, refs, gains,
-                                             dist, step_on)
+                                       dist, step_on, dkind)
             n_rhs += 12
             if error_norm == DOP853_NORM_RMS5:
                 err_norm = dop853_rms5_norm(kk, y, y_new, h, rtol, atol)
@@ -947,7 +1026,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             for stg in range(13, 16):
                 _stage_sum(_D8_A, stg, kk, y, h, yt)
                 closed_loop_rhs(t + _D8_C[stg] * h, yt, kk[stg], plant, refc, refs, gains,
-                                dist, step_on)
+                                dist, step_on, dkind)
             n_rhs += 3
             for i in range(n):
                 dy_ = y_new[i] - y[i]
@@ -983,7 +1062,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                         out_y[j, i] = yt[i]
                     if want_aux:
                         ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
-                                                     dist, step_on)
+                                                     dist, step_on, dkind)
                         out_aux[j, 0] = ta
                         out_aux[j, 1] = sa
                         out_aux[j, 2] = e1a
@@ -995,7 +1074,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             f[i] = kk[12, i]
         if t >= seg_end and t < t1:
             seg, seg_end, step_on = _next_segment(plant, refc, refs, gains, dist, step_time,
-                                                  t, t1, breaks, seg, y, f)
+                                                  t, t1, breaks, seg, y, f, dkind)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
 

@@ -58,12 +58,17 @@ from flexjoint._compiled.closed_loop import (
     _MAX_FACTOR,
     _MIN_FACTOR,
     _SAFETY,
+    _COMB_HEAD,
+    DIST_COMB,
+    DOP853_NORM_RMS5,
     N_STATE,
     STATUS_MAX_STEPS,
     STATUS_OK,
     STATUS_STEP_UNDERFLOW,
     _check_state,
     _rms_scaled,
+    comb_disturbance,
+    dop853_integrate,
     finite_time_law,
     fixed_time_law,
     reference_eval,
@@ -74,13 +79,14 @@ __all__ = [
     "pack_comb",
     "study_rk4",
     "study_dopri5",
+    "study_dop853",
     "study_rk4_batch",
     "study_dopri5_batch",
+    "study_dop853_batch",
     "N_METRICS",
 ]
 
 N_METRICS = 4
-_COMB_HEAD = 9
 
 
 def pack_comb(step_amplitude, step_time, sin_amplitude, sin_frequency, sin_phase,
@@ -111,56 +117,6 @@ def pack_comb(step_amplitude, step_time, sin_amplitude, sin_frequency, sin_phase
     D[:, _COMB_HEAD:_COMB_HEAD + m] = np.cos(ph)
     D[:, _COMB_HEAD + m:] = np.sin(ph)
     return D
-
-
-@njit(cache=True, inline="always")
-def comb_disturbance(t, dist, step_on):
-    """Motor-side disturbance [N·m] of a packed study row at ``t`` (step on iff ``step_on``).
-
-    ``Σ_k P_k w^k`` is summed as two interleaved Horner chains in ``w²`` (even and odd
-    ``k``), which halves the dependency chain of the loop.
-    """
-    d = dist[0] if step_on else 0.0
-    a = dist[2]
-    if a != 0.0:
-        d += a * math.sin(dist[3] * t + dist[4])
-    an = dist[5]
-    m = int(dist[8])
-    if an != 0.0 and m > 0:
-        x = dist[7] * t
-        wr = math.cos(x)
-        wi = math.sin(x)
-        w2r = wr * wr - wi * wi
-        w2i = 2.0 * wr * wi
-        c = _COMB_HEAD
-        # even chain: k = 2j (j = 0..(m-1)//2), odd chain: k = 2j + 1
-        ke = m - 1 if (m - 1) % 2 == 0 else m - 2
-        er = dist[c + ke]
-        ei = dist[c + m + ke]
-        ko = m - 1 if (m - 1) % 2 == 1 else m - 2
-        if ko >= 1:
-            orr = dist[c + ko]
-            oi = dist[c + m + ko]
-        else:
-            orr = 0.0
-            oi = 0.0
-        k = ke - 2
-        while k >= 0:
-            nr = er * w2r - ei * w2i + dist[c + k]
-            ei = er * w2i + ei * w2r + dist[c + m + k]
-            er = nr
-            k -= 2
-        k = ko - 2
-        while k >= 1:
-            nr = orr * w2r - oi * w2i + dist[c + k]
-            oi = orr * w2i + oi * w2r + dist[c + m + k]
-            orr = nr
-            k -= 2
-        sr = er + (orr * wr - oi * wi)
-        si = ei + (orr * wi + oi * wr)
-        x0 = dist[6] * t
-        d += an * (math.cos(x0) * si + math.sin(x0) * sr)
-    return d
 
 
 #: half-steps between two direct evaluations of the rotated phasors (:func:`_phasor_step`)
@@ -573,3 +529,59 @@ def study_dopri5_batch(plants, refc, refs, gains, dists, step_times, y0s, t0, t1
         t_fail[r] = tf_
         n_rhs[r] = nr
 
+
+
+@njit(cache=True)
+def study_dop853(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks, rtol,
+                 atol, max_steps, t_f, tol, bound, out_m, ys):
+    """:func:`closed_loop.dop853_integrate` with the ``rms5`` norm (``simulate(solver="auto")``
+    for the fixed-time law) on a study row (comb disturbance), metrics on ``t_eval``.
+
+    The very integrator of ``simulate`` (same step loop, error norm, dense output), run with
+    ``dkind=DIST_COMB``; the states at ``t_eval`` go to the work array ``ys``
+    ``(t_eval.size, 5)`` and are then folded into ``out_m`` with the law at each of them
+    (the values :func:`closed_loop.aux_eval` gives ``simulate``'s ``τ`` and ``e1``).
+    Convergence time is ``t_eval[k + 1]`` (``nan`` past the end). Returns ``(status,
+    t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
+    """
+    n_pts = t_eval.shape[0]
+    no_aux = np.empty((0, 4))
+    st, tf_, qi, nr, na, nj = dop853_integrate(plant, refc, refs, gains, dist, step_time, y0,
+                                               t0, t1, t_eval, breaks, rtol, atol, 0.0,
+                                               np.inf, max_steps, bound, ys, no_aux,
+                                               DOP853_NORM_RMS5, DIST_COMB)
+    if st != STATUS_OK:
+        for i in range(N_METRICS):
+            out_m[i] = np.nan
+        return st, tf_, qi, nr, na, nj
+    acc = np.empty(5)
+    _acc_init(acc)
+    for j in range(n_pts):
+        y = ys[j]
+        te = t_eval[j]
+        r, rd, rdd = reference_eval(te, refc, refs)
+        tau, s, e1, e2, zd = _law(y, plant, gains, r, rd, rdd)
+        _reduce(acc, te, y[0] - y[2], tau, e1, j, t_f, tol)
+    out_m[0] = 0.5 * (acc[0] - acc[1]) if acc[0] >= acc[1] else np.nan
+    k = int(acc[4]) + 1
+    out_m[1] = t_eval[k] if k < n_pts else np.nan
+    out_m[2] = acc[2]
+    out_m[3] = acc[3]
+    return st, tf_, qi, nr, na, nj
+
+
+@njit(cache=True, parallel=True)
+def study_dop853_batch(plants, refc, refs, gains, dists, step_times, y0s, t0, t1, t_eval,
+                       breakss, n_breaks, rtol, atol, max_steps, t_f, tol, bound, out_m,
+                       status, t_fail, n_rhs):
+    """:func:`study_dop853` for every run in parallel (``breakss[r, :n_breaks[r]]``; one
+    ``(t_eval.size, 5)`` work array per run, freed after it)."""
+    n_pts = t_eval.shape[0]
+    for r in prange(plants.shape[0]):
+        ys = np.empty((n_pts, N_STATE))
+        st, tf_, qq, nr, na, nj = study_dop853(
+            plants[r], refc, refs, gains, dists[r], step_times[r], y0s[r], t0, t1, t_eval,
+            breakss[r, : n_breaks[r]], rtol, atol, max_steps, t_f, tol, bound, out_m[r], ys)
+        status[r] = st
+        t_fail[r] = tf_
+        n_rhs[r] = nr

@@ -11,8 +11,9 @@ with ``command="plan"`` and the two NTSMC controllers, each chunk is packed into
 :mod:`flexjoint._compiled.study_kernels`, which reduce the metrics while integrating (memory
 ``O(chunk)``, no per-step buffer, no per-run Python object) with the integrator that
 ``simulate(solver="auto")`` picks for the law (:func:`study_integrator`, recorded in the
-summary as ``integrators``): adaptive Dormand-Prince 5(4) (rtol 5e-9) with the metrics on its
-dense output every ``dt`` for the fixed-time law, classical RK4 at ``dt`` for the finite-time
+summary as ``integrators``): adaptive DOP853 (``error_norm="rms5"``, rtol 5e-8, the very
+integrator of ``simulate``) with the metrics on its dense output every ``dt`` for the
+fixed-time law, classical RK4 at ``dt`` for the finite-time
 law (``integrator="rk4"``: RK4 for both, the scheme before issue 13). Other plans (flatness,
 shaped) and the eq. 18 command (``feedforward="measured"``) take one batched
 :func:`flexjoint.simulate` call per chunk (the numpy RK4 at ``dt``).
@@ -79,11 +80,11 @@ CONTROLLER_NAMES = ("fixed-time", "finite-time")
 METRICS = ("residual_rad", "convergence_time_s", "peak_torque_Nm", "max_error_rad")
 PERCENTILES = (5, 25, 50, 75, 95, 99)
 INTEGRATORS = ("auto", "rk4")
-#: tolerances and step budget of the adaptive study integrator: those of
-#: ``simulate(solver="auto")`` when it picks ``dopri-compiled`` (tested equal; since the
-#: simfast change ``auto`` prefers ``dop853-compiled`` with the rms5 norm, rtol 5e-8, for
-#: which no study kernel exists yet)
-AUTO_RTOL, AUTO_ATOL, AUTO_MAX_STEPS = 5e-9, 5e-11, 50_000
+#: tolerances, error norm and step budget of the adaptive study integrator: those of
+#: ``simulate(solver="auto")`` for the fixed-time law (``dop853-compiled``, ``error_norm=
+#: "rms5"``; tested equal to ``simulation.driver``'s)
+AUTO_RTOL, AUTO_ATOL, AUTO_MAX_STEPS = 5e-8, 5e-10, 50_000
+AUTO_ERROR_NORM = "rms5"
 
 
 def _col(controller: str, metric: str) -> str:
@@ -144,8 +145,8 @@ class MonteCarloConfig:
     integrator : {"auto", "rk4"}
         How the compiled chunks integrate (polynomial plans, ``command="plan"``; the other
         cases always take the numpy RK4 at ``dt``). ``"auto"`` (default): what
-        ``simulate(solver="auto")`` picks for each law, i.e. adaptive Dormand-Prince 5(4)
-        (rtol 5e-9, atol 5e-11, as ``solver="auto"``) with the metrics on the dense output
+        ``simulate(solver="auto")`` picks for each law, i.e. adaptive DOP853 (``error_norm=
+        "rms5"``, rtol 5e-8, atol 5e-10, as ``solver="auto"``) with the metrics on the dense output
         every ``dt`` for the fixed-time law, and classical RK4 at ``dt`` with the law at
         every stage (``solver="rk4-compiled"``) for the finite-time law, both on the study
         kernels (metrics reduced in the kernel). ``"rk4"``: RK4 at ``dt`` for both laws on
@@ -460,18 +461,19 @@ def study_integrator(controller: Controller, config: MonteCarloConfig) -> dict[s
 
     ``config.integrator="auto"``: the choice of ``simulate(solver="auto")`` for the law
     (``controller.prefers_adaptive``: the fixed-time law is Lipschitz, the finite-time law
-    is not) -- adaptive ``"dopri-compiled"`` with the metrics on its dense output every
+    is not) -- adaptive ``"dop853-compiled"`` (``error_norm="rms5"``) with the metrics on its
+    dense output every
     ``config.dt``, or fixed-step ``"rk4-compiled"`` at ``config.dt``; ``"rk4"``: the fixed
     step for every law.
     """
     adaptive = config.integrator == "auto" and bool(getattr(controller, "prefers_adaptive",
                                                             False))
     if adaptive:
-        return {"solver": "dopri-compiled", "rtol": AUTO_RTOL, "atol": AUTO_ATOL,
-                "max_steps": AUTO_MAX_STEPS, "metric_grid_s": config.dt,
+        return {"solver": "dop853-compiled", "error_norm": AUTO_ERROR_NORM, "rtol": AUTO_RTOL,
+                "atol": AUTO_ATOL, "max_steps": AUTO_MAX_STEPS, "metric_grid_s": config.dt,
                 "fallback": f"rk4-compiled at dt {config.dt:g} s if the step collapses",
-                "kernel": "study_kernels.study_dopri5_batch (metrics in the kernel, comb "
-                          "disturbance)"}
+                "kernel": "study_kernels.study_dop853_batch (closed_loop.dop853_integrate, "
+                          "comb disturbance, metrics on its dense output)"}
     if config.integrator == "rk4":
         return {"solver": "rk4-compiled", "dt_s": config.dt, "metric_grid_s": config.dt,
                 "kernel": "closed_loop.rk4_batch (full buffers, direct sines)"}
@@ -543,7 +545,7 @@ def simulate_chunk_study(controller: Controller, nominal: JointParams, reference
     if n_threads is not None:
         numba.set_num_threads(max(1, min(int(n_threads), kernels.max_threads())))
     try:
-        if how["solver"] == "dopri-compiled":
+        if how["solver"] == "dop853-compiled":
             t_f = float(reference.t_f)
             cand = np.stack([np.full(B, t_f), step_times], axis=1)
             inside = (cand > t0) & (cand < t1)
@@ -553,8 +555,10 @@ def simulate_chunk_study(controller: Controller, nominal: JointParams, reference
             cand[same, 1] = np.inf
             n_breaks = np.isfinite(cand).sum(axis=1).astype(np.int64)
             breaks = np.ascontiguousarray(np.where(np.isfinite(cand), cand, 0.0))
-            sk.study_dopri5_batch(plants, refc, refs, gains, dists, step_times, y0, t0, t1,
-                                  dt, n_grid, breaks, n_breaks, AUTO_RTOL, AUTO_ATOL,
+            # simulate's output grid (backends.compiled: t0 + k dt, clipped at t1)
+            t_eval = np.minimum(t0 + np.arange(n_grid + 1) * dt, t1)
+            sk.study_dop853_batch(plants, refc, refs, gains, dists, step_times, y0, t0, t1,
+                                  t_eval, breaks, n_breaks, AUTO_RTOL, AUTO_ATOL,
                                   AUTO_MAX_STEPS, t_f, config.tol, bound, out_m, status,
                                   t_fail, n_rhs)
             collapsed = np.flatnonzero((status == kernels.STATUS_STEP_UNDERFLOW)
