@@ -123,7 +123,7 @@ def test_auto_study_equals_simulate_auto(name, x0):
     dt for the finite-time law. The only difference is the disturbance's evaluation (comb vs
     direct sines, ~1e-14 N·m), which can flip an accepted/rejected step and so moves the
     adaptive metrics at the integrator's own tolerance: equal to 1e-6 relative (measured
-    <= 7.6e-8; without noise they are bit-identical, next test); the RK4 ones likewise
+    <= 1.3e-7; without noise they are bit-identical, next test); the RK4 ones likewise
     (rotated phasors vs direct sines; measured <= 1.8e-8)."""
     cfg = dataclasses.replace(CFG, x0=x0)
     inputs = _inputs(cfg)
@@ -250,3 +250,24 @@ def test_rk4_integrator_is_the_pre_issue_13_path_bit_for_bit():
         for k in KEYS:
             assert res.metric(name, k).tobytes() == ref[k].tobytes(), (name, k)
     assert res.integrators["fixed-time"]["kernel"].startswith("closed_loop.rk4_batch")
+
+
+def test_sincos_is_libm_to_one_ulp():
+    """closed_loop.sincos (fdlibm kernels, two-part π/2 reduction) vs numpy's sin/cos on
+    [-2000, 2000] rad and near the quadrant boundaries: within 1.2e-16 (measured 1.1e-16)."""
+    from numba import njit
+
+    @njit(cache=False)
+    def ev(x):
+        out = np.empty((x.size, 2))
+        for i in range(x.size):
+            out[i, 0], out[i, 1] = cl.sincos(x[i])
+        return out
+
+    rng = np.random.default_rng(4)
+    k = np.arange(-1200, 1200)
+    x = np.concatenate([rng.uniform(-2000.0, 2000.0, 200_000), rng.uniform(-1.0, 1.0, 20_000),
+                        k * (math.pi / 4), k * (math.pi / 2) + 1e-9, [0.0, -0.0, 1e-300]])
+    v = ev(x)
+    assert np.max(np.abs(v[:, 0] - np.sin(x))) <= 1.2e-16
+    assert np.max(np.abs(v[:, 1] - np.cos(x))) <= 1.2e-16

@@ -79,6 +79,7 @@ __all__ = [
     "reference_eval",
     "disturbance_eval",
     "comb_disturbance",
+    "sincos",
     "DIST_DIRECT",
     "DIST_COMB",
     "closed_loop_rhs",
@@ -270,6 +271,48 @@ DIST_COMB = 1       #: ``(9 + 2m,)`` study rows of :func:`comb_disturbance`
 _COMB_HEAD = 9
 
 
+# sin/cos kernels of fdlibm (k_sin.c, k_cos.c) on |y| <= π/4, argument reduced by π/2 in two
+# parts (e_rem_pio2.c's medium case; the first part has 33 bits, so n·PIO2_1 is exact for
+# |n| < 2^20, i.e. |x| < 1.6e6 rad)
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e+00
+_PIO2_1T = 6.07710050650619224932e-11
+_S1, _S2, _S3, _S4, _S5, _S6 = (
+    -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+    2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_C1, _C2, _C3, _C4, _C5, _C6 = (
+    4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+    -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+
+
+@njit(cache=True, inline="always")
+def sincos(x):
+    """``(sin x, cos x)`` together, for ``|x| < 1e6`` rad (the comb's phases).
+
+    fdlibm's polynomial kernels after a two-part reduction by π/2: within 1.1e-16 of
+    ``math.sin``/``math.cos`` (1 ulp at 1; tested on [-2000, 2000] rad) at about half the
+    cost of the two libm calls. Only the study disturbance (:func:`comb_disturbance`) uses
+    it; ``simulate``'s kernels keep ``math.sin``.
+    """
+    n = math.floor(x * _INV_PIO2 + 0.5)
+    y = (x - n * _PIO2_1) - n * _PIO2_1T
+    z = y * y
+    r = _S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))
+    sn = y + (z * y) * (_S1 + z * r)
+    hz = 0.5 * z
+    w = 1.0 - hz
+    cs = w + (((1.0 - w) - hz)
+              + z * (z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))))
+    q = int(n) & 3
+    if q == 0:
+        return sn, cs
+    if q == 1:
+        return cs, -sn
+    if q == 2:
+        return -sn, -cs
+    return -cs, sn
+
+
 @njit(cache=True, inline="always")
 def comb_disturbance(t, dist, step_on):
     """Motor-side disturbance [N·m] of a packed study row at ``t`` (step on iff ``step_on``).
@@ -280,7 +323,9 @@ def comb_disturbance(t, dist, step_on):
     ``ω_k = ω_0 + k Δω``, whose sum is ``A Im(e^{iω_0 t} Σ_k P_k w^k)`` with
     ``P_k = e^{iφ_k}`` and ``w = e^{iΔω t}``. ``Σ_k P_k w^k`` is summed as two interleaved
     Horner chains in ``w²`` (even and odd ``k``), which halves the dependency chain of the
-    loop. Equal to the direct sum to ~1e-13 N·m over 6 s (tested).
+    loop; ``e^{iω_0 t}`` and ``w`` come from :func:`sincos` (the single sinusoid from
+    ``math.sin``, as :func:`disturbance_eval`, so a row without noise gives its value bit
+    for bit). Equal to the direct sum to ~1e-13 N·m over 6 s (tested).
     """
     d = dist[0] if step_on else 0.0
     a = dist[2]
@@ -289,9 +334,7 @@ def comb_disturbance(t, dist, step_on):
     an = dist[5]
     m = int(dist[8])
     if an != 0.0 and m > 0:
-        x = dist[7] * t
-        wr = math.cos(x)
-        wi = math.sin(x)
+        wi, wr = sincos(dist[7] * t)
         w2r = wr * wr - wi * wi
         w2i = 2.0 * wr * wi
         c = _COMB_HEAD
@@ -320,8 +363,8 @@ def comb_disturbance(t, dist, step_on):
             k -= 2
         sr = er + (orr * wr - oi * wi)
         si = ei + (orr * wi + oi * wr)
-        x0 = dist[6] * t
-        d += an * (math.cos(x0) * si + math.sin(x0) * sr)
+        s0, c0 = sincos(dist[6] * t)
+        d += an * (c0 * si + s0 * sr)
     return d
 
 
