@@ -299,3 +299,32 @@ def test_sweep_list_options(capsys):
     assert cli.main(["sweep", "--list-options", "--json"]) == 0
     opts = json.loads(capsys.readouterr().out)
     assert opts["controller.Ts"]["default"] == 1.0 and "plant.K" in opts
+
+
+def test_sweep_auto_method_is_simulate_auto(capsys):
+    """simulation.method=auto: a fixed-time sweep row is simulate(solver="auto") of the run
+    (dop853-compiled, rms5 norm, its tolerances; the batch kernel is the single run's code),
+    and the summary records that choice."""
+    import warnings
+
+    from flexjoint.analysis.metrics import tracking_metrics
+    from flexjoint.studies import sweep as sw
+
+    d = sw.design_from_strings(["controller.Ts=1.5,2", "plant.K=100,140"], [],
+                               ["controller.kind=fixed-time", "simulation.method=auto",
+                                "simulation.dt=1e-3"])
+    table = run_chunked(sw.SweepTask(d), d.n_runs, chunk_size=10, seed=0).data
+    summary = sw.sweep_summary(d, table)
+    assert summary["integrators"]["auto/fixed-time"]["solver"] == "dop853-compiled"
+    assert summary["integrators"]["auto/fixed-time"]["error_norm"] == "rms5"
+    for j, (ts, k) in enumerate([(1.5, 100.0), (1.5, 140.0), (2.0, 100.0), (2.0, 140.0)]):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)
+            ctrl = fj.FixedTimeNTSMC(T_s=ts)
+        p = P.replace(K=k)
+        r = fj.simulate(p, ctrl, fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45)),
+                        t_span=(0.0, 6.0), dt=1e-3)
+        assert r.metadata["integrator"] == "dop853-compiled"
+        tm = tracking_metrics(r, 2.928, tol=1e-3)
+        for key in ("peak_motor_torque_Nm", "residual_vibration_amplitude_rad", "iae"):
+            assert table[key][j] == pytest.approx(tm[key], rel=1e-12), (j, key)

@@ -256,7 +256,7 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
                    controller_params=None, gravity_compensation: bool | None = None,
                    max_abs_state: float = 1e6,
                    max_steps: int = 1_000_000, n_threads: int | None = None,
-                   on_failure: str = "raise") -> BatchResult:
+                   on_failure: str = "raise", error_norm: str = "hairer") -> BatchResult:
     """Run ``B`` closed-loop simulations on the compiled kernels, in parallel over runs.
 
     Every per-run argument may be one object (shared) or a sequence of ``B`` objects; ``B``
@@ -312,6 +312,9 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
     on_failure : {"raise", "flag"}
         Raise :class:`~flexjoint.errors.SimulationDivergedError` for the first failed run, or
         keep going and report failures in ``result.status`` (NaN arrays from the failure on).
+    error_norm : {"hairer", "rms5"}
+        Error estimate of ``"dop853-compiled"`` (as ``simulate(options={"error_norm": ...})``;
+        ``"rms5"`` is what ``simulate(solver="auto")`` uses for the fixed-time law).
 
     Returns
     -------
@@ -351,6 +354,9 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
         raise InvalidParameterError(
             f"on_failure must be 'raise' or 'flag', got {on_failure!r}"
         )
+    if error_norm not in ("hairer", "rms5"):
+        raise InvalidParameterError(
+            f"error_norm must be 'hairer' or 'rms5', got {error_norm!r}")
     sample = None
     if isinstance(params, ParameterSample):
         sample = params
@@ -458,7 +464,7 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
     out_y, aux, status, t_fail, qty, n_rhs = run_packed(
         pk, method=method, t0=t0, t1=t1, dt=dt_eff, n_steps=n_steps, keep=keep, t_eval=te,
         rtol=rtol, atol=atol, max_abs_state=max_abs_state, max_steps=max_steps,
-        n_threads=n_threads)
+        n_threads=n_threads, error_norm=error_norm)
     bad = np.flatnonzero(status != 0)
     if bad.size and on_failure == "raise":
         i = int(bad[0])
@@ -480,6 +486,8 @@ def simulate_batch(params, controller, reference, *, e1_0=None, x0=None, t_span=
                               "explicit" if x0_arr is not None else "rest_at_zero"),
         "n_failed": int(bad.size),
     }
+    if method == "dop853-compiled":
+        md["error_norm"] = error_norm
     if sample is not None:
         md["sample"] = {"seed": sample.seed, "spread": sample.spread,
                         "e1_0_range_rad": list(sample.e1_0_range_rad),

@@ -426,23 +426,24 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
                 x0[j, 0] = static_link_angle(th0, p)
         solver = _BATCH_METHODS[method]
         if solver == "auto":        # simulate()'s choice: adaptive for the fixed-time law
-            solver = "dopri-compiled" if r0["controller.kind"] == "fixed-time" else \
+            solver = "dop853-compiled" if r0["controller.kind"] == "fixed-time" else \
                 "rk4-compiled"
         kw = dict(x0=x0, t_span=(0.0, duration), dt=dt, save_every=save_every,
                   feedforward="static" if gc else "none", on_failure="flag")
-        if method == "auto" and solver == "dopri-compiled":
-            from flexjoint.simulation.driver import _AUTO_ADAPTIVE_TOL
+        if method == "auto" and solver == "dop853-compiled":
+            from flexjoint.simulation.driver import _AUTO_DOP853, _AUTO_MAX_STEPS
 
-            kw["rtol"], kw["atol"] = _AUTO_ADAPTIVE_TOL      # simulate(solver="auto")'s
+            kw.update(_AUTO_DOP853, max_steps=_AUTO_MAX_STEPS)   # simulate(solver="auto")'s
         res = simulate_batch(plants, ctrls, refs, method=solver, **kw)
         arrays = [a.copy() for a in (res.e1, res.s, res.u, res.tau, res.E)]
         failed = res.status != 0
-        if method == "auto" and solver == "dopri-compiled" and failed.any():
+        if method == "auto" and solver == "dop853-compiled" and failed.any():
             # as simulate(solver="auto"): a collapsed adaptive step falls back to fixed steps
             idx = np.flatnonzero(failed)
             again = simulate_batch([plants[i] for i in idx], [ctrls[i] for i in idx],
                                    [refs[i] for i in idx], method="rk4-compiled",
-                                   **{**kw, "x0": x0[idx], "rtol": 1e-10, "atol": 1e-12})
+                                   **{**kw, "x0": x0[idx], "rtol": 1e-10, "atol": 1e-12,
+                                      "error_norm": "hairer"})
             for a, b in zip(arrays, (again.e1, again.s, again.u, again.tau, again.E),
                             strict=True):
                 a[:, idx] = b
@@ -526,10 +527,38 @@ class SweepTask:
         return out
 
 
+def sweep_integrator(method: str, kind: str) -> dict[str, Any]:
+    """How the runs of ``simulation.method`` ``method`` and ``controller.kind`` ``kind`` are
+    integrated (recorded in the summary as ``integrators``): ``"auto"`` is
+    ``simulate(solver="auto")``'s choice, DOP853 with the ``rms5`` norm at its tolerances for
+    the fixed-time law (fixed-step RK4 at dt if the step collapses), RK4 at dt for the
+    finite-time law."""
+    if method != "auto":
+        return {"solver": method}
+    if kind == "fixed-time":
+        from flexjoint.simulation.driver import _AUTO_DOP853, _AUTO_MAX_STEPS
+
+        return {"solver": "dop853-compiled", **_AUTO_DOP853, "max_steps": _AUTO_MAX_STEPS,
+                "fallback": "rk4-compiled at dt if the step collapses"}
+    return {"solver": "rk4-compiled"}
+
+
+def _axis_values(design: SweepDesign, key: str) -> list:
+    for k, v in design.grid:
+        if k == key:
+            return list(v)
+    return [design.base[key]]
+
+
 def sweep_summary(design: SweepDesign, table: Mapping[str, np.ndarray]) -> dict[str, Any]:
-    """Per-metric statistics over all runs and the best run of the residual amplitude."""
+    """Per-metric statistics over all runs, the best run of the residual amplitude and the
+    integrators used (:func:`sweep_integrator` per method and law of the design)."""
     out: dict[str, Any] = {"n_runs": design.n_runs,
-                           "diverged": int(np.sum(table["diverged"])), "metrics": {}}
+                           "diverged": int(np.sum(table["diverged"])), "metrics": {},
+                           "integrators": {
+                               f"{m}/{k}": sweep_integrator(m, k)
+                               for m in _axis_values(design, "simulation.method")
+                               for k in _axis_values(design, "controller.kind")}}
     for k in METRIC_COLUMNS[:-1]:
         v = np.asarray(table[k], dtype=float)
         ok = v[np.isfinite(v)]
