@@ -50,6 +50,7 @@ import numpy as np
 from numba import njit, prange
 
 from flexjoint._compiled.closed_loop import (
+    _COMB_HEAD,
     _DP_A,
     _DP_B,
     _DP_C,
@@ -58,7 +59,6 @@ from flexjoint._compiled.closed_loop import (
     _MAX_FACTOR,
     _MIN_FACTOR,
     _SAFETY,
-    _COMB_HEAD,
     DIST_COMB,
     DOP853_NORM_RMS5,
     N_STATE,
