@@ -130,25 +130,54 @@ def is_constant(hist: dict[str, list[float]], rtol: float = 1e-6) -> bool:
         sum(1 for c in hist["counts"] if c) == 1 and hi - lo <= 1e-9 * max(1.0, abs(lo)))
 
 
+def _distinct_formatter():
+    """Tick labels with the fewest significant digits (>= 3) that keep them distinct."""
+    from matplotlib.ticker import Formatter
+
+    class _Distinct(Formatter):
+        def __call__(self, x, pos=None):
+            return f"{x:.3g}"
+
+        def format_ticks(self, values):
+            for digits in range(3, 12):
+                labels = [f"{v:.{digits}g}" for v in values]
+                if len(set(labels)) == len(labels):
+                    return labels
+            return labels
+
+    return _Distinct()
+
+
 def montecarlo_figure(histograms: dict[str, dict[str, dict[str, list[float]]]], *,
                       title: str = "", notes: dict[str, str] | None = None):
     """Histograms: one row per controller, one panel per metric (own bins).
 
-    A metric whose samples are all equal is drawn as one bar at that value with the value
-    written in the panel (no empty panel); tick labels never use an offset. ``notes`` maps
-    a metric name to a sentence shown in its constant panels (why it is constant).
+    The histograms are the precomputed ``{edges, counts}`` (one ``Axes.stairs`` artist per
+    panel). A metric whose samples are all equal is drawn as one bar at that value with the
+    value written in the panel (no empty panel); tick labels never use an offset and have
+    as many digits as it takes to tell them apart. ``notes`` maps a metric name to a
+    sentence shown in its constant panels (why it is constant).
+
+    Built on :class:`matplotlib.figure.Figure` with a fixed layout: no pyplot import and no
+    layout solver (the figure of a fresh ``flexjoint montecarlo --out`` process is part of
+    its wall time).
     """
     import numpy as np
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
-    plt = _plt()
     metrics = sorted({m for c in histograms.values() for m in c},
                      key=lambda m: list(_LABELS).index(m) if m in _LABELS else len(_LABELS))
     ncol = max(1, len(metrics))
     nrow = max(1, len(histograms))
-    fig, axes = plt.subplots(nrow, ncol, figsize=(max(8.5, 2.4 * ncol), 2.6 * nrow + 0.5),
-                             constrained_layout=True, squeeze=False)
+    w, h = max(8.5, 2.4 * ncol), 2.3 * nrow + 0.6
+    fig = Figure(figsize=(w, h))
+    axes = fig.subplots(nrow, ncol, squeeze=False)
+    top = 1.0 - (0.45 if title else 0.15) / h
+    fig.subplots_adjust(left=0.75 / w, right=1.0 - 0.15 / w, bottom=0.5 / h, top=top,
+                        wspace=0.3, hspace=0.45)
     for i, (ctrl, hs) in enumerate(histograms.items()):
-        for ax, m in zip(axes[i], metrics, strict=False):
+        for k, (ax, m) in enumerate(zip(axes[i], metrics, strict=False)):
             ax.tick_params(labelsize=_FS)
             if m in hs:
                 edges = np.asarray(hs[m]["edges"], dtype=float)
@@ -170,13 +199,12 @@ def montecarlo_figure(histograms: dict[str, dict[str, dict[str, list[float]]]], 
             else:
                 ax.text(0.5, 0.5, "no finite values", transform=ax.transAxes, ha="center",
                         va="center", fontsize=_FS)
-            from matplotlib.ticker import FuncFormatter, MaxNLocator
-
             ax.xaxis.set_major_locator(MaxNLocator(3))
-            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:.3g}"))
+            ax.xaxis.set_major_formatter(_distinct_formatter())
             _no_offset(ax)
             ax.set_xlabel(_LABELS.get(m, m), fontsize=_FS)
-            ax.set_ylabel(f"{ctrl}: samples", fontsize=_FS)
+            if k == 0:
+                ax.set_ylabel(f"{ctrl}: samples", fontsize=_FS)
     if title:
         fig.suptitle(title, fontsize=_FS + 1)
     return fig
@@ -198,6 +226,7 @@ def save_figure(fig, path) -> None:
     with matplotlib.rc_context({"svg.hashsalt": "flexjoint-beyond"}):  # deterministic ids
         fig.savefig(buf, format=fmt, dpi=120, metadata=meta.get(fmt))
     atomic_write_bytes(path, buf.getvalue())
-    import matplotlib.pyplot as plt
+    if getattr(fig.canvas, "manager", None) is not None:    # a pyplot figure: release it
+        import matplotlib.pyplot as plt
 
-    plt.close(fig)
+        plt.close(fig)
