@@ -58,7 +58,7 @@ import math
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 
 __all__ = [
     "N_STATE",
@@ -83,6 +83,7 @@ __all__ = [
     "DIST_DIRECT",
     "DIST_COMB",
     "closed_loop_rhs",
+    "closed_loop_rhs_k",
     "rk4_integrate",
     "dopri5_integrate",
     "rk4_batch",
@@ -377,12 +378,12 @@ def disturbance_any(t, dist, step_on, dkind):
 
 
 @njit(cache=True, inline="always")
-def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on, dkind=DIST_DIRECT):
-    """Closed-loop right-hand side; writes ``dy`` and returns ``(τ, s, e1, e2)``.
+def closed_loop_rhs_k(kind, kr, t, y, dy, plant, refc, refs, gains, dist, step_on, dkind):
+    """:func:`closed_loop_rhs` for the law ``kind`` with ``kr = plant[4] / plant[5]`` given.
 
-    Plant eq. 2, errors eq. 3 and 5 (``e1 = ϑ̃ − ϑ``, ``e2 = ϑ̃' − ϑ̇``,
-    ``φ = (K̂/Ĵ_m)(ϑ − η) + ϑ̃''``), control ``τ = −Ĵ_m u`` (hats: controller's model).
-    ``dkind`` is the format of ``dist`` (:data:`DIST_DIRECT` or :data:`DIST_COMB`).
+    The same operations in the same order (bit for bit the same values): the hot stage
+    loop of :func:`dop853_integrate` calls it with a literal ``kind`` (the other law is not
+    compiled into the stage chain) and ``K̂/Ĵ_m`` divided once per run.
     """
     K = plant[0]
     J_m = plant[1]
@@ -394,8 +395,8 @@ def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on, dkind=DIS
     e1 = r - x3
     e2 = rd - y[3]
     spring = K * (x3 - x1)
-    phi = plant[4] / plant[5] * (x3 - x1) + rdd     # the controller's (nominal) model
-    if gains[0] == 0.0:
+    phi = kr * (x3 - x1) + rdd     # the controller's (nominal) model
+    if kind == KIND_FIXED_TIME:
         u, s = fixed_time_law(e1, e2, phi, gains[1], gains[2], gains[3], gains[4], gains[5],
                               gains[6], gains[7], gains[8])
         zd = 0.0
@@ -410,6 +411,20 @@ def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on, dkind=DIS
     dy[3] = (tau + d - spring) / J_m
     dy[4] = zd
     return tau, s, e1, e2
+
+
+@njit(cache=True, inline="always")
+def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on, dkind=DIST_DIRECT):
+    """Closed-loop right-hand side; writes ``dy`` and returns ``(τ, s, e1, e2)``.
+
+    Plant eq. 2, errors eq. 3 and 5 (``e1 = ϑ̃ − ϑ``, ``e2 = ϑ̃' − ϑ̇``,
+    ``φ = (K̂/Ĵ_m)(ϑ − η) + ϑ̃''``), control ``τ = −Ĵ_m u`` (hats: controller's model).
+    ``dkind`` is the format of ``dist`` (:data:`DIST_DIRECT` or :data:`DIST_COMB`). The law
+    is ``gains[0]`` (0 fixed-time, 1 finite-time; see :func:`closed_loop_rhs_k`).
+    """
+    kind = KIND_FIXED_TIME if gains[0] == 0.0 else KIND_FINITE_TIME
+    return closed_loop_rhs_k(kind, plant[4] / plant[5], t, y, dy, plant, refc, refs, gains,
+                             dist, step_on, dkind)
 
 
 @njit(cache=True)
@@ -943,47 +958,13 @@ DOP853_NORM_RMS5 = 1
 
 
 @njit(cache=True)
-def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
-                     rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux,
-                     error_norm=DOP853_NORM_HAIRER, dkind=DIST_DIRECT):
-    """Adaptive Dormand-Prince 8(5,3) (DOP853, Hairer's code as in scipy) with output at ``t_eval``.
-
-    Same arguments (``out_aux`` with no rows: no aux outputs), break-point handling and
-    return value as :func:`dopri5_integrate`;
-    error norm as scipy's DOP853 (5th- and 3rd-order estimates combined), PI step-size
-    control (Hairer's, beta = 0.04: without it the error of this non-smooth loop is not
-    monotone in rtol), 7th-order dense output (3 extra stages, only for steps that contain
-    output times).
-
-    Parameters (besides the packed model, see the module docstring)
-    ---------------------------------------------------------------
-    step_time : float
-        Time of the disturbance step [s]; it must be one of ``breaks`` if inside (t0, t1).
-    t_eval : float64[n_out]
-        Ascending output times in ``[t0, t1]``.
-    breaks : float64[n_b]
-        Ascending times strictly inside ``(t0, t1)`` where the right-hand side is not smooth
-        (``t_f``, ``step_time``): the solver steps exactly onto them and restarts (fresh first
-        stage, disturbance step switched according to the new segment).
-    rtol, atol : float
-        Relative and absolute tolerances of the mixed RMS error norm (as scipy).
-    h0 : float
-        First step [s]; ``<= 0`` selects it automatically (Hairer's heuristic).
-    max_step : float
-        Largest step [s].
-    max_steps : int
-        Largest number of attempted steps.
-    error_norm : int
-        ``DOP853_NORM_HAIRER`` (0, default): Hairer's combined 5th/3rd-order estimate, as
-        scipy's DOP853; ``DOP853_NORM_RMS5`` (1): :func:`dop853_rms5_norm` (what
-        ``simulate(solver="auto")`` uses for the fixed-time law).
-    dkind : int
-        Format of ``dist``: ``DIST_DIRECT`` (0, default; :func:`disturbance_eval`) or
-        ``DIST_COMB`` (1; :func:`comb_disturbance`, the studies' rows): the study kernel
-        :func:`flexjoint._compiled.study_kernels.study_dop853` runs this very integrator.
-
-    Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
-    """
+def _dop853_core(kind, plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
+                 rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux, error_norm,
+                 dkind):
+    """:func:`dop853_integrate` for the law ``kind`` (a literal: one specialisation per
+    law, ``gains[0]`` must be that law)."""
+    literally(kind)
+    kr = plant[4] / plant[5]
     n = N_STATE
     y = np.empty(n)
     y_new = np.empty(n)
@@ -1027,8 +1008,8 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             for stg in range(1, 12):
                 _stage_sum(_D8_A, stg, kk, y, h, yt)
                 ts = t + _D8_C[stg] * h
-                closed_loop_rhs(ts, yt, kk[stg], plant, refc, refs, gains, dist, step_on,
-                                dkind)
+                closed_loop_rhs_k(kind, kr, ts, yt, kk[stg], plant, refc, refs, gains, dist,
+                                  step_on, dkind)
             for i in range(n):
                 acc = 0.0
                 for m in range(12):
@@ -1068,8 +1049,8 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             # the three extra stages of the 7th-order dense output (as scipy's DOP853)
             for stg in range(13, 16):
                 _stage_sum(_D8_A, stg, kk, y, h, yt)
-                closed_loop_rhs(t + _D8_C[stg] * h, yt, kk[stg], plant, refc, refs, gains,
-                                dist, step_on, dkind)
+                closed_loop_rhs_k(kind, kr, t + _D8_C[stg] * h, yt, kk[stg], plant, refc,
+                                  refs, gains, dist, step_on, dkind)
             n_rhs += 3
             for i in range(n):
                 dy_ = y_new[i] - y[i]
@@ -1120,6 +1101,57 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                                                   t, t1, breaks, seg, y, f, dkind)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
+
+
+@njit(cache=True)
+def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
+                     rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux,
+                     error_norm=DOP853_NORM_HAIRER, dkind=DIST_DIRECT):
+    """Adaptive Dormand-Prince 8(5,3) (DOP853, Hairer's code as in scipy) with output at ``t_eval``.
+
+    Same arguments (``out_aux`` with no rows: no aux outputs), break-point handling and
+    return value as :func:`dopri5_integrate`;
+    error norm as scipy's DOP853 (5th- and 3rd-order estimates combined), PI step-size
+    control (Hairer's, beta = 0.04: without it the error of this non-smooth loop is not
+    monotone in rtol), 7th-order dense output (3 extra stages, only for steps that contain
+    output times).
+
+    Parameters (besides the packed model, see the module docstring)
+    ---------------------------------------------------------------
+    step_time : float
+        Time of the disturbance step [s]; it must be one of ``breaks`` if inside (t0, t1).
+    t_eval : float64[n_out]
+        Ascending output times in ``[t0, t1]``.
+    breaks : float64[n_b]
+        Ascending times strictly inside ``(t0, t1)`` where the right-hand side is not smooth
+        (``t_f``, ``step_time``): the solver steps exactly onto them and restarts (fresh first
+        stage, disturbance step switched according to the new segment).
+    rtol, atol : float
+        Relative and absolute tolerances of the mixed RMS error norm (as scipy).
+    h0 : float
+        First step [s]; ``<= 0`` selects it automatically (Hairer's heuristic).
+    max_step : float
+        Largest step [s].
+    max_steps : int
+        Largest number of attempted steps.
+    error_norm : int
+        ``DOP853_NORM_HAIRER`` (0, default): Hairer's combined 5th/3rd-order estimate, as
+        scipy's DOP853; ``DOP853_NORM_RMS5`` (1): :func:`dop853_rms5_norm` (what
+        ``simulate(solver="auto")`` uses for the fixed-time law).
+    dkind : int
+        Format of ``dist``: ``DIST_DIRECT`` (0, default; :func:`disturbance_eval`) or
+        ``DIST_COMB`` (1; :func:`comb_disturbance`, the studies' rows): the study kernel
+        :func:`flexjoint._compiled.study_kernels.study_dop853` runs this very integrator.
+
+    Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
+    """
+    if gains[0] == 0.0:
+        return _dop853_core(KIND_FIXED_TIME, plant, refc, refs, gains, dist, step_time, y0, t0,
+                            t1, t_eval, breaks, rtol, atol, h0, max_step, max_steps, bound,
+                            out_y, out_aux, error_norm, dkind)
+    return _dop853_core(KIND_FINITE_TIME, plant, refc, refs, gains, dist, step_time, y0, t0,
+                        t1, t_eval, breaks, rtol, atol, h0, max_step, max_steps, bound, out_y,
+                        out_aux, error_norm, dkind)
 
 
 @njit(cache=True)

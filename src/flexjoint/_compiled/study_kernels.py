@@ -13,19 +13,23 @@ are the ones of ``closed_loop.py``, imported, not copied) with the same schemes:
   finite-time law). The reference and the disturbance are evaluated once per *distinct*
   stage time (RK4 has two new stage times per step: ``t + h/2`` and ``t + h``; ``t`` is the
   previous step's end), i.e. twice instead of four times per step.
-* :func:`study_dopri5_batch`: adaptive Dormand-Prince 5(4) with Shampine's dense output
-  on a uniform metric grid, restarted at the break points (``t_f``, the disturbance step):
-  the scheme of ``simulate(..., solver="dopri-compiled")`` (what ``solver="auto"`` picks
-  for the fixed-time law). At the grid points between steps only the state is
-  interpolated and the law evaluated (for ``τ``; the disturbance does not enter it).
+  The law is a compile-time constant of the kernel (one specialisation per law) and
+  ``K̂/Ĵ_m`` is divided once per run, not per stage: the same numbers, ~25 % less time.
+* :func:`study_dop853_batch`: ``simulate(solver="auto")``'s integrator for the fixed-time
+  law, :func:`closed_loop.dop853_integrate` itself (DOP853, ``rms5`` error norm, 7th-order
+  dense output, restarts at ``t_f`` and the disturbance step) on the comb disturbance
+  (``dkind=DIST_COMB``); the states on the metric grid go to a per-run work array and are
+  folded into the metrics with the law at each grid point.
 
 The disturbance (:func:`comb_disturbance`)
 ------------------------------------------
 A study's band-limited noise is ``m`` equal-amplitude sinusoids on *equally spaced*
 frequencies ``ω_k = ω_0 + k Δω``. Their sum is evaluated as
 ``A Im(e^{iω_0 t} Σ_k P_k w^k)`` with ``P_k = e^{iφ_k}`` and ``w = e^{iΔω t}`` (Horner in the
-complex ``w``): 4 ``sin``/``cos`` and ``m`` complex multiply-adds per time instead of ``m``
-``sin`` calls. The same number in exact arithmetic; in floating point the difference to the
+complex ``w``): two :func:`closed_loop.sincos` and ``m`` complex multiply-adds per time
+instead of ``m`` ``sin`` calls (it lives in ``closed_loop.py``, which the DOP853 kernel
+needs). The RK4 kernel rotates the phasors by a half-step instead (:func:`_phasor_step`).
+The same number in exact arithmetic; in floating point the difference to the
 direct sum is below ``1e-13`` N·m for the default 16 components over 6 s (tested; the direct
 sum's own argument rounding ``|ω t| · 2^-53`` is of the same order).
 
@@ -47,26 +51,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 
 from flexjoint._compiled.closed_loop import (
     _COMB_HEAD,
-    _DP_A,
-    _DP_B,
-    _DP_C,
-    _DP_E,
-    _DP_P,
-    _MAX_FACTOR,
-    _MIN_FACTOR,
-    _SAFETY,
     DIST_COMB,
     DOP853_NORM_RMS5,
+    KIND_FINITE_TIME,
+    KIND_FIXED_TIME,
     N_STATE,
-    STATUS_MAX_STEPS,
     STATUS_OK,
-    STATUS_STEP_UNDERFLOW,
     _check_state,
-    _rms_scaled,
     comb_disturbance,
     dop853_integrate,
     finite_time_law,
@@ -78,10 +73,8 @@ __all__ = [
     "comb_disturbance",
     "pack_comb",
     "study_rk4",
-    "study_dopri5",
     "study_dop853",
     "study_rk4_batch",
-    "study_dopri5_batch",
     "study_dop853_batch",
     "N_METRICS",
 ]
@@ -169,14 +162,21 @@ def _phasor_step(i, t, n, amp, om, ph, zr, zi, rr, ri):
 
 
 @njit(cache=True, inline="always")
-def _law(y, plant, gains, r, rd, rdd):
-    """The controller at state ``y`` with the reference values given: ``(τ, s, e1, e2, ż)``."""
+def _law_k(kind, y, plant, gains, kr, r, rd, rdd):
+    """The controller ``kind`` (``KIND_FIXED_TIME``/``KIND_FINITE_TIME``) at state ``y`` with
+    the reference values given and ``kr = K̂/Ĵ_m`` (``plant[4] / plant[5]``, computed once per
+    run: the same number, one division less per evaluation): ``(τ, s, e1, e2, ż)``.
+
+    The operations of :func:`closed_loop.closed_loop_rhs`'s law, in the same order (bit for
+    bit the same values). With a literal ``kind`` (:func:`study_rk4`) the other law is not
+    compiled into the stage: no branch, fewer live registers in the RK4 stage chain.
+    """
     x1 = y[0]
     x3 = y[2]
     e1 = r - x3
     e2 = rd - y[3]
-    phi = plant[4] / plant[5] * (x3 - x1) + rdd
-    if gains[0] == 0.0:
+    phi = kr * (x3 - x1) + rdd
+    if kind == KIND_FIXED_TIME:
         u, s = fixed_time_law(e1, e2, phi, gains[1], gains[2], gains[3], gains[4], gains[5],
                               gains[6], gains[7], gains[8])
         zd = 0.0
@@ -187,10 +187,17 @@ def _law(y, plant, gains, r, rd, rdd):
 
 
 @njit(cache=True, inline="always")
-def _rhs(y, dy, plant, gains, r, rd, rdd, d):
+def _law(y, plant, gains, r, rd, rdd):
+    """:func:`_law_k` for the kind in ``gains[0]`` (a run-time branch)."""
+    kind = KIND_FIXED_TIME if gains[0] == 0.0 else KIND_FINITE_TIME
+    return _law_k(kind, y, plant, gains, plant[4] / plant[5], r, rd, rdd)
+
+
+@njit(cache=True, inline="always")
+def _rhs(kind, y, dy, plant, gains, kr, r, rd, rdd, d):
     """Closed-loop right-hand side (as :func:`closed_loop.closed_loop_rhs`, with the
     reference ``(r, ṙ, r̈)`` and the disturbance ``d`` given); returns ``(τ, e1)``."""
-    tau, s, e1, e2, zd = _law(y, plant, gains, r, rd, rdd)
+    tau, s, e1, e2, zd = _law_k(kind, y, plant, gains, kr, r, rd, rdd)
     x1 = y[0]
     spring = plant[0] * (y[2] - x1)
     dy[0] = y[1]
@@ -242,11 +249,16 @@ def _acc_init(acc):
 
 
 @njit(cache=True)
-def study_rk4(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps, t_f, tol,
+def study_rk4(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps, t_f, tol,
               bound, out_m):
     """Classical RK4 (law at every stage) for ``n_steps`` steps of ``dt``; metrics on the
     step grid into ``out_m``. Returns ``(status, t_fail, quantity, n_rhs)`` as
-    :func:`closed_loop.rk4_integrate` (same stage times, same divergence check)."""
+    :func:`closed_loop.rk4_integrate` (same stage times, same divergence check).
+
+    ``kind`` is the law of ``gains`` (``KIND_FIXED_TIME`` or ``KIND_FINITE_TIME``), compiled
+    as a literal: one specialisation per law (see :func:`_law_k`).
+    """
+    literally(kind)
     n = N_STATE
     y = np.empty(n)
     yt = np.empty(n)
@@ -268,6 +280,7 @@ def study_rk4(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps, t_
     zr = np.empty(nmax)
     zi = np.empty(nmax)
     nc = _phasor_setup(dist, hdt, amp, om, ph, rr, ri)
+    kr = plant[4] / plant[5]
     step = dist[0]
     t = t0
     r, rd, rdd = reference_eval(t, refc, refs)
@@ -279,7 +292,7 @@ def study_rk4(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps, t_
     q = -1
     for k in range(n_steps + 1):
         t = t0 + hdt * (2 * k)
-        tau, e1 = _rhs(y, k1, plant, gains, r, rd, rdd, d)
+        tau, e1 = _rhs(kind, y, k1, plant, gains, kr, r, rd, rdd, d)
         n_rhs += 1
         st, q = _check_state(y, tau, bound)
         if st != STATUS_OK:
@@ -295,17 +308,17 @@ def study_rk4(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps, t_
             step if th >= step_time else 0.0)
         for i in range(n):
             yt[i] = y[i] + hdt * k1[i]
-        _rhs(yt, k2, plant, gains, rh, rdh, rddh, dh)
+        _rhs(kind, yt, k2, plant, gains, kr, rh, rdh, rddh, dh)
         for i in range(n):
             yt[i] = y[i] + hdt * k2[i]
-        _rhs(yt, k3, plant, gains, rh, rdh, rddh, dh)
+        _rhs(kind, yt, k3, plant, gains, kr, rh, rdh, rddh, dh)
         t1 = t0 + hdt * (2 * k + 2)
         r, rd, rdd = reference_eval(t1, refc, refs)
         d = _phasor_step(2 * k + 2, t1, nc, amp, om, ph, zr, zi, rr, ri) + (
             step if t1 >= step_time else 0.0)
         for i in range(n):
             yt[i] = y[i] + dt * k3[i]
-        _rhs(yt, k4, plant, gains, r, rd, rdd, d)
+        _rhs(kind, yt, k4, plant, gains, kr, r, rd, rdd, d)
         n_rhs += 3
         for i in range(n):
             y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -313,222 +326,24 @@ def study_rk4(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps, t_
     return status, t_end, q, n_rhs
 
 
-@njit(cache=True, inline="always")
-def _stage(t, y, dy, plant, refc, refs, gains, dist, step_on):
-    r, rd, rdd = reference_eval(t, refc, refs)
-    d = comb_disturbance(t, dist, step_on)
-    return _rhs(y, dy, plant, gains, r, rd, rdd, d)
-
-
-@njit(cache=True)
-def _stage_call(t, y, dy, plant, refc, refs, gains, dist, step_on):
-    return _stage(t, y, dy, plant, refc, refs, gains, dist, step_on)
-
-
-@njit(cache=True)
-def _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end, rtol, atol,
-                  yt, scratch):
-    """First step size, as :func:`closed_loop._initial_step` (Hairer's heuristic, order 5,
-    no given ``h0``, no ``max_step``) on this module's right-hand side. ``(h_abs, n_rhs)``."""
-    n = N_STATE
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(n):
-        sc = atol + abs(y[i]) * rtol
-        d0 += (y[i] / sc) ** 2
-        d1 += (f[i] / sc) ** 2
-    d0 = math.sqrt(d0 / n)
-    d1 = math.sqrt(d1 / n)
-    if d0 < 1e-5 or d1 < 1e-5:
-        ha = 1e-6
-    else:
-        ha = 0.01 * d0 / d1
-    ha = min(ha, seg_end - t0)
-    for i in range(n):
-        yt[i] = y[i] + ha * f[i]
-    _stage_call(t0 + ha, yt, scratch, plant, refc, refs, gains, dist, step_on)
-    d2 = 0.0
-    for i in range(n):
-        sc = atol + abs(y[i]) * rtol
-        d2 += ((scratch[i] - f[i]) / sc) ** 2
-    d2 = math.sqrt(d2 / n) / ha
-    if d1 <= 1e-15 and d2 <= 1e-15:
-        hb = max(1e-6, ha * 1e-3)
-    else:
-        hb = (0.01 / max(d1, d2)) ** (1.0 / 5.0)
-    return min(100.0 * ha, hb), 1
-
-
-@njit(cache=True, inline="always")
-def _grid(j, t0, dt_out, n_out, t1):
-    """Metric grid time ``j`` (the last one is ``t1`` exactly)."""
-    return t1 if j == n_out else t0 + j * dt_out
-
-
-@njit(cache=True)
-def study_dopri5(plant, refc, refs, gains, dist, step_time, y0, t0, t1, dt_out, n_out,
-                 breaks, rtol, atol, max_steps, t_f, tol, bound, out_m):
-    """Adaptive Dormand-Prince 5(4) from ``t0`` to ``t1`` (as
-    :func:`closed_loop.dopri5_integrate`: same step control, initial step, break-point
-    restarts, dense output), metrics on the grid ``t0 + j·dt_out`` (``j = 0..n_out``) into
-    ``out_m``. Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``."""
-    n = N_STATE
-    y = np.empty(n)
-    y_new = np.empty(n)
-    yt = np.empty(n)
-    f = np.empty(n)
-    kk = np.empty((7, n))
-    err = np.empty(n)
-    q = np.empty((n, 4))
-    acc = np.empty(5)
-    _acc_init(acc)
-    n_acc = 0
-    n_rej = 0
-    t = t0
-    seg = 0
-    for i in range(n):
-        y[i] = y0[i]
-    seg_end = breaks[0] if breaks.shape[0] > 0 else t1
-    step_on = t0 >= step_time
-    tau, e1 = _stage_call(t0, y, f, plant, refc, refs, gains, dist, step_on)
-    n_rhs = 1
-    st, qi = _check_state(y, tau, bound)
-    if st != STATUS_OK:
-        _finish(acc, st, t0, dt_out, n_out, out_m)
-        return st, t, qi, n_rhs, n_acc, n_rej
-    _reduce(acc, t0, y[0] - y[2], tau, e1, 0, t_f, tol)
-    j = 1
-    h_abs, n_init = _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end,
-                                  rtol, atol, yt, err)
-    n_rhs += n_init
-    n_steps = 0
-    while t < t1:
-        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
-        rejected = False
-        while True:
-            n_steps += 1
-            if n_steps > max_steps:
-                _finish(acc, STATUS_MAX_STEPS, t0, dt_out, n_out, out_m)
-                return STATUS_MAX_STEPS, t, 6, n_rhs, n_acc, n_rej
-            if h_abs < min_step:
-                _finish(acc, STATUS_STEP_UNDERFLOW, t0, dt_out, n_out, out_m)
-                return STATUS_STEP_UNDERFLOW, t, 6, n_rhs, n_acc, n_rej
-            t_new = t + h_abs
-            if t_new >= seg_end:
-                t_new = seg_end
-            h = t_new - t
-            for i in range(n):
-                kk[0, i] = f[i]
-            for stg in range(1, 6):
-                for i in range(n):
-                    a = 0.0
-                    for m in range(stg):
-                        a += _DP_A[stg, m] * kk[m, i]
-                    yt[i] = y[i] + h * a
-                ts = t_new if stg == 5 else t + _DP_C[stg] * h
-                _stage(ts, yt, kk[stg], plant, refc, refs, gains, dist, step_on)
-            for i in range(n):
-                a = 0.0
-                for m in range(6):
-                    a += _DP_B[m] * kk[m, i]
-                y_new[i] = y[i] + h * a
-            tau, e1 = _stage_call(t_new, y_new, kk[6], plant, refc, refs, gains, dist,
-                                  step_on)
-            n_rhs += 6
-            for i in range(n):
-                a = 0.0
-                for m in range(7):
-                    a += _DP_E[m] * kk[m, i]
-                err[i] = h * a
-            err_norm = _rms_scaled(err, y, y_new, rtol, atol)
-            if not math.isfinite(err_norm):
-                err_norm = 1e10
-            if err_norm < 1.0:
-                if err_norm == 0.0:
-                    factor = _MAX_FACTOR
-                else:
-                    factor = min(_MAX_FACTOR, _SAFETY * err_norm ** (-0.2))
-                if rejected:
-                    factor = min(1.0, factor)
-                h_abs = h_abs * factor
-                break
-            h_abs *= max(_MIN_FACTOR, _SAFETY * err_norm ** (-0.2))
-            rejected = True
-            n_rej += 1
-        n_acc += 1
-        st, qi = _check_state(y_new, tau, bound)
-        if st != STATUS_OK:
-            _finish(acc, st, t0, dt_out, n_out, out_m)
-            return st, t_new, qi, n_rhs, n_acc, n_rej
-        # grid points in (t, t_new]
-        if j <= n_out and _grid(j, t0, dt_out, n_out, t1) <= t_new:
-            for i in range(n):
-                for c4 in range(4):
-                    a = 0.0
-                    for m in range(7):
-                        a += kk[m, i] * _DP_P[m, c4]
-                    q[i, c4] = a
-            while j <= n_out and _grid(j, t0, dt_out, n_out, t1) <= t_new:
-                te = _grid(j, t0, dt_out, n_out, t1)
-                if te == t_new:
-                    _reduce(acc, te, y_new[0] - y_new[2], tau, e1, j, t_f, tol)
-                else:
-                    x = (te - t) / h
-                    for i in range(n):
-                        xp = x
-                        a = 0.0
-                        for c4 in range(4):
-                            a += q[i, c4] * xp
-                            xp *= x
-                        yt[i] = y[i] + h * a
-                    r, rd, rdd = reference_eval(te, refc, refs)
-                    ta, sa, e1a, e2a, zda = _law(yt, plant, gains, r, rd, rdd)
-                    _reduce(acc, te, yt[0] - yt[2], ta, e1a, j, t_f, tol)
-                j += 1
-        t = t_new
-        for i in range(n):
-            y[i] = y_new[i]
-            f[i] = kk[6, i]
-        if t >= seg_end and t < t1:
-            seg += 1
-            seg_end = breaks[seg] if seg < breaks.shape[0] else t1
-            step_on = t >= step_time
-            _stage_call(t, y, f, plant, refc, refs, gains, dist, step_on)
-            n_rhs += 1
-    _finish(acc, STATUS_OK, t0, dt_out, n_out, out_m)
-    if j <= n_out:               # grid points never reached (cannot happen: t ends at t1)
-        for i in range(N_METRICS):
-            out_m[i] = np.nan
-    return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
-
-
 @njit(cache=True, parallel=True)
 def study_rk4_batch(plants, refc, refs, gains, dists, step_times, y0s, t0, dt, n_steps, t_f,
                     tol, bound, out_m, status, t_fail, n_rhs):
     """:func:`study_rk4` for every run (row) in parallel; ``refc``, ``refs``, ``gains``
     are shared by all runs."""
+    fixed = gains[0] == 0.0
     for r in prange(plants.shape[0]):
-        st, tf_, qq, nr = study_rk4(plants[r], refc, refs, gains, dists[r], step_times[r],
-                                    y0s[r], t0, dt, n_steps, t_f, tol, bound, out_m[r])
+        if fixed:
+            st, tf_, qq, nr = study_rk4(KIND_FIXED_TIME, plants[r], refc, refs, gains,
+                                        dists[r], step_times[r], y0s[r], t0, dt, n_steps,
+                                        t_f, tol, bound, out_m[r])
+        else:
+            st, tf_, qq, nr = study_rk4(KIND_FINITE_TIME, plants[r], refc, refs, gains,
+                                        dists[r], step_times[r], y0s[r], t0, dt, n_steps,
+                                        t_f, tol, bound, out_m[r])
         status[r] = st
         t_fail[r] = tf_
         n_rhs[r] = nr
-
-
-@njit(cache=True, parallel=True)
-def study_dopri5_batch(plants, refc, refs, gains, dists, step_times, y0s, t0, t1, dt_out,
-                       n_out, breakss, n_breaks, rtol, atol, max_steps, t_f, tol, bound, out_m,
-                       status, t_fail, n_rhs):
-    """:func:`study_dopri5` for every run in parallel (``breakss[r, :n_breaks[r]]``)."""
-    for r in prange(plants.shape[0]):
-        st, tf_, qq, nr, na, nj = study_dopri5(
-            plants[r], refc, refs, gains, dists[r], step_times[r], y0s[r], t0, t1, dt_out,
-            n_out, breakss[r, : n_breaks[r]], rtol, atol, max_steps, t_f, tol, bound,
-            out_m[r])
-        status[r] = st
-        t_fail[r] = tf_
-        n_rhs[r] = nr
-
 
 
 @njit(cache=True)
