@@ -23,6 +23,12 @@ at 10^4, Dask 1 and 2 workers vs local, the killed-worker test) and writes these
     size) against ``--executor local`` on the same samples; ``ratio_local`` = dask / local
     wall (target <= 1.15); ``scaling``: the 1 -> 2 worker rows (and local).
 ``dask_scaling_<N>``  the same rows (1 and 2 workers, local) at ``--scaling-samples``.
+``study_kernels_per_run`` {fixed_time_dop853_ms, finite_time_rk4_ms, fixed_time_rk4_ms, ...}
+    Per-run cost of the study kernels on one thread (40 runs of the default study, 6 s,
+    default disturbance, x0 at rest; median of 5 rounds of best-of-2): the fixed-time law on
+    ``study_dop853_batch`` (the default), the finite-time law on ``study_rk4_batch`` (the
+    default) and the fixed-time law on ``study_rk4_batch`` (its fallback), with the mean
+    right-hand-side evaluations per run.
 ``dask_killed_worker`` {passed, wall_s}
     ``tests/test_dask.py::test_killed_worker_study_completes_identically`` (a real
     LocalCluster of 2 worker processes, one SIGKILLed mid-run; the study completes with
@@ -137,6 +143,79 @@ def case_killed_worker() -> dict:
             "summary": (proc.stdout.strip().splitlines() or [""])[-1]}
 
 
+def case_kernels(rounds: int = 5, runs: int = 40) -> dict:
+    """Per-run cost of the study kernels on one thread (see the module docstring)."""
+    import numba
+    import numpy as np
+
+    from flexjoint import JointParams
+    from flexjoint._compiled import study_kernels as sk
+    from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
+    from flexjoint.studies import montecarlo as mc
+
+    old = numba.get_num_threads()
+    numba.set_num_threads(1)
+    P = JointParams.paper()
+    ref, ctrls = mc.default_reference(), mc.default_controllers()
+    cfg = mc.MonteCarloConfig(x0="rest_at_zero")
+    B = runs
+    inputs = mc.sample_inputs(cfg, P, np.random.default_rng(0), B)
+    plants, dists, step_times, y0 = mc._study_pack(P, ref, cfg, inputs)
+    refc, refs = pack_reference(ref)
+    t0, t1, n = 0.0, cfg.t_end, int(round(cfg.t_end / cfg.dt))
+    dt, t_f = (t1 - t0) / n, float(ref.t_f)
+    cand = np.stack([np.full(B, t_f), step_times], axis=1)
+    cand = np.where((cand > t0) & (cand < t1), cand, np.inf)
+    cand.sort(axis=1)
+    cand[cand[:, 1] == cand[:, 0], 1] = np.inf
+    nb = np.isfinite(cand).sum(axis=1).astype(np.int64)
+    br = np.ascontiguousarray(np.where(np.isfinite(cand), cand, 0.0))
+    t_eval = np.minimum(t0 + np.arange(n + 1) * dt, t1)
+    gf, gi = pack_controller(ctrls["fixed-time"]), pack_controller(ctrls["finite-time"])
+
+    def out():
+        return (np.empty((B, 4)), np.zeros(B, np.int64), np.zeros(B),
+                np.zeros(B, np.int64))
+
+    def dop853():
+        om, st, tf, nr = out()
+        sk.study_dop853_batch(plants, refc, refs, gf, dists, step_times, y0, t0, t1, t_eval,
+                              br, nb, mc.AUTO_RTOL, mc.AUTO_ATOL, mc.AUTO_MAX_STEPS, t_f,
+                              cfg.tol, 1e6, om, st, tf, nr)
+        return float(nr.mean())
+
+    def rk4(g):
+        def f():
+            om, st, tf, nr = out()
+            sk.study_rk4_batch(plants, refc, refs, g, dists, step_times, y0, t0, dt, n, t_f,
+                               cfg.tol, 1e6, om, st, tf, nr)
+            return float(nr.mean())
+        return f
+
+    cases = {"fixed_time_dop853": dop853, "finite_time_rk4": rk4(gi),
+             "fixed_time_rk4": rk4(gf)}
+    res: dict = {"runs": B, "threads": 1}
+    try:
+        for name, f in cases.items():
+            res[f"{name}_n_rhs"] = f()            # compile / load, and the RHS count
+        times: dict = {k: [] for k in cases}
+        for _ in range(rounds):
+            for name, f in cases.items():
+                best = math.inf
+                for _ in range(2):
+                    t = time.perf_counter()
+                    f()
+                    best = min(best, time.perf_counter() - t)
+                times[name].append(1e3 * best / B)
+    finally:
+        numba.set_num_threads(old)
+    for name, v in times.items():
+        v.sort()
+        res[f"{name}_ms"] = v[len(v) // 2]
+        res[f"{name}_ms_min"] = v[0]
+    return res
+
+
 # ------------------------------------------------------------------------ the DIY peer
 def _diy_sample(args):
     """One Monte Carlo sample the do-it-yourself way: solve_ivp per controller."""
@@ -248,6 +327,11 @@ def table(res: dict) -> str:
                             f"{row['flexjoint_s']:.2f} | {row['peak_memory_mb_client']:.0f} "
                             f"(client) | {row['ratio_local']:.2f}x local ({r['local_s']:.2f} s)"
                             f" |")
+        elif key == "study_kernels_per_run":
+            rows.append(f"| study kernels, ms per run on 1 thread | | | fixed-time DOP853 "
+                        f"{r['fixed_time_dop853_ms']:.2f}, finite-time RK4 "
+                        f"{r['finite_time_rk4_ms']:.2f}, fixed-time RK4 "
+                        f"{r['fixed_time_rk4_ms']:.2f} (load {r.get('load_before')}) |")
         elif key == "dask_killed_worker":
             rows.append(f"| dask, a worker killed mid-run | {r['wall_s']:.1f} | | "
                         f"{'identical result (test passed)' if r['passed'] else 'FAILED'} |")
@@ -271,7 +355,7 @@ def main(argv=None) -> int:
     ap.add_argument("--diy-fj-samples", type=int, default=10_000,
                     help="samples of the flexjoint side of the DIY comparison")
     ap.add_argument("--skip", action="append", default=[],
-                    choices=("montecarlo", "sweep", "dask", "killed", "diy"),
+                    choices=("kernels", "montecarlo", "sweep", "dask", "killed", "diy"),
                     help="skip a case")
     ap.add_argument("--json", default=None, metavar="FILE", help="write the results here")
     args = ap.parse_args(argv)
@@ -292,6 +376,8 @@ def main(argv=None) -> int:
         if args.json:
             Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
 
+    if "kernels" not in args.skip:
+        record("study_kernels_per_run", case_kernels)
     local = {}
     if "montecarlo" not in args.skip:
         for n in sizes:

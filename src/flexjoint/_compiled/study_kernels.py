@@ -187,13 +187,6 @@ def _law_k(kind, y, plant, gains, kr, r, rd, rdd):
 
 
 @njit(cache=True, inline="always")
-def _law(y, plant, gains, r, rd, rdd):
-    """:func:`_law_k` for the kind in ``gains[0]`` (a run-time branch)."""
-    kind = KIND_FIXED_TIME if gains[0] == 0.0 else KIND_FINITE_TIME
-    return _law_k(kind, y, plant, gains, plant[4] / plant[5], r, rd, rdd)
-
-
-@njit(cache=True, inline="always")
 def _rhs(kind, y, dy, plant, gains, kr, r, rd, rdd, d):
     """Closed-loop right-hand side (as :func:`closed_loop.closed_loop_rhs`, with the
     reference ``(r, ṙ, r̈)`` and the disturbance ``d`` given); returns ``(τ, e1)``."""
@@ -371,11 +364,16 @@ def study_dop853(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, 
         return st, tf_, qi, nr, na, nj
     acc = np.empty(5)
     _acc_init(acc)
+    kr = plant[4] / plant[5]
+    fixed = gains[0] == 0.0
     for j in range(n_pts):
         y = ys[j]
         te = t_eval[j]
         r, rd, rdd = reference_eval(te, refc, refs)
-        tau, s, e1, e2, zd = _law(y, plant, gains, r, rd, rdd)
+        if fixed:
+            tau, s, e1, e2, zd = _law_k(KIND_FIXED_TIME, y, plant, gains, kr, r, rd, rdd)
+        else:
+            tau, s, e1, e2, zd = _law_k(KIND_FINITE_TIME, y, plant, gains, kr, r, rd, rdd)
         _reduce(acc, te, y[0] - y[2], tau, e1, j, t_f, tol)
     out_m[0] = 0.5 * (acc[0] - acc[1]) if acc[0] >= acc[1] else np.nan
     k = int(acc[4]) + 1
