@@ -239,7 +239,8 @@ def _montecarlo(args) -> int:
           f"command {cfg.command}; reference {res.reference['repr']}")
     how = []
     for ctrl, it in res.integrators.items():
-        extra = (f"rtol {it['rtol']:g}, metrics every {it['metric_grid_s']:g} s"
+        extra = (f"{it['error_norm'] + ' norm, ' if 'error_norm' in it else ''}"
+                 f"rtol {it['rtol']:g}, metrics every {it['metric_grid_s']:g} s"
                  if "rtol" in it else f"dt {it.get('dt_s', cfg.dt):g} s")
         how.append(f"{ctrl} {it['solver']} ({extra})")
     print("integrators: " + "; ".join(how))

@@ -13,8 +13,8 @@ with ``command="plan"`` and the two NTSMC controllers, each chunk is packed into
 ``simulate(solver="auto")`` picks for the law (:func:`study_integrator`, recorded in the
 summary as ``integrators``): adaptive DOP853 (``error_norm="rms5"``, rtol 5e-8, the very
 integrator of ``simulate``) with the metrics on its dense output every ``dt`` for the
-fixed-time law, classical RK4 at ``dt`` for the finite-time
-law (``integrator="rk4"``: RK4 for both, the scheme before issue 13). Other plans (flatness,
+fixed-time law, classical RK4 at ``dt`` for the finite-time law (``integrator="rk4"``: RK4
+for both, the scheme before issue 13). Other plans (flatness,
 shaped) and the eq. 18 command (``feedforward="measured"``) take one batched
 :func:`flexjoint.simulate` call per chunk (the numpy RK4 at ``dt``).
 
@@ -145,9 +145,9 @@ class MonteCarloConfig:
     integrator : {"auto", "rk4"}
         How the compiled chunks integrate (polynomial plans, ``command="plan"``; the other
         cases always take the numpy RK4 at ``dt``). ``"auto"`` (default): what
-        ``simulate(solver="auto")`` picks for each law, i.e. adaptive DOP853 (``error_norm=
-        "rms5"``, rtol 5e-8, atol 5e-10, as ``solver="auto"``) with the metrics on the dense output
-        every ``dt`` for the fixed-time law, and classical RK4 at ``dt`` with the law at
+        ``simulate(solver="auto")`` picks for each law, i.e. adaptive DOP853
+        (``error_norm="rms5"``, rtol 5e-8, atol 5e-10, as ``solver="auto"``) with the metrics
+        on the dense output every ``dt`` for the fixed-time law, and classical RK4 at ``dt`` with the law at
         every stage (``solver="rk4-compiled"``) for the finite-time law, both on the study
         kernels (metrics reduced in the kernel). ``"rk4"``: RK4 at ``dt`` for both laws on
         the full-buffer kernel with direct sines, bit-identical to the studies before issue
@@ -462,9 +462,8 @@ def study_integrator(controller: Controller, config: MonteCarloConfig) -> dict[s
     ``config.integrator="auto"``: the choice of ``simulate(solver="auto")`` for the law
     (``controller.prefers_adaptive``: the fixed-time law is Lipschitz, the finite-time law
     is not) -- adaptive ``"dop853-compiled"`` (``error_norm="rms5"``) with the metrics on its
-    dense output every
-    ``config.dt``, or fixed-step ``"rk4-compiled"`` at ``config.dt``; ``"rk4"``: the fixed
-    step for every law.
+    dense output every ``config.dt``, or fixed-step ``"rk4-compiled"`` at ``config.dt``;
+    ``"rk4"``: the fixed step for every law.
     """
     adaptive = config.integrator == "auto" and bool(getattr(controller, "prefers_adaptive",
                                                             False))
