@@ -147,11 +147,11 @@ class MonteCarloConfig:
         cases always take the numpy RK4 at ``dt``). ``"auto"`` (default): what
         ``simulate(solver="auto")`` picks for each law, i.e. adaptive DOP853
         (``error_norm="rms5"``, rtol 5e-8, atol 5e-10, as ``solver="auto"``) with the metrics
-        on the dense output every ``dt`` for the fixed-time law, and classical RK4 at ``dt`` with the law at
-        every stage (``solver="rk4-compiled"``) for the finite-time law, both on the study
-        kernels (metrics reduced in the kernel). ``"rk4"``: RK4 at ``dt`` for both laws on
-        the full-buffer kernel with direct sines, bit-identical to the studies before issue
-        13 (what ``flexjoint reproduce`` uses, so its report does not move).
+        on the dense output every ``dt`` for the fixed-time law, and classical RK4 at ``dt``
+        with the law at every stage (``solver="rk4-compiled"``) for the finite-time law, both
+        on the study kernels (metrics reduced in the kernel). ``"rk4"``: RK4 at ``dt`` for
+        both laws on the full-buffer kernel with direct sines, bit-identical to the studies
+        before issue 13 (what ``flexjoint reproduce`` uses, so its report does not move).
         See :func:`study_integrator`.
     command : {"plan", "eq18"}
         What the motor tracks: the plan itself (``"plan"``, the paper's §4.2; a flatness plan
