@@ -37,6 +37,7 @@ a robustness test (:mod:`flexjoint.studies.montecarlo` is built on this).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import warnings
 from contextlib import nullcontext
@@ -228,7 +229,7 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
             changes["max_steps"] = _AUTO_MAX_STEPS
         base = opts
         # the changes are the validated defaults above: no re-validation needed
-        adaptive = _with_options(problem, dataclasses.replace(opts, **changes))
+        adaptive = _with_options(problem, _auto_options(opts, changes))
         try:
             t, y, info = backend(adaptive)
         except SimulationDivergedError as exc:
@@ -246,6 +247,23 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
     return build_result(problem, backend.name, t, y, info, requested=solver)
 
 
+#: (options, changes) -> the options "auto" runs with (a few entries: the defaults per backend)
+_AUTO_OPTIONS: dict[tuple, tuple[SolverOptions, SolverOptions]] = {}
+
+
+def _auto_options(opts: SolverOptions, changes: dict[str, Any]) -> SolverOptions:
+    """``dataclasses.replace(opts, **changes)``, cached per (frozen) ``opts`` object."""
+    key = (id(opts), *sorted(changes.items()))
+    hit = _AUTO_OPTIONS.get(key)
+    if hit is not None and hit[0] is opts:
+        return hit[1]
+    new = dataclasses.replace(opts, **changes)
+    if len(_AUTO_OPTIONS) >= 64:
+        _AUTO_OPTIONS.clear()
+    _AUTO_OPTIONS[key] = (opts, new)
+    return new
+
+
 def _with_options(problem: SimulationProblem, opts: SolverOptions) -> SimulationProblem:
     """``problem`` on the grid and with the options of ``opts`` (no re-validation)."""
     span = problem.t1 - problem.t0
@@ -255,6 +273,8 @@ def _with_options(problem: SimulationProblem, opts: SolverOptions) -> Simulation
 
 def _as_status(info, batch_shape) -> np.ndarray:
     st = info.get("status", 0)
+    if not batch_shape and isinstance(st, (int, np.integer)):
+        return np.array(st, dtype=np.int64)
     return np.broadcast_to(np.asarray(st, dtype=np.int64), batch_shape).copy()
 
 
@@ -291,7 +311,8 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
         message = (STATUS_MESSAGES[Status.SUCCESS] if not bad.size else
                    f"{bad.size} of {status.size} runs failed: "
                    f"{STATUS_MESSAGES.get(Status(int(status.ravel()[bad[0]])), 'failure')}")
-    md = _metadata(problem, method, requested, info, failed)
+    # built on first access of result.metadata (the arguments are not modified afterwards)
+    md = functools.partial(_metadata, problem, method, requested, info, failed)
 
     if aux_lazy is None:                # eager: everything now (a failure raises here)
         ref_part = _reference_part(problem, t, x, failed)
@@ -314,8 +335,8 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
                 cache["ref"].pop("_cmd")
             return cache["ref"]
 
-    if not (owned and z.shape[-1] == 0 and x.base is y and x.flags.c_contiguous):
-        x = x.copy()
+    if not (owned and z.shape[-1] == 0):
+        x = x.copy()    # the backend's buffer is shared or holds z too: x gets its own copy
     return SimulationResult(t=t, x=x, z=z.copy(), metadata=md, status=status,
                             message=message, n_joints=n, lazy=lazy, **derived)
 

@@ -11,6 +11,7 @@ controller states ``z`` (..., n·n_states) (joint-major); per-joint arrays ``(..
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -105,6 +106,8 @@ class SolverOptions:
 
     @classmethod
     def from_mapping(cls, options: Mapping[str, Any] | None, **given) -> SolverOptions:
+        if not options and all(v is None for v in given.values()):
+            return _default_options()      # nothing given: the (validated) defaults
         data = dict(options or {})
         reject_unknown(data, cls.KEYS, context="simulate() options")
         for k, v in given.items():
@@ -140,6 +143,12 @@ class SolverOptions:
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.KEYS}
+
+
+@functools.cache
+def _default_options() -> SolverOptions:
+    """The default :class:`SolverOptions` (one frozen instance, validated once)."""
+    return SolverOptions.from_mapping({"dt": SolverOptions.dt})
 
 
 class _Reference:

@@ -116,7 +116,7 @@ class SimulationResult:
         d["t"] = t
         d["x"] = x
         d["z"] = z
-        d["metadata"] = metadata
+        d["metadata"] = metadata        # a dict, or a callable building it on first access
         d["status"] = np.array(0) if status is None else status
         d["message"] = message
         d["n_joints"] = n_joints
@@ -128,6 +128,15 @@ class SimulationResult:
 
     def __delattr__(self, name):
         raise AttributeError(f"SimulationResult is immutable: cannot delete {name!r}")
+
+    @property
+    def metadata(self) -> dict[str, Any]:
+        """Parameters, gains, integrator, dt, tolerances, initial-condition reading, ..."""
+        md = self.__dict__["metadata"]
+        if callable(md):                    # built on first access (the driver's hot path)
+            md = md()
+            self.__dict__["metadata"] = md
+        return md
 
     def _derived(self, name: str):
         data = self.__dict__["_data"]
@@ -147,6 +156,7 @@ class SimulationResult:
     def __getstate__(self):
         for k in _LAZY:
             self._derived(k)
+        self.metadata  # noqa: B018 - materialise a lazily built metadata dict
         return dict(self.__dict__)
 
     def __setstate__(self, state):

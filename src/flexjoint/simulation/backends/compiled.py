@@ -391,7 +391,7 @@ class CompiledBackend(Backend):
             raise failure_error(method, status[i], t_fail[i], qty[i],
                                 i if problem.batch_shape else None, problem.dt, opts.rtol)
         if B == 1 and not problem.batch_shape:
-            y = np.ascontiguousarray(out_y[0, :, : 4 + nz])   # (N, 4+nz), owned
+            y = out_y[0, :, : 4 + nz]       # (N, 4+nz): a view of the fresh buffer (owned)
         else:
             y = np.moveaxis(out_y[:, :, : 4 + nz], 0, 1)      # (N, B, 4+nz)
             y = y.reshape((t_eval.size, *problem.batch_shape, 4 + nz))
