@@ -248,7 +248,8 @@ TUNED_KW = {"solver": "dop853-compiled", "rtol": 5e-8, "atol": 5e-10, "dt": 0.01
 def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
     """What a user gets: ``flexjoint.simulate(P, FixedTimeNTSMC(), plan, (0, 5))`` with no
     solver argument (issue 13), against LSODA and python-control, in ``rounds`` repeated
-    rounds (each: median of the flexjoint calls, median of the peer calls); the ratio's
+    rounds (each: ``repeats`` interleaved blocks of 10 calls of each flexjoint variant and
+    one call of each peer; medians over the round); the ratio's
     min / median / max over the rounds are reported. Beside it: the same call with the
     derived histories read (``u`` and ``e1``, computed lazily on first access), and the
     tuned call :data:`TUNED_KW` (the peers' output grid)."""
@@ -290,11 +291,25 @@ def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
         pass
     fj_times, rd_times, tu_times, ls_times, pc_times = [], [], [], [], []
     r_ls, r_pc, r_ls_tu, r_pc_tu = [], [], [], []
+    def lsoda():
+        return scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL)
+
+    for fn in (fj, fj_read, fj_tuned, lsoda) + ((pc,) if pc is not None else ()):
+        fn()                                    # warm
     for _ in range(rounds):
-        f = timeit(fj, repeats * 10)
-        fr = timeit(fj_read, repeats * 10)
-        ft = timeit(fj_tuned, repeats * 10)
-        ls = timeit(lambda: scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL), repeats)
+        # interleaved: each block runs every contender once (flexjoint 10 times), so a burst
+        # of machine noise hits all of them alike instead of one contender's whole sample
+        samples: dict[str, list[float]] = {"fj": [], "fr": [], "ft": [], "ls": [], "pc": []}
+        for _b in range(repeats):
+            for key, fn, n in (("fj", fj, 10), ("fr", fj_read, 10), ("ft", fj_tuned, 10),
+                               ("ls", lsoda, 1), ("pc", pc, 1)):
+                if fn is None:
+                    continue
+                for _i in range(n):
+                    t_ = time.perf_counter()
+                    fn()
+                    samples[key].append(time.perf_counter() - t_)
+        f, fr, ft, ls = (statistics.median(samples[k]) for k in ("fj", "fr", "ft", "ls"))
         fj_times.append(f)
         rd_times.append(fr)
         tu_times.append(ft)
@@ -302,7 +317,7 @@ def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
         r_ls.append(ls / f)
         r_ls_tu.append(ls / ft)
         if pc is not None:
-            p_s = timeit(pc, repeats)
+            p_s = statistics.median(samples["pc"])
             pc_times.append(p_s)
             r_pc.append(p_s / f)
             r_pc_tu.append(p_s / ft)
