@@ -86,74 +86,11 @@ def timeit(fn, repeats: int, *, warm: int = 1) -> float:
 
 # ------------------------------------------------------------------------ plain-Python peers
 def make_rhs(kind: str, p: JointParams = P, ref: HOTP = REF):
-    """Plain-Python (math module) closed-loop RHS, the fair fast-Python peer implementation."""
-    K, J_m, J_l, Mgl = p.K, p.J_m, p.J_l, p.Mgl
-    c = list(ref.coefficients)
-    d1 = [k * c[k] for k in range(1, len(c))]
-    d2 = [k * d1[k] for k in range(1, len(d1))]
-    t_f, s0, s1 = ref.t_f, ref.start, ref.end
-    amp = s1 - s0
+    """Plain-Python (math module) closed-loop RHS, the fair fast-Python peer implementation
+    (:func:`flexjoint.testing.plain_closed_loop`)."""
+    from flexjoint.testing import plain_closed_loop
 
-    def horner(cs, x):
-        acc = 0.0
-        for v in reversed(cs):
-            acc = acc * x + v
-        return acc
-
-    def reference(t):
-        if t < 0.0:
-            return s0, 0.0, 0.0
-        if t > t_f:
-            return s1, 0.0, 0.0
-        x = t / t_f
-        return s0 + amp * horner(c, x), amp * horner(d1, x) / t_f, amp * horner(d2, x) / t_f**2
-
-    def sig(x, q):
-        return math.copysign(abs(x) ** q, x) if x != 0.0 else 0.0
-
-    if kind == "fixed":
-        al, xi, al_s = FIXED.alpha, FIXED.xi, FIXED.alpha_s
-        a, b = FIXED.fe1_coefficients
-        cc, ks, lxi = FIXED.c, FIXED.k_s, math.log(FIXED.xi)
-
-        def rhs(t, y):
-            x1, x2, x3, x4 = y
-            r, rd, rdd = reference(t)
-            e1 = r - x3
-            e2 = rd - x4
-            sp = K * (x3 - x1)
-            phi = K / J_m * (x3 - x1) + rdd
-            ae = abs(e1)
-            if ae <= xi:
-                xp = xi**ae
-                f = a * sig(e1, 2 - al) + b * e1 * xp
-                fp = a * (2 - al) * ae ** (1 - al) + b * xp * (1 + ae * lxi)
-            else:
-                f = sig(e1, 1 - al)
-                fp = (1 - al) * ae ** (-al)
-            s = e2 + cc * (f + sig(e1, 1 + al))
-            u = (-phi - cc * (fp + (1 + al) * ae**al) * e2
-                 - ks * (sig(s, 1 + al_s) + sig(s, 1 - al_s)))
-            tau = -J_m * u
-            return [x2, (sp - Mgl * math.sin(x1)) / J_l, x4, (tau - sp) / J_m]
-    else:
-        q1, q2, a1, a2 = FINITE.q1, FINITE.q2, FINITE.alpha1, FINITE.alpha2
-        k1, k2, om = FINITE.kappa1, FINITE.kappa2, FINITE.omega
-
-        def rhs(t, y):
-            x1, x2, x3, x4, z = y
-            r, rd, rdd = reference(t)
-            e1 = r - x3
-            e2 = rd - x4
-            sp = K * (x3 - x1)
-            phi = K / J_m * (x3 - x1) + rdd
-            zd = q1 * sig(e1, a1) + q2 * sig(e2, a2)
-            s = e2 + z
-            u = -phi - zd - k1 * math.tanh(0.5 * om * s) - k2 * s
-            tau = -J_m * u
-            return [x2, (sp - Mgl * math.sin(x1)) / J_l, x4, (tau - sp) / J_m, zd]
-
-    return rhs, reference
+    return plain_closed_loop(p, FIXED if kind == "fixed" else FINITE, ref)
 
 
 def e1_of(reference, t, theta):

@@ -99,7 +99,7 @@ def test_simulate_rejects_misspelt_option_with_a_suggestion():
 LAYERS = [
     {"_version", "errors", "_math", "_polyexp", "_io", "config"},           # foundation
     {"models", "trajectories", "control", "_compiled"},                      # models
-    {"simulation"},                                                          # simulation
+    {"simulation", "testing"},                                               # simulation
     {"analysis", "optimize"},                                                # analysis
     {"studies", "experiments"},                                              # studies
     {"presentation", "cli", "app", "__main__", "__init__"},                  # presentation

@@ -20,6 +20,7 @@ from scipy.integrate import solve_ivp
 
 from flexjoint import HOTP, Disturbance, FixedTimeNTSMC, JointParams, SimulationResult, simulate
 from flexjoint.simulation.driver import _law_part
+from flexjoint.testing import plain_closed_loop
 
 P = JointParams.paper()
 REF = HOTP(4.2146e-3, 2.928, math.radians(15.0), math.radians(45.0))
@@ -29,56 +30,9 @@ with warnings.catch_warnings():
 
 
 def _plain_rhs(p: JointParams, ref: HOTP, ctrl: FixedTimeNTSMC):
-    """Independent plain-Python closed loop (math module), as in benchmarks/run.py."""
-    c = list(ref.coefficients)
-    d1 = [k * c[k] for k in range(1, len(c))]
-    d2 = [k * d1[k] for k in range(1, len(d1))]
-    t_f, s0, s1 = ref.t_f, ref.start, ref.end
-    amp = s1 - s0
-
-    def horner(cs, x):
-        acc = 0.0
-        for v in reversed(cs):
-            acc = acc * x + v
-        return acc
-
-    def reference(t):
-        if t < 0.0:
-            return s0, 0.0, 0.0
-        if t > t_f:
-            return s1, 0.0, 0.0
-        x = t / t_f
-        return s0 + amp * horner(c, x), amp * horner(d1, x) / t_f, amp * horner(d2, x) / t_f**2
-
-    def sig(x, q):
-        return math.copysign(abs(x) ** q, x) if x != 0.0 else 0.0
-
-    al, xi, al_s = ctrl.alpha, ctrl.xi, ctrl.alpha_s
-    a, b = ctrl.fe1_coefficients
-    cc, ks, lxi = ctrl.c, ctrl.k_s, math.log(ctrl.xi)
-
-    def rhs(t, y):
-        x1, x2, x3, x4 = y
-        r, rd, rdd = reference(t)
-        e1 = r - x3
-        e2 = rd - x4
-        sp = p.K * (x3 - x1)
-        phi = p.K / p.J_m * (x3 - x1) + rdd
-        ae = abs(e1)
-        if ae <= xi:
-            xp = xi**ae
-            f = a * sig(e1, 2 - al) + b * e1 * xp
-            fp = a * (2 - al) * ae ** (1 - al) + b * xp * (1 + ae * lxi)
-        else:
-            f = sig(e1, 1 - al)
-            fp = (1 - al) * ae ** (-al)
-        s = e2 + cc * (f + sig(e1, 1 + al))
-        u = (-phi - cc * (fp + (1 + al) * ae**al) * e2
-             - ks * (sig(s, 1 + al_s) + sig(s, 1 - al_s)))
-        tau = -p.J_m * u
-        return [x2, (sp - p.Mgl * math.sin(x1)) / p.J_l, x4, (tau - sp) / p.J_m]
-
-    return rhs, reference
+    """Independent plain-Python closed loop (math module; no code shared with the library's
+    numpy or compiled paths)."""
+    return plain_closed_loop(p, ctrl, ref)
 
 
 @pytest.fixture(scope="module")
