@@ -117,6 +117,13 @@ def _dispatch(args) -> int:
     except KeyboardInterrupt:
         print(f"flexjoint {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader went away (`flexjoint ... | head`): stop quietly, as Unix tools do
+        import os
+
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())       # no second error when Python flushes
+        return 128 + 13                             # 141: terminated by SIGPIPE
     except MemoryError:
         print(f"flexjoint {args.command}: error: out of memory; reduce the run's size "
               "(--duration, --samples, --particles) or lower --max-memory so that the "

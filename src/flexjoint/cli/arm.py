@@ -286,12 +286,7 @@ def _joint_values(option: str, values, n: int, robot: str) -> np.ndarray:
 
 def _track_impl(args) -> int:
     import time
-    import warnings
 
-    import flexjoint as fj
-    from flexjoint.control.pd_gravity import PDGravity
-    from flexjoint.errors import DoubtfulSettingWarning
-    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import joint_plan
 
     t_start = time.perf_counter()
@@ -329,7 +324,6 @@ def _track_impl(args) -> int:
             raise InvalidParameterError(f"--damping must be >= 0 N m s/rad, got {d.tolist()}")
         changes["D"] = d
     plant = arm.replace(**changes) if changes else arm
-    model = plant.replace(torque_limit=np.inf)      # the controller's model: no saturation
     tf = 1.5 if args.tf is None else float(args.tf)
     duration = tf + 1.5 if args.duration is None else float(args.duration)
     if duration <= tf:
@@ -338,45 +332,24 @@ def _track_impl(args) -> int:
             f"{duration!r} s <= {tf!r} s")
     family = args.plan or "flat9"
     ff = args.feedforward or "exact"
-    plan = joint_plan(family, start, goal, tf)
-    if ff == "exact":
-        if np.any(model.D != 0):
-            raise InvalidParameterError(
-                "--feedforward exact needs --damping 0 (with joint damping the deflection "
-                "follows a filter); use --feedforward static")
-        reference, sim_ff = ArmMotorReference(model, plan, "exact"), "none"
-    else:
-        reference, sim_ff = plan, ff
+    if ff == "exact" and np.any(plant.D != 0):
+        raise InvalidParameterError(
+            "--feedforward exact needs --damping 0 (with joint damping the deflection "
+            "follows a filter); use --feedforward static")
     kind = args.controller or "fixed-time"
-    if kind == "fixed-time":
-        ctrl = fj.FixedTimeNTSMC(xi=0.35)
-    elif kind == "finite-time":
-        ctrl = fj.FiniteTimeNTSMC()
-    else:
-        ctrl = PDGravity.for_arm(model, goal)
-    dt = 1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3
-    x0_reading = args.x0 or "on_reference"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        res = fj.simulate(plant, ctrl, reference, t_span=(0.0, duration), model=model,
-                          initial_condition=x0_reading, feedforward=sim_ff, dt=dt,
-                          rtol=1e-9, atol=1e-9)
+    from flexjoint.analysis.arm_tracking import track_arm
+
+    res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
+                             controller=kind, duration=duration, x0=args.x0 or "on_reference",
+                             dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3)
     t = res.t
     x = res.x
     q = x[:, :n]
-    tau_req = res.per_joint("tau")
-    tau = plant.clip_torque(tau_req)
-    saturated = bool(np.any(plant.saturated(tau_req)))
-    from flexjoint.analysis.metrics import convergence_time
-
-    e1 = res.per_joint("e1")
-    conv = []
-    for j in range(n):
-        c = convergence_time(t, e1[:, j], 1e-3)
-        conv.append(None if c is None or not np.isfinite(c) else float(c))
-    after = t >= tf
-    dev = q[after] - goal
-    resid = float(np.max(0.5 * (dev.max(axis=0) - dev.min(axis=0))))
+    tau = plant.clip_torque(res.per_joint("tau"))
+    plan = joint_plan(family, start, goal, tf)
+    conv = metrics["convergence_time_s"]
+    resid = metrics["residual_vibration_rad"]
+    saturated = metrics["saturated"]
     out = {
         "robot": arm.name,
         "joints": n,
@@ -387,10 +360,10 @@ def _track_impl(args) -> int:
         "duration_s": duration,
         "convergence_time_s": conv,
         "residual_vibration_rad": resid,
-        "peak_motor_torque_Nm": [float(v) for v in np.abs(tau).max(axis=0)],
+        "peak_motor_torque_Nm": metrics["peak_motor_torque_Nm"],
         "saturated": saturated,
-        "solver": res.metadata.get("integrator"),
-        "success": bool(res.success),
+        "solver": metrics["solver"],
+        "success": metrics["success"],
     }
     if args.check_mujoco:
         from flexjoint.models.mujoco_model import build_mujoco_model, replay_torque

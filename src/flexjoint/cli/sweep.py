@@ -1,9 +1,11 @@
-"""``flexjoint sweep``: a grid or random design over any option of ``track``.
+"""``flexjoint sweep``: a grid or random design over any option of ``track`` or ``arm track``.
 
 Example::
 
     flexjoint sweep --grid controller.Ts=0.5:2:16 --grid plant.K=80:160:9 \\
         --random plant.J_l=uniform:6:10 --samples 4 --out runs/sweep
+    flexjoint sweep --command arm-track --set move.goal_deg.1=60 --set move.goal_deg.2=-30 \\
+        --grid arm.stiffness_scale=0.8:1.2:5 --grid controller.kind=fixed-time,pd-gravity
 
 Options are named ``section.key`` as in the config file (``plant.K``, ``trajectory.tf``,
 ``controller.kind``, ``controller.Ts``, ``simulation.dt``, ...; ``flexjoint sweep
@@ -29,7 +31,12 @@ from flexjoint.errors import InvalidParameterError
 
 __all__ = ["register"]
 
-_FIGURE_METRICS = ("residual_vibration_amplitude_rad", "convergence_time_s")
+#: ``arm track`` config keys -> arm-track sweep options (per-joint lists expand to .1, .2, ...)
+_ARM_CONFIG_KEYS = {"robot": "arm.robot", "tf": "move.tf", "plan": "move.plan",
+                    "feedforward": "controller.feedforward", "controller": "controller.kind",
+                    "duration": "simulation.duration", "x0": "simulation.initial_condition",
+                    "start_deg": "move.start_deg", "goal_deg": "move.goal_deg",
+                    "damping": "arm.damping"}
 
 
 def register(subparsers) -> None:
@@ -42,6 +49,11 @@ def register(subparsers) -> None:
             "--random plant.J_l=uniform:6:10 --samples 4. Writes runs.parquet, summary.json "
             "and figures to --out DIR; seeded, resumable, local or Dask."),
     )
+    p.add_argument("--command", dest="sweep_command", default="track",
+                   choices=("track", "arm-track"),
+                   help="what every run is: 'track' (the single joint, default) or "
+                        "'arm-track' (an elastic-joint arm, 'flexjoint arm track'); "
+                        "--list-options shows each one's options")
     p.add_argument("--grid", action="append", default=[], metavar="KEY=LO:HI:N",
                    help="grid axis: N values from LO to HI, or KEY=a,b,c (repeatable)")
     p.add_argument("--random", action="append", default=[], metavar="KEY=DIST",
@@ -52,7 +64,8 @@ def register(subparsers) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="fix an option for every run (repeatable)")
     p.add_argument("--config", default=None, metavar="FILE",
-                   help="a 'track' TOML config file: the base values of the sweep")
+                   help="a 'track' (or, with --command arm-track, an 'arm track') TOML config "
+                        "file: the base values of the sweep")
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="root seed of the random axes (default 0)")
     p.add_argument("--chunk-size", type=int, default=100, metavar="N",
@@ -68,6 +81,38 @@ def register(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.set_defaults(handler=_sweep)
+
+
+def _arm_config_base(path) -> dict:
+    """Base values from an ``arm track`` config file (only the keys it sets)."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as fh:
+            cfg = tomllib.load(fh)
+    except OSError as exc:
+        raise InvalidParameterError(f"--config {path}: cannot read it ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidParameterError(f"--config {path}: not valid TOML ({exc})") from None
+    from flexjoint.errors import reject_unknown
+
+    reject_unknown(cfg, _ARM_CONFIG_KEYS, context=f"--config {path} (arm-track sweep)")
+    base: dict = {}
+    for key, value in cfg.items():
+        opt = _ARM_CONFIG_KEYS[key]
+        if key in ("start_deg", "goal_deg"):
+            values = value if isinstance(value, list) else [value]
+            for j, v in enumerate(values, start=1):
+                base[f"{opt}.{j}"] = v
+        elif key == "damping" and isinstance(value, list):
+            if len(set(value)) != 1:
+                raise InvalidParameterError(
+                    f"--config {path}: damping must be one value for every joint in a sweep "
+                    f"(arm.damping), got {value!r}")
+            base[opt] = value[0]
+        else:
+            base[opt] = value
+    return base
 
 
 def _config_base(path) -> dict:
@@ -100,6 +145,14 @@ def _estimate(design, chunk_size, info):
                          kept_columns=len(design.swept) + 10,
                          input_columns=len(design.swept) + 10, workers=info.workers,
                          in_process=info.kind == "local")
+    if design.command == "arm-track":
+        # measured per run on this machine (2026-12-15): planar2 ~16 ms (fixed-time, 3 s),
+        # ur5 ~2.5 s, i.e. ~10x and ~1500x the single-joint step model of the estimate
+        from dataclasses import replace
+
+        robots = {v for k, vs in design.grid if k == "arm.robot" for v in vs} or {
+            design.base.get("arm.robot", "planar2")}
+        return replace(est, time_s=(10.0 if robots == {"planar2"} else 1500.0) * est.time_s)
     method = design.base.get("simulation.method", "auto")
     if method in ("rk4", "rk4-zoh", "scipy") or any(
             k == "simulation.method" and set(v) & {"rk4", "rk4-zoh", "scipy"}
@@ -117,18 +170,19 @@ def _sweep(args) -> int:
     from flexjoint.studies.runner import run_chunked, run_identity, tqdm_progress
     from flexjoint.studies.store import ChunkStore
     from flexjoint.studies.sweep import (
-        SWEEP_OPTIONS,
         SweepTask,
         column_name,
         decode_column,
         design_from_strings,
+        sweep_command,
         sweep_summary,
     )
 
+    command = sweep_command(args.sweep_command)
     if args.list_options:
         rows = {k: {"default": o.default, "unit": o.unit, **(
             {"choices": list(o.choices)} if o.choices else {})}
-            for k, o in SWEEP_OPTIONS.items()}
+            for k, o in command.options.items()}
         if args.json:
             emit_json(rows)
         else:
@@ -152,8 +206,13 @@ def _sweep(args) -> int:
 
             raise FlexjointError('writing runs.parquet needs pyarrow: pip install '
                                  '"flexjoint[studies]"') from None
-    base = _config_base(args.config) if args.config is not None else {}
-    design = design_from_strings(args.grid, args.random, args.set, args.samples, base=base)
+    if args.config is None:
+        base = {}
+    else:
+        base = (_arm_config_base(args.config) if args.sweep_command == "arm-track"
+                else _config_base(args.config))
+    design = design_from_strings(args.grid, args.random, args.set, args.samples, base=base,
+                                 command=args.sweep_command)
     quiet = args.quiet or args.json
     meta = {"design": design.to_dict()}
     with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler) as info:
@@ -196,7 +255,8 @@ def _sweep(args) -> int:
                   f"{row['max']:.4g}  (valid {row['n_valid']})")
     if "best_residual_run" in summary:
         b = summary["best_residual_run"]
-        print("  smallest residual: " + ", ".join(f"{k}={b[k]!r}" for k in design.swept))
+        print(f"  smallest {command.best_metric} {b[command.best_metric]:.4g} (run {b['run']}): "
+              + ", ".join(f"{k}={b[k]!r}" for k in design.swept))
     if args.out is not None:
         print(f"wrote {args.out / 'runs.parquet'}, summary.json and figures")
     return EXIT_OK
@@ -206,18 +266,19 @@ def _write_outputs(out, design, table, summary, column_name, decode_column) -> N
     from flexjoint.presentation.plotting.beyond import save_figure
     from flexjoint.presentation.plotting.studies import sweep_figure
     from flexjoint.studies.store import write_parquet
-    from flexjoint.studies.sweep import METRIC_COLUMNS, SWEEP_OPTIONS
+    from flexjoint.studies.sweep import sweep_command
 
+    command = sweep_command(design.command)
     cols = {"run": table["run"]}
     for k in design.swept:
-        cols[k] = decode_column(k, table[column_name(k)])
-    for k in METRIC_COLUMNS:
+        cols[k] = decode_column(k, table[column_name(k)], design.command)
+    for k in command.metrics:
         cols[k] = table[k]
     write_parquet(out / "runs.parquet", cols,
                   metadata={"flexjoint.study_hash": summary["run"]["config_hash"],
                             "flexjoint.seed": summary["seed"]})
-    units = {k: o.unit for k, o in SWEEP_OPTIONS.items()}
-    for metric in _FIGURE_METRICS:
+    units = {k: o.unit for k, o in command.options.items()}
+    for metric in command.figure_metrics:
         fig = sweep_figure(cols, metric, grid=design.grid, random=[k for k, _ in design.random],
                            samples=design.samples, columns={k: k for k in design.swept},
                            units=units, title=f"sweep: {design.n_runs} runs")

@@ -44,6 +44,9 @@ from flexjoint.studies.sampling import Distribution, LogUniform, Normal, Uniform
 __all__ = [
     "SWEEP_OPTIONS",
     "METRIC_COLUMNS",
+    "COMMANDS",
+    "SweepCommand",
+    "sweep_command",
     "SweepDesign",
     "SweepTask",
     "parse_grid",
@@ -116,16 +119,52 @@ METRIC_COLUMNS = ("convergence_time_s", "reaching_time_s", "peak_control_input",
                   "residual_vibration_amplitude_rad", "chattering_index", "iae", "diverged")
 
 
-def _key(name: str) -> str:
+@dataclass(frozen=True)
+class SweepCommand:
+    """What a sweep runs: the command's options, result columns and how to run a group.
+
+    ``group_key(row)`` says which runs of a chunk may share one call of ``run_group(rows)``
+    (a batch); ``run_group`` returns ``{metric: array}`` for :attr:`metrics` (``diverged``
+    last); ``check(design)`` rejects designs that would make some run invalid.
+    """
+
+    name: str
+    options: Mapping[str, _Opt]
+    aliases: Mapping[str, str]
+    metrics: tuple[str, ...]
+    group_key: Any
+    run_group: Any
+    check: Any
+    best_metric: str
+    figure_metrics: tuple[str, ...]
+
+
+#: commands a sweep can run (``arm-track`` registers itself from
+#: :mod:`flexjoint.studies.arm_sweep` on first use)
+COMMANDS: dict[str, SweepCommand] = {}
+
+
+def sweep_command(name: str) -> SweepCommand:
+    """The :class:`SweepCommand` called ``name`` (``"track"`` or ``"arm-track"``)."""
+    if name == "arm-track" and name not in COMMANDS:
+        from flexjoint.studies import arm_sweep  # noqa: F401 - registers "arm-track"
+    if name not in COMMANDS:
+        raise InvalidParameterError(
+            f"a sweep runs one of {', '.join(map(repr, ('track', 'arm-track')))}, got {name!r}")
+    return COMMANDS[name]
+
+
+def _key(name: str, command: str = "track") -> str:
+    cmd = sweep_command(command)
     name = name.strip()
-    name = _ALIASES.get(name, name)
-    if name not in SWEEP_OPTIONS:
-        reject_unknown([name], SWEEP_OPTIONS, context="sweep options (section.key)")
+    name = cmd.aliases.get(name, name)
+    if name not in cmd.options:
+        reject_unknown([name], cmd.options, context=f"{command} sweep options (section.key)")
     return name
 
 
-def _check_value(key: str, value: Any) -> Any:
-    opt = SWEEP_OPTIONS[key]
+def _check_value(key: str, value: Any, command: str = "track") -> Any:
+    opt = sweep_command(command).options[key]
     if opt.kind == "choice":
         v = str(value).strip().lower().replace("_", "-") if key == "controller.kind" else \
             str(value).strip().lower()
@@ -158,22 +197,22 @@ def _check_value(key: str, value: Any) -> Any:
     return v
 
 
-def _split(text: str, what: str) -> tuple[str, str]:
+def _split(text: str, what: str, command: str = "track") -> tuple[str, str]:
     if not isinstance(text, str) or "=" not in text:
         raise InvalidParameterError(
             f"{what} must look like section.key=VALUES (e.g. controller.Ts=0.5:2:16), got "
             f"{text!r}")
     key, _, val = text.partition("=")
-    return _key(key), val.strip()
+    return _key(key, command), val.strip()
 
 
-def parse_grid(text: str) -> tuple[str, list[Any]]:
+def parse_grid(text: str, command: str = "track") -> tuple[str, list[Any]]:
     """``"controller.Ts=0.5:2:16"`` -> ``("controller.Ts", [16 values])``; also ``a,b,c``."""
-    key, val = _split(text, "--grid")
-    opt = SWEEP_OPTIONS[key]
+    key, val = _split(text, "--grid", command)
+    opt = sweep_command(command).options[key]
     parts = val.split(":")
     if len(parts) == 3 and opt.kind not in ("choice", "bool"):
-        lo, hi = (_check_value(key, p) for p in parts[:2])
+        lo, hi = (_check_value(key, p, command) for p in parts[:2])
         try:
             n = int(parts[2])
         except ValueError:
@@ -183,36 +222,36 @@ def parse_grid(text: str) -> tuple[str, list[Any]]:
         if not 1 <= n <= 100_000:
             raise InvalidParameterError(f"--grid {text!r}: N must be in [1, 100000], got {n}")
         values = np.linspace(lo, hi, n).tolist() if n > 1 else [lo]
-        return key, [_check_value(key, v) for v in values]
+        return key, [_check_value(key, v, command) for v in values]
     if len(parts) != 1 or not val:
         raise InvalidParameterError(
             f"--grid {text!r}: give LO:HI:N (N evenly spaced values) or a list v1,v2,...")
-    values = [_check_value(key, v) for v in val.split(",")]
+    values = [_check_value(key, v, command) for v in val.split(",")]
     if len(set(map(repr, values))) != len(values):
         raise InvalidParameterError(f"--grid {text!r} repeats a value")
     return key, values
 
 
-def parse_random(text: str) -> tuple[str, Distribution]:
+def parse_random(text: str, command: str = "track") -> tuple[str, Distribution]:
     """``"plant.J_l=uniform:6:10"`` -> ``("plant.J_l", Uniform(6, 10))`` (numeric options)."""
-    key, val = _split(text, "--random")
-    if SWEEP_OPTIONS[key].kind in ("choice", "bool"):
+    key, val = _split(text, "--random", command)
+    if sweep_command(command).options[key].kind in ("choice", "bool"):
         raise InvalidParameterError(
             f"--random {key}: only numeric options can be drawn; use --grid {key}=a,b")
     dist = parse_distribution(val)
     for end in _support(dist):
         try:
-            _check_value(key, end)
+            _check_value(key, end, command)
         except InvalidParameterError as exc:
             raise InvalidParameterError(
                 f"--random {text!r} can draw values outside the valid range ({exc})") from None
     return key, dist
 
 
-def parse_setting(text: str) -> tuple[str, Any]:
+def parse_setting(text: str, command: str = "track") -> tuple[str, Any]:
     """``"simulation.dt=1e-3"`` -> ``("simulation.dt", 0.001)`` (a fixed base value)."""
-    key, val = _split(text, "--set")
-    return key, _check_value(key, val)
+    key, val = _split(text, "--set", command)
+    return key, _check_value(key, val, command)
 
 
 def _support(dist: Distribution) -> tuple[float, float]:
@@ -230,17 +269,20 @@ class SweepDesign:
     Attributes
     ----------
     base : dict
-        Value of every option of :data:`SWEEP_OPTIONS` not swept.
+        Value of every option of the command (:data:`SWEEP_OPTIONS` for ``track``) not swept.
     grid : tuple of (key, tuple of values)
     random : tuple of (key, Distribution)
     samples : int
         Random draws per grid point (1 without random axes).
+    command : {"track", "arm-track"}
+        What every run is (:func:`sweep_command`).
     """
 
     base: dict
     grid: tuple[tuple[str, tuple[Any, ...]], ...] = ()
     random: tuple[tuple[str, Distribution], ...] = ()
     samples: int = 1
+    command: str = "track"
 
     def __post_init__(self) -> None:
         keys = [k for k, _ in self.grid] + [k for k, _ in self.random]
@@ -251,7 +293,7 @@ class SweepDesign:
         if self.samples > 1 and not self.random:
             raise InvalidParameterError(
                 "--samples N > 1 needs a --random axis (a grid point is deterministic)")
-        self._check_pairs()
+        sweep_command(self.command).check(self)
 
     @property
     def n_grid(self) -> int:
@@ -274,8 +316,12 @@ class SweepDesign:
                 return _support(d)
         return self.base[key], self.base[key]
 
+    def value_range(self, key: str) -> tuple[Any, Any]:
+        """Smallest and largest value ``key`` takes in the design."""
+        return self._range(key)
+
     def _check_pairs(self) -> None:
-        """Relations between options that every run must satisfy (checked on the ranges)."""
+        """Relations between ``track`` options that every run must satisfy (on the ranges)."""
         if "fixed-time" in self._range("controller.kind"):
             ts_lo, _ = self._range("controller.Ts")
             _, te_hi = self._range("controller.Te")
@@ -301,9 +347,12 @@ class SweepDesign:
             raise InvalidParameterError("trajectory.eta0_deg and etaf_deg must differ")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"base": dict(self.base), "grid": [[k, list(v)] for k, v in self.grid],
-                "random": [[k, d.spec()] for k, d in self.random], "samples": self.samples,
-                "n_runs": self.n_runs}
+        out = {"base": dict(self.base), "grid": [[k, list(v)] for k, v in self.grid],
+               "random": [[k, d.spec()] for k, d in self.random], "samples": self.samples,
+               "n_runs": self.n_runs}
+        if self.command != "track":         # (track designs keep their recorded identity)
+            out["command"] = self.command
+        return out
 
     def rows(self, start: int, stop: int, rng: np.random.Generator | None) -> dict[str, list]:
         """Option values of runs ``start..stop-1`` (``{key: list}``; random from ``rng``)."""
@@ -328,16 +377,17 @@ class SweepDesign:
 
 def design_from_strings(grid: Sequence[str] = (), random: Sequence[str] = (),
                         settings: Sequence[str] = (), samples: int | None = None,
-                        base: Mapping[str, Any] | None = None) -> SweepDesign:
+                        base: Mapping[str, Any] | None = None,
+                        command: str = "track") -> SweepDesign:
     """Build a :class:`SweepDesign` from CLI strings (``--grid``, ``--random``, ``--set``)."""
-    values = {k: o.default for k, o in SWEEP_OPTIONS.items()}
+    values = {k: o.default for k, o in sweep_command(command).options.items()}
     for k, v in (base or {}).items():
-        values[_key(k)] = _check_value(_key(k), v)
+        values[_key(k, command)] = _check_value(_key(k, command), v, command)
     for s in settings:
-        k, v = parse_setting(s)
+        k, v = parse_setting(s, command)
         values[k] = v
-    g = tuple((k, tuple(v)) for k, v in map(parse_grid, grid))
-    r = tuple(parse_random(s) for s in random)
+    g = tuple((k, tuple(v)) for k, v in (parse_grid(x, command) for x in grid))
+    r = tuple(parse_random(x, command) for x in random)
     if not g and not r:
         raise InvalidParameterError(
             "nothing to sweep: give at least one --grid section.key=LO:HI:N or --random "
@@ -345,7 +395,7 @@ def design_from_strings(grid: Sequence[str] = (), random: Sequence[str] = (),
     n = (1 if not r else 100) if samples is None else check_int("--samples", samples)
     swept = {k for k, _ in g} | {k for k, _ in r}
     return SweepDesign(base={k: v for k, v in values.items() if k not in swept}, grid=g,
-                       random=r, samples=n)
+                       random=r, samples=n, command=command)
 
 
 # ------------------------------------------------------------------------------ running
@@ -474,8 +524,8 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     return m
 
 
-def _encode(key: str, values: list) -> np.ndarray:
-    opt = SWEEP_OPTIONS[key]
+def _encode(key: str, values: list, command: str = "track") -> np.ndarray:
+    opt = sweep_command(command).options[key]
     if opt.kind == "choice":
         return np.array([opt.choices.index(v) for v in values], dtype=np.int64)
     if opt.kind == "bool":
@@ -483,9 +533,9 @@ def _encode(key: str, values: list) -> np.ndarray:
     return np.asarray(values, dtype=float)
 
 
-def decode_column(key: str, values: np.ndarray) -> np.ndarray:
+def decode_column(key: str, values: np.ndarray, command: str = "track") -> np.ndarray:
     """Chunk column -> values (choice options are stored as their index)."""
-    opt = SWEEP_OPTIONS[key]
+    opt = sweep_command(command).options[key]
     if opt.kind == "choice":
         return np.array(opt.choices, dtype=object)[np.asarray(values, dtype=np.int64)]
     return values
@@ -504,22 +554,20 @@ class SweepTask:
 
     def __call__(self, chunk) -> dict[str, np.ndarray]:
         d = self.design
+        cmd = sweep_command(d.command)
         values = d.rows(chunk.start, chunk.stop, chunk.rng if d.random else None)
         n = chunk.size
         rows = [{k: values[k][i] for k in values} for i in range(n)]
         groups: dict[tuple, list[int]] = {}
         for i, r in enumerate(rows):
-            key = (r["controller.kind"], r["simulation.dt"], r["simulation.duration"],
-                   r["simulation.method"], r["simulation.initial_condition"],
-                   r["simulation.gravity_compensation"])
-            groups.setdefault(key, []).append(i)
+            groups.setdefault(cmd.group_key(r), []).append(i)
         out: dict[str, np.ndarray] = {"run": np.arange(chunk.start, chunk.stop)}
         for k in d.swept:
-            out[column_name(k)] = _encode(k, values[k])
+            out[column_name(k)] = _encode(k, values[k], d.command)
         res = {k: (np.zeros(n, dtype=bool) if k == "diverged" else np.full(n, np.nan))
-               for k in METRIC_COLUMNS}
+               for k in cmd.metrics}
         for idx in groups.values():
-            m = _run_group([rows[i] for i in idx])
+            m = cmd.run_group([rows[i] for i in idx])
             for k, v in m.items():
                 res[k][idx] = v
         out.update(res)
@@ -528,9 +576,10 @@ class SweepTask:
 
 def sweep_summary(design: SweepDesign, table: Mapping[str, np.ndarray]) -> dict[str, Any]:
     """Per-metric statistics over all runs and the best run of the residual amplitude."""
+    cmd = sweep_command(design.command)
     out: dict[str, Any] = {"n_runs": design.n_runs,
                            "diverged": int(np.sum(table["diverged"])), "metrics": {}}
-    for k in METRIC_COLUMNS[:-1]:
+    for k in cmd.metrics[:-1]:
         v = np.asarray(table[k], dtype=float)
         ok = v[np.isfinite(v)]
         row: dict[str, Any] = {"n_valid": int(ok.size)}
@@ -538,13 +587,14 @@ def sweep_summary(design: SweepDesign, table: Mapping[str, np.ndarray]) -> dict[
             row.update(mean=float(ok.mean()), std=float(ok.std()), min=float(ok.min()),
                        p50=float(np.percentile(ok, 50)), max=float(ok.max()))
         out["metrics"][k] = row
-    amp = np.asarray(table["residual_vibration_amplitude_rad"], dtype=float)
+    amp = np.asarray(table[cmd.best_metric], dtype=float)
     if np.isfinite(amp).any():
         i = int(np.nanargmin(amp))
         out["best_residual_run"] = {
-            "run": i, **{k: _jsonable(decode_column(k, table[column_name(k)][i: i + 1])[0])
+            "run": i, **{k: _jsonable(decode_column(k, table[column_name(k)][i: i + 1],
+                                                    design.command)[0])
                          for k in design.swept},
-            "residual_vibration_amplitude_rad": float(amp[i])}
+            cmd.best_metric: float(amp[i])}
     return out
 
 
@@ -568,3 +618,16 @@ def run_sweep(design: SweepDesign, *, seed: int = 0, store=None, out_dir=None,
 def grid_points(design: SweepDesign) -> list[tuple]:
     """Every grid point (cartesian product, last axis fastest)."""
     return list(itertools.product(*[v for _, v in design.grid]))
+
+
+def _track_group_key(r: Mapping[str, Any]) -> tuple:
+    return (r["controller.kind"], r["simulation.dt"], r["simulation.duration"],
+            r["simulation.method"], r["simulation.initial_condition"],
+            r["simulation.gravity_compensation"])
+
+
+COMMANDS["track"] = SweepCommand(
+    name="track", options=SWEEP_OPTIONS, aliases=_ALIASES, metrics=METRIC_COLUMNS,
+    group_key=_track_group_key, run_group=lambda rows: _run_group(rows),
+    check=SweepDesign._check_pairs, best_metric="residual_vibration_amplitude_rad",
+    figure_metrics=("residual_vibration_amplitude_rad", "convergence_time_s"))

@@ -2,7 +2,8 @@
 
 :func:`sweep_figure` draws one metric of a sweep table against the swept options: a
 heat map over the first two grid axes (mean over the other axes and replicates), a line
-(mean with min-max band) for one grid axis, or a scatter against the first random axis.
+(mean with min-max band) for one numeric grid axis — one line per value of the categorical
+grid axes (e.g. ``controller.kind``) —, or a scatter against the first random axis.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ _LABELS = {
     "iae": ("IAE [rad·s]", 1.0),
     "chattering_index": ("chattering index [rad/s²]", 1.0),
     "residual_vibration_mean_rad": ("residual vibration mean [mrad]", 1e3),
+    "residual_vibration_rad": ("residual vibration (largest joint) [rad]", 1.0),
 }
 
 
@@ -76,15 +78,28 @@ def sweep_figure(table: Mapping[str, np.ndarray], metric: str, *,
         kx, vx = numeric[0]
         x = np.asarray(table[columns[kx]], dtype=float)
         xs = np.asarray(vx, dtype=float)
-        groups = [v[x == xv] for xv in xs]
-        with np.errstate(all="ignore"):
-            mean = np.array([np.nanmean(g) if np.isfinite(g).any() else np.nan for g in groups])
-            lo = np.array([np.nanmin(g) if np.isfinite(g).any() else np.nan for g in groups])
-            hi = np.array([np.nanmax(g) if np.isfinite(g).any() else np.nan for g in groups])
-        ax.plot(xs, mean, "o-", label="mean")
-        if samples > 1:
-            ax.fill_between(xs, lo, hi, alpha=0.25, label="min–max over replicates")
+        # categorical grid axes (controller.kind, ...) get a line each instead of a pooled mean
+        cats = [k for k, _ in grid if k != kx]
+        keys = (list(zip(*[np.asarray(table[columns[k]]).tolist() for k in cats], strict=True))
+                if cats else [()] * v.size)
+        for combo in dict.fromkeys(keys):
+            sel = np.array([kk == combo for kk in keys], dtype=bool)
+            groups = [v[sel & (x == xv)] for xv in xs]
+            with np.errstate(all="ignore"):
+                mean = np.array([np.nanmean(g) if np.isfinite(g).any() else np.nan
+                                 for g in groups])
+                lo = np.array([np.nanmin(g) if np.isfinite(g).any() else np.nan for g in groups])
+                hi = np.array([np.nanmax(g) if np.isfinite(g).any() else np.nan for g in groups])
+            name = ", ".join(f"{k}={c}" for k, c in zip(cats, combo, strict=True)) or "mean"
+            line, = ax.plot(xs, mean, "o-", label=name if cats else "mean")
+            if samples > 1:
+                ax.fill_between(xs, lo, hi, alpha=0.25, color=line.get_color(),
+                                label="min–max over replicates" if not cats else None)
+        if samples > 1 or cats:
             ax.legend()
+        ok = v[np.isfinite(v)]
+        if ok.size and ok.min() > 0 and ok.max() / ok.min() > 1e3:
+            ax.set_yscale("log")            # e.g. residuals from 1e-11 to 1e-2 rad
         ax.set_xlabel(_axis_label(kx, units))
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
