@@ -151,3 +151,14 @@ def test_config_file_sets_options_and_cli_wins(capsys, tmp_path):
     opt.write_text('[trajectory]\nkind = "cubic"\n')
     code, _, err = run(capsys, "optimize", "--config", str(opt))
     assert code == 2 and "HOTP only" in err
+
+
+def test_closed_pipe_is_a_quiet_exit():
+    """``flexjoint ... | head``: the reader closes the pipe early; the CLI stops quietly with
+    141 (SIGPIPE's exit status, as Unix tools), no 'internal error' line."""
+    p = subprocess.Popen([sys.executable, "-m", "flexjoint", "sweep", "--list-options"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()                          # nobody reads: the first write breaks the pipe
+    with p.stderr:
+        err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 141 and err == "", err
