@@ -86,74 +86,11 @@ def timeit(fn, repeats: int, *, warm: int = 1) -> float:
 
 # ------------------------------------------------------------------------ plain-Python peers
 def make_rhs(kind: str, p: JointParams = P, ref: HOTP = REF):
-    """Plain-Python (math module) closed-loop RHS, the fair fast-Python peer implementation."""
-    K, J_m, J_l, Mgl = p.K, p.J_m, p.J_l, p.Mgl
-    c = list(ref.coefficients)
-    d1 = [k * c[k] for k in range(1, len(c))]
-    d2 = [k * d1[k] for k in range(1, len(d1))]
-    t_f, s0, s1 = ref.t_f, ref.start, ref.end
-    amp = s1 - s0
+    """Plain-Python (math module) closed-loop RHS, the fair fast-Python peer implementation
+    (:func:`flexjoint.testing.plain_closed_loop`)."""
+    from flexjoint.testing import plain_closed_loop
 
-    def horner(cs, x):
-        acc = 0.0
-        for v in reversed(cs):
-            acc = acc * x + v
-        return acc
-
-    def reference(t):
-        if t < 0.0:
-            return s0, 0.0, 0.0
-        if t > t_f:
-            return s1, 0.0, 0.0
-        x = t / t_f
-        return s0 + amp * horner(c, x), amp * horner(d1, x) / t_f, amp * horner(d2, x) / t_f**2
-
-    def sig(x, q):
-        return math.copysign(abs(x) ** q, x) if x != 0.0 else 0.0
-
-    if kind == "fixed":
-        al, xi, al_s = FIXED.alpha, FIXED.xi, FIXED.alpha_s
-        a, b = FIXED.fe1_coefficients
-        cc, ks, lxi = FIXED.c, FIXED.k_s, math.log(FIXED.xi)
-
-        def rhs(t, y):
-            x1, x2, x3, x4 = y
-            r, rd, rdd = reference(t)
-            e1 = r - x3
-            e2 = rd - x4
-            sp = K * (x3 - x1)
-            phi = K / J_m * (x3 - x1) + rdd
-            ae = abs(e1)
-            if ae <= xi:
-                xp = xi**ae
-                f = a * sig(e1, 2 - al) + b * e1 * xp
-                fp = a * (2 - al) * ae ** (1 - al) + b * xp * (1 + ae * lxi)
-            else:
-                f = sig(e1, 1 - al)
-                fp = (1 - al) * ae ** (-al)
-            s = e2 + cc * (f + sig(e1, 1 + al))
-            u = (-phi - cc * (fp + (1 + al) * ae**al) * e2
-                 - ks * (sig(s, 1 + al_s) + sig(s, 1 - al_s)))
-            tau = -J_m * u
-            return [x2, (sp - Mgl * math.sin(x1)) / J_l, x4, (tau - sp) / J_m]
-    else:
-        q1, q2, a1, a2 = FINITE.q1, FINITE.q2, FINITE.alpha1, FINITE.alpha2
-        k1, k2, om = FINITE.kappa1, FINITE.kappa2, FINITE.omega
-
-        def rhs(t, y):
-            x1, x2, x3, x4, z = y
-            r, rd, rdd = reference(t)
-            e1 = r - x3
-            e2 = rd - x4
-            sp = K * (x3 - x1)
-            phi = K / J_m * (x3 - x1) + rdd
-            zd = q1 * sig(e1, a1) + q2 * sig(e2, a2)
-            s = e2 + z
-            u = -phi - zd - k1 * math.tanh(0.5 * om * s) - k2 * s
-            tau = -J_m * u
-            return [x2, (sp - Mgl * math.sin(x1)) / J_l, x4, (tau - sp) / J_m, zd]
-
-    return rhs, reference
+    return plain_closed_loop(p, FIXED if kind == "fixed" else FINITE, ref)
 
 
 def e1_of(reference, t, theta):
@@ -248,7 +185,8 @@ TUNED_KW = {"solver": "dop853-compiled", "rtol": 5e-8, "atol": 5e-10, "dt": 0.01
 def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
     """What a user gets: ``flexjoint.simulate(P, FixedTimeNTSMC(), plan, (0, 5))`` with no
     solver argument (issue 13), against LSODA and python-control, in ``rounds`` repeated
-    rounds (each: median of the flexjoint calls, median of the peer calls); the ratio's
+    rounds (each: ``repeats`` interleaved blocks of 10 calls of each flexjoint variant and
+    one call of each peer; medians over the round); the ratio's
     min / median / max over the rounds are reported. Beside it: the same call with the
     derived histories read (``u`` and ``e1``, computed lazily on first access), and the
     tuned call :data:`TUNED_KW` (the peers' output grid)."""
@@ -290,11 +228,25 @@ def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
         pass
     fj_times, rd_times, tu_times, ls_times, pc_times = [], [], [], [], []
     r_ls, r_pc, r_ls_tu, r_pc_tu = [], [], [], []
+    def lsoda():
+        return scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL)
+
+    for fn in (fj, fj_read, fj_tuned, lsoda) + ((pc,) if pc is not None else ()):
+        fn()                                    # warm
     for _ in range(rounds):
-        f = timeit(fj, repeats * 10)
-        fr = timeit(fj_read, repeats * 10)
-        ft = timeit(fj_tuned, repeats * 10)
-        ls = timeit(lambda: scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL), repeats)
+        # interleaved: each block runs every contender once (flexjoint 10 times), so a burst
+        # of machine noise hits all of them alike instead of one contender's whole sample
+        samples: dict[str, list[float]] = {"fj": [], "fr": [], "ft": [], "ls": [], "pc": []}
+        for _b in range(repeats):
+            for key, fn, n in (("fj", fj, 10), ("fr", fj_read, 10), ("ft", fj_tuned, 10),
+                               ("ls", lsoda, 1), ("pc", pc, 1)):
+                if fn is None:
+                    continue
+                for _i in range(n):
+                    t_ = time.perf_counter()
+                    fn()
+                    samples[key].append(time.perf_counter() - t_)
+        f, fr, ft, ls = (statistics.median(samples[k]) for k in ("fj", "fr", "ft", "ls"))
         fj_times.append(f)
         rd_times.append(fr)
         tu_times.append(ft)
@@ -302,7 +254,7 @@ def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
         r_ls.append(ls / f)
         r_ls_tu.append(ls / ft)
         if pc is not None:
-            p_s = timeit(pc, repeats)
+            p_s = statistics.median(samples["pc"])
             pc_times.append(p_s)
             r_pc.append(p_s / f)
             r_pc_tu.append(p_s / ft)
