@@ -174,7 +174,7 @@ def montecarlo_figure(histograms: dict[str, dict[str, dict[str, list[float]]]], 
     fig = Figure(figsize=(w, h))
     axes = fig.subplots(nrow, ncol, squeeze=False)
     top = 1.0 - (0.45 if title else 0.15) / h
-    fig.subplots_adjust(left=0.75 / w, right=1.0 - 0.15 / w, bottom=0.5 / h, top=top,
+    fig.subplots_adjust(left=0.75 / w, right=1.0 - 0.45 / w, bottom=0.5 / h, top=top,
                         wspace=0.3, hspace=0.45)
     for i, (ctrl, hs) in enumerate(histograms.items()):
         for k, (ax, m) in enumerate(zip(axes[i], metrics, strict=False)):
