@@ -314,7 +314,7 @@ def sincos(x):
     return -cs, sn
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def comb_disturbance(t, dist, step_on):
     """Motor-side disturbance [N·m] of a packed study row at ``t`` (step on iff ``step_on``).
 
