@@ -34,7 +34,10 @@ mode : int
 gains : float64[2, 9]
     Per joint, as ``closed_loop``: ``(0, α, ξ, a, b, c, α_s, k_s, ln ξ)`` (fixed-time) or
     ``(1, q1, q2, α1, α2, κ1, κ2, ω, 0)`` (finite-time), ``(2, k_p, k_d, g_j, B̂_j, 0...)``
-    (PD + gravity at the goal, Tomei 1991: ``u = −(g_j + k_p e1 + k_d e2)/B̂_j``).
+    (PD + gravity at the goal, Tomei 1991: ``u = −(g_j + k_p e1 + k_d e2)/B̂_j``),
+    ``(3, k_p, k_d, ff, 0...)`` (motor PD + feed-forward,
+    :class:`~flexjoint.control.pd_feedforward.MotorPDFeedforward`: ``τ = k_p e1 + k_d e2 +
+    ff·(B̂ θ̈_ref + K̂(θ_ref − q_d) + F̂_m θ̇_ref)``, ``u = −τ/B̂``; ``ff`` 0 or 1).
 
 Outputs: ``out_y (m, 10)`` and ``out_aux (m, 8)`` = ``(τ1, τ2, s1, s2, e1_1, e1_2, e2_1, e2_2)``
 (``τ`` before saturation; compare with the limits to see clipping).
@@ -229,7 +232,16 @@ def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work):
         drift = (model[5 + j] * (th - y[j]) + model[9 + j] * (thd - y[2 + j])
                  + model[13 + j] * thd) / model[7 + j]
         phi = work[12 + 3 * j] + drift
-        u, s, zd = _joint_law(gains, j, e1, e2, y[8 + j], phi)
+        if gains[j, 0] == 3.0:
+            # motor PD + the reference's feed-forward B̂θ̈_d + K̂(θ_d − q_d) + F̂_m θ̇_d
+            tq = gains[j, 1] * e1 + gains[j, 2] * e2
+            if gains[j, 3] != 0.0:
+                tq += (model[7 + j] * work[12 + 3 * j]
+                       + model[5 + j] * (work[10 + 3 * j] - work[5 * j])
+                       + model[13 + j] * work[11 + 3 * j])
+            u, s, zd = -tq / model[7 + j], 0.0, 0.0
+        else:
+            u, s, zd = _joint_law(gains, j, e1, e2, y[8 + j], phi)
         tau = -model[7 + j] * u
         dy[8 + j] = zd
         aux[j] = tau
@@ -332,6 +344,7 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
     _chain_reference(t, refc, refs, mode, model, chain, n, ref)
     tau = np.empty(n)
     spring = np.empty(n)
+    pj = np.empty(5)
     for j in range(n):
         th = y[2 * n + j]
         thd = y[3 * n + j]
@@ -340,7 +353,16 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
         drift = (model[j] * (th - y[j]) + model[2 * n + j] * (thd - y[n + j])
                  + model[4 * n + j] * thd) / model[n + j]
         phi = ref[j, 2] + drift
-        u, s, zd = _joint_law(gains, j, e1, e2, y[4 * n + j], phi)
+        if gains[j, 0] == 3.0:
+            # motor PD + the reference's feed-forward B̂θ̈_d + K̂(θ_d − q_d) + F̂_m θ̇_d
+            tq = gains[j, 1] * e1 + gains[j, 2] * e2
+            if gains[j, 3] != 0.0:
+                _plan(t, refc, refs, j, pj)
+                tq += (model[n + j] * ref[j, 2] + model[j] * (ref[j, 0] - pj[0])
+                       + model[4 * n + j] * ref[j, 1])
+            u, s, zd = -tq / model[n + j], 0.0, 0.0
+        else:
+            u, s, zd = _joint_law(gains, j, e1, e2, y[4 * n + j], phi)
         tq = -model[n + j] * u
         dy[4 * n + j] = zd
         aux[j] = tq
@@ -619,9 +641,17 @@ def pack_gains(controller, joint: int = 0) -> np.ndarray:
     :class:`~flexjoint.control.pd_gravity.PDGravity` (kind 2: ``(2, k_p, k_d, g_j, B_j)``).
     """
     from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
     from flexjoint.control.pd_gravity import PDGravity
     from flexjoint.errors import InvalidParameterError
 
+    if isinstance(controller, MotorPDFeedforward):
+        def pick(a):
+            return float(a[joint] if a.size > joint else a[-1])
+
+        ff = 0.0 if controller.reference is None else 1.0
+        return np.array([3.0, pick(controller.kp), pick(controller.kd), ff, 0.0, 0.0, 0.0,
+                         0.0, 0.0])
     if isinstance(controller, PDGravity):
         b = controller.motor_inertia
         b = b[joint] if b.size > joint else b[-1]

@@ -188,13 +188,15 @@ def modes_along_path(arm, link_plan, t=None, *, n: int = 50) -> PathModes:
 
 
 # ----------------------------------------------------------------------- closed-loop modes
-def make_arm_controller(name, model, goal):
+def make_arm_controller(name, model, goal, reference=None):
     """A controller by name (:data:`~flexjoint.optimize.arm_problem.CONTROLLERS`) for ``model``.
 
     ``"fixed-time"`` and ``"finite-time"``: the NTSMC laws with their default gains (the
     doubtful-setting warning of the paper's gains is silenced); ``"pd-gravity"``:
-    :meth:`PDGravity.for_arm` regulating to ``goal``. A Controller instance is returned as is;
-    ``"open-loop"`` has no controller (``None``).
+    :meth:`PDGravity.for_arm` regulating to ``goal``; ``"pd-feedforward"``:
+    :meth:`MotorPDFeedforward.for_arm` (collocated motor PD, ``K_p = 10 K̂``, ζ = 0.7, plus
+    ``reference.torque(t)``, the plan's nominal feed-forward). A Controller instance is
+    returned as is; ``"open-loop"`` has no controller (``None``).
     """
     from flexjoint.control.base import Controller
 
@@ -214,9 +216,15 @@ def make_arm_controller(name, model, goal):
             return FiniteTimeNTSMC()
         if name == "pd-gravity":
             return PDGravity.for_arm(model, goal)
+        if name == "pd-feedforward":
+            from flexjoint.control.pd_feedforward import MotorPDFeedforward
+
+            if reference is not None and not callable(getattr(reference, "torque", None)):
+                reference = None
+            return MotorPDFeedforward.for_arm(model, reference)
     raise InvalidParameterError(
         f"controller must be a Controller or one of fixed-time, finite-time, pd-gravity, "
-        f"open-loop, got {name!r}")
+        f"pd-feedforward, open-loop, got {name!r}")
 
 
 @dataclass(frozen=True)
@@ -626,7 +634,7 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
                  "goal")
     settle = check_positive("settle", settle, unit="s")
     ideal = isinstance(controller, str) and controller == "ideal-motor"
-    ctrl = None if ideal else make_arm_controller(controller, model, goal)
+    ctrl = None if ideal else make_arm_controller(controller, model, goal, mref)
     if dt is None:
         dt = 1e-4 if getattr(ctrl, "name", "") == "finite-time" else 1e-3
     t1 = dur + settle

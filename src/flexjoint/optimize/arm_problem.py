@@ -32,7 +32,7 @@ __all__ = ["ArmMove", "ArmPlan", "CONTROLLERS"]
 
 #: closed-loop controllers of an arm move (``"open-loop"``: the nominal feed-forward torque of
 #: the motor reference replayed without feedback)
-CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity", "open-loop")
+CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity", "pd-feedforward", "open-loop")
 
 
 def _joint_limits(arm):

@@ -10,7 +10,8 @@
 They run an :class:`~flexjoint.models.arm.ElasticJointArm` over
 :class:`~flexjoint.models.links.Planar2Links` (closed form) or
 :class:`~flexjoint.models.links.URDFLinks` (compiled serial chain), one run (no batch), no
-disturbance, one controller (fixed-time NTSMC, finite-time NTSMC or PD + gravity) shared by
+disturbance, one controller (fixed-time NTSMC, finite-time NTSMC, PD + gravity or motor PD +
+feed-forward) shared by
 the joints, and a joint-space plan of polynomial trajectories with ``feedforward="none"`` or
 ``"static"``, or an :class:`~flexjoint.trajectories.arm_feedforward.ArmMotorReference` (exact,
 static or none) with ``feedforward="none"``. :meth:`ArmBackend.supports` says why not otherwise.
@@ -65,6 +66,7 @@ class ArmBackend(Backend):
     def supports(self, problem) -> str | None:
         from flexjoint.control.finite_time import FiniteTimeNTSMC
         from flexjoint.control.fixed_time import FixedTimeNTSMC
+        from flexjoint.control.pd_feedforward import MotorPDFeedforward
         from flexjoint.control.pd_gravity import PDGravity
         from flexjoint.models.arm import ElasticJointArm
         from flexjoint.models.links import Planar2Links, URDFLinks
@@ -89,8 +91,20 @@ class ArmBackend(Backend):
         if not problem.disturbance_is_zero:
             return "disturbances"
         if len(problem.controllers) != 1 or not isinstance(
-                problem.controllers[0], (FixedTimeNTSMC, FiniteTimeNTSMC, PDGravity)):
-            return "controllers other than one FixedTimeNTSMC, FiniteTimeNTSMC or PDGravity"
+                problem.controllers[0], (FixedTimeNTSMC, FiniteTimeNTSMC, PDGravity,
+                                         MotorPDFeedforward)):
+            return ("controllers other than one FixedTimeNTSMC, FiniteTimeNTSMC, PDGravity or "
+                    "MotorPDFeedforward")
+        ctrl = problem.controllers[0]
+        if isinstance(ctrl, MotorPDFeedforward):
+            # the kernel computes the feed-forward from the problem's own reference and model
+            if ctrl.reference is not None and ctrl.reference is not problem.trajectories[0]:
+                return "a MotorPDFeedforward whose feed-forward reference is not the tracked one"
+            if not np.allclose(np.broadcast_to(ctrl.motor_inertia, model.B.shape), model.B,
+                               rtol=1e-14, atol=0.0):
+                return "a MotorPDFeedforward whose motor_inertia is not the model's B"
+            if ctrl.reference is not None and not hasattr(ctrl.reference, "plan"):
+                return "a MotorPDFeedforward reference without a link plan"
         plan, why = _plan_and_mode(problem)
         if plan is None:
             return why
