@@ -103,7 +103,38 @@ def _horner(c, j, row, x):
 
 @njit(cache=True, inline="always")
 def _plan(t, refc, refs, j, out):
-    """Plan of joint ``j``: ``out[0..4] = q_d, q̇_d, q̈_d, q⃛_d, q⁗_d`` at ``t``."""
+    """Plan of joint ``j``: ``out[0..4] = q_d, q̇_d, q̈_d, q⃛_d, q⁗_d`` at ``t``.
+
+    A shaped joint (``refs[j, 4] = p > 0``, :func:`pack_plan`) is ``Σ_i A_i r(t − t_i)`` with
+    ``(t_i, A_i) = refs[j, 5 + 2i], refs[j, 6 + 2i]`` (``Σ A_i = 1``).
+    """
+    if refs.shape[1] > 4 and refs[j, 4] > 0.0:
+        p = int(refs[j, 4])
+        acc0 = 0.0
+        acc1 = 0.0
+        acc2 = 0.0
+        acc3 = 0.0
+        acc4 = 0.0
+        for i in range(p):
+            a = refs[j, 6 + 2 * i]
+            _plan_base(t - refs[j, 5 + 2 * i], refc, refs, j, out)
+            acc0 += a * out[0]
+            acc1 += a * out[1]
+            acc2 += a * out[2]
+            acc3 += a * out[3]
+            acc4 += a * out[4]
+        out[0] = acc0
+        out[1] = acc1
+        out[2] = acc2
+        out[3] = acc3
+        out[4] = acc4
+        return
+    _plan_base(t, refc, refs, j, out)
+
+
+@njit(cache=True, inline="always")
+def _plan_base(t, refc, refs, j, out):
+    """The polynomial (unshaped) plan of joint ``j`` (see :func:`_plan`)."""
     t_f = refs[j, 0]
     if t <= 0.0 or t >= t_f:
         out[0] = refs[j, 1] if t <= 0.0 else refs[j, 2]
@@ -672,25 +703,51 @@ def pack_gains(controller, joint: int = 0) -> np.ndarray:
         f"{type(controller).__name__}")
 
 
-def pack_plan(plan) -> tuple[np.ndarray, np.ndarray]:
-    """``(refc (n, 5, m), refs (n, 4))`` of a plan of polynomial trajectories."""
-    from flexjoint.errors import InvalidParameterError
+def compiled_trajectory(tr) -> bool:
+    """Whether the compiled arm kernels evaluate ``tr``: a polynomial trajectory, or a
+    :class:`~flexjoint.trajectories.shaping.ShapedTrajectory` of one (impulse train)."""
     from flexjoint.trajectories.polynomial import PolynomialTrajectory
+    from flexjoint.trajectories.shaping import ShapedTrajectory
+
+    if isinstance(tr, ShapedTrajectory):
+        return isinstance(tr.base, PolynomialTrajectory)
+    return isinstance(tr, PolynomialTrajectory)
+
+
+def pack_plan(plan) -> tuple[np.ndarray, np.ndarray]:
+    """``(refc (n, 5, m), refs (n, 4) or (n, 5 + 2p))`` of a plan of polynomial trajectories.
+
+    A :class:`~flexjoint.trajectories.shaping.ShapedTrajectory` of a polynomial base packs the
+    base in ``refc``/``refs[:, :4]`` and its impulses as ``refs[j, 4] = p`` followed by the
+    pairs ``(t_i, A_i)`` (``p`` = the largest train of the plan; unshaped joints ``p = 0``).
+    """
+    from flexjoint.errors import InvalidParameterError
+    from flexjoint.trajectories.shaping import ShapedTrajectory
 
     trajs = plan.trajectories
-    if not all(isinstance(tr, PolynomialTrajectory) for tr in trajs):
+    if not all(compiled_trajectory(tr) for tr in trajs):
         raise InvalidParameterError(
             "the compiled arm kernels need a plan of polynomial trajectories "
-            "(flat9, quintic, hotp, cubic)")
-    m = max(tr.coefficients.size for tr in trajs)
+            "(flat9, quintic, hotp, cubic) or of input-shaped polynomial trajectories")
+    bases = [tr.base if isinstance(tr, ShapedTrajectory) else tr for tr in trajs]
+    trains = [(np.asarray(tr.shaper.times, dtype=float), np.asarray(tr.shaper.amplitudes,
+                                                                    dtype=float))
+              if isinstance(tr, ShapedTrajectory) else None for tr in trajs]
+    p = max((tt[0].size for tt in trains if tt is not None), default=0)
+    m = max(tr.coefficients.size for tr in bases)
     refc = np.zeros((len(trajs), 5, m))
-    refs = np.zeros((len(trajs), 4))
-    for j, tr in enumerate(trajs):
+    refs = np.zeros((len(trajs), 4 if p == 0 else 5 + 2 * p))
+    for j, tr in enumerate(bases):
         c = tr.coefficients
         for k in range(5):
             d = np.polynomial.polynomial.polyder(c, k) if k < c.size else np.zeros(1)
             refc[j, k, :d.size] = d
-        refs[j] = (tr.t_f, tr.start, tr.end, tr.amplitude)
+        refs[j, :4] = (tr.t_f, tr.start, tr.end, tr.amplitude)
+        if trains[j] is not None:
+            times, amps = trains[j]
+            refs[j, 4] = times.size
+            refs[j, 5:5 + 2 * times.size:2] = times
+            refs[j, 6:6 + 2 * times.size:2] = amps
     return refc, refs
 
 

@@ -457,7 +457,7 @@ def _track_impl(args) -> int:
 
 
 # ---------------------------------------------------------------------------- arm compare
-_COMPARE_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity")
+_COMPARE_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity", "pd-feedforward")
 _COMPARE_KEYS = ("robot", "start_deg", "goal_deg", "tf", "controller", "torque_limit",
                  "planners", "seed", "settle", "stiffness_band", "payload_scale")
 
@@ -490,7 +490,9 @@ def _register_compare(sub) -> None:
                                       "%% of the quintic's peak torque at tf = 1.5 s)")
     c.add_argument("--controller", type=_choice(_COMPARE_CONTROLLERS), default=None,
                    metavar="{" + ",".join(_COMPARE_CONTROLLERS) + "}",
-                   help="closed-loop control law per joint (default fixed-time)")
+                   help="closed-loop control law per joint (default fixed-time; "
+                        "pd-feedforward: collocated motor PD + the plan's nominal "
+                        "feed-forward torque, robust to the joint stiffness)")
     c.add_argument("--planners", nargs="+", default=None, metavar="NAME",
                    help="planners to run (default all: " + ", ".join(DEFAULT_PLANNERS) + ")")
     c.add_argument("--settle", type=positive_float, default=None, metavar="S",

@@ -32,8 +32,8 @@ _NAMES = ("q", "q_dot", "theta", "theta_dot", "z")
 def _plan_and_mode(problem):
     """``(JointSpacePlan, mode)`` or ``(None, reason)``."""
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint._compiled.arm import compiled_trajectory
     from flexjoint.trajectories.joint_space import JointSpacePlan
-    from flexjoint.trajectories.polynomial import PolynomialTrajectory
 
     if len(problem.trajectories) != 1:
         return None, "a batch of references"
@@ -51,8 +51,8 @@ def _plan_and_mode(problem):
         plan, mode = ref, problem.feedforward
     else:
         return None, f"reference of type {type(ref).__name__}"
-    if not all(isinstance(tr, PolynomialTrajectory) for tr in plan.trajectories):
-        return None, "non-polynomial joint trajectories"
+    if not all(compiled_trajectory(tr) for tr in plan.trajectories):
+        return None, "non-polynomial joint trajectories (other than input-shaped polynomials)"
     return plan, mode
 
 
@@ -156,8 +156,10 @@ class ArmBackend(Backend):
         else:
             # t0 + n·dt may round 1 ulp past t1, where the adaptive solver stops
             t_eval = np.minimum(t_eval, problem.t1)
-            breaks = np.unique([tr.t_f for tr in plan.trajectories
-                                if problem.t0 < tr.t_f < problem.t1]).astype(float)
+            # exact steps onto every point where a plan is not smooth (ends, impulse times)
+            pts = [b for tr in plan.trajectories
+                   for b in (getattr(tr, "breakpoints", ()) or ()) + (tr.t_f,)]
+            breaks = np.unique([b for b in pts if problem.t0 < b < problem.t1]).astype(float)
             st, t_fail, qi, n_rhs, _a, _r = arm_dop853(
                 kind, pp, mp, chain, refc, refs, code, gains, y0, problem.t0, problem.t1,
                 t_eval, breaks, opts.rtol, opts.atol, np.inf, opts.max_steps,
