@@ -94,6 +94,7 @@ def test_closed_loop_survives_the_soft_end_of_the_band(planar2, move):
         assert not ft.residual_rad < 0.05   # diverged or at least swamped
 
 
+@pytest.mark.slow
 def test_compiled_matches_numpy_rk4_on_a_shaped_plan(planar2):
     """An input-shaped plan now runs on the compiled backend: same motion as numpy RK4."""
     mv = ArmMove(planar2, np.zeros(2), np.radians([20.0, -10.0]), t_f=0.6, settle=0.2,

@@ -73,7 +73,8 @@ from flexjoint._compiled.closed_loop import (
 
 __all__ = ["N_ARM_STATE", "N_ARM_AUX", "arm_rhs", "chain_rhs", "arm_rk4", "arm_dop853",
            "pack_planar2", "pack_plan", "pack_gains", "pack_joint_parameters", "run_arm",
-           "run_planar2", "MODE_CODES"]
+           "run_planar2", "MODE_CODES", "compiled_trajectory", "pack_tabulated_plan",
+           "TABULATE_STEP"]
 
 N_ARM_STATE = 10
 N_ARM_AUX = 8
@@ -106,8 +107,36 @@ def _plan(t, refc, refs, j, out):
     """Plan of joint ``j``: ``out[0..4] = q_d, q̇_d, q̈_d, q⃛_d, q⁗_d`` at ``t``.
 
     A shaped joint (``refs[j, 4] = p > 0``, :func:`pack_plan`) is ``Σ_i A_i r(t − t_i)`` with
-    ``(t_i, A_i) = refs[j, 5 + 2i], refs[j, 6 + 2i]`` (``Σ A_i = 1``).
+    ``(t_i, A_i) = refs[j, 5 + 2i], refs[j, 6 + 2i]`` (``Σ A_i = 1``). A tabulated joint
+    (``refs[j, 4] = −S < 0``, :func:`pack_tabulated_plan`) is a C² piecewise quintic on ``S``
+    segments of length ``h = refs[j, 5]`` from ``t = 0``, segment ``s``'s coefficients in
+    ``x = t/h − s`` at ``refc[j, 0, 6s:6s + 6]``; held at ``refs[j, 1]`` / ``refs[j, 2]``
+    outside ``[0, S h]``.
     """
+    if refs.shape[1] > 4 and refs[j, 4] < 0.0:
+        nseg = int(-refs[j, 4])
+        h = refs[j, 5]
+        if t <= 0.0 or t >= nseg * h:
+            out[0] = refs[j, 1] if t <= 0.0 else refs[j, 2]
+            for k in range(1, 5):
+                out[k] = 0.0
+            return
+        sg = int(t / h)
+        if sg >= nseg:
+            sg = nseg - 1
+        x = t / h - sg
+        base = 6 * sg
+        sc = 1.0
+        for k in range(5):
+            acc = 0.0
+            for i in range(5, k - 1, -1):
+                f = 1.0
+                for r in range(k):
+                    f *= i - r
+                acc = acc * x + f * refc[j, 0, base + i]
+            out[k] = acc * sc
+            sc = sc / h
+        return
     if refs.shape[1] > 4 and refs[j, 4] > 0.0:
         p = int(refs[j, 4])
         acc0 = 0.0
@@ -749,6 +778,46 @@ def pack_plan(plan) -> tuple[np.ndarray, np.ndarray]:
             refs[j, 5:5 + 2 * times.size:2] = times
             refs[j, 6:6 + 2 * times.size:2] = amps
     return refc, refs
+
+
+#: knot spacing of :func:`pack_tabulated_plan` [s]
+TABULATE_STEP = 2e-3
+
+# quintic Hermite on x in [0, 1]: coefficients = _HERMITE5 @ (y0, y0', y0'', y1, y1', y1'')
+_HERMITE5 = np.linalg.inv(np.array([
+    [1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 0, 2, 0, 0, 0],
+    [1, 1, 1, 1, 1, 1], [0, 1, 2, 3, 4, 5], [0, 0, 2, 6, 12, 20]], dtype=float))
+
+
+def pack_tabulated_plan(plan, t_end: float, step: float = TABULATE_STEP):
+    """``(refc, refs, knots)`` of any plan with ``evaluate(t, 2) -> (3, m, n)`` as a C²
+    piecewise quintic (Hermite: value, rate and acceleration matched at every knot).
+
+    For plans the kernels cannot evaluate in closed form (the time-varying shaped plan):
+    sampled on knots ``k·h`` (``h ≈ step``) up to ``t_end`` (the plan must be at rest there:
+    it is held outside). Interpolation error ``≲ h⁶ max|q⁽⁶⁾|/46080`` in the angle; the third
+    and fourth derivatives are piecewise, so the ``exact`` motor reference is not offered.
+    """
+    from flexjoint.errors import InvalidParameterError
+
+    t_end = float(t_end)
+    if not (np.isfinite(t_end) and t_end > 0.0):
+        raise InvalidParameterError(f"t_end must be > 0 s, got {t_end!r}")
+    nseg = max(1, int(math.ceil(t_end / step)))
+    h = t_end / nseg
+    knots = np.arange(nseg + 1) * h
+    ev = np.asarray(plan.evaluate(knots, 2), dtype=float)        # (3, nseg + 1, n)
+    n = ev.shape[-1]
+    refc = np.zeros((n, 5, 6 * nseg))
+    refs = np.zeros((n, 6))
+    for j in range(n):
+        y = ev[:, :, j]
+        rows = np.stack([y[0, :-1], h * y[1, :-1], h * h * y[2, :-1],
+                         y[0, 1:], h * y[1, 1:], h * h * y[2, 1:]])      # (6, nseg)
+        coef = (_HERMITE5 @ rows).T                                        # (nseg, 6)
+        refc[j, 0, :] = coef.reshape(-1)
+        refs[j] = (t_end, y[0, 0], y[0, -1], y[0, -1] - y[0, 0], -float(nseg), h)
+    return refc, refs, knots
 
 
 def pack_joint_parameters(arm) -> np.ndarray:

@@ -12,9 +12,13 @@ They run an :class:`~flexjoint.models.arm.ElasticJointArm` over
 :class:`~flexjoint.models.links.URDFLinks` (compiled serial chain), one run (no batch), no
 disturbance, one controller (fixed-time NTSMC, finite-time NTSMC, PD + gravity or motor PD +
 feed-forward) shared by
-the joints, and a joint-space plan of polynomial trajectories with ``feedforward="none"`` or
-``"static"``, or an :class:`~flexjoint.trajectories.arm_feedforward.ArmMotorReference` (exact,
-static or none) with ``feedforward="none"``. :meth:`ArmBackend.supports` says why not otherwise.
+the joints, and a joint-space plan of polynomial trajectories (or input-shaped polynomial
+trajectories) with ``feedforward="none"`` or ``"static"``, or an
+:class:`~flexjoint.trajectories.arm_feedforward.ArmMotorReference` (exact, static or none)
+with ``feedforward="none"``. Other plans with ``evaluate(t, 2)`` that are at rest after their
+``t_f`` (the time-varying shaped plan) run as a tabulated C² piecewise quintic
+(:func:`flexjoint._compiled.arm.pack_tabulated_plan`, knots every 2 ms; not with the exact
+reference). :meth:`ArmBackend.supports` says why not otherwise.
 """
 
 from __future__ import annotations
@@ -31,8 +35,8 @@ _NAMES = ("q", "q_dot", "theta", "theta_dot", "z")
 
 def _plan_and_mode(problem):
     """``(JointSpacePlan, mode)`` or ``(None, reason)``."""
-    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint._compiled.arm import compiled_trajectory
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import JointSpacePlan
 
     if len(problem.trajectories) != 1:
@@ -52,8 +56,32 @@ def _plan_and_mode(problem):
     else:
         return None, f"reference of type {type(ref).__name__}"
     if not all(compiled_trajectory(tr) for tr in plan.trajectories):
-        return None, "non-polynomial joint trajectories (other than input-shaped polynomials)"
+        why = _tabulable(plan, mode)
+        if why:
+            return None, why
     return plan, mode
+
+
+def _tabulated(plan) -> bool:
+    """Whether the kernels get ``plan`` as a tabulated piecewise quintic."""
+    from flexjoint._compiled.arm import compiled_trajectory
+
+    return not all(compiled_trajectory(tr) for tr in plan.trajectories)
+
+
+def _tabulable(plan, mode) -> str:
+    """Why a non-polynomial plan cannot be tabulated for the kernels ('' = it can)."""
+    if mode == "exact":
+        return ("non-polynomial joint trajectories with the exact motor reference (it needs "
+                "the 4th derivative; tabulated plans are C² only)")
+    t_f = float(getattr(plan, "t_f", np.nan))
+    if not (np.isfinite(t_f) and t_f > 0.0 and callable(getattr(plan, "evaluate", None))):
+        return "non-polynomial joint trajectories without evaluate(t, 2) and a finite t_f"
+    ev = np.asarray(plan.evaluate(np.array([t_f, t_f + 0.05, t_f + 1.0]), 2), dtype=float)
+    if ev.ndim != 3 or not (np.allclose(ev[0], ev[0, 0], rtol=0.0, atol=1e-12)
+                            and np.allclose(ev[1:], 0.0, atol=1e-9)):
+        return "a non-polynomial plan that is not at rest after its t_f"
+    return ""
 
 
 class ArmBackend(Backend):
@@ -121,6 +149,7 @@ class ArmBackend(Backend):
             pack_joint_parameters,
             pack_plan,
             pack_planar2,
+            pack_tabulated_plan,
         )
         from flexjoint._compiled.chain import pack_chain
         from flexjoint.models.links import Planar2Links
@@ -137,7 +166,12 @@ class ArmBackend(Backend):
             chain = pack_chain(plant.links)
         ctrl = problem.controllers[0]
         gains = np.stack([pack_gains(ctrl, j) for j in range(n)])
-        refc, refs = pack_plan(plan)
+        if _tabulated(plan):
+            # e.g. the time-varying shaped plan: a C² piecewise quintic through its samples
+            refc, refs, knots = pack_tabulated_plan(plan, float(plan.t_f))
+        else:
+            refc, refs = pack_plan(plan)
+            knots = np.zeros(0)
         nz = problem.n_states
         y0 = np.zeros(5 * n)
         y0[:4 * n] = problem.y0[:4 * n]
@@ -158,7 +192,7 @@ class ArmBackend(Backend):
             t_eval = np.minimum(t_eval, problem.t1)
             # exact steps onto every point where a plan is not smooth (ends, impulse times)
             pts = [b for tr in plan.trajectories
-                   for b in (getattr(tr, "breakpoints", ()) or ()) + (tr.t_f,)]
+                   for b in (getattr(tr, "breakpoints", ()) or ()) + (tr.t_f,)] + list(knots)
             breaks = np.unique([b for b in pts if problem.t0 < b < problem.t1]).astype(float)
             st, t_fail, qi, n_rhs, _a, _r = arm_dop853(
                 kind, pp, mp, chain, refc, refs, code, gains, y0, problem.t0, problem.t1,
