@@ -286,10 +286,11 @@ def test_path_modes_study_and_figures(tmp_path):
     assert (tmp_path / "accuracy.png").stat().st_size > 10_000
 
 
-def test_compiled_urdf_backend_refuses_a_payload_scaled_plant():
-    """The compiled chain kernel packs ONE chain (the plant's) for the plant and the model's
-    reference; with a payload-scaled plant it must decline (the driver then takes the numpy
-    path); with the same links it accepts."""
+def test_compiled_urdf_backend_with_a_payload_scaled_plant():
+    """The compiled chain kernel once packed ONE chain (the plant's) for the plant and the
+    model's reference, wrong for a payload-scaled plant (it then declined). It now packs both
+    chains: the motion must equal the numpy RK4's (which evaluates the model's reference on
+    the model's links) and differ from a run whose model has the heavy payload too."""
     pytest.importorskip("pinocchio")
     from flexjoint.models.arm import ElasticJointArm
     from flexjoint.simulation.problem import SolverOptions, build_problem
@@ -303,7 +304,19 @@ def test_compiled_urdf_backend_refuses_a_payload_scaled_plant():
     kw = dict(t_span=(0.0, 0.02), model=arm, x0=heavy.rest_state(q0), feedforward="static",
               options=SolverOptions(dt=1e-4))
     problem = build_problem(heavy, fj.FixedTimeNTSMC(xi=0.3), plan, **kw)
-    why = get_backend("arm-compiled").supports(problem)
-    assert why is not None and "payload" in why
+    assert get_backend("arm-compiled").supports(problem) is None
     same = build_problem(arm, fj.FixedTimeNTSMC(xi=0.3), plan, **{**kw, "x0": arm.rest_state(q0)})
     assert get_backend("arm-compiled").supports(same) is None
+    run = dict(t_span=(0.0, 0.02), model=arm, x0=heavy.rest_state(q0), feedforward="static",
+               dt=1e-4)
+    a = fj.simulate(heavy, fj.FixedTimeNTSMC(xi=0.3), plan, solver="auto", rtol=1e-10,
+                    atol=1e-12, **run)
+    b = fj.simulate(heavy, fj.FixedTimeNTSMC(xi=0.3), plan, solver="rk4", **run)
+    wrong = fj.simulate(heavy, fj.FixedTimeNTSMC(xi=0.3), plan, solver="auto", rtol=1e-10,
+                        atol=1e-12, **{**run, "model": heavy})
+    assert a.metadata["integrator"].startswith("arm-compiled")
+    assert not b.metadata["integrator"].startswith("arm")
+    # link angles (the kernel's reference derivatives are 5-point stencils, numpy's exact)
+    d_ok = np.abs(a.x[:, :6] - b.x[:, :6]).max()
+    d_wrong = np.abs(wrong.x[:, :6] - b.x[:, :6]).max()
+    assert d_ok < 1e-7 and d_wrong > 100 * d_ok, (d_ok, d_wrong)

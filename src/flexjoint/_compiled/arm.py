@@ -74,6 +74,7 @@ from flexjoint._compiled.closed_loop import (
 __all__ = ["N_ARM_STATE", "N_ARM_AUX", "arm_rhs", "chain_rhs", "arm_rk4", "arm_dop853",
            "pack_planar2", "pack_plan", "pack_gains", "pack_joint_parameters", "run_arm",
            "run_planar2", "MODE_CODES", "compiled_trajectory", "pack_tabulated_plan",
+           "pack_model_chain",
            "TABULATE_STEP"]
 
 N_ARM_STATE = 10
@@ -398,10 +399,15 @@ def _chain_reference(t, refc, refs, mode, model, chain, n, ref):
 @njit(cache=True)
 def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
     """Closed loop of an n-joint URDF arm: ``y`` (5n) = (q, q̇, θ, θ̇, z), ``aux`` (4n) =
-    (τ, s, e1, e2); ``plant``/``model`` (6n) = (K, B, D, D_l, F_m, limit)."""
+    (τ, s, e1, e2); ``plant``/``model`` (6n) = (K, B, D, D_l, F_m, limit); ``model`` may
+    carry a 6n+1-th entry, the offset in ``chain`` of the model's own packed chain
+    (:func:`pack_model_chain`)."""
     n = int(chain[0])
     ref = np.empty((n, 3))
-    _chain_reference(t, refc, refs, mode, model, chain, n, ref)
+    # the model's links (its reference) may differ from the plant's (a payload-scaled plant):
+    # then ``model[6n]`` is the offset of the model's packed chain inside ``chain``
+    off = int(model[6 * n]) if model.shape[0] > 6 * n else 0
+    _chain_reference(t, refc, refs, mode, model, chain[off:], n, ref)
     tau = np.empty(n)
     spring = np.empty(n)
     pj = np.empty(5)
@@ -818,6 +824,25 @@ def pack_tabulated_plan(plan, t_end: float, step: float = TABULATE_STEP):
         refc[j, 0, :] = coef.reshape(-1)
         refs[j] = (t_end, y[0, 0], y[0, -1], y[0, -1] - y[0, 0], -float(nseg), h)
     return refc, refs, knots
+
+
+def pack_model_chain(plant, model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(plant_params, model_params, chain)`` of two URDF arms for :func:`chain_rhs`.
+
+    Same links (``plant.links`` and ``model.links`` the same file and payload): one chain.
+    Otherwise (a payload-scaled plant) both chains back to back, the model's offset appended
+    to ``model_params`` (the model's motor reference is computed on the model's links).
+    """
+    from flexjoint._compiled.chain import pack_chain
+
+    pp, mp = pack_joint_parameters(plant), pack_joint_parameters(model)
+    chain = pack_chain(plant.links)
+    a, b = plant.links, model.links
+    if a is b or (getattr(a, "path", None) == getattr(b, "path", None)
+                  and getattr(a, "payload_scale", 1.0) == getattr(b, "payload_scale", 1.0)):
+        return pp, mp, chain
+    mchain = pack_chain(b)
+    return pp, np.append(mp, float(chain.size)), np.concatenate([chain, mchain])
 
 
 def pack_joint_parameters(arm) -> np.ndarray:

@@ -669,11 +669,8 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         message = "ok"
     else:
         step = dt
-        if solver == "auto" and _urdf_links_differ(plant, model):
-            # the compiled URDF backend builds the model's motor reference from the *plant's*
-            # chain: with a payload-scaled plant that would be the true payload's reference
-            solver, step = "rk4", min(dt, 2e-4)
-            dt = step
+        # (a payload-scaled URDF plant: the compiled backend packs the plant's and the model's
+        # chains separately, so the model's motor reference is the nominal payload's)
         save = max(1, int(round(1e-3 / step))) if step < 1e-3 else 1
         # two steps past the window: the compiled adaptive backend can leave its very last
         # output sample unfilled when n·dt rounds past t1 (seen with t1 = 2.3 s, dt = 1 ms)

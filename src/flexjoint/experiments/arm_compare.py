@@ -37,7 +37,11 @@ __all__ = ["CASES", "compare_planners", "best_plan_name", "mujoco_replay", "DEFA
 #: comparisons recorded with ``flexjoint arm compare`` and shipped with the package (the full
 #: runs take minutes: the shaped plans run on the numpy integrator); the report shows them
 #: next to a live re-run of the fast planners
-RECORDED_FILES = {"planar2": "arm_compare_planar2.json", "ur5": "arm_compare_ur5.json"}
+#: (``"planar2"``: the fixed-time NTSMC; the others: the stiffness-robust ``pd-feedforward``
+#: loop, :class:`~flexjoint.control.pd_feedforward.MotorPDFeedforward`)
+RECORDED_FILES = {"planar2": "arm_compare_planar2.json",
+                  "planar2-pd-feedforward": "arm_compare_planar2_pd_feedforward.json",
+                  "ur5": "arm_compare_ur5.json"}
 
 #: the residual cases of the table: name -> (stiffness scale or None, payload scale or None)
 CASES = ("nominal", "stiffness_minus20", "stiffness_plus20", "payload_plus50")

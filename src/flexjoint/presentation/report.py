@@ -482,7 +482,83 @@ def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
     vib = beyond.get("arm_vibration")
     if vib:
         studies.append(_arm_vibration_study(vib))
+        if "error" not in vib:
+            studies.extend(_arm_recorded_studies(vib))
     return studies
+
+
+#: how the report names the closed loop of an arm comparison
+_ARM_LOOPS = {"fixed-time": "fixed-time NTSMC per joint (paper gains)",
+              "finite-time": "finite-time NTSMC per joint",
+              "pd-gravity": "motor PD + gravity at the goal",
+              "pd-feedforward": "collocated motor PD (K_p = 10 K̂, ζ = 0.7) + the plan's nominal "
+                                "feed-forward torque"}
+
+
+def _arm_loop(name: str) -> str:
+    return _ARM_LOOPS.get(name, str(name))
+
+
+def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """One section per further recorded comparison (other controllers, other robots)."""
+    from flexjoint.experiments.arm_compare import CASES, comparison_rows
+    from flexjoint.presentation.plotting import arm_plans
+
+    out = []
+    for key, rec in (vib.get("recorded") or {}).items():
+        if key == "planar2" or not rec:
+            continue
+        mv = rec["move"]
+        head = ["planner", "duration [s]", "nominal [rad]", "K −20 % [rad]", "K +20 % [rad]",
+                "payload +50 % [rad]", "peak |τ| [N·m]"]
+        assert len(head) == 3 + len(CASES)
+        body = comparison_rows(rec)
+        rows = {r["name"]: r["residual_rad"] for r in rec["planners"]}
+        q = rows.get("quintic") or {}
+        ratios = []
+        for case in CASES:
+            vals = [r[case] for n, r in rows.items() if n != "quintic" and r.get(case)]
+            if q.get(case) and vals:
+                ratios.append(f"{case} {q[case] / min(vals):.3g}×")
+        def deg(v):
+            return "(" + ", ".join(f"{float(x):g}" for x in v) + ")°"
+
+        paras = [
+            f"{mv['robot']}, {deg(mv['start_deg'])} → {deg(mv['goal_deg'])} in "
+            f"{mv['t_f_s']:g} s, closed loop: {_arm_loop(rec['controller'])} (controller "
+            f"'{rec['controller']}'). Residual vibration by nonlinear simulation as in the "
+            "table above (half peak-to-peak over the "
+            f"{mv['settle_s']:g} s after the plan; the planner and the controller keep the "
+            "nominal model). Quintic residual over the best other planner's, per case: "
+            + (", ".join(ratios) if ratios else "n/a") + ".",
+            "Recorded with " + str(rec.get("recorded_with", "flexjoint arm compare"))
+            + (f" (flexjoint {rec['version']})" if rec.get("version") else "")
+            + f" in {rec.get('wall_s', float('nan')):.0f} s."]
+        mins = rec.get("minimum_duration")
+        if mins:
+            lim = next((v.get("torque_limit_Nm") for v in mins.values()), None)
+            paras.append(
+                "Minimum duration with residual ≤ 1e-3 rad under the torque limit "
+                + ("" if lim is None else "(" + ", ".join(f"{x:.3g}" for x in lim) + " N·m) ")
+                + "in this loop: " + "; ".join(
+                    f"{k} {v['duration_s']:.3g} s" if v["success"] else f"{k} infeasible"
+                    for k, v in mins.items()) + ".")
+        mj = rec.get("mujoco")
+        if mj and "error" not in mj:
+            paras.append(
+                f"MuJoCo cross-check of the best plan ({mj['plan']}, feed-forward torque "
+                f"replayed open loop): {mj['residual_rad']:.3g} rad (flexjoint's own open-loop "
+                f"replay {mj['flexjoint_open_loop_residual_rad']:.3g} rad).")
+        figs = [{"alt": f"{mv['robot']} residual vs stiffness scale, {rec['controller']}",
+                 "b64": _b64(_png(arm_plans.sensitivity_figure(rec))),
+                 "caption": "Residual vibration vs the true joint stiffness (scale of the "
+                            "model's) in this loop; the shaded band is ±20 %."}]
+        out.append({"id": f"beyond-arm-vibration-{key}",
+                    "title": f"Vibration-free arm motion: {mv['robot']}, "
+                             f"{rec['controller']} loop",
+                    "paragraphs": paras, "table": {"head": head, "rows": body},
+                    "figures": figs})
+    return out
 
 
 def _arm_vibration_study(vib: Mapping[str, Any]) -> dict[str, Any]:
@@ -508,11 +584,15 @@ def _arm_vibration_study(vib: Mapping[str, Any]) -> dict[str, Any]:
         f"{mv['start_deg'][1]:g}°) → ({mv['goal_deg'][0]:g}°, {mv['goal_deg'][1]:g}°) in "
         f"{mv['t_f_s']:g} s (the shaped plans fit inside it), judged by nonlinear simulation: "
         f"the residual vibration (half peak-to-peak of q − goal over the {mv['settle_s']:g} s "
-        f"after the plan) in closed loop ({shown['controller']} NTSMC per joint) on the "
+        f"after the plan) in closed loop ({_arm_loop(shown['controller'])}) on the "
         "nominal arm, with the true joint stiffness −20 %/+20 % and the payload +50 % (the "
         "planner and the controller keep the nominal model). docs/arm-vibration.md describes "
         "each planner and when it fails. 'diverged': the closed loop went unstable (the "
-        "fixed-time NTSMC does for a stiffness ≥ 5 % below the model's)."]
+        "fixed-time NTSMC with the paper's gains does a few per cent below the model's "
+        "stiffness: 0.6 rad residual at −3 %, divergence at −5 %; the uncancelled (K̂ − K)(θ − q)/B̂ acts as a negative stiffness on the "
+        "motor error that its gains, sized for the paper's single link, do not beat on a "
+        "stiff arm; the sections below show the collocated motor PD + feed-forward loop, "
+        "which keeps every case stable)."]
     if rec is None:
         paras.append("No recorded full comparison is shipped; the table shows the live run "
                      "of the fast planners only.")
@@ -521,8 +601,8 @@ def _arm_vibration_study(vib: Mapping[str, Any]) -> dict[str, Any]:
             "The table was recorded with "
             + str(rec.get("recorded_with", "flexjoint arm compare --robot planar2 --goal 60 -30"))
             + (f" (flexjoint {rec['version']})" if rec.get("version") else "")
-            + f" in {rec.get('wall_s', float('nan')):.0f} s: every planner takes minutes "
-            "because the shaped plans run on the numpy integrator. Live re-run now (compiled "
+            + f" in {rec.get('wall_s', float('nan')):.0f} s (the shaped plans then ran on "
+            "the numpy integrator; they now run compiled). Live re-run now (compiled "
             "backends): "
             + "; ".join(f"{r['name']} nominal {r['residual_rad']['nominal']:.3g} rad"
                         for r in live["planners"]) + " (recorded: "

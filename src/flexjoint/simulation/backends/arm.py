@@ -108,10 +108,7 @@ class ArmBackend(Backend):
         elif isinstance(plant.links, URDFLinks):
             if not (isinstance(model.links, URDFLinks) and model.links.path == plant.links.path):
                 return "the model must use the same URDF as the plant"
-            if getattr(model.links, "payload_scale", 1.0) != getattr(plant.links,
-                                                                     "payload_scale", 1.0):
-                # one packed chain serves the plant and the model's reference in the kernel
-                return "a URDF model whose payload differs from the plant's"
+            # a payload-scaled plant: the kernel gets both chains (pack_model_chain)
         else:
             return f"links of type {type(plant.links).__name__}"
         if problem.batch_shape:
@@ -146,12 +143,11 @@ class ArmBackend(Backend):
             arm_dop853,
             arm_rk4,
             pack_gains,
-            pack_joint_parameters,
+            pack_model_chain,
             pack_plan,
             pack_planar2,
             pack_tabulated_plan,
         )
-        from flexjoint._compiled.chain import pack_chain
         from flexjoint.models.links import Planar2Links
 
         plant, model = problem.plant, problem.model
@@ -162,8 +158,7 @@ class ArmBackend(Backend):
             pp, mp, chain = pack_planar2(plant), pack_planar2(model), np.zeros(1)
         else:
             kind = 1
-            pp, mp = pack_joint_parameters(plant), pack_joint_parameters(model)
-            chain = pack_chain(plant.links)
+            pp, mp, chain = pack_model_chain(plant, model)
         ctrl = problem.controllers[0]
         gains = np.stack([pack_gains(ctrl, j) for j in range(n)])
         if _tabulated(plan):
