@@ -155,3 +155,17 @@ def test_cli_compare_bad_controller_exit_2(capsys):
     assert rc == 2
     lines = [ln for ln in err.strip().splitlines() if ln]
     assert len(lines) == 1 and "pd-feedforward" in lines[0] and "Traceback" not in err
+
+
+def test_closed_loop_modes_of_the_motor_pd(planar2):
+    """At rest on a pose the loop is linear: stable, link modes just below the held-motor
+    ones (the PD spring K_p = 10 K̂ in series with K: ω² × 10/11, −4.7 %)."""
+    from flexjoint.analysis.arm_vibration import closed_loop_modes
+    from flexjoint.analysis.modes import held_motor_modes
+
+    q = np.radians([60.0, -30.0])
+    m = closed_loop_modes(planar2, q, "pd-feedforward")
+    assert m.linearizable and m.stable
+    held = np.sqrt(held_motor_modes(planar2, q).omega_squared) / (2 * np.pi)
+    low = np.sort(m.frequencies_hz)[:2]
+    assert np.all(low < held) and np.all(low > 0.93 * held), (low, held)

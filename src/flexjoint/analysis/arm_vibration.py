@@ -195,7 +195,8 @@ def make_arm_controller(name, model, goal, reference=None):
     doubtful-setting warning of the paper's gains is silenced); ``"pd-gravity"``:
     :meth:`PDGravity.for_arm` regulating to ``goal``; ``"pd-feedforward"``:
     :meth:`MotorPDFeedforward.for_arm` (collocated motor PD, ``K_p = 10 K̂``, ζ = 0.7, plus
-    ``reference.torque(t)``, the plan's nominal feed-forward). A Controller instance is
+    ``reference.torque(t)``, the plan's nominal feed-forward; without a reference: at rest on
+    ``goal``, i.e. the gravity torque there). A Controller instance is
     returned as is; ``"open-loop"`` has no controller (``None``).
     """
     from flexjoint.control.base import Controller
@@ -219,8 +220,14 @@ def make_arm_controller(name, model, goal, reference=None):
         if name == "pd-feedforward":
             from flexjoint.control.pd_feedforward import MotorPDFeedforward
 
-            if reference is not None and not callable(getattr(reference, "torque", None)):
-                reference = None
+            if reference is None or not callable(getattr(reference, "torque", None)):
+                # no plan: regulate at rest on ``goal`` (feed-forward = the gravity torque)
+                from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+                from flexjoint.trajectories.joint_space import joint_plan
+
+                g = np.asarray(goal, dtype=float)
+                reference = ArmMotorReference(model, joint_plan("quintic", g, g, 1.0),
+                                              "static")
             return MotorPDFeedforward.for_arm(model, reference)
     raise InvalidParameterError(
         f"controller must be a Controller or one of fixed-time, finite-time, pd-gravity, "
