@@ -5,7 +5,8 @@ prints the mass matrix, the gravity torques, the static motor angles that hold t
 ``q`` and the held-motor link mode frequencies at ``q``.
 
 ``flexjoint arm compare --robot R --start DEG... --goal DEG... [--tf S] [--torque-limit NM...]
-[--controller C] [--out DIR] [--json]`` runs every vibration-free planner of issue 12 on one move
+[--controller C] [--out DIR] [--json]`` (``C``: fixed-time, finite-time, pd-gravity or the
+stiffness-robust pd-feedforward) runs every vibration-free planner of issue 12 on one move
 (:func:`flexjoint.experiments.arm_compare.compare_planners`): residual vibration nominal, at
 −20 %/+20 % stiffness and +50 % payload, closed and open loop, peak torques, durations, the
 sensitivity curve and the MuJoCo replay of the best plan; ``--min-duration`` adds the shortest
