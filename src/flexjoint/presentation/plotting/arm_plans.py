@@ -55,7 +55,7 @@ def sensitivity_figure(result: dict[str, Any], *, title: str | None = None):
         return "(" + ", ".join(f"{float(x):g}" for x in v) + ")°"
 
     ax.set_title(title or (f"{mv['robot']}: {deg(mv['start_deg'])} → {deg(mv['goal_deg'])}, "
-                           f"t_f = {mv['t_f_s']:g} s, closed loop ({result['controller']})\n"
+                           f"t_f = {mv['t_f_s']:g} s\nclosed loop ({result['controller']}); "
                            "hollow markers at 1 rad: the simulation diverged"), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, ncol=2, loc="lower right")
