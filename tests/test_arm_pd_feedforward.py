@@ -169,3 +169,25 @@ def test_closed_loop_modes_of_the_motor_pd(planar2):
     held = np.sqrt(held_motor_modes(planar2, q).omega_squared) / (2 * np.pi)
     low = np.sort(m.frequencies_hz)[:2]
     assert np.all(low < held) and np.all(low > 0.93 * held), (low, held)
+
+
+def test_report_shows_each_recorded_comparison_with_its_loop():
+    from flexjoint.experiments.arm_compare import RECORDED_FILES, recorded_comparison
+    from flexjoint.presentation.report import _arm_recorded_studies
+
+    recorded = {k: recorded_comparison(k) for k in RECORDED_FILES}
+    assert recorded["ur5"] is not None and recorded["planar2-pd-feedforward"] is not None
+    studies = _arm_recorded_studies({"live": None, "recorded": recorded})
+    assert len(studies) == 2
+    for st in studies:
+        assert "pd-feedforward" in st["title"] and "collocated motor PD" in st["paragraphs"][0]
+        assert all(len(row) == len(st["table"]["head"]) for row in st["table"]["rows"])
+        assert {row[0].split(" ")[0] for row in st["table"]["rows"]} >= {"quintic", "flatness"}
+        assert st["figures"] and len(st["figures"][0]["b64"]) > 1000
+
+
+def test_compare_planners_rejects_an_unknown_controller(move):
+    from flexjoint.experiments.arm_compare import compare_planners
+
+    with pytest.raises(InvalidParameterError, match="pd-feedforward"):
+        compare_planners(move, planners=("quintic",), controller="pd-feedforwad")

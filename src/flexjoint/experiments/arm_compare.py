@@ -88,7 +88,11 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
     planners : sequence of str
         Names in :data:`~flexjoint.optimize.arm_planners.PLANNERS`.
     controller : str, optional
-        Closed-loop controller (default ``move.controller``).
+        Closed-loop controller (default ``move.controller``): a name of
+        :data:`~flexjoint.optimize.arm_problem.CONTROLLERS` (``"pd-feedforward"``: the
+        collocated motor PD + nominal feed-forward, stable over the stiffness band;
+        ``"fixed-time"`` diverges for a softer arm, reported as ``None`` with the reason) or
+        ``"ideal-motor"``.
     open_loop : bool
         Also replay each plan's feed-forward torque without feedback.
     sensitivity_scales : array_like, optional
@@ -118,6 +122,13 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
     from flexjoint.optimize.arm_planners import SEEDED, get_planner
 
     ctrl = move.controller if controller is None else controller
+    from flexjoint.control.base import Controller
+    from flexjoint.optimize.arm_problem import CONTROLLERS
+
+    if not isinstance(ctrl, Controller) and ctrl not in (*CONTROLLERS, "ideal-motor"):
+        raise InvalidParameterError(
+            f"controller must be one of {', '.join((*CONTROLLERS, 'ideal-motor'))}, got "
+            f"{ctrl!r}; pd-feedforward is the loop that stays stable over the stiffness band")
     so = dict(sim_options or {})
     scales = (np.round(np.arange(0.7, 1.3001, 0.05), 10) if sensitivity_scales is None
               else np.asarray(sensitivity_scales, dtype=float).ravel())
