@@ -541,7 +541,8 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
                 "Minimum duration with residual ≤ 1e-3 rad under the torque limit "
                 + ("" if lim is None else "(" + ", ".join(f"{x:.3g}" for x in lim) + " N·m) ")
                 + "in this loop: " + "; ".join(
-                    f"{k} {v['duration_s']:.3g} s" if v["success"] else f"{k} infeasible"
+                    f"{k} {v['duration_s']:.3g} s" if v["success"] else
+                    f"{k} not run" if v.get("not_run") else f"{k} infeasible"
                     for k, v in mins.items()) + ".")
         mj = rec.get("mujoco")
         if mj and "error" not in mj:
