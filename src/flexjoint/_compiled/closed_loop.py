@@ -58,7 +58,7 @@ import math
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 
 __all__ = [
     "N_STATE",
@@ -78,7 +78,12 @@ __all__ = [
     "finite_time_law",
     "reference_eval",
     "disturbance_eval",
+    "comb_disturbance",
+    "sincos",
+    "DIST_DIRECT",
+    "DIST_COMB",
     "closed_loop_rhs",
+    "closed_loop_rhs_k",
     "rk4_integrate",
     "dopri5_integrate",
     "rk4_batch",
@@ -261,12 +266,124 @@ def disturbance_eval(t, dist, step_on):
     return d
 
 
-@njit(cache=True, inline="always")
-def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
-    """Closed-loop right-hand side; writes ``dy`` and returns ``(τ, s, e1, e2)``.
+#: disturbance row formats (``dkind`` of the adaptive integrators)
+DIST_DIRECT = 0     #: ``(2 + 3n,)`` rows of :func:`disturbance_eval` (direct sines)
+DIST_COMB = 1       #: ``(9 + 2m,)`` study rows of :func:`comb_disturbance`
+_COMB_HEAD = 9
 
-    Plant eq. 2, errors eq. 3 and 5 (``e1 = ϑ̃ − ϑ``, ``e2 = ϑ̃' − ϑ̇``,
-    ``φ = (K̂/Ĵ_m)(ϑ − η) + ϑ̃''``), control ``τ = −Ĵ_m u`` (hats: controller's model).
+
+# sin/cos kernels of fdlibm (k_sin.c, k_cos.c) on |y| <= π/4, argument reduced by π/2 in two
+# parts (e_rem_pio2.c's medium case; the first part has 33 bits, so n·PIO2_1 is exact for
+# |n| < 2^20, i.e. |x| < 1.6e6 rad)
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e+00
+_PIO2_1T = 6.07710050650619224932e-11
+_S1, _S2, _S3, _S4, _S5, _S6 = (
+    -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+    2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_C1, _C2, _C3, _C4, _C5, _C6 = (
+    4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+    -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+
+
+@njit(cache=True, inline="always")
+def sincos(x):
+    """``(sin x, cos x)`` together, for ``|x| < 1e6`` rad (the comb's phases).
+
+    fdlibm's polynomial kernels after a two-part reduction by π/2: within 1.1e-16 of
+    ``math.sin``/``math.cos`` (1 ulp at 1; tested on [-2000, 2000] rad) at about half the
+    cost of the two libm calls. Only the study disturbance (:func:`comb_disturbance`) uses
+    it; ``simulate``'s kernels keep ``math.sin``.
+    """
+    n = math.floor(x * _INV_PIO2 + 0.5)
+    y = (x - n * _PIO2_1) - n * _PIO2_1T
+    z = y * y
+    r = _S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))
+    sn = y + (z * y) * (_S1 + z * r)
+    hz = 0.5 * z
+    w = 1.0 - hz
+    cs = w + (((1.0 - w) - hz)
+              + z * (z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))))
+    q = int(n) & 3
+    if q == 0:
+        return sn, cs
+    if q == 1:
+        return cs, -sn
+    if q == 2:
+        return -sn, -cs
+    return -cs, sn
+
+
+@njit(cache=True, inline="always")
+def comb_disturbance(t, dist, step_on):
+    """Motor-side disturbance [N·m] of a packed study row at ``t`` (step on iff ``step_on``).
+
+    Row ``(A_step, t_step, A_sin, ω_sin, φ_sin, A_noise, ω_0, Δω, m, cos φ_0..φ_{m-1},
+    sin φ_0..φ_{m-1})`` (built by :func:`flexjoint._compiled.study_kernels.pack_comb`): a
+    step, one sinusoid and ``m`` equal-amplitude sinusoids on equally spaced frequencies
+    ``ω_k = ω_0 + k Δω``, whose sum is ``A Im(e^{iω_0 t} Σ_k P_k w^k)`` with
+    ``P_k = e^{iφ_k}`` and ``w = e^{iΔω t}``. ``Σ_k P_k w^k`` is summed as two interleaved
+    Horner chains in ``w²`` (even and odd ``k``), which halves the dependency chain of the
+    loop; ``e^{iω_0 t}`` and ``w`` come from :func:`sincos` (the single sinusoid from
+    ``math.sin``, as :func:`disturbance_eval`, so a row without noise gives its value bit
+    for bit). Equal to the direct sum to ~1e-13 N·m over 6 s (tested).
+    """
+    d = dist[0] if step_on else 0.0
+    a = dist[2]
+    if a != 0.0:
+        d += a * math.sin(dist[3] * t + dist[4])
+    an = dist[5]
+    m = int(dist[8])
+    if an != 0.0 and m > 0:
+        wi, wr = sincos(dist[7] * t)
+        w2r = wr * wr - wi * wi
+        w2i = 2.0 * wr * wi
+        c = _COMB_HEAD
+        # even chain: k = 2j (j = 0..(m-1)//2), odd chain: k = 2j + 1
+        ke = m - 1 if (m - 1) % 2 == 0 else m - 2
+        er = dist[c + ke]
+        ei = dist[c + m + ke]
+        ko = m - 1 if (m - 1) % 2 == 1 else m - 2
+        if ko >= 1:
+            orr = dist[c + ko]
+            oi = dist[c + m + ko]
+        else:
+            orr = 0.0
+            oi = 0.0
+        k = ke - 2
+        while k >= 0:
+            nr = er * w2r - ei * w2i + dist[c + k]
+            ei = er * w2i + ei * w2r + dist[c + m + k]
+            er = nr
+            k -= 2
+        k = ko - 2
+        while k >= 1:
+            nr = orr * w2r - oi * w2i + dist[c + k]
+            oi = orr * w2i + oi * w2r + dist[c + m + k]
+            orr = nr
+            k -= 2
+        sr = er + (orr * wr - oi * wi)
+        si = ei + (orr * wi + oi * wr)
+        s0, c0 = sincos(dist[6] * t)
+        d += an * (c0 * si + s0 * sr)
+    return d
+
+
+@njit(cache=True, inline="always")
+def disturbance_any(t, dist, step_on, dkind):
+    """:func:`disturbance_eval` (``dkind = DIST_DIRECT``) or :func:`comb_disturbance`."""
+    if dkind == DIST_COMB:
+        return comb_disturbance(t, dist, step_on)
+    return disturbance_eval(t, dist, step_on)
+
+
+@njit(cache=True, inline="always")
+def closed_loop_rhs_k(kind, kr, t, y, dy, plant, refc, refs, gains, dist, step_on, dkind):
+    """:func:`closed_loop_rhs` for the law ``kind`` with ``kr = plant[4] / plant[5]`` given.
+
+    The same operations in the same order (bit for bit the same values): the hot stage
+    loop of :func:`dop853_integrate` calls it with a literal ``kind`` (the other law is not
+    compiled into the stage chain) and ``K̂/Ĵ_m`` divided once per run.
     """
     K = plant[0]
     J_m = plant[1]
@@ -278,8 +395,8 @@ def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
     e1 = r - x3
     e2 = rd - y[3]
     spring = K * (x3 - x1)
-    phi = plant[4] / plant[5] * (x3 - x1) + rdd     # the controller's (nominal) model
-    if gains[0] == 0.0:
+    phi = kr * (x3 - x1) + rdd     # the controller's (nominal) model
+    if kind == KIND_FIXED_TIME:
         u, s = fixed_time_law(e1, e2, phi, gains[1], gains[2], gains[3], gains[4], gains[5],
                               gains[6], gains[7], gains[8])
         zd = 0.0
@@ -287,7 +404,7 @@ def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
         u, s, zd = finite_time_law(e1, e2, y[4], phi, gains[1], gains[2], gains[3], gains[4],
                                    gains[5], gains[6], gains[7])
     tau = -plant[5] * u
-    d = disturbance_eval(t, dist, step_on)
+    d = disturbance_any(t, dist, step_on, dkind)
     dy[0] = y[1]
     dy[1] = (spring - Mgl * math.sin(x1)) / J_l
     dy[2] = y[3]
@@ -296,15 +413,29 @@ def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on):
     return tau, s, e1, e2
 
 
+@njit(cache=True, inline="always")
+def closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on, dkind=DIST_DIRECT):
+    """Closed-loop right-hand side; writes ``dy`` and returns ``(τ, s, e1, e2)``.
+
+    Plant eq. 2, errors eq. 3 and 5 (``e1 = ϑ̃ − ϑ``, ``e2 = ϑ̃' − ϑ̇``,
+    ``φ = (K̂/Ĵ_m)(ϑ − η) + ϑ̃''``), control ``τ = −Ĵ_m u`` (hats: controller's model).
+    ``dkind`` is the format of ``dist`` (:data:`DIST_DIRECT` or :data:`DIST_COMB`). The law
+    is ``gains[0]`` (0 fixed-time, 1 finite-time; see :func:`closed_loop_rhs_k`).
+    """
+    kind = KIND_FIXED_TIME if gains[0] == 0.0 else KIND_FINITE_TIME
+    return closed_loop_rhs_k(kind, plant[4] / plant[5], t, y, dy, plant, refc, refs, gains,
+                             dist, step_on, dkind)
+
+
 @njit(cache=True)
-def _rhs_call(t, y, dy, plant, refc, refs, gains, dist, step_on):
+def _rhs_call(t, y, dy, plant, refc, refs, gains, dist, step_on, dkind=DIST_DIRECT):
     """:func:`closed_loop_rhs` as an ordinary (not inlined) call.
 
     ``closed_loop_rhs`` is inlined (numba IR) into the integrators' hot stage loops; the
     infrequent call sites (start, restarts, outputs, the last stage) call this one copy
     instead, which keeps the compile time near that of the plain calls.
     """
-    return closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on)
+    return closed_loop_rhs(t, y, dy, plant, refc, refs, gains, dist, step_on, dkind)
 
 
 @njit(cache=True)
@@ -498,7 +629,7 @@ def _rms_scaled(v, y, y_new, rtol, atol):
 
 @njit(cache=True)
 def _adaptive_start(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
-                    bound, y, f, out_y, out_aux):
+                    bound, y, f, out_y, out_aux, dkind=DIST_DIRECT):
     """Common start of the adaptive solvers (one right-hand-side call).
 
     Copies ``y0`` into ``y``, evaluates ``f = rhs(t0, y)``, checks the state and stores it
@@ -509,7 +640,7 @@ def _adaptive_start(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eva
         y[i] = y0[i]
     seg_end = breaks[0] if breaks.shape[0] > 0 else t1
     step_on = t0 >= step_time
-    tau, s, e1, e2 = _rhs_call(t0, y, f, plant, refc, refs, gains, dist, step_on)
+    tau, s, e1, e2 = _rhs_call(t0, y, f, plant, refc, refs, gains, dist, step_on, dkind)
     st, qi = _check_state(y, tau, bound)
     if st != STATUS_OK:
         return st, qi, 0, seg_end, step_on
@@ -529,7 +660,7 @@ def _adaptive_start(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eva
 
 @njit(cache=True)
 def _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end, rtol, atol,
-                  h0, max_step, order, yt, scratch):
+                  h0, max_step, order, yt, scratch, dkind=DIST_DIRECT):
     """First step size (Hairer, Nørsett & Wanner II.4; as scipy's select_initial_step).
 
     ``h0 > 0`` is taken as given; ``order`` is the error estimator's order (5 for DOPRI5,
@@ -555,7 +686,7 @@ def _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end, rt
         ha = min(ha, seg_end - t0)
         for i in range(n):
             yt[i] = y[i] + ha * f[i]
-        _rhs_call(t0 + ha, yt, scratch, plant, refc, refs, gains, dist, step_on)
+        _rhs_call(t0 + ha, yt, scratch, plant, refc, refs, gains, dist, step_on, dkind)
         n_rhs += 1
         d2 = 0.0
         for i in range(n):
@@ -571,7 +702,8 @@ def _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end, rt
 
 
 @njit(cache=True)
-def _next_segment(plant, refc, refs, gains, dist, step_time, t, t1, breaks, seg, y, f):
+def _next_segment(plant, refc, refs, gains, dist, step_time, t, t1, breaks, seg, y, f,
+                  dkind=DIST_DIRECT):
     """Restart at break point ``t``: next segment, disturbance switch, fresh ``f = rhs(t, y)``.
 
     Returns ``(seg, seg_end, step_on)`` (one right-hand-side call).
@@ -579,7 +711,7 @@ def _next_segment(plant, refc, refs, gains, dist, step_time, t, t1, breaks, seg,
     seg += 1
     seg_end = breaks[seg] if seg < breaks.shape[0] else t1
     step_on = t >= step_time
-    _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on)
+    _rhs_call(t, y, f, plant, refc, refs, gains, dist, step_on, dkind)
     return seg, seg_end, step_on
 
 
@@ -826,43 +958,13 @@ DOP853_NORM_RMS5 = 1
 
 
 @njit(cache=True)
-def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
-                     rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux,
-                     error_norm=DOP853_NORM_HAIRER):
-    """Adaptive Dormand-Prince 8(5,3) (DOP853, Hairer's code as in scipy) with output at ``t_eval``.
-
-    Same arguments (``out_aux`` with no rows: no aux outputs), break-point handling and
-    return value as :func:`dopri5_integrate`;
-    error norm as scipy's DOP853 (5th- and 3rd-order estimates combined), PI step-size
-    control (Hairer's, beta = 0.04: without it the error of this non-smooth loop is not
-    monotone in rtol), 7th-order dense output (3 extra stages, only for steps that contain
-    output times).
-
-    Parameters (besides the packed model, see the module docstring)
-    ---------------------------------------------------------------
-    step_time : float
-        Time of the disturbance step [s]; it must be one of ``breaks`` if inside (t0, t1).
-    t_eval : float64[n_out]
-        Ascending output times in ``[t0, t1]``.
-    breaks : float64[n_b]
-        Ascending times strictly inside ``(t0, t1)`` where the right-hand side is not smooth
-        (``t_f``, ``step_time``): the solver steps exactly onto them and restarts (fresh first
-        stage, disturbance step switched according to the new segment).
-    rtol, atol : float
-        Relative and absolute tolerances of the mixed RMS error norm (as scipy).
-    h0 : float
-        First step [s]; ``<= 0`` selects it automatically (Hairer's heuristic).
-    max_step : float
-        Largest step [s].
-    max_steps : int
-        Largest number of attempted steps.
-    error_norm : int
-        ``DOP853_NORM_HAIRER`` (0, default): Hairer's combined 5th/3rd-order estimate, as
-        scipy's DOP853; ``DOP853_NORM_RMS5`` (1): :func:`dop853_rms5_norm` (what
-        ``simulate(solver="auto")`` uses for the fixed-time law).
-
-    Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
-    """
+def _dop853_core(kind, plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
+                 rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux, error_norm,
+                 dkind):
+    """:func:`dop853_integrate` for the law ``kind`` (a literal: one specialisation per
+    law, ``gains[0]`` must be that law)."""
+    literally(kind)
+    kr = plant[4] / plant[5]
     n = N_STATE
     y = np.empty(n)
     y_new = np.empty(n)
@@ -879,12 +981,12 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
     seg = 0
     st, qi, j, seg_end, step_on = _adaptive_start(plant, refc, refs, gains, dist, step_time,
                                                   y0, t0, t1, t_eval, breaks, bound, y, f,
-                                                  out_y, out_aux)
+                                                  out_y, out_aux, dkind)
     n_rhs = 1
     if st != STATUS_OK:
         return st, t, qi, n_rhs, n_acc, n_rej
     h_abs, n_init = _initial_step(plant, refc, refs, gains, dist, step_on, y, f, t0, seg_end,
-                                  rtol, atol, h0, max_step, 8.0, yt, err)
+                                  rtol, atol, h0, max_step, 8.0, yt, err, dkind)
     n_rhs += n_init
     err_old = 1e-4
     n_steps = 0
@@ -906,7 +1008,8 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             for stg in range(1, 12):
                 _stage_sum(_D8_A, stg, kk, y, h, yt)
                 ts = t + _D8_C[stg] * h
-                closed_loop_rhs(ts, yt, kk[stg], plant, refc, refs, gains, dist, step_on)
+                closed_loop_rhs_k(kind, kr, ts, yt, kk[stg], plant, refc, refs, gains, dist,
+                                  step_on, dkind)
             for i in range(n):
                 acc = 0.0
                 for m in range(12):
@@ -915,7 +1018,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                         acc += b * kk[m, i]
                 y_new[i] = y[i] + h * acc
             tau, s, e1, e2 = _rhs_call(t_new, y_new, kk[12], plant, refc, refs, gains,
-                                             dist, step_on)
+                                       dist, step_on, dkind)
             n_rhs += 12
             if error_norm == DOP853_NORM_RMS5:
                 err_norm = dop853_rms5_norm(kk, y, y_new, h, rtol, atol)
@@ -946,8 +1049,8 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             # the three extra stages of the 7th-order dense output (as scipy's DOP853)
             for stg in range(13, 16):
                 _stage_sum(_D8_A, stg, kk, y, h, yt)
-                closed_loop_rhs(t + _D8_C[stg] * h, yt, kk[stg], plant, refc, refs, gains,
-                                dist, step_on)
+                closed_loop_rhs_k(kind, kr, t + _D8_C[stg] * h, yt, kk[stg], plant, refc,
+                                  refs, gains, dist, step_on, dkind)
             n_rhs += 3
             for i in range(n):
                 dy_ = y_new[i] - y[i]
@@ -983,7 +1086,7 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                         out_y[j, i] = yt[i]
                     if want_aux:
                         ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
-                                                     dist, step_on)
+                                                     dist, step_on, dkind)
                         out_aux[j, 0] = ta
                         out_aux[j, 1] = sa
                         out_aux[j, 2] = e1a
@@ -995,9 +1098,60 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             f[i] = kk[12, i]
         if t >= seg_end and t < t1:
             seg, seg_end, step_on = _next_segment(plant, refc, refs, gains, dist, step_time,
-                                                  t, t1, breaks, seg, y, f)
+                                                  t, t1, breaks, seg, y, f, dkind)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
+
+
+@njit(cache=True)
+def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
+                     rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux,
+                     error_norm=DOP853_NORM_HAIRER, dkind=DIST_DIRECT):
+    """Adaptive Dormand-Prince 8(5,3) (DOP853, Hairer's code as in scipy) with output at ``t_eval``.
+
+    Same arguments (``out_aux`` with no rows: no aux outputs), break-point handling and
+    return value as :func:`dopri5_integrate`;
+    error norm as scipy's DOP853 (5th- and 3rd-order estimates combined), PI step-size
+    control (Hairer's, beta = 0.04: without it the error of this non-smooth loop is not
+    monotone in rtol), 7th-order dense output (3 extra stages, only for steps that contain
+    output times).
+
+    Parameters (besides the packed model, see the module docstring)
+    ---------------------------------------------------------------
+    step_time : float
+        Time of the disturbance step [s]; it must be one of ``breaks`` if inside (t0, t1).
+    t_eval : float64[n_out]
+        Ascending output times in ``[t0, t1]``.
+    breaks : float64[n_b]
+        Ascending times strictly inside ``(t0, t1)`` where the right-hand side is not smooth
+        (``t_f``, ``step_time``): the solver steps exactly onto them and restarts (fresh first
+        stage, disturbance step switched according to the new segment).
+    rtol, atol : float
+        Relative and absolute tolerances of the mixed RMS error norm (as scipy).
+    h0 : float
+        First step [s]; ``<= 0`` selects it automatically (Hairer's heuristic).
+    max_step : float
+        Largest step [s].
+    max_steps : int
+        Largest number of attempted steps.
+    error_norm : int
+        ``DOP853_NORM_HAIRER`` (0, default): Hairer's combined 5th/3rd-order estimate, as
+        scipy's DOP853; ``DOP853_NORM_RMS5`` (1): :func:`dop853_rms5_norm` (what
+        ``simulate(solver="auto")`` uses for the fixed-time law).
+    dkind : int
+        Format of ``dist``: ``DIST_DIRECT`` (0, default; :func:`disturbance_eval`) or
+        ``DIST_COMB`` (1; :func:`comb_disturbance`, the studies' rows): the study kernel
+        :func:`flexjoint._compiled.study_kernels.study_dop853` runs this very integrator.
+
+    Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
+    """
+    if gains[0] == 0.0:
+        return _dop853_core(KIND_FIXED_TIME, plant, refc, refs, gains, dist, step_time, y0, t0,
+                            t1, t_eval, breaks, rtol, atol, h0, max_step, max_steps, bound,
+                            out_y, out_aux, error_norm, dkind)
+    return _dop853_core(KIND_FINITE_TIME, plant, refc, refs, gains, dist, step_time, y0, t0,
+                        t1, t_eval, breaks, rtol, atol, h0, max_step, max_steps, bound, out_y,
+                        out_aux, error_norm, dkind)
 
 
 @njit(cache=True)
