@@ -591,7 +591,8 @@ def _arm_vibration_study(vib: Mapping[str, Any]) -> dict[str, Any]:
         "each planner and when it fails. 'diverged': the closed loop went unstable (the "
         "fixed-time NTSMC with the paper's gains does a few per cent below the model's "
         "stiffness: 0.6 rad residual at −3 %, 10 rad at −5 %, divergence at −20 %; the "
-        "uncancelled (K̂ − K)(θ − q)/B̂ acts as a negative stiffness on the motor error that its gains, sized for the paper's single link, do not beat on a "
+        "uncancelled (K̂ − K)(θ − q)/B̂ acts as a negative stiffness on the motor error "
+        "that its gains, sized for the paper's single link, do not beat on a "
         "stiff arm; the sections below show the collocated motor PD + feed-forward loop, "
         "which keeps every case stable)."]
     if rec is None:
