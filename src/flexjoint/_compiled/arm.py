@@ -34,7 +34,10 @@ mode : int
 gains : float64[2, 9]
     Per joint, as ``closed_loop``: ``(0, α, ξ, a, b, c, α_s, k_s, ln ξ)`` (fixed-time) or
     ``(1, q1, q2, α1, α2, κ1, κ2, ω, 0)`` (finite-time), ``(2, k_p, k_d, g_j, B̂_j, 0...)``
-    (PD + gravity at the goal, Tomei 1991: ``u = −(g_j + k_p e1 + k_d e2)/B̂_j``).
+    (PD + gravity at the goal, Tomei 1991: ``u = −(g_j + k_p e1 + k_d e2)/B̂_j``),
+    ``(3, k_p, k_d, ff, 0...)`` (motor PD + feed-forward,
+    :class:`~flexjoint.control.pd_feedforward.MotorPDFeedforward`: ``τ = k_p e1 + k_d e2 +
+    ff·(B̂ θ̈_ref + K̂(θ_ref − q_d) + F̂_m θ̇_ref)``, ``u = −τ/B̂``; ``ff`` 0 or 1).
 
 Outputs: ``out_y (m, 10)`` and ``out_aux (m, 8)`` = ``(τ1, τ2, s1, s2, e1_1, e1_2, e2_1, e2_2)``
 (``τ`` before saturation; compare with the limits to see clipping).
@@ -70,7 +73,9 @@ from flexjoint._compiled.closed_loop import (
 
 __all__ = ["N_ARM_STATE", "N_ARM_AUX", "arm_rhs", "chain_rhs", "arm_rk4", "arm_dop853",
            "pack_planar2", "pack_plan", "pack_gains", "pack_joint_parameters", "run_arm",
-           "run_planar2", "MODE_CODES"]
+           "run_planar2", "MODE_CODES", "compiled_trajectory", "pack_tabulated_plan",
+           "pack_model_chain",
+           "TABULATE_STEP"]
 
 N_ARM_STATE = 10
 N_ARM_AUX = 8
@@ -100,7 +105,66 @@ def _horner(c, j, row, x):
 
 @njit(cache=True, inline="always")
 def _plan(t, refc, refs, j, out):
-    """Plan of joint ``j``: ``out[0..4] = q_d, q̇_d, q̈_d, q⃛_d, q⁗_d`` at ``t``."""
+    """Plan of joint ``j``: ``out[0..4] = q_d, q̇_d, q̈_d, q⃛_d, q⁗_d`` at ``t``.
+
+    A shaped joint (``refs[j, 4] = p > 0``, :func:`pack_plan`) is ``Σ_i A_i r(t − t_i)`` with
+    ``(t_i, A_i) = refs[j, 5 + 2i], refs[j, 6 + 2i]`` (``Σ A_i = 1``). A tabulated joint
+    (``refs[j, 4] = −S < 0``, :func:`pack_tabulated_plan`) is a C² piecewise quintic on ``S``
+    segments of length ``h = refs[j, 5]`` from ``t = 0``, segment ``s``'s coefficients in
+    ``x = t/h − s`` at ``refc[j, 0, 6s:6s + 6]``; held at ``refs[j, 1]`` / ``refs[j, 2]``
+    outside ``[0, S h]``.
+    """
+    if refs.shape[1] > 4 and refs[j, 4] < 0.0:
+        nseg = int(-refs[j, 4])
+        h = refs[j, 5]
+        if t <= 0.0 or t >= nseg * h:
+            out[0] = refs[j, 1] if t <= 0.0 else refs[j, 2]
+            for k in range(1, 5):
+                out[k] = 0.0
+            return
+        sg = int(t / h)
+        if sg >= nseg:
+            sg = nseg - 1
+        x = t / h - sg
+        base = 6 * sg
+        sc = 1.0
+        for k in range(5):
+            acc = 0.0
+            for i in range(5, k - 1, -1):
+                f = 1.0
+                for r in range(k):
+                    f *= i - r
+                acc = acc * x + f * refc[j, 0, base + i]
+            out[k] = acc * sc
+            sc = sc / h
+        return
+    if refs.shape[1] > 4 and refs[j, 4] > 0.0:
+        p = int(refs[j, 4])
+        acc0 = 0.0
+        acc1 = 0.0
+        acc2 = 0.0
+        acc3 = 0.0
+        acc4 = 0.0
+        for i in range(p):
+            a = refs[j, 6 + 2 * i]
+            _plan_base(t - refs[j, 5 + 2 * i], refc, refs, j, out)
+            acc0 += a * out[0]
+            acc1 += a * out[1]
+            acc2 += a * out[2]
+            acc3 += a * out[3]
+            acc4 += a * out[4]
+        out[0] = acc0
+        out[1] = acc1
+        out[2] = acc2
+        out[3] = acc3
+        out[4] = acc4
+        return
+    _plan_base(t, refc, refs, j, out)
+
+
+@njit(cache=True, inline="always")
+def _plan_base(t, refc, refs, j, out):
+    """The polynomial (unshaped) plan of joint ``j`` (see :func:`_plan`)."""
     t_f = refs[j, 0]
     if t <= 0.0 or t >= t_f:
         out[0] = refs[j, 1] if t <= 0.0 else refs[j, 2]
@@ -229,7 +293,16 @@ def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work):
         drift = (model[5 + j] * (th - y[j]) + model[9 + j] * (thd - y[2 + j])
                  + model[13 + j] * thd) / model[7 + j]
         phi = work[12 + 3 * j] + drift
-        u, s, zd = _joint_law(gains, j, e1, e2, y[8 + j], phi)
+        if gains[j, 0] == 3.0:
+            # motor PD + the reference's feed-forward B̂θ̈_d + K̂(θ_d − q_d) + F̂_m θ̇_d
+            tq = gains[j, 1] * e1 + gains[j, 2] * e2
+            if gains[j, 3] != 0.0:
+                tq += (model[7 + j] * work[12 + 3 * j]
+                       + model[5 + j] * (work[10 + 3 * j] - work[5 * j])
+                       + model[13 + j] * work[11 + 3 * j])
+            u, s, zd = -tq / model[7 + j], 0.0, 0.0
+        else:
+            u, s, zd = _joint_law(gains, j, e1, e2, y[8 + j], phi)
         tau = -model[7 + j] * u
         dy[8 + j] = zd
         aux[j] = tau
@@ -326,12 +399,18 @@ def _chain_reference(t, refc, refs, mode, model, chain, n, ref):
 @njit(cache=True)
 def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
     """Closed loop of an n-joint URDF arm: ``y`` (5n) = (q, q̇, θ, θ̇, z), ``aux`` (4n) =
-    (τ, s, e1, e2); ``plant``/``model`` (6n) = (K, B, D, D_l, F_m, limit)."""
+    (τ, s, e1, e2); ``plant``/``model`` (6n) = (K, B, D, D_l, F_m, limit); ``model`` may
+    carry a 6n+1-th entry, the offset in ``chain`` of the model's own packed chain
+    (:func:`pack_model_chain`)."""
     n = int(chain[0])
     ref = np.empty((n, 3))
-    _chain_reference(t, refc, refs, mode, model, chain, n, ref)
+    # the model's links (its reference) may differ from the plant's (a payload-scaled plant):
+    # then ``model[6n]`` is the offset of the model's packed chain inside ``chain``
+    off = int(model[6 * n]) if model.shape[0] > 6 * n else 0
+    _chain_reference(t, refc, refs, mode, model, chain[off:], n, ref)
     tau = np.empty(n)
     spring = np.empty(n)
+    pj = np.empty(5)
     for j in range(n):
         th = y[2 * n + j]
         thd = y[3 * n + j]
@@ -340,7 +419,16 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
         drift = (model[j] * (th - y[j]) + model[2 * n + j] * (thd - y[n + j])
                  + model[4 * n + j] * thd) / model[n + j]
         phi = ref[j, 2] + drift
-        u, s, zd = _joint_law(gains, j, e1, e2, y[4 * n + j], phi)
+        if gains[j, 0] == 3.0:
+            # motor PD + the reference's feed-forward B̂θ̈_d + K̂(θ_d − q_d) + F̂_m θ̇_d
+            tq = gains[j, 1] * e1 + gains[j, 2] * e2
+            if gains[j, 3] != 0.0:
+                _plan(t, refc, refs, j, pj)
+                tq += (model[n + j] * ref[j, 2] + model[j] * (ref[j, 0] - pj[0])
+                       + model[4 * n + j] * ref[j, 1])
+            u, s, zd = -tq / model[n + j], 0.0, 0.0
+        else:
+            u, s, zd = _joint_law(gains, j, e1, e2, y[4 * n + j], phi)
         tq = -model[n + j] * u
         dy[4 * n + j] = zd
         aux[j] = tq
@@ -619,9 +707,17 @@ def pack_gains(controller, joint: int = 0) -> np.ndarray:
     :class:`~flexjoint.control.pd_gravity.PDGravity` (kind 2: ``(2, k_p, k_d, g_j, B_j)``).
     """
     from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
     from flexjoint.control.pd_gravity import PDGravity
     from flexjoint.errors import InvalidParameterError
 
+    if isinstance(controller, MotorPDFeedforward):
+        def pick(a):
+            return float(a[joint] if a.size > joint else a[-1])
+
+        ff = 0.0 if controller.reference is None else 1.0
+        return np.array([3.0, pick(controller.kp), pick(controller.kd), ff, 0.0, 0.0, 0.0,
+                         0.0, 0.0])
     if isinstance(controller, PDGravity):
         b = controller.motor_inertia
         b = b[joint] if b.size > joint else b[-1]
@@ -642,26 +738,111 @@ def pack_gains(controller, joint: int = 0) -> np.ndarray:
         f"{type(controller).__name__}")
 
 
-def pack_plan(plan) -> tuple[np.ndarray, np.ndarray]:
-    """``(refc (n, 5, m), refs (n, 4))`` of a plan of polynomial trajectories."""
-    from flexjoint.errors import InvalidParameterError
+def compiled_trajectory(tr) -> bool:
+    """Whether the compiled arm kernels evaluate ``tr``: a polynomial trajectory, or a
+    :class:`~flexjoint.trajectories.shaping.ShapedTrajectory` of one (impulse train)."""
     from flexjoint.trajectories.polynomial import PolynomialTrajectory
+    from flexjoint.trajectories.shaping import ShapedTrajectory
+
+    if isinstance(tr, ShapedTrajectory):
+        return isinstance(tr.base, PolynomialTrajectory)
+    return isinstance(tr, PolynomialTrajectory)
+
+
+def pack_plan(plan) -> tuple[np.ndarray, np.ndarray]:
+    """``(refc (n, 5, m), refs (n, 4) or (n, 5 + 2p))`` of a plan of polynomial trajectories.
+
+    A :class:`~flexjoint.trajectories.shaping.ShapedTrajectory` of a polynomial base packs the
+    base in ``refc``/``refs[:, :4]`` and its impulses as ``refs[j, 4] = p`` followed by the
+    pairs ``(t_i, A_i)`` (``p`` = the largest train of the plan; unshaped joints ``p = 0``).
+    """
+    from flexjoint.errors import InvalidParameterError
+    from flexjoint.trajectories.shaping import ShapedTrajectory
 
     trajs = plan.trajectories
-    if not all(isinstance(tr, PolynomialTrajectory) for tr in trajs):
+    if not all(compiled_trajectory(tr) for tr in trajs):
         raise InvalidParameterError(
             "the compiled arm kernels need a plan of polynomial trajectories "
-            "(flat9, quintic, hotp, cubic)")
-    m = max(tr.coefficients.size for tr in trajs)
+            "(flat9, quintic, hotp, cubic) or of input-shaped polynomial trajectories")
+    bases = [tr.base if isinstance(tr, ShapedTrajectory) else tr for tr in trajs]
+    trains = [(np.asarray(tr.shaper.times, dtype=float), np.asarray(tr.shaper.amplitudes,
+                                                                    dtype=float))
+              if isinstance(tr, ShapedTrajectory) else None for tr in trajs]
+    p = max((tt[0].size for tt in trains if tt is not None), default=0)
+    m = max(tr.coefficients.size for tr in bases)
     refc = np.zeros((len(trajs), 5, m))
-    refs = np.zeros((len(trajs), 4))
-    for j, tr in enumerate(trajs):
+    refs = np.zeros((len(trajs), 4 if p == 0 else 5 + 2 * p))
+    for j, tr in enumerate(bases):
         c = tr.coefficients
         for k in range(5):
             d = np.polynomial.polynomial.polyder(c, k) if k < c.size else np.zeros(1)
             refc[j, k, :d.size] = d
-        refs[j] = (tr.t_f, tr.start, tr.end, tr.amplitude)
+        refs[j, :4] = (tr.t_f, tr.start, tr.end, tr.amplitude)
+        if trains[j] is not None:
+            times, amps = trains[j]
+            refs[j, 4] = times.size
+            refs[j, 5:5 + 2 * times.size:2] = times
+            refs[j, 6:6 + 2 * times.size:2] = amps
     return refc, refs
+
+
+#: knot spacing of :func:`pack_tabulated_plan` [s]
+TABULATE_STEP = 2e-3
+
+# quintic Hermite on x in [0, 1]: coefficients = _HERMITE5 @ (y0, y0', y0'', y1, y1', y1'')
+_HERMITE5 = np.linalg.inv(np.array([
+    [1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 0, 2, 0, 0, 0],
+    [1, 1, 1, 1, 1, 1], [0, 1, 2, 3, 4, 5], [0, 0, 2, 6, 12, 20]], dtype=float))
+
+
+def pack_tabulated_plan(plan, t_end: float, step: float = TABULATE_STEP):
+    """``(refc, refs, knots)`` of any plan with ``evaluate(t, 2) -> (3, m, n)`` as a C²
+    piecewise quintic (Hermite: value, rate and acceleration matched at every knot).
+
+    For plans the kernels cannot evaluate in closed form (the time-varying shaped plan):
+    sampled on knots ``k·h`` (``h ≈ step``) up to ``t_end`` (the plan must be at rest there:
+    it is held outside). Interpolation error ``≲ h⁶ max|q⁽⁶⁾|/46080`` in the angle; the third
+    and fourth derivatives are piecewise, so the ``exact`` motor reference is not offered.
+    """
+    from flexjoint.errors import InvalidParameterError
+
+    t_end = float(t_end)
+    if not (np.isfinite(t_end) and t_end > 0.0):
+        raise InvalidParameterError(f"t_end must be > 0 s, got {t_end!r}")
+    nseg = max(1, int(math.ceil(t_end / step)))
+    h = t_end / nseg
+    knots = np.arange(nseg + 1) * h
+    ev = np.asarray(plan.evaluate(knots, 2), dtype=float)        # (3, nseg + 1, n)
+    n = ev.shape[-1]
+    refc = np.zeros((n, 5, 6 * nseg))
+    refs = np.zeros((n, 6))
+    for j in range(n):
+        y = ev[:, :, j]
+        rows = np.stack([y[0, :-1], h * y[1, :-1], h * h * y[2, :-1],
+                         y[0, 1:], h * y[1, 1:], h * h * y[2, 1:]])      # (6, nseg)
+        coef = (_HERMITE5 @ rows).T                                        # (nseg, 6)
+        refc[j, 0, :] = coef.reshape(-1)
+        refs[j] = (t_end, y[0, 0], y[0, -1], y[0, -1] - y[0, 0], -float(nseg), h)
+    return refc, refs, knots
+
+
+def pack_model_chain(plant, model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(plant_params, model_params, chain)`` of two URDF arms for :func:`chain_rhs`.
+
+    Same links (``plant.links`` and ``model.links`` the same file and payload): one chain.
+    Otherwise (a payload-scaled plant) both chains back to back, the model's offset appended
+    to ``model_params`` (the model's motor reference is computed on the model's links).
+    """
+    from flexjoint._compiled.chain import pack_chain
+
+    pp, mp = pack_joint_parameters(plant), pack_joint_parameters(model)
+    chain = pack_chain(plant.links)
+    a, b = plant.links, model.links
+    if a is b or (getattr(a, "path", None) == getattr(b, "path", None)
+                  and getattr(a, "payload_scale", 1.0) == getattr(b, "payload_scale", 1.0)):
+        return pp, mp, chain
+    mchain = pack_chain(b)
+    return pp, np.append(mp, float(chain.size)), np.concatenate([chain, mchain])
 
 
 def pack_joint_parameters(arm) -> np.ndarray:

@@ -188,13 +188,16 @@ def modes_along_path(arm, link_plan, t=None, *, n: int = 50) -> PathModes:
 
 
 # ----------------------------------------------------------------------- closed-loop modes
-def make_arm_controller(name, model, goal):
+def make_arm_controller(name, model, goal, reference=None):
     """A controller by name (:data:`~flexjoint.optimize.arm_problem.CONTROLLERS`) for ``model``.
 
     ``"fixed-time"`` and ``"finite-time"``: the NTSMC laws with their default gains (the
     doubtful-setting warning of the paper's gains is silenced); ``"pd-gravity"``:
-    :meth:`PDGravity.for_arm` regulating to ``goal``. A Controller instance is returned as is;
-    ``"open-loop"`` has no controller (``None``).
+    :meth:`PDGravity.for_arm` regulating to ``goal``; ``"pd-feedforward"``:
+    :meth:`MotorPDFeedforward.for_arm` (collocated motor PD, ``K_p = 10 K̂``, ζ = 0.7, plus
+    ``reference.torque(t)``, the plan's nominal feed-forward; without a reference: at rest on
+    ``goal``, i.e. the gravity torque there). A Controller instance is
+    returned as is; ``"open-loop"`` has no controller (``None``).
     """
     from flexjoint.control.base import Controller
 
@@ -214,9 +217,21 @@ def make_arm_controller(name, model, goal):
             return FiniteTimeNTSMC()
         if name == "pd-gravity":
             return PDGravity.for_arm(model, goal)
+        if name == "pd-feedforward":
+            from flexjoint.control.pd_feedforward import MotorPDFeedforward
+
+            if reference is None or not callable(getattr(reference, "torque", None)):
+                # no plan: regulate at rest on ``goal`` (feed-forward = the gravity torque)
+                from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+                from flexjoint.trajectories.joint_space import joint_plan
+
+                g = np.asarray(goal, dtype=float)
+                reference = ArmMotorReference(model, joint_plan("quintic", g, g, 1.0),
+                                              "static")
+            return MotorPDFeedforward.for_arm(model, reference)
     raise InvalidParameterError(
         f"controller must be a Controller or one of fixed-time, finite-time, pd-gravity, "
-        f"open-loop, got {name!r}")
+        f"pd-feedforward, open-loop, got {name!r}")
 
 
 @dataclass(frozen=True)
@@ -626,7 +641,7 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
                  "goal")
     settle = check_positive("settle", settle, unit="s")
     ideal = isinstance(controller, str) and controller == "ideal-motor"
-    ctrl = None if ideal else make_arm_controller(controller, model, goal)
+    ctrl = None if ideal else make_arm_controller(controller, model, goal, mref)
     if dt is None:
         dt = 1e-4 if getattr(ctrl, "name", "") == "finite-time" else 1e-3
     t1 = dur + settle
@@ -661,11 +676,8 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         message = "ok"
     else:
         step = dt
-        if solver == "auto" and _urdf_links_differ(plant, model):
-            # the compiled URDF backend builds the model's motor reference from the *plant's*
-            # chain: with a payload-scaled plant that would be the true payload's reference
-            solver, step = "rk4", min(dt, 2e-4)
-            dt = step
+        # (a payload-scaled URDF plant: the compiled backend packs the plant's and the model's
+        # chains separately, so the model's motor reference is the nominal payload's)
         save = max(1, int(round(1e-3 / step))) if step < 1e-3 else 1
         # two steps past the window: the compiled adaptive backend can leave its very last
         # output sample unfilled when n·dt rounds past t1 (seen with t1 = 2.3 s, dt = 1 ms)

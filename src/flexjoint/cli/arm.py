@@ -5,7 +5,8 @@ prints the mass matrix, the gravity torques, the static motor angles that hold t
 ``q`` and the held-motor link mode frequencies at ``q``.
 
 ``flexjoint arm compare --robot R --start DEG... --goal DEG... [--tf S] [--torque-limit NM...]
-[--controller C] [--out DIR] [--json]`` runs every vibration-free planner of issue 12 on one move
+[--controller C] [--out DIR] [--json]`` (``C``: fixed-time, finite-time, pd-gravity or the
+stiffness-robust pd-feedforward) runs every vibration-free planner of issue 12 on one move
 (:func:`flexjoint.experiments.arm_compare.compare_planners`): residual vibration nominal, at
 −20 %/+20 % stiffness and +50 % payload, closed and open loop, peak torques, durations, the
 sensitivity curve and the MuJoCo replay of the best plan; ``--min-duration`` adds the shortest
@@ -430,7 +431,7 @@ def _track_impl(args) -> int:
 
 
 # ---------------------------------------------------------------------------- arm compare
-_COMPARE_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity")
+_COMPARE_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity", "pd-feedforward")
 _COMPARE_KEYS = ("robot", "start_deg", "goal_deg", "tf", "controller", "torque_limit",
                  "planners", "seed", "settle", "stiffness_band", "payload_scale")
 
@@ -463,7 +464,9 @@ def _register_compare(sub) -> None:
                                       "%% of the quintic's peak torque at tf = 1.5 s)")
     c.add_argument("--controller", type=_choice(_COMPARE_CONTROLLERS), default=None,
                    metavar="{" + ",".join(_COMPARE_CONTROLLERS) + "}",
-                   help="closed-loop control law per joint (default fixed-time)")
+                   help="closed-loop control law per joint (default fixed-time; "
+                        "pd-feedforward: collocated motor PD + the plan's nominal "
+                        "feed-forward torque, robust to the joint stiffness)")
     c.add_argument("--planners", nargs="+", default=None, metavar="NAME",
                    help="planners to run (default all: " + ", ".join(DEFAULT_PLANNERS) + ")")
     c.add_argument("--settle", type=positive_float, default=None, metavar="S",

@@ -37,7 +37,11 @@ __all__ = ["CASES", "compare_planners", "best_plan_name", "mujoco_replay", "DEFA
 #: comparisons recorded with ``flexjoint arm compare`` and shipped with the package (the full
 #: runs take minutes: the shaped plans run on the numpy integrator); the report shows them
 #: next to a live re-run of the fast planners
-RECORDED_FILES = {"planar2": "arm_compare_planar2.json", "ur5": "arm_compare_ur5.json"}
+#: (``"planar2"``: the fixed-time NTSMC; the others: the stiffness-robust ``pd-feedforward``
+#: loop, :class:`~flexjoint.control.pd_feedforward.MotorPDFeedforward`)
+RECORDED_FILES = {"planar2": "arm_compare_planar2.json",
+                  "planar2-pd-feedforward": "arm_compare_planar2_pd_feedforward.json",
+                  "ur5": "arm_compare_ur5.json"}
 
 #: the residual cases of the table: name -> (stiffness scale or None, payload scale or None)
 CASES = ("nominal", "stiffness_minus20", "stiffness_plus20", "payload_plus50")
@@ -84,7 +88,11 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
     planners : sequence of str
         Names in :data:`~flexjoint.optimize.arm_planners.PLANNERS`.
     controller : str, optional
-        Closed-loop controller (default ``move.controller``).
+        Closed-loop controller (default ``move.controller``): a name of
+        :data:`~flexjoint.optimize.arm_problem.CONTROLLERS` (``"pd-feedforward"``: the
+        collocated motor PD + nominal feed-forward, stable over the stiffness band;
+        ``"fixed-time"`` diverges for a softer arm, reported as ``None`` with the reason) or
+        ``"ideal-motor"``.
     open_loop : bool
         Also replay each plan's feed-forward torque without feedback.
     sensitivity_scales : array_like, optional
@@ -114,6 +122,13 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
     from flexjoint.optimize.arm_planners import SEEDED, get_planner
 
     ctrl = move.controller if controller is None else controller
+    from flexjoint.control.base import Controller
+    from flexjoint.optimize.arm_problem import CONTROLLERS
+
+    if not isinstance(ctrl, Controller) and ctrl not in (*CONTROLLERS, "ideal-motor"):
+        raise InvalidParameterError(
+            f"controller must be one of {', '.join((*CONTROLLERS, 'ideal-motor'))}, got "
+            f"{ctrl!r}; pd-feedforward is the loop that stays stable over the stiffness band")
     so = dict(sim_options or {})
     scales = (np.round(np.arange(0.7, 1.3001, 0.05), 10) if sensitivity_scales is None
               else np.asarray(sensitivity_scales, dtype=float).ravel())

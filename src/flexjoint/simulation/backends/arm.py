@@ -10,10 +10,15 @@
 They run an :class:`~flexjoint.models.arm.ElasticJointArm` over
 :class:`~flexjoint.models.links.Planar2Links` (closed form) or
 :class:`~flexjoint.models.links.URDFLinks` (compiled serial chain), one run (no batch), no
-disturbance, one controller (fixed-time NTSMC, finite-time NTSMC or PD + gravity) shared by
-the joints, and a joint-space plan of polynomial trajectories with ``feedforward="none"`` or
-``"static"``, or an :class:`~flexjoint.trajectories.arm_feedforward.ArmMotorReference` (exact,
-static or none) with ``feedforward="none"``. :meth:`ArmBackend.supports` says why not otherwise.
+disturbance, one controller (fixed-time NTSMC, finite-time NTSMC, PD + gravity or motor PD +
+feed-forward) shared by
+the joints, and a joint-space plan of polynomial trajectories (or input-shaped polynomial
+trajectories) with ``feedforward="none"`` or ``"static"``, or an
+:class:`~flexjoint.trajectories.arm_feedforward.ArmMotorReference` (exact, static or none)
+with ``feedforward="none"``. Other plans with ``evaluate(t, 2)`` that are at rest after their
+``t_f`` (the time-varying shaped plan) run as a tabulated C² piecewise quintic
+(:func:`flexjoint._compiled.arm.pack_tabulated_plan`, knots every 2 ms; not with the exact
+reference). :meth:`ArmBackend.supports` says why not otherwise.
 """
 
 from __future__ import annotations
@@ -30,9 +35,9 @@ _NAMES = ("q", "q_dot", "theta", "theta_dot", "z")
 
 def _plan_and_mode(problem):
     """``(JointSpacePlan, mode)`` or ``(None, reason)``."""
+    from flexjoint._compiled.arm import compiled_trajectory
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import JointSpacePlan
-    from flexjoint.trajectories.polynomial import PolynomialTrajectory
 
     if len(problem.trajectories) != 1:
         return None, "a batch of references"
@@ -50,9 +55,33 @@ def _plan_and_mode(problem):
         plan, mode = ref, problem.feedforward
     else:
         return None, f"reference of type {type(ref).__name__}"
-    if not all(isinstance(tr, PolynomialTrajectory) for tr in plan.trajectories):
-        return None, "non-polynomial joint trajectories"
+    if not all(compiled_trajectory(tr) for tr in plan.trajectories):
+        why = _tabulable(plan, mode)
+        if why:
+            return None, why
     return plan, mode
+
+
+def _tabulated(plan) -> bool:
+    """Whether the kernels get ``plan`` as a tabulated piecewise quintic."""
+    from flexjoint._compiled.arm import compiled_trajectory
+
+    return not all(compiled_trajectory(tr) for tr in plan.trajectories)
+
+
+def _tabulable(plan, mode) -> str:
+    """Why a non-polynomial plan cannot be tabulated for the kernels ('' = it can)."""
+    if mode == "exact":
+        return ("non-polynomial joint trajectories with the exact motor reference (it needs "
+                "the 4th derivative; tabulated plans are C² only)")
+    t_f = float(getattr(plan, "t_f", np.nan))
+    if not (np.isfinite(t_f) and t_f > 0.0 and callable(getattr(plan, "evaluate", None))):
+        return "non-polynomial joint trajectories without evaluate(t, 2) and a finite t_f"
+    ev = np.asarray(plan.evaluate(np.array([t_f, t_f + 0.05, t_f + 1.0]), 2), dtype=float)
+    if ev.ndim != 3 or not (np.allclose(ev[0], ev[0, 0], rtol=0.0, atol=1e-12)
+                            and np.allclose(ev[1:], 0.0, atol=1e-9)):
+        return "a non-polynomial plan that is not at rest after its t_f"
+    return ""
 
 
 class ArmBackend(Backend):
@@ -65,6 +94,7 @@ class ArmBackend(Backend):
     def supports(self, problem) -> str | None:
         from flexjoint.control.finite_time import FiniteTimeNTSMC
         from flexjoint.control.fixed_time import FixedTimeNTSMC
+        from flexjoint.control.pd_feedforward import MotorPDFeedforward
         from flexjoint.control.pd_gravity import PDGravity
         from flexjoint.models.arm import ElasticJointArm
         from flexjoint.models.links import Planar2Links, URDFLinks
@@ -78,10 +108,7 @@ class ArmBackend(Backend):
         elif isinstance(plant.links, URDFLinks):
             if not (isinstance(model.links, URDFLinks) and model.links.path == plant.links.path):
                 return "the model must use the same URDF as the plant"
-            if getattr(model.links, "payload_scale", 1.0) != getattr(plant.links,
-                                                                     "payload_scale", 1.0):
-                # one packed chain serves the plant and the model's reference in the kernel
-                return "a URDF model whose payload differs from the plant's"
+            # a payload-scaled plant: the kernel gets both chains (pack_model_chain)
         else:
             return f"links of type {type(plant.links).__name__}"
         if problem.batch_shape:
@@ -89,8 +116,20 @@ class ArmBackend(Backend):
         if not problem.disturbance_is_zero:
             return "disturbances"
         if len(problem.controllers) != 1 or not isinstance(
-                problem.controllers[0], (FixedTimeNTSMC, FiniteTimeNTSMC, PDGravity)):
-            return "controllers other than one FixedTimeNTSMC, FiniteTimeNTSMC or PDGravity"
+                problem.controllers[0], (FixedTimeNTSMC, FiniteTimeNTSMC, PDGravity,
+                                         MotorPDFeedforward)):
+            return ("controllers other than one FixedTimeNTSMC, FiniteTimeNTSMC, PDGravity or "
+                    "MotorPDFeedforward")
+        ctrl = problem.controllers[0]
+        if isinstance(ctrl, MotorPDFeedforward):
+            # the kernel computes the feed-forward from the problem's own reference and model
+            if ctrl.reference is not None and ctrl.reference is not problem.trajectories[0]:
+                return "a MotorPDFeedforward whose feed-forward reference is not the tracked one"
+            if not np.allclose(np.broadcast_to(ctrl.motor_inertia, model.B.shape), model.B,
+                               rtol=1e-14, atol=0.0):
+                return "a MotorPDFeedforward whose motor_inertia is not the model's B"
+            if ctrl.reference is not None and not hasattr(ctrl.reference, "plan"):
+                return "a MotorPDFeedforward reference without a link plan"
         plan, why = _plan_and_mode(problem)
         if plan is None:
             return why
@@ -104,11 +143,11 @@ class ArmBackend(Backend):
             arm_dop853,
             arm_rk4,
             pack_gains,
-            pack_joint_parameters,
+            pack_model_chain,
             pack_plan,
             pack_planar2,
+            pack_tabulated_plan,
         )
-        from flexjoint._compiled.chain import pack_chain
         from flexjoint.models.links import Planar2Links
 
         plant, model = problem.plant, problem.model
@@ -119,11 +158,15 @@ class ArmBackend(Backend):
             pp, mp, chain = pack_planar2(plant), pack_planar2(model), np.zeros(1)
         else:
             kind = 1
-            pp, mp = pack_joint_parameters(plant), pack_joint_parameters(model)
-            chain = pack_chain(plant.links)
+            pp, mp, chain = pack_model_chain(plant, model)
         ctrl = problem.controllers[0]
         gains = np.stack([pack_gains(ctrl, j) for j in range(n)])
-        refc, refs = pack_plan(plan)
+        if _tabulated(plan):
+            # e.g. the time-varying shaped plan: a C² piecewise quintic through its samples
+            refc, refs, knots = pack_tabulated_plan(plan, float(plan.t_f))
+        else:
+            refc, refs = pack_plan(plan)
+            knots = np.zeros(0)
         nz = problem.n_states
         y0 = np.zeros(5 * n)
         y0[:4 * n] = problem.y0[:4 * n]
@@ -142,8 +185,10 @@ class ArmBackend(Backend):
         else:
             # t0 + n·dt may round 1 ulp past t1, where the adaptive solver stops
             t_eval = np.minimum(t_eval, problem.t1)
-            breaks = np.unique([tr.t_f for tr in plan.trajectories
-                                if problem.t0 < tr.t_f < problem.t1]).astype(float)
+            # exact steps onto every point where a plan is not smooth (ends, impulse times)
+            pts = [b for tr in plan.trajectories
+                   for b in (getattr(tr, "breakpoints", ()) or ()) + (tr.t_f,)] + list(knots)
+            breaks = np.unique([b for b in pts if problem.t0 < b < problem.t1]).astype(float)
             st, t_fail, qi, n_rhs, _a, _r = arm_dop853(
                 kind, pp, mp, chain, refc, refs, code, gains, y0, problem.t0, problem.t1,
                 t_eval, breaks, opts.rtol, opts.atol, np.inf, opts.max_steps,
