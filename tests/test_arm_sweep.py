@@ -29,7 +29,7 @@ def _table(grid, settings=MOVE, chunk_size=10):
     return d, run_chunked(SweepTask(d), d.n_runs, chunk_size=chunk_size, seed=0).data
 
 
-@pytest.mark.parametrize("kind", ["fixed-time", "pd-gravity"])
+@pytest.mark.parametrize("kind", ["fixed-time", "pd-gravity", "pd-feedforward"])
 def test_arm_sweep_rows_equal_arm_track_runs(kind, capsys):
     """Each row = ``flexjoint arm track`` with the same options (residual, peak torque)."""
     _d, table = _table(["move.plan=flat9,quintic"], [*MOVE, f"controller.kind={kind}"])

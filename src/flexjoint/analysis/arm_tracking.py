@@ -27,7 +27,7 @@ ARM_PLANS = ("flat9", "quintic", "hotp", "cubic")
 #: motor references: exact flatness feed-forward, eq. 18 static correction, the plan itself
 ARM_FEEDFORWARD = ("exact", "static", "none")
 #: per-joint laws on the motor side
-ARM_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity")
+ARM_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity", "pd-feedforward")
 #: initial-condition readings
 ARM_X0 = ("on_reference", "rest_at_zero")
 
@@ -59,9 +59,10 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
     feedforward : {"exact", "static", "none"}
         Motor reference: ``q_d + K⁻¹(M q̈_d + c + g)`` (needs zero joint damping), ``q_d +
         K⁻¹ g(q_d)``, or ``q_d``.
-    controller : {"fixed-time", "finite-time", "pd-gravity"}
+    controller : {"fixed-time", "finite-time", "pd-gravity", "pd-feedforward"}
         Per-joint law (fixed-time NTSMC with ξ = 0.35, finite-time NTSMC, PD + gravity
-        compensation at the goal).
+        compensation at the goal, collocated motor PD + the reference's nominal feed-forward
+        torque :class:`~flexjoint.control.pd_feedforward.MotorPDFeedforward`).
     duration : float, optional
         Simulated time [s], > ``tf`` (default ``tf + 1.5``).
     x0 : {"on_reference", "rest_at_zero"}
@@ -111,12 +112,13 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
             f"model has {model.n_joints} joints but the arm has {n}; give a model of the same "
             "arm")
     path = joint_plan(plan, start, goal, tf)
-    if feedforward == "exact":
-        if np.any(model.D != 0):
-            raise InvalidParameterError(
-                "feedforward='exact' needs zero joint damping (with damping the deflection "
-                "follows a filter); use feedforward='static'")
-        reference, sim_ff = ArmMotorReference(model, path, "exact"), "none"
+    if feedforward == "exact" and np.any(model.D != 0):
+        raise InvalidParameterError(
+            "feedforward='exact' needs zero joint damping (with damping the deflection "
+            "follows a filter); use feedforward='static'")
+    if feedforward == "exact" or controller == "pd-feedforward":
+        # the motor reference of the model (and, for pd-feedforward, its torque τ_ff(t))
+        reference, sim_ff = ArmMotorReference(model, path, feedforward), "none"
     else:
         reference, sim_ff = path, feedforward
     with warnings.catch_warnings():
@@ -125,8 +127,12 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
             ctrl = fj.FixedTimeNTSMC(xi=0.35)
         elif controller == "finite-time":
             ctrl = fj.FiniteTimeNTSMC()
-        else:
+        elif controller == "pd-gravity":
             ctrl = PDGravity.for_arm(model, goal)
+        else:
+            from flexjoint.control.pd_feedforward import MotorPDFeedforward
+
+            ctrl = MotorPDFeedforward.for_arm(model, reference)
         if dt is None:
             dt = 1e-4 if controller == "finite-time" else 1e-3
         res = fj.simulate(arm, ctrl, reference, t_span=(0.0, duration), model=model,

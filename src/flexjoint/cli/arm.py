@@ -162,7 +162,7 @@ def _info_impl(args) -> int:
 # ------------------------------------------------------------------------------ arm track
 _PLANS = ("flat9", "quintic", "hotp", "cubic")
 _FEEDFORWARD = ("exact", "static", "none")
-_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity")
+_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity", "pd-feedforward")
 _X0 = ("on_reference", "rest_at_zero")
 _TRACK_KEYS = ("robot", "start_deg", "goal_deg", "tf", "plan", "feedforward", "controller",
                "torque_limit", "damping", "duration", "x0")
@@ -203,8 +203,9 @@ def _register_track(sub) -> None:
     t.add_argument("--feedforward", type=_choice(_FEEDFORWARD), default=None,
                    metavar="{exact,static,none}", help="motor reference (default exact)")
     t.add_argument("--controller", type=_choice(_CONTROLLERS), default=None,
-                   metavar="{fixed-time,finite-time,pd-gravity}",
-                   help="control law per joint (default fixed-time)")
+                   metavar="{" + ",".join(_CONTROLLERS) + "}",
+                   help="control law per joint (default fixed-time; pd-feedforward: motor PD "
+                        "+ the plan's nominal feed-forward torque)")
     t.add_argument("--torque-limit", nargs="+", type=positive_float, default=None,
                    metavar="NM", help="motor torque limit per joint in N m (one value: all "
                                       "joints; default: the robot's, planar2 none)")
