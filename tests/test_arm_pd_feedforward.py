@@ -125,19 +125,8 @@ def test_kernel_plan_of_a_shaped_trajectory_matches_python(planar2):
             assert np.allclose(out, want, rtol=1e-11, atol=1e-9), (t, j)
 
 
-def _run(capsys, *argv):
-    from flexjoint.cli import main
-
-    try:
-        rc = main(list(argv))
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def test_cli_compare_pd_feedforward(capsys):
-    rc, out, err = _run(capsys, "arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
+def test_cli_compare_pd_feedforward(run_cli):
+    rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
                         "--controller", "pd-feedforward", "--planners", "quintic", "flatness",
                         "--no-open-loop", "--no-mujoco", "--sensitivity", "1.0", "--json")
     assert rc == 0, err
@@ -149,8 +138,8 @@ def test_cli_compare_pd_feedforward(capsys):
     assert rows["flatness"]["stiffness_minus20"] < rows["quintic"]["stiffness_minus20"] / 5
 
 
-def test_cli_compare_bad_controller_exit_2(capsys):
-    rc, out, err = _run(capsys, "arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
+def test_cli_compare_bad_controller_exit_2(run_cli):
+    rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
                         "--controller", "pd-feedfwd")
     assert rc == 2
     lines = [ln for ln in err.strip().splitlines() if ln]

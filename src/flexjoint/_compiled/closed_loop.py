@@ -1118,22 +1118,8 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
 
     Parameters (besides the packed model, see the module docstring)
     ---------------------------------------------------------------
-    step_time : float
-        Time of the disturbance step [s]; it must be one of ``breaks`` if inside (t0, t1).
-    t_eval : float64[n_out]
-        Ascending output times in ``[t0, t1]``.
-    breaks : float64[n_b]
-        Ascending times strictly inside ``(t0, t1)`` where the right-hand side is not smooth
-        (``t_f``, ``step_time``): the solver steps exactly onto them and restarts (fresh first
-        stage, disturbance step switched according to the new segment).
-    rtol, atol : float
-        Relative and absolute tolerances of the mixed RMS error norm (as scipy).
-    h0 : float
-        First step [s]; ``<= 0`` selects it automatically (Hairer's heuristic).
-    max_step : float
-        Largest step [s].
-    max_steps : int
-        Largest number of attempted steps.
+    step_time, t_eval, breaks, rtol, atol, h0, max_step, max_steps
+        As :func:`dopri5_integrate` (output by the 7th-order dense output here).
     error_norm : int
         ``DOP853_NORM_HAIRER`` (0, default): Hairer's combined 5th/3rd-order estimate, as
         scipy's DOP853; ``DOP853_NORM_RMS5`` (1): :func:`dop853_rms5_norm` (what

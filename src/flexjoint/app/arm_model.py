@@ -11,12 +11,13 @@ metrics, so the app and the CLI give the same numbers. No Panel here.
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from flexjoint.analysis.arm_tracking import ARM_CONTROLLERS, ARM_FEEDFORWARD, ARM_PLANS
 
 __all__ = ["ARM_DEFAULTS", "ArmOutcome", "evaluate_arm", "forward_kinematics", "drawn_angles"]
 
@@ -26,9 +27,7 @@ ARM_DEFAULTS: dict[str, Any] = {
     "tf": 1.5, "duration": 3.0, "plan": "flat9", "feedforward": "exact",
     "controller": "fixed-time",
 }
-_CHOICES = {"plan": ("flat9", "quintic", "hotp", "cubic"),
-            "feedforward": ("exact", "static", "none"),
-            "controller": ("fixed-time", "finite-time", "pd-gravity")}
+_CHOICES = {"plan": ARM_PLANS, "feedforward": ARM_FEEDFORWARD, "controller": ARM_CONTROLLERS}
 
 
 @dataclass
@@ -74,13 +73,10 @@ def evaluate_arm(settings: Mapping[str, Any]) -> ArmOutcome:
 
     Never raises for bad input: the library's message lands in ``errors``.
     """
-    import flexjoint as fj
-    from flexjoint.analysis.metrics import convergence_time
+    from flexjoint.analysis.arm_tracking import track_arm
     from flexjoint.analysis.modes import held_motor_modes
-    from flexjoint.control.pd_gravity import PDGravity
-    from flexjoint.errors import DoubtfulSettingWarning, FlexjointError
+    from flexjoint.errors import FlexjointError
     from flexjoint.models.arm import ElasticJointArm
-    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import joint_plan
 
     s = {**ARM_DEFAULTS, **{k: v for k, v in settings.items() if k in ARM_DEFAULTS}}
@@ -108,7 +104,6 @@ def evaluate_arm(settings: Mapping[str, Any]) -> ArmOutcome:
         return out
     try:
         arm = ElasticJointArm.from_robot("planar2")
-        model = arm.replace(torque_limit=np.inf)
         start = np.radians([s["start1_deg"], s["start2_deg"]])
         goal = np.radians([s["goal1_deg"], s["goal2_deg"]])
         try:
@@ -116,42 +111,17 @@ def evaluate_arm(settings: Mapping[str, Any]) -> ArmOutcome:
         except (FlexjointError, ValueError, TypeError) as exc:
             out.errors["tf"] = str(exc)
             return out
-        if s["feedforward"] == "exact":
-            reference, sim_ff = ArmMotorReference(model, plan, "exact"), "none"
-        else:
-            reference, sim_ff = plan, s["feedforward"]
-        kind = s["controller"]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DoubtfulSettingWarning)
-            if kind == "fixed-time":
-                ctrl = fj.FixedTimeNTSMC(xi=0.35)
-            elif kind == "finite-time":
-                ctrl = fj.FiniteTimeNTSMC()
-            else:
-                ctrl = PDGravity.for_arm(model, goal)
-            dt = 1e-4 if kind == "finite-time" else 1e-3
-            res = fj.simulate(arm, ctrl, reference, t_span=(0.0, s["duration"]), model=model,
-                              initial_condition="on_reference", feedforward=sim_ff, dt=dt,
-                              rtol=1e-9, atol=1e-9)
+        # the run and the metrics of `flexjoint arm track` (one library call)
+        res, out.numbers = track_arm(arm, goal, start=start, tf=s["tf"], plan=s["plan"],
+                                     feedforward=s["feedforward"], controller=s["controller"],
+                                     duration=s["duration"], x0="on_reference")
     except (FlexjointError, ValueError, TypeError, RuntimeError) as exc:
         out.errors["_"] = str(exc)
         return out
     n = arm.n_joints
     t, x = res.t, res.x
     q = x[:, :n]
-    tau_req = res.per_joint("tau")
-    tau = arm.clip_torque(tau_req)
-    e1 = res.per_joint("e1")
-    conv = []
-    for j in range(n):
-        c = convergence_time(t, e1[:, j], 1e-3)
-        conv.append(None if c is None or not np.isfinite(c) else float(c))
-    dev = q[t >= s["tf"]] - goal
-    resid = float(np.max(0.5 * (dev.max(axis=0) - dev.min(axis=0))))
-    out.numbers = {"convergence_time_s": conv, "residual_vibration_rad": resid,
-                   "peak_motor_torque_Nm": [float(v) for v in np.abs(tau).max(axis=0)],
-                   "saturated": bool(np.any(arm.saturated(tau_req))),
-                   "solver": res.metadata.get("integrator"), "success": bool(res.success)}
+    tau = arm.clip_torque(res.per_joint("tau"))
     # held-motor mode frequencies along the path (25 poses)
     idx = np.linspace(0, t.size - 1, 25).round().astype(int)
     out.modes_t = t[idx]

@@ -25,7 +25,7 @@ import numpy as np
 
 from flexjoint.analysis.arm_tracking import ARM_CONTROLLERS, ARM_FEEDFORWARD, ARM_PLANS, ARM_X0
 from flexjoint.errors import InvalidParameterError
-from flexjoint.studies.sweep import COMMANDS, SweepCommand, _Opt
+from flexjoint.studies.sweep import COMMANDS, SweepCommand, _Opt, require_duration_after
 
 __all__ = ["ARM_SWEEP_OPTIONS", "ARM_METRIC_COLUMNS", "ARM_ROBOTS", "MAX_JOINTS"]
 
@@ -77,13 +77,7 @@ def _check(design) -> None:
             raise InvalidParameterError(
                 f"{k} names joint {j}, but {', '.join(sorted(robots))} has {n_min} joints; "
                 f"use move.start_deg.1..{n_min} / move.goal_deg.1..{n_min}")
-    d_lo, _ = design.value_range("simulation.duration")
-    _, tf_hi = design.value_range("move.tf")
-    if not d_lo > tf_hi:
-        raise InvalidParameterError(
-            f"every run needs simulation.duration > move.tf (the residual vibration is "
-            f"measured after t_f), but the sweep reaches duration={d_lo!r} s with "
-            f"tf={tf_hi!r} s; e.g. --set simulation.duration={tf_hi + 1.5:g}")
+    require_duration_after(design, "move.tf")
     moving = [k for k in _PER_JOINT if design.value_range(k) != (0.0, 0.0)]
     if not moving:
         raise InvalidParameterError(

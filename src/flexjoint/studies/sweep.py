@@ -329,13 +329,8 @@ class SweepDesign:
                 raise InvalidParameterError(
                     f"every run needs controller.Ts > controller.Te (Assumption 3), but the "
                     f"sweep reaches Ts={ts_lo!r} s with Te={te_hi!r} s; narrow the ranges")
+        require_duration_after(self, "trajectory.tf")
         d_lo, _ = self._range("simulation.duration")
-        _, tf_hi = self._range("trajectory.tf")
-        if not d_lo > tf_hi:
-            raise InvalidParameterError(
-                f"every run needs simulation.duration > trajectory.tf (residual vibration is "
-                f"measured after t_f), but the sweep reaches duration={d_lo!r} s with "
-                f"tf={tf_hi!r} s")
         _, dt_hi = self._range("simulation.dt")
         if not dt_hi < d_lo:
             raise InvalidParameterError(
@@ -373,6 +368,17 @@ class SweepDesign:
             for k, _ in self.random:
                 out[k] = d[k].tolist()
         return out
+
+
+def require_duration_after(design: SweepDesign, tf_key: str) -> None:
+    """Every run of ``design`` simulates past its plan (``simulation.duration > tf_key``)."""
+    d_lo, _ = design.value_range("simulation.duration")
+    _, tf_hi = design.value_range(tf_key)
+    if not d_lo > tf_hi:
+        raise InvalidParameterError(
+            f"every run needs simulation.duration > {tf_key} (the residual vibration is "
+            f"measured after t_f), but the sweep reaches duration={d_lo!r} s with "
+            f"tf={tf_hi!r} s; e.g. --set simulation.duration={tf_hi + 1.5:g}")
 
 
 def design_from_strings(grid: Sequence[str] = (), random: Sequence[str] = (),
