@@ -13,7 +13,6 @@ import pytest
 
 from flexjoint.analysis.arm_vibration import simulated_residual
 from flexjoint.analysis.modes import held_motor_modes
-from flexjoint.cli import main
 from flexjoint.models.arm import ElasticJointArm
 from flexjoint.models.links import Planar2Links
 from flexjoint.optimize.arm_planners import (
@@ -140,17 +139,8 @@ def test_minimum_duration_infeasible_says_which_constraint():
 
 
 # ------------------------------------------------------------------------------------- CLI
-def _run(capsys, *argv):
-    try:
-        rc = main(list(argv))
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def test_cli_arm_compare_json_keys(capsys, tmp_path):
-    rc, out, err = _run(capsys, "arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
+def test_cli_arm_compare_json_keys(run_cli, tmp_path):
+    rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
                         "--planners", "quintic", "flatness", "--no-open-loop", "--no-mujoco",
                         "--out", str(tmp_path / "cmp"), "--json")
     assert rc == 0, err
@@ -177,16 +167,16 @@ def test_cli_arm_compare_json_keys(capsys, tmp_path):
     (("--goal", "60", "-30", "--planners", "nope"), "unknown planner"),
     (("--goal", "60",), "--goal has 1 values"),
 ])
-def test_cli_arm_compare_bad_input_exits_2_with_one_line(capsys, argv, needle):
-    rc, out, err = _run(capsys, "arm", "compare", *argv, "--json")
+def test_cli_arm_compare_bad_input_exits_2_with_one_line(run_cli, argv, needle):
+    rc, out, err = run_cli("arm", "compare", *argv, "--json")
     assert rc == 2, (out, err)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and needle in lines[0], err
     assert "Traceback" not in err
 
 
-def test_cli_arm_compare_goal_limit_message_names_the_limit(capsys):
-    rc, _out, err = _run(capsys, "arm", "compare", "--robot", "ur5", "--goal", "0", "0", "200",
+def test_cli_arm_compare_goal_limit_message_names_the_limit(run_cli):
+    rc, _out, err = run_cli("arm", "compare", "--robot", "ur5", "--goal", "0", "0", "200",
                          "0", "0", "0")
     assert rc == 2
     assert "[-180, 180] deg" in err and "--goal[2]" in err
