@@ -439,10 +439,23 @@ def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
             paras.append("Diverged runs: " + ", ".join(f"{c} {n}" for c, n in div.items())
                          + ".")
         if "convergence_time_s" in const:
-            paras.append(f"The runs start on the reference (x0 = {mc['x0']}), so e1 never "
-                         "leaves the tolerance band and the convergence time is 0 for every "
-                         "sample: it is not a robustness measure here and is left out of the "
-                         "table; max |e1| measures the tracking quality instead.")
+            flat_rows = [r for r in summ if r["metric"] == "convergence_time_s"
+                         and r.get("p5") is not None and r.get("p5") == r.get("max")]
+            flat = [r["controller"] for r in flat_rows]
+            rest = [r for r in summ if r["metric"] == "convergence_time_s"
+                    and r["controller"] not in flat and r.get("max") is not None]
+            text = (f"The runs start on the reference (x0 = {mc['x0']}), so e1 mostly stays "
+                    f"inside the tolerance band: the convergence time is "
+                    f"{_g(flat_rows[0]['p5'], '.3g')} s "
+                    f"for every {' and every '.join(flat)} sample (left out of the table)")
+            for r in rest:
+                ct = mc.get("histograms", {}).get(r["controller"], {}).get("convergence_time_s")
+                if ct:
+                    late = int(sum(ct["counts"][1:]))
+                    text += (f"; {late} of {int(sum(ct['counts']))} {r['controller']} samples "
+                             f"leave the band after the start (up to {_g(r['max'], '.3g')} s)")
+            paras.append(text + ". It is not a robustness measure here; max |e1| measures "
+                                "the tracking quality instead.")
         by = {}
         for r in summ:
             by.setdefault(r["controller"], {})[r["metric"]] = r
@@ -461,7 +474,8 @@ def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
                  f"[{_MC_METRICS.get(r['metric'], ('', '?'))[1]}]",
                  _g(r.get("p5"), ".3g"), _g(r.get("p50"), ".3g"), _g(r.get("p95"), ".3g"),
                  _g(r.get("max"), ".3g"), _g(r.get("n_valid"))]
-                for r in summ if r["metric"] not in const]
+                for r in summ if not (r.get("p5") is not None and r.get("p5") == r.get("max")
+                                      and r["metric"] in const)]
         figs = []
         if mc.get("histograms"):
             notes = {"convergence_time_s": "(runs start on\nthe reference)"}
