@@ -263,6 +263,8 @@ def _sweep(args) -> int:
 
 
 def _write_outputs(out, design, table, summary, column_name, decode_column) -> None:
+    import numpy as np
+
     from flexjoint.presentation.plotting.beyond import save_figure
     from flexjoint.presentation.plotting.studies import sweep_figure
     from flexjoint.studies.store import write_parquet
@@ -278,8 +280,10 @@ def _write_outputs(out, design, table, summary, column_name, decode_column) -> N
                   metadata={"flexjoint.study_hash": summary["run"]["config_hash"],
                             "flexjoint.seed": summary["seed"]})
     units = {k: o.unit for k, o in command.options.items()}
+    n_div = int(np.sum(table["diverged"]))
     for metric in command.figure_metrics:
         fig = sweep_figure(cols, metric, grid=design.grid, random=[k for k, _ in design.random],
                            samples=design.samples, columns={k: k for k in design.swept},
-                           units=units, title=f"sweep: {design.n_runs} runs")
+                           units=units, title=f"sweep: {design.n_runs} runs" + (
+                               f", {n_div} diverged (not drawn)" if n_div else ""))
         save_figure(fig, out / f"sweep_{metric}.png")
