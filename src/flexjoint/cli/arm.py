@@ -180,6 +180,15 @@ def _choice(options):
     return conv
 
 
+def _move_options(p, *, tf_help: str) -> None:
+    """``--start``, ``--goal`` (degrees, one per joint) and ``--tf`` of a joint-space move."""
+    p.add_argument("--start", nargs="+", type=finite_float, default=None, metavar="DEG",
+                   help="start link angles in degrees, one per joint (default: all 0)")
+    p.add_argument("--goal", nargs="+", type=finite_float, default=None, metavar="DEG",
+                   help="goal link angles in degrees, one per joint (required)")
+    p.add_argument("--tf", type=positive_float, default=None, metavar="S", help=tf_help)
+
+
 def _register_track(sub) -> None:
     t = sub.add_parser(
         "track", help="closed-loop tracking of a joint-space move (per-joint NTSMC or PD + "
@@ -191,12 +200,7 @@ def _register_track(sub) -> None:
                     "(flatness: q_d + K^-1(M q_d'' + c + g)), static (eq. 18: q_d + K^-1 "
                     "g(q_d)) or none (q_d). Torque limits saturate the plant and are reported.")
     _robot_options(t)
-    t.add_argument("--start", nargs="+", type=finite_float, default=None, metavar="DEG",
-                   help="start link angles in degrees, one per joint (default: all 0)")
-    t.add_argument("--goal", nargs="+", type=finite_float, default=None, metavar="DEG",
-                   help="goal link angles in degrees, one per joint (required)")
-    t.add_argument("--tf", type=positive_float, default=None, metavar="S",
-                   help="plan duration in s (default 1.5)")
+    _move_options(t, tf_help="plan duration in s (default 1.5)")
     t.add_argument("--plan", type=_choice(_PLANS), default=None, metavar="{" + ",".join(_PLANS)
                    + "}", help="plan family per joint (default flat9: zero derivatives 1-4 at "
                                "both ends, as the exact feed-forward needs)")
@@ -452,13 +456,8 @@ def _register_compare(sub) -> None:
                     "(residual vs stiffness scale) and the MuJoCo replay of the best plan with "
                     "--out. Angles in degrees.")
     _robot_options(c)
-    c.add_argument("--start", nargs="+", type=finite_float, default=None, metavar="DEG",
-                   help="start link angles in degrees, one per joint (default: all 0)")
-    c.add_argument("--goal", nargs="+", type=finite_float, default=None, metavar="DEG",
-                   help="goal link angles in degrees, one per joint (required)")
-    c.add_argument("--tf", type=positive_float, default=None, metavar="S",
-                   help="duration of the move in s (default 1.5; the shaped plans fit inside "
-                        "it)")
+    _move_options(c, tf_help="duration of the move in s (default 1.5; the shaped plans fit "
+                             "inside it)")
     c.add_argument("--torque-limit", nargs="+", type=positive_float, default=None,
                    metavar="NM", help="motor torque limit per joint in N m (one value: all "
                                       "joints), the constraint of --min-duration (default: 90 "

@@ -102,6 +102,14 @@ def _converged(res, ftol: float, xtol: float = 0.1) -> tuple[bool, float, float]
     return (change <= ftol and spread <= xtol), change, spread
 
 
+def _check_planner(move, n_particles, iterations, ftol, tf_bounds):
+    """The PSO planners' common arguments, validated: ``(n_particles, iterations, ftol,
+    t_f lower bound, t_f upper bound)``."""
+    if not isinstance(move, ArmMove):
+        raise InvalidParameterError(f"move must be an ArmMove, got {type(move).__name__}")
+    return (*_check_swarm(n_particles, iterations, ftol), *_tf_bounds(move, tf_bounds))
+
+
 def _check_swarm(n_particles, iterations, ftol):
     return (check_int("n_particles", n_particles, minimum=2),
             check_int("iterations", iterations, minimum=4),
@@ -337,11 +345,9 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
         ``name="hotp-pso"``; ``info``: ``eps6``, ``t_f``, ``modal_residual_rad``,
         ``simulated_residual_rad``, ``pso`` (history...), ``seed``.
     """
-    if not isinstance(move, ArmMove):
-        raise InvalidParameterError(f"move must be an ArmMove, got {type(move).__name__}")
-    n_particles, iterations, ftol = _check_swarm(n_particles, iterations, ftol)
+    n_particles, iterations, ftol, lo, hi = _check_planner(move, n_particles, iterations,
+                                                           ftol, tf_bounds)
     n = move.n_joints
-    lo, hi = _tf_bounds(move, tf_bounds)
     e_lo, e_hi = (float(v) for v in eps6_bounds)
     moving = [j for j in range(n) if move.goal[j] != move.start[j]]
     if not moving:
@@ -436,11 +442,9 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
         ``name="robust-minmax"``; ``info``: ``eps`` (per joint, ``n_terms`` each), ``t_f``,
         ``worst_modal_bound_rad``, ``checks`` (per scenario: simulated and modal residual).
     """
-    if not isinstance(move, ArmMove):
-        raise InvalidParameterError(f"move must be an ArmMove, got {type(move).__name__}")
-    n_particles, iterations, ftol = _check_swarm(n_particles, iterations, ftol)
+    n_particles, iterations, ftol, lo, hi = _check_planner(move, n_particles, iterations,
+                                                           ftol, tf_bounds)
     n = move.n_joints
-    lo, hi = _tf_bounds(move, tf_bounds)
     e_lo, e_hi = (float(v) for v in eps_bounds)
     n_tf = 1 if shared_tf else n
     m = check_int("n_terms", n_terms, minimum=1)
