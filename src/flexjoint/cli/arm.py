@@ -290,6 +290,27 @@ def _joint_values(option: str, values, n: int, robot: str) -> np.ndarray:
     return arr
 
 
+def _arm_and_move(args, arm):
+    """``(arm, start, goal)``: the arm with the ``[arm]`` table of ``--config`` applied, and
+    ``--start``/``--goal`` in radians (one per joint; ``--goal`` required)."""
+    if args.arm_table:
+        from flexjoint.errors import reject_unknown
+        from flexjoint.models.arm import PER_JOINT_OPTIONS
+
+        reject_unknown(args.arm_table, PER_JOINT_OPTIONS, context="--config [arm]")
+        arm = type(arm)._assemble(arm.links, {k: getattr(arm, k) for k in
+                                              ("K", "B", "D", "D_l", "F_m", "torque_limit")},
+                                  dict(args.arm_table), name=arm.name)
+    n = arm.n_joints
+    if args.goal is None:
+        raise InvalidParameterError(f"--goal is required: give {n} angles in degrees (one per "
+                                    f"joint of {arm.name})")
+    goal = np.radians(_joint_values("--goal", args.goal, n, arm.name))
+    start = (np.zeros(n) if args.start is None
+             else np.radians(_joint_values("--start", args.start, n, arm.name)))
+    return arm, start, goal
+
+
 def _track_impl(args) -> int:
     import time
 
@@ -305,22 +326,8 @@ def _track_impl(args) -> int:
     if getattr(args, "animate", None) and not hasattr(arm.links, "l2"):
         raise InvalidParameterError(
             f"--animate draws planar two-link arms (planar2); {arm.name} is not one")
-    if args.arm_table:
-        from flexjoint.errors import reject_unknown
-        from flexjoint.models.arm import PER_JOINT_OPTIONS
-
-        reject_unknown(args.arm_table, PER_JOINT_OPTIONS, context="--config [arm]")
-        table = {k: v for k, v in args.arm_table.items()}
-        arm = type(arm)._assemble(arm.links, {k: getattr(arm, k) for k in
-                                              ("K", "B", "D", "D_l", "F_m", "torque_limit")},
-                                  table, name=arm.name)
+    arm, start, goal = _arm_and_move(args, arm)
     n = arm.n_joints
-    if args.goal is None:
-        raise InvalidParameterError(f"--goal is required: give {n} angles in degrees (one per "
-                                    f"joint of {arm.name})")
-    goal = np.radians(_joint_values("--goal", args.goal, n, arm.name))
-    start = (np.zeros(n) if args.start is None
-             else np.radians(_joint_values("--start", args.start, n, arm.name)))
     changes = {}
     if args.torque_limit is not None:
         changes["torque_limit"] = _joint_values("--torque-limit", args.torque_limit, n, arm.name)
@@ -527,21 +534,8 @@ def _compare_impl(args) -> int:
     t_start = time.perf_counter()
     _apply_compare_config(args)
     arm = _load_arm(args)
-    if args.arm_table:
-        from flexjoint.errors import reject_unknown
-        from flexjoint.models.arm import PER_JOINT_OPTIONS
-
-        reject_unknown(args.arm_table, PER_JOINT_OPTIONS, context="--config [arm]")
-        arm = type(arm)._assemble(arm.links, {k: getattr(arm, k) for k in
-                                              ("K", "B", "D", "D_l", "F_m", "torque_limit")},
-                                  dict(args.arm_table), name=arm.name)
+    arm, start, goal = _arm_and_move(args, arm)
     n = arm.n_joints
-    if args.goal is None:
-        raise InvalidParameterError(f"--goal is required: give {n} angles in degrees (one per "
-                                    f"joint of {arm.name})")
-    goal = np.radians(_joint_values("--goal", args.goal, n, arm.name))
-    start = (np.zeros(n) if args.start is None
-             else np.radians(_joint_values("--start", args.start, n, arm.name)))
     limit = (None if args.torque_limit is None
              else _joint_values("--torque-limit", args.torque_limit, n, arm.name))
     planners = tuple(args.planners) if args.planners else None
