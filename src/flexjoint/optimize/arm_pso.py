@@ -266,12 +266,165 @@ def _refine_by_simulation(move, build, name, x0, bounds, scenarios, max_nfev):
         "scenarios": [sc[0] for sc in scenarios]}
 
 
-def _auto_refine(move, refine):
-    if refine == "auto":
-        from flexjoint.models.links import Planar2Links, SingleLink
+#: ``refine=`` of the PSO planners (besides ``True``/``False``)
+REFINE_MODES = ("auto", "ideal-motor", "closed-loop", "none")
 
-        return isinstance(move.arm.links, (Planar2Links, SingleLink))
-    return bool(refine)
+#: controllers whose loop is linear about the plan: ``refine="auto"`` refines on their
+#: simulated closed loop (the fractional-power NTSMC laws keep the ideal-motor refinement)
+_LINEAR_LOOPS = ("pd-feedforward", "pd-gravity")
+
+
+def _refine_mode(move, refine, controller) -> str:
+    """``"none"``, ``"ideal-motor"`` or ``"closed-loop"`` for the ``refine=`` option.
+
+    ``"auto"``: closed-form links only (URDF simulations are slow); there ``"closed-loop"``
+    when the checking controller is a linear motor loop (:data:`_LINEAR_LOOPS`), else
+    ``"ideal-motor"``. ``True``: the same choice for any links; ``False``: ``"none"``.
+    """
+    if refine is False or refine is None:
+        return "none"
+    if refine is True or refine == "auto":
+        if refine == "auto":
+            from flexjoint.models.links import Planar2Links, SingleLink
+
+            if not isinstance(move.arm.links, (Planar2Links, SingleLink)):
+                return "none"
+        ctrl = move.controller if controller is None else controller
+        return "closed-loop" if isinstance(ctrl, str) and ctrl in _LINEAR_LOOPS \
+            else "ideal-motor"
+    if refine not in REFINE_MODES:
+        raise InvalidParameterError(
+            f"refine must be True, False or one of {', '.join(REFINE_MODES)}, got {refine!r}")
+    return str(refine)
+
+
+def _window_signal(move, plan, arm, controller, n_samples: int = 301) -> np.ndarray:
+    """``q − goal`` minus its mean over ``[duration, duration + settle]`` on a fixed grid of
+    ``n_samples`` times (joint-major, flattened): the residual oscillation as a smooth vector
+    of the plan's parameters (its half peak-to-peak is the simulated residual)."""
+    sim = simulated_residual(move, plan, arm=arm, controller=controller, keep_series=True)
+    t, q = sim.info["t"], sim.info["q"]
+    tw = np.linspace(plan.duration_s, plan.duration_s + move.settle, n_samples)
+    dev = np.stack([np.interp(tw, t, q[:, j]) for j in range(q.shape[1])], axis=1) - move.goal
+    return (dev - dev.mean(axis=0)).ravel() / math.sqrt(dev.size)
+
+
+def _refine_closed_loop(move, build, name, x0, bounds, corners, max_nfev, controller,
+                        factors):
+    """Bounded least squares on the *simulated closed loop* (the checking controller).
+
+    The residual vector stacks, per scenario ``s`` of ``corners`` (true arm perturbed,
+    reference on the nominal model), the window oscillation of :func:`_window_signal`
+    divided by ``r_q,s / f_s``: the quintic's simulated residual on that scenario over the
+    target factor (``factors = (nominal, off-nominal)``, default 100 and 10: the issue's
+    targets). Minimising it pushes every scenario towards its target at once. Kept only if
+    the worst normalised residual falls. Returns ``(x, worst, info)``.
+    """
+    from scipy.optimize import least_squares
+
+    from flexjoint.errors import SimulationDivergedError
+    from flexjoint.optimize.arm_planners import plan_quintic
+
+    f_nom, f_off = (check_positive("refine_factors", v) for v in factors)
+    arms = [perturbed_arm(move.arm, stiffness_scale=ks, payload_scale=ps)
+            for _, ks, ps in corners]
+    quintic = plan_quintic(move)
+    scale = []
+    for (label, ks, ps), a in zip(corners, arms, strict=True):
+        try:
+            r_q = simulated_residual(move, quintic, arm=a, controller=controller).residual_rad
+        except SimulationDivergedError as exc:
+            return x0, float("nan"), {
+                "used": False, "mode": "closed-loop",
+                "message": f"the quintic's closed loop diverged on {label} ({exc}); "
+                           "no reference to normalise by, refinement skipped"}
+        nominal = ks == 1.0 and ps == 1.0
+        scale.append(max(r_q, 1e-15) / (f_nom if nominal else f_off))
+    cache: dict[tuple, tuple[np.ndarray, float]] = {}
+    size = [None]
+
+    def run(x):
+        key = tuple(np.round(np.asarray(x, dtype=float), 15))
+        if key not in cache:
+            plan = _static_plan(move, build(x), name, {})
+            try:
+                parts = [_window_signal(move, plan, a, controller) / s
+                         for a, s in zip(arms, scale, strict=True)]
+                vec = np.concatenate(parts)
+                worst = max(0.5 * math.sqrt(p.size) * float(np.ptp(p)) for p in parts)
+            except SimulationDivergedError:
+                vec = np.full(size[0] or 1, 1e3)
+                worst = math.inf
+            if size[0] is None:
+                size[0] = vec.size
+            cache[key] = (vec, worst)
+        return cache[key]
+
+    b = np.asarray(bounds, dtype=float)
+    x0 = np.clip(np.asarray(x0, dtype=float), b[:, 0], b[:, 1])
+    w0 = run(x0)[1]
+    if not math.isfinite(w0):
+        return x0, w0, {"used": False, "mode": "closed-loop",
+                        "message": "the closed loop diverged at the swarm's plan; "
+                                   "refinement skipped"}
+    sol = least_squares(lambda x: run(x)[0], x0, bounds=(b[:, 0], b[:, 1]),
+                        x_scale=b[:, 1] - b[:, 0], diff_step=1e-5, max_nfev=max_nfev,
+                        xtol=1e-10, ftol=1e-10, gtol=1e-12)
+    w1 = run(sol.x)[1]
+    used = w1 < w0
+    return (sol.x if used else x0), min(w0, w1), {
+        "used": bool(used), "mode": "closed-loop",
+        "controller": controller if isinstance(controller, str) else controller.name,
+        "worst_normalised_before": float(w0), "worst_normalised_after": float(w1),
+        "normalised_by_rad": {c[0]: float(s) for c, s in zip(corners, scale, strict=True)},
+        "factors": [f_nom, f_off], "nfev": int(sol.nfev),
+        "n_simulations": len(cache) * len(arms) + len(arms), "message": str(sol.message),
+        "scenarios": [c[0] for c in corners]}
+
+
+def _refine(move, build, name, x, bounds, scenarios, corners, refine, refine_nfev,
+            controller, factors):
+    """Dispatch of the ``refine=`` option: ``(x, info)``."""
+    mode = _refine_mode(move, refine, controller)
+    if mode == "none":
+        return x, {"used": False, "mode": "none"}
+    if mode == "ideal-motor":
+        x, _w, info = _refine_by_simulation(move, build, name, x, bounds, scenarios,
+                                            refine_nfev)
+        info["mode"] = "ideal-motor"
+        return x, info
+    ctrl = move.controller if controller is None else controller
+    x, _w, info = _refine_closed_loop(move, build, name, x, bounds, corners, refine_nfev,
+                                      ctrl, factors)
+    return x, info
+
+
+def _corners(move) -> list[tuple[str, float, float]]:
+    """The simulated verdict's scenarios: nominal, the stiffness band's ends, the payload."""
+    lo_s, hi_s = move.stiffness_band
+    out = [("nominal", 1.0, 1.0), (f"stiffness x{lo_s:.4g}", lo_s, 1.0),
+           (f"stiffness x{hi_s:.4g}", hi_s, 1.0)]
+    if move.payload_scale != 1.0:
+        out.append((f"payload x{move.payload_scale:.4g}", 1.0, move.payload_scale))
+    return out
+
+
+def _check_refine(move, refine, controller, refine_nfev, refine_factors) -> None:
+    """The refinement options, validated before the swarm runs."""
+    _refine_mode(move, refine, controller)
+    _refine_budget(move, refine, controller, refine_nfev)
+    f = np.asarray(refine_factors, dtype=float)
+    if f.shape != (2,) or not np.all(np.isfinite(f)) or not np.all(f > 0.0):
+        raise InvalidParameterError(
+            f"refine_factors must be two positive numbers (nominal, off-nominal target factor "
+            f"below the quintic), got {refine_factors!r}")
+
+
+def _refine_budget(move, refine, controller, refine_nfev) -> int:
+    """``refine_nfev`` validated; default 15 (ideal motor) or 30 (closed loop)."""
+    if refine_nfev is None:
+        return 30 if _refine_mode(move, refine, controller) == "closed-loop" else 15
+    return check_int("refine_nfev", refine_nfev, minimum=1)
 
 
 def _contributions(arm, plan, model, modes, settle):
@@ -299,7 +452,8 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
                   eps6_bounds=(-10.0, 10.0), n_particles: int = 24, iterations: int = 40,
                   ftol: float = 0.05, verify: bool = True, modes: str = "adiabatic",
                   controller=None, polish: bool = True, polish_nfev: int = 200,
-                  refine="auto", refine_nfev: int = 15) -> ArmPlan:
+                  refine="auto", refine_nfev: int | None = None,
+                  refine_factors=(100.0, 10.0)) -> ArmPlan:
     """Per-joint HOTP (ε6, t_f) optimised by PSO on the modal residual estimate.
 
     Parameters
@@ -331,13 +485,28 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
         ``Φ_ik C_k`` (kept only if it lowers the modal bound; ``info["polish"]``).
     polish_nfev : int
         Evaluation budget of the refinement.
-    refine : bool or "auto"
-        Then refine by least squares on the *simulated* modal contributions (ideal motor
-        tracking, ``refine_nfev`` evaluations, ``(d + 1)`` simulations each for the
-        Jacobian); removes the modal estimate's own error (~1 % of the quintic's residual)
-        near the optimum. ``"auto"``: for closed-form links only (URDF simulations are slow).
-    refine_nfev : int
-        Evaluation budget of that refinement.
+    refine : {"auto", "ideal-motor", "closed-loop", "none"} or bool
+        Then refine by bounded least squares on simulations (``refine_nfev`` evaluations,
+        ``(d + 1)`` simulations per scenario each for the Jacobian):
+
+        * ``"ideal-motor"``: on the simulated modal contributions with ideal motor tracking
+          (the modal estimate's motion model); removes the estimate's own error (~1 % of the
+          quintic's residual) near the optimum.
+        * ``"closed-loop"``: on the window oscillation of the simulated closed loop with the
+          checking controller (:func:`_refine_closed_loop`), each scenario normalised by the
+          quintic's residual over its target factor (``refine_factors``). What the modal
+          estimate cannot see -- a motor loop in series with the joint spring lowers the
+          link modes (planar2 with ``pd-feedforward``: 2.48 / 10.5 Hz against 2.61 / 10.99
+          Hz held) -- it then corrects.
+        * ``"auto"`` (default): closed-form links only (URDF simulations are slow);
+          ``"closed-loop"`` for the linear motor loops (``pd-feedforward``, ``pd-gravity``),
+          ``"ideal-motor"`` otherwise. ``True``: that choice for any links; ``False``:
+          ``"none"``.
+    refine_nfev : int, optional
+        Evaluation budget of that refinement (default 15 ideal motor, 30 closed loop).
+    refine_factors : (float, float)
+        Target factors below the quintic of the closed-loop refinement: nominal, and every
+        off-nominal scenario (default 100 and 10).
 
     Returns
     -------
@@ -347,6 +516,7 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     """
     n_particles, iterations, ftol, lo, hi = _check_planner(move, n_particles, iterations,
                                                            ftol, tf_bounds)
+    _check_refine(move, refine, controller, refine_nfev, refine_factors)
     n = move.n_joints
     e_lo, e_hi = (float(v) for v in eps6_bounds)
     moving = [j for j in range(n) if move.goal[j] != move.start[j]]
@@ -381,10 +551,10 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     res, ok, change, spread, x, best, pol = _swarm_and_polish(
         cost, vector if polish else None, bounds, n_particles=n_particles,
         iterations=iterations, seed=seed, ftol=ftol, polish_nfev=polish_nfev)
-    ref_info = {"used": False}
-    if _auto_refine(move, refine):
-        x, _w, ref_info = _refine_by_simulation(move, build, "hotp-pso", x, bounds,
-                                                [("nominal", 1.0, 1.0)], refine_nfev)
+    nominal = [("nominal", 1.0, 1.0)]
+    x, ref_info = _refine(move, build, "hotp-pso", x, bounds, nominal, nominal, refine,
+                          _refine_budget(move, refine, controller, refine_nfev), controller,
+                          refine_factors)
     eps, tfs = split(x)
     info: dict[str, Any] = {
         "eps6": [float(v) for v in eps], "t_f": [float(v) for v in tfs],
@@ -421,7 +591,8 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
                        ftol: float = 0.05, n_stiffness: int = 3, verify: bool = True,
                        modes: str = "adiabatic", controller=None, polish: bool = True,
                        polish_nfev: int = 60, n_terms: int = 4, refine="auto",
-                       refine_nfev: int = 15) -> ArmPlan:
+                       refine_nfev: int | None = None,
+                       refine_factors=(100.0, 10.0)) -> ArmPlan:
     """Min over plans of the max modal residual over the move's robustness band (PSO).
 
     Per joint ``p = quintic − τ³(1−τ)³ Σ_{m<n_terms} ε_m P_m(2τ − 1)``
@@ -431,7 +602,8 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     verdict is by simulation on the band's corners (``stiffness_band`` low/high, nominal,
     payload): ``info["checks"]``.
 
-    Parameters are those of :func:`plan_hotp_pso` (``refine`` uses every band scenario),
+    Parameters are those of :func:`plan_hotp_pso` (``refine``: ``"ideal-motor"`` uses every
+    band scenario, ``"closed-loop"`` the verdict's four),
     plus ``eps_bounds`` (range of every
     ``ε_m``), ``n_terms`` (Legendre terms per joint) and ``n_stiffness`` (stiffness samples
     of the band in the cost).
@@ -444,6 +616,7 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     """
     n_particles, iterations, ftol, lo, hi = _check_planner(move, n_particles, iterations,
                                                            ftol, tf_bounds)
+    _check_refine(move, refine, controller, refine_nfev, refine_factors)
     n = move.n_joints
     e_lo, e_hi = (float(v) for v in eps_bounds)
     n_tf = 1 if shared_tf else n
@@ -484,10 +657,9 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     res, ok, change, spread, x, best, pol = _swarm_and_polish(
         cost, vector if polish else None, bounds, n_particles=n_particles,
         iterations=iterations, seed=seed, ftol=ftol, polish_nfev=polish_nfev)
-    ref_info = {"used": False}
-    if _auto_refine(move, refine):
-        x, _w, ref_info = _refine_by_simulation(move, build, "robust-minmax", x, bounds, scen,
-                                                refine_nfev)
+    x, ref_info = _refine(move, build, "robust-minmax", x, bounds, scen, _corners(move),
+                          refine, _refine_budget(move, refine, controller, refine_nfev),
+                          controller, refine_factors)
     eps, tfs = split(x)
     info: dict[str, Any] = {
         "eps": eps.tolist(), "n_terms": m, "t_f": [float(v) for v in tfs],
@@ -507,12 +679,7 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
                         f"swarm still spans {spread:.0%} of the box (and no converged polish); "
                         "raise iterations or n_particles")
     if verify:
-        lo_s, hi_s = move.stiffness_band
-        corners = [("nominal", 1.0, 1.0), (f"stiffness x{lo_s:.4g}", lo_s, 1.0),
-                   (f"stiffness x{hi_s:.4g}", hi_s, 1.0)]
-        if move.payload_scale != 1.0:
-            corners.append((f"payload x{move.payload_scale:.4g}", 1.0, move.payload_scale))
-        checks = _verify(move, plan, corners, controller=controller)
+        checks = _verify(move, plan, _corners(move), controller=controller)
         info["checks"] = checks
         info["simulated_residual_rad"] = checks["nominal"]["simulated_rad"]
         info["worst_simulated_residual_rad"] = max(c["simulated_rad"] for c in checks.values())
