@@ -239,3 +239,89 @@ def test_recorded_comparisons_are_strict_json():
         data = recorded_comparison(robot)
         if data is not None:
             json.dumps(data, allow_nan=False)
+
+
+# ------------------------------------------------ closed-loop refinement (pd-feedforward loop)
+PD_MOVE = ArmMove(ARM, np.zeros(2), np.radians([30.0, -15.0]), t_f=1.2,
+                  controller="pd-feedforward")
+
+
+def _normalised_worst(move, plan, quintic_rad, factors=(100.0, 10.0)):
+    """Worst over the verdict's scenarios of residual / (quintic residual / factor), every
+    residual simulated afresh (1 ms samples, not the refinement's interpolated window)."""
+    from flexjoint.analysis.arm_vibration import perturbed_arm
+    from flexjoint.optimize.arm_pso import _corners
+
+    out = []
+    for label, ks, ps in _corners(move):
+        a = perturbed_arm(move.arm, stiffness_scale=ks, payload_scale=ps)
+        r = simulated_residual(move, plan, arm=a).residual_rad
+        f = factors[0] if label == "nominal" else factors[1]
+        out.append(r / (quintic_rad[label] / f))
+    return max(out)
+
+
+def test_closed_loop_refinement_lowers_the_simulated_closed_loop_residual():
+    """The PSO works on the modal estimate (ideal motor tracking); with the motor PD loop the
+    link modes are ~5 % lower, which the refinement on the simulated closed loop corrects. The
+    refined plan must beat the same swarm's unrefined plan on freshly simulated residuals of
+    every band corner, normalised as documented (the check can fail: a refinement that does
+    not help, or that reports a wrong normalisation, fails it)."""
+    from flexjoint.analysis.arm_vibration import perturbed_arm
+    from flexjoint.optimize.arm_pso import _corners, plan_robust_minmax
+
+    kw = dict(seed=3, n_particles=6, iterations=4, polish=False, verify=False)
+    raw = plan_robust_minmax(PD_MOVE, refine=False, **kw)
+    ref = plan_robust_minmax(PD_MOVE, refine="closed-loop", refine_nfev=8, **kw)
+    info = ref.info["refine"]
+    assert info["mode"] == "closed-loop" and info["controller"] == "pd-feedforward"
+    assert info["used"], info
+    quintic = plan_quintic(PD_MOVE)
+    q_rad = {label: simulated_residual(PD_MOVE, quintic, arm=perturbed_arm(
+        ARM, stiffness_scale=ks, payload_scale=ps)).residual_rad
+        for label, ks, ps in _corners(PD_MOVE)}
+    # the normalisation recorded is the quintic's simulated residual over the factor
+    for label, scale in info["normalised_by_rad"].items():
+        f = 100.0 if label == "nominal" else 10.0
+        assert scale == pytest.approx(q_rad[label] / f, rel=1e-9)
+    w_raw = _normalised_worst(PD_MOVE, raw, q_rad)
+    w_ref = _normalised_worst(PD_MOVE, ref, q_rad)
+    assert w_ref < 0.5 * w_raw, (w_raw, w_ref)
+    # the refinement's own worst (interpolated window) agrees with the fresh one to 5 %
+    assert info["worst_normalised_after"] == pytest.approx(w_ref, rel=0.05)
+
+
+def test_refine_auto_picks_the_loop_and_bad_refine_options_are_named():
+    from flexjoint.errors import InvalidParameterError
+    from flexjoint.optimize.arm_pso import _refine_mode, plan_hotp_pso, plan_robust_minmax
+
+    assert _refine_mode(PD_MOVE, "auto", None) == "closed-loop"
+    assert _refine_mode(MOVE, "auto", None) == "ideal-motor"          # fixed-time NTSMC
+    assert _refine_mode(PD_MOVE, "auto", "fixed-time") == "ideal-motor"
+    assert _refine_mode(PD_MOVE, False, None) == "none"
+    with pytest.raises(InvalidParameterError, match="refine must be.*closed-loop"):
+        plan_robust_minmax(PD_MOVE, refine="sometimes")
+    with pytest.raises(InvalidParameterError, match="refine_factors must be two positive"):
+        plan_hotp_pso(PD_MOVE, refine_factors=(100.0, 0.0))
+    with pytest.raises(InvalidParameterError, match="refine_nfev"):
+        plan_hotp_pso(PD_MOVE, refine_nfev=0)
+
+
+def test_target_verdict_needs_every_case_and_a_successful_plan():
+    from flexjoint.experiments.arm_compare import target_verdict
+
+    def row(name, nom, lo, hi, ok=True):
+        return {"name": name, "success": ok, "residual_rad": {
+            "nominal": nom, "stiffness_minus20": lo, "stiffness_plus20": hi,
+            "payload_plus50": 1.0}}
+
+    res = {"planners": [row("quintic", 1e-2, 2e-2, 4e-3),
+                        row("a", 9e-5, 1.9e-3, 3.9e-4),      # 111x, 10.5x, 10.3x: met
+                        row("b", 1e-6, None, 1e-6),           # diverged at -20 %: not met
+                        row("c", 1e-6, 1e-6, 1e-6, ok=False),  # failed plan: not met
+                        row("d", 1.1e-4, 1e-6, 1e-6)]}        # 91x at nominal: not met
+    v = target_verdict(res)
+    assert v["met_by"] == ["a"]
+    assert v["factors"]["a"]["nominal"] == pytest.approx(1e-2 / 9e-5)
+    assert v["factors"]["b"]["stiffness_minus20"] is None
+    assert target_verdict(res, nominal=90.0)["met_by"] == ["a", "d"]

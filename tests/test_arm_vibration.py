@@ -89,6 +89,43 @@ def test_closed_loop_pd_single_joint_against_hand_linearisation():
     json.dumps(res.to_dict())
 
 
+@pytest.mark.parametrize("robot", ["planar2", "ur5"])
+def test_closed_loop_modes_of_the_motor_pd_match_the_textbook_linear_model(robot):
+    """The pd-feedforward loop linearised by finite differences of the nonlinear closed loop
+    against the hand-built linear model in (q, θ): mass diag(M, B), stiffness
+    [[K + G, −K], [−K, K + K_p]], damping diag(0, K_d) (independent: no controller code).
+    The link modes are the lowest n pairs and lie below the held-motor ones (the PD spring in
+    series with the joint)."""
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
+
+    if robot == "ur5":
+        pytest.importorskip("pinocchio")
+        q = np.radians([30.0, -60.0, 60.0, -90.0, -90.0, 0.0])
+    else:
+        q = np.radians([60.0, -30.0])
+    arm = ElasticJointArm.from_robot(robot)
+    res = closed_loop_modes(arm, q, "pd-feedforward")
+    c = MotorPDFeedforward.for_arm(arm)
+    n = arm.n_joints
+    M = np.asarray(arm.links.mass_matrix(q), dtype=float)
+    G = np.asarray(arm.links.gravity_jacobian(q), dtype=float)
+    K, B = np.diag(arm.K), np.diag(arm.B)
+    mass = np.block([[M, np.zeros((n, n))], [np.zeros((n, n)), B]])
+    stiff = np.block([[K + 0.5 * (G + G.T), -K], [-K, K + np.diag(c.kp)]])
+    damp = np.block([[np.zeros((n, n)), np.zeros((n, n))], [np.zeros((n, n)), np.diag(c.kd)]])
+    A = np.block([[np.zeros((2 * n, 2 * n)), np.eye(2 * n)],
+                  [-np.linalg.solve(mass, stiff), -np.linalg.solve(mass, damp)]])
+    lam = np.linalg.eigvals(A)
+    lam = lam[lam.imag > 0]
+    lam = lam[np.argsort(lam.imag)]
+    assert res.linearizable and res.stable
+    np.testing.assert_allclose(res.frequencies_hz, lam.imag / (2 * np.pi), rtol=1e-6)
+    np.testing.assert_allclose(res.damping_ratios, -lam.real / np.abs(lam), rtol=1e-4,
+                               atol=1e-6)
+    held = fj.analysis.modes.held_motor_modes(arm, q).frequencies_hz
+    assert np.all(res.frequencies_hz[:3 if n > 3 else n] < held[:3 if n > 3 else n])
+
+
 @pytest.mark.parametrize("name", ["fixed-time", "finite-time"])
 def test_closed_loop_fractional_laws_are_not_linearisable(planar2, name):
     res = closed_loop_modes(planar2, np.radians([60.0, -30.0]), name)

@@ -632,6 +632,13 @@ def _compare_impl(args) -> int:
     for row in result["planners"]:
         if not row["success"]:
             print(f"note: {row['name']}: {row['message']}")
+    if any(r["name"] == "quintic" for r in result["planners"]):
+        from flexjoint.experiments.arm_compare import target_verdict
+
+        v = target_verdict(result)
+        print(f"target (>= {v['nominal']:g}x below the quintic at nominal, >= {v['band']:g}x at "
+              "both stiffness-band ends): "
+              + (", ".join(v["met_by"]) if v["met_by"] else "met by no planner"))
     mj = result.get("mujoco")
     if mj:
         if "error" in mj:

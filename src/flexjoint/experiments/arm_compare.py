@@ -32,7 +32,7 @@ from flexjoint.errors import InvalidParameterError, SimulationDivergedError
 
 __all__ = ["CASES", "compare_planners", "best_plan_name", "mujoco_replay", "DEFAULT_PLANNERS",
            "comparison_rows", "arm_vibration_summary", "RECORDED_FILES", "recorded_comparison",
-           "finite_or_none"]
+           "finite_or_none", "target_verdict"]
 
 #: comparisons recorded with ``flexjoint arm compare`` and shipped with the package (the full
 #: runs take minutes: the shaped plans run on the numpy integrator); the report shows them
@@ -250,6 +250,31 @@ def best_plan_name(rows) -> str | None:
     if not ok:
         return None
     return min(ok, key=lambda r: r["residual_rad"]["nominal"])["name"]
+
+
+def target_verdict(result: dict[str, Any], *, nominal: float = 100.0,
+                   band: float = 10.0) -> dict[str, Any]:
+    """The issue's vibration target on a :func:`compare_planners` result.
+
+    A planner meets it when its closed-loop residual is at least ``nominal`` times below the
+    quintic's at nominal and at least ``band`` times below at both stiffness-band ends (same
+    case, same duration). Returns ``{"nominal", "band", "factors": {planner: {case: quintic
+    / planner}}, "met_by": [planner, ...]}`` (a diverged case: factor ``None``, not met).
+    """
+    rows = {r["name"]: r.get("residual_rad") or {} for r in result["planners"]}
+    ok_plans = {r["name"] for r in result["planners"] if r.get("success")}
+    q = rows.get("quintic") or {}
+    need = {"nominal": nominal, "stiffness_minus20": band, "stiffness_plus20": band}
+    factors: dict[str, dict[str, float | None]] = {}
+    met = []
+    for name, res in rows.items():
+        if name == "quintic":
+            continue
+        f = {c: (q[c] / res[c]) if q.get(c) and res.get(c) else None for c in CASES}
+        factors[name] = f
+        if name in ok_plans and all(f[c] is not None and f[c] >= v for c, v in need.items()):
+            met.append(name)
+    return {"nominal": nominal, "band": band, "factors": factors, "met_by": met}
 
 
 def mujoco_replay(move, plan, *, timestep: float = 2e-4,

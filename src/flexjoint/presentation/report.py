@@ -515,7 +515,7 @@ def _arm_loop(name: str) -> str:
 
 def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
     """One section per further recorded comparison (other controllers, other robots)."""
-    from flexjoint.experiments.arm_compare import CASES, comparison_rows
+    from flexjoint.experiments.arm_compare import CASES, comparison_rows, target_verdict
     from flexjoint.presentation.plotting import arm_plans
 
     out = []
@@ -548,6 +548,14 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
             "Recorded with " + str(rec.get("recorded_with", "flexjoint arm compare"))
             + (f" (flexjoint {rec['version']})" if rec.get("version") else "")
             + f" in {rec.get('wall_s', float('nan')):.0f} s."]
+        verdict = target_verdict(rec)
+        paras.append(
+            f"Target (one planner ≥ {verdict['nominal']:g}× below the quintic at nominal and "
+            f"≥ {verdict['band']:g}× at both stiffness-band ends): "
+            + ("met by " + ", ".join(
+                f"{n} ({', '.join(f'{verdict['factors'][n][c]:.3g}×' for c in CASES[:3])})"
+                for n in verdict["met_by"]) if verdict["met_by"] else "not met by any planner")
+            + ".")
         mins = rec.get("minimum_duration")
         if mins:
             lim = next((v.get("torque_limit_Nm") for v in mins.values()), None)
