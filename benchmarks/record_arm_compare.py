@@ -4,8 +4,14 @@ These runs take tens of minutes (UR5: every simulation is a pinocchio chain), so
 ships their results and ``flexjoint reproduce`` shows them next to a live re-run of the fast
 planners. Usage::
 
-    python benchmarks/record_arm_compare.py ur5 OUT.json
-    python benchmarks/record_arm_compare.py planar2-pd-feedforward OUT.json
+    python benchmarks/record_arm_compare.py ur5-compare /tmp/c.json     # ~1 h
+    python benchmarks/record_arm_compare.py ur5-min /tmp/m.json         # side by side
+    python benchmarks/record_arm_compare.py ur5-merge /tmp/c.json /tmp/m.json \
+        src/flexjoint/data/arm_compare_ur5.json
+
+The planar2 comparisons are recorded with the CLI (their ``recorded_with``), e.g.
+``flexjoint arm compare --robot planar2 --goal 60 -30 --controller pd-feedforward --out DIR
+--json --min-duration``.
 
 Each file records the exact call in ``recorded_with``.
 """
@@ -32,39 +38,69 @@ UR5_PSO_MIN = {"n_particles": 8, "iterations": 6, "polish_nfev": 20}
 UR5_LIMIT = [1.955, 35.26, 14.88, 28.0, 28.0, 28.0]
 
 
-def record_ur5(out: str) -> None:
+def _ur5_move():
     arm = ElasticJointArm.from_robot("ur5")
-    move = ArmMove(arm, np.radians([0, -90, 90, -90, -90, 0]),
+    return ArmMove(arm, np.radians([0, -90, 90, -90, -90, 0]),
                    np.radians([30, -60, 60, -90, -90, 0]), t_f=1.5,
                    controller="pd-feedforward")
+
+
+def _dump(obj, out: str) -> None:
+    with open(out, "w") as fh:
+        json.dump(finite_or_none(obj), fh, indent=1, sort_keys=True)
+
+
+def ur5_compare(out: str) -> None:
+    """Every planner, closed and open loop, the sensitivity curve, the MuJoCo replay."""
     t0 = time.perf_counter()
-    res = compare_planners(move, open_loop=True, sensitivity_scales=(0.8, 0.9, 1.0, 1.1, 1.2),
+    res = compare_planners(_ur5_move(), open_loop=True,
+                           sensitivity_scales=(0.8, 0.9, 1.0, 1.1, 1.2),
                            planner_options=UR5_PSO,
                            progress=lambda s: print("planner", s, flush=True))
+    res["wall_s"] = time.perf_counter() - t0
+    _dump(res, out)
+
+
+def ur5_minimum_durations(out: str) -> None:
+    """The shortest duration of every planner under :data:`UR5_LIMIT`."""
+    t0 = time.perf_counter()
+    move = _ur5_move()
     mins = {}
     for name in PLANNERS:
         print("minimum duration", name, flush=True)
         opts = {"seed": 0, **UR5_PSO_MIN} if name in ("hotp-pso", "robust-minmax") else {}
         mins[name] = minimum_duration(name, move, torque_limit=UR5_LIMIT,
                                       planner_options=opts).to_dict()
-    res["minimum_duration"] = mins
+    _dump({"minimum_duration": mins, "wall_s": time.perf_counter() - t0}, out)
+
+
+def ur5_merge(compare_json: str, minimum_json: str, out: str) -> None:
+    """One file of the two runs (they are independent, so they can run side by side)."""
+    with open(compare_json) as fh:
+        res = json.load(fh)
+    with open(minimum_json) as fh:
+        mins = json.load(fh)
+    res["minimum_duration"] = mins["minimum_duration"]
     res["minimum_duration_note"] = ("hotp-pso / robust-minmax minimum durations with smaller "
                                     "budgets (n_particles 8, iterations 6, polish_nfev 20)")
     res["planner_options"] = UR5_PSO
     res["recorded_with"] = (
-        "benchmarks/record_arm_compare.py ur5: compare_planners(ArmMove(ur5, "
-        "(0,-90,90,-90,-90,0) deg -> (30,-60,60,-90,-90,0) deg, t_f=1.5, "
-        "controller='pd-feedforward'), open_loop=True, sensitivity_scales=(0.8, 0.9, 1.0, 1.1, "
-        f"1.2), planner_options={UR5_PSO}); minimum durations by minimum_duration(name, move, "
-        f"torque_limit={UR5_LIMIT}) = per joint holding torque + 90 % of the quintic's dynamic "
-        "margin at 1.5 s on joints 1-3 (the issue's 90 % of the quintic's peak is below the "
-        "holding torque of joints 2 and 3: infeasible for every planner), the rated 28 N m on "
-        "the still wrist joints")
-    res["wall_s"] = time.perf_counter() - t0
-    with open(out, "w") as fh:
-        json.dump(finite_or_none(res), fh, indent=1, sort_keys=True)
+        "benchmarks/record_arm_compare.py (ur5-compare, ur5-min, ur5-merge): "
+        "compare_planners(ArmMove(ur5, (0,-90,90,-90,-90,0) deg -> (30,-60,60,-90,-90,0) deg, "
+        "t_f=1.5, controller='pd-feedforward'), open_loop=True, sensitivity_scales=(0.8, 0.9, "
+        f"1.0, 1.1, 1.2), planner_options={UR5_PSO}); minimum durations by "
+        f"minimum_duration(name, move, torque_limit={UR5_LIMIT}) = per joint holding torque + "
+        "90 % of the quintic's dynamic margin at 1.5 s on joints 1-3 (the issue's 90 % of the "
+        "quintic's peak is below the holding torque of joints 2 and 3: infeasible for every "
+        "planner), the rated 28 N m on the still wrist joints")
+    res["wall_s"] = float(res["wall_s"]) + float(mins["wall_s"])
+    _dump(res, out)
 
 
 if __name__ == "__main__":
-    which, out = sys.argv[1], sys.argv[2]
-    {"ur5": record_ur5}[which](out)
+    steps = {"ur5-compare": ur5_compare, "ur5-min": ur5_minimum_durations,
+             "ur5-merge": ur5_merge}
+    if len(sys.argv) < 3 or sys.argv[1] not in steps:
+        sys.exit("usage: record_arm_compare.py {ur5-compare OUT | ur5-min OUT | "
+                 "ur5-merge COMPARE MIN OUT}")
+    steps[sys.argv[1]](*sys.argv[2:])

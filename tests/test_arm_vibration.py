@@ -357,3 +357,64 @@ def test_compiled_urdf_backend_with_a_payload_scaled_plant():
     d_ok = np.abs(a.x[:, :6] - b.x[:, :6]).max()
     d_wrong = np.abs(wrong.x[:, :6] - b.x[:, :6]).max()
     assert d_ok < 1e-7 and d_wrong > 100 * d_ok, (d_ok, d_wrong)
+
+
+# ------------------------------------------------------- modal estimate in the motor PD loop
+def _pd_move(arm, deg):
+    return ArmMove(arm, np.zeros(2), np.radians([deg, -deg / 2.0]), t_f=1.5,
+                   controller="pd-feedforward")
+
+
+@pytest.mark.parametrize("deg", [10.0, 30.0])
+@pytest.mark.parametrize("ks", [1.0, 0.8])
+def test_loop_modal_estimate_matches_the_closed_loop_simulation(planar2, deg, ks):
+    """The estimate with loop='pd-feedforward' against the nonlinear closed-loop simulation
+    (the definition) of the quintic: within 3 % (measured <= 0.4 %); the ideal-motor estimate
+    misses the loop's lower modes (measured 8-90 % off), so the check can fail."""
+    from flexjoint.optimize.arm_planners import plan_quintic
+
+    move = _pd_move(planar2, deg)
+    plan = plan_quintic(move)
+    true = fj.analysis.arm_vibration.perturbed_arm(planar2, stiffness_scale=ks)
+    sim = simulated_residual(move, plan, arm=true).residual_rad
+    est = modal_residual(true, plan, model=planar2, loop="pd-feedforward", settle=1.5)
+    assert est.residual_rad == pytest.approx(sim, rel=0.03)
+    ideal = modal_residual(true, plan, model=planar2, settle=1.5).residual_rad
+    assert abs(ideal / sim - 1.0) > 0.05
+    bound = modal_residual(true, plan, model=planar2, loop="pd-feedforward",
+                           method="bound").residual_rad
+    assert bound >= est.residual_rad * (1 - 1e-9)
+    # the lowest oscillatory modes are the closed-loop link modes of closed_loop_modes
+    cl = closed_loop_modes(planar2, move.goal, "pd-feedforward") if ks == 1.0 else None
+    if cl is not None:
+        np.testing.assert_allclose(est.frequencies_hz[:2], cl.frequencies_hz[:2], rtol=1e-6)
+
+
+def test_loop_modal_estimate_tends_to_the_ideal_motor_one_for_a_stiff_loop(planar2):
+    """As the motor PD grows stiffer than the joint spring it holds the motor on θ_d: the
+    loop estimate must converge to the held-motor (ideal tracking) estimate, its error
+    falling about as 1/K_p (measured 8.8 %, 0.94 %, 0.15 % at 10³, 10⁴, 10⁵ K)."""
+    from flexjoint.optimize.arm_planners import plan_quintic
+
+    plan = plan_quintic(_pd_move(planar2, 20.0))
+    ideal = modal_residual(planar2, plan).residual_rad
+    errors = []
+    for ratio in (1e3, 1e4, 1e5):
+        kp = ratio * planar2.K
+        kd = 2.0 * 0.7 * np.sqrt(kp * planar2.B)
+        errors.append(abs(modal_residual(planar2, plan, loop=(kp, kd)).residual_rad / ideal
+                          - 1.0))
+    assert errors[0] > 4.0 * errors[1] > 16.0 * errors[2]
+    assert errors[2] < 5e-3
+
+
+def test_loop_modal_estimate_bad_loops_are_named(planar2):
+    from flexjoint.optimize.arm_planners import plan_quintic
+
+    plan = plan_quintic(_pd_move(planar2, 20.0))
+    with pytest.raises(InvalidParameterError, match="loop must be None"):
+        modal_residual(planar2, plan, loop="fixed-time")
+    with pytest.raises(InvalidParameterError, match="kp > 0"):
+        modal_residual(planar2, plan, loop=([-1.0, 1.0], [1.0, 1.0]))
+    with pytest.raises(InvalidParameterError, match="modes='linear' has no motor-loop"):
+        modal_residual(planar2, plan, loop="pd-feedforward", modes="linear")

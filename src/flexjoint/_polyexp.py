@@ -127,8 +127,13 @@ class PolyExpBasis:
         self.n_basis = q.shape[0]
 
     def __call__(self, beta) -> np.ndarray:
-        """Complex array of shape ``(*np.shape(beta), r)``."""
-        beta = np.asarray(beta, dtype=float)
+        """Complex array of shape ``(*np.shape(beta), r)``.
+
+        ``beta`` may be complex (``β = −iλh`` of a damped exponential ``e^{λτh}``): both
+        representations are analytic in ``β``.
+        """
+        beta = np.asarray(beta)
+        beta = beta.astype(complex if np.iscomplexobj(beta) else float, copy=False)
         shape = beta.shape
         b = beta.ravel()
         small = np.abs(b) < _SMALL_BETA

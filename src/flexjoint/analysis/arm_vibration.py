@@ -955,6 +955,187 @@ def _modal_phasors(arm, model, link_plan, mref, ff, t_end, q_f, *, adiabatic: bo
     return w_f, Phi_f, C, theta_T
 
 
+# --------------------------------------------------------- modal estimate in a motor PD loop
+def _loop_gains(loop, model):
+    """``(kp, kd)`` per joint [N·m/rad, N·m·s/rad] of a motor PD loop, or ``None``.
+
+    ``loop``: ``None`` (ideal motor tracking), ``"pd-feedforward"`` (the gains of
+    :meth:`MotorPDFeedforward.for_arm` on ``model``), a :class:`MotorPDFeedforward`, or a pair
+    ``(kp, kd)``.
+    """
+    if loop is None:
+        return None
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
+
+    if isinstance(loop, str):
+        if loop != "pd-feedforward":
+            raise InvalidParameterError(
+                f"loop must be None (ideal motor tracking), 'pd-feedforward', a "
+                f"MotorPDFeedforward or (kp, kd), got {loop!r}")
+        loop = MotorPDFeedforward.for_arm(model)
+    if isinstance(loop, MotorPDFeedforward):
+        return np.asarray(loop.kp, dtype=float), np.asarray(loop.kd, dtype=float)
+    try:
+        kp, kd = (np.broadcast_to(np.asarray(v, dtype=float), (model.n_joints,)).copy()
+                  for v in loop)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(
+            f"loop must be None, 'pd-feedforward', a MotorPDFeedforward or (kp, kd), got "
+            f"{loop!r}") from None
+    if not (np.all(np.isfinite(kp)) and np.all(np.isfinite(kd)) and np.all(kp > 0.0)
+            and np.all(kd >= 0.0)):
+        raise InvalidParameterError(
+            f"loop gains must be finite with kp > 0 and kd >= 0, got kp={kp.tolist()}, "
+            f"kd={kd.tolist()}")
+    return kp, kd
+
+
+def _loop_state_matrices(arm, q, kp, kd):
+    """State matrices of the linearised arm + motor PD loop at poses ``q`` (m, n).
+
+    Coordinates ``y = (δ, ε)``, ``δ = q − q_d``, ``ε = θ − θ_d``; second order
+    ``𝕄 ÿ + ℂ ẏ + 𝕂 y = F`` with ``𝕄 = diag(M, B)``, ``𝕂 = [[K + G, −K], [−K, K + K_p]]``,
+    ``ℂ = [[D_l + D, −D], [−D, D + F_m + K_d]]``. Returns ``(A (m, 4n, 4n), Minv (m, 2n, 2n),
+    Kmat (m, 2n, 2n))``.
+    """
+    m, n = q.shape
+    M = np.asarray(arm.links.mass_matrix(q), dtype=float)
+    G = np.asarray(arm.links.gravity_jacobian(q), dtype=float)
+    G = 0.5 * (G + np.swapaxes(G, -1, -2))
+    K, D = np.diag(arm.K), np.diag(arm.D)
+    mass = np.zeros((m, 2 * n, 2 * n))
+    mass[:, :n, :n] = 0.5 * (M + np.swapaxes(M, -1, -2))
+    mass[:, n:, n:] = np.diag(arm.B)
+    stiff = np.zeros((m, 2 * n, 2 * n))
+    stiff[:, :n, :n] = K + G
+    stiff[:, :n, n:] = -K
+    stiff[:, n:, :n] = -K
+    stiff[:, n:, n:] = K + np.diag(kp)
+    damp = np.zeros((2 * n, 2 * n))
+    damp[:n, :n] = np.diag(arm.D_l) + D
+    damp[:n, n:] = -D
+    damp[n:, :n] = -D
+    damp[n:, n:] = D + np.diag(arm.F_m + kd)
+    Minv = np.linalg.inv(mass)
+    A = np.zeros((m, 4 * n, 4 * n))
+    A[:, :2 * n, 2 * n:] = np.eye(2 * n)
+    A[:, 2 * n:, :2 * n] = -Minv @ stiff
+    A[:, 2 * n:, 2 * n:] = -Minv @ damp
+    return A, Minv, stiff
+
+
+def _matched_modes(A):
+    """Eigen-decompositions of ``A`` (m, N, N) along a path, matched and gauged.
+
+    Mode ``k`` at node ``j`` is the one of node ``j + 1`` it overlaps most (assignment on
+    ``|W_{j+1} V_j|``, walking back from the last node), and its right eigenvector is scaled
+    so that ``w_k(t_{j+1}) · v_k(t_j) = 1`` (parallel transport: the adiabatic gauge term
+    ``(W V̇)_kk`` vanishes to first order in the node spacing). Returns ``(lam (m, N),
+    V (m, N, N), W (m, N, N))`` with ``W = V⁻¹``.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    lam, V = np.linalg.eig(A)
+    m = A.shape[0]
+    W = np.linalg.inv(V)
+    for j in range(m - 2, -1, -1):
+        ov = W[j + 1] @ V[j]                                   # (k_next, k_here)
+        rows, cols = linear_sum_assignment(-np.abs(ov))
+        perm = cols[np.argsort(rows)]
+        lam[j] = lam[j][perm]
+        V[j] = V[j][:, perm]
+        scale = np.einsum("kn,nk->k", W[j + 1], V[j])
+        V[j] = V[j] / scale[None, :]
+        W[j] = np.linalg.inv(V[j])
+    return lam, V, W
+
+
+def _loop_phasors(arm, model, link_plan, mref, ff, t_end, q_f, kp, kd, *, adiabatic: bool,
+                  panels_per_segment: int = 40):
+    """``(lam_f, V_f, c)``: goal-pose closed-loop eigenvalues, right eigenvectors and the
+    amplitudes after ``t_end``: ``x(t) = Σ_k V_f[:, k] c_k e^{λ_k (t − t_end)}`` (real sum
+    over all ``4n`` modes; the link deviation is rows ``0..n−1``).
+
+    With ``z = W x`` and ``p_k = −(W_F F)_k / λ_k`` the quasi-static part, the oscillating
+    part ``w_k = z_k − p_k`` obeys ``ẇ_k = λ_k w_k − ṗ_k`` (adiabatic: coupling between modes
+    dropped, ``ṗ_k ≈ −(W_F Ḟ)_k / λ_k``), so ``c_k = e^{Θ_k(T)} w_k(0) − ∫₀^T
+    e^{Θ_k(T) − Θ_k(s)} ṗ_k(s) ds``, ``Θ_k = ∫ λ_k``. ``w(0)`` is the start's departure
+    from the loop's quasi-static state (non-zero when the true stiffness differs from the
+    model's: the feed-forward then does not hold the start pose exactly).
+    """
+    n = arm.n_joints
+    knots = _segment_knots(t_end, link_plan, mref)
+    a, h = _filon_panels(knots, panels_per_segment)
+    P = a.size
+    t = (a[:, None] + h[:, None] * _GL_NODES[None, :]).ravel()
+    qs = np.asarray(link_plan.evaluate(t, 4), dtype=float)             # (5, m, n)
+    th = _motor_command(model, mref, ff, t, 2)                           # (3, m, n)
+    fdot = (_rigid_rate(arm.links, qs) + arm.D_l * qs[2] - arm.K * (th[1] - qs[1])
+            - arm.D * (th[2] - qs[2]))
+    hdot = (model.K - arm.K) * (th[1] - qs[1]) + (model.F_m - arm.F_m) * th[2] \
+        + (model.D - arm.D) * (th[2] - qs[2])
+    Fdot = np.concatenate([-fdot, hdot], axis=-1)                        # (m, 2n)
+    poses = np.concatenate([qs[0], q_f[None, :]])
+    A, Minv, stiff = _loop_state_matrices(arm, poses if adiabatic else
+                                          np.repeat(q_f[None, :], 2, axis=0), kp, kd)
+    if adiabatic:
+        lam, V, W = _matched_modes(A)
+    else:
+        lam1, V1 = np.linalg.eig(A[-1])
+        lam = np.broadcast_to(lam1, (t.size + 1, 4 * n))
+        V = np.broadcast_to(V1, (t.size + 1, 4 * n, 4 * n))
+        W = np.broadcast_to(np.linalg.inv(V1), V.shape)
+        Minv = np.broadcast_to(Minv[-1], (t.size + 1, 2 * n, 2 * n))
+        stiff = np.broadcast_to(stiff[-1], (t.size + 1, 2 * n, 2 * n))
+    lam_f, V_f = lam[-1], V[-1]
+    lam, W, Minv = lam[:-1], W[:-1], Minv[:-1]
+    WF = np.einsum("mkj,mji->mki", W[:, :, 2 * n:], Minv)                 # (m, N, 2n)
+    pdot = -np.einsum("mki,mi->mk", WF, Fdot) / lam                      # (m, N)
+    # phase Θ_k: Gauss-Legendre per panel, cumulative at the panel starts
+    L8 = lam.reshape(P, 8, -1)
+    dth = h[:, None] * np.einsum("r,prk->pk", _GL_WEIGHTS, L8)           # (P, N)
+    th_a = np.concatenate([np.zeros((1, dth.shape[1])), np.cumsum(dth, axis=0)[:-1]])
+    th_T = th_a[-1] + dth[-1]
+    lbar = dth / h[:, None]
+    th_nodes = th_a[:, None, :] + h[:, None, None] * np.einsum("rs,psk->prk", _LAGRANGE_CUM,
+                                                               L8)
+    slow = pdot.reshape(P, 8, -1) * np.exp(
+        -(th_nodes - th_a[:, None, :] - lbar[:, None, :] * (h[:, None, None]
+                                                            * _GL_NODES[None, :, None])))
+    Lr = _lagrange_basis()(-1j * lbar * h[:, None])                       # (P, N, 8)
+    c = -np.einsum("pk,pkr,prk->k", h[:, None] * np.exp(th_T[None, :] - th_a), Lr, slow)
+    # the start's departure from the quasi-static state (linear model at the start pose)
+    F0 = np.concatenate([-_static_force(arm, model, link_plan, mref, ff, 0.0, n),
+                         _static_motor_force(arm, model, link_plan, mref, ff, 0.0)])
+    K0 = np.zeros((2 * n, 2 * n))
+    K0[:n, :n] = np.diag(arm.K) + _sym(np.asarray(arm.links.gravity_jacobian(qs[0, :1]),
+                                                  dtype=float)[0])
+    y_start = np.zeros(4 * n)
+    y_start[:n] = np.linalg.solve(K0[:n, :n], F0[:n])                   # motors on θ_d(0)
+    y_qs = np.zeros(4 * n)
+    y_qs[:2 * n] = np.linalg.solve(np.asarray(stiff[0]), F0)
+    c = c + np.exp(th_T) * (W[0] @ (y_start - y_qs))
+    return lam_f, V_f, c
+
+
+def _sym(G):
+    return 0.5 * (G + G.T)
+
+
+def _static_force(arm, model, link_plan, mref, ff, t0, n):
+    """``f = τ_l − K(θ_d − q_d)`` at rest at time ``t0`` (the plan starts at rest)."""
+    q = np.asarray(link_plan.evaluate(np.asarray(t0), 0)[0], dtype=float)
+    th = _motor_command(model, mref, ff, np.asarray(t0), 0)[0]
+    return np.asarray(arm.links.gravity(q), dtype=float) - arm.K * (th - q)
+
+
+def _static_motor_force(arm, model, link_plan, mref, ff, t0):
+    """``h = (K̂ − K)(θ_d − q_d)`` at rest at ``t0``: the feed-forward's stiffness error."""
+    q = np.asarray(link_plan.evaluate(np.asarray(t0), 0)[0], dtype=float)
+    th = _motor_command(model, mref, ff, np.asarray(t0), 0)[0]
+    return (model.K - arm.K) * (th - q)
+
+
 def _window_grid(t0, settle, f_max):
     n = int(min(200_000, max(2000, math.ceil(settle * f_max * 40))))
     return np.linspace(t0, t0 + settle, n)
@@ -966,7 +1147,7 @@ MODAL_MODELS = ("adiabatic", "frozen", "linear")
 
 def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
                    modes: str = "adiabatic", settle: float = 1.5,
-                   panels_per_segment: int = 40) -> ArmResidual:
+                   panels_per_segment: int = 40, loop=None) -> ArmResidual:
     """Fast modal estimate of the residual vibration of ``plan`` on ``arm``.
 
     Parameters
@@ -1003,6 +1184,15 @@ def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
         Window length [s] for ``"window"``.
     panels_per_segment : int
         Filon panels (8 Gauss nodes each) per smooth segment of the plan.
+    loop : None, "pd-feedforward", MotorPDFeedforward or (kp, kd)
+        ``None`` (default): the motors follow ``θ_d`` exactly (held-motor modes). A motor PD
+        loop (the ``pd-feedforward`` controller, gains on ``model``): the estimate then
+        follows the linearised arm *and* motors in that loop, ``𝕄 ÿ + ℂ ẏ + 𝕂 y = F`` in
+        ``y = (q − q_d, θ − θ_d)`` with ``𝕄 = diag(M, B)``, ``𝕂 = [[K + G, −K], [−K, K +
+        K_p]]``, ``ℂ = diag(D_l, F_m + K_d)`` (+ ``D`` between them), forced by the plan's
+        link force ``−f`` and the feed-forward's stiffness error ``(K̂ − K)(θ_d − q_d)``:
+        its ``4n`` complex modes along the plan (adiabatic, matched node to node), their
+        damping included. ``modes="linear"`` is not available with a loop.
 
     Returns
     -------
@@ -1030,10 +1220,18 @@ def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
             f"the pose {np.degrees(q_f).round(6).tolist()} deg is statically unstable with the "
             "motors held (K + dg/dq not positive definite); no residual vibration modes")
     t_end = max(dur, float(link_plan.t_f))
+    gains = _loop_gains(loop, model)
+    if gains is not None and modes == "linear":
+        raise InvalidParameterError(
+            "modes='linear' has no motor-loop form; use modes='adiabatic' (default) or "
+            "'frozen' with loop=")
     if modes != "linear" and getattr(link_plan, "max_order", 4) < 4:
         raise InvalidParameterError(
             f"modes={modes!r} needs the link plan's derivatives up to order 4, the plan gives "
             f"{link_plan.max_order}; use modes='linear' or a smoother plan")
+    if gains is not None:
+        return _loop_residual(arm, model, link_plan, mref, ff, t_end, dur, q_f, gains, method,
+                              modes, settle, panels_per_segment)
     if modes == "linear":
         w = np.sqrt(held.omega_squared)
         Phi = held.shapes
@@ -1066,4 +1264,44 @@ def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
                        info={"pose": q_f.tolist(), "modal_phasors": C, "modes": modes,
                              "contributions": -Phi * (C * np.exp(1j * (theta_T - w * t_end)))[
                                  None, :],
+                             "model": model.name, "arm": arm.name})
+
+
+def _loop_residual(arm, model, link_plan, mref, ff, t_end, dur, q_f, gains, method, modes,
+                   settle, panels_per_segment) -> ArmResidual:
+    """:func:`modal_residual` in a motor PD loop (``loop=``)."""
+    n = arm.n_joints
+    lam, V, c = _loop_phasors(arm, model, link_plan, mref, ff, t_end, q_f, *gains,
+                              adiabatic=modes == "adiabatic",
+                              panels_per_segment=panels_per_segment)
+    link = V[:n, :] * c[None, :]                                        # (joint, mode)
+    upper = lam.imag >= 0.0
+    # a complex pair oscillates with twice one member's amplitude; a real mode once
+    contrib = np.where((lam[upper].imag > 0.0)[None, :], 2.0, 1.0) * link[:, upper]
+    if method == "bound":
+        amp = np.abs(contrib).sum(axis=1)
+        window = (dur, float("inf"))
+        label = "modal-bound"
+    else:
+        settle = check_positive("settle", settle, unit="s")
+        mag = np.abs(contrib).max(axis=0)
+        big = mag >= 1e-6 * max(mag.max(), 1e-300)
+        w_up = np.abs(lam[upper].imag)
+        fmax = float(np.max(w_up[big])) / (2 * np.pi) if np.any(big) else 1.0
+        t = _window_grid(dur, settle, max(fmax, 1.0))
+        dq = np.real(np.exp(np.outer(t - t_end, lam[upper])) @ contrib.T)  # (m, n)
+        amp = _half_p2p(dq)
+        window = (dur, dur + settle)
+        label = "modal-window"
+    osc = lam[upper]
+    order = np.argsort(np.abs(osc.imag))
+    return ArmResidual(residual_rad=float(amp.max()), per_joint_rad=amp, method=label,
+                       window_s=window, frequencies_hz=np.abs(osc.imag)[order] / (2 * np.pi),
+                       modal_amplitudes_rad=np.abs(contrib).max(axis=0)[order], success=True,
+                       message="ok",
+                       info={"pose": q_f.tolist(), "modes": modes, "loop": "motor-pd",
+                             "eigenvalues": osc[order],
+                             "damping_ratios": (-osc.real / np.abs(osc))[order],
+                             "contributions": contrib[:, order] * np.exp(
+                                 -1j * osc.imag[order] * t_end)[None, :],
                              "model": model.name, "arm": arm.name})

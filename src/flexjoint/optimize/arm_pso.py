@@ -133,14 +133,15 @@ def _static_plan(move: ArmMove, trajs, name: str, info: dict) -> ArmPlan:
                    duration_s=float(lp.t_f), info=info)
 
 
-def _verify(move: ArmMove, plan: ArmPlan, scenarios, *, controller=None) -> dict[str, Any]:
+def _verify(move: ArmMove, plan: ArmPlan, scenarios, *, controller=None,
+            loop=None) -> dict[str, Any]:
     """Simulated and modal residuals of ``plan`` on each scenario (label -> numbers)."""
     from flexjoint.errors import SimulationDivergedError
 
     out = {}
     for label, ks, ps in scenarios:
         true = perturbed_arm(move.arm, stiffness_scale=ks, payload_scale=ps)
-        est = modal_residual(true, plan, model=move.arm, settle=move.settle)
+        est = modal_residual(true, plan, model=move.arm, settle=move.settle, loop=loop)
         row: dict[str, Any] = {"modal_rad": est.residual_rad}
         for key, ctrl in (("simulated", controller), ("ideal_motor", "ideal-motor")):
             try:
@@ -409,6 +410,29 @@ def _corners(move) -> list[tuple[str, float, float]]:
     return out
 
 
+def _estimate_loop(move, loop, controller):
+    """The ``loop=`` of the modal estimate the swarm minimises: ``"auto"`` -> the motor PD
+    loop when the plan is checked with ``pd-feedforward`` (its series spring lowers the link
+    modes ~5 %: the ideal-motor estimate is off by ~90 % there), else ``None``."""
+    if isinstance(loop, str) and loop == "auto":
+        ctrl = move.controller if controller is None else controller
+        from flexjoint.control.pd_feedforward import MotorPDFeedforward
+
+        if isinstance(ctrl, MotorPDFeedforward):
+            return ctrl
+        return "pd-feedforward" if isinstance(ctrl, str) and ctrl == "pd-feedforward" else None
+    from flexjoint.analysis.arm_vibration import _loop_gains
+
+    _loop_gains(loop, move.arm)          # validates (clear error naming the forms)
+    return loop
+
+
+def _loop_label(loop) -> str:
+    if loop is None:
+        return "ideal-motor"
+    return loop if isinstance(loop, str) else "motor-pd (given gains)"
+
+
 def _check_refine(move, refine, controller, refine_nfev, refine_factors) -> None:
     """The refinement options, validated before the swarm runs."""
     _refine_mode(move, refine, controller)
@@ -427,8 +451,9 @@ def _refine_budget(move, refine, controller, refine_nfev) -> int:
     return check_int("refine_nfev", refine_nfev, minimum=1)
 
 
-def _contributions(arm, plan, model, modes, settle):
-    est = modal_residual(arm, plan, model=model, method="bound", modes=modes, settle=settle)
+def _contributions(arm, plan, model, modes, settle, loop=None):
+    est = modal_residual(arm, plan, model=model, method="bound", modes=modes, settle=settle,
+                         loop=loop)
     c = np.asarray(est.info["contributions"]).ravel()
     return np.concatenate([c.real, c.imag])
 
@@ -453,7 +478,7 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
                   ftol: float = 0.05, verify: bool = True, modes: str = "adiabatic",
                   controller=None, polish: bool = True, polish_nfev: int = 200,
                   refine="auto", refine_nfev: int | None = None,
-                  refine_factors=(100.0, 10.0)) -> ArmPlan:
+                  refine_factors=(100.0, 10.0), loop="auto") -> ArmPlan:
     """Per-joint HOTP (ε6, t_f) optimised by PSO on the modal residual estimate.
 
     Parameters
@@ -507,6 +532,12 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     refine_factors : (float, float)
         Target factors below the quintic of the closed-loop refinement: nominal, and every
         off-nominal scenario (default 100 and 10).
+    loop : "auto", None, "pd-feedforward", MotorPDFeedforward or (kp, kd)
+        The motor loop of the modal estimate the swarm minimises
+        (:func:`~flexjoint.analysis.arm_vibration.modal_residual` ``loop=``). ``"auto"``
+        (default): the motor PD loop when the plan is checked with ``pd-feedforward`` (in
+        that loop the ideal-motor estimate is off by ~90 %: the PD spring in series with the
+        joint lowers the link modes), ideal motor tracking (``None``) otherwise.
 
     Returns
     -------
@@ -517,6 +548,7 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     n_particles, iterations, ftol, lo, hi = _check_planner(move, n_particles, iterations,
                                                            ftol, tf_bounds)
     _check_refine(move, refine, controller, refine_nfev, refine_factors)
+    loop = _estimate_loop(move, loop, controller)
     n = move.n_joints
     e_lo, e_hi = (float(v) for v in eps6_bounds)
     moving = [j for j in range(n) if move.goal[j] != move.start[j]]
@@ -542,11 +574,11 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     def cost(x):
         plan = _static_plan(move, build(x), "hotp-pso", {})
         return modal_residual(move.arm, plan, method="bound", modes=modes,
-                              settle=move.settle).residual_rad
+                              settle=move.settle, loop=loop).residual_rad
 
     def vector(xx):
         return _contributions(move.arm, _static_plan(move, build(xx), "hotp-pso", {}),
-                              move.arm, modes, move.settle)
+                              move.arm, modes, move.settle, loop)
 
     res, ok, change, spread, x, best, pol = _swarm_and_polish(
         cost, vector if polish else None, bounds, n_particles=n_particles,
@@ -559,7 +591,7 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     info: dict[str, Any] = {
         "eps6": [float(v) for v in eps], "t_f": [float(v) for v in tfs],
         "shared_tf": bool(shared_tf), "seed": res.seed, "modes": modes,
-        "modal_bound_rad": best, "swarm_bound_rad": float(res.best_cost), "polish": pol,
+        "estimate_loop": _loop_label(loop), "modal_bound_rad": best, "swarm_bound_rad": float(res.best_cost), "polish": pol,
         "refine": ref_info,
         "pso": {"history": res.history.tolist(), "n_evaluations": res.n_evaluations,
                 "n_particles": n_particles, "iterations": iterations,
@@ -567,7 +599,7 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
                 "final_spread": spread}}
     plan = _static_plan(move, build(x), "hotp-pso", info)
     info["modal_residual_rad"] = modal_residual(move.arm, plan, modes=modes,
-                                                settle=move.settle).residual_rad
+                                                settle=move.settle, loop=loop).residual_rad
     messages = []
     if not ok:
         messages.append(f"PSO did not converge: over the last quarter of {iterations} "
@@ -575,7 +607,8 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
                         f"still spans {spread:.0%} of the box (and no converged polish); raise "
                         "iterations or n_particles")
     if verify:
-        checks = _verify(move, plan, [("nominal", 1.0, 1.0)], controller=controller)
+        checks = _verify(move, plan, [("nominal", 1.0, 1.0)], controller=controller,
+                         loop=loop)
         info["simulated_residual_rad"] = checks["nominal"]["simulated_rad"]
         info["checks"] = checks
         ok = _checks_pass(move, checks, messages) and ok
@@ -592,7 +625,7 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
                        modes: str = "adiabatic", controller=None, polish: bool = True,
                        polish_nfev: int = 60, n_terms: int = 4, refine="auto",
                        refine_nfev: int | None = None,
-                       refine_factors=(100.0, 10.0)) -> ArmPlan:
+                       refine_factors=(100.0, 10.0), loop="auto") -> ArmPlan:
     """Min over plans of the max modal residual over the move's robustness band (PSO).
 
     Per joint ``p = quintic − τ³(1−τ)³ Σ_{m<n_terms} ε_m P_m(2τ − 1)``
@@ -617,6 +650,7 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     n_particles, iterations, ftol, lo, hi = _check_planner(move, n_particles, iterations,
                                                            ftol, tf_bounds)
     _check_refine(move, refine, controller, refine_nfev, refine_factors)
+    loop = _estimate_loop(move, loop, controller)
     n = move.n_joints
     e_lo, e_hi = (float(v) for v in eps_bounds)
     n_tf = 1 if shared_tf else n
@@ -647,11 +681,11 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     def cost(x):
         plan = _static_plan(move, build(x), "robust-minmax", {})
         return max(modal_residual(a, plan, model=move.arm, method="bound", modes=modes,
-                                  settle=move.settle).residual_rad for a in arms)
+                                  settle=move.settle, loop=loop).residual_rad for a in arms)
 
     def vector(xx):
         plan = _static_plan(move, build(xx), "robust-minmax", {})
-        return np.concatenate([_contributions(a, plan, move.arm, modes, move.settle)
+        return np.concatenate([_contributions(a, plan, move.arm, modes, move.settle, loop)
                                for a in arms])
 
     res, ok, change, spread, x, best, pol = _swarm_and_polish(
@@ -664,7 +698,8 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     info: dict[str, Any] = {
         "eps": eps.tolist(), "n_terms": m, "t_f": [float(v) for v in tfs],
         "shared_tf": bool(shared_tf), "seed": res.seed,
-        "modes": modes, "scenarios": [s[0] for s in scen],
+        "modes": modes, "estimate_loop": _loop_label(loop),
+        "scenarios": [s[0] for s in scen],
         "worst_modal_bound_rad": best, "swarm_bound_rad": float(res.best_cost),
         "polish": pol, "refine": ref_info,
         "pso": {"history": res.history.tolist(), "n_evaluations": res.n_evaluations,
@@ -679,7 +714,7 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
                         f"swarm still spans {spread:.0%} of the box (and no converged polish); "
                         "raise iterations or n_particles")
     if verify:
-        checks = _verify(move, plan, _corners(move), controller=controller)
+        checks = _verify(move, plan, _corners(move), controller=controller, loop=loop)
         info["checks"] = checks
         info["simulated_residual_rad"] = checks["nominal"]["simulated_rad"]
         info["worst_simulated_residual_rad"] = max(c["simulated_rad"] for c in checks.values())

@@ -549,13 +549,16 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
             + (f" (flexjoint {rec['version']})" if rec.get("version") else "")
             + f" in {rec.get('wall_s', float('nan')):.0f} s."]
         verdict = target_verdict(rec)
+
+        def factors(name, v=verdict):
+            return " / ".join(f"{v['factors'][name][c]:.3g}×" for c in CASES[:3])
+
         paras.append(
             f"Target (one planner ≥ {verdict['nominal']:g}× below the quintic at nominal and "
             f"≥ {verdict['band']:g}× at both stiffness-band ends): "
-            + ("met by " + ", ".join(
-                f"{n} ({', '.join(f'{verdict['factors'][n][c]:.3g}×' for c in CASES[:3])})"
-                for n in verdict["met_by"]) if verdict["met_by"] else "not met by any planner")
-            + ".")
+            + ("met by " + ", ".join(f"{n} ({factors(n)})" for n in verdict["met_by"])
+               if verdict["met_by"] else "not met by any planner")
+            + " (nominal / K −20 % / K +20 %).")
         mins = rec.get("minimum_duration")
         if mins:
             lim = next((v.get("torque_limit_Nm") for v in mins.values()), None)
