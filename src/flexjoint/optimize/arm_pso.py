@@ -591,7 +591,8 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     info: dict[str, Any] = {
         "eps6": [float(v) for v in eps], "t_f": [float(v) for v in tfs],
         "shared_tf": bool(shared_tf), "seed": res.seed, "modes": modes,
-        "estimate_loop": _loop_label(loop), "modal_bound_rad": best, "swarm_bound_rad": float(res.best_cost), "polish": pol,
+        "estimate_loop": _loop_label(loop), "modal_bound_rad": best,
+        "swarm_bound_rad": float(res.best_cost), "polish": pol,
         "refine": ref_info,
         "pso": {"history": res.history.tolist(), "n_evaluations": res.n_evaluations,
                 "n_particles": n_particles, "iterations": iterations,
