@@ -321,6 +321,17 @@ def test_path_modes_study_and_figures(tmp_path):
         assert row["adiabatic_rad"] == pytest.approx(row["simulated_rad"], rel=0.02)
     modal_accuracy_figure(sw).savefig(tmp_path / "accuracy.png")
     assert (tmp_path / "accuracy.png").stat().st_size > 10_000
+    # in the motor PD loop: the loop estimate within 2 % (measured <= 0.5 % at 2° and 20°),
+    # the ideal-motor one far below (measured -95 %)
+    sw = modal_accuracy_sweep(moves_deg=(2.0, 20.0), families=("quintic",),
+                              controller="pd-feedforward")
+    assert sw["estimates"] == ["adiabatic", "frozen", "ideal_adiabatic"]
+    for row in sw["rows"]:
+        assert row["adiabatic_rad"] == pytest.approx(row["simulated_rad"], rel=0.02)
+        assert row["ideal_adiabatic_rad"] < 0.5 * row["simulated_rad"]
+    modal_accuracy_figure(sw).savefig(tmp_path / "accuracy-pd.png")
+    with pytest.raises(InvalidParameterError, match="controller must be"):
+        modal_accuracy_sweep(controller="open-loop")
 
 
 def test_compiled_urdf_backend_with_a_payload_scaled_plant():

@@ -48,16 +48,28 @@ def path_modes_study(robot="planar2", start_deg=(0.0, 0.0), goal_deg=(60.0, -30.
 
 def modal_accuracy_sweep(robot="planar2", moves_deg=(1, 2, 5, 10, 15, 20, 30, 40, 50, 60),
                          families=("quintic", "hotp"), direction=(1.0, -1.0), t_f: float = 1.5,
-                         eps6: float = 0.5, settle: float = 1.5) -> dict[str, Any]:
+                         eps6: float = 0.5, settle: float = 1.5,
+                         controller: str = "fixed-time") -> dict[str, Any]:
     """Modal estimates vs the simulated residual for growing moves from rest at 0.
 
     The goal of a move of size ``d`` is ``d · direction`` [deg]; the motors track the static
-    reference (eq. 18) with the fixed-time NTSMC (= exact motor tracking on the nominal arm).
-    Returns ``{"rows": [{"family", "move_deg", "simulated_rad", "adiabatic_rad",
-    "frozen_rad", "linear_rad"}, ...], ...}``.
+    reference (eq. 18). ``controller="fixed-time"`` (default): the fixed-time NTSMC (= exact
+    motor tracking on the nominal arm), estimates ``adiabatic``, ``frozen``, ``linear``
+    (ideal motor). ``controller="pd-feedforward"``: the motor PD loop, estimates
+    ``adiabatic`` and ``frozen`` *in that loop* (``modal_residual(..., loop=)``) and
+    ``ideal_adiabatic`` (the ideal-motor estimate, for contrast).
+    Returns ``{"rows": [{"family", "move_deg", "simulated_rad", "<estimate>_rad", ...}, ...],
+    "estimates": [...], ...}``.
     """
     from flexjoint.analysis.arm_vibration import modal_residual, simulated_residual
+    from flexjoint.errors import InvalidParameterError
 
+    if controller not in ("fixed-time", "pd-feedforward"):
+        raise InvalidParameterError(
+            f"controller must be 'fixed-time' or 'pd-feedforward', got {controller!r}")
+    loop = "pd-feedforward" if controller == "pd-feedforward" else None
+    estimates = (("adiabatic", "frozen", "ideal_adiabatic") if loop else
+                 ("adiabatic", "frozen", "linear"))
     arm = _arm(robot)
     direction = np.asarray(direction, dtype=float)
     start = np.zeros(arm.n_joints)
@@ -66,11 +78,14 @@ def modal_accuracy_sweep(robot="planar2", moves_deg=(1, 2, 5, 10, 15, 20, 30, 40
         for d in moves_deg:
             goal = np.radians(float(d) * direction)
             plan = _static_plan(arm, fam, start, goal, t_f, eps6)
-            sim = simulated_residual(arm, plan, settle=settle, rtol=1e-11, atol=1e-13)
+            sim = simulated_residual(arm, plan, settle=settle, rtol=1e-11, atol=1e-13,
+                                     controller=controller)
             row = {"family": fam, "move_deg": float(d), "simulated_rad": sim.residual_rad}
-            for modes in ("adiabatic", "frozen", "linear"):
-                row[f"{modes}_rad"] = modal_residual(arm, plan, modes=modes,
-                                                     settle=settle).residual_rad
+            for est in estimates:
+                modes, lp = (("adiabatic", None) if est == "ideal_adiabatic" else (est, loop))
+                row[f"{est}_rad"] = modal_residual(arm, plan, modes=modes, settle=settle,
+                                                   loop=lp).residual_rad
             rows.append(row)
     return {"robot": arm.name, "direction": direction.tolist(), "t_f": t_f, "eps6": eps6,
-            "settle": settle, "rows": rows}
+            "settle": settle, "controller": controller, "estimates": list(estimates),
+            "rows": rows}

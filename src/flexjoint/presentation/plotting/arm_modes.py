@@ -57,7 +57,11 @@ def modal_accuracy_figure(sweep: dict[str, Any]):
 
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
-    styles = {"adiabatic": "-", "frozen": "--", "linear": ":"}
+    styles = {"adiabatic": "-", "frozen": "--", "linear": ":", "ideal_adiabatic": "-."}
+    names = {"ideal_adiabatic": "ideal-motor adiabatic"}
+    loop = sweep.get("controller", "fixed-time") == "pd-feedforward"
+    styles = {k: v for k, v in styles.items()
+              if k in sweep.get("estimates", ("adiabatic", "frozen", "linear"))}
     for i, fam in enumerate(dict.fromkeys(r["family"] for r in sweep["rows"])):
         rows = [r for r in sweep["rows"] if r["family"] == fam]
         d = np.array([r["move_deg"] for r in rows])
@@ -65,19 +69,22 @@ def modal_accuracy_figure(sweep: dict[str, Any]):
         axes[0].loglog(d, sim, f"C{i}o", label=f"{fam}: simulation")
         for m, ls in styles.items():
             est = np.array([r[f"{m}_rad"] for r in rows])
-            axes[0].loglog(d, est, f"C{i}", ls=ls, lw=1, label=f"{fam}: modal {m}")
+            label = names.get(m, f"in the loop, {m}" if loop else m)
+            axes[0].loglog(d, est, f"C{i}", ls=ls, lw=1, label=f"{fam}: modal {label}")
             axes[1].semilogx(d, 100.0 * (est / sim - 1.0), f"C{i}", ls=ls, marker=".",
-                             label=f"{fam}: {m}")
+                             label=f"{fam}: {label}")
     axes[1].axhspan(-10, 10, color="0.9", zorder=0, label="±10 % target")
     axes[0].set_xlabel("move per joint [deg]")
     axes[0].set_ylabel("residual amplitude [rad]")
     axes[1].set_xlabel("move per joint [deg]")
     axes[1].set_ylabel("modal estimate − simulation [% of simulation]")
-    axes[1].set_ylim(-60, 320)
+    axes[1].set_ylim(*((-100, 30) if loop else (-60, 320)))
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     dirn = sweep["direction"]
-    fig.suptitle(f"{sweep['robot']}: modal residual estimate vs nonlinear simulation, moves "
-                 f"d·({dirn[0]:g}, {dirn[1]:g}) from rest at 0, t_f = {sweep['t_f']:g} s")
+    ctrl = sweep.get("controller", "fixed-time")
+    fig.suptitle(f"{sweep['robot']}: modal residual estimate vs nonlinear simulation "
+                 f"({ctrl} loop), moves d·({dirn[0]:g}, {dirn[1]:g}) from rest at 0, "
+                 f"t_f = {sweep['t_f']:g} s")
     return fig
