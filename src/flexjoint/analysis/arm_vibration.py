@@ -45,6 +45,15 @@ integrated numerically (Gauss-Legendre panels). For one joint the estimate is th
 Damping (``D``, ``D_l``) is ignored by the estimate (conservative; the built-in arms have
 none).
 
+In a motor PD loop (``modal_residual(..., loop="pd-feedforward")``) the motors do not follow
+``θ_d`` exactly: the PD spring in series with the joint lowers the link modes (~5 % on
+planar2) and the ideal-motor estimate is then off by ~90 %. The loop estimate follows the
+linearised arm *and* motors, ``y = (q − q_d, θ − θ_d)``, through their ``4n`` complex modes
+along the plan (damping included, matched node to node with a parallel-transport gauge),
+forced by ``−f`` on the links and the feed-forward's stiffness error ``(K̂ − K)(θ_d − q_d)``
+on the motors; within 1.1 % of the closed-loop simulation up to 30° per joint on planar2
+(docs/arm-modes.md).
+
 Angles in radians, times in seconds, frequencies in Hz (``ω`` in rad/s).
 """
 

@@ -13,6 +13,11 @@ Both planners optimise per-joint polynomial link plans with the existing particl
   band of the move (stiffness ``stiffness_band``, payload ``payload_scale``), with a richer
   per-joint family ``p = quintic − τ³(1−τ)³ (ε_a + ε_b (2τ − 1))`` (``ε_b = 0``: the HOTP).
 
+When the plan is checked with the ``pd-feedforward`` loop, the estimate is the one in that
+loop (``modal_residual(..., loop=)``, ``loop="auto"``) and, for closed-form links, the
+swarm's best is refined on the simulated closed loop (``refine="auto"`` -> ``"closed-loop"``:
+every band corner normalised by the quintic's residual over its target factor).
+
 A run whose swarm has not converged (the best cost still fell by more than ``ftol`` over the
 last quarter of the iterations, or the final swarm still spans more than 10 % of the box in
 some dimension) and whose local least-squares polish did not converge either returns
