@@ -429,3 +429,33 @@ def test_loop_modal_estimate_bad_loops_are_named(planar2):
         modal_residual(planar2, plan, loop=([-1.0, 1.0], [1.0, 1.0]))
     with pytest.raises(InvalidParameterError, match="modes='linear' has no motor-loop"):
         modal_residual(planar2, plan, loop="pd-feedforward", modes="linear")
+
+
+@pytest.mark.parametrize("robot", ["planar2", "ur5"])
+def test_loop_link_modes_are_the_link_side_closed_loop_modes(robot):
+    """loop_link_modes picks n of the 2n oscillatory pairs of the linearised loop; each must
+    be an eigenvalue pair of the finite-difference closed_loop_modes (independent). The link
+    modes below the motor modes (~64-77 Hz on UR5) lie below the held-motor ones (the PD
+    spring in series); UR5's wrist modes above them are pushed up instead (99/167 Hz loop vs
+    99/165 Hz held)."""
+    from flexjoint.analysis.arm_vibration import loop_link_modes
+
+    if robot == "ur5":
+        pytest.importorskip("pinocchio")
+        q = np.radians([30.0, -60.0, 60.0, -90.0, -90.0, 0.0])
+    else:
+        q = np.radians([60.0, -30.0])
+    arm = ElasticJointArm.from_robot(robot)
+    f, z = loop_link_modes(arm, q)
+    cl = closed_loop_modes(arm, q, "pd-feedforward")
+    for fk, zk in zip(f, z, strict=True):
+        k = int(np.argmin(np.abs(cl.frequencies_hz - fk)))
+        assert fk == pytest.approx(cl.frequencies_hz[k], rel=1e-6)
+        assert zk == pytest.approx(cl.damping_ratios[k], rel=1e-4, abs=1e-7)
+    held = fj.analysis.modes.held_motor_modes(arm, q).frequencies_hz
+    assert np.all(f[:3] < held[:3])
+    assert np.all(z < 0.05)          # link modes: lightly damped (the motor modes: ζ ≈ 0.7)
+    path = fj.analysis.arm_vibration.modes_along_path(
+        arm, joint_plan("quintic", q, q + 0.1, 1.0), n=5, loop="pd-feedforward")
+    assert path.loop_frequencies_hz.shape == (5, arm.n_joints)
+    json.dumps(path.to_dict())

@@ -80,6 +80,7 @@ from flexjoint.models.arm import perturbed_arm
 __all__ = [
     "PathModes",
     "modes_along_path",
+    "loop_link_modes",
     "ClosedLoopModes",
     "closed_loop_modes",
     "ArmResidual",
@@ -145,6 +146,10 @@ class PathModes:
     shapes : ndarray, shape (m, n, n)
         ``shapes[j, :, k]``: mode ``k`` at pose ``j`` (M-orthonormal).
     stable : ndarray of bool, shape (m,)
+    loop_frequencies_hz, loop_damping : ndarray, shape (m, n), or None
+        With ``loop=``: the link modes of the linearised arm + motor PD loop at each pose
+        (the ``n`` oscillatory modes whose motion is most on the link side, ascending)
+        [Hz] and their damping ratios [-].
     """
 
     t: np.ndarray
@@ -152,6 +157,8 @@ class PathModes:
     frequencies_hz: np.ndarray
     shapes: np.ndarray
     stable: np.ndarray
+    loop_frequencies_hz: np.ndarray | None = None
+    loop_damping: np.ndarray | None = None
 
     @property
     def variation(self) -> np.ndarray:
@@ -160,13 +167,45 @@ class PathModes:
         return (np.nanmax(f, axis=0) - np.nanmin(f, axis=0)) / np.nanmin(f, axis=0)
 
     def to_dict(self) -> dict:
-        return {"t_s": self.t.tolist(), "q_rad": self.q.tolist(),
-                "frequencies_hz": [[None if not np.isfinite(v) else float(v) for v in row]
-                                   for row in self.frequencies_hz],
-                "stable": [bool(v) for v in self.stable]}
+        out = {"t_s": self.t.tolist(), "q_rad": self.q.tolist(),
+               "frequencies_hz": [[None if not np.isfinite(v) else float(v) for v in row]
+                                  for row in self.frequencies_hz],
+               "stable": [bool(v) for v in self.stable]}
+        if self.loop_frequencies_hz is not None:
+            out["loop_frequencies_hz"] = self.loop_frequencies_hz.tolist()
+            out["loop_damping"] = self.loop_damping.tolist()
+        return out
 
 
-def modes_along_path(arm, link_plan, t=None, *, n: int = 50) -> PathModes:
+def loop_link_modes(arm, q, loop="pd-feedforward", *, model=None):
+    """Link modes of ``arm`` in a motor PD loop at poses ``q`` (m, n) or (n,).
+
+    The linearised arm + motors of :func:`modal_residual` ``loop=`` (``loop`` as there;
+    gains on ``model``, default ``arm``); of its ``4n`` modes, the ``n`` oscillatory ones
+    whose motion is most on the link side (``|δ|² / (|δ|² + |ε|²)`` of the eigenvector).
+    Returns ``(frequencies_hz, damping_ratios)``, each ``(m, n)`` (or ``(n,)``), ascending.
+    """
+    _check_arm(arm)
+    model = arm if model is None else _check_arm(model, "model")
+    gains = _loop_gains(loop, model)
+    if gains is None:
+        raise InvalidParameterError("loop_link_modes needs a loop (got None)")
+    qq = np.atleast_2d(np.asarray(q, dtype=float))
+    n = arm.n_joints
+    A, _Minv, _K = _loop_state_matrices(arm, qq, *gains)
+    lam, V = np.linalg.eig(A)
+    link = np.sum(np.abs(V[:, :n, :]) ** 2, axis=1)
+    motor = np.sum(np.abs(V[:, n:2 * n, :]) ** 2, axis=1)
+    score = np.where(lam.imag > 0.0, link / (link + motor), -1.0)
+    pick = np.argsort(-score, axis=1)[:, :n]
+    sel = np.take_along_axis(lam, pick, axis=1)
+    order = np.argsort(sel.imag, axis=1)
+    sel = np.take_along_axis(sel, order, axis=1)
+    f, z = sel.imag / (2.0 * np.pi), -sel.real / np.abs(sel)
+    return (f[0], z[0]) if np.ndim(q) == 1 else (f, z)
+
+
+def modes_along_path(arm, link_plan, t=None, *, n: int = 50, loop=None) -> PathModes:
     """Held-motor modes of ``arm`` at ``q_d(t)`` along a link plan.
 
     Parameters
@@ -178,6 +217,8 @@ def modes_along_path(arm, link_plan, t=None, *, n: int = 50) -> PathModes:
         Times [s] (default: ``n`` points over ``[0, t_f]``).
     n : int
         Number of times when ``t`` is not given (>= 2).
+    loop : None, "pd-feedforward", MotorPDFeedforward or (kp, kd)
+        Also the link modes in that motor PD loop (:func:`loop_link_modes`).
 
     Returns
     -------
@@ -191,9 +232,13 @@ def modes_along_path(arm, link_plan, t=None, *, n: int = 50) -> PathModes:
         t = check_array("t", t, ndim=1)
     q = np.asarray(link_plan.evaluate(t, 0)[0], dtype=float).reshape(t.size, arm.n_joints)
     modes = [held_motor_modes(arm, qi) for qi in q]
+    lf = lz = None
+    if loop is not None:
+        lf, lz = loop_link_modes(arm, q, loop)
     return PathModes(t=t.copy(), q=q, frequencies_hz=np.array([m.frequencies_hz for m in modes]),
                      shapes=np.array([m.shapes for m in modes]),
-                     stable=np.array([m.stable for m in modes]))
+                     stable=np.array([m.stable for m in modes]), loop_frequencies_hz=lf,
+                     loop_damping=lz)
 
 
 # ----------------------------------------------------------------------- closed-loop modes

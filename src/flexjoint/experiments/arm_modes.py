@@ -33,17 +33,22 @@ def _static_plan(arm, family, start, goal, t_f, eps6):
 
 
 def path_modes_study(robot="planar2", start_deg=(0.0, 0.0), goal_deg=(60.0, -30.0),
-                     t_f: float = 1.5, n: int = 101) -> dict[str, Any]:
-    """Held-motor modes along the quintic ``start → goal`` (angles in degrees) [Hz]."""
+                     t_f: float = 1.5, n: int = 101, loop=None) -> dict[str, Any]:
+    """Held-motor modes along the quintic ``start → goal`` (angles in degrees) [Hz]; with
+    ``loop`` (e.g. ``"pd-feedforward"``) also the link modes in that motor PD loop."""
     from flexjoint.analysis.arm_vibration import modes_along_path
     from flexjoint.trajectories.joint_space import joint_plan
 
     arm = _arm(robot)
     lp = joint_plan("quintic", np.radians(start_deg), np.radians(goal_deg), t_f)
-    pm = modes_along_path(arm, lp, n=n)
-    return {"robot": arm.name, "start_deg": list(start_deg), "goal_deg": list(goal_deg),
-            "t_f": t_f, "t": pm.t, "q": pm.q, "frequencies_hz": pm.frequencies_hz,
-            "variation": pm.variation}
+    pm = modes_along_path(arm, lp, n=n, loop=loop)
+    out = {"robot": arm.name, "start_deg": list(start_deg), "goal_deg": list(goal_deg),
+           "t_f": t_f, "t": pm.t, "q": pm.q, "frequencies_hz": pm.frequencies_hz,
+           "variation": pm.variation}
+    if loop is not None:
+        out.update(loop=loop if isinstance(loop, str) else "motor-pd",
+                   loop_frequencies_hz=pm.loop_frequencies_hz, loop_damping=pm.loop_damping)
+    return out
 
 
 def modal_accuracy_sweep(robot="planar2", moves_deg=(1, 2, 5, 10, 15, 20, 30, 40, 50, 60),

@@ -31,8 +31,15 @@ def path_modes_figure(study: dict[str, Any]):
     fig, axes = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True, constrained_layout=True)
     for k in range(f.shape[1]):
         var = 100.0 * float(np.asarray(study["variation"])[k])
-        axes[0].plot(t, f[:, k], f"C{k}", label=f"mode {k + 1} ({var:.1f} % change)")
-    axes[0].set_ylabel("held-motor frequency [Hz]")
+        axes[0].plot(t, f[:, k], f"C{k}", label=f"mode {k + 1}, motors held "
+                                                f"({var:.1f} % change)")
+    lf = study.get("loop_frequencies_hz")
+    if lf is not None:
+        lf = np.asarray(lf)
+        for k in range(lf.shape[1]):
+            axes[0].plot(t, lf[:, k], f"C{k}", ls="--",
+                         label=f"mode {k + 1}, in the {study.get('loop', 'motor PD')} loop")
+    axes[0].set_ylabel("link-mode frequency [Hz]")
     axes[0].set_yscale("log")
     from matplotlib.ticker import ScalarFormatter
 
