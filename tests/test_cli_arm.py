@@ -42,6 +42,13 @@ def test_arm_info_planar2_json(capsys):
     f = data["mode_frequencies_hz"]
     assert f == sorted(f)
     assert np.allclose(f, held_motor_modes(arm, q).frequencies_hz, rtol=1e-14)
+    # the loop's link modes are eigenvalues of the finite-difference closed loop
+    from flexjoint.analysis.arm_vibration import closed_loop_modes
+
+    cl = closed_loop_modes(arm, q, "pd-feedforward").frequencies_hz
+    for fk in data["pd_feedforward_link_modes_hz"]:
+        assert np.min(np.abs(cl - fk)) < 1e-6 * fk
+    assert np.all(np.asarray(data["pd_feedforward_link_modes_hz"]) < np.asarray(f))
 
 
 @pytest.mark.parametrize("robot,n", [("ur5", 6), ("panda", 7)])

@@ -45,7 +45,8 @@ def register(subparsers) -> None:
         description="Model information of an elastic-joint arm at the link pose --q: the mass "
                     "matrix M(q) [kg m^2], gravity torques g(q) [N m], the static motor angles "
                     "q + K^-1 g(q) that hold the links at q [deg], and the frequencies [Hz] of "
-                    "the links oscillating about that equilibrium with the motors held (sorted).")
+                    "the links oscillating about that equilibrium with the motors held (sorted) "
+                    "and in the pd-feedforward motor PD loop.")
     _robot_options(info)
     info.add_argument("--q", nargs="+", type=finite_float, default=None, metavar="DEG",
                       help="link angles in degrees, one per joint (default: all 0)")
@@ -140,6 +141,12 @@ def _info_impl(args) -> int:
         "motor_inertia_kgm2": [float(v) for v in arm.B],
         "stable": modes.stable,
     }
+    if modes.stable:
+        from flexjoint.analysis.arm_vibration import loop_link_modes
+
+        lf, lz = loop_link_modes(arm, q, "pd-feedforward")
+        out["pd_feedforward_link_modes_hz"] = [float(v) for v in lf]
+        out["pd_feedforward_link_damping"] = [float(v) for v in lz]
     if args.json:
         emit_json(out)
         return EXIT_OK
@@ -153,6 +160,11 @@ def _info_impl(args) -> int:
           + ", ".join(f"{math.degrees(v):.6g}" for v in theta))
     freqs = ", ".join("unstable" if f is None else f"{f:.6g}" for f in out["mode_frequencies_hz"])
     print(f"held-motor mode frequencies [Hz]:  {freqs}")
+    if "pd_feedforward_link_modes_hz" in out:
+        print("link modes in the pd-feedforward loop [Hz]: "
+              + ", ".join(f"{f:.6g}" for f in out["pd_feedforward_link_modes_hz"])
+              + " (damping ratios "
+              + ", ".join(f"{z:.3g}" for z in out["pd_feedforward_link_damping"]) + ")")
     if not modes.stable:
         print("warning: K + dg/dq is not positive definite at this pose: the links are not "
               "held in a stable equilibrium by the motors", file=sys.stderr)
