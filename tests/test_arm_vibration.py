@@ -459,3 +459,25 @@ def test_loop_link_modes_are_the_link_side_closed_loop_modes(robot):
         arm, joint_plan("quintic", q, q + 0.1, 1.0), n=5, loop="pd-feedforward")
     assert path.loop_frequencies_hz.shape == (5, arm.n_joints)
     json.dumps(path.to_dict())
+
+
+def test_polish_confirms_an_optimum_on_the_box_and_flags_an_unfinished_one():
+    """The swarm's best at a bound of the box (the HOTP's |ε6| <= 10 on planar2 in the motor
+    PD loop) is a converged local optimum when the polish stops on its tolerances there
+    without improving; a polish cut short by its budget is not."""
+    from flexjoint.optimize.arm_pso import _polish
+
+    def vector(x):                       # minimum on the box edge x0 = 1 (unconstrained: 2)
+        return np.array([x[0] - 2.0, 3.0 * (x[1] - 0.5)])
+
+    def cost(x):
+        return float(np.sum(vector(x) ** 2))
+
+    bounds = [(-1.0, 1.0), (-1.0, 1.0)]
+    x, c, info = _polish(cost, vector, np.array([1.0, 0.5]), bounds, 50)
+    assert info["converged"] and not info["used"] and c == pytest.approx(1.0)
+    x, c, info = _polish(cost, vector, np.array([-0.9, -0.9]), bounds, 1)
+    assert not info["converged"]
+    x, c, info = _polish(cost, vector, np.array([-0.9, -0.9]), bounds, 50)
+    assert info["converged"] and info["used"]
+    np.testing.assert_allclose(x, [1.0, 0.5], atol=1e-8)

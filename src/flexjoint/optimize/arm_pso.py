@@ -225,8 +225,11 @@ def _polish(cost, vector, x0, bounds, max_nfev):
         return x0, c0, {"used": False, "message": str(exc)}
     c1 = float(cost(sol.x))
     used = c1 < c0
+    # converged: the local solver stopped on its tolerances at a point no worse than the
+    # swarm's (also when that point is the swarm's best itself, e.g. an optimum on the box)
+    converged = sol.status > 0 and c1 <= c0 * (1.0 + 1e-6)
     return (sol.x if used else x0), min(c0, c1), {
-        "used": bool(used), "converged": bool(used and sol.status > 0), "cost_before": c0,
+        "used": bool(used), "converged": bool(converged), "cost_before": c0,
         "cost_after": c1, "nfev": int(sol.nfev), "message": str(sol.message)}
 
 
