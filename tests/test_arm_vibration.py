@@ -89,6 +89,16 @@ def test_closed_loop_pd_single_joint_against_hand_linearisation():
     json.dumps(res.to_dict())
 
 
+def _goal_pose(robot):
+    """The arm and the goal pose of the issue's move on it [rad]."""
+    if robot == "ur5":
+        pytest.importorskip("pinocchio")
+        q = np.radians([30.0, -60.0, 60.0, -90.0, -90.0, 0.0])
+    else:
+        q = np.radians([60.0, -30.0])
+    return ElasticJointArm.from_robot(robot), q
+
+
 @pytest.mark.parametrize("robot", ["planar2", "ur5"])
 def test_closed_loop_modes_of_the_motor_pd_match_the_textbook_linear_model(robot):
     """The pd-feedforward loop linearised by finite differences of the nonlinear closed loop
@@ -98,12 +108,7 @@ def test_closed_loop_modes_of_the_motor_pd_match_the_textbook_linear_model(robot
     series with the joint)."""
     from flexjoint.control.pd_feedforward import MotorPDFeedforward
 
-    if robot == "ur5":
-        pytest.importorskip("pinocchio")
-        q = np.radians([30.0, -60.0, 60.0, -90.0, -90.0, 0.0])
-    else:
-        q = np.radians([60.0, -30.0])
-    arm = ElasticJointArm.from_robot(robot)
+    arm, q = _goal_pose(robot)
     res = closed_loop_modes(arm, q, "pd-feedforward")
     c = MotorPDFeedforward.for_arm(arm)
     n = arm.n_joints
@@ -440,12 +445,7 @@ def test_loop_link_modes_are_the_link_side_closed_loop_modes(robot):
     99/165 Hz held)."""
     from flexjoint.analysis.arm_vibration import loop_link_modes
 
-    if robot == "ur5":
-        pytest.importorskip("pinocchio")
-        q = np.radians([30.0, -60.0, 60.0, -90.0, -90.0, 0.0])
-    else:
-        q = np.radians([60.0, -30.0])
-    arm = ElasticJointArm.from_robot(robot)
+    arm, q = _goal_pose(robot)
     f, z = loop_link_modes(arm, q)
     cl = closed_loop_modes(arm, q, "pd-feedforward")
     for fk, zk in zip(f, z, strict=True):

@@ -233,6 +233,24 @@ def _polish(cost, vector, x0, bounds, max_nfev):
         "cost_after": c1, "nfev": int(sol.nfev), "message": str(sol.message)}
 
 
+def _lsq_on_simulations(run, x0, bounds, max_nfev):
+    """Bounded least squares of ``run(x) -> (vector, worst)`` from ``x0`` (clipped to the box).
+
+    Returns ``(x0, worst at x0, solution or None, worst at the solution)``; no solve (``None``)
+    when the start itself is not finite (a diverged simulation)."""
+    from scipy.optimize import least_squares
+
+    b = np.asarray(bounds, dtype=float)
+    x0 = np.clip(np.asarray(x0, dtype=float), b[:, 0], b[:, 1])
+    w0 = run(x0)[1]
+    if not math.isfinite(w0):
+        return x0, w0, None, w0
+    sol = least_squares(lambda x: run(x)[0], x0, bounds=(b[:, 0], b[:, 1]),
+                        x_scale=b[:, 1] - b[:, 0], diff_step=1e-5, max_nfev=max_nfev,
+                        xtol=1e-10, ftol=1e-10, gtol=1e-12)
+    return x0, w0, sol, run(sol.x)[1]
+
+
 def _refine_by_simulation(move, build, name, x0, bounds, scenarios, max_nfev):
     """Bounded least squares on the *simulated* modal contributions (ideal motor tracking).
 
@@ -241,7 +259,6 @@ def _refine_by_simulation(move, build, name, x0, bounds, scenarios, max_nfev):
     (:func:`simulated_residual` with ``fit_modes=True``). Kept only if the worst simulated
     residual falls. Returns ``(x, worst_simulated, info)``.
     """
-    from scipy.optimize import least_squares
 
     arms = [perturbed_arm(move.arm, stiffness_scale=ks, payload_scale=ps)
             for _, ks, ps in scenarios]
@@ -260,13 +277,7 @@ def _refine_by_simulation(move, build, name, x0, bounds, scenarios, max_nfev):
             cache[key] = (vec, max(r.residual_rad for r in rows))
         return cache[key]
 
-    b = np.asarray(bounds, dtype=float)
-    x0 = np.clip(np.asarray(x0, dtype=float), b[:, 0], b[:, 1])
-    w0 = run(x0)[1]
-    sol = least_squares(lambda x: run(x)[0], x0, bounds=(b[:, 0], b[:, 1]),
-                        x_scale=b[:, 1] - b[:, 0], diff_step=1e-5, max_nfev=max_nfev,
-                        xtol=1e-10, ftol=1e-10, gtol=1e-12)
-    w1 = run(sol.x)[1]
+    x0, w0, sol, w1 = _lsq_on_simulations(run, x0, bounds, max_nfev)
     used = w1 < w0
     return (sol.x if used else x0), min(w0, w1), {
         "used": bool(used), "worst_simulated_before_rad": float(w0),
@@ -329,7 +340,6 @@ def _refine_closed_loop(move, build, name, x0, bounds, corners, max_nfev, contro
     targets). Minimising it pushes every scenario towards its target at once. Kept only if
     the worst normalised residual falls. Returns ``(x, worst, info)``.
     """
-    from scipy.optimize import least_squares
 
     from flexjoint.errors import SimulationDivergedError
     from flexjoint.optimize.arm_planners import plan_quintic
@@ -369,17 +379,11 @@ def _refine_closed_loop(move, build, name, x0, bounds, corners, max_nfev, contro
             cache[key] = (vec, worst)
         return cache[key]
 
-    b = np.asarray(bounds, dtype=float)
-    x0 = np.clip(np.asarray(x0, dtype=float), b[:, 0], b[:, 1])
-    w0 = run(x0)[1]
-    if not math.isfinite(w0):
+    x0, w0, sol, w1 = _lsq_on_simulations(run, x0, bounds, max_nfev)
+    if sol is None:
         return x0, w0, {"used": False, "mode": "closed-loop",
                         "message": "the closed loop diverged at the swarm's plan; "
                                    "refinement skipped"}
-    sol = least_squares(lambda x: run(x)[0], x0, bounds=(b[:, 0], b[:, 1]),
-                        x_scale=b[:, 1] - b[:, 0], diff_step=1e-5, max_nfev=max_nfev,
-                        xtol=1e-10, ftol=1e-10, gtol=1e-12)
-    w1 = run(sol.x)[1]
     used = w1 < w0
     return (sol.x if used else x0), min(w0, w1), {
         "used": bool(used), "mode": "closed-loop",
