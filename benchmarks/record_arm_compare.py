@@ -31,7 +31,11 @@ from flexjoint.optimize.arm_problem import ArmMove
 
 UR5_PSO = {"hotp-pso": {"iterations": 20, "n_particles": 16, "polish_nfev": 60},
            "robust-minmax": {"iterations": 8, "n_particles": 12, "polish_nfev": 30}}
-UR5_PSO_MIN = {"n_particles": 8, "iterations": 6, "polish_nfev": 20}
+#: smaller budgets for the minimum durations (the PSO planners re-plan at every candidate
+#: duration); their own simulated check is skipped (``verify=False``): minimum_duration
+#: simulates every candidate itself (residual and torque), and the PSO planners' check adds
+#: an ideal-motor scipy run per band corner (~25 s each on UR5)
+UR5_PSO_MIN = {"n_particles": 8, "iterations": 6, "polish_nfev": 20, "verify": False}
 #: per joint holding torque + 90 % of the quintic's dynamic margin at 1.5 s on joints 1-3
 #: (the issue's 90 % of the quintic's peak is below the holding torque of joints 2 and 3),
 #: the rated 28 N·m on the still wrist joints
@@ -82,7 +86,8 @@ def ur5_merge(compare_json: str, minimum_json: str, out: str) -> None:
         mins = json.load(fh)
     res["minimum_duration"] = mins["minimum_duration"]
     res["minimum_duration_note"] = ("hotp-pso / robust-minmax minimum durations with smaller "
-                                    "budgets (n_particles 8, iterations 6, polish_nfev 20)")
+                                    "budgets (n_particles 8, iterations 6, polish_nfev 20, "
+                                    "verify=False: minimum_duration simulates each candidate)")
     res["planner_options"] = UR5_PSO
     res["recorded_with"] = (
         "benchmarks/record_arm_compare.py (ur5-compare, ur5-min, ur5-merge): "
