@@ -36,6 +36,10 @@ UR5_PSO = {"hotp-pso": {"iterations": 20, "n_particles": 16, "polish_nfev": 60},
 #: simulates every candidate itself (residual and torque), and the PSO planners' check adds
 #: an ideal-motor scipy run per band corner (~25 s each on UR5)
 UR5_PSO_MIN = {"n_particles": 8, "iterations": 6, "polish_nfev": 20, "verify": False}
+#: planners whose open-loop replay is run on UR5: the polynomial plans (a shaped plan's
+#: replay evaluates its 27-impulse reference and the inverse dynamics in every right-hand
+#: side of scipy's DOP853 and took > 20 min a case)
+UR5_OPEN_LOOP = ("quintic", "hotp-pso", "flatness", "robust-minmax")
 #: per joint holding torque + 90 % of the quintic's dynamic margin at 1.5 s on joints 1-3
 #: (the issue's 90 % of the quintic's peak is below the holding torque of joints 2 and 3),
 #: the rated 28 N·m on the still wrist joints
@@ -57,7 +61,7 @@ def _dump(obj, out: str) -> None:
 def ur5_compare(out: str) -> None:
     """Every planner, closed and open loop, the sensitivity curve, the MuJoCo replay."""
     t0 = time.perf_counter()
-    res = compare_planners(_ur5_move(), open_loop=True,
+    res = compare_planners(_ur5_move(), open_loop=UR5_OPEN_LOOP,
                            sensitivity_scales=(0.8, 0.9, 1.0, 1.1, 1.2),
                            planner_options=UR5_PSO,
                            progress=lambda s: print("planner", s, flush=True))
@@ -92,7 +96,8 @@ def ur5_merge(compare_json: str, minimum_json: str, out: str) -> None:
     res["recorded_with"] = (
         "benchmarks/record_arm_compare.py (ur5-compare, ur5-min, ur5-merge): "
         "compare_planners(ArmMove(ur5, (0,-90,90,-90,-90,0) deg -> (30,-60,60,-90,-90,0) deg, "
-        "t_f=1.5, controller='pd-feedforward'), open_loop=True, sensitivity_scales=(0.8, 0.9, "
+        f"t_f=1.5, controller='pd-feedforward'), open_loop={UR5_OPEN_LOOP}, "
+        "sensitivity_scales=(0.8, 0.9, "
         f"1.0, 1.1, 1.2), planner_options={UR5_PSO}); minimum durations by "
         f"minimum_duration(name, move, torque_limit={UR5_LIMIT}) = per joint holding torque + "
         "90 % of the quintic's dynamic margin at 1.5 s on joints 1-3 (the issue's 90 % of the "

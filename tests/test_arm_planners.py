@@ -325,3 +325,23 @@ def test_target_verdict_needs_every_case_and_a_successful_plan():
     assert v["factors"]["a"]["nominal"] == pytest.approx(1e-2 / 9e-5)
     assert v["factors"]["b"]["stiffness_minus20"] is None
     assert target_verdict(res, nominal=90.0)["met_by"] == ["a", "d"]
+
+
+def test_open_loop_for_some_planners_only_says_not_run_for_the_others():
+    from flexjoint.errors import InvalidParameterError
+    from flexjoint.experiments.arm_compare import comparison_rows, compare_planners
+
+    move = ArmMove(ARM, np.zeros(2), np.radians([20.0, -10.0]), t_f=1.5,
+                   controller="pd-feedforward")
+    res = compare_planners(move, planners=("quintic", "flatness"), open_loop=("flatness",),
+                           sensitivity_scales=(), mujoco=False)
+    rows = {r["name"]: r for r in res["planners"]}
+    assert rows["quintic"]["open_loop_residual_rad"] is None
+    flat = rows["flatness"]["open_loop_residual_rad"]["nominal"]
+    # independent: the open-loop replay of the exact plan on the nominal arm stays on it
+    assert flat == pytest.approx(simulated_residual(move, plan_flatness(move),
+                                                    controller="open-loop").residual_rad)
+    table = {r[0]: r for r in comparison_rows(res, open_loop=True)}
+    assert table["quintic"][2:6] == ["not run"] * 4 and table["flatness"][2] != "not run"
+    with pytest.raises(InvalidParameterError, match="open_loop names planners"):
+        compare_planners(move, planners=("quintic",), open_loop=("flatness",))

@@ -76,7 +76,7 @@ def _residual(move, plan, arm, controller, **kw) -> tuple[float | None, Any, str
 
 
 def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None = None,
-                     open_loop: bool = True, sensitivity_scales=None, seed: int = 0,
+                     open_loop=True, sensitivity_scales=None, seed: int = 0,
                      planner_options: dict | None = None, mujoco: bool = True,
                      progress=None, sim_options: dict | None = None) -> dict[str, Any]:
     """Run ``planners`` on ``move`` and judge every plan by simulation.
@@ -93,8 +93,12 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         collocated motor PD + nominal feed-forward, stable over the stiffness band;
         ``"fixed-time"`` diverges for a softer arm, reported as ``None`` with the reason) or
         ``"ideal-motor"``.
-    open_loop : bool
-        Also replay each plan's feed-forward torque without feedback.
+    open_loop : bool or sequence of str
+        Also replay each plan's feed-forward torque without feedback (scipy DOP853 on the
+        numpy plant); a sequence: only for those planners (the others' open-loop entries are
+        ``None``, shown as "not run": on UR5 a shaped plan's replay evaluates its 27-impulse
+        reference and the inverse dynamics in every right-hand side and takes > 20 min a
+        case).
     sensitivity_scales : array_like, optional
         Stiffness scales of the sensitivity curve (default 0.7..1.3 in 0.05 steps; ``()``:
         none).
@@ -135,6 +139,15 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
     opts = planner_options or {}
     for name in planners:
         get_planner(name)
+    if isinstance(open_loop, (bool, np.bool_)):
+        open_set = set(planners) if open_loop else set()
+    else:
+        open_set = {str(v) for v in open_loop}
+        unknown = sorted(open_set - set(planners))
+        if unknown:
+            raise InvalidParameterError(
+                f"open_loop names planners that are not compared: {', '.join(unknown)}; "
+                f"choose among {', '.join(planners)} (or pass True / False)")
     arms = _case_arms(move)
     rows: list[dict[str, Any]] = []
     plans: dict[str, Any] = {}
@@ -167,7 +180,7 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
                 notes.append(f"closed loop, {case}: {note}")
             if case == "nominal" and r is not None:
                 peak = r.info.get("peak_motor_torque_Nm")
-            if open_loop:
+            if name in open_set:
                 val, r, note = _residual(move, plan, arm, "open-loop", **so)
                 opened[case] = val
                 if note:
@@ -188,7 +201,7 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         curves[name] = curve
         rows.append({"name": name, "success": bool(plan.success), "message": plan.message,
                      "duration_s": float(plan.duration_s), "residual_rad": closed,
-                     "open_loop_residual_rad": opened if open_loop else None,
+                     "open_loop_residual_rad": opened if name in open_set else None,
                      "peak_motor_torque_Nm": peak, "open_loop_peak_motor_torque_Nm": peak_ol,
                      "notes": notes, "wall_s": time.perf_counter() - t0,
                      "info": _plain(plan.info)})
@@ -335,6 +348,10 @@ def comparison_rows(result: dict[str, Any], *, open_loop: bool = False) -> list[
     key = "open_loop_residual_rad" if open_loop else "residual_rad"
     rows = []
     for r in result["planners"]:
+        if r.get(key) is None and r.get("duration_s") is not None:
+            rows.append([r["name"] + ("" if r["success"] else " (failed)"),
+                         f"{r['duration_s']:.3g}", *(["not run"] * len(CASES)), "-"])
+            continue
         res = r.get(key) or dict.fromkeys(CASES)
         pk = r["open_loop_peak_motor_torque_Nm" if open_loop else "peak_motor_torque_Nm"]
         rows.append([r["name"] + ("" if r["success"] else " (failed)"),

@@ -548,6 +548,21 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
             "Recorded with " + str(rec.get("recorded_with", "flexjoint arm compare"))
             + (f" (flexjoint {rec['version']})" if rec.get("version") else "")
             + f" in {rec.get('wall_s', float('nan')):.0f} s."]
+        opened = [(r["name"], r["open_loop_residual_rad"]) for r in rec["planners"]
+                  if r.get("open_loop_residual_rad")]
+        if opened:
+            skipped = [r["name"] for r in rec["planners"]
+                       if r.get("duration_s") is not None and not r.get("open_loop_residual_rad")]
+
+            def ol(v):
+                return "diverged" if v is None else f"{v:.2g}"
+
+            paras.append(
+                "Open loop (the nominal feed-forward torque replayed without feedback), "
+                "nominal / K −20 % / K +20 % / payload +50 % [rad]: "
+                + "; ".join(f"{n} " + " / ".join(ol(v.get(c)) for c in CASES)
+                            for n, v in opened)
+                + (f" (not run for {', '.join(skipped)})" if skipped else "") + ".")
         verdict = target_verdict(rec)
 
         def factors(name, v=verdict):
