@@ -1089,18 +1089,31 @@ def _matched_modes(A):
     """
     from scipy.optimize import linear_sum_assignment
 
-    lam, V = np.linalg.eig(A)
-    m = A.shape[0]
-    W = np.linalg.inv(V)
+    lam0, V0 = np.linalg.eig(A)
+    W0 = np.linalg.inv(V0)
+    m, N = A.shape[0], A.shape[1]
+    # raw overlaps of consecutive nodes: ov[j, r, c] = w_r(j+1) · v_c(j)
+    ov = W0[1:] @ V0[:-1]                                      # (m − 1, N, N)
+    mag = np.abs(ov)
+    loc = np.argmax(mag, axis=2)                               # raw col of j per raw row of j+1
+    srt = np.sort(loc, axis=1)
+    ambiguous = np.flatnonzero(np.any(srt[:, 1:] == srt[:, :-1], axis=1))
+    for j in ambiguous:                   # no clear winner per mode: optimal assignment
+        rows, cols = linear_sum_assignment(-mag[j])
+        loc[j] = cols[np.argsort(rows)]
+    # mode k at node j is raw column P[j, k]; the last node defines the modes
+    P = np.empty((m, N), dtype=int)
+    P[-1] = np.arange(N)
     for j in range(m - 2, -1, -1):
-        ov = W[j + 1] @ V[j]                                   # (k_next, k_here)
-        rows, cols = linear_sum_assignment(-np.abs(ov))
-        perm = cols[np.argsort(rows)]
-        lam[j] = lam[j][perm]
-        V[j] = V[j][:, perm]
-        scale = np.einsum("kn,nk->k", W[j + 1], V[j])
-        V[j] = V[j] / scale[None, :]
-        W[j] = np.linalg.inv(V[j])
+        P[j] = loc[j][P[j + 1]]
+    # gauge: v_k(j) = v0 / c_j[k] with w_k(j+1) · v_k(j) = 1  =>  c_j = c_{j+1} R_j
+    R = ov[np.arange(m - 1)[:, None], P[1:], P[:-1]]             # (m − 1, N)
+    c = np.ones((m, N), dtype=complex)
+    c[:-1] = np.cumprod(R[::-1], axis=0)[::-1]
+    idx = np.arange(m)[:, None]
+    lam = lam0[idx, P]
+    V = np.take_along_axis(V0, P[:, None, :], axis=2) / c[:, None, :]
+    W = np.take_along_axis(W0, P[:, :, None], axis=1) * c[:, :, None]
     return lam, V, W
 
 
