@@ -82,6 +82,32 @@ def ur5_minimum_durations(out: str) -> None:
     _dump({"minimum_duration": mins, "wall_s": time.perf_counter() - t0}, out)
 
 
+#: the PSO planners' minimum-duration search on UR5 (each candidate re-plans: ~5 min a
+#: candidate for robust-minmax at the budgets above on a loaded 2-core machine)
+UR5_PSO_MIN_FAST = {"n_particles": 8, "iterations": 4, "polish_nfev": 10, "verify": False}
+UR5_PSO_MIN_RANGE = {"t_min": 1.0, "t_max": 3.0, "n_grid": 6, "rel_tol": 0.02}
+
+
+def ur5_minimum_durations_pso(out: str) -> None:
+    """The PSO planners' shortest durations with :data:`UR5_PSO_MIN_FAST` over
+    :data:`UR5_PSO_MIN_RANGE`; the others' are carried over from the shipped file (their
+    planners and the simulation are unchanged). Written after each planner."""
+    import importlib.resources as ir
+
+    t0 = time.perf_counter()
+    shipped = json.loads((ir.files("flexjoint") / "data" / "arm_compare_ur5.json")
+                         .read_text(encoding="utf-8"))
+    mins = {k: v for k, v in shipped["minimum_duration"].items()
+            if k not in ("hotp-pso", "robust-minmax")}
+    move = _ur5_move()
+    for name in ("hotp-pso", "robust-minmax"):
+        print("minimum duration", name, flush=True)
+        mins[name] = minimum_duration(name, move, torque_limit=UR5_LIMIT,
+                                      planner_options={"seed": 0, **UR5_PSO_MIN_FAST},
+                                      **UR5_PSO_MIN_RANGE).to_dict()
+        _dump({"minimum_duration": mins, "wall_s": time.perf_counter() - t0}, out)
+
+
 def ur5_merge(compare_json: str, minimum_json: str, out: str) -> None:
     """One file of the two runs (they are independent, so they can run side by side)."""
     with open(compare_json) as fh:
@@ -89,9 +115,11 @@ def ur5_merge(compare_json: str, minimum_json: str, out: str) -> None:
     with open(minimum_json) as fh:
         mins = json.load(fh)
     res["minimum_duration"] = mins["minimum_duration"]
-    res["minimum_duration_note"] = ("hotp-pso / robust-minmax minimum durations with smaller "
-                                    "budgets (n_particles 8, iterations 6, polish_nfev 20, "
-                                    "verify=False: minimum_duration simulates each candidate)")
+    res["minimum_duration_note"] = (
+        f"hotp-pso / robust-minmax minimum durations with smaller budgets {UR5_PSO_MIN_FAST} "
+        f"over {UR5_PSO_MIN_RANGE} (verify=False: minimum_duration simulates each candidate); "
+        "the other planners' minimum durations are carried over from the session-4 recording "
+        "(same planners, same simulation)")
     res["planner_options"] = UR5_PSO
     res["recorded_with"] = (
         "benchmarks/record_arm_compare.py (ur5-compare, ur5-min, ur5-merge): "
@@ -109,8 +137,9 @@ def ur5_merge(compare_json: str, minimum_json: str, out: str) -> None:
 
 if __name__ == "__main__":
     steps = {"ur5-compare": ur5_compare, "ur5-min": ur5_minimum_durations,
+             "ur5-min-pso": ur5_minimum_durations_pso,
              "ur5-merge": ur5_merge}
     if len(sys.argv) < 3 or sys.argv[1] not in steps:
-        sys.exit("usage: record_arm_compare.py {ur5-compare OUT | ur5-min OUT | "
+        sys.exit("usage: record_arm_compare.py {ur5-compare OUT | ur5-min OUT | ur5-min-pso OUT | "
                  "ur5-merge COMPARE MIN OUT}")
     steps[sys.argv[1]](*sys.argv[2:])
