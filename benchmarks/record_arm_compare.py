@@ -115,6 +115,11 @@ def ur5_merge(compare_json: str, minimum_json: str, out: str) -> None:
     with open(minimum_json) as fh:
         mins = json.load(fh)
     res["minimum_duration"] = mins["minimum_duration"]
+    for name in PLANNERS:          # a search cut short (ur5-min-pso writes after each planner)
+        res["minimum_duration"].setdefault(name, {
+            "planner": name, "success": False, "not_run": True, "duration_s": None,
+            "message": f"{name}: the minimum-duration search was not finished (it re-plans "
+                       "at every candidate duration)"})
     res["minimum_duration_note"] = (
         f"hotp-pso / robust-minmax minimum durations with smaller budgets {UR5_PSO_MIN_FAST} "
         f"over {UR5_PSO_MIN_RANGE} (verify=False: minimum_duration simulates each candidate); "
