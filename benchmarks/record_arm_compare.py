@@ -5,7 +5,7 @@ ships their results and ``flexjoint reproduce`` shows them next to a live re-run
 planners. Usage::
 
     python benchmarks/record_arm_compare.py ur5-compare /tmp/c.json     # ~1 h
-    python benchmarks/record_arm_compare.py ur5-min /tmp/m.json         # side by side
+    python benchmarks/record_arm_compare.py ur5-min-pso /tmp/m.json     # side by side
     python benchmarks/record_arm_compare.py ur5-merge /tmp/c.json /tmp/m.json \
         src/flexjoint/data/arm_compare_ur5.json
 
@@ -127,7 +127,7 @@ def ur5_merge(compare_json: str, minimum_json: str, out: str) -> None:
         "(same planners, same simulation)")
     res["planner_options"] = UR5_PSO
     res["recorded_with"] = (
-        "benchmarks/record_arm_compare.py (ur5-compare, ur5-min, ur5-merge): "
+        "benchmarks/record_arm_compare.py (ur5-compare, ur5-min-pso, ur5-merge): "
         "compare_planners(ArmMove(ur5, (0,-90,90,-90,-90,0) deg -> (30,-60,60,-90,-90,0) deg, "
         f"t_f=1.5, controller='pd-feedforward'), open_loop={UR5_OPEN_LOOP}, "
         "sensitivity_scales=(0.8, 0.9, "
