@@ -329,7 +329,7 @@ def test_target_verdict_needs_every_case_and_a_successful_plan():
 
 def test_open_loop_for_some_planners_only_says_not_run_for_the_others():
     from flexjoint.errors import InvalidParameterError
-    from flexjoint.experiments.arm_compare import comparison_rows, compare_planners
+    from flexjoint.experiments.arm_compare import compare_planners, comparison_rows
 
     move = ArmMove(ARM, np.zeros(2), np.radians([20.0, -10.0]), t_f=1.5,
                    controller="pd-feedforward")

@@ -345,3 +345,28 @@ def test_poly_exp_basis_matches_generic_integral():
 def test_vectorised_functions_validate(call, exc, match):
     with np.errstate(all="raise"), pytest.raises(exc, match=match):
         call()
+
+
+def test_poly_exp_basis_takes_a_complex_beta():
+    """β = −iλh of a damped exponential (the modal estimate in the motor PD loop): both
+    representations (series for |β| < 2, by parts above) against scipy quad, 1e-13."""
+    from scipy.integrate import quad
+
+    from flexjoint._polyexp import PolyExpBasis
+
+    coef = np.array([[1.0, -2.0, 0.5, 3.0], [0.0, 0.0, 1.0, 0.0]])
+    basis = PolyExpBasis(coef)
+    betas = np.array([0.3 + 0.2j, 1.9 - 0.1j, 2.5 + 1.0j, 40.0 + 11.0j, 5.0 + 30.0j, 0.5j])
+    got = basis(betas)
+    for i, b in enumerate(betas):
+        for r, c in enumerate(coef):
+            def f(t, c=c, b=b):
+                return np.polyval(c[::-1], t) * np.exp(-1j * b * t)
+
+            ref = (quad(lambda t: f(t).real, 0, 1, epsabs=1e-15, epsrel=1e-13, limit=200)[0]
+                   + 1j * quad(lambda t: f(t).imag, 0, 1, epsabs=1e-15, epsrel=1e-13,
+                               limit=200)[0])
+            assert abs(got[i, r] - ref) <= 1e-13 * abs(ref)
+    # a real β is unchanged by the complex path
+    np.testing.assert_allclose(basis(np.array([0.7, 3.0]) + 0j), basis(np.array([0.7, 3.0])),
+                               rtol=1e-15, atol=0)
