@@ -1172,35 +1172,23 @@ def _loop_phasors(arm, model, link_plan, mref, ff, t_end, q_f, kp, kd, *, adiaba
     Lr = _lagrange_basis()(-1j * lbar * h[:, None])                       # (P, N, 8)
     c = -np.einsum("pk,pkr,prk->k", h[:, None] * np.exp(th_T[None, :] - th_a), Lr, slow)
     # the start's departure from the quasi-static state (linear model at the start pose)
-    F0 = np.concatenate([-_static_force(arm, model, link_plan, mref, ff, 0.0, n),
-                         _static_motor_force(arm, model, link_plan, mref, ff, 0.0)])
-    K0 = np.zeros((2 * n, 2 * n))
-    K0[:n, :n] = np.diag(arm.K) + _sym(np.asarray(arm.links.gravity_jacobian(qs[0, :1]),
-                                                  dtype=float)[0])
+    F0 = _static_forcing(arm, model, link_plan, mref, ff)
+    G0 = np.asarray(arm.links.gravity_jacobian(qs[0, :1]), dtype=float)[0]
     y_start = np.zeros(4 * n)
-    y_start[:n] = np.linalg.solve(K0[:n, :n], F0[:n])                   # motors on θ_d(0)
+    y_start[:n] = np.linalg.solve(np.diag(arm.K) + 0.5 * (G0 + G0.T), F0[:n])  # motors on θ_d(0)
     y_qs = np.zeros(4 * n)
     y_qs[:2 * n] = np.linalg.solve(np.asarray(stiff[0]), F0)
     c = c + np.exp(th_T) * (W[0] @ (y_start - y_qs))
     return lam_f, V_f, c
 
 
-def _sym(G):
-    return 0.5 * (G + G.T)
-
-
-def _static_force(arm, model, link_plan, mref, ff, t0, n):
-    """``f = τ_l − K(θ_d − q_d)`` at rest at time ``t0`` (the plan starts at rest)."""
-    q = np.asarray(link_plan.evaluate(np.asarray(t0), 0)[0], dtype=float)
-    th = _motor_command(model, mref, ff, np.asarray(t0), 0)[0]
-    return np.asarray(arm.links.gravity(q), dtype=float) - arm.K * (th - q)
-
-
-def _static_motor_force(arm, model, link_plan, mref, ff, t0):
-    """``h = (K̂ − K)(θ_d − q_d)`` at rest at ``t0``: the feed-forward's stiffness error."""
-    q = np.asarray(link_plan.evaluate(np.asarray(t0), 0)[0], dtype=float)
-    th = _motor_command(model, mref, ff, np.asarray(t0), 0)[0]
-    return (model.K - arm.K) * (th - q)
+def _static_forcing(arm, model, link_plan, mref, ff) -> np.ndarray:
+    """``F = (−f, h)`` at rest at the plan's start: ``f = g(q_d) − K(θ_d − q_d)`` on the links,
+    ``h = (K̂ − K)(θ_d − q_d)`` (the feed-forward's stiffness error) on the motors."""
+    q = np.asarray(link_plan.evaluate(np.zeros(()), 0)[0], dtype=float)
+    th = _motor_command(model, mref, ff, np.zeros(()), 0)[0]
+    f = np.asarray(arm.links.gravity(q), dtype=float) - arm.K * (th - q)
+    return np.concatenate([-f, (model.K - arm.K) * (th - q)])
 
 
 def _window_grid(t0, settle, f_max):

@@ -319,14 +319,15 @@ def _refine_mode(move, refine, controller) -> str:
 
 
 def _window_signal(move, plan, arm, controller, n_samples: int = 301) -> np.ndarray:
-    """``q − goal`` minus its mean over ``[duration, duration + settle]`` on a fixed grid of
-    ``n_samples`` times (joint-major, flattened): the residual oscillation as a smooth vector
-    of the plan's parameters (its half peak-to-peak is the simulated residual)."""
+    """``q − goal`` minus its per-joint mean over ``[duration, duration + settle]`` on a fixed
+    grid of ``n_samples`` times, shape ``(n_samples, n)``: the residual oscillation as a
+    smooth function of the plan's parameters (per joint, half its peak-to-peak is the
+    simulated residual on that grid)."""
     sim = simulated_residual(move, plan, arm=arm, controller=controller, keep_series=True)
     t, q = sim.info["t"], sim.info["q"]
     tw = np.linspace(plan.duration_s, plan.duration_s + move.settle, n_samples)
     dev = np.stack([np.interp(tw, t, q[:, j]) for j in range(q.shape[1])], axis=1) - move.goal
-    return (dev - dev.mean(axis=0)).ravel() / math.sqrt(dev.size)
+    return dev - dev.mean(axis=0)
 
 
 def _refine_closed_loop(move, build, name, x0, bounds, corners, max_nfev, controller,
@@ -340,7 +341,6 @@ def _refine_closed_loop(move, build, name, x0, bounds, corners, max_nfev, contro
     targets). Minimising it pushes every scenario towards its target at once. Kept only if
     the worst normalised residual falls. Returns ``(x, worst, info)``.
     """
-
     from flexjoint.errors import SimulationDivergedError
     from flexjoint.optimize.arm_planners import plan_quintic
 
@@ -369,8 +369,9 @@ def _refine_closed_loop(move, build, name, x0, bounds, corners, max_nfev, contro
             try:
                 parts = [_window_signal(move, plan, a, controller) / s
                          for a, s in zip(arms, scale, strict=True)]
-                vec = np.concatenate(parts)
-                worst = max(0.5 * math.sqrt(p.size) * float(np.ptp(p)) for p in parts)
+                vec = np.concatenate([p.ravel() / math.sqrt(p.size) for p in parts])
+                # the worst scenario's residual over its target: per joint half peak-to-peak
+                worst = max(float(0.5 * np.ptp(p, axis=0).max()) for p in parts)
             except SimulationDivergedError:
                 vec = np.full(size[0] or 1, 1e3)
                 worst = math.inf
