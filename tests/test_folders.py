@@ -180,7 +180,7 @@ STAGER = textwrap.dedent("""
     from flexjoint._io import staged_folder
     seed = int(sys.argv[2])
     with staged_folder(sys.argv[1], command="reproduce", identity={"seed": seed},
-                       seed=seed) as claim:
+                       seed=seed, replace=True) as claim:
         for i in range(6):
             (claim.path / f"fig{i}.txt").write_text(f"seed {seed}\\n")
             print("wrote", i, flush=True)
@@ -229,12 +229,12 @@ def test_reproduce_over_another_seed_never_mixes(tmp_path):
     rc, _, err = _finish(_flexjoint(*args, "--seed", "2024"))
     assert rc == 0, err
     old = _files(out)
-    proc = _flexjoint(*args, "--seed", "5")
+    proc = _flexjoint(*args, "--seed", "5", "--force")
     _kill_when(proc, lambda: any(p.suffix == ".png" for s in tmp_path.glob(".r.staging-*")
                                  for p in s.iterdir()))
     assert _files(out) == old
     assert read_folder_manifest(out)["seed"] == 2024
-    rc, _, err = _finish(_flexjoint(*args, "--seed", "5"))
+    rc, _, err = _finish(_flexjoint(*args, "--seed", "5", "--force"))
     assert rc == 0, err
     assert read_folder_manifest(out)["seed"] == 5
     assert json.loads((out / "summary.json").read_text())["config"]["seed"] == 5
@@ -262,7 +262,7 @@ def test_killed_run_stale_files_cleaned_lock_taken_over_summary_identical(tmp_pa
     assert (killed / "summary.json").read_bytes() == (clean / "summary.json").read_bytes()
     for p in sorted((clean / "chunks").glob("chunk-*.npz")):
         assert (killed / "chunks" / p.name).read_bytes() == p.read_bytes(), p.name
-    assert (killed / LOCK_NAME).read_text() == ""        # released at the end
+    assert not (killed / LOCK_NAME).exists()             # released and removed at the end
 
 
 def test_staged_folder_refuses_unknown_content(tmp_path):

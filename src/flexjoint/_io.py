@@ -5,7 +5,9 @@ for one command and one study identity, recorded in ``manifest.json`` (created e
 hard link of a complete temporary file, so two runs can never both create it). While a run
 writes, it holds an advisory lock (``fcntl.flock``) on ``.flexjoint.lock``, whose content
 names the owner (pid, host, command, start time); the kernel releases the lock when the
-process dies, so a stale lock of a killed run is simply taken over. Another run into a
+process dies, so a stale lock of a killed run is simply taken over; a run that ends
+(success or error) removes the lock file (no empty ``.flexjoint.lock`` stays behind; a
+taker checks that the file it locked is still the folder's). Another run into a
 folder that is in use, or that holds another command's or another study's manifest, is
 refused (:class:`FolderConflictError`, an ``InvalidParameterError``: exit 2, one line
 naming the owner). Temporaries left by a kill (``.*.tmp``) are removed at the start.
@@ -30,7 +32,8 @@ from flexjoint.errors import InvalidParameterError
 
 __all__ = [
     "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "json_default",
-    "FolderConflictError", "FolderClaim", "claim_folder", "staged_folder", "identity_hash",
+    "FolderConflictError", "FolderInUseError", "FolderClaim", "claim_folder", "staged_folder",
+    "identity_hash",
     "clean_stale_temporaries", "read_folder_manifest", "refuse_foreign_folder",
     "MANIFEST_NAME", "LOCK_NAME",
 ]
@@ -103,6 +106,10 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
 # ------------------------------------------------------------------------- owned folders
 class FolderConflictError(InvalidParameterError):
     """The output folder is in use, or belongs to another command or study (exit 2)."""
+
+
+class FolderInUseError(FolderConflictError):
+    """Another live process holds the folder's lock (exit 2)."""
 
 
 def identity_hash(identity: Mapping[str, Any]) -> str:
@@ -212,9 +219,9 @@ class FolderClaim:
         return str(self.manifest["study_hash"])
 
     def release(self) -> None:
-        """Give the folder up (the lock file stays; its lock is what counts)."""
+        """Give the folder up (removes the lock file, then releases its lock)."""
         if self._fd is not None:
-            _unlock(self._fd)
+            _unlock(self._fd, self.path / LOCK_NAME)
             self._fd = None
 
     def __enter__(self) -> FolderClaim:
@@ -230,25 +237,36 @@ class FolderClaim:
 
 
 def _lock(folder: Path, command: str, option: str) -> int:
-    """Take the folder's lock (non-blocking) and write the owner into it; return the fd."""
+    """Take the folder's lock (non-blocking) and write the owner into it; return the fd.
+
+    The previous owner removes the lock file when it ends: a lock taken on a file that is
+    no longer the folder's lock file (removed between our open and our flock) is retried
+    on the new one, so two processes never both hold the folder.
+    """
     import fcntl
 
     path = folder / LOCK_NAME
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
+    for _ in range(100):
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
-            owner = json.loads(os.pread(fd, 4096, 0).decode("utf-8") or "{}")
-        except ValueError:
-            owner = {}
-        os.close(fd)
-        who = (f"pid {owner.get('pid')} on {owner.get('host')}, "
-               f"'flexjoint {owner.get('command')}' since {owner.get('started_utc')}"
-               if owner else "a process that is starting")
-        raise FolderConflictError(
-            f"{option} {str(folder)!r} is in use by a running study ({who}); wait for it to "
-            "finish or choose another folder") from None
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            try:
+                owner = json.loads(os.pread(fd, 4096, 0).decode("utf-8") or "{}")
+            except ValueError:
+                owner = {}
+            os.close(fd)
+            who = (f"pid {owner.get('pid')} on {owner.get('host')}, "
+                   f"'flexjoint {owner.get('command')}' since {owner.get('started_utc')}"
+                   if owner else "a process that is starting")
+            raise FolderInUseError(
+                f"{option} {str(folder)!r} is in use by a running study ({who}); wait for it "
+                "to finish or choose another folder") from None
+        if _same_file(fd, path):
+            break
+        os.close(fd)                 # locked a lock file its owner had just removed: retry
+    else:  # pragma: no cover - a hundred owners in a row removed the file under us
+        raise FolderConflictError(f"{option} {str(folder)!r}: cannot take its lock; retry")
     info = {"pid": os.getpid(), "host": socket.gethostname(), "command": command,
             "started_utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")}
     os.ftruncate(fd, 0)
@@ -256,10 +274,21 @@ def _lock(folder: Path, command: str, option: str) -> int:
     return fd
 
 
-def _unlock(fd: int) -> None:
-    """Clear the owner record and release the lock."""
+def _same_file(fd: int, path: Path) -> bool:
+    try:
+        a, b = os.fstat(fd), os.stat(path)
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def _unlock(fd: int, path: Path | None = None) -> None:
+    """Remove the lock file ``path`` (if it is still the one ``fd`` holds), release, close."""
     import fcntl
 
+    if path is not None and _same_file(fd, path):
+        with contextlib.suppress(OSError):
+            os.unlink(path)
     with contextlib.suppress(OSError):
         os.ftruncate(fd, 0)
         fcntl.flock(fd, fcntl.LOCK_UN)
@@ -385,7 +414,7 @@ def claim_folder(folder: str | os.PathLike, *, command: str, identity: Mapping[s
                 "folder")
         return FolderClaim(folder, old, True, removed, fd)
     except BaseException:
-        _unlock(fd)
+        _unlock(fd, folder / LOCK_NAME)
         raise
 
 
@@ -405,19 +434,28 @@ def _exchange(a: Path, b: Path) -> bool:
 
 @contextlib.contextmanager
 def staged_folder(folder: str | os.PathLike, *, command: str, identity: Mapping[str, Any],
-                  seed: int | None = None, option: str = "--out") -> Iterator[FolderClaim]:
+                  seed: int | None = None, option: str = "--out",
+                  replace: bool = False, replace_option: str = "--force"
+                  ) -> Iterator[FolderClaim]:
     """Write a command's whole output into ``folder`` so that it never holds a mix.
 
-    * ``folder`` new, empty, or holding the same study of ``command``: written in place
-      (same inputs give the same files);
-    * ``folder`` holding another study of ``command`` (e.g. another seed): the run writes
-      into a fresh sibling ``.NAME.staging-PID`` and, on success, swaps it in atomically
-      (the old content is removed); an interrupted run leaves ``folder`` untouched (the
-      staging folder is removed at the next start);
-    * anything else (another command's folder, unknown content, in use): refused
-      (:class:`FolderConflictError`).
+    The same ownership rule as :func:`claim_folder` (one rule for every command that
+    writes a folder); what differs is only what "the same study" means for a command that
+    rewrites all of its files:
 
-    Yields the :class:`FolderClaim` of the folder to write into.
+    * ``folder`` new, empty, or holding the same study of ``command`` (same inputs): written
+      in place (same inputs give the same files; an interrupted rewrite leaves files of
+      those same inputs only);
+    * ``folder`` holding another study of ``command`` (e.g. another seed): refused
+      (:class:`FolderConflictError`, naming the folder, what differs and the fix: another
+      ``option`` or ``replace_option``); with ``replace=True`` the run writes into a fresh
+      sibling ``.NAME.staging-PID`` and, on success, swaps it in atomically (the old content
+      is removed); an interrupted run leaves ``folder`` untouched (the staging folder is
+      removed at the next start);
+    * anything else (another command's folder, unknown content, in use): refused.
+
+    Yields the :class:`FolderClaim` of the folder to write into; the lock file is removed
+    when the run ends.
     """
     folder = Path(folder)
     _make_folder(folder, option)
@@ -429,10 +467,17 @@ def staged_folder(folder: str | os.PathLike, *, command: str, identity: Mapping[
     try:
         claim = claim_folder(folder, command=command, identity=identity, seed=seed,
                              option=option, allow_same=True)
-    except FolderConflictError:
+    except FolderConflictError as exc:
         old = read_folder_manifest(folder)
-        if old is None or old.get("command") != command:
+        if old is None or old.get("command") != command or isinstance(exc, FolderInUseError):
             raise
+        if not replace:
+            ident = _canonical(dict(identity))
+            what = "; ".join(_diff(old.get("identity"), ident)[:3]) or "identity"
+            raise FolderConflictError(
+                f"{option} {str(folder)!r} holds a finished run of {_owner_text(old)} with "
+                f"other inputs ({what}); pass {replace_option} to replace it, or choose "
+                f"another {option}") from None
         # another study of the same command: check it is not in use, then stage
         guard = _lock(folder, command, option)
         staging = parent / f".{folder.name}.staging-{os.getpid()}"
@@ -454,7 +499,7 @@ def staged_folder(folder: str | os.PathLike, *, command: str, identity: Mapping[
             shutil.rmtree(staging, ignore_errors=True)
             raise
         finally:
-            _unlock(guard)
+            _unlock(guard, folder / LOCK_NAME)
         return
     with claim:
         yield claim

@@ -74,7 +74,13 @@ def register(subparsers) -> None:
             "T_s is 1 s and 2 s as in Figs. 9-12."),
     )
     p.add_argument("--out", default="flexjoint-reproduction", metavar="DIR",
-                   help="output folder (default ./flexjoint-reproduction; created if missing)")
+                   help="output folder (default ./flexjoint-reproduction; created if missing). "
+                        "A folder holding a reproduction of the same inputs is rewritten in "
+                        "place (same files); one of other inputs is refused unless --force")
+    p.add_argument("--force", action="store_true",
+                   help="replace a finished reproduction of other inputs in --out (written "
+                        "aside and swapped in at the end: an interrupted run leaves the old "
+                        "one untouched)")
     add_options(p, "reproduce", REPRODUCE_OPTIONS, helps={
         "output.format": "figure file format (the report always embeds PNG)",
         "pso.seed": "seed of the PSO run (recorded in the report)",
@@ -238,7 +244,8 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
                        seed: int = 2024, link_length_m: float | None = None,
                        beyond: bool = True, progress=None, overrides: dict | None = None,
                        plant: dict | None = None, config_file: str | None = None,
-                       compiled: bool = True, resolved: dict | None = None) -> dict:
+                       compiled: bool = True, resolved: dict | None = None,
+                       force: bool = False) -> dict:
     """Run the reproduction and write every file into ``out``; return the file index.
 
     ``overrides`` are further :class:`ReproductionConfig` fields, ``plant`` changes to
@@ -246,7 +253,9 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     ``compiled`` selects the compiled kernels. ``resolved`` (the CLI's resolved
     configuration) is completed with the values the run actually used and written as
     ``resolved_config.toml``: ``flexjoint reproduce --config DIR/resolved_config.toml``
-    replays the run.
+    replays the run. ``out`` follows the owned-folder rule (:func:`flexjoint._io.staged_folder`):
+    a reproduction of the same inputs is rewritten in place, one of other inputs is refused
+    unless ``force`` (then replaced atomically at the end), another command's is refused.
     Returns ``{"out": str, "files": [...], "verdicts": {...}, "run_time_s": float}``.
     """
 
@@ -260,13 +269,15 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     out = ensure_out_dir(out, "--out")  # exit 2 for a file, an unwritable or bad path
     from flexjoint._io import staged_folder
 
-    # the folder holds one reproduction: another seed/setting is written into a fresh
-    # staging folder and swapped in at the end (never a mix), another command's is refused
+    # the folder holds one reproduction: another seed/setting is refused unless force (then
+    # written into a fresh staging folder and swapped in at the end: never a mix); another
+    # command's is refused
     identity = _canonical_identity(fmt=fmt, quick=quick, seed=seed, link_length_m=link_length_m,
                                    beyond=beyond, overrides=overrides, plant=plant,
                                    compiled=compiled)   # not the config file's path: a
     # replay from resolved_config.toml is the same study (same manifest)
-    with staged_folder(out, command="reproduce", identity=identity, seed=seed) as claim:
+    with staged_folder(out, command="reproduce", identity=identity, seed=seed,
+                       replace=force) as claim:
         index = _write_reproduction(claim.path, fmt=fmt, quick=quick, seed=seed,
                                     link_length_m=link_length_m, beyond=beyond,
                                     progress=progress, overrides=overrides, plant=plant,
@@ -396,7 +407,8 @@ def _reproduce(args) -> int:
                                    seed=args.seed, link_length_m=args.link_length,
                                    beyond=bool(args.beyond), progress=prog,
                                    overrides=overrides, plant=plant, config_file=args.config,
-                                   compiled=extra["compiled"], resolved=extra["resolved"])
+                                   compiled=extra["compiled"], resolved=extra["resolved"],
+                                   force=bool(args.force))
     finally:
         prog.done()
     if args.json:
