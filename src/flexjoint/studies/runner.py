@@ -47,7 +47,8 @@ Rules for ``fn``:
   detect a changed study.
 
 ``chunk_size`` is part of the run's identity (changing it changes which generator
-draws which sample). Files: ``out_dir/manifest.json``, ``out_dir/chunk-NNNNNN.npz``
+draws which sample). Files: ``out_dir/manifest.json``, ``out_dir/chunk-NNNNNN.npz`` (each
+with its row range; ``ledger.jsonl`` records range and content hash per chunk)
 (deterministic bytes: fixed zip timestamps). :func:`load_chunks` assembles a finished
 directory without recomputing anything.
 """
@@ -417,7 +418,8 @@ def _run(fn, n_samples, chunk_size, seed, store, executor, progress, on_chunk, k
     loaded: dict[int, dict[str, np.ndarray]] = {}
     existing = store.existing(n_chunks) if store is not None else set()
     for i in sorted(existing):
-        a = store.load(i)                   # verified (raises for another study's chunk)
+        a = store.load(i, bounds(i))        # verified (raises for another study's chunk;
+        # None for a chunk that cannot prove it holds rows bounds(i): recomputed)
         if a is not None and all(v.shape[:1] == (bounds(i)[1] - bounds(i)[0],)
                                  for v in a.values()):
             loaded[i] = a
@@ -457,7 +459,7 @@ def _run(fn, n_samples, chunk_size, seed, store, executor, progress, on_chunk, k
     def finished(i: int, arrays: dict[str, np.ndarray]) -> None:
         nonlocal done
         if store is not None:
-            store.save(i, arrays)
+            store.save(i, arrays, bounds(i))
         done += bounds(i)[1] - bounds(i)[0]
         if progress is not None:
             progress(done, n_samples)
@@ -523,7 +525,7 @@ def load_chunks(out_dir: str | os.PathLike, *, subdir: str = "") -> dict[str, np
     Raises :class:`IncompleteRunError` naming the missing chunks if the run was
     interrupted (continue it with ``run_chunked(..., resume=True)``).
     """
-    from flexjoint.studies.store import STUDY_MEMBER, load_npz
+    from flexjoint.studies.store import ROWS_MEMBER, STUDY_MEMBER, load_npz
 
     out = Path(out_dir)
     manifest = read_manifest(out)
@@ -547,5 +549,13 @@ def load_chunks(out_dir: str | os.PathLike, *, subdir: str = "") -> dict[str, np
             raise RunMismatchError(
                 f"chunk file {str(p)!r} does not belong to the study of {str(out)!r}; the "
                 "folder mixes two studies")
+        i = len(parts)
+        want = [i * int(ident["chunk_size"]),
+                min(int(ident["n_samples"]), (i + 1) * int(ident["chunk_size"]))]
+        rows = a.pop(ROWS_MEMBER, None)
+        if rows is None or [int(v) for v in np.asarray(rows).ravel()[:2]] != want:
+            raise RunMismatchError(
+                f"chunk file {str(p)!r} does not hold rows {want} (copied or renamed?); "
+                "continue the run with --resume to recompute it")
         parts.append(a)
     return {k: np.concatenate([p[k] for p in parts], axis=0) for k in parts[0]}

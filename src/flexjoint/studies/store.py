@@ -9,14 +9,25 @@ exit 2) instead of being mixed into the results; an unreadable one (truncated, g
 recomputed. Only the process that owns the folder writes into it: with a distributed
 executor the workers return arrays and the client writes them here.
 
+A chunk also proves which runs it holds: it carries its row range ``[start, stop)`` in a
+member ``__rows__``, and the folder's chunk ledger ``ledger.jsonl`` (next to the chunks,
+the manifest's record of them: one appended line per written chunk, ``{"chunk", "rows",
+"sha256"}`` of the file's bytes) records both when the chunk is written. A chunk whose
+range or content hash does not match the ledger (a file copied over another, renamed, edited,
+or written before its ledger line by a killed run) is recomputed with a warning, never
+reused: no row is duplicated or lost.
+
 :func:`write_parquet` writes a table (one row per run) with pyarrow (optional extra
 ``pip install "flexjoint[studies]"``).
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
+import json
 import os
+import warnings
 import zipfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -31,9 +42,12 @@ from flexjoint._io import (
     claim_folder,
 )
 
-__all__ = ["ChunkStore", "npz_bytes", "load_npz", "write_parquet", "STUDY_MEMBER"]
+__all__ = ["ChunkStore", "npz_bytes", "load_npz", "write_parquet", "STUDY_MEMBER",
+           "ROWS_MEMBER", "LEDGER_NAME"]
 
 STUDY_MEMBER = "__study__"
+ROWS_MEMBER = "__rows__"
+LEDGER_NAME = "ledger.jsonl"
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
@@ -75,6 +89,9 @@ class ChunkStore:
         self.dir = claim.path / subdir if subdir else claim.path
         self.dir.mkdir(parents=True, exist_ok=True)
         self._own = own_claim
+        self._ledger: dict[int, dict[str, Any]] | None = None
+        #: ``(index, reason)`` of the chunks found on disk but not reused (recomputed)
+        self.rejected: list[tuple[int, str]] = []
 
     @classmethod
     def open(cls, folder: str | os.PathLike, *, command: str, identity: Mapping[str, Any],
@@ -104,14 +121,49 @@ class ChunkStore:
         """Indices ``< n_chunks`` with a chunk file on disk."""
         return {i for i in range(n_chunks) if self.path(i).exists()}
 
-    def load(self, index: int) -> dict[str, np.ndarray] | None:
+    @property
+    def ledger_path(self) -> Path:
+        return self.dir / LEDGER_NAME
+
+    def ledger(self) -> dict[int, dict[str, Any]]:
+        """The chunk ledger: index -> ``{"rows": [start, stop], "sha256": hex}`` (last line
+        of an index wins; a torn last line of a killed run is ignored)."""
+        if self._ledger is None:
+            entries: dict[int, dict[str, Any]] = {}
+            try:
+                text = self.ledger_path.read_text(encoding="utf-8")
+            except FileNotFoundError:
+                text = ""
+            self._torn = bool(text) and not text.endswith("\n")
+            for line in text.splitlines():
+                try:
+                    e = json.loads(line)
+                    entries[int(e["chunk"])] = {"rows": [int(r) for r in e["rows"]],
+                                                "sha256": str(e["sha256"])}
+                except (ValueError, KeyError, TypeError):
+                    continue
+            self._ledger = entries
+        return self._ledger
+
+    def _reject(self, index: int, reason: str) -> None:
+        self.rejected.append((index, reason))
+        warnings.warn(f"chunk file {str(self.path(index))!r} {reason}: recomputed",
+                      stacklevel=3)
+
+    def load(self, index: int, rows: tuple[int, int] | None = None
+             ) -> dict[str, np.ndarray] | None:
         """The arrays of chunk ``index`` (verified), or None if absent or unreadable.
 
-        Raises :class:`FolderConflictError` for a readable chunk of another study.
+        Raises :class:`FolderConflictError` for a readable chunk of another study (or of no
+        known study). With ``rows = (start, stop)``, the chunk must also prove that it holds
+        exactly those rows: its ``__rows__`` member and the ledger's range and content hash
+        must match, else it is not reused (None, with a warning; see :attr:`rejected`).
         """
         p = self.path(index)
         try:
-            arrays = load_npz(p)
+            data = p.read_bytes()
+            with np.load(io.BytesIO(data), allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
         except FileNotFoundError:
             return None
         except (OSError, ValueError, zipfile.BadZipFile, EOFError):
@@ -125,13 +177,49 @@ class ChunkStore:
                    else f"another study ({got[:12]} != {self.study_hash[:12]})")
                 + "; the folder would mix two studies: remove the file or choose another "
                   "folder")
+        held = arrays.pop(ROWS_MEMBER, None)
+        if rows is None:
+            return arrays
+        want = [int(rows[0]), int(rows[1])]
+        held = None if held is None else [int(v) for v in np.asarray(held).ravel()[:2]]
+        entry = self.ledger().get(index)
+        if held != want:
+            self._reject(index, f"holds rows {held} instead of {want} (copied or renamed?)")
+            return None
+        if entry is None:
+            self._reject(index, "has no entry in the chunk ledger (written by an interrupted "
+                                "run?)")
+            return None
+        if entry["rows"] != want or entry["sha256"] != hashlib.sha256(data).hexdigest():
+            self._reject(index, "does not match its ledger entry (rows or content hash "
+                                "differ: edited or replaced?)")
+            return None
         return arrays
 
-    def save(self, index: int, arrays: Mapping[str, np.ndarray]) -> Path:
-        """Write chunk ``index`` atomically, marked with the study hash."""
+    def save(self, index: int, arrays: Mapping[str, np.ndarray],
+             rows: tuple[int, int] | None = None) -> Path:
+        """Write chunk ``index`` atomically, marked with the study hash; with ``rows``
+        (its ``[start, stop)``) also its range, then append its ledger line."""
         data = dict(arrays)
         data[STUDY_MEMBER] = np.frombuffer(self.study_hash.encode("ascii"), dtype=np.uint8)
-        return atomic_write_bytes(self.path(index), npz_bytes(data))
+        if rows is not None:
+            data[ROWS_MEMBER] = np.asarray([int(rows[0]), int(rows[1])], dtype=np.int64)
+        blob = npz_bytes(data)
+        path = atomic_write_bytes(self.path(index), blob)
+        if rows is not None:
+            entry = {"chunk": int(index), "rows": [int(rows[0]), int(rows[1])],
+                     "sha256": hashlib.sha256(blob).hexdigest()}
+            self.ledger()
+            line = ("\n" if self._torn else "") + json.dumps(entry, sort_keys=True) + "\n"
+            self._torn = False
+            fd = os.open(self.ledger_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+            try:
+                os.write(fd, line.encode("ascii"))
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            self.ledger()[int(index)] = {"rows": entry["rows"], "sha256": entry["sha256"]}
+        return path
 
     def load_all(self, n_chunks: int, columns: Iterable[str] | None = None
                  ) -> dict[str, np.ndarray]:
