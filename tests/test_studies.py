@@ -151,7 +151,8 @@ def test_check_budget_names_estimate_and_option():
 
 
 @pytest.mark.parametrize(("text", "value"), [("4GB", 4 * 2**30), ("512mb", 512 * 2**20),
-                                             ("1.5G", int(1.5 * 2**30)), ("1000", 1000)])
+                                             ("1.5G", int(1.5 * 2**30)), ("1000", 1000 * 2**20),
+                                             ("1000B", 1000), (4096, 4096 * 2**20)])
 def test_parse_bytes(text, value):
     assert parse_bytes(text) == value
 

@@ -14,7 +14,7 @@ from flexjoint.errors import InvalidParameterError
 __all__ = ["deg", "emit_json", "finite_float", "positive_float", "EXIT_OK", "EXIT_FAILURE",
            "EXIT_USAGE", "add_config_option", "apply_config", "explicit_options",
            "ensure_out_dir", "add_options", "add_budget_options", "check_budget",
-           "DEPRECATED_FLAGS", "out_path"]
+           "DEPRECATED_FLAGS", "out_path", "memory_size"]
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -339,49 +339,64 @@ DEFAULT_MAX_STEPS = 20_000_000
 DEFAULT_MAX_MEMORY_MB = 2048.0
 
 
-def _mem_text(text: str) -> float:
-    v = finite_float(text)
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"expected a size in MB > 0, got {text!r}")
-    return v
+def memory_size(text: str) -> int:
+    """argparse type of every ``--max-memory``: a size (``512MB``, ``4GB``; a bare number is
+    MB) -> bytes (:func:`flexjoint.studies.budget.parse_bytes`, the one parser)."""
+    from flexjoint.studies.budget import parse_bytes
+
+    try:
+        return parse_bytes(text, option="size")
+    except InvalidParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("size: ").removeprefix(
+            "size ")) from None
 
 
-def add_budget_options(parser: argparse.ArgumentParser, what: str = "integration steps") -> None:
-    """``--max-steps N`` and ``--max-memory MB``: a run whose estimate exceeds either is
+def add_budget_options(parser: argparse.ArgumentParser, what: str = "integration steps",
+                       *, default_memory: str | None = f"{DEFAULT_MAX_MEMORY_MB:g}MB") -> None:
+    """``--max-steps N`` and ``--max-memory SIZE``: a run whose estimate exceeds either is
     refused before it starts (exit 2, with the estimate and the option to change)."""
     parser.add_argument("--max-steps", type=_int_text, default=DEFAULT_MAX_STEPS, metavar="N",
                         help=f"refuse runs of more than N {what} (default "
                              f"{DEFAULT_MAX_STEPS:.0e}; not part of the result)")
-    parser.add_argument("--max-memory", type=_mem_text, default=DEFAULT_MAX_MEMORY_MB,
-                        metavar="MB", help="refuse runs estimated to need more than MB "
-                        f"megabytes (default {DEFAULT_MAX_MEMORY_MB:g}; not part of the result)")
+    parser.add_argument("--max-memory", type=memory_size,
+                        default=None if default_memory is None else memory_size(default_memory),
+                        metavar="SIZE", help="refuse runs estimated to need more than SIZE "
+                        "(512MB, 4GB; a bare number is MB; default "
+                        f"{default_memory or 'half of the RAM'}; not part of the result)")
+
+
+def _fmt_time(s: float) -> str:
+    if not math.isfinite(s):
+        return "forever"
+    for lim, div, u in ((120, 1, "s"), (7200, 60, "min"), (172800, 3600, "h")):
+        if s < lim:
+            return f"{s / div:.3g} {u}"
+    return f"{s / 86400:.3g} days"
 
 
 def check_budget(args, *, steps: float, memory_bytes: float, seconds: float,
                  fix: str, unit: str = "integration steps") -> None:
-    """Refuse (exit 2) a run whose estimated ``steps`` or memory exceeds ``--max-steps`` /
-    ``--max-memory``; the message gives the estimate, the limit and what to change."""
+    """The one pre-run estimate check of a single run: refuse (exit 2) a run whose estimated
+    ``steps`` or memory exceeds ``--max-steps`` / ``--max-memory`` (bytes); the message
+    gives the estimate, the limit and what to change. Non-finite or astronomically large
+    estimates (``--duration 1e308``) are refused the same way."""
+    from flexjoint.studies.budget import format_bytes
+
     max_steps = getattr(args, "max_steps", DEFAULT_MAX_STEPS)
-    max_mb = getattr(args, "max_memory", DEFAULT_MAX_MEMORY_MB)
+    max_mem = getattr(args, "max_memory", None)
+    if max_mem is None:
+        max_mem = int(DEFAULT_MAX_MEMORY_MB * 2**20)
     require(max_steps >= 1, f"--max-steps must be >= 1, got {max_steps}")
-
-    def fmt_time(s):
-        if not math.isfinite(s):
-            return "forever"
-        for lim, div, u in ((120, 1, "s"), (7200, 60, "min"), (172800, 3600, "h")):
-            if s < lim:
-                return f"{s / div:.3g} {u}"
-        return f"{s / 86400:.3g} days"
-
-    est = f"~{steps:.3g} {unit}, ~{memory_bytes / 1e6:.3g} MB, ~{fmt_time(seconds)}"
+    est = (f"~{float(steps):.3g} {unit}, ~{format_bytes(float(memory_bytes))}, "
+           f"~{_fmt_time(float(seconds))}")
     if not steps <= max_steps:
         raise InvalidParameterError(
             f"the run is too long: {est} (limit --max-steps {max_steps}); {fix}, or raise "
             "--max-steps")
-    if not memory_bytes / 1e6 <= max_mb:
+    if not memory_bytes <= max_mem:
         raise InvalidParameterError(
-            f"the run needs too much memory: {est} (limit --max-memory {max_mb:g} MB); {fix}, "
-            "or raise --max-memory")
+            f"the run needs too much memory: {est} (limit --max-memory "
+            f"{format_bytes(max_mem)}); {fix}, or raise --max-memory")
 
 
 def ensure_out_dir(path, option: str = "--out"):

@@ -36,30 +36,33 @@ def add_executor_options(p) -> None:
     """``--executor``, ``--workers``, ``--scheduler`` (shared with ``sweep``)."""
     p.add_argument("--executor", default="local", choices=("local", "dask"),
                    help="where chunks run: local (this process, every core; default) or dask")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    from flexjoint.cli._common import _int_text
+
+    p.add_argument("--workers", type=_int_text, default=None, metavar="N",
                    help="with --executor dask: start a local cluster of N worker processes "
                         "(default: one per core)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="with --executor dask: use the running scheduler at ADDRESS "
                         "(e.g. tcp://host:8786) instead of a local cluster")
+    p.add_argument("--connect-timeout", type=float, default=None, metavar="S",
+                   help="with --scheduler: seconds to reach it before giving up (default 5)")
 
 
 def add_resource_options(p) -> None:
     """``--max-memory``, ``--max-steps`` (shared with ``sweep``)."""
+    from flexjoint.cli._common import memory_size
     from flexjoint.studies.budget import DEFAULT_MAX_STEPS
 
-    p.add_argument("--max-memory", default=None, metavar="SIZE",
-                   help="refuse to start if the estimated peak memory exceeds SIZE (e.g. 4GB; "
-                        "default: half of this machine's RAM)")
+    p.add_argument("--max-memory", type=memory_size, default=None, metavar="SIZE",
+                   help="refuse to start if the estimated peak memory exceeds SIZE (512MB, "
+                        "4GB; a bare number is MB; default: half of this machine's RAM)")
     p.add_argument("--max-steps", type=float, default=None, metavar="N",
                    help=f"refuse to start beyond N integration steps in total (default "
                         f"{DEFAULT_MAX_STEPS:.0e}, about an hour on 2 cores)")
 
 
 def resource_limits(args) -> tuple[int | None, int | None]:
-    from flexjoint.studies.budget import parse_bytes
-
-    mem = None if args.max_memory is None else parse_bytes(args.max_memory)
+    mem = args.max_memory          # bytes (cli._common.memory_size)
     steps = None
     if args.max_steps is not None:
         if not (math.isfinite(args.max_steps) and args.max_steps >= 1):
@@ -193,7 +196,8 @@ def _montecarlo(args) -> int:
     if args.controller != "both":
         ctrls = {args.controller: ctrls[args.controller]}
     quiet = args.quiet or args.json
-    with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler) as info:
+    with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler,
+                       connect_timeout=args.connect_timeout, max_memory=max_memory) as info:
         est = montecarlo_estimate(cfg, ctrls, reference, info)
         check_budget(est, max_memory=max_memory, max_steps=max_steps,
                      memory_options="--chunk-size or --samples",

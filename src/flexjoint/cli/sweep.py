@@ -215,7 +215,8 @@ def _sweep(args) -> int:
                                  command=args.sweep_command)
     quiet = args.quiet or args.json
     meta = {"design": design.to_dict()}
-    with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler) as info:
+    with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler,
+                       connect_timeout=args.connect_timeout, max_memory=max_memory) as info:
         est = _estimate(design, args.chunk_size, info)
         check_budget(est, max_memory=max_memory, max_steps=max_steps,
                      memory_options="--chunk-size",

@@ -30,6 +30,7 @@ __all__ = [
     "machine_memory",
     "parse_bytes",
     "format_bytes",
+    "MAX_BYTES",
     "DEFAULT_MAX_STEPS",
     "PROCESS_BASE_BYTES",
     "STUDY_STEP_S",
@@ -61,31 +62,53 @@ def machine_memory() -> int:
         return 0
 
 
-_UNITS = {"": 1, "b": 1, "k": 2**10, "kb": 2**10, "kib": 2**10, "m": 2**20, "mb": 2**20,
+_UNITS = {"b": 1, "k": 2**10, "kb": 2**10, "kib": 2**10, "m": 2**20, "mb": 2**20,
           "mib": 2**20, "g": 2**30, "gb": 2**30, "gib": 2**30, "t": 2**40, "tb": 2**40,
           "tib": 2**40}
+#: largest memory size accepted (8 EiB: what an int64 byte count holds)
+MAX_BYTES = 2**63 - 1
+_SIZE_HELP = "a number with an optional unit B, KB, MB, GB or TB, bare = MB (e.g. 4GB, 512MB)"
 
 
-def parse_bytes(text: str | int | float) -> int:
-    """``"4GB"``, ``"512MiB"``, ``"1.5g"`` or a number of bytes -> bytes (binary units)."""
+def parse_bytes(text: str | int | float, option: str = "--max-memory") -> int:
+    """A memory size -> bytes: the one parser of every ``--max-memory``.
+
+    ``"4GB"``, ``"512MB"``, ``"1.5g"``, ``"512MiB"`` (binary units: 1 KB = 1024 B); a bare
+    number (``"4096"``, ``4096``) is **megabytes** everywhere. Raises
+    :class:`InvalidParameterError` (one line naming the value) for anything else, for
+    sizes <= 0, below one byte, non-finite or beyond 8 EiB.
+    """
     if isinstance(text, bool):
-        raise InvalidParameterError(f"a memory size is like '4GB' or '512MB', got {text!r}")
+        raise InvalidParameterError(f"{option}: a memory size is {_SIZE_HELP}, got {text!r}")
+    shown = repr(text) if len(str(text)) <= 40 else f"{str(text)[:20]!r}...({len(str(text))} " \
+        "characters)"
     if isinstance(text, (int, float)):
-        value, unit = float(text), ""
-    else:
-        m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([A-Za-z]*)\s*", str(text))
-        if not m or m.group(2).lower() not in _UNITS:
+        if isinstance(text, int) and abs(text) > MAX_BYTES:
             raise InvalidParameterError(
-                f"a memory size is a number with an optional unit B, KB, MB, GB or TB (e.g. "
-                f"'4GB', '512MB'), got {text!r}")
-        value, unit = float(m.group(1)), m.group(2).lower()
-    if not math.isfinite(value) or value <= 0:
-        raise InvalidParameterError(f"a memory size must be > 0, got {text!r}")
-    return int(value * _UNITS[unit])
+                f"{option} {shown}: a memory size beyond 8 EiB; pass e.g. 4GB")
+        value, unit = float(text), "mb"
+    else:
+        m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([A-Za-z]*)\s*",
+                         str(text)) if len(str(text)) <= 64 else None
+        if not m or (m.group(2) and m.group(2).lower() not in _UNITS):
+            raise InvalidParameterError(f"{option}: a memory size is {_SIZE_HELP}, got {shown}")
+        value, unit = float(m.group(1)), (m.group(2).lower() or "mb")
+    if not value > 0:
+        raise InvalidParameterError(
+            f"{option}: a memory size must be > 0, got {shown}; pass e.g. 4GB")
+    total = value * _UNITS[unit]
+    if not math.isfinite(total) or total > MAX_BYTES:
+        raise InvalidParameterError(
+            f"{option} {shown}: a memory size beyond 8 EiB; pass e.g. 4GB")
+    if total < 1:
+        raise InvalidParameterError(
+            f"{option} {shown}: a memory size below one byte; pass e.g. 512MB")
+    return int(total)
 
 
 def format_bytes(n: float) -> str:
-    for unit, size in (("TB", 2**40), ("GB", 2**30), ("MB", 2**20), ("KB", 2**10)):
+    for unit, size in (("EB", 2**60), ("PB", 2**50), ("TB", 2**40), ("GB", 2**30),
+                       ("MB", 2**20), ("KB", 2**10)):
         if n >= size:
             return f"{n / size:.3g} {unit}"
     return f"{int(n)} B"
