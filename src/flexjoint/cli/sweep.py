@@ -134,12 +134,17 @@ def _config_base(path) -> dict:
 def _estimate(design, chunk_size, info):
     from flexjoint.studies.budget import estimate_study
 
-    dts = [v for k, v in design.grid if k == "simulation.dt"]
-    durs = [v for k, v in design.grid if k == "simulation.duration"]
-    dt = min(dts[0]) if dts else design.base.get("simulation.dt", 1e-4)
-    dur = max(durs[0]) if durs else design.base.get("simulation.duration", 5.0)
+    # the worst case over grid and random axes (a random dt/duration is bounded by its
+    # support: uniform/loguniform LO..HI, normal MEAN ± K·SD)
+    def worst(key, default, pick):
+        if key in design.swept:
+            return pick(design.value_range(key))
+        return design.base.get(key, default)
+
+    dt = float(worst("simulation.dt", 1e-4, min))
+    dur = float(worst("simulation.duration", 5.0, max))
     save_every = max(1, int(round(1e-3 / dt)))
-    n_saved = int(dur / dt / save_every) + 2
+    n_saved = int(min(dur / dt / save_every, 1e18)) + 2     # finite for dur 1e308, dt 1e-9
     est = estimate_study(n_samples=design.n_runs, runs_per_sample=1, t_span_s=dur, dt_s=dt,
                          chunk_size=chunk_size, n_saved=3 * n_saved,
                          kept_columns=len(design.swept) + 10,

@@ -50,6 +50,10 @@ STUDY_STEP_S = 0.6e-6
 _STEP_PER_SINE_S = 4 * 16e-9
 
 
+#: largest step count an estimate carries (beyond it: refused as "at least 1e18")
+_STEPS_CAP = 10**18
+
+
 class BudgetExceededError(InvalidParameterError):
     """The study's estimate exceeds ``max_memory`` or ``max_steps``."""
 
@@ -195,8 +199,10 @@ def estimate_study(*, n_samples: int, runs_per_sample: int, t_span_s: float, dt_
         a fixed part plus one sine per component; :data:`STUDY_STEP_S` for the study
         kernels of :mod:`flexjoint._compiled.study_kernels`).
     """
-    steps = max(1, int(math.ceil(t_span_s / dt_s - 1e-9)))
-    saved = steps + 1 if n_saved is None else int(n_saved)
+    ratio = t_span_s / dt_s
+    # astronomically long runs (t_span 1e308, dt 1e-300) are clamped: still refused
+    steps = max(1, int(math.ceil(ratio - 1e-9))) if ratio < _STEPS_CAP else _STEPS_CAP
+    saved = steps + 1 if n_saved is None else min(int(n_saved), _STEPS_CAP)
     runs = int(n_samples) * int(runs_per_sample)
     total = runs * steps
     cores = max(1, int(cores or os.cpu_count() or 1))

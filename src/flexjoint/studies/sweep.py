@@ -222,7 +222,14 @@ def parse_grid(text: str, command: str = "track") -> tuple[str, list[Any]]:
         if not 1 <= n <= 100_000:
             raise InvalidParameterError(f"--grid {text!r}: N must be in [1, 100000], got {n}")
         values = np.linspace(lo, hi, n).tolist() if n > 1 else [lo]
-        return key, [_check_value(key, v, command) for v in values]
+        values = [_check_value(key, v, command) for v in values]
+        if len(set(map(repr, values))) != len(values):     # degenerate: identical runs
+            raise InvalidParameterError(
+                f"--grid {text!r} gives {n} runs with " + (
+                    f"the same value {lo!r} (LO == HI)" if lo == hi else
+                    "repeated values (the range is too narrow for N points)")
+                + f"; use --set {key}={lo!r} for one value, or LO < HI")
+        return key, values
     if len(parts) != 1 or not val:
         raise InvalidParameterError(
             f"--grid {text!r}: give LO:HI:N (N evenly spaced values) or a list v1,v2,...")
@@ -239,7 +246,12 @@ def parse_random(text: str, command: str = "track") -> tuple[str, Distribution]:
         raise InvalidParameterError(
             f"--random {key}: only numeric options can be drawn; use --grid {key}=a,b")
     dist = parse_distribution(val)
-    for end in _support(dist):
+    lo, hi = _support(dist)
+    if lo == hi:          # uniform:6:6, normal:8:0: every draw is the same value
+        raise InvalidParameterError(
+            f"--random {text!r} draws the constant {lo!r} every time (a degenerate "
+            f"distribution); use --set {key}={lo!r}, or a spread > 0")
+    for end in (lo, hi):
         try:
             _check_value(key, end, command)
         except InvalidParameterError as exc:
