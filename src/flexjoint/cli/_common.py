@@ -374,13 +374,19 @@ def _fmt_time(s: float) -> str:
     return f"{s / 86400:.3g} days"
 
 
-def check_budget(args, *, steps: float, memory_bytes: float, seconds: float,
-                 fix: str, unit: str = "integration steps") -> None:
+def check_budget(args, *, steps: float | None = None, memory_bytes: float | None = None,
+                 seconds: float | None = None, fix: str, unit: str = "integration steps",
+                 estimate=None) -> None:
     """The one pre-run estimate check of a single run: refuse (exit 2) a run whose estimated
     ``steps`` or memory exceeds ``--max-steps`` / ``--max-memory`` (bytes); the message
     gives the estimate, the limit and what to change. Non-finite or astronomically large
-    estimates (``--duration 1e308``) are refused the same way."""
+    estimates (``--duration 1e308``) are refused the same way. ``estimate`` (a
+    :class:`flexjoint.studies.budget.StudyEstimate`) gives all three at once."""
     from flexjoint.studies.budget import format_bytes
+
+    if estimate is not None:
+        steps, memory_bytes = estimate.total_steps, estimate.memory_bytes
+        seconds = estimate.time_s
 
     max_steps = getattr(args, "max_steps", DEFAULT_MAX_STEPS)
     max_mem = getattr(args, "max_memory", None)

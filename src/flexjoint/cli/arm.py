@@ -250,7 +250,26 @@ def _register_track(sub) -> None:
                         + "; per-joint arm parameters in an [arm] table as in docs/arms.md); "
                           "explicit options win")
     t.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    _budget_options(t)
     t.set_defaults(handler=_guarded(_track_impl))
+
+
+def _budget_options(p) -> None:
+    from flexjoint.cli._common import add_budget_options
+
+    add_budget_options(p)
+
+
+def _arm_budget(args, n: int, *, runs: int, t_span: float, dt: float, fix: str) -> None:
+    """Refuse (exit 2) before simulating beyond --max-steps/--max-memory (the one estimator,
+    :func:`flexjoint.studies.budget.estimate_runs`)."""
+    from flexjoint.cli._common import check_budget
+    from flexjoint.studies.budget import ARM_STEP_BYTES_PER_JOINT, arm_step_cost_s, estimate_runs
+
+    est = estimate_runs(runs=runs, t_span_s=t_span, dt_s=dt,
+                        bytes_per_step=ARM_STEP_BYTES_PER_JOINT * n,
+                        step_cost_s=arm_step_cost_s(n))
+    check_budget(args, estimate=est, fix=fix)
 
 
 def _apply_arm_config(args, keys, list_keys) -> None:
@@ -362,6 +381,9 @@ def _track_impl(args) -> int:
             "--feedforward exact needs --damping 0 (with joint damping the deflection "
             "follows a filter); use --feedforward static")
     kind = args.controller or "fixed-time"
+    _arm_budget(args, n, runs=1, t_span=duration,
+                dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3,
+                fix="shorten --duration/--tf")
     from flexjoint.analysis.arm_tracking import track_arm
 
     res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
@@ -516,6 +538,7 @@ def _register_compare(sub) -> None:
                    help="read options from a TOML file (keys: " + ", ".join(_COMPARE_KEYS)
                         + "; per-joint arm parameters in an [arm] table); explicit options win")
     c.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    _budget_options(c)
     c.set_defaults(handler=_guarded(_compare_impl))
 
 
@@ -571,6 +594,20 @@ def _compare_impl(args) -> int:
     except InvalidParameterError as exc:
         raise InvalidParameterError(_cli_names(str(exc))) from None
     _check_feasible(move)
+    dt = (1e-4 if move.controller == "finite-time" else 1e-3) if args.dt is None else args.dt
+    if not dt <= min(move.t_f, move.settle) / 10:
+        raise InvalidParameterError(
+            f"--dt {dt:g} s is too coarse for a {move.t_f:g} s move and a {move.settle:g} s "
+            f"settle window (>= 10 samples each); pass --dt <= "
+            f"{min(move.t_f, move.settle) / 10:g} s")
+    from flexjoint.experiments.arm_compare import DEFAULT_PLANNERS
+
+    n_sims = len(planners or DEFAULT_PLANNERS) * (
+        len(CASES) * (1 if args.no_open_loop else 2)
+        + (13 if args.sensitivity is None else len(args.sensitivity))
+        + (40 if args.min_duration else 0))
+    _arm_budget(args, n, runs=n_sims, t_span=move.t_f + move.settle, dt=dt,
+                fix="raise --dt, or pass fewer --sensitivity scales or --planners")
     claim = None
     if args.out is not None:
         from flexjoint._io import claim_folder

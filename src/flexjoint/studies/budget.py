@@ -26,6 +26,8 @@ __all__ = [
     "StudyEstimate",
     "BudgetExceededError",
     "estimate_study",
+    "estimate_runs",
+    "arm_step_cost_s",
     "check_budget",
     "machine_memory",
     "parse_bytes",
@@ -219,6 +221,32 @@ def estimate_study(*, n_samples: int, runs_per_sample: int, t_span_s: float, dt_
     time_s = total * per_step / used
     return StudyEstimate(n_runs=runs, steps_per_run=steps, total_steps=total,
                          memory_bytes=int(mem), time_s=float(time_s), cores=used)
+
+
+#: memory per integration step of one elastic-joint arm run and joint (state, outputs,
+#: torques; ~0.7 KB per step measured for the two-link arm)
+ARM_STEP_BYTES_PER_JOINT = 360
+
+
+def arm_step_cost_s(n_joints: int) -> float:
+    """Indicative seconds per integration step of one arm run on one core (measured on this
+    project's machine: planar2 ~5 µs, ur5 ~0.8 ms per step)."""
+    return 5e-6 * (max(1, int(n_joints)) / 2.0) ** 4.6
+
+
+def estimate_runs(*, runs: int, t_span_s: float, dt_s: float, bytes_per_step: float,
+                  step_cost_s: float, kept_bytes: float = 0.0) -> StudyEstimate:
+    """Estimate ``runs`` single simulations run one after the other in this process, each
+    keeping every step (``bytes_per_step``) while it runs: the model of ``arm track`` and
+    ``arm compare`` (the same :class:`StudyEstimate` as a study)."""
+    ratio = t_span_s / dt_s
+    steps = max(1, int(math.ceil(ratio - 1e-9))) if ratio < _STEPS_CAP else _STEPS_CAP
+    runs = max(1, int(runs))
+    total = min(runs * steps, _STEPS_CAP)
+    mem = PROCESS_BASE_BYTES + min(float(steps) * float(bytes_per_step), 2.0**80) + kept_bytes
+    return StudyEstimate(n_runs=runs, steps_per_run=steps, total_steps=total,
+                         memory_bytes=int(mem), time_s=float(total) * float(step_cost_s),
+                         cores=1)
 
 
 def check_budget(estimate: StudyEstimate, *, max_memory: int | None = None,
