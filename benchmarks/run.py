@@ -47,7 +47,8 @@ warnings.simplefilter("ignore")  # the paper's xi = 0.55 triggers a DoubtfulSett
 
 import flexjoint  # noqa: E402
 from flexjoint import FiniteTimeNTSMC, FixedTimeNTSMC, JointParams  # noqa: E402
-from flexjoint.simulation.batch import sample_parameters, simulate_batch  # noqa: E402
+from flexjoint.simulation.batch import simulate_batch  # noqa: E402
+from flexjoint.studies.sampling import sample_parameters  # noqa: E402
 from flexjoint.trajectories import HOTP  # noqa: E402
 
 # ------------------------------------------------------------------------ the scenario
@@ -488,7 +489,8 @@ def jit_compile_time() -> dict:
     """Cold numba compile time (fresh cache directory, separate process) [s]."""
     code = ("import time,warnings;warnings.simplefilter('ignore');t=time.perf_counter();"
             "import sys;sys.argv=['x'];import runpy;"
-            "from flexjoint.simulation.batch import simulate_batch, sample_parameters;"
+            "from flexjoint.simulation.batch import simulate_batch;"
+            "from flexjoint.studies.sampling import sample_parameters;"
             "from flexjoint import FixedTimeNTSMC, FiniteTimeNTSMC, JointParams, HOTP;"
             "import math;P=JointParams.paper();R=HOTP(4.2146e-3,2.928,math.radians(15),"
             "math.radians(45));t0=time.perf_counter();"

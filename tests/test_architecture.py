@@ -3,7 +3,8 @@
 * every public callable that takes ``**kwargs`` rejects an unknown keyword by name
   (python-control's ``kwargs_test.py`` idea: a new ``**kwargs`` function without an entry in
   :data:`KWARGS_CASES` fails :func:`test_every_kwargs_function_has_an_unknown_keyword_case`);
-* imports point downward (layers) and the package has no import cycles;
+* imports point downward (layers) and the package has no import cycles, counting the imports
+  inside functions and ``importlib`` calls (issue 22);
 * backend conformance: every registered backend that supports a problem runs it to the same
   answer (against scipy's DOP853 at tight tolerance) and fills ``success/status/message``;
 * n = 1 identity: a minimal single-joint plant written here against the :class:`Plant`
@@ -15,8 +16,10 @@ from __future__ import annotations
 import ast
 import inspect
 import math
+import textwrap
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -94,91 +97,310 @@ def test_simulate_rejects_misspelt_option_with_a_suggestion():
 
 
 # ---------------------------------------------------------------------------------------------
-# layers and cycles
+# layers and cycles, at run time: every import statement counts, also those inside functions
+# (deferred) and ``importlib.import_module("...")`` calls; only ``if TYPE_CHECKING:`` is free
 # ---------------------------------------------------------------------------------------------
 LAYERS = [
-    {"_version", "errors", "_math", "_polyexp", "_io", "config"},           # foundation
+    {"_version", "errors", "_math", "_polyexp", "_pso", "_io", "config"},   # foundation
     {"models", "trajectories", "control", "_compiled"},                      # models
     {"simulation", "testing"},                                               # simulation
     {"analysis", "optimize"},                                                # analysis
     {"studies", "experiments"},                                              # studies
     {"presentation", "cli", "app", "__main__", "__init__"},                  # presentation
 ]
+#: modules allowed to import a computed name (the top package's lazy exports, the CLI's
+#: subcommand table); any other ``import_module(<not a string literal>)`` fails the test
+DYNAMIC_IMPORTERS = {"flexjoint", "flexjoint.cli"}
 
 
-def _layer(mod: str) -> int:
-    top = mod.split(".")[1] if "." in mod else "__init__"
-    for i, names in enumerate(LAYERS):
-        if top in names:
+class ImportEdge(NamedTuple):
+    src: str
+    dst: str
+    line: int
+    deferred: bool        # inside a function body (runs when called, not at import)
+    implicit: bool = False  # the package ``__init__`` that importing a submodule runs first
+
+    def __str__(self):
+        how = " (implicit: package init)" if self.implicit else (
+            " (deferred)" if self.deferred else "")
+        return f"{self.src}:{self.line} -> {self.dst}{how}"
+
+
+def _is_type_checking(test) -> bool:
+    return getattr(test, "id", None) == "TYPE_CHECKING" or getattr(
+        test, "attr", None) == "TYPE_CHECKING"
+
+
+def _walk(tree):
+    """``(node, deferred)`` for every node, skipping the bodies of ``if TYPE_CHECKING:``."""
+    todo = [(tree, False)]
+    while todo:
+        node, deferred = todo.pop()
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and _is_type_checking(child.test):
+                todo.extend((c, deferred) for c in child.orelse)
+                continue
+            d = deferred or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef,
+                                               ast.Lambda))
+            yield child, d
+            todo.append((child, d))
+
+
+def import_graph(root: Path):
+    """All imports of the package at ``root`` between its own modules.
+
+    Returns ``(modules, edges, dynamic)``: the dotted module names, the :class:`ImportEdge`
+    list and ``[(module, line)]`` of ``import_module``/``__import__`` calls whose argument is
+    not a string literal.
+    """
+    root = Path(root)
+    pkg = root.name
+    files = {}
+    for path in sorted(root.rglob("*.py")):
+        parts = list(path.relative_to(root.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        files[".".join(parts)] = path
+
+    def resolve(name):
+        while name not in files and "." in name:
+            name = name.rsplit(".", 1)[0]
+        return name if name in files else None
+
+    edges, dynamic = [], []
+    for mod, path in files.items():
+        here = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        for node, deferred in _walk(ast.parse(path.read_text(encoding="utf-8"))):
+            targets = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = here.split(".")[:len(here.split(".")) - node.level + 1]
+                    base = ".".join(up + ([node.module] if node.module else []))
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in files else base
+                           for a in node.names]
+            elif isinstance(node, ast.Call):
+                f = node.func
+                if (getattr(f, "attr", None) or getattr(f, "id", None)) in (
+                        "import_module", "__import__") and node.args:
+                    arg = node.args[0]
+                    if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+                        targets = [arg.value]
+                    else:
+                        dynamic.append((mod, node.lineno))
+            for t in targets:
+                if t != pkg and not t.startswith(pkg + "."):
+                    continue
+                dst = resolve(t)
+                if dst is None or dst == mod:
+                    continue
+                edges.append(ImportEdge(mod, dst, node.lineno, deferred))
+                # importing pkg.sub.mod first runs pkg.sub's __init__ (unless mod is inside it)
+                parts = dst.split(".")
+                for k in range(2, len(parts)):
+                    parent = ".".join(parts[:k])
+                    if parent in files and not (mod + ".").startswith(parent + "."):
+                        edges.append(ImportEdge(mod, parent, node.lineno, deferred, True))
+    return sorted(files), edges, dynamic
+
+
+def _top(mod: str) -> str:
+    return mod.split(".")[1] if "." in mod else "__init__"
+
+
+def _layer(mod: str, layers=LAYERS) -> int:
+    for i, names in enumerate(layers):
+        if _top(mod) in names:
             return i
     raise AssertionError(f"module {mod} is in no layer of LAYERS; add it")
 
 
-def _module_imports():
-    """``{module: {imported flexjoint modules}}`` of top-level (not lazy) imports."""
-    out = {}
-    for path in PKG.rglob("*.py"):
-        rel = path.relative_to(PKG.parent).with_suffix("")
-        parts = list(rel.parts)
-        if parts[-1] == "__init__":
-            parts = parts[:-1]
-        mod = ".".join(parts)
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        deps = set()
-        for node in tree.body:                          # module level only
-            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith(
-                    "flexjoint"):
-                base = PKG.parent / node.module.replace(".", "/")
-                for a in node.names:                    # from flexjoint.x import submodule
-                    if (base / a.name).is_dir() or (base / f"{a.name}.py").exists():
-                        deps.add(f"{node.module}.{a.name}")
-                    else:
-                        deps.add(node.module)
-            elif isinstance(node, ast.Import):
-                deps |= {a.name for a in node.names if a.name.startswith("flexjoint")}
-        out[mod] = deps
+def upward_edges(edges, layers=LAYERS) -> list[ImportEdge]:
+    """Edges to a higher layer; the top package itself (``import flexjoint as fj``) counts
+    as the top layer, so only the presentation layer may import it."""
+    return [e for e in edges if _top(e.src) != "__init__"
+            and _layer(e.dst, layers) > _layer(e.src, layers)]
+
+
+def cycles(nodes, pairs) -> list[list[str]]:
+    """Strongly connected components with more than one node (Tarjan, iterative)."""
+    adj: dict[str, set[str]] = {n: set() for n in nodes}
+    for a, b in pairs:
+        if a != b:
+            adj.setdefault(a, set()).add(b)
+            adj.setdefault(b, set())
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out = []
+    for start in sorted(adj):
+        if start in index:
+            continue
+        work = [(start, iter(sorted(adj[start])))]
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        on.add(start)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(sorted(adj[w]))))
+                elif w in on:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                comp = []
+                while True:
+                    w = stack.pop()
+                    on.discard(w)
+                    comp.append(w)
+                    if w == v:
+                        break
+                if len(comp) > 1:
+                    out.append(sorted(comp))
     return out
 
 
-def test_imports_point_downward():
-    bad = []
-    for mod, deps in _module_imports().items():
-        if mod == "flexjoint":
-            continue
-        for d in deps:
-            if d == "flexjoint" or _layer(d) > _layer(mod):
-                bad.append(f"{mod} -> {d}")
-    assert not bad, "imports pointing up a layer:\n" + "\n".join(sorted(bad))
+def module_cycles(modules, edges, top="flexjoint"):
+    """Module-level cycles, deferred imports included; the top package (whose lazy
+    ``__getattr__`` may import anything) is left out: an import of it is upward instead."""
+    return cycles([m for m in modules if m != top],
+                  [(e.src, e.dst) for e in edges if top not in (e.src, e.dst)])
 
 
-def test_no_import_cycles():
-    graph = _module_imports()
-    mods = set(graph)
+def package_cycles(edges):
+    """Cycles between the top-level subpackages/modules (``analysis``, ``optimize``, ...)."""
+    pairs = [(_top(e.src), _top(e.dst)) for e in edges
+             if "__init__" not in (_top(e.src), _top(e.dst))]
+    return cycles({p for pair in pairs for p in pair}, pairs)
 
-    def resolve(d):
-        while d not in mods and "." in d:
-            d = d.rsplit(".", 1)[0]
-        return d
 
-    edges = {m: {resolve(d) for d in ds if resolve(d) != m and resolve(d) != "flexjoint"}
-             for m, ds in graph.items()}
-    state: dict[str, int] = {}
-    stack: list[str] = []
+def _explain(cyc, edges, key=lambda m: m):
+    members = set(cyc)
+    inside = sorted({str(e) for e in edges if key(e.src) in members and key(e.dst) in members
+                     and key(e.src) != key(e.dst)})
+    return " <-> ".join(cyc) + ":\n    " + "\n    ".join(inside)
 
-    def visit(m):
-        state[m] = 1
-        stack.append(m)
-        for n in edges.get(m, ()):
-            if state.get(n) == 1:
-                raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(n):] + [n]))
-            if n not in state:
-                visit(n)
-        stack.pop()
-        state[m] = 2
 
-    for m in sorted(edges):
-        if m not in state:
-            visit(m)
+@pytest.fixture(scope="module")
+def graph():
+    return import_graph(PKG)
+
+
+def test_imports_point_downward(graph):
+    _, edges, _ = graph
+    bad = sorted({str(e) for e in upward_edges(edges)})
+    assert not bad, "imports pointing up a layer:\n" + "\n".join(bad)
+
+
+def test_no_module_import_cycles_counting_deferred_imports(graph):
+    modules, edges, _ = graph
+    found = module_cycles(modules, edges)
+    assert not found, "import cycles:\n" + "\n".join(_explain(c, edges) for c in found)
+
+
+def test_no_package_import_cycles(graph):
+    _, edges, _ = graph
+    found = package_cycles(edges)
+    assert not found, "package cycles:\n" + "\n".join(
+        _explain(c, edges, key=_top) for c in found)
+
+
+def test_only_known_modules_import_a_computed_name(graph):
+    _, _, dynamic = graph
+    bad = [f"{m}:{line}" for m, line in dynamic if m not in DYNAMIC_IMPORTERS]
+    assert not bad, ("import_module(<not a literal>) escapes the layering test: "
+                     + ", ".join(bad))
+
+
+def test_the_graph_sees_function_level_imports(graph):
+    """The walker reads deferred imports (there are hundreds) and their line numbers."""
+    _, edges, _ = graph
+    deferred = [e for e in edges if e.deferred and not e.implicit]
+    assert len(deferred) > 100
+    e = next(e for e in deferred if e.src == "flexjoint.studies.sweep"
+             and e.dst == "flexjoint.studies.arm_sweep")
+    line = (PKG / "studies" / "sweep.py").read_text(encoding="utf-8").splitlines()[e.line - 1]
+    assert "arm_sweep" in line
+
+
+def _write(root: Path, files: dict[str, str]) -> Path:
+    for rel, text in files.items():
+        p = root / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(textwrap.dedent(text), encoding="utf-8")
+    return root
+
+
+def test_checker_finds_deferred_upward_imports_and_deferred_cycles(tmp_path):
+    """The checker on a tiny package: low -> high only inside functions (an import statement,
+    an ``importlib`` call, a relative import) must be upward edges and make cycles; an
+    ``if TYPE_CHECKING:`` import must not count."""
+    root = _write(tmp_path / "pkgx", {
+        "__init__.py": "",
+        "low/__init__.py": "",
+        "low/a.py": """
+            from typing import TYPE_CHECKING
+            if TYPE_CHECKING:
+                from pkgx.high.c import Thing
+            def f():
+                from pkgx.high import b
+                return b
+            """,
+        "low/d.py": """
+            import importlib
+            def g():
+                return importlib.import_module("pkgx.high.c")
+            def h(name):
+                return importlib.import_module(name)
+            """,
+        "low/e.py": """
+            def k():
+                from ..high import c
+                from . import d
+                return c, d
+            """,
+        "high/__init__.py": "",
+        "high/b.py": "from pkgx.low import a\n",
+        "high/c.py": "import pkgx.low.d\nimport pkgx.low.e\n",
+        "high/z.py": "import pkgx\n",
+    })
+    layers = [{"low"}, {"high"}, {"__init__"}]
+    modules, edges, dynamic = import_graph(root)
+    assert "pkgx.low.a" in modules and dynamic == [("pkgx.low.d", 6)]
+    up = {(e.src, e.dst) for e in upward_edges(edges, layers)}
+    assert ("pkgx.low.a", "pkgx.high.b") in up          # deferred import statement
+    assert ("pkgx.low.a", "pkgx.high") in up            # ... and the package init it runs
+    assert ("pkgx.low.d", "pkgx.high.c") in up          # importlib call
+    assert ("pkgx.low.e", "pkgx.high.c") in up          # relative deferred import
+    assert ("pkgx.high.z", "pkgx") in up                # the top package is the top layer
+    assert not any(e.dst == "pkgx.high.c" and e.src == "pkgx.low.a" for e in edges)
+    assert all(e.deferred for e in edges if e.src.startswith("pkgx.low"))
+    assert ("pkgx.low.e", "pkgx.low.d") in {(e.src, e.dst) for e in edges}
+    found = module_cycles(modules, edges, top="pkgx")
+    assert ["pkgx.high.b", "pkgx.low.a"] in found
+    assert ["pkgx.high.c", "pkgx.low.d", "pkgx.low.e"] in found
+    pkgs = [(_top(e.src), _top(e.dst)) for e in edges if "__init__" not in (_top(e.src),
+                                                                            _top(e.dst))]
+    assert cycles({p for pr in pkgs for p in pr}, pkgs) == [["high", "low"]]
+    assert package_cycles(edges) == [["high", "low"]]
+    # the same package without the deferred imports is clean
+    for rel in ("low/a.py", "low/d.py", "low/e.py"):
+        (root / rel).write_text("X = 1\n", encoding="utf-8")
+    modules, edges, dynamic = import_graph(root)
+    assert not upward_edges(edges, layers) or all(
+        e.src == "pkgx.high.z" for e in upward_edges(edges, layers))
+    assert module_cycles(modules, edges, top="pkgx") == [] and package_cycles(edges) == []
 
 
 # ---------------------------------------------------------------------------------------------

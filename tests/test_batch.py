@@ -16,7 +16,8 @@ from flexjoint.models.disturbance import Disturbance
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
 from flexjoint.simulation import simulate
-from flexjoint.simulation.batch import BatchResult, sample_parameters, simulate_batch
+from flexjoint.simulation.batch import BatchResult, simulate_batch
+from flexjoint.studies.sampling import sample_parameters
 from flexjoint.trajectories import HOTP
 
 P = JointParams.paper()

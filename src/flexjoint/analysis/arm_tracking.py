@@ -82,9 +82,10 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
         ``convergence_time_s`` (per joint, None if never), ``residual_vibration_rad``,
         ``peak_motor_torque_Nm`` (per joint), ``saturated``, ``solver``, ``success``.
     """
-    import flexjoint as fj
     from flexjoint.analysis.metrics import convergence_time
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
     from flexjoint.control.pd_gravity import PDGravity
+    from flexjoint.simulation import simulate
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import joint_plan
 
@@ -124,9 +125,9 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         if controller == "fixed-time":
-            ctrl = fj.FixedTimeNTSMC(xi=0.35)
+            ctrl = FixedTimeNTSMC(xi=0.35)
         elif controller == "finite-time":
-            ctrl = fj.FiniteTimeNTSMC()
+            ctrl = FiniteTimeNTSMC()
         elif controller == "pd-gravity":
             ctrl = PDGravity.for_arm(model, goal)
         else:
@@ -135,7 +136,7 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
             ctrl = MotorPDFeedforward.for_arm(model, reference)
         if dt is None:
             dt = 1e-4 if controller == "finite-time" else 1e-3
-        res = fj.simulate(arm, ctrl, reference, t_span=(0.0, duration), model=model,
+        res = simulate(arm, ctrl, reference, t_span=(0.0, duration), model=model,
                           initial_condition=x0, feedforward=sim_ff, dt=dt,
                           rtol=1e-9, atol=1e-9)
     t = res.t

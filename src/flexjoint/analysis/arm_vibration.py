@@ -674,7 +674,7 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         ``info`` has ``controller``, ``backend``, ``peak_motor_torque_Nm`` (per joint) and
         ``saturated``.
     """
-    import flexjoint as fj
+    from flexjoint.simulation import simulate
 
     if hasattr(move_or_arm, "goal") and hasattr(move_or_arm, "arm"):
         move = move_or_arm
@@ -735,7 +735,7 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         save = max(1, int(round(1e-3 / step))) if step < 1e-3 else 1
         # two steps past the window: the compiled adaptive backend can leave its very last
         # output sample unfilled when n·dt rounds past t1 (seen with t1 = 2.3 s, dt = 1 ms)
-        res = fj.simulate(plant, ctrl, mref, t_span=(0.0, t1 + 2.0 * dt), model=model, x0=x0,
+        res = simulate(plant, ctrl, mref, t_span=(0.0, t1 + 2.0 * dt), model=model, x0=x0,
                           feedforward=ff, dt=dt, rtol=rtol, atol=atol, solver=solver,
                           save_every=save)
         t, x = res.t, res.x

@@ -292,8 +292,8 @@ def worst_case_plan(t_f: float, band, *, degree: int = 9,
     rng : Generator, int or None
         Seed for the PSO (recorded).
     """
+    from flexjoint._pso import pso
     from flexjoint.errors import check_int
-    from flexjoint.optimize.pso import pso
     from flexjoint.trajectories.families import _transforms, family_basis
 
     t_f = check_positive("t_f", t_f, unit="s")
@@ -391,7 +391,7 @@ def minimum_duration(planner: str | Callable[[float], Trajectory], params: Joint
     w = params.omega
 
     if planner == "hotp":
-        from flexjoint.optimize.pso import pso
+        from flexjoint._pso import pso
         from flexjoint.trajectories.polynomial import HOTP
 
         def cost_one(e6, tf):

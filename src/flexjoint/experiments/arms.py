@@ -74,10 +74,10 @@ def arm_track_metrics(t, y, aux, n: int, goal, t_f: float, *, tol: float = 1e-3,
 
 def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
     """Run the planar2 cases; returns ``{"config", "cases": [...], "series": {...}}``."""
-    import flexjoint as fj
     from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
     from flexjoint.control.pd_gravity import PDGravity
     from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.simulation import simulate
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import joint_plan
 
@@ -106,11 +106,11 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
                 else:
                     lim = None
                     plant = arm
-                # fj.simulate picks the compiled arm backends: adaptive DOP853 for the
+                # simulate picks the compiled arm backends: adaptive DOP853 for the
                 # Lipschitz laws, fixed-step RK4 for the finite-time NTSMC (non-Lipschitz)
                 ref = (ArmMotorReference(arm, plan, "exact") if mode == "exact" else plan)
                 dt = 1e-4 if ctrl_name == "finite-time" else 1e-3
-                res = fj.simulate(plant, ctrl, ref, t_span=(0.0, cfg.duration), model=arm,
+                res = simulate(plant, ctrl, ref, t_span=(0.0, cfg.duration), model=arm,
                                   x0=x0, feedforward="none" if mode == "exact" else mode,
                                   dt=dt, rtol=1e-9, atol=1e-9,
                                   options={"save_every": max(1, round(cfg.duration / dt

@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from flexjoint.errors import InvalidParameterError, check_array, check_positive
-from flexjoint.optimize.arm_problem import ArmMove, ArmPlan
+from flexjoint.optimize.arm_problem import ArmMove, ArmPlan, _static_reference, plan_quintic
 
 __all__ = ["PLANNERS", "plan_quintic", "plan_multimode_shaped", "plan_zvd_multimode",
            "plan_ei_multimode", "plan_time_varying_shaping", "plan_flatness",
@@ -178,23 +178,6 @@ def multimode_shaper(arm, q, kind: str = "zvd", *, vtol: float = 0.05, t_f=None,
 
 
 # ------------------------------------------------------------------------------- the planners
-def _static_reference(move: ArmMove, plan):
-    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
-
-    return ArmMotorReference(move.arm, plan, "static")
-
-
-def plan_quintic(move: ArmMove, *, t_f: float | None = None) -> ArmPlan:
-    """The quintic per joint over ``t_f`` (default ``move.t_f``), static motor reference."""
-    from flexjoint.trajectories.joint_space import joint_plan
-
-    tf = move.t_f if t_f is None else check_positive("t_f", t_f, unit="s")
-    plan = joint_plan("quintic", move.start, move.goal, tf)
-    return ArmPlan("quintic", plan, _static_reference(move, plan), "none", float(tf), True,
-                   f"quintic over {tf:.6g} s, static motor reference (eq. 18)",
-                   {"t_f_s": float(tf)})
-
-
 def _shaped_base_duration(move: ArmMove, shaper_duration: float, fit: bool, name: str):
     if not fit:
         return move.t_f, True, ""
@@ -449,6 +432,7 @@ def plan_flatness(move: ArmMove, *, t_f: float | None = None) -> ArmPlan:
                    {"t_f_s": float(tf), "mode": "exact"})
 
 
+# plan_quintic and _static_reference live in arm_problem (arm_pso uses them too: no cycle)
 def _hotp_pso(move: ArmMove, **kw) -> ArmPlan:
     from flexjoint.optimize.arm_pso import plan_hotp_pso
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from flexjoint.errors import InvalidParameterError, check_array, check_positive
 
-__all__ = ["ArmMove", "ArmPlan", "CONTROLLERS"]
+__all__ = ["ArmMove", "ArmPlan", "CONTROLLERS", "plan_quintic"]
 
 #: closed-loop controllers of an arm move (``"open-loop"``: the nominal feed-forward torque of
 #: the motor reference replayed without feedback)
@@ -166,3 +166,21 @@ class ArmPlan:
     success: bool = True
     message: str = ""
     info: dict = field(default_factory=dict)
+
+
+# ------------------------------------------------------- the baseline plan every planner shares
+def _static_reference(move: ArmMove, plan):
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+
+    return ArmMotorReference(move.arm, plan, "static")
+
+
+def plan_quintic(move: ArmMove, *, t_f: float | None = None) -> ArmPlan:
+    """The quintic per joint over ``t_f`` (default ``move.t_f``), static motor reference."""
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    tf = move.t_f if t_f is None else check_positive("t_f", t_f, unit="s")
+    plan = joint_plan("quintic", move.start, move.goal, tf)
+    return ArmPlan("quintic", plan, _static_reference(move, plan), "none", float(tf), True,
+                   f"quintic over {tf:.6g} s, static motor reference (eq. 18)",
+                   {"t_f_s": float(tf)})

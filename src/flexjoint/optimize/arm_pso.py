@@ -39,7 +39,7 @@ from flexjoint.analysis.arm_vibration import (
     simulated_residual,
 )
 from flexjoint.errors import InvalidParameterError, check_int, check_positive
-from flexjoint.optimize.arm_problem import ArmMove, ArmPlan
+from flexjoint.optimize.arm_problem import ArmMove, ArmPlan, plan_quintic
 from flexjoint.optimize.pso import pso
 from flexjoint.trajectories.arm_feedforward import ArmMotorReference
 from flexjoint.trajectories.joint_space import JointSpacePlan
@@ -342,7 +342,6 @@ def _refine_closed_loop(move, build, name, x0, bounds, corners, max_nfev, contro
     the worst normalised residual falls. Returns ``(x, worst, info)``.
     """
     from flexjoint.errors import SimulationDivergedError
-    from flexjoint.optimize.arm_planners import plan_quintic
 
     f_nom, f_off = (check_positive("refine_factors", v) for v in factors)
     arms = [perturbed_arm(move.arm, stiffness_scale=ks, payload_scale=ps)

@@ -9,11 +9,12 @@ Public API
     Each run
     executes exactly the scalar code of a single run, so run ``i`` of a batch equals the same
     run done alone (tested to <= 1e-10; in practice bit for bit).
-:func:`sample_parameters`
+:func:`flexjoint.studies.sampling.sample_parameters`
     Seeded sampling of perturbed plants (K, J_l, J_m, Mgl each uniformly within
     ``±spread`` of nominal) and initial tracking errors ``e1(0)`` (uniform in a range),
     returning a :class:`ParameterSample` to pass to :func:`simulate_batch`. Defined in
-    :mod:`flexjoint.studies.sampling` (the one sampler of the studies), re-exported here.
+    :mod:`flexjoint.studies.sampling` (the one sampler of the studies; not re-exported
+    here: simulation/ imports nothing above it).
 :class:`BatchResult`
     Time-first arrays ``(N, B)`` like :class:`flexjoint.SimulationResult`, so every
     function of :mod:`flexjoint.analysis.metrics` applies to the whole batch at once;
@@ -48,7 +49,8 @@ to use instead.
 Example (the Monte Carlo of issue 5)::
 
     from flexjoint import FixedTimeNTSMC, HOTP, JointParams
-    from flexjoint.simulation.batch import sample_parameters, simulate_batch
+    from flexjoint.simulation.batch import simulate_batch
+    from flexjoint.studies.sampling import sample_parameters
     sample = sample_parameters(1000, spread=0.2, e1_0_range=(0.0, np.radians(15)), rng=1)
     ref = HOTP(4.2146e-3, 2.928, np.radians(15), np.radians(45))
     res = simulate_batch(sample, FixedTimeNTSMC(), ref, e1_0=sample.e1_0)
@@ -135,16 +137,6 @@ class ParameterSample:
         return {"n": len(self), "nominal": self.nominal.to_dict(), "spread": self.spread,
                 "e1_0_range_rad": list(self.e1_0_range_rad), "seed": self.seed,
                 **{k: v.tolist() for k, v in a.items()}}
-
-
-def __getattr__(name: str):
-    # the sampler lives in flexjoint.studies.sampling (the one parameter sampler); this keeps
-    # ``flexjoint.simulation.batch.sample_parameters`` working without an import-time cycle
-    if name == "sample_parameters":
-        from flexjoint.studies.sampling import sample_parameters
-
-        return sample_parameters
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ---------------------------------------------------------------------------------------------

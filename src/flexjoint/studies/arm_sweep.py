@@ -25,9 +25,9 @@ import numpy as np
 
 from flexjoint.analysis.arm_tracking import ARM_CONTROLLERS, ARM_FEEDFORWARD, ARM_PLANS, ARM_X0
 from flexjoint.errors import InvalidParameterError
-from flexjoint.studies.sweep import COMMANDS, SweepCommand, _Opt, require_duration_after
+from flexjoint.studies.sweep_spec import SweepCommand, _Opt, require_duration_after
 
-__all__ = ["ARM_SWEEP_OPTIONS", "ARM_METRIC_COLUMNS", "ARM_ROBOTS", "MAX_JOINTS"]
+__all__ = ["ARM_TRACK", "ARM_SWEEP_OPTIONS", "ARM_METRIC_COLUMNS", "ARM_ROBOTS", "MAX_JOINTS"]
 
 #: built-in robots a sweep can run (URDF files: ``flexjoint arm track --robot PATH.urdf``)
 ARM_ROBOTS = ("planar2", "ur5", "panda")
@@ -146,7 +146,8 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     return out
 
 
-COMMANDS["arm-track"] = SweepCommand(
+#: the ``arm-track`` sweep command (:func:`flexjoint.studies.sweep.sweep_command` loads it)
+ARM_TRACK = SweepCommand(
     name="arm-track", options=ARM_SWEEP_OPTIONS, aliases=_ARM_ALIASES,
     metrics=ARM_METRIC_COLUMNS, group_key=_group_key, run_group=_run_group, check=_check,
     best_metric="residual_vibration_rad",

@@ -40,6 +40,7 @@ from flexjoint.errors import (
     reject_unknown,
 )
 from flexjoint.studies.sampling import Distribution, LogUniform, Normal, Uniform, parse_distribution
+from flexjoint.studies.sweep_spec import SweepCommand, _Opt, require_duration_after
 
 __all__ = [
     "SWEEP_OPTIONS",
@@ -56,14 +57,6 @@ __all__ = [
     "run_sweep",
     "sweep_summary",
 ]
-
-
-@dataclass(frozen=True)
-class _Opt:
-    default: Any
-    kind: str                      # "pos", "real", "unit" (0, 1), "nonneg", "choice", "bool"
-    choices: tuple[str, ...] = ()
-    unit: str = ""
 
 
 def _track_default(key: str):
@@ -119,35 +112,17 @@ METRIC_COLUMNS = ("convergence_time_s", "reaching_time_s", "peak_control_input",
                   "residual_vibration_amplitude_rad", "chattering_index", "iae", "diverged")
 
 
-@dataclass(frozen=True)
-class SweepCommand:
-    """What a sweep runs: the command's options, result columns and how to run a group.
-
-    ``group_key(row)`` says which runs of a chunk may share one call of ``run_group(rows)``
-    (a batch); ``run_group`` returns ``{metric: array}`` for :attr:`metrics` (``diverged``
-    last); ``check(design)`` rejects designs that would make some run invalid.
-    """
-
-    name: str
-    options: Mapping[str, _Opt]
-    aliases: Mapping[str, str]
-    metrics: tuple[str, ...]
-    group_key: Any
-    run_group: Any
-    check: Any
-    best_metric: str
-    figure_metrics: tuple[str, ...]
-
-
-#: commands a sweep can run (``arm-track`` registers itself from
-#: :mod:`flexjoint.studies.arm_sweep` on first use)
+#: commands a sweep can run (``arm-track``, :data:`flexjoint.studies.arm_sweep.ARM_TRACK`, is
+#: added on first use)
 COMMANDS: dict[str, SweepCommand] = {}
 
 
 def sweep_command(name: str) -> SweepCommand:
     """The :class:`SweepCommand` called ``name`` (``"track"`` or ``"arm-track"``)."""
     if name == "arm-track" and name not in COMMANDS:
-        from flexjoint.studies import arm_sweep  # noqa: F401 - registers "arm-track"
+        from flexjoint.studies.arm_sweep import ARM_TRACK
+
+        COMMANDS[name] = ARM_TRACK
     if name not in COMMANDS:
         raise InvalidParameterError(
             f"a sweep runs one of {', '.join(map(repr, ('track', 'arm-track')))}, got {name!r}")
@@ -368,17 +343,6 @@ class SweepDesign:
             for k, _ in self.random:
                 out[k] = d[k].tolist()
         return out
-
-
-def require_duration_after(design: SweepDesign, tf_key: str) -> None:
-    """Every run of ``design`` simulates past its plan (``simulation.duration > tf_key``)."""
-    d_lo, _ = design.value_range("simulation.duration")
-    _, tf_hi = design.value_range(tf_key)
-    if not d_lo > tf_hi:
-        raise InvalidParameterError(
-            f"every run needs simulation.duration > {tf_key} (the residual vibration is "
-            f"measured after t_f), but the sweep reaches duration={d_lo!r} s with "
-            f"tf={tf_hi!r} s; e.g. --set simulation.duration={tf_hi + 1.5:g}")
 
 
 def design_from_strings(grid: Sequence[str] = (), random: Sequence[str] = (),
