@@ -403,6 +403,99 @@ def test_checker_finds_deferred_upward_imports_and_deferred_cycles(tmp_path):
     assert module_cycles(modules, edges, top="pkgx") == [] and package_cycles(edges) == []
 
 
+def _top_level_names(tree) -> set[str] | None:
+    """Names a module defines at import time (``None``: it has a module ``__getattr__``)."""
+    names: set[str] = set()
+    todo = list(tree.body)
+    while todo:
+        node = todo.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            if node.name == "__getattr__":
+                return None
+            names.add(node.name)
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names |= {(a.asname or a.name).split(".")[0] for a in node.names}
+        elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            for t in targets:
+                names |= {n.id for n in ast.walk(t) if isinstance(n, ast.Name)}
+        elif isinstance(node, (ast.If, ast.Try, ast.With)):
+            for field in ("body", "orelse", "finalbody", "handlers"):
+                for c in getattr(node, field, []):
+                    todo.extend(c.body if isinstance(c, ast.ExceptHandler) else [c])
+    return names
+
+
+def broken_imports(root: Path) -> list[str]:
+    """``from pkg.x import name`` (at any depth, deferred too) where ``pkg.x`` is no module or
+    defines no ``name``, and ``import pkg.x`` of a module that does not exist: the imports
+    that fail only when the function runs."""
+    root = Path(root)
+    pkg = root.name
+    files, trees = {}, {}
+    for path in sorted(root.rglob("*.py")):
+        parts = list(path.relative_to(root.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        files[".".join(parts)] = path
+    for mod, path in files.items():
+        trees[mod] = ast.parse(path.read_text(encoding="utf-8"))
+    defined = {mod: _top_level_names(tree) for mod, tree in trees.items()}
+    bad = []
+    for mod, tree in trees.items():
+        here = mod if files[mod].name == "__init__.py" else mod.rpartition(".")[0]
+        for node, _ in _walk(tree):
+            if isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name.startswith(pkg + ".") and a.name not in files:
+                        bad.append(f"{mod}:{node.lineno}: import {a.name} (no such module)")
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = here.split(".")[:len(here.split(".")) - node.level + 1]
+                    base = ".".join(up + ([node.module] if node.module else []))
+                if base != pkg and not base.startswith(pkg + "."):
+                    continue
+                if base not in files:
+                    bad.append(f"{mod}:{node.lineno}: from {base} (no such module)")
+                    continue
+                names = defined[base]
+                for a in node.names:
+                    if (a.name != "*" and f"{base}.{a.name}" not in files and names is not None
+                            and a.name not in names):
+                        bad.append(f"{mod}:{node.lineno}: from {base} import {a.name} "
+                                   f"({base} defines no {a.name!r})")
+    return bad
+
+
+def test_every_import_of_the_package_resolves():
+    """A deferred import of a renamed helper fails only when its function runs (the broken
+    ``flexjoint sweep --config`` of issue 22); read them all statically."""
+    bad = broken_imports(PKG)
+    assert not bad, "imports that would fail when run:\n" + "\n".join(bad)
+
+
+def test_broken_import_checker_finds_a_renamed_helper(tmp_path):
+    root = _write(tmp_path / "pkgy", {
+        "__init__.py": "",
+        "common.py": "def load_quiet():\n    pass\n",
+        "lazy.py": "def __getattr__(name):\n    return name\n",
+        "cmd.py": """
+            def run():
+                from pkgy.common import _load_old_name
+                from pkgy.common import load_quiet
+                from pkgy.lazy import anything
+                from pkgy import common, gone
+                import pkgy.nowhere
+            """,
+    })
+    assert broken_imports(root) == [
+        "pkgy.cmd:3: from pkgy.common import _load_old_name (pkgy.common defines no "
+        "'_load_old_name')",
+        "pkgy.cmd:6: from pkgy import gone (pkgy defines no 'gone')",
+        "pkgy.cmd:7: import pkgy.nowhere (no such module)"]
+
+
 # ---------------------------------------------------------------------------------------------
 # backend conformance
 # ---------------------------------------------------------------------------------------------

@@ -117,9 +117,9 @@ def _arm_config_base(path) -> dict:
 
 def _config_base(path) -> dict:
     """Base values from a ``track`` config file (only the keys it sets)."""
-    from flexjoint.cli._common import _load_reporting_doubts
+    from flexjoint.cli._common import load_config_quiet
 
-    cfg = _load_reporting_doubts(path, "track")
+    cfg = load_config_quiet(path, "track")
     base = {}
     for section, values in cfg.items():
         for key, value in values.items():
