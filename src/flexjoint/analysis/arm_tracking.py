@@ -80,11 +80,16 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
     result : SimulationResult
     metrics : dict
         ``convergence_time_s`` (per joint, None if never), ``residual_vibration_rad``,
-        ``peak_motor_torque_Nm`` (per joint), ``saturated``, ``solver``, ``success``.
+        ``peak_motor_torque_Nm`` (per joint, up to a runaway), ``saturated``, ``solver``,
+        ``success``, ``status`` ("success", "diverged", ...), ``diverged``, ``message`` (names
+        the joint, time and bound of a runaway) and ``fallback`` (None, or the integrator
+        fallback of ``solver="auto"``). A run that did not succeed has no residual
+        (``residual_vibration_rad`` None) and no convergence times.
     """
     import flexjoint as fj
     from flexjoint.analysis.metrics import convergence_time
     from flexjoint.control.pd_gravity import PDGravity
+    from flexjoint.simulation.result import Status
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import joint_plan
 
@@ -137,23 +142,33 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
             dt = 1e-4 if controller == "finite-time" else 1e-3
         res = fj.simulate(arm, ctrl, reference, t_span=(0.0, duration), model=model,
                           initial_condition=x0, feedforward=sim_ff, dt=dt,
-                          rtol=1e-9, atol=1e-9)
+                          rtol=1e-9, atol=1e-9, on_failure="flag")
     t = res.t
     q = res.x[:, :n]
     tau_req = res.per_joint("tau")
     tau = arm.clip_torque(tau_req)
     e1 = res.per_joint("e1")
+    ok = bool(res.success)
     conv = []
-    for j in range(n):
+    for j in range(n if ok else 0):
         c = convergence_time(t, e1[:, j], tol)
         conv.append(None if c is None or not np.isfinite(c) else float(c))
     dev = q[t >= tf] - goal
+    with np.errstate(invalid="ignore"):
+        peak = np.nanmax(np.abs(tau), axis=0)
     metrics = {
-        "convergence_time_s": conv,
-        "residual_vibration_rad": float(np.max(0.5 * (dev.max(axis=0) - dev.min(axis=0)))),
-        "peak_motor_torque_Nm": [float(v) for v in np.abs(tau).max(axis=0)],
-        "saturated": bool(np.any(arm.saturated(tau_req))),
+        "convergence_time_s": conv if ok else [None] * n,
+        # a run that diverged has no residual (its states are NaN from the runaway on)
+        "residual_vibration_rad": (float(np.max(0.5 * (dev.max(axis=0) - dev.min(axis=0))))
+                                   if ok else None),
+        "peak_motor_torque_Nm": [float(v) for v in peak],
+        "saturated": bool(np.any(arm.saturated(np.nan_to_num(tau_req)))),
         "solver": res.metadata.get("integrator"),
-        "success": bool(res.success),
+        "success": ok,
+        "status": Status(int(np.asarray(res.status))).name.lower(),
+        "diverged": bool(np.any(res.diverged)),
+        "message": res.message,
+        "fallback": res.fallback,
     }
     return res, metrics
+

@@ -27,7 +27,14 @@ import sys
 
 import numpy as np
 
-from flexjoint.cli._common import EXIT_OK, EXIT_USAGE, emit_json, finite_float, positive_float
+from flexjoint.cli._common import (
+    EXIT_FAILURE,
+    EXIT_OK,
+    EXIT_USAGE,
+    emit_json,
+    finite_float,
+    positive_float,
+)
 from flexjoint.errors import InvalidParameterError
 
 __all__ = ["register"]
@@ -389,8 +396,11 @@ def _track_impl(args) -> int:
         "saturated": saturated,
         "solver": metrics["solver"],
         "success": metrics["success"],
+        "status": metrics["status"],
+        "message": metrics["message"],
+        "fallback": metrics["fallback"],
     }
-    if args.check_mujoco:
+    if args.check_mujoco and metrics["success"]:
         from flexjoint.models.mujoco_model import build_mujoco_model, replay_torque
 
         mj = build_mujoco_model(plant, timestep=float(t[1] - t[0]))
@@ -434,14 +444,20 @@ def _track_impl(args) -> int:
             t, q, x[:, 2 * n:3 * n], plan.evaluate(t, 0)[0], (arm.links.l1, arm.links.l2),
             args.animate, title=f"{arm.name}: {kind}, {ff} feed-forward"))
     out["wall_s"] = time.perf_counter() - t_start
+    code = EXIT_OK if metrics["success"] else EXIT_FAILURE
     if args.json:
         emit_json(out)
-        return EXIT_OK
+        return code
     print(f"robot: {arm.name} ({n} joints), {kind}, {ff} feed-forward, {family} plan, "
           f"t_f = {tf:g} s, {duration:g} s simulated ({out['solver']})")
+    if metrics["fallback"]:
+        print(f"integrator fallback: {metrics['fallback']}")
+    if not metrics["success"]:
+        print(f"status: {metrics['status']}: {metrics['message']}")
     print("convergence time |e1| < 1e-3 rad [s]: "
           + ", ".join("never" if c is None else f"{c:.4g}" for c in conv))
-    print(f"residual vibration after t_f [rad]:  {resid:.4g}")
+    print("residual vibration after t_f [rad]:  "
+          + (f"{resid:.4g}" if resid is not None else metrics["status"]))
     print("peak motor torque [N m]:              "
           + ", ".join(f"{v:.4g}" for v in out["peak_motor_torque_Nm"])
           + ("  (saturated)" if saturated else ""))
@@ -451,7 +467,7 @@ def _track_impl(args) -> int:
               f"{out['mujoco_max_abs_diff_until_tf_rad']:.3g}; flexjoint's own open-loop replay "
               f"drifts by {out['open_loop_replay_max_abs_diff_rad']:.3g})")
     print(f"wall time [s]: {out['wall_s']:.2f}")
-    return EXIT_OK
+    return code
 
 
 # ---------------------------------------------------------------------------- arm compare

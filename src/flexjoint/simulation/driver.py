@@ -64,7 +64,7 @@ from flexjoint.simulation.registry import select_backend
 from flexjoint.simulation.result import STATUS_MESSAGES, SimulationResult, Status
 from flexjoint.trajectories.base import Trajectory
 
-__all__ = ["simulate", "GRAVITY_COMPENSATION"]
+__all__ = ["simulate", "GRAVITY_COMPENSATION", "ENVELOPE_RAD"]
 
 #: the deprecated ``gravity_compensation=`` values and the ``feedforward=`` they mean
 GRAVITY_COMPENSATION = {False: "none", True: "static", "measured": "measured"}
@@ -230,19 +230,37 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         base = opts
         # the changes are the validated defaults above: no re-validation needed
         adaptive = _with_options(problem, _auto_options(opts, changes))
+        # run flagged: a run whose adaptive step collapsed is re-run with the fixed step
+        # unless it had already left the envelope (then it diverged: no re-run hides it)
+        flagged = adaptive if adaptive.on_failure == "flag" else dataclasses.replace(
+            adaptive, on_failure="flag")
+        when = ""
         try:
-            t, y, info = backend(adaptive)
-        except SimulationDivergedError as exc:
+            t, y, info = backend(flagged)
+        except SimulationDivergedError as exc:      # a backend that raises anyway
             if exc.quantity != "step size":
                 raise
-            # the adaptive step collapsed (a non-Lipschitz point of the law): the fixed step
-            # is the accurate choice here; say so in the metadata
-            fixed = select_backend(problem, "auto-fixed")
-            t, y, info = fixed(problem)
-            info = {**info, "auto_fallback": f"{backend.name} stopped ({exc}); "
-                                             f"re-run with {fixed.name} (dt {base.dt:g} s)"}
-            return build_result(problem, fixed.name, t, y, info, requested=solver)
-        return build_result(adaptive, backend.name, t, y, info, requested=solver)
+            when = "" if exc.time is None else f" at t={exc.time:.4g} s"
+        else:
+            st = _as_status(info, problem.batch_shape).reshape(-1)
+            collapsed = (st == Status.MAX_STEPS) | (st == Status.STEP_UNDERFLOW)
+            if collapsed.any():
+                first, _m, _t = _envelope(problem, np.asarray(t, float),
+                                          np.asarray(y)[..., :4 * problem.n_joints])
+                if np.all(first[collapsed] >= 0):   # every collapse after a runaway:
+                    collapsed[:] = False            # build_result reports DIVERGED
+            if not collapsed.any():
+                return build_result(adaptive, backend.name, t, y, info, requested=solver)
+            when = f" at t={_first_failure_time(info, t):.4g} s"
+        # the adaptive step collapsed (a non-Lipschitz point of the law): the fixed step is
+        # the accurate choice there; the envelope check of build_result says whether the
+        # re-run ran away, and the result names the fallback
+        fixed = select_backend(problem, "auto-fixed")
+        fallback = (f"{backend.name} stopped{when} (adaptive step collapsed); re-run "
+                    f"with {fixed.name} at dt {base.dt:g} s")
+        t, y, info = fixed(problem)
+        return build_result(problem, fixed.name, t, y, info, requested=solver,
+                            fallback=fallback)
     t, y, info = backend(problem)
     return build_result(problem, backend.name, t, y, info, requested=solver)
 
@@ -271,6 +289,15 @@ def _with_options(problem: SimulationProblem, opts: SolverOptions) -> Simulation
     return dataclasses.replace(problem, options=opts, dt=span / n_steps, n_steps=n_steps)
 
 
+def _first_failure_time(info, t) -> float:
+    """The first time a flagged adaptive run stopped (its first NaN-free end), else t1."""
+    fs = info.get("failed_step")
+    t = np.asarray(t, float)
+    if fs is None:
+        return float(t[-1])
+    return float(t[min(int(np.min(fs)), t.size - 1)]) if np.size(fs) else float(t[-1])
+
+
 def _as_status(info, batch_shape) -> np.ndarray:
     st = info.get("status", 0)
     if not batch_shape and isinstance(st, (int, np.integer)):
@@ -278,8 +305,66 @@ def _as_status(info, batch_shape) -> np.ndarray:
     return np.broadcast_to(np.asarray(st, dtype=np.int64), batch_shape).copy()
 
 
+#: the physical envelope of a run [rad]: a link whose error to its plan |q − q_d|, or a joint
+#: whose deflection |q − θ|, grows by more than this beyond its value at t0 has run away (a
+#: link a half turn off its plan, or a spring wound a half turn): status DIVERGED
+ENVELOPE_RAD = math.pi
+
+
+#: statuses the envelope check may override with DIVERGED (success, or an adaptive step that
+#: collapsed after the run had left the envelope)
+_ENVELOPE_OVERRIDES = (int(Status.SUCCESS), int(Status.MAX_STEPS), int(Status.STEP_UNDERFLOW))
+
+
+def _link_plan(problem: SimulationProblem, t) -> np.ndarray:
+    """The link plan q_d at the saved times, broadcastable to ``(N, *batch, n)``."""
+    n = problem.n_joints
+    rows = []
+    for tr in problem.trajectories:
+        link = getattr(tr, "link_reference", None)      # a motor reference: its link plan
+        r = np.asarray(link(t, 0) if link is not None else tr.evaluate(t, order=0))[0]
+        rows.append(r[..., None] if n == 1 else r)
+    if len(rows) == 1:
+        r = rows[0]
+        return r.reshape((t.size,) + (1,) * len(problem.batch_shape) + (n,))
+    return np.stack(rows, axis=1)                        # a batch of plans: (N, B, n)
+
+
+def _envelope(problem: SimulationProblem, t, x) -> tuple[np.ndarray, list[str], list]:
+    """Runs that left the envelope: ``(first bad saved index per run, -1 if none; messages;
+    times)``, over the flattened batch."""
+    n = problem.n_joints
+    q = x[..., :n]
+    errs = (("link error |q − q_d|", np.abs(q - _link_plan(problem, t))),
+            ("deflection |q − θ|", np.abs(q - x[..., 2 * n:3 * n])))
+    nb = int(np.prod(problem.batch_shape, dtype=int))
+    first = np.full(nb, -1, dtype=np.int64)
+    msgs: list[str] = [""] * nb
+    times: list = [None] * nb
+    for what, e in errs:
+        e = np.broadcast_to(e, x.shape[:-1] + (n,)).reshape(t.size, nb, n)
+        lim = ENVELOPE_RAD + e[0]
+        with np.errstate(invalid="ignore"):
+            bad = e > lim                               # NaN (a flagged failure): not bad
+        if not bad.any():
+            continue
+        for b in np.flatnonzero(bad.any(axis=(0, 2))):
+            k, j = np.argwhere(bad[:, b])[0]
+            if first[b] >= 0 and first[b] <= k:
+                continue
+            first[b] = k
+            times[b] = float(t[k])
+            joint = f"joint {j + 1}" if n > 1 else "the joint"
+            run = f"run {b}: " if problem.batch_shape else ""
+            msgs[b] = (f"{run}the loop diverged: {joint}'s {what} = {e[k, b, j]:.4g} rad "
+                       f"exceeds the envelope π rad (+ {e[0, b, j]:.3g} rad at t0) at "
+                       f"t={t[k]:.6g} s")
+    return first, msgs, times
+
+
 def build_result(problem: SimulationProblem, method: str, t, y, info, *,
-                 requested: str | None = None) -> SimulationResult:
+                 requested: str | None = None, fallback: str | None = None
+                 ) -> SimulationResult:
     """The :class:`SimulationResult` of a backend's ``(t, y, info)``.
 
     The derived histories (u, τ, s, errors, reference, disturbance) are computed from the
@@ -301,9 +386,39 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
     failed = (np.zeros(problem.batch_shape, dtype=bool) if failed_step is None
               else np.asarray(failed_step) <= problem.n_steps)
     if failed_step is not None:
-        status = np.where(failed & (status == 0), int(Status.OUT_OF_BOUND), status)
+        status = np.where(failed & (status == 0), int(Status.DIVERGED), status)
     nx = 4 * n
     t = np.asarray(t, float)
+    # the physical envelope, checked once here whatever the backend: a run that left it is
+    # DIVERGED (its arrays NaN from the first sample outside, like every flagged failure)
+    first, env_msgs, env_times = _envelope(problem, t, y[..., :nx])
+    if np.any(first >= 0):
+        flat = status.reshape(-1)
+        # a step collapse after the run left the envelope is a runaway too
+        runs = [b for b in np.flatnonzero(first >= 0) if flat[b] in _ENVELOPE_OVERRIDES]
+        if runs and problem.on_failure != "flag":
+            b = runs[0]
+            msg = env_msgs[b] + (f"; {fallback}" if fallback else "")
+            raise SimulationDivergedError(
+                f"{msg}; check the gains against the plant (a robustness margin), or pass "
+                "on_failure='flag' to get the result", time=env_times[b],
+                quantity="link envelope")
+        if runs:
+            y = np.array(y)                             # never NaN a backend's buffer
+            owned = True
+            yb = y.reshape(t.size, -1, y.shape[-1])
+            fl = failed.reshape(-1).copy()
+            for b in runs:
+                yb[first[b]:, b] = np.nan
+                flat[b] = int(Status.DIVERGED)
+                fl[b] = True
+            failed = fl.reshape(problem.batch_shape)
+            status = flat.reshape(status.shape)
+            if message is None or status.size == 1:
+                bad = np.flatnonzero(status.ravel() != 0)
+                message = (env_msgs[runs[0]] if status.size == 1 else
+                           f"{bad.size} of {status.size} runs failed; first: "
+                           f"{env_msgs[runs[0]]}")
     x = y[..., :nx]
     z = y[..., nx:]
     if message is None:
@@ -311,8 +426,13 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
         message = (STATUS_MESSAGES[Status.SUCCESS] if not bad.size else
                    f"{bad.size} of {status.size} runs failed: "
                    f"{STATUS_MESSAGES.get(Status(int(status.ravel()[bad[0]])), 'failure')}")
+    if problem.on_failure != "flag" and np.any(status != 0):
+        raise SimulationDivergedError(message + (f" ({fallback})" if fallback else ""))
+    if fallback:
+        message = f"{message} (fallback: {fallback})"
+        info = {**info, "fallback": fallback}
     # built on first access of result.metadata (the arguments are not modified afterwards)
-    md = functools.partial(_metadata, problem, method, requested, info, failed)
+    md = functools.partial(_metadata, problem, method, requested, info, failed, fallback)
 
     if aux_lazy is None:                # eager: everything now (a failure raises here)
         ref_part = _reference_part(problem, t, x, failed)
@@ -338,7 +458,8 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
     if not (owned and z.shape[-1] == 0):
         x = x.copy()    # the backend's buffer is shared or holds z too: x gets its own copy
     return SimulationResult(t=t, x=x, z=z.copy(), metadata=md, status=status,
-                            message=message, n_joints=n, lazy=lazy, **derived)
+                            message=message, n_joints=n, lazy=lazy, fallback=fallback,
+                            **derived)
 
 
 #: the derived histories that need the control law (the rest needs the plan only)
@@ -416,7 +537,8 @@ def _as_dict(obj) -> dict[str, Any]:
     return d
 
 
-def _metadata(problem: SimulationProblem, method, requested, info, failed) -> dict[str, Any]:
+def _metadata(problem: SimulationProblem, method, requested, info, failed,
+              fallback=None) -> dict[str, Any]:
     single = isinstance(problem.model, FlexibleJoint)
     ctrl_md = [_as_dict(c) for c in problem.controllers]
     dist_md = [q.to_dict() for q in problem.disturbances]
@@ -463,6 +585,8 @@ def _metadata(problem: SimulationProblem, method, requested, info, failed) -> di
         "integrator_stats": info,
         "on_failure": problem.on_failure,
         "failed": failed.tolist(),
+        "fallback": fallback,
+        "envelope_rad": ENVELOPE_RAD,
     }
     if method == "scipy":
         md["scipy_method"] = problem.options.scipy_method

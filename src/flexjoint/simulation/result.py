@@ -31,7 +31,10 @@ class Status(IntEnum):
 
     SUCCESS = 0
     NONFINITE = 1
-    OUT_OF_BOUND = 2
+    #: the loop ran away: a state past ``max_abs_state`` (the kernels' own bound), or the link
+    #: left its physical envelope around the plan (:data:`flexjoint.simulation.driver.
+    #: ENVELOPE_RAD`); the message names the joint, the time and the bound
+    DIVERGED = 2
     MAX_STEPS = 3
     STEP_UNDERFLOW = 4
     SOLVER_FAILED = 5
@@ -40,7 +43,7 @@ class Status(IntEnum):
 STATUS_MESSAGES = {
     Status.SUCCESS: "the integration reached the end of t_span",
     Status.NONFINITE: "a state, the control or the torque became non-finite",
-    Status.OUT_OF_BOUND: "a state exceeded max_abs_state (the loop diverged)",
+    Status.DIVERGED: "the loop diverged (a state left its bound)",
     Status.MAX_STEPS: "the adaptive step budget (max_steps) was exhausted",
     Status.STEP_UNDERFLOW: "the adaptive step size underflowed",
     Status.SOLVER_FAILED: "the solver reported a failure",
@@ -87,7 +90,13 @@ class SimulationResult:
     status : ndarray of int, shape batch
         :class:`Status` of every run (0 = success).
     message : str
-        What happened (the first failure's message, or success).
+        What happened (the first failure's message, or success; it also names an
+        integrator fallback).
+    fallback : str or None
+        ``solver="auto"`` only: why the chosen adaptive backend stopped and with which
+        fixed-step backend the driver re-ran the problem (None: no fallback). A fallback is
+        not a failure (the status says how the re-run ended) but it is never silent: it is
+        here, in :attr:`message` and in ``metadata["fallback"]``.
     signals : dict of str -> ndarray
         Controller-specific signals (``"s"`` is also :attr:`s`).
     n_joints : int
@@ -97,7 +106,7 @@ class SimulationResult:
     def __init__(self, t, x, z, u=None, tau=None, s=None, e1=None, e2=None, E=None,
                  reference=None, disturbance=None, metadata=None, status=None,
                  message: str = STATUS_MESSAGES[Status.SUCCESS], signals=None,
-                 n_joints: int = 1, *, lazy=None):
+                 n_joints: int = 1, *, lazy=None, fallback: str | None = None):
         """``lazy``: a callable ``lazy(name) -> dict`` returning (at least) the derived
         array ``name`` of ``_LAZY`` that was not given, called on its first access; results
         are kept, so each group is computed once."""
@@ -120,6 +129,7 @@ class SimulationResult:
         d["status"] = np.array(0) if status is None else status
         d["message"] = message
         d["n_joints"] = n_joints
+        d["fallback"] = fallback
         d["_data"] = data
         d["_lazy"] = lazy
 
@@ -218,6 +228,11 @@ class SimulationResult:
         """True when every run reached the end of ``t_span``."""
         return bool(np.all(np.asarray(self.status) == Status.SUCCESS))
 
+    @property
+    def diverged(self) -> np.ndarray:
+        """Runs whose loop ran away (:attr:`Status.DIVERGED`), shape ``batch_shape``."""
+        return np.asarray(self.status) == Status.DIVERGED
+
     _PER_JOINT = ("u", "tau", "s", "e1", "e2", "E")
 
     def per_joint(self, name: str) -> np.ndarray:
@@ -287,14 +302,14 @@ class SimulationResult:
                          else self.disturbance), metadata=md,
             status=np.asarray(self.status)[index] if np.ndim(self.status) else self.status,
             message=self.message, n_joints=self.n_joints,
-            signals={k: v[:, index] for k, v in self.signals.items()},
+            signals={k: v[:, index] for k, v in self.signals.items()}, fallback=self.fallback,
         )
 
     def to_dict(self, *, arrays: bool = True) -> dict[str, Any]:
         """JSON-friendly dict (``arrays=False`` keeps only the metadata)."""
         d: dict[str, Any] = {"metadata": self.metadata, "success": self.success,
                              "status": np.asarray(self.status).tolist(),
-                             "message": self.message}
+                             "message": self.message, "fallback": self.fallback}
         if arrays:
             d.update({
                 "t_s": self.t.tolist(), "x": self.x.tolist(), "z": self.z.tolist(),
@@ -330,5 +345,5 @@ class SimulationResult:
             extra = {}
             if "status" in f.files:
                 extra = {"status": f["status"], "message": str(f["message"]),
-                         "n_joints": int(f["n_joints"])}
+                         "n_joints": int(f["n_joints"]), "fallback": md.get("fallback")}
         return cls(**data, metadata=md, **extra)

@@ -55,9 +55,11 @@ _PER_JOINT = tuple(k for k in ARM_SWEEP_OPTIONS if k.startswith(("move.start_deg
 _ARM_ALIASES = {"simulation.x0": "simulation.initial_condition",
                 "move.plan_family": "move.plan"}
 
-#: per-run result columns (SI units; reduced over the joints)
+#: per-run result columns (SI units; reduced over the joints); ``fallback`` is 1 where
+#: ``solver="auto"`` re-ran the run with the fixed step (its adaptive step collapsed), and a
+#: run that diverged (status DIVERGED, or any failure) has ``diverged`` set and no metrics
 ARM_METRIC_COLUMNS = ("residual_vibration_rad", "convergence_time_s", "peak_motor_torque_Nm",
-                      "saturated", "diverged")
+                      "saturated", "fallback", "diverged")
 
 
 def _joints_of(robot: str) -> int:
@@ -133,6 +135,7 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
         except SimulationDivergedError:
             failed[i] = True
             continue
+        out["fallback"][i] = float(m["fallback"] is not None)
         if not m["success"] or not math.isfinite(m["residual_vibration_rad"]):
             failed[i] = True
             continue

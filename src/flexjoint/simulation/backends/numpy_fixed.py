@@ -55,7 +55,7 @@ class FailureGuard:
             out[late] = np.nan
             info["failed_step"] = self.failed_step
             info["status"] = np.where(self.failed_step <= self.problem.n_steps,
-                                      int(Status.OUT_OF_BOUND), int(Status.SUCCESS))
+                                      int(Status.DIVERGED), int(Status.SUCCESS))
         return info
 
 
