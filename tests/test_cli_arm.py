@@ -27,7 +27,7 @@ def test_arm_info_planar2_json(capsys):
     assert rc == 0, err
     data = json.loads(out)
     for key in ("robot", "joints", "mass_matrix", "gravity_torque_Nm", "static_motor_angles_deg",
-                "mode_frequencies_hz"):
+                "held_motor_mode_frequencies_hz"):
         assert key in data
     assert data["robot"] == "planar2" and data["joints"] == 2
     from flexjoint.analysis.modes import held_motor_modes
@@ -39,16 +39,16 @@ def test_arm_info_planar2_json(capsys):
     assert np.allclose(data["gravity_torque_Nm"], arm.gravity(q), atol=1e-13, rtol=0)
     assert np.allclose(np.radians(data["static_motor_angles_deg"]),
                        q + arm.gravity(q) / arm.K, atol=1e-13, rtol=0)
-    f = data["mode_frequencies_hz"]
+    f = data["held_motor_mode_frequencies_hz"]
     assert f == sorted(f)
     assert np.allclose(f, held_motor_modes(arm, q).frequencies_hz, rtol=1e-14)
     # the loop's link modes are eigenvalues of the finite-difference closed loop
     from flexjoint.analysis.arm_vibration import closed_loop_modes
 
     cl = closed_loop_modes(arm, q, "pd-feedforward").frequencies_hz
-    for fk in data["pd_feedforward_link_modes_hz"]:
+    for fk in data["loop_mode_frequencies_hz"]:
         assert np.min(np.abs(cl - fk)) < 1e-6 * fk
-    assert np.all(np.asarray(data["pd_feedforward_link_modes_hz"]) < np.asarray(f))
+    assert np.all(np.asarray(data["loop_mode_frequencies_hz"]) < np.asarray(f))
 
 
 @pytest.mark.parametrize("robot,n", [("ur5", 6), ("panda", 7)])
@@ -56,8 +56,48 @@ def test_arm_info_urdf_robots(capsys, robot, n):
     rc, out, err = _run(capsys, "arm", "info", "--robot", robot, "--json")
     assert rc == 0, err
     data = json.loads(out)
-    assert data["joints"] == n and len(data["mode_frequencies_hz"]) == n
-    assert all(v is None or v > 0 for v in data["mode_frequencies_hz"])
+    assert data["joints"] == n and len(data["held_motor_mode_frequencies_hz"]) == n
+    assert all(v is None or v > 0 for v in data["held_motor_mode_frequencies_hz"])
+
+
+def test_arm_info_names_loop_gains_and_zeroes_rounding(capsys):
+    rc, out, err = _run(capsys, "arm", "info", "--robot", "ur5", "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
+    from flexjoint.models.arm import ElasticJointArm
+
+    arm = ElasticJointArm.from_robot("ur5")
+    g = arm.gravity(np.zeros(6))
+    # rounding residue (|g| <= 1e-12 max|g|) prints as exactly 0, the rest unchanged
+    small = np.abs(g) <= 1e-12 * np.abs(g).max()
+    assert small.any() and np.any(g[small] != 0.0)     # the raw values are not exactly 0
+    assert all(data["gravity_torque_Nm"][i] == 0.0 for i in np.flatnonzero(small))
+    assert np.allclose(np.asarray(data["gravity_torque_Nm"])[~small], g[~small], rtol=1e-15)
+    M = np.asarray(data["mass_matrix"])
+    Mraw = arm.links.mass_matrix(np.zeros(6))
+    tiny = np.abs(Mraw) <= 1e-12 * np.abs(Mraw).max()
+    assert np.all(M[tiny] == 0.0) and np.allclose(M[~tiny], Mraw[~tiny], rtol=1e-15)
+    pd = MotorPDFeedforward.for_arm(arm)
+    gains = data["loop_gains"]
+    assert gains["pd-feedforward"]["kp_Nm_per_rad"] == pd.kp.tolist()
+    assert gains["pd-feedforward"]["kd_Nms_per_rad"] == pd.kd.tolist()
+    assert gains["fixed-time"]["xi"] == 0.35
+    assert data["loop"] == "pd-feedforward"
+    z = data["loop_mode_damping_ratio"]
+    assert len(z) == 6 and all(0.0 <= v < 1.0 for v in z)
+    assert "mode_frequencies_hz" not in data and "pd_feedforward_link_damping" not in data
+
+
+def test_arm_info_default_pose_is_inside_the_limits(capsys):
+    rc, out, err = _run(capsys, "arm", "info", "--robot", "panda", "--json")
+    assert rc == 0, err
+    q = np.radians(json.loads(out)["q_deg"])
+    from flexjoint.models.arm import ElasticJointArm
+
+    links = ElasticJointArm.from_robot("panda").links
+    assert np.all(q >= links.lower_limits) and np.all(q <= links.upper_limits)
+    assert q[3] == links.upper_limits[3]    # joint 4: 0 is outside [-176, -4] deg
 
 
 def test_arm_info_text(capsys):
@@ -101,7 +141,8 @@ def test_arm_info_urdf_with_options(capsys, tmp_path):
     assert rc == 0, err
     ref = _run(capsys, "arm", "info", "--q", "30", "-45", "--json")[1]
     got, want = json.loads(out), json.loads(ref)
-    assert np.allclose(got["mode_frequencies_hz"], want["mode_frequencies_hz"], rtol=1e-12)
+    assert np.allclose(got["held_motor_mode_frequencies_hz"],
+                       want["held_motor_mode_frequencies_hz"], rtol=1e-12)
     assert math.isclose(got["gravity_torque_Nm"][0], want["gravity_torque_Nm"][0], rel_tol=1e-12)
 
 

@@ -49,7 +49,8 @@ def register(subparsers) -> None:
                     "and in the pd-feedforward motor PD loop.")
     _robot_options(info)
     info.add_argument("--q", nargs="+", type=finite_float, default=None, metavar="DEG",
-                      help="link angles in degrees, one per joint (default: all 0)")
+                      help="link angles in degrees, one per joint (default: all 0, moved "
+                           "inside the URDF joint limits)")
     info.add_argument("--json", action="store_true", help="print machine-readable JSON")
     info.set_defaults(handler=_guarded(_info_impl))
     _register_track(sub)
@@ -58,7 +59,7 @@ def register(subparsers) -> None:
 
 
 def _robot_options(p) -> None:
-    p.add_argument("--robot", default="planar2", metavar="{planar2,ur5,panda,PATH.urdf,PATH.toml}",
+    p.add_argument("--robot", default=None, metavar="{planar2,ur5,panda,PATH.urdf,PATH.toml}",
                    help="built-in robot, URDF file, or TOML file of per-joint parameters "
                         "(default planar2)")
     p.add_argument("--stiffness", nargs="+", type=positive_float, default=None,
@@ -67,6 +68,8 @@ def _robot_options(p) -> None:
     p.add_argument("--motor-inertia", nargs="+", type=positive_float, default=None,
                    metavar="KGM2", help="motor inertia B reflected to the link side per joint "
                                         "in kg m^2 (overrides the defaults)")
+    p.add_argument("--allow-outside-limits", action="store_true",
+                   help="accept poses outside the URDF joint limits (refused by default)")
 
 
 def _no_subcommand(args) -> int:
@@ -83,7 +86,7 @@ def _load_arm(args):
     if args.motor_inertia is not None:
         overrides["B"] = args.motor_inertia
     try:
-        return ElasticJointArm.from_robot(args.robot, **overrides)
+        return ElasticJointArm.from_robot(args.robot or "planar2", **overrides)
     except InvalidParameterError as exc:
         msg = str(exc)
         for key, opt in (("K ", "--stiffness "), ("B ", "--motor-inertia ")):
@@ -116,17 +119,22 @@ def _info_impl(args) -> int:
 
     arm = _load_arm(args)
     n = arm.n_joints
-    if args.q is None:
-        q_deg = np.zeros(n)
+    if args.q is None:   # all 0, moved inside the URDF joint limits (panda's joint 4)
+        from flexjoint.models.arm import joint_limits
+
+        lim = joint_limits(arm)
+        q0 = np.zeros(n) if lim is None else np.clip(np.zeros(n), *lim)
+        q_deg = np.degrees(q0)
     else:
         if len(args.q) != n:
             raise InvalidParameterError(
                 f"--q has {len(args.q)} values, expected {n} (one per joint of {arm.name})")
         q_deg = np.array(args.q, dtype=float)
     q = np.radians(q_deg)
-    M = arm.links.mass_matrix(q)
-    g = arm.gravity(q)
-    theta = arm.static_motor_angle(q)
+    _check_limits(args, arm, q, "--q")
+    M = _zero_small(arm.links.mass_matrix(q))
+    g = _zero_small(arm.gravity(q))
+    theta = _zero_small(arm.static_motor_angle(q))
     modes = held_motor_modes(arm, q)
     out = {
         "robot": arm.name,
@@ -135,18 +143,20 @@ def _info_impl(args) -> int:
         "mass_matrix": [[float(v) for v in row] for row in M],
         "gravity_torque_Nm": [float(v) for v in g],
         "static_motor_angles_deg": [float(math.degrees(v)) for v in theta],
-        "mode_frequencies_hz": [None if not np.isfinite(f) else float(f)
-                                for f in modes.frequencies_hz],
+        "held_motor_mode_frequencies_hz": [None if not np.isfinite(f) else float(f)
+                                           for f in modes.frequencies_hz],
         "stiffness_Nm_per_rad": [float(v) for v in arm.K],
         "motor_inertia_kgm2": [float(v) for v in arm.B],
         "stable": modes.stable,
+        "loop_gains": _loop_gains_json(arm),
     }
     if modes.stable:
         from flexjoint.analysis.arm_vibration import loop_link_modes
 
         lf, lz = loop_link_modes(arm, q, "pd-feedforward")
-        out["pd_feedforward_link_modes_hz"] = [float(v) for v in lf]
-        out["pd_feedforward_link_damping"] = [float(v) for v in lz]
+        out["loop"] = "pd-feedforward"   # the link modes in its motor PD loop
+        out["loop_mode_frequencies_hz"] = [float(v) for v in lf]
+        out["loop_mode_damping_ratio"] = [float(v) for v in _zero_small(lz, 1.0)]
     if args.json:
         emit_json(out)
         return EXIT_OK
@@ -158,17 +168,54 @@ def _info_impl(args) -> int:
     print("gravity torque g(q) [N m]:        " + ", ".join(f"{v:.6g}" for v in g))
     print("static motor angles [deg]:         "
           + ", ".join(f"{math.degrees(v):.6g}" for v in theta))
-    freqs = ", ".join("unstable" if f is None else f"{f:.6g}" for f in out["mode_frequencies_hz"])
+    freqs = ", ".join("unstable" if f is None else f"{f:.6g}"
+                      for f in out["held_motor_mode_frequencies_hz"])
     print(f"held-motor mode frequencies [Hz]:  {freqs}")
-    if "pd_feedforward_link_modes_hz" in out:
+    if "loop_mode_frequencies_hz" in out:
         print("link modes in the pd-feedforward loop [Hz]: "
-              + ", ".join(f"{f:.6g}" for f in out["pd_feedforward_link_modes_hz"])
+              + ", ".join(f"{f:.6g}" for f in out["loop_mode_frequencies_hz"])
               + " (damping ratios "
-              + ", ".join(f"{z:.3g}" for z in out["pd_feedforward_link_damping"]) + ")")
+              + ", ".join(f"{z:.3g}" for z in out["loop_mode_damping_ratio"])
+              + ")")
+    pd = out["loop_gains"]["pd-feedforward"]
+    print("pd-feedforward motor PD gains:      kp [N m/rad] "
+          + ", ".join(f"{v:.4g}" for v in pd["kp_Nm_per_rad"]) + "; kd [N m s/rad] "
+          + ", ".join(f"{v:.4g}" for v in pd["kd_Nms_per_rad"]))
+    ft = out["loop_gains"]["fixed-time"]
+    print("fixed-time NTSMC gains (every joint): "
+          + ", ".join(f"{k} = {v}" for k, v in ft.items()))
     if not modes.stable:
         print("warning: K + dg/dq is not positive definite at this pose: the links are not "
               "held in a stable equilibrium by the motors", file=sys.stderr)
     return EXIT_OK
+
+
+def _zero_small(values, scale=None, rel: float = 1e-12) -> np.ndarray:
+    """``values`` with entries below ``rel`` times their scale (default: the largest
+    magnitude) set to 0: rounding residue such as 1.7e-30 N m prints as 0."""
+    arr = np.array(values, dtype=float)
+    finite = np.isfinite(arr)
+    if scale is None:
+        scale = float(np.abs(arr[finite]).max()) if finite.any() else 0.0
+    arr[finite & (np.abs(arr) <= rel * scale)] = 0.0
+    return arr
+
+
+def _loop_gains_json(arm) -> dict:
+    """The loop gains ``arm track``/``arm compare`` use on this arm, per controller."""
+    import warnings
+
+    import flexjoint as fj
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
+
+    pd = MotorPDFeedforward.for_arm(arm)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # the paper's gains' doubtful-setting warning
+        ft = fj.FixedTimeNTSMC(xi=0.35).gains()
+    return {"pd-feedforward": {"kp_Nm_per_rad": [float(v) for v in pd.kp],
+                               "kd_Nms_per_rad": [float(v) for v in pd.kd]},
+            "fixed-time": {k: (float(v) if isinstance(v, (int, float)) else v)
+                           for k, v in ft.items()}}
 
 
 # ------------------------------------------------------------------------------ arm track
@@ -261,15 +308,15 @@ def _apply_arm_config(args, keys, list_keys) -> None:
     from pathlib import Path
 
     from flexjoint.errors import reject_unknown
+    from flexjoint.models.links import read_text_file
 
     args.arm_table = None
     if args.config is None:
         return
     path = Path(args.config)
+    text = read_text_file(path, f"--config {str(path)!r}")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InvalidParameterError(f"--config {str(path)!r} not found") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidParameterError(f"--config {str(path)!r} is not valid TOML: {exc}") from None
     reject_unknown(data, (*keys, "arm"), context=f"--config {str(path)!r}")
@@ -278,14 +325,63 @@ def _apply_arm_config(args, keys, list_keys) -> None:
         if key == "arm":
             continue
         attr = dest.get(key, key)
-        if getattr(args, attr, None) is None or (attr == "robot" and args.robot == "planar2"):
-            if key in list_keys and not isinstance(value, list):
-                value = [value]
+        value = _config_value(path, key, value, key in list_keys)
+        if getattr(args, attr, None) is None:   # an explicit option always wins
             setattr(args, attr, value)
     arm = data.get("arm")
     if arm is not None and not isinstance(arm, dict):
         raise InvalidParameterError(f"--config {str(path)!r}: [arm] must be a table")
     args.arm_table = arm
+
+
+#: type of each --config key: "num" finite number, "pos" number > 0, "int" integer >= 0,
+#: "str" string; list keys take one such value or a list of them
+_CONFIG_TYPES = {"robot": "str", "start_deg": "num", "goal_deg": "num", "tf": "pos",
+                 "plan": "str", "feedforward": "str", "controller": "str", "torque_limit": "pos",
+                 "damping": "num", "duration": "pos", "x0": "str", "planners": "str",
+                 "seed": "int", "settle": "pos", "stiffness_band": "pos",
+                 "payload_scale": "pos"}
+_CONFIG_CHOICES = {"plan": _PLANS, "feedforward": _FEEDFORWARD, "controller": _CONTROLLERS,
+                   "x0": _X0}
+_CONFIG_PAIRS = ("stiffness_band",)
+_TYPE_WORDS = {"num": "a finite number", "pos": "a number > 0", "int": "an integer >= 0",
+               "str": "a string"}
+
+
+def _config_value(path, key: str, value, is_list: bool):
+    """One ``--config`` value checked against its type (no coercion: ``true``, ``"1.5"`` are
+    refused where a number is meant) and returned in the form argparse would give."""
+    kind = _CONFIG_TYPES.get(key, "str")
+    where = f"--config {str(path)!r}: {key}"
+    pair = key in _CONFIG_PAIRS
+    items = value if isinstance(value, list) else [value]
+    if isinstance(value, list) and not (is_list or pair):
+        raise InvalidParameterError(f"{where} must be {_TYPE_WORDS[kind]}, got the list "
+                                    f"{value!r}")
+    if pair and len(items) != 2:
+        raise InvalidParameterError(f"{where} must be a list of two numbers [LOW, HIGH], got "
+                                    f"{value!r}")
+    if is_list and not items:
+        raise InvalidParameterError(f"{where} must not be empty")
+    for v in items:
+        ok = {"str": isinstance(v, str),
+              "int": isinstance(v, int) and not isinstance(v, bool) and v >= 0,
+              "num": isinstance(v, (int, float)) and not isinstance(v, bool)
+              and math.isfinite(v),
+              "pos": isinstance(v, (int, float)) and not isinstance(v, bool)
+              and math.isfinite(v) and v > 0}[kind]
+        if not ok:
+            many = " (each value)" if isinstance(value, list) else ""
+            raise InvalidParameterError(f"{where}{many} must be {_TYPE_WORDS[kind]}, got "
+                                        f"{v!r}")
+        if key in _CONFIG_CHOICES and v.strip().lower() not in _CONFIG_CHOICES[key]:
+            raise InvalidParameterError(f"{where} = {v!r} is not one of "
+                                        f"{', '.join(_CONFIG_CHOICES[key])}")
+    if kind == "str" and key in _CONFIG_CHOICES:
+        items = [v.strip().lower() for v in items]
+    if kind in ("num", "pos"):
+        items = [float(v) for v in items]
+    return items if (is_list or pair) else items[0]
 
 
 def _apply_track_config(args) -> None:
@@ -320,7 +416,28 @@ def _arm_and_move(args, arm):
     goal = np.radians(_joint_values("--goal", args.goal, n, arm.name))
     start = (np.zeros(n) if args.start is None
              else np.radians(_joint_values("--start", args.start, n, arm.name)))
+    _check_limits(args, arm, start, "--start" + (" (default all 0)" if args.start is None
+                                                  else ""))
+    _check_limits(args, arm, goal, "--goal")
     return arm, start, goal
+
+
+def _check_limits(args, arm, q, option: str) -> None:
+    """A pose outside the URDF joint limits is refused unless --allow-outside-limits."""
+    if getattr(args, "allow_outside_limits", False):
+        return
+    from flexjoint.models.arm import check_joint_limits
+
+    opt, _, rest = option.partition(" ")
+    try:
+        check_joint_limits(arm, q, name=opt, degrees=True,
+                           hint="pass a pose inside them or --allow-outside-limits")
+    except InvalidParameterError as exc:
+        if rest:
+            msg = str(exc)
+            head, _, tail = msg.partition(" is outside")
+            raise InvalidParameterError(f"{head} {rest} is outside{tail}") from None
+        raise
 
 
 def _track_impl(args) -> int:

@@ -35,7 +35,7 @@ from flexjoint.models.links import LinkDynamics, Planar2Links, SingleLink, URDFL
 from flexjoint.models.plant import Plant
 
 __all__ = ["Plant", "ElasticJointArm", "BUILTIN_ROBOTS", "robot_data_dir", "PER_JOINT_OPTIONS",
-           "perturbed_arm"]
+           "perturbed_arm", "joint_limits", "check_joint_limits"]
 
 #: names accepted by :meth:`ElasticJointArm.from_robot`
 BUILTIN_ROBOTS = ("planar2", "ur5", "panda")
@@ -295,11 +295,12 @@ class ElasticJointArm:
         A relative ``urdf`` path is taken relative to the TOML file. Unknown keys are rejected
         by name; ``overrides`` win over the file.
         """
+        from flexjoint.models.links import read_text_file
+
         p = Path(path)
+        text = read_text_file(p, f"arm file {str(p)!r}")
         try:
-            data = tomllib.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InvalidParameterError(f"arm file {str(p)!r} not found") from None
+            data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise InvalidParameterError(f"arm file {str(p)!r} is not valid TOML: {exc}") from None
         reject_unknown(data, ("robot", "urdf", "name", *PER_JOINT_OPTIONS),
@@ -308,6 +309,16 @@ class ElasticJointArm:
             raise InvalidParameterError(
                 f"arm file {str(p)!r} must set exactly one of robot = \"planar2|ur5|panda\" or "
                 "urdf = \"path.urdf\"")
+        for key in ("robot", "urdf", "name"):
+            if key in data and not isinstance(data[key], str):
+                raise InvalidParameterError(
+                    f"arm file {str(p)!r}: {key} must be a string, got {data[key]!r}")
+        if "robot" in data and data["robot"].lower() not in BUILTIN_ROBOTS:
+            # a TOML naming a TOML (itself, or a cycle) would recurse without end
+            raise InvalidParameterError(
+                f"arm file {str(p)!r}: robot = {data['robot']!r} is not a built-in robot "
+                f"({', '.join(BUILTIN_ROBOTS)}); for a URDF write urdf = \"path.urdf\" (an arm "
+                "file cannot name another arm file)")
         values = {k: v for k, v in data.items() if k in PER_JOINT_OPTIONS}
         values.update(overrides)
         name = data.get("name")
@@ -394,6 +405,39 @@ def perturbed_arm(arm: ElasticJointArm, *, stiffness_scale: float = 1.0,
         links = scale(ps)
     tags = [t for t, v in ((f"K×{ks:g}", ks), (f"payload×{ps:g}", ps)) if v != 1.0]
     return arm.replace(links=links, K=arm.K * ks, name=f"{arm.name}[{', '.join(tags)}]")
+
+
+def joint_limits(arm) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(lower, upper)`` position limits [rad] of the arm's joints, or ``None`` (no limits:
+    the closed-form links). URDF ``continuous`` joints have ±1e3 rad."""
+    lo = getattr(arm.links, "lower_limits", None)
+    hi = getattr(arm.links, "upper_limits", None)
+    if lo is None or hi is None:
+        return None
+    return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+
+
+def check_joint_limits(arm, q, *, name: str = "q", degrees: bool = False,
+                       hint: str = "pass a pose inside them") -> None:
+    """Raise :class:`InvalidParameterError` if a link angle of ``q`` [rad] is outside the
+    arm's joint limits (URDF ``<limit lower upper>``); the message names the joint, the
+    value and the limits (in degrees if ``degrees``), and ends with ``hint``."""
+    lim = joint_limits(arm)
+    if lim is None:
+        return
+    q = np.asarray(q, dtype=float).reshape(-1)
+    lo, hi = lim
+    tol = 1e-9
+    bad = np.flatnonzero((q < lo - tol) | (q > hi + tol))
+    if bad.size == 0:
+        return
+    j = int(bad[0])
+    names = getattr(arm.links, "joint_names", None)
+    label = f"joint {j + 1}" + (f" ({names[j]})" if names else "")
+    conv, unit = (math.degrees, "deg") if degrees else (float, "rad")
+    raise InvalidParameterError(
+        f"{name}[{j + 1}] = {conv(q[j]):.6g} {unit} is outside {label}'s limits "
+        f"[{conv(lo[j]):.6g}, {conv(hi[j]):.6g}] {unit}; {hint}")
 
 
 def _builtin_table() -> dict[str, dict[str, Any]]:

@@ -446,11 +446,47 @@ class SingleLink(_ClosedFormMixin):
 
 
 # ------------------------------------------------------------------------------------ URDF
-_SUPPORTED_JOINTS = ("revolute", "continuous", "prismatic")
+_SUPPORTED_JOINTS = ("revolute", "continuous")
 
 
 def _urdf_error(path, message: str) -> InvalidParameterError:
     return InvalidParameterError(f"URDF {str(path)!r}: {message}")
+
+
+def read_text_file(path, what: str) -> str:
+    """The UTF-8 text of a regular file, or a one-line :class:`InvalidParameterError`.
+
+    ``what`` names the file in the message (e.g. ``"URDF 'x.urdf'"``). A FIFO, device or
+    folder is refused before it is opened (reading a FIFO would block forever); bytes that
+    are not UTF-8 are reported with their position.
+    """
+    p = Path(path)
+    try:
+        if not p.exists():
+            raise InvalidParameterError(f"{what}: file not found; pass an existing file")
+        if not p.is_file():
+            kind = "a folder" if p.is_dir() else "not a regular file (a FIFO, socket or device)"
+            raise InvalidParameterError(f"{what} is {kind}; pass a regular file")
+        data = p.read_bytes()
+    except OSError as exc:
+        raise InvalidParameterError(f"{what} cannot be read ({exc.strerror or exc})") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InvalidParameterError(
+            f"{what} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
+            "save it as UTF-8") from None
+
+
+def _finite_numbers(text, count: int):
+    """``count`` finite floats from a space-separated attribute, or ``None``."""
+    try:
+        vals = [float(v) for v in str(text).split()]
+    except ValueError:
+        return None
+    if len(vals) != count or not all(math.isfinite(v) for v in vals):
+        return None
+    return vals
 
 
 def load_urdf_text(path) -> tuple[str, list[str]]:
@@ -462,12 +498,7 @@ def load_urdf_text(path) -> tuple[str, list[str]]:
     and the element.
     """
     p = Path(path)
-    try:
-        raw = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise _urdf_error(p, "file not found; pass an existing .urdf file") from None
-    except OSError as exc:
-        raise _urdf_error(p, f"cannot be read ({exc.strerror or exc})") from None
+    raw = read_text_file(p, f"URDF {str(p)!r}")
     try:
         root = ET.fromstring(raw)
     except ET.ParseError as exc:
@@ -498,12 +529,25 @@ def load_urdf_text(path) -> tuple[str, list[str]]:
             inertia = inertial.find("inertia")
             if inertia is None:
                 raise _urdf_error(p, f"<link name={name!r}>: <inertial> has no <inertia>")
+            vals = {}
             for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
                 try:
-                    float(inertia.get(key, "0"))
+                    vals[key] = float(inertia.get(key, "0"))
                 except ValueError:
+                    vals[key] = float("nan")
+                if not math.isfinite(vals[key]):
                     raise _urdf_error(p, f"<link name={name!r}>: <inertia {key}="
-                                         f"{inertia.get(key)!r}> is not a number") from None
+                                         f"{inertia.get(key)!r}> is not a finite number; "
+                                         "give a finite value in kg m^2") from None
+            tensor = np.array([[vals["ixx"], vals["ixy"], vals["ixz"]],
+                               [vals["ixy"], vals["iyy"], vals["iyz"]],
+                               [vals["ixz"], vals["iyz"], vals["izz"]]])
+            lam = np.linalg.eigvalsh(tensor)
+            scale = max(float(np.abs(tensor).max()), 1e-300)
+            if lam[0] < -1e-12 * scale:
+                raise _urdf_error(p, f"<link name={name!r}>: <inertia> is not positive "
+                                     f"semi-definite (principal moment {lam[0]:.3g} kg m^2 < 0); "
+                                     "give a physical rotational inertia")
     if not links:
         raise _urdf_error(p, "has no <link> element")
     actuated = []
@@ -520,9 +564,20 @@ def load_urdf_text(path) -> tuple[str, list[str]]:
                                      "name a <link> of the file")
         if jtype == "fixed":
             continue
+        if jtype == "prismatic":
+            raise _urdf_error(p, f"<joint name={name!r} type='prismatic'>: prismatic joints "
+                                 "are not supported (angles are revolute, in degrees on the "
+                                 "command line); make it fixed or revolute")
         if jtype not in _SUPPORTED_JOINTS:
             raise _urdf_error(p, f"<joint name={name!r} type={jtype!r}>: only revolute, "
-                                 "continuous, prismatic and fixed joints are supported")
+                                 "continuous and fixed joints are supported")
+        axis_el = el.find("axis")
+        if axis_el is not None:
+            axis = _finite_numbers(axis_el.get("xyz", "1 0 0"), 3)
+            if axis is None or math.hypot(*axis) < 1e-12:
+                raise _urdf_error(p, f"<joint name={name!r}>: <axis xyz="
+                                     f"{axis_el.get('xyz')!r}> must be three finite numbers, "
+                                     "not all zero; give the rotation axis")
         if jtype == "continuous":
             el.set("type", "revolute")
             lim = el.find("limit")
@@ -534,8 +589,34 @@ def load_urdf_text(path) -> tuple[str, list[str]]:
             lim.set("velocity", lim.get("velocity", "1e6"))
         actuated.append(name)
     if not actuated:
-        raise _urdf_error(p, "has no revolute/continuous/prismatic <joint>: nothing to actuate")
+        raise _urdf_error(p, "has no revolute/continuous <joint>: nothing to actuate")
     return ET.tostring(root, encoding="unicode"), actuated
+
+
+class _quiet_stderr:
+    """Context manager: file descriptor 2 sent to /dev/null (C++ parser chatter)."""
+
+    def __enter__(self):
+        import os
+        import sys
+
+        try:
+            sys.stderr.flush()
+            self._saved = os.dup(2)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 2)
+            os.close(devnull)
+        except OSError:  # pragma: no cover - no fd 2
+            self._saved = None
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        if self._saved is not None:
+            os.dup2(self._saved, 2)
+            os.close(self._saved)
+        return False
 
 
 class URDFLinks:
@@ -565,9 +646,11 @@ class URDFLinks:
         pin = require_pinocchio()
         text, names = load_urdf_text(self.path)
         try:
-            model = pin.buildModelFromXML(text)
+            with _quiet_stderr():   # urdfdom prints its complaints to fd 2
+                model = pin.buildModelFromXML(text)
         except (RuntimeError, ValueError) as exc:
-            raise _urdf_error(self.path, f"pinocchio could not build it: {exc}") from None
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise _urdf_error(self.path, f"pinocchio could not build it: {first}") from None
         if model.nq != model.nv:
             raise _urdf_error(self.path, f"nq = {model.nq} != nv = {model.nv}; only 1-DoF joints "
                                          "are supported")
@@ -587,6 +670,23 @@ class URDFLinks:
         self.joint_names = [model.names[i] for i in range(1, model.njoints)]
         self.lower_limits = np.array(model.lowerPositionLimit, dtype=float)
         self.upper_limits = np.array(model.upperPositionLimit, dtype=float)
+        self._check_mass_matrix()
+
+    def _check_mass_matrix(self) -> None:
+        """Refuse a model whose ``M(q)`` is not positive definite at ``q = 0`` (clipped to the
+        joint limits): a joint that moves no mass or inertia; forward dynamics would divide
+        by zero."""
+        q = np.clip(np.zeros(self.n_joints), self.lower_limits, self.upper_limits)
+        M = self._mass(q)
+        lam, vec = np.linalg.eigh(M) if np.all(np.isfinite(M)) else (np.array([np.nan]), None)
+        scale = max(float(np.abs(M).max()), 1e-300) if np.all(np.isfinite(M)) else 1.0
+        if not lam[0] > 1e-12 * scale:
+            j = 0 if vec is None else int(np.argmax(np.abs(vec[:, 0])))
+            raise _urdf_error(self.path, f"the mass matrix M(q) is not positive definite "
+                                         f"(smallest eigenvalue {lam[0]:.3g} kg m^2): joint "
+                                         f"{self.joint_names[j]!r} moves no mass or inertia; "
+                                         "give the links after it a positive <mass> and "
+                                         "<inertia>")
 
     def __getstate__(self):
         return {"path": self.path, "gravity_value": self.gravity_value,
