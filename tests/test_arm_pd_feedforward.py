@@ -133,9 +133,9 @@ def test_cli_compare_pd_feedforward(run_cli):
     data = json.loads(out)
     assert data["controller"] == "pd-feedforward"
     rows = {r["name"]: r["residual_rad"] for r in data["planners"]}
-    for case in ("nominal", "stiffness_minus20", "stiffness_plus20", "payload_plus50"):
+    for case in ("nominal", "stiffness_x0.80", "stiffness_x1.20", "payload_x1.50"):
         assert rows["flatness"][case] is not None and rows["quintic"][case] is not None
-    assert rows["flatness"]["stiffness_minus20"] < rows["quintic"]["stiffness_minus20"] / 5
+    assert rows["flatness"]["stiffness_x0.80"] < rows["quintic"]["stiffness_x0.80"] / 5
 
 
 def test_cli_compare_bad_controller_exit_2(run_cli):

@@ -149,8 +149,8 @@ def test_cli_arm_compare_json_keys(run_cli, tmp_path):
     assert names == ["quintic", "flatness"]
     for p in data["planners"]:
         assert {"name", "duration_s", "residual_rad", "peak_motor_torque_Nm"} <= set(p)
-        assert set(p["residual_rad"]) == {"nominal", "stiffness_minus20", "stiffness_plus20",
-                                          "payload_plus50"}
+        assert set(p["residual_rad"]) == {"nominal", "stiffness_x0.80", "stiffness_x1.20",
+                                          "payload_x1.50"}
         assert len(p["peak_motor_torque_Nm"]) == 2
     flat = data["planners"][1]
     assert flat["residual_rad"]["nominal"] < 1e-6 < data["planners"][0]["residual_rad"][
@@ -179,7 +179,7 @@ def test_cli_arm_compare_goal_limit_message_names_the_limit(run_cli):
     rc, _out, err = run_cli("arm", "compare", "--robot", "ur5", "--goal", "0", "0", "200",
                          "0", "0", "0")
     assert rc == 2
-    assert "[-180, 180] deg" in err and "--goal[2]" in err
+    assert "[-180, 180] deg" in err and "--goal[3] = 200 deg" in err and "joint 3" in err
 
 
 @pytest.mark.slow
@@ -312,8 +312,8 @@ def test_target_verdict_needs_every_case_and_a_successful_plan():
 
     def row(name, nom, lo, hi, ok=True):
         return {"name": name, "success": ok, "residual_rad": {
-            "nominal": nom, "stiffness_minus20": lo, "stiffness_plus20": hi,
-            "payload_plus50": 1.0}}
+            "nominal": nom, "stiffness_x0.80": lo, "stiffness_x1.20": hi,
+            "payload_x1.50": 1.0}}
 
     res = {"planners": [row("quintic", 1e-2, 2e-2, 4e-3),
                         row("a", 9e-5, 1.9e-3, 3.9e-4),      # 111x, 10.5x, 10.3x: met
@@ -323,7 +323,7 @@ def test_target_verdict_needs_every_case_and_a_successful_plan():
     v = target_verdict(res)
     assert v["met_by"] == ["a"]
     assert v["factors"]["a"]["nominal"] == pytest.approx(1e-2 / 9e-5)
-    assert v["factors"]["b"]["stiffness_minus20"] is None
+    assert v["factors"]["b"]["stiffness_x0.80"] is None
     assert target_verdict(res, nominal=90.0)["met_by"] == ["a", "d"]
 
 
@@ -345,3 +345,86 @@ def test_open_loop_for_some_planners_only_says_not_run_for_the_others():
     assert table["quintic"][2:6] == ["not run"] * 4 and table["flatness"][2] != "not run"
     with pytest.raises(InvalidParameterError, match="open_loop names planners"):
         compare_planners(move, planners=("quintic",), open_loop=("flatness",))
+
+
+def test_case_keys_are_named_from_the_actual_scales(run_cli):
+    from flexjoint.experiments.arm_compare import case_keys, case_label, comparison_rows
+
+    assert case_keys((0.9, 1.1), 2.0) == ("nominal", "stiffness_x0.90", "stiffness_x1.10",
+                                          "payload_x2.00")
+    assert case_keys((0.8125, 1.2), 1.5)[1] == "stiffness_x0.8125"   # no rounding to x0.81
+    assert case_label("stiffness_x0.90") == "K ×0.90"
+    rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "20", "-10",
+                           "--controller", "pd-feedforward", "--planners", "quintic",
+                           "flatness", "--no-open-loop", "--no-mujoco", "--sensitivity", "1.0",
+                           "--stiffness-band", "0.9", "1.1", "--payload-scale", "2", "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    for p in data["planners"]:
+        assert set(p["residual_rad"]) == {"nominal", "stiffness_x0.90", "stiffness_x1.10",
+                                          "payload_x2.00"}
+    # the text table's header names the same cases, no stale "minus20"/"plus50"
+    rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "20", "-10",
+                           "--controller", "pd-feedforward", "--planners", "quintic",
+                           "--no-open-loop", "--no-mujoco", "--sensitivity", "1.0",
+                           "--stiffness-band", "0.9", "1.1", "--payload-scale", "2")
+    assert rc == 0, err
+    assert "K ×0.90" in out and "payload ×2.00" in out and "minus20" not in out
+    assert len(comparison_rows(data)[0]) == 7
+
+
+def test_recorded_results_are_rekeyed_by_their_scales():
+    from flexjoint.experiments.arm_compare import recorded_comparison, result_cases
+
+    rec = recorded_comparison("planar2")
+    assert rec is not None
+    keys = result_cases(rec)
+    assert keys == ("nominal", "stiffness_x0.80", "stiffness_x1.20", "payload_x1.50")
+    for row in rec["planners"]:
+        assert set(row["residual_rad"]) == set(keys)
+
+
+def test_band_claim_rests_on_a_dense_grid():
+    """target_verdict's band_grid: a planner that meets the target at both band ends but
+    falls below it between them (a notch) is not met across the band."""
+    from flexjoint.experiments.arm_compare import target_verdict
+
+    def row(name, nom, lo, hi):
+        return {"name": name, "success": True, "residual_rad": {
+            "nominal": nom, "stiffness_x0.80": lo, "stiffness_x1.20": hi,
+            "payload_x1.50": 1.0}}
+
+    s = np.linspace(0.8, 1.2, 41)
+    quintic = 1e-2 * np.ones(41)
+    notch = 1e-4 * np.ones(41)
+    notch[30] = 2e-3                   # 5x at K x1.1: the ends are fine, the interior is not
+    res = {"planners": [row("quintic", 1e-2, 1e-2, 1e-2), row("a", 1e-5, 1e-4, 1e-4),
+                        row("b", 1e-5, 1e-4, 1e-4)],
+           "band_check": {"stiffness_scale": s.tolist(),
+                          "residual_rad": {"quintic": quintic.tolist(), "a": notch.tolist(),
+                                           "b": (1e-4 * np.ones(41)).tolist()}}}
+    v = target_verdict(res)
+    assert v["met_by"] == ["a", "b"]
+    assert v["band_grid"]["points"] == 41 and v["band_grid"]["met_by"] == ["b"]
+    f, at = v["band_grid"]["min_factor"]["a"]
+    assert f == pytest.approx(5.0) and at == pytest.approx(1.1)
+
+
+def test_compare_runs_the_dense_band_check_for_the_planners_that_meet_the_ends():
+    from flexjoint.experiments.arm_compare import compare_planners, target_verdict
+
+    move = ArmMove(ARM, np.zeros(2), np.radians([20.0, -10.0]), t_f=1.5,
+                   controller="pd-feedforward")
+    res = compare_planners(move, planners=("quintic", "flatness"), open_loop=False,
+                           sensitivity_scales=(), mujoco=False, band_points=5)
+    v = target_verdict(res)
+    bc = res["band_check"]
+    if v["met_by"]:
+        assert bc["stiffness_scale"] == pytest.approx(np.linspace(0.8, 1.2, 5))
+        assert set(bc["residual_rad"]) == {"quintic", *v["met_by"]}
+        # the grid's ends are the table's band cases (the same simulation)
+        rows = {r["name"]: r["residual_rad"] for r in res["planners"]}
+        assert bc["residual_rad"]["quintic"][0] == pytest.approx(
+            rows["quintic"]["stiffness_x0.80"], rel=1e-9)
+    else:
+        assert bc is None

@@ -222,6 +222,9 @@ def _loop_gains_json(arm) -> dict:
 _PLANS = ("flat9", "quintic", "hotp", "cubic")
 _FEEDFORWARD = ("exact", "static", "none")
 _CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity", "pd-feedforward")
+#: default loop of arm track/compare: the one measured stable over K x [0.8, 1.2] on every
+#: shipped arm (docs/arms.md, "The default loop")
+DEFAULT_CONTROLLER = "pd-feedforward"
 _X0 = ("on_reference", "rest_at_zero")
 _TRACK_KEYS = ("robot", "start_deg", "goal_deg", "tf", "plan", "feedforward", "controller",
                "torque_limit", "damping", "duration", "x0")
@@ -267,8 +270,10 @@ def _register_track(sub) -> None:
                    metavar="{exact,static,none}", help="motor reference (default exact)")
     t.add_argument("--controller", type=_choice(_CONTROLLERS), default=None,
                    metavar="{" + ",".join(_CONTROLLERS) + "}",
-                   help="control law per joint (default fixed-time; pd-feedforward: motor PD "
-                        "+ the plan's nominal feed-forward torque)")
+                   help="control law per joint (default pd-feedforward: motor PD + the plan's "
+                        "nominal feed-forward torque, stable over the stiffness band; "
+                        "fixed-time: the paper's NTSMC, diverges a few per cent below the "
+                        "model's stiffness on planar2, docs/arms.md)")
     t.add_argument("--torque-limit", nargs="+", type=positive_float, default=None,
                    metavar="NM", help="motor torque limit per joint in N m (one value: all "
                                       "joints; default: the robot's, planar2 none)")
@@ -478,7 +483,7 @@ def _track_impl(args) -> int:
         raise InvalidParameterError(
             "--feedforward exact needs --damping 0 (with joint damping the deflection "
             "follows a filter); use --feedforward static")
-    kind = args.controller or "fixed-time"
+    kind = args.controller or DEFAULT_CONTROLLER
     from flexjoint.analysis.arm_tracking import track_arm
 
     res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
@@ -600,9 +605,9 @@ def _register_compare(sub) -> None:
                                       "%% of the quintic's peak torque at tf = 1.5 s)")
     c.add_argument("--controller", type=_choice(_COMPARE_CONTROLLERS), default=None,
                    metavar="{" + ",".join(_COMPARE_CONTROLLERS) + "}",
-                   help="closed-loop control law per joint (default fixed-time; "
-                        "pd-feedforward: collocated motor PD + the plan's nominal "
-                        "feed-forward torque, robust to the joint stiffness)")
+                   help="closed-loop control law per joint (default pd-feedforward: "
+                        "collocated motor PD + the plan's nominal feed-forward torque, robust "
+                        "to the joint stiffness; fixed-time: the paper's NTSMC)")
     c.add_argument("--planners", nargs="+", default=None, metavar="NAME",
                    help="planners to run (default all: " + ", ".join(DEFAULT_PLANNERS) + ")")
     c.add_argument("--settle", type=positive_float, default=None, metavar="S",
@@ -652,10 +657,11 @@ def _compare_impl(args) -> int:
     import time
 
     from flexjoint.experiments.arm_compare import (
-        CASES,
+        case_label,
         compare_planners,
         comparison_rows,
         finite_or_none,
+        result_cases,
     )
     from flexjoint.optimize.arm_planners import PLANNERS, minimum_duration
     from flexjoint.optimize.arm_problem import ArmMove
@@ -679,7 +685,7 @@ def _compare_impl(args) -> int:
     model = arm.replace(torque_limit=np.inf)   # limits are a planning constraint, not a clip
     try:
         move = ArmMove(model, start, goal, t_f=1.5 if args.tf is None else float(args.tf),
-                       torque_limit=limit, controller=args.controller or "fixed-time",
+                       torque_limit=limit, controller=args.controller or DEFAULT_CONTROLLER,
                        settle=1.5 if args.settle is None else float(args.settle),
                        **({} if args.stiffness_band is None else
                           {"stiffness_band": tuple(args.stiffness_band)}),
@@ -747,7 +753,8 @@ def _compare_impl(args) -> int:
 
     print(f"robot: {arm.name}, {degs(mv['start_deg'])} -> {degs(mv['goal_deg'])} deg, "
           f"t_f = {move.t_f:g} s, controller {result['controller']}")
-    head = ["planner", "duration [s]", *CASES, "peak |tau| [N m]"]
+    head = ["planner", "duration [s]", *(case_label(c) for c in result_cases(result)),
+            "peak |tau| [N m]"]
     rows = comparison_rows(result)
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     print("residual vibration [rad], closed loop:")
@@ -765,9 +772,21 @@ def _compare_impl(args) -> int:
         from flexjoint.experiments.arm_compare import target_verdict
 
         v = target_verdict(result)
+        lo, hi = result["move"]["stiffness_band"]
         print(f"target (>= {v['nominal']:g}x below the quintic at nominal, >= {v['band']:g}x at "
-              "both stiffness-band ends): "
+              f"both stiffness-band ends K x{lo:g}, x{hi:g}): "
               + (", ".join(v["met_by"]) if v["met_by"] else "met by no planner"))
+        grid = v.get("band_grid")
+        if grid:
+            def worst(name):
+                f, s = grid["min_factor"][name]
+                return (f"diverged at K x{s:.4g}" if f is None
+                        else f"min {f:.3g}x at K x{s:.4g}")
+
+            print(f"across the band ({grid['points']} stiffness points in [{lo:g}, {hi:g}], "
+                  f">= {v['band']:g}x at every point): "
+                  + (", ".join(grid["met_by"]) if grid["met_by"] else "met by no planner")
+                  + " (" + "; ".join(f"{n} {worst(n)}" for n in grid["min_factor"]) + ")")
     mj = result.get("mujoco")
     if mj:
         if "error" in mj:

@@ -30,7 +30,8 @@ import numpy as np
 
 from flexjoint.errors import InvalidParameterError, SimulationDivergedError
 
-__all__ = ["CASES", "compare_planners", "best_plan_name", "mujoco_replay", "DEFAULT_PLANNERS",
+__all__ = ["CASES", "case_keys", "result_cases", "case_label", "band_check", "BAND_GRID_POINTS",
+           "compare_planners", "best_plan_name", "mujoco_replay", "DEFAULT_PLANNERS",
            "comparison_rows", "arm_vibration_summary", "RECORDED_FILES", "recorded_comparison",
            "finite_or_none", "target_verdict"]
 
@@ -43,8 +44,44 @@ RECORDED_FILES = {"planar2": "arm_compare_planar2.json",
                   "planar2-pd-feedforward": "arm_compare_planar2_pd_feedforward.json",
                   "ur5": "arm_compare_ur5.json"}
 
-#: the residual cases of the table: name -> (stiffness scale or None, payload scale or None)
-CASES = ("nominal", "stiffness_minus20", "stiffness_plus20", "payload_plus50")
+def _scale_tag(s: float) -> str:
+    s = float(s)
+    return f"{s:.2f}" if abs(round(s, 2) - s) < 1e-12 else f"{s:g}"
+
+
+def case_keys(stiffness_band=(0.8, 1.2), payload_scale: float = 1.5) -> tuple[str, ...]:
+    """Keys of the four residual cases, named from their actual scales: ``("nominal",
+    "stiffness_x0.80", "stiffness_x1.20", "payload_x1.50")`` for the default band."""
+    lo, hi = stiffness_band
+    return ("nominal", f"stiffness_x{_scale_tag(lo)}", f"stiffness_x{_scale_tag(hi)}",
+            f"payload_x{_scale_tag(payload_scale)}")
+
+
+def result_cases(result: dict[str, Any]) -> tuple[str, ...]:
+    """The case keys of a :func:`compare_planners` result (from its move's band/payload)."""
+    mv = result.get("move") or {}
+    return case_keys(tuple(mv.get("stiffness_band") or (0.8, 1.2)),
+                     mv.get("payload_scale") or 1.5)
+
+
+def case_label(key: str) -> str:
+    """A table/legend label of a case key: ``"K ×0.80"``, ``"payload ×1.50"``, ``"nominal"``."""
+    if key.startswith("stiffness_x"):
+        return "K ×" + key[len("stiffness_x"):]
+    if key.startswith("payload_x"):
+        return "payload ×" + key[len("payload_x"):]
+    return key
+
+
+#: the case keys of the default band (K × 0.8, × 1.2, payload × 1.5); a result with another
+#: band or payload names its cases from its own scales (:func:`result_cases`)
+CASES = case_keys()
+
+#: keys of results recorded before the cases were named from their scales (read-compatible)
+_LEGACY_CASES = ("nominal", "stiffness_minus20", "stiffness_plus20", "payload_plus50")
+
+#: points of the dense stiffness grid over the band behind any "across the band" claim
+BAND_GRID_POINTS = 41
 
 #: planners of ``flexjoint arm compare`` (all of them)
 DEFAULT_PLANNERS = ("quintic", "hotp-pso", "zvd-multimode", "ei-multimode",
@@ -55,10 +92,11 @@ def _case_arms(move) -> dict[str, Any]:
     from flexjoint.analysis.arm_vibration import perturbed_arm
 
     lo, hi = move.stiffness_band
-    return {"nominal": move.arm,
-            "stiffness_minus20": perturbed_arm(move.arm, stiffness_scale=lo),
-            "stiffness_plus20": perturbed_arm(move.arm, stiffness_scale=hi),
-            "payload_plus50": perturbed_arm(move.arm, payload_scale=move.payload_scale)}
+    keys = case_keys(move.stiffness_band, move.payload_scale)
+    return dict(zip(keys, (move.arm, perturbed_arm(move.arm, stiffness_scale=lo),
+                           perturbed_arm(move.arm, stiffness_scale=hi),
+                           perturbed_arm(move.arm, payload_scale=move.payload_scale)),
+                    strict=True))
 
 
 def _residual(move, plan, arm, controller, **kw) -> tuple[float | None, Any, str]:
@@ -78,7 +116,8 @@ def _residual(move, plan, arm, controller, **kw) -> tuple[float | None, Any, str
 def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None = None,
                      open_loop=True, sensitivity_scales=None, seed: int = 0,
                      planner_options: dict | None = None, mujoco: bool = True,
-                     progress=None, sim_options: dict | None = None) -> dict[str, Any]:
+                     progress=None, sim_options: dict | None = None,
+                     band_points: int = BAND_GRID_POINTS) -> dict[str, Any]:
     """Run ``planners`` on ``move`` and judge every plan by simulation.
 
     Parameters
@@ -113,13 +152,18 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
     sim_options : dict, optional
         Extra keywords of every ``simulated_residual`` call (e.g. ``dt=1e-4`` for arms whose
         fastest mode the numpy RK4 does not resolve at 1 ms: UR5's 865 Hz wrist mode).
+    band_points : int
+        Points of the dense stiffness grid (:func:`band_check`, default 41) run for the
+        quintic and every planner that meets the target at the band's ends (``0``: none);
+        :func:`target_verdict` then says which planners meet it across the whole band.
 
     Returns
     -------
     dict
         ``{"move", "controller", "seed", "planners": [row, ...], "sensitivity", "best",
-        "mujoco"}``; each row has ``name``, ``success``, ``message``, ``duration_s``,
-        ``residual_rad`` (the four :data:`CASES`, closed loop), ``open_loop_residual_rad``,
+        "mujoco", "band_check"}``; each row has ``name``, ``success``, ``message``,
+        ``duration_s``, ``residual_rad`` (the four cases of :func:`case_keys`, closed loop),
+        ``open_loop_residual_rad``,
         ``peak_motor_torque_Nm`` (closed loop, nominal), ``open_loop_peak_motor_torque_Nm``,
         ``notes`` and ``wall_s``.
     """
@@ -149,6 +193,7 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
                 f"open_loop names planners that are not compared: {', '.join(unknown)}; "
                 f"choose among {', '.join(planners)} (or pass True / False)")
     arms = _case_arms(move)
+    cases = tuple(arms)
     rows: list[dict[str, Any]] = []
     plans: dict[str, Any] = {}
     curves: dict[str, list] = {}
@@ -164,8 +209,8 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
             plan = get_planner(name)(move, **kw)
         except InvalidParameterError as exc:
             rows.append({"name": name, "success": False, "message": str(exc),
-                         "duration_s": None, "residual_rad": dict.fromkeys(CASES),
-                         "open_loop_residual_rad": dict.fromkeys(CASES),
+                         "duration_s": None, "residual_rad": dict.fromkeys(cases),
+                         "open_loop_residual_rad": dict.fromkeys(cases),
                          "peak_motor_torque_Nm": None, "open_loop_peak_motor_torque_Nm": None,
                          "notes": [str(exc)], "wall_s": time.perf_counter() - t0})
             continue
@@ -187,8 +232,8 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
                     notes.append(f"open loop, {case}: {note}")
                 if case == "nominal" and r is not None:
                     peak_ol = r.info.get("peak_motor_torque_Nm")
-        known = {1.0: closed["nominal"], move.stiffness_band[0]: closed["stiffness_minus20"],
-                 move.stiffness_band[1]: closed["stiffness_plus20"]}
+        known = {1.0: closed["nominal"], move.stiffness_band[0]: closed[cases[1]],
+                 move.stiffness_band[1]: closed[cases[2]]}
         curve = []
         for s in scales:
             hit = next((v for k, v in known.items() if abs(k - s) < 1e-9), "miss")
@@ -215,7 +260,11 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
                  else [float(v) for v in move.torque_limit]},
         "controller": ctrl, "seed": int(seed), "planners": rows,
         "sensitivity": {"stiffness_scale": scales.tolist(), "residual_rad": curves},
-        "best": best, "mujoco": None, "version": _version()}
+        "best": best, "mujoco": None, "band_check": None, "version": _version()}
+    ends = target_verdict(out)["met_by"] if "quintic" in plans else []
+    if band_points and ends:
+        out["band_check"] = band_check(move, {k: plans[k] for k in ("quintic", *ends)}, ctrl,
+                                       points=band_points, sim_options=so)
     if mujoco and best is not None:
         out["mujoco"] = mujoco_replay(move, plans[best], sim_options=so)
     return finite_or_none(out)
@@ -271,23 +320,72 @@ def target_verdict(result: dict[str, Any], *, nominal: float = 100.0,
 
     A planner meets it when its closed-loop residual is at least ``nominal`` times below the
     quintic's at nominal and at least ``band`` times below at both stiffness-band ends (same
-    case, same duration). Returns ``{"nominal", "band", "factors": {planner: {case: quintic
-    / planner}}, "met_by": [planner, ...]}`` (a diverged case: factor ``None``, not met).
+    case, same duration). Returns ``{"nominal", "band", "cases", "factors": {planner: {case:
+    quintic / planner}}, "met_by": [planner, ...], "band_grid": ...}`` (a diverged case:
+    factor ``None``, not met). ``band_grid`` (``None`` unless the result has a dense
+    ``band_check``): ``{"points", "min_factor": {planner: (factor, scale)}, "met_by"}``, the
+    planners at least ``band`` times below the quintic at every grid point: the only basis
+    for an "across the band" claim.
     """
+    cases = result_cases(result)
     rows = {r["name"]: r.get("residual_rad") or {} for r in result["planners"]}
     ok_plans = {r["name"] for r in result["planners"] if r.get("success")}
     q = rows.get("quintic") or {}
-    need = {"nominal": nominal, "stiffness_minus20": band, "stiffness_plus20": band}
+    need = {cases[0]: nominal, cases[1]: band, cases[2]: band}
     factors: dict[str, dict[str, float | None]] = {}
     met = []
     for name, res in rows.items():
         if name == "quintic":
             continue
-        f = {c: (q[c] / res[c]) if q.get(c) and res.get(c) else None for c in CASES}
+        f = {c: (q[c] / res[c]) if q.get(c) and res.get(c) else None for c in cases}
         factors[name] = f
         if name in ok_plans and all(f[c] is not None and f[c] >= v for c, v in need.items()):
             met.append(name)
-    return {"nominal": nominal, "band": band, "factors": factors, "met_by": met}
+    grid = None
+    bc = result.get("band_check")
+    if bc and bc.get("residual_rad", {}).get("quintic") is not None:
+        s = np.asarray(bc["stiffness_scale"], dtype=float)
+        qv = np.array([np.nan if v is None else v for v in bc["residual_rad"]["quintic"]])
+        mins, grid_met = {}, []
+        for name, vals in bc["residual_rad"].items():
+            if name == "quintic":
+                continue
+            v = np.array([np.nan if x is None else x for x in vals])
+            fac = qv / v
+            if np.all(np.isfinite(fac)):
+                k = int(np.argmin(fac))
+                mins[name] = (float(fac[k]), float(s[k]))
+                if fac[k] >= band and name in met:
+                    grid_met.append(name)
+            else:
+                k = int(np.flatnonzero(~np.isfinite(fac))[0])
+                mins[name] = (None, float(s[k]))
+        grid = {"points": int(s.size), "min_factor": mins, "met_by": grid_met}
+    return {"nominal": nominal, "band": band, "cases": list(cases), "factors": factors,
+            "met_by": met, "band_grid": grid}
+
+
+def band_check(move, plans: dict, controller, *, points: int = BAND_GRID_POINTS,
+               sim_options: dict | None = None) -> dict[str, Any]:
+    """Closed-loop residual of each plan on a dense grid of ``points`` stiffness scales over
+    ``move.stiffness_band`` (ends included): what an "across the band" claim must rest on
+    (the sensitivity curve's 0.05 steps miss notches between its points)."""
+    from flexjoint.analysis.arm_vibration import perturbed_arm
+
+    if int(points) < 2:
+        raise InvalidParameterError(f"band_check needs >= 2 points, got {points!r}")
+    lo, hi = move.stiffness_band
+    scales = np.linspace(lo, hi, int(points))
+    out: dict[str, list] = {}
+    for name, plan in plans.items():
+        vals = []
+        for s in scales:
+            v, _r, _note = _residual(move, plan, perturbed_arm(move.arm,
+                                                               stiffness_scale=float(s)),
+                                     controller, **dict(sim_options or {}))
+            vals.append(v)
+        out[name] = vals
+    return {"stiffness_scale": scales.tolist(), "residual_rad": out}
 
 
 def mujoco_replay(move, plan, *, timestep: float = 2e-4,
@@ -346,17 +444,18 @@ def comparison_rows(result: dict[str, Any], *, open_loop: bool = False) -> list[
         return "diverged" if v is None else f"{v:.2g}"
 
     key = "open_loop_residual_rad" if open_loop else "residual_rad"
+    cases = result_cases(result)
     rows = []
     for r in result["planners"]:
         if r.get(key) is None and r.get("duration_s") is not None:
             rows.append([r["name"] + ("" if r["success"] else " (failed)"),
-                         f"{r['duration_s']:.3g}", *(["not run"] * len(CASES)), "-"])
+                         f"{r['duration_s']:.3g}", *(["not run"] * len(cases)), "-"])
             continue
-        res = r.get(key) or dict.fromkeys(CASES)
+        res = r.get(key) or dict.fromkeys(cases)
         pk = r["open_loop_peak_motor_torque_Nm" if open_loop else "peak_motor_torque_Nm"]
         rows.append([r["name"] + ("" if r["success"] else " (failed)"),
                      "-" if r["duration_s"] is None else f"{r['duration_s']:.3g}",
-                     *(g(res.get(c)) for c in CASES),
+                     *(g(res.get(c)) for c in cases),
                      "-" if pk is None else ", ".join(f"{v:.3g}" for v in pk)])
     return rows
 
@@ -372,7 +471,19 @@ def recorded_comparison(robot: str) -> dict[str, Any] | None:
     path = Path(__file__).resolve().parent.parent / "data" / name
     if not path.is_file():
         return None
-    return finite_or_none(json.loads(path.read_text(encoding="utf-8")))
+    return _named_cases(finite_or_none(json.loads(path.read_text(encoding="utf-8"))))
+
+
+def _named_cases(result: dict[str, Any]) -> dict[str, Any]:
+    """A result recorded with the legacy case keys (``stiffness_minus20``...) re-keyed by its
+    actual scales (:func:`result_cases`)."""
+    new = result_cases(result)
+    rename = dict(zip(_LEGACY_CASES, new, strict=True))
+    for row in result.get("planners", []):
+        for key in ("residual_rad", "open_loop_residual_rad"):
+            if isinstance(row.get(key), dict):
+                row[key] = {rename.get(k, k): v for k, v in row[key].items()}
+    return result
 
 
 def arm_vibration_summary(quick: bool = True) -> dict[str, Any]:

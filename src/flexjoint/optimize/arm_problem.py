@@ -97,7 +97,8 @@ class ArmMove:
                 for j in range(n):
                     if not lo[j] <= v[j] <= hi[j]:
                         raise InvalidParameterError(
-                            f"{name}[{j}] = {np.degrees(v[j]):.6g} deg is outside joint {j + 1}'s "
+                            f"{name}[{j + 1}] = {np.degrees(v[j]):.6g} deg is outside joint "
+                            f"{j + 1}'s "
                             f"limits [{np.degrees(lo[j]):.6g}, {np.degrees(hi[j]):.6g}] deg of "
                             f"{self.arm.name}; choose an angle inside them")
         set_(self, "t_f", check_positive("t_f", self.t_f, unit="s"))

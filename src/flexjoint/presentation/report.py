@@ -515,7 +515,12 @@ def _arm_loop(name: str) -> str:
 
 def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
     """One section per further recorded comparison (other controllers, other robots)."""
-    from flexjoint.experiments.arm_compare import CASES, comparison_rows, target_verdict
+    from flexjoint.experiments.arm_compare import (
+        case_label,
+        comparison_rows,
+        result_cases,
+        target_verdict,
+    )
     from flexjoint.presentation.plotting import arm_plans
 
     out = []
@@ -523,8 +528,9 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
         if key == "planar2" or not rec:
             continue
         mv = rec["move"]
-        head = ["planner", "duration [s]", "nominal [rad]", "K −20 % [rad]", "K +20 % [rad]",
-                "payload +50 % [rad]", "peak |τ| [N·m]"]
+        CASES = result_cases(rec)
+        head = ["planner", "duration [s]", *(f"{case_label(c)} [rad]" for c in CASES),
+                "peak |τ| [N·m]"]
         assert len(head) == 3 + len(CASES)
         body = comparison_rows(rec)
         rows = {r["name"]: r["residual_rad"] for r in rec["planners"]}
@@ -559,21 +565,21 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
 
             paras.append(
                 "Open loop (the nominal feed-forward torque replayed without feedback), "
-                "nominal / K −20 % / K +20 % / payload +50 % [rad]: "
+                + " / ".join(case_label(c) for c in CASES) + " [rad]: "
                 + "; ".join(f"{n} " + " / ".join(ol(v.get(c)) for c in CASES)
                             for n, v in opened)
                 + (f" (not run for {', '.join(skipped)})" if skipped else "") + ".")
         verdict = target_verdict(rec)
 
-        def factors(name, v=verdict):
-            return " / ".join(f"{v['factors'][name][c]:.3g}×" for c in CASES[:3])
+        def factors(name, v=verdict, cases=CASES):
+            return " / ".join(f"{v['factors'][name][c]:.3g}×" for c in cases[:3])
 
         paras.append(
             f"Target (one planner ≥ {verdict['nominal']:g}× below the quintic at nominal and "
             f"≥ {verdict['band']:g}× at both stiffness-band ends): "
             + ("met by " + ", ".join(f"{n} ({factors(n)})" for n in verdict["met_by"])
                if verdict["met_by"] else "not met by any planner")
-            + " (nominal / K −20 % / K +20 %).")
+            + " (" + " / ".join(case_label(c) for c in CASES[:3]) + ").")
         mins = rec.get("minimum_duration")
         if mins:
             lim = next((v.get("torque_limit_Nm") for v in mins.values()), None)
@@ -609,14 +615,15 @@ def _arm_vibration_study(vib: Mapping[str, Any]) -> dict[str, Any]:
         return {"id": "beyond-arm-vibration", "title": title,
                 "paragraphs": [f"Not available: {vib['error']}"], "table": None,
                 "figures": []}
-    from flexjoint.experiments.arm_compare import CASES, comparison_rows
+    from flexjoint.experiments.arm_compare import case_label, comparison_rows, result_cases
     from flexjoint.presentation.plotting import arm_plans
 
     live = vib["live"]
     rec = (vib.get("recorded") or {}).get("planar2")
     shown = rec or live
-    head = ["planner", "duration [s]", "nominal [rad]", "K −20 % [rad]", "K +20 % [rad]",
-            "payload +50 % [rad]", "peak |τ| [N·m]"]
+    CASES = result_cases(shown)
+    head = ["planner", "duration [s]", *(f"{case_label(c)} [rad]" for c in CASES),
+            "peak |τ| [N·m]"]
     assert len(head) == 3 + len(CASES)
     body = comparison_rows(shown)
     mv = shown["move"]

@@ -66,8 +66,9 @@ def residual_bars_figure(result: dict[str, Any], *, open_loop: bool = False):
     """Grouped bars: residual per planner for the four cases (log scale)."""
     import numpy as np
 
-    from flexjoint.experiments.arm_compare import CASES
+    from flexjoint.experiments.arm_compare import case_label, result_cases
 
+    CASES = result_cases(result)
     plt = _plt()
     rows = result["planners"]
     key = "open_loop_residual_rad" if open_loop else "residual_rad"
@@ -77,7 +78,7 @@ def residual_bars_figure(result: dict[str, Any], *, open_loop: bool = False):
     for i, case in enumerate(CASES):
         vals = [((r.get(key) or {}).get(case)) for r in rows]
         y = [1e-12 if v is None else max(v, 1e-12) for v in vals]
-        bars = ax.bar(x + (i - 1.5) * width, y, width, label=case.replace("_", " "),
+        bars = ax.bar(x + (i - 1.5) * width, y, width, label=case_label(case),
                       log=True)
         for b, v in zip(bars, vals, strict=True):
             if v is None:
