@@ -217,3 +217,32 @@ def test_arm_track_config_file(capsys, tmp_path):
     cfg.write_text('goal_deg = [30.0, -10.0]\ngoall = 3\n')
     rc, _, err = _run(capsys, "arm", "track", "--config", str(cfg))
     assert rc == 2 and "goall" in err
+
+
+def test_assumed_robot_data_is_said_with_every_result(capsys):
+    rc, out, err = _run(capsys, "arm", "info", "--robot", "ur5")
+    assert rc == 0, err
+    assert "note: ur5's joint stiffness K and rotor inertia" in out and "assumed" in out
+    rc, out, err = _run(capsys, "arm", "info", "--robot", "panda", "--json")
+    assert "panda's joint stiffness K" in json.loads(out)["assumptions"][0]
+    # overriding one leaves the other named; overriding both: nothing assumed
+    rc, out, err = _run(capsys, "arm", "info", "--robot", "ur5", "--stiffness", "2e4", "--json")
+    (note,) = json.loads(out)["assumptions"]
+    assert "rotor inertia" in note and "stiffness K" not in note
+    rc, out, err = _run(capsys, "arm", "info", "--robot", "ur5", "--stiffness", "2e4",
+                        "--motor-inertia", "0.3", "--json")
+    assert json.loads(out)["assumptions"] == []
+    rc, out, err = _run(capsys, "arm", "info", "--json")
+    assert json.loads(out)["assumptions"] == []
+
+
+def test_report_says_the_ur5_data_is_assumed():
+    from flexjoint.experiments.arm_compare import recorded_comparison
+    from flexjoint.presentation.report import _arm_recorded_studies
+
+    rec = recorded_comparison("ur5")
+    if rec is None:
+        pytest.skip("no recorded UR5 comparison shipped")
+    (sec,) = _arm_recorded_studies({"recorded": {"ur5": rec}})
+    assert any(p.startswith("Assumed robot data: ur5's joint stiffness") for p in
+               sec["paragraphs"])

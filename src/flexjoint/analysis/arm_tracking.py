@@ -40,7 +40,7 @@ def _choice(name: str, value: str, options: tuple[str, ...]) -> str:
 
 
 def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
-              feedforward: str = "exact", controller: str = "fixed-time",
+              feedforward: str = "exact", controller: str = "pd-feedforward",
               duration: float | None = None, x0: str = "on_reference",
               dt: float | None = None, tol: float = 1e-3,
               model=None) -> tuple[Any, dict[str, Any]]:

@@ -25,7 +25,7 @@ __all__ = ["ARM_DEFAULTS", "ArmOutcome", "evaluate_arm", "forward_kinematics", "
 ARM_DEFAULTS: dict[str, Any] = {
     "start1_deg": 0.0, "start2_deg": 0.0, "goal1_deg": 60.0, "goal2_deg": -30.0,
     "tf": 1.5, "duration": 3.0, "plan": "flat9", "feedforward": "exact",
-    "controller": "fixed-time",
+    "controller": "pd-feedforward",
 }
 _CHOICES = {"plan": ARM_PLANS, "feedforward": ARM_FEEDFORWARD, "controller": ARM_CONTROLLERS}
 

@@ -85,6 +85,10 @@ def _load_arm(args):
         overrides["K"] = args.stiffness
     if args.motor_inertia is not None:
         overrides["B"] = args.motor_inertia
+    from flexjoint.models.arm import assumption_note
+
+    table = getattr(args, "arm_table", None) or {}
+    args.assumption = assumption_note(args.robot or "planar2", [*overrides, *table])
     try:
         return ElasticJointArm.from_robot(args.robot or "planar2", **overrides)
     except InvalidParameterError as exc:
@@ -93,6 +97,17 @@ def _load_arm(args):
             if msg.startswith(key) and key.strip() in overrides:
                 raise InvalidParameterError(opt + msg[len(key):]) from None
         raise
+
+
+def _assumptions(args, out: dict) -> None:
+    """Record (JSON ``assumptions``) that a result rests on assumed robot data."""
+    note = getattr(args, "assumption", None)
+    out["assumptions"] = [note] if note else []
+
+
+def _print_assumptions(out: dict) -> None:
+    for note in out.get("assumptions") or ():
+        print(f"note: {note}")
 
 
 def _missing_dependency(exc) -> int:
@@ -157,6 +172,7 @@ def _info_impl(args) -> int:
         out["loop"] = "pd-feedforward"   # the link modes in its motor PD loop
         out["loop_mode_frequencies_hz"] = [float(v) for v in lf]
         out["loop_mode_damping_ratio"] = [float(v) for v in _zero_small(lz, 1.0)]
+    _assumptions(args, out)
     if args.json:
         emit_json(out)
         return EXIT_OK
@@ -184,6 +200,7 @@ def _info_impl(args) -> int:
     ft = out["loop_gains"]["fixed-time"]
     print("fixed-time NTSMC gains (every joint): "
           + ", ".join(f"{k} = {v}" for k, v in ft.items()))
+    _print_assumptions(out)
     if not modes.stable:
         print("warning: K + dg/dq is not positive definite at this pose: the links are not "
               "held in a stable equilibrium by the motors", file=sys.stderr)
@@ -512,6 +529,7 @@ def _track_impl(args) -> int:
         "solver": metrics["solver"],
         "success": metrics["success"],
     }
+    _assumptions(args, out)
     if args.check_mujoco:
         from flexjoint.models.mujoco_model import build_mujoco_model, replay_torque
 
@@ -572,6 +590,7 @@ def _track_impl(args) -> int:
               f"{out['mujoco_max_abs_diff_rad']:.3g} (until t_f: "
               f"{out['mujoco_max_abs_diff_until_tf_rad']:.3g}; flexjoint's own open-loop replay "
               f"drifts by {out['open_loop_replay_max_abs_diff_rad']:.3g})")
+    _print_assumptions(out)
     print(f"wall time [s]: {out['wall_s']:.2f}")
     return EXIT_OK
 
@@ -732,6 +751,7 @@ def _compare_impl(args) -> int:
                 raise InvalidParameterError(
                     "--min-duration is infeasible for every planner: " + first["message"])
         result["wall_s"] = time.perf_counter() - t_start
+        _assumptions(args, result)
         result = finite_or_none(result)     # strict JSON: a diverged/infeasible value is null
         if claim is not None:
             from flexjoint._io import atomic_write_json
@@ -799,6 +819,7 @@ def _compare_impl(args) -> int:
     for name, m in (result.get("minimum_duration") or {}).items():
         shown = f"{m['duration_s']:.4g} s" if m["success"] else "infeasible"
         print(f"minimum duration {name}: {shown} ({m['message']})")
+    _print_assumptions(result)
     if "out" in result:
         print(f"wrote {args.out / 'compare.json'} and sensitivity.png")
     return EXIT_OK

@@ -35,7 +35,8 @@ from flexjoint.models.links import LinkDynamics, Planar2Links, SingleLink, URDFL
 from flexjoint.models.plant import Plant
 
 __all__ = ["Plant", "ElasticJointArm", "BUILTIN_ROBOTS", "robot_data_dir", "PER_JOINT_OPTIONS",
-           "perturbed_arm", "joint_limits", "check_joint_limits"]
+           "perturbed_arm", "joint_limits", "check_joint_limits", "assumed_parameters",
+           "assumption_note"]
 
 #: names accepted by :meth:`ElasticJointArm.from_robot`
 BUILTIN_ROBOTS = ("planar2", "ur5", "panda")
@@ -405,6 +406,35 @@ def perturbed_arm(arm: ElasticJointArm, *, stiffness_scale: float = 1.0,
         links = scale(ps)
     tags = [t for t, v in ((f"K×{ks:g}", ks), (f"payload×{ps:g}", ps)) if v != 1.0]
     return arm.replace(links=links, K=arm.K * ks, name=f"{arm.name}[{', '.join(tags)}]")
+
+
+_ASSUMED_WORDS = {"K": "joint stiffness K", "motor_inertia": "rotor inertia (B = N² J_m)"}
+
+
+def assumed_parameters(robot: str, overridden=()) -> list[str]:
+    """The shipped robot's parameters that are assumptions, not datasheet values (the
+    ``assumed`` key of ``robots.toml``: UR5 and panda ``K`` and ``motor_inertia``), minus
+    those in ``overridden`` (``"K"``; ``"B"`` or ``"motor_inertia"`` for the inertia)."""
+    table = _builtin_table().get(str(robot).lower().split("[")[0])
+    if not table:
+        return []
+    done = set(overridden)
+    if "B" in done:
+        done.add("motor_inertia")
+    return [k for k in table.get("assumed", ()) if k not in done]
+
+
+def assumption_note(robot: str, overridden=()) -> str | None:
+    """One sentence for every printed result of a robot with assumed parameters, or ``None``."""
+    keys = assumed_parameters(robot, overridden)
+    if not keys:
+        return None
+    what = " and ".join(_ASSUMED_WORDS.get(k, k) for k in keys)
+    name = str(robot).lower().split("[")[0]
+    verb = "are assumed values" if len(keys) > 1 else "is an assumed value"
+    return (f"{name}'s {what} {verb}, not from a datasheet or an identification "
+            "of the robot (docs/arms.md); the results depend on these values: pass "
+            "--stiffness / --motor-inertia (or a TOML file) with your arm's values")
 
 
 def joint_limits(arm) -> tuple[np.ndarray, np.ndarray] | None:

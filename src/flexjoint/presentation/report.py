@@ -513,6 +513,12 @@ def _arm_loop(name: str) -> str:
     return _ARM_LOOPS.get(name, str(name))
 
 
+def _arm_assumption(robot: str) -> str | None:
+    from flexjoint.models.arm import assumption_note
+
+    return assumption_note(robot)
+
+
 def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
     """One section per further recorded comparison (other controllers, other robots)."""
     from flexjoint.experiments.arm_compare import (
@@ -551,6 +557,8 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
             f"{mv['settle_s']:g} s after the plan; the planner and the controller keep the "
             "nominal model). Quintic residual over the best other planner's, per case: "
             + (", ".join(ratios) if ratios else "n/a") + ".",
+            *([f"Assumed robot data: {note}."] if (note := _arm_assumption(mv["robot"]))
+              else []),
             "Recorded with " + str(rec.get("recorded_with", "flexjoint arm compare"))
             + (f" (flexjoint {rec['version']})" if rec.get("version") else "")
             + f" in {rec.get('wall_s', float('nan')):.0f} s."]

@@ -44,7 +44,7 @@ ARM_SWEEP_OPTIONS: dict[str, _Opt] = {
     **{f"move.goal_deg.{j}": _Opt(0.0, "real", unit="deg") for j in range(1, MAX_JOINTS + 1)},
     "move.tf": _Opt(1.5, "pos", unit="s"),
     "move.plan": _Opt("flat9", "choice", ARM_PLANS),
-    "controller.kind": _Opt("fixed-time", "choice", ARM_CONTROLLERS),
+    "controller.kind": _Opt("pd-feedforward", "choice", ARM_CONTROLLERS),
     "controller.feedforward": _Opt("exact", "choice", ARM_FEEDFORWARD),
     "simulation.duration": _Opt(3.0, "pos", unit="s"),
     "simulation.initial_condition": _Opt("on_reference", "choice", ARM_X0),
