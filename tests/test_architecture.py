@@ -100,7 +100,7 @@ LAYERS = [
     {"_version", "errors", "_math", "_polyexp", "_io", "config"},           # foundation
     {"models", "trajectories", "control", "_compiled"},                      # models
     {"simulation", "testing"},                                               # simulation
-    {"analysis", "optimize"},                                                # analysis
+    {"analysis", "optimize", "codegen"},                                     # analysis
     {"studies", "experiments"},                                              # studies
     {"presentation", "cli", "app", "__main__", "__init__"},                  # presentation
 ]
