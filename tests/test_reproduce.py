@@ -464,3 +464,73 @@ def test_reproduce_replays_from_its_resolved_config(out, tmp_path):
     assert b.pop("config_file") == str(out / "resolved_config.toml")
     a.pop("config_file")
     assert a == b
+
+
+def _text_boxes(texts, renderer):
+    return [(t.get_text(), t.get_window_extent(renderer)) for t in texts
+            if t.get_visible() and t.get_text().strip()]
+
+
+def _overlapping(boxes):
+    out = []
+    for i, (ta, a) in enumerate(boxes):
+        for tb, b in boxes[i + 1:]:
+            if a.overlaps(b) and a.intersection(a, b).width > 0.5 and \
+                    a.intersection(a, b).height > 0.5:
+                out.append((ta, tb))
+    return out
+
+
+@pytest.mark.parametrize("key", list(rp.FIGURE_KEYS))
+def test_figure_tick_labels_do_not_overlap_and_no_duplicate_title(data, key):
+    """Issue 24: Fig. 8(b)'s symlog labels 10⁻², 0, −10⁻² overlapped; every figure's title
+    was drawn twice in the report (the page's heading and the figure's suptitle)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = make_figure(data.figures[key])
+    FigureCanvasAgg(fig).draw()
+    renderer = fig.canvas.get_renderer()
+    assert fig._suptitle is None or not fig._suptitle.get_text(), key
+    assert fig.get_label(), "the title is kept as the figure's label (file metadata)"
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            boxes = _text_boxes(axis.get_ticklabels(), renderer)
+            assert not _overlapping(boxes), (key, _overlapping(boxes))
+        ylab = ax.get_ylabel()
+        assert not re.match(r"\([a-f]\) ", ylab), f"{key}: y label repeats the panel letter"
+
+
+@pytest.mark.parametrize("key", [k for k in rp.FIGURE_KEYS if "track" in k])
+def test_tracking_insets_stay_inside_their_panel(data, key):
+    """Issue 24: the raw-signal insets of panels (d)/(e) had a title drawn over the data and
+    connector lines crossing into the neighbouring panel; panel (e)'s second axis ran
+    downwards (u = −τ/J_m)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.patches import ConnectionPatch
+
+    fig = make_figure(data.figures[key])
+    FigureCanvasAgg(fig).draw()
+    r = fig.canvas.get_renderer()
+    assert not fig.findobj(ConnectionPatch)
+    n_insets = 0
+    for ax in fig.axes:
+        box = ax.get_window_extent(r)
+        for child in ax.child_axes:
+            n_insets += 1
+            cb = child.get_window_extent(r)
+            assert box.x0 - 1 <= cb.x0 and cb.x1 <= box.x1 + 1, key
+            assert box.y0 - 1 <= cb.y0 and cb.y1 <= box.y1 + 1, key
+            assert not child.get_title(), "the inset's label sits inside it"
+            lo, hi = child.get_ylim()
+            assert lo < hi
+        lo, hi = ax.get_ylim()
+        assert lo < hi, f"{key}: an axis runs downwards"
+    assert n_insets >= 1, "the finite-time chattering has a raw-signal inset"
+    # panel (e) is scaled to its data: the curves use most of its height
+    e = fig.axes[4]
+    ys = np.concatenate([np.asarray(ln.get_ydata(), float) for ln in e.lines])
+    lo, hi = e.get_ylim()
+    for coll in e.collections:
+        for path in coll.get_paths():
+            ys = np.concatenate([ys, path.vertices[:, 1]])
+    assert (np.nanmax(ys) - np.nanmin(ys)) / (hi - lo) > 0.7, key

@@ -98,8 +98,12 @@ def _no_offset(ax) -> None:
 
 
 def _finish(fig: Figure, title: str) -> Figure:
-    """Suptitle, minimum font sizes everywhere, no offset text."""
-    fig.suptitle(title, fontsize=_FS + 1.5)
+    """Minimum font sizes everywhere, no offset text.
+
+    ``title`` is not drawn (the report and the docs give each figure its heading; a
+    suptitle repeated it): it is kept as the figure's label (``fig.get_label()``), which
+    :func:`figure_bytes` writes into the PNG/SVG/PDF metadata as the title."""
+    fig.set_label(title)
     for ax in _all_axes(fig):
         ax.tick_params(labelsize=_FS)
         for lab in (ax.xaxis.label, ax.yaxis.label):
@@ -351,6 +355,15 @@ def plot_pso_residual(fd) -> Figure:
         ax.set_ylabel("η − ηf [deg]")
         if letter == "b":  # 9° and 0.07° oscillations in one panel
             ax.set_yscale("symlog", linthresh=0.02, linscale=0.6)
+            # decades only from 0.1 on: 0.01 and -0.01 sit 0.6 decade-widths from 0 and
+            # their labels would overlap the 0 label
+            from matplotlib.ticker import FixedLocator, NullLocator
+
+            lim = float(np.nanmax(np.abs(np.concatenate(
+                [np.asarray(col, float) for _, col in _series(c, "deviation_deg_")]))))
+            dec = [10.0 ** k for k in range(-1, int(math.ceil(math.log10(max(lim, 0.1)))) + 1)]
+            ax.yaxis.set_major_locator(FixedLocator([-d for d in dec[::-1]] + [0.0] + dec))
+            ax.yaxis.set_minor_locator(NullLocator())
             ax.set_ylabel("η − ηf [deg] (symlog:\nlinear within ±0.02°)")
         ax.set_title(titles[letter], loc="left")
         _legend_right(ax)
@@ -363,7 +376,10 @@ def plot_pso_residual(fd) -> Figure:
 def _chatter_panel(ax, t, fixed, finite, *, bin_s: float, zoom_s: float):
     """Fixed-time curve, finite-time min-max envelope, raw zoom inset where it chatters.
 
-    Returns the inset's box (axes fraction) or ``None``."""
+    The y-limits are those of the data (no room is added for the inset); the inset goes
+    into the emptiest box of the panel and carries its own label (time window) inside it,
+    with no connector lines (they would cross the neighbouring panels). Returns the inset's
+    box (axes fraction, with its right tick labels) or ``None``."""
     tc, lo, hi = min_max_envelope(t, finite, bin_s)
     ax.fill_between(tc, lo, hi, color="C1", alpha=0.35, lw=0, zorder=2,
                     label=f"finite-time: min-max band per {1000 * bin_s:g} ms")
@@ -374,24 +390,34 @@ def _chatter_panel(ax, t, fixed, finite, *, bin_s: float, zoom_s: float):
     if start is None:
         return None
     series = [(t, fixed), (tc, lo), (tc, hi)]
-    box, n = _free_box(ax, series, 0.45, 0.36, top=0.86)
-    if n > 0:  # make room above the data
+    w, h = 0.4, 0.3
+    box, n = _free_box(ax, series, w, h, top=0.97)
+    if n > 0:  # no empty box: make a little room above the data (never more than 35 %)
         y_lo, y_hi = ax.get_ylim()
-        ax.set_ylim(y_lo, y_hi + 0.6 * (y_hi - y_lo))
-        box, n = _free_box(ax, series, 0.45, 0.36, top=0.86)
+        ax.set_ylim(y_lo, y_hi + 0.35 * (y_hi - y_lo))
+        box, n = _free_box(ax, series, w, h, top=0.97)
     t_zoom = min(start + 0.3 * (t[-1] - start), t[-1] - zoom_s)
     m = (t >= t_zoom) & (t <= t_zoom + zoom_s)
     ins = ax.inset_axes(box)
     ins.plot(t[m], finite[m], color="C1", lw=0.8, marker=".", ms=2)
     ins.plot(t[m], fixed[m], color="C0", lw=1.0)
-    ins.set_title(f"raw signal, {1000 * zoom_s:g} ms", fontsize=_FS, pad=2)
     ins.set_xticks([])
     ins.yaxis.tick_right()
     ins.tick_params(labelsize=_FS)
     ins.grid(True, alpha=0.3)
-    ax.indicate_inset_zoom(ins, edgecolor="0.4")
-    # the inset with its right tick labels and title, for placing notes around it
-    return (box[0], box[1], box[2] + 0.16, box[3] + 0.1)
+    from matplotlib.ticker import MaxNLocator
+
+    y_win = np.concatenate([finite[m], fixed[m]])
+    lo_i, hi_i = float(np.min(y_win)), float(np.max(y_win))
+    ticks = [v for v in MaxNLocator(3).tick_values(lo_i, hi_i) if lo_i <= v <= hi_i]
+    ins.set_yticks(ticks)
+    span = max(hi_i - lo_i, 1e-12)
+    ins.set_ylim(lo_i - 0.08 * span, hi_i + 0.55 * span)    # room for the label inside
+    ins.text(0.03, 0.96, f"raw, {1000 * zoom_s:g} ms at t = {t_zoom:.2f} s",
+             transform=ins.transAxes, va="top", ha="left", fontsize=_FS, color="0.2",
+             bbox=dict(boxstyle="square,pad=0.1", fc="white", ec="none", alpha=0.85))
+    # the inset with its right tick labels, for placing notes around it
+    return (box[0], box[1], box[2] + 0.16, box[3])
 
 
 def _peak_note(ax, t, y, unit: str, series, exclude=()) -> None:
@@ -405,7 +431,7 @@ def plot_tracking(fd) -> Figure:
     """Figs. 9-12: six panels, fixed-time vs finite-time NTSMC.
 
     (a) motor angle with the reference, (b) E = η − ϑ, (c) e1, (d) e2, (e) control input as
-    motor torque τ [N·m] with u = −τ/J_m [rad/s²] on the right axis, (f) s. The finite-time
+    motor torque τ [N·m] (u = −τ/J_m in the title, no inverted second axis), (f) s. The finite-time
     e2 and τ chatter once e1 ≈ 0; they are drawn as min-max envelopes with a raw-signal
     inset. Notes in the emptiest part of each panel say what to look at.
     """
@@ -420,12 +446,12 @@ def plot_tracking(fd) -> Figure:
            label="optimal reference ϑ̃ (eq. 58)")
     a.plot(t, col["theta_deg_fixed"], **_FIXED, label="fixed-time NTSMC")
     a.plot(t, col["theta_deg_finite"], **_FINITE, label="finite-time NTSMC")
-    a.set_ylabel("(a) motor angle ϑ [deg]")
+    a.set_ylabel("motor angle ϑ [deg]")
     a.set_title("(a) motor angle and reference", loc="left")
     for ax, key, ylabel, title in (
-            (b, "E_deg_", "(b) E = η − ϑ [deg]", "(b) residual vibration E = η − ϑ"),
-            (c1, "e1_deg_", "(c) position error e1 [deg]", "(c) position error e1 = ϑ̃ − ϑ"),
-            (f, "s_rad_s_", "(f) sliding surface s [rad/s]", "(f) sliding surface s")):
+            (b, "E_deg_", "E = η − ϑ [deg]", "(b) residual vibration E = η − ϑ"),
+            (c1, "e1_deg_", "position error e1 [deg]", "(c) position error e1 = ϑ̃ − ϑ"),
+            (f, "s_rad_s_", "sliding surface s [rad/s]", "(f) sliding surface s")):
         ax.plot(t, col[key + "fixed"], **_FIXED)
         ax.plot(t, col[key + "finite"], **_FINITE)
         ax.set_ylabel(ylabel)
@@ -462,25 +488,24 @@ def plot_tracking(fd) -> Figure:
     bin_s = max(0.02, 20 * float(np.median(np.diff(t))))
     box = _chatter_panel(d, t, col["e2_deg_s_fixed"], col["e2_deg_s_finite"],
                          bin_s=bin_s, zoom_s=0.02)
-    d.set_ylabel("(d) velocity error e2 [deg/s]")
+    d.set_ylabel("velocity error e2 [deg/s]")
     d.set_title("(d) velocity error e2 = de1/dt", loc="left")
     tau_fx, tau_fn, J_m = c.get("tau_Nm_fixed"), c.get("tau_Nm_finite"), meta.get("J_m")
     if tau_fx is not None and tau_fn is not None:
         ybox = _chatter_panel(e, t, np.asarray(tau_fx), np.asarray(tau_fn), bin_s=bin_s,
                               zoom_s=0.02)
-        e.set_ylabel("(e) control input: torque τ [N·m]")
-        if J_m:
-            sec = e.secondary_yaxis("right", functions=(lambda x: -x / J_m,
-                                                        lambda x: -x * J_m))
-            sec.set_ylabel("u = −τ/J_m [rad/s²]", fontsize=_FS)
-        e.set_title("(e) control input: torque τ and u", loc="left")
+        e.set_ylabel("control input: torque τ [N·m]")
+        # u = −τ/J_m is a fixed multiple of τ: a second axis for it would run downwards
+        # (the minus sign); the title gives the conversion instead
+        e.set_title("(e) control input: motor torque τ = −J_m·u" if J_m else
+                    "(e) control input: motor torque τ", loc="left")
         se = [(t, np.asarray(tau_fx)), (t, np.asarray(tau_fn))]
         _peak_note(e, t, np.asarray(tau_fx), "N·m (fixed)", se,
                    exclude=[ybox] if ybox else ())
     else:  # data without torque columns
         _chatter_panel(e, t, col["u_rad_s2_fixed"], col["u_rad_s2_finite"], bin_s=bin_s,
                        zoom_s=0.02)
-        e.set_ylabel("(e) control input u = −τ/J_m [rad/s²]")
+        e.set_ylabel("control input u = −τ/J_m [rad/s²]")
     sd = [(t, col["e2_deg_s_fixed"]), (t, col["e2_deg_s_finite"])]
     _peak_note(d, t, col["e2_deg_s_fixed"], "deg/s (fixed)", sd, exclude=[box] if box else ())
     T_s = meta.get("T_s_s")
@@ -568,6 +593,8 @@ def figure_bytes(fig: Figure, fmt: str = "png", *, dpi: int = 110) -> bytes:
     buf = io.BytesIO()
     # byte-identical output for identical figures: no dates, fixed SVG id salt
     meta = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
+    if fig.get_label():
+        meta[fmt]["Title"] = fig.get_label()
     with matplotlib.rc_context({"svg.hashsalt": "flexjoint"}):
         fig.savefig(buf, format=fmt, dpi=dpi, metadata=meta[fmt])
     return buf.getvalue()

@@ -74,6 +74,8 @@ def sweep_figure(table: Mapping[str, np.ndarray], metric: str, *,
         fig.colorbar(mesh, ax=ax, label=label)
         ax.set_xlabel(_axis_label(kx, units))
         ax.set_ylabel(_axis_label(ky, units))
+        what = f"over {kx} × {ky}" + (
+            " (mean over " + ", ".join(grid[i][0] for i in other) + ")" if other else "")
     elif len(numeric) == 1:
         kx, vx = numeric[0]
         x = np.asarray(table[columns[kx]], dtype=float)
@@ -103,6 +105,7 @@ def sweep_figure(table: Mapping[str, np.ndarray], metric: str, *,
         ax.set_xlabel(_axis_label(kx, units))
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
+        what = f"versus {kx}" + (", one line per " + ", ".join(cats) if cats else "")
     else:
         key = random[0] if random else grid[0][0]
         x = np.asarray(table[columns[key]])
@@ -114,5 +117,19 @@ def sweep_figure(table: Mapping[str, np.ndarray], metric: str, *,
         ax.set_xlabel(_axis_label(key, units))
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-    ax.set_title(title)
+        what = f"of every run versus {key}"
+    ax.set_title(_headline(label, what, samples, random) + (f"\n{title}" if title else ""),
+                 fontsize=10)
     return fig
+
+
+def _headline(label: str, what: str, samples: int, random) -> str:
+    """What the figure shows, e.g. 'residual vibration amplitude over controller.Ts ×
+    plant.K (mean of 2 samples of random plant.J_l)'; the caller's title (the run
+    count) goes below it."""
+    name = label.split(" [")[0]
+    avg = ""
+    if samples > 1 and not what.startswith("of every"):
+        avg = f"mean of {samples} samples" + (
+            f" of random {', '.join(random)}" if random else " (replicates)")
+    return f"{name} {what}" + (f" ({avg})" if avg else "")
