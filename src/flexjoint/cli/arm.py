@@ -640,7 +640,7 @@ _COMPARE_KEYS = ("robot", "start_deg", "goal_deg", "tf", "controller", "torque_l
 
 
 def _register_compare(sub) -> None:
-    from flexjoint.experiments.arm_compare import DEFAULT_PLANNERS
+    from flexjoint.experiments.arm_compare import CASES, DEFAULT_PLANNERS
 
     c = sub.add_parser(
         "compare", help="every vibration-free planner on one move: residual vibration nominal "
@@ -758,7 +758,7 @@ def _compare_impl(args) -> int:
             f"--dt {dt:g} s is too coarse for a {move.t_f:g} s move and a {move.settle:g} s "
             f"settle window (>= 10 samples each); pass --dt <= "
             f"{min(move.t_f, move.settle) / 10:g} s")
-    from flexjoint.experiments.arm_compare import DEFAULT_PLANNERS
+    from flexjoint.experiments.arm_compare import CASES, DEFAULT_PLANNERS
 
     n_sims = len(planners or DEFAULT_PLANNERS) * (
         len(CASES) * (1 if args.no_open_loop else 2)
