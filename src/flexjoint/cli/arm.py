@@ -640,7 +640,7 @@ _COMPARE_KEYS = ("robot", "start_deg", "goal_deg", "tf", "controller", "torque_l
 
 
 def _register_compare(sub) -> None:
-    from flexjoint.experiments.arm_compare import CASES, DEFAULT_PLANNERS
+    from flexjoint.experiments.arm_compare import DEFAULT_PLANNERS
 
     c = sub.add_parser(
         "compare", help="every vibration-free planner on one move: residual vibration nominal "
