@@ -97,13 +97,35 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        code = _dispatch(args)
+        code = _dispatch(args, process=argv is None)
+    if code == EXIT_INTERRUPTED and argv is None:
+        _leave_interrupted()
     if code != EXIT_USAGE:
         _flush_notes(args.command, args, caught)
     return code
 
 
-def _dispatch(args) -> int:
+#: exit code after Ctrl-C (128 + SIGINT)
+EXIT_INTERRUPTED = 130
+
+
+def _leave_interrupted() -> None:  # pragma: no cover - exercised in a subprocess
+    """End the process after Ctrl-C without interpreter finalization: the run's own cleanup
+    (folder locks, staging folders, clusters) already ran while the interrupt unwound; what
+    remains are compiled-kernel or pool threads that may still be inside native code, and
+    finalizing the interpreter under them is what crashed ("Fatal Python error:
+    PyThreadState_Get") or re-raised the signal (rc -2)."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(EXIT_INTERRUPTED)
+
+
+def _dispatch(args, process: bool = False) -> int:
     try:
         return int(args.handler(args) or EXIT_OK)
     except FlexjointError as exc:
@@ -115,8 +137,12 @@ def _dispatch(args) -> int:
             traceback.print_exc()
         return EXIT_FAILURE
     except KeyboardInterrupt:
+        if process:   # a second Ctrl-C must not interrupt the orderly exit
+            import signal
+
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         print(f"flexjoint {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         # the reader went away (`flexjoint ... | head`): stop quietly, as Unix tools do
         import os

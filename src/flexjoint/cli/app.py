@@ -33,7 +33,8 @@ def register(subparsers) -> None:
             "choose the plan (HOTP, quintic, cubic, flatness, ZV/ZVD/EI shaped), the "
             "controller and its gains, the plant (± mismatch), a disturbance and the initial "
             "condition, and see the joint respond with the same numbers as 'flexjoint track'. "
-            "Listens on 127.0.0.1 by default; stop with Ctrl-C. Needs "
+            "Listens on 127.0.0.1 by default (a non-loopback --host prints a warning); stop "
+            "with Ctrl-C. Needs "
             "'pip install \"flexjoint[app]\"'."),
     )
     p.add_argument("--port", type=_port, default=5006, metavar="P",
@@ -45,31 +46,44 @@ def register(subparsers) -> None:
     p.set_defaults(handler=_app)
 
 
-def _free_port(host: str) -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
+def _free_port(where) -> int:
+    with socket.socket(where.family, socket.SOCK_STREAM) as s:
+        s.bind(where.sockaddr[:2] if where.family == socket.AF_INET else where.sockaddr)
         return int(s.getsockname()[1])
 
 
-def _check_bind(host: str, port: int) -> None:
-    try:
-        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
-    except socket.gaierror as exc:
-        raise InvalidParameterError(
-            f"--host {host!r} is not an address of this machine ({exc.strerror}); use "
-            "127.0.0.1") from None
-    family, _, _, _, addr = infos[0]
-    with socket.socket(family, socket.SOCK_STREAM) as s:
+def _check_bind(where, port: int) -> None:
+    addr = (where.sockaddr[0], port) + tuple(where.sockaddr[2:])
+    with socket.socket(where.family, socket.SOCK_STREAM) as s:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(addr)
         except OSError as exc:
             raise InvalidParameterError(
-                f"cannot listen on {host}:{port} ({exc.strerror}); pass another --port "
+                f"cannot listen on {where.host}:{port} ({exc.strerror}); pass another --port "
                 "(0 picks a free one) or --host 127.0.0.1") from None
 
 
+def listening_lines(where, port: int) -> list[tuple[str, str]]:
+    """What ``app`` prints before serving: ``(kind, text)`` with kind "info" or "warning"."""
+    url = where.url(port)
+    if where.all_interfaces:
+        lines = [("info", f"serving on {url} (every interface of this machine; here: "
+                          f"http://{'[::1]' if ':' in where.sockaddr[0] else '127.0.0.1'}"
+                          f":{port}/) (Ctrl-C to stop)")]
+    else:
+        lines = [("info", f"serving on {url} (Ctrl-C to stop)")]
+    if not where.loopback:
+        lines.append(("warning", f"--host {where.host} is not a loopback address: anyone who "
+                                 f"can reach this machine on port {port} can use the app (no "
+                                 "login); use --host 127.0.0.1 to keep it local"))
+    return lines
+
+
 def _app(args) -> int:
+    from flexjoint._net import listen_address
+
+    where = listen_address(args.host)       # before anything binds: one line, exit 2
     from flexjoint.app import MissingDependencyError, serve
 
     try:
@@ -78,12 +92,15 @@ def _app(args) -> int:
         print('flexjoint app: error: the app needs Panel, which is not installed; install it '
               'with: pip install "flexjoint[app]"', file=sys.stderr)
         return EXIT_USAGE
-    port = args.port or _free_port(args.host)
-    _check_bind(args.host, port)
-    shown = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
-    print(f"flexjoint app: serving on http://{shown}:{port}/ (Ctrl-C to stop)", flush=True)
+    port = args.port or _free_port(where)
+    _check_bind(where, port)
+    for kind, text in listening_lines(where, port):
+        if kind == "info":
+            print(f"flexjoint app: {text}", flush=True)
+        else:
+            print(f"flexjoint app: {kind}: {text}", file=sys.stderr, flush=True)
     try:
-        serve(port=port, host=args.host, show=not args.no_browser)
+        serve(port=port, host=where.sockaddr[0], show=not args.no_browser)
     except MissingDependencyError as exc:
         print(f"flexjoint app: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
