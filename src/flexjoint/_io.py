@@ -34,7 +34,7 @@ __all__ = [
     "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "json_default",
     "FolderConflictError", "FolderInUseError", "FolderClaim", "claim_folder", "staged_folder",
     "identity_hash",
-    "clean_stale_temporaries", "read_folder_manifest", "refuse_foreign_folder",
+    "clean_stale_temporaries", "read_folder_manifest", "refuse_foreign_folder", "read_toml",
     "MANIFEST_NAME", "LOCK_NAME",
 ]
 
@@ -101,6 +101,42 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
     return atomic_write_text(
         path, json.dumps(obj, indent=2, sort_keys=True, default=json_default) + "\n"
     )
+
+
+def read_toml(path: str | os.PathLike, what: str = "config file") -> dict[str, Any]:
+    """Read a TOML file given by the user: the one reader of every ``--config``.
+
+    Every way the file can be bad -- missing, a folder, unreadable, not UTF-8, not TOML,
+    nested so deep that the parser recurses out (``[[[[...]]]]``), a number Python cannot
+    hold -- is an :class:`InvalidParameterError` (exit 2) of one line naming the file.
+    """
+    import tomllib
+
+    p = Path(path)
+    if str(path).strip() == "":
+        raise InvalidParameterError(f"{what} needs a file name, got ''; pass a .toml file")
+    name = f"{what} {str(p)!r}"
+    try:
+        with p.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise InvalidParameterError(f"{name} not found; pass an existing .toml file") from None
+    except IsADirectoryError:
+        raise InvalidParameterError(f"{name} is a directory; pass a .toml file") from None
+    except tomllib.TOMLDecodeError as exc:
+        msg = " ".join(str(exc).split())
+        raise InvalidParameterError(f"{name} is not valid TOML: {msg}") from None
+    except RecursionError:
+        raise InvalidParameterError(
+            f"{name} nests arrays or tables too deeply to be read; flatten it (a flexjoint "
+            "config is at most two levels deep)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, "strerror", None) or " ".join(str(exc).split())
+        raise InvalidParameterError(f"{name} cannot be read ({reason})") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise InvalidParameterError(
+            f"{name} holds a value Python cannot read ({' '.join(str(exc).split())[:120]}); "
+            "use a number of sensible size") from None
 
 
 # ------------------------------------------------------------------------- owned folders

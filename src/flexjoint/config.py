@@ -32,7 +32,6 @@ import hashlib
 import json
 import math
 import os
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -647,18 +646,9 @@ def load_config(path: str | os.PathLike, command: str) -> dict:
             f"config file {str(p)!r} {what}; pass an existing .toml file "
             f"('flexjoint {command} --help' names each option's TOML key; docs/config.md)"
         )
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        msg = str(exc).replace("\n", " ").splitlines()[0]
-        raise InvalidParameterError(f"config file {str(p)!r} is not valid TOML: {msg}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidParameterError(f"config file {str(p)!r} cannot be read: {exc}") from None
-    except ValueError as exc:  # e.g. an integer of more than 4300 digits
-        raise InvalidParameterError(
-            f"config file {str(p)!r} holds a value Python cannot read: "
-            f"{str(exc).splitlines()[0]}; use a number of sensible size") from None
+    from flexjoint._io import read_toml
+
+    data = read_toml(p, "config file")   # every unreadable file: one line, exit 2
     return parse_config(data, command, source=f"config file {str(p)!r}")
 
 

@@ -255,9 +255,52 @@ def _register_track(sub) -> None:
 
 
 def _budget_options(p) -> None:
+    """``--max-steps``/``--max-memory``; and (call it last) remember every option's
+    converter so that ``--config`` values pass the same checks as the command line."""
     from flexjoint.cli._common import add_budget_options
 
     add_budget_options(p)
+    p.set_defaults(_file_checks={a.dest: (max(a.option_strings, key=len), a.type, a.nargs)
+                                 for a in p._actions if a.option_strings})
+
+
+def _file_value(args, key: str, attr: str, value, path):
+    """A ``--config`` value through its option's own converter (one line, exit 2 if bad)."""
+    import argparse
+
+    flag, conv, nargs = (getattr(args, "_file_checks", None) or {}).get(attr, (None, None, None))
+    where = f"--config {str(path)!r}: {key} = {value!r}"
+    if flag is None or nargs == 0:
+        return value
+    items = value if isinstance(value, list) else [value]
+    if nargs is None and isinstance(value, list):
+        raise InvalidParameterError(f"{where} must be one value (as {flag}), not a list")
+    if isinstance(nargs, int) and len(items) != nargs:
+        raise InvalidParameterError(f"{where} must be {nargs} values (as {flag}), got "
+                                    f"{len(items)}")
+    if nargs == "+" and not items:
+        raise InvalidParameterError(f"{where} must hold at least one value (as {flag})")
+    out = []
+    for v in items:
+        if isinstance(v, (dict, list)) or isinstance(v, bool) and conv is not None:
+            raise InvalidParameterError(f"{where}: expected a value of {flag}, got "
+                                        f"{type(v).__name__}")
+        if conv is None:
+            if not isinstance(v, str):
+                raise InvalidParameterError(f"{where}: expected text (as {flag}), got "
+                                            f"{type(v).__name__}")
+            out.append(v)
+            continue
+        if conv in (int,) and not isinstance(v, int):
+            raise InvalidParameterError(f"{where}: {flag} takes an integer, got "
+                                        f"{type(v).__name__}")
+        try:
+            out.append(conv(str(v)) if not isinstance(v, (int, float)) or conv is not int
+                       else v)
+        except (argparse.ArgumentTypeError, ValueError, TypeError) as exc:
+            raise InvalidParameterError(f"{where} is not valid for {flag} "
+                                        f"({' '.join(str(exc).split())})") from None
+    return out if isinstance(value, list) or isinstance(nargs, int) or nargs == "+" else out[0]
 
 
 def _arm_budget(args, n: int, *, runs: int, t_span: float, dt: float, fix: str) -> None:
@@ -276,7 +319,6 @@ def _apply_arm_config(args, keys, list_keys) -> None:
     """Fill the options not given on the command line from ``--config FILE.toml`` (flag >
     file > default) and keep its ``[arm]`` table in ``args.arm_table``; ``keys`` are the
     file's allowed keys, ``list_keys`` those that take one value per joint/planner."""
-    import tomllib
     from pathlib import Path
 
     from flexjoint.errors import reject_unknown
@@ -284,13 +326,10 @@ def _apply_arm_config(args, keys, list_keys) -> None:
     args.arm_table = None
     if args.config is None:
         return
+    from flexjoint._io import read_toml
+
     path = Path(args.config)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InvalidParameterError(f"--config {str(path)!r} not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidParameterError(f"--config {str(path)!r} is not valid TOML: {exc}") from None
+    data = read_toml(path, "--config")
     reject_unknown(data, (*keys, "arm"), context=f"--config {str(path)!r}")
     dest = {"start_deg": "start", "goal_deg": "goal"}
     for key, value in data.items():
@@ -300,7 +339,7 @@ def _apply_arm_config(args, keys, list_keys) -> None:
         if getattr(args, attr, None) is None or (attr == "robot" and args.robot == "planar2"):
             if key in list_keys and not isinstance(value, list):
                 value = [value]
-            setattr(args, attr, value)
+            setattr(args, attr, _file_value(args, key, attr, value, path))
     arm = data.get("arm")
     if arm is not None and not isinstance(arm, dict):
         raise InvalidParameterError(f"--config {str(path)!r}: [arm] must be a table")

@@ -85,15 +85,9 @@ def register(subparsers) -> None:
 
 def _arm_config_base(path) -> dict:
     """Base values from an ``arm track`` config file (only the keys it sets)."""
-    import tomllib
+    from flexjoint._io import read_toml
 
-    try:
-        with open(path, "rb") as fh:
-            cfg = tomllib.load(fh)
-    except OSError as exc:
-        raise InvalidParameterError(f"--config {path}: cannot read it ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidParameterError(f"--config {path}: not valid TOML ({exc})") from None
+    cfg = read_toml(path, "--config")
     from flexjoint.errors import reject_unknown
 
     reject_unknown(cfg, _ARM_CONFIG_KEYS, context=f"--config {path} (arm-track sweep)")
