@@ -14,7 +14,7 @@ from flexjoint.errors import InvalidParameterError
 __all__ = ["deg", "emit_json", "finite_float", "positive_float", "EXIT_OK", "EXIT_FAILURE",
            "EXIT_USAGE", "add_config_option", "apply_config", "explicit_options",
            "ensure_out_dir", "add_options", "add_budget_options", "check_budget",
-           "DEPRECATED_FLAGS", "out_path", "memory_size"]
+           "DEPRECATED_FLAGS", "out_path", "memory_size", "output_file"]
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -46,6 +46,50 @@ def out_path(text: str):
             f"expected a folder name, got {text!r}; pass e.g. 'results' ('.' for the current "
             "folder)")
     return Path(text)
+
+
+def output_file(*suffixes: str):
+    """argparse type factory of every output-file option (``--plot``, ``--save``,
+    ``--animate``): checked when the command line is read, before anything runs.
+
+    Refuses an empty name (``--plot ""`` would be silently ignored), a name without one of
+    ``suffixes`` (``--plot /dev/null``, ``--plot x.txt``), an existing path that is not a
+    regular file (a folder, a device), and a folder that cannot be written (read-only, not
+    a folder); the nearest existing ancestor is probed by creating and removing a
+    temporary file, so the answer is the operating system's, not a guess.
+    """
+    from pathlib import Path
+
+    shown = " or ".join(", ".join(suffixes).rsplit(", ", 1))
+
+    def convert(text: str):
+        if not text.strip():
+            raise argparse.ArgumentTypeError(
+                f"expected a file name ending in {shown}, got {text!r}")
+        p = Path(text)
+        if p.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"FILE must end in {shown}, got {text!r}")
+        if p.exists() and not p.is_file():
+            raise argparse.ArgumentTypeError(f"{text!r} exists and is not a regular file")
+        folder = p.parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        if not folder.is_dir():
+            raise argparse.ArgumentTypeError(f"{text!r}: {str(folder)!r} is not a folder")
+        import tempfile
+
+        try:
+            with tempfile.NamedTemporaryFile(dir=folder, prefix=".flexjoint-probe-",
+                                             suffix=".tmp"):
+                pass
+        except OSError as exc:
+            raise argparse.ArgumentTypeError(
+                f"cannot write into {str(folder)!r} ({exc.strerror or exc}); pass a writable "
+                "folder") from None
+        return text
+
+    convert.__name__ = "output_file"
+    return convert
 
 
 def positive_float(text: str) -> float:

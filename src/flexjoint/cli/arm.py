@@ -27,7 +27,14 @@ import sys
 
 import numpy as np
 
-from flexjoint.cli._common import EXIT_OK, EXIT_USAGE, emit_json, finite_float, positive_float
+from flexjoint.cli._common import (
+    EXIT_OK,
+    EXIT_USAGE,
+    emit_json,
+    finite_float,
+    output_file,
+    positive_float,
+)
 from flexjoint.errors import InvalidParameterError
 
 __all__ = ["register"]
@@ -237,11 +244,13 @@ def _register_track(sub) -> None:
                    help="replay the applied torque history open loop in the MuJoCo model of "
                         "the arm and report the largest angle difference")
     t.add_argument("--plot", metavar="FILE", default=None,
+                   type=output_file(".png", ".svg", ".pdf"),
                    help="write joint angles, link deflections and torques to FILE "
                         "(.png/.svg/.pdf)")
-    t.add_argument("--save", metavar="FILE", default=None,
+    t.add_argument("--save", metavar="FILE", default=None, type=output_file(".npz", ".json"),
                    help="write the time histories to FILE (.npz or .json)")
     t.add_argument("--animate", metavar="FILE.gif|FILE.mp4", default=None,
+                   type=output_file(".gif", ".mp4"),
                    help="write a stick-figure animation (planar two-link arms; deflection "
                         "exaggerated x5) to FILE: .gif (Pillow) or .mp4 (needs 'pip install "
                         "imageio-ffmpeg')")

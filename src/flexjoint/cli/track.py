@@ -20,6 +20,7 @@ from flexjoint.cli._common import (
     check_budget,
     deg,
     emit_json,
+    output_file,
 )
 from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
 
@@ -58,14 +59,15 @@ def register(subparsers) -> None:
             "the other controller (--Ts with finite-time, --q1 with fixed-time) are errors."),
     )
     add_options(p, "track", TRACK_OPTIONS)
-    p.add_argument("--plot", metavar="FILE", default=None,
+    p.add_argument("--plot", metavar="FILE", default=None, type=output_file(".png", ".svg", ".pdf"),
                    help="write the six panels of Figs. 9-12 (motor angle with reference, E, e1, "
                         "e2, u, s) to FILE (.png, .svg or .pdf)")
     p.add_argument("--animate", metavar="FILE.gif|FILE.mp4", default=None,
+                   type=output_file(".gif", ".mp4"),
                    help="write an animation of the joint (stick figure, deflection E "
                         "exaggerated x5, trace of E) to FILE: .gif (Pillow) or .mp4 (needs "
                         "'pip install imageio-ffmpeg')")
-    p.add_argument("--save", metavar="FILE", default=None,
+    p.add_argument("--save", metavar="FILE", default=None, type=output_file(".npz", ".json"),
                    help="write the full time histories to FILE (.npz or .json); "
                         "resolved_config.toml is written beside --save/--plot files")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
