@@ -35,6 +35,7 @@ __all__ = [
     "FolderConflictError", "FolderInUseError", "FolderClaim", "claim_folder", "staged_folder",
     "identity_hash",
     "clean_stale_temporaries", "read_folder_manifest", "refuse_foreign_folder", "read_toml",
+    "captured_native_stderr",
     "MANIFEST_NAME", "LOCK_NAME",
 ]
 
@@ -137,6 +138,29 @@ def read_toml(path: str | os.PathLike, what: str = "config file") -> dict[str, A
         raise InvalidParameterError(
             f"{name} holds a value Python cannot read ({' '.join(str(exc).split())[:120]}); "
             "use a number of sensible size") from None
+
+
+@contextlib.contextmanager
+def captured_native_stderr() -> Iterator[list[str]]:
+    """Collect what native code (a C++ parser) writes to file descriptor 2 instead of
+    letting it spill onto the user's terminal; yields a list that receives the lines when
+    the block ends (also on an exception), for the caller's one-line error."""
+    import sys
+
+    lines: list[str] = []
+    with contextlib.suppress(Exception):
+        sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(ln.strip() for ln in tmp.read().decode("utf-8", "replace")
+                         .splitlines() if ln.strip())
 
 
 # ------------------------------------------------------------------------- owned folders

@@ -564,10 +564,15 @@ class URDFLinks:
     def _build(self) -> None:
         pin = require_pinocchio()
         text, names = load_urdf_text(self.path)
+        from flexjoint._io import captured_native_stderr
+
         try:
-            model = pin.buildModelFromXML(text)
+            with captured_native_stderr() as native:   # urdfdom prints its errors to fd 2
+                model = pin.buildModelFromXML(text)
         except (RuntimeError, ValueError) as exc:
-            raise _urdf_error(self.path, f"pinocchio could not build it: {exc}") from None
+            why = next((ln.removeprefix("Error:").strip() for ln in native), "")
+            raise _urdf_error(self.path, f"pinocchio could not build it: {exc}"
+                              + (f" (urdfdom: {why})" if why else "")) from None
         if model.nq != model.nv:
             raise _urdf_error(self.path, f"nq = {model.nq} != nv = {model.nv}; only 1-DoF joints "
                                          "are supported")

@@ -214,6 +214,24 @@ def draw(specs: Mapping[str, Distribution], rng: np.random.Generator, size: int
 _DEG15 = math.radians(15.0)
 
 
+#: memory per sample of :func:`sample_parameters` (one JointParams object and its draws)
+_SAMPLE_BYTES = 600
+
+
+def _check_sample_memory(n: int) -> None:
+    """Refuse, by estimate and before allocating, a draw larger than half the RAM."""
+    from flexjoint.studies.budget import BudgetExceededError, format_bytes, machine_memory
+
+    limit = machine_memory() // 2
+    need = n * _SAMPLE_BYTES
+    if limit and need > limit:
+        raise BudgetExceededError(
+            f"sample_parameters(n={n:.3g}) would need ≈ {format_bytes(need)} (≈ "
+            f"{_SAMPLE_BYTES} bytes per sample), beyond half of this machine's memory "
+            f"({format_bytes(limit)}); draw at most {limit // _SAMPLE_BYTES:,} at once, or "
+            "stream the study in chunks (flexjoint.studies.runner.run_chunked)")
+
+
 def sample_parameters(n: int, *, nominal: JointParams | None = None, spread: float = 0.2,
                       e1_0_range=(0.0, _DEG15), rng=None):
     """Draw ``n`` perturbed plants and initial errors (uniform, independent).
@@ -245,6 +263,7 @@ def sample_parameters(n: int, *, nominal: JointParams | None = None, spread: flo
     from flexjoint.simulation.batch import ParameterSample
 
     n = check_int("n", n, minimum=1)
+    _check_sample_memory(n)
     nominal = JointParams.paper() if nominal is None else nominal
     if not isinstance(nominal, JointParams):
         raise InvalidParameterError(
