@@ -103,7 +103,7 @@ def test_cli_dask_workers_prints_the_local_result(capsys):
 @pytest.mark.parametrize(("argv", "needle"), [
     (["--executor", "dask", "--workers", "2", "--scheduler", "tcp://x:1"], "not both"),
     (["--executor", "dask", "--workers", "0"], "--workers"),
-    (["--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"], "cannot connect"),
+    (["--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"], "connection refused"),
 ])
 def test_dask_option_errors(argv, needle, capsys):
     import dask
