@@ -33,6 +33,7 @@ from flexjoint.cli._common import (
     EXIT_USAGE,
     emit_json,
     finite_float,
+    output_file,
     positive_float,
 )
 from flexjoint.errors import InvalidParameterError
@@ -313,11 +314,13 @@ def _register_track(sub) -> None:
                    help="replay the applied torque history open loop in the MuJoCo model of "
                         "the arm and report the largest angle difference")
     t.add_argument("--plot", metavar="FILE", default=None,
+                   type=output_file(".png", ".svg", ".pdf"),
                    help="write joint angles, link deflections and torques to FILE "
                         "(.png/.svg/.pdf)")
-    t.add_argument("--save", metavar="FILE", default=None,
+    t.add_argument("--save", metavar="FILE", default=None, type=output_file(".npz", ".json"),
                    help="write the time histories to FILE (.npz or .json)")
     t.add_argument("--animate", metavar="FILE.gif|FILE.mp4", default=None,
+                   type=output_file(".gif", ".mp4"),
                    help="write a stick-figure animation (planar two-link arms; deflection "
                         "exaggerated x5) to FILE: .gif (Pillow) or .mp4 (needs 'pip install "
                         "imageio-ffmpeg')")
@@ -331,6 +334,7 @@ def _register_track(sub) -> None:
 
 
 def _budget_options(p) -> None:
+    """``--max-steps``/``--max-memory`` (the one budget of every command)."""
     from flexjoint.cli._common import add_budget_options
 
     add_budget_options(p)
@@ -352,21 +356,16 @@ def _apply_arm_config(args, keys, list_keys) -> None:
     """Fill the options not given on the command line from ``--config FILE.toml`` (flag >
     file > default) and keep its ``[arm]`` table in ``args.arm_table``; ``keys`` are the
     file's allowed keys, ``list_keys`` those that take one value per joint/planner."""
-    import tomllib
     from pathlib import Path
 
     from flexjoint.errors import reject_unknown
-    from flexjoint.models.links import read_text_file
-
     args.arm_table = None
     if args.config is None:
         return
+    from flexjoint._io import read_toml
+
     path = Path(args.config)
-    text = read_text_file(path, f"--config {str(path)!r}")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidParameterError(f"--config {str(path)!r} is not valid TOML: {exc}") from None
+    data = read_toml(path, "--config")
     reject_unknown(data, (*keys, "arm"), context=f"--config {str(path)!r}")
     dest = {"start_deg": "start", "goal_deg": "goal"}
     for key, value in data.items():
