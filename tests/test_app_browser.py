@@ -36,6 +36,8 @@ sync_api = pytest.importorskip("playwright.sync_api",
 import flexjoint as fj  # noqa: E402
 from flexjoint.errors import DoubtfulSettingWarning  # noqa: E402
 
+pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
+
 
 def _free_port() -> int:
     with socket.socket() as s:

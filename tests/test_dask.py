@@ -23,6 +23,8 @@ from flexjoint.studies.montecarlo import (  # noqa: E402
     run_montecarlo,
 )
 
+pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
+
 CFG = MonteCarloConfig(n_samples=24, chunk_size=3, dt=4e-3, t_end=4.0)
 CTRL = {"fixed-time": default_controllers()["fixed-time"]}
 

@@ -19,6 +19,8 @@ import pytest
 
 import flexjoint
 
+pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
+
 ROOT = Path(__file__).resolve().parents[1]
 for _mod in ("sphinx", "numpydoc", "myst_parser", "sphinx_gallery", "pydata_sphinx_theme"):
     pytest.importorskip(_mod, reason='the docs extra is needed: pip install -e ".[docs]"')
