@@ -101,10 +101,10 @@ def test_simulate_rejects_misspelt_option_with_a_suggestion():
 # (deferred) and ``importlib.import_module("...")`` calls; only ``if TYPE_CHECKING:`` is free
 # ---------------------------------------------------------------------------------------------
 LAYERS = [
-    {"_version", "errors", "_math", "_polyexp", "_pso", "_io", "config"},   # foundation
+    {"_version", "errors", "_math", "_polyexp", "_pso", "_io", "_net", "config"},   # foundation
     {"models", "trajectories", "control", "_compiled"},                      # models
     {"simulation", "testing"},                                               # simulation
-    {"analysis", "optimize"},                                                # analysis
+    {"analysis", "optimize", "codegen"},                                     # analysis
     {"studies", "experiments"},                                              # studies
     {"presentation", "cli", "app", "__main__", "__init__"},                  # presentation
 ]

@@ -27,7 +27,14 @@ import sys
 
 import numpy as np
 
-from flexjoint.cli._common import EXIT_OK, EXIT_USAGE, emit_json, finite_float, positive_float
+from flexjoint.cli._common import (
+    EXIT_FAILURE,
+    EXIT_OK,
+    EXIT_USAGE,
+    emit_json,
+    finite_float,
+    positive_float,
+)
 from flexjoint.errors import InvalidParameterError
 
 __all__ = ["register"]
@@ -49,7 +56,8 @@ def register(subparsers) -> None:
                     "and in the pd-feedforward motor PD loop.")
     _robot_options(info)
     info.add_argument("--q", nargs="+", type=finite_float, default=None, metavar="DEG",
-                      help="link angles in degrees, one per joint (default: all 0)")
+                      help="link angles in degrees, one per joint (default: all 0, moved "
+                           "inside the URDF joint limits)")
     info.add_argument("--json", action="store_true", help="print machine-readable JSON")
     info.set_defaults(handler=_guarded(_info_impl))
     _register_track(sub)
@@ -58,7 +66,7 @@ def register(subparsers) -> None:
 
 
 def _robot_options(p) -> None:
-    p.add_argument("--robot", default="planar2", metavar="{planar2,ur5,panda,PATH.urdf,PATH.toml}",
+    p.add_argument("--robot", default=None, metavar="{planar2,ur5,panda,PATH.urdf,PATH.toml}",
                    help="built-in robot, URDF file, or TOML file of per-joint parameters "
                         "(default planar2)")
     p.add_argument("--stiffness", nargs="+", type=positive_float, default=None,
@@ -67,6 +75,8 @@ def _robot_options(p) -> None:
     p.add_argument("--motor-inertia", nargs="+", type=positive_float, default=None,
                    metavar="KGM2", help="motor inertia B reflected to the link side per joint "
                                         "in kg m^2 (overrides the defaults)")
+    p.add_argument("--allow-outside-limits", action="store_true",
+                   help="accept poses outside the URDF joint limits (refused by default)")
 
 
 def _no_subcommand(args) -> int:
@@ -82,14 +92,29 @@ def _load_arm(args):
         overrides["K"] = args.stiffness
     if args.motor_inertia is not None:
         overrides["B"] = args.motor_inertia
+    from flexjoint.models.arm import assumption_note
+
+    table = getattr(args, "arm_table", None) or {}
+    args.assumption = assumption_note(args.robot or "planar2", [*overrides, *table])
     try:
-        return ElasticJointArm.from_robot(args.robot, **overrides)
+        return ElasticJointArm.from_robot(args.robot or "planar2", **overrides)
     except InvalidParameterError as exc:
         msg = str(exc)
         for key, opt in (("K ", "--stiffness "), ("B ", "--motor-inertia ")):
             if msg.startswith(key) and key.strip() in overrides:
                 raise InvalidParameterError(opt + msg[len(key):]) from None
         raise
+
+
+def _assumptions(args, out: dict) -> None:
+    """Record (JSON ``assumptions``) that a result rests on assumed robot data."""
+    note = getattr(args, "assumption", None)
+    out["assumptions"] = [note] if note else []
+
+
+def _print_assumptions(out: dict) -> None:
+    for note in out.get("assumptions") or ():
+        print(f"note: {note}")
 
 
 def _missing_dependency(exc) -> int:
@@ -116,17 +141,22 @@ def _info_impl(args) -> int:
 
     arm = _load_arm(args)
     n = arm.n_joints
-    if args.q is None:
-        q_deg = np.zeros(n)
+    if args.q is None:   # all 0, moved inside the URDF joint limits (panda's joint 4)
+        from flexjoint.models.arm import joint_limits
+
+        lim = joint_limits(arm)
+        q0 = np.zeros(n) if lim is None else np.clip(np.zeros(n), *lim)
+        q_deg = np.degrees(q0)
     else:
         if len(args.q) != n:
             raise InvalidParameterError(
                 f"--q has {len(args.q)} values, expected {n} (one per joint of {arm.name})")
         q_deg = np.array(args.q, dtype=float)
     q = np.radians(q_deg)
-    M = arm.links.mass_matrix(q)
-    g = arm.gravity(q)
-    theta = arm.static_motor_angle(q)
+    _check_limits(args, arm, q, "--q")
+    M = _zero_small(arm.links.mass_matrix(q))
+    g = _zero_small(arm.gravity(q))
+    theta = _zero_small(arm.static_motor_angle(q))
     modes = held_motor_modes(arm, q)
     out = {
         "robot": arm.name,
@@ -135,18 +165,21 @@ def _info_impl(args) -> int:
         "mass_matrix": [[float(v) for v in row] for row in M],
         "gravity_torque_Nm": [float(v) for v in g],
         "static_motor_angles_deg": [float(math.degrees(v)) for v in theta],
-        "mode_frequencies_hz": [None if not np.isfinite(f) else float(f)
-                                for f in modes.frequencies_hz],
+        "held_motor_mode_frequencies_hz": [None if not np.isfinite(f) else float(f)
+                                           for f in modes.frequencies_hz],
         "stiffness_Nm_per_rad": [float(v) for v in arm.K],
         "motor_inertia_kgm2": [float(v) for v in arm.B],
         "stable": modes.stable,
+        "loop_gains": _loop_gains_json(arm),
     }
     if modes.stable:
         from flexjoint.analysis.arm_vibration import loop_link_modes
 
         lf, lz = loop_link_modes(arm, q, "pd-feedforward")
-        out["pd_feedforward_link_modes_hz"] = [float(v) for v in lf]
-        out["pd_feedforward_link_damping"] = [float(v) for v in lz]
+        out["loop"] = "pd-feedforward"   # the link modes in its motor PD loop
+        out["loop_mode_frequencies_hz"] = [float(v) for v in lf]
+        out["loop_mode_damping_ratio"] = [float(v) for v in _zero_small(lz, 1.0)]
+    _assumptions(args, out)
     if args.json:
         emit_json(out)
         return EXIT_OK
@@ -158,23 +191,64 @@ def _info_impl(args) -> int:
     print("gravity torque g(q) [N m]:        " + ", ".join(f"{v:.6g}" for v in g))
     print("static motor angles [deg]:         "
           + ", ".join(f"{math.degrees(v):.6g}" for v in theta))
-    freqs = ", ".join("unstable" if f is None else f"{f:.6g}" for f in out["mode_frequencies_hz"])
+    freqs = ", ".join("unstable" if f is None else f"{f:.6g}"
+                      for f in out["held_motor_mode_frequencies_hz"])
     print(f"held-motor mode frequencies [Hz]:  {freqs}")
-    if "pd_feedforward_link_modes_hz" in out:
+    if "loop_mode_frequencies_hz" in out:
         print("link modes in the pd-feedforward loop [Hz]: "
-              + ", ".join(f"{f:.6g}" for f in out["pd_feedforward_link_modes_hz"])
+              + ", ".join(f"{f:.6g}" for f in out["loop_mode_frequencies_hz"])
               + " (damping ratios "
-              + ", ".join(f"{z:.3g}" for z in out["pd_feedforward_link_damping"]) + ")")
+              + ", ".join(f"{z:.3g}" for z in out["loop_mode_damping_ratio"])
+              + ")")
+    pd = out["loop_gains"]["pd-feedforward"]
+    print("pd-feedforward motor PD gains:      kp [N m/rad] "
+          + ", ".join(f"{v:.4g}" for v in pd["kp_Nm_per_rad"]) + "; kd [N m s/rad] "
+          + ", ".join(f"{v:.4g}" for v in pd["kd_Nms_per_rad"]))
+    ft = out["loop_gains"]["fixed-time"]
+    print("fixed-time NTSMC gains (every joint): "
+          + ", ".join(f"{k} = {v}" for k, v in ft.items()))
+    _print_assumptions(out)
     if not modes.stable:
         print("warning: K + dg/dq is not positive definite at this pose: the links are not "
               "held in a stable equilibrium by the motors", file=sys.stderr)
     return EXIT_OK
 
 
+def _zero_small(values, scale=None, rel: float = 1e-12) -> np.ndarray:
+    """``values`` with entries below ``rel`` times their scale (default: the largest
+    magnitude) set to 0: rounding residue such as 1.7e-30 N m prints as 0."""
+    arr = np.array(values, dtype=float)
+    finite = np.isfinite(arr)
+    if scale is None:
+        scale = float(np.abs(arr[finite]).max()) if finite.any() else 0.0
+    arr[finite & (np.abs(arr) <= rel * scale)] = 0.0
+    return arr
+
+
+def _loop_gains_json(arm) -> dict:
+    """The loop gains ``arm track``/``arm compare`` use on this arm, per controller."""
+    import warnings
+
+    import flexjoint as fj
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
+
+    pd = MotorPDFeedforward.for_arm(arm)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # the paper's gains' doubtful-setting warning
+        ft = fj.FixedTimeNTSMC(xi=0.35).gains()
+    return {"pd-feedforward": {"kp_Nm_per_rad": [float(v) for v in pd.kp],
+                               "kd_Nms_per_rad": [float(v) for v in pd.kd]},
+            "fixed-time": {k: (float(v) if isinstance(v, (int, float)) else v)
+                           for k, v in ft.items()}}
+
+
 # ------------------------------------------------------------------------------ arm track
 _PLANS = ("flat9", "quintic", "hotp", "cubic")
 _FEEDFORWARD = ("exact", "static", "none")
 _CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity", "pd-feedforward")
+#: default loop of arm track/compare: the one measured stable over K x [0.8, 1.2] on every
+#: shipped arm (docs/arms.md, "The default loop")
+DEFAULT_CONTROLLER = "pd-feedforward"
 _X0 = ("on_reference", "rest_at_zero")
 _TRACK_KEYS = ("robot", "start_deg", "goal_deg", "tf", "plan", "feedforward", "controller",
                "torque_limit", "damping", "duration", "x0")
@@ -220,8 +294,10 @@ def _register_track(sub) -> None:
                    metavar="{exact,static,none}", help="motor reference (default exact)")
     t.add_argument("--controller", type=_choice(_CONTROLLERS), default=None,
                    metavar="{" + ",".join(_CONTROLLERS) + "}",
-                   help="control law per joint (default fixed-time; pd-feedforward: motor PD "
-                        "+ the plan's nominal feed-forward torque)")
+                   help="control law per joint (default pd-feedforward: motor PD + the plan's "
+                        "nominal feed-forward torque, stable over the stiffness band; "
+                        "fixed-time: the paper's NTSMC, diverges a few per cent below the "
+                        "model's stiffness on planar2, docs/arms.md)")
     t.add_argument("--torque-limit", nargs="+", type=positive_float, default=None,
                    metavar="NM", help="motor torque limit per joint in N m (one value: all "
                                       "joints; default: the robot's, planar2 none)")
@@ -250,7 +326,26 @@ def _register_track(sub) -> None:
                         + "; per-joint arm parameters in an [arm] table as in docs/arms.md); "
                           "explicit options win")
     t.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    _budget_options(t)
     t.set_defaults(handler=_guarded(_track_impl))
+
+
+def _budget_options(p) -> None:
+    from flexjoint.cli._common import add_budget_options
+
+    add_budget_options(p)
+
+
+def _arm_budget(args, n: int, *, runs: int, t_span: float, dt: float, fix: str) -> None:
+    """Refuse (exit 2) before simulating beyond --max-steps/--max-memory (the one estimator,
+    :func:`flexjoint.studies.budget.estimate_runs`)."""
+    from flexjoint.cli._common import check_budget
+    from flexjoint.studies.budget import ARM_STEP_BYTES_PER_JOINT, arm_step_cost_s, estimate_runs
+
+    est = estimate_runs(runs=runs, t_span_s=t_span, dt_s=dt,
+                        bytes_per_step=ARM_STEP_BYTES_PER_JOINT * n,
+                        step_cost_s=arm_step_cost_s(n))
+    check_budget(args, estimate=est, fix=fix)
 
 
 def _apply_arm_config(args, keys, list_keys) -> None:
@@ -261,15 +356,15 @@ def _apply_arm_config(args, keys, list_keys) -> None:
     from pathlib import Path
 
     from flexjoint.errors import reject_unknown
+    from flexjoint.models.links import read_text_file
 
     args.arm_table = None
     if args.config is None:
         return
     path = Path(args.config)
+    text = read_text_file(path, f"--config {str(path)!r}")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InvalidParameterError(f"--config {str(path)!r} not found") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidParameterError(f"--config {str(path)!r} is not valid TOML: {exc}") from None
     reject_unknown(data, (*keys, "arm"), context=f"--config {str(path)!r}")
@@ -278,14 +373,63 @@ def _apply_arm_config(args, keys, list_keys) -> None:
         if key == "arm":
             continue
         attr = dest.get(key, key)
-        if getattr(args, attr, None) is None or (attr == "robot" and args.robot == "planar2"):
-            if key in list_keys and not isinstance(value, list):
-                value = [value]
+        value = _config_value(path, key, value, key in list_keys)
+        if getattr(args, attr, None) is None:   # an explicit option always wins
             setattr(args, attr, value)
     arm = data.get("arm")
     if arm is not None and not isinstance(arm, dict):
         raise InvalidParameterError(f"--config {str(path)!r}: [arm] must be a table")
     args.arm_table = arm
+
+
+#: type of each --config key: "num" finite number, "pos" number > 0, "int" integer >= 0,
+#: "str" string; list keys take one such value or a list of them
+_CONFIG_TYPES = {"robot": "str", "start_deg": "num", "goal_deg": "num", "tf": "pos",
+                 "plan": "str", "feedforward": "str", "controller": "str", "torque_limit": "pos",
+                 "damping": "num", "duration": "pos", "x0": "str", "planners": "str",
+                 "seed": "int", "settle": "pos", "stiffness_band": "pos",
+                 "payload_scale": "pos"}
+_CONFIG_CHOICES = {"plan": _PLANS, "feedforward": _FEEDFORWARD, "controller": _CONTROLLERS,
+                   "x0": _X0}
+_CONFIG_PAIRS = ("stiffness_band",)
+_TYPE_WORDS = {"num": "a finite number", "pos": "a number > 0", "int": "an integer >= 0",
+               "str": "a string"}
+
+
+def _config_value(path, key: str, value, is_list: bool):
+    """One ``--config`` value checked against its type (no coercion: ``true``, ``"1.5"`` are
+    refused where a number is meant) and returned in the form argparse would give."""
+    kind = _CONFIG_TYPES.get(key, "str")
+    where = f"--config {str(path)!r}: {key}"
+    pair = key in _CONFIG_PAIRS
+    items = value if isinstance(value, list) else [value]
+    if isinstance(value, list) and not (is_list or pair):
+        raise InvalidParameterError(f"{where} must be {_TYPE_WORDS[kind]}, got the list "
+                                    f"{value!r}")
+    if pair and len(items) != 2:
+        raise InvalidParameterError(f"{where} must be a list of two numbers [LOW, HIGH], got "
+                                    f"{value!r}")
+    if is_list and not items:
+        raise InvalidParameterError(f"{where} must not be empty")
+    for v in items:
+        ok = {"str": isinstance(v, str),
+              "int": isinstance(v, int) and not isinstance(v, bool) and v >= 0,
+              "num": isinstance(v, (int, float)) and not isinstance(v, bool)
+              and math.isfinite(v),
+              "pos": isinstance(v, (int, float)) and not isinstance(v, bool)
+              and math.isfinite(v) and v > 0}[kind]
+        if not ok:
+            many = " (each value)" if isinstance(value, list) else ""
+            raise InvalidParameterError(f"{where}{many} must be {_TYPE_WORDS[kind]}, got "
+                                        f"{v!r}")
+        if key in _CONFIG_CHOICES and v.strip().lower() not in _CONFIG_CHOICES[key]:
+            raise InvalidParameterError(f"{where} = {v!r} is not one of "
+                                        f"{', '.join(_CONFIG_CHOICES[key])}")
+    if kind == "str" and key in _CONFIG_CHOICES:
+        items = [v.strip().lower() for v in items]
+    if kind in ("num", "pos"):
+        items = [float(v) for v in items]
+    return items if (is_list or pair) else items[0]
 
 
 def _apply_track_config(args) -> None:
@@ -320,7 +464,28 @@ def _arm_and_move(args, arm):
     goal = np.radians(_joint_values("--goal", args.goal, n, arm.name))
     start = (np.zeros(n) if args.start is None
              else np.radians(_joint_values("--start", args.start, n, arm.name)))
+    _check_limits(args, arm, start, "--start" + (" (default all 0)" if args.start is None
+                                                  else ""))
+    _check_limits(args, arm, goal, "--goal")
     return arm, start, goal
+
+
+def _check_limits(args, arm, q, option: str) -> None:
+    """A pose outside the URDF joint limits is refused unless --allow-outside-limits."""
+    if getattr(args, "allow_outside_limits", False):
+        return
+    from flexjoint.models.arm import check_joint_limits
+
+    opt, _, rest = option.partition(" ")
+    try:
+        check_joint_limits(arm, q, name=opt, degrees=True,
+                           hint="pass a pose inside them or --allow-outside-limits")
+    except InvalidParameterError as exc:
+        if rest:
+            msg = str(exc)
+            head, _, tail = msg.partition(" is outside")
+            raise InvalidParameterError(f"{head} {rest} is outside{tail}") from None
+        raise
 
 
 def _track_impl(args) -> int:
@@ -361,7 +526,10 @@ def _track_impl(args) -> int:
         raise InvalidParameterError(
             "--feedforward exact needs --damping 0 (with joint damping the deflection "
             "follows a filter); use --feedforward static")
-    kind = args.controller or "fixed-time"
+    kind = args.controller or DEFAULT_CONTROLLER
+    _arm_budget(args, n, runs=1, t_span=duration,
+                dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3,
+                fix="shorten --duration/--tf")
     from flexjoint.analysis.arm_tracking import track_arm
 
     res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
@@ -389,8 +557,12 @@ def _track_impl(args) -> int:
         "saturated": saturated,
         "solver": metrics["solver"],
         "success": metrics["success"],
+        "status": metrics["status"],
+        "message": metrics["message"],
+        "fallback": metrics["fallback"],
     }
-    if args.check_mujoco:
+    _assumptions(args, out)
+    if args.check_mujoco and metrics["success"]:
         from flexjoint.models.mujoco_model import build_mujoco_model, replay_torque
 
         mj = build_mujoco_model(plant, timestep=float(t[1] - t[0]))
@@ -434,14 +606,20 @@ def _track_impl(args) -> int:
             t, q, x[:, 2 * n:3 * n], plan.evaluate(t, 0)[0], (arm.links.l1, arm.links.l2),
             args.animate, title=f"{arm.name}: {kind}, {ff} feed-forward"))
     out["wall_s"] = time.perf_counter() - t_start
+    code = EXIT_OK if metrics["success"] else EXIT_FAILURE
     if args.json:
         emit_json(out)
-        return EXIT_OK
+        return code
     print(f"robot: {arm.name} ({n} joints), {kind}, {ff} feed-forward, {family} plan, "
           f"t_f = {tf:g} s, {duration:g} s simulated ({out['solver']})")
+    if metrics["fallback"]:
+        print(f"integrator fallback: {metrics['fallback']}")
+    if not metrics["success"]:
+        print(f"status: {metrics['status']}: {metrics['message']}")
     print("convergence time |e1| < 1e-3 rad [s]: "
           + ", ".join("never" if c is None else f"{c:.4g}" for c in conv))
-    print(f"residual vibration after t_f [rad]:  {resid:.4g}")
+    print("residual vibration after t_f [rad]:  "
+          + (f"{resid:.4g}" if resid is not None else metrics["status"]))
     print("peak motor torque [N m]:              "
           + ", ".join(f"{v:.4g}" for v in out["peak_motor_torque_Nm"])
           + ("  (saturated)" if saturated else ""))
@@ -450,8 +628,9 @@ def _track_impl(args) -> int:
               f"{out['mujoco_max_abs_diff_rad']:.3g} (until t_f: "
               f"{out['mujoco_max_abs_diff_until_tf_rad']:.3g}; flexjoint's own open-loop replay "
               f"drifts by {out['open_loop_replay_max_abs_diff_rad']:.3g})")
+    _print_assumptions(out)
     print(f"wall time [s]: {out['wall_s']:.2f}")
-    return EXIT_OK
+    return code
 
 
 # ---------------------------------------------------------------------------- arm compare
@@ -483,9 +662,9 @@ def _register_compare(sub) -> None:
                                       "%% of the quintic's peak torque at tf = 1.5 s)")
     c.add_argument("--controller", type=_choice(_COMPARE_CONTROLLERS), default=None,
                    metavar="{" + ",".join(_COMPARE_CONTROLLERS) + "}",
-                   help="closed-loop control law per joint (default fixed-time; "
-                        "pd-feedforward: collocated motor PD + the plan's nominal "
-                        "feed-forward torque, robust to the joint stiffness)")
+                   help="closed-loop control law per joint (default pd-feedforward: "
+                        "collocated motor PD + the plan's nominal feed-forward torque, robust "
+                        "to the joint stiffness; fixed-time: the paper's NTSMC)")
     c.add_argument("--planners", nargs="+", default=None, metavar="NAME",
                    help="planners to run (default all: " + ", ".join(DEFAULT_PLANNERS) + ")")
     c.add_argument("--settle", type=positive_float, default=None, metavar="S",
@@ -516,6 +695,7 @@ def _register_compare(sub) -> None:
                    help="read options from a TOML file (keys: " + ", ".join(_COMPARE_KEYS)
                         + "; per-joint arm parameters in an [arm] table); explicit options win")
     c.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    _budget_options(c)
     c.set_defaults(handler=_guarded(_compare_impl))
 
 
@@ -535,10 +715,11 @@ def _compare_impl(args) -> int:
     import time
 
     from flexjoint.experiments.arm_compare import (
-        CASES,
+        case_label,
         compare_planners,
         comparison_rows,
         finite_or_none,
+        result_cases,
     )
     from flexjoint.optimize.arm_planners import PLANNERS, minimum_duration
     from flexjoint.optimize.arm_problem import ArmMove
@@ -562,7 +743,7 @@ def _compare_impl(args) -> int:
     model = arm.replace(torque_limit=np.inf)   # limits are a planning constraint, not a clip
     try:
         move = ArmMove(model, start, goal, t_f=1.5 if args.tf is None else float(args.tf),
-                       torque_limit=limit, controller=args.controller or "fixed-time",
+                       torque_limit=limit, controller=args.controller or DEFAULT_CONTROLLER,
                        settle=1.5 if args.settle is None else float(args.settle),
                        **({} if args.stiffness_band is None else
                           {"stiffness_band": tuple(args.stiffness_band)}),
@@ -571,6 +752,20 @@ def _compare_impl(args) -> int:
     except InvalidParameterError as exc:
         raise InvalidParameterError(_cli_names(str(exc))) from None
     _check_feasible(move)
+    dt = (1e-4 if move.controller == "finite-time" else 1e-3) if args.dt is None else args.dt
+    if not dt <= min(move.t_f, move.settle) / 10:
+        raise InvalidParameterError(
+            f"--dt {dt:g} s is too coarse for a {move.t_f:g} s move and a {move.settle:g} s "
+            f"settle window (>= 10 samples each); pass --dt <= "
+            f"{min(move.t_f, move.settle) / 10:g} s")
+    from flexjoint.experiments.arm_compare import CASES, DEFAULT_PLANNERS
+
+    n_sims = len(planners or DEFAULT_PLANNERS) * (
+        len(CASES) * (1 if args.no_open_loop else 2)
+        + (13 if args.sensitivity is None else len(args.sensitivity))
+        + (40 if args.min_duration else 0))
+    _arm_budget(args, n, runs=n_sims, t_span=move.t_f + move.settle, dt=dt,
+                fix="raise --dt, or pass fewer --sensitivity scales or --planners")
     claim = None
     if args.out is not None:
         from flexjoint._io import claim_folder
@@ -609,6 +804,7 @@ def _compare_impl(args) -> int:
                 raise InvalidParameterError(
                     "--min-duration is infeasible for every planner: " + first["message"])
         result["wall_s"] = time.perf_counter() - t_start
+        _assumptions(args, result)
         result = finite_or_none(result)     # strict JSON: a diverged/infeasible value is null
         if claim is not None:
             from flexjoint._io import atomic_write_json
@@ -630,7 +826,8 @@ def _compare_impl(args) -> int:
 
     print(f"robot: {arm.name}, {degs(mv['start_deg'])} -> {degs(mv['goal_deg'])} deg, "
           f"t_f = {move.t_f:g} s, controller {result['controller']}")
-    head = ["planner", "duration [s]", *CASES, "peak |tau| [N m]"]
+    head = ["planner", "duration [s]", *(case_label(c) for c in result_cases(result)),
+            "peak |tau| [N m]"]
     rows = comparison_rows(result)
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     print("residual vibration [rad], closed loop:")
@@ -648,9 +845,21 @@ def _compare_impl(args) -> int:
         from flexjoint.experiments.arm_compare import target_verdict
 
         v = target_verdict(result)
+        lo, hi = result["move"]["stiffness_band"]
         print(f"target (>= {v['nominal']:g}x below the quintic at nominal, >= {v['band']:g}x at "
-              "both stiffness-band ends): "
+              f"both stiffness-band ends K x{lo:g}, x{hi:g}): "
               + (", ".join(v["met_by"]) if v["met_by"] else "met by no planner"))
+        grid = v.get("band_grid")
+        if grid:
+            def worst(name):
+                f, s = grid["min_factor"][name]
+                return (f"diverged at K x{s:.4g}" if f is None
+                        else f"min {f:.3g}x at K x{s:.4g}")
+
+            print(f"across the band ({grid['points']} stiffness points in [{lo:g}, {hi:g}], "
+                  f">= {v['band']:g}x at every point): "
+                  + (", ".join(grid["met_by"]) if grid["met_by"] else "met by no planner")
+                  + " (" + "; ".join(f"{n} {worst(n)}" for n in grid["min_factor"]) + ")")
     mj = result.get("mujoco")
     if mj:
         if "error" in mj:
@@ -663,6 +872,7 @@ def _compare_impl(args) -> int:
     for name, m in (result.get("minimum_duration") or {}).items():
         shown = f"{m['duration_s']:.4g} s" if m["success"] else "infeasible"
         print(f"minimum duration {name}: {shown} ({m['message']})")
+    _print_assumptions(result)
     if "out" in result:
         print(f"wrote {args.out / 'compare.json'} and sensitivity.png")
     return EXIT_OK
