@@ -280,8 +280,11 @@ def _joint_law(gains, j, e1, e2, z, phi):
 
 
 @njit(cache=True)
-def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work):
-    """Closed-loop right-hand side; writes ``dy`` (10) and ``aux`` (8); ``work``: float64[16]."""
+def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work, held, zoh):
+    """Closed-loop right-hand side; writes ``dy`` (10) and ``aux`` (8); ``work``: float64[16].
+
+    ``zoh`` (a runtime int): 0 the law at ``(t, y)``; 1 the held sample of a digital
+    controller, ``held`` = (τ_0..τ_{n-1}, ż_0..ż_{n-1}) (``aux`` then holds the held τ)."""
     _motor_reference(t, refc, refs, mode, model, work)
     tau0 = 0.0
     tau1 = 0.0
@@ -304,6 +307,9 @@ def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work):
         else:
             u, s, zd = _joint_law(gains, j, e1, e2, y[8 + j], phi)
         tau = -model[7 + j] * u
+        if zoh != 0:
+            tau = held[j]
+            zd = held[2 + j]
         dy[8 + j] = zd
         aux[j] = tau
         aux[2 + j] = s
@@ -397,7 +403,7 @@ def _chain_reference(t, refc, refs, mode, model, chain, n, ref):
 
 
 @njit(cache=True)
-def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
+def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, held, zoh):
     """Closed loop of an n-joint URDF arm: ``y`` (5n) = (q, q̇, θ, θ̇, z), ``aux`` (4n) =
     (τ, s, e1, e2); ``plant``/``model`` (6n) = (K, B, D, D_l, F_m, limit); ``model`` may
     carry a 6n+1-th entry, the offset in ``chain`` of the model's own packed chain
@@ -430,6 +436,9 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
         else:
             u, s, zd = _joint_law(gains, j, e1, e2, y[4 * n + j], phi)
         tq = -model[n + j] * u
+        if zoh != 0:                    # the held sample of a digital controller
+            tq = held[j]
+            zd = held[n + j]
         dy[4 * n + j] = zd
         aux[j] = tq
         aux[n + j] = s
@@ -456,11 +465,11 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux):
 
 
 @njit(cache=True, inline="always")
-def _rhs(kind, t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, work):
+def _rhs(kind, t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, work, held, zoh):
     if kind == 0:
-        arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work)
+        arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work, held, zoh)
     else:
-        chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux)
+        chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, held, zoh)
 
 
 @njit(cache=True)
@@ -479,12 +488,17 @@ def _check(y, aux, bound):
 
 @njit(cache=True)
 def arm_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, dt, n_steps, keep,
-            bound, out_y, out_aux):
+            bound, out_y, out_aux, hold):
     """Classical RK4 with step ``dt``; grid points ``keep`` (ascending) are written out.
 
-    Returns ``(status, t_fail, quantity, n_rhs)``.
+    ``hold`` (a runtime int): 0, the continuous loop (the law at every stage); ``m >= 1``, a
+    digital controller of sample time ``m·dt``: the law is evaluated at the samples (steps
+    0, m, 2m, ...) from the state there, its torque (and ż) held (zero-order hold) while RK4
+    integrates the plant over the ``m`` substeps. Returns ``(status, t_fail, quantity,
+    n_rhs)``.
     """
     n = y0.shape[0]
+    nj = n // 5
     y = y0.copy()
     yt = np.empty(n)
     k1 = np.empty(n)
@@ -494,11 +508,22 @@ def arm_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, dt, n_st
     aux = np.empty(out_aux.shape[1])
     scratch = np.empty(out_aux.shape[1])
     work = np.empty(16)
+    held = np.zeros(2 * nj)
     j = 0
     n_rhs = 0
     for k in range(n_steps + 1):
         t = t0 + k * dt
-        _rhs(kind, t, y, k1, plant, model, chain, refc, refs, mode, gains, aux, work)
+        zoh = 0
+        if hold > 0:
+            if k % hold == 0:           # a sample: the law from the state at t_k
+                _rhs(kind, t, y, k1, plant, model, chain, refc, refs, mode, gains, aux, work,
+                     held, 0)
+                for i in range(nj):
+                    held[i] = aux[i]
+                    held[nj + i] = k1[4 * nj + i]
+            zoh = 1
+        _rhs(kind, t, y, k1, plant, model, chain, refc, refs, mode, gains, aux, work, held,
+             zoh)
         n_rhs += 1
         st, qi = _check(y, aux, bound)
         if st != STATUS_OK:
@@ -512,13 +537,16 @@ def arm_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, dt, n_st
         th = t + 0.5 * dt
         for i in range(n):
             yt[i] = y[i] + 0.5 * dt * k1[i]
-        _rhs(kind, th, yt, k2, plant, model, chain, refc, refs, mode, gains, scratch, work)
+        _rhs(kind, th, yt, k2, plant, model, chain, refc, refs, mode, gains, scratch, work,
+             held, zoh)
         for i in range(n):
             yt[i] = y[i] + 0.5 * dt * k2[i]
-        _rhs(kind, th, yt, k3, plant, model, chain, refc, refs, mode, gains, scratch, work)
+        _rhs(kind, th, yt, k3, plant, model, chain, refc, refs, mode, gains, scratch, work,
+             held, zoh)
         for i in range(n):
             yt[i] = y[i] + dt * k3[i]
-        _rhs(kind, t + dt, yt, k4, plant, model, chain, refc, refs, mode, gains, scratch, work)
+        _rhs(kind, t + dt, yt, k4, plant, model, chain, refc, refs, mode, gains, scratch, work,
+             held, zoh)
         n_rhs += 3
         for i in range(n):
             y[i] += dt / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -544,8 +572,10 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
     aux = np.empty(out_aux.shape[1])
     scratch = np.empty(out_aux.shape[1])
     work = np.empty(16)
+    held = np.zeros(1)          # the continuous loop: no held sample (zoh = 0)
+    zoh = 0
     n_out = t_eval.shape[0]
-    _rhs(kind, t0, y, f, plant, model, chain, refc, refs, mode, gains, aux, work)
+    _rhs(kind, t0, y, f, plant, model, chain, refc, refs, mode, gains, aux, work, held, zoh)
     n_rhs = 1
     n_acc = 0
     n_rej = 0
@@ -572,7 +602,8 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
     ha = min(ha, seg_end - t0)
     for i in range(n):
         yt[i] = y[i] + ha * f[i]
-    _rhs(kind, t0 + ha, yt, kk[1], plant, model, chain, refc, refs, mode, gains, scratch, work)
+    _rhs(kind, t0 + ha, yt, kk[1], plant, model, chain, refc, refs, mode, gains, scratch, work,
+         held, zoh)
     n_rhs += 1
     d2 = 0.0
     for i in range(n):
@@ -605,14 +636,14 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
             for stg in range(1, 12):
                 _stage_sum(_D8_A, stg, kk, y, h, yt)
                 _rhs(kind, t + _D8_C[stg] * h, yt, kk[stg], plant, model, chain, refc, refs,
-                     mode, gains, scratch, work)
+                     mode, gains, scratch, work, held, zoh)
             for i in range(n):
                 acc = 0.0
                 for m in range(12):
                     acc += _D8_B[m] * kk[m, i]
                 y_new[i] = y[i] + h * acc
             _rhs(kind, t_new, y_new, kk[12], plant, model, chain, refc, refs, mode, gains, aux,
-                 work)
+                 work, held, zoh)
             n_rhs += 12
             e5n = 0.0
             e3n = 0.0
@@ -652,7 +683,7 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
             for stg in range(13, 16):
                 _stage_sum(_D8_A, stg, kk, y, h, yt)
                 _rhs(kind, t + _D8_C[stg] * h, yt, kk[stg], plant, model, chain, refc, refs,
-                     mode, gains, scratch, work)
+                     mode, gains, scratch, work, held, zoh)
             n_rhs += 3
             for i in range(n):
                 dy_ = y_new[i] - y[i]
@@ -682,7 +713,7 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
                         yt[i] = y[i] + acc
                         out_y[j, i] = yt[i]
                     _rhs(kind, te, yt, kk[13], plant, model, chain, refc, refs, mode, gains,
-                         scratch, work)
+                         scratch, work, held, zoh)
                     out_aux[j, :] = scratch
                 j += 1
         t = t_new
@@ -692,7 +723,8 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
         if t >= seg_end and t < t1:
             seg += 1
             seg_end = breaks[seg] if seg < breaks.shape[0] else t1
-            _rhs(kind, t, y, f, plant, model, chain, refc, refs, mode, gains, scratch, work)
+            _rhs(kind, t, y, f, plant, model, chain, refc, refs, mode, gains, scratch, work,
+                 held, zoh)
             n_rhs += 1
     return STATUS_OK, t, -1, n_rhs, n_acc, n_rej
 
@@ -946,7 +978,7 @@ def run_arm(arm, plan, controllers, *, mode: str = "exact", t_end: float, model=
         out_aux = np.zeros((keep.size, 4 * n))
         st, t_fail, qi, n_rhs = arm_rk4(kind, plant_p, model_p, chain, refc, refs, code, gains,
                                         y0, 0.0, float(dt), n_steps, keep, float(bound), out_y,
-                                        out_aux)
+                                        out_aux, 0)
         t_out = keep * dt
     else:
         raise InvalidParameterError(f"method must be 'dop853' or 'rk4', got {method!r}")

@@ -530,13 +530,15 @@ def _plant_rhs(y, tau, d, plant, out):
 
 @njit(cache=True)
 def rk4_zoh_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps, keep,
-                      bound, out_y, out_aux):
+                      bound, out_y, out_aux, hold):
     """Sampled (digital) controller, as the numpy backend ``"rk4-zoh"`` of ``simulate``.
 
-    At each grid time ``t_k = t0 + k·dt`` the law is evaluated once and ``τ`` (and the
-    disturbance ``d(t_k)``) are held while RK4 integrates the plant over the step; the
-    controller state advances by ``dt·ż(t_k)``. Same arguments and return value as
-    :func:`rk4_integrate`.
+    At each sample time ``t_k = t0 + k·hold·dt`` (``hold`` >= 1 RK4 substeps per sample, a
+    runtime int) the law is evaluated once and ``τ`` (and the disturbance ``d(t_k)``) are
+    held while RK4 integrates the plant over the ``hold`` substeps; the controller state
+    advances by ``dt·ż(t_k)`` per substep. Saved rows between samples carry the held
+    ``(τ, s, e1, e2)`` of the last sample. Same arguments and return value as
+    :func:`rk4_integrate`, plus ``hold``.
     """
     n = N_STATE
     y = np.empty(n)
@@ -551,11 +553,14 @@ def rk4_zoh_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_s
     n_rhs = 0
     j = 0
     n_keep = keep.shape[0]
+    tau = s = e1 = e2 = d = 0.0
     for k in range(n_steps + 1):
         t = t0 + dt * k
-        tau, s, e1, e2 = _rhs_call(t, y, k0, plant, refc, refs, gains, dist,
-                                         t >= step_time)
-        n_rhs += 1
+        if k % hold == 0:
+            tau, s, e1, e2 = _rhs_call(t, y, k0, plant, refc, refs, gains, dist,
+                                       t >= step_time)
+            d = disturbance_eval(t, dist, t >= step_time)
+            n_rhs += 1
         st, q = _check_state(y, tau, bound)
         if st != STATUS_OK:
             return st, t, q, n_rhs
@@ -569,7 +574,6 @@ def rk4_zoh_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_s
             j += 1
         if k == n_steps:
             break
-        d = disturbance_eval(t, dist, t >= step_time)
         _plant_rhs(y, tau, d, plant, k1)
         for i in range(4):
             yt[i] = y[i] + 0.5 * dt * k1[i]
@@ -1189,12 +1193,12 @@ def rk4_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, dt, n_st
 
 @njit(cache=True, parallel=True)
 def rk4_zoh_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, dt, n_steps, keep,
-                  bound, out_y, out_aux, status, t_fail, quantity, n_rhs):
+                  bound, out_y, out_aux, status, t_fail, quantity, n_rhs, hold):
     """Run :func:`rk4_zoh_integrate` for every row of the per-run arrays (parallel)."""
     for r in prange(plants.shape[0]):
         st, tf_, qq, nr = rk4_zoh_integrate(plants[r], refcs[r], refss[r], gainss[r],
                                             dists[r], step_times[r], y0s[r], t0, dt, n_steps,
-                                            keep, bound, out_y[r], out_aux[r])
+                                            keep, bound, out_y[r], out_aux[r], hold)
         status[r] = st
         t_fail[r] = tf_
         quantity[r] = qq

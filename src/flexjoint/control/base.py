@@ -23,7 +23,26 @@ import numpy as np
 from flexjoint.control.error_system import error_system
 from flexjoint.errors import InvalidParameterError, check_array, reject_unknown
 
-__all__ = ["Controller", "ControlOutput", "tracking_errors", "phi", "stack_controllers"]
+__all__ = ["Controller", "ControlOutput", "tracking_errors", "phi", "stack_controllers",
+           "DEFAULT_SAMPLE_TIME", "check_sample_time"]
+
+#: default sample time of every controller [s]: a 2 kHz digital controller (issue 22)
+DEFAULT_SAMPLE_TIME = 5e-4
+
+
+def check_sample_time(value) -> float:
+    """``sample_time`` [s] as a float: finite and >= 0 (0 = the continuous idealisation)."""
+    import math
+
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InvalidParameterError(
+            f"sample_time must be a number of seconds >= 0 (0 = continuous), got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v >= 0.0):
+        raise InvalidParameterError(
+            f"sample_time must be finite and >= 0 s (0 = continuous; default "
+            f"{DEFAULT_SAMPLE_TIME:g} s = 2 kHz), got {value!r}")
+    return v
 
 
 @dataclass(frozen=True)
@@ -71,6 +90,11 @@ class Controller(ABC):
         fixed-time NTSMC, 1 for the integral surface of the finite-time NTSMC).
     name : str
         Short identifier used in metadata and on the command line.
+    sample_time : float
+        (a field of every concrete controller) Sample time T_s [s] of the digital
+        controller: the law is evaluated at t_k = t0 + k·T_s from the state at t_k and the
+        torque held until t_{k+1} (zero-order hold); default
+        :data:`DEFAULT_SAMPLE_TIME` (2 kHz); ``0`` is the continuous-time idealisation.
     """
 
     n_states: ClassVar[int] = 0
@@ -79,6 +103,20 @@ class Controller(ABC):
     prefers_adaptive: ClassVar[bool] = False
     #: names of the arrays in :attr:`ControlOutput.signals`
     signal_names: ClassVar[tuple[str, ...]] = ("s",)
+
+    #: overridden by the ``sample_time`` field of every concrete controller
+    sample_time: float = DEFAULT_SAMPLE_TIME
+
+    @property
+    def sampled(self) -> bool:
+        """True for a digital (sampled, zero-order hold) controller: ``sample_time > 0``."""
+        return float(self.sample_time) > 0.0
+
+    def with_sample_time(self, sample_time: float) -> Controller:
+        """The same law with another sample time [s] (``0``: continuous)."""
+        import dataclasses
+
+        return dataclasses.replace(self, sample_time=sample_time)  # type: ignore[type-var]
 
     # -- public API -------------------------------------------------------------------------
     def evaluate(self, t, e1, e2, phi, z=None) -> ControlOutput:

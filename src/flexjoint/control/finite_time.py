@@ -21,7 +21,7 @@ from typing import ClassVar
 import numpy as np
 
 from flexjoint._math import sig, smooth_sign
-from flexjoint.control.base import Controller
+from flexjoint.control.base import DEFAULT_SAMPLE_TIME, Controller, check_sample_time
 from flexjoint.errors import check_in_range, check_positive, suggest_keywords
 
 __all__ = ["FiniteTimeNTSMC"]
@@ -53,12 +53,14 @@ class FiniteTimeNTSMC(Controller):
     kappa1: float = 3.0
     kappa2: float = 1.0
     omega: float = 30.0
+    sample_time: float = DEFAULT_SAMPLE_TIME
 
     n_states: ClassVar[int] = 1
     name: ClassVar[str] = "finite-time"
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "sample_time", check_sample_time(self.sample_time))
         for n in ("q1", "q2", "kappa1", "kappa2", "omega"):
             set_(self, n, check_positive(n, getattr(self, n)))
         for n in ("alpha1", "alpha2"):

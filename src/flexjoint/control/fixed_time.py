@@ -22,7 +22,7 @@ from typing import ClassVar
 import numpy as np
 
 from flexjoint._math import sig
-from flexjoint.control.base import Controller
+from flexjoint.control.base import DEFAULT_SAMPLE_TIME, Controller, check_sample_time
 from flexjoint.errors import (
     InvalidParameterError,
     check_in_range,
@@ -85,6 +85,7 @@ class FixedTimeNTSMC(Controller):
     T_s: float = 1.0
     alpha_s: float = 0.1
     fe1: str = "c1"
+    sample_time: float = DEFAULT_SAMPLE_TIME
 
     n_states: ClassVar[int] = 0
     name: ClassVar[str] = "fixed-time"
@@ -93,6 +94,7 @@ class FixedTimeNTSMC(Controller):
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "sample_time", check_sample_time(self.sample_time))
         set_(self, "alpha", check_in_range("alpha", self.alpha, 0.0, 1.0))
         set_(self, "alpha_s", check_in_range("alpha_s", self.alpha_s, 0.0, 1.0))
         set_(self, "xi", check_positive("xi", self.xi, unit="rad"))

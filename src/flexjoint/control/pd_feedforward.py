@@ -34,7 +34,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from flexjoint.control.base import Controller
+from flexjoint.control.base import DEFAULT_SAMPLE_TIME, Controller, check_sample_time
 from flexjoint.errors import InvalidParameterError, check_positive, suggest_keywords
 
 __all__ = ["MotorPDFeedforward"]
@@ -75,6 +75,7 @@ class MotorPDFeedforward(Controller):
     kd: Any = 20.0
     motor_inertia: Any = 1.0
     reference: Any = field(default=None, repr=False)
+    sample_time: float = DEFAULT_SAMPLE_TIME
 
     name: ClassVar[str] = "pd-feedforward"
     n_states: ClassVar[int] = 0
@@ -83,6 +84,7 @@ class MotorPDFeedforward(Controller):
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "sample_time", check_sample_time(self.sample_time))
         set_(self, "kp", _per_joint("kp", self.kp, "N·m/rad"))
         set_(self, "kd", _per_joint("kd", self.kd, "N·m·s/rad"))
         set_(self, "motor_inertia", _per_joint("motor_inertia", self.motor_inertia, "kg·m²"))

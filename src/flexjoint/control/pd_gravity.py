@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from flexjoint.control.base import Controller
+from flexjoint.control.base import DEFAULT_SAMPLE_TIME, Controller, check_sample_time
 from flexjoint.errors import InvalidParameterError, check_positive, suggest_keywords
 
 __all__ = ["PDGravity"]
@@ -59,6 +59,7 @@ class PDGravity(Controller):
     kd: float = 5.0
     gravity: Any = field(default=0.0)
     motor_inertia: Any = field(default=1.0)
+    sample_time: float = DEFAULT_SAMPLE_TIME
 
     name: ClassVar[str] = "pd-gravity"
     n_states: ClassVar[int] = 0
@@ -66,6 +67,7 @@ class PDGravity(Controller):
     signal_names: ClassVar[tuple[str, ...]] = ("s",)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "sample_time", check_sample_time(self.sample_time))
         object.__setattr__(self, "kp", check_positive("kp", self.kp, unit="N·m/rad"))
         object.__setattr__(self, "kd", check_positive("kd", self.kd, unit="N·m·s/rad"))
         object.__setattr__(self, "gravity", _vector("gravity", self.gravity, positive=False))

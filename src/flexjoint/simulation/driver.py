@@ -212,6 +212,8 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
     problem = build_problem(plant, controller, reference, t_span, model=model, x0=x0,
                             initial_condition=initial_condition, feedforward=feedforward,
                             disturbance=disturbance, options=opts, on_failure=on_failure)
+    asked = solver
+    problem, solver = _sampling(problem, solver, dt, save_every, options)
     backend = select_backend(problem, solver)
     if solver in ("auto", "auto-fixed") and not backend.fixed_step:
         # adaptive backend chosen for the user: its defaults (output grid, tolerances),
@@ -262,7 +264,71 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         return build_result(problem, fixed.name, t, y, info, requested=solver,
                             fallback=fallback)
     t, y, info = backend(problem)
-    return build_result(problem, backend.name, t, y, info, requested=solver)
+    return build_result(problem, backend.name, t, y, info, requested=asked)
+
+
+#: backends that integrate a sampled (digital) controller: the zero-order hold between
+#: samples (``"scipy"``: solve_ivp piecewise between the sample instants, the reference)
+SAMPLED_BACKENDS = ("rk4-zoh-compiled", "arm-compiled-rk4", "rk4-zoh", "scipy")
+
+
+def _sampling(problem: SimulationProblem, solver: str, dt, save_every, options):
+    """``(problem, solver)`` for the controller's sample time: the sampled model (zero-order
+    hold, RK4 substeps resolving the plant, ``dt = T_s/m``) when ``sample_time > 0``."""
+    ts_all = {float(getattr(c, "sample_time", 0.0)) for c in problem.controllers}
+    if len(ts_all) > 1:
+        raise InvalidParameterError(
+            f"the controllers of one batch must share sample_time, got {sorted(ts_all)} s")
+    ts = ts_all.pop()
+    span = problem.t1 - problem.t0
+    if ts > span * (1.0 + 1e-12):
+        raise InvalidParameterError(
+            f"sample_time {ts:g} s is larger than the run's span {span:g} s; choose a sample "
+            "time <= the span (0 = continuous)")
+    if ts == 0.0:
+        if solver in ("rk4-zoh", "rk4-zoh-compiled"):
+            raise InvalidParameterError(
+                f"solver {solver!r} samples the controller, whose sample_time is 0 "
+                "(continuous); give the controller sample_time > 0 or use solver='auto'")
+        return problem, solver
+    if solver in ("auto", "auto-fixed"):
+        order = (("rk4-zoh-compiled", "rk4-zoh") if isinstance(problem.model, FlexibleJoint)
+                 else ("arm-compiled-rk4", "rk4-zoh"))
+        solver = "rk4-zoh"
+        for name in order:
+            b = _registry_get(name)
+            if b is not None and b.supports(problem) is None:
+                solver = name
+                break
+    elif solver not in SAMPLED_BACKENDS:
+        raise InvalidParameterError(
+            f"{solver} integrates the continuous loop but the controller is sampled "
+            f"(sample_time {ts:g} s); pass sample_time=0 to the controller or solver='auto'")
+    from flexjoint.simulation.problem import fastest_mode, substeps_for
+
+    n = problem.n_joints
+    q0 = np.asarray(problem.y0).reshape(-1, problem.y0.shape[-1])[0, :n]
+    try:
+        omega = fastest_mode(problem.plants if isinstance(problem.plant, FlexibleJoint)
+                             else problem.plant, q0)
+    except (AttributeError, TypeError, ValueError, np.linalg.LinAlgError):
+        omega = 0.0             # a plant without K, B, M(q): substeps from dt alone
+    n_samples = max(1, int(math.ceil(span / ts - 1e-9)))
+    ts_eff = span / n_samples                  # adjusted down to divide the span, like dt
+    m = 1 if solver == "scipy" else substeps_for(ts_eff, omega, dt)
+    step = ts_eff / m
+    changes: dict[str, Any] = {"dt": step}
+    if save_every is None and "save_every" not in (options or {}):
+        changes["save_every"] = m              # output at the samples
+    new_opts = dataclasses.replace(problem.options, **changes)
+    return dataclasses.replace(problem, options=new_opts, dt=step, n_steps=n_samples * m,
+                               sample_time=ts_eff, substeps=m), solver
+
+
+def _registry_get(name: str):
+    from flexjoint.simulation.registry import available_backends, get_backend
+
+    return get_backend(name) if name in available_backends() else None
 
 
 #: (options, changes) -> the options "auto" runs with (a few entries: the defaults per backend)
@@ -311,9 +377,11 @@ def _as_status(info, batch_shape) -> np.ndarray:
 ENVELOPE_RAD = math.pi
 
 
-#: statuses the envelope check may override with DIVERGED (success, or an adaptive step that
-#: collapsed after the run had left the envelope)
-_ENVELOPE_OVERRIDES = (int(Status.SUCCESS), int(Status.MAX_STEPS), int(Status.STEP_UNDERFLOW))
+#: statuses the envelope check overrides with its DIVERGED message: a run that left the
+#: envelope before it succeeded or failed otherwise (a step collapse, a state past
+#: max_abs_state, a non-finite state: all later than the runaway) diverged when it left it
+_ENVELOPE_OVERRIDES = (int(Status.SUCCESS), int(Status.NONFINITE), int(Status.DIVERGED),
+                       int(Status.MAX_STEPS), int(Status.STEP_UNDERFLOW))
 
 
 def _link_plan(problem: SimulationProblem, t) -> np.ndarray:
@@ -360,6 +428,15 @@ def _envelope(problem: SimulationProblem, t, x) -> tuple[np.ndarray, list[str], 
                        f"exceeds the envelope π rad (+ {e[0, b, j]:.3g} rad at t0) at "
                        f"t={t[k]:.6g} s")
     return first, msgs, times
+
+
+def _nan_after(a, cut: dict[int, int], n_t: int) -> np.ndarray:
+    """Copy of ``a`` (N, *batch, k) with run ``b`` NaN from saved index ``cut[b]`` on."""
+    a = np.array(a, dtype=float)
+    ab = a.reshape(n_t, -1, a.shape[-1])
+    for b, k in cut.items():
+        ab[k:, b] = np.nan
+    return a
 
 
 def build_result(problem: SimulationProblem, method: str, t, y, info, *,
@@ -414,7 +491,15 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
                 fl[b] = True
             failed = fl.reshape(problem.batch_shape)
             status = flat.reshape(status.shape)
-            if message is None or status.size == 1:
+            cut = {int(b): int(first[b]) for b in runs}
+            if signals is not None:             # the kernel's τ, s: NaN from the runaway on
+                signals = {k: _nan_after(v, cut, t.size) for k, v in signals.items()}
+            if aux_lazy is not None:
+                lazy_aux = aux_lazy
+
+                def aux_lazy():
+                    return _nan_after(lazy_aux(), cut, t.size)
+            if True:
                 bad = np.flatnonzero(status.ravel() != 0)
                 message = (env_msgs[runs[0]] if status.size == 1 else
                            f"{bad.size} of {status.size} runs failed; first: "
@@ -573,6 +658,11 @@ def _metadata(problem: SimulationProblem, method, requested, info, failed,
         "integrator": method,
         "method_requested": method if requested is None else requested,
         "dt_s": problem.dt,
+        "sample_time_s": problem.sample_time,
+        "control": ("continuous" if problem.sample_time == 0.0 else
+                    f"sampled: zero-order hold every {problem.sample_time:g} s, "
+                    f"{problem.substeps} RK4 substeps per sample"),
+        "substeps": problem.substeps,
         "n_steps": problem.n_steps,
         "save_every": problem.save_every,
         "t_span_s": [problem.t0, problem.t1],

@@ -261,6 +261,10 @@ class SimulationProblem:
     on_failure: str = "raise"
     initial_condition: str = "rest_at_zero"
     extra: dict[str, Any] = field(default_factory=dict)
+    #: sample time T_s [s] of the (digital) controller (0: the continuous loop) and the
+    #: RK4 substeps per sample (dt = T_s / substeps); set by :func:`flexjoint.simulate`
+    sample_time: float = 0.0
+    substeps: int = 1
 
     # -- sizes -------------------------------------------------------------------------------
     @property
@@ -394,6 +398,42 @@ class SimulationProblem:
             "gentler gains",
             time=float(t), quantity=name,
         )
+
+
+def fastest_mode(plant, q=None) -> float:
+    """Upper bound of the fastest linearised mode of ``plant`` [rad/s] at link angles ``q``.
+
+    Single joint (JointParams, a sequence of them, or a FlexibleJoint): the two-mass mode
+    ``√(K (1/J_l + 1/J_m))`` (the largest over a batch). Arm: ``√(λ_max(M(q)⁻¹K) +
+    max K/B)`` (Weyl: the spring between link inertia M and motor inertia B). What
+    :func:`flexjoint.simulate` resolves with its RK4 substeps (``ω·dt <= 0.1``) and what the
+    CLI compares with the Nyquist frequency of the controller's sample rate.
+    """
+    if isinstance(plant, JointParams):
+        plant = (plant,)
+    if isinstance(plant, FlexibleJoint):
+        plant = tuple(plant.params)
+    if isinstance(plant, (tuple, list)) and all(isinstance(p, JointParams) for p in plant):
+        return float(max(math.sqrt(p.K * (1.0 / p.J_l + 1.0 / p.J_m)) for p in plant))
+    K = np.asarray(plant.K, dtype=float)
+    B = np.asarray(plant.B, dtype=float)
+    n = K.size
+    qq = np.zeros(n) if q is None else np.asarray(q, dtype=float)[:n]
+    M = np.asarray(plant.links.mass_matrix(qq), dtype=float)
+    lam = float(np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, np.diag(K))))))
+    return float(math.sqrt(max(lam, 0.0) + float(np.max(K / B))))
+
+
+#: RK4 resolution of the plant between samples: ``ω_max · dt <= RK4_OMEGA_DT``
+RK4_OMEGA_DT = 0.1
+
+
+def substeps_for(sample_time: float, omega: float, dt_max: float | None = None) -> int:
+    """RK4 substeps per sample: ``m = max(1, ⌈ω·T_s/0.1⌉, ⌈T_s/dt_max⌉)`` (``dt = T_s/m``)."""
+    m = max(1, math.ceil(omega * sample_time / RK4_OMEGA_DT - 1e-9))
+    if dt_max is not None:
+        m = max(m, math.ceil(sample_time / dt_max - 1e-9))
+    return int(m)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -179,9 +179,11 @@ class ArmBackend(Backend):
         code = MODE_CODES[mode]
         if self.fixed_step:
             keep = problem.save_indices().astype(np.int64)
+            # a digital controller: its law held over `substeps` RK4 steps (0: continuous)
+            hold = int(problem.substeps) if problem.sample_time > 0.0 else 0
             st, t_fail, qi, n_rhs = arm_rk4(kind, pp, mp, chain, refc, refs, code, gains, y0,
                                             problem.t0, problem.dt, problem.n_steps, keep,
-                                            opts.max_abs_state, out_y, out_aux)
+                                            opts.max_abs_state, out_y, out_aux, hold)
         else:
             # t0 + n·dt may round 1 ulp past t1, where the adaptive solver stops
             t_eval = np.minimum(t_eval, problem.t1)
@@ -216,6 +218,9 @@ class ArmBackend(Backend):
         info["signals"] = {"tau": out_aux[:, :n], "s": out_aux[:, n:2 * n]}
         if self.fixed_step:
             info["n_steps"] = int(problem.n_steps)
+            if problem.sample_time > 0.0:
+                info["control"] = (f"zero-order hold, sample time {problem.sample_time:g} s "
+                                   f"({problem.substeps} RK4 substeps)")
         return t_eval, y, info
 
 

@@ -232,7 +232,7 @@ def _pack_runs(plants, models, trajs, ctrls, dists, y0, t0, t1, gravity) -> _Pac
 def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_steps: int,
                 keep: np.ndarray | None, t_eval: np.ndarray, rtol: float, atol: float,
                 max_abs_state: float, max_steps: int, n_threads: int | None,
-                aux: bool = True, error_norm: str = "hairer"):
+                aux: bool = True, error_norm: str = "hairer", hold: int = 1):
     """Run every packed run; returns ``(y (B,N,5), aux (B,N,4), status, t_fail, qty, n_rhs)``.
 
     ``aux=False`` (a single adaptive run only): the kernel skips the law evaluation at the
@@ -254,10 +254,11 @@ def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_s
     if B == 1:
         # the single-run path calls the scalar integrator directly (no thread pool)
         if method in _FIXED_STEP:
-            integ = K.rk4_integrate if method == "rk4-compiled" else K.rk4_zoh_integrate
-            r = integ(pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
-                      pk.step_times[0], pk.y0[0], t0, dt, n_steps, keep, max_abs_state,
-                      out_y[0], out_aux[0])
+            args = (pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
+                    pk.step_times[0], pk.y0[0], t0, dt, n_steps, keep, max_abs_state,
+                    out_y[0], out_aux[0])
+            r = (K.rk4_integrate(*args) if method == "rk4-compiled" else
+                 K.rk4_zoh_integrate(*args, int(hold)))
         else:
             args = (pk.plants[0], pk.refcs[0], pk.refss[0], pk.gains[0], pk.dists[0],
                     pk.step_times[0], pk.y0[0], t0, t1, t_eval,
@@ -277,9 +278,13 @@ def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_s
         numba.set_num_threads(min(int(n_threads), K.max_threads()))
     try:
         if method in _FIXED_STEP:
-            fixed = K.rk4_batch if method == "rk4-compiled" else K.rk4_zoh_batch
-            fixed(pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0, t0,
-                  dt, n_steps, keep, max_abs_state, out_y, out_aux, status, t_fail, qty, n_rhs)
+            args = (pk.plants, pk.refcs, pk.refss, pk.gains, pk.dists, pk.step_times, pk.y0,
+                    t0, dt, n_steps, keep, max_abs_state, out_y, out_aux, status, t_fail, qty,
+                    n_rhs)
+            if method == "rk4-compiled":
+                K.rk4_batch(*args)
+            else:
+                K.rk4_zoh_batch(*args, int(hold))
         else:
             batch = (K.dopri5_batch if method != "dop853-compiled" else
                      K.dop853_rms5_batch if error_norm == "rms5" else K.dop853_batch)
@@ -384,7 +389,8 @@ class CompiledBackend(Backend):
             pk, method=method, t0=problem.t0, t1=problem.t1, dt=problem.dt,
             n_steps=problem.n_steps, keep=keep, t_eval=t_eval, rtol=opts.rtol,
             atol=opts.atol, max_abs_state=opts.max_abs_state, max_steps=opts.max_steps,
-            n_threads=opts.n_threads, aux=not lazy, error_norm=opts.error_norm)
+            n_threads=opts.n_threads, aux=not lazy, error_norm=opts.error_norm,
+            hold=problem.substeps)
         bad = np.flatnonzero(status != 0)
         if bad.size and problem.on_failure != "flag":
             i = int(bad[0])
@@ -421,7 +427,13 @@ class CompiledBackend(Backend):
         if self.fixed_step:
             info["n_steps"] = int(problem.n_steps)
         if method == "rk4-zoh-compiled":
-            info["control"] = "zero-order hold, period dt"
+            info["control"] = (f"zero-order hold, sample time {problem.substeps * problem.dt:g}"
+                               f" s ({problem.substeps} RK4 substeps)")
+            if problem.substeps > 1:
+                # the applied (held) torque and the sample's s between samples (with one
+                # substep every saved row is a sample: the driver's law there is the same)
+                a = np.moveaxis(aux, 0, 1).reshape((t_eval.size, *problem.batch_shape, 4))
+                info["signals"] = {"tau": a[..., 0:1], "s": a[..., 1:2]}
         return t_eval, y, info
 
 

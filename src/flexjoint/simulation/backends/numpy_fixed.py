@@ -102,8 +102,10 @@ def rk4(problem):
 
 
 def rk4_zoh(problem):
-    """Digital controller: law evaluated once per step at ``t_k`` and held; RK4 on the plant."""
+    """Digital controller: law evaluated at the samples ``t_k`` (every ``problem.substeps``
+    steps) and held; RK4 on the plant."""
     n, dt = problem.n_steps, problem.dt
+    m = max(1, int(problem.substeps))
     t_grid = problem.t0 + dt * np.arange(n + 1)
     R, D, keep, out, y, guard = _setup(problem, t_grid)  # R: ``(3, n+1, *batch, nj)``
     j = 1
@@ -113,8 +115,9 @@ def rk4_zoh(problem):
         for k in range(n):
             t = problem.t0 + k * dt
             x, z = problem.split(y)
-            _u, tau, zd, _sig = problem.control(t, x, z, R[:, k])
-            d = 0.0 if D is None else D[k]    # disturbance sampled like the control (held)
+            if k % m == 0:                    # a sample: the law at t_k, then held
+                _u, tau, zd, _sig = problem.control(t, x, z, R[:, k])
+                d = 0.0 if D is None else D[k]    # disturbance sampled like the control
             k1 = plant(x, tau, d)
             k2 = plant(x + 0.5 * dt * k1, tau, d)
             k3 = plant(x + 0.5 * dt * k2, tau, d)
@@ -126,7 +129,8 @@ def rk4_zoh(problem):
                 out[j] = y
                 j += 1
     return problem.save_times(), out, guard.finish(
-        out, {"n_steps": n, "control": "zero-order hold, period dt"})
+        out, {"n_steps": n, "control": f"zero-order hold, sample time {m * dt:g} s ({m} RK4 "
+                                       "substeps)"})
 
 
 register_backend("rk4", rk4)
