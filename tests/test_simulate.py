@@ -16,7 +16,6 @@ from flexjoint import (
     HOTP,
     Disturbance,
     DoubtfulSettingWarning,
-    FiniteTimeNTSMC,
     FixedTimeNTSMC,
     InvalidParameterError,
     JointParams,
@@ -25,6 +24,7 @@ from flexjoint import (
     UnknownOptionError,
     simulate,
 )
+from flexjoint import FiniteTimeNTSMC as _FiniteTimeNTSMC
 from flexjoint.control import Controller
 from flexjoint.simulation import available_backends, register_backend
 
@@ -36,10 +36,17 @@ def _ref(eta0_deg=15.0):
     return HOTP(4.2146e-3, 2.928, eta0_deg * D2R, 45 * D2R)
 
 
+# These tests check the continuous-time loop (integrators against each other, the order of
+# RK4, theory): their controllers are the continuous idealisation (sample_time=0). The
+# sampled default is tested in tests/test_simulate_sampling.py.
+def FiniteTimeNTSMC(**kw):  # noqa: N802 - the continuous law under its usual name
+    return _FiniteTimeNTSMC(**{"sample_time": 0.0, **kw})
+
+
 def _fixed(**kw):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        return FixedTimeNTSMC(**kw)
+        return FixedTimeNTSMC(**{"sample_time": 0.0, **kw})
 
 
 @dataclass(frozen=True)
@@ -48,6 +55,7 @@ class _PD(Controller):
 
     kp: float = 25.0
     kd: float = 10.0
+    sample_time: float = 0.0
     name: ClassVar[str] = "pd-test"
 
     def _law(self, t, e1, e2, phi, z):

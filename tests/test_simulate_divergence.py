@@ -39,6 +39,7 @@ class _PD(Controller):
 
     kp: float = 25.0
     kd: float = 10.0
+    sample_time: float = 0.0        # the continuous loop (numpy "rk4")
     name: ClassVar[str] = "pd-envelope-test"
 
     def _law(self, t, e1, e2, phi, z):
@@ -93,7 +94,7 @@ def test_batch_flags_per_run():
 def test_fallback_is_in_status_message_and_metadata():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        ctrl = FixedTimeNTSMC()
+        ctrl = FixedTimeNTSMC(sample_time=0.0)   # continuous: "auto" picks the adaptive one
     # a step budget too small for the adaptive backend: "auto" re-runs with the fixed step
     res = simulate(P, ctrl, REF, (0.0, 1.0), options={"max_steps": 20})
     assert res.success and res.status == Status.SUCCESS

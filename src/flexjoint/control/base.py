@@ -113,10 +113,16 @@ class Controller(ABC):
         return float(self.sample_time) > 0.0
 
     def with_sample_time(self, sample_time: float) -> Controller:
-        """The same law with another sample time [s] (``0``: continuous)."""
+        """The same law with another sample time [s] (``0``: continuous); the gains'
+        doubtful-setting warnings were given when this controller was built."""
         import dataclasses
+        import warnings
 
-        return dataclasses.replace(self, sample_time=sample_time)  # type: ignore[type-var]
+        from flexjoint.errors import DoubtfulSettingWarning
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DoubtfulSettingWarning)
+            return dataclasses.replace(self, sample_time=sample_time)  # type: ignore[type-var]
 
     # -- public API -------------------------------------------------------------------------
     def evaluate(self, t, e1, e2, phi, z=None) -> ControlOutput:
@@ -218,8 +224,8 @@ class Controller(ABC):
         return asdict(self)  # type: ignore[call-overload]
 
     def to_dict(self) -> dict[str, Any]:
-        """Gains plus the controller type (JSON-friendly)."""
-        return {"type": self.name, **self.gains()}
+        """Gains, the controller type and its ``sample_time`` [s] (JSON-friendly)."""
+        return {"type": self.name, **self.gains(), "sample_time": float(self.sample_time)}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Controller:

@@ -28,8 +28,9 @@ from flexjoint.errors import (
     check_int,
     check_positive,
 )
+from flexjoint.experiments._simulate import simulate_model as simulate
 from flexjoint.models.params import JointParams
-from flexjoint.simulation import SimulationResult, simulate
+from flexjoint.simulation import SimulationResult
 from flexjoint.trajectories import HOTP
 
 __all__ = [

@@ -205,3 +205,4 @@ class ReproductionConfig:
                 if msg not in caught:
                     caught.append(msg)
         return ctrl
+

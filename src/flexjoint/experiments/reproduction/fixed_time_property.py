@@ -11,10 +11,10 @@ import math
 import numpy as np
 
 from flexjoint.analysis import metrics
+from flexjoint.experiments._simulate import simulate_model as simulate
 from flexjoint.experiments.reproduction._context import BuildContext, optional_floats
 from flexjoint.experiments.reproduction.config import PAPER_EQ58_EPS6, PAPER_OPT_TF_S
 from flexjoint.experiments.reproduction.data import FigureData
-from flexjoint.simulation import simulate
 from flexjoint.trajectories import HOTP
 
 __all__ = ["T_S_SWEEP", "sweep_runs", "build_fixed_time_property", "summarise_sweep"]

@@ -16,6 +16,7 @@ import numpy as np
 
 from flexjoint.analysis import metrics
 from flexjoint.analysis.vibration import hotp_residual
+from flexjoint.experiments._simulate import simulate_model as simulate
 from flexjoint.experiments.reproduction._context import BuildContext, amplitude
 from flexjoint.experiments.reproduction.config import (
     METHODS,
@@ -25,7 +26,6 @@ from flexjoint.experiments.reproduction.config import (
     backend_for,
 )
 from flexjoint.experiments.reproduction.data import FigureData
-from flexjoint.simulation import simulate
 from flexjoint.trajectories import HOTP
 
 __all__ = ["TrackingRuns", "tracking_runs", "build_tracking_figure", "build_fig09_track_eta5_ts1",
