@@ -281,6 +281,10 @@ SCHEMA: dict[str, dict[str, ConfigField]] = {
     "controller": {
         "kind": F("fixed-time", _choice(CONTROLLER_KINDS),
                   "fixed-time (eq. 54) or finite-time (eq. 59)", flag="--controller"),
+        "sample_time": F(5e-4, _limited(0.0, 1.0, "s"),
+                         "sample time of the digital controller (zero-order hold; 0 = the "
+                         "continuous idealisation; default 5e-4 s = 2 kHz)", "s",
+                         "--sample-time"),
         "alpha": F(0.6, _open_unit, "fixed-time exponent α, 0 < α < 1 (eq. 49)",
                    flag="--alpha"),
         "xi": F(0.55, _limited(1e-6, 1e3, lo_open=False),
@@ -313,9 +317,10 @@ SCHEMA: dict[str, dict[str, ConfigField]] = {
                 "fixed integration step (the report's 5e-4 s), 0 < dt < duration", "s", "--dt"),
         "duration": F(6.0, _positive("s"), "simulated time span (the report's 6 s)", "s",
                       "--duration"),
-        "method": F("rk4-zoh-compiled", _choice(SIMULATION_METHODS),
-                    "integrator backend of flexjoint.simulate (the default is the report's "
-                    "sampled-control RK4): " + ", ".join(SIMULATION_METHODS), flag="--method"),
+        "method": F("auto", _choice(SIMULATION_METHODS),
+                    "integrator backend of flexjoint.simulate (auto: the sampled loop on the "
+                    "compiled RK4 with zero-order hold, or the continuous policy with "
+                    "--sample-time 0): " + ", ".join(SIMULATION_METHODS), flag="--method"),
         "x0": F("rest_at_zero", _choice(X0_READINGS),
                 "initial state: rest_at_zero (plant at rest at 0 rad, e1(0) = η0: the "
                 "paper's section 4.2 reading) or on_reference (e1(0) = 0)", flag="--x0"),

@@ -43,7 +43,7 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
               feedforward: str = "exact", controller: str = "fixed-time",
               duration: float | None = None, x0: str = "on_reference",
               dt: float | None = None, tol: float = 1e-3,
-              model=None) -> tuple[Any, dict[str, Any]]:
+              model=None, sample_time: float = 5e-4) -> tuple[Any, dict[str, Any]]:
     """Simulate ``arm`` tracking a rest-to-rest move; returns ``(result, metrics)``.
 
     Parameters
@@ -60,7 +60,7 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
         Motor reference: ``q_d + K⁻¹(M q̈_d + c + g)`` (needs zero joint damping), ``q_d +
         K⁻¹ g(q_d)``, or ``q_d``.
     controller : {"fixed-time", "finite-time", "pd-gravity", "pd-feedforward"}
-        Per-joint law (fixed-time NTSMC with ξ = 0.35, finite-time NTSMC, PD + gravity
+        Per-joint law (fixed-time NTSMC with ξ = ``ARM_XI`` = 0.35, finite-time NTSMC, PD + gravity
         compensation at the goal, collocated motor PD + the reference's nominal feed-forward
         torque :class:`~flexjoint.control.pd_feedforward.MotorPDFeedforward`).
     duration : float, optional
@@ -74,6 +74,9 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
     model : ElasticJointArm, optional
         What the controller (and the exact feed-forward) believes; default: ``arm`` itself.
         Its torque limit is ignored (the law is not saturation-aware).
+    sample_time : float
+        Sample time of the digital controller [s] (zero-order hold; default 5e-4 s = 2 kHz;
+        0 = the continuous loop).
 
     Returns
     -------
@@ -129,7 +132,9 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         if controller == "fixed-time":
-            ctrl = fj.FixedTimeNTSMC(xi=0.35)
+            from flexjoint.control.fixed_time import ARM_XI
+
+            ctrl = fj.FixedTimeNTSMC(xi=ARM_XI)
         elif controller == "finite-time":
             ctrl = fj.FiniteTimeNTSMC()
         elif controller == "pd-gravity":
@@ -138,6 +143,7 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
             from flexjoint.control.pd_feedforward import MotorPDFeedforward
 
             ctrl = MotorPDFeedforward.for_arm(model, reference)
+        ctrl = ctrl.with_sample_time(sample_time)
         if dt is None:
             dt = 1e-4 if controller == "finite-time" else 1e-3
         res = fj.simulate(arm, ctrl, reference, t_span=(0.0, duration), model=model,
@@ -164,6 +170,7 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
         "peak_motor_torque_Nm": [float(v) for v in peak],
         "saturated": bool(np.any(arm.saturated(np.nan_to_num(tau_req)))),
         "solver": res.metadata.get("integrator"),
+        "sample_time_s": res.metadata["sample_time_s"],
         "success": ok,
         "status": Status(int(np.asarray(res.status))).name.lower(),
         "diverged": bool(np.any(res.diverged)),

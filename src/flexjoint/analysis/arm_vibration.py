@@ -266,7 +266,9 @@ def make_arm_controller(name, model, goal, reference=None):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         if name == "fixed-time":
-            return FixedTimeNTSMC()
+            from flexjoint.control.fixed_time import ARM_XI
+
+            return FixedTimeNTSMC(xi=ARM_XI)
         if name == "finite-time":
             return FiniteTimeNTSMC()
         if name == "pd-gravity":

@@ -235,6 +235,9 @@ def _register_track(sub) -> None:
     t.add_argument("--damping", nargs="+", type=finite_float, default=None, metavar="NMS",
                    help="joint (spring) damping D per joint in N m s/rad (default 0; the "
                         "exact feed-forward needs 0)")
+    t.add_argument("--sample-time", type=finite_float, default=None, metavar="S",
+                   help="sample time of the digital controller in s (zero-order hold; default "
+                        "5e-4 = 2 kHz; 0 = the continuous loop)")
     t.add_argument("--duration", type=positive_float, default=None, metavar="S",
                    help="simulated time in s (default tf + 1.5)")
     t.add_argument("--x0", type=_choice(_X0), default=None, metavar="{on_reference,"
@@ -370,10 +373,15 @@ def _track_impl(args) -> int:
             "follows a filter); use --feedforward static")
     kind = args.controller or "fixed-time"
     from flexjoint.analysis.arm_tracking import track_arm
+    from flexjoint.simulation.problem import nyquist_note
 
+    note = nyquist_note(plant, 5e-4 if args.sample_time is None else args.sample_time, start)
+    if note:
+        print(f"flexjoint arm track: note: {note}", file=sys.stderr)
     res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
                              controller=kind, duration=duration, x0=args.x0 or "on_reference",
-                             dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3)
+                             dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3,
+                             sample_time=5e-4 if args.sample_time is None else args.sample_time)
     t = res.t
     x = res.x
     q = x[:, :n]
@@ -395,6 +403,7 @@ def _track_impl(args) -> int:
         "peak_motor_torque_Nm": metrics["peak_motor_torque_Nm"],
         "saturated": saturated,
         "solver": metrics["solver"],
+        "sample_time_s": metrics["sample_time_s"],
         "success": metrics["success"],
         "status": metrics["status"],
         "message": metrics["message"],
@@ -449,7 +458,9 @@ def _track_impl(args) -> int:
         emit_json(out)
         return code
     print(f"robot: {arm.name} ({n} joints), {kind}, {ff} feed-forward, {family} plan, "
-          f"t_f = {tf:g} s, {duration:g} s simulated ({out['solver']})")
+          f"t_f = {tf:g} s, {duration:g} s simulated ({out['solver']}, controller "
+          + (f"sampled every {out['sample_time_s']:g} s)" if out["sample_time_s"]
+             else "continuous)"))
     if metrics["fallback"]:
         print(f"integrator fallback: {metrics['fallback']}")
     if not metrics["success"]:

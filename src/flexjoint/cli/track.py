@@ -32,7 +32,7 @@ TRACK_OPTIONS = (
     "controller.kind", "controller.alpha", "controller.xi", "controller.Te", "controller.Ts",
     "controller.alpha_s", "controller.fe1", "controller.q1", "controller.q2",
     "controller.alpha1", "controller.alpha2", "controller.kappa1", "controller.kappa2",
-    "controller.omega_sgn",
+    "controller.omega_sgn", "controller.sample_time",
     "simulation.dt", "simulation.duration", "simulation.method", "simulation.x0",
     "simulation.tol", "simulation.gravity_compensation",
 )
@@ -53,8 +53,9 @@ def register(subparsers) -> None:
             "Simulate the flexible joint (eq. 2) with the fixed-time NTSMC (eqs. 49-54) or the "
             "finite-time NTSMC (eqs. 59-60) tracking the HOTP motor plan (eq. 58) and report "
             "convergence, reaching time, peak control, residual vibration, chattering and IAE. "
-            "Defaults are the report's: plant at rest at 0 rad (e1(0) = eta0), sampled-control "
-            "RK4 (rk4-zoh-compiled) at dt = 5e-4 s over 6 s. Angles in degrees. Options of "
+            "Defaults are the report's: plant at rest at 0 rad (e1(0) = eta0), a 2 kHz digital "
+            "controller (--sample-time 5e-4 s, zero-order hold) on the compiled RK4 at dt = "
+            "5e-4 s over 6 s. Angles in degrees. Options of "
             "the other controller (--Ts with finite-time, --q1 with fixed-time) are errors."),
     )
     add_options(p, "track", TRACK_OPTIONS)
@@ -113,10 +114,12 @@ def _build(args):
             if math.isclose(args.xi, 0.55):
                 warnings.simplefilter("ignore", DoubtfulSettingWarning)
             ctrl = FixedTimeNTSMC(alpha=args.alpha, xi=args.xi, T_e=args.Te, T_s=args.Ts,
-                                  alpha_s=args.alpha_s, fe1=args.fe1)
+                                  alpha_s=args.alpha_s, fe1=args.fe1,
+                                  sample_time=args.sample_time)
     else:
         ctrl = FiniteTimeNTSMC(q1=args.q1, q2=args.q2, alpha1=args.alpha1, alpha2=args.alpha2,
-                               kappa1=args.kappa1, kappa2=args.kappa2, omega=args.omega_sgn)
+                               kappa1=args.kappa1, kappa2=args.kappa2, omega=args.omega_sgn,
+                               sample_time=args.sample_time)
     ref = HOTP(args.eps6, args.tf, deg(args.eta0), deg(args.etaf))
     return params, ctrl, ref
 
@@ -139,6 +142,11 @@ def _track(args) -> int:
             refuse_foreign_folder(Path(f).parent, "track", option=opt)
     params, ctrl, ref = _build(args)
     _check(args, params)
+    from flexjoint.simulation.problem import nyquist_note
+
+    note = nyquist_note(params, ctrl.sample_time)
+    if note:
+        print(f"flexjoint track: note: {note}", file=sys.stderr)
     # every step is kept: the metrics (chattering index = total variation of u) are those of
     # the report's runs of the same scenario (experiments.reproduction, save_every = 1)
     save_every = 1
@@ -156,6 +164,7 @@ def _track(args) -> int:
             "eta0_deg": args.eta0, "etaf_deg": args.etaf, "tf_s": args.tf, "eps6": args.eps6,
             "duration_s": args.duration, "dt_s": res.metadata["dt_s"], "tol_rad": args.tol,
             "method": args.method, "integrator": res.metadata.get("integrator", args.method),
+            "sample_time_s": res.metadata["sample_time_s"],
             "x0": args.x0, "initial_condition_reading": res.metadata["initial_condition_reading"],
             "gravity_compensation": bool(args.gravity_compensation),
             "params": params.to_dict(),

@@ -31,7 +31,12 @@ from flexjoint.errors import (
     warn_doubtful,
 )
 
-__all__ = ["FixedTimeNTSMC", "fe1_coefficients"]
+__all__ = ["FixedTimeNTSMC", "fe1_coefficients", "ARM_XI"]
+
+#: the switching radius ξ [rad] of the fixed-time NTSMC on the multi-link arms, one value for
+#: ``arm track``, ``arm compare``, the arm sweep and the report: 0.35 lies inside the paper's
+#: own (0, 1/e) (the proof's sign argument, A.13, holds), unlike its single-joint 0.55
+ARM_XI = 0.35
 
 _FE1_FORMS = ("c1", "literal")
 

@@ -109,7 +109,9 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
                 # fj.simulate picks the compiled arm backends: adaptive DOP853 for the
                 # Lipschitz laws, fixed-step RK4 for the finite-time NTSMC (non-Lipschitz)
                 ref = (ArmMotorReference(arm, plan, "exact") if mode == "exact" else plan)
-                dt = 1e-4 if ctrl_name == "finite-time" else 1e-3
+                # the integration step: the 2 kHz controller's sample time (5e-4 s), or its
+                # fifth for the finite-time law; the output grid is computed from it
+                dt = 1e-4 if ctrl_name == "finite-time" else 5e-4
                 res = fj.simulate(plant, ctrl, ref, t_span=(0.0, cfg.duration), model=arm,
                                   x0=x0, feedforward="none" if mode == "exact" else mode,
                                   dt=dt, rtol=1e-9, atol=1e-9,

@@ -424,6 +424,22 @@ def fastest_mode(plant, q=None) -> float:
     return float(math.sqrt(max(lam, 0.0) + float(np.max(K / B))))
 
 
+def nyquist_note(plant, sample_time: float, q=None) -> str | None:
+    """A one-line note when the plant's fastest mode is near (>= half) or above the Nyquist
+    frequency ``1/(2 T_s)`` of the controller's sample rate, else None (also for T_s = 0)."""
+    if not sample_time > 0.0:
+        return None
+    f_mode = fastest_mode(plant, q) / (2.0 * math.pi)
+    f_nyq = 0.5 / sample_time
+    if f_mode < 0.5 * f_nyq:
+        return None
+    where = "above" if f_mode >= f_nyq else "near"
+    return (f"the plant's fastest mode ({f_mode:.4g} Hz) is {where} the Nyquist frequency "
+            f"({f_nyq:.4g} Hz) of the {1.0 / sample_time:.4g} Hz controller (sample time "
+            f"{sample_time:g} s): the sampled loop cannot control that mode well; raise the "
+            "rate (--sample-time) or expect its vibration")
+
+
 #: RK4 resolution of the plant between samples: ``ω_max · dt <= RK4_OMEGA_DT``
 RK4_OMEGA_DT = 0.1
 
