@@ -47,7 +47,8 @@ REPRODUCE_OPTIONS = (
     ("reproduce.link_length_m", "link_length"),
 )
 #: reproduce's integrators: --method -> (ReproductionConfig.method, compiled kernels)
-_METHODS = {"rk4-zoh-compiled": ("rk4-zoh", True), "rk4-compiled": ("rk4", True),
+_METHODS = {"auto": ("rk4-zoh", True),     # the default: the 2 kHz controller, compiled
+            "rk4-zoh-compiled": ("rk4-zoh", True), "rk4-compiled": ("rk4", True),
             "rk4-zoh": ("rk4-zoh", False), "rk4": ("rk4", False)}
 #: config key -> ReproductionConfig field ([plant] goes to JointParams)
 _CONFIG_FIELDS = {

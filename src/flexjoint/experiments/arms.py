@@ -76,6 +76,7 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
     """Run the planar2 cases; returns ``{"config", "cases": [...], "series": {...}}``."""
     import flexjoint as fj
     from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.control.fixed_time import ARM_XI
     from flexjoint.control.pd_gravity import PDGravity
     from flexjoint.models.arm import ElasticJointArm
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
@@ -91,7 +92,7 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
     t_out = np.linspace(0.0, cfg.duration, cfg.n_out)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        controllers = {"fixed-time": FixedTimeNTSMC(), "finite-time": FiniteTimeNTSMC(),
+        controllers = {"fixed-time": FixedTimeNTSMC(xi=ARM_XI), "finite-time": FiniteTimeNTSMC(),
                        "pd-gravity": PDGravity.for_arm(arm, goal)}
     cases = []
     series = {}
@@ -106,8 +107,8 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
                 else:
                     lim = None
                     plant = arm
-                # fj.simulate picks the compiled arm backends: adaptive DOP853 for the
-                # Lipschitz laws, fixed-step RK4 for the finite-time NTSMC (non-Lipschitz)
+                # fj.simulate runs the 2 kHz digital controller on the compiled arm RK4
+                # (zero-order hold between samples)
                 ref = (ArmMotorReference(arm, plan, "exact") if mode == "exact" else plan)
                 # the integration step: the 2 kHz controller's sample time (5e-4 s), or its
                 # fifth for the finite-time law; the output grid is computed from it
