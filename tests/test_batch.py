@@ -19,6 +19,21 @@ from flexjoint.simulation import simulate
 from flexjoint.simulation.batch import BatchResult, sample_parameters, simulate_batch
 from flexjoint.trajectories import HOTP
 
+
+# These tests check the continuous-time loop and its integrators: the controllers are the
+# continuous idealisation (sample_time=0). The sampled default (2 kHz, zero-order hold) is
+# tested in tests/test_simulate_sampling.py.
+def _continuous(cls):
+    def make(*args, **kw):
+        return cls(*args, **{"sample_time": 0.0, **kw})
+    make.cls = cls
+    return make
+
+
+FixedTimeNTSMC = _continuous(FixedTimeNTSMC)
+FiniteTimeNTSMC = _continuous(FiniteTimeNTSMC)
+
+
 P = JointParams.paper()
 REF = HOTP(4.2146e-3, 2.928, math.radians(15.0), math.radians(45.0))
 with warnings.catch_warnings():

@@ -26,6 +26,21 @@ from flexjoint import (
 from flexjoint.control import Controller, fe1_coefficients
 from flexjoint.errors import InvalidTypeError
 
+
+# These tests check the continuous-time loop and its integrators: the controllers are the
+# continuous idealisation (sample_time=0). The sampled default (2 kHz, zero-order hold) is
+# tested in tests/test_simulate_sampling.py.
+def _continuous(cls):
+    def make(*args, **kw):
+        return cls(*args, **{"sample_time": 0.0, **kw})
+    make.cls = cls
+    return make
+
+
+FixedTimeNTSMC = _continuous(FixedTimeNTSMC)
+FiniteTimeNTSMC = _continuous(FiniteTimeNTSMC)
+
+
 P = JointParams.paper()
 REF15 = HOTP(4.2146e-3, 2.928, math.radians(15.0), math.radians(45.0))
 
@@ -44,7 +59,7 @@ CONTROLLERS = {
 
 def _reaching_law(ctrl):
     """Designed closed-loop ṡ(s) of each controller (eq. 54 / eq. 59 with d = 0)."""
-    if isinstance(ctrl, FixedTimeNTSMC):
+    if isinstance(ctrl, FixedTimeNTSMC.cls):
         k, a = math.pi / (2 * ctrl.T_s * ctrl.alpha_s), ctrl.alpha_s
         return lambda s: -k * np.sign(s) * (abs(s) ** (1 + a) + abs(s) ** (1 - a))
     return lambda s: -ctrl.kappa1 * np.tanh(0.5 * ctrl.omega * s) - ctrl.kappa2 * s

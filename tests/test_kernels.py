@@ -30,6 +30,21 @@ from flexjoint.simulation.backends.compiled import (
 )
 from flexjoint.trajectories import HOTP, Cubic
 
+
+# These tests check the continuous-time loop and its integrators: the controllers are the
+# continuous idealisation (sample_time=0). The sampled default (2 kHz, zero-order hold) is
+# tested in tests/test_simulate_sampling.py.
+def _continuous(cls):
+    def make(*args, **kw):
+        return cls(*args, **{"sample_time": 0.0, **kw})
+    make.cls = cls
+    return make
+
+
+FixedTimeNTSMC = _continuous(FixedTimeNTSMC)
+FiniteTimeNTSMC = _continuous(FiniteTimeNTSMC)
+
+
 P = JointParams.paper()
 REF = HOTP(4.2146e-3, 2.928, math.radians(15.0), math.radians(45.0))
 
@@ -317,8 +332,9 @@ def test_rk4_zoh_compiled_equals_numpy_rk4_zoh():
                        sin_frequencies=[5.0])
     for name, t_ok in (("fixed", 5.0), ("finite", 3.5)):
         ctrl = CONTROLLERS[name]
-        a = simulate(P, ctrl, REF, dt=1e-3, method="rk4-zoh", disturbance=dist)
-        b = simulate(P, ctrl, REF, dt=1e-3, method="rk4-zoh-compiled", disturbance=dist)
+        held = ctrl.with_sample_time(1e-3)              # the controller sampled every dt
+        a = simulate(P, held, REF, dt=1e-3, method="rk4-zoh", disturbance=dist)
+        b = simulate(P, held, REF, dt=1e-3, method="rk4-zoh-compiled", disturbance=dist)
         ok = a.t <= t_ok
         np.testing.assert_allclose(b.x[ok], a.x[ok], rtol=0, atol=1e-10)
         np.testing.assert_allclose(b.z[ok], a.z[ok], rtol=0, atol=1e-10)

@@ -22,6 +22,20 @@ from flexjoint import HOTP, Disturbance, FixedTimeNTSMC, JointParams, Simulation
 from flexjoint.simulation.driver import _law_part
 from flexjoint.testing import plain_closed_loop
 
+
+# These tests check the continuous-time loop and its integrators: the controllers are the
+# continuous idealisation (sample_time=0). The sampled default (2 kHz, zero-order hold) is
+# tested in tests/test_simulate_sampling.py.
+def _continuous(cls):
+    def make(*args, **kw):
+        return cls(*args, **{"sample_time": 0.0, **kw})
+    make.cls = cls
+    return make
+
+
+FixedTimeNTSMC = _continuous(FixedTimeNTSMC)
+
+
 P = JointParams.paper()
 REF = HOTP(4.2146e-3, 2.928, math.radians(15.0), math.radians(45.0))
 with warnings.catch_warnings():
@@ -221,7 +235,7 @@ def test_last_output_row_when_n_dt_rounds_past_the_end(solver):
     span = 0.12427849509334198
     assert 3 * (span / 3) > span           # the rounding this test is about
     p = fj.JointParams.paper()
-    ctrl = fj.FixedTimeNTSMC(alpha=0.5, xi=0.25, T_e=1.0, T_s=2.0, alpha_s=0.5)
+    ctrl = FixedTimeNTSMC(alpha=0.5, xi=0.25, T_e=1.0, T_s=2.0, alpha_s=0.5)
     ref = fj.HOTP(0.0, 1.0, 0.1, 0.3)
     res = fj.simulate(p, ctrl, ref, t_span=(0.0, span), dt=span / 3, solver=solver)
     assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.u))
@@ -235,7 +249,7 @@ def test_last_output_row_when_n_dt_rounds_past_the_end(solver):
 def test_arm_last_output_row_when_n_dt_rounds_past_the_end():
     import flexjoint as fj
 
-    GAINS = fj.FixedTimeNTSMC(alpha=0.5, xi=0.25, T_e=1.0, T_s=2.0, alpha_s=0.5)
+    GAINS = FixedTimeNTSMC(alpha=0.5, xi=0.25, T_e=1.0, T_s=2.0, alpha_s=0.5)
     from flexjoint.models.arm import ElasticJointArm
     from flexjoint.trajectories.joint_space import joint_plan
 
