@@ -20,9 +20,9 @@ import datetime
 import hashlib
 import json
 import os
-import stat
 import shutil
 import socket
+import stat
 import tempfile
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field

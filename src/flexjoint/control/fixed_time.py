@@ -22,7 +22,7 @@ from typing import ClassVar
 import numpy as np
 
 from flexjoint._math import sig
-from flexjoint.control.base import Controller
+from flexjoint.control.base import DEFAULT_SAMPLE_TIME, Controller, check_sample_time
 from flexjoint.errors import (
     InvalidParameterError,
     check_in_range,
@@ -31,7 +31,12 @@ from flexjoint.errors import (
     warn_doubtful,
 )
 
-__all__ = ["FixedTimeNTSMC", "fe1_coefficients"]
+__all__ = ["FixedTimeNTSMC", "fe1_coefficients", "ARM_XI"]
+
+#: the switching radius ξ [rad] of the fixed-time NTSMC on the multi-link arms, one value for
+#: ``arm track``, ``arm compare``, the arm sweep and the report: 0.35 lies inside the paper's
+#: own (0, 1/e) (the proof's sign argument, A.13, holds), unlike its single-joint 0.55
+ARM_XI = 0.35
 
 _FE1_FORMS = ("c1", "literal")
 
@@ -85,6 +90,7 @@ class FixedTimeNTSMC(Controller):
     T_s: float = 1.0
     alpha_s: float = 0.1
     fe1: str = "c1"
+    sample_time: float = DEFAULT_SAMPLE_TIME
 
     n_states: ClassVar[int] = 0
     name: ClassVar[str] = "fixed-time"
@@ -93,6 +99,7 @@ class FixedTimeNTSMC(Controller):
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "sample_time", check_sample_time(self.sample_time))
         set_(self, "alpha", check_in_range("alpha", self.alpha, 0.0, 1.0))
         set_(self, "alpha_s", check_in_range("alpha_s", self.alpha_s, 0.0, 1.0))
         set_(self, "xi", check_positive("xi", self.xi, unit="rad"))
