@@ -55,6 +55,7 @@ def register(subparsers) -> None:
     info.set_defaults(handler=_guarded(_info_impl))
     _register_track(sub)
     _register_compare(sub)
+    _register_gains(sub)
     p.set_defaults(handler=_no_subcommand, _arm_parser=p)
 
 
@@ -658,6 +659,102 @@ def _register_compare(sub) -> None:
                         + "; per-joint arm parameters in an [arm] table); explicit options win")
     c.add_argument("--json", action="store_true", help="print machine-readable JSON")
     c.set_defaults(handler=_guarded(_compare_impl))
+
+
+def _register_gains(sub) -> None:
+    g = sub.add_parser(
+        "gains", help="loop gains designed from the arm and the joint-stiffness interval "
+                      "they are stable over",
+        description="For each controller (default both: pd-feedforward and fixed-time) the "
+                    "gains chosen for the arm and the interval of true joint-stiffness scales "
+                    "(the controller keeps the model's K) over which the loop is stable "
+                    "along the move --start -> --goal: pd-feedforward by its linearisation "
+                    "at poses along the move, fixed-time by simulation (bisection), choosing "
+                    "the slowest T_s whose interval holds --band; both band ends confirmed by "
+                    "simulation. Angles in degrees.")
+    _robot_options(g)
+    _move_options(g, tf_help="duration of the move in s (default 1.5)")
+    g.add_argument("--band", nargs=2, type=positive_float, default=None,
+                   metavar=("LOW", "HIGH"), help="stiffness scales the loop must be stable "
+                                                 "over (default 0.8 1.2)")
+    g.add_argument("--controller", type=_choice(("pd-feedforward", "fixed-time")),
+                   default=None, metavar="{pd-feedforward,fixed-time}",
+                   help="design for one controller only (default: both)")
+    g.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    g.set_defaults(handler=_guarded(_gains_impl), config=None)
+
+
+def _gains_impl(args) -> int:
+    import time
+
+    from flexjoint.optimize.arm_gains import design_gains
+    from flexjoint.optimize.arm_problem import ArmMove
+
+    t_start = time.perf_counter()
+    args.arm_table = None
+    arm = _load_arm(args)
+    n = arm.n_joints
+    if args.goal is None:   # default move: +30 deg on every joint from the start, in limits
+        from flexjoint.models.arm import joint_limits
+
+        s = (np.zeros(n) if args.start is None
+             else np.radians(_joint_values("--start", args.start, n, arm.name)))
+        g = s + np.radians(30.0)
+        lim = joint_limits(arm)
+        if lim is not None:
+            g = np.clip(g, *lim)
+        args.goal = np.degrees(g).tolist()
+    arm, start, goal = _arm_and_move(args, arm)
+    band = (0.8, 1.2) if args.band is None else tuple(args.band)
+    if not band[0] <= 1.0 <= band[1]:
+        raise InvalidParameterError(f"--band must be LOW <= 1 <= HIGH, got {list(band)}")
+    try:
+        move = ArmMove(arm.replace(torque_limit=np.inf), start, goal,
+                       t_f=1.5 if args.tf is None else float(args.tf))
+    except InvalidParameterError as exc:
+        raise InvalidParameterError(_cli_names(str(exc))) from None
+    ctrls = (args.controller,) if args.controller else ("pd-feedforward", "fixed-time")
+    search = (min(0.1, band[0] / 2.0), max(3.0, band[1] * 2.0))
+    designs = [design_gains(move, c, band=band, search_range=search) for c in ctrls]
+    out = {"robot": arm.name, "start_deg": np.degrees(start).tolist(),
+           "goal_deg": np.degrees(goal).tolist(), "tf_s": move.t_f, "band": list(band),
+           "designs": [d.to_dict() for d in designs]}
+    _assumptions(args, out)
+    out["wall_s"] = time.perf_counter() - t_start
+    if args.json:
+        from flexjoint.experiments.arm_compare import finite_or_none
+
+        emit_json(finite_or_none(out))
+        return EXIT_OK
+    print(f"robot: {arm.name}, move ("
+          + ", ".join(f"{v:g}" for v in out["start_deg"]) + ") -> ("
+          + ", ".join(f"{v:g}" for v in out["goal_deg"]) + f") deg in {move.t_f:g} s, band "
+          f"K x [{band[0]:g}, {band[1]:g}]")
+    for d in designs:
+        lo, hi = d.stable_interval
+        s_lo, s_hi = d.search_range
+        def end(v, lim, word):
+            return f"{word} {v:.3g}" if abs(v - lim) < 1e-12 else f"{v:.3g}"
+
+        print(f"{d.controller}: stable over K x [{end(lo, s_lo, '<=')}, {end(hi, s_hi, '>=')}] "
+              f"({d.method}; resolution ~{100 * d.resolution:.2g} %)")
+        print("  gains: " + ", ".join(
+            f"{k} = " + (", ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else f"{v}")
+            for k, v in d.gains.items()))
+        for side, c in d.confirmed.items():
+            res = "diverged" if c["residual_rad"] is None else f"{c['residual_rad']:.3g} rad"
+            print(f"  simulated at the band's {side} end K x {c['scale']:g}: "
+                  + ("stable" if c["stable"] else "NOT stable") + f", residual {res}"
+                  + (f" ({c['note']})" if c["note"] else ""))
+        for c in d.candidates:
+            iv = c["stable_interval"]
+            print(f"  tried T_s = {c['T_s']:g} s: " + (
+                "unstable at nominal" if iv is None else
+                f"stable over K x [{end(iv[0], s_lo, '<=')}, {end(iv[1], s_hi, '>=')}]"))
+        print("  verdict: " + ("band covered" if d.success else "band NOT covered"))
+    _print_assumptions(out)
+    print(f"wall time [s]: {out['wall_s']:.2f}")
+    return EXIT_OK
 
 
 def out_path_type():
