@@ -246,3 +246,23 @@ def test_report_says_the_ur5_data_is_assumed():
     (sec,) = _arm_recorded_studies({"recorded": {"ur5": rec}})
     assert any(p.startswith("Assumed robot data: ur5's joint stiffness") for p in
                sec["paragraphs"])
+
+
+def test_arm_track_notes_a_reference_velocity_jump(capsys):
+    from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    base = ["arm", "track", "--goal", "30", "-10", "--tf", "1.0", "--duration", "1.2", "--json"]
+    rc, out, err = _run(capsys, *base, "--plan", "quintic")
+    assert rc == 0, err
+    (note,) = json.loads(out)["notes"]
+    # independent: the jump of the exact reference's velocity across t_f
+    arm = ElasticJointArm.from_robot("planar2")
+    plan = joint_plan("quintic", np.zeros(2), np.radians([30.0, -10.0]), 1.0)
+    ref = ArmMotorReference(arm, plan, "exact")
+    jump = max(np.abs(ref.evaluate(np.array([t + 1e-9]), 1)[1][0]
+                      - ref.evaluate(np.array([t - 1e-9]), 1)[1][0]).max() for t in (0.0, 1.0))
+    assert jump > 1e-3 and f"up to {jump:.3g} rad/s" in note
+    rc, out, err = _run(capsys, *base)               # flat9: continuous, no note
+    assert json.loads(out)["notes"] == []

@@ -107,7 +107,7 @@ def _assumptions(args, out: dict) -> None:
 
 
 def _print_assumptions(out: dict) -> None:
-    for note in out.get("assumptions") or ():
+    for note in (*(out.get("assumptions") or ()), *(out.get("notes") or ())):
         print(f"note: {note}")
 
 
@@ -445,6 +445,23 @@ def _arm_and_move(args, arm):
     return arm, start, goal
 
 
+def _reference_velocity_jump(arm, plan, ff: str):
+    """Largest jump of the exact motor reference's velocity at the plan's ends [rad/s], or
+    ``None`` if it is continuous there (to 1e-9 rad/s) or ``ff`` is not exact."""
+    if ff != "exact":
+        return None
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+
+    ref = ArmMotorReference(arm, plan, "exact")
+    eps = 1e-9 * max(plan.t_f, 1.0)
+    worst = 0.0
+    for t in (0.0, plan.t_f):
+        a = ref.evaluate(np.array([t - eps]), 1)[1][0]
+        b = ref.evaluate(np.array([t + eps]), 1)[1][0]
+        worst = max(worst, float(np.max(np.abs(b - a))))
+    return worst if worst > 1e-9 else None
+
+
 def _check_limits(args, arm, q, option: str) -> None:
     """A pose outside the URDF joint limits is refused unless --allow-outside-limits."""
     if getattr(args, "allow_outside_limits", False):
@@ -531,6 +548,14 @@ def _track_impl(args) -> int:
         "success": metrics["success"],
     }
     _assumptions(args, out)
+    jump = _reference_velocity_jump(plant, plan, ff)
+    out["notes"] = []
+    if jump is not None:
+        out["notes"].append(
+            f"the {family} plan's jerk is not zero at its ends, so the exact motor reference's "
+            f"velocity jumps there (by up to {jump:.3g} rad/s), which no finite motor torque "
+            "follows: the feed-forward is exact only inside the move; --plan flat9 has zero "
+            "derivatives 1-4 at both ends")
     if args.check_mujoco:
         from flexjoint.models.mujoco_model import build_mujoco_model, replay_torque
 
