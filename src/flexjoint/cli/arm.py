@@ -5,10 +5,11 @@ prints the mass matrix, the gravity torques, the static motor angles that hold t
 ``q`` and the held-motor link mode frequencies at ``q``.
 
 ``flexjoint arm compare --robot R --start DEG... --goal DEG... [--tf S] [--torque-limit NM...]
-[--controller C] [--out DIR] [--json]`` (``C``: fixed-time, finite-time, pd-gravity or the
-stiffness-robust pd-feedforward) runs every vibration-free planner of issue 12 on one move
-(:func:`flexjoint.experiments.arm_compare.compare_planners`): residual vibration nominal, at
-−20 %/+20 % stiffness and +50 % payload, closed and open loop, peak torques, durations, the
+[--controller C] [--out DIR] [--json]`` (``C``: the stiffness-robust pd-feedforward, the
+default, or fixed-time, finite-time, pd-gravity) runs every vibration-free planner of issue
+12 on one move (:func:`flexjoint.experiments.arm_compare.compare_planners`): residual
+vibration nominal, at the stiffness-band ends (default K × 0.8, × 1.2) and with the payload
+× 1.5, closed and open loop, peak torques, durations, the
 sensitivity curve and the MuJoCo replay of the best plan; ``--min-duration`` adds the shortest
 duration per planner under the torque limits.
 
@@ -16,6 +17,13 @@ duration per planner under the torque limits.
 through :func:`flexjoint.simulate` (the compiled arm backends when they apply) and reports
 convergence, residual vibration, peak torques and saturation; ``--check-mujoco`` replays the
 applied torque history open loop in the independent MuJoCo model.
+
+``flexjoint arm gains --robot R [--band LOW HIGH] [--controller C] [--json]`` reports the
+gains of each loop on the arm and the stiffness interval it is stable over
+(:func:`flexjoint.optimize.arm_gains.design_gains`).
+
+Poses outside the URDF joint limits are refused unless ``--allow-outside-limits``; UR5/panda
+results carry a note that their stiffness and rotor inertia are assumed values.
 
 Angles on the command line and in the ``*_deg`` keys are in degrees; everything else SI.
 """
