@@ -535,3 +535,16 @@ def test_library_bad_input():
         export_c(FiniteTimeNTSMC(), PLAN, ElasticJointArm.from_robot("planar2"), sample_time=T)
     with pytest.raises(InvalidParameterError, match="controller must be one of"):
         export_c(object(), PLAN, P, sample_time=T)
+
+
+def test_sample_period_comes_from_the_controller_when_it_has_one():
+    ctrl = FiniteTimeNTSMC()
+    object.__setattr__(ctrl, "sample_time", 1e-3)   # the attribute sampled controllers carry
+    law = export_c(ctrl, PLAN, P)
+    assert (law.sample_time, law.sample_time_source) == (1e-3, "controller.sample_time")
+    assert "#define FJ_SAMPLE_TIME 0.001 " in law.header
+    law = export_c(ctrl, PLAN, P, sample_time=2e-4)     # an explicit period wins
+    assert (law.sample_time, law.sample_time_source) == (2e-4, "explicit")
+    object.__setattr__(ctrl, "sample_time", 0.0)    # continuous: the period must be given
+    with pytest.raises(InvalidParameterError, match="sample_time=0"):
+        export_c(ctrl, PLAN, P)

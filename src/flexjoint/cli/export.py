@@ -223,7 +223,11 @@ def _export(args) -> int:
     T = args.sample_time
     if T is None and getattr(ctrl, "sample_time", None) in (None, 0, 0.0):
         T = _TARGET_PERIOD_S
-    law = export_c(ctrl, ref, model, sample_time=T, feedforward=ff, prefix=args.prefix)
+    note = None
+    if args.sample_time is None and T is not None:
+        note = f"default {_TARGET_PERIOD_S:g} s (2 kHz; the controller has no sample_time)"
+    law = export_c(ctrl, ref, model, sample_time=T, feedforward=ff, prefix=args.prefix,
+                   sample_time_note=note)
     out_dir = _check_out(args.out, args.force)
     written = []
     files = {**law.files(), f"{law.prefix}_timing.c": timing_harness_c(law)}

@@ -211,7 +211,8 @@ def _finite_time_law(ctrl) -> tuple[str, dict]:
 
 # ----------------------------------------------------------------------------- the export
 def export_c(controller, reference, model, *, sample_time: float | None = None,
-             feedforward: str = "none", prefix: str = "fj") -> CLaw:
+             feedforward: str = "none", prefix: str = "fj",
+             sample_time_note: str | None = None) -> CLaw:
     """The law of ``controller`` tracking ``reference`` on ``model`` as C99 source.
 
     Parameters
@@ -234,6 +235,8 @@ def export_c(controller, reference, model, *, sample_time: float | None = None,
         (``"static"``, eq. 18), as ``simulate(feedforward=...)``.
     prefix : str
         C identifier prefix (default ``"fj"``).
+    sample_time_note : str, optional
+        Where an explicit ``sample_time`` came from (recorded instead of ``"explicit"``).
 
     Returns
     -------
@@ -261,6 +264,8 @@ def export_c(controller, reference, model, *, sample_time: float | None = None,
             f"controller must be one of {', '.join(CONTROLLERS)} (FixedTimeNTSMC, "
             f"FiniteTimeNTSMC, MotorPDFeedforward), got {type(controller).__name__}")
     T, T_src = _sample_time(controller, sample_time)
+    if sample_time_note and T_src == "explicit":
+        T_src = str(sample_time_note)
     t_f = float(reference.t_f)
     if T >= t_f:
         raise InvalidParameterError(
