@@ -202,8 +202,8 @@ def test_c_law_equals_python_law_on_random_states(compiled, name):
     x = np.stack([theta - defl, qd, theta, thetad], axis=-1)
     zz = z[:, None] if ctrl.n_states else None
     if isinstance(ctrl, MotorPDFeedforward):   # the feed-forward torque depends on t
-        py = [ctrl.evaluate_state(t[i], x[i], r[:, i, None], model=model) for i in range(N_RANDOM)]
-        pu = np.array([o.u[0] for o in py])
+        o = ctrl.evaluate_state(t, x, r[..., None], model=model)   # one call, t per state
+        pu = o.u[:, 0]
         ps = np.zeros(N_RANDOM)
         pzd = np.zeros(N_RANDOM)
     else:
@@ -232,14 +232,22 @@ def test_c_law_equals_python_law_on_random_states(compiled, name):
 
 
 @needs_cc
-def test_random_state_check_can_fail(compiled, tmp_path):
+@pytest.mark.parametrize("name", ["fixed-time", "pd-feedforward"])
+def test_random_state_check_can_fail(compiled, tmp_path, name):
     """The comparison sees a perturbed gain (a law that is not the Python one fails)."""
-    lib, law, ctrl, ref, model, ff = compiled("fixed-time")
-    other = export_c(_fixed_time(alpha_s=0.1 * (1 + 1e-9)), ref, model, sample_time=T)
+    lib, law, ctrl, ref, model, ff = compiled(name)
+    if name == "fixed-time":
+        other = export_c(_fixed_time(alpha_s=0.1 * (1 + 1e-9)), ref, model, sample_time=T)
+    else:
+        c2 = MotorPDFeedforward.for_arm(model, ref, stiffness_ratio=10.0 * (1 + 1e-9))
+        other = export_c(c2, ref, model, sample_time=T)
     lib2 = CLib(_build(other, tmp_path / "other"))
     x = np.array([0.01, 0.0, 0.02, 0.3])
     a, b = lib.evaluate(1.0, x).u[0], lib2.evaluate(1.0, x).u[0]
     assert a != b and abs(a - b) / abs(a) > RTOL
+    py = ctrl.evaluate_state(1.0, x, _python_reference(ref, model, ff, np.array(1.0)),
+                             model=model)
+    assert a == pytest.approx(float(np.squeeze(py.u)), rel=RTOL, abs=0.0)
 
 
 @needs_cc
@@ -380,7 +388,8 @@ class _CInTheLoop(Controller):
 
 
 @needs_cc
-@pytest.mark.parametrize("name", ["fixed-time", "finite-time", "pd-feedforward"])
+@pytest.mark.parametrize("name", ["fixed-time", "finite-time",
+                                  pytest.param("pd-feedforward", marks=pytest.mark.slow)])
 def test_closed_loop_with_the_c_law_equals_python_sampled_loop(compiled, name):
     lib, law, ctrl, ref, model, ff = compiled(name)
     K, Jm = P.K, P.J_m
@@ -407,7 +416,8 @@ def _parse(stdout: str) -> dict:
 
 
 @needs_cc
-@pytest.mark.parametrize("controller", ["fixed-time", "finite-time", "pd-feedforward"])
+@pytest.mark.parametrize("controller", ["fixed-time", "finite-time",
+                                        pytest.param("pd-feedforward", marks=pytest.mark.slow)])
 def test_example_main_c_matches_python_sampled_simulation(tmp_path, run_cli, controller):
     law_dir = tmp_path / "law"
     rc, out, err = run_cli("export-c", "--controller", controller, "--out", str(law_dir),
