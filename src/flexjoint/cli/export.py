@@ -263,6 +263,8 @@ def _export(args) -> int:
         w(f"  step: {timing['median_ns']:.1f} ns per call (median of {timing['calls']} calls, "
           f"{' '.join(_CFLAGS)}) = {100 * timing['fraction_of_sample_period']:.4f} % of the "
           f"sample period, {100 * timing['fraction_of_2kHz_period']:.4f} % of a 2 kHz period\n")
+        if timing["fraction_of_2kHz_period"] > 0.01:
+            w("  note: above 1 % of a 2 kHz period on this CPU; check the drive's CPU budget\n")
     else:
         w(f"  step timing: {note}\n")
     return EXIT_OK
