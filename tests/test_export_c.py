@@ -416,12 +416,14 @@ def _parse(stdout: str) -> dict:
 
 
 @needs_cc
-@pytest.mark.parametrize("controller", ["fixed-time", "finite-time",
-                                        pytest.param("pd-feedforward", marks=pytest.mark.slow)])
-def test_example_main_c_matches_python_sampled_simulation(tmp_path, run_cli, controller):
+@pytest.mark.parametrize("controller, period", [
+    ("fixed-time", T), ("finite-time", T), ("finite-time", 1e-3),
+    pytest.param("pd-feedforward", T, marks=pytest.mark.slow)])
+def test_example_main_c_matches_python_sampled_simulation(tmp_path, run_cli, controller,
+                                                          period):
     law_dir = tmp_path / "law"
     rc, out, err = run_cli("export-c", "--controller", controller, "--out", str(law_dir),
-                           "--no-benchmark")
+                           "--no-benchmark", "--sample-time", str(period))
     assert rc == 0, err
     try:
         exe = compile_c([ROOT / "examples" / "digital" / "main.c", law_dir / "fj_law.c"],
@@ -434,7 +436,7 @@ def test_example_main_c_matches_python_sampled_simulation(tmp_path, run_cli, con
     ctrl, ref, model, ff = {"fixed-time": CASES["fixed-time"],
                             "finite-time": CASES["finite-time"],
                             "pd-feedforward": CASES["pd-feedforward"]}[controller]()
-    res = _python_sampled(model, ctrl, ref, t_span=(0.0, 6.0), dt=T, solver="rk4-zoh",
+    res = _python_sampled(model, ctrl, ref, t_span=(0.0, 6.0), dt=period, solver="rk4-zoh",
                           save_every=1)
     mp = _metrics(res, ref.t_f)
     mc = {k: None if got[k] is None else float(got[k]) for k in mp}
@@ -537,8 +539,10 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, run_cli, argv, text):
 
 
 def test_library_bad_input():
-    with pytest.raises(InvalidParameterError, match="sample_time is required"):
-        export_c(FiniteTimeNTSMC(), PLAN, P)
+    with pytest.raises(InvalidParameterError, match="sample_time must be > 0"):
+        export_c(FiniteTimeNTSMC(), PLAN, P, sample_time=0.0)
+    with pytest.raises(InvalidParameterError, match="prefix must be a C identifier"):
+        export_c(FiniteTimeNTSMC(), PLAN, P, sample_time=T, prefix="_x")
     with pytest.raises(InvalidParameterError, match="feedforward must be one of"):
         export_c(FiniteTimeNTSMC(), PLAN, P, sample_time=T, feedforward="measured")
     with pytest.raises(InvalidParameterError, match="single joint"):
@@ -556,5 +560,5 @@ def test_sample_period_comes_from_the_controller_when_it_has_one():
     law = export_c(ctrl, PLAN, P, sample_time=2e-4)     # an explicit period wins
     assert (law.sample_time, law.sample_time_source) == (2e-4, "explicit")
     object.__setattr__(ctrl, "sample_time", 0.0)    # continuous: the period must be given
-    with pytest.raises(InvalidParameterError, match="sample_time=0"):
+    with pytest.raises(InvalidParameterError, match="sample_time is required"):
         export_c(ctrl, PLAN, P)
