@@ -317,14 +317,21 @@ class _PDShapes(MotorPDFeedforward):
         return ff[..., None, :] if np.ndim(t) > 0 else ff
 
 
+def _with_period(ctrl, period):
+    """The controller sampled at ``period`` (``with_sample_time`` where controllers carry their
+    sample time; before that the sampled backend's ``dt`` is the period)."""
+    return ctrl.with_sample_time(period) if hasattr(ctrl, "with_sample_time") else ctrl
+
+
 def _python_sampled(model, ctrl, ref, **kw):
     """The Python sampled loop (rk4-zoh). pd-feedforward on the one-joint arm runs as a batch
     of one run with :class:`_PDShapes`: the numpy backend's one-run scalar path gives the
     law's (1,)-shaped output an extra axis and the post-run evaluation broadcasts its
     ``(N, n)`` feed-forward against ``(N, 1, n)`` errors (shape bugs outside this module).""" 
+    ctrl = _with_period(ctrl, kw["dt"])
     if isinstance(ctrl, MotorPDFeedforward):
-        ctrl = _PDShapes(kp=ctrl.kp, kd=ctrl.kd, motor_inertia=ctrl.motor_inertia,
-                         reference=ctrl.reference)
+        ctrl = _with_period(_PDShapes(kp=ctrl.kp, kd=ctrl.kd, motor_inertia=ctrl.motor_inertia,
+                                      reference=ctrl.reference), kw["dt"])
         return simulate(model, ctrl, _sim_reference(ref), x0=np.zeros((1, 4)), **kw)[0]
     return simulate(model, ctrl, _sim_reference(ref), **kw)
 
@@ -355,8 +362,9 @@ class _CInTheLoop(Controller):
     n_states = 0
     name = "c-law"
 
-    def __init__(self, lib, K, J_m):
+    def __init__(self, lib, K, J_m, sample_time):
         self.lib, self.K, self.J_m = lib, K, J_m
+        self.sample_time = sample_time
         self.st = lib.new_state()
         self.u, self.s = [], []
 
@@ -397,7 +405,7 @@ def test_closed_loop_with_the_c_law_equals_python_sampled_loop(compiled, name):
     if ff != "none":
         kw["feedforward"] = ff
     py = _python_sampled(model, ctrl, ref, **kw)
-    cl = simulate(model, _CInTheLoop(lib, K, Jm), _sim_reference(ref), **kw)
+    cl = simulate(model, _CInTheLoop(lib, K, Jm, T), _sim_reference(ref), **kw)
     tf = ref.t_f
     mp, mc = _metrics(py, tf), _metrics(cl, tf)
     print(f"{name}: python {mp}\n      C {mc}")
@@ -527,7 +535,7 @@ def test_export_into_non_writable_folder(tmp_path, run_cli):
     (["--controller", "finite-time", "--alpha", "0.5"], "--alpha is a fixed-time option"),
     (["--controller", "pd-feedforward", "--zeta", "0"], "zeta"),
     (["--sample-time", "3"], "not shorter than the move"),
-    (["--sample-time=-1e-3"], "sample_time must be > 0"),
+    (["--sample-time=-1e-3"], "sample_time must be"),
     (["--prefix", "9x"], "prefix must be a C identifier"),
 ])
 def test_cli_bad_input_is_one_line_exit_2(tmp_path, run_cli, argv, text):

@@ -221,6 +221,8 @@ def _export(args) -> int:
 
     ctrl, ref, model, ff = _build(args)
     T = args.sample_time
+    if T is not None and hasattr(ctrl, "with_sample_time"):   # the controller carries it
+        ctrl = ctrl.with_sample_time(T)
     if T is None and getattr(ctrl, "sample_time", None) in (None, 0, 0.0):
         T = _TARGET_PERIOD_S
     note = None
