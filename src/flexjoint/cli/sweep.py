@@ -117,9 +117,9 @@ def _arm_config_base(path) -> dict:
 
 def _config_base(path) -> dict:
     """Base values from a ``track`` config file (only the keys it sets)."""
-    from flexjoint.cli._common import _load_reporting_doubts
+    from flexjoint.cli._common import load_config_quiet
 
-    cfg = _load_reporting_doubts(path, "track")
+    cfg = load_config_quiet(path, "track")
     base = {}
     for section, values in cfg.items():
         for key, value in values.items():
@@ -134,12 +134,17 @@ def _config_base(path) -> dict:
 def _estimate(design, chunk_size, info):
     from flexjoint.studies.budget import estimate_study
 
-    dts = [v for k, v in design.grid if k == "simulation.dt"]
-    durs = [v for k, v in design.grid if k == "simulation.duration"]
-    dt = min(dts[0]) if dts else design.base.get("simulation.dt", 1e-4)
-    dur = max(durs[0]) if durs else design.base.get("simulation.duration", 5.0)
+    # the worst case over grid and random axes (a random dt/duration is bounded by its
+    # support: uniform/loguniform LO..HI, normal MEAN ± K·SD)
+    def worst(key, default, pick):
+        if key in design.swept:
+            return pick(design.value_range(key))
+        return design.base.get(key, default)
+
+    dt = float(worst("simulation.dt", 1e-4, min))
+    dur = float(worst("simulation.duration", 5.0, max))
     save_every = max(1, int(round(1e-3 / dt)))
-    n_saved = int(dur / dt / save_every) + 2
+    n_saved = int(min(dur / dt / save_every, 1e18)) + 2     # finite for dur 1e308, dt 1e-9
     est = estimate_study(n_samples=design.n_runs, runs_per_sample=1, t_span_s=dur, dt_s=dt,
                          chunk_size=chunk_size, n_saved=3 * n_saved,
                          kept_columns=len(design.swept) + 10,
@@ -215,7 +220,8 @@ def _sweep(args) -> int:
                                  command=args.sweep_command)
     quiet = args.quiet or args.json
     meta = {"design": design.to_dict()}
-    with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler) as info:
+    with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler,
+                       connect_timeout=args.connect_timeout, max_memory=max_memory) as info:
         est = _estimate(design, args.chunk_size, info)
         check_budget(est, max_memory=max_memory, max_steps=max_steps,
                      memory_options="--chunk-size",
