@@ -101,12 +101,12 @@ def test_report_is_self_contained(out, data):
     assert "<script" not in page.lower() and "<link" not in page.lower()
     # claims table with every claim and verdict, and the errata below it
     for c in data.claims:
-        assert f"<td>{c.id}</td>" in page
+        assert f'<td class="cid" data-label="id">{c.id}</td>' in page
     assert page.index("Claims: paper vs flexjoint") < page.index("Paper errata")
     first_heading = next(line for line in errata_markdown().splitlines()
                          if line.startswith("#"))
     assert first_heading.lstrip("# ").split(":")[0] in page
-    for word in ("Configuration", "seed", "numpy", "total wall time"):
+    for word in ("Configuration", "seed", "numpy", "run time of flexjoint reproduce"):
         assert word in page
 
 
@@ -123,7 +123,7 @@ def test_figure_panel_count(data, key):
 def test_tracking_panels_are_the_papers(data):
     fig = make_figure(data.figures["fig11_track_eta15_ts1"])
     labels = [ax.get_ylabel() for ax in fig.axes]
-    for word in ("motor angle", "E = η − ϑ", "e1", "e2", "control input", "sliding"):
+    for word in ("motor angle", "E = η − ϑ", "$e_{1}$", "$e_{2}$", "control input", "sliding"):
         assert any(word in lab for lab in labels), word
     assert all("deg" in lab for lab in labels[:4])  # angles in degrees
     # reference and both controllers in the motor-angle panel
@@ -261,11 +261,17 @@ def test_markdown_escapes_html_and_keeps_links_as_text():
     assert re.match(r"<h2 id=\"t\">T</h2>", page)
 
 
-def test_markdown_math_becomes_mathml():
+def test_markdown_math_becomes_inline_svg():
+    """Math in one way (issue 24): $...$, $$...$$ and the prose's notation (T_s, x^{..})
+    all become inline SVG drawn by matplotlib's mathtext; no MathML."""
     page = markdown_to_html("Inline $c = \\pi/(2(T_s - T_e)\\alpha)$ and\n\n$$\nA^2 = x\n$$\n"
-                            "and V^{(2−μ)/2} in text.")
-    assert page.count("<math") == 2 and "$" not in page
-    assert "V<sup>(2−μ)/2</sup>" in page
+                            "and V^{(2−μ)/2} in text, T_s = 1 s, time_bounds.")
+    assert "<math" not in page and "$" not in page
+    labels = re.findall(r'aria-label="([^"]*)"', page)
+    assert labels[:2] == ["c = \\pi/(2(T_s - T_e)\\alpha)", "A^2 = x"]
+    assert "V^{(2-\\mu )/2}" in labels and "T_{s}" in labels
+    assert "time_bounds" in page and "T_s" not in re.sub(r'aria-label="[^"]*"', "", page)
+    assert page.count('<path d="M') >= 4   # each formula drawn as an outline
 
 
 def test_config_validation():

@@ -150,7 +150,7 @@ class _Progress:
 
             self.bar = tqdm(total=100, desc="reproduce", unit="%", file=sys.stderr,
                             dynamic_ncols=True, leave=False,
-                            bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed} {postfix}")
+                            bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed}{postfix}")
 
     def __call__(self, stage: str, fraction: float) -> None:
         if self.bar is not None:
@@ -333,7 +333,12 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
         t_b = time.perf_counter()
         beyond_data = _beyond(quick, cfg.seed)
         stages["beyond_s"] = time.perf_counter() - t_b
+    t_r = time.perf_counter()
+    studies = (report.beyond_studies(beyond_data)     # draws the beyond figures
+               if beyond_data and "error" not in beyond_data else None)
+    stages["report_s"] = time.perf_counter() - t_r
     vers = report.versions()
+    # the one run time: the page, timings.json and the command's last line show it
     run_time = time.perf_counter() - t_start
     summary = data.to_dict()
     # wall-clock times live in timings.json, so that summary.json (like every CSV and
@@ -353,7 +358,7 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     written.append("summary.json")
     page = report.render_report(data, images, files=files, run_time_s=run_time,
                                 versions_info=vers, beyond=beyond_data,
-                                stage_times_s=stages)
+                                stage_times_s=stages, studies=studies)
     atomic_write_text(out / "report.html", page)
     written.append("report.html")
     if resolved is not None:
@@ -365,7 +370,7 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     for c in data.claims:
         verdicts[c.verdict] = verdicts.get(c.verdict, 0) + 1
     index = {"out": str(out), "files": written, "verdicts": verdicts,
-             "run_time_s": time.perf_counter() - t_start}
+             "run_time_s": run_time}
     if beyond_data is not None and "error" in beyond_data:
         index["beyond_error"] = beyond_data["error"]
     return index

@@ -5,8 +5,12 @@ Presentation layer, built on maintained libraries:
 * the page is the Jinja2 template ``flexjoint/presentation/templates/report.html.j2``
   (package data; autoescaping on, so every string from the data is escaped);
 * the errata (``flexjoint/data/paper-errata.md``) are rendered by markdown-it-py
-  (CommonMark + tables) with mdit-py-plugins' dollar math; ``$...$`` / ``$$...$$``
-  formulas become MathML (latex2mathml), and ``x^{...}`` in plain text a superscript;
+  (CommonMark + tables) with mdit-py-plugins' dollar math;
+* math in one way everywhere (formulas of the errata, headings, captions, tables, prose):
+  inline SVG from matplotlib's mathtext (:mod:`flexjoint.presentation.formulas`, which
+  says why not MathML);
+* the page is short: a table of contents, then one collapsible ``<details>`` per section
+  and per figure (following a link of the contents opens the section);
 * every figure is embedded as a base64 ``data:`` URI; no script, no stylesheet link and no
   external URL, so the page opens offline. Links of the Markdown become their text (the
   target in parentheses), only in-page anchors stay links.
@@ -29,40 +33,66 @@ from collections.abc import Mapping
 from typing import Any
 
 __all__ = ["render_report", "errata_markdown", "markdown_to_html", "versions",
-           "claims_markdown", "figure_caption", "beyond_studies"]
+           "claims_markdown", "figure_caption", "beyond_studies", "readable"]
 
 _VERDICT_CLASS = {"reproduced": "ok", "differs": "diff", "cannot be checked": "na"}
 
 _CSS = """
 *{box-sizing:border-box}
-body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;max-width:980px;
-margin:1.5em auto;padding:0 1em;color:#222;line-height:1.5;overflow-wrap:break-word}
-h1{font-size:1.55em;line-height:1.25}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;
-margin-top:2.2em}h3{margin-top:1.6em}
+body{font-family:"DejaVu Sans",system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;
+max-width:980px;margin:1.5em auto;padding:0 1em;color:#222;line-height:1.5;
+overflow-wrap:break-word}
+h1{font-size:1.55em;line-height:1.25}h2{font-size:1.3em;margin:0}h3{font-size:1.08em;margin:0}
 .lead{font-size:1.05em}strong.ok{color:#1d6b1d}strong.diff{color:#9a5200}strong.na{color:#555}
 nav.toc{background:#f7f7f9;border:1px solid #ddd;padding:.3em 1em .6em;margin:1em 0}
 nav.toc h2{border:0;margin:.4em 0;font-size:1.1em}nav.toc ol{margin:.2em 0;padding-left:1.4em}
 nav.toc li{margin:.1em 0}
+[id]{scroll-margin-top:3.2em}div.anchor{height:0}
+details.sec{border-top:1px solid #ccc;margin-top:1.2em;padding-top:.3em}
+details>summary{cursor:pointer;list-style-position:outside;margin-left:1.1em;padding:.25em 0}
+details>summary>h2,details>summary>h3{display:inline}
+details.fig{margin:.5em 0 .5em .4em;border-left:3px solid #e3e3e8;padding-left:.6em}
+details[open]>summary{margin-bottom:.4em}
+details.recorded{border-left-color:#8a6d1f;background:#fcfaf2}
+.rec-tag{display:inline-block;font-size:.72em;font-weight:600;letter-spacing:.04em;
+text-transform:uppercase;color:#fff;background:#8a6d1f;border-radius:3px;padding:0 .4em;
+vertical-align:.15em}
+p.rec-note{border:1px solid #d9c78f;background:#fff7dd;padding:.4em .6em;font-size:.92em}
+p.rec-note code{white-space:normal;overflow-wrap:anywhere}
 .scroll{max-width:100%;overflow-x:auto;margin:.8em 0}
 table{border-collapse:collapse;font-size:.88em}
 th,td{border:1px solid #ccc;padding:.3em .45em;vertical-align:top;text-align:left}
 th{background:#f3f3f3}
-table.claims{width:100%;table-layout:fixed;min-width:900px}
+table.claims{width:100%;table-layout:fixed}
 table.claims col.c-id{width:3.2em}table.claims col.c-claim{width:22%}
-table.claims col.c-paper{width:9%}table.claims col.c-fj{width:27%}
-table.claims col.c-v{width:7.5em}table.claims col.c-notes{width:auto}
+table.claims col.c-paper{width:10%}table.claims col.c-fj{width:27%}
+table.claims col.c-v{width:6.8em}table.claims col.c-notes{width:auto}
 table.claims td{overflow-wrap:anywhere}
 tr.ok td.v{background:#e3f6e3}tr.diff td.v{background:#fde8cf}tr.na td.v{background:#eee}
 td.v{font-weight:600}.where{color:#666;font-size:.92em}
 table.data td,table.data th{white-space:nowrap}
 table.kv td{overflow-wrap:anywhere}
-figure{margin:1.5em 0}figure img{max-width:100%;height:auto;border:1px solid #ddd}
+@media (max-width:820px){
+ table.claims,table.claims tbody,table.claims td{display:block;width:100%}
+ table.claims tr{display:flex;flex-wrap:wrap}table.claims td{order:2}
+ table.claims td.cid{order:0}table.claims td.v{order:1}
+ table.claims colgroup,table.claims thead{display:none}
+ table.claims tr{border:1px solid #ccc;margin:0 0 .7em}
+ table.claims td{border:0;border-top:1px solid #eee;padding:.2em .5em}
+ table.claims td::before{content:attr(data-label) ": ";font-size:.85em;color:#666;
+ font-weight:600}
+ table.claims td.cid,table.claims td.v{display:inline-block;width:auto;border:0;
+ font-weight:700}
+ table.claims td.cid::before,table.claims td.v::before{content:""}
+ table.data td,table.data th{white-space:normal}
+}
+figure{margin:1em 0}figure img{max-width:100%;height:auto;border:1px solid #ddd}
 figcaption{font-size:.93em;color:#333;max-width:52em}figcaption .prov{display:block;
 color:#777;font-size:.9em;margin-top:.3em;overflow-wrap:anywhere}
 code,pre{background:#f6f6f6;font-size:.9em}pre{padding:.6em;overflow-x:auto}
 .small{font-size:.85em;color:#555}
-math[display="block"]{margin:.6em 0;overflow-x:auto;max-width:100%}
-.mathblock{overflow-x:auto;max-width:100%}
+svg.math,svg.mathd{fill:currentColor;overflow:visible}
+.mathblock{display:block;overflow-x:auto;max-width:100%;text-align:center;margin:.5em 0}
 """
 
 
@@ -73,28 +103,24 @@ def errata_markdown() -> str:
         encoding="utf-8")
 
 
-def _mathml(latex: str, display: str) -> str:
-    """LaTeX -> MathML (self-contained); the escaped source if latex2mathml rejects it."""
-    from latex2mathml.converter import convert
+def _math(env: Mapping[str, Any], latex: str, display: bool) -> str:
+    """LaTeX -> inline SVG (:class:`flexjoint.presentation.formulas.SvgMath` of ``env``)."""
+    from flexjoint.presentation.formulas import SvgMath
 
-    try:
-        return convert(latex, display=display)
-    except Exception:  # noqa: BLE001 - show the formula as text rather than fail the report
-        return f"<code>{html.escape(latex)}</code>"
+    sm = env.get("svgmath")
+    if sm is None:  # a standalone rendering: the symbols go right before the formula
+        sm = SvgMath(prefix="x")
+        out = sm.inline(latex, display=display)
+        return sm.defs() + out
+    return sm.inline(latex, display=display)
 
 
-_SUP = re.compile(r"\^\{([^{}]*)\}")
+def _text_html(text: str, env: Mapping[str, Any] | None = None) -> str:
+    """Escape plain text; its formulas (``T_s``, ``x^{...}``, ``ε6``) become math."""
+    from flexjoint.presentation.formulas import prose_pieces
 
-
-def _text_html(text: str) -> str:
-    """Escape plain text; ``x^{...}`` becomes a superscript."""
-    out, pos = [], 0
-    for m in _SUP.finditer(text):
-        out.append(html.escape(text[pos:m.start()], quote=False))
-        out.append(f"<sup>{html.escape(m.group(1), quote=False)}</sup>")
-        pos = m.end()
-    out.append(html.escape(text[pos:], quote=False))
-    return "".join(out)
+    return "".join(_math(env or {}, p, False) if is_math else html.escape(p, quote=False)
+                   for is_math, p in prose_pieces(text))
 
 
 def _slug(text: str, used: set[str]) -> str:
@@ -115,13 +141,13 @@ def _parser():
     md.use(dollarmath_plugin, allow_space=True, allow_digits=True, double_inline=True)
 
     def math_inline(self, tokens, idx, options, env):
-        return _mathml(tokens[idx].content, "inline")
+        return _math(env, tokens[idx].content, False)
 
     def math_block(self, tokens, idx, options, env):
-        return f'<div class="mathblock">{_mathml(tokens[idx].content.strip(), "block")}</div>\n'
+        return f'<div class="mathblock">{_math(env, tokens[idx].content.strip(), True)}</div>\n'
 
     def text(self, tokens, idx, options, env):
-        return _text_html(tokens[idx].content)
+        return _text_html(tokens[idx].content, env)
 
     def link_open(self, tokens, idx, options, env):
         href = tokens[idx].attrGet("href") or ""
@@ -164,15 +190,18 @@ def _parser():
     return md
 
 
-def markdown_to_html(md: str, *, heading_offset: int = 1, headings: list | None = None) -> str:
+def markdown_to_html(md: str, *, heading_offset: int = 1, headings: list | None = None,
+                     svgmath=None) -> str:
     """Render Markdown (CommonMark + pipe tables + ``$`` math) to HTML with markdown-it-py.
 
     Raw HTML is escaped; headings are shifted down by ``heading_offset`` levels and get
     ids (appended to ``headings`` as ``(level, id, title)`` if a list is given); external
     links become their text with the target in parentheses; ``$...$`` and ``$$...$$``
-    formulas become MathML.
+    formulas, and the notation of the prose (``T_s``, ``ε6``), become inline SVG
+    (:mod:`flexjoint.presentation.formulas`; pass ``svgmath`` to collect the symbols of a
+    whole page, else each formula carries its own).
     """
-    env: dict[str, Any] = {"offset": int(heading_offset)}
+    env: dict[str, Any] = {"offset": int(heading_offset), "svgmath": svgmath}
     out = _parser().render(md, env)
     if headings is not None:
         headings.extend(env.get("headings", []))
@@ -188,8 +217,7 @@ def versions() -> dict[str, str]:
 
     out = {"flexjoint": __version__, "python": platform.python_version(),
            "platform": platform.platform()}
-    for pkg in ("numpy", "scipy", "matplotlib", "numba", "jinja2", "markdown-it-py",
-                "latex2mathml"):
+    for pkg in ("numpy", "scipy", "matplotlib", "numba", "jinja2", "markdown-it-py"):
         try:
             out[pkg] = version(pkg)
         except PackageNotFoundError:
@@ -286,14 +314,31 @@ def figure_caption(key: str, summary: Mapping[str, Any]) -> str:
 def _png(fig) -> bytes:
     import matplotlib.pyplot as plt
 
+    from flexjoint.presentation.formulas import mathify
+
+    mathify(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
     plt.close(fig)
     return buf.getvalue()
 
 
+def _compact_png(png: bytes) -> bytes:
+    """The same picture as a 256-colour palette PNG (about a third of the bytes: the
+    figures are flat colours and anti-aliased lines); the pixel size, ≈ the page's
+    940 px column at 110 dpi, is unchanged."""
+    from PIL import Image
+
+    im = Image.open(io.BytesIO(png)).convert("RGB")
+    q = im.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    buf = io.BytesIO()
+    q.save(buf, format="PNG", optimize=True)
+    out = buf.getvalue()
+    return out if len(out) < len(png) else png
+
+
 def _b64(png: bytes) -> str:
-    return base64.b64encode(png).decode("ascii")
+    return base64.b64encode(_compact_png(png)).decode("ascii")
 
 
 #: metric name -> (label, unit, scale) in the Monte Carlo table
@@ -501,6 +546,10 @@ def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
     return studies
 
 
+#: the residual cases of an arm comparison as the report names them
+_CASE_LABELS = {"nominal": "nominal", "stiffness_minus20": "stiffness × 0.80",
+                "stiffness_plus20": "stiffness × 1.20", "payload_plus50": "payload × 1.50"}
+
 #: how the report names the closed loop of an arm comparison
 _ARM_LOOPS = {"fixed-time": "fixed-time NTSMC per joint (paper gains)",
               "finite-time": "finite-time NTSMC per joint",
@@ -533,7 +582,7 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
         for case in CASES:
             vals = [r[case] for n, r in rows.items() if n != "quintic" and r.get(case)]
             if q.get(case) and vals:
-                ratios.append(f"{case} {q[case] / min(vals):.3g}×")
+                ratios.append(f"{readable(case, _CASE_LABELS)} {q[case] / min(vals):.3g}×")
         def deg(v):
             return "(" + ", ".join(f"{float(x):g}" for x in v) + ")°"
 
@@ -544,10 +593,7 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
             "table above (half peak-to-peak over the "
             f"{mv['settle_s']:g} s after the plan; the planner and the controller keep the "
             "nominal model). Quintic residual over the best other planner's, per case: "
-            + (", ".join(ratios) if ratios else "n/a") + ".",
-            "Recorded with " + str(rec.get("recorded_with", "flexjoint arm compare"))
-            + (f" (flexjoint {rec['version']})" if rec.get("version") else "")
-            + f" in {rec.get('wall_s', float('nan')):.0f} s."]
+            + (", ".join(ratios) if ratios else "n/a") + "."]
         opened = [(r["name"], r["open_loop_residual_rad"]) for r in rec["planners"]
                   if r.get("open_loop_residual_rad")]
         if opened:
@@ -594,7 +640,7 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
                  "b64": _b64(_png(arm_plans.sensitivity_figure(rec))),
                  "caption": "Residual vibration vs the true joint stiffness (scale of the "
                             "model's) in this loop; the shaded band is ±20 %."}]
-        out.append({"id": f"beyond-arm-vibration-{key}",
+        out.append({"id": f"beyond-arm-vibration-{key}", "recorded": _recorded_note(rec),
                     "title": f"Vibration-free arm motion: {mv['robot']}, "
                              f"{rec['controller']} loop",
                     "paragraphs": paras, "table": {"head": head, "rows": body},
@@ -680,7 +726,8 @@ def _arm_vibration_study(vib: Mapping[str, Any]) -> dict[str, Any]:
                                 "feedback): only the exact plan on the exact model comes to "
                                 "rest; the others drift because nothing holds the arm."})
     return {"id": "beyond-arm-vibration", "title": title, "paragraphs": paras,
-            "table": {"head": head, "rows": body}, "figures": figs}
+            "table": {"head": head, "rows": body}, "figures": figs,
+            "recorded": _recorded_note(rec) if rec is not None else None}
 
 
 def _arms_study(arms: Mapping[str, Any]) -> dict[str, Any]:
@@ -745,10 +792,70 @@ def _environment():
         undefined=jinja2.StrictUndefined, trim_blocks=False, lstrip_blocks=False)
 
 
+#: readable labels of the configuration keys (ReproductionConfig, JointParams)
+_CONFIG_LABELS = {
+    "quick": "quick mode (coarse grids)", "seed": "seed of the PSO",
+    "link_length_m": "link length L [m] (mm claims)", "dt_s": "tracking time step dt [s]",
+    "method": "tracking integrator", "t_end_s": "tracking horizon [s]",
+    "n_sweep": "initial errors in the fixed-time sweep",
+    "sweep_max_deg": "largest initial error e1(0) of the sweep [deg]",
+    "pso_particles": "PSO particles", "pso_iterations": "PSO iterations",
+    "pso_seeds": "PSO seeds for the convergence statistics (claim S4)",
+    "tol_e1_rad": "convergence tolerance on e1 [rad]",
+    "tol_s": "convergence tolerance on s [rad/s]",
+    "tol_e2_rad_s": "convergence tolerance on e2 [rad/s]",
+    "eta_f_deg": "goal ηf of the tracking runs [deg]",
+    "alpha": "fixed-time gain α", "xi": "fixed-time gain ξ [rad]",
+    "T_e_s": "fixed-time gain T_e [s]", "alpha_s": "fixed-time gain α_s",
+    "q1": "finite-time gain q1 (eq. 60)", "q2": "finite-time gain q2 (eq. 60)",
+    "alpha1": "finite-time gain α1 (eq. 60)", "alpha2": "finite-time gain α2 (eq. 60)",
+    "kappa1": "finite-time gain κ1 (eq. 60)", "kappa2": "finite-time gain κ2 (eq. 60)",
+    "omega_sgn": "slope of the smoothed sign, sgn(x) ≈ tanh(ω_sgn x)",
+    "K": "plant: joint stiffness K [N·m/rad]", "J_m": "plant: motor inertia J_m [kg·m²]",
+    "J_l": "plant: link inertia J_l [kg·m²]", "Mgl": "plant: gravity torque Mgl [N·m]",
+}
+#: readable labels of the stage and computation times
+_TIME_LABELS = {
+    "compute_s": "paper's figures and claims: computation",
+    "figures_and_csv_s": "paper's figures: drawing and CSV files",
+    "beyond_s": "beyond the paper (studies, arm comparison live check)",
+    "report_s": "this page (beyond figures, math, HTML)",
+    "figs_3_4": "Figs. 3-4 (f_e1)", "figs_5_8": "Figs. 5-8 (plans, PSO)",
+    "figs_9_12": "Figs. 9-12 (tracking)", "fixed_time_sweep": "fixed-time property sweep",
+    "total": "all of the above",
+}
+
+
+def readable(key: str, labels: Mapping[str, str] | None = None) -> str:
+    """A label for a data key: from ``labels`` (configuration, times) or the key with
+    its scale words spelled out (``stiffness_minus20`` -> ``stiffness × 0.80``,
+    ``payload_plus50`` -> ``payload × 1.50``, ``omega_sgn`` -> ``omega sgn``)."""
+    if labels and key in labels:
+        return labels[key]
+    m = re.fullmatch(r"([a-z]+)_(minus|plus)(\d+)", key)
+    if m:
+        f = 1 + (-1 if m.group(2) == "minus" else 1) * int(m.group(3)) / 100
+        return f"{m.group(1)} × {f:.2f}"
+    m = re.fullmatch(r"([a-z]+)_x(\d+(?:\.\d+)?)", key)     # stiffness_x0.80
+    if m:
+        return f"{m.group(1)} × {m.group(2)}"
+    return key.replace("_", " ")
+
+
+def _recorded_note(rec: Mapping[str, Any]) -> dict[str, str]:
+    """"Recorded on DATE with COMMAND" of a shipped result (not computed by this run)."""
+    return {"date": str(rec.get("recorded_on") or "an unrecorded date"),
+            "command": str(rec.get("recorded_with") or "flexjoint arm compare"),
+            "version": str(rec.get("version") or "?"),
+            "wall": (f"{rec['wall_s'] / 60:.0f} min" if isinstance(rec.get("wall_s"),
+                                                                   (int, float)) else "")}
+
+
 def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list[str]],
                   run_time_s: float, versions_info: Mapping[str, str] | None = None,
                   beyond: Mapping[str, Any] | None = None,
-                  stage_times_s: Mapping[str, float] | None = None) -> str:
+                  stage_times_s: Mapping[str, float] | None = None,
+                  studies: list[dict[str, Any]] | None = None) -> str:
     """The HTML page of a reproduction run.
 
     Parameters
@@ -760,7 +867,8 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
     files : mapping key -> list of file names
         Figure and CSV files written for each figure (listed under the figure).
     run_time_s : float
-        Wall time of the whole run [s].
+        Wall time of the whole run [s] (the one run time the page shows: the CLI prints
+        the same number).
     versions_info : mapping, optional
         Output of :func:`versions` (computed if omitted).
     beyond : mapping, optional
@@ -768,7 +876,19 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
         mapping with an ``"error"`` key is shown as "not available".
     stage_times_s : mapping, optional
         Wall time per stage of the command (compute, figures, beyond) [s].
+    studies : list, optional
+        ``beyond_studies(beyond)`` computed beforehand (it draws the beyond figures, so a
+        caller that measures the run time computes it first).
     """
+    from markupsafe import Markup
+
+    from flexjoint.presentation.formulas import SvgMath
+
+    sm = SvgMath()
+
+    def m(text) -> Markup:
+        return Markup(sm.prose("" if text is None else str(text)))
+
     cfg = data.config
     vers = dict(versions_info or versions())
     counts = {v: sum(c.verdict == v for c in data.claims) for v in _VERDICT_CLASS}
@@ -787,7 +907,8 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
         if "error" in beyond:
             beyond_ctx = {"error": str(beyond["error"]), "intro": "", "studies": []}
         else:
-            studies = beyond_studies(beyond)
+            if studies is None:
+                studies = beyond_studies(beyond)
             beyond_ctx = {"error": None, "studies": studies,
                           "intro": ("Extensions of flexjoint on the paper's plant "
                                     "(flexjoint.experiments.beyond.beyond_summary; "
@@ -800,14 +921,15 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
     title = next((ln for ln in md.splitlines() if ln.startswith("# ")), "")
     if title:  # the section heading replaces the file's own title
         md = md.replace(title, "", 1)
-    errata_html = markdown_to_html(md, heading_offset=1, headings=headings)
+    errata_html = markdown_to_html(md, heading_offset=1, headings=headings, svgmath=sm)
     toc.append({"id": "errata", "title": "Paper errata",
                 "children": [{"id": i, "title": t} for lvl, i, t in headings if lvl == 3]})
     toc += [{"id": "config", "title": "Configuration", "children": []},
             {"id": "provenance", "title": "Seed, versions, sources and run time",
              "children": []}]
-    config_rows = ([(k, v) for k, v in cfg.to_dict().items()]
-                   + [(f"plant {k}", v) for k, v in data.params.to_dict().items()])
+    config_rows = ([(readable(k, _CONFIG_LABELS), v) for k, v in cfg.to_dict().items()]
+                   + [(readable(k, _CONFIG_LABELS), v)
+                      for k, v in data.params.to_dict().items()])
     ic = data.summary.get("integrator_check", {})
     checks = []
     if ic:
@@ -817,15 +939,19 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
                        "a run converged with one integrator only" if diff is None
                        else f"{diff:.4f} s"))
     checks.append(("tracking time step", f"{data.summary.get('tracking_dt_s', cfg.dt_s):g} s"))
+    stages = dict(stage_times_s or {})
+    time_rows = [(f"stage: {readable(k, _TIME_LABELS)}", f"{v:.2f} s")
+                 for k, v in stages.items()]
+    time_rows += [(f"inside the first stage: {readable(k, _TIME_LABELS)}", f"{v:.2f} s")
+                  for k, v in data.timings_s.items() if k != "total"]
     provenance_rows = ([("seed", cfg.seed)] + checks + list(vers.items())
                        + [(f"source: {k}", v) for k, v in data.sources.items()]
-                       + [(f"time: {k}", f"{v:.2f} s") for k, v in data.timings_s.items()]
-                       + [(f"stage: {k}", f"{v:.2f} s")
-                          for k, v in (stage_times_s or {}).items()]
-                       + [("total wall time", f"{run_time_s:.2f} s")])
+                       + [("run time of flexjoint reproduce (measured once; the command "
+                           "prints the same number)", f"{run_time_s:.1f} s")] + time_rows)
     page = _environment().get_template("report.html.j2").render(
         css=_CSS, claims=data.claims, counts=counts, verdict_class=_VERDICT_CLASS,
         run_time_s=run_time_s, quick=cfg.quick, seed=cfg.seed, toc=toc, figures=figures,
-        beyond=beyond_ctx, errata_html=errata_html, config_rows=config_rows,
-        provenance_rows=provenance_rows)
+        beyond=beyond_ctx, errata_html=Markup(errata_html), config_rows=config_rows,
+        provenance_rows=provenance_rows, m=m)
+    page = page.replace("<!--MATHDEFS-->", sm.defs(), 1)
     return page.rstrip("\n") + "\n"

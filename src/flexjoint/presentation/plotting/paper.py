@@ -103,7 +103,10 @@ def _finish(fig: Figure, title: str) -> Figure:
     ``title`` is not drawn (the report and the docs give each figure its heading; a
     suptitle repeated it): it is kept as the figure's label (``fig.get_label()``), which
     :func:`figure_bytes` writes into the PNG/SVG/PDF metadata as the title."""
+    from flexjoint.presentation.formulas import mathify
+
     fig.set_label(title)
+    mathify(fig)
     for ax in _all_axes(fig):
         ax.tick_params(labelsize=_FS)
         for lab in (ax.xaxis.label, ax.yaxis.label):
@@ -373,19 +376,29 @@ def plot_pso_residual(fd) -> Figure:
 
 
 # ----------------------------------------------------------------------------- Figs. 9-12
-def _chatter_panel(ax, t, fixed, finite, *, bin_s: float, zoom_s: float):
+def _chatter_panel(ax, t, fixed, finite, *, bin_s: float, zoom_s: float,
+                   skip_s: float = 0.0):
     """Fixed-time curve, finite-time min-max envelope, raw zoom inset where it chatters.
 
     The y-limits are those of the data (no room is added for the inset); the inset goes
     into the emptiest box of the panel and carries its own label (time window) inside it,
-    with no connector lines (they would cross the neighbouring panels). Returns the inset's
-    box (axes fraction, with its right tick labels) or ``None``."""
+    with no connector lines (they would cross the neighbouring panels). ``skip_s`` > 0
+    scales the y axis to the data after the first ``skip_s`` seconds (the catch-up peak
+    at t = 0 then runs off the top and is quoted in a note). Returns the inset's box
+    (axes fraction, with its right tick labels) or ``None``."""
     tc, lo, hi = min_max_envelope(t, finite, bin_s)
     ax.fill_between(tc, lo, hi, color="C1", alpha=0.35, lw=0, zorder=2,
                     label=f"finite-time: min-max band per {1000 * bin_s:g} ms")
     ax.plot(tc, 0.5 * (lo + hi), **_FINITE, label="finite-time NTSMC")
     ax.plot(t, fixed, **_FIXED, label="fixed-time NTSMC")
     ax.set_xlim(t[0], t[-1])
+    if skip_s > 0:
+        ys = np.concatenate([fixed[t >= t[0] + skip_s], lo[tc >= t[0] + skip_s],
+                             hi[tc >= t[0] + skip_s]])
+        ys = ys[np.isfinite(ys)]
+        if ys.size:
+            pad = 0.08 * max(float(ys.max() - ys.min()), 1e-12)
+            ax.set_ylim(float(ys.min()) - pad, float(ys.max()) + pad)
     start = _chatter_start(t, finite, 0.01)
     if start is None:
         return None
@@ -423,7 +436,9 @@ def _chatter_panel(ax, t, fixed, finite, *, bin_s: float, zoom_s: float):
 def _peak_note(ax, t, y, unit: str, series, exclude=()) -> None:
     """Note the peak of ``y`` (the initial catch-up) in a free spot."""
     k = int(np.argmax(np.abs(y)))
-    _note(ax, f"peak {y[k]:.3g} {unit}\nat t = {t[k]:.3f} s", series, width=0.34,
+    lo, hi = ax.get_ylim()
+    off = "" if lo <= y[k] <= hi else ", off scale"
+    _note(ax, f"peak {y[k]:.3g} {unit}\nat t = {t[k]:.3f} s{off}", series, width=0.34,
           height=0.17, exclude=exclude)
 
 
@@ -492,8 +507,11 @@ def plot_tracking(fd) -> Figure:
     d.set_title("(d) velocity error e2 = de1/dt", loc="left")
     tau_fx, tau_fn, J_m = c.get("tau_Nm_fixed"), c.get("tau_Nm_finite"), meta.get("J_m")
     if tau_fx is not None and tau_fn is not None:
+        # the y axis follows the torque after the catch-up (2 % of the horizon): the
+        # t = 0 peak (hundreds of N·m for a few ms) would squeeze everything else into
+        # a sliver; the note quotes it
         ybox = _chatter_panel(e, t, np.asarray(tau_fx), np.asarray(tau_fn), bin_s=bin_s,
-                              zoom_s=0.02)
+                              zoom_s=0.02, skip_s=0.02 * float(t[-1] - t[0]))
         e.set_ylabel("control input: torque τ [N·m]")
         # u = −τ/J_m is a fixed multiple of τ: a second axis for it would run downwards
         # (the minus sign); the title gives the conversion instead
