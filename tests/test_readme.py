@@ -110,3 +110,42 @@ def test_cli_reference_names_every_option_of_every_command():
                     missing.append(f"{name} {flag}")
     assert missing == []
     assert "--initial-condition" in ref  # named as the deprecated spelling it is
+
+
+def test_hero_figure_is_current():
+    """Issue 24: the README's (and the docs index's) hero image was a stale picture that
+    reproduce no longer made. It is now Fig. 11 as reproduce draws it: the data behind it
+    is recomputed here (the full run's tracking scenarios, compiled kernels) and compared
+    with the samples committed next to the PNG; on the machine and matplotlib that drew
+    it, the PNG must also be byte-identical to a fresh rendering. The fix for a failure:
+    ``python -m flexjoint.presentation.hero docs/img``."""
+    import hashlib
+    import json
+    import platform
+
+    import matplotlib
+    import numpy as np
+
+    from flexjoint.presentation import hero
+
+    img = ROOT / "docs" / "img"
+    meta = json.loads((img / "fig11_tracking.json").read_text(encoding="utf-8"))
+    png = (img / "fig11_tracking.png").read_bytes()
+    fix = "stale hero figure: run python -m flexjoint.presentation.hero docs/img"
+    assert hashlib.sha256(png).hexdigest() == meta["png_sha256"], fix
+    fd = hero.hero_figure_data()
+    now = hero.data_fingerprint(fd)
+    assert set(now) == set(meta["samples"]), fix
+    for name, want in meta["samples"].items():
+        want = np.asarray(want)
+        scale = max(1.0, float(np.max(np.abs(want))))
+        np.testing.assert_allclose(now[name], want, rtol=0, atol=1e-6 * scale,
+                                   err_msg=f"{name}: {fix}")
+    fresh = hero.render(fd)
+    if (matplotlib.__version__, platform.machine()) == (meta["matplotlib"], meta["machine"]):
+        assert fresh == png, fix
+    from PIL import Image
+
+    assert Image.open(io.BytesIO(fresh)).size == Image.open(io.BytesIO(png)).size
+    for doc in (README, (ROOT / "docs" / "index.md").read_text(encoding="utf-8")):
+        assert "img/fig11_tracking.png" in doc and "presentation.hero" in doc
