@@ -305,3 +305,47 @@ def test_arm_tab_builds_on_first_open_and_reports_bad_input():
     assert arm.error.visible and "t_f" in arm.error.object and arm.out is good
     arm.player.value = 10
     assert len(arm.stick.data["x"]) == 3
+
+
+@pytest.mark.parametrize("port,warned", [(5061, True), (6000, True), (5006, False)])
+def test_app_warns_on_ports_browsers_refuse(monkeypatch, capsys, port, warned):
+    """Issue 24: ``--port 5061`` served silently on a port Chromium and Firefox refuse
+    (ERR_UNSAFE_PORT); now one warning line on stderr (the server still starts)."""
+    import flexjoint.app as app_pkg
+    from flexjoint.cli import app as cli_app
+
+    calls = []
+    monkeypatch.setattr(app_pkg, "serve", lambda **kw: calls.append(kw))
+    monkeypatch.setattr(cli_app, "_check_bind", lambda host, p: None)
+    assert main(["app", "--no-browser", "--port", str(port)]) == 0
+    assert calls and calls[0]["port"] == port
+    err = capsys.readouterr().err.strip().splitlines()
+    if warned:
+        assert len(err) == 1 and "ERR_UNSAFE_PORT" in err[0] and str(port) in err[0], err
+    else:
+        assert not err, err
+
+
+def test_layout_fixes_of_issue_24():
+    """ε6's number box is wide enough for its digits; every time panel has a time label;
+    (f)'s legend is outside the map; the gains start folded and the Plant card follows the
+    Controller (above the fold); the arm tab's legends sit beside their plots."""
+    pytest.importorskip("panel")
+    import flexjoint.app
+
+    root = flexjoint.app.create(sync_url=False)
+    app = root._flexjoint_app
+    assert app.widgets["eps6"]._value_edit.width >= 110
+    grid = app.plots.objects[0].object
+    figs = [f for row in grid.children for f in ([row[0]] if isinstance(row, tuple) else [])]
+    assert len(figs) == 6
+    assert all(f.xaxis[0].axis_label for f in figs[:5])
+    assert app.landscape_fig.legend[0] in app.landscape_fig.below
+    app.panel()
+    titles = [c.title for c in app.panel()[0].objects]
+    assert titles.index(fj.app.model.GROUPS["plant"]) == 2
+    assert app.cards["fixed_time"].collapsed and not app.cards["plant"].collapsed
+    root._flexjoint_tabs.active = 1
+    arm = root._flexjoint_arm
+    figs = [p.object for p in arm.plots.objects[1].objects]
+    assert all(f.legend[0] in f.right for f in figs)

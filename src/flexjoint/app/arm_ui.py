@@ -94,8 +94,13 @@ class ArmApp:
         fm.xaxis.axis_label = "time t [s]"
         self.cursors = []
         for f in (ft, fd, fm):
+            # legends beside the plots: inside, the mode legend hid mode 2 (≈ 11-12 Hz)
             f.legend.label_text_font_size = "8pt"
-            f.legend.location = "top_right"
+            f.legend.border_line_alpha = 0
+            f.legend.padding = 2
+            f.add_layout(f.legend[0], "right")
+            f.width = 500
+            f.xaxis.axis_label = "time t [s]"
             sp = Span(location=0.0, dimension="height", line_color="red", line_width=1)
             f.add_layout(sp)
             self.cursors.append(sp)

@@ -58,8 +58,8 @@ class Dashboard:
         self.tf_lines = [axis.axvline(0.0, color="0.6", lw=0.8, ls=":") for axis in a[:5]]
         for axis in a[:5]:
             axis.grid(True, alpha=0.3)
-        a[3].set_xlabel("time t [s]")
-        a[4].set_xlabel("time t [s]")
+        for axis in a[:5]:      # every time panel says what its x axis is
+            axis.set_xlabel("time t [s]")
         # landscape
         la = a[5]
         self.image = None

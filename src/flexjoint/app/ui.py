@@ -134,9 +134,15 @@ class SingleJointApp:
             return pn.widgets.Checkbox(value=bool(value), **common)
         if spec.slider:
             lo, hi = spec.lo, spec.hi
-            return pn.widgets.EditableFloatSlider(
+            w = pn.widgets.EditableFloatSlider(
                 start=min(lo, value), end=max(hi, value), step=spec.step, value=value,
                 format="0.[0000000]", **common)
+            # Panel gives the number box a quarter of the width (65 px): ε6 = 0.0042126
+            # ran under the spinner arrows; 120 px shows 9 digits beside them
+            edit = getattr(w, "_value_edit", None)
+            if edit is not None:
+                edit.width = 120
+            return w
         return pn.widgets.FloatInput(value=value, format="0.[0000000]", **common)
 
     def settings(self) -> dict[str, Any]:
@@ -225,7 +231,7 @@ class SingleJointApp:
             sp = Span(location=0.0, dimension="height", line_color="gray", line_dash="dotted")
             f.add_layout(sp)
             self.tf_spans.append(sp)
-        for f in figs[3:5]:
+        for f in figs:
             f.xaxis.axis_label = "time t [s]"
         self.img_src = ColumnDataSource(dict(image=[np.zeros((2, 2))], x=[-0.1], y=[0.5],
                                              dw=[0.2], dh=[4.5]))
@@ -237,8 +243,12 @@ class SingleJointApp:
                  color_mapper=self.mapper)
         fl.scatter("x", "y", source=self.pt_src, size=12, fill_color=None, line_color="red",
                    line_width=3, legend_label="current (ε6, t_f)")
-        fl.legend.location = "top_right"
+        # the legend goes below the map (inside, it covered the residual landscape)
         fl.legend.label_text_font_size = "9pt"
+        fl.legend.orientation = "horizontal"
+        fl.legend.border_line_alpha = 0
+        fl.legend.padding = 2
+        fl.add_layout(fl.legend[0], "below")
         fl.xaxis.axis_label = "ε6 [-]"
         fl.yaxis.axis_label = "t_f [s]"
         fl.add_layout(ColorBar(color_mapper=self.mapper, width=8), "right")
@@ -441,11 +451,15 @@ class SingleJointApp:
         for name, spec in M.FIELDS.items():
             groups.setdefault(spec.group, []).extend(
                 [self.widgets[name], self.error_panes[name]])
-        self.cards = {g: pn.Card(*items, title=M.GROUPS[g], collapsed=False, width=290,
+        # the gains start folded, so that the Plant settings are above the fold (900 px)
+        self.cards = {g: pn.Card(*items, title=M.GROUPS[g], width=290,
+                                 collapsed=g in ("fixed_time", "finite_time"),
                                  margin=(3, 3), css_classes=[f"fj-card-{g}"])
                       for g, items in groups.items()}
         self._update_visibility(self.last_outcome.settings if self.last_outcome else {})
-        cards = list(self.cards.values())
+        order = ["plan", "controller", "plant", "fixed_time", "finite_time"]
+        cards = ([self.cards[g] for g in order if g in self.cards]
+                 + [c for g, c in self.cards.items() if g not in order])
         sidebar = pn.Column(*cards, width=300, scroll=True, height=880)
         head = pn.Row(self.verdict, pn.Column(self.save_toml, self.save_png, self.export_note))
         main = pn.Column(self.global_error, self.warnings, head, self.status, self.plots)

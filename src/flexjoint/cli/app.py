@@ -45,6 +45,16 @@ def register(subparsers) -> None:
     p.set_defaults(handler=_app)
 
 
+#: ports Chromium and Firefox refuse to open (ERR_UNSAFE_PORT; Chromium's
+#: net/base/port_util.cc, Firefox's network.security.ports list)
+UNSAFE_BROWSER_PORTS = frozenset((
+    1, 7, 9, 11, 13, 15, 17, 19, 20, 21, 22, 23, 25, 37, 42, 43, 53, 69, 77, 79, 87, 95,
+    101, 102, 103, 104, 109, 110, 111, 113, 115, 117, 119, 123, 135, 137, 139, 143, 161,
+    179, 389, 427, 465, 512, 513, 514, 515, 526, 530, 531, 532, 540, 548, 554, 556, 563,
+    587, 601, 636, 989, 990, 993, 995, 1719, 1720, 1723, 2049, 3659, 4045, 4190, 5060,
+    5061, 6000, 6566, 6665, 6666, 6667, 6668, 6669, 6679, 6697, 10080))
+
+
 def _free_port(host: str) -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
@@ -80,6 +90,10 @@ def _app(args) -> int:
         return EXIT_USAGE
     port = args.port or _free_port(args.host)
     _check_bind(args.host, port)
+    if port in UNSAFE_BROWSER_PORTS:
+        print(f"flexjoint app: warning: browsers refuse to open port {port} "
+              "(ERR_UNSAFE_PORT); serving anyway, but pass another --port (e.g. 5006) to "
+              "use it from a browser", file=sys.stderr, flush=True)
     shown = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
     print(f"flexjoint app: serving on http://{shown}:{port}/ (Ctrl-C to stop)", flush=True)
     try:
