@@ -499,10 +499,19 @@ def test_broken_import_checker_finds_a_renamed_helper(tmp_path):
 # ---------------------------------------------------------------------------------------------
 # backend conformance
 # ---------------------------------------------------------------------------------------------
+def _sample_time(backend: str) -> float:
+    """The controller model a backend integrates: sampled at the 1 ms step for "*-zoh",
+    continuous (0) for the others."""
+    return 1e-3 if "zoh" in backend else 0.0
+
+
+_fixed_model = _fixed
+
+
 def _problems():
     return {
-        "fixed-time": (_fixed(T_s=2.0), REF, None),
-        "fixed-time-disturbed": (_fixed(T_s=1.0), REF, fj.Disturbance.step(1.0, 1.0)),
+        "fixed-time": (dict(T_s=2.0), REF, None),
+        "fixed-time-disturbed": (dict(T_s=1.0), REF, fj.Disturbance.step(1.0, 1.0)),
     }
 
 
@@ -511,7 +520,10 @@ def _problems():
 def test_backend_conformance(backend, case):
     """Every registered backend that supports the problem: same grid, same answer as the
     scipy DOP853 reference (rtol 1e-11), ``success``/``status``/``message`` filled."""
-    ctrl, ref, dist = _problems()[case]
+    gains, ref, dist = _problems()[case]
+    # the "*-zoh" backends integrate the sampled loop (the controller sampled at the step),
+    # the others the continuous one (sample_time=0); scipy integrates either
+    ctrl = _fixed(**gains, sample_time=_sample_time(backend))
     kw = dict(t_span=(0.0, 2.0), dt=1e-3, disturbance=dist)
     opts = SolverOptions.from_mapping(None, dt=1e-3)
     problem = build_problem(P, ctrl, ref, (0.0, 2.0), disturbance=dist, options=opts)
@@ -535,6 +547,9 @@ def test_backend_conformance(backend, case):
 def test_backend_failure_is_reported_not_raised_with_flag(backend):
     """on_failure='flag': a diverging member is reported in status/message, not raised, and
     the healthy member is untouched (equal to its run alone)."""
+    def _fixed(**kw):
+        return _fixed_model(**kw, sample_time=_sample_time(backend))
+
     plants = [P, P.replace(K=1e-6, J_m=1e-9)]
     r = simulate(plants, [_fixed(), _fixed()], REF, (0.0, 0.5), model=P, dt=1e-3,
                  on_failure="flag", solver=backend, max_abs_state=1e3)
