@@ -564,6 +564,9 @@ def _track_impl(args) -> int:
     note = nyquist_note(plant, 5e-4 if args.sample_time is None else args.sample_time, start)
     if note:
         print(f"flexjoint arm track: note: {note}", file=sys.stderr)
+    from flexjoint.cli._compile_notice import compile_notice
+
+    compile_notice("arm track")
     res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
                              controller=kind, duration=duration, x0=args.x0 or "on_reference",
                              dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3,

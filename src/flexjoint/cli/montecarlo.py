@@ -211,6 +211,11 @@ def _montecarlo(args) -> int:
                                                        args.seed, meta))
             store = ChunkStore(claim, "chunks", own_claim=True)
         if not quiet:  # after every refusal (an exit-2 error is one line)
+            import dataclasses
+
+            from flexjoint.cli._compile_notice import compile_notice
+
+            est = dataclasses.replace(est, time_s=est.time_s + compile_notice("montecarlo"))
             print(f"flexjoint montecarlo: estimate: {est.describe()}", file=sys.stderr)
         try:
             prog = tqdm_progress(cfg.n_samples, desc="montecarlo", enabled=not quiet)

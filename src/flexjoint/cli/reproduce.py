@@ -407,6 +407,10 @@ def _used_config(resolved: dict, cfg, params, fmt: str, beyond: bool, compiled: 
 
 def _reproduce(args) -> int:
     overrides, plant, extra = _read_config(args)
+    if extra["compiled"]:
+        from flexjoint.cli._compile_notice import compile_notice
+
+        compile_notice("reproduce", quiet=args.quiet)
     prog = _Progress(not args.quiet)
     try:
         index = write_reproduction(args.out, fmt=args.format, quick=bool(args.quick),

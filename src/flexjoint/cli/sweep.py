@@ -227,6 +227,12 @@ def _sweep(args) -> int:
                                                        args.seed, meta))
             store = ChunkStore(claim, "chunks", own_claim=True)
         if not quiet:  # after every refusal (an exit-2 error is one line)
+            import dataclasses
+
+            from flexjoint.cli._compile_notice import compile_notice
+
+            path = "arm track" if args.sweep_command == "arm-track" else "sweep"
+            est = dataclasses.replace(est, time_s=est.time_s + compile_notice("sweep", path))
             print(f"flexjoint sweep: estimate: {est.describe()}", file=sys.stderr)
         try:
             run = run_chunked(SweepTask(design), design.n_runs, chunk_size=args.chunk_size,

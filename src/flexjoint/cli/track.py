@@ -149,6 +149,10 @@ def _track(args) -> int:
     note = nyquist_note(params, ctrl.sample_time)
     if note:
         print(f"flexjoint track: note: {note}", file=sys.stderr)
+    if args.method in ("auto", "rk4-zoh-compiled") and ctrl.sample_time > 0:
+        from flexjoint.cli._compile_notice import compile_notice
+
+        compile_notice("track")
     # every step is kept: the metrics (chattering index = total variation of u) are those of
     # the report's runs of the same scenario (experiments.reproduction, save_every = 1)
     save_every = 1

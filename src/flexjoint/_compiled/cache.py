@@ -1,0 +1,116 @@
+"""Is a kernel in numba's on-disk cache? (the CLI's "compiling kernels" notice)
+
+Every kernel of :mod:`flexjoint._compiled` is ``@njit(cache=True)``: its first use on a
+machine (or after its source changed) compiles it, which takes seconds to a minute; later
+processes load it from the cache in milliseconds. :func:`kernels_cold` tells, *without
+compiling anything*, whether the entry kernels of a path are missing from the cache, and
+:func:`compile_estimate_s` how long compiling them takes, so that a command can say so
+before it starts. The library itself never prints: the CLI calls these.
+
+The check reads numba's cache index of each dispatcher (its ``.nbi`` file, which numba
+empties when the source file changed) and looks for an entry compiled for this machine
+(same target triple, CPU and features) from this bytecode. It relies on numba internals:
+when they cannot be read the answer is "unknown" (``None``), and callers say nothing.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Iterable
+
+__all__ = ["PATH_KERNELS", "COMPILE_CPU_S", "dispatchers", "kernels_cold",
+           "compile_estimate_s", "path_cold_estimate"]
+
+#: the kernels a default path calls from Python ("module:function" of flexjoint._compiled)
+#: — the dispatchers a warm run loads from the cache (callees are linked into them)
+PATH_KERNELS: dict[str, tuple[str, ...]] = {
+    # simulate() / track at the default 2 kHz sampled controller (both laws: one kernel)
+    "simulate": ("closed_loop:rk4_zoh_integrate",),
+    "track": ("closed_loop:rk4_zoh_integrate",),
+    # montecarlo, the track sweep: the sampled study kernel and the comb disturbance
+    "montecarlo": ("closed_loop:rk4_zoh_integrate",),
+    "sweep": ("closed_loop:rk4_zoh_integrate",),
+    # arm track (planar2 default): the compiled arm closed loop
+    "arm track": ("arm:arm_rk4",),
+    # the reproduction: tracking figures (sampled and continuous RK4) and the PSO
+    "reproduce": ("closed_loop:rk4_zoh_integrate", "closed_loop:rk4_integrate"),
+}
+
+#: CPU seconds to compile each entry kernel with everything it calls, measured with a fresh
+#: NUMBA_CACHE_DIR (benchmarks/compile_cost.py: cold minus warm CPU time of the scenario
+#: that needs only this kernel); used for the notice's "about N s"
+COMPILE_CPU_S: dict[str, float] = {
+    "closed_loop:rk4_zoh_integrate": 5.0,
+    "closed_loop:rk4_integrate": 5.0,
+    "arm:arm_rk4": 10.0,
+}
+
+
+def dispatchers() -> dict[str, object]:
+    """Every numba dispatcher defined in the imported ``flexjoint._compiled`` modules,
+    keyed ``"module:function"`` (for counting specialisations: ``len(d.signatures)``)."""
+    import sys
+
+    from numba.core.registry import CPUDispatcher
+
+    out = {}
+    for modname, mod in list(sys.modules.items()):
+        if not modname.startswith("flexjoint._compiled.") or mod is None:
+            continue
+        short = modname.rsplit(".", 1)[1]
+        for name, obj in list(vars(mod).items()):
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == modname:
+                out[f"{short}:{name}"] = obj
+    return out
+
+
+def _dispatcher(name: str):
+    mod, func = name.split(":")
+    return getattr(importlib.import_module(f"flexjoint._compiled.{mod}"), func)
+
+
+def _is_cached(d) -> bool:
+    """True if the cache index of dispatcher ``d`` has an entry for this machine and this
+    bytecode (the source stamp is checked by numba: a changed file reads as empty)."""
+    cache = d._cache
+    codegen = d.targetctx.codegen()
+    probe = cache._index_key(None, codegen)      # (sig, magic tuple, bytecode hashes)
+    index = cache._cache_file._load_index()
+    return any(isinstance(k, tuple) and len(k) == 3 and k[1] == probe[1] and k[2] == probe[2]
+               for k in index)
+
+
+def kernels_cold(names: Iterable[str]) -> list[str] | None:
+    """The kernels of ``names`` ("module:function") not in numba's on-disk cache.
+
+    ``[]``: all warm (their first call loads them); a non-empty list: those compile on
+    first call; ``None``: unknown (numba's cache internals could not be read, or JIT is
+    disabled) — assume warm. Compiles nothing; imports the kernel modules.
+    """
+    try:
+        from numba.core import config
+
+        if config.DISABLE_JIT:
+            return None
+        cold = []
+        for n in names:
+            d = _dispatcher(n)
+            if d.signatures:          # compiled (or loaded) in this process already
+                continue
+            if not _is_cached(d):
+                cold.append(n)
+        return cold
+    except Exception:  # noqa: BLE001 - numba internals: unknown means "say nothing"
+        return None
+
+
+def compile_estimate_s(names: Iterable[str]) -> float:
+    """Indicative seconds to compile the kernels ``names`` (from :data:`COMPILE_CPU_S`)."""
+    return float(sum(COMPILE_CPU_S.get(n, 10.0) for n in names))
+
+
+def path_cold_estimate(path: str) -> float:
+    """Seconds of compilation the default ``path`` (a key of :data:`PATH_KERNELS`) needs
+    before it runs on this machine: 0.0 when its kernels are cached (or unknown)."""
+    cold = kernels_cold(PATH_KERNELS[path])
+    return compile_estimate_s(cold) if cold else 0.0

@@ -1,0 +1,133 @@
+"""Compile once, little, visibly: the cold-cache check, the CLI notice, the specialisation
+count of the default paths (issue "One door to the kernels", item 5)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import flexjoint as fj
+from flexjoint._compiled import cache
+
+SRC = str(Path(fj.__file__).resolve().parents[1])
+
+
+def _env(cache_dir) -> dict:
+    return dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir),
+                PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
+def _py(code: str, cache_dir, timeout=900) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], env=_env(cache_dir),
+                          capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def test_every_path_names_existing_dispatchers_with_a_compile_estimate():
+    from numba.core.registry import CPUDispatcher
+
+    for path, names in cache.PATH_KERNELS.items():
+        assert names, path
+        for n in names:
+            assert isinstance(cache._dispatcher(n), CPUDispatcher), (path, n)
+            assert cache.COMPILE_CPU_S[n] > 0.0, n
+        assert cache.compile_estimate_s(names) > 0.0
+
+
+def test_fresh_cache_reads_cold_without_compiling(tmp_path):
+    # a new NUMBA_CACHE_DIR holds nothing: every kernel of the default paths is cold, and
+    # asking compiles nothing (the dispatchers keep no signature)
+    names = sorted({n for v in cache.PATH_KERNELS.values() for n in v})
+    code = ("import json; from flexjoint._compiled import cache as c; "
+            f"names = {names!r}; cold = c.kernels_cold(names); "
+            "print(json.dumps([cold, sum(len(c._dispatcher(n).signatures) for n in names), "
+            "c.path_cold_estimate('track')]))")
+    out = _py(code, tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr
+    cold, n_sigs, est = json.loads(out.stdout.strip().splitlines()[-1])
+    assert cold == names
+    assert n_sigs == 0
+    assert est == pytest.approx(cache.compile_estimate_s(cache.PATH_KERNELS["track"]))
+    assert not list(tmp_path.rglob("*.nbi"))     # nothing written either
+
+
+def test_unknown_state_is_none_and_says_nothing(capsys):
+    assert cache.kernels_cold(["closed_loop:no_such_kernel"]) is None
+    assert cache.kernels_cold(["no_such_module:f"]) is None
+    from flexjoint.cli._compile_notice import compile_notice
+
+    cache.PATH_KERNELS["_test_unknown"] = ("closed_loop:no_such_kernel",)
+    try:
+        assert compile_notice("track", "_test_unknown") == 0.0
+    finally:
+        del cache.PATH_KERNELS["_test_unknown"]
+    assert capsys.readouterr().err == ""
+
+
+def test_compiled_in_this_process_reads_warm():
+    # once a kernel ran in this process it is warm whatever the disk says
+    fj.simulate(fj.JointParams.paper(), fj.FixedTimeNTSMC(),
+                fj.HOTP(0.0039761, 0.5, 0.0, 0.1), (0.0, 0.01))
+    assert cache.kernels_cold(cache.PATH_KERNELS["simulate"]) == []
+
+
+def test_simulate_itself_prints_nothing(capfd):
+    fj.simulate(fj.JointParams.paper(), fj.FiniteTimeNTSMC(),
+                fj.HOTP(0.0039761, 0.5, 0.0, 0.1), (0.0, 0.01))
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+
+
+@pytest.mark.slow
+def test_track_says_compiling_once_on_a_fresh_cache(tmp_path):
+    argv = [sys.executable, "-m", "flexjoint", "track", "--tf", "0.5", "--duration", "1",
+            "--json"]
+    first = subprocess.run(argv, env=_env(tmp_path), capture_output=True, text=True,
+                           timeout=900, check=False)
+    assert first.returncode == 0, first.stderr
+    assert first.stderr.count("compiling kernels (first use on this machine, about ") == 1
+    assert list(tmp_path.rglob("*.nbi"))          # the kernels are now cached
+    second = subprocess.run(argv, env=_env(tmp_path), capture_output=True, text=True,
+                            timeout=900, check=False)
+    assert second.returncode == 0, second.stderr
+    assert "compiling kernels" not in second.stderr
+    assert json.loads(second.stdout) == json.loads(first.stdout)   # same run, same numbers
+
+
+#: the default single-joint paths, run in one fresh process on a fresh cache
+_DEFAULT_PATHS = r"""
+import contextlib, io, json
+import flexjoint as fj
+from flexjoint.cli import main
+from flexjoint._compiled.cache import dispatchers
+P, R = fj.JointParams.paper(), fj.HOTP(0.0039761, 2.928, 0.1745, 0.7854)
+fj.simulate(P, fj.FixedTimeNTSMC(), R, (0.0, 4.0))
+fj.simulate(P, fj.FiniteTimeNTSMC(), R, (0.0, 4.0))
+with contextlib.redirect_stdout(io.StringIO()):
+    assert main(['track', '--duration', '4', '--json']) == 0
+    assert main(['montecarlo', '--samples', '4', '--chunk-size', '4', '--json']) == 0
+single = {n: len(d.signatures) for n, d in dispatchers().items() if d.signatures}
+with contextlib.redirect_stdout(io.StringIO()):
+    assert main(['arm', 'track', '--tf', '0.5', '--duration', '1', '--json']) == 0
+every = {n: len(d.signatures) for n, d in dispatchers().items() if d.signatures}
+print(json.dumps([single, every]))
+"""
+
+#: at most this many compiled specialisations for the default single-joint paths (measured:
+#: see benchmarks/compile_cost.py; before issue 22 the same paths compiled ~55-65)
+MAX_SINGLE_JOINT_SPECIALISATIONS = 15
+
+
+@pytest.mark.slow
+def test_default_paths_compile_few_specialisations(tmp_path):
+    out = _py(_DEFAULT_PATHS, tmp_path, timeout=1500)
+    assert out.returncode == 0, out.stderr[-2000:]
+    single, every = json.loads(out.stdout.strip().splitlines()[-1])
+    assert sum(single.values()) <= MAX_SINGLE_JOINT_SPECIALISATIONS, single
+    # one specialisation per kernel: no literal switch or omitted default forces a second
+    assert max(single.values()) == 1, single
+    assert sum(every.values()) - sum(single.values()) <= 15, every
