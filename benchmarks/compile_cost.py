@@ -49,8 +49,11 @@ wall = time.perf_counter() - t0
 ru = resource.getrusage(resource.RUSAGE_SELF)
 from flexjoint._compiled.cache import dispatchers
 counts = {n: len(d.signatures) for n, d in dispatchers().items() if d.signatures}
+multi = {n: [str(s) for s in d.signatures] for n, d in dispatchers().items()
+         if len(d.signatures) > 1}
 print(json.dumps({"cpu_s": ru.ru_utime + ru.ru_stime, "wall_s": wall,
-                  "specialisations": sum(counts.values()), "dispatchers": counts}))
+                  "specialisations": sum(counts.values()), "dispatchers": counts,
+                  "multiple": multi}))
 """
 
 

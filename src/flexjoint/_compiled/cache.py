@@ -27,8 +27,9 @@ PATH_KERNELS: dict[str, tuple[str, ...]] = {
     # simulate() / track at the default 2 kHz sampled controller (both laws: one kernel)
     "simulate": ("closed_loop:rk4_zoh_integrate",),
     "track": ("closed_loop:rk4_zoh_integrate",),
-    # montecarlo, the track sweep: the sampled study kernel and the comb disturbance
-    "montecarlo": ("closed_loop:rk4_zoh_integrate",),
+    # montecarlo: the study kernels (fixed-step RK4 and adaptive DOP853, metrics inside)
+    "montecarlo": ("study_kernels:study_rk4_batch", "study_kernels:study_dop853_batch"),
+    # the track sweep
     "sweep": ("closed_loop:rk4_zoh_integrate",),
     # arm track (planar2 default): the compiled arm closed loop
     "arm track": ("arm:arm_rk4",),
@@ -40,9 +41,11 @@ PATH_KERNELS: dict[str, tuple[str, ...]] = {
 #: NUMBA_CACHE_DIR (benchmarks/compile_cost.py: cold minus warm CPU time of the scenario
 #: that needs only this kernel); used for the notice's "about N s"
 COMPILE_CPU_S: dict[str, float] = {
-    "closed_loop:rk4_zoh_integrate": 5.0,
+    "closed_loop:rk4_zoh_integrate": 7.0,
     "closed_loop:rk4_integrate": 5.0,
     "arm:arm_rk4": 10.0,
+    "study_kernels:study_rk4_batch": 25.0,
+    "study_kernels:study_dop853_batch": 48.0,
 }
 
 

@@ -58,7 +58,7 @@ import math
 
 import numba
 import numpy as np
-from numba import literally, njit, prange
+from numba import njit, prange
 
 __all__ = [
     "N_STATE",
@@ -965,9 +965,8 @@ DOP853_NORM_RMS5 = 1
 def _dop853_core(kind, plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, breaks,
                  rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux, error_norm,
                  dkind):
-    """:func:`dop853_integrate` for the law ``kind`` (a literal: one specialisation per
-    law, ``gains[0]`` must be that law)."""
-    literally(kind)
+    """:func:`dop853_integrate` for the law ``kind`` (a runtime value, ``gains[0]``'s law:
+    one specialisation serves both laws; a literal compiled the core twice)."""
     kr = plant[4] / plant[5]
     n = N_STATE
     y = np.empty(n)
@@ -1135,13 +1134,10 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
 
     Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
-    if gains[0] == 0.0:
-        return _dop853_core(KIND_FIXED_TIME, plant, refc, refs, gains, dist, step_time, y0, t0,
-                            t1, t_eval, breaks, rtol, atol, h0, max_step, max_steps, bound,
-                            out_y, out_aux, error_norm, dkind)
-    return _dop853_core(KIND_FINITE_TIME, plant, refc, refs, gains, dist, step_time, y0, t0,
-                        t1, t_eval, breaks, rtol, atol, h0, max_step, max_steps, bound, out_y,
-                        out_aux, error_norm, dkind)
+    kind = KIND_FIXED_TIME if gains[0] == 0.0 else KIND_FINITE_TIME
+    return _dop853_core(kind, plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval,
+                        breaks, rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux,
+                        error_norm, dkind)
 
 
 @njit(cache=True)

@@ -51,7 +51,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import literally, njit, prange
+from numba import njit, prange
 
 from flexjoint._compiled.closed_loop import (
     _COMB_HEAD,
@@ -248,10 +248,9 @@ def study_rk4(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_ste
     step grid into ``out_m``. Returns ``(status, t_fail, quantity, n_rhs)`` as
     :func:`closed_loop.rk4_integrate` (same stage times, same divergence check).
 
-    ``kind`` is the law of ``gains`` (``KIND_FIXED_TIME`` or ``KIND_FINITE_TIME``), compiled
-    as a literal: one specialisation per law (see :func:`_law_k`).
+    ``kind`` is the law of ``gains`` (``KIND_FIXED_TIME`` or ``KIND_FINITE_TIME``), a
+    runtime value: one specialisation serves both laws (see :func:`_law_k`).
     """
-    literally(kind)
     n = N_STATE
     y = np.empty(n)
     yt = np.empty(n)
@@ -324,16 +323,11 @@ def study_rk4_batch(plants, refc, refs, gains, dists, step_times, y0s, t0, dt, n
                     tol, bound, out_m, status, t_fail, n_rhs):
     """:func:`study_rk4` for every run (row) in parallel; ``refc``, ``refs``, ``gains``
     are shared by all runs."""
-    fixed = gains[0] == 0.0
+    kind = KIND_FIXED_TIME if gains[0] == 0.0 else KIND_FINITE_TIME
     for r in prange(plants.shape[0]):
-        if fixed:
-            st, tf_, qq, nr = study_rk4(KIND_FIXED_TIME, plants[r], refc, refs, gains,
-                                        dists[r], step_times[r], y0s[r], t0, dt, n_steps,
-                                        t_f, tol, bound, out_m[r])
-        else:
-            st, tf_, qq, nr = study_rk4(KIND_FINITE_TIME, plants[r], refc, refs, gains,
-                                        dists[r], step_times[r], y0s[r], t0, dt, n_steps,
-                                        t_f, tol, bound, out_m[r])
+        st, tf_, qq, nr = study_rk4(kind, plants[r], refc, refs, gains, dists[r],
+                                    step_times[r], y0s[r], t0, dt, n_steps, t_f, tol, bound,
+                                    out_m[r])
         status[r] = st
         t_fail[r] = tf_
         n_rhs[r] = nr

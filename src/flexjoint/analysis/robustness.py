@@ -420,9 +420,11 @@ def minimum_duration(planner: str | Callable[[float], Trajectory], params: Joint
             f"planner must be 'hotp' or a callable t_f -> Trajectory, got {planner!r}"
         )
 
-    def feasible(tf):
+    def feasible(tf, full=False):
         tr = planner(tf)
         r = float(np.abs(plan_transform(tr, w)))
+        if r > tol and not full:     # infeasible already: the torque is not needed
+            return False, r, float("nan")
         tq = peak_ideal_torque(tr, params, n=801)
         return (r <= tol and tq <= limit), r, tq
 
@@ -443,5 +445,5 @@ def minimum_duration(planner: str | Callable[[float], Trajectory], params: Joint
             b = m
         else:
             a = m
-    ok, r, tq = feasible(b)
+    ok, r, tq = feasible(b, full=True)
     return MinimumDuration(getattr(planner, "__name__", "custom"), float(b), tq, r, {})

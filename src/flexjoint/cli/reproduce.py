@@ -146,6 +146,10 @@ def _check_stability(plant: dict, dt: float, explicit: bool) -> None:
             "softer plant")
 
 
+#: progress fractions at the end of: the paper's figures' data, their files, "beyond"
+_COMPUTE, _FIGURES, _BEYOND = 0.4, 0.6, 0.97
+
+
 class _Progress:
     """A tqdm bar on stderr (terminal only) for ``progress(stage, fraction)`` callbacks."""
 
@@ -158,14 +162,29 @@ class _Progress:
             self.bar = tqdm(total=100, desc="reproduce", unit="%", file=sys.stderr,
                             dynamic_ncols=True, leave=False,
                             bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed}{postfix}")
+            import threading
+
+            # the elapsed time ticks between callbacks (a long stage is not a hung one)
+            self._stop = threading.Event()
+            self._lock = threading.Lock()
+            self._ticker = threading.Thread(target=self._tick, daemon=True)
+            self._ticker.start()
+
+    def _tick(self) -> None:
+        while not self._stop.wait(0.5):
+            with self._lock:
+                self.bar.refresh()
 
     def __call__(self, stage: str, fraction: float) -> None:
         if self.bar is not None:
-            self.bar.update(max(0.0, 100.0 * fraction - self.bar.n))
-            self.bar.set_postfix_str(stage, refresh=True)
+            with self._lock:
+                self.bar.update(max(0.0, 100.0 * fraction - self.bar.n))
+                self.bar.set_postfix_str(stage, refresh=True)
 
     def done(self) -> None:
         if self.bar is not None:
+            self._stop.set()
+            self._ticker.join()
             self.bar.close()
 
 
@@ -215,7 +234,7 @@ def _arm_vibration(quick: bool):
         return {"error": f"arm_vibration_summary failed: {type(exc).__name__}: {exc}"}
 
 
-def _beyond(quick: bool, seed: int):
+def _beyond(quick: bool, seed: int, note=None):
     """The 'beyond the paper' summary of flexjoint.experiments.beyond, JSON-ready.
 
     An extension must not take the paper's reproduction down with it: a failure is
@@ -225,13 +244,17 @@ def _beyond(quick: bool, seed: int):
         from flexjoint.experiments.beyond import beyond_summary
     except ImportError as exc:
         return {"error": f"flexjoint.experiments.beyond is not available ({exc})"}
+    note = note or (lambda stage, frac: None)
     try:
-        res = beyond_summary(quick=quick, seed=seed)
+        res = beyond_summary(quick=quick, seed=seed,
+                             progress=lambda s, f: note(f"beyond: {s}", 0.8 * f))
     except Exception as exc:  # noqa: BLE001 - reported, not hidden
         return {"error": f"beyond_summary failed: {type(exc).__name__}: {exc}"}
     d = res.to_dict() if hasattr(res, "to_dict") else res
     d = dict(d)
+    note("beyond: multi-link arms", 0.8)
     d["arms"] = _arms(quick)
+    note("beyond: vibration-free arm motion", 0.9)
     d["arm_vibration"] = _arm_vibration(quick)
     try:
         d = json.loads(json.dumps(d, default=json_default))
@@ -308,7 +331,7 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     opts = {"seed": seed, **(overrides or {})}
     cfg = ReproductionConfig(quick=quick, link_length_m=link_length_m, **opts)
     params = JointParams.paper().replace(**plant) if plant else JointParams.paper()
-    data = run_reproduction(cfg, params=params, progress=lambda s, f: note(s, 0.75 * f),
+    data = run_reproduction(cfg, params=params, progress=lambda s, f: note(s, _COMPUTE * f),
                             compiled=compiled)
     stages = {"compute_s": time.perf_counter() - t_start}
     t_fig = time.perf_counter()
@@ -318,7 +341,7 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     keys = list(data.figures)
     for i, key in enumerate(keys):
         fd = data.figures[key]
-        note(f"figure {key}", 0.75 + 0.2 * i / len(keys))
+        note(f"figure {key}", _COMPUTE + (_FIGURES - _COMPUTE) * i / len(keys))
         fig = plotting.make_figure(fd)
         png = plotting.figure_bytes(fig, "png")
         images[key] = png
@@ -341,11 +364,12 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     written.append("claims.csv")
     beyond_data = None
     if beyond:
-        note("beyond the paper", 0.96)
         t_b = time.perf_counter()
-        beyond_data = _beyond(quick, cfg.seed)
+        beyond_data = _beyond(quick, cfg.seed,
+                              lambda s, f: note(s, _FIGURES + (_BEYOND - _FIGURES) * f))
         stages["beyond_s"] = time.perf_counter() - t_b
     t_r = time.perf_counter()
+    note("report", _BEYOND)
     studies = (report.beyond_studies(beyond_data)     # draws the beyond figures
                if beyond_data and "error" not in beyond_data else None)
     stages["report_s"] = time.perf_counter() - t_r
@@ -410,7 +434,7 @@ def _reproduce(args) -> int:
     if extra["compiled"]:
         from flexjoint.cli._compile_notice import compile_notice
 
-        compile_notice("reproduce", quiet=args.quiet)
+        compile_notice("reproduce", quiet=args.quiet or args.json)
     prog = _Progress(not args.quiet)
     try:
         index = write_reproduction(args.out, fmt=args.format, quick=bool(args.quick),

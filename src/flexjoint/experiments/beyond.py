@@ -305,17 +305,21 @@ def hotp_limits(params: JointParams | None = None, *, t_f: float = 3.0) -> dict[
     }
 
 
-def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0) -> dict[str, Any]:
+def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0,
+                   progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
     """Everything the report's "Beyond the paper" section shows, as JSON-ready data.
 
     ``quick``: comparison table, sensitivity table (13 errors), HOTP limits and a 20-sample
     Monte Carlo (dt 2 ms) in about a second; otherwise also peak torque vs t_f, the
     equal-torque durations and a 120-sample Monte Carlo (~10 s). The closing study uses
-    ``flexjoint montecarlo`` with 1,000 samples.
+    ``flexjoint montecarlo`` with 1,000 samples. ``progress(stage, fraction)`` is called as
+    each part starts (fraction 0..1).
     """
     from flexjoint.studies.montecarlo import MonteCarloConfig, run_montecarlo
 
+    note = progress or (lambda stage, frac: None)
     params = JointParams.paper()
+    note("planner comparison", 0.0)
     sens = sensitivity_data(t_f, params, n=13, rng=seed)
     errs = sens["frequency_error"]
     sens_rows = [{"planner": name, **{f"{100 * e:+.0f}%": v for e, v in zip(errs, curve,
@@ -328,16 +332,22 @@ def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0) -> di
         "hotp_limits": hotp_limits(params, t_f=t_f),
     }
     if not quick:
+        note("peak torque vs duration", 0.15)
         tv = torque_vs_duration(params)
         out["peak_torque_vs_duration_Nm"] = [
             {"t_f_s": tf, **{n: v[i] for n, v in tv["peak_torque_Nm"].items()}}
             for i, tf in enumerate(tv["t_f_s"])]
+        note("equal-torque durations", 0.35)
         out["equal_torque"] = equal_torque_durations(params, rng=seed, iterations=40)
+    note("Monte Carlo", 0.6)
     # integrator "rk4": the report's Monte Carlo keeps its published numbers (the scheme of
     # the studies before issue 13; `flexjoint montecarlo` defaults to simulate's auto choice)
     cfg = (MonteCarloConfig(n_samples=20, dt=2e-3, chunk_size=20, integrator="rk4") if quick
            else MonteCarloConfig(n_samples=120, dt=1e-3, chunk_size=120, integrator="rk4"))
-    mc = run_montecarlo(cfg, params=params, seed=seed)
+    mc = run_montecarlo(cfg, params=params, seed=seed,
+                        progress=lambda done, total: note("Monte Carlo",
+                                                          0.6 + 0.35 * done / max(total, 1)))
+    note("Monte Carlo summary", 0.95)
     rows = []
     for ctrl, metrics in mc.summary().items():
         for mname, stats in metrics.items():

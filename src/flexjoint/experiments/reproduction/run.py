@@ -93,12 +93,16 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
                        progress or (lambda stage, frac: None))
     figs: dict[str, FigureData] = {}
     timings: dict[str, float] = {}
-    for name, text, frac, keys, summarisers in STAGES:
+    ends = [s[2] for s in STAGES[1:]] + [0.98]
+    for (name, text, frac, keys, summarisers), end in zip(STAGES, ends, strict=True):
         t0 = time.perf_counter()
-        ctx.note(text, frac)
-        for key in keys:
+        # the bar moves within a stage: one step per figure and per summary
+        n_parts = len(keys) + len(summarisers)
+        for i, key in enumerate(keys):
+            ctx.note(text, frac + (end - frac) * i / n_parts)
             figs[key] = FIGURE_BUILDERS[key](ctx)
-        for summarise in summarisers:
+        for i, summarise in enumerate(summarisers, start=len(keys)):
+            ctx.note(text, frac + (end - frac) * i / n_parts)
             summarise(ctx)
         timings[name] = time.perf_counter() - t0
     ctx.note("claims table", 0.98)
