@@ -70,7 +70,7 @@ def test_unknown_state_is_none_and_says_nothing(capsys):
 
 def test_compiled_in_this_process_reads_warm():
     # once a kernel ran in this process it is warm whatever the disk says
-    fj.simulate(fj.JointParams.paper(), fj.FixedTimeNTSMC(),
+    fj.simulate(fj.JointParams.paper(), fj.FiniteTimeNTSMC(),
                 fj.HOTP(0.0039761, 0.5, 0.0, 0.1), (0.0, 0.01))
     assert cache.kernels_cold(cache.PATH_KERNELS["simulate"]) == []
 
@@ -105,6 +105,8 @@ import flexjoint as fj
 from flexjoint.cli import main
 from flexjoint._compiled.cache import dispatchers
 P, R = fj.JointParams.paper(), fj.HOTP(0.0039761, 2.928, 0.1745, 0.7854)
+import warnings
+warnings.simplefilter("ignore")
 fj.simulate(P, fj.FixedTimeNTSMC(), R, (0.0, 4.0))
 fj.simulate(P, fj.FiniteTimeNTSMC(), R, (0.0, 4.0))
 with contextlib.redirect_stdout(io.StringIO()):
@@ -131,3 +133,30 @@ def test_default_paths_compile_few_specialisations(tmp_path):
     # one specialisation per kernel: no literal switch or omitted default forces a second
     assert max(single.values()) == 1, single
     assert sum(every.values()) - sum(single.values()) <= 15, every
+
+
+_WARM_PATH = r"""
+import contextlib, io, json, sys
+from flexjoint.cli import main
+from flexjoint._compiled.cache import dispatchers
+with contextlib.redirect_stdout(io.StringIO()):
+    assert main(json.loads(sys.argv[1])) == 0
+print(json.dumps(sorted(n for n, d in dispatchers().items() if d.signatures)))
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path, argv", [
+    ("track", ["track", "--tf", "0.5", "--duration", "1", "--json"]),
+    ("montecarlo", ["montecarlo", "--samples", "4", "--chunk-size", "4", "--json"]),
+])
+def test_path_kernels_are_what_a_warm_run_loads(tmp_path, path, argv):
+    # a warm run loads exactly its entry kernels from the cache (their callees are linked
+    # into them): PATH_KERNELS must name them, or the notice would miss a cold compile
+    for _ in range(2):      # cold (compiles and caches), then warm
+        out = subprocess.run([sys.executable, "-c", _WARM_PATH, json.dumps(argv)],
+                             env=_env(tmp_path), capture_output=True, text=True,
+                             timeout=1500, check=False)
+        assert out.returncode == 0, out.stderr[-2000:]
+    loaded = json.loads(out.stdout.strip().splitlines()[-1])
+    assert loaded and set(loaded) <= set(cache.PATH_KERNELS[path]), loaded

@@ -44,8 +44,9 @@ COMPILE_CPU_S: dict[str, float] = {
     "closed_loop:rk4_zoh_integrate": 7.0,
     "closed_loop:rk4_integrate": 5.0,
     "arm:arm_rk4": 10.0,
-    "study_kernels:study_rk4_batch": 25.0,
-    "study_kernels:study_dop853_batch": 48.0,
+    # together 37.5 s (montecarlo cold 39.0 s CPU, warm 1.5 s); split by kernel size
+    "study_kernels:study_rk4_batch": 12.5,
+    "study_kernels:study_dop853_batch": 25.0,
 }
 
 

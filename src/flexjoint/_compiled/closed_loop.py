@@ -981,7 +981,7 @@ def _dop853_core(kind, plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_
     n_acc = 0
     n_rej = 0
     t = t0
-    seg = 0
+    seg = np.int64(0)      # a runtime int (a literal 0 typed _next_segment twice)
     st, qi, j, seg_end, step_on = _adaptive_start(plant, refc, refs, gains, dist, step_time,
                                                   y0, t0, t1, t_eval, breaks, bound, y, f,
                                                   out_y, out_aux, dkind)

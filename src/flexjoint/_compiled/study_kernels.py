@@ -219,7 +219,7 @@ def _reduce(acc, t, E, tau, e1, j, t_f, tol):
         acc[4] = j
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # tiny, once per run: no own specialisation
 def _finish(acc, status, t0, dt_out, n_out, out_m):
     if status != STATUS_OK:
         for i in range(N_METRICS):
@@ -232,7 +232,7 @@ def _finish(acc, status, t0, dt_out, n_out, out_m):
     out_m[3] = acc[3]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # tiny, once per run: no own specialisation
 def _acc_init(acc):
     acc[0] = -np.inf
     acc[1] = np.inf
