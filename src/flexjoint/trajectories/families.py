@@ -98,7 +98,19 @@ def _transforms(coeffs: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarray
 
 
 def _accel_gram(part: np.ndarray, null: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Q_ij = ∫ N_i'' N_j'' dτ and q_i = ∫ q'' N_i'' dτ on [0, 1]."""
+    """Q_ij = ∫ N_i'' N_j'' dτ and q_i = ∫ q'' N_i'' dτ on [0, 1] (depends on the degree
+    only: computed once per basis, the same numbers every call)."""
+    key = (part.tobytes(), null.tobytes(), null.shape)
+    hit = _GRAM_CACHE.get(key)
+    if hit is None:
+        hit = _GRAM_CACHE[key] = _accel_gram_uncached(part, null)
+    return hit[0].copy(), hit[1].copy()
+
+
+_GRAM_CACHE: dict = {}
+
+
+def _accel_gram_uncached(part: np.ndarray, null: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     P = np.polynomial.Polynomial
     n2 = [P(r).deriv(2) for r in null]
     q2 = P(part).deriv(2)
