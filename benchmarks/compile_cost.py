@@ -30,7 +30,8 @@ SCENARIOS = {
     "montecarlo": "cli(['montecarlo', '--samples', '20', '--json'])",
     "montecarlo_1000": "cli(['montecarlo', '--samples', '1000', '--json'])",
     "sweep": "cli(['sweep', '--grid', 'plant.K=100:120:2', '--json'])",
-    "arm_track": "cli(['arm', 'track', '--tf', '0.5', '--duration', '1', '--json'])",
+    "arm_track": "cli(['arm', 'track', '--goal', '60', '-30', '--tf', '0.5', '--duration', '1', "
+                 "'--json'])",
     "reproduce": "cli(['reproduce', '--out', OUT, '--quiet'])",
 }
 

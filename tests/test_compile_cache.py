@@ -114,7 +114,8 @@ with contextlib.redirect_stdout(io.StringIO()):
     assert main(['montecarlo', '--samples', '4', '--chunk-size', '4', '--json']) == 0
 single = {n: len(d.signatures) for n, d in dispatchers().items() if d.signatures}
 with contextlib.redirect_stdout(io.StringIO()):
-    assert main(['arm', 'track', '--tf', '0.5', '--duration', '1', '--json']) == 0
+    assert main(['arm', 'track', '--goal', '60', '-30', '--tf', '0.5', '--duration', '1',
+                 '--json']) == 0
 every = {n: len(d.signatures) for n, d in dispatchers().items() if d.signatures}
 print(json.dumps([single, every]))
 """

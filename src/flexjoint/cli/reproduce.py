@@ -146,8 +146,9 @@ def _check_stability(plant: dict, dt: float, explicit: bool) -> None:
             "softer plant")
 
 
-#: progress fractions at the end of: the paper's figures' data, their files, "beyond"
-_COMPUTE, _FIGURES, _BEYOND = 0.4, 0.6, 0.97
+#: progress fractions at the end of: the paper's figures' data, their files, "beyond", the
+#: beyond figures (then the page); from the stage times of a warm run (~3, 15, 6, 6, 5 s)
+_COMPUTE, _FIGURES, _BEYOND, _STUDIES = 0.1, 0.5, 0.7, 0.87
 
 
 class _Progress:
@@ -247,14 +248,14 @@ def _beyond(quick: bool, seed: int, note=None):
     note = note or (lambda stage, frac: None)
     try:
         res = beyond_summary(quick=quick, seed=seed,
-                             progress=lambda s, f: note(f"beyond: {s}", 0.8 * f))
+                             progress=lambda s, f: note(f"beyond: {s}", 0.72 * f))
     except Exception as exc:  # noqa: BLE001 - reported, not hidden
         return {"error": f"beyond_summary failed: {type(exc).__name__}: {exc}"}
     d = res.to_dict() if hasattr(res, "to_dict") else res
     d = dict(d)
-    note("beyond: multi-link arms", 0.8)
+    note("beyond: multi-link arms", 0.72)
     d["arms"] = _arms(quick)
-    note("beyond: vibration-free arm motion", 0.9)
+    note("beyond: vibration-free arm motion", 0.86)
     d["arm_vibration"] = _arm_vibration(quick)
     try:
         d = json.loads(json.dumps(d, default=json_default))
@@ -369,7 +370,7 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
                               lambda s, f: note(s, _FIGURES + (_BEYOND - _FIGURES) * f))
         stages["beyond_s"] = time.perf_counter() - t_b
     t_r = time.perf_counter()
-    note("report", _BEYOND)
+    note("report: figures of 'beyond the paper'", _BEYOND)
     studies = (report.beyond_studies(beyond_data)     # draws the beyond figures
                if beyond_data and "error" not in beyond_data else None)
     stages["report_s"] = time.perf_counter() - t_r
@@ -392,6 +393,7 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     _check_finite(summary)
     atomic_write_json(out / "summary.json", summary)
     written.append("summary.json")
+    note("report: the page", _STUDIES)
     page = report.render_report(data, images, files=files, run_time_s=run_time,
                                 versions_info=vers, beyond=beyond_data,
                                 stage_times_s=stages, studies=studies)

@@ -332,22 +332,22 @@ def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0,
         "hotp_limits": hotp_limits(params, t_f=t_f),
     }
     if not quick:
-        note("peak torque vs duration", 0.15)
+        note("peak torque vs duration", 0.13)
         tv = torque_vs_duration(params)
         out["peak_torque_vs_duration_Nm"] = [
             {"t_f_s": tf, **{n: v[i] for n, v in tv["peak_torque_Nm"].items()}}
             for i, tf in enumerate(tv["t_f_s"])]
-        note("equal-torque durations", 0.35)
+        note("equal-torque durations", 0.16)
         out["equal_torque"] = equal_torque_durations(params, rng=seed, iterations=40)
-    note("Monte Carlo", 0.6)
+    note("Monte Carlo", 0.45)
     # integrator "rk4": the report's Monte Carlo keeps its published numbers (the scheme of
     # the studies before issue 13; `flexjoint montecarlo` defaults to simulate's auto choice)
     cfg = (MonteCarloConfig(n_samples=20, dt=2e-3, chunk_size=20, integrator="rk4") if quick
            else MonteCarloConfig(n_samples=120, dt=1e-3, chunk_size=120, integrator="rk4"))
     mc = run_montecarlo(cfg, params=params, seed=seed,
                         progress=lambda done, total: note("Monte Carlo",
-                                                          0.6 + 0.35 * done / max(total, 1)))
-    note("Monte Carlo summary", 0.95)
+                                                          0.45 + 0.5 * done / max(total, 1)))
+    note("Monte Carlo summary", 0.97)
     rows = []
     for ctrl, metrics in mc.summary().items():
         for mname, stats in metrics.items():
