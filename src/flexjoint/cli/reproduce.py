@@ -338,15 +338,10 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
                if beyond_data and "error" not in beyond_data else None)
     stages["report_s"] = time.perf_counter() - t_r
     vers = report.versions()
-    # the one run time: the page, timings.json and the command's last line show it
-    run_time = time.perf_counter() - t_start
     summary = data.to_dict()
     # wall-clock times live in timings.json, so that summary.json (like every CSV and
     # figure) is bit-identical for the same inputs and seed
-    timings = {"run_time_s": run_time, "stage_times_s": stages,
-               "computation_times_s": summary.pop("timings_s", {})}
-    atomic_write_json(out / "timings.json", timings)
-    written.append("timings.json")
+    computation_times = summary.pop("timings_s", {})
     summary["versions"] = vers
     summary["files"] = files
     summary["config_file"] = config_file
@@ -356,9 +351,17 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     _check_finite(summary)
     atomic_write_json(out / "summary.json", summary)
     written.append("summary.json")
-    page = report.render_report(data, images, files=files, run_time_s=run_time,
+    page = report.render_report(data, images, files=files, run_time_s=None,
                                 versions_info=vers, beyond=beyond_data,
                                 stage_times_s=stages, studies=studies)
+    # the one run time (everything up to the finished page): the page, timings.json and
+    # the command's last line show it
+    run_time = time.perf_counter() - t_start
+    page = page.replace(report.RUN_TIME_MARK, f"{run_time:.1f}")
+    timings = {"run_time_s": run_time, "stage_times_s": stages,
+               "computation_times_s": computation_times}
+    atomic_write_json(out / "timings.json", timings)
+    written.append("timings.json")
     atomic_write_text(out / "report.html", page)
     written.append("report.html")
     if resolved is not None:

@@ -842,6 +842,14 @@ def readable(key: str, labels: Mapping[str, str] | None = None) -> str:
     return key.replace("_", " ")
 
 
+def _source_label(key: str, figures: Mapping[str, Any]) -> str:
+    """'fig03_fe1' -> 'Figure 3 (f_e1)'-style names for the provenance table."""
+    fd = figures.get(key)
+    if fd is not None:
+        return f"{fd.paper_ref}: {fd.title}"
+    return {"tracking": "Figs. 9-12 (tracking runs)"}.get(key, readable(key))
+
+
 def _recorded_note(rec: Mapping[str, Any]) -> dict[str, str]:
     """"Recorded on DATE with COMMAND" of a shipped result (not computed by this run)."""
     return {"date": str(rec.get("recorded_on") or "an unrecorded date"),
@@ -851,8 +859,13 @@ def _recorded_note(rec: Mapping[str, Any]) -> dict[str, str]:
                                                                    (int, float)) else "")}
 
 
+#: stands for the run time in a page rendered with ``run_time_s=None``; the caller
+#: replaces it once the run (including the page) is measured
+RUN_TIME_MARK = "@@flexjoint-run-time-s@@"
+
+
 def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list[str]],
-                  run_time_s: float, versions_info: Mapping[str, str] | None = None,
+                  run_time_s: float | None, versions_info: Mapping[str, str] | None = None,
                   beyond: Mapping[str, Any] | None = None,
                   stage_times_s: Mapping[str, float] | None = None,
                   studies: list[dict[str, Any]] | None = None) -> str:
@@ -866,9 +879,10 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
         One rendered figure per ``data.figures`` key (embedded as base64).
     files : mapping key -> list of file names
         Figure and CSV files written for each figure (listed under the figure).
-    run_time_s : float
+    run_time_s : float or None
         Wall time of the whole run [s] (the one run time the page shows: the CLI prints
-        the same number).
+        the same number). ``None``: the page holds :data:`RUN_TIME_MARK` instead, for the
+        caller to replace with the time measured after rendering (``"%.1f"``).
     versions_info : mapping, optional
         Output of :func:`versions` (computed if omitted).
     beyond : mapping, optional
@@ -890,6 +904,7 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
         return Markup(sm.prose("" if text is None else str(text)))
 
     cfg = data.config
+    run_time = RUN_TIME_MARK if run_time_s is None else f"{run_time_s:.1f}"
     vers = dict(versions_info or versions())
     counts = {v: sum(c.verdict == v for c in data.claims) for v in _VERDICT_CLASS}
     figures = []
@@ -945,12 +960,13 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
     time_rows += [(f"inside the first stage: {readable(k, _TIME_LABELS)}", f"{v:.2f} s")
                   for k, v in data.timings_s.items() if k != "total"]
     provenance_rows = ([("seed", cfg.seed)] + checks + list(vers.items())
-                       + [(f"source: {k}", v) for k, v in data.sources.items()]
+                       + [(f"source: {_source_label(k, data.figures)}", v)
+                          for k, v in data.sources.items()]
                        + [("run time of flexjoint reproduce (measured once; the command "
-                           "prints the same number)", f"{run_time_s:.1f} s")] + time_rows)
+                           "prints the same number)", f"{run_time} s")] + time_rows)
     page = _environment().get_template("report.html.j2").render(
         css=_CSS, claims=data.claims, counts=counts, verdict_class=_VERDICT_CLASS,
-        run_time_s=run_time_s, quick=cfg.quick, seed=cfg.seed, toc=toc, figures=figures,
+        run_time=run_time, quick=cfg.quick, seed=cfg.seed, toc=toc, figures=figures,
         beyond=beyond_ctx, errata_html=Markup(errata_html), config_rows=config_rows,
         provenance_rows=provenance_rows, m=m)
     page = page.replace("<!--MATHDEFS-->", sm.defs(), 1)
