@@ -546,10 +546,6 @@ def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
     return studies
 
 
-#: the residual cases of an arm comparison as the report names them
-_CASE_LABELS = {"nominal": "nominal", "stiffness_minus20": "stiffness × 0.80",
-                "stiffness_plus20": "stiffness × 1.20", "payload_plus50": "payload × 1.50"}
-
 #: how the report names the closed loop of an arm comparison
 _ARM_LOOPS = {"fixed-time": "fixed-time NTSMC per joint (paper gains)",
               "finite-time": "finite-time NTSMC per joint",
@@ -562,9 +558,20 @@ def _arm_loop(name: str) -> str:
     return _ARM_LOOPS.get(name, str(name))
 
 
+def _arm_assumption(robot: str) -> str | None:
+    from flexjoint.models.arm import assumption_note
+
+    return assumption_note(robot)
+
+
 def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
     """One section per further recorded comparison (other controllers, other robots)."""
-    from flexjoint.experiments.arm_compare import CASES, comparison_rows, target_verdict
+    from flexjoint.experiments.arm_compare import (
+        case_label,
+        comparison_rows,
+        result_cases,
+        target_verdict,
+    )
     from flexjoint.presentation.plotting import arm_plans
 
     out = []
@@ -572,8 +579,9 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
         if key == "planar2" or not rec:
             continue
         mv = rec["move"]
-        head = ["planner", "duration [s]", "nominal [rad]", "K −20 % [rad]", "K +20 % [rad]",
-                "payload +50 % [rad]", "peak |τ| [N·m]"]
+        CASES = result_cases(rec)
+        head = ["planner", "duration [s]", *(f"{case_label(c)} [rad]" for c in CASES),
+                "peak |τ| [N·m]"]
         assert len(head) == 3 + len(CASES)
         body = comparison_rows(rec)
         rows = {r["name"]: r["residual_rad"] for r in rec["planners"]}
@@ -582,7 +590,7 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
         for case in CASES:
             vals = [r[case] for n, r in rows.items() if n != "quintic" and r.get(case)]
             if q.get(case) and vals:
-                ratios.append(f"{readable(case, _CASE_LABELS)} {q[case] / min(vals):.3g}×")
+                ratios.append(f"{case_label(case)} {q[case] / min(vals):.3g}×")
         def deg(v):
             return "(" + ", ".join(f"{float(x):g}" for x in v) + ")°"
 
@@ -593,7 +601,9 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
             "table above (half peak-to-peak over the "
             f"{mv['settle_s']:g} s after the plan; the planner and the controller keep the "
             "nominal model). Quintic residual over the best other planner's, per case: "
-            + (", ".join(ratios) if ratios else "n/a") + "."]
+            + (", ".join(ratios) if ratios else "n/a") + ".",
+            *([f"Assumed robot data: {note}."] if (note := _arm_assumption(mv["robot"]))
+              else [])]
         opened = [(r["name"], r["open_loop_residual_rad"]) for r in rec["planners"]
                   if r.get("open_loop_residual_rad")]
         if opened:
@@ -605,21 +615,21 @@ def _arm_recorded_studies(vib: Mapping[str, Any]) -> list[dict[str, Any]]:
 
             paras.append(
                 "Open loop (the nominal feed-forward torque replayed without feedback), "
-                "nominal / K −20 % / K +20 % / payload +50 % [rad]: "
+                + " / ".join(case_label(c) for c in CASES) + " [rad]: "
                 + "; ".join(f"{n} " + " / ".join(ol(v.get(c)) for c in CASES)
                             for n, v in opened)
                 + (f" (not run for {', '.join(skipped)})" if skipped else "") + ".")
         verdict = target_verdict(rec)
 
-        def factors(name, v=verdict):
-            return " / ".join(f"{v['factors'][name][c]:.3g}×" for c in CASES[:3])
+        def factors(name, v=verdict, cases=CASES):
+            return " / ".join(f"{v['factors'][name][c]:.3g}×" for c in cases[:3])
 
         paras.append(
             f"Target (one planner ≥ {verdict['nominal']:g}× below the quintic at nominal and "
             f"≥ {verdict['band']:g}× at both stiffness-band ends): "
             + ("met by " + ", ".join(f"{n} ({factors(n)})" for n in verdict["met_by"])
                if verdict["met_by"] else "not met by any planner")
-            + " (nominal / K −20 % / K +20 %).")
+            + " (" + " / ".join(case_label(c) for c in CASES[:3]) + ").")
         mins = rec.get("minimum_duration")
         if mins:
             lim = next((v.get("torque_limit_Nm") for v in mins.values()), None)
@@ -655,14 +665,15 @@ def _arm_vibration_study(vib: Mapping[str, Any]) -> dict[str, Any]:
         return {"id": "beyond-arm-vibration", "title": title,
                 "paragraphs": [f"Not available: {vib['error']}"], "table": None,
                 "figures": []}
-    from flexjoint.experiments.arm_compare import CASES, comparison_rows
+    from flexjoint.experiments.arm_compare import case_label, comparison_rows, result_cases
     from flexjoint.presentation.plotting import arm_plans
 
     live = vib["live"]
     rec = (vib.get("recorded") or {}).get("planar2")
     shown = rec or live
-    head = ["planner", "duration [s]", "nominal [rad]", "K −20 % [rad]", "K +20 % [rad]",
-            "payload +50 % [rad]", "peak |τ| [N·m]"]
+    CASES = result_cases(shown)
+    head = ["planner", "duration [s]", *(f"{case_label(c)} [rad]" for c in CASES),
+            "peak |τ| [N·m]"]
     assert len(head) == 3 + len(CASES)
     body = comparison_rows(shown)
     mv = shown["move"]

@@ -25,9 +25,9 @@ import numpy as np
 
 from flexjoint.analysis.arm_tracking import ARM_CONTROLLERS, ARM_FEEDFORWARD, ARM_PLANS, ARM_X0
 from flexjoint.errors import InvalidParameterError
-from flexjoint.studies.sweep import COMMANDS, SweepCommand, _Opt, require_duration_after
+from flexjoint.studies.sweep_spec import SweepCommand, _Opt, require_duration_after
 
-__all__ = ["ARM_SWEEP_OPTIONS", "ARM_METRIC_COLUMNS", "ARM_ROBOTS", "MAX_JOINTS"]
+__all__ = ["ARM_TRACK", "ARM_SWEEP_OPTIONS", "ARM_METRIC_COLUMNS", "ARM_ROBOTS", "MAX_JOINTS"]
 
 #: built-in robots a sweep can run (URDF files: ``flexjoint arm track --robot PATH.urdf``)
 ARM_ROBOTS = ("planar2", "ur5", "panda")
@@ -44,7 +44,7 @@ ARM_SWEEP_OPTIONS: dict[str, _Opt] = {
     **{f"move.goal_deg.{j}": _Opt(0.0, "real", unit="deg") for j in range(1, MAX_JOINTS + 1)},
     "move.tf": _Opt(1.5, "pos", unit="s"),
     "move.plan": _Opt("flat9", "choice", ARM_PLANS),
-    "controller.kind": _Opt("fixed-time", "choice", ARM_CONTROLLERS),
+    "controller.kind": _Opt("pd-feedforward", "choice", ARM_CONTROLLERS),
     "controller.feedforward": _Opt("exact", "choice", ARM_FEEDFORWARD),
     "simulation.duration": _Opt(3.0, "pos", unit="s"),
     "simulation.initial_condition": _Opt("on_reference", "choice", ARM_X0),
@@ -55,9 +55,11 @@ _PER_JOINT = tuple(k for k in ARM_SWEEP_OPTIONS if k.startswith(("move.start_deg
 _ARM_ALIASES = {"simulation.x0": "simulation.initial_condition",
                 "move.plan_family": "move.plan"}
 
-#: per-run result columns (SI units; reduced over the joints)
+#: per-run result columns (SI units; reduced over the joints); ``fallback`` is 1 where
+#: ``solver="auto"`` re-ran the run with the fixed step (its adaptive step collapsed), and a
+#: run that diverged (status DIVERGED, or any failure) has ``diverged`` set and no metrics
 ARM_METRIC_COLUMNS = ("residual_vibration_rad", "convergence_time_s", "peak_motor_torque_Nm",
-                      "saturated", "diverged")
+                      "saturated", "fallback", "diverged")
 
 
 def _joints_of(robot: str) -> int:
@@ -133,6 +135,7 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
         except SimulationDivergedError:
             failed[i] = True
             continue
+        out["fallback"][i] = float(m["fallback"] is not None)
         if not m["success"] or not math.isfinite(m["residual_vibration_rad"]):
             failed[i] = True
             continue
@@ -146,7 +149,8 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     return out
 
 
-COMMANDS["arm-track"] = SweepCommand(
+#: the ``arm-track`` sweep command (:func:`flexjoint.studies.sweep.sweep_command` loads it)
+ARM_TRACK = SweepCommand(
     name="arm-track", options=ARM_SWEEP_OPTIONS, aliases=_ARM_ALIASES,
     metrics=ARM_METRIC_COLUMNS, group_key=_group_key, run_group=_run_group, check=_check,
     best_metric="residual_vibration_rad",
