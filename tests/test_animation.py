@@ -81,7 +81,9 @@ def test_track_animate(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "pip install imageio-ffmpeg" in err[0]
     assert not (tmp_path / "t.mp4").exists()
-    assert main(["track", "--animate", str(tmp_path / "t.avi")]) == 2
+    with pytest.raises(SystemExit) as exc:      # the suffix is checked while parsing
+        main(["track", "--animate", str(tmp_path / "t.avi")])
+    assert exc.value.code == 2
 
 
 def test_arm_track_animate(tmp_path, capsys):
@@ -94,8 +96,9 @@ def test_arm_track_animate(tmp_path, capsys):
     assert out["animation"] == str(gif)
     with Image.open(gif) as im:
         assert im.n_frames == 21  # 20 frames per second of simulated time, 0..1 s
-    assert main(["arm", "track", "--goal", "30", "-20", "--animate", str(tmp_path / "a.avi")]
-                ) == 2
+    with pytest.raises(SystemExit) as exc:
+        main(["arm", "track", "--goal", "30", "-20", "--animate", str(tmp_path / "a.avi")])
+    assert exc.value.code == 2
     assert main(["arm", "track", "--robot", "ur5", "--goal", "0", "0", "0", "0", "0", "10",
                  "--animate", str(tmp_path / "u.gif")]) == 2
     assert "planar two-link" in capsys.readouterr().err
