@@ -196,12 +196,17 @@ def _montecarlo(args) -> int:
     if args.controller != "both":
         ctrls = {args.controller: ctrls[args.controller]}
     quiet = args.quiet or args.json
+    from flexjoint.studies.executors import planned_executor
+
+    budget = {"max_memory": max_memory, "max_steps": max_steps,
+              "memory_options": "--chunk-size or --samples", "steps_options": "--samples or --dt"}
+    check_budget(montecarlo_estimate(cfg, ctrls, reference, planned_executor(  # before any
+        args.executor, workers=args.workers, scheduler=args.scheduler,
+        max_memory=max_memory)), **budget)  # process
     with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler,
                        connect_timeout=args.connect_timeout, max_memory=max_memory) as info:
         est = montecarlo_estimate(cfg, ctrls, reference, info)
-        check_budget(est, max_memory=max_memory, max_steps=max_steps,
-                     memory_options="--chunk-size or --samples",
-                     steps_options="--samples or --dt")
+        check_budget(est, **budget)
         store = None
         if args.out is not None:
             meta = montecarlo_meta(cfg, params, reference, ctrls)

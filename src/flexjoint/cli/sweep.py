@@ -214,12 +214,17 @@ def _sweep(args) -> int:
                                  command=args.sweep_command)
     quiet = args.quiet or args.json
     meta = {"design": design.to_dict()}
+    from flexjoint.studies.executors import planned_executor
+
+    budget = {"max_memory": max_memory, "max_steps": max_steps, "memory_options": "--chunk-size",
+              "steps_options": "the grid sizes, --samples or simulation.dt"}
+    check_budget(_estimate(design, args.chunk_size, planned_executor(    # before any process
+        args.executor, workers=args.workers, scheduler=args.scheduler,
+        max_memory=max_memory)), **budget)
     with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler,
                        connect_timeout=args.connect_timeout, max_memory=max_memory) as info:
         est = _estimate(design, args.chunk_size, info)
-        check_budget(est, max_memory=max_memory, max_steps=max_steps,
-                     memory_options="--chunk-size",
-                     steps_options="the grid sizes, --samples or simulation.dt")
+        check_budget(est, **budget)
         store = None
         if args.out is not None:
             claim = claim_folder(args.out, command="sweep", seed=args.seed, resume=args.resume,

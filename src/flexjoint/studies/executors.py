@@ -33,7 +33,7 @@ from typing import Any
 
 from flexjoint.errors import FlexjointError, InvalidParameterError
 
-__all__ = ["EXECUTORS", "ExecutorInfo", "open_executor", "check_workers"]
+__all__ = ["EXECUTORS", "ExecutorInfo", "open_executor", "check_workers", "planned_executor"]
 
 EXECUTORS = ("local", "dask")
 
@@ -93,6 +93,22 @@ def check_workers(workers, *, max_memory: int | None = None) -> int:
             f"{max(1, limit // PROCESS_BASE_BYTES - 1)} (this machine has "
             f"{os.cpu_count() or 1} cores)")
     return workers
+
+
+def planned_executor(kind: str = "local", *, workers: int | None = None,
+                     scheduler: str | None = None, max_memory: int | None = None
+                     ) -> ExecutorInfo:
+    """What :func:`open_executor` would make, without starting or connecting anything: for
+    a study's estimate before any process starts (a remote cluster counts as one worker
+    until it is joined). ``workers`` of a local cluster is checked here
+    (:func:`check_workers`)."""
+    if kind != "dask":
+        return ExecutorInfo("local", 1)
+    if scheduler is not None:
+        return ExecutorInfo("dask", 1, scheduler)
+    n = os.cpu_count() or 1 if workers is None else check_workers(workers,
+                                                                  max_memory=max_memory)
+    return ExecutorInfo("dask", n)
 
 
 def _bracket(host: str) -> str:
