@@ -619,7 +619,7 @@ def test_urdf_parser_output_does_not_spill(tmp_path, capfd):
     assert cli.main(["arm", "info", "--robot", str(urdf)]) == 2
     err = capfd.readouterr().err                       # file-descriptor level: C++ too
     assert len(err.strip().splitlines()) == 1, err
-    assert "nolimits.urdf" in err and "does not specify limits" in err
+    assert "nolimits.urdf" in err and "pinocchio could not build it" in err
 
 
 # ------------------------------------------------------------ 10. degenerate designs
