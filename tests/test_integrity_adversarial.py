@@ -589,12 +589,12 @@ def test_animate_into_a_read_only_folder_is_one_line_before_the_run(tmp_path, ca
 
 
 @pytest.mark.parametrize(("line", "needle"), [
-    ('seed = "x"', "--seed takes an integer"),
-    ("seed = 1.5", "--seed takes an integer"),
-    ("stiffness_band = [1]", "must be 2 values"),
-    ('payload_scale = "big"', "not valid for --payload-scale"),
-    ("tf = -1", "not valid for --tf"),
-    ('planners = [1, 2]', "expected text"),
+    ('seed = "x"', "seed must be an integer"),
+    ("seed = 1.5", "seed must be an integer"),
+    ("stiffness_band = [1]", "stiffness_band must be a list of two numbers"),
+    ('payload_scale = "big"', "payload_scale must be a number > 0, got 'big'"),
+    ("tf = -1", "tf must be a number > 0"),
+    ('planners = [1, 2]', "must be a string"),
 ])
 def test_arm_compare_config_values_of_the_wrong_type(line, needle, tmp_path, capsys):
     cfg = tmp_path / "c.toml"
