@@ -13,6 +13,9 @@ Options are named ``section.key`` as in the config file (``plant.K``, ``trajecto
 evenly spaced values) or ``KEY=a,b,c``; ``--random KEY=uniform:LO:HI`` (also
 ``normal:MEAN:SD[:K]``, ``loguniform:LO:HI``) drawn ``--samples`` times per grid point;
 ``--set KEY=VALUE`` fixes a value; ``--config FILE`` reads a ``track`` config file.
+Degenerate axes are refused (exit 2) with the ``--set`` that says the same: a grid whose
+values repeat (``plant.K=80:80:3``, three identical runs) and a random axis that always
+draws one value (``uniform:6:6``, ``normal:8:0``, ``loguniform:7:7``).
 
 With ``--out DIR`` (an owned folder, resumable with ``--resume``): ``runs.parquet`` (one row
 per run: swept values and ``track``'s metrics; ``pandas.read_parquet``), ``summary.json``,
