@@ -173,7 +173,10 @@ def test_parse_bytes_rejects(bad):
     (["--workers", "2"], r"--workers and --scheduler apply to --executor dask"),
 ])
 def test_montecarlo_refuses_beyond_budget_with_one_line(argv, needle, capsys, tmp_path):
-    rc = cli.main(["montecarlo", *argv, "--out", str(tmp_path / "o")])
+    try:
+        rc = cli.main(["montecarlo", *argv, "--out", str(tmp_path / "o")])
+    except SystemExit as exc:      # --max-memory is read by the command-line parser
+        rc = exc.code
     err = capsys.readouterr().err
     assert rc == 2, err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
