@@ -620,6 +620,7 @@ def test_urdf_parser_output_does_not_spill(tmp_path, capfd):
     err = capfd.readouterr().err                       # file-descriptor level: C++ too
     assert len(err.strip().splitlines()) == 1, err
     assert "nolimits.urdf" in err and "pinocchio could not build it" in err
+    assert "does not specify limits" in err            # urdfdom's reason, in the one line
 
 
 # ------------------------------------------------------------ 10. degenerate designs

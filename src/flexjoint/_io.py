@@ -22,6 +22,7 @@ import json
 import os
 import shutil
 import socket
+import stat
 import tempfile
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ __all__ = [
     "FolderConflictError", "FolderInUseError", "FolderClaim", "claim_folder", "staged_folder",
     "identity_hash",
     "clean_stale_temporaries", "read_folder_manifest", "refuse_foreign_folder", "read_toml",
+    "captured_native_stderr",
     "MANIFEST_NAME", "LOCK_NAME",
 ]
 
@@ -117,6 +119,13 @@ def read_toml(path: str | os.PathLike, what: str = "config file") -> dict[str, A
         raise InvalidParameterError(f"{what} needs a file name, got ''; pass a .toml file")
     name = f"{what} {str(p)!r}"
     try:
+        mode = p.stat().st_mode
+    except OSError:
+        mode = None         # missing or unreadable: the open below names it
+    if mode is not None and not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        # a FIFO or a device would block or never end: refuse before opening it
+        raise InvalidParameterError(f"{name} is not a regular file; pass a .toml file")
+    try:
         with p.open("rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError:
@@ -137,6 +146,29 @@ def read_toml(path: str | os.PathLike, what: str = "config file") -> dict[str, A
         raise InvalidParameterError(
             f"{name} holds a value Python cannot read ({' '.join(str(exc).split())[:120]}); "
             "use a number of sensible size") from None
+
+
+@contextlib.contextmanager
+def captured_native_stderr() -> Iterator[list[str]]:
+    """Collect what native code (a C++ parser) writes to file descriptor 2 instead of
+    letting it spill onto the user's terminal; yields a list that receives the lines when
+    the block ends (also on an exception), for the caller's one-line error."""
+    import sys
+
+    lines: list[str] = []
+    with contextlib.suppress(Exception):
+        sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(ln.strip() for ln in tmp.read().decode("utf-8", "replace")
+                         .splitlines() if ln.strip())
 
 
 # ------------------------------------------------------------------------- owned folders

@@ -5,10 +5,11 @@ prints the mass matrix, the gravity torques, the static motor angles that hold t
 ``q`` and the held-motor link mode frequencies at ``q``.
 
 ``flexjoint arm compare --robot R --start DEG... --goal DEG... [--tf S] [--torque-limit NM...]
-[--controller C] [--out DIR] [--json]`` (``C``: fixed-time, finite-time, pd-gravity or the
-stiffness-robust pd-feedforward) runs every vibration-free planner of issue 12 on one move
-(:func:`flexjoint.experiments.arm_compare.compare_planners`): residual vibration nominal, at
-−20 %/+20 % stiffness and +50 % payload, closed and open loop, peak torques, durations, the
+[--controller C] [--out DIR] [--json]`` (``C``: the stiffness-robust pd-feedforward, the
+default, or fixed-time, finite-time, pd-gravity) runs every vibration-free planner of issue
+12 on one move (:func:`flexjoint.experiments.arm_compare.compare_planners`): residual
+vibration nominal, at the stiffness-band ends (default K × 0.8, × 1.2) and with the payload
+× 1.5, closed and open loop, peak torques, durations, the
 sensitivity curve and the MuJoCo replay of the best plan; ``--min-duration`` adds the shortest
 duration per planner under the torque limits.
 
@@ -16,6 +17,13 @@ duration per planner under the torque limits.
 through :func:`flexjoint.simulate` (the compiled arm backends when they apply) and reports
 convergence, residual vibration, peak torques and saturation; ``--check-mujoco`` replays the
 applied torque history open loop in the independent MuJoCo model.
+
+``flexjoint arm gains --robot R [--band LOW HIGH] [--controller C] [--json]`` reports the
+gains of each loop on the arm and the stiffness interval it is stable over
+(:func:`flexjoint.optimize.arm_gains.design_gains`).
+
+Poses outside the URDF joint limits are refused unless ``--allow-outside-limits``; UR5/panda
+results carry a note that their stiffness and rotor inertia are assumed values.
 
 Angles on the command line and in the ``*_deg`` keys are in degrees; everything else SI.
 """
@@ -63,6 +71,7 @@ def register(subparsers) -> None:
     info.set_defaults(handler=_guarded(_info_impl))
     _register_track(sub)
     _register_compare(sub)
+    _register_gains(sub)
     p.set_defaults(handler=_no_subcommand, _arm_parser=p)
 
 
@@ -114,7 +123,7 @@ def _assumptions(args, out: dict) -> None:
 
 
 def _print_assumptions(out: dict) -> None:
-    for note in out.get("assumptions") or ():
+    for note in (*(out.get("assumptions") or ()), *(out.get("notes") or ())):
         print(f"note: {note}")
 
 
@@ -305,6 +314,9 @@ def _register_track(sub) -> None:
     t.add_argument("--damping", nargs="+", type=finite_float, default=None, metavar="NMS",
                    help="joint (spring) damping D per joint in N m s/rad (default 0; the "
                         "exact feed-forward needs 0)")
+    t.add_argument("--sample-time", type=finite_float, default=None, metavar="S",
+                   help="sample time of the digital controller in s (zero-order hold; default "
+                        "5e-4 = 2 kHz; 0 = the continuous loop)")
     t.add_argument("--duration", type=positive_float, default=None, metavar="S",
                    help="simulated time in s (default tf + 1.5)")
     t.add_argument("--x0", type=_choice(_X0), default=None, metavar="{on_reference,"
@@ -334,7 +346,7 @@ def _register_track(sub) -> None:
 
 
 def _budget_options(p) -> None:
-    """``--max-steps``/``--max-memory`` (the one budget check, before simulating)."""
+    """``--max-steps``/``--max-memory`` (the one budget of every command)."""
     from flexjoint.cli._common import add_budget_options
 
     add_budget_options(p)
@@ -356,24 +368,16 @@ def _apply_arm_config(args, keys, list_keys) -> None:
     """Fill the options not given on the command line from ``--config FILE.toml`` (flag >
     file > default) and keep its ``[arm]`` table in ``args.arm_table``; ``keys`` are the
     file's allowed keys, ``list_keys`` those that take one value per joint/planner."""
-    import tomllib
     from pathlib import Path
 
     from flexjoint.errors import reject_unknown
-    from flexjoint.models.links import read_text_file
-
     args.arm_table = None
     if args.config is None:
         return
+    from flexjoint._io import read_toml
+
     path = Path(args.config)
-    text = read_text_file(path, f"--config {str(path)!r}")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidParameterError(f"--config {str(path)!r} is not valid TOML: {exc}") from None
-    except RecursionError:
-        raise InvalidParameterError(f"--config {str(path)!r} nests arrays or tables too deeply "
-                                    "to be read; flatten it") from None
+    data = read_toml(path, "--config")
     reject_unknown(data, (*keys, "arm"), context=f"--config {str(path)!r}")
     dest = {"start_deg": "start", "goal_deg": "goal"}
     for key, value in data.items():
@@ -477,6 +481,23 @@ def _arm_and_move(args, arm):
     return arm, start, goal
 
 
+def _reference_velocity_jump(arm, plan, ff: str):
+    """Largest jump of the exact motor reference's velocity at the plan's ends [rad/s], or
+    ``None`` if it is continuous there (to 1e-9 rad/s) or ``ff`` is not exact."""
+    if ff != "exact":
+        return None
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+
+    ref = ArmMotorReference(arm, plan, "exact")
+    eps = 1e-9 * max(plan.t_f, 1.0)
+    worst = 0.0
+    for t in (0.0, plan.t_f):
+        a = ref.evaluate(np.array([t - eps]), 1)[1][0]
+        b = ref.evaluate(np.array([t + eps]), 1)[1][0]
+        worst = max(worst, float(np.max(np.abs(b - a))))
+    return worst if worst > 1e-9 else None
+
+
 def _check_limits(args, arm, q, option: str) -> None:
     """A pose outside the URDF joint limits is refused unless --allow-outside-limits."""
     if getattr(args, "allow_outside_limits", False):
@@ -538,10 +559,15 @@ def _track_impl(args) -> int:
                 dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3,
                 fix="shorten --duration/--tf")
     from flexjoint.analysis.arm_tracking import track_arm
+    from flexjoint.simulation.problem import nyquist_note
 
+    note = nyquist_note(plant, 5e-4 if args.sample_time is None else args.sample_time, start)
+    if note:
+        print(f"flexjoint arm track: note: {note}", file=sys.stderr)
     res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
                              controller=kind, duration=duration, x0=args.x0 or "on_reference",
-                             dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3)
+                             dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3,
+                             sample_time=5e-4 if args.sample_time is None else args.sample_time)
     t = res.t
     x = res.x
     q = x[:, :n]
@@ -563,12 +589,21 @@ def _track_impl(args) -> int:
         "peak_motor_torque_Nm": metrics["peak_motor_torque_Nm"],
         "saturated": saturated,
         "solver": metrics["solver"],
+        "sample_time_s": metrics["sample_time_s"],
         "success": metrics["success"],
         "status": metrics["status"],
         "message": metrics["message"],
         "fallback": metrics["fallback"],
     }
     _assumptions(args, out)
+    jump = _reference_velocity_jump(plant, plan, ff)
+    out["notes"] = []
+    if jump is not None:
+        out["notes"].append(
+            f"the {family} plan's jerk is not zero at its ends, so the exact motor reference's "
+            f"velocity jumps there (by up to {jump:.3g} rad/s), which no finite motor torque "
+            "follows: the feed-forward is exact only inside the move; --plan flat9 has zero "
+            "derivatives 1-4 at both ends")
     if args.check_mujoco and metrics["success"]:
         from flexjoint.models.mujoco_model import build_mujoco_model, replay_torque
 
@@ -618,7 +653,9 @@ def _track_impl(args) -> int:
         emit_json(out)
         return code
     print(f"robot: {arm.name} ({n} joints), {kind}, {ff} feed-forward, {family} plan, "
-          f"t_f = {tf:g} s, {duration:g} s simulated ({out['solver']})")
+          f"t_f = {tf:g} s, {duration:g} s simulated ({out['solver']}, controller "
+          + (f"sampled every {out['sample_time_s']:g} s)" if out["sample_time_s"]
+             else "continuous)"))
     if metrics["fallback"]:
         print(f"integrator fallback: {metrics['fallback']}")
     if not metrics["success"]:
@@ -655,7 +692,8 @@ def _register_compare(sub) -> None:
         description="Plan one rest-to-rest move of an elastic-joint arm with every planner ("
                     + ", ".join(DEFAULT_PLANNERS) + ") and judge each plan by simulation: "
                     "residual vibration after the plan [rad] on the nominal arm, with the "
-                    "joint stiffness -20 %/+20 % and the payload +50 %, in closed loop with "
+                    "joint stiffness at the --stiffness-band ends (default x0.8, x1.2) and the "
+                    "payload x --payload-scale (default 1.5), in closed loop with "
                     "--controller and open loop (the nominal feed-forward torque replayed); "
                     "peak motor torque per joint; duration. Writes the sensitivity curve "
                     "(residual vs stiffness scale) and the MuJoCo replay of the best plan with "
@@ -704,6 +742,102 @@ def _register_compare(sub) -> None:
     c.add_argument("--json", action="store_true", help="print machine-readable JSON")
     _budget_options(c)
     c.set_defaults(handler=_guarded(_compare_impl))
+
+
+def _register_gains(sub) -> None:
+    g = sub.add_parser(
+        "gains", help="loop gains designed from the arm and the joint-stiffness interval "
+                      "they are stable over",
+        description="For each controller (default both: pd-feedforward and fixed-time) the "
+                    "gains chosen for the arm and the interval of true joint-stiffness scales "
+                    "(the controller keeps the model's K) over which the loop is stable "
+                    "along the move --start -> --goal: pd-feedforward by its linearisation "
+                    "at poses along the move, fixed-time by simulation (bisection), choosing "
+                    "the slowest T_s whose interval holds --band; both band ends confirmed by "
+                    "simulation. Angles in degrees.")
+    _robot_options(g)
+    _move_options(g, tf_help="duration of the move in s (default 1.5)")
+    g.add_argument("--band", nargs=2, type=positive_float, default=None,
+                   metavar=("LOW", "HIGH"), help="stiffness scales the loop must be stable "
+                                                 "over (default 0.8 1.2)")
+    g.add_argument("--controller", type=_choice(("pd-feedforward", "fixed-time")),
+                   default=None, metavar="{pd-feedforward,fixed-time}",
+                   help="design for one controller only (default: both)")
+    g.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    g.set_defaults(handler=_guarded(_gains_impl), config=None)
+
+
+def _gains_impl(args) -> int:
+    import time
+
+    from flexjoint.optimize.arm_gains import design_gains
+    from flexjoint.optimize.arm_problem import ArmMove
+
+    t_start = time.perf_counter()
+    args.arm_table = None
+    arm = _load_arm(args)
+    n = arm.n_joints
+    if args.goal is None:   # default move: +30 deg on every joint from the start, in limits
+        from flexjoint.models.arm import joint_limits
+
+        s = (np.zeros(n) if args.start is None
+             else np.radians(_joint_values("--start", args.start, n, arm.name)))
+        g = s + np.radians(30.0)
+        lim = joint_limits(arm)
+        if lim is not None:
+            g = np.clip(g, *lim)
+        args.goal = np.degrees(g).tolist()
+    arm, start, goal = _arm_and_move(args, arm)
+    band = (0.8, 1.2) if args.band is None else tuple(args.band)
+    if not band[0] <= 1.0 <= band[1]:
+        raise InvalidParameterError(f"--band must be LOW <= 1 <= HIGH, got {list(band)}")
+    try:
+        move = ArmMove(arm.replace(torque_limit=np.inf), start, goal,
+                       t_f=1.5 if args.tf is None else float(args.tf))
+    except InvalidParameterError as exc:
+        raise InvalidParameterError(_cli_names(str(exc))) from None
+    ctrls = (args.controller,) if args.controller else ("pd-feedforward", "fixed-time")
+    search = (min(0.1, band[0] / 2.0), max(3.0, band[1] * 2.0))
+    designs = [design_gains(move, c, band=band, search_range=search) for c in ctrls]
+    out = {"robot": arm.name, "start_deg": np.degrees(start).tolist(),
+           "goal_deg": np.degrees(goal).tolist(), "tf_s": move.t_f, "band": list(band),
+           "designs": [d.to_dict() for d in designs]}
+    _assumptions(args, out)
+    out["wall_s"] = time.perf_counter() - t_start
+    if args.json:
+        from flexjoint.experiments.arm_compare import finite_or_none
+
+        emit_json(finite_or_none(out))
+        return EXIT_OK
+    print(f"robot: {arm.name}, move ("
+          + ", ".join(f"{v:g}" for v in out["start_deg"]) + ") -> ("
+          + ", ".join(f"{v:g}" for v in out["goal_deg"]) + f") deg in {move.t_f:g} s, band "
+          f"K x [{band[0]:g}, {band[1]:g}]")
+    for d in designs:
+        lo, hi = d.stable_interval
+        s_lo, s_hi = d.search_range
+        def end(v, lim, word):
+            return f"{word} {v:.3g}" if abs(v - lim) < 1e-12 else f"{v:.3g}"
+
+        print(f"{d.controller}: stable over K x [{end(lo, s_lo, '<=')}, {end(hi, s_hi, '>=')}] "
+              f"({d.method}; resolution ~{100 * d.resolution:.2g} %)")
+        print("  gains: " + ", ".join(
+            f"{k} = " + (", ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else f"{v}")
+            for k, v in d.gains.items()))
+        for side, c in d.confirmed.items():
+            res = "diverged" if c["residual_rad"] is None else f"{c['residual_rad']:.3g} rad"
+            print(f"  simulated at the band's {side} end K x {c['scale']:g}: "
+                  + ("stable" if c["stable"] else "NOT stable") + f", residual {res}"
+                  + (f" ({c['note']})" if c["note"] else ""))
+        for c in d.candidates:
+            iv = c["stable_interval"]
+            print(f"  tried T_s = {c['T_s']:g} s: " + (
+                "unstable at nominal" if iv is None else
+                f"stable over K x [{end(iv[0], s_lo, '<=')}, {end(iv[1], s_hi, '>=')}]"))
+        print("  verdict: " + ("band covered" if d.success else "band NOT covered"))
+    _print_assumptions(out)
+    print(f"wall time [s]: {out['wall_s']:.2f}")
+    return EXIT_OK
 
 
 def out_path_type():

@@ -221,9 +221,15 @@ def _export(args) -> int:
 
     ctrl, ref, model, ff = _build(args)
     T = args.sample_time
+    if T is not None and hasattr(ctrl, "with_sample_time"):   # the controller carries it
+        ctrl = ctrl.with_sample_time(T)
     if T is None and getattr(ctrl, "sample_time", None) in (None, 0, 0.0):
         T = _TARGET_PERIOD_S
-    law = export_c(ctrl, ref, model, sample_time=T, feedforward=ff, prefix=args.prefix)
+    note = None
+    if args.sample_time is None and T is not None:
+        note = f"default {_TARGET_PERIOD_S:g} s (2 kHz; the controller has no sample_time)"
+    law = export_c(ctrl, ref, model, sample_time=T, feedforward=ff, prefix=args.prefix,
+                   sample_time_note=note)
     out_dir = _check_out(args.out, args.force)
     written = []
     files = {**law.files(), f"{law.prefix}_timing.c": timing_harness_c(law)}
@@ -259,6 +265,8 @@ def _export(args) -> int:
         w(f"  step: {timing['median_ns']:.1f} ns per call (median of {timing['calls']} calls, "
           f"{' '.join(_CFLAGS)}) = {100 * timing['fraction_of_sample_period']:.4f} % of the "
           f"sample period, {100 * timing['fraction_of_2kHz_period']:.4f} % of a 2 kHz period\n")
+        if timing["fraction_of_2kHz_period"] > 0.01:
+            w("  note: above 1 % of a 2 kHz period on this CPU; check the drive's CPU budget\n")
     else:
         w(f"  step timing: {note}\n")
     return EXIT_OK

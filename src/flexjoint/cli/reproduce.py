@@ -47,7 +47,8 @@ REPRODUCE_OPTIONS = (
     ("reproduce.link_length_m", "link_length"),
 )
 #: reproduce's integrators: --method -> (ReproductionConfig.method, compiled kernels)
-_METHODS = {"rk4-zoh-compiled": ("rk4-zoh", True), "rk4-compiled": ("rk4", True),
+_METHODS = {"auto": ("rk4-zoh", True),     # the default: the 2 kHz controller, compiled
+            "rk4-zoh-compiled": ("rk4-zoh", True), "rk4-compiled": ("rk4", True),
             "rk4-zoh": ("rk4-zoh", False), "rk4": ("rk4", False)}
 #: config key -> ReproductionConfig field ([plant] goes to JointParams)
 _CONFIG_FIELDS = {
@@ -156,7 +157,7 @@ class _Progress:
 
             self.bar = tqdm(total=100, desc="reproduce", unit="%", file=sys.stderr,
                             dynamic_ncols=True, leave=False,
-                            bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed} {postfix}")
+                            bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed}{postfix}")
 
     def __call__(self, stage: str, fraction: float) -> None:
         if self.bar is not None:
@@ -344,15 +345,15 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
         t_b = time.perf_counter()
         beyond_data = _beyond(quick, cfg.seed)
         stages["beyond_s"] = time.perf_counter() - t_b
+    t_r = time.perf_counter()
+    studies = (report.beyond_studies(beyond_data)     # draws the beyond figures
+               if beyond_data and "error" not in beyond_data else None)
+    stages["report_s"] = time.perf_counter() - t_r
     vers = report.versions()
-    run_time = time.perf_counter() - t_start
     summary = data.to_dict()
     # wall-clock times live in timings.json, so that summary.json (like every CSV and
     # figure) is bit-identical for the same inputs and seed
-    timings = {"run_time_s": run_time, "stage_times_s": stages,
-               "computation_times_s": summary.pop("timings_s", {})}
-    atomic_write_json(out / "timings.json", timings)
-    written.append("timings.json")
+    computation_times = summary.pop("timings_s", {})
     summary["versions"] = vers
     summary["files"] = files
     summary["config_file"] = config_file
@@ -362,9 +363,17 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     _check_finite(summary)
     atomic_write_json(out / "summary.json", summary)
     written.append("summary.json")
-    page = report.render_report(data, images, files=files, run_time_s=run_time,
+    page = report.render_report(data, images, files=files, run_time_s=None,
                                 versions_info=vers, beyond=beyond_data,
-                                stage_times_s=stages)
+                                stage_times_s=stages, studies=studies)
+    # the one run time (everything up to the finished page): the page, timings.json and
+    # the command's last line show it
+    run_time = time.perf_counter() - t_start
+    page = page.replace(report.RUN_TIME_MARK, f"{run_time:.1f}")
+    timings = {"run_time_s": run_time, "stage_times_s": stages,
+               "computation_times_s": computation_times}
+    atomic_write_json(out / "timings.json", timings)
+    written.append("timings.json")
     atomic_write_text(out / "report.html", page)
     written.append("report.html")
     if resolved is not None:
@@ -376,7 +385,7 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     for c in data.claims:
         verdicts[c.verdict] = verdicts.get(c.verdict, 0) + 1
     index = {"out": str(out), "files": written, "verdicts": verdicts,
-             "run_time_s": time.perf_counter() - t_start}
+             "run_time_s": run_time}
     if beyond_data is not None and "error" in beyond_data:
         index["beyond_error"] = beyond_data["error"]
     return index
