@@ -13,6 +13,9 @@ Options are named ``section.key`` as in the config file (``plant.K``, ``trajecto
 evenly spaced values) or ``KEY=a,b,c``; ``--random KEY=uniform:LO:HI`` (also
 ``normal:MEAN:SD[:K]``, ``loguniform:LO:HI``) drawn ``--samples`` times per grid point;
 ``--set KEY=VALUE`` fixes a value; ``--config FILE`` reads a ``track`` config file.
+Degenerate axes are refused (exit 2) with the ``--set`` that says the same: a grid whose
+values repeat (``plant.K=80:80:3``, three identical runs) and a random axis that always
+draws one value (``uniform:6:6``, ``normal:8:0``, ``loguniform:7:7``).
 
 With ``--out DIR`` (an owned folder, resumable with ``--resume``): ``runs.parquet`` (one row
 per run: swept values and ``track``'s metrics; ``pandas.read_parquet``), ``summary.json``,
@@ -214,12 +217,17 @@ def _sweep(args) -> int:
                                  command=args.sweep_command)
     quiet = args.quiet or args.json
     meta = {"design": design.to_dict()}
+    from flexjoint.studies.executors import planned_executor
+
+    budget = {"max_memory": max_memory, "max_steps": max_steps, "memory_options": "--chunk-size",
+              "steps_options": "the grid sizes, --samples or simulation.dt"}
+    check_budget(_estimate(design, args.chunk_size, planned_executor(    # before any process
+        args.executor, workers=args.workers, scheduler=args.scheduler,
+        max_memory=max_memory)), **budget)
     with open_executor(args.executor, workers=args.workers, scheduler=args.scheduler,
                        connect_timeout=args.connect_timeout, max_memory=max_memory) as info:
         est = _estimate(design, args.chunk_size, info)
-        check_budget(est, max_memory=max_memory, max_steps=max_steps,
-                     memory_options="--chunk-size",
-                     steps_options="the grid sizes, --samples or simulation.dt")
+        check_budget(est, **budget)
         store = None
         if args.out is not None:
             claim = claim_folder(args.out, command="sweep", seed=args.seed, resume=args.resume,
