@@ -57,7 +57,7 @@ def test_fixed_time_options_and_human_output(capsys):
                         *FAST, "--json")
     g = json.loads(out)["inputs"]["gains"]
     assert g == {"type": "fixed-time", "alpha": 0.6, "xi": 0.55, "T_e": 0.5, "T_s": 2.0,
-                 "alpha_s": 0.1, "fe1": "literal"}
+                 "alpha_s": 0.1, "fe1": "literal", "sample_time": 5e-4}
 
 
 @pytest.mark.parametrize(("argv", "match"), [
@@ -107,7 +107,9 @@ def test_config_file_sets_defaults_and_cli_wins(capsys, tmp_path):
     assert code == 0, err
     d = json.loads(out)["inputs"]
     assert d["controller"] == "finite-time" and d["eta0_deg"] == 15.0
-    assert d["gains"]["q1"] == 50.0 and d["dt_s"] == pytest.approx(1e-3)
+    # dt is the largest step: with the 2 kHz controller the step is its sample time
+    assert d["gains"]["q1"] == 50.0 and d["dt_s"] == pytest.approx(5e-4)
+    assert d["sample_time_s"] == pytest.approx(5e-4)
     code, out, err = _run(capsys, "--config", str(cfg), "--eta0", "5", "--json")
     assert json.loads(out)["inputs"]["eta0_deg"] == 5.0
 
@@ -116,11 +118,16 @@ def test_sampled_controller_backend_from_cli(capsys):
     code, out, err = _run(capsys, "--eta0", "5", *FAST, "--method", "rk4-zoh", "--json")
     assert code == 0, err
     zoh = json.loads(out)
-    code, out, _ = _run(capsys, "--eta0", "5", *FAST, "--method", "rk4", "--json")
+    code, out, _ = _run(capsys, "--eta0", "5", *FAST, "--method", "rk4", "--sample-time", "0",
+                        "--json")
     rk4 = json.loads(out)
     assert zoh["inputs"]["method"] == "rk4-zoh"
     assert np.isfinite(zoh["convergence_time_s"])
     assert abs(zoh["convergence_time_s"] - rk4["convergence_time_s"]) <= 0.01
+    assert zoh["inputs"]["sample_time_s"] > 0 and rk4["inputs"]["sample_time_s"] == 0
+    # a continuous integrator refuses the sampled controller in one line (exit 2)
+    code, _out, err = _run(capsys, "--eta0", "5", *FAST, "--method", "rk4", "--json")
+    assert code == 2 and "integrates the continuous loop" in err and err.count("\n") == 1
 
 
 @pytest.mark.parametrize("fmt", ["svg", "pdf"])

@@ -209,6 +209,8 @@ def test_unsupported_inputs_name_the_numpy_backend():
     from flexjoint.control.base import Controller
 
     class Dummy(Controller):
+        sample_time = 0.0                           # the continuous loop
+
         def _law(self, t, e1, e2, phi, z):
             return 0.0 * e1, np.zeros((*np.shape(e1), 0)), {"s": 0.0 * e1}
 

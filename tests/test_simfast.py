@@ -187,8 +187,12 @@ def test_caches_never_hand_out_another_objects_data():
 def test_flagged_failure_keeps_nan_rows_in_the_lazy_arrays():
     """A run stopped by the step budget (on_failure='flag'): the states are NaN from the
     failure on and so are the lazily computed u/tau/s (no error raised for them)."""
-    r = simulate(P, CTRL, REF, (0.0, 5.0), on_failure="flag", options={"max_steps": 100})
+    # (named: solver="auto" would re-run it with the fixed step and say so, see
+    # tests/test_simulate_divergence.py)
+    r = simulate(P, CTRL, REF, (0.0, 5.0), on_failure="flag", options={"max_steps": 100},
+                 solver="dop853-compiled", dt=1e-3)
     assert not r.success and r.metadata["integrator"] == "dop853-compiled"
+    assert r.fallback is None
     bad = np.isnan(r.x[:, 0])
     assert bad.any() and np.isnan(r.u[bad]).all() and np.isfinite(r.u[~bad]).all()
 

@@ -133,3 +133,15 @@ def test_planar2_stiffness_minus_10_percent_fixed_time_is_diverged():
     e = np.abs(q[:k] - qd[:k])
     assert np.all(e <= ENVELOPE_RAD + e[0])
     assert e[-1, 0] > 0.9 * ENVELOPE_RAD             # it was leaving: not a spurious flag
+
+
+def test_flagged_auto_falls_back_like_the_raising_one():
+    """on_failure='flag' and 'raise' take the same route: a collapsed adaptive step of
+    solver='auto' is re-run with the fixed step and named, in both."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        ctrl = FixedTimeNTSMC(sample_time=0.0)
+    a = simulate(P, ctrl, REF, (0.0, 1.0), options={"max_steps": 20}, on_failure="flag")
+    b = simulate(P, ctrl, REF, (0.0, 1.0), options={"max_steps": 20})
+    assert a.success and b.success and a.fallback == b.fallback is not None
+    np.testing.assert_array_equal(a.x, b.x)

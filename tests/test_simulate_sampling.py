@@ -156,3 +156,20 @@ def test_arm_sampled_compiled_equals_scipy_between_samples():
     r5 = simulate(arm, c, ref, (0.0, 0.3), initial_condition="on_reference", dt=1e-4)
     assert r5.metadata["substeps"] == 5
     assert np.abs(r5.x - s.x).max() < 0.05 * np.abs(r.x - s.x).max()
+
+
+def test_nyquist_note_names_the_mode_and_the_rate():
+    from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.simulation.problem import nyquist_note
+
+    ur5 = ElasticJointArm.from_robot("ur5")
+    note = nyquist_note(ur5, 5e-4)
+    # the wrist's two-mass mode, √(K/B + λ_max(M⁻¹K)) / 2π, against the 1 kHz Nyquist rate
+    f = fastest_mode(ur5) / (2 * math.pi)
+    assert 800 < f < 1000
+    assert note is not None and f"{f:.4g} Hz" in note and "1000 Hz" in note
+    assert "2000 Hz controller" in note and "\n" not in note
+    assert nyquist_note(ur5, 1e-4) is None                 # 10 kHz: Nyquist 5 kHz
+    assert nyquist_note(ur5, 0.0) is None                  # continuous
+    assert nyquist_note(ElasticJointArm.from_robot("planar2"), 5e-4) is None
+    assert nyquist_note(P, 5e-4) is None

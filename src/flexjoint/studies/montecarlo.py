@@ -319,7 +319,9 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
     B = len(plants)
     eq18 = config.command == "eq18"
     plan = compensated_plan(reference) if eq18 else reference
-    res = simulate(plants, controller, plan, model=nominal,
+    # the study's model is the continuous loop (its compiled chunks are continuous kernels):
+    # the numpy path integrates the same model
+    res = simulate(plants, controller.with_sample_time(0.0), plan, model=nominal,
                    disturbance=[sample_disturbance(config, inputs, i) for i in range(B)],
                    t_span=(0.0, config.t_end), dt=config.dt, initial_condition=config.x0,
                    feedforward="measured" if eq18 else "none", on_failure="flag",

@@ -100,7 +100,10 @@ SWEEP_OPTIONS: dict[str, _Opt] = {
     "simulation.dt": _Opt(_track_default("dt"), "pos", unit="s"),
     "simulation.duration": _Opt(_track_default("duration"), "pos", unit="s"),
     "simulation.tol": _Opt(1e-3, "pos", unit="rad"),
-    "simulation.method": _Opt(_track_default("method"), "choice",
+    # the sweep's integrator names its controller model (its batch kernels): the "*-zoh*"
+    # ones sample the controller every dt (the default, the report's 2 kHz), the others
+    # integrate the continuous loop (sample_time = 0)
+    "simulation.method": _Opt("rk4-zoh-compiled", "choice",
                               ("auto", "rk4", "rk4-zoh", "scipy", "rk4-compiled",
                                "rk4-zoh-compiled", "dopri-compiled")),
     "simulation.initial_condition": _Opt("rest_at_zero", "choice",
@@ -427,6 +430,8 @@ def _build_run(row: Mapping[str, Any]):
                                    omega=row["controller.omega_sgn"])
     ref = HOTP(row["trajectory.eps6"], row["trajectory.tf"],
                math.radians(row["trajectory.eta0_deg"]), math.radians(row["trajectory.etaf_deg"]))
+    method = str(row.get("simulation.method", "rk4-zoh-compiled"))
+    ctrl = ctrl.with_sample_time(float(row["simulation.dt"]) if "zoh" in method else 0.0)
     return params, ctrl, ref
 
 
