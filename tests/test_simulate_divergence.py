@@ -115,7 +115,7 @@ def test_planar2_stiffness_minus_10_percent_fixed_time_is_diverged():
 
     arm = ElasticJointArm.from_robot("planar2")
     soft = arm.replace(K=arm.K * 0.9)
-    res, m = track_arm(soft, np.radians([60.0, -30.0]), model=arm)
+    res, m = track_arm(soft, np.radians([60.0, -30.0]), model=arm, controller="fixed-time")
     assert not res.success and res.status == Status.DIVERGED
     assert m["success"] is False and m["status"] == "diverged" and m["diverged"]
     assert m["residual_vibration_rad"] is None

@@ -40,7 +40,7 @@ def _choice(name: str, value: str, options: tuple[str, ...]) -> str:
 
 
 def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
-              feedforward: str = "exact", controller: str = "fixed-time",
+              feedforward: str = "exact", controller: str = "pd-feedforward",
               duration: float | None = None, x0: str = "on_reference",
               dt: float | None = None, tol: float = 1e-3,
               model=None, sample_time: float = 5e-4) -> tuple[Any, dict[str, Any]]:
@@ -89,9 +89,10 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
         fallback of ``solver="auto"``). A run that did not succeed has no residual
         (``residual_vibration_rad`` None) and no convergence times.
     """
-    import flexjoint as fj
     from flexjoint.analysis.metrics import convergence_time
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
     from flexjoint.control.pd_gravity import PDGravity
+    from flexjoint.simulation import simulate
     from flexjoint.simulation.result import Status
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import joint_plan
@@ -134,9 +135,9 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
         if controller == "fixed-time":
             from flexjoint.control.fixed_time import ARM_XI
 
-            ctrl = fj.FixedTimeNTSMC(xi=ARM_XI)
+            ctrl = FixedTimeNTSMC(xi=ARM_XI)
         elif controller == "finite-time":
-            ctrl = fj.FiniteTimeNTSMC()
+            ctrl = FiniteTimeNTSMC()
         elif controller == "pd-gravity":
             ctrl = PDGravity.for_arm(model, goal)
         else:
@@ -146,7 +147,7 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
         ctrl = ctrl.with_sample_time(sample_time)
         if dt is None:
             dt = 1e-4 if controller == "finite-time" else 1e-3
-        res = fj.simulate(arm, ctrl, reference, t_span=(0.0, duration), model=model,
+        res = simulate(arm, ctrl, reference, t_span=(0.0, duration), model=model,
                           initial_condition=x0, feedforward=sim_ff, dt=dt,
                           rtol=1e-9, atol=1e-9, on_failure="flag")
     t = res.t

@@ -74,11 +74,11 @@ def arm_track_metrics(t, y, aux, n: int, goal, t_f: float, *, tol: float = 1e-3,
 
 def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
     """Run the planar2 cases; returns ``{"config", "cases": [...], "series": {...}}``."""
-    import flexjoint as fj
     from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
     from flexjoint.control.fixed_time import ARM_XI
     from flexjoint.control.pd_gravity import PDGravity
     from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.simulation import simulate
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import joint_plan
 
@@ -107,13 +107,13 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
                 else:
                     lim = None
                     plant = arm
-                # fj.simulate runs the 2 kHz digital controller on the compiled arm RK4
+                # simulate runs the 2 kHz digital controller on the compiled arm RK4
                 # (zero-order hold between samples)
                 ref = (ArmMotorReference(arm, plan, "exact") if mode == "exact" else plan)
                 # the integration step: the 2 kHz controller's sample time (5e-4 s), or its
                 # fifth for the finite-time law; the output grid is computed from it
                 dt = 1e-4 if ctrl_name == "finite-time" else 5e-4
-                res = fj.simulate(plant, ctrl, ref, t_span=(0.0, cfg.duration), model=arm,
+                res = simulate(plant, ctrl, ref, t_span=(0.0, cfg.duration), model=arm,
                                   x0=x0, feedforward="none" if mode == "exact" else mode,
                                   dt=dt, rtol=1e-9, atol=1e-9,
                                   options={"save_every": max(1, round(cfg.duration / dt
