@@ -690,6 +690,9 @@ def _register_compare(sub) -> None:
     c.add_argument("--sensitivity", nargs="+", type=positive_float, default=None,
                    metavar="SCALE", help="stiffness scales of the sensitivity curve (default "
                                          "0.7 to 1.3 in steps of 0.05)")
+    c.add_argument("--sample-time", type=finite_float, default=None, metavar="S",
+                   help="sample time of the closed-loop controllers in s (zero-order hold; "
+                        "default 5e-4 = 2 kHz; 0 = the continuous loop)")
     c.add_argument("--dt", type=positive_float, default=None, metavar="S",
                    help="output spacing and fixed step of the simulations in s (default 1e-3, "
                         "finite-time 1e-4; UR5's shaped plans need 1e-4)")
@@ -795,8 +798,11 @@ def _compare_impl(args) -> int:
                              allow_same=True)
     try:
         kw = {} if planners is None else {"planners": planners}
-        if args.dt is not None:
-            kw["sim_options"] = {"dt": float(args.dt)}
+        so = {} if args.dt is None else {"dt": float(args.dt)}
+        if args.sample_time is not None:
+            so["sample_time"] = float(args.sample_time)
+        if so:
+            kw["sim_options"] = so
         if args.sensitivity is not None:
             kw["sensitivity_scales"] = sorted(args.sensitivity)
         result = compare_planners(move, seed=seed, open_loop=not args.no_open_loop,
@@ -808,7 +814,7 @@ def _compare_impl(args) -> int:
                 opts = {"seed": seed} if name in ("hotp-pso", "robust-minmax") else {}
                 mins[name] = minimum_duration(
                     name, dataclasses.replace(move), torque_limit=limit, planner_options=opts,
-                    sim_options=None if args.dt is None else {"dt": float(args.dt)}).to_dict()
+                    sim_options=so or None).to_dict()
             result["minimum_duration"] = mins
             if mins and not any(m["success"] for m in mins.values()):
                 first = next(iter(mins.values()))
