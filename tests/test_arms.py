@@ -464,7 +464,8 @@ def test_compiled_chain_closed_loop_rhs_matches_numpy(mode):
         y = np.concatenate([x, np.zeros(n)])
         dy = np.empty(5 * n)
         aux = np.empty(4 * n)
-        chain_rhs(t, y, dy, p, p, chain, refc, refs, MODE_CODES[mode], gains, aux)
+        chain_rhs(t, y, dy, p, p, chain, refc, refs, MODE_CODES[mode], gains, aux,
+                  np.zeros(1), 0)                       # continuous: no held sample
         th = ref.evaluate(np.array(t), 2)
         phi = th[2] + arm.motor_drift(x)
         u = ctrl.evaluate(t, th[0] - x[2 * n:3 * n], th[1] - x[3 * n:], phi).u
@@ -503,7 +504,7 @@ def test_compiled_ur5_short_run_matches_scipy():
 def test_simulate_arm_compiled_backend_matches_scipy(planar2):
     """fj.simulate on the arm: compiled backend vs the scipy backend (numpy plant)."""
     plan = joint_plan("flat9", np.radians([0.0, 0.0]), np.radians([60.0, -30.0]), 0.6)
-    ctrl = fj.FixedTimeNTSMC(xi=0.3)
+    ctrl = fj.FixedTimeNTSMC(xi=0.3, sample_time=0.0)     # the continuous loop
     x0 = planar2.rest_state(np.radians([2.0, -2.0]))
     for ref, ff in ((plan, "static"), (ArmMotorReference(planar2, plan, "exact"), "none")):
         kw = dict(t_span=(0.0, 0.8), x0=x0, feedforward=ff, dt=1e-3, rtol=1e-11, atol=1e-11)
@@ -524,7 +525,8 @@ def test_simulate_arm_finite_time_and_pd_gravity_rk4(planar2):
 
     plan = joint_plan("flat9", [0.0, 0.0], [0.6, -0.3], 0.5)
     x0 = planar2.rest_state(np.array([0.02, -0.02]))
-    for ctrl in (fj.FiniteTimeNTSMC(), PDGravity.for_arm(planar2, plan.end)):
+    for ctrl in (fj.FiniteTimeNTSMC(sample_time=0.0),      # the continuous loops
+                 PDGravity.for_arm(planar2, plan.end).with_sample_time(0.0)):
         kw = dict(t_span=(0.0, 0.3), x0=x0, feedforward="static", dt=2e-4)
         a = fj.simulate(planar2, ctrl, plan, solver="arm-compiled-rk4", **kw)
         b = fj.simulate(planar2, ctrl, plan, solver="rk4", **kw)
@@ -539,7 +541,7 @@ def test_pd_gravity_regulates_to_the_goal(planar2):
 
     goal = np.radians([45.0, -20.0])
     plan = joint_plan("flat9", goal, goal, 1.0)
-    ctrl = PDGravity.for_arm(planar2, goal, kp=50.0, kd=3.0)
+    ctrl = PDGravity.for_arm(planar2, goal, kp=50.0, kd=3.0).with_sample_time(0.0)
     r = fj.simulate(planar2, ctrl, plan, t_span=(0.0, 8.0), x0=planar2.rest_state(goal + 0.1),
                     feedforward="static", dt=2e-3, solver="arm-compiled")
     assert np.abs(r.x[-1, :2] - goal).max() <= 1e-3

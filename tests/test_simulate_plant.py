@@ -24,6 +24,21 @@ from flexjoint.models.plant import dynamics
 from flexjoint.simulation.batch import simulate_batch
 from flexjoint.trajectories.flatness import FlatnessTrajectory
 
+
+# These tests check the continuous-time loop and its integrators: the controllers are the
+# continuous idealisation (sample_time=0). The sampled default (2 kHz, zero-order hold) is
+# tested in tests/test_simulate_sampling.py.
+def _continuous(cls):
+    def make(*args, **kw):
+        return cls(*args, **{"sample_time": 0.0, **kw})
+    make.cls = cls
+    return make
+
+
+FixedTimeNTSMC = _continuous(FixedTimeNTSMC)
+FiniteTimeNTSMC = _continuous(FiniteTimeNTSMC)
+
+
 P = JointParams.paper()
 D2R = math.pi / 180
 REF = HOTP(4.2146e-3, 2.928, 15 * D2R, 45 * D2R)
@@ -113,7 +128,8 @@ def test_mismatched_loop_matches_independent_scipy_solution():
 
 @pytest.mark.parametrize("method", ["rk4", "rk4-zoh", "auto"])
 def test_per_run_disturbance_batch_equals_single_runs(method):
-    ctrl = FiniteTimeNTSMC()
+    # "rk4-zoh": the controller sampled every dt (1 ms)
+    ctrl = FiniteTimeNTSMC(sample_time=1e-3 if method == "rk4-zoh" else 0.0)
     r = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 1.0), dt=1e-3,
                  method=method, initial_condition="on_reference")
     for i in range(3):
