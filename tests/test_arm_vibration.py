@@ -170,7 +170,7 @@ def test_modal_estimate_matches_simulation_on_planar2(planar2, deg):
     goal = np.radians([deg, -deg / 2])
     for fam in ("quintic", "hotp"):
         plan = _static(planar2, joint_plan(fam, [0.0, 0.0], goal, 1.5, eps6=0.5))
-        sim = simulated_residual(planar2, plan, rtol=1e-11, atol=1e-13)
+        sim = simulated_residual(planar2, plan, rtol=1e-11, atol=1e-13, sample_time=0.0)
         est = modal_residual(planar2, plan)
         # measured: within 0.4 % up to 30° (docs/arm-modes.md); tolerance 2 %
         assert est.residual_rad == pytest.approx(sim.residual_rad, rel=0.02)
@@ -182,7 +182,8 @@ def test_modal_estimate_matches_simulation_on_planar2(planar2, deg):
 
 def test_simulated_fit_recovers_the_modal_contributions(planar2):
     plan = _static(planar2, joint_plan("quintic", [0.0, 0.0], np.radians([2.0, -1.0]), 0.8))
-    sim = simulated_residual(planar2, plan, rtol=1e-11, atol=1e-13, fit_modes=True)
+    sim = simulated_residual(planar2, plan, rtol=1e-11, atol=1e-13, fit_modes=True,
+                             sample_time=0.0)
     est = modal_residual(planar2, plan)
     A = sim.info["contributions"]
     B = est.info["contributions"]
@@ -197,7 +198,8 @@ def test_ideal_motor_compiled_equals_scipy_on_a_stiffness_change(planar2):
 
     plan = _static(planar2, joint_plan("quintic", [0.0, 0.0], np.radians([20.0, -10.0]), 1.0))
     soft = perturbed_arm(planar2, stiffness_scale=0.8)
-    fast = simulated_residual(planar2, plan, arm=soft, controller="ideal-motor", settle=0.5,
+    fast = simulated_residual(planar2, plan, arm=soft, controller="ideal-motor", sample_time=0.0,
+                              settle=0.5,
                               rtol=1e-11, atol=1e-13)
     assert "ideal motor" in fast.info["backend"] and "arm-compiled" in fast.info["backend"]
     t = np.linspace(0.0, 1.5, 1501)
@@ -344,6 +346,7 @@ def test_compiled_urdf_backend_with_a_payload_scaled_plant():
     model's reference, wrong for a payload-scaled plant (it then declined). It now packs both
     chains: the motion must equal the numpy RK4's (which evaluates the model's reference on
     the model's links) and differ from a run whose model has the heavy payload too."""
+    CONT = fj.FixedTimeNTSMC(xi=0.3, sample_time=0.0)       # the continuous loop
     pytest.importorskip("pinocchio")
     from flexjoint.models.arm import ElasticJointArm
     from flexjoint.simulation.problem import SolverOptions, build_problem
@@ -356,16 +359,16 @@ def test_compiled_urdf_backend_with_a_payload_scaled_plant():
     plan = joint_plan("quintic", q0, q0 + np.radians([5.0, 0, 0, 0, 0, 0]), 0.05)
     kw = dict(t_span=(0.0, 0.02), model=arm, x0=heavy.rest_state(q0), feedforward="static",
               options=SolverOptions(dt=1e-4))
-    problem = build_problem(heavy, fj.FixedTimeNTSMC(xi=0.3), plan, **kw)
+    problem = build_problem(heavy, CONT, plan, **kw)
     assert get_backend("arm-compiled").supports(problem) is None
-    same = build_problem(arm, fj.FixedTimeNTSMC(xi=0.3), plan, **{**kw, "x0": arm.rest_state(q0)})
+    same = build_problem(arm, CONT, plan, **{**kw, "x0": arm.rest_state(q0)})
     assert get_backend("arm-compiled").supports(same) is None
     run = dict(t_span=(0.0, 0.02), model=arm, x0=heavy.rest_state(q0), feedforward="static",
                dt=1e-4)
-    a = fj.simulate(heavy, fj.FixedTimeNTSMC(xi=0.3), plan, solver="auto", rtol=1e-10,
+    a = fj.simulate(heavy, CONT, plan, solver="auto", rtol=1e-10,
                     atol=1e-12, **run)
-    b = fj.simulate(heavy, fj.FixedTimeNTSMC(xi=0.3), plan, solver="rk4", **run)
-    wrong = fj.simulate(heavy, fj.FixedTimeNTSMC(xi=0.3), plan, solver="auto", rtol=1e-10,
+    b = fj.simulate(heavy, CONT, plan, solver="rk4", **run)
+    wrong = fj.simulate(heavy, CONT, plan, solver="auto", rtol=1e-10,
                         atol=1e-12, **{**run, "model": heavy})
     assert a.metadata["integrator"].startswith("arm-compiled")
     assert not b.metadata["integrator"].startswith("arm")

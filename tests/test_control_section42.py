@@ -60,8 +60,8 @@ def test_scenarios_structure_and_consistency():
     assert [r.controller for r in S.runs] == ["fixed-time", "finite-time"]
     fx = S.find("fixed-time", 15.0, 1.0)
     assert fx.result.e1[0] == pytest.approx(math.radians(15.0), abs=1e-15)
-    direct = simulate(P, paper_fixed_time(1.0), paper_reference(15.0), t_span=(0.0, 3.5),
-                      dt=1e-3)
+    direct = simulate(P, paper_fixed_time(1.0).with_sample_time(0.0), paper_reference(15.0),
+                      t_span=(0.0, 3.5), dt=1e-3)        # the continuous loop, as the scenario
     assert fx.metrics["convergence_time_s"] == M.convergence_time(direct.t, direct.e1)
     assert fx.metrics["peak_motor_torque_Nm"] == pytest.approx(
         float(np.max(np.abs(direct.tau))), abs=1e-9)
@@ -74,11 +74,12 @@ def test_scenarios_structure_and_consistency():
 def test_sampled_control_backend_is_first_order_and_close_to_rk4():
     ref = paper_reference(15.0)
     c = paper_fixed_time(1.0)
-    fine = simulate(P, c, ref, t_span=(0.0, 0.4), dt=4e-5, save_every=250)
+    fine = simulate(P, c.with_sample_time(0.0), ref, t_span=(0.0, 0.4), dt=4e-5,
+                    save_every=250, solver="rk4")           # the continuous loop
     errs = []
     for dt in (2e-3, 1e-3, 5e-4):
-        r = simulate(P, c, ref, t_span=(0.0, 0.4), dt=dt, method="rk4-zoh",
-                     save_every=int(round(1e-2 / dt)))
+        r = simulate(P, c.with_sample_time(dt), ref, t_span=(0.0, 0.4), dt=dt,
+                     method="rk4-zoh", save_every=int(round(1e-2 / dt)))
         errs.append(np.max(np.abs(r.e1 - fine.e1)))
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     assert np.all((ratios > 1.7) & (ratios < 2.3)), (errs, ratios)

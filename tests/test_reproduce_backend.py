@@ -50,6 +50,7 @@ def test_reproduce_tracking_columns_equal_numpy_single_runs(quick_runs):
         cols = data.figures[key].tables[""]
         for lab, ctrl in (("fixed", cfg.fixed_time(T_s, "c1", [])),
                           ("finite", cfg.finite_time())):
+            ctrl = ctrl.with_sample_time(cfg.dt_s)      # the reproduction samples every dt
             c = simulate(P, ctrl, ref, solver="rk4-zoh-compiled", **kw)
             np.testing.assert_allclose(cols[f"e1_deg_{lab}"], np.degrees(c.e1), rtol=0,
                                        atol=1e-9)

@@ -222,8 +222,9 @@ def test_sweep_rows_equal_track_runs(kind, capsys):
     d = design_from_strings(argv[2:3], [], argv[4:11:2])
     table = run_chunked(SweepTask(d), d.n_runs, chunk_size=10, seed=0).data
     for j, v in enumerate(values):
+        # the sweep's rk4-zoh-compiled samples the controller every dt: track at that rate
         tr = ["track", "--controller", kind, flag, repr(v), "--dt", "1e-3",
-              "--x0", "on_reference", "--json"]
+              "--sample-time", "1e-3", "--x0", "on_reference", "--json"]
         import tempfile
         from pathlib import Path
 
@@ -321,7 +322,7 @@ def test_sweep_auto_method_is_simulate_auto(capsys):
     for j, (ts, k) in enumerate([(1.5, 100.0), (1.5, 140.0), (2.0, 100.0), (2.0, 140.0)]):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)
-            ctrl = fj.FixedTimeNTSMC(T_s=ts)
+            ctrl = fj.FixedTimeNTSMC(T_s=ts, sample_time=0.0)   # the sweep's auto: continuous
         p = P.replace(K=k)
         r = fj.simulate(p, ctrl, fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45)),
                         t_span=(0.0, 6.0), dt=1e-3)
