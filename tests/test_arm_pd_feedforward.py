@@ -77,17 +77,18 @@ def test_closed_loop_survives_the_soft_end_of_the_band(planar2, move):
     """K −20 %: the fixed-time NTSMC (paper gains) diverges, the motor PD + ff converges."""
     plan = get_planner("flatness")(move)
     soft = perturbed_arm(planar2, stiffness_scale=0.8)
-    r = simulated_residual(move, plan, arm=soft)
+    r = simulated_residual(move, plan, arm=soft, sample_time=0.0)    # continuous
     assert r.info["controller"] == "pd-feedforward"
     assert np.isfinite(r.residual_rad) and r.residual_rad < 2e-3     # measured 9.2e-4 rad
     # ... and its motors are back on the reference at the end
     assert max(r.info["max_abs_deviation_rad"]) < 0.05
-    nominal = simulated_residual(move, plan)
+    nominal = simulated_residual(move, plan, sample_time=0.0)
     assert nominal.residual_rad < 1e-9      # exact feed-forward on the nominal arm
     from flexjoint.errors import SimulationDivergedError
 
     try:
-        ft = simulated_residual(move, plan, controller="fixed-time", arm=soft)
+        ft = simulated_residual(move, plan, controller="fixed-time", arm=soft,
+                                sample_time=0.0)
     except SimulationDivergedError:
         pass
     else:
@@ -101,8 +102,9 @@ def test_compiled_matches_numpy_rk4_on_a_shaped_plan(planar2):
                  controller="pd-feedforward")
     plan = get_planner("zvd-multimode")(mv)
     arm = perturbed_arm(planar2, stiffness_scale=0.8)
-    a = simulated_residual(mv, plan, arm=arm, keep_series=True)
-    b = simulated_residual(mv, plan, arm=arm, keep_series=True, solver="rk4")
+    a = simulated_residual(mv, plan, arm=arm, keep_series=True, sample_time=0.0)
+    b = simulated_residual(mv, plan, arm=arm, keep_series=True, solver="rk4",
+                          sample_time=0.0)
     assert a.info["backend"] == "arm-compiled" and b.info["backend"] == "rk4"
     assert np.abs(np.asarray(a.info["q"]) - np.asarray(b.info["q"])).max() < 1e-7
     assert a.residual_rad == pytest.approx(b.residual_rad, rel=1e-5)

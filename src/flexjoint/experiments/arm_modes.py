@@ -83,8 +83,9 @@ def modal_accuracy_sweep(robot="planar2", moves_deg=(1, 2, 5, 10, 15, 20, 30, 40
         for d in moves_deg:
             goal = np.radians(float(d) * direction)
             plan = _static_plan(arm, fam, start, goal, t_f, eps6)
+            # the modal estimates are continuous-time theory: checked on the continuous loop
             sim = simulated_residual(arm, plan, settle=settle, rtol=1e-11, atol=1e-13,
-                                     controller=controller)
+                                     controller=controller, sample_time=0.0)
             row = {"family": fam, "move_deg": float(d), "simulated_rad": sim.residual_rad}
             for est in estimates:
                 modes, lp = (("adiabatic", None) if est == "ideal_adiabatic" else (est, loop))
