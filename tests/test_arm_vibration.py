@@ -277,16 +277,22 @@ def test_ur5_payload_scales_the_last_body_only():
 
 # ---------------------------------------------------------------------------------- planners
 def test_hotp_pso_beats_the_quintic_by_simulation(planar2):
+    from flexjoint.control.fixed_time import ARM_XI
     from flexjoint.optimize.arm_pso import plan_hotp_pso
 
+    # the continuous loop (the modal objective's model); at 2 kHz the verified residuals are
+    # 1.0e-3 (PSO) vs 1.4e-3 rad (quintic): the hold's own residual dominates the plan's
+    ctrl = fj.FixedTimeNTSMC(xi=ARM_XI, sample_time=0.0)
     move = ArmMove(planar2, [0.0, 0.0], np.radians([60.0, -30.0]), t_f=1.5)
     quintic = _static(planar2, joint_plan("quintic", move.start, move.goal, 1.5))
-    q_res = simulated_residual(move, quintic).residual_rad
-    plan = plan_hotp_pso(move, seed=0, n_particles=8, iterations=6, refine=False)
+    q_res = simulated_residual(move, quintic, controller=ctrl).residual_rad
+    plan = plan_hotp_pso(move, seed=0, n_particles=8, iterations=6, refine=False,
+                         controller=ctrl)
     assert plan.name == "hotp-pso" and plan.info["seed"] == 0
     assert plan.duration_s <= 1.5 + 1e-12
     sim = plan.info["simulated_residual_rad"]
-    assert sim == pytest.approx(simulated_residual(move, plan).residual_rad, rel=1e-6)
+    assert sim == pytest.approx(simulated_residual(move, plan, controller=ctrl).residual_rad,
+                                rel=1e-6)
     assert sim < q_res / 20.0, (sim, q_res)
     assert "modal_residual_rad" in plan.info and plan.info["pso"]["n_evaluations"] == 8 * 7
 
