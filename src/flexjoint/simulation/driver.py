@@ -263,6 +263,19 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         t, y, info = fixed(problem)
         return build_result(problem, fixed.name, t, y, info, requested=solver,
                             fallback=fallback)
+    if problem.on_failure == "raise" and backend.fixed_step:
+        # run flagged: a backend's own stop (a state past max_abs_state) after the run left
+        # the envelope is reported as that runaway (its joint and time), as with "flag"
+        flagged = dataclasses.replace(problem, on_failure="flag")
+        if backend.supports(flagged) is None:
+            t, y, info = backend(flagged)
+            st = _as_status(info, problem.batch_shape)
+            if np.any(st != 0):
+                first, _m, _t = _envelope(problem, np.asarray(t, float),
+                                          np.asarray(y)[..., :4 * problem.n_joints])
+                if not np.any(first[st.reshape(-1) != 0] >= 0):
+                    backend(problem)            # raises the backend's own error
+            return build_result(problem, backend.name, t, y, info, requested=asked)
     t, y, info = backend(problem)
     return build_result(problem, backend.name, t, y, info, requested=asked)
 
