@@ -597,7 +597,8 @@ class _MinimalJoint:
 def test_minimal_protocol_plant_satisfies_protocol_and_reproduces_single_joint():
     mine = _MinimalJoint(P)
     assert isinstance(mine, Plant) and isinstance(FlexibleJoint(P), Plant)
-    for ctrl in (_fixed(), fj.FiniteTimeNTSMC()):
+    # the continuous loops (numpy "rk4")
+    for ctrl in (_fixed(sample_time=0.0), fj.FiniteTimeNTSMC(sample_time=0.0)):
         a = simulate(mine, ctrl, REF, (0.0, 1.0), dt=1e-3, solver="rk4",
                      initial_condition="on_reference")
         b = simulate(P, ctrl, REF, (0.0, 1.0), dt=1e-3, solver="rk4",
@@ -650,7 +651,8 @@ def test_two_uncoupled_joints_equal_two_single_joint_runs():
             r = REF.evaluate(t, order)
             return np.stack([r, 0.5 * r], axis=-1)
 
-    for ctrl in (_fixed(), fj.FiniteTimeNTSMC()):
+    # the continuous loops (numpy "rk4")
+    for ctrl in (_fixed(sample_time=0.0), fj.FiniteTimeNTSMC(sample_time=0.0)):
         two = simulate(Two(), ctrl, Plan(), (0.0, 1.0), dt=1e-3, solver="rk4")
         assert two.e1.shape == (two.t.size, 2) and two.n_joints == 2
         one = simulate(P, ctrl, REF, (0.0, 1.0), dt=1e-3, solver="rk4")

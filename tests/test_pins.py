@@ -59,6 +59,7 @@ def _nan_law(t_nan=T_NAN):
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         law = _NaNAfter()
     object.__setattr__(law, "t_nan", t_nan)
+    object.__setattr__(law, "sample_time", 0.0)         # the continuous loop (numpy "rk4")
     return law
 
 
@@ -85,7 +86,7 @@ def test_nan_state_is_flagged_at_that_step():
     assert not r.success and int(np.asarray(r.status)) != 0 and "failed" in r.message
     x = np.asarray(r.x)
     assert np.all(np.isfinite(x[:NAN_STEP])) and np.all(np.isnan(x[NAN_STEP:]))
-    healthy = simulate(P, _fixed(), REF, (0.0, 0.2), dt=DT, solver="rk4")
+    healthy = simulate(P, _fixed(sample_time=0.0), REF, (0.0, 0.2), dt=DT, solver="rk4")
     np.testing.assert_array_equal(x[:NAN_STEP], healthy.x[:NAN_STEP])
 
 
