@@ -24,7 +24,8 @@ def test_run_reproduction_moves_within_each_stage(monkeypatch):
                    for name, text, frac, keys, sums in run_mod.STAGES)
     monkeypatch.setattr(run_mod, "STAGES", stages)
     monkeypatch.setattr(run_mod, "FIGURE_BUILDERS",
-                        {k: (lambda ctx: None) for k in run_mod.FIGURE_BUILDERS})
+                        {k: (lambda ctx: ctx.note("inside a builder", 0.35))   # absolute
+                         for k in run_mod.FIGURE_BUILDERS})
     monkeypatch.setattr(run_mod, "build_claims", lambda cfg, summary: [])
     calls = []
     run_mod.run_reproduction(progress=lambda s, f: calls.append((s, f)))

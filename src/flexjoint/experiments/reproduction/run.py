@@ -37,21 +37,35 @@ FIGURE_BUILDERS: dict[str, Callable[[BuildContext], FigureData]] = {
 }
 assert list(FIGURE_BUILDERS) == list(FIGURE_KEYS)
 
-#: (timing name, progress text, progress fraction, figures, summary builders) in run order
+#: (timing name, progress text, progress fraction at its start (from measured stage times),
+#: figures, summary builders) in run order
 STAGES: tuple = (
     ("figs_3_4", "Figs. 3-4: nonlinear function f_e1", 0.0,
      ("fig03_fe1", "fig04_fe1_derivative"), (fe1.summarise_fe1,)),
-    ("figs_5_8", "Figs. 5-8: HOTP cases, Table 2, PSO", 0.05,
+    ("figs_5_8", "Figs. 5-8: HOTP cases, Table 2, PSO", 0.01,
      ("fig05_hotp_case1", "fig06_hotp_case2", "fig07_hotp_vs_cubic", "fig08_pso_residual"),
      (plans.summarise_plans, pso.summarise_pso)),
-    ("figs_9_12", "Figs. 9-12: fixed-time vs finite-time NTSMC", 0.15,
+    ("figs_9_12", "Figs. 9-12: fixed-time vs finite-time NTSMC", 0.72,
      ("fig09_track_eta5_ts1", "fig10_track_eta5_ts2", "fig11_track_eta15_ts1",
       "fig12_track_eta15_ts2"),
      (tracking.summarise_tracking, tracking.summarise_integrator_check,
       tracking.summarise_initial_condition_readings)),
-    ("fixed_time_sweep", "Fixed-time property: e1(0) sweep", 0.55,
+    ("fixed_time_sweep", "Fixed-time property: e1(0) sweep", 0.86,
      ("fixed_time_property",), (fixed_time_property.summarise_sweep,)),
 )
+
+
+class _Monotone:
+    """``progress`` that never goes back and stays below the current stage's end."""
+
+    def __init__(self, progress):
+        self.progress = progress
+        self.last = 0.0
+        self.end = 1.0
+
+    def __call__(self, stage: str, fraction: float) -> None:
+        self.last = min(max(float(fraction), self.last), max(self.end, self.last))
+        self.progress(stage, self.last)
 
 
 def run_reproduction(config: ReproductionConfig | None = None, *,
@@ -89,13 +103,14 @@ def run_reproduction(config: ReproductionConfig | None = None, *,
         raise InvalidTypeError("progress must be a callable(stage, fraction) or None")
     if not isinstance(compiled, (bool, np.bool_)):
         raise InvalidTypeError(f"compiled must be True or False, got {compiled!r}")
-    ctx = BuildContext(cfg, p, backend_for(cfg.method, bool(compiled)),
-                       progress or (lambda stage, frac: None))
+    note = _Monotone(progress or (lambda stage, frac: None))
+    ctx = BuildContext(cfg, p, backend_for(cfg.method, bool(compiled)), note)
     figs: dict[str, FigureData] = {}
     timings: dict[str, float] = {}
     ends = [s[2] for s in STAGES[1:]] + [0.98]
     for (name, text, frac, keys, summarisers), end in zip(STAGES, ends, strict=True):
         t0 = time.perf_counter()
+        note.end = end     # a builder's own note stays inside its stage
         # the bar moves within a stage: one step per figure and per summary
         n_parts = len(keys) + len(summarisers)
         for i, key in enumerate(keys):
