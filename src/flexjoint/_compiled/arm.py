@@ -516,8 +516,9 @@ def arm_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, dt, n_st
         zoh = 0
         if hold > 0:
             if k % hold == 0:           # a sample: the law from the state at t_k
+                # zoh a runtime 0 (a literal 0 compiled arm_rhs and chain_rhs twice)
                 _rhs(kind, t, y, k1, plant, model, chain, refc, refs, mode, gains, aux, work,
-                     held, 0)
+                     held, np.int64(0))
                 for i in range(nj):
                     held[i] = aux[i]
                     held[nj + i] = k1[4 * nj + i]
