@@ -29,21 +29,31 @@ PATH_KERNELS: dict[str, tuple[str, ...]] = {
     "track": ("closed_loop:rk4_zoh_integrate",),
     # montecarlo: the study kernels (fixed-step RK4 and adaptive DOP853, metrics inside)
     "montecarlo": ("study_kernels:study_rk4_batch", "study_kernels:study_dop853_batch"),
-    # the track sweep
-    "sweep": ("closed_loop:rk4_zoh_integrate",),
+    # the track sweep: the sampled RK4, parallel over the runs of a group
+    "sweep": ("closed_loop:rk4_zoh_batch",),
     # arm track (planar2 default): the compiled arm closed loop
     "arm track": ("arm:arm_rk4",),
-    # the reproduction: tracking figures (sampled and continuous RK4) and the PSO
-    "reproduce": ("closed_loop:rk4_zoh_integrate", "closed_loop:rk4_integrate"),
+    # the reproduction: tracking figures (sampled and continuous RK4 batches), the PSO,
+    # the multi-link arm study (what a warm `flexjoint reproduce` loads)
+    "reproduce": ("closed_loop:rk4_zoh_batch", "closed_loop:rk4_batch", "pso:pso_hotp",
+                  "arm:arm_rk4"),
 }
 
 #: CPU seconds to compile each entry kernel with everything it calls, measured with a fresh
 #: NUMBA_CACHE_DIR (benchmarks/compile_cost.py: cold minus warm CPU time of the scenario
 #: that needs only this kernel); used for the notice's "about N s"
 COMPILE_CPU_S: dict[str, float] = {
+    # track --duration 4: cold 8.4 s CPU, warm 1.8 s (simulate(): 9.1/1.8 fixed-time,
+    # 9.5/1.6 finite-time)
     "closed_loop:rk4_zoh_integrate": 7.0,
-    "closed_loop:rk4_integrate": 5.0,
-    "arm:arm_rk4": 10.0,
+    "closed_loop:rk4_integrate": 6.0,
+    # sweep --grid plant.K=100:120:2: cold 8.6 s CPU, warm 1.3 s
+    "closed_loop:rk4_zoh_batch": 7.3,
+    # not measured alone: as rk4_zoh_batch, and a small PSO kernel
+    "closed_loop:rk4_batch": 7.3,
+    "pso:pso_hotp": 5.0,
+    # arm track --goal 60 -30 (planar2): cold 33.5 s CPU, warm 1.1 s
+    "arm:arm_rk4": 32.4,
     # together 37.5 s (montecarlo cold 39.0 s CPU, warm 1.5 s); split by kernel size
     "study_kernels:study_rk4_batch": 12.5,
     "study_kernels:study_dop853_batch": 25.0,
