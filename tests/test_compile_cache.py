@@ -120,9 +120,10 @@ every = {n: len(d.signatures) for n, d in dispatchers().items() if d.signatures}
 print(json.dumps([single, every]))
 """
 
-#: at most this many compiled specialisations for the default single-joint paths (measured:
-#: see benchmarks/compile_cost.py; before issue 22 the same paths compiled ~55-65)
-MAX_SINGLE_JOINT_SPECIALISATIONS = 15
+#: at most this many compiled specialisations for the default single-joint paths (measured
+#: 16: 5 for simulate/track, 11 more for montecarlo's study kernels; 20 before the law and
+#: segment switches became runtime values; see benchmarks/compile_cost.py)
+MAX_SINGLE_JOINT_SPECIALISATIONS = 16
 
 
 @pytest.mark.slow
