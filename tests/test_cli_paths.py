@@ -35,6 +35,7 @@ CLI_PATHS = {
     ("arm", "info"): "test_cli_arm.py::test_arm_info_planar2_json",
     ("arm", "track"): "test_cli_arm.py::test_arm_track_planar2_json_keys_and_numbers",
     ("arm", "compare"): "test_arm_planners.py::test_cli_arm_compare_json_keys",
+    ("export-c",): "test_export_c.py::test_cli_writes_files_and_reports_timing",
     ("app",): "test_app_browser.py::server",
 }
 #: paths that are variants of a subcommand, not parser leaves
@@ -118,23 +119,25 @@ def test_sweep_config_of_an_arm_track_sweep(run_cli, tmp_path):
     """``sweep --command arm-track --config FILE`` reads an ``arm track`` config: the row
     equals ``arm track --config FILE``."""
     cfg = tmp_path / "arm.toml"
-    cfg.write_text('goal_deg = [30.0, -10.0]\ntf = 0.8\nduration = 1.2\nfeedforward = "static"\n',
-                   encoding="utf-8")
+    cfg.write_text('goal_deg = [30.0, -10.0]\ntf = 0.8\nduration = 1.2\nfeedforward = "static"\n'
+                   'controller = "fixed-time"\n', encoding="utf-8")
     out = tmp_path / "asw"
     rc, stdout, err = run_cli("sweep", "--command", "arm-track", "--config", str(cfg),
-                              "--grid", "controller.kind=fixed-time", "--out", str(out),
+                              "--grid", "arm.payload_scale=1", "--out", str(out),
                               "--json", "--quiet")
     assert rc == 0, err
     summary = json.loads(stdout)
     base = summary["design"]["base"]
     assert base["move.goal_deg.1"] == 30.0 and base["move.goal_deg.2"] == -10.0
     assert base["move.tf"] == 0.8 and base["controller.feedforward"] == "static"
+    assert base["controller.kind"] == "fixed-time"
     assert summary["n_runs"] == 1 and summary["diverged"] == 0
     row = _rows(out).iloc[0]
     rc, stdout, err = run_cli("arm", "track", "--config", str(cfg), "--json")
     assert rc == 0, err
     ref = json.loads(stdout)
     assert ref["feedforward"] == "static" and ref["tf_s"] == 0.8
+    assert ref["controller"] == "fixed-time"
     assert row["residual_vibration_rad"] == pytest.approx(ref["residual_vibration_rad"],
                                                           rel=1e-9, abs=1e-15)
     assert row["peak_motor_torque_Nm"] == pytest.approx(max(ref["peak_motor_torque_Nm"]),
