@@ -16,6 +16,8 @@ from flexjoint.cli import main
 from flexjoint.errors import DoubtfulSettingWarning
 from flexjoint.presentation.animation import animate_joint, check_target, joint_frames
 
+pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
+
 
 @pytest.fixture(scope="module")
 def run():

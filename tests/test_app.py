@@ -35,6 +35,7 @@ def _cli_json(argv):
     return json.loads(buf.getvalue())
 
 
+@pytest.mark.slow
 def test_defaults_equal_a_direct_library_run():
     out = M.evaluate({})
     assert out.ok and not out.warnings
@@ -65,6 +66,7 @@ def test_mismatch_and_disturbance_reach_the_true_plant():
     assert out.metrics != M.evaluate({**s, "dK_pct": 0.0, "dJ_l_pct": 0.0}).metrics
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plan", ["quintic", "cubic", "flatness", "shaped"])
 def test_every_plan_runs(plan):
     out = M.evaluate({"plan": plan, "shaper": "zvd", "duration": 6.0})
@@ -165,6 +167,7 @@ def test_landscape_is_the_closed_form():
 
 
 # ------------------------------------------------------------------ Panel object, no server
+@pytest.mark.slow
 def test_create_returns_a_panel_object_that_updates():
     pn = pytest.importorskip("panel")
     import flexjoint.app
@@ -244,6 +247,7 @@ _FAST_FIELDS = [n for n, f in M.FIELDS.items() if f.kind == "float" and n not in
                 ("duration", "dt")]
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.dictionaries(st.sampled_from(_FAST_FIELDS), _VALUES, max_size=4),
        st.sampled_from(["hotp", "quintic", "cubic"]),
@@ -289,6 +293,7 @@ def test_arm_kinematics_and_exaggeration():
     assert np.allclose(drawn_angles([0.1, 0.2], [0.0, 0.3], 10.0), [1.0, -0.7])
 
 
+@pytest.mark.slow
 def test_arm_tab_builds_on_first_open_and_reports_bad_input():
     pytest.importorskip("panel")
     import flexjoint.app

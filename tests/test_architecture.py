@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import ast
+import functools
 import inspect
 import math
 import textwrap
@@ -131,6 +132,17 @@ def _is_type_checking(test) -> bool:
         test, "attr", None) == "TYPE_CHECKING"
 
 
+def _parse(path: Path) -> ast.Module:
+    """The parsed module (cached on path, mtime and size: two checkers read every file)."""
+    st = path.stat()
+    return _parse_cached(str(path), st.st_mtime_ns, st.st_size)
+
+
+@functools.cache
+def _parse_cached(path: str, mtime_ns: int, size: int) -> ast.Module:
+    return ast.parse(Path(path).read_text(encoding="utf-8"))
+
+
 def _walk(tree):
     """``(node, deferred)`` for every node, skipping the bodies of ``if TYPE_CHECKING:``."""
     todo = [(tree, False)]
@@ -170,7 +182,7 @@ def import_graph(root: Path):
     edges, dynamic = [], []
     for mod, path in files.items():
         here = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
-        for node, deferred in _walk(ast.parse(path.read_text(encoding="utf-8"))):
+        for node, deferred in _walk(_parse(path)):
             targets = []
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
@@ -439,7 +451,7 @@ def broken_imports(root: Path) -> list[str]:
             parts = parts[:-1]
         files[".".join(parts)] = path
     for mod, path in files.items():
-        trees[mod] = ast.parse(path.read_text(encoding="utf-8"))
+        trees[mod] = _parse(path)
     defined = {mod: _top_level_names(tree) for mod, tree in trees.items()}
     bad = []
     for mod, tree in trees.items():
@@ -506,6 +518,7 @@ def _problems():
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", sorted(available_backends()))
 @pytest.mark.parametrize("case", sorted(_problems()))
 def test_backend_conformance(backend, case):
@@ -530,6 +543,7 @@ def test_backend_conformance(backend, case):
     assert run.metadata["integrator"] == backend
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["rk4", "rk4-zoh", "rk4-compiled", "rk4-zoh-compiled",
                                      "dopri-compiled", "dop853-compiled"])
 def test_backend_failure_is_reported_not_raised_with_flag(backend):
@@ -579,6 +593,7 @@ class _MinimalJoint:
         return self.p.K / self.p.J_m * (x[..., 2:3] - x[..., 0:1])
 
 
+@pytest.mark.slow
 def test_minimal_protocol_plant_satisfies_protocol_and_reproduces_single_joint():
     mine = _MinimalJoint(P)
     assert isinstance(mine, Plant) and isinstance(FlexibleJoint(P), Plant)
@@ -593,6 +608,7 @@ def test_minimal_protocol_plant_satisfies_protocol_and_reproduces_single_joint()
         np.testing.assert_array_equal(a.per_joint("e1")[..., 0], a.e1)
 
 
+@pytest.mark.slow
 def test_two_uncoupled_joints_equal_two_single_joint_runs():
     """An n = 2 protocol plant of two uncoupled joints (numpy backend) equals the two
     single-joint runs: the per-joint controller layout (..., n) is right."""

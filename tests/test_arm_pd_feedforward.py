@@ -73,6 +73,7 @@ def test_for_arm_rejects_bad_ratio(planar2):
         MotorPDFeedforward.for_arm(planar2, stiffness_ratio=-1.0)
 
 
+@pytest.mark.slow
 def test_closed_loop_survives_the_soft_end_of_the_band(planar2, move):
     """K −20 %: the fixed-time NTSMC (paper gains) diverges, the motor PD + ff converges."""
     plan = get_planner("flatness")(move)
@@ -108,6 +109,7 @@ def test_compiled_matches_numpy_rk4_on_a_shaped_plan(planar2):
     assert a.residual_rad == pytest.approx(b.residual_rad, rel=1e-5)
 
 
+@pytest.mark.slow
 def test_kernel_plan_of_a_shaped_trajectory_matches_python(planar2):
     from flexjoint._compiled.arm import _plan, pack_plan
     from flexjoint.trajectories.joint_space import JointSpacePlan
@@ -125,6 +127,7 @@ def test_kernel_plan_of_a_shaped_trajectory_matches_python(planar2):
             assert np.allclose(out, want, rtol=1e-11, atol=1e-9), (t, j)
 
 
+@pytest.mark.slow
 def test_cli_compare_pd_feedforward(run_cli):
     rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
                         "--controller", "pd-feedforward", "--planners", "quintic", "flatness",
@@ -160,6 +163,7 @@ def test_closed_loop_modes_of_the_motor_pd(planar2):
     assert np.all(low < held) and np.all(low > 0.93 * held), (low, held)
 
 
+@pytest.mark.slow
 def test_report_shows_each_recorded_comparison_with_its_loop():
     from flexjoint.experiments.arm_compare import RECORDED_FILES, recorded_comparison
     from flexjoint.presentation.report import _arm_recorded_studies

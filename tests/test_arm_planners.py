@@ -37,6 +37,7 @@ def test_registry_lists_every_planner_of_the_issue():
         assert callable(PLANNERS[name])
 
 
+@pytest.mark.slow
 def test_flatness_leaves_no_residual_on_the_nominal_arm():
     plan = plan_flatness(MOVE)
     assert plan.success and plan.duration_s == MOVE.t_f
@@ -139,6 +140,7 @@ def test_minimum_duration_infeasible_says_which_constraint():
 
 
 # ------------------------------------------------------------------------------------- CLI
+@pytest.mark.slow
 def test_cli_arm_compare_json_keys(run_cli, tmp_path):
     rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
                         "--planners", "quintic", "flatness", "--no-open-loop", "--no-mujoco",
@@ -197,6 +199,7 @@ def test_ur5_compare_smoke():
         "nominal"]
 
 
+@pytest.mark.slow
 def test_report_section_vibration_free_arm_motion():
     from flexjoint.experiments.arm_compare import arm_vibration_summary
     from flexjoint.presentation.report import _arm_vibration_study
@@ -213,6 +216,7 @@ def test_report_section_vibration_free_arm_motion():
     assert _arm_vibration_study({"error": "boom"})["paragraphs"] == ["Not available: boom"]
 
 
+@pytest.mark.slow
 def test_robust_minmax_says_so_when_a_band_check_diverges():
     """The fixed-time NTSMC diverges on planar2 when the arm is 20 % softer than its model;
     the robust planner's closed-loop verdict must then be success=False naming the scenario
@@ -261,6 +265,7 @@ def _normalised_worst(move, plan, quintic_rad, factors=(100.0, 10.0)):
     return max(out)
 
 
+@pytest.mark.slow
 def test_closed_loop_refinement_lowers_the_simulated_closed_loop_residual():
     """The PSO works on the modal estimate (ideal motor tracking); with the motor PD loop the
     link modes are ~5 % lower, which the refinement on the simulated closed loop corrects. The
@@ -327,6 +332,7 @@ def test_target_verdict_needs_every_case_and_a_successful_plan():
     assert target_verdict(res, nominal=90.0)["met_by"] == ["a", "d"]
 
 
+@pytest.mark.slow
 def test_open_loop_for_some_planners_only_says_not_run_for_the_others():
     from flexjoint.errors import InvalidParameterError
     from flexjoint.experiments.arm_compare import compare_planners, comparison_rows

@@ -29,6 +29,7 @@ def _table(grid, settings=MOVE, chunk_size=10):
     return d, run_chunked(SweepTask(d), d.n_runs, chunk_size=chunk_size, seed=0).data
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["fixed-time", "pd-gravity", "pd-feedforward"])
 def test_arm_sweep_rows_equal_arm_track_runs(kind, capsys):
     """Each row = ``flexjoint arm track`` with the same options (residual, peak torque)."""
@@ -80,6 +81,7 @@ def test_arm_sweep_summary_names_the_best_run():
     assert best["controller.kind"] == ("fixed-time", "pd-gravity")[i]
 
 
+@pytest.mark.slow
 def test_arm_sweep_cli_writes_parquet_and_figures(tmp_path, capsys):
     pd = pytest.importorskip("pandas")
     out = tmp_path / "asw"

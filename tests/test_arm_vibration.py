@@ -165,6 +165,7 @@ def test_modal_estimate_of_one_joint_is_the_closed_form(modes):
     assert window.residual_rad == pytest.approx(expected.rad, rel=1e-5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("deg", [5.0, 30.0])
 def test_modal_estimate_matches_simulation_on_planar2(planar2, deg):
     goal = np.radians([deg, -deg / 2])
@@ -192,6 +193,7 @@ def test_simulated_fit_recovers_the_modal_contributions(planar2):
     np.testing.assert_allclose(np.angle(A[big] / B[big]), 0.0, atol=0.02)
 
 
+@pytest.mark.slow
 def test_ideal_motor_compiled_equals_scipy_on_a_stiffness_change(planar2):
     from flexjoint.analysis import arm_vibration as av
 
@@ -274,6 +276,7 @@ def test_ur5_payload_scales_the_last_body_only():
 
 
 # ---------------------------------------------------------------------------------- planners
+@pytest.mark.slow
 def test_hotp_pso_beats_the_quintic_by_simulation(planar2):
     from flexjoint.optimize.arm_pso import plan_hotp_pso
 
@@ -313,6 +316,7 @@ def test_robust_family_and_band():
 
 
 # ------------------------------------------------------------------------- study + figures
+@pytest.mark.slow
 def test_path_modes_study_and_figures(tmp_path):
     from flexjoint.experiments.arm_modes import modal_accuracy_sweep, path_modes_study
     from flexjoint.presentation.plotting.arm_modes import modal_accuracy_figure, path_modes_figure

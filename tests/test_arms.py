@@ -214,6 +214,7 @@ def test_modes_planar2_against_finite_difference_linearisation(planar2):
 
 
 # -------------------------------------------------------------------------- feedforward
+@pytest.mark.slow
 def test_exact_feedforward_open_loop_follows_plan(planar2):
     plan = joint_plan("flat9", np.radians([0.0, 0.0]), np.radians([60.0, -30.0]), 1.0)
     ref = ArmMotorReference(planar2, plan, "exact")
@@ -279,6 +280,7 @@ def _replay_case(arm, q0, t_end, rtol):
     return np.abs(xs - xm)[:, np.r_[0:n, 2 * n:3 * n]].max(), motion
 
 
+@pytest.mark.slow
 def test_planar2_against_mujoco_open_loop_2s(planar2):
     pytest.importorskip("mujoco")
     diff, motion = _replay_case(planar2, np.radians([-80.0, -20.0]), 2.0, 1e-11)
@@ -369,6 +371,7 @@ def test_urdf_needs_stiffness_and_toml(tmp_path):
 
 
 # ------------------------------------------------------------------- compiled planar2 path
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["exact", "static"])
 def test_compiled_planar2_kernel_matches_scipy_numpy(planar2, mode):
     """Kernel (numba DOP853) vs scipy DOP853 on the numpy plant + the single-link law per joint."""
@@ -413,6 +416,7 @@ def test_compiled_planar2_rk4_and_saturation(planar2):
 
 
 # --------------------------------------------------------------- compiled URDF chain path
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ["planar2", "ur5", "panda"])
 def test_compiled_chain_dynamics_matches_pinocchio(robot):
     from flexjoint._compiled.chain import chain_crba, chain_forward, chain_rnea, pack_chain
@@ -475,6 +479,7 @@ def test_compiled_chain_closed_loop_rhs_matches_numpy(mode):
         assert np.abs(aux[2 * n:3 * n] - (th[0] - x[2 * n:3 * n])).max() <= 1e-12
 
 
+@pytest.mark.slow
 def test_compiled_ur5_short_run_matches_scipy():
     from flexjoint._compiled.arm import run_arm
 
@@ -500,6 +505,7 @@ def test_compiled_ur5_short_run_matches_scipy():
 
 
 # ------------------------------------------------------------- the driver and the backends
+@pytest.mark.slow
 def test_simulate_arm_compiled_backend_matches_scipy(planar2):
     """fj.simulate on the arm: compiled backend vs the scipy backend (numpy plant)."""
     plan = joint_plan("flat9", np.radians([0.0, 0.0]), np.radians([60.0, -30.0]), 0.6)
@@ -519,6 +525,7 @@ def test_simulate_arm_compiled_backend_matches_scipy(planar2):
     assert r.metadata["integrator"] == "arm-compiled"
 
 
+@pytest.mark.slow
 def test_simulate_arm_finite_time_and_pd_gravity_rk4(planar2):
     from flexjoint.control.pd_gravity import PDGravity
 

@@ -62,6 +62,7 @@ def test_sampling_validation():
             sample_parameters(3, e1_0_range=bad, rng=0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["dopri-compiled", "dop853-compiled"])
 def test_dopri_batch_run_equals_single_run(method):
     sample = sample_parameters(6, rng=3)
@@ -76,6 +77,7 @@ def test_dopri_batch_run_equals_single_run(method):
                                        rtol=0, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_batch_single_equals_simulate_backend_and_scipy():
     """e1_0 = plan start means 'at rest at 0 rad' = simulate's default x0."""
     res = simulate_batch(P, FIXED, REF, e1_0=[REF.start], dt=1e-2)
@@ -90,6 +92,7 @@ def test_batch_single_equals_simulate_backend_and_scipy():
     assert m is not None
 
 
+@pytest.mark.slow
 def test_rk4_batch_finite_time_equals_single_and_numpy():
     sample = sample_parameters(4, rng=11)
     ctrl = FiniteTimeNTSMC()
@@ -108,6 +111,7 @@ def test_rk4_batch_finite_time_equals_single_and_numpy():
     np.testing.assert_allclose(res.x[:, 0], ref_np.x, rtol=0, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_model_mismatch_and_disturbance_against_scipy():
     """Controller on the nominal model, plant perturbed, per-run disturbances: compare with
     solve_ivp on an RHS built from the numpy controller and plant.dynamics."""
@@ -160,6 +164,7 @@ def test_batch_validation():
         simulate_batch(P, [FIXED, FiniteTimeNTSMC()], REF, method="rk4-compiled", dt=1e-2)
 
 
+@pytest.mark.slow
 def test_gravity_compensation_and_explicit_x0_match_numpy_simulate():
     x0 = np.array([0.05, 0.0, 0.1, 0.2])
     kw = dict(t_span=(0.0, 3.0), dt=2e-3, x0=x0, feedforward="static")
@@ -172,6 +177,7 @@ def test_gravity_compensation_and_explicit_x0_match_numpy_simulate():
         np.testing.assert_allclose(res.s[:, 0], ref_np.s, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_span_starting_before_the_plan_steps_onto_t0_and_tf():
     """t_span = (-0.5, 4): the plan starts at t = 0 (a break point) and ends at t_f."""
     kw = dict(t_span=(-0.5, 4.0), dt=1e-2, x0=np.zeros(4))
