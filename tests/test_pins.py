@@ -182,3 +182,21 @@ def test_dop853_compiled_counts_equal_an_independent_step_control(rtol, atol):
     np.testing.assert_allclose(run.x[-1], sol.y[:4, -1].reshape(shape), rtol=0,
                                atol=100 * rtol)
     assert n_compiled == sol.nfev, (n_compiled, sol.nfev)
+
+
+# ---------------------------------------------------------------------------------------------
+# (c) the per-run metrics against closed forms
+# ---------------------------------------------------------------------------------------------
+def test_iae_is_the_trapezoidal_integral_on_an_uneven_grid():
+    """``iae`` of a piecewise-linear |e1| is exact under the trapezoidal rule: on the grid
+    (0, 0.1, 0.5, 0.6) s with e1 = 1 - t (no sign change) the integral is
+    ∫_0^0.6 (1 - t) dt = 0.6 - 0.18 = 0.42 rad·s, and per batch column.
+    Mutation killed: a right Riemann sum ``Σ |e1[k+1]| dt_k`` (0.33), which the rest of the
+    suite let through."""
+    from flexjoint.analysis.metrics import iae
+
+    t = np.array([0.0, 0.1, 0.5, 0.6])
+    e1 = 1.0 - t
+    assert iae(t, e1) == pytest.approx(0.42, rel=0, abs=1e-15)
+    both = np.stack([e1, -2.0 * e1], axis=-1)          # |.| and a batch axis
+    np.testing.assert_allclose(iae(t, both), [0.42, 0.84], rtol=0, atol=1e-15)
