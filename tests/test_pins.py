@@ -153,14 +153,17 @@ def test_dop853_compiled_counts_equal_an_independent_step_control(rtol, atol):
     break point inside) makes exactly as many right-hand-side evaluations as scipy's DOP853
     with Hairer's PI step control (:class:`_HairerPIDOP853`) on the same closed-loop
     right-hand side (the numpy one) and output grid.
-    Mutations killed: the accepted-step exponent ``err^-0.117`` -> ``err^-0.2``, the PI term
-    ``err_old^0.04`` dropped, the safety factor 0.9 -> 0.8."""
+    The dense output on the 10 ms grid equals to 1e-11 (same steps), so a change of the
+    step sequence that leaves the count alone still fails.
+    Mutations killed: the accepted-step exponent ``err^-0.117`` -> ``err^-0.2`` (count, tight
+    tolerance); the rejected-step exponent ``err^-0.125`` -> ``err^-0.2`` (dense output,
+    loose tolerance: one rejection)."""
     from scipy.integrate import solve_ivp
 
     from flexjoint.simulation.problem import SolverOptions, build_problem
 
     ctrl = _fixed_continuous()
-    t_span, dt = (0.0, 0.9), 0.3
+    t_span, dt = (0.0, 0.9), 0.01
     run = simulate(P, ctrl, REF, t_span, dt=dt, solver="dop853-compiled", rtol=rtol,
                    atol=atol, options={"error_norm": "hairer"})
     assert run.success
@@ -179,8 +182,10 @@ def test_dop853_compiled_counts_equal_an_independent_step_control(rtol, atol):
     sol = solve_ivp(fun, t_span, np.append(problem.y0.ravel(), 0.0), method=_HairerPIDOP853,
                     t_eval=problem.save_times()[1:], rtol=rtol, atol=atol)   # t0: y0
     assert sol.success
-    np.testing.assert_allclose(run.x[-1], sol.y[:4, -1].reshape(shape), rtol=0,
-                               atol=100 * rtol)
+    # the same steps give the same dense output up to the rounding of the two right-hand
+    # sides (measured 5e-14); another step sequence differs by its local errors (~rtol)
+    np.testing.assert_allclose(run.x[1:], sol.y[:4].T.reshape(run.x[1:].shape), rtol=0,
+                               atol=1e-11)
     assert n_compiled == sol.nfev, (n_compiled, sol.nfev)
 
 
