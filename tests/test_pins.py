@@ -35,6 +35,13 @@ def _fixed(**kw):
         return fj.FixedTimeNTSMC(**kw)
 
 
+def _continuous() -> dict:
+    """``sample_time=0`` (the continuous-time law) where the controllers have a sample
+    time, so these tests do not depend on the default of the day."""
+    params = inspect.signature(fj.FixedTimeNTSMC).parameters
+    return {"sample_time": 0.0} if "sample_time" in params else {}
+
+
 # ---------------------------------------------------------------------------------------------
 # (a) the numpy backend's divergence guard and NaN
 # ---------------------------------------------------------------------------------------------
@@ -57,7 +64,7 @@ NAN_STEP = 51      # state index (t = 0.051 s) that holds the first NaN
 def _nan_law(t_nan=T_NAN):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        law = _NaNAfter()
+        law = _NaNAfter(**_continuous())
     object.__setattr__(law, "t_nan", t_nan)
     return law
 
@@ -85,7 +92,7 @@ def test_nan_state_is_flagged_at_that_step():
     assert not r.success and int(np.asarray(r.status)) != 0 and "failed" in r.message
     x = np.asarray(r.x)
     assert np.all(np.isfinite(x[:NAN_STEP])) and np.all(np.isnan(x[NAN_STEP:]))
-    healthy = simulate(P, _fixed(), REF, (0.0, 0.2), dt=DT, solver="rk4")
+    healthy = simulate(P, _fixed(**_continuous()), REF, (0.0, 0.2), dt=DT, solver="rk4")
     np.testing.assert_array_equal(x[:NAN_STEP], healthy.x[:NAN_STEP])
 
 
@@ -139,12 +146,8 @@ class _HairerPIDOP853(DOP853):
 
 
 def _fixed_continuous():
-    """The fixed-time law integrated in continuous time (``sample_time=0`` where the
-    controller has a sample time), whatever the default of the day."""
-    kw = {}
-    if "sample_time" in inspect.signature(fj.FixedTimeNTSMC).parameters:
-        kw["sample_time"] = 0.0
-    return _fixed(**kw)
+    """The fixed-time law integrated in continuous time, whatever the default of the day."""
+    return _fixed(**_continuous())
 
 
 @pytest.mark.parametrize(("rtol", "atol"), [(1e-6, 1e-9), (1e-9, 1e-12)])
