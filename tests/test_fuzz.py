@@ -37,6 +37,8 @@ from flexjoint import (
 )
 from flexjoint.config import parse_config
 
+pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
+
 N_VALID = 500
 N_INVALID = 500
 FLOOR = 1000

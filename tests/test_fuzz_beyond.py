@@ -30,6 +30,8 @@ from test_fuzz import (  # helpers shared with the core fuzz file (tests/ is on 
     reals,
 )
 
+pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
+
 COUNTS: Counter[str] = Counter()
 FAST = settings(max_examples=500, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])

@@ -13,10 +13,13 @@ import json
 import math
 from contextlib import redirect_stderr, redirect_stdout
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import flexjoint.cli as cli
+
+pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
 
 NUMBER_TEXT = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True).map(repr),

@@ -15,6 +15,8 @@ import pytest
 import flexjoint as fj
 import flexjoint.cli as cli
 
+pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
+
 SRC = Path(fj.__file__).resolve().parent
 
 #: legacy/global RNG entry points that must never appear in the package
