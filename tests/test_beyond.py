@@ -327,6 +327,7 @@ def test_hotp_pso_agrees_with_decomposition():
     _ = HOTP  # the paper's planner class is what hotp_residual describes
 
 
+@pytest.mark.slow
 def test_flatness_closed_loop_shared_simulator():
     """Closed loop (the paper's fixed-time NTSMC tracking ϑ_d, shared RK4 simulator): the
     link follows η_d and stops without residual; the quintic of the same duration does not."""
@@ -371,6 +372,7 @@ def test_worst_case_plan_beats_robust_plan_on_its_band():
     assert res.to_dict()["seed"] == 3
 
 
+@pytest.mark.slow
 def test_minimum_duration_is_on_the_torque_limit():
     from flexjoint.analysis.robustness import minimum_duration
 

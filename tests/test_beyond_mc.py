@@ -26,6 +26,7 @@ P = JointParams.paper()
 SMALL = {"n_samples": 6, "chunk_size": 3, "dt": 2e-3, "t_end": 4.0}
 
 
+@pytest.mark.slow
 def test_seeded_reproducibility_in_memory_on_disk_and_resume(tmp_path):
     cfg = MonteCarloConfig(**SMALL)
     ctrl = {"finite-time": default_controllers()["finite-time"]}
@@ -70,6 +71,7 @@ def test_nominal_plant_matches_shared_simulator():
                                                              abs=1e-10), name
 
 
+@pytest.mark.slow
 def test_eq18_command_makes_closed_loop_match_closed_form():
     """With the eq. 18 command (measured η) the nominal closed loop realises eq. 17: the
     oscillation of E = η − ϑ = η − ϑ̃_f − (Mgl/K) sin η after the plan has amplitude
@@ -151,6 +153,7 @@ def test_bad_run_arguments():
 
 
 # ------------------------------------------------------------------ experiments + CLI
+@pytest.mark.slow
 def test_beyond_summary_quick_is_json_ready():
     from flexjoint.experiments.beyond import PLANNER_NAMES, beyond_summary
 
@@ -176,6 +179,7 @@ def test_beyond_summary_quick_is_json_ready():
             < rows["quintic"]["residual_band10_max_normalised"])
 
 
+@pytest.mark.slow
 def test_cli_compare_json_and_files(tmp_path, capsys):
     assert main(["compare", "--tf", "3", "--json", "--out", str(tmp_path)]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -214,6 +218,7 @@ def test_cli_out_is_a_file_exit_2(tmp_path, capsys):
         assert "not a directory" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cli_config_file_sets_plant_and_duration(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[plant]\nK = 150.0\n[trajectory]\ntf = 2.5\n")
@@ -224,6 +229,7 @@ def test_cli_config_file_sets_plant_and_duration(tmp_path, capsys):
     assert rows["flatness"]["residual_nominal_normalised"] <= 1e-10  # designed for K = 150
 
 
+@pytest.mark.slow
 def test_cli_montecarlo_json(tmp_path, capsys):
     argv = ["montecarlo", "--samples", "4", "--chunk-size", "2", "--dt", "0.002", "--seed",
             "5", "--controller", "fixed-time", "--json", "--out", str(tmp_path),

@@ -74,6 +74,7 @@ def _quintic_zeros():
     return [brentq(_rotated_real, grid[i], grid[i + 1], xtol=1e-12) for i in idx]
 
 
+@pytest.mark.slow
 def test_s3_zeros_are_isolated_points_at_eps6_zero(claims):
     zeros = _quintic_zeros()
     assert len(zeros) == 2

@@ -427,6 +427,7 @@ def _track_options(draw):
 REPLAYED: list[int] = []
 
 
+@pytest.mark.slow
 @settings(max_examples=16, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(_track_options())
@@ -460,6 +461,7 @@ def test_track_replays_byte_for_byte_from_resolved_config(tmp_path_factory, argv
     REPLAYED.append(1)
 
 
+@pytest.mark.slow
 def test_resolved_config_holds_every_result_option(tmp_path, capsys):
     """Every track option that changes the result is in resolved_config.toml (the issue's
     example: rk4-zoh, literal fe1, on_reference, gravity compensation, tol)."""
@@ -478,6 +480,7 @@ def test_resolved_config_holds_every_result_option(tmp_path, capsys):
     assert again["inputs"] == first["inputs"]
 
 
+@pytest.mark.slow
 def test_montecarlo_replays_from_resolved_config(tmp_path, capsys):
     """Monte Carlo's resolved_config.toml holds planner, plan duration, controller
     selection and motor command (issue 14: they were dropped); the replay gives the same
@@ -542,6 +545,7 @@ TRACK_FLAGS = ["--dt", "--duration", "--tf", "--eps6", "--eta0", "--etaf", "--Ts
 FUZZED: list[int] = []
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
 @given(st.dictionaries(st.sampled_from(TRACK_FLAGS), HOSTILE, min_size=1, max_size=4),

@@ -147,6 +147,7 @@ def test_arm_info_urdf_with_options(capsys, tmp_path):
 
 
 # ------------------------------------------------------------------------------ arm track
+@pytest.mark.slow
 def test_arm_track_planar2_json_keys_and_numbers(capsys, tmp_path):
     plot = tmp_path / "track.png"
     save = tmp_path / "track.npz"
@@ -179,6 +180,7 @@ def test_arm_track_static_leaves_vibration_and_limits_saturate(capsys):
     assert lim["peak_motor_torque_Nm"][0] <= 8.0 + 1e-12
 
 
+@pytest.mark.slow
 def test_arm_track_pd_gravity_and_mujoco_check(capsys):
     pytest.importorskip("mujoco")
     rc, out, err = _run(capsys, "arm", "track", "--goal", "20", "-10", "--tf", "0.5",
@@ -236,6 +238,7 @@ def test_assumed_robot_data_is_said_with_every_result(capsys):
     assert json.loads(out)["assumptions"] == []
 
 
+@pytest.mark.slow
 def test_report_says_the_ur5_data_is_assumed():
     from flexjoint.experiments.arm_compare import recorded_comparison
     from flexjoint.presentation.report import _arm_recorded_studies

@@ -118,6 +118,7 @@ def test_bad_input_exit_2_one_line(capsys, argv, needle):
     assert "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_subprocess_entry_point():
     r = subprocess.run([sys.executable, "-m", "flexjoint", "vibration", "--tf", "0"],
                        capture_output=True, text=True, timeout=60)
@@ -153,6 +154,7 @@ def test_config_file_sets_options_and_cli_wins(capsys, tmp_path):
     assert code == 2 and "HOTP only" in err
 
 
+@pytest.mark.slow
 def test_closed_pipe_is_a_quiet_exit():
     """``flexjoint ... | head``: the reader closes the pipe early; the CLI stops quietly with
     141 (SIGPIPE's exit status, as Unix tools), no 'internal error' line."""

@@ -244,7 +244,20 @@ def _row_id(row) -> str:
     return row.values[0] if hasattr(row, "values") else row[0]
 
 
-@pytest.mark.parametrize(("row_id", "argv", "code", "pattern"), ROWS,
+#: rows of the slow tier (a DNS lookup, plots written before the error, > 3 s under load)
+SLOW_ROWS = {"app-host-unknown", "track-plot-is-dir", "track-plot-unwritable",
+             "vib-config-tf-negative"}
+
+
+def _tiered(row):
+    if _row_id(row) not in SLOW_ROWS:
+        return row
+    if hasattr(row, "values"):
+        return pytest.param(*row.values, marks=[*row.marks, pytest.mark.slow], id=row.id)
+    return pytest.param(*row, marks=pytest.mark.slow)
+
+
+@pytest.mark.parametrize(("row_id", "argv", "code", "pattern"), [_tiered(r) for r in ROWS],
                          ids=[_row_id(r) for r in ROWS])
 def test_bad_input(row_id, argv, code, pattern, tmp_path, capsys):
     why = _missing(argv)

@@ -85,6 +85,7 @@ def test_invalid_input_exits_2_with_one_line(capsys, argv, match, tmp_path, monk
     assert re.search(match, err), err
 
 
+@pytest.mark.slow
 def test_plot_and_save_files(capsys, tmp_path):
     png = tmp_path / "fig.png"
     npz = tmp_path / "run.npz"
@@ -112,6 +113,7 @@ def test_config_file_sets_defaults_and_cli_wins(capsys, tmp_path):
     assert json.loads(out)["inputs"]["eta0_deg"] == 5.0
 
 
+@pytest.mark.slow
 def test_sampled_controller_backend_from_cli(capsys):
     code, out, err = _run(capsys, "--eta0", "5", *FAST, "--method", "rk4-zoh", "--json")
     assert code == 0, err
@@ -123,6 +125,7 @@ def test_sampled_controller_backend_from_cli(capsys):
     assert abs(zoh["convergence_time_s"] - rk4["convergence_time_s"]) <= 0.01
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["svg", "pdf"])
 def test_plot_bytes_are_deterministic(capsys, tmp_path, fmt):
     files = [tmp_path / f"a.{fmt}", tmp_path / f"b.{fmt}"]

@@ -409,6 +409,7 @@ def test_track_saves_resolved_config_next_to_results(tmp_path, capsys):
     assert resolved["trajectory"]["eta0_deg"] == 15.0 and resolved["simulation"]["dt"] == 2e-3
 
 
+@pytest.mark.slow
 def test_montecarlo_saves_resolved_config_next_to_results(tmp_path, capsys):
     import flexjoint.cli as cli
 

@@ -122,6 +122,7 @@ def test_closed_loop_s_follows_reaching_law_and_stays_at_zero(ctrl):
     assert np.max(np.abs(res.s[k:])) < 1e-5
 
 
+@pytest.mark.slow
 def test_s_returns_to_zero_after_it_is_reached(ctrl):
     """Fixed-time: s reaches 0 in finite time; finite-time: s(0) = 0 and it stays there."""
     res = simulate(P, ctrl, REF15, t_span=(0.0, 3.0), dt=1e-4, save_every=20, solver="rk4")
@@ -305,6 +306,7 @@ def _lemma6_rhs(T, mu, kind):
     return lambda t, L: [-k * (sigm(L[0]) ** (1 - mu) + sigm(L[0]) ** (1 + mu))]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("L0", [0.01, 0.5, 3.0, 100.0, -20.0])
 @pytest.mark.parametrize(("T", "mu"), [(1.0, 0.1), (0.7, 0.6)])
 def test_lemma6_settling_time_closed_form(L0, T, mu):

@@ -40,6 +40,7 @@ def test_time_bounds_phases_against_direct_integration(T_s):
     assert b["convergence_bound_s"] > b["region_bound_s"] > b["paper_claim_s"] == T_s
 
 
+@pytest.mark.slow
 def test_sweep_times_respect_the_derived_bound():
     sw = run_sweep(e1_0_rad=[0.01, 0.1, 2.0], duration=3.0, dt=1e-3, save_every=1)
     b = sw.bounds
@@ -55,6 +56,7 @@ def test_sweep_times_respect_the_derived_bound():
     assert sw.to_dict()["bounds"] == b
 
 
+@pytest.mark.slow
 def test_scenarios_structure_and_consistency():
     S = run_scenarios(eta0_deg=(15.0,), T_s_values=(1.0,), duration=3.5, dt=1e-3, save_every=1)
     assert [r.controller for r in S.runs] == ["fixed-time", "finite-time"]

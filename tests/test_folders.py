@@ -65,6 +65,7 @@ def _kill_when(proc, cond, *, timeout_s=180.0, poll_s=0.005):
 
 
 # ---------------------------------------------------------------- 1. concurrent runs
+@pytest.mark.slow
 def test_two_runs_started_together_one_is_refused(tmp_path):
     out = tmp_path / "mc"
     procs = {seed: _flexjoint(*MC, "--seed", str(seed), "--out", str(out)) for seed in (0, 1)}
@@ -98,6 +99,7 @@ HOLDER = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_a_live_owner_is_named_and_its_folder_refused(tmp_path, capsys):
     out = tmp_path / "held"
     holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(out)], stdout=subprocess.PIPE,
@@ -120,6 +122,7 @@ def test_a_live_owner_is_named_and_its_folder_refused(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- 2. chunks need identity
+@pytest.mark.slow
 def test_chunks_without_manifest_or_of_another_study_are_never_reused(tmp_path, capsys):
     seed1 = tmp_path / "seed1"
     assert cli.main([*MC, "--seed", "1", "--out", str(seed1)]) == 0
@@ -146,6 +149,7 @@ def test_chunks_without_manifest_or_of_another_study_are_never_reused(tmp_path, 
 
 
 # ---------------------------------------------------------------- 3. commands keep apart
+@pytest.mark.slow
 def test_one_command_never_writes_into_another_commands_folder(tmp_path, capsys):
     rep = tmp_path / "rep"
     with claim_folder(rep, command="reproduce", identity={"seed": 2024}, seed=2024):
@@ -199,6 +203,7 @@ def _files(folder: Path) -> dict[str, bytes]:
             if p.is_file() and p.name != LOCK_NAME}
 
 
+@pytest.mark.slow
 def test_staged_folder_killed_leaves_old_run_finished_replaces_it(tmp_path):
     out = tmp_path / "repro"
     assert _finish(_stage(out, 2024, 0.0))[0] == 0
@@ -242,6 +247,7 @@ def test_reproduce_over_another_seed_never_mixes(tmp_path):
 
 
 # ---------------------------------------------------------------- 5. kill, clean, resume
+@pytest.mark.slow
 def test_killed_run_stale_files_cleaned_lock_taken_over_summary_identical(tmp_path):
     killed, clean = tmp_path / "killed", tmp_path / "clean"
     proc = _flexjoint(*MC, "--out", str(killed))

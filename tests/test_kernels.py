@@ -91,6 +91,7 @@ def test_rhs_matches_numpy_controller_and_plant(name, gravity):
     assert worst < 1e-11
 
 
+@pytest.mark.slow
 def test_rk4_compiled_equals_numpy_rk4_fixed_time():
     """Same grid, same stage times: the whole run agrees to <= 1e-10."""
     ctrl = CONTROLLERS["fixed"]
@@ -107,6 +108,7 @@ def test_rk4_compiled_equals_numpy_rk4_fixed_time():
     np.testing.assert_allclose(b.tau, a.tau, rtol=0, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_rk4_compiled_equals_numpy_rk4_finite_time():
     """Finite-time loop on the same grid: <= 1e-10 up to 3.5 s, e1 <= 1e-10 over the whole run.
 
@@ -143,6 +145,7 @@ def test_rk4_compiled_fourth_order():
     assert 3.3 < order < 4.7, (errs, order)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["dopri-compiled", "dop853-compiled"])
 @pytest.mark.parametrize("dist", [None, Disturbance(step_amplitude=3.0, step_time=1.5,
                                                     sin_amplitudes=[0.5],
