@@ -150,8 +150,10 @@ def _fixed_continuous():
     return _fixed(**_continuous())
 
 
-@pytest.mark.parametrize(("rtol", "atol"), [(1e-6, 1e-9), (1e-9, 1e-12)])
-def test_dop853_compiled_counts_equal_an_independent_step_control(rtol, atol):
+@pytest.mark.parametrize(("rtol", "atol", "x0"), [(1e-6, 1e-9, "rest_at_zero"),
+                                                (1e-9, 1e-12, "rest_at_zero"),
+                                                (1e-9, 1e-12, "on_reference")])
+def test_dop853_compiled_counts_equal_an_independent_step_control(rtol, atol, x0):
     """The compiled DOP853 (Hairer norm) on the paper's fixed-time loop over [0, 0.9] s (no
     break point inside) makes exactly as many right-hand-side evaluations as scipy's DOP853
     with Hairer's PI step control (:class:`_HairerPIDOP853`) on the same closed-loop
@@ -160,7 +162,8 @@ def test_dop853_compiled_counts_equal_an_independent_step_control(rtol, atol):
     step sequence that leaves the count alone still fails.
     Mutations killed: the accepted-step exponent ``err^-0.117`` -> ``err^-0.2`` (count, tight
     tolerance); the rejected-step exponent ``err^-0.125`` -> ``err^-0.2`` (dense output,
-    loose tolerance: one rejection)."""
+    loose tolerance: one rejection); the initial-step exponent ``1/8`` -> ``1/9``
+    (``on_reference``: there the first step is ``(0.01/max(d1, d2))^(1/8)``, not ``100 h0``)."""
     from scipy.integrate import solve_ivp
 
     from flexjoint.simulation.problem import SolverOptions, build_problem
@@ -168,12 +171,12 @@ def test_dop853_compiled_counts_equal_an_independent_step_control(rtol, atol):
     ctrl = _fixed_continuous()
     t_span, dt = (0.0, 0.9), 0.01
     run = simulate(P, ctrl, REF, t_span, dt=dt, solver="dop853-compiled", rtol=rtol,
-                   atol=atol, options={"error_norm": "hairer"})
+                   atol=atol, options={"error_norm": "hairer"}, initial_condition=x0)
     assert run.success
     n_compiled = run.metadata["integrator_stats"]["n_rhs_evaluations"]
 
     opts = SolverOptions.from_mapping(None, dt=dt)
-    problem = build_problem(P, ctrl, REF, t_span, options=opts)
+    problem = build_problem(P, ctrl, REF, t_span, initial_condition=x0, options=opts)
     shape = problem.y0.shape
 
     def fun(t, y5):
