@@ -64,6 +64,7 @@ def test_metric_input_validation():
         M.iae(t[::-1], np.zeros(11))
 
 
+@pytest.mark.slow
 def test_tracking_metrics_of_a_run_is_json_and_consistent():
     ref = HOTP(4.2146e-3, 2.928, math.radians(5.0), math.radians(45.0))
     r = simulate(JointParams.paper(), FiniteTimeNTSMC(), ref, t_span=(0.0, 3.5), dt=1e-3)

@@ -35,6 +35,7 @@ def test_reproduce_uses_the_compiled_backend(quick_runs):
     assert "rk4-zoh-compiled" in data.sources["tracking"]
 
 
+@pytest.mark.slow
 def test_reproduce_tracking_columns_equal_numpy_single_runs(quick_runs):
     """The report's batched compiled runs equal single runs: the compiled kernel alone bit for
     bit (<= 1e-9), and the numpy rk4-zoh to rounding before the finite-time loop chatters.
@@ -63,6 +64,7 @@ def test_reproduce_tracking_columns_equal_numpy_single_runs(quick_runs):
                                        atol=1e-2)
 
 
+@pytest.mark.slow
 def test_reproduce_numpy_path_selectable_and_summary_equal(quick_runs):
     """compiled=False runs the numpy backends; the fixed-time results agree to rounding."""
     cfg, fast = quick_runs

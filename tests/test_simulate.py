@@ -74,6 +74,7 @@ def _independent_reference_solution(ctrl, ref, t_eval, x0):
     return sol.y
 
 
+@pytest.mark.slow
 def test_rk4_matches_scipy_on_fixed_time_loop():
     """RK4 (dt = 1e-4) vs DOP853 (rtol 1e-10): e1(t) agrees to 1e-9 rad over 0-1.5 s."""
     c = _fixed(T_s=1.0)
@@ -85,6 +86,7 @@ def test_rk4_matches_scipy_on_fixed_time_loop():
     assert b.metadata["integrator"] == "scipy" and b.metadata["scipy_method"] == "DOP853"
 
 
+@pytest.mark.slow
 def test_rk4_matches_independent_solver_for_both_controllers():
     t_eval = np.linspace(0.0, 1.0, 11)
     for c in (_fixed(T_s=2.0), FiniteTimeNTSMC()):
@@ -180,6 +182,7 @@ def test_gravity_compensated_reference():
     assert np.mean(r2.x[tail, 0]) == pytest.approx(45 * D2R, abs=5e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("step", "atol"), [(0.0, 1e-8), (5.0, 2e-5)])
 def test_disturbance_enters_the_motor_equation(step, atol):
     """Against scipy: smooth d to 1e-8 rad; a step makes fixed-step RK4 first order in the one
@@ -198,6 +201,7 @@ def test_disturbance_enters_the_motor_equation(step, atol):
     assert a.metadata["disturbance"]["step_amplitude_Nm"] == step
 
 
+@pytest.mark.slow
 def test_band_limited_disturbance_rms_and_seed():
     d1 = Disturbance.band_limited(0.5, 1.0, 5.0, 40, rng=123)
     d2 = Disturbance.band_limited(0.5, 1.0, 5.0, 40, rng=123)

@@ -46,6 +46,7 @@ class _PD(Controller):
                 {"s": e2 + e1})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["rk4", "scipy"])
 def test_single_joint_runaway_is_diverged_with_joint_and_time(solver):
     unstable = _PD(kp=-25.0)
@@ -79,6 +80,7 @@ def test_a_stable_loop_is_not_flagged():
     assert res.metadata["envelope_rad"] == ENVELOPE_RAD
 
 
+@pytest.mark.slow
 def test_batch_flags_per_run():
     res = simulate(P, [_PD(kp=-25.0), _PD()], REF, (0.0, 3.0), solver="rk4", dt=1e-3,
                    on_failure="flag")

@@ -72,6 +72,7 @@ def test_unsupported_plan_takes_the_numpy_path_and_still_runs():
 
 
 # ---------------------------------------------------------------------- executors
+@pytest.mark.slow
 def test_same_numbers_on_every_executor():
     ctrl = {"fixed-time": default_controllers()["fixed-time"]}
     local = run_montecarlo(SMALL, controllers=ctrl, seed=4)
@@ -241,6 +242,7 @@ def test_sweep_rows_equal_track_runs(kind, capsys):
                 assert got == pytest.approx(want, rel=1e-9, abs=1e-15), k
 
 
+@pytest.mark.slow
 def test_sweep_writes_parquet_one_row_per_run_and_figures(tmp_path, capsys):
     pd = pytest.importorskip("pandas")
     out = tmp_path / "sw"

@@ -35,6 +35,7 @@ def _scale(*vals):
 
 
 # ----------------------------------------------------------------- eq. 22 boundary values
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(eps6=eps6_st, t_f=tf_st, eta0=angle_st, etaf=angle_st)
 def test_hotp_boundary_conditions_eq22(eps6, t_f, eta0, etaf):
