@@ -44,6 +44,7 @@ CONTROLLERS = {"fixed": _fixed(), "fixed_literal": _fixed(fe1="literal", T_s=2.0
                "finite": FiniteTimeNTSMC()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))
 @pytest.mark.parametrize("gravity", [False, True])
 def test_rhs_matches_numpy_controller_and_plant(name, gravity):
@@ -313,6 +314,7 @@ def test_simulate_backend_batched_controllers_equal_single(method):
         np.testing.assert_allclose(res[i].u, one.u, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_rk4_zoh_compiled_equals_numpy_rk4_zoh():
     """Sampled controller (zero-order hold): fixed-time loop over the whole run, finite-time
     loop up to 3.5 s (its discrete chattering after ~4 s magnifies rounding differences)."""
@@ -343,6 +345,7 @@ def test_vendored_dop853_tableau_equals_scipys_bit_for_bit():
         scipy_d853.N_STAGES, scipy_d853.N_STAGES_EXTENDED, scipy_d853.INTERPOLATOR_POWER)
 
 
+@pytest.mark.slow
 def test_dop853_error_norm_equals_scipys_on_random_stages():
     """The kernel's DOP853 error norm is scipy's ``DOP853._estimate_error_norm`` (called on the
     same stages, same scale) to rounding: a changed weight (e.g. 0.01 -> 0.1) fails here."""

@@ -16,6 +16,7 @@ def _hist(values, bins=30):
     return {"edges": e.tolist(), "counts": c.tolist()}
 
 
+@pytest.mark.slow
 def test_figure_panels_constant_panels_and_distinct_ticks(tmp_path):
     """One row per controller, one panel per metric; an all-equal metric is one bar with its
     value written; tick labels of a narrow range get the digits that tell them apart; the

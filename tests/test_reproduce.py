@@ -19,6 +19,8 @@ from flexjoint.experiments import reproduction as rp
 from flexjoint.presentation.plotting.paper import FIGURE_FUNCTIONS, figure_bytes, make_figure
 from flexjoint.presentation.report import errata_markdown, markdown_to_html
 
+pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
+
 VERDICTS = {"reproduced", "differs", "cannot be checked"}
 
 
