@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from flexjoint.presentation.plotting.beyond import montecarlo_figure, save_figure
 
