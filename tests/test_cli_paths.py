@@ -85,6 +85,7 @@ def _rows(out_dir: Path):
     return pd.read_parquet(out_dir / "runs.parquet")
 
 
+@pytest.mark.slow
 def test_sweep_config_of_a_track_sweep(run_cli, tmp_path):
     """``sweep --config FILE`` reads a ``track`` config as the base of every run: the rows
     equal ``track --config FILE`` with the swept option on its command line."""

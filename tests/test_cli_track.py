@@ -100,6 +100,7 @@ def test_plot_and_save_files(capsys, tmp_path):
     assert M.convergence_time(res.t, res.e1) == pytest.approx(data["convergence_time_s"], abs=0)
 
 
+@pytest.mark.slow
 def test_config_file_sets_defaults_and_cli_wins(capsys, tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('command = "track"\n[trajectory]\neta0_deg = 15.0\n[controller]\n'

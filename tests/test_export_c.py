@@ -190,6 +190,7 @@ def _rel(c, p, floor):
     return np.abs(c - p) / np.maximum(np.abs(p), floor)
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("name", list(CASES))
 def test_c_law_equals_python_law_on_random_states(compiled, name):
@@ -379,6 +380,7 @@ class _CInTheLoop(Controller):
         return o.u[0], np.zeros(0), {"s": o.s[0]}
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("name", ["fixed-time", "finite-time", "pd-feedforward"])
 def test_closed_loop_with_the_c_law_equals_python_sampled_loop(compiled, name):
@@ -406,6 +408,7 @@ def _parse(stdout: str) -> dict:
     return out
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("controller", ["fixed-time", "finite-time", "pd-feedforward"])
 def test_example_main_c_matches_python_sampled_simulation(tmp_path, run_cli, controller):

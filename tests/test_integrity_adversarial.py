@@ -140,6 +140,7 @@ SWEEP = ["sweep", "--grid", "plant.K=100:140:6", "--set", "simulation.dt=2e-3",
          "--set", "simulation.duration=3.5", "--chunk-size", "2", "--quiet"]
 
 
+@pytest.mark.slow
 def test_copied_chunk_is_recomputed_no_row_duplicated_or_lost(tmp_path, capsys):
     pd = pytest.importorskip("pandas")
     out = tmp_path / "sw"

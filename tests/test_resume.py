@@ -76,6 +76,7 @@ def _kill_when_exists(proc, path, *, timeout_s, poll_s):
             proc.wait()
         proc.stderr.close()
 
+@pytest.mark.slow
 def test_killed_run_resumes_to_bit_identical_table(tmp_path):
     script = tmp_path / "study.py"
     script.write_text(SCRIPT, encoding="utf-8")
@@ -243,6 +244,7 @@ def test_load_chunks_errors(tmp_path):
 
 
 # ---------------------------------------------------------------- the real CLI
+@pytest.mark.slow
 def test_montecarlo_cli_killed_and_resumed(tmp_path, capsys):
     """``flexjoint montecarlo --out DIR`` killed mid-way, then ``--resume``: same result."""
     import flexjoint.cli as cli
@@ -280,6 +282,7 @@ def test_montecarlo_cli_killed_and_resumed(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- property: any interruption
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(1, 20), st.integers(1, 6), st.integers(0, 2**31), st.data())
 def test_any_interruption_point_resumes_identically(n, chunk, seed, data):

@@ -87,6 +87,7 @@ def test_mismatched_batch_equals_compiled_batch_runner(make_ctrl, method):
     np.testing.assert_array_equal(one.disturbance, DISTS[1](r.t))
 
 
+@pytest.mark.slow
 def test_mismatched_loop_matches_independent_scipy_solution():
     """Fixed-time NTSMC: RK4 at dt = 1e-3 against DOP853 rtol 1e-11 on the independently
     written mismatched loop. Measured: |Δη| 8e-8 rad, |Δη̇| 3e-7, |Δϑ| 1.5e-7 rad, |Δϑ̇| 8e-6

@@ -35,6 +35,7 @@ def comb_rows():
     return comb, direct
 
 
+@pytest.mark.slow
 def test_comb_disturbance_equals_the_direct_sum(comb_rows):
     """Horner in e^{iΔω t} (two chains) vs 17 direct sines (closed_loop.disturbance_eval)
     over the study's span: below 1e-13 N·m (the direct sum rounds |ω t| ~ 750 rad itself)."""
@@ -58,6 +59,7 @@ def test_comb_disturbance_equals_the_direct_sum(comb_rows):
     assert worst < 1e-13, worst
 
 
+@pytest.mark.slow
 def test_comb_handles_odd_even_and_tiny_component_counts():
     """m = 0..5 noise components: same as the direct sum (both Horner chains, empty ones)."""
     from numba import njit
