@@ -203,8 +203,8 @@ def test_c_law_equals_python_law_on_random_states(compiled, name):
     x = np.stack([theta - defl, qd, theta, thetad], axis=-1)
     zz = z[:, None] if ctrl.n_states else None
     if isinstance(ctrl, MotorPDFeedforward):   # the feed-forward torque depends on t
-        py = [ctrl.evaluate_state(t[i], x[i], r[:, i, None], model=model) for i in range(N_RANDOM)]
-        pu = np.array([o.u[0] for o in py])
+        o = ctrl.evaluate_state(t, x, r[..., None], model=model)   # one call, t per state
+        pu = o.u[:, 0]
         ps = np.zeros(N_RANDOM)
         pzd = np.zeros(N_RANDOM)
     else:
@@ -233,14 +233,22 @@ def test_c_law_equals_python_law_on_random_states(compiled, name):
 
 
 @needs_cc
-def test_random_state_check_can_fail(compiled, tmp_path):
+@pytest.mark.parametrize("name", ["fixed-time", "pd-feedforward"])
+def test_random_state_check_can_fail(compiled, tmp_path, name):
     """The comparison sees a perturbed gain (a law that is not the Python one fails)."""
-    lib, law, ctrl, ref, model, ff = compiled("fixed-time")
-    other = export_c(_fixed_time(alpha_s=0.1 * (1 + 1e-9)), ref, model, sample_time=T)
+    lib, law, ctrl, ref, model, ff = compiled(name)
+    if name == "fixed-time":
+        other = export_c(_fixed_time(alpha_s=0.1 * (1 + 1e-9)), ref, model, sample_time=T)
+    else:
+        c2 = MotorPDFeedforward.for_arm(model, ref, stiffness_ratio=10.0 * (1 + 1e-9))
+        other = export_c(c2, ref, model, sample_time=T)
     lib2 = CLib(_build(other, tmp_path / "other"))
     x = np.array([0.01, 0.0, 0.02, 0.3])
     a, b = lib.evaluate(1.0, x).u[0], lib2.evaluate(1.0, x).u[0]
     assert a != b and abs(a - b) / abs(a) > RTOL
+    py = ctrl.evaluate_state(1.0, x, _python_reference(ref, model, ff, np.array(1.0)),
+                             model=model)
+    assert a == pytest.approx(float(np.squeeze(py.u)), rel=RTOL, abs=0.0)
 
 
 @needs_cc
@@ -310,14 +318,21 @@ class _PDShapes(MotorPDFeedforward):
         return ff[..., None, :] if np.ndim(t) > 0 else ff
 
 
+def _with_period(ctrl, period):
+    """The controller sampled at ``period`` (``with_sample_time`` where controllers carry their
+    sample time; before that the sampled backend's ``dt`` is the period)."""
+    return ctrl.with_sample_time(period) if hasattr(ctrl, "with_sample_time") else ctrl
+
+
 def _python_sampled(model, ctrl, ref, **kw):
     """The Python sampled loop (rk4-zoh). pd-feedforward on the one-joint arm runs as a batch
     of one run with :class:`_PDShapes`: the numpy backend's one-run scalar path gives the
     law's (1,)-shaped output an extra axis and the post-run evaluation broadcasts its
     ``(N, n)`` feed-forward against ``(N, 1, n)`` errors (shape bugs outside this module).""" 
+    ctrl = _with_period(ctrl, kw["dt"])
     if isinstance(ctrl, MotorPDFeedforward):
-        ctrl = _PDShapes(kp=ctrl.kp, kd=ctrl.kd, motor_inertia=ctrl.motor_inertia,
-                         reference=ctrl.reference)
+        ctrl = _with_period(_PDShapes(kp=ctrl.kp, kd=ctrl.kd, motor_inertia=ctrl.motor_inertia,
+                                      reference=ctrl.reference), kw["dt"])
         return simulate(model, ctrl, _sim_reference(ref), x0=np.zeros((1, 4)), **kw)[0]
     return simulate(model, ctrl, _sim_reference(ref), **kw)
 
@@ -348,8 +363,9 @@ class _CInTheLoop(Controller):
     n_states = 0
     name = "c-law"
 
-    def __init__(self, lib, K, J_m):
+    def __init__(self, lib, K, J_m, sample_time):
         self.lib, self.K, self.J_m = lib, K, J_m
+        self.sample_time = sample_time
         self.st = lib.new_state()
         self.u, self.s = [], []
 
@@ -382,7 +398,8 @@ class _CInTheLoop(Controller):
 
 @pytest.mark.slow
 @needs_cc
-@pytest.mark.parametrize("name", ["fixed-time", "finite-time", "pd-feedforward"])
+@pytest.mark.parametrize("name", ["fixed-time", "finite-time",
+                                  pytest.param("pd-feedforward", marks=pytest.mark.slow)])
 def test_closed_loop_with_the_c_law_equals_python_sampled_loop(compiled, name):
     lib, law, ctrl, ref, model, ff = compiled(name)
     K, Jm = P.K, P.J_m
@@ -390,7 +407,7 @@ def test_closed_loop_with_the_c_law_equals_python_sampled_loop(compiled, name):
     if ff != "none":
         kw["feedforward"] = ff
     py = _python_sampled(model, ctrl, ref, **kw)
-    cl = simulate(model, _CInTheLoop(lib, K, Jm), _sim_reference(ref), **kw)
+    cl = simulate(model, _CInTheLoop(lib, K, Jm, T), _sim_reference(ref), **kw)
     tf = ref.t_f
     mp, mc = _metrics(py, tf), _metrics(cl, tf)
     print(f"{name}: python {mp}\n      C {mc}")
@@ -410,11 +427,14 @@ def _parse(stdout: str) -> dict:
 
 @pytest.mark.slow
 @needs_cc
-@pytest.mark.parametrize("controller", ["fixed-time", "finite-time", "pd-feedforward"])
-def test_example_main_c_matches_python_sampled_simulation(tmp_path, run_cli, controller):
+@pytest.mark.parametrize("controller, period", [
+    ("fixed-time", T), ("finite-time", T), ("finite-time", 1e-3),
+    pytest.param("pd-feedforward", T, marks=pytest.mark.slow)])
+def test_example_main_c_matches_python_sampled_simulation(tmp_path, run_cli, controller,
+                                                          period):
     law_dir = tmp_path / "law"
     rc, out, err = run_cli("export-c", "--controller", controller, "--out", str(law_dir),
-                           "--no-benchmark")
+                           "--no-benchmark", "--sample-time", str(period))
     assert rc == 0, err
     try:
         exe = compile_c([ROOT / "examples" / "digital" / "main.c", law_dir / "fj_law.c"],
@@ -427,7 +447,7 @@ def test_example_main_c_matches_python_sampled_simulation(tmp_path, run_cli, con
     ctrl, ref, model, ff = {"fixed-time": CASES["fixed-time"],
                             "finite-time": CASES["finite-time"],
                             "pd-feedforward": CASES["pd-feedforward"]}[controller]()
-    res = _python_sampled(model, ctrl, ref, t_span=(0.0, 6.0), dt=T, solver="rk4-zoh",
+    res = _python_sampled(model, ctrl, ref, t_span=(0.0, 6.0), dt=period, solver="rk4-zoh",
                           save_every=1)
     mp = _metrics(res, ref.t_f)
     mc = {k: None if got[k] is None else float(got[k]) for k in mp}
@@ -518,7 +538,7 @@ def test_export_into_non_writable_folder(tmp_path, run_cli):
     (["--controller", "finite-time", "--alpha", "0.5"], "--alpha is a fixed-time option"),
     (["--controller", "pd-feedforward", "--zeta", "0"], "zeta"),
     (["--sample-time", "3"], "not shorter than the move"),
-    (["--sample-time=-1e-3"], "sample_time must be > 0"),
+    (["--sample-time=-1e-3"], "sample_time must be"),
     (["--prefix", "9x"], "prefix must be a C identifier"),
 ])
 def test_cli_bad_input_is_one_line_exit_2(tmp_path, run_cli, argv, text):
@@ -530,11 +550,26 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, run_cli, argv, text):
 
 
 def test_library_bad_input():
-    with pytest.raises(InvalidParameterError, match="sample_time is required"):
-        export_c(FiniteTimeNTSMC(), PLAN, P)
+    with pytest.raises(InvalidParameterError, match="sample_time must be > 0"):
+        export_c(FiniteTimeNTSMC(), PLAN, P, sample_time=0.0)
+    with pytest.raises(InvalidParameterError, match="prefix must be a C identifier"):
+        export_c(FiniteTimeNTSMC(), PLAN, P, sample_time=T, prefix="_x")
     with pytest.raises(InvalidParameterError, match="feedforward must be one of"):
         export_c(FiniteTimeNTSMC(), PLAN, P, sample_time=T, feedforward="measured")
     with pytest.raises(InvalidParameterError, match="single joint"):
         export_c(FiniteTimeNTSMC(), PLAN, ElasticJointArm.from_robot("planar2"), sample_time=T)
     with pytest.raises(InvalidParameterError, match="controller must be one of"):
         export_c(object(), PLAN, P, sample_time=T)
+
+
+def test_sample_period_comes_from_the_controller_when_it_has_one():
+    ctrl = FiniteTimeNTSMC()
+    object.__setattr__(ctrl, "sample_time", 1e-3)   # the attribute sampled controllers carry
+    law = export_c(ctrl, PLAN, P)
+    assert (law.sample_time, law.sample_time_source) == (1e-3, "controller.sample_time")
+    assert "#define FJ_SAMPLE_TIME 0.001 " in law.header
+    law = export_c(ctrl, PLAN, P, sample_time=2e-4)     # an explicit period wins
+    assert (law.sample_time, law.sample_time_source) == (2e-4, "explicit")
+    object.__setattr__(ctrl, "sample_time", 0.0)    # continuous: the period must be given
+    with pytest.raises(InvalidParameterError, match="sample_time is required"):
+        export_c(ctrl, PLAN, P)

@@ -22,6 +22,7 @@ import json
 import os
 import shutil
 import socket
+import stat
 import tempfile
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -34,7 +35,8 @@ __all__ = [
     "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "json_default",
     "FolderConflictError", "FolderInUseError", "FolderClaim", "claim_folder", "staged_folder",
     "identity_hash",
-    "clean_stale_temporaries", "read_folder_manifest", "refuse_foreign_folder",
+    "clean_stale_temporaries", "read_folder_manifest", "refuse_foreign_folder", "read_toml",
+    "captured_native_stderr",
     "MANIFEST_NAME", "LOCK_NAME",
 ]
 
@@ -101,6 +103,72 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
     return atomic_write_text(
         path, json.dumps(obj, indent=2, sort_keys=True, default=json_default) + "\n"
     )
+
+
+def read_toml(path: str | os.PathLike, what: str = "config file") -> dict[str, Any]:
+    """Read a TOML file given by the user: the one reader of every ``--config``.
+
+    Every way the file can be bad -- missing, a folder, unreadable, not UTF-8, not TOML,
+    nested so deep that the parser recurses out (``[[[[...]]]]``), a number Python cannot
+    hold -- is an :class:`InvalidParameterError` (exit 2) of one line naming the file.
+    """
+    import tomllib
+
+    p = Path(path)
+    if str(path).strip() == "":
+        raise InvalidParameterError(f"{what} needs a file name, got ''; pass a .toml file")
+    name = f"{what} {str(p)!r}"
+    try:
+        mode = p.stat().st_mode
+    except OSError:
+        mode = None         # missing or unreadable: the open below names it
+    if mode is not None and not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        # a FIFO or a device would block or never end: refuse before opening it
+        raise InvalidParameterError(f"{name} is not a regular file; pass a .toml file")
+    try:
+        with p.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise InvalidParameterError(f"{name} not found; pass an existing .toml file") from None
+    except IsADirectoryError:
+        raise InvalidParameterError(f"{name} is a directory; pass a .toml file") from None
+    except tomllib.TOMLDecodeError as exc:
+        msg = " ".join(str(exc).split())
+        raise InvalidParameterError(f"{name} is not valid TOML: {msg}") from None
+    except RecursionError:
+        raise InvalidParameterError(
+            f"{name} nests arrays or tables too deeply to be read; flatten it (a flexjoint "
+            "config is at most two levels deep)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, "strerror", None) or " ".join(str(exc).split())
+        raise InvalidParameterError(f"{name} cannot be read ({reason})") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise InvalidParameterError(
+            f"{name} holds a value Python cannot read ({' '.join(str(exc).split())[:120]}); "
+            "use a number of sensible size") from None
+
+
+@contextlib.contextmanager
+def captured_native_stderr() -> Iterator[list[str]]:
+    """Collect what native code (a C++ parser) writes to file descriptor 2 instead of
+    letting it spill onto the user's terminal; yields a list that receives the lines when
+    the block ends (also on an exception), for the caller's one-line error."""
+    import sys
+
+    lines: list[str] = []
+    with contextlib.suppress(Exception):
+        sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(ln.strip() for ln in tmp.read().decode("utf-8", "replace")
+                         .splitlines() if ln.strip())
 
 
 # ------------------------------------------------------------------------- owned folders

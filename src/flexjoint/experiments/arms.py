@@ -75,6 +75,7 @@ def arm_track_metrics(t, y, aux, n: int, goal, t_f: float, *, tol: float = 1e-3,
 def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
     """Run the planar2 cases; returns ``{"config", "cases": [...], "series": {...}}``."""
     from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.control.fixed_time import ARM_XI
     from flexjoint.control.pd_gravity import PDGravity
     from flexjoint.models.arm import ElasticJointArm
     from flexjoint.simulation import simulate
@@ -91,7 +92,7 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
     t_out = np.linspace(0.0, cfg.duration, cfg.n_out)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        controllers = {"fixed-time": FixedTimeNTSMC(), "finite-time": FiniteTimeNTSMC(),
+        controllers = {"fixed-time": FixedTimeNTSMC(xi=ARM_XI), "finite-time": FiniteTimeNTSMC(),
                        "pd-gravity": PDGravity.for_arm(arm, goal)}
     cases = []
     series = {}
@@ -106,10 +107,12 @@ def arm_study(config: ArmStudyConfig | None = None) -> dict[str, Any]:
                 else:
                     lim = None
                     plant = arm
-                # simulate picks the compiled arm backends: adaptive DOP853 for the
-                # Lipschitz laws, fixed-step RK4 for the finite-time NTSMC (non-Lipschitz)
+                # simulate runs the 2 kHz digital controller on the compiled arm RK4
+                # (zero-order hold between samples)
                 ref = (ArmMotorReference(arm, plan, "exact") if mode == "exact" else plan)
-                dt = 1e-4 if ctrl_name == "finite-time" else 1e-3
+                # the integration step: the 2 kHz controller's sample time (5e-4 s), or its
+                # fifth for the finite-time law; the output grid is computed from it
+                dt = 1e-4 if ctrl_name == "finite-time" else 5e-4
                 res = simulate(plant, ctrl, ref, t_span=(0.0, cfg.duration), model=arm,
                                   x0=x0, feedforward="none" if mode == "exact" else mode,
                                   dt=dt, rtol=1e-9, atol=1e-9,

@@ -645,12 +645,15 @@ class URDFLinks:
     def _build(self) -> None:
         pin = require_pinocchio()
         text, names = load_urdf_text(self.path)
+        from flexjoint._io import captured_native_stderr
+
         try:
-            with _quiet_stderr():   # urdfdom prints its complaints to fd 2
+            with captured_native_stderr() as native:   # urdfdom prints its errors to fd 2
                 model = pin.buildModelFromXML(text)
         except (RuntimeError, ValueError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise _urdf_error(self.path, f"pinocchio could not build it: {first}") from None
+            why = next((ln.removeprefix("Error:").strip() for ln in native), "")
+            raise _urdf_error(self.path, f"pinocchio could not build it: {exc}"
+                              + (f" (urdfdom: {why})" if why else "")) from None
         if model.nq != model.nv:
             raise _urdf_error(self.path, f"nq = {model.nq} != nv = {model.nv}; only 1-DoF joints "
                                          "are supported")
