@@ -35,6 +35,7 @@ CLI_PATHS = {
     ("arm", "info"): "test_cli_arm.py::test_arm_info_planar2_json",
     ("arm", "track"): "test_cli_arm.py::test_arm_track_planar2_json_keys_and_numbers",
     ("arm", "compare"): "test_arm_planners.py::test_cli_arm_compare_json_keys",
+    ("arm", "gains"): "test_arm_gains.py::test_cli_arm_gains_json",
     ("export-c",): "test_export_c.py::test_cli_writes_files_and_reports_timing",
     ("app",): "test_app_browser.py::server",
 }
