@@ -174,3 +174,18 @@ def test_optimize_hotp_validates(kwargs, match):
         optimize_hotp(**kwargs)
     with pytest.raises(InvalidTypeError, match="JointParams"):
         optimize_hotp(params={"K": 1})
+
+
+@pytest.mark.parametrize("n", [2**40, 10**30])
+def test_library_pso_refuses_an_impossible_swarm_before_allocating(n):
+    """2^40 or 10^30 particles: one InvalidParameterError naming n_particles and the memory,
+    not a MemoryError/OverflowError from numpy."""
+    calls = []
+
+    def objective(x):
+        calls.append(x.shape)
+        return np.zeros(x.shape[0])
+
+    with pytest.raises(InvalidParameterError, match=r"n_particles=\d+.*GiB.*fewer particles"):
+        pso(objective, [(0.0, 1.0), (0.0, 1.0)], n_particles=n, iterations=2, rng=0)
+    assert calls == []          # refused before the objective ever ran

@@ -20,6 +20,7 @@ position is therefore inside the bounds.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -126,6 +127,30 @@ def _bounds_array(bounds) -> np.ndarray:
     return np.array([check_bounds(f"bounds[{i}]", b) for i, b in enumerate(rows)], dtype=float)
 
 
+def _physical_memory() -> int | None:
+    """This machine's RAM in bytes (None where the OS does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _check_swarm_memory(n: int, iters: int, d: int, record_positions: bool) -> None:
+    """Refuse, before allocating, a swarm whose arrays would not fit in half the RAM.
+
+    The swarm holds about ``(6 d + 4) n`` float64 values (positions, velocities, personal
+    bests, random draws, costs), plus ``(iters + 1) n d`` with ``record_positions``."""
+    need = 8.0 * ((6 * d + 4) * float(n) + (float(iters + 1) * n * d if record_positions
+                                             else 0.0))
+    ram = _physical_memory()
+    if ram is not None and need > ram / 2:
+        raise InvalidParameterError(
+            f"a swarm of n_particles={n} ({d} dimensions, iterations={iters}"
+            f"{', record_positions' if record_positions else ''}) needs about "
+            f"{need / 2**30:.3g} GiB, more than half of this machine's {ram / 2**30:.3g} GiB; "
+            "use fewer particles (the paper uses 50)")
+
+
 def pso(
     objective: Callable[[np.ndarray], np.ndarray],
     bounds,
@@ -180,8 +205,9 @@ def pso(
     c2 = check_in_range("c2", c2, 0.0, None, lo_open=False)
     vfrac = check_in_range("v_max_fraction", v_max_fraction, 0.0, 1.0, hi_open=False)
     check_positive("v_max_fraction", vfrac)
-    gen, seed = resolve_rng(rng)
     d = b.shape[0]
+    _check_swarm_memory(n, iters, d, record_positions)
+    gen, seed = resolve_rng(rng)
     lo, hi = b[:, 0], b[:, 1]
     span = hi - lo
     vmax = vfrac * span
