@@ -23,6 +23,8 @@ from flexjoint.studies.montecarlo import (  # noqa: E402
     run_montecarlo,
 )
 
+pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
+
 CFG = MonteCarloConfig(n_samples=24, chunk_size=3, dt=4e-3, t_end=4.0)
 CTRL = {"fixed-time": default_controllers()["fixed-time"]}
 
@@ -103,7 +105,7 @@ def test_cli_dask_workers_prints_the_local_result(capsys):
 @pytest.mark.parametrize(("argv", "needle"), [
     (["--executor", "dask", "--workers", "2", "--scheduler", "tcp://x:1"], "not both"),
     (["--executor", "dask", "--workers", "0"], "--workers"),
-    (["--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"], "cannot connect"),
+    (["--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"], "connection refused"),
 ])
 def test_dask_option_errors(argv, needle, capsys):
     import dask

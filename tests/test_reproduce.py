@@ -101,12 +101,12 @@ def test_report_is_self_contained(out, data):
     assert "<script" not in page.lower() and "<link" not in page.lower()
     # claims table with every claim and verdict, and the errata below it
     for c in data.claims:
-        assert f"<td>{c.id}</td>" in page
+        assert f'<td class="cid" data-label="id">{c.id}</td>' in page
     assert page.index("Claims: paper vs flexjoint") < page.index("Paper errata")
     first_heading = next(line for line in errata_markdown().splitlines()
                          if line.startswith("#"))
     assert first_heading.lstrip("# ").split(":")[0] in page
-    for word in ("Configuration", "seed", "numpy", "total wall time"):
+    for word in ("Configuration", "seed", "numpy", "run time of flexjoint reproduce"):
         assert word in page
 
 
@@ -123,7 +123,7 @@ def test_figure_panel_count(data, key):
 def test_tracking_panels_are_the_papers(data):
     fig = make_figure(data.figures["fig11_track_eta15_ts1"])
     labels = [ax.get_ylabel() for ax in fig.axes]
-    for word in ("motor angle", "E = η − ϑ", "e1", "e2", "control input", "sliding"):
+    for word in ("motor angle", "E = η − ϑ", "$e_{1}$", "$e_{2}$", "control input", "sliding"):
         assert any(word in lab for lab in labels), word
     assert all("deg" in lab for lab in labels[:4])  # angles in degrees
     # reference and both controllers in the motor-angle panel
@@ -261,11 +261,17 @@ def test_markdown_escapes_html_and_keeps_links_as_text():
     assert re.match(r"<h2 id=\"t\">T</h2>", page)
 
 
-def test_markdown_math_becomes_mathml():
+def test_markdown_math_becomes_inline_svg():
+    """Math in one way (issue 24): $...$, $$...$$ and the prose's notation (T_s, x^{..})
+    all become inline SVG drawn by matplotlib's mathtext; no MathML."""
     page = markdown_to_html("Inline $c = \\pi/(2(T_s - T_e)\\alpha)$ and\n\n$$\nA^2 = x\n$$\n"
-                            "and V^{(2−μ)/2} in text.")
-    assert page.count("<math") == 2 and "$" not in page
-    assert "V<sup>(2−μ)/2</sup>" in page
+                            "and V^{(2−μ)/2} in text, T_s = 1 s, time_bounds.")
+    assert "<math" not in page and "$" not in page
+    labels = re.findall(r'aria-label="([^"]*)"', page)
+    assert labels[:2] == ["c = \\pi/(2(T_s - T_e)\\alpha)", "A^2 = x"]
+    assert "V^{(2-\\mu )/2}" in labels and "T_{s}" in labels
+    assert "time_bounds" in page and "T_s" not in re.sub(r'aria-label="[^"]*"', "", page)
+    assert page.count('<path d="M') >= 4   # each formula drawn as an outline
 
 
 def test_config_validation():
@@ -464,3 +470,73 @@ def test_reproduce_replays_from_its_resolved_config(out, tmp_path):
     assert b.pop("config_file") == str(out / "resolved_config.toml")
     a.pop("config_file")
     assert a == b
+
+
+def _text_boxes(texts, renderer):
+    return [(t.get_text(), t.get_window_extent(renderer)) for t in texts
+            if t.get_visible() and t.get_text().strip()]
+
+
+def _overlapping(boxes):
+    out = []
+    for i, (ta, a) in enumerate(boxes):
+        for tb, b in boxes[i + 1:]:
+            if a.overlaps(b) and a.intersection(a, b).width > 0.5 and \
+                    a.intersection(a, b).height > 0.5:
+                out.append((ta, tb))
+    return out
+
+
+@pytest.mark.parametrize("key", list(rp.FIGURE_KEYS))
+def test_figure_tick_labels_do_not_overlap_and_no_duplicate_title(data, key):
+    """Issue 24: Fig. 8(b)'s symlog labels 10⁻², 0, −10⁻² overlapped; every figure's title
+    was drawn twice in the report (the page's heading and the figure's suptitle)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = make_figure(data.figures[key])
+    FigureCanvasAgg(fig).draw()
+    renderer = fig.canvas.get_renderer()
+    assert fig._suptitle is None or not fig._suptitle.get_text(), key
+    assert fig.get_label(), "the title is kept as the figure's label (file metadata)"
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            boxes = _text_boxes(axis.get_ticklabels(), renderer)
+            assert not _overlapping(boxes), (key, _overlapping(boxes))
+        ylab = ax.get_ylabel()
+        assert not re.match(r"\([a-f]\) ", ylab), f"{key}: y label repeats the panel letter"
+
+
+@pytest.mark.parametrize("key", [k for k in rp.FIGURE_KEYS if "track" in k])
+def test_tracking_insets_stay_inside_their_panel(data, key):
+    """Issue 24: the raw-signal insets of panels (d)/(e) had a title drawn over the data and
+    connector lines crossing into the neighbouring panel; panel (e)'s second axis ran
+    downwards (u = −τ/J_m)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.patches import ConnectionPatch
+
+    fig = make_figure(data.figures[key])
+    FigureCanvasAgg(fig).draw()
+    r = fig.canvas.get_renderer()
+    assert not fig.findobj(ConnectionPatch)
+    n_insets = 0
+    for ax in fig.axes:
+        box = ax.get_window_extent(r)
+        for child in ax.child_axes:
+            n_insets += 1
+            cb = child.get_window_extent(r)
+            assert box.x0 - 1 <= cb.x0 and cb.x1 <= box.x1 + 1, key
+            assert box.y0 - 1 <= cb.y0 and cb.y1 <= box.y1 + 1, key
+            assert not child.get_title(), "the inset's label sits inside it"
+            lo, hi = child.get_ylim()
+            assert lo < hi
+        lo, hi = ax.get_ylim()
+        assert lo < hi, f"{key}: an axis runs downwards"
+    assert n_insets >= 1, "the finite-time chattering has a raw-signal inset"
+    # panel (e) is scaled to its data: the curves use most of its height
+    e = fig.axes[4]
+    ys = np.concatenate([np.asarray(ln.get_ydata(), float) for ln in e.lines])
+    lo, hi = e.get_ylim()
+    for coll in e.collections:
+        for path in coll.get_paths():
+            ys = np.concatenate([ys, path.vertices[:, 1]])
+    assert (np.nanmax(ys) - np.nanmin(ys)) / (hi - lo) > 0.7, key

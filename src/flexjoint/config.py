@@ -32,7 +32,6 @@ import hashlib
 import json
 import math
 import os
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -281,6 +280,10 @@ SCHEMA: dict[str, dict[str, ConfigField]] = {
     "controller": {
         "kind": F("fixed-time", _choice(CONTROLLER_KINDS),
                   "fixed-time (eq. 54) or finite-time (eq. 59)", flag="--controller"),
+        "sample_time": F(5e-4, _limited(0.0, 1.0, "s"),
+                         "sample time of the digital controller (zero-order hold; 0 = the "
+                         "continuous idealisation; default 5e-4 s = 2 kHz)", "s",
+                         "--sample-time"),
         "alpha": F(0.6, _open_unit, "fixed-time exponent α, 0 < α < 1 (eq. 49)",
                    flag="--alpha"),
         "xi": F(0.55, _limited(1e-6, 1e3, lo_open=False),
@@ -313,9 +316,10 @@ SCHEMA: dict[str, dict[str, ConfigField]] = {
                 "fixed integration step (the report's 5e-4 s), 0 < dt < duration", "s", "--dt"),
         "duration": F(6.0, _positive("s"), "simulated time span (the report's 6 s)", "s",
                       "--duration"),
-        "method": F("rk4-zoh-compiled", _choice(SIMULATION_METHODS),
-                    "integrator backend of flexjoint.simulate (the default is the report's "
-                    "sampled-control RK4): " + ", ".join(SIMULATION_METHODS), flag="--method"),
+        "method": F("auto", _choice(SIMULATION_METHODS),
+                    "integrator backend of flexjoint.simulate (auto: the sampled loop on the "
+                    "compiled RK4 with zero-order hold, or the continuous policy with "
+                    "--sample-time 0): " + ", ".join(SIMULATION_METHODS), flag="--method"),
         "x0": F("rest_at_zero", _choice(X0_READINGS),
                 "initial state: rest_at_zero (plant at rest at 0 rad, e1(0) = η0: the "
                 "paper's section 4.2 reading) or on_reference (e1(0) = 0)", flag="--x0"),
@@ -647,18 +651,9 @@ def load_config(path: str | os.PathLike, command: str) -> dict:
             f"config file {str(p)!r} {what}; pass an existing .toml file "
             f"('flexjoint {command} --help' names each option's TOML key; docs/config.md)"
         )
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        msg = str(exc).replace("\n", " ").splitlines()[0]
-        raise InvalidParameterError(f"config file {str(p)!r} is not valid TOML: {msg}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidParameterError(f"config file {str(p)!r} cannot be read: {exc}") from None
-    except ValueError as exc:  # e.g. an integer of more than 4300 digits
-        raise InvalidParameterError(
-            f"config file {str(p)!r} holds a value Python cannot read: "
-            f"{str(exc).splitlines()[0]}; use a number of sensible size") from None
+    from flexjoint._io import read_toml
+
+    data = read_toml(p, "config file")   # every unreadable file: one line, exit 2
     return parse_config(data, command, source=f"config file {str(p)!r}")
 
 

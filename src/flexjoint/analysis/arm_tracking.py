@@ -43,7 +43,7 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
               feedforward: str = "exact", controller: str = "pd-feedforward",
               duration: float | None = None, x0: str = "on_reference",
               dt: float | None = None, tol: float = 1e-3,
-              model=None) -> tuple[Any, dict[str, Any]]:
+              model=None, sample_time: float = 5e-4) -> tuple[Any, dict[str, Any]]:
     """Simulate ``arm`` tracking a rest-to-rest move; returns ``(result, metrics)``.
 
     Parameters
@@ -60,7 +60,7 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
         Motor reference: ``q_d + K⁻¹(M q̈_d + c + g)`` (needs zero joint damping), ``q_d +
         K⁻¹ g(q_d)``, or ``q_d``.
     controller : {"fixed-time", "finite-time", "pd-gravity", "pd-feedforward"}
-        Per-joint law (fixed-time NTSMC with ξ = 0.35, finite-time NTSMC, PD + gravity
+        Per-joint law (fixed-time NTSMC with ξ = ``ARM_XI`` = 0.35, finite-time NTSMC, PD + gravity
         compensation at the goal, collocated motor PD + the reference's nominal feed-forward
         torque :class:`~flexjoint.control.pd_feedforward.MotorPDFeedforward`).
     duration : float, optional
@@ -74,17 +74,26 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
     model : ElasticJointArm, optional
         What the controller (and the exact feed-forward) believes; default: ``arm`` itself.
         Its torque limit is ignored (the law is not saturation-aware).
+    sample_time : float
+        Sample time of the digital controller [s] (zero-order hold; default 5e-4 s = 2 kHz;
+        0 = the continuous loop).
 
     Returns
     -------
     result : SimulationResult
     metrics : dict
         ``convergence_time_s`` (per joint, None if never), ``residual_vibration_rad``,
-        ``peak_motor_torque_Nm`` (per joint), ``saturated``, ``solver``, ``success``.
+        ``peak_motor_torque_Nm`` (per joint, up to a runaway), ``saturated``, ``solver``,
+        ``success``, ``status`` ("success", "diverged", ...), ``diverged``, ``message`` (names
+        the joint, time and bound of a runaway) and ``fallback`` (None, or the integrator
+        fallback of ``solver="auto"``). A run that did not succeed has no residual
+        (``residual_vibration_rad`` None) and no convergence times.
     """
-    import flexjoint as fj
     from flexjoint.analysis.metrics import convergence_time
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
     from flexjoint.control.pd_gravity import PDGravity
+    from flexjoint.simulation import simulate
+    from flexjoint.simulation.result import Status
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import joint_plan
 
@@ -124,36 +133,50 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
         if controller == "fixed-time":
-            ctrl = fj.FixedTimeNTSMC(xi=0.35)
+            from flexjoint.control.fixed_time import ARM_XI
+
+            ctrl = FixedTimeNTSMC(xi=ARM_XI)
         elif controller == "finite-time":
-            ctrl = fj.FiniteTimeNTSMC()
+            ctrl = FiniteTimeNTSMC()
         elif controller == "pd-gravity":
             ctrl = PDGravity.for_arm(model, goal)
         else:
             from flexjoint.control.pd_feedforward import MotorPDFeedforward
 
             ctrl = MotorPDFeedforward.for_arm(model, reference)
+        ctrl = ctrl.with_sample_time(sample_time)
         if dt is None:
             dt = 1e-4 if controller == "finite-time" else 1e-3
-        res = fj.simulate(arm, ctrl, reference, t_span=(0.0, duration), model=model,
+        res = simulate(arm, ctrl, reference, t_span=(0.0, duration), model=model,
                           initial_condition=x0, feedforward=sim_ff, dt=dt,
-                          rtol=1e-9, atol=1e-9)
+                          rtol=1e-9, atol=1e-9, on_failure="flag")
     t = res.t
     q = res.x[:, :n]
     tau_req = res.per_joint("tau")
     tau = arm.clip_torque(tau_req)
     e1 = res.per_joint("e1")
+    ok = bool(res.success)
     conv = []
-    for j in range(n):
+    for j in range(n if ok else 0):
         c = convergence_time(t, e1[:, j], tol)
         conv.append(None if c is None or not np.isfinite(c) else float(c))
     dev = q[t >= tf] - goal
+    with np.errstate(invalid="ignore"):
+        peak = np.nanmax(np.abs(tau), axis=0)
     metrics = {
-        "convergence_time_s": conv,
-        "residual_vibration_rad": float(np.max(0.5 * (dev.max(axis=0) - dev.min(axis=0)))),
-        "peak_motor_torque_Nm": [float(v) for v in np.abs(tau).max(axis=0)],
-        "saturated": bool(np.any(arm.saturated(tau_req))),
+        "convergence_time_s": conv if ok else [None] * n,
+        # a run that diverged has no residual (its states are NaN from the runaway on)
+        "residual_vibration_rad": (float(np.max(0.5 * (dev.max(axis=0) - dev.min(axis=0))))
+                                   if ok else None),
+        "peak_motor_torque_Nm": [float(v) for v in peak],
+        "saturated": bool(np.any(arm.saturated(np.nan_to_num(tau_req)))),
         "solver": res.metadata.get("integrator"),
-        "success": bool(res.success),
+        "sample_time_s": res.metadata["sample_time_s"],
+        "success": ok,
+        "status": Status(int(np.asarray(res.status))).name.lower(),
+        "diverged": bool(np.any(res.diverged)),
+        "message": res.message,
+        "fallback": res.fallback,
     }
     return res, metrics
+

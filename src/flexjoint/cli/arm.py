@@ -35,7 +35,15 @@ import sys
 
 import numpy as np
 
-from flexjoint.cli._common import EXIT_OK, EXIT_USAGE, emit_json, finite_float, positive_float
+from flexjoint.cli._common import (
+    EXIT_FAILURE,
+    EXIT_OK,
+    EXIT_USAGE,
+    emit_json,
+    finite_float,
+    output_file,
+    positive_float,
+)
 from flexjoint.errors import InvalidParameterError
 
 __all__ = ["register"]
@@ -306,6 +314,9 @@ def _register_track(sub) -> None:
     t.add_argument("--damping", nargs="+", type=finite_float, default=None, metavar="NMS",
                    help="joint (spring) damping D per joint in N m s/rad (default 0; the "
                         "exact feed-forward needs 0)")
+    t.add_argument("--sample-time", type=finite_float, default=None, metavar="S",
+                   help="sample time of the digital controller in s (zero-order hold; default "
+                        "5e-4 = 2 kHz; 0 = the continuous loop)")
     t.add_argument("--duration", type=positive_float, default=None, metavar="S",
                    help="simulated time in s (default tf + 1.5)")
     t.add_argument("--x0", type=_choice(_X0), default=None, metavar="{on_reference,"
@@ -315,11 +326,13 @@ def _register_track(sub) -> None:
                    help="replay the applied torque history open loop in the MuJoCo model of "
                         "the arm and report the largest angle difference")
     t.add_argument("--plot", metavar="FILE", default=None,
+                   type=output_file(".png", ".svg", ".pdf"),
                    help="write joint angles, link deflections and torques to FILE "
                         "(.png/.svg/.pdf)")
-    t.add_argument("--save", metavar="FILE", default=None,
+    t.add_argument("--save", metavar="FILE", default=None, type=output_file(".npz", ".json"),
                    help="write the time histories to FILE (.npz or .json)")
     t.add_argument("--animate", metavar="FILE.gif|FILE.mp4", default=None,
+                   type=output_file(".gif", ".mp4"),
                    help="write a stick-figure animation (planar two-link arms; deflection "
                         "exaggerated x5) to FILE: .gif (Pillow) or .mp4 (needs 'pip install "
                         "imageio-ffmpeg')")
@@ -328,28 +341,43 @@ def _register_track(sub) -> None:
                         + "; per-joint arm parameters in an [arm] table as in docs/arms.md); "
                           "explicit options win")
     t.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    _budget_options(t)
     t.set_defaults(handler=_guarded(_track_impl))
+
+
+def _budget_options(p) -> None:
+    """``--max-steps``/``--max-memory`` (the one budget of every command)."""
+    from flexjoint.cli._common import add_budget_options
+
+    add_budget_options(p)
+
+
+def _arm_budget(args, n: int, *, runs: int, t_span: float, dt: float, fix: str) -> None:
+    """Refuse (exit 2) before simulating beyond --max-steps/--max-memory (the one estimator,
+    :func:`flexjoint.studies.budget.estimate_runs`)."""
+    from flexjoint.cli._common import check_budget
+    from flexjoint.studies.budget import ARM_STEP_BYTES_PER_JOINT, arm_step_cost_s, estimate_runs
+
+    est = estimate_runs(runs=runs, t_span_s=t_span, dt_s=dt,
+                        bytes_per_step=ARM_STEP_BYTES_PER_JOINT * n,
+                        step_cost_s=arm_step_cost_s(n))
+    check_budget(args, estimate=est, fix=fix)
 
 
 def _apply_arm_config(args, keys, list_keys) -> None:
     """Fill the options not given on the command line from ``--config FILE.toml`` (flag >
     file > default) and keep its ``[arm]`` table in ``args.arm_table``; ``keys`` are the
     file's allowed keys, ``list_keys`` those that take one value per joint/planner."""
-    import tomllib
     from pathlib import Path
 
     from flexjoint.errors import reject_unknown
-    from flexjoint.models.links import read_text_file
-
     args.arm_table = None
     if args.config is None:
         return
+    from flexjoint._io import read_toml
+
     path = Path(args.config)
-    text = read_text_file(path, f"--config {str(path)!r}")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidParameterError(f"--config {str(path)!r} is not valid TOML: {exc}") from None
+    data = read_toml(path, "--config")
     reject_unknown(data, (*keys, "arm"), context=f"--config {str(path)!r}")
     dest = {"start_deg": "start", "goal_deg": "goal"}
     for key, value in data.items():
@@ -527,11 +555,19 @@ def _track_impl(args) -> int:
             "--feedforward exact needs --damping 0 (with joint damping the deflection "
             "follows a filter); use --feedforward static")
     kind = args.controller or DEFAULT_CONTROLLER
+    _arm_budget(args, n, runs=1, t_span=duration,
+                dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3,
+                fix="shorten --duration/--tf")
     from flexjoint.analysis.arm_tracking import track_arm
+    from flexjoint.simulation.problem import nyquist_note
 
+    note = nyquist_note(plant, 5e-4 if args.sample_time is None else args.sample_time, start)
+    if note:
+        print(f"flexjoint arm track: note: {note}", file=sys.stderr)
     res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
                              controller=kind, duration=duration, x0=args.x0 or "on_reference",
-                             dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3)
+                             dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3,
+                             sample_time=5e-4 if args.sample_time is None else args.sample_time)
     t = res.t
     x = res.x
     q = x[:, :n]
@@ -553,7 +589,11 @@ def _track_impl(args) -> int:
         "peak_motor_torque_Nm": metrics["peak_motor_torque_Nm"],
         "saturated": saturated,
         "solver": metrics["solver"],
+        "sample_time_s": metrics["sample_time_s"],
         "success": metrics["success"],
+        "status": metrics["status"],
+        "message": metrics["message"],
+        "fallback": metrics["fallback"],
     }
     _assumptions(args, out)
     jump = _reference_velocity_jump(plant, plan, ff)
@@ -564,7 +604,7 @@ def _track_impl(args) -> int:
             f"velocity jumps there (by up to {jump:.3g} rad/s), which no finite motor torque "
             "follows: the feed-forward is exact only inside the move; --plan flat9 has zero "
             "derivatives 1-4 at both ends")
-    if args.check_mujoco:
+    if args.check_mujoco and metrics["success"]:
         from flexjoint.models.mujoco_model import build_mujoco_model, replay_torque
 
         mj = build_mujoco_model(plant, timestep=float(t[1] - t[0]))
@@ -608,14 +648,22 @@ def _track_impl(args) -> int:
             t, q, x[:, 2 * n:3 * n], plan.evaluate(t, 0)[0], (arm.links.l1, arm.links.l2),
             args.animate, title=f"{arm.name}: {kind}, {ff} feed-forward"))
     out["wall_s"] = time.perf_counter() - t_start
+    code = EXIT_OK if metrics["success"] else EXIT_FAILURE
     if args.json:
         emit_json(out)
-        return EXIT_OK
+        return code
     print(f"robot: {arm.name} ({n} joints), {kind}, {ff} feed-forward, {family} plan, "
-          f"t_f = {tf:g} s, {duration:g} s simulated ({out['solver']})")
+          f"t_f = {tf:g} s, {duration:g} s simulated ({out['solver']}, controller "
+          + (f"sampled every {out['sample_time_s']:g} s)" if out["sample_time_s"]
+             else "continuous)"))
+    if metrics["fallback"]:
+        print(f"integrator fallback: {metrics['fallback']}")
+    if not metrics["success"]:
+        print(f"status: {metrics['status']}: {metrics['message']}")
     print("convergence time |e1| < 1e-3 rad [s]: "
           + ", ".join("never" if c is None else f"{c:.4g}" for c in conv))
-    print(f"residual vibration after t_f [rad]:  {resid:.4g}")
+    print("residual vibration after t_f [rad]:  "
+          + (f"{resid:.4g}" if resid is not None else metrics["status"]))
     print("peak motor torque [N m]:              "
           + ", ".join(f"{v:.4g}" for v in out["peak_motor_torque_Nm"])
           + ("  (saturated)" if saturated else ""))
@@ -626,7 +674,7 @@ def _track_impl(args) -> int:
               f"drifts by {out['open_loop_replay_max_abs_diff_rad']:.3g})")
     _print_assumptions(out)
     print(f"wall time [s]: {out['wall_s']:.2f}")
-    return EXIT_OK
+    return code
 
 
 # ---------------------------------------------------------------------------- arm compare
@@ -692,6 +740,7 @@ def _register_compare(sub) -> None:
                    help="read options from a TOML file (keys: " + ", ".join(_COMPARE_KEYS)
                         + "; per-joint arm parameters in an [arm] table); explicit options win")
     c.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    _budget_options(c)
     c.set_defaults(handler=_guarded(_compare_impl))
 
 
@@ -844,6 +893,20 @@ def _compare_impl(args) -> int:
     except InvalidParameterError as exc:
         raise InvalidParameterError(_cli_names(str(exc))) from None
     _check_feasible(move)
+    dt = (1e-4 if move.controller == "finite-time" else 1e-3) if args.dt is None else args.dt
+    if not dt <= min(move.t_f, move.settle) / 10:
+        raise InvalidParameterError(
+            f"--dt {dt:g} s is too coarse for a {move.t_f:g} s move and a {move.settle:g} s "
+            f"settle window (>= 10 samples each); pass --dt <= "
+            f"{min(move.t_f, move.settle) / 10:g} s")
+    from flexjoint.experiments.arm_compare import CASES, DEFAULT_PLANNERS
+
+    n_sims = len(planners or DEFAULT_PLANNERS) * (
+        len(CASES) * (1 if args.no_open_loop else 2)
+        + (13 if args.sensitivity is None else len(args.sensitivity))
+        + (40 if args.min_duration else 0))
+    _arm_budget(args, n, runs=n_sims, t_span=move.t_f + move.settle, dt=dt,
+                fix="raise --dt, or pass fewer --sensitivity scales or --planners")
     claim = None
     if args.out is not None:
         from flexjoint._io import claim_folder

@@ -47,7 +47,8 @@ REPRODUCE_OPTIONS = (
     ("reproduce.link_length_m", "link_length"),
 )
 #: reproduce's integrators: --method -> (ReproductionConfig.method, compiled kernels)
-_METHODS = {"rk4-zoh-compiled": ("rk4-zoh", True), "rk4-compiled": ("rk4", True),
+_METHODS = {"auto": ("rk4-zoh", True),     # the default: the 2 kHz controller, compiled
+            "rk4-zoh-compiled": ("rk4-zoh", True), "rk4-compiled": ("rk4", True),
             "rk4-zoh": ("rk4-zoh", False), "rk4": ("rk4", False)}
 #: config key -> ReproductionConfig field ([plant] goes to JointParams)
 _CONFIG_FIELDS = {
@@ -74,7 +75,13 @@ def register(subparsers) -> None:
             "T_s is 1 s and 2 s as in Figs. 9-12."),
     )
     p.add_argument("--out", default="flexjoint-reproduction", metavar="DIR",
-                   help="output folder (default ./flexjoint-reproduction; created if missing)")
+                   help="output folder (default ./flexjoint-reproduction; created if missing). "
+                        "A folder holding a reproduction of the same inputs is rewritten in "
+                        "place (same files); one of other inputs is refused unless --force")
+    p.add_argument("--force", action="store_true",
+                   help="replace a finished reproduction of other inputs in --out (written "
+                        "aside and swapped in at the end: an interrupted run leaves the old "
+                        "one untouched)")
     add_options(p, "reproduce", REPRODUCE_OPTIONS, helps={
         "output.format": "figure file format (the report always embeds PNG)",
         "pso.seed": "seed of the PSO run (recorded in the report)",
@@ -150,7 +157,7 @@ class _Progress:
 
             self.bar = tqdm(total=100, desc="reproduce", unit="%", file=sys.stderr,
                             dynamic_ncols=True, leave=False,
-                            bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed} {postfix}")
+                            bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed}{postfix}")
 
     def __call__(self, stage: str, fraction: float) -> None:
         if self.bar is not None:
@@ -238,7 +245,8 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
                        seed: int = 2024, link_length_m: float | None = None,
                        beyond: bool = True, progress=None, overrides: dict | None = None,
                        plant: dict | None = None, config_file: str | None = None,
-                       compiled: bool = True, resolved: dict | None = None) -> dict:
+                       compiled: bool = True, resolved: dict | None = None,
+                       force: bool = False) -> dict:
     """Run the reproduction and write every file into ``out``; return the file index.
 
     ``overrides`` are further :class:`ReproductionConfig` fields, ``plant`` changes to
@@ -246,7 +254,9 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     ``compiled`` selects the compiled kernels. ``resolved`` (the CLI's resolved
     configuration) is completed with the values the run actually used and written as
     ``resolved_config.toml``: ``flexjoint reproduce --config DIR/resolved_config.toml``
-    replays the run.
+    replays the run. ``out`` follows the owned-folder rule (:func:`flexjoint._io.staged_folder`):
+    a reproduction of the same inputs is rewritten in place, one of other inputs is refused
+    unless ``force`` (then replaced atomically at the end), another command's is refused.
     Returns ``{"out": str, "files": [...], "verdicts": {...}, "run_time_s": float}``.
     """
 
@@ -260,13 +270,15 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     out = ensure_out_dir(out, "--out")  # exit 2 for a file, an unwritable or bad path
     from flexjoint._io import staged_folder
 
-    # the folder holds one reproduction: another seed/setting is written into a fresh
-    # staging folder and swapped in at the end (never a mix), another command's is refused
+    # the folder holds one reproduction: another seed/setting is refused unless force (then
+    # written into a fresh staging folder and swapped in at the end: never a mix); another
+    # command's is refused
     identity = _canonical_identity(fmt=fmt, quick=quick, seed=seed, link_length_m=link_length_m,
                                    beyond=beyond, overrides=overrides, plant=plant,
                                    compiled=compiled)   # not the config file's path: a
     # replay from resolved_config.toml is the same study (same manifest)
-    with staged_folder(out, command="reproduce", identity=identity, seed=seed) as claim:
+    with staged_folder(out, command="reproduce", identity=identity, seed=seed,
+                       replace=force) as claim:
         index = _write_reproduction(claim.path, fmt=fmt, quick=quick, seed=seed,
                                     link_length_m=link_length_m, beyond=beyond,
                                     progress=progress, overrides=overrides, plant=plant,
@@ -333,15 +345,15 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
         t_b = time.perf_counter()
         beyond_data = _beyond(quick, cfg.seed)
         stages["beyond_s"] = time.perf_counter() - t_b
+    t_r = time.perf_counter()
+    studies = (report.beyond_studies(beyond_data)     # draws the beyond figures
+               if beyond_data and "error" not in beyond_data else None)
+    stages["report_s"] = time.perf_counter() - t_r
     vers = report.versions()
-    run_time = time.perf_counter() - t_start
     summary = data.to_dict()
     # wall-clock times live in timings.json, so that summary.json (like every CSV and
     # figure) is bit-identical for the same inputs and seed
-    timings = {"run_time_s": run_time, "stage_times_s": stages,
-               "computation_times_s": summary.pop("timings_s", {})}
-    atomic_write_json(out / "timings.json", timings)
-    written.append("timings.json")
+    computation_times = summary.pop("timings_s", {})
     summary["versions"] = vers
     summary["files"] = files
     summary["config_file"] = config_file
@@ -351,9 +363,17 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     _check_finite(summary)
     atomic_write_json(out / "summary.json", summary)
     written.append("summary.json")
-    page = report.render_report(data, images, files=files, run_time_s=run_time,
+    page = report.render_report(data, images, files=files, run_time_s=None,
                                 versions_info=vers, beyond=beyond_data,
-                                stage_times_s=stages)
+                                stage_times_s=stages, studies=studies)
+    # the one run time (everything up to the finished page): the page, timings.json and
+    # the command's last line show it
+    run_time = time.perf_counter() - t_start
+    page = page.replace(report.RUN_TIME_MARK, f"{run_time:.1f}")
+    timings = {"run_time_s": run_time, "stage_times_s": stages,
+               "computation_times_s": computation_times}
+    atomic_write_json(out / "timings.json", timings)
+    written.append("timings.json")
     atomic_write_text(out / "report.html", page)
     written.append("report.html")
     if resolved is not None:
@@ -365,7 +385,7 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     for c in data.claims:
         verdicts[c.verdict] = verdicts.get(c.verdict, 0) + 1
     index = {"out": str(out), "files": written, "verdicts": verdicts,
-             "run_time_s": time.perf_counter() - t_start}
+             "run_time_s": run_time}
     if beyond_data is not None and "error" in beyond_data:
         index["beyond_error"] = beyond_data["error"]
     return index
@@ -396,7 +416,8 @@ def _reproduce(args) -> int:
                                    seed=args.seed, link_length_m=args.link_length,
                                    beyond=bool(args.beyond), progress=prog,
                                    overrides=overrides, plant=plant, config_file=args.config,
-                                   compiled=extra["compiled"], resolved=extra["resolved"])
+                                   compiled=extra["compiled"], resolved=extra["resolved"],
+                                   force=bool(args.force))
     finally:
         prog.done()
     if args.json:
