@@ -245,11 +245,13 @@ def _loop_gains_json(arm) -> dict:
     pd = MotorPDFeedforward.for_arm(arm)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")   # the paper's gains' doubtful-setting warning
-        ft = fj.FixedTimeNTSMC(xi=0.35).gains()
+        law = fj.FixedTimeNTSMC(xi=0.35)
+    ft = {k: (float(v) if isinstance(v, (int, float)) else v) for k, v in law.gains().items()}
+    ft["sample_time_s"] = float(getattr(law, "sample_time", 0.0))
     return {"pd-feedforward": {"kp_Nm_per_rad": [float(v) for v in pd.kp],
-                               "kd_Nms_per_rad": [float(v) for v in pd.kd]},
-            "fixed-time": {k: (float(v) if isinstance(v, (int, float)) else v)
-                           for k, v in ft.items()}}
+                               "kd_Nms_per_rad": [float(v) for v in pd.kd],
+                               "sample_time_s": float(getattr(pd, "sample_time", 0.0))},
+            "fixed-time": ft}
 
 
 # ------------------------------------------------------------------------------ arm track
