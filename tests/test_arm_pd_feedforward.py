@@ -82,8 +82,10 @@ def test_closed_loop_survives_the_soft_end_of_the_band(planar2, move):
     assert np.isfinite(r.residual_rad) and r.residual_rad < 2e-3     # measured 9.2e-4 rad
     # ... and its motors are back on the reference at the end
     assert max(r.info["max_abs_deviation_rad"]) < 0.05
-    nominal = simulated_residual(move, plan)
-    assert nominal.residual_rad < 1e-9      # exact feed-forward on the nominal arm
+    nominal = simulated_residual(move, plan, sample_time=0.0)
+    assert nominal.residual_rad < 1e-9      # exact feed-forward on the nominal arm, continuous
+    # sampled at 2 kHz (the default) the held feed-forward torque leaves a little
+    assert simulated_residual(move, plan).residual_rad < 1e-6
     from flexjoint.errors import SimulationDivergedError
 
     try:

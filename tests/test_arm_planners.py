@@ -40,7 +40,7 @@ def test_registry_lists_every_planner_of_the_issue():
 def test_flatness_leaves_no_residual_on_the_nominal_arm():
     plan = plan_flatness(MOVE)
     assert plan.success and plan.duration_s == MOVE.t_f
-    r = simulated_residual(MOVE, plan)
+    r = simulated_residual(MOVE, plan, sample_time=0.0)    # the continuous-time identity
     assert r.residual_rad < 1e-6
     # the quintic of the same duration does leave one (the check can fail)
     assert simulated_residual(MOVE, plan_quintic(MOVE)).residual_rad > 1e-4
@@ -203,7 +203,10 @@ def test_report_section_vibration_free_arm_motion():
 
     data = arm_vibration_summary(quick=True)
     live = {r["name"]: r for r in data["live"]["planners"]}
-    assert live["flatness"]["residual_rad"]["nominal"] < 1e-6
+    # the live run's fixed-time law is sampled at 2 kHz: the held torque leaves ~5e-5 rad
+    # (continuous: < 1e-6, test_flatness_leaves_no_residual_on_the_nominal_arm)
+    flat, quin = (live[k]["residual_rad"]["nominal"] for k in ("flatness", "quintic"))
+    assert flat < 1e-4 and flat < quin / 5
     st = _arm_vibration_study(json.loads(json.dumps(data)))
     assert st["title"] == "Vibration-free arm motion"
     names = [row[0] for row in st["table"]["rows"]]

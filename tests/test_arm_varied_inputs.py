@@ -78,7 +78,7 @@ def test_exact_feedforward_with_link_damping_tracks_in_simulation(capsys):
     for ctrl in ("pd-feedforward", "fixed-time"):
         _res, m = track_arm(arm, np.radians(GOAL), start=np.radians(START), tf=1.2,
                             plan="flat9", feedforward="exact", controller=ctrl,
-                            duration=1.6, x0="on_reference", dt=1e-3)
+                            duration=1.6, x0="on_reference", dt=1e-3, sample_time=0.0)
         assert m["residual_vibration_rad"] <= 1e-7, (ctrl, m["residual_vibration_rad"])
 
 
@@ -87,7 +87,7 @@ def test_arm_track_nonzero_start_is_in_degrees(capsys, tmp_path):
     save = tmp_path / "run.npz"
     rc, out, err = _run(capsys, "arm", "track", "--start", *map(str, START), "--goal",
                         *map(str, GOAL), "--tf", "1.0", "--duration", "1.4", "--save",
-                        str(save), "--json")
+                        str(save), "--sample-time", "0", "--json")
     assert rc == 0, err
     data = np.load(save)
     x = data["x"]

@@ -152,14 +152,14 @@ def test_arm_track_planar2_json_keys_and_numbers(capsys, tmp_path):
     save = tmp_path / "track.npz"
     rc, out, err = _run(capsys, "arm", "track", "--robot", "planar2", "--start", "0", "0",
                         "--goal", "40", "-20", "--tf", "1.0", "--duration", "1.5",
-                        "--plot", str(plot), "--save", str(save), "--json")
+                        "--plot", str(plot), "--save", str(save), "--sample-time", "0", "--json")
     assert rc == 0, err
     data = json.loads(out)
     for key in ("robot", "joints", "convergence_time_s", "residual_vibration_rad",
                 "peak_motor_torque_Nm", "saturated", "wall_s"):
         assert key in data
     assert data["joints"] == 2 and len(data["convergence_time_s"]) == 2
-    assert data["residual_vibration_rad"] <= 1e-8   # exact feed-forward from the reference
+    assert data["residual_vibration_rad"] <= 1e-8   # exact feed-forward, continuous loop
     assert data["saturated"] is False
     assert data["solver"] == "arm-compiled"
     assert plot.read_bytes().startswith(b"\x89PNG") and save.exists()
@@ -186,8 +186,28 @@ def test_arm_track_pd_gravity_and_mujoco_check(capsys):
                         "--json")
     assert rc == 0, err
     data = json.loads(out)
-    assert data["mujoco_max_abs_diff_until_tf_rad"] <= 1e-5
+    # sampled at 2 kHz: MuJoCo replays the held torque and agrees over the whole run
+    assert data["sample_time_s"] == 5e-4
+    assert data["mujoco_max_abs_diff_rad"] <= 1e-5
     assert data["mujoco_vs_open_loop_replay_max_abs_diff_rad"] <= 1e-5
+    # continuous loop: the torque record is interpolated linearly (agreement until t_f)
+    rc, out, err = _run(capsys, "arm", "track", "--goal", "20", "-10", "--tf", "0.5",
+                        "--duration", "0.8", "--controller", "pd-gravity", "--check-mujoco",
+                        "--sample-time", "0", "--json")
+    assert rc == 0, err
+    assert json.loads(out)["mujoco_max_abs_diff_until_tf_rad"] <= 1e-5
+
+
+def test_arm_track_default_move_mujoco_agrees_over_the_whole_run(capsys):
+    """Issue 26: arm track --goal 60 -30 --check-mujoco (defaults) agrees to <= 1e-5 rad over
+    the whole run (the held torque of the sampled loop replayed at the same instants)."""
+    pytest.importorskip("mujoco")
+    rc, out, err = _run(capsys, "arm", "track", "--goal", "60", "-30", "--check-mujoco",
+                        "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    assert data["controller"] == "pd-feedforward"
+    assert data["mujoco_max_abs_diff_rad"] <= 1e-5
 
 
 @pytest.mark.parametrize("argv,needle", [

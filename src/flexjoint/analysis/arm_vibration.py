@@ -632,7 +632,8 @@ def _tracking_model(plant, model):
 def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=None,
                        settle: float | None = None, dt: float | None = None,
                        rtol: float = 1e-9, atol: float = 1e-11, solver: str = "auto",
-                       keep_series: bool = False, fit_modes: bool = False) -> ArmResidual:
+                       keep_series: bool = False, fit_modes: bool = False,
+                       sample_time: float | None = None) -> ArmResidual:
     """Residual vibration of ``plan`` by nonlinear simulation (the definition).
 
     Parameters
@@ -669,6 +670,9 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         plant's held-motor frequencies at the goal (linear least squares) and keep the
         complex ``A`` (joint × mode) as ``info["contributions"]`` (the simulated counterpart
         of the modal estimate's contributions).
+    sample_time : float, optional
+        Sample time of the controller [s] (zero-order hold); default: the controller's own
+        (5e-4 s for the named laws), ``0`` = the continuous-time idealisation.
 
     Returns
     -------
@@ -698,6 +702,8 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
     settle = check_positive("settle", settle, unit="s")
     ideal = isinstance(controller, str) and controller == "ideal-motor"
     ctrl = None if ideal else make_arm_controller(controller, model, goal, mref)
+    if ctrl is not None and sample_time is not None:
+        ctrl = ctrl.with_sample_time(sample_time)
     if dt is None:
         dt = 1e-4 if getattr(ctrl, "name", "") == "finite-time" else 1e-3
     t1 = dur + settle

@@ -611,7 +611,12 @@ def _track_impl(args) -> int:
 
         mj = build_mujoco_model(plant, timestep=float(t[1] - t[0]))
 
+        held = bool(out.get("sample_time_s"))
+
         def torque(tt):
+            if held:   # a sampled controller: the recorded torque is held between samples
+                k = max(int(np.searchsorted(t, tt, side="right")) - 1, 0)
+                return tau[k].copy()
             return np.array([np.interp(tt, t, tau[:, j]) for j in range(n)])
 
         _tm, xm = replay_torque(mj, x[0], torque, float(t[-1]), t_out=t,
