@@ -589,12 +589,12 @@ def test_animate_into_a_read_only_folder_is_one_line_before_the_run(tmp_path, ca
 
 
 @pytest.mark.parametrize(("line", "needle"), [
-    ('seed = "x"', "--seed takes an integer"),
-    ("seed = 1.5", "--seed takes an integer"),
-    ("stiffness_band = [1]", "must be 2 values"),
-    ('payload_scale = "big"', "not valid for --payload-scale"),
-    ("tf = -1", "not valid for --tf"),
-    ('planners = [1, 2]', "expected text"),
+    ('seed = "x"', "seed must be an integer"),
+    ("seed = 1.5", "seed must be an integer"),
+    ("stiffness_band = [1]", "stiffness_band must be a list of two numbers"),
+    ('payload_scale = "big"', "payload_scale must be a number > 0, got 'big'"),
+    ("tf = -1", "tf must be a number > 0"),
+    ('planners = [1, 2]', "must be a string"),
 ])
 def test_arm_compare_config_values_of_the_wrong_type(line, needle, tmp_path, capsys):
     cfg = tmp_path / "c.toml"
@@ -619,7 +619,8 @@ def test_urdf_parser_output_does_not_spill(tmp_path, capfd):
     assert cli.main(["arm", "info", "--robot", str(urdf)]) == 2
     err = capfd.readouterr().err                       # file-descriptor level: C++ too
     assert len(err.strip().splitlines()) == 1, err
-    assert "nolimits.urdf" in err and "does not specify limits" in err
+    assert "nolimits.urdf" in err and "pinocchio could not build it" in err
+    assert "does not specify limits" in err            # urdfdom's reason, in the one line
 
 
 # ------------------------------------------------------------ 10. degenerate designs
@@ -632,3 +633,32 @@ def test_urdf_parser_output_does_not_spill(tmp_path, capfd):
 ])
 def test_degenerate_sweep_designs_are_refused(argv, needle, capsys):
     _one_line_exit_2(["sweep", *argv, "--quiet"], capsys, needle)
+
+
+@pytest.mark.slow
+def test_reproduce_same_inputs_rewrite_other_inputs_refused_no_lock_left(tmp_path):
+    """The real command (issue 23 case 1, issue 24's 0-byte lock): a finished run leaves no
+    lock file; the same inputs again rewrite the same files (summary.json identical); other
+    inputs are refused with one line; --force replaces them."""
+    out = tmp_path / "r"
+    argv = [sys.executable, "-m", "flexjoint", "reproduce", "--quick", "--quiet",
+            "--no-beyond", "--out", str(out)]
+
+    def run(*extra):
+        return subprocess.run([*argv, *extra], env=_env(), capture_output=True, text=True,
+                              timeout=900, cwd=tmp_path)
+
+    first = run()
+    assert first.returncode == 0, first.stderr
+    assert not (out / LOCK_NAME).exists()
+    summary = (out / "summary.json").read_bytes()
+    again = run()
+    assert again.returncode == 0, again.stderr
+    assert (out / "summary.json").read_bytes() == summary and not (out / LOCK_NAME).exists()
+    other = run("--seed", "5")
+    assert other.returncode == 2 and len(other.stderr.strip().splitlines()) == 1, other.stderr
+    assert "--force" in other.stderr and str(out) in other.stderr
+    assert (out / "summary.json").read_bytes() == summary
+    forced = run("--seed", "5", "--force")
+    assert forced.returncode == 0, forced.stderr
+    assert read_folder_manifest(out)["seed"] == 5 and not (out / LOCK_NAME).exists()

@@ -636,6 +636,9 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
                        sample_time: float | None = None) -> ArmResidual:
     """Residual vibration of ``plan`` by nonlinear simulation (the definition).
 
+    ``sample_time`` [s]: the sample time of the closed-loop controller (default: the
+    controller's own, 5e-4 s = 2 kHz; 0 = the continuous loop).
+
     Parameters
     ----------
     move_or_arm : ArmMove or ElasticJointArm
@@ -725,6 +728,8 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
             ref2 = None      # a reference computed on the model that cannot be re-derived
         if ref2 is not None:
             ctrl = make_arm_controller("fixed-time", track, goal)
+            if sample_time is not None:
+                ctrl = ctrl.with_sample_time(sample_time)
             model = track
             mref = ref2
     if ctrl is None:
