@@ -190,6 +190,7 @@ def _rel(c, p, floor):
     return np.abs(c - p) / np.maximum(np.abs(p), floor)
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("name", list(CASES))
 def test_c_law_equals_python_law_on_random_states(compiled, name):
@@ -395,6 +396,7 @@ class _CInTheLoop(Controller):
         return o.u[0], np.zeros(0), {"s": o.s[0]}
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("name", ["fixed-time", "finite-time",
                                   pytest.param("pd-feedforward", marks=pytest.mark.slow)])
@@ -423,6 +425,7 @@ def _parse(stdout: str) -> dict:
     return out
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("controller, period", [
     ("fixed-time", T), ("finite-time", T), ("finite-time", 1e-3),

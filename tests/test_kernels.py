@@ -59,6 +59,7 @@ CONTROLLERS = {"fixed": _fixed(), "fixed_literal": _fixed(fe1="literal", T_s=2.0
                "finite": FiniteTimeNTSMC()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))
 @pytest.mark.parametrize("gravity", [False, True])
 def test_rhs_matches_numpy_controller_and_plant(name, gravity):
@@ -106,6 +107,7 @@ def test_rhs_matches_numpy_controller_and_plant(name, gravity):
     assert worst < 1e-11
 
 
+@pytest.mark.slow
 def test_rk4_compiled_equals_numpy_rk4_fixed_time():
     """Same grid, same stage times: the whole run agrees to <= 1e-10."""
     ctrl = CONTROLLERS["fixed"]
@@ -122,6 +124,7 @@ def test_rk4_compiled_equals_numpy_rk4_fixed_time():
     np.testing.assert_allclose(b.tau, a.tau, rtol=0, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_rk4_compiled_equals_numpy_rk4_finite_time():
     """Finite-time loop on the same grid: <= 1e-10 up to 3.5 s, e1 <= 1e-10 over the whole run.
 
@@ -158,6 +161,7 @@ def test_rk4_compiled_fourth_order():
     assert 3.3 < order < 4.7, (errs, order)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["dopri-compiled", "dop853-compiled"])
 @pytest.mark.parametrize("dist", [None, Disturbance(step_amplitude=3.0, step_time=1.5,
                                                     sin_amplitudes=[0.5],
@@ -327,6 +331,7 @@ def test_simulate_backend_batched_controllers_equal_single(method):
         np.testing.assert_allclose(res[i].u, one.u, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_rk4_zoh_compiled_equals_numpy_rk4_zoh():
     """Sampled controller (zero-order hold): fixed-time loop over the whole run, finite-time
     loop up to 3.5 s (its discrete chattering after ~4 s magnifies rounding differences)."""
@@ -358,6 +363,7 @@ def test_vendored_dop853_tableau_equals_scipys_bit_for_bit():
         scipy_d853.N_STAGES, scipy_d853.N_STAGES_EXTENDED, scipy_d853.INTERPOLATOR_POWER)
 
 
+@pytest.mark.slow
 def test_dop853_error_norm_equals_scipys_on_random_stages():
     """The kernel's DOP853 error norm is scipy's ``DOP853._estimate_error_norm`` (called on the
     same stages, same scale) to rounding: a changed weight (e.g. 0.01 -> 0.1) fails here."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from flexjoint.presentation.plotting.beyond import montecarlo_figure, save_figure
 
@@ -16,6 +17,7 @@ def _hist(values, bins=30):
     return {"edges": e.tolist(), "counts": c.tolist()}
 
 
+@pytest.mark.slow
 def test_figure_panels_constant_panels_and_distinct_ticks(tmp_path):
     """One row per controller, one panel per metric; an all-equal metric is one bar with its
     value written; tick labels of a narrow range get the digits that tell them apart; the

@@ -35,6 +35,13 @@ def _fixed(**kw):
         return fj.FixedTimeNTSMC(**kw)
 
 
+def _continuous() -> dict:
+    """``sample_time=0`` (the continuous-time law) where the controllers have a sample
+    time, so these tests do not depend on the default of the day."""
+    params = inspect.signature(fj.FixedTimeNTSMC).parameters
+    return {"sample_time": 0.0} if "sample_time" in params else {}
+
+
 # ---------------------------------------------------------------------------------------------
 # (a) the numpy backend's divergence guard and NaN
 # ---------------------------------------------------------------------------------------------
@@ -57,9 +64,8 @@ NAN_STEP = 51      # state index (t = 0.051 s) that holds the first NaN
 def _nan_law(t_nan=T_NAN):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        law = _NaNAfter()
+        law = _NaNAfter(**_continuous())
     object.__setattr__(law, "t_nan", t_nan)
-    object.__setattr__(law, "sample_time", 0.0)         # the continuous loop (numpy "rk4")
     return law
 
 
@@ -86,7 +92,7 @@ def test_nan_state_is_flagged_at_that_step():
     assert not r.success and int(np.asarray(r.status)) != 0 and "failed" in r.message
     x = np.asarray(r.x)
     assert np.all(np.isfinite(x[:NAN_STEP])) and np.all(np.isnan(x[NAN_STEP:]))
-    healthy = simulate(P, _fixed(sample_time=0.0), REF, (0.0, 0.2), dt=DT, solver="rk4")
+    healthy = simulate(P, _fixed(**_continuous()), REF, (0.0, 0.2), dt=DT, solver="rk4")
     np.testing.assert_array_equal(x[:NAN_STEP], healthy.x[:NAN_STEP])
 
 
@@ -140,35 +146,37 @@ class _HairerPIDOP853(DOP853):
 
 
 def _fixed_continuous():
-    """The fixed-time law integrated in continuous time (``sample_time=0`` where the
-    controller has a sample time), whatever the default of the day."""
-    kw = {}
-    if "sample_time" in inspect.signature(fj.FixedTimeNTSMC).parameters:
-        kw["sample_time"] = 0.0
-    return _fixed(**kw)
+    """The fixed-time law integrated in continuous time, whatever the default of the day."""
+    return _fixed(**_continuous())
 
 
-@pytest.mark.parametrize(("rtol", "atol"), [(1e-6, 1e-9), (1e-9, 1e-12)])
-def test_dop853_compiled_counts_equal_an_independent_step_control(rtol, atol):
+@pytest.mark.parametrize(("rtol", "atol", "x0"), [(1e-6, 1e-9, "rest_at_zero"),
+                                                (1e-9, 1e-12, "rest_at_zero"),
+                                                (1e-9, 1e-12, "on_reference")])
+def test_dop853_compiled_counts_equal_an_independent_step_control(rtol, atol, x0):
     """The compiled DOP853 (Hairer norm) on the paper's fixed-time loop over [0, 0.9] s (no
     break point inside) makes exactly as many right-hand-side evaluations as scipy's DOP853
     with Hairer's PI step control (:class:`_HairerPIDOP853`) on the same closed-loop
     right-hand side (the numpy one) and output grid.
-    Mutations killed: the accepted-step exponent ``err^-0.117`` -> ``err^-0.2``, the PI term
-    ``err_old^0.04`` dropped, the safety factor 0.9 -> 0.8."""
+    The dense output on the 10 ms grid equals to 1e-11 (same steps), so a change of the
+    step sequence that leaves the count alone still fails.
+    Mutations killed: the accepted-step exponent ``err^-0.117`` -> ``err^-0.2`` (count, tight
+    tolerance); the rejected-step exponent ``err^-0.125`` -> ``err^-0.2`` (dense output,
+    loose tolerance: one rejection); the initial-step exponent ``1/8`` -> ``1/9``
+    (``on_reference``: there the first step is ``(0.01/max(d1, d2))^(1/8)``, not ``100 h0``)."""
     from scipy.integrate import solve_ivp
 
     from flexjoint.simulation.problem import SolverOptions, build_problem
 
     ctrl = _fixed_continuous()
-    t_span, dt = (0.0, 0.9), 0.3
+    t_span, dt = (0.0, 0.9), 0.01
     run = simulate(P, ctrl, REF, t_span, dt=dt, solver="dop853-compiled", rtol=rtol,
-                   atol=atol, options={"error_norm": "hairer"})
+                   atol=atol, options={"error_norm": "hairer"}, initial_condition=x0)
     assert run.success
     n_compiled = run.metadata["integrator_stats"]["n_rhs_evaluations"]
 
     opts = SolverOptions.from_mapping(None, dt=dt)
-    problem = build_problem(P, ctrl, REF, t_span, options=opts)
+    problem = build_problem(P, ctrl, REF, t_span, initial_condition=x0, options=opts)
     shape = problem.y0.shape
 
     def fun(t, y5):
@@ -180,6 +188,26 @@ def test_dop853_compiled_counts_equal_an_independent_step_control(rtol, atol):
     sol = solve_ivp(fun, t_span, np.append(problem.y0.ravel(), 0.0), method=_HairerPIDOP853,
                     t_eval=problem.save_times()[1:], rtol=rtol, atol=atol)   # t0: y0
     assert sol.success
-    np.testing.assert_allclose(run.x[-1], sol.y[:4, -1].reshape(shape), rtol=0,
-                               atol=100 * rtol)
+    # the same steps give the same dense output up to the rounding of the two right-hand
+    # sides (measured 5e-14); another step sequence differs by its local errors (~rtol)
+    np.testing.assert_allclose(run.x[1:], sol.y[:4].T.reshape(run.x[1:].shape), rtol=0,
+                               atol=1e-11)
     assert n_compiled == sol.nfev, (n_compiled, sol.nfev)
+
+
+# ---------------------------------------------------------------------------------------------
+# (c) the per-run metrics against closed forms
+# ---------------------------------------------------------------------------------------------
+def test_iae_is_the_trapezoidal_integral_on_an_uneven_grid():
+    """``iae`` of a piecewise-linear |e1| is exact under the trapezoidal rule: on the grid
+    (0, 0.1, 0.5, 0.6) s with e1 = 1 - t (no sign change) the integral is
+    ∫_0^0.6 (1 - t) dt = 0.6 - 0.18 = 0.42 rad·s, and per batch column.
+    Mutation killed: a right Riemann sum ``Σ |e1[k+1]| dt_k`` (0.33), which the rest of the
+    suite let through."""
+    from flexjoint.analysis.metrics import iae
+
+    t = np.array([0.0, 0.1, 0.5, 0.6])
+    e1 = 1.0 - t
+    assert iae(t, e1) == pytest.approx(0.42, rel=0, abs=1e-15)
+    both = np.stack([e1, -2.0 * e1], axis=-1)          # |.| and a batch axis
+    np.testing.assert_allclose(iae(t, both), [0.42, 0.84], rtol=0, atol=1e-15)
