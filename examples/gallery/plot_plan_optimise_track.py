@@ -57,8 +57,10 @@ ax.set(xlabel="plan duration t_f [s]", ylabel="ε6 [-]")
 # bound T_s = 1 s, but the fast correction at t ≈ 0 excites the undamped link, which keeps
 # ringing after the plan ends.
 ctrl = fj.FixedTimeNTSMC(alpha=0.6, xi=0.35, T_e=0.3, T_s=1.0, alpha_s=0.1)
-runs = {x0: fj.simulate(params, ctrl, plan, t_span=(0.0, 6.0), dt=1e-3, x0=x0,
-                        gravity_compensation="measured", method="rk4")
+# The controller is digital: sampled at 2 kHz (its default ``sample_time=5e-4`` s), the
+# torque held between samples; ``solver="auto"`` simulates exactly that.
+runs = {x0: fj.simulate(params, ctrl, plan, t_span=(0.0, 6.0), initial_condition=x0,
+                        feedforward="measured")
         for x0 in ("on_reference", "rest_at_zero")}
 for x0, run in runs.items():
     m = fj.metrics.tracking_metrics(run, tol=1e-3)
