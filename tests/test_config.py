@@ -366,10 +366,13 @@ def _run_cli(argv, capsys):
 
 def test_track_example_through_cli_explicit_option_wins(capsys):
     path = str(ROOT / "examples/section42-case2-Ts2.toml")
-    out, err = _run_cli(["track", "--config", path, "--json", "--dt", "2e-3"], capsys)
+    # the controller is sampled (5e-4 s): --dt bounds the plant's RK4 substep (dt = T_s/m),
+    # so an explicit 2.5e-4 s (two substeps per sample) is seen in the step the run used
+    out, err = _run_cli(["track", "--config", path, "--json", "--dt", "2.5e-4"], capsys)
     inp = out["inputs"]
     assert (inp["eta0_deg"], inp["etaf_deg"], inp["gains"]["T_s"]) == (15.0, 45.0, 2.0)
-    assert inp["dt_s"] == 2e-3  # explicit --dt beats the file's 5e-4
+    assert inp["sample_time_s"] == 5e-4
+    assert inp["dt_s"] == inp["sample_time_s"] / 2  # explicit --dt beats the file's 5e-4
     # the paper's xi = 0.55 is documented in the errata, not repeated on every run
     assert err == ""
     out2, _ = _run_cli(["track", "--config", path, "--json", "--dt", "2e-3", "--Ts", "1"],
