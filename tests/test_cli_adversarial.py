@@ -240,7 +240,9 @@ def test_deprecated_toml_values_are_read_with_a_note(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[controller]\nkind = "finite_time"\n[simulation]\nmethod = "rk45"\n'
                    'dt = 2e-3\nduration = 3.5\n')
-    cap = _ok(capsys, ["track", "--config", str(cfg), "--method", "rk4", "--json"])
+    # --method rk4 integrates the continuous loop: the controller is continuous (0 s)
+    cap = _ok(capsys, ["track", "--config", str(cfg), "--method", "rk4", "--sample-time", "0",
+                       "--json"])
     assert json.loads(cap.out)["inputs"]["controller"] == "finite-time"
     assert "kind = 'finite_time' is deprecated, write 'finite-time'" in cap.err
     assert "method = 'rk45' is deprecated, write 'scipy'" in cap.err
