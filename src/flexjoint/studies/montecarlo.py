@@ -92,8 +92,14 @@ def _col(controller: str, metric: str) -> str:
     return f"{controller.replace('-', '_')}__{metric}"
 
 
+#: the controller model of the study: its compiled chunk kernels integrate the continuous
+#: loop, so every controller runs with ``sample_time = 0`` (recorded as ``sample_time_s``)
+STUDY_SAMPLE_TIME = 0.0
+
+
 def default_controllers() -> dict[str, Controller]:
-    """The paper's two controllers with the gains of section 4.2 (T_s = 1 s).
+    """The paper's two controllers with the gains of section 4.2 (T_s = 1 s), continuous
+    (``sample_time = 0``: the study's model, :data:`STUDY_SAMPLE_TIME`).
 
     The paper's ξ = 0.55 is outside the (0, 1/e) of its own proof; the
     :class:`DoubtfulSettingWarning` this raises is silenced here on purpose (documented).
@@ -102,8 +108,17 @@ def default_controllers() -> dict[str, Controller]:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        fixed = FixedTimeNTSMC()
-    return {"fixed-time": fixed, "finite-time": FiniteTimeNTSMC()}
+        fixed = FixedTimeNTSMC(sample_time=STUDY_SAMPLE_TIME)
+    return {"fixed-time": fixed, "finite-time": FiniteTimeNTSMC(sample_time=STUDY_SAMPLE_TIME)}
+
+
+def _check_continuous(controller: Controller, where: str) -> None:
+    """The compiled chunk kernels integrate the continuous loop: refuse a sampled law."""
+    ts = float(getattr(controller, "sample_time", 0.0))
+    if ts != STUDY_SAMPLE_TIME:
+        raise InvalidParameterError(
+            f"{where} integrates the continuous loop but the controller is sampled "
+            f"(sample_time {ts:g} s); pass controller.with_sample_time(0.0)")
 
 
 def default_reference() -> Trajectory:
@@ -404,6 +419,7 @@ def simulate_chunk_compiled(controller: Controller, nominal: JointParams,
     from flexjoint.analysis import metrics
     from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
 
+    _check_continuous(controller, "simulate_chunk_compiled")
     K = np.asarray(inputs["K"], dtype=float)
     B = K.size
     plants = np.empty((B, 6))
@@ -469,6 +485,11 @@ def study_integrator(controller: Controller, config: MonteCarloConfig) -> dict[s
     """
     adaptive = config.integrator == "auto" and bool(getattr(controller, "prefers_adaptive",
                                                             False))
+    # the chunk kernels integrate the continuous loop (the controller's sample time is 0)
+    return {**_study_integrator(adaptive, config), "sample_time_s": STUDY_SAMPLE_TIME}
+
+
+def _study_integrator(adaptive: bool, config: MonteCarloConfig) -> dict[str, Any]:
     if adaptive:
         return {"solver": "dop853-compiled", "error_norm": AUTO_ERROR_NORM, "rtol": AUTO_RTOL,
                 "atol": AUTO_ATOL, "max_steps": AUTO_MAX_STEPS, "metric_grid_s": config.dt,
@@ -529,6 +550,7 @@ def simulate_chunk_study(controller: Controller, nominal: JointParams, reference
     from flexjoint._compiled import study_kernels as sk
     from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
 
+    _check_continuous(controller, "simulate_chunk_study")
     plants, dists, step_times, y0 = _study_pack(nominal, reference, config, inputs)
     B = plants.shape[0]
     refc, refs = pack_reference(reference)
@@ -719,7 +741,8 @@ def montecarlo_meta(config: MonteCarloConfig, params: JointParams, reference: Tr
     """Everything that determines a study's numbers (hashed into its identity)."""
     return {"config": config.to_dict(), "params": params.to_dict(),
             "reference": reference_description(reference),
-            "controllers": {k: c.to_dict() for k, c in controllers.items()},
+            "controllers": {k: c.with_sample_time(STUDY_SAMPLE_TIME).to_dict()
+                            for k, c in controllers.items()},
             "integrators": integrators_of(config, reference, controllers),
             "sampler": "flexjoint.studies.sampling.draw/1"}
 
@@ -732,8 +755,9 @@ def integrators_of(config: MonteCarloConfig, reference: Trajectory,
     for name, ctrl in controllers.items():
         if compiled_supported(ctrl, reference, config):
             out[name] = study_integrator(ctrl, config)
-        else:
-            out[name] = {"solver": "rk4", "dt_s": config.dt, "metric_grid_s": config.dt}
+        else:   # the numpy path integrates the same model: the continuous loop
+            out[name] = {"solver": "rk4", "dt_s": config.dt, "metric_grid_s": config.dt,
+                         "sample_time_s": STUDY_SAMPLE_TIME}
     return out
 
 
@@ -765,7 +789,9 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
     reference : Trajectory, optional
         Motor plan tracked (default: eq. 58, see :func:`default_reference`).
     controllers : dict name -> Controller, optional
-        Default: both controllers of the paper (:func:`default_controllers`).
+        Default: both controllers of the paper (:func:`default_controllers`). The study
+        integrates the continuous loop: each runs with ``sample_time = 0``
+        (``with_sample_time(0)``; ``integrators[name]["sample_time_s"]`` records it).
     seed : int
         Root seed (>= 0). The same seed gives bit-identical samples and metrics, whatever
         the executor.
@@ -808,6 +834,9 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
     controllers = default_controllers() if controllers is None else dict(controllers)
     if not controllers or not all(isinstance(c, Controller) for c in controllers.values()):
         raise InvalidTypeError("controllers must be a non-empty dict of name -> Controller")
+    # the study's model is the continuous loop (its chunk kernels): every controller runs
+    # with sample_time 0, recorded as integrators[name]["sample_time_s"]
+    controllers = {k: c.with_sample_time(STUDY_SAMPLE_TIME) for k, c in controllers.items()}
     seed = check_int("seed", seed, minimum=0)
     if not isinstance(keep_inputs, bool):
         raise InvalidTypeError(f"keep_inputs must be True or False, got {keep_inputs!r}")
