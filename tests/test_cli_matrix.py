@@ -120,12 +120,14 @@ ROWS: list = [
                                        "0.01", "--plot", "{pngdir}"], 2,
                  r"--plot: .*adir\.png' exists and is not a regular file"),
     # a legal but unstable step: a loud numerical failure (exit 1), naming time, quantity, fix
+    # (the continuous loop, whose step is --dt; a sampled controller bounds it by its period)
     ("track-diverges",
-     ["track", "--dt", "0.1", "--duration", "4", "--tf", "3", "--method", "rk4"], 1,
-     # numpy and compiled backends word it differently; both name the time, the quantity
+     ["track", "--dt", "0.1", "--duration", "4", "--tf", "3", "--method", "rk4",
+      "--sample-time", "0"], 1,
+     # the driver's physical envelope (whatever the backend) names the quantity, the time
      # and the fix
-     r"failed: .*(diverged|failed) at t=[0-9.]+ s: .*(max_abs_state|divergence bound).*"
-     r"reduce dt"),
+     r"failed: the loop diverged: the joint's deflection .* exceeds the envelope .* "
+     r"at t=[0-9.]+ s; reduce dt"),
     # argparse quirk: '--opt=--' became an empty list (found by test_fuzz_cli)
     ("optimize-seed-dashdash", ["optimize", "--seed=--"], 2,
      r"argument --seed: expected one value, got '--'"),

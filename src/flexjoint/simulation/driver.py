@@ -489,9 +489,13 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
         if runs and problem.on_failure != "flag":
             b = runs[0]
             msg = env_msgs[b] + (f"; {fallback}" if fallback else "")
+            backend = _registry_get(method)
+            # a fixed step can run away by itself: its step is a fix as well as the gains
+            step_fix = ("reduce dt, " if backend is None or backend.fixed_step
+                        else "tighten rtol/atol, ")
             raise SimulationDivergedError(
-                f"{msg}; check the gains against the plant (a robustness margin), or pass "
-                "on_failure='flag' to get the result", time=env_times[b],
+                f"{msg}; {step_fix}check the gains against the plant (a robustness margin), "
+                "or pass on_failure='flag' to get the result", time=env_times[b],
                 quantity="link envelope")
         if runs:
             y = np.array(y)                             # never NaN a backend's buffer
