@@ -162,8 +162,9 @@ def test_t4b_t9_show_both_initial_condition_readings(data, claims):
                math.radians(cfg.eta_f_deg))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        # the reproduction's model: rk4-zoh samples the controller every dt
         ctrl = FixedTimeNTSMC(alpha=cfg.alpha, xi=cfg.xi, T_e=cfg.T_e_s, T_s=T_s,
-                              alpha_s=cfg.alpha_s)
+                              alpha_s=cfg.alpha_s, sample_time=cfg.dt_s)
     # at rest on the reference: ϑ = ϑ̃(0) (e1(0) = 0), the link in static equilibrium
     # Mgl sin η = K (ϑ − η) (eq. 1 at rest)
     th0 = ref.start
