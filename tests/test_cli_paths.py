@@ -106,7 +106,9 @@ def test_sweep_config_of_a_track_sweep(run_cli, tmp_path):
     rows = _rows(out)
     assert list(rows["controller.Ts"]) == [1.5, 2.0]
     for i, ts in enumerate((1.5, 2.0)):
-        rc, stdout, err = run_cli("track", "--config", str(cfg), "--Ts", repr(ts), "--json")
+        # the sweep's rk4-zoh-compiled samples the controller every dt: track at that rate
+        rc, stdout, err = run_cli("track", "--config", str(cfg), "--Ts", repr(ts),
+                                  "--sample-time", "1e-3", "--json")
         assert rc == 0, err
         ref = json.loads(stdout)
         for key in ("residual_vibration_amplitude_rad", "peak_motor_torque_Nm", "iae"):
