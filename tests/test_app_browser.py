@@ -172,6 +172,9 @@ def test_slider_updates_numbers_and_plot(page):
     assert _not_blank(before) > 0.05
 
     handle = page.locator(".fj-Ts .noUi-handle").first
+    if not handle.is_visible():     # the gains start folded: unfold them, as a user would
+        page.get_by_text("Fixed-time gains").first.click()
+        handle.wait_for(state="visible", timeout=10000)
     for target in (1.05, 1.1):  # one keyboard step (0.05 s) at a time, as a user would
         handle.focus()
         page.keyboard.press("ArrowRight")
