@@ -309,15 +309,6 @@ def _sim_reference(ref):
     return _MotorRef(ref) if isinstance(ref, ArmMotorReference) else ref
 
 
-class _PDShapes(MotorPDFeedforward):
-    """The same law; the feed-forward torque at an array of times gets the batch axis the
-    driver's post-run evaluation needs (``(N, 1, n)``, not ``(N, n)``)."""
-
-    def feedforward_torque(self, t):
-        ff = super().feedforward_torque(t)
-        return ff[..., None, :] if np.ndim(t) > 0 else ff
-
-
 def _with_period(ctrl, period):
     """The controller sampled at ``period`` (``with_sample_time`` where controllers carry their
     sample time; before that the sampled backend's ``dt`` is the period)."""
@@ -325,15 +316,9 @@ def _with_period(ctrl, period):
 
 
 def _python_sampled(model, ctrl, ref, **kw):
-    """The Python sampled loop (rk4-zoh). pd-feedforward on the one-joint arm runs as a batch
-    of one run with :class:`_PDShapes`: the numpy backend's one-run scalar path gives the
-    law's (1,)-shaped output an extra axis and the post-run evaluation broadcasts its
-    ``(N, n)`` feed-forward against ``(N, 1, n)`` errors (shape bugs outside this module).""" 
+    """The Python sampled loop (rk4-zoh) of the same law (pd-feedforward on the one-joint arm
+    too: one run, no batch axis)."""
     ctrl = _with_period(ctrl, kw["dt"])
-    if isinstance(ctrl, MotorPDFeedforward):
-        ctrl = _with_period(_PDShapes(kp=ctrl.kp, kd=ctrl.kd, motor_inertia=ctrl.motor_inertia,
-                                      reference=ctrl.reference), kw["dt"])
-        return simulate(model, ctrl, _sim_reference(ref), x0=np.zeros((1, 4)), **kw)[0]
     return simulate(model, ctrl, _sim_reference(ref), **kw)
 
 

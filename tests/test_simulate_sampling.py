@@ -173,3 +173,39 @@ def test_nyquist_note_names_the_mode_and_the_rate():
     assert nyquist_note(ur5, 0.0) is None                  # continuous
     assert nyquist_note(ElasticJointArm.from_robot("planar2"), 5e-4) is None
     assert nyquist_note(P, 5e-4) is None
+
+
+class _Torque:
+    """A one-joint feed-forward torque τ_ff(t) [N·m] (the ArmMotorReference interface)."""
+
+    def torque(self, t):
+        t = np.asarray(t, dtype=float)
+        return (5.0 + 2.0 * np.sin(3.0 * t))[..., None]
+
+
+@pytest.mark.parametrize("model", ["joint", "arm"])
+def test_pd_feedforward_one_joint_on_rk4_zoh(model):
+    """pd-feedforward (per-joint gain arrays of shape (1,)) on a one-joint model, numpy
+    rk4-zoh: one run has no extra axis (its law from scalar errors is (1,)), the feed-forward
+    of the post-run evaluation broadcasts over time only (not against the batch axis), and
+    the run equals scipy's piecewise integration of the same sampled loop (rtol 1e-11) and a
+    batch of one / of two identical runs."""
+    from flexjoint.models.arm import ElasticJointArm
+
+    plant = P if model == "joint" else ElasticJointArm.single_joint(P)
+    c = MotorPDFeedforward(kp=[1200.0], kd=[300.0], motor_inertia=[P.J_m], reference=_Torque(),
+                           sample_time=5e-4)
+    kw = dict(t_span=(0.0, 1.0), dt=5e-4, save_every=1)
+    r = simulate(plant, c, REF, solver="rk4-zoh", **kw)
+    assert r.tau.shape == r.e1.shape == r.t.shape
+    ref = simulate(plant, c, REF, solver="scipy", rtol=1e-12, atol=1e-14, **kw)
+    np.testing.assert_allclose(r.tau, ref.tau, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(r.e1, ref.e1, rtol=0, atol=1e-11)
+    # the law at the end of the run, by hand: τ = k_p e1 + k_d e2 + τ_ff(t)
+    want = 1200.0 * r.e1 + 300.0 * r.e2 + 5.0 + 2.0 * np.sin(3.0 * r.t)
+    np.testing.assert_allclose(r.tau, want, rtol=1e-12, atol=1e-9)
+    for B in (1, 2):
+        rb = simulate(plant, c, REF, solver="rk4-zoh", x0=np.zeros((B, 4)), **kw)
+        assert rb.tau.shape == (r.t.size, B)
+        for b in range(B):
+            np.testing.assert_array_equal(rb.tau[:, b], r.tau)

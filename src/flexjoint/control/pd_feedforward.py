@@ -134,6 +134,11 @@ class MotorPDFeedforward(Controller):
         e1 = np.asarray(e1, dtype=float)
         tau = self.kp * e1 + self.kd * np.asarray(e2, dtype=float)
         if self.reference is not None:
-            tau = tau + self.feedforward_torque(t)
+            ff = self.feedforward_torque(t)         # (*shape(t), n)
+            if np.ndim(t) > 0 and ff.ndim < tau.ndim:
+                # t an array of times (the driver's post-run evaluation): time is the first
+                # axis of the errors (N, *batch, n); put the batch axes between
+                ff = ff.reshape(*ff.shape[:-1], *(1,) * (tau.ndim - ff.ndim), ff.shape[-1])
+            tau = tau + ff
         u = -tau / self.motor_inertia
         return u, np.zeros((*np.shape(u), 0)), {"s": np.zeros(np.shape(u))}

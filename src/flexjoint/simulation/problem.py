@@ -342,9 +342,11 @@ class SimulationProblem:
             # one run of one joint: the law on numpy scalars (~20x cheaper than 1-element
             # arrays, and the same scalar libm arithmetic as the compiled kernels)
             u, zd, sig = self.controller.law(t, e1[0], e2[0], ph[0], z[0])
-            u = np.array([u])
+            # back to the joint axis (1,): a law with per-joint gain arrays (shape (1,))
+            # already returns it from scalar errors, a scalar law returns scalars
+            u = np.reshape(u, (1,))
             zd = np.reshape(zd, (1, -1))
-            sig = {k: np.array([v]) for k, v in sig.items()}
+            sig = {k: np.reshape(v, (1,)) for k, v in sig.items()}
             return u, -B * u, zd, sig
         u, zd, sig = self.controller.law(t, e1, e2, ph, z)
         return u, -B * u, zd, sig
