@@ -162,6 +162,8 @@ def test_beyond_summary_quick_is_json_ready():
     assert "montecarlo" in out and len(text) > 1000
     assert {r["controller"] for r in out["montecarlo"]["summary"]} == {"fixed-time",
                                                                         "finite-time"}
+    # the study's model (its kernels integrate the continuous loop), recorded
+    assert out["montecarlo"]["sample_time_s"] == {"fixed-time": 0.0, "finite-time": 0.0}
     assert len(out["sensitivity_normalised"]) == len(out["table"])
     names = [r["planner"] for r in out["table"]]
     assert names == list(PLANNER_NAMES)

@@ -273,3 +273,25 @@ def test_sincos_is_libm_to_one_ulp():
     v = ev(x)
     assert np.max(np.abs(v[:, 0] - np.sin(x))) <= 1.2e-16
     assert np.max(np.abs(v[:, 1] - np.cos(x))) <= 1.2e-16
+
+
+def test_the_study_model_is_the_continuous_loop_and_says_so():
+    """The chunk kernels integrate the continuous loop (they ignore sample_time): the default
+    controllers are continuous, a sampled controller is refused by the kernels, run_montecarlo
+    runs any controller with sample_time 0 (same numbers as the continuous one) and records
+    sample_time_s = 0 for every controller."""
+    ctrls = mc.default_controllers()
+    assert all(c.sample_time == 0.0 for c in ctrls.values())
+    inputs = _inputs(n=2)
+    sampled = ctrls["finite-time"].with_sample_time(5e-4)
+    for chunk in (mc.simulate_chunk_study, mc.simulate_chunk_compiled):
+        with pytest.raises(InvalidParameterError, match="continuous loop but the controller "
+                                                         "is sampled"):
+            chunk(sampled, P, mc.default_reference(), CFG, inputs)
+    cfg = mc.MonteCarloConfig(n_samples=2, chunk_size=2, dt=5e-3, t_end=4.0)
+    a = mc.run_montecarlo(cfg, controllers={"finite-time": sampled}, seed=3)
+    b = mc.run_montecarlo(cfg, controllers={"finite-time": ctrls["finite-time"]}, seed=3)
+    assert a.integrators["finite-time"]["sample_time_s"] == 0.0
+    assert a.to_dict() == b.to_dict()
+    meta = mc.montecarlo_meta(cfg, P, mc.default_reference(), {"finite-time": sampled})
+    assert meta["controllers"]["finite-time"]["sample_time"] == 0.0

@@ -252,7 +252,8 @@ def _montecarlo(args) -> int:
                  f"rtol {it['rtol']:g}, metrics every {it['metric_grid_s']:g} s"
                  if "rtol" in it else f"dt {it.get('dt_s', cfg.dt):g} s")
         how.append(f"{ctrl} {it['solver']} ({extra})")
-    print("integrators: " + "; ".join(how))
+    print("integrators: " + "; ".join(how) + "; the continuous loop (controllers' sample "
+          f"time {max(it['sample_time_s'] for it in res.integrators.values()):g} s)")
     units = {"residual_rad": ("residual [mrad]", 1e3), "convergence_time_s":
              ("conv. time [s]", 1.0), "peak_torque_Nm": ("peak τ [N·m]", 1.0),
              "max_error_rad": ("max |e1| [mrad]", 1e3)}

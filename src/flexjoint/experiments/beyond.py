@@ -347,6 +347,9 @@ def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0) -> di
                          **{k: stats.get(k) for k in ("p5", "p50", "p95", "max", "n_valid")}})
     out["montecarlo"] = {"n_samples": cfg.n_samples, "seed": seed, "spread": cfg.spread,
                          "distribution": cfg.distribution, "dt_s": cfg.dt, "x0": cfg.x0,
+                         # the study's controller model: the continuous loop (0 s)
+                         "sample_time_s": {c: it["sample_time_s"]
+                                           for c, it in mc.integrators.items()},
                          "reference": mc.reference["repr"],
                          "diverged": {c: m["diverged"]["count"]
                                       for c, m in mc.summary().items()},
