@@ -324,6 +324,7 @@ def test_sweep_auto_method_is_simulate_auto(capsys):
     summary = sw.sweep_summary(d, table)
     assert summary["integrators"]["auto/fixed-time"]["solver"] == "dop853-compiled"
     assert summary["integrators"]["auto/fixed-time"]["error_norm"] == "rms5"
+    assert summary["integrators"]["auto/fixed-time"]["sample_time_s"] == 0.0   # continuous
     for j, (ts, k) in enumerate([(1.5, 100.0), (1.5, 140.0), (2.0, 100.0), (2.0, 140.0)]):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)

@@ -567,15 +567,21 @@ def sweep_integrator(method: str, kind: str) -> dict[str, Any]:
     integrated (recorded in the summary as ``integrators``): ``"auto"`` is
     ``simulate(solver="auto")``'s choice, DOP853 with the ``rms5`` norm at its tolerances for
     the fixed-time law (fixed-step RK4 at dt if the step collapses), RK4 at dt for the
-    finite-time law."""
+    finite-time law. ``controller_model`` names the controller model of the runs (as
+    :func:`_build_run` builds it): sampled every ``simulation.dt`` (zero-order hold) for the
+    ``*-zoh*`` methods, the continuous loop (``sample_time_s`` 0) otherwise."""
+    if "zoh" in method:
+        model = {"controller_model": "sampled every simulation.dt (zero-order hold)"}
+    else:
+        model = {"controller_model": "continuous", "sample_time_s": 0.0}
     if method != "auto":
-        return {"solver": method}
+        return {"solver": method, **model}
     if kind == "fixed-time":
         from flexjoint.simulation.driver import _AUTO_DOP853, _AUTO_MAX_STEPS
 
         return {"solver": "dop853-compiled", **_AUTO_DOP853, "max_steps": _AUTO_MAX_STEPS,
-                "fallback": "rk4-compiled at dt if the step collapses"}
-    return {"solver": "rk4-compiled"}
+                "fallback": "rk4-compiled at dt if the step collapses", **model}
+    return {"solver": "rk4-compiled", **model}
 
 
 def _axis_values(design: SweepDesign, key: str) -> list:
