@@ -673,6 +673,9 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         plant's held-motor frequencies at the goal (linear least squares) and keep the
         complex ``A`` (joint × mode) as ``info["contributions"]`` (the simulated counterpart
         of the modal estimate's contributions).
+    sample_time : float, optional
+        Sample time of the controller [s] (zero-order hold); default: the controller's own
+        (5e-4 s for the named laws), ``0`` = the continuous-time idealisation.
 
     Returns
     -------

@@ -245,11 +245,13 @@ def _loop_gains_json(arm) -> dict:
     pd = MotorPDFeedforward.for_arm(arm)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")   # the paper's gains' doubtful-setting warning
-        ft = fj.FixedTimeNTSMC(xi=0.35).gains()
+        law = fj.FixedTimeNTSMC(xi=0.35)
+    ft = {k: (float(v) if isinstance(v, (int, float)) else v) for k, v in law.gains().items()}
+    ft["sample_time_s"] = float(getattr(law, "sample_time", 0.0))
     return {"pd-feedforward": {"kp_Nm_per_rad": [float(v) for v in pd.kp],
-                               "kd_Nms_per_rad": [float(v) for v in pd.kd]},
-            "fixed-time": {k: (float(v) if isinstance(v, (int, float)) else v)
-                           for k, v in ft.items()}}
+                               "kd_Nms_per_rad": [float(v) for v in pd.kd],
+                               "sample_time_s": float(getattr(pd, "sample_time", 0.0))},
+            "fixed-time": ft}
 
 
 # ------------------------------------------------------------------------------ arm track
@@ -564,6 +566,9 @@ def _track_impl(args) -> int:
     note = nyquist_note(plant, 5e-4 if args.sample_time is None else args.sample_time, start)
     if note:
         print(f"flexjoint arm track: note: {note}", file=sys.stderr)
+    from flexjoint.cli._compile_notice import compile_notice
+
+    compile_notice("arm track")
     res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
                              controller=kind, duration=duration, x0=args.x0 or "on_reference",
                              dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3,
@@ -609,7 +614,12 @@ def _track_impl(args) -> int:
 
         mj = build_mujoco_model(plant, timestep=float(t[1] - t[0]))
 
+        held = bool(out.get("sample_time_s"))
+
         def torque(tt):
+            if held:   # a sampled controller: the recorded torque is held between samples
+                k = max(int(np.searchsorted(t, tt, side="right")) - 1, 0)
+                return tau[k].copy()
             return np.array([np.interp(tt, t, tau[:, j]) for j in range(n)])
 
         _tm, xm = replay_torque(mj, x[0], torque, float(t[-1]), t_out=t,
