@@ -399,6 +399,13 @@ def _track_options(draw):
     opts["--duration"] = tf + draw(st.floats(0.2, 0.6))
     opts["--dt"] = draw(st.sampled_from([2e-3, 2.5e-3, 4e-3]))
     opts["--method"] = draw(st.sampled_from(_FIXED_STEP))
+    # the controller model the method integrates: rk4-compiled the continuous loop, the
+    # *-zoh ones a sampled controller, auto either (the sample time is replayed too)
+    if opts["--method"] == "rk4-compiled":
+        opts["--sample-time"] = 0.0
+    elif draw(st.booleans()):
+        opts["--sample-time"] = draw(st.sampled_from(
+            [1e-3, 2e-3] + ([0.0] if opts["--method"] == "auto" else [])))
     opts["--eta0"] = draw(st.floats(-20, 20))
     opts["--etaf"] = draw(st.floats(30, 60))
     opts["--eps6"] = draw(st.floats(-1, 1))
