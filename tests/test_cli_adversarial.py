@@ -240,7 +240,9 @@ def test_deprecated_toml_values_are_read_with_a_note(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[controller]\nkind = "finite_time"\n[simulation]\nmethod = "rk45"\n'
                    'dt = 2e-3\nduration = 3.5\n')
-    cap = _ok(capsys, ["track", "--config", str(cfg), "--method", "rk4", "--json"])
+    # --method rk4 integrates the continuous loop: the controller is continuous (0 s)
+    cap = _ok(capsys, ["track", "--config", str(cfg), "--method", "rk4", "--sample-time", "0",
+                       "--json"])
     assert json.loads(cap.out)["inputs"]["controller"] == "finite-time"
     assert "kind = 'finite_time' is deprecated, write 'finite-time'" in cap.err
     assert "method = 'rk45' is deprecated, write 'scipy'" in cap.err
@@ -397,6 +399,13 @@ def _track_options(draw):
     opts["--duration"] = tf + draw(st.floats(0.2, 0.6))
     opts["--dt"] = draw(st.sampled_from([2e-3, 2.5e-3, 4e-3]))
     opts["--method"] = draw(st.sampled_from(_FIXED_STEP))
+    # the controller model the method integrates: rk4-compiled the continuous loop, the
+    # *-zoh ones a sampled controller, auto either (the sample time is replayed too)
+    if opts["--method"] == "rk4-compiled":
+        opts["--sample-time"] = 0.0
+    elif draw(st.booleans()):
+        opts["--sample-time"] = draw(st.sampled_from(
+            [1e-3, 2e-3] + ([0.0] if opts["--method"] == "auto" else [])))
     opts["--eta0"] = draw(st.floats(-20, 20))
     opts["--etaf"] = draw(st.floats(30, 60))
     opts["--eps6"] = draw(st.floats(-1, 1))
