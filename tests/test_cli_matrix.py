@@ -126,7 +126,7 @@ ROWS: list = [
       "--sample-time", "0"], 1,
      # the driver's physical envelope (whatever the backend) names the quantity, the time
      # and the fix
-     r"failed: the loop diverged: the joint's deflection .* exceeds the envelope .* "
+     r"failed: the loop diverged: the joint's deflection .* exceeds the link envelope .* "
      r"at t=[0-9.]+ s; reduce dt"),
     # argparse quirk: '--opt=--' became an empty list (found by test_fuzz_cli)
     ("optimize-seed-dashdash", ["optimize", "--seed=--"], 2,

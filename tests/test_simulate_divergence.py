@@ -70,7 +70,7 @@ def test_single_joint_runaway_is_diverged_with_joint_and_time(solver):
     assert 0.8 < t_named < 1.6
     assert np.all(np.abs(res.x[:k_nan]) < 1e3)
     with pytest.raises(SimulationDivergedError, match=r"the loop diverged: the joint's link "
-                       r"error .* exceeds the envelope π rad .* at t=") as ei:
+                       r"error .* exceeds the link envelope π rad .* at t=") as ei:
         simulate(P, unstable, REF, span, solver=solver, dt=1e-3)
     assert ei.value.time == pytest.approx(t_named, abs=2e-3)      # one output step
 

@@ -15,7 +15,6 @@ when they cannot be read the answer is "unknown" (``None``), and callers say not
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Iterable
 
 __all__ = ["PATH_KERNELS", "COMPILE_CPU_S", "dispatchers", "kernels_cold",
@@ -78,9 +77,27 @@ def dispatchers() -> dict[str, object]:
     return out
 
 
+def _kernel_module(mod: str):
+    """The kernel module ``flexjoint._compiled.<mod>`` (literal imports, so the import graph
+    stays readable; an unknown name is a KeyError the callers treat as "unknown")."""
+    if mod == "closed_loop":
+        from flexjoint._compiled import closed_loop as m
+    elif mod == "arm":
+        from flexjoint._compiled import arm as m
+    elif mod == "pso":
+        from flexjoint._compiled import pso as m
+    elif mod == "study_kernels":
+        from flexjoint._compiled import study_kernels as m
+    elif mod == "chain":
+        from flexjoint._compiled import chain as m
+    else:
+        raise KeyError(mod)
+    return m
+
+
 def _dispatcher(name: str):
     mod, func = name.split(":")
-    return getattr(importlib.import_module(f"flexjoint._compiled.{mod}"), func)
+    return getattr(_kernel_module(mod), func)
 
 
 def _is_cached(d) -> bool:

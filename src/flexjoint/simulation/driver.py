@@ -438,7 +438,7 @@ def _envelope(problem: SimulationProblem, t, x) -> tuple[np.ndarray, list[str], 
             joint = f"joint {j + 1}" if n > 1 else "the joint"
             run = f"run {b}: " if problem.batch_shape else ""
             msgs[b] = (f"{run}the loop diverged: {joint}'s {what} = {e[k, b, j]:.4g} rad "
-                       f"exceeds the envelope π rad (+ {e[0, b, j]:.3g} rad at t0) at "
+                       f"exceeds the link envelope π rad (+ {e[0, b, j]:.3g} rad at t0) at "
                        f"t={t[k]:.6g} s")
     return first, msgs, times
 
