@@ -189,3 +189,11 @@ def test_library_pso_refuses_an_impossible_swarm_before_allocating(n):
     with pytest.raises(InvalidParameterError, match=r"n_particles=\d+.*GiB.*fewer particles"):
         pso(objective, [(0.0, 1.0), (0.0, 1.0)], n_particles=n, iterations=2, rng=0)
     assert calls == []          # refused before the objective ever ran
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_optimize_hotp_refuses_an_impossible_swarm_on_every_backend(backend):
+    """The compiled PSO validates its swarm with the same check as the numpy one."""
+    with pytest.raises(InvalidParameterError, match=r"n_particles=\d+.*GiB"):
+        optimize_hotp(JointParams.paper(), n_particles=2**40, iterations=2, rng=0,
+                      backend=backend)

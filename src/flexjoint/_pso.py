@@ -151,6 +151,22 @@ def _check_swarm_memory(n: int, iters: int, d: int, record_positions: bool) -> N
             "use fewer particles (the paper uses 50)")
 
 
+def check_swarm(n_particles, iterations, d: int, *, w_start=0.8, w_end=0.4, c1=2.0, c2=2.0,
+                v_max_fraction=0.2, record_positions: bool = False) -> tuple:
+    """The validated swarm settings ``(n, iterations, w_start, w_end, c1, c2, v_max_fraction)``
+    of every PSO (numpy and compiled); a swarm beyond half the RAM is refused here."""
+    n = check_int("n_particles", n_particles, minimum=1)
+    iters = check_int("iterations", iterations, minimum=1)
+    w_start = check_in_range("w_start", w_start, 0.0, None, lo_open=False)
+    w_end = check_in_range("w_end", w_end, 0.0, None, lo_open=False)
+    c1 = check_in_range("c1", c1, 0.0, None, lo_open=False)
+    c2 = check_in_range("c2", c2, 0.0, None, lo_open=False)
+    vfrac = check_in_range("v_max_fraction", v_max_fraction, 0.0, 1.0, hi_open=False)
+    check_positive("v_max_fraction", vfrac)
+    _check_swarm_memory(n, iters, d, record_positions)
+    return n, iters, w_start, w_end, c1, c2, vfrac
+
+
 def pso(
     objective: Callable[[np.ndarray], np.ndarray],
     bounds,
@@ -197,16 +213,10 @@ def pso(
     if not callable(objective):
         raise InvalidTypeError(f"objective must be callable, got {type(objective).__name__}")
     b = _bounds_array(bounds)
-    n = check_int("n_particles", n_particles, minimum=1)
-    iters = check_int("iterations", iterations, minimum=1)
-    w_start = check_in_range("w_start", w_start, 0.0, None, lo_open=False)
-    w_end = check_in_range("w_end", w_end, 0.0, None, lo_open=False)
-    c1 = check_in_range("c1", c1, 0.0, None, lo_open=False)
-    c2 = check_in_range("c2", c2, 0.0, None, lo_open=False)
-    vfrac = check_in_range("v_max_fraction", v_max_fraction, 0.0, 1.0, hi_open=False)
-    check_positive("v_max_fraction", vfrac)
     d = b.shape[0]
-    _check_swarm_memory(n, iters, d, record_positions)
+    n, iters, w_start, w_end, c1, c2, vfrac = check_swarm(
+        n_particles, iterations, d, w_start=w_start, w_end=w_end, c1=c1, c2=c2,
+        v_max_fraction=v_max_fraction, record_positions=record_positions)
     gen, seed = resolve_rng(rng)
     lo, hi = b[:, 0], b[:, 1]
     span = hi - lo

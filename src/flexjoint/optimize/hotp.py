@@ -7,15 +7,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexjoint._pso import check_swarm
 from flexjoint.analysis.vibration import _hotp_residual_unchecked
 from flexjoint.errors import (
     InvalidParameterError,
     InvalidTypeError,
     UnknownKeywordError,
     check_bounds,
-    check_in_range,
-    check_int,
-    check_positive,
 )
 from flexjoint.models.params import JointParams
 from flexjoint.optimize.pso import PSOResult, pso, resolve_rng
@@ -55,14 +53,9 @@ def _pso_compiled(omega, eps6_bounds, tf_bounds, *, n_particles, iterations, rng
     ``pso``."""
     from flexjoint._compiled import pso as _kernels  # numba kernel, imported lazily (JIT cache)
 
-    n = check_int("n_particles", n_particles, minimum=1)
-    iters = check_int("iterations", iterations, minimum=1)
-    w_start = check_in_range("w_start", w_start, 0.0, None, lo_open=False)
-    w_end = check_in_range("w_end", w_end, 0.0, None, lo_open=False)
-    c1 = check_in_range("c1", c1, 0.0, None, lo_open=False)
-    c2 = check_in_range("c2", c2, 0.0, None, lo_open=False)
-    vfrac = check_in_range("v_max_fraction", v_max_fraction, 0.0, 1.0, hi_open=False)
-    check_positive("v_max_fraction", vfrac)
+    n, iters, w_start, w_end, c1, c2, vfrac = check_swarm(
+        n_particles, iterations, 2, w_start=w_start, w_end=w_end, c1=c1, c2=c2,
+        v_max_fraction=v_max_fraction)
     gen, seed = resolve_rng(rng)
     out = _kernels.pso_hotp_compiled(gen, omega, eps6_bounds=eps6_bounds, tf_bounds=tf_bounds,
                                      n_particles=n, iterations=iters, w_start=w_start,
