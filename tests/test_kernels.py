@@ -28,21 +28,14 @@ from flexjoint.simulation.backends.compiled import (
     pack_plant,
     pack_reference,
 )
+from flexjoint.testing import continuous
 from flexjoint.trajectories import HOTP, Cubic
-
 
 # These tests check the continuous-time loop and its integrators: the controllers are the
 # continuous idealisation (sample_time=0). The sampled default (2 kHz, zero-order hold) is
 # tested in tests/test_simulate_sampling.py.
-def _continuous(cls):
-    def make(*args, **kw):
-        return cls(*args, **{"sample_time": 0.0, **kw})
-    make.cls = cls
-    return make
-
-
-FixedTimeNTSMC = _continuous(FixedTimeNTSMC)
-FiniteTimeNTSMC = _continuous(FiniteTimeNTSMC)
+FixedTimeNTSMC = continuous(FixedTimeNTSMC)
+FiniteTimeNTSMC = continuous(FiniteTimeNTSMC)
 
 
 P = JointParams.paper()

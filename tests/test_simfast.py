@@ -20,20 +20,12 @@ from scipy.integrate import solve_ivp
 
 from flexjoint import HOTP, Disturbance, FixedTimeNTSMC, JointParams, SimulationResult, simulate
 from flexjoint.simulation.driver import _law_part
-from flexjoint.testing import plain_closed_loop
-
+from flexjoint.testing import continuous, plain_closed_loop
 
 # These tests check the continuous-time loop and its integrators: the controllers are the
 # continuous idealisation (sample_time=0). The sampled default (2 kHz, zero-order hold) is
 # tested in tests/test_simulate_sampling.py.
-def _continuous(cls):
-    def make(*args, **kw):
-        return cls(*args, **{"sample_time": 0.0, **kw})
-    make.cls = cls
-    return make
-
-
-FixedTimeNTSMC = _continuous(FixedTimeNTSMC)
+FixedTimeNTSMC = continuous(FixedTimeNTSMC)
 
 
 P = JointParams.paper()

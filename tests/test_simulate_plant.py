@@ -22,21 +22,14 @@ from flexjoint import (
 )
 from flexjoint.models.plant import dynamics
 from flexjoint.simulation.batch import simulate_batch
+from flexjoint.testing import continuous
 from flexjoint.trajectories.flatness import FlatnessTrajectory
-
 
 # These tests check the continuous-time loop and its integrators: the controllers are the
 # continuous idealisation (sample_time=0). The sampled default (2 kHz, zero-order hold) is
 # tested in tests/test_simulate_sampling.py.
-def _continuous(cls):
-    def make(*args, **kw):
-        return cls(*args, **{"sample_time": 0.0, **kw})
-    make.cls = cls
-    return make
-
-
-FixedTimeNTSMC = _continuous(FixedTimeNTSMC)
-FiniteTimeNTSMC = _continuous(FiniteTimeNTSMC)
+FixedTimeNTSMC = continuous(FixedTimeNTSMC)
+FiniteTimeNTSMC = continuous(FiniteTimeNTSMC)
 
 
 P = JointParams.paper()

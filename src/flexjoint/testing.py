@@ -19,7 +19,7 @@ from flexjoint.errors import InvalidParameterError
 from flexjoint.models.params import JointParams
 from flexjoint.trajectories.polynomial import PolynomialTrajectory
 
-__all__ = ["plain_closed_loop"]
+__all__ = ["plain_closed_loop", "continuous"]
 
 
 def plain_closed_loop(params: JointParams, controller, reference: PolynomialTrajectory
@@ -113,3 +113,15 @@ def plain_closed_loop(params: JointParams, controller, reference: PolynomialTraj
             f"controller must be a FixedTimeNTSMC or FiniteTimeNTSMC, got "
             f"{type(controller).__name__}")
     return rhs, ref
+
+
+def continuous(cls):
+    """A constructor of controller class ``cls`` whose default is the continuous idealisation
+    (``sample_time=0``) instead of the 2 kHz digital controller: for tests of the
+    continuous-time theory and its integrators (``continuous(FixedTimeNTSMC)(T_s=1.0)``;
+    an explicit ``sample_time=`` still wins). ``make.cls`` is the class itself."""
+    def make(*args, **kw):
+        return cls(*args, **{"sample_time": 0.0, **kw})
+
+    make.cls = cls
+    return make
