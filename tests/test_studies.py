@@ -105,6 +105,50 @@ def test_streaming_in_chunk_order_and_bounded_columns():
     np.testing.assert_array_equal(res.data["i"], np.arange(50))
 
 
+class _LosesChunks(cf.ThreadPoolExecutor):
+    """A real thread pool whose first future of each chunk index in ``lose`` fails the way
+    distributed's concurrent.futures bridge does when a worker is killed (a ValueError of the
+    executor's own, not of the task)."""
+
+    def __init__(self, lose):
+        super().__init__(2)
+        self.lose = set(lose)
+        self.submitted = []
+
+    def submit(self, fn, *args, **kw):
+        i = args[2]                               # compute_chunk(fn, seed, index, ...)
+        self.submitted.append(i)
+        if i in self.lose:
+            self.lose.discard(i)
+            fut = cf.Future()
+            fut.set_exception(ValueError("too many values to unpack (expected 3)"))
+            return fut
+        return super().submit(fn, *args, **kw)
+
+
+def _rows(chunk):
+    return {"x": chunk.rng.normal(size=chunk.size)}
+
+
+def test_a_chunk_the_executor_loses_is_computed_again_to_the_same_numbers():
+    ref = run_chunked(_rows, 30, chunk_size=7, seed=5)
+    with _LosesChunks({1, 3}) as ex:
+        res = run_chunked(_rows, 30, chunk_size=7, seed=5, executor=ex)
+    assert sorted(ex.submitted) == [0, 1, 1, 2, 3, 3, 4]   # chunks 1 and 3 submitted twice
+    assert res.data["x"].tobytes() == ref.data["x"].tobytes()
+
+
+def test_a_chunk_that_fails_by_itself_is_not_retried():
+    def task(chunk):
+        if chunk.index == 2:
+            raise InvalidParameterError("chunk 2 is bad")
+        return _rows(chunk)
+
+    with _LosesChunks(set()) as ex, pytest.raises(InvalidParameterError, match="chunk 2"):
+        run_chunked(task, 30, chunk_size=7, seed=5, executor=ex)
+    assert ex.submitted.count(2) == 1
+
+
 def test_montecarlo_task_is_picklable():
     import pickle
 

@@ -67,6 +67,7 @@ import numpy as np
 
 from flexjoint._io import MANIFEST_NAME, FolderConflictError, read_folder_manifest
 from flexjoint.errors import (
+    FlexjointError,
     InvalidParameterError,
     InvalidTypeError,
     check_int,
@@ -481,6 +482,7 @@ def _run(fn, n_samples, chunk_size, seed, store, executor, progress, on_chunk, k
         limit = _in_flight_limit(executor, max_in_flight)
         queue = list(todo)
         futures: dict[cf.Future, int] = {}
+        retries: dict[int, int] = {}
         try:
             while queue or futures:
                 while queue and len(futures) < limit:
@@ -489,7 +491,20 @@ def _run(fn, n_samples, chunk_size, seed, store, executor, progress, on_chunk, k
                 finished_now, _ = cf.wait(list(futures), return_when=cf.FIRST_COMPLETED)
                 for fut in sorted(finished_now, key=lambda f: futures[f]):
                     i = futures.pop(fut)
-                    arrays = fut.result()
+                    try:
+                        arrays = fut.result()
+                    except (FlexjointError, KeyboardInterrupt):
+                        raise                   # the chunk's own error: not the executor's
+                    except Exception:
+                        # the executor lost the chunk (a killed worker; distributed's
+                        # concurrent.futures bridge can then fail with a ValueError of its
+                        # own): a chunk depends on (seed, index) only, so computing it again
+                        # gives the same numbers
+                        retries[i] = retries.get(i, 0) + 1
+                        if retries[i] > _MAX_CHUNK_RETRIES:
+                            raise
+                        queue.insert(0, i)
+                        continue
                     accept(i, arrays)
                     finished(i, arrays)
                     computed.append(i)
@@ -510,6 +525,10 @@ def _run(fn, n_samples, chunk_size, seed, store, executor, progress, on_chunk, k
             _identity(n_samples, chunk_size, seed, meta)),
         out_dir=None if store is None else store.claim.path, columns=all_columns,
     )
+
+
+#: times a chunk lost by the executor (not failed by its own computation) is submitted again
+_MAX_CHUNK_RETRIES = 3
 
 
 def _hash(identity: Mapping[str, Any]) -> str:
