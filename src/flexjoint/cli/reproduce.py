@@ -146,11 +146,6 @@ def _check_stability(plant: dict, dt: float, explicit: bool) -> None:
             "softer plant")
 
 
-#: progress fractions at the end of: the paper's figures' data, their files, "beyond", the
-#: beyond figures (then the page); from the stage times of a warm run (~3, 15, 6, 6, 5 s)
-_COMPUTE, _FIGURES, _BEYOND, _STUDIES = 0.1, 0.5, 0.7, 0.87
-
-
 class _Progress:
     """A tqdm bar on stderr (terminal only) for ``progress(stage, fraction)`` callbacks."""
 
@@ -235,11 +230,24 @@ def _arm_vibration(quick: bool):
         return {"error": f"arm_vibration_summary failed: {type(exc).__name__}: {exc}"}
 
 
-def _beyond(quick: bool, seed: int, note=None):
+def _arm_studies(quick: bool, progress=None) -> tuple:
+    """``(arms, arm_vibration)``: the two multi-link arm studies of "beyond" (JSON-ready)."""
+    note = progress or (lambda frac: None)
+    note(0.0)
+    arms = _arms(quick)
+    note(0.5)
+    vib = _arm_vibration(quick)
+    note(1.0)
+    return json.loads(json.dumps((arms, vib), default=json_default))
+
+
+def _beyond(quick: bool, seed: int, note=None, arm_studies=None):
     """The 'beyond the paper' summary of flexjoint.experiments.beyond, JSON-ready.
 
     An extension must not take the paper's reproduction down with it: a failure is
     returned as ``{"error": ...}`` and shown as such in the report and summary.json.
+    ``arm_studies()`` returns ``(arms, arm_vibration)`` (default: computed here, after the
+    single-joint studies; the CLI computes them in a parallel worker).
     """
     try:
         from flexjoint.experiments.beyond import beyond_summary
@@ -254,9 +262,14 @@ def _beyond(quick: bool, seed: int, note=None):
     d = res.to_dict() if hasattr(res, "to_dict") else res
     d = dict(d)
     note("beyond: multi-link arms", 0.72)
-    d["arms"] = _arms(quick)
-    note("beyond: vibration-free arm motion", 0.86)
-    d["arm_vibration"] = _arm_vibration(quick)
+    if arm_studies is None:
+        arms, vib = _arm_studies(quick, lambda f: note(
+            "beyond: multi-link arms" if f < 0.5 else "beyond: vibration-free arm motion",
+            0.72 + 0.28 * f))
+    else:
+        arms, vib = arm_studies()
+    d["arms"] = arms
+    d["arm_vibration"] = vib
     try:
         d = json.loads(json.dumps(d, default=json_default))
         _check_finite(d, "beyond")
@@ -270,7 +283,7 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
                        beyond: bool = True, progress=None, overrides: dict | None = None,
                        plant: dict | None = None, config_file: str | None = None,
                        compiled: bool = True, resolved: dict | None = None,
-                       force: bool = False) -> dict:
+                       force: bool = False, parallel: bool | None = None) -> dict:
     """Run the reproduction and write every file into ``out``; return the file index.
 
     ``overrides`` are further :class:`ReproductionConfig` fields, ``plant`` changes to
@@ -281,6 +294,9 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     replays the run. ``out`` follows the owned-folder rule (:func:`flexjoint._io.staged_folder`):
     a reproduction of the same inputs is rewritten in place, one of other inputs is refused
     unless ``force`` (then replaced atomically at the end), another command's is refused.
+    ``parallel``: draw the paper's figures and run the multi-link arm studies in forked
+    worker processes beside the rest (default ``None``: when >= 2 cores and ``fork`` are
+    available); the files are the same either way.
     Returns ``{"out": str, "files": [...], "verdicts": {...}, "run_time_s": float}``.
     """
 
@@ -307,7 +323,7 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
                                     link_length_m=link_length_m, beyond=beyond,
                                     progress=progress, overrides=overrides, plant=plant,
                                     config_file=config_file, compiled=compiled,
-                                    resolved=resolved)
+                                    resolved=resolved, parallel=parallel)
     index["out"] = str(out)
     return index
 
@@ -319,30 +335,143 @@ def _canonical_identity(**options) -> dict:
                                  default=json_default))
 
 
-def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, progress,
-                        overrides, plant, config_file, compiled, resolved) -> dict:
-    from flexjoint.experiments.reproduction import ReproductionConfig, run_reproduction
+def _usable_cores() -> int:
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _workers_available() -> bool:
+    """Parallel workers pay on >= 2 cores and need ``fork`` (a worker starts in
+    milliseconds with everything imported; ``spawn`` would import it all again)."""
+    import multiprocessing
+
+    return _usable_cores() >= 2 and "fork" in multiprocessing.get_all_start_methods()
+
+
+def _in_child(conn, fn, args) -> None:
+    import traceback
+
+    def progress(frac: float) -> None:
+        conn.send(("progress", float(frac)))
+
+    try:
+        conn.send(("done", fn(*args, progress=progress)))
+    except BaseException:  # noqa: BLE001 - sent to the parent, which reruns it in-process
+        conn.send(("error", traceback.format_exc()))
+    finally:
+        conn.close()
+
+
+class _Job:
+    """``fn(*args, progress=callable(fraction))`` in a forked worker process, or in this one.
+
+    The worker's progress reaches ``progress`` through a pipe (a reader thread); the result
+    comes back pickled. A worker that fails or dies is run again in this process, so a
+    genuine error is raised here with its own traceback. ``parallel=False``: ``fn`` runs
+    in this process, at once (``lazy=False``) or at :meth:`result` (``lazy=True``).
+    """
+
+    def __init__(self, fn, args: tuple, progress, *, parallel: bool, lazy: bool = False):
+        self.fn, self.args, self.progress = fn, args, progress
+        self.proc = None
+        self._value = None
+        self._done = False
+        self.seconds = 0.0
+        self._t0 = time.perf_counter()
+        if parallel:
+            import multiprocessing
+            import threading
+            import warnings
+
+            ctx = multiprocessing.get_context("fork")
+            recv, send = ctx.Pipe(duplex=False)
+            with warnings.catch_warnings():   # Python >= 3.12 warns on fork with threads:
+                warnings.simplefilter("ignore", DeprecationWarning)  # the worker starts none
+                self.proc = ctx.Process(target=_in_child, args=(send, fn, args), daemon=True)
+                self.proc.start()
+            send.close()
+            self._reply: list = []
+            self._reader = threading.Thread(target=self._read, args=(recv,), daemon=True)
+            self._reader.start()
+        elif not lazy:
+            self._run_here()
+
+    def _read(self, conn) -> None:
+        try:
+            while True:
+                kind, value = conn.recv()
+                if kind == "progress":
+                    self.progress(value)
+                else:
+                    self._reply.append((kind, value))
+                    self.seconds = time.perf_counter() - self._t0
+                    return
+        except (EOFError, OSError):
+            self._reply.append(("error", "the worker process ended without a result"))
+        finally:
+            conn.close()
+
+    def _run_here(self) -> None:
+        t0 = time.perf_counter()
+        self._value = self.fn(*self.args, progress=self.progress)
+        self.seconds = time.perf_counter() - t0
+        self._done = True
+
+    def result(self):
+        if not self._done and self.proc is not None:
+            self._reader.join()
+            self.proc.join()
+            kind, value = self._reply[0]
+            if kind == "done":
+                self._value, self._done = value, True
+        if not self._done:
+            self._run_here()
+        return self._value
+
+
+class _Parts:
+    """One progress bar for parts that run side by side: the bar shows the weighted sum
+    of the parts' fractions (weights ~ their warm CPU seconds), the text the main
+    process's stage and what runs beside it."""
+
+    def __init__(self, note, weights: dict[str, float]):
+        import threading
+
+        self.note = note
+        self.weights = dict(weights)
+        self.done = dict.fromkeys(weights, 0.0)
+        self.text = ""
+        self.beside: dict[str, str] = {}
+        self.lock = threading.Lock()
+
+    def __call__(self, part: str, frac: float, text: str | None = None) -> None:
+        with self.lock:
+            self.done[part] = min(1.0, max(self.done[part], float(frac)))
+            if text is not None:
+                self.text = text
+            total = sum(self.weights[k] * v for k, v in self.done.items())
+            shown = self.text
+            side = [t for k, t in self.beside.items() if 0.0 < self.done[k] < 1.0]
+            if side:
+                shown += " (and " + ", ".join(side) + ")"
+            self.note(shown, 0.99 * total / sum(self.weights.values()))
+
+
+def _paper_figures(out: Path, figures: dict, fmt: str, progress) -> dict:
+    """Draw the paper's figures, write them and their CSV files into ``out``; return the
+    file names, the PNG bytes and the report's compact base64 PNG per figure."""
     from flexjoint.presentation import report
     from flexjoint.presentation.plotting import paper as plotting
 
-    t_start = time.perf_counter()
-    note = progress or (lambda stage, frac: None)
-    from flexjoint.models.params import JointParams
-
-    opts = {"seed": seed, **(overrides or {})}
-    cfg = ReproductionConfig(quick=quick, link_length_m=link_length_m, **opts)
-    params = JointParams.paper().replace(**plant) if plant else JointParams.paper()
-    data = run_reproduction(cfg, params=params, progress=lambda s, f: note(s, _COMPUTE * f),
-                            compiled=compiled)
-    stages = {"compute_s": time.perf_counter() - t_start}
-    t_fig = time.perf_counter()
     files: dict[str, list[str]] = {}
     images: dict[str, bytes] = {}
-    written: list[str] = []
-    keys = list(data.figures)
-    for i, key in enumerate(keys):
-        fd = data.figures[key]
-        note(f"figure {key}", _COMPUTE + (_FIGURES - _COMPUTE) * i / len(keys))
+    embedded: dict[str, str] = {}
+    for i, (key, fd) in enumerate(figures.items()):
+        progress(i / len(figures))
         fig = plotting.make_figure(fd)
         png = plotting.figure_bytes(fig, "png")
         images[key] = png
@@ -354,26 +483,75 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
             atomic_write_bytes(out / name, _csv_bytes(cols))
             names.append(name)
         files[key] = names
-        written.extend(names)
-    stages["figures_and_csv_s"] = time.perf_counter() - t_fig
+        embedded[key] = report.embedded_png(png)
+    progress(1.0)
+    return {"files": files, "images": images, "embedded": embedded}
+
+
+#: the parts of a run and their progress weights (warm CPU seconds on a quiet machine)
+_WEIGHTS = {"compute": 2.0, "figures": 8.5, "beyond": 2.5, "arms": 1.5, "studies": 4.5,
+            "page": 1.5}
+
+
+def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, progress,
+                        overrides, plant, config_file, compiled, resolved,
+                        parallel=None) -> dict:
+    from flexjoint.experiments.reproduction import ReproductionConfig, run_reproduction
+    from flexjoint.presentation import report
+
+    t_start = time.perf_counter()
+    workers = _workers_available() if parallel is None else bool(parallel)
+    weights = dict(_WEIGHTS) if beyond else {k: v for k, v in _WEIGHTS.items()
+                                             if k in ("compute", "figures", "page")}
+    note = _Parts(progress or (lambda stage, frac: None), weights)
+    note.beside = {"figures": "drawing the paper's figures", "arms": "multi-link arms"}
+    # the arm studies (and, cold, their kernels' compilation) start first, beside all else
+    arm_job = (_Job(_arm_studies, (quick,), lambda f: note("arms", f), parallel=workers,
+                    lazy=True) if beyond else None)
+    from flexjoint.models.params import JointParams
+
+    opts = {"seed": seed, **(overrides or {})}
+    cfg = ReproductionConfig(quick=quick, link_length_m=link_length_m, **opts)
+    params = JointParams.paper().replace(**plant) if plant else JointParams.paper()
+    data = run_reproduction(cfg, params=params, progress=lambda s, f: note("compute", f, s),
+                            compiled=compiled)
+    note("compute", 1.0)
+    stages = {"compute_s": time.perf_counter() - t_start}
+    fig_job = _Job(_paper_figures, (out, data.figures, fmt),
+                   lambda f: note("figures", f, None if workers else "figures of the paper"),
+                   parallel=workers)
     claims_csv = io.StringIO()
     w = csv.writer(claims_csv, lineterminator="\n")
     w.writerow(["id", "where", "claim", "paper", "flexjoint", "verdict", "detail"])
     for c in data.claims:
         w.writerow([c.id, c.where, c.claim, c.paper, c.flexjoint, c.verdict, c.detail])
     atomic_write_text(out / "claims.csv", claims_csv.getvalue())
-    written.append("claims.csv")
     beyond_data = None
+    studies = None
     if beyond:
         t_b = time.perf_counter()
         beyond_data = _beyond(quick, cfg.seed,
-                              lambda s, f: note(s, _FIGURES + (_BEYOND - _FIGURES) * f))
+                              lambda s, f: note("beyond", f / 0.72, s) if f < 0.72
+                              else note("beyond", 1.0, s),
+                              arm_studies=arm_job.result)
+        note("arms", 1.0)
         stages["beyond_s"] = time.perf_counter() - t_b
+        t_r = time.perf_counter()
+        if "error" not in beyond_data:
+            studies = report.beyond_studies(     # draws the beyond figures
+                beyond_data, progress=lambda f: note("studies", f,
+                                                     "report: figures of 'beyond the paper'"))
+        note("studies", 1.0)
+        stages["beyond_figures_s"] = time.perf_counter() - t_r
+    t_w = time.perf_counter()
+    figs = fig_job.result()
+    note("figures", 1.0)
+    stages["figures_and_csv_s"] = fig_job.seconds
+    if workers:
+        stages["waiting_for_figures_s"] = time.perf_counter() - t_w
+    files = figs["files"]
+    written = [n for key in data.figures for n in files[key]] + ["claims.csv"]
     t_r = time.perf_counter()
-    note("report: figures of 'beyond the paper'", _BEYOND)
-    studies = (report.beyond_studies(beyond_data)     # draws the beyond figures
-               if beyond_data and "error" not in beyond_data else None)
-    stages["report_s"] = time.perf_counter() - t_r
     vers = report.versions()
     summary = data.to_dict()
     # wall-clock times live in timings.json, so that summary.json (like every CSV and
@@ -388,16 +566,19 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     _check_finite(summary)
     atomic_write_json(out / "summary.json", summary)
     written.append("summary.json")
-    note("report: the page", _STUDIES)
-    page = report.render_report(data, images, files=files, run_time_s=None,
+    note("page", 0.0, "report: the page")
+    page = report.render_report(data, figs["images"], files=files, run_time_s=None,
                                 versions_info=vers, beyond=beyond_data,
-                                stage_times_s=stages, studies=studies)
+                                stage_times_s=stages, studies=studies,
+                                embedded=figs["embedded"])
+    stages["report_s"] = time.perf_counter() - t_r
     # the one run time (everything up to the finished page): the page, timings.json and
     # the command's last line show it
     run_time = time.perf_counter() - t_start
     page = page.replace(report.RUN_TIME_MARK, f"{run_time:.1f}")
     timings = {"run_time_s": run_time, "stage_times_s": stages,
-               "computation_times_s": computation_times}
+               "computation_times_s": computation_times,
+               "parallel_workers": bool(workers)}
     atomic_write_json(out / "timings.json", timings)
     written.append("timings.json")
     atomic_write_text(out / "report.html", page)

@@ -29,7 +29,7 @@ import io
 import math
 import platform
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 __all__ = ["render_report", "errata_markdown", "markdown_to_html", "versions",
@@ -337,8 +337,12 @@ def _compact_png(png: bytes) -> bytes:
     return out if len(out) < len(png) else png
 
 
-def _b64(png: bytes) -> str:
+def embedded_png(png: bytes) -> str:
+    """A figure's PNG as the page embeds it: compact palette PNG, base64 text."""
     return base64.b64encode(_compact_png(png)).decode("ascii")
+
+
+_b64 = embedded_png
 
 
 #: metric name -> (label, unit, scale) in the Monte Carlo table
@@ -348,12 +352,33 @@ _MC_METRICS = {"residual_rad": ("residual vibration", "rad", 1.0),
                "convergence_time_s": ("convergence time", "s", 1.0)}
 
 
-def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
+class _Sections(list):
+    """The studies' list; ``progress(fraction)`` after each section (figures drawn)."""
+
+    #: sections of a full "beyond" summary (for the fraction; more is capped at 1)
+    EXPECTED = 11
+
+    def __init__(self, progress):
+        super().__init__()
+        self.progress = progress
+
+    def append(self, item) -> None:
+        super().append(item)
+        self.progress(min(1.0, len(self) / self.EXPECTED))
+
+    def extend(self, items) -> None:
+        for item in items:
+            self.append(item)
+
+
+def beyond_studies(beyond: Mapping[str, Any], *,
+                   progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
     """One section per study of the "beyond the paper" summary: title, a few sentences of
-    interpretation computed from the numbers, a compact table and figures."""
+    interpretation computed from the numbers, a compact table and figures.
+    ``progress(fraction)`` is called as each section is done (its figures drawn)."""
     from flexjoint.presentation.plotting import beyond as bplot
 
-    studies: list[dict[str, Any]] = []
+    studies: list[dict[str, Any]] = _Sections(progress or (lambda frac: None))
     t_f = beyond.get("t_f_s", 3.0)
     move = beyond.get("move_deg", [10.0, 45.0])
     p = beyond.get("params", {})
@@ -543,7 +568,7 @@ def beyond_studies(beyond: Mapping[str, Any]) -> list[dict[str, Any]]:
         studies.append(_arm_vibration_study(vib))
         if "error" not in vib:
             studies.extend(_arm_recorded_studies(vib))
-    return studies
+    return list(studies)
 
 
 #: how the report names the closed loop of an arm comparison
@@ -828,9 +853,12 @@ _CONFIG_LABELS = {
 #: readable labels of the stage and computation times
 _TIME_LABELS = {
     "compute_s": "paper's figures and claims: computation",
-    "figures_and_csv_s": "paper's figures: drawing and CSV files",
+    "figures_and_csv_s": "paper's figures: drawing and CSV files (in parallel with the "
+                         "next stages on >= 2 cores)",
     "beyond_s": "beyond the paper (studies, arm comparison live check)",
-    "report_s": "this page (beyond figures, math, HTML)",
+    "beyond_figures_s": "figures of 'beyond the paper'",
+    "waiting_for_figures_s": "waiting for the paper's figures (drawn in parallel)",
+    "report_s": "this page (summary, math, HTML)",
     "figs_3_4": "Figs. 3-4 (f_e1)", "figs_5_8": "Figs. 5-8 (plans, PSO)",
     "figs_9_12": "Figs. 9-12 (tracking)", "fixed_time_sweep": "fixed-time property sweep",
     "total": "all of the above",
@@ -879,7 +907,8 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
                   run_time_s: float | None, versions_info: Mapping[str, str] | None = None,
                   beyond: Mapping[str, Any] | None = None,
                   stage_times_s: Mapping[str, float] | None = None,
-                  studies: list[dict[str, Any]] | None = None) -> str:
+                  studies: list[dict[str, Any]] | None = None,
+                  embedded: Mapping[str, str] | None = None) -> str:
     """The HTML page of a reproduction run.
 
     Parameters
@@ -904,6 +933,9 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
     studies : list, optional
         ``beyond_studies(beyond)`` computed beforehand (it draws the beyond figures, so a
         caller that measures the run time computes it first).
+    embedded : mapping key -> str, optional
+        :func:`embedded_png` of ``images`` computed beforehand (e.g. by the worker that
+        drew the figures); missing keys are computed here.
     """
     from markupsafe import Markup
 
@@ -922,8 +954,8 @@ def render_report(data, images: Mapping[str, bytes], *, files: Mapping[str, list
     for key, fd in data.figures.items():
         figures.append({
             "key": key, "heading": f"{fd.paper_ref}: {fd.title}", "alt": fd.title,
-            "b64": _b64(images[key]), "caption": figure_caption(key, data.summary)
-            or str(fd.meta.get("note", "")),
+            "b64": (embedded or {}).get(key) or embedded_png(images[key]),
+            "caption": figure_caption(key, data.summary) or str(fd.meta.get("note", "")),
             "source": data.sources.get(key, ""), "files": ", ".join(files.get(key, []))})
     toc = [{"id": "claims", "title": "Claims: paper vs flexjoint", "children": []},
            {"id": "figures", "title": "Figures of the paper, regenerated",
