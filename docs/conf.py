@@ -97,31 +97,39 @@ sphinx_gallery_conf = {
 
 
 # -- API reference generated from flexjoint.__all__ -------------------------------------------
+#: the layers of the package, in the order of the reference (DESIGN.md: foundation ->
+#: models -> simulation -> analysis/optimize -> studies); multi-link arm names (in models,
+#: trajectories, analysis and optimize) have their own group
 SECTION_TITLES = {
-    "errors": "Errors and warnings",
-    "models": "Plant model",
+    "models": "Models: plant parameters and dynamics",
     "trajectories": "Trajectories and input shaping",
     "control": "Controllers",
     "simulation": "Simulation",
     "analysis": "Analysis: residual vibration, robustness, metrics",
-    "optimize": "Optimisation",
-    "studies": "Studies",
-    "experiments": "Experiments",
-    "presentation": "Presentation",
+    "optimize": "Optimisation: PSO and the HOTP optimum",
+    "studies": "Studies: Monte Carlo and sampling",
+    "arms": "Multi-link arms",
+    "errors": "Errors and warnings",
 }
+#: not documented as API pages: the version string and the errors module (its classes are)
+HIDDEN = {"__version__", "errors"}
+#: modules whose public names belong to the arm group (their subpackage otherwise)
+_ARM_MODULES = ("models.arm", "models.links", "analysis.modes", "analysis.arm_vibration",
+                "trajectories.joint_space", "trajectories.arm_feedforward",
+                "optimize.arm_planners", "optimize.arm_problem", "optimize.arm_pso")
 
 
 def _section(name: str, obj) -> str:
     if isinstance(obj, types.ModuleType):
         mod = obj.__name__
     else:
-        mod = getattr(obj, "__module__", None) or "flexjoint"
+        mod = getattr(obj, "__module__", None) or ""
+    if name == "PLANNERS" or any(mod == f"flexjoint.{m}" for m in _ARM_MODULES):
+        return SECTION_TITLES["arms"]
     parts = mod.split(".")
     if len(parts) < 2 or parts[0] != "flexjoint":
         return "Package"
-    sub = parts[1].lstrip("_")
-    if sub in ("version",):
-        return "Package"
+    sub = {"_pso": "optimize"}.get(parts[1], parts[1])
     return SECTION_TITLES.get(sub, sub.replace("_", " ").capitalize())
 
 
@@ -153,7 +161,7 @@ def write_api_pages(out: Path = HERE / "api") -> list[str]:
     Returns the names, in ``flexjoint.__all__`` order. Files are rewritten only when their
     text changes (incremental builds stay incremental).
     """
-    names = list(flexjoint.__all__)
+    names = [n for n in flexjoint.__all__ if n not in HIDDEN]
     gen = out / "generated"
     gen.mkdir(parents=True, exist_ok=True)
     wanted = set()
@@ -169,10 +177,11 @@ def write_api_pages(out: Path = HERE / "api") -> list[str]:
             stale.unlink()
     lines = ["API reference", "=============", "",
              "Every public name of :mod:`flexjoint` (``flexjoint.__all__``), grouped by the",
-             "subpackage that defines it. Import them from the package root:",
-             "``import flexjoint as fj; fj.simulate(...)``.", "",
+             "layer that defines it (models, trajectories, control, simulation, analysis,",
+             "optimize, studies; the multi-link arm names together). Import them from the",
+             "package root: ``import flexjoint as fj; fj.simulate(...)``.", "",
              ".. currentmodule:: flexjoint", ""]
-    order = ["Package"] + list(SECTION_TITLES.values())
+    order = list(SECTION_TITLES.values()) + ["Package"]
     toc = []
     for title in sorted(sections, key=lambda t: (order.index(t) if t in order else 99, t)):
         members = sections[title]
@@ -195,4 +204,25 @@ def _write(path: Path, text: str) -> None:
         path.write_text(text, encoding="utf-8")
 
 
+def regenerate_hero() -> None:
+    """The index's and the README's hero figure (``img/fig11_tracking.png``), regenerated
+    from the code by :mod:`flexjoint.presentation.hero`; rewritten only when it changed."""
+    from flexjoint.presentation import hero
+
+    img = HERE / "img"
+    before = {p: p.read_bytes() for p in (img / f"{hero.HERO_KEY}.png",
+                                           img / f"{hero.HERO_KEY}.json") if p.exists()}
+    with __import__("tempfile").TemporaryDirectory() as d:
+        hero.write(Path(d))
+        for path in before or (img / f"{hero.HERO_KEY}.png", img / f"{hero.HERO_KEY}.json"):
+            fresh = (Path(d) / path.name).read_bytes()
+            if before.get(path) != fresh:
+                path.write_bytes(fresh)
+
+
 write_api_pages()
+regenerate_hero()
+sys.path.insert(0, str(HERE))
+from _commands import write_command_pages  # noqa: E402
+
+write_command_pages(HERE, ROOT / "src" if (ROOT / "src" / "flexjoint").is_dir() else None)

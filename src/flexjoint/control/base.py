@@ -95,6 +95,20 @@ class Controller(ABC):
         controller: the law is evaluated at t_k = t0 + k·T_s from the state at t_k and the
         torque held until t_{k+1} (zero-order hold); default
         :data:`DEFAULT_SAMPLE_TIME` (2 kHz); ``0`` is the continuous-time idealisation.
+
+    Notes
+    -----
+    A subclass is a frozen dataclass of its gains (validated in ``__post_init__``) that
+    implements ``_law(t, e1, e2, phi, z) -> (u, z_dot, signals)``; :meth:`evaluate` is the
+    validated public entry, :meth:`law` the unvalidated one the simulation backends call.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> isinstance(fj.FixedTimeNTSMC(xi=0.35), fj.Controller)
+    True
+    >>> fj.FixedTimeNTSMC(xi=0.35).with_sample_time(0.0).sampled   # the continuous idealisation
+    False
     """
 
     n_states: ClassVar[int] = 0

@@ -44,6 +44,35 @@ class FiniteTimeNTSMC(Controller):
         Linear reaching gain [1/s] (> 0).
     omega : float
         Slope of the smoothed sign [s/rad] (> 0; paper: 30).
+    sample_time : float, default 5e-4
+        Sample time of the digital controller [s] (zero-order hold, 2 kHz by default);
+        ``0`` is the continuous-time idealisation.
+
+    Raises
+    ------
+    InvalidParameterError
+        A gain <= 0, an exponent outside (0, 1) or a negative ``sample_time``; an unknown
+        keyword is refused with the closest valid one.
+
+    See Also
+    --------
+    FixedTimeNTSMC : the paper's proposed controller.
+
+    Notes
+    -----
+    One internal state per joint (the integral surface ``z``, ``z(0) = 0``): the
+    simulator integrates it. Methods: :meth:`evaluate` (``u``, ``ż`` and ``s``),
+    :meth:`sliding_surface`, :meth:`with_sample_time`.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> ctrl = fj.FiniteTimeNTSMC()          # the gains of eq. 60
+    >>> ctrl.n_states, ctrl.q1, ctrl.omega
+    (1, 70.0, 30.0)
+    >>> out = ctrl.evaluate(0.0, e1=0.0, e2=0.0, phi=0.0, z=[0.0])
+    >>> float(abs(out.u)), out.z_dot.tolist()  # at rest on the reference: no input
+    (0.0, [0.0])
     """
 
     q1: float = 70.0

@@ -82,6 +82,49 @@ class FixedTimeNTSMC(Controller):
         Reaching-law exponent α_s, 0 < α_s < 1 (paper: 0.1).
     fe1 : {"c1", "literal"}
         Form of f on ``|e1| <= ξ`` (see :func:`fe1_coefficients`).
+    sample_time : float, default 5e-4
+        Sample time of the digital controller [s]: the law is evaluated every
+        ``sample_time`` and its torque held (zero-order hold; default 2 kHz); ``0`` is the
+        continuous-time idealisation.
+
+    Raises
+    ------
+    InvalidParameterError
+        A gain outside its range (``0 < alpha, alpha_s < 1``, ``xi, T_e, T_s > 0``,
+        ``T_s > T_e``), an unknown ``fe1`` or a negative ``sample_time``; an unknown
+        keyword is refused with the closest valid one.
+
+    Warns
+    -----
+    DoubtfulSettingWarning
+        ``xi >= 1/e`` (outside the paper's proof, as its own 0.55).
+
+    See Also
+    --------
+    FiniteTimeNTSMC : the comparison controller of section 4.2.
+    flexjoint.simulate : runs a controller on the plant.
+
+    Notes
+    -----
+    Methods: :meth:`evaluate` (``u``, ``ż`` and ``s`` for the error system, validated),
+    :meth:`sliding_surface` (eq. 49), :meth:`fe1_value` / :meth:`fe1_derivative`
+    (eqs. 50-51), :meth:`time_bounds` (Lemma 6's bounds on the reaching and convergence
+    times), :meth:`with_sample_time`; properties :attr:`c` and :attr:`k_s` (the gains of
+    eqs. 49 and 54, [1/s]).
+
+    Examples
+    --------
+    The paper's gains (section 4.2) with T_s = 1 s, and the proven time bounds:
+
+    >>> import flexjoint as fj
+    >>> ctrl = fj.FixedTimeNTSMC(alpha=0.6, xi=0.35, T_e=0.3, T_s=1.0, alpha_s=0.1)
+    >>> ctrl.sample_time, ctrl.sampled
+    (0.0005, True)
+    >>> round(ctrl.k_s, 4)                      # π / (2 T_s α_s) [1/s]
+    15.708
+    >>> out = ctrl.evaluate(0.0, e1=0.01, e2=0.0, phi=0.0)   # rad, rad/s, rad/s²
+    >>> bool(out.u < 0.0), round(float(out.s), 4)            # u [rad/s²], s [rad/s]
+    (True, 0.128)
     """
 
     alpha: float = 0.6

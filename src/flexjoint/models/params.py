@@ -26,6 +26,31 @@ class JointParams:
         Link inertia [kg·m²], > 0.
     Mgl : float
         Gravity torque amplitude M·g·l [N·m], >= 0 (0 removes gravity).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``K``, ``J_m`` or ``J_l`` not > 0, ``Mgl < 0``, a non-finite value, or ratios
+        (``K/J_l``, ``Mgl/K``, ...) outside the double range; an unknown keyword is refused
+        with the closest valid name.
+
+    Notes
+    -----
+    Model of eq. 2: ``J_l η̈ + K(η − ϑ) + Mgl sin η = 0``, ``J_m ϑ̈ + K(ϑ − η) = τ_m``
+    (η the link, ϑ the motor angle [rad], τ_m the motor torque [N·m]). Methods:
+    :meth:`paper` (section 4.1's values), :meth:`replace`, :meth:`to_dict` /
+    :meth:`from_dict`; property :attr:`omega` (the natural frequency √(K/J_l) [rad/s]).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> p = fj.JointParams.paper()
+    >>> p
+    JointParams(K=120.0, J_m=10.0, J_l=8.0, Mgl=10.0)
+    >>> round(p.omega, 4)                     # rad/s
+    3.873
+    >>> p.replace(K=100.0).K                  # N·m/rad
+    100.0
     """
 
     K: float
@@ -70,6 +95,7 @@ class JointParams:
         return math.sqrt(self.K / self.J_l)
 
     def to_dict(self) -> dict[str, float]:
+        """``{"K": ..., "J_m": ..., "J_l": ..., "Mgl": ...}`` (SI units, as the fields)."""
         return asdict(self)
 
     @classmethod
@@ -92,5 +118,7 @@ class JointParams:
         return cls(**data)
 
     def replace(self, **changes: float) -> JointParams:
+        """A copy with some fields changed (validated as the constructor; an unknown name
+        raises :class:`~flexjoint.errors.UnknownKeywordError`)."""
         reject_unknown(changes, [f.name for f in fields(self)], context="JointParams.replace")
         return replace(self, **changes)

@@ -94,7 +94,17 @@ class FlexibleJoint:
 
     Notes
     -----
-    ``J_l η̈ + Mgl sin η = K(ϑ − η)``, ``J_m ϑ̈ + K(ϑ − η) = τ + d`` (eq. 2, Table 1).
+    ``J_l η̈ + Mgl sin η = K(ϑ − η)``, ``J_m ϑ̈ + K(ϑ − η) = τ + d`` (eq. 2, Table 1):
+    η the link and ϑ the motor angle [rad], τ the motor torque and d the disturbance
+    [N·m]. State ``(η, η̇, ϑ, ϑ̇)``.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> from flexjoint.models.plant import FlexibleJoint
+    >>> plant = FlexibleJoint(fj.JointParams.paper())
+    >>> plant.n_joints
+    1
     """
 
     n_joints = 1
@@ -245,6 +255,20 @@ def dynamics(t, x, tau, params: JointParams, d=0.0):
     Returns
     -------
     ndarray, shape (..., 4)
+        ``(η̇, η̈, ϑ̇, ϑ̈)`` [rad/s, rad/s²].
+
+    Examples
+    --------
+    Held at rest with the motor at the static angle of eq. 18 and the matching torque:
+
+    >>> import math
+    >>> import flexjoint as fj
+    >>> p = fj.JointParams.paper()
+    >>> eta = math.radians(30)
+    >>> theta = eta + p.Mgl / p.K * math.sin(eta)
+    >>> xdot = fj.dynamics(0.0, [eta, 0.0, theta, 0.0], p.Mgl * math.sin(eta), p)
+    >>> [abs(round(float(v), 12)) for v in xdot]
+    [0.0, 0.0, 0.0, 0.0]
     """
     x = np.asarray(x, dtype=float)
     return FlexibleJoint(params).dynamics(t, x, np.asarray(tau, float)[..., None],

@@ -90,7 +90,8 @@ def hotp_objective(params: JointParams):
 
 @dataclass(frozen=True)
 class HOTPOptimum:
-    """Best HOTP found by :func:`optimize_hotp`.
+    """Best HOTP found by :func:`optimize_hotp` (``history`` property: the best residual per
+    iteration, Fig. 8a; ``to_dict()``: JSON-ready).
 
     Attributes
     ----------
@@ -115,6 +116,7 @@ class HOTPOptimum:
         return self.pso.history
 
     def to_dict(self) -> dict:
+        """``eps6``, ``tf_s`` [s], the residual, iterations, evaluations, seed, history."""
         return {
             "eps6": self.eps6,
             "tf_s": self.t_f,
@@ -151,7 +153,7 @@ def optimize_hotp(
     n_particles, iterations, rng, record_positions, **pso_options
         As for :func:`flexjoint.optimize.pso.pso` (w 0.8 -> 0.4, c1 = c2 = 2 by default);
         ``pso_options`` may be ``w_start``, ``w_end``, ``c1``, ``c2``, ``v_max_fraction``.
-        Any other keyword raises :class:`~flexjoint.errors.UnknownOptionError`.
+        Any other keyword raises :class:`~flexjoint.errors.UnknownKeywordError`.
     backend : {"compiled", "numpy"}
         ``"compiled"`` (default) runs the swarm in the numba kernel
         :func:`flexjoint._compiled.pso.pso_hotp_compiled` (~10x faster); ``"numpy"`` runs
@@ -160,11 +162,44 @@ def optimize_hotp(
         path and return the same optimum (tested to 1e-12). ``record_positions=True`` needs
         the numpy path and uses it whatever ``backend`` says (same result).
 
+    Returns
+    -------
+    HOTPOptimum
+        ``eps6`` (dimensionless), ``t_f`` [s], ``residual_normalized`` (residual amplitude
+        per unit move, dimensionless) and the optimiser record ``pso`` (history, seed,
+        evaluations).
+
+    Raises
+    ------
+    InvalidTypeError
+        ``params`` is not a :class:`JointParams`; ``record_positions`` not a bool.
+    InvalidParameterError
+        Bounds not finite or ``LO >= HI``, ``tf_bounds`` LO <= 0 s, bad swarm settings,
+        an unknown ``backend``, or a box so wide that the residual is not finite.
+    UnknownKeywordError
+        A keyword other than the PSO options (with the closest valid one).
+
+    See Also
+    --------
+    flexjoint.HOTP : the plan the optimum parametrises.
+    flexjoint.hotp_residual : the objective (corrected eq. 45).
+
     Notes
     -----
     The objective has exact zeros (global minima) at ε6 = 0 and t_f = 2 j_{2,n}/ω
     (:func:`flexjoint.analysis.vibration.quintic_zero_times`): for the paper's plant
     t_f = 2.9762 s and 4.6966 s inside (0, 5]. Which one PSO reports depends on the seed.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> best = fj.optimize_hotp(fj.JointParams.paper(), rng=1)
+    >>> round(best.t_f, 4) in (2.9762, 4.6966), best.residual_normalized < 1e-9
+    (True, True)
+    >>> plan = fj.HOTP(best.eps6, best.t_f, start=math.radians(5), end=math.radians(45))
+    >>> best.pso.seed, best.pso.n_evaluations      # recorded with the result
+    (1, 5050)
     """
     if params is None:
         params = JointParams.paper()

@@ -332,7 +332,8 @@ def _compact_png(png: bytes) -> bytes:
     im = Image.open(io.BytesIO(png)).convert("RGB")
     q = im.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
     buf = io.BytesIO()
-    q.save(buf, format="PNG", optimize=True)
+    # zlib level 6: half the CPU of ``optimize=True`` (level 9) for ~8 % more bytes
+    q.save(buf, format="PNG", compress_level=6)
     out = buf.getvalue()
     return out if len(out) < len(png) else png
 

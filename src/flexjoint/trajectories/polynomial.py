@@ -30,7 +30,22 @@ def hotp_coefficients(eps6):
     """Ascending coefficients ε0..ε6 of eq. 47 for given ε6 (vectorised).
 
     ε0 = ε1 = ε2 = 0, ε3 = 10 − ε6, ε4 = −15 + 3ε6, ε5 = 6 − 3ε6.
-    Returns shape ``(*np.shape(eps6), 7)``.
+
+    Parameters
+    ----------
+    eps6 : float or array_like
+        The free coefficient ε6 (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray, shape ``(*np.shape(eps6), 7)``
+        ε0..ε6 of the normalised plan ``p(τ) = Σ ε_j τ^j`` (dimensionless).
+
+    Examples
+    --------
+    >>> from flexjoint.trajectories.polynomial import hotp_coefficients
+    >>> hotp_coefficients(0.0).tolist()
+    [0.0, 0.0, 0.0, 10.0, -15.0, 6.0, 0.0]
     """
     e6 = np.asarray(eps6, dtype=float)
     zero = np.zeros_like(e6)
@@ -108,11 +123,27 @@ class PolynomialTrajectory(Trajectory):
     Parameters
     ----------
     coefficients : array_like, shape (n+1,)
-        Ascending coefficients of ``p`` (τ = t/t_f). Must satisfy p(0)=0, p(1)=1.
+        Ascending coefficients of ``p`` (τ = t/t_f, dimensionless). Must satisfy
+        p(0) = 0 and p(1) = 1.
     t_f : float
         Duration [s], > 0.
     start, end : float
         Initial and final angle [rad].
+
+    Raises
+    ------
+    InvalidParameterError
+        Fewer than 2 coefficients, ``p(0) != 0`` or ``p(1) != 1``, ``t_f <= 0``, a
+        non-finite angle, or a plan whose derivatives would overflow (the message names
+        the shortest usable ``t_f``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexjoint.trajectories.polynomial import PolynomialTrajectory
+    >>> r = PolynomialTrajectory([0.0, 0.0, 3.0, -2.0], t_f=2.0, start=0.0, end=1.0)
+    >>> float(r(1.0)), r.amplitude
+    (0.5, 1.0)
     """
 
     def __init__(self, coefficients, t_f: float, start: float = 0.0, end: float = 1.0):
@@ -143,14 +174,17 @@ class PolynomialTrajectory(Trajectory):
 
     @property
     def t_f(self) -> float:
+        """Duration of the motion [s]."""
         return self._tf
 
     @property
     def start(self) -> float:
+        """Initial angle, held for t <= 0 [rad]."""
         return self._start
 
     @property
     def end(self) -> float:
+        """Final angle, held for t >= t_f [rad]."""
         return self._end
 
     @property
@@ -194,7 +228,64 @@ class PolynomialTrajectory(Trajectory):
 class HOTP(PolynomialTrajectory):
     """Higher-order (6th-degree) trajectory plan of eq. 19 with the constraints of eq. 47.
 
-    ``eps6 = 0`` gives the quintic 10τ³ − 15τ⁴ + 6τ⁵.
+    ``r(t) = start + (end − start) p(t/t_f)`` with
+    ``p(τ) = (10 − ε6)τ³ + (−15 + 3ε6)τ⁴ + (6 − 3ε6)τ⁵ + ε6 τ⁶``: rest to rest with zero
+    velocity and acceleration at both ends. ``eps6 = 0`` gives the quintic
+    10τ³ − 15τ⁴ + 6τ⁵ (:func:`quintic`); the plan is monotonic for ``|eps6| <= 10``
+    (:func:`hotp_monotonic_interval`).
+
+    Parameters
+    ----------
+    eps6 : float
+        The free coefficient ε6 (dimensionless; the paper's PSO optimum is 0.0039761,
+        :func:`flexjoint.optimize_hotp` finds this run's).
+    t_f : float
+        Duration of the motion [s], > 0.
+    start : float, default 0.0
+        Initial motor angle η0 [rad] (held for t <= 0).
+    end : float, default 1.0
+        Final motor angle η_f [rad] (held for t >= t_f).
+
+    Attributes
+    ----------
+    eps6 : float
+        The coefficient ε6.
+    t_f, start, end, amplitude : float
+        Duration [s], initial and final angle and the move ``end − start`` [rad].
+    coefficients : numpy.ndarray
+        ε0..ε6 (:func:`hotp_coefficients`).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``t_f <= 0`` or not finite, a non-finite ``eps6``/angle, or a plan too short for
+        its move (its derivatives would overflow; the message names the shortest ``t_f``).
+
+    See Also
+    --------
+    quintic, Cubic
+    flexjoint.hotp_residual : its residual vibration in closed form (eq. 45 corrected).
+    flexjoint.optimize_hotp : PSO of (ε6, t_f).
+
+    Notes
+    -----
+    Methods (from :class:`flexjoint.Trajectory`): ``evaluate(t, order=2)`` returns the
+    angle and its derivatives ``(order + 1, *t.shape)`` [rad, rad/s, rad/s², ...];
+    calling the plan, ``plan(t)``, the angle only. Degrees belong to the command line: convert with
+    ``math.radians``.
+
+    Examples
+    --------
+    The paper's section-4.1 Case 1 move, 5° to 45° in 2.928 s:
+
+    >>> import math
+    >>> import flexjoint as fj
+    >>> plan = fj.HOTP(0.0039761, 2.928, start=math.radians(5), end=math.radians(45))
+    >>> round(math.degrees(plan(1.464)), 3)  # half-way in time (25.0 for the quintic)
+    24.998
+    >>> pos, vel, acc = plan.evaluate([0.0, 2.928])  # rad, rad/s, rad/s²
+    >>> bool(abs(vel).max() < 1e-12 and abs(acc).max() < 1e-12)  # at rest at both ends
+    True
     """
 
     def __init__(self, eps6: float, t_f: float, start: float = 0.0, end: float = 1.0):
@@ -207,12 +298,59 @@ class HOTP(PolynomialTrajectory):
 
 
 def quintic(t_f: float, start: float = 0.0, end: float = 1.0) -> HOTP:
-    """The quintic rest-to-rest plan (HOTP with ε6 = 0)."""
+    """The quintic rest-to-rest plan 10τ³ − 15τ⁴ + 6τ⁵ (HOTP with ε6 = 0).
+
+    Parameters
+    ----------
+    t_f : float
+        Duration [s], > 0.
+    start, end : float
+        Initial and final angle [rad].
+
+    Returns
+    -------
+    HOTP
+        ``HOTP(0.0, t_f, start, end)``.
+
+    Raises
+    ------
+    InvalidParameterError
+        As :class:`HOTP`.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> fj.quintic(3.0, 0.0, 1.0)
+    HOTP(eps6=0.0, t_f=3.0, start=0.0, end=1.0)
+    """
     return HOTP(0.0, t_f, start, end)
 
 
 class Cubic(PolynomialTrajectory):
-    """Rest-to-rest cubic of ref. [10] (Fig. 7): p = 3τ² − 2τ³; acceleration jumps at the ends."""
+    """Rest-to-rest cubic of ref. [10] (Fig. 7): p = 3τ² − 2τ³; acceleration jumps at the ends.
+
+    Zero velocity at both ends but an acceleration step of ``6 (end − start) / t_f²`` at
+    t = 0 and back at t_f (infinite jerk): the plan the paper's HOTP is compared with.
+
+    Parameters
+    ----------
+    t_f : float
+        Duration [s], > 0.
+    start, end : float
+        Initial and final angle [rad].
+
+    Raises
+    ------
+    InvalidParameterError
+        ``t_f <= 0``, non-finite angles.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> c = fj.Cubic(2.0, 0.0, 1.0)
+    >>> float(c.evaluate(0.0)[2])     # acceleration at t = 0 [rad/s²]: 6 / t_f²
+    1.5
+    """
 
     def __init__(self, t_f: float, start: float = 0.0, end: float = 1.0):
         super().__init__(CUBIC_COEFFICIENTS, t_f, start, end)
