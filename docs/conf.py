@@ -133,6 +133,13 @@ def _section(name: str, obj) -> str:
     return SECTION_TITLES.get(sub, sub.replace("_", " ").capitalize())
 
 
+def _summary(obj) -> str:
+    """The first paragraph of ``obj``'s docstring on one line (the API index's summary)."""
+    doc = inspect.getdoc(obj) or ""
+    first = doc.split("\n\n", 1)[0]
+    return " ".join(first.split()) or "(no description)"
+
+
 def _is_data(obj) -> bool:
     return not (isinstance(obj, types.ModuleType) or inspect.isclass(obj) or callable(obj))
 
@@ -188,8 +195,9 @@ def write_api_pages(out: Path = HERE / "api") -> list[str]:
         data = [n for n in members if _is_data(getattr(flexjoint, n))]
         documented = [n for n in members if n not in data]
         lines += [title, "-" * len(title), ""]
-        if documented:
-            lines += [".. autosummary::", ""] + [f"   {n}" for n in documented] + [""]
+        for n in documented:  # the first line of the docstring (autosummary would cut
+            # its summary at the first "eq. 2." of the paper's notation)
+            lines += [f"* :py:obj:`{n}` — {_summary(getattr(flexjoint, n))}", ""]
         for n in data:
             lines += [f"* :data:`{n}` = ``{getattr(flexjoint, n)!r}``", ""]
         toc += members

@@ -444,6 +444,7 @@ class _Parts:
         self.note = note
         self.weights = dict(weights)
         self.done = dict.fromkeys(weights, 0.0)
+        self.started: set[str] = set()
         self.text = ""
         self.beside: dict[str, str] = {}
         self.lock = threading.Lock()
@@ -451,11 +452,13 @@ class _Parts:
     def __call__(self, part: str, frac: float, text: str | None = None) -> None:
         with self.lock:
             self.done[part] = min(1.0, max(self.done[part], float(frac)))
+            self.started.add(part)
             if text is not None:
                 self.text = text
             total = sum(self.weights[k] * v for k, v in self.done.items())
             shown = self.text
-            side = [t for k, t in self.beside.items() if 0.0 < self.done[k] < 1.0]
+            side = [t for k, t in self.beside.items()
+                    if k in self.started and self.done[k] < 1.0 and t not in shown]
             if side:
                 shown += " (and " + ", ".join(side) + ")"
             self.note(shown, 0.99 * total / sum(self.weights.values()))

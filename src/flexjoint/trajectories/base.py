@@ -18,6 +18,23 @@ class Trajectory(ABC):
     :meth:`evaluate` validates ``t`` and ``order`` and holds ``start`` for ``t < 0``
     and ``end`` for ``t > t_f`` (all derivatives zero there).
     Angles in rad, times in s.
+
+    Notes
+    -----
+    Abstract: build a concrete plan (:class:`~flexjoint.HOTP`, :func:`~flexjoint.quintic`,
+    :class:`~flexjoint.Cubic`, :class:`~flexjoint.FlatnessTrajectory`,
+    :class:`~flexjoint.ShapedTrajectory`, ...). Methods: :meth:`evaluate` (angle and
+    derivatives), calling the plan (angle only); properties ``t_f`` [s], ``start`` and
+    ``end`` [rad] (``eta0``/``etaf`` in the paper's notation).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> plan = fj.quintic(2.0, start=0.0, end=1.0)
+    >>> isinstance(plan, fj.Trajectory)
+    True
+    >>> plan.evaluate([-1.0, 1.0, 3.0], order=1).tolist()   # held outside [0, t_f]
+    [[0.0, 0.5, 1.0], [0.0, 0.9375, 0.0]]
     """
 
     #: highest derivative order a subclass can evaluate
@@ -41,10 +58,12 @@ class Trajectory(ABC):
     # aliases in the paper's notation
     @property
     def eta0(self) -> float:
+        """``start`` in the paper's notation η0 [rad]."""
         return self.start
 
     @property
     def etaf(self) -> float:
+        """``end`` in the paper's notation η_f [rad]."""
         return self.end
 
     @abstractmethod
@@ -54,8 +73,22 @@ class Trajectory(ABC):
     def evaluate(self, t, order: int = 2) -> np.ndarray:
         """Position and derivatives up to ``order`` at times ``t``.
 
-        Returns an array of shape ``(order + 1, *np.shape(t))``; row ``k`` is the
-        ``k``-th time derivative [rad/s^k].
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s] (finite; outside ``[0, t_f]`` the plan is held at rest).
+        order : int, default 2
+            Highest derivative, ``0 <= order <= max_order``.
+
+        Returns
+        -------
+        numpy.ndarray, shape ``(order + 1, *np.shape(t))``
+            Row ``k`` is the ``k``-th time derivative [rad/s^k].
+
+        Raises
+        ------
+        InvalidParameterError
+            ``order`` negative or above :attr:`max_order`, or non-finite times.
         """
         order = check_int("order", order, minimum=0)
         if order > self.max_order:

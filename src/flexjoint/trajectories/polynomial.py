@@ -71,6 +71,17 @@ def hotp_monotonic_interval() -> tuple[float, float]:
     for ``ε6 > 10`` it decreases near τ = 0 (``p' ≈ 3(10 − ε6)τ²``), for ``ε6 < −10``
     near τ = 1 (overshoot). The paper's ``0 <= ε6 <= 1`` (after eq. 57) is sufficient
     but far from necessary.
+
+    Returns
+    -------
+    tuple of float
+        ``(-10.0, 10.0)`` (ε6 is dimensionless).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> fj.hotp_monotonic_interval()
+    (-10.0, 10.0)
     """
     return (-10.0, 10.0)
 

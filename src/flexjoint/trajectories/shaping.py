@@ -130,13 +130,66 @@ def _check(omega, zeta):
 
 
 def zv_shaper(omega: float, zeta: float = 0.0) -> Shaper:
-    """Zero-vibration shaper (2 impulses, half a damped period long)."""
+    """Zero-vibration shaper (2 impulses, half a damped period long).
+
+    Parameters
+    ----------
+    omega : float
+        Design (undamped natural) frequency [rad/s], > 0 (the paper's joint:
+        √(K/J_l) = 3.873 rad/s).
+    zeta : float, default 0.0
+        Design damping ratio, ``0 <= zeta < 1`` (0: the paper's undamped joint).
+
+    Returns
+    -------
+    Shaper
+        Amplitudes (sum 1) and times [s] of the impulses.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``omega <= 0`` or ``zeta`` outside [0, 1).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> s = fj.zv_shaper(fj.JointParams.paper().omega)
+    >>> s.amplitudes, round(s.duration, 4)        # duration [s] = π/ω
+    ((0.5, 0.5), 0.8112)
+    """
     omega, zeta, k, half = _check(omega, zeta)
     return Shaper("zv", (1.0 / (1.0 + k), k / (1.0 + k)), (0.0, half), omega, zeta)
 
 
 def zvd_shaper(omega: float, zeta: float = 0.0) -> Shaper:
-    """Zero-vibration-and-derivative shaper (3 impulses, one damped period long)."""
+    """Zero-vibration-and-derivative shaper (3 impulses, one damped period long).
+
+    Parameters
+    ----------
+    omega : float
+        Design (undamped natural) frequency [rad/s], > 0 (the paper's joint:
+        √(K/J_l) = 3.873 rad/s).
+    zeta : float, default 0.0
+        Design damping ratio, ``0 <= zeta < 1`` (0: the paper's undamped joint).
+
+    Returns
+    -------
+    Shaper
+        Amplitudes (sum 1) and times [s] of the impulses.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``omega <= 0`` or ``zeta`` outside [0, 1).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> w = fj.JointParams.paper().omega          # rad/s
+    >>> s = fj.zvd_shaper(w)
+    >>> s.amplitudes, float(s.percentage_vibration(w))   # no residual at ω
+    ((0.25, 0.5, 0.25), 0.0)
+    """
     omega, zeta, k, half = _check(omega, zeta)
     d = (1.0 + k) ** 2
     return Shaper("zvd", (1.0 / d, 2.0 * k / d, k * k / d), (0.0, half, 2.0 * half),
@@ -295,6 +348,13 @@ def ei_shaper(omega: float, zeta: float = 0.0, *, vtol: float = 0.05) -> Shaper:
     Exact closed form for ζ = 0. For ζ > 0 the conditions are solved at ω = 1 by Newton's
     method, starting from the closed form and continuing in ζ (steps ≤ 0.02), then scaled
     by ``1/omega``: the design does not depend on the frequency.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> s = fj.ei_shaper(3.873, vtol=0.05)
+    >>> s.amplitudes                               # (1 + V)/4, (1 − V)/2, (1 + V)/4
+    (0.2625, 0.475, 0.2625)
     """
     omega, zeta, _k, half = _check(omega, zeta)
     vtol = check_in_range("vtol", vtol, 0.0, 1.0, hint="pass a tolerance such as 0.05 (5 %)")
@@ -511,6 +571,23 @@ class Step(Trajectory):
 
     Only meaningful as the base of a :class:`ShapedTrajectory` (a staircase); its
     derivatives are impulses and are reported as 0 (the ideal torque is unbounded).
+
+    Parameters
+    ----------
+    start, end : float
+        Angle before and after the step [rad].
+
+    Raises
+    ------
+    InvalidParameterError
+        A non-finite angle.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> staircase = fj.ShapedTrajectory(fj.Step(0.0, 1.0), fj.zv_shaper(3.873))
+    >>> [float(staircase(t)) for t in (0.1, 1.0)]     # rad: half the move, then all of it
+    [0.5, 1.0]
     """
 
     max_order = 6
@@ -571,6 +648,24 @@ class ShapedTrajectory(Trajectory):
         ``_residual_transform(omega)``.
     shaper : Shaper
         Impulse train; the shaped plan lasts ``base.t_f + shaper.duration`` [s].
+
+    Raises
+    ------
+    InvalidTypeError
+        ``base`` is not a Trajectory or ``shaper`` not a Shaper.
+    InvalidParameterError
+        ``base`` has no closed-form residual transform, or the shaped plan lasts 0 s.
+
+    Examples
+    --------
+    A quintic shaped by a ZVD shaper for the paper's joint (same move, one damped period
+    longer):
+
+    >>> import flexjoint as fj
+    >>> w = fj.JointParams.paper().omega
+    >>> plan = fj.ShapedTrajectory(fj.quintic(2.0, 0.0, 1.0), fj.zvd_shaper(w))
+    >>> round(plan.t_f, 4)                              # s
+    3.6223
     """
 
     def __init__(self, base: Trajectory, shaper: Shaper):
