@@ -69,6 +69,27 @@ class MotorPDFeedforward(Controller):
         The motor reference whose ``torque(t)`` [N·m] is the feed-forward (an
         :class:`~flexjoint.trajectories.arm_feedforward.ArmMotorReference`); ``None``: no
         feed-forward (a plain motor PD).
+    sample_time : float, default 5e-4
+        Sample time of the digital controller [s] (zero-order hold); ``0``: continuous.
+
+    Raises
+    ------
+    InvalidParameterError
+        A gain or inertia <= 0 (or of the wrong length), a ``reference`` without a
+        ``torque(t)`` method, a negative ``sample_time``.
+
+    Examples
+    --------
+    Gains for the planar2 arm from its stiffness (``K_p = 10 K``, motor mode damped 0.7):
+
+    >>> import math
+    >>> import flexjoint as fj
+    >>> from flexjoint.control.pd_feedforward import MotorPDFeedforward
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> plan = fj.joint_plan("flat9", [0.0, 0.0], [math.radians(60), math.radians(-30)], 1.5)
+    >>> ctrl = MotorPDFeedforward.for_arm(arm, fj.ArmMotorReference(arm, plan))
+    >>> ctrl.kp.tolist()                               # N·m/rad
+    [2000.0, 1000.0]
     """
 
     kp: Any = 2000.0

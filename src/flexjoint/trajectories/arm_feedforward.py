@@ -53,7 +53,27 @@ class ArmMotorReference:
     mode : {"exact", "static", "none"}
         See the module docstring.
 
-    ``evaluate(t, order)`` returns ``(order + 1, *t.shape, n)`` like a plan (``order <= 2``).
+    ``evaluate(t, order)`` returns ``(order + 1, *t.shape, n)`` like a plan (``order <= 2``)
+    [rad, rad/s, rad/s²]; ``torque(t)`` the feed-forward motor torque ``(*t.shape, n)``
+    [N·m].
+
+    Raises
+    ------
+    InvalidParameterError
+        An unknown ``mode``, a plan with another number of joints, a plan not smooth
+        enough for ``mode`` (``"exact"`` needs 4 derivatives: use ``flat9``), or
+        ``"exact"`` on an arm with joint damping.
+
+    Examples
+    --------
+    >>> import math
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> plan = fj.joint_plan("flat9", [0.0, 0.0], [math.radians(60), math.radians(-30)], 1.5)
+    >>> ref = fj.ArmMotorReference(arm, plan)          # mode "exact"
+    >>> np.degrees(ref.evaluate(np.array([1.5]), 0)[0, 0]).round(4).tolist()  # motor [deg]
+    [61.8919, -29.0265]
     """
 
     max_order = 2

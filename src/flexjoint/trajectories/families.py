@@ -156,7 +156,8 @@ class FamilyPlan:
     acceleration_energy: float
 
     def trajectory(self, start: float = 0.0, end: float = 1.0) -> PolynomialTrajectory:
-        """The plan as a motor reference from ``start`` to ``end`` [rad]."""
+        """The plan as a motor reference from ``start`` to ``end`` [rad] (a
+        :class:`~flexjoint.PolynomialTrajectory`)."""
         return PolynomialTrajectory(self.coefficients, self.t_f, start, end)
 
     def to_dict(self) -> dict:
@@ -185,11 +186,28 @@ def zero_residual_plan(t_f: float, omega: float, *, degree: int | None = None,
     objective : {"min_acceleration", "min_norm"}
         How surplus freedom (k > number of conditions) is used.
 
+    Returns
+    -------
+    FamilyPlan
+        The coefficients, the residual at ``omega`` (≈ 0, per unit move) and its slope;
+        ``.trajectory(start, end)`` is the plan as a motor reference [rad].
+
     Raises
     ------
     InvalidParameterError
         Bad inputs, too few free coefficients, or a duration at which the conditions are
         singular (then choose a slightly different ``t_f`` or a higher degree).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> w = fj.JointParams.paper().omega                  # rad/s
+    >>> fam = fj.zero_residual_plan(3.0, w)               # degree 7, 3 s
+    >>> fam.degree, fam.residual < 1e-12
+    (7, True)
+    >>> plan = fam.trajectory(0.0, 1.0)                   # rad
+    >>> round(float(plan(1.5)), 6)
+    0.5
     """
     t_f = check_positive("t_f", t_f, unit="s")
     omega = check_positive("omega", omega, unit="rad/s")

@@ -101,6 +101,27 @@ class FlatnessTrajectory(Trajectory):
     :func:`flexjoint.analysis.robustness.plan_transform`): in eq. 17 with frequency ω it equals
     ``(1 − ω²/ω₀²) G(ω)`` where ``G`` is the transform of ``η_d`` and ``ω₀`` the nominal
     frequency, so it vanishes at ω = ω₀ (exactly) and only there.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``params`` is not a :class:`JointParams`.
+    InvalidParameterError
+        ``t_f <= 0`` or non-finite angles.
+
+    Examples
+    --------
+    The paper's joint, link from 0° to 45° in 3 s; the motor ends beyond 45° (it holds the
+    link against gravity through the spring, eq. 18):
+
+    >>> import math
+    >>> import flexjoint as fj
+    >>> p = fj.JointParams.paper()
+    >>> plan = fj.FlatnessTrajectory(3.0, 0.0, math.radians(45), params=p)
+    >>> round(math.degrees(plan.end), 4)              # motor angle at rest [deg]
+    48.3762
+    >>> round(float(plan.feedforward_torque(3.0)), 4)  # Mgl sin 45° [N·m]
+    7.0711
     """
 
     max_order = 4

@@ -29,6 +29,18 @@ class JointSpacePlan:
     ----------
     trajectories : sequence of Trajectory
         One per joint (each holds its start before 0 and its end after its own ``t_f``).
+
+    Raises
+    ------
+    InvalidParameterError
+        An empty sequence or an entry that is not a Trajectory.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> plan = fj.JointSpacePlan([fj.quintic(1.0, 0.0, 1.0), fj.quintic(2.0, 0.0, -1.0)])
+    >>> plan.n_joints, plan.t_f                     # t_f: the longest joint's [s]
+    (2, 2.0)
     """
 
     def __init__(self, trajectories: Sequence[Trajectory]):
@@ -88,6 +100,31 @@ def joint_plan(family: str, start, goal, t_f, *, eps6: float = 0.0) -> JointSpac
         Duration per joint (one value: shared) [s].
     eps6 : float
         HOTP coefficient (family ``hotp`` only).
+
+    Returns
+    -------
+    JointSpacePlan
+        One plan per joint; ``evaluate(t, order)`` has shape ``(order + 1, *t.shape, n)``
+        [rad, rad/s, ...].
+
+    Raises
+    ------
+    InvalidParameterError
+        ``start``/``goal`` of different lengths, a ``t_f`` <= 0 s or of the wrong length, an
+        unknown ``family``.
+
+    Examples
+    --------
+    The planar2 move (0, 0)° → (60, −30)° in 1.5 s:
+
+    >>> import math
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> plan = fj.joint_plan("flat9", [0.0, 0.0], [math.radians(60), math.radians(-30)], 1.5)
+    >>> plan.n_joints, plan.t_f
+    (2, 1.5)
+    >>> np.degrees(plan.evaluate(np.array([1.5]), 0)[0, 0]).round(6).tolist()
+    [60.0, -30.0]
     """
     start = check_array("start", start, ndim=1)
     goal = check_array("goal", goal, ndim=1)

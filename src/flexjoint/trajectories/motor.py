@@ -31,6 +31,19 @@ def gravity_compensated_motor_angle(theta_tilde, eta, params: JointParams) -> np
     -------
     ndarray
         ϑ [rad], shape ``broadcast(theta_tilde, eta)``.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``params`` is not a :class:`JointParams`.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> p = fj.JointParams.paper()                    # Mgl/K = 10/120
+    >>> float(fj.gravity_compensated_motor_angle(0.5, math.pi / 2, p))   # rad
+    0.5833333333333334
     """
     if not isinstance(params, JointParams):
         raise InvalidTypeError(

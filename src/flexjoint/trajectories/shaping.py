@@ -70,6 +70,21 @@ class Shaper:
         EI/SI residual tolerance (fraction), ``None`` for ZV/ZVD.
     band : tuple of float or None
         ``(omega_lo, omega_hi)`` [rad/s] of an SI shaper, ``None`` otherwise.
+
+    Notes
+    -----
+    Build one with :func:`zv_shaper`, :func:`zvd_shaper`, :func:`ei_shaper`,
+    :func:`two_hump_ei_shaper`, :func:`si_shaper` or :func:`make_shaper`. Methods:
+    ``duration`` (last impulse time [s]), ``transform(omega)`` (its residual transform),
+    ``percentage_vibration(omega, zeta)`` (residual left of a step, fraction),
+    ``to_dict()``.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> s = fj.zvd_shaper(3.873)
+    >>> s.name, len(s.times), float(s.percentage_vibration(1.1 * 3.873)).__round__(4)
+    ('zvd', 3, 0.0245)
     """
 
     name: str
