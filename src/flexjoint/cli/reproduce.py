@@ -10,6 +10,7 @@ offline). Progress goes to stderr on a terminal unless ``--quiet``.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import math
@@ -230,15 +231,24 @@ def _arm_vibration(quick: bool):
         return {"error": f"arm_vibration_summary failed: {type(exc).__name__}: {exc}"}
 
 
-def _arm_studies(quick: bool, progress=None) -> tuple:
-    """``(arms, arm_vibration)``: the two multi-link arm studies of "beyond" (JSON-ready)."""
+def _arm_studies(quick: bool, progress=None, *, sections: bool = False) -> tuple:
+    """``(arms, arm_vibration)``: the two multi-link arm studies of "beyond" (JSON-ready);
+    ``sections=True`` adds their report sections (:func:`report.arm_sections`, figures
+    drawn) as a third item."""
     note = progress or (lambda frac: None)
     note(0.0)
     arms = _arms(quick)
-    note(0.5)
+    note(0.35)
     vib = _arm_vibration(quick)
+    note(0.6)
+    arms, vib = json.loads(json.dumps((arms, vib), default=json_default))
+    if not sections:
+        return arms, vib
+    from flexjoint.presentation import report
+
+    drawn = report.arm_sections(arms, vib)
     note(1.0)
-    return json.loads(json.dumps((arms, vib), default=json_default))
+    return arms, vib, drawn
 
 
 def _beyond(quick: bool, seed: int, note=None, arm_studies=None):
@@ -267,7 +277,7 @@ def _beyond(quick: bool, seed: int, note=None, arm_studies=None):
             "beyond: multi-link arms" if f < 0.5 else "beyond: vibration-free arm motion",
             0.72 + 0.28 * f))
     else:
-        arms, vib = arm_studies()
+        arms, vib = arm_studies()[:2]
     d["arms"] = arms
     d["arm_vibration"] = vib
     try:
@@ -492,7 +502,7 @@ def _paper_figures(out: Path, figures: dict, fmt: str, progress) -> dict:
 
 
 #: the parts of a run and their progress weights (warm CPU seconds on a quiet machine)
-_WEIGHTS = {"compute": 2.0, "figures": 8.5, "beyond": 2.5, "arms": 1.5, "studies": 4.5,
+_WEIGHTS = {"compute": 2.0, "figures": 8.5, "beyond": 2.5, "arms": 3.5, "studies": 2.5,
             "page": 1.5}
 
 
@@ -509,8 +519,9 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     note = _Parts(progress or (lambda stage, frac: None), weights)
     note.beside = {"figures": "drawing the paper's figures", "arms": "multi-link arms"}
     # the arm studies (and, cold, their kernels' compilation) start first, beside all else
-    arm_job = (_Job(_arm_studies, (quick,), lambda f: note("arms", f), parallel=workers,
-                    lazy=True) if beyond else None)
+    arm_job = (_Job(functools.partial(_arm_studies, sections=True), (quick,),
+                    lambda f: note("arms", f), parallel=workers, lazy=True)
+               if beyond else None)
     from flexjoint.models.params import JointParams
 
     opts = {"seed": seed, **(overrides or {})}
@@ -543,7 +554,8 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
         if "error" not in beyond_data:
             studies = report.beyond_studies(     # draws the beyond figures
                 beyond_data, progress=lambda f: note("studies", f,
-                                                     "report: figures of 'beyond the paper'"))
+                                                     "report: figures of 'beyond the paper'"),
+                arms=arm_job.result()[2])          # the arm sections: drawn in the worker
         note("studies", 1.0)
         stages["beyond_figures_s"] = time.perf_counter() - t_r
     t_w = time.perf_counter()

@@ -372,11 +372,28 @@ class _Sections(list):
             self.append(item)
 
 
+def arm_sections(arms: Mapping[str, Any] | None,
+                 vib: Mapping[str, Any] | None) -> list[dict[str, Any]]:
+    """The report's multi-link arm sections (figures drawn) from the ``arms`` and
+    ``arm_vibration`` entries of the "beyond" summary: what :func:`beyond_studies` ends
+    with (the reproduction draws them in the worker that computed the arm studies)."""
+    out: list[dict[str, Any]] = []
+    if arms:
+        out.append(_arms_study(arms))
+    if vib:
+        out.append(_arm_vibration_study(vib))
+        if "error" not in vib:
+            out.extend(_arm_recorded_studies(vib))
+    return out
+
+
 def beyond_studies(beyond: Mapping[str, Any], *,
-                   progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
+                   progress: Callable[[float], None] | None = None,
+                   arms: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
     """One section per study of the "beyond the paper" summary: title, a few sentences of
     interpretation computed from the numbers, a compact table and figures.
-    ``progress(fraction)`` is called as each section is done (its figures drawn)."""
+    ``progress(fraction)`` is called as each section is done (its figures drawn);
+    ``arms``: :func:`arm_sections` of the summary computed beforehand (else drawn here)."""
     from flexjoint.presentation.plotting import beyond as bplot
 
     studies: list[dict[str, Any]] = _Sections(progress or (lambda frac: None))
@@ -561,14 +578,8 @@ def beyond_studies(beyond: Mapping[str, Any], *,
         studies.append({"id": "beyond-montecarlo", "title": "Monte Carlo robustness",
                         "paragraphs": paras, "table": {"head": head, "rows": body},
                         "figures": figs})
-    arms = beyond.get("arms")
-    if arms:
-        studies.append(_arms_study(arms))
-    vib = beyond.get("arm_vibration")
-    if vib:
-        studies.append(_arm_vibration_study(vib))
-        if "error" not in vib:
-            studies.extend(_arm_recorded_studies(vib))
+    studies.extend(arm_sections(beyond.get("arms"), beyond.get("arm_vibration"))
+                   if arms is None else arms)
     return list(studies)
 
 
