@@ -25,7 +25,14 @@ ROOT = Path(__file__).resolve().parents[1]
 for _mod in ("sphinx", "numpydoc", "myst_parser", "sphinx_gallery", "pydata_sphinx_theme"):
     pytest.importorskip(_mod, reason='the docs extra is needed: pip install -e ".[docs]"')
 
-GENERATED = ("_build", "api", "auto_examples", "sg_execution_times.rst", "__pycache__")
+GENERATED = ("_build", "api", "auto_examples", "commands", "sg_execution_times.rst",
+             "__pycache__")
+#: public names without an API page (the version string; the errors module, whose classes
+#: have pages)
+HIDDEN = ("__version__", "errors")
+#: the API index's groups, in order (by layer; the arm names together)
+LAYERS = ("Models", "Trajectories", "Controllers", "Simulation", "Analysis", "Optimisation",
+          "Studies", "Multi-link arms", "Errors and warnings")
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +57,16 @@ def built_site(tmp_path_factory) -> Path:
 @pytest.mark.slow
 def test_every_public_name_has_an_api_page(built_site):
     index = (built_site / "api" / "index.html").read_text(encoding="utf-8")
-    for name in flexjoint.__all__:
+    for name in HIDDEN:
+        assert f"generated/flexjoint.{name}.html" not in index, f"{name} is listed"
+    headings = re.findall(r"<h2>(.*?)<a", index)
+    positions = [next((i for i, h in enumerate(headings) if h.startswith(layer)), None)
+                 for layer in LAYERS]
+    assert None not in positions and positions == sorted(positions), headings
+    arms_section = index.split("<h2>Multi-link arms", 1)[1]
+    for name in ("ElasticJointArm", "joint_plan", "plan_flatness"):
+        assert f"generated/flexjoint.{name}.html" in arms_section, name
+    for name in (n for n in flexjoint.__all__ if n not in HIDDEN):
         page = built_site / "api" / "generated" / f"flexjoint.{name}.html"
         assert page.is_file(), f"no API page for flexjoint.{name}"
         html = page.read_text(encoding="utf-8")
@@ -63,6 +79,28 @@ def test_every_public_name_has_an_api_page(built_site):
     for name in ("simulate", "ei_shaper", "JointParams"):
         html = (built_site / "api" / "generated" / f"flexjoint.{name}.html").read_text("utf-8")
         assert "Parameters" in html or "Attributes" in html, name
+    # the numpydoc sections of the plan most users start with, with units
+    html = (built_site / "api" / "generated" / "flexjoint.HOTP.html").read_text("utf-8")
+    for section in ("Parameters", "Raises", "Examples", "[rad]", "[s]"):
+        assert section in html, f"flexjoint.HOTP page lacks {section!r}"
+
+
+@pytest.mark.slow
+def test_command_gallery_shows_every_command_with_its_output(built_site):
+    """The command gallery ran every command at build time (a failing command fails the
+    build) and shows its command line, its output and, where it writes one, its figure."""
+    sys.path.insert(0, str(ROOT / "docs"))
+    try:
+        from _commands import COMMANDS
+    finally:
+        sys.path.remove(str(ROOT / "docs"))
+    html = (built_site / "commands" / "index.html").read_text(encoding="utf-8")
+    for name, _what, _argv, figure, _caption in COMMANDS:
+        assert f"flexjoint {name}" in html, name
+        if figure:
+            png = name.replace(" ", "-") + ".png"
+            assert png in html and (built_site / "_images" / png).is_file(), png
+    assert "optimum   : eps6" in html       # what `flexjoint optimize` printed
 
 
 @pytest.mark.slow

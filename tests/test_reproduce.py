@@ -542,3 +542,42 @@ def test_tracking_insets_stay_inside_their_panel(data, key):
         for path in coll.get_paths():
             ys = np.concatenate([ys, path.vertices[:, 1]])
     assert (np.nanmax(ys) - np.nanmin(ys)) / (hi - lo) > 0.7, key
+
+
+def test_parallel_workers_write_the_same_files_as_one_process(out, tmp_path):
+    """The paper's figures and the multi-link arm studies drawn in forked workers (the CLI's
+    default on >= 2 cores) give the same figures, CSV files and summary.json as one
+    process (``parallel=False``)."""
+    from flexjoint.cli.reproduce import write_reproduction
+
+    serial = tmp_path / "serial"
+    index = write_reproduction(serial, quick=True, parallel=False)
+    assert index["verdicts"]
+    skip = {"timings.json", "report.html", "resolved_config.toml"}
+    names = sorted(p.name for p in out.iterdir() if p.name not in skip)
+    assert "summary.json" in names and len(names) > 10
+    differ = [n for n in names if (out / n).read_bytes() != (serial / n).read_bytes()]
+    assert not differ, differ
+
+
+def test_a_failing_worker_is_rerun_in_this_process():
+    """A job that fails in its worker (here: only there) runs again in the parent, so the
+    parent's own result (or its own traceback) is what the caller gets."""
+    import os
+
+    from flexjoint.cli import reproduce as cli_rep
+
+    if not cli_rep._workers_available():
+        pytest.skip("needs fork and >= 2 cores")
+    parent = os.getpid()
+    seen = []
+
+    def job(x, progress):
+        progress(0.5)
+        if os.getpid() != parent:
+            raise RuntimeError("only in the worker")
+        return x * 2
+
+    j = cli_rep._Job(job, (21,), seen.append, parallel=True)
+    assert j.result() == 42
+    assert 0.5 in seen       # the worker's progress and the rerun's both arrive
