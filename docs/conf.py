@@ -200,9 +200,10 @@ def write_api_pages(out: Path = HERE / "api") -> list[str]:
             lines += [f"* :py:obj:`{n}` — {_summary(getattr(flexjoint, n))}", ""]
         for n in data:
             lines += [f"* :data:`{n}` = ``{getattr(flexjoint, n)!r}``", ""]
-        toc += members
-    lines += [".. toctree::", "   :hidden:", ""]
-    lines += [f"   generated/flexjoint.{n}" for n in toc] + [""]
+        toc.append((title, members))
+    for title, members in toc:  # one toctree per layer: the sidebar is grouped as well
+        lines += [".. toctree::", "   :hidden:", f"   :caption: {title}", ""]
+        lines += [f"   generated/flexjoint.{n}" for n in members] + [""]
     _write(out / "index.rst", "\n".join(lines))
     return names
 
