@@ -122,7 +122,32 @@ class Controller(ABC):
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DoubtfulSettingWarning)
-            return dataclasses.replace(self, sample_time=sample_time)  # type: ignore[type-var]
+            new = dataclasses.replace(self, sample_time=sample_time)  # type: ignore[type-var]
+        if self.interface is not None:
+            object.__setattr__(new, "interface", self.interface)
+        return new
+
+    # -- the measurement/actuation chain (issue 27; flexjoint.control.interface) ----------
+    #: None: the ideal chain; a DigitalInterface set by :meth:`with_interface` (an instance
+    #: attribute, not a gain: kept by :meth:`with_sample_time`, recorded by :meth:`to_dict`)
+    interface = None
+
+    def with_interface(self, interface=None, /, **fields) -> Controller:
+        """The same law with a measurement/actuation chain: a
+        :class:`~flexjoint.control.interface.DigitalInterface` or its fields (``None`` and no
+        fields: the ideal chain); ``simulate()`` then runs the ``"digital"`` backend."""
+        import copy
+
+        from flexjoint.control.interface import DigitalInterface
+
+        if interface is None:
+            interface = DigitalInterface(**fields) if fields else None
+        elif fields or not isinstance(interface, DigitalInterface):
+            raise InvalidParameterError(
+                f"with_interface takes a DigitalInterface or its fields, got {interface!r}")
+        new = copy.copy(self)
+        object.__setattr__(new, "interface", interface)
+        return new
 
     # -- public API -------------------------------------------------------------------------
     def evaluate(self, t, e1, e2, phi, z=None) -> ControlOutput:
@@ -225,7 +250,10 @@ class Controller(ABC):
 
     def to_dict(self) -> dict[str, Any]:
         """Gains, the controller type and its ``sample_time`` [s] (JSON-friendly)."""
-        return {"type": self.name, **self.gains(), "sample_time": float(self.sample_time)}
+        d = {"type": self.name, **self.gains(), "sample_time": float(self.sample_time)}
+        if self.interface is not None:
+            d["interface"] = self.interface.to_dict()
+        return d
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Controller:
@@ -264,6 +292,9 @@ def stack_controllers(controllers) -> Controller:
         return first
     obj = object.__new__(cls)
     for key, val in vars(first).items():
+        if key == "interface":      # the chain (not a gain): the numpy backends refuse it
+            object.__setattr__(obj, key, val)
+            continue
         vals = [vars(c)[key] for c in controllers]
         if isinstance(val, str):
             if any(v != val for v in vals):

@@ -282,7 +282,7 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
 
 #: backends that integrate a sampled (digital) controller: the zero-order hold between
 #: samples (``"scipy"``: solve_ivp piecewise between the sample instants, the reference)
-SAMPLED_BACKENDS = ("rk4-zoh-compiled", "arm-compiled-rk4", "rk4-zoh", "scipy")
+SAMPLED_BACKENDS = ("rk4-zoh-compiled", "arm-compiled-rk4", "rk4-zoh", "scipy", "digital")
 
 
 def _sampling(problem: SimulationProblem, solver: str, dt, save_every, options):
@@ -305,7 +305,8 @@ def _sampling(problem: SimulationProblem, solver: str, dt, save_every, options):
                 "(continuous); give the controller sample_time > 0 or use solver='auto'")
         return problem, solver
     if solver in ("auto", "auto-fixed"):
-        order = (("rk4-zoh-compiled", "rk4-zoh") if isinstance(problem.model, FlexibleJoint)
+        order = (("rk4-zoh-compiled", "rk4-zoh", "digital")   # digital: interface, friction
+                 if isinstance(problem.model, FlexibleJoint)
                  else ("arm-compiled-rk4", "rk4-zoh"))
         solver = "rk4-zoh"
         for name in order:
@@ -608,7 +609,8 @@ def _law_part(problem: SimulationProblem, t, x, z, cmd, signals, failed) -> dict
             tau = np.asarray(signals["tau"])
             u = -tau / B
             s = np.asarray(signals["s"])
-            sig = {"s": s}
+            sig = {"s": s, **{k: np.asarray(v) for k, v in signals.items()  # e.g. the
+                              if k not in ("tau", "s")}}    # digital backend's estimates
     ok = np.isfinite(u) & np.isfinite(s) | failed[None, ..., None]
     if not np.all(ok):
         k = int(np.argwhere(~ok)[0][0])

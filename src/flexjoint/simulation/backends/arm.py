@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexjoint.errors import SimulationDivergedError
+from flexjoint.simulation.backends.digital_gate import needs_digital
 from flexjoint.simulation.registry import Backend, register_backend
 
 __all__ = ["ArmBackend"]
@@ -100,6 +101,8 @@ class ArmBackend(Backend):
         from flexjoint.models.links import Planar2Links, URDFLinks
 
         plant, model = problem.plant, problem.model
+        if (why := needs_digital(problem)) is not None:     # a digital interface
+            return why
         if not isinstance(plant, ElasticJointArm) or not isinstance(model, ElasticJointArm):
             return "plant and model must be ElasticJointArm"
         if isinstance(plant.links, Planar2Links):

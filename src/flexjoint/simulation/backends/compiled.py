@@ -36,6 +36,7 @@ from flexjoint.errors import InvalidParameterError, SimulationDivergedError
 from flexjoint.models.disturbance import Disturbance
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import FlexibleJoint
+from flexjoint.simulation.backends.digital_gate import needs_digital
 from flexjoint.simulation.registry import Backend, register_backend
 from flexjoint.simulation.result import Status  # noqa: F401
 from flexjoint.trajectories.base import Trajectory
@@ -335,6 +336,8 @@ def failure_error(method, status, t_fail, qty, index, dt, rtol) -> SimulationDiv
 # ---------------------------------------------------------------------------------------------
 def _unsupported(problem) -> str | None:
     """None when the compiled kernels run ``problem`` exactly as the numpy backends would."""
+    if (why := needs_digital(problem)) is not None:     # a digital interface or friction
+        return why
     if not isinstance(problem.plant, FlexibleJoint) or not isinstance(problem.model,
                                                                        FlexibleJoint):
         return "the compiled kernels simulate the single joint (JointParams plants) only"

@@ -17,6 +17,7 @@ from contextlib import nullcontext
 
 import numpy as np
 
+from flexjoint.simulation.backends.digital_gate import needs_digital
 from flexjoint.simulation.registry import register_backend
 from flexjoint.simulation.result import Status
 
@@ -133,5 +134,5 @@ def rk4_zoh(problem):
                                        "substeps)"})
 
 
-register_backend("rk4", rk4)
-register_backend("rk4-zoh", rk4_zoh)
+register_backend("rk4", rk4, supports=needs_digital)
+register_backend("rk4-zoh", rk4_zoh, supports=needs_digital)

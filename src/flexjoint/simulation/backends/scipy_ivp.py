@@ -10,11 +10,14 @@ from __future__ import annotations
 import numpy as np
 
 from flexjoint.errors import SimulationDivergedError
+from flexjoint.simulation.backends.digital_gate import needs_digital
 from flexjoint.simulation.registry import register_backend
 from flexjoint.simulation.result import Status
 
 
 def _supports(problem):
+    if (why := needs_digital(problem)) is not None:     # a digital interface or friction
+        return why
     if problem.on_failure != "raise":
         return ("on_failure='flag' needs a fixed-step backend (one failed run would stop the "
                 "adaptive solver of the whole batch); use solver='rk4' or 'rk4-compiled'")
