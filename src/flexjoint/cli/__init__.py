@@ -19,7 +19,7 @@ __all__ = ["main", "build_parser"]
 
 #: subcommand modules, in help order
 _COMMAND_MODULES = ("reproduce", "vibration", "track", "compare", "montecarlo", "sweep", "arm",
-                    "app", "export")
+                    "app", "export", "digital")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,233 @@
+"""The "what does it take" study (issue 27, item 3): the §4.2 loop on a real drive.
+
+Grid: sample rate × computation delay × encoder resolution × sensing × friction, the
+fixed-time NTSMC of §4.2 (T_s = 1 s) on the paper's single joint tracking the optimal HOTP
+5° → 45°, plant at rest at 0 rad. Each grid point is one run of :func:`flexjoint.simulate`
+(the ``"digital"`` backend, batched per sample rate and chunked); the reference is the
+continuous loop (``sample_time = 0``, ideal measurements, no friction), and each rate's ideal
+digital loop (no delay, exact sensors, no friction) is run alongside.
+
+Metrics per run (:func:`flexjoint.analysis.metrics.tracking_metrics` on the saved samples):
+convergence time (|e1| < 1e-3 rad from then on), residual vibration amplitude of
+E = q − θ over t >= t_f, peak applied torque, chattering index (total variation of the
+applied torque / J_m over the run), diverged. A run *passes* when it did not diverge and its
+convergence time, residual vibration and peak torque are each within ``tolerance`` (10 %) of
+the continuous loop's (the chattering index is reported, not judged: the continuous loop's is
+that of a smooth torque, every sampled law adds jumps by construction).
+
+The one-line answer per (sensing, friction, delay): the smallest rate N and encoder width B
+such that *every* tested combination with rate >= N and bits >= B passes (a Pareto set when
+there are several), or "no tested combination".
+
+Encoders: ``bits`` on both the motor and the link angle (the link one unused with the
+observer), rate by backward difference of the quantised motor angle (full sensing) or the
+observer's estimate (motor + observer: the default :class:`~flexjoint.control.observer.
+NonlinearObserver`, poles −10·ω·(1, 1.15, 1.3, 1.45)).
+Friction "on": :data:`STUDY_FRICTION`, unknown to the controller.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from flexjoint.analysis import metrics as M
+from flexjoint.control.interface import DigitalInterface, counts_of_bits
+from flexjoint.control.observer import NonlinearObserver
+from flexjoint.errors import InvalidParameterError
+from flexjoint.models.friction import JointFriction, with_friction
+from flexjoint.models.params import JointParams
+
+__all__ = ["DigitalStudy", "run_digital_study", "STUDY_FRICTION", "DEFAULT_GRID",
+           "answer_lines"]
+
+#: the motor friction of "friction on" (b, F_c, F_s, v_s, v_t): Coulomb 2 N·m (20 % of the
+#: gravity torque Mgl), breakaway 3 N·m, viscous 0.5 N·m·s/rad
+STUDY_FRICTION = JointFriction(viscous=0.5, coulomb=2.0, static=3.0, stribeck_velocity=0.05,
+                               smoothing_velocity=0.005)
+
+#: the issue's grid
+DEFAULT_GRID = {
+    "rate_hz": (500.0, 1000.0, 2000.0, 5000.0, 10000.0),
+    "delay": (0, 1, 2),
+    "bits": (12, 14, 17, 20),
+    "sensing": ("full", "motor+observer"),
+    "friction": ("off", "on"),
+}
+_METRICS = ("convergence_time_s", "residual_vibration_amplitude_rad", "peak_motor_torque_Nm")
+_CHUNK = 12
+
+
+def _metrics(res, t_f: float, tol: float) -> dict[str, Any]:
+    diverged = not bool(np.all(res.success)) if hasattr(res, "success") else False
+    if diverged or not np.all(np.isfinite(res.e1)):
+        return {"diverged": True, "convergence_time_s": None,
+                "residual_vibration_amplitude_rad": math.nan,
+                "peak_motor_torque_Nm": math.nan, "chattering_index": math.nan,
+                "iae": math.nan}
+    m = M.tracking_metrics(res, t_f, tol=tol)
+    return {"diverged": False, **{k: m[k] for k in (*_METRICS, "chattering_index", "iae")}}
+
+
+def _close(v, ref, tol) -> bool:
+    if v is None or ref is None:
+        return v is None and ref is None
+    if not (math.isfinite(v) and math.isfinite(ref)):
+        return False
+    return abs(v - ref) <= tol * abs(ref)
+
+
+@dataclass(frozen=True, eq=False)
+class DigitalStudy:
+    """The rows of the grid, the continuous and ideal-digital references, the settings."""
+
+    rows: tuple[dict[str, Any], ...]
+    continuous: dict[str, Any]
+    ideal: dict[float, dict[str, Any]]
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def find(self, **key) -> dict[str, Any]:
+        for r in self.rows:
+            if all(r[k] == v for k, v in key.items()):
+                return r
+        raise InvalidParameterError(f"no study row with {key}")
+
+    def answers(self) -> list[str]:
+        return answer_lines(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"settings": self.settings, "continuous": self.continuous,
+                "ideal_digital": {f"{k:g}": v for k, v in self.ideal.items()},
+                "rows": list(self.rows), "answers": self.answers()}
+
+
+def _pareto(passes: dict[tuple[float, int], bool], rates, bits) -> list[tuple[float, int]]:
+    """Minimal (N, B) with every (rate >= N, bits >= B) passing."""
+    good = []
+    for n in rates:
+        for b in bits:
+            if all(passes[(r, c)] for r in rates if r >= n for c in bits if c >= b):
+                good.append((n, b))
+    return [(n, b) for n, b in good
+            if not any((n2 <= n and b2 <= b) and (n2, b2) != (n, b) for n2, b2 in good)]
+
+
+def answer_lines(study: DigitalStudy) -> list[str]:
+    """The one-line answer per (sensing, friction, delay)."""
+    s = study.settings
+    rates, bits = list(s["rate_hz"]), list(s["bits"])
+    tol = s["tolerance"]
+    out = []
+    for sensing in s["sensing"]:
+        for fr in s["friction"]:
+            for d in s["delay"]:
+                passes = {(r["rate_hz"], r["bits"]): r["passes"] for r in study.rows
+                          if r["sensing"] == sensing and r["friction"] == fr
+                          and r["delay"] == d}
+                front = _pareto(passes, rates, bits)
+                head = (f"{s['scenario']}, {sensing} sensing, friction {fr}, "
+                        f"{d}-sample delay: ")
+                if not front:
+                    ok = sorted(k for k, v in passes.items() if v)
+                    tail = ("no tested combination stays within "
+                            f"{tol:.0%} of the continuous metrics"
+                            + (" for every higher rate and resolution (passing alone: "
+                               + ", ".join(f"{r / 1e3:g} kHz/{b} bit" for r, b in ok) + ")"
+                               if ok else ""))
+                else:
+                    tail = ("the fixed-time law needs " + " or ".join(
+                        f">= {n / 1e3:g} kHz"
+                        + (" (the lowest rate tested)" if n == min(rates) else "")
+                        + f" with >= {b}-bit encoders"
+                        + (" (the coarsest tested)" if b == min(bits) else "")
+                        for n, b in front)
+                        + f" to stay within {tol:.0%} of the continuous metrics")
+                out.append(head + tail)
+    return out
+
+
+def run_digital_study(*, grid: dict | None = None, params: JointParams | None = None,
+                      duration: float = 5.0, eta0_deg: float = 5.0, etaf_deg: float = 45.0,
+                      tol_rad: float = 1e-3, tolerance: float = 0.10,
+                      friction: JointFriction = STUDY_FRICTION, observer=None,
+                      n_threads: int | None = None, progress=None) -> DigitalStudy:
+    """Run the grid (module docstring). ``grid`` overrides keys of :data:`DEFAULT_GRID`."""
+    from flexjoint.experiments.section42 import paper_fixed_time, paper_reference
+    from flexjoint.simulation.driver import simulate
+
+    g = dict(DEFAULT_GRID)
+    if grid:
+        unknown = set(grid) - set(g)
+        if unknown:
+            raise InvalidParameterError(f"unknown study axis {sorted(unknown)}; axes are "
+                                        f"{', '.join(g)}")
+        g.update({k: tuple(v) for k, v in grid.items()})
+    for r in g["rate_hz"]:
+        if not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0):
+            raise InvalidParameterError(f"sample rate {r!r} Hz must be > 0")
+        if 1.0 / r > duration:
+            raise InvalidParameterError(
+                f"sample rate {r:g} Hz: its period {1.0 / r:g} s is longer than the move "
+                f"({duration:g} s); choose a rate >= {1.0 / duration:g} Hz")
+    for b in g["bits"]:
+        counts_of_bits(b)
+    for d in g["delay"]:
+        DigitalInterface(delay_samples=d)
+    params = JointParams.paper() if params is None else params
+    plant_f = with_friction(params, friction)
+    ref = paper_reference(eta0_deg, etaf_deg)
+    t_f = ref.t_f
+    law = paper_fixed_time(1.0)
+    obs = NonlinearObserver() if observer is None else observer
+    t_start = time.perf_counter()
+    cont = simulate(params, law.with_sample_time(0.0), ref, (0.0, duration))
+    cm = _metrics(cont, t_f, tol_rad)
+    combos = list(itertools.product(g["delay"], g["bits"], g["sensing"], g["friction"]))
+    rows: list[dict[str, Any]] = []
+    ideal: dict[float, dict[str, Any]] = {}
+    opts = {} if n_threads is None else {"n_threads": n_threads}
+    for rate in g["rate_hz"]:
+        T = 1.0 / rate
+        base = law.with_sample_time(T)
+        runs = [(None, "off", base.with_interface(DigitalInterface()))]
+        for d, b, sensing, fr in combos:
+            iface = DigitalInterface.encoders(
+                b, delay_samples=d, sensing=sensing,
+                observer=obs if sensing == "motor+observer" else None)
+            runs.append(((d, b, sensing, fr), fr, base.with_interface(iface)))
+        for lo in range(0, len(runs), _CHUNK):
+            chunk = runs[lo:lo + _CHUNK]
+            plants = [plant_f if fr == "on" else params for _k, fr, _c in chunk]
+            ctrls = [c for _k, _fr, c in chunk]
+            res = simulate(plants, ctrls, ref, (0.0, duration), model=params,
+                           on_failure="flag", options=opts)
+            for i, (key, _fr, _c) in enumerate(chunk):
+                m = _metrics(res[i], t_f, tol_rad)
+                if key is None:
+                    ideal[rate] = m
+                    continue
+                d, b, sensing, fr = key
+                ok = (not m["diverged"]) and all(_close(m[k], cm[k], tolerance)
+                                                 for k in _METRICS)
+                rows.append({"rate_hz": rate, "delay": d, "bits": b, "sensing": sensing,
+                             "friction": fr, **m, "passes": bool(ok)})
+            del res
+        if progress is not None:
+            progress(rate, time.perf_counter() - t_start)
+    settings = {"scenario": f"§4.2 fixed-time (T_s = 1 s), HOTP {eta0_deg:g}° -> "
+                            f"{etaf_deg:g}°, single joint",
+                "rate_hz": list(g["rate_hz"]), "delay": list(g["delay"]),
+                "bits": list(g["bits"]), "sensing": list(g["sensing"]),
+                "friction": list(g["friction"]), "duration_s": duration,
+                "tol_rad": tol_rad, "tolerance": tolerance, "t_f_s": t_f,
+                "friction_on": friction.to_dict(), "observer": obs.to_dict(),
+                "plant": params.to_dict(), "controller": law.to_dict(),
+                "velocity": "backward difference of the quantised motor angle (full sensing)",
+                "continuous_integrator": cont.metadata["integrator"],
+                "wall_time_s": time.perf_counter() - t_start}
+    return DigitalStudy(tuple(rows), cm, ideal, settings)
