@@ -157,8 +157,12 @@ def run_digital_study(*, grid: dict | None = None, params: JointParams | None = 
                       friction: JointFriction = STUDY_FRICTION, observer=None,
                       n_threads: int | None = None, progress=None) -> DigitalStudy:
     """Run the grid (module docstring). ``grid`` overrides keys of :data:`DEFAULT_GRID`."""
-    from flexjoint.experiments.section42 import paper_fixed_time, paper_reference
+    import warnings
+
+    from flexjoint.control.fixed_time import FixedTimeNTSMC
+    from flexjoint.errors import DoubtfulSettingWarning
     from flexjoint.simulation.driver import simulate
+    from flexjoint.trajectories.polynomial import HOTP
 
     g = dict(DEFAULT_GRID)
     if grid:
@@ -180,9 +184,12 @@ def run_digital_study(*, grid: dict | None = None, params: JointParams | None = 
         DigitalInterface(delay_samples=d)
     params = JointParams.paper() if params is None else params
     plant_f = with_friction(params, friction)
-    ref = paper_reference(eta0_deg, etaf_deg)
+    # the optimal HOTP of eq. 58 and the §4.2 gains (the paper's own ξ = 0.55 warns)
+    ref = HOTP(4.2146e-3, 2.928, math.radians(eta0_deg), math.radians(etaf_deg))
     t_f = ref.t_f
-    law = paper_fixed_time(1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        law = FixedTimeNTSMC(T_s=1.0)
     obs = NonlinearObserver() if observer is None else observer
     t_start = time.perf_counter()
     cont = simulate(params, law.with_sample_time(0.0), ref, (0.0, duration))
