@@ -75,6 +75,8 @@ def plot_digital_study(study, out_dir) -> list[Path]:
                 ax.minorticks_off()
             if isinstance(values[0], str):
                 ax.set_xticks(range(len(values)), values)
+            elif axis != "rate_hz":
+                ax.set_xticks(values, [f"{v:g}" for v in values])
             ax.set_xlabel(_AXIS_LABEL[axis])
             ax.set_ylabel(f"{title} / continuous")
             ax.set_title(title)
