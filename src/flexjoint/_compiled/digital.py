@@ -33,6 +33,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from flexjoint._compiled.arm import _check as _arm_check
+from flexjoint._compiled.arm import _rhs as _arm_rhs
 from flexjoint._compiled.closed_loop import (
     KIND_FIXED_TIME,
     N_STATE,
@@ -281,3 +283,140 @@ def digital_batch(plants, frics, refcs, refss, gainss, dists, step_times, y0s, t
         t_fail[r] = tf_
         quantity[r] = qq
         n_samples[r] = ns
+
+
+# ---------------------------------------------------------------------------------------
+# elastic-joint arms (planar2 closed form and URDF chains): full sensing
+# ---------------------------------------------------------------------------------------
+@njit(cache=True)
+def _arm_f(kind, t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, work, held,
+           frics, has_fr, Bp, nj):
+    """The arm's right-hand side with the held torque, minus the motor friction."""
+    _arm_rhs(kind, t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, work, held,
+             np.int64(1))
+    if has_fr:
+        for j in range(nj):
+            dy[3 * nj + j] -= friction_torque(y[3 * nj + j], frics[j]) / Bp[j]
+
+
+@njit(cache=True)
+def arm_digital_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, dt, n_steps,
+                    keep, bound, out_y, out_aux, out_est, hold, iface, frics, Bp, noise):
+    """The digital loop of an elastic-joint arm with full sensing (module docstring, steps
+    1, 3, 4 per joint; the law of :func:`flexjoint._compiled.arm.arm_rhs` evaluated at the
+    measured state, link rates by difference too). With the ideal chain the operations of
+    :func:`flexjoint._compiled.arm.arm_rk4` (``hold >= 1``). ``frics`` (n, 5), ``Bp`` (n,)
+    the plant's motor inertias, ``noise`` (S, 2n) (θ then q per joint).
+    ``out_est[j] = (q̃, q̇̃, θ̃, θ̇̃)`` per joint as the law saw them.
+
+    Returns ``(status, t_fail, quantity, n_samples)``.
+    """
+    n = y0.shape[0]
+    nj = n // 5
+    y = y0.copy()
+    ym = y0.copy()
+    yt = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    aux = np.empty(out_aux.shape[1])
+    scratch = np.empty(out_aux.shape[1])
+    work = np.empty(16)
+    held = np.zeros(2 * nj)
+    delay = int(iface[IF_DELAY])
+    mq = iface[IF_MOTOR_Q]
+    lq = iface[IF_LINK_Q]
+    vel_diff = iface[IF_VEL_DIFF] != 0.0
+    use_noise = iface[IF_NOISE] != 0.0
+    tau_max = iface[IF_TAU_MAX]
+    rate_max = iface[IF_RATE_MAX]
+    buf = np.zeros((delay + 1, nj))
+    tau_prev = np.zeros(nj)
+    th_prev = np.zeros(nj)
+    q_prev = np.zeros(nj)
+    has_fr = False
+    for j in range(nj):
+        if frics[j, 0] != 0.0 or frics[j, 1] != 0.0 or frics[j, 2] != 0.0:
+            has_fr = True
+    T = hold * dt
+    ks = 0
+    jj = 0
+    for k in range(n_steps + 1):
+        t = t0 + k * dt
+        if k % hold == 0:
+            for j in range(nj):
+                th_m = y[2 * nj + j]
+                q_m = y[j]
+                if use_noise:
+                    th_m = th_m + noise[ks, j]
+                    q_m = q_m + noise[ks, nj + j]
+                th_m = _quantise(th_m, mq)
+                q_m = _quantise(q_m, lq)
+                if vel_diff:
+                    thd_m = (th_m - th_prev[j]) / T if ks > 0 else 0.0
+                    qd_m = (q_m - q_prev[j]) / T if ks > 0 else 0.0
+                else:
+                    thd_m = y[3 * nj + j]
+                    qd_m = y[nj + j]
+                th_prev[j] = th_m
+                q_prev[j] = q_m
+                ym[j] = q_m
+                ym[nj + j] = qd_m
+                ym[2 * nj + j] = th_m
+                ym[3 * nj + j] = thd_m
+                ym[4 * nj + j] = y[4 * nj + j]
+            _arm_rhs(kind, t, ym, k1, plant, model, chain, refc, refs, mode, gains, aux, work,
+                     held, np.int64(0))
+            slot = ks % (delay + 1)
+            for j in range(nj):
+                tc = aux[j]
+                if delay == 0:
+                    tau = tc
+                else:
+                    buf[slot, j] = tc
+                    tau = buf[(ks - delay) % (delay + 1), j] if ks >= delay else 0.0
+                if rate_max < math.inf:
+                    dm = rate_max * T
+                    if tau > tau_prev[j] + dm:
+                        tau = tau_prev[j] + dm
+                    elif tau < tau_prev[j] - dm:
+                        tau = tau_prev[j] - dm
+                if tau_max < math.inf:
+                    if tau > tau_max:
+                        tau = tau_max
+                    elif tau < -tau_max:
+                        tau = -tau_max
+                tau_prev[j] = tau
+                held[j] = tau
+                held[nj + j] = k1[4 * nj + j]
+            ks += 1
+        _arm_f(kind, t, y, k1, plant, model, chain, refc, refs, mode, gains, aux, work, held,
+               frics, has_fr, Bp, nj)
+        st, qi = _arm_check(y, aux, bound)
+        if st != STATUS_OK:
+            return st, t, qi, ks
+        if jj < keep.shape[0] and keep[jj] == k:
+            out_y[jj, :] = y
+            out_aux[jj, :] = aux
+            for i in range(4 * nj):
+                out_est[jj, i] = ym[i]
+            jj += 1
+        if k == n_steps:
+            break
+        th = t + 0.5 * dt
+        for i in range(n):
+            yt[i] = y[i] + 0.5 * dt * k1[i]
+        _arm_f(kind, th, yt, k2, plant, model, chain, refc, refs, mode, gains, scratch, work,
+               held, frics, has_fr, Bp, nj)
+        for i in range(n):
+            yt[i] = y[i] + 0.5 * dt * k2[i]
+        _arm_f(kind, th, yt, k3, plant, model, chain, refc, refs, mode, gains, scratch, work,
+               held, frics, has_fr, Bp, nj)
+        for i in range(n):
+            yt[i] = y[i] + dt * k3[i]
+        _arm_f(kind, t + dt, yt, k4, plant, model, chain, refc, refs, mode, gains, scratch,
+               work, held, frics, has_fr, Bp, nj)
+        for i in range(n):
+            y[i] += dt / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    return STATUS_OK, t0 + n_steps * dt, -1, ks

@@ -50,7 +50,11 @@ def register(subparsers) -> None:
                    help="full and/or motor+observer (default both)")
     p.add_argument("--friction", type=_list(str), default=None, metavar="off,on",
                    help="motor friction off and/or on (default both)")
-    p.add_argument("--duration", type=float, default=5.0, help="run length [s] (default 5)")
+    p.add_argument("--scenario", choices=("single", "planar2", "both"), default="both",
+                   help="the §4.2 single joint, the planar2 move (full sensing), or both "
+                        "(default)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="run length [s] (default 5 for the single joint, 4 for planar2)")
     p.add_argument("--tolerance", type=float, default=0.10,
                    help="acceptance band around the continuous metrics (default 0.10)")
     p.add_argument("--out", type=out_path, default=None,
@@ -111,32 +115,47 @@ def table_markdown(study) -> str:
 
 def _run(args) -> int:
     from flexjoint.cli._common import ensure_out_dir
-    from flexjoint.studies.digital import run_digital_study
+    from flexjoint.studies.digital import run_digital_study, run_planar2_study
 
-    if not (math.isfinite(args.duration) and args.duration > 0):
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise InvalidParameterError(f"--duration must be > 0 s, got {args.duration!r}")
     if not (math.isfinite(args.tolerance) and 0 < args.tolerance < 10):
         raise InvalidParameterError(f"--tolerance must lie in (0, 10), got {args.tolerance!r}")
     grid = _grid(args)
+    if args.scenario in ("planar2", "both") and "full" not in grid.get("sensing", ("full",)):
+        raise InvalidParameterError("--scenario planar2 runs full sensing only (the observers "
+                                    "are single-joint); include full in --sensing")
     out = None if args.out is None else ensure_out_dir(args.out)
-    study = run_digital_study(grid=grid, duration=args.duration, tolerance=args.tolerance)
-    data = study.to_dict()
+    studies = {}
+    if args.scenario in ("single", "both"):
+        studies["single"] = run_digital_study(grid=grid, duration=args.duration or 5.0,
+                                              tolerance=args.tolerance)
+    if args.scenario in ("planar2", "both"):
+        studies["planar2"] = run_planar2_study(grid=grid, duration=args.duration or 4.0,
+                                               tolerance=args.tolerance)
+    data = {k: v.to_dict() for k, v in studies.items()}
     if out is not None:
         from flexjoint.presentation.plotting.digital import plot_digital_study
 
+        figs = []
+        for key, st in studies.items():
+            name = "digital" if key == "single" else "digital_planar2"
+            (out / f"{name}_table.md").write_text(table_markdown(st))
+            figs += [str(p) for p in plot_digital_study(st, out, prefix=name)]
         (out / "digital.json").write_text(json.dumps(data, indent=1, default=str) + "\n")
-        (out / "digital_table.md").write_text(table_markdown(study))
-        data["figures"] = [str(p) for p in plot_digital_study(study, out)]
+        data["figures"] = figs
     if args.json:
         emit_json(data)
         return EXIT_OK
     w = sys.stdout.write
-    w(table_markdown(study))
-    w("\n")
-    for line in study.answers():
-        w(line + "\n")
-    w(f"\n{len(study.rows)} runs + {len(study.ideal)} ideal + 1 continuous in "
-      f"{study.settings['wall_time_s']:.1f} s\n")
+    for st in studies.values():
+        w(f"## {st.settings['scenario']}\n\n")
+        w(table_markdown(st))
+        w("\n")
+        for line in st.answers():
+            w(line + "\n")
+        w(f"\n{len(st.rows)} runs + {len(st.ideal)} ideal + 1 continuous in "
+          f"{st.settings['wall_time_s']:.1f} s\n\n")
     if out is not None:
-        w(f"wrote {out}/digital.json, digital_table.md and {len(data['figures'])} figures\n")
+        w(f"wrote {out}/digital.json, the tables and {len(data['figures'])} figures\n")
     return EXIT_OK

@@ -24,10 +24,11 @@ from typing import Any
 import numpy as np
 
 from flexjoint.errors import InvalidParameterError, suggest_keywords
+from flexjoint.models.arm import ElasticJointArm
 from flexjoint.models.params import JointParams
 
-__all__ = ["JointFriction", "FrictionJoint", "FrictionError", "with_friction",
-           "plant_friction"]
+__all__ = ["JointFriction", "FrictionJoint", "FrictionArm", "FrictionError", "with_friction",
+           "plant_friction", "joint_frictions"]
 
 
 class FrictionError(InvalidParameterError):
@@ -120,20 +121,54 @@ class FrictionJoint(JointParams):
         return d
 
 
-def with_friction(params: JointParams, friction: JointFriction | None = None, **kw
-                  ) -> FrictionJoint:
-    """``params`` with motor-side friction (``JointFriction(**kw)`` when not given)."""
-    if not isinstance(params, JointParams):
-        raise InvalidParameterError(f"with_friction takes a JointParams, got "
-                                    f"{type(params).__name__}")
+@dataclass(frozen=True, eq=False)
+class FrictionArm(ElasticJointArm):
+    """An :class:`~flexjoint.models.arm.ElasticJointArm` with motor-side
+    :class:`JointFriction` (one for every joint, or a tuple of one per joint) on top of its
+    own viscous ``F_m``. ``replace()`` returns the plain arm (the nominal model)."""
+
+    friction: Any = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        fr = self.friction
+        items = fr if isinstance(fr, (tuple, list)) else (fr,)
+        if not all(isinstance(f, JointFriction) for f in items) or (
+                isinstance(fr, (tuple, list)) and len(fr) != self.n_joints):
+            raise FrictionError(
+                f"FrictionArm.friction must be a JointFriction or {self.n_joints} of them, "
+                f"got {fr!r}")
+        if isinstance(fr, list):
+            object.__setattr__(self, "friction", tuple(fr))
+
+
+def with_friction(plant, friction=None, **kw):
+    """``plant`` (a JointParams or an ElasticJointArm) with motor-side friction
+    (``JointFriction(**kw)`` when not given; for an arm one per joint or one for all)."""
     fr = JointFriction(**kw) if friction is None else friction
-    return FrictionJoint(K=params.K, J_m=params.J_m, J_l=params.J_l, Mgl=params.Mgl,
+    if isinstance(plant, ElasticJointArm):
+        fields_ = ("links", "K", "B", "D", "D_l", "F_m", "torque_limit", "gear_ratio", "name")
+        return FrictionArm(**{k: getattr(plant, k) for k in fields_}, friction=fr)
+    if not isinstance(plant, JointParams):
+        raise InvalidParameterError(f"with_friction takes a JointParams or an ElasticJointArm,"
+                                    f" got {type(plant).__name__}")
+    return FrictionJoint(K=plant.K, J_m=plant.J_m, J_l=plant.J_l, Mgl=plant.Mgl,
                          friction=fr)
 
 
-def plant_friction(params) -> JointFriction | None:
-    """The friction of a plant (None when it has none or it is zero)."""
-    fr = getattr(params, "friction", None)
-    if isinstance(fr, JointFriction) and not fr.is_zero:
+def joint_frictions(plant, n: int) -> list[JointFriction | None]:
+    """Per joint: the friction of a plant (None where there is none or it is zero)."""
+    fr = getattr(plant, "friction", None)
+    items = list(fr) if isinstance(fr, (tuple, list)) else [fr] * n
+    return [f if isinstance(f, JointFriction) and not f.is_zero else None for f in items]
+
+
+def plant_friction(plant):
+    """The friction of a plant (None when it has none or it is zero; for an arm the
+    per-joint tuple or one JointFriction)."""
+    fr = getattr(plant, "friction", None)
+    if isinstance(fr, JointFriction):
+        return None if fr.is_zero else fr
+    if isinstance(fr, tuple) and any(not f.is_zero for f in fr):
         return fr
     return None

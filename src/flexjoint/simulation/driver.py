@@ -307,7 +307,7 @@ def _sampling(problem: SimulationProblem, solver: str, dt, save_every, options):
     if solver in ("auto", "auto-fixed"):
         order = (("rk4-zoh-compiled", "rk4-zoh", "digital")   # digital: interface, friction
                  if isinstance(problem.model, FlexibleJoint)
-                 else ("arm-compiled-rk4", "rk4-zoh"))
+                 else ("arm-compiled-rk4", "rk4-zoh", "digital"))
         solver = "rk4-zoh"
         for name in order:
             b = _registry_get(name)

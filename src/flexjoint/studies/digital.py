@@ -43,8 +43,8 @@ from flexjoint.errors import InvalidParameterError
 from flexjoint.models.friction import JointFriction, with_friction
 from flexjoint.models.params import JointParams
 
-__all__ = ["DigitalStudy", "run_digital_study", "STUDY_FRICTION", "DEFAULT_GRID",
-           "answer_lines"]
+__all__ = ["DigitalStudy", "run_digital_study", "run_planar2_study", "STUDY_FRICTION",
+           "DEFAULT_GRID", "PLANAR2_MOVE", "planar2_friction", "answer_lines"]
 
 #: the motor friction of "friction on" (b, F_c, F_s, v_s, v_t): Coulomb 2 N·m (20 % of the
 #: gravity torque Mgl), breakaway 3 N·m, viscous 0.5 N·m·s/rad
@@ -74,12 +74,37 @@ def _metrics(res, t_f: float, tol: float) -> dict[str, Any]:
     return {"diverged": False, **{k: m[k] for k in (*_METRICS, "chattering_index", "iae")}}
 
 
-def _close(v, ref, tol) -> bool:
+def _arm_metrics(res, t_f: float, tol: float) -> dict[str, Any]:
+    """The single joint's metrics for an arm: worst joint (convergence, residual vibration),
+    peak |τ| over joints, chattering and IAE summed over joints."""
+    if not bool(np.all(res.success)) or not np.all(np.isfinite(res.e1)):
+        return {"diverged": True, "convergence_time_s": None,
+                "residual_vibration_amplitude_rad": math.nan,
+                "peak_motor_torque_Nm": math.nan, "chattering_index": math.nan,
+                "iae": math.nan}
+    n = res.e1.shape[-1]
+    conv = [M.convergence_time(res.t, res.e1[:, j], tol) for j in range(n)]
+    amp = [M.residual_vibration(res.t, res.E[:, j], t_f)[1] for j in range(n)]
+    return {"diverged": False,
+            "convergence_time_s": None if any(c is None for c in conv) else max(conv),
+            "residual_vibration_amplitude_rad": float(max(amp)),
+            "peak_motor_torque_Nm": float(np.max(np.abs(res.tau))),
+            "chattering_index": float(sum(M.chattering_index(res.u[:, j]) for j in range(n))),
+            "iae": float(sum(M.iae(res.t, res.e1[:, j]) for j in range(n)))}
+
+
+#: absolute floors of the acceptance band (a metric near 0 in the continuous loop, e.g. the
+#: residual vibration of a vibration-free plan, is judged to this instead of 10 % of ~0)
+ABS_FLOOR = {"convergence_time_s": 0.01, "residual_vibration_amplitude_rad": 1e-4,
+             "peak_motor_torque_Nm": 0.0}
+
+
+def _close(v, ref, tol, floor: float = 0.0) -> bool:
     if v is None or ref is None:
         return v is None and ref is None
     if not (math.isfinite(v) and math.isfinite(ref)):
         return False
-    return abs(v - ref) <= tol * abs(ref)
+    return abs(v - ref) <= max(tol * abs(ref), floor)
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,19 +176,7 @@ def answer_lines(study: DigitalStudy) -> list[str]:
     return out
 
 
-def run_digital_study(*, grid: dict | None = None, params: JointParams | None = None,
-                      duration: float = 5.0, eta0_deg: float = 5.0, etaf_deg: float = 45.0,
-                      tol_rad: float = 1e-3, tolerance: float = 0.10,
-                      friction: JointFriction = STUDY_FRICTION, observer=None,
-                      n_threads: int | None = None, progress=None) -> DigitalStudy:
-    """Run the grid (module docstring). ``grid`` overrides keys of :data:`DEFAULT_GRID`."""
-    import warnings
-
-    from flexjoint.control.fixed_time import FixedTimeNTSMC
-    from flexjoint.errors import DoubtfulSettingWarning
-    from flexjoint.simulation.driver import simulate
-    from flexjoint.trajectories.polynomial import HOTP
-
+def _grid(grid, duration):
     g = dict(DEFAULT_GRID)
     if grid:
         unknown = set(grid) - set(g)
@@ -182,6 +195,116 @@ def run_digital_study(*, grid: dict | None = None, params: JointParams | None = 
         counts_of_bits(b)
     for d in g["delay"]:
         DigitalInterface(delay_samples=d)
+    return g
+
+
+#: the planar2 move: (0°, 0°) -> (60°, −30°) in 1.5 s (the flat9 plan of the arm study),
+#: exact motor reference, 4 s, the arm at rest on the plan's start (a vibration-free move: the
+#: continuous loop's residual vibration is ~0, judged against ABS_FLOOR)
+PLANAR2_MOVE = {"start_deg": (0.0, 0.0), "goal_deg": (60.0, -30.0), "t_f": 1.5,
+                "plan": "flat9", "x0_offset_deg": (0.0, 0.0)}
+
+
+def planar2_friction(arm, friction: JointFriction = STUDY_FRICTION) -> tuple:
+    """Per joint: ``friction`` scaled by B_j/J_m of the paper's joint (10 kg·m²), i.e. the
+    same deceleration per unit motor inertia as the single joint's "friction on"."""
+    out = []
+    for b in np.asarray(arm.B, dtype=float):
+        f = b / 10.0
+        out.append(JointFriction(viscous=friction.viscous * f, coulomb=friction.coulomb * f,
+                                 static=friction.static * f,
+                                 stribeck_velocity=friction.stribeck_velocity,
+                                 smoothing_velocity=friction.smoothing_velocity))
+    return tuple(out)
+
+
+def run_planar2_study(*, grid: dict | None = None, duration: float = 4.0,
+                      tol_rad: float = 1e-3, tolerance: float = 0.10,
+                      friction: JointFriction = STUDY_FRICTION, progress=None) -> DigitalStudy:
+    """The planar2 move (:data:`PLANAR2_MOVE`) with the fixed-time NTSMC (ξ = ARM_XI) per
+    joint over the grid, full sensing only (the observers are single-joint); one
+    :func:`flexjoint.simulate` call per run (the arm path is not batched)."""
+    import warnings
+
+    from flexjoint.control.fixed_time import ARM_XI, FixedTimeNTSMC
+    from flexjoint.errors import DoubtfulSettingWarning
+    from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.simulation.driver import simulate
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    g = _grid(grid, duration)
+    g["sensing"] = tuple(x for x in g["sensing"] if x == "full")
+    if not g["sensing"]:
+        raise InvalidParameterError("the planar2 study runs full sensing only (the observers "
+                                    "are single-joint); include 'full' in --sensing")
+    arm = ElasticJointArm.from_robot("planar2")
+    mv = PLANAR2_MOVE
+    start, goal = np.radians(mv["start_deg"]), np.radians(mv["goal_deg"])
+    plan = joint_plan(mv["plan"], start, goal, mv["t_f"])
+    ref = ArmMotorReference(arm, plan, "exact")
+    x0 = arm.rest_state(start + np.radians(mv["x0_offset_deg"]))   # at rest on the plan
+    fr_joints = planar2_friction(arm, friction)
+    arm_f = with_friction(arm, fr_joints)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        law = FixedTimeNTSMC(xi=ARM_XI)
+    t_start = time.perf_counter()
+    span = (0.0, duration)
+    cont = simulate(arm, law.with_sample_time(0.0), ref, span, model=arm, x0=x0)
+    cm = _arm_metrics(cont, mv["t_f"], tol_rad)
+    rows: list[dict[str, Any]] = []
+    ideal: dict[float, dict[str, Any]] = {}
+    for rate in g["rate_hz"]:
+        base = law.with_sample_time(1.0 / rate)
+        r = simulate(arm, base.with_interface(DigitalInterface()), ref, span, model=arm,
+                     x0=x0, solver="digital", on_failure="flag")
+        ideal[rate] = _arm_metrics(r, mv["t_f"], tol_rad)
+        for d, b, sensing, fr in itertools.product(g["delay"], g["bits"], g["sensing"],
+                                                   g["friction"]):
+            c = base.with_interface(DigitalInterface.encoders(b, delay_samples=d))
+            res = simulate(arm_f if fr == "on" else arm, c, ref, span, model=arm, x0=x0,
+                           on_failure="flag")
+            m = _arm_metrics(res, mv["t_f"], tol_rad)
+            ok = (not m["diverged"]) and all(_close(m[k], cm[k], tolerance, ABS_FLOOR[k])
+                                                for k in _METRICS)
+            rows.append({"rate_hz": rate, "delay": d, "bits": b, "sensing": sensing,
+                         "friction": fr, **m, "passes": bool(ok)})
+        if progress is not None:
+            progress(rate, time.perf_counter() - t_start)
+    settings = {"scenario": (f"planar2 fixed-time (ξ = {ARM_XI:g}), {mv['plan']} "
+                             f"{tuple(mv['start_deg'])}° -> {tuple(mv['goal_deg'])}° in "
+                             f"{mv['t_f']:g} s, exact motor reference"),
+                "rate_hz": list(g["rate_hz"]), "delay": list(g["delay"]),
+                "bits": list(g["bits"]), "sensing": list(g["sensing"]),
+                "friction": list(g["friction"]), "duration_s": duration,
+                "tol_rad": tol_rad, "tolerance": tolerance, "t_f_s": mv["t_f"],
+                "abs_floor": ABS_FLOOR,
+                "friction_on": [f.to_dict() for f in fr_joints],
+                "controller": law.to_dict(), "move": {k: list(v) if isinstance(v, tuple)
+                                                      else v for k, v in mv.items()},
+                "velocity": "backward difference of the quantised angles (motor and link)",
+                "continuous_integrator": cont.metadata["integrator"],
+                "metrics": "worst joint (convergence, residual vibration), peak |τ| over "
+                           "joints, chattering and IAE summed over joints",
+                "wall_time_s": time.perf_counter() - t_start}
+    return DigitalStudy(tuple(rows), cm, ideal, settings)
+
+
+def run_digital_study(*, grid: dict | None = None, params: JointParams | None = None,
+                      duration: float = 5.0, eta0_deg: float = 5.0, etaf_deg: float = 45.0,
+                      tol_rad: float = 1e-3, tolerance: float = 0.10,
+                      friction: JointFriction = STUDY_FRICTION, observer=None,
+                      n_threads: int | None = None, progress=None) -> DigitalStudy:
+    """Run the grid (module docstring). ``grid`` overrides keys of :data:`DEFAULT_GRID`."""
+    import warnings
+
+    from flexjoint.control.fixed_time import FixedTimeNTSMC
+    from flexjoint.errors import DoubtfulSettingWarning
+    from flexjoint.simulation.driver import simulate
+    from flexjoint.trajectories.polynomial import HOTP
+
+    g = _grid(grid, duration)
     params = JointParams.paper() if params is None else params
     plant_f = with_friction(params, friction)
     # the optimal HOTP of eq. 58 and the §4.2 gains (the paper's own ξ = 0.55 warns)
@@ -219,7 +342,7 @@ def run_digital_study(*, grid: dict | None = None, params: JointParams | None = 
                     ideal[rate] = m
                     continue
                 d, b, sensing, fr = key
-                ok = (not m["diverged"]) and all(_close(m[k], cm[k], tolerance)
+                ok = (not m["diverged"]) and all(_close(m[k], cm[k], tolerance, ABS_FLOOR[k])
                                                  for k in _METRICS)
                 rows.append({"rate_hz": rate, "delay": d, "bits": b, "sensing": sensing,
                              "friction": fr, **m, "passes": bool(ok)})
@@ -232,6 +355,7 @@ def run_digital_study(*, grid: dict | None = None, params: JointParams | None = 
                 "bits": list(g["bits"]), "sensing": list(g["sensing"]),
                 "friction": list(g["friction"]), "duration_s": duration,
                 "tol_rad": tol_rad, "tolerance": tolerance, "t_f_s": t_f,
+                "abs_floor": ABS_FLOOR,
                 "friction_on": friction.to_dict(), "observer": obs.to_dict(),
                 "plant": params.to_dict(), "controller": law.to_dict(),
                 "velocity": "backward difference of the quantised motor angle (full sensing)",

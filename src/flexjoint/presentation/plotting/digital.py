@@ -32,8 +32,9 @@ def _ratio(v, ref):
     return v / ref
 
 
-def plot_digital_study(study, out_dir) -> list[Path]:
-    """Write ``digital_<axis>.png`` for every axis into ``out_dir``; returns the paths."""
+def plot_digital_study(study, out_dir, prefix: str = "digital") -> list[Path]:
+    """Write ``<prefix>_<axis>.png`` for every axis with more than one value into
+    ``out_dir``; returns the paths."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -45,6 +46,8 @@ def plot_digital_study(study, out_dir) -> list[Path]:
     paths = []
     for axis in ("rate_hz", "delay", "bits", "sensing", "friction"):
         values = list(s[axis])
+        if len(values) < 2:
+            continue
         fixed = {k: v for k, v in BASELINE.items() if k != axis and k != "sensing"}
         fixed = {k: (v if v in s[k] else s[k][0]) for k, v in fixed.items()}
         fig, axes = plt.subplots(1, 4, figsize=(15, 3.8), constrained_layout=True)
@@ -87,7 +90,7 @@ def plot_digital_study(study, out_dir) -> list[Path]:
             for k, v in fixed.items())
         fig.suptitle(f"{s['scenario']}: metrics vs {_AXIS_LABEL[axis]} ({fixed_txt}); "
                      f"grey: ±{s['tolerance']:.0%} of the continuous loop", fontsize=10)
-        p = out / f"digital_{axis.replace('_hz', '')}.png"
+        p = out / f"{prefix}_{axis.replace('_hz', '')}.png"
         fig.savefig(p, dpi=110)
         plt.close(fig)
         paths.append(p)

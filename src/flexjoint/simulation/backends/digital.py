@@ -63,7 +63,7 @@ def pack_interface(iface: DigitalInterface | None, model, sample_time: float, re
     row[KD.IF_REFINE] = refine
     obs = np.zeros((4, 6))
     record = {"interface": iface.to_dict(), "describe": iface.describe(), "refine": refine}
-    if iface.sensing == "motor+observer":
+    if iface.sensing == "motor+observer" and model is not None:
         spec = iface.observer
         des = spec.design(model, sample_time)
         row[KD.IF_OBSERVER] = 1.0 if spec.kind == "luenberger" else 2.0
@@ -72,7 +72,8 @@ def pack_interface(iface: DigitalInterface | None, model, sample_time: float, re
         obs[:, 5] = des.M
         record["observer"] = des.to_dict()
         record["observer_describe"] = des.describe()
-    mrow = np.array([model.K, model.J_m, model.J_l, model.Mgl], dtype=float)
+    mrow = (np.zeros(4) if model is None else
+            np.array([model.K, model.J_m, model.J_l, model.Mgl], dtype=float))
     return row, obs, mrow, record
 
 
@@ -83,6 +84,10 @@ class DigitalBackend(Backend):
     fixed_step = True
 
     def supports(self, problem) -> str | None:
+        from flexjoint.models.arm import ElasticJointArm
+
+        if isinstance(problem.plant, ElasticJointArm):
+            return _arm_supports(problem)
         if not isinstance(problem.plant, FlexibleJoint) or not isinstance(problem.model,
                                                                            FlexibleJoint):
             return "the digital backend simulates the single joint (JointParams plants) only"
@@ -102,6 +107,10 @@ class DigitalBackend(Backend):
 
     def __call__(self, problem):
         from flexjoint._compiled import digital as KD
+        from flexjoint.models.arm import ElasticJointArm
+
+        if isinstance(problem.plant, ElasticJointArm):
+            return _run_arm(problem)
 
         B = int(np.prod(problem.batch_shape)) if problem.batch_shape else 1
         nz = problem.n_states
@@ -214,6 +223,126 @@ class DigitalBackend(Backend):
                 fs[i] = keep_steps[late[0]] if late.size else problem.n_steps
             info["failed_step"] = fs.reshape(problem.batch_shape)
         return t_eval, y, info
+
+
+def _nominal_arm(arm):
+    """The arm without its FrictionArm friction (what the arm kernels model)."""
+    from flexjoint.models.arm import ElasticJointArm
+
+    if type(arm) is ElasticJointArm:
+        return arm
+    keys = ("links", "K", "B", "D", "D_l", "F_m", "torque_limit", "gear_ratio", "name")
+    return ElasticJointArm(**{k: getattr(arm, k) for k in keys})
+
+
+def _arm_supports(problem) -> str | None:
+    """The arm kernels' own conditions (``"arm-compiled-rk4"``), plus full sensing."""
+    import dataclasses
+
+    from flexjoint.simulation.registry import available_backends, get_backend
+
+    for c in problem.controllers:
+        iface = getattr(c, "interface", None)
+        if iface is not None and iface.sensing != "full":
+            return ("the digital arm loop has full sensing only (the observers are "
+                    "single-joint); use sensing='full'")
+        if not float(getattr(c, "sample_time", 0.0)) > 0.0:
+            return ("the digital interface and the friction are simulated with a sampled "
+                    "controller: give the controller sample_time > 0")
+    if "arm-compiled-rk4" not in available_backends():
+        return "the arm kernels are not registered"
+    plain = tuple(c.with_interface(None) for c in problem.controllers)
+    shim = dataclasses.replace(problem, controllers=plain, controller=plain[0],
+                               plant=_nominal_arm(problem.plant))
+    return get_backend("arm-compiled-rk4").supports(shim)
+
+
+def _run_arm(problem):
+    """One arm run through :func:`flexjoint._compiled.digital.arm_digital_rk4`."""
+    from flexjoint._compiled import digital as KD
+    from flexjoint._compiled.arm import (
+        MODE_CODES,
+        pack_gains,
+        pack_model_chain,
+        pack_plan,
+        pack_planar2,
+        pack_tabulated_plan,
+    )
+    from flexjoint.models.friction import joint_frictions
+    from flexjoint.models.links import Planar2Links
+    from flexjoint.simulation.backends.arm import _NAMES, _plan_and_mode, _tabulated
+
+    plant, model = _nominal_arm(problem.plant), problem.model
+    n = plant.n_joints
+    plan, mode = _plan_and_mode(problem)
+    if isinstance(plant.links, Planar2Links):
+        kind = 0
+        pp, mp, chain = pack_planar2(plant), pack_planar2(model), np.zeros(1)
+    else:
+        kind = 1
+        pp, mp, chain = pack_model_chain(plant, model)
+    ctrl = problem.controllers[0]
+    gains = np.stack([pack_gains(ctrl, j) for j in range(n)])
+    refc, refs = (pack_tabulated_plan(plan, float(plan.t_f))[:2] if _tabulated(plan)
+                  else pack_plan(plan))
+    nz = problem.n_states
+    y0 = np.zeros(5 * n)
+    y0[:4 * n] = problem.y0[:4 * n]
+    if nz:
+        y0[4 * n:] = problem.y0[4 * n:4 * n + n]
+    T = problem.sample_time
+    hold = int(problem.substeps)
+    t_eval = problem.save_times()
+    keep = problem.save_indices().astype(np.int64)
+    opts = problem.options
+    out_y = np.full((t_eval.size, 5 * n), np.nan)
+    out_aux = np.full((t_eval.size, 4 * n), np.nan)
+    out_est = np.full((t_eval.size, 4 * n), np.nan)
+    frs = joint_frictions(problem.plant, n)
+    frics = np.array([f.packed() if f is not None else (0.0, 0.0, 0.0, 1.0, 1.0) for f in frs])
+    iface = getattr(ctrl, "interface", None)
+    row, _obs, _m, rec = pack_interface(iface, None, T, 1)
+    n_samples = problem.n_steps // hold + 1
+    if iface is not None and iface.noise_std > 0.0:
+        rng = np.random.default_rng(iface.noise_seed)
+        noise = iface.noise_std * rng.standard_normal((n_samples, 2 * n))
+        rec["noise"] = {"std_rad": iface.noise_std, "seed": iface.noise_seed,
+                        "generator": "numpy.random.default_rng(seed).standard_normal("
+                                     "(samples, 2n)) * std (θ then q per joint)"}
+    else:
+        noise = np.zeros((1, 2 * n))
+    if any(f is not None for f in frs):
+        rec["friction"] = [None if f is None else f.to_dict() for f in frs]
+    st, t_fail, qi, ns = KD.arm_digital_rk4(
+        kind, pp, mp, chain, refc, refs, MODE_CODES[mode], gains, y0, problem.t0, problem.dt,
+        problem.n_steps, keep, opts.max_abs_state, out_y, out_aux, out_est, hold, row, frics,
+        np.asarray(plant.B, dtype=float), noise)
+    info = {"backend": "digital", "status": int(st), "reference_mode": mode,
+            "n_steps": int(problem.n_steps), "n_samples": int(ns),
+            "control": (f"digital: zero-order hold, sample time {T:g} s ({hold} RK4 substeps),"
+                        f" {rec['describe']}"), "digital": rec}
+    if st != 0:
+        from flexjoint._compiled.closed_loop import STATUS_MESSAGES
+
+        qi = int(qi)
+        name = (f"{_NAMES[qi // n]}[{qi % n}]" if 0 <= qi < 5 * n else
+                f"tau[{qi - 5 * n}]" if qi < 6 * n else "state")
+        msg = (f"digital simulation failed at t={float(t_fail):.6g} s: "
+               f"{STATUS_MESSAGES.get(int(st), 'failure')} ({name}); raise the encoder "
+               "resolution or the rate, or choose gentler gains")
+        if problem.on_failure != "flag":
+            from flexjoint.errors import SimulationDivergedError
+
+            raise SimulationDivergedError(msg, time=float(t_fail), quantity=name)
+        info["message"] = msg
+        late = np.flatnonzero(t_eval > t_fail)
+        info["failed_step"] = (problem.save_indices()[late[0]] if late.size
+                               else problem.n_steps)
+    y = out_y[:, :4 * n + n * nz]
+    info["signals"] = {"tau": out_aux[:, :n], "s": out_aux[:, n:2 * n],
+                       "q_hat": out_est[:, :n], "theta_hat": out_est[:, 2 * n:3 * n],
+                       "theta_dot_hat": out_est[:, 3 * n:]}
+    return t_eval, y, info
 
 
 register_backend(DigitalBackend())

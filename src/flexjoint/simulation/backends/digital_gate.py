@@ -21,7 +21,7 @@ def needs_digital(problem) -> str | None:
         if iface is not None and not iface.is_ideal:
             return (f"the controller's digital interface ({iface.describe()}) is modelled "
                     "by solver='digital' only (solver='auto' picks it)")
-    plants = getattr(problem, "plants", ()) or ()
+    plants = getattr(problem, "plants", ()) or (getattr(problem, "plant", None),)
     if any(plant_friction(p) is not None for p in plants):
         return ("the plant's motor friction is modelled by solver='digital' only "
                 "(solver='auto' picks it)")
