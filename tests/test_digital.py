@@ -277,3 +277,73 @@ def test_study_small_grid_answers_are_consistent():
     passes = {(1.0, 12): False, (1.0, 14): True, (2.0, 12): True, (2.0, 14): True}
     assert _pareto(passes, [1.0, 2.0], [12, 14]) == [(1.0, 14), (2.0, 12)]
     assert _pareto({(1.0, 12): False}, [1.0], [12]) == []
+
+
+# ------------------------------------------------------------------ arms (planar2)
+@pytest.fixture(scope="module")
+def planar2():
+    from flexjoint.control import FixedTimeNTSMC
+    from flexjoint.control.fixed_time import ARM_XI
+    from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    arm = ElasticJointArm.from_robot("planar2")
+    start, goal = np.radians([0.0, 0.0]), np.radians([60.0, -30.0])
+    ref = ArmMotorReference(arm, joint_plan("flat9", start, goal, 1.5), "exact")
+    return arm, ref, arm.rest_state(start), FixedTimeNTSMC(xi=ARM_XI)
+
+
+def test_arm_ideal_interface_equals_arm_compiled_rk4(planar2):
+    arm, ref, x0, law = planar2
+    a = simulate(arm, law, ref, (0.0, 2.0), model=arm, x0=x0, solver="arm-compiled-rk4")
+    b = simulate(arm, law.with_interface(DigitalInterface()), ref, (0.0, 2.0), model=arm,
+                 x0=x0, solver="digital")
+    np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.tau, a.tau, rtol=0, atol=1e-12 * np.abs(a.tau).max())
+
+
+def test_arm_chain_quantises_delays_and_friction_is_modelled(planar2):
+    from flexjoint.models.friction import FrictionArm
+
+    arm, ref, x0, law = planar2
+    iface = DigitalInterface(motor_counts=2 ** 12, link_counts=2 ** 10, delay_samples=2)
+    r = simulate(arm, law.with_interface(iface), ref, (0.0, 1.0), model=arm, x0=x0)
+    assert r.metadata["integrator"] == "digital"
+    assert np.all(r.tau[:2] == 0.0) and np.any(r.tau[2] != 0.0)
+    for meas, true, counts in ((r.signals["theta_hat"], r.x[:, 4:6], 2 ** 12),
+                               (r.signals["q_hat"], r.x[:, 0:2], 2 ** 10)):
+        d = 2 * math.pi / counts
+        assert np.abs(meas - true).max() <= 0.5 * d * (1 + 1e-12)
+    fa = with_friction(arm, JointFriction(viscous=0.01, coulomb=0.2, static=0.3))
+    assert isinstance(fa, FrictionArm)
+    with pytest.raises(InvalidParameterError, match="digital"):
+        simulate(fa, law, ref, (0.0, 1.0), model=arm, x0=x0, solver="arm-compiled-rk4")
+    rf = simulate(fa, law, ref, (0.0, 1.0), model=arm, x0=x0)
+    r0 = simulate(arm, law, ref, (0.0, 1.0), model=arm, x0=x0)
+    assert rf.metadata["integrator"] == "digital"
+    assert np.max(np.abs(rf.x[:, 4:6] - r0.x[:, 4:6])) > 1e-4      # the plant changed
+    with pytest.raises(InvalidParameterError, match="full sensing"):
+        simulate(arm, law.with_interface(sensing="motor+observer"), ref, (0.0, 1.0),
+                 model=arm, x0=x0, solver="digital")
+
+
+def test_cli_digital_small_grid_writes_tables_and_figures(tmp_path):
+    import json
+
+    p = subprocess.run([sys.executable, "-m", "flexjoint", "digital", "--rates", "1,2",
+                        "--delays", "0", "--bits", "20", "--sensing", "full",
+                        "--friction", "off,on", "--out", str(tmp_path), "--json"],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    assert set(data) == {"single", "planar2", "figures"}
+    assert len(data["single"]["rows"]) == 4 and len(data["planar2"]["rows"]) == 4
+    assert all(len(v["answers"]) == 2 for k, v in data.items() if k != "figures")
+    for name in ("digital_table.md", "digital_planar2_table.md", "digital_rate.png",
+                 "digital_planar2_friction.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    q = subprocess.run([sys.executable, "-m", "flexjoint", "digital", "--scenario", "planar2",
+                        "--sensing", "motor+observer"], capture_output=True, text=True,
+                       timeout=120)
+    assert q.returncode == 2 and len(q.stderr.strip().splitlines()) == 1, q.stderr
