@@ -247,8 +247,9 @@ def test_bad_observer_and_friction_and_sample_time():
 
 
 @pytest.mark.parametrize("args, match", [
-    (["--rates", "0"], "rate"), (["--bits", "0"], "bits"), (["--delays", "-1"], "delay"),
-    (["--sensing", "link"], "sensing"),
+    (["--rates", "0"], "must be > 0 kHz, got 0"), (["--bits", "0"], "bits must be"),
+    (["--delays", "-1"], "delay_samples must be >= 0"),
+    (["--sensing", "link"], "'link' is not a sensing mode"),
 ])
 def test_cli_bad_input_exit_2_one_line(args, match):
     p = subprocess.run([sys.executable, "-m", "flexjoint", "digital", *args],

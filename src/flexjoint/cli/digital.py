@@ -27,7 +27,7 @@ def _list(kind):
                 f"expected a comma-separated list of {kind.__name__}s, got {text!r}") from None
         if not vals:
             raise argparse.ArgumentTypeError(f"expected at least one value, got {text!r}")
-        return vals
+        return tuple(vals)      # a tuple: the parser reads a list as '--opt=--'
     return parse
 
 
