@@ -1,10 +1,10 @@
 """Figures of the digital-controller study (:mod:`flexjoint.studies.digital`): one per axis.
 
 Each figure shows the four metrics (convergence time, residual vibration, peak torque,
-chattering index) as a ratio to the continuous loop's, along one axis of the grid, with the
-other axes at the baseline (2 kHz, 1-sample delay, 17 bit, friction off) and one line per
-sensing mode; the grey band is the ±10 % acceptance band (not for chattering, which is
-not judged).
+chattering index) along one axis of the grid, with the other axes at the baseline (2 kHz,
+1-sample delay, 17 bit, friction off) and one line per sensing mode; dashed: the continuous
+loop, grey: the acceptance band (±10 % or the study's absolute floor; chattering is not
+judged).
 """
 
 from __future__ import annotations
@@ -21,15 +21,11 @@ _METRICS = (("convergence_time_s", "convergence time"),
             ("residual_vibration_amplitude_rad", "residual vibration"),
             ("peak_motor_torque_Nm", "peak torque"),
             ("chattering_index", "chattering index"))
+_UNIT = {"convergence_time_s": "s", "residual_vibration_amplitude_rad": "rad",
+         "peak_motor_torque_Nm": "N·m", "chattering_index": "rad/s²"}
 _AXIS_LABEL = {"rate_hz": "sample rate [kHz]", "delay": "computation delay [samples]",
                "bits": "encoder resolution [bit]", "sensing": "sensing",
                "friction": "motor friction"}
-
-
-def _ratio(v, ref):
-    if v is None or ref is None or not math.isfinite(v) or not ref:
-        return math.nan
-    return v / ref
 
 
 def plot_digital_study(study, out_dir, prefix: str = "digital") -> list[Path]:
@@ -66,11 +62,18 @@ def plot_digital_study(study, out_dir, prefix: str = "digital") -> list[Path]:
                         continue
                     xs.append(v / 1e3 if axis == "rate_hz" else (
                         i if isinstance(v, str) else v))
-                    ys.append(_ratio(row[key], cont[key]))
+                    v = row[key]
+                    ys.append(math.nan if v is None else v)
                 ax.plot(xs, ys, "o-", label=sensing or "at baseline")
-            if key != "chattering_index":
-                ax.axhspan(1.0 - s["tolerance"], 1.0 + s["tolerance"], color="0.85", zorder=0)
-            else:
+            c = cont[key]
+            if c is not None:
+                ax.axhline(c, color="k", ls="--", lw=0.8, label="continuous")
+            if key != "chattering_index" and c is not None:
+                half = max(s["tolerance"] * abs(c), s.get("abs_floor", {}).get(key, 0.0))
+                ax.axhspan(c - half, c + half, color="0.85", zorder=0)
+            vals = [v for line in ax.get_lines() for v in line.get_ydata()
+                    if math.isfinite(v) and v > 0]
+            if vals and (key == "chattering_index" or max(vals) > 20 * min(vals)):
                 ax.set_yscale("log")
             if axis == "rate_hz":
                 ax.set_xscale("log")
@@ -81,15 +84,15 @@ def plot_digital_study(study, out_dir, prefix: str = "digital") -> list[Path]:
             elif axis != "rate_hz":
                 ax.set_xticks(values, [f"{v:g}" for v in values])
             ax.set_xlabel(_AXIS_LABEL[axis])
-            ax.set_ylabel(f"{title} / continuous")
+            ax.set_ylabel(f"{title} [{_UNIT[key]}]")
             ax.set_title(title)
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8)
         fixed_txt = ", ".join(
             f"{k.replace('_hz', '')} {v / 1e3:g} kHz" if k == "rate_hz" else f"{k} {v}"
             for k, v in fixed.items())
-        fig.suptitle(f"{s['scenario']}: metrics vs {_AXIS_LABEL[axis]} ({fixed_txt}); "
-                     f"grey: ±{s['tolerance']:.0%} of the continuous loop", fontsize=10)
+        fig.suptitle(f"{s['scenario']}\nmetrics vs {_AXIS_LABEL[axis]} ({fixed_txt}); "
+                     f"dashed: continuous loop, grey: the acceptance band", fontsize=10)
         p = out / f"{prefix}_{axis.replace('_hz', '')}.png"
         fig.savefig(p, dpi=110)
         plt.close(fig)
