@@ -102,3 +102,26 @@ def test_export_observer_bad_input():
         export_observer_c(NonlinearObserver(), P, -1.0)
     with pytest.raises(InvalidParameterError, match="substeps"):
         export_observer_c(NonlinearObserver(), P, 5e-4, substeps=0)
+
+
+@needs_cc
+def test_cli_export_c_writes_the_observer_that_compiles(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "law"
+    p = subprocess.run([sys.executable, "-m", "flexjoint", "export-c", "--out", str(out),
+                        "--observer", "nonlinear", "--no-benchmark", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    info = json.loads(p.stdout)
+    assert info["observer"]["kind"] == "nonlinear" and len(info["observer"]["gain_M"]) == 4
+    compile_c([out / "fj_law.c", out / "fj_observer.c"], tmp_path / "o.so", shared=True,
+              cc=CC, extra=("-I", str(out)))
+    q = subprocess.run([sys.executable, "-m", "flexjoint", "export-c", "--out",
+                        str(tmp_path / "pd"), "--controller", "pd-feedforward", "--observer",
+                        "luenberger", "--no-benchmark"], capture_output=True, text=True,
+                       timeout=300)
+    assert q.returncode == 2 and len(q.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "pd").exists()

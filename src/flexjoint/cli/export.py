@@ -136,6 +136,12 @@ def register(subparsers) -> None:
       help="sample period of the drive [s] (default: the controller's sample_time, else "
            "5e-4 = 2 kHz)")
     a("--prefix", default="fj", help="C identifier prefix (default fj)")
+    a("--observer", choices=("none", "luenberger", "nonlinear"), default="none",
+      help="also write <prefix>_observer.h/.c: the link-state observer for a drive with only "
+           "a motor encoder (NTSMC laws; docs/digital.md)")
+    a("--observer-scale", type=finite_float, default=10.0, metavar="S",
+      help="observer poles -S*omega*(1, 1.15, 1.3, 1.45), omega the model's two-mass mode "
+           "(default 10)")
     a("--out", type=out_path, required=True, metavar="DIR", help="output folder")
     a("--force", action="store_true", help="write into a non-empty folder (overwrites)")
     a("--no-benchmark", action="store_true",
@@ -230,9 +236,12 @@ def _export(args) -> int:
         note = f"default {_TARGET_PERIOD_S:g} s (2 kHz; the controller has no sample_time)"
     law = export_c(ctrl, ref, model, sample_time=T, feedforward=ff, prefix=args.prefix,
                    sample_time_note=note)
+    observer = _observer(args, model, law)          # issue 27: the observer, if asked for
     out_dir = _check_out(args.out, args.force)
     written = []
     files = {**law.files(), f"{law.prefix}_timing.c": timing_harness_c(law)}
+    if observer is not None:
+        files.update(observer.files())
     for name, text in files.items():
         written.append(str(atomic_write_text(out_dir / name, text)))
     timing = None
@@ -249,7 +258,9 @@ def _export(args) -> int:
     out = {"controller": law.controller, "files": written, "sample_time_s": law.sample_time,
            "sample_time_source": law.sample_time_source, "n_states": law.n_states,
            "description": law.description, "step_timing": timing,
-           "step_timing_note": note}
+           "step_timing_note": note,
+           "observer": None if observer is None else {**observer.design.to_dict(),
+                                                       "substeps": observer.substeps}}
     written.append(str(atomic_write_text(out_dir / "export.json",
                                          json.dumps(out, indent=2, sort_keys=True) + "\n")))
     out["files"] = written
@@ -269,4 +280,25 @@ def _export(args) -> int:
             w("  note: above 1 % of a 2 kHz period on this CPU; check the drive's CPU budget\n")
     else:
         w(f"  step timing: {note}\n")
+    if observer is not None:
+        w(f"  observer: {observer.design.describe()}\n")
     return EXIT_OK
+
+
+def _observer(args, model, law):
+    """The exported observer of ``--observer`` (None for 'none')."""
+    if args.observer == "none":
+        return None
+    from flexjoint.codegen.c_observer import export_observer_c
+    from flexjoint.control.observer import LuenbergerObserver, NonlinearObserver
+    from flexjoint.models.params import JointParams
+    from flexjoint.simulation.problem import fastest_mode, substeps_for
+
+    if not isinstance(model, JointParams):
+        raise InvalidParameterError(
+            f"--observer {args.observer} exports the single joint's observer for the NTSMC "
+            f"laws; --controller {args.controller} is not one of them")
+    cls = LuenbergerObserver if args.observer == "luenberger" else NonlinearObserver
+    spec = cls(scale=args.observer_scale)
+    m = substeps_for(law.sample_time, fastest_mode(model))
+    return export_observer_c(spec, model, law.sample_time, substeps=m, prefix=args.prefix)
