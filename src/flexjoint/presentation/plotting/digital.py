@@ -98,3 +98,74 @@ def plot_digital_study(study, out_dir, prefix: str = "digital") -> list[Path]:
         plt.close(fig)
         paths.append(p)
     return paths
+
+
+def plot_observer_checks(path, *, T: float = 1e-3) -> Path:
+    """The observer figures of docs/digital.md: (left) the Luenberger estimation error on the
+    linear plant (Mgl = 0) against ``exp(−σ t)`` of its slowest pole, for three pole sets;
+    (right) the closed loop's IAE gap to the full-state loop vs the pole scale (a 0.02 rad
+    initial link offset the observer must find)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import warnings
+
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from flexjoint.analysis.metrics import tracking_metrics
+    from flexjoint.control.fixed_time import FixedTimeNTSMC
+    from flexjoint.control.interface import DigitalInterface
+    from flexjoint.control.observer import LuenbergerObserver
+    from flexjoint.errors import DoubtfulSettingWarning
+    from flexjoint.models.params import JointParams
+    from flexjoint.simulation.driver import simulate
+    from flexjoint.trajectories.polynomial import HOTP
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        law = FixedTimeNTSMC(T_s=1.0)
+    ref = HOTP(4.2146e-3, 2.928, math.radians(5.0), math.radians(45.0))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)
+    lin = JointParams(K=120.0, J_m=10.0, J_l=8.0, Mgl=0.0)
+    x0 = np.array([0.05, 0.0, 0.0, 0.0])
+    for poles in ((-10.0, -15.0, -20.0, -25.0), (-20.0, -30.0, -40.0, -50.0),
+                  (-40.0, -60.0, -80.0, -100.0)):
+        obs = LuenbergerObserver(poles=poles)
+        c = law.with_sample_time(T).with_interface(sensing="motor+observer", observer=obs)
+        r = simulate(lin, c, ref, (0.0, 0.8), model=lin, x0=x0)
+        est = np.stack([r.signals["q_hat"], r.signals["theta_hat"],
+                        r.signals["theta_dot_hat"]], axis=-1)
+        err = np.linalg.norm(r.x[:, [0, 2, 3]] - est, axis=1)
+        sigma = -max(p.real for p in obs.poles_for(lin))
+        line, = a1.semilogy(r.t, err, label=f"poles {poles[0]:g} … {poles[-1]:g} rad/s")
+        a1.semilogy(r.t, 0.05 * np.exp(-sigma * r.t), ls="--", color=line.get_color(), lw=0.8)
+    a1.set_ylim(1e-12, 1.0)
+    a1.set_xlabel("t [s]")
+    a1.set_ylabel("|x − x̂| (q, θ, θ̇)")
+    a1.set_title(f"Luenberger estimation error, linear plant (Mgl = 0), T = {T:g} s\n"
+                 "dashed: 0.05·exp(−σt), σ = the slowest pole's rate", fontsize=10)
+    a1.legend(fontsize=8)
+    a1.grid(True, alpha=0.3)
+    P = JointParams.paper()
+    x0 = np.array([0.02, 0.0, 0.0, 0.0])
+    full = tracking_metrics(simulate(P, law.with_interface(DigitalInterface()), ref, (0, 4),
+                                     model=P, x0=x0, solver="digital"), ref.t_f)
+    scales = (2.0, 3.0, 5.0, 8.0, 12.0, 20.0)
+    for cls, name in ((LuenbergerObserver, "Luenberger"),):
+        gaps = []
+        for sc in scales:
+            c = law.with_interface(sensing="motor+observer", observer=cls(scale=sc))
+            m = tracking_metrics(simulate(P, c, ref, (0, 4), model=P, x0=x0), ref.t_f)
+            gaps.append(abs(m["iae"] - full["iae"]) / full["iae"])
+        a2.loglog(scales, gaps, "o-", label=name)
+    a2.set_xlabel("pole scale S (poles −S·ω·(1, 1.15, 1.3, 1.45))")
+    a2.set_ylabel("|IAE − IAE_full| / IAE_full")
+    a2.set_title("closed loop with the observer vs the full-state loop\n"
+                 "(paper plant, 2 kHz, 0.02 rad initial link offset)", fontsize=10)
+    a2.grid(True, which="both", alpha=0.3)
+    a2.legend(fontsize=8)
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
