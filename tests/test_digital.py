@@ -324,9 +324,29 @@ def test_arm_chain_quantises_delays_and_friction_is_modelled(planar2):
     r0 = simulate(arm, law, ref, (0.0, 1.0), model=arm, x0=x0)
     assert rf.metadata["integrator"] == "digital"
     assert np.max(np.abs(rf.x[:, 4:6] - r0.x[:, 4:6])) > 1e-4      # the plant changed
-    with pytest.raises(InvalidParameterError, match="full sensing"):
-        simulate(arm, law.with_interface(sensing="motor+observer"), ref, (0.0, 1.0),
+    with pytest.raises(InvalidParameterError, match="NonlinearObserver"):
+        simulate(arm, law.with_interface(sensing="motor+observer",
+                                         observer=LuenbergerObserver()), ref, (0.0, 1.0),
                  model=arm, x0=x0, solver="digital")
+
+
+def test_arm_observer_exact_from_rest_and_converging_from_an_offset(planar2):
+    arm, ref, x0, law = planar2
+    obs = NonlinearObserver(scale=3.0)
+    c = law.with_interface(sensing="motor+observer", observer=obs)
+    r = simulate(arm, c, ref, (0.0, 1.0), model=arm, x0=x0)
+    rec = r.metadata["integrator_stats"]["digital"]["observer"]
+    assert len(rec["gain_M"]) == 8 and rec["decay_rate_1_s"] > 0
+    np.testing.assert_allclose(r.signals["q_hat"], r.x[:, :2], atol=1e-9)
+    x1 = x0.copy()
+    x1[:2] += 0.01                                   # links 0.01 rad off, motors as before
+    r = simulate(arm, c, ref, (0.0, 1.0), model=arm, x0=x1)
+    err = np.abs(r.signals["q_hat"] - r.x[:, :2]).max(axis=1)
+    assert err[0] > 5e-3
+    w = (r.t > 0.03) & (r.t < 0.1)          # after the transient (non-normal: 20 ms)
+    slope = np.polyfit(r.t[w], np.log(err[w]), 1)[0]
+    rate = rec["decay_rate_1_s"]
+    assert abs(-slope - rate) <= 0.15 * rate, (slope, rate)     # measured 330 vs 315 1/s
 
 
 def test_cli_digital_small_grid_writes_tables_and_figures(tmp_path):
@@ -345,6 +365,5 @@ def test_cli_digital_small_grid_writes_tables_and_figures(tmp_path):
                  "digital_planar2_friction.png"):
         assert (tmp_path / name).stat().st_size > 0
     q = subprocess.run([sys.executable, "-m", "flexjoint", "digital", "--scenario", "planar2",
-                        "--sensing", "motor+observer"], capture_output=True, text=True,
-                       timeout=120)
+                        "--friction", "maybe"], capture_output=True, text=True, timeout=120)
     assert q.returncode == 2 and len(q.stderr.strip().splitlines()) == 1, q.stderr

@@ -301,13 +301,18 @@ def _arm_f(kind, t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, wo
 
 @njit(cache=True)
 def arm_digital_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, dt, n_steps,
-                    keep, bound, out_y, out_aux, out_est, hold, iface, frics, Bp, noise):
+                    keep, bound, out_y, out_aux, out_est, hold, iface, frics, Bp, noise, obsM,
+                    xinit):
     """The digital loop of an elastic-joint arm with full sensing (module docstring, steps
     1, 3, 4 per joint; the law of :func:`flexjoint._compiled.arm.arm_rhs` evaluated at the
     measured state, link rates by difference too). With the ideal chain the operations of
     :func:`flexjoint._compiled.arm.arm_rk4` (``hold >= 1``). ``frics`` (n, 5), ``Bp`` (n,)
     the plant's motor inertias, ``noise`` (S, 2n) (θ then q per joint).
     ``out_est[j] = (q̃, q̇̃, θ̃, θ̇̃)`` per joint as the law saw them.
+    ``IF_OBSERVER = 2``: motor-side sensing through the nonlinear observer — predict with
+    RK4 of the *model* (``model`` as the plant of :func:`arm_rhs`) under the torques applied
+    over the period, correct with ``obsM`` (4n, n) times the motor-angle innovation; the
+    estimate starts at ``xinit`` (4n).
 
     Returns ``(status, t_fail, quantity, n_samples)``.
     """
@@ -340,12 +345,56 @@ def arm_digital_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, 
         if frics[j, 0] != 0.0 or frics[j, 1] != 0.0 or frics[j, 2] != 0.0:
             has_fr = True
     T = hold * dt
+    okind = int(iface[IF_OBSERVER])
+    xe = y0.copy()
+    xb = y0.copy()
+    nu = np.zeros(nj)
     ks = 0
     jj = 0
     for k in range(n_steps + 1):
         t = t0 + k * dt
         if k % hold == 0:
-            for j in range(nj):
+            if okind != 0:
+                for j in range(nj):
+                    th_m = y[2 * nj + j]
+                    if use_noise:
+                        th_m = th_m + noise[ks, j]
+                    nu[j] = _quantise(th_m, mq)
+                if ks == 0:
+                    for i in range(4 * nj):
+                        xe[i] = xinit[i]
+                else:
+                    for i in range(n):
+                        xb[i] = xe[i]
+                    for _ in range(hold):       # RK4 of the model under the applied torque
+                        _arm_rhs(kind, t, xb, k1, model, model, chain, refc, refs, mode, gains,
+                                 scratch, work, held, np.int64(1))
+                        for i in range(n):
+                            yt[i] = xb[i] + 0.5 * dt * k1[i]
+                        _arm_rhs(kind, t, yt, k2, model, model, chain, refc, refs, mode, gains,
+                                 scratch, work, held, np.int64(1))
+                        for i in range(n):
+                            yt[i] = xb[i] + 0.5 * dt * k2[i]
+                        _arm_rhs(kind, t, yt, k3, model, model, chain, refc, refs, mode, gains,
+                                 scratch, work, held, np.int64(1))
+                        for i in range(n):
+                            yt[i] = xb[i] + dt * k3[i]
+                        _arm_rhs(kind, t, yt, k4, model, model, chain, refc, refs, mode, gains,
+                                 scratch, work, held, np.int64(1))
+                        for i in range(n):
+                            xb[i] += dt / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+                    for j in range(nj):
+                        nu[j] = nu[j] - xb[2 * nj + j]
+                    for i in range(4 * nj):
+                        acc = xb[i]
+                        for j in range(nj):
+                            acc += obsM[i, j] * nu[j]
+                        xe[i] = acc
+                for i in range(4 * nj):
+                    ym[i] = xe[i]
+                for j in range(nj):
+                    ym[4 * nj + j] = y[4 * nj + j]
+            for j in range(nj if okind == 0 else 0):
                 th_m = y[2 * nj + j]
                 q_m = y[j]
                 if use_noise:

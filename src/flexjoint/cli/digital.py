@@ -51,8 +51,7 @@ def register(subparsers) -> None:
     p.add_argument("--friction", type=_list(str), default=None, metavar="off,on",
                    help="motor friction off and/or on (default both)")
     p.add_argument("--scenario", choices=("single", "planar2", "both"), default="both",
-                   help="the §4.2 single joint, the planar2 move (full sensing), or both "
-                        "(default)")
+                   help="the §4.2 single joint, the planar2 move, or both (default)")
     p.add_argument("--duration", type=float, default=None,
                    help="run length [s] (default 5 for the single joint, 4 for planar2)")
     p.add_argument("--tolerance", type=float, default=0.10,
@@ -122,9 +121,6 @@ def _run(args) -> int:
     if not (math.isfinite(args.tolerance) and 0 < args.tolerance < 10):
         raise InvalidParameterError(f"--tolerance must lie in (0, 10), got {args.tolerance!r}")
     grid = _grid(args)
-    if args.scenario in ("planar2", "both") and "full" not in grid.get("sensing", ("full",)):
-        raise InvalidParameterError("--scenario planar2 runs full sensing only (the observers "
-                                    "are single-joint); include full in --sensing")
     out = None if args.out is None else ensure_out_dir(args.out)
     studies = {}
     if args.scenario in ("single", "both"):

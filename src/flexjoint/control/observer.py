@@ -40,6 +40,7 @@ import numpy as np
 from flexjoint.errors import InvalidParameterError, suggest_keywords
 
 __all__ = ["ObserverSpec", "LuenbergerObserver", "NonlinearObserver", "ObserverDesign",
+           "ArmObserverDesign",
            "ObserverPoleError", "linear_model", "DEFAULT_POLE_SHAPE"]
 
 #: the default poles relative to ``−scale·ω``
@@ -129,6 +130,33 @@ class ObserverDesign:
                 f"M = [{', '.join(f'{m:.6g}' for m in self.M)}]")
 
 
+@dataclass(frozen=True)
+class ArmObserverDesign:
+    """The arm observer's gain ``M`` (4n, n) for one model, rest angle and sample time."""
+
+    kind: str
+    sample_time: float
+    poles: tuple[complex, ...]
+    M: np.ndarray
+    Phi: np.ndarray
+    C: np.ndarray
+    q0: np.ndarray
+
+    @property
+    def decay_rate(self) -> float:
+        return -max(v.real for v in self.poles)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "sample_time_s": self.sample_time,
+                "poles_rad_s": [[v.real, v.imag] for v in self.poles],
+                "gain_M": self.M.tolist(), "linearised_at_q_rad": self.q0.tolist(),
+                "decay_rate_1_s": self.decay_rate}
+
+    def describe(self) -> str:
+        return (f"arm {self.kind} observer, poles {self.poles[0].real:.4g} … "
+                f"{self.poles[-1].real:.4g} rad/s, T {self.sample_time:g} s")
+
+
 class ObserverSpec:
     """Base of the observer choices: poles (or the default scale), designed per model and
     sample time by :meth:`design`."""
@@ -184,6 +212,47 @@ class ObserverSpec:
         M = np.real(res.gain_matrix.T[:, 0])
         return ObserverDesign(kind=self.kind, sample_time=T, poles=poles, z_poles=z, Phi=Phi,
                               Gamma=Gamma, M=M, A=A, B=B, C=C)
+
+    def design_arm(self, arm, q0, sample_time: float) -> ArmObserverDesign:
+        """The gain of the arm's observer (:class:`NonlinearObserver` only): the model
+        linearised at rest at ``q0`` (``M(q0) q̈ = K(θ − q) − G'(q0)(q − q0)``,
+        ``B θ̈ = τ − K(θ − q)``, damping left out of the design), ``y = θ`` (n motor
+        angles), ``(I − MC)Φ`` placed at ``exp(p T)``; default poles
+        ``−scale·ω·linspace(1, 1.6, 4n)`` with ``ω`` the arm's fastest mode."""
+        from scipy.linalg import expm
+        from scipy.signal import place_poles
+
+        if self.kind != "nonlinear":
+            raise ObserverPoleError(
+                "the arm observer predicts with the nonlinear model: use NonlinearObserver "
+                f"(got {type(self).__name__})")
+        T = float(sample_time)
+        if not (math.isfinite(T) and T > 0.0):
+            raise InvalidParameterError(f"sample_time must be > 0 s, got {sample_time!r}")
+        n = arm.n_joints
+        q0 = np.asarray(q0, dtype=float)
+        Mq = np.asarray(arm.links.mass_matrix(q0), dtype=float)
+        Gq = np.asarray(arm.links.gravity_jacobian(q0), dtype=float)
+        K = np.diag(np.asarray(arm.K, dtype=float))
+        Bi = np.diag(1.0 / np.asarray(arm.B, dtype=float))
+        Mi = np.linalg.inv(Mq)
+        Z, eye = np.zeros((n, n)), np.eye(n)
+        A = np.block([[Z, eye, Z, Z], [-Mi @ (K + Gq), Z, Mi @ K, Z],
+                      [Z, Z, Z, eye], [Bi @ K, Z, -Bi @ K, Z]])
+        C = np.hstack([Z, Z, eye, Z])
+        Phi = expm(A * T)
+        if self.poles is not None:
+            raise ObserverPoleError(
+                "explicit poles are single-joint (4 values); give the arm observer a scale")
+        w = float(np.sqrt(np.max(np.abs(np.linalg.eigvals(A @ A)))))
+        poles = tuple(complex(-self.scale * w * f) for f in np.linspace(1.0, 1.6, 4 * n))
+        z = np.exp(np.array(poles) * T)
+        try:
+            res = place_poles(Phi.T, (C @ Phi).T, z)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise ObserverPoleError(f"arm observer poles {poles}: {exc}") from None
+        return ArmObserverDesign(kind=self.kind, sample_time=T, poles=poles,
+                                 M=np.real(res.gain_matrix.T), Phi=Phi, C=C, q0=q0)
 
     def describe(self) -> str:
         if self.poles is not None:

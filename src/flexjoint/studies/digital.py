@@ -205,6 +205,11 @@ PLANAR2_MOVE = {"start_deg": (0.0, 0.0), "goal_deg": (60.0, -30.0), "t_f": 1.5,
                 "plan": "flat9", "x0_offset_deg": (0.0, 0.0)}
 
 
+#: the planar2 observer's pole scale: poles −3·ω·(1 … 1.6), ω ≈ 105 rad/s the arm's fastest
+#: mode (10, the single joint's default, amplifies the encoder steps too much here)
+PLANAR2_OBSERVER_SCALE = 3.0
+
+
 def planar2_friction(arm, friction: JointFriction = STUDY_FRICTION) -> tuple:
     """Per joint: ``friction`` scaled by B_j/J_m of the paper's joint (10 kg·m²), i.e. the
     same deceleration per unit motor inertia as the single joint's "friction on"."""
@@ -222,8 +227,9 @@ def run_planar2_study(*, grid: dict | None = None, duration: float = 4.0,
                       tol_rad: float = 1e-3, tolerance: float = 0.10,
                       friction: JointFriction = STUDY_FRICTION, progress=None) -> DigitalStudy:
     """The planar2 move (:data:`PLANAR2_MOVE`) with the fixed-time NTSMC (ξ = ARM_XI) per
-    joint over the grid, full sensing only (the observers are single-joint); one
-    :func:`flexjoint.simulate` call per run (the arm path is not batched)."""
+    joint over the grid (motor + observer: the arm's NonlinearObserver with
+    :data:`PLANAR2_OBSERVER_SCALE`); one :func:`flexjoint.simulate` call per run (the arm
+    path is not batched)."""
     import warnings
 
     from flexjoint.control.fixed_time import ARM_XI, FixedTimeNTSMC
@@ -234,10 +240,7 @@ def run_planar2_study(*, grid: dict | None = None, duration: float = 4.0,
     from flexjoint.trajectories.joint_space import joint_plan
 
     g = _grid(grid, duration)
-    g["sensing"] = tuple(x for x in g["sensing"] if x == "full")
-    if not g["sensing"]:
-        raise InvalidParameterError("the planar2 study runs full sensing only (the observers "
-                                    "are single-joint); include 'full' in --sensing")
+    obs = NonlinearObserver(scale=PLANAR2_OBSERVER_SCALE)
     arm = ElasticJointArm.from_robot("planar2")
     mv = PLANAR2_MOVE
     start, goal = np.radians(mv["start_deg"]), np.radians(mv["goal_deg"])
@@ -262,7 +265,9 @@ def run_planar2_study(*, grid: dict | None = None, duration: float = 4.0,
         ideal[rate] = _arm_metrics(r, mv["t_f"], tol_rad)
         for d, b, sensing, fr in itertools.product(g["delay"], g["bits"], g["sensing"],
                                                    g["friction"]):
-            c = base.with_interface(DigitalInterface.encoders(b, delay_samples=d))
+            c = base.with_interface(DigitalInterface.encoders(
+                b, delay_samples=d, sensing=sensing,
+                observer=obs if sensing == "motor+observer" else None))
             res = simulate(arm_f if fr == "on" else arm, c, ref, span, model=arm, x0=x0,
                            on_failure="flag")
             m = _arm_metrics(res, mv["t_f"], tol_rad)
@@ -280,7 +285,7 @@ def run_planar2_study(*, grid: dict | None = None, duration: float = 4.0,
                 "friction": list(g["friction"]), "duration_s": duration,
                 "tol_rad": tol_rad, "tolerance": tolerance, "t_f_s": mv["t_f"],
                 "abs_floor": ABS_FLOOR,
-                "friction_on": [f.to_dict() for f in fr_joints],
+                "friction_on": [f.to_dict() for f in fr_joints], "observer": obs.to_dict(),
                 "controller": law.to_dict(), "move": {k: list(v) if isinstance(v, tuple)
                                                       else v for k, v in mv.items()},
                 "velocity": "backward difference of the quantised angles (motor and link)",
