@@ -54,6 +54,14 @@ COMMANDS: tuple = (
      "to (60, -30) deg with the fixed-time NTSMC per joint).",
      ["arm", "track", "--goal", "60", "-30", "--plot", "{tmp}/arm_track.png"],
      "arm_track.png", "planar2 joint angles, deflections and torques (`arm track --plot`)."),
+    ("arm gains", "The gains each arm loop would use and the joint-stiffness interval it "
+     "is stable over along the move (pd-feedforward linearised, fixed-time simulated).",
+     ["arm", "gains"], None, ""),
+    ("digital", "What the §4.2 loop needs on a drive: sample rate × computation delay × "
+     "encoder resolution × sensing × friction against the continuous loop (here one point "
+     "of the grid: 2 kHz, no delay, 17-bit encoder, full state, no friction).",
+     ["digital", "--rates", "2", "--delays", "0", "--bits", "17", "--sensing", "full",
+      "--friction", "off", "--scenario", "single", "--out", "{tmp}/digital"], None, ""),
     ("export-c", "The fixed-time, finite-time or PD + feed-forward law as C99 for a drive, "
      "with a test harness (`--no-benchmark`: do not compile and time it).",
      ["export-c", "--out", "{tmp}/c", "--no-benchmark"], None, ""),
@@ -85,7 +93,9 @@ def write_command_pages(docs: Path, src: Path | None = None) -> Path:
              "Every `flexjoint` command, run when this site was built, with what it printed",
              "(folders shown as `OUT`) and the figure it wrote. `flexjoint COMMAND --help` lists",
              "every option; `flexjoint app` (the interactive browser app) is shown on the",
-             "[app page](../app.md).", ""]
+             "[app page](../app.md); `flexjoint arm compare` (every arm planner judged in",
+             "closed and open loop, minutes per move) with its recorded tables on the",
+             "[vibration-free arm motion page](../arm-vibration.md).", ""]
     with tempfile.TemporaryDirectory(prefix="flexjoint-docs-") as d:
         tmp = Path(d)
         for name, what, argv, figure, caption in COMMANDS:
