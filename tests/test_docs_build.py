@@ -96,7 +96,7 @@ def test_command_gallery_shows_every_command_with_its_output(built_site):
         sys.path.remove(str(ROOT / "docs"))
     html = (built_site / "commands" / "index.html").read_text(encoding="utf-8")
     for name, _what, _argv, figure, _caption in COMMANDS:
-        assert f"flexjoint {name}" in html, name
+        assert f'section id="flexjoint-{name.replace(" ", "-")}"' in html, name
         if figure:
             png = name.replace(" ", "-") + ".png"
             assert png in html and (built_site / "_images" / png).is_file(), png
