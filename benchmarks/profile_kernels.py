@@ -1,7 +1,7 @@
 """Where the time of the single fixed-time run goes (see docs/performance.md).
 
 ``python benchmarks/profile_kernels.py`` prints, for the ``single_fixed_time`` scenario of
-``benchmarks/run.py``: the whole ``simulate_batch`` call, the DOP853 / DOPRI5 kernels called
+``benchmarks/run.py``: the whole ``flexjoint.simulate`` call, the DOP853 / DOPRI5 kernels called
 directly on the packed arrays (so the difference is the Python wrapper), the number of
 right-hand-side evaluations, and the cost of one closed-loop right-hand side in a compiled
 loop. Minimum and 25th percentile of warm repeats (robust on a shared machine).
@@ -23,7 +23,7 @@ warnings.simplefilter("ignore")
 
 import run as B  # noqa: E402  (the benchmark's scenario)
 from flexjoint._compiled import closed_loop as K  # noqa: E402
-from flexjoint.simulation import batch as fb  # noqa: E402
+from flexjoint.simulation.backends import compiled as fb  # noqa: E402  (the packing)
 
 
 def _times(fn, n: int) -> tuple[float, float]:
@@ -48,7 +48,7 @@ def _rhs_loop(n, plant, refc, refs, gains, dist, y, dy):
 
 
 def main() -> int:
-    pk = fb._pack_runs((B.P,), (B.P,), (B.REF,), (B.FIXED,), (fb._NO_DISTURBANCE,),
+    pk = fb.pack_runs((B.P,), (B.P,), (B.REF,), (B.FIXED_C,), (fb._NO_DISTURBANCE,),
                        np.zeros((1, 4)), 0.0, B.T_END, False)
     br = pk.breaks[0, : pk.n_breaks[0]]
     oy = np.empty((B.T_EVAL.size, 5))
@@ -69,7 +69,7 @@ def main() -> int:
         w = _times(whole, 300)
         k = _times(kern, 300)
         n_rhs = int(kern()[3])
-        print(f"{label}: simulate_batch {w[0] * 1e6:.0f}/{w[1] * 1e6:.0f} us, kernel "
+        print(f"{label}: simulate {w[0] * 1e6:.0f}/{w[1] * 1e6:.0f} us, kernel "
               f"{k[0] * 1e6:.0f}/{k[1] * 1e6:.0f} us (min/p25), wrapper "
               f"~{(w[0] - k[0]) * 1e6:.0f} us, {n_rhs} RHS evaluations")
     y = np.array([0.1, 0.2, 0.15, 0.1, 0.0])

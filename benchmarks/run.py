@@ -47,7 +47,6 @@ warnings.simplefilter("ignore")  # the paper's xi = 0.55 triggers a DoubtfulSett
 
 import flexjoint  # noqa: E402
 from flexjoint import FiniteTimeNTSMC, FixedTimeNTSMC, JointParams  # noqa: E402
-from flexjoint.simulation.batch import simulate_batch  # noqa: E402
 from flexjoint.studies.sampling import sample_parameters  # noqa: E402
 from flexjoint.trajectories import HOTP  # noqa: E402
 
@@ -60,6 +59,10 @@ REF = HOTP(EPS6, TF, ETA0, ETAF)
 T_EVAL = np.linspace(0.0, T_END, 501)
 FIXED = FixedTimeNTSMC(alpha=0.6, xi=0.55, T_e=0.3, T_s=1.0, alpha_s=0.1)
 FINITE = FiniteTimeNTSMC()
+# the continuous loop (sample_time = 0) of the cases below that compare with continuous peers
+FIXED_C = FIXED.with_sample_time(0.0)
+FINITE_C = FINITE.with_sample_time(0.0)
+DT_OUT = float(T_EVAL[1] - T_EVAL[0])        # the adaptive runs' output grid (= T_EVAL)
 PEER_RTOL, PEER_ATOL = 1e-8, 1e-12
 # flexjoint's own solvers and tolerances (e1 within 1e-8 rad of the tight reference):
 # * batch: dopri-compiled at rtol 2e-9, robust on every plant (2.6e-9 worst of 100 sampled
@@ -117,13 +120,18 @@ def scipy_run(kind, method, rtol, atol, *, p=P, x0=None, t_eval=T_EVAL, split=Fa
 
 
 def fj_fixed():
-    return simulate_batch(P, FIXED, REF, t_eval=T_EVAL, rtol=SINGLE_RTOL, atol=SINGLE_ATOL,
-                          method=SINGLE_METHOD)
+    return flexjoint.simulate(P, FIXED_C, REF, (0.0, T_END), dt=DT_OUT, rtol=SINGLE_RTOL,
+                              atol=SINGLE_ATOL, solver=SINGLE_METHOD)
 
 
 def fj_fixed_dopri():
-    return simulate_batch(P, FIXED, REF, t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL,
-                          method=FJ_METHOD)
+    return flexjoint.simulate(P, FIXED_C, REF, (0.0, T_END), dt=DT_OUT, rtol=FJ_RTOL,
+                              atol=FJ_ATOL, solver=FJ_METHOD)
+
+
+def n_rhs(res) -> int:
+    """Right-hand-side evaluations of a run (its integrator statistics)."""
+    return int(res.metadata["integrator_stats"]["n_rhs_evaluations"])
 
 
 # ------------------------------------------------------------------------ cases
@@ -135,16 +143,16 @@ def case_single_fixed_time(repeats: int) -> dict:
     res = fj_fixed()
     e1_ref, _ = scipy_run("fixed", "DOP853", 1e-12, 1e-14, split=True)
     fj_fixed_dopri()
-    err = float(np.abs(res.e1[:, 0] - e1_ref).max())
+    err = float(np.abs(res.e1 - e1_ref).max())
     lsoda_s = timeit(lambda: scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL), repeats)
     e1_ls, sol = scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL)
     fjd_s = timeit(fj_fixed_dopri, repeats * 5)
     resd = fj_fixed_dopri()
     out = {"flexjoint_s": fj_s, "flexjoint_first_call_s": first,
-           "flexjoint_n_rhs": int(res.n_rhs[0]), "flexjoint_method": SINGLE_METHOD,
+           "flexjoint_n_rhs": n_rhs(res), "flexjoint_method": SINGLE_METHOD,
            "flexjoint_rtol": SINGLE_RTOL, "flexjoint_atol": SINGLE_ATOL,
            "flexjoint_dopri_s": fjd_s, "flexjoint_dopri_rtol": FJ_RTOL,
-           "flexjoint_dopri_max_abs_error_rad": float(np.abs(resd.e1[:, 0] - e1_ref).max()),
+           "flexjoint_dopri_max_abs_error_rad": float(np.abs(resd.e1 - e1_ref).max()),
            "scipy_lsoda_s": lsoda_s,
            "ratio_scipy_lsoda": lsoda_s / fj_s, "ratio_scipy_lsoda_dopri": lsoda_s / fjd_s,
            "scipy_lsoda_nfev": int(sol.nfev),
@@ -307,17 +315,18 @@ def case_track_cli() -> dict:
 
 def case_single_finite_time(repeats: int) -> dict:
     def fj():
-        return simulate_batch(P, FINITE, REF, method="rk4-compiled", dt=FINITE_DT,
-                              save_every=int(round(0.01 / FINITE_DT)))
+        return flexjoint.simulate(P, FINITE_C, REF, (0.0, T_END), solver="rk4-compiled",
+                                  dt=FINITE_DT, save_every=int(round(0.01 / FINITE_DT)))
 
     t = time.perf_counter()
     fj()
     first = time.perf_counter() - t
     fj_s = timeit(fj, repeats * 3)
     res = fj()
-    tight = simulate_batch(P, FINITE, REF, method="rk4-compiled", dt=1e-5, save_every=1000)
-    e1_ref = tight.e1[:, 0]
-    err = float(np.abs(res.e1[:, 0] - e1_ref).max())
+    tight = flexjoint.simulate(P, FINITE_C, REF, (0.0, T_END), solver="rk4-compiled",
+                               dt=1e-5, save_every=1000)
+    e1_ref = tight.e1
+    err = float(np.abs(res.e1 - e1_ref).max())
     # LSODA at matched accuracy: rtol = 1e-7 is the loosest setting meeting 1e-6 rad
     # (rtol = 1e-6 is *slower*: > 60 s, the step control chatters on sig(e2)^0.3)
     t = time.perf_counter()
@@ -337,9 +346,15 @@ def case_single_finite_time(repeats: int) -> dict:
 def case_batch_1000(repeats: int, n_loop: int) -> dict:
     sample = sample_parameters(1000, spread=0.2, e1_0_range=(0.0, math.radians(15.0)), rng=2024)
 
+    th0 = REF.start - np.asarray(sample.e1_0)            # at rest with e1(0) = e1_0
+    x0 = np.stack([th0, 0.0 * th0, th0, 0.0 * th0], axis=-1)
+    plants = list(sample.params)
+    kw = dict(dt=DT_OUT, rtol=FJ_RTOL, atol=FJ_ATOL, solver=FJ_METHOD, model=sample.nominal,
+              on_failure="flag")
+
     def fj():
-        return simulate_batch(sample, FIXED, REF, t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL,
-                              n_threads=2, method=FJ_METHOD)
+        return flexjoint.simulate(plants, FIXED_C, REF, (0.0, T_END), x0=x0,
+                                  options={"n_threads": 2}, **kw)
 
     t = time.perf_counter()
     fj()
@@ -349,9 +364,8 @@ def case_batch_1000(repeats: int, n_loop: int) -> dict:
     # identity: every run equals the same run done alone (checked on all 1000)
     worst_identity = 0.0
     for i in range(1000):
-        one = simulate_batch(sample.params[i], FIXED, REF, e1_0=[sample.e1_0[i]],
-                             t_eval=T_EVAL, rtol=FJ_RTOL, atol=FJ_ATOL, method=FJ_METHOD)
-        worst_identity = max(worst_identity, float(np.abs(one.x[:, 0] - res.x[:, i]).max()))
+        one = flexjoint.simulate(plants[i], FIXED_C, REF, (0.0, T_END), x0=x0[i], **kw)
+        worst_identity = max(worst_identity, float(np.abs(one.x - res.x[:, i]).max()))
     # loop over solve_ivp LSODA (plain-Python RHS) on the first n_loop runs, extrapolated
     worst_err = 0.0
     t = time.perf_counter()
@@ -489,18 +503,18 @@ def jit_compile_time() -> dict:
     """Cold numba compile time (fresh cache directory, separate process) [s]."""
     code = ("import time,warnings;warnings.simplefilter('ignore');t=time.perf_counter();"
             "import sys;sys.argv=['x'];import runpy;"
-            "from flexjoint.simulation.batch import simulate_batch;"
+            "from flexjoint import simulate;"
             "from flexjoint.studies.sampling import sample_parameters;"
             "from flexjoint import FixedTimeNTSMC, FiniteTimeNTSMC, JointParams, HOTP;"
             "import math;P=JointParams.paper();R=HOTP(4.2146e-3,2.928,math.radians(15),"
-            "math.radians(45));t0=time.perf_counter();"
-            "simulate_batch(P,FixedTimeNTSMC(),R,dt=0.1,method='dop853-compiled');"
+            "math.radians(45));F=FixedTimeNTSMC(sample_time=0.0);t0=time.perf_counter();"
+            "simulate(P,F,R,dt=0.1,solver='dop853-compiled');"
             "t1=time.perf_counter();"
-            "simulate_batch(P,FixedTimeNTSMC(),R,dt=0.1,method='dopri-compiled');"
+            "simulate(P,F,R,dt=0.1,solver='dopri-compiled');"
             "t1b=time.perf_counter();"
-            "simulate_batch(P,FiniteTimeNTSMC(),R,method='rk4-compiled',dt=0.1);"
+            "simulate(P,FiniteTimeNTSMC(sample_time=0.0),R,solver='rk4-compiled',dt=0.1);"
             "t2=time.perf_counter();s=sample_parameters(4,rng=1);"
-            "simulate_batch(s,FixedTimeNTSMC(),R,dt=0.1,method='dopri-compiled');"
+            "simulate(list(s.params),F,R,model=P,dt=0.1,solver='dopri-compiled');"
             "t3=time.perf_counter();"
             "print(t1-t0,t1b-t1,t2-t1b,t3-t2)")
     with tempfile.TemporaryDirectory() as d:

@@ -1,4 +1,5 @@
-"""Batch runner (flexjoint.simulation.batch): batch run i == the same run alone; seeded sampling."""
+"""Batches through the one door, :func:`flexjoint.simulate` with sequences: batch run i == the
+same run alone (and independent references: scipy, the numpy RK4); seeded sampling."""
 
 from __future__ import annotations
 
@@ -16,7 +17,6 @@ from flexjoint.models.disturbance import Disturbance
 from flexjoint.models.params import JointParams
 from flexjoint.models.plant import dynamics
 from flexjoint.simulation import simulate
-from flexjoint.simulation.batch import BatchResult, simulate_batch
 from flexjoint.studies.sampling import sample_parameters
 from flexjoint.testing import continuous
 from flexjoint.trajectories import HOTP
@@ -33,6 +33,15 @@ REF = HOTP(4.2146e-3, 2.928, math.radians(15.0), math.radians(45.0))
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     FIXED = FixedTimeNTSMC()
+
+
+def _x0(sample):
+    """The plant of each run at rest with e1(0) = sample.e1_0 (eta = theta = plan start - e1_0)."""
+    th = REF.start - np.asarray(sample.e1_0, float)
+    x0 = np.zeros((th.size, 4))
+    x0[:, 0] = th
+    x0[:, 2] = th
+    return x0
 
 
 def test_sampling_is_seeded_and_in_range():
@@ -74,24 +83,24 @@ def test_sampling_validation():
 @pytest.mark.parametrize("method", ["dopri-compiled", "dop853-compiled"])
 def test_dopri_batch_run_equals_single_run(method):
     sample = sample_parameters(6, rng=3)
-    res = simulate_batch(sample, FIXED, REF, dt=1e-2, n_threads=2, method=method)
-    assert isinstance(res, BatchResult) and res.e1.shape == (res.t.size, 6)
-    assert np.all(res.ok)
+    x0 = _x0(sample)
+    res = simulate(list(sample.params), FIXED, REF, model=P, x0=x0, dt=1e-2, solver=method,
+                   options={"n_threads": 2})
+    assert res.batch_shape == (6,) and res.e1.shape == (res.t.size, 6)
+    assert np.all(res.status == 0)
     for i in range(6):
-        one = simulate_batch(sample.params[i], FIXED, REF, e1_0=[sample.e1_0[i]], dt=1e-2,
-                             method=method)
+        one = simulate(sample.params[i], FIXED, REF, model=P, x0=x0[i], dt=1e-2, solver=method)
         for name in ("x", "e1", "e2", "s", "tau", "E"):
-            np.testing.assert_allclose(getattr(res, name)[:, i], getattr(one, name)[:, 0],
+            np.testing.assert_allclose(getattr(res, name)[:, i], getattr(one, name),
                                        rtol=0, atol=1e-10)
 
 
 @pytest.mark.slow
-def test_batch_single_equals_simulate_backend_and_scipy():
-    """e1_0 = plan start means 'at rest at 0 rad' = simulate's default x0."""
-    res = simulate_batch(P, FIXED, REF, e1_0=[REF.start], dt=1e-2)
-    sim = simulate(P, FIXED, REF, dt=1e-2, method="dopri-compiled")
-    np.testing.assert_allclose(res.x[:, 0], sim.x, rtol=0, atol=1e-12)
-    tight = simulate(P, FIXED, REF, dt=1e-2, method="scipy", rtol=1e-12, atol=1e-14)
+def test_batch_of_one_equals_scipy_and_its_member_has_the_metrics():
+    """A batch of one (default x0: at rest at 0 rad) against a tight scipy run."""
+    res = simulate([P], FIXED, [REF], dt=1e-2, solver="dopri-compiled")
+    assert res.batch_shape == (1,)
+    tight = simulate(P, FIXED, REF, dt=1e-2, solver="scipy", rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(res.e1[:, 0], tight.e1, rtol=0, atol=1e-8)
     # result[i] is a SimulationResult usable with the metrics
     one = res[0]
@@ -104,18 +113,16 @@ def test_batch_single_equals_simulate_backend_and_scipy():
 def test_rk4_batch_finite_time_equals_single_and_numpy():
     sample = sample_parameters(4, rng=11)
     ctrl = FiniteTimeNTSMC()
-    res = simulate_batch(sample, ctrl, REF, method="rk4-compiled", dt=2e-3, save_every=5,
-                         t_span=(0.0, 3.0))
+    x0 = _x0(sample)
+    kw = dict(model=P, solver="rk4-compiled", dt=2e-3, save_every=5, t_span=(0.0, 3.0))
+    res = simulate(list(sample.params), ctrl, REF, x0=x0, **kw)
     assert res.z.shape == (res.t.size, 4, 1)
     for i in range(4):
-        one = simulate_batch(sample.params[i], ctrl, REF, e1_0=[sample.e1_0[i]],
-                             method="rk4-compiled", dt=2e-3, save_every=5, t_span=(0.0, 3.0))
-        np.testing.assert_allclose(res.x[:, i], one.x[:, 0], rtol=0, atol=1e-10)
-        np.testing.assert_allclose(res.z[:, i], one.z[:, 0], rtol=0, atol=1e-10)
+        one = simulate(sample.params[i], ctrl, REF, x0=x0[i], **kw)
+        np.testing.assert_allclose(res.x[:, i], one.x, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(res.z[:, i], one.z, rtol=0, atol=1e-10)
     # and run 0 equals the numpy RK4 backend started from the same state
-    x0 = res.x[0, 0]
-    ref_np = simulate(sample.params[0], ctrl, REF, method="rk4", dt=2e-3, save_every=5,
-                      t_span=(0.0, 3.0), x0=x0)
+    ref_np = simulate(sample.params[0], ctrl, REF, x0=x0[0], **{**kw, "solver": "rk4"})
     np.testing.assert_allclose(res.x[:, 0], ref_np.x, rtol=0, atol=1e-10)
 
 
@@ -130,8 +137,9 @@ def test_model_mismatch_and_disturbance_against_scipy():
     dists = [Disturbance.step(2.0, 1.3), Disturbance(sin_amplitudes=[1.0],
                                                      sin_frequencies=[6.0])]
     t_eval = np.linspace(0.0, 4.0, 81)
-    res = simulate_batch(plants, FIXED, REF, model=P, disturbance=dists,
-                         t_span=(0.0, 4.0), t_eval=t_eval, rtol=1e-11, atol=1e-13)
+    res = simulate(plants, FIXED, REF, model=P, disturbance=dists, t_span=(0.0, 4.0),
+                   dt=0.05, solver="dopri-compiled", rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(res.t, t_eval, rtol=0, atol=1e-12)
     for i, (pl, d) in enumerate(zip(plants, dists, strict=True)):
         def rhs(t, x, pl=pl, d=d):
             r = REF.evaluate(np.array(t), order=2)
@@ -152,24 +160,22 @@ def test_model_mismatch_and_disturbance_against_scipy():
 
 
 def test_flag_mode_keeps_going_and_marks_failures():
-    res = simulate_batch([P, P.replace(K=60.0)], FIXED, REF, dt=1e-2, max_abs_state=0.8,
-                         on_failure="flag")
-    assert res.metadata["n_failed"] >= 1
-    bad = ~res.ok
+    res = simulate([P, P.replace(K=60.0)], FIXED, REF, model=P, dt=1e-2, max_abs_state=0.8,
+                   solver="dopri-compiled", on_failure="flag")
+    bad = res.status != 0
+    assert bad.any() and not res.success
     assert np.isnan(res.e1[-1, bad]).all()
+    assert np.isfinite(res.e1[:, ~bad]).all()
 
 
 def test_batch_validation():
+    """simulate's batch axis: lengths that do not broadcast, one controller type per batch."""
     with pytest.raises(InvalidParameterError, match="batch sizes disagree"):
-        simulate_batch([P, P, P], FIXED, [REF, REF], dt=1e-2)
-    with pytest.raises(InvalidParameterError, match="either e1_0"):
-        simulate_batch(P, FIXED, REF, e1_0=[0.1], x0=np.zeros(4), dt=1e-2)
-    with pytest.raises(InvalidParameterError, match="method"):
-        simulate_batch(P, FIXED, REF, method="euler")
-    with pytest.raises(InvalidParameterError, match="t_eval"):
-        simulate_batch(P, FIXED, REF, t_eval=[1.0, 0.5])
-    with pytest.raises(InvalidParameterError, match="same number of internal states"):
-        simulate_batch(P, [FIXED, FiniteTimeNTSMC()], REF, method="rk4-compiled", dt=1e-2)
+        simulate([P, P, P], FIXED, [REF, REF], dt=1e-2)
+    with pytest.raises(InvalidParameterError, match="one controller type"):
+        simulate(P, [FIXED, FiniteTimeNTSMC()], REF, solver="rk4-compiled", dt=1e-2)
+    with pytest.raises(InvalidParameterError, match="x0"):
+        simulate([P, P], FIXED, REF, x0=np.zeros((3, 4)), dt=1e-2)
 
 
 @pytest.mark.slow
@@ -177,30 +183,44 @@ def test_gravity_compensation_and_explicit_x0_match_numpy_simulate():
     x0 = np.array([0.05, 0.0, 0.1, 0.2])
     kw = dict(t_span=(0.0, 3.0), dt=2e-3, x0=x0, feedforward="static")
     for ctrl in (FIXED, FiniteTimeNTSMC()):
-        ref_np = simulate(P, ctrl, REF, method="rk4", **kw)
-        res = simulate_batch(P, ctrl, REF, method="rk4-compiled", **kw)
-        np.testing.assert_allclose(res.x[:, 0], ref_np.x, rtol=0, atol=1e-10)
-        np.testing.assert_allclose(res.e1[:, 0], ref_np.e1, rtol=0, atol=1e-10)
-        np.testing.assert_allclose(res.tau[:, 0], ref_np.tau, rtol=0, atol=1e-7)
-        np.testing.assert_allclose(res.s[:, 0], ref_np.s, rtol=0, atol=1e-9)
+        ref_np = simulate(P, ctrl, REF, solver="rk4", **kw)
+        res = simulate([P, P], ctrl, REF, solver="rk4-compiled", **kw)
+        for i in range(2):
+            np.testing.assert_allclose(res.x[:, i], ref_np.x, rtol=0, atol=1e-10)
+            np.testing.assert_allclose(res.e1[:, i], ref_np.e1, rtol=0, atol=1e-10)
+            np.testing.assert_allclose(res.tau[:, i], ref_np.tau, rtol=0, atol=1e-7)
+            np.testing.assert_allclose(res.s[:, i], ref_np.s, rtol=0, atol=1e-9)
 
 
 @pytest.mark.slow
 def test_span_starting_before_the_plan_steps_onto_t0_and_tf():
     """t_span = (-0.5, 4): the plan starts at t = 0 (a break point) and ends at t_f."""
     kw = dict(t_span=(-0.5, 4.0), dt=1e-2, x0=np.zeros(4))
-    tight = simulate(P, FIXED, REF, method="scipy", rtol=1e-12, atol=1e-14, **kw)
-    res = simulate_batch(P, FIXED, REF, rtol=1e-10, atol=1e-12, **kw)
+    tight = simulate(P, FIXED, REF, solver="scipy", rtol=1e-12, atol=1e-14, **kw)
+    res = simulate([P, P], FIXED, REF, solver="dopri-compiled", rtol=1e-10, atol=1e-12, **kw)
     np.testing.assert_allclose(res.t, tight.t, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(res.e1[:, 0], tight.e1, rtol=0, atol=1e-8)
+    for i in range(2):
+        np.testing.assert_allclose(res.e1[:, i], tight.e1, rtol=0, atol=1e-8)
 
 
 def test_mixed_references_in_one_batch_equal_single_runs():
     from flexjoint.trajectories import Cubic, quintic
 
     refs = [REF, Cubic(3.0, 0.0, 0.5), quintic(2.0, 0.1, 0.3)]
-    res = simulate_batch(P, FIXED, refs, dt=1e-2, method="dop853-compiled")
+    res = simulate(P, FIXED, refs, dt=1e-2, solver="dop853-compiled")
     for i, r in enumerate(refs):
-        one = simulate(P, FIXED, r, dt=1e-2, method="dop853-compiled")
+        one = simulate(P, FIXED, r, dt=1e-2, solver="dop853-compiled")
         np.testing.assert_allclose(res.x[:, i], one.x, rtol=0, atol=1e-10)
         np.testing.assert_allclose(res.e1[:, i], one.e1, rtol=0, atol=1e-10)
+
+
+def test_simulate_batch_is_gone():
+    """One door: the second batch route and its result type are not exported any more."""
+    import flexjoint as fj
+
+    for name in ("simulate_batch", "BatchResult", "ParameterSample"):
+        with pytest.raises(AttributeError):
+            getattr(fj, name)
+        assert name not in fj.__all__
+    with pytest.raises(ImportError):
+        __import__("flexjoint.simulation.batch")

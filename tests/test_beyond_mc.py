@@ -251,10 +251,9 @@ def test_cli_montecarlo_json(tmp_path, capsys):
 
 def test_perturbed_plants_match_compiled_batch_runner():
     """Model mismatch (perturbed plants, nominal controller model): the vectorised Monte Carlo
-    integrator agrees with the independent compiled runner flexjoint.simulation.batch.simulate_batch
-    (controller_params = nominal, RK4, same step and disturbances)."""
-    from flexjoint.simulation import static_link_angle
-    from flexjoint.simulation.batch import simulate_batch
+    integrator agrees with the independent compiled runner of flexjoint.simulate (a batch of
+    perturbed plants, model = nominal, RK4, same step and disturbances)."""
+    from flexjoint.simulation import simulate, static_link_angle
 
     cfg = MonteCarloConfig(spread=0.2, **SMALL)
     ref = default_reference()
@@ -266,9 +265,9 @@ def test_perturbed_plants_match_compiled_batch_runner():
     x0[:, 0] = static_link_angle(ref.start, plants)
     for ctrl in default_controllers().values():
         mine = simulate_perturbed(ctrl, P, ref, cfg, inputs)
-        b = simulate_batch(plants, ctrl, ref, x0=x0, t_span=(0.0, cfg.t_end),
-                           method="rk4-compiled", dt=cfg.dt, model=P,
-                           disturbance=[sample_disturbance(cfg, inputs, i) for i in range(3)])
+        b = simulate(plants, ctrl, ref, x0=x0, t_span=(0.0, cfg.t_end),
+                     solver="rk4-compiled", dt=cfg.dt, model=P,
+                     disturbance=[sample_disturbance(cfg, inputs, i) for i in range(3)])
         np.testing.assert_allclose(mine["peak_torque_Nm"], np.max(np.abs(b.tau), axis=0),
                                    rtol=0, atol=1e-9)
         np.testing.assert_allclose(mine["max_error_rad"], np.max(np.abs(b.e1), axis=0),

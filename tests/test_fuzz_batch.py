@@ -1,4 +1,5 @@
-"""Property-based fuzzing of the compiled batch API (``simulate_batch``, ``sample_parameters``).
+"""Property-based fuzzing of the batch axis of ``simulate`` (sequences of plants, controllers,
+references, initial states on the compiled kernels) and of ``sample_parameters``.
 
 Valid inputs: finite results, or a documented loud failure (``SimulationDivergedError``
 naming the time and the quantity; with ``on_failure="flag"`` a status per run). Invalid
@@ -18,6 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import flexjoint as fj
+from flexjoint.simulation.registry import available_backends
 from test_fuzz import (  # helpers shared with the core fuzz file (tests/ is on sys.path)
     NON_FINITE,
     WRONG_TYPE,
@@ -86,16 +88,20 @@ def test_sample_parameters_text_range_rejected(bad):
 @given(st.integers(1, 4), reals(0.0, 0.3), st.integers(0, 2**16),
        st.sampled_from(["fixed", "finite"]), reals(0.02, 0.2), st.integers(2, 10))
 def test_simulate_batch_valid(n, spread, seed, kind, span, steps):
-    COUNTS["simulate_batch"] += 1
+    COUNTS["simulate (batch)"] += 1
     sample = fj.sample_parameters(n, spread=spread, rng=seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)  # the paper's xi = 0.55
-        ctrl = fj.FixedTimeNTSMC() if kind == "fixed" else fj.FiniteTimeNTSMC()
+        ctrl = (fj.FixedTimeNTSMC(sample_time=0.0) if kind == "fixed" else
+                fj.FiniteTimeNTSMC(sample_time=0.0))           # the continuous loop on RK4
     ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5.0), math.radians(45.0))
+    th = ref.start - np.asarray(sample.e1_0)
+    x0 = np.stack([th, 0.0 * th, th, 0.0 * th], axis=-1)
     with numerics():
-        res = fj.simulate_batch(sample, ctrl, ref, t_span=(0.0, span), dt=span / steps,
-                                method="rk4-compiled", on_failure="flag")
-    ok = np.asarray(res.status) == 0
+        res = fj.simulate(list(sample.params), [ctrl] * n, ref, model=sample.nominal, x0=x0,
+                          t_span=(0.0, span), dt=span / steps, solver="rk4-compiled",
+                          on_failure="flag")
+    ok = np.asarray(res.status).reshape(-1) == 0
     for name in ("x", "u", "e1", "E"):
         arr = np.asarray(getattr(res, name))
         assert_finite(arr[..., ok, :] if name == "x" else arr[:, ok])
@@ -104,19 +110,23 @@ def test_simulate_batch_valid(n, spread, seed, kind, span, steps):
 @settings(max_examples=1000, **SETTINGS)
 @given(st.data())
 def test_simulate_batch_invalid(data):
-    COUNTS["simulate_batch"] += 1
-    p, c, r = fj.JointParams.paper(), fj.FiniteTimeNTSMC(), fj.HOTP(0.0, 1.0)
-    kw = {"t_span": (0.0, 0.1), "dt": 0.01, "method": "rk4-compiled"}
-    case = data.draw(st.sampled_from(["method", "on_failure", "dt", "t_span", "params",
-                                      "controller", "reference", "e1_0", "x0", "both_ic",
+    COUNTS["simulate (batch)"] += 1
+    p = [fj.JointParams.paper()] * 2
+    c, r = [fj.FiniteTimeNTSMC(sample_time=0.0)] * 2, [fj.HOTP(0.0, 1.0)] * 2
+    kw = {"t_span": (0.0, 0.1), "dt": 0.01, "solver": "rk4-compiled"}
+    case = data.draw(st.sampled_from(["solver", "on_failure", "dt", "t_span", "params",
+                                      "controller", "reference", "x0", "both_ic",
                                       "max_abs_state", "save_every", "n_threads", "lengths"]))
-    if case == "method":
-        kw["method"] = data.draw(st.one_of(st.text(max_size=8), st.none(), st.integers()))
+    if case == "solver":
+        kw["solver"] = data.draw(st.one_of(st.text(max_size=8).filter(
+            lambda v: v not in available_backends() and v not in ("auto", "auto-fixed")),
+            st.none(),
+            st.integers()))
     elif case == "on_failure":
         kw["on_failure"] = data.draw(st.text(max_size=5).filter(
             lambda v: v not in ("raise", "flag")))      # "flag" is 4 characters: valid
     elif case == "dt":
-        kw["dt"] = data.draw(non_positive())
+        kw["dt"] = data.draw(non_positive().filter(lambda v: v is not None))  # None: default
     elif case == "t_span":
         a = data.draw(reals(-5.0, 5.0))
         kw["t_span"] = data.draw(st.one_of(st.just((a, a)), st.just((a + 1.0, a)),
@@ -127,25 +137,23 @@ def test_simulate_batch_invalid(data):
         c = data.draw(st.one_of(WRONG_TYPE, st.just([])))
     elif case == "reference":
         r = data.draw(st.one_of(WRONG_TYPE, st.just([])))
-    elif case == "e1_0":
-        kw["e1_0"] = data.draw(st.one_of(st.just([math.nan]), st.just([math.inf]),
-                                         st.just("x"), st.just([[0.1, 0.2]])))
     elif case == "x0":
         kw["x0"] = data.draw(st.one_of(st.just([0.0, math.nan, 0.0, 0.0]), st.just([0.0] * 3),
-                                       st.just(np.zeros((2, 2, 4)))))
+                                       st.just(np.zeros((2, 2, 4))), st.just(np.zeros((3, 4))),
+                                       st.just("x")))
     elif case == "both_ic":
-        kw["x0"], kw["e1_0"] = [0.0] * 4, [0.1]
+        kw["x0"], kw["initial_condition"] = [0.0] * 4, "on_reference"
     elif case == "max_abs_state":
-        kw["max_abs_state"] = data.draw(non_positive())
+        kw["max_abs_state"] = data.draw(non_positive().filter(lambda v: v is not None))
     elif case == "save_every":
         kw["save_every"] = data.draw(st.one_of(st.integers(-10, 0), st.text(max_size=2)))
     elif case == "n_threads":
-        kw["n_threads"] = data.draw(st.one_of(st.integers(-10, 0), st.text(min_size=1,
-                                                                            max_size=2)))
+        kw["options"] = {"n_threads": data.draw(st.one_of(st.integers(-10, 0),
+                                                           st.text(min_size=1, max_size=2)))}
     else:  # batch lengths that do not broadcast
         p = [fj.JointParams.paper()] * 2
         c = [fj.FiniteTimeNTSMC()] * 3
-    assert_rejects(fj.simulate_batch, p, c, r, **kw)
+    assert_rejects(fj.simulate, p, c, r, **kw)
 
 
 def test_zz_counts():

@@ -196,10 +196,9 @@ def test_divergence_is_reported_with_time_and_quantity():
 
 
 def test_step_budget_failure_names_the_fix():
-    from flexjoint.simulation.batch import simulate_batch
-
     with pytest.raises(SimulationDivergedError, match="rk4-compiled"):
-        simulate_batch(P, CONTROLLERS["finite"], REF, method="dopri-compiled", max_steps=50)
+        simulate(P, CONTROLLERS["finite"], REF, solver="dopri-compiled",
+                 options={"max_steps": 50})
 
 
 def test_unsupported_inputs_name_the_numpy_backend():

@@ -102,10 +102,12 @@ def test_montecarlo_unperturbed_parameters_stay_nominal():
 
 
 def test_sample_parameters_is_the_one_sampler_and_keeps_its_stream():
-    from flexjoint.simulation import batch
+    from flexjoint import simulation
+    from flexjoint.studies import sampling
 
     assert fj.sample_parameters is sample_parameters
-    assert not hasattr(batch, "sample_parameters")   # one home, below no upward import
+    assert not hasattr(simulation, "sample_parameters")   # one home, below no upward import
+    assert isinstance(fj.sample_parameters(2, rng=0), sampling.ParameterSample)
     s = fj.sample_parameters(300, spread=0.3, rng=9)
     gen = np.random.default_rng(9)
     u = gen.uniform(0.7, 1.3, size=(300, 4))

@@ -21,7 +21,6 @@ from flexjoint import (
     simulate,
 )
 from flexjoint.models.plant import dynamics
-from flexjoint.simulation.batch import simulate_batch
 from flexjoint.testing import continuous
 from flexjoint.trajectories.flatness import FlatnessTrajectory
 
@@ -71,18 +70,20 @@ def _mismatched_scipy(ctrl, model, plant, dist, t_eval, x0):
 
 @pytest.mark.parametrize("method", ["rk4", "rk4-compiled"])
 @pytest.mark.parametrize("make_ctrl", [_fixed, FiniteTimeNTSMC])
-def test_mismatched_batch_equals_compiled_batch_runner(make_ctrl, method):
-    """simulate(params=nominal, plant=perturbed, per-run d) == simulate_batch with
-    model=nominal (an independent packing of the same RK4) to <= 1e-10."""
+def test_mismatched_batch_equals_single_runs_of_the_other_backend(make_ctrl, method):
+    """simulate(perturbed plants, model=nominal, per-run d) as a batch == each run alone on
+    the other RK4 implementation (numpy <-> compiled: an independent packing) to <= 1e-10."""
     ctrl = make_ctrl()
     r = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-3,
                  method=method)
-    b = simulate_batch(list(PLANTS), ctrl, REF, t_span=(0.0, 3.5), dt=1e-3,
-                       method="rk4-compiled", model=P, disturbance=list(DISTS))
-    assert r.x.shape == b.x.shape == (r.t.size, 3, 4)
-    np.testing.assert_allclose(r.x, b.x, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(r.tau, b.tau, rtol=0, atol=1e-8)   # |τ| ~ 1e2 N·m
-    np.testing.assert_allclose(r.e1, b.e1, rtol=0, atol=1e-10)
+    other = "rk4-compiled" if method == "rk4" else "rk4"
+    assert r.x.shape == (r.t.size, 3, 4)
+    for i in range(3):
+        b = simulate(PLANTS[i], ctrl, REF, model=P, disturbance=DISTS[i], t_span=(0.0, 3.5),
+                     dt=1e-3, solver=other)
+        np.testing.assert_allclose(r.x[:, i], b.x, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(r.tau[:, i], b.tau, rtol=0, atol=1e-8)   # |τ| ~ 1e2 N·m
+        np.testing.assert_allclose(r.e1[:, i], b.e1, rtol=0, atol=1e-10)
     md = r.metadata
     assert md["integrator"] == method
     assert md["method_requested"] == method
@@ -231,14 +232,14 @@ def test_auto_falls_back_to_numpy_for_unsupported_references():
 
 
 def test_adaptive_compiled_backend_passes_plant_and_disturbances_through():
-    """method="dopri-compiled" through simulate() == simulate_batch(model=P)."""
+    """solver="dopri-compiled": the batch == each run alone with its plant and disturbance."""
     ctrl = _fixed()
-    r = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-2,
-                 method="dopri-compiled", rtol=1e-9, atol=1e-11)
-    b = simulate_batch(list(PLANTS), ctrl, REF, t_span=(0.0, 3.5), dt=1e-2,
-                       method="dopri-compiled", model=P, disturbance=list(DISTS),
-                       rtol=1e-9, atol=1e-11)
-    np.testing.assert_allclose(r.x, b.x, rtol=0, atol=1e-12)
+    kw = dict(model=P, t_span=(0.0, 3.5), dt=1e-2, solver="dopri-compiled", rtol=1e-9,
+              atol=1e-11)
+    r = simulate(PLANTS, ctrl, REF, disturbance=DISTS, **kw)
+    for i in range(3):
+        b = simulate(PLANTS[i], ctrl, REF, disturbance=DISTS[i], **kw)
+        np.testing.assert_allclose(r.x[:, i], b.x, rtol=0, atol=1e-12)
     # and it is the mismatched loop: close to the fixed-step run of the same problem
     f = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-3,
                  save_every=10)

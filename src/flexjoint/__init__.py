@@ -73,7 +73,6 @@ if TYPE_CHECKING:   # the names for type checkers and IDEs; at run time they loa
     from flexjoint.optimize.arm_problem import ArmMove, ArmPlan
     from flexjoint.optimize.arm_pso import plan_hotp_pso, plan_robust_minmax
     from flexjoint.simulation import SimulationResult, simulate
-    from flexjoint.simulation.batch import BatchResult, ParameterSample, simulate_batch
     from flexjoint.studies.montecarlo import MonteCarloConfig, MonteCarloResult, run_montecarlo
     from flexjoint.studies.sampling import sample_parameters
     from flexjoint.trajectories import (
@@ -162,9 +161,6 @@ _EXPORTS = {
     "plan_robust_minmax": "flexjoint.optimize.arm_pso",
     "SimulationResult": "flexjoint.simulation",
     "simulate": "flexjoint.simulation",
-    "BatchResult": "flexjoint.simulation.batch",
-    "ParameterSample": "flexjoint.simulation.batch",
-    "simulate_batch": "flexjoint.simulation.batch",
     "MonteCarloConfig": "flexjoint.studies.montecarlo",
     "MonteCarloResult": "flexjoint.studies.montecarlo",
     "run_montecarlo": "flexjoint.studies.montecarlo",
@@ -251,10 +247,7 @@ __all__ = [
     "MonteCarloConfig",
     "MonteCarloResult",
     "run_montecarlo",
-    "simulate_batch",
     "sample_parameters",
-    "BatchResult",
-    "ParameterSample",
     # multi-link elastic-joint arms (issue 11)
     "Planar2Links",
     "SingleLink",

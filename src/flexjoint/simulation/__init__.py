@@ -4,8 +4,7 @@
 * :class:`SimulationProblem`, :class:`SolverOptions`, :func:`build_problem` (:mod:`.problem`);
 * :class:`SimulationResult`, :class:`Status` (:mod:`.result`);
 * :class:`Backend`, :func:`register_backend`, :func:`available_backends` (:mod:`.registry`);
-* the backends (:mod:`.backends`) and the compiled batch path :func:`simulate_batch`
-  (:mod:`.batch`).
+* the backends (:mod:`.backends`): a batch is :func:`simulate` with sequences.
 """
 
 from flexjoint.simulation.driver import GRAVITY_COMPENSATION, build_result, simulate

@@ -19,7 +19,8 @@ Distributions (:func:`parse_distribution` reads the CLI spelling):
 =========================  ==========================================================
 
 :func:`sample_parameters` (public as ``flexjoint.sample_parameters``) is the perturbed-plant
-sampler of :func:`flexjoint.simulate_batch` built on the same :func:`draw`; its draw order
+sampler of the batch studies (its :class:`ParameterSample` feeds ``flexjoint.simulate`` a
+sequence of plants) built on the same :func:`draw`; its draw order
 is unchanged (one ``(n, 4)`` block for K, J_m, J_l, Mgl, then ``n`` values of ``e1(0)``).
 """
 
@@ -28,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -51,6 +53,7 @@ __all__ = [
     "relative",
     "draw",
     "sample_parameters",
+    "ParameterSample",
     "PARAMETER_NAMES",
 ]
 
@@ -214,6 +217,48 @@ def draw(specs: Mapping[str, Distribution], rng: np.random.Generator, size: int
 _DEG15 = math.radians(15.0)
 
 
+@dataclass(frozen=True, eq=False)
+class ParameterSample:
+    """Perturbed plants and initial tracking errors drawn by :func:`sample_parameters`.
+
+    Attributes
+    ----------
+    params : tuple of JointParams
+        One plant per run (pass ``list(sample.params)`` to :func:`flexjoint.simulate`).
+    e1_0 : ndarray (B,)
+        Initial motor tracking error ``e1(0)`` [rad].
+    nominal : JointParams
+    spread : float
+        Relative half-width of the uniform perturbation of K, J_l, J_m, Mgl.
+    e1_0_range_rad : (float, float)
+    seed : int or None
+        The seed used (None when a Generator was passed: record its seed yourself).
+    """
+
+    params: tuple[JointParams, ...]
+    e1_0: np.ndarray
+    nominal: JointParams
+    spread: float
+    e1_0_range_rad: tuple[float, float]
+    seed: int | None
+
+    def __len__(self) -> int:
+        return len(self.params)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """``{"K", "J_m", "J_l", "Mgl", "e1_0_rad"}`` as arrays (B,)."""
+        out = {n: np.array([getattr(p, n) for p in self.params]) for n in
+               ("K", "J_m", "J_l", "Mgl")}
+        out["e1_0_rad"] = self.e1_0.copy()
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        a = self.arrays()
+        return {"n": len(self), "nominal": self.nominal.to_dict(), "spread": self.spread,
+                "e1_0_range_rad": list(self.e1_0_range_rad), "seed": self.seed,
+                **{k: v.tolist() for k, v in a.items()}}
+
+
 #: memory per sample of :func:`sample_parameters` (one JointParams object and its draws)
 _SAMPLE_BYTES = 600
 
@@ -257,10 +302,9 @@ def sample_parameters(n: int, *, nominal: JointParams | None = None, spread: flo
 
     Returns
     -------
-    flexjoint.simulation.batch.ParameterSample
+    ParameterSample
     """
     from flexjoint.models.disturbance import _coerce_rng
-    from flexjoint.simulation.batch import ParameterSample
 
     n = check_int("n", n, minimum=1)
     _check_sample_memory(n)
