@@ -1,15 +1,19 @@
 """Sweeps of ``flexjoint arm track``: the ``arm-track`` command of :mod:`flexjoint.studies.sweep`.
 
-Every run is one :func:`flexjoint.analysis.arm_tracking.track_arm` call: a built-in robot
-(``arm.robot``), its joint stiffness scaled by ``arm.stiffness_scale`` and its payload (the last
-link's mass and inertia) by ``arm.payload_scale`` (:func:`flexjoint.models.arm.perturbed_arm`),
-joint damping ``arm.damping`` on every joint; the controller's model is that arm, or with
+Every run is the run of :func:`flexjoint.analysis.arm_tracking.track_arm` (the same arm, law,
+plan, motor reference and options), simulated by ``flexjoint.simulate(arm, ...,
+reduce=Reduce(tol, t_f), on_failure="flag")``: a built-in robot (``arm.robot``), its joint
+stiffness scaled by ``arm.stiffness_scale`` and its payload (the last link's mass and inertia)
+by ``arm.payload_scale`` (:func:`flexjoint.models.arm.perturbed_arm`), joint damping
+``arm.damping`` on every joint; the controller's model is that arm, or with
 ``model.nominal=true`` the unperturbed robot (so the two scales are a model mismatch, the
-robustness question); a rest-to-rest move from ``move.start_deg.J`` to
-``move.goal_deg.J`` (joint ``J`` = 1..n, degrees; unset joints stay at 0) in ``move.tf`` seconds
-with the plan family ``move.plan``, the motor reference ``controller.feedforward`` and the
-per-joint law ``controller.kind``. The result row holds ``arm track``'s metrics reduced over the
-joints (the largest residual, convergence time and peak torque) and whether a run diverged.
+robustness question); a rest-to-rest move from ``move.start_deg.J`` to ``move.goal_deg.J``
+(joint ``J`` = 1..n, degrees; unset joints stay at 0) in ``move.tf`` seconds with the plan
+family ``move.plan``, the motor reference ``controller.feedforward``, the per-joint law
+``controller.kind`` sampled every ``controller.sample_time`` (default 5e-4 s, zero-order hold;
+0 = continuous). A row holds the metrics of :mod:`flexjoint.simulation.reduce` (each the
+largest over the joints; the IAE summed over them) and the run's status, the driver's
+integrator fallback and, for a failed run (nan metrics), the driver's message.
 
 Designs, seeding, chunks, resume and executors are the sweep's (:func:`run_sweep` with a
 ``SweepDesign(command="arm-track")``, ``flexjoint sweep --command arm-track``).
@@ -17,15 +21,22 @@ Designs, seeding, chunks, resume and executors are the sweep's (:func:`run_sweep
 
 from __future__ import annotations
 
-import math
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from flexjoint.analysis.arm_tracking import ARM_CONTROLLERS, ARM_FEEDFORWARD, ARM_PLANS, ARM_X0
-from flexjoint.errors import InvalidParameterError
-from flexjoint.studies.sweep_spec import SweepCommand, _Opt, require_duration_after
+from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
+from flexjoint.simulation.reduce import METRICS
+from flexjoint.studies.sweep_spec import (
+    ROW_STATUS,
+    SweepCommand,
+    _Opt,
+    reduced_rows,
+    require_duration_after,
+)
 
 __all__ = ["ARM_TRACK", "ARM_SWEEP_OPTIONS", "ARM_METRIC_COLUMNS", "ARM_ROBOTS", "MAX_JOINTS"]
 
@@ -46,6 +57,7 @@ ARM_SWEEP_OPTIONS: dict[str, _Opt] = {
     "move.plan": _Opt("flat9", "choice", ARM_PLANS),
     "controller.kind": _Opt("pd-feedforward", "choice", ARM_CONTROLLERS),
     "controller.feedforward": _Opt("exact", "choice", ARM_FEEDFORWARD),
+    "controller.sample_time": _Opt(5e-4, "nonneg", unit="s"),
     "simulation.duration": _Opt(3.0, "pos", unit="s"),
     "simulation.initial_condition": _Opt("on_reference", "choice", ARM_X0),
     "simulation.tol": _Opt(1e-3, "pos", unit="rad"),
@@ -55,11 +67,9 @@ _PER_JOINT = tuple(k for k in ARM_SWEEP_OPTIONS if k.startswith(("move.start_deg
 _ARM_ALIASES = {"simulation.x0": "simulation.initial_condition",
                 "move.plan_family": "move.plan"}
 
-#: per-run result columns (SI units; reduced over the joints); ``fallback`` is 1 where
-#: ``solver="auto"`` re-ran the run with the fixed step (its adaptive step collapsed), and a
-#: run that diverged (status DIVERGED, or any failure) has ``diverged`` set and no metrics
-ARM_METRIC_COLUMNS = ("residual_vibration_rad", "convergence_time_s", "peak_motor_torque_Nm",
-                      "saturated", "fallback", "diverged")
+#: per-run result columns: the metrics of ``reduce=`` (the largest over the joints; IAE: the
+#: sum), then the row's status columns (:data:`flexjoint.studies.sweep_spec.ROW_STATUS`)
+ARM_METRIC_COLUMNS = (*METRICS, *ROW_STATUS)
 
 
 def _joints_of(robot: str) -> int:
@@ -85,6 +95,12 @@ def _check(design) -> None:
         raise InvalidParameterError(
             "the move is empty: every start and goal angle is 0; give e.g. --set "
             "move.goal_deg.1=60 --set move.goal_deg.2=-30")
+    ts_hi = design.value_range("controller.sample_time")[1]
+    d_lo = design.value_range("simulation.duration")[0]
+    if not ts_hi <= d_lo:
+        raise InvalidParameterError(
+            f"controller.sample_time must be <= simulation.duration, got sample times up to "
+            f"{ts_hi!r} s and duration from {d_lo!r} s")
     _, damp_hi = design.value_range("arm.damping")
     if damp_hi > 0 and "exact" in _choices_in(design, "controller.feedforward"):
         raise InvalidParameterError(
@@ -104,11 +120,51 @@ def _group_key(row: Mapping[str, Any]) -> tuple:
             row["arm.damping"], row["model.nominal"])
 
 
+def _arm_run(arm, model, row: Mapping[str, Any]):
+    """``(controller, reference, simulate keywords)`` of one row: the run ``track_arm`` makes
+    with the row's options (the law, plan, motor reference, dt and tolerances)."""
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.control.fixed_time import ARM_XI
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
+    from flexjoint.control.pd_gravity import PDGravity
+    from flexjoint.simulation.reduce import Reduce
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    n = arm.n_joints
+    start = np.radians([row[f"move.start_deg.{j}"] for j in range(1, n + 1)])
+    goal = np.radians([row[f"move.goal_deg.{j}"] for j in range(1, n + 1)])
+    tf = float(row["move.tf"])
+    kind, ff = row["controller.kind"], row["controller.feedforward"]
+    model = (arm if model is None else model).replace(torque_limit=np.inf)   # no saturation
+    path = joint_plan(row["move.plan"], start, goal, tf)
+    if ff == "exact" or kind == "pd-feedforward":
+        reference, sim_ff = ArmMotorReference(model, path, ff), "none"
+    else:
+        reference, sim_ff = path, ff
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        if kind == "fixed-time":
+            ctrl = FixedTimeNTSMC(xi=ARM_XI)
+        elif kind == "finite-time":
+            ctrl = FiniteTimeNTSMC()
+        elif kind == "pd-gravity":
+            ctrl = PDGravity.for_arm(model, goal)
+        else:
+            ctrl = MotorPDFeedforward.for_arm(model, reference)
+    ctrl = ctrl.with_sample_time(float(row["controller.sample_time"]))
+    kw = dict(t_span=(0.0, float(row["simulation.duration"])), model=model,
+              initial_condition=row["simulation.initial_condition"], feedforward=sim_ff,
+              dt=1e-4 if kind == "finite-time" else 1e-3, rtol=1e-9, atol=1e-9,
+              reduce=Reduce(tol=float(row["simulation.tol"]), t_f=tf), on_failure="flag")
+    return ctrl, reference, kw
+
+
 def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-    """Runs on one arm (same robot, stiffness, payload, damping): one track_arm call each."""
-    from flexjoint.analysis.arm_tracking import track_arm
-    from flexjoint.errors import SimulationDivergedError
+    """Runs on one arm (same robot, stiffness, payload, damping, model): one reduced
+    ``simulate`` call each (a run has its own plan)."""
     from flexjoint.models.arm import ElasticJointArm, perturbed_arm
+    from flexjoint.simulation import simulate
 
     r0 = rows[0]
     nominal = ElasticJointArm.from_robot(r0["arm.robot"])
@@ -119,39 +175,16 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
         arm = arm.replace(D=np.full(n, float(r0["arm.damping"])))
         nominal = nominal.replace(D=arm.D)
     model = nominal if r0["model.nominal"] else None
-    B = len(rows)
-    out = {k: np.full(B, np.nan) for k in ARM_METRIC_COLUMNS[:-1]}
-    failed = np.zeros(B, dtype=bool)
-    for i, r in enumerate(rows):
-        start = np.radians([r[f"move.start_deg.{j}"] for j in range(1, n + 1)])
-        goal = np.radians([r[f"move.goal_deg.{j}"] for j in range(1, n + 1)])
-        try:
-            res, m = track_arm(arm, goal, start=start, tf=float(r["move.tf"]),
-                               plan=r["move.plan"], feedforward=r["controller.feedforward"],
-                               controller=r["controller.kind"],
-                               duration=float(r["simulation.duration"]),
-                               x0=r["simulation.initial_condition"],
-                               tol=float(r["simulation.tol"]), model=model)
-        except SimulationDivergedError:
-            failed[i] = True
-            continue
-        out["fallback"][i] = float(m["fallback"] is not None)
-        if not m["success"] or not math.isfinite(m["residual_vibration_rad"]):
-            failed[i] = True
-            continue
-        conv = m["convergence_time_s"]
-        out["residual_vibration_rad"][i] = m["residual_vibration_rad"]
-        out["convergence_time_s"][i] = (np.nan if any(c is None for c in conv)
-                                        else max(conv))
-        out["peak_motor_torque_Nm"][i] = max(m["peak_motor_torque_Nm"])
-        out["saturated"][i] = float(m["saturated"])
-    out["diverged"] = failed
-    return out
+    parts = []
+    for r in rows:
+        ctrl, reference, kw = _arm_run(arm, model, r)
+        parts.append(reduced_rows(simulate(arm, ctrl, reference, **kw), 1, METRICS))
+    return {k: np.concatenate([p[k] for p in parts]) for k in ARM_METRIC_COLUMNS}
 
 
 #: the ``arm-track`` sweep command (:func:`flexjoint.studies.sweep.sweep_command` loads it)
 ARM_TRACK = SweepCommand(
     name="arm-track", options=ARM_SWEEP_OPTIONS, aliases=_ARM_ALIASES,
     metrics=ARM_METRIC_COLUMNS, group_key=_group_key, run_group=_run_group, check=_check,
-    best_metric="residual_vibration_rad",
-    figure_metrics=("residual_vibration_rad", "peak_motor_torque_Nm"))
+    best_metric="residual_rad",
+    figure_metrics=("residual_rad", "peak_torque_Nm"))

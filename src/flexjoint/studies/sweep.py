@@ -10,13 +10,15 @@ grid point. Run ``i`` is grid point ``i // samples``, replicate ``i % samples``.
 
 Runs are computed chunk by chunk by :func:`flexjoint.studies.runner.run_chunked` (so a
 sweep is seeded, resumable and runs on any executor, like the Monte Carlo); inside a chunk
-the runs that share controller kind, step, duration, method, initial condition and
-gravity compensation go to one :func:`flexjoint.simulate_batch` call (for ``auto``: the
-adaptive compiled Dormand-Prince of ``simulate``'s default for the fixed-time law, compiled
-RK4 for the finite-time law; the same numbers as ``flexjoint track``), and each run is
-reduced to the metrics of ``track`` (:func:`flexjoint.analysis.metrics.tracking_metrics`).
-Methods without a batch kernel (``rk4``, ``rk4-zoh``, ``scipy``) run
-:func:`flexjoint.simulate` per run.
+the runs that share the plant, controller kind and sample time, step, duration, solver,
+initial condition, feed-forward and tolerance go to one ``flexjoint.simulate(plant,
+controllers, references, ..., reduce=Reduce(tol=...), on_failure="flag")`` call: the numbers
+of ``flexjoint track`` (the controller's model is the plant; the controller is sampled every
+``controller.sample_time``, default 5e-4 s, zero-order hold; 0 = the continuous loop), reduced
+to the per-run metrics of :mod:`flexjoint.simulation.reduce` (``result.metrics``, the one
+definition). The integrator choice and its fallback are the driver's: a row records the
+driver's ``fallback`` (empty when none), its ``status``, whether it ``diverged`` and the
+driver's ``message`` for a failed run (whose metrics are nan, never a number).
 
 Random values are drawn from the chunk's generator (seed, chunk) through
 :func:`flexjoint.studies.sampling.draw`, one block for the rows of the chunk.
@@ -39,11 +41,20 @@ from flexjoint.errors import (
     check_int,
     reject_unknown,
 )
+from flexjoint.simulation.reduce import METRICS
 from flexjoint.studies.sampling import Distribution, LogUniform, Normal, Uniform, parse_distribution
-from flexjoint.studies.sweep_spec import SweepCommand, _Opt, require_duration_after
+from flexjoint.studies.sweep_spec import (
+    ROW_STATUS,
+    SweepCommand,
+    _Opt,
+    empty_column,
+    reduced_rows,
+    require_duration_after,
+)
 
 __all__ = [
     "SWEEP_OPTIONS",
+    "SWEEP_SOLVERS",
     "METRIC_COLUMNS",
     "COMMANDS",
     "SweepCommand",
@@ -59,11 +70,18 @@ __all__ = [
 ]
 
 
-def _track_default(key: str):
-    """``flexjoint track``'s default of ``[simulation] key`` (the one option schema)."""
+def _track_default(key: str, section: str = "simulation"):
+    """``flexjoint track``'s default of ``[section] key`` (the one option schema)."""
     from flexjoint.config import default_value
 
-    return default_value("track", "simulation", key)
+    return default_value("track", section, key)
+
+
+#: solvers a track sweep can name (``simulation.method``; flexjoint.simulate's names)
+SWEEP_SOLVERS = ("auto", "rk4", "rk4-zoh", "scipy", "rk4-compiled", "dopri-compiled",
+                 "dop853-compiled")
+#: the solvers of the continuous loop (they need ``controller.sample_time = 0``)
+CONTINUOUS_SOLVERS = ("rk4", "scipy", "rk4-compiled", "dopri-compiled", "dop853-compiled")
 
 
 #: every option of ``track`` a sweep can set (defaults: ``flexjoint track``'s)
@@ -90,15 +108,15 @@ SWEEP_OPTIONS: dict[str, _Opt] = {
     "controller.kappa1": _Opt(3.0, "nonneg"),
     "controller.kappa2": _Opt(1.0, "nonneg"),
     "controller.omega_sgn": _Opt(30.0, "pos"),
+    "controller.sample_time": _Opt(_track_default("sample_time", "controller"), "nonneg",
+                                   unit="s"),
     "simulation.dt": _Opt(_track_default("dt"), "pos", unit="s"),
     "simulation.duration": _Opt(_track_default("duration"), "pos", unit="s"),
     "simulation.tol": _Opt(1e-3, "pos", unit="rad"),
-    # the sweep's integrator names its controller model (its batch kernels): the "*-zoh*"
-    # ones sample the controller every dt (the default, the report's 2 kHz), the others
-    # integrate the continuous loop (sample_time = 0)
-    "simulation.method": _Opt("rk4-zoh-compiled", "choice",
-                              ("auto", "rk4", "rk4-zoh", "scipy", "rk4-compiled",
-                               "rk4-zoh-compiled", "dopri-compiled")),
+    # the solver of flexjoint.simulate ("auto": the driver's policy, for a sampled controller
+    # the compiled RK4 with zero-order hold); the continuous-loop solvers need
+    # controller.sample_time = 0, "rk4-zoh" (the numpy reference of the sampled loop) > 0
+    "simulation.method": _Opt("auto", "choice", SWEEP_SOLVERS),
     "simulation.initial_condition": _Opt("rest_at_zero", "choice",
                                          ("rest_at_zero", "on_reference")),
     "simulation.gravity_compensation": _Opt(False, "bool"),
@@ -106,13 +124,10 @@ SWEEP_OPTIONS: dict[str, _Opt] = {
 _ALIASES = {"controller.T_s": "controller.Ts", "controller.T_e": "controller.Te",
             "simulation.x0": "simulation.initial_condition",
             "controller.omega": "controller.omega_sgn"}
-_BATCH_METHODS = {"auto": "auto", "rk4-compiled": "rk4-compiled",
-                  "rk4-zoh-compiled": "rk4-zoh-compiled", "dopri-compiled": "dopri-compiled"}
 
-#: per-run result columns (``track``'s metrics, SI units)
-METRIC_COLUMNS = ("convergence_time_s", "reaching_time_s", "peak_control_input",
-                  "peak_motor_torque_Nm", "residual_vibration_mean_rad",
-                  "residual_vibration_amplitude_rad", "chattering_index", "iae", "diverged")
+#: per-run result columns: the metrics of ``reduce=`` (:data:`flexjoint.simulation.reduce.
+#: METRICS`, SI units), then the run's status columns (:data:`ROW_STATUS`)
+METRIC_COLUMNS = (*METRICS, *ROW_STATUS)
 
 
 #: commands a sweep can run (``arm-track``, :data:`flexjoint.studies.arm_sweep.ARM_TRACK`, is
@@ -330,6 +345,29 @@ class SweepDesign:
         ef = self._range("trajectory.etaf_deg")
         if e0[0] == e0[1] == ef[0] == ef[1]:
             raise InvalidParameterError("trajectory.eta0_deg and etaf_deg must differ")
+        ts_lo, ts_hi = self._range("controller.sample_time")
+        if not ts_hi <= d_lo:
+            raise InvalidParameterError(
+                f"controller.sample_time must be <= simulation.duration, got sample times up "
+                f"to {ts_hi!r} s and duration from {d_lo!r} s")
+        solvers = self.choices("simulation.method")
+        continuous = sorted(solvers & set(CONTINUOUS_SOLVERS))
+        if continuous and ts_hi > 0:
+            raise InvalidParameterError(
+                f"simulation.method {continuous[0]} integrates the continuous loop but the "
+                f"controller is sampled (controller.sample_time up to {ts_hi!r} s); use "
+                "--set controller.sample_time=0, or simulation.method=auto")
+        if "rk4-zoh" in solvers and ts_lo == 0:
+            raise InvalidParameterError(
+                "simulation.method rk4-zoh samples the controller, but controller.sample_time "
+                "reaches 0 (continuous); give it a sample time > 0 or use simulation.method=auto")
+
+    def choices(self, key: str) -> set:
+        """The values option ``key`` takes in the design (a grid axis, else its base)."""
+        for k, v in self.grid:
+            if k == key:
+                return set(v)
+        return {self.base[key]}
 
     def to_dict(self) -> dict[str, Any]:
         out = {"base": dict(self.base), "grid": [[k, list(v)] for k, v in self.grid],
@@ -391,125 +429,46 @@ def _build_run(row: Mapping[str, Any]):
 
     params = JointParams(K=row["plant.K"], J_m=row["plant.J_m"], J_l=row["plant.J_l"],
                          Mgl=row["plant.Mgl"])
+    ts = float(row["controller.sample_time"])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)   # the paper's xi = 0.55
         if row["controller.kind"] == "fixed-time":
             ctrl = FixedTimeNTSMC(alpha=row["controller.alpha"], xi=row["controller.xi"],
                                   T_e=row["controller.Te"], T_s=row["controller.Ts"],
-                                  alpha_s=row["controller.alpha_s"], fe1=row["controller.fe1"])
+                                  alpha_s=row["controller.alpha_s"], fe1=row["controller.fe1"],
+                                  sample_time=ts)
         else:
             ctrl = FiniteTimeNTSMC(q1=row["controller.q1"], q2=row["controller.q2"],
                                    alpha1=row["controller.alpha1"],
                                    alpha2=row["controller.alpha2"],
                                    kappa1=row["controller.kappa1"],
                                    kappa2=row["controller.kappa2"],
-                                   omega=row["controller.omega_sgn"])
+                                   omega=row["controller.omega_sgn"], sample_time=ts)
     ref = HOTP(row["trajectory.eps6"], row["trajectory.tf"],
                math.radians(row["trajectory.eta0_deg"]), math.radians(row["trajectory.etaf_deg"]))
-    method = str(row.get("simulation.method", "rk4-zoh-compiled"))
-    ctrl = ctrl.with_sample_time(float(row["simulation.dt"]) if "zoh" in method else 0.0)
     return params, ctrl, ref
 
 
-def _metrics(t, e1, s, u, tau, E, t_f: np.ndarray, tol: np.ndarray) -> dict[str, np.ndarray]:
-    """``track``'s metrics for time-first arrays ``(N, B)`` (per-run ``t_f``, ``tol``)."""
-    from flexjoint.analysis import metrics as M
-
-    B = e1.shape[1]
-    out = {k: np.empty(B) for k in METRIC_COLUMNS[:-1]}
-    for j in range(B):          # per run (t_f/tol differ); each call is vectorised in time
-        mean, amp = M.residual_vibration(t, E[:, j], float(t_f[j]))
-        out["residual_vibration_mean_rad"][j] = mean
-        out["residual_vibration_amplitude_rad"][j] = amp
-        for name, y in (("convergence_time_s", e1), ("reaching_time_s", s)):
-            v = M.first_time_below(t, y[:, j], float(tol[j]))
-            out[name][j] = np.nan if v is None else v
-    out["peak_control_input"] = np.max(np.abs(u), axis=0)
-    out["peak_motor_torque_Nm"] = np.max(np.abs(tau), axis=0)
-    out["chattering_index"] = np.sum(np.abs(np.diff(u, axis=0)), axis=0)
-    a = np.abs(e1)
-    dt = np.diff(t)[:, None]
-    out["iae"] = np.sum(0.5 * (a[1:] + a[:-1]) * dt, axis=0)
-    return out
-
-
 def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-    """Simulate runs that share kind, dt, duration, method, x0, gravity compensation."""
-    from flexjoint.models.plant import FlexibleJoint
+    """One ``simulate(..., reduce=...)`` call for runs that share the plant and the group
+    key (:func:`_track_group_key`); ``{column: array}`` of :data:`METRIC_COLUMNS`."""
     from flexjoint.simulation import simulate
-    from flexjoint.simulation.batch import simulate_batch
-    from flexjoint.simulation.problem import static_link_angle
+    from flexjoint.simulation.reduce import Reduce
 
     r0 = rows[0]
-    dt, duration = r0["simulation.dt"], r0["simulation.duration"]
-    method = r0["simulation.method"]
-    gc = bool(r0["simulation.gravity_compensation"])
-    save_every = 1          # track keeps every step (its metrics are those of the full grid)
     built = [_build_run(r) for r in rows]
-    B = len(rows)
-    t_f = np.array([r["trajectory.tf"] for r in rows])
-    tol = np.array([r["simulation.tol"] for r in rows])
-    if method in _BATCH_METHODS:
-        plants = [b[0] for b in built]
-        ctrls = [b[1] for b in built]
-        refs = [b[2] for b in built]
-        x0 = np.zeros((B, 4))
-        if r0["simulation.initial_condition"] == "on_reference":
-            for j, (p, _c, ref) in enumerate(built):
-                th = ref.evaluate(np.float64(0.0), order=2)
-                # eq. 18 in its one place (the plant), as simulate(feedforward="static")
-                th0 = float(FlexibleJoint(p).static_motor_angle(th[0])) if gc else th[0]
-                x0[j, 2] = th0
-                x0[j, 0] = static_link_angle(th0, p)
-        solver = _BATCH_METHODS[method]
-        if solver == "auto":        # simulate()'s choice: adaptive for the fixed-time law
-            solver = "dop853-compiled" if r0["controller.kind"] == "fixed-time" else \
-                "rk4-compiled"
-        kw = dict(x0=x0, t_span=(0.0, duration), dt=dt, save_every=save_every,
-                  feedforward="static" if gc else "none", on_failure="flag")
-        if method == "auto" and solver == "dop853-compiled":
-            from flexjoint.simulation.driver import _AUTO_DOP853, _AUTO_MAX_STEPS
-
-            kw.update(_AUTO_DOP853, max_steps=_AUTO_MAX_STEPS)   # simulate(solver="auto")'s
-        res = simulate_batch(plants, ctrls, refs, method=solver, **kw)
-        arrays = [a.copy() for a in (res.e1, res.s, res.u, res.tau, res.E)]
-        failed = res.status != 0
-        if method == "auto" and solver == "dop853-compiled" and failed.any():
-            # as simulate(solver="auto"): a collapsed adaptive step falls back to fixed steps
-            idx = np.flatnonzero(failed)
-            again = simulate_batch([plants[i] for i in idx], [ctrls[i] for i in idx],
-                                   [refs[i] for i in idx], method="rk4-compiled",
-                                   **{**kw, "x0": x0[idx], "rtol": 1e-10, "atol": 1e-12,
-                                      "error_norm": "hairer"})
-            for a, b in zip(arrays, (again.e1, again.s, again.u, again.tau, again.E),
-                            strict=True):
-                a[:, idx] = b
-            failed[idx] = again.status != 0
-        arrays = [np.where(failed, 0.0, a) for a in arrays]
-        m = _metrics(res.t, *arrays, t_f, tol)
-    else:
-        cols: dict[str, list] = {k: [] for k in METRIC_COLUMNS}
-        failed = np.zeros(B, dtype=bool)
-        from flexjoint.analysis.metrics import tracking_metrics
-        from flexjoint.errors import SimulationDivergedError
-
-        for j, (p, c, ref) in enumerate(built):
-            try:
-                r = simulate(p, c, ref, t_span=(0.0, duration), dt=dt, method=method,
-                             initial_condition=r0["simulation.initial_condition"],
-                             feedforward="static" if gc else "none", save_every=save_every)
-                tm = tracking_metrics(r, float(t_f[j]), tol=float(tol[j]))
-            except SimulationDivergedError:
-                failed[j] = True
-                tm = {}
-            for k in METRIC_COLUMNS[:-1]:
-                v = tm.get(k)
-                cols[k].append(np.nan if v is None else float(v))
-        m = {k: np.asarray(v, dtype=float) for k, v in cols.items() if k != "diverged"}
-    for v in m.values():
-        v[failed] = np.nan
-    m["diverged"] = failed
-    return m
+    plant = built[0][0]                     # one plant per group: the controller's model
+    ctrls = [b[1] for b in built]
+    refs = [b[2] for b in built]
+    kw = dict(t_span=(0.0, float(r0["simulation.duration"])), dt=float(r0["simulation.dt"]),
+              solver=str(r0["simulation.method"]),
+              initial_condition=str(r0["simulation.initial_condition"]),
+              feedforward="static" if r0["simulation.gravity_compensation"] else "none",
+              reduce=Reduce(tol=float(r0["simulation.tol"])), on_failure="flag")
+    single = len(ctrls) == 1
+    res = simulate(plant, ctrls[0] if single else ctrls, refs[0] if single else refs, **kw)
+    return reduced_rows(res, len(ctrls), METRICS,
+                        alone=lambda i: simulate(plant, ctrls[i], refs[i], **kw))
 
 
 def _encode(key: str, values: list, command: str = "track") -> np.ndarray:
@@ -552,8 +511,7 @@ class SweepTask:
         out: dict[str, np.ndarray] = {"run": np.arange(chunk.start, chunk.stop)}
         for k in d.swept:
             out[column_name(k)] = _encode(k, values[k], d.command)
-        res = {k: (np.zeros(n, dtype=bool) if k == "diverged" else np.full(n, np.nan))
-               for k in cmd.metrics}
+        res = {k: empty_column(k, n) for k in cmd.metrics}
         for idx in groups.values():
             m = cmd.run_group([rows[i] for i in idx])
             for k, v in m.items():
@@ -562,26 +520,16 @@ class SweepTask:
         return out
 
 
-def sweep_integrator(method: str, kind: str) -> dict[str, Any]:
-    """How the runs of ``simulation.method`` ``method`` and ``controller.kind`` ``kind`` are
-    integrated (recorded in the summary as ``integrators``): ``"auto"`` is
-    ``simulate(solver="auto")``'s choice, DOP853 with the ``rms5`` norm at its tolerances for
-    the fixed-time law (fixed-step RK4 at dt if the step collapses), RK4 at dt for the
-    finite-time law. ``controller_model`` names the controller model of the runs (as
-    :func:`_build_run` builds it): sampled every ``simulation.dt`` (zero-order hold) for the
-    ``*-zoh*`` methods, the continuous loop (``sample_time_s`` 0) otherwise."""
-    if "zoh" in method:
-        model = {"controller_model": "sampled every simulation.dt (zero-order hold)"}
-    else:
-        model = {"controller_model": "continuous", "sample_time_s": 0.0}
-    if method != "auto":
-        return {"solver": method, **model}
-    if kind == "fixed-time":
-        from flexjoint.simulation.driver import _AUTO_DOP853, _AUTO_MAX_STEPS
-
-        return {"solver": "dop853-compiled", **_AUTO_DOP853, "max_steps": _AUTO_MAX_STEPS,
-                "fallback": "rk4-compiled at dt if the step collapses", **model}
-    return {"solver": "rk4-compiled", **model}
+def sweep_integrator(method: str, sample_time: float) -> dict[str, Any]:
+    """How the runs of ``simulation.method`` ``method`` with ``controller.sample_time``
+    ``sample_time`` are integrated (recorded in the summary as ``integrators``): by
+    :func:`flexjoint.simulate` with ``solver=method`` (``"auto"``: the driver's policy and
+    its fallback, which every row records in its ``fallback`` column), the controller
+    sampled every ``sample_time`` (zero-order hold) or continuous (``0``)."""
+    model = ("continuous" if sample_time == 0 else
+             f"sampled every {sample_time:g} s (zero-order hold)")
+    return {"solver": method, "sample_time_s": float(sample_time), "controller_model": model,
+            "chosen_by": "flexjoint.simulate"}
 
 
 def _axis_values(design: SweepDesign, key: str) -> list:
@@ -597,12 +545,19 @@ def sweep_summary(design: SweepDesign, table: Mapping[str, np.ndarray]) -> dict[
     the design)."""
     cmd = sweep_command(design.command)
     out: dict[str, Any] = {"n_runs": design.n_runs,
-                           "diverged": int(np.sum(table["diverged"])), "metrics": {}}
+                           "diverged": int(np.sum(table["diverged"])),
+                           "failed": int(np.sum(np.asarray(table["status"]) != 0)),
+                           "fallback": int(np.sum(np.asarray(table["fallback"]) != "")),
+                           "metrics": {}}
     if design.command == "track":
-        out["integrators"] = {f"{m}/{k}": sweep_integrator(m, k)
+        # per solver and sample time of the design (a random sample time: its support's ends)
+        times = (list(design.value_range("controller.sample_time"))
+                 if "controller.sample_time" in dict(design.random)
+                 else _axis_values(design, "controller.sample_time"))
+        out["integrators"] = {f"{m}/{ts:g} s": sweep_integrator(m, ts)
                               for m in _axis_values(design, "simulation.method")
-                              for k in _axis_values(design, "controller.kind")}
-    for k in cmd.metrics[:-1]:
+                              for ts in times}
+    for k in cmd.numeric:
         v = np.asarray(table[k], dtype=float)
         ok = v[np.isfinite(v)]
         row: dict[str, Any] = {"n_valid": int(ok.size)}
@@ -644,13 +599,17 @@ def grid_points(design: SweepDesign) -> list[tuple]:
 
 
 def _track_group_key(r: Mapping[str, Any]) -> tuple:
-    return (r["controller.kind"], r["simulation.dt"], r["simulation.duration"],
-            r["simulation.method"], r["simulation.initial_condition"],
-            r["simulation.gravity_compensation"])
+    """Runs that share one ``simulate`` call: the plant (the controllers' model is the plant,
+    as in ``track``), the law, its sample time and everything of the call but the gains and
+    the plan."""
+    return (r["plant.K"], r["plant.J_m"], r["plant.J_l"], r["plant.Mgl"],
+            r["controller.kind"], r["controller.sample_time"], r["simulation.dt"],
+            r["simulation.duration"], r["simulation.method"], r["simulation.initial_condition"],
+            r["simulation.gravity_compensation"], r["simulation.tol"])
 
 
 COMMANDS["track"] = SweepCommand(
     name="track", options=SWEEP_OPTIONS, aliases=_ALIASES, metrics=METRIC_COLUMNS,
     group_key=_track_group_key, run_group=lambda rows: _run_group(rows),
-    check=SweepDesign._check_pairs, best_metric="residual_vibration_amplitude_rad",
-    figure_metrics=("residual_vibration_amplitude_rad", "convergence_time_s"))
+    check=SweepDesign._check_pairs, best_metric="residual_rad",
+    figure_metrics=("residual_rad", "convergence_time_s"))

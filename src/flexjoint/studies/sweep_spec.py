@@ -7,13 +7,69 @@ run time except ``sweep`` -> ``arm_sweep`` (the registry loads ``arm-track`` on 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from flexjoint.errors import InvalidParameterError
 
-__all__ = ["SweepCommand", "require_duration_after"]
+__all__ = ["SweepCommand", "require_duration_after", "ROW_STATUS", "TEXT_WIDTH", "empty_column",
+           "row_status", "reduced_rows"]
+
+#: the status columns of every sweep row, after its metrics: ``diverged`` (the run ran away:
+#: status DIVERGED), ``status`` (:class:`flexjoint.simulation.Status` code, 0 = success),
+#: ``fallback`` (the driver's integrator fallback of ``solver="auto"`` for this run, empty when
+#: none) and ``message`` (the driver's message of a failed run: joint, time and bound of a
+#: runaway; empty for a success)
+ROW_STATUS = ("diverged", "status", "fallback", "message")
+#: characters kept of a row's text columns (fixed width: every chunk has the same dtype)
+TEXT_WIDTH = 200
+_TEXT = f"<U{TEXT_WIDTH}"
+
+
+def empty_column(name: str, n: int) -> np.ndarray:
+    """The column ``name`` of ``n`` rows before they are computed (nan metrics, no status)."""
+    if name == "diverged":
+        return np.zeros(n, dtype=bool)
+    if name == "status":
+        return np.zeros(n, dtype=np.int64)
+    if name in ("fallback", "message"):
+        return np.full(n, "", dtype=_TEXT)
+    return np.full(n, np.nan)
+
+
+def _text(values: Sequence[str | None]) -> np.ndarray:
+    out = [("" if v is None else str(v)) for v in values]
+    return np.array([v if len(v) <= TEXT_WIDTH else v[:TEXT_WIDTH - 1] + "…" for v in out],
+                    dtype=_TEXT)
+
+
+def row_status(status, fallback: Sequence[str | None], message: Sequence[str | None]
+               ) -> dict[str, np.ndarray]:
+    """The :data:`ROW_STATUS` columns of rows with ``status`` codes, fallbacks and messages."""
+    from flexjoint.simulation.result import Status
+
+    status = np.asarray(status, dtype=np.int64).reshape(-1)
+    return {"diverged": status == int(Status.DIVERGED), "status": status,
+            "fallback": _text(fallback), "message": _text(message)}
+
+
+def reduced_rows(result, n: int, metrics: Sequence[str],
+                 alone: Callable[[int], Any] | None = None) -> dict[str, np.ndarray]:
+    """The rows of a reduced ``simulate(..., reduce=...)`` result of ``n`` runs (a batch, or
+    one run): its ``result.metrics`` (nan for a failed run), status, fallback and the message
+    of a failed run. The driver's message of a batch names its first failure only:
+    ``alone(i)`` (the run ``i`` simulated alone, the same numbers) gives each its own."""
+    out = {k: np.asarray(result.metrics[k], dtype=float).reshape(n) for k in metrics}
+    status = np.asarray(result.status, dtype=np.int64).reshape(n)
+    fell = np.broadcast_to(np.asarray(result.fallback_runs, dtype=bool), status.shape)
+    messages = [""] * n
+    for i in np.flatnonzero(status != 0):
+        messages[i] = result.message if n == 1 or alone is None else alone(int(i)).message
+    out.update(row_status(status, [result.fallback if f else "" for f in fell], messages))
+    return out
 
 
 @dataclass(frozen=True)
@@ -29,8 +85,9 @@ class SweepCommand:
     """What a sweep runs: the command's options, result columns and how to run a group.
 
     ``group_key(row)`` says which runs of a chunk may share one call of ``run_group(rows)``
-    (a batch); ``run_group`` returns ``{metric: array}`` for :attr:`metrics` (``diverged``
-    last); ``check(design)`` rejects designs that would make some run invalid.
+    (a batch); ``run_group`` returns ``{column: array}`` for :attr:`metrics` (the numeric
+    metrics, then the :data:`ROW_STATUS` columns); ``check(design)`` rejects designs that
+    would make some run invalid.
     """
 
     name: str
@@ -42,6 +99,11 @@ class SweepCommand:
     check: Any
     best_metric: str
     figure_metrics: tuple[str, ...]
+
+    @property
+    def numeric(self) -> tuple[str, ...]:
+        """The metric columns (floats; nan for a failed run), without :data:`ROW_STATUS`."""
+        return tuple(k for k in self.metrics if k not in ROW_STATUS)
 
 
 def require_duration_after(design, tf_key: str) -> None:

@@ -1,0 +1,265 @@
+"""Sweeps of ``track`` through the one door (issue 22 items 1, 2, 4).
+
+A row is one ``flexjoint.simulate(..., reduce=...)`` run: its metrics must equal those of the
+same run simulated alone with full histories (``reduce_result``, and the residual and peak
+torque recomputed here from the histories), a run that ran away is a ``diverged`` row with
+the driver's message and nan metrics (never a number), and ``flexjoint sweep --config FILE``
+runs end to end.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import flexjoint as fj
+import flexjoint.cli as cli
+from flexjoint.simulation.reduce import METRICS, Reduce, reduce_result
+from flexjoint.simulation.result import Status
+from flexjoint.studies.runner import run_chunked
+from flexjoint.studies.sweep import (
+    METRIC_COLUMNS,
+    SWEEP_OPTIONS,
+    SweepTask,
+    design_from_strings,
+    sweep_summary,
+)
+
+P = fj.JointParams.paper()
+REL = 1e-12          # the same run on the same integrator: equal to rounding
+
+
+def _table(grid, settings=(), chunk_size=10):
+    d = design_from_strings(grid, [], settings)
+    return d, run_chunked(SweepTask(d), d.n_runs, chunk_size=chunk_size, seed=0).data
+
+
+def _alone(kind, gains, *, K=100.0, sample_time=5e-4, solver="auto", dt=5e-4,
+           initial_condition="on_reference"):
+    """The run of a row simulated alone, full histories (as ``flexjoint track`` builds it)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)
+        ctrl = (fj.FixedTimeNTSMC(sample_time=sample_time, **gains) if kind == "fixed-time"
+                else fj.FiniteTimeNTSMC(sample_time=sample_time, **gains))
+    ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5.0), math.radians(45.0))
+    return fj.simulate(P.replace(K=K), ctrl, ref, (0.0, 6.0), dt=dt, solver=solver,
+                       initial_condition=initial_condition, on_failure="flag")
+
+
+def test_sweep_defaults_are_track_defaults():
+    from flexjoint.config import default_value
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+
+    for name in ("K", "J_m", "J_l", "Mgl"):
+        assert SWEEP_OPTIONS[f"plant.{name}"].default == getattr(P, name)
+    ft, fin = FixedTimeNTSMC.__dataclass_fields__, FiniteTimeNTSMC.__dataclass_fields__
+    assert SWEEP_OPTIONS["controller.Ts"].default == ft["T_s"].default
+    assert SWEEP_OPTIONS["controller.Te"].default == ft["T_e"].default
+    assert SWEEP_OPTIONS["controller.omega_sgn"].default == fin["omega"].default
+    # the controller model: the controller's own sample time, track's default (2 kHz)
+    assert SWEEP_OPTIONS["controller.sample_time"].default == default_value(
+        "track", "controller", "sample_time") == 5e-4
+    assert SWEEP_OPTIONS["simulation.method"].default == "auto"
+    assert "rk4-zoh-compiled" not in SWEEP_OPTIONS["simulation.method"].choices
+    for key in ("dt", "duration"):
+        assert SWEEP_OPTIONS[f"simulation.{key}"].default == default_value(
+            "track", "simulation", key)
+    assert METRIC_COLUMNS == (*METRICS, "diverged", "status", "fallback", "message")
+
+
+@pytest.mark.parametrize(("kind", "key", "values", "gain"), [
+    ("fixed-time", "controller.Ts", (1.5, 2.0), "T_s"),
+    ("finite-time", "controller.q1", (60.0, 70.0), "q1"),
+])
+def test_sweep_rows_equal_the_reduced_run_alone(kind, key, values, gain):
+    """Each row's metrics == reduce_result of the same run simulated alone with full
+    histories (rel 1e-12), and its residual and peak torque == those recomputed here from
+    the histories (E = q - theta on the sample instants t >= t_f; max |tau|)."""
+    d, table = _table([f"{key}={values[0]:g},{values[1]:g}"],
+                      [f"controller.kind={kind}", "plant.K=100",
+                       "simulation.initial_condition=on_reference"])
+    assert not table["diverged"].any() and (table["status"] == 0).all()
+    assert list(table["fallback"]) == ["", ""] and list(table["message"]) == ["", ""]
+    for j, v in enumerate(values):
+        res = _alone(kind, {gain: v})
+        assert res.metadata["integrator"] == "rk4-zoh-compiled"      # the sampled loop
+        want = reduce_result(res, Reduce(tol=1e-3))
+        for k in METRICS:
+            if np.isnan(want[k]):
+                assert np.isnan(table[k][j]), k
+            else:
+                assert table[k][j] == pytest.approx(float(want[k]), rel=REL, abs=1e-15), k
+        # independent of reduce.py: the definitions of METRICS.md on the histories
+        E = res.x[:, 0] - res.x[:, 2]
+        after = E[res.t >= 2.928]
+        assert table["residual_rad"][j] == pytest.approx(
+            0.5 * (after.max() - after.min()), rel=REL)
+        assert table["peak_torque_Nm"][j] == pytest.approx(np.abs(res.tau).max(), rel=REL)
+        assert table["max_error_rad"][j] == pytest.approx(np.abs(res.e1).max(), rel=REL)
+    summary = sweep_summary(d, table)
+    assert summary["diverged"] == summary["failed"] == summary["fallback"] == 0
+    assert summary["integrators"]["auto/0.0005 s"]["controller_model"].startswith("sampled")
+
+
+def test_continuous_auto_sweep_equals_simulate_auto_alone():
+    """controller.sample_time=0 with simulation.method=auto: the driver's continuous policy
+    (dop853-compiled) on each run; rows == reduce_result of simulate(solver="auto") alone."""
+    _d, table = _table(["plant.K=100,140"], ["controller.sample_time=0",
+                                              "simulation.dt=1e-3",
+                                              "simulation.initial_condition=rest_at_zero"])
+    for j, K in enumerate((100.0, 140.0)):
+        res = _alone("fixed-time", {}, K=K, sample_time=0.0, dt=1e-3,
+                     initial_condition="rest_at_zero")
+        assert res.metadata["integrator"] == "dop853-compiled"
+        want = reduce_result(res, Reduce(tol=1e-3))
+        for k in METRICS:
+            np.testing.assert_allclose(table[k][j], want[k], rtol=REL, atol=1e-15)
+        assert table["fallback"][j] == ("" if res.fallback is None else res.fallback)
+
+
+def test_runaway_is_a_diverged_row_with_the_drivers_message():
+    """A 20 Hz controller (sample_time 0.05 s) runs away on the paper's plant: its row is
+    diverged with the driver's message and nan metrics; the 2 kHz row beside it is not.
+    (Before the one door the row was diverged=True with nan metrics and no message.)"""
+    d, table = _table(["controller.sample_time=0.0005,0.05"])
+    assert list(table["diverged"]) == [False, True]
+    assert table["status"][1] == int(Status.DIVERGED) and table["status"][0] == 0
+    assert "diverged" in table["message"][1] and "t=" in table["message"][1]
+    assert not table["message"][1].startswith("run ")      # the run's own, not a batch's
+    assert table["message"][0] == ""
+    for k in METRICS:
+        assert np.isnan(table[k][1]), k
+        assert np.isfinite(table[k][0]) or k == "convergence_time_s", k
+    alone = _alone("fixed-time", {}, K=P.K, sample_time=0.05,
+                   initial_condition="rest_at_zero")
+    assert int(alone.status) == int(Status.DIVERGED)
+    assert table["message"][1] == alone.message
+    summary = sweep_summary(d, table)
+    assert summary["diverged"] == 1 and summary["metrics"]["residual_rad"]["n_valid"] == 1
+
+
+def test_a_batch_of_runaways_gives_each_row_its_own_message():
+    """Two diverging rows in one simulate call: each message is that run's (its time)."""
+    _d, table = _table(["controller.Ts=1.5,2"], ["controller.sample_time=0.05"])
+    assert table["diverged"].all()
+    for j, ts in enumerate((1.5, 2.0)):
+        alone = _alone("fixed-time", {"T_s": ts}, K=P.K, sample_time=0.05,
+                       initial_condition="rest_at_zero")
+        assert table["message"][j] == alone.message
+
+
+def test_sweep_config_file_end_to_end(tmp_path, capsys):
+    """``flexjoint sweep --config FILE`` of a track config: base values from the file, rows
+    to Parquet with the status columns (issue 22: this path had no test)."""
+    pd = pytest.importorskip("pandas")
+    cfg = tmp_path / "track.toml"
+    cfg.write_text('command = "track"\n[plant]\nK = 100.0\n[controller]\n'
+                   'sample_time = 0.001\n[simulation]\nduration = 4.0\nx0 = "on_reference"\n')
+    out = tmp_path / "sw"
+    argv = ["sweep", "--config", str(cfg), "--grid", "controller.Ts=1.5,2", "--out", str(out),
+            "--quiet"]
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    df = pd.read_parquet(out / "runs.parquet")
+    assert list(df["controller.Ts"]) == [1.5, 2.0]
+    assert list(df.columns) == ["run", "controller.Ts", *METRIC_COLUMNS]
+    assert (df["status"] == 0).all() and (df["message"] == "").all()
+    assert (df["fallback"] == "").all() and (df["residual_rad"] > 0).all()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["design"]["base"]["plant.K"] == 100.0
+    assert summary["design"]["base"]["controller.sample_time"] == 0.001
+    # the row is the file's run: K = 100, sampled at 1 kHz, 4 s, on the reference
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)
+        ctrl = fj.FixedTimeNTSMC(T_s=1.5, sample_time=1e-3)
+    ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5.0), math.radians(45.0))
+    res = fj.simulate(P.replace(K=100.0), ctrl, ref, (0.0, 4.0), dt=5e-4,
+                      initial_condition="on_reference")
+    assert df["residual_rad"][0] == pytest.approx(
+        float(reduce_result(res)["residual_rad"]), rel=REL)
+
+
+@pytest.mark.slow
+def test_sweep_writes_parquet_one_row_per_run_and_figures(tmp_path, capsys):
+    pd = pytest.importorskip("pandas")
+    out = tmp_path / "sw"
+    argv = ["sweep", "--grid", "controller.T_s=0.8:2:3", "--grid", "plant.K=100:140:2",
+            "--random", "plant.J_l=uniform:6:10", "--samples", "2", "--set",
+            "simulation.dt=2e-3", "--chunk-size", "5", "--seed", "3", "--out", str(out),
+            "--quiet"]
+    assert cli.main(argv) == 0
+    df = pd.read_parquet(out / "runs.parquet")
+    assert len(df) == 12 and list(df["run"]) == list(range(12))
+    assert set(df["controller.Ts"]) == {0.8, 1.4, 2.0} and set(df["plant.K"]) == {100.0, 140.0}
+    assert df["plant.J_l"].between(6, 10).all() and df["plant.J_l"].nunique() == 12
+    assert (df["residual_rad"] > 0).all() and (df["status"] == 0).all()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_runs"] == 12 and summary["design"]["samples"] == 2
+    for m in ("residual_rad", "convergence_time_s"):
+        assert (out / f"sweep_{m}.png").stat().st_size > 10_000
+    # same seed in another folder: the same table; another seed: other J_l draws
+    capsys.readouterr()
+    assert cli.main([*argv[:-3], "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    again = pd.read_parquet(tmp_path / "again" / "runs.parquet")
+    assert again.equals(df)
+    assert cli.main([*argv[:-5], "--seed", "4", "--out", str(tmp_path / "s4"), "--quiet"]) == 0
+    other = pd.read_parquet(tmp_path / "s4" / "runs.parquet")
+    assert not np.array_equal(other["plant.J_l"], df["plant.J_l"])
+    # rerun into the folder: refused (resume it instead), resume recomputes nothing
+    capsys.readouterr()
+    assert cli.main(argv) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert cli.main([*argv, "--resume"]) == 0
+    assert pd.read_parquet(out / "runs.parquet").equals(df)
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    ([], "nothing to sweep"),
+    (["--grid", "plant.Q=1:2:3"], "unknown"),
+    (["--grid", "plant.K=1:2"], "LO:HI:N"),
+    (["--grid", "plant.K=-1:2:3"], "plant.K must be > 0"),
+    (["--grid", "plant.K=1:2:x"], "must be an integer"),
+    (["--grid", "controller.kind=pid"], "must be one of"),
+    (["--random", "plant.J_l=uniform:-1:2"], "outside the valid range"),
+    (["--random", "controller.kind=uniform:0:1"], "only numeric options"),
+    (["--grid", "controller.Te=0.2:1.2:3"], "Ts > controller.Te"),
+    (["--grid", "simulation.duration=2:6:3"], "duration > trajectory.tf"),
+    (["--grid", "plant.K=1,2", "--samples", "3"], "needs a --random axis"),
+    (["--grid", "plant.K=1,2", "--grid", "plant.K=3,4"], "more than once"),
+    (["--grid", "plant.K=100,120", "--max-steps", "10"], "exceeds --max-steps"),
+    (["--grid", "plant.K"], "section.key=VALUES"),
+    # the controller model: a continuous-loop solver needs a continuous controller
+    (["--grid", "simulation.method=auto,dopri-compiled"], "controller.sample_time=0"),
+    (["--grid", "controller.sample_time=0,1e-3", "--set", "simulation.method=rk4-zoh"],
+     "rk4-zoh samples the controller"),
+    (["--grid", "controller.sample_time=1e-3,7"], "sample_time must be <= simulation.duration"),
+    (["--grid", "controller.sample_time=-1,1e-3"], "must be >= 0"),
+    (["--grid", "simulation.method=rk4-zoh-compiled"], "must be one of"),
+])
+def test_sweep_bad_input_is_one_line_exit_2(argv, needle, capsys):
+    rc = cli.main(["sweep", *argv, "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and needle in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_sweep_list_options(capsys):
+    assert cli.main(["sweep", "--list-options", "--json"]) == 0
+    opts = json.loads(capsys.readouterr().out)
+    assert opts["controller.Ts"]["default"] == 1.0 and "plant.K" in opts
+    assert opts["controller.sample_time"]["default"] == 5e-4
+
+
+def test_the_sweep_has_no_route_of_its_own_to_the_kernels():
+    """No batch entry, private driver constant or metric code of its own in the sweeps."""
+    import inspect
+
+    from flexjoint.studies import arm_sweep, sweep
+
+    for mod in (sweep, arm_sweep):
+        src = inspect.getsource(mod)
+        for needle in ("_compiled", "simulate_batch", "_AUTO_", "residual_vibration(",
+                       "first_time_below", "track_arm("):
+            assert needle not in src, (mod.__name__, needle)
