@@ -170,7 +170,7 @@ def test_t4b_t9_show_both_initial_condition_readings(data, claims):
     th0 = ref.start
     eta = brentq(lambda e: P.Mgl * math.sin(e) - P.K * (th0 - e), th0 - 1.0, th0 + 1.0,
                  xtol=1e-15)
-    r = simulate(P, ctrl, ref, t_span=(0.0, cfg.t_end_s), dt=cfg.dt_s, method="rk4-zoh",
+    r = simulate(P, ctrl, ref, t_span=(0.0, cfg.t_end_s), dt=cfg.dt_s, solver="rk4-zoh",
                  x0=np.array([eta, 0.0, th0, 0.0]))
     after = r.t >= rp.PAPER_OPT_TF_S
     amp = 0.5 * float(np.ptp(r.E[after]))

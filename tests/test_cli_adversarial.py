@@ -270,7 +270,7 @@ def test_track_finite_time_equals_the_library_run_of_the_report(capsys):
     ref = HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45))
     # the report's call (experiments.reproduction._tracking): default save_every = 1
     res = simulate(JointParams.paper(), FiniteTimeNTSMC(), ref, t_span=(0.0, 6.0), dt=5e-4,
-                   method="rk4-zoh-compiled")
+                   solver="rk4-zoh-compiled")
     m = metrics.tracking_metrics(res, 2.928, tol=1e-3)
     assert d["chattering_index"] == m["chattering_index"]
     assert d["convergence_time_s"] == m["convergence_time_s"]

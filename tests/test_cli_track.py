@@ -41,7 +41,7 @@ def test_json_keys_and_agreement_with_library(capsys):
     assert inp["gains"]["q1"] == 70.0
     ref = HOTP(4.2146e-3, 2.928, math.radians(15), math.radians(45))
     res = simulate(JointParams.paper(), FiniteTimeNTSMC(), ref, t_span=(0.0, 3.5), dt=1e-3,
-                   method=inp["integrator"])
+                   solver=inp["integrator"])
     assert inp["integrator"] == "rk4-zoh-compiled"  # the report's default
     m = M.tracking_metrics(res, 2.928)
     for k in KEYS:

@@ -81,7 +81,7 @@ def test_sampled_control_backend_is_first_order_and_close_to_rk4():
     errs = []
     for dt in (2e-3, 1e-3, 5e-4):
         r = simulate(P, c.with_sample_time(dt), ref, t_span=(0.0, 0.4), dt=dt,
-                     method="rk4-zoh", save_every=int(round(1e-2 / dt)))
+                     solver="rk4-zoh", save_every=int(round(1e-2 / dt)))
         errs.append(np.max(np.abs(r.e1 - fine.e1)))
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     assert np.all((ratios > 1.7) & (ratios < 2.3)), (errs, ratios)

@@ -507,7 +507,7 @@ def test_simulate_invalid(data):
         kw["t_span"] = data.draw(st.one_of(st.just((a, a)), reals(1e-3, 10).map(
             lambda w: (a + w, a)), st.just((0.0, math.nan)), st.just((0.0,)), st.just("ab")))
     elif case == "method":
-        kw["method"] = data.draw(st.one_of(st.text(max_size=6).filter(
+        kw["solver"] = data.draw(st.one_of(st.text(max_size=6).filter(
             lambda m: m not in ("rk4", "scipy", "auto")), st.integers()))
     elif case == "option":
         name = data.draw(st.sampled_from(["dtt", "metod", "tspan", "seed", "x_0"]))

@@ -106,9 +106,9 @@ def test_rk4_compiled_equals_numpy_rk4_fixed_time():
     ctrl = CONTROLLERS["fixed"]
     dist = Disturbance(step_amplitude=1.5, step_time=1.2, sin_amplitudes=[0.4],
                        sin_frequencies=[5.0])
-    a = simulate(P, ctrl, REF, dt=1e-3, method="rk4", disturbance=dist,
+    a = simulate(P, ctrl, REF, dt=1e-3, solver="rk4", disturbance=dist,
                  feedforward="static")
-    b = simulate(P, ctrl, REF, dt=1e-3, method="rk4-compiled", disturbance=dist,
+    b = simulate(P, ctrl, REF, dt=1e-3, solver="rk4-compiled", disturbance=dist,
                  feedforward="static")
     np.testing.assert_array_equal(a.t, b.t)
     np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-10)
@@ -129,8 +129,8 @@ def test_rk4_compiled_equals_numpy_rk4_finite_time():
     """
     ctrl = CONTROLLERS["finite"]
     for dt in (1e-3, 2e-4):
-        a = simulate(P, ctrl, REF, dt=dt, method="rk4", save_every=10)
-        b = simulate(P, ctrl, REF, dt=dt, method="rk4-compiled", save_every=10)
+        a = simulate(P, ctrl, REF, dt=dt, solver="rk4", save_every=10)
+        b = simulate(P, ctrl, REF, dt=dt, solver="rk4-compiled", save_every=10)
         early = a.t <= 3.5
         np.testing.assert_allclose(b.x[early], a.x[early], rtol=0, atol=1e-10)
         np.testing.assert_allclose(b.z[early], a.z[early], rtol=0, atol=1e-10)
@@ -145,10 +145,10 @@ def test_rk4_compiled_fourth_order():
     (before s reaches 0 in finite time, where |s|^0.9 is not smooth)."""
     ctrl = _fixed(T_s=2.0)
     span = (0.0, 0.4)
-    fine = simulate(P, ctrl, REF, t_span=span, dt=1e-4, method="rk4-compiled")
+    fine = simulate(P, ctrl, REF, t_span=span, dt=1e-4, solver="rk4-compiled")
     errs = []
     for dt in (1e-2, 5e-3):
-        r = simulate(P, ctrl, REF, t_span=span, dt=dt, method="rk4-compiled")
+        r = simulate(P, ctrl, REF, t_span=span, dt=dt, solver="rk4-compiled")
         errs.append(abs(r.x[-1, 0] - fine.x[-1, 0]))
     order = math.log2(errs[0] / errs[1])
     assert 3.3 < order < 4.7, (errs, order)
@@ -165,14 +165,14 @@ def test_dopri_compiled_matches_tight_scipy(dist, method):
     With a disturbance step the solver must step exactly onto t = 1.5 s (break point)."""
     ctrl = CONTROLLERS["fixed"]
     kw = dict(t_span=(0.0, 5.0), dt=1e-2, disturbance=dist)
-    ref = simulate(P, ctrl, REF, method="scipy", rtol=1e-12, atol=1e-14, **kw)
-    got = simulate(P, ctrl, REF, method=method, rtol=1e-10, atol=1e-12, **kw)
+    ref = simulate(P, ctrl, REF, solver="scipy", rtol=1e-12, atol=1e-14, **kw)
+    got = simulate(P, ctrl, REF, solver=method, rtol=1e-10, atol=1e-12, **kw)
     np.testing.assert_allclose(got.e1, ref.e1, rtol=0, atol=1e-8)
     # angles and rates (the scipy reference does not stop at the disturbance step, so its
     # own rate error there is ~1e-8)
     np.testing.assert_allclose(got.x, ref.x, rtol=0, atol=3e-8)
     # the error shrinks with the tolerance (the solver really controls it)
-    loose = simulate(P, ctrl, REF, method=method, rtol=1e-6, atol=1e-8, **kw)
+    loose = simulate(P, ctrl, REF, solver=method, rtol=1e-6, atol=1e-8, **kw)
     assert np.abs(loose.e1 - ref.e1).max() > 10 * np.abs(got.e1 - ref.e1).max()
 
 
@@ -180,8 +180,8 @@ def test_dopri_compiled_matches_tight_scipy(dist, method):
 def test_dopri_dense_output_between_steps_matches_step_values(method):
     """Output on a fine grid (dense output) equals the solution of a coarse grid run."""
     ctrl = CONTROLLERS["fixed"]
-    a = simulate(P, ctrl, REF, dt=1e-3, method=method)
-    b = simulate(P, ctrl, REF, dt=1e-1, method=method)
+    a = simulate(P, ctrl, REF, dt=1e-3, solver=method)
+    b = simulate(P, ctrl, REF, dt=1e-1, solver=method)
     np.testing.assert_allclose(a.x[::100], b.x, rtol=0, atol=1e-9)
 
 
@@ -189,7 +189,7 @@ def test_divergence_is_reported_with_time_and_quantity():
     ctrl = CONTROLLERS["fixed"]
     for method in ("rk4-compiled", "dopri-compiled", "dop853-compiled"):
         with pytest.raises(SimulationDivergedError, match="exceeded the divergence bound") as ei:
-            simulate(P, ctrl, REF, dt=1e-3, method=method, max_abs_state=0.5)
+            simulate(P, ctrl, REF, dt=1e-3, solver=method, max_abs_state=0.5)
         assert ei.value.quantity in ("eta", "theta", "theta_dot", "eta_dot")
         assert 0.0 < ei.value.time < 5.0
         assert "reduce dt" in str(ei.value)
@@ -212,11 +212,11 @@ def test_unsupported_inputs_name_the_numpy_backend():
             return 0.0 * e1, np.zeros((*np.shape(e1), 0)), {"s": 0.0 * e1}
 
     with pytest.raises(InvalidParameterError, match="solver='rk4'"):
-        simulate(P, Dummy(), REF, dt=1e-2, method="rk4-compiled")
+        simulate(P, Dummy(), REF, dt=1e-2, solver="rk4-compiled")
     with pytest.raises(InvalidParameterError, match="PolynomialTrajectory"):
         pack_reference(object())  # type: ignore[arg-type]
     # the cubic (a polynomial) is supported
-    simulate(P, CONTROLLERS["fixed"], Cubic(3.0, 0.0, 0.5), dt=1e-2, method="dopri-compiled")
+    simulate(P, CONTROLLERS["fixed"], Cubic(3.0, 0.0, 0.5), dt=1e-2, solver="dopri-compiled")
 
 
 def test_compiled_hotp_residual_equals_closed_form():
@@ -316,10 +316,10 @@ def test_simulate_backend_batched_controllers_equal_single(method):
     its own run and the numpy result layout (N, B, ...) is kept."""
     ctrls = [_fixed(T_s=1.0), _fixed(T_s=2.0, alpha=0.7)]
     x0 = np.array([[0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.05, 0.0]])
-    res = simulate(P, ctrls, REF, dt=1e-2, method=method, x0=x0)
+    res = simulate(P, ctrls, REF, dt=1e-2, solver=method, x0=x0)
     assert res.x.shape == (res.t.size, 2, 4)
     for i, c in enumerate(ctrls):
-        one = simulate(P, c, REF, dt=1e-2, method=method, x0=x0[i])
+        one = simulate(P, c, REF, dt=1e-2, solver=method, x0=x0[i])
         np.testing.assert_allclose(res[i].x, one.x, rtol=0, atol=1e-12)
         np.testing.assert_allclose(res[i].u, one.u, rtol=0, atol=1e-9)
 
@@ -333,14 +333,14 @@ def test_rk4_zoh_compiled_equals_numpy_rk4_zoh():
     for name, t_ok in (("fixed", 5.0), ("finite", 3.5)):
         ctrl = CONTROLLERS[name]
         held = ctrl.with_sample_time(1e-3)              # the controller sampled every dt
-        a = simulate(P, held, REF, dt=1e-3, method="rk4-zoh", disturbance=dist)
-        b = simulate(P, held, REF, dt=1e-3, method="rk4-zoh-compiled", disturbance=dist)
+        a = simulate(P, held, REF, dt=1e-3, solver="rk4-zoh", disturbance=dist)
+        b = simulate(P, held, REF, dt=1e-3, solver="rk4-zoh-compiled", disturbance=dist)
         ok = a.t <= t_ok
         np.testing.assert_allclose(b.x[ok], a.x[ok], rtol=0, atol=1e-10)
         np.testing.assert_allclose(b.z[ok], a.z[ok], rtol=0, atol=1e-10)
         np.testing.assert_allclose(b.u[ok], a.u[ok], rtol=0, atol=1e-8)
         # and the hold really differs from the continuous-time loop
-        c = simulate(P, ctrl, REF, dt=1e-3, method="rk4-compiled", disturbance=dist)
+        c = simulate(P, ctrl, REF, dt=1e-3, solver="rk4-compiled", disturbance=dist)
         assert np.abs(c.x[ok] - b.x[ok]).max() > 1e-9
 
 

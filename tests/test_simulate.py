@@ -21,6 +21,7 @@ from flexjoint import (
     JointParams,
     SimulationDivergedError,
     SimulationResult,
+    UnknownKeywordError,
     UnknownOptionError,
     simulate,
 )
@@ -86,8 +87,8 @@ def _independent_reference_solution(ctrl, ref, t_eval, x0):
 def test_rk4_matches_scipy_on_fixed_time_loop():
     """RK4 (dt = 1e-4) vs DOP853 (rtol 1e-10): e1(t) agrees to 1e-9 rad over 0-1.5 s."""
     c = _fixed(T_s=1.0)
-    a = simulate(P, c, _ref(), t_span=(0.0, 1.5), dt=1e-4, save_every=50, method="rk4")
-    b = simulate(P, c, _ref(), t_span=(0.0, 1.5), dt=1e-4, save_every=50, method="scipy")
+    a = simulate(P, c, _ref(), t_span=(0.0, 1.5), dt=1e-4, save_every=50, solver="rk4")
+    b = simulate(P, c, _ref(), t_span=(0.0, 1.5), dt=1e-4, save_every=50, solver="scipy")
     np.testing.assert_array_equal(a.t, b.t)
     np.testing.assert_allclose(a.e1, b.e1, rtol=0, atol=1e-9)
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-8)
@@ -201,7 +202,7 @@ def test_disturbance_enters_the_motor_equation(step, atol):
     a = simulate(P, c, _ref(), t_span=(0.0, 0.6), dt=1e-4, save_every=100, disturbance=d,
                  solver="rk4")
     b = simulate(P, c, _ref(), t_span=(0.0, 0.6), dt=1e-4, save_every=100, disturbance=d,
-                 method="scipy", rtol=1e-11, atol=1e-12)
+                 solver="scipy", rtol=1e-11, atol=1e-12)
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=atol)
     clean = simulate(P, c, _ref(), t_span=(0.0, 0.6), dt=1e-4, save_every=100)
     assert np.max(np.abs(a.e1 - clean.e1)) > 1e-4
@@ -229,11 +230,11 @@ def test_band_limited_disturbance_rms_and_seed():
 def test_divergence_is_reported_with_time_and_fix():
     c = FiniteTimeNTSMC(kappa2=1e5)
     with pytest.raises(SimulationDivergedError, match=r"diverged at t=.* s: .*reduce dt") as ei:
-        simulate(P, c, _ref(), t_span=(0.0, 1.0), dt=1e-2, method="rk4")
+        simulate(P, c, _ref(), t_span=(0.0, 1.0), dt=1e-2, solver="rk4")
     assert ei.value.time is not None and 0 < ei.value.time <= 1.0
     with pytest.raises(SimulationDivergedError, match="max_abs_state"):
         simulate(P, _fixed(), _ref(), t_span=(0.0, 0.1), dt=1e-3, max_abs_state=0.1,
-                 method="rk4")
+                 solver="rk4")
     # the default ("auto" -> compiled RK4) reports the same failure time and a fix
     with pytest.raises(SimulationDivergedError, match=r"failed at t=.* s: .*reduce dt") as e2:
         simulate(P, c, _ref(), t_span=(0.0, 1.0), dt=1e-2)
@@ -246,7 +247,8 @@ def test_divergence_is_reported_with_time_and_fix():
     ({"dt": 0.0}, InvalidParameterError, "dt must be > 0"),
     ({"dt": 10.0}, InvalidParameterError, "dt must be <= the span"),
     ({"t_span": (1.0, 0.0)}, InvalidParameterError, "LO < HI"),
-    ({"method": "euler"}, InvalidParameterError, "solver must be one of"),
+    ({"solver": "euler"}, InvalidParameterError, "solver must be one of"),
+    ({"method": "rk4"}, UnknownKeywordError, "did you mean .solver."),
     ({"x0": np.zeros(3)}, InvalidParameterError, "trailing axis of length 4"),
     ({"x0": "somewhere"}, InvalidParameterError, "x0 must be"),
     ({"save_every": 0}, InvalidParameterError, "save_every must be an integer >= 1"),
@@ -284,8 +286,8 @@ def test_backend_registry_hook():
     register_backend("test-wrapped", wrapped, overwrite=True)
     try:
         assert "test-wrapped" in available_backends()
-        a = simulate(P, _fixed(), _ref(), t_span=(0.0, 0.05), dt=1e-3, method="test-wrapped")
-        b = simulate(P, _fixed(), _ref(), t_span=(0.0, 0.05), dt=1e-3, method="rk4")
+        a = simulate(P, _fixed(), _ref(), t_span=(0.0, 0.05), dt=1e-3, solver="test-wrapped")
+        b = simulate(P, _fixed(), _ref(), t_span=(0.0, 0.05), dt=1e-3, solver="rk4")
         np.testing.assert_array_equal(a.x, b.x)
         assert calls == [50]
         with pytest.raises(InvalidParameterError, match="already registered"):

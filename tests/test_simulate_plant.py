@@ -20,6 +20,7 @@ from flexjoint import (
     JointParams,
     simulate,
 )
+from flexjoint.errors import UnknownKeywordError
 from flexjoint.models.plant import dynamics
 from flexjoint.simulation.batch import simulate_batch
 from flexjoint.testing import continuous
@@ -76,7 +77,7 @@ def test_mismatched_batch_equals_compiled_batch_runner(make_ctrl, method):
     model=nominal (an independent packing of the same RK4) to <= 1e-10."""
     ctrl = make_ctrl()
     r = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-3,
-                 method=method)
+                 solver=method)
     b = simulate_batch(list(PLANTS), ctrl, REF, t_span=(0.0, 3.5), dt=1e-3,
                        method="rk4-compiled", model=P, disturbance=list(DISTS))
     assert r.x.shape == b.x.shape == (r.t.size, 3, 4)
@@ -125,10 +126,10 @@ def test_per_run_disturbance_batch_equals_single_runs(method):
     # "rk4-zoh": the controller sampled every dt (1 ms)
     ctrl = FiniteTimeNTSMC(sample_time=1e-3 if method == "rk4-zoh" else 0.0)
     r = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 1.0), dt=1e-3,
-                 method=method, initial_condition="on_reference")
+                 solver=method, initial_condition="on_reference")
     for i in range(3):
         s = simulate(PLANTS[i], ctrl, REF, model=P, disturbance=DISTS[i], t_span=(0.0, 1.0),
-                     dt=1e-3, method=method, initial_condition="on_reference")
+                     dt=1e-3, solver=method, initial_condition="on_reference")
         np.testing.assert_allclose(r.x[:, i], s.x, rtol=0, atol=1e-12)
         np.testing.assert_allclose(r.u[:, i], s.u, rtol=0, atol=1e-10)
         # on_reference: link at rest at the TRUE plant's static equilibrium
@@ -139,8 +140,8 @@ def test_per_run_disturbance_batch_equals_single_runs(method):
 
 def test_plant_defaults_to_params():
     ctrl = _fixed()
-    a = simulate(P, ctrl, REF, t_span=(0.0, 0.5), dt=1e-3, method="rk4")
-    b = simulate(P, ctrl, REF, t_span=(0.0, 0.5), dt=1e-3, method="rk4", model=P)
+    a = simulate(P, ctrl, REF, t_span=(0.0, 0.5), dt=1e-3, solver="rk4")
+    b = simulate(P, ctrl, REF, t_span=(0.0, 0.5), dt=1e-3, solver="rk4", model=P)
     np.testing.assert_array_equal(a.x, b.x)
     assert a.metadata["plant_is_model"] is True and a.metadata["plant"] == P.to_dict()
 
@@ -161,7 +162,7 @@ def test_measured_eq18_command_realises_eq17_and_is_numpy_only():
     assert np.max(np.abs(r.e1)) < 1e-6           # tracks the state-dependent command
     with pytest.raises(InvalidParameterError, match="measured"):
         simulate(P, ctrl, REF, t_span=(0.0, 0.1), dt=1e-3, feedforward="measured",
-                 method="rk4-compiled")
+                 solver="rk4-compiled")
     with pytest.raises(InvalidParameterError, match="feedforward"):
         simulate(P, ctrl, REF, t_span=(0.0, 0.1), dt=1e-3, feedforward="link")
 
@@ -171,18 +172,18 @@ def test_flagged_failure_keeps_the_other_runs(method):
     """A run that diverges is flagged (NaN from the failure on); the others are unchanged."""
     ctrl = _fixed()
     plants = (P, P.replace(J_m=0.05 * P.J_m, K=1.6 * P.K), P.replace(K=0.9 * P.K))
-    r = simulate(plants, ctrl, REF, model=P, t_span=(0.0, 1.0), dt=1e-2, method=method,
+    r = simulate(plants, ctrl, REF, model=P, t_span=(0.0, 1.0), dt=1e-2, solver=method,
                  on_failure="flag")
     assert r.failed.tolist() == [False, True, False] and r.metadata["failed"][1] is True
     assert np.isnan(r.x[-1, 1]).all() and np.isfinite(r.x[0, 1]).all()
     for i in (0, 2):
-        s = simulate(plants[i], ctrl, REF, model=P, t_span=(0.0, 1.0), dt=1e-2, method=method)
+        s = simulate(plants[i], ctrl, REF, model=P, t_span=(0.0, 1.0), dt=1e-2, solver=method)
         np.testing.assert_allclose(r.x[:, i], s.x, rtol=0, atol=1e-12)
         assert not s.failed
     with pytest.raises(Exception, match="diverged|failed"):
-        simulate(plants, ctrl, REF, model=P, t_span=(0.0, 1.0), dt=1e-2, method=method)
+        simulate(plants, ctrl, REF, model=P, t_span=(0.0, 1.0), dt=1e-2, solver=method)
     with pytest.raises(InvalidParameterError, match="fixed-step"):
-        simulate(plants, ctrl, REF, model=P, t_span=(0.0, 0.1), dt=1e-2, method="scipy",
+        simulate(plants, ctrl, REF, model=P, t_span=(0.0, 0.1), dt=1e-2, solver="scipy",
                  on_failure="flag")
 
 
@@ -214,14 +215,9 @@ def test_auto_picks_adaptive_for_fixed_time_and_fixed_step_for_finite_time(make_
         assert r.metadata["dt_s"] == 1e-4
 
 
-def test_old_plant_keyword_is_deprecated_and_means_the_true_plant():
-    with pytest.warns(DeprecationWarning, match="model="):
-        old = simulate(P, _fixed(), REF, plant=PLANTS[1], t_span=(0.0, 0.3), dt=1e-3,
-                       solver="rk4-compiled")
-    new = simulate(PLANTS[1], _fixed(), REF, model=P, t_span=(0.0, 0.3), dt=1e-3,
-                   solver="rk4-compiled")
-    np.testing.assert_array_equal(old.x, new.x)
-    assert old.metadata["plant"] == PLANTS[1].to_dict() and old.metadata["model"] == P.to_dict()
+def test_the_removed_plant_keyword_is_an_unknown_keyword_naming_model():
+    with pytest.raises(UnknownKeywordError, match="plant"):
+        simulate(P, _fixed(), REF, plant=PLANTS[1], t_span=(0.0, 0.3), dt=1e-3)
 
 
 def test_auto_falls_back_to_numpy_for_unsupported_references():
@@ -234,7 +230,7 @@ def test_adaptive_compiled_backend_passes_plant_and_disturbances_through():
     """method="dopri-compiled" through simulate() == simulate_batch(model=P)."""
     ctrl = _fixed()
     r = simulate(PLANTS, ctrl, REF, model=P, disturbance=DISTS, t_span=(0.0, 3.5), dt=1e-2,
-                 method="dopri-compiled", rtol=1e-9, atol=1e-11)
+                 solver="dopri-compiled", rtol=1e-9, atol=1e-11)
     b = simulate_batch(list(PLANTS), ctrl, REF, t_span=(0.0, 3.5), dt=1e-2,
                        method="dopri-compiled", model=P, disturbance=list(DISTS),
                        rtol=1e-9, atol=1e-11)

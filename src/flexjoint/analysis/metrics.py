@@ -6,6 +6,13 @@ rad. "Never happened" is reported as ``None`` (scalar input) or ``nan`` inside a
 batched input, so JSON output stays finite; :func:`tracking_metrics` always returns ``None``.
 Input series must be finite (NaN/inf raise :class:`~flexjoint.errors.InvalidParameterError`
 naming the index; they never turn into a silent "never").
+
+The numbers come from the one definition of the per-run metrics,
+:mod:`flexjoint.simulation.reduce` (what ``simulate(..., reduce=...)`` and the studies keep):
+this module validates the arrays and delegates (convergence/settling time, residual
+amplitude, IAE). :func:`chattering_index` (total variation of u) is the track command's
+index, a different quantity from ``reduce``'s ``chattering_Nm`` (RMS of the torque
+increments after t_f).
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from flexjoint.errors import InvalidParameterError, check_array, check_positive, check_real
+from flexjoint.simulation import reduce as _reduce
 
 __all__ = [
     "first_time_below",
@@ -67,15 +75,7 @@ def first_time_below(t, y, tol):
     """
     t, y = _check_series(t, y, "y")
     tol = check_positive("tol", tol)
-    above = np.abs(y) >= tol                      # (N, *batch)
-    n = t.size
-    # index of the last sample above tol (-1 if none)
-    rev = above[::-1]
-    any_above = rev.any(axis=0)
-    last = np.where(any_above, n - 1 - np.argmax(rev, axis=0), -1)
-    k = last + 1
-    out = np.where(k < n, t[np.minimum(k, n - 1)], np.nan)
-    return _scalarise(out)
+    return _scalarise(_reduce.settle_time(t, y, tol))
 
 
 def convergence_time(t, e1, tol: float = 1e-3):
@@ -113,8 +113,8 @@ def residual_vibration(t, E, t_f: float) -> tuple[Any, Any]:
         raise InvalidParameterError(
             f"t_f={t_f!r} s is after the end of the record ({float(t[-1])!r} s); simulate longer"
         )
-    seg = E[m]
-    return _scalarise(seg.mean(axis=0)), _scalarise(0.5 * (seg.max(axis=0) - seg.min(axis=0)))
+    return (_scalarise(E[m].mean(axis=0)),
+            _scalarise(_reduce.residual_amplitude(t, E, t_f)))
 
 
 def chattering_index(u):
@@ -129,9 +129,7 @@ def chattering_index(u):
 def iae(t, e1):
     """Integral of absolute error ``∫ |e1| dt`` [rad·s] (trapezoidal rule)."""
     t, e1 = _check_series(t, e1, "e1")
-    a = np.abs(e1)
-    dt = np.diff(t).reshape((-1,) + (1,) * (a.ndim - 1))
-    return _scalarise(np.sum(0.5 * (a[1:] + a[:-1]) * dt, axis=0))
+    return _scalarise(_reduce.trapezoid_abs(t, e1))
 
 
 def tracking_metrics(result, t_f: float | None = None, *, tol: float = 1e-3,

@@ -137,7 +137,7 @@ def run_scenarios(*, params: JointParams | None = None, eta0_deg=(5.0, 15.0),
         raise InvalidParameterError("eta0_deg must hold at least one angle")
     fin = FiniteTimeNTSMC() if finite_time is None else finite_time
     refs = {e: paper_reference(e, etaf_deg, eps6=eps6, t_f=t_f) for e in eta0s}
-    opts = dict(t_span=(0.0, duration), dt=dt, save_every=save_every, method=method,
+    opts = dict(t_span=(0.0, duration), dt=dt, save_every=save_every, solver=method,
                 feedforward="static" if gravity_compensation else "none")
     runs: list[ScenarioRun] = []
     xi = paper_fixed_time(1.0).xi if not tss else paper_fixed_time(max(tss), fe1=fe1).xi
@@ -220,7 +220,7 @@ def run_sweep(*, params: JointParams | None = None, e1_0_rad=None, n: int = 12,
     ref = paper_reference(reference_eta0_deg, etaf_deg)
     th0 = ref.start - e1_0
     x0 = np.stack([th0, np.zeros_like(th0), th0, np.zeros_like(th0)], axis=1)
-    opts = dict(t_span=(0.0, duration), dt=dt, save_every=save_every, method=method, x0=x0)
+    opts = dict(t_span=(0.0, duration), dt=dt, save_every=save_every, solver=method, x0=x0)
     fx = paper_fixed_time(T_s, fe1=fe1)
     rf = simulate(params, fx, ref, **opts)
     rn = simulate(params, FiniteTimeNTSMC(), ref, **opts)

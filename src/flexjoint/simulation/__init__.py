@@ -8,7 +8,7 @@
   (:mod:`.batch`).
 """
 
-from flexjoint.simulation.driver import GRAVITY_COMPENSATION, build_result, simulate
+from flexjoint.simulation.driver import build_result, simulate
 from flexjoint.simulation.problem import (
     FEEDFORWARD,
     INITIAL_CONDITIONS,
@@ -46,6 +46,5 @@ __all__ = [
     "AUTO_ORDER",
     "FEEDFORWARD",
     "INITIAL_CONDITIONS",
-    "GRAVITY_COMPENSATION",
     "static_link_angle",
 ]

@@ -38,8 +38,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 import math
-import warnings
 from contextlib import nullcontext
 from typing import Any
 
@@ -49,7 +49,7 @@ from flexjoint.errors import (
     InvalidParameterError,
     SimulationDivergedError,
     UnknownKeywordError,
-    UnknownOptionError,
+    reject_unknown,
 )
 from flexjoint.models.plant import FlexibleJoint
 from flexjoint.simulation import backends as _backends  # noqa: F401 - registers the backends
@@ -60,14 +60,12 @@ from flexjoint.simulation.problem import (
     SolverOptions,
     build_problem,
 )
+from flexjoint.simulation.reduce import as_reduce
 from flexjoint.simulation.registry import select_backend
 from flexjoint.simulation.result import STATUS_MESSAGES, SimulationResult, Status
 from flexjoint.trajectories.base import Trajectory
 
-__all__ = ["simulate", "GRAVITY_COMPENSATION", "ENVELOPE_RAD"]
-
-#: the deprecated ``gravity_compensation=`` values and the ``feedforward=`` they mean
-GRAVITY_COMPENSATION = {False: "none", True: "static", "measured": "measured"}
+__all__ = ["simulate", "ENVELOPE_RAD"]
 
 #: defaults of the adaptive backends when ``solver="auto"`` picks one (``rtol``, ``atol``);
 #: ``"dopri-compiled"`` at these keeps e1 within 5e-9 rad of a tight reference on the paper's
@@ -82,19 +80,47 @@ _AUTO_DOP853 = {"rtol": 5e-8, "atol": 5e-10, "error_norm": "rms5"}
 _AUTO_MAX_STEPS = 50_000
 
 
-def _deprecated(old: str, new: str) -> None:
-    warnings.warn(f"simulate({old}=...) is deprecated; use {new}", DeprecationWarning,
-                  stacklevel=3)
+#: keywords an earlier draft of simulate() took, and the one name of each concept now
+_RENAMED = {"method": "'solver'",
+            "gravity_compensation": "'feedforward' ('none', 'static', 'measured')",
+            "plant": "the true plant as the first argument and the controller's model as "
+                     "'model'"}
 
 
+def _suggest_keywords(fn):
+    """Unknown keyword arguments of ``fn`` raise :class:`UnknownKeywordError` naming the
+    closest valid one (instead of Python's bare ``TypeError``)."""
+    params = inspect.signature(fn).parameters
+    names = frozenset(n for n, p in params.items() if p.kind is p.KEYWORD_ONLY
+                      or p.kind is p.POSITIONAL_OR_KEYWORD)
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        for k in kwargs:
+            if k not in names:
+                if k in _RENAMED:
+                    raise UnknownKeywordError(
+                        f"unknown key {k!r} in {fn.__name__}(); did you mean {_RENAMED[k]}?")
+                hint = ("; solver options go to options={...}" if k in SolverOptions.KEYS
+                        else "")
+                try:
+                    reject_unknown([k], sorted(names), context=f"{fn.__name__}()",
+                                   _error=UnknownKeywordError)
+                except UnknownKeywordError as exc:
+                    raise UnknownKeywordError(f"{exc}{hint}") from None
+        return fn(*args, **kwargs)
+
+    return wrapper
+
+
+@_suggest_keywords
 def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, x0=None,
              initial_condition: str | None = None, feedforward: str = "none",
              disturbance=None, solver: str = "auto", dt: float | None = None,
              rtol: float | None = None, atol: float | None = None,
              save_every: int | None = None, max_abs_state: float | None = None,
-             on_failure: str = "raise", options: dict | None = None,
-             method: str | None = None, gravity_compensation=None,
-             **legacy) -> SimulationResult:
+             on_failure: str = "raise", reduce=None,
+             options: dict | None = None) -> SimulationResult:
     """Simulate the closed loop: the true ``plant`` driven by ``controller`` tracking ``reference``.
 
     Parameters
@@ -145,74 +171,61 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         ``"raise"`` (default): a failed run raises :class:`~flexjoint.errors.
         SimulationDivergedError`. ``"flag"``: its arrays are NaN from the failure on and
         ``result.status`` / ``result.success`` / ``result.message`` report it.
+    reduce : None, True, Reduce or sequence of str, optional
+        Keep per-run metrics instead of histories (:mod:`flexjoint.simulation.reduce`:
+        ``True`` = every metric of :data:`~flexjoint.simulation.reduce.METRICS`, names =
+        those, a :class:`~flexjoint.simulation.reduce.Reduce` = metrics, ``tol``, ``t_f``).
+        The result's :attr:`~SimulationResult.metrics` holds them (arrays of the batch
+        shape, floats for one run) with ``status``/``diverged``/``fallback_runs``; its
+        histories are not kept. A backend that reduces inside its kernel does so (tested
+        equal to :func:`~flexjoint.simulation.reduce.reduce_result`); any other runs the
+        full problem and the driver reduces it.
     options : dict, optional
         Further solver options (:class:`~flexjoint.simulation.problem.SolverOptions`:
         ``max_steps``, ``n_threads``, ``scipy_method``, ...); unknown keys rejected by name.
-    method : str, optional
-        Alias of ``solver`` (kept for compatibility; ``solver`` is preferred).
-    gravity_compensation : {False, True, "measured"}, optional
-        Deprecated: ``feedforward="none"``, ``"static"``, ``"measured"``.
 
     Returns
     -------
     SimulationResult
     """
-    if legacy:
-        known = ("model", "x0", "initial_condition", "feedforward", "disturbance", "solver",
-                 "dt", "rtol", "atol", "save_every", "max_abs_state", "on_failure", "options",
-                 "method", "gravity_compensation", "t_span", *SolverOptions.KEYS)
-        given = dict(legacy)
-        if "plant" in given:                # the old simulate(model, ..., plant=true_plant)
-            _deprecated("plant", "simulate(true_plant, ..., model=controller_model)")
-            if model is not None:
-                raise InvalidParameterError("give model= (the controller's model) only once")
-            model, plant = plant, given.pop("plant")
-        if "scipy_method" in given:
-            options = {**(options or {}), "scipy_method": given.pop("scipy_method")}
-        for k in ("max_steps", "n_threads"):
-            if k in given:
-                options = {**(options or {}), k: given.pop(k)}
-        if given:
-            from flexjoint.errors import reject_unknown
-
-            try:
-                reject_unknown(given, known, context="simulate()")
-            except UnknownOptionError as exc:
-                raise UnknownKeywordError(str(exc)) from None
-    if method is not None:
-        if solver != "auto":
-            raise InvalidParameterError("give solver= only (method= is its deprecated alias)")
-        solver = method
-    if gravity_compensation is not None:
-        _deprecated("gravity_compensation", "feedforward='none' | 'static' | 'measured'")
-        gc = gravity_compensation
-        key = bool(gc) if isinstance(gc, (bool, np.bool_)) else gc
-        if key not in GRAVITY_COMPENSATION or not isinstance(key, (bool, str)):
-            raise InvalidParameterError(
-                f"gravity_compensation must be False, True or 'measured', got {gc!r}; use "
-                "feedforward='none' | 'static' | 'measured'")
-        if feedforward != "none":
-            raise InvalidParameterError("give feedforward= only (gravity_compensation= is "
-                                        "its deprecated alias)")
-        feedforward = GRAVITY_COMPENSATION[key]
-    if isinstance(x0, str):                 # the old x0="on_reference" / "rest_at_zero"
-        if initial_condition is not None:
-            raise InvalidParameterError("give initial_condition= only, not a string x0")
-        if x0 not in INITIAL_CONDITIONS:
-            raise InvalidParameterError(
-                f"x0 must be an array (4n,) or (B, 4n); readings go to initial_condition= "
-                f"({', '.join(map(repr, INITIAL_CONDITIONS))}), got x0={x0!r}")
-        _deprecated(f"x0={x0!r}", f"initial_condition={x0!r}")
-        initial_condition, x0 = x0, None
     if not isinstance(solver, str):
         raise InvalidParameterError(f"solver must be a string, got {solver!r}")
+    if isinstance(x0, str):
+        raise InvalidParameterError(
+            f"x0 must be an array (4n,) or (B, 4n), got x0={x0!r}; readings go to "
+            f"initial_condition= ({', '.join(map(repr, INITIAL_CONDITIONS))})")
+    spec = as_reduce(reduce)
     user = {"dt": dt, "rtol": rtol, "atol": atol, "save_every": save_every,
             "max_abs_state": max_abs_state}
     opts = SolverOptions.from_mapping(options, **user)
     problem = build_problem(plant, controller, reference, t_span, model=model, x0=x0,
                             initial_condition=initial_condition, feedforward=feedforward,
                             disturbance=disturbance, options=opts, on_failure=on_failure)
+    result = _run(problem, solver, opts, user, options)
+    if spec is None:
+        return result
+    return _reduced_result(problem, result, spec)
+
+
+def _reduced_result(problem: SimulationProblem, result: SimulationResult, spec
+                    ) -> SimulationResult:
+    """The reduced result of a full one (the generic path: the driver reduces)."""
+    from flexjoint.simulation.reduce import reduce_result
+
+    metrics = reduce_result(result, spec)
+    md = dict(result.metadata)
+    md["reduce"] = {**spec.to_dict(), "where": "driver (numpy, simulation.reduce)"}
+    return SimulationResult(None, None, None, metadata=md, status=result.status,
+                            message=result.message, n_joints=result.n_joints,
+                            fallback=result.fallback, metrics=metrics,
+                            fallback_runs=result.fallback_runs)
+
+
+def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dict,
+         options) -> SimulationResult:
+    """Run ``problem`` (sampling, backend choice, the auto policy and its fallback)."""
     asked = solver
+    dt, save_every = user["dt"], user["save_every"]
     problem, solver = _sampling(problem, solver, dt, save_every, options)
     backend = select_backend(problem, solver)
     if solver in ("auto", "auto-fixed") and not backend.fixed_step:

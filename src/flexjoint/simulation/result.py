@@ -21,9 +21,14 @@ from typing import Any
 import numpy as np
 
 from flexjoint._io import atomic_write_bytes, atomic_write_json, json_default
-from flexjoint.errors import InvalidParameterError
+from flexjoint.errors import FlexjointError, InvalidParameterError
 
-__all__ = ["SimulationResult", "Status", "STATUS_MESSAGES"]
+__all__ = ["SimulationResult", "Status", "STATUS_MESSAGES", "HistoriesNotKeptError"]
+
+
+class HistoriesNotKeptError(FlexjointError, AttributeError):
+    """A history (``t``, ``x``, ``e1``, ...) was read from a reduced result
+    (``simulate(..., reduce=...)`` keeps only ``result.metrics``)."""
 
 
 class Status(IntEnum):
@@ -101,17 +106,37 @@ class SimulationResult:
         Controller-specific signals (``"s"`` is also :attr:`s`).
     n_joints : int
         Joints of the plant.
+    metrics : dict of str -> ndarray or float, or None
+        A reduced run (``simulate(..., reduce=...)``): the per-run metrics of
+        :mod:`flexjoint.simulation.reduce` (arrays of the batch shape; floats for one run).
+        A reduced result keeps no histories: reading ``t``, ``x``, ``e1``, ... raises
+        :class:`HistoriesNotKeptError`. None for a full result.
+    fallback_runs : ndarray of bool, shape batch
+        Runs that ``solver="auto"`` re-ran with the fixed step (see :attr:`fallback`).
     """
 
     def __init__(self, t, x, z, u=None, tau=None, s=None, e1=None, e2=None, E=None,
                  reference=None, disturbance=None, metadata=None, status=None,
                  message: str = STATUS_MESSAGES[Status.SUCCESS], signals=None,
-                 n_joints: int = 1, *, lazy=None, fallback: str | None = None):
+                 n_joints: int = 1, *, lazy=None, fallback: str | None = None,
+                 metrics: dict | None = None, fallback_runs=None):
         """``lazy``: a callable ``lazy(name) -> dict`` returning (at least) the derived
         array ``name`` of ``_LAZY`` that was not given, called on its first access; results
-        are kept, so each group is computed once."""
+        are kept, so each group is computed once. ``metrics`` (with ``t = x = z = None``):
+        a reduced result."""
         if metadata is None:
             raise InvalidParameterError("SimulationResult needs metadata (a dict)")
+        d = self.__dict__
+        if metrics is not None:
+            st = np.array(0) if status is None else np.asarray(status)
+            d.update(_t=None, _x=None, _z=None, metadata=metadata, status=st,
+                     message=message, n_joints=n_joints, fallback=fallback,
+                     _data={}, _lazy=None, _batch_shape=tuple(st.shape),
+                     _metrics={k: (float(v) if np.ndim(v) == 0 else np.asarray(v))
+                               for k, v in metrics.items()},
+                     _fallback_runs=(np.zeros(st.shape, dtype=bool) if fallback_runs is None
+                                     else np.asarray(fallback_runs, dtype=bool)))
+            return
         given = {"u": u, "tau": tau, "s": s, "e1": e1, "e2": e2, "E": E,
                  "reference": reference, "disturbance": disturbance, "signals": signals}
         missing = [k for k, v in given.items() if v is None and k != "signals"]
@@ -121,10 +146,15 @@ class SimulationResult:
         data = {k: v for k, v in given.items() if v is not None}
         if lazy is None and "signals" not in data:
             data["signals"] = {}
-        d = self.__dict__
-        d["t"] = t
-        d["x"] = x
-        d["z"] = z
+        d["_t"] = t
+        d["_x"] = x
+        d["_z"] = z
+        d["_metrics"] = None
+        d["_batch_shape"] = tuple(np.shape(x)[1:-1])
+        st = np.array(0) if status is None else status
+        d["_fallback_runs"] = (np.full(np.shape(st), fallback is not None, dtype=bool)
+                               if fallback_runs is None
+                               else np.asarray(fallback_runs, dtype=bool))
         d["metadata"] = metadata        # a dict, or a callable building it on first access
         d["status"] = np.array(0) if status is None else status
         d["message"] = message
@@ -148,7 +178,57 @@ class SimulationResult:
             self.__dict__["metadata"] = md
         return md
 
+    def _not_kept(self, name: str):
+        raise HistoriesNotKeptError(
+            f"result.{name} is not kept: this run was reduced to result.metrics "
+            f"(simulate(..., reduce=...)); call simulate without reduce= (reduce=None) to "
+            f"keep the histories")
+
+    @property
+    def reduced(self) -> bool:
+        """True for a reduced run (only :attr:`metrics`, no histories)."""
+        return self.__dict__["_metrics"] is not None
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        """The per-run metrics of a reduced run (``simulate(..., reduce=...)``):
+        ``{name: ndarray of the batch shape}`` (a float for one run)."""
+        m = self.__dict__["_metrics"]
+        if m is None:
+            raise InvalidParameterError(
+                "result.metrics exists for reduced runs only: pass reduce=True (or metric "
+                "names) to simulate, or call flexjoint.simulation.reduce.reduce_result(result)")
+        return dict(m)
+
+    @property
+    def fallback_runs(self) -> np.ndarray:
+        """Runs re-run with the fixed step by ``solver="auto"`` (bool, shape batch)."""
+        return self.__dict__["_fallback_runs"]
+
+    @property
+    def t(self) -> np.ndarray:
+        """Times [s], (N,)."""
+        if self.__dict__["_metrics"] is not None:
+            self._not_kept("t")
+        return self.__dict__["_t"]
+
+    @property
+    def x(self) -> np.ndarray:
+        """Plant state (η, η̇, ϑ, ϑ̇) [rad, rad/s], ``(N, *batch, 4n)``."""
+        if self.__dict__["_metrics"] is not None:
+            self._not_kept("x")
+        return self.__dict__["_x"]
+
+    @property
+    def z(self) -> np.ndarray:
+        """Controller internal states, ``(N, *batch, n·n_states)``."""
+        if self.__dict__["_metrics"] is not None:
+            self._not_kept("z")
+        return self.__dict__["_z"]
+
     def _derived(self, name: str):
+        if self.__dict__["_metrics"] is not None:
+            self._not_kept(name)
         data = self.__dict__["_data"]
         if name not in data:
             values = self.__dict__["_lazy"](name)   # the group of `name` (one or all)
@@ -164,7 +244,7 @@ class SimulationResult:
         return self.__dict__["_lazy"] is None
 
     def __getstate__(self):
-        for k in _LAZY:
+        for k in (() if self.reduced else _LAZY):
             self._derived(k)
         self.metadata  # noqa: B018 - materialise a lazily built metadata dict
         return dict(self.__dict__)
@@ -173,6 +253,11 @@ class SimulationResult:
         self.__dict__.update(state)
 
     def __repr__(self) -> str:
+        if self.reduced:
+            return (f"SimulationResult(reduced: {', '.join(self.__dict__['_metrics'])}, "
+                    f"batch_shape={self.batch_shape}, n_joints={self.n_joints}, "
+                    f"integrator={self.metadata.get('integrator')!r}, "
+                    f"message={self.message!r})")
         return (f"SimulationResult(t: {self.t.size} points [{self.t[0]:g}, {self.t[-1]:g}] s, "
                 f"batch_shape={self.batch_shape}, n_joints={self.n_joints}, "
                 f"integrator={self.metadata.get('integrator')!r}, message={self.message!r})")
@@ -256,7 +341,7 @@ class SimulationResult:
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
-        return tuple(self.x.shape[1:-1])
+        return self.__dict__["_batch_shape"]
 
     @property
     def motor_angle(self) -> np.ndarray:
@@ -294,15 +379,22 @@ class SimulationResult:
         if isinstance(md.get("failed"), list):
             md["failed"] = md["failed"][index]
         md["batch_index"] = int(index)
+        st = np.asarray(self.status)[index] if np.ndim(self.status) else self.status
+        if self.reduced:
+            return SimulationResult(
+                None, None, None, metadata=md, status=st, message=self.message,
+                n_joints=self.n_joints, fallback=self.fallback,
+                metrics={k: np.asarray(v)[index] for k, v in self.metrics.items()},
+                fallback_runs=self.fallback_runs[index])
         return SimulationResult(
             t=self.t, x=self.x[:, index], z=self.z[:, index], u=self.u[:, index],
             tau=self.tau[:, index], s=self.s[:, index], e1=self.e1[:, index],
             e2=self.e2[:, index], E=self.E[:, index], reference=self.reference[:, :, index],
             disturbance=(self.disturbance[:, index] if self.disturbance.ndim > 1
                          else self.disturbance), metadata=md,
-            status=np.asarray(self.status)[index] if np.ndim(self.status) else self.status,
-            message=self.message, n_joints=self.n_joints,
+            status=st, message=self.message, n_joints=self.n_joints,
             signals={k: v[:, index] for k, v in self.signals.items()}, fallback=self.fallback,
+            fallback_runs=self.fallback_runs[index],
         )
 
     def to_dict(self, *, arrays: bool = True) -> dict[str, Any]:
@@ -310,6 +402,10 @@ class SimulationResult:
         d: dict[str, Any] = {"metadata": self.metadata, "success": self.success,
                              "status": np.asarray(self.status).tolist(),
                              "message": self.message, "fallback": self.fallback}
+        if self.reduced:
+            d["metrics"] = {k: np.asarray(v).tolist() for k, v in self.metrics.items()}
+            d["diverged"] = self.diverged.tolist()
+            return d
         if arrays:
             d.update({
                 "t_s": self.t.tolist(), "x": self.x.tolist(), "z": self.z.tolist(),
@@ -323,6 +419,10 @@ class SimulationResult:
     def save(self, path) -> Path:
         """Write ``.npz`` (arrays + metadata JSON) or ``.json`` (:meth:`to_dict`), atomically."""
         path = Path(path)
+        if self.reduced and path.suffix == ".npz":
+            raise InvalidParameterError(
+                f"a reduced result has no histories to write to {str(path)!r}; save it as "
+                ".json (its metrics), or simulate without reduce=")
         if path.suffix == ".json":
             return atomic_write_json(path, self.to_dict())
         if path.suffix == ".npz":

@@ -340,7 +340,7 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
                    disturbance=[sample_disturbance(config, inputs, i) for i in range(B)],
                    t_span=(0.0, config.t_end), dt=config.dt, initial_condition=config.x0,
                    feedforward="measured" if eq18 else "none", on_failure="flag",
-                   method=method)
+                   solver=method)
     failed = res.failed
     # failed runs are NaN from the failure on: blank them before the metrics (set nan below)
     E = np.where(failed, 0.0, res.E)

@@ -36,10 +36,10 @@ def sweep_runs(ctx: BuildContext) -> dict:
         span = (0.0, cfg.t_end_s)
         ctrl = ctx.fixed_time(T_S_SWEEP, "c1")
         fx = simulate(ctx.params, ctrl, ref, t_span=span, dt=cfg.dt_s, x0=x0,
-                      method=ctx.backend)
+                      solver=ctx.backend)
         ctx.note("Fixed-time property: finite-time sweep", 0.8)
         fn = simulate(ctx.params, cfg.finite_time(), ref, t_span=span, dt=cfg.dt_s, x0=x0,
-                      method=ctx.backend)
+                      solver=ctx.backend)
         tol = cfg.tol_e1_rad
         return {
             "e1_0_deg": e1_0_deg,

@@ -55,10 +55,10 @@ def tracking_runs(ctx: BuildContext) -> TrackingRuns:
                 for k in keys]
         span = (0.0, cfg.t_end_s)
         ctrls = [ctx.fixed_time(SCENARIOS[k][1], "c1") for k in keys]
-        fx = simulate(ctx.params, ctrls, refs, t_span=span, dt=cfg.dt_s, method=ctx.backend)
+        fx = simulate(ctx.params, ctrls, refs, t_span=span, dt=cfg.dt_s, solver=ctx.backend)
         ctx.note("Figs. 9-12: finite-time runs", 0.35)
         fn = simulate(ctx.params, cfg.finite_time(), refs, t_span=span, dt=cfg.dt_s,
-                      method=ctx.backend)
+                      solver=ctx.backend)
         ctx.sources["tracking"] = (
             f"flexjoint.simulate ({ctx.backend}, dt = {cfg.dt_s:g} s) with "
             "FixedTimeNTSMC / FiniteTimeNTSMC (eq. 60 gains), plant at rest at "
@@ -171,7 +171,7 @@ def summarise_integrator_check(ctx: BuildContext) -> None:
     worst = 0.0
     for lab, ctrl, base in (("fixed", runs.fixed_controllers, runs.fixed),
                             ("finite", cfg.finite_time(), runs.finite)):
-        alt = simulate(ctx.params, ctrl, runs.refs, t_span=span, dt=cfg.dt_s, method=other)
+        alt = simulate(ctx.params, ctrl, runs.refs, t_span=span, dt=cfg.dt_s, solver=other)
         a = np.asarray(metrics.convergence_time(base.t, base.e1, cfg.tol_e1_rad), float)
         b = np.asarray(metrics.convergence_time(alt.t, alt.e1, cfg.tol_e1_rad), float)
         check[lab] = {"primary_s": [None if not math.isfinite(v) else float(v) for v in a],
@@ -197,9 +197,9 @@ def summarise_initial_condition_readings(ctx: BuildContext) -> None:
     runs = tracking_runs(ctx)
     span = (0.0, cfg.t_end_s)
     on_fx = simulate(ctx.params, runs.fixed_controllers, runs.refs, t_span=span, dt=cfg.dt_s,
-                     initial_condition="on_reference", method=ctx.backend)
+                     initial_condition="on_reference", solver=ctx.backend)
     on_fn = simulate(ctx.params, cfg.finite_time(), runs.refs, t_span=span, dt=cfg.dt_s,
-                     initial_condition="on_reference", method=ctx.backend)
+                     initial_condition="on_reference", solver=ctx.backend)
     after = runs.fixed.t >= PAPER_OPT_TF_S
     out: dict[str, Any] = {"readings": {
         "rest_at_zero": "plant at rest at 0 rad, reference from η0: e1(0) = η0 (Figs. 9-12)",
