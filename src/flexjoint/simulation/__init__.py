@@ -7,7 +7,7 @@
 * the backends (:mod:`.backends`): a batch is :func:`simulate` with sequences.
 """
 
-from flexjoint.simulation.driver import GRAVITY_COMPENSATION, build_result, simulate
+from flexjoint.simulation.driver import build_result, simulate
 from flexjoint.simulation.problem import (
     FEEDFORWARD,
     INITIAL_CONDITIONS,
@@ -45,6 +45,5 @@ __all__ = [
     "AUTO_ORDER",
     "FEEDFORWARD",
     "INITIAL_CONDITIONS",
-    "GRAVITY_COMPENSATION",
     "static_link_angle",
 ]
