@@ -141,7 +141,6 @@ def test_arm_sweep_nonzero_start_is_in_degrees(capsys):
                         "quintic", "--controller", "pd-feedforward", "--json")
     assert rc == 0, err
     ref = json.loads(out)
-    assert table["residual_vibration_rad"][1] == pytest.approx(ref["residual_vibration_rad"],
-                                                               rel=1e-12)
-    assert table["residual_vibration_rad"][0] != pytest.approx(ref["residual_vibration_rad"],
-                                                               rel=1e-3)
+    peak = max(ref["peak_motor_torque_Nm"])
+    assert table["peak_torque_Nm"][1] == pytest.approx(peak, rel=1e-12)
+    assert table["peak_torque_Nm"][0] != pytest.approx(peak, rel=1e-3)

@@ -28,7 +28,7 @@ CLI_PATHS = {
     ("track",): "test_cli_track.py::test_json_keys_and_agreement_with_library",
     ("compare",): "test_beyond_mc.py::test_cli_compare_json_and_files",
     ("montecarlo",): "test_resume.py::test_montecarlo_cli_killed_and_resumed",
-    ("sweep",): "test_studies.py::test_sweep_rows_equal_track_runs",
+    ("sweep",): "test_sweep.py::test_sweep_rows_equal_the_reduced_run_alone",
     ("sweep", "--config", "track"): "test_cli_paths.py::test_sweep_config_of_a_track_sweep",
     ("sweep", "--config", "arm-track"):
         "test_cli_paths.py::test_sweep_config_of_an_arm_track_sweep",
@@ -105,14 +105,16 @@ def test_sweep_config_of_a_track_sweep(run_cli, tmp_path):
     assert json.loads((out / "summary.json").read_text(encoding="utf-8"))["n_runs"] == 2
     rows = _rows(out)
     assert list(rows["controller.Ts"]) == [1.5, 2.0]
+    assert (rows["status"] == 0).all() and (rows["fallback"] == "").all()
     for i, ts in enumerate((1.5, 2.0)):
-        # the sweep's rk4-zoh-compiled samples the controller every dt: track at that rate
-        rc, stdout, err = run_cli("track", "--config", str(cfg), "--Ts", repr(ts),
-                                  "--sample-time", "1e-3", "--json")
+        # both sample the controller at track's default 2 kHz; track's residual amplitude,
+        # peak torque and IAE are the reduce= metrics of the same run (same definitions)
+        rc, stdout, err = run_cli("track", "--config", str(cfg), "--Ts", repr(ts), "--json")
         assert rc == 0, err
         ref = json.loads(stdout)
-        for key in ("residual_vibration_amplitude_rad", "peak_motor_torque_Nm", "iae"):
-            assert rows[key][i] == pytest.approx(ref[key], rel=1e-9, abs=1e-15), key
+        for key, col in (("residual_vibration_amplitude_rad", "residual_rad"),
+                         ("peak_motor_torque_Nm", "peak_torque_Nm"), ("iae", "iae_rad_s")):
+            assert rows[col][i] == pytest.approx(ref[key], rel=1e-9, abs=1e-15), key
     # the same file with a key track does not know: one line, exit 2
     cfg.write_text("[plant]\nKK = 1.0\n", encoding="utf-8")
     rc, _, err = run_cli("sweep", "--config", str(cfg), "--grid", "controller.Ts=1,2")
@@ -142,7 +144,7 @@ def test_sweep_config_of_an_arm_track_sweep(run_cli, tmp_path):
     ref = json.loads(stdout)
     assert ref["feedforward"] == "static" and ref["tf_s"] == 0.8
     assert ref["controller"] == "fixed-time"
-    assert row["residual_vibration_rad"] == pytest.approx(ref["residual_vibration_rad"],
-                                                          rel=1e-9, abs=1e-15)
-    assert row["peak_motor_torque_Nm"] == pytest.approx(max(ref["peak_motor_torque_Nm"]),
-                                                        rel=1e-9)
+    # (the row's residual_rad is the deflection's, reduce='s definition; arm track reports
+    # the links' residual about the goal: tests/test_arm_sweep.py pins the row to track_arm)
+    assert row["status"] == 0 and row["message"] == ""
+    assert row["peak_torque_Nm"] == pytest.approx(max(ref["peak_motor_torque_Nm"]), rel=1e-9)

@@ -144,12 +144,13 @@ def test_runaway_is_a_diverged_row_with_the_drivers_message():
 
 def test_a_batch_of_runaways_gives_each_row_its_own_message():
     """Two diverging rows in one simulate call: each message is that run's (its time)."""
-    _d, table = _table(["controller.Ts=1.5,2"], ["controller.sample_time=0.05"])
+    _d, table = _table(["controller.Te=0.3,0.35"], ["controller.sample_time=0.05"])
     assert table["diverged"].all()
-    for j, ts in enumerate((1.5, 2.0)):
-        alone = _alone("fixed-time", {"T_s": ts}, K=P.K, sample_time=0.05,
+    for j, te in enumerate((0.3, 0.35)):
+        alone = _alone("fixed-time", {"T_e": te}, K=P.K, sample_time=0.05,
                        initial_condition="rest_at_zero")
         assert table["message"][j] == alone.message
+    assert table["message"][0] != table["message"][1]          # runaways at 2.6 s and 2 s
 
 
 def test_sweep_config_file_end_to_end(tmp_path, capsys):
