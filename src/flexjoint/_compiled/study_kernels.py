@@ -2,8 +2,8 @@
 
 The kernels of :mod:`flexjoint._compiled.closed_loop` write every saved step of every run
 into ``(B, N, 9)`` buffers that the caller then reduces to metrics. A Monte Carlo study needs
-only four numbers per run, so the kernels here reduce them *on the fly* (nothing but
-``(B, 4)`` metrics leaves the kernel) and evaluate the disturbance more cheaply. They do not
+only six numbers per run, so the kernels here reduce them *on the fly* (nothing but
+``(B, 6)`` metrics leaves the kernel) and evaluate the disturbance more cheaply. They do not
 replace the kernels of ``closed_loop.py`` (``flexjoint reproduce`` and ``simulate`` keep
 theirs, unchanged); they integrate the same closed loop (the law, plan and plant functions
 are the ones of ``closed_loop.py``, imported, not copied) with the same schemes:
@@ -38,12 +38,17 @@ Packed study disturbance row ``(9 + 2m,)``::
     (A_step, t_step, A_sin, ω_sin, φ_sin, A_noise, ω_0, Δω, m, cos φ_0..φ_{m-1},
      sin φ_0..φ_{m-1})
 
-The metrics (per run, ``out_m[r] = (residual, convergence time, peak |τ|, max |e1|)``) are
-those of :mod:`flexjoint.analysis.metrics` on the grid ``t_j = t0 + j·dt_out``
-(``j = 0..n_out``): residual = ``(max E − min E)/2`` over ``t_j >= t_f`` with ``E = η − ϑ``;
-convergence time = ``t_{k+1}`` for the last ``k`` with ``|e1(t_k)| >= tol`` (``t_0`` if none,
-``nan`` if ``k`` is the last point); peak ``|τ|`` and ``max |e1|`` over the grid. A failed
-run (status ≠ 0) has ``nan`` metrics.
+The metrics (per run, ``out_m[r]``, :data:`N_METRICS` = 6, the order of
+:data:`flexjoint.simulation.reduce.METRICS`: residual, convergence time, peak ``|τ|``,
+max ``|e1|``, IAE, chattering) are those of :mod:`flexjoint.simulation.reduce` on the grid
+``t_j`` (the step grid, the sample instants of :func:`study_zoh`, or ``t_eval``):
+residual = ``(max E − min E)/2`` over ``t_j >= t_f`` with ``E = η − ϑ``; convergence time =
+``t_{k+1}`` for the last ``k`` with ``|e1(t_k)| >= tol`` (``t_0`` if none, ``nan`` if ``k`` is
+the last point); peak ``|τ|`` and ``max |e1|`` over the grid; IAE ``h (Σ|e1_j| − (|e1_0| +
+|e1_N|)/2)``; chattering = RMS of ``τ_j − τ_{j−1}`` over the pairs with ``t_{j−1} >= t_f``.
+A grid point outside the physical envelope (``|η − r| > π + |η_0 − r(t0)|`` or
+``|η − ϑ| > π + |η_0 − ϑ_0|``) ends the run with status 2 (DIVERGED). A failed run
+(status ≠ 0) has ``nan`` metrics.
 """
 
 from __future__ import annotations
@@ -61,7 +66,9 @@ from flexjoint._compiled.closed_loop import (
     KIND_FIXED_TIME,
     N_STATE,
     STATUS_OK,
+    STATUS_OUT_OF_BOUND,
     _check_state,
+    _plant_rhs,
     comb_disturbance,
     dop853_integrate,
     finite_time_law,
@@ -76,10 +83,18 @@ __all__ = [
     "study_dop853",
     "study_rk4_batch",
     "study_dop853_batch",
+    "study_zoh",
+    "study_zoh_batch",
     "N_METRICS",
 ]
 
-N_METRICS = 4
+N_METRICS = 6
+#: the physical envelope [rad] (the driver's ``ENVELOPE_RAD``): a grid point with
+#: ``|q − r| > π + |q0 − r(t0)|`` or ``|q − θ| > π + |q0 − θ0|`` ends the run DIVERGED
+ENVELOPE_RAD = math.pi
+#: ``quantity`` codes of an envelope exit (after the state indices 0..6 of closed_loop)
+Q_LINK_ERROR = 7
+Q_DEFLECTION = 8
 
 
 def pack_comb(step_amplitude, step_time, sin_amplitude, sin_frequency, sin_phase,
@@ -201,9 +216,14 @@ def _rhs(kind, y, dy, plant, gains, kr, r, rd, rdd, d):
     return tau, e1
 
 
+#: accumulator slots of :func:`_reduce`
+_ACC = 12
+
+
 @njit(cache=True, inline="always")
 def _reduce(acc, t, E, tau, e1, j, t_f, tol):
-    """Fold grid point ``j`` into ``acc = (E_max, E_min, peak |τ|, max |e1|, last j above)``."""
+    """Fold grid point ``j`` (time ``t``) into ``acc``: ``(E_max, E_min, peak |τ|, max |e1|,
+    last j above tol, Σ|e1|, |e1_0|, |e1_j|, τ_{j}, Σ(Δτ)² after t_f, count, t_j)``."""
     if t >= t_f:
         if E > acc[0]:
             acc[0] = E
@@ -217,19 +237,40 @@ def _reduce(acc, t, E, tau, e1, j, t_f, tol):
         acc[3] = ae
     if ae >= tol:
         acc[4] = j
+    acc[5] += ae
+    if j == 0:
+        acc[6] = ae
+    elif acc[11] >= t_f:                       # the pair (j-1, j) starts in the window
+        dtau = tau - acc[8]
+        acc[9] += dtau * dtau
+        acc[10] += 1.0
+    acc[7] = ae
+    acc[8] = tau
+    acc[11] = t
 
 
 @njit(cache=True, inline="always")  # tiny, once per run: no own specialisation
-def _finish(acc, status, t0, dt_out, n_out, out_m):
+def _finish_common(acc, t0, t_last, n_out, out_m):
+    """Residual, peak |τ|, max |e1|, IAE and chattering of a finished run (all but the
+    convergence time)."""
+    out_m[0] = 0.5 * (acc[0] - acc[1]) if acc[0] >= acc[1] else np.nan
+    out_m[2] = acc[2]
+    out_m[3] = acc[3]
+    h = (t_last - t0) / n_out if n_out > 0 else 0.0
+    out_m[4] = h * (acc[5] - 0.5 * (acc[6] + acc[7]))
+    out_m[5] = math.sqrt(acc[9] / acc[10]) if acc[10] > 0.0 else np.nan
+
+
+@njit(cache=True, inline="always")  # tiny, once per run: no own specialisation
+def _finish(acc, status, t0, dt_out, n_out, out_m, mult=1):
+    """Metrics of a run on the grid ``t_j = t0 + dt_out·(j·mult)``, ``j = 0..n_out``."""
     if status != STATUS_OK:
         for i in range(N_METRICS):
             out_m[i] = np.nan
         return
-    out_m[0] = 0.5 * (acc[0] - acc[1]) if acc[0] >= acc[1] else np.nan
+    _finish_common(acc, t0, t0 + dt_out * (n_out * mult), n_out, out_m)
     k = int(acc[4]) + 1
-    out_m[1] = t0 + k * dt_out if k <= n_out else np.nan
-    out_m[2] = acc[2]
-    out_m[3] = acc[3]
+    out_m[1] = t0 + dt_out * (k * mult) if k <= n_out else np.nan
 
 
 @njit(cache=True, inline="always")  # tiny, once per run: no own specialisation
@@ -239,6 +280,19 @@ def _acc_init(acc):
     acc[2] = 0.0
     acc[3] = 0.0
     acc[4] = -1.0
+    for i in range(5, _ACC):
+        acc[i] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _envelope(y, r, lim_q, lim_d):
+    """0 inside the envelope; :data:`Q_LINK_ERROR` if ``|q − r| > lim_q``,
+    :data:`Q_DEFLECTION` if ``|q − θ| > lim_d`` (NaN: inside, as the driver's check)."""
+    if abs(y[0] - r) > lim_q:
+        return Q_LINK_ERROR
+    if abs(y[0] - y[2]) > lim_d:
+        return Q_DEFLECTION
+    return 0
 
 
 @njit(cache=True)
@@ -258,7 +312,7 @@ def study_rk4(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_ste
     k2 = np.empty(n)
     k3 = np.empty(n)
     k4 = np.empty(n)
-    acc = np.empty(5)
+    acc = np.empty(_ACC)
     _acc_init(acc)
     for i in range(n):
         y[i] = y0[i]
@@ -282,6 +336,8 @@ def study_rk4(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_ste
     status = STATUS_OK
     t_end = t0 + n_steps * dt
     q = -1
+    lim_q = ENVELOPE_RAD + abs(y[0] - r)
+    lim_d = ENVELOPE_RAD + abs(y[0] - y[2])
     for k in range(n_steps + 1):
         t = t0 + hdt * (2 * k)
         tau, e1 = _rhs(kind, y, k1, plant, gains, kr, r, rd, rdd, d)
@@ -290,6 +346,12 @@ def study_rk4(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_ste
         if st != STATUS_OK:
             status = st
             t_end = t
+            break
+        qe = _envelope(y, r, lim_q, lim_d)
+        if qe != 0:
+            status = STATUS_OUT_OF_BOUND
+            t_end = t0 + k * dt
+            q = qe
             break
         _reduce(acc, t0 + k * dt, y[0] - y[2], tau, e1, k, t_f, tol)
         if k == n_steps:
@@ -342,38 +404,55 @@ def study_dop853(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, 
     The very integrator of ``simulate`` (same step loop, error norm, dense output), run with
     ``dkind=DIST_COMB``; the states at ``t_eval`` go to the work array ``ys``
     ``(t_eval.size, 5)`` and are then folded into ``out_m`` with the law at each of them
-    (the values :func:`closed_loop.aux_eval` gives ``simulate``'s ``τ`` and ``e1``).
+    (the values :func:`closed_loop.aux_eval` gives ``simulate``'s ``τ`` and ``e1``), the
+    envelope checked at each (a run that left it is DIVERGED, whatever else stopped it
+    later, as the driver's check). ``t_eval`` must be uniform (the IAE's ``h``).
     Convergence time is ``t_eval[k + 1]`` (``nan`` past the end). Returns ``(status,
     t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
     n_pts = t_eval.shape[0]
+    for j in range(n_pts):
+        ys[j, 0] = np.nan
     no_aux = np.empty((0, 4))
     st, tf_, qi, nr, na, nj = dop853_integrate(plant, refc, refs, gains, dist, step_time, y0,
                                                t0, t1, t_eval, breaks, rtol, atol, 0.0,
                                                np.inf, max_steps, bound, ys, no_aux,
                                                DOP853_NORM_RMS5, DIST_COMB)
-    if st != STATUS_OK:
-        for i in range(N_METRICS):
-            out_m[i] = np.nan
-        return st, tf_, qi, nr, na, nj
-    acc = np.empty(5)
+    acc = np.empty(_ACC)
     _acc_init(acc)
     kr = plant[4] / plant[5]
     fixed = gains[0] == 0.0
+    lim_q = 0.0
+    lim_d = 0.0
     for j in range(n_pts):
         y = ys[j]
+        if not math.isfinite(y[0]):         # not reached (the run stopped before)
+            break
         te = t_eval[j]
         r, rd, rdd = reference_eval(te, refc, refs)
+        if j == 0:
+            lim_q = ENVELOPE_RAD + abs(y[0] - r)
+            lim_d = ENVELOPE_RAD + abs(y[0] - y[2])
+        qe = _envelope(y, r, lim_q, lim_d)
+        if qe != 0:
+            st = STATUS_OUT_OF_BOUND
+            tf_ = te
+            qi = qe
+            break
+        if st != STATUS_OK:
+            continue                        # only the envelope can still change the status
         if fixed:
             tau, s, e1, e2, zd = _law_k(KIND_FIXED_TIME, y, plant, gains, kr, r, rd, rdd)
         else:
             tau, s, e1, e2, zd = _law_k(KIND_FINITE_TIME, y, plant, gains, kr, r, rd, rdd)
         _reduce(acc, te, y[0] - y[2], tau, e1, j, t_f, tol)
-    out_m[0] = 0.5 * (acc[0] - acc[1]) if acc[0] >= acc[1] else np.nan
+    if st != STATUS_OK:
+        for i in range(N_METRICS):
+            out_m[i] = np.nan
+        return st, tf_, qi, nr, na, nj
+    _finish_common(acc, t_eval[0], t_eval[n_pts - 1], n_pts - 1, out_m)
     k = int(acc[4]) + 1
     out_m[1] = t_eval[k] if k < n_pts else np.nan
-    out_m[2] = acc[2]
-    out_m[3] = acc[3]
     return st, tf_, qi, nr, na, nj
 
 
@@ -389,6 +468,102 @@ def study_dop853_batch(plants, refc, refs, gains, dists, step_times, y0s, t0, t1
         st, tf_, qq, nr, na, nj = study_dop853(
             plants[r], refc, refs, gains, dists[r], step_times[r], y0s[r], t0, t1, t_eval,
             breakss[r, : n_breaks[r]], rtol, atol, max_steps, t_f, tol, bound, out_m[r], ys)
+        status[r] = st
+        t_fail[r] = tf_
+        n_rhs[r] = nr
+
+
+@njit(cache=True)
+def study_zoh(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, substeps,
+              n_samples, t_f, tol, bound, out_m):
+    """The sampled (digital) controller of :func:`closed_loop.rk4_zoh_integrate` on a study
+    row, metrics folded in at the sample instants ``t_k = t0 + dt·(k·substeps)``.
+
+    At each ``t_k`` (``k = 0..n_samples``; the law is evaluated at ``t_N`` too) the law is
+    evaluated once with the state at ``t_k``; ``τ_k`` and ``d(t_k)`` (:func:`comb_disturbance`)
+    are held while ``substeps`` RK4 steps of ``dt`` integrate the plant, and the controller
+    state advances by ``dt·ż(t_k)`` per substep. The state is checked (finite, ``|y| <=
+    bound``) before every substep, as :func:`closed_loop.rk4_zoh_integrate`; the envelope at
+    the samples. Returns ``(status, t_fail, quantity, n_rhs)``.
+    """
+    n = N_STATE
+    y = np.empty(n)
+    yt = np.empty(n)
+    k1 = np.empty(4)
+    k2 = np.empty(4)
+    k3 = np.empty(4)
+    k4 = np.empty(4)
+    acc = np.empty(_ACC)
+    _acc_init(acc)
+    for i in range(n):
+        y[i] = y0[i]
+    kr = plant[4] / plant[5]
+    n_rhs = 0
+    status = STATUS_OK
+    q = -1
+    t_end = t0 + dt * (n_samples * substeps)
+    lim_q = 0.0
+    lim_d = 0.0
+    for k in range(n_samples + 1):
+        t = t0 + dt * (k * substeps)
+        r, rd, rdd = reference_eval(t, refc, refs)
+        tau, s, e1, e2, zd = _law_k(kind, y, plant, gains, kr, r, rd, rdd)
+        n_rhs += 1
+        st, q = _check_state(y, tau, bound)
+        if st != STATUS_OK:
+            status = st
+            t_end = t
+            break
+        if k == 0:
+            lim_q = ENVELOPE_RAD + abs(y[0] - r)
+            lim_d = ENVELOPE_RAD + abs(y[0] - y[2])
+        qe = _envelope(y, r, lim_q, lim_d)
+        if qe != 0:
+            status = STATUS_OUT_OF_BOUND
+            t_end = t
+            q = qe
+            break
+        _reduce(acc, t, y[0] - y[2], tau, e1, k, t_f, tol)
+        if k == n_samples:
+            break
+        d = comb_disturbance(t, dist, t >= step_time)
+        for m in range(substeps):
+            if m > 0:
+                st, q = _check_state(y, tau, bound)
+                if st != STATUS_OK:
+                    status = st
+                    t_end = t0 + dt * (k * substeps + m)
+                    break
+            _plant_rhs(y, tau, d, plant, k1)
+            for i in range(4):
+                yt[i] = y[i] + 0.5 * dt * k1[i]
+            _plant_rhs(yt, tau, d, plant, k2)
+            for i in range(4):
+                yt[i] = y[i] + 0.5 * dt * k2[i]
+            _plant_rhs(yt, tau, d, plant, k3)
+            for i in range(4):
+                yt[i] = y[i] + dt * k3[i]
+            _plant_rhs(yt, tau, d, plant, k4)
+            for i in range(4):
+                y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+            y[4] = y[4] + dt * zd
+        if status != STATUS_OK:
+            break
+    _finish(acc, status, t0, dt, n_samples, out_m, substeps)
+    return status, t_end, q, n_rhs
+
+
+@njit(cache=True, parallel=True)
+def study_zoh_batch(plants, refc, refs, gains, dists, step_times, y0s, t0, ts, substeps,
+                    n_samples, t_f, tol, bound, out_m, status, t_fail, n_rhs):
+    """:func:`study_zoh` for every run (row) in parallel (``dt = ts/substeps``); ``refc``,
+    ``refs``, ``gains`` are shared by all runs; the law's kind from ``gains[0]``."""
+    kind = KIND_FIXED_TIME if gains[0] == 0.0 else KIND_FINITE_TIME
+    dt = ts / substeps
+    for r in prange(plants.shape[0]):
+        st, tf_, qq, nr = study_zoh(kind, plants[r], refc, refs, gains, dists[r],
+                                    step_times[r], y0s[r], t0, dt, substeps, n_samples, t_f,
+                                    tol, bound, out_m[r])
         status[r] = st
         t_fail[r] = tf_
         n_rhs[r] = nr

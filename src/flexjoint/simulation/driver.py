@@ -201,8 +201,10 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
     problem = build_problem(plant, controller, reference, t_span, model=model, x0=x0,
                             initial_condition=initial_condition, feedforward=feedforward,
                             disturbance=disturbance, options=opts, on_failure=on_failure)
+    if spec is not None:
+        problem = dataclasses.replace(problem, reduce=spec)
     result = _run(problem, solver, opts, user, options)
-    if spec is None:
+    if spec is None or result.reduced:
         return result
     return _reduced_result(problem, result, spec)
 
@@ -249,6 +251,8 @@ def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dic
         # unless it had already left the envelope (then it diverged: no re-run hides it)
         flagged = adaptive if adaptive.on_failure == "flag" else dataclasses.replace(
             adaptive, on_failure="flag")
+        if flagged.reduce is not None and backend.reduces(flagged):
+            return _auto_reduced(problem, adaptive, backend, solver, base)
         when = ""
         try:
             t, y, info = backend(flagged)
@@ -276,6 +280,9 @@ def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dic
         t, y, info = fixed(problem)
         return build_result(problem, fixed.name, t, y, info, requested=solver,
                             fallback=fallback)
+    if problem.reduce is not None and backend.reduces(problem):
+        _t, _y, info = backend(problem)
+        return build_reduced(problem, backend.name, info, requested=asked)
     if problem.on_failure == "raise" and backend.fixed_step:
         # run flagged: a backend's own stop (a state past max_abs_state) after the run left
         # the envelope is reported as that runaway (its joint and time), as with "flag"
@@ -291,6 +298,103 @@ def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dic
             return build_result(problem, backend.name, t, y, info, requested=asked)
     t, y, info = backend(problem)
     return build_result(problem, backend.name, t, y, info, requested=asked)
+
+
+def _auto_reduced(problem: SimulationProblem, adaptive: SimulationProblem, backend,
+                  requested: str, base: SolverOptions) -> SimulationResult:
+    """The auto policy on a reducing adaptive backend: the runs whose adaptive step
+    collapsed (and had not left the envelope: the kernel says DIVERGED then) are re-run
+    with the fixed step, only those; the result names the fallback per run."""
+    _t, _y, info = backend(adaptive)
+    st = np.asarray(info["status"], dtype=np.int64)
+    collapsed = (st == Status.MAX_STEPS) | (st == Status.STEP_UNDERFLOW)
+    if not collapsed.any():
+        return build_reduced(adaptive, backend.name, info, requested=requested)
+    idx = np.flatnonzero(collapsed)
+    fixed = select_backend(problem, "auto-fixed")
+    tf = np.asarray(info["t_fail"], dtype=float)
+    runs = (f" in {idx.size} of {st.size} runs (first: run {idx[0]})" if problem.batch_shape
+            else "")
+    fallback = (f"{backend.name} stopped at t={tf[idx[0]]:.4g} s (adaptive step collapsed)"
+                f"{runs}; re-run with {fixed.name} at dt {base.dt:g} s")
+    sub = dataclasses.replace(problem, runs=idx, on_failure="flag")
+    if fixed.reduces(sub):
+        _t, _y, sub_info = fixed(sub)
+        m2, st2, tf2 = sub_info["metrics"], sub_info["status"], sub_info["t_fail"]
+    else:                               # the fixed step keeps histories: reduce them here
+        from flexjoint.simulation.reduce import METRICS, Reduce, reduce_result
+
+        full_p = dataclasses.replace(problem, on_failure="flag", reduce=None)
+        t, y, finfo = fixed(full_p)
+        full = build_result(full_p, fixed.name, t, y, finfo, requested=requested)
+        spec = problem.reduce
+        red = reduce_result(full, Reduce(METRICS, spec.tol, spec.t_f))
+        m2 = np.stack([np.asarray(red[k]).reshape(-1)[idx] for k in METRICS], axis=1)
+        st2 = np.asarray(full.status).reshape(-1)[idx]
+        tf2 = np.full(idx.size, np.nan)
+    info = dict(info)
+    m = np.array(info["metrics"])
+    m[idx] = m2
+    st = st.copy()
+    st[idx] = st2
+    tf = tf.copy()
+    tf[idx] = tf2
+    info.update(metrics=m, status=st, t_fail=tf, fallback_runs=int(idx.size))
+    return build_reduced(adaptive, backend.name, info, requested=requested, fallback=fallback,
+                         fallback_runs=collapsed.reshape(problem.batch_shape))
+
+
+def _failure_text(code: int, t_fail: float, bound: float) -> str:
+    what = {int(Status.DIVERGED): ("the loop diverged (it left the link envelope π rad, or a "
+                                   f"state passed max_abs_state {bound:g})")}.get(
+        code, STATUS_MESSAGES.get(Status(code), "failure") if code in iter(Status)
+        else "failure")
+    return what + ("" if not math.isfinite(t_fail) else f" at t={t_fail:.6g} s")
+
+
+def build_reduced(problem: SimulationProblem, method: str, info, *,
+                  requested: str | None = None, fallback: str | None = None,
+                  fallback_runs=None) -> SimulationResult:
+    """The reduced :class:`SimulationResult` of a reducing backend's ``info`` (its
+    ``(B, 6)`` metrics, status and failure times)."""
+    from flexjoint.simulation.reduce import METRICS
+
+    info = dict(info)
+    m = np.asarray(info.pop("metrics"), dtype=float)
+    st = np.asarray(info.pop("status"), dtype=np.int64).reshape(-1)
+    tf = np.asarray(info.pop("t_fail"), dtype=float).reshape(-1)
+    shape = problem.batch_shape
+    spec = problem.reduce
+    metrics = {k: m[:, METRICS.index(k)].reshape(shape) for k in spec.metrics}
+    bad = np.flatnonzero(st != 0)
+    if bad.size:
+        b = int(bad[0])
+        first = (f"run {b}: " if shape else "") + _failure_text(
+            int(st[b]), float(tf[b]), problem.max_abs_state)
+        message = first if st.size == 1 else f"{bad.size} of {st.size} runs failed; first: " \
+                                               f"{first}"
+        info["message"] = message
+    else:
+        message = STATUS_MESSAGES[Status.SUCCESS]
+    if problem.on_failure != "flag" and bad.size:
+        raise SimulationDivergedError(
+            message + (f" ({fallback})" if fallback else "") + "; pass on_failure='flag' to "
+            "get the metrics of the other runs", time=float(tf[bad[0]]))
+    if fallback:
+        message = f"{message} (fallback: {fallback})"
+        info["fallback"] = fallback
+    failed = (st != 0).reshape(shape)
+    where = info.pop("reduced_in", method)
+
+    def md():
+        d = _metadata(problem, method, requested, info, failed, fallback)
+        d["reduce"] = {**spec.to_dict(), "where": f"in the kernel ({where})"}
+        return d
+
+    status = st.reshape(shape) if shape else np.array(int(st[0]))
+    return SimulationResult(None, None, None, metadata=md, status=status, message=message,
+                            n_joints=problem.n_joints, fallback=fallback, metrics=metrics,
+                            fallback_runs=fallback_runs)
 
 
 #: backends that integrate a sampled (digital) controller: the zero-order hold between

@@ -265,6 +265,13 @@ class SimulationProblem:
     #: RK4 substeps per sample (dt = T_s / substeps); set by :func:`flexjoint.simulate`
     sample_time: float = 0.0
     substeps: int = 1
+    #: ``simulate(..., reduce=...)``: the :class:`~flexjoint.simulation.reduce.Reduce` spec
+    #: a backend that :meth:`~flexjoint.simulation.registry.Backend.reduces` folds in its
+    #: kernel (None: keep the histories)
+    reduce: Any = None
+    #: flat batch indices a reducing backend runs (None: every run); the driver's fallback
+    #: re-runs only the runs whose adaptive step collapsed
+    runs: Any = None
 
     # -- sizes -------------------------------------------------------------------------------
     @property

@@ -9,7 +9,8 @@ saved times ``t`` (N,), saved combined states ``y`` ``(N, *batch, 4n + n·n_stat
 need not recompute them), ``"aux_lazy"`` (a callable returning the kernel's ``(τ, s, e1, e2)``
 ``(N, *batch, 4)`` at the saved states, called when ``u``/``tau``/``s`` are first read),
 ``"y_owned"`` (``y`` is a fresh array the result may keep without a copy) and
-``"failed_step"``. Every backend must save at
+``"failed_step"``. A backend that :meth:`Backend.reduces` a problem returns per-run metrics
+instead of histories (see there). Every backend must save at
 ``problem.save_times()`` (fixed-step) or on the same grid (adaptive, dense output).
 
 ``solver="auto"`` asks the registered backends, in :data:`AUTO_ORDER`, whether they
@@ -36,6 +37,14 @@ class Backend:
     def supports(self, problem) -> str | None:  # noqa: ARG002 - default: everything
         """None when this backend runs ``problem``, else a one-line reason."""
         return None
+
+    def reduces(self, problem) -> bool:  # noqa: ARG002 - default: never
+        """True when this backend folds ``problem.reduce`` (the metrics of
+        :mod:`flexjoint.simulation.reduce`) into its kernel: ``__call__`` then returns
+        ``(None, None, info)`` with ``info["metrics"]`` ``(B, len(METRICS))`` (the runs of
+        ``problem.runs``, or all), ``info["status"]``, ``info["t_fail"]`` and
+        ``info["quantity"]``. Otherwise the driver runs the full problem and reduces it."""
+        return False
 
     def __call__(self, problem):
         raise NotImplementedError

@@ -54,6 +54,8 @@ __all__ = [
     "pack_runs",
     "failure_error",
     "aux_of",
+    "pack_comb_disturbances",
+    "REDUCE_KERNELS",
 ]
 
 #: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulate` backends)
@@ -368,8 +370,14 @@ class CompiledBackend(Backend):
     def supports(self, problem) -> str | None:
         return _unsupported(problem)
 
+    def reduces(self, problem) -> bool:
+        return (problem.reduce is not None and _unsupported(problem) is None
+                and _reduce_unsupported(problem, self.name) is None)
+
     def __call__(self, problem):
         method = self.name
+        if problem.reduce is not None and self.reduces(problem):
+            return _run_reduced(problem, method)
         B = int(np.prod(problem.batch_shape)) if problem.batch_shape else 1
         nz = problem.n_states
         y0 = problem.y0.reshape(B, 4 + nz)
@@ -435,6 +443,165 @@ class CompiledBackend(Backend):
                 a = np.moveaxis(aux, 0, 1).reshape((t_eval.size, *problem.batch_shape, 4))
                 info["signals"] = {"tau": a[..., 0:1], "s": a[..., 1:2]}
         return t_eval, y, info
+
+
+# ---------------------------------------------------------------------------------------------
+# in-kernel reduction (simulate(..., reduce=...)): the study kernels fold the metrics of
+# flexjoint.simulation.reduce while integrating; nothing but (B, 6) metrics leaves the kernel
+# ---------------------------------------------------------------------------------------------
+#: the study kernel of each method that reduces in its kernel
+REDUCE_KERNELS = {"rk4-compiled": "study_kernels.study_rk4_batch",
+                  "dop853-compiled": "study_kernels.study_dop853_batch",
+                  "rk4-zoh-compiled": "study_kernels.study_zoh_batch"}
+
+
+def pack_comb_disturbances(dists, B: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The study kernels' comb rows ``(B, 9 + 2M)`` and step times ``(B,)`` of the
+    disturbances (one shared or ``B``), or None when one is not a step + one sinusoid +
+    equal-amplitude sinusoids on equally spaced frequencies (relative 1e-12; the
+    :func:`~flexjoint._compiled.study_kernels.pack_comb` form of the studies' noise)."""
+    from flexjoint._compiled.closed_loop import _COMB_HEAD
+
+    rows = []
+    for d in dists:
+        a, w, p = d.sin_amplitudes, d.sin_frequencies, d.sin_phases
+        m = max(0, a.size - 1)
+        if m:
+            an = a[1:]
+            wn = w[1:]
+            if not np.all(an == an[0]):
+                return None
+            dw = (wn[-1] - wn[0]) / (m - 1) if m > 1 else 0.0
+            if m > 2 and not np.allclose(np.diff(wn), dw, rtol=1e-12, atol=0.0):
+                return None
+        rows.append((d, m))
+    M = max(m for _d, m in rows)
+    D = np.zeros((len(rows), _COMB_HEAD + 2 * M))
+    ST = np.empty(len(rows))
+    for i, (d, m) in enumerate(rows):
+        a, w, p = d.sin_amplitudes, d.sin_frequencies, d.sin_phases
+        D[i, 0] = d.step_amplitude
+        D[i, 1] = d.step_time
+        if a.size:
+            D[i, 2:5] = a[0], w[0], p[0]
+        if m:
+            D[i, 5] = a[1]
+            D[i, 6] = w[1]
+            D[i, 7] = (w[-1] - w[1]) / (m - 1) if m > 1 else 0.0
+            D[i, 8] = m
+            D[i, _COMB_HEAD:_COMB_HEAD + m] = np.cos(p[1:])
+            D[i, _COMB_HEAD + m:_COMB_HEAD + 2 * m] = np.sin(p[1:])
+        ST[i] = d.step_time if d.step_amplitude != 0.0 else math.inf
+    if len(rows) == 1 and B > 1:
+        D = np.repeat(D, B, axis=0)
+        ST = np.repeat(ST, B)
+    return D, ST
+
+
+def _reduce_unsupported(problem, method: str) -> str | None:
+    """None when the study kernel of ``method`` reduces ``problem`` exactly as
+    :func:`flexjoint.simulation.reduce.reduce_result` reduces its full run."""
+    if method not in REDUCE_KERNELS:
+        return f"{method} has no reducing kernel"
+    if problem.feedforward != "none":
+        return "the reducing kernels track the plan itself (feedforward='none')"
+    if len(problem.trajectories) != 1 or len(problem.controllers) != 1:
+        return "the reducing kernels share one plan and one controller over the batch"
+    se, n = problem.save_every, problem.n_steps
+    if method == "rk4-compiled" and se != 1:
+        return "rk4-compiled reduces on its step grid (save_every=1)"
+    if method == "rk4-zoh-compiled" and se != problem.substeps:
+        return "rk4-zoh-compiled reduces at the sample instants (save_every=substeps)"
+    if method == "dop853-compiled" and (problem.options.error_norm != "rms5" or n % se):
+        return "dop853-compiled reduces with error_norm='rms5' on a uniform output grid"
+    if pack_comb_disturbances(problem.disturbances, 1) is None:
+        return "the reducing kernels take step + sine + equally spaced noise disturbances"
+    return None
+
+
+def _run_reduced(problem, method: str):
+    """Run ``problem`` (its ``runs``, or every run) on the study kernel of ``method``:
+    ``(None, None, info)`` with ``info["metrics"]`` ``(B, 6)``."""
+    import numba
+
+    from flexjoint._compiled import closed_loop as K
+    from flexjoint._compiled import study_kernels as sk
+
+    B = int(np.prod(problem.batch_shape)) if problem.batch_shape else 1
+    nz = problem.n_states
+    y0 = np.zeros((B, 5))
+    y0[:, : 4 + nz] = problem.y0.reshape(B, 4 + nz)
+    plants = np.empty((B, 6))
+    P = problem.plants
+    mdl = problem.params
+    if len(P) == 1:
+        plants[:] = pack_plant(P[0], mdl)
+    else:
+        plants[:, 0] = [p.K for p in P]
+        plants[:, 1] = [p.J_m for p in P]
+        plants[:, 2] = [p.J_l for p in P]
+        plants[:, 3] = [p.Mgl for p in P]
+        plants[:, 4] = mdl.K
+        plants[:, 5] = mdl.J_m
+    dists, step_times = pack_comb_disturbances(problem.disturbances, B)
+    runs = problem.runs
+    if runs is not None:
+        runs = np.asarray(runs, dtype=np.int64)
+        plants, dists, step_times, y0 = (np.ascontiguousarray(a[runs]) for a in
+                                         (plants, dists, step_times, y0))
+    nb = plants.shape[0]
+    traj = problem.trajectories[0]
+    refc, refs = pack_reference(traj)
+    gains = pack_controller(problem.controllers[0])
+    spec = problem.reduce
+    t_f = float(traj.t_f) if spec.t_f is None else float(spec.t_f)
+    tol = float(spec.tol)
+    opts = problem.options
+    bound = float(opts.max_abs_state)
+    t0, t1 = float(problem.t0), float(problem.t1)
+    out_m = np.empty((nb, sk.N_METRICS))
+    status = np.zeros(nb, dtype=np.int64)
+    t_fail = np.zeros(nb)
+    n_rhs = np.zeros(nb, dtype=np.int64)
+    old = numba.get_num_threads()
+    if opts.n_threads is not None:
+        numba.set_num_threads(max(1, min(int(opts.n_threads), K.max_threads())))
+    try:
+        if method == "rk4-compiled":
+            sk.study_rk4_batch(plants, refc, refs, gains, dists, step_times, y0, t0,
+                               problem.dt, problem.n_steps, t_f, tol, bound, out_m, status,
+                               t_fail, n_rhs)
+        elif method == "rk4-zoh-compiled":
+            m = int(problem.substeps)
+            sk.study_zoh_batch(plants, refc, refs, gains, dists, step_times, y0, t0,
+                               float(problem.sample_time), m, problem.n_steps // m, t_f, tol,
+                               bound, out_m, status, t_fail, n_rhs)
+        else:
+            keep = problem.save_indices()
+            t_eval = np.minimum(t0 + keep * problem.dt, t1)
+            cand = np.stack([np.full(nb, float(traj.t_f)), step_times], axis=1)
+            cand = np.where((cand > t0) & (cand < t1), cand, np.inf)
+            if t0 < 0.0 < t1:                  # the plan's start (break_points)
+                cand = np.concatenate([cand, np.zeros((nb, 1))], axis=1)
+            cand.sort(axis=1)
+            dup = np.zeros_like(cand, dtype=bool)
+            dup[:, 1:] = cand[:, 1:] == cand[:, :-1]
+            cand[dup] = np.inf
+            cand.sort(axis=1)
+            n_breaks = np.isfinite(cand).sum(axis=1).astype(np.int64)
+            breaks = np.ascontiguousarray(np.where(np.isfinite(cand), cand, 0.0))
+            sk.study_dop853_batch(plants, refc, refs, gains, dists, step_times, y0, t0, t1,
+                                  t_eval, breaks, n_breaks, opts.rtol, opts.atol,
+                                  int(opts.max_steps), t_f, tol, bound, out_m, status,
+                                  t_fail, n_rhs)
+    finally:
+        numba.set_num_threads(old)
+    info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum()), "metrics": out_m,
+            "status": status, "t_fail": t_fail, "reduced_in": REDUCE_KERNELS[method]}
+    if method == "rk4-zoh-compiled":
+        info["control"] = (f"zero-order hold, sample time {problem.sample_time:g} s "
+                           f"({problem.substeps} RK4 substeps)")
+    return None, None, info
 
 
 for _m in COMPILED_METHODS:
