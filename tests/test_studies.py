@@ -25,7 +25,6 @@ from flexjoint.studies.montecarlo import (
     default_reference,
     run_montecarlo,
     sample_inputs,
-    simulate_chunk_compiled,
     simulate_perturbed,
 )
 from flexjoint.studies.runner import run_chunked
@@ -34,29 +33,40 @@ P = fj.JointParams.paper()
 SMALL = MonteCarloConfig(n_samples=12, chunk_size=4, dt=2e-3, t_end=4.0)
 
 
-# ------------------------------------------------------------------ compiled chunk path
+# ------------------------------------------------------------------ the chunk: one simulate call
 @pytest.mark.parametrize("x0", ["on_reference", "rest_at_zero"])
 @pytest.mark.parametrize("name", ["fixed-time", "finite-time"])
-def test_compiled_chunk_equals_the_simulate_path(name, x0):
-    """The vectorised kernel call gives the numbers of one batched simulate() per chunk
-    (independent path: JointParams/Disturbance objects, driver, SimulationResult)."""
-    cfg = MonteCarloConfig(n_samples=10, dt=2e-3, t_end=4.0, x0=x0)
-    inputs = sample_inputs(cfg, P, np.random.default_rng(3), 10)
+def test_chunk_equals_per_sample_simulate_with_histories(name, x0):
+    """A chunk (one batched, kernel-reduced simulate call) gives the metrics of each sample
+    simulated alone with full histories and reduced by simulation.reduce (independent
+    path: one run, the full-buffer kernel with direct sines, numpy reduction). The kernel
+    evaluates the 16-component noise as a comb (to ~1e-13 N·m of the direct sum): rtol
+    1e-9 on the continuous metrics."""
+    from flexjoint.simulation.reduce import METRICS, Reduce, reduce_result
+    from flexjoint.studies.montecarlo import perturbed_plants, sample_disturbance
+
+    cfg = MonteCarloConfig(n_samples=4, dt=2e-3, t_end=4.0, x0=x0)
+    inputs = sample_inputs(cfg, P, np.random.default_rng(3), 4)
     ctrl = default_controllers()[name]
-    a = simulate_chunk_compiled(ctrl, P, default_reference(), cfg, inputs)
-    b = simulate_perturbed(ctrl, P, default_reference(), cfg, inputs)
-    for k in ("residual_rad", "convergence_time_s", "max_error_rad", "diverged"):
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    # the driver recomputes τ from the states with numpy: equal to rounding
-    np.testing.assert_allclose(a["peak_torque_Nm"], b["peak_torque_Nm"], rtol=1e-12)
+    a = simulate_perturbed(ctrl, P, default_reference(), cfg, inputs)
+    assert set(a) == {*METRICS, "diverged", "fallback"}
+    for i, plant in enumerate(perturbed_plants(P, inputs)):
+        one = fj.simulate(plant, ctrl, default_reference(), (0.0, cfg.t_end), model=P,
+                          disturbance=sample_disturbance(cfg, inputs, i), dt=cfg.dt,
+                          initial_condition=x0)
+        want = reduce_result(one, Reduce(tol=cfg.tol))
+        for k in METRICS:
+            np.testing.assert_allclose(a[k][i], want[k], rtol=1e-9, atol=1e-15, err_msg=k)
+        assert not a["diverged"][i] and not a["fallback"][i]
 
 
-def test_compiled_chunk_flags_divergence_without_stale_rows():
-    cfg = MonteCarloConfig(n_samples=3, dt=1e-2, t_end=4.0, step_amplitude=0.0)
+def test_chunk_flags_divergence_without_stale_rows():
+    cfg = MonteCarloConfig(n_samples=3, dt=1e-3, t_end=4.0)
     inputs = sample_inputs(cfg, P, np.random.default_rng(0), 3)
-    inputs["K"] = np.array([120.0, 1e7, 120.0])        # stiff spring: RK4 at 10 ms diverges
-    a = simulate_chunk_compiled(default_controllers()["fixed-time"], P, default_reference(),
-                                cfg, inputs)
+    inputs["step_amplitude_Nm"] = np.array([0.5, 1e4, 0.5])   # 10 kN·m: the link runs away
+    inputs["step_time_s"] = np.array([1.0, 1.0, 1.0])
+    a = simulate_perturbed(default_controllers()["fixed-time"], P, default_reference(), cfg,
+                           inputs)
     assert a["diverged"].tolist() == [False, True, False]
     assert np.isnan(a["residual_rad"][1]) and np.isfinite(a["residual_rad"][[0, 2]]).all()
 

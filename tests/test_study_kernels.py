@@ -1,10 +1,18 @@
-"""Study kernels (metrics reduced in the kernel, cheap disturbance) and the Monte Carlo
-integrator choice (issue 13: the studies use simulate's defaults)."""
+"""The reducing kernels behind simulate(..., reduce=...) (study_kernels: study_rk4_batch,
+study_dop853_batch, study_zoh_batch) and the Monte Carlo study on the one door.
+
+The kernel-reduced metrics are compared with simulation.reduce.reduce_result of the same
+run with full histories (the full-buffer kernels of closed_loop, numpy reduction): both
+laws, sampled and continuous, batches of plants, disturbances and initial states, and a
+diverging run.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -12,31 +20,133 @@ import pytest
 import flexjoint as fj
 from flexjoint._compiled import closed_loop as cl
 from flexjoint._compiled import study_kernels as sk
-from flexjoint.analysis import metrics
 from flexjoint.errors import InvalidParameterError
-from flexjoint.simulation.backends.compiled import pack_disturbance
+from flexjoint.simulation.backends.compiled import pack_comb_disturbances, pack_disturbance
+from flexjoint.simulation.reduce import METRICS, Reduce, reduce_result
+from flexjoint.simulation.result import Status
 from flexjoint.studies import montecarlo as mc
 
 P = fj.JointParams.paper()
-CFG = mc.MonteCarloConfig(n_samples=6, dt=1e-3, t_end=4.0)
-KEYS = ("residual_rad", "convergence_time_s", "peak_torque_Nm", "max_error_rad")
+REF = fj.HOTP(4.2146e-3, 0.6, math.radians(5.0), math.radians(45.0))
+PLANTS = [P, P.replace(K=100.0), P.replace(J_m=9.0, Mgl=12.0), P]
+#: step + one sine (the comb form evaluates them as the direct rows do, bit for bit), none,
+#: a 10 kN·m step (the deflection leaves the envelope: DIVERGED), a step only
+DISTS = [fj.Disturbance(step_amplitude=0.5, step_time=0.4, sin_amplitudes=[0.3],
+                        sin_frequencies=[5.0], sin_phases=[0.2]),
+         fj.Disturbance.none(), fj.Disturbance(step_amplitude=1e4, step_time=0.3),
+         fj.Disturbance(step_amplitude=-0.7, step_time=0.25)]
+X0 = np.zeros((4, 4))
+X0[3] = [0.05, 0.0, 0.1, 0.0]               # a batch of initial states
 
 
-def _inputs(cfg=CFG, seed=3, n=6):
-    return mc.sample_inputs(cfg, P, np.random.default_rng(seed), n)
+def _law(name, sample_time):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)
+        cls = fj.FixedTimeNTSMC if name == "fixed-time" else fj.FiniteTimeNTSMC
+        return cls(sample_time=sample_time)
 
 
-@pytest.fixture(scope="module")
-def comb_rows():
-    cfg = mc.MonteCarloConfig(n_samples=20)
-    inputs = _inputs(cfg, seed=11, n=20)
-    _, comb, _, _ = mc._study_pack(P, mc.default_reference(), cfg, inputs)
-    direct, _ = mc.packed_disturbances(cfg, inputs)
-    return comb, direct
+# ---------------------------------------------------------- kernel == numpy definition
+@pytest.mark.parametrize("name", ["fixed-time", "finite-time"])
+@pytest.mark.parametrize(("sample_time", "solver", "kernel"), [
+    (5e-4, "auto", "study_zoh_batch"),
+    (0.0, "rk4-compiled", "study_rk4_batch"),
+    (0.0, "auto", None),             # fixed-time: dop853 (adaptive); finite-time: rk4
+])
+def test_kernel_reduced_metrics_equal_reduce_result_of_the_full_run(name, sample_time,
+                                                                      solver, kernel):
+    """≤ 1e-12 relative (measured ≤ 3e-15: the IAE's and the chattering's sums in another
+    order; RK4's rotated phasors of the sine differ from the direct sine by rounding),
+    the same nan pattern, the same status, the same convergence times."""
+    ctrl = _law(name, sample_time)
+    kw = dict(model=P, disturbance=DISTS, x0=X0, t_span=(0.0, 1.2), solver=solver,
+              on_failure="flag", dt=1e-3 if sample_time == 0 else None)
+    red = fj.simulate(PLANTS, ctrl, REF, reduce=Reduce(tol=1e-3), **kw)
+    full = fj.simulate(PLANTS, ctrl, REF, **kw)
+    want = reduce_result(full, Reduce(tol=1e-3))
+    if kernel is None:
+        kernel = "study_dop853_batch" if name == "fixed-time" else "study_rk4_batch"
+    assert red.metadata["reduce"]["where"] == f"in the kernel (study_kernels.{kernel})"
+    assert red.metadata["integrator"] == full.metadata["integrator"]
+    np.testing.assert_array_equal(red.status, full.status)
+    assert red.status.tolist() == [0, 0, int(Status.DIVERGED), 0]
+    assert red.diverged.tolist() == [False, False, True, False]
+    for k in METRICS:
+        a, b = red.metrics[k], want[k]
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=k)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=0.0, err_msg=k)
+    np.testing.assert_array_equal(red.metrics["convergence_time_s"],
+                                  want["convergence_time_s"])
+    assert "run 2: the loop diverged" in red.message
+
+
+def test_kernel_reduction_of_one_run_and_of_a_bounded_state():
+    ctrl = _law("finite-time", 5e-4)
+    one = fj.simulate(P, ctrl, REF, (0.0, 1.0), reduce=True)
+    full = fj.simulate(P, ctrl, REF, (0.0, 1.0))
+    assert all(isinstance(v, float) for v in one.metrics.values())
+    for k, v in reduce_result(full).items():
+        assert one.metrics[k] == pytest.approx(float(v), rel=1e-12, abs=0.0, nan_ok=True)
+    # a state past max_abs_state: the kernels' own bound, DIVERGED, raises by default
+    with pytest.raises(fj.SimulationDivergedError, match="max_abs_state 0.5"):
+        fj.simulate(P, ctrl, REF, (0.0, 1.0), reduce=True, max_abs_state=0.5)
+    r = fj.simulate(P, ctrl, REF, (0.0, 1.0), reduce=True, max_abs_state=0.5,
+                    on_failure="flag")
+    assert r.diverged and all(math.isnan(v) for v in r.metrics.values())
+
+
+def test_other_problems_are_reduced_by_the_driver_with_the_same_numbers():
+    """A feed-forward, a batch of plans and a non-comb disturbance take the generic path
+    (full histories, reduced by the driver)."""
+    ctrl = _law("fixed-time", 5e-4)
+    odd = fj.Disturbance(sin_amplitudes=[0.1, 0.2, 0.05], sin_frequencies=[1.0, 3.0, 7.0],
+                         sin_phases=[0.0, 0.1, 0.2])
+    assert pack_comb_disturbances([odd], 1) is None
+    for kw in (dict(feedforward="static"), dict(disturbance=odd)):
+        red = fj.simulate(P, ctrl, REF, (0.0, 0.8), reduce=True, **kw)
+        assert red.metadata["reduce"]["where"].startswith("driver")
+        want = reduce_result(fj.simulate(P, ctrl, REF, (0.0, 0.8), **kw))
+        for k in METRICS:
+            assert red.metrics[k] == pytest.approx(float(want[k]), rel=0, abs=0, nan_ok=True)
+
+
+def test_auto_fallback_reruns_only_the_collapsed_runs_with_the_fixed_step():
+    """A step budget the stiff plant exhausts (the nominal ones do not): only that run is
+    re-run with rk4-compiled at dt; it equals the fixed-step run of that plant."""
+    ctrl = _law("fixed-time", 0.0)
+    plants = [P, P.replace(K=1e5), P]
+    kw = dict(model=P, t_span=(0.0, 1.2), dt=1e-3, options={"max_steps": 200})
+    r = fj.simulate(plants, ctrl, REF, reduce=True, **kw)
+    assert r.fallback_runs.tolist() == [False, True, False] and r.success
+    assert "adaptive step collapsed" in r.fallback and "in 1 of 3 runs" in r.fallback
+    assert "rk4-compiled at dt 0.001" in r.message
+    alone = fj.simulate(plants[1], ctrl, REF, (0.0, 1.2), model=P, dt=1e-3,
+                        solver="rk4-compiled", reduce=True)
+    auto = fj.simulate(plants[0], ctrl, REF, (0.0, 1.2), model=P, dt=1e-3, reduce=True,
+                       options={"max_steps": 200})
+    for k in METRICS:
+        assert r.metrics[k][1] == alone.metrics[k] or math.isnan(alone.metrics[k])
+        assert r.metrics[k][0] == auto.metrics[k] or math.isnan(auto.metrics[k])
+
+
+# ------------------------------------------------------------------- the comb rows
+def test_comb_rows_of_disturbances_equal_pack_comb_and_the_direct_sum():
+    cfg = mc.MonteCarloConfig(n_samples=5)
+    inputs = mc.sample_inputs(cfg, P, np.random.default_rng(11), 5)
+    dists = [mc.sample_disturbance(cfg, inputs, i) for i in range(5)]
+    D, ST = pack_comb_disturbances(dists, 5)
+    w = 2 * math.pi * np.linspace(*cfg.noise_band, cfg.noise_components)
+    m = cfg.noise_components
+    ref = sk.pack_comb(inputs["step_amplitude_Nm"], inputs["step_time_s"], cfg.sin_amplitude,
+                       inputs["sin_frequency_rad_s"], inputs["sin_phase_rad"],
+                       cfg.noise_rms * math.sqrt(2.0 / m), w, inputs["noise_phases_rad"])
+    np.testing.assert_allclose(D, ref, rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(ST, np.where(inputs["step_amplitude_Nm"] != 0,
+                                               inputs["step_time_s"], math.inf))
 
 
 @pytest.mark.slow
-def test_comb_disturbance_equals_the_direct_sum(comb_rows):
+def test_comb_disturbance_equals_the_direct_sum():
     """Horner in e^{iΔω t} (two chains) vs 17 direct sines (closed_loop.disturbance_eval)
     over the study's span: below 1e-13 N·m (the direct sum rounds |ω t| ~ 750 rad itself)."""
     from numba import njit
@@ -49,11 +159,15 @@ def test_comb_disturbance_equals_the_direct_sum(comb_rows):
             out[i, 1] = cl.disturbance_eval(ts[i], direct, True)
         return out
 
-    comb, direct = comb_rows
+    cfg = mc.MonteCarloConfig(n_samples=20)
+    inputs = mc.sample_inputs(cfg, P, np.random.default_rng(11), 20)
+    dists = [mc.sample_disturbance(cfg, inputs, i) for i in range(20)]
+    comb, _ = pack_comb_disturbances(dists, 20)
     ts = np.random.default_rng(0).uniform(0.0, 6.0, 2000)
     worst = 0.0
-    for r in range(comb.shape[0]):
-        v = both(comb[r], direct[r], ts)
+    for r, d in enumerate(dists):
+        direct, _ = pack_disturbance(d)
+        v = both(comb[r], direct, ts)
         worst = max(worst, float(np.max(np.abs(v[:, 0] - v[:, 1]))))
         assert np.max(np.abs(v[:, 1])) > 0.1                  # a real signal
     assert worst < 1e-13, worst
@@ -88,172 +202,6 @@ def test_pack_comb_refuses_unequal_spacing():
         sk.pack_comb(0.0, 1.0, 0.0, 1.0, 0.0, 0.1, [1.0, 2.0, 4.0], np.zeros((1, 3)))
 
 
-@pytest.mark.parametrize("name", ["fixed-time", "finite-time"])
-def test_rk4_study_kernel_equals_the_full_buffer_kernel(name):
-    """integrator="rk4": the in-kernel metrics with the rotated-phasor disturbance (re-anchored
-    every 256 half-steps) equal the metrics reduced from the buffers of closed_loop.rk4_batch
-    (17 direct sines per stage) to 1e-9 relative (measured: 3e-13)."""
-    cfg = dataclasses.replace(CFG, integrator="rk4")
-    inputs = _inputs()
-    ctrl = mc.default_controllers()[name]
-    a = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), cfg, inputs)
-    b = mc.simulate_chunk_compiled(ctrl, P, mc.default_reference(), cfg, inputs)
-    for k in KEYS:
-        np.testing.assert_allclose(a[k], b[k], rtol=1e-9, atol=1e-15, err_msg=k)
-    np.testing.assert_array_equal(a["diverged"], b["diverged"])
-
-
-def _simulate_metrics(ctrl, cfg, inputs, i, **kw):
-    d = mc.sample_disturbance(cfg, inputs, i)
-    p = mc.perturbed_plants(P, {k: inputs[k][i:i + 1] for k in mc.PERTURBABLE})[0]
-    ref = mc.default_reference()
-    r = fj.simulate(p, ctrl, ref, t_span=(0.0, cfg.t_end), model=P, disturbance=d,
-                    initial_condition=cfg.x0, **kw)
-    e1 = r.e1.reshape(-1)
-    conv = metrics.convergence_time(r.t, e1, cfg.tol)
-    return r, np.array([metrics.residual_vibration(r.t, r.E.reshape(-1), ref.t_f)[1],
-                        np.nan if conv is None else conv, np.max(np.abs(r.tau)),
-                        np.max(np.abs(e1))])
-
-
-@pytest.mark.parametrize("x0", ["on_reference", "rest_at_zero"])
-@pytest.mark.parametrize("name", ["fixed-time", "finite-time"])
-def test_auto_study_equals_simulate_auto(name, x0):
-    """The default study integrators are simulate(solver="auto")'s, called with no solver
-    option: dop853-compiled (rms5 norm, rtol 5e-8, atol 5e-10, output every dt; the study
-    kernel runs closed_loop.dop853_integrate itself) for the fixed-time law, rk4-compiled at
-    dt for the finite-time law. The only difference is the disturbance's evaluation (comb vs
-    direct sines, ~1e-14 N·m), which can flip an accepted/rejected step and so moves the
-    adaptive metrics at the integrator's own tolerance: equal to 1e-6 relative (measured
-    <= 1.3e-7; without noise they are bit-identical, next test); the RK4 ones likewise
-    (rotated phasors vs direct sines; measured <= 1.8e-8)."""
-    cfg = dataclasses.replace(CFG, x0=x0)
-    inputs = _inputs(cfg)
-    ctrl = mc.default_controllers()[name]
-    study = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), cfg, inputs)
-    how = mc.study_integrator(ctrl, cfg)
-    assert how["solver"] == ("dop853-compiled" if name == "fixed-time" else "rk4-compiled")
-    worst = 0.0
-    for i in range(4):
-        r, m = _simulate_metrics(ctrl, cfg, inputs, i, dt=cfg.dt)
-        assert r.metadata["integrator"] == how["solver"]
-        if name == "fixed-time":
-            assert r.metadata["error_norm"] == how["error_norm"] == "rms5"
-        got = np.array([study[k][i] for k in KEYS])
-        np.testing.assert_allclose(got, m, rtol=1e-6,
-                                   atol=1e-13)
-        worst = max(worst, float(np.max(np.abs(got - m) / np.maximum(np.abs(m), 1e-300))))
-    print(f"{name} {x0}: worst relative difference {worst:.2g}")
-
-
-def test_fixed_time_study_kernel_is_simulate_auto_bit_for_bit_without_noise():
-    """With direct-sine-equal disturbances (no band-limited noise: the comb adds nothing but
-    the sinusoid's own sin) the study kernel and simulate run the same floating-point
-    operations: the metrics are bit-identical."""
-    cfg = dataclasses.replace(CFG, noise_rms=0.0)
-    inputs = _inputs(cfg)
-    ctrl = mc.default_controllers()["fixed-time"]
-    study = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), cfg, inputs)
-    for i in range(3):
-        _, m = _simulate_metrics(ctrl, cfg, inputs, i, dt=cfg.dt)
-        got = np.array([study[k][i] for k in KEYS])
-        assert got.tobytes() == m.tobytes(), (i, got - m)
-
-
-@pytest.mark.parametrize("x0", ["on_reference", "rest_at_zero"])
-def test_fixed_time_study_against_a_tight_fixed_step_reference(x0):
-    """Accuracy of the default fixed-time study integrator: DOPRI5 rtol 5e-9 with dense output
-    vs RK4 at dt = 1e-4 on the same 1 ms metric grid: within 2e-5 relative (measured on 8
-    samples: residual 3.7e-6 / 7.7e-8 (rest_at_zero), peak torque 1e-7, max |e1| 2.4e-7)."""
-    cfg = dataclasses.replace(CFG, x0=x0)
-    inputs = _inputs(cfg)
-    ctrl = mc.default_controllers()["fixed-time"]
-    study = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), cfg, inputs)
-    for i in range(3):
-        _, m = _simulate_metrics(ctrl, cfg, inputs, i, solver="rk4-compiled", dt=1e-4,
-                                 save_every=10)
-        got = np.array([study[k][i] for k in KEYS])
-        np.testing.assert_allclose(got, m, rtol=2e-5, atol=1e-12)
-
-
-def test_adaptive_tolerances_are_simulate_auto_defaults():
-    from flexjoint.simulation import driver
-
-    # simulate(solver="auto") uses these when it picks dop853-compiled
-    assert driver._AUTO_DOP853 == {"rtol": mc.AUTO_RTOL, "atol": mc.AUTO_ATOL,
-                                   "error_norm": mc.AUTO_ERROR_NORM}
-    assert mc.AUTO_MAX_STEPS == driver._AUTO_MAX_STEPS
-
-
-def test_study_kernel_flags_divergence_and_collapse_falls_back(monkeypatch):
-    """A stiff plant: RK4 at 10 ms diverges (flagged, nan metrics), the adaptive kernel does
-    not; with the adaptive step budget exhausted, the run takes the fixed step instead (as
-    simulate(solver="auto")): then equal to integrator="rk4"."""
-    cfg = mc.MonteCarloConfig(n_samples=3, dt=1e-2, t_end=4.0, step_amplitude=0.0,
-                              integrator="rk4")
-    inputs = _inputs(cfg, n=3)
-    inputs["K"] = np.array([120.0, 1e7, 120.0])
-    ctrl = mc.default_controllers()["fixed-time"]
-    a = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), cfg, inputs)
-    assert a["diverged"].tolist() == [False, True, False]
-    assert np.isnan(a["residual_rad"][1]) and np.isfinite(a["residual_rad"][[0, 2]]).all()
-    auto = dataclasses.replace(cfg, integrator="auto")
-    b = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), auto, inputs)
-    assert not b["diverged"].any() and np.isfinite(b["residual_rad"]).all()
-    monkeypatch.setattr(mc, "AUTO_MAX_STEPS", 10)
-    c = mc.simulate_chunk_study(ctrl, P, mc.default_reference(), auto, inputs)
-    for k in (*KEYS, "diverged"):
-        np.testing.assert_array_equal(c[k], a[k], err_msg=k)
-
-
-def test_integrator_is_validated_recorded_and_part_of_the_identity(tmp_path):
-    with pytest.raises(InvalidParameterError, match="integrator"):
-        mc.MonteCarloConfig(integrator="euler")
-    cfg = mc.MonteCarloConfig(n_samples=2, chunk_size=2, dt=5e-3, t_end=4.0)
-    ctrls = mc.default_controllers()
-    res = mc.run_montecarlo(cfg, seed=1, out_dir=tmp_path / "run")
-    d = res.to_dict()
-    assert d["integrators"] == {"fixed-time": mc.study_integrator(ctrls["fixed-time"], cfg),
-                                "finite-time": mc.study_integrator(ctrls["finite-time"], cfg)}
-    assert d["integrators"]["fixed-time"]["solver"] == "dop853-compiled"
-    assert d["config"]["integrator"] == "auto"
-    other = dataclasses.replace(cfg, integrator="rk4")
-    with pytest.raises(Exception, match="(?i)differ|identity|other|different"):
-        mc.run_montecarlo(other, seed=1, out_dir=tmp_path / "run", resume=True)
-
-
-def test_estimate_of_the_study_kernels_does_not_grow_with_steps():
-    """No per-step buffer on the study kernels: a 1e-7 s grid costs steps, not memory."""
-    from types import SimpleNamespace
-
-    from flexjoint.cli.montecarlo import montecarlo_estimate
-
-    info = SimpleNamespace(workers=1, kind="local")
-    ctrls = mc.default_controllers()
-    coarse = montecarlo_estimate(mc.MonteCarloConfig(n_samples=3), ctrls,
-                                 mc.default_reference(), info)
-    fine = montecarlo_estimate(mc.MonteCarloConfig(n_samples=3, dt=1e-7), ctrls,
-                               mc.default_reference(), info)
-    assert fine.memory_bytes == coarse.memory_bytes < 2**30
-    assert fine.total_steps == 10_000 * coarse.total_steps
-
-
-def test_rk4_integrator_is_the_pre_issue_13_path_bit_for_bit():
-    """integrator="rk4" (what reproduce's Monte Carlo uses): the full-buffer kernel, so the
-    report's numbers do not move."""
-    from flexjoint.studies.runner import chunk_seed_sequence
-
-    cfg = mc.MonteCarloConfig(n_samples=4, chunk_size=4, dt=2e-3, t_end=4.0,
-                              integrator="rk4")
-    res = mc.run_montecarlo(cfg, seed=5)
-    inputs = mc.sample_inputs(cfg, P, np.random.default_rng(chunk_seed_sequence(5, 0)), 4)
-    for name, ctrl in mc.default_controllers().items():
-        ref = mc.simulate_chunk_compiled(ctrl, P, mc.default_reference(), cfg, inputs)
-        for k in KEYS:
-            assert res.metric(name, k).tobytes() == ref[k].tobytes(), (name, k)
-    assert res.integrators["fixed-time"]["kernel"].startswith("closed_loop.rk4_batch")
-
-
 def test_sincos_is_libm_to_one_ulp():
     """closed_loop.sincos (fdlibm kernels, two-part π/2 reduction) vs numpy's sin/cos on
     [-2000, 2000] rad and near the quadrant boundaries: within 1.2e-16 (measured 1.1e-16)."""
@@ -275,23 +223,70 @@ def test_sincos_is_libm_to_one_ulp():
     assert np.max(np.abs(v[:, 1] - np.cos(x))) <= 1.2e-16
 
 
-def test_the_study_model_is_the_continuous_loop_and_says_so():
-    """The chunk kernels integrate the continuous loop (they ignore sample_time): the default
-    controllers are continuous, a sampled controller is refused by the kernels, run_montecarlo
-    runs any controller with sample_time 0 (same numbers as the continuous one) and records
-    sample_time_s = 0 for every controller."""
+# ------------------------------------------------------------- Monte Carlo on the door
+def test_the_study_does_not_reach_the_kernels_itself():
+    import ast
+
+    tree = ast.parse(inspect.getsource(mc))
+    mods = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    mods |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert not {m for m in mods if m and ("_compiled" in m or m.startswith("numba"))}, mods
+    assert "pack_" not in inspect.getsource(mc)
+    for gone in ("simulate_chunk_compiled", "simulate_chunk_study", "_study_pack",
+                 "packed_disturbances", "AUTO_RTOL", "_static_link_angle",
+                 "STUDY_SAMPLE_TIME"):
+        assert not hasattr(mc, gone), gone
+
+
+def test_the_study_uses_the_controllers_sample_time_and_records_it():
     ctrls = mc.default_controllers()
-    assert all(c.sample_time == 0.0 for c in ctrls.values())
-    inputs = _inputs(n=2)
-    sampled = ctrls["finite-time"].with_sample_time(5e-4)
-    for chunk in (mc.simulate_chunk_study, mc.simulate_chunk_compiled):
-        with pytest.raises(InvalidParameterError, match="continuous loop but the controller "
-                                                         "is sampled"):
-            chunk(sampled, P, mc.default_reference(), CFG, inputs)
-    cfg = mc.MonteCarloConfig(n_samples=2, chunk_size=2, dt=5e-3, t_end=4.0)
-    a = mc.run_montecarlo(cfg, controllers={"finite-time": sampled}, seed=3)
-    b = mc.run_montecarlo(cfg, controllers={"finite-time": ctrls["finite-time"]}, seed=3)
-    assert a.integrators["finite-time"]["sample_time_s"] == 0.0
-    assert a.to_dict() == b.to_dict()
-    meta = mc.montecarlo_meta(cfg, P, mc.default_reference(), {"finite-time": sampled})
+    assert all(c.sample_time == 5e-4 for c in ctrls.values())
+    cfg = mc.MonteCarloConfig(n_samples=2, chunk_size=2, dt=1e-3, t_end=4.0)
+    res = mc.run_montecarlo(cfg, seed=3)
+    for name in ctrls:
+        it = res.integrators[name]
+        assert it["sample_time_s"] == 5e-4 and it["solver"] == "rk4-zoh-compiled"
+        assert it["reduce"] == "in the kernel (study_kernels.study_zoh_batch)"
+    cont = {"finite-time": ctrls["finite-time"].with_sample_time(0.0)}
+    b = mc.run_montecarlo(cfg, controllers=cont, seed=3)
+    assert b.integrators["finite-time"]["sample_time_s"] == 0.0
+    assert b.integrators["finite-time"]["solver"] == "rk4-compiled"
+    assert b.to_dict()["summary"] != res.to_dict()["summary"]   # another controller model
+    meta = mc.montecarlo_meta(cfg, P, mc.default_reference(), cont)
     assert meta["controllers"]["finite-time"]["sample_time"] == 0.0
+
+
+def test_integrator_is_validated_recorded_and_part_of_the_identity(tmp_path):
+    with pytest.raises(InvalidParameterError, match="integrator"):
+        mc.MonteCarloConfig(integrator="euler")
+    cfg = mc.MonteCarloConfig(n_samples=2, chunk_size=2, dt=5e-3, t_end=4.0)
+    ctrls = {"fixed-time": mc.default_controllers()["fixed-time"].with_sample_time(0.0)}
+    res = mc.run_montecarlo(cfg, seed=1, out_dir=tmp_path / "run", controllers=ctrls)
+    d = res.to_dict()
+    assert d["integrators"]["fixed-time"]["solver"] == "dop853-compiled"
+    assert d["integrators"]["fixed-time"]["error_norm"] == "rms5"
+    assert d["integrators"]["fixed-time"]["reduce"] == (
+        "in the kernel (study_kernels.study_dop853_batch)")
+    assert d["config"]["integrator"] == "auto"
+    other = dataclasses.replace(cfg, integrator="rk4")
+    assert mc.integrators_of(other, mc.default_reference(), ctrls)["fixed-time"][
+        "solver"] == "rk4-compiled"
+    with pytest.raises(Exception, match="(?i)differ|identity|other|different"):
+        mc.run_montecarlo(other, seed=1, out_dir=tmp_path / "run", resume=True,
+                          controllers=ctrls)
+
+
+def test_estimate_of_the_study_kernels_does_not_grow_with_steps():
+    """No per-step buffer on the reducing kernels: a 1e-7 s grid costs steps, not memory."""
+    from types import SimpleNamespace
+
+    from flexjoint.cli.montecarlo import montecarlo_estimate
+
+    info = SimpleNamespace(workers=1, kind="local")
+    ctrls = {k: c.with_sample_time(0.0) for k, c in mc.default_controllers().items()}
+    coarse = montecarlo_estimate(mc.MonteCarloConfig(n_samples=3), ctrls,
+                                 mc.default_reference(), info)
+    fine = montecarlo_estimate(mc.MonteCarloConfig(n_samples=3, dt=1e-7), ctrls,
+                               mc.default_reference(), info)
+    assert fine.memory_bytes == coarse.memory_bytes < 2**30
+    assert fine.total_steps == 10_000 * coarse.total_steps

@@ -351,13 +351,13 @@ def beyond_summary(quick: bool = True, *, t_f: float = 3.0, seed: int = 0,
     rows = []
     for ctrl, metrics in mc.summary().items():
         for mname, stats in metrics.items():
-            if mname == "diverged":
+            if mname in ("diverged", "fallback"):
                 continue
             rows.append({"controller": ctrl, "metric": mname,
                          **{k: stats.get(k) for k in ("p5", "p50", "p95", "max", "n_valid")}})
     out["montecarlo"] = {"n_samples": cfg.n_samples, "seed": seed, "spread": cfg.spread,
                          "distribution": cfg.distribution, "dt_s": cfg.dt, "x0": cfg.x0,
-                         # the study's controller model: the continuous loop (0 s)
+                         # the study's controller model: each controller's own sample time
                          "sample_time_s": {c: it["sample_time_s"]
                                            for c, it in mc.integrators.items()},
                          "reference": mc.reference["repr"],

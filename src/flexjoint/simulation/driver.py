@@ -65,7 +65,7 @@ from flexjoint.simulation.registry import select_backend
 from flexjoint.simulation.result import STATUS_MESSAGES, SimulationResult, Status
 from flexjoint.trajectories.base import Trajectory
 
-__all__ = ["simulate", "ENVELOPE_RAD"]
+__all__ = ["simulate", "describe_simulation", "ENVELOPE_RAD"]
 
 #: defaults of the adaptive backends when ``solver="auto"`` picks one (``rtol``, ``atol``);
 #: ``"dopri-compiled"`` at these keeps e1 within 5e-9 rad of a tight reference on the paper's
@@ -231,22 +231,8 @@ def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dic
     problem, solver = _sampling(problem, solver, dt, save_every, options)
     backend = select_backend(problem, solver)
     if solver in ("auto", "auto-fixed") and not backend.fixed_step:
-        # adaptive backend chosen for the user: its defaults (output grid, tolerances),
-        # unless the user set them
-        given = set(options or {}) | {k for k, v in user.items() if v is not None}
-        changes = {}
-        if "dt" not in given:
-            changes["dt"] = min(1e-3, problem.t1 - problem.t0)
-        auto = (_AUTO_DOP853 if backend.name == "dop853-compiled" else
-                dict(zip(("rtol", "atol"), _AUTO_ADAPTIVE_TOL, strict=True)))
-        for k, v in auto.items():
-            if k not in given:
-                changes[k] = v
-        if "max_steps" not in given:
-            changes["max_steps"] = _AUTO_MAX_STEPS
         base = opts
-        # the changes are the validated defaults above: no re-validation needed
-        adaptive = _with_options(problem, _auto_options(opts, changes))
+        adaptive = _auto_adaptive(problem, backend, opts, user, options)
         # run flagged: a run whose adaptive step collapsed is re-run with the fixed step
         # unless it had already left the envelope (then it diverged: no re-run hides it)
         flagged = adaptive if adaptive.on_failure == "flag" else dataclasses.replace(
@@ -298,6 +284,70 @@ def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dic
             return build_result(problem, backend.name, t, y, info, requested=asked)
     t, y, info = backend(problem)
     return build_result(problem, backend.name, t, y, info, requested=asked)
+
+
+def _auto_adaptive(problem: SimulationProblem, backend, opts: SolverOptions, user: dict,
+                   options) -> SimulationProblem:
+    """``problem`` with the defaults of the adaptive ``backend`` that "auto" chose (output
+    grid, tolerances, step budget), unless the user set them."""
+    given = set(options or {}) | {k for k, v in user.items() if v is not None}
+    changes = {}
+    if "dt" not in given:
+        changes["dt"] = min(1e-3, problem.t1 - problem.t0)
+    auto = (_AUTO_DOP853 if backend.name == "dop853-compiled" else
+            dict(zip(("rtol", "atol"), _AUTO_ADAPTIVE_TOL, strict=True)))
+    for k, v in auto.items():
+        if k not in given:
+            changes[k] = v
+    if "max_steps" not in given:
+        changes["max_steps"] = _AUTO_MAX_STEPS
+    # the changes are the validated defaults above: no re-validation needed
+    return _with_options(problem, _auto_options(opts, changes))
+
+
+def describe_simulation(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None,
+                        x0=None, initial_condition: str | None = None,
+                        feedforward: str = "none", disturbance=None, solver: str = "auto",
+                        dt: float | None = None, save_every: int | None = None,
+                        reduce=None, options: dict | None = None) -> dict[str, Any]:
+    """How :func:`simulate` would run these arguments, without running them: the backend,
+    its step and output grid, the controller's sample time, whether ``reduce=`` is folded
+    into the kernel (and which) or by the driver, and the auto fallback. For records
+    (a study's identity and its ``integrators``) and estimates."""
+    spec = as_reduce(reduce)
+    user = {"dt": dt, "rtol": None, "atol": None, "save_every": save_every,
+            "max_abs_state": None}
+    opts = SolverOptions.from_mapping(options, **user)
+    problem = build_problem(plant, controller, reference, t_span, model=model, x0=x0,
+                            initial_condition=initial_condition, feedforward=feedforward,
+                            disturbance=disturbance, options=opts)
+    if spec is not None:
+        problem = dataclasses.replace(problem, reduce=spec)
+    problem, chosen = _sampling(problem, solver, dt, save_every, options)
+    backend = select_backend(problem, chosen)
+    out: dict[str, Any] = {"solver": backend.name, "requested": solver,
+                           "sample_time_s": problem.sample_time}
+    run = problem
+    if chosen in ("auto", "auto-fixed") and not backend.fixed_step:
+        run = _auto_adaptive(problem, backend, opts, user, options)
+        fixed = select_backend(problem, "auto-fixed")
+        out.update(rtol=run.rtol, atol=run.atol, max_steps=run.options.max_steps,
+                   error_norm=run.options.error_norm, output_dt_s=run.dt,
+                   fallback=f"{fixed.name} at dt {problem.dt:g} s for the runs whose "
+                            "adaptive step collapses")
+    else:
+        out["dt_s"] = run.dt
+        if run.sample_time > 0:
+            out["substeps"] = run.substeps
+    if spec is not None:
+        kern = getattr(backend, "reduces", None)
+        if kern is not None and backend.reduces(run):
+            from flexjoint.simulation.backends.compiled import REDUCE_KERNELS
+
+            out["reduce"] = f"in the kernel ({REDUCE_KERNELS.get(backend.name, backend.name)})"
+        else:
+            out["reduce"] = "driver (full histories reduced by simulation.reduce)"
+    return out
 
 
 def _auto_reduced(problem: SimulationProblem, adaptive: SimulationProblem, backend,

@@ -5,22 +5,24 @@ normal) and draws a motor-side disturbance ``d(t)`` (a step of random sign, size
 a sinusoid of random frequency and phase, and band-limited noise: equal-amplitude
 sinusoids on a frequency band with random phases). The controllers keep the *nominal*
 model in ``φ = (K/J_m)(ϑ − η) + ϑ̃''`` and ``τ = −J_m u`` (they do not know the error):
-this is what makes the study a robustness test. For polynomial plans (HOTP, quintic, cubic)
-with ``command="plan"`` and the two NTSMC controllers, each chunk is packed into flat arrays
-(vectorised: plants, disturbances, initial states) and run by the study kernels of
-:mod:`flexjoint._compiled.study_kernels`, which reduce the metrics while integrating (memory
-``O(chunk)``, no per-step buffer, no per-run Python object) with the integrator that
-``simulate(solver="auto")`` picks for the law (:func:`study_integrator`, recorded in the
-summary as ``integrators``): adaptive DOP853 (``error_norm="rms5"``, rtol 5e-8, the very
-integrator of ``simulate``) with the metrics on its dense output every ``dt`` for the
-fixed-time law, classical RK4 at ``dt`` for the finite-time law (``integrator="rk4"``: RK4
-for both, the scheme before issue 13). Other plans (flatness,
-shaped) and the eq. 18 command (``feedforward="measured"``) take one batched
-:func:`flexjoint.simulate` call per chunk (the numpy RK4 at ``dt``).
+this is what makes the study a robustness test.
 
-Metrics per sample (:mod:`flexjoint.analysis.metrics`): residual vibration = oscillation amplitude
-of ``E = η − ϑ`` after ``t_f`` (half peak-to-peak, eq. 4), convergence time of
-``|e1| < tol`` (``nan`` if the error does not settle before the end), peak ``|τ_m|``.
+The study only samples, chunks and stores: each chunk is one batched
+``flexjoint.simulate(plants, controller, plan, model=nominal, disturbance=[...],
+reduce=Reduce(tol, t_f), on_failure="flag")`` call per controller, with the chunk's plants
+(:class:`~flexjoint.JointParams`) and disturbances (:class:`~flexjoint.Disturbance`) as
+model objects. :mod:`flexjoint.simulation` packs them and, for the compiled single joint,
+reduces the metrics inside the kernel (memory ``O(chunk)``, no per-step buffer). Every
+controller runs with its own ``sample_time`` (default 5e-4 s: the 2 kHz digital controller,
+zero-order hold; 0 = the continuous idealisation); the integrator is the one
+``simulate(solver="auto")`` picks (``integrator="rk4"``: ``"auto-fixed"``, a fixed step for
+every law), recorded per controller in ``integrators`` (:func:`integrators_of`).
+
+Metrics per sample: :data:`flexjoint.simulation.reduce.METRICS` (residual vibration, the
+half peak-to-peak of ``E = η − ϑ`` after ``t_f``; convergence time of ``|e1| < tol``, ``nan``
+if it does not settle; peak ``|τ_m|``; max ``|e1|``; IAE; chattering), plus ``diverged``
+(the run left its envelope or its bound: its metrics are nan) and ``fallback`` (the
+adaptive step collapsed and the run was re-run with the fixed step).
 
 Randomness comes only from the seed: samples are drawn chunk by chunk through
 :func:`flexjoint.studies.sampling.draw` by :func:`flexjoint.studies.runner.run_chunked` (one
@@ -53,6 +55,7 @@ from flexjoint.errors import (
 )
 from flexjoint.models.disturbance import Disturbance
 from flexjoint.models.params import JointParams
+from flexjoint.simulation.reduce import METRICS, Reduce
 from flexjoint.trajectories.base import Trajectory
 
 __all__ = [
@@ -62,11 +65,8 @@ __all__ = [
     "sample_inputs",
     "sample_disturbance",
     "simulate_perturbed",
-    "simulate_chunk_compiled",
-    "simulate_chunk_study",
-    "study_integrator",
     "compiled_supported",
-    "packed_disturbances",
+    "integrators_of",
     "MonteCarloTask",
     "perturbed_plants",
     "default_controllers",
@@ -77,14 +77,10 @@ __all__ = [
 
 PERTURBABLE = ("K", "J_m", "J_l", "Mgl")
 CONTROLLER_NAMES = ("fixed-time", "finite-time")
-METRICS = ("residual_rad", "convergence_time_s", "peak_torque_Nm", "max_error_rad")
 PERCENTILES = (5, 25, 50, 75, 95, 99)
 INTEGRATORS = ("auto", "rk4")
-#: tolerances, error norm and step budget of the adaptive study integrator: those of
-#: ``simulate(solver="auto")`` for the fixed-time law (``dop853-compiled``, ``error_norm=
-#: "rms5"``; tested equal to ``simulation.driver``'s)
-AUTO_RTOL, AUTO_ATOL, AUTO_MAX_STEPS = 5e-8, 5e-10, 50_000
-AUTO_ERROR_NORM = "rms5"
+#: ``config.integrator`` -> the ``solver=`` of :func:`flexjoint.simulate`
+_SOLVER = {"auto": "auto", "rk4": "auto-fixed"}
 
 
 def _col(controller: str, metric: str) -> str:
@@ -92,14 +88,9 @@ def _col(controller: str, metric: str) -> str:
     return f"{controller.replace('-', '_')}__{metric}"
 
 
-#: the controller model of the study: its compiled chunk kernels integrate the continuous
-#: loop, so every controller runs with ``sample_time = 0`` (recorded as ``sample_time_s``)
-STUDY_SAMPLE_TIME = 0.0
-
-
 def default_controllers() -> dict[str, Controller]:
-    """The paper's two controllers with the gains of section 4.2 (T_s = 1 s), continuous
-    (``sample_time = 0``: the study's model, :data:`STUDY_SAMPLE_TIME`).
+    """The paper's two controllers with the gains of section 4.2 (T_s = 1 s) and the
+    default controller model (``sample_time`` 5e-4 s: 2 kHz, zero-order hold).
 
     The paper's ξ = 0.55 is outside the (0, 1/e) of its own proof; the
     :class:`DoubtfulSettingWarning` this raises is silenced here on purpose (documented).
@@ -108,17 +99,8 @@ def default_controllers() -> dict[str, Controller]:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        fixed = FixedTimeNTSMC(sample_time=STUDY_SAMPLE_TIME)
-    return {"fixed-time": fixed, "finite-time": FiniteTimeNTSMC(sample_time=STUDY_SAMPLE_TIME)}
-
-
-def _check_continuous(controller: Controller, where: str) -> None:
-    """The compiled chunk kernels integrate the continuous loop: refuse a sampled law."""
-    ts = float(getattr(controller, "sample_time", 0.0))
-    if ts != STUDY_SAMPLE_TIME:
-        raise InvalidParameterError(
-            f"{where} integrates the continuous loop but the controller is sampled "
-            f"(sample_time {ts:g} s); pass controller.with_sample_time(0.0)")
+        fixed = FixedTimeNTSMC()
+    return {"fixed-time": fixed, "finite-time": FiniteTimeNTSMC()}
 
 
 def default_reference() -> Trajectory:
@@ -311,301 +293,73 @@ def perturbed_plants(nominal: JointParams, inputs: dict[str, np.ndarray]
                  for i in range(size))
 
 
+def _plan(reference: Trajectory, config: MonteCarloConfig) -> Trajectory:
+    """The tracked plan: the plan itself, or its eq. 18 compensated plan (``command="eq18"``,
+    with ``feedforward="measured"``)."""
+    if config.command != "eq18":
+        return reference
+    from flexjoint.analysis.robustness import compensated_plan
+
+    return compensated_plan(reference)
+
+
+def _simulate_kwargs(config: MonteCarloConfig, reference: Trajectory) -> dict[str, Any]:
+    """The keywords of the study's :func:`flexjoint.simulate` call (but plants and
+    disturbances): the span, step, initial state, command, solver and the reduction."""
+    eq18 = config.command == "eq18"
+    return {"t_span": (0.0, config.t_end), "dt": config.dt, "initial_condition": config.x0,
+            "feedforward": "measured" if eq18 else "none",
+            "solver": _SOLVER[config.integrator],
+            "reduce": Reduce(METRICS, tol=config.tol, t_f=float(reference.t_f))}
+
+
 def simulate_perturbed(controller: Controller, nominal: JointParams, reference: Trajectory,
                        config: MonteCarloConfig, inputs: dict[str, np.ndarray], *,
-                       method: str = "auto-fixed") -> dict[str, np.ndarray]:
-    """Closed loop for a batch of perturbed plants (RK4, step ``config.dt``).
+                       n_threads: int | None = None) -> dict[str, np.ndarray]:
+    """The closed loop of a chunk of perturbed plants: one batched, reduced
+    :func:`flexjoint.simulate` call.
 
-    ``controller`` uses ``nominal`` in its law; plant ``i`` has ``inputs[name][i]`` and the
-    disturbance :func:`sample_disturbance` ``(config, inputs, i)``. This is one batched
-    :func:`flexjoint.simulate` call (``plant=`` the perturbed plants, ``params=nominal``,
-    per-run disturbances, ``on_failure="flag"``): ``method="auto-fixed"`` runs the compiled RK4
-    for polynomial plans with ``command="plan"`` and the numpy RK4 otherwise (flatness and
-    shaped plans, the eq. 18 command), the same fixed-step scheme either way.
+    ``controller`` uses ``nominal`` in its law (``model=nominal``); plant ``i`` has
+    ``inputs[name][i]`` (:func:`perturbed_plants`) and the disturbance
+    :func:`sample_disturbance` ``(config, inputs, i)``; the controller's own ``sample_time``;
+    ``solver="auto"`` (``config.integrator="rk4"``: ``"auto-fixed"``), ``dt=config.dt``,
+    ``reduce=Reduce(METRICS, tol=config.tol, t_f=plan.t_f)``, ``on_failure="flag"``.
 
-    Returns per-sample metrics: ``residual_rad``, ``convergence_time_s`` (nan = never),
-    ``peak_torque_Nm``, ``max_error_rad`` and ``diverged`` (bool; its metrics are nan).
+    Returns per-sample columns: the metrics of
+    :data:`~flexjoint.simulation.reduce.METRICS` (nan for a failed run), ``diverged`` and
+    ``fallback`` (bool).
     """
-    from flexjoint.analysis import metrics
-    from flexjoint.analysis.robustness import compensated_plan
     from flexjoint.simulation import simulate
 
     plants = perturbed_plants(nominal, inputs)
     B = len(plants)
-    eq18 = config.command == "eq18"
-    plan = compensated_plan(reference) if eq18 else reference
-    # the study's model is the continuous loop (its compiled chunks are continuous kernels):
-    # the numpy path integrates the same model
-    res = simulate(plants, controller.with_sample_time(0.0), plan, model=nominal,
+    plan = _plan(reference, config)
+    options = None if n_threads is None else {"n_threads": int(n_threads)}
+    res = simulate(list(plants), controller, plan, model=nominal,
                    disturbance=[sample_disturbance(config, inputs, i) for i in range(B)],
-                   t_span=(0.0, config.t_end), dt=config.dt, initial_condition=config.x0,
-                   feedforward="measured" if eq18 else "none", on_failure="flag",
-                   solver=method)
-    failed = res.failed
-    # failed runs are NaN from the failure on: blank them before the metrics (set nan below)
-    E = np.where(failed, 0.0, res.E)
-    e1 = np.where(failed, 0.0, res.e1)
-    tau = np.where(failed, 0.0, res.tau)
-    resid = np.asarray(metrics.residual_vibration(res.t, E, plan.t_f)[1], dtype=float)
-    conv = np.asarray(metrics.convergence_time(res.t, e1, config.tol), dtype=float)
-    peak = np.max(np.abs(tau), axis=0)
-    emax = np.max(np.abs(e1), axis=0)
-    for arr in (resid, conv, peak, emax):
-        arr[failed] = np.nan
-    return {"residual_rad": resid.reshape(B), "convergence_time_s": conv.reshape(B),
-            "peak_torque_Nm": peak.reshape(B), "max_error_rad": emax.reshape(B),
-            "diverged": failed.reshape(B)}
+                   on_failure="flag", options=options, **_simulate_kwargs(config, plan))
+    out = {k: np.asarray(v, dtype=float).reshape(B) for k, v in res.metrics.items()}
+    out["diverged"] = np.asarray(res.status).reshape(B) != 0
+    out["fallback"] = np.asarray(res.fallback_runs).reshape(B)
+    return out
+
+
+def _describe(controller: Controller, reference: Trajectory, config: MonteCarloConfig,
+              nominal: JointParams | None = None) -> dict[str, Any]:
+    """:func:`flexjoint.simulation.driver.describe_simulation` of the study's runs."""
+    from flexjoint.simulation.driver import describe_simulation
+
+    nominal = JointParams.paper() if nominal is None else nominal
+    plan = _plan(reference, config)
+    return describe_simulation(nominal, controller, plan, model=nominal,
+                               **_simulate_kwargs(config, plan))
 
 
 def compiled_supported(controller: Controller, reference: Trajectory,
                        config: MonteCarloConfig) -> bool:
-    """Whether a chunk of this study runs on the compiled batch kernels."""
-    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
-    from flexjoint.trajectories.polynomial import PolynomialTrajectory
-
-    try:
-        import numba  # noqa: F401
-    except ImportError:  # pragma: no cover - numba is a core dependency
-        return False
-    return (config.command == "plan" and type(controller) in (FixedTimeNTSMC, FiniteTimeNTSMC)
-            and isinstance(reference, PolynomialTrajectory)
-            and type(reference).evaluate is PolynomialTrajectory.evaluate)
-
-
-def _static_link_angle(theta: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """η with ``η + g sin η = ϑ`` (Newton, the same iteration as the driver's)."""
-    eta = np.array(np.broadcast_to(theta, np.broadcast_shapes(np.shape(theta), np.shape(g))))
-    for _ in range(50):
-        f = eta + g * np.sin(eta) - theta
-        eta = eta - f / (1.0 + g * np.cos(eta))
-    return eta
-
-
-def packed_disturbances(config: MonteCarloConfig, inputs: dict[str, np.ndarray]
-                        ) -> tuple[np.ndarray, np.ndarray]:
-    """The kernels' disturbance rows ``(B, 2 + 3 (1 + m))`` and step times ``(B,)``, built
-    vectorised (identical to :func:`~flexjoint.simulation.backends.compiled.pack_disturbance` of
-    :func:`sample_disturbance` for every sample)."""
-    step = np.asarray(inputs["step_amplitude_Nm"], dtype=float)
-    B = step.size
-    m = config.noise_components
-    D = np.empty((B, 2 + 3 * (1 + m)))
-    D[:, 0] = step
-    D[:, 1] = inputs["step_time_s"]
-    D[:, 2] = config.sin_amplitude
-    D[:, 3] = inputs["sin_frequency_rad_s"]
-    D[:, 4] = inputs["sin_phase_rad"]
-    D[:, 5::3] = config.noise_rms * math.sqrt(2.0 / m)
-    D[:, 6::3] = _noise_frequencies(config)
-    D[:, 7::3] = inputs["noise_phases_rad"]
-    step_times = np.where(step != 0.0, D[:, 1], math.inf)
-    return D, step_times
-
-
-def simulate_chunk_compiled(controller: Controller, nominal: JointParams,
-                            reference: Trajectory, config: MonteCarloConfig,
-                            inputs: dict[str, np.ndarray], *, n_threads: int | None = None
-                            ) -> dict[str, np.ndarray]:
-    """:func:`simulate_perturbed` on the compiled batch kernel, without Python objects per run.
-
-    Same numbers as the :func:`flexjoint.simulate` path (``method="rk4-compiled"``, tested
-    bit for bit): the chunk is packed into the kernel's flat arrays, run by
-    ``rk4_batch`` (parallel over runs) and reduced to the per-sample metrics from the
-    output buffers. Memory: ``B × N × 9 × 8`` bytes (``N = t_end/dt + 1`` saved steps).
-    """
-    import numba
-
-    from flexjoint._compiled import closed_loop as kernels
-    from flexjoint.analysis import metrics
-    from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
-
-    _check_continuous(controller, "simulate_chunk_compiled")
-    K = np.asarray(inputs["K"], dtype=float)
-    B = K.size
-    plants = np.empty((B, 6))
-    for j, name in enumerate(PERTURBABLE):
-        plants[:, j] = inputs[name]
-    plants[:, 4] = nominal.K
-    plants[:, 5] = nominal.J_m
-    refc, refs = pack_reference(reference)
-    refcs = np.ascontiguousarray(np.broadcast_to(refc, (B, *refc.shape)))
-    refss = np.ascontiguousarray(np.broadcast_to(refs, (B, refs.size)))
-    gains = np.ascontiguousarray(np.broadcast_to(pack_controller(controller), (B, 9)))
-    dists, step_times = packed_disturbances(config, inputs)
-    t0, t1 = 0.0, float(config.t_end)
-    y0 = np.zeros((B, 5))
-    if config.x0 == "on_reference":
-        th0 = reference.evaluate(np.asarray(t0, dtype=float), order=2)[0]
-        y0[:, 2] = th0
-        y0[:, 0] = _static_link_angle(np.broadcast_to(th0, (B,)), plants[:, 3] / plants[:, 0])
-    n_steps = int(math.ceil((t1 - t0) / config.dt - 1e-9))
-    dt = (t1 - t0) / n_steps
-    keep = np.arange(0, n_steps + 1, dtype=np.int64)
-    t = t0 + keep * dt
-    N = keep.size
-    out_y = np.empty((B, N, 5))
-    out_aux = np.empty((B, N, 4))
-    status = np.zeros(B, dtype=np.int64)
-    t_fail = np.zeros(B)
-    qty = np.full(B, -1, dtype=np.int64)
-    n_rhs = np.zeros(B, dtype=np.int64)
-    old = numba.get_num_threads()
-    if n_threads is not None:
-        numba.set_num_threads(max(1, min(int(n_threads), kernels.max_threads())))
-    try:
-        kernels.rk4_batch(plants, refcs, refss, gains, dists, step_times, y0, t0, dt, n_steps,
-                          keep, 1e6, out_y, out_aux, status, t_fail, qty, n_rhs)
-    finally:
-        numba.set_num_threads(old)
-    failed = status != 0
-    if failed.any():                          # rows after a failure were never written
-        out_y[failed] = 0.0
-        out_aux[failed] = 0.0
-    E = (out_y[:, :, 0] - out_y[:, :, 2]).T            # (N, B) views: time first
-    e1 = out_aux[:, :, 2].T
-    resid = np.asarray(metrics.residual_vibration(t, E, reference.t_f)[1], dtype=float)
-    conv = np.asarray(metrics.convergence_time(t, e1, config.tol), dtype=float)
-    peak = np.max(np.abs(out_aux[:, :, 0]), axis=1)
-    emax = np.max(np.abs(out_aux[:, :, 2]), axis=1)
-    for arr in (resid, conv, peak, emax):
-        arr[failed] = np.nan
-    return {"residual_rad": resid.reshape(B), "convergence_time_s": conv.reshape(B),
-            "peak_torque_Nm": peak.reshape(B), "max_error_rad": emax.reshape(B),
-            "diverged": failed.reshape(B)}
-
-
-def study_integrator(controller: Controller, config: MonteCarloConfig) -> dict[str, Any]:
-    """How a compiled chunk integrates ``controller`` (recorded in the study's summary).
-
-    ``config.integrator="auto"``: the choice of ``simulate(solver="auto")`` for the law
-    (``controller.prefers_adaptive``: the fixed-time law is Lipschitz, the finite-time law
-    is not) -- adaptive ``"dop853-compiled"`` (``error_norm="rms5"``) with the metrics on its
-    dense output every ``config.dt``, or fixed-step ``"rk4-compiled"`` at ``config.dt``;
-    ``"rk4"``: the fixed step for every law.
-    """
-    adaptive = config.integrator == "auto" and bool(getattr(controller, "prefers_adaptive",
-                                                            False))
-    # the chunk kernels integrate the continuous loop (the controller's sample time is 0)
-    return {**_study_integrator(adaptive, config), "sample_time_s": STUDY_SAMPLE_TIME}
-
-
-def _study_integrator(adaptive: bool, config: MonteCarloConfig) -> dict[str, Any]:
-    if adaptive:
-        return {"solver": "dop853-compiled", "error_norm": AUTO_ERROR_NORM, "rtol": AUTO_RTOL,
-                "atol": AUTO_ATOL, "max_steps": AUTO_MAX_STEPS, "metric_grid_s": config.dt,
-                "fallback": f"rk4-compiled at dt {config.dt:g} s if the step collapses",
-                "kernel": "study_kernels.study_dop853_batch (closed_loop.dop853_integrate, "
-                          "comb disturbance, metrics on its dense output)"}
-    if config.integrator == "rk4":
-        return {"solver": "rk4-compiled", "dt_s": config.dt, "metric_grid_s": config.dt,
-                "kernel": "closed_loop.rk4_batch (full buffers, direct sines)"}
-    return {"solver": "rk4-compiled", "dt_s": config.dt, "metric_grid_s": config.dt,
-            "kernel": "study_kernels.study_rk4_batch (metrics in the kernel, rotated "
-                      "phasors)"}
-
-
-def _study_pack(nominal: JointParams, reference: Trajectory, config: MonteCarloConfig,
-                inputs: dict[str, np.ndarray]):
-    """The study kernels' arrays of one chunk (vectorised)."""
-    from flexjoint._compiled.study_kernels import pack_comb
-
-    K = np.asarray(inputs["K"], dtype=float)
-    B = K.size
-    plants = np.empty((B, 6))
-    for j, name in enumerate(PERTURBABLE):
-        plants[:, j] = inputs[name]
-    plants[:, 4] = nominal.K
-    plants[:, 5] = nominal.J_m
-    step = np.asarray(inputs["step_amplitude_Nm"], dtype=float)
-    m = config.noise_components
-    dists = pack_comb(step, inputs["step_time_s"], config.sin_amplitude,
-                      inputs["sin_frequency_rad_s"], inputs["sin_phase_rad"],
-                      config.noise_rms * math.sqrt(2.0 / m) if m else 0.0,
-                      _noise_frequencies(config), inputs["noise_phases_rad"])
-    step_times = np.where(step != 0.0, np.asarray(inputs["step_time_s"], dtype=float),
-                          math.inf)
-    y0 = np.zeros((B, 5))
-    if config.x0 == "on_reference":
-        th0 = reference.evaluate(np.asarray(0.0, dtype=float), order=2)[0]
-        y0[:, 2] = th0
-        y0[:, 0] = _static_link_angle(np.broadcast_to(th0, (B,)), plants[:, 3] / plants[:, 0])
-    return plants, dists, step_times, y0
-
-
-def simulate_chunk_study(controller: Controller, nominal: JointParams, reference: Trajectory,
-                         config: MonteCarloConfig, inputs: dict[str, np.ndarray], *,
-                         n_threads: int | None = None) -> dict[str, np.ndarray]:
-    """One chunk on the study kernels (:mod:`flexjoint._compiled.study_kernels`).
-
-    The integrator is :func:`study_integrator`; the metrics are reduced inside the kernel
-    (memory ``O(chunk)``, no per-step buffer). Equal to the metrics of
-    ``simulate(plant_i, controller, reference, model=nominal, disturbance=sample_i,
-    dt=config.dt)`` with ``solver="auto"`` (``config.integrator="auto"``) to the rounding
-    of the disturbance evaluation (tested), and for the RK4 laws to
-    :func:`simulate_chunk_compiled` likewise.
-    """
-    import numba
-
-    from flexjoint._compiled import closed_loop as kernels
-    from flexjoint._compiled import study_kernels as sk
-    from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
-
-    _check_continuous(controller, "simulate_chunk_study")
-    plants, dists, step_times, y0 = _study_pack(nominal, reference, config, inputs)
-    B = plants.shape[0]
-    refc, refs = pack_reference(reference)
-    gains = pack_controller(controller)
-    t0, t1 = 0.0, float(config.t_end)
-    n_grid = int(math.ceil((t1 - t0) / config.dt - 1e-9))
-    dt = (t1 - t0) / n_grid
-    out_m = np.empty((B, sk.N_METRICS))
-    status = np.zeros(B, dtype=np.int64)
-    t_fail = np.zeros(B)
-    n_rhs = np.zeros(B, dtype=np.int64)
-    bound = 1e6
-    how = study_integrator(controller, config)
-    old = numba.get_num_threads()
-    if n_threads is not None:
-        numba.set_num_threads(max(1, min(int(n_threads), kernels.max_threads())))
-    try:
-        if how["solver"] == "dop853-compiled":
-            t_f = float(reference.t_f)
-            cand = np.stack([np.full(B, t_f), step_times], axis=1)
-            inside = (cand > t0) & (cand < t1)
-            cand = np.where(inside, cand, np.inf)
-            cand.sort(axis=1)
-            same = cand[:, 1] == cand[:, 0]           # step exactly at t_f: one break
-            cand[same, 1] = np.inf
-            n_breaks = np.isfinite(cand).sum(axis=1).astype(np.int64)
-            breaks = np.ascontiguousarray(np.where(np.isfinite(cand), cand, 0.0))
-            # simulate's output grid (backends.compiled: t0 + k dt, clipped at t1)
-            t_eval = np.minimum(t0 + np.arange(n_grid + 1) * dt, t1)
-            sk.study_dop853_batch(plants, refc, refs, gains, dists, step_times, y0, t0, t1,
-                                  t_eval, breaks, n_breaks, AUTO_RTOL, AUTO_ATOL,
-                                  AUTO_MAX_STEPS, t_f, config.tol, bound, out_m, status,
-                                  t_fail, n_rhs)
-            collapsed = np.flatnonzero((status == kernels.STATUS_STEP_UNDERFLOW)
-                                       | (status == kernels.STATUS_MAX_STEPS))
-            if collapsed.size:   # as simulate(solver="auto"): the fixed step instead
-                idx = collapsed
-                sub_m = np.empty((idx.size, sk.N_METRICS))
-                sub_st = np.zeros(idx.size, dtype=np.int64)
-                sk.study_rk4_batch(plants[idx], refc, refs, gains, dists[idx], step_times[idx],
-                                   y0[idx], t0, dt, n_grid, t_f, config.tol, bound, sub_m,
-                                   sub_st, np.zeros(idx.size), np.zeros(idx.size, np.int64))
-                out_m[idx] = sub_m
-                status[idx] = sub_st
-        else:
-            sk.study_rk4_batch(plants, refc, refs, gains, dists, step_times, y0, t0, dt,
-                               n_grid, float(reference.t_f), config.tol, bound, out_m, status,
-                               t_fail, n_rhs)
-    finally:
-        numba.set_num_threads(old)
-    failed = status != 0
-    out_m[failed] = np.nan
-    return {"residual_rad": out_m[:, 0].copy(), "convergence_time_s": out_m[:, 1].copy(),
-            "peak_torque_Nm": out_m[:, 2].copy(), "max_error_rad": out_m[:, 3].copy(),
-            "diverged": failed}
+    """Whether a chunk of this study is reduced inside a compiled kernel (else the driver
+    reduces the full histories of the numpy backends: slower, more memory)."""
+    return _describe(controller, reference, config)["reduce"].startswith("in the kernel")
 
 
 @dataclass(frozen=True)
@@ -613,7 +367,7 @@ class MonteCarloTask:
     """One chunk of a Monte Carlo study (picklable: runs on process and Dask workers).
 
     ``task(chunk)`` draws the chunk's inputs from ``chunk.rng`` and returns the inputs and
-    ``<controller>__<metric>`` columns.
+    ``<controller>__<metric>`` columns (:func:`simulate_perturbed` per controller).
     """
 
     config: MonteCarloConfig
@@ -626,14 +380,8 @@ class MonteCarloTask:
         inputs = sample_inputs(self.config, self.params, chunk.rng, chunk.size)
         out = dict(inputs)
         for name, ctrl in self.controllers:
-            if compiled_supported(ctrl, self.reference, self.config):
-                chunk = (simulate_chunk_compiled if self.config.integrator == "rk4"
-                         else simulate_chunk_study)
-                res = chunk(ctrl, self.params, self.reference, self.config, inputs,
-                            n_threads=self.n_threads)
-            else:
-                res = simulate_perturbed(ctrl, self.params, self.reference, self.config,
-                                         inputs)
+            res = simulate_perturbed(ctrl, self.params, self.reference, self.config, inputs,
+                                     n_threads=self.n_threads)
             for k, v in res.items():
                 out[_col(name, k)] = v
         return out
@@ -703,6 +451,8 @@ class MonteCarloResult:
                         row[f"p{p}"] = float(np.percentile(ok, p))
                 out[c][mname] = row
             out[c]["diverged"] = {"count": int(np.sum(self.samples[_col(c, "diverged")]))}
+            fb = self.samples.get(_col(c, "fallback"))
+            out[c]["fallback"] = {"count": 0 if fb is None else int(np.sum(fb))}
         return out
 
     def histograms(self, bins: int = 30) -> dict[str, dict[str, dict[str, list[float]]]]:
@@ -741,24 +491,19 @@ def montecarlo_meta(config: MonteCarloConfig, params: JointParams, reference: Tr
     """Everything that determines a study's numbers (hashed into its identity)."""
     return {"config": config.to_dict(), "params": params.to_dict(),
             "reference": reference_description(reference),
-            "controllers": {k: c.with_sample_time(STUDY_SAMPLE_TIME).to_dict()
-                            for k, c in controllers.items()},
-            "integrators": integrators_of(config, reference, controllers),
+            "controllers": {k: c.to_dict() for k, c in controllers.items()},
+            "integrators": integrators_of(config, reference, controllers, params),
             "sampler": "flexjoint.studies.sampling.draw/1"}
 
 
 def integrators_of(config: MonteCarloConfig, reference: Trajectory,
-                   controllers: dict[str, Controller]) -> dict[str, dict[str, Any]]:
-    """How each controller's runs are integrated: :func:`study_integrator` on the compiled
-    path, else the numpy RK4 at ``config.dt`` (flatness/shaped plans, the eq. 18 command)."""
-    out = {}
-    for name, ctrl in controllers.items():
-        if compiled_supported(ctrl, reference, config):
-            out[name] = study_integrator(ctrl, config)
-        else:   # the numpy path integrates the same model: the continuous loop
-            out[name] = {"solver": "rk4", "dt_s": config.dt, "metric_grid_s": config.dt,
-                         "sample_time_s": STUDY_SAMPLE_TIME}
-    return out
+                   controllers: dict[str, Controller], params: JointParams | None = None
+                   ) -> dict[str, dict[str, Any]]:
+    """How each controller's runs are integrated and reduced (the backend ``simulate``
+    picks, its step, the controller's ``sample_time_s``, in-kernel or driver reduction,
+    the auto fallback): :func:`flexjoint.simulation.driver.describe_simulation`."""
+    return {name: _describe(ctrl, reference, config, params)
+            for name, ctrl in controllers.items()}
 
 
 def reference_description(reference: Trajectory) -> dict[str, Any]:
@@ -768,7 +513,7 @@ def reference_description(reference: Trajectory) -> dict[str, Any]:
 
 def metric_columns(controllers) -> list[str]:
     """The per-sample metric columns of a study (what the summary needs)."""
-    return [_col(c, m) for c in controllers for m in (*METRICS, "diverged")]
+    return [_col(c, m) for c in controllers for m in (*METRICS, "diverged", "fallback")]
 
 
 def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParams | None = None,
@@ -789,9 +534,8 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
     reference : Trajectory, optional
         Motor plan tracked (default: eq. 58, see :func:`default_reference`).
     controllers : dict name -> Controller, optional
-        Default: both controllers of the paper (:func:`default_controllers`). The study
-        integrates the continuous loop: each runs with ``sample_time = 0``
-        (``with_sample_time(0)``; ``integrators[name]["sample_time_s"]`` records it).
+        Default: both controllers of the paper (:func:`default_controllers`). Each runs
+        with its own ``sample_time`` (``integrators[name]["sample_time_s"]`` records it).
     seed : int
         Root seed (>= 0). The same seed gives bit-identical samples and metrics, whatever
         the executor.
@@ -834,9 +578,6 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
     controllers = default_controllers() if controllers is None else dict(controllers)
     if not controllers or not all(isinstance(c, Controller) for c in controllers.values()):
         raise InvalidTypeError("controllers must be a non-empty dict of name -> Controller")
-    # the study's model is the continuous loop (its chunk kernels): every controller runs
-    # with sample_time 0, recorded as integrators[name]["sample_time_s"]
-    controllers = {k: c.with_sample_time(STUDY_SAMPLE_TIME) for k, c in controllers.items()}
     seed = check_int("seed", seed, minimum=0)
     if not isinstance(keep_inputs, bool):
         raise InvalidTypeError(f"keep_inputs must be True or False, got {keep_inputs!r}")
