@@ -24,11 +24,12 @@ at 10^4, Dask 1 and 2 workers vs local, the killed-worker test) and writes these
     wall (target <= 1.15); ``scaling``: the 1 -> 2 worker rows (and local).
 ``dask_scaling_<N>``  the same rows (1 and 2 workers, local) at ``--scaling-samples``.
 ``study_kernels_per_run`` {fixed_time_dop853_ms, finite_time_rk4_ms, fixed_time_rk4_ms, ...}
-    Per-run cost of the study kernels on one thread (40 runs of the default study, 6 s,
-    default disturbance, x0 at rest; median of 5 rounds of best-of-2): the fixed-time law on
-    ``study_dop853_batch`` (the default), the finite-time law on ``study_rk4_batch`` (the
-    default) and the fixed-time law on ``study_rk4_batch`` (its fallback), with the mean
-    right-hand-side evaluations per run.
+    Per-run cost of a reduced chunk on one thread, through ``simulate(..., reduce=True)``
+    (40 runs of the default study, 6 s, default disturbance, x0 at rest; median of 5 rounds
+    of best-of-2): the continuous laws (``sample_time=0``) as ``solver="auto"`` runs them
+    (fixed-time: ``study_dop853_batch``; finite-time: ``study_rk4_batch``), the fixed-time
+    law on ``study_rk4_batch`` (its fallback), and both laws as the study runs them by
+    default (2 kHz, ``study_zoh_batch``), with the mean right-hand-side evaluations per run.
 ``dask_killed_worker`` {passed, wall_s}
     ``tests/test_dask.py::test_killed_worker_study_completes_identically`` (a real
     LocalCluster of 2 worker processes, one SIGKILLed mid-run; the study completes with
@@ -144,13 +145,12 @@ def case_killed_worker() -> dict:
 
 
 def case_kernels(rounds: int = 5, runs: int = 40) -> dict:
-    """Per-run cost of the study kernels on one thread (see the module docstring)."""
+    """Per-run cost of a reduced Monte Carlo chunk on one thread, through the one door
+    (``simulate(..., reduce=...)`` on the study kernels; see the module docstring)."""
     import numba
     import numpy as np
 
-    from flexjoint import JointParams
-    from flexjoint._compiled import study_kernels as sk
-    from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
+    from flexjoint import JointParams, simulate
     from flexjoint.studies import montecarlo as mc
 
     old = numba.get_num_threads()
@@ -160,40 +160,23 @@ def case_kernels(rounds: int = 5, runs: int = 40) -> dict:
     cfg = mc.MonteCarloConfig(x0="rest_at_zero")
     B = runs
     inputs = mc.sample_inputs(cfg, P, np.random.default_rng(0), B)
-    plants, dists, step_times, y0 = mc._study_pack(P, ref, cfg, inputs)
-    refc, refs = pack_reference(ref)
-    t0, t1, n = 0.0, cfg.t_end, int(round(cfg.t_end / cfg.dt))
-    dt, t_f = (t1 - t0) / n, float(ref.t_f)
-    cand = np.stack([np.full(B, t_f), step_times], axis=1)
-    cand = np.where((cand > t0) & (cand < t1), cand, np.inf)
-    cand.sort(axis=1)
-    cand[cand[:, 1] == cand[:, 0], 1] = np.inf
-    nb = np.isfinite(cand).sum(axis=1).astype(np.int64)
-    br = np.ascontiguousarray(np.where(np.isfinite(cand), cand, 0.0))
-    t_eval = np.minimum(t0 + np.arange(n + 1) * dt, t1)
-    gf, gi = pack_controller(ctrls["fixed-time"]), pack_controller(ctrls["finite-time"])
+    plants = list(mc.perturbed_plants(P, inputs))
+    dists = [mc.sample_disturbance(cfg, inputs, i) for i in range(B)]
+    kw = dict(model=P, disturbance=dists, t_span=(0.0, cfg.t_end), dt=cfg.dt,
+              initial_condition=cfg.x0, on_failure="flag", reduce=True)
 
-    def out():
-        return (np.empty((B, 4)), np.zeros(B, np.int64), np.zeros(B),
-                np.zeros(B, np.int64))
-
-    def dop853():
-        om, st, tf, nr = out()
-        sk.study_dop853_batch(plants, refc, refs, gf, dists, step_times, y0, t0, t1, t_eval,
-                              br, nb, mc.AUTO_RTOL, mc.AUTO_ATOL, mc.AUTO_MAX_STEPS, t_f,
-                              cfg.tol, 1e6, om, st, tf, nr)
-        return float(nr.mean())
-
-    def rk4(g):
+    def run(ctrl, solver="auto"):
         def f():
-            om, st, tf, nr = out()
-            sk.study_rk4_batch(plants, refc, refs, g, dists, step_times, y0, t0, dt, n, t_f,
-                               cfg.tol, 1e6, om, st, tf, nr)
-            return float(nr.mean())
+            r = simulate(plants, ctrl, ref, solver=solver, **kw)
+            return r.metadata["integrator_stats"]["n_rhs_evaluations"] / B
         return f
 
-    cases = {"fixed_time_dop853": dop853, "finite_time_rk4": rk4(gi),
-             "fixed_time_rk4": rk4(gf)}
+    cont = {k: c.with_sample_time(0.0) for k, c in ctrls.items()}
+    cases = {"fixed_time_dop853": run(cont["fixed-time"]),
+             "finite_time_rk4": run(cont["finite-time"]),
+             "fixed_time_rk4": run(cont["fixed-time"], "rk4-compiled"),
+             "fixed_time_zoh_2kHz": run(ctrls["fixed-time"]),
+             "finite_time_zoh_2kHz": run(ctrls["finite-time"])}
     res: dict = {"runs": B, "threads": 1}
     try:
         for name, f in cases.items():
