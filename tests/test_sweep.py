@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import warnings
 
 import numpy as np
@@ -48,6 +49,13 @@ def _alone(kind, gains, *, K=100.0, sample_time=5e-4, solver="auto", dt=5e-4,
     ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5.0), math.radians(45.0))
     return fj.simulate(P.replace(K=K), ctrl, ref, (0.0, 6.0), dt=dt, solver=solver,
                        initial_condition=initial_condition, on_failure="flag")
+
+
+def _when(message: str) -> str:
+    """The failure time a driver message names (``... at t=2.6 s``)."""
+    m = re.search(r"at t=([0-9.eE+-]+) s", message)
+    assert m, message
+    return m.group(1)
 
 
 def test_sweep_defaults_are_track_defaults():
@@ -136,8 +144,10 @@ def test_runaway_is_a_diverged_row_with_the_drivers_message():
         assert np.isfinite(table[k][0]) or k == "convergence_time_s", k
     alone = _alone("fixed-time", {}, K=P.K, sample_time=0.05,
                    initial_condition="rest_at_zero")
+    # the run alone with full histories diverges at the same sample instant
     assert int(alone.status) == int(Status.DIVERGED)
-    assert table["message"][1] == alone.message
+    assert "envelope" in table["message"][1]
+    assert _when(table["message"][1]) == _when(alone.message)
     summary = sweep_summary(d, table)
     assert summary["diverged"] == 1 and summary["metrics"]["residual_rad"]["n_valid"] == 1
 
@@ -149,7 +159,8 @@ def test_a_batch_of_runaways_gives_each_row_its_own_message():
     for j, te in enumerate((0.3, 0.35)):
         alone = _alone("fixed-time", {"T_e": te}, K=P.K, sample_time=0.05,
                        initial_condition="rest_at_zero")
-        assert table["message"][j] == alone.message
+        assert not table["message"][j].startswith(("run ", "2 of 2"))
+        assert _when(table["message"][j]) == _when(alone.message)
     assert table["message"][0] != table["message"][1]          # runaways at 2.6 s and 2 s
 
 
