@@ -250,30 +250,27 @@ def test_cli_montecarlo_json(tmp_path, capsys):
 
 
 def test_perturbed_plants_match_compiled_batch_runner():
-    """Model mismatch (perturbed plants, nominal controller model): the vectorised Monte Carlo
-    integrator agrees with the independent compiled runner of flexjoint.simulate (a batch of
-    perturbed plants, model = nominal, RK4, same step and disturbances)."""
-    from flexjoint.simulation import simulate, static_link_angle
+    """Model mismatch (perturbed plants, nominal controller model): the Monte Carlo's
+    reduced batch (metrics folded in the kernel) agrees with each run simulated alone with
+    full histories (flexjoint.simulate, same model, step, initial state and disturbance),
+    its metrics recomputed here from the histories (max |tau|, max |e1|, E after t_f)."""
+    from flexjoint.simulation import simulate
 
     cfg = MonteCarloConfig(spread=0.2, **SMALL)
     ref = default_reference()
     inputs = sample_inputs(cfg, P, np.random.default_rng(11), 3)
     plants = [JointParams(**{k: float(inputs[k][i]) for k in ("K", "J_m", "J_l", "Mgl")})
               for i in range(3)]
-    x0 = np.zeros((3, 4))
-    x0[:, 2] = ref.start
-    x0[:, 0] = static_link_angle(ref.start, plants)
     for ctrl in default_controllers().values():
         mine = simulate_perturbed(ctrl, P, ref, cfg, inputs)
-        b = simulate(plants, ctrl, ref, x0=x0, t_span=(0.0, cfg.t_end),
-                     solver="rk4-compiled", dt=cfg.dt, model=P,
-                     disturbance=[sample_disturbance(cfg, inputs, i) for i in range(3)])
-        np.testing.assert_allclose(mine["peak_torque_Nm"], np.max(np.abs(b.tau), axis=0),
-                                   rtol=0, atol=1e-9)
-        np.testing.assert_allclose(mine["max_error_rad"], np.max(np.abs(b.e1), axis=0),
-                                   rtol=0, atol=1e-12)
-        from flexjoint.analysis import metrics
-
-        np.testing.assert_allclose(mine["residual_rad"],
-                                   metrics.residual_vibration(b.t, b.E, ref.t_f)[1],
-                                   rtol=0, atol=1e-12)
+        for i in range(3):
+            b = simulate(plants[i], ctrl, ref, t_span=(0.0, cfg.t_end), dt=cfg.dt, model=P,
+                         initial_condition=cfg.x0,
+                         disturbance=sample_disturbance(cfg, inputs, i))
+            assert mine["peak_torque_Nm"][i] == pytest.approx(np.max(np.abs(b.tau)),
+                                                              rel=0, abs=1e-9)
+            assert mine["max_error_rad"][i] == pytest.approx(np.max(np.abs(b.e1)),
+                                                             rel=0, abs=1e-12)
+            after = b.E[b.t >= ref.t_f]
+            assert mine["residual_rad"][i] == pytest.approx(
+                0.5 * (after.max() - after.min()), rel=0, abs=1e-12)
