@@ -26,6 +26,12 @@ _LABELS = {
     "chattering_index": ("chattering index [rad/s²]", 1.0),
     "residual_vibration_mean_rad": ("residual vibration mean [mrad]", 1e3),
     "residual_vibration_rad": ("residual vibration (largest joint) [rad]", 1.0),
+    # the per-run metrics of simulate(..., reduce=) (flexjoint.simulation.reduce.METRICS)
+    "residual_rad": ("residual vibration after t_f [mrad]", 1e3),
+    "peak_torque_Nm": ("peak motor torque [N·m]", 1.0),
+    "max_error_rad": ("peak tracking error |e1| [mrad]", 1e3),
+    "iae_rad_s": ("IAE of e1 [rad·s]", 1.0),
+    "chattering_Nm": ("RMS torque increment after t_f [N·m]", 1.0),
 }
 
 
