@@ -110,7 +110,8 @@ def test_sweep_rows_equal_the_reduced_run_alone(kind, key, values, gain):
         assert table["max_error_rad"][j] == pytest.approx(np.abs(res.e1).max(), rel=REL)
     summary = sweep_summary(d, table)
     assert summary["diverged"] == summary["failed"] == summary["fallback"] == 0
-    assert summary["integrators"]["auto/0.0005 s"]["controller_model"].startswith("sampled")
+    how = summary["integrators"][f"auto/{kind}/0.0005 s"]       # describe_simulation's
+    assert how["solver"] == "rk4-zoh-compiled" and how["sample_time_s"] == 5e-4
 
 
 def test_continuous_auto_sweep_equals_simulate_auto_alone():
@@ -127,6 +128,9 @@ def test_continuous_auto_sweep_equals_simulate_auto_alone():
         for k in METRICS:
             np.testing.assert_allclose(table[k][j], want[k], rtol=REL, atol=1e-15)
         assert table["fallback"][j] == ("" if res.fallback is None else res.fallback)
+    how = sweep_summary(_d, table)["integrators"]["auto/fixed-time/0 s"]
+    assert how["solver"] == "dop853-compiled" and how["sample_time_s"] == 0.0
+    assert "rk4-compiled" in how["fallback"]
 
 
 def test_runaway_is_a_diverged_row_with_the_drivers_message():

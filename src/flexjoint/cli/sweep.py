@@ -123,7 +123,9 @@ def _config_base(path) -> dict:
             if section == "controller" and key == "kind":
                 value = str(value).replace("_", "-")
             if section == "simulation" and key == "method":
-                value = {"rk4": "auto", "rk45": "scipy"}.get(value, value)
+                # rk4-zoh-compiled: what "auto" runs for a sampled controller
+                value = {"rk4": "auto", "rk45": "scipy",
+                         "rk4-zoh-compiled": "auto"}.get(value, value)
             base[f"{section}.{key}"] = value
     return base
 

@@ -449,22 +449,29 @@ def _build_run(row: Mapping[str, Any]):
     return params, ctrl, ref
 
 
+def _call(row: Mapping[str, Any]) -> dict[str, Any]:
+    """The keywords of the ``simulate`` call of ``row`` (and its group): span, step, solver,
+    initial condition, feed-forward, the reduction and ``on_failure="flag"``."""
+    from flexjoint.simulation.reduce import Reduce
+
+    return dict(t_span=(0.0, float(row["simulation.duration"])),
+                dt=float(row["simulation.dt"]), solver=str(row["simulation.method"]),
+                initial_condition=str(row["simulation.initial_condition"]),
+                feedforward="static" if row["simulation.gravity_compensation"] else "none",
+                reduce=Reduce(tol=float(row["simulation.tol"])), on_failure="flag")
+
+
 def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     """One ``simulate(..., reduce=...)`` call for runs that share the plant and the group
     key (:func:`_track_group_key`); ``{column: array}`` of :data:`METRIC_COLUMNS`."""
     from flexjoint.simulation import simulate
-    from flexjoint.simulation.reduce import Reduce
 
     r0 = rows[0]
     built = [_build_run(r) for r in rows]
     plant = built[0][0]                     # one plant per group: the controller's model
     ctrls = [b[1] for b in built]
     refs = [b[2] for b in built]
-    kw = dict(t_span=(0.0, float(r0["simulation.duration"])), dt=float(r0["simulation.dt"]),
-              solver=str(r0["simulation.method"]),
-              initial_condition=str(r0["simulation.initial_condition"]),
-              feedforward="static" if r0["simulation.gravity_compensation"] else "none",
-              reduce=Reduce(tol=float(r0["simulation.tol"])), on_failure="flag")
+    kw = _call(r0)
     single = len(ctrls) == 1
     res = simulate(plant, ctrls[0] if single else ctrls, refs[0] if single else refs, **kw)
     return reduced_rows(res, len(ctrls), METRICS,
@@ -520,16 +527,25 @@ class SweepTask:
         return out
 
 
-def sweep_integrator(method: str, sample_time: float) -> dict[str, Any]:
-    """How the runs of ``simulation.method`` ``method`` with ``controller.sample_time``
-    ``sample_time`` are integrated (recorded in the summary as ``integrators``): by
-    :func:`flexjoint.simulate` with ``solver=method`` (``"auto"``: the driver's policy and
-    its fallback, which every row records in its ``fallback`` column), the controller
-    sampled every ``sample_time`` (zero-order hold) or continuous (``0``)."""
-    model = ("continuous" if sample_time == 0 else
-             f"sampled every {sample_time:g} s (zero-order hold)")
-    return {"solver": method, "sample_time_s": float(sample_time), "controller_model": model,
-            "chosen_by": "flexjoint.simulate"}
+def sweep_integrator(design: SweepDesign, method: str, kind: str,
+                     sample_time: float) -> dict[str, Any]:
+    """How the runs of ``simulation.method`` ``method``, ``controller.kind`` ``kind`` and
+    ``controller.sample_time`` ``sample_time`` are integrated (the summary's
+    ``integrators``): :func:`flexjoint.simulation.driver.describe_simulation` of such a run
+    of the design (its first grid point; a random axis at the low end of its support), i.e.
+    the backend ``simulate`` picks, its step, whether ``reduce=`` is folded into the kernel
+    and the auto fallback (which every row that used it names in its ``fallback`` column)."""
+    from flexjoint.simulation.driver import describe_simulation
+
+    row = dict(design.base)
+    row.update({k: v[0] for k, v in design.grid})
+    row.update({k: _support(dist)[0] for k, dist in design.random})
+    row.update({"simulation.method": method, "controller.kind": kind,
+                "controller.sample_time": sample_time})
+    plant, ctrl, ref = _build_run(row)
+    kw = _call(row)
+    kw.pop("on_failure")
+    return describe_simulation(plant, ctrl, ref, **kw)
 
 
 def _axis_values(design: SweepDesign, key: str) -> list:
@@ -554,8 +570,9 @@ def sweep_summary(design: SweepDesign, table: Mapping[str, np.ndarray]) -> dict[
         times = (list(design.value_range("controller.sample_time"))
                  if "controller.sample_time" in dict(design.random)
                  else _axis_values(design, "controller.sample_time"))
-        out["integrators"] = {f"{m}/{ts:g} s": sweep_integrator(m, ts)
+        out["integrators"] = {f"{m}/{kind}/{ts:g} s": sweep_integrator(design, m, kind, ts)
                               for m in _axis_values(design, "simulation.method")
+                              for kind in _axis_values(design, "controller.kind")
                               for ts in times}
     for k in cmd.numeric:
         v = np.asarray(table[k], dtype=float)
