@@ -84,7 +84,8 @@ def test_eq18_command_makes_closed_loop_match_closed_form():
     cfg = MonteCarloConfig(n_samples=1, spread=0.0, step_amplitude=0.0, sin_amplitude=0.0,
                            noise_rms=0.0, t_end=7.0, command="eq18")
     inputs = sample_inputs(cfg, P, np.random.default_rng(0), 1)
-    ctrl = default_controllers()["fixed-time"]
+    # the continuous idealisation: eq. 17 is a statement of the continuous loop
+    ctrl = default_controllers()["fixed-time"].with_sample_time(0.0)
     g = P.Mgl / P.K
     for tr in (quintic(3.0, eta0, etaf), FlatnessTrajectory(3.0, eta0, etaf, params=P)):
         r = simulate_perturbed(ctrl, P, tr, cfg, inputs)
@@ -162,8 +163,8 @@ def test_beyond_summary_quick_is_json_ready():
     assert "montecarlo" in out and len(text) > 1000
     assert {r["controller"] for r in out["montecarlo"]["summary"]} == {"fixed-time",
                                                                         "finite-time"}
-    # the study's model (its kernels integrate the continuous loop), recorded
-    assert out["montecarlo"]["sample_time_s"] == {"fixed-time": 0.0, "finite-time": 0.0}
+    # the study's model (each controller's own sample time: the 2 kHz default), recorded
+    assert out["montecarlo"]["sample_time_s"] == {"fixed-time": 5e-4, "finite-time": 5e-4}
     assert len(out["sensitivity_normalised"]) == len(out["table"])
     names = [r["planner"] for r in out["table"]]
     assert names == list(PLANNER_NAMES)
@@ -249,12 +250,13 @@ def test_cli_montecarlo_json(tmp_path, capsys):
     assert again == out                      # a resume reports the same result (issue 14)
 
 
-def test_perturbed_plants_match_compiled_batch_runner():
-    """Model mismatch (perturbed plants, nominal controller model): the vectorised Monte Carlo
-    integrator agrees with the independent compiled runner flexjoint.simulation.batch.simulate_batch
-    (controller_params = nominal, RK4, same step and disturbances)."""
-    from flexjoint.simulation import static_link_angle
-    from flexjoint.simulation.batch import simulate_batch
+def test_perturbed_plants_match_the_full_simulate_run():
+    """Model mismatch (perturbed plants, nominal controller model): a chunk (one reduced
+    simulate call, metrics in the kernel) agrees with the same batch simulated with full
+    histories from an explicit x0 (the static link angle of each plant) and reduced by
+    simulation.reduce (comb vs direct noise sines: rtol 1e-9)."""
+    from flexjoint.simulation import simulate, static_link_angle
+    from flexjoint.simulation.reduce import METRICS, Reduce, reduce_result
 
     cfg = MonteCarloConfig(spread=0.2, **SMALL)
     ref = default_reference()
@@ -266,15 +268,8 @@ def test_perturbed_plants_match_compiled_batch_runner():
     x0[:, 0] = static_link_angle(ref.start, plants)
     for ctrl in default_controllers().values():
         mine = simulate_perturbed(ctrl, P, ref, cfg, inputs)
-        b = simulate_batch(plants, ctrl, ref, x0=x0, t_span=(0.0, cfg.t_end),
-                           method="rk4-compiled", dt=cfg.dt, model=P,
-                           disturbance=[sample_disturbance(cfg, inputs, i) for i in range(3)])
-        np.testing.assert_allclose(mine["peak_torque_Nm"], np.max(np.abs(b.tau), axis=0),
-                                   rtol=0, atol=1e-9)
-        np.testing.assert_allclose(mine["max_error_rad"], np.max(np.abs(b.e1), axis=0),
-                                   rtol=0, atol=1e-12)
-        from flexjoint.analysis import metrics
-
-        np.testing.assert_allclose(mine["residual_rad"],
-                                   metrics.residual_vibration(b.t, b.E, ref.t_f)[1],
-                                   rtol=0, atol=1e-12)
+        b = simulate(plants, ctrl, ref, x0=x0, t_span=(0.0, cfg.t_end), dt=cfg.dt, model=P,
+                     disturbance=[sample_disturbance(cfg, inputs, i) for i in range(3)])
+        want = reduce_result(b, Reduce(tol=cfg.tol))
+        for k in METRICS:
+            np.testing.assert_allclose(mine[k], want[k], rtol=1e-9, atol=1e-15, err_msg=k)
