@@ -26,8 +26,9 @@ PATH_KERNELS: dict[str, tuple[str, ...]] = {
     # simulate() / track at the default 2 kHz sampled controller (both laws: one kernel)
     "simulate": ("closed_loop:rk4_zoh_integrate",),
     "track": ("closed_loop:rk4_zoh_integrate",),
-    # montecarlo: the study kernels (fixed-step RK4 and adaptive DOP853, metrics inside)
-    "montecarlo": ("study_kernels:study_rk4_batch", "study_kernels:study_dop853_batch"),
+    # montecarlo: simulate(..., reduce=...) of the 2 kHz sampled controller, both laws
+    # (the sampled study kernel, metrics inside)
+    "montecarlo": ("study_kernels:study_zoh_batch",),
     # the track sweep: the sampled RK4, parallel over the runs of a group
     "sweep": ("closed_loop:rk4_zoh_batch",),
     # arm track (planar2 default): the compiled arm closed loop
@@ -53,9 +54,12 @@ COMPILE_CPU_S: dict[str, float] = {
     "pso:pso_hotp": 5.0,
     # arm track --goal 60 -30 (planar2): cold 33.5 s CPU, warm 1.1 s
     "arm:arm_rk4": 32.4,
-    # together 37.5 s (montecarlo cold 39.0 s CPU, warm 1.5 s); split by kernel size
+    # simulate(reduce=...) of the continuous loop: together 37.5 s (the continuous
+    # montecarlo: cold 39.0 s CPU, warm 1.5 s); split by kernel size
     "study_kernels:study_rk4_batch": 12.5,
     "study_kernels:study_dop853_batch": 25.0,
+    # montecarlo --samples 4 (2 kHz): cold 8.4 s CPU, warm 2.5 s
+    "study_kernels:study_zoh_batch": 5.9,
 }
 
 
