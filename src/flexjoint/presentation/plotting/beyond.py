@@ -118,7 +118,9 @@ def torque_figure(data: dict[str, Any]):
 
 _LABELS = {"residual_rad": "residual vibration [rad]",
            "convergence_time_s": "convergence time [s]",
-           "peak_torque_Nm": "peak |τ_m| [N·m]", "max_error_rad": "max |e1| [rad]"}
+           "peak_torque_Nm": "peak |τ_m| [N·m]", "max_error_rad": "max |e1| [rad]",
+           "iae_rad_s": "IAE ∫|e1| dt [rad·s]",
+           "chattering_Nm": "chattering: RMS Δτ after t_f [N·m]"}
 
 
 def is_constant(hist: dict[str, list[float]], rtol: float = 1e-6) -> bool:
