@@ -19,8 +19,9 @@ Distributions (:func:`parse_distribution` reads the CLI spelling):
 =========================  ==========================================================
 
 :func:`sample_parameters` (public as ``flexjoint.sample_parameters``) is the perturbed-plant
-sampler of :func:`flexjoint.simulate_batch` built on the same :func:`draw`; its draw order
-is unchanged (one ``(n, 4)`` block for K, J_m, J_l, Mgl, then ``n`` values of ``e1(0)``).
+sampler built on the same :func:`draw`, returning a :class:`ParameterSample` (its plants go
+to ``flexjoint.simulate(list(sample.params), ...)``); its draw order is unchanged (one
+``(n, 4)`` block for K, J_m, J_l, Mgl, then ``n`` values of ``e1(0)``).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -51,6 +53,7 @@ __all__ = [
     "relative",
     "draw",
     "sample_parameters",
+    "ParameterSample",
     "PARAMETER_NAMES",
 ]
 
@@ -232,6 +235,48 @@ def _check_sample_memory(n: int) -> None:
             "stream the study in chunks (flexjoint.studies.runner.run_chunked)")
 
 
+@dataclass(frozen=True, eq=False)
+class ParameterSample:
+    """Perturbed plants and initial tracking errors drawn by :func:`sample_parameters`.
+
+    Attributes
+    ----------
+    params : tuple of JointParams
+        One plant per run.
+    e1_0 : ndarray (B,)
+        Initial motor tracking error ``e1(0)`` [rad].
+    nominal : JointParams
+    spread : float
+        Relative half-width of the uniform perturbation of K, J_l, J_m, Mgl.
+    e1_0_range_rad : (float, float)
+    seed : int or None
+        The seed used (None when a Generator was passed: record its seed yourself).
+    """
+
+    params: tuple[JointParams, ...]
+    e1_0: np.ndarray
+    nominal: JointParams
+    spread: float
+    e1_0_range_rad: tuple[float, float]
+    seed: int | None
+
+    def __len__(self) -> int:
+        return len(self.params)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """``{"K", "J_m", "J_l", "Mgl", "e1_0_rad"}`` as arrays (B,)."""
+        out = {n: np.array([getattr(p, n) for p in self.params]) for n in
+               ("K", "J_m", "J_l", "Mgl")}
+        out["e1_0_rad"] = self.e1_0.copy()
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        a = self.arrays()
+        return {"n": len(self), "nominal": self.nominal.to_dict(), "spread": self.spread,
+                "e1_0_range_rad": list(self.e1_0_range_rad), "seed": self.seed,
+                **{k: v.tolist() for k, v in a.items()}}
+
+
 def sample_parameters(n: int, *, nominal: JointParams | None = None, spread: float = 0.2,
                       e1_0_range=(0.0, _DEG15), rng=None):
     """Draw ``n`` perturbed plants and initial errors (uniform, independent).
@@ -257,10 +302,9 @@ def sample_parameters(n: int, *, nominal: JointParams | None = None, spread: flo
 
     Returns
     -------
-    flexjoint.simulation.batch.ParameterSample
+    ParameterSample
     """
     from flexjoint.models.disturbance import _coerce_rng
-    from flexjoint.simulation.batch import ParameterSample
 
     n = check_int("n", n, minimum=1)
     _check_sample_memory(n)
