@@ -190,3 +190,25 @@ def test_removed_spellings_are_unknown_keywords_with_a_suggestion():
         simulate(P, LAWS["fixed-time"](), REF, gravity_compensation=True)
     with pytest.raises(InvalidParameterError, match="initial_condition="):
         simulate(P, LAWS["fixed-time"](), REF, x0="on_reference")
+
+
+@pytest.mark.slow
+def test_an_arm_is_reduced_by_the_driver_and_its_runaway_is_diverged():
+    """planar2 (issue 22's case: K × 0.9 runs away under the fixed-time law): the reduced
+    run says DIVERGED with nan metrics; the nominal arm's metrics are reduce_result's."""
+    from flexjoint.models.arm import ElasticJointArm
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    arm = ElasticJointArm.from_robot("planar2")
+    plan = joint_plan("flat9", np.zeros(2), np.radians([60.0, -30.0]), 1.5)
+    ctrl = FixedTimeNTSMC(xi=0.35)
+    ok = simulate(arm, ctrl, plan, (0.0, 3.0), reduce=True)
+    want = reduce_result(simulate(arm, ctrl, plan, (0.0, 3.0)))
+    assert ok.success and ok.metadata["reduce"]["where"].startswith("driver")
+    for k in METRICS:
+        assert ok.metrics[k] == float(want[k]), k
+    soft = simulate(arm.replace(K=arm.K * 0.9), ctrl, plan, (0.0, 3.0), model=arm,
+                    reduce=True, on_failure="flag")
+    assert soft.diverged and not soft.success
+    assert "joint 1's link error" in soft.message
+    assert all(math.isnan(v) for v in soft.metrics.values())
