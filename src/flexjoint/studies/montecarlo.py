@@ -134,22 +134,20 @@ class MonteCarloConfig:
         RMS of the band-limited noise [N·m] (``noise_components`` sinusoids evenly spaced
         in ``noise_band`` Hz, random phases).
     t_end, dt : float
-        Simulated span and RK4 step [s].
+        Simulated span [s] and the largest RK4 step [s] (a sampled controller: substeps
+        of at most ``dt`` between its samples; the metrics are taken at the samples; the
+        continuous loop: the fixed step, or the adaptive solver's output grid).
     tol : float
         Convergence tolerance on ``|e1|`` [rad].
     chunk_size : int
         Samples per chunk (part of the run's identity, see :mod:`flexjoint.studies.runner`).
     integrator : {"auto", "rk4"}
-        How the compiled chunks integrate (polynomial plans, ``command="plan"``; the other
-        cases always take the numpy RK4 at ``dt``). ``"auto"`` (default): what
-        ``simulate(solver="auto")`` picks for each law, i.e. adaptive DOP853
-        (``error_norm="rms5"``, rtol 5e-8, atol 5e-10, as ``solver="auto"``) with the metrics
-        on the dense output every ``dt`` for the fixed-time law, and classical RK4 at ``dt``
-        with the law at every stage (``solver="rk4-compiled"``) for the finite-time law, both
-        on the study kernels (metrics reduced in the kernel). ``"rk4"``: RK4 at ``dt`` for
-        both laws on the full-buffer kernel with direct sines, bit-identical to the studies
-        before issue 13 (what ``flexjoint reproduce`` uses, so its report does not move).
-        See :func:`study_integrator`.
+        The ``solver=`` of the study's :func:`flexjoint.simulate` calls: ``"auto"``
+        (default) what ``simulate`` picks for each controller (a sampled controller, the
+        default 2 kHz: ``"rk4-zoh-compiled"``; the continuous idealisation: adaptive DOP853
+        for the fixed-time law with the fixed step as its fallback, RK4 for the finite-time
+        law); ``"rk4"``: ``solver="auto-fixed"`` (a fixed step for every law). Recorded per
+        controller in ``integrators`` (:func:`integrators_of`).
     command : {"plan", "eq18"}
         What the motor tracks: the plan itself (``"plan"``, the paper's §4.2; a flatness plan
         then carries its own gravity term) or the eq. 18 command ``ϑ̃ + (Mgl/K) sin η`` with
