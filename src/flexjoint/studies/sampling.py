@@ -19,9 +19,9 @@ Distributions (:func:`parse_distribution` reads the CLI spelling):
 =========================  ==========================================================
 
 :func:`sample_parameters` (public as ``flexjoint.sample_parameters``) is the perturbed-plant
-sampler built on the same :func:`draw`, returning a :class:`ParameterSample` (its plants go
-to ``flexjoint.simulate(list(sample.params), ...)``); its draw order is unchanged (one
-``(n, 4)`` block for K, J_m, J_l, Mgl, then ``n`` values of ``e1(0)``).
+sampler of the batch studies (its :class:`ParameterSample` feeds ``flexjoint.simulate`` a
+sequence of plants) built on the same :func:`draw`; its draw order
+is unchanged (one ``(n, 4)`` block for K, J_m, J_l, Mgl, then ``n`` values of ``e1(0)``).
 """
 
 from __future__ import annotations
@@ -217,24 +217,6 @@ def draw(specs: Mapping[str, Distribution], rng: np.random.Generator, size: int
 _DEG15 = math.radians(15.0)
 
 
-#: memory per sample of :func:`sample_parameters` (one JointParams object and its draws)
-_SAMPLE_BYTES = 600
-
-
-def _check_sample_memory(n: int) -> None:
-    """Refuse, by estimate and before allocating, a draw larger than half the RAM."""
-    from flexjoint.studies.budget import BudgetExceededError, format_bytes, machine_memory
-
-    limit = machine_memory() // 2
-    need = n * _SAMPLE_BYTES
-    if limit and need > limit:
-        raise BudgetExceededError(
-            f"sample_parameters(n={n:.3g}) would need ≈ {format_bytes(need)} (≈ "
-            f"{_SAMPLE_BYTES} bytes per sample), beyond half of this machine's memory "
-            f"({format_bytes(limit)}); draw at most {limit // _SAMPLE_BYTES:,} at once, or "
-            "stream the study in chunks (flexjoint.studies.runner.run_chunked)")
-
-
 @dataclass(frozen=True, eq=False)
 class ParameterSample:
     """Perturbed plants and initial tracking errors drawn by :func:`sample_parameters`.
@@ -242,7 +224,7 @@ class ParameterSample:
     Attributes
     ----------
     params : tuple of JointParams
-        One plant per run.
+        One plant per run (pass ``list(sample.params)`` to :func:`flexjoint.simulate`).
     e1_0 : ndarray (B,)
         Initial motor tracking error ``e1(0)`` [rad].
     nominal : JointParams
@@ -275,6 +257,24 @@ class ParameterSample:
         return {"n": len(self), "nominal": self.nominal.to_dict(), "spread": self.spread,
                 "e1_0_range_rad": list(self.e1_0_range_rad), "seed": self.seed,
                 **{k: v.tolist() for k, v in a.items()}}
+
+
+#: memory per sample of :func:`sample_parameters` (one JointParams object and its draws)
+_SAMPLE_BYTES = 600
+
+
+def _check_sample_memory(n: int) -> None:
+    """Refuse, by estimate and before allocating, a draw larger than half the RAM."""
+    from flexjoint.studies.budget import BudgetExceededError, format_bytes, machine_memory
+
+    limit = machine_memory() // 2
+    need = n * _SAMPLE_BYTES
+    if limit and need > limit:
+        raise BudgetExceededError(
+            f"sample_parameters(n={n:.3g}) would need ≈ {format_bytes(need)} (≈ "
+            f"{_SAMPLE_BYTES} bytes per sample), beyond half of this machine's memory "
+            f"({format_bytes(limit)}); draw at most {limit // _SAMPLE_BYTES:,} at once, or "
+            "stream the study in chunks (flexjoint.studies.runner.run_chunked)")
 
 
 def sample_parameters(n: int, *, nominal: JointParams | None = None, spread: float = 0.2,
