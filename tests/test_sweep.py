@@ -32,6 +32,13 @@ from flexjoint.studies.sweep import (
 
 P = fj.JointParams.paper()
 REL = 1e-12          # the same run on the same integrator: equal to rounding
+_REF = fj.HOTP(4.2146e-3, 2.928, math.radians(5.0), math.radians(45.0))
+
+
+def _law(fe1):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)
+        return fj.FixedTimeNTSMC(fe1=fe1)
 
 
 def _table(grid, settings=(), chunk_size=10):
@@ -166,6 +173,40 @@ def test_a_batch_of_runaways_gives_each_row_its_own_message():
         assert not table["message"][j].startswith(("run ", "2 of 2"))
         assert _when(table["message"][j]) == _when(alone.message)
     assert table["message"][0] != table["message"][1]          # runaways at 2.6 s and 2 s
+
+
+def test_laws_of_another_form_run_in_their_own_call():
+    """controller.fe1 (a string of the law) varies: each form is its own simulate call, and
+    each row equals its run alone."""
+    _d, table = _table(["controller.fe1=c1,literal"], ["simulation.duration=3.5"])
+    assert (table["status"] == 0).all()
+    assert table["residual_rad"][0] != table["residual_rad"][1]
+    for j, fe1 in enumerate(("c1", "literal")):
+        full = fj.simulate(P, _law(fe1), _REF, (0.0, 3.5), dt=5e-4, on_failure="flag")
+        assert table["residual_rad"][j] == pytest.approx(
+            float(reduce_result(full)["residual_rad"]), rel=REL)
+
+
+def test_row_columns_carry_the_drivers_fallback_per_run():
+    """The plumbing of a fallback: the rows that the driver re-ran (fallback_runs) get its
+    fallback text, the others an empty one; a failed row gets the message."""
+    from types import SimpleNamespace
+
+    from flexjoint.studies.sweep_spec import TEXT_WIDTH, reduced_rows
+
+    res = SimpleNamespace(metrics={k: np.array([1.0, np.nan, 3.0]) for k in METRICS},
+                          status=np.array([0, 2, 0]), fallback_runs=np.array([True, False,
+                                                                               False]),
+                          fallback="dop853-compiled stopped at t=1 s (adaptive step "
+                                   "collapsed); re-run with rk4-compiled at dt 0.0005 s",
+                          message="batch message")
+    rows = reduced_rows(res, 3, METRICS,
+                        alone=lambda i: SimpleNamespace(message=f"run {i} alone " + "x" * 300))
+    assert list(rows["fallback"]) == [res.fallback, "", ""]
+    assert list(rows["diverged"]) == [False, True, False]
+    assert rows["message"][0] == "" and rows["message"][2] == ""
+    assert rows["message"][1].startswith("run 1 alone") and len(rows["message"][1]) == TEXT_WIDTH
+    assert rows["message"].dtype == rows["fallback"].dtype == np.dtype(f"<U{TEXT_WIDTH}")
 
 
 def test_sweep_config_file_end_to_end(tmp_path, capsys):

@@ -264,7 +264,12 @@ def _sweep(args) -> int:
         emit_json(summary)
         return EXIT_OK
     print(f"Sweep: {design.n_runs} runs ({design.n_grid} grid points × {design.samples}), "
-          f"swept {', '.join(design.swept)}; diverged: {summary['diverged']}")
+          f"swept {', '.join(design.swept)}; diverged: {summary['diverged']}"
+          + "".join(f"; {k}: {summary[k]}" for k in ("failed", "fallback")
+                    if summary.get(k) and (k != "failed" or summary[k] != summary["diverged"])))
+    if summary.get("fallback"):
+        print("  integrator fallback (solver='auto', adaptive step collapsed): see the rows' "
+              "fallback column")
     for k, row in summary["metrics"].items():
         if row["n_valid"]:
             print(f"  {k:34s} min {row['min']:.4g}  median {row['p50']:.4g}  max "

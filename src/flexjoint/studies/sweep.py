@@ -617,10 +617,11 @@ def grid_points(design: SweepDesign) -> list[tuple]:
 
 def _track_group_key(r: Mapping[str, Any]) -> tuple:
     """Runs that share one ``simulate`` call: the plant (the controllers' model is the plant,
-    as in ``track``), the law, its sample time and everything of the call but the gains and
-    the plan."""
+    as in ``track``), the law and its form of f(e1), its sample time and everything of the call
+    but the numeric gains and the plan."""
     return (r["plant.K"], r["plant.J_m"], r["plant.J_l"], r["plant.Mgl"],
-            r["controller.kind"], r["controller.sample_time"], r["simulation.dt"],
+            r["controller.kind"], r["controller.fe1"], r["controller.sample_time"],
+            r["simulation.dt"],
             r["simulation.duration"], r["simulation.method"], r["simulation.initial_condition"],
             r["simulation.gravity_compensation"], r["simulation.tol"])
 
