@@ -155,10 +155,10 @@ def test_runaway_is_a_diverged_row_with_the_drivers_message():
         assert np.isfinite(table[k][0]) or k == "convergence_time_s", k
     alone = _alone("fixed-time", {}, K=P.K, sample_time=0.05,
                    initial_condition="rest_at_zero")
-    # the run alone with full histories diverges at the same sample instant
+    # the run alone with full histories: the same runaway, the driver's full message
     assert int(alone.status) == int(Status.DIVERGED)
-    assert "envelope" in table["message"][1]
-    assert _when(table["message"][1]) == _when(alone.message)
+    assert table["message"][1] == alone.message
+    assert "the joint's" in alone.message and "envelope π rad" in alone.message
     summary = sweep_summary(d, table)
     assert summary["diverged"] == 1 and summary["metrics"]["residual_rad"]["n_valid"] == 1
 
@@ -171,8 +171,8 @@ def test_a_batch_of_runaways_gives_each_row_its_own_message():
         alone = _alone("fixed-time", {"T_e": te}, K=P.K, sample_time=0.05,
                        initial_condition="rest_at_zero")
         assert not table["message"][j].startswith(("run ", "2 of 2"))
-        assert _when(table["message"][j]) == _when(alone.message)
-    assert table["message"][0] != table["message"][1]          # runaways at 2.6 s and 2 s
+        assert table["message"][j] == alone.message
+    assert _when(table["message"][0]) != _when(table["message"][1])   # at 2.6 s and 2 s
 
 
 def test_laws_of_another_form_run_in_their_own_call():

@@ -475,7 +475,8 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     single = len(ctrls) == 1
     res = simulate(plant, ctrls[0] if single else ctrls, refs[0] if single else refs, **kw)
     return reduced_rows(res, len(ctrls), METRICS,
-                        alone=lambda i: simulate(plant, ctrls[i], refs[i], **kw))
+                        alone=lambda i: simulate(plant, ctrls[i], refs[i],
+                                                 **{**kw, "reduce": None}))
 
 
 def _encode(key: str, values: list, command: str = "track") -> np.ndarray:
