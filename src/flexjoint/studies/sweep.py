@@ -10,15 +10,17 @@ grid point. Run ``i`` is grid point ``i // samples``, replicate ``i % samples``.
 
 Runs are computed chunk by chunk by :func:`flexjoint.studies.runner.run_chunked` (so a
 sweep is seeded, resumable and runs on any executor, like the Monte Carlo); inside a chunk
-the runs that share the plant, controller kind and sample time, step, duration, solver,
-initial condition, feed-forward and tolerance go to one ``flexjoint.simulate(plant,
-controllers, references, ..., reduce=Reduce(tol=...), on_failure="flag")`` call: the numbers
+the runs that share the plant, controller kind (and form of f(e1)) and sample time, step,
+duration, solver, initial condition, feed-forward and tolerance go to one
+``flexjoint.simulate(plant, controllers, references, ..., reduce=Reduce(tol=...),
+on_failure="flag")`` call: the numbers
 of ``flexjoint track`` (the controller's model is the plant; the controller is sampled every
 ``controller.sample_time``, default 5e-4 s, zero-order hold; 0 = the continuous loop), reduced
 to the per-run metrics of :mod:`flexjoint.simulation.reduce` (``result.metrics``, the one
 definition). The integrator choice and its fallback are the driver's: a row records the
-driver's ``fallback`` (empty when none), its ``status``, whether it ``diverged`` and the
-driver's ``message`` for a failed run (whose metrics are nan, never a number).
+driver's ``fallback`` (empty when none), its ``status``, whether it ``diverged`` and, for a
+failed run (whose metrics are nan, never a number), the driver's ``message`` of that run
+simulated alone with its histories (the joint, the quantity, the time and the bound).
 
 Random values are drawn from the chunk's generator (seed, chunk) through
 :func:`flexjoint.studies.sampling.draw`, one block for the rows of the chunk.
