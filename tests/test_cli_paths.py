@@ -38,6 +38,7 @@ CLI_PATHS = {
     ("arm", "gains"): "test_arm_gains.py::test_cli_arm_gains_json",
     ("export-c",): "test_export_c.py::test_cli_writes_files_and_reports_timing",
     ("app",): "test_app_browser.py::server",
+    ("digital",): "test_digital.py::test_cli_digital_small_grid_writes_tables_and_figures",
 }
 #: paths that are variants of a subcommand, not parser leaves
 VARIANTS = {("sweep", "--config", "track"), ("sweep", "--config", "arm-track")}
