@@ -121,6 +121,27 @@ def test_sweep_rows_equal_the_reduced_run_alone(kind, key, values, gain):
     assert how["solver"] == "rk4-zoh-compiled" and how["sample_time_s"] == 5e-4
 
 
+def test_a_group_reduced_row_by_row_in_the_kernel_equals_the_driver_reduced_batch(
+        monkeypatch):
+    """Several laws on one plant: the reducing kernels take one law per batch, so the group
+    runs row by row (reduced in the kernel, no histories); the table equals the batch reduced
+    by the driver from full histories (rel 1e-12)."""
+    from flexjoint.studies import sweep as sw
+
+    grid, settings = ["controller.Ts=1.5,2", "controller.kind=fixed-time,finite-time"], [
+        "simulation.duration=4"]
+    calls = []
+    real = sw._row_by_row
+    monkeypatch.setattr(sw, "_row_by_row", lambda *a: calls.append(real(*a)) or calls[-1])
+    _d, rows = _table(grid, settings)
+    assert calls and all(calls)                       # every group went row by row
+    monkeypatch.setattr(sw, "_row_by_row", lambda *a: False)
+    _d, batch = _table(grid, settings)
+    for k in METRICS:
+        np.testing.assert_allclose(rows[k], batch[k], rtol=REL, atol=1e-15, err_msg=k)
+    assert list(rows["status"]) == list(batch["status"]) == [0, 0, 0, 0]
+
+
 def test_continuous_auto_sweep_equals_simulate_auto_alone():
     """controller.sample_time=0 with simulation.method=auto: the driver's continuous policy
     (dop853-compiled) on each run; rows == reduce_result of simulate(solver="auto") alone."""

@@ -474,11 +474,33 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     ctrls = [b[1] for b in built]
     refs = [b[2] for b in built]
     kw = _call(r0)
+
+    def alone(i: int):                  # a failed run's full message: the run with histories
+        return simulate(plant, ctrls[i], refs[i], **{**kw, "reduce": None})
+
+    if len(ctrls) > 1 and _row_by_row(plant, ctrls, refs, kw):
+        parts = [reduced_rows(simulate(plant, c, r, **kw), 1, METRICS,
+                              alone=lambda _i, c=c, r=r: simulate(plant, c, r,
+                                                                  **{**kw, "reduce": None}))
+                 for c, r in zip(ctrls, refs, strict=True)]
+        return {k: np.concatenate([p[k] for p in parts]) for k in METRIC_COLUMNS}
     single = len(ctrls) == 1
     res = simulate(plant, ctrls[0] if single else ctrls, refs[0] if single else refs, **kw)
-    return reduced_rows(res, len(ctrls), METRICS,
-                        alone=lambda i: simulate(plant, ctrls[i], refs[i],
-                                                 **{**kw, "reduce": None}))
+    return reduced_rows(res, len(ctrls), METRICS, alone=alone)
+
+
+def _row_by_row(plant, ctrls, refs, kw) -> bool:
+    """Whether a group runs row by row: when its batch (one plant, several laws and plans)
+    would be reduced by the driver from full histories but a single run is reduced in the
+    kernel (the reducing kernels share one law and plan over a batch): no histories kept,
+    the same numbers (``describe_simulation`` says where each reduces)."""
+    from flexjoint.simulation.driver import describe_simulation
+
+    how = {k: v for k, v in kw.items() if k != "on_failure"}
+    if describe_simulation(plant, ctrls, refs, **how).get("reduce", "").startswith("in the"):
+        return False
+    return describe_simulation(plant, ctrls[0], refs[0], **how).get("reduce",
+                                                                    "").startswith("in the")
 
 
 def _encode(key: str, values: list, command: str = "track") -> np.ndarray:
