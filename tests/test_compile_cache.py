@@ -121,9 +121,11 @@ print(json.dumps([single, every]))
 """
 
 #: at most this many compiled specialisations for the default single-joint paths (measured
-#: 16: 5 for simulate/track, 11 more for montecarlo's study kernels; 20 before the law and
-#: segment switches became runtime values; see benchmarks/compile_cost.py)
-MAX_SINGLE_JOINT_SPECIALISATIONS = 16
+#: 7: 5 for simulate/track, 2 more for montecarlo's sampled study kernel (the 2 kHz default
+#: through simulate(..., reduce=...)); 16 while the study integrated the continuous loop
+#: (DOP853 + RK4 study kernels), 20 before the law and segment switches became runtime
+#: values; see benchmarks/compile_cost.py)
+MAX_SINGLE_JOINT_SPECIALISATIONS = 8
 
 
 @pytest.mark.slow
@@ -133,9 +135,10 @@ def test_default_paths_compile_few_specialisations(tmp_path):
     single, every = json.loads(out.stdout.strip().splitlines()[-1])
     assert sum(single.values()) <= MAX_SINGLE_JOINT_SPECIALISATIONS, single
     # the big kernels once each: no literal switch forces a second copy of an integrator
-    for k in ("closed_loop:_dop853_core", "study_kernels:study_rk4",
-              "closed_loop:rk4_zoh_integrate"):
+    for k in ("closed_loop:rk4_zoh_integrate", "study_kernels:study_zoh"):
         assert single.get(k) == 1, (k, single)
+    for k in ("closed_loop:_dop853_core", "study_kernels:study_rk4"):   # not on these paths
+        assert single.get(k, 0) <= 1, (k, single)
     assert sum(every.values()) - sum(single.values()) <= 15, every
 
 
