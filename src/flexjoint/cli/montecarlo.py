@@ -257,8 +257,9 @@ def _montecarlo(args) -> int:
                  f"rtol {it['rtol']:g}, metrics every {it['metric_grid_s']:g} s"
                  if "rtol" in it else f"dt {it.get('dt_s', cfg.dt):g} s")
         how.append(f"{ctrl} {it['solver']} ({extra})")
-    print("integrators: " + "; ".join(how) + "; the continuous loop (controllers' sample "
-          f"time {max(it['sample_time_s'] for it in res.integrators.values()):g} s)")
+    ts = sorted({it["sample_time_s"] for it in res.integrators.values()})
+    print("integrators: " + "; ".join(how) + "; controller sample time "
+          + ", ".join("0 s (continuous)" if t == 0 else f"{t:g} s" for t in ts))
     units = {"residual_rad": ("residual [mrad]", 1e3), "convergence_time_s":
              ("conv. time [s]", 1.0), "peak_torque_Nm": ("peak τ [N·m]", 1.0),
              "max_error_rad": ("max |e1| [mrad]", 1e3)}

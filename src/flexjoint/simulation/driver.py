@@ -332,11 +332,12 @@ def describe_simulation(plant, /, controller, reference, t_span=(0.0, 5.0), *, m
         run = _auto_adaptive(problem, backend, opts, user, options)
         fixed = select_backend(problem, "auto-fixed")
         out.update(rtol=run.rtol, atol=run.atol, max_steps=run.options.max_steps,
-                   error_norm=run.options.error_norm, output_dt_s=run.dt,
+                   error_norm=run.options.error_norm, metric_grid_s=run.dt * run.save_every,
                    fallback=f"{fixed.name} at dt {problem.dt:g} s for the runs whose "
                             "adaptive step collapses")
     else:
         out["dt_s"] = run.dt
+        out["metric_grid_s"] = run.dt * run.save_every
         if run.sample_time > 0:
             out["substeps"] = run.substeps
     if spec is not None:
