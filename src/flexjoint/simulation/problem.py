@@ -569,7 +569,12 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
         raise InvalidParameterError(
             f"dt must be <= the span t_span[1] - t_span[0] = {t1 - t0!r} s, got {dt!r} s"
         )
-    n_steps = int(math.ceil((t1 - t0) / dt - 1e-9))
+    ratio = (t1 - t0) / dt
+    if not math.isfinite(ratio):
+        raise InvalidParameterError(
+            f"dt={dt!r} s is too small for the span {t1 - t0!r} s (the step count overflows); "
+            "increase dt")
+    n_steps = int(math.ceil(ratio - 1e-9))
     dt_eff = (t1 - t0) / n_steps
     resolution = float(np.spacing(max(abs(t0), abs(t1))))
     if dt_eff < 1e3 * resolution:

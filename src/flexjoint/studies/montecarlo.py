@@ -343,21 +343,25 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
 
 
 def _describe(controller: Controller, reference: Trajectory, config: MonteCarloConfig,
-              nominal: JointParams | None = None) -> dict[str, Any]:
-    """:func:`flexjoint.simulation.driver.describe_simulation` of the study's runs."""
+              nominal: JointParams | None = None, *, with_dt: bool = True) -> dict[str, Any]:
+    """:func:`flexjoint.simulation.driver.describe_simulation` of the study's runs
+    (``with_dt=False``: on simulate's default grid, for what does not depend on ``dt``)."""
     from flexjoint.simulation.driver import describe_simulation
 
     nominal = JointParams.paper() if nominal is None else nominal
     plan = _plan(reference, config)
-    return describe_simulation(nominal, controller, plan, model=nominal,
-                               **_simulate_kwargs(config, plan))
+    kw = _simulate_kwargs(config, plan)
+    if not with_dt:
+        kw["dt"] = None
+    return describe_simulation(nominal, controller, plan, model=nominal, **kw)
 
 
 def compiled_supported(controller: Controller, reference: Trajectory,
                        config: MonteCarloConfig) -> bool:
     """Whether a chunk of this study is reduced inside a compiled kernel (else the driver
     reduces the full histories of the numpy backends: slower, more memory)."""
-    return _describe(controller, reference, config)["reduce"].startswith("in the kernel")
+    how = _describe(controller, reference, config, with_dt=False)
+    return how["reduce"].startswith("in the kernel")
 
 
 @dataclass(frozen=True)
