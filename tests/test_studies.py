@@ -1,9 +1,8 @@
-"""Studies on the compiled batch path, executors, budgets and sweeps (issue 13 items 2-4)."""
+"""Studies on the compiled batch path, executors and budgets (issue 13; sweeps: test_sweep.py)."""
 
 from __future__ import annotations
 
 import concurrent.futures as cf
-import json
 import math
 
 import numpy as np
@@ -25,7 +24,6 @@ from flexjoint.studies.montecarlo import (
     default_reference,
     run_montecarlo,
     sample_inputs,
-    simulate_chunk_compiled,
     simulate_perturbed,
 )
 from flexjoint.studies.runner import run_chunked
@@ -34,29 +32,40 @@ P = fj.JointParams.paper()
 SMALL = MonteCarloConfig(n_samples=12, chunk_size=4, dt=2e-3, t_end=4.0)
 
 
-# ------------------------------------------------------------------ compiled chunk path
+# ------------------------------------------------------------------ the chunk: one simulate call
 @pytest.mark.parametrize("x0", ["on_reference", "rest_at_zero"])
 @pytest.mark.parametrize("name", ["fixed-time", "finite-time"])
-def test_compiled_chunk_equals_the_simulate_path(name, x0):
-    """The vectorised kernel call gives the numbers of one batched simulate() per chunk
-    (independent path: JointParams/Disturbance objects, driver, SimulationResult)."""
-    cfg = MonteCarloConfig(n_samples=10, dt=2e-3, t_end=4.0, x0=x0)
-    inputs = sample_inputs(cfg, P, np.random.default_rng(3), 10)
+def test_chunk_equals_per_sample_simulate_with_histories(name, x0):
+    """A chunk (one batched, kernel-reduced simulate call) gives the metrics of each sample
+    simulated alone with full histories and reduced by simulation.reduce (independent
+    path: one run, the full-buffer kernel with direct sines, numpy reduction). The kernel
+    evaluates the 16-component noise as a comb (to ~1e-13 N·m of the direct sum): rtol
+    1e-9 on the continuous metrics."""
+    from flexjoint.simulation.reduce import METRICS, Reduce, reduce_result
+    from flexjoint.studies.montecarlo import perturbed_plants, sample_disturbance
+
+    cfg = MonteCarloConfig(n_samples=4, dt=2e-3, t_end=4.0, x0=x0)
+    inputs = sample_inputs(cfg, P, np.random.default_rng(3), 4)
     ctrl = default_controllers()[name]
-    a = simulate_chunk_compiled(ctrl, P, default_reference(), cfg, inputs)
-    b = simulate_perturbed(ctrl, P, default_reference(), cfg, inputs)
-    for k in ("residual_rad", "convergence_time_s", "max_error_rad", "diverged"):
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    # the driver recomputes τ from the states with numpy: equal to rounding
-    np.testing.assert_allclose(a["peak_torque_Nm"], b["peak_torque_Nm"], rtol=1e-12)
+    a = simulate_perturbed(ctrl, P, default_reference(), cfg, inputs)
+    assert set(a) == {*METRICS, "diverged", "fallback"}
+    for i, plant in enumerate(perturbed_plants(P, inputs)):
+        one = fj.simulate(plant, ctrl, default_reference(), (0.0, cfg.t_end), model=P,
+                          disturbance=sample_disturbance(cfg, inputs, i), dt=cfg.dt,
+                          initial_condition=x0)
+        want = reduce_result(one, Reduce(tol=cfg.tol))
+        for k in METRICS:
+            np.testing.assert_allclose(a[k][i], want[k], rtol=1e-9, atol=1e-15, err_msg=k)
+        assert not a["diverged"][i] and not a["fallback"][i]
 
 
-def test_compiled_chunk_flags_divergence_without_stale_rows():
-    cfg = MonteCarloConfig(n_samples=3, dt=1e-2, t_end=4.0, step_amplitude=0.0)
+def test_chunk_flags_divergence_without_stale_rows():
+    cfg = MonteCarloConfig(n_samples=3, dt=1e-3, t_end=4.0)
     inputs = sample_inputs(cfg, P, np.random.default_rng(0), 3)
-    inputs["K"] = np.array([120.0, 1e7, 120.0])        # stiff spring: RK4 at 10 ms diverges
-    a = simulate_chunk_compiled(default_controllers()["fixed-time"], P, default_reference(),
-                                cfg, inputs)
+    inputs["step_amplitude_Nm"] = np.array([0.5, 1e4, 0.5])   # 10 kN·m: the link runs away
+    inputs["step_time_s"] = np.array([1.0, 1.0, 1.0])
+    a = simulate_perturbed(default_controllers()["fixed-time"], P, default_reference(), cfg,
+                           inputs)
     assert a["diverged"].tolist() == [False, True, False]
     assert np.isnan(a["residual_rad"][1]) and np.isfinite(a["residual_rad"][[0, 2]]).all()
 
@@ -231,152 +240,4 @@ def test_montecarlo_refuses_beyond_budget_with_one_line(argv, needle, capsys, tm
     assert not (tmp_path / "o").exists()      # refused before anything was created
 
 
-# ---------------------------------------------------------------------- sweep
-def test_sweep_defaults_are_track_defaults():
-    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
-    from flexjoint.studies.sweep import SWEEP_OPTIONS
-
-    for name in ("K", "J_m", "J_l", "Mgl"):
-        assert SWEEP_OPTIONS[f"plant.{name}"].default == getattr(P, name)
-    ft, fin = FixedTimeNTSMC.__dataclass_fields__, FiniteTimeNTSMC.__dataclass_fields__
-    assert SWEEP_OPTIONS["controller.Ts"].default == ft["T_s"].default
-    assert SWEEP_OPTIONS["controller.Te"].default == ft["T_e"].default
-    assert SWEEP_OPTIONS["controller.omega_sgn"].default == fin["omega"].default
-    parser = cli.build_parser()
-    track = parser._subparsers._group_actions[0].choices["track"]
-    defaults = {a.dest: a.default for a in track._actions}
-    for key, dest in (("simulation.dt", "dt"), ("simulation.duration", "duration"),
-                      ("trajectory.tf", "tf")):
-        if defaults[dest] is not None:      # None: track resolves it from the config schema
-            assert SWEEP_OPTIONS[key].default == defaults[dest], key
-
-
-@pytest.mark.parametrize("kind", ["fixed-time", "finite-time"])
-def test_sweep_rows_equal_track_runs(kind, capsys):
-    """A sweep row is the run 'flexjoint track' makes with the same options (a gain of the
-    chosen law varied: T_s for the fixed-time, q1 for the finite-time NTSMC)."""
-    key, flag, values = (("controller.Ts", "--Ts", (1.5, 2.0)) if kind == "fixed-time" else
-                         ("controller.q1", "--q1", (60.0, 70.0)))
-    argv = ["sweep", "--grid", f"{key}={values[0]:g},{values[1]:g}", "--set",
-            f"controller.kind={kind}", "--set", "simulation.dt=1e-3", "--set",
-            "simulation.initial_condition=on_reference", "--set", "plant.K=100", "--json",
-            "--quiet"]
-    assert cli.main(argv) == 0
-    out = json.loads(capsys.readouterr().out)
-    assert out["n_runs"] == 2 and out["diverged"] == 0
-    from flexjoint.studies.runner import run_chunked
-    from flexjoint.studies.sweep import METRIC_COLUMNS, SweepTask, design_from_strings
-
-    d = design_from_strings(argv[2:3], [], argv[4:11:2])
-    table = run_chunked(SweepTask(d), d.n_runs, chunk_size=10, seed=0).data
-    for j, v in enumerate(values):
-        # the sweep's rk4-zoh-compiled samples the controller every dt: track at that rate
-        tr = ["track", "--controller", kind, flag, repr(v), "--dt", "1e-3",
-              "--sample-time", "1e-3", "--x0", "on_reference", "--json"]
-        import tempfile
-        from pathlib import Path
-
-        with tempfile.TemporaryDirectory() as tmp:
-            cfg = Path(tmp) / "p.toml"
-            cfg.write_text('command = "track"\n[plant]\nK = 100.0\n')
-            assert cli.main([*tr, "--config", str(cfg)]) == 0
-        ref = json.loads(capsys.readouterr().out)
-        for k in METRIC_COLUMNS[:-1]:
-            want = ref[k]
-            got = table[k][j]
-            if want is None:
-                assert np.isnan(got), k
-            else:
-                assert got == pytest.approx(want, rel=1e-9, abs=1e-15), k
-
-
-@pytest.mark.slow
-def test_sweep_writes_parquet_one_row_per_run_and_figures(tmp_path, capsys):
-    pd = pytest.importorskip("pandas")
-    out = tmp_path / "sw"
-    argv = ["sweep", "--grid", "controller.T_s=0.8:2:3", "--grid", "plant.K=100:140:2",
-            "--random", "plant.J_l=uniform:6:10", "--samples", "2", "--set",
-            "simulation.dt=2e-3", "--chunk-size", "5", "--seed", "3", "--out", str(out),
-            "--quiet"]
-    assert cli.main(argv) == 0
-    df = pd.read_parquet(out / "runs.parquet")
-    assert len(df) == 12 and list(df["run"]) == list(range(12))
-    assert set(df["controller.Ts"]) == {0.8, 1.4, 2.0} and set(df["plant.K"]) == {100.0, 140.0}
-    assert df["plant.J_l"].between(6, 10).all() and df["plant.J_l"].nunique() == 12
-    assert (df["residual_vibration_amplitude_rad"] > 0).all()
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["n_runs"] == 12 and summary["design"]["samples"] == 2
-    for m in ("residual_vibration_amplitude_rad", "convergence_time_s"):
-        assert (out / f"sweep_{m}.png").stat().st_size > 10_000
-    # same seed in another folder: the same table; another seed: other J_l draws
-    capsys.readouterr()
-    assert cli.main([*argv[:-3], "--out", str(tmp_path / "again"), "--quiet"]) == 0
-    again = pd.read_parquet(tmp_path / "again" / "runs.parquet")
-    assert again.equals(df)
-    assert cli.main([*argv[:-5], "--seed", "4", "--out", str(tmp_path / "s4"), "--quiet"]) == 0
-    other = pd.read_parquet(tmp_path / "s4" / "runs.parquet")
-    assert not np.array_equal(other["plant.J_l"], df["plant.J_l"])
-    # rerun into the folder: refused (resume it instead), resume recomputes nothing
-    capsys.readouterr()
-    assert cli.main(argv) == 2
-    assert "--resume" in capsys.readouterr().err
-    assert cli.main([*argv, "--resume"]) == 0
-    assert pd.read_parquet(out / "runs.parquet").equals(df)
-
-
-@pytest.mark.parametrize(("argv", "needle"), [
-    ([], "nothing to sweep"),
-    (["--grid", "plant.Q=1:2:3"], "unknown"),
-    (["--grid", "plant.K=1:2"], "LO:HI:N"),
-    (["--grid", "plant.K=-1:2:3"], "plant.K must be > 0"),
-    (["--grid", "plant.K=1:2:x"], "must be an integer"),
-    (["--grid", "controller.kind=pid"], "must be one of"),
-    (["--random", "plant.J_l=uniform:-1:2"], "outside the valid range"),
-    (["--random", "controller.kind=uniform:0:1"], "only numeric options"),
-    (["--grid", "controller.Te=0.2:1.2:3"], "Ts > controller.Te"),
-    (["--grid", "simulation.duration=2:6:3"], "duration > trajectory.tf"),
-    (["--grid", "plant.K=1,2", "--samples", "3"], "needs a --random axis"),
-    (["--grid", "plant.K=1,2", "--grid", "plant.K=3,4"], "more than once"),
-    (["--grid", "plant.K=100,120", "--max-steps", "10"], "exceeds --max-steps"),
-    (["--grid", "plant.K"], "section.key=VALUES"),
-])
-def test_sweep_bad_input_is_one_line_exit_2(argv, needle, capsys):
-    rc = cli.main(["sweep", *argv, "--quiet"])
-    err = capsys.readouterr().err
-    assert rc == 2 and needle in err and len(err.strip().splitlines()) == 1, err
-
-
-def test_sweep_list_options(capsys):
-    assert cli.main(["sweep", "--list-options", "--json"]) == 0
-    opts = json.loads(capsys.readouterr().out)
-    assert opts["controller.Ts"]["default"] == 1.0 and "plant.K" in opts
-
-
-def test_sweep_auto_method_is_simulate_auto(capsys):
-    """simulation.method=auto: a fixed-time sweep row is simulate(solver="auto") of the run
-    (dop853-compiled, rms5 norm, its tolerances; the batch kernel is the single run's code),
-    and the summary records that choice."""
-    import warnings
-
-    from flexjoint.analysis.metrics import tracking_metrics
-    from flexjoint.studies import sweep as sw
-
-    d = sw.design_from_strings(["controller.Ts=1.5,2", "plant.K=100,140"], [],
-                               ["controller.kind=fixed-time", "simulation.method=auto",
-                                "simulation.dt=1e-3"])
-    table = run_chunked(sw.SweepTask(d), d.n_runs, chunk_size=10, seed=0).data
-    summary = sw.sweep_summary(d, table)
-    assert summary["integrators"]["auto/fixed-time"]["solver"] == "dop853-compiled"
-    assert summary["integrators"]["auto/fixed-time"]["error_norm"] == "rms5"
-    assert summary["integrators"]["auto/fixed-time"]["sample_time_s"] == 0.0   # continuous
-    for j, (ts, k) in enumerate([(1.5, 100.0), (1.5, 140.0), (2.0, 100.0), (2.0, 140.0)]):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", fj.DoubtfulSettingWarning)
-            ctrl = fj.FixedTimeNTSMC(T_s=ts, sample_time=0.0)   # the sweep's auto: continuous
-        p = P.replace(K=k)
-        r = fj.simulate(p, ctrl, fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45)),
-                        t_span=(0.0, 6.0), dt=1e-3)
-        assert r.metadata["integrator"] == "dop853-compiled"
-        tm = tracking_metrics(r, 2.928, tol=1e-3)
-        for key in ("peak_motor_torque_Nm", "residual_vibration_amplitude_rad", "iae"):
-            assert table[key][j] == pytest.approx(tm[key], rel=1e-12), (j, key)
+# the sweeps (track and arm-track): tests/test_sweep.py, tests/test_arm_sweep.py

@@ -38,8 +38,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 import math
-import warnings
 from contextlib import nullcontext
 from typing import Any
 
@@ -49,7 +49,7 @@ from flexjoint.errors import (
     InvalidParameterError,
     SimulationDivergedError,
     UnknownKeywordError,
-    UnknownOptionError,
+    reject_unknown,
 )
 from flexjoint.models.plant import FlexibleJoint
 from flexjoint.simulation import backends as _backends  # noqa: F401 - registers the backends
@@ -60,14 +60,12 @@ from flexjoint.simulation.problem import (
     SolverOptions,
     build_problem,
 )
+from flexjoint.simulation.reduce import as_reduce
 from flexjoint.simulation.registry import select_backend
 from flexjoint.simulation.result import STATUS_MESSAGES, SimulationResult, Status
 from flexjoint.trajectories.base import Trajectory
 
-__all__ = ["simulate", "GRAVITY_COMPENSATION", "ENVELOPE_RAD"]
-
-#: the deprecated ``gravity_compensation=`` values and the ``feedforward=`` they mean
-GRAVITY_COMPENSATION = {False: "none", True: "static", "measured": "measured"}
+__all__ = ["simulate", "describe_simulation", "ENVELOPE_RAD"]
 
 #: defaults of the adaptive backends when ``solver="auto"`` picks one (``rtol``, ``atol``);
 #: ``"dopri-compiled"`` at these keeps e1 within 5e-9 rad of a tight reference on the paper's
@@ -82,19 +80,47 @@ _AUTO_DOP853 = {"rtol": 5e-8, "atol": 5e-10, "error_norm": "rms5"}
 _AUTO_MAX_STEPS = 50_000
 
 
-def _deprecated(old: str, new: str) -> None:
-    warnings.warn(f"simulate({old}=...) is deprecated; use {new}", DeprecationWarning,
-                  stacklevel=3)
+#: keywords an earlier draft of simulate() took, and the one name of each concept now
+_RENAMED = {"method": "'solver'",
+            "gravity_compensation": "'feedforward' ('none', 'static', 'measured')",
+            "plant": "the true plant as the first argument and the controller's model as "
+                     "'model'"}
 
 
+def _suggest_keywords(fn):
+    """Unknown keyword arguments of ``fn`` raise :class:`UnknownKeywordError` naming the
+    closest valid one (instead of Python's bare ``TypeError``)."""
+    params = inspect.signature(fn).parameters
+    names = frozenset(n for n, p in params.items() if p.kind is p.KEYWORD_ONLY
+                      or p.kind is p.POSITIONAL_OR_KEYWORD)
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        for k in kwargs:
+            if k not in names:
+                if k in _RENAMED:
+                    raise UnknownKeywordError(
+                        f"unknown key {k!r} in {fn.__name__}(); did you mean {_RENAMED[k]}?")
+                hint = ("; solver options go to options={...}" if k in SolverOptions.KEYS
+                        else "")
+                try:
+                    reject_unknown([k], sorted(names), context=f"{fn.__name__}()",
+                                   _error=UnknownKeywordError)
+                except UnknownKeywordError as exc:
+                    raise UnknownKeywordError(f"{exc}{hint}") from None
+        return fn(*args, **kwargs)
+
+    return wrapper
+
+
+@_suggest_keywords
 def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, x0=None,
              initial_condition: str | None = None, feedforward: str = "none",
              disturbance=None, solver: str = "auto", dt: float | None = None,
              rtol: float | None = None, atol: float | None = None,
              save_every: int | None = None, max_abs_state: float | None = None,
-             on_failure: str = "raise", options: dict | None = None,
-             method: str | None = None, gravity_compensation=None,
-             **legacy) -> SimulationResult:
+             on_failure: str = "raise", reduce=None,
+             options: dict | None = None) -> SimulationResult:
     """Simulate the closed loop: the true ``plant`` driven by ``controller`` tracking ``reference``.
 
     Parameters
@@ -145,97 +171,74 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         ``"raise"`` (default): a failed run raises :class:`~flexjoint.errors.
         SimulationDivergedError`. ``"flag"``: its arrays are NaN from the failure on and
         ``result.status`` / ``result.success`` / ``result.message`` report it.
+    reduce : None, True, Reduce or sequence of str, optional
+        Keep per-run metrics instead of histories (:mod:`flexjoint.simulation.reduce`:
+        ``True`` = every metric of :data:`~flexjoint.simulation.reduce.METRICS`, names =
+        those, a :class:`~flexjoint.simulation.reduce.Reduce` = metrics, ``tol``, ``t_f``).
+        The result's :attr:`~SimulationResult.metrics` holds them (arrays of the batch
+        shape, floats for one run) with ``status``/``diverged``/``fallback_runs``; its
+        histories are not kept. A backend that reduces inside its kernel does so (tested
+        equal to :func:`~flexjoint.simulation.reduce.reduce_result`); any other runs the
+        full problem and the driver reduces it.
     options : dict, optional
         Further solver options (:class:`~flexjoint.simulation.problem.SolverOptions`:
         ``max_steps``, ``n_threads``, ``scipy_method``, ...); unknown keys rejected by name.
-    method : str, optional
-        Alias of ``solver`` (kept for compatibility; ``solver`` is preferred).
-    gravity_compensation : {False, True, "measured"}, optional
-        Deprecated: ``feedforward="none"``, ``"static"``, ``"measured"``.
 
     Returns
     -------
     SimulationResult
     """
-    if legacy:
-        known = ("model", "x0", "initial_condition", "feedforward", "disturbance", "solver",
-                 "dt", "rtol", "atol", "save_every", "max_abs_state", "on_failure", "options",
-                 "method", "gravity_compensation", "t_span", *SolverOptions.KEYS)
-        given = dict(legacy)
-        if "plant" in given:                # the old simulate(model, ..., plant=true_plant)
-            _deprecated("plant", "simulate(true_plant, ..., model=controller_model)")
-            if model is not None:
-                raise InvalidParameterError("give model= (the controller's model) only once")
-            model, plant = plant, given.pop("plant")
-        if "scipy_method" in given:
-            options = {**(options or {}), "scipy_method": given.pop("scipy_method")}
-        for k in ("max_steps", "n_threads"):
-            if k in given:
-                options = {**(options or {}), k: given.pop(k)}
-        if given:
-            from flexjoint.errors import reject_unknown
-
-            try:
-                reject_unknown(given, known, context="simulate()")
-            except UnknownOptionError as exc:
-                raise UnknownKeywordError(str(exc)) from None
-    if method is not None:
-        if solver != "auto":
-            raise InvalidParameterError("give solver= only (method= is its deprecated alias)")
-        solver = method
-    if gravity_compensation is not None:
-        _deprecated("gravity_compensation", "feedforward='none' | 'static' | 'measured'")
-        gc = gravity_compensation
-        key = bool(gc) if isinstance(gc, (bool, np.bool_)) else gc
-        if key not in GRAVITY_COMPENSATION or not isinstance(key, (bool, str)):
-            raise InvalidParameterError(
-                f"gravity_compensation must be False, True or 'measured', got {gc!r}; use "
-                "feedforward='none' | 'static' | 'measured'")
-        if feedforward != "none":
-            raise InvalidParameterError("give feedforward= only (gravity_compensation= is "
-                                        "its deprecated alias)")
-        feedforward = GRAVITY_COMPENSATION[key]
-    if isinstance(x0, str):                 # the old x0="on_reference" / "rest_at_zero"
-        if initial_condition is not None:
-            raise InvalidParameterError("give initial_condition= only, not a string x0")
-        if x0 not in INITIAL_CONDITIONS:
-            raise InvalidParameterError(
-                f"x0 must be an array (4n,) or (B, 4n); readings go to initial_condition= "
-                f"({', '.join(map(repr, INITIAL_CONDITIONS))}), got x0={x0!r}")
-        _deprecated(f"x0={x0!r}", f"initial_condition={x0!r}")
-        initial_condition, x0 = x0, None
     if not isinstance(solver, str):
         raise InvalidParameterError(f"solver must be a string, got {solver!r}")
+    if isinstance(x0, str):
+        raise InvalidParameterError(
+            f"x0 must be an array (4n,) or (B, 4n), got x0={x0!r}; readings go to "
+            f"initial_condition= ({', '.join(map(repr, INITIAL_CONDITIONS))})")
+    spec = as_reduce(reduce)
     user = {"dt": dt, "rtol": rtol, "atol": atol, "save_every": save_every,
             "max_abs_state": max_abs_state}
     opts = SolverOptions.from_mapping(options, **user)
     problem = build_problem(plant, controller, reference, t_span, model=model, x0=x0,
                             initial_condition=initial_condition, feedforward=feedforward,
                             disturbance=disturbance, options=opts, on_failure=on_failure)
+    if spec is not None:
+        problem = dataclasses.replace(problem, reduce=spec)
+    result = _run(problem, solver, opts, user, options)
+    if spec is None or result.reduced:
+        return result
+    return _reduced_result(problem, result, spec)
+
+
+def _reduced_result(problem: SimulationProblem, result: SimulationResult, spec
+                    ) -> SimulationResult:
+    """The reduced result of a full one (the generic path: the driver reduces)."""
+    from flexjoint.simulation.reduce import reduce_result
+
+    metrics = reduce_result(result, spec)
+    md = dict(result.metadata)
+    md["reduce"] = {**spec.to_dict(), "where": "driver (numpy, simulation.reduce)"}
+    return SimulationResult(None, None, None, metadata=md, status=result.status,
+                            message=result.message, n_joints=result.n_joints,
+                            fallback=result.fallback, metrics=metrics,
+                            fallback_runs=result.fallback_runs)
+
+
+def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dict,
+         options) -> SimulationResult:
+    """Run ``problem`` (sampling, backend choice, the auto policy and its fallback)."""
     asked = solver
+    dt, save_every = user["dt"], user["save_every"]
     problem, solver = _sampling(problem, solver, dt, save_every, options)
     backend = select_backend(problem, solver)
     if solver in ("auto", "auto-fixed") and not backend.fixed_step:
-        # adaptive backend chosen for the user: its defaults (output grid, tolerances),
-        # unless the user set them
-        given = set(options or {}) | {k for k, v in user.items() if v is not None}
-        changes = {}
-        if "dt" not in given:
-            changes["dt"] = min(1e-3, problem.t1 - problem.t0)
-        auto = (_AUTO_DOP853 if backend.name == "dop853-compiled" else
-                dict(zip(("rtol", "atol"), _AUTO_ADAPTIVE_TOL, strict=True)))
-        for k, v in auto.items():
-            if k not in given:
-                changes[k] = v
-        if "max_steps" not in given:
-            changes["max_steps"] = _AUTO_MAX_STEPS
         base = opts
-        # the changes are the validated defaults above: no re-validation needed
-        adaptive = _with_options(problem, _auto_options(opts, changes))
+        adaptive = _auto_adaptive(problem, backend, opts, user, options)
         # run flagged: a run whose adaptive step collapsed is re-run with the fixed step
         # unless it had already left the envelope (then it diverged: no re-run hides it)
         flagged = adaptive if adaptive.on_failure == "flag" else dataclasses.replace(
             adaptive, on_failure="flag")
+        if flagged.reduce is not None and backend.reduces(flagged):
+            return _auto_reduced(problem, adaptive, backend, solver, base)
         when = ""
         try:
             t, y, info = backend(flagged)
@@ -263,6 +266,9 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         t, y, info = fixed(problem)
         return build_result(problem, fixed.name, t, y, info, requested=solver,
                             fallback=fallback)
+    if problem.reduce is not None and backend.reduces(problem):
+        _t, _y, info = backend(problem)
+        return build_reduced(problem, backend.name, info, requested=asked)
     if problem.on_failure == "raise" and backend.fixed_step:
         # run flagged: a backend's own stop (a state past max_abs_state) after the run left
         # the envelope is reported as that runaway (its joint and time), as with "flag"
@@ -278,6 +284,168 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
             return build_result(problem, backend.name, t, y, info, requested=asked)
     t, y, info = backend(problem)
     return build_result(problem, backend.name, t, y, info, requested=asked)
+
+
+def _auto_adaptive(problem: SimulationProblem, backend, opts: SolverOptions, user: dict,
+                   options) -> SimulationProblem:
+    """``problem`` with the defaults of the adaptive ``backend`` that "auto" chose (output
+    grid, tolerances, step budget), unless the user set them."""
+    given = set(options or {}) | {k for k, v in user.items() if v is not None}
+    changes = {}
+    if "dt" not in given:
+        changes["dt"] = min(1e-3, problem.t1 - problem.t0)
+    auto = (_AUTO_DOP853 if backend.name == "dop853-compiled" else
+            dict(zip(("rtol", "atol"), _AUTO_ADAPTIVE_TOL, strict=True)))
+    for k, v in auto.items():
+        if k not in given:
+            changes[k] = v
+    if "max_steps" not in given:
+        changes["max_steps"] = _AUTO_MAX_STEPS
+    # the changes are the validated defaults above: no re-validation needed
+    return _with_options(problem, _auto_options(opts, changes))
+
+
+def describe_simulation(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None,
+                        x0=None, initial_condition: str | None = None,
+                        feedforward: str = "none", disturbance=None, solver: str = "auto",
+                        dt: float | None = None, save_every: int | None = None,
+                        reduce=None, options: dict | None = None) -> dict[str, Any]:
+    """How :func:`simulate` would run these arguments, without running them: the backend,
+    its step and output grid, the controller's sample time, whether ``reduce=`` is folded
+    into the kernel (and which) or by the driver, and the auto fallback. For records
+    (a study's identity and its ``integrators``) and estimates."""
+    spec = as_reduce(reduce)
+    user = {"dt": dt, "rtol": None, "atol": None, "save_every": save_every,
+            "max_abs_state": None}
+    opts = SolverOptions.from_mapping(options, **user)
+    problem = build_problem(plant, controller, reference, t_span, model=model, x0=x0,
+                            initial_condition=initial_condition, feedforward=feedforward,
+                            disturbance=disturbance, options=opts)
+    if spec is not None:
+        problem = dataclasses.replace(problem, reduce=spec)
+    problem, chosen = _sampling(problem, solver, dt, save_every, options)
+    backend = select_backend(problem, chosen)
+    out: dict[str, Any] = {"solver": backend.name, "requested": solver,
+                           "sample_time_s": problem.sample_time}
+    run = problem
+    if chosen in ("auto", "auto-fixed") and not backend.fixed_step:
+        run = _auto_adaptive(problem, backend, opts, user, options)
+        fixed = select_backend(problem, "auto-fixed")
+        out.update(rtol=run.rtol, atol=run.atol, max_steps=run.options.max_steps,
+                   error_norm=run.options.error_norm, metric_grid_s=run.dt * run.save_every,
+                   fallback=f"{fixed.name} at dt {problem.dt:g} s for the runs whose "
+                            "adaptive step collapses")
+    else:
+        out["dt_s"] = run.dt
+        out["metric_grid_s"] = run.dt * run.save_every
+        if run.sample_time > 0:
+            out["substeps"] = run.substeps
+    if spec is not None:
+        kern = getattr(backend, "reduces", None)
+        if kern is not None and backend.reduces(run):
+            from flexjoint.simulation.backends.compiled import REDUCE_KERNELS
+
+            out["reduce"] = f"in the kernel ({REDUCE_KERNELS.get(backend.name, backend.name)})"
+        else:
+            out["reduce"] = "driver (full histories reduced by simulation.reduce)"
+    return out
+
+
+def _auto_reduced(problem: SimulationProblem, adaptive: SimulationProblem, backend,
+                  requested: str, base: SolverOptions) -> SimulationResult:
+    """The auto policy on a reducing adaptive backend: the runs whose adaptive step
+    collapsed (and had not left the envelope: the kernel says DIVERGED then) are re-run
+    with the fixed step, only those; the result names the fallback per run."""
+    _t, _y, info = backend(adaptive)
+    st = np.asarray(info["status"], dtype=np.int64)
+    collapsed = (st == Status.MAX_STEPS) | (st == Status.STEP_UNDERFLOW)
+    if not collapsed.any():
+        return build_reduced(adaptive, backend.name, info, requested=requested)
+    idx = np.flatnonzero(collapsed)
+    fixed = select_backend(problem, "auto-fixed")
+    tf = np.asarray(info["t_fail"], dtype=float)
+    runs = (f" in {idx.size} of {st.size} runs (first: run {idx[0]})" if problem.batch_shape
+            else "")
+    fallback = (f"{backend.name} stopped at t={tf[idx[0]]:.4g} s (adaptive step collapsed)"
+                f"{runs}; re-run with {fixed.name} at dt {base.dt:g} s")
+    sub = dataclasses.replace(problem, runs=idx, on_failure="flag")
+    if fixed.reduces(sub):
+        _t, _y, sub_info = fixed(sub)
+        m2, st2, tf2 = sub_info["metrics"], sub_info["status"], sub_info["t_fail"]
+    else:                               # the fixed step keeps histories: reduce them here
+        from flexjoint.simulation.reduce import METRICS, Reduce, reduce_result
+
+        full_p = dataclasses.replace(problem, on_failure="flag", reduce=None)
+        t, y, finfo = fixed(full_p)
+        full = build_result(full_p, fixed.name, t, y, finfo, requested=requested)
+        spec = problem.reduce
+        red = reduce_result(full, Reduce(METRICS, spec.tol, spec.t_f))
+        m2 = np.stack([np.asarray(red[k]).reshape(-1)[idx] for k in METRICS], axis=1)
+        st2 = np.asarray(full.status).reshape(-1)[idx]
+        tf2 = np.full(idx.size, np.nan)
+    info = dict(info)
+    m = np.array(info["metrics"])
+    m[idx] = m2
+    st = st.copy()
+    st[idx] = st2
+    tf = tf.copy()
+    tf[idx] = tf2
+    info.update(metrics=m, status=st, t_fail=tf, fallback_runs=int(idx.size))
+    return build_reduced(adaptive, backend.name, info, requested=requested, fallback=fallback,
+                         fallback_runs=collapsed.reshape(problem.batch_shape))
+
+
+def _failure_text(code: int, t_fail: float, bound: float) -> str:
+    what = {int(Status.DIVERGED): ("the loop diverged (it left the link envelope π rad, or a "
+                                   f"state passed max_abs_state {bound:g})")}.get(
+        code, STATUS_MESSAGES.get(Status(code), "failure") if code in iter(Status)
+        else "failure")
+    return what + ("" if not math.isfinite(t_fail) else f" at t={t_fail:.6g} s")
+
+
+def build_reduced(problem: SimulationProblem, method: str, info, *,
+                  requested: str | None = None, fallback: str | None = None,
+                  fallback_runs=None) -> SimulationResult:
+    """The reduced :class:`SimulationResult` of a reducing backend's ``info`` (its
+    ``(B, 6)`` metrics, status and failure times)."""
+    from flexjoint.simulation.reduce import METRICS
+
+    info = dict(info)
+    m = np.asarray(info.pop("metrics"), dtype=float)
+    st = np.asarray(info.pop("status"), dtype=np.int64).reshape(-1)
+    tf = np.asarray(info.pop("t_fail"), dtype=float).reshape(-1)
+    shape = problem.batch_shape
+    spec = problem.reduce
+    metrics = {k: m[:, METRICS.index(k)].reshape(shape) for k in spec.metrics}
+    bad = np.flatnonzero(st != 0)
+    if bad.size:
+        b = int(bad[0])
+        first = (f"run {b}: " if shape else "") + _failure_text(
+            int(st[b]), float(tf[b]), problem.max_abs_state)
+        message = first if st.size == 1 else f"{bad.size} of {st.size} runs failed; first: " \
+                                               f"{first}"
+        info["message"] = message
+    else:
+        message = STATUS_MESSAGES[Status.SUCCESS]
+    if problem.on_failure != "flag" and bad.size:
+        raise SimulationDivergedError(
+            message + (f" ({fallback})" if fallback else "") + "; pass on_failure='flag' to "
+            "get the metrics of the other runs", time=float(tf[bad[0]]))
+    if fallback:
+        message = f"{message} (fallback: {fallback})"
+        info["fallback"] = fallback
+    failed = (st != 0).reshape(shape)
+    where = info.pop("reduced_in", method)
+
+    def md():
+        d = _metadata(problem, method, requested, info, failed, fallback)
+        d["reduce"] = {**spec.to_dict(), "where": f"in the kernel ({where})"}
+        return d
+
+    status = st.reshape(shape) if shape else np.array(int(st[0]))
+    return SimulationResult(None, None, None, metadata=md, status=status, message=message,
+                            n_joints=problem.n_joints, fallback=fallback, metrics=metrics,
+                            fallback_runs=fallback_runs)
 
 
 #: backends that integrate a sampled (digital) controller: the zero-order hold between
