@@ -553,7 +553,9 @@ def test_parallel_workers_write_the_same_files_as_one_process(out, tmp_path):
     serial = tmp_path / "serial"
     index = write_reproduction(serial, quick=True, parallel=False)
     assert index["verdicts"]
-    skip = {"timings.json", "report.html", "resolved_config.toml"}
+    # wall times; the CLI's resolved config; the folder's manifest (its identity records
+    # the CLI's options)
+    skip = {"timings.json", "report.html", "resolved_config.toml", "manifest.json"}
     names = sorted(p.name for p in out.iterdir() if p.name not in skip)
     assert "summary.json" in names and len(names) > 10
     differ = [n for n in names if (out / n).read_bytes() != (serial / n).read_bytes()]
