@@ -1,7 +1,8 @@
 """The validated simulation problem: what every backend receives.
 
-:func:`build_problem` is the one argument check of :func:`flexjoint.simulate` (and of the
-deprecated :func:`flexjoint.simulate_batch`); a :class:`SimulationProblem` holds the true
+:func:`build_problem` is the one argument check of :func:`flexjoint.simulate` (one run or
+a batch: sequences of plants, controllers, plans, disturbances, ``x0`` rows); a
+:class:`SimulationProblem` holds the true
 plant, the controller's model, the (stacked) controller, the motor reference, the
 disturbances, the time grid, the initial state and the solver options.
 

@@ -59,7 +59,7 @@ __all__ = [
     "REDUCE_KERNELS",
 ]
 
-#: methods of :func:`simulate_batch` (also registered as :func:`flexjoint.simulate` backends)
+#: the compiled single-joint backends of :func:`flexjoint.simulate`
 COMPILED_METHODS = ("dopri-compiled", "dop853-compiled", "rk4-compiled", "rk4-zoh-compiled")
 _FIXED_STEP = ("rk4-compiled", "rk4-zoh-compiled")
 
