@@ -82,23 +82,40 @@ def test_simulate_itself_prints_nothing(capfd):
     assert out == "" and err == ""
 
 
-@pytest.mark.slow
-def test_track_says_compiling_once_on_a_fresh_cache(tmp_path):
-    argv = [sys.executable, "-m", "flexjoint", "track", "--tf", "0.5", "--duration", "1",
-            "--json"]
-    first = subprocess.run(argv, env=_env(tmp_path), capture_output=True, text=True,
+_TRACK = [sys.executable, "-m", "flexjoint", "track", "--tf", "0.5", "--duration", "1",
+          "--json"]
+
+
+@pytest.fixture(scope="module")
+def module_cache(tmp_path_factory):
+    """One NUMBA_CACHE_DIR for this module's subprocess checks, created empty: its first use
+    is ``flexjoint track`` on that fresh cache (``(folder, completed process)``). The checks
+    after it reuse what it compiled (a specialisation loaded from the cache counts in a
+    dispatcher's ``signatures`` like a compiled one), so the module pays the cold compile of
+    the track kernels once instead of once per check."""
+    folder = tmp_path_factory.mktemp("numba_cache")
+    assert not any(folder.iterdir())
+    first = subprocess.run(_TRACK, env=_env(folder), capture_output=True, text=True,
                            timeout=900, check=False)
+    return folder, first
+
+
+@pytest.mark.slow
+def test_track_says_compiling_once_on_a_fresh_cache(module_cache):
+    folder, first = module_cache       # the first run on an empty cache folder
     assert first.returncode == 0, first.stderr
     assert first.stderr.count("compiling kernels (first use on this machine, about ") == 1
-    assert list(tmp_path.rglob("*.nbi"))          # the kernels are now cached
-    second = subprocess.run(argv, env=_env(tmp_path), capture_output=True, text=True,
+    assert list(folder.rglob("*.nbi"))          # the kernels are now cached
+    second = subprocess.run(_TRACK, env=_env(folder), capture_output=True, text=True,
                             timeout=900, check=False)
     assert second.returncode == 0, second.stderr
     assert "compiling kernels" not in second.stderr
     assert json.loads(second.stdout) == json.loads(first.stdout)   # same run, same numbers
 
 
-#: the default single-joint paths, run in one fresh process on a fresh cache
+#: the default single-joint paths, run in one fresh process (the count is the same on a cold
+#: or a warm cache: numba adds a specialisation it loads from the cache to ``signatures``
+#: exactly as one it compiles)
 _DEFAULT_PATHS = r"""
 import contextlib, io, json
 import flexjoint as fj
@@ -129,8 +146,8 @@ MAX_SINGLE_JOINT_SPECIALISATIONS = 8
 
 
 @pytest.mark.slow
-def test_default_paths_compile_few_specialisations(tmp_path):
-    out = _py(_DEFAULT_PATHS, tmp_path, timeout=1500)
+def test_default_paths_compile_few_specialisations(module_cache):
+    out = _py(_DEFAULT_PATHS, module_cache[0], timeout=1500)
     assert out.returncode == 0, out.stderr[-2000:]
     single, every = json.loads(out.stdout.strip().splitlines()[-1])
     assert sum(single.values()) <= MAX_SINGLE_JOINT_SPECIALISATIONS, single
@@ -157,12 +174,14 @@ print(json.dumps(sorted(n for n, d in dispatchers().items() if d.signatures)))
     ("track", ["track", "--tf", "0.5", "--duration", "1", "--json"]),
     ("montecarlo", ["montecarlo", "--samples", "4", "--chunk-size", "4", "--json"]),
 ])
-def test_path_kernels_are_what_a_warm_run_loads(tmp_path, path, argv):
+def test_path_kernels_are_what_a_warm_run_loads(module_cache, path, argv):
     # a warm run loads exactly its entry kernels from the cache (their callees are linked
-    # into them): PATH_KERNELS must name them, or the notice would miss a cold compile
-    for _ in range(2):      # cold (compiles and caches), then warm
+    # into them): PATH_KERNELS must name them, or the notice would miss a cold compile.
+    # The module's cache may already hold this path's kernels (then both runs are warm);
+    # the second run is a warm run whatever it held before.
+    for _ in range(2):      # (cold: compiles and caches), then warm
         out = subprocess.run([sys.executable, "-c", _WARM_PATH, json.dumps(argv)],
-                             env=_env(tmp_path), capture_output=True, text=True,
+                             env=_env(module_cache[0]), capture_output=True, text=True,
                              timeout=1500, check=False)
         assert out.returncode == 0, out.stderr[-2000:]
     loaded = json.loads(out.stdout.strip().splitlines()[-1])
