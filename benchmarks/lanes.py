@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 import warnings
@@ -37,13 +36,12 @@ TS = 5e-4
 T_END = 6.0
 
 
-def problem(B: int, law: str, seed: int = 2024, noise_components: int | None = None):
+def problem(B: int, law: str, seed: int = 2024):
     from flexjoint.models.params import JointParams
     from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
     from flexjoint.studies import montecarlo as mc
 
-    kw = {} if noise_components is None else {"noise_components": noise_components}
-    cfg = mc.MonteCarloConfig(t_end=T_END, **kw)
+    cfg = mc.MonteCarloConfig(t_end=T_END)
     nominal = JointParams.paper()
     ref = mc.default_reference()
     inputs = mc.sample_inputs(cfg, nominal, np.random.default_rng(seed), B)
@@ -75,8 +73,8 @@ def run_zoh_scalar(p):
     out_y = np.empty((B, n + 1, 5))
     out_aux = np.empty((B, n + 1, 4))
     st = np.zeros(B, np.int64)
-    K.rk4_zoh_batch(p["plants"], np.ascontiguousarray(np.broadcast_to(p["refc"], (B, 3, p["refc"].shape[1]))),
-                    np.ascontiguousarray(np.broadcast_to(p["refs"], (B, 5))),
+    refcs = np.ascontiguousarray(np.broadcast_to(p["refc"], (B, *p["refc"].shape)))
+    K.rk4_zoh_batch(p["plants"], refcs, np.ascontiguousarray(np.broadcast_to(p["refs"], (B, 5))),
                     np.ascontiguousarray(np.broadcast_to(p["gains"], (B, 9))), p["direct"],
                     p["step_times"], p["y0"], 0.0, TS, n, keep, 1e6, out_y, out_aux, st,
                     np.zeros(B), np.zeros(B, np.int64), np.zeros(B, np.int64), 1)
@@ -111,13 +109,18 @@ def run_rk4(p, dt):
 
 
 def timed(fn, rounds):
+    """``(wall min, wall median, CPU min)`` [s] over ``rounds`` warm calls (CPU: this
+    process's time, all threads; on a shared machine the one-thread CPU time is the stable
+    figure)."""
     fn()                                   # warm (compile / cache load)
-    ts = []
+    ts, cs = [], []
     for _ in range(rounds):
+        c = time.process_time()
         t = time.perf_counter()
         fn()
         ts.append(time.perf_counter() - t)
-    return min(ts), float(np.median(ts))
+        cs.append(time.process_time() - c)
+    return min(ts), float(np.median(ts)), min(cs)
 
 
 def main(argv=None) -> int:
@@ -147,33 +150,38 @@ def main(argv=None) -> int:
             numba.set_num_threads(min(nt, numba.config.NUMBA_NUM_THREADS))
             for law in laws:
                 p = probs[law]
-                cases = [(f"lanes {w}", lambda w=w: run_lanes(kernels[w], p)) for w in widths]
-                cases += [("zoh scalar", lambda: run_zoh_scalar(p)),
-                          ("rk4 1e-3", lambda: run_rk4(p, 1e-3)),
-                          ("rk4 5e-4", lambda: run_rk4(p, 5e-4))]
+                cases = [(f"lanes {w}", lambda w=w, p=p: run_lanes(kernels[w], p))
+                         for w in widths]
+                cases += [("zoh scalar", lambda p=p: run_zoh_scalar(p)),
+                          ("rk4 1e-3", lambda p=p: run_rk4(p, 1e-3)),
+                          ("rk4 5e-4", lambda p=p: run_rk4(p, 5e-4))]
                 for name, fn in cases:
-                    tmin, tmed = timed(fn, a.rounds)
+                    tmin, tmed, cmin = timed(fn, a.rounds)
                     rows.append({"threads": nt, "law": law, "path": name,
                                  "us_per_run_min": 1e6 * tmin / B,
-                                 "us_per_run_median": 1e6 * tmed / B})
-                    print(f"{nt} thr  {law:11s}  {name:11s}  {1e6 * tmin / B:9.1f} µs/run min"
-                          f"  {1e6 * tmed / B:9.1f} median", flush=True)
+                                 "us_per_run_median": 1e6 * tmed / B,
+                                 "cpu_us_per_run_min": 1e6 * cmin / B})
+                    print(f"{nt} thr  {law:11s}  {name:11s}  wall {1e6 * tmin / B:9.1f} µs/run "
+                          f"min {1e6 * tmed / B:9.1f} median   CPU {1e6 * cmin / B:9.1f} µs/run",
+                          flush=True)
         # where the time of the widest kernel goes (one thread)
         numba.set_num_threads(1)
         w = max(widths)
         split = {}
         for law in laws:
             p = probs[law]
-            p0 = problem(B, law, noise_components=0)
-            t1 = timed(lambda: run_lanes(kernels[w], p, 1), a.rounds)[0]
-            t3 = timed(lambda: run_lanes(kernels[w], p, 3), a.rounds)[0]
-            tn = timed(lambda: run_lanes(kernels[w], p0, 1), a.rounds)[0]
+            # the same runs without the comb (rows cut to their head, m = 0)
+            p0 = dict(p, dists=np.ascontiguousarray(
+                np.concatenate([p["dists"][:, :8], np.zeros((B, 1))], axis=1)))
+            t1 = timed(lambda p=p: run_lanes(kernels[w], p, 1), a.rounds)[2]
+            t3 = timed(lambda p=p: run_lanes(kernels[w], p, 3), a.rounds)[2]
+            tn = timed(lambda p0=p0: run_lanes(kernels[w], p0, 1), a.rounds)[2]
             per = 1e9 / (B * n_law)               # s -> ns per law evaluation per lane
             plant = (t3 - t1) / 2 * per
             comb = (t1 - tn) * per
             split[law] = {"total_ns": t1 * per, "plant_substep_ns": plant, "comb_ns": comb,
                           "law_checks_metrics_ns": t1 * per - plant - comb}
-            print(f"split {law:11s} lanes {w}, 1 thread: {t1 * per:6.2f} ns per law evaluation"
+            print(f"split {law:11s} lanes {w}, 1 thread, CPU: {t1 * per:6.2f} ns per law evaluation"
                   f" = plant substep {plant:5.2f} + comb {comb:5.2f} + law/checks/metrics "
                   f"{t1 * per - plant - comb:5.2f}", flush=True)
     finally:

@@ -43,6 +43,7 @@ The law's kind is a runtime value (``gains[0]``): one specialisation serves both
 from __future__ import annotations
 
 import math
+import types as types_
 
 import numpy as np
 from llvmlite import ir
@@ -339,380 +340,387 @@ def _plan_position(t, refc, refs):
 _NROWS = 67
 
 
-def make_study_zoh_batch_lanes(W: int, cache: bool = True):
-    """The lanes kernel for ``W`` lanes per block (``W`` a compile-time constant).
+#: lanes per block of the functions below (a compile-time constant: module global)
+W = LANES
 
-    The shipped kernel is ``make_study_zoh_batch_lanes(LANES)``
-    (:data:`study_zoh_batch_lanes`); other widths are for measuring (benchmarks/lanes.py).
-    Returns ``(batch, block)``.
-    """
-    W = int(W)
-    if W < 1:
-        raise ValueError(f"lane width must be >= 1, got {W}")
 
-    @njit(cache=cache, error_model="numpy")   # IEEE division: no zero-division branch
-    def block(b0, kind, plants, refc, refs, gains, dists, step_times, y0s, t0, ts, substeps,
-              n_samples, t_f, tol, bound, out_m, status, t_fail, n_rhs):
-        B = plants.shape[0]
-        S = np.zeros(_NROWS * W)
-        ncol = dists.shape[1]
-        M = (ncol - _COMB_HEAD) // 2 if ncol > _COMB_HEAD else 0
-        PH = np.zeros(2 * M * W + 1)          # cos φ_k rows 0..M-1, sin φ_k rows M..2M-1
-        dt = ts / substeps
-        dt6 = dt / 6.0
-        # -------- load the lanes (idle lanes of a ragged block repeat the last run)
-        qd0 = _plan_position(t0, refc, refs)
+@njit(cache=True, error_model="numpy")   # IEEE division: no zero-division branch
+def _block_kernel(b0, kind, plants, refc, refs, gains, dists, step_times, y0s, t0, ts, substeps,
+          n_samples, t_f, tol, bound, out_m, status, t_fail, n_rhs):
+    B = plants.shape[0]
+    S = np.zeros(_NROWS * W)
+    ncol = dists.shape[1]
+    M = (ncol - _COMB_HEAD) // 2 if ncol > _COMB_HEAD else 0
+    PH = np.zeros(2 * M * W + 1)          # cos φ_k rows 0..M-1, sin φ_k rows M..2M-1
+    dt = ts / substeps
+    dt6 = dt / 6.0
+    # -------- load the lanes (idle lanes of a ragged block repeat the last run)
+    qd0 = _plan_position(t0, refc, refs)
+    for l in range(W):
+        src = b0 + l
+        src = src if src < B else B - 1
+        for i in range(5):
+            S[(_Y0 + i) * W + l] = y0s[src, i]
+        S[_PK * W + l] = plants[src, 0]
+        S[_PJM * W + l] = plants[src, 1]
+        S[_PJL * W + l] = plants[src, 2]
+        S[_PMGL * W + l] = plants[src, 3]
+        S[_KR * W + l] = plants[src, 4] / plants[src, 5]
+        S[_JMH * W + l] = plants[src, 5]
+        S[_TSTEP * W + l] = step_times[src]
+        S[_ASTEP * W + l] = dists[src, 0]
+        S[_ASIN * W + l] = dists[src, 2]
+        S[_WSIN * W + l] = dists[src, 3]
+        S[_PHSIN * W + l] = dists[src, 4]
+        S[_ANOISE * W + l] = dists[src, 5]
+        S[_W0 * W + l] = dists[src, 6]
+        S[_DW * W + l] = dists[src, 7]
+        m_row = int(dists[src, 8])
+        m_row = m_row if m_row < M else M
+        for k in range(m_row):
+            PH[k * W + l] = dists[src, _COMB_HEAD + k]
+            PH[(M + k) * W + l] = dists[src, _COMB_HEAD + m_row + k]
+        S[_ENV1 * W + l] = math.pi + abs(y0s[src, 0] - qd0)
+        S[_ENV2 * W + l] = math.pi + abs(y0s[src, 0] - y0s[src, 2])
+        S[_EMAX * W + l] = -np.inf
+        S[_EMIN * W + l] = np.inf
+        S[_JLAST * W + l] = -1.0
+        S[_ALIVE * W + l] = 1.0
+    g1 = gains[1]
+    g2 = gains[2]
+    g3 = gains[3]
+    g4 = gains[4]
+    g5 = gains[5]
+    g6 = gains[6]
+    g7 = gains[7]
+    g8 = gains[8]
+    # the comb's Horner chains (closed_loop.comb_disturbance): top indices
+    ke = M - 1 if (M - 1) % 2 == 0 else M - 2
+    ko = M - 1 if (M - 1) % 2 == 1 else M - 2
+    n_ch = 0
+    prev_after = False
+    n_alive = W
+    for k in range(n_samples + 1):
+        t = t0 + dt * (k * substeps)
+        r, rd, rdd = reference_eval(t, refc, refs)
+        qd = _plan_position(t, refc, refs)
+        after = t >= t_f
+        first = k == 0
+        last = k == n_samples
+        pair = (k > 0) and prev_after
+        if pair:
+            n_ch += 1
+        # ---- disturbance d(t_k): step, sinusoid, and the comb's head
         for l in range(W):
-            src = b0 + l
-            src = src if src < B else B - 1
-            for i in range(5):
-                S[(_Y0 + i) * W + l] = y0s[src, i]
-            S[_PK * W + l] = plants[src, 0]
-            S[_PJM * W + l] = plants[src, 1]
-            S[_PJL * W + l] = plants[src, 2]
-            S[_PMGL * W + l] = plants[src, 3]
-            S[_KR * W + l] = plants[src, 4] / plants[src, 5]
-            S[_JMH * W + l] = plants[src, 5]
-            S[_TSTEP * W + l] = step_times[src]
-            S[_ASTEP * W + l] = dists[src, 0]
-            S[_ASIN * W + l] = dists[src, 2]
-            S[_WSIN * W + l] = dists[src, 3]
-            S[_PHSIN * W + l] = dists[src, 4]
-            S[_ANOISE * W + l] = dists[src, 5]
-            S[_W0 * W + l] = dists[src, 6]
-            S[_DW * W + l] = dists[src, 7]
-            m_row = int(dists[src, 8])
-            m_row = m_row if m_row < M else M
-            for k in range(m_row):
-                PH[k * W + l] = dists[src, _COMB_HEAD + k]
-                PH[(M + k) * W + l] = dists[src, _COMB_HEAD + m_row + k]
-            S[_ENV1 * W + l] = math.pi + abs(y0s[src, 0] - qd0)
-            S[_ENV2 * W + l] = math.pi + abs(y0s[src, 0] - y0s[src, 2])
-            S[_EMAX * W + l] = -np.inf
-            S[_EMIN * W + l] = np.inf
-            S[_JLAST * W + l] = -1.0
-            S[_ALIVE * W + l] = 1.0
-        g1 = gains[1]
-        g2 = gains[2]
-        g3 = gains[3]
-        g4 = gains[4]
-        g5 = gains[5]
-        g6 = gains[6]
-        g7 = gains[7]
-        g8 = gains[8]
-        # the comb's Horner chains (closed_loop.comb_disturbance): top indices
-        ke = M - 1 if (M - 1) % 2 == 0 else M - 2
-        ko = M - 1 if (M - 1) % 2 == 1 else M - 2
-        n_ch = 0
-        prev_after = False
-        n_alive = W
-        for k in range(n_samples + 1):
-            t = t0 + dt * (k * substeps)
-            r, rd, rdd = reference_eval(t, refc, refs)
-            qd = _plan_position(t, refc, refs)
-            after = t >= t_f
-            first = k == 0
-            last = k == n_samples
-            pair = (k > 0) and prev_after
-            if pair:
-                n_ch += 1
-            # ---- disturbance d(t_k): step, sinusoid, and the comb's head
+            ast = S[_ASTEP * W + l]
+            d = ast if t >= S[_TSTEP * W + l] else 0.0
+            sn1, _c1 = sincos_v(S[_WSIN * W + l] * t + S[_PHSIN * W + l])
+            d = d + S[_ASIN * W + l] * sn1
+            S[_D * W + l] = d
+            wi, wr = sincos_v(S[_DW * W + l] * t)
+            S[_WR * W + l] = wr
+            S[_WI * W + l] = wi
+            S[_W2R * W + l] = wr * wr - wi * wi
+            S[_W2I * W + l] = 2.0 * wr * wi
+        if M > 0:
+            # rows of PH as slices: an index l >= 0 needs no wraparound, so the lane
+            # loops vectorise (j * W + l with a signed j does not)
+            pr = PH[ke * W:(ke + 1) * W]
+            pi = PH[(M + ke) * W:(M + ke + 1) * W]
             for l in range(W):
-                ast = S[_ASTEP * W + l]
-                d = ast if t >= S[_TSTEP * W + l] else 0.0
-                sn1, _c1 = sincos_v(S[_WSIN * W + l] * t + S[_PHSIN * W + l])
-                d = d + S[_ASIN * W + l] * sn1
-                S[_D * W + l] = d
-                wi, wr = sincos_v(S[_DW * W + l] * t)
-                S[_WR * W + l] = wr
-                S[_WI * W + l] = wi
-                S[_W2R * W + l] = wr * wr - wi * wi
-                S[_W2I * W + l] = 2.0 * wr * wi
-            if M > 0:
-                # rows of PH as slices: an index l >= 0 needs no wraparound, so the lane
-                # loops vectorise (j * W + l with a signed j does not)
-                pr = PH[ke * W:(ke + 1) * W]
-                pi = PH[(M + ke) * W:(M + ke + 1) * W]
+                S[_ER * W + l] = pr[l]
+                S[_EI * W + l] = pi[l]
+            if ko >= 1:
+                pr = PH[ko * W:(ko + 1) * W]
+                pi = PH[(M + ko) * W:(M + ko + 1) * W]
                 for l in range(W):
-                    S[_ER * W + l] = pr[l]
-                    S[_EI * W + l] = pi[l]
-                if ko >= 1:
-                    pr = PH[ko * W:(ko + 1) * W]
-                    pi = PH[(M + ko) * W:(M + ko + 1) * W]
-                    for l in range(W):
-                        S[_OR * W + l] = pr[l]
-                        S[_OI * W + l] = pi[l]
-                j = ke - 2
-                while j >= 0:
-                    pr = PH[j * W:(j + 1) * W]
-                    pi = PH[(M + j) * W:(M + j + 1) * W]
-                    for l in range(W):
-                        er = S[_ER * W + l]
-                        ei = S[_EI * W + l]
-                        w2r = S[_W2R * W + l]
-                        w2i = S[_W2I * W + l]
-                        S[_ER * W + l] = er * w2r - ei * w2i + pr[l]
-                        S[_EI * W + l] = er * w2i + ei * w2r + pi[l]
-                    j -= 2
-                j = ko - 2
-                while j >= 1:
-                    pr = PH[j * W:(j + 1) * W]
-                    pi = PH[(M + j) * W:(M + j + 1) * W]
-                    for l in range(W):
-                        orr = S[_OR * W + l]
-                        oi = S[_OI * W + l]
-                        w2r = S[_W2R * W + l]
-                        w2i = S[_W2I * W + l]
-                        S[_OR * W + l] = orr * w2r - oi * w2i + pr[l]
-                        S[_OI * W + l] = orr * w2i + oi * w2r + pi[l]
-                    j -= 2
+                    S[_OR * W + l] = pr[l]
+                    S[_OI * W + l] = pi[l]
+            j = ke - 2
+            while j >= 0:
+                pr = PH[j * W:(j + 1) * W]
+                pi = PH[(M + j) * W:(M + j + 1) * W]
                 for l in range(W):
-                    wr = S[_WR * W + l]
-                    wi = S[_WI * W + l]
+                    er = S[_ER * W + l]
+                    ei = S[_EI * W + l]
+                    w2r = S[_W2R * W + l]
+                    w2i = S[_W2I * W + l]
+                    S[_ER * W + l] = er * w2r - ei * w2i + pr[l]
+                    S[_EI * W + l] = er * w2i + ei * w2r + pi[l]
+                j -= 2
+            j = ko - 2
+            while j >= 1:
+                pr = PH[j * W:(j + 1) * W]
+                pi = PH[(M + j) * W:(M + j + 1) * W]
+                for l in range(W):
                     orr = S[_OR * W + l]
                     oi = S[_OI * W + l]
-                    sr = S[_ER * W + l] + (orr * wr - oi * wi)
-                    si = S[_EI * W + l] + (orr * wi + oi * wr)
-                    s0, c0 = sincos_v(S[_W0 * W + l] * t)
-                    S[_D * W + l] = S[_D * W + l] + S[_ANOISE * W + l] * (c0 * si + s0 * sr)
-            # ---- the law at t_k (runtime kind: one branch per law, one specialisation).
-            # Each transcendental stage is its own short lane loop (rows in between), so
-            # that the out-of-order core overlaps the lanes' dependency chains.
-            if kind == KIND_FIXED_TIME:
-                for l in range(W):
-                    y0 = S[_Y0 * W + l]
-                    y2 = S[_Y2 * W + l]
-                    e1 = r - y2
-                    S[_ERR1 * W + l] = e1
-                    S[_ERR2 * W + l] = rd - S[_Y3 * W + l]
-                    S[_PHI * W + l] = S[_KR * W + l] * (y2 - y0) + rdd
-                    ae = abs(e1)
-                    S[_LA * W + l] = log_v(ae if ae > 0.0 else 1.0)
-                for l in range(W):
-                    u_pre, sv = _fixed_time_mid(S[_ERR1 * W + l], S[_ERR2 * W + l],
-                                                S[_PHI * W + l], S[_LA * W + l], g1, g2, g3,
-                                                g4, g5, g8)
-                    S[_UPRE * W + l] = u_pre
-                    S[_SV * W + l] = sv
-                    as_ = abs(sv)
-                    S[_LS * W + l] = log_v(as_ if as_ > 0.0 else 1.0)
-                for l in range(W):
-                    sv = S[_SV * W + l]
-                    as_ = abs(sv)
-                    ps = exp_v(g6 * S[_LS * W + l])
-                    rs = (1.0 if sv > 0.0 else -1.0) * (as_ * ps + as_ / ps)
-                    reach = rs if as_ > 0.0 else 0.0
-                    u = S[_UPRE * W + l] - g7 * reach
-                    S[_TAU * W + l] = -S[_JMH * W + l] * u
-                    S[_ZD * W + l] = 0.0
-            else:
-                for l in range(W):
-                    y0 = S[_Y0 * W + l]
-                    y2 = S[_Y2 * W + l]
-                    e1 = r - y2
-                    e2 = rd - S[_Y3 * W + l]
-                    S[_ERR1 * W + l] = e1
-                    S[_ERR2 * W + l] = e2
-                    S[_PHI * W + l] = S[_KR * W + l] * (y2 - y0) + rdd
-                    a1 = abs(e1)
-                    a2 = abs(e2)
-                    S[_LA * W + l] = log_v(a1 if a1 > 0.0 else 1.0)
-                    S[_LS * W + l] = log_v(a2 if a2 > 0.0 else 1.0)
-                for l in range(W):
-                    e1 = S[_ERR1 * W + l]
-                    e2 = S[_ERR2 * W + l]
-                    zd = (g1 * _sig_from_log(e1, S[_LA * W + l], g3)
-                          + g2 * _sig_from_log(e2, S[_LS * W + l], g4))
-                    sv = e2 + S[_Y4 * W + l]
-                    u = -S[_PHI * W + l] - zd - g5 * tanh_v(0.5 * g7 * sv) - g6 * sv
-                    S[_TAU * W + l] = -S[_JMH * W + l] * u
-                    S[_ZD * W + l] = zd
-            # ---- checks at the sample (state, torque, envelope) and the metrics
+                    w2r = S[_W2R * W + l]
+                    w2i = S[_W2I * W + l]
+                    S[_OR * W + l] = orr * w2r - oi * w2i + pr[l]
+                    S[_OI * W + l] = orr * w2i + oi * w2r + pi[l]
+                j -= 2
+            for l in range(W):
+                wr = S[_WR * W + l]
+                wi = S[_WI * W + l]
+                orr = S[_OR * W + l]
+                oi = S[_OI * W + l]
+                sr = S[_ER * W + l] + (orr * wr - oi * wi)
+                si = S[_EI * W + l] + (orr * wi + oi * wr)
+                s0, c0 = sincos_v(S[_W0 * W + l] * t)
+                S[_D * W + l] = S[_D * W + l] + S[_ANOISE * W + l] * (c0 * si + s0 * sr)
+        # ---- the law at t_k (runtime kind: one branch per law, one specialisation).
+        # Each transcendental stage is its own short lane loop (rows in between), so
+        # that the out-of-order core overlaps the lanes' dependency chains.
+        if kind == KIND_FIXED_TIME:
+            for l in range(W):
+                y0 = S[_Y0 * W + l]
+                y2 = S[_Y2 * W + l]
+                e1 = r - y2
+                S[_ERR1 * W + l] = e1
+                S[_ERR2 * W + l] = rd - S[_Y3 * W + l]
+                S[_PHI * W + l] = S[_KR * W + l] * (y2 - y0) + rdd
+                ae = abs(e1)
+                S[_LA * W + l] = log_v(ae if ae > 0.0 else 1.0)
+            for l in range(W):
+                u_pre, sv = _fixed_time_mid(S[_ERR1 * W + l], S[_ERR2 * W + l],
+                                            S[_PHI * W + l], S[_LA * W + l], g1, g2, g3,
+                                            g4, g5, g8)
+                S[_UPRE * W + l] = u_pre
+                S[_SV * W + l] = sv
+                as_ = abs(sv)
+                S[_LS * W + l] = log_v(as_ if as_ > 0.0 else 1.0)
+            for l in range(W):
+                sv = S[_SV * W + l]
+                as_ = abs(sv)
+                ps = exp_v(g6 * S[_LS * W + l])
+                rs = (1.0 if sv > 0.0 else -1.0) * (as_ * ps + as_ / ps)
+                reach = rs if as_ > 0.0 else 0.0
+                u = S[_UPRE * W + l] - g7 * reach
+                S[_TAU * W + l] = -S[_JMH * W + l] * u
+                S[_ZD * W + l] = 0.0
+        else:
+            for l in range(W):
+                y0 = S[_Y0 * W + l]
+                y2 = S[_Y2 * W + l]
+                e1 = r - y2
+                e2 = rd - S[_Y3 * W + l]
+                S[_ERR1 * W + l] = e1
+                S[_ERR2 * W + l] = e2
+                S[_PHI * W + l] = S[_KR * W + l] * (y2 - y0) + rdd
+                a1 = abs(e1)
+                a2 = abs(e2)
+                S[_LA * W + l] = log_v(a1 if a1 > 0.0 else 1.0)
+                S[_LS * W + l] = log_v(a2 if a2 > 0.0 else 1.0)
+            for l in range(W):
+                e1 = S[_ERR1 * W + l]
+                e2 = S[_ERR2 * W + l]
+                zd = (g1 * _sig_from_log(e1, S[_LA * W + l], g3)
+                      + g2 * _sig_from_log(e2, S[_LS * W + l], g4))
+                sv = e2 + S[_Y4 * W + l]
+                u = -S[_PHI * W + l] - zd - g5 * tanh_v(0.5 * g7 * sv) - g6 * sv
+                S[_TAU * W + l] = -S[_JMH * W + l] * u
+                S[_ZD * W + l] = zd
+        # ---- checks at the sample (state, torque, envelope) and the metrics
+        for l in range(W):
+            y0 = S[_Y0 * W + l]
+            y1 = S[_Y1 * W + l]
+            y2 = S[_Y2 * W + l]
+            y3 = S[_Y3 * W + l]
+            y4 = S[_Y4 * W + l]
+            tau = S[_TAU * W + l]
+            alive = S[_ALIVE * W + l] != 0.0
+            # closed_loop._check_state: the first bad component decides the code
+            c0 = _code(y0, bound, _code(y1, bound, _code(y2, bound, _code(
+                y3, bound, _code(y4, bound, 0.0)))))
+            tbad = not (abs(tau) < math.inf)
+            c0 = c0 if c0 != 0.0 else (1.0 if tbad else 0.0)
+            env = (abs(y0 - qd) > S[_ENV1 * W + l]) | (abs(y0 - y2) > S[_ENV2 * W + l])
+            c0 = c0 if c0 != 0.0 else (2.0 if env else 0.0)
+            newfail = alive & (c0 != 0.0)
+            st_old = S[_ST * W + l]
+            tf_old = S[_TFAIL * W + l]
+            al_old = S[_ALIVE * W + l]
+            S[_ST * W + l] = c0 if newfail else st_old
+            S[_TFAIL * W + l] = t if newfail else tf_old
+            S[_NRHS * W + l] = S[_NRHS * W + l] + (1.0 if alive else 0.0)
+            S[_ALIVE * W + l] = 0.0 if newfail else al_old
+            # metrics (folded for every lane; a failed lane's are discarded)
+            E = y0 - y2
+            emax = S[_EMAX * W + l]
+            emin = S[_EMIN * W + l]
+            emax2 = E if E > emax else emax
+            emin2 = E if E < emin else emin
+            S[_EMAX * W + l] = emax2 if after else emax
+            S[_EMIN * W + l] = emin2 if after else emin
+            at = abs(tau)
+            pk = S[_PEAK * W + l]
+            S[_PEAK * W + l] = at if at > pk else pk
+            ae = abs(r - y2)
+            mx = S[_MAXE * W + l]
+            S[_MAXE * W + l] = ae if ae > mx else mx
+            jl_old = S[_JLAST * W + l]
+            S[_JLAST * W + l] = float(k) if ae >= tol else jl_old
+            # compensated (Kahan) sums: |e1| (trapezoid) and Δτ² (chattering)
+            sm = S[_IAE * W + l]
+            yk = ae - S[_IAEC * W + l]
+            tk = sm + yk
+            S[_IAEC * W + l] = (tk - sm) - yk
+            S[_IAE * W + l] = tk
+            ae0_old = S[_AE0 * W + l]
+            S[_AE0 * W + l] = ae if first else ae0_old
+            S[_AEN * W + l] = ae
+            dtau = tau - S[_TAUP * W + l]
+            sm = S[_CH * W + l]
+            yk = dtau * dtau - S[_CHC * W + l]
+            tk = sm + yk
+            chc_old = S[_CHC * W + l]
+            chc_new = (tk - sm) - yk
+            S[_CHC * W + l] = chc_new if pair else chc_old
+            S[_CH * W + l] = tk if pair else sm
+            S[_TAUP * W + l] = tau
+        prev_after = after
+        n_alive = 0
+        for l in range(W):
+            n_alive += 1 if S[_ALIVE * W + l] != 0.0 else 0
+        if last or n_alive == 0:
+            break
+        # ---- the plant over the substeps (τ, d held; z advanced by dt·ż(t_k)); one
+        # lane loop per RK4 stage, the stage derivatives in rows
+        for sub in range(substeps):
+            inner = sub < substeps - 1     # an end that is not a sample instant
+            ti = t0 + dt * (k * substeps + sub + 1)
+            for l in range(W):
+                y1 = S[_Y1 * W + l]
+                y3 = S[_Y3 * W + l]
+                a0, a1, a2, a3 = _plant_v(S[_Y0 * W + l], y1, S[_Y2 * W + l], y3,
+                                          S[_TAU * W + l], S[_D * W + l], S[_PK * W + l],
+                                          S[_PJM * W + l], S[_PJL * W + l],
+                                          S[_PMGL * W + l])
+                S[_KA0 * W + l] = a0
+                S[_KA1 * W + l] = a1
+                S[_KA2 * W + l] = a2
+                S[_KA3 * W + l] = a3
+            for l in range(W):
+                b0_, b1, b2, b3 = _plant_v(
+                    S[_Y0 * W + l] + 0.5 * dt * S[_KA0 * W + l],
+                    S[_Y1 * W + l] + 0.5 * dt * S[_KA1 * W + l],
+                    S[_Y2 * W + l] + 0.5 * dt * S[_KA2 * W + l],
+                    S[_Y3 * W + l] + 0.5 * dt * S[_KA3 * W + l],
+                    S[_TAU * W + l], S[_D * W + l], S[_PK * W + l], S[_PJM * W + l],
+                    S[_PJL * W + l], S[_PMGL * W + l])
+                S[_KB0 * W + l] = b0_
+                S[_KB1 * W + l] = b1
+                S[_KB2 * W + l] = b2
+                S[_KB3 * W + l] = b3
+            for l in range(W):
+                c0_, c1_, c2_, c3_ = _plant_v(
+                    S[_Y0 * W + l] + 0.5 * dt * S[_KB0 * W + l],
+                    S[_Y1 * W + l] + 0.5 * dt * S[_KB1 * W + l],
+                    S[_Y2 * W + l] + 0.5 * dt * S[_KB2 * W + l],
+                    S[_Y3 * W + l] + 0.5 * dt * S[_KB3 * W + l],
+                    S[_TAU * W + l], S[_D * W + l], S[_PK * W + l], S[_PJM * W + l],
+                    S[_PJL * W + l], S[_PMGL * W + l])
+                S[_KC0 * W + l] = c0_
+                S[_KC1 * W + l] = c1_
+                S[_KC2 * W + l] = c2_
+                S[_KC3 * W + l] = c3_
             for l in range(W):
                 y0 = S[_Y0 * W + l]
                 y1 = S[_Y1 * W + l]
                 y2 = S[_Y2 * W + l]
                 y3 = S[_Y3 * W + l]
                 y4 = S[_Y4 * W + l]
-                tau = S[_TAU * W + l]
+                c0_ = S[_KC0 * W + l]
+                c1_ = S[_KC1 * W + l]
+                c2_ = S[_KC2 * W + l]
+                c3_ = S[_KC3 * W + l]
+                d0, d1, d2, d3 = _plant_v(y0 + dt * c0_, y1 + dt * c1_, y2 + dt * c2_,
+                                          y3 + dt * c3_, S[_TAU * W + l], S[_D * W + l],
+                                          S[_PK * W + l], S[_PJM * W + l],
+                                          S[_PJL * W + l], S[_PMGL * W + l])
+                n0 = y0 + dt6 * (S[_KA0 * W + l] + 2.0 * (S[_KB0 * W + l] + c0_) + d0)
+                n1 = y1 + dt6 * (S[_KA1 * W + l] + 2.0 * (S[_KB1 * W + l] + c1_) + d1)
+                n2 = y2 + dt6 * (S[_KA2 * W + l] + 2.0 * (S[_KB2 * W + l] + c2_) + d2)
+                n3 = y3 + dt6 * (S[_KA3 * W + l] + 2.0 * (S[_KB3 * W + l] + c3_) + d3)
+                n4 = y4 + dt * S[_ZD * W + l]
                 alive = S[_ALIVE * W + l] != 0.0
-                # closed_loop._check_state: the first bad component decides the code
-                c0 = _code(y0, bound, _code(y1, bound, _code(y2, bound, _code(
-                    y3, bound, _code(y4, bound, 0.0)))))
-                tbad = not (abs(tau) < math.inf)
-                c0 = c0 if c0 != 0.0 else (1.0 if tbad else 0.0)
-                env = (abs(y0 - qd) > S[_ENV1 * W + l]) | (abs(y0 - y2) > S[_ENV2 * W + l])
-                c0 = c0 if c0 != 0.0 else (2.0 if env else 0.0)
-                newfail = alive & (c0 != 0.0)
+                c0 = _code(n0, bound, _code(n1, bound, _code(n2, bound, _code(
+                    n3, bound, _code(n4, bound, 0.0)))))
+                newfail = alive & inner & (c0 != 0.0)
                 st_old = S[_ST * W + l]
                 tf_old = S[_TFAIL * W + l]
                 al_old = S[_ALIVE * W + l]
                 S[_ST * W + l] = c0 if newfail else st_old
-                S[_TFAIL * W + l] = t if newfail else tf_old
-                S[_NRHS * W + l] = S[_NRHS * W + l] + (1.0 if alive else 0.0)
+                S[_TFAIL * W + l] = ti if newfail else tf_old
                 S[_ALIVE * W + l] = 0.0 if newfail else al_old
-                # metrics (folded for every lane; a failed lane's are discarded)
-                E = y0 - y2
-                emax = S[_EMAX * W + l]
-                emin = S[_EMIN * W + l]
-                emax2 = E if E > emax else emax
-                emin2 = E if E < emin else emin
-                S[_EMAX * W + l] = emax2 if after else emax
-                S[_EMIN * W + l] = emin2 if after else emin
-                at = abs(tau)
-                pk = S[_PEAK * W + l]
-                S[_PEAK * W + l] = at if at > pk else pk
-                ae = abs(r - y2)
-                mx = S[_MAXE * W + l]
-                S[_MAXE * W + l] = ae if ae > mx else mx
-                jl_old = S[_JLAST * W + l]
-                S[_JLAST * W + l] = float(k) if ae >= tol else jl_old
-                # compensated (Kahan) sums: |e1| (trapezoid) and Δτ² (chattering)
-                sm = S[_IAE * W + l]
-                yk = ae - S[_IAEC * W + l]
-                tk = sm + yk
-                S[_IAEC * W + l] = (tk - sm) - yk
-                S[_IAE * W + l] = tk
-                ae0_old = S[_AE0 * W + l]
-                S[_AE0 * W + l] = ae if first else ae0_old
-                S[_AEN * W + l] = ae
-                dtau = tau - S[_TAUP * W + l]
-                sm = S[_CH * W + l]
-                yk = dtau * dtau - S[_CHC * W + l]
-                tk = sm + yk
-                chc_old = S[_CHC * W + l]
-                chc_new = (tk - sm) - yk
-                S[_CHC * W + l] = chc_new if pair else chc_old
-                S[_CH * W + l] = tk if pair else sm
-                S[_TAUP * W + l] = tau
-            prev_after = after
-            n_alive = 0
-            for l in range(W):
-                n_alive += 1 if S[_ALIVE * W + l] != 0.0 else 0
-            if last or n_alive == 0:
-                break
-            # ---- the plant over the substeps (τ, d held; z advanced by dt·ż(t_k)); one
-            # lane loop per RK4 stage, the stage derivatives in rows
-            for sub in range(substeps):
-                inner = sub < substeps - 1     # an end that is not a sample instant
-                ti = t0 + dt * (k * substeps + sub + 1)
-                for l in range(W):
-                    y1 = S[_Y1 * W + l]
-                    y3 = S[_Y3 * W + l]
-                    a0, a1, a2, a3 = _plant_v(S[_Y0 * W + l], y1, S[_Y2 * W + l], y3,
-                                              S[_TAU * W + l], S[_D * W + l], S[_PK * W + l],
-                                              S[_PJM * W + l], S[_PJL * W + l],
-                                              S[_PMGL * W + l])
-                    S[_KA0 * W + l] = a0
-                    S[_KA1 * W + l] = a1
-                    S[_KA2 * W + l] = a2
-                    S[_KA3 * W + l] = a3
-                for l in range(W):
-                    b0_, b1, b2, b3 = _plant_v(
-                        S[_Y0 * W + l] + 0.5 * dt * S[_KA0 * W + l],
-                        S[_Y1 * W + l] + 0.5 * dt * S[_KA1 * W + l],
-                        S[_Y2 * W + l] + 0.5 * dt * S[_KA2 * W + l],
-                        S[_Y3 * W + l] + 0.5 * dt * S[_KA3 * W + l],
-                        S[_TAU * W + l], S[_D * W + l], S[_PK * W + l], S[_PJM * W + l],
-                        S[_PJL * W + l], S[_PMGL * W + l])
-                    S[_KB0 * W + l] = b0_
-                    S[_KB1 * W + l] = b1
-                    S[_KB2 * W + l] = b2
-                    S[_KB3 * W + l] = b3
-                for l in range(W):
-                    c0_, c1_, c2_, c3_ = _plant_v(
-                        S[_Y0 * W + l] + 0.5 * dt * S[_KB0 * W + l],
-                        S[_Y1 * W + l] + 0.5 * dt * S[_KB1 * W + l],
-                        S[_Y2 * W + l] + 0.5 * dt * S[_KB2 * W + l],
-                        S[_Y3 * W + l] + 0.5 * dt * S[_KB3 * W + l],
-                        S[_TAU * W + l], S[_D * W + l], S[_PK * W + l], S[_PJM * W + l],
-                        S[_PJL * W + l], S[_PMGL * W + l])
-                    S[_KC0 * W + l] = c0_
-                    S[_KC1 * W + l] = c1_
-                    S[_KC2 * W + l] = c2_
-                    S[_KC3 * W + l] = c3_
-                for l in range(W):
-                    y0 = S[_Y0 * W + l]
-                    y1 = S[_Y1 * W + l]
-                    y2 = S[_Y2 * W + l]
-                    y3 = S[_Y3 * W + l]
-                    y4 = S[_Y4 * W + l]
-                    c0_ = S[_KC0 * W + l]
-                    c1_ = S[_KC1 * W + l]
-                    c2_ = S[_KC2 * W + l]
-                    c3_ = S[_KC3 * W + l]
-                    d0, d1, d2, d3 = _plant_v(y0 + dt * c0_, y1 + dt * c1_, y2 + dt * c2_,
-                                              y3 + dt * c3_, S[_TAU * W + l], S[_D * W + l],
-                                              S[_PK * W + l], S[_PJM * W + l],
-                                              S[_PJL * W + l], S[_PMGL * W + l])
-                    n0 = y0 + dt6 * (S[_KA0 * W + l] + 2.0 * (S[_KB0 * W + l] + c0_) + d0)
-                    n1 = y1 + dt6 * (S[_KA1 * W + l] + 2.0 * (S[_KB1 * W + l] + c1_) + d1)
-                    n2 = y2 + dt6 * (S[_KA2 * W + l] + 2.0 * (S[_KB2 * W + l] + c2_) + d2)
-                    n3 = y3 + dt6 * (S[_KA3 * W + l] + 2.0 * (S[_KB3 * W + l] + c3_) + d3)
-                    n4 = y4 + dt * S[_ZD * W + l]
-                    alive = S[_ALIVE * W + l] != 0.0
-                    c0 = _code(n0, bound, _code(n1, bound, _code(n2, bound, _code(
-                        n3, bound, _code(n4, bound, 0.0)))))
-                    newfail = alive & inner & (c0 != 0.0)
-                    st_old = S[_ST * W + l]
-                    tf_old = S[_TFAIL * W + l]
-                    al_old = S[_ALIVE * W + l]
-                    S[_ST * W + l] = c0 if newfail else st_old
-                    S[_TFAIL * W + l] = ti if newfail else tf_old
-                    S[_ALIVE * W + l] = 0.0 if newfail else al_old
-                    S[_Y0 * W + l] = n0 if alive else y0
-                    S[_Y1 * W + l] = n1 if alive else y1
-                    S[_Y2 * W + l] = n2 if alive else y2
-                    S[_Y3 * W + l] = n3 if alive else y3
-                    S[_Y4 * W + l] = n4 if alive else y4
-        # -------- write back the block's runs
-        t_end = t0 + (n_samples * substeps) * dt
-        for l in range(W):
-            row = b0 + l
-            if row >= B:
-                break
-            st = int(S[_ST * W + l])
-            status[row] = st
-            t_fail[row] = S[_TFAIL * W + l] if st != STATUS_OK else t_end
-            n_rhs[row] = int(S[_NRHS * W + l])
-            if st != STATUS_OK:
-                for i in range(out_m.shape[1]):
-                    out_m[row, i] = np.nan
-                continue
-            emax = S[_EMAX * W + l]
-            emin = S[_EMIN * W + l]
-            out_m[row, 0] = 0.5 * (emax - emin) if emax >= emin else np.nan
-            jl = int(S[_JLAST * W + l])
-            out_m[row, 1] = (t0 + dt * ((jl + 1) * substeps) if jl < n_samples
-                             else np.nan)
-            out_m[row, 2] = S[_PEAK * W + l]
-            out_m[row, 3] = S[_MAXE * W + l]
-            out_m[row, 4] = ts * (S[_IAE * W + l]
-                                  - (S[_AE0 * W + l] + S[_AEN * W + l]) / 2.0)
-            out_m[row, 5] = math.sqrt(S[_CH * W + l] / n_ch) if n_ch > 0 else np.nan
+                S[_Y0 * W + l] = n0 if alive else y0
+                S[_Y1 * W + l] = n1 if alive else y1
+                S[_Y2 * W + l] = n2 if alive else y2
+                S[_Y3 * W + l] = n3 if alive else y3
+                S[_Y4 * W + l] = n4 if alive else y4
+    # -------- write back the block's runs
+    t_end = t0 + (n_samples * substeps) * dt
+    for l in range(W):
+        row = b0 + l
+        if row >= B:
+            break
+        st = int(S[_ST * W + l])
+        status[row] = st
+        t_fail[row] = S[_TFAIL * W + l] if st != STATUS_OK else t_end
+        n_rhs[row] = int(S[_NRHS * W + l])
+        if st != STATUS_OK:
+            for i in range(out_m.shape[1]):
+                out_m[row, i] = np.nan
+            continue
+        emax = S[_EMAX * W + l]
+        emin = S[_EMIN * W + l]
+        out_m[row, 0] = 0.5 * (emax - emin) if emax >= emin else np.nan
+        jl = int(S[_JLAST * W + l])
+        out_m[row, 1] = (t0 + dt * ((jl + 1) * substeps) if jl < n_samples
+                         else np.nan)
+        out_m[row, 2] = S[_PEAK * W + l]
+        out_m[row, 3] = S[_MAXE * W + l]
+        out_m[row, 4] = ts * (S[_IAE * W + l]
+                              - (S[_AE0 * W + l] + S[_AEN * W + l]) / 2.0)
+        out_m[row, 5] = math.sqrt(S[_CH * W + l] / n_ch) if n_ch > 0 else np.nan
 
-    @njit(cache=cache, parallel=True)
-    def batch(plants, refc, refs, gains, dists, step_times, y0s, t0, ts, substeps,
-              n_samples, t_f, tol, bound, out_m, status, t_fail, n_rhs):
-        """Per-run metrics of the sampled single joint, :data:`LANES` runs in lockstep.
+@njit(cache=True, parallel=True)
+def study_zoh_batch_lanes(plants, refc, refs, gains, dists, step_times, y0s, t0, ts, substeps,
+          n_samples, t_f, tol, bound, out_m, status, t_fail, n_rhs):
+    """Per-run metrics of the sampled single joint, :data:`LANES` runs in lockstep.
 
-        Arguments and outputs as ``study_kernels.study_zoh_batch`` (METRICS of
-        ``simulate(..., reduce=...)``): ``plants (B,6)``, ``refc (3,m)``, ``refs (5,)``,
-        ``gains (9,)``, ``dists (B, 9+2M)`` comb rows of ``study_kernels.pack_comb``,
-        ``step_times (B,)``, ``y0s (B,5)``, ``t0``, ``ts`` (sample period), ``substeps`` (RK4
-        plant steps per sample, ``dt = ts/substeps``), ``n_samples``, ``t_f``, ``tol``,
-        ``bound``; writes ``out_m (B,6)``, ``status (B,)``, ``t_fail (B,)`` and ``n_rhs (B,)``
-        (law evaluations, as :func:`closed_loop.rk4_zoh_integrate` counts them).
-        """
-        kind = KIND_FIXED_TIME if gains[0] == 0.0 else 1
-        B = plants.shape[0]
-        n_blocks = (B + W - 1) // W
-        for ib in prange(n_blocks):
-            block(ib * W, kind, plants, refc, refs, gains, dists, step_times, y0s, t0, ts,
-                  substeps, n_samples, t_f, tol, bound, out_m, status, t_fail, n_rhs)
-
-    return batch, block
+    Arguments and outputs as ``study_kernels.study_zoh_batch`` (METRICS of
+    ``simulate(..., reduce=...)``): ``plants (B,6)``, ``refc (3,m)``, ``refs (5,)``,
+    ``gains (9,)``, ``dists (B, 9+2M)`` comb rows of ``study_kernels.pack_comb``,
+    ``step_times (B,)``, ``y0s (B,5)``, ``t0``, ``ts`` (sample period), ``substeps`` (RK4
+    plant steps per sample, ``dt = ts/substeps``), ``n_samples``, ``t_f``, ``tol``,
+    ``bound``; writes ``out_m (B,6)``, ``status (B,)``, ``t_fail (B,)`` and ``n_rhs (B,)``
+    (law evaluations, as :func:`closed_loop.rk4_zoh_integrate` counts them).
+    """
+    kind = KIND_FIXED_TIME if gains[0] == 0.0 else 1
+    B = plants.shape[0]
+    n_blocks = (B + W - 1) // W
+    for ib in prange(n_blocks):
+        _block_kernel(ib * W, kind, plants, refc, refs, gains, dists, step_times, y0s, t0,
+                      ts, substeps, n_samples, t_f, tol, bound, out_m, status, t_fail, n_rhs)
 
 
-#: the shipped kernel (``LANES`` lanes per block)
-study_zoh_batch_lanes, _block = make_study_zoh_batch_lanes(LANES)
+def make_study_zoh_batch_lanes(width: int):
+    """The lanes kernel compiled for ``width`` lanes per block (not cached on disk): the
+    code of :data:`study_zoh_batch_lanes` with another ``W``, for measuring
+    (benchmarks/lanes.py) and testing. Returns ``(batch, block)``."""
+    width = int(width)
+    if width < 1:
+        raise ValueError(f"lane width must be >= 1, got {width}")
+    if width == LANES:
+        return study_zoh_batch_lanes, _block_kernel
+    g = dict(globals())
+    g["W"] = width
+    blk = njit(cache=False, error_model="numpy")(
+        types_.FunctionType(_block_kernel.py_func.__code__, g, "_block_kernel"))
+    g["_block_kernel"] = blk
+    bat = njit(cache=False, parallel=True)(
+        types_.FunctionType(study_zoh_batch_lanes.py_func.__code__, g, "study_zoh_batch_lanes"))
+    return bat, blk
+
