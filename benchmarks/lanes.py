@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 import warnings
@@ -36,6 +37,37 @@ TS = 5e-4
 T_END = 6.0
 
 
+def pack_study(cfg, nominal, reference, inputs):
+    """The reduce kernels' per-run arrays of Monte Carlo samples (what the study packs):
+    ``(plants (B,6), comb rows (B, 9+2m), step times (B,), y0 (B,5))``, the motor on the
+    plan's start and the link at its static equilibrium there (``x0="on_reference"``)."""
+    from flexjoint._compiled.study_kernels import pack_comb
+
+    K = np.asarray(inputs["K"], dtype=float)
+    B = K.size
+    plants = np.empty((B, 6))
+    for j, name in enumerate(("K", "J_m", "J_l", "Mgl")):
+        plants[:, j] = inputs[name]
+    plants[:, 4] = nominal.K
+    plants[:, 5] = nominal.J_m
+    m = cfg.noise_components
+    step = np.asarray(inputs["step_amplitude_Nm"], dtype=float)
+    dists = pack_comb(step, inputs["step_time_s"], cfg.sin_amplitude,
+                      inputs["sin_frequency_rad_s"], inputs["sin_phase_rad"],
+                      cfg.noise_rms * math.sqrt(2.0 / m),
+                      2 * math.pi * np.linspace(*cfg.noise_band, m), inputs["noise_phases_rad"])
+    step_times = np.where(step != 0.0, np.asarray(inputs["step_time_s"], dtype=float), math.inf)
+    th0 = float(reference.evaluate(np.asarray(0.0), order=0)[0])
+    g = plants[:, 3] / plants[:, 0]
+    eta = np.full(B, th0)
+    for _ in range(50):                        # η + g sin η = ϑ (Newton)
+        eta = eta - (eta + g * np.sin(eta) - th0) / (1.0 + g * np.cos(eta))
+    y0 = np.zeros((B, 5))
+    y0[:, 2] = th0
+    y0[:, 0] = eta
+    return plants, dists, step_times, y0
+
+
 def problem(B: int, law: str, seed: int = 2024):
     from flexjoint.models.params import JointParams
     from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
@@ -45,12 +77,25 @@ def problem(B: int, law: str, seed: int = 2024):
     nominal = JointParams.paper()
     ref = mc.default_reference()
     inputs = mc.sample_inputs(cfg, nominal, np.random.default_rng(seed), B)
-    plants, dists, step_times, y0 = mc._study_pack(nominal, ref, cfg, inputs)
+    plants, dists, step_times, y0 = pack_study(cfg, nominal, ref, inputs)
     refc, refs = pack_reference(ref)
     gains = pack_controller(mc.default_controllers()[law])
-    direct, _ = mc.packed_disturbances(cfg, inputs)
+    direct = direct_rows(dists)
     return dict(plants=plants, refc=refc, refs=refs, gains=gains, dists=dists, direct=direct,
                 step_times=step_times, y0=y0, t_f=float(ref.t_f), tol=cfg.tol)
+
+
+def direct_rows(dists):
+    """The comb rows as ``closed_loop.disturbance_eval``'s direct sines (``ω_0 + k Δω``)."""
+    B = dists.shape[0]
+    m = int(dists[0, 8])
+    D = np.zeros((B, 2 + 3 * (1 + m)))
+    D[:, :5] = dists[:, :5]
+    for k in range(m):
+        D[:, 5 + 3 * k] = dists[:, 5]
+        D[:, 6 + 3 * k] = dists[:, 6] + k * dists[:, 7]
+        D[:, 7 + 3 * k] = np.arctan2(dists[:, 9 + m + k], dists[:, 9 + k])
+    return D
 
 
 def run_lanes(kernel, p, substeps=1):

@@ -22,9 +22,39 @@ T_END = 4.0            # past t_f = 2.928 s: residual and chattering have sample
 BOUND = 1e6
 
 
+def pack_study(cfg, nominal, reference, inputs):
+    """The reduce kernels' per-run arrays of Monte Carlo samples (what the study packs):
+    ``(plants (B,6), comb rows (B, 9+2m), step times (B,), y0 (B,5))``, the motor on the
+    plan's start and the link at its static equilibrium there (``x0="on_reference"``)."""
+    from flexjoint._compiled.study_kernels import pack_comb
+
+    K = np.asarray(inputs["K"], dtype=float)
+    B = K.size
+    plants = np.empty((B, 6))
+    for j, name in enumerate(("K", "J_m", "J_l", "Mgl")):
+        plants[:, j] = inputs[name]
+    plants[:, 4] = nominal.K
+    plants[:, 5] = nominal.J_m
+    m = cfg.noise_components
+    step = np.asarray(inputs["step_amplitude_Nm"], dtype=float)
+    dists = pack_comb(step, inputs["step_time_s"], cfg.sin_amplitude,
+                      inputs["sin_frequency_rad_s"], inputs["sin_phase_rad"],
+                      cfg.noise_rms * math.sqrt(2.0 / m),
+                      2 * math.pi * np.linspace(*cfg.noise_band, m), inputs["noise_phases_rad"])
+    step_times = np.where(step != 0.0, np.asarray(inputs["step_time_s"], dtype=float), math.inf)
+    th0 = float(reference.evaluate(np.asarray(0.0), order=0)[0])
+    g = plants[:, 3] / plants[:, 0]
+    eta = np.full(B, th0)
+    for _ in range(50):                        # η + g sin η = ϑ (Newton)
+        eta = eta - (eta + g * np.sin(eta) - th0) / (1.0 + g * np.cos(eta))
+    y0 = np.zeros((B, 5))
+    y0[:, 2] = th0
+    y0[:, 0] = eta
+    return plants, dists, step_times, y0
+
+
 def _problem(B, law, seed):
     """``B`` Monte Carlo samples of the default study (paper plant ±20 %, its disturbances)."""
-    from flexjoint._compiled.study_kernels import pack_comb  # noqa: F401 (rows' format)
     from flexjoint.models.params import JointParams
     from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
     from flexjoint.studies import montecarlo as mc
@@ -33,7 +63,7 @@ def _problem(B, law, seed):
     nominal = JointParams.paper()
     ref = mc.default_reference()
     inputs = mc.sample_inputs(cfg, nominal, np.random.default_rng(seed), B)
-    plants, dists, step_times, y0 = mc._study_pack(nominal, ref, cfg, inputs)
+    plants, dists, step_times, y0 = pack_study(cfg, nominal, ref, inputs)
     refc, refs = pack_reference(ref)
     gains = pack_controller(mc.default_controllers()[law])
     return dict(plants=plants, refc=refc, refs=refs, gains=gains, dists=dists,

@@ -34,8 +34,17 @@ applies); the last block may be ragged (its idle lanes repeat the block's last r
 written back).
 
 Equal to the per-run path (``closed_loop.rk4_zoh_batch`` on the direct sines, metrics reduced
-with numpy) to ~1e-13 relative for the fixed-time law (tests/test_lanes.py; what is left is
-the rounding of the disturbance evaluation and the 1-ulp differences of the polynomials).
+with numpy) within 1e-12 relative on every metric for the fixed-time law (measured max 5.9e-13
+on 256 samples; what is left is the disturbance's rounding, comb against direct sines, ~1e-13
+N·m, and the 1-ulp differences of the polynomials); for the finite-time law within 1e-10
+(measured max 1e-12) and the convergence time within one sample period
+(tests/test_lanes.py). A lane's numbers do not depend on its neighbours, its block, the lane
+width or the number of threads (bit for bit).
+
+Differences from the scalar ``study_zoh_batch`` (same semantics): the IAE's sums are
+compensated (Kahan) and its ``h`` is ``ts``; the envelope's ``q_d`` is the plan ``r(t)``
+itself (the scalar kernel uses the tracked reference, which differs only with the eq. 18
+gravity term, ``refs[3] != 0``); the powers, ``sin`` and ``tanh`` are the polynomial ones.
 
 The law's kind is a runtime value (``gains[0]``): one specialisation serves both laws.
 """
@@ -70,7 +79,6 @@ __all__ = [
     "log_v",
     "sincos_v",
     "tanh_v",
-    "pow_v",
     "make_study_zoh_batch_lanes",
     "study_zoh_batch_lanes",
 ]
@@ -215,12 +223,6 @@ def log_v(x):
     y = dk * _LN2_HI - ((hfsq - (s * (hfsq + R) + dk * _LN2_LO)) - f)
     special = (x != x) | (x == math.inf)
     return x if special else y
-
-
-@njit(cache=True, inline="always")
-def pow_v(x, p):
-    """``x**p`` for ``x > 0`` as ``exp(p ln x)`` (a few ulp of libm's ``pow``)."""
-    return exp_v(p * log_v(x))
 
 
 # fdlibm k_sin.c / k_cos.c after a two-part reduction by π/2 (closed_loop.sincos, branch-free)
