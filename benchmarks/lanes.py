@@ -13,11 +13,11 @@ hold, 1 RK4 substep) through
 * ``rk4 1e-3`` / ``rk4 5e-4``: ``study_kernels.study_rk4_batch`` (continuous loop, law at
   every RK4 stage, metrics in the kernel) for reference;
 
-and prints µs per run (min and median over the rounds, warm) for both laws at each thread
-count. Then the split of the 64-lane run into its parts, measured on the same kernel: the plant
-(``substeps = 3`` minus ``1``, per substep), the comb disturbance (16 noise components minus
-none) and the rest (law, checks, metrics), as ns per law evaluation per lane (one law
-evaluation per sample: ``n_samples + 1`` per run).
+and prints µs per run (min and median over the rounds, warm, the cases interleaved) for both
+laws at each thread count. Then the split of the shipped width's run into its parts, measured
+on the same kernel: the plant (``substeps = 3`` minus ``1``, per substep), the comb
+disturbance (16 noise components minus none) and the rest (law, checks, metrics), as ns per
+law evaluation per lane (one law evaluation per sample: ``n_samples + 1`` per run).
 """
 
 from __future__ import annotations
@@ -153,19 +153,23 @@ def run_rk4(p, dt):
     return out, st
 
 
-def timed(fn, rounds):
-    """``(wall min, wall median, CPU min)`` [s] over ``rounds`` warm calls (CPU: this
-    process's time, all threads; on a shared machine the one-thread CPU time is the stable
-    figure)."""
-    fn()                                   # warm (compile / cache load)
-    ts, cs = [], []
+def timed_interleaved(cases, rounds):
+    """``{name: (wall min, wall median, CPU min)}`` [s] of warm calls, the cases interleaved
+    round by round (a shared machine's load then weighs on every case alike). CPU is this
+    process's time, all threads; with one thread it is the steadier figure."""
+    for _, fn in cases:
+        fn()                                   # warm (compile / cache load)
+    wall = {name: [] for name, _ in cases}
+    cpu = {name: [] for name, _ in cases}
     for _ in range(rounds):
-        c = time.process_time()
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-        cs.append(time.process_time() - c)
-    return min(ts), float(np.median(ts)), min(cs)
+        for name, fn in cases:
+            c = time.process_time()
+            t = time.perf_counter()
+            fn()
+            wall[name].append(time.perf_counter() - t)
+            cpu[name].append(time.process_time() - c)
+    return {name: (min(wall[name]), float(np.median(wall[name])), min(cpu[name]))
+            for name, _ in cases}
 
 
 def main(argv=None) -> int:
@@ -174,8 +178,8 @@ def main(argv=None) -> int:
     from flexjoint._compiled import lanes as L
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=int, default=256)
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--samples", type=int, default=128)
+    ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--lanes", default="1,4,8,16,32,64")
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--json", default=None)
@@ -200,8 +204,9 @@ def main(argv=None) -> int:
                 cases += [("zoh scalar", lambda p=p: run_zoh_scalar(p)),
                           ("rk4 1e-3", lambda p=p: run_rk4(p, 1e-3)),
                           ("rk4 5e-4", lambda p=p: run_rk4(p, 5e-4))]
-                for name, fn in cases:
-                    tmin, tmed, cmin = timed(fn, a.rounds)
+                res = timed_interleaved(cases, a.rounds)
+                for name, _ in cases:
+                    tmin, tmed, cmin = res[name]
                     rows.append({"threads": nt, "law": law, "path": name,
                                  "us_per_run_min": 1e6 * tmin / B,
                                  "us_per_run_median": 1e6 * tmed / B,
@@ -209,18 +214,20 @@ def main(argv=None) -> int:
                     print(f"{nt} thr  {law:11s}  {name:11s}  wall {1e6 * tmin / B:9.1f} µs/run "
                           f"min {1e6 * tmed / B:9.1f} median   CPU {1e6 * cmin / B:9.1f} µs/run",
                           flush=True)
-        # where the time of the widest kernel goes (one thread)
+        # where the time of the shipped kernel goes (one thread)
         numba.set_num_threads(1)
-        w = max(widths)
+        w = L.LANES if L.LANES in widths else max(widths)
         split = {}
         for law in laws:
             p = probs[law]
             # the same runs without the comb (rows cut to their head, m = 0)
             p0 = dict(p, dists=np.ascontiguousarray(
                 np.concatenate([p["dists"][:, :8], np.zeros((B, 1))], axis=1)))
-            t1 = timed(lambda p=p: run_lanes(kernels[w], p, 1), a.rounds)[2]
-            t3 = timed(lambda p=p: run_lanes(kernels[w], p, 3), a.rounds)[2]
-            tn = timed(lambda p0=p0: run_lanes(kernels[w], p0, 1), a.rounds)[2]
+            res = timed_interleaved(
+                [("1", lambda p=p: run_lanes(kernels[w], p, 1)),
+                 ("3", lambda p=p: run_lanes(kernels[w], p, 3)),
+                 ("no comb", lambda p0=p0: run_lanes(kernels[w], p0, 1))], a.rounds)
+            t1, t3, tn = (res[k][2] for k in ("1", "3", "no comb"))
             per = 1e9 / (B * n_law)               # s -> ns per law evaluation per lane
             plant = (t3 - t1) / 2 * per
             comb = (t1 - tn) * per
