@@ -83,7 +83,9 @@ __all__ = [
     "study_zoh_batch_lanes",
 ]
 
-#: lanes per block of the shipped kernel (benchmarks/lanes.py: per-run cost against width)
+#: lanes per block of the shipped kernel: the fastest width measured (benchmarks/lanes.py,
+#: one thread, 6 s runs: 239 µs/run at 32 lanes against 328 at 64 and 483 at 16, fixed-time;
+#: 210/302/424 finite-time); 64 lanes' work rows (~50 KB) no longer fit the 48 KB L1
 LANES = 32
 #: metrics per run (``flexjoint.simulation.reduce.METRICS`` order)
 N_METRICS = 6
