@@ -4,11 +4,10 @@
 * :class:`SimulationProblem`, :class:`SolverOptions`, :func:`build_problem` (:mod:`.problem`);
 * :class:`SimulationResult`, :class:`Status` (:mod:`.result`);
 * :class:`Backend`, :func:`register_backend`, :func:`available_backends` (:mod:`.registry`);
-* the backends (:mod:`.backends`) and the compiled batch path :func:`simulate_batch`
-  (:mod:`.batch`).
+* the backends (:mod:`.backends`): a batch is :func:`simulate` with sequences.
 """
 
-from flexjoint.simulation.driver import GRAVITY_COMPENSATION, build_result, simulate
+from flexjoint.simulation.driver import build_result, simulate
 from flexjoint.simulation.problem import (
     FEEDFORWARD,
     INITIAL_CONDITIONS,
@@ -46,6 +45,5 @@ __all__ = [
     "AUTO_ORDER",
     "FEEDFORWARD",
     "INITIAL_CONDITIONS",
-    "GRAVITY_COMPENSATION",
     "static_link_angle",
 ]
