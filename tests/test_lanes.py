@@ -362,3 +362,28 @@ def test_special_values():
     assert f(math.inf)[1] == math.inf
     assert f(5e-324)[1] == math.log(5e-324)
     assert f(0.0)[0] == 1.0 and f(1.0)[1] == 0.0
+
+
+# ---------------------------------------------------------------------------------------
+# the scalar kernel of the same signature (study_kernels.study_zoh_batch)
+# ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("law", ["fixed-time", "finite-time"])
+def test_same_as_scalar_study_zoh_batch(law):
+    """Same metrics (to the scalar kernel's plain sums and libm: 1e-12 relative), status,
+    failure time and law evaluations as the scalar reduce kernel, failures included."""
+    from flexjoint._compiled import study_kernels as sk
+
+    p = _problem(40, law, seed=21)
+    p["tol"] = TOL[law]
+    p["plants"][7, 0] = -p["plants"][7, 0]       # leaves the envelope
+    p["dists"][30, 0] = 1e12                      # past the bound
+    p["step_times"][30] = 0.25
+    outs = []
+    for kernel in (L.study_zoh_batch_lanes, sk.study_zoh_batch):
+        outs.append(_lanes(p, 2, 3000, kernel=kernel))
+    (m, st, tf, nr), (m2, st2, tf2, nr2) = outs
+    np.testing.assert_array_equal(st, st2)
+    np.testing.assert_array_equal(tf, tf2)
+    np.testing.assert_array_equal(nr, nr2)
+    assert st[7] == L.STATUS_DIVERGED and st[30] == K.STATUS_OUT_OF_BOUND
+    assert _rel(m, m2).max() <= (FIXED_REL if law == "fixed-time" else FINITE_REL)
