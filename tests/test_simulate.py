@@ -328,3 +328,13 @@ def test_time_span_beyond_float_resolution_is_refused():
 def test_tiny_xi_is_refused_with_the_reason():
     with pytest.raises(InvalidParameterError, match="xi=5e-324 rad is too small"):
         _fixed(xi=5e-324)
+
+
+def test_scipy_method_names_are_scipys():
+    """The option check's constant list is exactly solve_ivp's methods (no scipy import at
+    validation time, but the same names)."""
+    from scipy.integrate._ivp.ivp import METHODS
+
+    from flexjoint.simulation.problem import SCIPY_METHODS
+
+    assert set(SCIPY_METHODS) == set(METHODS)

@@ -28,7 +28,7 @@ PATH_KERNELS: dict[str, tuple[str, ...]] = {
     "track": ("closed_loop:rk4_zoh_integrate",),
     # montecarlo: simulate(..., reduce=...) of the 2 kHz sampled controller, both laws
     # (the sampled study kernel, metrics inside)
-    "montecarlo": ("study_kernels:study_zoh_batch",),
+    "montecarlo": ("lanes:study_zoh_batch_lanes",),
     # the track sweep: the sampled RK4, parallel over the runs of a group
     "sweep": ("closed_loop:rk4_zoh_batch",),
     # arm track (planar2 default): the compiled arm closed loop

@@ -134,16 +134,20 @@ class SolverOptions:
             raise InvalidParameterError(
                 f"error_norm must be one of {', '.join(map(repr, cls.ERROR_NORMS))}, got "
                 f"{o.error_norm!r}")
-        from scipy.integrate._ivp.ivp import METHODS  # noqa: PLC0415 - the names only
-
-        if o.scipy_method not in METHODS:
+        if o.scipy_method not in SCIPY_METHODS:
             raise InvalidParameterError(
-                f"scipy_method must be one of {', '.join(map(repr, METHODS))}, got "
+                f"scipy_method must be one of {', '.join(map(repr, SCIPY_METHODS))}, got "
                 f"{o.scipy_method!r}")
         return o
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.KEYS}
+
+
+#: the methods of :func:`scipy.integrate.solve_ivp` (``scipy.integrate._ivp.ivp.METHODS``,
+#: tested equal; a constant so that validating options does not import scipy.integrate,
+#: 0.5 s of every command's start-up)
+SCIPY_METHODS = ("RK23", "RK45", "DOP853", "Radau", "BDF", "LSODA")
 
 
 @functools.cache

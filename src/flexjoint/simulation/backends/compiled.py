@@ -455,7 +455,7 @@ class CompiledBackend(Backend):
 #: the study kernel of each method that reduces in its kernel
 REDUCE_KERNELS = {"rk4-compiled": "study_kernels.study_rk4_batch",
                   "dop853-compiled": "study_kernels.study_dop853_batch",
-                  "rk4-zoh-compiled": "study_kernels.study_zoh_batch"}
+                  "rk4-zoh-compiled": "lanes.study_zoh_batch_lanes"}
 
 
 def pack_comb_disturbances(dists, B: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -576,9 +576,13 @@ def _run_reduced(problem, method: str):
                                t_fail, n_rhs)
         elif method == "rk4-zoh-compiled":
             m = int(problem.substeps)
-            sk.study_zoh_batch(plants, refc, refs, gains, dists, step_times, y0, t0,
-                               float(problem.sample_time), m, problem.n_steps // m, t_f, tol,
-                               bound, out_m, status, t_fail, n_rhs)
+            # lockstep lanes (32 runs per vector block): equal to the scalar
+            # study_kernels.study_zoh_batch within 1e-12 relative (tests/test_lanes.py)
+            from flexjoint._compiled.lanes import study_zoh_batch_lanes
+
+            study_zoh_batch_lanes(plants, refc, refs, gains, dists, step_times, y0, t0,
+                                  float(problem.sample_time), m, problem.n_steps // m, t_f,
+                                  tol, bound, out_m, status, t_fail, n_rhs)
         else:
             keep = problem.save_indices()
             t_eval = np.minimum(t0 + keep * problem.dt, t1)
