@@ -631,6 +631,9 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
             t_new = t + h_abs
             if t_new >= seg_end:
                 t_new = seg_end
+                # the step taken is the growth base (as scipy): clipped short steps onto
+                # dense breaks (a tabulated plan's knots) must not grow h_abs without bound
+                h_abs = t_new - t
             h = t_new - t
             for i in range(n):
                 kk[0, i] = f[i]

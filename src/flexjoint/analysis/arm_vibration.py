@@ -563,6 +563,47 @@ def _open_loop(plant, model, link_plan, motor_reference, feedforward, x0, t_out,
     return sol.y.T, tau, "scipy-DOP853 (open loop)"
 
 
+#: the PD gains of the open-loop replay on the compiled backend: the smallest positive
+#: normal float, so ``k_p e1 + k_d e2`` is below the last bit of every torque (it underflows)
+#: and the motor PD + feed-forward law is the feed-forward torque alone
+_OPEN_LOOP_GAIN = float(np.finfo(float).tiny)
+
+
+def _open_loop_compiled(plant, model, mref, ff, x0, t1, dt, rtol, atol, solver):
+    """The open-loop replay through :func:`flexjoint.simulate` on the compiled adaptive arm
+    backend, or ``None`` when it does not run this case (then :func:`_open_loop`, scipy).
+
+    The feed-forward ``τ_ff = B̂ θ̈_d + K̂(θ_d − q_d) + F̂_m θ̇_d`` of the motor reference is the
+    :class:`~flexjoint.control.pd_feedforward.MotorPDFeedforward` law with PD gains of
+    :data:`_OPEN_LOOP_GAIN` (numerically nothing), continuous (``sample_time=0``: the replay is
+    not sampled), computed in the kernel (closed form for planar2, the compiled RNEA for a
+    URDF chain) instead of in Python at every right-hand side. A replay that runs away (a
+    link more than π off its plan: the driver's envelope) is returned with its arrays NaN from
+    there and the message saying so; the residual is then not finite (reported as diverged).
+    Returns ``(t, x, tau, backend, message)``.
+    """
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
+    from flexjoint.simulation import simulate
+
+    if ff != "none" or not callable(getattr(mref, "torque", None)) or solver not in (
+            "auto", "arm-compiled"):
+        return None
+    g = np.full(plant.n_joints, _OPEN_LOOP_GAIN)
+    ctrl = MotorPDFeedforward(kp=g, kd=g, motor_inertia=model.B, reference=mref,
+                              sample_time=0.0)
+    try:
+        res = simulate(plant, ctrl, mref, t_span=(0.0, t1 + 2.0 * dt), model=model, x0=x0,
+                       feedforward="none", dt=dt, rtol=rtol, atol=atol,
+                       solver="arm-compiled", on_failure="flag")
+    except InvalidParameterError as exc:
+        if "cannot run this problem" in str(exc):
+            return None
+        raise
+    tau = res.per_joint("tau")
+    return (res.t, res.x, tau, f"{res.metadata.get('integrator')} (open loop)",
+            res.message)
+
+
 def _ideal_motor(plant, model, mref, ff, x0, t_out, rtol, atol):
     """Links driven by motors that follow ``θ_d`` exactly (the modal estimate's motion model)."""
     from scipy.integrate import solve_ivp
@@ -732,7 +773,12 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
                 ctrl = ctrl.with_sample_time(sample_time)
             model = track
             mref = ref2
-    if ctrl is None:
+    opened = None
+    if ctrl is None and not ideal:
+        opened = _open_loop_compiled(plant, model, mref, ff, x0, t1, dt, rtol, atol, solver)
+    if opened is not None:
+        t, x, tau, backend, message = opened
+    elif ctrl is None:
         t_out = np.linspace(0.0, t1, int(round(t1 / dt)) + 1)
         if ideal:
             x, tau, backend = _ideal_motor(plant, model, mref, ff, x0, t_out, rtol, atol)

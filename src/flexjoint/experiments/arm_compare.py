@@ -109,7 +109,8 @@ def _residual(move, plan, arm, controller, **kw) -> tuple[float | None, Any, str
         return None, None, f"{type(exc).__name__}: {exc}"
     val = float(r.residual_rad)
     if not math.isfinite(val):
-        return None, r, "the simulation returned a non-finite residual"
+        why = r.message if r.message and r.message != "ok" else "no reason given"
+        return None, r, f"the simulation returned a non-finite residual ({why})"
     return val, r, ""
 
 
