@@ -28,7 +28,7 @@ from flexjoint.optimize.arm_planners import (
 from flexjoint.optimize.arm_problem import ArmMove
 
 ARM = ElasticJointArm.from_robot("planar2")
-MOVE = ArmMove(ARM, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5)
+MOVE = ArmMove(ARM, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5, controller="fixed-time")
 
 
 def test_registry_lists_every_planner_of_the_issue():
@@ -109,7 +109,7 @@ def test_time_varying_plan_derivatives_match_finite_differences():
 def test_time_varying_shaping_equals_fixed_shaping_when_the_modes_do_not_change():
     # no gravity and only joint 1 moving: M depends on q2 alone, so the modes are constant
     arm = ElasticJointArm(Planar2Links(g0=0.0), K=[200.0, 100.0], B=[0.05, 0.02])
-    move = ArmMove(arm, np.zeros(2), np.array([0.8, 0.0]))
+    move = ArmMove(arm, np.zeros(2), np.array([0.8, 0.0]), controller="fixed-time")
     a = plan_zvd_multimode(move).link_plan
     b = plan_time_varying_shaping(move).link_plan
     t = np.linspace(-0.1, move.t_f + 0.1, 301)
@@ -190,7 +190,8 @@ def test_ur5_compare_smoke():
 
     arm = ElasticJointArm.from_robot("ur5")
     move = ArmMove(arm, np.radians([0, -90, 90, -90, -90, 0]),
-                   np.radians([10, -80, 80, -90, -90, 0]), t_f=1.5, settle=0.5)
+                   np.radians([10, -80, 80, -90, -90, 0]), t_f=1.5, settle=0.5,
+                   controller="fixed-time")
     res = compare_planners(move, planners=("quintic", "flatness"), open_loop=False,
                            sensitivity_scales=(), mujoco=False)
     rows = {r["name"]: r for r in res["planners"]}
@@ -229,7 +230,7 @@ def test_robust_minmax_says_so_when_a_band_check_diverges():
     from flexjoint.optimize.arm_pso import plan_robust_minmax
 
     arm = ElasticJointArm.from_robot("planar2")
-    move = ArmMove(arm, [0.0, 0.0], np.radians([60.0, -30.0]))
+    move = ArmMove(arm, [0.0, 0.0], np.radians([60.0, -30.0]), controller="fixed-time")
     plan = plan_robust_minmax(move, seed=0, n_particles=4, iterations=4, polish=False,
                               refine=False)
     assert not plan.success

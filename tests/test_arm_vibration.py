@@ -286,7 +286,8 @@ def test_hotp_pso_beats_the_quintic_by_simulation(planar2):
     # the continuous loop (the modal objective's model); at 2 kHz the verified residuals are
     # 1.0e-3 (PSO) vs 1.4e-3 rad (quintic): the hold's own residual dominates the plan's
     ctrl = fj.FixedTimeNTSMC(xi=ARM_XI, sample_time=0.0)
-    move = ArmMove(planar2, [0.0, 0.0], np.radians([60.0, -30.0]), t_f=1.5)
+    move = ArmMove(planar2, [0.0, 0.0], np.radians([60.0, -30.0]), t_f=1.5,
+                   controller="fixed-time")
     quintic = _static(planar2, joint_plan("quintic", move.start, move.goal, 1.5))
     q_res = simulated_residual(move, quintic, controller=ctrl).residual_rad
     plan = plan_hotp_pso(move, seed=0, n_particles=8, iterations=6, refine=False,
@@ -303,7 +304,8 @@ def test_hotp_pso_beats_the_quintic_by_simulation(planar2):
 def test_pso_planner_reports_non_convergence(planar2):
     from flexjoint.optimize.arm_pso import plan_hotp_pso
 
-    move = ArmMove(planar2, [0.0, 0.0], np.radians([60.0, -30.0]), t_f=1.5)
+    move = ArmMove(planar2, [0.0, 0.0], np.radians([60.0, -30.0]), t_f=1.5,
+                   controller="fixed-time")
     plan = plan_hotp_pso(move, seed=1, n_particles=4, iterations=4, ftol=1e-12, polish=False,
                          refine=False, verify=False)
     assert not plan.success and "did not converge" in plan.message

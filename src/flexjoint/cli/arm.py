@@ -945,8 +945,13 @@ def _compare_impl(args) -> int:
             kw["sim_options"] = so
         if args.sensitivity is not None:
             kw["sensitivity_scales"] = sorted(args.sensitivity)
-        result = compare_planners(move, seed=seed, open_loop=not args.no_open_loop,
-                                  mujoco=not args.no_mujoco, **kw)
+        bar = _compare_progress(len(planners or DEFAULT_PLANNERS))
+        try:
+            result = compare_planners(move, seed=seed, open_loop=not args.no_open_loop,
+                                      mujoco=not args.no_mujoco, progress=bar, **kw)
+        finally:
+            if bar is not None:
+                bar.close()
         if args.min_duration:
             mins = {}
             for row in result["planners"]:
@@ -1033,6 +1038,32 @@ def _compare_impl(args) -> int:
     if "out" in result:
         print(f"wrote {args.out / 'compare.json'} and sensitivity.png")
     return EXIT_OK
+
+
+def _compare_progress(n_planners: int):
+    """A tqdm bar on stderr (a terminal only, else ``None``) for ``compare_planners``'
+    ``progress(text)``: one step per planner, the band check and the MuJoCo replay; the
+    stage's text as its postfix (every call redraws it, so the elapsed time ticks)."""
+    import sys
+
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    bar = tqdm(total=n_planners + 2, desc="arm compare", unit="stage", file=sys.stderr,
+               dynamic_ncols=True, leave=False)
+    seen: list[str] = []
+
+    def update(text: str) -> None:
+        head = text.split(":")[0]
+        if head not in seen:
+            if seen and bar.n < bar.total:
+                bar.update(1)
+            seen.append(head)
+        bar.set_postfix_str(text, refresh=True)
+
+    update.close = bar.close
+    return update
 
 
 def _check_feasible(move) -> None:

@@ -149,7 +149,10 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
     mujoco : bool
         Cross-check the best plan in MuJoCo (skipped with a note when mujoco is missing).
     progress : callable, optional
-        ``progress(text)`` called as each planner starts.
+        ``progress(text)`` called as each stage starts: ``"<planner>: planning"``,
+        ``"<planner>: <case>"`` (closed and open loop), ``"<planner>: sensitivity"``, then
+        ``"band check: <planner>"`` and ``"mujoco"`` (the text before the first ``:`` names
+        the stage; the CLI's progress bar advances when it changes).
     sim_options : dict, optional
         Extra keywords of every ``simulated_residual`` call (e.g. ``dt=1e-4`` for arms whose
         fastest mode the numpy RK4 does not resolve at 1 ms: UR5's 865 Hz wrist mode).
@@ -200,7 +203,7 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
     curves: dict[str, list] = {}
     for name in planners:
         if progress is not None:
-            progress(name)
+            progress(f"{name}: planning")
         t0 = time.perf_counter()
         kw = dict(opts.get(name, {}))
         if name in SEEDED:
@@ -220,6 +223,8 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         opened: dict[str, float | None] = {}
         peak = peak_ol = None
         for case, arm in arms.items():
+            if progress is not None:
+                progress(f"{name}: {case}")
             val, r, note = _residual(move, plan, arm, ctrl, **so)
             closed[case] = val
             if note:
@@ -236,6 +241,8 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         known = {1.0: closed["nominal"], move.stiffness_band[0]: closed[cases[1]],
                  move.stiffness_band[1]: closed[cases[2]]}
         curve = []
+        if progress is not None:
+            progress(f"{name}: sensitivity")
         for s in scales:
             hit = next((v for k, v in known.items() if abs(k - s) < 1e-9), "miss")
             if hit == "miss":
@@ -265,8 +272,10 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
     ends = target_verdict(out)["met_by"] if "quintic" in plans else []
     if band_points and ends:
         out["band_check"] = band_check(move, {k: plans[k] for k in ("quintic", *ends)}, ctrl,
-                                       points=band_points, sim_options=so)
+                                       points=band_points, sim_options=so, progress=progress)
     if mujoco and best is not None:
+        if progress is not None:
+            progress("mujoco")
         out["mujoco"] = mujoco_replay(move, plans[best], sim_options=so)
     return finite_or_none(out)
 
@@ -367,7 +376,7 @@ def target_verdict(result: dict[str, Any], *, nominal: float = 100.0,
 
 
 def band_check(move, plans: dict, controller, *, points: int = BAND_GRID_POINTS,
-               sim_options: dict | None = None) -> dict[str, Any]:
+               sim_options: dict | None = None, progress=None) -> dict[str, Any]:
     """Closed-loop residual of each plan on a dense grid of ``points`` stiffness scales over
     ``move.stiffness_band`` (ends included): what an "across the band" claim must rest on
     (the sensitivity curve's 0.05 steps miss notches between its points)."""
@@ -379,6 +388,8 @@ def band_check(move, plans: dict, controller, *, points: int = BAND_GRID_POINTS,
     scales = np.linspace(lo, hi, int(points))
     out: dict[str, list] = {}
     for name, plan in plans.items():
+        if progress is not None:
+            progress(f"band check: {name}")
         vals = []
         for s in scales:
             v, _r, _note = _residual(move, plan, perturbed_arm(move.arm,
@@ -499,7 +510,8 @@ def arm_vibration_summary(quick: bool = True) -> dict[str, Any]:
     from flexjoint.optimize.arm_problem import ArmMove
 
     arm = ElasticJointArm.from_robot("planar2")
-    move = ArmMove(arm, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5)
+    move = ArmMove(arm, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5,
+                   controller="fixed-time")   # next to the recorded fixed-time table
     scales = (0.8, 1.0, 1.2) if quick else None   # the cases already run: no extra runs
     live = compare_planners(move, planners=("quintic", "flatness"), open_loop=False,
                             sensitivity_scales=scales, mujoco=False)

@@ -59,8 +59,12 @@ class ArmMove:
         report their own ``ArmPlan.duration_s``).
     torque_limit : array_like, shape (n,), optional
         Per-joint motor torque limits [N·m] (``None``: unlimited).
-    controller : {"fixed-time", "finite-time", "pd-gravity", "open-loop"}
-        How the plan is executed when it is checked by simulation.
+    controller : {"pd-feedforward", "fixed-time", "finite-time", "pd-gravity", "open-loop"}
+        How the plan is executed when it is checked by simulation (default
+        ``"pd-feedforward"``: the collocated motor PD + the plan's nominal feed-forward, the
+        loop that stays stable over the stiffness band on every shipped arm; docs/arms.md,
+        "The default loop"; ``"fixed-time"``: the paper's NTSMC, which runs away a few per
+        cent below the model stiffness on a stiff arm).
     settle : float
         Time after the end of the plan over which the residual vibration is measured [s].
     stiffness_band : tuple of float
@@ -74,7 +78,7 @@ class ArmMove:
     goal: Any
     t_f: float = 1.5
     torque_limit: Any = None
-    controller: str = "fixed-time"
+    controller: str = "pd-feedforward"
     settle: float = 1.5
     stiffness_band: tuple[float, float] = (0.8, 1.2)
     payload_scale: float = 1.5
