@@ -1,0 +1,88 @@
+"""The arm open-loop replay on the compiled backend (issue 25, item 2) against the scipy
+DOP853 replay that evaluates the feed-forward torque in Python (the independent reference),
+and the adaptive kernel on a tabulated plan with dense breaks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexjoint.analysis import arm_vibration as av
+from flexjoint.analysis.arm_vibration import perturbed_arm, simulated_residual
+from flexjoint.models.arm import ElasticJointArm
+from flexjoint.optimize.arm_planners import get_planner
+from flexjoint.optimize.arm_problem import ArmMove
+
+
+@pytest.fixture(scope="module")
+def planar2():
+    return ElasticJointArm.from_robot("planar2")
+
+
+@pytest.fixture(scope="module")
+def short_move(planar2):
+    return ArmMove(planar2, np.zeros(2), np.radians([20.0, -10.0]), t_f=0.6, settle=0.3)
+
+
+def test_arm_move_defaults_to_the_robust_loop(planar2):
+    assert ArmMove(planar2, np.zeros(2), np.radians([10.0, 0.0])).controller == \
+        "pd-feedforward"
+
+
+def _scipy_replay(move, plan, arm, monkeypatch):
+    with monkeypatch.context() as m:
+        m.setattr(av, "_open_loop_compiled", lambda *a, **k: None)
+        return simulated_residual(move, plan, arm=arm, controller="open-loop",
+                                  keep_series=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner", ["flatness", "zvd-multimode"])
+def test_compiled_open_loop_matches_the_scipy_replay(planar2, short_move, planner,
+                                                    monkeypatch):
+    """Same torque replayed, same motion: the compiled feed-forward (closed form, shaped
+    impulse train in the kernel) against scipy DOP853 calling ArmMotorReference.torque."""
+    plan = get_planner(planner)(short_move)
+    arm = perturbed_arm(planar2, payload_scale=1.5)
+    fast = simulated_residual(short_move, plan, arm=arm, controller="open-loop",
+                              keep_series=True)
+    ref = _scipy_replay(short_move, plan, arm, monkeypatch)
+    assert fast.info["backend"].startswith("arm-compiled")
+    assert ref.info["backend"].startswith("scipy")
+    q1, q2 = np.asarray(fast.info["q"]), np.asarray(ref.info["q"])
+    assert q1.shape == q2.shape
+    assert np.all(np.isfinite(q1))
+    assert np.abs(q1 - q2).max() < 1e-6
+    assert fast.residual_rad == pytest.approx(ref.residual_rad, rel=1e-5, abs=1e-8)
+    tau1 = np.asarray(fast.info["tau"])
+    tau2 = np.asarray(ref.info["tau"])
+    assert np.abs(tau1 - tau2).max() < 1e-5 * max(1.0, np.abs(tau2).max())
+
+
+def test_a_runaway_open_loop_is_reported_not_measured(planar2):
+    """The quintic's static feed-forward replayed open loop whirls the arm: the one door's
+    envelope (a link more than π off its plan) makes the residual non-finite, with why."""
+    move = ArmMove(planar2, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5)
+    r = simulated_residual(move, get_planner("quintic")(move), controller="open-loop")
+    assert not np.isfinite(r.residual_rad)
+    assert "envelope" in r.message
+
+
+def test_adaptive_kernel_crosses_the_end_of_a_tabulated_plan(planar2):
+    """A tabulated plan (knots every 2 ms, each a break) followed by a long rest: the
+    adaptive step must not grow without bound on the clipped short steps (it overflowed to
+    inf and stalled at the plan's end). Checked against the fixed-step kernel."""
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
+    from flexjoint.simulation import simulate
+
+    move = ArmMove(planar2, np.zeros(2), np.radians([20.0, -10.0]), t_f=0.6, settle=0.3)
+    plan = get_planner("time-varying-shaping")(move)
+    ref = plan.motor_reference
+    ctrl = MotorPDFeedforward.for_arm(planar2, ref).with_sample_time(0.0)
+    kw = dict(model=planar2, initial_condition="on_reference", dt=1e-3)
+    a = simulate(planar2, ctrl, ref, (0.0, 0.9), solver="arm-compiled", rtol=1e-10,
+                 atol=1e-12, **kw)
+    b = simulate(planar2, ctrl, ref, (0.0, 0.9), solver="arm-compiled-rk4",
+                 **{**kw, "dt": 1e-4}, save_every=10)
+    assert a.success and b.success
+    assert np.abs(a.x - b.x).max() < 1e-6
