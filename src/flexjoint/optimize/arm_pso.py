@@ -412,6 +412,44 @@ def _refine(move, build, name, x, bounds, scenarios, corners, refine, refine_nfe
     return x, info
 
 
+def _quintic_notch(move, controller, *, points: int = 41) -> dict[str, Any] | None:
+    """The stiffness scale inside ``move.stiffness_band`` (ends excluded) where the quintic's
+    simulated closed-loop residual is smallest: a ``points`` grid, then 9 points between the
+    grid neighbours of its minimum. ``None`` when the minimum is at an end or at nominal
+    (already a corner) or a run diverged. Returns ``{"scale", "residual_rad",
+    "n_simulations"}``."""
+    from flexjoint.errors import SimulationDivergedError
+
+    lo, hi = move.stiffness_band
+    quintic = plan_quintic(move)
+
+    def res(s):
+        try:
+            return simulated_residual(move, quintic, controller=controller,
+                                      arm=perturbed_arm(move.arm, stiffness_scale=float(s))
+                                      ).residual_rad
+        except SimulationDivergedError:
+            return math.nan
+
+    grid = np.linspace(lo, hi, int(points))
+    vals = np.array([res(s) for s in grid])
+    if not np.all(np.isfinite(vals)):
+        return None
+    k = int(np.argmin(vals))
+    if k in (0, grid.size - 1):
+        return None
+    fine = np.linspace(grid[k - 1], grid[k + 1], 9)
+    fv = np.array([res(s) for s in fine])
+    if not np.all(np.isfinite(fv)):
+        return None
+    j = int(np.argmin(fv))
+    scale = float(fine[j])
+    if abs(scale - 1.0) < 1e-9:
+        return None
+    return {"scale": scale, "residual_rad": float(fv[j]),
+            "n_simulations": int(grid.size + fine.size)}
+
+
 def _corners(move) -> list[tuple[str, float, float]]:
     """The simulated verdict's scenarios: nominal, the stiffness band's ends, the payload."""
     lo_s, hi_s = move.stiffness_band
@@ -638,7 +676,8 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
                        modes: str = "adiabatic", controller=None, polish: bool = True,
                        polish_nfev: int = 60, n_terms: int = 4, refine="auto",
                        refine_nfev: int | None = None,
-                       refine_factors=(100.0, 10.0), loop="auto") -> ArmPlan:
+                       refine_factors=(100.0, 10.0), loop="auto",
+                       refine_notch: bool = True) -> ArmPlan:
     """Min over plans of the max modal residual over the move's robustness band (PSO).
 
     Per joint ``p = quintic − τ³(1−τ)³ Σ_{m<n_terms} ε_m P_m(2τ − 1)``
@@ -652,7 +691,13 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     band scenario, ``"closed-loop"`` the verdict's four),
     plus ``eps_bounds`` (range of every
     ``ε_m``), ``n_terms`` (Legendre terms per joint) and ``n_stiffness`` (stiffness samples
-    of the band in the cost).
+    of the band in the cost), and ``refine_notch``: with the closed-loop refinement, also
+    refine at the stiffness inside the band where the quintic's own closed-loop residual is
+    smallest (:func:`_quintic_notch`, ``info["refine"]["quintic_notch"]``). The target "10×
+    below the quintic" is tightest there: planar2 (0°, 0°) → (60°, −30°), pd-feedforward, the
+    quintic has a notch at K × 1.12 (3.7e-4 rad against 1.0e-2 at K × 0.8); refined on the
+    band's ends only, robust-minmax was 6.5× below it there, with the notch as a fifth corner
+    13.8× (docs/arms.md).
 
     Returns
     -------
@@ -704,9 +749,19 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     res, ok, change, spread, x, best, pol = _swarm_and_polish(
         cost, vector if polish else None, bounds, n_particles=n_particles,
         iterations=iterations, seed=seed, ftol=ftol, polish_nfev=polish_nfev)
-    x, ref_info = _refine(move, build, "robust-minmax", x, bounds, scen, _corners(move),
+    corners = _corners(move)
+    notch_info = None
+    if refine_notch and _refine_mode(move, refine, controller) == "closed-loop":
+        ctrl = move.controller if controller is None else controller
+        notch_info = _quintic_notch(move, ctrl)
+        if notch_info is not None:
+            corners = [*corners, (f"stiffness x{notch_info['scale']:.4g}",
+                                  notch_info["scale"], 1.0)]
+    x, ref_info = _refine(move, build, "robust-minmax", x, bounds, scen, corners,
                           refine, _refine_budget(move, refine, controller, refine_nfev),
                           controller, refine_factors)
+    if notch_info is not None:
+        ref_info["quintic_notch"] = notch_info
     eps, tfs = split(x)
     info: dict[str, Any] = {
         "eps": eps.tolist(), "n_terms": m, "t_f": [float(v) for v in tfs],
