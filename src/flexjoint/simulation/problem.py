@@ -265,6 +265,13 @@ class SimulationProblem:
     #: RK4 substeps per sample (dt = T_s / substeps); set by :func:`flexjoint.simulate`
     sample_time: float = 0.0
     substeps: int = 1
+    #: ``simulate(..., reduce=...)``: the :class:`~flexjoint.simulation.reduce.Reduce` spec
+    #: a backend that :meth:`~flexjoint.simulation.registry.Backend.reduces` folds in its
+    #: kernel (None: keep the histories)
+    reduce: Any = None
+    #: flat batch indices a reducing backend runs (None: every run); the driver's fallback
+    #: re-runs only the runs whose adaptive step collapsed
+    runs: Any = None
 
     # -- sizes -------------------------------------------------------------------------------
     @property
@@ -562,7 +569,12 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
         raise InvalidParameterError(
             f"dt must be <= the span t_span[1] - t_span[0] = {t1 - t0!r} s, got {dt!r} s"
         )
-    n_steps = int(math.ceil((t1 - t0) / dt - 1e-9))
+    ratio = (t1 - t0) / dt
+    if not math.isfinite(ratio):
+        raise InvalidParameterError(
+            f"dt={dt!r} s is too small for the span {t1 - t0!r} s (the step count overflows); "
+            "increase dt")
+    n_steps = int(math.ceil(ratio - 1e-9))
     dt_eff = (t1 - t0) / n_steps
     resolution = float(np.spacing(max(abs(t0), abs(t1))))
     if dt_eff < 1e3 * resolution:
