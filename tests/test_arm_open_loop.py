@@ -86,3 +86,40 @@ def test_adaptive_kernel_crosses_the_end_of_a_tabulated_plan(planar2):
                  **{**kw, "dt": 1e-4}, save_every=10)
     assert a.success and b.success
     assert np.abs(a.x - b.x).max() < 1e-6
+
+
+def test_open_loop_table_row_with_a_runaway_peak():
+    """A replay that ran away has no peak torque (None per joint): the row says "-"."""
+    from flexjoint.experiments.arm_compare import comparison_rows
+
+    cases = ("nominal", "stiffness_x0.80", "stiffness_x1.20", "payload_x1.50")
+    row = {"name": "quintic", "success": True, "duration_s": 1.5,
+           "residual_rad": dict.fromkeys(cases, 1e-3),
+           "open_loop_residual_rad": {**dict.fromkeys(cases), "payload_x1.50": 0.38},
+           "peak_motor_torque_Nm": [1.0, 2.0], "open_loop_peak_motor_torque_Nm": [None, None]}
+    res = {"move": {"stiffness_band": [0.8, 1.2], "payload_scale": 1.5}, "planners": [row]}
+    (r,) = comparison_rows(res, open_loop=True)
+    assert r == ["quintic", "1.5", "diverged", "diverged", "diverged", "0.38", "-, -"]
+
+
+def test_quintic_notch_is_the_smallest_residual_inside_the_band(planar2):
+    """The refinement corner of robust-minmax: inside the band, not above its grid
+    neighbours (an independent evaluation of the quintic's closed loop there)."""
+    from flexjoint.optimize.arm_problem import plan_quintic
+    from flexjoint.optimize.arm_pso import _quintic_notch
+
+    move = ArmMove(planar2, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5)
+    got = _quintic_notch(move, move.controller, points=9)
+    assert got is not None
+    lo, hi = move.stiffness_band
+    assert lo < got["scale"] < hi
+    q = plan_quintic(move)
+
+    def res(s):
+        return simulated_residual(move, q, arm=perturbed_arm(planar2, stiffness_scale=s)
+                                  ).residual_rad
+
+    assert res(got["scale"]) == pytest.approx(got["residual_rad"], rel=1e-12)
+    step = (hi - lo) / 8
+    assert got["residual_rad"] <= min(res(got["scale"] - step), res(got["scale"] + step))
+    assert got["residual_rad"] < 0.1 * res(lo)

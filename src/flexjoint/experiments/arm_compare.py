@@ -468,7 +468,8 @@ def comparison_rows(result: dict[str, Any], *, open_loop: bool = False) -> list[
         rows.append([r["name"] + ("" if r["success"] else " (failed)"),
                      "-" if r["duration_s"] is None else f"{r['duration_s']:.3g}",
                      *(g(res.get(c)) for c in cases),
-                     "-" if pk is None else ", ".join(f"{v:.3g}" for v in pk)])
+                     "-" if pk is None else ", ".join("-" if v is None else f"{v:.3g}"
+                                                      for v in pk)])
     return rows
 
 
