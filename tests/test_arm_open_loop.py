@@ -123,3 +123,27 @@ def test_quintic_notch_is_the_smallest_residual_inside_the_band(planar2):
     step = (hi - lo) / 8
     assert got["residual_rad"] <= min(res(got["scale"] - step), res(got["scale"] + step))
     assert got["residual_rad"] < 0.1 * res(lo)
+
+
+@pytest.mark.parametrize("law", ["pd-feedforward", "fixed-time"])
+def test_urdf_sampled_kernel_equals_numpy_zoh(law):
+    """The URDF chain's sampled loop (the kernel skips the reference and the law between
+    samples, the torque being held) against the numpy zero-order-hold RK4, same steps."""
+    from flexjoint.analysis.arm_vibration import make_arm_controller
+    from flexjoint.simulation import simulate
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    ur5 = ElasticJointArm.from_robot("ur5")
+    q0 = np.radians([0.0, -90.0, 90.0, -90.0, -90.0, 0.0])
+    plan = joint_plan("quintic", q0, q0 + np.radians([30.0, 20.0, -20.0, 10.0, 10.0, 10.0]),
+                      0.5)   # long against the kernel's 2 ms stencil of the reference
+    ref = ArmMotorReference(ur5, plan, "none")      # no stencil: the law path alone
+    ctrl = make_arm_controller(law, ur5, plan.end, ref)
+    kw = dict(model=ur5, initial_condition="on_reference")
+    a = simulate(ur5, ctrl, ref, (0.0, 0.05), **kw)
+    b = simulate(ur5, ctrl, ref, (0.0, 0.05), solver="rk4-zoh", **kw)
+    assert a.metadata["integrator"] == "arm-compiled-rk4"
+    assert a.metadata["substeps"] == b.metadata["substeps"] > 1
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(a.tau, b.tau, rtol=1e-9, atol=1e-9)

@@ -413,37 +413,42 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, held,
     # the model's links (its reference) may differ from the plant's (a payload-scaled plant):
     # then ``model[6n]`` is the offset of the model's packed chain inside ``chain``
     off = int(model[6 * n]) if model.shape[0] > 6 * n else 0
-    _chain_reference(t, refc, refs, mode, model, chain[off:], n, ref)
+    # the held sample of a digital controller (zoh != 0) needs neither the reference (five
+    # RNEA calls for its time derivatives) nor the law: only the plant is evaluated, and
+    # aux keeps the sample's s, e1, e2 (what the controller computed at that instant)
+    if zoh == 0:
+        _chain_reference(t, refc, refs, mode, model, chain[off:], n, ref)
     tau = np.empty(n)
     spring = np.empty(n)
     pj = np.empty(5)
     for j in range(n):
-        th = y[2 * n + j]
-        thd = y[3 * n + j]
-        e1 = ref[j, 0] - th
-        e2 = ref[j, 1] - thd
-        drift = (model[j] * (th - y[j]) + model[2 * n + j] * (thd - y[n + j])
-                 + model[4 * n + j] * thd) / model[n + j]
-        phi = ref[j, 2] + drift
-        if gains[j, 0] == 3.0:
-            # motor PD + the reference's feed-forward B̂θ̈_d + K̂(θ_d − q_d) + F̂_m θ̇_d
-            tq = gains[j, 1] * e1 + gains[j, 2] * e2
-            if gains[j, 3] != 0.0:
-                _plan(t, refc, refs, j, pj)
-                tq += (model[n + j] * ref[j, 2] + model[j] * (ref[j, 0] - pj[0])
-                       + model[4 * n + j] * ref[j, 1])
-            u, s, zd = -tq / model[n + j], 0.0, 0.0
-        else:
-            u, s, zd = _joint_law(gains, j, e1, e2, y[4 * n + j], phi)
-        tq = -model[n + j] * u
-        if zoh != 0:                    # the held sample of a digital controller
+        if zoh != 0:
             tq = held[j]
             zd = held[n + j]
+        else:
+            th = y[2 * n + j]
+            thd = y[3 * n + j]
+            e1 = ref[j, 0] - th
+            e2 = ref[j, 1] - thd
+            drift = (model[j] * (th - y[j]) + model[2 * n + j] * (thd - y[n + j])
+                     + model[4 * n + j] * thd) / model[n + j]
+            phi = ref[j, 2] + drift
+            if gains[j, 0] == 3.0:
+                # motor PD + the reference's feed-forward B̂θ̈_d + K̂(θ_d − q_d) + F̂_m θ̇_d
+                tq = gains[j, 1] * e1 + gains[j, 2] * e2
+                if gains[j, 3] != 0.0:
+                    _plan(t, refc, refs, j, pj)
+                    tq += (model[n + j] * ref[j, 2] + model[j] * (ref[j, 0] - pj[0])
+                           + model[4 * n + j] * ref[j, 1])
+                u, s, zd = -tq / model[n + j], 0.0, 0.0
+            else:
+                u, s, zd = _joint_law(gains, j, e1, e2, y[4 * n + j], phi)
+            tq = -model[n + j] * u
+            aux[n + j] = s
+            aux[2 * n + j] = e1
+            aux[3 * n + j] = e2
         dy[4 * n + j] = zd
         aux[j] = tq
-        aux[n + j] = s
-        aux[2 * n + j] = e1
-        aux[3 * n + j] = e2
         lim = plant[5 * n + j]
         if tq > lim:
             tq = lim
