@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from flexjoint import vocabulary as V
 from flexjoint._io import atomic_write_text
 from flexjoint.errors import (
     InvalidParameterError,
@@ -220,175 +221,101 @@ def _limited(lo: float, hi: float, unit: str = "", *, lo_open: bool = False,
     return check
 
 
-#: trajectory kinds understood by the commands (extended as trajectory families land)
+#: trajectory kinds understood by the commands (``--plan`` of one joint)
 TRAJECTORY_KINDS = ("hotp", "quintic", "cubic")
 #: controller kinds: the paper's fixed-time NTSMC (eq. 54) and the finite-time NTSMC (eq. 59);
 #: the same spelling as ``--controller``
-CONTROLLER_KINDS = ("fixed-time", "finite-time")
-#: every integrator backend of :func:`flexjoint.simulate`, the same names as ``--method``
-SIMULATION_METHODS = ("auto", "rk4", "rk4-zoh", "scipy", "rk4-compiled", "rk4-zoh-compiled",
-                      "dopri-compiled", "dop853-compiled", "arm-compiled", "arm-compiled-rk4")
-#: initial-condition readings of section 4.2 (``--x0``)
-X0_READINGS = ("rest_at_zero", "on_reference")
+CONTROLLER_KINDS = V.CONTROLLERS
+#: every integrator of ``--method`` (the command-line spellings; the controller's sample
+#: time picks the sampled or the continuous library backend)
+SIMULATION_METHODS = V.concept("method").values
+#: initial-condition readings of section 4.2 (``--x0``), command-line spellings
+X0_READINGS = V.X0_VALUES
 PARAMETER_NAMES = ("K", "J_m", "J_l", "Mgl")
 #: controller keys that apply to each controller kind (the others are rejected)
 CONTROLLER_GAINS: dict[str, tuple[str, ...]] = {
     "fixed-time": ("alpha", "xi", "Te", "Ts", "alpha_s", "fe1"),
     "finite-time": ("q1", "q2", "alpha1", "alpha2", "kappa1", "kappa2", "omega_sgn"),
 }
-#: deprecated spellings still read (one release): (section, key) -> {old value: new value}
-DEPRECATED_VALUES: dict[tuple[str, str], dict[str, str]] = {
-    ("controller", "kind"): {"fixed_time": "fixed-time", "finite_time": "finite-time"},
-    ("simulation", "method"): {"rk45": "scipy"},
-}
-#: deprecated keys still read (one release): (section, old key) -> (section, new key)
-DEPRECATED_KEYS: dict[tuple[str, str], tuple[str, str]] = {
-    ("montecarlo", "x0"): ("simulation", "x0"),
-    ("montecarlo", "tol"): ("simulation", "tol"),
+#: (command, section, key) -> the values of a choice that command accepts (a subset of the
+#: vocabulary's)
+COMMAND_VALUES: dict[tuple[str, str, str], tuple[str, ...]] = {
+    ("reproduce", "simulation", "method"): V.REPRODUCE_METHODS,
+    **{(c, "simulation", "method"): V.METHODS for c in ("track", "montecarlo")},
 }
 
-_TF_WHY = "outside it the plan's derivatives or ω·t_f leave the meaningful double range"
-_GAIN = 1e6  # largest controller gain accepted (|u| stays far inside the double range)
+_TF_WHY = V._TF_WHY
 
-F = ConfigField
-#: section -> key -> field. Defaults are the paper's values (sections 4.1 and 4.2).
+#: checks that a concept's kind and range do not say by themselves
+_SPECIAL_CHECKS: dict[str, Callable[[str, Any], Any]] = {
+    "trajectory.eps6": _limited(-1e3, 1e3, why="|ε6| <= 10 keeps the plan monotonic"),
+    "trajectory.tf": _limited(1e-3, 1e4, "s", why=_TF_WHY),
+    "montecarlo.plan_tf": _limited(1e-3, 1e4, "s", why=_TF_WHY),
+    "trajectory.plan": _choice(TRAJECTORY_KINDS),
+    "controller.kind": _choice(CONTROLLER_KINDS),
+    "montecarlo.controller": _choice((*CONTROLLER_KINDS, "both")),
+    "montecarlo.plan": _name,
+    "montecarlo.perturb": _str_list(PARAMETER_NAMES),
+    "pso.eps6_bounds": _bounds(),
+    "pso.tf_bounds": _bounds(0.0, "s"),
+    "montecarlo.sin_band": _bounds(0.0, "Hz", allow_equal=True),
+    "montecarlo.noise_band": _bounds(0.0, "Hz", allow_equal=True),
+    "montecarlo.spread": lambda n, v: check_in_range(n, v, 0.0, 1.0, lo_open=False),
+}
+
+
+def _check_of(c: V.Concept, dotted: str) -> Callable[[str, Any], Any]:
+    """The validator of ``[section] key`` from its concept's kind and range."""
+    if dotted in _SPECIAL_CHECKS:
+        return _SPECIAL_CHECKS[dotted]
+    if c.kind == "bool":
+        return _bool
+    if c.kind == "choice":
+        return _choice(c.values)
+    if c.kind == "int":
+        lo, hi = c.range[0], c.range[1]
+        return _int(int(lo), int(hi))
+    lo, hi, lo_open, hi_open = c.range or (-math.inf, math.inf, True, True)
+    if hi == math.inf:
+        return _positive(c.unit) if lo_open else _nonneg(c.unit)
+    if (lo, hi, lo_open, hi_open) == (0.0, 1.0, True, True):
+        return _open_unit
+    return _limited(lo, hi, c.unit, lo_open=lo_open)
+
+
+#: the TOML keys of every section, in schema order (each one a concept of the vocabulary)
+_SECTIONS = {
+    "plant": ("K", "J_m", "J_l", "Mgl"),
+    "trajectory": ("plan", "eps6", "tf", "start_deg", "goal_deg"),
+    "controller": ("kind", "sample_time", "alpha", "xi", "Te", "Ts", "alpha_s", "fe1", "q1",
+                   "q2", "alpha1", "alpha2", "kappa1", "kappa2", "omega_sgn"),
+    "simulation": ("dt", "duration", "method", "x0", "tol", "gravity_compensation"),
+    "pso": ("particles", "iterations", "seed", "eps6_bounds", "tf_bounds", "w_max", "w_min",
+            "c1", "c2"),
+    "montecarlo": ("samples", "seed", "spread", "distribution", "perturb", "step_amplitude",
+                   "sin_amplitude", "sin_band", "noise_rms", "noise_band", "noise_components",
+                   "chunk_size", "controller", "plan", "plan_tf", "motor_command"),
+    "output": ("format",),
+    "reproduce": ("quick", "beyond", "link_length_m"),
+}
+
+
+def _field(section: str, key: str) -> ConfigField:
+    dotted = f"{section}.{key}"
+    c = V.by_toml(dotted)
+    default = V.default_for(c, dotted)
+    doc = c.help
+    if dotted in c.defaults:
+        doc = f"{doc} ({c.defaults[dotted][1]})"
+    return ConfigField(copy.deepcopy(default), _check_of(c, dotted), doc, c.unit, c.option)
+
+
+#: section -> key -> field, built from :mod:`flexjoint.vocabulary` (one option name, one
+#: default, one unit and one help text per concept). Defaults are the paper's values
+#: (sections 4.1 and 4.2).
 SCHEMA: dict[str, dict[str, ConfigField]] = {
-    "plant": {
-        "K": F(120.0, _limited(1e-6, 1e9, "N·m/rad", lo_open=True), "joint stiffness (Table 1)",
-               "N·m/rad", "--K"),
-        "J_m": F(10.0, _limited(1e-6, 1e6, "kg·m²", lo_open=True), "motor rotor inertia",
-                 "kg·m²", "--Jm"),
-        "J_l": F(8.0, _limited(1e-6, 1e6, "kg·m²", lo_open=True), "link inertia", "kg·m²",
-                 "--Jl"),
-        "Mgl": F(10.0, _limited(0.0, 1e6, "N·m"),
-                 "gravity torque amplitude M·g·l (0 disables gravity)", "N·m", "--Mgl"),
-    },
-    "trajectory": {
-        "kind": F("hotp", _choice(TRAJECTORY_KINDS), "motor plan: " + ", ".join(
-            TRAJECTORY_KINDS) + " (eps6 applies to hotp only)", flag="--trajectory"),
-        "eps6": F(4.2146e-3, _limited(-1e3, 1e3, why="|ε6| <= 10 keeps the plan monotonic"),
-                  "free HOTP coefficient ε6 (eq. 47); default: the value of eq. 58, the plan "
-                  "the paper tracks (its PSO table prints 0.0039761 for the same t_f)",
-                  flag="--eps6"),
-        "tf": F(2.928, _limited(1e-3, 1e4, "s", why=_TF_WHY),
-                "plan duration t_f (section 4.1 optimum, eq. 58)", "s", "--tf"),
-        "eta0_deg": F(5.0, _limited(-3600.0, 3600.0, "deg"), "initial angle η0 (section 4.2 "
-                      "Case 1)", "deg", "--eta0"),
-        "etaf_deg": F(45.0, _limited(-3600.0, 3600.0, "deg"), "target angle ηf", "deg",
-                      "--etaf"),
-    },
-    "controller": {
-        "kind": F("fixed-time", _choice(CONTROLLER_KINDS),
-                  "fixed-time (eq. 54) or finite-time (eq. 59)", flag="--controller"),
-        "sample_time": F(5e-4, _limited(0.0, 1.0, "s"),
-                         "sample time of the digital controller (zero-order hold; 0 = the "
-                         "continuous idealisation; default 5e-4 s = 2 kHz)", "s",
-                         "--sample-time"),
-        "alpha": F(0.6, _open_unit, "fixed-time exponent α, 0 < α < 1 (eq. 49)",
-                   flag="--alpha"),
-        "xi": F(0.55, _limited(1e-6, 1e3, lo_open=False),
-                "switching width ξ of eq. 50 (doubtful outside (0, 1/e))", flag="--xi"),
-        "Te": F(0.3, _limited(1e-3, 1e4, "s"), "fixed-time parameter T_e, 0 < T_e < T_s", "s",
-                "--Te"),
-        "Ts": F(1.0, _limited(1e-3, 1e4, "s"), "fixed-time bound T_s > T_e", "s", "--Ts"),
-        "alpha_s": F(0.1, _open_unit, "reaching-law exponent α_s, 0 < α_s < 1 (eq. 54)",
-                     flag="--alpha-s"),
-        "fe1": F("c1", _choice(("c1", "literal")),
-                 "form of f(e1) in eq. 50: c1 (continuously differentiable) or literal (as "
-                 "printed, discontinuous at |e1| = ξ)", flag="--fe1"),
-        "q1": F(70.0, _limited(0.0, _GAIN, lo_open=True), "finite-time gain q1 (eq. 60)",
-                flag="--q1"),
-        "q2": F(90.0, _limited(0.0, _GAIN, lo_open=True), "finite-time gain q2 (eq. 60)",
-                flag="--q2"),
-        "alpha1": F(0.2, _open_unit, "finite-time exponent α1, 0 < α1 < 1 (eq. 60)",
-                    flag="--alpha1"),
-        "alpha2": F(0.3, _open_unit, "finite-time exponent α2, 0 < α2 < 1 (eq. 60)",
-                    flag="--alpha2"),
-        "kappa1": F(3.0, _limited(0.0, _GAIN), "finite-time switching gain κ1 (eq. 60)",
-                    flag="--kappa1"),
-        "kappa2": F(1.0, _limited(0.0, _GAIN), "finite-time linear gain κ2 (eq. 60)",
-                    flag="--kappa2"),
-        "omega_sgn": F(30.0, _limited(0.0, _GAIN, lo_open=True),
-                       "slope ω of the smoothed sign of eq. 59", flag="--omega-sgn"),
-    },
-    "simulation": {
-        "dt": F(5e-4, _limited(0.0, 0.1, "s", lo_open=True),
-                "fixed integration step (the report's 5e-4 s), 0 < dt < duration", "s", "--dt"),
-        "duration": F(6.0, _positive("s"), "simulated time span (the report's 6 s)", "s",
-                      "--duration"),
-        "method": F("auto", _choice(SIMULATION_METHODS),
-                    "integrator backend of flexjoint.simulate (auto: the sampled loop on the "
-                    "compiled RK4 with zero-order hold, or the continuous policy with "
-                    "--sample-time 0): " + ", ".join(SIMULATION_METHODS), flag="--method"),
-        "x0": F("rest_at_zero", _choice(X0_READINGS),
-                "initial state: rest_at_zero (plant at rest at 0 rad, e1(0) = η0: the "
-                "paper's section 4.2 reading) or on_reference (e1(0) = 0)", flag="--x0"),
-        "tol": F(1e-3, _limited(0.0, 1.0, "rad", lo_open=True),
-                 "|e1| (and |s|) tolerance of the convergence/reaching times", "rad", "--tol"),
-        "gravity_compensation": F(False, _bool, "track ϑ̃ + (Mgl/K) sin ϑ̃ (eq. 18 "
-                                  "feed-forward) instead of ϑ̃", flag="--gravity-compensation"),
-    },
-    "pso": {
-        "particles": F(50, _int(1, 10**15), "swarm size N (section 4.1)", flag="--particles"),
-        "iterations": F(100, _int(1, 10**15), "number of PSO iterations", flag="--iterations"),
-        "seed": F(0, _int(0, 2**63 - 1), "seed of the swarm's random generator (recorded in "
-                  "results)", flag="--seed"),
-        "eps6_bounds": F([0.0, 1.0], _bounds(), "search interval of ε6 (section 4.1: [0, 1])",
-                         flag="--eps6-bounds"),
-        "tf_bounds": F([0.01, 5.0], _bounds(0.0, "s"),
-                       "search interval of t_f, 0 < LO < HI (section 4.1: 0 < t_f < 5)", "s",
-                       "--tf-bounds"),
-        "w_max": F(0.8, _positive(), "initial inertia weight ω_max", flag="--w-max"),
-        "w_min": F(0.4, _positive(), "final inertia weight ω_min <= ω_max", flag="--w-min"),
-        "c1": F(2.0, _nonneg(), "cognitive acceleration constant c1", flag="--c1"),
-        "c2": F(2.0, _nonneg(), "social acceleration constant c2", flag="--c2"),
-    },
-    "montecarlo": {
-        "samples": F(1000, _int(1, 10**9), "number of Monte Carlo samples", flag="--samples"),
-        "seed": F(0, _int(0, 2**63 - 1), "root seed (each chunk's generator derives from "
-                  "(seed, chunk))", flag="--seed"),
-        "spread": F(0.2, lambda n, v: check_in_range(n, v, 0.0, 1.0, lo_open=False),
-                    "relative parameter spread, 0 <= spread < 1 (0.2 = ±20 %)",
-                    flag="--spread"),
-        "distribution": F("uniform", _choice(("uniform", "normal")),
-                          "uniform on ±spread, or normal with σ = spread/2 (truncated)",
-                          flag="--distribution"),
-        "perturb": F(list(PARAMETER_NAMES), _str_list(PARAMETER_NAMES),
-                     "plant parameters to perturb, from " + ", ".join(PARAMETER_NAMES)),
-        "step_amplitude": F(1.0, _nonneg("N·m"), "max |step| of the disturbance", "N·m",
-                            "--step"),
-        "sin_amplitude": F(0.5, _nonneg("N·m"), "sinusoidal disturbance amplitude", "N·m",
-                           "--sin"),
-        "sin_band": F([0.2, 2.0], _bounds(0.0, "Hz", allow_equal=True),
-                      "frequency band of the sinusoid, 0 < LO <= HI", "Hz"),
-        "noise_rms": F(0.2, _nonneg("N·m"), "RMS of the band-limited noise", "N·m", "--noise"),
-        "noise_band": F([1.0, 20.0], _bounds(0.0, "Hz", allow_equal=True),
-                        "band of the noise, 0 < LO <= HI", "Hz"),
-        "noise_components": F(16, _int(1, 10**4), "sinusoids making up the noise"),
-        "chunk_size": F(250, _int(1, 10**9), "samples per resumable chunk file (part of the "
-                        "run's identity)", flag="--chunk-size"),
-        "controller": F("both", _choice(("fixed-time", "finite-time", "both")),
-                        "controller(s) to run", flag="--controller"),
-        "planner": F("paper", _name, "motor plan: 'paper' (eq. 58) or a planner of "
-                     "'flexjoint compare'", flag="--planner"),
-        "plan_tf": F(None, _limited(1e-3, 1e4, "s", why=_TF_WHY), "plan duration for a planner "
-                     "other than 'paper' (absent: 3 s)", "s", "--tf"),
-        "command": F("plan", _choice(("plan", "eq18")), "track the plan (paper §4.2) or the "
-                     "eq. 18 command with the measured link angle", flag="--command"),
-    },
-    "output": {
-        "format": F("png", _choice(("png", "svg", "pdf")), "figure file format", flag="--format"),
-    },
-    "reproduce": {
-        "quick": F(False, _bool, "coarser time step, shorter sweeps (tests, smoke runs)",
-                   flag="--quick"),
-        "beyond": F(True, _bool, "include the 'beyond the paper' section (--no-beyond: false)",
-                    flag="--no-beyond"),
-        "link_length_m": F(None, _positive("m"), "link length converting the paper's "
-                           "millimetre claims (absent: not given)", "m", "--link-length"),
-    },
+    section: {key: _field(section, key) for key in keys} for section, keys in _SECTIONS.items()
 }
-del F
 
 #: command -> sections its config may contain
 COMMAND_SECTIONS: dict[str, tuple[str, ...]] = {
@@ -406,11 +333,11 @@ COMMAND_SECTIONS: dict[str, tuple[str, ...]] = {
 #: ``[trajectory] kind`` for ``track`` (always the HOTP of eq. 58), ``[controller]`` for
 #: ``montecarlo`` (the paper's two controllers), ...
 COMMAND_KEYS: dict[str, dict[str, tuple[str, ...]]] = {
-    "vibration": {"trajectory": ("kind", "eps6", "tf", "eta0_deg", "etaf_deg")},
-    "optimize": {"trajectory": ("kind",)},
-    "track": {"trajectory": ("eps6", "tf", "eta0_deg", "etaf_deg")},
-    "compare": {"trajectory": ("tf", "eta0_deg", "etaf_deg"), "pso": ("seed",)},
-    "montecarlo": {"trajectory": ("eta0_deg", "etaf_deg"), "simulation": ("dt", "x0", "tol")},
+    "vibration": {"trajectory": ("plan", "eps6", "tf", "start_deg", "goal_deg")},
+    "optimize": {"trajectory": ("plan",)},
+    "track": {"trajectory": ("eps6", "tf", "start_deg", "goal_deg")},
+    "compare": {"trajectory": ("tf", "start_deg", "goal_deg"), "pso": ("seed",)},
+    "montecarlo": {"trajectory": ("start_deg", "goal_deg"), "simulation": ("dt", "x0", "tol")},
     "reproduce": {"controller": ("alpha", "xi", "Te", "alpha_s", "q1", "q2", "alpha1",
                                  "alpha2", "kappa1", "kappa2", "omega_sgn"),
                   "simulation": ("dt", "duration", "method"),
@@ -418,13 +345,15 @@ COMMAND_KEYS: dict[str, dict[str, tuple[str, ...]]] = {
 }
 
 #: command -> (section, key) -> a default that differs from the schema's, with the reason
-#: (listed in docs/config.md; everything else has one default in every command)
-COMMAND_DEFAULTS: dict[str, dict[tuple[str, str], tuple[Any, str]]] = {
-    "montecarlo": {("simulation", "dt"): (1e-3, "1,000 closed loops per run: twice the "
-                                                 "report's step keeps a run to minutes")},
-    "reproduce": {("pso", "seed"): (2024, "the seed of the published report"),
-                  ("pso", "iterations"): (60, "the report's PSO run (--quick: 15)")},
-}
+#: (from the vocabulary; listed in docs/config.md; everything else has one default in every
+#: command)
+COMMAND_DEFAULTS: dict[str, dict[tuple[str, str], tuple[Any, str]]] = {}
+for _section, _keys in _SECTIONS.items():
+    for _key in _keys:
+        for _where, _value in V.by_toml(f"{_section}.{_key}").defaults.items():
+            if _where in COMMAND_SECTIONS and _section in COMMAND_SECTIONS[_where]:
+                COMMAND_DEFAULTS.setdefault(_where, {})[(_section, _key)] = _value
+del _section, _keys, _key, _where, _value
 
 
 #: why a command does not accept a section or key (added to the rejection message)
@@ -465,10 +394,10 @@ def _check_command(command: str) -> str:
 
 #: keys that apply only when another key has one of some values: (section, key) ->
 #: ((section, selector key), admissible selector values). A set key that does not apply is
-#: rejected (never silently dropped): ``[trajectory] eps6`` with ``kind = "cubic"``,
+#: rejected (never silently dropped): ``[trajectory] eps6`` with ``plan = "cubic"``,
 #: ``[controller] Ts`` (``--Ts``) with the finite-time controller.
 CONDITIONAL_KEYS: dict[tuple[str, str], tuple[tuple[str, str], tuple[str, ...]]] = {
-    ("trajectory", "eps6"): (("trajectory", "kind"), ("hotp",)),
+    ("trajectory", "eps6"): (("trajectory", "plan"), ("hotp",)),
     **{("controller", k): (("controller", "kind"), (kind,))
        for kind, keys in CONTROLLER_GAINS.items() for k in keys},
 }
@@ -487,47 +416,13 @@ def _applies(command: str, cfg: Mapping[str, Mapping[str, Any]], section: str,
 
 
 # ---------------------------------------------------------------------------- loading
-def _deprecated(message: str) -> None:
-    import warnings
-
-    from flexjoint.errors import DeprecatedOptionWarning
-
-    warnings.warn(message, DeprecatedOptionWarning, stacklevel=4)
-
-
-def _upgrade(data: dict, source: str) -> dict:
-    """Rename deprecated keys and values (:data:`DEPRECATED_KEYS`, :data:`DEPRECATED_VALUES`)
-    with a :class:`~flexjoint.errors.DeprecatedOptionWarning` each."""
-    out = {s: (dict(t) if isinstance(t, Mapping) else t) for s, t in data.items()}
-    for (sec, old), (new_sec, new) in DEPRECATED_KEYS.items():
-        table = out.get(sec)
-        if isinstance(table, dict) and old in table:
-            target = out.setdefault(new_sec, {})
-            if isinstance(target, dict):
-                if new in target:
-                    raise InvalidParameterError(
-                        f"{source} sets both [{sec}] {old} (deprecated) and [{new_sec}] {new}; "
-                        f"keep only [{new_sec}] {new}")
-                target[new] = table.pop(old)
-                _deprecated(f"{source}: [{sec}] {old} is deprecated, write [{new_sec}] {new}")
-    for (sec, key), renames in DEPRECATED_VALUES.items():
-        table = out.get(sec)
-        if isinstance(table, dict) and isinstance(table.get(key), str) and table[key] in renames:
-            old = table[key]
-            table[key] = renames[old]
-            _deprecated(f"{source}: [{sec}] {key} = {old!r} is deprecated, write "
-                        f"{renames[old]!r} (the command-line spelling)")
-    return out
-
-
 def parse_config(
     data: Mapping[str, Any], command: str, *, source: str = "config", warn: bool = True
 ) -> dict:
     """Validate an already-parsed mapping (same rules as :func:`load_config`).
 
     Returns ``{section: {key: value}}`` with only the keys present in ``data``,
-    normalised (floats as ``float``, bounds as ``[lo, hi]`` lists, deprecated spellings
-    replaced by the current ones).
+    normalised (floats as ``float``, bounds as ``[lo, hi]`` lists).
     """
     _check_command(command)
     if not isinstance(data, Mapping):
@@ -557,7 +452,6 @@ def parse_config(
                 f"{source}: [{section}] must be a table of keys, got {type(table).__name__} "
                 f"{table!r}; write it as a [{section}] header followed by key = value lines"
             )
-    data = _upgrade(data, source) if warn else _upgrade_quiet(data, source)
     out: dict[str, dict[str, Any]] = {}
     for section, table in data.items():
         if section not in allowed:
@@ -574,19 +468,21 @@ def parse_config(
                     f"[{section}] keys of '{command}': {', '.join(allowed_keys)}"
                 )
         out[section] = {
-            key: fields[key].check(f"[{section}] {key}", value) for key, value in table.items()
+            key: _command_check(command, section, key, f"[{section}] {key}",
+                                fields[key].check(f"[{section}] {key}", value))
+            for key, value in table.items()
         }
     check_applicable(command, out, source=source)
     validate_config(out, warn=warn)
     return out
 
 
-def _upgrade_quiet(data: dict, source: str) -> dict:
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return _upgrade(data, source)
+def _command_check(command: str, section: str, key: str, name: str, value: Any) -> Any:
+    """``value`` if ``command`` accepts it (:data:`COMMAND_VALUES`), else the choice error."""
+    allowed = COMMAND_VALUES.get((command, section, key))
+    if allowed is not None and value not in allowed:
+        _choice(allowed)(name, value)
+    return value
 
 
 def check_applicable(command: str, cfg: Mapping[str, Mapping[str, Any]], *,
@@ -719,10 +615,10 @@ def validate_config(cfg: Mapping[str, Mapping[str, Any]], *, warn: bool = True,
                 f"{n_lo} must be <= {n_hi}, got w_min={wmin!r}, w_max={wmax!r}; swap them"
             )
     if warn and "trajectory" in cfg and (
-        "eta0_deg" in cfg["trajectory"] or "etaf_deg" in cfg["trajectory"]
+        "start_deg" in cfg["trajectory"] or "goal_deg" in cfg["trajectory"]
     ):
-        if _value(cfg, "trajectory", "eta0_deg") == _value(cfg, "trajectory", "etaf_deg"):
-            warn_doubtful("[trajectory] eta0_deg == etaf_deg: the plan does not move")
+        if _value(cfg, "trajectory", "start_deg") == _value(cfg, "trajectory", "goal_deg"):
+            warn_doubtful("[trajectory] start_deg == goal_deg: the plan does not move")
 
 
 # ---------------------------------------------------------------------------- resolving
@@ -774,7 +670,9 @@ def resolved_config(
         reject_unknown([section], COMMAND_SECTIONS[command],
                        context=f"sections of '{command}'")
         reject_unknown(table, command_keys(command, section), context=f"[{section}]")
-        over[section] = {k: SCHEMA[section][k].check(_origin(names, section, k), v)
+        over[section] = {k: _command_check(command, section, k, _origin(names, section, k),
+                                           SCHEMA[section][k].check(_origin(names, section, k),
+                                                                    v))
                          for k, v in table.items()}
     merged: dict[str, dict[str, Any]] = {}
     for layer in (given, over):

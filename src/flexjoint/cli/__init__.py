@@ -23,8 +23,23 @@ _COMMAND_MODULES = ("reproduce", "vibration", "track", "compare", "montecarlo", 
 
 
 class _Parser(argparse.ArgumentParser):
+    """One-line errors prefixed with the (sub)command (``flexjoint arm track: error: ...``);
+    no abbreviated options (one spelling per concept, :mod:`flexjoint.vocabulary`); an
+    unknown option names the closest one."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
     def error(self, message):  # one line, exit 2
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+    def parse_args(self, args=None, namespace=None):
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:
+            parser = _deepest(self, ns)
+            parser.error(_unrecognized(parser, extras))
+        return ns
 
     def parse_known_args(self, args=None, namespace=None):
         ns, extras = super().parse_known_args(args, namespace)
@@ -36,6 +51,41 @@ class _Parser(argparse.ArgumentParser):
                 self.error(f"argument {'/'.join(action.option_strings)}: expected one value, "
                            "got '--'")
         return ns, extras
+
+
+def _deepest(parser: argparse.ArgumentParser, ns) -> argparse.ArgumentParser:
+    """The (sub)parser that read the command line of ``ns`` (``arm track``'s for
+    ``flexjoint arm track ...``)."""
+    while True:
+        sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)),
+                   None)
+        name = getattr(ns, sub.dest, None) if sub is not None else None
+        if name is None or name not in sub.choices:
+            return parser
+        parser = sub.choices[name]
+
+
+def _unrecognized(parser: argparse.ArgumentParser, extras: list[str]) -> str:
+    """``unrecognized arguments: --duraton 5; did you mean --duration?``"""
+    from flexjoint.vocabulary import FORMER, suggest
+
+    options = [o for a in parser._actions for o in a.option_strings]
+    hint = ""
+    for word in extras:
+        if word.startswith("--"):
+            flag = word.split("=", 1)[0]
+            new = FORMER.get(flag)
+            hint = f"; did you mean {new}?" if new in options else suggest(flag, options)
+            if hint:
+                break
+    return f"unrecognized arguments: {' '.join(extras)}{hint}"
+
+
+def command_name(args) -> str:
+    """``track``, ``arm track``: how errors of this run name their command."""
+    name = getattr(args, "command", None) or ""
+    sub = getattr(args, "arm_command", None)
+    return f"{name} {sub}" if sub else name
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,13 +114,9 @@ def _one_line(text: str) -> str:
 
 
 def _flush_notes(command: str, args, caught) -> None:
-    """Deprecation notes and warnings of a finished run, one stderr line each (never after
-    an exit-2 error: a usage error is exactly one line)."""
-    from flexjoint.cli._common import NOTES_ATTR
-
+    """Warnings of a finished run, one stderr line each (never after an exit-2 error: a
+    usage error is exactly one line)."""
     seen = set()
-    for note in getattr(args, NOTES_ATTR, ()) or ():
-        print(f"flexjoint {command}: note: {note}", file=sys.stderr)
     for w in caught:
         text = _one_line(w.message)
         if text in seen:
@@ -101,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     if code == EXIT_INTERRUPTED and argv is None:
         _leave_interrupted()
     if code != EXIT_USAGE:
-        _flush_notes(args.command, args, caught)
+        _flush_notes(command_name(args), args, caught)
     return code
 
 
@@ -126,13 +172,14 @@ def _leave_interrupted() -> None:  # pragma: no cover - exercised in a subproces
 
 
 def _dispatch(args, process: bool = False) -> int:
+    cmd = command_name(args)
     try:
         return int(args.handler(args) or EXIT_OK)
     except FlexjointError as exc:
         if isinstance(exc, (ValueError, TypeError)):
-            print(f"flexjoint {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+            print(f"flexjoint {cmd}: error: {_one_line(exc)}", file=sys.stderr)
             return EXIT_USAGE
-        print(f"flexjoint {args.command}: failed: {_one_line(exc)}", file=sys.stderr)
+        print(f"flexjoint {cmd}: failed: {_one_line(exc)}", file=sys.stderr)
         if args.debug:
             traceback.print_exc()
         return EXIT_FAILURE
@@ -141,7 +188,7 @@ def _dispatch(args, process: bool = False) -> int:
             import signal
 
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-        print(f"flexjoint {args.command}: interrupted", file=sys.stderr)
+        print(f"flexjoint {cmd}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         # the reader went away (`flexjoint ... | head`): stop quietly, as Unix tools do
@@ -151,7 +198,7 @@ def _dispatch(args, process: bool = False) -> int:
         os.dup2(devnull, sys.stdout.fileno())       # no second error when Python flushes
         return 128 + 13                             # 141: terminated by SIGPIPE
     except MemoryError:
-        print(f"flexjoint {args.command}: error: out of memory; reduce the run's size "
+        print(f"flexjoint {cmd}: error: out of memory; reduce the run's size "
               "(--duration, --samples, --particles) or lower --max-memory so that the "
               "estimate refuses it up front", file=sys.stderr)
         return EXIT_USAGE
@@ -160,22 +207,22 @@ def _dispatch(args, process: bool = False) -> int:
             exc.filename)
         if _no_space(exc):
             where = f"writing {str(target)!r}" if target is not None else "writing the results"
-            print(f"flexjoint {args.command}: error: no space left on device while {where}; "
+            print(f"flexjoint {cmd}: error: no space left on device while {where}; "
                   "free disk space or choose another output folder", file=sys.stderr)
             return EXIT_USAGE
         if exc.filename is None:  # not about a path the user gave: an internal failure
-            print(f"flexjoint {args.command}: internal error: {type(exc).__name__}: "
+            print(f"flexjoint {cmd}: internal error: {type(exc).__name__}: "
                   f"{_one_line(exc)} (re-run with --debug for a traceback)", file=sys.stderr)
             if args.debug:
                 traceback.print_exc()
             return EXIT_FAILURE
-        print(f"flexjoint {args.command}: error: cannot write or read {str(target)!r}: "
+        print(f"flexjoint {cmd}: error: cannot write or read {str(target)!r}: "
               f"{exc.strerror or exc}; check the path and its permissions", file=sys.stderr)
         if args.debug:
             traceback.print_exc()
         return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - last-resort boundary
-        print(f"flexjoint {args.command}: internal error: {type(exc).__name__}: "
+        print(f"flexjoint {cmd}: internal error: {type(exc).__name__}: "
               f"{_one_line(exc)} (re-run with --debug for a traceback)", file=sys.stderr)
         if args.debug:
             traceback.print_exc()

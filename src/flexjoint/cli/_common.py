@@ -12,9 +12,9 @@ from flexjoint._io import json_default
 from flexjoint.errors import InvalidParameterError
 
 __all__ = ["deg", "emit_json", "finite_float", "positive_float", "EXIT_OK", "EXIT_FAILURE",
-           "EXIT_USAGE", "add_config_option", "apply_config", "explicit_options",
+           "EXIT_USAGE", "library_solver", "add_concept", "add_config_option", "apply_config", "explicit_options",
            "ensure_out_dir", "add_options", "add_budget_options", "check_budget",
-           "DEPRECATED_FLAGS", "out_path", "memory_size", "output_file"]
+           "out_path", "memory_size", "output_file"]
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -93,10 +93,93 @@ def output_file(*suffixes: str):
 
 
 def positive_float(text: str) -> float:
+    """argparse type: a number > 0 (the one range wording: ``must lie in (0, inf)``)."""
     v = finite_float(text)
     if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"must lie in (0, inf), got {text!r}")
     return v
+
+
+def _ranged(c, kind: str = "float"):
+    """argparse type of a number of concept ``c``, checked against its range with the one
+    wording (``must lie in [0.001, 10000] s, got '-1'``)."""
+    def convert(text: str):
+        v = _int_text(text) if kind == "int" else _float_text(text)
+        if c.range is not None:
+            lo, hi, lo_open, hi_open = c.range
+            if v < lo or v > hi or (lo_open and v == lo) or (hi_open and v == hi):
+                raise argparse.ArgumentTypeError(f"must lie in {c.range_text()}, got {text!r}")
+        return v
+
+    convert.__name__ = c.name
+    return convert
+
+
+def _choice_type(values: tuple[str, ...]):
+    def convert(text: str) -> str:
+        v = text.strip()
+        if v not in values:
+            from flexjoint.vocabulary import suggest
+
+            hint = suggest(v, values).replace("mean ", "mean '").replace("?", "'?")
+            raise argparse.ArgumentTypeError(
+                f"invalid choice {text!r} (choose from {', '.join(values)}){hint}")
+        return v
+
+    convert.__name__ = "choice"
+    return convert
+
+
+def add_concept(parser: argparse.ArgumentParser, name: str, *, default: Any = None,
+                values: tuple[str, ...] | None = None, help: str | None = None,
+                nargs=None, show_default: Any = None, **kwargs) -> argparse.Action:
+    """Add the option of vocabulary concept ``name`` (:mod:`flexjoint.vocabulary`): its
+    spelling, value spellings (``values``: the subset this command accepts), unit, range and
+    help text; ``help``/``default`` override the command's wording and default."""
+    from flexjoint.vocabulary import concept
+
+    c = concept(name)
+    text = help if help is not None else c.help
+    unit = f" [{c.unit}]" if c.unit and c.unit not in text else ""
+    shown = show_default if show_default is not None else default
+    tail = f" (default {shown})" if shown is not None and "default" not in text else ""
+    text = f"{text}{unit}{tail}".replace("%", "%%")
+    if c.kind == "flag" or (c.kind == "bool" and default is None):
+        return parser.add_argument(c.option, action="store_true", help=text, **kwargs)
+    if c.kind == "choice":
+        vals = tuple(values or c.values)
+        return parser.add_argument(c.option, type=_choice_type(vals), default=default,
+                                   metavar="{" + ",".join(vals) + "}", help=text, nargs=nargs,
+                                   **kwargs)
+    metavar = kwargs.pop("metavar", None) or (
+        (c.unit.replace("·", "").replace("²", "2").replace("/", "_PER_").upper() or "X")
+        if c.kind in ("float", "list", "int") else "NAME")
+    if c.kind == "int":
+        metavar = "N" if metavar == "X" else metavar
+    typ = kwargs.pop("type", None) or (
+        _ranged(c, "int") if c.kind == "int" else
+        str if c.kind in ("name", "path") else _ranged(c))
+    if c.kind == "list" and nargs is None:
+        nargs = "+"
+    if c.kind == "bounds":
+        nargs, metavar = 2, ("LOW", "HIGH")
+    return parser.add_argument(c.option, type=typ, default=default, metavar=metavar,
+                               help=text, nargs=nargs, **kwargs)
+
+
+def library_solver(method: str, sample_time: float) -> str:
+    """The :func:`flexjoint.simulate` solver of ``--method`` for the controller's sample time:
+    ``rk4``/``rk4-compiled`` integrate the sampled loop (library ``rk4-zoh``,
+    ``rk4-zoh-compiled``) when ``--sample-time`` > 0; the adaptive integrators need the
+    continuous loop (``--sample-time 0``)."""
+    if sample_time and sample_time > 0:
+        if method in ("dopri-compiled", "dop853-compiled"):
+            raise InvalidParameterError(
+                f"--method {method} integrates the continuous loop, but --sample-time is "
+                f"{sample_time:g} s; pass --sample-time 0 or --method auto, rk4, rk4-compiled "
+                "or scipy")
+        return {"rk4": "rk4-zoh", "rk4-compiled": "rk4-zoh-compiled"}.get(method, method)
+    return method
 
 
 def emit_json(obj: Any, stream=None) -> None:
@@ -151,7 +234,7 @@ def add_config_option(parser: argparse.ArgumentParser) -> None:
     names = {}
     for action in parser._actions:
         _record_explicit(action)
-        if action.option_strings and not isinstance(action, _DeprecatedAlias):
+        if action.option_strings:
             names[action.dest] = max(action.option_strings, key=len)
     parser.set_defaults(**{_EXPLICIT_ATTR: frozenset(), _NAMES_ATTR: names})
 
@@ -174,10 +257,6 @@ def set_keys(args: argparse.Namespace) -> frozenset:
     return frozenset(getattr(args, _SET_ATTR, ()))
 
 
-#: namespace attribute: deprecation notes of the options the user spelled the old way
-NOTES_ATTR = "_notes"
-
-
 def _int_text(text: str) -> int:
     """argparse type: an integer (short message for long or malformed text)."""
     shown = text if len(text) <= 40 else f"{text[:20]}...({len(text)} characters)"
@@ -196,29 +275,6 @@ def _float_text(text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"expected a number, got {len(text)} characters; pass a number of sensible size")
     return finite_float(text)
-
-
-class _DeprecatedAlias(argparse.Action):
-    """An old spelling of an option: stores like the new one and leaves a note (printed
-    after a successful run only, never on an exit-2 error)."""
-
-    def __init__(self, *args, new_flag: str, base: argparse.Action, **kwargs):
-        self.new_flag = new_flag
-        self.base = base
-        super().__init__(*args, **kwargs)
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        self.base(parser, namespace, values, self.new_flag)
-        notes = list(getattr(namespace, NOTES_ATTR, ()))
-        notes.append(f"{option_string} is deprecated and will be removed in the next release; "
-                     f"use {self.new_flag}")
-        setattr(namespace, NOTES_ATTR, notes)
-
-
-#: old option spellings kept for one release: (command, new flag) -> old flags
-DEPRECATED_FLAGS: dict[tuple[str, str], tuple[str, ...]] = {
-    ("track", "--x0"): ("--initial-condition",),
-}
 
 
 def _field_kind(field) -> str:
@@ -244,7 +300,7 @@ def add_options(parser: argparse.ArgumentParser, command: str, keys, *,
     and validates the merged values, so that every command shares one spelling, one value
     spelling and one default per concept.
     """
-    from flexjoint.config import SCHEMA, default_value
+    from flexjoint.config import COMMAND_VALUES, SCHEMA, default_value
 
     helps = helps or {}
     table = dict(parser.get_default(_KEYS_ATTR) or {})
@@ -270,21 +326,16 @@ def add_options(parser: argparse.ArgumentParser, command: str, keys, *,
             typ = {"int": _int_text, "choice": _word, "float": _float_text,
                    "bounds": _float_text}.get(kind, str)
             extra = {"nargs": 2} if kind == "bounds" else {}
-            metavar = ("{" + ",".join(_choices_of(field)) + "}") if kind == "choice" and \
-                _choices_of(field) else ({"int": "N", "bounds": None}.get(kind) or (
+            choices = COMMAND_VALUES.get((command, section, key)) or _choices_of(field)
+            metavar = ("{" + ",".join(choices) + "}") if kind == "choice" and \
+                choices else "NAME" if kind == "choice" else ({"int": "N", "bounds": None}.get(kind) or (
                     field.unit.replace("·", "").replace("²", "2").upper() or "X"))
             if kind == "bounds":
                 metavar = ("LO", "HI")
             action = parser.add_argument(flag, dest=dest, type=typ, default=None,
                                          metavar=metavar, help=text, **extra)
-        for old in DEPRECATED_FLAGS.get((command, flag), ()):
-            parser.add_argument(old, dest=dest, action=_DeprecatedAlias, new_flag=flag,
-                                base=action, type=action.type, metavar=action.metavar,
-                                nargs=action.nargs, default=None,
-                                help=f"deprecated spelling of {flag} (removed in the next "
-                                     "release)")
         table[dest] = (section, key)
-    parser.set_defaults(**{_KEYS_ATTR: table, NOTES_ATTR: ()})
+    parser.set_defaults(**{_KEYS_ATTR: table})
 
 
 def _choices_of(field) -> tuple[str, ...]:

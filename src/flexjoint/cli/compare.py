@@ -28,7 +28,7 @@ from flexjoint.errors import InvalidParameterError
 __all__ = ["register"]
 
 _PLANT = ("plant.K", "plant.J_m", "plant.J_l", "plant.Mgl")
-COMPARE_OPTIONS = (*_PLANT, "trajectory.tf", "trajectory.eta0_deg", "trajectory.etaf_deg",
+COMPARE_OPTIONS = (*_PLANT, "trajectory.tf", "trajectory.start_deg", "trajectory.goal_deg",
                    "pso.seed", "output.format")
 
 
@@ -89,9 +89,9 @@ def _compare(args) -> int:
     def check():
         if not args.tf > 0:
             raise InvalidParameterError(f"--tf must be > 0 s, got {args.tf!r} s")
-        if args.eta0 == args.etaf:
+        if args.start == args.goal:
             raise InvalidParameterError(
-                f"--eta0 and --etaf must differ (got {args.eta0!r} deg for both); residuals "
+                f"--start and --goal must differ (got {args.start!r} deg for both); residuals "
                 "are per unit move"
             )
         if args.seed < 0:
@@ -101,12 +101,12 @@ def _compare(args) -> int:
     check()
     _prepare_out(args.out)
     p = JointParams(**resolved["plant"])
-    eta0, etaf = deg(args.eta0), deg(args.etaf)
+    eta0, etaf = deg(args.start), deg(args.goal)
     table = comparison_table(args.tf, p, eta0=eta0, etaf=etaf, rng=args.seed)
     sens = sensitivity_data(args.tf, p, eta0=eta0, etaf=etaf, rng=args.seed)
     torque = torque_vs_duration(p, eta0=eta0, etaf=etaf)
     equal = equal_torque_durations(p, eta0=eta0, etaf=etaf, rng=args.seed)
-    out = {"t_f_s": args.tf, "eta0_deg": args.eta0, "etaf_deg": args.etaf, "seed": args.seed,
+    out = {"t_f_s": args.tf, "start_deg": args.start, "goal_deg": args.goal, "seed": args.seed,
            "params": p.to_dict(), "table": table, "sensitivity": sens,
            "torque_vs_duration": torque, "equal_torque": equal,
            "hotp_limits": hotp_limits(p, t_f=args.tf)}
@@ -132,7 +132,7 @@ def _compare(args) -> int:
         emit_json(out)
         return EXIT_OK
     delta = abs(etaf - eta0)
-    print(f"Planner comparison: move {args.eta0:g}° -> {args.etaf:g}°, t_f = {args.tf:g} s, "
+    print(f"Planner comparison: move {args.start:g}° -> {args.goal:g}°, t_f = {args.tf:g} s, "
           f"ω = {p.omega:.4f} rad/s (residual amplitudes in mrad; move {1e3 * delta:.1f} mrad)")
     hdr = (f"{'planner':16s} {'T [s]':>7s} {'A(ω)':>10s} {'A(0.9ω)':>10s} {'A(1.1ω)':>10s} "
            f"{'max ±10%':>10s} {'peak τ [N·m]':>12s}")

@@ -19,7 +19,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from flexjoint.cli._common import EXIT_OK, deg, emit_json, finite_float, out_path
+from flexjoint.cli._common import EXIT_OK, add_concept, deg, emit_json, finite_float, out_path
 from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
 
 __all__ = ["register", "find_compiler", "compile_c", "CompileError", "measure_step_time"]
@@ -28,7 +28,7 @@ __all__ = ["register", "find_compiler", "compile_c", "CompileError", "measure_st
 _GAINS = {
     "fixed-time": ("alpha", "xi", "Te", "Ts", "alpha_s", "fe1"),
     "finite-time": ("q1", "q2", "alpha1", "alpha2", "kappa1", "kappa2", "omega_sgn"),
-    "pd-feedforward": ("stiffness_ratio", "zeta", "motor_reference"),
+    "pd-feedforward": ("stiffness_ratio", "zeta", "feedforward"),
 }
 #: the 2 kHz period the issue's timing target is stated against [s]
 _TARGET_PERIOD_S = 5e-4
@@ -98,19 +98,19 @@ def register(subparsers) -> None:
             "compiled and the time per step is measured (median of 10^6 calls); see "
             "docs/digital.md."))
     a = p.add_argument
-    a("--controller", choices=tuple(_GAINS), default="fixed-time",
+    add_concept(p, "controller", values=tuple(_GAINS), default="fixed-time",
       help="the law: fixed-time (eqs. 49-54), finite-time (eqs. 59-60) or pd-feedforward "
            "(motor PD + the plan's exact feed-forward torque) (default fixed-time)")
     for flag, dest, default, unit in (("--K", "K", 120.0, "N·m/rad"), ("--Jm", "Jm", 10.0, "kg·m²"),
                                       ("--Jl", "Jl", 8.0, "kg·m²"), ("--Mgl", "Mgl", 10.0, "N·m")):
         a(flag, dest=dest, type=finite_float, default=default,
           help=f"model parameter [{unit}] (default {default:g}, Table 1)")
-    a("--trajectory", choices=("hotp", "quintic", "cubic"), default="hotp",
-      help="plan family (default hotp; eps6 applies to hotp only)")
+    add_concept(p, "plan", values=("hotp", "quintic", "cubic"), default="hotp",
+                help="plan family (default hotp; eps6 applies to hotp only)")
     a("--eps6", type=finite_float, default=None, help="HOTP coefficient ε6 (default 4.2146e-3)")
     a("--tf", type=finite_float, default=2.928, help="plan duration t_f [s] (default 2.928)")
-    a("--eta0", type=finite_float, default=5.0, help="start angle [deg] (default 5)")
-    a("--etaf", type=finite_float, default=45.0, help="end angle [deg] (default 45)")
+    add_concept(p, "start", default=5.0, help="start angle [deg] (default 5)")
+    add_concept(p, "goal", default=45.0, help="goal angle [deg] (default 45)")
     for flag, dest, default in (("--alpha", "alpha", 0.6), ("--xi", "xi", 0.55),
                                 ("--Te", "Te", 0.3), ("--Ts", "Ts", 1.0),
                                 ("--alpha-s", "alpha_s", 0.1)):
@@ -128,8 +128,8 @@ def register(subparsers) -> None:
       help="pd-feedforward: K_p = ratio·K (default 10)")
     a("--zeta", type=finite_float, default=None,
       help="pd-feedforward: damping ratio of the motor mode (default 0.7)")
-    a("--motor-reference", choices=("exact", "static", "none"), default=None,
-      help="pd-feedforward: the motor reference from the link plan (default exact)")
+    add_concept(p, "feedforward", help="pd-feedforward: the motor reference from the link plan "
+                                       "(default exact)")
     a("--gravity-compensation", action="store_true",
       help="NTSMC: track plan + (Mgl/K) sin plan (eq. 18), as 'track --gravity-compensation'")
     a("--sample-time", type=finite_float, default=None, metavar="S",
@@ -158,18 +158,18 @@ def _build(args):
                 raise InvalidParameterError(
                     f"--{n.replace('_', '-')} is a {ctrl} option, not one of --controller "
                     f"{args.controller}; drop it or choose --controller {ctrl}")
-    if args.trajectory != "hotp" and args.eps6 is not None:
+    if args.plan != "hotp" and args.eps6 is not None:
         raise InvalidParameterError(
-            f"--eps6 applies to --trajectory hotp only, got --trajectory {args.trajectory}")
+            f"--eps6 applies to --plan hotp only, got --plan {args.plan}")
     if args.gravity_compensation and args.controller == "pd-feedforward":
         raise InvalidParameterError(
             "--gravity-compensation is an NTSMC option; pd-feedforward takes "
-            "--motor-reference exact|static|none")
+            "--feedforward exact|static|none")
     params = JointParams(K=args.K, J_m=args.Jm, J_l=args.Jl, Mgl=args.Mgl)
-    start, end = deg(args.eta0), deg(args.etaf)
-    if args.trajectory == "hotp":
+    start, end = deg(args.start), deg(args.goal)
+    if args.plan == "hotp":
         plan = HOTP(4.2146e-3 if args.eps6 is None else args.eps6, args.tf, start, end)
-    elif args.trajectory == "quintic":
+    elif args.plan == "quintic":
         plan = quintic(args.tf, start, end)
     else:
         plan = Cubic(args.tf, start, end)
@@ -193,7 +193,7 @@ def _build(args):
     from flexjoint.trajectories.joint_space import JointSpacePlan
 
     arm = ElasticJointArm.single_joint(params)
-    mref = ArmMotorReference(arm, JointSpacePlan([plan]), g("motor_reference", "exact"))
+    mref = ArmMotorReference(arm, JointSpacePlan([plan]), g("feedforward", "exact"))
     ctrl = MotorPDFeedforward.for_arm(arm, mref, stiffness_ratio=g("stiffness_ratio", 10.0),
                                       zeta=g("zeta", 0.7))
     return ctrl, mref, arm, "none"

@@ -28,6 +28,7 @@ from flexjoint.cli._common import (
     out_path,
 )
 from flexjoint.errors import InvalidParameterError
+from flexjoint.vocabulary import library_value
 
 __all__ = ["register", "add_resource_options", "add_executor_options"]
 
@@ -83,10 +84,10 @@ def register(subparsers) -> None:
             "--executor dask spreads the chunks over a Dask cluster (same numbers)."),
     )
     add_options(m, "montecarlo", MONTECARLO_OPTIONS, helps={
-        "montecarlo.planner": "motor plan tracked: 'paper' (eq. 58: HOTP ε6 = 4.2146e-3, "
+        "montecarlo.plan": "motor plan tracked: 'paper' (eq. 58: HOTP ε6 = 4.2146e-3, "
                               "t_f = 2.928 s) or a planner of 'flexjoint compare' (e.g. "
                               "flatness, robust-9)",
-        "montecarlo.plan_tf": "plan duration for --planner other than 'paper' (absent: 3 s)"})
+        "montecarlo.plan_tf": "plan duration for --plan other than 'paper' (absent: 3 s)"})
     m.add_argument("--out", type=out_path, default=None, metavar="DIR",
                    help="keep chunks, summary.json and histograms in DIR (an owned folder)")
     m.add_argument("--resume", action="store_true",
@@ -104,32 +105,41 @@ MONTECARLO_OPTIONS = (
     *_PLANT, "montecarlo.samples", "montecarlo.seed", "montecarlo.controller",
     "montecarlo.spread", "montecarlo.distribution", "montecarlo.step_amplitude",
     "montecarlo.sin_amplitude", "montecarlo.noise_rms", "simulation.dt", "simulation.x0",
-    "simulation.tol", "montecarlo.planner", "montecarlo.plan_tf", "trajectory.eta0_deg",
-    "trajectory.etaf_deg", ("montecarlo.command", "motor_command"), "montecarlo.chunk_size",
+    "simulation.tol", "montecarlo.plan", "montecarlo.plan_tf", "trajectory.start_deg",
+    "trajectory.goal_deg", "montecarlo.motor_command", "montecarlo.chunk_size",
 )
+
+
+def _plan_text(args, reference) -> str:
+    """The plan of the header in the command line's units: ``paper (HOTP eq. 58, t_f = 2.928
+    s), 5° -> 45°``."""
+    what = "HOTP eq. 58, " if args.plan == "paper" else ""
+    tf = getattr(reference, "t_f", None)
+    span = f"{what}t_f = {tf:g} s" if tf is not None else what.rstrip(", ")
+    return f"{args.plan} ({span}), {args.start:g}° -> {args.goal:g}°"
 
 
 def _mc_reference(args, params):
     from flexjoint.experiments.beyond import PLANNER_NAMES, make_planner
     from flexjoint.trajectories.polynomial import HOTP
 
-    if args.eta0 == args.etaf:
+    if args.start == args.goal:
         raise InvalidParameterError(
-            f"--eta0 and --etaf must differ (got {args.eta0!r} deg for both)")
-    eta0, etaf = deg(args.eta0), deg(args.etaf)
-    if args.planner == "paper":
+            f"--start and --goal must differ (got {args.start!r} deg for both)")
+    eta0, etaf = deg(args.start), deg(args.goal)
+    if args.plan == "paper":
         if args.tf is not None:
             raise InvalidParameterError(
-                "--tf applies to --planner other than 'paper' (eq. 58 fixes t_f = 2.928 s)")
+                "--tf applies to --plan other than 'paper' (eq. 58 fixes t_f = 2.928 s)")
         return HOTP(4.2146e-3, 2.928, eta0, etaf)
-    if args.planner not in PLANNER_NAMES:
+    if args.plan not in PLANNER_NAMES:
         raise InvalidParameterError(
-            f"--planner must be 'paper' or one of {', '.join(PLANNER_NAMES)}, "
-            f"got {args.planner!r}")
+            f"--plan must be 'paper' or one of {', '.join(PLANNER_NAMES)}, "
+            f"got {args.plan!r}")
     tf = 3.0 if args.tf is None else args.tf
     if not tf > 0:
         raise InvalidParameterError(f"--tf must be > 0 s, got {tf!r} s")
-    return make_planner(args.planner, tf, params, eta0, etaf, rng=args.seed)
+    return make_planner(args.plan, tf, params, eta0, etaf, rng=args.seed)
 
 
 def montecarlo_estimate(cfg, ctrls, reference, info):
@@ -184,11 +194,11 @@ def _montecarlo(args) -> int:
     cfg = MonteCarloConfig(
         n_samples=args.samples, spread=args.spread, distribution=args.distribution,
         perturb=tuple(mc.get("perturb", ("K", "J_m", "J_l", "Mgl"))),
-        step_amplitude=args.step, sin_amplitude=args.sin,
-        sin_band=tuple(mc.get("sin_band", (0.2, 2.0))), noise_rms=args.noise,
+        step_amplitude=args.step_amplitude, sin_amplitude=args.sin_amplitude,
+        sin_band=tuple(mc.get("sin_band", (0.2, 2.0))), noise_rms=args.noise_rms,
         noise_band=tuple(mc.get("noise_band", (1.0, 20.0))),
         noise_components=int(mc.get("noise_components", 16)), dt=args.dt,
-        tol=args.tol, chunk_size=args.chunk_size, x0=args.x0,
+        tol=args.tol, chunk_size=args.chunk_size, x0=library_value("x0", args.x0),
         command=args.motor_command,
     )
     reference = _mc_reference(args, params)
@@ -249,8 +259,8 @@ def _montecarlo(args) -> int:
     print(f"Monte Carlo: {cfg.n_samples} samples, seed {res.seed}, "
           f"{', '.join(cfg.perturb)} ±{100 * cfg.spread:g} % ({cfg.distribution}), "
           f"disturbance step ≤ {cfg.step_amplitude:g} N·m, sine {cfg.sin_amplitude:g} N·m, "
-          f"noise {cfg.noise_rms:g} N·m rms; dt {cfg.dt:g} s, x0 {cfg.x0}, "
-          f"command {cfg.command}; reference {res.reference['repr']}")
+          f"noise {cfg.noise_rms:g} N·m rms; dt {cfg.dt:g} s, x0 {args.x0}, "
+          f"motor command {cfg.command}; plan {_plan_text(args, reference)}")
     how = []
     for ctrl, it in res.integrators.items():
         extra = (f"{it['error_norm'] + ' norm, ' if 'error_norm' in it else ''}"

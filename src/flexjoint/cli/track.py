@@ -20,8 +20,10 @@ from flexjoint.cli._common import (
     check_budget,
     deg,
     emit_json,
+    library_solver,
     output_file,
 )
+from flexjoint.vocabulary import library_value
 from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
 
 __all__ = ["register", "TRACK_OPTIONS", "estimate_track"]
@@ -29,7 +31,7 @@ __all__ = ["register", "TRACK_OPTIONS", "estimate_track"]
 #: the config keys ``track`` exposes as options (flags from flexjoint.config.SCHEMA)
 TRACK_OPTIONS = (
     "plant.K", "plant.J_m", "plant.J_l", "plant.Mgl",
-    "trajectory.eps6", "trajectory.tf", "trajectory.eta0_deg", "trajectory.etaf_deg",
+    "trajectory.eps6", "trajectory.tf", "trajectory.start_deg", "trajectory.goal_deg",
     "controller.kind", "controller.alpha", "controller.xi", "controller.Te", "controller.Ts",
     "controller.alpha_s", "controller.fe1", "controller.q1", "controller.q2",
     "controller.alpha1", "controller.alpha2", "controller.kappa1", "controller.kappa2",
@@ -54,7 +56,7 @@ def register(subparsers) -> None:
             "Simulate the flexible joint (eq. 2) with the fixed-time NTSMC (eqs. 49-54) or the "
             "finite-time NTSMC (eqs. 59-60) tracking the HOTP motor plan (eq. 58) and report "
             "convergence, reaching time, peak control, residual vibration, chattering and IAE. "
-            "Defaults are the report's: plant at rest at 0 rad (e1(0) = eta0), a 2 kHz digital "
+            "Defaults are the report's: plant at rest at 0 rad (e1(0) = --start), a 2 kHz digital "
             "controller (--sample-time 5e-4 s, zero-order hold) on the compiled RK4 at dt = "
             "5e-4 s over 6 s. Angles in degrees. Options of "
             "the other controller (--Ts with finite-time, --q1 with fixed-time) are errors."),
@@ -93,6 +95,7 @@ def _check(args, params) -> None:
             f"--duration must exceed --tf (the residual vibration is measured after t_f), got "
             f"duration={args.duration!r} s, tf={args.tf!r} s; increase --duration")
     steps, mem, sec = estimate_track(args.method, args.dt, args.duration)
+    library_solver(args.method, args.sample_time)   # a continuous-only integrator: exit 2
     check_budget(args, steps=steps, memory_bytes=mem, seconds=sec,
                  fix="increase --dt or shorten --duration")
     if args.method not in ("scipy", "dopri-compiled", "dop853-compiled"):
@@ -122,7 +125,7 @@ def _build(args):
         ctrl = FiniteTimeNTSMC(q1=args.q1, q2=args.q2, alpha1=args.alpha1, alpha2=args.alpha2,
                                kappa1=args.kappa1, kappa2=args.kappa2, omega=args.omega_sgn,
                                sample_time=args.sample_time)
-    ref = HOTP(args.eps6, args.tf, deg(args.eta0), deg(args.etaf))
+    ref = HOTP(args.eps6, args.tf, deg(args.start), deg(args.goal))
     return params, ctrl, ref
 
 
@@ -149,7 +152,8 @@ def _track(args) -> int:
     note = nyquist_note(params, ctrl.sample_time)
     if note:
         print(f"flexjoint track: note: {note}", file=sys.stderr)
-    if args.method in ("auto", "rk4-zoh-compiled") and ctrl.sample_time > 0:
+    solver = library_solver(args.method, ctrl.sample_time)
+    if solver in ("auto", "rk4-zoh-compiled") and ctrl.sample_time > 0:
         from flexjoint.cli._compile_notice import compile_notice
 
         compile_notice("track")
@@ -157,7 +161,7 @@ def _track(args) -> int:
     # the report's runs of the same scenario (experiments.reproduction, save_every = 1)
     save_every = 1
     res = simulate(params, ctrl, ref, t_span=(0.0, args.duration), dt=args.dt,
-                   solver=args.method, initial_condition=args.x0,
+                   solver=solver, initial_condition=library_value("x0", args.x0),
                    feedforward="static" if args.gravity_compensation else "none",
                    save_every=save_every)
     m = metrics.tracking_metrics(res, args.tf, tol=args.tol)
@@ -167,7 +171,7 @@ def _track(args) -> int:
                              "residual_vibration_amplitude_rad", "chattering_index", "iae")},
         "inputs": {
             "controller": args.controller, "gains": ctrl.to_dict(),
-            "eta0_deg": args.eta0, "etaf_deg": args.etaf, "tf_s": args.tf, "eps6": args.eps6,
+            "start_deg": args.start, "goal_deg": args.goal, "tf_s": args.tf, "eps6": args.eps6,
             "duration_s": args.duration, "dt_s": res.metadata["dt_s"], "tol_rad": args.tol,
             "method": args.method, "integrator": res.metadata.get("integrator", args.method),
             "sample_time_s": res.metadata["sample_time_s"],
@@ -192,7 +196,7 @@ def _track(args) -> int:
 
         out["animation"] = str(animate_joint(
             res, args.animate, exaggerate=5.0,
-            title=f"{args.controller} NTSMC, η0 = {args.eta0:g}° → ηf = {args.etaf:g}°"))
+            title=f"{args.controller} NTSMC, η0 = {args.start:g}° → ηf = {args.goal:g}°"))
     if args.save or args.plot:  # the resolved configuration next to every result
         from flexjoint.config import save_resolved
 
@@ -214,8 +218,8 @@ def _fmt(v, unit=""):
 def _print_human(out, stream) -> None:
     i = out["inputs"]
     stream.write(
-        f"flexjoint track: {i['controller']} NTSMC, eta0 = {i['eta0_deg']:g} deg -> "
-        f"etaf = {i['etaf_deg']:g} deg, t_f = {i['tf_s']:g} s, {i['duration_s']:g} s, "
+        f"flexjoint track: {i['controller']} NTSMC, start = {i['start_deg']:g} deg -> "
+        f"goal = {i['goal_deg']:g} deg, t_f = {i['tf_s']:g} s, {i['duration_s']:g} s, "
         f"{i['integrator']} dt = {i['dt_s']:g} s\n"
         f"  initial condition: {i['initial_condition_reading']}\n"
         f"  convergence time (|e1| < {i['tol_rad']:g} rad): "
@@ -269,7 +273,7 @@ def _plot(res, args):
     for a in ax[-2:]:
         a.set_xlabel("time t [s]")
     ts = f", T_s = {args.Ts:g} s" if args.controller == "fixed-time" else ""
-    fig.suptitle(f"{args.controller} NTSMC: η0 = {args.eta0:g}°, ηf = {args.etaf:g}°{ts}")
+    fig.suptitle(f"{args.controller} NTSMC: η0 = {args.start:g}°, ηf = {args.goal:g}°{ts}")
     fig.tight_layout()
     buf = io.BytesIO()
     # deterministic bytes: fixed SVG ids, no creation dates

@@ -22,8 +22,8 @@ from flexjoint.models.params import JointParams
 __all__ = ["register"]
 
 _PLANT = ("plant.K", "plant.J_m", "plant.J_l", "plant.Mgl")
-VIBRATION_OPTIONS = (*_PLANT, "trajectory.kind", "trajectory.eps6", "trajectory.tf",
-                     "trajectory.eta0_deg", "trajectory.etaf_deg")
+VIBRATION_OPTIONS = (*_PLANT, "trajectory.plan", "trajectory.eps6", "trajectory.tf",
+                     "trajectory.start_deg", "trajectory.goal_deg")
 OPTIMIZE_OPTIONS = (*_PLANT, "pso.particles", "pso.iterations", "pso.seed",
                     "pso.eps6_bounds", "pso.tf_bounds", "pso.w_max", "pso.w_min", "pso.c1",
                     "pso.c2")
@@ -72,15 +72,15 @@ def _build_trajectory(args):
     from flexjoint.trajectories import HOTP, Cubic, quintic
 
     tf = args.tf
-    eta0, etaf = deg(args.eta0), deg(args.etaf)
+    eta0, etaf = deg(args.start), deg(args.goal)
     if eta0 == etaf:
         raise InvalidParameterError(
-            f"--eta0 and --etaf must differ (the residual per unit move is undefined), got "
-            f"both {args.eta0!r} deg; choose a non-zero move"
+            f"--start and --goal must differ (the residual per unit move is undefined), got "
+            f"both {args.start!r} deg; choose a non-zero move"
         )
-    if args.trajectory == "hotp":
+    if args.plan == "hotp":
         return HOTP(args.eps6, tf, eta0, etaf), args.eps6
-    if args.trajectory == "quintic":
+    if args.plan == "quintic":
         return quintic(tf, eta0, etaf), 0.0
     return Cubic(tf, eta0, etaf), None
 
@@ -103,11 +103,11 @@ def _vibration(args) -> int:
                          "drop --simulate (the closed form is exact)")
     res = residual_vibration(traj, params)
     out = {
-        "trajectory": args.trajectory,
+        "trajectory": args.plan,
         "eps6": eps6,
         "tf_s": traj.t_f,
-        "eta0_deg": args.eta0,
-        "etaf_deg": args.etaf,
+        "start_deg": args.start,
+        "goal_deg": args.goal,
         "omega_rad_s": params.omega,
         "residual_amplitude_normalized": res.normalized,
         "residual_amplitude_rad": res.rad,
@@ -123,9 +123,9 @@ def _vibration(args) -> int:
     if args.json:
         emit_json(out)
     else:
-        label = args.trajectory + (f" (eps6 = {eps6:g})" if args.trajectory == "hotp" else "")
+        label = args.plan + (f" (eps6 = {eps6:g})" if args.plan == "hotp" else "")
         print(f"trajectory      : {label}, t_f = {traj.t_f:g} s, "
-              f"{args.eta0:g} deg -> {args.etaf:g} deg")
+              f"{args.start:g} deg -> {args.goal:g} deg")
         print(f"residual (norm.): {res.normalized:.6e} per unit move")
         print(f"residual        : {res.rad:.6e} rad = {res.deg:.6e} deg")
         if args.simulate:
@@ -138,11 +138,11 @@ def _optimize(args) -> int:
     from flexjoint.optimize import TF_MIN_S, optimize_hotp
 
     cfg = apply_config(args, "optimize")
-    kind = cfg.get("trajectory", {}).get("kind", "hotp")
+    kind = cfg.get("trajectory", {}).get("plan", "hotp")
     if kind != "hotp":
         raise InvalidParameterError(
-            f"optimize works on the HOTP only, got [trajectory] kind = {kind!r}; set "
-            "kind = \"hotp\" (the quintic is eps6 = 0, inside the default bounds)"
+            f"optimize works on the HOTP only, got [trajectory] plan = {kind!r}; set "
+            "plan = \"hotp\" (the quintic is eps6 = 0, inside the default bounds)"
         )
     eps6_bounds = check_bounds("--eps6-bounds", args.eps6_bounds)
     tf_bounds = check_bounds("--tf-bounds", args.tf_bounds, unit="s")
