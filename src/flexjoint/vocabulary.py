@@ -24,7 +24,8 @@ from typing import Any
 
 __all__ = ["Concept", "CONCEPTS", "concept", "by_option", "by_toml", "by_sweep", "OPTIONS",
            "library_value", "cli_value", "suggest", "markdown_table", "X0_VALUES",
-           "PLAN_FAMILIES", "FORMER", "default_for", "METHODS", "FEEDFORWARD", "ARM_CONTROLLERS", "CONTROLLERS"]
+           "PLAN_FAMILIES", "FORMER", "default_for", "METHODS", "FEEDFORWARD",
+           "ARM_CONTROLLERS", "CONTROLLERS"]
 
 INF = float("inf")
 
@@ -76,10 +77,14 @@ class Concept:
     range: tuple | None = None
     defaults: Mapping[str, tuple[Any, str]] = field(default_factory=dict)
     sweep: bool = False
+    sweep_name: str | None = None
 
     @property
     def sweep_key(self) -> str | None:
-        """The key of ``flexjoint sweep --grid/--random/--set``: the option without ``--``."""
+        """The key of ``flexjoint sweep --grid/--random/--set``: the option without ``--``
+        (:attr:`sweep_name` for a setting that only a sweep varies)."""
+        if self.sweep_name:
+            return self.sweep_name
         return self.option.removeprefix("--") if (self.sweep and self.option) else None
 
     def range_text(self) -> str:
@@ -354,6 +359,10 @@ CONCEPTS: tuple[Concept, ...] = (
       help="also find the shortest duration per planner under the torque limits"),
     C("no_open_loop", "--no-open-loop", kind="flag", help="skip the open-loop replays"),
     C("no_mujoco", "--no-mujoco", kind="flag", help="skip the MuJoCo replay of the best plan"),
+    C("stiffness_scale", None, default=1.0, range=_POS, sweep_name="stiffness-scale",
+      help="sweep: the true joint stiffness as a multiple of the arm model's"),
+    C("nominal_model", None, kind="bool", default=False, sweep_name="nominal-model",
+      help="sweep: the controller's model equals the true (scaled) arm"),
     # ------------------------------------------------------------------ export-c
     C("stiffness_ratio", "--stiffness-ratio", range=_POS,
       help="pd-feedforward: the loop's stiffness ratio"),

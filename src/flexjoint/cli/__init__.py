@@ -42,6 +42,20 @@ class _Parser(argparse.ArgumentParser):
         return ns
 
     def parse_known_args(self, args=None, namespace=None):
+        # an option shown as required that a --config file may give instead (arm --goal)
+        relaxed = self._defaults.get("_required_unless_config", ())
+        if relaxed and args is not None and any(
+                a == "--config" or str(a).startswith("--config=") for a in args):
+            for action in relaxed:
+                action.required = False
+            try:
+                return self._parse_relaxed(args, namespace)
+            finally:
+                for action in relaxed:
+                    action.required = True
+        return self._parse_relaxed(args, namespace)
+
+    def _parse_relaxed(self, args, namespace):
         ns, extras = super().parse_known_args(args, namespace)
         # argparse turns '--opt=--' into an empty list for a single-valued option instead of
         # rejecting it; catch that here so no handler ever sees a list where a number belongs

@@ -12,7 +12,8 @@ from flexjoint._io import json_default
 from flexjoint.errors import InvalidParameterError
 
 __all__ = ["deg", "emit_json", "finite_float", "positive_float", "EXIT_OK", "EXIT_FAILURE",
-           "EXIT_USAGE", "library_solver", "add_concept", "add_config_option", "apply_config", "explicit_options",
+           "EXIT_USAGE", "library_solver", "add_concept",
+           "add_config_option", "apply_config", "explicit_options",
            "ensure_out_dir", "add_options", "add_budget_options", "check_budget",
            "out_path", "memory_size", "output_file"]
 
@@ -319,7 +320,7 @@ def add_options(parser: argparse.ArgumentParser, command: str, keys, *,
         if kind == "bool":
             negative = flag.startswith("--no-")
             dest = dest or key
-            action = parser.add_argument(flag, dest=dest, action="store_const",
+            parser.add_argument(flag, dest=dest, action="store_const",
                                          const=not negative, default=None, help=text)
         else:
             dest = dest or flag.lstrip("-").replace("-", "_")
@@ -327,12 +328,14 @@ def add_options(parser: argparse.ArgumentParser, command: str, keys, *,
                    "bounds": _float_text}.get(kind, str)
             extra = {"nargs": 2} if kind == "bounds" else {}
             choices = COMMAND_VALUES.get((command, section, key)) or _choices_of(field)
-            metavar = ("{" + ",".join(choices) + "}") if kind == "choice" and \
-                choices else "NAME" if kind == "choice" else ({"int": "N", "bounds": None}.get(kind) or (
-                    field.unit.replace("·", "").replace("²", "2").upper() or "X"))
-            if kind == "bounds":
+            if kind == "choice":
+                metavar = "{" + ",".join(choices) + "}" if choices else "NAME"
+            elif kind == "bounds":
                 metavar = ("LO", "HI")
-            action = parser.add_argument(flag, dest=dest, type=typ, default=None,
+            else:
+                metavar = "N" if kind == "int" else (
+                    field.unit.replace("·", "").replace("²", "2").upper() or "X")
+            parser.add_argument(flag, dest=dest, type=typ, default=None,
                                          metavar=metavar, help=text, **extra)
         table[dest] = (section, key)
     parser.set_defaults(**{_KEYS_ATTR: table})

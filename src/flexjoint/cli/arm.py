@@ -45,13 +45,15 @@ from flexjoint.cli._common import (
     positive_float,
 )
 from flexjoint.errors import InvalidParameterError
+from flexjoint.vocabulary import X0_VALUES, library_value
 
 __all__ = ["register"]
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "arm", help="multi-link elastic-joint arms: model information (arm info)",
+        "arm", help="multi-link elastic-joint arms: model information, closed-loop tracking, "
+                    "planner comparison and loop gains (arm info|track|compare|gains)",
         description="Multi-link elastic-joint arms (Spong's reduced model) from a built-in "
                     "robot (planar2, ur5, panda), a URDF or a TOML file of per-joint parameters.")
     sub = p.add_subparsers(dest="arm_command", metavar="ARM_COMMAND")
@@ -127,8 +129,8 @@ def _print_assumptions(out: dict) -> None:
         print(f"note: {note}")
 
 
-def _missing_dependency(exc) -> int:
-    print(f"flexjoint arm: error: {exc}", file=sys.stderr)
+def _missing_dependency(exc, command: str = "arm") -> int:
+    print(f"flexjoint {command}: error: {exc}", file=sys.stderr)
     return EXIT_USAGE
 
 
@@ -140,7 +142,8 @@ def _guarded(impl):
         try:
             return impl(args)
         except MissingDependencyError as exc:
-            return _missing_dependency(exc)
+            name = f"arm {getattr(args, 'arm_command', '') or ''}".strip()
+            return _missing_dependency(exc, name)
 
     handler.__name__ = impl.__name__.removesuffix("_impl")
     return handler
@@ -261,7 +264,7 @@ _CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity", "pd-feedforward")
 #: default loop of arm track/compare: the one measured stable over K x [0.8, 1.2] on every
 #: shipped arm (docs/arms.md, "The default loop")
 DEFAULT_CONTROLLER = "pd-feedforward"
-_X0 = ("on_reference", "rest_at_zero")
+_X0 = X0_VALUES
 _TRACK_KEYS = ("robot", "start_deg", "goal_deg", "tf", "plan", "feedforward", "controller",
                "torque_limit", "damping", "duration", "x0")
 
@@ -282,21 +285,26 @@ def _move_options(p, *, tf_help: str) -> None:
     """``--start``, ``--goal`` (degrees, one per joint) and ``--tf`` of a joint-space move."""
     p.add_argument("--start", nargs="+", type=finite_float, default=None, metavar="DEG",
                    help="start link angles in degrees, one per joint (default: all 0)")
-    p.add_argument("--goal", nargs="+", type=finite_float, default=None, metavar="DEG",
-                   help="goal link angles in degrees, one per joint (required)")
+    goal = p.add_argument("--goal", nargs="+", type=finite_float, default=None, metavar="DEG",
+                          help="goal link angles in degrees, one per joint (required; or "
+                               "goal_deg in --config)")
+    goal.required = True            # shown as required; --config may give it instead
+    p.set_defaults(_required_unless_config=(goal,))
     p.add_argument("--tf", type=positive_float, default=None, metavar="S", help=tf_help)
 
 
 def _register_track(sub) -> None:
     t = sub.add_parser(
-        "track", help="closed-loop tracking of a joint-space move (per-joint NTSMC or PD + "
-                      "gravity) with metrics",
+        "track", help="closed-loop tracking of a joint-space move (motor PD + feed-forward, "
+                      "per-joint NTSMC or PD + gravity) with metrics",
         description="Simulate the elastic-joint arm tracking a rest-to-rest joint-space plan "
-                    "from --start to --goal (degrees) with the per-joint fixed-time or "
-                    "finite-time NTSMC on the motor side, or PD + gravity compensation "
-                    "(Tomei 1991). --feedforward selects the motor reference: exact "
-                    "(flatness: q_d + K^-1(M q_d'' + c + g)), static (eq. 18: q_d + K^-1 "
-                    "g(q_d)) or none (q_d). Torque limits saturate the plant and are reported.")
+                    "from --start to --goal (degrees) with the motor PD + the plan's "
+                    "nominal feed-forward torque (pd-feedforward, the default), the per-joint "
+                    "fixed-time or finite-time NTSMC on the motor side, or PD + gravity "
+                    "compensation (pd-gravity, Tomei 1991). --feedforward selects the motor "
+                    "reference: exact (flatness: q_d + K^-1(M q_d'' + c + g)), static "
+                    "(eq. 18: q_d + K^-1 g(q_d)) or none (q_d). Torque limits saturate the "
+                    "plant and are reported.")
     _robot_options(t)
     _move_options(t, tf_help="plan duration in s (default 1.5)")
     t.add_argument("--plan", type=_choice(_PLANS), default=None, metavar="{" + ",".join(_PLANS)
@@ -321,9 +329,11 @@ def _register_track(sub) -> None:
                         "5e-4 = 2 kHz; 0 = the continuous loop)")
     t.add_argument("--duration", type=positive_float, default=None, metavar="S",
                    help="simulated time in s (default tf + 1.5)")
-    t.add_argument("--x0", type=_choice(_X0), default=None, metavar="{on_reference,"
-                   "rest_at_zero}", help="on_reference (default): at rest on the reference at "
-                                         "t = 0; rest_at_zero: every angle 0")
+    from flexjoint.cli._common import add_concept
+
+    add_concept(t, "x0", help="initial state: rest-at-zero (default: at rest, every angle 0; "
+                              "the same as on-reference with the default --start) or "
+                              "on-reference (at rest on the plan's start)")
     t.add_argument("--check-mujoco", action="store_true",
                    help="replay the applied torque history open loop in the MuJoCo model of "
                         "the arm and report the largest angle difference")
@@ -366,7 +376,7 @@ def _arm_budget(args, n: int, *, runs: int, t_span: float, dt: float, fix: str) 
     check_budget(args, estimate=est, fix=fix)
 
 
-def _apply_arm_config(args, keys, list_keys) -> None:
+def _apply_arm_config(args, keys, list_keys, dest=None) -> None:
     """Fill the options not given on the command line from ``--config FILE.toml`` (flag >
     file > default) and keep its ``[arm]`` table in ``args.arm_table``; ``keys`` are the
     file's allowed keys, ``list_keys`` those that take one value per joint/planner."""
@@ -381,7 +391,7 @@ def _apply_arm_config(args, keys, list_keys) -> None:
     path = Path(args.config)
     data = read_toml(path, "--config")
     reject_unknown(data, (*keys, "arm"), context=f"--config {str(path)!r}")
-    dest = {"start_deg": "start", "goal_deg": "goal"}
+    dest = {"start_deg": "start", "goal_deg": "goal", **(dest or {})}
     for key, value in data.items():
         if key == "arm":
             continue
@@ -399,7 +409,7 @@ def _apply_arm_config(args, keys, list_keys) -> None:
 #: "str" string; list keys take one such value or a list of them
 _CONFIG_TYPES = {"robot": "str", "start_deg": "num", "goal_deg": "num", "tf": "pos",
                  "plan": "str", "feedforward": "str", "controller": "str", "torque_limit": "pos",
-                 "damping": "num", "duration": "pos", "x0": "str", "planners": "str",
+                 "damping": "num", "duration": "pos", "x0": "str",
                  "seed": "int", "settle": "pos", "stiffness_band": "pos",
                  "payload_scale": "pos"}
 _CONFIG_CHOICES = {"plan": _PLANS, "feedforward": _FEEDFORWARD, "controller": _CONTROLLERS,
@@ -435,10 +445,11 @@ def _config_value(path, key: str, value, is_list: bool):
             many = " (each value)" if isinstance(value, list) else ""
             raise InvalidParameterError(f"{where}{many} must be {_TYPE_WORDS[kind]}, got "
                                         f"{v!r}")
-        if key in _CONFIG_CHOICES and v.strip().lower() not in _CONFIG_CHOICES[key]:
+        if (key in _CONFIG_CHOICES and not (key == "plan" and is_list)
+                and v.strip().lower() not in _CONFIG_CHOICES[key]):
             raise InvalidParameterError(f"{where} = {v!r} is not one of "
                                         f"{', '.join(_CONFIG_CHOICES[key])}")
-    if kind == "str" and key in _CONFIG_CHOICES:
+    if kind == "str" and key in _CONFIG_CHOICES and not is_list:
         items = [v.strip().lower() for v in items]
     if kind in ("num", "pos"):
         items = [float(v) for v in items]
@@ -570,7 +581,8 @@ def _track_impl(args) -> int:
 
     compile_notice("arm track")
     res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
-                             controller=kind, duration=duration, x0=args.x0 or "on_reference",
+                             controller=kind, duration=duration,
+                             x0=library_value("x0", args.x0 or "rest-at-zero"),
                              dt=1e-4 if (kind == "finite-time" or args.check_mujoco) else 1e-3,
                              sample_time=5e-4 if args.sample_time is None else args.sample_time)
     t = res.t
@@ -690,7 +702,7 @@ def _track_impl(args) -> int:
 # ---------------------------------------------------------------------------- arm compare
 _COMPARE_CONTROLLERS = ("fixed-time", "finite-time", "pd-gravity", "pd-feedforward")
 _COMPARE_KEYS = ("robot", "start_deg", "goal_deg", "tf", "controller", "torque_limit",
-                 "planners", "seed", "settle", "stiffness_band", "payload_scale")
+                 "plan", "seed", "settle", "stiffness_band", "payload_scale")
 
 
 def _register_compare(sub) -> None:
@@ -698,7 +710,7 @@ def _register_compare(sub) -> None:
 
     c = sub.add_parser(
         "compare", help="every vibration-free planner on one move: residual vibration nominal "
-                        "and off-nominal, torques, durations (issue 12)",
+                        "and off-nominal, torques, durations",
         description="Plan one rest-to-rest move of an elastic-joint arm with every planner ("
                     + ", ".join(DEFAULT_PLANNERS) + ") and judge each plan by simulation: "
                     "residual vibration after the plan [rad] on the nominal arm, with the "
@@ -720,7 +732,7 @@ def _register_compare(sub) -> None:
                    help="closed-loop control law per joint (default pd-feedforward: "
                         "collocated motor PD + the plan's nominal feed-forward torque, robust "
                         "to the joint stiffness; fixed-time: the paper's NTSMC)")
-    c.add_argument("--planners", nargs="+", default=None, metavar="NAME",
+    c.add_argument("--plan", dest="planners", nargs="+", default=None, metavar="NAME",
                    help="planners to run (default all: " + ", ".join(DEFAULT_PLANNERS) + ")")
     c.add_argument("--settle", type=positive_float, default=None, metavar="S",
                    help="residual measurement window after the plan in s (default 1.5)")
@@ -766,11 +778,11 @@ def _register_gains(sub) -> None:
                     "(the controller keeps the model's K) over which the loop is stable "
                     "along the move --start -> --goal: pd-feedforward by its linearisation "
                     "at poses along the move, fixed-time by simulation (bisection), choosing "
-                    "the slowest T_s whose interval holds --band; both band ends confirmed by "
-                    "simulation. Angles in degrees.")
+                    "the slowest T_s whose interval holds --stiffness-band; both band ends "
+                    "confirmed by simulation. Angles in degrees.")
     _robot_options(g)
     _move_options(g, tf_help="duration of the move in s (default 1.5)")
-    g.add_argument("--band", nargs=2, type=positive_float, default=None,
+    g.add_argument("--stiffness-band", dest="band", nargs=2, type=positive_float, default=None,
                    metavar=("LOW", "HIGH"), help="stiffness scales the loop must be stable "
                                                  "over (default 0.8 1.2)")
     g.add_argument("--controller", type=_choice(("pd-feedforward", "fixed-time")),
@@ -860,8 +872,8 @@ def out_path_type():
 
 
 def _apply_compare_config(args) -> None:
-    _apply_arm_config(args, _COMPARE_KEYS, ("start_deg", "goal_deg", "torque_limit",
-                                            "planners"))
+    _apply_arm_config(args, _COMPARE_KEYS, ("start_deg", "goal_deg", "torque_limit", "plan"),
+                      dest={"plan": "planners"})
 
 
 def _compare_impl(args) -> int:
@@ -890,7 +902,7 @@ def _compare_impl(args) -> int:
         bad = [p for p in planners if p not in PLANNERS]
         if bad:
             raise InvalidParameterError(
-                f"--planners: unknown planner {bad[0]!r}; use some of {', '.join(PLANNERS)}")
+                f"--plan: unknown planner {bad[0]!r}; use some of {', '.join(PLANNERS)}")
     seed = 0 if args.seed is None else int(args.seed)
     if seed < 0:
         raise InvalidParameterError(f"--seed must be >= 0, got {seed}")
@@ -919,7 +931,7 @@ def _compare_impl(args) -> int:
         + (13 if args.sensitivity is None else len(args.sensitivity))
         + (40 if args.min_duration else 0))
     _arm_budget(args, n, runs=n_sims, t_span=move.t_f + move.settle, dt=dt,
-                fix="raise --dt, or pass fewer --sensitivity scales or --planners")
+                fix="raise --dt, or pass fewer --sensitivity scales or --plan")
     claim = None
     if args.out is not None:
         from flexjoint._io import claim_folder

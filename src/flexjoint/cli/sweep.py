@@ -2,19 +2,20 @@
 
 Example::
 
-    flexjoint sweep --grid controller.Ts=0.5:2:16 --grid plant.K=80:160:9 \\
-        --random plant.J_l=uniform:6:10 --samples 4 --out runs/sweep
-    flexjoint sweep --command arm-track --set move.goal_deg.1=60 --set move.goal_deg.2=-30 \\
-        --grid arm.stiffness_scale=0.8:1.2:5 --grid controller.kind=fixed-time,pd-gravity
+    flexjoint sweep --grid Ts=0.5:2:16 --grid K=80:160:9 \\
+        --random Jl=uniform:6:10 --samples 4 --out runs/sweep
+    flexjoint sweep --command arm-track --set goal.1=60 --set goal.2=-30 \\
+        --grid stiffness-scale=0.8:1.2:5 --grid controller=fixed-time,pd-gravity
 
-Options are named ``section.key`` as in the config file (``plant.K``, ``trajectory.tf``,
-``controller.kind``, ``controller.Ts``, ``simulation.dt``, ...; ``flexjoint sweep
---list-options`` prints them with their defaults, ``track``'s). ``--grid KEY=LO:HI:N`` (N
-evenly spaced values) or ``KEY=a,b,c``; ``--random KEY=uniform:LO:HI`` (also
+Keys are spelled like the options without ``--`` (:mod:`flexjoint.vocabulary`:
+``K``, ``Jl``, ``tf``, ``controller``, ``Ts``, ``dt``, ``x0``, ...; per joint ``start.1``,
+``goal.2``; ``flexjoint sweep --list-options`` prints them with their defaults).
+``--grid KEY=LO:HI:N`` (N evenly spaced values) or ``KEY=a,b,c``;
+``--random KEY=uniform:LO:HI`` (also
 ``normal:MEAN:SD[:K]``, ``loguniform:LO:HI``) drawn ``--samples`` times per grid point;
 ``--set KEY=VALUE`` fixes a value; ``--config FILE`` reads a ``track`` config file.
 Degenerate axes are refused (exit 2) with the ``--set`` that says the same: a grid whose
-values repeat (``plant.K=80:80:3``, three identical runs) and a random axis that always
+values repeat (``K=80:80:3``, three identical runs) and a random axis that always
 draws one value (``uniform:6:6``, ``normal:8:0``, ``loguniform:7:7``).
 
 With ``--out DIR`` (an owned folder, resumable with ``--resume``): ``runs.parquet`` (one row
@@ -31,6 +32,7 @@ from pathlib import Path
 from flexjoint.cli._common import EXIT_OK, emit_json
 from flexjoint.cli.montecarlo import add_executor_options, add_resource_options, resource_limits
 from flexjoint.errors import InvalidParameterError
+from flexjoint.vocabulary import library_value
 
 __all__ = ["register"]
 
@@ -42,15 +44,65 @@ _ARM_CONFIG_KEYS = {"robot": "arm.robot", "tf": "move.tf", "plan": "move.plan",
                     "damping": "arm.damping"}
 
 
+#: sweep keys (spelled like the options, :mod:`flexjoint.vocabulary`) -> the study's keys
+TRACK_SWEEP_KEYS = {
+    "K": "plant.K", "Jm": "plant.J_m", "Jl": "plant.J_l", "Mgl": "plant.Mgl",
+    "eps6": "trajectory.eps6", "tf": "trajectory.tf", "start": "trajectory.eta0_deg",
+    "goal": "trajectory.etaf_deg", "controller": "controller.kind",
+    **{k: f"controller.{k.replace('-', '_')}" for k in (
+        "alpha", "xi", "Te", "Ts", "alpha-s", "fe1", "q1", "q2", "alpha1", "alpha2", "kappa1",
+        "kappa2", "omega-sgn")},
+    "dt": "simulation.dt", "duration": "simulation.duration", "tol": "simulation.tol",
+    "method": "simulation.method", "x0": "simulation.initial_condition",
+    "gravity-compensation": "simulation.gravity_compensation",
+}
+ARM_SWEEP_KEYS = {
+    "robot": "arm.robot", "stiffness-scale": "arm.stiffness_scale",
+    "payload-scale": "arm.payload_scale", "damping": "arm.damping",
+    "nominal-model": "model.nominal",
+    **{f"{w}.{j}": f"move.{w}_deg.{j}" for w in ("start", "goal") for j in range(1, 8)},
+    "tf": "move.tf", "plan": "move.plan", "controller": "controller.kind",
+    "feedforward": "controller.feedforward", "duration": "simulation.duration",
+    "x0": "simulation.initial_condition", "tol": "simulation.tol",
+}
+
+
+def _sweep_keys(command: str) -> dict[str, str]:
+    return ARM_SWEEP_KEYS if command == "arm-track" else TRACK_SWEEP_KEYS
+
+
+def _study_spec(text: str, command: str, option: str) -> str:
+    """``Jl=6:10:3`` -> ``plant.J_l=6:10:3`` (values of --x0 to the library's spelling)."""
+    from flexjoint.vocabulary import library_value, suggest
+
+    key, sep, value = text.partition("=")
+    keys = _sweep_keys(command)
+    name = key.strip()
+    if name not in keys:
+        raise InvalidParameterError(
+            f"{option} {text!r}: unknown {command} sweep key {name!r}{suggest(name, keys)} "
+            "(flexjoint sweep --list-options lists them)")
+    if name == "x0":
+        value = ",".join(library_value("x0", v.strip()) for v in value.split(","))
+    return f"{keys[name]}{sep}{value}"
+
+
+def _cli_key(study_key: str, command: str) -> str:
+    inverse = {v: k for k, v in _sweep_keys(command).items()}
+    return inverse.get(study_key, study_key)
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "sweep",
-        help="grid/random sweep over any option of 'track'; one row per run to Parquet",
+        help="grid/random sweep over the options of 'track' or 'arm track'; one row per run "
+             "to Parquet",
         description=(
-            "Run 'track' over a grid and/or random design of its options (section.key as in "
-            "the config file), e.g. --grid controller.Ts=0.5:2:16 --grid plant.K=80:160:9 "
-            "--random plant.J_l=uniform:6:10 --samples 4. Writes runs.parquet, summary.json "
-            "and figures to --out DIR; seeded, resumable, local or Dask."),
+            "Run 'track' (or, with --command arm-track, 'arm track') over a grid and/or "
+            "random design of its options (keys spelled like the options, without '--'), "
+            "e.g. --grid Ts=0.5:2:16 --grid K=80:160:9 --random Jl=uniform:6:10 --samples 4; "
+            "--list-options lists the keys. Writes runs.parquet, summary.json and figures to "
+            "--out DIR; seeded, resumable, local or Dask."),
     )
     p.add_argument("--command", dest="sweep_command", default="track",
                    choices=("track", "arm-track"),
@@ -108,7 +160,7 @@ def _arm_config_base(path) -> dict:
                     f"(arm.damping), got {value!r}")
             base[opt] = value[0]
         else:
-            base[opt] = value
+            base[opt] = library_value("x0", value) if key == "x0" else value
     return base
 
 
@@ -120,11 +172,13 @@ def _config_base(path) -> dict:
     base = {}
     for section, values in cfg.items():
         for key, value in values.items():
-            if section == "controller" and key == "kind":
-                value = str(value).replace("_", "-")
-            if section == "simulation" and key == "method":
-                value = {"rk4": "auto", "rk45": "scipy"}.get(value, value)
-            base[f"{section}.{key}"] = value
+            study = {"trajectory.start_deg": "trajectory.eta0_deg",
+                     "trajectory.goal_deg": "trajectory.etaf_deg",
+                     "simulation.x0": "simulation.initial_condition"}.get(
+                f"{section}.{key}", f"{section}.{key}")
+            if key == "x0":
+                value = library_value("x0", value)
+            base[study] = value
     return base
 
 
@@ -182,8 +236,11 @@ def _sweep(args) -> int:
 
     command = sweep_command(args.sweep_command)
     if args.list_options:
-        rows = {k: {"default": o.default, "unit": o.unit, **(
-            {"choices": list(o.choices)} if o.choices else {})}
+        from flexjoint.vocabulary import cli_value
+
+        rows = {_cli_key(k, args.sweep_command): {
+            "default": cli_value("x0", o.default), "unit": o.unit, **(
+                {"choices": [cli_value("x0", c) for c in o.choices]} if o.choices else {})}
             for k, o in command.options.items()}
         if args.json:
             emit_json(rows)
@@ -213,8 +270,11 @@ def _sweep(args) -> int:
     else:
         base = (_arm_config_base(args.config) if args.sweep_command == "arm-track"
                 else _config_base(args.config))
-    design = design_from_strings(args.grid, args.random, args.set, args.samples, base=base,
-                                 command=args.sweep_command)
+    cmd = args.sweep_command
+    design = design_from_strings([_study_spec(t, cmd, "--grid") for t in args.grid],
+                                 [_study_spec(t, cmd, "--random") for t in args.random],
+                                 [_study_spec(t, cmd, "--set") for t in args.set],
+                                 args.samples, base=base, command=cmd)
     quiet = args.quiet or args.json
     meta = {"design": design.to_dict()}
     from flexjoint.studies.executors import planned_executor

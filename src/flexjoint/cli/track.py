@@ -23,8 +23,8 @@ from flexjoint.cli._common import (
     library_solver,
     output_file,
 )
-from flexjoint.vocabulary import library_value
 from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
+from flexjoint.vocabulary import library_value
 
 __all__ = ["register", "TRACK_OPTIONS", "estimate_track"]
 
