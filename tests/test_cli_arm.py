@@ -219,7 +219,7 @@ def test_arm_track_default_move_mujoco_agrees_over_the_whole_run(capsys):
     (["--goal", "1", "2", "--damping", "0.1", "0.1"], "needs --damping 0"),
     (["--goal", "1", "2", "--tf", "2", "--duration", "1"], "--duration must be > --tf"),
     (["--goal", "1", "2", "--controller", "lqr"], "invalid choice"),
-    ([], "--goal is required"),
+    ([], "required: --goal"),
     (["--robot", "kuka", "--goal", "1"], "planar2, ur5, panda"),
 ])
 def test_arm_track_bad_input(capsys, argv, needle):

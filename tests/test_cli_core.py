@@ -38,10 +38,10 @@ def test_vibration_default_is_the_eq58_plan(capsys):
     assert d["residual_amplitude_normalized"] == pytest.approx(ref.normalized, abs=1e-15)
     assert d["residual_amplitude_rad"] == pytest.approx(ref.rad, abs=1e-15)
     assert d["residual_amplitude_deg"] == pytest.approx(ref.deg, abs=1e-13)
-    assert d["eta0_deg"] == 5.0 and d["etaf_deg"] == 45.0 and d["eps6"] == 4.2146e-3
+    assert d["start_deg"] == 5.0 and d["goal_deg"] == 45.0 and d["eps6"] == 4.2146e-3
     assert "simulated_residual_amplitude_normalized" not in d
     # the PSO table's value, explicitly
-    d = run_json(capsys, "vibration", "--eps6", "0.0039761", "--eta0", "0", "--etaf", "10")
+    d = run_json(capsys, "vibration", "--eps6", "0.0039761", "--start", "0", "--goal", "10")
     ref = residual_vibration(HOTP(0.0039761, 2.928, 0.0, math.radians(10)), P)
     assert d["residual_amplitude_normalized"] == pytest.approx(ref.normalized, abs=1e-15)
 
@@ -52,7 +52,7 @@ def test_vibration_default_is_the_eq58_plan(capsys):
     ("cubic", Cubic(1.9, math.radians(5), math.radians(45))),
 ])
 def test_vibration_trajectories_and_simulate(capsys, name, traj):
-    args = ["vibration", "--trajectory", name, "--tf", "1.9", "--eta0", "5", "--etaf", "45",
+    args = ["vibration", "--plan", name, "--tf", "1.9", "--start", "5", "--goal", "45",
             "--simulate"]
     if name == "hotp":
         args += ["--eps6", "0.7"]
@@ -66,7 +66,7 @@ def test_vibration_trajectories_and_simulate(capsys, name, traj):
 
 
 def test_vibration_text_output(capsys):
-    code, out, err = run(capsys, "vibration", "--trajectory", "cubic", "--tf", "3")
+    code, out, err = run(capsys, "vibration", "--plan", "cubic", "--tf", "3")
     assert code == 0 and err == ""
     assert "per unit move" in out and "rad" in out
 
@@ -95,10 +95,10 @@ def test_optimize_bounds_and_text(capsys):
     (["vibration", "--tf", "0"], "--tf must lie in [0.001, 10000.0] s, got 0.0"),
     (["vibration", "--tf", "-1"], "--tf must lie in [0.001, 10000.0] s, got -1.0"),
     (["vibration", "--tf", "nan"], "finite"),
-    (["vibration", "--tf", "3", "--eta0", "inf"], "finite"),
-    (["vibration", "--tf", "3", "--trajectory", "septic"], "'hotp', 'quintic', 'cubic'"),
-    (["vibration", "--tf", "3", "--trajectory", "cubic", "--eps6", "1"], "only to"),
-    (["vibration", "--tf", "3", "--eta0", "10", "--etaf", "10"], "must differ"),
+    (["vibration", "--tf", "3", "--start", "inf"], "finite"),
+    (["vibration", "--tf", "3", "--plan", "septic"], "'hotp', 'quintic', 'cubic'"),
+    (["vibration", "--tf", "3", "--plan", "cubic", "--eps6", "1"], "only to"),
+    (["vibration", "--tf", "3", "--start", "10", "--goal", "10"], "must differ"),
     (["vibration", "--tf", "1e-200"], "--tf must lie in"),
     (["optimize", "--tf-bounds", "5", "1"], "LO < HI"),
     (["optimize", "--eps6-bounds", "1", "0"], "LO < HI"),
@@ -124,7 +124,7 @@ def test_subprocess_entry_point():
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "flexjoint", "vibration", "--trajectory",
+    r = subprocess.run([sys.executable, "-m", "flexjoint", "vibration", "--plan",
                         "quintic", "--tf", "2.976237531482475", "--json"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
@@ -133,10 +133,10 @@ def test_subprocess_entry_point():
 
 def test_config_file_sets_options_and_cli_wins(capsys, tmp_path):
     cfg = tmp_path / "v.toml"
-    cfg.write_text('[trajectory]\nkind = "quintic"\ntf = 2.976237531482475\n'
+    cfg.write_text('[trajectory]\nplan = "quintic"\ntf = 2.976237531482475\n'
                    '[plant]\nK = 120.0\nJ_m = 10.0\nJ_l = 8.0\nMgl = 10.0\n')
     d = run_json(capsys, "vibration", "--config", str(cfg))
-    assert d["trajectory"] == "quintic" and d["tf_s"] == 2.976237531482475
+    assert d["plan"] == "quintic" and d["tf_s"] == 2.976237531482475
     assert d["residual_amplitude_normalized"] < 1e-12  # first exact zero of the quintic
     d = run_json(capsys, "vibration", "--config", str(cfg), "--tf", "3")  # explicit wins
     assert d["tf_s"] == 3.0
@@ -149,7 +149,7 @@ def test_config_file_sets_options_and_cli_wins(capsys, tmp_path):
     opt.write_text("[pso]\nparticles = 10\niterations = 7\nseed = 4\n")
     d = run_json(capsys, "optimize", "--config", str(opt))
     assert d["seed"] == 4 and d["iterations"] == 7 and d["evaluations"] == 80
-    opt.write_text('[trajectory]\nkind = "cubic"\n')
+    opt.write_text('[trajectory]\nplan = "cubic"\n')
     code, _, err = run(capsys, "optimize", "--config", str(opt))
     assert code == 2 and "HOTP only" in err
 

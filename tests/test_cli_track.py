@@ -28,15 +28,15 @@ def _run(capsys, *argv):
 
 
 def test_json_keys_and_agreement_with_library(capsys):
-    code, out, err = _run(capsys, "--controller", "finite-time", "--eta0", "15", "--etaf", "45",
+    code, out, err = _run(capsys, "--controller", "finite-time", "--start", "15", "--goal", "45",
                           *FAST, "--json")
     assert code == 0, err
     data = json.loads(out)
     for k in KEYS:
         assert k in data
     inp = data["inputs"]
-    assert inp["eta0_deg"] == 15.0 and inp["controller"] == "finite-time"
-    assert inp["x0"] == "rest_at_zero"
+    assert inp["start_deg"] == 15.0 and inp["controller"] == "finite-time"
+    assert inp["x0"] == "rest-at-zero"
     assert "e1(0)" in inp["initial_condition_reading"]
     assert inp["gains"]["q1"] == 70.0
     ref = HOTP(4.2146e-3, 2.928, math.radians(15), math.radians(45))
@@ -49,11 +49,11 @@ def test_json_keys_and_agreement_with_library(capsys):
 
 
 def test_fixed_time_options_and_human_output(capsys):
-    code, out, err = _run(capsys, "--eta0", "5", "--Ts", "2", "--Te", "0.5", "--fe1", "literal",
+    code, out, err = _run(capsys, "--start", "5", "--Ts", "2", "--Te", "0.5", "--fe1", "literal",
                           *FAST)
     assert code == 0, err
     assert "fixed-time NTSMC" in out and "convergence time" in out and "peak |tau_m|" in out
-    code, out, _ = _run(capsys, "--eta0", "5", "--Ts", "2", "--Te", "0.5", "--fe1", "literal",
+    code, out, _ = _run(capsys, "--start", "5", "--Ts", "2", "--Te", "0.5", "--fe1", "literal",
                         *FAST, "--json")
     g = json.loads(out)["inputs"]["gains"]
     assert g == {"type": "fixed-time", "alpha": 0.6, "xi": 0.55, "T_e": 0.5, "T_s": 2.0,
@@ -72,7 +72,7 @@ def test_fixed_time_options_and_human_output(capsys):
     (["--duration", "2"], "--duration must exceed --tf"),
     (["--tol", "-1"], "--tol must lie in"),
     (["--tf", "0"], "--tf must lie in"),
-    (["--eta0", "nan"], "expected a finite number"),
+    (["--start", "nan"], "expected a finite number"),
     (["--plot", "out.gif"], r"\.png, \.svg or \.pdf"),
 ])
 def test_invalid_input_exits_2_with_one_line(capsys, argv, match, tmp_path, monkeypatch):
@@ -89,7 +89,7 @@ def test_invalid_input_exits_2_with_one_line(capsys, argv, match, tmp_path, monk
 def test_plot_and_save_files(capsys, tmp_path):
     png = tmp_path / "fig.png"
     npz = tmp_path / "run.npz"
-    code, out, err = _run(capsys, "--eta0", "15", *FAST, "--plot", str(png), "--save", str(npz),
+    code, out, err = _run(capsys, "--start", "15", *FAST, "--plot", str(png), "--save", str(npz),
                           "--json")
     assert code == 0, err
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -103,25 +103,25 @@ def test_plot_and_save_files(capsys, tmp_path):
 @pytest.mark.slow
 def test_config_file_sets_defaults_and_cli_wins(capsys, tmp_path):
     cfg = tmp_path / "c.toml"
-    cfg.write_text('command = "track"\n[trajectory]\neta0_deg = 15.0\n[controller]\n'
+    cfg.write_text('command = "track"\n[trajectory]\nstart_deg = 15.0\n[controller]\n'
                    'kind = "finite-time"\nq1 = 50.0\n[simulation]\ndt = 1e-3\nduration = 3.5\n')
     code, out, err = _run(capsys, "--config", str(cfg), "--json")
     assert code == 0, err
     d = json.loads(out)["inputs"]
-    assert d["controller"] == "finite-time" and d["eta0_deg"] == 15.0
+    assert d["controller"] == "finite-time" and d["start_deg"] == 15.0
     # dt is the largest step: with the 2 kHz controller the step is its sample time
     assert d["gains"]["q1"] == 50.0 and d["dt_s"] == pytest.approx(5e-4)
     assert d["sample_time_s"] == pytest.approx(5e-4)
-    code, out, err = _run(capsys, "--config", str(cfg), "--eta0", "5", "--json")
-    assert json.loads(out)["inputs"]["eta0_deg"] == 5.0
+    code, out, err = _run(capsys, "--config", str(cfg), "--start", "5", "--json")
+    assert json.loads(out)["inputs"]["start_deg"] == 5.0
 
 
 @pytest.mark.slow
 def test_sampled_controller_backend_from_cli(capsys):
-    code, out, err = _run(capsys, "--eta0", "5", *FAST, "--method", "rk4-zoh", "--json")
+    code, out, err = _run(capsys, "--start", "5", *FAST, "--method", "rk4-zoh", "--json")
     assert code == 0, err
     zoh = json.loads(out)
-    code, out, _ = _run(capsys, "--eta0", "5", *FAST, "--method", "rk4", "--sample-time", "0",
+    code, out, _ = _run(capsys, "--start", "5", *FAST, "--method", "rk4", "--sample-time", "0",
                         "--json")
     rk4 = json.loads(out)
     assert zoh["inputs"]["method"] == "rk4-zoh"
@@ -129,7 +129,7 @@ def test_sampled_controller_backend_from_cli(capsys):
     assert abs(zoh["convergence_time_s"] - rk4["convergence_time_s"]) <= 0.01
     assert zoh["inputs"]["sample_time_s"] > 0 and rk4["inputs"]["sample_time_s"] == 0
     # a continuous integrator refuses the sampled controller in one line (exit 2)
-    code, _out, err = _run(capsys, "--eta0", "5", *FAST, "--method", "rk4", "--json")
+    code, _out, err = _run(capsys, "--start", "5", *FAST, "--method", "rk4", "--json")
     assert code == 2 and "integrates the continuous loop" in err and err.count("\n") == 1
 
 

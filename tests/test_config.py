@@ -79,7 +79,7 @@ def test_example_loads_and_round_trips(path, tmp_path):
 
 def test_paper_scenario_values():
     c = load_config(ROOT / "examples/section42-case2-Ts2.toml", "track")
-    assert (c["trajectory"]["eta0_deg"], c["trajectory"]["etaf_deg"]) == (15.0, 45.0)
+    assert (c["trajectory"]["start_deg"], c["trajectory"]["goal_deg"]) == (15.0, 45.0)
     assert (c["controller"]["Ts"], c["controller"]["Te"]) == (2.0, 0.3)
     f = load_config(ROOT / "examples/section42-finite-time-eta0-15.toml", "track")
     assert f["controller"]["kind"] == "finite-time"
@@ -112,8 +112,8 @@ def test_unknown_section_named_with_suggestion(tmp_path):
 
 
 @pytest.mark.parametrize(("command", "text", "pattern"), [
-    ("track", "[trajectory]\nkind = 'cubic'\n",
-     "'kind' in \\[trajectory\\] is not used by 'track'"),
+    ("track", "[trajectory]\nplan = 'cubic'\n",
+     "'plan' in \\[trajectory\\] is not used by 'track'"),
     ("montecarlo", "[controller]\nTs = 2.0\n", "'controller'"),
     ("montecarlo", "[simulation]\nduration = 8.0\n", "'duration' .* not used by 'montecarlo'"),
     ("compare", "[simulation]\ndt = 1e-3\n", "'simulation'"),
@@ -129,10 +129,10 @@ def test_resolved_config_holds_only_the_keys_the_command_uses():
 
     full = resolved_config("montecarlo")
     assert "controller" not in full and list(full["simulation"]) == ["dt", "x0", "tol"]
-    assert full["simulation"]["x0"] == "rest_at_zero"  # one default in every command
+    assert full["simulation"]["x0"] == "rest-at-zero"  # one default in every command
     assert full["simulation"]["dt"] == 1e-3  # documented exception (COMMAND_DEFAULTS)
     assert list(full["trajectory"]) == list(command_keys("montecarlo", "trajectory"))
-    assert "kind" not in resolved_config("track")["trajectory"]
+    assert "plan" not in resolved_config("track")["trajectory"]
 
 
 def test_section_not_allowed_for_command(tmp_path):
@@ -161,7 +161,7 @@ def test_section_not_allowed_for_command(tmp_path):
         ("[trajectory]\ntf = -1\n", InvalidParameterError, r"tf must lie in \[0.001"),
         ("[trajectory]\ntf = inf\n", InvalidParameterError, "must be finite"),
         ("[trajectory]\ntf = '3'\n", InvalidTypeError, "tf must be a real number"),
-        ("[trajectory]\neta0_deg = true\n", InvalidTypeError, "eta0_deg"),
+        ("[trajectory]\nstart_deg = true\n", InvalidTypeError, "start_deg"),
         ("[plant]\nK = 0\n", InvalidParameterError, r"K must lie in \(1e-06"),
         ("[plant]\nMgl = -1\n", InvalidParameterError, "Mgl must lie in"),
         ("plant = 3\n", InvalidTypeError, r"\[plant\] must be a table"),
@@ -205,8 +205,8 @@ def test_bad_values_rejected_optimize(tmp_path, text, exc, pattern):
         ("[montecarlo]\nperturb = ['K', 'K']\n", InvalidParameterError, "repeat"),
         ("[montecarlo]\nsin_band = [2.0, 1.0]\n", InvalidParameterError, "LO < HI"),
         ("[montecarlo]\nnoise_band = [0.0, 1.0]\n", InvalidParameterError, "LO must be > 0"),
-        ("[simulation]\nx0 = 'rest_at_zer'\n", InvalidParameterError,
-         "did you mean 'rest_at_zero'"),
+        ("[simulation]\nx0 = 'rest_at_zero'\n", InvalidParameterError,
+         "did you mean 'rest-at-zero'"),
         ("[montecarlo]\nchunk_size = 0\n", InvalidParameterError, "chunk_size"),
     ],
 )
@@ -243,15 +243,18 @@ def test_xi_outside_open_interval_warns_only_for_fixed_time(tmp_path):
         load_config(_write(tmp_path, "[controller]\nkind='finite-time'\nxi = 0.55\n"), "track")
 
 
-def test_deprecated_spellings_are_upgraded_with_a_warning(tmp_path):
-    from flexjoint import DeprecatedOptionWarning
-
-    with pytest.warns(DeprecatedOptionWarning, match="'fixed_time' is deprecated"):
-        c = load_config(_write(tmp_path, "[controller]\nkind = 'fixed_time'\n"), "track")
-    assert c["controller"]["kind"] == "fixed-time"
-    with pytest.warns(DeprecatedOptionWarning, match=r"\[montecarlo\] x0 is deprecated"):
-        c = load_config(_write(tmp_path, "[montecarlo]\nx0 = 'on_reference'\n"), "montecarlo")
-    assert c == {"montecarlo": {}, "simulation": {"x0": "on_reference"}}
+def test_old_spellings_are_refused(tmp_path):
+    """The package is unreleased: no deprecated key or value is read."""
+    with pytest.raises(InvalidParameterError, match="did you mean 'fixed-time'"):
+        load_config(_write(tmp_path, "[controller]\nkind = 'fixed_time'\n"), "track")
+    with pytest.raises(UnknownOptionError, match="x0"):
+        load_config(_write(tmp_path, "[montecarlo]\nx0 = 'on-reference'\n"), "montecarlo")
+    with pytest.raises(InvalidParameterError, match="did you mean 'scipy'|one of"):
+        load_config(_write(tmp_path, "[simulation]\nmethod = 'rk45'\n"), "track")
+    with pytest.raises(UnknownOptionError, match="eta0_deg"):
+        load_config(_write(tmp_path, "[trajectory]\neta0_deg = 5.0\n"), "track")
+    with pytest.raises(UnknownOptionError, match="planner"):
+        load_config(_write(tmp_path, "[montecarlo]\nplanner = 'paper'\n"), "montecarlo")
 
 
 # ---------------------------------------------------------------- resolving / saving
@@ -302,25 +305,25 @@ def _parser():
     p = argparse.ArgumentParser()
     p.add_argument("--ts", type=float, default=1.0)
     p.add_argument("--te", type=float, default=0.3)
-    p.add_argument("--eta0", type=float, default=5.0)
+    p.add_argument("--start", type=float, default=5.0)
     p.add_argument("--quiet", action="store_true")
     add_config_option(p)
     return p
 
 
-MAPPING = {"controller.Ts": "ts", "controller.Te": "te", "trajectory.eta0_deg": "eta0"}
+MAPPING = {"controller.Ts": "ts", "controller.Te": "te", "trajectory.start_deg": "start"}
 
 
 def test_apply_config_explicit_options_win(tmp_path):
-    cfgfile = _write(tmp_path, "[controller]\nTs = 2.0\nTe = 0.5\n[trajectory]\neta0_deg=15.0\n")
+    cfgfile = _write(tmp_path, "[controller]\nTs = 2.0\nTe = 0.5\n[trajectory]\nstart_deg=15.0\n")
     args = _parser().parse_args(["--config", str(cfgfile), "--ts", "3", "--quiet"])
     assert explicit_options(args) >= {"ts", "quiet", "config"}
     assert "te" not in explicit_options(args)
     full = apply_config(args, "track", MAPPING)
     assert args.ts == 3.0  # explicit beats file
-    assert args.te == 0.5 and args.eta0 == 15.0  # file beats default
+    assert args.te == 0.5 and args.start == 15.0  # file beats default
     assert full["controller"]["Ts"] == 3.0 and full["controller"]["Te"] == 0.5
-    assert full["trajectory"]["eta0_deg"] == 15.0
+    assert full["trajectory"]["start_deg"] == 15.0
 
 
 def test_apply_config_without_file_and_explicit_default_value(tmp_path):
@@ -370,7 +373,7 @@ def test_track_example_through_cli_explicit_option_wins(capsys):
     # so an explicit 2.5e-4 s (two substeps per sample) is seen in the step the run used
     out, err = _run_cli(["track", "--config", path, "--json", "--dt", "2.5e-4"], capsys)
     inp = out["inputs"]
-    assert (inp["eta0_deg"], inp["etaf_deg"], inp["gains"]["T_s"]) == (15.0, 45.0, 2.0)
+    assert (inp["start_deg"], inp["goal_deg"], inp["gains"]["T_s"]) == (15.0, 45.0, 2.0)
     assert inp["sample_time_s"] == 5e-4
     assert inp["dt_s"] == inp["sample_time_s"] / 2  # explicit --dt beats the file's 5e-4
     # the paper's xi = 0.55 is documented in the errata, not repeated on every run
@@ -383,7 +386,7 @@ def test_track_example_through_cli_explicit_option_wins(capsys):
 def test_finite_time_example_through_cli(capsys):
     path = str(ROOT / "examples/section42-finite-time-eta0-15.toml")
     out, err = _run_cli(["track", "--config", path, "--json", "--dt", "2e-3"], capsys)
-    assert out["inputs"]["controller"] == "finite-time" and out["inputs"]["eta0_deg"] == 15.0
+    assert out["inputs"]["controller"] == "finite-time" and out["inputs"]["start_deg"] == 15.0
     assert out["inputs"]["gains"]["q1"] == 70.0 and err == ""
 
 
@@ -409,7 +412,7 @@ def test_track_saves_resolved_config_next_to_results(tmp_path, capsys):
     resolved = load_config(save.parent / RESOLVED_FILENAME, "track")
     assert resolved["controller"]["kind"] == "finite-time"
     assert "Ts" not in resolved["controller"]  # only the keys that apply
-    assert resolved["trajectory"]["eta0_deg"] == 15.0 and resolved["simulation"]["dt"] == 2e-3
+    assert resolved["trajectory"]["start_deg"] == 15.0 and resolved["simulation"]["dt"] == 2e-3
 
 
 @pytest.mark.slow

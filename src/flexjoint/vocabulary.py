@@ -99,11 +99,12 @@ class Concept:
 
 
 def _num(v: float) -> str:
+    """As :func:`flexjoint.errors.check_in_range` writes a bound (one range wording)."""
     if v == INF:
         return "inf"
     if v == -INF:
         return "-inf"
-    return f"{v:g}"
+    return repr(v)
 
 
 #: initial-state readings of section 4.2 (``--x0``), command-line spelling -> library

@@ -103,7 +103,7 @@ def _vibration(args) -> int:
                          "drop --simulate (the closed form is exact)")
     res = residual_vibration(traj, params)
     out = {
-        "trajectory": args.plan,
+        "plan": args.plan,
         "eps6": eps6,
         "tf_s": traj.t_f,
         "start_deg": args.start,
@@ -124,7 +124,7 @@ def _vibration(args) -> int:
         emit_json(out)
     else:
         label = args.plan + (f" (eps6 = {eps6:g})" if args.plan == "hotp" else "")
-        print(f"trajectory      : {label}, t_f = {traj.t_f:g} s, "
+        print(f"plan            : {label}, t_f = {traj.t_f:g} s, "
               f"{args.start:g} deg -> {args.goal:g} deg")
         print(f"residual (norm.): {res.normalized:.6e} per unit move")
         print(f"residual        : {res.rad:.6e} rad = {res.deg:.6e} deg")
