@@ -20,12 +20,16 @@ from flexjoint.models.arm import ElasticJointArm, perturbed_arm
 from flexjoint.studies.runner import run_chunked
 from flexjoint.studies.sweep import SweepTask, design_from_strings, sweep_summary
 
-MOVE = ["move.goal_deg.1=40", "move.goal_deg.2=-20", "move.tf=1.0",
-        "simulation.duration=2.0"]
+MOVE = ["goal.1=40", "goal.2=-20", "tf=1.0",
+        "duration=2.0"]
 
 
 def _table(grid, settings=MOVE, chunk_size=10):
-    d = design_from_strings(grid, [], settings, command="arm-track")
+    from flexjoint.cli.sweep import _study_spec   # the command line's keys -> the study's
+
+    d = design_from_strings([_study_spec(g, "arm-track", "--grid") for g in grid], [],
+                            [_study_spec(s, "arm-track", "--set") for s in settings],
+                            command="arm-track")
     return d, run_chunked(SweepTask(d), d.n_runs, chunk_size=chunk_size, seed=0).data
 
 
@@ -33,7 +37,7 @@ def _table(grid, settings=MOVE, chunk_size=10):
 @pytest.mark.parametrize("kind", ["fixed-time", "pd-gravity", "pd-feedforward"])
 def test_arm_sweep_rows_equal_arm_track_runs(kind, capsys):
     """Each row = ``flexjoint arm track`` with the same options (residual, peak torque)."""
-    _d, table = _table(["move.plan=flat9,quintic"], [*MOVE, f"controller.kind={kind}"])
+    _d, table = _table(["plan=flat9,quintic"], [*MOVE, f"controller={kind}"])
     for j, plan in enumerate(("flat9", "quintic")):
         argv = ["arm", "track", "--robot", "planar2", "--goal", "40", "-20", "--tf", "1.0",
                 "--duration", "2.0", "--plan", plan, "--controller", kind, "--json"]
@@ -55,8 +59,8 @@ def test_perturbation_reaches_the_plant_and_model_nominal_only_the_plant():
     nominal = ElasticJointArm.from_robot("planar2")
     goal = np.radians([40.0, -20.0])
     for mn in (False, True):
-        _d, table = _table(["arm.stiffness_scale=0.95,1.05"],
-                           [*MOVE, f"model.nominal={str(mn).lower()}"])
+        _d, table = _table(["stiffness-scale=0.95,1.05"],
+                           [*MOVE, f"nominal-model={str(mn).lower()}"])
         for j, k in enumerate((0.95, 1.05)):
             arm = perturbed_arm(nominal, stiffness_scale=k)
             _res, m = track_arm(arm, goal, tf=1.0, duration=2.0,
@@ -65,14 +69,14 @@ def test_perturbation_reaches_the_plant_and_model_nominal_only_the_plant():
     # the exact feed-forward of the true arm leaves only the 2 kHz controller's hold residual
     # (the default pd-feedforward loop: ~1e-6 rad; 5e-11 in continuous time); a 5 % model
     # error leaves much more: the two readings are really different runs
-    _d, own = _table(["arm.stiffness_scale=0.95,1.05"], MOVE)
-    _d, mis = _table(["arm.stiffness_scale=0.95,1.05"], [*MOVE, "model.nominal=true"])
+    _d, own = _table(["stiffness-scale=0.95,1.05"], MOVE)
+    _d, mis = _table(["stiffness-scale=0.95,1.05"], [*MOVE, "nominal-model=true"])
     assert np.all(own["residual_vibration_rad"] < 1e-5)
     assert np.all(mis["residual_vibration_rad"] > 10 * own["residual_vibration_rad"])
 
 
 def test_arm_sweep_summary_names_the_best_run():
-    d, table = _table(["controller.kind=fixed-time,pd-gravity"])
+    d, table = _table(["controller=fixed-time,pd-gravity"])
     s = sweep_summary(d, table)
     assert s["n_runs"] == 2 and s["diverged"] == 0
     best = s["best_residual_run"]
@@ -87,7 +91,7 @@ def test_arm_sweep_cli_writes_parquet_and_figures(tmp_path, capsys):
     pd = pytest.importorskip("pandas")
     out = tmp_path / "asw"
     argv = ["sweep", "--command", "arm-track", *sum((["--set", s] for s in MOVE), []),
-            "--grid", "arm.payload_scale=1:1.5:2", "--grid", "controller.kind=fixed-time,"
+            "--grid", "payload-scale=1:1.5:2", "--grid", "controller=fixed-time,"
             "pd-gravity", "--out", str(out), "--quiet"]
     assert cli.main(argv) == 0
     df = pd.read_parquet(out / "runs.parquet")
@@ -106,19 +110,19 @@ def test_arm_sweep_cli_writes_parquet_and_figures(tmp_path, capsys):
 def test_arm_sweep_list_options(capsys):
     assert cli.main(["sweep", "--command", "arm-track", "--list-options", "--json"]) == 0
     opts = json.loads(capsys.readouterr().out)
-    assert opts["arm.robot"]["choices"] == ["planar2", "ur5", "panda"]
-    assert "move.goal_deg.7" in opts and opts["move.tf"]["default"] == 1.5
-    assert "plant.K" not in opts
+    assert opts["robot"]["choices"] == ["planar2", "ur5", "panda"]
+    assert "goal.7" in opts and opts["tf"]["default"] == 1.5
+    assert "K" not in opts and opts["x0"]["choices"] == ["on-reference", "rest-at-zero"]
 
 
 @pytest.mark.parametrize(("argv", "needle"), [
-    (["--grid", "arm.stiffness_scale=0.8,1.2"], "the move is empty"),
-    (["--set", "move.goal_deg.3=10", "--grid", "move.tf=1,2"], "planar2 has 2 joints"),
-    (["--set", "move.goal_deg.1=10", "--grid", "move.tf=1,3"], "duration > move.tf"),
-    (["--set", "move.goal_deg.1=10", "--grid", "arm.damping=0,0.1"], "needs arm.damping=0"),
-    (["--set", "move.goal_deg.1=10", "--grid", "arm.bogus=1,2"], "unknown key"),
-    (["--set", "move.goal_deg.1=10", "--grid", "controller.kind=pid"], "must be one of"),
-    (["--set", "move.goal_deg.1=10", "--grid", "arm.payload_scale=-1,1"], "must be > 0"),
+    (["--grid", "stiffness-scale=0.8,1.2"], "the move is empty"),
+    (["--set", "goal.3=10", "--grid", "tf=1,2"], "planar2 has 2 joints"),
+    (["--set", "goal.1=10", "--grid", "tf=1,3"], "duration > tf"),
+    (["--set", "goal.1=10", "--grid", "damping=0,0.1"], "needs damping=0"),
+    (["--set", "goal.1=10", "--grid", "bogus=1,2"], "unknown key"),
+    (["--set", "goal.1=10", "--grid", "controller=pid"], "must be one of"),
+    (["--set", "goal.1=10", "--grid", "payload-scale=-1,1"], "must be > 0"),
 ])
 def test_arm_sweep_bad_input_is_one_line_exit_2(argv, needle, capsys):
     rc = cli.main(["sweep", "--command", "arm-track", *argv, "--quiet"])

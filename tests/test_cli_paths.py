@@ -94,7 +94,7 @@ def test_sweep_config_of_a_track_sweep(run_cli, tmp_path):
     cfg.write_text('command = "track"\n[plant]\nK = 100.0\n[simulation]\nduration = 3.5\n'
                    'dt = 1e-3\nx0 = "on_reference"\n', encoding="utf-8")
     out = tmp_path / "sw"
-    rc, stdout, err = run_cli("sweep", "--config", str(cfg), "--grid", "controller.Ts=1.5,2",
+    rc, stdout, err = run_cli("sweep", "--config", str(cfg), "--grid", "Ts=1.5,2",
                               "--out", str(out), "--json", "--quiet")
     assert rc == 0, err
     summary = json.loads(stdout)
@@ -115,7 +115,7 @@ def test_sweep_config_of_a_track_sweep(run_cli, tmp_path):
             assert rows[key][i] == pytest.approx(ref[key], rel=1e-9, abs=1e-15), key
     # the same file with a key track does not know: one line, exit 2
     cfg.write_text("[plant]\nKK = 1.0\n", encoding="utf-8")
-    rc, _, err = run_cli("sweep", "--config", str(cfg), "--grid", "controller.Ts=1,2")
+    rc, _, err = run_cli("sweep", "--config", str(cfg), "--grid", "Ts=1,2")
     assert rc == 2 and "KK" in err and len(err.strip().splitlines()) == 1
 
 
@@ -127,7 +127,7 @@ def test_sweep_config_of_an_arm_track_sweep(run_cli, tmp_path):
                    'controller = "fixed-time"\n', encoding="utf-8")
     out = tmp_path / "asw"
     rc, stdout, err = run_cli("sweep", "--command", "arm-track", "--config", str(cfg),
-                              "--grid", "arm.payload_scale=1", "--out", str(out),
+                              "--grid", "payload-scale=1", "--out", str(out),
                               "--json", "--quiet")
     assert rc == 0, err
     summary = json.loads(stdout)

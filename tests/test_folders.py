@@ -110,7 +110,7 @@ def test_a_live_owner_is_named_and_its_folder_refused(tmp_path, capsys):
         err = capsys.readouterr().err
         assert f"in use by a running study (pid {holder.pid}" in err
         assert "'flexjoint montecarlo'" in err and len(err.strip().splitlines()) == 1
-        assert cli.main(["sweep", "--grid", "plant.K=100,120", "--out", str(out)]) == 2
+        assert cli.main(["sweep", "--grid", "K=100,120", "--out", str(out)]) == 2
         assert f"pid {holder.pid}" in capsys.readouterr().err
     finally:
         holder.kill()
@@ -164,7 +164,7 @@ def test_one_command_never_writes_into_another_commands_folder(tmp_path, capsys)
     assert cli.main([*MC, "--out", str(mc)]) == 0
     snapshot = {p.name: p.read_bytes() for p in mc.iterdir() if p.is_file()}
     capsys.readouterr()
-    for argv in (["sweep", "--grid", "plant.K=100,120", "--out", str(mc)],
+    for argv in (["sweep", "--grid", "K=100,120", "--out", str(mc)],
                  ["reproduce", "--quick", "--quiet", "--no-beyond", "--out", str(mc)]):
         assert cli.main(argv) == 2
         err = capsys.readouterr().err

@@ -139,8 +139,8 @@ def _reproduce_identity(seed):
 
 
 # ------------------------------------------------------------ 2. a chunk proves its rows
-SWEEP = ["sweep", "--grid", "plant.K=100:140:6", "--set", "simulation.dt=2e-3",
-         "--set", "simulation.duration=3.5", "--chunk-size", "2", "--quiet"]
+SWEEP = ["sweep", "--grid", "K=100:140:6", "--set", "dt=2e-3",
+         "--set", "duration=3.5", "--chunk-size", "2", "--quiet"]
 
 
 @pytest.mark.slow
@@ -335,9 +335,9 @@ _ARM = ["arm", "compare", "--goal", "30", "20", "--no-mujoco", "--no-open-loop"]
     ([*_ARM, "--dt", "1e-9"], ("too long", "--dt")),
     ([*_ARM, "--sensitivity", *_SENS], ("too long", "--sensitivity")),
     ([*_ARM, "--dt", "10"], ("--dt 10 s is too coarse",)),
-    (["sweep", "--random", "simulation.dt=uniform:1e-9:2e-9"], ("exceeds --max-steps",)),
-    (["sweep", "--random", "simulation.duration=uniform:4:1e9"], ("exceeds --max-memory",)),
-    (["sweep", "--grid", "plant.K=80,90", "--random", "simulation.dt=loguniform:1e-9:1e-3",
+    (["sweep", "--random", "dt=uniform:1e-9:2e-9"], ("exceeds --max-steps",)),
+    (["sweep", "--random", "duration=uniform:4:1e9"], ("exceeds --max-memory",)),
+    (["sweep", "--grid", "K=80,90", "--random", "dt=loguniform:1e-9:1e-3",
       "--samples", "2"], ("exceeds --max-steps",)),
     (["montecarlo", "--samples", "2", "--dt", "5e-324"], ("exceeds --max-steps",)),
 ])
@@ -348,7 +348,7 @@ def test_every_command_estimates_before_it_runs(argv, needles, capsys):
 
 @pytest.mark.parametrize("workers", ["1000000", str(2**63), "10000"])
 @pytest.mark.parametrize("command", [["montecarlo", "--samples", "2"],
-                                     ["sweep", "--grid", "plant.K=80,90"]])
+                                     ["sweep", "--grid", "K=80,90"]])
 def test_absurd_worker_counts_refused_before_a_cluster_starts(command, workers, capsys,
                                                               monkeypatch):
     dd = pytest.importorskip("dask.distributed")
@@ -626,11 +626,11 @@ def test_urdf_parser_output_does_not_spill(tmp_path, capfd):
 
 # ------------------------------------------------------------ 10. degenerate designs
 @pytest.mark.parametrize(("argv", "needle"), [
-    (["--grid", "plant.K=80:80:3"], "same value 80.0 (LO == HI); use --set plant.K=80.0"),
-    (["--grid", "plant.K=80:80.00000000000001:4"], "repeated values"),
-    (["--random", "plant.J_l=uniform:6:6"], "draws the constant 6.0"),
-    (["--random", "plant.J_l=normal:8:0"], "draws the constant 8.0"),
-    (["--random", "plant.J_l=loguniform:7:7"], "draws the constant 7.0"),
+    (["--grid", "K=80:80:3"], "same value 80.0 (LO == HI); use --set K=80.0"),
+    (["--grid", "K=80:80.00000000000001:4"], "repeated values"),
+    (["--random", "Jl=uniform:6:6"], "draws the constant 6.0"),
+    (["--random", "Jl=normal:8:0"], "draws the constant 8.0"),
+    (["--random", "Jl=loguniform:7:7"], "draws the constant 7.0"),
 ])
 def test_degenerate_sweep_designs_are_refused(argv, needle, capsys):
     _one_line_exit_2(["sweep", *argv, "--quiet"], capsys, needle)

@@ -255,11 +255,11 @@ def test_sweep_defaults_are_track_defaults():
 def test_sweep_rows_equal_track_runs(kind, capsys):
     """A sweep row is the run 'flexjoint track' makes with the same options (a gain of the
     chosen law varied: T_s for the fixed-time, q1 for the finite-time NTSMC)."""
-    key, flag, values = (("controller.Ts", "--Ts", (1.5, 2.0)) if kind == "fixed-time" else
-                         ("controller.q1", "--q1", (60.0, 70.0)))
+    key, flag, values = (("Ts", "--Ts", (1.5, 2.0)) if kind == "fixed-time" else
+                         ("q1", "--q1", (60.0, 70.0)))
     argv = ["sweep", "--grid", f"{key}={values[0]:g},{values[1]:g}", "--set",
-            f"controller.kind={kind}", "--set", "simulation.dt=1e-3", "--set",
-            "simulation.initial_condition=on_reference", "--set", "plant.K=100", "--json",
+            f"controller={kind}", "--set", "dt=1e-3", "--set",
+            "x0=on-reference", "--set", "K=100", "--json",
             "--quiet"]
     assert cli.main(argv) == 0
     out = json.loads(capsys.readouterr().out)
@@ -267,12 +267,15 @@ def test_sweep_rows_equal_track_runs(kind, capsys):
     from flexjoint.studies.runner import run_chunked
     from flexjoint.studies.sweep import METRIC_COLUMNS, SweepTask, design_from_strings
 
-    d = design_from_strings(argv[2:3], [], argv[4:11:2])
+    from flexjoint.cli.sweep import _study_spec   # the command line's keys -> the study's
+
+    d = design_from_strings([_study_spec(argv[2], "track", "--grid")], [],
+                            [_study_spec(t, "track", "--set") for t in argv[4:11:2]])
     table = run_chunked(SweepTask(d), d.n_runs, chunk_size=10, seed=0).data
     for j, v in enumerate(values):
         # the sweep's rk4-zoh-compiled samples the controller every dt: track at that rate
         tr = ["track", "--controller", kind, flag, repr(v), "--dt", "1e-3",
-              "--sample-time", "1e-3", "--x0", "on_reference", "--json"]
+              "--sample-time", "1e-3", "--x0", "on-reference", "--json"]
         import tempfile
         from pathlib import Path
 
@@ -294,9 +297,9 @@ def test_sweep_rows_equal_track_runs(kind, capsys):
 def test_sweep_writes_parquet_one_row_per_run_and_figures(tmp_path, capsys):
     pd = pytest.importorskip("pandas")
     out = tmp_path / "sw"
-    argv = ["sweep", "--grid", "controller.T_s=0.8:2:3", "--grid", "plant.K=100:140:2",
-            "--random", "plant.J_l=uniform:6:10", "--samples", "2", "--set",
-            "simulation.dt=2e-3", "--chunk-size", "5", "--seed", "3", "--out", str(out),
+    argv = ["sweep", "--grid", "Ts=0.8:2:3", "--grid", "K=100:140:2",
+            "--random", "Jl=uniform:6:10", "--samples", "2", "--set",
+            "dt=2e-3", "--chunk-size", "5", "--seed", "3", "--out", str(out),
             "--quiet"]
     assert cli.main(argv) == 0
     df = pd.read_parquet(out / "runs.parquet")
@@ -326,19 +329,19 @@ def test_sweep_writes_parquet_one_row_per_run_and_figures(tmp_path, capsys):
 
 @pytest.mark.parametrize(("argv", "needle"), [
     ([], "nothing to sweep"),
-    (["--grid", "plant.Q=1:2:3"], "unknown"),
-    (["--grid", "plant.K=1:2"], "LO:HI:N"),
-    (["--grid", "plant.K=-1:2:3"], "plant.K must be > 0"),
-    (["--grid", "plant.K=1:2:x"], "must be an integer"),
-    (["--grid", "controller.kind=pid"], "must be one of"),
-    (["--random", "plant.J_l=uniform:-1:2"], "outside the valid range"),
-    (["--random", "controller.kind=uniform:0:1"], "only numeric options"),
-    (["--grid", "controller.Te=0.2:1.2:3"], "Ts > controller.Te"),
-    (["--grid", "simulation.duration=2:6:3"], "duration > trajectory.tf"),
-    (["--grid", "plant.K=1,2", "--samples", "3"], "needs a --random axis"),
-    (["--grid", "plant.K=1,2", "--grid", "plant.K=3,4"], "more than once"),
-    (["--grid", "plant.K=100,120", "--max-steps", "10"], "exceeds --max-steps"),
-    (["--grid", "plant.K"], "section.key=VALUES"),
+    (["--grid", "Q=1:2:3"], "unknown"),
+    (["--grid", "K=1:2"], "LO:HI:N"),
+    (["--grid", "K=-1:2:3"], "K must be > 0"),
+    (["--grid", "K=1:2:x"], "must be an integer"),
+    (["--grid", "controller=pid"], "must be one of"),
+    (["--random", "Jl=uniform:-1:2"], "outside the valid range"),
+    (["--random", "controller=uniform:0:1"], "only numeric options"),
+    (["--grid", "Te=0.2:1.2:3"], "Ts > Te"),
+    (["--grid", "duration=2:6:3"], "duration > tf"),
+    (["--grid", "K=1,2", "--samples", "3"], "needs a --random axis"),
+    (["--grid", "K=1,2", "--grid", "K=3,4"], "more than once"),
+    (["--grid", "K=100,120", "--max-steps", "10"], "exceeds --max-steps"),
+    (["--grid", "K"], "KEY=VALUES"),
 ])
 def test_sweep_bad_input_is_one_line_exit_2(argv, needle, capsys):
     rc = cli.main(["sweep", *argv, "--quiet"])
@@ -349,7 +352,7 @@ def test_sweep_bad_input_is_one_line_exit_2(argv, needle, capsys):
 def test_sweep_list_options(capsys):
     assert cli.main(["sweep", "--list-options", "--json"]) == 0
     opts = json.loads(capsys.readouterr().out)
-    assert opts["controller.Ts"]["default"] == 1.0 and "plant.K" in opts
+    assert opts["Ts"]["default"] == 1.0 and "K" in opts and opts["x0"]["default"] == "rest-at-zero"
 
 
 def test_sweep_auto_method_is_simulate_auto(capsys):

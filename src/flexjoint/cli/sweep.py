@@ -31,7 +31,7 @@ from pathlib import Path
 
 from flexjoint.cli._common import EXIT_OK, emit_json
 from flexjoint.cli.montecarlo import add_executor_options, add_resource_options, resource_limits
-from flexjoint.errors import InvalidParameterError
+from flexjoint.errors import InvalidParameterError, InvalidTypeError, UnknownOptionError
 from flexjoint.vocabulary import library_value
 
 __all__ = ["register"]
@@ -78,13 +78,28 @@ def _study_spec(text: str, command: str, option: str) -> str:
     key, sep, value = text.partition("=")
     keys = _sweep_keys(command)
     name = key.strip()
+    if not sep:
+        raise InvalidParameterError(
+            f"{option} must look like KEY=VALUES (e.g. Ts=0.5:2:16), got {text!r}")
     if name not in keys:
         raise InvalidParameterError(
-            f"{option} {text!r}: unknown {command} sweep key {name!r}{suggest(name, keys)} "
-            "(flexjoint sweep --list-options lists them)")
+            f"{option} {text!r}: unknown key {name!r} of a {command} sweep"
+            f"{suggest(name, keys)} (flexjoint sweep --list-options lists them)")
     if name == "x0":
         value = ",".join(library_value("x0", v.strip()) for v in value.split(","))
     return f"{keys[name]}{sep}{value}"
+
+
+def _cli_words(text: str, command: str) -> str:
+    """A study message in the command line's keys (``plant.K`` -> ``K``)."""
+    import re
+
+    table = _sweep_keys(command)
+    for cli, study in sorted(table.items(), key=lambda kv: -len(kv[1])):
+        text = re.sub(rf"(?<![\w.]){re.escape(study)}(?![\w])", cli, text)
+    for lib, cli in (("rest_at_zero", "rest-at-zero"), ("on_reference", "on-reference")):
+        text = text.replace(lib, cli)
+    return text
 
 
 def _cli_key(study_key: str, command: str) -> str:
@@ -242,6 +257,7 @@ def _sweep(args) -> int:
             "default": cli_value("x0", o.default), "unit": o.unit, **(
                 {"choices": [cli_value("x0", c) for c in o.choices]} if o.choices else {})}
             for k, o in command.options.items()}
+        rows["x0"]["default"] = "rest-at-zero"   # the one default (set at the edge for arms)
         if args.json:
             emit_json(rows)
         else:
@@ -271,10 +287,16 @@ def _sweep(args) -> int:
         base = (_arm_config_base(args.config) if args.sweep_command == "arm-track"
                 else _config_base(args.config))
     cmd = args.sweep_command
-    design = design_from_strings([_study_spec(t, cmd, "--grid") for t in args.grid],
-                                 [_study_spec(t, cmd, "--random") for t in args.random],
-                                 [_study_spec(t, cmd, "--set") for t in args.set],
-                                 args.samples, base=base, command=cmd)
+    if cmd == "arm-track":   # the one --x0 default of every command (vocabulary)
+        base.setdefault("simulation.initial_condition", library_value("x0", "rest-at-zero"))
+    try:
+        design = design_from_strings([_study_spec(t, cmd, "--grid") for t in args.grid],
+                                     [_study_spec(t, cmd, "--random") for t in args.random],
+                                     [_study_spec(t, cmd, "--set") for t in args.set],
+                                     args.samples, base=base, command=cmd)
+    except (InvalidParameterError, InvalidTypeError, UnknownOptionError) as exc:
+        # the study's message in the options' keys
+        raise type(exc)(_cli_words(str(exc), cmd)) from None
     quiet = args.quiet or args.json
     meta = {"design": design.to_dict()}
     from flexjoint.studies.executors import planned_executor
