@@ -25,7 +25,7 @@ MOVE = ["goal.1=40", "goal.2=-20", "tf=1.0",
 
 
 def _table(grid, settings=MOVE, chunk_size=10):
-    from flexjoint.cli.sweep import _study_spec   # the command line's keys -> the study's
+    from flexjoint.cli.sweep import _study_spec  # the command line's keys -> the study's
 
     d = design_from_strings([_study_spec(g, "arm-track", "--grid") for g in grid], [],
                             [_study_spec(s, "arm-track", "--set") for s in settings],

@@ -74,7 +74,7 @@ ROWS: list = [
                                              r"integer of 401 digits"),
     ("track-rk4-stability", ["track", "--K", "1e9"], 2,
      r"--dt 0\.0005 s is beyond the fixed-step RK4 stability limit .*use --dt <="),
-    ("track-eta0-huge", ["track", "--eta0", "1e300"], 2, r"--eta0 must lie in \[-3600"),
+    ("track-eta0-huge", ["track", "--start", "1e300"], 2, r"--eta0 must lie in \[-3600"),
     ("track-xi-denormal", ["track", "--xi", "5e-324"], 2, r"--xi must lie in \[1e-06"),
     # ---- --out "" never means the current folder
     ("compare-out-empty", ["compare", "--out", ""], 2, r"--out: expected a folder name"),
@@ -98,7 +98,7 @@ ROWS: list = [
     ("vibration-cubic-eps6-toml", ["vibration", "--config",
                                    "{cfg:[trajectory]\nkind = \"cubic\"\neps6 = 0.1}"], 2,
      r"\[trajectory\] eps6 in config file .* does not apply to \[trajectory\] kind cubic"),
-    ("vibration-quintic-eps6", ["vibration", "--trajectory", "quintic", "--eps6", "0.1"], 2,
+    ("vibration-quintic-eps6", ["vibration", "--plan", "quintic", "--eps6", "0.1"], 2,
      r"--eps6 does not apply to --trajectory quintic"),
     ("reproduce-trajectory-section", ["reproduce", "--config", "{cfg:[trajectory]\ntf = 3.0}"],
      2, r"\[trajectory\] cannot be set for 'reproduce' .*the paper fixes the plans"),
@@ -223,7 +223,7 @@ def test_merged_precedence_file_Ts_and_cli_Te_is_valid(tmp_path, capsys):
 def test_precedence_cli_over_file_over_default(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[trajectory]\neta0_deg = 15.0\netaf_deg = 30.0\n")
-    d = json.loads(_ok(capsys, ["track", "--config", str(cfg), "--etaf", "40", *FAST,
+    d = json.loads(_ok(capsys, ["track", "--config", str(cfg), "--goal", "40", *FAST,
                                 "--json"]).out)["inputs"]
     assert (d["eta0_deg"], d["etaf_deg"], d["tf_s"]) == (15.0, 40.0, 2.928)
 
@@ -406,8 +406,8 @@ def _track_options(draw):
     elif draw(st.booleans()):
         opts["--sample-time"] = draw(st.sampled_from(
             [1e-3, 2e-3] + ([0.0] if opts["--method"] == "auto" else [])))
-    opts["--eta0"] = draw(st.floats(-20, 20))
-    opts["--etaf"] = draw(st.floats(30, 60))
+    opts["--start"] = draw(st.floats(-20, 20))
+    opts["--goal"] = draw(st.floats(30, 60))
     opts["--eps6"] = draw(st.floats(-1, 1))
     opts["--x0"] = draw(st.sampled_from(["rest_at_zero", "on_reference"]))
     opts["--tol"] = draw(st.sampled_from([1e-3, 1e-4, 5e-3]))
@@ -496,7 +496,7 @@ def test_montecarlo_replays_from_resolved_config(tmp_path, capsys):
     summary (out_dir, the folder itself, aside)."""
     a, b = tmp_path / "a", tmp_path / "b"
     _ok(capsys, ["montecarlo", "--samples", "4", "--chunk-size", "2", "--dt", "0.005",
-                 "--seed", "3", "--planner", "flatness", "--tf", "2.5", "--controller",
+                 "--seed", "3", "--plan", "flatness", "--tf", "2.5", "--controller",
                  "finite-time", "--command", "eq18", "--x0", "on_reference", "--out", str(a),
                  "--quiet", "--json"])
     cfg = tomllib.loads((a / "resolved_config.toml").read_text())
@@ -514,7 +514,7 @@ def test_montecarlo_replays_from_resolved_config(tmp_path, capsys):
 @pytest.mark.slow
 def test_compare_replays_byte_for_byte(tmp_path, capsys):
     a, b = tmp_path / "a", tmp_path / "b"
-    _ok(capsys, ["compare", "--tf", "2.5", "--eta0", "0", "--etaf", "30", "--K", "100",
+    _ok(capsys, ["compare", "--tf", "2.5", "--start", "0", "--goal", "30", "--K", "100",
                  "--seed", "2", "--format", "svg", "--out", str(a), "--json"])
     _ok(capsys, ["compare", "--config", str(a / "resolved_config.toml"), "--out", str(b),
                  "--json"])
@@ -548,7 +548,7 @@ HOSTILE = st.one_of(
     st.sampled_from(["5e-324", "1e308", "-1e308", "1e-200", "0", "-0", "1e400", BIG_INT[:400],
                      "nan", "", "abc", "1e9", "--", "0.3", "2", "7", "0.05"]),
 )
-TRACK_FLAGS = ["--dt", "--duration", "--tf", "--eps6", "--eta0", "--etaf", "--Ts", "--Te",
+TRACK_FLAGS = ["--dt", "--duration", "--tf", "--eps6", "--start", "--goal", "--Ts", "--Te",
                "--xi", "--alpha", "--alpha-s", "--q1", "--kappa1", "--K", "--Jm", "--Jl",
                "--Mgl", "--tol", "--omega-sgn"]
 FUZZED: list[int] = []

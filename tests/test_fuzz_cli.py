@@ -69,11 +69,11 @@ def _check(argv):
 
 
 @settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.dictionaries(st.sampled_from(["--tf", "--eps6", "--eta0", "--etaf"]),
+@given(st.dictionaries(st.sampled_from(["--tf", "--eps6", "--start", "--goal"]),
                        st.one_of(NUMBER_TEXT, SMALL_POS), min_size=1, max_size=4),
        st.sampled_from(["hotp", "quintic", "cubic", "Cubic", "spline", ""]))
 def test_vibration_argv_fuzz(opts, trajectory):
-    argv = ["vibration", "--json", "--trajectory", trajectory]
+    argv = ["vibration", "--json", "--plan", trajectory]
     for k, v in opts.items():
         argv += [f"{k}={v}"]  # '=' keeps values such as '-1' from parsing as options
     _check(argv)

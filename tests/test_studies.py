@@ -264,10 +264,9 @@ def test_sweep_rows_equal_track_runs(kind, capsys):
     assert cli.main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["n_runs"] == 2 and out["diverged"] == 0
+    from flexjoint.cli.sweep import _study_spec  # the command line's keys -> the study's
     from flexjoint.studies.runner import run_chunked
     from flexjoint.studies.sweep import METRIC_COLUMNS, SweepTask, design_from_strings
-
-    from flexjoint.cli.sweep import _study_spec   # the command line's keys -> the study's
 
     d = design_from_strings([_study_spec(argv[2], "track", "--grid")], [],
                             [_study_spec(t, "track", "--set") for t in argv[4:11:2]])
