@@ -74,7 +74,7 @@ ROWS: list = [
                                              r"integer of 401 digits"),
     ("track-rk4-stability", ["track", "--K", "1e9"], 2,
      r"--dt 0\.0005 s is beyond the fixed-step RK4 stability limit .*use --dt <="),
-    ("track-eta0-huge", ["track", "--start", "1e300"], 2, r"--eta0 must lie in \[-3600"),
+    ("track-start-huge", ["track", "--start", "1e300"], 2, r"--start must lie in \[-3600"),
     ("track-xi-denormal", ["track", "--xi", "5e-324"], 2, r"--xi must lie in \[1e-06"),
     # ---- --out "" never means the current folder
     ("compare-out-empty", ["compare", "--out", ""], 2, r"--out: expected a folder name"),
@@ -96,10 +96,10 @@ ROWS: list = [
                                   "{cfg:[controller]\nTs = 2.0}"], 2,
      r"\[controller\] Ts in config file .* does not apply to --controller finite-time"),
     ("vibration-cubic-eps6-toml", ["vibration", "--config",
-                                   "{cfg:[trajectory]\nkind = \"cubic\"\neps6 = 0.1}"], 2,
-     r"\[trajectory\] eps6 in config file .* does not apply to \[trajectory\] kind cubic"),
+                                   "{cfg:[trajectory]\nplan = \"cubic\"\neps6 = 0.1}"], 2,
+     r"\[trajectory\] eps6 in config file .* does not apply to \[trajectory\] plan cubic"),
     ("vibration-quintic-eps6", ["vibration", "--plan", "quintic", "--eps6", "0.1"], 2,
-     r"--eps6 does not apply to --trajectory quintic"),
+     r"--eps6 does not apply to --plan quintic"),
     ("reproduce-trajectory-section", ["reproduce", "--config", "{cfg:[trajectory]\ntf = 3.0}"],
      2, r"\[trajectory\] cannot be set for 'reproduce' .*the paper fixes the plans"),
     ("reproduce-Ts", ["reproduce", "--config", "{cfg:[controller]\nTs = 2.0}"], 2,
@@ -108,28 +108,29 @@ ROWS: list = [
                                "{tmp}/r"], 2,
      r"the default step 0\.0005 s is beyond the fixed-step RK4 stability limit .*pass --dt <="),
     ("reproduce-method-adaptive", ["reproduce", "--method", "scipy", "--out", "{tmp}/r"], 2,
-     r"--method 'scipy' cannot run the reproduction"),
+     r"--method must be one of .auto., .rk4-zoh-compiled.*got .scipy."),
     # ---- one precedence rule, validated after merging
     ("merged-Ts-Te-invalid", ["track", "--Te", "2.5", "--config", "{cfg:[controller]\nTs = 2.0}"],
      2, r"\[controller\] Ts in config file .* must be > --Te .*got Ts=2\.0 s, Te=2\.5 s"),
     ("merged-dt-duration", ["track", "--dt", "0.09", "--config",
                             "{cfg:[simulation]\nduration = 0.05}"], 2,
      r"--dt must be < \[simulation\] duration in config file"),
-    # ---- the deprecated alias never adds a line to an exit-2 error
-    ("deprecated-alias-on-error", ["track", "--initial-condition", "on_reference", "--Ts",
-                                   "0.1"], 2, r"--Ts must be > \[controller\] Te"),
-    ("deprecated-alias-bad-value", ["track", "--initial-condition", "sideways"], 2,
-     r"--x0 must be one of 'rest_at_zero', 'on_reference', got 'sideways'"),
+    # ---- removed spellings are unknown options, named with the new one
+    ("removed-alias", ["track", "--initial-condition", "on-reference", "--Ts", "0.1"], 2,
+     r"unrecognized arguments: --initial-condition on-reference; did you mean --x0\?"),
+    ("x0-bad-value", ["track", "--x0", "sideways"], 2,
+     r"--x0 must be one of 'rest-at-zero', 'on-reference', got 'sideways'"),
     ("doubtful-warning-on-error", ["track", "--Ts", "0.1", "--config",
                                    "{cfg:[controller]\nxi = 0.5}"], 2, r"--Ts must be >"),
-    ("deprecated-toml-on-error", ["track", "--Ts", "0.1", "--config",
-                                  "{cfg:[controller]\nkind = \"fixed_time\"}"], 2,
-     r"--Ts must be >"),
+    ("removed-toml-value", ["track", "--Ts", "0.1", "--config",
+                            "{cfg:[controller]\nkind = \"fixed_time\"}"], 2,
+     r"kind must be one of 'fixed-time', 'finite-time', got 'fixed_time'; did you mean "
+     r"'fixed-time'"),
     # ---- value spellings: the CLI's everywhere
     ("toml-euler-rejected", ["track", "--config", "{cfg:[simulation]\nmethod = \"euler\"}"], 2,
      r"\[simulation\] method must be one of .*got 'euler'"),
-    ("mc-x0-typo", ["montecarlo", "--x0", "on_ref"], 2,
-     r"--x0 must be one of 'rest_at_zero', 'on_reference', got 'on_ref'; did you mean"),
+    ("mc-x0-typo", ["montecarlo", "--x0", "on-refrence"], 2,
+     r"--x0 must be one of 'rest-at-zero', 'on-reference', got 'on-refrence'; did you mean"),
 ]
 
 
@@ -222,30 +223,27 @@ def test_merged_precedence_file_Ts_and_cli_Te_is_valid(tmp_path, capsys):
 
 def test_precedence_cli_over_file_over_default(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
-    cfg.write_text("[trajectory]\neta0_deg = 15.0\netaf_deg = 30.0\n")
+    cfg.write_text("[trajectory]\nstart_deg = 15.0\ngoal_deg = 30.0\n")
     d = json.loads(_ok(capsys, ["track", "--config", str(cfg), "--goal", "40", *FAST,
                                 "--json"]).out)["inputs"]
-    assert (d["eta0_deg"], d["etaf_deg"], d["tf_s"]) == (15.0, 40.0, 2.928)
+    assert (d["start_deg"], d["goal_deg"], d["tf_s"]) == (15.0, 40.0, 2.928)
 
 
-def test_deprecated_alias_works_and_notes_once_after_success(capsys):
-    cap = _ok(capsys, ["track", "--initial-condition", "on_reference", *FAST, "--json"])
-    assert json.loads(cap.out)["inputs"]["x0"] == "on_reference"
-    lines = cap.err.strip().splitlines()
-    assert lines == ["flexjoint track: note: --initial-condition is deprecated and will be "
-                     "removed in the next release; use --x0"]
+def test_x0_on_reference_reaches_the_library_spelling(capsys):
+    cap = _ok(capsys, ["track", "--x0", "on-reference", *FAST, "--json"])
+    inp = json.loads(cap.out)["inputs"]
+    assert inp["x0"] == "on-reference" and "e1(0) = 0" in inp["initial_condition_reading"]
+    assert cap.err == ""
 
 
-def test_deprecated_toml_values_are_read_with_a_note(tmp_path, capsys):
+def test_removed_toml_values_are_refused(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
-    cfg.write_text('[controller]\nkind = "finite_time"\n[simulation]\nmethod = "rk45"\n'
-                   'dt = 2e-3\nduration = 3.5\n')
-    # --method rk4 integrates the continuous loop: the controller is continuous (0 s)
-    cap = _ok(capsys, ["track", "--config", str(cfg), "--method", "rk4", "--sample-time", "0",
-                       "--json"])
-    assert json.loads(cap.out)["inputs"]["controller"] == "finite-time"
-    assert "kind = 'finite_time' is deprecated, write 'finite-time'" in cap.err
-    assert "method = 'rk45' is deprecated, write 'scipy'" in cap.err
+    cfg.write_text('[controller]\nkind = "finite_time"\n')
+    assert _run(["track", "--config", str(cfg), "--json"]) == 2
+    assert "did you mean 'finite-time'" in capsys.readouterr().err
+    cfg.write_text('[simulation]\nmethod = "rk45"\n')
+    assert _run(["track", "--config", str(cfg), "--json"]) == 2
+    assert "got 'rk45'" in capsys.readouterr().err
 
 
 def test_track_defaults_are_the_reports_integrator(capsys):
@@ -257,7 +255,7 @@ def test_track_defaults_are_the_reports_integrator(capsys):
     d = json.loads(_ok(capsys, ["track", "--controller", "finite-time", "--json"]).out)
     assert d["inputs"]["integrator"] == "rk4-zoh-compiled" and rc.method == "rk4-zoh"
     assert d["inputs"]["dt_s"] == rc.dt_s and d["inputs"]["duration_s"] == rc.t_end_s
-    assert d["inputs"]["x0"] == "rest_at_zero"
+    assert d["inputs"]["x0"] == "rest-at-zero"
 
 
 def test_track_finite_time_equals_the_library_run_of_the_report(capsys):
@@ -348,14 +346,28 @@ def test_one_flag_one_default_per_config_key_in_every_command():
     assert {"--x0", "--K", "--Jm", "--Jl", "--Mgl", "--tol"} <= mc
 
 
-def test_every_backend_name_is_accepted_in_cli_and_toml():
-    from flexjoint.config import SIMULATION_METHODS
+def test_every_method_is_a_library_backend_in_cli_and_toml():
+    """Each --method names a backend of flexjoint.simulate for the controller's sample time
+    (rk4 with a sampled controller is the library's rk4-zoh); track does not offer the arm
+    backends nor the *-zoh names (the sample time says it)."""
+    from flexjoint.cli._common import library_solver
+    from flexjoint.errors import InvalidParameterError
     from flexjoint.simulation import available_backends
+    from flexjoint.vocabulary import METHODS, REPRODUCE_METHODS
 
-    assert set(SIMULATION_METHODS) == {"auto", *available_backends()}
-    for m in SIMULATION_METHODS:
+    backends = {"auto", *available_backends()}
+    for m in METHODS:
+        assert library_solver(m, 0.0) in backends
+        try:
+            assert library_solver(m, 5e-4) in backends
+        except InvalidParameterError as exc:   # adaptive: continuous loop only
+            assert "--sample-time 0" in str(exc)
         assert resolved_config("track", {"simulation": {"method": m}})["simulation"][
             "method"] == m
+    assert not any(m.startswith("arm-") or "zoh" in m for m in METHODS)
+    assert set(REPRODUCE_METHODS) <= backends
+    with pytest.raises(InvalidParameterError, match="rk4-zoh"):
+        resolved_config("track", {"simulation": {"method": "rk4-zoh"}})
 
 
 def test_docs_config_lists_exactly_the_accepted_sections_and_keys():
@@ -380,14 +392,14 @@ def test_docs_config_lists_exactly_the_accepted_sections_and_keys():
         assert set(re.findall(r"\[(\w+)\]", row.group(1))) == set(sections), command
 
 
-def test_renamed_options_table_is_documented():
+def test_vocabulary_decisions_are_documented():
     text = (ROOT / "docs" / "config.md").read_text(encoding="utf-8")
-    for old in ("--initial-condition", "fixed_time", "rk45", "[montecarlo] x0"):
-        assert old in text
+    for word in ("--plan", "--start", "--goal", "rest-at-zero", "no old spelling is kept"):
+        assert word in text
 
 
 # ------------------------------------------------------------------ replay is exact
-_FIXED_STEP = ("rk4-zoh-compiled", "rk4-compiled", "auto", "rk4-zoh")
+_FIXED_STEP = ("rk4-compiled", "auto", "rk4")
 
 
 @st.composite
@@ -399,17 +411,14 @@ def _track_options(draw):
     opts["--duration"] = tf + draw(st.floats(0.2, 0.6))
     opts["--dt"] = draw(st.sampled_from([2e-3, 2.5e-3, 4e-3]))
     opts["--method"] = draw(st.sampled_from(_FIXED_STEP))
-    # the controller model the method integrates: rk4-compiled the continuous loop, the
-    # *-zoh ones a sampled controller, auto either (the sample time is replayed too)
-    if opts["--method"] == "rk4-compiled":
-        opts["--sample-time"] = 0.0
-    elif draw(st.booleans()):
-        opts["--sample-time"] = draw(st.sampled_from(
-            [1e-3, 2e-3] + ([0.0] if opts["--method"] == "auto" else [])))
+    # the controller's sample time picks the model the method integrates (sampled > 0,
+    # continuous 0); it is replayed too
+    if draw(st.booleans()):
+        opts["--sample-time"] = draw(st.sampled_from([0.0, 1e-3, 2e-3]))
     opts["--start"] = draw(st.floats(-20, 20))
     opts["--goal"] = draw(st.floats(30, 60))
     opts["--eps6"] = draw(st.floats(-1, 1))
-    opts["--x0"] = draw(st.sampled_from(["rest_at_zero", "on_reference"]))
+    opts["--x0"] = draw(st.sampled_from(["rest-at-zero", "on-reference"]))
     opts["--tol"] = draw(st.sampled_from([1e-3, 1e-4, 5e-3]))
     for flag, lo, hi in (("--K", 100, 140), ("--Jm", 8, 12), ("--Jl", 6, 10), ("--Mgl", 0, 12)):
         if draw(st.booleans()):
@@ -473,14 +482,14 @@ def test_track_replays_byte_for_byte_from_resolved_config(tmp_path_factory, argv
 @pytest.mark.slow
 def test_resolved_config_holds_every_result_option(tmp_path, capsys):
     """Every track option that changes the result is in resolved_config.toml (the issue's
-    example: rk4-zoh, literal fe1, on_reference, gravity compensation, tol)."""
-    argv = ["track", "--method", "rk4-zoh", "--fe1", "literal", "--x0", "on_reference",
+    example: rk4, literal fe1, on-reference, gravity compensation, tol)."""
+    argv = ["track", "--method", "rk4", "--fe1", "literal", "--x0", "on-reference",
             "--gravity-compensation", "--tol", "1e-4", "--Ts", "2", *FAST,
             "--save", str(tmp_path / "r.npz"), "--json"]
     first = json.loads(_ok(capsys, argv).out)
     cfg = tomllib.loads((tmp_path / "resolved_config.toml").read_text())
-    assert cfg["simulation"]["method"] == "rk4-zoh" and cfg["controller"]["fe1"] == "literal"
-    assert cfg["simulation"]["x0"] == "on_reference" and cfg["simulation"]["tol"] == 1e-4
+    assert cfg["simulation"]["method"] == "rk4" and cfg["controller"]["fe1"] == "literal"
+    assert cfg["simulation"]["x0"] == "on-reference" and cfg["simulation"]["tol"] == 1e-4
     assert cfg["simulation"]["gravity_compensation"] is True
     assert "q1" not in cfg["controller"]   # only the keys that apply to the run
     again = json.loads(_ok(capsys, ["track", "--config", str(tmp_path / "resolved_config.toml"),
@@ -497,12 +506,13 @@ def test_montecarlo_replays_from_resolved_config(tmp_path, capsys):
     a, b = tmp_path / "a", tmp_path / "b"
     _ok(capsys, ["montecarlo", "--samples", "4", "--chunk-size", "2", "--dt", "0.005",
                  "--seed", "3", "--plan", "flatness", "--tf", "2.5", "--controller",
-                 "finite-time", "--command", "eq18", "--x0", "on_reference", "--out", str(a),
+                 "finite-time", "--motor-command", "eq18", "--x0", "on-reference", "--out", str(a),
                  "--quiet", "--json"])
     cfg = tomllib.loads((a / "resolved_config.toml").read_text())
-    assert {k: cfg["montecarlo"][k] for k in ("planner", "plan_tf", "controller", "command")} \
-        == {"planner": "flatness", "plan_tf": 2.5, "controller": "finite-time",
-            "command": "eq18"}
+    assert {k: cfg["montecarlo"][k] for k in ("plan", "plan_tf", "controller",
+                                              "motor_command")} \
+        == {"plan": "flatness", "plan_tf": 2.5, "controller": "finite-time",
+            "motor_command": "eq18"}
     _ok(capsys, ["montecarlo", "--config", str(a / "resolved_config.toml"), "--out", str(b),
                  "--quiet", "--json"])
     ja = (a / "summary.json").read_text().replace(str(a), "DIR")
@@ -528,7 +538,7 @@ def test_every_command_key_has_a_flag_or_is_documented_as_file_only():
     """Every key a command accepts in TOML is also a command-line option of that command,
     except the list-valued Monte Carlo details (documented as TOML-only)."""
     toml_only = {("montecarlo", k) for k in ("perturb", "sin_band", "noise_band",
-                                             "noise_components")} | {("trajectory", "kind")}
+                                             "noise_components")} | {("trajectory", "plan")}
     from flexjoint.cli._common import _KEYS_ATTR
 
     for name, sub in _subparsers().items():
@@ -538,7 +548,7 @@ def test_every_command_key_has_a_flag_or_is_documented_as_file_only():
         for section in COMMAND_SECTIONS[name]:
             for key in command_keys(name, section):
                 if (section, key) in toml_only and not (name == "vibration"
-                                                        and key == "kind"):
+                                                        and key == "plan"):
                     continue
                 assert (section, key) in offered, (name, section, key)
 

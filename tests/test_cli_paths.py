@@ -92,7 +92,7 @@ def test_sweep_config_of_a_track_sweep(run_cli, tmp_path):
     equal ``track --config FILE`` with the swept option on its command line."""
     cfg = tmp_path / "track.toml"
     cfg.write_text('command = "track"\n[plant]\nK = 100.0\n[simulation]\nduration = 3.5\n'
-                   'dt = 1e-3\nx0 = "on_reference"\n', encoding="utf-8")
+                   'dt = 1e-3\nx0 = "on-reference"\n', encoding="utf-8")
     out = tmp_path / "sw"
     rc, stdout, err = run_cli("sweep", "--config", str(cfg), "--grid", "Ts=1.5,2",
                               "--out", str(out), "--json", "--quiet")

@@ -113,7 +113,8 @@ def test_one_x0_default_and_hyphenated_values():
 
 def test_docs_config_md_lists_the_vocabulary():
     text = (ROOT / "docs" / "config.md").read_text(encoding="utf-8")
-    assert V.markdown_table() in text, "docs/config.md is stale: regenerate the vocabulary table"
+    assert V.markdown_table() in text, (
+        "docs/config.md is stale: python -m flexjoint.config docs/config.md")
 
 
 # ------------------------------------------------------------------ errors

@@ -823,6 +823,19 @@ def schema_markdown() -> str:
     return "\n".join(lines)
 
 
+def update_config_md(text: str) -> str:
+    """``docs/config.md`` with its generated blocks (the vocabulary table of
+    :func:`flexjoint.vocabulary.markdown_table`, the schema of :func:`schema_markdown`)
+    rewritten: ``python -m flexjoint.config docs/config.md``."""
+    for tag, body in (("vocabulary", V.markdown_table()), ("schema", schema_markdown())):
+        begin, end = f"<!-- {tag}:begin", f"<!-- {tag}:end"
+        head, _, rest = text.partition(begin)
+        line, _, rest = rest.partition("\n")
+        _, _, tail = rest.partition(end)
+        text = f"{head}{begin}{line}\n{body}\n\n{end}{tail}"
+    return text
+
+
 def _range_text(f: ConfigField) -> str:
     """The admissible range of a :func:`_limited` field, for the docs."""
     cells = {n: c.cell_contents for n, c in zip(f.check.__code__.co_freevars,
@@ -831,3 +844,10 @@ def _range_text(f: ConfigField) -> str:
         left = "(" if cells["lo_open"] else "["
         return f"; range {left}{cells['lo']:g}, {cells['hi']:g}]"
     return ""
+
+
+if __name__ == "__main__":   # python -m flexjoint.config docs/config.md
+    import sys
+
+    _path = Path(sys.argv[1])
+    _path.write_text(update_config_md(_path.read_text(encoding="utf-8")), encoding="utf-8")

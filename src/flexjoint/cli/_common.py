@@ -124,7 +124,7 @@ def _choice_type(values: tuple[str, ...]):
 
             hint = suggest(v, values).replace("mean ", "mean '").replace("?", "'?")
             raise argparse.ArgumentTypeError(
-                f"invalid choice {text!r} (choose from {', '.join(values)}){hint}")
+                f"invalid choice: {text!r} (choose from {', '.join(values)}){hint}")
         return v
 
     convert.__name__ = "choice"
