@@ -237,9 +237,9 @@ CONCEPTS: tuple[Concept, ...] = (
            "rk4[-compiled] continuous", sweep=_SWEEP),
     C("x0", "--x0", ("simulation.x0",), kind="choice", default="rest-at-zero",
       values=X0_VALUES, library=_X0_LIBRARY,
-      help="initial state: rest-at-zero (plant at rest with every angle 0; one joint: e1(0) "
-           "= start, the paper's section 4.2 reading) or on-reference (at rest on the "
-           "plan's start, e1(0) = 0)", sweep=_SWEEP),
+      help="initial state: rest-at-zero (the links at rest at 0 rad, held by the motors; one "
+           "joint: e1(0) = start, the paper's section 4.2 reading) or on-reference (at rest "
+           "on the plan's start, e1(0) = 0)", sweep=_SWEEP),
     C("tol", "--tol", ("simulation.tol",), default=1e-3, unit="rad", range=(0.0, 1.0, True, False),
       help="|e1| (and |s|) tolerance of the convergence/reaching times", sweep=_SWEEP),
     # ------------------------------------------------------------------ pso

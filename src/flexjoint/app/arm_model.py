@@ -114,7 +114,7 @@ def evaluate_arm(settings: Mapping[str, Any]) -> ArmOutcome:
         # the run and the metrics of `flexjoint arm track` (one library call)
         res, out.numbers = track_arm(arm, goal, start=start, tf=s["tf"], plan=s["plan"],
                                      feedforward=s["feedforward"], controller=s["controller"],
-                                     duration=s["duration"], x0="on_reference")
+                                     duration=s["duration"], x0="rest_at_zero")  # --x0 default
     except (FlexjointError, ValueError, TypeError, RuntimeError) as exc:
         out.errors["_"] = str(exc)
         return out

@@ -512,7 +512,7 @@ def track_config(settings: Mapping[str, Any]) -> tuple[dict, list[str], list[str
     over = {
         "plant": {k: s[k] for k in ("K", "J_m", "J_l", "Mgl")},
         "trajectory": {"eps6": 0.0 if s["plan"] == "quintic" else s["eps6"], "tf": s["tf"],
-                       "eta0_deg": s["eta0_deg"], "etaf_deg": s["etaf_deg"]},
+                       "start_deg": s["eta0_deg"], "goal_deg": s["etaf_deg"]},
         # the active law's gains only (the other law's fields are not validated by a run;
         # the config gets their defaults)
         "controller": {"kind": s["controller"].replace("_", "-"), **{k: s[k] for k in (
@@ -524,7 +524,8 @@ def track_config(settings: Mapping[str, Any]) -> tuple[dict, list[str], list[str
     extra = []
     for name, (default, flag) in _CLI_FLAGS.items():
         if s[name] != default:
-            extra += [flag, repr(s[name]) if isinstance(s[name], float) else str(s[name])]
+            extra += [flag, repr(s[name]) if isinstance(s[name], float)
+                      else str(s[name]).replace("_", "-")]   # the command line's spelling
     if s["gravity_compensation"]:
         extra.append("--gravity-compensation")
     return cfg, extra, missing

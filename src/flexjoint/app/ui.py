@@ -129,7 +129,10 @@ class SingleJointApp:
         common = dict(css_classes=[f"fj-{spec.name}"], width=260,
                       margin=(2, 5, 0, 5), **{key: label})
         if spec.kind == "choice":
-            return pn.widgets.Select(options=list(spec.choices), value=value, **common)
+            # shown in the command line's spelling (flexjoint.vocabulary: fixed-time,
+            # rest-at-zero); the value stays the model's identifier
+            options = {str(c).replace("_", "-"): c for c in spec.choices}
+            return pn.widgets.Select(options=options, value=value, **common)
         if spec.kind == "bool":
             return pn.widgets.Checkbox(value=bool(value), **common)
         if spec.slider:

@@ -331,9 +331,9 @@ def _register_track(sub) -> None:
                    help="simulated time in s (default tf + 1.5)")
     from flexjoint.cli._common import add_concept
 
-    add_concept(t, "x0", help="initial state: rest-at-zero (default: at rest, every angle 0; "
-                              "the same as on-reference with the default --start) or "
-                              "on-reference (at rest on the plan's start)")
+    add_concept(t, "x0", help="initial state: rest-at-zero (default: the links at rest at 0, "
+                              "held by the motors; with the default --start the state of "
+                              "on-reference) or on-reference (at rest on the plan's start)")
     t.add_argument("--check-mujoco", action="store_true",
                    help="replay the applied torque history open loop in the MuJoCo model of "
                         "the arm and report the largest angle difference")

@@ -55,9 +55,9 @@ FEEDFORWARD = {
 
 #: readings of the initial condition (``initial_condition=``)
 INITIAL_CONDITIONS = {
-    "rest_at_zero": "plant at rest at 0 rad (x0 = 0), so e1(0) = reference(0) "
-                    "(the paper's 'initial value of the trajectory' read as the initial "
-                    "tracking error)",
+    "rest_at_zero": "plant at rest at 0 rad (x0 = 0; an arm's links at 0 held by the motors "
+                    "at their static angles), so e1(0) = reference(0) (the paper's 'initial "
+                    "value of the trajectory' read as the initial tracking error)",
     "on_reference": "motor at rest on the reference start (e1(0) = 0), link at its static "
                     "equilibrium for that motor angle",
 }
@@ -649,6 +649,10 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
                 th0 = mdl.static_motor_angle(th0)
             xx[..., 2 * n:3 * n] = th0
             xx[..., 0:n] = _generic_static_link_angle(true, th0)
+        elif not isinstance(true, FlexibleJoint) and hasattr(true, "static_motor_angle"):
+            # at rest at 0 rad: the links at 0 held by the motors (static motor angles; an
+            # equilibrium, as the single joint's x0 = 0 is, g(0) = 0 there)
+            xx[..., 2 * n:3 * n] = true.static_motor_angle(np.zeros(n))
     else:
         xx = np.broadcast_to(x0_arr, (*batch, 4 * n)).astype(float).copy()
     e1_0 = np.broadcast_to(r0[0], (*batch, n)) - xx[..., 2 * n:3 * n]
