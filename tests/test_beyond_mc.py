@@ -198,11 +198,11 @@ def test_cli_compare_json_and_files(tmp_path, capsys):
     "argv, text",
     [
         (["compare", "--tf", "-1"], "--tf"),
-        (["compare", "--eta0", "5", "--etaf", "5"], "differ"),
+        (["compare", "--start", "5", "--goal", "5"], "differ"),
         (["montecarlo", "--resume"], "--out"),
         (["montecarlo", "--samples", "0"], "samples"),
         (["montecarlo", "--spread", "1.5"], "spread"),
-        (["montecarlo", "--planner", "bangbang"], "--planner"),
+        (["montecarlo", "--plan", "bangbang"], "--plan"),
         (["montecarlo", "--tf", "3"], "--tf"),
     ],
 )
@@ -235,7 +235,7 @@ def test_cli_config_file_sets_plant_and_duration(tmp_path, capsys):
 def test_cli_montecarlo_json(tmp_path, capsys):
     argv = ["montecarlo", "--samples", "4", "--chunk-size", "2", "--dt", "0.002", "--seed",
             "5", "--controller", "fixed-time", "--json", "--out", str(tmp_path),
-            "--planner", "robust-9", "--tf", "3", "--command", "eq18"]
+            "--plan", "robust-9", "--tf", "3", "--motor-command", "eq18"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["seed"] == 5 and out["controllers"] == ["fixed-time"]

@@ -290,7 +290,9 @@ def _move_options(p, *, tf_help: str) -> None:
                                "goal_deg in --config)")
     goal.required = True            # shown as required; --config may give it instead
     p.set_defaults(_required_unless_config=(goal,))
-    p.add_argument("--tf", type=positive_float, default=None, metavar="S", help=tf_help)
+    from flexjoint.cli._common import add_concept
+
+    add_concept(p, "tf", help=tf_help, metavar="S")   # the one range of every --tf
 
 
 def _register_track(sub) -> None:
