@@ -102,7 +102,8 @@ def test_simulate_rejects_misspelt_option_with_a_suggestion():
 # (deferred) and ``importlib.import_module("...")`` calls; only ``if TYPE_CHECKING:`` is free
 # ---------------------------------------------------------------------------------------------
 LAYERS = [
-    {"_version", "errors", "_math", "_polyexp", "_pso", "_io", "_net", "config"},   # foundation
+    {"_version", "errors", "_math", "_polyexp", "_pso", "_io", "_net", "config",
+     "vocabulary"},                                                           # foundation
     {"models", "trajectories", "control", "_compiled"},                      # models
     {"simulation", "testing"},                                               # simulation
     {"analysis", "optimize", "codegen"},                                     # analysis

@@ -85,6 +85,6 @@ def test_cli_arm_gains_json(capsys):
     assert d["controller"] == "pd-feedforward" and d["success"] is True
     assert d["stable_interval"][0] <= 0.8 and d["stable_interval"][1] >= 1.2
     assert data["band"] == [0.8, 1.2] and data["assumptions"] == []
-    rc, out, err = _run(capsys, "arm", "gains", "--band", "1.1", "1.3")
-    assert rc == 2 and "--band must be LOW <= 1 <= HIGH" in err
+    rc, out, err = _run(capsys, "arm", "gains", "--stiffness-band", "1.1", "1.3")
+    assert rc == 2 and "--stiffness-band must be LOW <= 1 <= HIGH" in err
     assert len(err.strip().splitlines()) == 1

@@ -134,7 +134,7 @@ def test_kernel_plan_of_a_shaped_trajectory_matches_python(planar2):
 @pytest.mark.slow
 def test_cli_compare_pd_feedforward(run_cli):
     rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
-                        "--controller", "pd-feedforward", "--planners", "quintic", "flatness",
+                        "--controller", "pd-feedforward", "--plan", "quintic", "flatness",
                         "--no-open-loop", "--no-mujoco", "--sensitivity", "1.0", "--json")
     assert rc == 0, err
     data = json.loads(out)

@@ -143,7 +143,7 @@ def test_minimum_duration_infeasible_says_which_constraint():
 @pytest.mark.slow
 def test_cli_arm_compare_json_keys(run_cli, tmp_path):
     rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
-                        "--planners", "quintic", "flatness", "--no-open-loop", "--no-mujoco",
+                        "--plan", "quintic", "flatness", "--no-open-loop", "--no-mujoco",
                         "--out", str(tmp_path / "cmp"), "--json")
     assert rc == 0, err
     data = json.loads(out)
@@ -166,7 +166,7 @@ def test_cli_arm_compare_json_keys(run_cli, tmp_path):
     (("--goal", "60", "-30", "--torque-limit", "1"), "torque-limit"),
     (("--goal", "60", "-30", "--stiffness-band", "0.01", "1.2"), "stiffness-band"),
     (("--goal", "60", "-30", "--stiffness-band", "1.1", "1.2"), "stiffness_band"),
-    (("--goal", "60", "-30", "--planners", "nope"), "unknown planner"),
+    (("--goal", "60", "-30", "--plan", "nope"), "unknown planner"),
     (("--goal", "60",), "--goal has 1 values"),
 ])
 def test_cli_arm_compare_bad_input_exits_2_with_one_line(run_cli, argv, needle):
@@ -364,7 +364,7 @@ def test_case_keys_are_named_from_the_actual_scales(run_cli):
     assert case_keys((0.8125, 1.2), 1.5)[1] == "stiffness_x0.8125"   # no rounding to x0.81
     assert case_label("stiffness_x0.90") == "K ×0.90"
     rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "20", "-10",
-                           "--controller", "pd-feedforward", "--planners", "quintic",
+                           "--controller", "pd-feedforward", "--plan", "quintic",
                            "flatness", "--no-open-loop", "--no-mujoco", "--sensitivity", "1.0",
                            "--stiffness-band", "0.9", "1.1", "--payload-scale", "2", "--json")
     assert rc == 0, err
@@ -374,7 +374,7 @@ def test_case_keys_are_named_from_the_actual_scales(run_cli):
                                           "payload_x2.00"}
     # the text table's header names the same cases, no stale "minus20"/"plus50"
     rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "20", "-10",
-                           "--controller", "pd-feedforward", "--planners", "quintic",
+                           "--controller", "pd-feedforward", "--plan", "quintic",
                            "--no-open-loop", "--no-mujoco", "--sensitivity", "1.0",
                            "--stiffness-band", "0.9", "1.1", "--payload-scale", "2")
     assert rc == 0, err

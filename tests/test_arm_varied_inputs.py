@@ -87,7 +87,7 @@ def test_arm_track_nonzero_start_is_in_degrees(capsys, tmp_path):
     save = tmp_path / "run.npz"
     rc, out, err = _run(capsys, "arm", "track", "--start", *map(str, START), "--goal",
                         *map(str, GOAL), "--tf", "1.0", "--duration", "1.4", "--save",
-                        str(save), "--sample-time", "0", "--json")
+                        str(save), "--sample-time", "0", "--x0", "on-reference", "--json")
     assert rc == 0, err
     data = np.load(save)
     x = data["x"]
@@ -98,7 +98,7 @@ def test_arm_track_nonzero_start_is_in_degrees(capsys, tmp_path):
 
 def test_arm_compare_nonzero_start_is_in_degrees(capsys):
     rc, out, err = _run(capsys, "arm", "compare", "--start", *map(str, START), "--goal",
-                        *map(str, GOAL), "--planners", "quintic", "flatness", "--no-open-loop",
+                        *map(str, GOAL), "--plan", "quintic", "flatness", "--no-open-loop",
                         "--no-mujoco", "--sensitivity", "1.0", "--json")
     assert rc == 0, err
     data = json.loads(out)
@@ -138,7 +138,8 @@ def test_arm_sweep_nonzero_start_is_in_degrees(capsys):
     table = run_chunked(SweepTask(d), d.n_runs, chunk_size=1, seed=0).data
     rc, out, err = _run(capsys, "arm", "track", "--start", *map(str, START), "--goal",
                         *map(str, GOAL), "--tf", "1.0", "--duration", "1.5", "--plan",
-                        "quintic", "--controller", "pd-feedforward", "--json")
+                        "quintic", "--controller", "pd-feedforward", "--x0", "on-reference",
+                        "--json")
     assert rc == 0, err
     ref = json.loads(out)
     assert table["residual_vibration_rad"][1] == pytest.approx(ref["residual_vibration_rad"],

@@ -91,11 +91,10 @@ def test_local_links_and_image_exist():
 
 def test_cli_reference_names_every_option_of_every_command():
     """The README's CLI reference uses the current option names: every option of every
-    command appears in it (deprecated aliases excepted)."""
+    command appears in it, and no removed spelling does."""
     import argparse
 
     import flexjoint.cli as cli
-    from flexjoint.cli._common import _DeprecatedAlias
 
     ref = README[README.index("## Command-line reference"):README.index("## Performance")]
     parser = cli.build_parser()
@@ -103,13 +102,17 @@ def test_cli_reference_names_every_option_of_every_command():
     missing = []
     for name, sub in subs.choices.items():
         for action in sub._actions:
-            if isinstance(action, (_DeprecatedAlias, argparse._HelpAction)):
+            if isinstance(action, argparse._HelpAction):
                 continue
             for flag in action.option_strings:
                 if not re.search(re.escape(flag) + r"(?![\w-])", ref):
                     missing.append(f"{name} {flag}")
     assert missing == []
-    assert "--initial-condition" in ref  # named as the deprecated spelling it is
+    from flexjoint.vocabulary import FORMER
+
+    for old in FORMER:   # the unreleased package keeps no old spelling
+        if old != "--command":   # sweep --command track|arm-track is current
+            assert not re.search(re.escape(old) + r"(?![\w-])", ref), old
 
 
 def test_hero_figure_is_current():

@@ -18,7 +18,7 @@ through :func:`flexjoint.simulate` (the compiled arm backends when they apply) a
 convergence, residual vibration, peak torques and saturation; ``--check-mujoco`` replays the
 applied torque history open loop in the independent MuJoCo model.
 
-``flexjoint arm gains --robot R [--band LOW HIGH] [--controller C] [--json]`` reports the
+``flexjoint arm gains --robot R [--stiffness-band LOW HIGH] [--controller C] [--json]`` reports the
 gains of each loop on the arm and the stiffness interval it is stable over
 (:func:`flexjoint.optimize.arm_gains.design_gains`).
 
@@ -281,15 +281,19 @@ def _choice(options):
     return conv
 
 
-def _move_options(p, *, tf_help: str) -> None:
+def _move_options(p, *, tf_help: str, goal_required: bool = True) -> None:
     """``--start``, ``--goal`` (degrees, one per joint) and ``--tf`` of a joint-space move."""
     p.add_argument("--start", nargs="+", type=finite_float, default=None, metavar="DEG",
                    help="start link angles in degrees, one per joint (default: all 0)")
     goal = p.add_argument("--goal", nargs="+", type=finite_float, default=None, metavar="DEG",
                           help="goal link angles in degrees, one per joint (required; or "
                                "goal_deg in --config)")
-    goal.required = True            # shown as required; --config may give it instead
-    p.set_defaults(_required_unless_config=(goal,))
+    if goal_required:               # shown as required; --config may give it instead
+        goal.required = True
+        p.set_defaults(_required_unless_config=(goal,))
+    else:
+        goal.help = ("goal link angles in degrees, one per joint (default: +30 deg on every "
+                     "joint from the start, inside the joint limits)")
     from flexjoint.cli._common import add_concept
 
     add_concept(p, "tf", help=tf_help, metavar="S")   # the one range of every --tf
@@ -783,7 +787,7 @@ def _register_gains(sub) -> None:
                     "the slowest T_s whose interval holds --stiffness-band; both band ends "
                     "confirmed by simulation. Angles in degrees.")
     _robot_options(g)
-    _move_options(g, tf_help="duration of the move in s (default 1.5)")
+    _move_options(g, tf_help="duration of the move in s (default 1.5)", goal_required=False)
     g.add_argument("--stiffness-band", dest="band", nargs=2, type=positive_float, default=None,
                    metavar=("LOW", "HIGH"), help="stiffness scales the loop must be stable "
                                                  "over (default 0.8 1.2)")
@@ -817,7 +821,7 @@ def _gains_impl(args) -> int:
     arm, start, goal = _arm_and_move(args, arm)
     band = (0.8, 1.2) if args.band is None else tuple(args.band)
     if not band[0] <= 1.0 <= band[1]:
-        raise InvalidParameterError(f"--band must be LOW <= 1 <= HIGH, got {list(band)}")
+        raise InvalidParameterError(f"--stiffness-band must be LOW <= 1 <= HIGH, got {list(band)}")
     try:
         move = ArmMove(arm.replace(torque_limit=np.inf), start, goal,
                        t_f=1.5 if args.tf is None else float(args.tf))
