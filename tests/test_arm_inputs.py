@@ -204,7 +204,7 @@ def test_track_config_wrong_types_are_not_coerced(capsys, tmp_path, body, needle
     ("goal_deg = [10, 20]\nseed = 1.5\n", r"seed must be an integer >= 0, got 1.5"),
     ("goal_deg = [10, 20]\nseed = true\n", r"seed must be an integer >= 0, got True"),
     ("goal_deg = [10, 20]\nstiffness_band = [0.9]\n", r"stiffness_band must be a list of two"),
-    ("goal_deg = [10, 20]\nplanners = [1]\n", r"planners \(each value\) must be a string"),
+    ("goal_deg = [10, 20]\nplan = [1]\n", r"plan \(each value\) must be a string"),
 ])
 def test_compare_config_wrong_types(capsys, tmp_path, body, needle):
     cfg = tmp_path / "c.toml"

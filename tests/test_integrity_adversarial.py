@@ -330,7 +330,7 @@ _ARM = ["arm", "compare", "--goal", "30", "20", "--no-mujoco", "--no-open-loop"]
     (["arm", "track", "--goal", "30", "20", "--duration", "1e4"],
      ("too much memory", "--max-memory 2 GB", "--duration")),
     (["arm", "track", "--goal", "30", "20", "--duration", "1e6"], ("too long", "--max-steps")),
-    (["arm", "track", "--goal", "30", "20", "--tf", "1e9"], ("too long", "--tf")),
+    (["arm", "track", "--goal", "30", "20", "--tf", "1e9"], ("must lie in", "--tf")),
     (["arm", "track", "--goal", "30", "20", "--duration", "1e308"], ("too long",)),
     ([*_ARM, "--dt", "1e-9"], ("too long", "--dt")),
     ([*_ARM, "--sensitivity", *_SENS], ("too long", "--sensitivity")),
@@ -595,7 +595,7 @@ def test_animate_into_a_read_only_folder_is_one_line_before_the_run(tmp_path, ca
     ("stiffness_band = [1]", "stiffness_band must be a list of two numbers"),
     ('payload_scale = "big"', "payload_scale must be a number > 0, got 'big'"),
     ("tf = -1", "tf must be a number > 0"),
-    ('planners = [1, 2]', "must be a string"),
+    ('plan = [1, 2]', "must be a string"),
 ])
 def test_arm_compare_config_values_of_the_wrong_type(line, needle, tmp_path, capsys):
     cfg = tmp_path / "c.toml"
