@@ -177,7 +177,7 @@ CONCEPTS: tuple[Concept, ...] = (
     C("sample_time", "--sample-time", ("controller.sample_time",), default=5e-4, unit="s",
       range=(0.0, 1.0, False, False),
       help="sample time of the digital controller (zero-order hold; 0 = the continuous "
-           "idealisation; default 5e-4 s = 2 kHz)", sweep=_SWEEP),
+           "idealisation; default 5e-4 s = 2 kHz)"),
     C("alpha", "--alpha", ("controller.alpha",), default=0.6, range=_UNIT_OPEN,
       help="fixed-time exponent α, 0 < α < 1 (eq. 49)", sweep=_SWEEP),
     C("xi", "--xi", ("controller.xi",), default=0.55, range=(1e-6, 1e3, False, False),
