@@ -118,18 +118,22 @@ def test_config_file_sets_defaults_and_cli_wins(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_sampled_controller_backend_from_cli(capsys):
-    code, out, err = _run(capsys, "--start", "5", *FAST, "--method", "rk4-zoh", "--json")
+    """--method rk4 integrates the sampled loop (the library's rk4-zoh) when --sample-time > 0
+    and the continuous loop with --sample-time 0; the adaptive integrators refuse a sampled
+    controller in one line (exit 2)."""
+    code, out, err = _run(capsys, "--start", "5", *FAST, "--method", "rk4", "--json")
     assert code == 0, err
     zoh = json.loads(out)
     code, out, _ = _run(capsys, "--start", "5", *FAST, "--method", "rk4", "--sample-time", "0",
                         "--json")
     rk4 = json.loads(out)
-    assert zoh["inputs"]["method"] == "rk4-zoh"
+    assert zoh["inputs"]["method"] == "rk4" and zoh["inputs"]["integrator"] == "rk4-zoh"
+    assert rk4["inputs"]["integrator"] == "rk4"
     assert np.isfinite(zoh["convergence_time_s"])
     assert abs(zoh["convergence_time_s"] - rk4["convergence_time_s"]) <= 0.01
     assert zoh["inputs"]["sample_time_s"] > 0 and rk4["inputs"]["sample_time_s"] == 0
-    # a continuous integrator refuses the sampled controller in one line (exit 2)
-    code, _out, err = _run(capsys, "--start", "5", *FAST, "--method", "rk4", "--json")
+    code, _out, err = _run(capsys, "--start", "5", *FAST, "--method", "dop853-compiled",
+                           "--json")
     assert code == 2 and "integrates the continuous loop" in err and err.count("\n") == 1
 
 
