@@ -29,7 +29,8 @@ def _table(grid, settings=MOVE, chunk_size=10):
 
     d = design_from_strings([_study_spec(g, "arm-track", "--grid") for g in grid], [],
                             [_study_spec(s, "arm-track", "--set") for s in settings],
-                            command="arm-track")
+                            command="arm-track",
+                            base={"simulation.initial_condition": "rest_at_zero"})  # --x0
     return d, run_chunked(SweepTask(d), d.n_runs, chunk_size=chunk_size, seed=0).data
 
 
