@@ -64,7 +64,7 @@ def test_perturbation_reaches_the_plant_and_model_nominal_only_the_plant():
                            [*MOVE, f"nominal-model={str(mn).lower()}"])
         for j, k in enumerate((0.95, 1.05)):
             arm = perturbed_arm(nominal, stiffness_scale=k)
-            _res, m = track_arm(arm, goal, tf=1.0, duration=2.0,
+            _res, m = track_arm(arm, goal, tf=1.0, duration=2.0, x0="rest_at_zero",
                                 model=nominal if mn else None)
             assert table["residual_vibration_rad"][j] == m["residual_vibration_rad"]
     # the exact feed-forward of the true arm leaves only the 2 kHz controller's hold residual
