@@ -52,6 +52,7 @@ TRACK_SWEEP_KEYS = {
     **{k: f"controller.{k.replace('-', '_')}" for k in (
         "alpha", "xi", "Te", "Ts", "alpha-s", "fe1", "q1", "q2", "alpha1", "alpha2", "kappa1",
         "kappa2", "omega-sgn")},
+    "sample-time": "controller.sample_time",
     "dt": "simulation.dt", "duration": "simulation.duration", "tol": "simulation.tol",
     "method": "simulation.method", "x0": "simulation.initial_condition",
     "gravity-compensation": "simulation.gravity_compensation",
@@ -182,6 +183,7 @@ def _arm_config_base(path) -> dict:
 def _config_base(path) -> dict:
     """Base values from a ``track`` config file (only the keys it sets)."""
     from flexjoint.cli._common import load_config_quiet
+    from flexjoint.config import default_value
 
     cfg = load_config_quiet(path, "track")
     base = {}
@@ -193,6 +195,14 @@ def _config_base(path) -> dict:
                 f"{section}.{key}", f"{section}.{key}")
             if key == "x0":
                 value = library_value("x0", value)
+            if section == "simulation" and key == "method":
+                # the command line's --method for the config's sample time (vocabulary):
+                # rk4 samples the controller when sample_time > 0 (the study's rk4-zoh),
+                # rk4-compiled is then what "auto" runs
+                ts = cfg.get("controller", {}).get("sample_time", default_value(
+                    "track", "controller", "sample_time"))
+                if ts > 0:
+                    value = {"rk4": "rk4-zoh", "rk4-compiled": "auto"}.get(value, value)
             base[study] = value
     return base
 
@@ -344,7 +354,12 @@ def _sweep(args) -> int:
         emit_json(summary)
         return EXIT_OK
     print(f"Sweep: {design.n_runs} runs ({design.n_grid} grid points × {design.samples}), "
-          f"swept {', '.join(design.swept)}; diverged: {summary['diverged']}")
+          f"swept {', '.join(design.swept)}; diverged: {summary['diverged']}"
+          + "".join(f"; {k}: {summary[k]}" for k in ("failed", "fallback")
+                    if summary.get(k) and (k != "failed" or summary[k] != summary["diverged"])))
+    if summary.get("fallback"):
+        print("  integrator fallback (solver='auto', adaptive step collapsed): see the rows' "
+              "fallback column")
     for k, row in summary["metrics"].items():
         if row["n_valid"]:
             print(f"  {k:34s} min {row['min']:.4g}  median {row['p50']:.4g}  max "
