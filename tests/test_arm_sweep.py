@@ -27,6 +27,8 @@ from flexjoint.studies.sweep import SweepTask, design_from_strings, sweep_summar
 
 MOVE = ["move.goal_deg.1=40", "move.goal_deg.2=-20", "move.tf=1.0",
         "simulation.duration=2.0"]
+#: the same move in the command line's sweep keys
+MOVE_CLI = ["goal.1=40", "goal.2=-20", "tf=1.0", "duration=2.0"]
 
 
 REL = 1e-12          # the same run on the same integrator: equal to rounding
@@ -123,8 +125,8 @@ def test_arm_sweep_summary_names_the_best_run():
 def test_arm_sweep_cli_writes_parquet_and_figures(tmp_path, capsys):
     pd = pytest.importorskip("pandas")
     out = tmp_path / "asw"
-    argv = ["sweep", "--command", "arm-track", *sum((["--set", s] for s in MOVE), []),
-            "--grid", "arm.payload_scale=1:1.5:2", "--grid", "controller.kind=fixed-time,"
+    argv = ["sweep", "--command", "arm-track", *sum((["--set", s] for s in MOVE_CLI), []),
+            "--grid", "payload-scale=1:1.5:2", "--grid", "controller=fixed-time,"
             "pd-gravity", "--out", str(out), "--quiet"]
     assert cli.main(argv) == 0
     df = pd.read_parquet(out / "runs.parquet")
@@ -149,14 +151,14 @@ def test_arm_sweep_config_file_end_to_end(tmp_path, capsys):
                    'controller = "pd-gravity"\n')
     out = tmp_path / "asw"
     argv = ["sweep", "--command", "arm-track", "--config", str(cfg), "--grid",
-            "arm.stiffness_scale=0.95,1.05", "--out", str(out), "--quiet"]
+            "stiffness-scale=0.95,1.05", "--out", str(out), "--quiet"]
     assert cli.main(argv) == 0, capsys.readouterr().err
     df = pd.read_parquet(out / "runs.parquet")
     assert list(df["arm.stiffness_scale"]) == [0.95, 1.05] and (df["status"] == 0).all()
     for j, k in enumerate((0.95, 1.05)):
         res, _m = track_arm(perturbed_arm(PLANAR2, stiffness_scale=k),
                             np.radians([40.0, -20.0]), tf=1.0, duration=2.0,
-                            controller="pd-gravity")
+                            controller="pd-gravity", x0="rest_at_zero")   # --x0 default
         assert df["residual_rad"][j] == pytest.approx(float(_reduced(res)["residual_rad"]),
                                                       rel=REL)
 
@@ -164,21 +166,22 @@ def test_arm_sweep_config_file_end_to_end(tmp_path, capsys):
 def test_arm_sweep_list_options(capsys):
     assert cli.main(["sweep", "--command", "arm-track", "--list-options", "--json"]) == 0
     opts = json.loads(capsys.readouterr().out)
-    assert opts["arm.robot"]["choices"] == ["planar2", "ur5", "panda"]
-    assert "move.goal_deg.7" in opts and opts["move.tf"]["default"] == 1.5
-    assert "plant.K" not in opts
+    assert opts["robot"]["choices"] == ["planar2", "ur5", "panda"]
+    assert "goal.7" in opts and opts["tf"]["default"] == 1.5 and opts["x0"]["default"] == \
+        "rest-at-zero"
+    assert "K" not in opts and "plant.K" not in opts
 
 
 @pytest.mark.parametrize(("argv", "needle"), [
-    (["--grid", "arm.stiffness_scale=0.8,1.2"], "the move is empty"),
-    (["--set", "move.goal_deg.3=10", "--grid", "move.tf=1,2"], "planar2 has 2 joints"),
-    (["--set", "move.goal_deg.1=10", "--grid", "move.tf=1,3"], "duration > move.tf"),
-    (["--set", "move.goal_deg.1=10", "--grid", "arm.damping=0,0.1"], "needs arm.damping=0"),
-    (["--set", "move.goal_deg.1=10", "--grid", "arm.bogus=1,2"], "unknown key"),
-    (["--set", "move.goal_deg.1=10", "--grid", "controller.kind=pid"], "must be one of"),
-    (["--set", "move.goal_deg.1=10", "--grid", "arm.payload_scale=-1,1"], "must be > 0"),
-    (["--set", "move.goal_deg.1=10", "--grid", "controller.sample_time=1e-3,9"],
-     "sample_time must be <= simulation.duration"),
+    (["--grid", "stiffness-scale=0.8,1.2"], "the move is empty"),
+    (["--set", "goal.3=10", "--grid", "tf=1,2"], "planar2 has 2 joints"),
+    (["--set", "goal.1=10", "--grid", "tf=1,3"], "duration > tf"),
+    (["--set", "goal.1=10", "--grid", "damping=0,0.1"], "needs damping=0"),
+    (["--set", "goal.1=10", "--grid", "bogus=1,2"], "unknown key"),
+    (["--set", "goal.1=10", "--grid", "controller=pid"], "must be one of"),
+    (["--set", "goal.1=10", "--grid", "payload-scale=-1,1"], "must be > 0"),
+    (["--set", "goal.1=10", "--grid", "sample-time=1e-3,9"],
+     "sample-time must be <= duration"),
 ])
 def test_arm_sweep_bad_input_is_one_line_exit_2(argv, needle, capsys):
     rc = cli.main(["sweep", "--command", "arm-track", *argv, "--quiet"])

@@ -220,7 +220,7 @@ def test_parse_bytes_rejects(bad):
 @pytest.mark.parametrize(("argv", "needle"), [
     (["--samples", "1000000000"], r"refusing to start: estimated .* exceeds .*--max-steps"),
     # the study kernels need no per-step buffer; the numpy path (flatness plan) does
-    (["--samples", "3", "--dt", "1e-7", "--planner", "flatness"], r"exceeds --max-memory"),
+    (["--samples", "3", "--dt", "1e-7", "--plan", "flatness"], r"exceeds --max-memory"),
     (["--samples", "100", "--max-memory", "10MB"], r"exceeds --max-memory 10 MB"),
     (["--samples", "100", "--max-steps", "1000"], r"exceeds --max-steps 1e\+03"),
     (["--max-memory", "lots"], r"memory size"),

@@ -236,9 +236,9 @@ def test_sweep_config_file_end_to_end(tmp_path, capsys):
     pd = pytest.importorskip("pandas")
     cfg = tmp_path / "track.toml"
     cfg.write_text('command = "track"\n[plant]\nK = 100.0\n[controller]\n'
-                   'sample_time = 0.001\n[simulation]\nduration = 4.0\nx0 = "on_reference"\n')
+                   'sample_time = 0.001\n[simulation]\nduration = 4.0\nx0 = "on-reference"\n')
     out = tmp_path / "sw"
-    argv = ["sweep", "--config", str(cfg), "--grid", "controller.Ts=1.5,2", "--out", str(out),
+    argv = ["sweep", "--config", str(cfg), "--grid", "Ts=1.5,2", "--out", str(out),
             "--quiet"]
     assert cli.main(argv) == 0, capsys.readouterr().err
     df = pd.read_parquet(out / "runs.parquet")
@@ -264,9 +264,9 @@ def test_sweep_config_file_end_to_end(tmp_path, capsys):
 def test_sweep_writes_parquet_one_row_per_run_and_figures(tmp_path, capsys):
     pd = pytest.importorskip("pandas")
     out = tmp_path / "sw"
-    argv = ["sweep", "--grid", "controller.T_s=0.8:2:3", "--grid", "plant.K=100:140:2",
-            "--random", "plant.J_l=uniform:6:10", "--samples", "2", "--set",
-            "simulation.dt=2e-3", "--chunk-size", "5", "--seed", "3", "--out", str(out),
+    argv = ["sweep", "--grid", "Ts=0.8:2:3", "--grid", "K=100:140:2",
+            "--random", "Jl=uniform:6:10", "--samples", "2", "--set",
+            "dt=2e-3", "--chunk-size", "5", "--seed", "3", "--out", str(out),
             "--quiet"]
     assert cli.main(argv) == 0
     df = pd.read_parquet(out / "runs.parquet")
@@ -296,26 +296,26 @@ def test_sweep_writes_parquet_one_row_per_run_and_figures(tmp_path, capsys):
 
 @pytest.mark.parametrize(("argv", "needle"), [
     ([], "nothing to sweep"),
-    (["--grid", "plant.Q=1:2:3"], "unknown"),
-    (["--grid", "plant.K=1:2"], "LO:HI:N"),
-    (["--grid", "plant.K=-1:2:3"], "plant.K must be > 0"),
-    (["--grid", "plant.K=1:2:x"], "must be an integer"),
-    (["--grid", "controller.kind=pid"], "must be one of"),
-    (["--random", "plant.J_l=uniform:-1:2"], "outside the valid range"),
-    (["--random", "controller.kind=uniform:0:1"], "only numeric options"),
-    (["--grid", "controller.Te=0.2:1.2:3"], "Ts > controller.Te"),
-    (["--grid", "simulation.duration=2:6:3"], "duration > trajectory.tf"),
-    (["--grid", "plant.K=1,2", "--samples", "3"], "needs a --random axis"),
-    (["--grid", "plant.K=1,2", "--grid", "plant.K=3,4"], "more than once"),
-    (["--grid", "plant.K=100,120", "--max-steps", "10"], "exceeds --max-steps"),
-    (["--grid", "plant.K"], "section.key=VALUES"),
+    (["--grid", "Q=1:2:3"], "unknown"),
+    (["--grid", "K=1:2"], "LO:HI:N"),
+    (["--grid", "K=-1:2:3"], "K must be > 0"),
+    (["--grid", "K=1:2:x"], "must be an integer"),
+    (["--grid", "controller=pid"], "must be one of"),
+    (["--random", "Jl=uniform:-1:2"], "outside the valid range"),
+    (["--random", "controller=uniform:0:1"], "only numeric options"),
+    (["--grid", "Te=0.2:1.2:3"], "Ts > Te"),
+    (["--grid", "duration=2:6:3"], "duration > tf"),
+    (["--grid", "K=1,2", "--samples", "3"], "needs a --random axis"),
+    (["--grid", "K=1,2", "--grid", "K=3,4"], "more than once"),
+    (["--grid", "K=100,120", "--max-steps", "10"], "exceeds --max-steps"),
+    (["--grid", "K"], "KEY=VALUES"),
     # the controller model: a continuous-loop solver needs a continuous controller
-    (["--grid", "simulation.method=auto,dopri-compiled"], "controller.sample_time=0"),
-    (["--grid", "controller.sample_time=0,1e-3", "--set", "simulation.method=rk4-zoh"],
+    (["--grid", "method=auto,dopri-compiled"], "sample-time=0"),
+    (["--grid", "sample-time=0,1e-3", "--set", "method=rk4-zoh"],
      "rk4-zoh samples the controller"),
-    (["--grid", "controller.sample_time=1e-3,7"], "sample_time must be <= simulation.duration"),
-    (["--grid", "controller.sample_time=-1,1e-3"], "must be >= 0"),
-    (["--grid", "simulation.method=rk4-zoh-compiled"], "must be one of"),
+    (["--grid", "sample-time=1e-3,7"], "sample-time must be <= duration"),
+    (["--grid", "sample-time=-1,1e-3"], "must be >= 0"),
+    (["--grid", "method=rk4-zoh-compiled"], "must be one of"),
 ])
 def test_sweep_bad_input_is_one_line_exit_2(argv, needle, capsys):
     rc = cli.main(["sweep", *argv, "--quiet"])
@@ -326,8 +326,8 @@ def test_sweep_bad_input_is_one_line_exit_2(argv, needle, capsys):
 def test_sweep_list_options(capsys):
     assert cli.main(["sweep", "--list-options", "--json"]) == 0
     opts = json.loads(capsys.readouterr().out)
-    assert opts["controller.Ts"]["default"] == 1.0 and "plant.K" in opts
-    assert opts["controller.sample_time"]["default"] == 5e-4
+    assert opts["Ts"]["default"] == 1.0 and "K" in opts
+    assert opts["sample-time"]["default"] == 5e-4
 
 
 def test_the_sweep_has_no_route_of_its_own_to_the_kernels():

@@ -65,6 +65,7 @@ ARM_SWEEP_KEYS = {
     "tf": "move.tf", "plan": "move.plan", "controller": "controller.kind",
     "feedforward": "controller.feedforward", "duration": "simulation.duration",
     "x0": "simulation.initial_condition", "tol": "simulation.tol",
+    "sample-time": "controller.sample_time",
 }
 
 
