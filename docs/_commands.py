@@ -46,7 +46,7 @@ COMMANDS: tuple = (
      "montecarlo/histograms.png", "Histograms of a 200-sample Monte Carlo."),
     ("sweep", "`track` (or `arm track`) over a grid or random design of its options; one "
      "row per run to Parquet, a summary and figures; seeded, resumable, local or Dask.",
-     ["sweep", "--grid", "plant.K=80:160:5", "--out", "{tmp}/sweep", "--quiet"], None, ""),
+     ["sweep", "--grid", "K=80:160:5", "--out", "{tmp}/sweep", "--quiet"], None, ""),
     ("arm info", "A multi-link elastic-joint arm (planar2, UR5, URDF): mass matrix, gravity, "
      "static motor angles, held-motor and closed-loop mode frequencies, controller gains.",
      ["arm", "info"], None, ""),
