@@ -135,9 +135,10 @@ def test_default_paths_compile_few_specialisations(tmp_path):
     single, every = json.loads(out.stdout.strip().splitlines()[-1])
     assert sum(single.values()) <= MAX_SINGLE_JOINT_SPECIALISATIONS, single
     # the big kernels once each: no literal switch forces a second copy of an integrator
-    for k in ("closed_loop:rk4_zoh_integrate", "study_kernels:study_zoh"):
+    for k in ("closed_loop:rk4_zoh_integrate", "lanes:study_zoh_batch_lanes"):
         assert single.get(k) == 1, (k, single)
-    for k in ("closed_loop:_dop853_core", "study_kernels:study_rk4"):   # not on these paths
+    for k in ("closed_loop:_dop853_core", "study_kernels:study_rk4",
+              "study_kernels:study_zoh"):   # not on these paths
         assert single.get(k, 0) <= 1, (k, single)
     assert sum(every.values()) - sum(single.values()) <= 15, every
 

@@ -60,6 +60,8 @@ COMPILE_CPU_S: dict[str, float] = {
     "study_kernels:study_dop853_batch": 25.0,
     # montecarlo --samples 4 (2 kHz): cold 8.4 s CPU, warm 2.5 s
     "study_kernels:study_zoh_batch": 5.9,
+    # montecarlo --samples 4 (2 kHz, the lanes kernel): cold 16.0 s CPU, warm ~3 s
+    "lanes:study_zoh_batch_lanes": 13.0,
 }
 
 
@@ -94,6 +96,8 @@ def _kernel_module(mod: str):
         from flexjoint._compiled import study_kernels as m
     elif mod == "chain":
         from flexjoint._compiled import chain as m
+    elif mod == "lanes":
+        from flexjoint._compiled import lanes as m
     else:
         raise KeyError(mod)
     return m
