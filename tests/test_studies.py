@@ -39,8 +39,10 @@ def test_chunk_equals_per_sample_simulate_with_histories(name, x0):
     """A chunk (one batched, kernel-reduced simulate call) gives the metrics of each sample
     simulated alone with full histories and reduced by simulation.reduce (independent
     path: one run, the full-buffer kernel with direct sines, numpy reduction). The kernel
-    evaluates the 16-component noise as a comb (to ~1e-13 N·m of the direct sum): rtol
-    1e-9 on the continuous metrics."""
+    evaluates the 16-component noise as a comb (to ~1e-13 N·m of the direct sum) and the
+    sampled law in lockstep lanes with polynomial exp/log (<= 4 ulp): rtol 1e-9 for the
+    fixed-time law; 1e-7 for the finite-time law, whose chattering sign-like terms amplify
+    rounding (3.8e-9 relative measured on the residual)."""
     from flexjoint.simulation.reduce import METRICS, Reduce, reduce_result
     from flexjoint.studies.montecarlo import perturbed_plants, sample_disturbance
 
@@ -55,7 +57,8 @@ def test_chunk_equals_per_sample_simulate_with_histories(name, x0):
                           initial_condition=x0)
         want = reduce_result(one, Reduce(tol=cfg.tol))
         for k in METRICS:
-            np.testing.assert_allclose(a[k][i], want[k], rtol=1e-9, atol=1e-15, err_msg=k)
+            np.testing.assert_allclose(a[k][i], want[k], atol=1e-15, err_msg=k,
+                                       rtol=1e-9 if name == "fixed-time" else 1e-7)
         assert not a["diverged"][i] and not a["fallback"][i]
 
 

@@ -49,8 +49,8 @@ def _law(name, sample_time):
 # ---------------------------------------------------------- kernel == numpy definition
 @pytest.mark.parametrize("name", ["fixed-time", "finite-time"])
 @pytest.mark.parametrize(("sample_time", "solver", "kernel"), [
-    (5e-4, "auto", "study_zoh_batch"),
-    (0.0, "rk4-compiled", "study_rk4_batch"),
+    (5e-4, "auto", "lanes.study_zoh_batch_lanes"),
+    (0.0, "rk4-compiled", "study_kernels.study_rk4_batch"),
     (0.0, "auto", None),             # fixed-time: dop853 (adaptive); finite-time: rk4
 ])
 def test_kernel_reduced_metrics_equal_reduce_result_of_the_full_run(name, sample_time,
@@ -65,8 +65,9 @@ def test_kernel_reduced_metrics_equal_reduce_result_of_the_full_run(name, sample
     full = fj.simulate(PLANTS, ctrl, REF, **kw)
     want = reduce_result(full, Reduce(tol=1e-3))
     if kernel is None:
-        kernel = "study_dop853_batch" if name == "fixed-time" else "study_rk4_batch"
-    assert red.metadata["reduce"]["where"] == f"in the kernel (study_kernels.{kernel})"
+        kernel = ("study_kernels.study_dop853_batch" if name == "fixed-time" else
+                  "study_kernels.study_rk4_batch")
+    assert red.metadata["reduce"]["where"] == f"in the kernel ({kernel})"
     assert red.metadata["integrator"] == full.metadata["integrator"]
     np.testing.assert_array_equal(red.status, full.status)
     assert red.status.tolist() == [0, 0, int(Status.DIVERGED), 0]
@@ -246,7 +247,7 @@ def test_the_study_uses_the_controllers_sample_time_and_records_it():
     for name in ctrls:
         it = res.integrators[name]
         assert it["sample_time_s"] == 5e-4 and it["solver"] == "rk4-zoh-compiled"
-        assert it["reduce"] == "in the kernel (study_kernels.study_zoh_batch)"
+        assert it["reduce"] == "in the kernel (lanes.study_zoh_batch_lanes)"
     cont = {"finite-time": ctrls["finite-time"].with_sample_time(0.0)}
     b = mc.run_montecarlo(cfg, controllers=cont, seed=3)
     assert b.integrators["finite-time"]["sample_time_s"] == 0.0

@@ -125,7 +125,7 @@ def test_a_group_reduced_row_by_row_in_the_kernel_equals_the_driver_reduced_batc
         monkeypatch):
     """Several laws on one plant: the reducing kernels take one law per batch, so the group
     runs row by row (reduced in the kernel, no histories); the table equals the batch reduced
-    by the driver from full histories (rel 1e-12)."""
+    by the driver from full histories (rel 1e-10)."""
     from flexjoint.studies import sweep as sw
 
     grid, settings = ["controller.Ts=1.5,2", "controller.kind=fixed-time,finite-time"], [
@@ -138,7 +138,10 @@ def test_a_group_reduced_row_by_row_in_the_kernel_equals_the_driver_reduced_batc
     monkeypatch.setattr(sw, "_row_by_row", lambda *a: False)
     _d, batch = _table(grid, settings)
     for k in METRICS:
-        np.testing.assert_allclose(rows[k], batch[k], rtol=REL, atol=1e-15, err_msg=k)
+        # row by row is the lockstep-lanes kernel (polynomial exp/log, <= 4 ulp), the batch
+        # the scalar RK4 with libm: the finite-time law's chattering amplifies the rounding
+        # (5e-12 relative measured on the residual)
+        np.testing.assert_allclose(rows[k], batch[k], rtol=1e-10, atol=1e-15, err_msg=k)
     assert list(rows["status"]) == list(batch["status"]) == [0, 0, 0, 0]
 
 

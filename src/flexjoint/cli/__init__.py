@@ -185,8 +185,33 @@ def _leave_interrupted() -> None:  # pragma: no cover - exercised in a subproces
     os._exit(EXIT_INTERRUPTED)
 
 
+#: set by the process's SIGINT handler (:func:`_on_sigint`): an interrupt that surfaces as
+#: another exception (numba turns a KeyboardInterrupt inside a compile into a RuntimeError)
+#: is still reported as interrupted
+_SIGINT_SEEN = False
+
+
+def _on_sigint(signum, frame):  # pragma: no cover - exercised in a subprocess
+    global _SIGINT_SEEN
+    _SIGINT_SEEN = True
+    code = getattr(frame, "f_code", None)
+    if code is not None and "llvmlite" in code.co_filename:
+        # inside a ctypes callback of the JIT (a kernel being compiled), which swallows the
+        # exception: deliver the interrupt again in a moment, once Python code runs
+        import _thread
+        import threading
+
+        threading.Timer(0.05, _thread.interrupt_main).start()
+        return
+    raise KeyboardInterrupt
+
+
 def _dispatch(args, process: bool = False) -> int:
     cmd = command_name(args)
+    if process:
+        import signal
+
+        signal.signal(signal.SIGINT, _on_sigint)
     try:
         return int(args.handler(args) or EXIT_OK)
     except FlexjointError as exc:
@@ -236,6 +261,13 @@ def _dispatch(args, process: bool = False) -> int:
             traceback.print_exc()
         return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - last-resort boundary
+        if _SIGINT_SEEN:        # the interrupt, wrapped by a library on its way up
+            if process:
+                import signal
+
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+            print(f"flexjoint {cmd}: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         print(f"flexjoint {cmd}: internal error: {type(exc).__name__}: "
               f"{_one_line(exc)} (re-run with --debug for a traceback)", file=sys.stderr)
         if args.debug:

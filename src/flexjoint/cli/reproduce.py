@@ -329,11 +329,14 @@ def write_reproduction(out: str | Path, *, fmt: str = "png", quick: bool = False
     # replay from resolved_config.toml is the same study (same manifest)
     with staged_folder(out, command="reproduce", identity=identity, seed=seed,
                        replace=force) as claim:
-        index = _write_reproduction(claim.path, fmt=fmt, quick=quick, seed=seed,
-                                    link_length_m=link_length_m, beyond=beyond,
-                                    progress=progress, overrides=overrides, plant=plant,
-                                    config_file=config_file, compiled=compiled,
-                                    resolved=resolved, parallel=parallel)
+        try:
+            index = _write_reproduction(claim.path, fmt=fmt, quick=quick, seed=seed,
+                                        link_length_m=link_length_m, beyond=beyond,
+                                        progress=progress, overrides=overrides, plant=plant,
+                                        config_file=config_file, compiled=compiled,
+                                        resolved=resolved, parallel=parallel)
+        finally:        # before the staging folder goes: no worker writes into it after
+            _stop_workers()
     index["out"] = str(out)
     return index
 
@@ -363,7 +366,12 @@ def _workers_available() -> bool:
 
 
 def _in_child(conn, fn, args) -> None:
+    import signal
     import traceback
+
+    # Ctrl-C reaches the whole process group: the parent decides (it stops its workers and
+    # ends with 130); a worker that raised KeyboardInterrupt would be re-run in-process
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def progress(frac: float) -> None:
         conn.send(("progress", float(frac)))
@@ -374,6 +382,24 @@ def _in_child(conn, fn, args) -> None:
         conn.send(("error", traceback.format_exc()))
     finally:
         conn.close()
+
+
+#: the workers of the running reproduction (stopped by :func:`_stop_workers`)
+_LIVE: list = []
+
+
+def _stop_workers() -> None:
+    """Terminate the forked workers still running (an interrupted or failed run): the
+    process may end with ``os._exit``, which would leave them writing on as orphans."""
+    while _LIVE:
+        job = _LIVE.pop()
+        proc = job.proc
+        if proc is not None and proc.is_alive():
+            proc.terminate()
+            proc.join(5.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(1.0)
 
 
 class _Job:
@@ -398,6 +424,7 @@ class _Job:
             import warnings
 
             ctx = multiprocessing.get_context("fork")
+            _LIVE.append(self)
             recv, send = ctx.Pipe(duplex=False)
             with warnings.catch_warnings():   # Python >= 3.12 warns on fork with threads:
                 warnings.simplefilter("ignore", DeprecationWarning)  # the worker starts none
