@@ -289,3 +289,23 @@ def test_arm_track_notes_a_reference_velocity_jump(capsys):
     assert jump > 1e-3 and f"up to {jump:.3g} rad/s" in note
     rc, out, err = _run(capsys, *base)               # flat9: continuous, no note
     assert json.loads(out)["notes"] == []
+
+
+def test_arm_track_says_where_the_arm_starts_when_start_is_not_zero(run_cli):
+    """--start without --x0: the arm starts at rest at 0 (the one --x0 default), and the
+    command says so once with the fix; with --x0 on-reference it starts on the plan and
+    says nothing (and then tracks far better: the independent check of the note's claim)."""
+    base = ("arm", "track", "--start", "10", "20", "--goal", "60", "-30", "--tf", "0.5",
+            "--duration", "1", "--json")
+    rc, out, err = run_cli(*base)
+    assert rc == 0, err
+    notes = [ln for ln in err.splitlines() if "starts at rest at 0 deg" in ln]
+    assert len(notes) == 1 and "--x0 on-reference" in notes[0] and "(10, 20)" in notes[0]
+    rc2, out2, err2 = run_cli(*base, "--x0", "on-reference")
+    assert rc2 == 0, err2
+    assert "starts at rest at 0 deg" not in err2
+    import json
+
+    r0 = json.loads(out)["residual_vibration_rad"]
+    r1 = json.loads(out2)["residual_vibration_rad"]
+    assert r1 < 0.1 * r0

@@ -50,6 +50,11 @@ from flexjoint.vocabulary import X0_VALUES, library_value
 __all__ = ["register"]
 
 
+def _deg_list(rad) -> str:
+    """``(10, 20)``: angles in rad shown in degrees (the CLI's unit), rounded."""
+    return "(" + ", ".join(f"{v:.4g}" for v in np.degrees(np.asarray(rad, float))) + ")"
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "arm", help="multi-link elastic-joint arms: model information, closed-loop tracking, "
@@ -585,6 +590,10 @@ def _track_impl(args) -> int:
         print(f"flexjoint arm track: note: {note}", file=sys.stderr)
     from flexjoint.cli._compile_notice import compile_notice
 
+    if args.x0 is None and np.any(np.asarray(start) != 0.0):
+        print("flexjoint arm track: note: the arm starts at rest at 0 deg (--x0 rest-at-zero, "
+              f"the default), not at --start {_deg_list(start)} deg; pass --x0 on-reference "
+              "to start it at rest on the plan's start", file=sys.stderr)
     compile_notice("arm track")
     res, metrics = track_arm(plant, goal, start=start, tf=tf, plan=family, feedforward=ff,
                              controller=kind, duration=duration,
