@@ -28,7 +28,7 @@ from flexjoint.optimize.arm_planners import (
 from flexjoint.optimize.arm_problem import ArmMove
 
 ARM = ElasticJointArm.from_robot("planar2")
-MOVE = ArmMove(ARM, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5)
+MOVE = ArmMove(ARM, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5, controller="fixed-time")
 
 
 def test_registry_lists_every_planner_of_the_issue():
@@ -109,7 +109,7 @@ def test_time_varying_plan_derivatives_match_finite_differences():
 def test_time_varying_shaping_equals_fixed_shaping_when_the_modes_do_not_change():
     # no gravity and only joint 1 moving: M depends on q2 alone, so the modes are constant
     arm = ElasticJointArm(Planar2Links(g0=0.0), K=[200.0, 100.0], B=[0.05, 0.02])
-    move = ArmMove(arm, np.zeros(2), np.array([0.8, 0.0]))
+    move = ArmMove(arm, np.zeros(2), np.array([0.8, 0.0]), controller="fixed-time")
     a = plan_zvd_multimode(move).link_plan
     b = plan_time_varying_shaping(move).link_plan
     t = np.linspace(-0.1, move.t_f + 0.1, 301)
@@ -143,7 +143,7 @@ def test_minimum_duration_infeasible_says_which_constraint():
 @pytest.mark.slow
 def test_cli_arm_compare_json_keys(run_cli, tmp_path):
     rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "60", "-30",
-                        "--planners", "quintic", "flatness", "--no-open-loop", "--no-mujoco",
+                        "--plan", "quintic", "flatness", "--no-open-loop", "--no-mujoco",
                         "--out", str(tmp_path / "cmp"), "--json")
     assert rc == 0, err
     data = json.loads(out)
@@ -166,7 +166,7 @@ def test_cli_arm_compare_json_keys(run_cli, tmp_path):
     (("--goal", "60", "-30", "--torque-limit", "1"), "torque-limit"),
     (("--goal", "60", "-30", "--stiffness-band", "0.01", "1.2"), "stiffness-band"),
     (("--goal", "60", "-30", "--stiffness-band", "1.1", "1.2"), "stiffness_band"),
-    (("--goal", "60", "-30", "--planners", "nope"), "unknown planner"),
+    (("--goal", "60", "-30", "--plan", "nope"), "unknown planner"),
     (("--goal", "60",), "--goal has 1 values"),
 ])
 def test_cli_arm_compare_bad_input_exits_2_with_one_line(run_cli, argv, needle):
@@ -190,7 +190,8 @@ def test_ur5_compare_smoke():
 
     arm = ElasticJointArm.from_robot("ur5")
     move = ArmMove(arm, np.radians([0, -90, 90, -90, -90, 0]),
-                   np.radians([10, -80, 80, -90, -90, 0]), t_f=1.5, settle=0.5)
+                   np.radians([10, -80, 80, -90, -90, 0]), t_f=1.5, settle=0.5,
+                   controller="fixed-time")
     res = compare_planners(move, planners=("quintic", "flatness"), open_loop=False,
                            sensitivity_scales=(), mujoco=False)
     rows = {r["name"]: r for r in res["planners"]}
@@ -229,7 +230,7 @@ def test_robust_minmax_says_so_when_a_band_check_diverges():
     from flexjoint.optimize.arm_pso import plan_robust_minmax
 
     arm = ElasticJointArm.from_robot("planar2")
-    move = ArmMove(arm, [0.0, 0.0], np.radians([60.0, -30.0]))
+    move = ArmMove(arm, [0.0, 0.0], np.radians([60.0, -30.0]), controller="fixed-time")
     plan = plan_robust_minmax(move, seed=0, n_particles=4, iterations=4, polish=False,
                               refine=False)
     assert not plan.success
@@ -364,7 +365,7 @@ def test_case_keys_are_named_from_the_actual_scales(run_cli):
     assert case_keys((0.8125, 1.2), 1.5)[1] == "stiffness_x0.8125"   # no rounding to x0.81
     assert case_label("stiffness_x0.90") == "K ×0.90"
     rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "20", "-10",
-                           "--controller", "pd-feedforward", "--planners", "quintic",
+                           "--controller", "pd-feedforward", "--plan", "quintic",
                            "flatness", "--no-open-loop", "--no-mujoco", "--sensitivity", "1.0",
                            "--stiffness-band", "0.9", "1.1", "--payload-scale", "2", "--json")
     assert rc == 0, err
@@ -374,7 +375,7 @@ def test_case_keys_are_named_from_the_actual_scales(run_cli):
                                           "payload_x2.00"}
     # the text table's header names the same cases, no stale "minus20"/"plus50"
     rc, out, err = run_cli("arm", "compare", "--robot", "planar2", "--goal", "20", "-10",
-                           "--controller", "pd-feedforward", "--planners", "quintic",
+                           "--controller", "pd-feedforward", "--plan", "quintic",
                            "--no-open-loop", "--no-mujoco", "--sensitivity", "1.0",
                            "--stiffness-band", "0.9", "1.1", "--payload-scale", "2")
     assert rc == 0, err
