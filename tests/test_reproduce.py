@@ -583,3 +583,48 @@ def test_a_failing_worker_is_rerun_in_this_process():
     j = cli_rep._Job(job, (21,), seen.append, parallel=True)
     assert j.result() == 42
     assert 0.5 in seen       # the worker's progress and the rerun's both arrive
+
+
+def test_a_killed_reproduction_leaves_no_worker_behind(tmp_path):
+    """SIGKILL of the command (nothing of it runs any more): its forked workers die with it
+    (PR_SET_PDEATHSIG) instead of living on as orphans holding the folder's lock and blocked
+    on their result pipe (which hung a folder test for minutes)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    if sys.platform != "linux":   # pragma: no cover
+        pytest.skip("parent-death signal is Linux's")
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.Popen([sys.executable, "-m", "flexjoint", "reproduce", "--quick",
+                             "--quiet", "--out", str(tmp_path / "r")], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    kids: list[str] = []
+    t_end = time.monotonic() + 120
+    while not kids and proc.poll() is None and time.monotonic() < t_end:
+        time.sleep(0.2)
+        kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
+                              text=True).stdout.split()
+    if not kids:   # pragma: no cover - finished first, or no workers on this machine
+        proc.kill()
+        proc.wait()
+        pytest.skip("no worker process seen")
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+
+    def alive(pid):
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().split()[2] != "Z"
+        except FileNotFoundError:
+            return False
+
+    t_end = time.monotonic() + 10
+    while any(alive(k) for k in kids) and time.monotonic() < t_end:
+        time.sleep(0.1)
+    left = [k for k in kids if alive(k)]
+    for k in left:   # never leave them to the rest of the suite
+        os.kill(int(k), signal.SIGKILL)
+    assert not left, f"workers {left} outlived their killed parent"

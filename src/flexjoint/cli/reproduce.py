@@ -365,13 +365,32 @@ def _workers_available() -> bool:
     return _usable_cores() >= 2 and "fork" in multiprocessing.get_all_start_methods()
 
 
-def _in_child(conn, fn, args) -> None:
+def _die_with_parent() -> None:
+    """Linux: the worker is killed when its parent dies (``PR_SET_PDEATHSIG``), so a killed
+    reproduction leaves no orphan holding the folder lock or blocked on its result pipe."""
+    import os
+    import signal
+
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):      # not Linux: the pipe's EOF still ends the worker
+        return
+    if os.getppid() == 1:                  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def _in_child(conn, fn, args, recv=None) -> None:
     import signal
     import traceback
 
     # Ctrl-C reaches the whole process group: the parent decides (it stops its workers and
     # ends with 130); a worker that raised KeyboardInterrupt would be re-run in-process
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if recv is not None:     # the parent's end, inherited at fork: closed, so that a dead
+        recv.close()         # parent makes send() fail instead of blocking
+    _die_with_parent()
 
     def progress(frac: float) -> None:
         conn.send(("progress", float(frac)))
@@ -428,7 +447,8 @@ class _Job:
             recv, send = ctx.Pipe(duplex=False)
             with warnings.catch_warnings():   # Python >= 3.12 warns on fork with threads:
                 warnings.simplefilter("ignore", DeprecationWarning)  # the worker starts none
-                self.proc = ctx.Process(target=_in_child, args=(send, fn, args), daemon=True)
+                self.proc = ctx.Process(target=_in_child, args=(send, fn, args, recv),
+                                        daemon=True)
                 self.proc.start()
             send.close()
             self._reply: list = []
