@@ -289,6 +289,12 @@ def test_closed_loop_refinement_lowers_the_simulated_closed_loop_residual():
     q_rad = {label: simulated_residual(PD_MOVE, quintic, arm=perturbed_arm(
         ARM, stiffness_scale=ks, payload_scale=ps)).residual_rad
         for label, ks, ps in _corners(PD_MOVE)}
+    notch = info.get("quintic_notch")     # the fifth scenario: the quintic's notch
+    if notch is not None:
+        ks = notch["scale"]
+        q_rad[f"stiffness x{ks:.4g}"] = simulated_residual(
+            PD_MOVE, quintic, arm=perturbed_arm(ARM, stiffness_scale=ks)).residual_rad
+    assert set(info["normalised_by_rad"]) == set(q_rad)
     # the normalisation recorded is the quintic's simulated residual over the factor
     for label, scale in info["normalised_by_rad"].items():
         f = 100.0 if label == "nominal" else 10.0

@@ -335,7 +335,9 @@ def test_flatness_closed_loop_shared_simulator():
     from flexjoint.simulation import simulate
     from flexjoint.studies.montecarlo import default_controllers
 
-    ctrl = default_controllers()["fixed-time"]
+    # the continuous law (sample_time 0): the flatness identity is a continuous-time property
+    # (at 2 kHz the zero-order hold leaves O(T_s) link errors, ~6e-6 rad here)
+    ctrl = default_controllers()["fixed-time"].with_sample_time(0.0)
     out = {}
     for name, tr in (("flat", FlatnessTrajectory(2.0, ETA0, ETAF, params=P)),
                      ("quintic", quintic(2.0, ETA0, ETAF))):
