@@ -159,4 +159,9 @@ def test_one_run_time(report):
     header = float(re.search(r"Run time ([\d.]+) s", report[1024]["lead"]).group(1))
     timings = json.loads((report["out"] / "timings.json").read_text())
     assert printed == header == round(timings["run_time_s"], 1)
-    assert sum(timings["stage_times_s"].values()) <= timings["run_time_s"] + 1e-6
+    stages = dict(timings["stage_times_s"])
+    # with worker processes the paper's figures are drawn beside the main path (their time
+    # overlaps it); the main path's stages add up to at most the one run time
+    beside = stages.pop("figures_and_csv_s", 0.0) if timings["parallel_workers"] else 0.0
+    assert sum(stages.values()) <= timings["run_time_s"] + 1e-6
+    assert beside <= timings["run_time_s"] + 1e-6

@@ -359,8 +359,12 @@ def test_config_file_sets_plant_and_pso_and_cli_wins(tmp_path, capsys):
     ("[controller]\nTs = 2.0\n", "'Ts' in [controller] is not used by 'reproduce' (the "
                                  "paper's scenarios use T_s = 1 s and 2 s"),
     ("[trajectory]\ntf = 3.0\n", "[trajectory] cannot be set for 'reproduce'"),
-    ('[simulation]\nmethod = "rk45"\n', "[simulation] method in the config file 'scipy' "
-                                        "cannot run the reproduction"),
+    # the reproduction's own methods (the vocabulary's per-command values): another
+    # integrator is refused with the list it can use
+    ('[simulation]\nmethod = "scipy"\n', "[simulation] method must be one of 'auto', "
+                                         "'rk4-zoh-compiled', 'rk4-compiled', 'rk4-zoh', "
+                                         "'rk4', got 'scipy'"),
+    ('[simulation]\nmethod = "rk45"\n', "[simulation] method must be one of"),
     ("[controller]\nTss = 2.0\n", "did you mean 'Ts'"),
 ])
 def test_config_keys_reproduce_cannot_honour_are_rejected(tmp_path, capsys, text, needle):
