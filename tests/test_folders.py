@@ -75,7 +75,11 @@ def test_two_runs_started_together_one_is_refused(tmp_path):
     winner = next(s for s, r in results.items() if r[0] == 0)
     loser_err = next(r[2] for r in results.values() if r[0] == 2)
     assert len(loser_err.strip().splitlines()) == 1, loser_err
-    assert "in use by a running study (pid" in loser_err or "configuration differs" in loser_err
+    # the holder is named by its pid, or, when the loser looks in the instant between the
+    # claim and the pid being written, as "a process that is starting" (both say who holds it)
+    assert ("in use by a running study (pid" in loser_err
+            or "in use by a running study (a process that is starting)" in loser_err
+            or "configuration differs" in loser_err), loser_err
     assert "flexjoint montecarlo" in loser_err
     manifest = read_folder_manifest(out)
     assert manifest["seed"] == winner and manifest["identity"]["seed"] == winner
