@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 import warnings
@@ -37,35 +36,10 @@ TS = 5e-4
 T_END = 6.0
 
 
-def pack_study(cfg, nominal, reference, inputs):
-    """The reduce kernels' per-run arrays of Monte Carlo samples (what the study packs):
-    ``(plants (B,6), comb rows (B, 9+2m), step times (B,), y0 (B,5))``, the motor on the
-    plan's start and the link at its static equilibrium there (``x0="on_reference"``)."""
-    from flexjoint._compiled.study_kernels import pack_comb
-
-    K = np.asarray(inputs["K"], dtype=float)
-    B = K.size
-    plants = np.empty((B, 6))
-    for j, name in enumerate(("K", "J_m", "J_l", "Mgl")):
-        plants[:, j] = inputs[name]
-    plants[:, 4] = nominal.K
-    plants[:, 5] = nominal.J_m
-    m = cfg.noise_components
-    step = np.asarray(inputs["step_amplitude_Nm"], dtype=float)
-    dists = pack_comb(step, inputs["step_time_s"], cfg.sin_amplitude,
-                      inputs["sin_frequency_rad_s"], inputs["sin_phase_rad"],
-                      cfg.noise_rms * math.sqrt(2.0 / m),
-                      2 * math.pi * np.linspace(*cfg.noise_band, m), inputs["noise_phases_rad"])
-    step_times = np.where(step != 0.0, np.asarray(inputs["step_time_s"], dtype=float), math.inf)
-    th0 = float(reference.evaluate(np.asarray(0.0), order=0)[0])
-    g = plants[:, 3] / plants[:, 0]
-    eta = np.full(B, th0)
-    for _ in range(50):                        # η + g sin η = ϑ (Newton)
-        eta = eta - (eta + g * np.sin(eta) - th0) / (1.0 + g * np.cos(eta))
-    y0 = np.zeros((B, 5))
-    y0[:, 2] = th0
-    y0[:, 0] = eta
-    return plants, dists, step_times, y0
+# the Monte Carlo samples packed into the kernels' arrays: the one packing of the lanes
+# tests (tests/test_lanes.py), not a second copy
+sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1] / "tests"))
+from test_lanes import pack_study  # noqa: E402
 
 
 def problem(B: int, law: str, seed: int = 2024):
