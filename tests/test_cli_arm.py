@@ -200,6 +200,7 @@ def test_arm_track_pd_gravity_and_mujoco_check(capsys):
     assert json.loads(out)["mujoco_max_abs_diff_until_tf_rad"] <= 1e-5
 
 
+@pytest.mark.slow
 def test_arm_track_default_move_mujoco_agrees_over_the_whole_run(capsys):
     """Issue 26: arm track --goal 60 -30 --check-mujoco (defaults) agrees to <= 1e-5 rad over
     the whole run (the held torque of the sampled loop replayed at the same instants)."""

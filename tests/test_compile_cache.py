@@ -18,8 +18,12 @@ SRC = str(Path(fj.__file__).resolve().parents[1])
 
 
 def _env(cache_dir) -> dict:
-    return dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir),
-                PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    """This process's environment for a child; ``cache_dir`` None: the cache this run uses
+    (numba's default beside the sources, or the caller's NUMBA_CACHE_DIR)."""
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache_dir)
+    return env
 
 
 def _py(code: str, cache_dir, timeout=900) -> subprocess.CompletedProcess:
@@ -88,11 +92,11 @@ _TRACK = [sys.executable, "-m", "flexjoint", "track", "--tf", "0.5", "--duration
 
 @pytest.fixture(scope="module")
 def module_cache(tmp_path_factory):
-    """One NUMBA_CACHE_DIR for this module's subprocess checks, created empty: its first use
-    is ``flexjoint track`` on that fresh cache (``(folder, completed process)``). The checks
-    after it reuse what it compiled (a specialisation loaded from the cache counts in a
-    dispatcher's ``signatures`` like a compiled one), so the module pays the cold compile of
-    the track kernels once instead of once per check."""
+    """A NUMBA_CACHE_DIR of its own, created empty: its first use is ``flexjoint track`` on
+    that fresh cache (``(folder, completed process)``). Only the fresh-cache check needs it;
+    the counts below run on the suite's own cache (a specialisation loaded from a cache
+    counts in a dispatcher's ``signatures`` like a compiled one), so they compile nothing
+    the rest of the suite does not compile anyway."""
     folder = tmp_path_factory.mktemp("numba_cache")
     assert not any(folder.iterdir())
     first = subprocess.run(_TRACK, env=_env(folder), capture_output=True, text=True,
@@ -146,8 +150,10 @@ MAX_SINGLE_JOINT_SPECIALISATIONS = 8
 
 
 @pytest.mark.slow
-def test_default_paths_compile_few_specialisations(module_cache):
-    out = _py(_DEFAULT_PATHS, module_cache[0], timeout=1500)
+def test_default_paths_compile_few_specialisations():
+    # on the suite's own cache: the count does not depend on what the cache holds, and the
+    # kernels it compiles (if cold) are the ones the other tests load
+    out = _py(_DEFAULT_PATHS, None, timeout=1500)
     assert out.returncode == 0, out.stderr[-2000:]
     single, every = json.loads(out.stdout.strip().splitlines()[-1])
     assert sum(single.values()) <= MAX_SINGLE_JOINT_SPECIALISATIONS, single
@@ -175,14 +181,14 @@ print(json.dumps(sorted(n for n, d in dispatchers().items() if d.signatures)))
     ("track", ["track", "--tf", "0.5", "--duration", "1", "--json"]),
     ("montecarlo", ["montecarlo", "--samples", "4", "--chunk-size", "4", "--json"]),
 ])
-def test_path_kernels_are_what_a_warm_run_loads(module_cache, path, argv):
+def test_path_kernels_are_what_a_warm_run_loads(path, argv):
     # a warm run loads exactly its entry kernels from the cache (their callees are linked
     # into them): PATH_KERNELS must name them, or the notice would miss a cold compile.
-    # The module's cache may already hold this path's kernels (then both runs are warm);
+    # The suite's cache may already hold this path's kernels (then both runs are warm);
     # the second run is a warm run whatever it held before.
     for _ in range(2):      # (cold: compiles and caches), then warm
         out = subprocess.run([sys.executable, "-c", _WARM_PATH, json.dumps(argv)],
-                             env=_env(module_cache[0]), capture_output=True, text=True,
+                             env=_env(None), capture_output=True, text=True,
                              timeout=1500, check=False)
         assert out.returncode == 0, out.stderr[-2000:]
     loaded = json.loads(out.stdout.strip().splitlines()[-1])

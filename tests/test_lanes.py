@@ -265,6 +265,7 @@ def test_diverging_lanes_flagged_neighbours_untouched():
     assert _rel(m[good], ref).max() <= FIXED_REL
 
 
+@pytest.mark.slow
 def test_threads_and_widths_agree():
     """1 and 2 threads, and another lane width, give the very same numbers (the lanes are
     independent: a run's arithmetic does not depend on its neighbours or its block)."""
