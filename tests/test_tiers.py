@@ -4,6 +4,8 @@ out, and the guard in ``tests/conftest.py`` must notice when it would not (issue
 from __future__ import annotations
 
 import ast
+import shlex
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -53,7 +55,7 @@ def _suite(pytester, body: str):
     pytester.makeconftest(conftest)
     pytester.makeini("[pytest]\ntestpaths = tests\naddopts = --strict-markers\n"
                      "markers =\n    slow: long\n")
-    pytester.mkdir("tests")
+    (pytester.path / "tests").mkdir(exist_ok=True)
     (pytester.path / "tests" / "test_a.py").write_text(body, encoding="utf-8")
 
 
@@ -82,3 +84,34 @@ def test_a_misspelt_marker_fails_collection(pytester):
     r = pytester.runpytest_inprocess(*LIGHT)
     assert r.ret == pytest.ExitCode.INTERRUPTED
     r.stdout.fnmatch_lines(["*slwo*"])   # unknown mark: an error, not a silent no-op
+
+
+def _pyproject() -> dict:
+    return tomllib.loads((TESTS.parent / "pyproject.toml").read_text(encoding="utf-8"))
+
+
+def test_the_readme_command_runs_in_two_workers_a_file_per_worker():
+    # `pytest -q` (README, CI) distributes over two processes; whole files go to one worker so
+    # a module's fixtures (the docs build, the fresh-cache folder) are built once
+    project = _pyproject()
+    addopts = shlex.split(project["tool"]["pytest"]["ini_options"]["addopts"])
+    assert addopts[addopts.index("-n") + 1] == "2", addopts
+    assert addopts[addopts.index("--dist") + 1] == "loadfile", addopts
+    assert any(r.replace(" ", "").startswith("pytest-xdist")
+               for r in project["project"]["optional-dependencies"]["test"])
+
+
+@pytest.mark.slow
+def test_the_guard_holds_in_worker_processes(pytester):
+    # under xdist the workers collect (one is enough): the same usage error and selection
+    pytest.importorskip("xdist")
+    _suite(pytester, "def test_fast():\n    pass\n")
+    r = pytester.runpytest_subprocess(*LIGHT, "-n", "1", "-m", "not slow")
+    assert r.ret == pytest.ExitCode.USAGE_ERROR
+    r.stderr.fnmatch_lines(["*no collected test carries it*"])
+    _suite(pytester, "import pytest\n\ndef test_fast():\n    pass\n\n"
+                     "@pytest.mark.slow\ndef test_long():\n    pass\n")
+    r = pytester.runpytest_subprocess(*LIGHT, "-n", "1", "-m", "not slow")
+    r.assert_outcomes(passed=1)
+    r = pytester.runpytest_subprocess(*LIGHT, "-n", "1")
+    r.assert_outcomes(passed=2)
