@@ -16,7 +16,8 @@ from flexjoint.cli import main
 from flexjoint.errors import DoubtfulSettingWarning
 from flexjoint.presentation.animation import animate_joint, check_target, joint_frames
 
-pytestmark = pytest.mark.slow  # slow tier (README, Run the tests)
+# slow tier (README, Run the tests): the MP4 encoder and the CLI runs; the frames, the GIF
+# writer and the target checks stay in the fast tier (about 4 s of CPU, warm)
 
 
 @pytest.fixture(scope="module")
@@ -46,6 +47,7 @@ def test_gif(run, tmp_path):
         assert im.format == "GIF" and im.n_frames == 16 and im.size == (320, 160)
 
 
+@pytest.mark.slow
 def test_mp4(run, tmp_path):
     imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
     path = animate_joint(run, tmp_path / "a.mp4", fps=10, size=(320, 160))
@@ -71,6 +73,7 @@ def test_bad_targets(monkeypatch):
         check_target("x.mp4")
 
 
+@pytest.mark.slow
 def test_track_animate(tmp_path, capsys, monkeypatch):
     gif = tmp_path / "t.gif"
     with warnings.catch_warnings():
@@ -88,6 +91,7 @@ def test_track_animate(tmp_path, capsys, monkeypatch):
     assert exc.value.code == 2
 
 
+@pytest.mark.slow
 def test_arm_track_animate(tmp_path, capsys):
     from PIL import Image
 
