@@ -4,9 +4,11 @@ import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-# Two tiers (README, "Tests"): ``pytest -q`` runs everything (CI); ``pytest -m "not slow"``
-# the fast tier for development. The marker must keep meaning something: a full-suite run
-# that selects on "slow" and deselects nothing is an error, not a silent full run.
+# Two tiers (README, "Run the tests"): ``pytest -q`` runs everything (CI); ``pytest -m "not
+# slow"`` the fast tier for development; both in two xdist workers (pyproject addopts). The
+# marker must keep meaning something: a full-suite run that selects on "slow" and deselects
+# nothing is an error, not a silent full run (the workers collect, so the check runs there
+# with the same arguments; tests/test_tiers.py runs it both ways).
 _DESELECTED: list = []
 
 
