@@ -66,7 +66,36 @@ def compensated_plan(plan: Trajectory) -> Trajectory:
 def plan_transform(plan: Trajectory, omega) -> np.ndarray:
     """Complex normalised residual transform ``F(ω)`` of a plan, vectorised over ``omega``.
 
-    Exact for polynomial, step, shaped and flatness plans (``omega`` in rad/s).
+    Exact for polynomial, step, shaped and flatness plans.
+
+    Parameters
+    ----------
+    plan : Trajectory
+        Rest-to-rest plan (a gravity-compensated plan is reduced to its base plan).
+    omega : float or array_like
+        Joint frequencies ω [rad/s].
+
+    Returns
+    -------
+    ndarray of complex
+        ``F(ω)`` [-] per unit move, the shape of ``omega``; ``|F|`` is the normalised
+        residual amplitude.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``plan`` is not a Trajectory.
+    InvalidParameterError
+        Non-finite ``omega``.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> omega = fj.JointParams.paper().omega
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> abs(fj.plan_transform(plan, [omega, 2 * omega])).round(6)
+    array([0.003358, 0.00615 ])
     """
     if not isinstance(plan, Trajectory):
         raise InvalidTypeError(f"plan must be a Trajectory, got {type(plan).__name__}")
@@ -88,15 +117,30 @@ def sensitivity_curve(plan: Trajectory, omega0: float, errors=None) -> tuple[np.
     Parameters
     ----------
     plan : Trajectory
+        Rest-to-rest plan.
     omega0 : float
         Nominal joint frequency [rad/s].
     errors : array_like, optional
-        Relative errors δ (default 121 points from −0.3 to +0.3), each > −1.
+        Relative errors δ [-] (default 121 points from −0.3 to +0.3), each > −1.
 
     Returns
     -------
     errors, residual : ndarray
-        δ and the normalised residual amplitude (per unit move).
+        δ [-] and the normalised residual amplitude [-] (per unit move).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``omega0`` not finite and > 0, or an error δ <= −1.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> d, a = fj.sensitivity_curve(plan, fj.JointParams.paper().omega, [-0.1, 0.0, 0.1])
+    >>> a.round(4)                      # the residual grows on either side of the design ω
+    array([0.0515, 0.0034, 0.0325])
     """
     omega0 = check_positive("omega0", omega0, unit="rad/s")
     d = np.linspace(-0.3, 0.3, 121) if errors is None else check_array("errors", errors)
@@ -197,6 +241,35 @@ def ideal_torque(plan: Trajectory, params: JointParams, t) -> np.ndarray:
     For a flatness plan this is its feed-forward torque. A step-based shaped plan has
     impulsive motor acceleration: its ideal torque is unbounded (``inf`` at the steps is
     not represented; use :func:`peak_ideal_torque`).
+
+    Parameters
+    ----------
+    plan : Trajectory
+        Motor plan ϑ̃ [rad] (eq. 19).
+    params : JointParams
+        Nominal plant (K [N·m/rad], J_m, J_l [kg·m²], Mgl [N·m]).
+    t : array_like
+        Times [s].
+
+    Returns
+    -------
+    ndarray
+        ``τ_m(t)`` [N·m], the shape of ``t``.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``params`` is not a JointParams.
+    InvalidParameterError
+        Non-finite ``t``.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> fj.ideal_torque(plan, fj.JointParams.paper(), [0.0, 1.5]).round(4)
+    array([0.   , 0.834])
     """
     if not isinstance(params, JointParams):
         raise InvalidTypeError(f"params must be a JointParams, got {type(params).__name__}")
@@ -222,6 +295,37 @@ def peak_ideal_torque(plan: Trajectory, params: JointParams, *, n: int = 4001,
     """``max |τ|`` of :func:`ideal_torque` on ``[0, t_end]`` (default the plan's end) [N·m].
 
     Sampled on ``n`` points plus both sides of every breakpoint; ``inf`` for step-based plans.
+
+    Parameters
+    ----------
+    plan : Trajectory
+        Motor plan ϑ̃ [rad].
+    params : JointParams
+        Nominal plant.
+    n : int
+        Number of sample times on ``[0, t_end]``.
+    t_end : float, optional
+        End of the window [s] (default the plan's ``t_f``).
+
+    Returns
+    -------
+    float
+        The peak torque [N·m] (``inf`` for a step-based plan).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``t_end`` not finite and > 0.
+    InvalidTypeError
+        ``params`` is not a JointParams.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> round(fj.peak_ideal_torque(plan, fj.JointParams.paper()), 3)     # [N·m]
+    2.901
     """
     if _has_step(compensated_plan(plan)):
         return float("inf")

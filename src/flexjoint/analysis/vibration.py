@@ -137,10 +137,23 @@ def residual_amplitude_coefficients(coefficients, omega, t_f):
     t_f : float or array_like
         Plan duration [s].
 
+    Returns
+    -------
+    ndarray
+        ``A = |F(ω t_f)|`` [-] per unit move, shape
+        ``broadcast(coefficients.shape[:-1], omega, t_f)``.
+
     Raises
     ------
     InvalidParameterError
         Non-finite coefficients, or ``omega``/``t_f`` not finite and > 0.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> omega = fj.JointParams.paper().omega                 # √(120/8) rad/s
+    >>> fj.residual_amplitude_coefficients([0, 0, 0, 10, -15, 6], omega, [2.0, 3.0])
+    array([0.28681118, 0.0033579 ])
     """
     c = check_array("coefficients", coefficients)
     if c.ndim == 0:
@@ -182,6 +195,13 @@ def hotp_residual(eps6, t_f, omega):
     ------
     InvalidParameterError
         Non-finite ``eps6``, or ``t_f``/``omega`` not finite and > 0.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> omega = fj.JointParams.paper().omega
+    >>> float(fj.hotp_residual(0.0, 3.0, omega))             # ε6 = 0: the quintic, t_f = 3 s
+    0.0033579000352869717
     """
     _reject_bool("eps6", eps6)
     eps6 = check_array("eps6", eps6)
@@ -200,8 +220,30 @@ def _hotp_residual_unchecked(eps6, t_f, omega):
 def cubic_residual(t_f, omega):
     """Normalised residual amplitude of the rest-to-rest cubic 3τ² − 2τ³ (vectorised over t_f).
 
-    ``omega`` in rad/s, ``t_f`` in s (finite, > 0). Equals ``3|j₁(k)|/k`` with
-    ``k = ω t_f / 2``.
+    Equals ``3|j₁(k)|/k`` with ``k = ω t_f / 2`` (j₁ the spherical Bessel function).
+
+    Parameters
+    ----------
+    t_f : float or array_like
+        Duration of the cubic [s], finite and > 0.
+    omega : float or array_like
+        Joint frequency ω = √(K/J_l) [rad/s], finite and > 0.
+
+    Returns
+    -------
+    ndarray
+        ``A`` [-] per unit move, shape ``broadcast(t_f, omega)``.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``t_f`` or ``omega`` not finite and > 0.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> float(fj.cubic_residual(3.0, fj.JointParams.paper().omega))
+    0.08608063821639965
     """
     from flexjoint.trajectories.polynomial import CUBIC_COEFFICIENTS
 
@@ -291,6 +333,28 @@ def residual_transform_of(trajectory, omega) -> complex:
         Rest-to-rest reference, held constant after ``t_f``.
     omega : float
         Joint frequency ω [rad/s], > 0.
+
+    Returns
+    -------
+    complex
+        ``F`` [-] per unit move; ``|F|`` is the normalised residual amplitude.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``trajectory`` is not a trajectory (no ``t_f``, ``start``, ``end``, ``evaluate``).
+    InvalidParameterError
+        ``omega`` not finite and > 0, a zero move, or a ``_residual_transform`` that returns
+        something other than one finite complex number.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> f = fj.residual_transform_of(plan, fj.JointParams.paper().omega)
+    >>> round(abs(f), 10)
+    0.0033579
     """
     _check_trajectory(trajectory)
     omega = check_positive("omega", omega, unit="rad/s")
@@ -330,6 +394,21 @@ class ResidualVibration:
     method : str
         ``"closed_form"``, ``"quadrature"`` or ``"simulation"`` (``"simulation_gravity"``
         for the full nonlinear plant with the eq. 18 motor).
+
+    Parameters
+    ----------
+    normalized, rad, omega, t_f, move_rad, method
+        The attributes above, in this order (built by :func:`residual_vibration` and
+        :func:`simulate_residual`; not validated).
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> rv = fj.residual_vibration(plan, fj.JointParams.paper())
+    >>> rv.method, round(rv.normalized, 7), round(rv.deg, 4)
+    ('closed_form', 0.0033579, 0.0336)
     """
 
     normalized: float
@@ -345,6 +424,14 @@ class ResidualVibration:
         return math.degrees(self.rad)
 
     def to_dict(self) -> dict:
+        """The attributes and ``deg`` as a JSON-ready dict (keys carry their units).
+
+        Returns
+        -------
+        dict
+            ``residual_amplitude_normalized``, ``residual_amplitude_rad``,
+            ``residual_amplitude_deg``, ``omega_rad_s``, ``t_f_s``, ``move_rad``, ``method``.
+        """
         return {
             "residual_amplitude_normalized": self.normalized,
             "residual_amplitude_rad": self.rad,
@@ -370,6 +457,21 @@ def residual_vibration(trajectory, params_or_omega) -> ResidualVibration:
     -------
     ResidualVibration
         ``normalized`` (per unit move), ``rad`` and ``deg`` (for the actual move).
+
+    Raises
+    ------
+    InvalidTypeError
+        ``trajectory`` is not a trajectory.
+    InvalidParameterError
+        ω not finite and > 0, or a zero move (``start == end``).
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> round(fj.residual_vibration(plan, fj.JointParams.paper()).deg, 4)   # [deg]
+    0.0336
     """
     _check_trajectory(trajectory)
     omega = _omega_of(params_or_omega)
@@ -385,8 +487,36 @@ def residual_vibration(trajectory, params_or_omega) -> ResidualVibration:
 def residual_response(trajectory, params_or_omega, t) -> np.ndarray:
     """Link deviation ``η(t) − ηf`` [rad] for ``t >= t_f`` (closed form, eq. 17 + eq. 18).
 
-    ``η(t) − ηf = −Δ·Re(e^{iωt} F)``; see the module docstring. ``t`` [s] (absolute time,
-    array); every entry must be ``>= t_f`` (during the motion use a simulation).
+    ``η(t) − ηf = −Δ·Re(e^{iωt} F)``; see the module docstring.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        Motor plan ϑ̃ (eq. 19), rest-to-rest.
+    params_or_omega : JointParams or float
+        Plant parameters (ω = √(K/J_l)) or ω itself [rad/s].
+    t : array_like
+        Absolute times [s]; every entry ``>= t_f`` (during the motion use a simulation).
+
+    Returns
+    -------
+    ndarray
+        ``η(t) − ηf`` [rad], the shape of ``t``.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``trajectory`` is not a trajectory.
+    InvalidParameterError
+        A time before ``t_f``, ω not finite and > 0, or a zero move.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> fj.residual_response(plan, fj.JointParams.paper(), [3.0, 3.5])
+    array([5.21527800e-04, 6.31806566e-05])
     """
     _check_trajectory(trajectory)
     omega = _omega_of(params_or_omega)
@@ -421,7 +551,9 @@ def simulate_residual(trajectory, params: JointParams, *, gravity: bool = False,
     Parameters
     ----------
     trajectory : Trajectory
+        Motor plan ϑ̃ (eq. 19), rest-to-rest [rad].
     params : JointParams
+        Plant parameters (K [N·m/rad], J_l [kg·m²], Mgl [N·m]).
     gravity : bool
         Integrate the nonlinear plant with the eq. 18 motor instead of eq. 17.
     rtol, atol : float
@@ -433,6 +565,22 @@ def simulate_residual(trajectory, params: JointParams, *, gravity: bool = False,
     -------
     ResidualVibration
         ``method`` is ``"simulation"`` or ``"simulation_gravity"``.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``trajectory`` is not a trajectory, ``params`` not a JointParams, ``gravity`` not a
+        bool.
+    InvalidParameterError
+        ``rtol`` outside [0, 1], ``atol`` not > 0, or a zero move.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> round(fj.simulate_residual(plan, fj.JointParams.paper()).normalized, 9)
+    0.0033579
     """
     from scipy.integrate import solve_ivp
 
@@ -503,6 +651,34 @@ def eq45_literal(eps6, t_f, omega, *, reading: str = "printed"):
     function returns ``A = √((X² + Y²)/ω²)`` (``reading="printed"``) or, with
     ``reading="first_line"``, the charitable ``A = √(X² + Y²/ω²)`` suggested by the first
     line of eq. 45 (``A² = (η_tf − 1)² + (η̇_tf/ω)²``). Vectorised over (ε6, t_f, ω).
+
+    Parameters
+    ----------
+    eps6 : float or array_like
+        Free HOTP coefficient ε6 [-].
+    t_f : float or array_like
+        Duration [s], finite and > 0.
+    omega : float or array_like
+        ω = √(K/J_l) [rad/s], finite and > 0.
+    reading : {"printed", "first_line"}
+        Which reading of the print (see above).
+
+    Returns
+    -------
+    ndarray
+        The printed formula's "amplitude" [-], shape ``broadcast(eps6, t_f, omega)``.
+
+    Raises
+    ------
+    InvalidParameterError
+        An unknown ``reading``, non-finite ``eps6``, or ``t_f``/``omega`` not finite and > 0.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> omega = fj.JointParams.paper().omega
+    >>> round(float(fj.eq45_literal(0.0, 3.0, omega)), 6)    # the true value is 0.0033579
+    0.544215
     """
     if reading not in ("printed", "first_line"):
         raise InvalidParameterError(
@@ -561,6 +737,22 @@ def quintic_zero_times(omega, t_max: float) -> np.ndarray:
         ω [rad/s], > 0.
     t_max : float
         Largest duration considered [s], > 0.
+
+    Returns
+    -------
+    ndarray
+        The zero-residual durations [s], ascending.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``omega`` or ``t_max`` not finite and > 0.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> fj.quintic_zero_times(fj.JointParams.paper().omega, 6.0).round(4)
+    array([2.9762, 4.6966])
     """
     from scipy.optimize import brentq
 

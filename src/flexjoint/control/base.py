@@ -71,12 +71,57 @@ class ControlOutput:
 
 
 def tracking_errors(x, ref):
-    """Single joint: ``(e1, e2) = (r − ϑ, ṙ − ϑ̇)`` (eq. 3); ``x`` (..., 4), ``ref`` (3, ...)."""
+    """Single joint: the motor tracking errors ``(e1, e2) = (r − ϑ, ṙ − ϑ̇)`` of eq. 3.
+
+    Parameters
+    ----------
+    x : ndarray, shape (..., 4)
+        Plant state (η, η̇, ϑ, ϑ̇) [rad, rad/s].
+    ref : ndarray, shape (3, ...)
+        Motor reference (r, ṙ, r̈) [rad, rad/s, rad/s²].
+
+    Returns
+    -------
+    e1, e2 : ndarray
+        Position error [rad] and rate error [rad/s], shape ``x.shape[:-1]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexjoint.control.base import tracking_errors
+    >>> e1, e2 = tracking_errors(np.array([0.1, 0.0, 0.12, 0.0]), np.array([0.15, 0.2, 0.5]))
+    >>> round(float(e1), 12), round(float(e2), 12)
+    (0.03, 0.2)
+    """
     return ref[0] - x[..., 2], ref[1] - x[..., 3]
 
 
 def phi(x, ref, params):
-    """Single joint: ``φ = (K/J_m)(ϑ − η) + r̈`` of eq. 5 [rad/s²]."""
+    """Single joint: the known part ``φ = (K/J_m)(ϑ − η) + r̈`` of the error system, eq. 5.
+
+    Parameters
+    ----------
+    x : ndarray, shape (..., 4)
+        Plant state (η, η̇, ϑ, ϑ̇) [rad, rad/s].
+    ref : ndarray, shape (3, ...)
+        Motor reference (r, ṙ, r̈) [rad, rad/s, rad/s²].
+    params : JointParams
+        The controller's model (K [N·m/rad], J_m [kg·m²]).
+
+    Returns
+    -------
+    ndarray
+        φ [rad/s²], shape ``x.shape[:-1]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> from flexjoint.control.base import phi
+    >>> x, ref = np.array([0.1, 0.0, 0.12, 0.0]), np.array([0.15, 0.2, 0.5])
+    >>> round(float(phi(x, ref, fj.JointParams.paper())), 12)   # 12·0.02 + 0.5
+    0.74
+    """
     return params.K / params.J_m * (x[..., 2] - x[..., 0]) + ref[2]
 
 

@@ -222,7 +222,33 @@ class FlexibleJoint:
 
 def as_plant(obj, *, name: str = "plant") -> Plant:
     """The :class:`Plant` for ``obj``: a Plant itself, a :class:`JointParams` (one joint), or a
-    non-empty sequence of JointParams (a batch of single joints)."""
+    non-empty sequence of JointParams (a batch of single joints).
+
+    Parameters
+    ----------
+    obj : Plant, JointParams or sequence of JointParams
+        What the caller passed as a plant.
+    name : str
+        The argument's name in the error message.
+
+    Returns
+    -------
+    Plant
+        ``obj`` itself, or a :class:`FlexibleJoint` of the parameters.
+
+    Raises
+    ------
+    InvalidParameterError
+        Anything else (the message names ``name`` and the accepted types).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> from flexjoint.models.plant import as_plant
+    >>> p = fj.JointParams.paper()
+    >>> type(as_plant(p)).__name__, as_plant([p, p]).batched
+    ('FlexibleJoint', True)
+    """
     if isinstance(obj, JointParams):
         return FlexibleJoint(obj)
     if isinstance(obj, Sequence) and not isinstance(obj, str) and len(obj) > 0 and all(

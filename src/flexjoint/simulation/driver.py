@@ -187,6 +187,38 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
     Returns
     -------
     SimulationResult
+        Time histories (or, with ``reduce``, per-run metrics), status and metadata.
+
+    Raises
+    ------
+    InvalidParameterError
+        A bad argument, named with its value, the limit and the fix (e.g. ``t_span`` not
+        increasing, an unknown ``solver``, or a continuous-time solver for a sampled
+        controller).
+    InvalidTypeError
+        An argument of the wrong type (e.g. a plant that is not a JointParams or Plant).
+    SimulationDivergedError
+        ``on_failure="raise"`` and a run left ``max_abs_state`` or failed to integrate.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> params = fj.JointParams.paper()
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> ctrl = fj.FixedTimeNTSMC(xi=0.35)                 # sampled at 2 kHz (sample_time)
+    >>> run = fj.simulate(params, ctrl, plan, (0.0, 4.0))
+    >>> run.x.shape                                       # (η, η̇, ϑ, ϑ̇) at every step
+    (8001, 4)
+    >>> bool(abs(run.x[-1, 2] - plan.end) < 1e-6)         # the motor ends on the plan [rad]
+    True
+    >>> reduced = fj.simulate(params, ctrl, plan, (0.0, 4.0), reduce=True)
+    >>> round(reduced.metrics["peak_torque_Nm"], 2)       # metrics only, no histories
+    2.61
+    >>> fj.simulate(params, ctrl, plan, (0.0, -1.0))
+    Traceback (most recent call last):
+    ...
+    flexjoint.errors.InvalidParameterError: t_span must satisfy LO < HI, got LO=0.0 s, ...
     """
     if not isinstance(solver, str):
         raise InvalidParameterError(f"solver must be a string, got {solver!r}")

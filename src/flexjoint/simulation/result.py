@@ -113,6 +113,21 @@ class SimulationResult:
         :class:`HistoriesNotKeptError`. None for a full result.
     fallback_runs : ndarray of bool, shape batch
         Runs that ``solver="auto"`` re-ran with the fixed step (see :attr:`fallback`).
+
+    Parameters
+    ----------
+    t, x, z, ...
+        The attributes above. A result is made by :func:`~flexjoint.simulate` (or read by
+        :meth:`load`), not by hand.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> run = fj.simulate(fj.JointParams.paper(), fj.FixedTimeNTSMC(xi=0.35), plan, (0.0, 4.0))
+    >>> run.success, run.x.shape, run.per_joint("e1").shape    # 0.5 ms steps, one joint
+    (True, (8001, 4), (8001, 1))
     """
 
     def __init__(self, t, x, z, u=None, tau=None, s=None, e1=None, e2=None, E=None,
@@ -321,7 +336,23 @@ class SimulationResult:
     _PER_JOINT = ("u", "tau", "s", "e1", "e2", "E")
 
     def per_joint(self, name: str) -> np.ndarray:
-        """Per-joint array ``name`` (one of u, tau, s, e1, e2, E) as ``(N, *batch, n)``."""
+        """Per-joint array ``name`` (one of u, tau, s, e1, e2, E) as ``(N, *batch, n)``.
+
+        Parameters
+        ----------
+        name : {"u", "tau", "s", "e1", "e2", "E"}
+            The history (units as the attribute of that name).
+
+        Returns
+        -------
+        ndarray, shape (N, *batch, n)
+            A joint axis last, also for the single joint (``n = 1``).
+
+        Raises
+        ------
+        InvalidParameterError
+            Another name.
+        """
         if name not in self._PER_JOINT:
             raise InvalidParameterError(
                 f"per_joint() takes one of {', '.join(self._PER_JOINT)}, got {name!r}")
@@ -398,7 +429,19 @@ class SimulationResult:
         )
 
     def to_dict(self, *, arrays: bool = True) -> dict[str, Any]:
-        """JSON-friendly dict (``arrays=False`` keeps only the metadata)."""
+        """JSON-friendly dict (``arrays=False`` keeps only the metadata).
+
+        Parameters
+        ----------
+        arrays : bool
+            Include the histories (as lists; unit-suffixed keys such as ``disturbance_Nm``).
+
+        Returns
+        -------
+        dict
+            ``metadata``, ``success``, ``status``, ``message``, ``fallback`` (and the
+            metrics of a reduced result, the histories with ``arrays=True``).
+        """
         d: dict[str, Any] = {"metadata": self.metadata, "success": self.success,
                              "status": np.asarray(self.status).tolist(),
                              "message": self.message, "fallback": self.fallback}
@@ -417,7 +460,23 @@ class SimulationResult:
         return d
 
     def save(self, path) -> Path:
-        """Write ``.npz`` (arrays + metadata JSON) or ``.json`` (:meth:`to_dict`), atomically."""
+        """Write ``.npz`` (arrays + metadata JSON) or ``.json`` (:meth:`to_dict`), atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            Target file, ending in ``.npz`` or ``.json``.
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+
+        Raises
+        ------
+        InvalidParameterError
+            Another suffix, or ``.npz`` for a reduced result (it has no histories).
+        """
         path = Path(path)
         if self.reduced and path.suffix == ".npz":
             raise InvalidParameterError(
@@ -438,7 +497,18 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path) -> SimulationResult:
-        """Read a result written by :meth:`save` (``.npz`` only)."""
+        """Read a result written by :meth:`save` (``.npz`` only).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A ``.npz`` file written by :meth:`save`.
+
+        Returns
+        -------
+        SimulationResult
+            Equal arrays, metadata and status.
+        """
         with np.load(Path(path), allow_pickle=False) as f:
             data = {k: f[k] for k in cls._ARRAYS}
             md = json.loads(str(f["metadata"]))
