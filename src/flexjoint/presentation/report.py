@@ -84,6 +84,7 @@ table.kv td{overflow-wrap:anywhere}
  table.claims td.cid,table.claims td.v{display:inline-block;width:auto;border:0;
  font-weight:700}
  table.claims td.cid::before,table.claims td.v::before{content:""}
+ table.claims td:empty{display:none}
  table.data td,table.data th{white-space:normal}
 }
 figure{margin:1em 0}figure img{max-width:100%;height:auto;border:1px solid #ddd}
@@ -350,7 +351,17 @@ _b64 = embedded_png
 _MC_METRICS = {"residual_rad": ("residual vibration", "rad", 1.0),
                "peak_torque_Nm": ("peak |τ_m|", "N·m", 1.0),
                "max_error_rad": ("max |e1|", "rad", 1.0),
-               "convergence_time_s": ("convergence time", "s", 1.0)}
+               "convergence_time_s": ("convergence time", "s", 1.0),
+               "iae_rad_s": ("IAE ∫|e1| dt", "rad·s", 1.0),
+               "chattering_Nm": ("chattering (RMS Δτ_m after t_f)", "N·m", 1.0)}
+
+
+def _mc_metric_label(name: str) -> str:
+    """A Monte Carlo metric as a reader sees it: ``"peak |τ_m| [N·m]"``, never its key."""
+    if name in _MC_METRICS:
+        label, unit, _ = _MC_METRICS[name]
+        return f"{label} [{unit}]"
+    return name.replace("_", " ")
 
 
 class _Sections(list):
@@ -532,7 +543,8 @@ def beyond_studies(beyond: Mapping[str, Any], *,
             flat = [r["controller"] for r in flat_rows]
             rest = [r for r in summ if r["metric"] == "convergence_time_s"
                     and r["controller"] not in flat and r.get("max") is not None]
-            text = (f"The runs start on the reference (x0 = {mc['x0']}), so e1 mostly stays "
+            x0 = str(mc["x0"]).replace("_", "-")  # the CLI's spelling (--x0 on-reference)
+            text = (f"The runs start on the reference (x0 = {x0}), so e1 mostly stays "
                     f"inside the tolerance band: the convergence time is "
                     f"{_g(flat_rows[0]['p5'], '.3g')} s "
                     f"for every {' and every '.join(flat)} sample (left out of the table)")
@@ -558,8 +570,7 @@ def beyond_studies(beyond: Mapping[str, Any], *,
                              f"{eb:.2g} rad. The residual vibration is set by the plan and the "
                              "plant, not the controller: the two distributions coincide.")
         head = ["controller", "metric", "p5", "median", "p95", "max", "samples"]
-        body = [[r["controller"], f"{_MC_METRICS.get(r['metric'], (r['metric'],))[0]} "
-                 f"[{_MC_METRICS.get(r['metric'], ('', '?'))[1]}]",
+        body = [[r["controller"], _mc_metric_label(r["metric"]),
                  _g(r.get("p5"), ".3g"), _g(r.get("p50"), ".3g"), _g(r.get("p95"), ".3g"),
                  _g(r.get("max"), ".3g"), _g(r.get("n_valid"))]
                 for r in summ if not (r.get("p5") is not None and r.get("p5") == r.get("max")

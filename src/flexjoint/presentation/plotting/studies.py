@@ -27,17 +27,40 @@ _LABELS = {
     "residual_vibration_mean_rad": ("residual vibration mean [mrad]", 1e3),
     "residual_vibration_rad": ("residual vibration (largest joint) [rad]", 1.0),
     # the per-run metrics of simulate(..., reduce=) (flexjoint.simulation.reduce.METRICS)
-    "residual_rad": ("residual vibration after t_f [mrad]", 1e3),
+    "residual_rad": ("residual vibration after $t_f$ [mrad]", 1e3),
     "peak_torque_Nm": ("peak motor torque [N·m]", 1.0),
     "max_error_rad": ("peak tracking error |e1| [mrad]", 1e3),
     "iae_rad_s": ("IAE of e1 [rad·s]", 1.0),
-    "chattering_Nm": ("RMS torque increment after t_f [N·m]", 1.0),
+    "chattering_Nm": ("RMS torque increment after $t_f$ [N·m]", 1.0),
 }
 
 
+def _concept(key: str):
+    """The vocabulary concept of a swept key (``"plant.J_l"`` or ``"Jl"``), or None."""
+    from flexjoint import vocabulary
+
+    for lookup in (vocabulary.by_sweep, vocabulary.by_toml):
+        try:
+            return lookup(key)
+        except KeyError:
+            pass
+    return None
+
+
+def _short(key: str) -> str:
+    """The key as the reader typed it (``--grid Jl=...``), not the internal ``plant.J_l``."""
+    c = _concept(key)
+    return c.sweep_key if c is not None and c.sweep_key else key
+
+
 def _axis_label(key: str, units: Mapping[str, str]) -> str:
-    u = units.get(key, "")
-    return f"{key} [{u}]" if u else key
+    """``"link inertia Jl [kg·m²]"``: the concept's meaning, its sweep key and its unit."""
+    c = _concept(key)
+    u = units.get(key, "") or (c.unit if c is not None else "")
+    text = _short(key)
+    if c is not None and c.help:
+        text = f"{c.help.split(' (')[0]} {text}"
+    return f"{text} [{u}]" if u else text
 
 
 def sweep_figure(table: Mapping[str, np.ndarray], metric: str, *,
@@ -80,8 +103,8 @@ def sweep_figure(table: Mapping[str, np.ndarray], metric: str, *,
         fig.colorbar(mesh, ax=ax, label=label)
         ax.set_xlabel(_axis_label(kx, units))
         ax.set_ylabel(_axis_label(ky, units))
-        what = f"over {kx} × {ky}" + (
-            " (mean over " + ", ".join(grid[i][0] for i in other) + ")" if other else "")
+        what = f"over {_short(kx)} × {_short(ky)}" + (
+            " (mean over " + ", ".join(_short(grid[i][0]) for i in other) + ")" if other else "")
     elif len(numeric) == 1:
         kx, vx = numeric[0]
         x = np.asarray(table[columns[kx]], dtype=float)
@@ -98,7 +121,7 @@ def sweep_figure(table: Mapping[str, np.ndarray], metric: str, *,
                                  for g in groups])
                 lo = np.array([np.nanmin(g) if np.isfinite(g).any() else np.nan for g in groups])
                 hi = np.array([np.nanmax(g) if np.isfinite(g).any() else np.nan for g in groups])
-            name = ", ".join(f"{k}={c}" for k, c in zip(cats, combo, strict=True)) or "mean"
+            name = ", ".join(f"{_short(k)}={c}" for k, c in zip(cats, combo, strict=True)) or "mean"
             line, = ax.plot(xs, mean, "o-", label=name if cats else "mean")
             if samples > 1:
                 ax.fill_between(xs, lo, hi, alpha=0.25, color=line.get_color(),
@@ -111,7 +134,8 @@ def sweep_figure(table: Mapping[str, np.ndarray], metric: str, *,
         ax.set_xlabel(_axis_label(kx, units))
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        what = f"versus {kx}" + (", one line per " + ", ".join(cats) if cats else "")
+        what = f"versus {_short(kx)}" + (", one line per " + ", ".join(map(_short, cats))
+                                         if cats else "")
     else:
         key = random[0] if random else grid[0][0]
         x = np.asarray(table[columns[key]])
@@ -123,7 +147,7 @@ def sweep_figure(table: Mapping[str, np.ndarray], metric: str, *,
         ax.set_xlabel(_axis_label(key, units))
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        what = f"of every run versus {key}"
+        what = f"of every run versus {_short(key)}"
     ax.set_title(_headline(label, what, samples, random) + (f"\n{title}" if title else ""),
                  fontsize=10)
     return fig
@@ -137,5 +161,5 @@ def _headline(label: str, what: str, samples: int, random) -> str:
     avg = ""
     if samples > 1 and not what.startswith("of every"):
         avg = f"mean of {samples} samples" + (
-            f" of random {', '.join(random)}" if random else " (replicates)")
+            f" of random {', '.join(map(_short, random))}" if random else " (replicates)")
     return f"{name} {what}" + (f" ({avg})" if avg else "")
