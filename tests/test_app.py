@@ -40,7 +40,7 @@ def test_defaults_equal_a_direct_library_run():
     out = M.evaluate({})
     assert out.ok and not out.warnings
     ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45))
-    res = fj.simulate(fj.JointParams.paper(), _paper_ctrl(), ref, t_span=(0, 5), dt=1e-3)
+    res = fj.simulate(fj.JointParams.paper(), _paper_ctrl(), ref, t_span=(0, 6), dt=5e-4)
     lib = fj.metrics.tracking_metrics(res, 2.928, tol=1e-3)
     assert out.metrics == lib
     assert out.result.metadata["integrator"].endswith("-compiled")  # the fast path
@@ -59,7 +59,7 @@ def test_mismatch_and_disturbance_reach_the_true_plant():
     assert out.plant == true and out.model == model
     ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45))
     dist = fj.Disturbance(sin_amplitudes=[2.0], sin_frequencies=[math.pi])
-    res = fj.simulate(true, fj.FiniteTimeNTSMC(), ref, t_span=(0, 5), dt=1e-3, model=model,
+    res = fj.simulate(true, fj.FiniteTimeNTSMC(), ref, t_span=(0, 6), dt=5e-4, model=model,
                       disturbance=dist, initial_condition="on_reference")
     assert out.metrics == fj.metrics.tracking_metrics(res, 2.928)
     # the mismatch matters (the test can fail)
@@ -101,6 +101,18 @@ def test_bad_input_that_is_not_a_constructor_argument():
     assert "exceeds the app's limit" in M.evaluate({"duration": 2000.0}).errors["duration"]
     diverged = M.evaluate({"alpha_s": 1e-6})  # the driver's own message, not a field's
     assert set(diverged.errors) == {"_"} and "diverge" in diverged.errors["_"]
+
+
+@pytest.mark.slow
+def test_defaults_are_those_of_track():
+    """The README's claim: at its defaults the app's verdict is `flexjoint track`'s at its
+    defaults (same duration, step, integrator and numbers)."""
+    cli = _cli_json(["track", "--json"])
+    out = M.evaluate({})
+    for key in ("convergence_time_s", "reaching_time_s", "peak_motor_torque_Nm",
+                "residual_vibration_amplitude_rad", "residual_vibration_mean_rad", "iae",
+                "chattering_index"):
+        assert cli[key] == out.metrics[key], key
 
 
 def test_doubtful_xi_is_a_warning_not_an_error():

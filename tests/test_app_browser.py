@@ -104,15 +104,14 @@ def page(browser, server):
     assert not errors, errors
 
 
-def _library(Ts=1.0, eps6=4.2146e-3, tf=2.928, K=120.0, dt=1e-3, duration=5.0):
+def _library(Ts=1.0, eps6=4.2146e-3, tf=2.928, K=120.0, dt=5e-4, duration=6.0):
     """The numbers of ``flexjoint track`` for these settings, straight from the library."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)  # the paper's xi = 0.55
         ctrl = fj.FixedTimeNTSMC(alpha=0.6, xi=0.55, T_e=0.3, T_s=Ts, alpha_s=0.1)
     ref = fj.HOTP(eps6, tf, math.radians(5.0), math.radians(45.0))
     params = fj.JointParams(K=K, J_m=10.0, J_l=8.0, Mgl=10.0)
-    res = fj.simulate(params, ctrl, ref, t_span=(0.0, duration), dt=dt,
-                      save_every=max(1, round(1e-3 / dt)))
+    res = fj.simulate(params, ctrl, ref, t_span=(0.0, duration), dt=dt)  # every step kept
     return fj.metrics.tracking_metrics(res, tf, tol=1e-3)
 
 

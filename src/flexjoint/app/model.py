@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from flexjoint import vocabulary as _vocabulary
+
 __all__ = [
     "FIELDS",
     "FieldSpec",
@@ -126,10 +128,13 @@ FIELDS: dict[str, FieldSpec] = {f.name: f for f in (
     _F("initial", "rest_at_zero", "initial condition", "simulation", "choice",
        choices=("rest_at_zero", "on_reference")),
     _F("gravity_compensation", False, "eq. 18 gravity feed-forward", "simulation", "bool"),
-    _F("duration", 5.0, "duration", "simulation", unit="s"),
-    _F("dt", 1e-3, "dt (step / output spacing)", "simulation", unit="s",
-       doc="RK4 step, or output spacing of the adaptive solver (default 1e-3 s, the config "
-           "files' default; flexjoint track's command-line default is 1e-4 s)"),
+    # the defaults of `flexjoint track` (the vocabulary's), so the verdict at the app's
+    # defaults is track's verdict at its defaults
+    _F("duration", _vocabulary.concept("duration").default, "duration", "simulation",
+       unit="s"),
+    _F("dt", _vocabulary.concept("dt").default, "dt (step / output spacing)", "simulation",
+       unit="s", doc="RK4 step, or output spacing of the adaptive solver (the default is "
+                     "flexjoint track's, 5e-4 s)"),
     _F("tol", 1e-3, "tolerance |e1|", "simulation", unit="rad"),
 )}
 del _F

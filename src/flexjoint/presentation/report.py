@@ -820,7 +820,7 @@ def _arms_study(arms: Mapping[str, Any]) -> dict[str, Any]:
         figs.append({"alt": f"planar2 joint angles, deflections and torques, {ref} reference",
                      "b64": _b64(_png(aplot.arm_tracking_figure(study, reference=ref))),
                      "caption": (f"{ref} motor reference: the link angles follow the plan "
-                                 "(dashed); the deflection θ − q is the spring's share of the "
+                                 "(dashed); the deflection q − θ is the spring's share of the "
                                  "motion, the torque panel what the motors deliver.")})
     paras = [
         f"The two-link planar arm of issue 11 (rods 2/1 kg, 0.5/0.4 m, K = 200/100 N·m/rad, "

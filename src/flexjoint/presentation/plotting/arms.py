@@ -24,9 +24,11 @@ def _plt():
 
 def arm_tracking_figure(study: dict[str, Any], *, reference: str = "exact",
                         limited: bool = False):
-    """3 × 2 panels (joint 1, joint 2): link angle vs plan, link deflection θ − q, torque.
+    """3 × 2 panels (joint 1, joint 2): link angle vs plan, link deflection q − θ, torque.
 
-    One curve per controller for the chosen motor reference and torque-limit case.
+    One curve per controller for the chosen motor reference and torque-limit case. The
+    study's ``deflection`` series is θ − q (motor − link); it is drawn as ``q − θ``, the
+    sign of the single joint's E = η − ϑ (eq. 4), of the app and of the animation.
     """
     import numpy as np
 
@@ -42,7 +44,7 @@ def arm_tracking_figure(study: dict[str, Any], *, reference: str = "exact",
         c = _COLORS.get(case["controller"])
         for j in range(2):
             axes[0, j].plot(s["t"], np.degrees(s["q"][:, j]), color=c, label=case["controller"])
-            axes[1, j].plot(s["t"], np.degrees(s["deflection"][:, j]), color=c)
+            axes[1, j].plot(s["t"], -np.degrees(s["deflection"][:, j]), color=c)
             axes[2, j].plot(s["t"], s["tau"][:, j], color=c)
             if case["torque_limit_Nm"] is not None:
                 lim = case["torque_limit_Nm"][j]
@@ -51,7 +53,7 @@ def arm_tracking_figure(study: dict[str, Any], *, reference: str = "exact",
     for j in range(2):
         axes[0, j].set_title(f"joint {j + 1}")
         axes[0, j].set_ylabel(f"link angle q{j + 1} [deg]")
-        axes[1, j].set_ylabel(f"deflection θ{j + 1} − q{j + 1} [deg]")
+        axes[1, j].set_ylabel(f"deflection q{j + 1} − θ{j + 1} [deg]")
         axes[2, j].set_ylabel(f"motor torque τ{j + 1} [N·m]")
         axes[2, j].set_xlabel("time [s]")
         for ax in axes[:, j]:
@@ -65,9 +67,11 @@ def arm_tracking_figure(study: dict[str, Any], *, reference: str = "exact",
 
 
 def arm_result_figure(t, q, q_plan, deflection, tau, *, title: str = ""):
-    """3 × n panels of one arm run: link angle with the plan, deflection θ − q, torque.
+    """3 × n panels of one arm run: link angle with the plan, deflection q − θ, torque.
 
-    Arrays ``(N, n)`` [rad, rad, rad, N·m]; angles plotted in degrees.
+    Arrays ``(N, n)`` [rad, rad, rad, N·m]; angles plotted in degrees. ``deflection`` is
+    θ − q (motor − link, as the callers compute it); it is drawn as ``q − θ``, the sign of
+    the single joint's E = η − ϑ (eq. 4), of the app and of the animation.
     """
     import numpy as np
 
@@ -78,11 +82,11 @@ def arm_result_figure(t, q, q_plan, deflection, tau, *, title: str = ""):
     for j in range(n):
         axes[0, j].plot(t, np.degrees(q_plan[:, j]), "k--", lw=1, label="plan q_d")
         axes[0, j].plot(t, np.degrees(q[:, j]), "C0", label="q")
-        axes[1, j].plot(t, np.degrees(deflection[:, j]), "C1")
+        axes[1, j].plot(t, -np.degrees(deflection[:, j]), "C1")
         axes[2, j].plot(t, tau[:, j], "C2")
         axes[0, j].set_title(f"joint {j + 1}")
         axes[0, j].set_ylabel("link angle [deg]")
-        axes[1, j].set_ylabel("deflection θ − q [deg]")
+        axes[1, j].set_ylabel("deflection q − θ [deg]")
         axes[2, j].set_ylabel("motor torque [N·m]")
         axes[2, j].set_xlabel("time [s]")
         for ax in axes[:, j]:
