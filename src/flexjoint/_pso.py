@@ -209,6 +209,22 @@ def pso(
     Returns
     -------
     PSOResult
+        The best position and cost, the history and the seed used.
+
+    Raises
+    ------
+    InvalidParameterError
+        Bounds that are not ``(LO, HI)`` pairs with LO < HI, a non-positive swarm size or
+        iteration count, or a coefficient outside its range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> res = fj.pso(lambda x: np.sum((x - 0.3) ** 2, axis=-1), [(-1, 1), (-1, 1)],
+    ...              n_particles=20, iterations=50, rng=0)
+    >>> res.best_position.round(3), res.n_evaluations
+    (array([0.3, 0.3]), 1020)
     """
     if not callable(objective):
         raise InvalidTypeError(f"objective must be callable, got {type(objective).__name__}")

@@ -71,6 +71,20 @@ def held_motor_modes(arm, q) -> HeldMotorModes:
     Returns
     -------
     HeldMotorModes
+        ``omega_squared`` [rad²/s²], ``frequencies_hz``, mode ``shapes`` and ``stable``.
+
+    Raises
+    ------
+    InvalidParameterError
+        A pose of the wrong length or with non-finite entries.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> fj.held_motor_modes(arm, np.radians([60, -30])).frequencies_hz.round(2)   # [Hz]
+    array([ 2.61, 10.99])
     """
     n = arm.n_joints
     q = np.asarray(q, dtype=float)

@@ -389,6 +389,19 @@ def perturbed_arm(arm: ElasticJointArm, *, stiffness_scale: float = 1.0,
     ElasticJointArm
         A new arm named ``"<name>[K×s, payload×p]"`` (the input is unchanged; with both
         scales 1 the arm itself is returned).
+
+    Raises
+    ------
+    InvalidParameterError
+        A scale that is not finite and > 0.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> soft = fj.perturbed_arm(arm, stiffness_scale=0.8)
+    >>> soft.name, soft.K.tolist()                    # K [N·m/rad] per joint
+    ('planar2[K×0.8]', [160.0, 80.0])
     """
     from flexjoint.errors import check_positive
 

@@ -68,6 +68,18 @@ class Disturbance:
         equal lengths (phases default to zeros when omitted).
     seed : int or None
         Seed that produced random phases (recorded only; set by :meth:`band_limited`).
+
+    Raises
+    ------
+    InvalidParameterError
+        Non-finite values, negative frequencies or sequences of unequal lengths.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> d = fj.Disturbance.step(2.0, 3.5)          # 2 N·m from t = 3.5 s
+    >>> d.step_amplitude, d.step_time, d.is_zero
+    (2.0, 3.5, False)
     """
 
     step_amplitude: float = 0.0

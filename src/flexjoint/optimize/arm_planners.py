@@ -237,7 +237,35 @@ def plan_multimode_shaped(move: ArmMove, *, kind: str = "zvd", fit_duration: boo
 
 def plan_zvd_multimode(move: ArmMove, *, fit_duration: bool = True,
                        skip_below: float = SKIP_BELOW) -> ArmPlan:
-    """:func:`plan_multimode_shaped` with ZVD shapers (the ``zvd-multimode`` planner)."""
+    """:func:`plan_multimode_shaped` with ZVD shapers (the ``zvd-multimode`` planner).
+
+    Parameters
+    ----------
+    move : ArmMove
+        The move (arm, start and goal [rad], nominal duration [s]).
+    fit_duration : bool
+        ``True``: the shaped plan ends at ``move.t_f``; ``False``: it lasts
+        ``move.t_f`` plus the shaper's duration.
+    skip_below : float
+        Modes the quintic already suppresses below this residual fraction [-] are not
+        shaped.
+
+    Returns
+    -------
+    ArmPlan
+        ``name="zvd-multimode"``; ``info`` holds the shaper, the mode frequencies [Hz] and
+        the skipped modes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> plan = fj.plan_zvd_multimode(move)
+    >>> plan.name, plan.duration_s, plan.success
+    ('zvd-multimode', 1.5, True)
+    """
     return plan_multimode_shaped(move, kind="zvd", fit_duration=fit_duration,
                                  skip_below=skip_below)
 
@@ -366,6 +394,35 @@ def plan_time_varying_shaping(move: ArmMove, *, fit_duration: bool = True,
 
     See the module docstring for exactly what is implemented. ``fit_duration`` as in
     :func:`plan_multimode_shaped` (the goal-pose train sets the end of the plan).
+
+    Parameters
+    ----------
+    move : ArmMove
+        The move (arm, start and goal [rad], nominal duration [s]).
+    fit_duration : bool
+        ``True``: the plan ends at ``move.t_f``; ``False``: it lasts ``move.t_f`` plus the
+        shaper's duration.
+    n_poses : int
+        Poses along the path at which the held-motor modes are computed.
+    schedule : str
+        How the shaper delays follow the modes along the path (module docstring).
+    skip_below : float
+        Modes already suppressed below this residual fraction [-] are not shaped.
+
+    Returns
+    -------
+    ArmPlan
+        ``name="time-varying-shaping"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> plan = fj.plan_time_varying_shaping(move)
+    >>> plan.name, plan.duration_s, plan.success
+    ('time-varying-shaping', 1.5, True)
     """
     from flexjoint.trajectories.joint_space import joint_plan
     from flexjoint.trajectories.shaping import zvd_shaper
@@ -415,6 +472,29 @@ def plan_flatness(move: ArmMove, *, t_f: float | None = None) -> ArmPlan:
     On the nominal model (``D = 0``) the links follow the plan exactly: zero residual. With
     joint damping the exact reading does not exist; the plan then falls back to the static
     reference and says so (``success=False``).
+
+    Parameters
+    ----------
+    move : ArmMove
+        The move (arm, start and goal [rad], nominal duration [s]).
+    t_f : float, optional
+        Duration [s] (default ``move.t_f``).
+
+    Returns
+    -------
+    ArmPlan
+        ``name="flatness"``; ``motor_reference`` is the exact
+        :class:`~flexjoint.ArmMotorReference` (``θ_d = q_d + K⁻¹(M q̈_d + c + g)``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> plan = fj.plan_flatness(move)
+    >>> plan.name, plan.duration_s, plan.success
+    ('flatness', 1.5, True)
     """
     from flexjoint.trajectories.arm_feedforward import ArmMotorReference
     from flexjoint.trajectories.joint_space import joint_plan

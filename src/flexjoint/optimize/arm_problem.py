@@ -181,7 +181,36 @@ def _static_reference(move: ArmMove, plan):
 
 
 def plan_quintic(move: ArmMove, *, t_f: float | None = None) -> ArmPlan:
-    """The quintic per joint over ``t_f`` (default ``move.t_f``), static motor reference."""
+    """The quintic per joint over ``t_f`` (default ``move.t_f``), static motor reference.
+
+    Parameters
+    ----------
+    move : ArmMove
+        The move (arm, start and goal [rad], nominal duration).
+    t_f : float, optional
+        Duration [s] (default ``move.t_f``), > 0.
+
+    Returns
+    -------
+    ArmPlan
+        ``name="quintic"``; the motor reference is the static eq. 18 reading
+        ``q_d + K⁻¹ g(q_d)``.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``t_f`` not finite and > 0.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> plan = fj.plan_quintic(move)
+    >>> plan.name, plan.duration_s, plan.success
+    ('quintic', 1.5, True)
+    """
     from flexjoint.trajectories.joint_space import joint_plan
 
     tf = move.t_f if t_f is None else check_positive("t_f", t_f, unit="s")

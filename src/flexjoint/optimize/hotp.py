@@ -103,6 +103,20 @@ class HOTPOptimum:
         Residual amplitude per unit move at the optimum [-].
     pso : PSOResult
         Full optimiser record (history for Fig. 8a, evaluations, seed).
+
+    Parameters
+    ----------
+    eps6, t_f, residual_normalized, pso
+        The attributes above (made by :func:`optimize_hotp`, not by hand).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> best = fj.optimize_hotp(fj.JointParams.paper(), rng=1, n_particles=20, iterations=30)
+    >>> best.eps6, round(best.t_f, 3)         # an exact zero of the residual (errata)
+    (0.0, 4.697)
+    >>> bool(best.residual_normalized < 1e-6)
+    True
     """
 
     eps6: float

@@ -560,6 +560,27 @@ def run_montecarlo(config: MonteCarloConfig | None = None, *, params: JointParam
     n_threads : int, optional
         Threads of the compiled kernel per chunk (default: numba's, all cores). Does not
         change the numbers.
+
+    Returns
+    -------
+    MonteCarloResult
+        Per-run metrics per controller (:meth:`MonteCarloResult.metric`), their summary
+        statistics, the samples (``keep_inputs``), the seed and the integrators used.
+
+    Raises
+    ------
+    InvalidParameterError
+        A negative seed, an invalid config or controller set, or an ``out_dir`` that holds
+        a study of other inputs.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> res = fj.run_montecarlo(fj.MonteCarloConfig(n_samples=4, chunk_size=4), seed=1)
+    >>> sorted(res.summary())                       # both controllers of the paper
+    ['finite-time', 'fixed-time']
+    >>> res.metric("fixed-time", "residual_rad").shape   # one value per sample [rad]
+    (4,)
     """
     from flexjoint.studies.runner import run_chunked
 

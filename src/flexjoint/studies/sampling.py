@@ -303,6 +303,19 @@ def sample_parameters(n: int, *, nominal: JointParams | None = None, spread: flo
     Returns
     -------
     ParameterSample
+        ``params`` (n JointParams), ``e1_0`` [rad], the nominal plant, spread and seed.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``n`` < 1, ``spread`` outside [0, 1), or ``e1_0_range`` with LO > HI.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> s = fj.sample_parameters(3, rng=1)
+    >>> len(s.params), s.seed, round(s.params[0].K, 3)     # K within ±20 % of 120 N·m/rad
+    (3, 1, 120.567)
     """
     from flexjoint.models.disturbance import _coerce_rng
 

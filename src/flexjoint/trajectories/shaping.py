@@ -410,6 +410,13 @@ def two_hump_ei_shaper(omega: float, zeta: float = 0.0, *, vtol: float = 0.05) -
     ζ = 0: closed form of Singhose, Porter, Tuttle and Singer, "Vibration reduction using
     multi-hump input shapers", J. Dyn. Sys. Meas. Control 119 (1997). ζ > 0: Newton's
     method with continuation in ζ from that solution, as in :func:`ei_shaper`.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> s = fj.two_hump_ei_shaper(fj.JointParams.paper().omega)
+    >>> s.name, len(s.times), round(s.duration, 4)         # 1.5 periods of 1.62 s [s]
+    ('ei2', 4, 2.4335)
     """
     omega, zeta, _k, _half = _check(omega, zeta)
     vtol = check_in_range("vtol", vtol, 0.0, 1.0, hint="pass a tolerance such as 0.05 (5 %)")
@@ -482,6 +489,16 @@ def si_shaper(band, zeta: float = 0.0, *, vtol: float = 0.05) -> Shaper:
     W. Singhose, W. Seering and N. Singer, "Input shaping for vibration reduction with
     specified insensitivity to modeling errors", Japan-USA Symp. on Flexible Automation
     (1996).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> w = fj.JointParams.paper().omega
+    >>> s = fj.si_shaper((0.8 * w, 1.2 * w))                # ±20 % about ω [rad/s]
+    >>> s.name, len(s.times), round(s.duration, 4)
+    ('si', 5, 1.6899)
+    >>> bool(s.percentage_vibration(w) <= 0.05)
+    True
     """
     try:
         lo, hi = band
