@@ -173,7 +173,29 @@ class Controller(ABC):
 
     def with_sample_time(self, sample_time: float) -> Controller:
         """The same law with another sample time [s] (``0``: continuous); the gains'
-        doubtful-setting warnings were given when this controller was built."""
+        doubtful-setting warnings were given when this controller was built.
+
+        Parameters
+        ----------
+        sample_time : float
+            Sample time T_s of the zero-order hold [s], >= 0 (0: the continuous law).
+
+        Returns
+        -------
+        Controller
+            A copy with the same gains.
+
+        Raises
+        ------
+        InvalidParameterError
+            A negative or non-finite ``sample_time``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.FixedTimeNTSMC(xi=0.35).with_sample_time(1e-3).sample_time   # 1 kHz
+        0.001
+        """
         import dataclasses
         import warnings
 

@@ -216,7 +216,24 @@ class FixedTimeNTSMC(Controller):
 
     # -- the nonsingular function and the surface ----------------------------------------------
     def fe1_value(self, e1):
-        """``f(e1)`` of eq. 50 [rad^{1-α}]: odd, ``a sig^{2-α} + b e1 ξ^|e1|`` inside ``ξ``."""
+        """``f(e1)`` of eq. 50 [rad^{1-α}]: odd, ``a sig^{2-α} + b e1 ξ^|e1|`` inside ``ξ``.
+
+        Parameters
+        ----------
+        e1 : float or array_like
+            Position error [rad].
+
+        Returns
+        -------
+        ndarray
+            ``f(e1)`` [rad^{1-α}], the shape of ``e1`` (``sig(e1)^{1-α}`` outside ``ξ``).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.FixedTimeNTSMC(xi=0.35).fe1_value([0.1, 0.5]).round(4)
+        array([0.2836, 0.7579])
+        """
         e1 = np.asarray(e1, dtype=float)
         a, b, xi, al = self._a, self._b, self.xi, self.alpha  # type: ignore[attr-defined]
         ae = np.abs(e1)
@@ -234,7 +251,26 @@ class FixedTimeNTSMC(Controller):
         return np.where(ae <= xi, inside, outside)
 
     def sliding_surface(self, e1, e2):
-        """``s = e2 + c (f(e1) + sig(e1)^{1+α})`` (eq. 49 with the sign resolved) [rad/s]."""
+        """``s = e2 + c (f(e1) + sig(e1)^{1+α})`` (eq. 49 with the sign resolved) [rad/s].
+
+        Parameters
+        ----------
+        e1 : float or array_like
+            Position error [rad].
+        e2 : float or array_like
+            Rate error [rad/s].
+
+        Returns
+        -------
+        ndarray
+            The sliding variable s [rad/s], ``broadcast(e1, e2)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> round(float(fj.FixedTimeNTSMC(xi=0.35).sliding_surface(0.1, 0.0)), 4)
+        1.1545
+        """
         e1 = np.asarray(e1, dtype=float)
         f = self.fe1_value(e1) + sig(e1, 1.0 + self.alpha)
         return np.asarray(e2, dtype=float) + self.c * f
@@ -260,6 +296,29 @@ class FixedTimeNTSMC(Controller):
         * ``region_bound_s = reaching + sliding_outside``: bound for ``|e1| <= ξ`` (Theorem 7
           claims ``T_s``); ``convergence_bound_s = region_bound_s + inside_s``: bound for
           ``|e1| < tol``. Both are independent of the initial error (fixed time), neither is T_s.
+
+        Parameters
+        ----------
+        tol : float
+            Tolerance of ``|e1|`` [rad], > 0.
+
+        Returns
+        -------
+        dict of str -> float
+            The bounds above [s], ``paper_claim_s`` (T_s), ``crude_region_bound_s`` and
+            ``tol_rad``.
+
+        Raises
+        ------
+        InvalidParameterError
+            ``tol`` not finite and > 0.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> b = fj.FixedTimeNTSMC(xi=0.35).time_bounds(1e-3)
+        >>> b["reaching_s"], round(b["convergence_bound_s"], 3)     # [s], T_s = 1 s
+        (1.0, 1.967)
         """
         from scipy.integrate import quad
 

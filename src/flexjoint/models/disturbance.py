@@ -122,7 +122,20 @@ class Disturbance:
 
     @classmethod
     def step(cls, amplitude: float, time: float = 0.0) -> Disturbance:
-        """A step of ``amplitude`` N·m at ``time`` s."""
+        """A step of ``amplitude`` N·m at ``time`` s.
+
+        Parameters
+        ----------
+        amplitude : float
+            Step height [N·m].
+        time : float
+            Onset [s].
+
+        Returns
+        -------
+        Disturbance
+            ``d(t) = amplitude`` for ``t >= time``, 0 before.
+        """
         return cls(step_amplitude=amplitude, step_time=time)
 
     @classmethod
@@ -132,6 +145,34 @@ class Disturbance:
         ``[f_lo, f_hi]`` Hz, seeded random phases; RMS value ``rms`` N·m (time average).
 
         ``rng`` is a Generator, an int seed or None (a fresh seed, recorded in ``seed``).
+
+        Parameters
+        ----------
+        rms : float
+            RMS value [N·m], > 0.
+        f_lo, f_hi : float
+            Band [Hz], 0 <= f_lo <= f_hi.
+        n : int
+            Number of sinusoids (>= 1).
+        rng : numpy.random.Generator, int or None
+            Source of the random phases.
+
+        Returns
+        -------
+        Disturbance
+            ``n`` sinusoids of amplitude ``rms·√(2/n)``; ``seed`` records an int seed.
+
+        Raises
+        ------
+        InvalidParameterError
+            An RMS <= 0, a band with LO > HI or ``n`` < 1.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> d = fj.Disturbance.band_limited(0.2, 1.0, 20.0, n=8, rng=3)
+        >>> d.seed, len(d.sin_amplitudes)
+        (3, 8)
         """
         rms = check_positive("rms", rms, unit="N·m")
         f_lo = check_positive("f_lo", f_lo, unit="Hz")

@@ -86,7 +86,20 @@ class JointParams:
 
     @classmethod
     def paper(cls) -> JointParams:
-        """The parameters of section 4.1: K = 120 N·m/rad, J_m = 10, J_l = 8 kg·m², Mgl = 10 N·m."""
+        """The parameters of section 4.1: K = 120 N·m/rad, J_m = 10, J_l = 8 kg·m², Mgl = 10 N·m.
+
+        Returns
+        -------
+        JointParams
+            The paper's joint.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> p = fj.JointParams.paper()
+        >>> p.K, p.J_m, p.J_l, p.Mgl, round(p.omega, 4)      # ω = √(K/J_l) [rad/s]
+        (120.0, 10.0, 8.0, 10.0, 3.873)
+        """
         return cls(K=120.0, J_m=10.0, J_l=8.0, Mgl=10.0)
 
     @property
@@ -95,12 +108,43 @@ class JointParams:
         return math.sqrt(self.K / self.J_l)
 
     def to_dict(self) -> dict[str, float]:
-        """``{"K": ..., "J_m": ..., "J_l": ..., "Mgl": ...}`` (SI units, as the fields)."""
+        """``{"K": ..., "J_m": ..., "J_l": ..., "Mgl": ...}`` (SI units, as the fields).
+
+        Returns
+        -------
+        dict of str -> float
+            The four fields; :meth:`from_dict` reads it back.
+        """
         return asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> JointParams:
-        """Build from ``{"K": ..., "J_m": ..., "J_l": ..., "Mgl": ...}`` (all four keys)."""
+        """Build from ``{"K": ..., "J_m": ..., "J_l": ..., "Mgl": ...}`` (all four keys).
+
+        Parameters
+        ----------
+        data : mapping
+            K [N·m/rad], J_m and J_l [kg·m²], Mgl [N·m].
+
+        Returns
+        -------
+        JointParams
+            Validated as the constructor.
+
+        Raises
+        ------
+        InvalidTypeError
+            ``data`` is not a mapping.
+        InvalidParameterError
+            A missing or unknown key, or a value out of range.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> p = fj.JointParams.paper()
+        >>> fj.JointParams.from_dict(p.to_dict()) == p
+        True
+        """
         from collections.abc import Mapping
 
         from flexjoint.errors import InvalidParameterError, InvalidTypeError
@@ -118,7 +162,30 @@ class JointParams:
         return cls(**data)
 
     def replace(self, **changes: float) -> JointParams:
-        """A copy with some fields changed (validated as the constructor; an unknown name
-        raises :class:`~flexjoint.errors.UnknownKeywordError`)."""
+        """A copy with some fields changed (validated as the constructor).
+
+        Parameters
+        ----------
+        **changes : float
+            New values of ``K`` [N·m/rad], ``J_m``, ``J_l`` [kg·m²] or ``Mgl`` [N·m].
+
+        Returns
+        -------
+        JointParams
+            The copy (this one is unchanged).
+
+        Raises
+        ------
+        UnknownKeywordError
+            An unknown field name (the message lists the allowed ones).
+        InvalidParameterError
+            A value out of range.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.JointParams.paper().replace(K=100.0)
+        JointParams(K=100.0, J_m=10.0, J_l=8.0, Mgl=10.0)
+        """
         reject_unknown(changes, [f.name for f in fields(self)], context="JointParams.replace")
         return replace(self, **changes)

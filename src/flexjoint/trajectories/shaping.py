@@ -101,7 +101,25 @@ class Shaper:
         return float(self.times[-1])
 
     def transform(self, omega) -> np.ndarray:
-        """``S(ω) = Σ A_i e^{−iω t_i}`` (complex, vectorised over ``omega`` [rad/s])."""
+        """``S(ω) = Σ A_i e^{−iω t_i}`` (complex, vectorised over ``omega`` [rad/s]).
+
+        Parameters
+        ----------
+        omega : float or array_like
+            Frequencies [rad/s].
+
+        Returns
+        -------
+        ndarray of complex
+            ``S(ω)`` [-], the shape of ``omega``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> w = fj.JointParams.paper().omega
+        >>> bool(abs(fj.zv_shaper(w).transform(w)) < 1e-12)    # a zero at the design ω
+        True
+        """
         w = np.asarray(omega, dtype=float)[..., None]
         a = np.asarray(self.amplitudes)
         t = np.asarray(self.times)
@@ -116,6 +134,25 @@ class Shaper:
         measured at the end of its own command (the shaped one at ``t_n``, the unshaped one
         at 0: Singer & Seering's convention, used by the EI design). At equal absolute
         times the ratio is ``V·e^{ζω t_n}``. For ζ = 0 it equals ``|S(ω)|``.
+
+        Parameters
+        ----------
+        omega : float or array_like
+            Natural frequencies of the plant [rad/s].
+        zeta : float
+            Damping ratio of the plant, 0 <= zeta < 1.
+
+        Returns
+        -------
+        ndarray
+            ``V`` [-] (fraction), the shape of ``omega``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> w = fj.JointParams.paper().omega
+        >>> fj.zv_shaper(w).percentage_vibration([w, 1.2 * w]).round(4)   # +20 % ω: 31 %
+        array([0.   , 0.309])
         """
         zeta = check_in_range("zeta", zeta, 0.0, 1.0, lo_open=False)
         return _vib(np.asarray(self.amplitudes), np.asarray(self.times),
