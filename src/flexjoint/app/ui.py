@@ -23,6 +23,7 @@ from bokeh.models import (
     ColorBar,
     ColumnDataSource,
     LinearColorMapper,
+    PrintfTickFormatter,
     Span,
 )
 from bokeh.palettes import Viridis256
@@ -236,6 +237,8 @@ class SingleJointApp:
             self.tf_spans.append(sp)
         for f in figs:
             f.xaxis.axis_label = "time t [s]"
+            # three significant digits ("0.003", "250"), not Bokeh's "3.000e−3" for small s
+            f.yaxis.formatter = PrintfTickFormatter(format="%.3g")
         self.img_src = ColumnDataSource(dict(image=[np.zeros((2, 2))], x=[-0.1], y=[0.5],
                                              dw=[0.2], dh=[4.5]))
         self.pt_src = ColumnDataSource(dict(x=[], y=[]))
