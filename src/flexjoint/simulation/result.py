@@ -345,7 +345,7 @@ class SimulationResult:
 
         Returns
         -------
-        ndarray, shape (N, *batch, n)
+        ndarray, shape ``(N, *batch, n)``
             A joint axis last, also for the single joint (``n = 1``).
 
         Raises
