@@ -206,14 +206,14 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
     >>> import flexjoint as fj
     >>> params = fj.JointParams.paper()
     >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
-    >>> ctrl = fj.FixedTimeNTSMC(xi=0.35)                 # sampled at 2 kHz (sample_time)
+    >>> ctrl = fj.FixedTimeNTSMC(xi=0.35)          # sampled at 2 kHz
     >>> run = fj.simulate(params, ctrl, plan, (0.0, 4.0))
-    >>> run.x.shape                                       # (η, η̇, ϑ, ϑ̇) at every step
+    >>> run.x.shape                                # (η, η̇, ϑ, ϑ̇) per step
     (8001, 4)
-    >>> bool(abs(run.x[-1, 2] - plan.end) < 1e-6)         # the motor ends on the plan [rad]
+    >>> bool(abs(run.x[-1, 2] - plan.end) < 1e-6)  # motor on the goal
     True
-    >>> reduced = fj.simulate(params, ctrl, plan, (0.0, 4.0), reduce=True)
-    >>> round(reduced.metrics["peak_torque_Nm"], 2)       # metrics only, no histories
+    >>> red = fj.simulate(params, ctrl, plan, (0.0, 4.0), reduce=True)
+    >>> round(red.metrics["peak_torque_Nm"], 2)    # metrics, no histories
     2.61
     >>> fj.simulate(params, ctrl, plan, (0.0, -1.0))
     Traceback (most recent call last):
