@@ -223,6 +223,17 @@ def modes_along_path(arm, link_plan, t=None, *, n: int = 50, loop=None) -> PathM
     Returns
     -------
     PathModes
+        Times [s], poses [rad] and the held-motor mode frequencies [Hz] along the plan.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> plan = fj.joint_plan("quintic", np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> fj.modes_along_path(arm, plan).frequencies_hz[[0, -1]].round(2)   # start, goal
+    array([[ 2.61, 12.42],
+           [ 2.61, 10.99]])
     """
     _check_arm(arm)
     if t is None:

@@ -107,6 +107,21 @@ class ElasticJointArm:
         Transmission ratios (metadata, reported by ``describe``).
     name : str
         Label used in results.
+
+    Raises
+    ------
+    InvalidParameterError
+        A value out of its range or an array of the wrong length (named in the message).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")      # built-in two-link arm
+    >>> arm.name, arm.n_joints, arm.K.tolist()              # K [N·m/rad] per joint
+    ('planar2', 2, [200.0, 100.0])
+    >>> arm.rest_state(np.radians([10, 0])).shape           # (q, q̇, θ, θ̇) at rest
+    (8,)
     """
 
     links: LinkDynamics

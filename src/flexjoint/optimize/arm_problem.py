@@ -71,6 +71,21 @@ class ArmMove:
         Relative stiffness scales ``(low, high)`` of the robustness band (default ±20 %).
     payload_scale : float
         Payload mass scale of the robustness check (default 1.5 = +50 %).
+
+    Raises
+    ------
+    InvalidParameterError
+        A start or goal of the wrong length or outside the joint limits, a non-positive
+        duration, an unknown controller, or a band that does not contain 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]))
+    >>> move.t_f, move.controller
+    (1.5, 'pd-feedforward')
     """
 
     arm: Any
