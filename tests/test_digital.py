@@ -324,10 +324,6 @@ def test_arm_chain_quantises_delays_and_friction_is_modelled(planar2):
     r0 = simulate(arm, law, ref, (0.0, 1.0), model=arm, x0=x0)
     assert rf.metadata["integrator"] == "digital"
     assert np.max(np.abs(rf.x[:, 4:6] - r0.x[:, 4:6])) > 1e-4      # the plant changed
-    with pytest.raises(InvalidParameterError, match="NonlinearObserver"):
-        simulate(arm, law.with_interface(sensing="motor+observer",
-                                         observer=LuenbergerObserver()), ref, (0.0, 1.0),
-                 model=arm, x0=x0, solver="digital")
 
 
 def test_arm_observer_exact_from_rest_and_converging_from_an_offset(planar2):
@@ -347,6 +343,67 @@ def test_arm_observer_exact_from_rest_and_converging_from_an_offset(planar2):
     slope = np.polyfit(r.t[w], np.log(err[w]), 1)[0]
     rate = rec["decay_rate_1_s"]
     assert abs(-slope - rate) <= 0.15 * rate, (slope, rate)     # measured 330 vs 315 1/s
+
+
+def _arm_estimate_error(r):
+    est = np.concatenate([r.signals["q_hat"], r.signals["theta_hat"],
+                          r.signals["theta_dot_hat"]], axis=1)
+    return r.x[:, [0, 1, 4, 5, 6, 7]] - est              # q, θ, θ̇ of both joints
+
+
+def test_arm_luenberger_error_decays_at_the_rate_its_poles_promise(planar2):
+    """The arm held at rest (a plan from the start to itself), links 1e-4 rad off: the
+    estimation error follows ((I − MC)Φ)^k e0 of the linearisation (the arm stays within
+    1e-4 rad of the pose, so the model is linear to ~1e-8 rad) and decays at the slowest
+    pole's rate."""
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    arm, _ref, x0, law = planar2
+    hold = ArmMotorReference(arm, joint_plan("flat9", np.zeros(2), np.zeros(2), 1.5), "exact")
+    obs = LuenbergerObserver(scale=3.0)
+    x1 = x0.copy()
+    x1[:2] += 1e-4
+    c = law.with_interface(sensing="motor+observer", observer=obs)
+    r = simulate(arm, c, hold, (0.0, 0.08), model=arm, x0=x1)
+    rec = r.metadata["integrator_stats"]["digital"]
+    assert rec["interface"]["observer"]["kind"] == "luenberger"
+    des = obs.design_arm(arm, np.zeros(2), 5e-4)
+    assert abs(des.decay_rate - rec["observer"]["decay_rate_1_s"]) < 1e-12
+    assert np.all(np.abs(np.linalg.eigvals(des.error_matrix)) < 1.0)
+    err = _arm_estimate_error(r)
+    G = des.error_matrix
+    e = x1[:8] - x0[:8]                 # the estimate starts at rest on the motor reading: x0
+    pred = []
+    for _ in range(r.t.size):
+        pred.append(e[[0, 1, 4, 5, 6, 7]])
+        e = G @ e
+    np.testing.assert_allclose(err, np.array(pred), atol=1e-3 * 1e-4)
+    n = np.linalg.norm(err, axis=1)
+    w = (r.t >= 0.02) & (r.t <= 0.06)
+    slope = np.polyfit(r.t[w], np.log(n[w]), 1)[0]
+    assert abs(slope + des.decay_rate) <= 0.1 * des.decay_rate, (slope, des.decay_rate)
+
+
+def test_arm_luenberger_loop_approaches_full_state_as_poles_move_left(planar2):
+    """The planar2 move with links 0.01 rad off at the start: the Luenberger loop's IAE,
+    peak |e1| and peak torque approach the full-state loop's as the poles move left (the
+    residual vibration is the undamped initial offset's, the same in every loop)."""
+    from flexjoint.simulation.reduce import reduce_result
+
+    arm, ref, x0, law = planar2
+    x1 = x0.copy()
+    x1[:2] += 0.01
+    keys = ("iae_rad_s", "max_error_rad", "peak_torque_Nm")
+    full = reduce_result(simulate(arm, law.with_interface(DigitalInterface()), ref, (0.0, 2.0),
+                                  model=arm, x0=x1, solver="digital"))
+    gaps = []
+    for scale in (2.0, 4.0, 8.0):
+        c = law.with_interface(sensing="motor+observer", observer=LuenbergerObserver(scale=scale))
+        m = reduce_result(simulate(arm, c, ref, (0.0, 2.0), model=arm, x0=x1))
+        gaps.append([abs(float(m[k] - full[k])) / abs(float(full[k])) for k in keys])
+    gaps = np.array(gaps)
+    assert np.all(np.isfinite(gaps)) and np.all(np.diff(gaps, axis=0) < 0), gaps
 
 
 def test_cli_digital_small_grid_writes_tables_and_figures(tmp_path):

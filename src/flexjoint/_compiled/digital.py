@@ -302,7 +302,7 @@ def _arm_f(kind, t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, wo
 @njit(cache=True)
 def arm_digital_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, dt, n_steps,
                     keep, bound, out_y, out_aux, out_est, hold, iface, frics, Bp, noise, obsM,
-                    xinit):
+                    xinit, obsL):
     """The digital loop of an elastic-joint arm with full sensing (module docstring, steps
     1, 3, 4 per joint; the law of :func:`flexjoint._compiled.arm.arm_rhs` evaluated at the
     measured state, link rates by difference too). With the ideal chain the operations of
@@ -312,7 +312,9 @@ def arm_digital_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, 
     ``IF_OBSERVER = 2``: motor-side sensing through the nonlinear observer — predict with
     RK4 of the *model* (``model`` as the plant of :func:`arm_rhs`) under the torques applied
     over the period, correct with ``obsM`` (4n, n) times the motor-angle innovation; the
-    estimate starts at ``xinit`` (4n).
+    estimate starts at ``xinit`` (4n). ``IF_OBSERVER = 1``: the Luenberger observer, the
+    prediction ``x̄ = x* + Φ(x̂ − x*) + Γ(τ − τ*)`` of the model linearised at rest, packed
+    ``obsL = [Φ (4n) | Γ (n) | x* | τ* (first n rows)]``, the same correction.
 
     Returns ``(status, t_fail, quantity, n_samples)``.
     """
@@ -363,6 +365,21 @@ def arm_digital_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, 
                 if ks == 0:
                     for i in range(4 * nj):
                         xe[i] = xinit[i]
+                elif okind == 1:
+                    for i in range(4 * nj):
+                        acc = obsL[i, 5 * nj]
+                        for m in range(4 * nj):
+                            acc += obsL[i, m] * (xe[m] - obsL[m, 5 * nj])
+                        for j in range(nj):
+                            acc += obsL[i, 4 * nj + j] * (tau_prev[j] - obsL[j, 5 * nj + 1])
+                        xb[i] = acc
+                    for j in range(nj):
+                        nu[j] = nu[j] - xb[2 * nj + j]
+                    for i in range(4 * nj):
+                        acc = xb[i]
+                        for j in range(nj):
+                            acc += obsM[i, j] * nu[j]
+                        xe[i] = acc
                 else:
                     for i in range(n):
                         xb[i] = xe[i]

@@ -32,6 +32,7 @@ two-mass mode (``scale = 10``: ``p ≈ −52 … −75 rad/s`` for the paper's p
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,7 +42,7 @@ from flexjoint.errors import InvalidParameterError, suggest_keywords
 
 __all__ = ["ObserverSpec", "LuenbergerObserver", "NonlinearObserver", "ObserverDesign",
            "ArmObserverDesign",
-           "ObserverPoleError", "linear_model", "DEFAULT_POLE_SHAPE"]
+           "ObserverPoleError", "linear_model", "arm_linear_model", "DEFAULT_POLE_SHAPE"]
 
 #: the default poles relative to ``−scale·ω``
 DEFAULT_POLE_SHAPE = (1.0, 1.15, 1.3, 1.45)
@@ -60,6 +61,28 @@ def linear_model(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                   [K / Jm, 0.0, -K / Jm, 0.0]])
     B = np.array([0.0, 0.0, 0.0, 1.0 / Jm])
     C = np.array([0.0, 0.0, 1.0, 0.0])
+    return A, B, C
+
+
+def arm_linear_model(arm, q0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C)`` of an elastic-joint arm linearised at rest at ``q0`` (deviations from
+    ``x* = (q0, 0, q0 + K⁻¹g(q0), 0)``, ``τ* = g(q0)``): ``M(q0) δq̈ = K(δθ − δq) +
+    D(δθ̇ − δq̇) − D_l δq̇ − G'(q0) δq``, ``B δθ̈ = δτ − K(δθ − δq) − D(δθ̇ − δq̇) − F_m δθ̇``
+    (the velocity products vanish at rest), ``y = θ``."""
+    n = arm.n_joints
+    q0 = np.asarray(q0, dtype=float)
+    Mi = np.linalg.inv(np.asarray(arm.links.mass_matrix(q0), dtype=float))
+    Gq = np.asarray(arm.links.gravity_jacobian(q0), dtype=float)
+    K = np.diag(np.asarray(arm.K, dtype=float))
+    D = np.diag(np.broadcast_to(np.asarray(arm.D, dtype=float), (n,)))
+    Dl = np.diag(np.broadcast_to(np.asarray(arm.D_l, dtype=float), (n,)))
+    Fm = np.diag(np.broadcast_to(np.asarray(arm.F_m, dtype=float), (n,)))
+    Bi = np.diag(1.0 / np.asarray(arm.B, dtype=float))
+    Z, eye = np.zeros((n, n)), np.eye(n)
+    A = np.block([[Z, eye, Z, Z], [-Mi @ (K + Gq), -Mi @ (D + Dl), Mi @ K, Mi @ D],
+                  [Z, Z, Z, eye], [Bi @ K, Bi @ D, -Bi @ K, -Bi @ (D + Fm)]])
+    B = np.vstack([Z, Z, Z, Bi])
+    C = np.hstack([Z, Z, eye, Z])
     return A, B, C
 
 
@@ -141,10 +164,18 @@ class ArmObserverDesign:
     Phi: np.ndarray
     C: np.ndarray
     q0: np.ndarray
+    Gamma: np.ndarray | None = None       # (4n, n)
+    x_star: np.ndarray | None = None      # (4n,) the rest state linearised about
+    tau_star: np.ndarray | None = None    # (n,) its torque g(q0)
 
     @property
     def decay_rate(self) -> float:
         return -max(v.real for v in self.poles)
+
+    @property
+    def error_matrix(self) -> np.ndarray:
+        """``(I − M C) Φ``: the linear estimation error's map over one sample."""
+        return (np.eye(self.Phi.shape[0]) - self.M @ self.C) @ self.Phi
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "sample_time_s": self.sample_time,
@@ -154,7 +185,8 @@ class ArmObserverDesign:
 
     def describe(self) -> str:
         return (f"arm {self.kind} observer, poles {self.poles[0].real:.4g} … "
-                f"{self.poles[-1].real:.4g} rad/s, T {self.sample_time:g} s")
+                f"{self.poles[-1].real:.4g} rad/s ({len(self.poles)}), linearised at rest at "
+                f"q = ({', '.join(f'{v:.4g}' for v in self.q0)}) rad, T {self.sample_time:g} s")
 
 
 class ObserverSpec:
@@ -214,45 +246,49 @@ class ObserverSpec:
                               Gamma=Gamma, M=M, A=A, B=B, C=C)
 
     def design_arm(self, arm, q0, sample_time: float) -> ArmObserverDesign:
-        """The gain of the arm's observer (:class:`NonlinearObserver` only): the model
-        linearised at rest at ``q0`` (``M(q0) q̈ = K(θ − q) − G'(q0)(q − q0)``,
-        ``B θ̈ = τ − K(θ − q)``, damping left out of the design), ``y = θ`` (n motor
-        angles), ``(I − MC)Φ`` placed at ``exp(p T)``; default poles
-        ``−scale·ω·linspace(1, 1.6, 4n)`` with ``ω`` the arm's fastest mode."""
+        """The arm observer's gain for ``arm`` linearised at rest at ``q0`` [rad] (module
+        docstring, "Arms"): ``y = θ`` (n motor angles), ``(I − MC)Φ`` placed at
+        ``exp(p T)`` (scipy ``place_poles``, multi-output); default poles
+        ``−scale·ω·linspace(1, 1.6, 4n)`` with ``ω`` the linear model's fastest mode. For the
+        :class:`LuenbergerObserver` also ``Γ``, the rest state ``x*`` and its torque
+        ``τ* = g(q0)`` of the prediction ``x̄ = x* + Φ(x̂ − x*) + Γ(τ − τ*)``."""
         from scipy.linalg import expm
         from scipy.signal import place_poles
 
-        if self.kind != "nonlinear":
-            raise ObserverPoleError(
-                "the arm observer predicts with the nonlinear model: use NonlinearObserver "
-                f"(got {type(self).__name__})")
         T = float(sample_time)
         if not (math.isfinite(T) and T > 0.0):
             raise InvalidParameterError(f"sample_time must be > 0 s, got {sample_time!r}")
-        n = arm.n_joints
-        q0 = np.asarray(q0, dtype=float)
-        Mq = np.asarray(arm.links.mass_matrix(q0), dtype=float)
-        Gq = np.asarray(arm.links.gravity_jacobian(q0), dtype=float)
-        K = np.diag(np.asarray(arm.K, dtype=float))
-        Bi = np.diag(1.0 / np.asarray(arm.B, dtype=float))
-        Mi = np.linalg.inv(Mq)
-        Z, eye = np.zeros((n, n)), np.eye(n)
-        A = np.block([[Z, eye, Z, Z], [-Mi @ (K + Gq), Z, Mi @ K, Z],
-                      [Z, Z, Z, eye], [Bi @ K, Z, -Bi @ K, Z]])
-        C = np.hstack([Z, Z, eye, Z])
-        Phi = expm(A * T)
         if self.poles is not None:
             raise ObserverPoleError(
                 "explicit poles are single-joint (4 values); give the arm observer a scale")
+        n = arm.n_joints
+        q0 = np.asarray(q0, dtype=float)
+        A, Bm, C = arm_linear_model(arm, q0)
+        aug = np.zeros((5 * n, 5 * n))
+        aug[:4 * n, :4 * n] = A * T
+        aug[:4 * n, 4 * n:] = Bm * T
+        E = expm(aug)
+        Phi, Gamma = E[:4 * n, :4 * n], E[:4 * n, 4 * n:]
         w = float(np.sqrt(np.max(np.abs(np.linalg.eigvals(A @ A)))))
         poles = tuple(complex(-self.scale * w * f) for f in np.linspace(1.0, 1.6, 4 * n))
         z = np.exp(np.array(poles) * T)
         try:
-            res = place_poles(Phi.T, (C @ Phi).T, z)
+            with warnings.catch_warnings():     # place_poles' iteration note; checked below
+                warnings.simplefilter("ignore", UserWarning)
+                res = place_poles(Phi.T, (C @ Phi).T, z)
         except (ValueError, np.linalg.LinAlgError) as exc:
             raise ObserverPoleError(f"arm observer poles {poles}: {exc}") from None
+        Mg = np.real(res.gain_matrix.T)
+        got = np.sort_complex(np.linalg.eigvals((np.eye(4 * n) - Mg @ C) @ Phi))
+        if not np.allclose(got, np.sort_complex(z), rtol=0.0, atol=1e-6):
+            raise ObserverPoleError(
+                f"arm observer: the gain does not place the poles {poles} at T = {T:g} s "
+                "(placed eigenvalues differ by more than 1e-6); choose another scale")
+        g0 = np.asarray(arm.links.gravity(q0), dtype=float)
+        K = np.asarray(arm.K, dtype=float)
+        x_star = np.concatenate([q0, np.zeros(n), q0 + g0 / K, np.zeros(n)])
         return ArmObserverDesign(kind=self.kind, sample_time=T, poles=poles,
-                                 M=np.real(res.gain_matrix.T), Phi=Phi, C=C, q0=q0)
+                                 M=Mg, Phi=Phi, C=C, q0=q0, Gamma=Gamma, x_star=x_star, tau_star=g0)
 
     def describe(self) -> str:
         if self.poles is not None:

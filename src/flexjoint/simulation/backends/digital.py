@@ -244,9 +244,9 @@ def _arm_supports(problem) -> str | None:
     for c in problem.controllers:
         iface = getattr(c, "interface", None)
         if iface is not None and iface.sensing != "full" and \
-                getattr(iface.observer, "kind", "") != "nonlinear":
-            return ("the digital arm loop observes with the NonlinearObserver only (the "
-                    "Luenberger observer is single-joint); use observer=NonlinearObserver()")
+                getattr(iface.observer, "kind", "") not in ("nonlinear", "luenberger"):
+            return ("the digital arm loop observes with the NonlinearObserver or the "
+                    "LuenbergerObserver")
         if not float(getattr(c, "sample_time", 0.0)) > 0.0:
             return ("the digital interface and the friction are simulated with a sampled "
                     "controller: give the controller sample_time > 0")
@@ -315,10 +315,9 @@ def _run_arm(problem):
     if any(f is not None for f in frs):
         rec["friction"] = [None if f is None else f.to_dict() for f in frs]
     obsM = np.zeros((4 * n, n))
+    obsL = np.zeros((4 * n, 5 * n + 2))     # [Φ | Γ | x* | τ*] of the Luenberger prediction
     xinit = np.zeros(4 * n)
     if iface is not None and iface.sensing == "motor+observer":
-        import warnings
-
         th0 = y0[2 * n:3 * n] + (noise[0, :n] if noise.shape[0] > 1 else 0.0)
         dq = iface.quantum("motor")
         if dq > 0.0:
@@ -326,18 +325,21 @@ def _run_arm(problem):
         q0 = th0.copy()                                  # at rest: θ = q + K⁻¹ g(q)
         for _ in range(50):
             q0 = th0 - np.asarray(model.links.gravity(q0), dtype=float) / model.K
-        with warnings.catch_warnings():     # place_poles' iteration note; the poles are met
-            warnings.simplefilter("ignore", UserWarning)
-            des = iface.observer.design_arm(model, q0, T)
+        des = iface.observer.design_arm(model, q0, T)
         obsM = np.ascontiguousarray(des.M)
         xinit = np.concatenate([q0, np.zeros(n), th0, np.zeros(n)])
-        row[KD.IF_OBSERVER] = 2.0
+        if iface.observer.kind == "luenberger":
+            obsL[:, :4 * n] = des.Phi
+            obsL[:, 4 * n:5 * n] = des.Gamma
+            obsL[:, 5 * n] = des.x_star
+            obsL[:n, 5 * n + 1] = des.tau_star
+        row[KD.IF_OBSERVER] = 1.0 if iface.observer.kind == "luenberger" else 2.0
         rec["observer"] = des.to_dict()
         rec["observer_describe"] = des.describe()
     st, t_fail, qi, ns = KD.arm_digital_rk4(
         kind, pp, mp, chain, refc, refs, MODE_CODES[mode], gains, y0, problem.t0, problem.dt,
         problem.n_steps, keep, opts.max_abs_state, out_y, out_aux, out_est, hold, row, frics,
-        np.asarray(plant.B, dtype=float), noise, obsM, xinit)
+        np.asarray(plant.B, dtype=float), noise, obsM, xinit, obsL)
     info = {"backend": "digital", "status": int(st), "reference_mode": mode,
             "n_steps": int(problem.n_steps), "n_samples": int(ns),
             "control": (f"digital: zero-order hold, sample time {T:g} s ({hold} RK4 substeps),"
