@@ -102,6 +102,27 @@ def test_export_observer_bad_input():
         export_observer_c(NonlinearObserver(), P, -1.0)
     with pytest.raises(InvalidParameterError, match="substeps"):
         export_observer_c(NonlinearObserver(), P, 5e-4, substeps=0)
+    from flexjoint.models.arm import ElasticJointArm
+
+    with pytest.raises(InvalidParameterError, match="arm LuenbergerObserver is not exported"):
+        export_observer_c(LuenbergerObserver(), ElasticJointArm.from_robot("planar2"), 5e-4)
+
+
+@needs_cc
+def test_observer_timing_harness_runs_and_reports_both_times(tmp_path):
+    """The observer's timing harness compiles with the law and prints the update's and the
+    whole sample's (update + step) medians (what export-c reports; no timed assertion)."""
+    from flexjoint.cli.export import measure_observer_time
+    from flexjoint.codegen.c_observer import observer_timing_harness_c
+
+    law = export_c(paper_fixed_time(1.0).with_sample_time(5e-4), REF, P)
+    for spec in (LuenbergerObserver(), NonlinearObserver()):
+        obs = export_observer_c(spec, P, 5e-4)
+        t = measure_observer_time(law, obs, calls=20_000)
+        assert t["calls"] == 20_000
+        assert 0.0 < t["min_ns"] <= t["median_ns"] and t["sample_median_ns"] > 0.0
+    with pytest.raises(InvalidParameterError, match="multiple of batch"):
+        observer_timing_harness_c(law, obs, calls=1500)
 
 
 @needs_cc

@@ -86,6 +86,28 @@ def measure_step_time(law, *, cc: str | None = None, calls: int = 1_000_000) -> 
             "calls": int(fields["calls"])}
 
 
+def measure_observer_time(law, observer, *, cc: str | None = None,
+                          calls: int = 1_000_000) -> dict:
+    """Compile the observer's timing harness with the law and the observer and run it:
+    ``{median_ns, min_ns, sample_median_ns, calls}`` (the observer's update alone, and the
+    update followed by the law's step)."""
+    from flexjoint.codegen.c_observer import observer_timing_harness_c
+
+    with tempfile.TemporaryDirectory(prefix="flexjoint-export-") as tmp:
+        d = Path(tmp)
+        for name, text in {**law.files(), **observer.files()}.items():
+            (d / name).write_text(text)
+        (d / "timing.c").write_text(observer_timing_harness_c(law, observer, calls=calls))
+        exe = compile_c([d / "timing.c", d / law.source_name, d / observer.source_name],
+                        d / "timing", cc=cc)
+        proc = subprocess.run([str(exe)], capture_output=True, text=True, check=True,
+                              timeout=240)
+    fields = dict(kv.split("=", 1) for kv in proc.stdout.split())
+    return {"median_ns": float(fields["median_ns"]), "min_ns": float(fields["min_ns"]),
+            "sample_median_ns": float(fields["sample_median_ns"]),
+            "calls": int(fields["calls"])}
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "export-c",
@@ -241,7 +263,10 @@ def _export(args) -> int:
     written = []
     files = {**law.files(), f"{law.prefix}_timing.c": timing_harness_c(law)}
     if observer is not None:
+        from flexjoint.codegen.c_observer import observer_timing_harness_c
+
         files.update(observer.files())
+        files[f"{observer.prefix}_observer_timing.c"] = observer_timing_harness_c(law, observer)
     for name, text in files.items():
         written.append(str(atomic_write_text(out_dir / name, text)))
     timing = None
@@ -255,12 +280,23 @@ def _export(args) -> int:
         timing = {**t, "fraction_of_sample_period": t["median_ns"] * 1e-9 / law.sample_time,
                   "fraction_of_2kHz_period": t["median_ns"] * 1e-9 / _TARGET_PERIOD_S,
                   "cflags": " ".join(_CFLAGS)}
+    obs_timing = None
+    if timing is not None and observer is not None:
+        ot = measure_observer_time(law, observer)
+        obs_timing = {**ot,
+                      "fraction_of_sample_period": ot["median_ns"] * 1e-9 / law.sample_time,
+                      "fraction_of_2kHz_period": ot["median_ns"] * 1e-9 / _TARGET_PERIOD_S,
+                      "sample_fraction_of_sample_period":
+                          ot["sample_median_ns"] * 1e-9 / law.sample_time,
+                      "sample_fraction_of_2kHz_period":
+                          ot["sample_median_ns"] * 1e-9 / _TARGET_PERIOD_S}
     out = {"controller": law.controller, "files": written, "sample_time_s": law.sample_time,
            "sample_time_source": law.sample_time_source, "n_states": law.n_states,
            "description": law.description, "step_timing": timing,
            "step_timing_note": note,
            "observer": None if observer is None else {**observer.design.to_dict(),
-                                                       "substeps": observer.substeps}}
+                                                       "substeps": observer.substeps,
+                                                       "update_timing": obs_timing}}
     written.append(str(atomic_write_text(out_dir / "export.json",
                                          json.dumps(out, indent=2, sort_keys=True) + "\n")))
     out["files"] = written
@@ -282,6 +318,14 @@ def _export(args) -> int:
         w(f"  step timing: {note}\n")
     if observer is not None:
         w(f"  observer: {observer.design.describe()}\n")
+    if obs_timing:
+        w(f"  observer update: {obs_timing['median_ns']:.1f} ns per call (median of "
+          f"{obs_timing['calls']} calls) = {100 * obs_timing['fraction_of_sample_period']:.4f} % "
+          f"of the sample period; update + step {obs_timing['sample_median_ns']:.1f} ns = "
+          f"{100 * obs_timing['sample_fraction_of_sample_period']:.4f} % of the sample period, "
+          f"{100 * obs_timing['sample_fraction_of_2kHz_period']:.4f} % of a 2 kHz period\n")
+        if obs_timing["sample_fraction_of_2kHz_period"] > 0.01:
+            w("  note: observer + law above 1 % of a 2 kHz period on this CPU\n")
     return EXIT_OK
 
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from flexjoint.codegen.c_law import _check_prefix, _lit
 from flexjoint.errors import InvalidParameterError, check_int, check_positive
 
-__all__ = ["CObserver", "export_observer_c"]
+__all__ = ["CObserver", "export_observer_c", "observer_timing_harness_c"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,12 @@ def export_observer_c(observer, model, sample_time: float, *, substeps: int = 1,
     if not isinstance(observer, ObserverSpec):
         raise InvalidParameterError(f"observer must be a LuenbergerObserver or "
                                     f"NonlinearObserver, got {type(observer).__name__}")
+    if hasattr(model, "n_joints") and not hasattr(model, "Mgl"):
+        raise InvalidParameterError(
+            f"export_observer_c: the arm {type(observer).__name__} is not exported to C (the "
+            f"C export is the single joint's: model must be a JointParams, got a "
+            f"{model.n_joints}-joint {type(model).__name__}); simulate it with "
+            "flexjoint.simulate")
     T = check_positive("sample_time", sample_time, unit="s")
     m = check_int("substeps", substeps, minimum=1)
     des = observer.design(model, T)
@@ -162,3 +168,90 @@ void {prefix}_observer_update({prefix}_observer *o, double theta_measured, doubl
 }}
 """
     return CObserver(prefix=prefix, header=header, source=source, design=des, substeps=m)
+
+
+def observer_timing_harness_c(law, observer: CObserver, *, calls: int = 1_000_000,
+                              batch: int = 1000) -> str:
+    """A C ``main`` timing ``<p>_observer_update`` alone and followed by ``<p>_step`` (one
+    sample of a motor-side drive), ``calls`` calls each in batches of ``batch``, the
+    readings and torques cycling over 1024 values around the plan (as
+    :func:`flexjoint.codegen.timing_harness_c`). Prints one line ``median_ns=<observer>
+    min_ns=<observer, fastest batch> sample_median_ns=<observer + law> calls=<calls>``."""
+    calls = check_int("calls", calls, minimum=1)
+    batch = check_int("batch", batch, minimum=1)
+    if calls % batch:
+        raise InvalidParameterError(
+            f"calls={calls} must be a multiple of batch={batch}; choose e.g. calls=1000000, "
+            "batch=1000")
+    p, P = observer.prefix, observer.prefix.upper()
+    return f"""\
+/* timing harness for {p}_observer_update and {p}_step (generated) */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "{law.prefix}_law.h"
+#include "{p}_observer.h"
+
+#define NB {calls // batch}
+#define BATCH {batch}
+#define NM 1024
+
+static int cmp(const void *a, const void *b)
+{{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}}
+
+static double elapsed(struct timespec t0, struct timespec t1)
+{{
+    return (double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec);
+}}
+
+int main(void)
+{{
+    static double th[NM], tq[NM], obs_ns[NB], both_ns[NB];
+    {p}_observer o;
+    {law.prefix}_state st;
+    {law.prefix}_measurement m;
+    double tau[{P}_N_JOINTS], sink = 0.0, ref[3 * {P}_N_JOINTS];
+    unsigned long seed = 12345UL;
+    int b, i;
+    struct timespec t0, t1;
+    for (i = 0; i < NM; ++i) {{
+        double t = 1.2 * {P}_PLAN_TF * i / NM, r;
+        {law.prefix}_reference(t, ref);
+        seed = seed * 6364136223846793005UL + 1442695040888963407UL;
+        r = ((double)(seed >> 11) / 9007199254740992.0 - 0.5);
+        th[i] = ref[0] + 0.01 * r;
+        tq[i] = 50.0 * r;
+    }}
+    for (b = 0; b < NB; ++b) {{
+        {p}_observer_init(&o);
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        for (i = 0; i < BATCH; ++i) {{
+            {p}_observer_update(&o, th[(b * BATCH + i) % NM], tq[(b * BATCH + i) % NM], &m);
+            sink += m.q[0];
+        }}
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        obs_ns[b] = elapsed(t0, t1) / BATCH;
+        {p}_observer_init(&o);
+        {law.prefix}_init(&st);
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        for (i = 0; i < BATCH; ++i) {{
+            int k = (b * BATCH + i) % NM;
+            {p}_observer_update(&o, th[k], tq[k], &m);
+            {law.prefix}_step(&st, &m, (double)k * (1.2 * {P}_PLAN_TF / NM), tau);
+            sink += tau[0];
+        }}
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        both_ns[b] = elapsed(t0, t1) / BATCH;
+    }}
+    qsort(obs_ns, NB, sizeof obs_ns[0], cmp);
+    qsort(both_ns, NB, sizeof both_ns[0], cmp);
+    printf("median_ns=%.3f min_ns=%.3f sample_median_ns=%.3f calls=%d sink=%g\\n",
+           0.5 * (obs_ns[(NB - 1) / 2] + obs_ns[NB / 2]), obs_ns[0],
+           0.5 * (both_ns[(NB - 1) / 2] + both_ns[NB / 2]), NB * BATCH, sink);
+    return 0;
+}}
+"""
