@@ -271,9 +271,19 @@ def test_study_small_grid_answers_are_consistent():
     assert len(lines) == 2 and all("1-sample delay" in ln for ln in lines)
     for r in s.rows:
         within = all(abs(r[k] - s.continuous[k]) <= 0.1 * abs(s.continuous[k])
-                     for k in ("convergence_time_s", "residual_vibration_amplitude_rad",
-                               "peak_motor_torque_Nm")) and not r["diverged"]
+                     for k in ("convergence_time_s", "residual_rad", "peak_torque_Nm")
+                     ) and not r["diverged"]
         assert r["passes"] == within
+    # the rows are simulation.reduce's metrics: one row replayed as a full run, reduced apart
+    from flexjoint.simulation.reduce import METRICS, Reduce, reduce_result
+
+    r = s.find(rate_hz=2000.0, bits=12, sensing="motor+observer")
+    c = LAW.with_sample_time(5e-4).with_interface(DigitalInterface.encoders(
+        12, delay_samples=1, sensing="motor+observer", observer=NonlinearObserver()))
+    full = simulate(P, c, REF, (0.0, 3.5), model=P)
+    ref_m = reduce_result(full, Reduce(METRICS, tol=1e-3, t_f=REF.t_f))
+    for k in METRICS:
+        assert r[k] == pytest.approx(float(ref_m[k]), rel=1e-12, abs=0.0), k
     # the Pareto set: every combination above a front point passes
     passes = {(1.0, 12): False, (1.0, 14): True, (2.0, 12): True, (2.0, 14): True}
     assert _pareto(passes, [1.0, 2.0], [12, 14]) == [(1.0, 14), (2.0, 12)]

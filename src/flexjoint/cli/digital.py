@@ -87,27 +87,30 @@ def _grid(args) -> dict:
     return g
 
 
+def _t(v: float) -> str:
+    return "never" if math.isnan(v) else f"{v:.4g}"
+
+
 def table_markdown(study) -> str:
-    """The study's rows as a Markdown table (ratios to the continuous loop)."""
+    """The study's rows as a Markdown table (the metrics of simulation.reduce)."""
     c = study.continuous
     head = ("| rate [kHz] | delay | bits | sensing | friction | t_conv [s] | res. vib. [rad] | "
-            "peak τ [N·m] | chattering | diverged | within |\n"
+            "peak τ [N·m] | chattering [N·m] | diverged | within |\n"
             "|---|---|---|---|---|---|---|---|---|---|---|\n")
-    lines = [f"| continuous | – | ∞ | full | off | {c['convergence_time_s']} | "
-             f"{c['residual_vibration_amplitude_rad']:.5g} | {c['peak_motor_torque_Nm']:.5g} | "
-             f"{c['chattering_index']:.4g} | no | – |"]
+    lines = [f"| continuous | – | ∞ | full | off | {_t(c['convergence_time_s'])} | "
+             f"{c['residual_rad']:.5g} | {c['peak_torque_Nm']:.5g} | "
+             f"{c['chattering_Nm']:.4g} | no | – |"]
     for rate, m in study.ideal.items():
         lines.append(f"| {rate / 1e3:g} (ideal) | 0 | ∞ | full | off | "
-                     f"{m['convergence_time_s']} | {m['residual_vibration_amplitude_rad']:.5g} |"
-                     f" {m['peak_motor_torque_Nm']:.5g} | {m['chattering_index']:.4g} | "
+                     f"{_t(m['convergence_time_s'])} | {m['residual_rad']:.5g} |"
+                     f" {m['peak_torque_Nm']:.5g} | {m['chattering_Nm']:.4g} | "
                      f"{'yes' if m['diverged'] else 'no'} | – |")
     for r in study.rows:
-        ct = r["convergence_time_s"]
         lines.append(
             f"| {r['rate_hz'] / 1e3:g} | {r['delay']} | {r['bits']} | {r['sensing']} | "
-            f"{r['friction']} | {'never' if ct is None else f'{ct:.4g}'} | "
-            f"{r['residual_vibration_amplitude_rad']:.5g} | {r['peak_motor_torque_Nm']:.5g} | "
-            f"{r['chattering_index']:.4g} | {'yes' if r['diverged'] else 'no'} | "
+            f"{r['friction']} | {_t(r['convergence_time_s'])} | "
+            f"{r['residual_rad']:.5g} | {r['peak_torque_Nm']:.5g} | "
+            f"{r['chattering_Nm']:.4g} | {'yes' if r['diverged'] else 'no'} | "
             f"{'yes' if r['passes'] else 'no'} |")
     return head + "\n".join(lines) + "\n"
 

@@ -7,13 +7,16 @@ fixed-time NTSMC of §4.2 (T_s = 1 s) on the paper's single joint tracking the o
 continuous loop (``sample_time = 0``, ideal measurements, no friction), and each rate's ideal
 digital loop (no delay, exact sensors, no friction) is run alongside.
 
-Metrics per run (:func:`flexjoint.analysis.metrics.tracking_metrics` on the saved samples):
-convergence time (|e1| < 1e-3 rad from then on), residual vibration amplitude of
-E = q − θ over t >= t_f, peak applied torque, chattering index (total variation of the
-applied torque / J_m over the run), diverged. A run *passes* when it did not diverge and its
-convergence time, residual vibration and peak torque are each within ``tolerance`` (10 %) of
-the continuous loop's (the chattering index is reported, not judged: the continuous loop's is
-that of a smooth torque, every sampled law adds jumps by construction).
+Metrics per run: ``simulate(..., reduce=Reduce(tol=1e-3, t_f=t_f))``, the one definition
+of :mod:`flexjoint.simulation.reduce` (the driver reduces the digital backend's histories):
+``convergence_time_s`` (|e1| < 1e-3 rad from then on), ``residual_rad`` (residual vibration
+amplitude of E = q − θ over t >= t_f), ``peak_torque_Nm`` (peak applied torque),
+``chattering_Nm`` (RMS of the applied torque's sample-to-sample increments after t_f),
+``max_error_rad``, ``iae_rad_s``; an arm's: the worst joint's (the IAE summed), and
+``diverged`` (status != 0). A run *passes* when it did not diverge and its convergence time,
+residual vibration and peak torque are each within ``tolerance`` (10 %) of the continuous
+loop's (the chattering is reported, not judged: the continuous loop's is that of a smooth
+torque, every sampled law adds jumps by construction).
 
 The one-line answer per (sensing, friction, delay): the smallest rate N and encoder width B
 such that *every* tested combination with rate >= N and bits >= B passes (a Pareto set when
@@ -36,12 +39,12 @@ from typing import Any
 
 import numpy as np
 
-from flexjoint.analysis import metrics as M
 from flexjoint.control.interface import DigitalInterface, counts_of_bits
 from flexjoint.control.observer import NonlinearObserver
 from flexjoint.errors import InvalidParameterError
 from flexjoint.models.friction import JointFriction, with_friction
 from flexjoint.models.params import JointParams
+from flexjoint.simulation.reduce import METRICS, Reduce
 
 __all__ = ["DigitalStudy", "run_digital_study", "run_planar2_study", "STUDY_FRICTION",
            "DEFAULT_GRID", "PLANAR2_MOVE", "planar2_friction", "answer_lines"]
@@ -59,51 +62,40 @@ DEFAULT_GRID = {
     "sensing": ("full", "motor+observer"),
     "friction": ("off", "on"),
 }
-_METRICS = ("convergence_time_s", "residual_vibration_amplitude_rad", "peak_motor_torque_Nm")
+#: the judged metrics (names of :data:`flexjoint.simulation.reduce.METRICS`)
+_METRICS = ("convergence_time_s", "residual_rad", "peak_torque_Nm")
+#: what every row records: the metrics of ``simulate(..., reduce=...)``, one definition
+ROW_METRICS = METRICS
 _CHUNK = 12
 
 
-def _metrics(res, t_f: float, tol: float) -> dict[str, Any]:
-    diverged = not bool(np.all(res.success)) if hasattr(res, "success") else False
-    if diverged or not np.all(np.isfinite(res.e1)):
-        return {"diverged": True, "convergence_time_s": None,
-                "residual_vibration_amplitude_rad": math.nan,
-                "peak_motor_torque_Nm": math.nan, "chattering_index": math.nan,
-                "iae": math.nan}
-    m = M.tracking_metrics(res, t_f, tol=tol)
-    return {"diverged": False, **{k: m[k] for k in (*_METRICS, "chattering_index", "iae")}}
+def _reduce_spec(t_f: float, tol: float) -> Reduce:
+    return Reduce(metrics=METRICS, tol=tol, t_f=t_f)
 
 
-def _arm_metrics(res, t_f: float, tol: float) -> dict[str, Any]:
-    """The single joint's metrics for an arm: worst joint (convergence, residual vibration),
-    peak |τ| over joints, chattering and IAE summed over joints."""
-    if not bool(np.all(res.success)) or not np.all(np.isfinite(res.e1)):
-        return {"diverged": True, "convergence_time_s": None,
-                "residual_vibration_amplitude_rad": math.nan,
-                "peak_motor_torque_Nm": math.nan, "chattering_index": math.nan,
-                "iae": math.nan}
-    n = res.e1.shape[-1]
-    conv = [M.convergence_time(res.t, res.e1[:, j], tol) for j in range(n)]
-    amp = [M.residual_vibration(res.t, res.E[:, j], t_f)[1] for j in range(n)]
-    return {"diverged": False,
-            "convergence_time_s": None if any(c is None for c in conv) else max(conv),
-            "residual_vibration_amplitude_rad": float(max(amp)),
-            "peak_motor_torque_Nm": float(np.max(np.abs(res.tau))),
-            "chattering_index": float(sum(M.chattering_index(res.u[:, j]) for j in range(n))),
-            "iae": float(sum(M.iae(res.t, res.e1[:, j]) for j in range(n)))}
+def _row_metrics(res, i: int | None = None) -> dict[str, Any]:
+    """The reduced run ``i`` of ``res`` (one run: ``i=None``) as a row: the metrics of
+    :mod:`flexjoint.simulation.reduce` (nan where the run failed; the convergence time nan
+    where |e1| never settles) and ``diverged`` (status != 0)."""
+    status = np.asarray(res.status)
+    st = int(status if i is None else status.reshape(-1)[i])
+    out: dict[str, Any] = {"diverged": st != 0}
+    for k in ROW_METRICS:
+        v = np.asarray(res.metrics[k], dtype=float)
+        out[k] = float(v if i is None else v.reshape(-1)[i])
+    return out
 
 
 #: absolute floors of the acceptance band (a metric near 0 in the continuous loop, e.g. the
 #: residual vibration of a vibration-free plan, is judged to this instead of 10 % of ~0)
-ABS_FLOOR = {"convergence_time_s": 0.01, "residual_vibration_amplitude_rad": 1e-4,
-             "peak_motor_torque_Nm": 0.0}
+ABS_FLOOR = {"convergence_time_s": 0.01, "residual_rad": 1e-4, "peak_torque_Nm": 0.0}
 
 
 def _close(v, ref, tol, floor: float = 0.0) -> bool:
-    if v is None or ref is None:
-        return v is None and ref is None
+    """Within the band (nan, a convergence time that never settles, passes only against
+    nan)."""
     if not (math.isfinite(v) and math.isfinite(ref)):
-        return False
+        return math.isnan(v) and math.isnan(ref)
     return abs(v - ref) <= max(tol * abs(ref), floor)
 
 
@@ -254,23 +246,24 @@ def run_planar2_study(*, grid: dict | None = None, duration: float = 4.0,
         law = FixedTimeNTSMC(xi=ARM_XI)
     t_start = time.perf_counter()
     span = (0.0, duration)
-    cont = simulate(arm, law.with_sample_time(0.0), ref, span, model=arm, x0=x0)
-    cm = _arm_metrics(cont, mv["t_f"], tol_rad)
+    red = _reduce_spec(mv["t_f"], tol_rad)
+    cont = simulate(arm, law.with_sample_time(0.0), ref, span, model=arm, x0=x0, reduce=red)
+    cm = _row_metrics(cont)
     rows: list[dict[str, Any]] = []
     ideal: dict[float, dict[str, Any]] = {}
     for rate in g["rate_hz"]:
         base = law.with_sample_time(1.0 / rate)
         r = simulate(arm, base.with_interface(DigitalInterface()), ref, span, model=arm,
-                     x0=x0, solver="digital", on_failure="flag")
-        ideal[rate] = _arm_metrics(r, mv["t_f"], tol_rad)
+                     x0=x0, solver="digital", on_failure="flag", reduce=red)
+        ideal[rate] = _row_metrics(r)
         for d, b, sensing, fr in itertools.product(g["delay"], g["bits"], g["sensing"],
                                                    g["friction"]):
             c = base.with_interface(DigitalInterface.encoders(
                 b, delay_samples=d, sensing=sensing,
                 observer=obs if sensing == "motor+observer" else None))
             res = simulate(arm_f if fr == "on" else arm, c, ref, span, model=arm, x0=x0,
-                           on_failure="flag")
-            m = _arm_metrics(res, mv["t_f"], tol_rad)
+                           on_failure="flag", reduce=red)
+            m = _row_metrics(res)
             ok = (not m["diverged"]) and all(_close(m[k], cm[k], tolerance, ABS_FLOOR[k])
                                                 for k in _METRICS)
             rows.append({"rate_hz": rate, "delay": d, "bits": b, "sensing": sensing,
@@ -290,8 +283,8 @@ def run_planar2_study(*, grid: dict | None = None, duration: float = 4.0,
                                                       else v for k, v in mv.items()},
                 "velocity": "backward difference of the quantised angles (motor and link)",
                 "continuous_integrator": cont.metadata["integrator"],
-                "metrics": "worst joint (convergence, residual vibration), peak |τ| over "
-                           "joints, chattering and IAE summed over joints",
+                "metrics": "simulation.reduce (simulate(..., reduce=...)): the worst joint's "
+                           "value, the IAE summed over joints",
                 "wall_time_s": time.perf_counter() - t_start}
     return DigitalStudy(tuple(rows), cm, ideal, settings)
 
@@ -320,8 +313,9 @@ def run_digital_study(*, grid: dict | None = None, params: JointParams | None = 
         law = FixedTimeNTSMC(T_s=1.0)
     obs = NonlinearObserver() if observer is None else observer
     t_start = time.perf_counter()
-    cont = simulate(params, law.with_sample_time(0.0), ref, (0.0, duration))
-    cm = _metrics(cont, t_f, tol_rad)
+    red = _reduce_spec(t_f, tol_rad)
+    cont = simulate(params, law.with_sample_time(0.0), ref, (0.0, duration), reduce=red)
+    cm = _row_metrics(cont)
     combos = list(itertools.product(g["delay"], g["bits"], g["sensing"], g["friction"]))
     rows: list[dict[str, Any]] = []
     ideal: dict[float, dict[str, Any]] = {}
@@ -340,9 +334,9 @@ def run_digital_study(*, grid: dict | None = None, params: JointParams | None = 
             plants = [plant_f if fr == "on" else params for _k, fr, _c in chunk]
             ctrls = [c for _k, _fr, c in chunk]
             res = simulate(plants, ctrls, ref, (0.0, duration), model=params,
-                           on_failure="flag", options=opts)
+                           on_failure="flag", options=opts, reduce=red)
             for i, (key, _fr, _c) in enumerate(chunk):
-                m = _metrics(res[i], t_f, tol_rad)
+                m = _row_metrics(res, i)
                 if key is None:
                     ideal[rate] = m
                     continue
@@ -365,5 +359,6 @@ def run_digital_study(*, grid: dict | None = None, params: JointParams | None = 
                 "plant": params.to_dict(), "controller": law.to_dict(),
                 "velocity": "backward difference of the quantised motor angle (full sensing)",
                 "continuous_integrator": cont.metadata["integrator"],
+                "metrics": "simulation.reduce (simulate(..., reduce=...))",
                 "wall_time_s": time.perf_counter() - t_start}
     return DigitalStudy(tuple(rows), cm, ideal, settings)

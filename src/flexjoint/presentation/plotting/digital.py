@@ -1,7 +1,8 @@
 """Figures of the digital-controller study (:mod:`flexjoint.studies.digital`): one per axis.
 
 Each figure shows the four metrics (convergence time, residual vibration, peak torque,
-chattering index) along one axis of the grid, with the other axes at the baseline (2 kHz,
+chattering: the RMS torque increment after t_f, all as :mod:`flexjoint.simulation.reduce`
+defines them) along one axis of the grid, with the other axes at the baseline (2 kHz,
 1-sample delay, 17 bit, friction off) and one line per sensing mode; dashed: the continuous
 loop, grey: the acceptance band (±10 % or the study's absolute floor; chattering is not
 judged).
@@ -18,11 +19,11 @@ __all__ = ["plot_digital_study", "BASELINE"]
 BASELINE = {"rate_hz": 2000.0, "delay": 1, "bits": 17, "sensing": "full", "friction": "off"}
 
 _METRICS = (("convergence_time_s", "convergence time"),
-            ("residual_vibration_amplitude_rad", "residual vibration"),
-            ("peak_motor_torque_Nm", "peak torque"),
-            ("chattering_index", "chattering index"))
-_UNIT = {"convergence_time_s": "s", "residual_vibration_amplitude_rad": "rad",
-         "peak_motor_torque_Nm": "N·m", "chattering_index": "rad/s²"}
+            ("residual_rad", "residual vibration"),
+            ("peak_torque_Nm", "peak torque"),
+            ("chattering_Nm", "chattering (RMS Δτ after t_f)"))
+_UNIT = {"convergence_time_s": "s", "residual_rad": "rad", "peak_torque_Nm": "N·m",
+         "chattering_Nm": "N·m"}
 _AXIS_LABEL = {"rate_hz": "sample rate [kHz]", "delay": "computation delay [samples]",
                "bits": "encoder resolution [bit]", "sensing": "sensing",
                "friction": "motor friction"}
@@ -66,14 +67,15 @@ def plot_digital_study(study, out_dir, prefix: str = "digital") -> list[Path]:
                     ys.append(math.nan if v is None else v)
                 ax.plot(xs, ys, "o-", label=sensing or "at baseline")
             c = cont[key]
+            c = None if c is None or not math.isfinite(c) else c
             if c is not None:
                 ax.axhline(c, color="k", ls="--", lw=0.8, label="continuous")
-            if key != "chattering_index" and c is not None:
+            if key != "chattering_Nm" and c is not None:
                 half = max(s["tolerance"] * abs(c), s.get("abs_floor", {}).get(key, 0.0))
                 ax.axhspan(c - half, c + half, color="0.85", zorder=0)
             vals = [v for line in ax.get_lines() for v in line.get_ydata()
                     if math.isfinite(v) and v > 0]
-            if vals and (key == "chattering_index" or max(vals) > 20 * min(vals)):
+            if vals and (key == "chattering_Nm" or max(vals) > 20 * min(vals)):
                 ax.set_yscale("log")
             if axis == "rate_hz":
                 ax.set_xscale("log")
