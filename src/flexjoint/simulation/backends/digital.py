@@ -258,6 +258,23 @@ def _arm_supports(problem) -> str | None:
     return get_backend("arm-compiled-rk4").supports(shim)
 
 
+_ARM_DESIGNS: dict = {}
+
+
+def _arm_design(spec, model, pose: tuple, T: float):
+    """``spec.design_arm(model, pose, T)``, cached on (spec, model, pose, T) (a robust
+    multi-output placement takes ~1 s; a study repeats it for every run of a rate)."""
+    key = (spec, id(model), pose, float(T))
+    hit = _ARM_DESIGNS.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    des = spec.design_arm(model, np.asarray(pose), T)
+    if len(_ARM_DESIGNS) > 64:
+        _ARM_DESIGNS.clear()
+    _ARM_DESIGNS[key] = (model, des)
+    return des
+
+
 def _run_arm(problem):
     """One arm run through :func:`flexjoint._compiled.digital.arm_digital_rk4`."""
     from flexjoint._compiled import digital as KD
@@ -325,7 +342,10 @@ def _run_arm(problem):
         q0 = th0.copy()                                  # at rest: θ = q + K⁻¹ g(q)
         for _ in range(50):
             q0 = th0 - np.asarray(model.links.gravity(q0), dtype=float) / model.K
-        des = iface.observer.design_arm(model, q0, T)
+        # the gain of the model linearised at rest at the move's start (what the drive's
+        # designer knows; one design per model, pose, rate and poles, cached)
+        pose = tuple(float(np.asarray(tr.evaluate(problem.t0))[0]) for tr in plan.trajectories)
+        des = _arm_design(iface.observer, model, pose, T)
         obsM = np.ascontiguousarray(des.M)
         xinit = np.concatenate([q0, np.zeros(n), th0, np.zeros(n)])
         if iface.observer.kind == "luenberger":
