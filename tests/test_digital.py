@@ -434,3 +434,27 @@ def test_cli_digital_small_grid_writes_tables_and_figures(tmp_path):
     q = subprocess.run([sys.executable, "-m", "flexjoint", "digital", "--scenario", "planar2",
                         "--friction", "maybe"], capture_output=True, text=True, timeout=120)
     assert q.returncode == 2 and len(q.stderr.strip().splitlines()) == 1, q.stderr
+
+
+# ------------------------------------------------------------------ the report's section
+def test_report_section_of_a_small_fast_summary():
+    import json
+
+    from flexjoint.experiments.digital import FULL_COMMAND, digital_summary, study_from_dict
+    from flexjoint.presentation.report_digital import digital_section
+
+    d = digital_summary(grid={"rate_hz": (1000.0, 2000.0), "delay": (1,), "bits": (12, 17),
+                              "sensing": ("motor+observer",), "friction": ("off",)},
+                        planar2_grid={"rate_hz": (2000.0,), "delay": (0,), "bits": (17, 20),
+                                      "sensing": ("full",), "friction": ("off",)})
+    json.dumps(d, allow_nan=False)                  # the reproduction's summary is finite
+    st = study_from_dict(d["single"])
+    assert len(st.rows) == 4 and st.answers() == d["single"]["answers"]
+    sec = digital_section(d)
+    text = " ".join(sec["paragraphs"])
+    assert FULL_COMMAND in text
+    for a in d["single"]["answers"] + d["planar2"]["answers"]:
+        assert a.split(": ", 1)[1] in text
+    assert len(sec["table"]["rows"]) == 4 + 2
+    assert len(sec["figures"]) == 2 and all(len(f["b64"]) > 1000 for f in sec["figures"])
+    assert digital_section({"error": "boom"})["paragraphs"] == ["Not available: boom"]

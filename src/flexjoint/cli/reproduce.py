@@ -231,6 +231,16 @@ def _arm_vibration(quick: bool):
         return {"error": f"arm_vibration_summary failed: {type(exc).__name__}: {exc}"}
 
 
+def _digital(quick: bool):
+    """The digital study's fast form (flexjoint.experiments.digital) or ``{"error": ...}``."""
+    try:
+        from flexjoint.experiments.digital import digital_summary
+
+        return digital_summary(quick=quick)
+    except Exception as exc:  # noqa: BLE001 - reported, not hidden
+        return {"error": f"digital_summary failed: {type(exc).__name__}: {exc}"}
+
+
 def _arm_studies(quick: bool, progress=None, *, sections: bool = False) -> tuple:
     """``(arms, arm_vibration)``: the two multi-link arm studies of "beyond" (JSON-ready);
     ``sections=True`` adds their report sections (:func:`report.arm_sections`, figures
@@ -280,6 +290,7 @@ def _beyond(quick: bool, seed: int, note=None, arm_studies=None):
         arms, vib = arm_studies()[:2]
     d["arms"] = arms
     d["arm_vibration"] = vib
+    d["digital"] = _digital(quick)
     try:
         d = json.loads(json.dumps(d, default=json_default))
         _check_finite(d, "beyond")

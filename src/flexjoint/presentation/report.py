@@ -580,6 +580,10 @@ def beyond_studies(beyond: Mapping[str, Any], *,
                         "figures": figs})
     studies.extend(arm_sections(beyond.get("arms"), beyond.get("arm_vibration"))
                    if arms is None else arms)
+    if beyond.get("digital"):           # issue 27: the digital study's fast form, live
+        from flexjoint.presentation.report_digital import digital_section
+
+        studies.append(digital_section(beyond["digital"]))
     return list(studies)
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-__all__ = ["plot_digital_study", "BASELINE"]
+__all__ = ["plot_digital_study", "digital_axis_figure", "BASELINE"]
 
 #: the other axes' values in a figure of one axis
 BASELINE = {"rate_hz": 2000.0, "delay": 1, "bits": 17, "sensing": "full", "friction": "off"}
@@ -32,74 +32,85 @@ _AXIS_LABEL = {"rate_hz": "sample rate [kHz]", "delay": "computation delay [samp
 def plot_digital_study(study, out_dir, prefix: str = "digital") -> list[Path]:
     """Write ``<prefix>_<axis>.png`` for every axis with more than one value into
     ``out_dir``; returns the paths."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     out = Path(out_dir)
-    s = study.settings
-    cont = study.continuous
     paths = []
     for axis in ("rate_hz", "delay", "bits", "sensing", "friction"):
-        values = list(s[axis])
-        if len(values) < 2:
+        fig = digital_axis_figure(study, axis)
+        if fig is None:
             continue
-        fixed = {k: v for k, v in BASELINE.items() if k != axis and k != "sensing"}
-        fixed = {k: (v if v in s[k] else s[k][0]) for k, v in fixed.items()}
-        fig, axes = plt.subplots(1, 4, figsize=(15, 3.8), constrained_layout=True)
-        lines = (["full", "motor+observer"] if axis != "sensing" else [None])
-        lines = [x for x in lines if x is None or x in s["sensing"]]
-        for ax, (key, title) in zip(axes, _METRICS, strict=True):
-            for sensing in lines:
-                xs, ys = [], []
-                for i, v in enumerate(values):
-                    sel = {**fixed, axis: v}
-                    if sensing is not None:
-                        sel["sensing"] = sensing
-                    try:
-                        row = study.find(**sel)
-                    except ValueError:
-                        continue
-                    xs.append(v / 1e3 if axis == "rate_hz" else (
-                        i if isinstance(v, str) else v))
-                    v = row[key]
-                    ys.append(math.nan if v is None else v)
-                ax.plot(xs, ys, "o-", label=sensing or "at baseline")
-            c = cont[key]
-            c = None if c is None or not math.isfinite(c) else c
-            if c is not None:
-                ax.axhline(c, color="k", ls="--", lw=0.8, label="continuous")
-            if key != "chattering_Nm" and c is not None:
-                half = max(s["tolerance"] * abs(c), s.get("abs_floor", {}).get(key, 0.0))
-                ax.axhspan(c - half, c + half, color="0.85", zorder=0)
-            vals = [v for line in ax.get_lines() for v in line.get_ydata()
-                    if math.isfinite(v) and v > 0]
-            if vals and (key == "chattering_Nm" or max(vals) > 20 * min(vals)):
-                ax.set_yscale("log")
-            if axis == "rate_hz":
-                ax.set_xscale("log")
-                ax.set_xticks([v / 1e3 for v in values], [f"{v / 1e3:g}" for v in values])
-                ax.minorticks_off()
-            if isinstance(values[0], str):
-                ax.set_xticks(range(len(values)), values)
-            elif axis != "rate_hz":
-                ax.set_xticks(values, [f"{v:g}" for v in values])
-            ax.set_xlabel(_AXIS_LABEL[axis])
-            ax.set_ylabel(f"{title} [{_UNIT[key]}]")
-            ax.set_title(title)
-            ax.grid(True, alpha=0.3)
-        axes[0].legend(fontsize=8)
-        fixed_txt = ", ".join(
-            f"{k.replace('_hz', '')} {v / 1e3:g} kHz" if k == "rate_hz" else f"{k} {v}"
-            for k, v in fixed.items())
-        fig.suptitle(f"{s['scenario']}\nmetrics vs {_AXIS_LABEL[axis]} ({fixed_txt}); "
-                     f"dashed: continuous loop, grey: the acceptance band", fontsize=10)
         p = out / f"{prefix}_{axis.replace('_hz', '')}.png"
         fig.savefig(p, dpi=110)
         plt.close(fig)
         paths.append(p)
     return paths
+
+
+def digital_axis_figure(study, axis: str, *, figsize=(15, 3.8)):
+    """The four metrics along ``axis`` (module docstring) as a Figure, or None when the
+    study has fewer than two values on that axis."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    s = study.settings
+    cont = study.continuous
+    values = list(s[axis])
+    if len(values) < 2:
+        return None
+    fixed = {k: v for k, v in BASELINE.items() if k != axis and k != "sensing"}
+    fixed = {k: (v if v in s[k] else s[k][0]) for k, v in fixed.items()}
+    fig, axes = plt.subplots(1, 4, figsize=figsize, constrained_layout=True)
+    lines = (["full", "motor+observer"] if axis != "sensing" else [None])
+    lines = [x for x in lines if x is None or x in s["sensing"]]
+    for ax, (key, title) in zip(axes, _METRICS, strict=True):
+        for sensing in lines:
+            xs, ys = [], []
+            for i, v in enumerate(values):
+                sel = {**fixed, axis: v}
+                if sensing is not None:
+                    sel["sensing"] = sensing
+                try:
+                    row = study.find(**sel)
+                except ValueError:
+                    continue
+                xs.append(v / 1e3 if axis == "rate_hz" else (
+                    i if isinstance(v, str) else v))
+                v = row[key]
+                ys.append(math.nan if v is None else v)
+            ax.plot(xs, ys, "o-", label=sensing or "at baseline")
+        c = cont[key]
+        c = None if c is None or not math.isfinite(c) else c
+        if c is not None:
+            ax.axhline(c, color="k", ls="--", lw=0.8, label="continuous")
+        if key != "chattering_Nm" and c is not None:
+            half = max(s["tolerance"] * abs(c), s.get("abs_floor", {}).get(key, 0.0))
+            ax.axhspan(c - half, c + half, color="0.85", zorder=0)
+        vals = [v for line in ax.get_lines() for v in line.get_ydata()
+                if math.isfinite(v) and v > 0]
+        if vals and (key == "chattering_Nm" or max(vals) > 20 * min(vals)):
+            ax.set_yscale("log")
+        if axis == "rate_hz":
+            ax.set_xscale("log")
+            ax.set_xticks([v / 1e3 for v in values], [f"{v / 1e3:g}" for v in values])
+            ax.minorticks_off()
+        if isinstance(values[0], str):
+            ax.set_xticks(range(len(values)), values)
+        elif axis != "rate_hz":
+            ax.set_xticks(values, [f"{v:g}" for v in values])
+        ax.set_xlabel(_AXIS_LABEL[axis])
+        ax.set_ylabel(f"{title} [{_UNIT[key]}]")
+        ax.set_title(title)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fixed_txt = ", ".join(
+        f"{k.replace('_hz', '')} {v / 1e3:g} kHz" if k == "rate_hz" else f"{k} {v}"
+        for k, v in fixed.items())
+    fig.suptitle(f"{s['scenario']}\nmetrics vs {_AXIS_LABEL[axis]} ({fixed_txt}); "
+                 f"dashed: continuous loop, grey: the acceptance band", fontsize=10)
+    return fig
 
 
 def plot_observer_checks(path, *, T: float = 1e-3) -> Path:
