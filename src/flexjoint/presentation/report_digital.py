@@ -83,16 +83,18 @@ def digital_section(d: Mapping[str, Any]) -> dict[str, Any]:
                          _v(r["chattering_Nm"], ".3g"),
                          "diverged" if r["diverged"] else ("yes" if r["passes"] else "no")])
     figs = []
-    for st, axis, cap in (
-            (single, "rate_hz", "§4.2: the four metrics against the sample rate (17 bit, "
-             "1-sample delay, friction off), one line per sensing. With full sensing the "
-             "rate by difference of a quantised angle is noisier at higher rates (Δ/T): "
-             "peak torque and chattering grow with the rate; the observer's estimate does "
-             "not."),
-            (planar2, "bits", "planar2 at 2 kHz, no delay: against the encoder resolution. "
-             "The vibration-free move keeps its residual below the 1e-4 rad floor with the "
-             "observer from 17 bit; full sensing (rates by difference) needs 20 bit.")):
-        fig = digital_axis_figure(study_from_dict(st), axis, figsize=(12, 3.4))
+    for st, axis, base, cap in (
+            (single, "rate_hz", {"bits": 17, "delay": 1, "friction": "off"},
+             "§4.2 against the sample rate (17 bit where run, 1-sample delay, friction off), "
+             "one line per sensing, the grey band the 10 % acceptance. Convergence, residual "
+             "and peak torque stay in the band; the chattering (RMS torque step after t_f) "
+             "grows with the rate under full sensing (the rate by difference of a quantised "
+             "angle has noise Δ/T) and falls with the observer's estimate."),
+            (planar2, "bits", {"rate_hz": 2000.0, "delay": 0, "friction": "off"},
+             "planar2 at 2 kHz without delay, against the encoder resolution: the "
+             "vibration-free move's residual must stay under the 1e-4 rad floor (grey); the "
+             "table has the 1-sample-delay rows, where no encoder brings it back.")):
+        fig = digital_axis_figure(study_from_dict(st), axis, figsize=(12, 3.4), baseline=base)
         if fig is not None:
             figs.append({"alt": f"digital study, {axis}", "b64": _b64(_png(fig)),
                          "caption": cap})

@@ -47,9 +47,10 @@ def plot_digital_study(study, out_dir, prefix: str = "digital") -> list[Path]:
     return paths
 
 
-def digital_axis_figure(study, axis: str, *, figsize=(15, 3.8)):
+def digital_axis_figure(study, axis: str, *, figsize=(15, 3.8), baseline=None):
     """The four metrics along ``axis`` (module docstring) as a Figure, or None when the
-    study has fewer than two values on that axis."""
+    study has fewer than two values on that axis; ``baseline`` overrides values of
+    :data:`BASELINE` (the other axes' values)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -60,7 +61,8 @@ def digital_axis_figure(study, axis: str, *, figsize=(15, 3.8)):
     values = list(s[axis])
     if len(values) < 2:
         return None
-    fixed = {k: v for k, v in BASELINE.items() if k != axis and k != "sensing"}
+    fixed = {k: v for k, v in {**BASELINE, **(baseline or {})}.items()
+             if k != axis and k != "sensing"}
     fixed = {k: (v if v in s[k] else s[k][0]) for k, v in fixed.items()}
     fig, axes = plt.subplots(1, 4, figsize=figsize, constrained_layout=True)
     lines = (["full", "motor+observer"] if axis != "sensing" else [None])
