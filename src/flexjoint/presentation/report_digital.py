@@ -43,8 +43,9 @@ def digital_section(d: Mapping[str, Any]) -> dict[str, Any]:
     g1, g2 = d["grids"]["single"], d["grids"]["planar2"]
 
     def grid_txt(g):
-        return (f"{', '.join(f'{r / 1e3:g}' for r in g['rate_hz'])} kHz × delay "
-                f"{', '.join(map(str, g['delay']))} samples × {', '.join(map(str, g['bits']))}"
+        return (f"{', '.join(f'{r / 1e3:g}' for r in g['rate_hz'])} kHz × "
+                f"{', '.join(map(str, g['delay']))}-sample delay × "
+                f"{', '.join(map(str, g['bits']))}"
                 f"-bit encoders × sensing {' / '.join(g['sensing'])} × friction "
                 f"{' / '.join(g['friction'])}")
 
@@ -67,10 +68,10 @@ def digital_section(d: Mapping[str, Any]) -> dict[str, Any]:
     ]
     for st in (single, planar2):
         scen = st["settings"]["scenario"]
-        paras.append(f"**{scen}**:")
+        paras.append(f"In the scenario {scen}:")
         paras.extend(f"• {_answer(a, scen)}." for a in st["answers"])
-    paras.append(f"The full grid (rates 0.5-10 kHz × delays 0-2 × 12-20 bit × sensing × "
-                 f"friction, 240 + 240 runs, about a minute): `{d['full_command']}`; "
+    paras.append(f"The full grid (0.5-10 kHz × 0-2 samples of delay × 12-20 bit × sensing × "
+                 f"friction, 240 + 240 runs, about 42 s of CPU): run {d['full_command']}; "
                  "docs/digital.md explains the model and how to read the study.")
     head = ["scenario", "rate [kHz]", "delay", "bits", "sensing", "friction", "t_conv [s]",
             "residual [rad]", "peak τ [N·m]", "chattering [N·m]", "passes"]
