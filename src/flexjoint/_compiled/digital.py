@@ -79,29 +79,21 @@ def _plant_f(y, tau, d, plant, fr, has_fr, out):
 
 
 @njit(cache=True)
-def _model_f(y, tau, model, out):
-    """The controller's model (no friction, no disturbance): the nonlinear observer."""
-    eta = y[0]
-    spring = model[0] * (y[2] - eta)
-    out[0] = y[1]
-    out[1] = (spring - model[3] * math.sin(eta)) / model[2]
-    out[2] = y[3]
-    out[3] = (tau - spring) / model[1]
-
-
-@njit(cache=True)
-def _rk4_model(y, tau, model, h, n, k1, k2, k3, k4, yt):
+def _rk4_steps(y, tau, d, plant, fr, has_fr, h, n, k1, k2, k3, k4, yt):
+    """``n`` RK4 steps of ``h`` of :func:`_plant_f` with the held ``tau`` and ``d``, in
+    place: the true plant (with its friction) and, with ``d = 0`` and no friction, the
+    controller's model (the nonlinear observer's prediction)."""
     for _ in range(n):
-        _model_f(y, tau, model, k1)
+        _plant_f(y, tau, d, plant, fr, has_fr, k1)
         for i in range(4):
             yt[i] = y[i] + 0.5 * h * k1[i]
-        _model_f(yt, tau, model, k2)
+        _plant_f(yt, tau, d, plant, fr, has_fr, k2)
         for i in range(4):
             yt[i] = y[i] + 0.5 * h * k2[i]
-        _model_f(yt, tau, model, k3)
+        _plant_f(yt, tau, d, plant, fr, has_fr, k3)
         for i in range(4):
             yt[i] = y[i] + h * k3[i]
-        _model_f(yt, tau, model, k4)
+        _plant_f(yt, tau, d, plant, fr, has_fr, k4)
         for i in range(4):
             y[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
@@ -191,7 +183,8 @@ def digital_integrate(plant, fric, refc, refs, gains, dist, step_time, y0, t0, d
                 else:
                     for i in range(4):
                         xb[i] = xh[i]
-                    _rk4_model(xb, tau_prev, model, dt, hold, k1, k2, k3, k4, yt)
+                    _rk4_steps(xb, tau_prev, 0.0, model, fric, False, dt, hold, k1, k2, k3,
+                               k4, yt)
                 nu = th_m - xb[2]
                 for i in range(4):
                     xh[i] = xb[i] + obs[i, 5] * nu
@@ -252,19 +245,7 @@ def digital_integrate(plant, fric, refc, refs, gains, dist, step_time, y0, t0, d
             j += 1
         if k == n_steps:
             break
-        for _ in range(refine):
-            _plant_f(y, tau, d, plant, fric, has_fr, k1)
-            for i in range(4):
-                yt[i] = y[i] + 0.5 * h * k1[i]
-            _plant_f(yt, tau, d, plant, fric, has_fr, k2)
-            for i in range(4):
-                yt[i] = y[i] + 0.5 * h * k2[i]
-            _plant_f(yt, tau, d, plant, fric, has_fr, k3)
-            for i in range(4):
-                yt[i] = y[i] + h * k3[i]
-            _plant_f(yt, tau, d, plant, fric, has_fr, k4)
-            for i in range(4):
-                y[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+        _rk4_steps(y, tau, d, plant, fric, has_fr, h, refine, k1, k2, k3, k4, yt)
         y[4] = y[4] + dt * zd
     return STATUS_OK, t0 + n_steps * dt, -1, ks
 
