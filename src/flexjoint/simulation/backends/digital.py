@@ -27,6 +27,7 @@ from flexjoint.control.fixed_time import FixedTimeNTSMC
 from flexjoint.control.interface import DigitalInterface
 from flexjoint.models.friction import plant_friction
 from flexjoint.models.plant import FlexibleJoint
+from flexjoint.simulation.backends._kernel_common import arm_failure, numba_threads
 from flexjoint.simulation.backends.compiled import failure_error, pack_runs
 from flexjoint.simulation.registry import Backend, register_backend
 from flexjoint.trajectories.polynomial import PolynomialTrajectory
@@ -175,20 +176,11 @@ class DigitalBackend(Backend):
                                      hold, ifaces[0], obss[0], models[0], noises[0])
             status[0], t_fail[0], qty[0], n_s[0] = r
         else:
-            import numba
-
-            from flexjoint._compiled.closed_loop import max_threads
-
-            old = numba.get_num_threads()
-            if opts.n_threads is not None:
-                numba.set_num_threads(min(int(opts.n_threads), max_threads()))
-            try:
+            with numba_threads(opts.n_threads):
                 KD.digital_batch(pk.plants, frics, pk.refcs, pk.refss, pk.gains, pk.dists,
                                  pk.step_times, pk.y0, problem.t0, problem.dt, problem.n_steps,
                                  keep, opts.max_abs_state, out_y, out_aux, out_est, hold,
                                  ifaces, obss, models, noises, status, t_fail, qty, n_s)
-            finally:
-                numba.set_num_threads(old)
         bad = np.flatnonzero(status != 0)
         if bad.size and problem.on_failure != "flag":
             i = int(bad[0])
@@ -288,7 +280,7 @@ def _run_arm(problem):
     )
     from flexjoint.models.friction import joint_frictions
     from flexjoint.models.links import Planar2Links
-    from flexjoint.simulation.backends.arm import _NAMES, _plan_and_mode, _tabulated
+    from flexjoint.simulation.backends.arm import _plan_and_mode, _tabulated
 
     plant, model = _nominal_arm(problem.plant), problem.model
     n = plant.n_joints
@@ -365,14 +357,9 @@ def _run_arm(problem):
             "control": (f"digital: zero-order hold, sample time {T:g} s ({hold} RK4 substeps),"
                         f" {rec['describe']}"), "digital": rec}
     if st != 0:
-        from flexjoint._compiled.closed_loop import STATUS_MESSAGES
-
-        qi = int(qi)
-        name = (f"{_NAMES[qi // n]}[{qi % n}]" if 0 <= qi < 5 * n else
-                f"tau[{qi - 5 * n}]" if qi < 6 * n else "state")
-        msg = (f"digital simulation failed at t={float(t_fail):.6g} s: "
-               f"{STATUS_MESSAGES.get(int(st), 'failure')} ({name}); raise the encoder "
-               "resolution or the rate, or choose gentler gains")
+        name, msg = arm_failure("digital", st, t_fail, qi, n,
+                                "raise the encoder resolution or the rate, or choose gentler "
+                                "gains")
         if problem.on_failure != "flag":
             from flexjoint.errors import SimulationDivergedError
 
