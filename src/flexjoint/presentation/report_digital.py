@@ -93,8 +93,9 @@ def digital_section(d: Mapping[str, Any]) -> dict[str, Any]:
              "angle has noise Δ/T) and falls with the observer's estimate."),
             (planar2, "bits", {"rate_hz": 2000.0, "delay": 0, "friction": "off"},
              "planar2 at 2 kHz without delay, against the encoder resolution: the "
-             "vibration-free move's residual must stay under the 1e-4 rad floor (grey); the "
-             "table has the 1-sample-delay rows, where no encoder brings it back.")):
+             "vibration-free move's residual must stay under the 1e-4 rad floor (grey)"
+             + ("; the table has the 1-sample-delay rows, where no encoder brings it back."
+                if 1 in g2["delay"] else "."))):
         fig = digital_axis_figure(study_from_dict(st), axis, figsize=(12, 3.4), baseline=base)
         if fig is not None:
             figs.append({"alt": f"digital study, {axis}", "b64": _b64(_png(fig)),
