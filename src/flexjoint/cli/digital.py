@@ -50,6 +50,10 @@ def register(subparsers) -> None:
                    help="full and/or motor+observer (default both)")
     p.add_argument("--friction", type=_list(str), default=None, metavar="off,on",
                    help="motor friction off and/or on (default both)")
+    p.add_argument("--observer", choices=("nonlinear", "luenberger"), default="nonlinear",
+                   help="the link-state observer of motor+observer sensing (default nonlinear; "
+                        "poles -10*omega*(1 ... 1.45) for the single joint, -3*omega*(1 ... "
+                        "1.6) for planar2)")
     p.add_argument("--scenario", choices=("single", "planar2", "both"), default="both",
                    help="the §4.2 single joint, the planar2 move, or both (default)")
     p.add_argument("--duration", type=float, default=None,
@@ -115,9 +119,19 @@ def table_markdown(study) -> str:
     return head + "\n".join(lines) + "\n"
 
 
+def _observer(kind: str, scale: float):
+    from flexjoint.control.observer import LuenbergerObserver, NonlinearObserver
+
+    return (LuenbergerObserver if kind == "luenberger" else NonlinearObserver)(scale=scale)
+
+
 def _run(args) -> int:
     from flexjoint.cli._common import ensure_out_dir
-    from flexjoint.studies.digital import run_digital_study, run_planar2_study
+    from flexjoint.studies.digital import (
+        PLANAR2_OBSERVER_SCALE,
+        run_digital_study,
+        run_planar2_study,
+    )
 
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise InvalidParameterError(f"--duration must be > 0 s, got {args.duration!r}")
@@ -128,10 +142,12 @@ def _run(args) -> int:
     studies = {}
     if args.scenario in ("single", "both"):
         studies["single"] = run_digital_study(grid=grid, duration=args.duration or 5.0,
-                                              tolerance=args.tolerance)
+                                              tolerance=args.tolerance,
+                                              observer=_observer(args.observer, 10.0))
     if args.scenario in ("planar2", "both"):
-        studies["planar2"] = run_planar2_study(grid=grid, duration=args.duration or 4.0,
-                                               tolerance=args.tolerance)
+        studies["planar2"] = run_planar2_study(
+            grid=grid, duration=args.duration or 4.0, tolerance=args.tolerance,
+            observer=_observer(args.observer, PLANAR2_OBSERVER_SCALE))
     data = {k: v.to_dict() for k, v in studies.items()}
     if out is not None:
         from flexjoint.presentation.plotting.digital import plot_digital_study

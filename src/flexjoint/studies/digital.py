@@ -217,11 +217,12 @@ def planar2_friction(arm, friction: JointFriction = STUDY_FRICTION) -> tuple:
 
 def run_planar2_study(*, grid: dict | None = None, duration: float = 4.0,
                       tol_rad: float = 1e-3, tolerance: float = 0.10,
-                      friction: JointFriction = STUDY_FRICTION, progress=None) -> DigitalStudy:
+                      friction: JointFriction = STUDY_FRICTION, observer=None,
+                      progress=None) -> DigitalStudy:
     """The planar2 move (:data:`PLANAR2_MOVE`) with the fixed-time NTSMC (ξ = ARM_XI) per
-    joint over the grid (motor + observer: the arm's NonlinearObserver with
-    :data:`PLANAR2_OBSERVER_SCALE`); one :func:`flexjoint.simulate` call per run (the arm
-    path is not batched)."""
+    joint over the grid (motor + observer: ``observer``, default the arm's
+    NonlinearObserver with :data:`PLANAR2_OBSERVER_SCALE`); one :func:`flexjoint.simulate`
+    call per run (the arm path is not batched)."""
     import warnings
 
     from flexjoint.control.fixed_time import ARM_XI, FixedTimeNTSMC
@@ -232,7 +233,7 @@ def run_planar2_study(*, grid: dict | None = None, duration: float = 4.0,
     from flexjoint.trajectories.joint_space import joint_plan
 
     g = _grid(grid, duration)
-    obs = NonlinearObserver(scale=PLANAR2_OBSERVER_SCALE)
+    obs = NonlinearObserver(scale=PLANAR2_OBSERVER_SCALE) if observer is None else observer
     arm = ElasticJointArm.from_robot("planar2")
     mv = PLANAR2_MOVE
     start, goal = np.radians(mv["start_deg"]), np.radians(mv["goal_deg"])
