@@ -458,3 +458,10 @@ def test_report_section_of_a_small_fast_summary():
     assert len(sec["table"]["rows"]) == 4 + 2
     assert len(sec["figures"]) == 2 and all(len(f["b64"]) > 1000 for f in sec["figures"])
     assert digital_section({"error": "boom"})["paragraphs"] == ["Not available: boom"]
+    # the reproduction's form has no wall-clock times (its summary.json is byte-identical)
+    grid = {"rate_hz": (1000.0,), "delay": (0,), "bits": (17,), "sensing": ("full",),
+            "friction": ("off",)}
+    a, b = (json.dumps(digital_summary(grid=grid, planar2_grid=grid, timed=False),
+                       sort_keys=True) for _ in range(2))
+    assert a == b and "wall_time_s" not in a and "seconds" not in a
+    digital_section(json.loads(a))

@@ -236,7 +236,7 @@ def _digital(quick: bool):
     try:
         from flexjoint.experiments.digital import digital_summary
 
-        return digital_summary(quick=quick)
+        return digital_summary(quick=quick, timed=False)   # summary.json: no wall times
     except Exception as exc:  # noqa: BLE001 - reported, not hidden
         return {"error": f"digital_summary failed: {type(exc).__name__}: {exc}"}
 

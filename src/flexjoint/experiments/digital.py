@@ -65,11 +65,13 @@ def study_from_dict(d: dict[str, Any]):
 
 
 def digital_summary(*, quick: bool = False, grid: dict | None = None,
-                    planar2_grid: dict | None = None) -> dict[str, Any]:
+                    planar2_grid: dict | None = None, timed: bool = True) -> dict[str, Any]:
     """``{"single": study dict, "planar2": study dict, "grids": ..., "full_command": ...,
     "seconds": {...}}`` of the fast grids (``quick`` drops the planar2 move's delay axis;
     ``grid`` / ``planar2_grid`` override :data:`FAST_GRID` / :data:`FAST_PLANAR2_GRID`),
-    finite JSON (nan -> None)."""
+    finite JSON (nan -> None). ``timed=False`` leaves the wall-clock times out (the
+    reproduction's summary.json is byte-identical for the same inputs; its times go to
+    timings.json)."""
     from flexjoint.studies.digital import run_digital_study, run_planar2_study
 
     g1 = dict(FAST_GRID if grid is None else grid)
@@ -81,8 +83,13 @@ def digital_summary(*, quick: bool = False, grid: dict | None = None,
     t1 = time.perf_counter()
     planar2 = run_planar2_study(grid=p2)
     t2 = time.perf_counter()
-    return {"single": _jsonable(single), "planar2": _jsonable(planar2),
-            "grids": {"single": {k: list(v) for k, v in g1.items()},
-                      "planar2": {k: list(v) for k, v in p2.items()}},
-            "full_command": FULL_COMMAND,
-            "seconds": {"single": t1 - t0, "planar2": t2 - t1}}
+    out = {"single": _jsonable(single), "planar2": _jsonable(planar2),
+           "grids": {"single": {k: list(v) for k, v in g1.items()},
+                     "planar2": {k: list(v) for k, v in p2.items()}},
+           "full_command": FULL_COMMAND}
+    if timed:
+        out["seconds"] = {"single": t1 - t0, "planar2": t2 - t1}
+    else:
+        for key in ("single", "planar2"):
+            out[key]["settings"].pop("wall_time_s", None)
+    return out

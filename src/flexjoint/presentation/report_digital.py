@@ -49,6 +49,10 @@ def digital_section(d: Mapping[str, Any]) -> dict[str, Any]:
                 f"-bit encoders × sensing {' / '.join(g['sensing'])} × friction "
                 f"{' / '.join(g['friction'])}")
 
+    def secs(key):
+        t = (d.get("seconds") or {}).get(key)
+        return "" if t is None else f", {t:.1f} s"
+
     n1, n2 = len(single["rows"]), len(planar2["rows"])
     c1 = single["continuous"]
     paras = [
@@ -59,8 +63,8 @@ def digital_section(d: Mapping[str, Any]) -> dict[str, Any]:
         "passes when it does not diverge and its convergence time, residual vibration and "
         "peak torque stay within 10 % of the continuous loop's (or an absolute floor where "
         "that is ~0). This is the study's fast form, computed now: "
-        f"§4.2 single joint {grid_txt(g1)} ({n1} runs, {d['seconds']['single']:.1f} s) and "
-        f"the planar2 move {grid_txt(g2)} ({n2} runs, {d['seconds']['planar2']:.1f} s). "
+        f"§4.2 single joint {grid_txt(g1)} ({n1} runs{secs('single')}) and "
+        f"the planar2 move {grid_txt(g2)} ({n2} runs{secs('planar2')}). "
         f"Continuous §4.2 loop: convergence {_v(c1['convergence_time_s'], '.4g')} s, "
         f"residual {_v(c1['residual_rad'], '.4g')} rad, peak torque "
         f"{_v(c1['peak_torque_Nm'], '.4g')} N·m.",
