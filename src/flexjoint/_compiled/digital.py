@@ -79,29 +79,21 @@ def _plant_f(y, tau, d, plant, fr, has_fr, out):
 
 
 @njit(cache=True)
-def _model_f(y, tau, model, out):
-    """The controller's model (no friction, no disturbance): the nonlinear observer."""
-    eta = y[0]
-    spring = model[0] * (y[2] - eta)
-    out[0] = y[1]
-    out[1] = (spring - model[3] * math.sin(eta)) / model[2]
-    out[2] = y[3]
-    out[3] = (tau - spring) / model[1]
-
-
-@njit(cache=True)
-def _rk4_model(y, tau, model, h, n, k1, k2, k3, k4, yt):
+def _rk4_steps(y, tau, d, plant, fr, has_fr, h, n, k1, k2, k3, k4, yt):
+    """``n`` RK4 steps of ``h`` of :func:`_plant_f` with the held ``tau`` and ``d``, in
+    place: the true plant (with its friction) and, with ``d = 0`` and no friction, the
+    controller's model (the nonlinear observer's prediction)."""
     for _ in range(n):
-        _model_f(y, tau, model, k1)
+        _plant_f(y, tau, d, plant, fr, has_fr, k1)
         for i in range(4):
             yt[i] = y[i] + 0.5 * h * k1[i]
-        _model_f(yt, tau, model, k2)
+        _plant_f(yt, tau, d, plant, fr, has_fr, k2)
         for i in range(4):
             yt[i] = y[i] + 0.5 * h * k2[i]
-        _model_f(yt, tau, model, k3)
+        _plant_f(yt, tau, d, plant, fr, has_fr, k3)
         for i in range(4):
             yt[i] = y[i] + h * k3[i]
-        _model_f(yt, tau, model, k4)
+        _plant_f(yt, tau, d, plant, fr, has_fr, k4)
         for i in range(4):
             y[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
@@ -191,7 +183,8 @@ def digital_integrate(plant, fric, refc, refs, gains, dist, step_time, y0, t0, d
                 else:
                     for i in range(4):
                         xb[i] = xh[i]
-                    _rk4_model(xb, tau_prev, model, dt, hold, k1, k2, k3, k4, yt)
+                    _rk4_steps(xb, tau_prev, 0.0, model, fric, False, dt, hold, k1, k2, k3,
+                               k4, yt)
                 nu = th_m - xb[2]
                 for i in range(4):
                     xh[i] = xb[i] + obs[i, 5] * nu
@@ -252,19 +245,7 @@ def digital_integrate(plant, fric, refc, refs, gains, dist, step_time, y0, t0, d
             j += 1
         if k == n_steps:
             break
-        for _ in range(refine):
-            _plant_f(y, tau, d, plant, fric, has_fr, k1)
-            for i in range(4):
-                yt[i] = y[i] + 0.5 * h * k1[i]
-            _plant_f(yt, tau, d, plant, fric, has_fr, k2)
-            for i in range(4):
-                yt[i] = y[i] + 0.5 * h * k2[i]
-            _plant_f(yt, tau, d, plant, fric, has_fr, k3)
-            for i in range(4):
-                yt[i] = y[i] + h * k3[i]
-            _plant_f(yt, tau, d, plant, fric, has_fr, k4)
-            for i in range(4):
-                y[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+        _rk4_steps(y, tau, d, plant, fric, has_fr, h, refine, k1, k2, k3, k4, yt)
         y[4] = y[4] + dt * zd
     return STATUS_OK, t0 + n_steps * dt, -1, ks
 
@@ -302,7 +283,7 @@ def _arm_f(kind, t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, wo
 @njit(cache=True)
 def arm_digital_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, dt, n_steps,
                     keep, bound, out_y, out_aux, out_est, hold, iface, frics, Bp, noise, obsM,
-                    xinit):
+                    xinit, obsL):
     """The digital loop of an elastic-joint arm with full sensing (module docstring, steps
     1, 3, 4 per joint; the law of :func:`flexjoint._compiled.arm.arm_rhs` evaluated at the
     measured state, link rates by difference too). With the ideal chain the operations of
@@ -312,7 +293,9 @@ def arm_digital_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, 
     ``IF_OBSERVER = 2``: motor-side sensing through the nonlinear observer — predict with
     RK4 of the *model* (``model`` as the plant of :func:`arm_rhs`) under the torques applied
     over the period, correct with ``obsM`` (4n, n) times the motor-angle innovation; the
-    estimate starts at ``xinit`` (4n).
+    estimate starts at ``xinit`` (4n). ``IF_OBSERVER = 1``: the Luenberger observer, the
+    prediction ``x̄ = x* + Φ(x̂ − x*) + Γ(τ − τ*)`` of the model linearised at rest, packed
+    ``obsL = [Φ (4n) | Γ (n) | x* | τ* (first n rows)]``, the same correction.
 
     Returns ``(status, t_fail, quantity, n_samples)``.
     """
@@ -363,6 +346,21 @@ def arm_digital_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, 
                 if ks == 0:
                     for i in range(4 * nj):
                         xe[i] = xinit[i]
+                elif okind == 1:
+                    for i in range(4 * nj):
+                        acc = obsL[i, 5 * nj]
+                        for m in range(4 * nj):
+                            acc += obsL[i, m] * (xe[m] - obsL[m, 5 * nj])
+                        for j in range(nj):
+                            acc += obsL[i, 4 * nj + j] * (tau_prev[j] - obsL[j, 5 * nj + 1])
+                        xb[i] = acc
+                    for j in range(nj):
+                        nu[j] = nu[j] - xb[2 * nj + j]
+                    for i in range(4 * nj):
+                        acc = xb[i]
+                        for j in range(nj):
+                            acc += obsM[i, j] * nu[j]
+                        xe[i] = acc
                 else:
                     for i in range(n):
                         xb[i] = xe[i]
