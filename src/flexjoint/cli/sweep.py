@@ -104,6 +104,13 @@ def _cli_words(text: str, command: str) -> str:
     return text
 
 
+def _short(value) -> str:
+    """A swept value as a reader wants it: ``133.333`` for ``133.33333333333334``."""
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
 def _cli_key(study_key: str, command: str) -> str:
     inverse = {v: k for k, v in _sweep_keys(command).items()}
     return inverse.get(study_key, study_key)
@@ -300,11 +307,12 @@ def _sweep(args) -> int:
     cmd = args.sweep_command
     if cmd == "arm-track":   # the one --x0 default of every command (vocabulary)
         base.setdefault("simulation.initial_condition", library_value("x0", "rest-at-zero"))
+    # the user's own words are checked first (their errors quote what was typed)
+    specs = ([_study_spec(t, cmd, "--grid") for t in args.grid],
+             [_study_spec(t, cmd, "--random") for t in args.random],
+             [_study_spec(t, cmd, "--set") for t in args.set])
     try:
-        design = design_from_strings([_study_spec(t, cmd, "--grid") for t in args.grid],
-                                     [_study_spec(t, cmd, "--random") for t in args.random],
-                                     [_study_spec(t, cmd, "--set") for t in args.set],
-                                     args.samples, base=base, command=cmd)
+        design = design_from_strings(*specs, args.samples, base=base, command=cmd)
     except (InvalidParameterError, InvalidTypeError, UnknownOptionError) as exc:
         # the study's message in the options' keys
         raise type(exc)(_cli_words(str(exc), cmd)) from None
@@ -368,7 +376,7 @@ def _sweep(args) -> int:
     if "best_residual_run" in summary:
         b = summary["best_residual_run"]
         print(f"  smallest {command.best_metric} {b[command.best_metric]:.4g} (run {b['run']}): "
-              + ", ".join(f"{k}={b[k]!r}" for k in design.swept))
+              + ", ".join(f"{_cli_key(k, command.name)}={_short(b[k])}" for k in design.swept))
     if args.out is not None:
         print(f"wrote {args.out / 'runs.parquet'}, summary.json and figures")
     return EXIT_OK
