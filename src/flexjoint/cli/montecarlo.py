@@ -45,7 +45,9 @@ def add_executor_options(p) -> None:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="with --executor dask: use the running scheduler at ADDRESS "
                         "(e.g. tcp://host:8786) instead of a local cluster")
-    p.add_argument("--connect-timeout", type=float, default=None, metavar="S",
+    from flexjoint.cli._common import positive_float
+
+    p.add_argument("--connect-timeout", type=positive_float, default=None, metavar="S",
                    help="with --scheduler: seconds to reach it before giving up (default 5)")
 
 
