@@ -48,3 +48,45 @@ def test_compiled_state_bound_is_on_the_magnitude_like_the_numpy_guard(goal_deg)
     mirror = _failure("rk4-compiled", -goal_deg, 0.5)
     assert compiled.time == pytest.approx(mirror.time, abs=1e-12)
     assert np.isfinite(compiled.time) and 0.0 < compiled.time < 1.5
+
+
+# ---------------------------------------------------------------------------------------------
+# a NaN entering the state is named (state and time) by every backend that runs a Python law
+# ---------------------------------------------------------------------------------------------
+class _NaNLate(fj.FixedTimeNTSMC):
+    """The paper's law whose control is NaN for ``t > 0.0505 s`` (nowhere else)."""
+
+    def law(self, t, e1, e2, phi, z):
+        u, zd, sig = super().law(t, e1, e2, phi, z)
+        late = np.asarray(np.asarray(t) > 0.0505)
+        late = late.reshape(late.shape + (1,) * (np.ndim(u) - late.ndim))
+        return np.where(late, np.nan, u), zd, sig
+
+
+@pytest.mark.parametrize(("solver", "sample_time"), [("rk4", 0.0), ("scipy", 0.0),
+                                                     ("auto", 0.0), ("rk4-zoh", 1e-3),
+                                                     ("auto", 1e-3)])
+def test_every_python_law_backend_names_the_non_finite_state_and_its_time(solver, sample_time):
+    """The control turns NaN just after 0.0505 s: whatever the backend (fixed step, sampled,
+    scipy's adaptive one, the auto policy), the run stops with an error that says
+    ``non-finite``, names a state of the model and a time between 0.0505 s and the next
+    step (or after the next sample's step when sampled; 1 ms here), not later with a misleading bound or step-size message.
+    (The compiled kernels run only the built-in laws, finite for a finite state: there a
+    runaway passes the finite ``max_abs_state`` first and is named as out of bound.)
+    Mutant killed: ``np-guard-nan`` (the numpy guard returning when ``not max|y| > lim``)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        law = _NaNLate(sample_time=sample_time)
+    ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45))
+    with pytest.raises(SimulationDivergedError) as info:
+        simulate(P, law, ref, (0.0, 0.2), dt=1e-3, solver=solver, max_abs_state=1e6)
+    err = info.value
+    msg = str(err)
+    assert "non-finite" in msg, msg
+    assert err.quantity in ("eta", "eta_dot", "theta", "theta_dot"), (err.quantity, msg)
+    assert err.quantity in msg and f"t={err.time:.6g} s" in msg
+    # continuous law: the RK4 step (or scipy's) over 0.0505 s; sampled at 1 kHz: the sample
+    # at 0.051 s holds the NaN torque over the next step, so the state is NaN at 0.052 s
+    # (scipy's own steps: the one over 0.0505 s, its max_step 1 ms)
+    last = 0.052 if sample_time else (0.0505 + 1e-3 if solver == "scipy" else 0.051)
+    assert 0.0505 < err.time <= last + 1e-9, err.time
