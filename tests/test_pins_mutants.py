@@ -70,7 +70,8 @@ def test_every_python_law_backend_names_the_non_finite_state_and_its_time(solver
     """The control turns NaN just after 0.0505 s: whatever the backend (fixed step, sampled,
     scipy's adaptive one, the auto policy), the run stops with an error that says
     ``non-finite``, names a state of the model and a time between 0.0505 s and the next
-    step (or after the next sample's step when sampled; 1 ms here), not later with a misleading bound or step-size message.
+    step (after the next sample's step when sampled; 1 ms here), not later with a
+    misleading bound or step-size message.
     (The compiled kernels run only the built-in laws, finite for a finite state: there a
     runaway passes the finite ``max_abs_state`` first and is named as out of bound.)
     Mutant killed: ``np-guard-nan`` (the numpy guard returning when ``not max|y| > lim``)."""
