@@ -91,3 +91,27 @@ def test_every_python_law_backend_names_the_non_finite_state_and_its_time(solver
     # (scipy's own steps: the one over 0.0505 s, its max_step 1 ms)
     last = 0.052 if sample_time else (0.0505 + 1e-3 if solver == "scipy" else 0.051)
     assert 0.0505 < err.time <= last + 1e-9, err.time
+
+
+# ---------------------------------------------------------------------------------------------
+# the finite-time law's exponents belong to their errors (eq. 59), by homogeneity
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("lam", [0.5, 4.0])
+def test_finite_time_integral_rate_is_homogeneous_of_degree_alpha1_in_e1_and_alpha2_in_e2(lam):
+    """``ż = q1 sig(e1)^{α1} + q2 sig(e2)^{α2}``: with ``e2 = 0`` scaling ``e1`` by λ scales
+    ``ż`` by ``λ^{α1}``; with ``e1 = 0`` scaling ``e2`` scales it by ``λ^{α2}`` (α1 = 0.2 and
+    α2 = 0.7 apart, so each exponent is identified), and ``ż`` is odd in each error.
+    Mutant killed: ``fin-alpha-swap`` (``sig(e1)^{α2}``, ``sig(e2)^{α1}``), which the
+    simulations let through (the defaults α1 = 0.2, α2 = 0.3 are close)."""
+    law = fj.FiniteTimeNTSMC(alpha1=0.2, alpha2=0.7, sample_time=0.0)
+    z = np.zeros((1,))
+
+    def zdot(e1, e2):
+        _u, zd, _sig = law.law(0.0, np.array(e1), np.array(e2), np.array(0.0), z)
+        return float(np.asarray(zd).ravel()[0])
+
+    for e in (0.03, 0.8):
+        assert zdot(lam * e, 0.0) / zdot(e, 0.0) == pytest.approx(lam ** 0.2, rel=1e-12)
+        assert zdot(0.0, lam * e) / zdot(0.0, e) == pytest.approx(lam ** 0.7, rel=1e-12)
+        assert zdot(-e, 0.0) == pytest.approx(-zdot(e, 0.0), rel=1e-14)
+        assert zdot(0.0, -e) == pytest.approx(-zdot(0.0, e), rel=1e-14)
