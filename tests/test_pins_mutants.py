@@ -115,3 +115,25 @@ def test_finite_time_integral_rate_is_homogeneous_of_degree_alpha1_in_e1_and_alp
         assert zdot(0.0, lam * e) / zdot(0.0, e) == pytest.approx(lam ** 0.7, rel=1e-12)
         assert zdot(-e, 0.0) == pytest.approx(-zdot(e, 0.0), rel=1e-14)
         assert zdot(0.0, -e) == pytest.approx(-zdot(0.0, e), rel=1e-14)
+
+
+# ---------------------------------------------------------------------------------------------
+# the per-run metrics of a negative error (simulation/reduce.py)
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_convergence_time_of_a_decaying_error_of_either_sign(sign):
+    """``e1 = ±e^{−t}`` on a 10 ms grid, tol 0.01 rad: ``|e1| < tol`` from ``t = ln 100``
+    on, so the convergence time is the first grid point after ln 100 = 4.605 s (4.61 s),
+    whatever the sign; the peak torque of ``τ = ±3 e^{−t}`` is 3 N·m either way.
+    Mutants killed: ``red-settle-abs`` (``above = y >= tol``: a negative error is never
+    above the tolerance, convergence time t0) and ``red-peak-abs``."""
+    from flexjoint.simulation.reduce import metrics_from_histories
+
+    t = np.linspace(0.0, 10.0, 1001)
+    e1 = sign * np.exp(-t)
+    expect = math.ceil(math.log(100.0) / 0.01) * 0.01
+    m = metrics_from_histories(t, np.zeros((t.size, 1)), e1[:, None], 3.0 * e1[:, None],
+                               8.0, 0.01)
+    assert float(m["convergence_time_s"]) == pytest.approx(expect, abs=1e-9)
+    assert float(m["peak_torque_Nm"]) == pytest.approx(3.0, rel=1e-12)
+    assert float(m["max_error_rad"]) == pytest.approx(1.0, rel=1e-12)
