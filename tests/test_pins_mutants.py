@@ -137,3 +137,51 @@ def test_convergence_time_of_a_decaying_error_of_either_sign(sign):
     assert float(m["convergence_time_s"]) == pytest.approx(expect, abs=1e-9)
     assert float(m["peak_torque_Nm"]) == pytest.approx(3.0, rel=1e-12)
     assert float(m["max_error_rad"]) == pytest.approx(1.0, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# the divergence envelope is π rad of link error (simulation/driver.py)
+# ---------------------------------------------------------------------------------------------
+class _Push(fj.FixedTimeNTSMC):
+    """A constant control input ``u = −50 rad/s²`` (the motor spins up, the link follows):
+    the link error grows smoothly through π and 2π within the run."""
+
+    def law(self, t, e1, e2, phi, z):
+        u, zd, sig = super().law(t, e1, e2, phi, z)
+        return np.full_like(np.asarray(u, dtype=float), -50.0), zd, sig
+
+
+def test_the_run_is_diverged_where_the_link_error_first_exceeds_pi():
+    """The driver flags the run at the first saved time where the link error ``|q − q_d|``
+    or the deflection ``|q − θ|`` exceeds π rad (plus its value at t0), found here on the
+    raw RK4 history of the same problem (the numpy backend called directly, no envelope)
+    with the plan as ``q_d``; the message names the quantity that left first.
+    Mutant killed: ``drv-envelope`` (2π instead of π: the run is flagged later), which the
+    fast tier let through (only the slow divergence tests caught it)."""
+    from flexjoint.simulation.backends.numpy_fixed import rk4
+    from flexjoint.simulation.problem import SolverOptions, build_problem
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        ctrl = _Push(sample_time=0.0)
+    ref = fj.HOTP(0.0, 0.5, 0.0, math.radians(5))
+    t_span, dt = (0.0, 1.0), 1e-3
+    run = simulate(P, ctrl, ref, t_span, dt=dt, solver="rk4", on_failure="flag",
+                   max_abs_state=1e6)
+    assert not run.success and "π rad" in run.message, run.message
+
+    problem = build_problem(P, ctrl, ref, t_span,
+                            options=SolverOptions.from_mapping(None, dt=dt))
+    t, y, _info = rk4(problem)
+    err = np.abs(y[:, 0] - ref(t))
+    defl = np.abs(y[:, 0] - y[:, 2])
+    out_err, out_defl = err > math.pi + err[0], defl > math.pi + defl[0]
+    assert out_err.any() and out_defl.any() and err.max() > 2 * math.pi + err[0]
+    first_err, first_defl = int(np.argmax(out_err)), int(np.argmax(out_defl))
+    first = min(first_err, first_defl)
+    assert first > 0
+    assert ("deflection" if first_defl < first_err else "link error") in run.message
+    x = np.asarray(run.x)
+    assert np.all(np.isfinite(x[:first])) and np.all(np.isnan(x[first:])), first
+    assert f"t={t[first]:.4g}" in run.message or f"{t[first]:.4g} s" in run.message, \
+        (t[first], run.message)
