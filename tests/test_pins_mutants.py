@@ -185,3 +185,30 @@ def test_the_run_is_diverged_where_the_link_error_first_exceeds_pi():
     assert np.all(np.isfinite(x[:first])) and np.all(np.isnan(x[first:])), first
     assert f"t={t[first]:.4g}" in run.message or f"{t[first]:.4g} s" in run.message, \
         (t[first], run.message)
+
+
+# ---------------------------------------------------------------------------------------------
+# the auto policy falls back on a step-size underflow as on an exhausted step budget
+# ---------------------------------------------------------------------------------------------
+def test_auto_falls_back_when_the_adaptive_step_underflows():
+    """At ``rtol = 1e-15`` the DOP853 kernel cannot meet the tolerance and its step
+    underflows at once (status STEP_UNDERFLOW, checked first: the premise); ``solver='auto'``
+    then re-runs the problem with the fixed step and names it, and the re-run tracks (finite
+    states, the motor on its plan at the end). (The max_steps collapse is tested in
+    test_simulate_divergence.) Mutant killed: ``drv-underflow`` (only MAX_STEPS counted as a
+    collapse: the underflow is raised as a failure)."""
+    from flexjoint.simulation.result import Status
+
+    ctrl = _fixed()
+    ref = fj.HOTP(4.2146e-3, 2.928, math.radians(5), math.radians(45))
+    kw = {"rtol": 1e-15, "atol": 1e-300}
+    adaptive = simulate(P, ctrl, ref, (0.0, 0.3), solver="dop853-compiled",
+                        on_failure="flag", **kw)
+    assert int(np.asarray(adaptive.status)) == int(Status.STEP_UNDERFLOW), adaptive.message
+    auto = simulate(P, ctrl, ref, (0.0, 0.3), solver="auto", **kw)
+    assert auto.success and auto.fallback is not None, auto.message
+    assert "re-run with rk4-compiled" in auto.fallback and "fallback:" in auto.message
+    assert auto.metadata["integrator"] == "rk4-compiled"
+    x = np.asarray(auto.x)
+    assert np.all(np.isfinite(x))
+    assert abs(float(ref(0.3)) - x[-1, 2]) < 0.05          # theta near the plan at 0.3 s
