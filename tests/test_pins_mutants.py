@@ -212,3 +212,29 @@ def test_auto_falls_back_when_the_adaptive_step_underflows():
     x = np.asarray(auto.x)
     assert np.all(np.isfinite(x))
     assert abs(float(ref(0.3)) - x[-1, 2]) < 0.05          # theta near the plan at 0.3 s
+
+
+# ---------------------------------------------------------------------------------------------
+# the PSO's inertia schedule, read off the swarm's own motion
+# ---------------------------------------------------------------------------------------------
+def test_pso_inertia_decreases_linearly_from_w_start_to_w_end():
+    """With ``c1 = c2 = 0`` a particle only coasts: each update multiplies its velocity by
+    the inertia weight, so the ratio of successive displacements (from the recorded
+    positions, away from the walls and the clamp) is the weight of that update. They must
+    run linearly from ``w_start = 0.8`` at the first update to ``w_end = 0.4`` at the last
+    (the paper's schedule, section 4.1). Mutant killed: ``pso-inertia-swap`` (the schedule
+    reversed, 0.4 -> 0.8), which every optimisation test let through."""
+    from flexjoint.optimize.pso import pso
+
+    iters = 9
+    res = pso(lambda x: np.sum(x * x, axis=1), [(-1e6, 1e6)] * 2, n_particles=8,
+              iterations=iters, w_start=0.8, w_end=0.4, c1=0.0, c2=0.0,
+              v_max_fraction=0.01, rng=3, record_positions=True)
+    x = res.positions                                   # (iters + 1, n, d)
+    step = np.diff(x, axis=0)                           # displacement of updates 1..iters
+    inside = np.all(np.abs(x) < 0.99e6, axis=0)         # never at a wall
+    assert inside.sum() >= 4
+    ratio = step[1:, inside] / step[:-1, inside]        # weights of updates 2..iters
+    expect = 0.8 + (0.4 - 0.8) * np.arange(iters) / (iters - 1)
+    np.testing.assert_allclose(ratio, np.broadcast_to(expect[1:, None], ratio.shape),
+                               rtol=1e-9)
