@@ -238,3 +238,22 @@ def test_pso_inertia_decreases_linearly_from_w_start_to_w_end():
     expect = 0.8 + (0.4 - 0.8) * np.arange(iters) / (iters - 1)
     np.testing.assert_allclose(ratio, np.broadcast_to(expect[1:, None], ratio.shape),
                                rtol=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------
+# the PSO's objective (the HOTP residual) against the simulated residual vibration
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("eps6", "t_f"), [(0.6, 2.0), (-0.7, 1.3), (4.0, 0.9)])
+def test_hotp_residual_objective_equals_the_simulated_residual(eps6, t_f):
+    """The closed-form residual per unit move that the PSO minimises,
+    ``|F0(ω t_f) + ε6 F1(ω t_f)|``, equals the residual amplitude of the link oscillator
+    ``η'' = ω² (r(t) − η)`` driven by the same HOTP plan, integrated by scipy (DOP853,
+    rtol 1e-11) and measured after ``t_f`` as ``hypot(η − 1, η'/ω)``, for ε6 of either sign.
+    Mutant killed: ``vib-eps6-sign`` (``F0 − ε6 F1``), which the vibration and PSO tests let
+    through."""
+    from flexjoint.analysis.vibration import hotp_residual, simulate_residual
+
+    plan = fj.HOTP(eps6, t_f, 0.0, 1.0)
+    sim = simulate_residual(plan, P, rtol=1e-11, atol=1e-13)
+    closed = float(hotp_residual(eps6, t_f, P.omega))
+    assert closed == pytest.approx(sim.normalized, rel=1e-6, abs=1e-9)
