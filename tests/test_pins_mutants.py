@@ -249,11 +249,36 @@ def test_hotp_residual_objective_equals_the_simulated_residual(eps6, t_f):
     ``|F0(ω t_f) + ε6 F1(ω t_f)|``, equals the residual amplitude of the link oscillator
     ``η'' = ω² (r(t) − η)`` driven by the same HOTP plan, integrated by scipy (DOP853,
     rtol 1e-11) and measured after ``t_f`` as ``hypot(η − 1, η'/ω)``, for ε6 of either sign.
-    Mutant killed: ``vib-eps6-sign`` (``F0 − ε6 F1``), which the vibration and PSO tests let
-    through."""
+    (The trial's ``vib-eps6-sign``, ``|F0 − ε6 F1|``, is an equivalent mutant: the quintic
+    part of ``p'`` is symmetric about ``t_f/2`` and the ε6 part antisymmetric, so
+    ``Re(F0 conj F1) = 0`` and both signs give the same modulus; this test cannot kill it,
+    and none can through the residual alone.)"""
     from flexjoint.analysis.vibration import hotp_residual, simulate_residual
 
     plan = fj.HOTP(eps6, t_f, 0.0, 1.0)
     sim = simulate_residual(plan, P, rtol=1e-11, atol=1e-13)
     closed = float(hotp_residual(eps6, t_f, P.omega))
     assert closed == pytest.approx(sim.normalized, rel=1e-6, abs=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------
+# the claims' millimetres: arc length = angle × link length
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("rad", "length_m", "paper_mm", "verdict"),
+                         [(1e-3, 0.5, 0.5, "reproduced"), (2e-4, 2.0, 0.4, "reproduced"),
+                          (1e-3, 0.5, 5.0, "differs")])
+def test_millimetre_claims_convert_the_link_angle_by_the_arc_length(rad, length_m, paper_mm,
+                                                                    verdict):
+    """A link-angle residual ``a`` [rad] at link length ``L`` [m] is the tip's arc
+    ``a L`` (1 mrad at 0.5 m = 0.5 mm); the verdict compares that with the paper's
+    millimetres (within its 50 %), and the texts print it.
+    Mutant killed: ``claims-mm`` (× 100 instead of × 1000), which the claims tests of the
+    fast tier let through (they run without a link length)."""
+    from flexjoint.experiments.reproduction.claims import _mm, _mm_verdict
+    from flexjoint.experiments.reproduction.config import ReproductionConfig
+
+    cfg = ReproductionConfig(quick=True, link_length_m=length_m)
+    got, text = _mm_verdict(cfg, rad, paper_mm)
+    assert got == verdict, text
+    mm = rad * length_m * 1e3
+    assert f"{mm:.3g} mm" in text and f"{mm:.3g} mm" in _mm(cfg, rad)

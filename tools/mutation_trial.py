@@ -55,6 +55,7 @@ class Mutant:
     tests: tuple[str, ...]
     what: str
     slow_too: bool = False   # run the selection's slow tests too
+    equivalent: str = ""     # why the mutant cannot change any result (not counted)
 
 
 def M(id, file, old, new, tests, what, **kw) -> Mutant:  # noqa: N802 (a table)
@@ -68,7 +69,7 @@ MUTANTS: list[Mutant] = [
       "test_kernels.py test_simfast.py", "compiled fixed-time law: sign of the sig(e1)^(1+a) term of s"),
     M("cl-check-abs", "_compiled/closed_loop.py",
       "        if abs(v) > bound:", "        if v > bound:",
-      "test_kernels.py test_simulate_divergence.py",
+      "test_kernels.py test_simulate_divergence.py test_pins_mutants.py",
       "compiled state guard: missing abs (a state running to -inf is not out of bound)"),
     M("cl-dop853-exp", "_compiled/closed_loop.py",
       "err_norm ** (-0.117)", "err_norm ** (-0.2)",
@@ -111,7 +112,7 @@ MUTANTS: list[Mutant] = [
     M("fin-alpha-swap", "control/finite_time.py",
       "w = self.q1 * sig(e1, self.alpha1) + self.q2 * sig(e2, self.alpha2)",
       "w = self.q1 * sig(e1, self.alpha2) + self.q2 * sig(e2, self.alpha1)",
-      "test_control.py test_simulate.py", "finite-time law: alpha1/alpha2 swapped"),
+      "test_control.py test_simulate.py test_pins_mutants.py", "finite-time law: alpha1/alpha2 swapped"),
     M("fin-kappa2", "control/finite_time.py",
       "u = -phi - w - self.kappa1 * smooth_sign(s, self.omega) - self.kappa2 * s",
       "u = -phi - w - self.kappa1 * smooth_sign(s, self.omega)",
@@ -152,7 +153,8 @@ MUTANTS: list[Mutant] = [
       "return h * (np.sum(a, axis=0) - 0.5 * (a[0] + a[-1]))", "return h * np.sum(a, axis=0)",
       "test_reduce.py test_metrics.py", "IAE on a uniform grid: end correction of the trapezoid dropped"),
     M("red-settle-abs", "simulation/reduce.py",
-      "above = np.abs(y) >= tol", "above = y >= tol", "test_reduce.py test_metrics.py",
+      "above = np.abs(y) >= tol", "above = y >= tol",
+      "test_reduce.py test_metrics.py test_pins_mutants.py",
       "convergence time: missing abs (negative errors never count)"),
     M("red-resid-half", "simulation/reduce.py",
       "np.where(np.any(win, axis=0), 0.5 * (mx - mn), np.nan)",
@@ -161,15 +163,15 @@ MUTANTS: list[Mutant] = [
     M("red-peak-abs", "simulation/reduce.py",
       '"peak_torque_Nm": np.max(np.max(np.abs(tau), axis=0), axis=-1)',
       '"peak_torque_Nm": np.max(np.max(tau, axis=0), axis=-1)',
-      "test_reduce.py test_metrics.py", "peak torque: missing abs"),
+      "test_reduce.py test_metrics.py test_pins_mutants.py", "peak torque: missing abs"),
     # ----------------------------------------------------------------- driver / backends
     M("drv-envelope", "simulation/driver.py",
       "lim = ENVELOPE_RAD + e[0]", "lim = 2.0 * ENVELOPE_RAD + e[0]",
-      "test_simulate_divergence.py", "divergence envelope: 2 pi instead of pi"),
+      "test_simulate_divergence.py test_pins_mutants.py", "divergence envelope: 2 pi instead of pi"),
     M("drv-underflow", "simulation/driver.py",
       "            collapsed = (st == Status.MAX_STEPS) | (st == Status.STEP_UNDERFLOW)",
       "            collapsed = st == Status.MAX_STEPS",
-      "test_simulate_divergence.py test_simfast.py",
+      "test_simulate_divergence.py test_pins_mutants.py test_simfast.py",
       "auto policy: a step underflow does not trigger the fixed-step fallback"),
     M("drv-fallback-silent", "simulation/driver.py",
       "return build_result(problem, fixed.name, t, y, info, requested=solver,\n"
@@ -188,7 +190,7 @@ MUTANTS: list[Mutant] = [
     # ----------------------------------------------------------------- PSO
     M("pso-inertia-swap", "_pso.py",
       "weights = np.linspace(w_start, w_end, iters)", "weights = np.linspace(w_end, w_start, iters)",
-      "test_pso.py", "PSO inertia schedule reversed (swapped arguments)"),
+      "test_pso.py test_pins_mutants.py", "PSO inertia schedule reversed (swapped arguments)"),
     M("pso-gbest", "_pso.py",
       "            if pcost[g] < gcost:", "            if pcost[g] > gcost:",
       "test_pso.py", "PSO global best replaced by a worse one (wrong comparison)"),
@@ -204,16 +206,18 @@ MUTANTS: list[Mutant] = [
       "test_vibration.py", "simulated residual: velocity not divided by omega"),
     M("vib-eps6-sign", "analysis/vibration.py",
       "return np.abs(f[..., 0] + eps6 * f[..., 1])", "return np.abs(f[..., 0] - eps6 * f[..., 1])",
-      "test_vibration.py test_pso.py", "HOTP residual objective: sign of the eps6 term"),
+      "test_vibration.py test_pso.py test_pins_mutants.py", "HOTP residual objective: sign of the eps6 term",
+      equivalent="F0 and F1 are orthogonal (Re F0 conj F1 = 0: the eps6 part of p' is antisymmetric "
+                 "about t_f/2), so |F0 - e F1| = |F0 + e F1|: no test can tell"),
     # ----------------------------------------------------------------- CLI / config / report
     M("cli-inf", "cli/_common.py",
       "    if not math.isfinite(v):\n        raise argparse.ArgumentTypeError(f\"expected a finite",
       "    if math.isnan(v):\n        raise argparse.ArgumentTypeError(f\"expected a finite",
-      "test_cli_vocabulary.py test_cli_core.py", "CLI numbers: inf accepted (only nan refused)"),
+      "test_cli_vocabulary.py test_cli_core.py test_pins_cli.py", "CLI numbers: inf accepted (only nan refused)"),
     M("voc-particles", "vocabulary.py",
       "range=(1, 10**15, False, False), help=\"swarm size",
       "range=(0, 10**15, False, False), help=\"swarm size",
-      "test_cli_vocabulary.py test_cli_core.py test_config.py", "--particles range admits 0 (off by one)"),
+      "test_cli_vocabulary.py test_cli_core.py test_config.py test_pins_cli.py", "--particles range admits 0 (off by one)"),
     M("voc-tol-open", "vocabulary.py",
       "range=(0.0, 1.0, True, False)", "range=(0.0, 1.0, False, False)",
       "test_cli_vocabulary.py test_cli_core.py test_config.py", "--tol range closed at 0 (tol = 0 admitted)"),
@@ -225,7 +229,7 @@ MUTANTS: list[Mutant] = [
       "test_config.py", "config: T_s = T_e admitted (> vs >=)"),
     M("claims-mm", "experiments/reproduction/claims.py",
       "mm = rad * cfg.link_length_m * 1000", "mm = rad * cfg.link_length_m * 100",
-      "test_claims_errata.py", "claims: rad -> mm conversion off by 10"),
+      "test_claims_errata.py test_pins_mutants.py", "claims: rad -> mm conversion off by 10"),
     M("claims-at-abs", "experiments/reproduction/claims.py",
       "abs(measured - paper_s) <= AT_TOL_S", "measured - paper_s <= AT_TOL_S",
       "test_claims_errata.py", "claims: 'at X s' verdict without abs (any early time reproduces)"),
@@ -352,8 +356,12 @@ def main(argv=None) -> int:
         rows.append(r)
         print(f"{r['id']:22s} {r['verdict']:18s} {r['seconds']:7.1f} s  {r['by'][:70]}",
               flush=True)
-    killed = sum(r["verdict"] == "killed" for r in rows)
-    print(f"\n{killed}/{len(rows)} killed ({100.0 * killed / max(len(rows), 1):.0f} %)")
+    equivalent = {m.id for m in chosen if m.equivalent}
+    counted = [r for r in rows if r["id"] not in equivalent]
+    killed = sum(r["verdict"] == "killed" for r in counted)
+    print(f"\n{killed}/{len(counted)} killed ({100.0 * killed / max(len(counted), 1):.0f} %)"
+          + (f"; not counted (equivalent): {', '.join(sorted(equivalent))}" if equivalent
+             else ""))
     for r in rows:
         if r["verdict"] == "survived":
             print(f"  survived: {r['id']} ({r['file']}): {r['what']}")
