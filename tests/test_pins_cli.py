@@ -7,7 +7,9 @@ The options are not listed here: the test walks every command's parser
 parser type converts numbers). Each gets a non-number, ``nan``, ``inf``, ``-inf``, an
 overflowing literal, and (integers) a fraction; each must exit 2 with exactly one stderr
 line that names the option, no traceback and nothing on stdout. The values are refused
-while the command line is read, so no command runs.
+while the command line is read, so no command runs. The fast tier gives each concept once a
+non-number, ``nan`` and ``inf`` (and integers a fraction); the slow tier walks every command
+with every value.
 
 A second test gives every ranged option a value just outside its vocabulary range
 (:attr:`flexjoint.vocabulary.Concept.range`), on the commands listed as checking it
@@ -111,12 +113,26 @@ def test_the_walk_finds_the_numeric_options_of_every_command():
 
 BAD = ("abc", "nan", "inf", "-inf", "1e999", "")
 
+#: the fast tier: each concept once (its first command), the values that break a number
+#: type (a non-number, nan, inf); the slow tier walks every command with every bad value
+_SEEN: set[str] = set()
+FIRST = [row for row in OPTIONS if not (row[2].name in _SEEN or _SEEN.add(row[2].name))]
 
-@pytest.mark.parametrize(("path", "action", "concept"), OPTIONS, ids=_ids(OPTIONS))
+
+def _bad_values(action, concept, full: bool) -> list[str]:
+    if not full:
+        return ["abc", "nan", "inf"] + (["2.5"] if _is_int(action, concept) else [])
+    return list(BAD) + (["2.5", "1e3"] if _is_int(action, concept) else ["1.5.2"])
+
+
+@pytest.mark.parametrize(("path", "action", "concept", "full"),
+                         [(*r, False) for r in FIRST] + [
+                             pytest.param(*r, True, marks=pytest.mark.slow) for r in OPTIONS],
+                         ids=[f"fast-{i}" for i in _ids(FIRST)] + _ids(OPTIONS))
 def test_every_numeric_option_refuses_non_numbers_with_exit_2_and_one_line(
-        capsys, tmp_path, path, action, concept):
+        capsys, tmp_path, path, action, concept, full):
     option = action.option_strings[-1]
-    values = list(BAD) + (["2.5", "1e3"] if _is_int(action, concept) else ["1.5.2"])
+    values = _bad_values(action, concept, full)
     for value in values:
         line = _one_line_exit_2(capsys, _argv(path, action, value, tmp_path / "c"), option)
         # the value is quoted back (a leading '-' reads as an option where several values
@@ -174,6 +190,7 @@ def no_runs(monkeypatch):
             monkeypatch.setattr(mod, name, ran)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("path", "action", "concept"), RANGED, ids=_ids(RANGED))
 def test_every_ranged_option_refuses_a_value_outside_its_range(capsys, tmp_path, no_runs, path,
                                                                action, concept):
