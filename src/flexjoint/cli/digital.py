@@ -50,6 +50,10 @@ def register(subparsers) -> None:
                    help="full and/or motor+observer (default both)")
     p.add_argument("--friction", type=_list(str), default=None, metavar="off,on",
                    help="motor friction off and/or on (default both)")
+    p.add_argument("--observer", choices=("nonlinear", "luenberger"), default="nonlinear",
+                   help="the link-state observer of motor+observer sensing (default nonlinear; "
+                        "poles -10*omega*(1 ... 1.45) for the single joint, -3*omega*(1 ... "
+                        "1.6) for planar2)")
     p.add_argument("--scenario", choices=("single", "planar2", "both"), default="both",
                    help="the §4.2 single joint, the planar2 move, or both (default)")
     p.add_argument("--duration", type=float, default=None,
@@ -87,34 +91,47 @@ def _grid(args) -> dict:
     return g
 
 
+def _t(v: float) -> str:
+    return "never" if math.isnan(v) else f"{v:.4g}"
+
+
 def table_markdown(study) -> str:
-    """The study's rows as a Markdown table (ratios to the continuous loop)."""
+    """The study's rows as a Markdown table (the metrics of simulation.reduce)."""
     c = study.continuous
     head = ("| rate [kHz] | delay | bits | sensing | friction | t_conv [s] | res. vib. [rad] | "
-            "peak τ [N·m] | chattering | diverged | within |\n"
+            "peak τ [N·m] | chattering [N·m] | diverged | within |\n"
             "|---|---|---|---|---|---|---|---|---|---|---|\n")
-    lines = [f"| continuous | – | ∞ | full | off | {c['convergence_time_s']} | "
-             f"{c['residual_vibration_amplitude_rad']:.5g} | {c['peak_motor_torque_Nm']:.5g} | "
-             f"{c['chattering_index']:.4g} | no | – |"]
+    lines = [f"| continuous | – | ∞ | full | off | {_t(c['convergence_time_s'])} | "
+             f"{c['residual_rad']:.5g} | {c['peak_torque_Nm']:.5g} | "
+             f"{c['chattering_Nm']:.4g} | no | – |"]
     for rate, m in study.ideal.items():
         lines.append(f"| {rate / 1e3:g} (ideal) | 0 | ∞ | full | off | "
-                     f"{m['convergence_time_s']} | {m['residual_vibration_amplitude_rad']:.5g} |"
-                     f" {m['peak_motor_torque_Nm']:.5g} | {m['chattering_index']:.4g} | "
+                     f"{_t(m['convergence_time_s'])} | {m['residual_rad']:.5g} |"
+                     f" {m['peak_torque_Nm']:.5g} | {m['chattering_Nm']:.4g} | "
                      f"{'yes' if m['diverged'] else 'no'} | – |")
     for r in study.rows:
-        ct = r["convergence_time_s"]
         lines.append(
             f"| {r['rate_hz'] / 1e3:g} | {r['delay']} | {r['bits']} | {r['sensing']} | "
-            f"{r['friction']} | {'never' if ct is None else f'{ct:.4g}'} | "
-            f"{r['residual_vibration_amplitude_rad']:.5g} | {r['peak_motor_torque_Nm']:.5g} | "
-            f"{r['chattering_index']:.4g} | {'yes' if r['diverged'] else 'no'} | "
+            f"{r['friction']} | {_t(r['convergence_time_s'])} | "
+            f"{r['residual_rad']:.5g} | {r['peak_torque_Nm']:.5g} | "
+            f"{r['chattering_Nm']:.4g} | {'yes' if r['diverged'] else 'no'} | "
             f"{'yes' if r['passes'] else 'no'} |")
     return head + "\n".join(lines) + "\n"
 
 
+def _observer(kind: str, scale: float):
+    from flexjoint.control.observer import LuenbergerObserver, NonlinearObserver
+
+    return (LuenbergerObserver if kind == "luenberger" else NonlinearObserver)(scale=scale)
+
+
 def _run(args) -> int:
     from flexjoint.cli._common import ensure_out_dir
-    from flexjoint.studies.digital import run_digital_study, run_planar2_study
+    from flexjoint.studies.digital import (
+        PLANAR2_OBSERVER_SCALE,
+        run_digital_study,
+        run_planar2_study,
+    )
 
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise InvalidParameterError(f"--duration must be > 0 s, got {args.duration!r}")
@@ -125,10 +142,12 @@ def _run(args) -> int:
     studies = {}
     if args.scenario in ("single", "both"):
         studies["single"] = run_digital_study(grid=grid, duration=args.duration or 5.0,
-                                              tolerance=args.tolerance)
+                                              tolerance=args.tolerance,
+                                              observer=_observer(args.observer, 10.0))
     if args.scenario in ("planar2", "both"):
-        studies["planar2"] = run_planar2_study(grid=grid, duration=args.duration or 4.0,
-                                               tolerance=args.tolerance)
+        studies["planar2"] = run_planar2_study(
+            grid=grid, duration=args.duration or 4.0, tolerance=args.tolerance,
+            observer=_observer(args.observer, PLANAR2_OBSERVER_SCALE))
     data = {k: v.to_dict() for k, v in studies.items()}
     if out is not None:
         from flexjoint.presentation.plotting.digital import plot_digital_study
