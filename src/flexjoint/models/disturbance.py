@@ -8,6 +8,7 @@ take them as arguments (:meth:`Disturbance.arrays`). The controller never sees `
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,7 +24,7 @@ from flexjoint.errors import (
     suggest_keywords,
 )
 
-__all__ = ["Disturbance"]
+__all__ = ["Disturbance", "DisturbanceBatch"]
 
 
 def _as_1d(name: str, value: Any) -> np.ndarray:
@@ -180,3 +181,120 @@ class Disturbance:
 
     def __hash__(self) -> int:
         return hash(repr(self.to_dict()))
+
+
+class DisturbanceBatch(Sequence):
+    """``B`` disturbances as columns: the batch form of :class:`Disturbance`.
+
+    A sequence of :class:`Disturbance` (``batch[i]`` builds run ``i``'s object on demand)
+    held as read-only arrays: ``step_amplitude``, ``step_time`` ``(B,)`` and
+    ``sin_amplitudes``, ``sin_frequencies``, ``sin_phases`` ``(B, S)`` (S sinusoids per run).
+    :func:`flexjoint.simulate` takes it as the ``disturbance=`` of a batch and packs the
+    columns without per-run objects.
+
+    Parameters
+    ----------
+    step_amplitude, step_time : float or array_like (B,)
+    sin_amplitudes, sin_frequencies, sin_phases : array_like (S,) or (B, S)
+        Shared rows broadcast over the batch (phases default to zeros).
+    size : int, optional
+        ``B`` when no argument has a batch axis.
+    """
+
+    def __init__(self, step_amplitude=0.0, step_time=0.0, sin_amplitudes=(),
+                 sin_frequencies=(), sin_phases=None, *, size: int | None = None):
+        sa = check_array("step_amplitude", step_amplitude)
+        st = check_array("step_time", step_time)
+        a = check_array("sin_amplitudes", sin_amplitudes)
+        w = check_array("sin_frequencies", sin_frequencies)
+        p = np.zeros(w.shape) if sin_phases is None else check_array("sin_phases",
+                                                                     sin_phases)
+        for name, v, top in (("step_amplitude", sa, 1), ("step_time", st, 1),
+                             ("sin_amplitudes", a, 2), ("sin_frequencies", w, 2),
+                             ("sin_phases", p, 2)):
+            if v.ndim > top:
+                raise InvalidParameterError(
+                    f"{name} must have at most {top} dimension(s) ({'(B,)' if top == 1 else '(S,) or (B, S)'}), got shape {v.shape}")
+        sizes = {v.shape[0] for v in (sa, st) if v.ndim == 1}
+        sizes |= {v.shape[0] for v in (a, w, p) if v.ndim == 2}
+        if size is not None:
+            sizes.add(int(size))
+        if len(sizes) != 1 or 0 in sizes:
+            raise InvalidParameterError(
+                "DisturbanceBatch: the batch axes must have one common length B >= 1 (give "
+                f"size=B when nothing is batched), got lengths {sorted(sizes)}")
+        b = sizes.pop()
+        n_sin = {v.shape[-1] for v in (a, w, p) if v.ndim >= 1}
+        if len(n_sin) > 1:
+            raise InvalidParameterError(
+                "sin_amplitudes, sin_frequencies and sin_phases must have equal lengths, got "
+                f"{sorted(n_sin)}; pass one amplitude, frequency and phase per sinusoid")
+        m = n_sin.pop() if n_sin else 0
+        if np.any(w < 0):
+            raise InvalidParameterError(
+                f"sin_frequencies must be >= 0 rad/s, got {w.min()!r}; use a phase shift for "
+                "sign changes")
+
+        def col(v, shape):
+            out = np.array(np.broadcast_to(v, shape), dtype=float)
+            out.flags.writeable = False
+            return out
+
+        self.step_amplitude = col(sa, (b,))
+        self.step_time = col(st, (b,))
+        self.sin_amplitudes = col(a, (b, m))
+        self.sin_frequencies = col(w, (b, m))
+        self.sin_phases = col(p, (b, m))
+        self._items: list | None = None
+
+    @classmethod
+    def from_disturbances(cls, dists: Sequence[Disturbance]) -> DisturbanceBatch:
+        """The columns of a non-empty sequence of :class:`Disturbance` of equal sinusoid count."""
+        ds = tuple(dists)
+        if not ds or not all(isinstance(d, Disturbance) for d in ds):
+            raise InvalidParameterError(
+                "DisturbanceBatch.from_disturbances takes a non-empty sequence of Disturbance")
+        return cls([d.step_amplitude for d in ds], [d.step_time for d in ds],
+                   np.array([d.sin_amplitudes for d in ds]).reshape(len(ds), -1),
+                   np.array([d.sin_frequencies for d in ds]).reshape(len(ds), -1),
+                   np.array([d.sin_phases for d in ds]).reshape(len(ds), -1))
+
+    def __len__(self) -> int:
+        return int(self.step_amplitude.shape[0])
+
+    def _item(self, i: int) -> Disturbance:
+        return Disturbance(step_amplitude=float(self.step_amplitude[i]),
+                           step_time=float(self.step_time[i]),
+                           sin_amplitudes=self.sin_amplitudes[i],
+                           sin_frequencies=self.sin_frequencies[i],
+                           sin_phases=self.sin_phases[i])
+
+    def __getitem__(self, i):
+        if isinstance(i, slice) or (isinstance(i, np.ndarray) and i.ndim == 1):
+            return DisturbanceBatch(self.step_amplitude[i], self.step_time[i],
+                                    self.sin_amplitudes[i], self.sin_frequencies[i],
+                                    self.sin_phases[i])
+        i = int(i)
+        b = len(self)
+        if not -b <= i < b:
+            raise IndexError(f"run {i} out of range for a batch of {b} disturbances")
+        return self._items[i] if self._items is not None else self._item(i)
+
+    def __iter__(self):
+        if self._items is None:
+            self._items = [self._item(i) for i in range(len(self))]
+        return iter(self._items)
+
+    @property
+    def is_zero(self) -> bool:
+        return not np.any(self.step_amplitude) and not np.any(self.sin_amplitudes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"step_amplitude_Nm": self.step_amplitude.tolist(),
+                "step_time_s": self.step_time.tolist(),
+                "sin_amplitudes_Nm": self.sin_amplitudes.tolist(),
+                "sin_frequencies_rad_per_s": self.sin_frequencies.tolist(),
+                "sin_phases_rad": self.sin_phases.tolist()}
+
+    def __repr__(self) -> str:
+        return (f"DisturbanceBatch(B={len(self)}, sinusoids={self.sin_amplitudes.shape[1]})")

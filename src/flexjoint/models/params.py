@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
-from flexjoint.errors import check_positive, check_real, reject_unknown, suggest_keywords
+import numpy as np
 
-__all__ = ["JointParams"]
+from flexjoint.errors import (
+    InvalidParameterError,
+    check_array,
+    check_positive,
+    check_real,
+    reject_unknown,
+    suggest_keywords,
+)
+
+__all__ = ["JointParams", "JointParamsBatch"]
 
 
 @suggest_keywords
@@ -122,3 +132,124 @@ class JointParams:
         raises :class:`~flexjoint.errors.UnknownKeywordError`)."""
         reject_unknown(changes, [f.name for f in fields(self)], context="JointParams.replace")
         return replace(self, **changes)
+
+
+_FIELDS = ("K", "J_m", "J_l", "Mgl")
+
+
+class JointParamsBatch(Sequence):
+    """``B`` single-joint plants as columns: the batch form of :class:`JointParams`.
+
+    A sequence of :class:`JointParams` (``batch[i]`` builds run ``i``'s object on demand)
+    whose parameters are held as read-only ``(B,)`` float arrays ``K, J_m, J_l, Mgl``, validated
+    at once (the limits of :class:`JointParams`). :func:`flexjoint.simulate` takes it as the
+    ``plant`` of a batch and packs the columns without building per-run objects (what a
+    Monte Carlo study of 10⁵ plants needs).
+
+    Parameters
+    ----------
+    K, J_m, J_l, Mgl : float or array_like (B,)
+        Columns (SI units, as :class:`JointParams`); scalars broadcast to the batch.
+    size : int, optional
+        ``B`` when every column is a scalar.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexjoint.models.params import JointParamsBatch
+    >>> b = JointParamsBatch(K=np.array([100.0, 120.0]), J_m=10.0, J_l=8.0, Mgl=10.0)
+    >>> len(b), b[1]
+    (2, JointParams(K=120.0, J_m=10.0, J_l=8.0, Mgl=10.0))
+    """
+
+    def __init__(self, K, J_m, J_l, Mgl, *, size: int | None = None):
+        cols = {name: check_array(f"JointParamsBatch.{name}", v)
+                for name, v in zip(_FIELDS, (K, J_m, J_l, Mgl), strict=True)}
+        for name, a in cols.items():
+            if a.ndim > 1:
+                raise InvalidParameterError(
+                    f"JointParamsBatch.{name} must be a scalar or a 1-D array (B,), got shape "
+                    f"{a.shape}")
+        sizes = {a.size for a in cols.values() if a.ndim == 1}
+        if size is not None:
+            sizes.add(int(size))
+        if len(sizes) > 1 or 0 in sizes or not sizes:
+            raise InvalidParameterError(
+                "JointParamsBatch columns must have one common length B >= 1 (scalars "
+                f"broadcast; all scalars need size=B), got lengths {sorted(sizes)}")
+        b = sizes.pop()
+        for name, unit in (("K", "N·m/rad"), ("J_m", "kg·m²"), ("J_l", "kg·m²")):
+            bad = np.flatnonzero(~(cols[name] > 0.0))
+            if bad.size:
+                v = np.broadcast_to(cols[name], (b,))[bad[0] if cols[name].ndim else 0]
+                raise InvalidParameterError(
+                    f"JointParamsBatch.{name} must be > 0 {unit}, got {v!r} {unit} (run "
+                    f"{int(bad[0])}); pass positive values")
+        bad = np.flatnonzero(cols["Mgl"] < 0.0)
+        if bad.size:
+            raise InvalidParameterError(
+                f"JointParamsBatch.Mgl must be >= 0 N·m, got {cols['Mgl'].min()!r} N·m (run "
+                f"{int(bad[0])}); pass the gravity torque M·g·l as non-negative numbers")
+        k, jm, jl, mgl = (cols[n] for n in _FIELDS)
+        with np.errstate(all="ignore"):
+            for label, value, low in (("K/J_l", k / jl, 1e-150), ("K/J_m", k / jm, 1e-150),
+                                      ("Mgl/K", mgl / k, 0.0), ("Mgl/J_l", mgl / jl, 0.0)):
+                ok = np.isfinite(value) & (((low < value) & (value < 1e150))
+                                           | ((value == 0.0) & (low == 0.0)))
+                if not np.all(ok):
+                    i = int(np.flatnonzero(~np.broadcast_to(ok, (b,)))[0])
+                    raise InvalidParameterError(
+                        f"JointParamsBatch: {label} of run {i} leaves the meaningful double "
+                        "range (1e-150 for K/J, up to 1e150); choose physically consistent "
+                        "parameters")
+        for name in _FIELDS:
+            a = np.array(np.broadcast_to(cols[name], (b,)))    # own copy, read-only
+            a.flags.writeable = False
+            setattr(self, name, a)
+        self._items: list | None = None
+
+    @classmethod
+    def from_params(cls, params: Sequence[JointParams]) -> JointParamsBatch:
+        """The columns of a non-empty sequence of :class:`JointParams`."""
+        ps = tuple(params)
+        if not ps or not all(isinstance(p, JointParams) for p in ps):
+            raise InvalidParameterError(
+                "JointParamsBatch.from_params takes a non-empty sequence of JointParams")
+        return cls(*(np.array([getattr(p, n) for p in ps], dtype=float) for n in _FIELDS))
+
+    #: a batch of plain plants has no motor friction (``models.friction``)
+    friction = None
+
+    def __len__(self) -> int:
+        return int(self.K.shape[0])
+
+    def __getitem__(self, i):
+        if isinstance(i, slice) or (isinstance(i, np.ndarray) and i.ndim == 1):
+            return JointParamsBatch(*(getattr(self, n)[i] for n in _FIELDS))
+        i = int(i)
+        b = len(self)
+        if not -b <= i < b:
+            raise IndexError(f"run {i} out of range for a batch of {b} plants")
+        if self._items is not None:
+            return self._items[i]
+        return JointParams(*(float(getattr(self, n)[i]) for n in _FIELDS))
+
+    def __iter__(self):
+        if self._items is None:
+            self._items = [JointParams(*map(float, row)) for row in
+                           zip(*(getattr(self, n).tolist() for n in _FIELDS), strict=True)]
+        return iter(self._items)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """``{"K": (B,), "J_m": ..., "J_l": ..., "Mgl": ...}`` (read-only views)."""
+        return {n: getattr(self, n) for n in _FIELDS}
+
+    def all_equal(self) -> bool:
+        """Whether every run has the same plant."""
+        return all(bool(np.all(getattr(self, n) == getattr(self, n)[0])) for n in _FIELDS)
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {n: getattr(self, n).tolist() for n in _FIELDS}
+
+    def __repr__(self) -> str:
+        return f"JointParamsBatch(B={len(self)}, K[0]={self.K[0]!r}, ...)"

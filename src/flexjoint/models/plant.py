@@ -24,7 +24,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from flexjoint.errors import InvalidParameterError
-from flexjoint.models.params import JointParams
+from flexjoint.models.params import JointParams, JointParamsBatch
 
 __all__ = [
     "Plant",
@@ -88,9 +88,10 @@ class FlexibleJoint:
 
     Parameters
     ----------
-    params : JointParams or sequence of JointParams
+    params : JointParams, sequence of JointParams, or JointParamsBatch
         One plant, or ``B`` plants simulated as a batch (their parameters become ``(B, 1)``
-        arrays that broadcast against a state of shape ``(B, 4)``).
+        arrays that broadcast against a state of shape ``(B, 4)``; a
+        :class:`~flexjoint.models.params.JointParamsBatch` gives its columns directly).
 
     Notes
     -----
@@ -110,6 +111,12 @@ class FlexibleJoint:
     n_joints = 1
 
     def __init__(self, params: JointParams | Sequence[JointParams]):
+        if isinstance(params, JointParamsBatch):     # columns: no per-run objects
+            self.params = params
+            self.batched = True
+            self.K, self.J_m, self.J_l, self.Mgl = (params.K[:, None], params.J_m[:, None],
+                                                    params.J_l[:, None], params.Mgl[:, None])
+            return
         if isinstance(params, JointParams):
             self.params: tuple[JointParams, ...] = (params,)
             self.batched = False
@@ -223,7 +230,7 @@ class FlexibleJoint:
 def as_plant(obj, *, name: str = "plant") -> Plant:
     """The :class:`Plant` for ``obj``: a Plant itself, a :class:`JointParams` (one joint), or a
     non-empty sequence of JointParams (a batch of single joints)."""
-    if isinstance(obj, JointParams):
+    if isinstance(obj, (JointParams, JointParamsBatch)):
         return FlexibleJoint(obj)
     if isinstance(obj, Sequence) and not isinstance(obj, str) and len(obj) > 0 and all(
             isinstance(p, JointParams) for p in obj):

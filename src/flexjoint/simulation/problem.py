@@ -31,8 +31,8 @@ from flexjoint.errors import (
     check_positive,
     reject_unknown,
 )
-from flexjoint.models.disturbance import Disturbance
-from flexjoint.models.params import JointParams
+from flexjoint.models.disturbance import Disturbance, DisturbanceBatch
+from flexjoint.models.params import JointParams, JointParamsBatch
 from flexjoint.models.plant import FlexibleJoint, Plant, as_plant
 from flexjoint.trajectories.base import Trajectory
 
@@ -237,8 +237,9 @@ class SimulationProblem:
         The plans (one, or one per batch member).
     feedforward : {"none", "static", "measured"}
         See :data:`FEEDFORWARD`.
-    disturbances : tuple of Disturbance
-        One (shared) or one per batch member; applied on every joint.
+    disturbances : tuple of Disturbance, or DisturbanceBatch
+        One (shared) or one per batch member (a :class:`~flexjoint.models.disturbance.
+        DisturbanceBatch`: their columns); applied on every joint.
     t0, t1, dt : float
         Time span and the fixed step (``dt = (t1 - t0)/n_steps`` exactly).
     n_steps : int
@@ -322,6 +323,8 @@ class SimulationProblem:
 
     @property
     def disturbance_is_zero(self) -> bool:
+        if isinstance(self.disturbances, DisturbanceBatch):
+            return self.disturbances.is_zero
         return all(d.is_zero for d in self.disturbances)
 
     def disturbance_values(self, t) -> np.ndarray:
@@ -426,7 +429,9 @@ def fastest_mode(plant, q=None) -> float:
     if isinstance(plant, JointParams):
         plant = (plant,)
     if isinstance(plant, FlexibleJoint):
-        plant = tuple(plant.params)
+        plant = plant.params
+    if isinstance(plant, JointParamsBatch):        # the same arithmetic, over the columns
+        return float(np.max(np.sqrt(plant.K * (1.0 / plant.J_l + 1.0 / plant.J_m))))
     if isinstance(plant, (tuple, list)) and all(isinstance(p, JointParams) for p in plant):
         return float(max(math.sqrt(p.K * (1.0 / p.J_l + 1.0 / p.J_m)) for p in plant))
     K = np.asarray(plant.K, dtype=float)
@@ -496,6 +501,8 @@ def _as_batch(name: str, value, cls, hint: str) -> tuple[tuple, bool]:
     """``(items, batched)`` for one object or a non-empty sequence of them."""
     if isinstance(value, cls):
         return (value,), False
+    if isinstance(value, DisturbanceBatch) and cls is Disturbance:
+        return value, True                          # columns: items built on demand only
     if isinstance(value, Sequence) and not isinstance(value, str) and len(value) > 0 and all(
             isinstance(v, cls) for v in value):
         return tuple(value), True
@@ -503,6 +510,13 @@ def _as_batch(name: str, value, cls, hint: str) -> tuple[tuple, bool]:
         f"{name} must be a {cls.__name__} or a non-empty sequence of them, got "
         f"{type(value).__name__}; {hint}"
     )
+
+
+def _all_equal(params) -> bool:
+    """Whether a batch of plants (a sequence of JointParams, or their columns) is one plant."""
+    if isinstance(params, JointParamsBatch):
+        return params.all_equal()
+    return all(p == params[0] for p in params)
 
 
 def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
@@ -521,7 +535,7 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
         if isinstance(true, FlexibleJoint) and true.batched:
             # the controller's model of a batch of plants defaults to the first one only if
             # they are all equal; otherwise the model must be given
-            if any(p != true.params[0] for p in true.params):
+            if not _all_equal(true.params):
                 raise InvalidParameterError(
                     "plant is a sequence of different JointParams: pass the controller's "
                     "model explicitly (model=JointParams.paper(), the nominal plant)")
@@ -652,9 +666,9 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
         if ctrl_batched and len(ctrls) == 1 and B > 1:
             ctrls = ctrls * B
         if plant_batched and len(true) == 1 and B > 1:
-            true = FlexibleJoint(true.params * B)
+            true = FlexibleJoint(tuple(true.params) * B)
         if dist_batched and len(dists) == 1 and B > 1:
-            dists = dists * B
+            dists = tuple(dists) * B
     stacked = stack_controllers(ctrls)
     ref_obj = _Reference(trajs, ref_batched, feedforward == "static", mdl, n)
     r0 = _reference_at_start(ref_obj, t0)               # (3, *refbatch, n)

@@ -53,8 +53,8 @@ from flexjoint.errors import (
     reject_unknown,
     suggest_keywords,
 )
-from flexjoint.models.disturbance import Disturbance
-from flexjoint.models.params import JointParams
+from flexjoint.models.disturbance import Disturbance, DisturbanceBatch
+from flexjoint.models.params import JointParams, JointParamsBatch
 from flexjoint.simulation.reduce import METRICS, Reduce
 from flexjoint.trajectories.base import Trajectory
 
@@ -69,6 +69,8 @@ __all__ = [
     "integrators_of",
     "MonteCarloTask",
     "perturbed_plants",
+    "plant_batch",
+    "disturbance_batch",
     "default_controllers",
     "default_reference",
     "PERTURBABLE",
@@ -281,7 +283,32 @@ def sample_disturbance(config: MonteCarloConfig, inputs: dict[str, np.ndarray],
                        sin_frequencies=freqs, sin_phases=phases)
 
 
+def disturbance_batch(config: MonteCarloConfig, inputs: dict[str, np.ndarray]
+                      ) -> DisturbanceBatch:
+    """Every sample's disturbance as columns (``batch[i]`` equals
+    :func:`sample_disturbance` ``(config, inputs, i)``)."""
+    m = config.noise_components
+    size = np.asarray(inputs["step_amplitude_Nm"]).shape[0]
+    amps = np.array([config.sin_amplitude] + [config.noise_rms * math.sqrt(2.0 / m)] * m)
+    freqs = np.empty((size, 1 + m))
+    freqs[:, 0] = inputs["sin_frequency_rad_s"]
+    freqs[:, 1:] = _noise_frequencies(config)
+    phases = np.empty((size, 1 + m))
+    phases[:, 0] = inputs["sin_phase_rad"]
+    phases[:, 1:] = inputs["noise_phases_rad"]
+    return DisturbanceBatch(inputs["step_amplitude_Nm"], inputs["step_time_s"], amps, freqs,
+                            phases)
+
+
 # ----------------------------------------------------------------------- integration
+def plant_batch(nominal: JointParams, inputs: dict[str, np.ndarray]) -> JointParamsBatch:
+    """The true plant of every sample as columns (``batch[i]`` equals
+    :func:`perturbed_plants` ``(nominal, inputs)[i]``)."""
+    del nominal         # every column is in inputs (nominal where not perturbed)
+    return JointParamsBatch(*(np.asarray(inputs[n], dtype=float).reshape(-1)
+                              for n in PERTURBABLE))
+
+
 def perturbed_plants(nominal: JointParams, inputs: dict[str, np.ndarray]
                      ) -> tuple[JointParams, ...]:
     """The true plant of every sample (``inputs[name][i]`` for K, J_m, J_l, Mgl)."""
@@ -318,8 +345,9 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
     :func:`flexjoint.simulate` call.
 
     ``controller`` uses ``nominal`` in its law (``model=nominal``); plant ``i`` has
-    ``inputs[name][i]`` (:func:`perturbed_plants`) and the disturbance
-    :func:`sample_disturbance` ``(config, inputs, i)``; the controller's own ``sample_time``;
+    ``inputs[name][i]`` and the disturbance :func:`sample_disturbance` ``(config, inputs,
+    i)``, both passed as columns (:func:`plant_batch`, :func:`disturbance_batch`: no
+    per-sample objects); the controller's own ``sample_time``;
     ``solver="auto"`` (``config.integrator="rk4"``: ``"auto-fixed"``), ``dt=config.dt``,
     ``reduce=Reduce(METRICS, tol=config.tol, t_f=plan.t_f)``, ``on_failure="flag"``.
 
@@ -329,13 +357,13 @@ def simulate_perturbed(controller: Controller, nominal: JointParams, reference: 
     """
     from flexjoint.simulation import simulate
 
-    plants = perturbed_plants(nominal, inputs)
+    plants = plant_batch(nominal, inputs)
     B = len(plants)
     plan = _plan(reference, config)
     options = None if n_threads is None else {"n_threads": int(n_threads)}
-    res = simulate(list(plants), controller, plan, model=nominal,
-                   disturbance=[sample_disturbance(config, inputs, i) for i in range(B)],
-                   on_failure="flag", options=options, **_simulate_kwargs(config, plan))
+    res = simulate(plants, controller, plan, model=nominal,
+                   disturbance=disturbance_batch(config, inputs), on_failure="flag",
+                   options=options, **_simulate_kwargs(config, plan))
     out = {k: np.asarray(v, dtype=float).reshape(B) for k, v in res.metrics.items()}
     out["diverged"] = np.asarray(res.status).reshape(B) != 0
     out["fallback"] = np.asarray(res.fallback_runs).reshape(B)

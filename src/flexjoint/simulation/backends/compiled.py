@@ -33,8 +33,8 @@ from flexjoint.control.base import Controller
 from flexjoint.control.finite_time import FiniteTimeNTSMC
 from flexjoint.control.fixed_time import FixedTimeNTSMC
 from flexjoint.errors import InvalidParameterError, SimulationDivergedError
-from flexjoint.models.disturbance import Disturbance
-from flexjoint.models.params import JointParams
+from flexjoint.models.disturbance import Disturbance, DisturbanceBatch
+from flexjoint.models.params import JointParams, JointParamsBatch
 from flexjoint.models.plant import FlexibleJoint
 from flexjoint.simulation.backends.digital_gate import needs_digital
 from flexjoint.simulation.registry import Backend, register_backend
@@ -460,11 +460,37 @@ REDUCE_KERNELS = {"rk4-compiled": "study_kernels.study_rk4_batch",
 
 def pack_comb_disturbances(dists, B: int) -> tuple[np.ndarray, np.ndarray] | None:
     """The study kernels' comb rows ``(B, 9 + 2M)`` and step times ``(B,)`` of the
-    disturbances (one shared or ``B``), or None when one is not a step + one sinusoid +
-    equal-amplitude sinusoids on equally spaced frequencies (relative 1e-12; the
-    :func:`~flexjoint._compiled.study_kernels.pack_comb` form of the studies' noise)."""
-    from flexjoint._compiled.closed_loop import _COMB_HEAD
+    disturbances (one shared or ``B``: a sequence of :class:`~flexjoint.Disturbance` or a
+    :class:`~flexjoint.models.disturbance.DisturbanceBatch`), or None when one is not a
+    step + one sinusoid + equal-amplitude sinusoids on equally spaced frequencies (relative
+    1e-12; the :func:`~flexjoint._compiled.study_kernels.pack_comb` form of the studies'
+    noise). Cached per disturbance object (the driver asks several times per call)."""
+    key = id(dists)
+    hit = _COMB_CACHE.get(key)
+    if hit is not None and hit[0] is dists:
+        packed = hit[1]
+    else:
+        packed = (_comb_columns(dists) if isinstance(dists, DisturbanceBatch)
+                  else _comb_rows(dists))
+        if len(_COMB_CACHE) >= 8:
+            _COMB_CACHE.clear()
+        _COMB_CACHE[key] = (dists, packed)
+    if packed is None:
+        return None
+    D, ST = packed
+    if D.shape[0] == 1 and B > 1:
+        return np.repeat(D, B, axis=0), np.repeat(ST, B)
+    return D.copy(), ST.copy()
 
+
+#: id(disturbances) -> (the object, its packed comb rows); the entry keeps the object alive
+_COMB_CACHE: dict[int, tuple[object, tuple[np.ndarray, np.ndarray] | None]] = {}
+#: the comb rows' head (:data:`flexjoint._compiled.closed_loop._COMB_HEAD`, tested equal)
+COMB_HEAD = 9
+
+
+def _comb_rows(dists) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`pack_comb_disturbances` of a sequence of Disturbance objects (row by row)."""
     rows = []
     for d in dists:
         a, w, p = d.sin_amplitudes, d.sin_frequencies, d.sin_phases
@@ -479,7 +505,7 @@ def pack_comb_disturbances(dists, B: int) -> tuple[np.ndarray, np.ndarray] | Non
                 return None
         rows.append((d, m))
     M = max(m for _d, m in rows)
-    D = np.zeros((len(rows), _COMB_HEAD + 2 * M))
+    D = np.zeros((len(rows), COMB_HEAD + 2 * M))
     ST = np.empty(len(rows))
     for i, (d, m) in enumerate(rows):
         a, w, p = d.sin_amplitudes, d.sin_frequencies, d.sin_phases
@@ -492,12 +518,39 @@ def pack_comb_disturbances(dists, B: int) -> tuple[np.ndarray, np.ndarray] | Non
             D[i, 6] = w[1]
             D[i, 7] = (w[-1] - w[1]) / (m - 1) if m > 1 else 0.0
             D[i, 8] = m
-            D[i, _COMB_HEAD:_COMB_HEAD + m] = np.cos(p[1:])
-            D[i, _COMB_HEAD + m:_COMB_HEAD + 2 * m] = np.sin(p[1:])
+            D[i, COMB_HEAD:COMB_HEAD + m] = np.cos(p[1:])
+            D[i, COMB_HEAD + m:COMB_HEAD + 2 * m] = np.sin(p[1:])
         ST[i] = d.step_time if d.step_amplitude != 0.0 else math.inf
-    if len(rows) == 1 and B > 1:
-        D = np.repeat(D, B, axis=0)
-        ST = np.repeat(ST, B)
+    return D, ST
+
+
+def _comb_columns(db: DisturbanceBatch) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`pack_comb_disturbances` of a DisturbanceBatch: the same rows, from the
+    columns at once (the same arithmetic as :func:`_comb_rows`, element by element)."""
+    a, w, p = db.sin_amplitudes, db.sin_frequencies, db.sin_phases
+    B, S = a.shape
+    m = max(0, S - 1)
+    if m:
+        an, wn = a[:, 1:], w[:, 1:]
+        if not np.all(an == an[:, :1]):
+            return None
+        if m > 2:
+            dw = ((wn[:, -1] - wn[:, 0]) / (m - 1))[:, None]
+            if not np.all(np.abs(np.diff(wn, axis=1) - dw) <= 1e-12 * np.abs(dw)):
+                return None
+    D = np.zeros((B, COMB_HEAD + 2 * m))
+    D[:, 0] = db.step_amplitude
+    D[:, 1] = db.step_time
+    if S:
+        D[:, 2], D[:, 3], D[:, 4] = a[:, 0], w[:, 0], p[:, 0]
+    if m:
+        D[:, 5] = a[:, 1]
+        D[:, 6] = w[:, 1]
+        D[:, 7] = (w[:, -1] - w[:, 1]) / (m - 1) if m > 1 else 0.0
+        D[:, 8] = m
+        D[:, COMB_HEAD:COMB_HEAD + m] = np.cos(p[:, 1:])
+        D[:, COMB_HEAD + m:] = np.sin(p[:, 1:])
+    ST = np.where(db.step_amplitude != 0.0, db.step_time, math.inf)
     return D, ST
 
 
@@ -537,7 +590,11 @@ def _run_reduced(problem, method: str):
     plants = np.empty((B, 6))
     P = problem.plants
     mdl = problem.params
-    if len(P) == 1:
+    if isinstance(P, JointParamsBatch):           # the columns as they are
+        plants[:, 0], plants[:, 1], plants[:, 2], plants[:, 3] = P.K, P.J_m, P.J_l, P.Mgl
+        plants[:, 4] = mdl.K
+        plants[:, 5] = mdl.J_m
+    elif len(P) == 1:
         plants[:] = pack_plant(P[0], mdl)
     else:
         plants[:, 0] = [p.K for p in P]

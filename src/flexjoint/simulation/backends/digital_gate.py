@@ -22,6 +22,8 @@ def needs_digital(problem) -> str | None:
             return (f"the controller's digital interface ({iface.describe()}) is modelled "
                     "by solver='digital' only (solver='auto' picks it)")
     plants = getattr(problem, "plants", ()) or (getattr(problem, "plant", None),)
+    if getattr(plants, "friction", "") is None:     # a JointParamsBatch: no friction
+        return None
     if any(plant_friction(p) is not None for p in plants):
         return ("the plant's motor friction is modelled by solver='digital' only "
                 "(solver='auto' picks it)")
