@@ -120,7 +120,6 @@ def _plan_text(args, reference) -> str:
 
 
 def _mc_reference(args, params):
-    from flexjoint.experiments.beyond import PLANNER_NAMES, make_planner
     from flexjoint.trajectories.polynomial import HOTP
 
     if args.start == args.goal:
@@ -132,6 +131,9 @@ def _mc_reference(args, params):
             raise InvalidParameterError(
                 "--tf applies to --plan other than 'paper' (eq. 58 fixes t_f = 2.928 s)")
         return HOTP(4.2146e-3, 2.928, eta0, etaf)
+    # the planners (and their optimisers) only for a plan other than the paper's
+    from flexjoint.experiments.beyond import PLANNER_NAMES, make_planner
+
     if args.plan not in PLANNER_NAMES:
         raise InvalidParameterError(
             f"--plan must be 'paper' or one of {', '.join(PLANNER_NAMES)}, "

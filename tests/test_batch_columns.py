@@ -1,0 +1,157 @@
+"""The batch as columns (JointParamsBatch, DisturbanceBatch) through the one door.
+
+The Monte Carlo study passes its chunk's plants and disturbances as columns; these tests
+hold it to the per-object path it replaced (a sequence of JointParams and of Disturbance):
+the same runs, the same packed kernel rows, bit-identical metrics and statuses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexjoint import simulate
+from flexjoint.errors import InvalidParameterError
+from flexjoint.models.disturbance import Disturbance, DisturbanceBatch
+from flexjoint.models.params import JointParams, JointParamsBatch
+from flexjoint.simulation.backends import compiled as cb
+from flexjoint.simulation.problem import fastest_mode
+from flexjoint.studies import montecarlo as mc
+
+P = JointParams.paper()
+
+
+def _inputs(n=24, seed=3, **cfg):
+    config = mc.MonteCarloConfig(**cfg)
+    return config, mc.sample_inputs(config, P, np.random.default_rng(seed), n)
+
+
+def test_items_equal_the_per_object_forms():
+    config, inputs = _inputs()
+    plants = mc.plant_batch(P, inputs)
+    dists = mc.disturbance_batch(config, inputs)
+    objs = mc.perturbed_plants(P, inputs)
+    assert len(plants) == len(objs) == len(dists) == 24
+    assert list(plants) == list(objs)
+    assert plants[5] == objs[5] and plants[-1] == objs[-1]
+    for i in (0, 7, 23):
+        assert dists[i] == mc.sample_disturbance(config, inputs, i)
+    assert [d.to_dict() for d in dists] == [mc.sample_disturbance(config, inputs, i).to_dict()
+                                            for i in range(24)]
+    assert plants[2:4][1] == objs[3]
+    assert JointParamsBatch.from_params(objs).to_dict() == plants.to_dict()
+    again = DisturbanceBatch.from_disturbances(list(dists))
+    assert np.array_equal(again.sin_phases, dists.sin_phases)
+
+
+def test_packed_rows_equal_the_per_object_packing():
+    config, inputs = _inputs(n=40)
+    dists = mc.disturbance_batch(config, inputs)
+    objs = [mc.sample_disturbance(config, inputs, i) for i in range(40)]
+    d_cols, st_cols = cb.pack_comb_disturbances(dists, 40)
+    d_rows, st_rows = cb.pack_comb_disturbances(tuple(objs), 40)
+    assert np.array_equal(d_cols, d_rows)
+    assert np.array_equal(st_cols, st_rows)
+    # a comb that is not equally spaced is refused by both forms
+    w = dists.sin_frequencies.copy()
+    w[3, 5] *= 1.01
+    bent = DisturbanceBatch(dists.step_amplitude, dists.step_time, dists.sin_amplitudes, w,
+                            dists.sin_phases)
+    assert cb.pack_comb_disturbances(bent, 40) is None
+    assert cb.pack_comb_disturbances(tuple(bent), 40) is None
+
+
+def test_comb_head_matches_the_kernels():
+    from flexjoint._compiled.closed_loop import _COMB_HEAD
+
+    assert cb.COMB_HEAD == _COMB_HEAD
+
+
+def test_fastest_mode_of_columns():
+    _config, inputs = _inputs(n=30)
+    assert fastest_mode(mc.plant_batch(P, inputs)) == fastest_mode(
+        mc.perturbed_plants(P, inputs))
+
+
+@pytest.mark.parametrize("law", ["fixed-time", "finite-time"])
+@pytest.mark.parametrize("x0", ["on_reference", "rest_at_zero"])
+def test_columns_equal_objects_through_simulate(law, x0):
+    """The reduced batch of the study: columns and objects give bit-identical metrics."""
+    config, inputs = _inputs(n=12, seed=11, t_end=4.0, x0=x0)
+    ref = mc.default_reference()
+    ctrl = mc.default_controllers()[law]
+    kw = mc._simulate_kwargs(config, ref)
+    by_cols = simulate(mc.plant_batch(P, inputs), ctrl, ref, model=P,
+                       disturbance=mc.disturbance_batch(config, inputs), on_failure="flag",
+                       **kw)
+    by_objs = simulate(list(mc.perturbed_plants(P, inputs)), ctrl, ref, model=P,
+                       disturbance=[mc.sample_disturbance(config, inputs, i)
+                                    for i in range(12)], on_failure="flag", **kw)
+    assert by_cols.metrics.keys() == by_objs.metrics.keys()
+    for k, v in by_cols.metrics.items():
+        np.testing.assert_array_equal(v, by_objs.metrics[k], err_msg=k)
+    np.testing.assert_array_equal(by_cols.status, by_objs.status)
+    assert by_cols.metadata["plant"] == by_objs.metadata["plant"]
+    assert by_cols.metadata["disturbance"] == by_objs.metadata["disturbance"]
+
+
+def test_study_summary_unchanged_by_the_columns(monkeypatch):
+    """A whole small study through the columns equals the per-object path it replaced."""
+    config = mc.MonteCarloConfig(n_samples=30, chunk_size=16, t_end=4.0)
+    new = mc.run_montecarlo(config, seed=5)
+    monkeypatch.setattr(mc, "plant_batch", lambda nom, inp: list(mc.perturbed_plants(nom,
+                                                                                     inp)))
+    monkeypatch.setattr(mc, "disturbance_batch", lambda cfg, inp: [
+        mc.sample_disturbance(cfg, inp, i) for i in range(len(inp["K"]))])
+    old = mc.run_montecarlo(config, seed=5)
+    assert new.summary() == old.summary()
+    for k, v in new.samples.items():
+        np.testing.assert_array_equal(v, old.samples[k], err_msg=k)
+
+
+def test_columns_on_the_numpy_path():
+    """A backend that needs objects builds them from the columns (the same run)."""
+    config, inputs = _inputs(n=3, seed=2, t_end=0.2)
+    ref = mc.default_reference()
+    ctrl = mc.default_controllers()["fixed-time"].with_sample_time(0.0)
+    kw = dict(t_span=(0.0, 0.2), dt=1e-3, model=P, solver="rk4")
+    a = simulate(mc.plant_batch(P, inputs), ctrl, ref,
+                 disturbance=mc.disturbance_batch(config, inputs), **kw)
+    b = simulate(list(mc.perturbed_plants(P, inputs)), ctrl, ref,
+                 disturbance=[mc.sample_disturbance(config, inputs, i) for i in range(3)],
+                 **kw)
+    np.testing.assert_array_equal(a.x, b.x)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(K=[1.0, -2.0], J_m=1.0, J_l=1.0, Mgl=0.0), r"K must be > 0 .*run 1"),
+    (dict(K=[1.0, 2.0], J_m=[1.0, 1.0, 1.0], J_l=1.0, Mgl=0.0), "one common length"),
+    (dict(K=1.0, J_m=1.0, J_l=1.0, Mgl=0.0), "size=B"),
+    (dict(K=[1.0], J_m=1.0, J_l=1.0, Mgl=[-1.0]), "Mgl must be >= 0"),
+    (dict(K=[[1.0]], J_m=1.0, J_l=1.0, Mgl=0.0), "1-D array"),
+    (dict(K=[1.0, np.nan], J_m=1.0, J_l=1.0, Mgl=0.0), "finite"),
+])
+def test_plant_columns_refused(kw, match):
+    with pytest.raises(InvalidParameterError, match=match):
+        JointParamsBatch(**kw)
+
+
+def test_disturbance_columns_refused():
+    with pytest.raises(InvalidParameterError, match="equal lengths"):
+        DisturbanceBatch([0.0, 1.0], 0.0, [1.0, 2.0], [1.0], [0.0, 0.0])
+    with pytest.raises(InvalidParameterError, match="common length"):
+        DisturbanceBatch([0.0, 1.0], [0.0, 1.0, 2.0])
+    with pytest.raises(InvalidParameterError, match=">= 0 rad/s"):
+        DisturbanceBatch([0.0], 0.0, [1.0], [-1.0])
+    assert DisturbanceBatch(size=3).is_zero
+    assert DisturbanceBatch(size=2)[1] == Disturbance.none()
+
+
+def test_batch_size_mismatch_refused():
+    config, inputs = _inputs(n=4)
+    with pytest.raises(InvalidParameterError, match="batch sizes disagree"):
+        simulate(mc.plant_batch(P, inputs), mc.default_controllers()["fixed-time"],
+                 mc.default_reference(), model=P,
+                 disturbance=mc.disturbance_batch(config, {k: v[:3] for k, v in
+                                                           inputs.items()}),
+                 t_span=(0.0, 0.1), reduce=True)
