@@ -213,8 +213,9 @@ class DisturbanceBatch(Sequence):
                              ("sin_amplitudes", a, 2), ("sin_frequencies", w, 2),
                              ("sin_phases", p, 2)):
             if v.ndim > top:
+                form = "(B,)" if top == 1 else "(S,) or (B, S)"
                 raise InvalidParameterError(
-                    f"{name} must have at most {top} dimension(s) ({'(B,)' if top == 1 else '(S,) or (B, S)'}), got shape {v.shape}")
+                    f"{name} must have at most {top} dimension(s) {form}, got shape {v.shape}")
         sizes = {v.shape[0] for v in (sa, st) if v.ndim == 1}
         sizes |= {v.shape[0] for v in (a, w, p) if v.ndim == 2}
         if size is not None:
