@@ -578,6 +578,7 @@ TARGETS = {
     # studies (issue 13): measured by benchmarks/studies.py, fresh processes
     "montecarlo_1000": [("flexjoint_s", "<=", 2.0)],
     "montecarlo_100000": [("flexjoint_s", "<=", 120.0), ("peak_memory_mb", "<=", 1024.0)],
+    "per_run_us": [],
     "dask_100000": [("ratio_local", "<=", 1.15)],
     "study_diy_10000": [("ratio_diy", ">=", 50.0)],
 }
@@ -611,6 +612,7 @@ def _study_runners() -> dict:
     return {
         "montecarlo_1000": lambda: studies().case_montecarlo_1000(),
         "montecarlo_100000": lambda: studies().case_montecarlo_large(100_000),
+        "per_run_us": lambda: studies().case_per_run(),
         "dask_100000": dask_100000,
         "study_diy_10000": lambda: studies().case_diy(20, 10_000),
     }
@@ -670,7 +672,8 @@ def main(argv=None) -> int:
         err_s = f"{err:.2e}" if isinstance(err, float) else "-"
         first = True
         for pname in peers or [None]:
-            left = f"{c:<20} {r['flexjoint_s']:>14.4g}" if first else f"{'':<20} {'':>14}"
+            left = (f"{c:<20} {r.get('flexjoint_s', math.nan):>14.4g}" if first
+                    else f"{'':<20} {'':>14}")
             if pname:
                 mid = f"{pname:<18} {r[pname + '_s']:>10.4g} {r['ratio_' + pname]:>8.1f}x"
             else:
@@ -710,7 +713,7 @@ def markdown_table(results: dict, cases: list[str]) -> str:
         err = r.get("max_abs_error_rad")
         err_s = f"{err:.1e}" if isinstance(err, float) else "–"
         for j, pn in enumerate(peers or [None]):
-            head = f"| {c} | {r['flexjoint_s']:.4g} |" if j == 0 else "| | |"
+            head = f"| {c} | {r.get('flexjoint_s', math.nan):.4g} |" if j == 0 else "| | |"
             mid = (f" {pn} | {r[pn + '_s']:.4g} | {r['ratio_' + pn]:.1f}× |" if pn
                    else " – | – | – |")
             lines.append(f"{head}{mid} {err_s if j == 0 else ''} |")

@@ -9,12 +9,21 @@ Prints the table of issue 13 (Monte Carlo and sweep wall/peak memory per size, t
 at 10^4, Dask 1 and 2 workers vs local, the killed-worker test) and writes these JSON keys
 (``benchmarks/run.py --cases montecarlo_1000,...`` runs the same functions):
 
-``montecarlo_1000``   {flexjoint_s}
-    ``flexjoint montecarlo --samples 1000`` (both controllers, defaults) in a fresh process
-    with a warm JIT cache (one untimed warm-up run first). Target <= 2 s.
-``montecarlo_<N>``   {flexjoint_s, peak_memory_mb, samples}
+``montecarlo_1000``   {flexjoint_s, wall_s, cpu_s, in_process_s}
+    ``flexjoint montecarlo --samples 1000`` (both controllers, defaults, no ``--out``) in
+    fresh processes with a warm JIT cache (one untimed warm-up run first): the median wall
+    of 5 rounds, and min/median/max of the wall and of the CPU seconds (user + system: the
+    machine is shared, so CPU is the comparable number). Target <= 2 s. The children keep a
+    byte-code cache (:data:`PYCACHE`), as an installed package does.
+``montecarlo_out_1000`` {flexjoint_s, cpu_s}
+    The same with ``--out DIR`` (chunk files, summary.json, the histogram figure).
+``montecarlo_<N>``   {flexjoint_s, cpu_s, peak_memory_mb, samples}
     The same with ``--samples N`` for every N of ``--sizes`` in a fresh process; peak
     memory = the process's maximum resident set size. Targets (10^5) <= 120 s, <= 1 GB.
+``per_run_us``        {fixed_time, finite_time, *_spread}
+    µs per run of the study's reduced batch (256 runs of ``simulate(plant_batch, ...,
+    reduce=...)``, 2 kHz zero-order hold, 6 s) on one thread, fresh process, warm cache:
+    median (and min/median/max) of 5 rounds.
 ``sweep_<N>``        {flexjoint_s, peak_memory_mb, runs}
     ``flexjoint sweep --random plant.K=uniform:80:160 --samples N`` (track's defaults: the
     fixed-time law, rk4-zoh-compiled at 5e-4 s, 5 s) for every N of ``--sweep-sizes``.
@@ -55,6 +64,7 @@ import math
 import multiprocessing
 import os
 import platform
+import resource
 import subprocess
 import sys
 import time
@@ -72,23 +82,43 @@ peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 print(f"@@BENCH {rc} {wall} {peak}", file=sys.stderr)
 """
 
+#: the byte-code cache of the children (an installed package has one; a checkout run with
+#: PYTHONDONTWRITEBYTECODE recompiles ~60 modules per process, 0.5 s of its start-up)
+PYCACHE = Path(os.environ.get("TMPDIR", "/tmp")) / "flexjoint-bench-pycache"
 
-def run_cli(argv: list[str]) -> dict:
-    """``flexjoint ARGV`` in a fresh process: wall (outside and in-process), peak RSS."""
+
+def child_env() -> dict:
     env = dict(os.environ)
     env.setdefault("MPLBACKEND", "Agg")
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    env["PYTHONPYCACHEPREFIX"] = str(PYCACHE)
+    return env
+
+
+def run_cli(argv: list[str]) -> dict:
+    """``flexjoint ARGV`` in a fresh process: wall (outside and in-process), CPU seconds
+    (user + system of the child), peak RSS."""
+    env = child_env()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", _CHILD, *argv], capture_output=True,
                           text=True, env=env, check=False)
     outside = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     line = [x for x in proc.stderr.splitlines() if x.startswith("@@BENCH")]
     if proc.returncode != 0 or not line:
         raise RuntimeError(f"flexjoint {' '.join(argv)} failed: {proc.stderr[-2000:]}")
     _, rc, wall, peak = line[-1].split()
     if rc != "0":
         raise RuntimeError(f"flexjoint {' '.join(argv)} exited {rc}: {proc.stderr[-2000:]}")
-    return {"wall_s": outside, "in_process_s": float(wall), "peak_memory_mb": float(peak),
-            "stdout": proc.stdout}
+    return {"wall_s": outside, "in_process_s": float(wall), "cpu_s": cpu,
+            "peak_memory_mb": float(peak), "stdout": proc.stdout}
+
+
+def _spread(values: list[float]) -> dict:
+    v = sorted(values)
+    return {"min": v[0], "median": v[len(v) // 2], "max": v[-1]}
 
 
 def load() -> list[float]:
@@ -98,16 +128,81 @@ def load() -> list[float]:
 MC = ["montecarlo", "--quiet", "--json"]
 
 
-def case_montecarlo_1000() -> dict:
-    run_cli([*MC, "--samples", "1000"])                      # warm the JIT cache
-    r = run_cli([*MC, "--samples", "1000"])
-    return {"flexjoint_s": r["wall_s"], "in_process_s": r["in_process_s"],
-            "peak_memory_mb": r["peak_memory_mb"], "target_s": 2.0}
+def case_montecarlo_1000(rounds: int = 5) -> dict:
+    """``flexjoint montecarlo --samples 1000`` (no ``--out``: no figure), fresh processes:
+    the median wall of ``rounds`` runs after a warm-up, with min/max and CPU seconds."""
+    run_cli([*MC, "--samples", "1000"])                      # warm the JIT and pyc caches
+    rs = [run_cli([*MC, "--samples", "1000"]) for _ in range(rounds)]
+    wall, cpu = _spread([r["wall_s"] for r in rs]), _spread([r["cpu_s"] for r in rs])
+    return {"flexjoint_s": wall["median"], "wall_s": wall, "cpu_s": cpu,
+            "in_process_s": _spread([r["in_process_s"] for r in rs]),
+            "peak_memory_mb": max(r["peak_memory_mb"] for r in rs), "rounds": rounds,
+            "target_s": 2.0}
+
+
+def case_montecarlo_out_1000() -> dict:
+    """The same with ``--out DIR`` (chunks, summary.json and the histogram figure)."""
+    import shutil
+    import tempfile
+
+    d = Path(tempfile.mkdtemp(prefix="fj-mc-bench-"))
+    try:
+        r = run_cli([*MC, "--samples", "1000", "--out", str(d / "run")])
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+    return {"flexjoint_s": r["wall_s"], "cpu_s": r["cpu_s"],
+            "peak_memory_mb": r["peak_memory_mb"]}
+
+
+_PER_RUN = """
+import json, sys, time, warnings
+import numpy as np
+import numba
+from flexjoint import simulate
+from flexjoint.models.params import JointParams
+from flexjoint.studies import montecarlo as mc
+B, rounds = int(sys.argv[1]), int(sys.argv[2])
+numba.set_num_threads(1)
+P = JointParams.paper()
+cfg = mc.MonteCarloConfig()
+ref = mc.default_reference()
+inputs = mc.sample_inputs(cfg, P, np.random.default_rng(0), B)
+plants, dists = mc.plant_batch(P, inputs), mc.disturbance_batch(cfg, inputs)
+kw = mc._simulate_kwargs(cfg, ref)
+out = {}
+for name, ctrl in mc.default_controllers().items():
+    def f():
+        return simulate(plants, ctrl, ref, model=P, disturbance=dists, on_failure="flag", **kw)
+    f()
+    ts = []
+    for _ in range(rounds):
+        t = time.perf_counter()
+        f()
+        ts.append(1e6 * (time.perf_counter() - t) / B)
+    out[name] = sorted(ts)
+print(json.dumps(out))
+"""
+
+
+def case_per_run(runs: int = 256, rounds: int = 5) -> dict:
+    """µs per run of the study's reduced batch (``simulate(plant_batch, ..., reduce=...)``,
+    the default 2 kHz model, 6 s, both laws) on one thread, fresh process, warm cache;
+    min/median/max over ``rounds``."""
+    proc = subprocess.run([sys.executable, "-c", _PER_RUN, str(runs), str(rounds)],
+                          capture_output=True, text=True, env=child_env(), check=True)
+    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    out: dict = {"runs": runs, "threads": 1, "rounds": rounds}
+    for law, ts in data.items():
+        key = law.replace("-", "_")
+        out[key] = ts[len(ts) // 2]
+        out[f"{key}_spread"] = _spread(ts)
+    return out
 
 
 def case_montecarlo_large(n: int) -> dict:
     r = run_cli([*MC, "--samples", str(n)])
-    out = {"flexjoint_s": r["wall_s"], "peak_memory_mb": r["peak_memory_mb"], "samples": n}
+    out = {"flexjoint_s": r["wall_s"], "cpu_s": r["cpu_s"],
+           "peak_memory_mb": r["peak_memory_mb"], "samples": n}
     if n >= 100_000:
         out.update(target_s=120.0, target_memory_mb=1024.0)
     return out
@@ -124,6 +219,7 @@ def case_dask(n: int, local_s: float | None, workers_list=(1, 2)) -> dict:
     for workers in workers_list:
         r = run_cli([*MC, "--samples", str(n), "--executor", "dask", "--workers", str(workers)])
         rows.append({"workers": workers, "flexjoint_s": r["wall_s"],
+                     "cpu_s_client": r["cpu_s"],
                      "peak_memory_mb_client": r["peak_memory_mb"]})
     if local_s is None:
         local_s = run_cli([*MC, "--samples", str(n)])["wall_s"]
@@ -298,8 +394,15 @@ def table(res: dict) -> str:
         if key == "machine" or not isinstance(r, dict):
             continue
         if key.startswith(("montecarlo_", "sweep_")):
+            cpu = r.get("cpu_s")
+            cpu = cpu["median"] if isinstance(cpu, dict) else cpu
             rows.append(f"| {key} | {r['flexjoint_s']:.2f} | {r.get('peak_memory_mb', 0):.0f} "
-                        f"| load {r.get('load_before')} |")
+                        f"| CPU {cpu if cpu is None else round(cpu, 2)} s, load "
+                        f"{r.get('load_before')} |")
+        elif key == "per_run_us":
+            rows.append(f"| µs per run, 1 thread (fixed / finite) | | | "
+                        f"{r['fixed_time']:.0f} / {r['finite_time']:.0f} (load "
+                        f"{r.get('load_before')}) |")
         elif key == "study_diy_10000":
             rows.append(f"| DIY Pool(2)+LSODA vs flexjoint, 10^4 (fixed-time) | "
                         f"{r['flexjoint_s']:.2f} vs {r['diy_s_estimated']:.0f} | | "
@@ -338,7 +441,8 @@ def main(argv=None) -> int:
     ap.add_argument("--diy-fj-samples", type=int, default=10_000,
                     help="samples of the flexjoint side of the DIY comparison")
     ap.add_argument("--skip", action="append", default=[],
-                    choices=("kernels", "montecarlo", "sweep", "dask", "killed", "diy"),
+                    choices=("kernels", "per_run", "montecarlo", "sweep", "dask", "killed",
+                             "diy"),
                     help="skip a case")
     ap.add_argument("--json", default=None, metavar="FILE", help="write the results here")
     args = ap.parse_args(argv)
@@ -361,12 +465,16 @@ def main(argv=None) -> int:
 
     if "kernels" not in args.skip:
         record("study_kernels_per_run", case_kernels)
+    if "per_run" not in args.skip:
+        record("per_run_us", case_per_run)
     local = {}
     if "montecarlo" not in args.skip:
         for n in sizes:
             fn = case_montecarlo_1000 if n == 1000 else (lambda n=n: case_montecarlo_large(n))
             record(f"montecarlo_{n}", fn)
             local[n] = res[f"montecarlo_{n}"]["flexjoint_s"]
+            if n == 1000:
+                record("montecarlo_out_1000", case_montecarlo_out_1000)
     if "sweep" not in args.skip:
         for n in sweep_sizes:
             record(f"sweep_{n}", lambda n=n: case_sweep(n))
