@@ -20,10 +20,11 @@ at 10^4, Dask 1 and 2 workers vs local, the killed-worker test) and writes these
 ``montecarlo_<N>``   {flexjoint_s, cpu_s, peak_memory_mb, samples}
     The same with ``--samples N`` for every N of ``--sizes`` in a fresh process; peak
     memory = the process's maximum resident set size. Targets (10^5) <= 120 s, <= 1 GB.
-``per_run_us``        {fixed_time, finite_time, *_spread}
+``per_run_us``        {fixed_time, finite_time, *_cpu_spread, *_wall_spread}
     µs per run of the study's reduced batch (256 runs of ``simulate(plant_batch, ...,
     reduce=...)``, 2 kHz zero-order hold, 6 s) on one thread, fresh process, warm cache:
-    median (and min/median/max) of 5 rounds.
+    the median CPU µs of 5 rounds (the wall on a shared machine is CPU x the load's share),
+    and min/median/max of the CPU and the wall.
 ``sweep_<N>``        {flexjoint_s, peak_memory_mb, runs}
     ``flexjoint sweep --random plant.K=uniform:80:160 --samples N`` (track's defaults: the
     fixed-time law, rk4-zoh-compiled at 5e-4 s, 5 s) for every N of ``--sweep-sizes``.
@@ -174,12 +175,13 @@ for name, ctrl in mc.default_controllers().items():
     def f():
         return simulate(plants, ctrl, ref, model=P, disturbance=dists, on_failure="flag", **kw)
     f()
-    ts = []
+    ts, cs = [], []
     for _ in range(rounds):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         f()
         ts.append(1e6 * (time.perf_counter() - t) / B)
-    out[name] = sorted(ts)
+        cs.append(1e6 * (time.process_time() - c) / B)
+    out[name] = {"wall": sorted(ts), "cpu": sorted(cs)}
 print(json.dumps(out))
 """
 
@@ -192,10 +194,11 @@ def case_per_run(runs: int = 256, rounds: int = 5) -> dict:
                           capture_output=True, text=True, env=child_env(), check=True)
     data = json.loads(proc.stdout.strip().splitlines()[-1])
     out: dict = {"runs": runs, "threads": 1, "rounds": rounds}
-    for law, ts in data.items():
+    for law, d in data.items():
         key = law.replace("-", "_")
-        out[key] = ts[len(ts) // 2]
-        out[f"{key}_spread"] = _spread(ts)
+        out[key] = _spread(d["cpu"])["median"]
+        out[f"{key}_cpu_spread"] = _spread(d["cpu"])
+        out[f"{key}_wall_spread"] = _spread(d["wall"])
     return out
 
 
