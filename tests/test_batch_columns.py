@@ -16,6 +16,7 @@ from flexjoint.models.disturbance import Disturbance, DisturbanceBatch
 from flexjoint.models.params import JointParams, JointParamsBatch
 from flexjoint.simulation.backends import compiled as cb
 from flexjoint.simulation.problem import fastest_mode
+from flexjoint.simulation.result import STATUS_MESSAGES, Status
 from flexjoint.studies import montecarlo as mc
 
 P = JointParams.paper()
@@ -155,3 +156,63 @@ def test_batch_size_mismatch_refused():
                  disturbance=mc.disturbance_batch(config, {k: v[:3] for k, v in
                                                            inputs.items()}),
                  t_span=(0.0, 0.1), reduce=True)
+
+
+# ------------------------------------------------------------------ per-run messages
+def _pd():
+    from test_simulate_divergence import _PD
+
+    return _PD
+
+
+def test_full_batch_gives_each_run_its_message():
+    PD = _pd()
+    ref = mc.default_reference()
+    res = simulate(P, [PD(), PD(kp=-25.0), PD()], ref, (0.0, 2.5), solver="rk4", dt=1e-3,
+                   on_failure="flag")
+    msgs = res.messages
+    assert msgs.shape == (3,) and res.status.tolist() == [0, 2, 0]
+    assert msgs[0] == msgs[2] == STATUS_MESSAGES[Status.SUCCESS]
+    assert msgs[1].startswith("run 1: the loop diverged") and "π rad" in msgs[1]
+    # the batch's message names its first failure: the same text
+    assert msgs[1] in res.message
+    assert res[1].message == msgs[1] and res[0].message == STATUS_MESSAGES[Status.SUCCESS]
+    assert res.to_dict(arrays=False)["messages"] == msgs.tolist()
+
+
+def test_reduced_batch_gives_each_run_its_message():
+    PD = _pd()
+    ref = mc.default_reference()
+    res = simulate(P, [PD(kp=-25.0), PD()], ref, (0.0, 2.5), solver="rk4", dt=1e-3,
+                   on_failure="flag", reduce=True)
+    assert res.status.tolist() == [2, 0]
+    assert res.messages[1] == STATUS_MESSAGES[Status.SUCCESS]
+    assert "run 0: the loop diverged" in res.messages[0]
+    assert res[0].message == res.messages[0]
+
+
+def test_in_kernel_reduction_gives_each_run_its_message():
+    """A runaway inside the reducing lanes kernel: its run says so, the others succeed."""
+    _config, inputs = _inputs(n=6, seed=4, t_end=4.0)
+    jm = np.array(inputs["J_m"], dtype=float)
+    jm[2] = 0.01        # 1000x below the model's J_m: the sampled loop runs away at once
+    inputs = {**inputs, "J_m": jm}
+    config = mc.MonteCarloConfig(t_end=4.0)
+    res = simulate(mc.plant_batch(P, inputs), mc.default_controllers()["fixed-time"],
+                   mc.default_reference(), model=P,
+                   disturbance=mc.disturbance_batch(config, inputs), on_failure="flag",
+                   **mc._simulate_kwargs(config, mc.default_reference()))
+    bad = np.flatnonzero(res.status != 0)
+    assert bad.tolist() == [2]
+    for i in range(6):
+        if i in bad:
+            assert res.messages[i].startswith(f"run {i}: ") and "at t=" in res.messages[i]
+        else:
+            assert res.messages[i] == STATUS_MESSAGES[Status.SUCCESS]
+
+
+def test_one_run_messages_is_its_message():
+    res = simulate(P, mc.default_controllers()["fixed-time"], mc.default_reference(),
+                   (0.0, 0.5), reduce=True)
+    ok = STATUS_MESSAGES[Status.SUCCESS]
+    assert res.messages.shape == () and res.messages.item() == res.message == ok

@@ -220,7 +220,7 @@ def _reduced_result(problem: SimulationProblem, result: SimulationResult, spec
     return SimulationResult(None, None, None, metadata=md, status=result.status,
                             message=result.message, n_joints=result.n_joints,
                             fallback=result.fallback, metrics=metrics,
-                            fallback_runs=result.fallback_runs)
+                            fallback_runs=result.fallback_runs, messages=result.messages)
 
 
 def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dict,
@@ -443,9 +443,23 @@ def build_reduced(problem: SimulationProblem, method: str, info, *,
         return d
 
     status = st.reshape(shape) if shape else np.array(int(st[0]))
+    bound = problem.max_abs_state
+
+    def messages():
+        """Each run's message: success, or its failure (what and when), and the fallback."""
+        if not shape:
+            return np.array(message, dtype=object)
+        out = np.full(st.size, STATUS_MESSAGES[Status.SUCCESS], dtype=object)
+        for b in np.flatnonzero(st != 0):
+            out[b] = f"run {b}: " + _failure_text(int(st[b]), float(tf[b]), bound)
+        if fallback and fallback_runs is not None:
+            for b in np.flatnonzero(np.asarray(fallback_runs, dtype=bool).reshape(-1)):
+                out[b] = f"{out[b]} (fallback: {fallback})"
+        return out.reshape(shape)
+
     return SimulationResult(None, None, None, metadata=md, status=status, message=message,
                             n_joints=problem.n_joints, fallback=fallback, metrics=metrics,
-                            fallback_runs=fallback_runs)
+                            fallback_runs=fallback_runs, messages=messages)
 
 
 #: backends that integrate a sampled (digital) controller: the zero-order hold between
@@ -699,6 +713,7 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
                    f"{STATUS_MESSAGES.get(Status(int(status.ravel()[bad[0]])), 'failure')}")
     if problem.on_failure != "flag" and np.any(status != 0):
         raise SimulationDivergedError(message + (f" ({fallback})" if fallback else ""))
+    per_run = _run_texts(status, env_msgs, fallback)
     if fallback:
         message = f"{message} (fallback: {fallback})"
         info = {**info, "fallback": fallback}
@@ -730,7 +745,25 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
         x = x.copy()    # the backend's buffer is shared or holds z too: x gets its own copy
     return SimulationResult(t=t, x=x, z=z.copy(), metadata=md, status=status,
                             message=message, n_joints=n, lazy=lazy, fallback=fallback,
+                            messages=message if not problem.batch_shape else per_run,
                             **derived)
+
+
+def _run_texts(status, env_msgs, fallback):
+    """A callable giving each run's message of a full batch result: the envelope's text for
+    a run that left it, the status text for another failure, success, and the fallback."""
+    def texts():
+        st = np.asarray(status).reshape(-1)
+        out = np.full(st.size, STATUS_MESSAGES[Status.SUCCESS], dtype=object)
+        for b in np.flatnonzero(st != 0):
+            code = int(st[b])
+            out[b] = env_msgs[b] or f"run {b}: " + (
+                STATUS_MESSAGES.get(Status(code), "failure") if code in iter(Status)
+                else "failure")
+        if fallback:
+            out = np.array([f"{m} (fallback: {fallback})" for m in out], dtype=object)
+        return out.reshape(np.shape(status))
+    return texts
 
 
 #: the derived histories that need the control law (the rest needs the plan only)

@@ -23,7 +23,8 @@ import numpy as np
 from flexjoint._io import atomic_write_bytes, atomic_write_json, json_default
 from flexjoint.errors import FlexjointError, InvalidParameterError
 
-__all__ = ["SimulationResult", "Status", "STATUS_MESSAGES", "HistoriesNotKeptError"]
+__all__ = ["SimulationResult", "Status", "STATUS_MESSAGES", "HistoriesNotKeptError",
+           "run_messages"]
 
 
 class HistoriesNotKeptError(FlexjointError, AttributeError):
@@ -56,6 +57,28 @@ STATUS_MESSAGES = {
 
 
 _LAZY = ("u", "tau", "s", "e1", "e2", "E", "reference", "disturbance", "signals")
+
+
+def run_messages(status, message: str, fallback_runs=None, fallback: str | None = None
+                 ) -> np.ndarray:
+    """Per-run messages from the statuses alone (what a backend without per-run texts
+    gives): one run keeps ``message``; in a batch a successful run says success and a
+    failed one its :data:`STATUS_MESSAGES` entry; a run re-run with the fixed step names
+    the fallback."""
+    st = np.asarray(status)
+    if st.ndim == 0:
+        return np.array(message, dtype=object)
+    out = np.empty(st.shape, dtype=object)
+    flat = st.reshape(-1)
+    o = out.reshape(-1)
+    known = {int(k): v for k, v in STATUS_MESSAGES.items()}
+    for i, code in enumerate(flat.tolist()):
+        o[i] = known.get(int(code), "failure")
+    if fallback:
+        fb = np.broadcast_to(np.asarray(fallback_runs, dtype=bool), st.shape).reshape(-1)
+        for i in np.flatnonzero(fb):
+            o[i] = f"{o[i]} (fallback: {fallback})"
+    return out
 
 
 class SimulationResult:
@@ -113,13 +136,17 @@ class SimulationResult:
         :class:`HistoriesNotKeptError`. None for a full result.
     fallback_runs : ndarray of bool, shape batch
         Runs that ``solver="auto"`` re-ran with the fixed step (see :attr:`fallback`).
+    messages : ndarray of str (object), shape batch
+        Each run's own message (success, or its failure: what, where, when; a run re-run
+        with the fixed step says so); ``result[i].message`` is ``messages[i]``. For one
+        run, a 0-d array holding :attr:`message`.
     """
 
     def __init__(self, t, x, z, u=None, tau=None, s=None, e1=None, e2=None, E=None,
                  reference=None, disturbance=None, metadata=None, status=None,
                  message: str = STATUS_MESSAGES[Status.SUCCESS], signals=None,
                  n_joints: int = 1, *, lazy=None, fallback: str | None = None,
-                 metrics: dict | None = None, fallback_runs=None):
+                 metrics: dict | None = None, fallback_runs=None, messages=None):
         """``lazy``: a callable ``lazy(name) -> dict`` returning (at least) the derived
         array ``name`` of ``_LAZY`` that was not given, called on its first access; results
         are kept, so each group is computed once. ``metrics`` (with ``t = x = z = None``):
@@ -135,7 +162,8 @@ class SimulationResult:
                      _metrics={k: (float(v) if np.ndim(v) == 0 else np.asarray(v))
                                for k, v in metrics.items()},
                      _fallback_runs=(np.zeros(st.shape, dtype=bool) if fallback_runs is None
-                                     else np.asarray(fallback_runs, dtype=bool)))
+                                     else np.asarray(fallback_runs, dtype=bool)),
+                     _messages=messages)
             return
         given = {"u": u, "tau": tau, "s": s, "e1": e1, "e2": e2, "E": E,
                  "reference": reference, "disturbance": disturbance, "signals": signals}
@@ -162,6 +190,7 @@ class SimulationResult:
         d["fallback"] = fallback
         d["_data"] = data
         d["_lazy"] = lazy
+        d["_messages"] = messages
 
     def __setattr__(self, name, value):
         raise AttributeError(f"SimulationResult is immutable: cannot assign {name!r}")
@@ -199,6 +228,18 @@ class SimulationResult:
                 "result.metrics exists for reduced runs only: pass reduce=True (or metric "
                 "names) to simulate, or call flexjoint.simulation.reduce.reduce_result(result)")
         return dict(m)
+
+    @property
+    def messages(self) -> np.ndarray:
+        """Each run's own message (object array of the batch shape; see the class doc)."""
+        m = self.__dict__.get("_messages")
+        if callable(m):
+            m = m()
+        if m is None:
+            m = run_messages(self.status, self.message, self.fallback_runs, self.fallback)
+        m = np.asarray(m, dtype=object).reshape(np.shape(self.status))
+        self.__dict__["_messages"] = m
+        return m
 
     @property
     def fallback_runs(self) -> np.ndarray:
@@ -247,6 +288,7 @@ class SimulationResult:
         for k in (() if self.reduced else _LAZY):
             self._derived(k)
         self.metadata  # noqa: B018 - materialise a lazily built metadata dict
+        self.messages  # noqa: B018 - and the per-run messages
         return dict(self.__dict__)
 
     def __setstate__(self, state):
@@ -380,9 +422,10 @@ class SimulationResult:
             md["failed"] = md["failed"][index]
         md["batch_index"] = int(index)
         st = np.asarray(self.status)[index] if np.ndim(self.status) else self.status
+        msg = str(self.messages[index])
         if self.reduced:
             return SimulationResult(
-                None, None, None, metadata=md, status=st, message=self.message,
+                None, None, None, metadata=md, status=st, message=msg,
                 n_joints=self.n_joints, fallback=self.fallback,
                 metrics={k: np.asarray(v)[index] for k, v in self.metrics.items()},
                 fallback_runs=self.fallback_runs[index])
@@ -392,7 +435,7 @@ class SimulationResult:
             e2=self.e2[:, index], E=self.E[:, index], reference=self.reference[:, :, index],
             disturbance=(self.disturbance[:, index] if self.disturbance.ndim > 1
                          else self.disturbance), metadata=md,
-            status=st, message=self.message, n_joints=self.n_joints,
+            status=st, message=msg, n_joints=self.n_joints,
             signals={k: v[:, index] for k, v in self.signals.items()}, fallback=self.fallback,
             fallback_runs=self.fallback_runs[index],
         )
@@ -402,6 +445,8 @@ class SimulationResult:
         d: dict[str, Any] = {"metadata": self.metadata, "success": self.success,
                              "status": np.asarray(self.status).tolist(),
                              "message": self.message, "fallback": self.fallback}
+        if self.batch_shape:
+            d["messages"] = self.messages.tolist()
         if self.reduced:
             d["metrics"] = {k: np.asarray(v).tolist() for k, v in self.metrics.items()}
             d["diverged"] = self.diverged.tolist()
