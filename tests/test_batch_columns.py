@@ -216,3 +216,56 @@ def test_one_run_messages_is_its_message():
                    (0.0, 0.5), reduce=True)
     ok = STATUS_MESSAGES[Status.SUCCESS]
     assert res.messages.shape == () and res.messages.item() == res.message == ok
+
+
+# ------------------------------------------------------- one controller model per run
+def _sweep_plants(n=5):
+    return [P.replace(K=k, J_l=jl) for k, jl in zip(np.linspace(90.0, 150.0, n),
+                                                    np.linspace(6.0, 10.0, n), strict=True)]
+
+
+@pytest.mark.parametrize("law", ["fixed-time", "finite-time"])
+@pytest.mark.parametrize("columns", [False, True])
+def test_model_per_run_equals_runs_alone_reduced(law, columns):
+    plants = _sweep_plants()
+    seq = JointParamsBatch.from_params(plants) if columns else plants
+    ctrl = mc.default_controllers()[law]
+    ref = mc.default_reference()
+    kw = dict(t_span=(0.0, 4.0), initial_condition="on_reference", reduce=True,
+              disturbance=Disturbance.step(0.5, 3.5))
+    batch = simulate(seq, ctrl, ref, model=seq, **kw)
+    assert "in the kernel" in batch.metadata["reduce"]["where"]
+    assert batch.metadata["model"] == [p.to_dict() for p in plants]
+    assert batch.metadata["plant_is_model"] is True
+    for i, p in enumerate(plants):
+        alone = simulate(p, ctrl, ref, **kw)
+        for k, v in alone.metrics.items():
+            assert batch.metrics[k][i] == v or (np.isnan(v) and np.isnan(batch.metrics[k][i])), k
+    # and it is not the nominal model's batch
+    nominal = simulate(seq, ctrl, ref, model=P, **kw)
+    assert not np.array_equal(nominal.metrics["peak_torque_Nm"], batch.metrics["peak_torque_Nm"])
+
+
+@pytest.mark.parametrize("solver", ["rk4-zoh-compiled", "rk4-zoh"])
+def test_model_per_run_equals_runs_alone_histories(solver):
+    plants = _sweep_plants(3)
+    ctrl = mc.default_controllers()["fixed-time"]
+    ref = mc.default_reference()
+    kw = dict(t_span=(0.0, 1.0), solver=solver)
+    batch = simulate(plants, ctrl, ref, model=plants, **kw)
+    for i, p in enumerate(plants):
+        alone = simulate(p, ctrl, ref, **kw)
+        np.testing.assert_allclose(batch.x[:, i], alone.x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(batch.u[:, i], alone.u, rtol=1e-12, atol=1e-9)
+
+
+def test_model_per_run_refused_where_one_model_is_taken():
+    plants = _sweep_plants(3)
+    ctrl = mc.default_controllers()["fixed-time"]
+    ref = mc.default_reference()
+    with pytest.raises(InvalidParameterError, match="feedforward='static' takes one"):
+        simulate(plants, ctrl, ref, (0.0, 0.5), model=plants, feedforward="static")
+    with pytest.raises(InvalidParameterError, match="batch sizes disagree"):
+        simulate(plants, ctrl, ref, (0.0, 0.5), model=plants[:2])
+    with pytest.raises(InvalidParameterError, match="solver 'scipy' takes one controller"):
+        simulate(plants, ctrl, ref, (0.0, 0.5), model=plants, solver="scipy")

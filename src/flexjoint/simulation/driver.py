@@ -135,9 +135,11 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         an arm takes one plan evaluating to ``(order+1, *t.shape, n)``.
     t_span : (float, float)
         Start and end time [s].
-    model : JointParams or Plant, optional
+    model : JointParams, sequence of JointParams, JointParamsBatch, or Plant, optional
         What the controller believes (φ, ``τ = −B u``, eq. 18). Default: the plant (for a
-        batch of different plants, pass the nominal model).
+        batch of different plants, pass the nominal model, or one model per run as a
+        sequence: a plant sweep whose controllers know their plant, single joint,
+        ``feedforward="none"``).
     x0 : array_like (4n,) or (B, 4n), optional
         Explicit initial plant state (q, q̇, θ, θ̇). Controller states start at zero.
     initial_condition : {"rest_at_zero", "on_reference"}, optional
@@ -230,6 +232,7 @@ def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dic
     dt, save_every = user["dt"], user["save_every"]
     problem, solver = _sampling(problem, solver, dt, save_every, options)
     backend = select_backend(problem, solver)
+    _check_models(problem, backend)
     if solver in ("auto", "auto-fixed") and not backend.fixed_step:
         base = opts
         adaptive = _auto_adaptive(problem, backend, opts, user, options)
@@ -284,6 +287,21 @@ def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dic
             return build_result(problem, backend.name, t, y, info, requested=asked)
     t, y, info = backend(problem)
     return build_result(problem, backend.name, t, y, info, requested=asked)
+
+
+#: the backends that take one controller model per run (``model=`` a sequence)
+MODEL_BATCH_BACKENDS = ("rk4-compiled", "rk4-zoh-compiled", "dopri-compiled",
+                        "dop853-compiled", "rk4", "rk4-zoh")
+
+
+def _check_models(problem: SimulationProblem, backend) -> None:
+    """A sequence of models is refused by a backend that packs one model."""
+    if (isinstance(problem.model, FlexibleJoint) and problem.model.batched
+            and backend.name not in MODEL_BATCH_BACKENDS):
+        raise InvalidParameterError(
+            f"solver {backend.name!r} takes one controller model, got a sequence of "
+            f"{len(problem.model)} (model=); pass one model, or use one of "
+            f"{', '.join(map(repr, MODEL_BATCH_BACKENDS))}")
 
 
 def _auto_adaptive(problem: SimulationProblem, backend, opts: SolverOptions, user: dict,
@@ -852,8 +870,13 @@ def _metadata(problem: SimulationProblem, method, requested, info, failed,
         p = problem.params
         plant_md = [_as_dict(q) for q in problem.plants]
         plant_entry = plant_md if len(plant_md) > 1 else plant_md[0]
-        model_md = _as_dict(p)
-        plant_is_model = all(q == p for q in problem.plants)
+        if p is None:                           # one controller model per run
+            model_md = [_as_dict(q) for q in problem.models]
+            plant_is_model = all(q == m for q, m in zip(problem.plants, problem.models,
+                                                        strict=True))
+        else:
+            model_md = _as_dict(p)
+            plant_is_model = all(q == p for q in problem.plants)
     else:
         plant_entry = (problem.plant.to_dict() if hasattr(problem.plant, "to_dict")
                        else repr(problem.plant))

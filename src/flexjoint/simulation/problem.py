@@ -228,7 +228,8 @@ class SimulationProblem:
     plant : Plant
         The true plant integrated (a batched :class:`FlexibleJoint` for per-run plants).
     model : Plant
-        The controller's model (φ, ``τ = −B u``, eq. 18).
+        The controller's model (φ, ``τ = −B u``, eq. 18); a batched
+        :class:`FlexibleJoint` for one model per run.
     controller : Controller
         The (possibly stacked) controller; ``controllers`` holds the per-batch originals.
     reference : callable
@@ -311,6 +312,12 @@ class SimulationProblem:
         """The model's :class:`JointParams` (single joint), else None."""
         m = self.model
         return m.params[0] if isinstance(m, FlexibleJoint) and not m.batched else None
+
+    @property
+    def models(self) -> tuple[JointParams, ...]:
+        """The controller's single-joint models: one, or one per run (a sequence given as
+        ``model=``); empty for other plants."""
+        return self.model.params if isinstance(self.model, FlexibleJoint) else ()
 
     @property
     def plants(self) -> tuple[JointParams, ...]:
@@ -538,12 +545,18 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
             if not _all_equal(true.params):
                 raise InvalidParameterError(
                     "plant is a sequence of different JointParams: pass the controller's "
-                    "model explicitly (model=JointParams.paper(), the nominal plant)")
+                    "model explicitly (model=JointParams.paper(), the nominal plant; or "
+                    "model=the same sequence: each run's controller knows its plant)")
     else:
         mdl = as_plant(model, name="model")
-        if isinstance(mdl, FlexibleJoint) and mdl.batched:
-            raise InvalidParameterError("model must be one plant (the controller's model), "
-                                        f"got a sequence of {len(mdl)}")
+        if isinstance(mdl, FlexibleJoint) and mdl.batched and len(mdl) == 1:
+            mdl = FlexibleJoint(mdl.params[0])          # a 1-sequence: one model
+    # a sequence of models: one controller model per run (single joint)
+    model_batched = isinstance(mdl, FlexibleJoint) and mdl.batched
+    if model_batched and not isinstance(true, FlexibleJoint):
+        raise InvalidParameterError(
+            f"a sequence of models is one controller model per single-joint run; for "
+            f"{type(true).__name__} pass one model")
     n = true.n_joints
     if mdl.n_joints != n:
         raise InvalidParameterError(
@@ -618,6 +631,10 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
     if feedforward == "static" and not hasattr(mdl, "static_motor_reference"):
         raise InvalidParameterError(
             f"feedforward='static' needs {type(mdl).__name__}.static_motor_reference")
+    if model_batched and feedforward != "none":
+        raise InvalidParameterError(
+            f"feedforward={feedforward!r} takes one controller model, got a sequence of "
+            f"{len(mdl)}; pass one model, or feedforward='none'")
     if on_failure not in ("raise", "flag"):
         raise InvalidParameterError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
     # batch shape
@@ -630,6 +647,8 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
         sizes.append(len(true))
     if dist_batched:
         sizes.append(len(dists))
+    if model_batched:
+        sizes.append(len(mdl))
     if x0 is not None and initial_condition is not None:
         raise InvalidParameterError(
             "give either x0 (an explicit state) or initial_condition (a reading), not both")
@@ -654,7 +673,8 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
             raise InvalidParameterError(
                 f"batch sizes disagree: controllers {len(ctrls) if ctrl_batched else '-'}, "
                 f"references {len(trajs) if ref_batched else '-'}, plants "
-                f"{len(true) if plant_batched else '-'}, disturbances "
+                f"{len(true) if plant_batched else '-'}, models "
+                f"{len(mdl) if model_batched else '-'}, disturbances "
                 f"{len(dists) if dist_batched else '-'}, x0 rows "
                 f"{x0_arr.shape[0] if x0_arr is not None and x0_arr.ndim == 2 else '-'}; "
                 "give sequences of equal length (or length 1)"
@@ -665,7 +685,7 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
             trajs = trajs * B
         if ctrl_batched and len(ctrls) == 1 and B > 1:
             ctrls = ctrls * B
-        if plant_batched and len(true) == 1 and B > 1:
+        if (plant_batched or model_batched) and len(true) == 1 and B > 1:
             true = FlexibleJoint(tuple(true.params) * B)
         if dist_batched and len(dists) == 1 and B > 1:
             dists = tuple(dists) * B

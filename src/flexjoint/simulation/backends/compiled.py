@@ -385,7 +385,7 @@ class CompiledBackend(Backend):
         nz = problem.n_states
         y0 = problem.y0.reshape(B, 4 + nz)
         # true plant(s) vs the controller's model, per-run disturbances (one or B each)
-        pk = pack_runs(problem.plants, (problem.params,), problem.trajectories,
+        pk = pack_runs(problem.plants, problem.models, problem.trajectories,
                        problem.controllers, problem.disturbances, y0, problem.t0, problem.t1,
                        problem.feedforward == "static")
         keep_steps = problem.save_indices()
@@ -575,6 +575,14 @@ def _reduce_unsupported(problem, method: str) -> str | None:
     return None
 
 
+def _columns(params, B: int) -> np.ndarray:
+    """``(B, 4)`` K, J_m, J_l, Mgl of one plant or ``B`` (objects or a JointParamsBatch)."""
+    if isinstance(params, JointParamsBatch):
+        return np.stack([params.K, params.J_m, params.J_l, params.Mgl], axis=1)
+    rows = np.array([[p.K, p.J_m, p.J_l, p.Mgl] for p in params], dtype=float)
+    return np.repeat(rows, B, axis=0) if rows.shape[0] == 1 else rows
+
+
 def _run_reduced(problem, method: str):
     """Run ``problem`` (its ``runs``, or every run) on the study kernel of ``method``:
     ``(None, None, info)`` with ``info["metrics"]`` ``(B, 6)``."""
@@ -590,7 +598,10 @@ def _run_reduced(problem, method: str):
     plants = np.empty((B, 6))
     P = problem.plants
     mdl = problem.params
-    if isinstance(P, JointParamsBatch):           # the columns as they are
+    if mdl is None:                                # one controller model per run
+        plants[:, 0:4] = _columns(P, B)
+        plants[:, 4:6] = _columns(problem.models, B)[:, :2]
+    elif isinstance(P, JointParamsBatch):         # the columns as they are
         plants[:, 0], plants[:, 1], plants[:, 2], plants[:, 3] = P.K, P.J_m, P.J_l, P.Mgl
         plants[:, 4] = mdl.K
         plants[:, 5] = mdl.J_m
