@@ -10,9 +10,11 @@ this is what makes the study a robustness test.
 The study only samples, chunks and stores: each chunk is one batched
 ``flexjoint.simulate(plants, controller, plan, model=nominal, disturbance=[...],
 reduce=Reduce(tol, t_f), on_failure="flag")`` call per controller, with the chunk's plants
-(:class:`~flexjoint.JointParams`) and disturbances (:class:`~flexjoint.Disturbance`) as
-model objects. :mod:`flexjoint.simulation` packs them and, for the compiled single joint,
-reduces the metrics inside the kernel (memory ``O(chunk)``, no per-step buffer). Every
+and disturbances as columns (:class:`~flexjoint.models.params.JointParamsBatch`,
+:class:`~flexjoint.models.disturbance.DisturbanceBatch`: no per-sample objects; item ``i``
+equals :func:`perturbed_plants` / :func:`sample_disturbance` of sample ``i``).
+:mod:`flexjoint.simulation` packs them and, for the compiled single joint, reduces the
+metrics inside the kernel (memory ``O(chunk)``, no per-step buffer). Every
 controller runs with its own ``sample_time`` (default 5e-4 s: the 2 kHz digital controller,
 zero-order hold; 0 = the continuous idealisation); the integrator is the one
 ``simulate(solver="auto")`` picks (``integrator="rk4"``: ``"auto-fixed"``, a fixed step for
