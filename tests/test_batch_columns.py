@@ -269,3 +269,23 @@ def test_model_per_run_refused_where_one_model_is_taken():
         simulate(plants, ctrl, ref, (0.0, 0.5), model=plants[:2])
     with pytest.raises(InvalidParameterError, match="solver 'scipy' takes one controller"):
         simulate(plants, ctrl, ref, (0.0, 0.5), model=plants, solver="scipy")
+
+
+@pytest.mark.parametrize("grid", [
+    ["plant.K=80:160:5"],                                         # one law, plants vary
+    ["plant.K=90:150:3", "controller.kind=fixed-time,finite-time"],  # laws x plants
+])
+def test_sweep_plant_batch_equals_rows_alone(grid):
+    """A plant sweep is one batch per law (model = each run's plant); every row equals
+    the row run alone on its own plant."""
+    from flexjoint.studies import sweep as sw
+
+    design = sw.design_from_strings(grid=grid, settings=["simulation.duration=3.5"])
+    cols = design.rows(0, design.n_runs, None)
+    rows = [{k: v[i] for k, v in cols.items()} for i in range(design.n_runs)]
+    got = sw._run_group(rows)
+    for i, r in enumerate(rows):
+        alone = sw._run_plant_group([r], [sw._build_run(r)])
+        for k in sw.METRIC_COLUMNS:
+            a, b = np.asarray(got[k])[i], np.asarray(alone[k])[0]
+            assert a == b or (a != a and b != b), (k, i)

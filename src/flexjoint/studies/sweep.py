@@ -464,12 +464,55 @@ def _call(row: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-    """One ``simulate(..., reduce=...)`` call for runs that share the plant and the group
-    key (:func:`_track_group_key`); ``{column: array}`` of :data:`METRIC_COLUMNS`."""
+    """The runs of one group key (:func:`_track_group_key`): ``{column: array}`` of
+    :data:`METRIC_COLUMNS`, in the order of ``rows``.
+
+    Runs that share the law, its gains and the plan but not the plant are one batch whose
+    controllers each know their own plant (``model=`` the plants: one controller model per
+    run, as ``track`` runs each alone); the others go by plant (:func:`_run_plant_group`).
+    """
+    from flexjoint.simulation import simulate
+
+    built = [_build_run(r) for r in rows]
+    by_law: dict[tuple, list[int]] = {}
+    for i, r in enumerate(rows):
+        by_law.setdefault(tuple(sorted((k, v) for k, v in r.items() if k.startswith(
+            ("controller.", "trajectory.")))), []).append(i)
+    parts: list[tuple[list[int], dict[str, np.ndarray]]] = []
+    rest: list[int] = []
+    kw = _call(rows[0])
+    from flexjoint.simulation.driver import MODEL_BATCH_BACKENDS
+
+    # one model per run: the plan itself tracked, on a backend that packs per-run models
+    per_run_models = kw["feedforward"] == "none" and kw["solver"] in (
+        "auto", "auto-fixed", *MODEL_BATCH_BACKENDS)
+    for idx in by_law.values():
+        plants = [built[i][0] for i in idx]
+        if not per_run_models or len(idx) < 2 or len(set(plants)) < 2:
+            rest.extend(idx)
+            continue
+        ctrl, ref = built[idx[0]][1], built[idx[0]][2]
+        res = simulate(plants, ctrl, ref, model=plants, **kw)
+        parts.append((idx, reduced_rows(
+            res, len(idx), METRICS, alone=lambda j, plants=plants, ctrl=ctrl, ref=ref:
+            simulate(plants[j], ctrl, ref, **{**kw, "reduce": None}))))
+    by_plant: dict[Any, list[int]] = {}
+    for i in sorted(rest):
+        by_plant.setdefault(built[i][0], []).append(i)
+    for idx in by_plant.values():
+        parts.append((idx, _run_plant_group([rows[i] for i in idx], [built[i] for i in idx])))
+    order = np.concatenate([np.asarray(idx, dtype=np.int64) for idx, _ in parts])
+    inverse = np.empty_like(order)
+    inverse[order] = np.arange(order.size)
+    return {k: np.concatenate([p[k] for _, p in parts])[inverse] for k in METRIC_COLUMNS}
+
+
+def _run_plant_group(rows: list[dict[str, Any]], built) -> dict[str, np.ndarray]:
+    """One ``simulate(..., reduce=...)`` call (or row by row) for runs that share the plant;
+    ``{column: array}`` of :data:`METRIC_COLUMNS`."""
     from flexjoint.simulation import simulate
 
     r0 = rows[0]
-    built = [_build_run(r) for r in rows]
     plant = built[0][0]                     # one plant per group: the controller's model
     ctrls = [b[1] for b in built]
     refs = [b[2] for b in built]
@@ -641,11 +684,10 @@ def grid_points(design: SweepDesign) -> list[tuple]:
 
 
 def _track_group_key(r: Mapping[str, Any]) -> tuple:
-    """Runs that share one ``simulate`` call: the plant (the controllers' model is the plant,
-    as in ``track``), the law and its form of f(e1), its sample time and everything of the call
-    but the numeric gains and the plan."""
-    return (r["plant.K"], r["plant.J_m"], r["plant.J_l"], r["plant.Mgl"],
-            r["controller.kind"], r["controller.fe1"], r["controller.sample_time"],
+    """Runs that may share ``simulate`` calls (:func:`_run_group`): the law and its form of
+    f(e1), its sample time and everything of the call but the plant (each controller's model
+    is its own plant, as in ``track``), the numeric gains and the plan."""
+    return (r["controller.kind"], r["controller.fe1"], r["controller.sample_time"],
             r["simulation.dt"],
             r["simulation.duration"], r["simulation.method"], r["simulation.initial_condition"],
             r["simulation.gravity_compensation"], r["simulation.tol"])
