@@ -60,16 +60,17 @@ def reduced_rows(result, n: int, metrics: Sequence[str],
                  alone: Callable[[int], Any] | None = None) -> dict[str, np.ndarray]:
     """The rows of a reduced ``simulate(..., reduce=...)`` result of ``n`` runs (a batch, or
     one run): its ``result.metrics`` (nan for a failed run), status, fallback and the message
-    of a failed run. The driver's message of a batch names its first failure only, and a
-    kernel's reduction names the time of a runaway but not the joint and quantity:
-    ``alone(i)`` (run ``i`` simulated alone with its histories, the same numbers; called for
-    failed runs only) gives each failed row the driver's full message."""
+    of a failed run (``result.messages``: each run's own). A kernel's reduction names the
+    time of a runaway but not the joint and quantity: ``alone(i)`` (run ``i`` simulated alone
+    with its histories, the same numbers; called for failed runs only) gives each failed row
+    the driver's full message."""
     out = {k: np.asarray(result.metrics[k], dtype=float).reshape(n) for k in metrics}
     status = np.asarray(result.status, dtype=np.int64).reshape(n)
     fell = np.broadcast_to(np.asarray(result.fallback_runs, dtype=bool), status.shape)
     messages = [""] * n
+    own = np.asarray(result.messages, dtype=object).reshape(n)    # each run's own message
     for i in np.flatnonzero(status != 0):
-        messages[i] = result.message if alone is None else alone(int(i)).message
+        messages[i] = str(own[i]) if alone is None else alone(int(i)).message
     out.update(row_status(status, [result.fallback if f else "" for f in fell], messages))
     return out
 
