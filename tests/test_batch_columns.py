@@ -289,3 +289,17 @@ def test_sweep_plant_batch_equals_rows_alone(grid):
         for k in sw.METRIC_COLUMNS:
             a, b = np.asarray(got[k])[i], np.asarray(alone[k])[0]
             assert a == b or (a != a and b != b), (k, i)
+
+
+def test_study_rows_carry_each_runs_message():
+    from flexjoint.simulation.reduce import METRICS
+    from flexjoint.studies.sweep_spec import reduced_rows
+
+    PD = _pd()
+    res = simulate(P, [PD(kp=-25.0), PD(), PD(kp=-40.0)], mc.default_reference(), (0.0, 2.5),
+                   solver="rk4", dt=1e-3, on_failure="flag", reduce=True)
+    rows = reduced_rows(res, 3, METRICS)
+    msg = [str(m) for m in rows["message"]]
+    assert msg[1] == ""
+    assert msg[0].startswith("run 0: ") and msg[2].startswith("run 2: ")
+    assert msg[0] != msg[2]                   # each its own time
