@@ -21,16 +21,16 @@ images shrink to the column (``tests/test_report_browser.py`` checks it in Chrom
 
 from __future__ import annotations
 
-import base64
 import functools
 import html
 import importlib.resources
-import io
 import math
 import platform
 import re
 from collections.abc import Callable, Mapping
 from typing import Any
+
+from flexjoint.presentation._embed import _compact_png, _png, embedded_png  # noqa: F401
 
 __all__ = ["render_report", "errata_markdown", "markdown_to_html", "versions",
            "claims_markdown", "figure_caption", "beyond_studies", "readable"]
@@ -312,38 +312,6 @@ def figure_caption(key: str, summary: Mapping[str, Any]) -> str:
 
 
 # --------------------------------------------------------------------------- beyond
-def _png(fig) -> bytes:
-    import matplotlib.pyplot as plt
-
-    from flexjoint.presentation.formulas import mathify
-
-    mathify(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
-    plt.close(fig)
-    return buf.getvalue()
-
-
-def _compact_png(png: bytes) -> bytes:
-    """The same picture as a 256-colour palette PNG (about a third of the bytes: the
-    figures are flat colours and anti-aliased lines); the pixel size, ≈ the page's
-    940 px column at 110 dpi, is unchanged."""
-    from PIL import Image
-
-    im = Image.open(io.BytesIO(png)).convert("RGB")
-    q = im.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-    buf = io.BytesIO()
-    # zlib level 6: half the CPU of ``optimize=True`` (level 9) for ~8 % more bytes
-    q.save(buf, format="PNG", compress_level=6)
-    out = buf.getvalue()
-    return out if len(out) < len(png) else png
-
-
-def embedded_png(png: bytes) -> str:
-    """A figure's PNG as the page embeds it: compact palette PNG, base64 text."""
-    return base64.b64encode(_compact_png(png)).decode("ascii")
-
-
 _b64 = embedded_png
 
 

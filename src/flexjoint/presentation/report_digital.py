@@ -36,8 +36,9 @@ def digital_section(d: Mapping[str, Any]) -> dict[str, Any]:
         return {"id": sid, "title": _TITLE, "paragraphs": [f"Not available: {d['error']}"],
                 "table": None, "figures": []}
     from flexjoint.experiments.digital import study_from_dict
+    from flexjoint.presentation._embed import _png
+    from flexjoint.presentation._embed import embedded_png as _b64
     from flexjoint.presentation.plotting.digital import digital_axis_figure
-    from flexjoint.presentation.report import _b64, _png
 
     single, planar2 = d["single"], d["planar2"]
     g1, g2 = d["grids"]["single"], d["grids"]["planar2"]
