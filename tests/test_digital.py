@@ -271,9 +271,19 @@ def test_study_small_grid_answers_are_consistent():
     assert len(lines) == 2 and all("1-sample delay" in ln for ln in lines)
     for r in s.rows:
         within = all(abs(r[k] - s.continuous[k]) <= 0.1 * abs(s.continuous[k])
-                     for k in ("convergence_time_s", "residual_vibration_amplitude_rad",
-                               "peak_motor_torque_Nm")) and not r["diverged"]
+                     for k in ("convergence_time_s", "residual_rad", "peak_torque_Nm")
+                     ) and not r["diverged"]
         assert r["passes"] == within
+    # the rows are simulation.reduce's metrics: one row replayed as a full run, reduced apart
+    from flexjoint.simulation.reduce import METRICS, Reduce, reduce_result
+
+    r = s.find(rate_hz=2000.0, bits=12, sensing="motor+observer")
+    c = LAW.with_sample_time(5e-4).with_interface(DigitalInterface.encoders(
+        12, delay_samples=1, sensing="motor+observer", observer=NonlinearObserver()))
+    full = simulate(P, c, REF, (0.0, 3.5), model=P)
+    ref_m = reduce_result(full, Reduce(METRICS, tol=1e-3, t_f=REF.t_f))
+    for k in METRICS:
+        assert r[k] == pytest.approx(float(ref_m[k]), rel=1e-12, abs=0.0), k
     # the Pareto set: every combination above a front point passes
     passes = {(1.0, 12): False, (1.0, 14): True, (2.0, 12): True, (2.0, 14): True}
     assert _pareto(passes, [1.0, 2.0], [12, 14]) == [(1.0, 14), (2.0, 12)]
@@ -324,10 +334,6 @@ def test_arm_chain_quantises_delays_and_friction_is_modelled(planar2):
     r0 = simulate(arm, law, ref, (0.0, 1.0), model=arm, x0=x0)
     assert rf.metadata["integrator"] == "digital"
     assert np.max(np.abs(rf.x[:, 4:6] - r0.x[:, 4:6])) > 1e-4      # the plant changed
-    with pytest.raises(InvalidParameterError, match="NonlinearObserver"):
-        simulate(arm, law.with_interface(sensing="motor+observer",
-                                         observer=LuenbergerObserver()), ref, (0.0, 1.0),
-                 model=arm, x0=x0, solver="digital")
 
 
 def test_arm_observer_exact_from_rest_and_converging_from_an_offset(planar2):
@@ -349,6 +355,67 @@ def test_arm_observer_exact_from_rest_and_converging_from_an_offset(planar2):
     assert abs(-slope - rate) <= 0.15 * rate, (slope, rate)     # measured 330 vs 315 1/s
 
 
+def _arm_estimate_error(r):
+    est = np.concatenate([r.signals["q_hat"], r.signals["theta_hat"],
+                          r.signals["theta_dot_hat"]], axis=1)
+    return r.x[:, [0, 1, 4, 5, 6, 7]] - est              # q, θ, θ̇ of both joints
+
+
+def test_arm_luenberger_error_decays_at_the_rate_its_poles_promise(planar2):
+    """The arm held at rest (a plan from the start to itself), links 1e-4 rad off: the
+    estimation error follows ((I − MC)Φ)^k e0 of the linearisation (the arm stays within
+    1e-4 rad of the pose, so the model is linear to ~1e-8 rad) and decays at the slowest
+    pole's rate."""
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    arm, _ref, x0, law = planar2
+    hold = ArmMotorReference(arm, joint_plan("flat9", np.zeros(2), np.zeros(2), 1.5), "exact")
+    obs = LuenbergerObserver(scale=3.0)
+    x1 = x0.copy()
+    x1[:2] += 1e-4
+    c = law.with_interface(sensing="motor+observer", observer=obs)
+    r = simulate(arm, c, hold, (0.0, 0.08), model=arm, x0=x1)
+    rec = r.metadata["integrator_stats"]["digital"]
+    assert rec["interface"]["observer"]["kind"] == "luenberger"
+    des = obs.design_arm(arm, np.zeros(2), 5e-4)
+    assert abs(des.decay_rate - rec["observer"]["decay_rate_1_s"]) < 1e-12
+    assert np.all(np.abs(np.linalg.eigvals(des.error_matrix)) < 1.0)
+    err = _arm_estimate_error(r)
+    G = des.error_matrix
+    e = x1[:8] - x0[:8]                 # the estimate starts at rest on the motor reading: x0
+    pred = []
+    for _ in range(r.t.size):
+        pred.append(e[[0, 1, 4, 5, 6, 7]])
+        e = G @ e
+    np.testing.assert_allclose(err, np.array(pred), atol=1e-3 * 1e-4)
+    n = np.linalg.norm(err, axis=1)
+    w = (r.t >= 0.02) & (r.t <= 0.06)
+    slope = np.polyfit(r.t[w], np.log(n[w]), 1)[0]
+    assert abs(slope + des.decay_rate) <= 0.1 * des.decay_rate, (slope, des.decay_rate)
+
+
+def test_arm_luenberger_loop_approaches_full_state_as_poles_move_left(planar2):
+    """The planar2 move with links 0.01 rad off at the start: the Luenberger loop's IAE,
+    peak |e1| and peak torque approach the full-state loop's as the poles move left (the
+    residual vibration is the undamped initial offset's, the same in every loop)."""
+    from flexjoint.simulation.reduce import reduce_result
+
+    arm, ref, x0, law = planar2
+    x1 = x0.copy()
+    x1[:2] += 0.01
+    keys = ("iae_rad_s", "max_error_rad", "peak_torque_Nm")
+    full = reduce_result(simulate(arm, law.with_interface(DigitalInterface()), ref, (0.0, 2.0),
+                                  model=arm, x0=x1, solver="digital"))
+    gaps = []
+    for scale in (2.0, 4.0, 8.0):
+        c = law.with_interface(sensing="motor+observer", observer=LuenbergerObserver(scale=scale))
+        m = reduce_result(simulate(arm, c, ref, (0.0, 2.0), model=arm, x0=x1))
+        gaps.append([abs(float(m[k] - full[k])) / abs(float(full[k])) for k in keys])
+    gaps = np.array(gaps)
+    assert np.all(np.isfinite(gaps)) and np.all(np.diff(gaps, axis=0) < 0), gaps
+
+
 def test_cli_digital_small_grid_writes_tables_and_figures(tmp_path):
     import json
 
@@ -367,3 +434,34 @@ def test_cli_digital_small_grid_writes_tables_and_figures(tmp_path):
     q = subprocess.run([sys.executable, "-m", "flexjoint", "digital", "--scenario", "planar2",
                         "--friction", "maybe"], capture_output=True, text=True, timeout=120)
     assert q.returncode == 2 and len(q.stderr.strip().splitlines()) == 1, q.stderr
+
+
+# ------------------------------------------------------------------ the report's section
+def test_report_section_of_a_small_fast_summary():
+    import json
+
+    from flexjoint.experiments.digital import FULL_COMMAND, digital_summary, study_from_dict
+    from flexjoint.presentation.report_digital import digital_section
+
+    d = digital_summary(grid={"rate_hz": (1000.0, 2000.0), "delay": (1,), "bits": (12, 17),
+                              "sensing": ("motor+observer",), "friction": ("off",)},
+                        planar2_grid={"rate_hz": (2000.0,), "delay": (0,), "bits": (17, 20),
+                                      "sensing": ("full",), "friction": ("off",)})
+    json.dumps(d, allow_nan=False)                  # the reproduction's summary is finite
+    st = study_from_dict(d["single"])
+    assert len(st.rows) == 4 and st.answers() == d["single"]["answers"]
+    sec = digital_section(d)
+    text = " ".join(sec["paragraphs"])
+    assert FULL_COMMAND in text
+    for a in d["single"]["answers"] + d["planar2"]["answers"]:
+        assert a.split(": ", 1)[1] in text
+    assert len(sec["table"]["rows"]) == 4 + 2
+    assert len(sec["figures"]) == 2 and all(len(f["b64"]) > 1000 for f in sec["figures"])
+    assert digital_section({"error": "boom"})["paragraphs"] == ["Not available: boom"]
+    # the reproduction's form has no wall-clock times (its summary.json is byte-identical)
+    grid = {"rate_hz": (1000.0,), "delay": (0,), "bits": (17,), "sensing": ("full",),
+            "friction": ("off",)}
+    a, b = (json.dumps(digital_summary(grid=grid, planar2_grid=grid, timed=False),
+                       sort_keys=True) for _ in range(2))
+    assert a == b and "wall_time_s" not in a and "seconds" not in a
+    digital_section(json.loads(a))

@@ -107,6 +107,21 @@ class ElasticJointArm:
         Transmission ratios (metadata, reported by ``describe``).
     name : str
         Label used in results.
+
+    Raises
+    ------
+    InvalidParameterError
+        A value out of its range or an array of the wrong length (named in the message).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")      # built-in two-link arm
+    >>> arm.name, arm.n_joints, arm.K.tolist()              # K [N·m/rad] per joint
+    ('planar2', 2, [200.0, 100.0])
+    >>> arm.rest_state(np.radians([10, 0])).shape           # (q, q̇, θ, θ̇) at rest
+    (8,)
     """
 
     links: LinkDynamics
@@ -389,6 +404,19 @@ def perturbed_arm(arm: ElasticJointArm, *, stiffness_scale: float = 1.0,
     ElasticJointArm
         A new arm named ``"<name>[K×s, payload×p]"`` (the input is unchanged; with both
         scales 1 the arm itself is returned).
+
+    Raises
+    ------
+    InvalidParameterError
+        A scale that is not finite and > 0.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> soft = fj.perturbed_arm(arm, stiffness_scale=0.8)
+    >>> soft.name, soft.K.tolist()                    # K [N·m/rad] per joint
+    ('planar2[K×0.8]', [160.0, 80.0])
     """
     from flexjoint.errors import check_positive
 

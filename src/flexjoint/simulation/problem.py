@@ -31,8 +31,8 @@ from flexjoint.errors import (
     check_positive,
     reject_unknown,
 )
-from flexjoint.models.disturbance import Disturbance
-from flexjoint.models.params import JointParams
+from flexjoint.models.disturbance import Disturbance, DisturbanceBatch
+from flexjoint.models.params import JointParams, JointParamsBatch
 from flexjoint.models.plant import FlexibleJoint, Plant, as_plant
 from flexjoint.trajectories.base import Trajectory
 
@@ -228,7 +228,8 @@ class SimulationProblem:
     plant : Plant
         The true plant integrated (a batched :class:`FlexibleJoint` for per-run plants).
     model : Plant
-        The controller's model (φ, ``τ = −B u``, eq. 18).
+        The controller's model (φ, ``τ = −B u``, eq. 18); a batched
+        :class:`FlexibleJoint` for one model per run.
     controller : Controller
         The (possibly stacked) controller; ``controllers`` holds the per-batch originals.
     reference : callable
@@ -237,8 +238,9 @@ class SimulationProblem:
         The plans (one, or one per batch member).
     feedforward : {"none", "static", "measured"}
         See :data:`FEEDFORWARD`.
-    disturbances : tuple of Disturbance
-        One (shared) or one per batch member; applied on every joint.
+    disturbances : tuple of Disturbance, or DisturbanceBatch
+        One (shared) or one per batch member (a :class:`~flexjoint.models.disturbance.
+        DisturbanceBatch`: their columns); applied on every joint.
     t0, t1, dt : float
         Time span and the fixed step (``dt = (t1 - t0)/n_steps`` exactly).
     n_steps : int
@@ -312,6 +314,12 @@ class SimulationProblem:
         return m.params[0] if isinstance(m, FlexibleJoint) and not m.batched else None
 
     @property
+    def models(self) -> tuple[JointParams, ...]:
+        """The controller's single-joint models: one, or one per run (a sequence given as
+        ``model=``); empty for other plants."""
+        return self.model.params if isinstance(self.model, FlexibleJoint) else ()
+
+    @property
     def plants(self) -> tuple[JointParams, ...]:
         """True single-joint plants (one, or one per batch member); empty for other plants."""
         return self.plant.params if isinstance(self.plant, FlexibleJoint) else ()
@@ -322,6 +330,8 @@ class SimulationProblem:
 
     @property
     def disturbance_is_zero(self) -> bool:
+        if isinstance(self.disturbances, DisturbanceBatch):
+            return self.disturbances.is_zero
         return all(d.is_zero for d in self.disturbances)
 
     def disturbance_values(self, t) -> np.ndarray:
@@ -426,7 +436,9 @@ def fastest_mode(plant, q=None) -> float:
     if isinstance(plant, JointParams):
         plant = (plant,)
     if isinstance(plant, FlexibleJoint):
-        plant = tuple(plant.params)
+        plant = plant.params
+    if isinstance(plant, JointParamsBatch):        # the same arithmetic, over the columns
+        return float(np.max(np.sqrt(plant.K * (1.0 / plant.J_l + 1.0 / plant.J_m))))
     if isinstance(plant, (tuple, list)) and all(isinstance(p, JointParams) for p in plant):
         return float(max(math.sqrt(p.K * (1.0 / p.J_l + 1.0 / p.J_m)) for p in plant))
     K = np.asarray(plant.K, dtype=float)
@@ -496,6 +508,8 @@ def _as_batch(name: str, value, cls, hint: str) -> tuple[tuple, bool]:
     """``(items, batched)`` for one object or a non-empty sequence of them."""
     if isinstance(value, cls):
         return (value,), False
+    if isinstance(value, DisturbanceBatch) and cls is Disturbance:
+        return value, True                          # columns: items built on demand only
     if isinstance(value, Sequence) and not isinstance(value, str) and len(value) > 0 and all(
             isinstance(v, cls) for v in value):
         return tuple(value), True
@@ -503,6 +517,13 @@ def _as_batch(name: str, value, cls, hint: str) -> tuple[tuple, bool]:
         f"{name} must be a {cls.__name__} or a non-empty sequence of them, got "
         f"{type(value).__name__}; {hint}"
     )
+
+
+def _all_equal(params) -> bool:
+    """Whether a batch of plants (a sequence of JointParams, or their columns) is one plant."""
+    if isinstance(params, JointParamsBatch):
+        return params.all_equal()
+    return all(p == params[0] for p in params)
 
 
 def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
@@ -521,15 +542,21 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
         if isinstance(true, FlexibleJoint) and true.batched:
             # the controller's model of a batch of plants defaults to the first one only if
             # they are all equal; otherwise the model must be given
-            if any(p != true.params[0] for p in true.params):
+            if not _all_equal(true.params):
                 raise InvalidParameterError(
                     "plant is a sequence of different JointParams: pass the controller's "
-                    "model explicitly (model=JointParams.paper(), the nominal plant)")
+                    "model explicitly (model=JointParams.paper(), the nominal plant; or "
+                    "model=the same sequence: each run's controller knows its plant)")
     else:
         mdl = as_plant(model, name="model")
-        if isinstance(mdl, FlexibleJoint) and mdl.batched:
-            raise InvalidParameterError("model must be one plant (the controller's model), "
-                                        f"got a sequence of {len(mdl)}")
+        if isinstance(mdl, FlexibleJoint) and mdl.batched and len(mdl) == 1:
+            mdl = FlexibleJoint(mdl.params[0])          # a 1-sequence: one model
+    # a sequence of models: one controller model per run (single joint)
+    model_batched = isinstance(mdl, FlexibleJoint) and mdl.batched
+    if model_batched and not isinstance(true, FlexibleJoint):
+        raise InvalidParameterError(
+            f"a sequence of models is one controller model per single-joint run; for "
+            f"{type(true).__name__} pass one model")
     n = true.n_joints
     if mdl.n_joints != n:
         raise InvalidParameterError(
@@ -604,6 +631,10 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
     if feedforward == "static" and not hasattr(mdl, "static_motor_reference"):
         raise InvalidParameterError(
             f"feedforward='static' needs {type(mdl).__name__}.static_motor_reference")
+    if model_batched and feedforward != "none":
+        raise InvalidParameterError(
+            f"feedforward={feedforward!r} takes one controller model, got a sequence of "
+            f"{len(mdl)}; pass one model, or feedforward='none'")
     if on_failure not in ("raise", "flag"):
         raise InvalidParameterError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
     # batch shape
@@ -616,6 +647,8 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
         sizes.append(len(true))
     if dist_batched:
         sizes.append(len(dists))
+    if model_batched:
+        sizes.append(len(mdl))
     if x0 is not None and initial_condition is not None:
         raise InvalidParameterError(
             "give either x0 (an explicit state) or initial_condition (a reading), not both")
@@ -640,7 +673,8 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
             raise InvalidParameterError(
                 f"batch sizes disagree: controllers {len(ctrls) if ctrl_batched else '-'}, "
                 f"references {len(trajs) if ref_batched else '-'}, plants "
-                f"{len(true) if plant_batched else '-'}, disturbances "
+                f"{len(true) if plant_batched else '-'}, models "
+                f"{len(mdl) if model_batched else '-'}, disturbances "
                 f"{len(dists) if dist_batched else '-'}, x0 rows "
                 f"{x0_arr.shape[0] if x0_arr is not None and x0_arr.ndim == 2 else '-'}; "
                 "give sequences of equal length (or length 1)"
@@ -651,10 +685,10 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
             trajs = trajs * B
         if ctrl_batched and len(ctrls) == 1 and B > 1:
             ctrls = ctrls * B
-        if plant_batched and len(true) == 1 and B > 1:
-            true = FlexibleJoint(true.params * B)
+        if (plant_batched or model_batched) and len(true) == 1 and B > 1:
+            true = FlexibleJoint(tuple(true.params) * B)
         if dist_batched and len(dists) == 1 and B > 1:
-            dists = dists * B
+            dists = tuple(dists) * B
     stacked = stack_controllers(ctrls)
     ref_obj = _Reference(trajs, ref_batched, feedforward == "static", mdl, n)
     r0 = _reference_at_start(ref_obj, t0)               # (3, *refbatch, n)

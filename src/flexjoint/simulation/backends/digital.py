@@ -27,6 +27,7 @@ from flexjoint.control.fixed_time import FixedTimeNTSMC
 from flexjoint.control.interface import DigitalInterface
 from flexjoint.models.friction import plant_friction
 from flexjoint.models.plant import FlexibleJoint
+from flexjoint.simulation.backends._kernel_common import arm_failure, numba_threads
 from flexjoint.simulation.backends.compiled import failure_error, pack_runs
 from flexjoint.simulation.registry import Backend, register_backend
 from flexjoint.trajectories.polynomial import PolynomialTrajectory
@@ -175,20 +176,11 @@ class DigitalBackend(Backend):
                                      hold, ifaces[0], obss[0], models[0], noises[0])
             status[0], t_fail[0], qty[0], n_s[0] = r
         else:
-            import numba
-
-            from flexjoint._compiled.closed_loop import max_threads
-
-            old = numba.get_num_threads()
-            if opts.n_threads is not None:
-                numba.set_num_threads(min(int(opts.n_threads), max_threads()))
-            try:
+            with numba_threads(opts.n_threads):
                 KD.digital_batch(pk.plants, frics, pk.refcs, pk.refss, pk.gains, pk.dists,
                                  pk.step_times, pk.y0, problem.t0, problem.dt, problem.n_steps,
                                  keep, opts.max_abs_state, out_y, out_aux, out_est, hold,
                                  ifaces, obss, models, noises, status, t_fail, qty, n_s)
-            finally:
-                numba.set_num_threads(old)
         bad = np.flatnonzero(status != 0)
         if bad.size and problem.on_failure != "flag":
             i = int(bad[0])
@@ -244,9 +236,9 @@ def _arm_supports(problem) -> str | None:
     for c in problem.controllers:
         iface = getattr(c, "interface", None)
         if iface is not None and iface.sensing != "full" and \
-                getattr(iface.observer, "kind", "") != "nonlinear":
-            return ("the digital arm loop observes with the NonlinearObserver only (the "
-                    "Luenberger observer is single-joint); use observer=NonlinearObserver()")
+                getattr(iface.observer, "kind", "") not in ("nonlinear", "luenberger"):
+            return ("the digital arm loop observes with the NonlinearObserver or the "
+                    "LuenbergerObserver")
         if not float(getattr(c, "sample_time", 0.0)) > 0.0:
             return ("the digital interface and the friction are simulated with a sampled "
                     "controller: give the controller sample_time > 0")
@@ -256,6 +248,23 @@ def _arm_supports(problem) -> str | None:
     shim = dataclasses.replace(problem, controllers=plain, controller=plain[0],
                                plant=_nominal_arm(problem.plant))
     return get_backend("arm-compiled-rk4").supports(shim)
+
+
+_ARM_DESIGNS: dict = {}
+
+
+def _arm_design(spec, model, pose: tuple, T: float):
+    """``spec.design_arm(model, pose, T)``, cached on (spec, model, pose, T) (a robust
+    multi-output placement takes ~1 s; a study repeats it for every run of a rate)."""
+    key = (spec, id(model), pose, float(T))
+    hit = _ARM_DESIGNS.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    des = spec.design_arm(model, np.asarray(pose), T)
+    if len(_ARM_DESIGNS) > 64:
+        _ARM_DESIGNS.clear()
+    _ARM_DESIGNS[key] = (model, des)
+    return des
 
 
 def _run_arm(problem):
@@ -271,7 +280,7 @@ def _run_arm(problem):
     )
     from flexjoint.models.friction import joint_frictions
     from flexjoint.models.links import Planar2Links
-    from flexjoint.simulation.backends.arm import _NAMES, _plan_and_mode, _tabulated
+    from flexjoint.simulation.backends.arm import _plan_and_mode, _tabulated
 
     plant, model = _nominal_arm(problem.plant), problem.model
     n = plant.n_joints
@@ -315,10 +324,9 @@ def _run_arm(problem):
     if any(f is not None for f in frs):
         rec["friction"] = [None if f is None else f.to_dict() for f in frs]
     obsM = np.zeros((4 * n, n))
+    obsL = np.zeros((4 * n, 5 * n + 2))     # [Φ | Γ | x* | τ*] of the Luenberger prediction
     xinit = np.zeros(4 * n)
     if iface is not None and iface.sensing == "motor+observer":
-        import warnings
-
         th0 = y0[2 * n:3 * n] + (noise[0, :n] if noise.shape[0] > 1 else 0.0)
         dq = iface.quantum("motor")
         if dq > 0.0:
@@ -326,31 +334,32 @@ def _run_arm(problem):
         q0 = th0.copy()                                  # at rest: θ = q + K⁻¹ g(q)
         for _ in range(50):
             q0 = th0 - np.asarray(model.links.gravity(q0), dtype=float) / model.K
-        with warnings.catch_warnings():     # place_poles' iteration note; the poles are met
-            warnings.simplefilter("ignore", UserWarning)
-            des = iface.observer.design_arm(model, q0, T)
+        # the gain of the model linearised at rest at the move's start (what the drive's
+        # designer knows; one design per model, pose, rate and poles, cached)
+        pose = tuple(float(np.asarray(tr.evaluate(problem.t0))[0]) for tr in plan.trajectories)
+        des = _arm_design(iface.observer, model, pose, T)
         obsM = np.ascontiguousarray(des.M)
         xinit = np.concatenate([q0, np.zeros(n), th0, np.zeros(n)])
-        row[KD.IF_OBSERVER] = 2.0
+        if iface.observer.kind == "luenberger":
+            obsL[:, :4 * n] = des.Phi
+            obsL[:, 4 * n:5 * n] = des.Gamma
+            obsL[:, 5 * n] = des.x_star
+            obsL[:n, 5 * n + 1] = des.tau_star
+        row[KD.IF_OBSERVER] = 1.0 if iface.observer.kind == "luenberger" else 2.0
         rec["observer"] = des.to_dict()
         rec["observer_describe"] = des.describe()
     st, t_fail, qi, ns = KD.arm_digital_rk4(
         kind, pp, mp, chain, refc, refs, MODE_CODES[mode], gains, y0, problem.t0, problem.dt,
         problem.n_steps, keep, opts.max_abs_state, out_y, out_aux, out_est, hold, row, frics,
-        np.asarray(plant.B, dtype=float), noise, obsM, xinit)
+        np.asarray(plant.B, dtype=float), noise, obsM, xinit, obsL)
     info = {"backend": "digital", "status": int(st), "reference_mode": mode,
             "n_steps": int(problem.n_steps), "n_samples": int(ns),
             "control": (f"digital: zero-order hold, sample time {T:g} s ({hold} RK4 substeps),"
                         f" {rec['describe']}"), "digital": rec}
     if st != 0:
-        from flexjoint._compiled.closed_loop import STATUS_MESSAGES
-
-        qi = int(qi)
-        name = (f"{_NAMES[qi // n]}[{qi % n}]" if 0 <= qi < 5 * n else
-                f"tau[{qi - 5 * n}]" if qi < 6 * n else "state")
-        msg = (f"digital simulation failed at t={float(t_fail):.6g} s: "
-               f"{STATUS_MESSAGES.get(int(st), 'failure')} ({name}); raise the encoder "
-               "resolution or the rate, or choose gentler gains")
+        name, msg = arm_failure("digital", st, t_fail, qi, n,
+                                "raise the encoder resolution or the rate, or choose gentler "
+                                "gains")
         if problem.on_failure != "flag":
             from flexjoint.errors import SimulationDivergedError
 
