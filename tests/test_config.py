@@ -376,8 +376,9 @@ def test_track_example_through_cli_explicit_option_wins(capsys):
     assert (inp["start_deg"], inp["goal_deg"], inp["gains"]["T_s"]) == (15.0, 45.0, 2.0)
     assert inp["sample_time_s"] == 5e-4
     assert inp["dt_s"] == inp["sample_time_s"] / 2  # explicit --dt beats the file's 5e-4
-    # the paper's xi = 0.55 is documented in the errata, not repeated on every run
-    assert err == ""
+    # the paper's xi = 0.55 is documented in the errata, not repeated on every run (the one
+    # line a cold numba cache adds, "compiling kernels (first use...)", is no warning)
+    assert [ln for ln in err.splitlines() if "compiling kernels (first use" not in ln] == []
     out2, _ = _run_cli(["track", "--config", path, "--json", "--dt", "2e-3", "--Ts", "1"],
                        capsys)
     assert out2["inputs"]["gains"]["T_s"] == 1.0
