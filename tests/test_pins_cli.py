@@ -72,7 +72,7 @@ def _is_int(action, concept) -> bool:
 #: commands' goal, export-c's folder, a sweep's axis)
 _NEEDS = {"arm track": ["--goal", "10", "10"], "arm compare": ["--goal", "10", "10"],
           "arm gains": ["--goal", "10", "10"], "export-c": ["--out", "{tmp}"],
-          "sweep": ["--grid", "plant.K=100:120:2"]}
+          "sweep": ["--grid", "K=100:120:2"]}
 
 
 def _argv(path, action, value, tmp="unused") -> list[str]:
@@ -158,12 +158,10 @@ def _outside(concept) -> list[str]:
     return out
 
 
-#: commands whose out-of-range values are not yet refused before the run (found by this walk,
-#: issue 22: ``arm track/compare/gains --start/--goal`` outside ±3600° and ``--dt``/
-#: ``--sample-time`` reach the simulation; ``export-c`` writes code for ``--K 1e-6`` or
-#: ``--eps6 -1001`` and names ``t_f``/``T_e`` instead of ``--tf``/``--Te``; ``sweep`` checks
-#: its axes first). Left out here until those commands check the vocabulary range.
-RANGE_NOT_CHECKED = {"arm track", "arm compare", "arm gains", "export-c", "sweep"}
+#: commands whose out-of-range values are not yet refused before the run (empty: issue 22's
+#: ``arm track/compare/gains``, ``export-c`` and ``sweep`` now take the vocabulary's ranged
+#: types, :func:`flexjoint.cli._common.option_type`). A command listed here is left out.
+RANGE_NOT_CHECKED: set[str] = set()
 RANGED = [(p, a, c) for p, a, c in OPTIONS if c.range is not None and _outside(c)
           and " ".join(p) not in RANGE_NOT_CHECKED]
 

@@ -116,6 +116,15 @@ def _ranged(c, kind: str = "float"):
     return convert
 
 
+def option_type(option: str):
+    """argparse type of the vocabulary concept spelled ``option`` (``"--tf"``): a number of
+    its kind, checked against its range with the one wording (every element of a list)."""
+    from flexjoint.vocabulary import by_option
+
+    c = by_option(option)
+    return _ranged(c, "int" if c.kind == "int" else "float")
+
+
 def _choice_type(values: tuple[str, ...]):
     def convert(text: str) -> str:
         v = text.strip()

@@ -41,6 +41,7 @@ from flexjoint.cli._common import (
     EXIT_USAGE,
     emit_json,
     finite_float,
+    option_type,
     output_file,
     positive_float,
 )
@@ -288,9 +289,11 @@ def _choice(options):
 
 def _move_options(p, *, tf_help: str, goal_required: bool = True) -> None:
     """``--start``, ``--goal`` (degrees, one per joint) and ``--tf`` of a joint-space move."""
-    p.add_argument("--start", nargs="+", type=finite_float, default=None, metavar="DEG",
+    p.add_argument("--start", nargs="+", type=option_type("--start"), default=None,
+                   metavar="DEG",
                    help="start link angles in degrees, one per joint (default: all 0)")
-    goal = p.add_argument("--goal", nargs="+", type=finite_float, default=None, metavar="DEG",
+    goal = p.add_argument("--goal", nargs="+", type=option_type("--goal"), default=None,
+                          metavar="DEG",
                           help="goal link angles in degrees, one per joint (required; or "
                                "goal_deg in --config)")
     if goal_required:               # shown as required; --config may give it instead
@@ -335,7 +338,8 @@ def _register_track(sub) -> None:
     t.add_argument("--damping", nargs="+", type=finite_float, default=None, metavar="NMS",
                    help="joint (spring) damping D per joint in N m s/rad (default 0; the "
                         "exact feed-forward needs 0)")
-    t.add_argument("--sample-time", type=finite_float, default=None, metavar="S",
+    t.add_argument("--sample-time", type=option_type("--sample-time"), default=None,
+                   metavar="S",
                    help="sample time of the digital controller in s (zero-order hold; default "
                         "5e-4 = 2 kHz; 0 = the continuous loop)")
     t.add_argument("--duration", type=positive_float, default=None, metavar="S",
@@ -761,10 +765,11 @@ def _register_compare(sub) -> None:
     c.add_argument("--sensitivity", nargs="+", type=positive_float, default=None,
                    metavar="SCALE", help="stiffness scales of the sensitivity curve (default "
                                          "0.7 to 1.3 in steps of 0.05)")
-    c.add_argument("--sample-time", type=finite_float, default=None, metavar="S",
+    c.add_argument("--sample-time", type=option_type("--sample-time"), default=None,
+                   metavar="S",
                    help="sample time of the closed-loop controllers in s (zero-order hold; "
                         "default 5e-4 = 2 kHz; 0 = the continuous loop)")
-    c.add_argument("--dt", type=positive_float, default=None, metavar="S",
+    c.add_argument("--dt", type=option_type("--dt"), default=None, metavar="S",
                    help="output spacing and fixed step of the simulations in s (default 1e-3, "
                         "finite-time 1e-4; UR5's shaped plans need 1e-4)")
     c.add_argument("--min-duration", action="store_true",

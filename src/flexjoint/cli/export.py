@@ -19,7 +19,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from flexjoint.cli._common import EXIT_OK, add_concept, deg, emit_json, finite_float, out_path
+from flexjoint.cli._common import EXIT_OK, add_concept, deg, emit_json, option_type, out_path
 from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
 
 __all__ = ["register", "find_compiler", "compile_c", "CompileError", "measure_step_time"]
@@ -125,18 +125,19 @@ def register(subparsers) -> None:
            "(motor PD + the plan's exact feed-forward torque) (default fixed-time)")
     for flag, dest, default, unit in (("--K", "K", 120.0, "N·m/rad"), ("--Jm", "Jm", 10.0, "kg·m²"),
                                       ("--Jl", "Jl", 8.0, "kg·m²"), ("--Mgl", "Mgl", 10.0, "N·m")):
-        a(flag, dest=dest, type=finite_float, default=default,
+        a(flag, dest=dest, type=option_type(flag), default=default,
           help=f"model parameter [{unit}] (default {default:g}, Table 1)")
     add_concept(p, "plan", values=("hotp", "quintic", "cubic"), default="hotp",
                 help="plan family (default hotp; eps6 applies to hotp only)")
-    a("--eps6", type=finite_float, default=None, help="HOTP coefficient ε6 (default 4.2146e-3)")
-    a("--tf", type=finite_float, default=2.928, help="plan duration t_f [s] (default 2.928)")
+    a("--eps6", type=option_type("--eps6"), default=None,
+      help="HOTP coefficient ε6 (default 4.2146e-3)")
+    a("--tf", type=option_type("--tf"), default=2.928, help="plan duration t_f [s] (default 2.928)")
     add_concept(p, "start", default=5.0, help="start angle [deg] (default 5)")
     add_concept(p, "goal", default=45.0, help="goal angle [deg] (default 45)")
     for flag, dest, default in (("--alpha", "alpha", 0.6), ("--xi", "xi", 0.55),
                                 ("--Te", "Te", 0.3), ("--Ts", "Ts", 1.0),
                                 ("--alpha-s", "alpha_s", 0.1)):
-        a(flag, dest=dest, type=finite_float, default=None,
+        a(flag, dest=dest, type=option_type(flag), default=None,
           help=f"fixed-time gain (default {default:g})")
     a("--fe1", choices=("c1", "literal"), default=None,
       help="fixed-time form of f(e1) in eq. 50 (default c1)")
@@ -144,24 +145,24 @@ def register(subparsers) -> None:
                                 ("--alpha1", "alpha1", 0.2), ("--alpha2", "alpha2", 0.3),
                                 ("--kappa1", "kappa1", 3.0), ("--kappa2", "kappa2", 1.0),
                                 ("--omega-sgn", "omega_sgn", 30.0)):
-        a(flag, dest=dest, type=finite_float, default=None,
+        a(flag, dest=dest, type=option_type(flag), default=None,
           help=f"finite-time gain (default {default:g})")
-    a("--stiffness-ratio", type=finite_float, default=None,
+    a("--stiffness-ratio", type=option_type("--stiffness-ratio"), default=None,
       help="pd-feedforward: K_p = ratio·K (default 10)")
-    a("--zeta", type=finite_float, default=None,
+    a("--zeta", type=option_type("--zeta"), default=None,
       help="pd-feedforward: damping ratio of the motor mode (default 0.7)")
     add_concept(p, "feedforward", help="pd-feedforward: the motor reference from the link plan "
                                        "(default exact)")
     a("--gravity-compensation", action="store_true",
       help="NTSMC: track plan + (Mgl/K) sin plan (eq. 18), as 'track --gravity-compensation'")
-    a("--sample-time", type=finite_float, default=None, metavar="S",
+    a("--sample-time", type=option_type("--sample-time"), default=None, metavar="S",
       help="sample period of the drive [s] (default: the controller's sample_time, else "
            "5e-4 = 2 kHz)")
     a("--prefix", default="fj", help="C identifier prefix (default fj)")
     a("--observer", choices=("none", "luenberger", "nonlinear"), default="none",
       help="also write <prefix>_observer.h/.c: the link-state observer for a drive with only "
            "a motor encoder (NTSMC laws; docs/digital.md)")
-    a("--observer-scale", type=finite_float, default=10.0, metavar="S",
+    a("--observer-scale", type=option_type("--observer-scale"), default=10.0, metavar="S",
       help="observer poles -S*omega*(1, 1.15, 1.3, 1.45), omega the model's two-mass mode "
            "(default 10)")
     a("--out", type=out_path, required=True, metavar="DIR", help="output folder")
@@ -169,7 +170,7 @@ def register(subparsers) -> None:
     a("--no-benchmark", action="store_true",
       help="do not compile and time the law (default: time it when a C compiler exists)")
     a("--json", action="store_true", help="print machine-readable JSON")
-    p.set_defaults(handler=_export)
+    p.set_defaults(handler=_export_named)
 
 
 def _build(args):
@@ -241,6 +242,24 @@ def _check_out(folder: Path, force: bool) -> Path:
                 f"--out {str(folder)!r} is not empty; choose an empty or new folder, or pass "
                 "--force to overwrite")
     return ensure_out_dir(folder)
+
+
+#: the library's parameter names in its messages -> this command's options
+_OPTION_OF = {"t_f": "--tf", "T_e": "--Te", "T_s": "--Ts", "alpha_s": "--alpha-s",
+              "J_m": "--Jm", "J_l": "--Jl", "stiffness_ratio": "--stiffness-ratio",
+              "sample_time": "--sample-time"}
+
+
+def _export_named(args) -> int:
+    """:func:`_export`, its errors naming the options (``--Te``), not the library's ``T_e``."""
+    try:
+        return _export(args)
+    except InvalidParameterError as exc:
+        msg = re.sub(r"(?<![\w-])(" + "|".join(_OPTION_OF) + r")(?!\w)",
+                     lambda m: _OPTION_OF[m.group(1)], str(exc))
+        if msg == str(exc):
+            raise
+        raise InvalidParameterError(msg) from None
 
 
 def _export(args) -> int:

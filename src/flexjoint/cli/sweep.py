@@ -29,7 +29,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from flexjoint.cli._common import EXIT_OK, emit_json
+from flexjoint.cli._common import EXIT_OK, emit_json, option_type
 from flexjoint.cli.montecarlo import add_executor_options, add_resource_options, resource_limits
 from flexjoint.errors import InvalidParameterError, InvalidTypeError, UnknownOptionError
 from flexjoint.vocabulary import library_value
@@ -138,7 +138,7 @@ def register(subparsers) -> None:
     p.add_argument("--random", action="append", default=[], metavar="KEY=DIST",
                    help="random axis: uniform:LO:HI, normal:MEAN:SD[:K] or loguniform:LO:HI "
                         "(repeatable)")
-    p.add_argument("--samples", type=int, default=None, metavar="N",
+    p.add_argument("--samples", type=option_type("--samples"), default=None, metavar="N",
                    help="random draws per grid point (default 100 with --random, else 1)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="fix an option for every run (repeatable)")
@@ -147,7 +147,7 @@ def register(subparsers) -> None:
                         "file: the base values of the sweep")
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="root seed of the random axes (default 0)")
-    p.add_argument("--chunk-size", type=int, default=100, metavar="N",
+    p.add_argument("--chunk-size", type=option_type("--chunk-size"), default=100, metavar="N",
                    help="runs per chunk (one task; default 100)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write runs.parquet, summary.json and figures to DIR (owned folder)")
