@@ -517,13 +517,17 @@ def test_export_into_non_writable_folder(tmp_path, run_cli):
 
 @pytest.mark.parametrize("argv, text", [
     (["--controller", "bang-bang"], "invalid choice: 'bang-bang'"),
-    (["--alpha", "1.5"], "alpha must lie in (0.0, 1.0), got 1.5"),
-    (["--Ts", "0.2"], "T_s must be > T_e"),
+    (["--alpha", "1.5"], "--alpha: must lie in (0.0, 1.0), got '1.5'"),
+    (["--Ts", "0.2"], "--Ts must be > --Te"),     # the options' names, not the library's
     (["--controller", "finite-time", "--q1", "-3"], "q1"),
     (["--controller", "finite-time", "--alpha", "0.5"], "--alpha is a fixed-time option"),
     (["--controller", "pd-feedforward", "--zeta", "0"], "zeta"),
-    (["--sample-time", "3"], "not shorter than the move"),
-    (["--sample-time=-1e-3"], "sample_time must be"),
+    (["--tf", "0.5", "--sample-time", "0.8"], "not shorter than the move"),
+    (["--sample-time", "3"], "--sample-time: must lie in [0.0, 1.0] s"),
+    (["--sample-time=-1e-3"], "--sample-time: must lie in"),
+    (["--K", "1e-6"], "--K: must lie in (1e-06, "),
+    (["--eps6=-1001"], "--eps6: must lie in [-1000.0, 1000.0]"),
+    (["--tf", "0"], "--tf: must lie in [0.001, 10000.0] s"),
     (["--prefix", "9x"], "prefix must be a C identifier"),
 ])
 def test_cli_bad_input_is_one_line_exit_2(tmp_path, run_cli, argv, text):

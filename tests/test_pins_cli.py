@@ -196,3 +196,18 @@ def test_every_ranged_option_refuses_a_value_outside_its_range(capsys, tmp_path,
     for value in _outside(concept):
         line = _one_line_exit_2(capsys, _argv(path, action, value, tmp_path / "c"), option)
         assert concept.range_text().split(" ")[0] in line or "must" in line, (value, line)
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--grid", "Te=0.2:0.3:2", "--set", "K=1e-6"], "K=1e-06"),
+    (["--grid", "K=1e-6:120:2"], "K=1e-06"),
+    (["--grid", "K=100:120:2", "--set", "dt=1"], "dt=1"),
+    (["--grid", "Te=0.2:0.3:2", "--set", "start=4000"], "start=4000"),
+    (["--command", "arm-track", "--grid", "tf=1,2", "--set", "goal.2=-4000"], "goal.2=-4000"),
+])
+def test_sweep_refuses_a_set_or_grid_value_outside_its_range_before_any_run(
+        capsys, no_runs, argv, option):
+    """``sweep --set``/``--grid`` values are checked against the vocabulary's ranges (issue 22:
+    ``--set K=1e-6`` ran, the model only asks K > 0)."""
+    line = _one_line_exit_2(capsys, ["sweep", *argv], option)
+    assert "must lie in" in line, line

@@ -111,6 +111,34 @@ def _short(value) -> str:
     return str(value)
 
 
+def _check_ranges(design, command: str) -> None:
+    """Every value the sweep fixes or grids (``--set``, ``--config``, ``--grid``) inside its
+    vocabulary range (:attr:`flexjoint.vocabulary.Concept.range`), before any run."""
+    import numpy as np
+
+    from flexjoint.studies.sweep import sweep_command
+    from flexjoint.vocabulary import by_sweep
+
+    options = sweep_command(command).options
+    for k, value in [*design.base.items(), *design.grid]:
+        key = _cli_key(k, command)
+        try:   # an arm's joint key ``start.2`` is concept ``start``
+            c = by_sweep(key.split(".")[0] if key.split(".")[-1].isdigit() else key)
+        except KeyError:
+            continue
+        if c.range is None or c.kind not in ("float", "int", "list") or \
+                (c.unit or "") != (options[k].unit or ""):    # the same number, the same unit
+            continue
+        lo, hi, lo_open, hi_open = c.range
+        for v in np.ravel(np.asarray(value, dtype=object)):
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.number)):
+                continue
+            if v < lo or v > hi or (lo_open and v == lo) or (hi_open and v == hi):
+                raise InvalidParameterError(
+                    f"{key}={float(v):g} must lie in {c.range_text()} (--set, --grid or "
+                    "--config); pass a value inside it")
+
+
 def _cli_key(study_key: str, command: str) -> str:
     inverse = {v: k for k, v in _sweep_keys(command).items()}
     return inverse.get(study_key, study_key)
@@ -316,6 +344,7 @@ def _sweep(args) -> int:
     except (InvalidParameterError, InvalidTypeError, UnknownOptionError) as exc:
         # the study's message in the options' keys
         raise type(exc)(_cli_words(str(exc), cmd)) from None
+    _check_ranges(design, cmd)
     quiet = args.quiet or args.json
     meta = {"design": design.to_dict()}
     from flexjoint.studies.executors import planned_executor
