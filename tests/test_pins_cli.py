@@ -64,8 +64,13 @@ def _ids(rows):
 
 
 def _is_int(action, concept) -> bool:
-    return concept.kind == "int" or isinstance(action.type("1"), int) and not isinstance(
-        action.type("1"), bool)
+    if concept.kind == "int":
+        return True
+    try:                        # a ranged type may refuse 1 itself (--dt, --alpha): a float
+        value = action.type("1")
+    except (argparse.ArgumentTypeError, ValueError):
+        return False
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 #: what a command needs besides the option under test to get past its own checks (the arm

@@ -53,13 +53,13 @@ def add_executor_options(p) -> None:
 
 def add_resource_options(p) -> None:
     """``--max-memory``, ``--max-steps`` (shared with ``sweep``)."""
-    from flexjoint.cli._common import memory_size
+    from flexjoint.cli._common import memory_size, option_type
     from flexjoint.studies.budget import DEFAULT_MAX_STEPS
 
     p.add_argument("--max-memory", type=memory_size, default=None, metavar="SIZE",
                    help="refuse to start if the estimated peak memory exceeds SIZE (512MB, "
                         "4GB; a bare number is MB; default: half of this machine's RAM)")
-    p.add_argument("--max-steps", type=float, default=None, metavar="N",
+    p.add_argument("--max-steps", type=option_type("--max-steps"), default=None, metavar="N",
                    help=f"refuse to start beyond N integration steps in total (default "
                         f"{DEFAULT_MAX_STEPS:.0e}, about an hour on 2 cores)")
 
