@@ -334,7 +334,8 @@ _ARM = ["arm", "compare", "--goal", "30", "20", "--no-mujoco", "--no-open-loop"]
     (["arm", "track", "--goal", "30", "20", "--duration", "1e308"], ("too long",)),
     ([*_ARM, "--dt", "1e-9"], ("too long", "--dt")),
     ([*_ARM, "--sensitivity", *_SENS], ("too long", "--sensitivity")),
-    ([*_ARM, "--dt", "10"], ("--dt 10 s is too coarse",)),
+    ([*_ARM, "--dt", "10"], ("--dt", "must lie in (0.0, 0.1] s")),   # the vocabulary range
+    ([*_ARM, "--tf", "0.5", "--dt", "0.1"], ("--dt 0.1 s is too coarse",)),
     (["sweep", "--random", "dt=uniform:1e-9:2e-9"], ("exceeds --max-steps",)),
     (["sweep", "--random", "duration=uniform:4:1e9"], ("exceeds --max-memory",)),
     (["sweep", "--grid", "K=80,90", "--random", "dt=loguniform:1e-9:1e-3",
