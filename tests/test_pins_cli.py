@@ -64,15 +64,20 @@ def _ids(rows):
 
 
 def _is_int(action, concept) -> bool:
-    return concept.kind == "int" or isinstance(action.type("1"), int) and not isinstance(
-        action.type("1"), bool)
+    if concept.kind == "int":
+        return True
+    try:                        # a ranged type may refuse 1 itself (--dt, --alpha): a float
+        value = action.type("1")
+    except (argparse.ArgumentTypeError, ValueError):
+        return False
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 #: what a command needs besides the option under test to get past its own checks (the arm
 #: commands' goal, export-c's folder, a sweep's axis)
 _NEEDS = {"arm track": ["--goal", "10", "10"], "arm compare": ["--goal", "10", "10"],
           "arm gains": ["--goal", "10", "10"], "export-c": ["--out", "{tmp}"],
-          "sweep": ["--grid", "plant.K=100:120:2"]}
+          "sweep": ["--grid", "K=100:120:2"]}
 
 
 def _argv(path, action, value, tmp="unused") -> list[str]:
@@ -158,12 +163,10 @@ def _outside(concept) -> list[str]:
     return out
 
 
-#: commands whose out-of-range values are not yet refused before the run (found by this walk,
-#: issue 22: ``arm track/compare/gains --start/--goal`` outside ±3600° and ``--dt``/
-#: ``--sample-time`` reach the simulation; ``export-c`` writes code for ``--K 1e-6`` or
-#: ``--eps6 -1001`` and names ``t_f``/``T_e`` instead of ``--tf``/``--Te``; ``sweep`` checks
-#: its axes first). Left out here until those commands check the vocabulary range.
-RANGE_NOT_CHECKED = {"arm track", "arm compare", "arm gains", "export-c", "sweep"}
+#: commands whose out-of-range values are not yet refused before the run (empty: issue 22's
+#: ``arm track/compare/gains``, ``export-c`` and ``sweep`` now take the vocabulary's ranged
+#: types, :func:`flexjoint.cli._common.option_type`). A command listed here is left out.
+RANGE_NOT_CHECKED: set[str] = set()
 RANGED = [(p, a, c) for p, a, c in OPTIONS if c.range is not None and _outside(c)
           and " ".join(p) not in RANGE_NOT_CHECKED]
 
@@ -198,3 +201,18 @@ def test_every_ranged_option_refuses_a_value_outside_its_range(capsys, tmp_path,
     for value in _outside(concept):
         line = _one_line_exit_2(capsys, _argv(path, action, value, tmp_path / "c"), option)
         assert concept.range_text().split(" ")[0] in line or "must" in line, (value, line)
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--grid", "Te=0.2:0.3:2", "--set", "K=1e-6"], "K=1e-06"),
+    (["--grid", "K=1e-6:120:2"], "K=1e-06"),
+    (["--grid", "K=100:120:2", "--set", "dt=1"], "dt=1"),
+    (["--grid", "Te=0.2:0.3:2", "--set", "start=4000"], "start=4000"),
+    (["--command", "arm-track", "--grid", "tf=1,2", "--set", "goal.2=-4000"], "goal.2=-4000"),
+])
+def test_sweep_refuses_a_set_or_grid_value_outside_its_range_before_any_run(
+        capsys, no_runs, argv, option):
+    """``sweep --set``/``--grid`` values are checked against the vocabulary's ranges (issue 22:
+    ``--set K=1e-6`` ran, the model only asks K > 0)."""
+    line = _one_line_exit_2(capsys, ["sweep", *argv], option)
+    assert "must lie in" in line, line

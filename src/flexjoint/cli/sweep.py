@@ -29,7 +29,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from flexjoint.cli._common import EXIT_OK, emit_json
+from flexjoint.cli._common import EXIT_OK, emit_json, option_type
 from flexjoint.cli.montecarlo import add_executor_options, add_resource_options, resource_limits
 from flexjoint.errors import InvalidParameterError, InvalidTypeError, UnknownOptionError
 from flexjoint.vocabulary import library_value
@@ -111,6 +111,34 @@ def _short(value) -> str:
     return str(value)
 
 
+def _check_ranges(design, command: str) -> None:
+    """Every value the sweep fixes or grids (``--set``, ``--config``, ``--grid``) inside its
+    vocabulary range (:attr:`flexjoint.vocabulary.Concept.range`), before any run."""
+    import numpy as np
+
+    from flexjoint.studies.sweep import sweep_command
+    from flexjoint.vocabulary import by_sweep
+
+    options = sweep_command(command).options
+    for k, value in [*design.base.items(), *design.grid]:
+        key = _cli_key(k, command)
+        try:   # an arm's joint key ``start.2`` is concept ``start``
+            c = by_sweep(key.split(".")[0] if key.split(".")[-1].isdigit() else key)
+        except KeyError:
+            continue
+        if c.range is None or c.kind not in ("float", "int", "list") or \
+                (c.unit or "") != (options[k].unit or ""):    # the same number, the same unit
+            continue
+        lo, hi, lo_open, hi_open = c.range
+        for v in np.ravel(np.asarray(value, dtype=object)):
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.number)):
+                continue
+            if v < lo or v > hi or (lo_open and v == lo) or (hi_open and v == hi):
+                raise InvalidParameterError(
+                    f"{key}={float(v):g} must lie in {c.range_text()} (--set, --grid or "
+                    "--config); pass a value inside it")
+
+
 def _cli_key(study_key: str, command: str) -> str:
     inverse = {v: k for k, v in _sweep_keys(command).items()}
     return inverse.get(study_key, study_key)
@@ -138,7 +166,7 @@ def register(subparsers) -> None:
     p.add_argument("--random", action="append", default=[], metavar="KEY=DIST",
                    help="random axis: uniform:LO:HI, normal:MEAN:SD[:K] or loguniform:LO:HI "
                         "(repeatable)")
-    p.add_argument("--samples", type=int, default=None, metavar="N",
+    p.add_argument("--samples", type=option_type("--samples"), default=None, metavar="N",
                    help="random draws per grid point (default 100 with --random, else 1)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="fix an option for every run (repeatable)")
@@ -147,7 +175,7 @@ def register(subparsers) -> None:
                         "file: the base values of the sweep")
     p.add_argument("--seed", type=int, default=0, metavar="N",
                    help="root seed of the random axes (default 0)")
-    p.add_argument("--chunk-size", type=int, default=100, metavar="N",
+    p.add_argument("--chunk-size", type=option_type("--chunk-size"), default=100, metavar="N",
                    help="runs per chunk (one task; default 100)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write runs.parquet, summary.json and figures to DIR (owned folder)")
@@ -316,6 +344,7 @@ def _sweep(args) -> int:
     except (InvalidParameterError, InvalidTypeError, UnknownOptionError) as exc:
         # the study's message in the options' keys
         raise type(exc)(_cli_words(str(exc), cmd)) from None
+    _check_ranges(design, cmd)
     quiet = args.quiet or args.json
     meta = {"design": design.to_dict()}
     from flexjoint.studies.executors import planned_executor
