@@ -20,7 +20,8 @@ import numpy as np
 
 from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError, check_array
 
-__all__ = ["ARM_PLANS", "ARM_FEEDFORWARD", "ARM_CONTROLLERS", "ARM_X0", "track_arm"]
+__all__ = ["ARM_PLANS", "ARM_FEEDFORWARD", "ARM_CONTROLLERS", "ARM_X0", "arm_tracking_run",
+           "track_arm"]
 
 #: plan families of :func:`flexjoint.trajectories.joint_space.joint_plan`
 ARM_PLANS = ("flat9", "quintic", "hotp", "cubic")
@@ -37,6 +38,61 @@ def _choice(name: str, value: str, options: tuple[str, ...]) -> str:
         raise InvalidParameterError(
             f"{name} must be one of {', '.join(map(repr, options))}, got {value!r}")
     return value
+
+
+def arm_tracking_run(arm, start, goal, *, tf: float, plan: str = "flat9",
+                     feedforward: str = "exact", controller: str = "pd-feedforward",
+                     duration: float, x0: str = "on_reference", dt: float | None = None,
+                     model=None, sample_time: float = 5e-4) -> tuple[Any, Any, dict[str, Any]]:
+    """The run of :func:`track_arm`: ``(controller, reference, simulate keywords)``.
+
+    ``arm`` tracks the plan ``plan`` from ``start`` to ``goal`` (link angles [rad], arrays of
+    ``arm.n_joints``) in ``tf`` s; the arguments as :func:`track_arm`'s (checked there). The
+    keywords hold ``t_span=(0, duration)``, the model, initial condition, feed-forward,
+    ``dt``, ``rtol = atol = 1e-9`` and ``on_failure="flag"``: ``simulate(arm, controller,
+    reference, **kw)`` is the run (``flexjoint sweep --command arm-track`` adds ``reduce=``).
+    Raises :class:`InvalidParameterError` for a model of another arm, or the exact
+    feed-forward on a damped model.
+    """
+    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
+    from flexjoint.control.fixed_time import ARM_XI
+    from flexjoint.control.pd_feedforward import MotorPDFeedforward
+    from flexjoint.control.pd_gravity import PDGravity
+    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
+    from flexjoint.trajectories.joint_space import joint_plan
+
+    n = arm.n_joints
+    model = (arm if model is None else model).replace(torque_limit=np.inf)   # no saturation
+    if model.n_joints != n:
+        raise InvalidParameterError(
+            f"model has {model.n_joints} joints but the arm has {n}; give a model of the same "
+            "arm")
+    path = joint_plan(plan, start, goal, tf)
+    if feedforward == "exact" and np.any(model.D != 0):
+        raise InvalidParameterError(
+            "feedforward='exact' needs zero joint damping (with damping the deflection "
+            "follows a filter); use feedforward='static'")
+    if feedforward == "exact" or controller == "pd-feedforward":
+        # the motor reference of the model (and, for pd-feedforward, its torque τ_ff(t))
+        reference, sim_ff = ArmMotorReference(model, path, feedforward), "none"
+    else:
+        reference, sim_ff = path, feedforward
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DoubtfulSettingWarning)
+        if controller == "fixed-time":
+            ctrl = FixedTimeNTSMC(xi=ARM_XI)
+        elif controller == "finite-time":
+            ctrl = FiniteTimeNTSMC()
+        elif controller == "pd-gravity":
+            ctrl = PDGravity.for_arm(model, goal)
+        else:
+            ctrl = MotorPDFeedforward.for_arm(model, reference)
+    ctrl = ctrl.with_sample_time(sample_time)
+    if dt is None:
+        dt = 1e-4 if controller == "finite-time" else 1e-3
+    kw = dict(t_span=(0.0, float(duration)), model=model, initial_condition=x0,
+              feedforward=sim_ff, dt=dt, rtol=1e-9, atol=1e-9, on_failure="flag")
+    return ctrl, reference, kw
 
 
 def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
@@ -90,12 +146,8 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
         (``residual_vibration_rad`` None) and no convergence times.
     """
     from flexjoint.analysis.metrics import convergence_time
-    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
-    from flexjoint.control.pd_gravity import PDGravity
     from flexjoint.simulation import simulate
     from flexjoint.simulation.result import Status
-    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
-    from flexjoint.trajectories.joint_space import joint_plan
 
     n = arm.n_joints
     goal = check_array("goal", goal, ndim=1)
@@ -115,41 +167,12 @@ def track_arm(arm, goal, *, start=None, tf: float = 1.5, plan: str = "flat9",
         raise InvalidParameterError(
             f"duration must be > tf (the residual vibration is measured after t_f), got "
             f"{duration!r} s <= {tf!r} s")
-    model = (arm if model is None else model).replace(torque_limit=np.inf)   # no saturation
-    if model.n_joints != n:
-        raise InvalidParameterError(
-            f"model has {model.n_joints} joints but the arm has {n}; give a model of the same "
-            "arm")
-    path = joint_plan(plan, start, goal, tf)
-    if feedforward == "exact" and np.any(model.D != 0):
-        raise InvalidParameterError(
-            "feedforward='exact' needs zero joint damping (with damping the deflection "
-            "follows a filter); use feedforward='static'")
-    if feedforward == "exact" or controller == "pd-feedforward":
-        # the motor reference of the model (and, for pd-feedforward, its torque τ_ff(t))
-        reference, sim_ff = ArmMotorReference(model, path, feedforward), "none"
-    else:
-        reference, sim_ff = path, feedforward
+    ctrl, reference, kw = arm_tracking_run(
+        arm, start, goal, tf=tf, plan=plan, feedforward=feedforward, controller=controller,
+        duration=duration, x0=x0, dt=dt, model=model, sample_time=sample_time)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        if controller == "fixed-time":
-            from flexjoint.control.fixed_time import ARM_XI
-
-            ctrl = FixedTimeNTSMC(xi=ARM_XI)
-        elif controller == "finite-time":
-            ctrl = FiniteTimeNTSMC()
-        elif controller == "pd-gravity":
-            ctrl = PDGravity.for_arm(model, goal)
-        else:
-            from flexjoint.control.pd_feedforward import MotorPDFeedforward
-
-            ctrl = MotorPDFeedforward.for_arm(model, reference)
-        ctrl = ctrl.with_sample_time(sample_time)
-        if dt is None:
-            dt = 1e-4 if controller == "finite-time" else 1e-3
-        res = simulate(arm, ctrl, reference, t_span=(0.0, duration), model=model,
-                          initial_condition=x0, feedforward=sim_ff, dt=dt,
-                          rtol=1e-9, atol=1e-9, on_failure="flag")
+        res = simulate(arm, ctrl, reference, **kw)
     t = res.t
     q = res.x[:, :n]
     tau_req = res.per_joint("tau")

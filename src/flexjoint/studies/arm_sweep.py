@@ -21,21 +21,27 @@ Designs, seeding, chunks, resume and executors are the sweep's (:func:`run_sweep
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from flexjoint.analysis.arm_tracking import ARM_CONTROLLERS, ARM_FEEDFORWARD, ARM_PLANS, ARM_X0
-from flexjoint.errors import DoubtfulSettingWarning, InvalidParameterError
+from flexjoint.analysis.arm_tracking import (
+    ARM_CONTROLLERS,
+    ARM_FEEDFORWARD,
+    ARM_PLANS,
+    ARM_X0,
+    arm_tracking_run,
+)
+from flexjoint.errors import InvalidParameterError
 from flexjoint.simulation.reduce import METRICS
 from flexjoint.studies.sweep_spec import (
     ROW_STATUS,
     SweepCommand,
     _Opt,
-    reduced_rows,
     require_duration_after,
+    require_sample_time_within,
+    runs_one_by_one,
 )
 
 __all__ = ["ARM_TRACK", "ARM_SWEEP_OPTIONS", "ARM_METRIC_COLUMNS", "ARM_ROBOTS", "MAX_JOINTS"]
@@ -81,7 +87,7 @@ def _joints_of(robot: str) -> int:
 def _check(design) -> None:
     """Every run is valid: joints exist, duration > tf, the move is not empty, exact
     feed-forward only without damping (checked on the design's ranges)."""
-    robots = _choices_in(design, "arm.robot")
+    robots = design.choices("arm.robot")
     n_min = min(_joints_of(r) for r in robots)
     for k in _PER_JOINT:
         j = int(k.rsplit(".", 1)[1])
@@ -95,24 +101,12 @@ def _check(design) -> None:
         raise InvalidParameterError(
             "the move is empty: every start and goal angle is 0; give e.g. --set "
             "move.goal_deg.1=60 --set move.goal_deg.2=-30")
-    ts_hi = design.value_range("controller.sample_time")[1]
-    d_lo = design.value_range("simulation.duration")[0]
-    if not ts_hi <= d_lo:
-        raise InvalidParameterError(
-            f"controller.sample_time must be <= simulation.duration, got sample times up to "
-            f"{ts_hi!r} s and duration from {d_lo!r} s")
+    require_sample_time_within(design)
     _, damp_hi = design.value_range("arm.damping")
-    if damp_hi > 0 and "exact" in _choices_in(design, "controller.feedforward"):
+    if damp_hi > 0 and "exact" in design.choices("controller.feedforward"):
         raise InvalidParameterError(
             "controller.feedforward=exact needs arm.damping=0 (with joint damping the "
             "deflection follows a filter); use --set controller.feedforward=static")
-
-
-def _choices_in(design, key: str) -> set:
-    for k, v in design.grid:
-        if k == key:
-            return set(v)
-    return {design.base[key]}
 
 
 def _group_key(row: Mapping[str, Any]) -> tuple:
@@ -121,65 +115,39 @@ def _group_key(row: Mapping[str, Any]) -> tuple:
 
 
 def _arm_run(arm, model, row: Mapping[str, Any]):
-    """``(controller, reference, simulate keywords)`` of one row: the run ``track_arm`` makes
-    with the row's options (the law, plan, motor reference, dt and tolerances)."""
-    from flexjoint.control import FiniteTimeNTSMC, FixedTimeNTSMC
-    from flexjoint.control.fixed_time import ARM_XI
-    from flexjoint.control.pd_feedforward import MotorPDFeedforward
-    from flexjoint.control.pd_gravity import PDGravity
+    """``(arm, controller, reference, simulate keywords)`` of one row: the run ``track_arm``
+    makes with the row's options (:func:`~flexjoint.analysis.arm_tracking.arm_tracking_run`),
+    reduced (``reduce=Reduce(tol, t_f)``)."""
     from flexjoint.simulation.reduce import Reduce
-    from flexjoint.trajectories.arm_feedforward import ArmMotorReference
-    from flexjoint.trajectories.joint_space import joint_plan
 
     n = arm.n_joints
-    start = np.radians([row[f"move.start_deg.{j}"] for j in range(1, n + 1)])
-    goal = np.radians([row[f"move.goal_deg.{j}"] for j in range(1, n + 1)])
     tf = float(row["move.tf"])
-    kind, ff = row["controller.kind"], row["controller.feedforward"]
-    model = (arm if model is None else model).replace(torque_limit=np.inf)   # no saturation
-    path = joint_plan(row["move.plan"], start, goal, tf)
-    if ff == "exact" or kind == "pd-feedforward":
-        reference, sim_ff = ArmMotorReference(model, path, ff), "none"
-    else:
-        reference, sim_ff = path, ff
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DoubtfulSettingWarning)
-        if kind == "fixed-time":
-            ctrl = FixedTimeNTSMC(xi=ARM_XI)
-        elif kind == "finite-time":
-            ctrl = FiniteTimeNTSMC()
-        elif kind == "pd-gravity":
-            ctrl = PDGravity.for_arm(model, goal)
-        else:
-            ctrl = MotorPDFeedforward.for_arm(model, reference)
-    ctrl = ctrl.with_sample_time(float(row["controller.sample_time"]))
-    kw = dict(t_span=(0.0, float(row["simulation.duration"])), model=model,
-              initial_condition=row["simulation.initial_condition"], feedforward=sim_ff,
-              dt=1e-4 if kind == "finite-time" else 1e-3, rtol=1e-9, atol=1e-9,
-              reduce=Reduce(tol=float(row["simulation.tol"]), t_f=tf), on_failure="flag")
-    return ctrl, reference, kw
+    ctrl, reference, kw = arm_tracking_run(
+        arm, np.radians([row[f"move.start_deg.{j}"] for j in range(1, n + 1)]),
+        np.radians([row[f"move.goal_deg.{j}"] for j in range(1, n + 1)]), tf=tf,
+        plan=row["move.plan"], feedforward=row["controller.feedforward"],
+        controller=row["controller.kind"], duration=float(row["simulation.duration"]),
+        x0=row["simulation.initial_condition"], model=model,
+        sample_time=float(row["controller.sample_time"]))
+    return arm, ctrl, reference, {**kw, "reduce": Reduce(tol=float(row["simulation.tol"]),
+                                                         t_f=tf)}
 
 
 def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     """Runs on one arm (same robot, stiffness, payload, damping, model): one reduced
     ``simulate`` call each (a run has its own plan)."""
     from flexjoint.models.arm import ElasticJointArm, perturbed_arm
-    from flexjoint.simulation import simulate
 
     r0 = rows[0]
     nominal = ElasticJointArm.from_robot(r0["arm.robot"])
     arm = perturbed_arm(nominal, stiffness_scale=float(r0["arm.stiffness_scale"]),
                         payload_scale=float(r0["arm.payload_scale"]))
-    n = arm.n_joints
     if r0["arm.damping"]:
-        arm = arm.replace(D=np.full(n, float(r0["arm.damping"])))
+        arm = arm.replace(D=np.full(arm.n_joints, float(r0["arm.damping"])))
         nominal = nominal.replace(D=arm.D)
     model = nominal if r0["model.nominal"] else None
-    parts = []
-    for r in rows:
-        ctrl, reference, kw = _arm_run(arm, model, r)
-        parts.append(reduced_rows(simulate(arm, ctrl, reference, **kw), 1, METRICS))
-    return {k: np.concatenate([p[k] for p in parts]) for k in ARM_METRIC_COLUMNS}
+    return runs_one_by_one([_arm_run(arm, model, r) for r in rows], METRICS,
+                           ARM_METRIC_COLUMNS)
 
 
 #: the ``arm-track`` sweep command (:func:`flexjoint.studies.sweep.sweep_command` loads it)

@@ -52,6 +52,8 @@ from flexjoint.studies.sweep_spec import (
     empty_column,
     reduced_rows,
     require_duration_after,
+    require_sample_time_within,
+    runs_one_by_one,
 )
 
 __all__ = [
@@ -347,11 +349,8 @@ class SweepDesign:
         ef = self._range("trajectory.etaf_deg")
         if e0[0] == e0[1] == ef[0] == ef[1]:
             raise InvalidParameterError("trajectory.eta0_deg and etaf_deg must differ")
+        require_sample_time_within(self)
         ts_lo, ts_hi = self._range("controller.sample_time")
-        if not ts_hi <= d_lo:
-            raise InvalidParameterError(
-                f"controller.sample_time must be <= simulation.duration, got sample times up "
-                f"to {ts_hi!r} s and duration from {d_lo!r} s")
         solvers = self.choices("simulation.method")
         continuous = sorted(solvers & set(CONTINUOUS_SOLVERS))
         if continuous and ts_hi > 0:
@@ -479,11 +478,8 @@ def _run_group(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
         return simulate(plant, ctrls[i], refs[i], **{**kw, "reduce": None})
 
     if len(ctrls) > 1 and _row_by_row(plant, ctrls, refs, kw):
-        parts = [reduced_rows(simulate(plant, c, r, **kw), 1, METRICS,
-                              alone=lambda _i, c=c, r=r: simulate(plant, c, r,
-                                                                  **{**kw, "reduce": None}))
-                 for c, r in zip(ctrls, refs, strict=True)]
-        return {k: np.concatenate([p[k] for p in parts]) for k in METRIC_COLUMNS}
+        return runs_one_by_one([(plant, c, r, kw) for c, r in zip(ctrls, refs, strict=True)],
+                               METRICS, METRIC_COLUMNS, alone=True)
     single = len(ctrls) == 1
     res = simulate(plant, ctrls[0] if single else ctrls, refs[0] if single else refs, **kw)
     return reduced_rows(res, len(ctrls), METRICS, alone=alone)

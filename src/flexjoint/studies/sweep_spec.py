@@ -74,6 +74,23 @@ def reduced_rows(result, n: int, metrics: Sequence[str],
     return out
 
 
+def runs_one_by_one(runs: Sequence[tuple], metrics: Sequence[str], columns: Sequence[str],
+                    alone: bool = False) -> dict[str, np.ndarray]:
+    """The rows (``{column: array}`` of ``columns``) of ``runs`` simulated one reduced
+    ``simulate(plant, controller, reference, **keywords)`` call each (``runs``: such
+    4-tuples, the keywords with ``reduce=``), as :func:`reduced_rows`; ``alone``: a failed
+    run's message from the run again with its histories (``reduce=None``)."""
+    from flexjoint.simulation import simulate
+
+    parts = []
+    for plant, ctrl, ref, kw in runs:
+        again = ((lambda _i, p=plant, c=ctrl, r=ref, k=kw: simulate(p, c, r,
+                                                                     **{**k, "reduce": None}))
+                 if alone else None)
+        parts.append(reduced_rows(simulate(plant, ctrl, ref, **kw), 1, metrics, alone=again))
+    return {k: np.concatenate([p[k] for p in parts]) for k in columns}
+
+
 @dataclass(frozen=True)
 class _Opt:
     default: Any
@@ -106,6 +123,17 @@ class SweepCommand:
     def numeric(self) -> tuple[str, ...]:
         """The metric columns (floats; nan for a failed run), without :data:`ROW_STATUS`."""
         return tuple(k for k in self.metrics if k not in ROW_STATUS)
+
+
+def require_sample_time_within(design) -> None:
+    """Every run's controller samples within its run
+    (``controller.sample_time <= simulation.duration``)."""
+    _, ts_hi = design.value_range("controller.sample_time")
+    d_lo, _ = design.value_range("simulation.duration")
+    if not ts_hi <= d_lo:
+        raise InvalidParameterError(
+            f"controller.sample_time must be <= simulation.duration, got sample times up to "
+            f"{ts_hi!r} s and duration from {d_lo!r} s")
 
 
 def require_duration_after(design, tf_key: str) -> None:
