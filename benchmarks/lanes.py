@@ -36,40 +36,16 @@ TS = 5e-4
 T_END = 6.0
 
 
-# the Monte Carlo samples packed into the kernels' arrays: the one packing of the lanes
-# tests (tests/test_lanes.py), not a second copy
+# the Monte Carlo samples packed into the kernels' arrays and their direct-sine rows: the
+# helpers of the lanes tests (tests/_helpers.py), not a second copy
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1] / "tests"))
-from test_lanes import pack_study  # noqa: E402
+from _helpers import direct_rows, study_problem  # noqa: E402
 
 
 def problem(B: int, law: str, seed: int = 2024):
-    from flexjoint.models.params import JointParams
-    from flexjoint.simulation.backends.compiled import pack_controller, pack_reference
-    from flexjoint.studies import montecarlo as mc
-
-    cfg = mc.MonteCarloConfig(t_end=T_END)
-    nominal = JointParams.paper()
-    ref = mc.default_reference()
-    inputs = mc.sample_inputs(cfg, nominal, np.random.default_rng(seed), B)
-    plants, dists, step_times, y0 = pack_study(cfg, nominal, ref, inputs)
-    refc, refs = pack_reference(ref)
-    gains = pack_controller(mc.default_controllers()[law])
-    direct = direct_rows(dists)
-    return dict(plants=plants, refc=refc, refs=refs, gains=gains, dists=dists, direct=direct,
-                step_times=step_times, y0=y0, t_f=float(ref.t_f), tol=cfg.tol)
-
-
-def direct_rows(dists):
-    """The comb rows as ``closed_loop.disturbance_eval``'s direct sines (``ω_0 + k Δω``)."""
-    B = dists.shape[0]
-    m = int(dists[0, 8])
-    D = np.zeros((B, 2 + 3 * (1 + m)))
-    D[:, :5] = dists[:, :5]
-    for k in range(m):
-        D[:, 5 + 3 * k] = dists[:, 5]
-        D[:, 6 + 3 * k] = dists[:, 6] + k * dists[:, 7]
-        D[:, 7 + 3 * k] = np.arctan2(dists[:, 9 + m + k], dists[:, 9 + k])
-    return D
+    p = study_problem(B, law, seed, T_END)
+    p["direct"] = direct_rows(p["dists"])
+    return p
 
 
 def run_lanes(kernel, p, substeps=1):

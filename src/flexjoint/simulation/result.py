@@ -184,6 +184,12 @@ class SimulationResult:
             f"(simulate(..., reduce=...)); call simulate without reduce= (reduce=None) to "
             f"keep the histories")
 
+    def _history(self, name: str) -> np.ndarray:
+        """The stored history ``name`` (``t``, ``x``, ``z``); a reduced run has none."""
+        if self.__dict__["_metrics"] is not None:
+            self._not_kept(name)
+        return self.__dict__["_" + name]
+
     @property
     def reduced(self) -> bool:
         """True for a reduced run (only :attr:`metrics`, no histories)."""
@@ -208,23 +214,17 @@ class SimulationResult:
     @property
     def t(self) -> np.ndarray:
         """Times [s], (N,)."""
-        if self.__dict__["_metrics"] is not None:
-            self._not_kept("t")
-        return self.__dict__["_t"]
+        return self._history("t")
 
     @property
     def x(self) -> np.ndarray:
         """Plant state (η, η̇, ϑ, ϑ̇) [rad, rad/s], ``(N, *batch, 4n)``."""
-        if self.__dict__["_metrics"] is not None:
-            self._not_kept("x")
-        return self.__dict__["_x"]
+        return self._history("x")
 
     @property
     def z(self) -> np.ndarray:
         """Controller internal states, ``(N, *batch, n·n_states)``."""
-        if self.__dict__["_metrics"] is not None:
-            self._not_kept("z")
-        return self.__dict__["_z"]
+        return self._history("z")
 
     def _derived(self, name: str):
         if self.__dict__["_metrics"] is not None:
