@@ -82,12 +82,6 @@ __all__ = [
     "sincos",
     "DIST_DIRECT",
     "DIST_COMB",
-    "law_k",
-    "plant_f",
-    "plant_rk4_step",
-    "rk4_work",
-    "store_row",
-    "store_aux",
     "closed_loop_rhs",
     "closed_loop_rhs_k",
     "rk4_integrate",
@@ -384,19 +378,23 @@ def disturbance_any(t, dist, step_on, dkind):
 
 
 @njit(cache=True, inline="always")
-def law_k(kind, y, plant, gains, kr, r, rd, rdd):
-    """The controller ``kind`` (``KIND_FIXED_TIME``/``KIND_FINITE_TIME``) at state ``y`` for
-    the reference values ``(r, ṙ, r̈)`` with ``kr = K̂/Ĵ_m`` given: ``(τ, s, e1, e2, ż)``.
+def closed_loop_rhs_k(kind, kr, t, y, dy, plant, refc, refs, gains, dist, step_on, dkind):
+    """:func:`closed_loop_rhs` for the law ``kind`` with ``kr = plant[4] / plant[5]`` given.
 
-    Errors eq. 3 and 5 (``e1 = ϑ̃ − ϑ``, ``e2 = ϑ̃' − ϑ̇``, ``φ = (K̂/Ĵ_m)(ϑ − η) + ϑ̃''``),
-    control ``τ = −Ĵ_m u`` (hats: the controller's model). The one law of the closed loop:
-    :func:`closed_loop_rhs_k` and the study kernels call it; with a literal ``kind`` the other
-    law is not compiled into the caller.
+    The same operations in the same order (bit for bit the same values): the hot stage
+    loop of :func:`dop853_integrate` calls it with a literal ``kind`` (the other law is not
+    compiled into the stage chain) and ``K̂/Ĵ_m`` divided once per run.
     """
+    K = plant[0]
+    J_m = plant[1]
+    J_l = plant[2]
+    Mgl = plant[3]
+    r, rd, rdd = reference_eval(t, refc, refs)
     x1 = y[0]
     x3 = y[2]
     e1 = r - x3
     e2 = rd - y[3]
+    spring = K * (x3 - x1)
     phi = kr * (x3 - x1) + rdd     # the controller's (nominal) model
     if kind == KIND_FIXED_TIME:
         u, s = fixed_time_law(e1, e2, phi, gains[1], gains[2], gains[3], gains[4], gains[5],
@@ -405,33 +403,12 @@ def law_k(kind, y, plant, gains, kr, r, rd, rdd):
     else:
         u, s, zd = finite_time_law(e1, e2, y[4], phi, gains[1], gains[2], gains[3], gains[4],
                                    gains[5], gains[6], gains[7])
-    return -plant[5] * u, s, e1, e2, zd
-
-
-@njit(cache=True, inline="always")
-def plant_f(y, tau, d, plant, out):
-    """Plant of eq. 2 (motor torque ``tau``, disturbance ``d``): ``out[0..3]`` = the
-    derivatives of ``(η, η̇, ϑ, ϑ̇)``."""
-    eta = y[0]
-    spring = plant[0] * (y[2] - eta)
-    out[0] = y[1]
-    out[1] = (spring - plant[3] * math.sin(eta)) / plant[2]
-    out[2] = y[3]
-    out[3] = (tau + d - spring) / plant[1]
-
-
-@njit(cache=True, inline="always")
-def closed_loop_rhs_k(kind, kr, t, y, dy, plant, refc, refs, gains, dist, step_on, dkind):
-    """:func:`closed_loop_rhs` for the law ``kind`` with ``kr = plant[4] / plant[5]`` given.
-
-    The same operations in the same order (bit for bit the same values): the hot stage
-    loop of :func:`dop853_integrate` calls it with a literal ``kind`` (the other law is not
-    compiled into the stage chain) and ``K̂/Ĵ_m`` divided once per run.
-    """
-    r, rd, rdd = reference_eval(t, refc, refs)
-    tau, s, e1, e2, zd = law_k(kind, y, plant, gains, kr, r, rd, rdd)
+    tau = -plant[5] * u
     d = disturbance_any(t, dist, step_on, dkind)
-    plant_f(y, tau, d, plant, dy)
+    dy[0] = y[1]
+    dy[1] = (spring - Mgl * math.sin(x1)) / J_l
+    dy[2] = y[3]
+    dy[3] = (tau + d - spring) / J_m
     dy[4] = zd
     return tau, s, e1, e2
 
@@ -475,36 +452,6 @@ def _check_state(y, tau, bound):
     return STATUS_OK, -1
 
 
-@njit(cache=True, inline="always")
-def store_aux(out_aux, j, tau, s, e1, e2):
-    """Output row ``j`` of the law's values: ``out_aux[j] = (τ, s, e1, e2)``."""
-    out_aux[j, 0] = tau
-    out_aux[j, 1] = s
-    out_aux[j, 2] = e1
-    out_aux[j, 3] = e2
-
-
-@njit(cache=True, inline="always")
-def store_row(out_y, out_aux, j, y, tau, s, e1, e2, want_aux):
-    """Output row ``j``: the state ``y`` into ``out_y[j]`` and, if ``want_aux``,
-    ``(τ, s, e1, e2)`` into ``out_aux[j]`` (:func:`store_aux`)."""
-    for i in range(N_STATE):
-        out_y[j, i] = y[i]
-    if want_aux:
-        store_aux(out_aux, j, tau, s, e1, e2)
-
-
-@njit(cache=True, inline="always")
-def rk4_work(y0):
-    """The state of a fixed-step loop (a copy of ``y0``, :data:`N_STATE` components) and its
-    five work arrays: ``(y, yt, k1, k2, k3, k4)``."""
-    y = np.empty(N_STATE)
-    for i in range(N_STATE):
-        y[i] = y0[i]
-    return (y, np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE),
-            np.empty(N_STATE))
-
-
 # ---------------------------------------------------------------------------------------
 # fixed-step RK4
 # ---------------------------------------------------------------------------------------
@@ -523,7 +470,14 @@ def rk4_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps
     Returns ``(status, t_fail, quantity, n_rhs)``.
     """
     n = N_STATE
-    y, yt, k1, k2, k3, k4 = rk4_work(y0)
+    y = np.empty(n)
+    yt = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    for i in range(n):
+        y[i] = y0[i]
     n_rhs = 0
     j = 0
     n_keep = keep.shape[0]
@@ -537,7 +491,12 @@ def rk4_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps
         if st != STATUS_OK:
             return st, t, q, n_rhs
         if j < n_keep and keep[j] == k:
-            store_row(out_y, out_aux, j, y, tau, s, e1, e2, True)
+            for i in range(n):
+                out_y[j, i] = y[i]
+            out_aux[j, 0] = tau
+            out_aux[j, 1] = s
+            out_aux[j, 2] = e1
+            out_aux[j, 3] = e2
             j += 1
         if k == n_steps:
             break
@@ -560,31 +519,13 @@ def rk4_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps
 
 @njit(cache=True)
 def _plant_rhs(y, tau, d, plant, out):
-    """:func:`plant_f` as an ordinary (not inlined) call: the four stages of
-    :func:`plant_rk4_step` call one copy."""
-    plant_f(y, tau, d, plant, out)
-
-
-@njit(cache=True, inline="always")
-def plant_rk4_step(y, yt, tau, d, zd, plant, dt, k1, k2, k3, k4):
-    """One classical RK4 step of ``dt`` of the plant under a held torque ``tau`` and
-    disturbance ``d`` (zero-order hold), in place on ``y``; the controller state advances by
-    ``dt·ż`` (``zd``). ``yt``, ``k1``..``k4`` are work arrays (4 components used). The step of
-    every sampled loop: :func:`rk4_zoh_integrate` and the study kernel ``study_zoh``.
-    """
-    _plant_rhs(y, tau, d, plant, k1)
-    for i in range(4):
-        yt[i] = y[i] + 0.5 * dt * k1[i]
-    _plant_rhs(yt, tau, d, plant, k2)
-    for i in range(4):
-        yt[i] = y[i] + 0.5 * dt * k2[i]
-    _plant_rhs(yt, tau, d, plant, k3)
-    for i in range(4):
-        yt[i] = y[i] + dt * k3[i]
-    _plant_rhs(yt, tau, d, plant, k4)
-    for i in range(4):
-        y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-    y[4] = y[4] + dt * zd
+    """Plant of eq. 2 only (held torque ``tau`` and disturbance ``d``), as ``"rk4-zoh"``."""
+    eta = y[0]
+    spring = plant[0] * (y[2] - eta)
+    out[0] = y[1]
+    out[1] = (spring - plant[3] * math.sin(eta)) / plant[2]
+    out[2] = y[3]
+    out[3] = (tau + d - spring) / plant[1]
 
 
 @njit(cache=True)
@@ -600,8 +541,15 @@ def rk4_zoh_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_s
     :func:`rk4_integrate`, plus ``hold``.
     """
     n = N_STATE
-    y, yt, k1, k2, k3, k4 = rk4_work(y0)
+    y = np.empty(n)
+    yt = np.empty(n)
     k0 = np.empty(n)
+    k1 = np.empty(4)
+    k2 = np.empty(4)
+    k3 = np.empty(4)
+    k4 = np.empty(4)
+    for i in range(n):
+        y[i] = y0[i]
     n_rhs = 0
     j = 0
     n_keep = keep.shape[0]
@@ -617,11 +565,28 @@ def rk4_zoh_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_s
         if st != STATUS_OK:
             return st, t, q, n_rhs
         if j < n_keep and keep[j] == k:
-            store_row(out_y, out_aux, j, y, tau, s, e1, e2, True)
+            for i in range(n):
+                out_y[j, i] = y[i]
+            out_aux[j, 0] = tau
+            out_aux[j, 1] = s
+            out_aux[j, 2] = e1
+            out_aux[j, 3] = e2
             j += 1
         if k == n_steps:
             break
-        plant_rk4_step(y, yt, tau, d, k0[4], plant, dt, k1, k2, k3, k4)
+        _plant_rhs(y, tau, d, plant, k1)
+        for i in range(4):
+            yt[i] = y[i] + 0.5 * dt * k1[i]
+        _plant_rhs(yt, tau, d, plant, k2)
+        for i in range(4):
+            yt[i] = y[i] + 0.5 * dt * k2[i]
+        _plant_rhs(yt, tau, d, plant, k3)
+        for i in range(4):
+            yt[i] = y[i] + dt * k3[i]
+        _plant_rhs(yt, tau, d, plant, k4)
+        for i in range(4):
+            y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+        y[4] = y[4] + dt * k0[4]
     return STATUS_OK, t0 + n_steps * dt, -1, n_rhs
 
 
@@ -686,7 +651,13 @@ def _adaptive_start(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eva
     j = 0
     want_aux = out_aux.shape[0] > 0
     while j < t_eval.shape[0] and t_eval[j] <= t0:
-        store_row(out_y, out_aux, j, y, tau, s, e1, e2, want_aux)
+        for i in range(N_STATE):
+            out_y[j, i] = y[i]
+        if want_aux:
+            out_aux[j, 0] = tau
+            out_aux[j, 1] = s
+            out_aux[j, 2] = e1
+            out_aux[j, 3] = e2
         j += 1
     return st, qi, j, seg_end, step_on
 
@@ -869,7 +840,13 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
             while j < n_out and t_eval[j] <= t_new:
                 te = t_eval[j]
                 if te == t_new:
-                    store_row(out_y, out_aux, j, y_new, tau, s, e1, e2, want_aux)
+                    for i in range(n):
+                        out_y[j, i] = y_new[i]
+                    if want_aux:
+                        out_aux[j, 0] = tau
+                        out_aux[j, 1] = s
+                        out_aux[j, 2] = e1
+                        out_aux[j, 3] = e2
                 else:
                     x = (te - t) / h
                     for i in range(n):
@@ -883,7 +860,10 @@ def dopri5_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
                     if want_aux:
                         ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
                                                      dist, step_on)
-                        store_aux(out_aux, j, ta, sa, e1a, e2a)
+                        out_aux[j, 0] = ta
+                        out_aux[j, 1] = sa
+                        out_aux[j, 2] = e1a
+                        out_aux[j, 3] = e2a
                 j += 1
         t = t_new
         for i in range(n):
@@ -1088,7 +1068,13 @@ def _dop853_core(kind, plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_
             while j < n_out and t_eval[j] <= t_new:
                 te = t_eval[j]
                 if te == t_new:
-                    store_row(out_y, out_aux, j, y_new, tau, s, e1, e2, want_aux)
+                    for i in range(n):
+                        out_y[j, i] = y_new[i]
+                    if want_aux:
+                        out_aux[j, 0] = tau
+                        out_aux[j, 1] = s
+                        out_aux[j, 2] = e1
+                        out_aux[j, 3] = e2
                 else:
                     x = (te - t) / h
                     for i in range(n):
@@ -1104,7 +1090,10 @@ def _dop853_core(kind, plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_
                     if want_aux:
                         ta, sa, e1a, e2a = _rhs_call(te, yt, err, plant, refc, refs, gains,
                                                      dist, step_on, dkind)
-                        store_aux(out_aux, j, ta, sa, e1a, e2a)
+                        out_aux[j, 0] = ta
+                        out_aux[j, 1] = sa
+                        out_aux[j, 2] = e1a
+                        out_aux[j, 3] = e2a
                 j += 1
         t = t_new
         for i in range(n):
@@ -1175,7 +1164,10 @@ def aux_eval(t_eval, ys, plant, refc, refs, gains, dist, out_aux):
             continue
         tau, s, e1, e2 = closed_loop_rhs(t_eval[j], y, dy, plant, refc, refs, gains, dist,
                                          False)
-        store_aux(out_aux, j, tau, s, e1, e2)
+        out_aux[j, 0] = tau
+        out_aux[j, 1] = s
+        out_aux[j, 2] = e1
+        out_aux[j, 3] = e2
 
 
 # ---------------------------------------------------------------------------------------

@@ -68,13 +68,12 @@ from flexjoint._compiled.closed_loop import (
     STATUS_OK,
     STATUS_OUT_OF_BOUND,
     _check_state,
+    _plant_rhs,
     comb_disturbance,
     dop853_integrate,
-    law_k,
-    plant_f,
-    plant_rk4_step,
+    finite_time_law,
+    fixed_time_law,
     reference_eval,
-    rk4_work,
 )
 
 __all__ = [
@@ -178,15 +177,41 @@ def _phasor_step(i, t, n, amp, om, ph, zr, zi, rr, ri):
 
 
 @njit(cache=True, inline="always")
-def _rhs(kind, y, dy, plant, gains, kr, r, rd, rdd, d):
-    """Closed-loop right-hand side (as :func:`closed_loop.closed_loop_rhs_k`, with the
-    reference ``(r, ṙ, r̈)`` and the disturbance ``d`` given); returns ``(τ, e1)``.
+def _law_k(kind, y, plant, gains, kr, r, rd, rdd):
+    """The controller ``kind`` (``KIND_FIXED_TIME``/``KIND_FINITE_TIME``) at state ``y`` with
+    the reference values given and ``kr = K̂/Ĵ_m`` (``plant[4] / plant[5]``, computed once per
+    run: the same number, one division less per evaluation): ``(τ, s, e1, e2, ż)``.
 
-    ``kr = K̂/Ĵ_m`` is computed once per run (the same number, one division less per
-    evaluation). With a literal ``kind`` the other law is not compiled into the stage: no
-    branch, fewer live registers in the RK4 stage chain."""
-    tau, s, e1, e2, zd = law_k(kind, y, plant, gains, kr, r, rd, rdd)
-    plant_f(y, tau, d, plant, dy)
+    The operations of :func:`closed_loop.closed_loop_rhs`'s law, in the same order (bit for
+    bit the same values). With a literal ``kind`` (:func:`study_rk4`) the other law is not
+    compiled into the stage: no branch, fewer live registers in the RK4 stage chain.
+    """
+    x1 = y[0]
+    x3 = y[2]
+    e1 = r - x3
+    e2 = rd - y[3]
+    phi = kr * (x3 - x1) + rdd
+    if kind == KIND_FIXED_TIME:
+        u, s = fixed_time_law(e1, e2, phi, gains[1], gains[2], gains[3], gains[4], gains[5],
+                              gains[6], gains[7], gains[8])
+        zd = 0.0
+    else:
+        u, s, zd = finite_time_law(e1, e2, y[4], phi, gains[1], gains[2], gains[3], gains[4],
+                                   gains[5], gains[6], gains[7])
+    return -plant[5] * u, s, e1, e2, zd
+
+
+@njit(cache=True, inline="always")
+def _rhs(kind, y, dy, plant, gains, kr, r, rd, rdd, d):
+    """Closed-loop right-hand side (as :func:`closed_loop.closed_loop_rhs`, with the
+    reference ``(r, ṙ, r̈)`` and the disturbance ``d`` given); returns ``(τ, e1)``."""
+    tau, s, e1, e2, zd = _law_k(kind, y, plant, gains, kr, r, rd, rdd)
+    x1 = y[0]
+    spring = plant[0] * (y[2] - x1)
+    dy[0] = y[1]
+    dy[1] = (spring - plant[3] * math.sin(x1)) / plant[2]
+    dy[2] = y[3]
+    dy[3] = (tau + d - spring) / plant[1]
     dy[4] = zd
     return tau, e1
 
@@ -292,12 +317,19 @@ def study_rk4(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_ste
     :func:`closed_loop.rk4_integrate` (same stage times, same divergence check).
 
     ``kind`` is the law of ``gains`` (``KIND_FIXED_TIME`` or ``KIND_FINITE_TIME``), a
-    runtime value: one specialisation serves both laws (see :func:`closed_loop.law_k`).
+    runtime value: one specialisation serves both laws (see :func:`_law_k`).
     """
     n = N_STATE
-    y, yt, k1, k2, k3, k4 = rk4_work(y0)
+    y = np.empty(n)
+    yt = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
     acc = np.empty(_ACC)
     _acc_init(acc)
+    for i in range(n):
+        y[i] = y0[i]
     hdt = 0.5 * dt
     nmax = 1 + int(dist[8])
     amp = np.empty(nmax)
@@ -418,9 +450,9 @@ def study_dop853(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, 
         if st != STATUS_OK:
             continue                        # only the envelope can still change the status
         if fixed:
-            tau, s, e1, e2, zd = law_k(KIND_FIXED_TIME, y, plant, gains, kr, r, rd, rdd)
+            tau, s, e1, e2, zd = _law_k(KIND_FIXED_TIME, y, plant, gains, kr, r, rd, rdd)
         else:
-            tau, s, e1, e2, zd = law_k(KIND_FINITE_TIME, y, plant, gains, kr, r, rd, rdd)
+            tau, s, e1, e2, zd = _law_k(KIND_FINITE_TIME, y, plant, gains, kr, r, rd, rdd)
         _reduce(acc, te, y[0] - y[2], tau, e1, j, t_f, tol)
     if st != STATUS_OK:
         _nan_metrics(out_m)
@@ -461,9 +493,17 @@ def study_zoh(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, subst
     bound``) before every substep, as :func:`closed_loop.rk4_zoh_integrate`; the envelope at
     the samples. Returns ``(status, t_fail, quantity, n_rhs)``.
     """
-    y, yt, k1, k2, k3, k4 = rk4_work(y0)
+    n = N_STATE
+    y = np.empty(n)
+    yt = np.empty(n)
+    k1 = np.empty(4)
+    k2 = np.empty(4)
+    k3 = np.empty(4)
+    k4 = np.empty(4)
     acc = np.empty(_ACC)
     _acc_init(acc)
+    for i in range(n):
+        y[i] = y0[i]
     kr = plant[4] / plant[5]
     n_rhs = 0
     status = STATUS_OK
@@ -474,7 +514,7 @@ def study_zoh(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, subst
     for k in range(n_samples + 1):
         t = t0 + dt * (k * substeps)
         r, rd, rdd = reference_eval(t, refc, refs)
-        tau, s, e1, e2, zd = law_k(kind, y, plant, gains, kr, r, rd, rdd)
+        tau, s, e1, e2, zd = _law_k(kind, y, plant, gains, kr, r, rd, rdd)
         n_rhs += 1
         st, q = _check_state(y, tau, bound)
         if st == STATUS_OK:
@@ -496,7 +536,19 @@ def study_zoh(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, subst
                     status = st
                     t_end = t0 + dt * (k * substeps + m)
                     break
-            plant_rk4_step(y, yt, tau, d, zd, plant, dt, k1, k2, k3, k4)
+            _plant_rhs(y, tau, d, plant, k1)
+            for i in range(4):
+                yt[i] = y[i] + 0.5 * dt * k1[i]
+            _plant_rhs(yt, tau, d, plant, k2)
+            for i in range(4):
+                yt[i] = y[i] + 0.5 * dt * k2[i]
+            _plant_rhs(yt, tau, d, plant, k3)
+            for i in range(4):
+                yt[i] = y[i] + dt * k3[i]
+            _plant_rhs(yt, tau, d, plant, k4)
+            for i in range(4):
+                y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+            y[4] = y[4] + dt * zd
         if status != STATUS_OK:
             break
     _finish(acc, status, t0, dt, n_samples, out_m, substeps)
