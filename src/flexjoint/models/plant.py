@@ -24,7 +24,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from flexjoint.errors import InvalidParameterError
-from flexjoint.models.params import JointParams
+from flexjoint.models.params import JointParams, JointParamsBatch
 
 __all__ = [
     "Plant",
@@ -88,9 +88,10 @@ class FlexibleJoint:
 
     Parameters
     ----------
-    params : JointParams or sequence of JointParams
+    params : JointParams, sequence of JointParams, or JointParamsBatch
         One plant, or ``B`` plants simulated as a batch (their parameters become ``(B, 1)``
-        arrays that broadcast against a state of shape ``(B, 4)``).
+        arrays that broadcast against a state of shape ``(B, 4)``; a
+        :class:`~flexjoint.models.params.JointParamsBatch` gives its columns directly).
 
     Notes
     -----
@@ -110,6 +111,12 @@ class FlexibleJoint:
     n_joints = 1
 
     def __init__(self, params: JointParams | Sequence[JointParams]):
+        if isinstance(params, JointParamsBatch):     # columns: no per-run objects
+            self.params = params
+            self.batched = True
+            self.K, self.J_m, self.J_l, self.Mgl = (params.K[:, None], params.J_m[:, None],
+                                                    params.J_l[:, None], params.Mgl[:, None])
+            return
         if isinstance(params, JointParams):
             self.params: tuple[JointParams, ...] = (params,)
             self.batched = False
@@ -221,9 +228,36 @@ class FlexibleJoint:
 
 
 def as_plant(obj, *, name: str = "plant") -> Plant:
-    """The :class:`Plant` for ``obj``: a Plant itself, a :class:`JointParams` (one joint), or a
-    non-empty sequence of JointParams (a batch of single joints)."""
-    if isinstance(obj, JointParams):
+    """The :class:`Plant` for ``obj``: a Plant itself, a :class:`JointParams` (one joint), a
+    :class:`JointParamsBatch` (columns) or a non-empty sequence of JointParams (a batch of
+    single joints).
+
+    Parameters
+    ----------
+    obj : Plant, JointParams, JointParamsBatch or sequence of JointParams
+        What the caller passed as a plant.
+    name : str
+        The argument's name in the error message.
+
+    Returns
+    -------
+    Plant
+        ``obj`` itself, or a :class:`FlexibleJoint` of the parameters.
+
+    Raises
+    ------
+    InvalidParameterError
+        Anything else (the message names ``name`` and the accepted types).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> from flexjoint.models.plant import as_plant
+    >>> p = fj.JointParams.paper()
+    >>> type(as_plant(p)).__name__, as_plant([p, p]).batched
+    ('FlexibleJoint', True)
+    """
+    if isinstance(obj, (JointParams, JointParamsBatch)):
         return FlexibleJoint(obj)
     if isinstance(obj, Sequence) and not isinstance(obj, str) and len(obj) > 0 and all(
             isinstance(p, JointParams) for p in obj):

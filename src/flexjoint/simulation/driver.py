@@ -135,9 +135,11 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
         an arm takes one plan evaluating to ``(order+1, *t.shape, n)``.
     t_span : (float, float)
         Start and end time [s].
-    model : JointParams or Plant, optional
+    model : JointParams, sequence of JointParams, JointParamsBatch, or Plant, optional
         What the controller believes (φ, ``τ = −B u``, eq. 18). Default: the plant (for a
-        batch of different plants, pass the nominal model).
+        batch of different plants, pass the nominal model, or one model per run as a
+        sequence: a plant sweep whose controllers know their plant, single joint,
+        ``feedforward="none"``).
     x0 : array_like (4n,) or (B, 4n), optional
         Explicit initial plant state (q, q̇, θ, θ̇). Controller states start at zero.
     initial_condition : {"rest_at_zero", "on_reference"}, optional
@@ -187,6 +189,38 @@ def simulate(plant, /, controller, reference, t_span=(0.0, 5.0), *, model=None, 
     Returns
     -------
     SimulationResult
+        Time histories (or, with ``reduce``, per-run metrics), status and metadata.
+
+    Raises
+    ------
+    InvalidParameterError
+        A bad argument, named with its value, the limit and the fix (e.g. ``t_span`` not
+        increasing, an unknown ``solver``, or a continuous-time solver for a sampled
+        controller).
+    InvalidTypeError
+        An argument of the wrong type (e.g. a plant that is not a JointParams or Plant).
+    SimulationDivergedError
+        ``on_failure="raise"`` and a run left ``max_abs_state`` or failed to integrate.
+
+    Examples
+    --------
+    >>> import math
+    >>> import flexjoint as fj
+    >>> params = fj.JointParams.paper()
+    >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+    >>> ctrl = fj.FixedTimeNTSMC(xi=0.35)          # sampled at 2 kHz
+    >>> run = fj.simulate(params, ctrl, plan, (0.0, 4.0))
+    >>> run.x.shape                                # (η, η̇, ϑ, ϑ̇) per step
+    (8001, 4)
+    >>> bool(abs(run.x[-1, 2] - plan.end) < 1e-6)  # motor on the goal
+    True
+    >>> red = fj.simulate(params, ctrl, plan, (0.0, 4.0), reduce=True)
+    >>> round(red.metrics["peak_torque_Nm"], 2)    # metrics, no histories
+    2.61
+    >>> fj.simulate(params, ctrl, plan, (0.0, -1.0))
+    Traceback (most recent call last):
+    ...
+    flexjoint.errors.InvalidParameterError: t_span must satisfy LO < HI, got LO=0.0 s, ...
     """
     if not isinstance(solver, str):
         raise InvalidParameterError(f"solver must be a string, got {solver!r}")
@@ -220,7 +254,7 @@ def _reduced_result(problem: SimulationProblem, result: SimulationResult, spec
     return SimulationResult(None, None, None, metadata=md, status=result.status,
                             message=result.message, n_joints=result.n_joints,
                             fallback=result.fallback, metrics=metrics,
-                            fallback_runs=result.fallback_runs)
+                            fallback_runs=result.fallback_runs, messages=result.messages)
 
 
 def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dict,
@@ -230,6 +264,7 @@ def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dic
     dt, save_every = user["dt"], user["save_every"]
     problem, solver = _sampling(problem, solver, dt, save_every, options)
     backend = select_backend(problem, solver)
+    _check_models(problem, backend)
     if solver in ("auto", "auto-fixed") and not backend.fixed_step:
         base = opts
         adaptive = _auto_adaptive(problem, backend, opts, user, options)
@@ -284,6 +319,21 @@ def _run(problem: SimulationProblem, solver: str, opts: SolverOptions, user: dic
             return build_result(problem, backend.name, t, y, info, requested=asked)
     t, y, info = backend(problem)
     return build_result(problem, backend.name, t, y, info, requested=asked)
+
+
+#: the backends that take one controller model per run (``model=`` a sequence)
+MODEL_BATCH_BACKENDS = ("rk4-compiled", "rk4-zoh-compiled", "dopri-compiled",
+                        "dop853-compiled", "rk4", "rk4-zoh")
+
+
+def _check_models(problem: SimulationProblem, backend) -> None:
+    """A sequence of models is refused by a backend that packs one model."""
+    if (isinstance(problem.model, FlexibleJoint) and problem.model.batched
+            and backend.name not in MODEL_BATCH_BACKENDS):
+        raise InvalidParameterError(
+            f"solver {backend.name!r} takes one controller model, got a sequence of "
+            f"{len(problem.model)} (model=); pass one model, or use one of "
+            f"{', '.join(map(repr, MODEL_BATCH_BACKENDS))}")
 
 
 def _auto_adaptive(problem: SimulationProblem, backend, opts: SolverOptions, user: dict,
@@ -443,9 +493,23 @@ def build_reduced(problem: SimulationProblem, method: str, info, *,
         return d
 
     status = st.reshape(shape) if shape else np.array(int(st[0]))
+    bound = problem.max_abs_state
+
+    def messages():
+        """Each run's message: success, or its failure (what and when), and the fallback."""
+        if not shape:
+            return np.array(message, dtype=object)
+        out = np.full(st.size, STATUS_MESSAGES[Status.SUCCESS], dtype=object)
+        for b in np.flatnonzero(st != 0):
+            out[b] = f"run {b}: " + _failure_text(int(st[b]), float(tf[b]), bound)
+        if fallback and fallback_runs is not None:
+            for b in np.flatnonzero(np.asarray(fallback_runs, dtype=bool).reshape(-1)):
+                out[b] = f"{out[b]} (fallback: {fallback})"
+        return out.reshape(shape)
+
     return SimulationResult(None, None, None, metadata=md, status=status, message=message,
                             n_joints=problem.n_joints, fallback=fallback, metrics=metrics,
-                            fallback_runs=fallback_runs)
+                            fallback_runs=fallback_runs, messages=messages)
 
 
 #: backends that integrate a sampled (digital) controller: the zero-order hold between
@@ -699,6 +763,7 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
                    f"{STATUS_MESSAGES.get(Status(int(status.ravel()[bad[0]])), 'failure')}")
     if problem.on_failure != "flag" and np.any(status != 0):
         raise SimulationDivergedError(message + (f" ({fallback})" if fallback else ""))
+    per_run = _run_texts(status, env_msgs, fallback)
     if fallback:
         message = f"{message} (fallback: {fallback})"
         info = {**info, "fallback": fallback}
@@ -730,7 +795,25 @@ def build_result(problem: SimulationProblem, method: str, t, y, info, *,
         x = x.copy()    # the backend's buffer is shared or holds z too: x gets its own copy
     return SimulationResult(t=t, x=x, z=z.copy(), metadata=md, status=status,
                             message=message, n_joints=n, lazy=lazy, fallback=fallback,
+                            messages=message if not problem.batch_shape else per_run,
                             **derived)
+
+
+def _run_texts(status, env_msgs, fallback):
+    """A callable giving each run's message of a full batch result: the envelope's text for
+    a run that left it, the status text for another failure, success, and the fallback."""
+    def texts():
+        st = np.asarray(status).reshape(-1)
+        out = np.full(st.size, STATUS_MESSAGES[Status.SUCCESS], dtype=object)
+        for b in np.flatnonzero(st != 0):
+            code = int(st[b])
+            out[b] = env_msgs[b] or f"run {b}: " + (
+                STATUS_MESSAGES.get(Status(code), "failure") if code in iter(Status)
+                else "failure")
+        if fallback:
+            out = np.array([f"{m} (fallback: {fallback})" for m in out], dtype=object)
+        return out.reshape(np.shape(status))
+    return texts
 
 
 #: the derived histories that need the control law (the rest needs the plan only)
@@ -819,8 +902,13 @@ def _metadata(problem: SimulationProblem, method, requested, info, failed,
         p = problem.params
         plant_md = [_as_dict(q) for q in problem.plants]
         plant_entry = plant_md if len(plant_md) > 1 else plant_md[0]
-        model_md = _as_dict(p)
-        plant_is_model = all(q == p for q in problem.plants)
+        if p is None:                           # one controller model per run
+            model_md = [_as_dict(q) for q in problem.models]
+            plant_is_model = all(q == m for q, m in zip(problem.plants, problem.models,
+                                                        strict=True))
+        else:
+            model_md = _as_dict(p)
+            plant_is_model = all(q == p for q in problem.plants)
     else:
         plant_entry = (problem.plant.to_dict() if hasattr(problem.plant, "to_dict")
                        else repr(problem.plant))

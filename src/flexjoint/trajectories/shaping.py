@@ -101,7 +101,25 @@ class Shaper:
         return float(self.times[-1])
 
     def transform(self, omega) -> np.ndarray:
-        """``S(ω) = Σ A_i e^{−iω t_i}`` (complex, vectorised over ``omega`` [rad/s])."""
+        """``S(ω) = Σ A_i e^{−iω t_i}`` (complex, vectorised over ``omega`` [rad/s]).
+
+        Parameters
+        ----------
+        omega : float or array_like
+            Frequencies [rad/s].
+
+        Returns
+        -------
+        ndarray of complex
+            ``S(ω)`` [-], the shape of ``omega``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> w = fj.JointParams.paper().omega
+        >>> bool(abs(fj.zv_shaper(w).transform(w)) < 1e-12)    # a zero at the design ω
+        True
+        """
         w = np.asarray(omega, dtype=float)[..., None]
         a = np.asarray(self.amplitudes)
         t = np.asarray(self.times)
@@ -116,6 +134,25 @@ class Shaper:
         measured at the end of its own command (the shaped one at ``t_n``, the unshaped one
         at 0: Singer & Seering's convention, used by the EI design). At equal absolute
         times the ratio is ``V·e^{ζω t_n}``. For ζ = 0 it equals ``|S(ω)|``.
+
+        Parameters
+        ----------
+        omega : float or array_like
+            Natural frequencies of the plant [rad/s].
+        zeta : float
+            Damping ratio of the plant, 0 <= zeta < 1.
+
+        Returns
+        -------
+        ndarray
+            ``V`` [-] (fraction), the shape of ``omega``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> w = fj.JointParams.paper().omega
+        >>> fj.zv_shaper(w).percentage_vibration([w, 1.2 * w]).round(4)   # +20 % ω: 31 %
+        array([0.   , 0.309])
         """
         zeta = check_in_range("zeta", zeta, 0.0, 1.0, lo_open=False)
         return _vib(np.asarray(self.amplitudes), np.asarray(self.times),
@@ -410,6 +447,13 @@ def two_hump_ei_shaper(omega: float, zeta: float = 0.0, *, vtol: float = 0.05) -
     ζ = 0: closed form of Singhose, Porter, Tuttle and Singer, "Vibration reduction using
     multi-hump input shapers", J. Dyn. Sys. Meas. Control 119 (1997). ζ > 0: Newton's
     method with continuation in ζ from that solution, as in :func:`ei_shaper`.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> s = fj.two_hump_ei_shaper(fj.JointParams.paper().omega)
+    >>> s.name, len(s.times), round(s.duration, 4)         # 1.5 periods of 1.62 s [s]
+    ('ei2', 4, 2.4335)
     """
     omega, zeta, _k, _half = _check(omega, zeta)
     vtol = check_in_range("vtol", vtol, 0.0, 1.0, hint="pass a tolerance such as 0.05 (5 %)")
@@ -482,6 +526,16 @@ def si_shaper(band, zeta: float = 0.0, *, vtol: float = 0.05) -> Shaper:
     W. Singhose, W. Seering and N. Singer, "Input shaping for vibration reduction with
     specified insensitivity to modeling errors", Japan-USA Symp. on Flexible Automation
     (1996).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> w = fj.JointParams.paper().omega
+    >>> s = fj.si_shaper((0.8 * w, 1.2 * w))                # ±20 % about ω [rad/s]
+    >>> s.name, len(s.times), round(s.duration, 4)
+    ('si', 5, 1.6899)
+    >>> bool(s.percentage_vibration(w) <= 0.05)
+    True
     """
     try:
         lo, hi = band
