@@ -262,11 +262,17 @@ def _finish_common(acc, t0, t_last, n_out, out_m):
 
 
 @njit(cache=True, inline="always")  # tiny, once per run: no own specialisation
+def _nan_metrics(out_m):
+    """The metrics of a failed run (status ≠ 0): all ``nan``."""
+    for i in range(N_METRICS):
+        out_m[i] = np.nan
+
+
+@njit(cache=True, inline="always")  # tiny, once per run: no own specialisation
 def _finish(acc, status, t0, dt_out, n_out, out_m, mult=1):
     """Metrics of a run on the grid ``t_j = t0 + dt_out·(j·mult)``, ``j = 0..n_out``."""
     if status != STATUS_OK:
-        for i in range(N_METRICS):
-            out_m[i] = np.nan
+        _nan_metrics(out_m)
         return
     _finish_common(acc, t0, t0 + dt_out * (n_out * mult), n_out, out_m)
     k = int(acc[4]) + 1
@@ -285,14 +291,22 @@ def _acc_init(acc):
 
 
 @njit(cache=True, inline="always")
+def _envelope_limits(y0, r0):
+    """The envelope of a run starting at ``y0`` with the reference ``r0``: ``(π + |q0 −
+    r0|, π + |q0 − θ0|)`` for :func:`_envelope`."""
+    return ENVELOPE_RAD + abs(y0[0] - r0), ENVELOPE_RAD + abs(y0[0] - y0[2])
+
+
+@njit(cache=True, inline="always")
 def _envelope(y, r, lim_q, lim_d):
-    """0 inside the envelope; :data:`Q_LINK_ERROR` if ``|q − r| > lim_q``,
-    :data:`Q_DEFLECTION` if ``|q − θ| > lim_d`` (NaN: inside, as the driver's check)."""
+    """``(status, quantity)`` as :func:`closed_loop._check_state`: ``(STATUS_OK, -1)`` inside
+    the envelope; ``STATUS_OUT_OF_BOUND`` with :data:`Q_LINK_ERROR` if ``|q − r| > lim_q``,
+    with :data:`Q_DEFLECTION` if ``|q − θ| > lim_d`` (NaN: inside, as the driver's check)."""
     if abs(y[0] - r) > lim_q:
-        return Q_LINK_ERROR
+        return STATUS_OUT_OF_BOUND, Q_LINK_ERROR
     if abs(y[0] - y[2]) > lim_d:
-        return Q_DEFLECTION
-    return 0
+        return STATUS_OUT_OF_BOUND, Q_DEFLECTION
+    return STATUS_OK, -1
 
 
 @njit(cache=True)
@@ -336,22 +350,17 @@ def study_rk4(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_ste
     status = STATUS_OK
     t_end = t0 + n_steps * dt
     q = -1
-    lim_q = ENVELOPE_RAD + abs(y[0] - r)
-    lim_d = ENVELOPE_RAD + abs(y[0] - y[2])
+    lim_q, lim_d = _envelope_limits(y, r)
     for k in range(n_steps + 1):
         t = t0 + hdt * (2 * k)
         tau, e1 = _rhs(kind, y, k1, plant, gains, kr, r, rd, rdd, d)
         n_rhs += 1
         st, q = _check_state(y, tau, bound)
+        if st == STATUS_OK:
+            st, q = _envelope(y, r, lim_q, lim_d)
         if st != STATUS_OK:
             status = st
-            t_end = t
-            break
-        qe = _envelope(y, r, lim_q, lim_d)
-        if qe != 0:
-            status = STATUS_OUT_OF_BOUND
-            t_end = t0 + k * dt
-            q = qe
+            t_end = t       # = t0 + k·dt exactly (hdt·2k: a power of 2 apart)
             break
         _reduce(acc, t0 + k * dt, y[0] - y[2], tau, e1, k, t_f, tol)
         if k == n_steps:
@@ -431,11 +440,10 @@ def study_dop853(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, 
         te = t_eval[j]
         r, rd, rdd = reference_eval(te, refc, refs)
         if j == 0:
-            lim_q = ENVELOPE_RAD + abs(y[0] - r)
-            lim_d = ENVELOPE_RAD + abs(y[0] - y[2])
-        qe = _envelope(y, r, lim_q, lim_d)
-        if qe != 0:
-            st = STATUS_OUT_OF_BOUND
+            lim_q, lim_d = _envelope_limits(y, r)
+        se, qe = _envelope(y, r, lim_q, lim_d)
+        if se != STATUS_OK:
+            st = se
             tf_ = te
             qi = qe
             break
@@ -447,8 +455,7 @@ def study_dop853(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, 
             tau, s, e1, e2, zd = _law_k(KIND_FINITE_TIME, y, plant, gains, kr, r, rd, rdd)
         _reduce(acc, te, y[0] - y[2], tau, e1, j, t_f, tol)
     if st != STATUS_OK:
-        for i in range(N_METRICS):
-            out_m[i] = np.nan
+        _nan_metrics(out_m)
         return st, tf_, qi, nr, na, nj
     _finish_common(acc, t_eval[0], t_eval[n_pts - 1], n_pts - 1, out_m)
     k = int(acc[4]) + 1
@@ -510,18 +517,13 @@ def study_zoh(kind, plant, refc, refs, gains, dist, step_time, y0, t0, dt, subst
         tau, s, e1, e2, zd = _law_k(kind, y, plant, gains, kr, r, rd, rdd)
         n_rhs += 1
         st, q = _check_state(y, tau, bound)
+        if st == STATUS_OK:
+            if k == 0:
+                lim_q, lim_d = _envelope_limits(y, r)
+            st, q = _envelope(y, r, lim_q, lim_d)
         if st != STATUS_OK:
             status = st
             t_end = t
-            break
-        if k == 0:
-            lim_q = ENVELOPE_RAD + abs(y[0] - r)
-            lim_d = ENVELOPE_RAD + abs(y[0] - y[2])
-        qe = _envelope(y, r, lim_q, lim_d)
-        if qe != 0:
-            status = STATUS_OUT_OF_BOUND
-            t_end = t
-            q = qe
             break
         _reduce(acc, t, y[0] - y[2], tau, e1, k, t_f, tol)
         if k == n_samples:
