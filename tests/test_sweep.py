@@ -223,7 +223,10 @@ def test_row_columns_carry_the_drivers_fallback_per_run():
                                                                                False]),
                           fallback="dop853-compiled stopped at t=1 s (adaptive step "
                                    "collapsed); re-run with rk4-compiled at dt 0.0005 s",
-                          message="batch message")
+                          message="batch message",
+                          messages=np.array(["ok", "run 1 diverged", "ok"], dtype=object))
+    own = reduced_rows(res, 3, METRICS)          # each run's own message (no re-run)
+    assert list(own["message"]) == ["", "run 1 diverged", ""]
     rows = reduced_rows(res, 3, METRICS,
                         alone=lambda i: SimpleNamespace(message=f"run {i} alone " + "x" * 300))
     assert list(rows["fallback"]) == [res.fallback, "", ""]

@@ -512,14 +512,9 @@ def check_budget(args, *, steps: float | None = None, memory_bytes: float | None
             f"{format_bytes(max_mem)}); {fix}, or raise --max-memory")
 
 
-def ensure_out_dir(path, option: str = "--out"):
-    """Create the output folder ``path`` (with parents) or raise a one-line input error.
-
-    A path that is an existing file, lies under a file, or cannot be created
-    (permissions, read-only file system) is the user's input problem: it raises
-    :class:`~flexjoint.errors.InvalidParameterError` (exit code 2), never a raw ``OSError``.
-    Returns the folder as a :class:`pathlib.Path`.
-    """
+def check_out_name(path, option: str = "--out"):
+    """The checks of :func:`ensure_out_dir` that touch nothing (an empty name, an existing
+    file): a command runs them before anything slow (e.g. its compile notice)."""
     from pathlib import Path
 
     if str(path).strip() == "":
@@ -530,6 +525,18 @@ def ensure_out_dir(path, option: str = "--out"):
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(
             f"{option} {str(out)!r} exists and is not a folder; pass a folder path")
+    return out
+
+
+def ensure_out_dir(path, option: str = "--out"):
+    """Create the output folder ``path`` (with parents) or raise a one-line input error.
+
+    A path that is an existing file, lies under a file, or cannot be created
+    (permissions, read-only file system) is the user's input problem: it raises
+    :class:`~flexjoint.errors.InvalidParameterError` (exit code 2), never a raw ``OSError``.
+    Returns the folder as a :class:`pathlib.Path`.
+    """
+    out = check_out_name(path, option)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -689,6 +689,9 @@ def _used_config(resolved: dict, cfg, params, fmt: str, beyond: bool, compiled: 
 
 
 def _reproduce(args) -> int:
+    from flexjoint.cli._common import check_out_name
+
+    check_out_name(args.out)            # before the compile notice: one line for bad input
     overrides, plant, extra = _read_config(args)
     if extra["compiled"]:
         from flexjoint.cli._compile_notice import compile_notice
