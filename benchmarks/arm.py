@@ -36,15 +36,12 @@ import math
 import statistics
 import sys
 import time
-import warnings
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 import flexjoint as fj
 from flexjoint.models.arm import ElasticJointArm, robot_data_dir
-from flexjoint.trajectories.arm_feedforward import ArmMotorReference
-from flexjoint.trajectories.joint_space import joint_plan
 
 
 def _law(ctrl, e1, e2, phi):
@@ -79,168 +76,203 @@ def _median_time(fn, repeats):
     return statistics.median(times), out
 
 
-def bench_planar2(duration: float, repeats: int) -> dict:
-    import mujoco
-    import pinocchio as pin
+def _loop_case(robot: str, start_deg, goal_deg):
+    """The closed loop of ``arm compare``'s nominal case: the quintic's static motor
+    reference, the default ``pd-feedforward`` loop sampled at 2 kHz (zero-order hold),
+    1.5 s move + 1.5 s settle, from rest on the reference's start."""
+    from flexjoint.analysis.arm_vibration import make_arm_controller
+    from flexjoint.optimize.arm_problem import ArmMove, plan_quintic
 
-    from flexjoint._compiled.arm import run_planar2
-    from flexjoint.models.mujoco_model import build_mujoco_model
-
-    arm = ElasticJointArm.from_robot("planar2")
-    plan = joint_plan("flat9", np.radians([0.0, 0.0]), np.radians([60.0, -30.0]), 2.0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ctrl = fj.FixedTimeNTSMC()
-    ref = ArmMotorReference(arm, plan, "exact")
-    x0 = arm.rest_state(np.radians([3.0, -3.0]))
-    t_out = np.linspace(0.0, duration, 501)
-
-    def e1_of(t, y):
-        th = ref.evaluate(t, 0)[0]
-        return th - y[:, 4:6]
-
-    t0 = time.perf_counter()
-    tight = solve_ivp(_numpy_rhs(arm, ref, ctrl), (0, duration), x0, method="DOP853",
-                      rtol=1e-13, atol=1e-13, t_eval=t_out)
-    ref_s = time.perf_counter() - t0
-    e1_ref = e1_of(t_out, tight.y.T)
-    _log(f"planar2 tight reference: {ref_s:.1f} s ({tight.nfev} evaluations)")
-
-    t0 = time.perf_counter()
-    run_planar2(arm, plan, ctrl, mode="exact", t_end=duration, x0=x0, t_eval=t_out)
-    compile_s = time.perf_counter() - t0
-    fj_s, r = _median_time(lambda: run_planar2(arm, plan, ctrl, mode="exact", t_end=duration,
-                                               x0=x0, t_eval=t_out, rtol=1e-10, atol=1e-10),
-                           repeats)
-    fj_err = float(np.abs(r["aux"][:, 4:6] - e1_ref).max())
-    fj_link_err = float(np.abs(r["y"][:, :2] - tight.y.T[:, :2]).max())
-    _log(f"planar2 flexjoint: {fj_s:.4f} s, error {fj_err:.2e} rad (compile {compile_s:.1f} s)")
-
-    # MuJoCo with the controller in Python every step
-    mj = build_mujoco_model(arm, timestep=1e-4)
-    dt = 1e-4
-    n_steps = int(round(duration / dt))
-    keep = set(np.rint(t_out / dt).astype(int).tolist())
-
-    def run_mujoco():
-        mj.set_state(x0)
-        d = mj.data
-        mujoco.mj_forward(mj.model, d)
-        ys = []
-        for k in range(n_steps + 1):
-            x = mj.state()
-            if k in keep:
-                ys.append(x)
-            if k == n_steps:
-                break
-            th = ref.evaluate(np.array(k * dt), 2)
-            u = _law(ctrl, th[0] - x[4:6], th[1] - x[6:8], th[2] + arm.motor_drift(x))
-            d.qfrc_applied[mj.rotor_dof] = -arm.B * u
-            mujoco.mj_step(mj.model, d)
-        return np.array(ys)
-
-    mj_s, ym = _median_time(run_mujoco, 1)
-    mj_err = float(np.abs(e1_of(t_out, ym) - e1_ref).max())
-    _log(f"planar2 mujoco: {mj_s:.2f} s, error {mj_err:.2e} rad")
-
-    # DIY: pinocchio aba + scipy
-    model = pin.buildModelFromUrdf(str(robot_data_dir() / "planar2.urdf"))
-    data = model.createData()
-    K, B = arm.K, arm.B
-
-    def diy_rhs(t, x):
-        q, v, th_, thd = x[0:2], x[2:4], x[4:6], x[6:8]
-        r_ = ref.evaluate(np.array(t), 2)
-        phi = r_[2] + K * (th_ - q) / B
-        u = _law(ctrl, r_[0] - th_, r_[1] - thd, phi)
-        tau = -B * u
-        spring = K * (th_ - q)
-        qdd = pin.aba(model, data, q, v, spring)
-        return np.concatenate([v, qdd, thd, (tau - spring) / B])
-
-    diy_s, sol = _median_time(lambda: solve_ivp(diy_rhs, (0, duration), x0, method="DOP853",
-                                                rtol=1e-10, atol=1e-10, t_eval=t_out), 1)
-    diy_err = float(np.abs(e1_of(t_out, sol.y.T) - e1_ref).max())
-    _log(f"planar2 diy: {diy_s:.2f} s, error {diy_err:.2e} rad")
-    return {
-        "flexjoint_s": fj_s, "mujoco_s": mj_s, "diy_s": diy_s,
-        "ratio_mujoco": mj_s / fj_s, "ratio_diy": diy_s / fj_s,
-        "max_abs_error_rad": fj_err, "mujoco_max_abs_error_rad": mj_err,
-        "diy_max_abs_error_rad": diy_err, "compile_s": compile_s, "reference_s": ref_s,
-        "link_max_abs_error_rad": fj_link_err,
-        "mujoco_link_max_abs_error_rad": float(np.abs(ym[:, :2] - tight.y.T[:, :2]).max()),
-        "diy_link_max_abs_error_rad": float(np.abs(sol.y.T[:, :2] - tight.y.T[:, :2]).max()),
-        "duration_s": duration, "flexjoint_n_rhs": r["n_rhs"],
-    }
-
-
-def bench_ur5(duration: float) -> dict:
-    import pinocchio as pin
-
-    arm = ElasticJointArm.from_robot("ur5")
+    arm = ElasticJointArm.from_robot(robot).replace(torque_limit=np.inf)
+    move = ArmMove(arm, np.radians(start_deg), np.radians(goal_deg), t_f=1.5, settle=1.5)
+    plan = plan_quintic(move)
+    ref = plan.motor_reference
+    ctrl = make_arm_controller("pd-feedforward", arm, move.goal, ref)
+    th0 = ref.evaluate(np.zeros(()), 1)
+    q0 = plan.link_plan.evaluate(np.zeros(()), 0)[0]
+    # links at rest for the motors on θ_d(0): K(θ − q) = g(q) (Newton)
+    q = np.array(q0, dtype=float)
+    for _ in range(50):
+        r = arm.K * (th0[0] - q) - arm.links.gravity(q)
+        dq = np.linalg.solve(-np.diag(arm.K) - arm.links.gravity_jacobian(q), -r)
+        q = q + dq
+        if np.max(np.abs(dq)) < 1e-14:
+            break
     n = arm.n_joints
-    start = np.radians([0.0, -90.0, 90.0, 0.0, 0.0, 0.0])
-    goal = start + np.radians([30.0, -20.0, 20.0, 0.0, 0.0, 0.0])
-    plan = joint_plan("flat9", start, goal, 1.5)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ctrl = fj.FixedTimeNTSMC()
-    ref = ArmMotorReference(arm, plan, "static")
-    x0 = arm.rest_state(start + np.radians(1.0))
-    t_out = np.linspace(0.0, duration, 201)
-    tol = dict(method="DOP853", rtol=1e-8, atol=1e-8, t_eval=t_out)
+    x0 = np.concatenate([q, np.zeros(n), th0[0], np.zeros(n)])
+    return arm, plan, ref, ctrl, x0, 3.0
+
+
+def _sampled_torque(ctrl, ref, t, x, n):
+    """The loop's held torque at a sample instant: τ_ff + K_p(θ_d − θ) + K_d(θ̇_d − θ̇)."""
+    th = ref.evaluate(np.array(t), 1)
+    return (np.asarray(ctrl.feedforward_torque(np.array(t)), dtype=float)
+            + ctrl.kp * (th[0] - x[2 * n:3 * n]) + ctrl.kd * (th[1] - x[3 * n:]))
+
+
+def _diy_sampled(urdf, arm, ctrl, ref, x0, t_end, ts, rtol, atol):
+    """scipy DOP853 + pinocchio ``aba`` in the right-hand side, one solve per sample period
+    (the torque held in between): what a user writes by hand. Returns states at the
+    samples (k ts)."""
+    import pinocchio as pin
+
+    model = pin.buildModelFromUrdf(str(urdf))
+    data = model.createData()
+    n = arm.n_joints
+    K, B, D, Dl, Fm = arm.K, arm.B, arm.D, arm.D_l, arm.F_m
+
+    def rhs(t, x, tau):
+        q, v, th_, thd = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:]
+        spring = K * (th_ - q) + D * (thd - v)
+        qdd = pin.aba(model, data, q, v, spring - Dl * v)
+        return np.concatenate([v, qdd, thd, (tau - spring - Fm * thd) / B])
+
+    steps = int(round(t_end / ts))
+    out = np.empty((steps + 1, 4 * n))
+    x = np.array(x0, dtype=float)
+    out[0] = x
+    for k in range(steps):
+        tau = _sampled_torque(ctrl, ref, k * ts, x, n)
+        sol = solve_ivp(rhs, (k * ts, (k + 1) * ts), x, method="DOP853", rtol=rtol,
+                        atol=atol, args=(tau,))
+        x = sol.y[:, -1]
+        out[k + 1] = x
+    return out
+
+
+def bench_loop(robot: str, start_deg, goal_deg, *, dt: float, repeats: int,
+               mujoco: bool) -> dict:
+    """``arm_<robot>``: ``arm compare``'s nominal closed loop (quintic, static reference,
+    pd-feedforward sampled at 2 kHz, 1.5 s move + 1.5 s settle) through ``flexjoint.simulate``
+    on the compiled arm backend (``dt``: its step, as ``arm compare`` uses), against scipy
+    DOP853 + pinocchio ``aba`` (rtol 1e-9, atol 1e-11, one solve per sample period) and
+    (``mujoco``) MuJoCo RK4 at 1e-4 s stepping the same elastic model with the controller in
+    Python at the sample instants. Link-angle errors against a tight DIY run (rtol = atol =
+    1e-12) at flexjoint's output times."""
+    arm, plan, ref, ctrl, x0, t_end = _loop_case(robot, start_deg, goal_deg)
+    ts = float(ctrl.sample_time)
+    n = arm.n_joints
+    urdf = robot_data_dir() / f"{robot}.urdf"
     t0 = time.perf_counter()
-    tight = solve_ivp(_numpy_rhs(arm, ref, ctrl), (0, duration), x0, method="DOP853",
-                      rtol=1e-11, atol=1e-11, t_eval=t_out)
+    tight = _diy_sampled(urdf, arm, ctrl, ref, x0, t_end, ts, 1e-12, 1e-12)
     ref_s = time.perf_counter() - t0
-    _log(f"ur5 tight reference: {ref_s:.1f} s ({tight.nfev} evaluations)")
-    from flexjoint._compiled.arm import run_arm
+    _log(f"{robot} tight reference: {ref_s:.1f} s")
 
     def run_fj():
-        return run_arm(arm, plan, ctrl, mode="static", t_end=duration, x0=x0, t_eval=t_out,
-                       rtol=1e-8, atol=1e-8)
+        return fj.simulate(arm, ctrl, ref, t_span=(0.0, t_end), x0=x0, model=arm,
+                           feedforward=plan.feedforward, dt=dt, solver="arm-compiled-rk4")
 
     t0 = time.perf_counter()
     run_fj()
     compile_s = time.perf_counter() - t0
-    fj_s, r = _median_time(run_fj, 3)
-    _log(f"ur5 flexjoint: {fj_s:.3f} s (compile {compile_s:.1f} s)")
-    model = pin.buildModelFromUrdf(str(robot_data_dir() / "ur5.urdf"))
-    data = model.createData()
-    K, B = arm.K, arm.B
+    fj_s, r = _median_time(run_fj, repeats)
+    k = np.rint(r.t / ts).astype(int)
+    on = (np.abs(k * ts - r.t) < 1e-9) & (k < tight.shape[0])
 
-    def diy_rhs(t, x):
-        q, v, th_, thd = x[0:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:]
-        r_ = ref.evaluate(np.array(t), 2)
-        u = _law(ctrl, r_[0] - th_, r_[1] - thd, r_[2] + K * (th_ - q) / B)
-        spring = K * (th_ - q)
-        qdd = pin.aba(model, data, q, v, spring)
-        return np.concatenate([v, qdd, thd, (-B * u - spring) / B])
+    def err(y):
+        return float(np.abs(y[:, :n] - tight[:, :n]).max())
 
-    diy_s, sol2 = _median_time(lambda: solve_ivp(diy_rhs, (0, duration), x0, **tol), 1)
-    _log(f"ur5 diy: {diy_s:.2f} s")
-    y = r["y"][:, :4 * n].T
-    return {"flexjoint_s": fj_s, "diy_s": diy_s, "ratio_diy": diy_s / fj_s,
-            "max_abs_error_rad": float(np.abs(y - tight.y)[2 * n:3 * n].max()),
-            "diy_max_abs_error_rad": float(np.abs(sol2.y - tight.y)[2 * n:3 * n].max()),
-            "link_max_abs_error_rad": float(np.abs(y - tight.y)[:n].max()),
-            "diy_link_max_abs_error_rad": float(np.abs(sol2.y - tight.y)[:n].max()),
-            "compile_s": compile_s, "reference_s": ref_s, "duration_s": duration}
+    fj_err = float(np.abs(r.x[on, :n] - tight[k[on], :n]).max())
+    _log(f"{robot} flexjoint: {fj_s:.4f} s, link error {fj_err:.2e} rad "
+         f"(first call {compile_s:.2f} s)")
+    out = {"flexjoint_s": fj_s, "max_abs_error_rad": fj_err, "first_call_s": compile_s,
+           "reference_s": ref_s, "t_end_s": t_end, "sample_time_s": ts, "dt_s": dt,
+           "backend": str(r.metadata.get("integrator"))}
+    if mujoco:
+        import mujoco as mjc
+
+        from flexjoint.models.mujoco_model import build_mujoco_model
+
+        mj_dt = 1e-4
+        mj = build_mujoco_model(arm, timestep=mj_dt)
+        per = int(round(ts / mj_dt))
+        n_samples = int(round(t_end / ts))
+
+        def run_mujoco():
+            mj.set_state(x0)
+            d = mj.data
+            mjc.mj_forward(mj.model, d)
+            ys = [mj.state()]
+            for j in range(n_samples):
+                d.qfrc_applied[mj.rotor_dof] = _sampled_torque(ctrl, ref, j * ts,
+                                                               mj.state(), n)
+                for _ in range(per):
+                    mjc.mj_step(mj.model, d)
+                ys.append(mj.state())
+            return np.array(ys)
+
+        mj_s, ym = _median_time(run_mujoco, 1)
+        out.update(mujoco_s=mj_s, ratio_mujoco=mj_s / fj_s, mujoco_max_abs_error_rad=err(ym),
+                   mujoco_timestep_s=mj_dt)
+        _log(f"{robot} mujoco: {mj_s:.2f} s, link error {err(ym):.2e} rad")
+    diy_s, yd = _median_time(lambda: _diy_sampled(urdf, arm, ctrl, ref, x0, t_end, ts,
+                                                   1e-9, 1e-11), 1)
+    out.update(diy_s=diy_s, ratio_diy=diy_s / fj_s, diy_max_abs_error_rad=err(yd))
+    _log(f"{robot} diy: {diy_s:.2f} s, link error {err(yd):.2e} rad")
+    return out
+
+
+#: ``arm compare`` commands timed by ``--compare`` (fresh process each, warm numba cache)
+COMPARES = {
+    "arm_compare_planar2": ["arm", "compare", "--goal", "60", "-30", "--json"],
+    "arm_compare_ur5": ["arm", "compare", "--robot", "ur5", "--start", "0", "-90", "90", "-90",
+                        "-90", "0", "--goal", "30", "-60", "60", "-90", "-90", "0", "--json"],
+}
+
+
+def bench_compare(key: str, quick: bool = False) -> dict:
+    """Wall and CPU time of one ``flexjoint arm compare`` in a fresh process, with the load
+    average before and after, and its verdict (planners meeting the target)."""
+    import os
+    import resource
+    import subprocess
+
+    argv = [sys.executable, "-m", "flexjoint", *COMPARES[key], *(["--quick"] if quick else [])]
+    load0 = os.getloadavg()[0]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(argv, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    out = {"flexjoint_s": wall, "cpu_s": cpu, "load_before": load0,
+           "load_after": os.getloadavg()[0], "quick": quick, "exit_code": proc.returncode}
+    if proc.returncode == 0:
+        from flexjoint.experiments.arm_compare import target_verdict
+
+        res = json.loads(proc.stdout)
+        v = target_verdict(res)
+        out["met_by"] = v["met_by"]
+        out["band_grid_met_by"] = (v["band_grid"] or {}).get("met_by")
+    else:
+        out["stderr"] = proc.stderr.strip()[-500:]
+    _log(f"{key}{' --quick' if quick else ''}: {wall:.1f} s wall, {cpu:.1f} s CPU, load "
+         f"{load0:.1f} -> {out['load_after']:.1f}")
+    return out
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json", default=None, help="write the results to this JSON file")
-    p.add_argument("--duration", type=float, default=5.0)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--skip-ur5", action="store_true")
     p.add_argument("--skip-planar2", action="store_true")
-    p.add_argument("--ur5-duration", type=float, default=1.0)
+    p.add_argument("--compare", action="store_true",
+                   help="also time `flexjoint arm compare` on planar2 and UR5 (minutes each)")
+    p.add_argument("--quick", action="store_true", help="with --compare: pass --quick too")
     args = p.parse_args(argv)
-    out = {} if args.skip_planar2 else {"arm_planar2": bench_planar2(args.duration,
-                                                                     args.repeats)}
+    out = {}
+    if not args.skip_planar2:
+        out["arm_planar2"] = bench_loop("planar2", [0.0, 0.0], [60.0, -30.0], dt=1e-3,
+                                        repeats=args.repeats, mujoco=True)
     if not args.skip_ur5:
-        out["arm_ur5"] = bench_ur5(args.ur5_duration)
+        out["arm_ur5"] = bench_loop("ur5", [0, -90, 90, -90, -90, 0], [30, -60, 60, -90, -90, 0],
+                                    dt=1e-4, repeats=args.repeats, mujoco=False)
+    if args.compare:
+        for key in COMPARES:
+            if key.endswith("ur5") and args.skip_ur5:
+                continue
+            out[key] = bench_compare(key, quick=args.quick)
     for case, res in out.items():
         print(f"{case}:")
         for key, val in res.items():

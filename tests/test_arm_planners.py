@@ -444,3 +444,56 @@ def test_compare_runs_the_dense_band_check_for_the_planners_that_meet_the_ends()
             rows["quintic"]["stiffness_x0.80"], rel=1e-9)
     else:
         assert bc is None
+
+
+def test_pso_planner_swarm_batch_equals_the_particle_by_particle_cost():
+    """The swarm evaluated as one batch (modal_bounds) gives the same costs and the same
+    polish vectors as the planner's per-plan cost and vector (same seed)."""
+    from flexjoint.analysis.arm_vibration import modal_residual, perturbed_arm
+    from flexjoint.optimize.arm_pso import (
+        _batch_costs,
+        _contributions,
+        _static_plan,
+        robust_family_coefficients,
+    )
+    from flexjoint.trajectories.polynomial import PolynomialTrajectory
+
+    arm = ElasticJointArm.from_robot("planar2")
+    move = ArmMove(arm, np.zeros(2), np.radians([30.0, -15.0]))
+    arms = [arm, perturbed_arm(arm, stiffness_scale=1.2)]
+    rng = np.random.default_rng(0)
+    X = np.concatenate([rng.uniform(-10.0, 10.0, (4, 2)), rng.uniform(1.0, 1.5, (4, 2))],
+                       axis=1)
+
+    def plan(x):
+        return _static_plan(move, [PolynomialTrajectory(
+            robust_family_coefficients([x[j]]), float(x[2 + j]), 0.0, float(move.goal[j]))
+            for j in range(2)], "test", {})
+
+    plans = [plan(x) for x in X]
+    costs, vecs = _batch_costs(move, arms, plans, "adiabatic", "pd-feedforward")
+    for p, c, v in zip(plans, costs, vecs, strict=True):
+        ref = max(modal_residual(a, p, model=arm, method="bound", settle=move.settle,
+                                 loop="pd-feedforward").residual_rad for a in arms)
+        assert c == pytest.approx(ref, rel=1e-12)
+        vref = np.concatenate([_contributions(a, p, arm, "adiabatic", move.settle,
+                                              "pd-feedforward") for a in arms])
+        np.testing.assert_allclose(v, vref, rtol=1e-9, atol=1e-13 * np.abs(vref).max())
+
+
+def test_quick_options_are_accepted_by_the_planners():
+    """`arm compare --quick`'s settings name real planner keywords and shrink every budget."""
+    import inspect
+
+    from flexjoint.experiments.arm_compare import BAND_GRID_POINTS, QUICK
+    from flexjoint.optimize.arm_pso import plan_hotp_pso, plan_robust_minmax
+
+    funcs = {"hotp-pso": plan_hotp_pso, "robust-minmax": plan_robust_minmax}
+    for name, opts in QUICK["planner_options"].items():
+        params = inspect.signature(funcs[name]).parameters
+        for key, val in opts.items():
+            assert key in params, (name, key)
+            default = params[key].default
+            if default is not None:
+                assert val < default, (name, key)
+    assert 2 <= QUICK["band_points"] < BAND_GRID_POINTS

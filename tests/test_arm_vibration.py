@@ -496,3 +496,36 @@ def test_polish_confirms_an_optimum_on_the_box_and_flags_an_unfinished_one():
     x, c, info = _polish(cost, vector, np.array([-0.9, -0.9]), bounds, 50)
     assert info["converged"] and info["used"]
     np.testing.assert_allclose(x, [1.0, 0.5], atol=1e-8)
+
+
+@pytest.mark.parametrize("loop", ["pd-feedforward", None])
+def test_modal_bounds_batch_equals_the_pairwise_estimate(planar2, loop):
+    """The swarm's batched bound (stacked eigenproblems of all plans on all arms, two node
+    counts in one batch) against modal_residual called pair by pair."""
+    from flexjoint.analysis.arm_vibration import modal_bounds
+    from flexjoint.optimize.arm_pso import _static_plan, robust_family_coefficients
+    from flexjoint.trajectories.polynomial import PolynomialTrajectory
+
+    move = ArmMove(planar2, np.zeros(2), np.radians([40.0, -20.0]))
+    rng = np.random.default_rng(3)
+    plans = []
+    for i in range(3):
+        eps = rng.uniform(-20.0, 20.0, (2, 2))
+        tfs = rng.uniform(1.0, 1.5, 2)
+        if i == 1:
+            tfs[1] = tfs[0]           # one segment less: a second group of node counts
+        trajs = [PolynomialTrajectory(robust_family_coefficients(eps[j]), float(tfs[j]),
+                                      0.0, float(move.goal[j])) for j in range(2)]
+        plans.append(_static_plan(move, trajs, "test", {}))
+    arms = [planar2, perturbed_arm(planar2, stiffness_scale=0.8),
+            perturbed_arm(planar2, payload_scale=1.5)]
+    got, contrib = modal_bounds(arms, plans, model=planar2, settle=1.5, loop=loop,
+                                panels_per_segment=10, contributions=True)
+    assert got.shape == (3, 3)
+    for i, plan in enumerate(plans):
+        for r, a in enumerate(arms):
+            ref = modal_residual(a, plan, model=planar2, method="bound", settle=1.5,
+                                 loop=loop, panels_per_segment=10)
+            assert got[i, r] == pytest.approx(ref.residual_rad, rel=1e-12)
+            np.testing.assert_allclose(contrib[i][r], ref.info["contributions"],
+                                       rtol=1e-10, atol=1e-14 * ref.residual_rad)

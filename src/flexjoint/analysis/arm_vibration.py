@@ -86,6 +86,7 @@ __all__ = [
     "ArmResidual",
     "simulated_residual",
     "modal_residual",
+    "modal_bounds",
     "perturbed_arm",
     "motor_rate_transform",
     "make_arm_controller",
@@ -1146,33 +1147,47 @@ def _matched_modes(A):
     ``(W V̇)_kk`` vanishes to first order in the node spacing). Returns ``(lam (m, N),
     V (m, N, N), W (m, N, N))`` with ``W = V⁻¹``.
     """
+    lam0, V0 = np.linalg.eig(A)
+    lam, V, W = _match_batch(lam0[None], V0[None])
+    return lam[0], V[0], W[0]
+
+
+def _match_batch(lam0, V0):
+    """:func:`_matched_modes` on ``G`` paths at once from their raw eigenpairs ``lam0``
+    (G, m, N), ``V0`` (G, m, N, N): ``(lam, V, W)`` of the same shapes."""
     from scipy.optimize import linear_sum_assignment
 
-    lam0, V0 = np.linalg.eig(A)
     W0 = np.linalg.inv(V0)
-    m, N = A.shape[0], A.shape[1]
-    # raw overlaps of consecutive nodes: ov[j, r, c] = w_r(j+1) · v_c(j)
-    ov = W0[1:] @ V0[:-1]                                      # (m − 1, N, N)
+    g, m, N = lam0.shape
+    # raw overlaps of consecutive nodes: ov[b, j, r, c] = w_r(j+1) · v_c(j)
+    ov = W0[:, 1:] @ V0[:, :-1]                                # (G, m − 1, N, N)
     mag = np.abs(ov)
-    loc = np.argmax(mag, axis=2)                               # raw col of j per raw row of j+1
-    srt = np.sort(loc, axis=1)
-    ambiguous = np.flatnonzero(np.any(srt[:, 1:] == srt[:, :-1], axis=1))
-    for j in ambiguous:                   # no clear winner per mode: optimal assignment
-        rows, cols = linear_sum_assignment(-mag[j])
-        loc[j] = cols[np.argsort(rows)]
-    # mode k at node j is raw column P[j, k]; the last node defines the modes
-    P = np.empty((m, N), dtype=int)
-    P[-1] = np.arange(N)
-    for j in range(m - 2, -1, -1):
-        P[j] = loc[j][P[j + 1]]
+    loc = np.argmax(mag, axis=3)                               # raw col of j per raw row of j+1
+    srt = np.sort(loc, axis=2)
+    ambiguous = np.argwhere(np.any(srt[..., 1:] == srt[..., :-1], axis=2))
+    for b, j in ambiguous:                # no clear winner per mode: optimal assignment
+        rows, cols = linear_sum_assignment(-mag[b, j])
+        loc[b, j] = cols[np.argsort(rows)]
+    # mode k at node j is raw column P[b, j, k]; the last node defines the modes
+    # (composed only at the nodes where some path's raw order changes: elsewhere
+    # P[:, j] = P[:, j + 1])
+    P = np.empty((g, m, N), dtype=int)
+    cur = np.broadcast_to(np.arange(N), (g, N))
+    changed = np.flatnonzero(np.any(loc != np.arange(N), axis=(0, 2)))
+    upper = m                         # P[:, j] = cur for j in [below, upper)
+    for j in changed[::-1]:
+        P[:, j + 1:upper] = cur[:, None, :]
+        cur = np.take_along_axis(loc[:, j], cur, axis=1)
+        upper = j + 1
+    P[:, :upper] = cur[:, None, :]
     # gauge: v_k(j) = v0 / c_j[k] with w_k(j+1) · v_k(j) = 1  =>  c_j = c_{j+1} R_j
-    R = ov[np.arange(m - 1)[:, None], P[1:], P[:-1]]             # (m − 1, N)
-    c = np.ones((m, N), dtype=complex)
-    c[:-1] = np.cumprod(R[::-1], axis=0)[::-1]
-    idx = np.arange(m)[:, None]
-    lam = lam0[idx, P]
-    V = np.take_along_axis(V0, P[:, None, :], axis=2) / c[:, None, :]
-    W = np.take_along_axis(W0, P[:, :, None], axis=1) * c[:, :, None]
+    bi = np.arange(g)[:, None, None]
+    R = ov[bi, np.arange(m - 1)[None, :, None], P[:, 1:], P[:, :-1]]   # (G, m − 1, N)
+    c = np.ones((g, m, N), dtype=complex)
+    c[:, :-1] = np.cumprod(R[:, ::-1], axis=1)[:, ::-1]
+    lam = np.take_along_axis(lam0, P, axis=2)
+    V = np.take_along_axis(V0, P[:, :, None, :], axis=3) / c[:, :, None, :]
+    W = np.take_along_axis(W0, P[:, :, :, None], axis=2) * c[:, :, :, None]
     return lam, V, W
 
 
@@ -1189,56 +1204,139 @@ def _loop_phasors(arm, model, link_plan, mref, ff, t_end, q_f, kp, kd, *, adiaba
     from the loop's quasi-static state (non-zero when the true stiffness differs from the
     model's: the feed-forward then does not hold the start pose exactly).
     """
+    if adiabatic:
+        return _loop_phasors_batch([arm], model, [(link_plan, mref, ff, t_end, q_f)], kp, kd,
+                                   panels_per_segment=panels_per_segment)[0][0]
     n = arm.n_joints
+    t, a, h, qs, th = _loop_nodes(model, link_plan, mref, ff, t_end, panels_per_segment)
+    Fdot = _loop_forcing_rate(arm, model, qs, th, _rigid_rate(arm.links, qs))
+    A, Minv, stiff = _loop_state_matrices(arm, np.repeat(q_f[None, :], 2, axis=0), kp, kd)
+    lam1, V1 = np.linalg.eig(A[-1])
+    lam = np.broadcast_to(lam1, (t.size + 1, 4 * n))
+    V = np.broadcast_to(V1, (t.size + 1, 4 * n, 4 * n))
+    W = np.broadcast_to(np.linalg.inv(V1), V.shape)
+    Minv = np.broadcast_to(Minv[-1], (t.size + 1, 2 * n, 2 * n))
+    stiff = np.broadcast_to(stiff[-1], (t.size + 1, 2 * n, 2 * n))
+    c = _loop_amplitudes(arm, model, link_plan, mref, ff, lam[None], W[None], Minv[None],
+                         stiff[None], Fdot[None], qs[0, :1][None], h[None])[0]
+    return lam[-1], V[-1], c
+
+
+def _loop_nodes(model, link_plan, mref, ff, t_end, panels_per_segment):
+    """The Filon/Gauss nodes of a plan: ``(t (m,), a (P,), h (P,), qs (5, m, n), th (3, m,
+    n))`` (link plan and motor command with derivatives at the nodes)."""
     knots = _segment_knots(t_end, link_plan, mref)
     a, h = _filon_panels(knots, panels_per_segment)
-    P = a.size
     t = (a[:, None] + h[:, None] * _GL_NODES[None, :]).ravel()
     qs = np.asarray(link_plan.evaluate(t, 4), dtype=float)             # (5, m, n)
     th = _motor_command(model, mref, ff, t, 2)                           # (3, m, n)
-    fdot = (_rigid_rate(arm.links, qs) + arm.D_l * qs[2] - arm.K * (th[1] - qs[1])
+    return t, a, h, qs, th
+
+
+def _loop_forcing_rate(arm, model, qs, th, rigid_rate):
+    """``Ḟ = (−ḟ, ḣ)`` (m, 2n) at the nodes of a plan on the true ``arm``."""
+    fdot = (rigid_rate + arm.D_l * qs[2] - arm.K * (th[1] - qs[1])
             - arm.D * (th[2] - qs[2]))
     hdot = (model.K - arm.K) * (th[1] - qs[1]) + (model.F_m - arm.F_m) * th[2] \
         + (model.D - arm.D) * (th[2] - qs[2])
-    Fdot = np.concatenate([-fdot, hdot], axis=-1)                        # (m, 2n)
-    poses = np.concatenate([qs[0], q_f[None, :]])
-    A, Minv, stiff = _loop_state_matrices(arm, poses if adiabatic else
-                                          np.repeat(q_f[None, :], 2, axis=0), kp, kd)
-    if adiabatic:
-        lam, V, W = _matched_modes(A)
-    else:
-        lam1, V1 = np.linalg.eig(A[-1])
-        lam = np.broadcast_to(lam1, (t.size + 1, 4 * n))
-        V = np.broadcast_to(V1, (t.size + 1, 4 * n, 4 * n))
-        W = np.broadcast_to(np.linalg.inv(V1), V.shape)
-        Minv = np.broadcast_to(Minv[-1], (t.size + 1, 2 * n, 2 * n))
-        stiff = np.broadcast_to(stiff[-1], (t.size + 1, 2 * n, 2 * n))
-    lam_f, V_f = lam[-1], V[-1]
-    lam, W, Minv = lam[:-1], W[:-1], Minv[:-1]
-    WF = np.einsum("mkj,mji->mki", W[:, :, 2 * n:], Minv)                 # (m, N, 2n)
-    pdot = -np.einsum("mki,mi->mk", WF, Fdot) / lam                      # (m, N)
+    return np.concatenate([-fdot, hdot], axis=-1)
+
+
+def _loop_phasors_batch(arms, model, items, kp, kd, *, panels_per_segment: int = 40):
+    """Adiabatic :func:`_loop_phasors` of every plan of ``items`` (``(link_plan, mref, ff,
+    t_end, q_f)`` each) on every arm of ``arms``, evaluated as stacked arrays: the state
+    matrices along all the plans' nodes in one call per arm, one batched eigen-decomposition
+    of all of them, the mode matching and the phasor quadrature batched over the (plan,
+    arm) pairs with the same number of nodes. Returns ``out[plan][arm] = (lam_f, V_f, c)``.
+    """
+    nodes = [_loop_nodes(model, lp, mr, ff, te, panels_per_segment)
+             for lp, mr, ff, te, _qf in items]
+    sizes = [nd[0].size + 1 for nd in nodes]                      # nodes + the goal pose
+    poses = np.concatenate([np.concatenate([nd[3][0], it[4][None, :]])
+                            for nd, it in zip(nodes, items, strict=True)])
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    rates: dict[int, list] = {}
+    mats = []
+    for arm in arms:
+        key = id(arm.links)
+        if key not in rates:            # the rigid rate depends on the links only
+            rates[key] = [_rigid_rate(arm.links, nd[3]) for nd in nodes]
+        mats.append(_loop_state_matrices(arm, poses, kp, kd))
+    A_all = np.stack([m[0] for m in mats])                        # (arms, Σ sizes, N, N)
+    lam_all, V_all = np.linalg.eig(A_all)
+    out = [[None] * len(arms) for _ in items]
+    groups: dict[int, list[tuple[int, int]]] = {}
+    for p, size in enumerate(sizes):
+        for r in range(len(arms)):
+            groups.setdefault(size, []).append((p, r))
+    for size, pairs in groups.items():
+        if len(groups) == 1:          # every plan has the same nodes: reshapes, no copies
+            pairs = [(p, r) for r in range(len(arms)) for p in range(len(items))]
+            g = len(pairs)
+            lam0 = lam_all.reshape(g, size, -1)
+            V0 = V_all.reshape(g, size, *V_all.shape[-2:])
+            Minv = np.stack([m[1] for m in mats]).reshape(g, size, *mats[0][1].shape[-2:])
+            stiff = np.stack([m[2] for m in mats]).reshape(g, size, *mats[0][2].shape[-2:])
+        else:
+            sl = [slice(starts[p], starts[p] + size) for p, _ in pairs]
+            lam0 = np.stack([lam_all[r, s] for (_, r), s in zip(pairs, sl, strict=True)])
+            V0 = np.stack([V_all[r, s] for (_, r), s in zip(pairs, sl, strict=True)])
+            Minv = np.stack([mats[r][1][s] for (_, r), s in zip(pairs, sl, strict=True)])
+            stiff = np.stack([mats[r][2][s] for (_, r), s in zip(pairs, sl, strict=True)])
+        lam, V, W = _match_batch(lam0, V0)
+        Fdot = np.stack([_loop_forcing_rate(arms[r], model, nodes[p][3], nodes[p][4],
+                                            rates[id(arms[r].links)][p]) for p, r in pairs])
+        q_start = np.stack([nodes[p][3][0, :1] for p, _ in pairs])
+        h = np.stack([nodes[p][2] for p, _ in pairs])
+        c = _loop_amplitudes([arms[r] for _, r in pairs], model,
+                             [items[p][:3] for p, _ in pairs], None, None, lam, W, Minv, stiff,
+                             Fdot, q_start, h)
+        for g, (p, r) in enumerate(pairs):
+            out[p][r] = (lam[g, -1], V[g, -1], c[g])
+    return out
+
+
+def _loop_amplitudes(arm, model, link_plan, mref, ff, lam, W, Minv, stiff, Fdot, q_start, h):
+    """The amplitudes ``c`` (G, N) of :func:`_loop_phasors` for ``G`` (plan, arm) pairs of
+    equal node count: ``lam`` (G, m + 1, N), ``W`` (G, m + 1, N, N), ``Minv``/``stiff`` (G,
+    m + 1, 2n, 2n) along the nodes and the goal pose, ``Fdot`` (G, m, 2n), ``q_start`` (G, 1,
+    n), ``h`` (G, P) panel widths. ``arm``: one arm (with ``link_plan``, ``mref``, ``ff``) or
+    a list of arms (with ``link_plan`` a list of ``(link_plan, mref, ff)``)."""
+    arms = arm if isinstance(arm, list) else [arm] * lam.shape[0]
+    plans = link_plan if isinstance(link_plan, list) else [(link_plan, mref, ff)] * len(arms)
+    g = lam.shape[0]
+    n2 = Minv.shape[-1]
+    lam, W, Minv = lam[:, :-1], W[:, :-1], Minv[:, :-1]
+    WF = np.einsum("gmkj,gmji->gmki", W[..., n2:], Minv)                 # (G, m, N, 2n)
+    pdot = -np.einsum("gmki,gmi->gmk", WF, Fdot) / lam                   # (G, m, N)
+    P = h.shape[1]
     # phase Θ_k: Gauss-Legendre per panel, cumulative at the panel starts
-    L8 = lam.reshape(P, 8, -1)
-    dth = h[:, None] * np.einsum("r,prk->pk", _GL_WEIGHTS, L8)           # (P, N)
-    th_a = np.concatenate([np.zeros((1, dth.shape[1])), np.cumsum(dth, axis=0)[:-1]])
-    th_T = th_a[-1] + dth[-1]
-    lbar = dth / h[:, None]
-    th_nodes = th_a[:, None, :] + h[:, None, None] * np.einsum("rs,psk->prk", _LAGRANGE_CUM,
-                                                               L8)
-    slow = pdot.reshape(P, 8, -1) * np.exp(
-        -(th_nodes - th_a[:, None, :] - lbar[:, None, :] * (h[:, None, None]
-                                                            * _GL_NODES[None, :, None])))
-    Lr = _lagrange_basis()(-1j * lbar * h[:, None])                       # (P, N, 8)
-    c = -np.einsum("pk,pkr,prk->k", h[:, None] * np.exp(th_T[None, :] - th_a), Lr, slow)
+    L8 = lam.reshape(g, P, 8, -1)
+    dth = h[:, :, None] * np.einsum("r,gprk->gpk", _GL_WEIGHTS, L8)      # (G, P, N)
+    th_a = np.concatenate([np.zeros((g, 1, dth.shape[2])),
+                           np.cumsum(dth, axis=1)[:, :-1]], axis=1)
+    th_T = th_a[:, -1] + dth[:, -1]
+    lbar = dth / h[:, :, None]
+    th_nodes = th_a[:, :, None, :] + h[:, :, None, None] * np.einsum(
+        "rs,gpsk->gprk", _LAGRANGE_CUM, L8)
+    slow = pdot.reshape(g, P, 8, -1) * np.exp(
+        -(th_nodes - th_a[:, :, None, :] - lbar[:, :, None, :] * (
+            h[:, :, None, None] * _GL_NODES[None, None, :, None])))
+    Lr = _lagrange_basis()(-1j * lbar * h[:, :, None])                    # (G, P, N, 8)
+    c = -np.einsum("gpk,gpkr,gprk->gk", h[:, :, None] * np.exp(th_T[:, None, :] - th_a), Lr,
+                   slow)
     # the start's departure from the quasi-static state (linear model at the start pose)
-    F0 = _static_forcing(arm, model, link_plan, mref, ff)
-    G0 = np.asarray(arm.links.gravity_jacobian(qs[0, :1]), dtype=float)[0]
-    y_start = np.zeros(4 * n)
-    y_start[:n] = np.linalg.solve(np.diag(arm.K) + 0.5 * (G0 + G0.T), F0[:n])  # motors on θ_d(0)
-    y_qs = np.zeros(4 * n)
-    y_qs[:2 * n] = np.linalg.solve(np.asarray(stiff[0]), F0)
-    c = c + np.exp(th_T) * (W[0] @ (y_start - y_qs))
-    return lam_f, V_f, c
+    n = n2 // 2
+    for b in range(g):
+        a_, (lp, mr, f_) = arms[b], plans[b]
+        F0 = _static_forcing(a_, model, lp, mr, f_)
+        G0 = np.asarray(a_.links.gravity_jacobian(q_start[b]), dtype=float)[0]
+        y_start = np.zeros(2 * n2)
+        y_start[:n] = np.linalg.solve(np.diag(a_.K) + 0.5 * (G0 + G0.T), F0[:n])
+        y_qs = np.zeros(2 * n2)
+        y_qs[:n2] = np.linalg.solve(np.asarray(stiff[b, 0]), F0)
+        c[b] = c[b] + np.exp(th_T[b]) * (W[b, 0] @ (y_start - y_qs))
+    return c
 
 
 def _static_forcing(arm, model, link_plan, mref, ff) -> np.ndarray:
@@ -1381,13 +1479,99 @@ def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
                              "model": model.name, "arm": arm.name})
 
 
+def modal_bounds(arms, plans, *, model=None, modes: str = "adiabatic", settle: float = 1.5,
+                 panels_per_segment: int = 40, loop=None, contributions: bool = False):
+    """:func:`modal_residual` with ``method="bound"`` for every plan on every arm, batched.
+
+    Equal to ``modal_residual(arm, plan, model=model, method="bound", ...)`` for each pair
+    (the same arithmetic; the adiabatic estimate in a motor loop, the swarm planners' cost,
+    runs as stacked arrays: one eigen-decomposition call for the state matrices along all
+    the plans' nodes on all the arms, the mode matching and the phasor quadrature batched
+    over the pairs). Other settings evaluate pair by pair.
+
+    Parameters
+    ----------
+    arms : sequence of ElasticJointArm
+        The (true) arms, e.g. the band's :func:`perturbed_arm` scenarios.
+    plans : sequence of ArmPlan
+        The plans (e.g. one swarm's candidates) on the nominal ``model``.
+    model, modes, settle, panels_per_segment, loop
+        As in :func:`modal_residual` (``model`` required when the plans' references carry no
+        arm).
+    contributions : bool
+        Also return the pairs' ``info["contributions"]`` (complex, joint × mode).
+
+    Returns
+    -------
+    ndarray (len(plans), len(arms))
+        The bounds [rad]; with ``contributions=True`` ``(bounds, [[A, ...], ...])``.
+    """
+    arms = [_check_arm(a) for a in arms]
+    plans = list(plans)
+    out = np.empty((len(plans), len(arms)))
+    contrib = [[None] * len(arms) for _ in plans]
+    if not plans or not arms:
+        return (out, contrib) if contributions else out
+    parts = [_plan_parts(p) for p in plans]
+    models = []
+    for _lp, mref, _ff, _dur in parts:
+        m = model
+        if m is None:
+            m = getattr(mref, "arm", None)
+            if m is None or not hasattr(m, "links"):
+                m = arms[0]
+        models.append(m)
+    gains = _loop_gains(loop, models[0])
+    batch = (gains is not None and modes == "adiabatic"
+             and all(m is models[0] for m in models)
+             and all(getattr(lp, "max_order", 4) >= 4 for lp, *_ in parts))
+    if not batch:
+        for i, plan in enumerate(plans):
+            for r, a in enumerate(arms):
+                est = modal_residual(a, plan, model=models[i], method="bound", modes=modes,
+                                     settle=settle, panels_per_segment=panels_per_segment,
+                                     loop=loop)
+                out[i, r] = est.residual_rad
+                contrib[i][r] = est.info["contributions"]
+        return (out, contrib) if contributions else out
+    mdl = models[0]
+    items = []
+    checked = set()
+    for lp, mref, ff, dur in parts:
+        q_f = _pose(arms[0], np.asarray(lp.end, dtype=float), "pose")
+        for r, a in enumerate(arms):
+            if (r, q_f.tobytes()) in checked:
+                continue
+            checked.add((r, q_f.tobytes()))
+            if not held_motor_modes(a, q_f).stable:
+                raise InvalidParameterError(
+                    f"the pose {np.degrees(q_f).round(6).tolist()} deg is statically unstable "
+                    "with the motors held (K + dg/dq not positive definite); no residual "
+                    "vibration modes")
+        items.append((lp, mref, ff, max(dur, float(lp.t_f)), q_f))
+    res = _loop_phasors_batch(arms, mdl, items, *gains, panels_per_segment=panels_per_segment)
+    for i, (_lp, _mref, _ff, t_end, q_f) in enumerate(items):
+        for r, a in enumerate(arms):
+            s = _loop_summary(a, mdl, *res[i][r], t_end, parts[i][3], q_f, "bound", modes,
+                              settle)
+            out[i, r] = s.residual_rad
+            contrib[i][r] = s.info["contributions"]
+    return (out, contrib) if contributions else out
+
+
 def _loop_residual(arm, model, link_plan, mref, ff, t_end, dur, q_f, gains, method, modes,
                    settle, panels_per_segment) -> ArmResidual:
     """:func:`modal_residual` in a motor PD loop (``loop=``)."""
-    n = arm.n_joints
     lam, V, c = _loop_phasors(arm, model, link_plan, mref, ff, t_end, q_f, *gains,
                               adiabatic=modes == "adiabatic",
                               panels_per_segment=panels_per_segment)
+    return _loop_summary(arm, model, lam, V, c, t_end, dur, q_f, method, modes, settle)
+
+
+def _loop_summary(arm, model, lam, V, c, t_end, dur, q_f, method, modes,
+                  settle) -> ArmResidual:
+    """The :class:`ArmResidual` of the loop's phasors ``(lam, V, c)`` (:func:`_loop_phasors`)."""
+    n = arm.n_joints
     link = V[:n, :] * c[None, :]                                        # (joint, mode)
     upper = lam.imag >= 0.0
     # a complex pair oscillates with twice one member's amplitude; a real mode once

@@ -770,6 +770,14 @@ def _register_compare(sub) -> None:
     c.add_argument("--min-duration", action="store_true",
                    help="also find the shortest duration per planner with residual <= 1e-3 "
                         "rad under the torque limits (bisection on tf, verdict by simulation)")
+    c.add_argument("--quick", action="store_true",
+                   help="a faster, coarser run: hotp-pso with 12 particles x 20 iterations "
+                        "(default 24 x 40), polish 60 and closed-loop refinement 10 "
+                        "evaluations (200, 30); robust-minmax 8 x 8 (16 x 12), polish 20 "
+                        "(60), refinement 10 (30); the dense band check on 11 stiffness "
+                        "points (41; its line then says it is no band claim); sensitivity "
+                        "curve 0.7 to 1.3 in steps of 0.1 unless --sensitivity; everything "
+                        "else unchanged (docs/arms.md)")
     c.add_argument("--no-open-loop", action="store_true",
                    help="skip the open-loop replays (faster)")
     c.add_argument("--no-mujoco", action="store_true",
@@ -960,6 +968,7 @@ def _compare_impl(args) -> int:
                     "planners": list(planners or ()), "seed": seed,
                     "min_duration": bool(args.min_duration),
                     "open_loop": not args.no_open_loop, "mujoco": not args.no_mujoco,
+                    "quick": bool(args.quick),
                     "dt": args.dt, "sensitivity": args.sensitivity}
         claim = claim_folder(args.out, command="arm compare", identity=identity, seed=seed,
                              allow_same=True)
@@ -972,6 +981,12 @@ def _compare_impl(args) -> int:
             kw["sim_options"] = so
         if args.sensitivity is not None:
             kw["sensitivity_scales"] = sorted(args.sensitivity)
+        if args.quick:
+            from flexjoint.experiments.arm_compare import QUICK
+
+            kw["planner_options"] = {k: dict(v) for k, v in QUICK["planner_options"].items()}
+            kw["band_points"] = QUICK["band_points"]
+            kw.setdefault("sensitivity_scales", list(QUICK["sensitivity_scales"]))
         bar = _compare_progress(len(planners or DEFAULT_PLANNERS))
         try:
             result = compare_planners(move, seed=seed, open_loop=not args.no_open_loop,
@@ -993,6 +1008,10 @@ def _compare_impl(args) -> int:
                 raise InvalidParameterError(
                     "--min-duration is infeasible for every planner: " + first["message"])
         result["wall_s"] = time.perf_counter() - t_start
+        if args.quick:
+            from flexjoint.experiments.arm_compare import QUICK
+
+            result["quick"] = QUICK
         _assumptions(args, result)
         result = finite_or_none(result)     # strict JSON: a diverged/infeasible value is null
         if claim is not None:
@@ -1031,7 +1050,7 @@ def _compare_impl(args) -> int:
         if not row["success"]:
             print(f"note: {row['name']}: {row['message']}")
     if any(r["name"] == "quintic" for r in result["planners"]):
-        from flexjoint.experiments.arm_compare import target_verdict
+        from flexjoint.experiments.arm_compare import BAND_GRID_POINTS, target_verdict
 
         v = target_verdict(result)
         lo, hi = result["move"]["stiffness_band"]
@@ -1045,8 +1064,11 @@ def _compare_impl(args) -> int:
                 return (f"diverged at K x{s:.4g}" if f is None
                         else f"min {f:.3g}x at K x{s:.4g}")
 
-            print(f"across the band ({grid['points']} stiffness points in [{lo:g}, {hi:g}], "
-                  f">= {v['band']:g}x at every point): "
+            coarse = grid["points"] < BAND_GRID_POINTS
+            print(("on a coarse band grid (--quick: " if coarse else "across the band (")
+                  + f"{grid['points']} stiffness points in [{lo:g}, {hi:g}], "
+                  + (f"not the {BAND_GRID_POINTS} a band claim needs; " if coarse else "")
+                  + f">= {v['band']:g}x at every point): "
                   + (", ".join(grid["met_by"]) if grid["met_by"] else "met by no planner")
                   + " (" + "; ".join(f"{n} {worst(n)}" for n in grid["min_factor"]) + ")")
     mj = result.get("mujoco")

@@ -30,7 +30,8 @@ import numpy as np
 
 from flexjoint.errors import InvalidParameterError, SimulationDivergedError
 
-__all__ = ["CASES", "case_keys", "result_cases", "case_label", "band_check", "BAND_GRID_POINTS",
+__all__ = ["CASES", "QUICK", "case_keys", "result_cases", "case_label", "band_check",
+           "BAND_GRID_POINTS",
            "compare_planners", "best_plan_name", "mujoco_replay", "DEFAULT_PLANNERS",
            "comparison_rows", "arm_vibration_summary", "RECORDED_FILES", "recorded_comparison",
            "finite_or_none", "target_verdict"]
@@ -82,6 +83,22 @@ _LEGACY_CASES = ("nominal", "stiffness_minus20", "stiffness_plus20", "payload_pl
 
 #: points of the dense stiffness grid over the band behind any "across the band" claim
 BAND_GRID_POINTS = 41
+
+#: what ``flexjoint arm compare --quick`` changes (recorded in its result as ``"quick"``):
+#: smaller swarms, iteration and least-squares budgets for the two PSO planners, a coarser
+#: dense band grid (so its "across the band" line is labelled as not a band claim) and a
+#: 0.1-spaced sensitivity curve; the fixed planners, the four cases, the open loop and the
+#: MuJoCo replay are unchanged
+QUICK = {
+    "planner_options": {
+        "hotp-pso": {"n_particles": 12, "iterations": 20, "polish_nfev": 60,
+                     "refine_nfev": 10},
+        "robust-minmax": {"n_particles": 8, "iterations": 8, "polish_nfev": 20,
+                          "refine_nfev": 10},
+    },
+    "band_points": 11,
+    "sensitivity_scales": [0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3],
+}
 
 #: planners of ``flexjoint arm compare`` (all of them)
 DEFAULT_PLANNERS = ("quintic", "hotp-pso", "zvd-multimode", "ei-multimode",

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from flexjoint.analysis.arm_vibration import (
+    modal_bounds,
     modal_residual,
     perturbed_arm,
     simulated_residual,
@@ -165,11 +166,17 @@ def _verify(move: ArmMove, plan: ArmPlan, scenarios, *, controller=None,
 
 
 def _swarm_and_polish(cost, vector, bounds, *, n_particles, iterations, seed, ftol,
-                      polish_nfev):
+                      polish_nfev, batch=None):
     """PSO of ``cost`` over ``bounds``, then (``vector`` given) the least-squares polish of
     the swarm's best. Returns ``(res, ok, change, spread, x, best, polish_info)``; ``ok``: the
-    swarm converged or the polish (a converged local refinement of its best) did."""
+    swarm converged or the polish (a converged local refinement of its best) did.
+
+    ``batch(X) -> (costs (p,), vectors (p, v))``, when given, evaluates a whole swarm (and
+    the polish's finite-difference Jacobian columns) in one call; it must agree with
+    ``cost``/``vector`` point by point."""
     def objective(X):
+        if batch is not None:
+            return batch(np.asarray(X, dtype=float))[0]
         return np.array([cost(x) for x in X])
 
     res = pso(objective, bounds, n_particles=n_particles, iterations=iterations, rng=seed,
@@ -177,7 +184,7 @@ def _swarm_and_polish(cost, vector, bounds, *, n_particles, iterations, seed, ft
     ok, change, spread = _converged(res, ftol)
     x, best, pol = res.best_position, float(res.best_cost), {"used": False}
     if vector is not None:
-        x, best, pol = _polish(cost, vector, x, bounds, polish_nfev)
+        x, best, pol = _polish(cost, vector, x, bounds, polish_nfev, batch=batch)
         ok = ok or pol["converged"]
     return res, ok, change, spread, x, best, pol
 
@@ -207,20 +214,30 @@ def _diverged_checks(checks: dict[str, Any]) -> str | None:
             "verified there -- the controller, not the plan, fails (see docs/arm-vibration.md)")
 
 
-def _polish(cost, vector, x0, bounds, max_nfev):
+def _polish(cost, vector, x0, bounds, max_nfev, batch=None):
     """Local least-squares refinement of the swarm's best on the modal phasors.
 
     ``vector(x)`` is the real vector of the modal contributions ``Φ_ik C_k`` (all scenarios);
-    the refined point is kept only if it lowers ``cost``. Returns ``(x, cost, info)``.
+    the refined point is kept only if it lowers ``cost``. With ``batch`` (see
+    :func:`_swarm_and_polish`) the finite-difference Jacobian's columns are evaluated in one
+    call (least squares' ``workers=``: the same points, the same differences). Returns
+    ``(x, cost, info)``.
     """
     from scipy.optimize import least_squares
 
     b = np.asarray(bounds, dtype=float)
     c0 = float(cost(x0))
+    extra = {}
+    if batch is not None:
+        def workers(_fun, points):
+            X = np.array([np.asarray(p, dtype=float) for p in points])
+            return list(batch(X)[1]) if X.size else []
+
+        extra["workers"] = workers
     try:
         sol = least_squares(vector, np.clip(x0, b[:, 0], b[:, 1]), bounds=(b[:, 0], b[:, 1]),
                             x_scale=b[:, 1] - b[:, 0], max_nfev=max_nfev, xtol=1e-12,
-                            ftol=1e-12, gtol=1e-12)
+                            ftol=1e-12, gtol=1e-12, **extra)
     except (ValueError, np.linalg.LinAlgError) as exc:  # pragma: no cover - defensive
         return x0, c0, {"used": False, "message": str(exc)}
     c1 = float(cost(sol.x))
@@ -501,6 +518,24 @@ def _refine_budget(move, refine, controller, refine_nfev) -> int:
     return check_int("refine_nfev", refine_nfev, minimum=1)
 
 
+def _batch_costs(move, arms, plans, modes, loop):
+    """``(costs (p,), vectors (p, v))`` of ``plans`` on ``arms`` in one batch
+    (:func:`~flexjoint.analysis.arm_vibration.modal_bounds`): the worst modal bound over the
+    arms and the concatenated :func:`_contributions` vectors, as the planners' ``cost`` and
+    ``vector`` compute them one plan at a time."""
+    bounds, contrib = modal_bounds(arms, plans, model=move.arm, modes=modes,
+                                   settle=move.settle, loop=loop, contributions=True)
+    vecs = []
+    for row in contrib:
+        parts = []
+        for c in row:
+            c = np.asarray(c).ravel()
+            parts.append(np.concatenate([c.real, c.imag]))
+        vecs.append(np.concatenate(parts))
+    costs = np.array([max(float(v) for v in b) for b in bounds])
+    return costs, (np.array(vecs) if len({v.size for v in vecs}) == 1 else vecs)
+
+
 def _contributions(arm, plan, model, modes, settle, loop=None):
     est = modal_residual(arm, plan, model=model, method="bound", modes=modes, settle=settle,
                          loop=loop)
@@ -630,9 +665,14 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
         return _contributions(move.arm, _static_plan(move, build(xx), "hotp-pso", {}),
                               move.arm, modes, move.settle, loop)
 
+    def batch(X):
+        return _batch_costs(move, [move.arm], [_static_plan(move, build(x), "hotp-pso", {})
+                                               for x in X], modes, loop)
+
     res, ok, change, spread, x, best, pol = _swarm_and_polish(
         cost, vector if polish else None, bounds, n_particles=n_particles,
-        iterations=iterations, seed=seed, ftol=ftol, polish_nfev=polish_nfev)
+        iterations=iterations, seed=seed, ftol=ftol, polish_nfev=polish_nfev,
+        batch=batch if loop is not None else None)
     nominal = [("nominal", 1.0, 1.0)]
     x, ref_info = _refine(move, build, "hotp-pso", x, bounds, nominal, nominal, refine,
                           _refine_budget(move, refine, controller, refine_nfev), controller,
@@ -746,9 +786,14 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
         return np.concatenate([_contributions(a, plan, move.arm, modes, move.settle, loop)
                                for a in arms])
 
+    def batch(X):
+        return _batch_costs(move, arms, [_static_plan(move, build(x), "robust-minmax", {})
+                                         for x in X], modes, loop)
+
     res, ok, change, spread, x, best, pol = _swarm_and_polish(
         cost, vector if polish else None, bounds, n_particles=n_particles,
-        iterations=iterations, seed=seed, ftol=ftol, polish_nfev=polish_nfev)
+        iterations=iterations, seed=seed, ftol=ftol, polish_nfev=polish_nfev,
+        batch=batch if loop is not None else None)
     corners = _corners(move)
     notch_info = None
     if refine_notch and _refine_mode(move, refine, controller) == "closed-loop":
