@@ -1,31 +1,35 @@
-"""Multi-link arm benchmark (issue 11): planar2 and ur5, flexjoint vs the ways a user would do it.
+"""Multi-link arm benchmark (issues 11, 25): planar2 and UR5 against MuJoCo and scipy + pinocchio.
 
 Usage::
 
-    python benchmarks/arm.py [--json out.json] [--duration 5] [--repeats 3] [--skip-ur5]
+    python benchmarks/arm.py [--json out.json] [--repeats 3] [--skip-ur5] [--skip-planar2]
+                             [--compare [--quick]]
 
-``arm_planar2``: fixed-time NTSMC per joint tracking the exact (flatness) motor reference of
-a degree-9 link plan (0°, 0°) -> (60°, −30°) in 2 s, 5 s simulated, plant started 3° off the
-reference. Tight reference: scipy DOP853 rtol = atol = 1e-13 on the numpy plant
-(:class:`flexjoint.models.arm.ElasticJointArm`) with the numpy per-joint law.
+``arm_planar2``: the nominal closed loop of ``flexjoint arm compare --goal 60 -30``: planar2,
+the quintic (0°, 0°) -> (60°, −30°) in 1.5 s with its static motor reference, the default
+``pd-feedforward`` loop sampled at 2 kHz (zero-order hold), 1.5 s move + 1.5 s settle, from rest
+on the reference's start.
 
-* ``flexjoint_s``: the compiled planar2 kernel (:func:`flexjoint._compiled.arm.run_planar2`,
-  DOP853 rtol = atol = 1e-10), warm (compile time excluded, reported separately);
-* ``mujoco_s``: MuJoCo model of the same arm (:mod:`flexjoint.models.mujoco_model`), RK4,
-  the controller called from Python every step (torque held over the step), ``dt = 1e-4`` s;
-* ``diy_s``: pinocchio ``aba`` on the planar2 URDF + scipy ``solve_ivp`` DOP853
-  (rtol = atol = 1e-10) with the numpy law called in the right-hand side.
+* ``flexjoint_s``: ``flexjoint.simulate(..., solver="arm-compiled-rk4", dt=1e-3)``, as
+  ``arm compare`` runs it; median of ``--repeats`` warm calls (the first call reported as
+  ``first_call_s``);
+* ``mujoco_s``: MuJoCo RK4 at 1e-4 s stepping the same elastic model
+  (:mod:`flexjoint.models.mujoco_model`), the controller evaluated in Python at every sample
+  instant (5 MuJoCo steps per sample, the torque held);
+* ``diy_s``: scipy ``solve_ivp`` DOP853 (rtol 1e-9, atol 1e-11) with pinocchio ``aba`` on the
+  planar2 URDF in the right-hand side, one solve per sample period, the torque held.
 
-``max_abs_error_rad`` is flexjoint's max |e1 − e1_ref| over the output grid (and the peers'
-errors are reported too: MuJoCo's held torque makes its error O(dt)). The motor error of the
-NTSMC loop is nearly independent of the link states (φ cancels the spring torque), so the
-``*link_max_abs_error_rad`` keys (max |q − q_ref|) are the more telling accuracy figures.
+``max_abs_error_rad`` (and the peers' ``*_max_abs_error_rad``): max link-angle error against a
+tight DIY run (rtol = atol = 1e-12) at flexjoint's output times: the accuracy the ratios are
+matched at.
 
-``arm_ur5``: same set-up on the 6-joint UR5 URDF (3-joint move, the wrist held), 1 s
-simulated (``--ur5-duration``), static (eq. 18) motor reference, rtol = atol = 1e-8 against a
-1e-11 scipy reference on the numpy plant: ``flexjoint_s`` = the compiled URDF-chain kernel
-(:func:`flexjoint._compiled.arm.run_arm`, numba RNEA/CRBA of the same pinocchio model),
-``diy_s`` = pinocchio ``aba`` + the Spong equations + scipy DOP853 written by hand.
+``arm_ur5``: the same on UR5 for the move (0, −90, 90, −90, −90, 0)° -> (30, −60, 60, −90, −90,
+0)° (``dt = 1e-4`` s: the 865 Hz wrist mode), flexjoint against the DIY only (``ratio_diy``).
+
+``--compare``: ``arm_compare_planar2`` / ``arm_compare_ur5``: wall (``flexjoint_s``) and CPU
+time of ``flexjoint arm compare`` (planar2 ``--goal 60 -30``; UR5 the move above; defaults,
+``--quick`` with ``--quick``) in a fresh process, with the load average before and after and
+the planners meeting the target.
 """
 
 from __future__ import annotations
@@ -42,24 +46,6 @@ from scipy.integrate import solve_ivp
 
 import flexjoint as fj
 from flexjoint.models.arm import ElasticJointArm, robot_data_dir
-
-
-def _law(ctrl, e1, e2, phi):
-    """The controller's law applied elementwise: u for the errors and φ of each joint."""
-    return ctrl.law(0.0, e1, e2, phi, np.zeros((*np.shape(e1), 0)))[0]
-
-
-def _numpy_rhs(arm, ref, ctrl):
-    n = arm.n_joints
-
-    def rhs(t, x):
-        th = ref.evaluate(np.array(t), 2)
-        e1 = th[0] - x[2 * n:3 * n]
-        e2 = th[1] - x[3 * n:]
-        u = _law(ctrl, e1, e2, th[2] + arm.motor_drift(x))
-        return arm.dynamics(t, x, -arm.B * u)
-
-    return rhs
 
 
 def _log(msg: str) -> None:
