@@ -96,10 +96,11 @@ def _sampled_torque(ctrl, ref, t, x, n):
             + ctrl.kp * (th[0] - x[2 * n:3 * n]) + ctrl.kd * (th[1] - x[3 * n:]))
 
 
-def _diy_sampled(urdf, arm, ctrl, ref, x0, t_end, ts, rtol, atol):
+def _diy_sampled(urdf, arm, ctrl, ref, x0, t_end, ts, rtol, atol, substeps=None):
     """scipy DOP853 + pinocchio ``aba`` in the right-hand side, one solve per sample period
     (the torque held in between): what a user writes by hand. Returns states at the
-    samples (k ts)."""
+    samples (k ts). ``substeps``: at least that many steps per period (``max_step``; the
+    tight reference: a single 8th-order step per period already meets a loose tolerance)."""
     import pinocchio as pin
 
     model = pin.buildModelFromUrdf(str(urdf))
@@ -114,13 +115,14 @@ def _diy_sampled(urdf, arm, ctrl, ref, x0, t_end, ts, rtol, atol):
         return np.concatenate([v, qdd, thd, (tau - spring - Fm * thd) / B])
 
     steps = int(round(t_end / ts))
+    extra = {} if substeps is None else {"max_step": ts / substeps}
     out = np.empty((steps + 1, 4 * n))
     x = np.array(x0, dtype=float)
     out[0] = x
     for k in range(steps):
         tau = _sampled_torque(ctrl, ref, k * ts, x, n)
         sol = solve_ivp(rhs, (k * ts, (k + 1) * ts), x, method="DOP853", rtol=rtol,
-                        atol=atol, args=(tau,))
+                        atol=atol, args=(tau,), **extra)
         x = sol.y[:, -1]
         out[k + 1] = x
     return out
@@ -134,13 +136,14 @@ def bench_loop(robot: str, start_deg, goal_deg, *, dt: float, repeats: int,
     DOP853 + pinocchio ``aba`` (rtol 1e-9, atol 1e-11, one solve per sample period) and
     (``mujoco``) MuJoCo RK4 at 1e-4 s stepping the same elastic model with the controller in
     Python at the sample instants. Link-angle errors against a tight DIY run (rtol = atol =
-    1e-12) at flexjoint's output times."""
+    1e-12, at least 4 steps per sample period)
+    at flexjoint's output times."""
     arm, plan, ref, ctrl, x0, t_end = _loop_case(robot, start_deg, goal_deg)
     ts = float(ctrl.sample_time)
     n = arm.n_joints
     urdf = robot_data_dir() / f"{robot}.urdf"
     t0 = time.perf_counter()
-    tight = _diy_sampled(urdf, arm, ctrl, ref, x0, t_end, ts, 1e-12, 1e-12)
+    tight = _diy_sampled(urdf, arm, ctrl, ref, x0, t_end, ts, 1e-12, 1e-12, substeps=4)
     ref_s = time.perf_counter() - t0
     _log(f"{robot} tight reference: {ref_s:.1f} s")
 
