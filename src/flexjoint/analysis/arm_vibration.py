@@ -1180,11 +1180,17 @@ def _match_batch(lam0, V0):
         cur = np.take_along_axis(loc[:, j], cur, axis=1)
         upper = j + 1
     P[:, :upper] = cur[:, None, :]
+    identity = changed.size == 0      # LAPACK's order is the modes' order at every node
     # gauge: v_k(j) = v0 / c_j[k] with w_k(j+1) · v_k(j) = 1  =>  c_j = c_{j+1} R_j
-    bi = np.arange(g)[:, None, None]
-    R = ov[bi, np.arange(m - 1)[None, :, None], P[:, 1:], P[:, :-1]]   # (G, m − 1, N)
+    if identity:
+        R = np.diagonal(ov, axis1=2, axis2=3)                             # (G, m − 1, N)
+    else:
+        bi = np.arange(g)[:, None, None]
+        R = ov[bi, np.arange(m - 1)[None, :, None], P[:, 1:], P[:, :-1]]
     c = np.ones((g, m, N), dtype=complex)
     c[:, :-1] = np.cumprod(R[:, ::-1], axis=1)[:, ::-1]
+    if identity:
+        return lam0, V0 / c[:, :, None, :], W0 * c[:, :, :, None]
     lam = np.take_along_axis(lam0, P, axis=2)
     V = np.take_along_axis(V0, P[:, :, None, :], axis=3) / c[:, :, None, :]
     W = np.take_along_axis(W0, P[:, :, :, None], axis=2) * c[:, :, :, None]
