@@ -24,7 +24,8 @@ tight DIY run (rtol = atol = 1e-12) at flexjoint's output times: the accuracy th
 matched at.
 
 ``arm_ur5``: the same on UR5 for the move (0, −90, 90, −90, −90, 0)° -> (30, −60, 60, −90, −90,
-0)° (``dt = 1e-4`` s: the 865 Hz wrist mode), flexjoint against the DIY only (``ratio_diy``).
+0)° (``dt = 1e-3`` s, as ``arm compare`` runs it), flexjoint against the DIY only
+(``ratio_diy``).
 
 ``--compare``: ``arm_compare_planar2`` / ``arm_compare_ur5``: wall (``flexjoint_s``) and CPU
 time of ``flexjoint arm compare`` (planar2 ``--goal 60 -30``; UR5 the move above; defaults,
@@ -256,7 +257,7 @@ def main(argv=None) -> int:
                                         repeats=args.repeats, mujoco=True)
     if not args.skip_ur5:
         out["arm_ur5"] = bench_loop("ur5", [0, -90, 90, -90, -90, 0], [30, -60, 60, -90, -90, 0],
-                                    dt=1e-4, repeats=args.repeats, mujoco=False)
+                                    dt=1e-3, repeats=args.repeats, mujoco=False)
     if args.compare:
         for key in COMPARES:
             if key.endswith("ur5") and args.skip_ur5:
