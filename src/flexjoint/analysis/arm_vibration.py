@@ -1189,10 +1189,11 @@ def _match_batch(lam0, V0):
         R = ov[bi, np.arange(m - 1)[None, :, None], P[:, 1:], P[:, :-1]]
     c = np.ones((g, m, N), dtype=complex)
     c[:, :-1] = np.cumprod(R[:, ::-1], axis=1)[:, ::-1]
+    ci = 1.0 / c                      # (one complex division per mode, not per entry)
     if identity:
-        return lam0, V0 / c[:, :, None, :], W0 * c[:, :, :, None]
+        return lam0, V0 * ci[:, :, None, :], W0 * c[:, :, :, None]
     lam = np.take_along_axis(lam0, P, axis=2)
-    V = np.take_along_axis(V0, P[:, :, None, :], axis=3) / c[:, :, None, :]
+    V = np.take_along_axis(V0, P[:, :, None, :], axis=3) * ci[:, :, None, :]
     W = np.take_along_axis(W0, P[:, :, :, None], axis=2) * c[:, :, :, None]
     return lam, V, W
 
