@@ -180,6 +180,22 @@ class _ClosedFormMixin:
     n_joints: int
 
     def acceleration(self, q, qd, tau):
+        """Forward dynamics ``q̈ = M⁻¹(τ − c − g)`` [rad/s²].
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape ``(..., n)``.
+        qd : array_like
+            Joint velocities [rad/s], shape ``(..., n)``.
+        tau : array_like
+            Joint torques [N·m], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., n)``.
+        """
         q = _as_joint_array("q", q, self.n_joints)
         qd = _as_joint_array("qd", qd, self.n_joints)
         tau = _as_joint_array("tau", tau, self.n_joints)
@@ -189,7 +205,22 @@ class _ClosedFormMixin:
         return np.linalg.solve(M, rhs)[..., 0]
 
     def inverse_dynamics(self, q, qd, qdd):
-        """``τ = M(q) q̈ + c(q, q̇) + g(q)`` [N·m] (RNEA), ``(..., n)``."""
+        """``τ = M(q) q̈ + c(q, q̇) + g(q)`` [N·m], ``(..., n)``.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape ``(..., n)``.
+        qd : array_like
+            Joint velocities [rad/s], shape ``(..., n)``.
+        qdd : array_like
+            Joint accelerations [rad/s²], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., n)``.
+        """
         q = _as_joint_array("q", q, self.n_joints)
         M = self.mass_matrix(q)
         return (np.einsum("...ij,...j->...i", M, qdd) + self.bias(q, qd) + self.gravity(q))
@@ -257,11 +288,41 @@ class Planar2Links(_ClosedFormMixin):
         }
 
     def packed(self) -> np.ndarray:
-        """``(a1, a2, h, b1, b2)`` for the compiled kernels."""
+        """``(a1, a2, h, b1, b2)`` for the compiled kernels.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(5,)``: ``a1, a2, h`` [kg·m²] and ``b1, b2`` [N·m] (see ``constants``).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.Planar2Links().packed().round(4).tolist()
+        [0.47, 0.0533, 0.1, 9.81, 1.962]
+        """
         c = self.constants
         return np.array([c["a1"], c["a2"], c["h"], c["b1"], c["b2"]])
 
     def mass_matrix(self, q):
+        """``M(q)`` [kg·m²], symmetric positive definite.
+
+        Parameters
+        ----------
+        q : array_like
+            Link angles [rad], shape ``(..., 2)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., 2, 2)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.Planar2Links().mass_matrix([0.3, 0.5]).round(4).tolist()
+        [[0.6455, 0.1411], [0.1411, 0.0533]]
+        """
         q = _as_joint_array("q", q, 2)
         k = self.constants
         c2 = np.cos(q[..., 1])
@@ -272,6 +333,26 @@ class Planar2Links(_ClosedFormMixin):
         return M
 
     def bias(self, q, qd):
+        """Coriolis/centrifugal torques ``c(q, q̇)`` [N·m] (no gravity).
+
+        Parameters
+        ----------
+        q : array_like
+            Link angles [rad], shape ``(..., 2)``.
+        qd : array_like
+            Link velocities [rad/s], shape ``(..., 2)`` (broadcast against ``q``).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., 2)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.Planar2Links().bias([0.3, 0.5], [1.0, -0.5]).round(4).tolist()
+        [0.036, 0.0479]
+        """
         q = _as_joint_array("q", q, 2)
         qd = _as_joint_array("qd", qd, 2)
         hs = self.constants["h"] * np.sin(q[..., 1])
@@ -281,6 +362,24 @@ class Planar2Links(_ClosedFormMixin):
         return out
 
     def gravity(self, q):
+        """Gravity torques ``g(q)`` [N·m].
+
+        Parameters
+        ----------
+        q : array_like
+            Link angles [rad], shape ``(..., 2)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., 2)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.Planar2Links().gravity([0.3, 0.5]).round(4).tolist()
+        [10.7388, 1.3669]
+        """
         q = _as_joint_array("q", q, 2)
         k = self.constants
         c12 = np.cos(q[..., 0] + q[..., 1])
@@ -290,6 +389,24 @@ class Planar2Links(_ClosedFormMixin):
         return out
 
     def gravity_jacobian(self, q):
+        """``∂g/∂q`` [N·m/rad] (symmetric: the Hessian of the potential).
+
+        Parameters
+        ----------
+        q : array_like
+            Link angles [rad], shape ``(..., 2)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., 2, 2)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.Planar2Links().gravity_jacobian([0.3, 0.5]).round(4).tolist()
+        [[-4.3065, -1.4075], [-1.4075, -1.4075]]
+        """
         q = _as_joint_array("q", q, 2)
         k = self.constants
         s12 = np.sin(q[..., 0] + q[..., 1])
@@ -299,7 +416,29 @@ class Planar2Links(_ClosedFormMixin):
         return G
 
     def inverse_dynamics_derivatives(self, qs):
-        """Closed form by truncated Taylor-series (jet) arithmetic of the formulas above."""
+        """``τ = M q̈ + c + g`` and its first two time derivatives along a path.
+
+        Closed form by truncated Taylor-series (jet) arithmetic of the formulas above.
+
+        Parameters
+        ----------
+        qs : array_like
+            ``q, q̇, q̈, q⃛, q⁗`` [rad, rad/s, ..., rad/s⁴], shape ``(5, ..., 2)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``τ, τ̇, τ̈`` [N·m, N·m/s, N·m/s²], shape ``(3, ..., 2)``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> qs = np.zeros((5, 2))
+        >>> qs[0], qs[1] = [0.3, 0.5], [1.0, -0.5]
+        >>> fj.Planar2Links().inverse_dynamics_derivatives(qs).round(4).tolist()
+        [[10.7747, 1.4149], [-3.6357, -0.7476], [-9.7226, -0.3537]]
+        """
         qs = _check_qs(qs, 2)
         k = self.constants
         jq, jv, ja = _to_jets(qs, 2)
@@ -320,7 +459,25 @@ class Planar2Links(_ClosedFormMixin):
         return _from_jet(np.stack([tau1, tau2], axis=-1))
 
     def gravity_derivatives(self, qs):
-        """``g(q(t))`` and its first two time derivatives from ``qs = (q, q̇, q̈)`` (closed form)."""
+        """``g(q(t))`` and its first two time derivatives from ``qs = (q, q̇, q̈)`` (closed form).
+
+        Parameters
+        ----------
+        qs : array_like
+            ``q, q̇, q̈`` [rad, rad/s, rad/s²], shape ``(3, ..., 2)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``g, ġ, g̈`` [N·m, N·m/s, N·m/s²], shape ``(3, ..., 2)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> qs = [[0.3, 0.5], [1.0, -0.5], [0.0, 0.0]]
+        >>> fj.Planar2Links().gravity_derivatives(qs).round(4).tolist()
+        [[10.7388, 1.3669], [-3.6028, -0.7037], [-9.7136, -0.3417]]
+        """
         qs = np.asarray(qs, dtype=float)
         k = self.constants
         f = _FACT[:3].reshape((3,) + (1,) * (qs.ndim - 1))
@@ -336,6 +493,17 @@ class Planar2Links(_ClosedFormMixin):
         ----------
         scale : float
             Factor on ``m2`` [-], > 0 (1.5 = +50 % payload).
+
+        Returns
+        -------
+        Planar2Links
+            A new arm; ``self`` is unchanged.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.Planar2Links().with_payload_scale(1.5).m2
+        1.5
         """
         s = check_positive("payload scale", scale)
         return Planar2Links(m1=self.m1, m2=self.m2 * s, l1=self.l1, l2=self.l2, g0=self.g0)
@@ -345,6 +513,23 @@ class Planar2Links(_ClosedFormMixin):
 
         Rotating about ``(0, −1, 0)`` takes +x to ``(cos q, 0, sin q)``: the vertical plane of
         the closed form with y renamed z, so pinocchio/MuJoCo's default gravity (−z) applies.
+
+        Parameters
+        ----------
+        name : str
+            The ``<robot name=...>`` of the URDF.
+
+        Returns
+        -------
+        str
+            The URDF (XML) text: a base link, two links and two revolute joints.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> text = fj.Planar2Links().to_urdf(name="demo")
+        >>> text.splitlines()[1], text.count('type="revolute"')
+        ('<robot name="demo">', 2)
         """
         return planar2_urdf(self.m1, self.m2, self.l1, self.l2, name=name)
 
@@ -406,39 +591,183 @@ class SingleLink(_ClosedFormMixin):
 
     @classmethod
     def from_params(cls, params) -> SingleLink:
-        """The link of a :class:`~flexjoint.models.params.JointParams`."""
+        """The link of a :class:`~flexjoint.models.params.JointParams`.
+
+        Parameters
+        ----------
+        params : JointParams
+            The joint whose ``J_l`` [kg·m²] and ``Mgl`` [N·m] are taken.
+
+        Returns
+        -------
+        SingleLink
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.SingleLink.from_params(fj.JointParams(K=100.0, J_m=1.0, J_l=8.0, Mgl=10.0))
+        SingleLink(J_l=8.0, Mgl=10.0)
+        """
         return cls(J_l=params.J_l, Mgl=params.Mgl)
 
     def with_payload_scale(self, scale: float) -> SingleLink:
-        """The link with its mass scaled: ``J_l`` and ``Mgl`` times ``scale`` (> 0)."""
+        """The link with its mass scaled: ``J_l`` and ``Mgl`` times ``scale`` (> 0).
+
+        Parameters
+        ----------
+        scale : float
+            Factor on the link's mass [-], > 0.
+
+        Returns
+        -------
+        SingleLink
+            A new link; ``self`` is unchanged.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.SingleLink(J_l=8.0, Mgl=10.0).with_payload_scale(2.0)
+        SingleLink(J_l=16.0, Mgl=20.0)
+        """
         s = check_positive("payload scale", scale)
         return SingleLink(J_l=self.J_l * s, Mgl=self.Mgl * s)
 
     def mass_matrix(self, q):
+        """``M = J_l`` [kg·m²] (constant).
+
+        Parameters
+        ----------
+        q : array_like
+            Link angle [rad], shape ``(..., 1)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., 1, 1)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.SingleLink(J_l=8.0, Mgl=10.0).mass_matrix([0.0]).tolist()
+        [[8.0]]
+        """
         q = _as_joint_array("q", q, 1)
         return np.full(q.shape[:-1] + (1, 1), self.J_l)
 
     def bias(self, q, qd):
+        """Coriolis/centrifugal torque [N·m]: zero for one link.
+
+        Parameters
+        ----------
+        q : array_like
+            Link angle [rad], shape ``(..., 1)``.
+        qd : array_like
+            Link velocity [rad/s], shape ``(..., 1)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Zeros of the broadcast shape ``(..., 1)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.SingleLink().bias([0.1], [1.0]).tolist()
+        [0.0]
+        """
         q = _as_joint_array("q", q, 1)
         qd = _as_joint_array("qd", qd, 1)
         return np.zeros(np.broadcast_shapes(q.shape, qd.shape))
 
     def gravity(self, q):
+        """Gravity torque ``Mgl sin q`` [N·m].
+
+        Parameters
+        ----------
+        q : array_like
+            Link angle [rad], shape ``(..., 1)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., 1)``.
+
+        Examples
+        --------
+        >>> import math
+        >>> import flexjoint as fj
+        >>> fj.SingleLink(J_l=8.0, Mgl=10.0).gravity([math.pi / 2]).tolist()
+        [10.0]
+        """
         q = _as_joint_array("q", q, 1)
         return self.Mgl * np.sin(q)
 
     def gravity_jacobian(self, q):
+        """``∂g/∂q = Mgl cos q`` [N·m/rad].
+
+        Parameters
+        ----------
+        q : array_like
+            Link angle [rad], shape ``(..., 1)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., 1, 1)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.SingleLink(J_l=8.0, Mgl=10.0).gravity_jacobian([0.0]).tolist()
+        [[10.0]]
+        """
         q = _as_joint_array("q", q, 1)
         return (self.Mgl * np.cos(q))[..., None]
 
     def gravity_derivatives(self, qs):
-        """``g(q(t))`` and its first two time derivatives from ``qs = (q, q̇, q̈)`` (closed form)."""
+        """``g(q(t))`` and its first two time derivatives from ``qs = (q, q̇, q̈)`` (closed form).
+
+        Parameters
+        ----------
+        qs : array_like
+            ``q, q̇, q̈`` [rad, rad/s, rad/s²], shape ``(3, ..., 1)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``g, ġ, g̈`` [N·m, N·m/s, N·m/s²], shape ``(3, ..., 1)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.SingleLink(J_l=8.0, Mgl=10.0).gravity_derivatives([[0.0], [1.0], [0.0]]).tolist()
+        [[0.0], [10.0], [0.0]]
+        """
         qs = np.asarray(qs, dtype=float)
         f = _FACT[:3].reshape((3,) + (1,) * (qs.ndim - 1))
         s, _c = jet_sin_cos(qs[:3] / f)
         return _from_jet(self.Mgl * s)
 
     def inverse_dynamics_derivatives(self, qs):
+        """``τ = J_l q̈ + Mgl sin q`` and its first two time derivatives along a path.
+
+        Parameters
+        ----------
+        qs : array_like
+            ``q, q̇, q̈, q⃛, q⁗`` [rad, rad/s, ..., rad/s⁴], shape ``(5, ..., 1)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``τ, τ̇, τ̈`` [N·m, N·m/s, N·m/s²], shape ``(3, ..., 1)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> qs = [[0.0], [1.0], [0.5], [0.0], [0.0]]
+        >>> fj.SingleLink(J_l=8.0, Mgl=10.0).inverse_dynamics_derivatives(qs).tolist()
+        [[4.0], [10.0], [5.0]]
+        """
         qs = _check_qs(qs, 1)
         jq, _jv, ja = _to_jets(qs, 2)
         s, _c = jet_sin_cos(jq)
@@ -711,6 +1040,25 @@ class URDFLinks:
         The last body is the child of the last actuated joint with every link fixed to it
         (pinocchio merges them); its centre of mass is kept. Scales compound
         (``self.payload_scale * scale``).
+
+        Parameters
+        ----------
+        scale : float
+            Factor on the last body's mass and inertia [-], > 0.
+
+        Returns
+        -------
+        URDFLinks
+            A new model of the same file; ``self`` is unchanged.
+
+        Examples
+        --------
+        >>> import importlib.resources
+        >>> import flexjoint as fj
+        >>> urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+        >>> links = fj.URDFLinks(urdf)  # the URDF of fj.Planar2Links()
+        >>> links.with_payload_scale(1.5).with_payload_scale(2.0).payload_scale
+        3.0
         """
         s = check_positive("payload scale", scale)
         return URDFLinks(self.path, gravity=self.gravity_value,
@@ -732,10 +1080,54 @@ class URDFLinks:
         return np.triu(M) + np.triu(M, 1).T
 
     def mass_matrix(self, q):
+        """``M(q)`` [kg·m²] (CRBA), symmetric positive definite.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., n, n)``.
+
+        Examples
+        --------
+        >>> import importlib.resources
+        >>> import flexjoint as fj
+        >>> urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+        >>> links = fj.URDFLinks(urdf)  # the URDF of fj.Planar2Links()
+        >>> links.mass_matrix([0.3, 0.5]).round(4).tolist()
+        [[0.6455, 0.1411], [0.1411, 0.0533]]
+        """
         n = self.n_joints
         return self._map(self._mass, (n, n), ("q", q))
 
     def bias(self, q, qd):
+        """Coriolis/centrifugal torques ``c(q, q̇)`` [N·m] (no gravity).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape ``(..., n)``.
+        qd : array_like
+            Joint velocities [rad/s], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., n)``.
+
+        Examples
+        --------
+        >>> import importlib.resources
+        >>> import flexjoint as fj
+        >>> urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+        >>> links = fj.URDFLinks(urdf)  # the URDF of fj.Planar2Links()
+        >>> links.bias([0.3, 0.5], [1.0, -0.5]).round(4).tolist()
+        [0.036, 0.0479]
+        """
         n = self.n_joints
         pin, model, data = self._pin, self.model, self.data
 
@@ -745,21 +1137,114 @@ class URDFLinks:
         return self._map(f, (n,), ("q", q), ("qd", qd))
 
     def gravity(self, q):
+        """Gravity torques ``g(q)`` [N·m].
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., n)``.
+
+        Examples
+        --------
+        >>> import importlib.resources
+        >>> import flexjoint as fj
+        >>> urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+        >>> links = fj.URDFLinks(urdf)  # the URDF of fj.Planar2Links()
+        >>> links.gravity([0.3, 0.5]).round(4).tolist()
+        [10.7388, 1.3669]
+        """
         pin, model, data = self._pin, self.model, self.data
         return self._map(lambda qq: pin.computeGeneralizedGravity(model, data, qq),
                          (self.n_joints,), ("q", q))
 
     def inverse_dynamics(self, q, qd, qdd):
+        """``τ = M(q) q̈ + c(q, q̇) + g(q)`` [N·m] (RNEA).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape ``(..., n)``.
+        qd : array_like
+            Joint velocities [rad/s], shape ``(..., n)``.
+        qdd : array_like
+            Joint accelerations [rad/s²], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., n)``.
+
+        Examples
+        --------
+        >>> import importlib.resources
+        >>> import flexjoint as fj
+        >>> urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+        >>> links = fj.URDFLinks(urdf)  # the URDF of fj.Planar2Links()
+        >>> links.inverse_dynamics([0.3, 0.5], [1.0, -0.5], [0.0, 0.0]).round(4).tolist()
+        [10.7747, 1.4149]
+        """
         pin, model, data = self._pin, self.model, self.data
         return self._map(lambda a, b, c: pin.rnea(model, data, a, b, c), (self.n_joints,),
                          ("q", q), ("qd", qd), ("qdd", qdd))
 
     def acceleration(self, q, qd, tau):
+        """Forward dynamics ``q̈ = M⁻¹(τ − c − g)`` [rad/s²] (ABA).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape ``(..., n)``.
+        qd : array_like
+            Joint velocities [rad/s], shape ``(..., n)``.
+        tau : array_like
+            Joint torques [N·m], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., n)``.
+
+        Examples
+        --------
+        >>> import importlib.resources
+        >>> import flexjoint as fj
+        >>> urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+        >>> links = fj.URDFLinks(urdf)  # the URDF of fj.Planar2Links()
+        >>> q, qd = [0.3, 0.5], [1.0, -0.5]
+        >>> links.acceleration(q, qd, links.gravity(q)).round(4).tolist()  # q̈ = −M⁻¹ c
+        [0.3338, -1.7819]
+        """
         pin, model, data = self._pin, self.model, self.data
         return self._map(lambda a, b, c: pin.aba(model, data, a, b, c), (self.n_joints,),
                          ("q", q), ("qd", qd), ("tau", tau))
 
     def gravity_jacobian(self, q):
+        """``∂g/∂q`` [N·m/rad] (symmetrised: the Hessian of the potential).
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angles [rad], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., n, n)``.
+
+        Examples
+        --------
+        >>> import importlib.resources
+        >>> import flexjoint as fj
+        >>> urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+        >>> links = fj.URDFLinks(urdf)  # the URDF of fj.Planar2Links()
+        >>> links.gravity_jacobian([0.3, 0.5]).round(4).tolist()
+        [[-4.3065, -1.4075], [-1.4075, -1.4075]]
+        """
         n = self.n_joints
         pin, model, data = self._pin, self.model, self.data
 
@@ -776,7 +1261,28 @@ class URDFLinks:
         return np.asarray(dq) @ qd + np.asarray(dv) @ vd + M @ ad
 
     def gravity_derivatives(self, qs):
-        """``g``, ``ġ = G q̇`` (exact), ``g̈ = G q̈ + d/ds[G(q + s q̇)] q̇`` (4th-order difference)."""
+        """``g``, ``ġ = G q̇`` (exact), ``g̈ = G q̈ + d/ds[G(q + s q̇)] q̇`` (4th-order difference).
+
+        Parameters
+        ----------
+        qs : array_like
+            ``q, q̇, q̈`` [rad, rad/s, rad/s²], shape ``(3, ..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``g, ġ, g̈`` [N·m, N·m/s, N·m/s²], shape ``(3, ..., n)``.
+
+        Examples
+        --------
+        >>> import importlib.resources
+        >>> import flexjoint as fj
+        >>> urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+        >>> links = fj.URDFLinks(urdf)  # the URDF of fj.Planar2Links()
+        >>> qs = [[0.3, 0.5], [1.0, -0.5], [0.0, 0.0]]
+        >>> links.gravity_derivatives(qs).round(4).tolist()
+        [[10.7388, 1.3669], [-3.6028, -0.7037], [-9.7136, -0.3417]]
+        """
         qs = np.asarray(qs, dtype=float)
         n = self.n_joints
         batch = qs.shape[1:-1]
@@ -809,6 +1315,26 @@ class URDFLinks:
         4th-order central difference (Richardson, steps ``h`` and ``2h``, ``h = fd_step``):
         truncation ~h⁴, rounding ~1e-16/h relative; the relative error of ``τ̈`` is ~1e-10
         (measured against the planar2 closed form on its URDF in the tests).
+
+        Parameters
+        ----------
+        qs : array_like
+            ``q, q̇, q̈, q⃛, q⁗`` [rad, rad/s, ..., rad/s⁴], shape ``(5, ..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``τ, τ̇, τ̈`` [N·m, N·m/s, N·m/s²], shape ``(3, ..., n)``.
+
+        Examples
+        --------
+        >>> import importlib.resources
+        >>> import flexjoint as fj
+        >>> urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+        >>> links = fj.URDFLinks(urdf)  # the URDF of fj.Planar2Links()
+        >>> qs = [[0.3, 0.5], [1.0, -0.5], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+        >>> links.inverse_dynamics_derivatives(qs).round(4).tolist()
+        [[10.7747, 1.4149], [-3.6357, -0.7476], [-9.7226, -0.3537]]
         """
         qs = _check_qs(qs, self.n_joints)
         n = self.n_joints
