@@ -154,7 +154,31 @@ class ElasticJointArm:
 
     # -- state helpers ---------------------------------------------------------------------
     def split(self, x):
-        """``(q, q̇, θ, θ̇)`` views of a state ``(..., 4n)``."""
+        """``(q, q̇, θ, θ̇)`` views of a state ``(..., 4n)``.
+
+        Parameters
+        ----------
+        x : array_like
+            State ``(q, q̇, θ, θ̇)`` [rad, rad/s, rad, rad/s], shape ``(..., 4n)``.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``q, q̇, θ, θ̇``, each ``(..., n)``.
+
+        Raises
+        ------
+        InvalidParameterError
+            A trailing axis that is not ``4n`` long.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> q, qd, th, thd = arm.split(arm.rest_state([0.3, 0.5]))
+        >>> th.round(4).tolist()                                # θ [rad]
+        [0.3537, 0.5137]
+        """
         x = np.asarray(x, dtype=float)
         n = self.n_joints
         if x.ndim == 0 or x.shape[-1] != 4 * n:
@@ -164,14 +188,50 @@ class ElasticJointArm:
         return x[..., :n], x[..., n:2 * n], x[..., 2 * n:3 * n], x[..., 3 * n:]
 
     def rest_state(self, q) -> np.ndarray:
-        """State at rest at link angles ``q`` with the motors at :meth:`static_motor_angle`."""
+        """State at rest at link angles ``q`` with the motors at :meth:`static_motor_angle`.
+
+        Parameters
+        ----------
+        q : array_like
+            Link angles [rad], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            State ``(q, 0, θ, 0)``, shape ``(..., 4n)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> arm.rest_state([0.3, 0.5]).round(4).tolist()
+        [0.3, 0.5, 0.0, 0.0, 0.3537, 0.5137, 0.0, 0.0]
+        """
         q = np.asarray(q, dtype=float)
         z = np.zeros_like(q)
         return np.concatenate([q, z, self.static_motor_angle(q), z], axis=-1)
 
     # -- the Plant protocol -------------------------------------------------------------------
     def clip_torque(self, tau) -> np.ndarray:
-        """``sat(τ)``: ``τ`` clipped to ``±torque_limit`` [N·m]."""
+        """``sat(τ)``: ``τ`` clipped to ``±torque_limit`` [N·m].
+
+        Parameters
+        ----------
+        tau : array_like
+            Motor torques [N·m], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            The clipped torques [N·m] (``tau`` itself when no joint has a limit).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> arm.replace(torque_limit=[20.0, 5.0]).clip_torque([100.0, -3.0]).tolist()
+        [20.0, -3.0]
+        """
         tau = np.asarray(tau, dtype=float)
         lim = self.torque_limit
         if np.all(np.isinf(lim)):
@@ -179,11 +239,49 @@ class ElasticJointArm:
         return np.clip(tau, -lim, lim)
 
     def saturated(self, tau) -> np.ndarray:
-        """Boolean mask ``(..., n)``: ``True`` where ``|τ|`` exceeds the joint's torque limit."""
+        """Boolean mask ``(..., n)``: ``True`` where ``|τ|`` exceeds the joint's torque limit.
+
+        Parameters
+        ----------
+        tau : array_like
+            Motor torques [N·m], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray of bool
+            Shape ``(..., n)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> arm.replace(torque_limit=[20.0, 5.0]).saturated([100.0, -3.0]).tolist()
+        [True, False]
+        """
         return np.abs(np.asarray(tau, dtype=float)) > self.torque_limit
 
     def link_torque(self, x) -> np.ndarray:
-        """Torque the springs and dampers apply to the links ``K(θ−q) + D(θ̇−q̇) − D_l q̇``."""
+        """Torque the springs and dampers apply to the links ``K(θ−q) + D(θ̇−q̇) − D_l q̇``.
+
+        Parameters
+        ----------
+        x : array_like
+            State ``(q, q̇, θ, θ̇)`` [rad, rad/s], shape ``(..., 4n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Link-side joint torques [N·m], shape ``(..., n)``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> x = arm.rest_state([0.3, 0.5])              # at rest the springs carry g(q)
+        >>> bool(np.allclose(arm.link_torque(x), arm.gravity([0.3, 0.5])))
+        True
+        """
         q, qd, th, thd = self.split(x)
         return self.K * (th - q) + self.D * (thd - qd) - self.D_l * qd
 
@@ -204,6 +302,15 @@ class ElasticJointArm:
         Returns
         -------
         ndarray, shape (..., 4n)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> x = arm.rest_state([0.3, 0.5])              # at rest, motors holding g(q)
+        >>> bool(np.allclose(arm.dynamics(0.0, x, arm.gravity([0.3, 0.5])), 0.0))
+        True
         """
         q, qd, th, thd = self.split(x)
         n = self.n_joints
@@ -221,11 +328,47 @@ class ElasticJointArm:
         return out
 
     def gravity(self, q) -> np.ndarray:
-        """Gravity torques ``g(q)`` [N·m], ``(..., n)``."""
+        """Gravity torques ``g(q)`` [N·m], ``(..., n)``.
+
+        Parameters
+        ----------
+        q : array_like
+            Link angles [rad], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., n)`` (the link model's ``gravity``).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> arm.gravity([0.3, 0.5]).round(4).tolist()
+        [10.7388, 1.3669]
+        """
         return self.links.gravity(q)
 
     def static_motor_angle(self, q) -> np.ndarray:
-        """Motor angles holding the links at rest at ``q``: ``θ = q + K⁻¹ g(q)`` (eq. 18) [rad]."""
+        """Motor angles holding the links at rest at ``q``: ``θ = q + K⁻¹ g(q)`` (eq. 18) [rad].
+
+        Parameters
+        ----------
+        q : array_like
+            Link angles [rad], shape ``(..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Motor angles ``θ`` [rad], shape ``(..., n)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> arm.static_motor_angle([0.3, 0.5]).round(4).tolist()
+        [0.3537, 0.5137]
+        """
         q = np.asarray(q, dtype=float)
         return q + self.links.gravity(q) / self.K
 
@@ -234,22 +377,95 @@ class ElasticJointArm:
 
         ``ref`` ``(3, ..., n)`` = plan ``(q, q̇, q̈)``; returns ``(3, ..., n)``
         (``feedforward="static"`` of :func:`flexjoint.simulate`).
+
+        Parameters
+        ----------
+        ref : array_like
+            Plan ``q, q̇, q̈`` [rad, rad/s, rad/s²], shape ``(3, ..., n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Motor reference ``θ, θ̇, θ̈`` [rad, rad/s, rad/s²], shape ``(3, ..., n)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> ref = [[0.3, 0.5], [1.0, -0.5], [0.0, 0.0]]
+        >>> arm.static_motor_reference(ref).round(4).tolist()
+        [[0.3537, 0.5137], [0.982, -0.507], [-0.0486, -0.0034]]
         """
         ref = np.asarray(ref, dtype=float)
         return ref[:3] + self.links.gravity_derivatives(ref[:3]) / self.K
 
     def motor_model(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(K, B)`` diagonals, each ``(n,)`` [N·m/rad, kg·m²]."""
+        """``(K, B)`` diagonals, each ``(n,)`` [N·m/rad, kg·m²].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            Copies of ``K`` [N·m/rad] and ``B`` [kg·m²].
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> [v.tolist() for v in arm.motor_model()]
+        [[200.0, 100.0], [0.05, 0.02]]
+        """
         return self.K.copy(), self.B.copy()
 
     def motor_drift(self, x) -> np.ndarray:
-        """``B⁻¹[K(θ−q) + D(θ̇−q̇) + F_m θ̇]`` [rad/s²] (``θ̈ = B⁻¹(τ + d) − drift``)."""
+        """``B⁻¹[K(θ−q) + D(θ̇−q̇) + F_m θ̇]`` [rad/s²] (``θ̈ = B⁻¹(τ + d) − drift``).
+
+        Parameters
+        ----------
+        x : array_like
+            State ``(q, q̇, θ, θ̇)`` [rad, rad/s], shape ``(..., 4n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(..., n)`` [rad/s²].
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> arm.motor_drift(arm.rest_state([0.3, 0.5])).round(4).tolist()   # B⁻¹ g(q)
+        [214.7758, 68.3469]
+        """
         q, qd, th, thd = self.split(x)
         return (self.K * (th - q) + self.D * (thd - qd) + self.F_m * thd) / self.B
 
     # -- construction ---------------------------------------------------------------------------
     def replace(self, **changes) -> ElasticJointArm:
-        """A copy with some fields changed (unknown names rejected)."""
+        """A copy with some fields changed (unknown names rejected).
+
+        Parameters
+        ----------
+        **changes
+            New values of ``links``, ``K``, ``B``, ``D``, ``D_l``, ``F_m``, ``torque_limit``,
+            ``gear_ratio`` or ``name`` (units as in the class parameters).
+
+        Returns
+        -------
+        ElasticJointArm
+            A new, checked arm; ``self`` is unchanged.
+
+        Raises
+        ------
+        UnknownOptionError
+            A name that is not a field (the message suggests the closest one).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> arm.replace(K=[400.0, 200.0], name="stiff").K.tolist()
+        [400.0, 200.0]
+        """
         allowed = ("links", "K", "B", "D", "D_l", "F_m", "torque_limit", "gear_ratio", "name")
         reject_unknown(changes, allowed, context="ElasticJointArm.replace")
         kw = {k: getattr(self, k) for k in allowed}
@@ -258,11 +474,47 @@ class ElasticJointArm:
 
     def perturbed(self, *, stiffness_scale: float = 1.0,
                   payload_scale: float = 1.0) -> ElasticJointArm:
-        """A copy with every joint stiffness and/or the payload scaled (:func:`perturbed_arm`)."""
+        """A copy with every joint stiffness and/or the payload scaled (:func:`perturbed_arm`).
+
+        Parameters
+        ----------
+        stiffness_scale : float
+            Factor on every joint stiffness ``K`` [-], > 0.
+        payload_scale : float
+            Factor on the last link's mass and inertia [-], > 0.
+
+        Returns
+        -------
+        ElasticJointArm
+            A new arm (``self`` with both scales 1).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> heavy = arm.perturbed(payload_scale=1.5)
+        >>> heavy.name, heavy.links.m2                 # m2 [kg]
+        ('planar2[payload×1.5]', 1.5)
+        """
         return perturbed_arm(self, stiffness_scale=stiffness_scale, payload_scale=payload_scale)
 
     def describe(self) -> dict[str, Any]:
-        """Plain-data summary (JSON friendly)."""
+        """Plain-data summary (JSON friendly).
+
+        Returns
+        -------
+        dict
+            ``name``, ``joints``, ``links`` (its repr) and the per-joint lists ``K``, ``B``,
+            ``D``, ``D_l``, ``F_m``, ``torque_limit``, ``gear_ratio`` (SI units).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> info = arm.describe()
+        >>> info["joints"], info["K"]
+        (2, [200.0, 100.0])
+        """
         out = {"name": self.name, "joints": self.n_joints, "links": repr(self.links)}
         for key in ("K", "B", "D", "D_l", "F_m", "torque_limit"):
             out[key] = [float(v) for v in getattr(self, key)]
@@ -272,7 +524,27 @@ class ElasticJointArm:
 
     @classmethod
     def single_joint(cls, params) -> ElasticJointArm:
-        """The arm with one link equal to the single flexible joint of ``JointParams``."""
+        """The arm with one link equal to the single flexible joint of ``JointParams``.
+
+        Parameters
+        ----------
+        params : JointParams
+            The joint: ``K`` [N·m/rad], ``J_m`` [kg·m²] (becomes ``B``), ``J_l`` [kg·m²] and
+            ``Mgl`` [N·m] (the :class:`SingleLink`).
+
+        Returns
+        -------
+        ElasticJointArm
+            A one-joint arm named ``"single-joint"``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> p = fj.JointParams(K=100.0, J_m=1.0, J_l=8.0, Mgl=10.0)
+        >>> arm = fj.ElasticJointArm.single_joint(p)
+        >>> arm.n_joints, arm.links, arm.K.tolist(), arm.B.tolist()
+        (1, SingleLink(J_l=8.0, Mgl=10.0), [100.0], [1.0])
+        """
         return cls(SingleLink.from_params(params), K=[params.K], B=[params.J_m],
                    name="single-joint")
 
@@ -283,6 +555,34 @@ class ElasticJointArm:
         ``overrides`` are per-joint options (:data:`PER_JOINT_OPTIONS`): one value per joint or
         a single value for all. A URDF without a TOML needs ``K`` and ``B`` (or ``gear_ratio``
         and ``motor_inertia``). ``links=`` replaces the link model of a built-in robot.
+
+        Parameters
+        ----------
+        robot : str or Path
+            A built-in name (case-insensitive), or the path of a ``.urdf`` or ``.toml`` file.
+        **overrides
+            Per-joint values: ``K`` [N·m/rad], ``B`` [kg·m²], ``D``, ``D_l``, ``F_m``
+            [N·m·s/rad], ``torque_limit`` [N·m], ``gear_ratio`` [-], ``motor_inertia``
+            [kg·m²] (``B = gear_ratio² motor_inertia``); or ``links``.
+
+        Returns
+        -------
+        ElasticJointArm
+
+        Raises
+        ------
+        InvalidParameterError
+            An unknown robot, a file that cannot be read, a value out of range, or a URDF
+            without ``K``/``B``.
+        UnknownOptionError
+            An option that is not a per-joint option.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2", K=300.0)   # one K for both joints
+        >>> arm.name, arm.K.tolist(), arm.B.tolist()
+        ('planar2', [300.0, 300.0], [0.05, 0.02])
         """
         links = overrides.pop("links", None)
         name = str(robot)
@@ -310,6 +610,37 @@ class ElasticJointArm:
 
         A relative ``urdf`` path is taken relative to the TOML file. Unknown keys are rejected
         by name; ``overrides`` win over the file.
+
+        Parameters
+        ----------
+        path : str or Path
+            The TOML file: ``robot`` or ``urdf``, optional ``name`` and per-joint keys (as
+            the ``overrides`` of :meth:`from_robot`, SI units).
+        **overrides
+            Per-joint values that replace the file's.
+
+        Returns
+        -------
+        ElasticJointArm
+
+        Raises
+        ------
+        InvalidParameterError
+            An unreadable or invalid file, both or neither of ``robot``/``urdf``, a value
+            out of range.
+        UnknownOptionError
+            An unknown key (named, with the closest valid one).
+
+        Examples
+        --------
+        >>> import pathlib
+        >>> import tempfile
+        >>> import flexjoint as fj
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "arm.toml"
+        >>> _ = path.write_text('robot = "planar2"\\nname = "soft"\\nK = [150.0, 80.0]\\n')
+        >>> arm = fj.ElasticJointArm.from_toml(path)
+        >>> arm.name, arm.K.tolist()
+        ('soft', [150.0, 80.0])
         """
         from flexjoint.models.links import read_text_file
 
