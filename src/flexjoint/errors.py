@@ -40,28 +40,104 @@ __all__ = [
 
 
 class FlexjointError(Exception):
-    """Base class of every exception raised deliberately by flexjoint."""
+    """Base class of every exception raised deliberately by flexjoint.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> try:
+    ...     fj.Planar2Links(m1=-2.0)
+    ... except fj.FlexjointError as exc:    # any deliberate flexjoint error
+    ...     print(type(exc).__name__, "-", exc)
+    InvalidParameterError - Planar2Links.m1 must be > 0 kg, got -2.0 kg; pass a positive value
+    """
 
 
 class InvalidParameterError(FlexjointError, ValueError):
-    """A value is outside its admissible range (or not finite)."""
+    """A value is outside its admissible range (or not finite).
+
+    Also a ``ValueError``; the message names the value, the limit and the fix.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> fj.JointParams(K=-1.0, J_m=1.0, J_l=8.0, Mgl=10.0)
+    Traceback (most recent call last):
+        ...
+    flexjoint.errors.InvalidParameterError: JointParams.K must be > 0 N·m/rad, got -1.0 N·m/rad;
+    pass a positive value
+    """
 
 
 class InvalidTypeError(FlexjointError, TypeError):
-    """A value has the wrong type."""
+    """A value has the wrong type.
+
+    Also a ``TypeError``.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> fj.JointParams(K="stiff", J_m=1.0, J_l=8.0, Mgl=10.0)
+    Traceback (most recent call last):
+        ...
+    flexjoint.errors.InvalidTypeError: JointParams.K must be a real number, got str 'stiff';
+    pass a finite float such as 1.0
+    """
 
 
 class UnknownOptionError(FlexjointError, ValueError):
-    """An unknown keyword option or configuration key was given."""
+    """An unknown keyword option or configuration key was given.
+
+    Also a ``ValueError``; the message suggests the closest valid name.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> fj.ElasticJointArm.from_robot("planar2").replace(KK=[1.0, 1.0])
+    Traceback (most recent call last):
+        ...
+    flexjoint.errors.UnknownOptionError: unknown key 'KK' in ElasticJointArm.replace;
+    did you mean 'K'?
+    """
 
 
 class UnknownKeywordError(UnknownOptionError, TypeError):
     """An unknown keyword argument was passed to a constructor (also a ``TypeError``,
-    which is what Python raises for it natively)."""
+    which is what Python raises for it natively).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> try:
+    ...     fj.JointParams(K=1.0, J_m=1.0, J_l=8.0, Mgl=10.0, Kk=2.0)
+    ... except TypeError as exc:
+    ...     print(type(exc).__name__, "-", exc)
+    UnknownKeywordError - unknown key 'Kk' in JointParams(); did you mean 'K'?
+    """
 
 
 class SimulationDivergedError(FlexjointError, RuntimeError):
-    """A simulation produced a non-finite or out-of-bound state or control."""
+    """A simulation produced a non-finite or out-of-bound state or control.
+
+    Also a ``RuntimeError``.
+
+    Parameters
+    ----------
+    message : str
+        What diverged, when, and what to change.
+    time : float, optional
+        Simulation time of the divergence [s], if known.
+    quantity : str, optional
+        Name of the diverged quantity (e.g. ``"state"``), if known.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> err = fj.SimulationDivergedError("state not finite at t = 0.12 s", time=0.12,
+    ...                                  quantity="state")
+    >>> err.time, err.quantity, isinstance(err, RuntimeError)
+    (0.12, 'state', True)
+    """
 
     def __init__(self, message: str, *, time: float | None = None, quantity: str | None = None):
         super().__init__(message)
@@ -70,12 +146,33 @@ class SimulationDivergedError(FlexjointError, RuntimeError):
 
 
 class DoubtfulSettingWarning(UserWarning):
-    """A legal but doubtful setting (e.g. the paper's own xi = 0.55 outside (0, 1/e))."""
+    """A legal but doubtful setting (e.g. the paper's own xi = 0.55 outside (0, 1/e)).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import flexjoint as fj
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = fj.FixedTimeNTSMC(xi=0.55)
+    >>> [w.category.__name__ for w in caught]
+    ['DoubtfulSettingWarning']
+    """
 
 
 class DeprecatedOptionWarning(FutureWarning):
     """A deprecated spelling of an option, key or value that is still accepted for one
-    release (``--initial-condition``, ``kind = "fixed_time"``); the message names the new one."""
+    release (``--initial-condition``, ``kind = "fixed_time"``); the message names the new one.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import flexjoint as fj
+    >>> issubclass(fj.DeprecatedOptionWarning, FutureWarning)
+    True
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("error", fj.DeprecatedOptionWarning)  # make them errors
+    """
 
 
 def _fmt(value: Any) -> str:
