@@ -427,6 +427,19 @@ def closed_loop_modes(arm, q, controller="pd-gravity", *, model=None, step: floa
     InvalidParameterError
         ``q`` is not an equilibrium of the closed loop (e.g. a PD + gravity law built for
         another pose).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> modes = fj.closed_loop_modes(arm, np.radians([30, 0]))       # PD + gravity
+    >>> modes.stable, modes.frequencies_hz.round(2).tolist()         # [Hz]
+    (True, [1.46, 8.99, 12.54])
+    >>> modes.held_motor_hz.round(2).tolist()                         # ideal motors [Hz]
+    [2.57, 12.37]
+    >>> fj.closed_loop_modes(arm, np.radians([30, 0]), "fixed-time").linearizable
+    False
     """
     _check_arm(arm)
     model = arm if model is None else _check_arm(model, "model")
@@ -735,6 +748,18 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
     ArmResidual
         ``info`` has ``controller``, ``backend``, ``peak_motor_torque_Nm`` (per joint) and
         ``saturated``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> res = fj.simulated_residual(move, fj.plan_quintic(move), settle=0.5)
+    >>> res.info["controller"], res.window_s                          # window [s]
+    ('pd-feedforward', (1.5, 2.0))
+    >>> f"{res.residual_rad * 1e3:.1f} mrad"
+    '4.4 mrad'
     """
     from flexjoint.simulation import simulate
 
@@ -1430,6 +1455,18 @@ def modal_residual(arm, plan, *, pose=None, model=None, method: str = "window",
         ``info``: ``modal_phasors`` (complex ``C_k``), ``contributions`` (complex ``A_ik``
         with ``q_i − goal_i = Re Σ_k A_ik e^{iω_k t}`` after the move, joint × mode: the
         convention of ``simulated_residual(..., fit_modes=True)``), ``pose``, ``modes``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> est = fj.modal_residual(arm, fj.plan_quintic(move))         # ideal motor tracking
+    >>> est.method, est.frequencies_hz.round(2).tolist()              # modes at the goal [Hz]
+    ('modal-window', [2.61, 10.99])
+    >>> f"{est.residual_rad * 1e3:.2f} mrad"
+    '0.45 mrad'
     """
     _check_arm(arm)
     if method not in RESIDUAL_METHODS:

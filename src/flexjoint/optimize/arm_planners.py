@@ -655,6 +655,19 @@ def minimum_duration(planner, move: ArmMove, *, residual_max: float = 1e-3, torq
     MinimumDuration
         ``success=False`` with the violated constraint when no duration in the range is
         feasible.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> best = fj.minimum_duration("quintic", move, residual_max=5e-3,
+    ...                            torque_limit=[20.0, 5.0], n_grid=4, rel_tol=0.1)
+    >>> best.success, round(best.duration_s, 2)                       # [s]
+    (True, 1.13)
+    >>> best.residual_rad <= 5e-3, len(best.evaluations)
+    (True, 7)
     """
     name = planner if isinstance(planner, str) else getattr(planner, "__name__", "planner")
     fn = get_planner(planner) if isinstance(planner, str) else planner

@@ -629,6 +629,22 @@ def plan_hotp_pso(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bounds=N
     ArmPlan
         ``name="hotp-pso"``; ``info``: ``eps6``, ``t_f``, ``modal_residual_rad``,
         ``simulated_residual_rad``, ``pso`` (history...), ``seed``.
+
+    Examples
+    --------
+    A tiny swarm on the ideal-motor estimate, without the simulated check (the defaults
+    search longer and verify by simulation):
+
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> plan = fj.plan_hotp_pso(move, seed=1, shared_tf=True, n_particles=6, iterations=4,
+    ...                         loop=None, verify=False, refine="none")
+    >>> plan.name, plan.success, plan.info["modal_residual_rad"] < 1e-4
+    ('hotp-pso', True, True)
+    >>> round(plan.duration_s, 2)                                     # shared t_f [s]
+    1.11
     """
     n_particles, iterations, ftol, lo, hi = _check_planner(move, n_particles, iterations,
                                                            ftol, tf_bounds)
@@ -744,6 +760,23 @@ def plan_robust_minmax(move: ArmMove, *, seed=0, shared_tf: bool = False, tf_bou
     ArmPlan
         ``name="robust-minmax"``; ``info``: ``eps`` (per joint, ``n_terms`` each), ``t_f``,
         ``worst_modal_bound_rad``, ``checks`` (per scenario: simulated and modal residual).
+
+    Examples
+    --------
+    A tiny search (one joint moving, two stiffness corners, ideal-motor estimate, no
+    simulated check); the defaults search longer and verify by simulation:
+
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, 0]), t_f=1.5)
+    >>> plan = fj.plan_robust_minmax(move, seed=1, shared_tf=True, n_particles=4,
+    ...                              iterations=4, n_terms=2, n_stiffness=2, loop=None,
+    ...                              verify=False, refine="none")
+    >>> plan.success, plan.info["scenarios"]
+    (True, ['stiffness x0.8', 'stiffness x1.2', 'payload x1.5'])
+    >>> f"{plan.info['worst_modal_bound_rad'] * 1e3:.1f} mrad"        # worst over the band
+    '3.1 mrad'
     """
     n_particles, iterations, ftol, lo, hi = _check_planner(move, n_particles, iterations,
                                                            ftol, tf_bounds)
