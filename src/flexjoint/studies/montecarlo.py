@@ -224,6 +224,21 @@ class MonteCarloConfig:
             )
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (JSON friendly; hashed into a study's identity).
+
+        Returns
+        -------
+        dict
+            Every field, with the unit in the key where it has one (``t_end_s``, ``dt_s``,
+            ``tol_rad``, ``step_amplitude_Nm``, ``sin_band_Hz``...) and tuples as lists.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> d = fj.MonteCarloConfig(n_samples=4).to_dict()
+        >>> d["n_samples"], d["t_end_s"], d["dt_s"]                   # [s]
+        (4, 6.0, 0.001)
+        """
         d = asdict(self)
         d["perturb"] = list(self.perturb)
         d["sin_band_Hz"] = list(d.pop("sin_band"))
@@ -457,7 +472,33 @@ class MonteCarloResult:
     integrators: dict = field(default_factory=dict)
 
     def metric(self, controller: str, name: str) -> np.ndarray:
-        """Per-sample values of ``name`` (one of METRICS) for ``controller``."""
+        """Per-sample values of ``name`` (one of METRICS) for ``controller``.
+
+        Parameters
+        ----------
+        controller : str
+            One of ``controllers`` (``"fixed-time"``, ``"finite-time"``).
+        name : str
+            A metric: ``residual_rad``, ``convergence_time_s``, ``peak_torque_Nm``,
+            ``max_error_rad``, ``iae_rad_s`` or ``chattering_Nm`` (unit in the name).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(n_samples,)``; ``nan`` where the sample has no value (e.g. diverged).
+
+        Raises
+        ------
+        InvalidParameterError
+            An unknown controller or metric (the message lists the valid ones).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> res = fj.run_montecarlo(fj.MonteCarloConfig(n_samples=4, chunk_size=4), seed=1)
+        >>> res.metric("finite-time", "peak_torque_Nm").shape           # [N·m] per sample
+        (4,)
+        """
         if controller not in self.controllers:
             raise InvalidParameterError(
                 f"controller must be one of {', '.join(self.controllers)}, got {controller!r}"
@@ -468,7 +509,25 @@ class MonteCarloResult:
         return self.samples[_col(controller, name)]
 
     def summary(self) -> dict[str, dict[str, dict[str, float | None]]]:
-        """``{controller: {metric: {mean, std, min, p5..p99, max, n_valid}}}`` (nan -> None)."""
+        """``{controller: {metric: {mean, std, min, p5..p99, max, n_valid}}}`` (nan -> None).
+
+        Returns
+        -------
+        dict
+            Per controller: one statistics dict per metric over its finite values (units
+            of the metric; only ``n_valid`` when none is finite), plus
+            ``{"diverged": {"count": ...}, "fallback": {"count": ...}}``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> res = fj.run_montecarlo(fj.MonteCarloConfig(n_samples=4, chunk_size=4), seed=1)
+        >>> row = res.summary()["fixed-time"]["residual_rad"]         # [rad]
+        >>> row["n_valid"], sorted(row)
+        (4, ['max', 'mean', 'min', 'n_valid', 'p25', 'p5', 'p50', 'p75', 'p95', 'p99', 'std'])
+        >>> res.summary()["fixed-time"]["diverged"]
+        {'count': 0}
+        """
         out: dict[str, dict[str, dict[str, float | None]]] = {}
         for c in self.controllers:
             out[c] = {}
@@ -489,7 +548,27 @@ class MonteCarloResult:
 
     def histograms(self, bins: int = 30) -> dict[str, dict[str, dict[str, list[float]]]]:
         """Histogram data ``{controller: {metric: {edges, counts}}}`` (``bins`` equal bins
-        over each controller's own range of finite values; empty metrics are omitted)."""
+        over each controller's own range of finite values; empty metrics are omitted).
+
+        Parameters
+        ----------
+        bins : int
+            Number of equal-width bins per histogram.
+
+        Returns
+        -------
+        dict
+            ``edges`` (``bins + 1`` values, units of the metric) and ``counts`` (``bins``
+            integers) per controller and metric.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> res = fj.run_montecarlo(fj.MonteCarloConfig(n_samples=4, chunk_size=4), seed=1)
+        >>> h = res.histograms(bins=5)["fixed-time"]["residual_rad"]
+        >>> len(h["edges"]), sum(h["counts"])
+        (6, 4)
+        """
         bins = check_int("bins", bins)
         out: dict[str, dict[str, dict[str, list[float]]]] = {c: {} for c in self.controllers}
         for c in self.controllers:
@@ -506,6 +585,30 @@ class MonteCarloResult:
         return out
 
     def to_dict(self, *, samples: bool = False) -> dict[str, Any]:
+        """Plain-data form of the study (JSON friendly; what ``study.json`` holds).
+
+        Parameters
+        ----------
+        samples : bool
+            Also include every per-sample input and metric (``samples``: lists of length
+            ``n_samples``, ``nan`` for missing values).
+
+        Returns
+        -------
+        dict
+            ``config``, ``seed``, ``controllers``, ``reference``, ``summary``,
+            ``histograms``, ``run``, ``integrators`` (and ``samples``).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> res = fj.run_montecarlo(fj.MonteCarloConfig(n_samples=4, chunk_size=4), seed=1)
+        >>> sorted(res.to_dict())
+        ['config', 'controllers', 'histograms', 'integrators', 'reference', 'run', 'seed',
+         'summary']
+        >>> len(res.to_dict(samples=True)["samples"]["K"])                # one per sample
+        4
+        """
         d: dict[str, Any] = {"config": self.config.to_dict(), "seed": self.seed,
                              "controllers": list(self.controllers),
                              "reference": self.reference, "summary": self.summary(),
