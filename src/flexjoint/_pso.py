@@ -98,6 +98,25 @@ class PSOResult:
     positions: np.ndarray | None = None
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON friendly): best position and cost, histories, settings.
+
+        Returns
+        -------
+        dict
+            ``best_position``, ``best_cost``, ``history`` (best cost per iteration),
+            ``best_position_history``, ``n_evaluations``, ``iterations``, ``n_particles``,
+            ``bounds``, ``options`` and ``seed``, as lists and numbers.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> res = fj.pso(lambda x: np.sum((x - 0.3) ** 2, axis=-1), [(-1, 1), (-1, 1)],
+        ...              n_particles=20, iterations=50, rng=0)
+        >>> d = res.to_dict()
+        >>> d["n_evaluations"], [round(v, 3) for v in d["best_position"]]
+        (1020, [0.3, 0.3])
+        """
         out = {
             "best_position": self.best_position.tolist(),
             "best_cost": float(self.best_cost),

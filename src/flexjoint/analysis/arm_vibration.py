@@ -168,6 +168,25 @@ class PathModes:
         return (np.nanmax(f, axis=0) - np.nanmin(f, axis=0)) / np.nanmin(f, axis=0)
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON friendly; keys carry their units).
+
+        Returns
+        -------
+        dict
+            ``t_s``, ``q_rad``, ``frequencies_hz`` (one row per time, ``None`` for a
+            non-finite value), ``stable``, and with a motor loop ``loop_frequencies_hz`` and
+            ``loop_damping``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> plan = fj.joint_plan("quintic", np.radians([0, 0]), np.radians([60, -30]), 1.5)
+        >>> d = fj.modes_along_path(arm, plan, n=5).to_dict()
+        >>> sorted(d), len(d["t_s"])
+        (['frequencies_hz', 'q_rad', 'stable', 't_s'], 5)
+        """
         out = {"t_s": self.t.tolist(), "q_rad": self.q.tolist(),
                "frequencies_hz": [[None if not np.isfinite(v) else float(v) for v in row]
                                   for row in self.frequencies_hz],
@@ -349,6 +368,23 @@ class ClosedLoopModes:
         return bool(np.all(self.eigenvalues.real < 0.0))
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON friendly; complex eigenvalues as ``[re, im]`` pairs).
+
+        Returns
+        -------
+        dict
+            ``q_rad``, ``controller``, ``linearizable``, ``message``, ``frequencies_hz``,
+            ``damping_ratios``, ``eigenvalues``, ``held_motor_hz`` and ``stable``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> d = fj.closed_loop_modes(arm, np.radians([30, 0])).to_dict()
+        >>> d["linearizable"], [round(f, 2) for f in d["frequencies_hz"]]   # [Hz]
+        (True, [1.46, 8.99, 12.54])
+        """
         def lst(a):
             return None if a is None else [float(v) for v in a]
 
@@ -524,6 +560,24 @@ class ArmResidual:
     info: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON friendly; keys carry their units).
+
+        Returns
+        -------
+        dict
+            The attributes as numbers and lists; of ``info`` only its plain values
+            (numbers, strings, lists).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+        >>> d = fj.modal_residual(arm, fj.plan_quintic(move)).to_dict()
+        >>> d["method"], d["window_s"], len(d["per_joint_rad"])
+        ('modal-window', [1.5, 3.0], 2)
+        """
         def lst(a):
             return None if a is None else [float(v) for v in np.ravel(a)]
 

@@ -49,6 +49,23 @@ class HeldMotorModes:
     stable: bool
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON friendly; keys carry their units).
+
+        Returns
+        -------
+        dict
+            ``q_rad``, ``mode_frequencies_hz`` (``None`` for a non-finite one),
+            ``mode_shapes`` (rows as lists) and ``stable``, among others.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> d = fj.held_motor_modes(arm, np.radians([60, -30])).to_dict()
+        >>> [round(f, 2) for f in d["mode_frequencies_hz"]], d["stable"]   # [Hz]
+        ([2.61, 10.99], True)
+        """
         return {
             "q_rad": [float(v) for v in self.q],
             "mode_frequencies_hz": [None if not np.isfinite(f) else float(f)

@@ -330,7 +330,21 @@ class Controller(ABC):
         return asdict(self)  # type: ignore[call-overload]
 
     def to_dict(self) -> dict[str, Any]:
-        """Gains, the controller type and its ``sample_time`` [s] (JSON-friendly)."""
+        """Gains, the controller type and its ``sample_time`` [s] (JSON-friendly).
+
+        Returns
+        -------
+        dict
+            ``type`` (the controller's name), every gain, ``sample_time`` [s] and, with an
+            interface, ``interface``; :meth:`from_dict` reads it back.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> d = fj.FiniteTimeNTSMC().to_dict()
+        >>> d["type"], d["sample_time"]                                    # [s]
+        ('finite-time', 0.0005)
+        """
         d = {"type": self.name, **self.gains(), "sample_time": float(self.sample_time)}
         if self.interface is not None:
             d["interface"] = self.interface.to_dict()
@@ -338,7 +352,30 @@ class Controller(ABC):
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Controller:
-        """Build from a dict of gains (unknown keys rejected by name)."""
+        """Build from a dict of gains (unknown keys rejected by name).
+
+        Parameters
+        ----------
+        data : dict
+            Gains by field name (a ``type`` key is ignored); missing gains take their
+            defaults.
+
+        Returns
+        -------
+        Controller
+            An instance of the class it is called on.
+
+        Raises
+        ------
+        UnknownOptionError
+            An unknown gain name (the message suggests the closest one).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.FiniteTimeNTSMC.from_dict({"type": "finite-time", "q1": 50.0}).q1
+        50.0
+        """
         data = {k: v for k, v in data.items() if k != "type"}
         reject_unknown(data, [f.name for f in fields(cls)],  # type: ignore[arg-type]
                        context=f"{cls.__name__} gains")

@@ -118,7 +118,18 @@ class Disturbance:
     # -- constructors ---------------------------------------------------------------------------
     @classmethod
     def none(cls) -> Disturbance:
-        """No disturbance (d ≡ 0)."""
+        """No disturbance (d ≡ 0).
+
+        Returns
+        -------
+        Disturbance
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.Disturbance.none() == fj.Disturbance()
+        True
+        """
         return cls()
 
     @classmethod
@@ -204,11 +215,43 @@ class Disturbance:
         return out
 
     def arrays(self) -> tuple[float, float, np.ndarray, np.ndarray, np.ndarray]:
-        """``(step_amplitude, step_time, amplitudes, frequencies, phases)`` for kernels."""
+        """``(step_amplitude, step_time, amplitudes, frequencies, phases)`` for kernels.
+
+        Returns
+        -------
+        tuple
+            ``step_amplitude`` [N·m], ``step_time`` [s] and copies of the sinusoid
+            amplitudes [N·m], frequencies [rad/s] and phases [rad].
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> amp, t0, a, w, ph = fj.Disturbance.step(2.0, 1.0).arrays()
+        >>> amp, t0, a.size
+        (2.0, 1.0, 0)
+        """
         return (self.step_amplitude, self.step_time, np.array(self.sin_amplitudes),
                 np.array(self.sin_frequencies), np.array(self.sin_phases))
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (JSON friendly; keys carry their units).
+
+        Returns
+        -------
+        dict
+            ``step_amplitude_Nm``, ``step_time_s``, ``sin_amplitudes_Nm``,
+            ``sin_frequencies_rad_per_s``, ``sin_phases_rad`` and ``seed``;
+            :meth:`from_dict` reads it back.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> d = fj.Disturbance.step(2.0, 1.0).to_dict()
+        >>> d["step_amplitude_Nm"], d["step_time_s"]                     # [N·m], [s]
+        (2.0, 1.0)
+        >>> fj.Disturbance.from_dict(d) == fj.Disturbance.step(2.0, 1.0)
+        True
+        """
         return {
             "step_amplitude_Nm": self.step_amplitude,
             "step_time_s": self.step_time,
@@ -220,6 +263,30 @@ class Disturbance:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Disturbance:
+        """The inverse of :meth:`to_dict` (unknown keys rejected by name).
+
+        Parameters
+        ----------
+        data : dict
+            Keys of :meth:`to_dict` (``step_amplitude_Nm``, ``step_time_s``,
+            ``sin_amplitudes_Nm``, ``sin_frequencies_rad_per_s``, ``sin_phases_rad``,
+            ``seed``); missing ones take their defaults.
+
+        Returns
+        -------
+        Disturbance
+
+        Raises
+        ------
+        UnknownOptionError
+            An unknown key (the message suggests the closest one).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.Disturbance.from_dict({"step_amplitude_Nm": 2.0, "step_time_s": 1.0}).step_time
+        1.0
+        """
         keys = {"step_amplitude_Nm": "step_amplitude", "step_time_s": "step_time",
                 "sin_amplitudes_Nm": "sin_amplitudes",
                 "sin_frequencies_rad_per_s": "sin_frequencies",

@@ -612,6 +612,23 @@ class MinimumDuration:
     message: str = ""
 
     def to_dict(self) -> dict[str, Any]:
+        """The fields as a plain dict (JSON friendly; keys carry their units).
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+        >>> d = fj.minimum_duration("quintic", move, residual_max=5e-3,
+        ...                         torque_limit=[20.0, 5.0], n_grid=4, rel_tol=0.1).to_dict()
+        >>> d["planner"], d["success"], d["torque_limit_Nm"]
+        ('quintic', True, [20.0, 5.0])
+        """
         return dataclasses.asdict(self)
 
 

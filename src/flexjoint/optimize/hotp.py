@@ -130,7 +130,22 @@ class HOTPOptimum:
         return self.pso.history
 
     def to_dict(self) -> dict:
-        """``eps6``, ``tf_s`` [s], the residual, iterations, evaluations, seed, history."""
+        """``eps6``, ``tf_s`` [s], the residual, iterations, evaluations, seed, history.
+
+        Returns
+        -------
+        dict
+            ``eps6``, ``tf_s``, ``residual_amplitude_normalized``, ``iterations``,
+            ``evaluations``, ``seed`` and ``history`` (JSON friendly).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> best = fj.optimize_hotp(fj.JointParams.paper(), rng=1, n_particles=20, iterations=30)
+        >>> d = best.to_dict()
+        >>> d["eps6"], round(d["tf_s"], 3), d["seed"]                     # t_f [s]
+        (0.0, 4.697, 1)
+        """
         return {
             "eps6": self.eps6,
             "tf_s": self.t_f,

@@ -161,6 +161,22 @@ class FamilyPlan:
         return PolynomialTrajectory(self.coefficients, self.t_f, start, end)
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON friendly; keys carry their units).
+
+        Returns
+        -------
+        dict
+            ``coefficients``, ``free``, ``degree``, ``t_f_s``, ``omega_rad_s``, ``robust``,
+            ``objective``, ``residual_normalised``, ``residual_slope_s`` and
+            ``acceleration_energy``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> d = fj.zero_residual_plan(3.0, fj.JointParams.paper().omega).to_dict()
+        >>> d["degree"], d["t_f_s"]                                        # t_f [s]
+        (7, 3.0)
+        """
         return {"coefficients": self.coefficients.tolist(), "free": self.free.tolist(),
                 "degree": self.degree, "t_f_s": self.t_f, "omega_rad_s": self.omega,
                 "robust": self.robust, "objective": self.objective,

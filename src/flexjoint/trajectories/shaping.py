@@ -159,6 +159,21 @@ class Shaper:
                     np.asarray(omega, dtype=float), zeta)
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON friendly; keys carry their units).
+
+        Returns
+        -------
+        dict
+            ``name``, ``amplitudes``, ``times_s``, ``omega_rad_s``, ``zeta``, ``vtol``,
+            ``duration_s`` (and ``band_rad_s`` for a band design).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> d = fj.zv_shaper(fj.JointParams.paper().omega).to_dict()
+        >>> d["name"], d["amplitudes"], round(d["duration_s"], 4)          # duration [s]
+        ('zv', [0.5, 0.5], 0.8112)
+        """
         return {"name": self.name, "amplitudes": list(self.amplitudes),
                 "times_s": list(self.times), "omega_rad_s": self.omega, "zeta": self.zeta,
                 "vtol": self.vtol, "duration_s": self.duration,
