@@ -216,7 +216,33 @@ class Controller(ABC):
     def with_interface(self, interface=None, /, **fields) -> Controller:
         """The same law with a measurement/actuation chain: a
         :class:`~flexjoint.control.interface.DigitalInterface` or its fields (``None`` and no
-        fields: the ideal chain); ``simulate()`` then runs the ``"digital"`` backend."""
+        fields: the ideal chain); ``simulate()`` then runs the ``"digital"`` backend.
+
+        Parameters
+        ----------
+        interface : DigitalInterface, optional
+            The chain (positional only); or give its fields instead.
+        **fields
+            Fields of a new ``DigitalInterface`` (``delay_samples``, ``motor_counts``,
+            ``noise_std`` [rad], ``torque_limit`` [N·m], ...).
+
+        Returns
+        -------
+        Controller
+            A copy with that ``interface``; ``self`` is unchanged.
+
+        Raises
+        ------
+        InvalidParameterError
+            Both an interface and fields, or an interface of another type.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> ctrl = fj.FiniteTimeNTSMC().with_interface(delay_samples=2)
+        >>> ctrl.interface.delay_samples, fj.FiniteTimeNTSMC().interface is None
+        (2, True)
+        """
         import copy
 
         from flexjoint.control.interface import DigitalInterface
@@ -246,6 +272,13 @@ class Controller(ABC):
         Returns
         -------
         ControlOutput
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> out = fj.FiniteTimeNTSMC().evaluate(0.0, e1=[0.0, 0.1], e2=0.0, phi=0.0)
+        >>> out.u.shape, out.z_dot.shape                  # u [N·m] per element, z per state
+        ((2,), (2, 1))
         """
         e1 = check_array("e1", e1)
         e2 = check_array("e2", e2)
@@ -287,6 +320,20 @@ class Controller(ABC):
             Internal states (``(..., n, n_states)``; single joint ``(..., n_states)``).
         model : JointParams or Plant
             The controller's model.
+
+        Returns
+        -------
+        ControlOutput
+            As :meth:`evaluate`.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> ctrl = fj.FiniteTimeNTSMC()
+        >>> out = ctrl.evaluate_state(0.0, [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
+        ...                           model=fj.JointParams.paper())
+        >>> float(abs(out.u)), out.z_dot.tolist()        # at rest on the reference
+        (0.0, [0.0])
         """
         from flexjoint.models.plant import as_plant
 
@@ -318,15 +365,69 @@ class Controller(ABC):
         """Hot path of the simulation backends (no validation): ``(u, z_dot, signals)``.
 
         ``e1, e2, phi`` (..., n); ``z`` (..., n, n_states).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        e1, e2, phi : numpy.ndarray
+            Tracking error [rad], its rate [rad/s] and φ [rad/s²], ``(..., n)``.
+        z : numpy.ndarray
+            Internal states, ``(..., n, n_states)``.
+
+        Returns
+        -------
+        tuple
+            ``u`` [N·m] ``(..., n)``, ``z_dot`` ``(..., n, n_states)`` and a dict of
+            signals (e.g. the sliding variable ``s`` [rad/s]).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> zero = np.zeros(1)
+        >>> u, z_dot, signals = fj.FiniteTimeNTSMC().law(0.0, zero, zero, zero, np.zeros((1, 1)))
+        >>> float(abs(u[0])), sorted(signals)
+        (0.0, ['s'])
         """
         return self._law(t, e1, e2, phi, z)
 
     def initial_state(self, e1_0) -> np.ndarray:
-        """Initial internal states ``z(0)`` (shape ``(*e1_0.shape, n_states)``); zeros."""
+        """Initial internal states ``z(0)`` (shape ``(*e1_0.shape, n_states)``); zeros.
+
+        Parameters
+        ----------
+        e1_0 : array_like
+            Initial tracking error [rad] (only its shape is used here).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(*e1_0.shape, n_states)``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.FiniteTimeNTSMC().initial_state([0.1, 0.2]).shape
+        (2, 1)
+        """
         return np.zeros((*np.shape(e1_0), self.n_states))
 
     def gains(self) -> dict[str, Any]:
-        """The controller's parameters as a plain dict (field name -> value)."""
+        """The controller's parameters as a plain dict (field name -> value).
+
+        Returns
+        -------
+        dict
+            Every field (gains in their SI units, ``sample_time`` [s]).
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> g = fj.FiniteTimeNTSMC().gains()
+        >>> g["q1"], g["kappa1"], g["sample_time"]
+        (70.0, 3.0, 0.0005)
+        """
         return asdict(self)  # type: ignore[call-overload]
 
     def to_dict(self) -> dict[str, Any]:

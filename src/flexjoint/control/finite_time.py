@@ -96,7 +96,28 @@ class FiniteTimeNTSMC(Controller):
             set_(self, n, check_in_range(n, getattr(self, n), 0.0, 1.0))
 
     def sliding_surface(self, e1, e2, z):
-        """``s = e2 + z`` with ``z = ∫ (q1 sig(e1)^{α1} + q2 sig(e2)^{α2}) dt`` [rad/s]."""
+        """``s = e2 + z`` with ``z = ∫ (q1 sig(e1)^{α1} + q2 sig(e2)^{α2}) dt`` [rad/s].
+
+        Parameters
+        ----------
+        e1 : array_like
+            Tracking error [rad] (not used: ``s`` depends on it through ``z``).
+        e2 : array_like
+            Its rate [rad/s].
+        z : array_like
+            The integral state [rad/s].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``s`` [rad/s].
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> float(fj.FiniteTimeNTSMC().sliding_surface(0.1, 0.2, 0.05))
+        0.25
+        """
         return np.asarray(e2, dtype=float) + np.asarray(z, dtype=float)
 
     def _law(self, t, e1, e2, phi, z):

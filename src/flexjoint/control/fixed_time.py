@@ -211,6 +211,19 @@ class FixedTimeNTSMC(Controller):
         return self._a, self._b  # type: ignore[attr-defined]
 
     def gains(self):
+        """The design parameters of eqs. 49-54 as a plain dict.
+
+        Returns
+        -------
+        dict
+            ``alpha``, ``xi`` [rad], ``T_e`` [s], ``T_s`` [s], ``alpha_s`` and ``fe1``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.FixedTimeNTSMC(xi=0.3).gains()
+        {'alpha': 0.6, 'xi': 0.3, 'T_e': 0.3, 'T_s': 1.0, 'alpha_s': 0.1, 'fe1': 'c1'}
+        """
         return {"alpha": self.alpha, "xi": self.xi, "T_e": self.T_e, "T_s": self.T_s,
                 "alpha_s": self.alpha_s, "fe1": self.fe1}
 
@@ -242,7 +255,24 @@ class FixedTimeNTSMC(Controller):
         return np.where(ae <= xi, inside, outside)
 
     def fe1_derivative(self, e1):
-        """``df/de1`` (eq. 51 divided by e2): finite everywhere, ``b`` at ``e1 = 0``."""
+        """``df/de1`` (eq. 51 divided by e2): finite everywhere, ``b`` at ``e1 = 0``.
+
+        Parameters
+        ----------
+        e1 : float or array_like
+            Tracking error [rad].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``df/de1`` [rad^{-α}], the shape of ``e1``.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.FixedTimeNTSMC(xi=0.3).fe1_derivative([0.0, 1.0]).round(4).tolist()
+        [3.8824, 0.4]
+        """
         e1 = np.asarray(e1, dtype=float)
         a, b, xi, al = self._a, self._b, self.xi, self.alpha  # type: ignore[attr-defined]
         ae = np.abs(e1)
@@ -278,7 +308,25 @@ class FixedTimeNTSMC(Controller):
     # The field ``fe1`` names the form ("c1"/"literal"), so the function itself is
     # ``fe1_value`` (alias ``f``); a method called ``fe1`` would shadow the dataclass field.
     def f(self, e1):
-        """Alias of :meth:`fe1_value`."""
+        """Alias of :meth:`fe1_value`.
+
+        Parameters
+        ----------
+        e1 : float or array_like
+            Tracking error [rad].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``f(e1)`` [rad^{1-α}].
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> ctrl = fj.FixedTimeNTSMC(xi=0.3)
+        >>> bool((ctrl.f([0.1, 1.0]) == ctrl.fe1_value([0.1, 1.0])).all())
+        True
+        """
         return self.fe1_value(e1)
 
     # -- the derived time bounds ----------------------------------------------------------------
