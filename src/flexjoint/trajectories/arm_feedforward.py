@@ -117,7 +117,38 @@ class ArmMotorReference:
         return tl / arm.K, qs
 
     def evaluate(self, t, order: int = 2) -> np.ndarray:
-        """``θ_d`` and derivatives up to ``order`` (<= 2), shape ``(order + 1, *t.shape, n)``."""
+        """``θ_d`` and derivatives up to ``order`` (<= 2), shape ``(order + 1, *t.shape, n)``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+        order : int
+            Highest derivative, 0, 1 or 2.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``θ_d, θ̇_d, θ̈_d`` [rad, rad/s, rad/s²], shape ``(order + 1, *t.shape, n)``.
+
+        Raises
+        ------
+        InvalidParameterError
+            ``order`` outside 0..2.
+
+        Examples
+        --------
+        >>> import math
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> plan = fj.joint_plan("flat9", [0.0, 0.0], [math.radians(60), math.radians(-30)], 1.5)
+        >>> ref = fj.ArmMotorReference(arm, plan)
+        >>> ref.evaluate(np.linspace(0.0, 1.5, 4)).shape
+        (3, 4, 2)
+        >>> bool(np.allclose(ref.evaluate(1.5, 0)[0], arm.static_motor_angle(plan.end)))
+        True
+        """
         if order > 2 or order < 0:
             raise InvalidParameterError(f"order must be 0, 1 or 2 for a motor reference, "
                                         f"got {order}")
@@ -128,7 +159,31 @@ class ArmMotorReference:
         return qs[:order + 1] + delta[:order + 1]
 
     def link_reference(self, t, order: int = 2) -> np.ndarray:
-        """The link plan ``q_d`` (and derivatives)."""
+        """The link plan ``q_d`` (and derivatives).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+        order : int
+            Highest derivative.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``q_d`` and its derivatives [rad, rad/s, ...], shape ``(order + 1, *t.shape, n)``.
+
+        Examples
+        --------
+        >>> import math
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> plan = fj.joint_plan("flat9", [0.0, 0.0], [math.radians(60), math.radians(-30)], 1.5)
+        >>> ref = fj.ArmMotorReference(arm, plan)
+        >>> np.degrees(ref.link_reference(1.5, 0)[0]).round(4).tolist()   # the goal [deg]
+        [60.0, -30.0]
+        """
         return self.plan.evaluate(t, order)
 
     def torque(self, t) -> np.ndarray:
@@ -137,6 +192,27 @@ class ArmMotorReference:
         For ``mode="exact"`` this is the torque that makes the nominal arm follow the plan
         exactly (``K(θ_d − q_d) = τ_l``); for the other modes it is the torque the reference
         needs if the links followed ``q_d`` (no exactness claim).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``τ_ff`` [N·m], shape ``(*t.shape, n)``.
+
+        Examples
+        --------
+        >>> import math
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> plan = fj.joint_plan("flat9", [0.0, 0.0], [math.radians(60), math.radians(-30)], 1.5)
+        >>> ref = fj.ArmMotorReference(arm, plan)
+        >>> bool(np.allclose(ref.torque(1.5), arm.gravity(plan.end)))   # at rest: g(q)
+        True
         """
         th = self.evaluate(t, 2)
         q = self.plan.evaluate(t, 0)[0]
@@ -144,7 +220,24 @@ class ArmMotorReference:
         return a.B * th[2] + a.K * (th[0] - q) + a.F_m * th[1]
 
     def initial_state(self) -> np.ndarray:
-        """State on the reference at t = 0: links at rest at ``q_d(0)``, motors at ``θ_d(0)``."""
+        """State on the reference at t = 0: links at rest at ``q_d(0)``, motors at ``θ_d(0)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(q, q̇, θ, θ̇)`` [rad, rad/s], shape ``(4n,)``.
+
+        Examples
+        --------
+        >>> import math
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> arm = fj.ElasticJointArm.from_robot("planar2")
+        >>> plan = fj.joint_plan("flat9", [0.0, 0.0], [math.radians(60), math.radians(-30)], 1.5)
+        >>> ref = fj.ArmMotorReference(arm, plan)
+        >>> bool(np.allclose(ref.initial_state(), arm.rest_state([0.0, 0.0])))
+        True
+        """
         th = self.evaluate(np.zeros(()), 1)
         q = self.plan.evaluate(np.zeros(()), 1)
         return np.concatenate([q[0], q[1], th[0], th[1]])

@@ -69,7 +69,33 @@ class JointSpacePlan:
         return np.array([tr.end for tr in self.trajectories])
 
     def evaluate(self, t, order: int = 2) -> np.ndarray:
-        """Angles and derivatives, shape ``(order + 1, *np.shape(t), n)``."""
+        """Angles and derivatives, shape ``(order + 1, *np.shape(t), n)``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+        order : int
+            Highest derivative, ``<= max_order``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``q, q̇, ...`` [rad, rad/s, ...], shape ``(order + 1, *np.shape(t), n)``.
+
+        Raises
+        ------
+        InvalidParameterError
+            ``order`` above ``max_order`` (the least smooth joint's).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> plan = fj.joint_plan("quintic", np.radians([0, 0]), np.radians([60, -30]), 1.5)
+        >>> np.degrees(plan.evaluate([0.0, 0.75, 1.5], 0)[0]).round(4).tolist()   # [deg]
+        [[0.0, 0.0], [30.0, -15.0], [60.0, -30.0]]
+        """
         order = check_int("order", order, minimum=0)
         if order > self.max_order:
             raise InvalidParameterError(
