@@ -431,6 +431,15 @@ class ResidualVibration:
         dict
             ``residual_amplitude_normalized``, ``residual_amplitude_rad``,
             ``residual_amplitude_deg``, ``omega_rad_s``, ``t_f_s``, ``move_rad``, ``method``.
+
+        Examples
+        --------
+        >>> import math
+        >>> import flexjoint as fj
+        >>> plan = fj.quintic(3.0, 0.0, math.radians(45))
+        >>> d = fj.residual_vibration(plan, fj.JointParams.paper()).to_dict()
+        >>> round(d["residual_amplitude_deg"], 4), d["t_f_s"], d["method"]
+        (0.1511, 3.0, 'closed_form')
         """
         return {
             "residual_amplitude_normalized": self.normalized,

@@ -147,6 +147,13 @@ class Disturbance:
         -------
         Disturbance
             ``d(t) = amplitude`` for ``t >= time``, 0 before.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> d = fj.Disturbance.step(2.0, 1.0)              # 2 N·m from t = 1 s
+        >>> d.step_amplitude, d.step_time
+        (2.0, 1.0)
         """
         return cls(step_amplitude=amplitude, step_time=time)
 

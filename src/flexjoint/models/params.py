@@ -124,6 +124,14 @@ class JointParams:
         -------
         dict of str -> float
             The four fields; :meth:`from_dict` reads it back.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.JointParams.paper().to_dict()
+        {'K': 120.0, 'J_m': 10.0, 'J_l': 8.0, 'Mgl': 10.0}
+        >>> fj.JointParams.from_dict(fj.JointParams.paper().to_dict()) == fj.JointParams.paper()
+        True
         """
         return asdict(self)
 

@@ -89,6 +89,12 @@ class Trajectory(ABC):
         ------
         InvalidParameterError
             ``order`` negative or above :attr:`max_order`, or non-finite times.
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fj.quintic(3.0, 0.0, 1.0).evaluate([0.0, 1.5, 3.0]).round(4).tolist()
+        [[0.0, 0.5, 1.0], [0.0, 0.625, 0.0], [0.0, 0.0, 0.0]]
         """
         order = check_int("order", order, minimum=0)
         if order > self.max_order:

@@ -157,7 +157,26 @@ class FamilyPlan:
 
     def trajectory(self, start: float = 0.0, end: float = 1.0) -> PolynomialTrajectory:
         """The plan as a motor reference from ``start`` to ``end`` [rad] (a
-        :class:`~flexjoint.PolynomialTrajectory`)."""
+        :class:`~flexjoint.PolynomialTrajectory`).
+
+        Parameters
+        ----------
+        start, end : float
+            Initial and final angle [rad].
+
+        Returns
+        -------
+        PolynomialTrajectory
+            Of duration ``t_f`` [s].
+
+        Examples
+        --------
+        >>> import flexjoint as fj
+        >>> fam = fj.zero_residual_plan(3.0, fj.JointParams.paper().omega)
+        >>> ref = fam.trajectory(0.0, 1.0)
+        >>> ref, round(float(ref(3.0)), 9)                  # at t_f: the end angle [rad]
+        (PolynomialTrajectory(t_f=3.0, start=0.0, end=1.0), 1.0)
+        """
         return PolynomialTrajectory(self.coefficients, self.t_f, start, end)
 
     def to_dict(self) -> dict:

@@ -186,6 +186,25 @@ class FlatnessTrajectory(Trajectory):
         """Exact feed-forward motor torque ``τ_ff = J_m ϑ̈_d + K(ϑ_d − η_d)`` [N·m].
 
         Held at the static holding torque ``Mgl sin η`` outside ``[0, t_f]``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            ``τ_ff`` [N·m], the shape of ``t``.
+
+        Examples
+        --------
+        >>> import math
+        >>> import flexjoint as fj
+        >>> p = fj.JointParams.paper()
+        >>> plan = fj.FlatnessTrajectory(3.0, 0.0, math.radians(45), params=p)
+        >>> plan.feedforward_torque([0.0, 3.0, 4.0]).round(4).tolist()   # Mgl sin 45° at rest
+        [0.0, 7.0711, 7.0711]
         """
         th = self.evaluate(t, 2)
         eta = self.link(t)
