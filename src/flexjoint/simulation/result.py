@@ -394,6 +394,15 @@ class SimulationResult:
         ------
         InvalidParameterError
             Another name.
+
+        Examples
+        --------
+        >>> import math
+        >>> import flexjoint as fj
+        >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+        >>> run = fj.simulate(fj.JointParams.paper(), fj.FixedTimeNTSMC(xi=0.35), plan, (0.0, 0.5))
+        >>> run.u.shape, run.per_joint("u").shape          # single joint: a joint axis added
+        ((1001,), (1001, 1))
         """
         if name not in self._PER_JOINT:
             raise InvalidParameterError(
@@ -484,6 +493,17 @@ class SimulationResult:
         dict
             ``metadata``, ``success``, ``status``, ``message``, ``fallback`` (and the
             metrics of a reduced result, the histories with ``arrays=True``).
+
+        Examples
+        --------
+        >>> import math
+        >>> import flexjoint as fj
+        >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+        >>> run = fj.simulate(fj.JointParams.paper(), fj.FixedTimeNTSMC(xi=0.35), plan, (0.0, 0.5))
+        >>> sorted(run.to_dict(arrays=False))
+        ['fallback', 'message', 'metadata', 'status', 'success']
+        >>> len(run.to_dict()["t_s"])                       # 0.5 ms samples over 0.5 s
+        1001
         """
         d: dict[str, Any] = {"metadata": self.metadata, "success": self.success,
                              "status": np.asarray(self.status).tolist(),
@@ -521,6 +541,19 @@ class SimulationResult:
         ------
         InvalidParameterError
             Another suffix, or ``.npz`` for a reduced result (it has no histories).
+
+        Examples
+        --------
+        >>> import math
+        >>> import pathlib
+        >>> import tempfile
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+        >>> run = fj.simulate(fj.JointParams.paper(), fj.FixedTimeNTSMC(xi=0.35), plan, (0.0, 0.5))
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "run.npz"
+        >>> run.save(path) == path
+        True
         """
         path = Path(path)
         if self.reduced and path.suffix == ".npz":
@@ -553,6 +586,20 @@ class SimulationResult:
         -------
         SimulationResult
             Equal arrays, metadata and status.
+
+        Examples
+        --------
+        >>> import math
+        >>> import pathlib
+        >>> import tempfile
+        >>> import numpy as np
+        >>> import flexjoint as fj
+        >>> plan = fj.HOTP(0.0, 3.0, start=0.0, end=math.radians(10))
+        >>> run = fj.simulate(fj.JointParams.paper(), fj.FixedTimeNTSMC(xi=0.35), plan, (0.0, 0.5))
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "run.npz"
+        >>> back = fj.SimulationResult.load(run.save(path))
+        >>> back.success, bool(np.array_equal(back.x, run.x))
+        (True, True)
         """
         with np.load(Path(path), allow_pickle=False) as f:
             data = {k: f[k] for k in cls._ARRAYS}
