@@ -252,6 +252,18 @@ class Planar2Links(_ClosedFormMixin):
         Link lengths [m], > 0.
     g0 : float
         Gravitational acceleration [m/s²], >= 0.
+
+    Raises
+    ------
+    InvalidParameterError
+        A mass or length that is not > 0, or ``g0 < 0``.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> links = fj.Planar2Links()                     # 2 kg / 1 kg, 0.5 m / 0.4 m
+    >>> links.n_joints, links.gravity([0.0, 0.0]).round(4).tolist()   # g(0) [N·m]
+    (2, [11.772, 1.962])
     """
 
     m1: float = 2.0
@@ -574,6 +586,18 @@ class SingleLink(_ClosedFormMixin):
         Link inertia [kg·m²], > 0.
     Mgl : float
         Gravity torque amplitude [N·m], >= 0.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``J_l`` not > 0 or ``Mgl < 0``.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> link = fj.SingleLink(J_l=8.0, Mgl=10.0)       # the link of section 4.1
+    >>> link.n_joints, link.mass_matrix([0.0]).tolist()
+    (1, [[8.0]])
     """
 
     J_l: float = 8.0
@@ -957,12 +981,34 @@ class URDFLinks:
         URDF file (kinematics and inertials are used; meshes are ignored).
     gravity : float
         Gravitational acceleration along −z [m/s²] (default 9.81).
+    payload_scale : float
+        Factor on the last body's mass and inertia [-], > 0 (default 1; see
+        :meth:`with_payload_scale`).
+
+    Raises
+    ------
+    InvalidParameterError
+        A file that cannot be read or parsed, a joint type other than revolute/continuous,
+        or a joint that moves no mass (the message names it).
+    MissingDependencyError
+        pinocchio is not installed (the message gives the install command).
 
     Notes
     -----
     The pinocchio ``Model`` and one ``Data`` are built once; a pickled ``URDFLinks`` carries
     only its path and options and rebuilds them (one ``Data`` per worker process). Batched
     inputs are evaluated point by point.
+
+    Examples
+    --------
+    >>> import importlib.resources
+    >>> import flexjoint as fj
+    >>> urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+    >>> links = fj.URDFLinks(urdf)                    # the URDF of fj.Planar2Links()
+    >>> links.n_joints, links.joint_names
+    (2, ['joint1', 'joint2'])
+    >>> links.gravity([0.0, 0.0]).round(4).tolist()   # equals the closed form [N·m]
+    [11.772, 1.962]
     """
 
     def __init__(self, path, *, gravity: float = G0, payload_scale: float = 1.0):
