@@ -83,6 +83,15 @@ class PSOResult:
         The search box (LO, HI) per dimension.
     positions : ndarray, shape (iterations + 1, n_particles, d), or None
         Every swarm position, only with ``record_positions=True``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> res = fj.pso(lambda x: np.sum((x - 0.3) ** 2, axis=-1), [(-1, 1), (-1, 1)],
+    ...              n_particles=20, iterations=50, rng=0)
+    >>> bool(res.best_cost < 1e-6), res.history.shape      # best cost per iteration
+    (True, (51,))
     """
 
     best_position: np.ndarray

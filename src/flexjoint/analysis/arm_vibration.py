@@ -151,6 +151,16 @@ class PathModes:
         With ``loop=``: the link modes of the linearised arm + motor PD loop at each pose
         (the ``n`` oscillatory modes whose motion is most on the link side, ascending)
         [Hz] and their damping ratios [-].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> plan = fj.joint_plan("quintic", np.radians([0, 0]), np.radians([60, -30]), 1.5)
+    >>> modes = fj.modes_along_path(arm, plan, n=5)
+    >>> modes.t.shape, modes.frequencies_hz.shape                 # [s], [Hz] (time x mode)
+    ((5,), (5, 2))
     """
 
     t: np.ndarray
@@ -348,6 +358,14 @@ class ClosedLoopModes:
     held_motor_hz : ndarray (n,)
         The held-motor frequencies at ``q`` [Hz] (what the links see with ideal motor
         tracking), always given.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> fj.closed_loop_modes(arm, np.radians([30, 0])).stable
+    True
     """
 
     q: np.ndarray
@@ -546,6 +564,16 @@ class ArmResidual:
     message : str
     info : dict
         Extra data (controller, backend, peak torque, pose, time series...).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> res = fj.modal_residual(arm, fj.plan_quintic(move))
+    >>> res.success, res.per_joint_rad.shape                       # [rad] per joint
+    (True, (2,))
     """
 
     residual_rad: float

@@ -40,6 +40,15 @@ class HeldMotorModes:
         Column ``k`` is the mode shape of ``frequencies_hz[k]`` (M-orthonormal).
     stable : bool
         All ``ω² > 0`` (the pose is a stable equilibrium with the motors held).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> modes = fj.held_motor_modes(arm, np.radians([60, -30]))
+    >>> modes.stable, modes.frequencies_hz.round(2).tolist(), modes.shapes.shape   # [Hz]
+    (True, [2.61, 10.99], (2, 2))
     """
 
     q: np.ndarray

@@ -598,6 +598,17 @@ class MinimumDuration:
         Every duration tried (``t_f_s``, ``duration_s``, ``residual_rad``, ``peak...``,
         ``feasible``, ``violates``).
     message : str
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> best = fj.minimum_duration("quintic", move, residual_max=5e-3,
+    ...                            torque_limit=[20.0, 5.0], n_grid=4, rel_tol=0.1)
+    >>> best.planner, best.success, best.residual_max_rad
+    ('quintic', True, 0.005)
     """
 
     planner: str

@@ -176,6 +176,16 @@ class ArmPlan:
         What happened.
     info : dict
         Planner-specific data (optimum parameters, shaper impulses, seed, evaluations...).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import flexjoint as fj
+    >>> arm = fj.ElasticJointArm.from_robot("planar2")
+    >>> move = fj.ArmMove(arm, np.radians([0, 0]), np.radians([60, -30]), t_f=1.5)
+    >>> plan = fj.plan_quintic(move)
+    >>> plan.name, plan.duration_s, plan.success                  # duration [s]
+    ('quintic', 1.5, True)
     """
 
     name: str

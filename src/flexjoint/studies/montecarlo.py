@@ -160,6 +160,13 @@ class MonteCarloConfig:
     x0 : {"rest_at_zero", "on_reference"}
         Initial state: plant at rest at 0 rad (the paper's §4.2 reading, e1(0) = ϑ̃(0)) or
         motor at rest on ϑ̃(0) with the link at the perturbed static equilibrium.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> cfg = fj.MonteCarloConfig(n_samples=100, spread=0.2)      # ±20 %, uniform
+    >>> cfg.distribution, cfg.perturb, cfg.t_end                  # t_end [s]
+    ('uniform', ('K', 'J_m', 'J_l', 'Mgl'), 6.0)
     """
 
     n_samples: int = 1000
@@ -460,6 +467,13 @@ class MonteCarloResult:
     integrators : dict
         ``{controller: how it was integrated}`` (:func:`integrators_of`; also in the
         study identity, so a resume with other settings is refused).
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> res = fj.run_montecarlo(fj.MonteCarloConfig(n_samples=4, chunk_size=4), seed=1)
+    >>> res.controllers, res.seed, res.config.n_samples
+    (('fixed-time', 'finite-time'), 1, 4)
     """
 
     config: MonteCarloConfig

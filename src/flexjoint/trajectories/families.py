@@ -142,6 +142,13 @@ class FamilyPlan:
         ``|dF/dω|`` at the design frequency [s] (0 for robust plans).
     acceleration_energy : float
         ``∫₀¹ p''(τ)² dτ``.
+
+    Examples
+    --------
+    >>> import flexjoint as fj
+    >>> fam = fj.zero_residual_plan(3.0, fj.JointParams.paper().omega)   # t_f = 3 s
+    >>> fam.degree, bool(fam.residual < 1e-12)
+    (7, True)
     """
 
     coefficients: np.ndarray
