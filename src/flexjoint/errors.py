@@ -182,7 +182,36 @@ def _fmt(value: Any) -> str:
 
 
 def check_real(name: str, value: Any) -> float:
-    """Return ``value`` as a finite float or raise with an actionable message."""
+    """Return ``value`` as a finite float or raise with an actionable message.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, used in the message.
+    value : Any
+        A real number (int, float, numpy scalar or 0-d array; not bool).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InvalidTypeError
+        Not a real number.
+    InvalidParameterError
+        Not finite, or an integer beyond the double range.
+
+    Examples
+    --------
+    >>> from flexjoint.errors import check_real
+    >>> check_real("t_f", 3)
+    3.0
+    >>> check_real("t_f", float("nan"))
+    Traceback (most recent call last):
+        ...
+    flexjoint.errors.InvalidParameterError: t_f must be finite, got nan; pass a finite number
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         if isinstance(value, np.ndarray) and value.shape == ():
             value = value.item()
@@ -206,7 +235,33 @@ def check_real(name: str, value: Any) -> float:
 def check_finite_result(name: str, value: Any, *, hint: str = "") -> Any:
     """Return ``value`` if every number in it is finite, else raise
     :class:`InvalidParameterError` naming ``name`` (no silent NaN/inf from valid-looking
-    input: a non-finite result means the inputs left the double range)."""
+    input: a non-finite result means the inputs left the double range).
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, used in the message.
+    value : Any
+        A computed result (number or array; non-float values pass unchanged).
+    hint : str
+        Appended to the message (the fix).
+
+    Returns
+    -------
+    Any
+        ``value`` itself.
+
+    Raises
+    ------
+    InvalidParameterError
+        A NaN or infinity in ``value``.
+
+    Examples
+    --------
+    >>> from flexjoint.errors import check_finite_result
+    >>> check_finite_result("residual", 0.25)
+    0.25
+    """
     arr = np.asarray(value)
     if arr.dtype.kind in "fc" and not np.all(np.isfinite(arr)):
         raise InvalidParameterError(
@@ -216,7 +271,34 @@ def check_finite_result(name: str, value: Any, *, hint: str = "") -> Any:
 
 
 def check_positive(name: str, value: Any, *, unit: str = "") -> float:
-    """Finite and strictly positive."""
+    """Finite and strictly positive.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, used in the message.
+    value : Any
+        A real number.
+    unit : str
+        Unit shown in the message (e.g. ``"s"``).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InvalidParameterError
+        ``value <= 0`` or not finite (:class:`InvalidTypeError` if not a number).
+
+    Examples
+    --------
+    >>> from flexjoint.errors import check_positive
+    >>> check_positive("t_f", 0.0, unit="s")
+    Traceback (most recent call last):
+        ...
+    flexjoint.errors.InvalidParameterError: t_f must be > 0 s, got 0.0 s; pass a positive value
+    """
     v = check_real(name, value)
     if v <= 0.0:
         u = f" {unit}" if unit else ""
@@ -237,7 +319,43 @@ def check_in_range(
     unit: str = "",
     hint: str = "",
 ) -> float:
-    """Finite and inside the interval given by ``lo``/``hi`` (open by default)."""
+    """Finite and inside the interval given by ``lo``/``hi`` (open by default).
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, used in the message.
+    value : Any
+        A real number.
+    lo, hi : float, optional
+        The bounds (``None``: unbounded on that side).
+    lo_open, hi_open : bool
+        Exclude the bound itself (default ``True``).
+    unit : str
+        Unit shown in the message.
+    hint : str
+        The fix in the message (default: "choose a value in ...").
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InvalidParameterError
+        Outside the interval or not finite.
+
+    Examples
+    --------
+    >>> from flexjoint.errors import check_in_range
+    >>> check_in_range("xi", 0.3, 0.0, 1.0)
+    0.3
+    >>> check_in_range("xi", 1.0, 0.0, 1.0)
+    Traceback (most recent call last):
+        ...
+    flexjoint.errors.InvalidParameterError: xi must lie in (0.0, 1.0), got 1.0;
+    choose a value in (0.0, 1.0)
+    """
     v = check_real(name, value)
     bad = False
     if lo is not None and (v < lo or (lo_open and v == lo)):
@@ -258,7 +376,34 @@ def check_in_range(
 
 
 def check_int(name: str, value: Any, *, minimum: int = 1) -> int:
-    """An integer (not bool) >= ``minimum``."""
+    """An integer (not bool) >= ``minimum``.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, used in the message.
+    value : Any
+        An int, numpy integer or integral float.
+    minimum : int
+        Smallest admissible value.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    InvalidTypeError
+        Not an integer.
+    InvalidParameterError
+        Below ``minimum``.
+
+    Examples
+    --------
+    >>> from flexjoint.errors import check_int
+    >>> check_int("n_particles", 20.0)
+    20
+    """
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         if isinstance(value, float) and value.is_integer():
             value = int(value)
@@ -275,7 +420,33 @@ def check_int(name: str, value: Any, *, minimum: int = 1) -> int:
 
 
 def check_bounds(name: str, bounds: Any, *, unit: str = "") -> tuple[float, float]:
-    """A pair (LO, HI) of finite floats with LO < HI."""
+    """A pair (LO, HI) of finite floats with LO < HI.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, used in the message.
+    bounds : Any
+        A pair of real numbers.
+    unit : str
+        Unit shown in the message.
+
+    Returns
+    -------
+    tuple of float
+        ``(lo, hi)``.
+
+    Raises
+    ------
+    InvalidParameterError
+        Not a pair, not finite, or ``LO >= HI``.
+
+    Examples
+    --------
+    >>> from flexjoint.errors import check_bounds
+    >>> check_bounds("tf_bounds", [1, 3], unit="s")
+    (1.0, 3.0)
+    """
     try:
         lo, hi = bounds
     except (TypeError, ValueError):
@@ -295,7 +466,37 @@ def check_bounds(name: str, bounds: Any, *, unit: str = "") -> tuple[float, floa
 def check_array(
     name: str, value: Any, *, ndim: int | None = None, shape_last: int | None = None
 ) -> np.ndarray:
-    """A finite float array (optionally of given ndim / trailing size)."""
+    """A finite float array (optionally of given ndim / trailing size).
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, used in the message.
+    value : array_like
+        Real numbers.
+    ndim : int, optional
+        Required number of dimensions.
+    shape_last : int, optional
+        Required length of the last axis.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``value`` as a float array.
+
+    Raises
+    ------
+    InvalidTypeError
+        Not convertible to a float array.
+    InvalidParameterError
+        Wrong ``ndim`` or trailing length, or a non-finite entry (its index is named).
+
+    Examples
+    --------
+    >>> from flexjoint.errors import check_array
+    >>> check_array("q", [0, 1], shape_last=2)
+    array([0., 1.])
+    """
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -320,7 +521,30 @@ def check_array(
 
 def reject_unknown(given: Mapping[str, Any] | Iterable[str], allowed: Iterable[str],
                    *, context: str = "options", _error: type = UnknownOptionError) -> None:
-    """Raise :class:`UnknownOptionError` naming the first unknown key and a close match."""
+    """Raise :class:`UnknownOptionError` naming the first unknown key and a close match.
+
+    Parameters
+    ----------
+    given : Mapping or Iterable of str
+        The keys given (a dict's keys are used).
+    allowed : Iterable of str
+        The valid keys.
+    context : str
+        Where the keys came from, used in the message.
+
+    Raises
+    ------
+    UnknownOptionError
+        A key of ``given`` not in ``allowed``.
+
+    Examples
+    --------
+    >>> from flexjoint.errors import reject_unknown
+    >>> reject_unknown({"alpa": 0.5}, ["alpha", "xi"], context="[controller]")
+    Traceback (most recent call last):
+        ...
+    flexjoint.errors.UnknownOptionError: unknown key 'alpa' in [controller]; did you mean 'alpha'?
+    """
     allowed = list(allowed)
     for key in given:
         if key not in allowed:
@@ -332,7 +556,25 @@ def reject_unknown(given: Mapping[str, Any] | Iterable[str], allowed: Iterable[s
 
 
 def warn_doubtful(message: str, *, stacklevel: int = 3) -> None:
-    """Emit a :class:`DoubtfulSettingWarning`."""
+    """Emit a :class:`DoubtfulSettingWarning`.
+
+    Parameters
+    ----------
+    message : str
+        What is doubtful and why.
+    stacklevel : int
+        ``stacklevel`` of :func:`warnings.warn` (3: the caller of the checking function).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from flexjoint.errors import DoubtfulSettingWarning, warn_doubtful
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     warn_doubtful("xi = 0.55 is outside (0, 1/e)")
+    >>> caught[0].category is DoubtfulSettingWarning
+    True
+    """
     warnings.warn(message, DoubtfulSettingWarning, stacklevel=stacklevel)
 
 
@@ -341,6 +583,30 @@ def suggest_keywords(cls):
     :class:`UnknownKeywordError` naming the key and the closest valid one
     ("unknown key 'alpa' in FixedTimeNTSMC(); did you mean 'alpha'?") instead of Python's
     bare ``TypeError``. Apply it outside ``@dataclass``.
+
+    Parameters
+    ----------
+    cls : type
+        The class (its ``__init__`` is wrapped in place).
+
+    Returns
+    -------
+    type
+        ``cls``.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> from flexjoint.errors import UnknownKeywordError, suggest_keywords
+    >>> @suggest_keywords
+    ... @dataclass
+    ... class Gains:
+    ...     alpha: float = 0.5
+    >>> try:
+    ...     Gains(alpa=0.6)
+    ... except UnknownKeywordError as exc:
+    ...     print(exc)
+    unknown key 'alpa' in Gains(); did you mean 'alpha'?
     """
     init = cls.__init__
     params = inspect.signature(init).parameters
