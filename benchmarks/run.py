@@ -119,6 +119,34 @@ def scipy_run(kind, method, rtol, atol, *, p=P, x0=None, t_eval=T_EVAL, split=Fa
     return e1_of(reference, t_eval, y[2]), None
 
 
+def sampled_peer(ts: float, rtol: float, atol: float):
+    """The default sampled loop (fixed-time law at every ``ts``, zero-order hold) the way a
+    scipy user writes it: the law evaluated at each sample instant, ``solve_ivp`` (DOP853)
+    integrating the plant with the held torque up to the next. Returns ``(t_k, e1_k)``."""
+    from scipy.integrate import solve_ivp
+
+    rhs, reference = make_rhs("fixed")
+    K, J_m, J_l, Mgl = P.K, P.J_m, P.J_l, P.Mgl
+    n = int(round(T_END / ts))
+    y = np.zeros(4)
+    t_k = np.arange(n + 1) * ts
+    e1 = np.empty(n + 1)
+    for k in range(n + 1):
+        e1[k] = reference(t_k[k])[0] - y[2]
+        if k == n:
+            break
+        d = rhs(t_k[k], y)
+        tau = J_m * d[3] + K * (y[2] - y[0])           # the law's torque at the sample
+
+        def plant(t, x, tau=tau):
+            sp = K * (x[2] - x[0])
+            return [x[1], (sp - Mgl * math.sin(x[0])) / J_l, x[3], (tau - sp) / J_m]
+
+        y = solve_ivp(plant, (t_k[k], t_k[k + 1]), y, method="DOP853", rtol=rtol,
+                      atol=atol).y[:, -1]
+    return t_k, e1
+
+
 def fj_fixed():
     return flexjoint.simulate(P, FIXED_C, REF, (0.0, T_END), dt=DT_OUT, rtol=SINGLE_RTOL,
                               atol=SINGLE_ATOL, solver=SINGLE_METHOD)
@@ -206,8 +234,8 @@ def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
         r = fj()
         return r.u, r.e1
 
-    def fj_tuned():
-        return flexjoint.simulate(P, FIXED, REF, (0.0, T_END), **TUNED_KW)
+    def fj_tuned():      # the continuous loop (the peers LSODA/python-control integrate it)
+        return flexjoint.simulate(P, FIXED_C, REF, (0.0, T_END), **TUNED_KW)
 
     t = time.perf_counter()
     res = fj()
@@ -218,8 +246,17 @@ def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
     assert np.allclose(res.t[idx], grid, rtol=0, atol=1e-12)
     assert np.allclose(tuned.t, grid, rtol=0, atol=1e-12)
     e1_ref, _ = scipy_run("fixed", "DOP853", 1e-12, 1e-14, split=True, t_eval=grid)
-    err = float(np.abs(res.e1[idx] - e1_ref).max())
+    # like with like: the default (sampled, ZOH) against scipy integrating the same sampled
+    # loop between the sample instants; the continuous tuned call against the continuous peers
+    ts = FIXED.sample_time
+    e1_zoh_ref = sampled_peer(ts, 1e-12, 1e-14)[1]
+    k_grid = np.rint(grid / ts).astype(int)
+    err = float(np.abs(res.e1[idx] - e1_zoh_ref[k_grid]).max())
     err_tuned = float(np.abs(tuned.e1 - e1_ref).max())
+    t_ = time.perf_counter()
+    _, e1_zoh_peer = sampled_peer(ts, PEER_RTOL, PEER_ATOL)
+    zoh_peer_s = [time.perf_counter() - t_]
+    zoh_peer_err = float(np.abs(e1_zoh_peer - e1_zoh_ref).max())
     e1_ls, sol_ls = scipy_run("fixed", "LSODA", PEER_RTOL, PEER_ATOL)
     pc = None
     try:
@@ -255,6 +292,9 @@ def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
                     t_ = time.perf_counter()
                     fn()
                     samples[key].append(time.perf_counter() - t_)
+        t_ = time.perf_counter()
+        sampled_peer(ts, PEER_RTOL, PEER_ATOL)
+        zoh_peer_s.append(time.perf_counter() - t_)
         f, fr, ft, ls = (statistics.median(samples[k]) for k in ("fj", "fr", "ft", "ls"))
         fj_times.append(f)
         rd_times.append(fr)
@@ -283,6 +323,10 @@ def case_default_fixed_time(repeats: int, rounds: int = 5) -> dict:
            "ratio_scipy_lsoda_max": max(r_ls),
            "ratio_scipy_lsoda_with_u_e1_read": med(ls_times) / med(rd_times),
            "max_abs_error_rad": err,
+           "max_abs_error_reference": "scipy DOP853 rtol 1e-12 of the same sampled loop",
+           "scipy_zoh_s": med(zoh_peer_s), "ratio_scipy_zoh": med(zoh_peer_s) / med(fj_times),
+           "scipy_zoh_max_abs_error_rad": zoh_peer_err,
+           "scipy_zoh_call": f"solve_ivp DOP853 rtol {PEER_RTOL} between the {ts} s samples",
            "flexjoint_tuned_s": med(tu_times), "flexjoint_tuned_call": repr(TUNED_KW),
            "flexjoint_tuned_max_abs_error_rad": err_tuned,
            "ratio_scipy_lsoda_min_tuned": min(r_ls_tu),
@@ -563,8 +607,11 @@ _VARIANTS = (("_tuned", "tuned call"), ("_with_u_e1_read", "default, u and e1 re
              ("_compiled", "compiled PSO kernel"))
 
 TARGETS = {
-    "default_fixed_time": [("ratio_scipy_lsoda_min", ">=", 10),
-                           ("ratio_python_control_min", ">=", 30),
+    # the default call is the sampled loop (against scipy integrating the same sampled loop);
+    # the continuous peers' targets apply to the continuous (sample_time=0) tuned call
+    "default_fixed_time": [("ratio_scipy_lsoda_min_tuned", ">=", 10),
+                           ("ratio_python_control_min_tuned", ">=", 30),
+                           ("flexjoint_tuned_max_abs_error_rad", "<=", 1e-8),
                            ("max_abs_error_rad", "<=", 1e-8)],
     "track_cli": [],
     "single_fixed_time": [("ratio_scipy_lsoda", ">=", 8), ("ratio_python_control", ">=", 25),
