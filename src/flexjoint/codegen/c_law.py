@@ -527,29 +527,24 @@ void {p}_step({p}_state *st, const {p}_measurement *m, double t, double tau[{P}_
 """
 
 
-def timing_harness_c(law: CLaw, *, calls: int = 1_000_000, batch: int = 1000) -> str:
-    """A C ``main`` timing ``<p>_step``: ``calls`` calls in batches of ``batch``.
-
-    Each batch cycles over 1024 measurements spread around the plan (both branches of every
-    law) and times over the plan's whole duration; the per-call time of a batch is its
-    ``clock_gettime(CLOCK_MONOTONIC)`` time over ``batch``. It prints one line
-    ``median_ns=<median over batches> min_ns=<fastest batch> calls=<calls>``.
-    """
+def timing_prelude(what: str, headers, calls: int, batch: int) -> str:
+    """The start of a generated C timing ``main`` (issue 27: law and observer harnesses):
+    ``calls``/``batch`` checked (a multiple), the includes, ``NB``/``BATCH``/``NM`` and the
+    ``qsort`` comparator."""
     calls = check_int("calls", calls, minimum=1)
     batch = check_int("batch", batch, minimum=1)
     if calls % batch:
         raise InvalidParameterError(
             f"calls={calls} must be a multiple of batch={batch}; choose e.g. calls=1000000, "
             "batch=1000")
-    p, P = law.prefix, law.prefix.upper()
+    includes = "".join(f'#include "{h}"\n' for h in headers)
     return f"""\
-/* timing harness for {p}_step (generated) */
+/* timing harness for {what} (generated) */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
-#include "{p}_law.h"
-
+{includes}
 #define NB {calls // batch}
 #define BATCH {batch}
 #define NM 1024
@@ -559,6 +554,19 @@ static int cmp(const void *a, const void *b)
     double x = *(const double *)a, y = *(const double *)b;
     return (x > y) - (x < y);
 }}
+"""
+
+
+def timing_harness_c(law: CLaw, *, calls: int = 1_000_000, batch: int = 1000) -> str:
+    """A C ``main`` timing ``<p>_step``: ``calls`` calls in batches of ``batch``.
+
+    Each batch cycles over 1024 measurements spread around the plan (both branches of every
+    law) and times over the plan's whole duration; the per-call time of a batch is its
+    ``clock_gettime(CLOCK_MONOTONIC)`` time over ``batch``. It prints one line
+    ``median_ns=<median over batches> min_ns=<fastest batch> calls=<calls>``.
+    """
+    p, P = law.prefix, law.prefix.upper()
+    return timing_prelude(f"{p}_step", [f"{p}_law.h"], calls, batch) + f"""\
 
 int main(void)
 {{

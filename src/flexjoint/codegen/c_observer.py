@@ -177,31 +177,11 @@ def observer_timing_harness_c(law, observer: CObserver, *, calls: int = 1_000_00
     readings and torques cycling over 1024 values around the plan (as
     :func:`flexjoint.codegen.timing_harness_c`). Prints one line ``median_ns=<observer>
     min_ns=<observer, fastest batch> sample_median_ns=<observer + law> calls=<calls>``."""
-    calls = check_int("calls", calls, minimum=1)
-    batch = check_int("batch", batch, minimum=1)
-    if calls % batch:
-        raise InvalidParameterError(
-            f"calls={calls} must be a multiple of batch={batch}; choose e.g. calls=1000000, "
-            "batch=1000")
+    from flexjoint.codegen.c_law import timing_prelude
+
     p, P = observer.prefix, observer.prefix.upper()
-    return f"""\
-/* timing harness for {p}_observer_update and {p}_step (generated) */
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-#include "{law.prefix}_law.h"
-#include "{p}_observer.h"
-
-#define NB {calls // batch}
-#define BATCH {batch}
-#define NM 1024
-
-static int cmp(const void *a, const void *b)
-{{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}}
+    return timing_prelude(f"{p}_observer_update and {p}_step",
+                          [f"{law.prefix}_law.h", f"{p}_observer.h"], calls, batch) + f"""\
 
 static double elapsed(struct timespec t0, struct timespec t1)
 {{
