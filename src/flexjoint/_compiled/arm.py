@@ -579,7 +579,7 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
     scratch = np.empty(out_aux.shape[1])
     work = np.empty(16)
     held = np.zeros(1)          # the continuous loop: no held sample (zoh = 0)
-    zoh = 0
+    zoh = np.int64(0)           # runtime, as arm_rk4's (a literal 0 compiles arm_rhs twice)
     n_out = t_eval.shape[0]
     _rhs(kind, t0, y, f, plant, model, chain, refc, refs, mode, gains, aux, work, held, zoh)
     n_rhs = 1

@@ -482,10 +482,11 @@ def rk4_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps
     j = 0
     n_keep = keep.shape[0]
     hdt = 0.5 * dt
+    dk = np.int64(DIST_DIRECT)   # runtime: the one _rhs_call of every integrator
     for k in range(n_steps + 1):
         t = t0 + hdt * (2 * k)
         tau, s, e1, e2 = _rhs_call(t, y, k1, plant, refc, refs, gains, dist,
-                                         t >= step_time)
+                                   t >= step_time, dk)
         n_rhs += 1
         st, q = _check_state(y, tau, bound)
         if st != STATUS_OK:
@@ -503,14 +504,14 @@ def rk4_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_steps
         th = t0 + hdt * (2 * k + 1)
         for i in range(n):
             yt[i] = y[i] + hdt * k1[i]
-        _rhs_call(th, yt, k2, plant, refc, refs, gains, dist, th >= step_time)
+        _rhs_call(th, yt, k2, plant, refc, refs, gains, dist, th >= step_time, dk)
         for i in range(n):
             yt[i] = y[i] + hdt * k2[i]
-        _rhs_call(th, yt, k3, plant, refc, refs, gains, dist, th >= step_time)
+        _rhs_call(th, yt, k3, plant, refc, refs, gains, dist, th >= step_time, dk)
         t1 = t0 + hdt * (2 * k + 2)
         for i in range(n):
             yt[i] = y[i] + dt * k3[i]
-        _rhs_call(t1, yt, k4, plant, refc, refs, gains, dist, t1 >= step_time)
+        _rhs_call(t1, yt, k4, plant, refc, refs, gains, dist, t1 >= step_time, dk)
         n_rhs += 3
         for i in range(n):
             y[i] = y[i] + (dt / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -554,11 +555,12 @@ def rk4_zoh_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, dt, n_s
     j = 0
     n_keep = keep.shape[0]
     tau = s = e1 = e2 = d = 0.0
+    dk = np.int64(DIST_DIRECT)   # runtime: the one _rhs_call of every integrator
     for k in range(n_steps + 1):
         t = t0 + dt * k
         if k % hold == 0:
             tau, s, e1, e2 = _rhs_call(t, y, k0, plant, refc, refs, gains, dist,
-                                       t >= step_time)
+                                       t >= step_time, dk)
             d = disturbance_eval(t, dist, t >= step_time)
             n_rhs += 1
         st, q = _check_state(y, tau, bound)
@@ -1134,6 +1136,8 @@ def dop853_integrate(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_ev
 
     Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
+    # every caller passes error_norm and dkind as runtime int64 (the Python backend, the
+    # batches, study_kernels.study_dop853): one specialisation of the core serves them all
     kind = KIND_FIXED_TIME if gains[0] == 0.0 else KIND_FINITE_TIME
     return _dop853_core(kind, plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval,
                         breaks, rtol, atol, h0, max_step, max_steps, bound, out_y, out_aux,
@@ -1229,7 +1233,7 @@ def dop853_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, t1, t
         st, tf_, qq, nr, na, nj = dop853_integrate(
             plants[r], refcs[r], refss[r], gainss[r], dists[r], step_times[r], y0s[r], t0, t1,
             t_eval, breakss[r, : n_breaks[r]], rtol, atol, h0, max_step, max_steps, bound,
-            out_y[r], out_aux[r])
+            out_y[r], out_aux[r], np.int64(DOP853_NORM_HAIRER), np.int64(DIST_DIRECT))
         status[r] = st
         t_fail[r] = tf_
         quantity[r] = qq
@@ -1245,7 +1249,7 @@ def dop853_rms5_batch(plants, refcs, refss, gainss, dists, step_times, y0s, t0, 
         st, tf_, qq, nr, na, nj = dop853_integrate(
             plants[r], refcs[r], refss[r], gainss[r], dists[r], step_times[r], y0s[r], t0, t1,
             t_eval, breakss[r, : n_breaks[r]], rtol, atol, h0, max_step, max_steps, bound,
-            out_y[r], out_aux[r], DOP853_NORM_RMS5)
+            out_y[r], out_aux[r], np.int64(DOP853_NORM_RMS5), np.int64(DIST_DIRECT))
         status[r] = st
         t_fail[r] = tf_
         quantity[r] = qq

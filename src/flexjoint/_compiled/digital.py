@@ -126,6 +126,9 @@ def digital_integrate(plant, fric, refc, refs, gains, dist, step_time, y0, t0, d
     for i in range(n):
         y[i] = y0[i]
     has_fr = fric[0] != 0.0 or fric[1] != 0.0 or fric[2] != 0.0
+    # the model's prediction has no friction: a runtime False (a literal False would compile
+    # _rk4_steps and _plant_f a second time)
+    no_fr = np.bool_(False)
     delay = int(iface[IF_DELAY])
     mq = iface[IF_MOTOR_Q]
     lq = iface[IF_LINK_Q]
@@ -183,7 +186,7 @@ def digital_integrate(plant, fric, refc, refs, gains, dist, step_time, y0, t0, d
                 else:
                     for i in range(4):
                         xb[i] = xh[i]
-                    _rk4_steps(xb, tau_prev, 0.0, model, fric, False, dt, hold, k1, k2, k3,
+                    _rk4_steps(xb, tau_prev, 0.0, model, fric, no_fr, dt, hold, k1, k2, k3,
                                k4, yt)
                 nu = th_m - xb[2]
                 for i in range(4):
@@ -323,7 +326,7 @@ def arm_digital_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, 
     tau_prev = np.zeros(nj)
     th_prev = np.zeros(nj)
     q_prev = np.zeros(nj)
-    has_fr = False
+    has_fr = np.bool_(False)    # a runtime bool (a literal False compiles _arm_f twice)
     for j in range(nj):
         if frics[j, 0] != 0.0 or frics[j, 1] != 0.0 or frics[j, 2] != 0.0:
             has_fr = True

@@ -426,7 +426,7 @@ def study_dop853(plant, refc, refs, gains, dist, step_time, y0, t0, t1, t_eval, 
     st, tf_, qi, nr, na, nj = dop853_integrate(plant, refc, refs, gains, dist, step_time, y0,
                                                t0, t1, t_eval, breaks, rtol, atol, 0.0,
                                                np.inf, max_steps, bound, ys, no_aux,
-                                               DOP853_NORM_RMS5, DIST_COMB)
+                                               np.int64(DOP853_NORM_RMS5), np.int64(DIST_COMB))
     acc = np.empty(_ACC)
     _acc_init(acc)
     kr = plant[4] / plant[5]

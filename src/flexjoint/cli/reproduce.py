@@ -241,6 +241,15 @@ def _digital(quick: bool):
         return {"error": f"digital_summary failed: {type(exc).__name__}: {exc}"}
 
 
+def _digital_part(quick: bool, progress=None):
+    """:func:`_digital` with a ``progress(fraction)`` callback (a :class:`_Job` part)."""
+    note = progress or (lambda frac: None)
+    note(0.0)
+    out = _digital(quick)
+    note(1.0)
+    return out
+
+
 def _arm_studies(quick: bool, progress=None, *, sections: bool = False) -> tuple:
     """``(arms, arm_vibration)``: the two multi-link arm studies of "beyond" (JSON-ready);
     ``sections=True`` adds their report sections (:func:`report.arm_sections`, figures
@@ -261,13 +270,14 @@ def _arm_studies(quick: bool, progress=None, *, sections: bool = False) -> tuple
     return arms, vib, drawn
 
 
-def _beyond(quick: bool, seed: int, note=None, arm_studies=None):
+def _beyond(quick: bool, seed: int, note=None, arm_studies=None, digital=None):
     """The 'beyond the paper' summary of flexjoint.experiments.beyond, JSON-ready.
 
     An extension must not take the paper's reproduction down with it: a failure is
     returned as ``{"error": ...}`` and shown as such in the report and summary.json.
-    ``arm_studies()`` returns ``(arms, arm_vibration)`` (default: computed here, after the
-    single-joint studies; the CLI computes them in a parallel worker).
+    ``arm_studies()`` returns ``(arms, arm_vibration)`` and ``digital()`` the digital study
+    (default: computed here, after the single-joint studies; the CLI computes them in
+    parallel workers).
     """
     try:
         from flexjoint.experiments.beyond import beyond_summary
@@ -290,7 +300,7 @@ def _beyond(quick: bool, seed: int, note=None, arm_studies=None):
         arms, vib = arm_studies()[:2]
     d["arms"] = arms
     d["arm_vibration"] = vib
-    d["digital"] = _digital(quick)
+    d["digital"] = _digital(quick) if digital is None else digital()
     try:
         d = json.loads(json.dumps(d, default=json_default))
         _check_finite(d, "beyond")
@@ -560,8 +570,8 @@ def _paper_figures(out: Path, figures: dict, fmt: str, progress) -> dict:
 
 
 #: the parts of a run and their progress weights (warm CPU seconds on a quiet machine)
-_WEIGHTS = {"compute": 2.0, "figures": 8.5, "beyond": 2.5, "arms": 3.5, "studies": 2.5,
-            "page": 1.5}
+_WEIGHTS = {"compute": 2.0, "figures": 8.5, "beyond": 2.5, "arms": 3.5, "digital": 1.5,
+            "studies": 2.5, "page": 1.5}
 
 
 def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, progress,
@@ -575,11 +585,16 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     weights = dict(_WEIGHTS) if beyond else {k: v for k, v in _WEIGHTS.items()
                                              if k in ("compute", "figures", "page")}
     note = _Parts(progress or (lambda stage, frac: None), weights)
-    note.beside = {"figures": "drawing the paper's figures", "arms": "multi-link arms"}
-    # the arm studies (and, cold, their kernels' compilation) start first, beside all else
+    note.beside = {"figures": "drawing the paper's figures", "arms": "multi-link arms",
+                   "digital": "digital-controller study"}
+    # the arm studies and the digital study (and, cold, their kernels' compilation: the
+    # largest part of a first run) start first, each in its worker, beside all else; they
+    # fork before this process runs a parallel kernel (numba's thread pool is not fork-safe)
     arm_job = (_Job(functools.partial(_arm_studies, sections=True), (quick,),
                     lambda f: note("arms", f), parallel=workers, lazy=True)
                if beyond else None)
+    digital_job = (_Job(_digital_part, (quick,), lambda f: note("digital", f),
+                        parallel=workers, lazy=True) if beyond else None)
     from flexjoint.models.params import JointParams
 
     opts = {"seed": seed, **(overrides or {})}
@@ -605,8 +620,9 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
         beyond_data = _beyond(quick, cfg.seed,
                               lambda s, f: note("beyond", f / 0.72, s) if f < 0.72
                               else note("beyond", 1.0, s),
-                              arm_studies=arm_job.result)
+                              arm_studies=arm_job.result, digital=digital_job.result)
         note("arms", 1.0)
+        note("digital", 1.0)
         stages["beyond_s"] = time.perf_counter() - t_b
         t_r = time.perf_counter()
         if "error" not in beyond_data:

@@ -269,7 +269,7 @@ def run_packed(pk: _Packed, *, method: str, t0: float, t1: float, dt: float, n_s
                     max_abs_state, out_y[0], out_aux[0])
             if method == "dop853-compiled":
                 r = K.dop853_integrate(*args, K.DOP853_NORM_RMS5 if error_norm == "rms5"
-                                       else K.DOP853_NORM_HAIRER)
+                                       else K.DOP853_NORM_HAIRER, K.DIST_DIRECT)
             else:
                 r = K.dopri5_integrate(*args)
         status[0], t_fail[0], qty[0], n_rhs[0] = r[0], r[1], r[2], r[3]
