@@ -95,6 +95,14 @@ STATUS_DIVERGED = STATUS_OUT_OF_BOUND
 ENVELOPE_RAD = math.pi
 
 
+#: helpers compiled as ordinary functions (``error_model="numpy"``, as the kernel's, so a
+#: division stays IEEE) that LLVM inlines into the lane loops, which still vectorise: inlining
+#: them in numba's IR instead (``inline="always"``) costs ~4 s more of the numba front end on
+#: a cold cache, for the same machine code speed. The exp/log family and the laws stay
+#: numba-inlined: called, their lane loops no longer vectorise (~1.7x slower kernel).
+_LLVM_INLINED = ("sincos_v", "_plant_v", "_code", "_plan_position")
+
+
 # ---------------------------------------------------------------------------------------
 # bit casts (vectorisable: LLVM bitcasts)
 # ---------------------------------------------------------------------------------------
@@ -239,7 +247,7 @@ _C1, _C2, _C3, _C4, _C5, _C6 = (
     -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy")   # inlined by LLVM: _LLVM_INLINED
 def sincos_v(x):
     """``(sin x, cos x)`` for ``|x| < 1e6`` rad: the operations of
     :func:`closed_loop.sincos` (bit for bit its values) with the quadrant selected, not
@@ -303,7 +311,7 @@ def _sig_from_log(x, lx, p):
     return v if (x > 0.0) | (x < 0.0) else 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy")   # inlined by LLVM: _LLVM_INLINED
 def _plant_v(y0, y1, y2, y3, tau, d, K, J_m, J_l, Mgl):
     """:func:`closed_loop._plant_rhs` (``sin`` as :func:`sincos_v`): the 4 derivatives."""
     spring = K * (y2 - y0)
@@ -311,7 +319,7 @@ def _plant_v(y0, y1, y2, y3, tau, d, K, J_m, J_l, Mgl):
     return y1, (spring - Mgl * sn) / J_l, y3, (tau + d - spring) / J_m
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy")   # inlined by LLVM: _LLVM_INLINED
 def _code(v, bound, rest):
     """:func:`closed_loop._check_state` for one component: 1 (non-finite), 2 (past
     ``bound``) or ``rest`` (the code of the following components)."""
@@ -320,7 +328,7 @@ def _code(v, bound, rest):
     return c if av < math.inf else 1.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy")   # inlined by LLVM: _LLVM_INLINED
 def _plan_position(t, refc, refs):
     """The plan ``r(t)`` itself (no eq. 18 term): the envelope's ``q_d``."""
     if t < 0.0:

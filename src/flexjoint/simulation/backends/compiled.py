@@ -665,10 +665,20 @@ def _run_reduced(problem, method: str):
             cand.sort(axis=1)
             n_breaks = np.isfinite(cand).sum(axis=1).astype(np.int64)
             breaks = np.ascontiguousarray(np.where(np.isfinite(cand), cand, 0.0))
-            sk.study_dop853_batch(plants, refc, refs, gains, dists, step_times, y0, t0, t1,
-                                  t_eval, breaks, n_breaks, opts.rtol, opts.atol,
-                                  int(opts.max_steps), t_f, tol, bound, out_m, status,
-                                  t_fail, n_rhs)
+            if nb == 1:
+                # one run: the scalar kernel the batch runs per row (same specialisation,
+                # same numbers), without compiling the parallel batch around it
+                r = sk.study_dop853(plants[0], refc, refs, gains, dists[0], step_times[0],
+                                    y0[0], t0, t1, t_eval,
+                                    np.ascontiguousarray(breaks[0, : n_breaks[0]]),
+                                    opts.rtol, opts.atol, int(opts.max_steps), t_f, tol,
+                                    bound, out_m[0], np.empty((t_eval.shape[0], y0.shape[1])))
+                status[0], t_fail[0], n_rhs[0] = r[0], r[1], r[3]
+            else:
+                sk.study_dop853_batch(plants, refc, refs, gains, dists, step_times, y0, t0,
+                                      t1, t_eval, breaks, n_breaks, opts.rtol, opts.atol,
+                                      int(opts.max_steps), t_f, tol, bound, out_m, status,
+                                      t_fail, n_rhs)
     finally:
         numba.set_num_threads(old)
     info = {"backend": method, "n_rhs_evaluations": int(n_rhs.sum()), "metrics": out_m,
