@@ -250,6 +250,22 @@ def _digital_part(quick: bool, progress=None):
     return out
 
 
+def _warm_montecarlo(quick: bool, progress=None) -> None:
+    """Compile the kernels of the "beyond" Monte Carlo into numba's on-disk cache: a tiny
+    run of the same study (2 samples, 0.5 s), in a worker forked at the start. A kernel
+    compiles in a fresh process in well under half the CPU time it takes in this one once
+    the paper's kernels are compiled here (the lanes kernel: ~15 s against ~38 s measured);
+    the Monte Carlo then loads it from the cache. Nothing it computes is kept."""
+    from flexjoint.models.params import JointParams
+    from flexjoint.studies.montecarlo import MonteCarloConfig, run_montecarlo
+
+    run_montecarlo(MonteCarloConfig(n_samples=2, t_end=0.5, dt=2e-3 if quick else 1e-3,
+                                    chunk_size=2, integrator="rk4"),
+                   params=JointParams.paper(), seed=0)
+    if progress is not None:
+        progress(1.0)
+
+
 def _arm_studies(quick: bool, progress=None, *, sections: bool = False) -> tuple:
     """``(arms, arm_vibration)``: the two multi-link arm studies of "beyond" (JSON-ready);
     ``sections=True`` adds their report sections (:func:`report.arm_sections`, figures
@@ -595,6 +611,9 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
                if beyond else None)
     digital_job = (_Job(_digital_part, (quick,), lambda f: note("digital", f),
                         parallel=workers, lazy=True) if beyond else None)
+    # with workers: the Monte Carlo's kernels compile beside the paper's (a fresh process)
+    warm_job = (_Job(_warm_montecarlo, (quick,), lambda f: None, parallel=True, lazy=True)
+                if beyond and workers else None)
     from flexjoint.models.params import JointParams
 
     opts = {"seed": seed, **(overrides or {})}
@@ -617,6 +636,8 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     studies = None
     if beyond:
         t_b = time.perf_counter()
+        if warm_job is not None:
+            warm_job.result()       # the Monte Carlo's kernels are in the cache (or: compile)
         beyond_data = _beyond(quick, cfg.seed,
                               lambda s, f: note("beyond", f / 0.72, s) if f < 0.72
                               else note("beyond", 1.0, s),
