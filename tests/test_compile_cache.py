@@ -142,11 +142,13 @@ print(json.dumps([single, every]))
 """
 
 #: at most this many compiled specialisations for the default single-joint paths (measured
-#: 7: 5 for simulate/track, 2 more for montecarlo's sampled study kernel (the 2 kHz default
-#: through simulate(..., reduce=...)); 16 while the study integrated the continuous loop
+#: 11: 5 for simulate/track, 6 more for montecarlo's sampled study kernel (the 2 kHz default
+#: through simulate(..., reduce=...)): the batch, its block and the four small helpers LLVM
+#: inlines (lanes._LLVM_INLINED: compiled as their own functions they cost less numba front
+#: end than inlined in numba's IR); 16 while the study integrated the continuous loop
 #: (DOP853 + RK4 study kernels), 20 before the law and segment switches became runtime
 #: values; see benchmarks/compile_cost.py)
-MAX_SINGLE_JOINT_SPECIALISATIONS = 8
+MAX_SINGLE_JOINT_SPECIALISATIONS = 11
 
 
 @pytest.mark.slow
@@ -160,6 +162,8 @@ def test_default_paths_compile_few_specialisations():
     # the big kernels once each: no literal switch forces a second copy of an integrator
     for k in ("closed_loop:rk4_zoh_integrate", "lanes:study_zoh_batch_lanes"):
         assert single.get(k) == 1, (k, single)
+    # no dispatcher twice: a literal or an omitted argument would force a second copy
+    assert max(every.values()) == 1, {k: v for k, v in every.items() if v > 1}
     for k in ("closed_loop:_dop853_core", "study_kernels:study_rk4",
               "study_kernels:study_zoh"):   # not on these paths
         assert single.get(k, 0) <= 1, (k, single)

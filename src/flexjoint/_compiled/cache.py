@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-__all__ = ["PATH_KERNELS", "COMPILE_CPU_S", "dispatchers", "kernels_cold",
+__all__ = ["PATH_KERNELS", "PATH_PARALLEL", "COMPILE_CPU_S", "dispatchers", "kernels_cold",
            "compile_estimate_s", "path_cold_estimate"]
 
 #: the kernels a default path calls from Python ("module:function" of flexjoint._compiled)
@@ -34,10 +34,18 @@ PATH_KERNELS: dict[str, tuple[str, ...]] = {
     # arm track (planar2 default): the compiled arm closed loop
     "arm track": ("arm:arm_rk4",),
     # the reproduction: tracking figures (sampled and continuous RK4 batches), the PSO,
-    # the multi-link arm study (what a warm `flexjoint reproduce` loads)
+    # the Monte Carlo of "beyond" (lanes), the multi-link arm study, the digital study
+    # (its continuous reference: one reduced DOP853 run; the sampled single joint; the
+    # planar2 continuous and digital loops) — what a warm `flexjoint reproduce` loads
     "reproduce": ("closed_loop:rk4_zoh_batch", "closed_loop:rk4_batch", "pso:pso_hotp",
-                  "arm:arm_rk4"),
+                  "lanes:study_zoh_batch_lanes", "arm:arm_rk4", "study_kernels:study_dop853",
+                  "digital:digital_batch", "arm:arm_dop853", "digital:arm_digital_rk4"),
 }
+
+#: processes that compile a path's kernels side by side (``reproduce`` forks its arm study,
+#: digital study and Monte Carlo warm-up at the start); the estimate divides by
+#: ``min(this, usable cores)``
+PATH_PARALLEL: dict[str, int] = {"reproduce": 2}
 
 #: CPU seconds to compile each entry kernel with everything it calls, measured with a fresh
 #: NUMBA_CACHE_DIR (benchmarks/compile_cost.py: cold minus warm CPU time of the scenario
@@ -62,6 +70,15 @@ COMPILE_CPU_S: dict[str, float] = {
     "study_kernels:study_zoh_batch": 5.9,
     # montecarlo --samples 4 (2 kHz, the lanes kernel): cold 16.0 s CPU, warm ~3 s
     "lanes:study_zoh_batch_lanes": 13.0,
+    # the reproduction's digital study, measured in its worker on a cold cache at load 8
+    # (CPU inflated ~1.2x there): one reduced DOP853 run (the scalar study kernel and the
+    # DOP853 core) 21.4 s, the sampled batch 7.5 s, the planar2 continuous loop 11.2 s
+    # (arm_rhs/chain_rhs shared with arm_rk4: alone it compiles them too, ~30 s), the
+    # planar2 digital loop 10.0 s
+    "study_kernels:study_dop853": 17.0,
+    "digital:digital_batch": 6.0,
+    "arm:arm_dop853": 9.0,
+    "digital:arm_digital_rk4": 8.0,
 }
 
 
@@ -98,6 +115,8 @@ def _kernel_module(mod: str):
         from flexjoint._compiled import chain as m
     elif mod == "lanes":
         from flexjoint._compiled import lanes as m
+    elif mod == "digital":
+        from flexjoint._compiled import digital as m
     else:
         raise KeyError(mod)
     return m
@@ -152,4 +171,12 @@ def path_cold_estimate(path: str) -> float:
     """Seconds of compilation the default ``path`` (a key of :data:`PATH_KERNELS`) needs
     before it runs on this machine: 0.0 when its kernels are cached (or unknown)."""
     cold = kernels_cold(PATH_KERNELS[path])
-    return compile_estimate_s(cold) if cold else 0.0
+    if not cold:
+        return 0.0
+    import os
+
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:          # not on Linux
+        cores = os.cpu_count() or 1
+    return compile_estimate_s(cold) / max(1, min(PATH_PARALLEL.get(path, 1), cores))

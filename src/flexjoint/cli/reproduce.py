@@ -252,16 +252,19 @@ def _digital_part(quick: bool, progress=None):
 
 def _warm_montecarlo(quick: bool, progress=None) -> None:
     """Compile the kernels of the "beyond" Monte Carlo into numba's on-disk cache: a tiny
-    run of the same study (2 samples, 0.5 s), in a worker forked at the start. A kernel
+    run of the same study (2 samples, 3.5 s), in a worker forked at the start. A kernel
     compiles in a fresh process in well under half the CPU time it takes in this one once
     the paper's kernels are compiled here (the lanes kernel: ~15 s against ~38 s measured);
     the Monte Carlo then loads it from the cache. Nothing it computes is kept."""
     from flexjoint.models.params import JointParams
     from flexjoint.studies.montecarlo import MonteCarloConfig, run_montecarlo
 
-    run_montecarlo(MonteCarloConfig(n_samples=2, t_end=0.5, dt=2e-3 if quick else 1e-3,
-                                    chunk_size=2, integrator="rk4"),
-                   params=JointParams.paper(), seed=0)
+    try:
+        run_montecarlo(MonteCarloConfig(n_samples=2, t_end=3.5, dt=2e-3 if quick else 1e-3,
+                                        chunk_size=2, integrator="rk4"),
+                       params=JointParams.paper(), seed=0)
+    except Exception:  # noqa: BLE001 - a warm-up only: the Monte Carlo itself reports
+        pass
     if progress is not None:
         progress(1.0)
 
