@@ -1222,18 +1222,26 @@ def _loop_gains(loop, model):
     return kp, kd
 
 
-def _loop_state_matrices(arm, q, kp, kd):
+def _loop_state_matrices(arm, q, kp, kd, *, links_cache=None):
     """State matrices of the linearised arm + motor PD loop at poses ``q`` (m, n).
 
     Coordinates ``y = (δ, ε)``, ``δ = q − q_d``, ``ε = θ − θ_d``; second order
     ``𝕄 ÿ + ℂ ẏ + 𝕂 y = F`` with ``𝕄 = diag(M, B)``, ``𝕂 = [[K + G, −K], [−K, K + K_p]]``,
     ``ℂ = [[D_l + D, −D], [−D, D + F_m + K_d]]``. Returns ``(A (m, 4n, 4n), Minv (m, 2n, 2n),
-    Kmat (m, 2n, 2n))``.
+    Kmat (m, 2n, 2n))``. ``links_cache``: a dict reused across calls at the same poses
+    ``q`` (``M`` and the symmetrised ``G`` per links object: arms that differ only in their
+    joint stiffness share them).
     """
     m, n = q.shape
-    M = np.asarray(arm.links.mass_matrix(q), dtype=float)
-    G = np.asarray(arm.links.gravity_jacobian(q), dtype=float)
-    G = 0.5 * (G + np.swapaxes(G, -1, -2))
+    key = id(arm.links)
+    if links_cache is not None and key in links_cache:
+        M, G = links_cache[key][1:]
+    else:
+        M = np.asarray(arm.links.mass_matrix(q), dtype=float)
+        G = np.asarray(arm.links.gravity_jacobian(q), dtype=float)
+        G = 0.5 * (G + np.swapaxes(G, -1, -2))
+        if links_cache is not None:          # (the links object is kept: its id stays unique)
+            links_cache[key] = (arm.links, M, G)
     K, D = np.diag(arm.K), np.diag(arm.D)
     mass = np.zeros((m, 2 * n, 2 * n))
     mass[:, :n, :n] = 0.5 * (M + np.swapaxes(M, -1, -2))
@@ -1273,9 +1281,23 @@ def _matched_modes(A):
 def _match_batch(lam0, V0):
     """:func:`_matched_modes` on ``G`` paths at once from their raw eigenpairs ``lam0``
     (G, m, N), ``V0`` (G, m, N, N): ``(lam, V, W)`` of the same shapes."""
+    W0 = np.linalg.inv(V0)
+    lam, P, c = _match_order(lam0, V0, W0)
+    ci = 1.0 / c                      # (one complex division per mode, not per entry)
+    if P is None:
+        return lam, V0 * ci[:, :, None, :], W0 * c[:, :, :, None]
+    V = np.take_along_axis(V0, P[:, :, None, :], axis=3) * ci[:, :, None, :]
+    W = np.take_along_axis(W0, P[:, :, :, None], axis=2) * c[:, :, :, None]
+    return lam, V, W
+
+
+def _match_order(lam0, V0, W0):
+    """The matching and gauge of :func:`_match_batch` without forming the matched matrices:
+    ``(lam (G, m, N), P, c (G, m, N))``; mode ``k`` at node ``j`` is LAPACK's column
+    ``P[g, j, k]`` (``P`` ``None``: the raw order at every node), with right eigenvector
+    ``V0[:, P] / c`` and left eigenvector ``c W0[P, :]``."""
     from scipy.optimize import linear_sum_assignment
 
-    W0 = np.linalg.inv(V0)
     g, m, N = lam0.shape
     # raw overlaps of consecutive nodes: ov[b, j, r, c] = w_r(j+1) · v_c(j)
     ov = W0[:, 1:] @ V0[:, :-1]                                # (G, m − 1, N, N)
@@ -1289,31 +1311,27 @@ def _match_batch(lam0, V0):
     # mode k at node j is raw column P[b, j, k]; the last node defines the modes
     # (composed only at the nodes where some path's raw order changes: elsewhere
     # P[:, j] = P[:, j + 1])
-    P = np.empty((g, m, N), dtype=int)
-    cur = np.broadcast_to(np.arange(N), (g, N))
     changed = np.flatnonzero(np.any(loc != np.arange(N), axis=(0, 2)))
-    upper = m                         # P[:, j] = cur for j in [below, upper)
-    for j in changed[::-1]:
-        P[:, j + 1:upper] = cur[:, None, :]
-        cur = np.take_along_axis(loc[:, j], cur, axis=1)
-        upper = j + 1
-    P[:, :upper] = cur[:, None, :]
     identity = changed.size == 0      # LAPACK's order is the modes' order at every node
     # gauge: v_k(j) = v0 / c_j[k] with w_k(j+1) · v_k(j) = 1  =>  c_j = c_{j+1} R_j
     if identity:
+        P = None
         R = np.diagonal(ov, axis1=2, axis2=3)                             # (G, m − 1, N)
     else:
+        P = np.empty((g, m, N), dtype=int)
+        cur = np.broadcast_to(np.arange(N), (g, N))
+        upper = m                         # P[:, j] = cur for j in [below, upper)
+        for j in changed[::-1]:
+            P[:, j + 1:upper] = cur[:, None, :]
+            cur = np.take_along_axis(loc[:, j], cur, axis=1)
+            upper = j + 1
+        P[:, :upper] = cur[:, None, :]
         bi = np.arange(g)[:, None, None]
         R = ov[bi, np.arange(m - 1)[None, :, None], P[:, 1:], P[:, :-1]]
     c = np.ones((g, m, N), dtype=complex)
     c[:, :-1] = np.cumprod(R[:, ::-1], axis=1)[:, ::-1]
-    ci = 1.0 / c                      # (one complex division per mode, not per entry)
-    if identity:
-        return lam0, V0 * ci[:, :, None, :], W0 * c[:, :, :, None]
-    lam = np.take_along_axis(lam0, P, axis=2)
-    V = np.take_along_axis(V0, P[:, :, None, :], axis=3) * ci[:, :, None, :]
-    W = np.take_along_axis(W0, P[:, :, :, None], axis=2) * c[:, :, :, None]
-    return lam, V, W
+    lam = lam0 if P is None else np.take_along_axis(lam0, P, axis=2)
+    return lam, P, c
 
 
 def _loop_phasors(arm, model, link_plan, mref, ff, t_end, q_f, kp, kd, *, adiabatic: bool,
@@ -1337,14 +1355,12 @@ def _loop_phasors(arm, model, link_plan, mref, ff, t_end, q_f, kp, kd, *, adiaba
     Fdot = _loop_forcing_rate(arm, model, qs, th, _rigid_rate(arm.links, qs))
     A, Minv, stiff = _loop_state_matrices(arm, np.repeat(q_f[None, :], 2, axis=0), kp, kd)
     lam1, V1 = np.linalg.eig(A[-1])
-    lam = np.broadcast_to(lam1, (t.size + 1, 4 * n))
-    V = np.broadcast_to(V1, (t.size + 1, 4 * n, 4 * n))
-    W = np.broadcast_to(np.linalg.inv(V1), V.shape)
-    Minv = np.broadcast_to(Minv[-1], (t.size + 1, 2 * n, 2 * n))
-    stiff = np.broadcast_to(stiff[-1], (t.size + 1, 2 * n, 2 * n))
-    c = _loop_amplitudes(arm, model, link_plan, mref, ff, lam[None], W[None], Minv[None],
-                         stiff[None], Fdot[None], qs[0, :1][None], h[None])[0]
-    return lam[-1], V[-1], c
+    W1 = np.linalg.inv(V1)
+    WMF = np.einsum("kj,mj->mk", W1[:, 2 * n:] @ Minv[-1], Fdot)              # (m, N)
+    lam = np.broadcast_to(lam1, (t.size, 4 * n))
+    c = _loop_amplitudes([arm], model, [(link_plan, mref, ff)], lam[None], WMF[None],
+                         W1[None], stiff[-1][None], qs[0, :1][None], h[None])[0]
+    return lam1, V1, c
 
 
 def _loop_nodes(model, link_plan, mref, ff, t_end, panels_per_segment):
@@ -1376,19 +1392,44 @@ def _loop_phasors_batch(arms, model, items, kp, kd, *, panels_per_segment: int =
     """
     nodes = [_loop_nodes(model, lp, mr, ff, te, panels_per_segment)
              for lp, mr, ff, te, _qf in items]
+    # in chunks of plans whose stacked state matrices stay within _BATCH_ENTRIES complex
+    # entries (~32 MB an array): the same arithmetic per matrix, temporaries that fit in memory
+    width = (4 * (arms[0].n_joints if arms else 1)) ** 2 * max(len(arms), 1)
+    out, chunk, count = [], [], 0
+    for item, nd in zip(items, nodes, strict=True):
+        size = (nd[0].size + 1) * width
+        if chunk and count + size > _BATCH_ENTRIES:
+            out += _loop_phasors_chunk(arms, model, *zip(*chunk, strict=True), kp, kd)
+            chunk, count = [], 0
+        chunk.append((item, nd))
+        count += size
+    if chunk:
+        out += _loop_phasors_chunk(arms, model, *zip(*chunk, strict=True), kp, kd)
+    return out
+
+
+#: complex entries of the stacked state matrices evaluated at once by _loop_phasors_batch
+_BATCH_ENTRIES = 2 ** 21
+
+
+def _loop_phasors_chunk(arms, model, items, nodes, kp, kd):
+    """:func:`_loop_phasors_batch` on ``items`` with their :func:`_loop_nodes` ``nodes``."""
     sizes = [nd[0].size + 1 for nd in nodes]                      # nodes + the goal pose
     poses = np.concatenate([np.concatenate([nd[3][0], it[4][None, :]])
                             for nd, it in zip(nodes, items, strict=True)])
     starts = np.concatenate([[0], np.cumsum(sizes)])
     rates: dict[int, list] = {}
     mats = []
+    links_cache: dict[int, tuple] = {}
     for arm in arms:
         key = id(arm.links)
         if key not in rates:            # the rigid rate depends on the links only
             rates[key] = [_rigid_rate(arm.links, nd[3]) for nd in nodes]
-        mats.append(_loop_state_matrices(arm, poses, kp, kd))
+        mats.append(_loop_state_matrices(arm, poses, kp, kd, links_cache=links_cache))
     A_all = np.stack([m[0] for m in mats])                        # (arms, Σ sizes, N, N)
     lam_all, V_all = np.linalg.eig(A_all)
+    W_all = np.linalg.inv(V_all)
+    n2 = mats[0][1].shape[-1]
     out = [[None] * len(arms) for _ in items]
     groups: dict[int, list[tuple[int, int]]] = {}
     for p, size in enumerate(sizes):
@@ -1398,42 +1439,49 @@ def _loop_phasors_batch(arms, model, items, kp, kd, *, panels_per_segment: int =
         if len(groups) == 1:          # every plan has the same nodes: reshapes, no copies
             pairs = [(p, r) for r in range(len(arms)) for p in range(len(items))]
             g = len(pairs)
-            lam0 = lam_all.reshape(g, size, -1)
-            V0 = V_all.reshape(g, size, *V_all.shape[-2:])
-            Minv = np.stack([m[1] for m in mats]).reshape(g, size, *mats[0][1].shape[-2:])
-            stiff = np.stack([m[2] for m in mats]).reshape(g, size, *mats[0][2].shape[-2:])
+
+            def part(x, g=g, size=size):
+                return x.reshape(g, size, *x.shape[2:])
         else:
             sl = [slice(starts[p], starts[p] + size) for p, _ in pairs]
-            lam0 = np.stack([lam_all[r, s] for (_, r), s in zip(pairs, sl, strict=True)])
-            V0 = np.stack([V_all[r, s] for (_, r), s in zip(pairs, sl, strict=True)])
-            Minv = np.stack([mats[r][1][s] for (_, r), s in zip(pairs, sl, strict=True)])
-            stiff = np.stack([mats[r][2][s] for (_, r), s in zip(pairs, sl, strict=True)])
-        lam, V, W = _match_batch(lam0, V0)
+
+            def part(x, pairs=pairs, sl=sl):
+                return np.stack([x[r, s] for (_, r), s in zip(pairs, sl, strict=True)])
+        lam0, V0, W0 = part(lam_all), part(V_all), part(W_all)
+        Minv = part(np.stack([m[1] for m in mats]))
+        stiff0 = np.stack([mats[r][2][starts[p]] for p, r in pairs])
+        lam, P, c = _match_order(lam0, V0, W0)
         Fdot = np.stack([_loop_forcing_rate(arms[r], model, nodes[p][3], nodes[p][4],
                                             rates[id(arms[r].links)][p]) for p, r in pairs])
+        # (W M⁻¹ Ḟ) at the plan's nodes from the raw rows (matched below, vectors only)
+        u = np.einsum("gmij,gmj->gmi", Minv[:, :-1], Fdot)                   # (G, m, 2n)
+        y0 = np.einsum("gmki,gmi->gmk", W0[:, :-1, :, n2:], u)               # (G, m, N)
+        W_first = W0[:, 0]
+        V_last = V0[:, -1]
+        if P is not None:
+            y0 = np.take_along_axis(y0, P[:, :-1], axis=2)
+            W_first = np.take_along_axis(W_first, P[:, 0, :, None], axis=1)
+            V_last = np.take_along_axis(V_last, P[:, -1, None, :], axis=2)
         q_start = np.stack([nodes[p][3][0, :1] for p, _ in pairs])
         h = np.stack([nodes[p][2] for p, _ in pairs])
         c = _loop_amplitudes([arms[r] for _, r in pairs], model,
-                             [items[p][:3] for p, _ in pairs], None, None, lam, W, Minv, stiff,
-                             Fdot, q_start, h)
+                             [items[p][:3] for p, _ in pairs], lam[:, :-1], y0 * c[:, :-1],
+                             W_first * c[:, 0, :, None], stiff0, q_start, h)
         for g, (p, r) in enumerate(pairs):
-            out[p][r] = (lam[g, -1], V[g, -1], c[g])
+            out[p][r] = (lam[g, -1], V_last[g], c[g])
     return out
 
 
-def _loop_amplitudes(arm, model, link_plan, mref, ff, lam, W, Minv, stiff, Fdot, q_start, h):
+def _loop_amplitudes(arms, model, plans, lam, WMF, W_first, stiff_first, q_start, h):
     """The amplitudes ``c`` (G, N) of :func:`_loop_phasors` for ``G`` (plan, arm) pairs of
-    equal node count: ``lam`` (G, m + 1, N), ``W`` (G, m + 1, N, N), ``Minv``/``stiff`` (G,
-    m + 1, 2n, 2n) along the nodes and the goal pose, ``Fdot`` (G, m, 2n), ``q_start`` (G, 1,
-    n), ``h`` (G, P) panel widths. ``arm``: one arm (with ``link_plan``, ``mref``, ``ff``) or
-    a list of arms (with ``link_plan`` a list of ``(link_plan, mref, ff)``)."""
-    arms = arm if isinstance(arm, list) else [arm] * lam.shape[0]
-    plans = link_plan if isinstance(link_plan, list) else [(link_plan, mref, ff)] * len(arms)
+    equal node count: ``arms`` and ``plans`` (``(link_plan, mref, ff)`` each) per pair,
+    ``lam`` (G, m, N) the matched eigenvalues at the plan's ``m`` nodes, ``WMF`` (G, m, N)
+    their left eigenvectors' ``W[:, 2n:] M⁻¹ Ḟ`` there, ``W_first`` (G, N, N) and
+    ``stiff_first`` (G, 2n, 2n) the left eigenvectors and ``𝕂`` at the first node,
+    ``q_start`` (G, 1, n), ``h`` (G, P) panel widths."""
     g = lam.shape[0]
-    n2 = Minv.shape[-1]
-    lam, W, Minv = lam[:, :-1], W[:, :-1], Minv[:, :-1]
-    WF = np.einsum("gmkj,gmji->gmki", W[..., n2:], Minv)                 # (G, m, N, 2n)
-    pdot = -np.einsum("gmki,gmi->gmk", WF, Fdot) / lam                   # (G, m, N)
+    n2 = stiff_first.shape[-1]
+    pdot = -WMF / lam                                                    # (G, m, N)
     P = h.shape[1]
     # phase Θ_k: Gauss-Legendre per panel, cumulative at the panel starts
     L8 = lam.reshape(g, P, 8, -1)
@@ -1459,8 +1507,8 @@ def _loop_amplitudes(arm, model, link_plan, mref, ff, lam, W, Minv, stiff, Fdot,
         y_start = np.zeros(2 * n2)
         y_start[:n] = np.linalg.solve(np.diag(a_.K) + 0.5 * (G0 + G0.T), F0[:n])
         y_qs = np.zeros(2 * n2)
-        y_qs[:n2] = np.linalg.solve(np.asarray(stiff[b, 0]), F0)
-        c[b] = c[b] + np.exp(th_T[b]) * (W[b, 0] @ (y_start - y_qs))
+        y_qs[:n2] = np.linalg.solve(np.asarray(stiff_first[b]), F0)
+        c[b] = c[b] + np.exp(th_T[b]) * (W_first[b] @ (y_start - y_qs))
     return c
 
 

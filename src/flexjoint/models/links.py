@@ -972,6 +972,20 @@ class _quiet_stderr:
         return False
 
 
+_UPPER_MASKS: dict[int, np.ndarray] = {}
+
+
+def _symmetric_from_upper(M) -> np.ndarray:
+    """A new symmetric matrix from the upper triangle of ``M`` (pinocchio fills only that one):
+    the values of ``np.triu(M) + np.triu(M, 1).T``, without its per-call index arrays."""
+    M = np.asarray(M)
+    n = M.shape[-1]
+    mask = _UPPER_MASKS.get(n)
+    if mask is None:
+        mask = _UPPER_MASKS[n] = np.triu(np.ones((n, n), dtype=bool))
+    return np.where(mask, M, M.T)
+
+
 class URDFLinks:
     """Link dynamics of any serial URDF through pinocchio (optional extra ``[arm]``).
 
@@ -1123,7 +1137,7 @@ class URDFLinks:
 
     def _mass(self, q):
         M = self._pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        return _symmetric_from_upper(M)
 
     def mass_matrix(self, q):
         """``M(q)`` [kg·m²] (CRBA), symmetric positive definite.
@@ -1303,7 +1317,7 @@ class URDFLinks:
     def _tau_dot(self, q, v, a, qd, vd, ad):
         """``J_q q̇ + J_v q̈ + M q⃛`` with pinocchio's RNEA derivatives at ``(q, v, a)``."""
         dq, dv, M = self._pin.computeRNEADerivatives(self.model, self.data, q, v, a)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = _symmetric_from_upper(M)
         return np.asarray(dq) @ qd + np.asarray(dv) @ vd + M @ ad
 
     def gravity_derivatives(self, qs):
