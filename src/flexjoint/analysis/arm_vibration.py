@@ -1356,7 +1356,9 @@ def _loop_phasors(arm, model, link_plan, mref, ff, t_end, q_f, kp, kd, *, adiaba
     A, Minv, stiff = _loop_state_matrices(arm, np.repeat(q_f[None, :], 2, axis=0), kp, kd)
     lam1, V1 = np.linalg.eig(A[-1])
     W1 = np.linalg.inv(V1)
-    WMF = np.einsum("kj,mj->mk", W1[:, 2 * n:] @ Minv[-1], Fdot)              # (m, N)
+    m = t.size
+    WMF = _motor_projection(np.broadcast_to(W1[:, 2 * n:], (1, m, 4 * n, 2 * n)),
+                            np.broadcast_to(Minv[-1], (1, m, 2 * n, 2 * n)), Fdot[None])[0]
     lam = np.broadcast_to(lam1, (t.size, 4 * n))
     c = _loop_amplitudes([arm], model, [(link_plan, mref, ff)], lam[None], WMF[None],
                          W1[None], stiff[-1][None], qs[0, :1][None], h[None])[0]
@@ -1453,23 +1455,31 @@ def _loop_phasors_chunk(arms, model, items, nodes, kp, kd):
         lam, P, c = _match_order(lam0, V0, W0)
         Fdot = np.stack([_loop_forcing_rate(arms[r], model, nodes[p][3], nodes[p][4],
                                             rates[id(arms[r].links)][p]) for p, r in pairs])
-        # (W M⁻¹ Ḟ) at the plan's nodes from the raw rows (matched below, vectors only)
-        u = np.einsum("gmij,gmj->gmi", Minv[:, :-1], Fdot)                   # (G, m, 2n)
-        y0 = np.einsum("gmki,gmi->gmk", W0[:, :-1, :, n2:], u)               # (G, m, N)
+        # the matched left eigenvectors' motor half c W0[P, 2n:] at the plan's nodes (the
+        # right eigenvectors only at the goal, W in full only at the start)
+        Wh = W0[:, :-1, :, n2:]
         W_first = W0[:, 0]
         V_last = V0[:, -1]
         if P is not None:
-            y0 = np.take_along_axis(y0, P[:, :-1], axis=2)
+            Wh = np.take_along_axis(Wh, P[:, :-1, :, None], axis=2)
             W_first = np.take_along_axis(W_first, P[:, 0, :, None], axis=1)
             V_last = np.take_along_axis(V_last, P[:, -1, None, :], axis=2)
+        WMF = _motor_projection(Wh * c[:, :-1, :, None], Minv[:, :-1], Fdot)
         q_start = np.stack([nodes[p][3][0, :1] for p, _ in pairs])
         h = np.stack([nodes[p][2] for p, _ in pairs])
         c = _loop_amplitudes([arms[r] for _, r in pairs], model,
-                             [items[p][:3] for p, _ in pairs], lam[:, :-1], y0 * c[:, :-1],
+                             [items[p][:3] for p, _ in pairs], lam[:, :-1], WMF,
                              W_first * c[:, 0, :, None], stiff0, q_start, h)
         for g, (p, r) in enumerate(pairs):
             out[p][r] = (lam[g, -1], V_last[g], c[g])
     return out
+
+
+def _motor_projection(Wh, Minv, Fdot):
+    """``W[:, 2n:] M⁻¹ Ḟ`` (G, m, N) from the left eigenvectors' motor half ``Wh`` (G, m, N,
+    2n), ``Minv`` (G, m, 2n, 2n) and ``Ḟ`` (G, m, 2n) (``(W M⁻¹) Ḟ`` in that order)."""
+    WF = np.einsum("gmkj,gmji->gmki", Wh, Minv)                         # (G, m, N, 2n)
+    return np.einsum("gmki,gmi->gmk", WF, Fdot)
 
 
 def _loop_amplitudes(arms, model, plans, lam, WMF, W_first, stiff_first, q_start, h):
