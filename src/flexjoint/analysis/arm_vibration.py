@@ -1387,10 +1387,14 @@ def _loop_forcing_rate(arm, model, qs, th, rigid_rate):
 
 def _loop_phasors_batch(arms, model, items, kp, kd, *, panels_per_segment: int = 40):
     """Adiabatic :func:`_loop_phasors` of every plan of ``items`` (``(link_plan, mref, ff,
-    t_end, q_f)`` each) on every arm of ``arms``, evaluated as stacked arrays: the state
-    matrices along all the plans' nodes in one call per arm, one batched eigen-decomposition
-    of all of them, the mode matching and the phasor quadrature batched over the (plan,
-    arm) pairs with the same number of nodes. Returns ``out[plan][arm] = (lam_f, V_f, c)``.
+    t_end, q_f)`` each) on every arm of ``arms``, evaluated as stacked arrays, in chunks of
+    plans whose stacked matrices hold at most ``_BATCH_ENTRIES`` complex entries: per chunk
+    the state matrices along the plans' nodes in one call per arm (``M``, ``∂g/∂q`` once per
+    links object), one batched eigen-decomposition and inverse, the mode matching
+    (:func:`_match_order`: only eigenvalue vectors, the left eigenvectors' motor half, the
+    first node's left and the goal's right eigenvectors are formed) and the phasor
+    quadrature batched over the (plan, arm) pairs with the same number of nodes. Returns
+    ``out[plan][arm] = (lam_f, V_f, c)``.
     """
     nodes = [_loop_nodes(model, lp, mr, ff, te, panels_per_segment)
              for lp, mr, ff, te, _qf in items]
@@ -1679,10 +1683,12 @@ def modal_bounds(arms, plans, *, model=None, modes: str = "adiabatic", settle: f
     """:func:`modal_residual` with ``method="bound"`` for every plan on every arm, batched.
 
     Equal to ``modal_residual(arm, plan, model=model, method="bound", ...)`` for each pair
-    (the same arithmetic; the adiabatic estimate in a motor loop, the swarm planners' cost,
-    runs as stacked arrays: one eigen-decomposition call for the state matrices along all
-    the plans' nodes on all the arms, the mode matching and the phasor quadrature batched
-    over the pairs). Other settings evaluate pair by pair.
+    (the same arithmetic, bit for bit; the adiabatic estimate in a motor loop, the swarm
+    planners' cost, runs as stacked arrays: batched eigen-decompositions of the state matrices
+    along the plans' nodes on all the arms, in chunks of plans of at most
+    ``_BATCH_ENTRIES`` complex matrix entries, the mode matching and the phasor quadrature
+    batched over the pairs; arms that share their links, e.g. stiffness-scaled ones, share
+    ``M`` and ``∂g/∂q``). Other settings evaluate pair by pair.
 
     Parameters
     ----------

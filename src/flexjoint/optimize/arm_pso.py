@@ -141,15 +141,27 @@ def _static_plan(move: ArmMove, trajs, name: str, info: dict) -> ArmPlan:
 
 def _verify(move: ArmMove, plan: ArmPlan, scenarios, *, controller=None,
             loop=None) -> dict[str, Any]:
-    """Simulated and modal residuals of ``plan`` on each scenario (label -> numbers)."""
-    from flexjoint.errors import SimulationDivergedError
+    """Simulated and modal residuals of ``plan`` on each scenario (label -> numbers).
 
+    The ideal-motor simulation (``ideal_motor_rad``: the modal estimate's own motion model,
+    informative only) runs for closed-form links; for URDF links (slow: a UR5 run costs
+    several times the closed-loop kernel, evaluating the reference in Python) the row says
+    it was not run."""
+    from flexjoint.errors import SimulationDivergedError
+    from flexjoint.models.links import Planar2Links, SingleLink
+
+    runs = [("simulated", controller)]
+    if isinstance(move.arm.links, (Planar2Links, SingleLink)):
+        runs.append(("ideal_motor", "ideal-motor"))
     out = {}
     for label, ks, ps in scenarios:
         true = perturbed_arm(move.arm, stiffness_scale=ks, payload_scale=ps)
         est = modal_residual(true, plan, model=move.arm, settle=move.settle, loop=loop)
         row: dict[str, Any] = {"modal_rad": est.residual_rad}
-        for key, ctrl in (("simulated", controller), ("ideal_motor", "ideal-motor")):
+        if len(runs) == 1:
+            row["ideal_motor_message"] = ("not run: URDF links (the ideal-motor check is "
+                                          "informative only and slow there)")
+        for key, ctrl in runs:
             try:
                 sim = simulated_residual(move, plan, arm=true, controller=ctrl)
             except SimulationDivergedError as exc:
