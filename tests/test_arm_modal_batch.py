@@ -130,3 +130,24 @@ def test_urdf_mass_matrix_is_symmetric_from_pinocchio_upper_triangle():
     M = links.mass_matrix(q)
     np.testing.assert_array_equal(M, M.T)
     np.testing.assert_array_equal(M, np.triu(raw) + np.triu(raw, 1).T)
+
+
+def test_pso_verify_runs_the_ideal_motor_check_for_closed_form_links_only(planar2):
+    """The verdict's informative ideal-motor simulation: run on closed-form links, noted as
+    not run on URDF links (where it is slow); the closed-loop verdict is there on both."""
+    import importlib.resources
+
+    from flexjoint.models.links import URDFLinks
+    from flexjoint.optimize.arm_problem import plan_quintic
+    from flexjoint.optimize.arm_pso import _verify
+
+    urdf = importlib.resources.files("flexjoint") / "data" / "robots" / "planar2.urdf"
+    for arm, closed_form in ((planar2, True),
+                             (planar2.replace(links=URDFLinks(urdf)), False)):
+        move = ArmMove(arm, np.zeros(2), np.radians([30.0, -10.0]),
+                       controller="pd-feedforward")
+        row = _verify(move, plan_quintic(move), [("nominal", 1.0, 1.0)],
+                      controller="pd-feedforward", loop="pd-feedforward")["nominal"]
+        assert np.isfinite(row["simulated_rad"]) and row["simulated_rad"] > 0.0
+        assert ("ideal_motor_rad" in row) is closed_form
+        assert ("ideal_motor_message" in row) is not closed_form
