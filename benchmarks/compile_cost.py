@@ -48,11 +48,13 @@ def cli(argv):
 exec(sys.argv[1])
 wall = time.perf_counter() - t0
 ru = resource.getrusage(resource.RUSAGE_SELF)
+ch = resource.getrusage(resource.RUSAGE_CHILDREN)   # reproduce's forked workers
 from flexjoint._compiled.cache import dispatchers
 counts = {n: len(d.signatures) for n, d in dispatchers().items() if d.signatures}
 multi = {n: [str(s) for s in d.signatures] for n, d in dispatchers().items()
          if len(d.signatures) > 1}
-print(json.dumps({"cpu_s": ru.ru_utime + ru.ru_stime, "wall_s": wall,
+print(json.dumps({"cpu_s": ru.ru_utime + ru.ru_stime + ch.ru_utime + ch.ru_stime,
+                  "wall_s": wall,
                   "specialisations": sum(counts.values()), "dispatchers": counts,
                   "multiple": multi}))
 """
