@@ -48,9 +48,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from flexjoint._compiled.chain import chain_forward, chain_rnea
+from flexjoint._compiled.chain import (
+    _HEAD,
+    CHAIN_STRIDE,
+    _cross,
+    _inertia_times,
+    _kinematics,
+    _xforce_t,
+    _xmotion,
+    chain_rnea,
+)
 from flexjoint._compiled.closed_loop import (
     _D8_A,
     _D8_B,
@@ -72,6 +81,7 @@ from flexjoint._compiled.closed_loop import (
 )
 
 __all__ = ["N_ARM_STATE", "N_ARM_AUX", "arm_rhs", "chain_rhs", "arm_rk4", "arm_dop853",
+           "arm_rk4_batch", "arm_dop853_batch", "chain_aba", "pack_arm_batch",
            "pack_planar2", "pack_plan", "pack_gains", "pack_joint_parameters", "run_arm",
            "run_planar2", "MODE_CODES", "compiled_trajectory", "pack_tabulated_plan",
            "pack_model_chain",
@@ -284,10 +294,21 @@ def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work, held, zo
     """Closed-loop right-hand side; writes ``dy`` (10) and ``aux`` (8); ``work``: float64[16].
 
     ``zoh`` (a runtime int): 0 the law at ``(t, y)``; 1 the held sample of a digital
-    controller, ``held`` = (τ_0..τ_{n-1}, ż_0..ż_{n-1}) (``aux`` then holds the held τ)."""
-    _motor_reference(t, refc, refs, mode, model, work)
+    controller, ``held`` = (τ_0..τ_{n-1}, ż_0..ż_{n-1}) (``aux`` then holds the held τ;
+    its ``s, e1, e2`` are left as the sample's, as :func:`chain_rhs` does: the held sample
+    needs neither the reference nor the law, only the plant is evaluated)."""
     tau0 = 0.0
     tau1 = 0.0
+    if zoh != 0:
+        tau0 = held[0]
+        tau1 = held[1]
+        dy[8] = held[2]
+        dy[9] = held[3]
+        aux[0] = tau0
+        aux[1] = tau1
+        _planar2_plant(y, dy, plant, tau0, tau1)
+        return
+    _motor_reference(t, refc, refs, mode, model, work)
     for j in range(2):
         th = y[4 + j]
         thd = y[6 + j]
@@ -307,9 +328,6 @@ def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work, held, zo
         else:
             u, s, zd = _joint_law(gains, j, e1, e2, y[8 + j], phi)
         tau = -model[7 + j] * u
-        if zoh != 0:
-            tau = held[j]
-            zd = held[2 + j]
         dy[8 + j] = zd
         aux[j] = tau
         aux[2 + j] = s
@@ -319,7 +337,13 @@ def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work, held, zo
             tau0 = tau
         else:
             tau1 = tau
-    # plant
+    _planar2_plant(y, dy, plant, tau0, tau1)
+
+
+@njit(cache=True, inline="always")
+def _planar2_plant(y, dy, plant, tau0, tau1):
+    """The planar2 plant under the motor torques ``tau0, tau1`` (before the limits):
+    ``dy[0:8]``."""
     lim0 = plant[15]
     lim1 = plant[16]
     if tau0 > lim0:
@@ -351,6 +375,169 @@ def arm_rhs(t, y, dy, plant, model, refc, refs, mode, gains, aux, work, held, zo
     dy[5] = y[7]
     dy[6] = (tau0 - sp1 - plant[13] * y[6]) / plant[7]
     dy[7] = (tau1 - sp2 - plant[14] * y[7]) / plant[8]
+
+
+# ---------------------------------------------------------------------------------------
+# articulated-body forward dynamics of a URDF chain, allocation free (the held-torque RHS)
+# ---------------------------------------------------------------------------------------
+#: floats of :func:`chain_aba`'s workspace per joint (E 9, r 3, v 6, c 6, a 6, pA 6, U 6,
+#: IA 36, D 1, u 1) plus 6·6·2 + 12 shared
+ABA_WS_PER_JOINT = 86
+ABA_WS_SHARED = 84
+
+
+@njit(cache=True)
+def chain_aba(chain, q, v, tau, qdd, ws):
+    """Forward dynamics ``q̈ = M⁻¹(τ − c − g)`` of a packed chain into ``qdd`` by
+    Featherstone's articulated-body algorithm (O(n), no allocation: ``ws`` float64 of at
+    least ``n·ABA_WS_PER_JOINT + ABA_WS_SHARED``). The same model as
+    :func:`flexjoint._compiled.chain.chain_forward` (CRBA + Cholesky), equal to rounding
+    (tested); gravity enters as the base acceleration ``−g``, as in ``chain_rnea``."""
+    n = int(chain[0])
+    E = ws[0:9 * n].reshape((n, 3, 3))
+    o = 9 * n
+    r = ws[o:o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    vel = ws[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    cc = ws[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    acc = ws[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    pA = ws[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    U = ws[o:o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    IA = ws[o:o + 36 * n].reshape((n, 6, 6))
+    o += 36 * n
+    Dd = ws[o:o + n]
+    o += n
+    uu = ws[o:o + n]
+    o += n
+    X = ws[o:o + 36].reshape((6, 6))
+    o += 36
+    T = ws[o:o + 36].reshape((6, 6))
+    o += 36
+    tmp = ws[o:o + 6]
+    o += 6
+    base = ws[o:o + 6]
+    _kinematics(chain, q, E, r)
+    for m in range(6):
+        base[m] = 0.0
+    base[3] = -chain[1]
+    base[4] = -chain[2]
+    base[5] = -chain[3]
+    for i in range(n):
+        k = _HEAD + CHAIN_STRIDE * i
+        p = int(chain[k])
+        S = chain[k + 2:k + 8]
+        if p < 0:
+            for m in range(6):
+                vel[i, m] = 0.0
+        else:
+            _xmotion(E, r, i, vel[p], vel[i])
+        qi = v[i]
+        for m in range(6):
+            vel[i, m] += S[m] * qi
+        vj0, vj1, vj2 = S[0] * qi, S[1] * qi, S[2] * qi
+        vj3, vj4, vj5 = S[3] * qi, S[4] * qi, S[5] * qi
+        w0, w1, w2 = vel[i, 0], vel[i, 1], vel[i, 2]
+        u0, u1, u2 = vel[i, 3], vel[i, 4], vel[i, 5]
+        c0, c1, c2 = _cross(w0, w1, w2, vj0, vj1, vj2)
+        d0, d1, d2 = _cross(w0, w1, w2, vj3, vj4, vj5)
+        e0, e1, e2 = _cross(u0, u1, u2, vj0, vj1, vj2)
+        cc[i, 0] = c0
+        cc[i, 1] = c1
+        cc[i, 2] = c2
+        cc[i, 3] = d0 + e0
+        cc[i, 4] = d1 + e1
+        cc[i, 5] = d2 + e2
+        # IA_i = I_i (column by column), pA_i = v ×f (I v)
+        for m in range(6):
+            for a in range(6):
+                tmp[a] = 0.0
+            tmp[m] = 1.0
+            _inertia_times(chain, i, tmp, T[m])
+            for a in range(6):
+                IA[i, a, m] = T[m, a]
+        _inertia_times(chain, i, vel[i], tmp)
+        c0, c1, c2 = _cross(w0, w1, w2, tmp[0], tmp[1], tmp[2])
+        d0, d1, d2 = _cross(u0, u1, u2, tmp[3], tmp[4], tmp[5])
+        e0, e1, e2 = _cross(w0, w1, w2, tmp[3], tmp[4], tmp[5])
+        pA[i, 0] = c0 + d0
+        pA[i, 1] = c1 + d1
+        pA[i, 2] = c2 + d2
+        pA[i, 3] = e0
+        pA[i, 4] = e1
+        pA[i, 5] = e2
+    for i in range(n - 1, -1, -1):
+        k = _HEAD + CHAIN_STRIDE * i
+        p = int(chain[k])
+        S = chain[k + 2:k + 8]
+        dd = 0.0
+        sp = 0.0
+        for a in range(6):
+            acc_u = 0.0
+            for m in range(6):
+                acc_u += IA[i, a, m] * S[m]
+            U[i, a] = acc_u
+        for a in range(6):
+            dd += S[a] * U[i, a]
+            sp += S[a] * pA[i, a]
+        Dd[i] = dd
+        uu[i] = tau[i] - sp
+        if p >= 0:
+            # Ia = IA − U Uᵀ/D, pa = pA + Ia c + U u/D
+            for a in range(6):
+                for b in range(6):
+                    IA[i, a, b] -= U[i, a] * U[i, b] / dd
+            for a in range(6):
+                acc_p = pA[i, a] + U[i, a] * uu[i] / dd
+                for m in range(6):
+                    acc_p += IA[i, a, m] * cc[i, m]
+                tmp[a] = acc_p
+            _xforce_t(E, r, i, tmp, pA[p])
+            # IA_p += Xᵀ Ia X with X = [[E, 0], [−E r̃, E]]
+            for a in range(3):
+                for b in range(3):
+                    X[a, b] = E[i, a, b]
+                    X[3 + a, 3 + b] = E[i, a, b]
+                    X[a, 3 + b] = 0.0
+            rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
+            for a in range(3):
+                ea0, ea1, ea2 = E[i, a, 0], E[i, a, 1], E[i, a, 2]
+                X[3 + a, 0] = -(ea1 * rz - ea2 * ry)
+                X[3 + a, 1] = -(ea2 * rx - ea0 * rz)
+                X[3 + a, 2] = -(ea0 * ry - ea1 * rx)
+            for a in range(6):
+                for b in range(6):
+                    acc_t = 0.0
+                    for m in range(6):
+                        acc_t += IA[i, a, m] * X[m, b]
+                    T[a, b] = acc_t
+            for a in range(6):
+                for b in range(6):
+                    acc_t = 0.0
+                    for m in range(6):
+                        acc_t += X[m, a] * T[m, b]
+                    IA[p, a, b] += acc_t
+    for i in range(n):
+        k = _HEAD + CHAIN_STRIDE * i
+        p = int(chain[k])
+        S = chain[k + 2:k + 8]
+        if p < 0:
+            _xmotion(E, r, i, base, acc[i])
+        else:
+            _xmotion(E, r, i, acc[p], acc[i])
+        su = 0.0
+        for a in range(6):
+            acc[i, a] += cc[i, a]
+            su += U[i, a] * acc[i, a]
+        qa = (uu[i] - su) / Dd[i]
+        qdd[i] = qa
+        for a in range(6):
+            acc[i, a] += S[a] * qa
+
 
 #: finite-difference step in time of the URDF motor reference (see :func:`chain_rhs`) [s]
 CHAIN_FD_STEP = 2e-3
@@ -409,7 +596,10 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, held,
     carry a 6n+1-th entry, the offset in ``chain`` of the model's own packed chain
     (:func:`pack_model_chain`)."""
     n = int(chain[0])
-    ref = np.empty((n, 3))
+    # one allocation: the reference (3n), torques, springs, link torques, q̈ (4n), the plan
+    # (5) and the articulated-body workspace
+    wsb = np.empty(7 * n + 5 + n * ABA_WS_PER_JOINT + ABA_WS_SHARED)
+    ref = wsb[0:3 * n].reshape((n, 3))
     # the model's links (its reference) may differ from the plant's (a payload-scaled plant):
     # then ``model[6n]`` is the offset of the model's packed chain inside ``chain``
     off = int(model[6 * n]) if model.shape[0] > 6 * n else 0
@@ -418,9 +608,12 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, held,
     # aux keeps the sample's s, e1, e2 (what the controller computed at that instant)
     if zoh == 0:
         _chain_reference(t, refc, refs, mode, model, chain[off:], n, ref)
-    tau = np.empty(n)
-    spring = np.empty(n)
-    pj = np.empty(5)
+    tau = wsb[3 * n:4 * n]
+    spring = wsb[4 * n:5 * n]
+    tl = wsb[5 * n:6 * n]
+    qdd = wsb[6 * n:7 * n]
+    pj = wsb[7 * n:7 * n + 5]
+    ws = wsb[7 * n + 5:]
     for j in range(n):
         if zoh != 0:
             tq = held[j]
@@ -457,11 +650,9 @@ def chain_rhs(t, y, dy, plant, model, chain, refc, refs, mode, gains, aux, held,
         tau[j] = tq
         spring[j] = plant[j] * (y[2 * n + j] - y[j]) + plant[2 * n + j] * (
             y[3 * n + j] - y[n + j])
-    tl = np.empty(n)
     for j in range(n):
         tl[j] = spring[j] - plant[3 * n + j] * y[n + j]
-    qdd = np.empty(n)
-    chain_forward(chain, y[0:n], y[n:2 * n], tl, qdd)
+    chain_aba(chain, y[0:n], y[n:2 * n], tl, qdd, ws)
     for j in range(n):
         dy[j] = y[n + j]
         dy[n + j] = qdd[j]
@@ -557,6 +748,42 @@ def arm_rk4(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, dt, n_st
         for i in range(n):
             y[i] += dt / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
     return STATUS_OK, t0 + n_steps * dt, -1, n_rhs
+
+
+@njit(cache=True, parallel=True)
+def arm_rk4_batch(kind, plants, models, chains, refc, refs, mode, gains, y0s, t0, dts,
+                  n_steps, keeps, bound, out_y, out_aux, holds, status, t_fail, qty, n_rhs):
+    """:func:`arm_rk4` of ``B`` arms of one structure (``plants (B, P)``, ``models (B, P')``,
+    ``chains (B, C)`` row per run, zero padded; ``y0s (B, 5n)``) under one plan and one
+    controller, ``numba.prange`` over the runs: each run executes exactly the scalar code of
+    a single :func:`arm_rk4` call (equal bit for bit, tested), on its own grid (``dts (B,)``,
+    ``n_steps (B,)``, ``keeps (B, N)`` its saved step indices, ``holds (B,)`` its substeps
+    per sample: a stiffer arm needs more). Writes ``out_y (B, N, 5n)``, ``out_aux (B, N,
+    4n)`` and per run ``status``, ``t_fail``, ``qty``, ``n_rhs``."""
+    for b in prange(y0s.shape[0]):
+        st, tf, qi, nr = arm_rk4(kind, plants[b], models[b], chains[b], refc, refs, mode,
+                                 gains, y0s[b], t0, dts[b], n_steps[b], keeps[b], bound,
+                                 out_y[b], out_aux[b], holds[b])
+        status[b] = st
+        t_fail[b] = tf
+        qty[b] = qi
+        n_rhs[b] = nr
+
+
+@njit(cache=True, parallel=True)
+def arm_dop853_batch(kind, plants, models, chains, refc, refs, mode, gains, y0s, t0, t1,
+                     t_eval, breaks, rtol, atol, max_step, max_steps, bound, out_y, out_aux,
+                     status, t_fail, qty, n_rhs):
+    """:func:`arm_dop853` of ``B`` arms of one structure (as :func:`arm_rk4_batch`)."""
+    for b in prange(y0s.shape[0]):
+        st, tf, qi, nr, _a, _r = arm_dop853(kind, plants[b], models[b], chains[b], refc, refs,
+                                            mode, gains, y0s[b], t0, t1, t_eval, breaks, rtol,
+                                            atol, max_step, max_steps, bound, out_y[b],
+                                            out_aux[b])
+        status[b] = st
+        t_fail[b] = tf
+        qty[b] = qi
+        n_rhs[b] = nr
 
 
 @njit(cache=True)
@@ -884,6 +1111,44 @@ def pack_model_chain(plant, model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return pp, mp, chain
     mchain = pack_chain(b)
     return pp, np.append(mp, float(chain.size)), np.concatenate([chain, mchain])
+
+
+def pack_arm_batch(plants, model) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """``(kind, plants (B, P), models (B, P'), chains (B, C))`` of ``B`` true plants of one
+    structure under one controller model, for :func:`arm_rk4_batch`/:func:`arm_dop853_batch`.
+
+    Row ``b`` holds what the single-run path packs for ``(plants[b], model)``
+    (:func:`pack_planar2`, or :func:`pack_model_chain` for URDF arms), zero padded to the
+    longest row; a URDF model row without the model-chain offset gets offset 0 (the plant's
+    own chain, which is what the unpadded row means), so every run reads the same numbers.
+    """
+    from flexjoint.errors import InvalidParameterError
+    from flexjoint.models.links import Planar2Links
+
+    if isinstance(model.links, Planar2Links):
+        rows = [(pack_planar2(p), pack_planar2(model), np.zeros(1)) for p in plants]
+        kind = 0
+    else:
+        rows = []
+        for p in plants:
+            pp, mp, ch = pack_model_chain(p, model)
+            if mp.size == 6 * p.n_joints:
+                mp = np.append(mp, 0.0)
+            rows.append((pp, mp, ch))
+        kind = 1
+    sizes = {r[0].size for r in rows}
+    if len(sizes) != 1:
+        raise InvalidParameterError(
+            f"a batch of arms needs one structure (the same joint count and links type), got "
+            f"plant parameter rows of sizes {sorted(sizes)}")
+    out = []
+    for k in range(3):
+        w = max(r[k].size for r in rows)
+        a = np.zeros((len(rows), w))
+        for i, r in enumerate(rows):
+            a[i, :r[k].size] = r[k]
+        out.append(a)
+    return kind, out[0], out[1], out[2]
 
 
 def pack_joint_parameters(arm) -> np.ndarray:

@@ -71,6 +71,7 @@ from flexjoint.analysis.vibration import residual_transform_of
 from flexjoint.errors import (
     DoubtfulSettingWarning,
     InvalidParameterError,
+    SimulationDivergedError,
     check_array,
     check_int,
     check_positive,
@@ -85,6 +86,7 @@ __all__ = [
     "closed_loop_modes",
     "ArmResidual",
     "simulated_residual",
+    "simulated_residuals",
     "modal_residual",
     "modal_bounds",
     "perturbed_arm",
@@ -911,6 +913,8 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         # (a payload-scaled URDF plant: the compiled backend packs the plant's and the model's
         # chains separately, so the model's motor reference is the nominal payload's)
         save = max(1, int(round(1e-3 / step))) if step < 1e-3 else 1
+        if float(getattr(ctrl, "sample_time", 0.0)) > 0.0:
+            save = None         # a sampled loop: the output at its samples (the driver's)
         # two steps past the window: the compiled adaptive backend can leave its very last
         # output sample unfilled when n·dt rounds past t1 (seen with t1 = 2.3 s, dt = 1 ms)
         res = simulate(plant, ctrl, mref, t_span=(0.0, t1 + 2.0 * dt), model=model, x0=x0,
@@ -922,6 +926,13 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
         if ideal:
             backend = f"{backend} (ideal motor: fixed-time NTSMC with the plant's motor drift)"
         message = res.message
+    return _residual_of(t, x, tau, plant, goal, dur, t1, backend, message, ctrl, ideal,
+                        keep_series, fit_modes)
+
+
+def _residual_of(t, x, tau, plant, goal, dur, t1, backend, message, ctrl, ideal,
+                 keep_series, fit_modes) -> ArmResidual:
+    """The :class:`ArmResidual` of one simulated run (``t``, ``x`` (N, 4n), ``tau`` (N, n))."""
     n = plant.n_joints
     keep = t <= t1 + 1e-9
     t, x, tau = t[keep], x[keep], tau[keep]
@@ -949,6 +960,97 @@ def simulated_residual(move_or_arm, plan, *, controller=None, arm=None, goal=Non
     return ArmResidual(residual_rad=float(amp.max()), per_joint_rad=amp, method="simulation",
                        window_s=(dur, t1), offset_rad=offset, success=True, message=message,
                        info=info)
+
+
+def simulated_residuals(move_or_arm, plan, arms, *, controller=None, goal=None,
+                        settle: float | None = None, dt: float | None = None,
+                        rtol: float = 1e-9, atol: float = 1e-11, solver: str = "auto",
+                        sample_time: float | None = None, n_threads: int | None = None
+                        ) -> list[ArmResidual | Exception]:
+    """:func:`simulated_residual` of ``plan`` on each true plant of ``arms`` (one structure:
+    :class:`~flexjoint.models.arm_batch.ArmBatch`), the closed loops in ONE
+    :func:`flexjoint.simulate` call (the compiled arm backend runs the arms side by side,
+    each with the scalar code of a single run: equal to one call per arm bit for bit).
+
+    Returns one entry per arm: its :class:`ArmResidual`, or the exception the single call
+    raises (a diverged run, :class:`~flexjoint.errors.SimulationDivergedError`). A run that
+    fails in the batch is re-run alone, so its error is exactly the single call's. The
+    open loop (``controller="open-loop"``) and ``"ideal-motor"`` run one call per arm.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``arms`` empty or of mixed structure (:class:`~flexjoint.models.arm_batch.ArmBatch`).
+    """
+    from flexjoint.models.arm_batch import ArmBatch
+    from flexjoint.simulation import simulate
+
+    batch = ArmBatch(arms)
+    one = dict(controller=controller, goal=goal, settle=settle, dt=dt, rtol=rtol, atol=atol,
+               solver=solver, sample_time=sample_time)
+
+    def single(arm):
+        try:
+            return simulated_residual(move_or_arm, plan, arm=arm, **one)
+        except (SimulationDivergedError, InvalidParameterError) as exc:
+            return exc
+
+    if hasattr(move_or_arm, "goal") and hasattr(move_or_arm, "arm"):
+        move = move_or_arm
+        goal = move.goal if goal is None else goal
+        settle = move.settle if settle is None else settle
+        controller = move.controller if controller is None else controller
+    else:
+        _check_arm(move_or_arm, "move_or_arm")
+        controller = "fixed-time" if controller is None else controller
+        settle = 1.5 if settle is None else settle
+    if (isinstance(controller, str) and controller in ("open-loop", "ideal-motor")
+            or len(batch) == 1):
+        return [single(a) for a in batch]
+    link_plan, mref, ff, dur = _plan_parts(plan)
+    model = getattr(mref, "arm", None)
+    if model is None or not hasattr(model, "links"):
+        model = move_or_arm.arm if hasattr(move_or_arm, "arm") else move_or_arm
+    goal = _pose(model, np.asarray(link_plan.end, dtype=float) if goal is None else goal,
+                 "goal")
+    settle = check_positive("settle", settle, unit="s")
+    ctrl = make_arm_controller(controller, model, goal, mref)
+    if sample_time is not None:
+        ctrl = ctrl.with_sample_time(sample_time)
+    if dt is None:
+        dt = 1e-4 if getattr(ctrl, "name", "") == "finite-time" else 1e-3
+    t1 = dur + settle
+    th0 = _motor_command(model, mref, ff, np.zeros(()), 1)
+    q_start = np.asarray(link_plan.evaluate(np.zeros(()), 0)[0], dtype=float)
+    n = model.n_joints
+    X0 = np.stack([np.concatenate([_link_equilibrium(a, th0[0], q_start), np.zeros(n), th0[0],
+                                   np.zeros(n)]) for a in batch])
+    save = max(1, int(round(1e-3 / dt))) if dt < 1e-3 else 1
+    if float(getattr(ctrl, "sample_time", 0.0)) > 0.0:
+        save = None             # a sampled loop: the output at its samples (the driver's)
+    try:
+        res = simulate(batch, ctrl, mref, t_span=(0.0, t1 + 2.0 * dt), model=model, x0=X0,
+                       feedforward=ff, dt=dt, rtol=rtol, atol=atol, solver=solver,
+                       save_every=save, on_failure="flag",
+                       options=None if n_threads is None else {"n_threads": n_threads})
+    except InvalidParameterError as exc:
+        if "cannot run this problem" in str(exc) or "no backend" in str(exc):
+            return [single(a) for a in batch]
+        raise
+    status = np.asarray(res.status).reshape(-1)
+    t = res.t
+    x = res.x
+    tau = res.per_joint("tau")
+    backend = res.metadata.get("integrator")
+    msgs = np.asarray(res.messages, dtype=object).reshape(-1)
+    out: list[ArmResidual | Exception] = []
+    for i, arm in enumerate(batch):
+        if status[i] != 0:
+            out.append(single(arm))         # the single call's own error (or result)
+            continue
+        out.append(_residual_of(t, x[:, i], tau[:, i], arm, goal, dur, t1, backend,
+                                str(msgs[i]), ctrl, False, False, False))
+    return out
 
 
 # ---------------------------------------------------------------------- modal estimate

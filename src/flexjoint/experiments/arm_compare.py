@@ -131,6 +131,29 @@ def _residual(move, plan, arm, controller, **kw) -> tuple[float | None, Any, str
     return val, r, ""
 
 
+def _residuals(move, plan, arms, controller, **kw) -> list[tuple[float | None, Any, str]]:
+    """:func:`_residual` of ``plan`` on each of ``arms`` (closed loops in one batched
+    :func:`~flexjoint.analysis.arm_vibration.simulated_residuals` call)."""
+    from flexjoint.analysis.arm_vibration import simulated_residuals
+
+    try:
+        rs = simulated_residuals(move, plan, list(arms), controller=controller, **kw)
+    except InvalidParameterError as exc:
+        return [(None, None, f"{type(exc).__name__}: {exc}")] * len(arms)
+    out = []
+    for r in rs:
+        if isinstance(r, Exception):
+            out.append((None, None, f"{type(r).__name__}: {r}"))
+            continue
+        val = float(r.residual_rad)
+        if not math.isfinite(val):
+            why = r.message if r.message and r.message != "ok" else "no reason given"
+            out.append((None, r, f"the simulation returned a non-finite residual ({why})"))
+            continue
+        out.append((val, r, ""))
+    return out
+
+
 def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None = None,
                      open_loop=True, sensitivity_scales=None, seed: int = 0,
                      planner_options: dict | None = None, mujoco: bool = True,
@@ -239,10 +262,23 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         closed: dict[str, float | None] = {}
         opened: dict[str, float | None] = {}
         peak = peak_ol = None
+        # the closed loops of the four cases and of the sensitivity curve's other scales:
+        # one batch of arms (one simulate call)
+        known_scales = (1.0, *move.stiffness_band)
+        extra = [float(s) for s in scales
+                 if not any(abs(k - s) < 1e-9 for k in known_scales)]
+        from flexjoint.analysis.arm_vibration import perturbed_arm
+
+        if progress is not None:
+            progress(f"{name}: closed loop")
+        batch = _residuals(move, plan, [*arms.values(), *(perturbed_arm(
+            move.arm, stiffness_scale=s) for s in extra)], ctrl, **so)
+        closed_runs = dict(zip(cases, batch[:len(cases)], strict=True))
+        extra_runs = dict(zip(extra, batch[len(cases):], strict=True))
         for case, arm in arms.items():
             if progress is not None:
                 progress(f"{name}: {case}")
-            val, r, note = _residual(move, plan, arm, ctrl, **so)
+            val, r, note = closed_runs[case]
             closed[case] = val
             if note:
                 notes.append(f"closed loop, {case}: {note}")
@@ -263,10 +299,7 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         for s in scales:
             hit = next((v for k, v in known.items() if abs(k - s) < 1e-9), "miss")
             if hit == "miss":
-                from flexjoint.analysis.arm_vibration import perturbed_arm
-
-                hit, _r, _note = _residual(move, plan, perturbed_arm(
-                    move.arm, stiffness_scale=float(s)), ctrl, **so)
+                hit = extra_runs[float(s)][0]
             curve.append(hit)
         curves[name] = curve
         rows.append({"name": name, "success": bool(plan.success), "message": plan.message,
@@ -407,13 +440,10 @@ def band_check(move, plans: dict, controller, *, points: int = BAND_GRID_POINTS,
     for name, plan in plans.items():
         if progress is not None:
             progress(f"band check: {name}")
-        vals = []
-        for s in scales:
-            v, _r, _note = _residual(move, plan, perturbed_arm(move.arm,
-                                                               stiffness_scale=float(s)),
-                                     controller, **dict(sim_options or {}))
-            vals.append(v)
-        out[name] = vals
+        runs = _residuals(move, plan, [perturbed_arm(move.arm, stiffness_scale=float(s))
+                                       for s in scales], controller,
+                          **dict(sim_options or {}))
+        out[name] = [v for v, _r, _note in runs]
     return {"stiffness_scale": scales.tolist(), "residual_rad": out}
 
 

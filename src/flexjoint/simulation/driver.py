@@ -562,13 +562,23 @@ def _sampling(problem: SimulationProblem, solver: str, dt, save_every, options):
     n_samples = max(1, int(math.ceil(span / ts - 1e-9)))
     ts_eff = span / n_samples                  # adjusted down to divide the span, like dt
     m = 1 if solver == "scipy" else substeps_for(ts_eff, omega, dt)
+    extra = problem.extra
+    if hasattr(problem.plant, "arms") and solver != "scipy":
+        # a batch of arms (ArmBatch): each arm's own substeps (what its single run uses),
+        # the problem's grid is the finest; the arm backend steps each arm on its own
+        rows = np.asarray(problem.y0).reshape(-1, problem.y0.shape[-1])
+        per_run = tuple(substeps_for(ts_eff, fastest_mode(a, rows[i if rows.shape[0] > 1
+                                                                   else 0, :n]), dt)
+                        for i, a in enumerate(problem.plant.arms))
+        m = max(per_run)
+        extra = {**extra, "run_substeps": per_run}
     step = ts_eff / m
     changes: dict[str, Any] = {"dt": step}
     if save_every is None and "save_every" not in (options or {}):
         changes["save_every"] = m              # output at the samples
     new_opts = dataclasses.replace(problem.options, **changes)
     return dataclasses.replace(problem, options=new_opts, dt=step, n_steps=n_samples * m,
-                               sample_time=ts_eff, substeps=m), solver
+                               sample_time=ts_eff, substeps=m, extra=extra), solver
 
 
 def _registry_get(name: str):

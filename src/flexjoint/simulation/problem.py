@@ -441,6 +441,8 @@ def fastest_mode(plant, q=None) -> float:
         return float(np.max(np.sqrt(plant.K * (1.0 / plant.J_l + 1.0 / plant.J_m))))
     if isinstance(plant, (tuple, list)) and all(isinstance(p, JointParams) for p in plant):
         return float(max(math.sqrt(p.K * (1.0 / p.J_l + 1.0 / p.J_m)) for p in plant))
+    if hasattr(plant, "arms"):                     # an ArmBatch: its fastest arm
+        return float(max(fastest_mode(a, q) for a in plant.arms))
     K = np.asarray(plant.K, dtype=float)
     B = np.asarray(plant.B, dtype=float)
     n = K.size
@@ -535,8 +537,8 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
     plant_batched = (not isinstance(plant, JointParams) and isinstance(plant, Sequence)
                      and not isinstance(plant, str))
     true = as_plant(plant, name="plant")
-    if plant_batched and len(true) == 1:            # a 1-sequence: a batch of one
-        true = FlexibleJoint(true.params)
+    if plant_batched and len(true) == 1 and isinstance(true, FlexibleJoint):
+        true = FlexibleJoint(true.params)           # a 1-sequence: a batch of one
     if model is None:
         mdl = FlexibleJoint(true.params[0]) if isinstance(true, FlexibleJoint) else true
         if isinstance(true, FlexibleJoint) and true.batched:
@@ -685,7 +687,8 @@ def build_problem(plant, controller, reference, t_span, *, model=None, x0=None,
             trajs = trajs * B
         if ctrl_batched and len(ctrls) == 1 and B > 1:
             ctrls = ctrls * B
-        if (plant_batched or model_batched) and len(true) == 1 and B > 1:
+        if (plant_batched or model_batched) and len(true) == 1 and B > 1 and isinstance(
+                true, FlexibleJoint):
             true = FlexibleJoint(tuple(true.params) * B)
         if dist_batched and len(dists) == 1 and B > 1:
             dists = tuple(dists) * B

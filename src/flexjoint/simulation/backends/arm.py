@@ -23,6 +23,8 @@ reference). :meth:`ArmBackend.supports` says why not otherwise.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from flexjoint.errors import SimulationDivergedError
@@ -98,11 +100,23 @@ class ArmBackend(Backend):
         from flexjoint.control.pd_feedforward import MotorPDFeedforward
         from flexjoint.control.pd_gravity import PDGravity
         from flexjoint.models.arm import ElasticJointArm
+        from flexjoint.models.arm_batch import ArmBatch
         from flexjoint.models.links import Planar2Links, URDFLinks
 
         plant, model = problem.plant, problem.model
         if (why := needs_digital(problem)) is not None:     # a digital interface
             return why
+        if isinstance(plant, ArmBatch):
+            # a batch of arms of one structure under one controller model and one plan
+            if not isinstance(model, ElasticJointArm):
+                return "a batch of arms needs model= one ElasticJointArm (the controller's)"
+            why = None
+            for arm in plant.arms:
+                one = dataclasses.replace(problem, plant=arm, batch_shape=())
+                why = self.supports(one)
+                if why is not None:
+                    return f"arm of the batch: {why}"
+            return None
         if not isinstance(plant, ElasticJointArm) or not isinstance(model, ElasticJointArm):
             return "plant and model must be ElasticJointArm"
         if isinstance(plant.links, Planar2Links):
@@ -151,8 +165,11 @@ class ArmBackend(Backend):
             pack_planar2,
             pack_tabulated_plan,
         )
+        from flexjoint.models.arm_batch import ArmBatch
         from flexjoint.models.links import Planar2Links
 
+        if isinstance(problem.plant, ArmBatch):
+            return self._batch(problem)
         plant, model = problem.plant, problem.model
         n = plant.n_joints
         plan, mode = _plan_and_mode(problem)
@@ -219,6 +236,121 @@ class ArmBackend(Backend):
             out_aux[late] = np.nan
         y = out_y[:, :4 * n + n * nz]
         info["signals"] = {"tau": out_aux[:, :n], "s": out_aux[:, n:2 * n]}
+        if self.fixed_step:
+            info["n_steps"] = int(problem.n_steps)
+            if problem.sample_time > 0.0:
+                info["control"] = (f"zero-order hold, sample time {problem.sample_time:g} s "
+                                   f"({problem.substeps} RK4 substeps)")
+        return t_eval, y, info
+
+
+    def _batch(self, problem):
+        """A batch of arms (:class:`~flexjoint.models.arm_batch.ArmBatch`) in one kernel call
+        (:func:`flexjoint._compiled.arm.arm_rk4_batch` / ``arm_dop853_batch``): the packing
+        of the single run per arm, ``numba.prange`` over the arms."""
+        from flexjoint._compiled.arm import (
+            MODE_CODES,
+            arm_dop853_batch,
+            arm_rk4_batch,
+            pack_arm_batch,
+            pack_gains,
+            pack_plan,
+            pack_tabulated_plan,
+        )
+        from flexjoint.simulation.backends._kernel_common import numba_threads
+
+        model = problem.model
+        n = model.n_joints
+        B = int(np.prod(problem.batch_shape)) if problem.batch_shape else 1
+        arms = problem.plant.arms
+        if len(arms) not in (1, B):
+            from flexjoint.errors import InvalidParameterError
+
+            raise InvalidParameterError(
+                f"a batch of {len(arms)} arms with {B} initial states; give one x0 row per "
+                "arm (or one arm)")
+        arms = arms * B if len(arms) == 1 else arms
+        plan, mode = _plan_and_mode(problem)
+        kind, P, M, C = pack_arm_batch(arms, model)
+        ctrl = problem.controllers[0]
+        gains = np.stack([pack_gains(ctrl, j) for j in range(n)])
+        if _tabulated(plan):
+            refc, refs, knots = pack_tabulated_plan(plan, float(plan.t_f))
+        else:
+            refc, refs = pack_plan(plan)
+            knots = np.zeros(0)
+        nz = problem.n_states
+        Y = np.asarray(problem.y0, dtype=float).reshape(B, -1)
+        y0 = np.zeros((B, 5 * n))
+        y0[:, :4 * n] = Y[:, :4 * n]
+        if nz:
+            y0[:, 4 * n:] = Y[:, 4 * n:4 * n + n]
+        t_eval = problem.save_times()
+        opts = problem.options
+        out_y = np.zeros((B, t_eval.size, 5 * n))
+        out_aux = np.zeros((B, t_eval.size, 4 * n))
+        status = np.zeros(B, dtype=np.int64)
+        t_fail = np.zeros(B)
+        qty = np.full(B, -1, dtype=np.int64)
+        n_rhs = np.zeros(B, dtype=np.int64)
+        code = MODE_CODES[mode]
+        with numba_threads(opts.n_threads):
+            if self.fixed_step:
+                keep = problem.save_indices().astype(np.int64)
+                hold = int(problem.substeps) if problem.sample_time > 0.0 else 0
+                dts = np.full(B, problem.dt)
+                steps = np.full(B, problem.n_steps, dtype=np.int64)
+                keeps = np.tile(keep, (B, 1))
+                holds = np.full(B, hold, dtype=np.int64)
+                per = problem.extra.get("run_substeps")
+                if hold and per is not None and len(per) in (1, B) and np.all(keep % hold == 0):
+                    # each arm on its own substeps (as its single run): the saved samples
+                    # are the same instants on every arm's grid
+                    m_b = np.broadcast_to(np.asarray(per, dtype=np.int64), (B,))
+                    n_samples = problem.n_steps // hold
+                    holds = m_b.copy()
+                    steps = n_samples * m_b
+                    dts = problem.sample_time / m_b
+                    keeps = np.ascontiguousarray((keep // hold)[None, :] * m_b[:, None])
+                arm_rk4_batch(kind, P, M, C, refc, refs, code, gains, y0, problem.t0, dts,
+                              steps, keeps, opts.max_abs_state, out_y, out_aux, holds, status,
+                              t_fail, qty, n_rhs)
+            else:
+                t_eval = np.minimum(t_eval, problem.t1)
+                pts = [b for tr in plan.trajectories
+                       for b in (getattr(tr, "breakpoints", ()) or ()) + (tr.t_f,)] + list(knots)
+                breaks = np.unique([b for b in pts if problem.t0 < b < problem.t1]
+                                   ).astype(float)
+                arm_dop853_batch(kind, P, M, C, refc, refs, code, gains, y0, problem.t0,
+                                 problem.t1, t_eval, breaks, opts.rtol, opts.atol, np.inf,
+                                 opts.max_steps, opts.max_abs_state, out_y, out_aux, status,
+                                 t_fail, qty, n_rhs)
+        info = {"backend": self.name, "n_rhs_evaluations": int(n_rhs.sum()),
+                "status": status.reshape(problem.batch_shape), "reference_mode": mode}
+        bad = np.flatnonzero(status != 0)
+        if bad.size:
+            from flexjoint._compiled.closed_loop import STATUS_MESSAGES
+
+            i = int(bad[0])
+            qi = int(qty[i])
+            name = (f"{_NAMES[qi // n]}[{qi % n}]" if 0 <= qi < 5 * n else
+                    f"tau[{qi - 5 * n}]" if qi < 6 * n else "step size")
+            msg = (f"{self.name} simulation failed in batch run {i} at t={float(t_fail[i]):.6g}"
+                   f" s: {STATUS_MESSAGES.get(int(status[i]), 'failure')} ({name}); reduce dt or "
+                   "the tolerances, cross-check with solver='scipy', or choose gentler gains")
+            if problem.on_failure != "flag":
+                raise SimulationDivergedError(msg, time=float(t_fail[i]), quantity=name)
+            info["message"] = msg
+            fs = np.full(B, problem.n_steps + 1, dtype=np.int64)
+            for b in bad:
+                late = np.flatnonzero(t_eval > t_fail[b])
+                fs[b] = problem.save_indices()[late[0]] if late.size else problem.n_steps
+                out_y[b, late] = np.nan
+                out_aux[b, late] = np.nan
+            info["failed_step"] = fs.reshape(problem.batch_shape)
+        y = np.moveaxis(out_y[:, :, :4 * n + n * nz], 0, 1)          # (N, B, ...)
+        a = np.moveaxis(out_aux, 0, 1)
+        info["signals"] = {"tau": a[..., :n], "s": a[..., n:2 * n]}
         if self.fixed_step:
             info["n_steps"] = int(problem.n_steps)
             if problem.sample_time > 0.0:
