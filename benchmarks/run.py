@@ -628,6 +628,11 @@ TARGETS = {
     "per_run_us": [],
     "dask_100000": [("ratio_local", "<=", 1.15)],
     "study_diy_10000": [("ratio_diy", ">=", 50.0)],
+    # arms (issue 25): measured by benchmarks/arm.py (the compares: the CLI in a fresh process)
+    "arm_planar2": [("ratio_mujoco", ">=", 20.0), ("ratio_diy", ">=", 50.0)],
+    "arm_ur5": [("ratio_diy", ">=", 5.0)],
+    "arm_compare_planar2": [("flexjoint_s", "<=", 60.0)],
+    "arm_compare_ur5": [("flexjoint_s", "<=", 300.0)],
 }
 
 
@@ -662,6 +667,27 @@ def _study_runners() -> dict:
         "per_run_us": lambda: studies().case_per_run(),
         "dask_100000": dask_100000,
         "study_diy_10000": lambda: studies().case_diy(20, 10_000),
+    }
+
+
+def _arm_runners(repeats: int) -> dict:
+    """The issue-25 arm cases, run by ``benchmarks/arm.py`` (``arm_compare_*``: ``flexjoint
+    arm compare`` timed in a fresh process, ``flexjoint_s`` its wall time)."""
+
+    def arm():
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        import arm as bench_arm
+
+        return bench_arm
+
+    return {
+        "arm_planar2": lambda: arm().bench_loop("planar2", [0.0, 0.0], [60.0, -30.0], dt=1e-3,
+                                                repeats=repeats, mujoco=True),
+        "arm_ur5": lambda: arm().bench_loop("ur5", [0, -90, 90, -90, -90, 0],
+                                            [30, -60, 60, -90, -90, 0], dt=1e-3,
+                                            repeats=repeats, mujoco=False),
+        "arm_compare_planar2": lambda: arm().bench_compare("arm_compare_planar2"),
+        "arm_compare_ur5": lambda: arm().bench_compare("arm_compare_ur5"),
     }
 
 
@@ -702,6 +728,7 @@ def main(argv=None) -> int:
         "pso_closed_form": lambda: case_pso_closed_form(rep, not args.quick),
         "reproduce": case_reproduce,
         **_study_runners(),
+        **_arm_runners(rep),
     }
     for c in cases:
         print(f"running {c} ...", file=sys.stderr, flush=True)

@@ -121,3 +121,22 @@ def test_chain_aba_equals_pinocchio():
             chain_aba(chain, q, v, tau, out, ws)
             ref = np.asarray(pin.aba(model, data, q, v, tau))
             assert _rel(out, ref) <= 1e-12
+
+
+def test_kernel_envelope_is_the_drivers():
+    from flexjoint.simulation.backends.arm import ENVELOPE_RAD
+    from flexjoint.simulation.driver import ENVELOPE_RAD as DRIVER
+
+    assert ENVELOPE_RAD == DRIVER
+
+
+def test_open_loop_runaway_stops_early_and_is_diverged():
+    """An open-loop replay that runs away (planar2 quintic, K x0.8) is reported diverged
+    (non-finite residual) as before, the kernel stopping where the link left the envelope."""
+    arm = ElasticJointArm.from_robot("planar2").replace(torque_limit=np.inf)
+    move = ArmMove(arm, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5)
+    plan = plan_quintic(move)
+    r = simulated_residual(move, plan, controller="open-loop",
+                           arm=perturbed_arm(arm, stiffness_scale=0.8))
+    assert not np.isfinite(r.residual_rad)
+    assert r.message and r.message != "ok"

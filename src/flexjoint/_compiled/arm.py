@@ -497,30 +497,46 @@ def chain_aba(chain, q, v, tau, qdd, ws):
                     acc_p += IA[i, a, m] * cc[i, m]
                 tmp[a] = acc_p
             _xforce_t(E, r, i, tmp, pA[p])
-            # IA_p += Xᵀ Ia X with X = [[E, 0], [−E r̃, E]]
+            # IA_p += Xᵀ Ia X, X = diag(E, E)·[[1, 0], [−r̃, 1]] by blocks: with Ia =
+            # [[A, B], [Bᵀ, C]] rotated (A', B', C' = Eᵀ(.)E), Xᵀ Ia X = [[A' − B'r̃ + r̃B'ᵀ
+            # − r̃C'r̃, B' + r̃C'], [(B' + r̃C')ᵀ, C']]
+            for blk in range(3):
+                ro = 0 if blk < 2 else 3
+                co = 0 if blk == 0 else 3
+                for a in range(3):
+                    for b in range(3):
+                        acc_t = 0.0
+                        for m in range(3):
+                            acc_t += IA[i, ro + a, co + m] * E[i, m, b]
+                        X[a, b] = acc_t
+                for a in range(3):
+                    for b in range(3):
+                        acc_t = 0.0
+                        for m in range(3):
+                            acc_t += E[i, m, a] * X[m, b]
+                        T[ro + a, co + b] = acc_t
+            rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
+            X[3, 0], X[3, 1], X[3, 2] = 0.0, -rz, ry        # r̃ (rows 3..5 of X)
+            X[4, 0], X[4, 1], X[4, 2] = rz, 0.0, -rx
+            X[5, 0], X[5, 1], X[5, 2] = -ry, rx, 0.0
             for a in range(3):
                 for b in range(3):
-                    X[a, b] = E[i, a, b]
-                    X[3 + a, 3 + b] = E[i, a, b]
-                    X[a, 3 + b] = 0.0
-            rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
+                    acc_t = 0.0                              # G = C' r̃ (rows 0..2 of X)
+                    for m in range(3):
+                        acc_t += T[3 + a, 3 + m] * X[3 + m, b]
+                    X[a, b] = acc_t
             for a in range(3):
-                ea0, ea1, ea2 = E[i, a, 0], E[i, a, 1], E[i, a, 2]
-                X[3 + a, 0] = -(ea1 * rz - ea2 * ry)
-                X[3 + a, 1] = -(ea2 * rx - ea0 * rz)
-                X[3 + a, 2] = -(ea0 * ry - ea1 * rx)
-            for a in range(6):
-                for b in range(6):
-                    acc_t = 0.0
-                    for m in range(6):
-                        acc_t += IA[i, a, m] * X[m, b]
-                    T[a, b] = acc_t
-            for a in range(6):
-                for b in range(6):
-                    acc_t = 0.0
-                    for m in range(6):
-                        acc_t += X[m, a] * T[m, b]
-                    IA[p, a, b] += acc_t
+                for b in range(3):
+                    q_ab = T[a, 3 + b]
+                    p_ab = T[a, b]
+                    for m in range(3):
+                        q_ab += X[3 + a, m] * T[3 + m, 3 + b]
+                        p_ab += (X[3 + a, m] * T[b, 3 + m] - T[a, 3 + m] * X[3 + m, b]
+                                 - X[3 + a, m] * X[m, b])
+                    IA[p, a, b] += p_ab
+                    IA[p, a, 3 + b] += q_ab
+                    IA[p, 3 + b, a] += q_ab
+                    IA[p, 3 + a, 3 + b] += T[3 + a, 3 + b]
     for i in range(n):
         k = _HEAD + CHAIN_STRIDE * i
         p = int(chain[k])
@@ -773,13 +789,13 @@ def arm_rk4_batch(kind, plants, models, chains, refc, refs, mode, gains, y0s, t0
 @njit(cache=True, parallel=True)
 def arm_dop853_batch(kind, plants, models, chains, refc, refs, mode, gains, y0s, t0, t1,
                      t_eval, breaks, rtol, atol, max_step, max_steps, bound, out_y, out_aux,
-                     status, t_fail, qty, n_rhs):
+                     envelope, status, t_fail, qty, n_rhs):
     """:func:`arm_dop853` of ``B`` arms of one structure (as :func:`arm_rk4_batch`)."""
     for b in prange(y0s.shape[0]):
         st, tf, qi, nr, _a, _r = arm_dop853(kind, plants[b], models[b], chains[b], refc, refs,
                                             mode, gains, y0s[b], t0, t1, t_eval, breaks, rtol,
                                             atol, max_step, max_steps, bound, out_y[b],
-                                            out_aux[b])
+                                            out_aux[b], envelope)
         status[b] = st
         t_fail[b] = tf
         qty[b] = qi
@@ -788,14 +804,25 @@ def arm_dop853_batch(kind, plants, models, chains, refc, refs, mode, gains, y0s,
 
 @njit(cache=True)
 def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t_eval, breaks,
-               rtol, atol, max_step, max_steps, bound, out_y, out_aux):
+               rtol, atol, max_step, max_steps, bound, out_y, out_aux, envelope):
     """Adaptive DOP853 (as :func:`flexjoint._compiled.closed_loop.dop853_integrate`) on the arm.
 
     Steps exactly onto ``breaks`` (ascending times inside ``(t0, t1)``, e.g. each joint's
-    ``t_f``) and restarts there; 7th-order dense output at ``t_eval``.
+    ``t_f``) and restarts there; 7th-order dense output at ``t_eval``. ``envelope`` [rad]
+    (``inf``: off): a run whose link error to its plan ``|q_j − q_d,j|`` grows by more than
+    this beyond its value at ``t0`` has run away (the driver's envelope): it stops there with
+    status ``STATUS_OUT_OF_BOUND`` (quantity ``j``) instead of integrating the runaway (tiny
+    steps) to ``t1``; the outputs after that step are not written.
     Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
     n = y0.shape[0]
+    nj = n // 5
+    pe = np.empty(5)
+    e0 = np.zeros(nj)
+    if envelope < math.inf:
+        for jj in range(nj):
+            _plan(t0, refc, refs, jj, pe)
+            e0[jj] = abs(y0[jj] - pe[0]) + envelope
     y = y0.copy()
     y_new = np.empty(n)
     yt = np.empty(n)
@@ -915,6 +942,11 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
         st, qi = _check(y_new, aux, bound)
         if st != STATUS_OK:
             return st, t_new, qi, n_rhs, n_acc, n_rej
+        if envelope < math.inf:
+            for jj in range(nj):
+                _plan(t_new, refc, refs, jj, pe)
+                if abs(y_new[jj] - pe[0]) > e0[jj]:
+                    return STATUS_OUT_OF_BOUND, t_new, jj, n_rhs, n_acc, n_rej
         if j < n_out and t_eval[j] <= t_new:
             for stg in range(13, 16):
                 _stage_sum(_D8_A, stg, kk, y, h, yt)
@@ -1243,7 +1275,7 @@ def run_arm(arm, plan, controllers, *, mode: str = "exact", t_end: float, model=
         st, t_fail, qi, n_rhs, n_acc, n_rej = arm_dop853(
             kind, plant_p, model_p, chain, refc, refs, code, gains, y0, 0.0, float(t_end),
             t_eval, breaks.astype(float), float(rtol), float(atol), float(max_step),
-            int(max_steps), float(bound), out_y, out_aux)
+            int(max_steps), float(bound), out_y, out_aux, math.inf)
         t_out = t_eval
     elif method == "rk4":
         n_steps = int(round(t_end / dt))

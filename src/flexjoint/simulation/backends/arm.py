@@ -24,6 +24,7 @@ reference). :meth:`ArmBackend.supports` says why not otherwise.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -34,6 +35,11 @@ from flexjoint.simulation.registry import Backend, register_backend
 __all__ = ["ArmBackend"]
 
 _NAMES = ("q", "q_dot", "theta", "theta_dot", "z")
+
+#: the adaptive kernels stop a run whose link error to its plan grew by more than this [rad]
+#: (the driver's envelope, :data:`flexjoint.simulation.driver.ENVELOPE_RAD`, tested equal)
+#: instead of integrating the runaway to the end
+ENVELOPE_RAD = math.pi
 
 
 def _plan_and_mode(problem):
@@ -214,7 +220,7 @@ class ArmBackend(Backend):
             st, t_fail, qi, n_rhs, _a, _r = arm_dop853(
                 kind, pp, mp, chain, refc, refs, code, gains, y0, problem.t0, problem.t1,
                 t_eval, breaks, opts.rtol, opts.atol, np.inf, opts.max_steps,
-                opts.max_abs_state, out_y, out_aux)
+                opts.max_abs_state, out_y, out_aux, ENVELOPE_RAD)
         info = {"backend": self.name, "n_rhs_evaluations": int(n_rhs), "status": int(st),
                 "reference_mode": mode}
         if st != 0:
@@ -323,8 +329,8 @@ class ArmBackend(Backend):
                                    ).astype(float)
                 arm_dop853_batch(kind, P, M, C, refc, refs, code, gains, y0, problem.t0,
                                  problem.t1, t_eval, breaks, opts.rtol, opts.atol, np.inf,
-                                 opts.max_steps, opts.max_abs_state, out_y, out_aux, status,
-                                 t_fail, qty, n_rhs)
+                                 opts.max_steps, opts.max_abs_state, out_y, out_aux,
+                                 ENVELOPE_RAD, status, t_fail, qty, n_rhs)
         info = {"backend": self.name, "n_rhs_evaluations": int(n_rhs.sum()),
                 "status": status.reshape(problem.batch_shape), "reference_mode": mode}
         bad = np.flatnonzero(status != 0)
