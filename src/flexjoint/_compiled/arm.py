@@ -811,7 +811,7 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
     ``t_f``) and restarts there; 7th-order dense output at ``t_eval``. ``envelope`` [rad]
     (``inf``: off): a run whose link error to its plan ``|q_j − q_d,j|`` grows by more than
     this beyond its value at ``t0`` has run away (the driver's envelope): it stops there with
-    status ``STATUS_OUT_OF_BOUND`` (quantity ``j``) instead of integrating the runaway (tiny
+    status ``STATUS_OUT_OF_BOUND`` (quantity ``−2 − j``) instead of integrating the runaway (tiny
     steps) to ``t1``; the outputs after that step are not written.
     Returns ``(status, t_fail, quantity, n_rhs, n_accepted, n_rejected)``.
     """
@@ -946,7 +946,7 @@ def arm_dop853(kind, plant, model, chain, refc, refs, mode, gains, y0, t0, t1, t
             for jj in range(nj):
                 _plan(t_new, refc, refs, jj, pe)
                 if abs(y_new[jj] - pe[0]) > e0[jj]:
-                    return STATUS_OUT_OF_BOUND, t_new, jj, n_rhs, n_acc, n_rej
+                    return STATUS_OUT_OF_BOUND, t_new, -2 - jj, n_rhs, n_acc, n_rej
         if j < n_out and t_eval[j] <= t_new:
             for stg in range(13, 16):
                 _stage_sum(_D8_A, stg, kk, y, h, yt)

@@ -93,6 +93,13 @@ def _tabulable(plan, mode) -> str:
     return ""
 
 
+def _envelope_message(j: int, t: float) -> str:
+    """The message of a run the adaptive kernel stopped at the envelope (joint ``j``)."""
+    return (f"the loop diverged: joint {j + 1}'s link error |q − q_d| exceeds the link "
+            f"envelope π rad (+ its value at t0) at t={t:.4g} s (the adaptive kernel stopped "
+            "there)")
+
+
 class ArmBackend(Backend):
     """Compiled closed loop of an elastic-joint arm (see the module docstring)."""
 
@@ -228,8 +235,10 @@ class ArmBackend(Backend):
 
             qi = int(qi)
             name = (f"{_NAMES[qi // n]}[{qi % n}]" if 0 <= qi < 5 * n else
-                    f"tau[{qi - 5 * n}]" if qi < 6 * n else "step size")
-            msg = (f"{self.name} simulation failed at t={float(t_fail):.6g} s: "
+                    f"tau[{qi - 5 * n}]" if 5 * n <= qi < 6 * n else
+                    f"q[{-2 - qi}]" if qi <= -2 else "step size")
+            msg = (_envelope_message(-2 - qi, float(t_fail)) if qi <= -2 else
+                   f"{self.name} simulation failed at t={float(t_fail):.6g} s: "
                    f"{STATUS_MESSAGES.get(int(st), 'failure')} ({name}); reduce dt or the "
                    "tolerances, cross-check with solver='scipy', or choose gentler gains")
             if problem.on_failure != "flag":
@@ -340,8 +349,11 @@ class ArmBackend(Backend):
             i = int(bad[0])
             qi = int(qty[i])
             name = (f"{_NAMES[qi // n]}[{qi % n}]" if 0 <= qi < 5 * n else
-                    f"tau[{qi - 5 * n}]" if qi < 6 * n else "step size")
-            msg = (f"{self.name} simulation failed in batch run {i} at t={float(t_fail[i]):.6g}"
+                    f"tau[{qi - 5 * n}]" if 5 * n <= qi < 6 * n else
+                    f"q[{-2 - qi}]" if qi <= -2 else "step size")
+            msg = (f"batch run {i}: " + _envelope_message(-2 - qi, float(t_fail[i]))
+                   if qi <= -2 else
+                   f"{self.name} simulation failed in batch run {i} at t={float(t_fail[i]):.6g}"
                    f" s: {STATUS_MESSAGES.get(int(status[i]), 'failure')} ({name}); reduce dt or "
                    "the tolerances, cross-check with solver='scipy', or choose gentler gains")
             if problem.on_failure != "flag":
