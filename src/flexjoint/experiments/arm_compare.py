@@ -18,6 +18,13 @@ simulation (:func:`flexjoint.analysis.arm_vibration.simulated_residual`):
 
 A simulation that diverges (or a planner that raises on bad settings) is recorded, with the
 reason, as ``None`` in the tables, never as a number.
+
+The closed loops of one plan (the four cases and the sensitivity curve's other scales) run as
+one batch of arms, and each plan's dense band check as another
+(:func:`~flexjoint.analysis.arm_vibration.simulated_residuals`: one ``simulate`` call on the
+compiled arm backend, every arm with the scalar code of its single run, so the numbers equal
+the one-by-one runs bit for bit); the open-loop replays run one by one on the compiled
+adaptive arm kernel.
 """
 
 from __future__ import annotations
@@ -174,11 +181,11 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         ``"fixed-time"`` diverges for a softer arm, reported as ``None`` with the reason) or
         ``"ideal-motor"``.
     open_loop : bool or sequence of str
-        Also replay each plan's feed-forward torque without feedback (scipy DOP853 on the
-        numpy plant); a sequence: only for those planners (the others' open-loop entries are
+        Also replay each plan's feed-forward torque without feedback (the compiled adaptive
+        arm kernel); a sequence: only for those planners (the others' open-loop entries are
         ``None``, shown as "not run": on UR5 a shaped plan's replay evaluates its 27-impulse
-        reference and the inverse dynamics in every right-hand side and takes > 20 min a
-        case).
+        reference and the inverse dynamics by 5-point stencils in every right-hand side,
+        ~35-45 s a case on a loaded 2-core machine).
     sensitivity_scales : array_like, optional
         Stiffness scales of the sensitivity curve (default 0.7..1.3 in 0.05 steps; ``()``:
         none).
