@@ -140,3 +140,23 @@ def test_open_loop_runaway_stops_early_and_is_diverged():
                            arm=perturbed_arm(arm, stiffness_scale=0.8))
     assert not np.isfinite(r.residual_rad)
     assert r.message and r.message != "ok"
+
+
+def test_compare_planners_batched_cases_equal_single_runs():
+    """arm compare's batched closed loops (cases + sensitivity scales) are the single runs."""
+    from flexjoint.experiments.arm_compare import case_keys, compare_planners
+
+    arm = ElasticJointArm.from_robot("planar2").replace(torque_limit=np.inf)
+    move = ArmMove(arm, np.zeros(2), np.radians([60.0, -30.0]), t_f=1.5, settle=0.5)
+    res = compare_planners(move, planners=("quintic",), open_loop=False,
+                           sensitivity_scales=(0.9, 1.0), mujoco=False, band_points=0)
+    plan = plan_quintic(move)
+    arms = [arm, perturbed_arm(arm, stiffness_scale=0.8), perturbed_arm(arm, stiffness_scale=1.2),
+            perturbed_arm(arm, payload_scale=1.5)]
+    row = res["planners"][0]["residual_rad"]
+    for key, a in zip(case_keys(), arms, strict=True):
+        assert row[key] == simulated_residual(move, plan, arm=a).residual_rad
+    curve = res["sensitivity"]["residual_rad"]["quintic"]
+    assert curve[0] == simulated_residual(move, plan, arm=perturbed_arm(
+        arm, stiffness_scale=0.9)).residual_rad
+    assert curve[1] == row["nominal"]
