@@ -31,6 +31,9 @@ matched at.
 time of ``flexjoint arm compare`` (planar2 ``--goal 60 -30``; UR5 the move above; defaults,
 ``--quick`` with ``--quick``) in a fresh process, with the load average before and after and
 the planners meeting the target.
+
+``benchmarks/run.py --cases arm_planar2,arm_ur5,arm_compare_planar2,arm_compare_ur5 --json FILE``
+runs the same functions and writes these keys into the issue-25 JSON with their targets.
 """
 
 from __future__ import annotations
