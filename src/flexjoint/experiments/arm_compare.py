@@ -18,6 +18,13 @@ simulation (:func:`flexjoint.analysis.arm_vibration.simulated_residual`):
 
 A simulation that diverges (or a planner that raises on bad settings) is recorded, with the
 reason, as ``None`` in the tables, never as a number.
+
+The closed loops of one plan (the four cases and the sensitivity curve's other scales) run as
+one batch of arms, and each plan's dense band check as another
+(:func:`~flexjoint.analysis.arm_vibration.simulated_residuals`: one ``simulate`` call on the
+compiled arm backend, every arm with the scalar code of its single run, so the numbers equal
+the one-by-one runs bit for bit); the open-loop replays run one by one on the compiled
+adaptive arm kernel.
 """
 
 from __future__ import annotations
@@ -131,6 +138,29 @@ def _residual(move, plan, arm, controller, **kw) -> tuple[float | None, Any, str
     return val, r, ""
 
 
+def _residuals(move, plan, arms, controller, **kw) -> list[tuple[float | None, Any, str]]:
+    """:func:`_residual` of ``plan`` on each of ``arms`` (closed loops in one batched
+    :func:`~flexjoint.analysis.arm_vibration.simulated_residuals` call)."""
+    from flexjoint.analysis.arm_vibration import simulated_residuals
+
+    try:
+        rs = simulated_residuals(move, plan, list(arms), controller=controller, **kw)
+    except InvalidParameterError as exc:
+        return [(None, None, f"{type(exc).__name__}: {exc}")] * len(arms)
+    out = []
+    for r in rs:
+        if isinstance(r, Exception):
+            out.append((None, None, f"{type(r).__name__}: {r}"))
+            continue
+        val = float(r.residual_rad)
+        if not math.isfinite(val):
+            why = r.message if r.message and r.message != "ok" else "no reason given"
+            out.append((None, r, f"the simulation returned a non-finite residual ({why})"))
+            continue
+        out.append((val, r, ""))
+    return out
+
+
 def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None = None,
                      open_loop=True, sensitivity_scales=None, seed: int = 0,
                      planner_options: dict | None = None, mujoco: bool = True,
@@ -151,11 +181,11 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         ``"fixed-time"`` diverges for a softer arm, reported as ``None`` with the reason) or
         ``"ideal-motor"``.
     open_loop : bool or sequence of str
-        Also replay each plan's feed-forward torque without feedback (scipy DOP853 on the
-        numpy plant); a sequence: only for those planners (the others' open-loop entries are
+        Also replay each plan's feed-forward torque without feedback (the compiled adaptive
+        arm kernel); a sequence: only for those planners (the others' open-loop entries are
         ``None``, shown as "not run": on UR5 a shaped plan's replay evaluates its 27-impulse
-        reference and the inverse dynamics in every right-hand side and takes > 20 min a
-        case).
+        reference and the inverse dynamics by 5-point stencils in every right-hand side,
+        ~35-45 s a case on a loaded 2-core machine).
     sensitivity_scales : array_like, optional
         Stiffness scales of the sensitivity curve (default 0.7..1.3 in 0.05 steps; ``()``:
         none).
@@ -239,10 +269,23 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         closed: dict[str, float | None] = {}
         opened: dict[str, float | None] = {}
         peak = peak_ol = None
+        # the closed loops of the four cases and of the sensitivity curve's other scales:
+        # one batch of arms (one simulate call)
+        known_scales = (1.0, *move.stiffness_band)
+        extra = [float(s) for s in scales
+                 if not any(abs(k - s) < 1e-9 for k in known_scales)]
+        from flexjoint.analysis.arm_vibration import perturbed_arm
+
+        if progress is not None:
+            progress(f"{name}: closed loop")
+        batch = _residuals(move, plan, [*arms.values(), *(perturbed_arm(
+            move.arm, stiffness_scale=s) for s in extra)], ctrl, **so)
+        closed_runs = dict(zip(cases, batch[:len(cases)], strict=True))
+        extra_runs = dict(zip(extra, batch[len(cases):], strict=True))
         for case, arm in arms.items():
             if progress is not None:
                 progress(f"{name}: {case}")
-            val, r, note = _residual(move, plan, arm, ctrl, **so)
+            val, r, note = closed_runs[case]
             closed[case] = val
             if note:
                 notes.append(f"closed loop, {case}: {note}")
@@ -263,10 +306,7 @@ def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None 
         for s in scales:
             hit = next((v for k, v in known.items() if abs(k - s) < 1e-9), "miss")
             if hit == "miss":
-                from flexjoint.analysis.arm_vibration import perturbed_arm
-
-                hit, _r, _note = _residual(move, plan, perturbed_arm(
-                    move.arm, stiffness_scale=float(s)), ctrl, **so)
+                hit = extra_runs[float(s)][0]
             curve.append(hit)
         curves[name] = curve
         rows.append({"name": name, "success": bool(plan.success), "message": plan.message,
@@ -407,13 +447,10 @@ def band_check(move, plans: dict, controller, *, points: int = BAND_GRID_POINTS,
     for name, plan in plans.items():
         if progress is not None:
             progress(f"band check: {name}")
-        vals = []
-        for s in scales:
-            v, _r, _note = _residual(move, plan, perturbed_arm(move.arm,
-                                                               stiffness_scale=float(s)),
-                                     controller, **dict(sim_options or {}))
-            vals.append(v)
-        out[name] = vals
+        runs = _residuals(move, plan, [perturbed_arm(move.arm, stiffness_scale=float(s))
+                                       for s in scales], controller,
+                          **dict(sim_options or {}))
+        out[name] = [v for v, _r, _note in runs]
     return {"stiffness_scale": scales.tolist(), "residual_rad": out}
 
 
