@@ -30,15 +30,18 @@ def numba_threads(n_threads: int | None):
         numba.set_num_threads(old)
 
 
+#: the arm state's five per-joint quantities, in the kernels' order
+ARM_STATE_NAMES = ("q", "q_dot", "theta", "theta_dot", "z")
+
+
 def arm_failure(method: str, status: int, t_fail: float, quantity: int, n: int, fix: str,
                 *, beyond: str = "state") -> tuple[str, str]:
     """``(quantity name, message)`` of an arm kernel's failure: ``quantity`` indexes the
     state (5n: q, q̇, θ, θ̇, z per joint), then the torques (n), else ``beyond``."""
     from flexjoint._compiled.closed_loop import STATUS_MESSAGES
-    from flexjoint.simulation.backends.arm import _NAMES
 
     qi = int(quantity)
-    name = (f"{_NAMES[qi // n]}[{qi % n}]" if 0 <= qi < 5 * n else
+    name = (f"{ARM_STATE_NAMES[qi // n]}[{qi % n}]" if 0 <= qi < 5 * n else
             f"tau[{qi - 5 * n}]" if qi < 6 * n else beyond)
     msg = (f"{method} simulation failed at t={float(t_fail):.6g} s: "
            f"{STATUS_MESSAGES.get(int(status), 'failure')} ({name}); {fix}")

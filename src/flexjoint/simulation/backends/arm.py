@@ -29,12 +29,12 @@ import math
 import numpy as np
 
 from flexjoint.errors import SimulationDivergedError
+from flexjoint.simulation.backends._kernel_common import ARM_STATE_NAMES as _NAMES
 from flexjoint.simulation.backends.digital_gate import needs_digital
 from flexjoint.simulation.registry import Backend, register_backend
 
 __all__ = ["ArmBackend"]
 
-_NAMES = ("q", "q_dot", "theta", "theta_dot", "z")
 
 #: the adaptive kernels stop a run whose link error to its plan grew by more than this [rad]
 #: (the driver's envelope, :data:`flexjoint.simulation.driver.ENVELOPE_RAD`, tested equal)
