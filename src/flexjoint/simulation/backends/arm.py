@@ -42,6 +42,18 @@ __all__ = ["ArmBackend"]
 ENVELOPE_RAD = math.pi
 
 
+def _pack_reference(plan):
+    """``(coefficients, segments, knots)`` of the plan for the arm kernels: a tabulated plan
+    (e.g. the time-varying shaped plan) as a C² piecewise quintic through its samples, else
+    its own polynomial segments (no knots)."""
+    from flexjoint._compiled.arm import pack_plan, pack_tabulated_plan
+
+    if _tabulated(plan):
+        return pack_tabulated_plan(plan, float(plan.t_f))
+    refc, refs = pack_plan(plan)
+    return refc, refs, np.zeros(0)
+
+
 def _plan_and_mode(problem):
     """``(JointSpacePlan, mode)`` or ``(None, reason)``."""
     from flexjoint._compiled.arm import compiled_trajectory
@@ -174,9 +186,7 @@ class ArmBackend(Backend):
             arm_rk4,
             pack_gains,
             pack_model_chain,
-            pack_plan,
             pack_planar2,
-            pack_tabulated_plan,
         )
         from flexjoint.models.arm_batch import ArmBatch
         from flexjoint.models.links import Planar2Links
@@ -194,12 +204,7 @@ class ArmBackend(Backend):
             pp, mp, chain = pack_model_chain(plant, model)
         ctrl = problem.controllers[0]
         gains = np.stack([pack_gains(ctrl, j) for j in range(n)])
-        if _tabulated(plan):
-            # e.g. the time-varying shaped plan: a C² piecewise quintic through its samples
-            refc, refs, knots = pack_tabulated_plan(plan, float(plan.t_f))
-        else:
-            refc, refs = pack_plan(plan)
-            knots = np.zeros(0)
+        refc, refs, knots = _pack_reference(plan)
         nz = problem.n_states
         y0 = np.zeros(5 * n)
         y0[:4 * n] = problem.y0[:4 * n]
@@ -269,8 +274,6 @@ class ArmBackend(Backend):
             arm_rk4_batch,
             pack_arm_batch,
             pack_gains,
-            pack_plan,
-            pack_tabulated_plan,
         )
         from flexjoint.simulation.backends._kernel_common import numba_threads
 
@@ -289,11 +292,7 @@ class ArmBackend(Backend):
         kind, P, M, C = pack_arm_batch(arms, model)
         ctrl = problem.controllers[0]
         gains = np.stack([pack_gains(ctrl, j) for j in range(n)])
-        if _tabulated(plan):
-            refc, refs, knots = pack_tabulated_plan(plan, float(plan.t_f))
-        else:
-            refc, refs = pack_plan(plan)
-            knots = np.zeros(0)
+        refc, refs, knots = _pack_reference(plan)
         nz = problem.n_states
         Y = np.asarray(problem.y0, dtype=float).reshape(B, -1)
         y0 = np.zeros((B, 5 * n))
