@@ -232,21 +232,37 @@ def test_staged_folder_killed_leaves_old_run_finished_replaces_it(tmp_path):
 
 @pytest.mark.slow
 def test_reproduce_over_another_seed_never_mixes(tmp_path):
-    """The real command: seed 2024, an interrupted seed 5, then a finished seed 5."""
+    """The real command: seed 2024, the same inputs again, seed 5 without --force (refused),
+    an interrupted seed 5, then a finished seed 5. Also issue 23 case 1 and issue 24's 0-byte
+    lock (formerly a test of its own in test_integrity_adversarial.py, which ran the same
+    reproductions again): a finished run leaves no lock file; the same inputs again rewrite
+    the same files (summary.json identical); other inputs are refused with one line naming
+    --force and the folder; --force replaces them."""
     out = tmp_path / "r"
     args = ["reproduce", "--quick", "--quiet", "--no-beyond", "--out", str(out)]
-    rc, _, err = _finish(_flexjoint(*args, "--seed", "2024"))
+    rc, _, err = _finish(_flexjoint(*args, "--seed", "2024", cwd=tmp_path))
     assert rc == 0, err
+    assert not (out / LOCK_NAME).exists()
     old = _files(out)
-    proc = _flexjoint(*args, "--seed", "5", "--force")
+    summary = (out / "summary.json").read_bytes()
+    rc, _, err = _finish(_flexjoint(*args, "--seed", "2024", cwd=tmp_path))   # same inputs
+    assert rc == 0, err
+    assert (out / "summary.json").read_bytes() == summary and not (out / LOCK_NAME).exists()
+    old = _files(out)
+    rc, _, err = _finish(_flexjoint(*args, "--seed", "5", cwd=tmp_path))      # other inputs
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--force" in err and str(out) in err
+    assert _files(out) == old
+    proc = _flexjoint(*args, "--seed", "5", "--force", cwd=tmp_path)
     _kill_when(proc, lambda: any(p.suffix == ".png" for s in tmp_path.glob(".r.staging-*")
                                  for p in s.iterdir()))
     assert _files(out) == old
     assert read_folder_manifest(out)["seed"] == 2024
-    rc, _, err = _finish(_flexjoint(*args, "--seed", "5", "--force"))
+    rc, _, err = _finish(_flexjoint(*args, "--seed", "5", "--force", cwd=tmp_path))
     assert rc == 0, err
     assert read_folder_manifest(out)["seed"] == 5
     assert json.loads((out / "summary.json").read_text())["config"]["seed"] == 5
+    assert not (out / LOCK_NAME).exists()
     assert not list(tmp_path.glob(".r.*"))
 
 

@@ -637,30 +637,7 @@ def test_degenerate_sweep_designs_are_refused(argv, needle, capsys):
     _one_line_exit_2(["sweep", *argv, "--quiet"], capsys, needle)
 
 
-@pytest.mark.slow
-def test_reproduce_same_inputs_rewrite_other_inputs_refused_no_lock_left(tmp_path):
-    """The real command (issue 23 case 1, issue 24's 0-byte lock): a finished run leaves no
-    lock file; the same inputs again rewrite the same files (summary.json identical); other
-    inputs are refused with one line; --force replaces them."""
-    out = tmp_path / "r"
-    argv = [sys.executable, "-m", "flexjoint", "reproduce", "--quick", "--quiet",
-            "--no-beyond", "--out", str(out)]
-
-    def run(*extra):
-        return subprocess.run([*argv, *extra], env=_env(), capture_output=True, text=True,
-                              timeout=900, cwd=tmp_path)
-
-    first = run()
-    assert first.returncode == 0, first.stderr
-    assert not (out / LOCK_NAME).exists()
-    summary = (out / "summary.json").read_bytes()
-    again = run()
-    assert again.returncode == 0, again.stderr
-    assert (out / "summary.json").read_bytes() == summary and not (out / LOCK_NAME).exists()
-    other = run("--seed", "5")
-    assert other.returncode == 2 and len(other.stderr.strip().splitlines()) == 1, other.stderr
-    assert "--force" in other.stderr and str(out) in other.stderr
-    assert (out / "summary.json").read_bytes() == summary
-    forced = run("--seed", "5", "--force")
-    assert forced.returncode == 0, forced.stderr
-    assert read_folder_manifest(out)["seed"] == 5 and not (out / LOCK_NAME).exists()
+# issue 23 case 1 with the real reproduce command (a finished run leaves no lock; the same
+# inputs rewrite the same files; other inputs are refused unless --force): in
+# tests/test_folders.py::test_reproduce_over_another_seed_never_mixes, which runs these
+# reproductions anyway

@@ -433,15 +433,24 @@ def test_non_finite_beyond_data_is_reported_not_written(monkeypatch):
     assert "non-finite number at beyond.x[1]" in got["error"]
 
 
-def test_same_seed_gives_bit_identical_data_files(out, tmp_path):
+def test_same_seed_gives_bit_identical_data_files_in_one_process(out, tmp_path, monkeypatch):
     """Issue 7 determinism: a second run with the same inputs and seed writes byte-identical
-    data (summary.json, every CSV and figure); only timings.json and the run-time lines of
-    report.html carry wall-clock times."""
+    data (summary.json, every CSV and figure, resolved_config.toml, manifest.json); only
+    timings.json and the run-time lines of report.html carry wall-clock times.
+
+    The second run is the CLI with no worker processes (``write_reproduction``'s
+    ``parallel=False``), ``out`` the CLI's default (the paper's figures and the arm studies
+    in forked workers on >= 2 cores): the same files also say that the workers change
+    nothing (one reproduction for both claims)."""
+    from flexjoint.cli import reproduce as cli_rep
+
+    monkeypatch.setattr(cli_rep, "_workers_available", lambda: False)
     rc = main(["reproduce", "--quick", "--quiet", "--out", str(tmp_path)])
     assert rc == 0
     names = sorted(p.name for p in out.iterdir() if p.name not in {"timings.json",
                                                                    "report.html"})
     assert "summary.json" in names and len(names) > 10
+    assert {"resolved_config.toml", "manifest.json"} <= set(names)
     differ = [n for n in names if (out / n).read_bytes() != (tmp_path / n).read_bytes()]
     assert not differ, differ
 
@@ -546,24 +555,6 @@ def test_tracking_insets_stay_inside_their_panel(data, key):
         for path in coll.get_paths():
             ys = np.concatenate([ys, path.vertices[:, 1]])
     assert (np.nanmax(ys) - np.nanmin(ys)) / (hi - lo) > 0.7, key
-
-
-def test_parallel_workers_write_the_same_files_as_one_process(out, tmp_path):
-    """The paper's figures and the multi-link arm studies drawn in forked workers (the CLI's
-    default on >= 2 cores) give the same figures, CSV files and summary.json as one
-    process (``parallel=False``)."""
-    from flexjoint.cli.reproduce import write_reproduction
-
-    serial = tmp_path / "serial"
-    index = write_reproduction(serial, quick=True, parallel=False)
-    assert index["verdicts"]
-    # wall times; the CLI's resolved config; the folder's manifest (its identity records
-    # the CLI's options)
-    skip = {"timings.json", "report.html", "resolved_config.toml", "manifest.json"}
-    names = sorted(p.name for p in out.iterdir() if p.name not in skip)
-    assert "summary.json" in names and len(names) > 10
-    differ = [n for n in names if (out / n).read_bytes() != (serial / n).read_bytes()]
-    assert not differ, differ
 
 
 def test_a_failing_worker_is_rerun_in_this_process():

@@ -97,6 +97,12 @@ def test_the_readme_command_runs_in_two_workers_a_file_per_worker():
     addopts = shlex.split(project["tool"]["pytest"]["ini_options"]["addopts"])
     assert addopts[addopts.index("-n") + 1] == "2", addopts
     assert addopts[addopts.index("--dist") + 1] == "loadfile", addopts
+    # the files go out in conftest's order (the longest first), every listed file exists
+    assert "--no-loadscope-reorder" in addopts, addopts
+    from conftest import HEAVY_FILES
+
+    assert all((TESTS / name).is_file() for name in HEAVY_FILES)
+    assert len(set(HEAVY_FILES)) == len(HEAVY_FILES)
     assert any(r.replace(" ", "").startswith("pytest-xdist")
                for r in project["project"]["optional-dependencies"]["test"])
 
