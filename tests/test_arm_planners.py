@@ -192,8 +192,9 @@ def test_ur5_compare_smoke():
     move = ArmMove(arm, np.radians([0, -90, 90, -90, -90, 0]),
                    np.radians([10, -80, 80, -90, -90, 0]), t_f=1.5, settle=0.5,
                    controller="fixed-time")
-    # the nominal residuals are the claim: no dense band check (82 more closed-loop UR5 runs;
-    # band_check itself is pinned on planar2 by test_compare_runs_the_dense_band_check_...)
+    # the nominal residuals are the claim: no dense band check (when the band's ends meet the
+    # target, 41 more closed-loop UR5 runs a planner; band_check itself is pinned on planar2
+    # by test_compare_runs_the_dense_band_check_for_the_planners_that_meet_the_ends)
     res = compare_planners(move, planners=("quintic", "flatness"), open_loop=False,
                            sensitivity_scales=(), mujoco=False, band_points=0)
     assert res["band_check"] is None
