@@ -241,6 +241,34 @@ def _digital(quick: bool):
         return {"error": f"digital_summary failed: {type(exc).__name__}: {exc}"}
 
 
+def _digital_part(quick: bool, progress=None):
+    """:func:`_digital` with a ``progress(fraction)`` callback (a :class:`_Job` part)."""
+    note = progress or (lambda frac: None)
+    note(0.0)
+    out = _digital(quick)
+    note(1.0)
+    return out
+
+
+def _warm_montecarlo(quick: bool, progress=None) -> None:
+    """Compile the kernels of the "beyond" Monte Carlo into numba's on-disk cache: a tiny
+    run of the same study (2 samples, 3.5 s), in a worker forked at the start. A kernel
+    compiles in a fresh process in well under half the CPU time it takes in this one once
+    the paper's kernels are compiled here (the lanes kernel: ~15 s against ~38 s measured);
+    the Monte Carlo then loads it from the cache. Nothing it computes is kept."""
+    from flexjoint.models.params import JointParams
+    from flexjoint.studies.montecarlo import MonteCarloConfig, run_montecarlo
+
+    try:
+        run_montecarlo(MonteCarloConfig(n_samples=2, t_end=3.5, dt=2e-3 if quick else 1e-3,
+                                        chunk_size=2, integrator="rk4"),
+                       params=JointParams.paper(), seed=0)
+    except Exception:  # noqa: BLE001 - a warm-up only: the Monte Carlo itself reports
+        pass
+    if progress is not None:
+        progress(1.0)
+
+
 def _arm_studies(quick: bool, progress=None, *, sections: bool = False) -> tuple:
     """``(arms, arm_vibration)``: the two multi-link arm studies of "beyond" (JSON-ready);
     ``sections=True`` adds their report sections (:func:`report.arm_sections`, figures
@@ -261,13 +289,14 @@ def _arm_studies(quick: bool, progress=None, *, sections: bool = False) -> tuple
     return arms, vib, drawn
 
 
-def _beyond(quick: bool, seed: int, note=None, arm_studies=None):
+def _beyond(quick: bool, seed: int, note=None, arm_studies=None, digital=None):
     """The 'beyond the paper' summary of flexjoint.experiments.beyond, JSON-ready.
 
     An extension must not take the paper's reproduction down with it: a failure is
     returned as ``{"error": ...}`` and shown as such in the report and summary.json.
-    ``arm_studies()`` returns ``(arms, arm_vibration)`` (default: computed here, after the
-    single-joint studies; the CLI computes them in a parallel worker).
+    ``arm_studies()`` returns ``(arms, arm_vibration)`` and ``digital()`` the digital study
+    (default: computed here, after the single-joint studies; the CLI computes them in
+    parallel workers).
     """
     try:
         from flexjoint.experiments.beyond import beyond_summary
@@ -290,7 +319,7 @@ def _beyond(quick: bool, seed: int, note=None, arm_studies=None):
         arms, vib = arm_studies()[:2]
     d["arms"] = arms
     d["arm_vibration"] = vib
-    d["digital"] = _digital(quick)
+    d["digital"] = _digital(quick) if digital is None else digital()
     try:
         d = json.loads(json.dumps(d, default=json_default))
         _check_finite(d, "beyond")
@@ -560,8 +589,8 @@ def _paper_figures(out: Path, figures: dict, fmt: str, progress) -> dict:
 
 
 #: the parts of a run and their progress weights (warm CPU seconds on a quiet machine)
-_WEIGHTS = {"compute": 2.0, "figures": 8.5, "beyond": 2.5, "arms": 3.5, "studies": 2.5,
-            "page": 1.5}
+_WEIGHTS = {"compute": 2.0, "figures": 8.5, "beyond": 2.5, "arms": 3.5, "digital": 1.5,
+            "studies": 2.5, "page": 1.5}
 
 
 def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, progress,
@@ -575,11 +604,19 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     weights = dict(_WEIGHTS) if beyond else {k: v for k, v in _WEIGHTS.items()
                                              if k in ("compute", "figures", "page")}
     note = _Parts(progress or (lambda stage, frac: None), weights)
-    note.beside = {"figures": "drawing the paper's figures", "arms": "multi-link arms"}
-    # the arm studies (and, cold, their kernels' compilation) start first, beside all else
+    note.beside = {"figures": "drawing the paper's figures", "arms": "multi-link arms",
+                   "digital": "digital-controller study"}
+    # the arm studies and the digital study (and, cold, their kernels' compilation: the
+    # largest part of a first run) start first, each in its worker, beside all else; they
+    # fork before this process runs a parallel kernel (numba's thread pool is not fork-safe)
     arm_job = (_Job(functools.partial(_arm_studies, sections=True), (quick,),
                     lambda f: note("arms", f), parallel=workers, lazy=True)
                if beyond else None)
+    digital_job = (_Job(_digital_part, (quick,), lambda f: note("digital", f),
+                        parallel=workers, lazy=True) if beyond else None)
+    # with workers: the Monte Carlo's kernels compile beside the paper's (a fresh process)
+    warm_job = (_Job(_warm_montecarlo, (quick,), lambda f: None, parallel=True, lazy=True)
+                if beyond and workers else None)
     from flexjoint.models.params import JointParams
 
     opts = {"seed": seed, **(overrides or {})}
@@ -602,11 +639,14 @@ def _write_reproduction(out: Path, *, fmt, quick, seed, link_length_m, beyond, p
     studies = None
     if beyond:
         t_b = time.perf_counter()
+        if warm_job is not None:
+            warm_job.result()       # the Monte Carlo's kernels are in the cache (or: compile)
         beyond_data = _beyond(quick, cfg.seed,
                               lambda s, f: note("beyond", f / 0.72, s) if f < 0.72
                               else note("beyond", 1.0, s),
-                              arm_studies=arm_job.result)
+                              arm_studies=arm_job.result, digital=digital_job.result)
         note("arms", 1.0)
+        note("digital", 1.0)
         stages["beyond_s"] = time.perf_counter() - t_b
         t_r = time.perf_counter()
         if "error" not in beyond_data:
