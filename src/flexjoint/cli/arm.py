@@ -544,6 +544,31 @@ def _check_limits(args, arm, q, option: str) -> None:
         raise
 
 
+def _replay_open_loop(plant, t, tau, x0, torque, held: bool):
+    """The recorded torque replayed open loop on flexjoint's own plant (scipy DOP853, rtol =
+    atol = 1e-10), states at ``t`` ``(m, 4n)``, or None if the integration fails. A held
+    (sampled) torque is constant between consecutive ``t``: each interval is integrated on its
+    own, so no step straddles a torque jump (one pass over the record would reject a step at
+    every jump: ~12x the right-hand sides for the same answer)."""
+    from scipy.integrate import solve_ivp
+
+    if not held:
+        sol = solve_ivp(lambda tt, xx: plant.dynamics(tt, xx, torque(tt)), (t[0], t[-1]), x0,
+                        method="DOP853", rtol=1e-10, atol=1e-10, t_eval=t, max_step=1e-2)
+        return sol.y.T if sol.success else None
+    xs = np.empty((t.size, np.size(x0)))
+    xs[0] = x0
+    for k in range(t.size - 1):
+        u = tau[k].copy()
+        h = float(t[k + 1] - t[k])
+        sol = solve_ivp(lambda tt, xx, u=u: plant.dynamics(tt, xx, u), (t[k], t[k + 1]),
+                        xs[k], method="DOP853", rtol=1e-10, atol=1e-10, first_step=h)
+        if not sol.success:
+            return None
+        xs[k + 1] = sol.y[:, -1]
+    return xs
+
+
 def _track_impl(args) -> int:
     import time
 
@@ -662,14 +687,11 @@ def _track_impl(args) -> int:
         # the same torque replayed open loop on flexjoint's own plant: an arm held against
         # gravity by a fixed torque history is unstable, so any replay drifts from the
         # closed-loop record; this is the size of that drift (MuJoCo cannot do better)
-        from scipy.integrate import solve_ivp
-
-        sol = solve_ivp(lambda tt, xx: plant.dynamics(tt, xx, torque(tt)), (t[0], t[-1]), x[0],
-                        method="DOP853", rtol=1e-10, atol=1e-10, t_eval=t, max_step=1e-2)
-        own = np.abs(sol.y.T[:, cols] - x[:, cols]).max(axis=1) if sol.success else diff * np.nan
+        xr = _replay_open_loop(plant, t, tau, x[0], torque, held)
+        own = np.abs(xr[:, cols] - x[:, cols]).max(axis=1) if xr is not None else diff * np.nan
         out["open_loop_replay_max_abs_diff_rad"] = float(np.max(own))
         out["mujoco_vs_open_loop_replay_max_abs_diff_rad"] = float(
-            np.abs(xm[:, cols] - sol.y.T[:, cols]).max()) if sol.success else None
+            np.abs(xm[:, cols] - xr[:, cols]).max()) if xr is not None else None
     if args.plot:
         from flexjoint.presentation.plotting.arms import arm_result_figure
         from flexjoint.presentation.plotting.beyond import save_figure
