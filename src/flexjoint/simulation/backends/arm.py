@@ -256,13 +256,17 @@ class ArmBackend(Backend):
             out_aux[late] = np.nan
         y = out_y[:, :4 * n + n * nz]
         info["signals"] = {"tau": out_aux[:, :n], "s": out_aux[:, n:2 * n]}
+        self._step_info(problem, info)
+        return t_eval, y, info
+
+
+    def _step_info(self, problem, info) -> None:
+        """The fixed-step run's step count and, for a sampled controller, its hold."""
         if self.fixed_step:
             info["n_steps"] = int(problem.n_steps)
             if problem.sample_time > 0.0:
                 info["control"] = (f"zero-order hold, sample time {problem.sample_time:g} s "
                                    f"({problem.substeps} RK4 substeps)")
-        return t_eval, y, info
-
 
     def _batch(self, problem):
         """A batch of arms (:class:`~flexjoint.models.arm_batch.ArmBatch`) in one kernel call
@@ -368,11 +372,7 @@ class ArmBackend(Backend):
         y = np.moveaxis(out_y[:, :, :4 * n + n * nz], 0, 1)          # (N, B, ...)
         a = np.moveaxis(out_aux, 0, 1)
         info["signals"] = {"tau": a[..., :n], "s": a[..., n:2 * n]}
-        if self.fixed_step:
-            info["n_steps"] = int(problem.n_steps)
-            if problem.sample_time > 0.0:
-                info["control"] = (f"zero-order hold, sample time {problem.sample_time:g} s "
-                                   f"({problem.substeps} RK4 substeps)")
+        self._step_info(problem, info)
         return t_eval, y, info
 
 
