@@ -131,6 +131,14 @@ def _residual(move, plan, arm, controller, **kw) -> tuple[float | None, Any, str
         r = simulated_residual(move, plan, controller=controller, arm=arm, **kw)
     except (SimulationDivergedError, InvalidParameterError) as exc:
         return None, None, f"{type(exc).__name__}: {exc}"
+    return _judged(r)
+
+
+def _judged(r) -> tuple[float | None, Any, str]:
+    """``(residual or None, r or None, note)`` of one run: an exception (the failed run's
+    error) or an ArmResidual whose residual may not be finite."""
+    if isinstance(r, Exception):
+        return None, None, f"{type(r).__name__}: {r}"
     val = float(r.residual_rad)
     if not math.isfinite(val):
         why = r.message if r.message and r.message != "ok" else "no reason given"
@@ -147,18 +155,7 @@ def _residuals(move, plan, arms, controller, **kw) -> list[tuple[float | None, A
         rs = simulated_residuals(move, plan, list(arms), controller=controller, **kw)
     except InvalidParameterError as exc:
         return [(None, None, f"{type(exc).__name__}: {exc}")] * len(arms)
-    out = []
-    for r in rs:
-        if isinstance(r, Exception):
-            out.append((None, None, f"{type(r).__name__}: {r}"))
-            continue
-        val = float(r.residual_rad)
-        if not math.isfinite(val):
-            why = r.message if r.message and r.message != "ok" else "no reason given"
-            out.append((None, r, f"the simulation returned a non-finite residual ({why})"))
-            continue
-        out.append((val, r, ""))
-    return out
+    return [_judged(r) for r in rs]
 
 
 def compare_planners(move, *, planners=DEFAULT_PLANNERS, controller: str | None = None,
